@@ -1,0 +1,27 @@
+# One entry point for a fresh machine: `make demo` (main job), `make test` (tests).
+# Creates .venv if missing and installs the ROS 2 wheels and the project into it;
+# a second run only re-installs when requirements.txt or setup.py changed.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.tp_promp_ros-installed
+# Keep every test run's DDS traffic on this host and its logs in the tree.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_LOG_DIR ?= $(CURDIR)/.ros_log
+
+.PHONY: setup demo test bench
+setup: $(STAMP)
+
+$(STAMP): requirements.txt setup.py
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps -e .
+	touch $@
+
+demo: $(STAMP)
+	$(PY) -m tp_promp_ros.cli demo --out out
+
+test: $(STAMP)
+	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider
+
+bench: $(STAMP)
+	$(PY) bench/bench_core.py

@@ -1,0 +1,1 @@
+"""ROS message <-> numpy conversions: the only package that knows both worlds."""

@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PKG = 'tp_promp_ros'
+
+setup(
+    name=PKG,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    package_data={PKG: ['data/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PKG]),
+        ('share/' + PKG, ['package.xml']),
+        ('share/' + PKG + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools', 'numpy', 'scipy', 'matplotlib', 'pyyaml', 'rosbags'],
+    zip_safe=True,
+    maintainer='tp_promp_ros maintainers',
+    maintainer_email='maintainers@tp-promp-ros.invalid',
+    description='TP-ProMP trajectory learning and prediction as ROS 2 nodes',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest', 'pytest-timeout']},
+    entry_points={
+        'console_scripts': [
+            'tp-promp = tp_promp_ros.cli:main',
+        ],
+    },
+)

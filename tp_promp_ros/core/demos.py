@@ -1,0 +1,138 @@
+"""Demonstrations and via-points: the validated inputs of the model.
+
+Units: seconds, metres; orientations as unit quaternions (x, y, z, w).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import DemoError, FrameError, PhaseError
+from .frames import RigidTransform
+
+#: Shortest demo accepted: fewer samples cannot pin down a trajectory.
+MIN_SAMPLES = 5
+
+
+@dataclass(frozen=True)
+class Demo:
+    """One demonstration: the gripper trajectory and the pose of every task frame.
+
+    times:  (T,) seconds, strictly increasing (any origin).
+    states: (T, 3) positions in metres, or (T, 7) position + quaternion (x, y, z, w).
+    frames: frame name -> :class:`RigidTransform`, the object poses for this demo.
+    name:   used in every error message about this demo.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    frames: dict = field(default_factory=dict)
+    name: str = 'demo'
+
+    def __post_init__(self):
+        times = np.asarray(self.times, dtype=float)
+        states = np.asarray(self.states, dtype=float)
+        if times.ndim != 1:
+            raise DemoError(self.name, 'times', f'expected shape (T,), got {times.shape}')
+        if states.ndim != 2 or states.shape[1] not in (3, 7):
+            raise DemoError(self.name, 'states',
+                            f'expected shape (T, 3) positions or (T, 7) position + quaternion, got {states.shape}')
+        if states.shape[0] != times.shape[0]:
+            raise DemoError(self.name, 'states', f'{states.shape[0]} samples but {times.shape[0]} times')
+        if times.shape[0] < MIN_SAMPLES:
+            raise DemoError(self.name, 'times', f'{times.shape[0]} samples, need at least {MIN_SAMPLES}')
+        if not np.all(np.isfinite(times)):
+            raise DemoError(self.name, 'times', f'not finite at index {int(np.argmin(np.isfinite(times)))}')
+        bad = ~np.all(np.isfinite(states), axis=1)
+        if bad.any():
+            raise DemoError(self.name, 'states', f'NaN or inf at sample {int(np.argmax(bad))}')
+        steps = np.diff(times)
+        if np.any(steps <= 0):
+            i = int(np.argmax(steps <= 0))
+            raise DemoError(self.name, 'times',
+                            f'not strictly increasing at index {i + 1} ({times[i]!r} -> {times[i + 1]!r})')
+        if states.shape[1] == 7:
+            norms = np.linalg.norm(states[:, 3:], axis=1)
+            worst = int(np.argmax(np.abs(norms - 1.0)))
+            if abs(norms[worst] - 1.0) > 1e-2:
+                raise DemoError(self.name, 'states',
+                                f'quaternion at sample {worst} has norm {norms[worst]:.4g}, expected 1 (x, y, z, w)')
+            states = states.copy()
+            states[:, 3:] /= norms[:, None]
+        if not isinstance(self.frames, dict):
+            raise DemoError(self.name, 'frames', 'expected a dict frame name -> RigidTransform')
+        for fname, pose in self.frames.items():
+            if not isinstance(pose, RigidTransform):
+                raise DemoError(self.name, f'frames[{fname!r}]', f'expected RigidTransform, got {type(pose).__name__}')
+        times.setflags(write=False)
+        states.setflags(write=False)
+        object.__setattr__(self, 'times', times)
+        object.__setattr__(self, 'states', states)
+
+    @property
+    def phase(self):
+        """Normalised phase z in [0, 1] from this demo's own timestamps."""
+        return phase_from_times(self.times)
+
+    @property
+    def duration(self):
+        return float(self.times[-1] - self.times[0])
+
+    @property
+    def dim(self):
+        return self.states.shape[1]
+
+
+def phase_from_times(times):
+    """z_t = (t - t_0) / (t_T - t_0): the ProMP phase of each sample."""
+    times = np.asarray(times, dtype=float)
+    return (times - times[0]) / (times[-1] - times[0])
+
+
+def check_phases(phases, what='phases'):
+    """Phases as a 1-D float array, each finite and in [0, 1]."""
+    z = np.atleast_1d(np.asarray(phases, dtype=float))
+    if z.ndim != 1:
+        raise PhaseError(f'{what}: expected a 1-D array of phases, got shape {z.shape}')
+    if not np.all(np.isfinite(z)):
+        raise PhaseError(f'{what}: not finite')
+    if z.size and (z.min() < 0.0 or z.max() > 1.0):
+        raise PhaseError(f'{what}: must lie in [0, 1], got range [{z.min():.6g}, {z.max():.6g}]')
+    return z
+
+
+def check_frame_poses(frame_poses, names, what='frame_poses'):
+    """The poses for exactly the model's frames, in the model's frame order."""
+    if not isinstance(frame_poses, dict):
+        raise FrameError(f'{what}: expected a dict frame name -> RigidTransform')
+    missing = [n for n in names if n not in frame_poses]
+    if missing:
+        raise FrameError(f'{what}: missing frame(s) {missing}; the model has frames {list(names)}')
+    poses = []
+    for n in names:
+        p = frame_poses[n]
+        if not isinstance(p, RigidTransform):
+            raise FrameError(f'{what}[{n!r}]: expected RigidTransform, got {type(p).__name__}')
+        poses.append(p)
+    return poses
+
+
+@dataclass(frozen=True)
+class ViaPoint:
+    """A desired world-frame state at a phase, with its uncertainty.
+
+    phase:    z in [0, 1].
+    position: (3,) metres in the world (the frame the object poses are given in).
+    cov:      (3, 3) covariance in m^2, or give ``std`` (metres, scalar) instead.
+    orientation / orientation_cov: optional unit quaternion (x, y, z, w) and its
+      4x4 covariance (or ``orientation_std``) for 7-D models; omitted, the
+      orientation is left free.
+    """
+
+    phase: float
+    position: np.ndarray
+    cov: np.ndarray = None
+    std: float = None
+    orientation: np.ndarray = None
+    orientation_cov: np.ndarray = None
+    orientation_std: float = None

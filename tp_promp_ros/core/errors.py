@@ -1,0 +1,39 @@
+"""Exceptions raised by the TP-ProMP core.
+
+Every error the core raises on bad input subclasses :class:`TPProMPError`
+(itself a ``ValueError``), so callers can catch one type; the subclasses say
+which part of the input was wrong.
+"""
+
+
+class TPProMPError(ValueError):
+    """Base class of every error raised by tp_promp_ros on bad input."""
+
+
+class DemoError(TPProMPError):
+    """A demonstration is malformed; the message names the demo and the field."""
+
+    def __init__(self, demo, field, problem):
+        self.demo = demo
+        self.field = field
+        super().__init__(f'demo {demo!r}, field {field!r}: {problem}')
+
+
+class FrameError(TPProMPError):
+    """A frame is invalid, missing, or named inconsistently."""
+
+
+class PhaseError(TPProMPError):
+    """A phase lies outside [0, 1] or is not finite."""
+
+
+class CovarianceError(TPProMPError):
+    """A covariance is not symmetric positive definite (singular, NaN, wrong shape)."""
+
+
+class ModelFileError(TPProMPError):
+    """A model file is missing, truncated, corrupt, or of an unsupported version."""
+
+
+class NotFittedError(TPProMPError):
+    """The model was used before it was fitted."""

@@ -1,0 +1,199 @@
+"""Task frames: rigid transforms (A, b) and quaternion helpers.
+
+Conventions (the same as ROS): positions in metres, REP 103 axes, quaternions
+stored as (x, y, z, w).  A frame pose (A, b) maps a point given in the frame to
+the world, ``x = A x_local + b``; hence ``x_local = A^T (x - b)`` (TP-ProMP eq. 2).
+"""
+
+import numpy as np
+
+from .errors import FrameError
+
+#: Tolerance on ``A^T A = I`` and ``det A = +1`` when a rotation is accepted.
+ORTHONORMAL_TOL = 1e-6
+#: A quaternion whose norm is further than this from 1 is rejected, not normalised.
+QUAT_NORM_TOL = 1e-3
+
+
+def _as_quaternion(q, what='quaternion'):
+    q = np.asarray(q, dtype=float)
+    if q.shape != (4,):
+        raise FrameError(f'{what}: expected shape (4,) as (x, y, z, w), got {q.shape}')
+    if not np.all(np.isfinite(q)):
+        raise FrameError(f'{what}: not finite: {q.tolist()}')
+    n = np.linalg.norm(q)
+    if abs(n - 1.0) > QUAT_NORM_TOL:
+        raise FrameError(f'{what}: norm {n:.6g} is not 1 (quaternions are (x, y, z, w))')
+    return q / n
+
+
+def quat_to_matrix(q):
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = _as_quaternion(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat(A):
+    """Unit quaternion (x, y, z, w), with w >= 0, of a rotation matrix (Shepperd's method)."""
+    A = np.asarray(A, dtype=float)
+    tr = np.trace(A)
+    diag = np.diag(A)
+    k = int(np.argmax([tr, *diag]))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [(A[2, 1] - A[1, 2]) / s, (A[0, 2] - A[2, 0]) / s, (A[1, 0] - A[0, 1]) / s, s / 4]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + A[0, 0] - A[1, 1] - A[2, 2])
+        q = [s / 4, (A[0, 1] + A[1, 0]) / s, (A[0, 2] + A[2, 0]) / s, (A[2, 1] - A[1, 2]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 - A[0, 0] + A[1, 1] - A[2, 2])
+        q = [(A[0, 1] + A[1, 0]) / s, s / 4, (A[1, 2] + A[2, 1]) / s, (A[0, 2] - A[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 - A[0, 0] - A[1, 1] + A[2, 2])
+        q = [(A[0, 2] + A[2, 0]) / s, (A[1, 2] + A[2, 1]) / s, s / 4, (A[1, 0] - A[0, 1]) / s]
+    q = np.asarray(q)
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0 else -q
+
+
+def quat_left_matrix(q):
+    """4x4 matrix L(q) with ``q * p = L(q) p`` for quaternions in (x, y, z, w) order.
+
+    For a unit q, L(q) is orthogonal, so expressing an orientation in a frame,
+    ``p = q_frame^-1 * q``, is the linear map ``L(q_frame)^T``.
+    """
+    x, y, z, w = np.asarray(q, dtype=float)
+    return np.array([
+        [w, -z, y, x],
+        [z, w, -x, y],
+        [-y, x, w, z],
+        [-x, -y, -z, w],
+    ])
+
+
+def quat_multiply(q, p):
+    """Hamilton product ``q * p`` of quaternions in (x, y, z, w) order (broadcasts over leading axes)."""
+    q = np.asarray(q, dtype=float)
+    p = np.asarray(p, dtype=float)
+    qx, qy, qz, qw = np.moveaxis(q, -1, 0)
+    px, py, pz, pw = np.moveaxis(p, -1, 0)
+    return np.stack([
+        qw * px + qx * pw + qy * pz - qz * py,
+        qw * py - qx * pz + qy * pw + qz * px,
+        qw * pz + qx * py - qy * px + qz * pw,
+        qw * pw - qx * px - qy * py - qz * pz,
+    ], axis=-1)
+
+
+class RigidTransform:
+    """Pose (A, b) of a task frame in the world: ``x_world = A x_local + b``.
+
+    ``A`` is a proper rotation (orthonormal, det +1); anything else raises
+    :class:`FrameError`, since a reflection or shear would silently corrupt
+    the frame-fused prediction.
+    """
+
+    __slots__ = ('A', 'b')
+
+    def __init__(self, A=None, b=None, name='frame'):
+        A = np.eye(3) if A is None else np.array(A, dtype=float)
+        b = np.zeros(3) if b is None else np.array(b, dtype=float).reshape(-1)
+        if A.shape != (3, 3):
+            raise FrameError(f'{name}: rotation A must be 3x3, got {A.shape}')
+        if b.shape != (3,):
+            raise FrameError(f'{name}: translation b must have 3 entries, got {b.shape}')
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            raise FrameError(f'{name}: pose is not finite')
+        err = np.abs(A.T @ A - np.eye(3)).max()
+        if err > ORTHONORMAL_TOL:
+            raise FrameError(f'{name}: rotation A is not orthonormal (max |A^T A - I| = {err:.3g})')
+        det = np.linalg.det(A)
+        if det < 0:
+            raise FrameError(f'{name}: rotation A has det {det:.6g}; a reflection is not a rigid pose')
+        A.setflags(write=False)
+        b.setflags(write=False)
+        self.A = A
+        self.b = b
+
+    @classmethod
+    def identity(cls):
+        return cls()
+
+    @classmethod
+    def from_matrix(cls, T, name='frame'):
+        """From a 4x4 homogeneous matrix whose last row is (0, 0, 0, 1)."""
+        T = np.asarray(T, dtype=float)
+        if T.shape != (4, 4):
+            raise FrameError(f'{name}: homogeneous matrix must be 4x4, got {T.shape}')
+        if not np.allclose(T[3], [0, 0, 0, 1], atol=ORTHONORMAL_TOL):
+            raise FrameError(f'{name}: last row of a homogeneous matrix must be (0, 0, 0, 1), got {T[3].tolist()}')
+        return cls(T[:3, :3], T[:3, 3], name=name)
+
+    @classmethod
+    def from_pose(cls, position, quaternion, name='frame'):
+        """From a position (m) and a unit quaternion (x, y, z, w)."""
+        return cls(quat_to_matrix(_as_quaternion(quaternion, f'{name} orientation')), position, name=name)
+
+    @property
+    def quaternion(self):
+        """Orientation as a unit quaternion (x, y, z, w) with w >= 0."""
+        return matrix_to_quat(self.A)
+
+    def matrix(self):
+        T = np.eye(4)
+        T[:3, :3] = self.A
+        T[:3, 3] = self.b
+        return T
+
+    def inverse(self):
+        return RigidTransform(self.A.T, -self.A.T @ self.b)
+
+    def __matmul__(self, other):
+        """Composition: ``(self @ other)`` maps other's local frame through self."""
+        return RigidTransform(self.A @ other.A, self.A @ other.b + self.b)
+
+    def __eq__(self, other):
+        return isinstance(other, RigidTransform) and np.array_equal(self.A, other.A) and np.array_equal(self.b, other.b)
+
+    def __repr__(self):
+        return f'RigidTransform(b={self.b.tolist()}, q_xyzw={self.quaternion.round(6).tolist()})'
+
+    # -- points and covariances (positions, 3-D) --------------------------------
+    def to_local(self, x):
+        """World points (..., 3) -> frame coordinates ``A^T (x - b)``."""
+        return (np.asarray(x, dtype=float) - self.b) @ self.A
+
+    def to_world(self, x_local):
+        """Frame points (..., 3) -> world ``A x + b``."""
+        return np.asarray(x_local, dtype=float) @ self.A.T + self.b
+
+    def cov_to_local(self, S):
+        """World covariances (..., 3, 3) -> frame ``A^T S A``."""
+        return self.A.T @ np.asarray(S, dtype=float) @ self.A
+
+    def cov_to_world(self, S_local):
+        """Frame covariances (..., 3, 3) -> world ``A S A^T``."""
+        return self.A @ np.asarray(S_local, dtype=float) @ self.A.T
+
+    # -- full state maps (position, or position + quaternion) --------------------
+    def state_map(self, dim):
+        """Linear map (M, c) with ``state_world = M state_local + c``.
+
+        dim 3: position only, ``M = A``.  dim 7: position and quaternion
+        (x, y, z, w), ``M = blockdiag(A, L(q_A))`` since ``q_world = q_A * q_local``.
+        M is orthogonal in both cases, so ``state_local = M^T (state_world - c)``.
+        """
+        if dim == 3:
+            return self.A, self.b
+        if dim == 7:
+            M = np.zeros((7, 7))
+            M[:3, :3] = self.A
+            M[3:, 3:] = quat_left_matrix(self.quaternion)
+            c = np.zeros(7)
+            c[:3] = self.b
+            return M, c
+        raise FrameError(f'state dimension must be 3 (position) or 7 (position + quaternion), got {dim}')
