@@ -181,3 +181,52 @@ def test_extrapolation_split():
     for seed in range(20):
         _, t = extrapolation_split(seed=seed, n_train=2)
         assert max(t.frames['object_a'].b[1], t.frames['object_b'].b[1]) > CFG.split_y + CFG.test_margin
+
+
+# -- the embedded sample data ---------------------------------------------------------------
+
+def test_embedded_sample_data_is_the_documented_extrapolation_split():
+    from tp_promp_ros.core.sample_data import load_sample_demos, load_sample_truth, sample_data_path
+    train, test = load_sample_demos()
+    truth = load_sample_truth()
+    assert len(train) == 8 and [d.name for d in train] == [f'demo_{i}' for i in range(8)]
+    assert test.name == 'test' and truth.name == 'test_truth'
+    assert sample_data_path().read_bytes()[:2] == b'PK' and len(sample_data_path().read_bytes()) < 64 * 1024
+    for d in train:
+        assert list(d.frames) == ['object_a', 'object_b']
+        assert d.frames['object_a'].b[1] < 0 and d.frames['object_b'].b[1] < 0
+        assert 75 <= len(d.times) <= 121
+    assert max(test.frames['object_a'].b[1], test.frames['object_b'].b[1]) > 0.10
+    assert np.array_equal(truth.times, test.times) and truth.frames == test.frames
+    assert 0.8e-3 < np.std(test.states - truth.states) < 1.2e-3
+    # the file is what bench/make_sample_data.py makes: the generator at the stored seed
+    import numpy
+    with numpy.load(sample_data_path().open('rb'), allow_pickle=False) as data:
+        seed = int(data['seed'][0])
+        assert 'make_sample_data.py' in str(data['description'])
+    g_train, g_test, g_truth = extrapolation_split_with_truth(seed, n_train=8)
+    assert all(np.allclose(a.states, b.states) and np.allclose(a.times, b.times) for a, b in zip(train, g_train))
+    assert np.allclose(test.states, g_test.states) and np.allclose(truth.states, g_truth.states)
+    assert np.allclose(test.frames['object_b'].matrix(), g_test.frames['object_b'].matrix())
+
+
+def test_sample_format_round_trip_and_bad_files(tmp_path):
+    from tp_promp_ros.core.errors import TPProMPError
+    from tp_promp_ros.core.sample_data import load_sample_demos, read_sample_demos, save_sample_demos
+    train, test, truth = extrapolation_split_with_truth(1, n_train=3, n_distractors=1)
+    path = tmp_path / 's.npz'
+    save_sample_demos(path, train, test, truth, seed=1, description='x')
+    r_train, r_test, r_truth = read_sample_demos(path)
+    assert [d.name for d in r_train] == ['demo_0', 'demo_1', 'demo_2']
+    assert list(r_test.frames) == ['object_a', 'object_b', 'distractor_1']
+    assert np.array_equal(r_truth.states, truth.states) and np.array_equal(r_test.times, test.times)
+    assert np.allclose(r_test.frames['distractor_1'].A, test.frames['distractor_1'].A)
+    assert len(load_sample_demos(path)) == 2
+    bad = tmp_path / 'bad.npz'
+    bad.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(TPProMPError, match='unreadable'):
+        read_sample_demos(bad)
+    with pytest.raises(TPProMPError, match='unreadable'):
+        read_sample_demos(tmp_path / 'missing.npz')
+    with pytest.raises(TPProMPError, match='times'):
+        save_sample_demos(tmp_path / 'y.npz', train, test, train[0], seed=1)
