@@ -1,0 +1,106 @@
+"""`tp-promp demo`, the main job: exit code, printed error table, the figure; and its error path."""
+
+import re
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+ROW = re.compile(r'^(TP-ProMP|TP-ProMP \+ via-point|global ProMP)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(-|[\d.]+)$')
+
+
+def _run(*args, timeout=120):
+    return subprocess.run([sys.executable, '-m', 'tp_promp_ros.cli', *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _table(stdout):
+    rows = {}
+    for line in stdout.splitlines():
+        m = ROW.match(line.strip())
+        if m:
+            via = None if m.group(5) == '-' else float(m.group(5))
+            rows[m.group(1)] = dict(start=float(m.group(2)), end=float(m.group(3)), mean=float(m.group(4)), via=via)
+    return rows
+
+
+@pytest.fixture(scope='module')
+def demo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo_out')
+    proc = _run('demo', '--out', str(out))
+    return proc, out
+
+
+def test_demo_exits_zero_and_prints_the_error_table(demo_run):
+    proc, _ = demo_run
+    assert proc.returncode == 0, proc.stderr
+    rows = _table(proc.stdout)
+    assert set(rows) == {'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP'}, proc.stdout
+    tp, cond, glob = rows['TP-ProMP'], rows['TP-ProMP + via-point'], rows['global ProMP']
+    # TP-ProMP generalises to the held-out extrapolation scene: the start and end are pinned to
+    # the objects (the ~1.7 cm per-demo offset jitter is the floor), the global ProMP is far off.
+    assert tp['start'] < 40 and tp['end'] < 40 and tp['mean'] < 80
+    assert glob['mean'] > 200 and glob['start'] > 200 and glob['end'] > 200
+    assert tp['mean'] < 0.25 * glob['mean']
+    # conditioning passes through the via-point (std 5 mm) and stays a sane prediction
+    assert cond['via'] is not None and cond['via'] < 10
+    assert cond['mean'] < 80 and cond['start'] < 60 and cond['end'] < 60
+    assert tp['via'] is None and glob['via'] is None
+    assert 'extrapolation' in proc.stdout and 'object_a' in proc.stdout
+
+
+def test_demo_writes_a_small_valid_png(demo_run):
+    proc, out = demo_run
+    png = out / 'tp_promp_demo.png'
+    assert png.is_file() and f'figure: {png}' in proc.stdout
+    data = png.read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n' and data[12:16] == b'IHDR' and data.endswith(b'IEND\xaeB`\x82')
+    width, height = struct.unpack('>II', data[16:24])
+    assert 600 <= width <= 1400 and 250 <= height <= 700
+    assert 10_000 < len(data) < 150_000
+
+
+def test_run_demo_numbers_match_the_table_and_the_model_structure():
+    from tp_promp_ros.cli import ROW_COND, ROW_GLOBAL, ROW_TP, format_table, run_demo
+    res = run_demo()
+    assert res['model'].frame_names == ('object_a', 'object_b') and res['model'].dim == 3
+    tp_mean, tp_cov = res['tp']
+    assert tp_mean.shape == (100, 3) and tp_cov.shape == (100, 3, 3)
+    assert np.all(np.linalg.eigvalsh(tp_cov) > 0)
+    # the conditioned model is more certain at the via-point than the unconditioned one
+    k = 50
+    assert np.trace(res['cond'][1][k]) < 0.5 * np.trace(tp_cov[k])
+    e = res['errors']
+    lines = format_table(e)
+    assert len(lines) == 4 and lines[1].startswith(ROW_TP) and lines[3].startswith(ROW_GLOBAL)
+    assert _table('\n'.join(lines))[ROW_COND]['via'] == pytest.approx(1e3 * e[ROW_COND].via, abs=0.06)
+    # errors are measured against the held-out ground truth at the same phases
+    truth_xyz = res['truth_xyz']
+    assert np.allclose(truth_xyz[0], res['truth'].states[0]) and np.allclose(truth_xyz[-1], res['truth'].states[-1])
+    assert e[ROW_TP].start == pytest.approx(np.linalg.norm(tp_mean[0] - truth_xyz[0]))
+
+
+def test_bad_input_gives_one_line_error_and_nonzero_exit(tmp_path):
+    proc = _run('demo', '--no-plot', '--via-phase', '1.5')
+    assert proc.returncode == 1
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('tp-promp: error: ') and 'phase' in err[0]
+    assert 'Traceback' not in proc.stderr
+    blocker = tmp_path / 'not_a_dir'
+    blocker.write_text('x')
+    proc = _run('demo', '--out', str(blocker))
+    assert proc.returncode == 1
+    assert len(proc.stderr.strip().splitlines()) == 1 and proc.stderr.startswith('tp-promp: error: ')
+
+
+def test_main_requires_a_command():
+    from tp_promp_ros.cli import build_parser, main
+    with pytest.raises(SystemExit) as exc:
+        main([])
+    assert exc.value.code == 2
+    assert build_parser().parse_args(['demo']).out == Path('out')
+    assert main(['demo', '--no-plot', '--via-std', '-1']) == 1

@@ -1,0 +1,98 @@
+"""Figure of the `tp-promp demo` job (matplotlib, Agg backend; never imported by the core)."""
+
+import io
+
+import numpy as np
+
+
+def _frame_marker(ax, pose, label, color, alpha=1.0, length=0.05):
+    x, y = pose.b[:2]
+    ax.plot(y, x, 's', color=color, ms=7, alpha=alpha, mec='k', mew=0.5)
+    ax.arrow(y, x, length * pose.A[1, 0], length * pose.A[0, 0], color=color, alpha=alpha,
+             width=0.003, head_width=0.014, length_includes_head=True)
+    if label:
+        ax.annotate(label, (y, x), xytext=(6, -12), textcoords='offset points', fontsize=8, color=color)
+
+
+def _sigma_ellipse(mean_xy, cov_xy, n_sigma=2.0, n=40):
+    """Points (2, n) of the n-sigma ellipse of a 2-D gaussian."""
+    vals, vecs = np.linalg.eigh(cov_xy)
+    t = np.linspace(0, 2 * np.pi, n)
+    circle = np.stack([np.cos(t), np.sin(t)])
+    return mean_xy[:, None] + vecs @ (n_sigma * np.sqrt(np.maximum(vals, 0))[:, None] * circle)
+
+
+def plot_demo(path, train, truth, phases, predictions, via, frame_poses, split_y=0.0, dpi=90):
+    """Top view and height (z over phase) of the demos, predictions and ground truth; writes a PNG.
+
+    The top view is seen from above with the robot at the bottom: x (forward)
+    points up, y (left) points left.
+
+    predictions: list of (label, mean (T, D), cov (T, D, D), color), each drawn
+    with a 2-sigma band (9 ellipses in the top view, a band in z); the first
+    one (the baseline) gets outlines only, so it does not hide the others.
+    via: (phase, position (3,)) of the via-point, or None.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, (top, side) = plt.subplots(1, 2, figsize=(10.5, 4.4), gridspec_kw={'width_ratios': [1.0, 1.25]})
+    top.axvline(split_y, color='0.6', lw=0.8, ls=':')
+    top.text(0.01, 0.01, 'extrapolation (y > 0) | training (y < 0)', transform=top.transAxes,
+             ha='left', va='bottom', fontsize=7, color='0.4')
+    for i, d in enumerate(train):
+        lab = 'training demos' if i == 0 else None
+        top.plot(d.states[:, 1], d.states[:, 0], color='0.55', lw=0.8, alpha=0.5, label=lab)
+        side.plot(d.phase, d.states[:, 2], color='0.55', lw=0.8, alpha=0.5, label=lab)
+        for name, color in (('object_a', 'tab:green'), ('object_b', 'tab:purple')):
+            _frame_marker(top, d.frames[name], None, color, alpha=0.25, length=0.035)
+    gt_xyz = np.column_stack([np.interp(phases, truth.phase, truth.states[:, k]) for k in range(3)])
+    top.plot(gt_xyz[:, 1], gt_xyz[:, 0], 'k--', lw=1.4, label='held-out ground truth')
+    side.plot(phases, gt_xyz[:, 2], 'k--', lw=1.4, label='held-out ground truth')
+    for i, (label, mean, cov, color) in enumerate(predictions):
+        top.plot(mean[:, 1], mean[:, 0], color=color, lw=1.8, label=label)
+        side.plot(phases, mean[:, 2], color=color, lw=1.8, label=label)
+        sd = 2.0 * np.sqrt(np.maximum(cov[:, 2, 2], 0.0))
+        if i == 0:
+            side.plot(phases, mean[:, 2] - sd, phases, mean[:, 2] + sd, color=color, lw=0.7, ls=':')
+        else:
+            side.fill_between(phases, mean[:, 2] - sd, mean[:, 2] + sd, color=color, alpha=0.15, lw=0)
+        for k in np.linspace(0, len(phases) - 1, 9).round().astype(int):
+            e = _sigma_ellipse(mean[k, [1, 0]], cov[k][np.ix_([1, 0], [1, 0])])
+            if i == 0:
+                top.plot(e[0], e[1], color=color, lw=0.6, ls=':')
+            else:
+                top.fill(e[0], e[1], color=color, alpha=0.10, lw=0)
+    if via is not None:
+        z, p = via
+        top.plot(p[1], p[0], '*', color='gold', mec='k', ms=13, label='via-point', zorder=5)
+        side.plot(z, p[2], '*', color='gold', mec='k', ms=13, label='via-point', zorder=5)
+    for name, color in (('object_a', 'tab:green'), ('object_b', 'tab:purple')):
+        if name in frame_poses:
+            _frame_marker(top, frame_poses[name], name, color)
+    for name, pose in frame_poses.items():
+        if name not in ('object_a', 'object_b'):
+            _frame_marker(top, pose, name, 'tab:gray')
+    top.set(xlabel='y [m] (left)', ylabel='x [m] (forward)', title='top view, 2-sigma ellipses')
+    top.set_aspect('equal', adjustable='datalim')
+    top.invert_xaxis()
+    side.set(xlabel='phase z', ylabel='height z [m]', title='height over phase, 2-sigma band', xlim=(0, 1))
+    side.legend(fontsize=7, loc='upper right', framealpha=0.85)
+    for ax in (top, side):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save_png(fig, path, dpi)
+    plt.close(fig)
+    return path
+
+
+def _save_png(fig, path, dpi):
+    """Save as a 256-colour palette PNG (a third of the size of the RGBA one, same look)."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format='png')
+    buf.seek(0)
+    with Image.open(buf) as im:
+        im.convert('RGB').quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, format='PNG', optimize=True)
