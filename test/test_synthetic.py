@@ -200,8 +200,7 @@ def test_embedded_sample_data_is_the_documented_extrapolation_split():
     assert np.array_equal(truth.times, test.times) and truth.frames == test.frames
     assert 0.8e-3 < np.std(test.states - truth.states) < 1.2e-3
     # the file is what bench/make_sample_data.py makes: the generator at the stored seed
-    import numpy
-    with numpy.load(sample_data_path().open('rb'), allow_pickle=False) as data:
+    with np.load(sample_data_path().open('rb'), allow_pickle=False) as data:
         seed = int(data['seed'][0])
         assert 'make_sample_data.py' in str(data['description'])
     g_train, g_test, g_truth = extrapolation_split_with_truth(seed, n_train=8)
