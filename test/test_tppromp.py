@@ -1,0 +1,228 @@
+"""TP-ProMP: frame stacking, fused prediction, via-points, model files and bad input."""
+
+import os
+
+import numpy as np
+import pytest
+
+from tp_promp_ros.core import (Basis, CovarianceError, Demo, DemoError, FrameError, ModelFileError, PhaseError,
+                               ProMP, RigidTransform, TPProMP, TPProMPError, ViaPoint)
+from tp_promp_ros.core import tppromp as tppromp_module
+from tp_promp_ros.core.synthetic import extrapolation_split_with_truth, pick_and_place
+
+Z = np.linspace(0, 1, 100)
+
+
+@pytest.fixture(scope='module')
+def demos():
+    return pick_and_place(8, seed=11)
+
+
+@pytest.fixture(scope='module')
+def model(demos):
+    return TPProMP.fit(demos)
+
+
+@pytest.fixture(scope='module')
+def scene():
+    _, test, _ = extrapolation_split_with_truth(seed=3)
+    return test.frames
+
+
+def moved(pose, G):
+    return RigidTransform(G.A @ pose.A, G.A @ pose.b + G.b)
+
+
+def test_prediction_shapes_and_spd_covariances(model, scene):
+    mean, cov = model.predict(scene, Z)
+    assert mean.shape == (100, 3) and cov.shape == (100, 3, 3)
+    assert np.array_equal(cov, np.swapaxes(cov, 1, 2))
+    assert np.linalg.eigvalsh(cov).min() > 0
+    assert model.frame_names == ('object_a', 'object_b') and model.dim == 3
+    assert model.summary['n_demos'] == 8 and model.summary['learner'] == 'em'
+
+
+def test_prediction_is_the_product_of_the_frames_gaussians(model, scene):
+    means, covs = model.predict_frames(scene, Z[::10])
+    mean, cov = model.predict(scene, Z[::10])
+    for t in range(len(mean)):
+        precisions = [np.linalg.inv(c) for c in covs[t]]
+        want_cov = np.linalg.inv(sum(precisions))
+        np.testing.assert_allclose(cov[t], want_cov, rtol=1e-8, atol=1e-14)
+        np.testing.assert_allclose(mean[t], want_cov @ sum(P @ m for P, m in zip(precisions, means[t])), atol=1e-10)
+
+
+def test_start_follows_object_a_and_end_follows_object_b(model, scene):
+    """The start is tight in A's frame, the end in B's: the fused mean must follow each object."""
+    mean, _ = model.predict(scene, [0.0, 1.0])
+    means, _ = model.predict_frames(scene, [0.0, 1.0])
+    assert np.linalg.norm(mean[0] - means[0, 0]) < 0.01          # object_a's frame decides the start
+    assert np.linalg.norm(mean[1] - means[1, 1]) < 0.01          # object_b's frame decides the end
+
+
+def test_conditioning_passes_through_the_via_point(model, scene):
+    mean, _ = model.predict(scene, Z)
+    target = mean[40] + np.array([0.03, -0.02, 0.01])
+    std = 0.005
+    cond = model.condition(scene, [ViaPoint(phase=Z[40], position=target, std=std)])
+    c_mean, c_cov = cond.predict(scene, Z)
+    assert np.linalg.norm(c_mean[40] - target) < 3 * std
+    assert np.sqrt(np.linalg.eigvalsh(c_cov[40]).max()) <= std
+    # the original model is untouched
+    np.testing.assert_array_equal(model.predict(scene, Z)[0], mean)
+    assert cond.summary['conditioned_on'] == 1
+
+
+def test_several_via_points_and_a_full_covariance(model, scene):
+    mean, _ = model.predict(scene, Z)
+    cov = np.diag([1e-5, 4e-5, 1e-5])
+    vps = [ViaPoint(phase=0.3, position=mean[30] + [0, 0.02, 0], cov=cov),
+           ViaPoint(phase=0.8, position=mean[80] - [0.02, 0, 0], std=0.004)]
+    c_mean, _ = model.condition(scene, vps).predict(scene, Z)
+    assert np.linalg.norm(c_mean[30] - vps[0].position) < 3 * np.sqrt(4e-5)
+    assert np.linalg.norm(c_mean[80] - vps[1].position) < 3 * 0.004
+
+
+def test_single_identity_frame_equals_plain_promp(demos):
+    basis = Basis(n_rbf=11, poly_order=2)
+    tp = TPProMP.fit_global(demos, basis=basis)
+    plain = ProMP.fit([(d.phase, d.states) for d in demos], basis)
+    mean, cov = tp.predict({'world': RigidTransform()}, Z)
+    p_mean, p_cov = plain.marginal(Z)
+    np.testing.assert_allclose(mean, p_mean, atol=1e-12)
+    np.testing.assert_allclose(cov, p_cov, atol=1e-12)
+
+
+def test_moving_the_whole_scene_moves_the_prediction(demos, model, scene):
+    G = RigidTransform.from_pose([0.3, -1.2, 0.4], [0.1, -0.3, 0.5, 0.8] / np.linalg.norm([0.1, -0.3, 0.5, 0.8]))
+    moved_demos = [Demo(d.times, G.to_world(d.states), {n: moved(p, G) for n, p in d.frames.items()}, d.name)
+                   for d in demos]
+    moved_model = TPProMP.fit(moved_demos)
+    mean, cov = model.predict(scene, Z)
+    m_mean, m_cov = moved_model.predict({n: moved(p, G) for n, p in scene.items()}, Z)
+    np.testing.assert_allclose(m_mean, G.to_world(mean), atol=1e-9)
+    np.testing.assert_allclose(m_cov, G.A @ cov @ G.A.T, atol=1e-12)
+
+
+def test_em_objective_never_decreases_on_stacked_frames(demos):
+    m = TPProMP.fit(demos[:5], basis=Basis(n_rbf=9, poly_order=3), max_iter=15, tol=0.0)
+    obj = np.array(m.summary['objective'])
+    assert len(obj) == 15
+    assert np.diff(obj).min() >= -1e-9 * abs(obj[-1])
+
+
+def test_ridge_and_em_learn_the_same_per_frame_mean(demos, model, scene):
+    """EM's mean is the average of the demos' posterior means, which sit next to their ridge weights."""
+    ridge = TPProMP.fit(demos, learner='ridge')
+    assert ridge.summary['learner'] == 'ridge'
+    np.testing.assert_allclose(ridge.predict_frames(scene, Z)[0], model.predict_frames(scene, Z)[0], atol=2e-3)
+
+
+# -- model files --------------------------------------------------------------------
+
+def test_save_load_predict_identical(tmp_path, model, scene):
+    path = model.save(tmp_path / 'model.npz')
+    loaded = TPProMP.load(path)
+    a_mean, a_cov = model.predict(scene, Z)
+    b_mean, b_cov = loaded.predict(scene, Z)
+    np.testing.assert_allclose(b_mean, a_mean, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(b_cov, a_cov, atol=1e-12, rtol=0)
+    assert loaded.frame_names == model.frame_names and loaded.duration == model.duration
+    assert loaded.basis == model.basis and loaded.summary['demos'] == model.summary['demos']
+    assert os.listdir(tmp_path) == ['model.npz']                          # no temp file left behind
+
+
+def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
+    good = tmp_path / 'good.npz'
+    model.save(good)
+    data = good.read_bytes()
+    (tmp_path / 'truncated.npz').write_bytes(data[:len(data) // 2])
+    (tmp_path / 'garbage.npz').write_bytes(b'not a model at all')
+    flipped = bytearray(data)
+    flipped[len(flipped) // 3:len(flipped) // 3 + 64] = b'\x00' * 64
+    (tmp_path / 'flipped.npz').write_bytes(bytes(flipped))
+    for name in ('truncated.npz', 'garbage.npz', 'flipped.npz', 'missing.npz'):
+        with pytest.raises(ModelFileError, match=name):
+            TPProMP.load(tmp_path / name)
+    np.savez(tmp_path / 'v99.npz', meta=np.array('{"format": "tp_promp_ros.model", "version": 99}'),
+             mean_w=np.zeros(1), cov_w=np.zeros((1, 1)), noise_var=np.ones(1))
+    with pytest.raises(ModelFileError, match='version 99 is not supported'):
+        TPProMP.load(tmp_path / 'v99.npz')
+    with np.load(good) as z:
+        parts = {k: z[k] for k in z.files}
+    np.savez(tmp_path / 'shapes.npz', **{**parts, 'cov_w': parts['cov_w'][:-1, :-1]})
+    with pytest.raises(ModelFileError, match='inconsistent'):
+        TPProMP.load(tmp_path / 'shapes.npz')
+
+
+def test_failed_save_keeps_the_previous_file(tmp_path, model, demos, monkeypatch):
+    path = tmp_path / 'model.npz'
+    model.save(path)
+    before = path.read_bytes()
+
+    def broken_savez(f, **arrays):
+        f.write(b'partial')
+        raise OSError('disk full')
+
+    monkeypatch.setattr(tppromp_module.np, 'savez', broken_savez)
+    with pytest.raises(OSError, match='disk full'):
+        TPProMP.fit(demos[:3]).save(path)
+    assert path.read_bytes() == before
+    assert os.listdir(tmp_path) == ['model.npz']
+
+
+# -- bad input ----------------------------------------------------------------------
+
+def make_demo(name='d', T=20, frames=None, **override):
+    t = np.linspace(0, 2, T)
+    args = dict(times=t, states=np.stack([t, t ** 2, np.sin(t)], 1), frames={'cup': RigidTransform()} if frames is None else frames,
+                name=name)
+    args.update(override)
+    return Demo(**args)
+
+
+@pytest.mark.parametrize('override, field, text', [
+    (dict(states=np.full((20, 3), np.nan)), 'states', 'NaN or inf at sample 0'),
+    (dict(states=np.zeros((20, 2))), 'states', r'expected shape \(T, 3\)'),
+    (dict(states=np.zeros((19, 3))), 'states', '19 samples but 20 times'),
+    (dict(times=np.r_[np.linspace(0, 1, 10), np.linspace(1, 2, 10)]), 'times', 'not strictly increasing at index 10'),
+    (dict(times=np.full(20, np.inf)), 'times', 'not finite'),
+    (dict(times=np.arange(3.0), states=np.zeros((3, 3))), 'times', 'at least 5'),
+    (dict(states=np.c_[np.zeros((20, 3)), np.tile([0, 0, 0, 2.0], (20, 1))]), 'states', 'norm 2'),
+])
+def test_bad_demo_fields_name_the_demo_and_field(override, field, text):
+    with pytest.raises(DemoError, match=text) as info:
+        make_demo(name='bag_07', **override)
+    assert info.value.demo == 'bag_07' and info.value.field == field
+    assert "demo 'bag_07'" in str(info.value)
+
+
+def test_bad_training_sets_raise_specific_errors():
+    with pytest.raises(TPProMPError, match='at least 2 demonstrations, got 1'):
+        TPProMP.fit([make_demo()])
+    with pytest.raises(FrameError, match="demo 'd2': frames .*'plate'.* differ"):
+        TPProMP.fit([make_demo('d1'), make_demo('d2', frames={'plate': RigidTransform()})])
+    with pytest.raises(FrameError, match='has no task frames'):
+        TPProMP.fit([make_demo('d1', frames={}), make_demo('d2', frames={})])
+    with pytest.raises(DemoError, match="demo 'd2'.*dimension 7"):
+        q = np.tile([0, 0, 0, 1.0], (20, 1))
+        TPProMP.fit([make_demo('d1'), make_demo('d2', states=np.c_[np.zeros((20, 3)), q])])
+
+
+def test_bad_prediction_and_conditioning_input(model, scene):
+    with pytest.raises(FrameError, match=r"missing frame\(s\) \['object_b'\]"):
+        model.predict({'object_a': scene['object_a']}, Z)
+    with pytest.raises(PhaseError, match=r'\[0, 1\]'):
+        model.predict(scene, [0.5, 1.5])
+    with pytest.raises(FrameError, match='not orthonormal'):
+        model.predict({**scene, 'object_b': RigidTransform(np.diag([1, 1, 1.5]), [0, 0, 0])}, Z)
+    with pytest.raises(CovarianceError, match='singular or not positive definite'):
+        model.condition(scene, [ViaPoint(0.5, [0.5, 0, 0.2], cov=np.diag([1e-4, 0.0, 1e-4]))])
+    with pytest.raises(CovarianceError, match='exactly one'):
+        model.condition(scene, [ViaPoint(0.5, [0.5, 0, 0.2])])
+    with pytest.raises(PhaseError, match='via-point 0 phase'):
+        model.condition(scene, [ViaPoint(-0.1, [0.5, 0, 0.2], std=0.01)])
+    with pytest.raises(TPProMPError, match='via-point 0 position: expected 3 finite'):
+        model.condition(scene, [ViaPoint(0.5, [0.5, np.nan, 0.2], std=0.01)])
+    with pytest.raises(TPProMPError, match='position-only'):
+        model.condition(scene, [ViaPoint(0.5, [0.5, 0, 0.2], std=0.01, orientation=[0, 0, 0, 1], orientation_std=0.1)])
