@@ -1,0 +1,91 @@
+"""ROS message fields -> numpy, for rclpy messages and rosbags message objects alike.
+
+Both kinds of message expose the same attribute names (``pose.position.x``,
+``transform.rotation.w``, ``header.stamp.sec``...), so these readers only use
+attribute access and import neither rclpy nor any ROS message package: the
+learner's bag path (:mod:`msg_adapters.bags`) runs in a process that never
+imports rclpy.  Units: metres, seconds (or integer nanoseconds where the name
+says ``ns``), quaternions as (x, y, z, w).
+"""
+
+import numpy as np
+
+from tp_promp_ros.core.errors import FrameError, TPProMPError
+from tp_promp_ros.core.frames import RigidTransform, matrix_to_quat
+
+#: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA * sqrt(eigenvalue)).
+N_SIGMA = 2.0
+
+
+class MessageError(TPProMPError):
+    """A ROS message cannot be used: the text names the message, the field and what was expected."""
+
+
+def stamp_to_ns(stamp):
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def point_to_array(p):
+    """geometry_msgs Point or Vector3 -> (3,) metres."""
+    return np.array([p.x, p.y, p.z], dtype=float)
+
+
+def quaternion_to_array(q):
+    """geometry_msgs Quaternion -> (4,) as (x, y, z, w)."""
+    return np.array([q.x, q.y, q.z, q.w], dtype=float)
+
+
+def pose_to_arrays(msg):
+    """Pose, PoseStamped, Transform or TransformStamped -> (position (3,) m, quaternion (4,) x, y, z, w).
+
+    The message kind is recognised from its fields, so one reader serves the
+    gripper topic whichever of the two stamped types it carries.
+    """
+    if hasattr(msg, 'pose'):
+        msg = msg.pose
+    elif hasattr(msg, 'transform'):
+        msg = msg.transform
+    if hasattr(msg, 'position'):
+        return point_to_array(msg.position), quaternion_to_array(msg.orientation)
+    if hasattr(msg, 'translation'):
+        return point_to_array(msg.translation), quaternion_to_array(msg.rotation)
+    raise MessageError(f'{type(msg).__name__} is not a Pose, PoseStamped, Transform or TransformStamped')
+
+
+def pose_to_transform(msg, name='pose'):
+    """A pose message -> :class:`RigidTransform`; raises FrameError on NaN or a non-unit quaternion."""
+    position, quaternion = pose_to_arrays(msg)
+    if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
+        raise FrameError(f'{name}: pose is not finite (position {position.tolist()}, '
+                         f'orientation {quaternion.tolist()})')
+    return RigidTransform.from_pose(position, quaternion, name=name)
+
+
+def path_to_arrays(path):
+    """nav_msgs/Path -> (stamps_ns (N,) int, positions (N, 3) m, quaternions (N, 4) x, y, z, w)."""
+    stamps = np.array([stamp_to_ns(ps.header.stamp) for ps in path.poses], dtype=np.int64)
+    positions = np.array([point_to_array(ps.pose.position) for ps in path.poses]).reshape(-1, 3)
+    quaternions = np.array([quaternion_to_array(ps.pose.orientation) for ps in path.poses]).reshape(-1, 4)
+    return stamps, positions, quaternions
+
+
+def ellipsoids(covs, n_sigma=N_SIGMA):
+    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
+
+    Returns (diameters (N, 3) m, quaternions (N, 4) x, y, z, w): the principal
+    axes are the eigenvectors, each full axis 2 * n_sigma * sqrt(eigenvalue)
+    long, ready for a SPHERE marker's ``scale`` and ``pose.orientation``.  Each
+    eigenvector matrix is made a proper rotation (det +1) by flipping its last
+    axis when needed; that does not change the ellipsoid.
+    """
+    covs = np.asarray(covs, dtype=float)
+    if covs.ndim != 3 or covs.shape[1:] != (3, 3) or not np.all(np.isfinite(covs)):
+        raise MessageError(f'uncertainty: expected finite (N, 3, 3) position covariances, got shape {covs.shape}')
+    eigval, eigvec = np.linalg.eigh(0.5 * (covs + np.swapaxes(covs, 1, 2)))
+    worst = eigval[:, 0].min(initial=0.0)
+    if worst < -1e-12 * max(1.0, eigval.max(initial=0.0)):
+        raise MessageError(f'uncertainty: a covariance has a negative eigenvalue {worst:.3g}')
+    eigvec[np.linalg.det(eigvec) < 0, :, 2] *= -1.0
+    quats = np.array([matrix_to_quat(v) for v in eigvec]).reshape(-1, 4)
+    return 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None)), quats

@@ -1,0 +1,298 @@
+"""ROS 2 bags (sqlite3 and mcap) <-> demonstrations, with ``rosbags`` only: no rclpy, no ROS message packages.
+
+Reading (the learner): one demo per bag.  The gripper trajectory comes from
+one topic (geometry_msgs/PoseStamped or TransformStamped), each task frame's
+pose from its own PoseStamped topic.  Times are the messages' header stamps,
+relative to the first gripper stamp, in seconds.
+
+Motion start: the first gripper sample further than ``motion_threshold``
+metres from the first gripper pose.  The pose of an object in a demo is the
+robust average of its messages stamped before that instant (the object may be
+carried afterwards): the coordinate-wise median position, and the normalised
+coordinate-wise median of the quaternions after putting them all in the
+hemisphere of their mean (so one outlier cannot drag either).
+
+Writing (tests, sample data): :func:`demo_bag_messages` turns a
+:class:`~tp_promp_ros.core.demos.Demo` into the messages of a recorded demo,
+:func:`scene_stream_messages` a sequence of object scenes into a recorded
+object-pose stream, and :func:`write_bag` stores messages in either storage.
+"""
+
+import sqlite3
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, get_typestore
+
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.errors import FrameError, TPProMPError
+from tp_promp_ros.core.frames import RigidTransform, quat_multiply
+
+from .arrays import pose_to_arrays, stamp_to_ns
+
+TYPESTORE = get_typestore(Stores.ROS2_KILTED)
+POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
+TRANSFORM_STAMPED = 'geometry_msgs/msg/TransformStamped'
+GRIPPER_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+#: Default first stamp of written bags (2023-11-14), nanoseconds since the epoch.
+START_NS = 1_700_000_000 * 1_000_000_000
+#: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk, bad CDR).
+_UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError, AssertionError)
+
+
+class BagError(TPProMPError):
+    """A bag cannot give a demo; the message names the bag and the reason."""
+
+    def __init__(self, bag, problem):
+        self.bag = bag
+        super().__init__(f'bag {bag!r}: {problem}')
+
+
+def default_pose_topic(frame):
+    """The pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
+    return f'/{frame}/pose'
+
+
+def find_bags(path):
+    """The bags under ``path``: ``[path]`` if it is a bag, else its non-hidden subdirectories, sorted.
+
+    A subdirectory that is not a valid bag is still returned, so reading it
+    reports the problem under its name instead of silently ignoring it.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(str(path), 'bag path is not a directory (expected a bag or a directory of bags)')
+    if (path / 'metadata.yaml').is_file():
+        return [path]
+    return sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.'))
+
+
+# -- reading -------------------------------------------------------------------------------------
+def _read_poses(path, gripper_topic, object_topics):
+    """Decode the bag: (gripper rows, {frame: object rows}); a row is (stamp_ns, frame_id, position, quaternion)."""
+    name = Path(path).name
+    with Reader(path) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        wanted = [gripper_topic, *object_topics.values()]
+        missing = [t for t in wanted if t not in conns]
+        if missing:
+            raise BagError(name, f'missing topic(s) {missing}; the bag has {sorted(conns)}')
+        if conns[gripper_topic].msgtype not in GRIPPER_TYPES:
+            raise BagError(name, f'gripper topic {gripper_topic!r} has type {conns[gripper_topic].msgtype}, '
+                                 f'expected one of {list(GRIPPER_TYPES)}')
+        for frame, topic in object_topics.items():
+            if conns[topic].msgtype != POSE_STAMPED:
+                raise BagError(name, f'{frame} topic {topic!r} has type {conns[topic].msgtype}, expected {POSE_STAMPED}')
+        frame_of_topic = {t: f for f, t in object_topics.items()}
+        gripper, objects = [], {f: [] for f in object_topics}
+        for conn, _, raw in reader.messages(connections=[conns[t] for t in wanted]):
+            msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+            row = (stamp_to_ns(msg.header.stamp), msg.header.frame_id, *pose_to_arrays(msg))
+            if conn.topic == gripper_topic:
+                gripper.append(row)
+            if conn.topic in frame_of_topic:
+                objects[frame_of_topic[conn.topic]].append(row)
+    return gripper, objects
+
+
+def _align_hemisphere(quaternions, reference):
+    q = np.asarray(quaternions, dtype=float)
+    return np.where((q @ reference)[:, None] < 0, -q, q)
+
+
+def mean_quaternion(quaternions):
+    """Markley's average of unit quaternions (x, y, z, w): sign-agnostic, the principal eigenvector of sum q q^T."""
+    q = np.asarray(quaternions, dtype=float)
+    _, vecs = np.linalg.eigh(q.T @ q)
+    mean = vecs[:, -1]
+    return mean if mean[3] >= 0 else -mean
+
+
+def robust_pose(positions, quaternions):
+    """Robust average pose of repeated measurements: median position (m), median quaternion (x, y, z, w)."""
+    positions = np.asarray(positions, dtype=float)
+    q = _align_hemisphere(quaternions, mean_quaternion(quaternions))
+    q_med = np.median(q, axis=0)
+    return np.median(positions, axis=0), q_med / np.linalg.norm(q_med)
+
+
+def motion_start_ns(stamps_ns, positions, threshold):
+    """Stamp of the first sample further than ``threshold`` metres from the first one, or None."""
+    moved = np.linalg.norm(np.asarray(positions) - positions[0], axis=1) > threshold
+    return int(stamps_ns[int(np.argmax(moved))]) if moved.any() else None
+
+
+def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
+    """One demo from one bag, named after the bag directory.
+
+    path:             a bag directory (metadata.yaml + sqlite3 or mcap file).
+    gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
+    object_topics:    frame name -> PoseStamped topic of that object.
+    motion_threshold: metres of gripper displacement that mark the motion start.
+    orientation:      states (T, 7) position + quaternion (x, y, z, w), made
+                      sign-continuous; else (T, 3) positions.
+
+    Raises :class:`BagError` (unreadable bag, missing topic, wrong type, NaN,
+    mixed frame ids, no object pose before the motion) or
+    :class:`~tp_promp_ros.core.errors.DemoError` (too short, non-increasing
+    stamps), both naming the bag.
+    """
+    name = Path(path).name
+    try:
+        gripper, objects = _read_poses(Path(path), gripper_topic, object_topics)
+    except BagError:
+        raise
+    except FileNotFoundError as exc:
+        raise BagError(name, f'not a bag: {exc}') from None
+    except _UNREADABLE as exc:
+        raise BagError(name, f'unreadable bag ({type(exc).__name__}: {exc})') from None
+    if not gripper:
+        raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
+    stamps = np.array([r[0] for r in gripper], dtype=np.int64)
+    positions = np.array([r[2] for r in gripper])
+    quats = np.array([r[3] for r in gripper])
+    bad = ~np.all(np.isfinite(np.hstack([positions, quats])), axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
+                             f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
+    if orientation:
+        signs = np.where(np.einsum('ij,ij->i', quats[1:], quats[:-1]) < 0, -1.0, 1.0)
+        quats = quats * np.concatenate([[1.0], np.cumprod(signs)])[:, None]
+    demo = Demo((stamps - stamps[0]) / 1e9, np.hstack([positions, quats]) if orientation else positions, {}, name)
+    world = gripper[0][1]
+    start = motion_start_ns(stamps, positions, motion_threshold)
+    if start is None:
+        raise BagError(name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
+                             f'from its first pose')
+    frames = {}
+    for frame, rows in objects.items():
+        topic = object_topics[frame]
+        before = [r for r in rows if r[0] < start]
+        if not before:
+            raise BagError(name, f'no {frame} pose on {topic!r} before the motion starts '
+                                 f'(t = {(start - stamps[0]) / 1e9:.3f} s)')
+        other = sorted({r[1] for r in before} - {world})
+        if other:
+            raise BagError(name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
+        p = np.array([r[2] for r in before])
+        q = np.array([r[3] for r in before])
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+            raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
+        try:
+            frames[frame] = RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
+        except FrameError as exc:
+            raise BagError(name, str(exc)) from None
+    return replace(demo, frames=frames)
+
+
+# -- writing -------------------------------------------------------------------------------------
+def _time(t_ns):
+    return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=int(t_ns) // 1_000_000_000,
+                                                          nanosec=int(t_ns) % 1_000_000_000)
+
+
+def pose_stamped(t_ns, frame_id, position, quaternion):
+    """A rosbags geometry_msgs/PoseStamped (position m, quaternion x, y, z, w) stamped ``t_ns``."""
+    T = TYPESTORE.types
+    (px, py, pz), (qx, qy, qz, qw) = (float(v) for v in position), (float(v) for v in quaternion)
+    return T[POSE_STAMPED](
+        header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id),
+        pose=T['geometry_msgs/msg/Pose'](position=T['geometry_msgs/msg/Point'](x=px, y=py, z=pz),
+                                         orientation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
+
+
+def transform_stamped(t_ns, frame_id, child_frame_id, position, quaternion):
+    """A rosbags geometry_msgs/TransformStamped (translation m, rotation x, y, z, w) stamped ``t_ns``."""
+    T = TYPESTORE.types
+    (px, py, pz), (qx, qy, qz, qw) = (float(v) for v in position), (float(v) for v in quaternion)
+    return T[TRANSFORM_STAMPED](
+        header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id), child_frame_id=child_frame_id,
+        transform=T['geometry_msgs/msg/Transform'](translation=T['geometry_msgs/msg/Vector3'](x=px, y=py, z=pz),
+                                                   rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
+
+
+def write_bag(path, messages, storage='mcap'):
+    """Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
+
+    The bag receive time of each message is ``t_ns``.  rosbags refuses to
+    overwrite an existing directory.
+    """
+    if storage not in STORAGES:
+        raise ValueError(f'storage must be one of {sorted(STORAGES)}, got {storage!r}')
+    messages = sorted(messages, key=lambda m: m[2])
+    with Writer(Path(path), version=9, storage_plugin=STORAGES[storage]) as writer:
+        conns = {}
+        for topic, msgtype, _, _ in messages:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+        for topic, msgtype, t_ns, msg in messages:
+            writer.write(conns[topic], int(t_ns), bytes(TYPESTORE.serialize_cdr(msg, msgtype)))
+
+
+def _ns(t_s):
+    return int(round(t_s * 1e9))
+
+
+def _noisy(pose, position_std, angle_std, rng):
+    """(position, quaternion) of ``pose`` disturbed by gaussian noise: metres per axis, radians of rotation."""
+    if not (position_std or angle_std):
+        return pose.b, pose.quaternion
+    axis_angle = rng.normal(0.0, angle_std, 3)
+    angle = np.linalg.norm(axis_angle)
+    half = 0.5 * angle
+    dq = np.array([*(np.sin(half) * axis_angle / angle if angle > 0 else np.zeros(3)), np.cos(half)])
+    return pose.b + rng.normal(0.0, position_std, 3), quat_multiply(pose.quaternion, dq)
+
+
+def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, frame_id='world',
+                      gripper_msgtype=POSE_STAMPED, object_rate_hz=10.0, pre_roll=0.5, start_ns=START_NS,
+                      object_noise=(0.0, 0.0), seed=0):
+    """The messages a recording of ``demo`` holds, for :func:`write_bag`.
+
+    The gripper is published at the demo's own sample times from ``start_ns``
+    (orientation from 7-D states, else identity); each object's pose at
+    ``object_rate_hz`` from ``pre_roll`` seconds before the first gripper
+    sample to the last one, with gaussian ``object_noise`` = (position std m,
+    rotation std rad) drawn from ``seed``.
+    """
+    if gripper_msgtype not in GRIPPER_TYPES:
+        raise ValueError(f'gripper_msgtype must be one of {list(GRIPPER_TYPES)}, got {gripper_msgtype!r}')
+    object_topics = object_topics or {f: default_pose_topic(f) for f in demo.frames}
+    rng = np.random.default_rng(seed)
+    times = demo.times - demo.times[0]
+    out = []
+    for t, state in zip(times, demo.states):
+        t_ns = start_ns + _ns(t)
+        q = state[3:] if demo.dim == 7 else (0.0, 0.0, 0.0, 1.0)
+        msg = (pose_stamped(t_ns, frame_id, state[:3], q) if gripper_msgtype == POSE_STAMPED
+               else transform_stamped(t_ns, frame_id, 'gripper', state[:3], q))
+        out.append((gripper_topic, gripper_msgtype, t_ns, msg))
+    n_obj = int(np.floor((pre_roll + times[-1]) * object_rate_hz)) + 1
+    for frame, topic in object_topics.items():
+        for k in range(n_obj):
+            t_ns = start_ns - _ns(pre_roll) + _ns(k / object_rate_hz)
+            position, quaternion = _noisy(demo.frames[frame], *object_noise, rng)
+            out.append((topic, POSE_STAMPED, t_ns, pose_stamped(t_ns, frame_id, position, quaternion)))
+    return out
+
+
+def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1.0, start_ns=START_NS):
+    """A recorded stream of object poses: each scene (frame -> RigidTransform) held ``hold`` seconds.
+
+    Every tick (``rate_hz``) publishes every frame of the current scene, in
+    the order of ``topics`` (frame -> topic), all stamped with the tick time.
+    """
+    ticks = int(round(hold * rate_hz))
+    out = []
+    for s, scene in enumerate(scenes):
+        for k in range(ticks):
+            t_ns = start_ns + _ns((s * ticks + k) / rate_hz)
+            for i, (frame, topic) in enumerate(topics.items()):
+                pose = scene[frame]
+                out.append((topic, POSE_STAMPED, t_ns + i, pose_stamped(t_ns, frame_id, pose.b, pose.quaternion)))
+    return out

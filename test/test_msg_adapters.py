@@ -1,0 +1,335 @@
+"""msg_adapters: ROS messages <-> numpy, prediction -> Path / PoseArray / MarkerArray, bags <-> demos."""
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Path
+from visualization_msgs.msg import Marker
+
+from msg_adapters.arrays import (MessageError, ellipsoids, path_to_arrays, pose_to_arrays, pose_to_transform,
+                                 stamp_to_ns)
+from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, TYPESTORE, BagError, demo_bag_messages,
+                               find_bags, mean_quaternion, pose_stamped, read_demo_bag, robust_pose,
+                               scene_stream_messages, transform_stamped, write_bag)
+from msg_adapters.ros import (MODE_COLOURS, path_msg, pose_array_msg, pose_stamped_msg, time_msg,
+                              transform_pose_msg, transform_stamped_msg, uncertainty_markers, via_points_from_path)
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.errors import DemoError, FrameError
+from tp_promp_ros.core.frames import RigidTransform, quat_to_matrix
+from tp_promp_ros.core.synthetic import pick_and_place
+from tp_promp_ros.nodes.launch import child_env
+
+TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
+GRIPPER = '/gripper/pose'
+
+
+def random_transform(rng, name='frame'):
+    q = rng.normal(size=4)
+    return RigidTransform.from_pose(rng.uniform(-1, 1, 3), q / np.linalg.norm(q), name=name)
+
+
+def random_rotation(rng):
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return Q * np.sign(np.linalg.det(Q))
+
+
+@pytest.fixture(scope='module')
+def demos():
+    return pick_and_place(3, seed=11)
+
+
+# -- poses ---------------------------------------------------------------------------------------
+def test_pose_messages_round_trip_rigid_transforms():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        T = random_transform(rng)
+        for msg in (transform_pose_msg(T), pose_stamped_msg(T.b, T.quaternion, 'world', 5),
+                    transform_stamped_msg(T, 'world', 'obj', 5)):
+            back = pose_to_transform(msg)
+            assert np.allclose(back.A, T.A, atol=1e-12) and np.allclose(back.b, T.b, atol=1e-15)
+        position, quaternion = pose_to_arrays(transform_stamped_msg(T, 'world', 'obj', 5))
+        assert np.array_equal(position, T.b) and np.allclose(quaternion, T.quaternion)
+
+
+def test_rosbags_messages_read_like_rclpy_messages():
+    T = RigidTransform.from_pose([0.1, -0.2, 0.3], [0.0, 0.0, np.sin(0.4), np.cos(0.4)])
+    for rb, rc in ((pose_stamped(7, 'world', T.b, T.quaternion), pose_stamped_msg(T.b, T.quaternion, 'world', 7)),
+                   (transform_stamped(7, 'world', 'g', T.b, T.quaternion), transform_stamped_msg(T, 'world', 'g', 7))):
+        (p1, q1), (p2, q2) = pose_to_arrays(rb), pose_to_arrays(rc)
+        assert np.array_equal(p1, p2) and np.array_equal(q1, q2)
+        assert stamp_to_ns(rb.header.stamp) == stamp_to_ns(rc.header.stamp) == 7
+
+
+def test_time_messages_keep_nanoseconds():
+    t = 1_700_000_123_456_789_012
+    assert stamp_to_ns(time_msg(t)) == t
+
+
+def test_bad_poses_raise_frame_errors_naming_the_frame():
+    nan = pose_stamped_msg([np.nan, 0, 0], [0, 0, 0, 1], 'world', 0)
+    with pytest.raises(FrameError, match=r'object_a: pose is not finite'):
+        pose_to_transform(nan, 'object_a')
+    with pytest.raises(FrameError, match=r'object_b orientation: norm 2 is not 1'):
+        pose_to_transform(pose_stamped_msg([0, 0, 0], [0, 0, 0, 2], 'world', 0), 'object_b')
+    with pytest.raises(MessageError, match='is not a Pose'):
+        pose_to_arrays(Path())
+
+
+# -- predictions ---------------------------------------------------------------------------------
+def test_path_stamps_each_pose_at_start_plus_phase_times_duration():
+    rng = np.random.default_rng(1)
+    mean = rng.normal(size=(7, 3))
+    phases = np.linspace(0, 1, 7)
+    start = START_NS + 123
+    path = path_msg(mean, phases, 2.5, start, 'map', (0.0, 0.0, np.sin(0.1), np.cos(0.1)))
+    stamps, positions, quats = path_to_arrays(path)
+    assert path.header.frame_id == 'map' and stamp_to_ns(path.header.stamp) == start
+    assert [ps.header.frame_id for ps in path.poses] == ['map'] * 7
+    assert stamps.tolist() == (start + np.rint(phases * 2.5e9).astype(np.int64)).tolist()
+    assert stamps[-1] - stamps[0] == 2_500_000_000
+    assert np.array_equal(positions, mean)
+    assert np.allclose(quats, [0.0, 0.0, np.sin(0.1), np.cos(0.1)])
+    arr = pose_array_msg(mean, start, 'map')
+    assert len(arr.poses) == 7 and arr.header.frame_id == 'map'
+    assert np.array_equal([[p.position.x, p.position.y, p.position.z] for p in arr.poses], mean)
+    assert [p.orientation.w for p in arr.poses] == [1.0] * 7
+
+
+def test_path_takes_orientation_from_a_7d_prediction_normalised():
+    mean = np.zeros((3, 7))
+    mean[:, 3:] = [[0, 0, 0, 2.0], [0, 0, 1.0, 1.0], [1.0, 0, 0, 0]]
+    _, _, quats = path_to_arrays(path_msg(mean, [0, 0.5, 1], 1.0, 0, 'w', fixed_orientation=(0, 1, 0, 0)))
+    assert np.allclose(quats, [[0, 0, 0, 1], [0, 0, np.sqrt(0.5), np.sqrt(0.5)], [1, 0, 0, 0]])
+
+
+def test_fixed_orientation_must_be_a_unit_quaternion():
+    with pytest.raises(MessageError, match=r'fixed orientation: expected a unit quaternion'):
+        path_msg(np.zeros((2, 3)), [0, 1], 1.0, 0, 'w', fixed_orientation=(0, 0, 0, 0.5))
+
+
+def test_ellipsoids_have_two_sigma_axes_along_the_eigenvectors():
+    rng = np.random.default_rng(2)
+    stds = np.array([[0.01, 0.02, 0.05], [0.003, 0.003, 0.03], [0.04, 0.01, 0.02]])
+    rots = [random_rotation(rng) for _ in stds]
+    covs = np.stack([R @ np.diag(s ** 2) @ R.T for R, s in zip(rots, stds)])
+    diameters, quats = ellipsoids(covs)
+    for cov, d, q, s in zip(covs, diameters, quats, stds):
+        assert np.allclose(np.sort(d), np.sort(4.0 * s))            # full axis = 2 x 2 sigma
+        R = quat_to_matrix(q)
+        assert np.isclose(np.linalg.det(R), 1.0)                     # proper rotation
+        assert np.allclose(R @ np.diag((d / 4.0) ** 2) @ R.T, cov, atol=1e-12)
+
+
+def test_ellipsoids_reject_bad_covariances():
+    with pytest.raises(MessageError, match='negative eigenvalue'):
+        ellipsoids(np.diag([1e-4, 1e-4, -1e-4])[None])
+    with pytest.raises(MessageError, match=r'finite \(N, 3, 3\)'):
+        ellipsoids(np.full((1, 3, 3), np.nan))
+
+
+def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
+    rng = np.random.default_rng(3)
+    modes = []
+    for _ in range(2):
+        R = random_rotation(rng)
+        cov = np.zeros((20, 7, 7))
+        cov[:] = np.eye(7) * 1e-6
+        cov[:, :3, :3] = R @ np.diag([1e-4, 4e-4, 9e-4]) @ R.T
+        modes.append((rng.normal(size=(20, 7)), cov))
+    msg = uncertainty_markers(modes, START_NS, 'world', n_ellipsoids=5)
+    first, rest = msg.markers[0], msg.markers[1:]
+    assert first.action == Marker.DELETEALL
+    assert len(rest) == 10 and [m.id for m in rest] == list(range(10))
+    assert {m.type for m in rest} == {Marker.SPHERE} and {m.header.frame_id for m in rest} == {'world'}
+    for mode, markers in enumerate((rest[:5], rest[5:])):
+        mean, cov = modes[mode]
+        assert {(m.color.r, m.color.g, m.color.b) for m in markers} == {MODE_COLOURS[mode]}
+        picks = [0, 5, 10, 14, 19]
+        assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in markers],
+                           mean[picks, :3])
+        m = markers[2]
+        R = quat_to_matrix([m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w])
+        d = np.array([m.scale.x, m.scale.y, m.scale.z])
+        assert np.allclose(R @ np.diag((d / 4) ** 2) @ R.T, cov[10, :3, :3], atol=1e-12)
+
+
+# -- via-points ----------------------------------------------------------------------------------
+def _via_path(points, frame='world', pose_frame=''):
+    path = Path()
+    path.header.frame_id = frame
+    for t, p in points:
+        ps = pose_stamped_msg(p, (0, 0, 0, 1), pose_frame, int(t * 1e9))
+        path.poses.append(ps)
+    return path
+
+
+def test_via_points_from_a_path_use_stamps_as_time_from_start():
+    vias = via_points_from_path(_via_path([(0.0, [1, 2, 3]), (1.5, [4, 5, 6]), (3.0, [7, 8, 9])]), 'world', 3.0, 0.02)
+    assert [v.phase for v in vias] == [0.0, 0.5, 1.0]
+    assert np.array_equal(vias[1].position, [4, 5, 6]) and {v.std for v in vias} == {0.02}
+    assert via_points_from_path(Path(), 'world', 3.0, 0.02) == []
+
+
+def test_via_points_errors_name_the_pose_and_the_problem():
+    with pytest.raises(MessageError, match=r"via-point 0: frame_id 'camera', expected .* 'world'"):
+        via_points_from_path(_via_path([(0.0, [0, 0, 0]), (1.0, [0, 0, 0])], pose_frame='camera'), 'world', 3, 0.01)
+    with pytest.raises(MessageError, match=r"via-point 0: frame_id 'map', expected .* 'world'"):
+        via_points_from_path(_via_path([(1.0, [0, 0, 0])], frame='map'), 'world', 3, 0.01)
+    with pytest.raises(MessageError, match=r'via-point 0: time 3.5 s lies outside the trajectory \[0, 3\] s'):
+        via_points_from_path(_via_path([(3.5, [0, 0, 0])]), 'world', 3.0, 0.01)
+    with pytest.raises(MessageError, match='via-point 0: position is not finite'):
+        via_points_from_path(_via_path([(1.0, [np.nan, 0, 0])]), 'world', 3.0, 0.01)
+
+
+# -- bags ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize('storage, gripper_type', [('mcap', POSE_STAMPED), ('sqlite3', TRANSFORM_STAMPED)])
+def test_demo_bag_round_trip(tmp_path, demos, storage, gripper_type):
+    demo = demos[0]
+    write_bag(tmp_path / 'bag', demo_bag_messages(demo, GRIPPER, TOPICS, gripper_msgtype=gripper_type), storage)
+    back = read_demo_bag(tmp_path / 'bag', GRIPPER, TOPICS)
+    assert back.name == 'bag' and list(back.frames) == ['object_a', 'object_b']
+    assert np.abs(back.times - demo.times).max() < 1e-9
+    assert np.array_equal(back.states, demo.states)
+    for f in TOPICS:
+        assert np.allclose(back.frames[f].A, demo.frames[f].A, atol=1e-12)
+        assert np.array_equal(back.frames[f].b, demo.frames[f].b)
+
+
+def test_object_pose_is_a_robust_average_of_the_messages_before_the_motion(tmp_path, demos):
+    demo = demos[1]
+    msgs = demo_bag_messages(demo, GRIPPER, TOPICS, object_noise=(0.001, np.deg2rad(0.5)), seed=4)
+    # One wild outlier before the motion, and object_a carried away after it starts.
+    t_outlier = START_NS - 200_000_000
+    msgs.append(('/object_a/pose', POSE_STAMPED, t_outlier, pose_stamped(t_outlier, 'world', [5, 5, 5], [1, 0, 0, 0])))
+    for k in range(10):
+        t = START_NS + 2_000_000_000 + k
+        msgs.append(('/object_a/pose', POSE_STAMPED, t, pose_stamped(t, 'world', [0, 0, 1], [0, 0, 0, 1])))
+    write_bag(tmp_path / 'noisy', msgs)
+    back = read_demo_bag(tmp_path / 'noisy', GRIPPER, TOPICS)
+    for f in TOPICS:
+        true = demo.frames[f]
+        assert np.linalg.norm(back.frames[f].b - true.b) < 0.002
+        angle = np.arccos(np.clip((np.trace(true.A.T @ back.frames[f].A) - 1) / 2, -1, 1))
+        assert angle < np.deg2rad(1.0)
+
+
+def test_robust_pose_ignores_quaternion_sign_and_outliers():
+    q = np.array([0.0, 0.0, np.sin(0.3), np.cos(0.3)])
+    quats = np.array([q, -q, q, -q, [1.0, 0, 0, 0]])
+    positions = np.array([[1, 2, 3]] * 4 + [[100, 100, 100]], dtype=float)
+    p, qm = robust_pose(positions, quats)
+    assert np.array_equal(p, [1, 2, 3]) and np.allclose(qm, q)
+    assert np.allclose(mean_quaternion([q, -q]), q)
+
+
+def test_orientation_states_are_7d_and_sign_continuous(tmp_path):
+    t = np.linspace(0, 2, 30)
+    angle = np.linspace(0, 1.0, 30)
+    quats = np.column_stack([np.zeros(30), np.zeros(30), np.sin(angle / 2), np.cos(angle / 2)])
+    quats[::2] *= -1                                          # same rotations, alternating sign
+    states = np.hstack([np.column_stack([t * 0.1, np.zeros(30), np.zeros(30)]), quats])
+    demo = Demo(t, states, {'object_a': RigidTransform()}, 'rot')
+    write_bag(tmp_path / 'rot', demo_bag_messages(demo, GRIPPER, {'object_a': '/object_a/pose'}))
+    back = read_demo_bag(tmp_path / 'rot', GRIPPER, {'object_a': '/object_a/pose'}, orientation=True)
+    assert back.states.shape == (30, 7)
+    assert np.all(np.einsum('ij,ij->i', back.states[1:, 3:], back.states[:-1, 3:]) > 0)
+    assert np.allclose(np.abs(back.states[:, 3:]), np.abs(quats))
+    assert read_demo_bag(tmp_path / 'rot', GRIPPER, {'object_a': '/object_a/pose'}).states.shape == (30, 3)
+
+
+def _write(tmp_path, name, messages, storage='mcap'):
+    write_bag(tmp_path / name, messages, storage)
+    return tmp_path / name
+
+
+def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
+    demo = demos[2]
+    good = demo_bag_messages(demo, GRIPPER, TOPICS)
+    cases = {
+        'no_object_b': ([m for m in good if m[0] != '/object_b/pose'],
+                        BagError, r"bag 'no_object_b': missing topic\(s\) \['/object_b/pose'\]"),
+        'nan_gripper': ([m if not (m[0] == GRIPPER and m[2] == START_NS + 100_000_000) else
+                         (m[0], m[1], m[2], pose_stamped(m[2], 'world', [np.nan, 0, 0], [0, 0, 0, 1])) for m in good],
+                        BagError, r"bag 'nan_gripper': gripper pose on '/gripper/pose' is not finite at sample 3"),
+        'nan_object': ([m if not (m[0] == '/object_a/pose' and m[2] == START_NS) else
+                        (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, np.nan])) for m in good],
+                       BagError, r"bag 'nan_object': object_a pose on '/object_a/pose' is not finite"),
+        'short': ([m for m in good if m[0] != GRIPPER or m[2] < START_NS + 100_000_000],
+                  DemoError, r"demo 'short', field 'times': 3 samples, need at least 5"),
+        'late_objects': ([m for m in good if m[0] == GRIPPER or m[2] > START_NS + 2_000_000_000],
+                         BagError, r"bag 'late_objects': no object_a pose on '/object_a/pose' before the motion"),
+        'other_frame': ([m if m[0] != '/object_b/pose' else
+                         (m[0], m[1], m[2], pose_stamped(m[2], 'camera', demo.frames['object_b'].b, [0, 0, 0, 1]))
+                         for m in good],
+                        BagError, r"bag 'other_frame': object_b poses .* in frame\(s\) \['camera'\], the gripper in "
+                                  r"'world'"),
+        'still': ([m if m[0] != GRIPPER else (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 1]))
+                   for m in good], BagError, r"bag 'still': the gripper never moves more than motion_threshold"),
+        'wrong_type': ([m for m in good if m[0] != '/object_a/pose'] +
+                       [('/object_a/pose', 'std_msgs/msg/String', START_NS,
+                         TYPESTORE.types['std_msgs/msg/String'](data='x'))],
+                       BagError, r"bag 'wrong_type': object_a topic '/object_a/pose' has type std_msgs/msg/String"),
+    }
+    for name, (messages, error, pattern) in cases.items():
+        with pytest.raises(error, match=pattern):
+            read_demo_bag(_write(tmp_path, name, messages), GRIPPER, TOPICS)
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_damaged_bags_are_reported_as_unreadable(tmp_path, demos, storage):
+    bag = _write(tmp_path, f'damaged_{storage}', demo_bag_messages(demos[0], GRIPPER, TOPICS), storage)
+    data = next(p for p in bag.iterdir() if p.name != 'metadata.yaml')
+    data.write_bytes(data.read_bytes()[:200] + b'\0garbage' * 50)
+    with pytest.raises(BagError, match=rf"bag 'damaged_{storage}': unreadable bag \("):
+        read_demo_bag(bag, GRIPPER, TOPICS)
+    (tmp_path / 'empty_dir').mkdir()
+    with pytest.raises(BagError, match=r"bag 'empty_dir': not a bag: .*metadata"):
+        read_demo_bag(tmp_path / 'empty_dir', GRIPPER, TOPICS)
+
+
+def test_find_bags_takes_one_bag_or_every_subdirectory(tmp_path, demos):
+    for d in demos:
+        _write(tmp_path / 'set', d.name, demo_bag_messages(d, GRIPPER, TOPICS))
+    (tmp_path / 'set' / '.hidden').mkdir()
+    (tmp_path / 'set' / 'notes.txt').write_text('x')
+    assert [p.name for p in find_bags(tmp_path / 'set')] == ['demo_0', 'demo_1', 'demo_2']
+    assert find_bags(tmp_path / 'set' / 'demo_1') == [tmp_path / 'set' / 'demo_1']
+    with pytest.raises(BagError, match='not a directory'):
+        find_bags(tmp_path / 'missing')
+
+
+def test_scene_stream_publishes_every_frame_each_tick_in_topic_order():
+    a, b = RigidTransform(b=[1, 0, 0]), RigidTransform(b=[0, 1, 0])
+    msgs = scene_stream_messages([{'object_a': a, 'object_b': b}, {'object_a': b, 'object_b': b}], TOPICS,
+                                 rate_hz=10.0, hold=0.3)
+    assert [m[0] for m in msgs] == ['/object_a/pose', '/object_b/pose'] * 6
+    stamps = [stamp_to_ns(m[3].header.stamp) for m in msgs]
+    assert stamps[::2] == [START_NS + k * 100_000_000 for k in range(6)] and stamps[::2] == stamps[1::2]
+    assert [m[3].pose.position.x for m in msgs[::2]] == [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+
+
+def test_bag_reading_and_training_work_without_rclpy(tmp_path, demos):
+    """The learner's bag path in a process where importing rclpy or any ROS message package fails."""
+    for d in demos:
+        _write(tmp_path / 'bags', d.name, demo_bag_messages(d, GRIPPER, TOPICS))
+    code = textwrap.dedent(f'''
+        import sys
+        BLOCKED = ('rclpy', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'visualization_msgs', 'builtin_interfaces')
+        class Block:
+            def find_spec(self, name, path=None, target=None):
+                if name.split('.')[0] in BLOCKED:
+                    raise ImportError('blocked: ' + name)
+        sys.meta_path.insert(0, Block())
+        from tp_promp_ros.nodes.training import TrainingConfig, train
+        report = train(TrainingConfig({str(tmp_path / 'bags')!r}, {str(tmp_path / 'model.npz')!r}, n_rbf=6))
+        loaded = [m for m in sys.modules if m.split('.')[0] in BLOCKED]
+        print('DEMOS', list(report.demos), 'LOADED', loaded)
+    ''')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60, env=child_env())
+    assert out.returncode == 0, out.stderr
+    assert "DEMOS ['demo_0', 'demo_1', 'demo_2'] LOADED []" in out.stdout
+    assert (tmp_path / 'model.npz').is_file()
+
