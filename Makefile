@@ -7,6 +7,9 @@ STAMP := $(VENV)/.tp_promp_ros-installed
 # Keep every test run's DDS traffic on this host and its logs in the tree.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_LOG_DIR ?= $(CURDIR)/.ros_log
+# The core's matrices are small: one BLAS thread per process avoids the stalls
+# multithreaded OpenBLAS shows when processes share the cores (tests, nodes).
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: setup demo test bench
 setup: $(STAMP)
