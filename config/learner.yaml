@@ -1,0 +1,26 @@
+# learner_node parameters (ROS 2 --params-file format).  Units: metres, seconds.
+#   ros2 run tp_promp_ros learner_node --ros-args --params-file config/learner.yaml -p bag_path:=/my/bags
+learner_node:
+  ros__parameters:
+    # A bag, or a directory of bags (one demonstration per bag; sqlite3 or mcap).
+    bag_path: ''
+    # Model file written atomically after each successful training, announced on ~/model.
+    model_path: tp_promp_model.npz
+    # Gripper pose: geometry_msgs/PoseStamped or TransformStamped.
+    gripper_topic: /gripper/pose
+    # Task frames in model order, and the geometry_msgs/PoseStamped topic of each.
+    frames: [object_a, object_b]
+    object_topics:
+      object_a: /object_a/pose
+      object_b: /object_b/pose
+    # The motion starts when the gripper is this far (m) from its first pose; each object's
+    # pose is the robust average (median) of its messages before that.
+    motion_threshold: 0.01
+    # Basis: Gaussian RBFs (width in phase units, 0.0 = centre spacing) plus polynomial terms.
+    n_rbf: 21
+    rbf_width: 0.0
+    poly_order: 3
+    # 'em' (EM with a MAP prior) or 'ridge' (per-demo least squares).
+    learner: em
+    # true: learn position + orientation quaternion (7-D); false: position only.
+    orientation: false

@@ -1,0 +1,149 @@
+"""learner_node as a real process: bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags."""
+
+import numpy as np
+import pytest
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from msg_adapters.bags import POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_bag_messages, pose_stamped, write_bag
+from tp_promp_ros.core.basis import Basis
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.synthetic import pick_and_place, pick_and_place_scene
+from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.nodes.client import Collector, call
+from tp_promp_ros.nodes.common import LATCHED
+from tp_promp_ros.nodes.training import TrainingConfig, TrainingError, train
+
+GRIPPER = '/gripper/pose'
+TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
+N_RBF = 8
+PHASES = np.linspace(0, 1, 30)
+
+
+@pytest.fixture(scope='module')
+def demos():
+    return pick_and_place(6, seed=21)
+
+
+def write_demos(folder, demos, start=0):
+    """Bags alternating mcap + PoseStamped gripper and sqlite3 + TransformStamped gripper."""
+    for i, demo in enumerate(demos, start):
+        kind, storage = (POSE_STAMPED, 'mcap') if i % 2 == 0 else (TRANSFORM_STAMPED, 'sqlite3')
+        write_bag(folder / f'bag_{i}', demo_bag_messages(demo, GRIPPER, TOPICS, gripper_msgtype=kind), storage)
+
+
+def write_bad_bags(folder, demo):
+    good = demo_bag_messages(demo, GRIPPER, TOPICS)
+    write_bag(folder / 'bad_missing_topic', [m for m in good if m[0] != '/object_b/pose'])
+    nan = [m if m[0] != GRIPPER or m[2] != START_NS else
+           (m[0], m[1], m[2], pose_stamped(m[2], 'world', [np.nan] * 3, [0, 0, 0, 1])) for m in good]
+    write_bag(folder / 'bad_nan', nan, 'sqlite3')
+    write_bag(folder / 'bad_short', [m for m in good if m[0] != GRIPPER or m[2] < START_NS + 100_000_000])
+    write_bag(folder / 'bad_unreadable', good)
+    data = folder / 'bad_unreadable' / 'bad_unreadable.mcap'
+    data.write_bytes(b'not an mcap file at all')
+    (folder / 'bad_empty_dir').mkdir()
+
+
+def learner_args(bags, model, *extra):
+    return ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
+            '-p', f'model_path:={model}', '-p', f'n_rbf:={N_RBF}', *extra]
+
+
+def assert_same_predictions(model, reference, seed=3):
+    """Equal world predictions (1e-6 m) for a scene neither was trained on."""
+    scene = pick_and_place_scene(np.random.default_rng(seed), 'test')
+    assert model.frame_names == reference.frame_names
+    mean, cov = model.predict(scene, PHASES)
+    ref_mean, ref_cov = reference.predict(scene, PHASES)
+    assert np.abs(mean - ref_mean).max() < 1e-6
+    assert np.abs(cov - ref_cov).max() < 1e-9
+
+
+def test_learner_trains_from_mcap_and_sqlite3_bags_and_announces_the_model(tmp_path, demos, launch, node):
+    write_demos(tmp_path / 'bags', demos)
+    model_file = tmp_path / 'out' / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+        ready = proc.lines_matching('^READY')[0]
+        assert 'trained on 6 demos' in ready and str(model_file) in ready
+        announced = Collector(node, String, '/learner_node/model', LATCHED).wait(1)   # latched: sent before we joined
+        assert announced.data == str(model_file)
+        model = TPProMP.load(model_file)
+        assert model.summary['demos'] == [f'bag_{i}' for i in range(6)]
+        assert_same_predictions(model, TPProMP.fit(demos, basis=Basis(n_rbf=N_RBF)))
+        assert proc.alive()
+
+
+def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
+    write_demos(tmp_path / 'bags', demos[:3])
+    write_bad_bags(tmp_path / 'bags', demos[3])
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+        assert 'trained on 3 demos' in proc.lines_matching('^READY')[0]
+        log = proc.output
+        assert "skipped bag 'bad_missing_topic': missing topic(s) ['/object_b/pose']" in log
+        assert "skipped bag 'bad_nan': gripper pose on '/gripper/pose' is not finite at sample 0" in log
+        assert "skipped demo 'bad_short', field 'times': 3 samples, need at least 5" in log
+        assert "skipped bag 'bad_unreadable': unreadable bag (" in log
+        assert "skipped bag 'bad_empty_dir': not a bag" in log
+        assert_same_predictions(TPProMP.load(model_file), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF)))
+        assert proc.alive()
+
+
+def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demos, launch, node):
+    bags = tmp_path / 'bags'
+    write_demos(bags, demos[:1])
+    write_bad_bags(bags, demos[1])
+    model_file = tmp_path / 'model.npz'
+    model_file.write_bytes(b'previous model')
+    with launch(learner_args(bags, model_file)) as proc:
+        assert 'untrained: 1 usable demo(s)' in proc.lines_matching('^READY')[0]
+        assert proc.lines_matching(r'training failed: 1 usable demo\(s\) in .* need at least 2; model file .* '
+                                   r'left untouched')
+        assert model_file.read_bytes() == b'previous model'
+        models = Collector(node, String, '/learner_node/model', LATCHED)
+
+        failed = call(node, Trigger, '/learner_node/train', Trigger.Request())
+        assert not failed.success and 'need at least 2' in failed.message and 'bad_nan' in failed.message
+        assert model_file.read_bytes() == b'previous model' and models.messages == []
+
+        write_demos(bags, demos[2:5], start=2)                   # more data arrives; retrain on request
+        done = call(node, Trigger, '/learner_node/train', Trigger.Request())
+        assert done.success and 'trained on 4 demos' in done.message, done.message
+        assert models.wait(1).data == str(model_file)
+        assert_same_predictions(TPProMP.load(model_file), TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF)))
+        assert proc.alive()
+
+
+def test_learner_options_reach_the_fit(tmp_path, demos, launch):
+    write_demos(tmp_path / 'bags', demos[:4])
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'learner:=ridge', '-p', 'poly_order:=1',
+                             '-p', 'rbf_width:=0.2', '-p', 'frames:=[object_b, object_a]')):
+        model = TPProMP.load(model_file)
+    assert model.frame_names == ('object_b', 'object_a')
+    assert model.basis == Basis(n_rbf=N_RBF, width=0.2, poly_order=1)
+    assert model.summary['learner'] == 'ridge'
+
+
+def test_training_errors_say_which_option_is_wrong(tmp_path):
+    cases = [(dict(bag_path=''), 'bag_path is empty'),
+             (dict(learner='gmm'), "learner must be one of \\['em', 'ridge'\\], got 'gmm'"),
+             (dict(motion_threshold=0.0), 'motion_threshold must be a positive distance'),
+             (dict(object_topics={'object_a': ''}), r"object topic of frame\(s\) \['object_a'\] is empty"),
+             (dict(bag_path=str(tmp_path / 'nowhere')), 'bag path is not a directory')]
+    for change, message in cases:
+        config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
+        with pytest.raises(TrainingError, match=message):
+            train(config)
+
+
+def test_orientation_parameter_learns_7d(tmp_path, demos, launch):
+    folder = tmp_path / 'bags'
+    for i, demo in enumerate(demos[:3]):
+        yaw = np.linspace(0, 0.5 + 0.1 * i, len(demo.times))
+        quats = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)])
+        rotated = Demo(demo.times, np.hstack([demo.states, quats]), demo.frames, demo.name)
+        write_bag(folder / demo.name, demo_bag_messages(rotated, GRIPPER, TOPICS))
+    with launch(learner_args(folder, tmp_path / 'model.npz', '-p', 'orientation:=true', '-p', 'learner:=ridge')):
+        assert TPProMP.load(tmp_path / 'model.npz').dim == 7

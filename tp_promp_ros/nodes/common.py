@@ -1,0 +1,86 @@
+"""What every node shares: parameter declaration, throttled warnings, QoS profiles, and main()."""
+
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from tp_promp_ros.core.errors import TPProMPError
+
+#: Latched: a late subscriber still gets the last message (the model path, the last prediction).
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
+
+
+class ConfigError(TPProMPError):
+    """A node parameter has a value the node cannot work with; the message names it."""
+
+
+def declare(node, name, default, description, read_only=True):
+    """Declare a parameter with its description and return its value (from -p, a params file, or ``default``)."""
+    node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=read_only))
+    return node.get_parameter(name).value
+
+
+def stream_qos(depth, reliability):
+    """Volatile KEEP_LAST QoS for pose streams: ``reliability`` 'reliable' or 'best_effort'."""
+    if reliability not in RELIABILITY:
+        raise ConfigError(f'QoS reliability must be one of {sorted(RELIABILITY)}, got {reliability!r}')
+    if depth < 1:
+        raise ConfigError(f'QoS depth must be >= 1, got {depth}')
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=RELIABILITY[reliability],
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class Throttle:
+    """Log each kind of problem at most once per ``period`` seconds, with how often it recurred meanwhile.
+
+    A bad stream (say NaN poses at 30 Hz) then gives one line every few
+    seconds per reason instead of flooding the log, and distinct reasons
+    (keys) never hide each other.
+    """
+
+    def __init__(self, logger, period=2.0):
+        self.logger = logger
+        self.period = period
+        self._last = {}
+        self._suppressed = {}
+
+    def warn(self, key, text, level='warning'):
+        now = time.monotonic()
+        if now - self._last.get(key, -float('inf')) < self.period:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return
+        repeats = self._suppressed.pop(key, 0)
+        self._last[key] = now
+        getattr(self.logger, level)(text + (f' (and {repeats} more times)' if repeats else ''))
+
+
+def run(node_factory, args=None):
+    """main() of a node: init, build, print READY (flushed, for supervisors and tests), spin, clean up.
+
+    SIGINT or SIGTERM end the node with status 0; a bad parameter ends it
+    with status 2 and a one-line reason.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = node_factory()
+        print(f'READY {node.get_fully_qualified_name()} {node.ready_info()}'.rstrip(), flush=True)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (TPProMPError, ParameterException, NameValidationException) as exc:
+        print(f'error: {type(exc).__name__}: {exc}', file=sys.stderr, flush=True)
+        status = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

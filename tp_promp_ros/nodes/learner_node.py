@@ -1,0 +1,91 @@
+"""learner_node: trains a TP-ProMP from demonstration bags and announces the model file.
+
+Trains at start-up and on ``~/train`` (std_srvs/Trigger) with the current
+parameter values; writes ``model_path`` atomically and publishes its absolute
+path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
+that cannot give a demo are reported by name and skipped; with fewer than 2
+demos left the training fails, says why, and the previous model file stays.
+
+Parameters (see config/learner.yaml): bag_path, model_path, gripper_topic,
+frames, object_topics.<frame>, motion_threshold, n_rbf, rbf_width,
+poly_order, learner, orientation.
+"""
+
+import sys
+
+from rclpy.node import Node
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from msg_adapters.bags import default_pose_topic
+from tp_promp_ros.core.errors import TPProMPError
+
+from .common import LATCHED, declare, run
+from .training import TrainingConfig, train
+
+DEFAULTS = TrainingConfig(bag_path='', model_path='')
+
+
+class LearnerNode(Node):
+
+    def __init__(self):
+        super().__init__('learner_node')
+        self.frames = declare(self, 'frames', list(DEFAULTS.object_topics),
+                              'Task frame names, in model order; each has a pose topic object_topics.<frame>.')
+        for frame in self.frames:
+            declare(self, f'object_topics.{frame}', default_pose_topic(frame),
+                    f'geometry_msgs/PoseStamped topic of {frame} in the bags.')
+        rw = dict(read_only=False)   # re-read by every ~/train
+        declare(self, 'bag_path', DEFAULTS.bag_path, 'A bag, or a directory of bags (one demo per bag).', **rw)
+        declare(self, 'model_path', DEFAULTS.model_path, 'Model file to write (atomically).', **rw)
+        declare(self, 'gripper_topic', DEFAULTS.gripper_topic,
+                'Gripper pose topic in the bags: geometry_msgs/PoseStamped or TransformStamped.', **rw)
+        declare(self, 'motion_threshold', DEFAULTS.motion_threshold,
+                'Metres the gripper moves from its first pose when the motion starts; object poses are the '
+                'robust average of their messages before that.', **rw)
+        declare(self, 'n_rbf', DEFAULTS.n_rbf, 'Number of Gaussian basis functions.', **rw)
+        declare(self, 'rbf_width', DEFAULTS.rbf_width, 'Basis width in phase units; 0 = the centre spacing.', **rw)
+        declare(self, 'poly_order', DEFAULTS.poly_order, 'Polynomial terms up to z^poly_order (-1 = none).', **rw)
+        declare(self, 'learner', DEFAULTS.learner, "Weight-distribution learner: 'em' or 'ridge'.", **rw)
+        declare(self, 'orientation', DEFAULTS.orientation,
+                'Learn position + orientation quaternion (7-D) instead of position only.', **rw)
+        self.model_pub = self.create_publisher(String, '~/model', LATCHED)
+        self.create_service(Trigger, '~/train', self._on_train)
+        self.last_result = self.train()
+
+    def config(self):
+        p = {name: self.get_parameter(name).value for name in (
+            'bag_path', 'model_path', 'gripper_topic', 'motion_threshold', 'n_rbf', 'rbf_width', 'poly_order',
+            'learner', 'orientation')}
+        topics = {f: self.get_parameter(f'object_topics.{f}').value for f in self.frames}
+        return TrainingConfig(object_topics=topics, **p)
+
+    def train(self):
+        """Train once; (success, message).  On success the model path is published on ~/model."""
+        log = self.get_logger()
+        try:
+            report = train(self.config())
+        except TPProMPError as exc:
+            log.error(f'training failed: {exc}')
+            return False, str(exc)
+        for _, reason in report.skipped:
+            log.warning(f'skipped {reason}')
+        log.info(report.describe())
+        self.model_pub.publish(String(data=report.model_path))
+        return True, report.describe()
+
+    def ready_info(self):
+        ok, message = self.last_result
+        return ('trained: ' if ok else 'untrained: ') + message.splitlines()[0]
+
+    def _on_train(self, request, response):
+        response.success, response.message = self.last_result = self.train()
+        return response
+
+
+def main(args=None):
+    return run(LearnerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
