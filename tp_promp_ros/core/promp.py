@@ -109,6 +109,15 @@ def _posterior(stats, mean, cov, noise_var):
     return m, S, loglik
 
 
+def _frozen(a):
+    """A read-only float array; copies unless `a` already is one that nobody else can write."""
+    a = np.asarray(a, dtype=float)
+    if a.flags.writeable or a.base is not None:
+        a = a.copy()
+        a.setflags(write=False)
+    return a
+
+
 class ProMP:
     """A ProMP: weight distribution N(mean, cov) over a basis, plus observation noise.
 
@@ -118,17 +127,13 @@ class ProMP:
     def __init__(self, basis, mean, cov, noise_var, summary=None):
         self.basis = basis
         K = basis.n_features
-        mean = np.array(mean, dtype=float).reshape(-1)
-        cov = np.array(cov, dtype=float)
-        noise_var = np.array(noise_var, dtype=float).reshape(-1)
+        mean, cov, noise_var = (_frozen(mean).reshape(-1), _frozen(cov), _frozen(noise_var).reshape(-1))
         M = noise_var.shape[0]
         if mean.shape != (M * K,) or cov.shape != (M * K, M * K):
             raise TPProMPError(f'ProMP: with {M} dims and {K} basis functions expected mean ({M * K},) and cov '
                                f'({M * K}, {M * K}), got {mean.shape} and {cov.shape}')
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov)) and np.all(noise_var > 0)):
             raise CovarianceError('ProMP: parameters must be finite with positive noise variances')
-        for a in (mean, cov, noise_var):
-            a.setflags(write=False)
         self.mean, self.cov, self.noise_var = mean, cov, noise_var
         self.summary = dict(summary or {})
         self._blocks = {}
@@ -212,16 +217,26 @@ class ProMP:
         return cls(basis, mean, cov, noise_var, summary)
 
     # -- distribution over trajectories -------------------------------------------
-    def _diag_blocks(self, block):
-        """Diagonal blocks of cov for groups of `block` dims, as (R, block, block, K, K)."""
+    def _packed_blocks(self, block):
+        """The diagonal blocks of cov for groups of `block` dims, packed for one matrix product.
+
+        psi^T S_de psi = sum_{k<=l} psi_k psi_l (S_de + S_de^T)_kl (halved on k = l), so
+        each block (r, d<=e) becomes one column over the K (K + 1) / 2 pairs k <= l.
+        Returns (pairs (2, P), packed (P, R * npairs), pair indices of d<=e).
+        """
         if block not in self._blocks:
             M, K = self.n_dims, self.basis.n_features
             if M % block:
                 raise TPProMPError(f'block size {block} does not divide {M} dims')
             R = M // block
-            c6 = self.cov.reshape(R, block, K, R, block, K)
             r = np.arange(R)
-            self._blocks[block] = np.ascontiguousarray(c6[r, :, :, r, :, :].transpose(0, 1, 3, 2, 4))
+            c6 = self.cov.reshape(R, block, K, R, block, K)[r, :, :, r, :, :]     # (R, b, K, b, K)
+            sym = c6 + c6.transpose(0, 1, 4, 3, 2)                                 # S_de + S_de^T
+            k, l = np.triu_indices(K)
+            d, e = np.triu_indices(block)
+            packed = sym[:, d, :, e, :][:, :, k, l]                                 # (npairs, R, P)
+            packed[:, :, k == l] *= 0.5
+            self._blocks[block] = (k, l, d, e, np.ascontiguousarray(packed.transpose(2, 1, 0).reshape(len(k), -1)))
         return self._blocks[block]
 
     def marginal(self, phases, block=None):
@@ -233,11 +248,14 @@ class ProMP:
         psi = self.basis(phases)                                               # (T, K)
         M, K = self.n_dims, self.basis.n_features
         b = M if block is None else block
+        R = M // b
         mean = psi @ self.mean.reshape(M, K).T                                 # (T, M)
-        blocks = self._diag_blocks(b)                                          # (R, b, b, K, K)
-        cov = np.einsum('rdetk,tk->trde', psi @ blocks, psi)                   # psi^T S_de psi
-        noise = self.noise_var.reshape(-1, b)                                  # (R, b)
-        cov = cov + noise[None, :, :, None] * np.eye(b)
+        k, l, d, e, packed = self._packed_blocks(b)
+        upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(len(psi), R, len(d))  # psi^T S_de psi, d <= e
+        cov = np.empty((len(psi), R, b, b))
+        cov[:, :, d, e] = upper
+        cov[:, :, e, d] = upper
+        cov[:, :, np.arange(b), np.arange(b)] += self.noise_var.reshape(R, b)
         return (mean, cov[:, 0]) if block is None else (mean, cov)
 
     def sample(self, phases, n_samples, rng=None, noise=True):

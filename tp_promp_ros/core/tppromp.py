@@ -131,22 +131,26 @@ class TPProMP:
     def predict(self, frame_poses, phases):
         """World-frame mean (T, D) and covariance (T, D, D) for the given frame poses.
 
-        Frames are fused by the product of Gaussians; each precision and the
-        fused moments come from linear solves of SPD systems, not explicit
-        inverses of the (possibly ill-conditioned) covariances.
+        Frames are fused by the product of Gaussians in information form.  M_r
+        is orthogonal, so frame r's world precision is M_r Sigma_r^-1 M_r^T and
+        its information vector M_r Sigma_r^-1 (mu_r + M_r^T c_r): one batched
+        SPD solve in the frames' own coordinates gives both, and one more
+        solve gives the fused moments; no covariance is inverted explicitly.
         """
-        means, covs = self.predict_frames(frame_poses, phases)
-        D = self.dim
-        eye = np.broadcast_to(np.eye(D), covs.shape)
+        M, c = self._maps(frame_poses)
+        T, R, D = len(np.atleast_1d(phases)), self.n_frames, self.dim
+        mean, cov = self.promp.marginal(phases, block=D)                        # local: (T, R*D), (T, R, D, D)
+        Mt = np.swapaxes(M, -1, -2)
+        rhs = np.concatenate([np.broadcast_to(Mt, (T, R, D, D)),
+                              (mean.reshape(T, R, D) + np.einsum('rde,rd->re', M, c))[..., None]], axis=-1)
         try:
-            sol = np.linalg.solve(covs, np.concatenate([eye, means[..., None]], axis=-1))
-            info = sol.sum(axis=1)                                             # sum_r [Sigma_r^-1 | Sigma_r^-1 mu_r]
-            fused = np.linalg.solve(_symmetric(info[..., :D]), np.concatenate([np.eye(D)[None].repeat(len(info), 0),
-                                                                             info[..., D:]], axis=-1))
+            local = np.linalg.solve(cov, rhs)                                  # Sigma_r^-1 [M_r^T | mu_r + M_r^T c_r]
+            info = (M @ local).sum(axis=1)                                     # sum_r M_r (...)
+            fused = np.linalg.solve(_symmetric(info[..., :D]),
+                                    np.concatenate([np.broadcast_to(np.eye(D), (T, D, D)), info[..., D:]], axis=-1))
         except np.linalg.LinAlgError:
             raise CovarianceError('predict: a frame covariance is singular') from None
-        cov = _symmetric(fused[..., :D])
-        return fused[..., D], cov
+        return fused[..., D], _symmetric(fused[..., :D])
 
     # -- via-points -------------------------------------------------------------------
     def condition(self, frame_poses, via_points):
