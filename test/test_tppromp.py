@@ -226,3 +226,14 @@ def test_bad_prediction_and_conditioning_input(model, scene):
         model.condition(scene, [ViaPoint(0.5, [0.5, np.nan, 0.2], std=0.01)])
     with pytest.raises(TPProMPError, match='position-only'):
         model.condition(scene, [ViaPoint(0.5, [0.5, 0, 0.2], std=0.01, orientation=[0, 0, 0, 1], orientation_std=0.1)])
+
+
+def test_product_of_identical_gaussians_keeps_the_mean_and_halves_the_covariance():
+    from tp_promp_ros.core import product_of_gaussians
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((5, 3, 3))
+    cov = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(3)
+    mean = rng.standard_normal((5, 3))
+    f_mean, f_cov = product_of_gaussians(np.stack([mean, mean], 1), np.stack([cov, cov], 1))
+    np.testing.assert_allclose(f_mean, mean, atol=1e-12)
+    np.testing.assert_allclose(f_cov, cov / 2, atol=1e-12)

@@ -60,6 +60,26 @@ def _symmetric(S):
     return 0.5 * (S + np.swapaxes(S, -1, -2))
 
 
+def product_of_gaussians(means, covs):
+    """Fuse R Gaussians per point (TP-ProMP eq. 8-9): means (..., R, D), covs (..., R, D, D).
+
+    Sigma = (sum_r Sigma_r^-1)^-1 and mu = Sigma sum_r Sigma_r^-1 mu_r, computed in
+    information form with batched SPD solves, never explicit inverses of the
+    (possibly ill-conditioned) covariances.  Returns mean (..., D), cov (..., D, D).
+    """
+    means = np.asarray(means, dtype=float)
+    covs = np.asarray(covs, dtype=float)
+    D = means.shape[-1]
+    eye = np.broadcast_to(np.eye(D), covs.shape)
+    try:
+        info = np.linalg.solve(covs, np.concatenate([eye, means[..., None]], axis=-1)).sum(axis=-3)
+        fused = np.linalg.solve(_symmetric(info[..., :D]),
+                                np.concatenate([np.broadcast_to(np.eye(D), info[..., :D].shape), info[..., D:]], -1))
+    except np.linalg.LinAlgError:
+        raise CovarianceError('product of Gaussians: a covariance is singular') from None
+    return fused[..., D], _symmetric(fused[..., :D])
+
+
 class TPProMP:
     """A ProMP over trajectories stacked across task frames.
 
@@ -129,28 +149,8 @@ class TPProMP:
         return mean, cov
 
     def predict(self, frame_poses, phases):
-        """World-frame mean (T, D) and covariance (T, D, D) for the given frame poses.
-
-        Frames are fused by the product of Gaussians in information form.  M_r
-        is orthogonal, so frame r's world precision is M_r Sigma_r^-1 M_r^T and
-        its information vector M_r Sigma_r^-1 (mu_r + M_r^T c_r): one batched
-        SPD solve in the frames' own coordinates gives both, and one more
-        solve gives the fused moments; no covariance is inverted explicitly.
-        """
-        M, c = self._maps(frame_poses)
-        T, R, D = len(np.atleast_1d(phases)), self.n_frames, self.dim
-        mean, cov = self.promp.marginal(phases, block=D)                        # local: (T, R*D), (T, R, D, D)
-        Mt = np.swapaxes(M, -1, -2)
-        rhs = np.concatenate([np.broadcast_to(Mt, (T, R, D, D)),
-                              (mean.reshape(T, R, D) + np.einsum('rde,rd->re', M, c))[..., None]], axis=-1)
-        try:
-            local = np.linalg.solve(cov, rhs)                                  # Sigma_r^-1 [M_r^T | mu_r + M_r^T c_r]
-            info = (M @ local).sum(axis=1)                                     # sum_r M_r (...)
-            fused = np.linalg.solve(_symmetric(info[..., :D]),
-                                    np.concatenate([np.broadcast_to(np.eye(D), (T, D, D)), info[..., D:]], axis=-1))
-        except np.linalg.LinAlgError:
-            raise CovarianceError('predict: a frame covariance is singular') from None
-        return fused[..., D], _symmetric(fused[..., :D])
+        """World-frame mean (T, D) and covariance (T, D, D): the frames fused by the product of Gaussians."""
+        return product_of_gaussians(*self.predict_frames(frame_poses, phases))
 
     # -- via-points -------------------------------------------------------------------
     def condition(self, frame_poses, via_points):
