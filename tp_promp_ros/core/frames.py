@@ -197,3 +197,24 @@ class RigidTransform:
             c[:3] = self.b
             return M, c
         raise FrameError(f'state dimension must be 3 (position) or 7 (position + quaternion), got {dim}')
+
+
+def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
+    """Frame of an ordered object pair (TP-ProMP sec. II-E): origin at `origin`'s centre,
+    x towards `target`'s centre, y the unit vector orthogonal to x closest to `up`,
+    z = x cross y.  Raises :class:`FrameError` when the objects coincide or x is parallel to up.
+    """
+    up = np.asarray(up, dtype=float)
+    if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) == 0:
+        raise FrameError(f'{name}: up axis must be a non-zero 3-vector, got {up.tolist()}')
+    x = np.asarray(target.b - origin.b)
+    dist = np.linalg.norm(x)
+    if dist < 1e-6:
+        raise FrameError(f'{name}: the two objects coincide (distance {dist:.3g} m); the pair has no direction')
+    x = x / dist
+    u = up / np.linalg.norm(up)
+    y = u - (u @ x) * x
+    if np.linalg.norm(y) < 1e-6:
+        raise FrameError(f'{name}: the direction between the objects is parallel to the up axis {u.tolist()}')
+    y /= np.linalg.norm(y)
+    return RigidTransform(np.column_stack([x, y, np.cross(x, y)]), origin.b, name=name)

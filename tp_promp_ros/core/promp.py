@@ -64,6 +64,12 @@ class _Statistics:
         self.yy = np.stack([(y * y).sum(axis=0) for _, y in trajectories])     # (N, M)
         self.T = np.array([y.shape[0] for _, y in trajectories], dtype=float)  # (N,)
 
+    def subset(self, index):
+        """The statistics of the demos at `index`."""
+        sub = object.__new__(_Statistics)
+        sub.G, sub.B, sub.yy, sub.T = self.G[index], self.B[index], self.yy[index], self.T[index]
+        return sub
+
     def ridge_weights(self, ridge):
         """Least-squares weights per demo, (N, M*K), with penalty ridge * T_n."""
         N, K, M = self.B.shape
@@ -82,31 +88,112 @@ class _Statistics:
 def _posterior(stats, mean, cov, noise_var):
     """E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta).
 
-    Precision P_n = cov^-1 + diag(1/noise_var) kron G_n; the marginal
-    likelihood uses Woodbury and the determinant lemma in weight space, so
-    no (T M) x (T M) matrix is ever formed.
+    cov is the full (M K, M K) weight covariance, or its per-dimension blocks
+    (M, K, K) when it is block diagonal (then every S_n is too, and is returned
+    as (N, M, K, K)).  Precision P_n = cov^-1 + diag(1/noise_var) kron G_n; the
+    marginal likelihood uses Woodbury and the determinant lemma in weight space,
+    so no (T M) x (T M) matrix is ever formed.
     """
     N, K, M = stats.B.shape
     p = M * K
-    L = _cholesky(cov, 'weight covariance')
-    cov_inv = cho_solve((L, True), np.eye(p))
-    logdet_cov = 2.0 * np.log(np.diag(L)).sum()
-    idx = np.arange(M)
-    P = np.broadcast_to(cov_inv, (N, p, p)).copy()
-    P.reshape(N, M, K, M, K)[:, idx, :, idx, :] += stats.G[None] / noise_var[:, None, None, None]
-    Bn = (stats.B / noise_var).transpose(0, 2, 1).reshape(N, p)              # Phi^T Sigma_eps^-1 y
-    Lp = np.linalg.cholesky(P)
-    S = np.linalg.inv(P)
-    S = 0.5 * (S + S.transpose(0, 2, 1))
-    m = np.einsum('npq,nq->np', S, Bn + cov_inv @ mean)
-    # log N(y; Phi mean, Phi cov Phi^T + Sigma_eps) with r = y - Phi mean, e = Phi^T Sigma_eps^-1 r
     mu = mean.reshape(M, K)
+    GR = stats.G[:, None] / noise_var[None, :, None, None]                    # (N, M, K, K) blocks of Phi^T R^-1 Phi
+    Bn = (stats.B / noise_var).transpose(0, 2, 1)                              # (N, M, K)   Phi^T R^-1 y
+    e = Bn - (GR @ mu[..., None])[..., 0]                                      # Phi^T R^-1 (y - Phi mean)
+    L = _cholesky(cov, 'weight covariance')
+    logdet_cov = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum()
+    if cov.ndim == 3:
+        cov_inv = np.linalg.solve(cov, np.broadcast_to(np.eye(K), cov.shape))
+        P = cov_inv[None] + GR                                                 # (N, M, K, K)
+        Lp = np.linalg.cholesky(P)
+        S = np.linalg.inv(P)
+        S = 0.5 * (S + np.swapaxes(S, -1, -2))
+        m = (S @ (Bn + (cov_inv @ mu[..., None])[..., 0])[..., None])[..., 0].reshape(N, p)
+        eSe = np.einsum('nmk,nmk->n', e, (S @ e[..., None])[..., 0])
+    else:
+        cov_inv = cho_solve((L, True), np.eye(p))
+        idx = np.arange(M)
+        P = np.broadcast_to(cov_inv, (N, p, p)).copy()
+        P.reshape(N, M, K, M, K)[:, idx, :, idx, :] += np.moveaxis(GR, 1, 0)
+        Lp = np.linalg.cholesky(P)
+        S = np.linalg.inv(P)
+        S = 0.5 * (S + S.transpose(0, 2, 1))
+        m = np.einsum('npq,nq->np', S, Bn.reshape(N, p) + cov_inv @ mean)
+        e = e.reshape(N, p)
+        eSe = np.einsum('np,np->n', e, np.einsum('npq,nq->np', S, e))
+    # log N(y; Phi mean, Phi cov Phi^T + Sigma_eps) with r = y - Phi mean
     rr = (stats.yy - 2 * np.einsum('mk,nkm->nm', mu, stats.B) + np.einsum('mk,nkl,ml->nm', mu, stats.G, mu)) / noise_var
-    e = Bn - np.einsum('nmkl,ml->nmk', stats.G[:, None] / noise_var[None, :, None, None], mu).reshape(N, p)
-    quad = rr.sum(axis=1) - np.einsum('np,np->n', e, np.einsum('npq,nq->np', S, e))
-    logdet = stats.T * np.log(noise_var).sum() + logdet_cov + 2.0 * np.log(np.diagonal(Lp, axis1=1, axis2=2)).sum(axis=1)
-    loglik = -0.5 * (quad + logdet + stats.T * M * LOG_2PI)
+    logdet_P = 2.0 * np.log(np.diagonal(Lp, axis1=-2, axis2=-1)).reshape(N, -1).sum(axis=1)
+    logdet = stats.T * np.log(noise_var).sum() + logdet_cov + logdet_P
+    loglik = -0.5 * (rr.sum(axis=1) - eSe + logdet + stats.T * M * LOG_2PI)
     return m, S, loglik
+
+
+def _dim_blocks(S, M, K):
+    """Per-dimension diagonal blocks (N, M, K, K) of posterior covariances, full or already blocked."""
+    if S.ndim == 4:
+        return S
+    idx = np.arange(M)
+    return np.moveaxis(S.reshape(len(S), M, K, M, K)[:, idx, :, idx, :], 0, 1)
+
+
+def _sse(stats, m, S):
+    """E[sum_t |y_nt - Phi_t w_n|^2] per demo and dimension, (N, M), under q(w_n) = N(m_n, S_n)."""
+    N, K, M = stats.B.shape
+    W = m.reshape(N, M, K)
+    return (stats.yy - 2 * np.einsum('nmk,nkm->nm', W, stats.B) + np.einsum('nmk,nkl,nml->nm', W, stats.G, W)
+            + np.einsum('nkl,nmlk->nm', stats.G, _dim_blocks(S, M, K)))
+
+
+def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=None):
+    """Normal-Inverse-Wishart prior (k0 = 0) on a weight covariance from point estimates W (N, M*K).
+
+    Sigma0 = per-dimension K x K blocks of the (weighted) least-squares covariance
+    plus prior_jitter * its mean variance (at least jitter_floor) on the diagonal;
+    v0 = M K + 1 unless given; S0 = (v0 + M K + 1) Sigma0, so the prior's mode is Sigma0.
+    Returns (S0, v0, Sigma0).
+    """
+    p = M * K
+    w = np.asarray(weights, dtype=float)
+    mean = w @ W / w.sum()
+    dev = W - mean
+    mle = ((dev * w[:, None]).T @ dev / w.sum()).reshape(M, K, M, K)
+    idx = np.arange(M)
+    sigma0 = np.zeros((M, K, M, K))
+    sigma0[idx, :, idx, :] = mle[idx, :, idx, :]
+    sigma0 = sigma0.reshape(p, p)
+    jitter = prior_jitter * max(np.trace(sigma0) / p, 1e-12 if jitter_floor is None else jitter_floor)
+    sigma0 += jitter * np.eye(p)
+    v0 = p + 1 if prior_dof is None else float(prior_dof)
+    if v0 <= p - 1:
+        raise TPProMPError(f'prior_dof must exceed dim(w) - 1 = {p - 1}, got {v0}')
+    return (v0 + p + 1) * sigma0, v0, sigma0
+
+
+def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
+    """MAP-EM for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
+
+    Returns (mean, cov, noise_var, objective history, converged).  Each
+    iteration cannot decrease sum_n weights[n] log p(y_n | theta) + log p(theta).
+    """
+    N, K, M = stats.B.shape
+    p = M * K
+    n_eff = weights.sum()
+    history = []
+    for it in range(max_iter):
+        m, S, loglik = _posterior(stats, mean, cov, noise_var)
+        L = np.linalg.cholesky(cov)
+        log_prior = -(v0 + p + 1) * np.log(np.diag(L)).sum() - 0.5 * np.trace(cho_solve((L, True), S0))
+        history.append(float(weights @ loglik + log_prior))
+        if it and history[-1] - history[-2] <= tol * (weights @ stats.T) * M:
+            return mean, cov, noise_var, history, True
+        # M-step: MAP mean, covariance and noise given q(w_n) = N(m_n, S_n).
+        mean = weights @ m / n_eff
+        dev = m - mean
+        cov = (S0 + (dev * weights[:, None]).T @ dev + np.tensordot(weights, S, 1)) / (v0 + p + 1 + n_eff)
+        cov = 0.5 * (cov + cov.T)
+        noise_var = np.maximum(weights @ _sse(stats, m, S) / (weights @ stats.T), min_noise_var)
+    return mean, cov, noise_var, history, False
 
 
 def _frozen(a):
@@ -169,49 +256,18 @@ class ProMP:
         p = M * K
         W = stats.ridge_weights(ridge)
         mean = W.mean(axis=0)
-        dev = W - mean
         noise_var = np.maximum(stats.residual_var(W), min_noise_var)
         if learner == 'ridge':
+            dev = W - mean
             cov = dev.T @ dev / (N - 1)
             cov += prior_jitter * max(np.trace(cov) / p, 1e-12) * np.eye(p)
             return cls(basis, mean, cov, noise_var, {'learner': 'ridge', 'n_demos': N})
         if learner != 'em':
             raise TPProMPError(f"learner must be 'em' or 'ridge', got {learner!r}")
 
-        # Prior mode Sigma0: per-dimension K x K blocks of the least-squares covariance.
-        mle = (dev.T @ dev / N).reshape(M, K, M, K)
-        sigma0 = np.zeros((M, K, M, K))
-        idx = np.arange(M)
-        sigma0[idx, :, idx, :] = mle[idx, :, idx, :]
-        sigma0 = sigma0.reshape(p, p)
-        sigma0 += prior_jitter * max(np.trace(sigma0) / p, 1e-12) * np.eye(p)
-        v0 = p + 1 if prior_dof is None else float(prior_dof)
-        if v0 <= p - 1:
-            raise TPProMPError(f'prior_dof must exceed dim(w) - 1 = {p - 1}, got {v0}')
-        S0 = (v0 + p + 1) * sigma0
-        cov = sigma0.copy()
-
-        history = []
-        converged = False
-        for it in range(max_iter):
-            m, S, loglik = _posterior(stats, mean, cov, noise_var)
-            L = np.linalg.cholesky(cov)
-            log_prior = -(v0 + p + 1) * np.log(np.diag(L)).sum() - 0.5 * np.trace(cho_solve((L, True), S0))
-            history.append(float(loglik.sum() + log_prior))
-            if it and history[-1] - history[-2] <= tol * stats.T.sum() * M:
-                converged = True
-                break
-            # M-step: MAP mean, covariance and noise given q(w_n) = N(m_n, S_n).
-            mean = m.mean(axis=0)
-            dev = m - mean
-            cov = (S0 + dev.T @ dev + S.sum(axis=0)) / (v0 + p + 1 + N)
-            cov = 0.5 * (cov + cov.T)
-            Wm = m.reshape(N, M, K)
-            S_blocks = S.reshape(N, M, K, M, K)[:, idx, :, idx, :]              # (M, N, K, K)
-            sse = (stats.yy - 2 * np.einsum('nmk,nkm->nm', Wm, stats.B)
-                   + np.einsum('nmk,nkl,nml->nm', Wm, stats.G, Wm)
-                   + np.einsum('nkl,mnlk->nm', stats.G, S_blocks))
-            noise_var = np.maximum(sse.sum(axis=0) / stats.T.sum(), min_noise_var)
+        S0, v0, sigma0 = niw_prior(W, np.ones(N), M, K, prior_jitter, prior_dof)
+        mean, cov, noise_var, history, converged = _em(stats, mean, sigma0, noise_var, S0, v0, np.ones(N),
+                                                       max_iter, tol, min_noise_var)
         summary = {'learner': 'em', 'n_demos': N, 'n_iter': len(history), 'converged': converged,
                    'objective': history}
         return cls(basis, mean, cov, noise_var, summary)

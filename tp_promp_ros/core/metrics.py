@@ -1,0 +1,21 @@
+"""Trajectory error metrics (positions in metres, quaternions (x, y, z, w))."""
+
+import numpy as np
+
+
+def position_distance(p, q):
+    """Euclidean distance of positions (..., 3) -> (...)."""
+    return np.linalg.norm(np.asarray(p, dtype=float) - np.asarray(q, dtype=float), axis=-1)
+
+
+def quaternion_distance(q1, q2):
+    """min(|q1 - q2|, |q1 + q2|) of unit quaternions (..., 4): sign-invariant, in [0, sqrt 2] (Huynh 2009)."""
+    q1 = np.asarray(q1, dtype=float)
+    q2 = np.asarray(q2, dtype=float)
+    return np.minimum(np.linalg.norm(q1 - q2, axis=-1), np.linalg.norm(q1 + q2, axis=-1))
+
+
+def rotation_angle(q1, q2):
+    """Angle in radians, in [0, pi], of the rotation taking q1 to q2, for unit quaternions (..., 4)."""
+    dot = np.abs(np.sum(np.asarray(q1, dtype=float) * np.asarray(q2, dtype=float), axis=-1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))

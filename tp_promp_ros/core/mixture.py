@@ -1,0 +1,192 @@
+"""Gaussian mixture over ProMP weights for multi-modal demos (TP-ProMP, sec. II-E).
+
+    w_n ~ sum_c pi_c N(mu_c, Sigma_c),   y_n | w_n ~ N(Phi_n w_n, Sigma_eps)
+
+Step 1 clusters the N demos by EM in which each E-step keeps every demo's
+weight uncertainty: the responsibility of component c for demo n uses the
+marginal likelihood N(y_n; Phi_n mu_c, Phi_n Sigma_c Phi_n^T + Sigma_eps), not
+a least-squares point estimate.  Component covariances are diagonal during
+clustering, with a MAP Normal-Inverse-Wishart prior (k0 = 0, m0 = 0,
+v0 = dim(w) + 1, S0 = (v0 + dim(w) + 1) blockdiag of the component's
+least-squares covariance).  Step 2 refines one full-covariance ProMP per
+component with the core EM, weighting demos by their responsibilities and
+starting from the step-1 parameters.  The number of components is given, or
+chosen by BIC over a range.
+
+`point_estimate_gmm_labels` is the baseline of Ewerton et al. (2015):
+least-squares weights, then a plain diagonal GMM on them.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.cluster.vq import kmeans2
+from scipy.special import logsumexp
+
+from .errors import TPProMPError
+from .promp import ProMP, _as_trajectories, _em, _posterior, _sse, _Statistics, niw_prior
+
+#: Responsibility below which a demo is left out of a component's step-2 EM.
+MIN_RESPONSIBILITY = 1e-8
+
+
+@dataclass
+class MixtureFit:
+    """Result of :func:`fit_mixture`: pi (C,), one ProMP per component, responsibilities (N, C)."""
+
+    weights: np.ndarray
+    components: list
+    responsibilities: np.ndarray
+    bic: dict
+    summary: dict
+
+    @property
+    def labels(self):
+        return np.argmax(self.responsibilities, axis=1)
+
+
+def _trajectory_features(stats, W, basis, n_phases=20):
+    """Each demo's least-squares fit at common phases, (N, n_phases * M), in the data's units."""
+    N, K, M = stats.B.shape
+    psi = basis(np.linspace(0.0, 1.0, n_phases))
+    return np.einsum('tk,nmk->ntm', psi, W.reshape(N, M, K)).reshape(N, -1)
+
+
+def _kmeans_inits(X, C, rng, n_init):
+    """Up to n_init distinct k-means++ labelings of X with no empty cluster."""
+    scale = X.std(axis=0).mean() or 1.0
+    inits = []
+    for _ in range(n_init):
+        _, labels = kmeans2(X / scale, C, minit='++', seed=rng)
+        if len(np.unique(labels)) == C and not any(np.array_equal(labels, l) for l in inits):
+            inits.append(labels)
+    if not inits:
+        raise TPProMPError(f'mixture: could not split {len(X)} demos into {C} non-empty components')
+    return inits
+
+
+def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var):
+    """Step 1: EM over (pi, mu_c, diagonal Sigma_c, Sigma_eps) from an initial hard labeling."""
+    N, K, M = stats.B.shape
+    p = M * K
+    C = labels.max() + 1
+    resp = np.eye(C)[labels]
+    var0, S0 = [], []
+    for c in range(C):
+        s0, v0, sigma0 = niw_prior(W, resp[:, c], M, K, prior_jitter, None, jitter_floor)
+        var0.append(np.diag(sigma0))
+        S0.append(np.diag(s0))
+    var = np.array(var0)                                                       # (C, p) diagonal Sigma_c
+    S0 = np.array(S0)
+    mu = resp.T @ W / resp.sum(axis=0)[:, None]
+    pi = resp.mean(axis=0)
+    history = []
+    for it in range(max_iter):
+        posts = [_posterior(stats, mu[c], var[c].reshape(M, K)[..., None] * np.eye(K), noise_var) for c in range(C)]
+        log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack([ll for _, _, ll in posts], axis=1)
+        lse = logsumexp(log_joint, axis=1)
+        resp = np.exp(log_joint - lse[:, None])
+        log_prior = (-(v0 + p + 1) / 2 * np.log(var) - 0.5 * S0 / var).sum()
+        history.append(float(lse.sum() + log_prior))
+        if it and history[-1] - history[-2] <= tol * stats.T.sum() * M:
+            break
+        Nc = resp.sum(axis=0)
+        pi = Nc / N
+        sse = np.zeros(M)
+        for c, (m, S, _) in enumerate(posts):
+            if Nc[c] > MIN_RESPONSIBILITY:
+                mu[c] = resp[:, c] @ m / Nc[c]
+                spread = (m - mu[c]) ** 2 + np.diagonal(S, axis1=-2, axis2=-1).reshape(N, p)
+                var[c] = (S0[c] + resp[:, c] @ spread) / (v0 + p + 1 + Nc[c])
+            sse += resp[:, c] @ _sse(stats, m, S)
+        noise_var = np.maximum(sse / stats.T.sum(), min_noise_var)
+    return {'pi': pi, 'mu': mu, 'var': var, 'noise_var': noise_var, 'resp': resp,
+            'loglik': float(lse.sum()), 'objective': history}
+
+
+def _bic(loglik, C, p, M, N):
+    """BIC of a step-1 mixture: C means and diagonal covariances, C - 1 weights, M noise variances."""
+    return -2.0 * loglik + (C * 2 * p + C - 1 + M) * np.log(N)
+
+
+def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), *, n_init=5, seed=0,
+                max_iter=100, tol=1e-4, ridge=1e-6, prior_jitter=1e-4, min_noise_var=1e-12):
+    """Mixture of ProMPs over trajectories [(phases (T_n,), values (T_n, M)), ...].
+
+    n_components: C, or None to choose C in component_range (inclusive) by BIC.
+    k-means++ on the demos' least-squares fits gives n_init initial labelings;
+    the one whose step-1 EM reaches the highest objective is kept.
+    """
+    trajectories = _as_trajectories(trajectories)
+    N = len(trajectories)
+    if n_components is not None:
+        candidates = [int(n_components)]
+        if candidates[0] < 1 or (candidates[0] > 1 and 2 * candidates[0] > N):
+            raise TPProMPError(f'mixture: {candidates[0]} components need at least {2 * candidates[0]} demos '
+                               f'(2 per component), got {N}')
+    else:
+        candidates = [C for C in range(int(component_range[0]), int(component_range[1]) + 1)
+                      if C >= 1 and (C == 1 or 2 * C <= N)]
+        if not candidates:
+            raise TPProMPError(f'mixture: no component count in {tuple(component_range)} fits {N} demos')
+    stats = _Statistics(basis, trajectories)
+    _, K, M = stats.B.shape
+    p = M * K
+    W = stats.ridge_weights(ridge)
+    noise_var = np.maximum(stats.residual_var(W), min_noise_var)
+    jitter_floor = W.var(axis=0).mean()
+    features = _trajectory_features(stats, W, basis)
+    rng = np.random.default_rng(seed)
+    fits, bic = {}, {}
+    for C in candidates:
+        inits = [np.zeros(N, int)] if C == 1 else _kmeans_inits(features, C, rng, n_init)
+        runs = [_cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var)
+                for labels in inits]
+        fits[C] = max(runs, key=lambda r: r['objective'][-1])
+        bic[C] = _bic(fits[C]['loglik'], C, p, M, N)
+    C = min(bic, key=bic.get)
+    step1 = fits[C]
+    components = []
+    for c in range(C):
+        r = step1['resp'][:, c]
+        keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
+        sub = stats.subset(keep)
+        S0, v0, sigma0 = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
+        mean, cov, noise, history, converged = _em(sub, step1['mu'][c], np.diag(step1['var'][c]),
+                                                   step1['noise_var'], S0, v0, r[keep], max_iter, tol, min_noise_var)
+        components.append(ProMP(basis, mean, cov, noise, {'learner': 'em', 'n_demos': float(r.sum()),
+                                                          'n_iter': len(history), 'converged': converged}))
+    summary = {'learner': 'em-mixture', 'n_components': C, 'bic': {str(k): v for k, v in bic.items()},
+               'clustering_objective': step1['objective']}
+    return MixtureFit(step1['pi'], components, step1['resp'], bic, summary)
+
+
+def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6,
+                              reg_covar=1e-6, max_iter=200):
+    """Baseline (Ewerton et al. 2015): a diagonal GMM on least-squares weights; labels (N,).
+
+    reg_covar is added to every variance, relative to the mean variance of the weights.
+    """
+    trajectories = _as_trajectories(trajectories)
+    W = _Statistics(basis, trajectories).ridge_weights(ridge)
+    N = len(W)
+    floor = reg_covar * W.var(axis=0).mean() + 1e-300
+    rng = np.random.default_rng(seed)
+    best = None
+    for labels in _kmeans_inits(W, n_components, rng, n_init):
+        resp = np.eye(n_components)[labels]
+        prev = -np.inf
+        for _ in range(max_iter):
+            Nc = resp.sum(axis=0) + 1e-300
+            mu = resp.T @ W / Nc[:, None]
+            var = np.stack([resp[:, c] @ (W - mu[c]) ** 2 / Nc[c] for c in range(n_components)]) + floor
+            log_joint = np.log(Nc / N) - 0.5 * (np.log(2 * np.pi * var).sum(axis=1)
+                                                 + (((W[:, None] - mu[None]) ** 2) / var[None]).sum(axis=2))
+            lse = logsumexp(log_joint, axis=1)
+            resp = np.exp(log_joint - lse[:, None])
+            if lse.sum() - prev < 1e-9 * abs(lse.sum()):
+                break
+            prev = lse.sum()
+        if best is None or lse.sum() > best[0]:
+            best = (lse.sum(), resp.argmax(axis=1))
+    return best[1]
