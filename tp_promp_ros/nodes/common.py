@@ -52,13 +52,43 @@ class Throttle:
         self._suppressed = {}
 
     def warn(self, key, text, level='warning'):
+        """Log ``text`` at 'warning' (or 'info') level unless ``key`` was logged less than ``period`` s ago."""
         now = time.monotonic()
         if now - self._last.get(key, -float('inf')) < self.period:
             self._suppressed[key] = self._suppressed.get(key, 0) + 1
             return
         repeats = self._suppressed.pop(key, 0)
         self._last[key] = now
-        getattr(self.logger, level)(text + (f' (and {repeats} more times)' if repeats else ''))
+        text += f' (and {repeats} more times)' if repeats else ''
+        # One call site per severity: rclpy refuses a severity change at the same call site.
+        if level == 'info':
+            self.logger.info(text)
+        else:
+            self.logger.warning(text)
+
+    def guard(self, callback, name=None):
+        """``callback`` that logs (throttled) instead of raising, so one bad message or request never kills the node.
+
+        For a service callback (request, response) the response is returned
+        as it stands when the callback fails (an empty plan, success false).
+        """
+        name = name or callback.__name__
+
+        def guarded(*args):
+            try:
+                return callback(*args)
+            except Exception as exc:   # noqa: BLE001 - the node keeps serving whatever a message does
+                self.warn(('exception', name), f'{name} failed, ignored: {type(exc).__name__}: {exc}')
+                return args[1] if len(args) == 2 else None
+        return guarded
+
+
+def report(logger, ok, text):
+    """Log an outcome: info when ``ok``, else error (separate call sites: rclpy fixes the severity per call site)."""
+    if ok:
+        logger.info(text)
+    else:
+        logger.error(text)
 
 
 def run(node_factory, args=None):

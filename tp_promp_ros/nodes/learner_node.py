@@ -20,7 +20,7 @@ from std_srvs.srv import Trigger
 from msg_adapters.bags import default_pose_topic
 from tp_promp_ros.core.errors import TPProMPError
 
-from .common import LATCHED, declare, run
+from .common import LATCHED, Throttle, declare, run
 from .training import TrainingConfig, train
 
 DEFAULTS = TrainingConfig(bag_path='', model_path='')
@@ -50,7 +50,7 @@ class LearnerNode(Node):
         declare(self, 'orientation', DEFAULTS.orientation,
                 'Learn position + orientation quaternion (7-D) instead of position only.', **rw)
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)
-        self.create_service(Trigger, '~/train', self._on_train)
+        self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train))
         self.last_result = self.train()
 
     def config(self):

@@ -1,0 +1,29 @@
+# predictor_node parameters (ROS 2 --params-file format).  Units: metres, seconds, radians.
+#   ros2 run tp_promp_ros predictor_node --ros-args --params-file config/predictor.yaml -p model_path:=model.npz
+predictor_node:
+  ros__parameters:
+    # Model loaded at start and on ~/reload; a path on model_topic replaces it.
+    model_path: tp_promp_model.npz
+    model_topic: /learner_node/model
+    # Every object pose must be in this frame; all outputs are in it too.
+    fixed_frame: world
+    # geometry_msgs/PoseStamped topic per model frame (a frame not listed uses /<frame>/pose).
+    pose_topics:
+      object_a: /object_a/pose
+      object_b: /object_b/pose
+    pose_qos_depth: 10
+    pose_qos_reliability: reliable     # or best_effort
+    # A pose counts as current for this many seconds after it arrived.
+    pose_timeout: 1.0
+    # Republish when an object moved more than min_motion (m) or turned more than
+    # min_rotation (rad), at most max_rate times per second.
+    min_motion: 0.001
+    min_rotation: 0.01
+    max_rate: 10.0
+    # Poses per Path / PoseArray, and 2-sigma ellipsoids on ~/uncertainty.
+    n_points: 100
+    n_ellipsoids: 10
+    # Via-point std (m) of ~/via_points, and of ~/condition when its tolerance is 0.
+    via_point_std: 0.01
+    # Orientation [x, y, z, w] of the published poses when the model is position-only.
+    default_orientation: [0.0, 0.0, 0.0, 1.0]

@@ -1,0 +1,314 @@
+"""predictor_node: object poses in, the TP-ProMP trajectory for that scene out.
+
+Subscribes one geometry_msgs/PoseStamped topic per model frame
+(``pose_topics.<frame>``, default ``/<frame>/pose``).  When every frame has a
+valid pose received less than ``pose_timeout`` seconds ago, all in
+``fixed_frame``, it predicts and publishes (latched, so a late subscriber
+gets the current plan):
+
+- ``~/path``        nav_msgs/Path, pose k stamped start + phase_k * duration, where
+                    start is the newest object-pose stamp;
+- ``~/poses``       geometry_msgs/PoseArray, the same poses;
+- ``~/uncertainty`` visualization_msgs/MarkerArray, 2-sigma position ellipsoids.
+
+It republishes only when an object moved more than ``min_motion`` metres or
+``min_rotation`` radians (or the model or via-points changed), at most
+``max_rate`` times a second; a change held back by the rate limit is
+published when the limit allows.  Stale, wrong-frame or NaN poses are
+warned about (throttled) and never produce a path.
+
+Also: ``~/via_points`` (nav_msgs/Path, persistent via-points conditioning every
+prediction; an empty Path clears them), ``~/condition`` (nav_msgs/srv/GetPlan,
+start/goal as via-points, see :meth:`PredictorNode._on_condition`),
+``~/reload`` (std_srvs/Trigger) and the learner's latched model topic
+(``model_topic``, std_msgs/String with the model path).  A failed load keeps
+the previous model.
+"""
+
+import sys
+import time
+from dataclasses import dataclass
+from functools import partial
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, PoseStamped
+from nav_msgs.msg import Path
+from nav_msgs.srv import GetPlan
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Header, String
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from msg_adapters.arrays import pose_to_transform, stamp_to_ns
+from msg_adapters.bags import default_pose_topic
+from msg_adapters.ros import (path_msg, pose_array_msg, time_to_phase, uncertainty_markers, unit_quaternion,
+                              via_point, via_point_time, via_points_from_path)
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.tppromp import TPProMP
+
+from .common import LATCHED, ConfigError, Throttle, declare, report, run, stream_qos
+
+
+class NotReady(TPProMPError):
+    """No prediction possible right now (no model, missing or stale poses); the text says which."""
+
+
+class Waiting(NotReady):
+    """Nothing to predict from yet (no model, or a frame without any pose): normal after start-up, logged as info."""
+
+
+@dataclass(frozen=True)
+class FramePose:
+    transform: object      # RigidTransform, world <- object
+    stamp_ns: int          # header stamp
+    received: float        # time.monotonic() at arrival
+
+
+def rotation_angle(A, B):
+    """Angle (rad) of the rotation between two rotation matrices."""
+    return float(np.arccos(np.clip((np.trace(A.T @ B) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+class PredictorNode(Node):
+
+    def __init__(self):
+        super().__init__('predictor_node')
+        self.model_path = declare(self, 'model_path', '', 'Model file to load at start and on ~/reload.',
+                                  read_only=False)
+        self.fixed_frame = declare(self, 'fixed_frame', 'world',
+                                   'frame_id every object pose must have; the frame of all outputs.')
+        self.pose_timeout = declare(self, 'pose_timeout', 1.0,
+                                    'Seconds after its arrival an object pose counts as current.')
+        self.min_motion = declare(self, 'min_motion', 0.001, 'Metres an object must move to trigger a new prediction.')
+        self.min_rotation = declare(self, 'min_rotation', 0.01,
+                                    'Radians an object must turn to trigger a new prediction.')
+        self.max_rate = declare(self, 'max_rate', 10.0, 'At most this many predictions per second (Hz).')
+        self.n_points = declare(self, 'n_points', 100, 'Poses per predicted Path, evenly spaced in phase.')
+        self.n_ellipsoids = declare(self, 'n_ellipsoids', 10, 'Uncertainty ellipsoids per mode on ~/uncertainty.')
+        self.via_point_std = declare(self, 'via_point_std', 0.01,
+                                     'Via-point std (m) for ~/via_points, and for ~/condition when tolerance is 0.')
+        self.default_orientation = declare(self, 'default_orientation', [0.0, 0.0, 0.0, 1.0],
+                                           'Orientation [x, y, z, w] of Path poses when the model is position-only.')
+        self.model_topic = declare(self, 'model_topic', '/learner_node/model',
+                                   'std_msgs/String topic (latched) announcing a new model file to load.')
+        qos_depth = declare(self, 'pose_qos_depth', 10, 'History depth of the object pose subscriptions.')
+        qos_reliability = declare(self, 'pose_qos_reliability', 'reliable',
+                                  "Reliability of the object pose subscriptions: 'reliable' or 'best_effort'.")
+        self._check_parameters()
+        self.pose_qos = stream_qos(qos_depth, qos_reliability)
+        self.phases = np.linspace(0.0, 1.0, self.n_points)
+        self.throttle = Throttle(self.get_logger())
+        guard = self.throttle.guard
+
+        self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
+        self.poses_pub = self.create_publisher(PoseArray, '~/poses', LATCHED)
+        self.markers_pub = self.create_publisher(MarkerArray, '~/uncertainty', LATCHED)
+        self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
+        self.create_subscription(String, self.model_topic, guard(self._on_model_topic), LATCHED)
+        self.create_service(GetPlan, '~/condition', guard(self._on_condition))
+        self.create_service(Trigger, '~/reload', guard(self._on_reload))
+        self.create_timer(1.0 / self.max_rate, guard(self._on_timer))
+
+        self.model = None
+        self.pose_subs = {}
+        self.poses = {}            # frame -> FramePose, the last valid pose of each model frame
+        self.via_path = Path()     # the persistent via-points as received
+        self.published = None      # frame -> RigidTransform of the last published prediction
+        self.last_publish = -float('inf')
+        self.pending = False       # a change waits for the rate limit
+        if self.model_path:
+            ok, message = self.load(self.model_path)
+            report(self.get_logger(), ok, message)
+        else:
+            self.get_logger().warning(f'no model_path; waiting for a model on {self.model_topic} or ~/reload')
+
+    def _check_parameters(self):
+        positive = {'pose_timeout': self.pose_timeout, 'max_rate': self.max_rate, 'via_point_std': self.via_point_std}
+        for name, value in positive.items():
+            if not value > 0:
+                raise ConfigError(f'parameter {name} must be > 0, got {value}')
+        for name, value in {'min_motion': self.min_motion, 'min_rotation': self.min_rotation}.items():
+            if not value >= 0:
+                raise ConfigError(f'parameter {name} must be >= 0, got {value}')
+        if self.n_points < 2:
+            raise ConfigError(f'parameter n_points must be >= 2, got {self.n_points}')
+        if self.n_ellipsoids < 0:
+            raise ConfigError(f'parameter n_ellipsoids must be >= 0, got {self.n_ellipsoids}')
+        if not self.fixed_frame:
+            raise ConfigError('parameter fixed_frame is empty')
+        try:
+            self.default_orientation = unit_quaternion(self.default_orientation, 'parameter default_orientation')
+        except TPProMPError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def ready_info(self):
+        if self.model is None:
+            return 'no model'
+        return f'model={self.model_path} frames={",".join(self.model.frame_names)}'
+
+    # -- model ------------------------------------------------------------------------------------
+    def load(self, path):
+        """Load a model file; (success, message).  On failure the current model stays."""
+        try:
+            model = TPProMP.load(path)
+        except (TPProMPError, OSError) as exc:
+            kept = 'keeping the current model' if self.model is not None else 'no model loaded'
+            return False, f'model load failed, {kept}: {exc}'
+        self.model, self.model_path = model, path
+        for frame in [f for f in self.pose_subs if f not in model.frame_names]:
+            self.destroy_subscription(self.pose_subs.pop(frame))
+            self.poses.pop(frame, None)
+        for frame in model.frame_names:
+            if frame not in self.pose_subs:
+                name = f'pose_topics.{frame}'
+                topic = (self.get_parameter(name).value if self.has_parameter(name) else
+                         declare(self, name, default_pose_topic(frame), f'PoseStamped topic of frame {frame}.'))
+                self.pose_subs[frame] = self.create_subscription(
+                    PoseStamped, topic, self.throttle.guard(partial(self._on_pose, frame), f'{frame} pose'), self.pose_qos)
+        self.published = None
+        self.update()
+        topics = {f: self.get_parameter(f'pose_topics.{f}').value for f in model.frame_names}
+        return True, (f'loaded model {path}: frames {list(model.frame_names)} on {topics}, {model.dim}-D, '
+                      f'duration {model.duration:.3f} s')
+
+    def _on_reload(self, request, response):
+        response.success, response.message = self.load(self.get_parameter('model_path').value)
+        report(self.get_logger(), response.success, f'~/reload: {response.message}')
+        return response
+
+    def _on_model_topic(self, msg):
+        ok, message = self.load(msg.data)
+        if ok:
+            self.set_parameters([Parameter('model_path', Parameter.Type.STRING, msg.data)])
+        report(self.get_logger(), ok, f'{self.model_topic}: {message}')
+
+    # -- inputs -----------------------------------------------------------------------------------
+    def _on_pose(self, frame, msg):
+        if msg.header.frame_id != self.fixed_frame:
+            self.throttle.warn(('frame_id', frame), f'{frame}: pose in frame {msg.header.frame_id!r}, expected '
+                                                    f'fixed_frame {self.fixed_frame!r}; ignored')
+            return
+        try:
+            transform = pose_to_transform(msg, frame)
+        except TPProMPError as exc:
+            self.throttle.warn(('invalid', frame), f'{exc}; ignored')
+            return
+        self.poses[frame] = FramePose(transform, stamp_to_ns(msg.header.stamp), time.monotonic())
+        self.update()
+
+    def _on_via_points(self, msg):
+        if self.model is not None:
+            try:
+                via_points_from_path(msg, self.fixed_frame, self.model.duration, self.via_point_std)
+            except TPProMPError as exc:
+                self.get_logger().error(f'~/via_points rejected, keeping the previous {len(self.via_path.poses)}: {exc}')
+                return
+        self.via_path = msg
+        self.get_logger().info(f'~/via_points: {len(msg.poses)} via-point(s)')
+        self.published = None
+        self.update()
+
+    # -- prediction -------------------------------------------------------------------------------
+    def current_poses(self):
+        """(frame -> RigidTransform, newest stamp ns) for the model frames, or NotReady saying why."""
+        if self.model is None:
+            raise Waiting('no model loaded')
+        missing = [f for f in self.model.frame_names if f not in self.poses]
+        if missing:
+            raise Waiting(f'no pose yet for {missing}')
+        now = time.monotonic()
+        stale = {f: now - p.received for f, p in self.poses.items() if now - p.received > self.pose_timeout}
+        if stale:
+            ages = ', '.join(f'{f} {age:.2f} s old' for f, age in stale.items())
+            raise NotReady(f'stale pose ({ages}; pose_timeout {self.pose_timeout} s)')
+        return ({f: self.poses[f].transform for f in self.model.frame_names},
+                max(p.stamp_ns for p in self.poses.values()))
+
+    def predict(self, poses, via_points):
+        """World mean (T, D) and covariance (T, D, D) at self.phases, conditioned on the via-points if any."""
+        model = self.model.condition(poses, via_points) if via_points else self.model
+        return model.predict(poses, self.phases)
+
+    def _moved(self, poses):
+        if self.published is None:
+            return True
+        for f, T in poses.items():
+            old = self.published[f]
+            if np.linalg.norm(T.b - old.b) > self.min_motion or rotation_angle(T.A, old.A) > self.min_rotation:
+                return True
+        return False
+
+    def update(self):
+        """Publish a new prediction if the scene changed and the rate limit allows."""
+        try:
+            poses, start_ns = self.current_poses()
+        except NotReady as exc:
+            level = 'info' if isinstance(exc, Waiting) else 'warning'
+            self.throttle.warn(type(exc).__name__, f'not predicting: {exc}', level)
+            self.pending = False
+            return
+        if not self._moved(poses):
+            return
+        if time.monotonic() - self.last_publish < 1.0 / self.max_rate:
+            self.pending = True
+            return
+        try:
+            vias = via_points_from_path(self.via_path, self.fixed_frame, self.model.duration, self.via_point_std)
+            mean, cov = self.predict(poses, vias)
+        except TPProMPError as exc:
+            self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
+            return
+        frame, orientation = self.fixed_frame, self.default_orientation
+        self.path_pub.publish(path_msg(mean, self.phases, self.model.duration, start_ns, frame, orientation))
+        self.poses_pub.publish(pose_array_msg(mean, start_ns, frame, orientation))
+        self.markers_pub.publish(uncertainty_markers([(mean, cov)], start_ns, frame, self.n_ellipsoids))
+        self.published, self.last_publish, self.pending = poses, time.monotonic(), False
+
+    def _on_timer(self):
+        if self.pending:
+            self.update()
+
+    # -- ~/condition ------------------------------------------------------------------------------
+    def _on_condition(self, request, response):
+        """GetPlan: ``start`` and ``goal`` are via-points when their header.frame_id is set.
+
+        frame_id must be the object poses' frame; header.stamp is the time from
+        trajectory start (0 means the start for ``start`` and the end for
+        ``goal``); ``tolerance`` is the via-point std in metres (0 ->
+        via_point_std).  The persistent ~/via_points apply too.  The plan is
+        the conditioned Path for the current object poses; on any failure it
+        is empty and the log says why.
+        """
+        response.plan = Path(header=Header(frame_id=self.fixed_frame))
+        try:
+            poses, start_ns = self.current_poses()
+            duration = self.model.duration
+            tolerance = float(request.tolerance)
+            if not (np.isfinite(tolerance) and tolerance >= 0):
+                raise NotReady(f'tolerance must be a std >= 0 in metres, got {tolerance}')
+            std = tolerance or self.via_point_std
+            vias = via_points_from_path(self.via_path, self.fixed_frame, duration, self.via_point_std)
+            for which, ps, zero_phase in (('start', request.start, 0.0), ('goal', request.goal, 1.0)):
+                if not ps.header.frame_id:
+                    continue
+                if ps.header.frame_id != self.fixed_frame:
+                    raise NotReady(f'{which} frame_id {ps.header.frame_id!r} is not the object poses\' frame '
+                                   f'{self.fixed_frame!r}')
+                t = via_point_time(ps)
+                vias.append(via_point(ps, time_to_phase(t, duration, which) if t else zero_phase, std, which))
+            mean, _ = self.predict(poses, vias)
+        except TPProMPError as exc:
+            self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
+            return response
+        response.plan = path_msg(mean, self.phases, duration, start_ns, self.fixed_frame, self.default_orientation)
+        self.get_logger().info(f'~/condition: plan of {len(response.plan.poses)} poses through {len(vias)} via-point(s)')
+        return response
+
+
+def main(args=None):
+    return run(PredictorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
