@@ -73,7 +73,11 @@ class Rig:
         return self
 
     def publish(self, poses, frame_id='world', only=None):
-        """Publish the scene's poses (each a new, later stamp); the last stamp."""
+        """Publish the scene's poses (each a new, later stamp; only the frames in ``only`` if given); the last stamp.
+
+        The prediction for the new scene carries the last stamp when the last
+        frame published is one that moved (or when every frame is new).
+        """
         for f, T in poses.items():
             if only is None or f in only:
                 self.stamp += 1_000_000
@@ -319,7 +323,7 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp
         reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())
         assert not reply.success and 'keeping the current model' in reply.message
         moved = shifted(s, 'object_a', [0.02, 0, 0])
-        stamp = r.publish(moved)
+        stamp = r.publish(moved, only={'object_a'})
         assert_path_is_prediction(r.path_stamped(stamp), first.predict(moved, PHASES)[0], stamp, first.duration)
 
         second = fit(42, learner='ridge')                              # the learner announces a new file
