@@ -24,6 +24,9 @@ setup(
     entry_points={
         'console_scripts': [
             'tp-promp = tp_promp_ros.cli:main',
+            'learner_node = tp_promp_ros.nodes.learner_node:main',
+            'predictor_node = tp_promp_ros.nodes.predictor_node:main',
+            'bag_replay = tp_promp_ros.nodes.bag_replay:main',
         ],
     },
 )
