@@ -19,6 +19,11 @@ object well inside the left half (y > 0.10).
 
 Everything is drawn from a ``numpy.random.Generator``; pass a seed or a
 generator, and the same seed gives the same demos.
+
+The scene, timing and noise helpers here (:class:`SceneConfig`,
+:func:`table_points`, :func:`sample_timing`, :func:`add_sensor_noise`,
+:func:`minimum_jerk`, :func:`time_warp`) are shared by the other synthetic
+tasks in :mod:`.synthetic_tasks`.
 """
 
 from dataclasses import dataclass
@@ -27,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .demos import Demo
-from .frames import RigidTransform
+from .frames import RigidTransform, quat_multiply
 
 PICK_FRAME = 'object_a'
 PLACE_FRAME = 'object_b'
@@ -35,8 +40,8 @@ REGIONS = ('train', 'test', 'any')
 
 
 @dataclass(frozen=True)
-class PickPlaceConfig:
-    """Every constant of the generator; the defaults are the documented task."""
+class SceneConfig:
+    """Constants every synthetic task shares: table, train/test regions, timing, sensor noise."""
 
     #: Table area objects are placed on (world x and y, metres); objects sit at z = 0.
     table_x: tuple = (0.35, 0.85)
@@ -47,6 +52,21 @@ class PickPlaceConfig:
     test_margin: float = 0.10
     #: Smallest distance (m) between any two objects of a scene.
     min_separation: float = 0.20
+    #: Demo duration (s), uniform in this range, and sampling rate (Hz).
+    duration: tuple = (2.5, 4.0)
+    rate_hz: float = 30.0
+    #: Time-warp strength: coefficients c1, c2 of the warp are uniform in +-this (< 0.5).
+    warp: float = 0.12
+    #: Std (m, per axis) of the gaussian sensor noise on every position sample.
+    noise_std: float = 0.001
+    #: Std (degrees, per axis of a small rotation vector) of the orientation sensor noise (7-D demos).
+    orientation_noise_deg: float = 0.5
+
+
+@dataclass(frozen=True)
+class PickPlaceConfig(SceneConfig):
+    """Every constant of the pick-and-place generator; the defaults are the documented task."""
+
     #: Gripper start offset in A's frame and end offset in B's frame (m).
     start_offset: tuple = (-0.03, 0.02, 0.10)
     end_offset: tuple = (0.03, -0.02, 0.12)
@@ -56,23 +76,21 @@ class PickPlaceConfig:
     peak_height: tuple = (0.20, 0.30)
     #: Std (m) of the sideways bend of the arc at mid-motion.
     lateral_std: float = 0.015
-    #: Demo duration (s), uniform in this range, and sampling rate (Hz).
-    duration: tuple = (2.5, 4.0)
-    rate_hz: float = 30.0
-    #: Time-warp strength: coefficients c1, c2 of the warp are uniform in +-this (< 0.5).
-    warp: float = 0.12
-    #: Std (m, per axis) of the gaussian sensor noise on every sample.
-    noise_std: float = 0.001
 
 
 DEFAULT_CONFIG = PickPlaceConfig()
 
 
 class SyntheticDemo(NamedTuple):
-    """A generated demo and its noise-free ground truth (same times and frames)."""
+    """A generated demo, its noise-free ground truth (same times and frames) and its true mode label.
+
+    mode: index of the demo's discrete variant (e.g. pouring from the left = 0
+    or the right = 1), None for single-mode tasks.
+    """
 
     demo: Demo
     truth: Demo
+    mode: int = None
 
 
 def _rng(seed):
@@ -96,12 +114,40 @@ def in_training_half(pose, config=DEFAULT_CONFIG):
     return bool(pose.b[1] < config.split_y)
 
 
-def _region_ok(a_xy, b_xy, region, config):
+def in_region(points_xy, region, config=DEFAULT_CONFIG):
+    """True if the scene's objects (n, 2) lie in ``region``.
+
+    'train': every object at y < split_y; 'test': at least one object at
+    y > split_y + test_margin; 'any': always.
+    """
+    if region not in REGIONS:
+        raise ValueError(f'region must be one of {REGIONS}, got {region!r}')
+    ys = np.asarray(points_xy, dtype=float).reshape(-1, 2)[:, 1]
     if region == 'train':
-        return a_xy[1] < config.split_y and b_xy[1] < config.split_y
+        return bool(np.all(ys < config.split_y))
     if region == 'test':
-        return max(a_xy[1], b_xy[1]) > config.split_y + config.test_margin
+        return bool(ys.max() > config.split_y + config.test_margin)
     return True
+
+
+def table_points(rng, n, region='train', config=DEFAULT_CONFIG, min_separation=None, max_tries=10000, accept=None):
+    """``n`` random object positions (n, 2) on the table (metres), pairwise >= min_separation apart, in ``region``.
+
+    For region 'train' the y range is cut to [table_y[0], split_y).  Draws x, y
+    per point in order and retries the whole scene until it fits; ``accept``
+    (points -> bool) adds a task's own condition.
+    """
+    if region not in REGIONS:
+        raise ValueError(f'region must be one of {REGIONS}, got {region!r}')
+    sep = config.min_separation if min_separation is None else min_separation
+    (x0, x1), (y0, y1) = config.table_x, config.table_y
+    ys = (y0, config.split_y) if region == 'train' else (y0, y1)
+    for _ in range(max_tries):
+        pts = np.array([[rng.uniform(x0, x1), rng.uniform(*ys)] for _ in range(n)])
+        far = all(np.linalg.norm(pts[i] - pts[j]) >= sep for i in range(n) for j in range(i))
+        if far and in_region(pts, region, config) and (accept is None or accept(pts)):
+            return pts
+    raise RuntimeError(f'no {region!r} scene with separation {sep} m in {max_tries} tries')
 
 
 def pick_and_place_scene(rng, region='train', n_distractors=0, config=DEFAULT_CONFIG, max_tries=10000):
@@ -118,18 +164,7 @@ def pick_and_place_scene(rng, region='train', n_distractors=0, config=DEFAULT_CO
         raise ValueError(f'n_distractors must be >= 0, got {n_distractors}')
     rng = _rng(rng)
     (x0, x1), (y0, y1) = config.table_x, config.table_y
-    if region == 'train':
-        ya = (y0, config.split_y)
-    else:
-        ya = (y0, y1)
-    for _ in range(max_tries):
-        a = np.array([rng.uniform(x0, x1), rng.uniform(*ya)])
-        b = np.array([rng.uniform(x0, x1), rng.uniform(*ya)])
-        if np.linalg.norm(a - b) >= config.min_separation and _region_ok(a, b, region, config):
-            break
-    else:
-        raise RuntimeError(f'no {region!r} scene with separation {config.min_separation} m in {max_tries} tries')
-    points = [a, b]
+    points = list(table_points(rng, 2, region, config, max_tries=max_tries))
     for _ in range(n_distractors):
         for _ in range(max_tries):
             d = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
@@ -164,6 +199,44 @@ def time_warp(u, c1, c2):
     return u + c1 * np.sin(np.pi * u) / np.pi + c2 * np.sin(2 * np.pi * u) / (2 * np.pi)
 
 
+def sample_timing(rng, config):
+    """Sample times (s) of one demo and its warped motion progress s in [0, 1], both (T,).
+
+    Draws the duration (uniform in ``config.duration``, s) and the two warp
+    coefficients (uniform in +-``config.warp``); samples at ``config.rate_hz`` from t = 0.
+    """
+    if not 0.0 <= config.warp < 0.5:
+        raise ValueError(f'warp must lie in [0, 0.5) to keep the time warp monotone, got {config.warp}')
+    duration = rng.uniform(*config.duration)
+    c1, c2 = rng.uniform(-config.warp, config.warp, 2)
+    n = int(round(duration * config.rate_hz)) + 1
+    times = np.arange(n) / config.rate_hz
+    return times, time_warp(times / times[-1], c1, c2)
+
+
+def add_sensor_noise(rng, states, config):
+    """Noisy copy of states (T, 3) or (T, 7): gaussian position noise (``noise_std`` m per axis) and, for 7-D,
+    a random small rotation per sample (rotation vector ~ N(0, ``orientation_noise_deg``^2 I)), q * dq.
+    """
+    states = np.asarray(states, dtype=float)
+    if states.shape[1] == 3:
+        return states + rng.normal(0.0, config.noise_std, states.shape)
+    out = states.copy()
+    out[:, :3] += rng.normal(0.0, config.noise_std, (len(states), 3))
+    dq = rotvec_to_quat(rng.normal(0.0, np.radians(config.orientation_noise_deg), (len(states), 3)))
+    out[:, 3:] = quat_multiply(states[:, 3:], dq)
+    return out
+
+
+def rotvec_to_quat(v):
+    """Unit quaternions (..., 4) as (x, y, z, w) of rotation vectors (..., 3) (axis * angle, radians)."""
+    v = np.asarray(v, dtype=float)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    # sin(a/2)/a -> 1/2 as a -> 0
+    k = np.where(angle > 1e-12, np.sin(0.5 * angle) / np.where(angle > 1e-12, angle, 1.0), 0.5)
+    return np.concatenate([k * v, np.cos(0.5 * angle)], axis=-1)
+
+
 def pick_and_place_path(frames, s, start_local, end_local, peak_height, lateral):
     """Noise-free gripper positions (N, 3) at motion progress ``s`` (N,) in [0, 1].
 
@@ -189,22 +262,21 @@ def pick_and_place_demo(rng, frames, name='demo', config=DEFAULT_CONFIG):
     Per demo it draws the offset jitter, peak height, sideways bend, duration
     and time warp; then samples at ``rate_hz`` from t = 0 and adds sensor noise.
     """
-    if not 0.0 <= config.warp < 0.5:
-        raise ValueError(f'warp must lie in [0, 0.5) to keep the time warp monotone, got {config.warp}')
     rng = _rng(rng)
     start_local = np.asarray(config.start_offset) + rng.normal(0.0, config.offset_jitter, 3)
     end_local = np.asarray(config.end_offset) + rng.normal(0.0, config.offset_jitter, 3)
     peak = rng.uniform(*config.peak_height)
     lateral = rng.normal(0.0, config.lateral_std)
-    duration = rng.uniform(*config.duration)
-    c1, c2 = rng.uniform(-config.warp, config.warp, 2)
-    n = int(round(duration * config.rate_hz)) + 1
-    times = np.arange(n) / config.rate_hz
-    s = time_warp(times / times[-1], c1, c2)
+    times, s = sample_timing(rng, config)
     clean = pick_and_place_path(frames, s, start_local, end_local, peak, lateral)
-    noisy = clean + rng.normal(0.0, config.noise_std, clean.shape)
+    return synthetic_demo(rng, times, clean, frames, name, config)
+
+
+def synthetic_demo(rng, times, clean, frames, name, config, mode=None):
+    """Add sensor noise to the noise-free states ``clean`` (T, 3 or 7) and pack demo, truth ('<name>_truth') and mode."""
+    noisy = add_sensor_noise(rng, clean, config)
     frames = dict(frames)
-    return SyntheticDemo(Demo(times, noisy, frames, name=name), Demo(times, clean, frames, name=f'{name}_truth'))
+    return SyntheticDemo(Demo(times, noisy, frames, name=name), Demo(times, clean, frames, name=f'{name}_truth'), mode)
 
 
 def pick_and_place_with_truth(n_demos, seed=0, region='train', n_distractors=0, config=DEFAULT_CONFIG):
@@ -231,7 +303,7 @@ def extrapolation_split_with_truth(seed=0, n_train=6, n_distractors=0, config=DE
     rng = _rng(seed)
     train = pick_and_place(n_train, rng, 'train', n_distractors, config)
     frames = pick_and_place_scene(rng, 'test', n_distractors, config)
-    test, truth = pick_and_place_demo(rng, frames, 'test', config)
+    test, truth, _ = pick_and_place_demo(rng, frames, 'test', config)
     return train, test, truth
 
 
