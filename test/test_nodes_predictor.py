@@ -336,6 +336,9 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp
         expected = second.predict(shifted(moved, 'object_b', [0.02, 0, 0]), PHASES)[0]
         assert_path_is_prediction(r.path_stamped(stamp), expected, stamp, second.duration)
 
+        announce.publish(String(data=str(tmp_path / 'second.npz')))   # announced again, unchanged: not reloaded
+        proc.wait_for(rf'{topic}: .*second.npz is the model already loaded', since=mark)
+
         announce.publish(String(data=str(tmp_path / 'missing.npz')))
         proc.wait_for(rf'{topic}: model load failed, keeping the current model: .*missing.npz: no such model file',
                       since=mark)

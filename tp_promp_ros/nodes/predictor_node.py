@@ -25,6 +25,7 @@ start/goal as via-points, see :meth:`PredictorNode._on_condition`),
 the previous model.
 """
 
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -63,6 +64,15 @@ class FramePose:
     transform: object      # RigidTransform, world <- object
     stamp_ns: int          # header stamp
     received: float        # time.monotonic() at arrival
+
+
+def file_signature(path):
+    """(real path, inode, mtime ns, size) of a file, or None if there is none: tells a rewritten model file apart."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return os.path.realpath(path), st.st_ino, st.st_mtime_ns, st.st_size
 
 
 def rotation_angle(A, B):
@@ -111,6 +121,7 @@ class PredictorNode(Node):
         self.create_timer(1.0 / self.max_rate, guard(self._on_timer))
 
         self.model = None
+        self.model_signature = None
         self.pose_subs = {}
         self.poses = {}            # frame -> FramePose, the last valid pose of each model frame
         self.via_path = Path()     # the persistent via-points as received
@@ -151,11 +162,12 @@ class PredictorNode(Node):
     def load(self, path):
         """Load a model file; (success, message).  On failure the current model stays."""
         try:
+            signature = file_signature(path)
             model = TPProMP.load(path)
         except (TPProMPError, OSError) as exc:
             kept = 'keeping the current model' if self.model is not None else 'no model loaded'
             return False, f'model load failed, {kept}: {exc}'
-        self.model, self.model_path = model, path
+        self.model, self.model_path, self.model_signature = model, path, signature
         for frame in [f for f in self.pose_subs if f not in model.frame_names]:
             self.destroy_subscription(self.pose_subs.pop(frame))
             self.poses.pop(frame, None)
@@ -178,6 +190,9 @@ class PredictorNode(Node):
         return response
 
     def _on_model_topic(self, msg):
+        if self.model is not None and file_signature(msg.data) == self.model_signature:
+            self.get_logger().info(f'{self.model_topic}: {msg.data} is the model already loaded')
+            return
         ok, message = self.load(msg.data)
         if ok:
             self.set_parameters([Parameter('model_path', Parameter.Type.STRING, msg.data)])

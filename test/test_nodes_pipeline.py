@@ -1,0 +1,21 @@
+"""The README's ROS pipeline (tp_promp_ros.nodes.pipeline_demo) end to end, as a user runs it."""
+
+import re
+import subprocess
+import sys
+
+from tp_promp_ros.nodes.launch import child_env
+from tp_promp_ros.nodes.pipeline_demo import FIGURE
+
+
+def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
+    out = subprocess.run([sys.executable, '-m', 'tp_promp_ros.nodes.pipeline_demo', '--out', str(tmp_path),
+                          '--n-rbf', '8', '--rate', '4'], capture_output=True, text=True, timeout=120, env=child_env())
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'learner: 8 demo bags' in out.stdout
+    assert 'predictor: 5 paths for 5 replayed scenes' in out.stdout
+    end_mm = float(re.search(r'plan ends ([\d.]+) mm from it', out.stdout).group(1))
+    assert end_mm < 5.0                                     # the plan goes to the goal (std 3 mm)
+    png = (tmp_path / FIGURE).read_bytes()
+    assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 20_000
+    assert (tmp_path / 'model.npz').is_file()
