@@ -218,3 +218,11 @@ def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
         raise FrameError(f'{name}: the direction between the objects is parallel to the up axis {u.tolist()}')
     y /= np.linalg.norm(y)
     return RigidTransform(np.column_stack([x, y, np.cross(x, y)]), origin.b, name=name)
+
+
+def continuous_quaternions(q):
+    """Quaternions (T, 4) with signs flipped so consecutive samples lie in one hemisphere (q . q_prev >= 0)."""
+    q = np.asarray(q, dtype=float)
+    flips = np.sign(np.einsum('ti,ti->t', q[1:], q[:-1]))
+    flips[flips == 0] = 1.0
+    return q * np.concatenate([[1.0], np.cumprod(flips)])[:, None]

@@ -5,13 +5,14 @@
 Step 1 clusters the N demos by EM in which each E-step keeps every demo's
 weight uncertainty: the responsibility of component c for demo n uses the
 marginal likelihood N(y_n; Phi_n mu_c, Phi_n Sigma_c Phi_n^T + Sigma_eps), not
-a least-squares point estimate.  Component covariances are diagonal during
-clustering, with a MAP Normal-Inverse-Wishart prior (k0 = 0, m0 = 0,
+a least-squares point estimate.  Component covariances are block diagonal
+across trajectory dimensions during clustering (see :func:`_cluster` for why
+not strictly diagonal), with a MAP Normal-Inverse-Wishart prior (k0 = 0, m0 = 0,
 v0 = dim(w) + 1, S0 = (v0 + dim(w) + 1) blockdiag of the component's
 least-squares covariance).  Step 2 refines one full-covariance ProMP per
 component with the core EM, weighting demos by their responsibilities and
 starting from the step-1 parameters.  The number of components is given, or
-chosen by BIC over a range.
+chosen over a range by cross-validated likelihood.
 
 `point_estimate_gmm_labels` is the baseline of Ewerton et al. (2015):
 least-squares weights, then a plain diagonal GMM on them.
@@ -32,12 +33,13 @@ MIN_RESPONSIBILITY = 1e-8
 
 @dataclass
 class MixtureFit:
-    """Result of :func:`fit_mixture`: pi (C,), one ProMP per component, responsibilities (N, C)."""
+    """Result of :func:`fit_mixture`: pi (C,), one ProMP per component, responsibilities (N, C),
+    and the held-out log-likelihood of each component count tried."""
 
     weights: np.ndarray
     components: list
     responsibilities: np.ndarray
-    bic: dict
+    heldout_loglik: dict
     summary: dict
 
     @property
@@ -52,12 +54,23 @@ def _trajectory_features(stats, W, basis, n_phases=20):
     return np.einsum('tk,nmk->ntm', psi, W.reshape(N, M, K)).reshape(N, -1)
 
 
-def _kmeans_inits(X, C, rng, n_init):
-    """Up to n_init distinct k-means++ labelings of X with no empty cluster."""
-    scale = X.std(axis=0).mean() or 1.0
+def _initial_labelings(X, C, rng, n_init):
+    """Distinct initial labelings of the demos' features X (N, F) into C non-empty groups.
+
+    Features are z-scored.  Candidates: k-means++ on all features (n_init runs)
+    and 1-D k-means on each of the n_init most multi-modal single features,
+    since two modes often differ in a few tight features only (the side of the
+    cup a pour comes from) that all-feature distances drown in scene variation.
+    """
+    X = (X - X.mean(axis=0)) / np.maximum(X.std(axis=0), 1e-12)
+    candidates = [kmeans2(X, C, minit='++', seed=rng)[1] for _ in range(n_init)]
+    split = []
+    for f in range(X.shape[1]):
+        centres, labels = kmeans2(X[:, f:f + 1], C, minit='++', seed=rng)
+        split.append((((X[:, f] - centres[labels, 0]) ** 2).mean(), labels))   # within-group variance (total is 1)
+    candidates += [labels for _, labels in sorted(split, key=lambda s: s[0])[:n_init]]
     inits = []
-    for _ in range(n_init):
-        _, labels = kmeans2(X / scale, C, minit='++', seed=rng)
+    for labels in candidates:
         if len(np.unique(labels)) == C and not any(np.array_equal(labels, l) for l in inits):
             inits.append(labels)
     if not inits:
@@ -66,28 +79,36 @@ def _kmeans_inits(X, C, rng, n_init):
 
 
 def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var):
-    """Step 1: EM over (pi, mu_c, diagonal Sigma_c, Sigma_eps) from an initial hard labeling."""
+    """Step 1: EM over (pi, mu_c, Sigma_c, Sigma_eps) from an initial hard labeling.
+
+    Sigma_c is kept block diagonal across trajectory dimensions (one K x K block
+    per dimension): the weights of one dimension move together when a demo's
+    path shifts, and a strictly diagonal Sigma_c makes such shared variation
+    look like many independent surprises, which then outweighs the few
+    features that tell the modes apart.
+    """
     N, K, M = stats.B.shape
     p = M * K
     C = labels.max() + 1
     resp = np.eye(C)[labels]
-    var0, S0 = [], []
+    idx = np.arange(M)
+    blocks0 = []
     for c in range(C):
-        s0, v0, sigma0 = niw_prior(W, resp[:, c], M, K, prior_jitter, None, jitter_floor)
-        var0.append(np.diag(sigma0))
-        S0.append(np.diag(s0))
-    var = np.array(var0)                                                       # (C, p) diagonal Sigma_c
-    S0 = np.array(S0)
+        s0, v0, _ = niw_prior(W, resp[:, c], M, K, prior_jitter, None, jitter_floor)
+        blocks0.append(s0.reshape(M, K, M, K)[idx, :, idx, :])
+    S0 = np.array(blocks0)                                                     # (C, M, K, K)
+    cov = S0 / (v0 + p + 1)                                                    # the prior's mode
     mu = resp.T @ W / resp.sum(axis=0)[:, None]
     pi = resp.mean(axis=0)
     history = []
     for it in range(max_iter):
-        posts = [_posterior(stats, mu[c], var[c].reshape(M, K)[..., None] * np.eye(K), noise_var) for c in range(C)]
+        posts = [_posterior(stats, mu[c], cov[c], noise_var) for c in range(C)]
         log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack([ll for _, _, ll in posts], axis=1)
         lse = logsumexp(log_joint, axis=1)
         resp = np.exp(log_joint - lse[:, None])
-        log_prior = (-(v0 + p + 1) / 2 * np.log(var) - 0.5 * S0 / var).sum()
-        history.append(float(lse.sum() + log_prior))
+        logdet = 2 * np.log(np.diagonal(np.linalg.cholesky(cov), axis1=-2, axis2=-1)).sum(axis=(1, 2))
+        trace = np.trace(np.linalg.solve(cov, S0), axis1=-2, axis2=-1).sum(axis=1)
+        history.append(float(lse.sum() + (-(v0 + p + 1) / 2 * logdet - 0.5 * trace).sum()))
         if it and history[-1] - history[-2] <= tol * stats.T.sum() * M:
             break
         Nc = resp.sum(axis=0)
@@ -96,26 +117,48 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
         for c, (m, S, _) in enumerate(posts):
             if Nc[c] > MIN_RESPONSIBILITY:
                 mu[c] = resp[:, c] @ m / Nc[c]
-                spread = (m - mu[c]) ** 2 + np.diagonal(S, axis1=-2, axis2=-1).reshape(N, p)
-                var[c] = (S0[c] + resp[:, c] @ spread) / (v0 + p + 1 + Nc[c])
+                dev = (m - mu[c]).reshape(N, M, K)
+                scatter = np.einsum('n,nmk,nml->mkl', resp[:, c], dev, dev) + np.tensordot(resp[:, c], S, 1)
+                cov[c] = (S0[c] + scatter) / (v0 + p + 1 + Nc[c])
             sse += resp[:, c] @ _sse(stats, m, S)
         noise_var = np.maximum(sse / stats.T.sum(), min_noise_var)
-    return {'pi': pi, 'mu': mu, 'var': var, 'noise_var': noise_var, 'resp': resp,
+    return {'pi': pi, 'mu': mu, 'cov': cov, 'noise_var': noise_var, 'resp': resp,
             'loglik': float(lse.sum()), 'objective': history}
 
 
-def _bic(loglik, C, p, M, N):
-    """BIC of a step-1 mixture: C means and diagonal covariances, C - 1 weights, M noise variances."""
-    return -2.0 * loglik + (C * 2 * p + C - 1 + M) * np.log(N)
+def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
+    """Cross-validated log-likelihood of a step-1 mixture started from `labels`.
+
+    The demos are split into n_folds interleaved folds; each fold's demos are
+    scored, log sum_c pi_c p(y_n | c), under the mixture fit to the other folds.
+    """
+    N = len(labels)
+    total = 0.0
+    for f in range(n_folds):
+        test = np.arange(f, N, n_folds)
+        train = np.setdiff1d(np.arange(N), test)
+        _, compact = np.unique(labels[train], return_inverse=True)       # a component may lose all its demos
+        fit = _cluster(stats.subset(train), W[train], compact, noise_var, *options)
+        held = stats.subset(test)
+        ll = np.stack([_posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var'])[2]
+                       for c in range(len(fit['pi']))], axis=1)
+        total += logsumexp(np.log(np.maximum(fit['pi'], 1e-300)) + ll, axis=1).sum()
+    return float(total)
 
 
-def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), *, n_init=5, seed=0,
+def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), *, n_init=10, n_folds=4, seed=0,
                 max_iter=100, tol=1e-4, ridge=1e-6, prior_jitter=1e-4, min_noise_var=1e-12):
     """Mixture of ProMPs over trajectories [(phases (T_n,), values (T_n, M)), ...].
 
-    n_components: C, or None to choose C in component_range (inclusive) by BIC.
-    k-means++ on the demos' least-squares fits gives n_init initial labelings;
-    the one whose step-1 EM reaches the highest objective is kept.
+    n_components: C, or None to choose C in component_range (inclusive) by
+    cross-validated likelihood (n_folds interleaved folds of demos).  BIC was
+    tried first and measured unfit here: each component's prior is built from
+    its own demos, so the covariances are neither free parameters nor fixed
+    ones; counting them made BIC keep one component on clearly bimodal toy
+    demos, not counting them made it split unimodal ones.
+    Initial labelings come from the demos' least-squares fits at common phases
+    (see :func:`_initial_labelings`); the one whose step-1 EM reaches the
+    highest likelihood is kept.
     """
     trajectories = _as_trajectories(trajectories)
     N = len(trajectories)
@@ -137,14 +180,16 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     jitter_floor = W.var(axis=0).mean()
     features = _trajectory_features(stats, W, basis)
     rng = np.random.default_rng(seed)
-    fits, bic = {}, {}
+    options = (prior_jitter, jitter_floor, max_iter, tol, min_noise_var)
+    fits, heldout = {}, {}
     for C in candidates:
-        inits = [np.zeros(N, int)] if C == 1 else _kmeans_inits(features, C, rng, n_init)
-        runs = [_cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var)
-                for labels in inits]
-        fits[C] = max(runs, key=lambda r: r['objective'][-1])
-        bic[C] = _bic(fits[C]['loglik'], C, p, M, N)
-    C = min(bic, key=bic.get)
+        inits = [np.zeros(N, int)] if C == 1 else _initial_labelings(features, C, rng, n_init)
+        runs = [_cluster(stats, W, labels, noise_var, *options) for labels in inits]
+        fits[C] = max(runs, key=lambda r: r['loglik'])   # the prior depends on the init: compare likelihoods
+        if len(candidates) > 1:
+            heldout[C] = _heldout_loglik(stats, W, fits[C]['resp'].argmax(axis=1), noise_var,
+                                         min(n_folds, N), options)
+    C = max(heldout, key=heldout.get) if heldout else candidates[0]
     step1 = fits[C]
     components = []
     for c in range(C):
@@ -152,13 +197,15 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
         keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
         sub = stats.subset(keep)
         S0, v0, sigma0 = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
-        mean, cov, noise, history, converged = _em(sub, step1['mu'][c], np.diag(step1['var'][c]),
+        start = np.zeros((M, K, M, K))
+        start[np.arange(M), :, np.arange(M), :] = step1['cov'][c]
+        mean, cov, noise, history, converged = _em(sub, step1['mu'][c], start.reshape(p, p),
                                                    step1['noise_var'], S0, v0, r[keep], max_iter, tol, min_noise_var)
         components.append(ProMP(basis, mean, cov, noise, {'learner': 'em', 'n_demos': float(r.sum()),
                                                           'n_iter': len(history), 'converged': converged}))
-    summary = {'learner': 'em-mixture', 'n_components': C, 'bic': {str(k): v for k, v in bic.items()},
-               'clustering_objective': step1['objective']}
-    return MixtureFit(step1['pi'], components, step1['resp'], bic, summary)
+    summary = {'learner': 'em-mixture', 'n_components': C, 'clustering_objective': step1['objective'],
+               'heldout_loglik': {str(k): v for k, v in heldout.items()}}
+    return MixtureFit(step1['pi'], components, step1['resp'], heldout, summary)
 
 
 def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6,
@@ -173,7 +220,7 @@ def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_in
     floor = reg_covar * W.var(axis=0).mean() + 1e-300
     rng = np.random.default_rng(seed)
     best = None
-    for labels in _kmeans_inits(W, n_components, rng, n_init):
+    for labels in [kmeans2(W, n_components, minit='++', seed=rng)[1] for _ in range(n_init)]:
         resp = np.eye(n_components)[labels]
         prev = -np.inf
         for _ in range(max_iter):

@@ -334,12 +334,13 @@ class ProMP:
         return _posterior(_Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var)[2]
 
     # -- conditioning ---------------------------------------------------------------
-    def condition(self, phases, values, covs, observed=None):
+    def condition(self, phases, values, covs, observed=None, return_log_evidence=False):
         """Condition the weights on y(z_v) = values[v] +- covs[v] (Paraschos et al. 2013, eq. 10-11).
 
         phases (V,), values (V, M), covs (V, M, M); observed (V, M) bool marks
         the components each via-point constrains (default: all).  Returns a new
-        ProMP; this one is unchanged.
+        ProMP (this one is unchanged) and, if asked, the log evidence
+        log N(values; H mean, H cov H^T + covs) of the via-points under this ProMP.
         """
         z = check_phases(phases, 'via-point phases')
         V, M, K = z.shape[0], self.n_dims, self.basis.n_features
@@ -366,4 +367,8 @@ class ProMP:
         innovation = solve_triangular(L, values[observed] - y_mean, lower=True, check_finite=False)
         mean = self.mean + Y.T @ innovation
         cov = self.cov - Y.T @ Y
-        return ProMP(self.basis, mean, cov, self.noise_var, self.summary)
+        conditioned = ProMP(self.basis, mean, cov, self.noise_var, self.summary)
+        if not return_log_evidence:
+            return conditioned
+        log_evidence = -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - np.log(np.diag(L)).sum()
+        return conditioned, float(log_evidence)

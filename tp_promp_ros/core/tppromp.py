@@ -1,18 +1,24 @@
 """Task-Parameterized ProMP (Yao, Chen & Tripp, RA-L 2024).
 
 Learning: each demo's trajectory is expressed in every task frame r,
-``x_r = M_r^T (x - c_r)`` (eq. 2; for positions M_r = A_r, c_r = b_r), the R
-local trajectories are stacked into one (T, D*R) trajectory and a single ProMP
-is fit over the stacked weights.
+``x_r = M_r^T (x - c_r)`` (eq. 2; for positions M_r = A_r, c_r = b_r; for
+position + quaternion states also q_r = q_A^-1 * q), the R local trajectories
+are stacked into one (T, D*R) trajectory and one ProMP is fit over the stacked
+weights -- or a Gaussian mixture of ProMPs for multi-modal demos (sec. II-E).
 
-Prediction for new frame poses (eq. 8-9): per frame the marginal
+Prediction for new object poses (eq. 8-9): per frame the marginal
 N(Phi mu_w, Phi Sigma_w Phi^T + Sigma_eps) is mapped to the world,
 N(M_r mu_r + c_r, M_r Sigma_r M_r^T), and the frames are fused by the product
-of Gaussians, Sigma = (sum_r Sigma_r^-1)^-1, mu = Sigma sum_r Sigma_r^-1 mu_r.
+of Gaussians, Sigma = (sum_r Sigma_r^-1)^-1, mu = Sigma sum_r Sigma_r^-1 mu_r;
+each mixture component gives one mode.
 
 Via-points (eq. 10-11): a world-frame state at a phase is mapped into every
 frame with the scene's poses and the stacked weights are conditioned on all of
-them at once.
+them at once; a mixture's modes are re-weighted by how well each explains them.
+
+A frame is an object's own pose or a paired-object frame 'o->o2' (origin at o,
+x towards o2, y closest to up), chosen per object where the demos cluster
+tightest (sec. II-E); predictions always take the objects' poses.
 
 Arrays crossing this interface: positions in metres (world = the frame the
 object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
@@ -22,18 +28,49 @@ import json
 import os
 import tempfile
 import zipfile
+from dataclasses import dataclass
 
 import numpy as np
 
 from .basis import Basis
 from .demos import Demo, check_frame_poses, check_phases
 from .errors import CovarianceError, DemoError, FrameError, ModelFileError, TPProMPError
-from .frames import RigidTransform
+from .frames import RigidTransform, continuous_quaternions, paired_frame
+from .mixture import fit_mixture
 from .promp import ProMP
 
 MODEL_FORMAT = 'tp_promp_ros.model'
-MODEL_VERSION = 1
+MODEL_VERSION = 2
 STATE_LAYOUTS = {3: 'position x y z [m]', 7: 'position x y z [m] + quaternion x y z w'}
+#: Phases at which the demos' spread is compared when frames are selected.
+SELECTION_PHASES = 50
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One mode of a prediction: mixture weight, mean (T, D) and covariance (T, D, D), world frame."""
+
+    weight: float
+    mean: np.ndarray
+    cov: np.ndarray
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """A task frame: the pose of object `origin`, or the paired frame origin -> target."""
+
+    origin: str
+    target: str = None
+
+    @property
+    def name(self):
+        return self.origin if self.target is None else f'{self.origin}->{self.target}'
+
+    def pose(self, object_poses, up):
+        """This frame's RigidTransform, from a dict object name -> RigidTransform."""
+        if self.target is None:
+            return object_poses[self.origin]
+        return paired_frame(object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}')
 
 
 def _check_demos(demos):
@@ -80,42 +117,155 @@ def product_of_gaussians(means, covs):
     return fused[..., D], _symmetric(fused[..., :D])
 
 
+def _interp(z_new, z, x):
+    return np.stack([np.interp(z_new, z, x[:, k]) for k in range(x.shape[1])], axis=1)
+
+
+def select_frames(demos, objects, up):
+    """Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
+
+    Score of a candidate = min over phases of the total position variance (m^2)
+    across demos in that frame.  Returns (frames, scores); a candidate that is
+    degenerate in some demo (objects coincide, direction parallel to up) is
+    skipped and its score is the reason.
+    """
+    z = np.linspace(0.0, 1.0, SELECTION_PHASES)
+    frames, scores = [], {}
+    for o in objects:
+        best = None
+        for target in [None] + [t for t in objects if t != o]:
+            spec = FrameSpec(o, target)
+            try:
+                local = np.stack([_interp(z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3]))
+                                  for d in demos])
+            except FrameError as e:
+                scores[spec.name] = str(e)
+                continue
+            scores[spec.name] = float(local.var(axis=0).sum(axis=1).min())
+            if best is None or scores[spec.name] < scores[best.name]:
+                best = spec
+        if best is None:
+            raise FrameError(f'object {o!r}: no usable frame among its own and paired frames: {scores}')
+        frames.append(best)
+    return tuple(frames), scores
+
+
+def _canonical(q):
+    """q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
+    return q if q[np.argmax(np.abs(q))] >= 0 else -q
+
+
+def _align_quaternions(stacked, D, R):
+    """Bring each frame's local quaternions (x, y, z, w) of every demo into one hemisphere.
+
+    stacked: list of (T_n, R*D) local trajectories whose quaternions are already
+    sign-continuous in time.  Per frame, a demo is negated when its mean
+    quaternion points away from the (canonically signed) first demo's.
+    """
+    out = [s.copy() for s in stacked]
+    for r in range(R):
+        q = slice(r * D + 3, r * D + 7)
+        ref = _canonical(out[0][:, q].mean(axis=0))
+        for s in out:
+            if s[:, q].mean(axis=0) @ ref < 0:
+                s[:, q] *= -1.0
+    return out
+
+
 class TPProMP:
-    """A ProMP over trajectories stacked across task frames.
+    """A (mixture of) ProMP(s) over trajectories stacked across task frames.
 
     Use :meth:`fit` (or :meth:`fit_global` for the single-identity-frame
-    baseline), then :meth:`predict` and :meth:`condition`.  Instances are
-    immutable; conditioning returns a new model.
+    baseline), then :meth:`predict` / :meth:`predict_modes` and :meth:`condition`.
+    Instances are immutable; conditioning returns a new model.
     """
 
-    def __init__(self, promp, frame_names, dim, duration, summary=None):
-        frame_names = tuple(frame_names)
-        if promp.n_dims != dim * len(frame_names):
-            raise TPProMPError(f'ProMP has {promp.n_dims} dims, expected {dim} x {len(frame_names)} frames')
-        self.promp = promp
-        self.frame_names = frame_names
+    def __init__(self, components, weights, frames, objects, dim, duration, up=(0.0, 0.0, 1.0), summary=None):
+        self.components = tuple(components)
+        self.mixture_weights = np.asarray(weights, dtype=float).reshape(-1)
+        self.frames = tuple(f if isinstance(f, FrameSpec) else FrameSpec(*f) for f in frames)
+        self.object_names = tuple(objects)
         self.dim = int(dim)
         self.duration = float(duration)
+        self.up = tuple(float(u) for u in up)
         self.summary = dict(summary or {})
+        if self.dim not in STATE_LAYOUTS:
+            raise TPProMPError(f'state dimension must be 3 or 7, got {self.dim}')
+        if len(self.mixture_weights) != len(self.components) or not np.isclose(self.mixture_weights.sum(), 1.0):
+            raise TPProMPError(f'{len(self.components)} components need as many mixture weights summing to 1, '
+                               f'got {self.mixture_weights.tolist()}')
+        for c in self.components:
+            if c.n_dims != self.dim * len(self.frames) or c.basis != self.components[0].basis:
+                raise TPProMPError(f'component ProMP has {c.n_dims} dims, expected {self.dim} x '
+                                   f'{len(self.frames)} frames on one basis')
+        missing = {n for f in self.frames for n in (f.origin, f.target) if n is not None} - set(self.object_names)
+        if missing:
+            raise FrameError(f'frames refer to unknown objects {sorted(missing)}; objects are {self.object_names}')
 
     @property
     def basis(self):
-        return self.promp.basis
+        return self.components[0].basis
+
+    @property
+    def promp(self):
+        """The most probable component's ProMP."""
+        return self.components[int(np.argmax(self.mixture_weights))]
+
+    @property
+    def frame_names(self):
+        return tuple(f.name for f in self.frames)
 
     @property
     def n_frames(self):
-        return len(self.frame_names)
+        return len(self.frames)
+
+    @property
+    def n_components(self):
+        return len(self.components)
+
+    @property
+    def train_labels(self):
+        """Component index of each training demo (argmax responsibility), in training order."""
+        return np.asarray(self.summary.get('train_labels', []), dtype=int)
 
     # -- learning -------------------------------------------------------------------
     @classmethod
-    def fit(cls, demos, basis=None, learner='em', **options):
-        """Learn from demos (each with a pose for every frame); options go to :meth:`ProMP.fit`."""
-        demos, names = _check_demos(demos)
-        trajectories = [(d.phase, cls._stack_local(d.states, [d.frames[n] for n in names])) for d in demos]
-        promp = ProMP.fit(trajectories, basis or Basis(), learner=learner, **options)
-        summary = {**promp.summary, 'demos': [d.name for d in demos],
-                   'durations_s': [d.duration for d in demos]}
-        return cls(promp, names, demos[0].dim, np.mean([d.duration for d in demos]), summary)
+    def fit(cls, demos, basis=None, learner='em', n_components=1, component_range=(1, 4), paired_frames=False,
+            up=(0.0, 0.0, 1.0), seed=0, **options):
+        """Learn from demos (each with a pose for every object).
+
+        n_components: mixture size; None chooses it by BIC over component_range.
+        paired_frames: also consider each ordered object pair's frame and keep,
+        per object, the frame where the demos cluster tightest.  Other options
+        go to :meth:`ProMP.fit` (or :func:`fit_mixture`).
+        """
+        demos, objects = _check_demos(demos)
+        basis = basis or Basis()
+        scores = None
+        if paired_frames:
+            frames, scores = select_frames(demos, objects, up)
+        else:
+            frames = tuple(FrameSpec(o) for o in objects)
+        D, R = demos[0].dim, len(frames)
+        stacked = [cls._stack_local(d.states, [f.pose(d.frames, up) for f in frames]) for d in demos]
+        if D == 7:
+            stacked = _align_quaternions(stacked, D, R)
+        trajectories = [(d.phase, s) for d, s in zip(demos, stacked)]
+        summary = {'demos': [d.name for d in demos], 'durations_s': [d.duration for d in demos]}
+        if scores is not None:
+            summary['frame_scores_m2'] = scores
+        if n_components == 1:
+            promp = ProMP.fit(trajectories, basis, learner=learner, **options)
+            components, weights = [promp], [1.0]
+            summary.update(promp.summary, train_labels=[0] * len(demos))
+        else:
+            if learner != 'em':
+                raise TPProMPError(f"a mixture is learned by EM: learner must be 'em', got {learner!r}")
+            mix = fit_mixture(trajectories, basis, n_components, component_range, seed=seed, **options)
+            components, weights = mix.components, mix.weights
+            summary.update(mix.summary, train_labels=mix.labels.tolist())
+        duration = np.mean([d.duration for d in demos])
+        return cls(components, weights, frames, objects, D, duration, up, summary)
 
     @classmethod
     def fit_global(cls, demos, basis=None, learner='em', **options):
@@ -128,6 +278,8 @@ class TPProMP:
     def _stack_local(states, poses):
         """World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r)."""
         D = states.shape[1]
+        if D == 7:
+            states = np.concatenate([states[:, :3], continuous_quaternions(states[:, 3:])], axis=1)
         parts = []
         for pose in poses:
             M, c = pose.state_map(D)
@@ -135,34 +287,68 @@ class TPProMP:
         return np.concatenate(parts, axis=1)
 
     # -- prediction -------------------------------------------------------------------
-    def _maps(self, frame_poses):
-        poses = check_frame_poses(frame_poses, self.frame_names)
-        maps = [p.state_map(self.dim) for p in poses]
+    def frame_poses(self, object_poses):
+        """The model's frames' poses for a dict object name -> RigidTransform (world)."""
+        check_frame_poses(object_poses, self.object_names, 'object poses')
+        return [f.pose(object_poses, self.up) for f in self.frames]
+
+    def _maps(self, object_poses):
+        maps = [p.state_map(self.dim) for p in self.frame_poses(object_poses)]
         return np.stack([m for m, _ in maps]), np.stack([c for _, c in maps])   # (R, D, D), (R, D)
 
-    def predict_frames(self, frame_poses, phases):
-        """Each frame's marginal mapped to the world: means (T, R, D), covariances (T, R, D, D)."""
-        M, c = self._maps(frame_poses)
-        mean, cov = self.promp.marginal(phases, block=self.dim)                 # (T, R*D), (T, R, D, D)
-        mean = np.einsum('rde,tre->trd', M, mean.reshape(len(mean), self.n_frames, self.dim)) + c
+    def predict_frames(self, object_poses, phases, component=None):
+        """Each frame's marginal in the world: means (T, R, D), covariances (T, R, D, D).
+
+        component: index of the mixture component (default: the most probable).
+        Quaternion means are normalised.
+        """
+        promp = self.promp if component is None else self.components[component]
+        M, c = self._maps(object_poses)
+        T, R, D = len(np.atleast_1d(phases)), self.n_frames, self.dim
+        mean, cov = promp.marginal(phases, block=D)                              # (T, R*D), (T, R, D, D)
+        mean = np.einsum('rde,tre->trd', M, mean.reshape(T, R, D)) + c
         cov = M @ cov @ np.swapaxes(M, -1, -2)
+        if D == 7:
+            mean[..., 3:] /= np.linalg.norm(mean[..., 3:], axis=-1, keepdims=True)
         return mean, cov
 
-    def predict(self, frame_poses, phases):
-        """World-frame mean (T, D) and covariance (T, D, D): the frames fused by the product of Gaussians."""
-        return product_of_gaussians(*self.predict_frames(frame_poses, phases))
+    def _fuse(self, means, covs):
+        """Product of Gaussians over frames; for quaternions, frames are first brought to one hemisphere."""
+        if self.dim == 7:
+            q = means[..., 3:]
+            ref = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)     # tightest frame per phase
+            q_ref = q[np.arange(len(q)), ref]
+            means = means.copy()
+            means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
+        mean, cov = product_of_gaussians(means, covs)
+        if self.dim == 7:
+            mean[:, 3:] = continuous_quaternions(mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True))
+        return mean, cov
+
+    def predict_modes(self, object_poses, phases):
+        """Every mode: list of :class:`Mode` (weight, mean (T, D), cov (T, D, D)), most probable first."""
+        order = np.argsort(-self.mixture_weights, kind='stable')
+        return [Mode(float(self.mixture_weights[c]), *self._fuse(*self.predict_frames(object_poses, phases, c)))
+                for c in order]
+
+    def predict(self, object_poses, phases):
+        """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
+        return self._fuse(*self.predict_frames(object_poses, phases))
 
     # -- via-points -------------------------------------------------------------------
-    def condition(self, frame_poses, via_points):
+    def condition(self, object_poses, via_points):
         """A new model conditioned on world-frame via-points for this scene (eq. 10-11).
 
-        Each via-point is mapped into every frame with the given poses; the
-        returned model's predictions are meant for the same frame poses.
+        Each via-point is mapped into every frame with the scene's poses; the
+        returned model's predictions are meant for the same object poses.  With
+        a mixture, every component is conditioned and the mixture weights
+        become pi_c N(via-points | component c) / sum, the posterior
+        responsibility of each mode for the via-points.
         """
         via_points = list(via_points)
         if not via_points:
             raise TPProMPError('condition: no via-points given')
-        M, c = self._maps(frame_poses)
+        M, c = self._maps(object_poses)
         R, D = self.n_frames, self.dim
         phases, values, covs, observed = [], [], [], []
         for i, vp in enumerate(via_points):
@@ -176,10 +362,27 @@ class TPProMP:
                 full[r * D:(r + 1) * D, r * D:(r + 1) * D] = local_cov[r]
             covs.append(full)
             observed.append(np.tile(mask, R))
-        check_phases(phases, 'via-point phases')
-        promp = self.promp.condition(np.array(phases), np.array(values), np.array(covs), np.array(observed))
+        phases, values, covs, observed = np.array(phases), np.array(values), np.array(covs), np.array(observed)
+        components, log_post = [], []
+        for promp, weight in zip(self.components, self.mixture_weights):
+            vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
+            cond, log_evidence = promp.condition(phases, vals, covs, observed, return_log_evidence=True)
+            components.append(cond)
+            log_post.append(np.log(max(weight, 1e-300)) + log_evidence)
+        log_post = np.array(log_post)
+        weights = np.exp(log_post - log_post.max())
         summary = {**self.summary, 'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0)}
-        return TPProMP(promp, self.frame_names, self.dim, self.duration, summary)
+        return TPProMP(components, weights / weights.sum(), self.frames, self.object_names, D, self.duration,
+                       self.up, summary)
+
+    def _hemisphere_like(self, promp, phases, values):
+        """Via-point quaternions, per frame, negated where they point away from the ProMP's mean there."""
+        mean = promp.marginal(phases)[0]
+        values = values.copy()
+        for r in range(self.n_frames):
+            q = slice(r * self.dim + 3, r * self.dim + 7)
+            values[:, q] *= np.where(np.einsum('vd,vd->v', values[:, q], mean[:, q]) < 0, -1.0, 1.0)[:, None]
+        return values
 
     def _via_state(self, vp, i):
         """World state (D,), covariance (D, D) and observed mask (D,) of via-point i."""
@@ -215,7 +418,7 @@ class TPProMP:
         if std is not None:
             std = float(std)
             if not (np.isfinite(std) and std > 0):
-                raise CovarianceError(f'{what}: std must be a positive number of metres, got {std}')
+                raise CovarianceError(f'{what}: std must be a positive number, got {std}')
             return std ** 2 * np.eye(n)
         cov = np.asarray(cov, dtype=float)
         if cov.shape != (n, n) or not np.all(np.isfinite(cov)):
@@ -228,20 +431,30 @@ class TPProMP:
 
     # -- model files ------------------------------------------------------------------
     def save(self, path):
-        """Write the model to one .npz file atomically (temp file in the same folder + rename)."""
-        meta = {'format': MODEL_FORMAT, 'version': MODEL_VERSION, 'frame_names': list(self.frame_names),
-                'dim': self.dim, 'state_layout': STATE_LAYOUTS[self.dim], 'duration_s': self.duration,
-                'basis': self.basis.to_dict(), 'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'},
-                'training_summary': self.summary}
+        """Write the model to one .npz file atomically (temp file in the same folder + rename).
+
+        Arrays: mixture_weights (C,), mean_w (C, P), cov_w (C, P, P), noise_var (C, M);
+        JSON meta: format version, objects, frames, state layout, basis, duration, units, summary.
+        """
+        meta = {'format': MODEL_FORMAT, 'version': MODEL_VERSION, 'objects': list(self.object_names),
+                'frames': [{'name': f.name, 'origin': f.origin, 'target': f.target} for f in self.frames],
+                'up': list(self.up), 'dim': self.dim, 'state_layout': STATE_LAYOUTS[self.dim],
+                'duration_s': self.duration, 'basis': self.basis.to_dict(),
+                'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'}, 'training_summary': self.summary}
+        arrays = {'meta': np.array(json.dumps(meta)), 'mixture_weights': self.mixture_weights,
+                  'mean_w': np.stack([c.mean for c in self.components]),
+                  'cov_w': np.stack([c.cov for c in self.components]),
+                  'noise_var': np.stack([c.noise_var for c in self.components])}
         path = os.fspath(path)
         folder = os.path.dirname(os.path.abspath(path))
+        mode = os.stat(path).st_mode & 0o777 if os.path.exists(path) else 0o644
         fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', suffix='.tmp', dir=folder)
         try:
             with os.fdopen(fd, 'wb') as f:
-                np.savez(f, meta=np.array(json.dumps(meta)), mean_w=self.promp.mean, cov_w=self.promp.cov,
-                         noise_var=self.promp.noise_var)
+                np.savez(f, **arrays)
                 f.flush()
                 os.fsync(f.fileno())
+            os.chmod(tmp, mode)
             os.replace(tmp, path)
         except BaseException:
             if os.path.exists(tmp):
@@ -251,28 +464,43 @@ class TPProMP:
 
     @classmethod
     def load(cls, path):
-        """Read a model file; anything unreadable or inconsistent raises :class:`ModelFileError`."""
+        """Read a model file (format version 1 or 2); anything unreadable or inconsistent raises
+        :class:`ModelFileError` and nothing is half-loaded."""
         path = os.fspath(path)
         try:
             with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in ('meta', 'mean_w', 'cov_w', 'noise_var')}
+                arrays = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise ModelFileError(f'{path}: no such model file') from None
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise ModelFileError(f'{path}: not a readable tp_promp_ros model file ({type(e).__name__}: {e})') from None
         try:
             meta = json.loads(str(arrays['meta']))
-        except (ValueError, TypeError) as e:
-            raise ModelFileError(f'{path}: metadata is not valid JSON ({e})') from None
+        except (KeyError, ValueError, TypeError) as e:
+            raise ModelFileError(f'{path}: metadata is missing or not valid JSON ({e})') from None
         if not isinstance(meta, dict) or meta.get('format') != MODEL_FORMAT:
             raise ModelFileError(f'{path}: not a {MODEL_FORMAT} file')
-        if meta.get('version') != MODEL_VERSION:
-            raise ModelFileError(f'{path}: model format version {meta.get("version")!r} is not supported '
-                                 f'(this build reads version {MODEL_VERSION})')
+        version = meta.get('version')
+        if version not in (1, MODEL_VERSION):
+            raise ModelFileError(f'{path}: model format version {version!r} is not supported '
+                                 f'(this build reads versions 1 to {MODEL_VERSION})')
         try:
             basis = Basis.from_dict(meta['basis'])
-            promp = ProMP(basis, arrays['mean_w'], arrays['cov_w'], arrays['noise_var'])
-            np.linalg.cholesky(promp.cov)
-            return cls(promp, meta['frame_names'], meta['dim'], meta['duration_s'], meta.get('training_summary'))
-        except (KeyError, TypeError, TPProMPError, np.linalg.LinAlgError) as e:
+            if version == 1:                                   # one component, one frame per object
+                objects = meta['frame_names']
+                frames = [FrameSpec(n) for n in objects]
+                params = [(arrays['mean_w'], arrays['cov_w'], arrays['noise_var'])]
+                weights = [1.0]
+            else:
+                objects = meta['objects']
+                frames = [FrameSpec(f['origin'], f['target']) for f in meta['frames']]
+                params = list(zip(arrays['mean_w'], arrays['cov_w'], arrays['noise_var']))
+                weights = arrays['mixture_weights']
+            components = []
+            for mean, cov, noise in params:
+                components.append(ProMP(basis, mean, cov, noise))
+                np.linalg.cholesky(components[-1].cov)
+            return cls(components, weights, frames, objects, meta['dim'], meta['duration_s'],
+                       meta.get('up', (0.0, 0.0, 1.0)), meta.get('training_summary'))
+        except (KeyError, TypeError, ValueError, np.linalg.LinAlgError) as e:
             raise ModelFileError(f'{path}: inconsistent model contents ({type(e).__name__}: {e})') from None

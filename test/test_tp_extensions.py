@@ -1,0 +1,314 @@
+"""Issue 4 extensions: 7-D position + quaternion states, Gaussian-mixture weights, paired-object frames."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tp_promp_ros.core import Basis, Demo, DemoError, FrameError, ProMP, RigidTransform, TPProMP, ViaPoint
+from tp_promp_ros.core.frames import paired_frame, quat_multiply, quat_to_matrix
+from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
+from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
+from tp_promp_ros.core.synthetic import yaw_transform
+
+DATA = Path(__file__).parent / 'data'
+Z = np.linspace(0, 1, 50)
+BASIS = Basis(n_rbf=9, poly_order=1)
+
+
+def axis_angle(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return np.concatenate([axis * np.sin(angle / 2), [np.cos(angle / 2)]])
+
+
+def scene(rng, max_yaw=np.pi):
+    return {'a': yaw_transform(rng.uniform(0.3, 0.8), rng.uniform(-0.4, 0.0), rng.uniform(-max_yaw, max_yaw)),
+            'b': yaw_transform(rng.uniform(0.3, 0.8), rng.uniform(0.1, 0.4), rng.uniform(-max_yaw, max_yaw))}
+
+
+def oriented_demo(rng, frames, name, side=0.0):
+    """Gripper from above a to above b; orientation = a's yaw, tilting 60 degrees mid-way and turning to b's yaw.
+
+    side: offset along b's y axis of the second half of the path (two modes: +-side), as a pour from b's
+    left or right.
+    """
+    T = int(rng.integers(60, 90))
+    t = np.linspace(0, 2.5, T)
+    s = t / t[-1]
+    h = s ** 3 * (10 - 15 * s + 6 * s * s)
+    start = frames['a'].to_world([0.05, 0.0, 0.1])
+    end = frames['b'].to_world([0.0, 0.05, 0.1] + rng.normal(0, 0.005, 3))
+    bump = (4 * s * (1 - s)) ** 2
+    pos = (1 - h)[:, None] * start + h[:, None] * end
+    pos[:, 2] += rng.uniform(0.12, 0.18) * bump
+    pos += np.outer(h, frames['b'].A @ [0.0, side, 0.0])
+    qa, qb = frames['a'].quaternion, frames['b'].quaternion
+    if qa @ qb < 0:
+        qb = -qb
+    quat = []
+    for hi, bi in zip(h, bump):
+        q = (1 - hi) * qa + hi * qb
+        quat.append(quat_multiply(q / np.linalg.norm(q), axis_angle([1, 0, 0], np.pi / 3 * bi)))
+    states = np.c_[pos + rng.normal(0, 5e-4, pos.shape), np.array(quat)]
+    return Demo(t, states, frames, name)
+
+
+@pytest.fixture(scope='module')
+def oriented_demos():
+    rng = np.random.default_rng(0)
+    return [oriented_demo(rng, scene(rng), f'd{i}') for i in range(8)]
+
+
+# -- 7-D ------------------------------------------------------------------------------
+
+def test_flipped_quaternion_signs_give_the_same_model(oriented_demos):
+    flipped = []
+    for i, d in enumerate(oriented_demos):
+        q = d.states[:, 3:].copy()
+        if i == 0:
+            q *= -1.0                                   # the reference demo entirely
+        elif i % 2:
+            q[::2] *= -1.0                              # every other sample: breaks sign continuity
+        flipped.append(Demo(d.times, np.c_[d.states[:, :3], q], d.frames, d.name))
+    a, b = TPProMP.fit(oriented_demos, basis=BASIS), TPProMP.fit(flipped, basis=BASIS)
+    np.testing.assert_allclose(b.promp.mean, a.promp.mean, atol=1e-12)
+    np.testing.assert_allclose(b.promp.cov, a.promp.cov, atol=1e-12)
+
+
+def test_seven_d_prediction_has_unit_quaternions_and_tracks_the_truth(oriented_demos):
+    model = TPProMP.fit(oriented_demos, basis=BASIS)
+    rng = np.random.default_rng(42)
+    frames = scene(rng)
+    truth = oriented_demo(rng, frames, 'truth')
+    mean, cov = model.predict(frames, Z)
+    assert mean.shape == (50, 7) and cov.shape == (50, 7, 7)
+    np.testing.assert_allclose(np.linalg.norm(mean[:, 3:], axis=1), 1.0, atol=1e-12)
+    q_true = np.stack([np.interp(Z, truth.phase, truth.states[:, k]) for k in range(3, 7)], 1)
+    q_true /= np.linalg.norm(q_true, axis=1, keepdims=True)
+    assert quaternion_distance(mean[:, 3:], q_true).mean() < 0.1
+    assert np.degrees(rotation_angle(mean[:, 3:], q_true)).max() < 15
+    assert np.all(np.einsum('ti,ti->t', mean[1:, 3:], mean[:-1, 3:]) > 0)      # sign-continuous in phase
+
+
+def test_orientation_via_point_is_reached_and_position_only_leaves_orientation_free(oriented_demos):
+    model = TPProMP.fit(oriented_demos, basis=BASIS)
+    frames = scene(np.random.default_rng(7))
+    mean, _ = model.predict(frames, Z)
+    target_q = quat_multiply(mean[25, 3:], axis_angle([0, 0, 1], np.radians(20)))
+    vp = ViaPoint(Z[25], mean[25, :3], std=0.002, orientation=-target_q, orientation_std=0.01)   # either sign
+    c_mean, _ = model.condition(frames, [vp]).predict(frames, Z)
+    assert np.degrees(rotation_angle(c_mean[25, 3:], target_q)) < 3
+    # a position-only via-point, two prior std off along the loosest position axis
+    _, cov = model.predict(frames, Z)
+    var, vec = np.linalg.eigh(cov[25, :3, :3])
+    target = mean[25, :3] + 2 * np.sqrt(var[-1]) * vec[:, -1]
+    p_mean, p_cov = model.condition(frames, [ViaPoint(Z[25], target, std=0.002)]).predict(frames, Z)
+    assert position_distance(p_mean[25, :3], target) < 3 * 0.002
+    assert np.degrees(rotation_angle(p_mean[25, 3:], mean[25, 3:])) < 5
+    assert np.trace(p_cov[25, 3:, 3:]) > 0.5 * np.trace(cov[25, 3:, 3:])       # orientation still free
+
+
+def test_demo_with_a_quaternion_far_from_unit_norm_is_rejected(oriented_demos):
+    d = oriented_demos[0]
+    q = d.states[:, 3:].copy()
+    q[10] *= 1.5
+    with pytest.raises(DemoError, match=r"demo 'd0', field 'states': quaternion at sample 10 has norm 1.5"):
+        Demo(d.times, np.c_[d.states[:, :3], q], d.frames, d.name)
+
+
+def test_metrics():
+    q = axis_angle([0, 1, 0], 0.4)
+    p = quat_multiply(q, axis_angle([1, 0, 0], 0.3))
+    assert quaternion_distance(q, -q) == 0.0
+    assert quaternion_distance(q, p) == pytest.approx(np.linalg.norm(q - p))
+    assert rotation_angle(q, -p) == pytest.approx(0.3)
+    assert position_distance([0, 0, 0], [3, 4, 0]) == 5.0
+
+
+# -- mixture --------------------------------------------------------------------------
+
+@pytest.fixture(scope='module')
+def bimodal():
+    """Demos ending left (+y in b's frame) or right of b, 6 of each; object yaws within +-30 degrees.
+
+    (With yaws over the full circle the other object's position in a frame spreads on a ring, and a
+    mixture then spends its components on that non-Gaussian scene geometry rather than on the modes.)
+    """
+    rng = np.random.default_rng(3)
+    demos, labels = [], []
+    for i in range(12):
+        side = i % 2
+        demos.append(oriented_demo(rng, scene(rng, max_yaw=0.5), f'd{i}', side=0.15 if side else -0.15))
+        labels.append(side)
+    pos = [Demo(d.times, d.states[:, :3], d.frames, d.name) for d in demos]
+    return pos, np.array(labels)
+
+
+def same_partition(a, b):
+    return np.array_equal(a, b) or np.array_equal(a, 1 - b)
+
+
+def test_mixture_clusters_demos_into_their_modes(bimodal):
+    demos, labels = bimodal
+    model = TPProMP.fit(demos, basis=BASIS, n_components=2)
+    assert model.n_components == 2
+    assert same_partition(model.train_labels, labels)
+    np.testing.assert_allclose(model.mixture_weights, [0.5, 0.5], atol=1e-6)
+    trajs = [(d.phase, TPProMP._stack_local(d.states, [d.frames['a'], d.frames['b']])) for d in demos]
+    baseline = point_estimate_gmm_labels(trajs, BASIS, 2)
+    assert baseline.shape == (12,) and set(baseline) == {0, 1}
+
+
+def test_via_point_selects_the_mode_that_explains_it(bimodal):
+    demos, labels = bimodal
+    model = TPProMP.fit(demos, basis=BASIS, n_components=2)
+    frames = scene(np.random.default_rng(11), max_yaw=0.5)
+    modes = model.predict_modes(frames, Z)
+    assert len(modes) == 2 and modes[0].weight >= modes[1].weight
+    side = np.array([frames['b'].to_local(m.mean[-1])[1] for m in modes])     # where each mode ends in b's frame
+    assert abs(side[0] - side[1]) > 0.12
+    for k in range(2):
+        target = frames['b'].to_world([0.0, side[k] + 0.01, 0.1])               # near mode k's end, 1 cm off
+        top = model.condition(frames, [ViaPoint(1.0, target, std=0.02)]).predict_modes(frames, Z)[0]
+        assert top.weight > 0.99
+        assert abs(frames['b'].to_local(top.mean[-1])[1] - side[k]) < 0.02
+
+
+def bump_trajectories(rng, n, modes):
+    """1-D paths z -> +-0.1 sin(pi z) (one sign per mode) plus a time-like channel, with jitter and noise."""
+    trajs = []
+    for i in range(n):
+        z = np.linspace(0, 1, int(rng.integers(40, 70)))
+        sign = modes[i % len(modes)]
+        y = np.c_[z + 0.01 * rng.standard_normal(), sign * 0.1 * np.sin(np.pi * z) * (1 + 0.1 * rng.standard_normal())]
+        trajs.append((z, y + 0.002 * rng.standard_normal(y.shape)))
+    return trajs
+
+
+def test_automatic_component_count_keeps_unimodal_demos_in_one_component():
+    rng = np.random.default_rng(1)
+    one = fit_mixture(bump_trajectories(rng, 12, [1]), BASIS, None, (1, 4))
+    assert len(one.components) == 1 and one.weights.tolist() == [1.0]
+    assert sorted(one.heldout_loglik) == [1, 2, 3, 4]
+    assert max(one.heldout_loglik, key=one.heldout_loglik.get) == 1
+
+
+def test_given_component_count_separates_bump_modes():
+    rng = np.random.default_rng(1)
+    two = fit_mixture(bump_trajectories(rng, 12, [-1, 1]), BASIS, 2)
+    assert np.array_equal(two.labels[::2], np.full(6, two.labels[0])) and two.labels[0] != two.labels[1]
+    peaks = sorted(c.marginal([0.5])[0][0, 1] for c in two.components)
+    np.testing.assert_allclose(peaks, [-0.1, 0.1], atol=0.01)
+
+
+def test_mixture_with_one_component_equals_the_single_gaussian_model(bimodal):
+    demos, _ = bimodal
+    trajs = [(d.phase, TPProMP._stack_local(d.states, [d.frames['a'], d.frames['b']])) for d in demos]
+    single = ProMP.fit(trajs, BASIS)
+    mix = fit_mixture(trajs, BASIS, n_components=1)
+    assert mix.weights.tolist() == [1.0] and set(mix.labels) == {0}
+    a_mean, a_cov = single.marginal(Z)
+    b_mean, b_cov = mix.components[0].marginal(Z)
+    np.testing.assert_allclose(b_mean, a_mean, atol=1e-3)                   # same fixed point, 1 mm
+    np.testing.assert_allclose(np.sqrt(np.einsum('tii->ti', b_cov)), np.sqrt(np.einsum('tii->ti', a_cov)),
+                               rtol=0.02)
+
+
+def test_block_diagonal_posterior_equals_the_full_one():
+    from tp_promp_ros.core.promp import _posterior, _Statistics
+    rng = np.random.default_rng(4)
+    M, K = 3, BASIS.n_features
+    trajs = [(np.linspace(0, 1, n), rng.standard_normal((n, M))) for n in (20, 31)]
+    stats = _Statistics(BASIS, trajs)
+    blocks = np.stack([np.cov(rng.standard_normal((K, 3 * K))) + 0.1 * np.eye(K) for _ in range(M)])
+    full = np.zeros((M * K, M * K))
+    for m in range(M):
+        full[m * K:(m + 1) * K, m * K:(m + 1) * K] = blocks[m]
+    mean, noise = rng.standard_normal(M * K), np.array([0.1, 0.2, 0.3])
+    m_b, S_b, ll_b = _posterior(stats, mean, blocks, noise)
+    m_f, S_f, ll_f = _posterior(stats, mean, full, noise)
+    np.testing.assert_allclose(m_b, m_f, atol=1e-10)
+    np.testing.assert_allclose(ll_b, ll_f, rtol=1e-12)
+    np.testing.assert_allclose(S_b[1, 2], S_f[1, 2 * K:3 * K, 2 * K:3 * K], atol=1e-12)
+
+
+def test_mixture_rejects_too_few_demos(bimodal):
+    demos, _ = bimodal
+    with pytest.raises(Exception, match='need at least 8 demos'):
+        TPProMP.fit(demos[:6], basis=BASIS, n_components=4)
+
+
+# -- paired frames ----------------------------------------------------------------------
+
+def test_paired_frame_axes():
+    o = RigidTransform(b=[1.0, 1.0, 0.0])
+    t = RigidTransform(b=[1.0, 3.0, 0.5])
+    F = paired_frame(o, t)
+    np.testing.assert_allclose(F.to_local(t.b), [np.hypot(2, 0.5), 0, 0], atol=1e-12)
+    assert F.A[:, 1] @ [0, 0, 1] > 0.9 and abs(F.A[:, 1] @ F.A[:, 0]) < 1e-12     # y leans to up
+    np.testing.assert_allclose(np.cross(F.A[:, 0], F.A[:, 1]), F.A[:, 2], atol=1e-12)
+
+
+@pytest.mark.parametrize('target, match', [([1.0, 1.0, 0.0], 'coincide'), ([1.0, 1.0, 2.0], 'parallel to the up')])
+def test_degenerate_pairs_raise(target, match):
+    with pytest.raises(FrameError, match=match):
+        paired_frame(RigidTransform(b=[1.0, 1.0, 0.0]), RigidTransform(b=target))
+
+
+def aiming_demo(rng, frames, name):
+    """A stroke through the puck along the puck->net line: fixed in the paired frame, not in either object's."""
+    F = paired_frame(frames['puck'], frames['net'])
+    T = int(rng.integers(50, 80))
+    t = np.linspace(0, 1.5, T)
+    s = t / t[-1]
+    local = np.c_[-0.3 + 0.5 * s, np.zeros(T), 0.02 + 0.05 * (1 - s)]
+    return Demo(t, F.to_world(local) + rng.normal(0, 5e-4, (T, 3)), frames, name)
+
+
+def aiming_scene(rng):
+    return {'puck': yaw_transform(rng.uniform(0.3, 0.8), rng.uniform(-0.4, 0.4), rng.uniform(-np.pi, np.pi)),
+            'net': yaw_transform(1.5, rng.uniform(-0.1, 0.1), 0.0)}
+
+
+def test_frame_selection_picks_the_frame_that_holds_the_constraint():
+    rng = np.random.default_rng(5)
+    demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(8)]
+    paired = TPProMP.fit(demos, basis=BASIS, paired_frames=True)
+    plain = TPProMP.fit(demos, basis=BASIS)
+    assert paired.frame_names[0] == 'puck->net' and len(paired.frame_names) == 2
+    assert paired.object_names == ('puck', 'net')
+    scores = paired.summary['frame_scores_m2']
+    assert scores['puck->net'] < 1e-5 < scores['puck']
+    frames = aiming_scene(rng)
+    truth = aiming_demo(np.random.default_rng(0), frames, 'truth')
+    truth_z = np.stack([np.interp(Z, truth.phase, truth.states[:, k]) for k in range(3)], 1)
+    err_paired = position_distance(paired.predict(frames, Z)[0], truth_z).mean()
+    err_plain = position_distance(plain.predict(frames, Z)[0], truth_z).mean()
+    assert err_paired < 0.005 and err_paired < 0.5 * err_plain
+
+
+# -- model files ----------------------------------------------------------------------
+
+def test_model_file_carries_mixture_paired_frames_and_orientation(tmp_path, bimodal, oriented_demos):
+    demos, _ = bimodal
+    rng = np.random.default_rng(9)
+    frames = scene(rng, max_yaw=0.5)
+    for model in (TPProMP.fit(demos, basis=BASIS, n_components=2, paired_frames=True),
+                  TPProMP.fit(oriented_demos, basis=BASIS)):
+        loaded = TPProMP.load(model.save(tmp_path / 'm.npz'))
+        assert loaded.frame_names == model.frame_names and loaded.n_components == model.n_components
+        assert loaded.dim == model.dim and loaded.train_labels.tolist() == model.train_labels.tolist()
+        for a, b in zip(model.predict_modes(frames, Z), loaded.predict_modes(frames, Z)):
+            assert a.weight == b.weight
+            np.testing.assert_allclose(b.mean, a.mean, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(b.cov, a.cov, atol=1e-12, rtol=0)
+
+
+def test_format_version_1_files_still_load():
+    model = TPProMP.load(DATA / 'model_v1_pick_place.npz')
+    want = np.load(DATA / 'model_v1_expected.npz')
+    frames = {'object_a': RigidTransform(want['a_A'], want['a_b']), 'object_b': RigidTransform(want['b_A'], want['b_b'])}
+    mean, cov = model.predict(frames, want['phases'])
+    np.testing.assert_allclose(mean, want['mean'], atol=1e-12)
+    np.testing.assert_allclose(cov, want['cov'], atol=1e-15)
+    assert model.n_components == 1 and model.frame_names == ('object_a', 'object_b')
