@@ -14,7 +14,7 @@ setup(
         ('share/' + PKG, ['package.xml']),
         ('share/' + PKG + '/config', glob('config/*.yaml')),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'matplotlib', 'pyyaml', 'rosbags'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'matplotlib', 'pyyaml', 'rosbags', 'scikit-learn'],
     zip_safe=True,
     maintainer='tp_promp_ros maintainers',
     maintainer_email='maintainers@tp-promp-ros.invalid',

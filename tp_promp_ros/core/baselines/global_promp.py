@@ -1,0 +1,53 @@
+"""Global ProMP baseline: one ProMP in world coordinates, conditioned on start and end points for each scene.
+
+The ProMP is :meth:`TPProMP.fit_global` (a single identity frame 'world', the
+object poses ignored in learning).  For a new scene it is conditioned on a
+via-point at phase 0 at the start and one at phase 1 at the end placed by
+:class:`~.common.Endpoints` (the TP-ProMP paper's heuristic), each
+with an isotropic ``via_std`` (metres).  Only positions are constrained: for
+7-D states the orientation keeps the ProMP's world-frame distribution.
+"""
+
+from ..demos import ViaPoint
+from ..errors import TPProMPError
+from ..frames import RigidTransform
+from ..tppromp import TPProMP
+from .common import Endpoints
+
+WORLD = {'world': RigidTransform()}
+#: Std (m) of the start and end via-points.
+VIA_STD = 0.01
+
+
+class ConditionedGlobalProMP:
+    """A world-frame ProMP and the offsets that place its start and end in a scene."""
+
+    def __init__(self, model, endpoints, via_std=VIA_STD):
+        if model.frame_names != ('world',):
+            raise TPProMPError(f'global ProMP: expected a model with the single frame "world", got {model.frame_names}')
+        if not via_std > 0:
+            raise TPProMPError(f'global ProMP: via_std must be a positive distance in metres, got {via_std}')
+        self.model = model
+        if not endpoints.is_fitted:
+            raise TPProMPError(f'global ProMP: endpoints {endpoints} are not fitted to training demos')
+        self.endpoints = endpoints
+        self.via_std = float(via_std)
+
+    @property
+    def dim(self):
+        return self.model.dim
+
+    @classmethod
+    def fit(cls, demos, endpoints=Endpoints(), via_std=VIA_STD, basis=None, learner='em'):
+        """Learn the world ProMP; ``endpoints``' unset fields come from the training demos."""
+        demos = list(demos)
+        return cls(TPProMP.fit_global(demos, basis, learner), endpoints.fitted(demos), via_std)
+
+    def via_points(self, frame_poses):
+        """The start (phase 0) and end (phase 1) via-points for the scene ``frame_poses``."""
+        start, end = self.endpoints.positions(frame_poses)
+        return [ViaPoint(0.0, start, std=self.via_std), ViaPoint(1.0, end, std=self.via_std)]
+
+    def predict(self, frame_poses, phases):
+        """World mean (T, D) and covariance (T, D, D) conditioned on this scene's start and end."""
+        return self.model.condition(WORLD, self.via_points(frame_poses)).predict(WORLD, phases)
