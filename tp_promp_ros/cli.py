@@ -1,4 +1,4 @@
-"""Command line: ``tp-promp demo`` (the main job) and room for more subcommands.
+"""Command line: ``tp-promp demo`` (the main job) and ``tp-promp evaluate`` (the paper's comparison).
 
 ``tp-promp demo --out DIR`` loads the embedded sample demos (8 training demos
 with both objects on the right half of the table, one held-out scene in the
@@ -6,6 +6,19 @@ extrapolation region), trains TP-ProMP, predicts the held-out scene, conditions
 the prediction on a via-point and compares it against the held-out ground truth
 and a global (single world frame) ProMP.  It prints a table of position errors
 in millimetres and writes DIR/tp_promp_demo.png.
+
+``tp-promp evaluate (--bags DIR | --task TASK) --out DIR`` compares TP-ProMP
+and its mixture variant with the baselines (a global ProMP conditioned on
+start and end points, a time-based TP-GMM, a DMP) over repeated random
+splits of N training, one validation and one test demo, and prints the error
+table (markdown or CSV): mean +/- SD over the splits of the position error
+(mm) of the predicted mean at the start, middle and end and averaged over the
+trajectory (and the quaternion distance for 7-D states), and the mean fit and
+predict times.  The mixture is scored twice: by the mode closest to the truth
+(the paper's rule) and by its most probable mode.  It writes
+DIR/evaluation.md, DIR/evaluation.csv and two figures: the first split's
+predictions in 3-D (evaluation_predictions.png) and the errors per method
+(evaluation_errors.png).
 """
 
 import argparse
@@ -19,6 +32,9 @@ from .core.errors import TPProMPError
 
 PROG = 'tp-promp'
 FIGURE = 'tp_promp_demo.png'
+EVAL_MARKDOWN, EVAL_CSV = 'evaluation.md', 'evaluation.csv'
+EVAL_PREDICTIONS, EVAL_ERRORS = 'evaluation_predictions.png', 'evaluation_errors.png'
+DEFAULT_OBJECT_TOPICS = (('object_a', '/object_a/pose'), ('object_b', '/object_b/pose'))
 #: Row labels of the error table, in print order.
 ROW_TP, ROW_COND, ROW_GLOBAL = 'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP'
 
@@ -126,8 +142,77 @@ def cmd_demo(args):
     return 0
 
 
+def _object_topic(text):
+    """argparse type of --object-topic: 'FRAME=TOPIC' -> (frame, topic)."""
+    frame, sep, topic = text.partition('=')
+    if not (sep and frame and topic):
+        raise argparse.ArgumentTypeError(f'expected FRAME=TOPIC, e.g. object_a=/object_a/pose, got {text!r}')
+    return frame, topic
+
+
+def load_bag_demos(bag_dir, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
+    """One demo per bag under ``bag_dir`` (msg_adapters.bags); any unreadable bag raises its BagError."""
+    from msg_adapters.bags import find_bags, read_demo_bag
+
+    return [read_demo_bag(bag, gripper_topic, object_topics, motion_threshold, orientation)
+            for bag in find_bags(bag_dir)]
+
+
+def _progress(done, total):
+    if done == total or done % max(1, total // 10) == 0:
+        print(f'{PROG} evaluate: {done}/{total} splits', file=sys.stderr, flush=True)
+
+
+def cmd_evaluate(args):
+    """`tp-promp evaluate`: the repeated-split comparison; prints the table, writes tables and figures."""
+    from .core.baselines.common import Endpoints
+    from .core.basis import Basis
+    from .core.evaluation import (N_TRAIN, evaluate, format_csv, format_markdown, pool_splits, standard_methods,
+                                  task_splits)
+
+    if args.bags is not None:
+        topics = dict(args.object_topic or DEFAULT_OBJECT_TOPICS)
+        demos = load_bag_demos(args.bags, args.gripper_topic, topics, args.motion_threshold, args.orientation)
+        n_train = N_TRAIN if args.n_train is None else args.n_train
+        splits = pool_splits(demos, n_train, args.repeats, args.seed)
+        source = f'{len(demos)} demos from {args.bags}'
+        truth = 'the recorded test demo'
+    else:
+        splits = task_splits(args.task, args.n_train, args.repeats, args.seed)
+        n_train = len(splits[0].train)
+        source = f'synthetic task {args.task}'
+        truth = "the test demo's noise-free truth"
+    endpoints = Endpoints(args.start_frame, args.end_frame, args.start_offset, args.end_offset)
+    methods = standard_methods(Basis(n_rbf=args.n_rbf), args.learner, endpoints, args.via_std,
+                               paired_frames=args.paired_frames, n_modes=args.n_modes)
+    evaluation = evaluate(splits, [methods[k] for k in dict.fromkeys(args.methods)], args.phases, _progress)
+    print(f'{PROG} evaluate: {source}; {args.repeats} random splits (seed {args.seed}) of {n_train} training, '
+          f'1 validation and 1 test demo; error of the predicted mean against {truth} at {args.phases} phases, '
+          f'mean +/- SD over the splits' + ('; q = quaternion distance min(|q1 - q2|, |q1 + q2|)'
+                                           if evaluation.dim == 7 else ''))
+    print()
+    markdown, table_csv = format_markdown(evaluation), format_csv(evaluation)
+    print('\n'.join(markdown) if args.format == 'markdown' else table_csv.rstrip('\n'))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / EVAL_MARKDOWN).write_text('\n'.join(markdown) + '\n')
+    (args.out / EVAL_CSV).write_text(table_csv)
+    written = [args.out / EVAL_MARKDOWN, args.out / EVAL_CSV]
+    if not args.no_plot:
+        import numpy as np
+
+        from .plot import plot_evaluation_errors, plot_evaluation_predictions
+
+        phases = np.linspace(0.0, 1.0, evaluation.n_phases)
+        written.append(plot_evaluation_predictions(args.out / EVAL_PREDICTIONS, evaluation.example_split,
+                                                   evaluation.example_predictions, phases))
+        written.append(plot_evaluation_errors(args.out / EVAL_ERRORS, evaluation))
+    print()
+    print('written: ' + ', '.join(str(p) for p in written))
+    return 0
+
+
 def build_parser():
-    """argparse parser with one subparser per command (``demo``; more can be added)."""
+    """argparse parser with one subparser per command (``demo``, ``evaluate``)."""
     ap = argparse.ArgumentParser(prog=PROG, description='Task-Parameterized ProMPs (TP-ProMP) tools.')
     sub = ap.add_subparsers(dest='command', required=True, metavar='COMMAND')
     demo = sub.add_parser('demo', help='train on the sample demos, predict a held-out scene, plot',
@@ -142,6 +227,50 @@ def build_parser():
     demo.add_argument('--via-std', type=float, default=0.005, help='via-point std, metres (default 0.005)')
     demo.add_argument('--no-plot', action='store_true', help='print the table only')
     demo.set_defaults(func=cmd_demo)
+
+    from .core.baselines.global_promp import VIA_STD
+    from .core.evaluation import N_PHASES, N_REPEATS, N_TRAIN, TASKS, standard_methods
+
+    methods = list(standard_methods())
+    ev = sub.add_parser('evaluate', help='compare TP-ProMP with the baselines over repeated random splits',
+                        description=__doc__.split('\n\n')[2])
+    source = ev.add_mutually_exclusive_group(required=True)
+    source.add_argument('--bags', type=Path, metavar='DIR', help='a directory of demo bags, one demo per bag')
+    source.add_argument('--task', choices=TASKS, help='a synthetic task (pick_place: the extrapolation split)')
+    ev.add_argument('--methods', nargs='+', choices=methods, default=methods, metavar='METHOD',
+                    help=f'methods to compare, in table order (default: all of {" ".join(methods)})')
+    ev.add_argument('--repeats', type=int, default=N_REPEATS, help=f'random splits (default {N_REPEATS})')
+    ev.add_argument('--seed', type=int, default=0, help='seed of the splits (default 0)')
+    ev.add_argument('--n-train', type=int, help=f'training demos per split (default {N_TRAIN} for bags and '
+                    'pick_place, the task default otherwise)')
+    ev.add_argument('--phases', type=int, default=N_PHASES,
+                    help=f'phases the errors are measured at, odd so 0.5 is one (default {N_PHASES})')
+    ev.add_argument('--out', type=Path, default=Path('out'), help='directory for tables and figures (default: out)')
+    ev.add_argument('--format', choices=['markdown', 'csv'], default='markdown',
+                    help='table printed (default markdown)')
+    ev.add_argument('--no-plot', action='store_true', help='write the tables only')
+    ev.add_argument('--learner', choices=['em', 'ridge'], default='em', help='ProMP weight learner (default em)')
+    ev.add_argument('--n-rbf', type=int, default=21, help='ProMP Gaussian basis functions (default 21)')
+    ev.add_argument('--paired-frames', action='store_true',
+                    help='TP-ProMP also considers each object pair\'s frame (e.g. puck -> net for shooting)')
+    ev.add_argument('--n-modes', type=int, default=2, help='mixture components of tp-promp-gmm (default 2)')
+    ev.add_argument('--start-frame', help='object the frame-less baselines start from (default: the first frame)')
+    ev.add_argument('--end-frame', help='object the frame-less baselines end at (default: the last frame)')
+    ev.add_argument('--start-offset', type=float, nargs=3, metavar=('DX', 'DY', 'DZ'),
+                    help='start offset from the start object, metres, world axes (default: the mean training one)')
+    ev.add_argument('--end-offset', type=float, nargs=3, metavar=('DX', 'DY', 'DZ'),
+                    help='end offset from the end object, metres, world axes (default: the mean training one)')
+    ev.add_argument('--via-std', type=float, default=VIA_STD,
+                    help=f'std of the global ProMP\'s start/end via-points, metres (default {VIA_STD})')
+    bags = ev.add_argument_group('bags (with --bags)')
+    bags.add_argument('--gripper-topic', default='/gripper/pose', help='gripper PoseStamped or TransformStamped topic')
+    bags.add_argument('--object-topic', type=_object_topic, action='append', metavar='FRAME=TOPIC',
+                      help='task frame and its PoseStamped topic, repeatable, in frame order '
+                           '(default object_a=/object_a/pose object_b=/object_b/pose)')
+    bags.add_argument('--motion-threshold', type=float, default=0.01,
+                      help='metres the gripper moves before the motion starts (default 0.01)')
+    bags.add_argument('--orientation', action='store_true', help='7-D position + quaternion states')
+    ev.set_defaults(func=cmd_evaluate)
     return ap
 
 

@@ -1,4 +1,4 @@
-"""Figure of the `tp-promp demo` job (matplotlib, Agg backend; never imported by the core)."""
+"""Figures of the `tp-promp demo` and `tp-promp evaluate` jobs (matplotlib, Agg backend; never imported by the core)."""
 
 import io
 
@@ -96,3 +96,75 @@ def _save_png(fig, path, dpi):
     buf.seek(0)
     with Image.open(buf) as im:
         im.convert('RGB').quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, format='PNG', optimize=True)
+
+
+#: Colours of the evaluation figures, by row order.
+EVAL_COLORS = ('tab:blue', 'tab:red', 'tab:orange', 'tab:green', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:olive')
+
+
+def plot_evaluation_predictions(path, split, predictions, phases, title='', dpi=90):
+    """One split in 3-D: training demos, the test demo's truth and every method's predicted mean; writes a PNG.
+
+    predictions: dict label -> mean (T, D) at ``phases`` (metres, world frame);
+    the objects of the test scene are drawn as squares with their x axis.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from .core.baselines.common import states_at
+
+    fig = plt.figure(figsize=(7.6, 5.6))
+    ax = fig.add_subplot(projection='3d')
+    for i, d in enumerate(split.train):
+        ax.plot(*d.states[:, :3].T, color='0.6', lw=0.8, alpha=0.6, label='training demos' if i == 0 else None)
+    ax.plot(*states_at(split.truth, phases)[:, :3].T, 'k--', lw=1.8, label='test demo (truth)')
+    for (label, mean), color in zip(predictions.items(), EVAL_COLORS):
+        ax.plot(*np.asarray(mean)[:, :3].T, color=color, lw=1.6, label=label)
+    for name, pose in split.test.frames.items():
+        ax.scatter(*pose.b, marker='s', s=40, color='k', depthshade=False)
+        ax.quiver(*pose.b, *(0.06 * pose.A[:, 0]), color='k', lw=1.0, arrow_length_ratio=0.3)
+        ax.text(*(pose.b + [0.0, 0.0, -0.04]), name, fontsize=7, ha='center')
+    ax.set(xlabel='x [m]', ylabel='y [m]', zlabel='z [m]')
+    ax.set_title(title or f'split {split.index}: predictions for the test scene', fontsize=10)
+    ax.view_init(elev=28, azim=-120)
+    ax.legend(fontsize=7, loc='upper left', framealpha=0.85)
+    fig.tight_layout()
+    _save_png(fig, path, dpi)
+    plt.close(fig)
+    return path
+
+
+def plot_evaluation_errors(path, evaluation, title='', dpi=90):
+    """Mean error with +/- 1 SD bars per method at start, middle, end and on average; writes a PNG.
+
+    Positions in mm; for 7-D states a second panel shows the quaternion distance.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from .core.evaluation import POINTS
+
+    rows, n = evaluation.rows, len(POINTS)
+    panels = [('position error [mm]', slice(0, n))]
+    if evaluation.dim == 7:
+        panels.append(('quaternion distance', slice(n, 2 * n)))
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.6 * len(panels) ** 0.5, 3.8), squeeze=False)
+    width = 0.8 / len(rows)
+    x = np.arange(n)
+    for ax, (ylabel, cols) in zip(axes[0], panels):
+        scale = evaluation.columns[cols.start].scale
+        for i, (row, color) in enumerate(zip(rows, EVAL_COLORS)):
+            mean, sd = row.summary()
+            ax.bar(x + (i - (len(rows) - 1) / 2) * width, scale * mean[cols], width, yerr=scale * sd[cols],
+                   color=color, capsize=2, error_kw={'lw': 0.8}, label=row.label)
+        ax.set_xticks(x, POINTS)
+        ax.set(ylabel=ylabel, ylim=(0, None))
+        ax.grid(axis='y', alpha=0.3)
+    axes[0, 0].legend(fontsize=7, framealpha=0.85)
+    fig.suptitle(title or f'error vs the test demo over {evaluation.n_repeats} splits (mean +/- SD)', fontsize=10)
+    fig.tight_layout()
+    _save_png(fig, path, dpi)
+    plt.close(fig)
+    return path
