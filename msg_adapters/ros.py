@@ -1,21 +1,24 @@
 """numpy <-> rclpy messages (geometry_msgs, nav_msgs, visualization_msgs).
 
-Predictions become nav_msgs/Path (pose k stamped ``start + phase_k * duration``),
-geometry_msgs/PoseArray and a visualization_msgs/MarkerArray of 2-sigma
-ellipsoids; Path messages become via-points.  Positions in metres, times in
-seconds (``*_ns``: integer nanoseconds), quaternions (x, y, z, w).
+Poses both ways; predictions as a nav_msgs/Path object (the serialized
+Path and PoseArray the predictor publishes come from :mod:`msg_adapters.cdr`)
+and a visualization_msgs/MarkerArray of 2-sigma ellipsoids; Path messages
+become via-points.  Positions in metres, times in seconds (``*_ns``: integer
+nanoseconds), quaternions (x, y, z, w).
 """
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, TransformStamped, Vector3
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, TransformStamped, Vector3
 from nav_msgs.msg import Path
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from tp_promp_ros.core.demos import ViaPoint
 
 from .arrays import N_SIGMA, MessageError, ellipsoids, point_to_array, stamp_to_ns
+from .cdr import prediction_path_cdr
 
 #: Colour (r, g, b) of each mode's ellipsoids, cycled; alpha is UNCERTAINTY_ALPHA.
 MODE_COLOURS = ((0.12, 0.47, 0.71), (1.0, 0.50, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
@@ -55,23 +58,6 @@ def transform_stamped_msg(transform, frame_id, child_frame_id, t_ns):
     return msg
 
 
-def unit_quaternion(q, what='orientation'):
-    """A (4,) unit quaternion (x, y, z, w), or MessageError naming ``what``."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
-        raise MessageError(f'{what}: expected a unit quaternion [x, y, z, w], got {np.asarray(q).tolist()}')
-    return q / np.linalg.norm(q)
-
-
-def prediction_orientations(mean, fixed_orientation):
-    """(T, 4) orientations of a predicted mean: the model's own when 7-D (normalised), else the fixed one."""
-    mean = np.asarray(mean, dtype=float)
-    if mean.shape[1] == 7:
-        q = mean[:, 3:7]
-        return q / np.linalg.norm(q, axis=1, keepdims=True)
-    return np.broadcast_to(unit_quaternion(fixed_orientation, 'fixed orientation'), (mean.shape[0], 4))
-
-
 def _fill_pose(pose, p, q):
     # Filling the default sub-messages in place is twice as fast as the keyword constructors,
     # which build a throw-away default for every field they are given.
@@ -81,37 +67,9 @@ def _fill_pose(pose, p, q):
     return pose
 
 
-def _poses(mean, fixed_orientation):
-    positions = np.asarray(mean, dtype=float)[:, :3].tolist()
-    quats = prediction_orientations(mean, fixed_orientation).tolist()
-    return [_fill_pose(Pose(), p, q) for p, q in zip(positions, quats)]
-
-
 def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) at ``phases`` -> nav_msgs/Path.
-
-    Pose k is stamped ``start_ns + phases[k] * duration``; the Path header
-    carries ``start_ns``.  Orientation from the model when it has one (7-D),
-    else ``fixed_orientation``.
-    """
-    stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
-    positions = np.asarray(mean, dtype=float)[:, :3].tolist()
-    quats = prediction_orientations(mean, fixed_orientation).tolist()
-    poses = []
-    for t_ns, p, q in zip(stamps.tolist(), positions, quats):
-        ps = PoseStamped()
-        header = ps.header
-        header.stamp.sec, header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-        header.frame_id = frame_id
-        _fill_pose(ps.pose, p, q)
-        poses.append(ps)
-    return Path(header=Header(stamp=time_msg(start_ns), frame_id=frame_id), poses=poses)
-
-
-def pose_array_msg(mean, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) -> geometry_msgs/PoseArray (orientations as in :func:`path_msg`)."""
-    return PoseArray(header=Header(stamp=time_msg(start_ns), frame_id=frame_id),
-                     poses=_poses(mean, fixed_orientation))
+    """Predicted mean (T, 3 or 7) at ``phases`` -> nav_msgs/Path object (see :func:`msg_adapters.cdr.prediction_path_cdr`)."""
+    return deserialize_message(prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
 
 
 def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):

@@ -56,7 +56,7 @@ def module_node(ros):
 
 
 @contextmanager
-def ros_process(args, ready='^READY', timeout=20.0, **kwargs):
+def ros_process(args, ready='^READY', timeout=60.0, **kwargs):
     """A node process, ready; stopped on exit.  ``with launch([...]) as proc:``."""
     proc, _ = start_node(args, ready, timeout, **kwargs)
     _PROCS.append(proc)

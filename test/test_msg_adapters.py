@@ -6,7 +6,9 @@ import textwrap
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
+from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import Marker
 
 from msg_adapters.arrays import (MessageError, ellipsoids, path_to_arrays, pose_to_arrays, pose_to_transform,
@@ -14,8 +16,9 @@ from msg_adapters.arrays import (MessageError, ellipsoids, path_to_arrays, pose_
 from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, TYPESTORE, BagError, demo_bag_messages,
                                find_bags, mean_quaternion, pose_stamped, read_demo_bag, robust_pose,
                                scene_stream_messages, transform_stamped, write_bag)
-from msg_adapters.ros import (MODE_COLOURS, path_msg, pose_array_msg, pose_stamped_msg, time_msg,
-                              transform_pose_msg, transform_stamped_msg, uncertainty_markers, via_points_from_path)
+from msg_adapters.cdr import path_cdr, pose_array_cdr, prediction_pose_array_cdr
+from msg_adapters.ros import (MODE_COLOURS, path_msg, pose_stamped_msg, time_msg, transform_pose_msg,
+                              transform_stamped_msg, uncertainty_markers, via_points_from_path)
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, FrameError
 from tp_promp_ros.core.frames import RigidTransform, quat_to_matrix
@@ -92,8 +95,8 @@ def test_path_stamps_each_pose_at_start_plus_phase_times_duration():
     assert stamps[-1] - stamps[0] == 2_500_000_000
     assert np.array_equal(positions, mean)
     assert np.allclose(quats, [0.0, 0.0, np.sin(0.1), np.cos(0.1)])
-    arr = pose_array_msg(mean, start, 'map')
-    assert len(arr.poses) == 7 and arr.header.frame_id == 'map'
+    arr = deserialize_message(prediction_pose_array_cdr(mean, start, 'map'), PoseArray)
+    assert len(arr.poses) == 7 and arr.header.frame_id == 'map' and stamp_to_ns(arr.header.stamp) == start
     assert np.array_equal([[p.position.x, p.position.y, p.position.z] for p in arr.poses], mean)
     assert [p.orientation.w for p in arr.poses] == [1.0] * 7
 
@@ -103,6 +106,30 @@ def test_path_takes_orientation_from_a_7d_prediction_normalised():
     mean[:, 3:] = [[0, 0, 0, 2.0], [0, 0, 1.0, 1.0], [1.0, 0, 0, 0]]
     _, _, quats = path_to_arrays(path_msg(mean, [0, 0.5, 1], 1.0, 0, 'w', fixed_orientation=(0, 1, 0, 0)))
     assert np.allclose(quats, [[0, 0, 0, 1], [0, 0, np.sqrt(0.5), np.sqrt(0.5)], [1, 0, 0, 0]])
+
+
+@pytest.mark.parametrize('frame_id', ['', 'w', 'map', 'odom', 'world', 'base_l', 'camera1', 'odom_fix', 'map_frame'])
+@pytest.mark.parametrize('n', [0, 1, 2, 5])
+def test_serialized_path_and_pose_array_decode_exactly(frame_id, n):
+    """Every CDR alignment case (frame_id length mod 8, first element on or off 8), two independent decoders."""
+    rng = np.random.default_rng(n)
+    positions, quats = rng.normal(size=(n, 3)), rng.normal(size=(n, 4))
+    stamps = START_NS + rng.integers(0, 10**12, size=n)
+    raw = path_cdr(stamps, positions, quats, frame_id, START_NS + 5)
+    for path in (deserialize_message(raw, Path), TYPESTORE.deserialize_cdr(raw, 'nav_msgs/msg/Path')):
+        got_stamps, got_positions, got_quats = path_to_arrays(path)
+        assert path.header.frame_id == frame_id and stamp_to_ns(path.header.stamp) == START_NS + 5
+        assert [p.header.frame_id for p in path.poses] == [frame_id] * n
+        assert got_stamps.tolist() == stamps.tolist()
+        assert np.array_equal(got_positions, positions) and np.array_equal(got_quats, quats)
+    raw = pose_array_cdr(positions, quats, frame_id, START_NS + 6)
+    for arr in (deserialize_message(raw, PoseArray), TYPESTORE.deserialize_cdr(raw, 'geometry_msgs/msg/PoseArray')):
+        assert arr.header.frame_id == frame_id and stamp_to_ns(arr.header.stamp) == START_NS + 6
+        assert len(arr.poses) == n
+        assert np.array_equal(np.reshape([[p.position.x, p.position.y, p.position.z] for p in arr.poses], (-1, 3)),
+                              positions)
+        assert np.array_equal(np.reshape([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+                                          for p in arr.poses], (-1, 4)), quats)
 
 
 def test_fixed_orientation_must_be_a_unit_quaternion():

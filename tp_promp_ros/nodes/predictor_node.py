@@ -14,7 +14,7 @@ gets the current plan):
 It republishes only when an object moved more than ``min_motion`` metres or
 ``min_rotation`` radians (or the model or via-points changed), at most
 ``max_rate`` times a second; a change held back by the rate limit is
-published when the limit allows.  Stale, wrong-frame or NaN poses are
+published (from the poses current then) as soon as the limit allows.  Stale, wrong-frame or NaN poses are
 warned about (throttled) and never produce a path.
 
 Also: ``~/via_points`` (nav_msgs/Path, persistent via-points conditioning every
@@ -43,8 +43,9 @@ from visualization_msgs.msg import MarkerArray
 
 from msg_adapters.arrays import pose_to_transform, stamp_to_ns
 from msg_adapters.bags import default_pose_topic
-from msg_adapters.ros import (path_msg, pose_array_msg, time_to_phase, uncertainty_markers, unit_quaternion,
-                              via_point, via_point_time, via_points_from_path)
+from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
+from msg_adapters.ros import (path_msg, time_to_phase, uncertainty_markers, via_point, via_point_time,
+                              via_points_from_path)
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.tppromp import TPProMP
 
@@ -118,7 +119,6 @@ class PredictorNode(Node):
         self.create_subscription(String, self.model_topic, guard(self._on_model_topic), LATCHED)
         self.create_service(GetPlan, '~/condition', guard(self._on_condition))
         self.create_service(Trigger, '~/reload', guard(self._on_reload))
-        self.create_timer(1.0 / self.max_rate, guard(self._on_timer))
 
         self.model = None
         self.model_signature = None
@@ -127,7 +127,7 @@ class PredictorNode(Node):
         self.via_path = Path()     # the persistent via-points as received
         self.published = None      # frame -> RigidTransform of the last published prediction
         self.last_publish = -float('inf')
-        self.pending = False       # a change waits for the rate limit
+        self.held_back = None      # one-shot timer publishing a change the rate limit held back
         if self.model_path:
             ok, message = self.load(self.model_path)
             report(self.get_logger(), ok, message)
@@ -261,12 +261,13 @@ class PredictorNode(Node):
         except NotReady as exc:
             level = 'info' if isinstance(exc, Waiting) else 'warning'
             self.throttle.warn(type(exc).__name__, f'not predicting: {exc}', level)
-            self.pending = False
             return
         if not self._moved(poses):
             return
-        if time.monotonic() - self.last_publish < 1.0 / self.max_rate:
-            self.pending = True
+        wait = self.last_publish + 1.0 / self.max_rate - time.monotonic()
+        if wait > 0:
+            if self.held_back is None:
+                self.held_back = self.create_timer(wait, self.throttle.guard(self._on_held_back))
             return
         try:
             vias = via_points_from_path(self.via_path, self.fixed_frame, self.model.duration, self.via_point_std)
@@ -275,14 +276,16 @@ class PredictorNode(Node):
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
         frame, orientation = self.fixed_frame, self.default_orientation
-        self.path_pub.publish(path_msg(mean, self.phases, self.model.duration, start_ns, frame, orientation))
-        self.poses_pub.publish(pose_array_msg(mean, start_ns, frame, orientation))
+        # Path first (the latency that matters), as serialized bytes; the markers are message objects.
+        self.path_pub.publish(prediction_path_cdr(mean, self.phases, self.model.duration, start_ns, frame, orientation))
+        self.poses_pub.publish(prediction_pose_array_cdr(mean, start_ns, frame, orientation))
         self.markers_pub.publish(uncertainty_markers([(mean, cov)], start_ns, frame, self.n_ellipsoids))
-        self.published, self.last_publish, self.pending = poses, time.monotonic(), False
+        self.published, self.last_publish = poses, time.monotonic()
 
-    def _on_timer(self):
-        if self.pending:
-            self.update()
+    def _on_held_back(self):
+        self.destroy_timer(self.held_back)
+        self.held_back = None
+        self.update()
 
     # -- ~/condition ------------------------------------------------------------------------------
     def _on_condition(self, request, response):
