@@ -106,7 +106,9 @@ def plot_evaluation_predictions(path, split, predictions, phases, title='', dpi=
     """One split in 3-D: training demos, the test demo's truth and every method's predicted mean; writes a PNG.
 
     predictions: dict label -> mean (T, D) at ``phases`` (metres, world frame);
-    the objects of the test scene are drawn as squares with their x axis.
+    the objects of the test scene are drawn as squares with their x axis.  The
+    axes span the demos, the truth and the objects (plus a margin); a predicted
+    mean leaving that box is cut there and its label says so.
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -114,22 +116,33 @@ def plot_evaluation_predictions(path, split, predictions, phases, title='', dpi=
 
     from .core.baselines.common import states_at
 
-    fig = plt.figure(figsize=(7.6, 5.6))
-    ax = fig.add_subplot(projection='3d')
+    fig = plt.figure(figsize=(9.0, 5.4))
+    ax = fig.add_axes((0.0, 0.02, 0.64, 0.92), projection='3d')
     for i, d in enumerate(split.train):
         ax.plot(*d.states[:, :3].T, color='0.6', lw=0.8, alpha=0.6, label='training demos' if i == 0 else None)
-    ax.plot(*states_at(split.truth, phases)[:, :3].T, 'k--', lw=1.8, label='test demo (truth)')
+    truth = states_at(split.truth, phases)[:, :3]
+    ax.plot(*truth.T, 'k--', lw=1.8, label='test demo (truth)')
+    seen = np.concatenate([truth, *(d.states[:, :3] for d in split.train),
+                           [p.b for p in split.test.frames.values()]])
+    margin = 0.25 * (seen.max(axis=0) - seen.min(axis=0)) + 0.02
+    low, high = seen.min(axis=0) - margin, seen.max(axis=0) + margin
     for (label, mean), color in zip(predictions.items(), EVAL_COLORS):
-        ax.plot(*np.asarray(mean)[:, :3].T, color=color, lw=1.6, label=label)
+        xyz = np.array(mean, dtype=float)[:, :3]
+        outside = np.any((xyz < low) | (xyz > high), axis=1)
+        xyz[outside] = np.nan
+        ax.plot(*xyz.T, color=color, lw=1.6, label=label + (' (cut: leaves the plot)' if outside.any() else ''))
+    ax.set(xlim=(low[0], high[0]), ylim=(low[1], high[1]), zlim=(low[2], high[2]))
     for name, pose in split.test.frames.items():
         ax.scatter(*pose.b, marker='s', s=40, color='k', depthshade=False)
         ax.quiver(*pose.b, *(0.06 * pose.A[:, 0]), color='k', lw=1.0, arrow_length_ratio=0.3)
         ax.text(*(pose.b + [0.0, 0.0, -0.04]), name, fontsize=7, ha='center')
-    ax.set(xlabel='x [m]', ylabel='y [m]', zlabel='z [m]')
-    ax.set_title(title or f'split {split.index}: predictions for the test scene', fontsize=10)
+    ax.set(xlabel='x [m]', ylabel='y [m]')
+    ax.zaxis.set_rotate_label(False)
+    ax.set_zlabel('z [m]', rotation=90)
     ax.view_init(elev=28, azim=-120)
-    ax.legend(fontsize=7, loc='upper left', framealpha=0.85)
-    fig.tight_layout()
+    fig.suptitle(title or f'split {split.index}: every method\'s predicted mean for the test scene', fontsize=10)
+    fig.legend(*ax.get_legend_handles_labels(), loc='center left', bbox_to_anchor=(0.64, 0.5), fontsize=8,
+               frameon=False)
     _save_png(fig, path, dpi)
     plt.close(fig)
     return path
@@ -139,6 +152,9 @@ def plot_evaluation_errors(path, evaluation, title='', dpi=90):
     """Mean error with +/- 1 SD bars per method at start, middle, end and on average; writes a PNG.
 
     Positions in mm; for 7-D states a second panel shows the quaternion distance.
+    A panel's height is capped at 2.5 times the median over methods of their
+    highest mean + SD, so one diverging method cannot flatten the others; a
+    bar above the cap is cut and labelled with its mean.
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -150,21 +166,27 @@ def plot_evaluation_errors(path, evaluation, title='', dpi=90):
     panels = [('position error [mm]', slice(0, n))]
     if evaluation.dim == 7:
         panels.append(('quaternion distance', slice(n, 2 * n)))
-    fig, axes = plt.subplots(1, len(panels), figsize=(7.6 * len(panels) ** 0.5, 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.6 * len(panels) ** 0.5, 4.2), squeeze=False)
     width = 0.8 / len(rows)
     x = np.arange(n)
     for ax, (ylabel, cols) in zip(axes[0], panels):
         scale = evaluation.columns[cols.start].scale
-        for i, (row, color) in enumerate(zip(rows, EVAL_COLORS)):
-            mean, sd = row.summary()
-            ax.bar(x + (i - (len(rows) - 1) / 2) * width, scale * mean[cols], width, yerr=scale * sd[cols],
-                   color=color, capsize=2, error_kw={'lw': 0.8}, label=row.label)
+        stats = [tuple(scale * v[cols] for v in row.summary()) for row in rows]
+        tops = [(mean + sd).max() for mean, sd in stats]
+        cap = min(2.5 * np.median(tops), 1.05 * max(tops))
+        for i, (row, (mean, sd), color) in enumerate(zip(rows, stats, EVAL_COLORS)):
+            xs = x + (i - (len(rows) - 1) / 2) * width
+            ax.bar(xs, np.minimum(mean, cap), width, yerr=np.where(mean < cap, sd, 0.0), color=color,
+                   capsize=2, error_kw={'lw': 0.8}, label=row.label)
+            for xi, m in zip(xs, mean):
+                if m >= cap:
+                    ax.text(xi, 0.97 * cap, f'{m:.3g}', rotation=90, ha='center', va='top', fontsize=7)
         ax.set_xticks(x, POINTS)
-        ax.set(ylabel=ylabel, ylim=(0, None))
+        ax.set(ylabel=ylabel, ylim=(0, cap))
         ax.grid(axis='y', alpha=0.3)
-    axes[0, 0].legend(fontsize=7, framealpha=0.85)
     fig.suptitle(title or f'error vs the test demo over {evaluation.n_repeats} splits (mean +/- SD)', fontsize=10)
-    fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc='lower center', ncol=3, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))
     _save_png(fig, path, dpi)
     plt.close(fig)
     return path
