@@ -1,0 +1,99 @@
+"""Resampling to a common time step: linear / cubic positions, slerp quaternions (x, y, z, w)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation, Slerp
+
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.errors import DemoError, TPProMPError
+from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.preprocess import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
+
+
+def random_quats(rng, n):
+    q = rng.standard_normal((n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def angle_between(q, p):
+    """Rotation angle (rad) between unit quaternions, rows of (..., 4)."""
+    return 2.0 * np.arccos(np.clip(np.abs(np.sum(q * p, axis=-1)), 0.0, 1.0))
+
+
+def test_slerp_keeps_unit_norm_and_turns_at_constant_rate_along_the_short_arc():
+    rng = np.random.default_rng(0)
+    q0, q1 = random_quats(rng, 500), random_quats(rng, 500)
+    u = rng.uniform(0.0, 1.0, 500)
+    q = slerp(q0, q1, u)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    total = angle_between(q0, q1)
+    assert total.max() <= np.pi + 1e-12                     # the short arc: never more than 180 degrees
+    np.testing.assert_allclose(angle_between(q0, q), u * total, atol=1e-7)
+    np.testing.assert_allclose(angle_between(q, q1), (1.0 - u) * total, atol=1e-7)
+    np.testing.assert_allclose(slerp(q0, q1, 0.0), q0, atol=1e-12)
+    np.testing.assert_allclose(angle_between(slerp(q0, q1, 1.0), q1), 0.0, atol=1e-6)
+    # Identical and antipodal (same rotation) ends: no 0/0, the rotation stays put.
+    np.testing.assert_allclose(slerp(q0[:5], q0[:5], 0.3), q0[:5], atol=1e-12)
+    np.testing.assert_allclose(angle_between(slerp(q0[:5], -q0[:5], 0.3), q0[:5]), 0.0, atol=1e-6)
+
+
+def test_slerp_matches_scipy_rotation_slerp():
+    rng = np.random.default_rng(1)
+    keys = random_quats(rng, 2)
+    u = np.linspace(0.0, 1.0, 11)
+    expected = Slerp([0.0, 1.0], Rotation.from_quat(keys))(u).as_quat()      # scipy: (x, y, z, w) too
+    np.testing.assert_allclose(angle_between(slerp(keys[0], keys[1], u), expected), 0.0, atol=1e-6)
+
+
+def test_sign_continuous_flips_to_the_previous_hemisphere():
+    q = np.array([[0, 0, 0, 1.0], [0, 0, 0.1, -0.995], [0, 0, 0.2, -0.98], [0, 0, 0.3, 0.954]])
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    c = sign_continuous(q)
+    assert np.all(np.einsum('ij,ij->i', c[1:], c[:-1]) > 0)
+    np.testing.assert_allclose(np.abs(c), np.abs(q))
+    np.testing.assert_allclose(c[0], q[0])
+
+
+def test_linear_and_cubic_interpolation_reproduce_their_polynomials():
+    t = np.sort(np.random.default_rng(2).uniform(0.0, 2.0, 30))
+    new = np.linspace(t[0], t[-1], 101)
+    line = np.stack([0.1 + 0.2 * t, -0.3 * t, 0.05 + 0 * t], axis=1)
+    np.testing.assert_allclose(interpolate_states(t, line, new),
+                               np.stack([0.1 + 0.2 * new, -0.3 * new, 0.05 + 0 * new], axis=1), atol=1e-12)
+    cubic = np.stack([t ** 3, 1 - t ** 2, 0.5 * t], axis=1)
+    np.testing.assert_allclose(interpolate_states(t, cubic, new, 'cubic'),
+                               np.stack([new ** 3, 1 - new ** 2, 0.5 * new], axis=1), atol=1e-9)
+    with pytest.raises(TPProMPError, match="one of"):
+        interpolate_states(t, line, new, 'quadratic')
+    with pytest.raises(TPProMPError, match='leave the sampled span'):
+        interpolate_states(t, line, [t[-1] + 0.1])
+
+
+def test_resample_onto_the_paper_step_keeps_frames_name_and_unit_quaternions():
+    rng = np.random.default_rng(3)
+    times = np.cumsum(rng.uniform(0.02, 0.05, 80))            # uneven sampling, 2.4 s or so
+    angle = 0.8 * (times - times[0])                          # a steady turn about z, 0.8 rad/s
+    quats = np.stack([0 * angle, 0 * angle, np.sin(angle / 2), np.cos(angle / 2)], axis=1)
+    quats[::3] *= -1                                          # the same rotations, flipped signs
+    states = np.hstack([np.stack([times, 2 * times, 0 * times], axis=1), quats])
+    frames = {'object_a': RigidTransform(b=[0.5, 0.0, 0.0])}
+    demo = Demo(times, states, frames, 'uneven')
+    out = resample(demo)
+    assert out.name == 'uneven' and out.frames == frames
+    np.testing.assert_allclose(np.diff(out.times), PAPER_DT, atol=1e-12)
+    assert out.times[0] == times[0] and times[-1] - PAPER_DT < out.times[-1] <= times[-1]
+    np.testing.assert_allclose(out.states[:, :3], np.stack([out.times, 2 * out.times, 0 * out.times], axis=1),
+                               atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(out.states[:, 3:], axis=1), 1.0, atol=1e-12)
+    # Slerp between samples of a constant-rate turn is exact: the angle at each new time.
+    expected = 0.8 * (out.times - times[0])
+    got = 2.0 * np.arctan2(out.states[:, 5], out.states[:, 6])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (got - expected))), 0.0, atol=1e-9)
+
+
+def test_resample_errors_name_the_demo():
+    short = Demo(np.linspace(0.0, 0.3, 10), np.zeros((10, 3)), {}, 'blip')
+    with pytest.raises(DemoError, match="demo 'blip', field 'times'.*4 samples at dt = 0.08 s"):
+        resample(short)
+    with pytest.raises(TPProMPError, match='positive number of seconds'):
+        resample(short, dt=0.0)

@@ -1,0 +1,98 @@
+"""Resampling to a common time step (TP-ProMP sec. II-B; the paper uses 0.08 s).
+
+Positions are interpolated linearly or by a cubic spline, orientations by
+slerp (spherical linear interpolation) between neighbouring samples.
+Units: times in seconds, positions in metres, quaternions (x, y, z, w).
+"""
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..demos import MIN_SAMPLES, Demo
+from ..errors import DemoError, TPProMPError
+
+#: The paper's common time step (s).
+PAPER_DT = 0.08
+METHODS = ('linear', 'cubic')
+#: Below this angle between two quaternions slerp falls back to a normalised lerp (no 0/0).
+_SLERP_LINEAR_BELOW = 1e-8
+
+
+def sign_continuous(quaternions):
+    """(T, 4) quaternions (x, y, z, w) with each one's sign flipped to lie in the previous one's hemisphere.
+
+    q and -q are the same rotation; interpolating between neighbours on
+    opposite hemispheres would take the long way round.
+    """
+    q = np.asarray(quaternions, dtype=float)
+    flips = np.einsum('ij,ij->i', q[1:], q[:-1]) < 0
+    signs = np.concatenate([[1.0], np.cumprod(np.where(flips, -1.0, 1.0))])
+    return q * signs[:, None]
+
+
+def slerp(q0, q1, u):
+    """Spherical linear interpolation from q0 (u = 0) to q1 (u = 1) along the shorter arc.
+
+    q0, q1: (..., 4) unit quaternions (x, y, z, w); u: (...) in [0, 1].  All
+    broadcast together.  Returns unit quaternions (..., 4); at u = 0 the result
+    is q0 itself, at u = 1 it is q1 or -q1 (the same rotation, on q0's hemisphere).
+    """
+    q0 = np.asarray(q0, dtype=float)
+    q1 = np.asarray(q1, dtype=float)
+    u = np.asarray(u, dtype=float)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.clip(np.abs(dot), 0.0, 1.0)
+    theta = np.arccos(dot)
+    sin_theta = np.sin(theta)
+    small = theta < _SLERP_LINEAR_BELOW
+    safe = np.where(small, 1.0, sin_theta)
+    w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
+    w1 = np.where(small, u, np.sin(u * theta) / safe)
+    q = w0 * q0 + w1 * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def interpolate_states(times, states, new_times, method='linear'):
+    """States (T, 3) or (T, 7) given at ``times`` (T,) s, evaluated at ``new_times`` (K,) s.
+
+    Positions (m): 'linear' or 'cubic' (not-a-knot cubic spline).  Quaternions
+    (x, y, z, w), for 7-D states: slerp between the two neighbouring samples,
+    after making the samples sign-continuous; results are unit quaternions.
+    ``new_times`` must lie within [times[0], times[-1]].
+    """
+    if method not in METHODS:
+        raise TPProMPError(f'interpolation method must be one of {METHODS}, got {method!r}')
+    times = np.asarray(times, dtype=float)
+    states = np.asarray(states, dtype=float)
+    new_times = np.asarray(new_times, dtype=float)
+    if new_times.size and (new_times.min() < times[0] or new_times.max() > times[-1]):
+        raise TPProMPError(f'interpolation times [{new_times.min():.6g}, {new_times.max():.6g}] s leave the '
+                           f'sampled span [{times[0]:.6g}, {times[-1]:.6g}] s')
+    if method == 'cubic':
+        positions = CubicSpline(times, states[:, :3], axis=0)(new_times)
+    else:
+        positions = np.stack([np.interp(new_times, times, states[:, j]) for j in range(3)], axis=1)
+    if states.shape[1] == 3:
+        return positions
+    quats = sign_continuous(states[:, 3:])
+    k = np.clip(np.searchsorted(times, new_times, side='right') - 1, 0, len(times) - 2)
+    u = np.clip((new_times - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)
+    return np.hstack([positions, slerp(quats[k], quats[k + 1], u)])
+
+
+def resample(demo, dt=PAPER_DT, method='linear'):
+    """The demo sampled every ``dt`` seconds from its first sample, frames and name kept.
+
+    The grid is t_0 + k dt for every k with t_0 + k dt <= t_end, so the last
+    (less than dt) of the demo is dropped when its duration is not a multiple of dt.
+    """
+    dt = float(dt)
+    if not (np.isfinite(dt) and dt > 0):
+        raise TPProMPError(f'resampling step dt must be a positive number of seconds, got {dt}')
+    n = int(np.floor(demo.duration / dt + 1e-9)) + 1
+    if n < MIN_SAMPLES:
+        raise DemoError(demo.name, 'times', f'lasts {demo.duration:.3g} s: {n} samples at dt = {dt:g} s, '
+                                            f'need at least {MIN_SAMPLES}')
+    new_times = np.minimum(demo.times[0] + dt * np.arange(n), demo.times[-1])
+    return Demo(new_times, interpolate_states(demo.times, demo.states, new_times, method), demo.frames, demo.name)
