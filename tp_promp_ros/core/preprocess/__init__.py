@@ -11,6 +11,8 @@ recordings.py    synthetic raw recordings with planted ground truth (tests, benc
 Units: seconds, metres, m/s, quaternions (x, y, z, w).
 """
 
+from .object_pose import ObjectTemplate, arun_fit, choose_template, spread_off_line
 from .resample import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
 
-__all__ = ['PAPER_DT', 'interpolate_states', 'resample', 'sign_continuous', 'slerp']
+__all__ = ['ObjectTemplate', 'PAPER_DT', 'arun_fit', 'choose_template', 'interpolate_states', 'resample',
+           'sign_continuous', 'slerp', 'spread_off_line']
