@@ -12,7 +12,8 @@ Units: seconds, metres, m/s, quaternions (x, y, z, w).
 """
 
 from .object_pose import ObjectTemplate, arun_fit, choose_template, spread_off_line
+from .outliers import Outlier, OutlierResult, remove_outliers
 from .resample import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
 
-__all__ = ['ObjectTemplate', 'PAPER_DT', 'arun_fit', 'choose_template', 'interpolate_states', 'resample',
-           'sign_continuous', 'slerp', 'spread_off_line']
+__all__ = ['ObjectTemplate', 'Outlier', 'OutlierResult', 'PAPER_DT', 'arun_fit', 'choose_template',
+           'interpolate_states', 'remove_outliers', 'resample', 'sign_continuous', 'slerp', 'spread_off_line']
