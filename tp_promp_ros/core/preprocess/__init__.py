@@ -11,9 +11,15 @@ recordings.py    synthetic raw recordings with planted ground truth (tests, benc
 Units: seconds, metres, m/s, quaternions (x, y, z, w).
 """
 
+from .dtw import Alignment, Warp, align, dtw, median_reference, time_normalization
 from .object_pose import ObjectTemplate, arun_fit, choose_template, spread_off_line
 from .outliers import Outlier, OutlierResult, remove_outliers
+from .pipeline import DemoReport, Pipeline, PipelineResult, PreprocessError, RawDemo, Report
 from .resample import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
+from .segmentation import Segment, Segmentation, gripper_speed, repair_glitches
 
-__all__ = ['ObjectTemplate', 'Outlier', 'OutlierResult', 'PAPER_DT', 'arun_fit', 'choose_template',
-           'interpolate_states', 'remove_outliers', 'resample', 'sign_continuous', 'slerp', 'spread_off_line']
+__all__ = ['Alignment', 'DemoReport', 'ObjectTemplate', 'Outlier', 'OutlierResult', 'PAPER_DT', 'Pipeline',
+           'PipelineResult', 'PreprocessError', 'RawDemo', 'Report', 'Segment', 'Segmentation', 'Warp', 'align',
+           'arun_fit', 'choose_template', 'dtw', 'gripper_speed', 'interpolate_states', 'median_reference',
+           'remove_outliers', 'repair_glitches', 'resample', 'sign_continuous', 'slerp', 'spread_off_line',
+           'time_normalization']

@@ -1,0 +1,210 @@
+"""Dynamic time warping onto a reference demo (TP-ProMP sec. II-C), and plain time normalization.
+
+The reference is the demo with the median duration; the cost is the
+difference in gripper speed.  A warp j(i) maps reference sample i to a
+(fractional) sample of the demo; the realigned demo x(j(i)) then moves, on
+the reference's clock, at speed j'(i) v(j(i)), and the cost of the warp is
+the mean over reference samples of |v_ref(i) - j'(i) v(j(i))| (m/s): the
+speed difference of the realigned demo, which a planted time warp drives
+to zero (comparing the raw speeds v_ref(i) and v(j) instead would pull the
+path towards equal speeds rather than equal progress).
+
+Slope constraint (Myers, Rabiner & Rosenberg 1980): the path moves by
+(di, dj) in {(1, 1), (1, 2), (2, 1), (2, 3), (3, 2)} reference/demo samples,
+linear in between, so every local slope dj/di lies between 1/2 and 2 (the
+demo's step is between half and twice the reference's).  With the cost of
+a move summed over its di reference samples, the recursion
+
+    D[i, j] = min over moves of  D[i-di, j-dj] + sum_{k<di} |v_ref[i-k] - (dj/di) v(j - k dj/di)|,  D[0, 0] = 0,
+
+gives the optimal warp, and D[N-1, M-1] / (N-1) its cost.  Row i depends on
+rows i-1..i-3 only: the loop runs over rows, each row a few vector operations.
+
+Aligned demos take the reference's timing: sample i of an aligned demo is
+the demo at its fractional sample j(i), positions interpolated linearly (or
+by cubic spline), quaternions by slerp.
+
+Units: times in seconds, positions in metres, speeds and costs in m/s, quaternions (x, y, z, w).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..demos import Demo
+from ..errors import DemoError, TPProMPError
+from .resample import interpolate_states
+from .segmentation import gripper_speed
+
+#: DTW moves (reference samples, demo samples); every slope dj/di lies in [SLOPE_MIN, SLOPE_MAX].
+MOVES = ((1, 1), (1, 2), (2, 1), (2, 3), (3, 2))
+SLOPE_MIN, SLOPE_MAX = 0.5, 2.0
+METHODS = ('dtw', 'normalize')
+#: Samples of two demos count as equally spaced when their steps differ by less than this (s).
+STEP_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Warp:
+    """A monotone map from reference samples to (fractional) demo samples.
+
+    index: (N,) demo sample index matched to each reference sample, from 0 to M - 1.
+    path:  (P, 2) integer (reference, demo) sample pairs the warp passes through
+           (linear in between).
+    cost:  mean over reference samples 1..N-1 of the realigned speed difference
+           |v_ref(i) - j'(i) v(j(i))|, m/s (see :func:`warp_cost`).
+    """
+
+    index: np.ndarray
+    path: np.ndarray
+    cost: float
+
+
+def _speed(v, what):
+    v = np.asarray(v, dtype=float)
+    if v.ndim != 1 or len(v) < 2 or not np.all(np.isfinite(v)):
+        raise TPProMPError(f'dtw: {what} must be a finite (T,) speed profile with T >= 2, got shape {v.shape}')
+    return v
+
+
+def warp_cost(reference, speed, index):
+    """Mean over reference samples 1..N-1 of |v_ref(i) - j'(i) v(j(i))| (m/s) for a warp ``index`` (N,).
+
+    reference (N,) and speed (M,): gripper speeds in m/s at the same time
+    step; j'(i) = index[i] - index[i-1]; v(j) is linearly interpolated.
+    """
+    reference, speed = _speed(reference, 'reference'), _speed(speed, 'speed')
+    index = np.asarray(index, dtype=float)
+    matched = np.diff(index) * np.interp(index[1:], np.arange(len(speed)), speed)
+    return float(np.abs(reference[1:] - matched).mean())
+
+
+def dtw(reference, speed):
+    """Slope-constrained DTW of a speed profile ``speed`` (M,) onto ``reference`` (N,), both m/s, same time step.
+
+    Returns the optimal :class:`Warp` (moves :data:`MOVES`, cost D[N-1, M-1] / (N-1)).
+    Raises TPProMPError when no such path joins the two ends, i.e. unless
+    (N-1)/2 <= M-1 <= 2 (N-1).
+    """
+    ref, v = _speed(reference, 'reference'), _speed(speed, 'speed')
+    n, m = len(ref), len(v)
+    if not (n - 1 <= SLOPE_MAX * (m - 1) and m - 1 <= SLOPE_MAX * (n - 1)):
+        raise TPProMPError(f'dtw: cannot align {m} samples onto {n}: slopes between {SLOPE_MIN:g} and '
+                           f'{SLOPE_MAX:g} join only lengths within a factor 2')
+    j = np.arange(m)
+    steps = np.array(MOVES)
+    # cost[i, c, j]: cost of move c ending at (i, j); inf where the move would start before row 0
+    cost = np.zeros((n, len(MOVES), m))
+    for c, (di, dj) in enumerate(MOVES):
+        r = dj / di
+        cost[:di, c] = np.inf
+        for k in range(di):
+            cost[di:, c] += np.abs(ref[di - k:n - k, None] - r * np.interp(j - k * r, j, v)[None, :])
+    pad = int(steps[:, 1].max())
+    width = m + pad
+    acc = np.full(n * width, np.inf)                    # D[i, j] = acc[i * width + pad + j], row-major
+    acc[pad] = 0.0
+    # flat offset of each move's start cell relative to row i's cell (i, j); rows before 0 wrap
+    # around harmlessly, since their move cost is inf
+    start = pad - steps[:, 1, None] + j[None, :] - steps[:, 0, None] * width
+    choice = np.zeros((n, m), dtype=np.intp)
+    for i in range(1, n):
+        cand = acc.take(start + i * width)
+        cand += cost[i]
+        choice[i] = cand.argmin(axis=0)
+        acc[i * width + pad:(i + 1) * width] = cand.min(axis=0)
+    path = [(n - 1, m - 1)]
+    i, jj = n - 1, m - 1
+    while i > 0:
+        di, dj = MOVES[choice[i, jj]]
+        i, jj = i - di, jj - dj
+        path.append((i, jj))
+    path = np.array(path[::-1])
+    index = np.interp(np.arange(n), path[:, 0], path[:, 1])
+    return Warp(index, path, float(acc[n * width - 1] / (n - 1)))
+
+
+def time_normalization(reference, speed):
+    """The linear warp (no warping): reference sample i -> demo sample i (M-1)/(N-1); same inputs as :func:`dtw`."""
+    n, m = len(_speed(reference, 'reference')), len(_speed(speed, 'speed'))
+    index = np.arange(n) * (m - 1) / (n - 1)
+    return Warp(index, np.array([[0, 0], [n - 1, m - 1]]), warp_cost(reference, speed, index))
+
+
+def median_reference(demos):
+    """Index of the demo whose duration is closest to the median duration (the first on ties)."""
+    durations = np.array([d.duration for d in demos])
+    return int(np.argmin(np.abs(durations - np.median(durations))))
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """Demos on the reference's timing.
+
+    demos:     aligned demos (input order), times = the reference's, from 0 s.
+    reference: index of the reference demo.
+    warps:     the :class:`Warp` of each demo onto the reference (identity for the reference).
+    method:    'dtw' or 'normalize'.
+    """
+
+    demos: list
+    reference: int
+    warps: list
+    method: str
+
+
+def _uniform_step(demo):
+    steps = np.diff(demo.times)
+    if steps.max() - steps.min() > STEP_TOL:
+        raise DemoError(demo.name, 'times', f'steps vary from {steps.min():.6g} to {steps.max():.6g} s; '
+                                            f'DTW needs a common time step: resample first')
+    return float(steps.mean())
+
+
+def align(demos, method='dtw', reference=None, interpolation='linear'):
+    """Demos (list of :class:`Demo`) realigned to the timing of a reference demo.
+
+    method:    'dtw' (slope-constrained DTW on gripper speed; every demo must be
+               sampled at the reference's time step, see ``resample``) or
+               'normalize' (linear time normalization onto the reference's samples).
+    reference: index of the reference demo; default the median-duration one.
+    Each aligned demo has the reference's times (shifted to start at 0 s) and
+    keeps its own frames and name.  A demo DTW cannot align (steps of the
+    slope constraint cannot bridge its length) raises DemoError naming it.
+    """
+    demos = list(demos)
+    if method not in METHODS:
+        raise TPProMPError(f'alignment method must be one of {METHODS}, got {method!r}')
+    if not demos:
+        raise TPProMPError('align: no demos')
+    ref_index = median_reference(demos) if reference is None else int(reference)
+    if not 0 <= ref_index < len(demos):
+        raise TPProMPError(f'align: reference index {ref_index} is not one of the {len(demos)} demos')
+    ref = demos[ref_index]
+    speeds = [gripper_speed(d.times, d.states[:, :3]) for d in demos]
+    if method == 'dtw':
+        step = _uniform_step(ref)
+        for d in demos:
+            other = _uniform_step(d)
+            if abs(other - step) > STEP_TOL:
+                raise DemoError(d.name, 'times', f'time step {other:.6g} s differs from the reference '
+                                                 f'{ref.name!r}\'s {step:.6g} s: resample first')
+    times = ref.times - ref.times[0]
+    aligned, warps = [], []
+    for k, (d, v) in enumerate(zip(demos, speeds)):
+        if k == ref_index:
+            warp = time_normalization(v, v)
+        elif method == 'dtw':
+            try:
+                warp = dtw(speeds[ref_index], v)
+            except TPProMPError:
+                raise DemoError(d.name, 'times', f'{len(d.times)} samples ({d.duration:.3g} s) cannot be aligned '
+                                                 f'onto the reference {ref.name!r} ({len(times)} samples, '
+                                                 f'{ref.duration:.3g} s): DTW slopes are limited to '
+                                                 f'{SLOPE_MIN:g}..{SLOPE_MAX:g}') from None
+        else:
+            warp = time_normalization(speeds[ref_index], v)
+        query_times = np.interp(warp.index, np.arange(len(d.times)), d.times)
+        aligned.append(Demo(times, interpolate_states(d.times, d.states, query_times, interpolation), d.frames, d.name))
+        warps.append(warp)
+    return Alignment(aligned, ref_index, warps, method)

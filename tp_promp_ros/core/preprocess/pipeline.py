@@ -1,0 +1,321 @@
+"""From raw recordings to a clean training set, with a report of what was done.
+
+:class:`Pipeline` runs, per recording: glitch repair and cropping to the
+motion (or splitting at rests), object poses from tracked parts, resampling
+to a common time step; then, over the set: iterative 3-sigma outlier removal
+on start and end points, and alignment onto the median-duration demo (DTW or
+plain time normalization).  A recording that fails a step is removed, and
+the :class:`Report` says which step and why.
+
+Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, z, w).
+"""
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..demos import Demo
+from ..errors import DemoError, TPProMPError
+from ..frames import RigidTransform
+from .dtw import METHODS, align
+from .object_pose import MIN_SPREAD, ObjectTemplate, choose_template
+from .outliers import remove_outliers
+from .resample import METHODS as INTERPOLATIONS
+from .resample import PAPER_DT, resample
+from .segmentation import Segmentation
+
+
+class PreprocessError(TPProMPError):
+    """Preprocessing left fewer than 2 demos; ``report`` says what happened to each."""
+
+    def __init__(self, message, report):
+        self.report = report
+        super().__init__(f'{message}\n{report.format()}')
+
+
+@dataclass(frozen=True)
+class RawDemo:
+    """A raw recording: the gripper trajectory and an observation of every task object.
+
+    times:   (T,) seconds, strictly increasing.
+    states:  (T, 3) gripper positions (m), or (T, 7) position + quaternion (x, y, z, w).
+    objects: frame name -> the object's pose as a :class:`RigidTransform`, or its
+             tracked parts as an (N, 3) array of world positions (m), an occluded
+             part as a row of NaN.
+    name:    names the recording in every error and in the report.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    objects: dict = field(default_factory=dict)
+    name: str = 'recording'
+
+    def __post_init__(self):
+        trajectory = Demo(self.times, self.states, {}, self.name)
+        if not isinstance(self.objects, dict) or not self.objects:
+            raise DemoError(self.name, 'objects', 'expected a non-empty dict frame name -> RigidTransform or '
+                                                  '(N, 3) tracked parts')
+        objects = {}
+        for frame, obs in self.objects.items():
+            if not isinstance(obs, RigidTransform):
+                obs = np.array(obs, dtype=float)
+                if obs.ndim != 2 or obs.shape[1] != 3:
+                    raise DemoError(self.name, f'objects[{frame!r}]', f'expected a RigidTransform or (N, 3) '
+                                                                      f'tracked parts, got shape {obs.shape}')
+                obs.setflags(write=False)
+            objects[frame] = obs
+        object.__setattr__(self, 'times', trajectory.times)
+        object.__setattr__(self, 'states', trajectory.states)
+        object.__setattr__(self, 'objects', objects)
+
+    @property
+    def trajectory(self):
+        """The gripper trajectory as a :class:`Demo` without frames."""
+        return Demo(self.times, self.states, {}, self.name)
+
+    @property
+    def duration(self):
+        return float(self.times[-1] - self.times[0])
+
+
+@dataclass
+class DemoReport:
+    """What the pipeline did with one demo (one recording, or one piece of a split recording).
+
+    Durations in seconds: ``raw`` of the whole recording, ``motion`` after
+    cropping, ``final`` after alignment (None where the demo did not get
+    that far).  ``alignment_cost``: mean |speed difference| (m/s) to the
+    reference along the alignment.
+    """
+
+    name: str
+    source: str
+    raw_duration: float
+    motion_duration: float = None
+    final_duration: float = None
+    glitches: int = 0
+    kept: bool = True
+    stage: str = ''
+    reason: str = ''
+    alignment_cost: float = None
+    reference: bool = False
+
+    def remove(self, stage, reason):
+        self.kept, self.stage, self.reason = False, stage, reason
+
+
+def _cell(value, spec):
+    return '-' if value is None else format(value, spec)
+
+
+@dataclass
+class Report:
+    """Per-demo rows, in recording order, and the choices made for the whole set."""
+
+    rows: list
+    method: str
+    dt: float
+    reference: str = None
+    outlier_rounds: int = 0
+    templates: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+    @property
+    def kept(self):
+        return [r.name for r in self.rows if r.kept]
+
+    @property
+    def removed(self):
+        return [r.name for r in self.rows if not r.kept]
+
+    def as_dicts(self):
+        """One dict per demo: name, source, kept, stage, reason, durations (s), glitches, cost (m/s), reference."""
+        return [{'name': r.name, 'source': r.source, 'kept': r.kept, 'stage': r.stage, 'reason': r.reason,
+                 'raw_duration_s': r.raw_duration, 'motion_duration_s': r.motion_duration,
+                 'final_duration_s': r.final_duration, 'glitches': r.glitches,
+                 'alignment_cost_mps': r.alignment_cost, 'reference': r.reference} for r in self.rows]
+
+    def format(self):
+        """A small text table: one line per demo, then the set-wide choices and notes."""
+        header = ('demo', 'kept', 'raw [s]', 'motion [s]', 'final [s]', 'glitches', 'cost [m/s]', 'removed at: reason')
+        lines = [(r.name + (' (ref)' if r.reference else ''), 'yes' if r.kept else 'no',
+                  _cell(r.raw_duration, '.2f'), _cell(r.motion_duration, '.2f'), _cell(r.final_duration, '.2f'),
+                  str(r.glitches), _cell(r.alignment_cost, '.4f'), f'{r.stage}: {r.reason}' if r.stage else '')
+                 for r in self.rows]
+        widths = [max(len(row[k]) for row in [header] + lines) for k in range(len(header) - 1)]
+        text = ['  '.join(c.ljust(w) for c, w in zip(row, widths)) + '  ' + row[-1] for row in [header] + lines]
+        text.append(f'{len(self.kept)} of {len(self.rows)} demos kept; alignment {self.method!r} onto '
+                    f'{self.reference!r}, time step {self.dt:g} s; outlier rounds: {self.outlier_rounds}')
+        text.extend(f'template for {f!r}: parts seen in {src!r}' for f, src in self.templates.items())
+        text.extend(self.notes)
+        return '\n'.join(line.rstrip() for line in text)
+
+    def __str__(self):
+        return self.format()
+
+
+@dataclass(frozen=True)
+class PipelineResult:
+    """demos: the training set (list of :class:`Demo`, times from 0 s, common timing); report: a :class:`Report`."""
+
+    demos: list
+    report: Report
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    """Raw recordings -> training demos.
+
+    segmentation:  a :class:`Segmentation` (thresholds in m/s, durations in s, glitch size in m).
+    split:         split each recording at its rests into several demos instead of cropping.
+    dt:            common time step (s), the paper's 0.08 by default.
+    interpolation: positions 'linear' or 'cubic' (quaternions always slerp), for resampling and alignment.
+    n_sigma:       outlier threshold in standard deviations; None = no outlier removal.
+    outlier_frame: frame for the outlier test; None = the tightest one (see :func:`remove_outliers`).
+    alignment:     'dtw' or 'normalize'.
+    templates:     frame name -> (N, 3) parts (m) with all visible; default: the first recording
+                   (in input order) that sees them all.
+    position_only: frame names whose poses keep only the position (A = I), as the paper does where
+                   the orientation does not matter (given or fitted to the parts).
+    min_spread:    m; least spread of the visible parts off their best-fit line.
+    """
+
+    segmentation: Segmentation = Segmentation()
+    split: bool = False
+    dt: float = PAPER_DT
+    interpolation: str = 'linear'
+    n_sigma: float = 3.0
+    outlier_frame: str = None
+    alignment: str = 'dtw'
+    templates: dict = None
+    position_only: tuple = ()
+    min_spread: float = MIN_SPREAD
+
+    def __post_init__(self):
+        if self.alignment not in METHODS:
+            raise TPProMPError(f'pipeline: alignment must be one of {METHODS}, got {self.alignment!r}')
+        if self.interpolation not in INTERPOLATIONS:
+            raise TPProMPError(f'pipeline: interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}')
+
+    def run(self, recordings):
+        """A :class:`PipelineResult` from :class:`RawDemo` s; PreprocessError if fewer than 2 demos survive."""
+        recordings = list(recordings)
+        for i, r in enumerate(recordings):
+            if not isinstance(r, RawDemo):
+                raise DemoError(f'#{i}', 'recording', f'expected a RawDemo, got {type(r).__name__}')
+        names = [r.name for r in recordings]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise TPProMPError(f'pipeline: recording names must be unique, repeated: {duplicates}')
+        report = Report([], self.alignment, self.dt)
+        pieces = self._segment(recordings, report)
+        pieces = self._poses(pieces, recordings, report)
+        pieces = _each(pieces, 'resampling', lambda row, d: resample(d, self.dt, self.interpolation))
+        pieces = self._outliers(pieces, report)
+        demos = self._align(pieces, report)
+        if len(demos) < 2:
+            raise PreprocessError(f'preprocessing kept {len(demos)} demo(s), need at least 2', report)
+        return PipelineResult(demos, report)
+
+    def _segment(self, recordings, report):
+        """Repair glitches and crop (or split): (row, demo) per motion found."""
+        pieces = []
+        for rec in recordings:
+            row = DemoReport(rec.name, rec.name, rec.duration)
+            try:
+                demo, glitches = self.segmentation.repair(rec.trajectory)
+                row.glitches = len(glitches)
+                motions = self.segmentation.split(demo) if self.split else [self.segmentation.crop(demo)]
+            except DemoError as exc:
+                row.remove('segmentation', str(exc))
+                report.rows.append(row)
+                continue
+            for motion in motions:
+                piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, glitches=row.glitches)
+                report.rows.append(piece)
+                pieces.append((piece, motion))
+        return pieces
+
+    def _templates(self, recordings, frames):
+        """Frame name -> ObjectTemplate for every frame observed as tracked parts."""
+        templates = {}
+        for frame in frames:
+            seen = [(r.name, r.objects[frame]) for r in recordings if frame in r.objects]
+            as_parts = [not isinstance(obs, RigidTransform) for _, obs in seen]
+            if not any(as_parts):
+                continue
+            if not all(as_parts):
+                raise TPProMPError(f'pipeline: object {frame!r} is given as a pose in some recordings and as '
+                                   f'tracked parts in others; poses from parts are relative to the template, '
+                                   f'so give it one way only')
+            given = (self.templates or {}).get(frame)
+            templates[frame] = ObjectTemplate(given, 'given') if given is not None else choose_template(seen, frame)
+        return templates
+
+    def _poses(self, pieces, recordings, report):
+        """Each demo with its frames: given poses, or poses fitted to the tracked parts (eq. 1).
+
+        The frames are the set most recordings observe (the first such recording's order); a
+        recording with another set is removed.
+        """
+        common = Counter(frozenset(r.objects) for r in recordings).most_common(1)[0][0]
+        frames = list(next(r.objects for r in recordings if set(r.objects) == common))
+        templates = self._templates(recordings, frames)
+        report.templates = {f: t.source for f, t in templates.items()}
+        objects = {r.name: r.objects for r in recordings}
+
+        def with_frames(row, demo):
+            seen = objects[row.source]
+            if set(seen) != common:
+                raise DemoError(demo.name, 'objects', f'observes {sorted(seen)}, the other recordings {sorted(common)}')
+            poses = {}
+            for f in frames:
+                pose = seen[f] if f not in templates else templates[f].pose(seen[f], demo.name, f, self.min_spread)
+                poses[f] = RigidTransform(None, pose.b) if f in self.position_only else pose
+            return Demo(demo.times, demo.states, poses, demo.name)
+
+        return _each(pieces, 'object pose', with_frames)
+
+    def _outliers(self, pieces, report):
+        if self.n_sigma is None:
+            return pieces
+        if len(pieces) < 3:
+            report.notes.append(f'outlier removal skipped: {len(pieces)} demo(s), it needs at least 3')
+            return pieces
+        result = remove_outliers([d for _, d in pieces], self.n_sigma, self.outlier_frame)
+        report.outlier_rounds = result.rounds
+        reasons = {}
+        for o in result.outliers:
+            reasons.setdefault(o.demo, []).append(o.reason)
+        for row, _ in pieces:
+            if row.name in reasons:
+                row.remove('outliers', '; '.join(reasons[row.name]))
+        return [(row, d) for row, d in pieces if row.kept]
+
+    def _align(self, pieces, report):
+        """Aligned demos; a demo the alignment cannot take is removed and the rest aligned again."""
+        pieces = list(pieces)
+        while pieces:
+            try:
+                result = align([d for _, d in pieces], self.alignment, interpolation=self.interpolation)
+            except DemoError as exc:
+                k = next(k for k, (row, _) in enumerate(pieces) if row.name == exc.demo)
+                pieces.pop(k)[0].remove('alignment', str(exc))
+                continue
+            for k, ((row, _), demo, warp) in enumerate(zip(pieces, result.demos, result.warps)):
+                row.final_duration, row.alignment_cost, row.reference = demo.duration, warp.cost, k == result.reference
+            report.reference = pieces[result.reference][0].name
+            return result.demos
+        return []
+
+
+def _each(pieces, stage, step):
+    """(row, step(demo)) for each piece; a DemoError removes the demo at ``stage`` with the error as reason."""
+    out = []
+    for row, demo in pieces:
+        try:
+            out.append((row, step(row, demo)))
+        except DemoError as exc:
+            row.remove(stage, str(exc))
+    return out

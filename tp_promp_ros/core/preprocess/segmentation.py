@@ -1,0 +1,191 @@
+"""Segmentation and cropping of raw recordings to the motion (TP-ProMP sec. II-B).
+
+A recording is cropped to where the gripper moves: as Stulp et al. crop
+reaching motions from hand start to object lift, the motion is where the
+gripper speed exceeds a threshold, with hysteresis (a motion must exceed
+``threshold`` and lasts while the speed stays above ``rest_threshold``),
+a minimum duration (shorter bursts, e.g. a twitch or an unrepaired sensor
+glitch, are not motions) and a minimum rest (shorter dips below
+``rest_threshold`` do not end the motion).  One long recording can also be
+split at its rests into several demos.
+
+A speed threshold alone finds a gentle start late (the speed needs a while
+to clear the noise), so each boundary is then placed where the positions
+leave (or reach) the rest pose: the last rest sample of a fitted
+"rest, then constant acceleration" model (see :func:`_departure`).  With
+0.5 mm noise at 30 Hz this puts the synthetic pick-and-place onsets and
+ends within 2 samples of the truth; with 1 mm noise 99 % of them (the rest
+within 4), where the speed threshold alone is 1 to 7 samples late.
+
+Isolated sensor glitches (a sample far from its neighbours' median) are
+repaired before the speed is computed.
+
+Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, z, w).
+"""
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.ndimage import median_filter
+
+from ..demos import Demo
+from ..errors import DemoError, TPProMPError
+from .resample import interpolate_states
+
+
+def gripper_speed(times, positions, window=0.1):
+    """Gripper speed (T,) in m/s from positions (T, 3) in metres at ``times`` (T,) in seconds.
+
+    Central difference over about ``window`` seconds, (x[i+k] - x[i-k]) /
+    (t[i+k] - t[i-k]) with k = round(window / (2 * median step)) >= 1 (one-sided
+    at the ends), which averages out sensor noise and works for uneven sampling.
+    """
+    times = np.asarray(times, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    k = _half_width(times, window)
+    idx = np.arange(len(times))
+    hi = np.minimum(idx + k, len(times) - 1)
+    lo = np.maximum(idx - k, 0)
+    return np.linalg.norm(positions[hi] - positions[lo], axis=1) / (times[hi] - times[lo])
+
+
+def _half_width(times, window):
+    """Samples k on either side of the central difference spanning about ``window`` seconds."""
+    return max(1, int(round(window / (2.0 * np.median(np.diff(times))))))
+
+
+def repair_glitches(demo, threshold=0.02, window=5):
+    """(repaired demo, glitch sample indices): positions further than ``threshold`` m from
+    the median of the ``window`` samples around them are glitches.
+
+    A glitch sample is replaced by interpolating the good samples on either
+    side (positions linearly, quaternions by slerp); a glitch at either end
+    takes the nearest good sample.  ``window`` (odd) = 5 repairs runs of up to 2
+    consecutive glitch samples; the median of a smooth motion is the motion
+    itself, so moving samples are not touched.
+    """
+    positions = demo.states[:, :3]
+    median = median_filter(positions, size=(window, 1), mode='nearest')
+    bad = np.linalg.norm(positions - median, axis=1) > threshold
+    if not bad.any():
+        return demo, np.zeros(0, dtype=int)
+    good = ~bad
+    if good.sum() < 2:
+        raise DemoError(demo.name, 'states', f'{bad.sum()} of {len(bad)} samples are glitches '
+                                             f'(> {threshold} m from their neighbours\' median)')
+    t_good = demo.times[good]
+    states = demo.states.copy()
+    states[bad] = interpolate_states(t_good, demo.states[good], np.clip(demo.times[bad], t_good[0], t_good[-1]))
+    return Demo(demo.times, states, demo.frames, demo.name), np.flatnonzero(bad)
+
+
+class Segment(NamedTuple):
+    """Samples [start, stop) of a recording: one motion."""
+
+    start: int
+    stop: int
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Motion detection by gripper speed with hysteresis, minimum duration and minimum rest.
+
+    threshold:        m/s; a motion must exceed this speed somewhere.
+    rest_threshold:   m/s (< threshold); a motion extends while the speed stays above this.
+    min_duration:     s; shorter motions are discarded.
+    min_rest:         s; shorter rests inside a motion are bridged (and never split it).
+    window:           s; span of the central difference giving the speed (see :func:`gripper_speed`).
+    glitch_threshold: m; see :func:`repair_glitches`; None = no repair.
+    """
+
+    threshold: float = 0.06
+    rest_threshold: float = 0.03
+    min_duration: float = 0.5
+    min_rest: float = 0.5
+    window: float = 0.2
+    glitch_threshold: float = 0.02
+
+    def __post_init__(self):
+        if not 0 < self.rest_threshold < self.threshold:
+            raise TPProMPError(f'segmentation: need 0 < rest_threshold < threshold (m/s), got '
+                               f'{self.rest_threshold} and {self.threshold}')
+        for name in ('min_duration', 'min_rest', 'window'):
+            if not getattr(self, name) >= 0:
+                raise TPProMPError(f'segmentation: {name} must be >= 0 seconds, got {getattr(self, name)}')
+        if self.glitch_threshold is not None and not self.glitch_threshold > 0:
+            raise TPProMPError(f'segmentation: glitch_threshold must be > 0 m or None, got {self.glitch_threshold}')
+
+    def repair(self, demo):
+        """(demo, glitch indices) after :func:`repair_glitches`, or unchanged when repair is off."""
+        if self.glitch_threshold is None:
+            return demo, np.zeros(0, dtype=int)
+        return repair_glitches(demo, self.glitch_threshold)
+
+    def segments(self, demo):
+        """The motions of a demo, in order, as :class:`Segment` s; DemoError when there is none."""
+        t = demo.times
+        v = gripper_speed(t, demo.states[:, :3], self.window)
+        edges = np.diff(np.concatenate([[0], (v > self.rest_threshold).astype(np.int8), [0]]))
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        high = np.concatenate([[0], np.cumsum(v > self.threshold)])
+        moving = high[stops] - high[starts] > 0
+        starts, stops = starts[moving], stops[moving]
+        if len(starts):
+            rest = t[starts[1:]] - t[stops[:-1] - 1] >= self.min_rest
+            starts = starts[np.concatenate([[True], rest])]
+            stops = stops[np.concatenate([rest, [True]])]
+            long_enough = t[stops - 1] - t[starts] >= self.min_duration
+            starts, stops = starts[long_enough], stops[long_enough]
+        if not len(starts):
+            raise DemoError(demo.name, 'states',
+                            f'no motion: the gripper speed (max {v.max():.3g} m/s) never exceeds '
+                            f'{self.threshold:g} m/s for at least {self.min_duration:g} s')
+        n = len(t)
+        x = demo.states[:, :3]
+        lead = _half_width(t, self.window)
+        t_rev, x_rev, v_rev = -t[::-1], x[::-1], v[::-1]
+        out = []
+        for k, (a, b) in enumerate(zip(starts, stops)):
+            before = stops[k - 1] if k else 0
+            after = starts[k + 1] if k + 1 < len(starts) else n
+            start = _departure(t, x, v, a, before, self.threshold, self.min_rest, lead)
+            stop = n - _departure(t_rev, x_rev, v_rev, n - b, n - after, self.threshold, self.min_rest, lead)
+            out.append(Segment(int(start), int(stop)))
+        return out
+
+    def crop(self, demo):
+        """The demo from its first motion's start to its last motion's end (times kept)."""
+        segments = self.segments(demo)
+        return _cut(demo, Segment(segments[0].start, segments[-1].stop), demo.name)
+
+    def split(self, demo):
+        """One demo per motion, named '<name>/0', '<name>/1', ... (times kept)."""
+        return [_cut(demo, s, f'{demo.name}/{k}') for k, s in enumerate(self.segments(demo))]
+
+
+def _departure(t, x, v, first, limit, threshold, rest, lead):
+    """The last sample at rest before the motion whose speed first exceeds ``threshold`` after sample ``first``.
+
+    Leaving its rest pose x0 at t0 with some acceleration, a motion starts as
+    x(t) = x0 + c (t - t0)^2 for t > t0 (x0 before).  The model is fitted by
+    least squares (x0, c linear; t0 over the sample times) to the samples from
+    ``rest`` seconds before ``first`` (not before ``limit``) to ``lead``
+    samples after the threshold crossing, the positions the crossing speed
+    was computed from.  Mirrored in time, the same gives the first sample at
+    rest after a motion.
+    """
+    cross = first + int(np.argmax(v[first:] > threshold))
+    last = min(cross + lead, len(t) - 1)
+    lo = max(limit, int(np.searchsorted(t, t[first] - rest)))
+    tw, xw = t[lo:last + 1], x[lo:last + 1]
+    q = np.clip(tw[None, :] - tw[:, None], 0.0, None) ** 2          # q[c, i] for candidate t0 = tw[c]
+    q -= q.mean(axis=1, keepdims=True)                              # centring absorbs x0
+    sqq = np.einsum('ci,ci->c', q, q)
+    sqx = q @ (xw - xw.mean(axis=0))                                # (candidates, 3)
+    explained = (sqx ** 2).sum(axis=1) / np.where(sqq > 0, sqq, np.inf)
+    return lo + int(np.argmax(explained))
+
+
+def _cut(demo, segment, name):
+    return Demo(demo.times[segment.start:segment.stop], demo.states[segment.start:segment.stop], demo.frames, name)
