@@ -1,0 +1,181 @@
+"""The preprocessing pipeline: raw recordings -> training demos + report."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tp_promp_ros.core import TPProMP
+from tp_promp_ros.core.errors import DemoError, TPProMPError
+from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, RawDemo
+from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
+from tp_promp_ros.core.synthetic import DEFAULT_CONFIG
+
+RATE = DEFAULT_CONFIG.rate_hz
+
+
+def with_changes(raw, name, times=None, states=None, objects=None):
+    return RawDemo(raw.times if times is None else times, raw.states if states is None else states,
+                   raw.objects if objects is None else objects, name)
+
+
+@pytest.fixture(scope='module')
+def scenario():
+    """10 clean recordings (2 glitches each, objects as 5 tracked parts, 1 occluded) plus 4 bad ones."""
+    recs = raw_pick_and_place(10, seed=11, n_glitches=2, n_parts=5, n_occluded=1,
+                              config=replace(DEFAULT_CONFIG, warp=0.3))
+    base = recs[3].raw
+    still = with_changes(base, 'still', states=np.repeat(base.states[:1], len(base.times), axis=0)
+                         + np.random.default_rng(0).normal(0.0, 0.001, base.states.shape))
+    hidden_parts = base.objects['object_a'].copy()
+    hidden_parts[:3] = np.nan
+    hidden = with_changes(base, 'hidden', objects={**base.objects, 'object_a': hidden_parts})
+    far = with_changes(recs[4].raw, 'far', states=recs[4].raw.states + [0.0, 0.12, 0.0])
+    slow = with_changes(recs[6].raw, 'slow', times=recs[6].raw.times * 3.2)     # a 10 s motion
+    raws = [r.raw for r in recs] + [still, hidden, far, slow]
+    return recs, raws, Pipeline().run(raws)
+
+
+def test_report_says_what_happened_to_each_recording(scenario):
+    recs, raws, result = scenario
+    report = result.report
+    assert [r.name for r in report.rows] == [r.name for r in raws]
+    stages = {r.name: r.stage for r in report.rows if not r.kept}
+    assert stages == {'still': 'segmentation', 'hidden': 'object pose', 'far': 'outliers', 'slow': 'alignment'}
+    reasons = {r.name: r.reason for r in report.rows}
+    assert 'no motion' in reasons['still']
+    visible = np.all(np.isfinite(raws[11].objects['object_a']), axis=1).sum()
+    assert f"field \"objects['object_a']\": only {visible} of 5 tracked parts visible" in reasons['hidden']
+    assert 'sigma from the mean' in reasons['far']
+    assert 'cannot be aligned onto the reference' in reasons['slow']
+    assert report.kept == [f'rec_{k}' for k in range(10)] and len(result.demos) == 10
+    assert report.templates == {'object_a': 'rec_0', 'object_b': 'rec_0'}
+
+
+def test_report_durations_glitches_and_costs(scenario):
+    recs, raws, result = scenario
+    rows = {r.name: r for r in result.report.rows}
+    ref = rows[result.report.reference]
+    assert ref.reference and ref.alignment_cost == 0.0
+    assert sum(r.reference for r in rows.values()) == 1
+    motion = [rows[r.raw.name].motion_duration for r in recs]
+    median = sorted(motion)[len(motion) // 2 - 1:len(motion) // 2 + 1]
+    assert median[0] <= ref.motion_duration <= median[1]          # the median-duration demo
+    for rec in recs:
+        row = rows[rec.raw.name]
+        assert row.raw_duration == pytest.approx(rec.raw.duration)
+        planted = (rec.truth.stop - 1 - rec.truth.onset) / RATE
+        assert abs(row.motion_duration - planted) <= 4 / RATE        # each boundary within 2 samples
+        assert row.glitches == 2
+        assert row.final_duration == pytest.approx(result.demos[0].duration)
+        assert 0.0 <= row.alignment_cost < 0.05                     # m/s
+    assert rows['still'].motion_duration is None and rows['slow'].final_duration is None
+
+
+def test_training_set_shares_the_reference_timing_and_fits(scenario):
+    recs, _, result = scenario
+    ref_times = result.demos[0].times
+    for d in result.demos:
+        np.testing.assert_array_equal(d.times, ref_times)
+        assert set(d.frames) == {'object_a', 'object_b'}
+    assert ref_times[0] == 0.0
+    np.testing.assert_allclose(np.diff(ref_times), PAPER_DT, atol=1e-12)
+    model = TPProMP.fit(result.demos)
+    errors = [np.linalg.norm(model.predict(d.frames, [0.0, 1.0])[0] - d.states[[0, -1]], axis=1) for d in result.demos]
+    assert np.mean(errors) < 0.02                                 # start and end in the training scenes, m
+
+
+def test_poses_from_tracked_parts_are_the_true_poses_relative_to_the_template(scenario):
+    # Parts are centred on the object origin and noise-free, the template is rec_0: eq. 1 gives
+    # (R_k R_0^T, o_k) for recording k, where (R_k, o_k) is its true pose.
+    recs, _, result = scenario
+    for d, rec in zip(result.demos, recs):
+        for frame in ('object_a', 'object_b'):
+            true, first = rec.truth.frames[frame], recs[0].truth.frames[frame]
+            np.testing.assert_allclose(d.frames[frame].A, true.A @ first.A.T, atol=1e-9)
+            np.testing.assert_allclose(d.frames[frame].b, true.b, atol=1e-9)
+    positions = Pipeline(position_only=('object_a',)).run([r.raw for r in recs])
+    for d, rec in zip(positions.demos, recs):
+        np.testing.assert_array_equal(d.frames['object_a'].A, np.eye(3))
+        np.testing.assert_allclose(d.frames['object_a'].b, rec.truth.frames['object_a'].b, atol=1e-9)
+
+
+def test_report_is_printable_and_machine_readable(scenario):
+    _, raws, result = scenario
+    rows = result.report.as_dicts()
+    assert len(rows) == len(raws)
+    assert set(rows[0]) == {'name', 'source', 'kept', 'stage', 'reason', 'raw_duration_s', 'motion_duration_s',
+                            'final_duration_s', 'glitches', 'alignment_cost_mps', 'reference'}
+    far = next(r for r in rows if r['name'] == 'far')
+    assert far['kept'] is False and far['stage'] == 'outliers' and far['final_duration_s'] is None
+    json.dumps(rows)                                               # plain types only
+    text = str(result.report)
+    lines = text.splitlines()
+    assert lines[0].split()[:3] == ['demo', 'kept', 'raw']
+    assert len(lines) == 1 + len(raws) + 1 + 2                     # header, rows, summary, 2 templates
+    assert lines[1 + len(raws)] == (f"10 of 14 demos kept; alignment 'dtw' onto {result.report.reference!r}, "
+                                    f"time step 0.08 s; outlier rounds: {result.report.outlier_rounds}")
+    still = next(line for line in lines if line.startswith('still'))
+    assert still.split()[1] == 'no' and 'segmentation: demo' in still
+
+
+def test_dtw_leaves_a_smaller_speed_mismatch_than_time_normalization(scenario):
+    _, raws, result = scenario
+    normalized = Pipeline(alignment='normalize').run(raws)
+    cost = {name: [r.alignment_cost for r in res.report.rows if r.kept and not r.reference]
+            for name, res in (('dtw', result), ('normalize', normalized))}
+    assert np.mean(cost['dtw']) < 0.8 * np.mean(cost['normalize'])
+    assert normalized.report.method == 'normalize'
+
+
+def test_split_recording_orientation_states_and_position_only_frames():
+    recs = raw_pick_and_place(3, seed=12, pause=(1.0, 1.0))
+    first = recs[0]
+    motion = first.truth.clean[first.truth.onset:first.truth.stop]
+    rest = np.repeat(motion[-1:], 30, axis=0)
+    there_and_back = np.vstack([np.repeat(motion[:1], 30, axis=0), motion, rest, motion[::-1],
+                                np.repeat(motion[:1], 30, axis=0)])
+    positions = there_and_back + np.random.default_rng(1).normal(0.0, 0.001, there_and_back.shape)
+    session = RawDemo(np.arange(len(positions)) / RATE, positions, first.raw.objects, 'session')
+    result = Pipeline(split=True, n_sigma=None).run([session] + [r.raw for r in recs[1:]])
+    assert result.report.kept == ['session/0', 'session/1', 'rec_1/0', 'rec_2/0']
+    assert {r.source for r in result.report.rows} == {'session', 'rec_1', 'rec_2'}
+    # 7-D states: quaternions (x, y, z, w) stay unit through resampling and alignment.
+    def turning(raw):                                             # 0.5 rad about x over the recording
+        angle = np.linspace(0.0, 0.5, len(raw.times))
+        quat = np.stack([np.sin(angle / 2), 0 * angle, 0 * angle, np.cos(angle / 2)], axis=1)
+        return with_changes(raw, raw.name, states=np.hstack([raw.states, quat]))
+
+    out = Pipeline(position_only=('object_b',)).run([turning(r.raw) for r in recs[1:]])
+    assert out.report.notes == ['outlier removal skipped: 2 demo(s), it needs at least 3']
+    for d in out.demos:
+        assert d.states.shape[1] == 7
+        np.testing.assert_allclose(np.linalg.norm(d.states[:, 3:], axis=1), 1.0, atol=1e-12)
+        np.testing.assert_array_equal(d.frames['object_b'].A, np.eye(3))
+
+
+def test_too_few_demos_left_and_inconsistent_inputs():
+    recs = raw_pick_and_place(3, seed=13)
+    still = with_changes(recs[1].raw, 'still', states=np.repeat(recs[1].raw.states[:1], len(recs[1].raw.times), 0))
+    with pytest.raises(PreprocessError, match=r'kept 1 demo\(s\), need at least 2') as caught:
+        Pipeline().run([recs[0].raw, still])
+    assert caught.value.report.removed == ['still']
+    assert 'still' in str(caught.value)                           # the table is in the message
+    with pytest.raises(TPProMPError, match=r"names must be unique, repeated: \['rec_0'\]"):
+        Pipeline().run([recs[0].raw, recs[0].raw])
+    parts = with_changes(recs[2].raw, 'parts', objects={**recs[2].raw.objects, 'object_a': np.zeros((4, 3))})
+    with pytest.raises(TPProMPError, match="object 'object_a' is given as a pose in some recordings"):
+        Pipeline().run([r.raw for r in recs] + [parts])
+    lacking = with_changes(recs[2].raw, 'lacking', objects={'object_a': recs[2].raw.objects['object_a']})
+    result = Pipeline().run([r.raw for r in recs] + [lacking])
+    row = next(r for r in result.report.rows if r.name == 'lacking')
+    assert row.stage == 'object pose' and "observes ['object_a'], the other recordings" in row.reason
+    with pytest.raises(DemoError, match=r"demo 'bad', field \"objects\['object_a'\]\""):
+        RawDemo(recs[0].raw.times, recs[0].raw.states, {'object_a': np.zeros(3)}, 'bad')
+    with pytest.raises(DemoError, match="demo 'empty', field 'objects'"):
+        RawDemo(recs[0].raw.times, recs[0].raw.states, {}, 'empty')
+    with pytest.raises(TPProMPError, match='alignment must be one of'):
+        Pipeline(alignment='warp')
+    with pytest.raises(TPProMPError, match='interpolation must be one of'):
+        Pipeline(interpolation='nearest')
