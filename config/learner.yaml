@@ -8,8 +8,8 @@ learner_node:
     model_path: tp_promp_model.npz
     # Gripper pose: geometry_msgs/PoseStamped or TransformStamped.
     gripper_topic: /gripper/pose
-    # Task frames in model order, and the geometry_msgs/PoseStamped topic of each.
-    frames: [object_a, object_b]
+    # Objects in model order, and the geometry_msgs/PoseStamped topic of each.
+    objects: [object_a, object_b]
     object_topics:
       object_a: /object_a/pose
       object_b: /object_b/pose
@@ -24,3 +24,8 @@ learner_node:
     learner: em
     # true: learn position + orientation quaternion (7-D); false: position only.
     orientation: false
+    # Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by BIC over 1..4.
+    n_components: 1
+    # true: also consider each object pair's frame (origin at one object, x towards the other)
+    # and keep, per object, the frame in which the demos cluster tightest.
+    paired_frames: false

@@ -7,7 +7,7 @@ predictor_node:
     model_topic: /learner_node/model
     # Every object pose must be in this frame; all outputs are in it too.
     fixed_frame: world
-    # geometry_msgs/PoseStamped topic per model frame (a frame not listed uses /<frame>/pose).
+    # geometry_msgs/PoseStamped topic per object of the model (an object not listed uses /<object>/pose).
     pose_topics:
       object_a: /object_a/pose
       object_b: /object_b/pose

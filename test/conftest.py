@@ -1,4 +1,10 @@
-"""Shared fixtures for the ROS tests: one DDS domain per xdist worker, rclpy in-process, node processes.
+"""Shared fixtures for the ROS tests: a DDS domain of their own, rclpy in-process, node processes.
+
+Domains: each test session claims a block of DOMAIN_BLOCK domain ids (a lock
+file per block in the temp dir, held for the session), so test runs started
+at the same time on one machine (other checkouts, CI jobs) never see each
+other's nodes; each xdist worker takes the next id of its session's block.
+ROS_TEST_DOMAIN_BASE set by hand overrides the claim.
 
 Node processes come from :func:`tp_promp_ros.nodes.launch.start_node`; every
 one started here is stopped (SIGINT, then SIGKILL) when its test or module
@@ -6,7 +12,9 @@ ends, and a session reaper kills any survivor even when a timeout cut the
 cleanup short.  rclpy is imported lazily, so the ROS-free tests never load it.
 """
 
+import fcntl
 import os
+import tempfile
 import uuid
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,15 +24,34 @@ import pytest
 from tp_promp_ros.nodes.launch import start_node
 
 REPO = Path(__file__).resolve().parents[1]
+#: Domain ids per session (xdist workers gw0..gw7); blocks start at 1, 9, ..., 89 (ids up to 101 are valid).
+DOMAIN_BLOCK = 8
 _PROCS = []
+_DOMAIN_LOCK = []
+
+
+def _claim_domain_block():
+    """The first domain block no other live session holds; its lock stays held until this process exits."""
+    for base in range(1, 102 - DOMAIN_BLOCK, DOMAIN_BLOCK):
+        lock = open(Path(tempfile.gettempdir()) / f'tp_promp_ros_test_domains_{base}.lock', 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        _DOMAIN_LOCK.append(lock)
+        return base
+    raise RuntimeError('every ROS test domain block is in use; set ROS_TEST_DOMAIN_BASE')
 
 
 def pytest_configure(config):
-    """Runs in every xdist worker too, before any DDS participant exists."""
+    """Runs in the controller first (its environment passes to the xdist workers), then in every worker."""
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_LOG_DIR', str(REPO / '.ros_log'))
+    if 'ROS_TEST_DOMAIN_BASE' not in os.environ:
+        os.environ['ROS_TEST_DOMAIN_BASE'] = str(_claim_domain_block())
     worker = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
-    os.environ['ROS_DOMAIN_ID'] = str(int(os.environ.get('ROS_TEST_DOMAIN_BASE', '40')) + worker)
+    os.environ['ROS_DOMAIN_ID'] = str(int(os.environ['ROS_TEST_DOMAIN_BASE']) + worker % DOMAIN_BLOCK)
 
 
 @pytest.fixture(scope='session')

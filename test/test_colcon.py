@@ -84,8 +84,9 @@ def test_ros2_run_predictor_with_the_installed_params_file(workspace, tmp_path, 
     proc = NodeProcess(sourced(workspace, run), executable='bash', env=env, cwd=tmp_path)
     try:
         ready = proc.wait_for('^READY', timeout=30)
-        assert ready == f'READY /predictor_node model={model} frames=object_a,object_b'
-        assert proc.lines_matching(r"loaded model .* on \{'object_a': '/object_a/pose', 'object_b': '/object_b/pose'\}")
+        assert ready == f'READY /predictor_node model={model} objects=object_a,object_b frames=object_a,object_b'
+        assert proc.lines_matching(r"loaded model .*: objects on \{'object_a': '/object_a/pose', 'object_b': "
+                                   r"'/object_b/pose'\}")
         names = ['pose_timeout', 'max_rate', 'pose_qos_reliability', 'pose_topics.object_b']
         values = call(node, GetParameters, '/predictor_node/get_parameters', GetParameters.Request(names=names)).values
         assert [values[0].double_value, values[1].double_value, values[2].string_value, values[3].string_value] == \

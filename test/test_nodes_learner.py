@@ -9,6 +9,7 @@ from msg_adapters.bags import POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_ba
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.synthetic import pick_and_place, pick_and_place_scene
+from tp_promp_ros.core.synthetic_tasks import shooting_with_truth
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.nodes.client import Collector, call
 from tp_promp_ros.nodes.common import LATCHED
@@ -119,11 +120,27 @@ def test_learner_options_reach_the_fit(tmp_path, demos, launch):
     write_demos(tmp_path / 'bags', demos[:4])
     model_file = tmp_path / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'learner:=ridge', '-p', 'poly_order:=1',
-                             '-p', 'rbf_width:=0.2', '-p', 'frames:=[object_b, object_a]')):
+                             '-p', 'rbf_width:=0.2', '-p', 'objects:=[object_b, object_a]')):
         model = TPProMP.load(model_file)
-    assert model.frame_names == ('object_b', 'object_a')
+    assert model.object_names == model.frame_names == ('object_b', 'object_a')
     assert model.basis == Basis(n_rbf=N_RBF, width=0.2, poly_order=1)
-    assert model.summary['learner'] == 'ridge'
+    assert model.summary['learner'] == 'ridge' and model.n_components == 1
+
+
+def test_mixture_and_paired_frame_options(tmp_path, launch):
+    """Shooting: the stroke lives in the puck->net frame; two components split the demos."""
+    demos = [sd.demo for sd in shooting_with_truth(6, seed=2)]
+    topics = {name: f'/{name}/pose' for name in demos[0].frames}
+    for demo in demos:
+        write_bag(tmp_path / 'bags' / demo.name, demo_bag_messages(demo, GRIPPER, topics))
+    model_file = tmp_path / 'model.npz'
+    args = learner_args(tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]', '-p', 'paired_frames:=true',
+                        '-p', 'n_components:=2', '-p', 'n_rbf:=4', '-p', 'motion_threshold:=0.005')
+    with launch(args) as proc:
+        assert "2 component(s), frames ['puck->net', 'net']" in proc.lines_matching('^READY')[0]
+    model = TPProMP.load(model_file)
+    assert model.frame_names == ('puck->net', 'net') and model.object_names == ('puck', 'net')
+    assert model.n_components == 2 and len(model.train_labels) == 6
 
 
 def test_training_errors_say_which_option_is_wrong(tmp_path):
@@ -131,7 +148,8 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
              (dict(learner='gmm'), "learner must be one of \\['em', 'ridge'\\], got 'gmm'"),
              (dict(motion_threshold=0.0), 'motion_threshold must be a positive distance'),
              (dict(object_topics={'object_a': ''}), r"object topic of frame\(s\) \['object_a'\] is empty"),
-             (dict(bag_path=str(tmp_path / 'nowhere')), 'bag path is not a directory')]
+             (dict(bag_path=str(tmp_path / 'nowhere')), 'bag path is not a directory'),
+             (dict(n_components=-1), 'n_components must be >= 1, or 0 to choose by BIC, got -1')]
     for change, message in cases:
         config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
         with pytest.raises(TrainingError, match=message):

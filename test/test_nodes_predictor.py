@@ -20,6 +20,7 @@ from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.synthetic import pick_and_place, pick_and_place_scene
+from tp_promp_ros.core.synthetic_tasks import pouring_scene, pouring_with_truth
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.nodes.client import Collector, call, spin_for, spin_until, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
@@ -344,4 +345,33 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp
                       since=mark)
         reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())   # model_path followed the topic
         assert reply.success and 'second.npz' in reply.message
+        assert_no_crash(proc)
+
+
+def test_multimodal_7d_model_paths_carry_orientation_and_markers_show_each_mode(tmp_path, launch, node):
+    """Pouring (pitcher left or right of the cup): a 2-component 7-D mixture."""
+    demos = [sd.demo for sd in pouring_with_truth(6, seed=1)]
+    model = TPProMP.fit(demos, basis=Basis(n_rbf=3), n_components=2)
+    model.save(tmp_path / 'pour.npz')
+    topics = {o: f'/pour_test/{o}/pose' for o in model.object_names}
+    remaps = ['-r', '__node:=pour_predictor', '-p', 'n_ellipsoids:=4',
+              *(a for o, t in topics.items() for a in ('-p', f'pose_topics.{o}:={t}'))]
+    with launch(predictor_args(tmp_path / 'pour.npz', '/pour_test/model', *remaps)) as proc:
+        assert 'objects=pitcher,cup' in proc.lines_matching('^READY')[0]
+        r = Rig(node, 'pour_predictor', topics).match_poses()
+        s = pouring_scene(np.random.default_rng(5))
+        stamp = r.publish(s)
+        path = r.path_stamped(stamp)
+        modes = model.predict_modes(s, PHASES)
+        assert len(modes) == 2 and modes[0].weight >= modes[1].weight
+        _, positions, quats = path_to_arrays(path)
+        assert np.abs(positions - modes[0].mean[:, :3]).max() < 1e-6
+        assert np.abs(quats - modes[0].mean[:, 3:]).max() < 1e-6           # the model's orientation, not a fixed one
+        assert np.allclose(np.linalg.norm(quats, axis=1), 1.0)
+        markers = next(m for m in r.markers.messages if stamp_to_ns(m.markers[0].header.stamp) == stamp).markers[1:]
+        assert len(markers) == 8 and len({(m.color.r, m.color.g, m.color.b) for m in markers}) == 2
+        picks = [0, 13, 27, 40]
+        for mode, group in zip(modes, (markers[:4], markers[4:])):
+            assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in group],
+                               mode.mean[picks, :3], atol=1e-6)
         assert_no_crash(proc)

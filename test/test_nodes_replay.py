@@ -30,9 +30,9 @@ def bag_messages(topic):
 def replay_until_done(node, args, timeout=20.0):
     proc = NodeProcess([*REPLAY, *args])
     try:
-        spin_until(node, lambda: proc.lines_matching('^DONE') or not proc.alive(), timeout, 'the replay to finish')
+        spin_until(node, lambda: not proc.alive(), timeout, 'the replay to finish and exit')
         spin_for(node, 0.3)                        # the last messages' callbacks
-        assert proc.stop() == 0, proc.output
+        assert proc.stop() == 0 and proc.lines_matching('^DONE'), proc.output
     finally:
         proc.kill()
     return proc

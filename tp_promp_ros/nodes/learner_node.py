@@ -7,8 +7,8 @@ that cannot give a demo are reported by name and skipped; with fewer than 2
 demos left the training fails, says why, and the previous model file stays.
 
 Parameters (see config/learner.yaml): bag_path, model_path, gripper_topic,
-frames, object_topics.<frame>, motion_threshold, n_rbf, rbf_width,
-poly_order, learner, orientation.
+objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
+poly_order, learner, orientation, n_components, paired_frames.
 """
 
 import sys
@@ -30,11 +30,11 @@ class LearnerNode(Node):
 
     def __init__(self):
         super().__init__('learner_node')
-        self.frames = declare(self, 'frames', list(DEFAULTS.object_topics),
-                              'Task frame names, in model order; each has a pose topic object_topics.<frame>.')
-        for frame in self.frames:
-            declare(self, f'object_topics.{frame}', default_pose_topic(frame),
-                    f'geometry_msgs/PoseStamped topic of {frame} in the bags.')
+        self.objects = declare(self, 'objects', list(DEFAULTS.object_topics),
+                               'Object names, in model order; each has a pose topic object_topics.<object>.')
+        for name in self.objects:
+            declare(self, f'object_topics.{name}', default_pose_topic(name),
+                    f'geometry_msgs/PoseStamped topic of {name} in the bags.')
         rw = dict(read_only=False)   # re-read by every ~/train
         declare(self, 'bag_path', DEFAULTS.bag_path, 'A bag, or a directory of bags (one demo per bag).', **rw)
         declare(self, 'model_path', DEFAULTS.model_path, 'Model file to write (atomically).', **rw)
@@ -49,6 +49,10 @@ class LearnerNode(Node):
         declare(self, 'learner', DEFAULTS.learner, "Weight-distribution learner: 'em' or 'ridge'.", **rw)
         declare(self, 'orientation', DEFAULTS.orientation,
                 'Learn position + orientation quaternion (7-D) instead of position only.', **rw)
+        declare(self, 'n_components', DEFAULTS.n_components,
+                'Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by BIC (1..4).', **rw)
+        declare(self, 'paired_frames', DEFAULTS.paired_frames,
+                "Also consider each object pair's frame (o->o2), keeping per object the tightest frame.", **rw)
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)
         self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train))
         self.last_result = self.train()
@@ -56,8 +60,8 @@ class LearnerNode(Node):
     def config(self):
         p = {name: self.get_parameter(name).value for name in (
             'bag_path', 'model_path', 'gripper_topic', 'motion_threshold', 'n_rbf', 'rbf_width', 'poly_order',
-            'learner', 'orientation')}
-        topics = {f: self.get_parameter(f'object_topics.{f}').value for f in self.frames}
+            'learner', 'orientation', 'n_components', 'paired_frames')}
+        topics = {o: self.get_parameter(f'object_topics.{o}').value for o in self.objects}
         return TrainingConfig(object_topics=topics, **p)
 
     def train(self):

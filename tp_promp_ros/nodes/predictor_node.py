@@ -1,21 +1,27 @@
 """predictor_node: object poses in, the TP-ProMP trajectory for that scene out.
 
-Subscribes one geometry_msgs/PoseStamped topic per model frame
-(``pose_topics.<frame>``, default ``/<frame>/pose``).  When every frame has a
-valid pose received less than ``pose_timeout`` seconds ago, all in
-``fixed_frame``, it predicts and publishes (latched, so a late subscriber
+Subscribes one geometry_msgs/PoseStamped topic per object of the model
+(``pose_topics.<object>``, default ``/<object>/pose``; the model's task frames,
+paired-object frames included, are built from these poses).  When every
+object has a valid pose received less than ``pose_timeout`` seconds ago, all
+in ``fixed_frame``, it predicts and publishes (latched, so a late subscriber
 gets the current plan):
 
 - ``~/path``        nav_msgs/Path, pose k stamped start + phase_k * duration, where
                     start is the newest object-pose stamp;
 - ``~/poses``       geometry_msgs/PoseArray, the same poses;
-- ``~/uncertainty`` visualization_msgs/MarkerArray, 2-sigma position ellipsoids.
+- ``~/uncertainty`` visualization_msgs/MarkerArray, 2-sigma position ellipsoids, one
+                    colour per mode of a multi-modal (mixture) model.
+
+Path and PoseArray follow the most probable mode (after via-point
+re-weighting).
 
 It republishes only when an object moved more than ``min_motion`` metres or
 ``min_rotation`` radians (or the model or via-points changed), at most
 ``max_rate`` times a second; a change held back by the rate limit is
-published (from the poses current then) as soon as the limit allows.  Stale, wrong-frame or NaN poses are
-warned about (throttled) and never produce a path.
+published (from the poses current then) as soon as the limit allows.
+Stale, wrong-frame or NaN poses are warned about (throttled) and never
+produce a path.
 
 Also: ``~/via_points`` (nav_msgs/Path, persistent via-points conditioning every
 prediction; an empty Path clears them), ``~/condition`` (nav_msgs/srv/GetPlan,
@@ -57,11 +63,11 @@ class NotReady(TPProMPError):
 
 
 class Waiting(NotReady):
-    """Nothing to predict from yet (no model, or a frame without any pose): normal after start-up, logged as info."""
+    """Nothing to predict from yet (no model, or an object without any pose): normal after start-up, logged as info."""
 
 
 @dataclass(frozen=True)
-class FramePose:
+class ObjectPose:
     transform: object      # RigidTransform, world <- object
     stamp_ns: int          # header stamp
     received: float        # time.monotonic() at arrival
@@ -123,9 +129,9 @@ class PredictorNode(Node):
         self.model = None
         self.model_signature = None
         self.pose_subs = {}
-        self.poses = {}            # frame -> FramePose, the last valid pose of each model frame
+        self.poses = {}            # object -> ObjectPose, the last valid pose of each model object
         self.via_path = Path()     # the persistent via-points as received
-        self.published = None      # frame -> RigidTransform of the last published prediction
+        self.published = None      # object -> RigidTransform of the last published prediction
         self.last_publish = -float('inf')
         self.held_back = None      # one-shot timer publishing a change the rate limit held back
         if self.model_path:
@@ -156,7 +162,8 @@ class PredictorNode(Node):
     def ready_info(self):
         if self.model is None:
             return 'no model'
-        return f'model={self.model_path} frames={",".join(self.model.frame_names)}'
+        return (f'model={self.model_path} objects={",".join(self.model.object_names)} '
+                f'frames={",".join(self.model.frame_names)}')
 
     # -- model ------------------------------------------------------------------------------------
     def load(self, path):
@@ -168,20 +175,21 @@ class PredictorNode(Node):
             kept = 'keeping the current model' if self.model is not None else 'no model loaded'
             return False, f'model load failed, {kept}: {exc}'
         self.model, self.model_path, self.model_signature = model, path, signature
-        for frame in [f for f in self.pose_subs if f not in model.frame_names]:
-            self.destroy_subscription(self.pose_subs.pop(frame))
-            self.poses.pop(frame, None)
-        for frame in model.frame_names:
-            if frame not in self.pose_subs:
-                name = f'pose_topics.{frame}'
+        for obj in [o for o in self.pose_subs if o not in model.object_names]:
+            self.destroy_subscription(self.pose_subs.pop(obj))
+            self.poses.pop(obj, None)
+        for obj in model.object_names:
+            if obj not in self.pose_subs:
+                name = f'pose_topics.{obj}'
                 topic = (self.get_parameter(name).value if self.has_parameter(name) else
-                         declare(self, name, default_pose_topic(frame), f'PoseStamped topic of frame {frame}.'))
-                self.pose_subs[frame] = self.create_subscription(
-                    PoseStamped, topic, self.throttle.guard(partial(self._on_pose, frame), f'{frame} pose'), self.pose_qos)
+                         declare(self, name, default_pose_topic(obj), f'PoseStamped topic of object {obj}.'))
+                self.pose_subs[obj] = self.create_subscription(
+                    PoseStamped, topic, self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose'), self.pose_qos)
         self.published = None
         self.update()
-        topics = {f: self.get_parameter(f'pose_topics.{f}').value for f in model.frame_names}
-        return True, (f'loaded model {path}: frames {list(model.frame_names)} on {topics}, {model.dim}-D, '
+        topics = {o: self.get_parameter(f'pose_topics.{o}').value for o in model.object_names}
+        return True, (f'loaded model {path}: objects on {topics}, frames {list(model.frame_names)}, {model.dim}-D, '
+                      f'{model.n_components} mode(s), '
                       f'duration {model.duration:.3f} s')
 
     def _on_reload(self, request, response):
@@ -199,17 +207,17 @@ class PredictorNode(Node):
         report(self.get_logger(), ok, f'{self.model_topic}: {message}')
 
     # -- inputs -----------------------------------------------------------------------------------
-    def _on_pose(self, frame, msg):
+    def _on_pose(self, obj, msg):
         if msg.header.frame_id != self.fixed_frame:
-            self.throttle.warn(('frame_id', frame), f'{frame}: pose in frame {msg.header.frame_id!r}, expected '
-                                                    f'fixed_frame {self.fixed_frame!r}; ignored')
+            self.throttle.warn(('frame_id', obj), f'{obj}: pose in frame {msg.header.frame_id!r}, expected '
+                                                  f'fixed_frame {self.fixed_frame!r}; ignored')
             return
         try:
-            transform = pose_to_transform(msg, frame)
+            transform = pose_to_transform(msg, obj)
         except TPProMPError as exc:
-            self.throttle.warn(('invalid', frame), f'{exc}; ignored')
+            self.throttle.warn(('invalid', obj), f'{exc}; ignored')
             return
-        self.poses[frame] = FramePose(transform, stamp_to_ns(msg.header.stamp), time.monotonic())
+        self.poses[obj] = ObjectPose(transform, stamp_to_ns(msg.header.stamp), time.monotonic())
         self.update()
 
     def _on_via_points(self, msg):
@@ -226,10 +234,10 @@ class PredictorNode(Node):
 
     # -- prediction -------------------------------------------------------------------------------
     def current_poses(self):
-        """(frame -> RigidTransform, newest stamp ns) for the model frames, or NotReady saying why."""
+        """(object -> RigidTransform, newest stamp ns) for the model's objects, or NotReady saying why."""
         if self.model is None:
             raise Waiting('no model loaded')
-        missing = [f for f in self.model.frame_names if f not in self.poses]
+        missing = [o for o in self.model.object_names if o not in self.poses]
         if missing:
             raise Waiting(f'no pose yet for {missing}')
         now = time.monotonic()
@@ -237,13 +245,14 @@ class PredictorNode(Node):
         if stale:
             ages = ', '.join(f'{f} {age:.2f} s old' for f, age in stale.items())
             raise NotReady(f'stale pose ({ages}; pose_timeout {self.pose_timeout} s)')
-        return ({f: self.poses[f].transform for f in self.model.frame_names},
+        return ({o: self.poses[o].transform for o in self.model.object_names},
                 max(p.stamp_ns for p in self.poses.values()))
 
     def predict(self, poses, via_points):
-        """World mean (T, D) and covariance (T, D, D) at self.phases, conditioned on the via-points if any."""
+        """Every mode (most probable first; weight, mean (T, D), cov (T, D, D)) at self.phases, world frame,
+        conditioned on the via-points if any."""
         model = self.model.condition(poses, via_points) if via_points else self.model
-        return model.predict(poses, self.phases)
+        return model.predict_modes(poses, self.phases)
 
     def _moved(self, poses):
         if self.published is None:
@@ -271,15 +280,16 @@ class PredictorNode(Node):
             return
         try:
             vias = via_points_from_path(self.via_path, self.fixed_frame, self.model.duration, self.via_point_std)
-            mean, cov = self.predict(poses, vias)
+            modes = self.predict(poses, vias)
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
-        frame, orientation = self.fixed_frame, self.default_orientation
+        frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
         # Path first (the latency that matters), as serialized bytes; the markers are message objects.
         self.path_pub.publish(prediction_path_cdr(mean, self.phases, self.model.duration, start_ns, frame, orientation))
         self.poses_pub.publish(prediction_pose_array_cdr(mean, start_ns, frame, orientation))
-        self.markers_pub.publish(uncertainty_markers([(mean, cov)], start_ns, frame, self.n_ellipsoids))
+        self.markers_pub.publish(uncertainty_markers([(m.mean, m.cov) for m in modes], start_ns, frame,
+                                                     self.n_ellipsoids))
         self.published, self.last_publish = poses, time.monotonic()
 
     def _on_held_back(self):
@@ -315,7 +325,7 @@ class PredictorNode(Node):
                                    f'{self.fixed_frame!r}')
                 t = via_point_time(ps)
                 vias.append(via_point(ps, time_to_phase(t, duration, which) if t else zero_phase, std, which))
-            mean, _ = self.predict(poses, vias)
+            mean = self.predict(poses, vias)[0].mean
         except TPProMPError as exc:
             self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
             return response

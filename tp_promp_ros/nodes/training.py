@@ -27,12 +27,14 @@ class TrainingConfig:
     bag_path:         one bag, or a directory whose subdirectories are bags (one demo each).
     model_path:       model file to write (atomically; untouched when training fails).
     gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
-    object_topics:    frame name -> PoseStamped topic of that object (frame order = model order).
+    object_topics:    object name -> PoseStamped topic of that object (order = the model's object order).
     motion_threshold: metres the gripper must move from its first pose to start the motion;
                       object poses are averaged over the messages before that.
     n_rbf, rbf_width, poly_order: the basis (width 0 = the default, the centre spacing).
-    learner:          'em' or 'ridge'.
+    learner:          'em' or 'ridge' ('em' for mixtures).
     orientation:      learn position + quaternion (7-D) instead of position only (3-D).
+    n_components:     mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by BIC (1..4).
+    paired_frames:    also consider each object pair's frame and keep, per object, the tightest one.
     """
 
     bag_path: str
@@ -45,6 +47,8 @@ class TrainingConfig:
     poly_order: int = 3
     learner: str = 'em'
     orientation: bool = False
+    n_components: int = 1
+    paired_frames: bool = False
 
     def check(self):
         """Raise TrainingError naming the first bad option."""
@@ -65,6 +69,8 @@ class TrainingConfig:
             raise TrainingError(f'learner must be one of {list(LEARNERS)}, got {self.learner!r}')
         if self.rbf_width < 0:
             raise TrainingError(f'rbf_width must be >= 0 (0 = default), got {self.rbf_width}')
+        if self.n_components < 0:
+            raise TrainingError(f'n_components must be >= 1, or 0 to choose by BIC, got {self.n_components}')
 
     def basis(self):
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
@@ -80,7 +86,9 @@ class TrainingReport:
     skipped: tuple   # (bag name, reason) pairs
 
     def describe(self):
-        text = f'trained on {len(self.demos)} demos {list(self.demos)} -> {self.model_path}'
+        m = self.model
+        text = (f'trained on {len(self.demos)} demos {list(self.demos)} -> {self.model_path} '
+                f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})')
         if self.skipped:
             text += f'; skipped {len(self.skipped)}: ' + '; '.join(reason for _, reason in self.skipped)
         return text
@@ -115,7 +123,8 @@ def train(config):
         raise TrainingError(f'{len(demos)} usable demo(s) in {config.bag_path}, need at least 2; '
                             f'model file {config.model_path} left untouched{reasons}')
     try:
-        model = TPProMP.fit(demos, basis=config.basis(), learner=config.learner)
+        model = TPProMP.fit(demos, basis=config.basis(), learner=config.learner,
+                            n_components=config.n_components or None, paired_frames=config.paired_frames)
     except TPProMPError as exc:
         raise TrainingError(f'fit failed on {len(demos)} demos: {exc}; '
                             f'model file {config.model_path} left untouched{reasons}') from None
