@@ -124,6 +124,15 @@ def test_tpgmm_selection_keeps_the_candidate_best_on_the_validation_demo(split):
     assert scores[model.n_components] == pytest.approx(want, rel=1e-12)
 
 
+def test_tpgmm_selection_skips_candidates_that_cannot_be_fit(split):
+    train, test, _ = split
+    model = TPGMM.fit_selected(train[:2], train[6], candidates=(60, 2))
+    assert model.n_components == 2 and list(model.summary['validation_error_m']) == [2]
+    assert 'samples in each of 60 equal phase intervals' in model.summary['failed_candidates'][60]
+    with pytest.raises(TPProMPError, match='no candidate number of components could be fit: TP-GMM: 60 components'):
+        TPGMM.fit_selected(train[:2], train[6], candidates=(60,))
+
+
 def test_tpgmm_bad_input(split):
     train, test, _ = split
     with pytest.raises(TPProMPError, match='at least 1 component'):

@@ -102,9 +102,11 @@ class TPGMM:
                                f'{K} equal phase intervals, got {counts.tolist()}')
         means0 = np.stack([data[bins == k].mean(axis=0) for k in range(K)])
         covs0 = np.stack([np.cov(data[bins == k], rowvar=False) + reg_covar * np.eye(data.shape[1]) for k in range(K)])
+        precisions0 = np.linalg.inv(covs0)
         gmm = GaussianMixture(K, covariance_type='full', reg_covar=reg_covar, max_iter=max_iter, tol=tol,
                               weights_init=counts / counts.sum(), means_init=means0,
-                              precisions_init=np.linalg.inv(covs0), random_state=random_state)
+                              precisions_init=0.5 * (precisions0 + np.swapaxes(precisions0, 1, 2)),
+                              random_state=random_state)
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', ConvergenceWarning)
             try:
@@ -121,8 +123,9 @@ class TPGMM:
 
         Closeness: the position distance (m) between the predicted mean for the
         validation demo's scene and the validation demo, averaged over
-        ``N_VALIDATION_PHASES`` phases.  The model's summary records every
-        candidate's validation error.
+        ``N_VALIDATION_PHASES`` phases.  A candidate that cannot be fit (too few
+        samples per phase interval, or EM collapsing a component) is skipped.  The model's summary records
+        every candidate's validation error and every skipped candidate's reason.
         """
         if not isinstance(validation, Demo):
             raise TPProMPError(f'TP-GMM: the validation demo must be a Demo, got {type(validation).__name__}')
@@ -131,14 +134,20 @@ class TPGMM:
             raise TPProMPError('TP-GMM: no candidate numbers of components')
         phases = np.linspace(0.0, 1.0, N_VALIDATION_PHASES)
         target = states_at(validation, phases)[:, :3]
-        best, scores = None, {}
+        best, scores, failed = None, {}, {}
         for k in candidates:
-            model = cls.fit(demos, k, **options)
+            try:
+                model = cls.fit(demos, k, **options)
+            except TPProMPError as e:
+                failed[k] = str(e)
+                continue
             scores[k] = float(np.linalg.norm(model.predict(validation.frames, phases)[0][:, :3] - target,
                                              axis=1).mean())
             if best is None or scores[k] < scores[best.n_components]:
                 best = model
-        best.summary['validation_error_m'] = scores
+        if best is None:
+            raise TPProMPError('TP-GMM: no candidate number of components could be fit: ' + '; '.join(failed.values()))
+        best.summary.update(validation_error_m=scores, failed_candidates=failed)
         return best
 
     # -- regression and prediction ------------------------------------------------------
