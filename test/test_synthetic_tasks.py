@@ -53,7 +53,7 @@ def test_same_seed_same_split_other_seed_other_split(task):
 
 
 @pytest.mark.parametrize('task, dim, frames, n_default', [
-    ('pouring', 7, ['pitcher', 'cup'], 16), ('shooting', 3, ['puck', 'net'], 8),
+    ('pouring', 7, ['pitcher', 'cup'], 10), ('shooting', 3, ['puck', 'net'], 8),
     ('sweeping', 3, ['item', 'dustpan'], 8)])
 def test_split_shapes_names_frames_and_modes(task, dim, frames, n_default):
     sp = task_split(task, seed=1)
@@ -63,7 +63,7 @@ def test_split_shapes_names_frames_and_modes(task, dim, frames, n_default):
         assert isinstance(d, Demo) and d.dim == dim and list(d.frames) == frames
     assert np.array_equal(sp.test.times, sp.truth.times) and sp.test.frames == sp.truth.frames
     if task == 'pouring':
-        assert sorted(sp.train_modes) == [0] * 8 + [1] * 8 and sp.test_mode in (0, 1)
+        assert sorted(sp.train_modes) == [0] * 5 + [1] * 5 and sp.test_mode in (0, 1)
     else:
         assert sp.train_modes is None and sp.test_mode is None
     assert len(task_split(task, seed=1, n_train=3).train) == 3

@@ -401,7 +401,7 @@ class _Task(NamedTuple):
 
 
 _TASK_TABLE = {
-    'pouring': _Task(pouring_scene, pouring_demo, pouring_with_truth, POURING, 16),
+    'pouring': _Task(pouring_scene, pouring_demo, pouring_with_truth, POURING, 10),
     'shooting': _Task(shooting_scene, shooting_demo, shooting_with_truth, SHOOTING, 8),
     'sweeping': _Task(sweeping_scene, sweeping_demo, sweeping_with_truth, SWEEPING, 8),
 }
@@ -437,7 +437,7 @@ class TaskSplit(NamedTuple):
 
 
 def task_split(task, seed=0, n_train=None, train_region='any', test_region='any', config=None, **options):
-    """A :class:`TaskSplit` of ``task``: ``n_train`` training demos (task default: pouring 16, shooting 8,
+    """A :class:`TaskSplit` of ``task``: ``n_train`` training demos (task default: pouring 10, shooting 8,
     sweeping 8) in ``train_region``, then one test demo named 'test' (truth 'test_truth') in ``test_region``.
 
     Options go to the generator of the training demos (e.g. ``n_augment`` for
