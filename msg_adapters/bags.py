@@ -86,7 +86,8 @@ def _read_poses(path, gripper_topic, object_topics):
                                  f'expected one of {list(GRIPPER_TYPES)}')
         for frame, topic in object_topics.items():
             if conns[topic].msgtype != POSE_STAMPED:
-                raise BagError(name, f'{frame} topic {topic!r} has type {conns[topic].msgtype}, expected {POSE_STAMPED}')
+                raise BagError(name, f'{frame} topic {topic!r} has type {conns[topic].msgtype}, '
+                                     f'expected {POSE_STAMPED}')
         frame_of_topic = {t: f for f, t in object_topics.items()}
         gripper, objects = [], {f: [] for f in object_topics}
         for conn, _, raw in reader.messages(connections=[conns[t] for t in wanted]):

@@ -68,7 +68,7 @@ def _fill_pose(pose, p, q):
 
 
 def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) at ``phases`` -> nav_msgs/Path object (see :func:`msg_adapters.cdr.prediction_path_cdr`)."""
+    """Predicted mean (T, 3 or 7) at ``phases`` -> nav_msgs/Path object (layout: :func:`.cdr.prediction_path_cdr`)."""
     return deserialize_message(prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
 
 

@@ -74,8 +74,8 @@ def test_ros2_run_predictor_with_the_installed_params_file(workspace, tmp_path, 
     (tmp_path / 'ros2run.py').write_text(ROS2RUN)
     share = workspace / 'install' / 'tp_promp_ros' / 'share' / 'tp_promp_ros'
     env = {'PYTHONPATH': ''}
-    where = subprocess.run(['bash', *sourced(workspace, f'{sys.executable} -c "import tp_promp_ros.nodes.predictor_node '
-                                                        f'as m; print(m.__file__)"')],
+    probe = f'{sys.executable} -c "import tp_promp_ros.nodes.predictor_node as m; print(m.__file__)"'
+    where = subprocess.run(['bash', *sourced(workspace, probe)],
                            cwd=tmp_path, capture_output=True, text=True, timeout=60, env={**os.environ, **env})
     assert where.stdout.startswith(str(workspace / 'install')), where.stdout + where.stderr
 

@@ -112,7 +112,8 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
         done = call(node, Trigger, '/learner_node/train', Trigger.Request())
         assert done.success and 'trained on 4 demos' in done.message, done.message
         assert models.wait(1).data == str(model_file)
-        assert_same_predictions(TPProMP.load(model_file), TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF)))
+        reference = TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF))
+        assert_same_predictions(TPProMP.load(model_file), reference)
         assert proc.alive()
 
 

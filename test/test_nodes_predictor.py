@@ -88,7 +88,8 @@ class Rig:
     def path_stamped(self, stamp, timeout=5.0):
         """The Path whose header stamp (= newest pose stamp) is ``stamp``, once its PoseArray and markers came too."""
         def stamped(c):
-            return [m for m in c.messages if stamp_to_ns((m.markers[0] if c is self.markers else m).header.stamp) == stamp]
+            return [m for m in c.messages
+                    if stamp_to_ns((m.markers[0] if c is self.markers else m).header.stamp) == stamp]
         spin_until(self.node, lambda: all(stamped(c) for c in (self.paths, self.arrays, self.markers)), timeout,
                    f'a prediction stamped {stamp}')
         return stamped(self.paths)[0]
@@ -300,7 +301,8 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp
     topic = '/reload_test/model'
     # Its own node name and pose topics: the module's predictor is still running.
     topics = {f: f'/reload_test/{f}/pose' for f in TOPICS}
-    remaps = ['-r', '__node:=reload_predictor', *(a for f, t in topics.items() for a in ('-p', f'pose_topics.{f}:={t}'))]
+    remaps = ['-r', '__node:=reload_predictor',
+              *(a for f, t in topics.items() for a in ('-p', f'pose_topics.{f}:={t}'))]
     with launch(predictor_args(model_file, topic, *remaps)) as proc:
         assert 'no model' in proc.lines_matching('^READY')[0]
         assert proc.lines_matching(r'model load failed, no model loaded: .*model.npz: not a readable tp_promp_ros '

@@ -1,4 +1,4 @@
-"""bag_replay as a real process, and the recorded object-pose bag replayed into predictor_node against the golden file."""
+"""bag_replay as a real process; the recorded object-pose bag replayed into predictor_node against the golden file."""
 
 import json
 import re

@@ -98,7 +98,8 @@ def main(argv=None):
         if args.wait_subscribers > 0:
             lonely = wait_for_subscribers(node, list(publishers.values()), args.wait_subscribers)
             if lonely:
-                node.get_logger().warning(f'no subscriber after {args.wait_subscribers} s on {lonely}; replaying anyway')
+                node.get_logger().warning(f'no subscriber after {args.wait_subscribers} s on {lonely}; '
+                                          'replaying anyway')
         print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} rate={args.rate}', flush=True)
         total = replay(node, reader, connections, publishers, args.rate)
         while args.loop:

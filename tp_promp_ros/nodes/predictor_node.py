@@ -28,7 +28,8 @@ prediction; an empty Path clears them), ``~/condition`` (nav_msgs/srv/GetPlan,
 start/goal as via-points, see :meth:`PredictorNode._on_condition`),
 ``~/reload`` (std_srvs/Trigger) and the learner's latched model topic
 (``model_topic``, std_msgs/String with the model path).  A failed load keeps
-the previous model.
+the previous model.  Via-points constrain positions only (their orientation
+is not used), with an isotropic std in metres.
 """
 
 import os
@@ -225,7 +226,8 @@ class PredictorNode(Node):
             try:
                 via_points_from_path(msg, self.fixed_frame, self.model.duration, self.via_point_std)
             except TPProMPError as exc:
-                self.get_logger().error(f'~/via_points rejected, keeping the previous {len(self.via_path.poses)}: {exc}')
+                kept = len(self.via_path.poses)
+                self.get_logger().error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
                 return
         self.via_path = msg
         self.get_logger().info(f'~/via_points: {len(msg.poses)} via-point(s)')
@@ -330,7 +332,8 @@ class PredictorNode(Node):
             self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
             return response
         response.plan = path_msg(mean, self.phases, duration, start_ns, self.fixed_frame, self.default_orientation)
-        self.get_logger().info(f'~/condition: plan of {len(response.plan.poses)} poses through {len(vias)} via-point(s)')
+        self.get_logger().info(f'~/condition: plan of {len(response.plan.poses)} poses through '
+                               f'{len(vias)} via-point(s)')
         return response
 
 
