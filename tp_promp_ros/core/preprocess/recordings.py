@@ -13,7 +13,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..demos import Demo
-from ..synthetic import DEFAULT_CONFIG, PICK_FRAME, PLACE_FRAME, pick_and_place_path, pick_and_place_scene, time_warp
+from ..synthetic import (DEFAULT_CONFIG, PICK_FRAME, PLACE_FRAME, add_sensor_noise, pick_and_place_path,
+                         pick_and_place_scene, sample_timing, time_warp)
 from .pipeline import RawDemo
 
 
@@ -47,8 +48,7 @@ def pick_and_place_motion(rng, frames, config=DEFAULT_CONFIG):
     end = np.asarray(config.end_offset) + rng.normal(0.0, config.offset_jitter, 3)
     peak = rng.uniform(*config.peak_height)
     lateral = rng.normal(0.0, config.lateral_std)
-    n = int(round(rng.uniform(*config.duration) * config.rate_hz)) + 1
-    s = time_warp(np.linspace(0.0, 1.0, n), *rng.uniform(-config.warp, config.warp, 2))
+    _, s = sample_timing(rng, config)
     return pick_and_place_path(frames, s, start, end, peak, lateral), s
 
 
@@ -79,7 +79,7 @@ def raw_pick_and_place(n_recordings, seed=0, region='train', pause=(0.5, 1.5), n
         n_pre, n_post = (int(round(rng.uniform(*pause) * config.rate_hz)) for _ in range(2))
         clean = np.vstack([np.repeat(motion[:1], n_pre, axis=0), motion, np.repeat(motion[-1:], n_post, axis=0)])
         progress = np.concatenate([np.zeros(n_pre), s, np.ones(n_post)])
-        noisy = clean + rng.normal(0.0, config.noise_std, clean.shape)
+        noisy = add_sensor_noise(rng, clean, config)
         glitches = np.sort(rng.choice(len(clean) - 2, n_glitches, replace=False) + 1)
         kicks = rng.normal(size=(n_glitches, 3))
         noisy[glitches] += glitch_size * kicks / np.linalg.norm(kicks, axis=1, keepdims=True)
