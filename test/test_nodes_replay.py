@@ -66,15 +66,15 @@ def test_replayed_object_poses_give_the_golden_paths(tmp_path, golden, launch, n
 def test_replay_keeps_the_recorded_timing_scaled_by_rate_and_filters_topics(node):
     a = Collector(node, PoseStamped, '/object_a/pose')
     b = Collector(node, PoseStamped, '/object_b/pose')
-    replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '2.0', '--topics', '/object_a/pose'])
-    assert "topics=['/object_a/pose'] rate=2.0" in replay.lines_matching('^READY')[0]
+    replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '3.0', '--topics', '/object_a/pose'])
+    assert "topics=['/object_a/pose'] rate=3.0" in replay.lines_matching('^READY')[0]
     recorded = bag_messages('/object_a/pose')
     assert len(a.messages) == len(recorded) == 50 and b.messages == []
     for got, (_, want) in zip(a.messages, recorded):
         assert stamp_to_ns(got.header.stamp) == stamp_to_ns(want.header.stamp)
         assert (got.pose.position.x, got.pose.position.y) == (want.pose.position.x, want.pose.position.y)
     gaps = np.diff(a.arrivals)
-    recorded_gaps = np.diff([t for t, _ in recorded]) / 1e9 / 2.0          # 0.05 s at rate 2
+    recorded_gaps = np.diff([t for t, _ in recorded]) / 1e9 / 3.0          # 0.033 s at rate 3
     assert abs(np.median(gaps) - np.median(recorded_gaps)) < 0.01
     assert abs((a.arrivals[-1] - a.arrivals[0]) - recorded_gaps.sum()) < 0.15
 
