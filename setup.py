@@ -8,7 +8,7 @@ setup(
     name=PKG,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench']),
-    package_data={PKG: ['data/*']},
+    package_data={PKG: ['data/*.npz', 'data/sample_bags/*/*/*', 'data/sample_bags/*/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PKG]),
         ('share/' + PKG, ['package.xml']),

@@ -24,7 +24,7 @@ learner_node:
     learner: em
     # true: learn position + orientation quaternion (7-D); false: position only.
     orientation: false
-    # Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by BIC over 1..4.
+    # Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen over 1..4 by held-out likelihood.
     n_components: 1
     # true: also consider each object pair's frame (origin at one object, x towards the other)
     # and keep, per object, the frame in which the demos cluster tightest.

@@ -150,7 +150,7 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
              (dict(motion_threshold=0.0), 'motion_threshold must be a positive distance'),
              (dict(object_topics={'object_a': ''}), r"object topic of frame\(s\) \['object_a'\] is empty"),
              (dict(bag_path=str(tmp_path / 'nowhere')), 'bag path is not a directory'),
-             (dict(n_components=-1), 'n_components must be >= 1, or 0 to choose by BIC, got -1')]
+             (dict(n_components=-1), 'n_components must be >= 1, or 0 to choose by held-out likelihood, got -1')]
     for change, message in cases:
         config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
         with pytest.raises(TrainingError, match=message):

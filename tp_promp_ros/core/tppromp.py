@@ -234,7 +234,7 @@ class TPProMP:
             up=(0.0, 0.0, 1.0), seed=0, **options):
         """Learn from demos (each with a pose for every object).
 
-        n_components: mixture size; None chooses it by BIC over component_range.
+        n_components: mixture size; None chooses it over component_range by held-out likelihood.
         paired_frames: also consider each ordered object pair's frame and keep,
         per object, the frame where the demos cluster tightest.  Other options
         go to :meth:`ProMP.fit` (or :func:`fit_mixture`).

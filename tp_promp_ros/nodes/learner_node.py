@@ -50,7 +50,7 @@ class LearnerNode(Node):
         declare(self, 'orientation', DEFAULTS.orientation,
                 'Learn position + orientation quaternion (7-D) instead of position only.', **rw)
         declare(self, 'n_components', DEFAULTS.n_components,
-                'Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by BIC (1..4).', **rw)
+                'Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).', **rw)
         declare(self, 'paired_frames', DEFAULTS.paired_frames,
                 "Also consider each object pair's frame (o->o2), keeping per object the tightest frame.", **rw)
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)

@@ -33,7 +33,7 @@ class TrainingConfig:
     n_rbf, rbf_width, poly_order: the basis (width 0 = the default, the centre spacing).
     learner:          'em' or 'ridge' ('em' for mixtures).
     orientation:      learn position + quaternion (7-D) instead of position only (3-D).
-    n_components:     mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by BIC (1..4).
+    n_components:     mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).
     paired_frames:    also consider each object pair's frame and keep, per object, the tightest one.
     """
 
@@ -70,7 +70,7 @@ class TrainingConfig:
         if self.rbf_width < 0:
             raise TrainingError(f'rbf_width must be >= 0 (0 = default), got {self.rbf_width}')
         if self.n_components < 0:
-            raise TrainingError(f'n_components must be >= 1, or 0 to choose by BIC, got {self.n_components}')
+            raise TrainingError(f'n_components must be >= 1, or 0 to choose by held-out likelihood, got {self.n_components}')
 
     def basis(self):
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
