@@ -252,8 +252,10 @@ def test_evaluate_command_errors_are_one_line(tmp_path):
     assert proc.returncode == 2 and 'invalid choice' in proc.stderr
 
 
-def test_pouring_splits_are_7d_with_the_task_default_training_size():
+def test_pouring_splits_are_7d_and_follow_the_task_default_training_size():
+    from tp_promp_ros.core.synthetic_tasks import task_split
     sp = task_splits('pouring', repeats=1, seed=0)[0]
     assert sp.test.dim == 7 and sp.validation.dim == 7
     assert all(isinstance(p, RigidTransform) for p in sp.test.frames.values())
-    assert isinstance(sp.validation, Demo) and len(sp.train) == 10
+    assert isinstance(sp.validation, Demo) and len(sp.train) == len(task_split('pouring', 0).train)
+    assert len(task_splits('pouring', n_train=3, repeats=1)[0].train) == 3
