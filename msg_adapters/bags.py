@@ -1,9 +1,12 @@
 """ROS 2 bags (sqlite3 and mcap) <-> demonstrations, with ``rosbags`` only: no rclpy, no ROS message packages.
 
-Reading (the learner): one demo per bag.  The gripper trajectory comes from
-one topic (geometry_msgs/PoseStamped or TransformStamped), each task frame's
-pose from its own PoseStamped topic.  Times are the messages' header stamps,
-relative to the first gripper stamp, in seconds.
+Reading (the learner): one recording per bag, as a
+:class:`~tp_promp_ros.core.preprocess.RawDemo` for the preprocessing pipeline
+(:func:`read_raw_bag`) or as the demo itself (:func:`read_demo_bag`).  The
+gripper trajectory comes from one topic (geometry_msgs/PoseStamped or
+TransformStamped), each task frame's pose from its own PoseStamped topic.
+Times are the messages' header stamps, relative to the first gripper stamp,
+in seconds.
 
 Motion start: the first gripper sample further than ``motion_threshold``
 metres from the first gripper pose.  The pose of an object in a demo is the
@@ -30,6 +33,7 @@ from rosbags.typesys import Stores, get_typestore
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import FrameError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform, quat_multiply
+from tp_promp_ros.core.preprocess import RawDemo
 
 from .arrays import pose_to_arrays, stamp_to_ns
 
@@ -127,18 +131,20 @@ def motion_start_ns(stamps_ns, positions, threshold):
     return int(stamps_ns[int(np.argmax(moved))]) if moved.any() else None
 
 
-def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
-    """One demo from one bag, named after the bag directory.
+def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
+    """The whole recording of one bag as a :class:`RawDemo` named after the bag directory.
 
     path:             a bag directory (metadata.yaml + sqlite3 or mcap file).
     gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
     object_topics:    frame name -> PoseStamped topic of that object.
-    motion_threshold: metres of gripper displacement that mark the motion start.
+    motion_threshold: metres of gripper displacement that mark the motion start;
+                      each object's pose is the robust average of its messages before it.
     orientation:      states (T, 7) position + quaternion (x, y, z, w), made
                       sign-continuous; else (T, 3) positions.
 
-    Raises :class:`BagError` (unreadable bag, missing topic, wrong type, NaN,
-    mixed frame ids, no object pose before the motion) or
+    Times (s) from the first gripper stamp; nothing is cropped.  Raises
+    :class:`BagError` (unreadable bag, missing topic, wrong type, NaN, mixed
+    frame ids, no object pose before the motion) or
     :class:`~tp_promp_ros.core.errors.DemoError` (too short, non-increasing
     stamps), both naming the bag.
     """
@@ -164,7 +170,8 @@ def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, ori
     if orientation:
         signs = np.where(np.einsum('ij,ij->i', quats[1:], quats[:-1]) < 0, -1.0, 1.0)
         quats = quats * np.concatenate([[1.0], np.cumprod(signs)])[:, None]
-    demo = Demo((stamps - stamps[0]) / 1e9, np.hstack([positions, quats]) if orientation else positions, {}, name)
+    trajectory = Demo((stamps - stamps[0]) / 1e9, np.hstack([positions, quats]) if orientation else positions,
+                      {}, name)
     world = gripper[0][1]
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
@@ -188,7 +195,13 @@ def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, ori
             frames[frame] = RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
         except FrameError as exc:
             raise BagError(name, str(exc)) from None
-    return replace(demo, frames=frames)
+    return RawDemo(trajectory.times, trajectory.states, frames, name)
+
+
+def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
+    """One demo from one bag: :func:`read_raw_bag`'s whole recording with its object poses as the frames."""
+    raw = read_raw_bag(path, gripper_topic, object_topics, motion_threshold, orientation)
+    return replace(raw.trajectory, frames=raw.objects)
 
 
 # -- writing -------------------------------------------------------------------------------------

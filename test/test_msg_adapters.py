@@ -14,7 +14,7 @@ from visualization_msgs.msg import Marker
 from msg_adapters.arrays import (MessageError, ellipsoids, path_to_arrays, pose_to_arrays, pose_to_transform,
                                  stamp_to_ns)
 from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, TYPESTORE, BagError, demo_bag_messages,
-                               find_bags, mean_quaternion, pose_stamped, read_demo_bag, robust_pose,
+                               find_bags, mean_quaternion, pose_stamped, read_demo_bag, read_raw_bag, robust_pose,
                                scene_stream_messages, transform_stamped, write_bag)
 from msg_adapters.cdr import path_cdr, pose_array_cdr, prediction_pose_array_cdr
 from msg_adapters.ros import (MODE_COLOURS, path_msg, pose_stamped_msg, time_msg, transform_pose_msg,
@@ -22,6 +22,8 @@ from msg_adapters.ros import (MODE_COLOURS, path_msg, pose_stamped_msg, time_msg
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, FrameError
 from tp_promp_ros.core.frames import RigidTransform, quat_to_matrix
+from tp_promp_ros.core.preprocess import RawDemo
+from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
 from tp_promp_ros.core.synthetic import pick_and_place
 from tp_promp_ros.nodes.launch import child_env
 
@@ -241,6 +243,28 @@ def test_object_pose_is_a_robust_average_of_the_messages_before_the_motion(tmp_p
         assert np.linalg.norm(back.frames[f].b - true.b) < 0.002
         angle = np.arccos(np.clip((np.trace(true.A.T @ back.frames[f].A) - 1) / 2, -1, 1))
         assert angle < np.deg2rad(1.0)
+
+
+def test_raw_bag_is_the_whole_recording_with_object_poses_from_before_the_motion(tmp_path):
+    rec = raw_pick_and_place(1, seed=8)[0]                  # rests around the motion, 1 mm noise
+    raw, onset = rec.raw, rec.truth.onset
+    recorded = Demo(raw.times, raw.states, raw.objects, 'session')
+    msgs = demo_bag_messages(recorded, GRIPPER, TOPICS, object_noise=(0.001, np.deg2rad(0.5)), seed=5)
+    for k in range(100):                                    # object_a carried away once the motion is under way
+        t = START_NS + int(raw.times[onset + 15] * 1e9) + k
+        msgs.append(('/object_a/pose', POSE_STAMPED, t, pose_stamped(t, 'world', [0, 0, 1], [0, 0, 0, 1])))
+    write_bag(tmp_path / 'session', msgs, 'sqlite3')
+    back = read_raw_bag(tmp_path / 'session', GRIPPER, TOPICS)
+    assert isinstance(back, RawDemo) and back.name == 'session' and list(back.objects) == list(TOPICS)
+    assert np.abs(back.times - raw.times).max() < 1e-9 and np.array_equal(back.states, raw.states)  # not cropped
+    for f, true in rec.truth.frames.items():
+        assert np.linalg.norm(back.objects[f].b - true.b) < 0.002
+        assert np.arccos(np.clip((np.trace(true.A.T @ back.objects[f].A) - 1) / 2, -1, 1)) < np.deg2rad(1.0)
+    with_orientation = read_raw_bag(tmp_path / 'session', GRIPPER, TOPICS, orientation=True)
+    assert with_orientation.states.shape == (len(raw.times), 7)
+    assert np.array_equal(with_orientation.states[:, 3:], np.tile([0.0, 0.0, 0.0, 1.0], (len(raw.times), 1)))
+    demo = read_demo_bag(tmp_path / 'session', GRIPPER, TOPICS)   # the same recording as a demo
+    assert np.array_equal(demo.states, back.states) and demo.frames == back.objects
 
 
 def test_robust_pose_ignores_quaternion_sign_and_outliers():
