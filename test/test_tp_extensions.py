@@ -10,6 +10,7 @@ from tp_promp_ros.core.frames import paired_frame, quat_multiply, quat_to_matrix
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
 from tp_promp_ros.core.synthetic import yaw_transform
+from tp_promp_ros.core.synthetic_tasks import task_split
 
 DATA = Path(__file__).parent / 'data'
 Z = np.linspace(0, 1, 50)
@@ -148,30 +149,38 @@ def same_partition(a, b):
     return np.array_equal(a, b) or np.array_equal(a, 1 - b)
 
 
-def test_mixture_clusters_demos_into_their_modes(bimodal):
+@pytest.fixture(scope='module')
+def pouring():
+    """Two pouring splits (16 demos, pour from the cup's left or right), with their models."""
+    splits = [task_split('pouring', seed, 16) for seed in (0, 1)]
+    return [(sp, TPProMP.fit(sp.train, n_components=2)) for sp in splits]
+
+
+def test_mixture_clusters_pouring_demos_into_their_modes(pouring):
+    for sp, model in pouring:
+        assert model.n_components == 2 and model.dim == 7
+        assert same_partition(model.train_labels, np.asarray(sp.train_modes))
+        np.testing.assert_allclose(model.mixture_weights, [0.5, 0.5], atol=1e-6)
+
+
+def test_point_estimate_baseline_gives_a_labeling(bimodal):
     demos, labels = bimodal
-    model = TPProMP.fit(demos, basis=BASIS, n_components=2)
-    assert model.n_components == 2
-    assert same_partition(model.train_labels, labels)
-    np.testing.assert_allclose(model.mixture_weights, [0.5, 0.5], atol=1e-6)
     trajs = [(d.phase, TPProMP._stack_local(d.states, [d.frames['a'], d.frames['b']])) for d in demos]
     baseline = point_estimate_gmm_labels(trajs, BASIS, 2)
     assert baseline.shape == (12,) and set(baseline) == {0, 1}
 
 
-def test_via_point_selects_the_mode_that_explains_it(bimodal):
-    demos, labels = bimodal
-    model = TPProMP.fit(demos, basis=BASIS, n_components=2)
-    frames = scene(np.random.default_rng(11), max_yaw=0.5)
-    modes = model.predict_modes(frames, Z)
-    assert len(modes) == 2 and modes[0].weight >= modes[1].weight
-    side = np.array([frames['b'].to_local(m.mean[-1])[1] for m in modes])     # where each mode ends in b's frame
-    assert abs(side[0] - side[1]) > 0.12
-    for k in range(2):
-        target = frames['b'].to_world([0.0, side[k] + 0.01, 0.1])               # near mode k's end, 1 cm off
-        top = model.condition(frames, [ViaPoint(1.0, target, std=0.02)]).predict_modes(frames, Z)[0]
+def test_via_point_selects_the_mode_that_explains_it(pouring):
+    for sp, model in pouring:
+        scene = sp.truth.frames
+        z = 0.5                                                                # pouring
+        modes = model.predict_modes(scene, [z])
+        assert len(modes) == 2 and modes[0].weight >= modes[1].weight
+        target = np.array([np.interp(z, sp.truth.phase, sp.truth.states[:, k]) for k in range(3)])
+        top = model.condition(scene, [ViaPoint(z, target, std=0.015)]).predict_modes(scene, [z])[0]
         assert top.weight > 0.99
-        assert abs(frames['b'].to_local(top.mean[-1])[1] - side[k]) < 0.02
+        assert position_distance(top.mean[0, :3], target) < 0.03
+        assert max(position_distance(m.mean[0, :3], target) for m in modes) > 0.1     # the other mode is far
 
 
 def bump_trajectories(rng, n, modes):

@@ -47,35 +47,31 @@ class MixtureFit:
         return np.argmax(self.responsibilities, axis=1)
 
 
-def _trajectory_features(stats, W, basis, n_phases=20):
+def _trajectory_features(stats, W, basis, n_phases=50):
     """Each demo's least-squares fit at common phases, (N, n_phases * M), in the data's units."""
     N, K, M = stats.B.shape
     psi = basis(np.linspace(0.0, 1.0, n_phases))
     return np.einsum('tk,nmk->ntm', psi, W.reshape(N, M, K)).reshape(N, -1)
 
 
-def _initial_labelings(X, C, rng, n_init):
-    """Distinct initial labelings of the demos' features X (N, F) into C non-empty groups.
+def _initial_labeling(X, C, rng, n_init):
+    """The initial labeling of the demos' features X (N, F, in metres) into C non-empty groups.
 
-    Features are z-scored.  Candidates: k-means++ on all features (n_init runs)
-    and 1-D k-means on each of the n_init most multi-modal single features,
-    since two modes often differ in a few tight features only (the side of the
-    cup a pour comes from) that all-feature distances drown in scene variation.
+    n_init k-means++ labelings, each refined by a diagonal GMM on the
+    features; the most likely one is returned.  Choosing here rather than by
+    the weight-space likelihood after step 1 is deliberate: on the pouring task
+    that likelihood preferred splits by small timing differences (early versus
+    late pours) over the true modes (93 % against 100 % over 40 splits), and
+    so did adding z-scored or single-feature candidates, which let a feature
+    that a timing shift makes bimodal decide.
     """
-    X = (X - X.mean(axis=0)) / np.maximum(X.std(axis=0), 1e-12)
-    candidates = [kmeans2(X, C, minit='++', seed=rng)[1] for _ in range(n_init)]
-    split = []
-    for f in range(X.shape[1]):
-        centres, labels = kmeans2(X[:, f:f + 1], C, minit='++', seed=rng)
-        split.append((((X[:, f] - centres[labels, 0]) ** 2).mean(), labels))   # within-group variance (total is 1)
-    candidates += [labels for _, labels in sorted(split, key=lambda s: s[0])[:n_init]]
-    inits = []
-    for labels in candidates:
-        if len(np.unique(labels)) == C and not any(np.array_equal(labels, l) for l in inits):
-            inits.append(labels)
-    if not inits:
+    if C == 1:
+        return np.zeros(len(X), int)
+    fits = [_diagonal_gmm(X, kmeans2(X, C, minit='++', seed=rng)[1]) for _ in range(n_init)]
+    fits = [f for f in fits if len(np.unique(f[0])) == C]
+    if not fits:
         raise TPProMPError(f'mixture: could not split {len(X)} demos into {C} non-empty components')
-    return inits
+    return max(fits, key=lambda f: f[1])[0]
 
 
 def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var):
@@ -156,9 +152,8 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     its own demos, so the covariances are neither free parameters nor fixed
     ones; counting them made BIC keep one component on clearly bimodal toy
     demos, not counting them made it split unimodal ones.
-    Initial labelings come from the demos' least-squares fits at common phases
-    (see :func:`_initial_labelings`); the one whose step-1 EM reaches the
-    highest likelihood is kept.
+    The initial labeling comes from the demos' least-squares fits at common
+    phases (see :func:`_initial_labeling`).
     """
     trajectories = _as_trajectories(trajectories)
     N = len(trajectories)
@@ -183,9 +178,7 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     options = (prior_jitter, jitter_floor, max_iter, tol, min_noise_var)
     fits, heldout = {}, {}
     for C in candidates:
-        inits = [np.zeros(N, int)] if C == 1 else _initial_labelings(features, C, rng, n_init)
-        runs = [_cluster(stats, W, labels, noise_var, *options) for labels in inits]
-        fits[C] = max(runs, key=lambda r: r['loglik'])   # the prior depends on the init: compare likelihoods
+        fits[C] = _cluster(stats, W, _initial_labeling(features, C, rng, n_init), noise_var, *options)
         if len(candidates) > 1:
             heldout[C] = _heldout_loglik(stats, W, fits[C]['resp'].argmax(axis=1), noise_var,
                                          min(n_folds, N), options)
@@ -208,32 +201,36 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     return MixtureFit(step1['pi'], components, step1['resp'], heldout, summary)
 
 
-def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6,
-                              reg_covar=1e-6, max_iter=200):
-    """Baseline (Ewerton et al. 2015): a diagonal GMM on least-squares weights; labels (N,).
+def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
+    """EM of a diagonal-covariance GMM on points X (N, F) from an initial labeling.
 
-    reg_covar is added to every variance, relative to the mean variance of the weights.
+    reg_covar is added to every variance, relative to the mean variance of X.
+    Returns (labels (N,), log-likelihood).
     """
+    N = len(X)
+    C = labels.max() + 1
+    floor = reg_covar * X.var(axis=0).mean() + 1e-300
+    resp = np.eye(C)[labels]
+    prev = -np.inf
+    for _ in range(max_iter):
+        Nc = resp.sum(axis=0) + 1e-300
+        mu = resp.T @ X / Nc[:, None]
+        var = np.stack([resp[:, c] @ (X - mu[c]) ** 2 / Nc[c] for c in range(C)]) + floor
+        log_joint = np.log(Nc / N) - 0.5 * (np.log(2 * np.pi * var).sum(axis=1)
+                                             + (((X[:, None] - mu[None]) ** 2) / var[None]).sum(axis=2))
+        lse = logsumexp(log_joint, axis=1)
+        resp = np.exp(log_joint - lse[:, None])
+        if lse.sum() - prev < 1e-9 * abs(lse.sum()):
+            break
+        prev = lse.sum()
+    return resp.argmax(axis=1), float(lse.sum())
+
+
+def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6,
+                              reg_covar=1e-6):
+    """Baseline (Ewerton et al. 2015): a diagonal GMM on least-squares weights; labels (N,)."""
     trajectories = _as_trajectories(trajectories)
     W = _Statistics(basis, trajectories).ridge_weights(ridge)
-    N = len(W)
-    floor = reg_covar * W.var(axis=0).mean() + 1e-300
     rng = np.random.default_rng(seed)
-    best = None
-    for labels in [kmeans2(W, n_components, minit='++', seed=rng)[1] for _ in range(n_init)]:
-        resp = np.eye(n_components)[labels]
-        prev = -np.inf
-        for _ in range(max_iter):
-            Nc = resp.sum(axis=0) + 1e-300
-            mu = resp.T @ W / Nc[:, None]
-            var = np.stack([resp[:, c] @ (W - mu[c]) ** 2 / Nc[c] for c in range(n_components)]) + floor
-            log_joint = np.log(Nc / N) - 0.5 * (np.log(2 * np.pi * var).sum(axis=1)
-                                                 + (((W[:, None] - mu[None]) ** 2) / var[None]).sum(axis=2))
-            lse = logsumexp(log_joint, axis=1)
-            resp = np.exp(log_joint - lse[:, None])
-            if lse.sum() - prev < 1e-9 * abs(lse.sum()):
-                break
-            prev = lse.sum()
-        if best is None or lse.sum() > best[0]:
-            best = (lse.sum(), resp.argmax(axis=1))
-    return best[1]
+    fits = [_diagonal_gmm(W, kmeans2(W, n_components, minit='++', seed=rng)[1], reg_covar) for _ in range(n_init)]
+    return max(fits, key=lambda f: f[1])[0]
