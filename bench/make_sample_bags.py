@@ -42,7 +42,8 @@ SCENE_HOLD_S = 1.0
 #: (object_a from, object_b from): 'train_<i>' or 'test' picks that sample demo's object pose.
 SCENE_SPECS = [('train_0', 'train_0'), ('test', 'train_0'), ('test', 'test'), ('train_1', 'test'),
                ('train_1', 'train_1')]
-GOLDEN_TRAINING = {'n_rbf': 8, 'learner': 'em'}
+#: The sample demos are clean (no rests, no outliers): the golden model is fit on them as recorded.
+GOLDEN_TRAINING = {'n_rbf': 8, 'learner': 'em', 'preprocess': False}
 GOLDEN_PREDICTOR = {'n_points': 50, 'fixed_frame': FRAME_ID}
 
 

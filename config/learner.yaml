@@ -2,7 +2,7 @@
 #   ros2 run tp_promp_ros learner_node --ros-args --params-file config/learner.yaml -p bag_path:=/my/bags
 learner_node:
   ros__parameters:
-    # A bag, or a directory of bags (one demonstration per bag; sqlite3 or mcap).
+    # A bag, or a directory of bags (one recording per bag; sqlite3 or mcap).
     bag_path: ''
     # Model file written atomically after each successful training, announced on ~/model.
     model_path: tp_promp_model.npz
@@ -14,7 +14,8 @@ learner_node:
       object_a: /object_a/pose
       object_b: /object_b/pose
     # The motion starts when the gripper is this far (m) from its first pose; each object's
-    # pose is the robust average (median) of its messages before that.
+    # pose is the robust average (median) of its messages before that.  (With preprocess the
+    # demo itself is cropped by the pipeline's gripper-speed segmentation.)
     motion_threshold: 0.01
     # Basis: Gaussian RBFs (width in phase units, 0.0 = centre spacing) plus polynomial terms.
     n_rbf: 21
@@ -29,3 +30,18 @@ learner_node:
     # true: also consider each object pair's frame (origin at one object, x towards the other)
     # and keep, per object, the frame in which the demos cluster tightest.
     paired_frames: false
+    # true: preprocess the recordings (TP-ProMP paper sec. II-B/C): crop each to the motion (gripper
+    # speed with hysteresis), resample, remove outliers, align; the report table is logged and saved
+    # in the model's training summary.  false: one demo per bag as recorded.
+    preprocess: true
+    # With preprocess: split each bag at the gripper's rests into several demos, named <bag>/0, <bag>/1, ...
+    # (they share the bag's object poses, averaged before its first motion).
+    split_recordings: false
+    # With preprocess: common time step of the demos (s); the paper uses 0.08.
+    resample_dt: 0.08
+    # With preprocess: 'dtw' (warp each demo onto the median-duration one, cost = gripper speed
+    # difference) or 'normalize' (plain time normalization, no warping).
+    alignment: dtw
+    # With preprocess: a demo whose start or end point lies more than this many standard deviations
+    # from the others' mean is removed, repeatedly; 0.0 = no outlier removal.
+    outlier_sigma: 3.0

@@ -374,13 +374,23 @@ def test_bag_reading_and_training_work_without_rclpy(tmp_path, demos):
                 if name.split('.')[0] in BLOCKED:
                     raise ImportError('blocked: ' + name)
         sys.meta_path.insert(0, Block())
+        from msg_adapters.bags import read_raw_bag
         from tp_promp_ros.nodes.training import TrainingConfig, train
-        report = train(TrainingConfig({str(tmp_path / 'bags')!r}, {str(tmp_path / 'model.npz')!r}, n_rbf=6))
+        raw = read_raw_bag({str(tmp_path / 'bags' / 'demo_0')!r}, {GRIPPER!r}, {TOPICS!r})
+        print('RAW', type(raw).__name__, raw.name, raw.states.shape, sorted(raw.objects))
+        for preprocess in (True, False):
+            report = train(TrainingConfig({str(tmp_path / 'bags')!r}, {str(tmp_path / 'model.npz')!r}, n_rbf=6,
+                                          preprocess=preprocess))
+            print('DEMOS', list(report.demos), 'REPORT', report.preprocessing is not None)
         loaded = [m for m in sys.modules if m.split('.')[0] in BLOCKED]
-        print('DEMOS', list(report.demos), 'LOADED', loaded)
+        print('LOADED', loaded)
     ''')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60, env=child_env())
     assert out.returncode == 0, out.stderr
-    assert "DEMOS ['demo_0', 'demo_1', 'demo_2'] LOADED []" in out.stdout
+    n = len(demos[0].times)
+    assert f"RAW RawDemo demo_0 ({n}, 3) ['object_a', 'object_b']" in out.stdout
+    trained = [line for line in out.stdout.splitlines() if line.startswith('DEMOS')]
+    assert trained == [f"DEMOS ['demo_0', 'demo_1', 'demo_2'] REPORT {preprocessed}" for preprocessed in (True, False)]
+    assert 'LOADED []' in out.stdout
     assert (tmp_path / 'model.npz').is_file()
 

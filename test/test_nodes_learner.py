@@ -19,6 +19,8 @@ GRIPPER = '/gripper/pose'
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
 N_RBF = 8
 PHASES = np.linspace(0, 1, 30)
+#: One demo per bag as recorded (no preprocessing): the model equals TPProMP.fit on the written demos.
+AS_RECORDED = ('-p', 'preprocess:=false')
 
 
 @pytest.fixture(scope='module')
@@ -64,7 +66,7 @@ def assert_same_predictions(model, reference, seed=3):
 def test_learner_trains_from_mcap_and_sqlite3_bags_and_announces_the_model(tmp_path, demos, launch, node):
     write_demos(tmp_path / 'bags', demos)
     model_file = tmp_path / 'out' / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
         ready = proc.lines_matching('^READY')[0]
         assert 'trained on 6 demos' in ready and str(model_file) in ready
         announced = Collector(node, String, '/learner_node/model', LATCHED).wait(1)   # latched: sent before we joined
@@ -79,7 +81,7 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
     write_demos(tmp_path / 'bags', demos[:3])
     write_bad_bags(tmp_path / 'bags', demos[3])
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
         assert 'trained on 3 demos' in proc.lines_matching('^READY')[0]
         log = proc.output
         assert "skipped bag 'bad_missing_topic': missing topic(s) ['/object_b/pose']" in log
@@ -97,7 +99,7 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
     write_bad_bags(bags, demos[1])
     model_file = tmp_path / 'model.npz'
     model_file.write_bytes(b'previous model')
-    with launch(learner_args(bags, model_file)) as proc:
+    with launch(learner_args(bags, model_file, *AS_RECORDED)) as proc:
         assert 'untrained: 1 usable demo(s)' in proc.lines_matching('^READY')[0]
         assert proc.lines_matching(r'training failed: 1 usable demo\(s\) in .* need at least 2; model file .* '
                                    r'left untouched')
@@ -150,7 +152,11 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
              (dict(motion_threshold=0.0), 'motion_threshold must be a positive distance'),
              (dict(object_topics={'object_a': ''}), r"object topic of frame\(s\) \['object_a'\] is empty"),
              (dict(bag_path=str(tmp_path / 'nowhere')), 'bag path is not a directory'),
-             (dict(n_components=-1), 'n_components must be >= 1, or 0 to choose by held-out likelihood, got -1')]
+             (dict(n_components=-1), 'n_components must be >= 1, or 0 to choose by held-out likelihood, got -1'),
+             (dict(split_recordings=True, preprocess=False), 'split_recordings needs preprocess'),
+             (dict(resample_dt=0.0), 'resample_dt must be a positive time step in seconds, got 0.0'),
+             (dict(alignment='warp'), "alignment must be one of \\['dtw', 'normalize'\\], got 'warp'"),
+             (dict(outlier_sigma=-1.0), r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0')]
     for change, message in cases:
         config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
         with pytest.raises(TrainingError, match=message):

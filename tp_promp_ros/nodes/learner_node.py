@@ -3,12 +3,16 @@
 Trains at start-up and on ``~/train`` (std_srvs/Trigger) with the current
 parameter values; writes ``model_path`` atomically and publishes its absolute
 path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
-that cannot give a demo are reported by name and skipped; with fewer than 2
-demos left the training fails, says why, and the previous model file stays.
+that cannot give a demo are reported by name and skipped; with ``preprocess``
+the recordings go through the preprocessing pipeline (cropping or splitting,
+resampling, outlier removal, alignment) and its report table is logged.  With
+fewer than 2 demos left the training fails, says why, and the previous model
+file stays.
 
 Parameters (see config/learner.yaml): bag_path, model_path, gripper_topic,
 objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
-poly_order, learner, orientation, n_components, paired_frames.
+poly_order, learner, orientation, n_components, paired_frames, preprocess,
+split_recordings, resample_dt, alignment, outlier_sigma.
 """
 
 import sys
@@ -36,7 +40,8 @@ class LearnerNode(Node):
             declare(self, f'object_topics.{name}', default_pose_topic(name),
                     f'geometry_msgs/PoseStamped topic of {name} in the bags.')
         rw = dict(read_only=False)   # re-read by every ~/train
-        declare(self, 'bag_path', DEFAULTS.bag_path, 'A bag, or a directory of bags (one demo per bag).', **rw)
+        declare(self, 'bag_path', DEFAULTS.bag_path,
+                'A bag, or a directory of bags (one recording per bag; see split_recordings).', **rw)
         declare(self, 'model_path', DEFAULTS.model_path, 'Model file to write (atomically).', **rw)
         declare(self, 'gripper_topic', DEFAULTS.gripper_topic,
                 'Gripper pose topic in the bags: geometry_msgs/PoseStamped or TransformStamped.', **rw)
@@ -53,6 +58,18 @@ class LearnerNode(Node):
                 'Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).', **rw)
         declare(self, 'paired_frames', DEFAULTS.paired_frames,
                 "Also consider each object pair's frame (o->o2), keeping per object the tightest frame.", **rw)
+        declare(self, 'preprocess', DEFAULTS.preprocess,
+                'Preprocess the recordings (crop to the motion or split at rests, resample, remove 3-sigma '
+                'outliers, align) and log the report; false: one demo per bag as recorded.', **rw)
+        declare(self, 'split_recordings', DEFAULTS.split_recordings,
+                "With preprocess: split each bag at the gripper's rests into demos '<bag>/0', '<bag>/1', ...", **rw)
+        declare(self, 'resample_dt', DEFAULTS.resample_dt,
+                'With preprocess: common time step of the demos in seconds (paper: 0.08).', **rw)
+        declare(self, 'alignment', DEFAULTS.alignment,
+                "With preprocess: 'dtw' (time-warp onto the median-duration demo) or 'normalize' (no warping).", **rw)
+        declare(self, 'outlier_sigma', DEFAULTS.outlier_sigma,
+                'With preprocess: remove demos whose start or end point is more than this many standard deviations '
+                'off, repeatedly; 0 = keep all.', **rw)
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)
         self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train))
         self.last_result = self.train()
@@ -60,7 +77,8 @@ class LearnerNode(Node):
     def config(self):
         p = {name: self.get_parameter(name).value for name in (
             'bag_path', 'model_path', 'gripper_topic', 'motion_threshold', 'n_rbf', 'rbf_width', 'poly_order',
-            'learner', 'orientation', 'n_components', 'paired_frames')}
+            'learner', 'orientation', 'n_components', 'paired_frames', 'preprocess', 'split_recordings',
+            'resample_dt', 'alignment', 'outlier_sigma')}
         topics = {o: self.get_parameter(f'object_topics.{o}').value for o in self.objects}
         return TrainingConfig(object_topics=topics, **p)
 
@@ -74,6 +92,8 @@ class LearnerNode(Node):
             return False, str(exc)
         for _, reason in report.skipped:
             log.warning(f'skipped {reason}')
+        if report.preprocessing is not None:
+            log.info(f'preprocessing:\n{report.preprocessing.format()}')
         log.info(report.describe())
         self.model_pub.publish(String(data=report.model_path))
         return True, report.describe()

@@ -3,14 +3,22 @@
 ``learner_node`` is a ROS shell around :func:`train`; this module imports only
 the core and :mod:`msg_adapters.bags` (rosbags), so training from bags also
 works in a process that never imports rclpy or a ROS message package.
+
+With ``preprocess`` each bag is read as a raw recording and the core's
+preprocessing :class:`~tp_promp_ros.core.preprocess.Pipeline` makes the
+training set (cropping to the motion or splitting at rests, resampling, 3-sigma
+outlier removal, alignment); its report is logged and saved in the model's
+training summary.  Without it each bag is one demo as recorded.
 """
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from msg_adapters.bags import find_bags, read_demo_bag
+from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report
+from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
 from tp_promp_ros.core.tppromp import TPProMP
 
 LEARNERS = ('em', 'ridge')
@@ -24,7 +32,7 @@ class TrainingError(TPProMPError):
 class TrainingConfig:
     """What to read and how to fit.
 
-    bag_path:         one bag, or a directory whose subdirectories are bags (one demo each).
+    bag_path:         one bag, or a directory whose subdirectories are bags (one recording each).
     model_path:       model file to write (atomically; untouched when training fails).
     gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
     object_topics:    object name -> PoseStamped topic of that object (order = the model's object order).
@@ -35,6 +43,13 @@ class TrainingConfig:
     orientation:      learn position + quaternion (7-D) instead of position only (3-D).
     n_components:     mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).
     paired_frames:    also consider each object pair's frame and keep, per object, the tightest one.
+    preprocess:       run the preprocessing pipeline on the raw recordings; else one demo per bag as recorded.
+    split_recordings: (preprocess only) split each recording at its rests into demos '<bag>/0', '<bag>/1', ...,
+                      which share the bag's object poses (averaged before its first motion).
+    resample_dt:      (preprocess only) common time step in seconds (paper: 0.08).
+    alignment:        (preprocess only) 'dtw' (onto the median-duration demo) or 'normalize' (no warping).
+    outlier_sigma:    (preprocess only) a demo whose start or end point is more than this many standard
+                      deviations off is removed, repeatedly; 0 = no outlier removal.
     """
 
     bag_path: str
@@ -49,6 +64,11 @@ class TrainingConfig:
     orientation: bool = False
     n_components: int = 1
     paired_frames: bool = False
+    preprocess: bool = True
+    split_recordings: bool = False
+    resample_dt: float = PAPER_DT
+    alignment: str = 'dtw'
+    outlier_sigma: float = 3.0
 
     def check(self):
         """Raise TrainingError naming the first bad option."""
@@ -71,19 +91,33 @@ class TrainingConfig:
             raise TrainingError(f'rbf_width must be >= 0 (0 = default), got {self.rbf_width}')
         if self.n_components < 0:
             raise TrainingError(f'n_components must be >= 1, or 0 to choose by held-out likelihood, got {self.n_components}')
+        if self.split_recordings and not self.preprocess:
+            raise TrainingError('split_recordings needs preprocess: the split is the pipeline\'s segmentation')
+        if not self.resample_dt > 0:
+            raise TrainingError(f'resample_dt must be a positive time step in seconds, got {self.resample_dt}')
+        if self.alignment not in ALIGNMENTS:
+            raise TrainingError(f'alignment must be one of {list(ALIGNMENTS)}, got {self.alignment!r}')
+        if not self.outlier_sigma >= 0:
+            raise TrainingError(f'outlier_sigma must be >= 0 standard deviations (0 = off), got {self.outlier_sigma}')
 
     def basis(self):
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
 
+    def pipeline(self):
+        return Pipeline(split=self.split_recordings, dt=self.resample_dt, n_sigma=self.outlier_sigma or None,
+                        alignment=self.alignment)
+
 
 @dataclass(frozen=True)
 class TrainingReport:
-    """A successful training: the model, where it was written, which bags were used and which skipped."""
+    """A successful training: the model, where it was written, which demos were used, which bags skipped,
+    and the preprocessing report (None without preprocessing)."""
 
     model: TPProMP
     model_path: str
     demos: tuple
     skipped: tuple   # (bag name, reason) pairs
+    preprocessing: Report = None
 
     def describe(self):
         m = self.model
@@ -91,44 +125,66 @@ class TrainingReport:
                 f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})')
         if self.skipped:
             text += f'; skipped {len(self.skipped)}: ' + '; '.join(reason for _, reason in self.skipped)
+        removed = [r for r in self.preprocessing.rows if not r.kept] if self.preprocessing else []
+        if removed:
+            text += (f'; removed {len(removed)} in preprocessing: '
+                     + '; '.join(f'{r.name!r} at {r.stage}: {r.reason}' for r in removed))
         return text
 
 
 def load_demos(config):
-    """(demos, skipped): one demo per readable bag; skipped lists (bag name, reason) for the others."""
-    demos, skipped = [], []
+    """(recordings, skipped): one per readable bag, a :class:`RawDemo` with ``preprocess``, else a
+    :class:`Demo`; skipped lists (bag name, reason) for the others."""
+    read = read_raw_bag if config.preprocess else read_demo_bag
+    recordings, skipped = [], []
     try:
         bags = find_bags(config.bag_path)
     except TPProMPError as exc:
         raise TrainingError(str(exc)) from None
     for bag in bags:
         try:
-            demos.append(read_demo_bag(bag, config.gripper_topic, config.object_topics,
-                                       config.motion_threshold, config.orientation))
+            recordings.append(read(bag, config.gripper_topic, config.object_topics,
+                                   config.motion_threshold, config.orientation))
         except TPProMPError as exc:
             skipped.append((bag.name, str(exc)))
-    return demos, skipped
+    return recordings, skipped
 
 
 def train(config):
-    """Read the bags, fit, and save the model atomically; returns a :class:`TrainingReport`.
+    """Read the bags, preprocess (if asked), fit, and save the model atomically; returns a :class:`TrainingReport`.
 
-    Raises :class:`TrainingError` (bad option, fewer than 2 usable demos, a
-    fit failure) and leaves any existing model file untouched.
+    With preprocessing the model's training summary gets the pipeline's
+    report under 'preprocessing'.  Raises :class:`TrainingError` (bad option,
+    fewer than 2 usable demos, a fit failure) and leaves any existing model
+    file untouched.
     """
     config.check()
     demos, skipped = load_demos(config)
+    untouched = f'model file {config.model_path} left untouched'
     reasons = ''.join(f'\n  {reason}' for _, reason in skipped)
-    if len(demos) < 2:
-        raise TrainingError(f'{len(demos)} usable demo(s) in {config.bag_path}, need at least 2; '
-                            f'model file {config.model_path} left untouched{reasons}')
+    need = 1 if config.split_recordings else 2       # one recording can hold several demos
+    if len(demos) < need:
+        raise TrainingError(f'{len(demos)} usable demo(s) in {config.bag_path}, need at least {need}; '
+                            f'{untouched}{reasons}')
+    report = None
+    if config.preprocess:
+        try:
+            result = config.pipeline().run(demos)
+        except PreprocessError as exc:
+            rows = exc.report.rows
+            raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need at least 2; '
+                                f'{untouched}{reasons}\n{exc.report.format()}') from None
+        demos, report = result.demos, result.report
     try:
         model = TPProMP.fit(demos, basis=config.basis(), learner=config.learner,
                             n_components=config.n_components or None, paired_frames=config.paired_frames)
     except TPProMPError as exc:
-        raise TrainingError(f'fit failed on {len(demos)} demos: {exc}; '
-                            f'model file {config.model_path} left untouched{reasons}') from None
+        raise TrainingError(f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}') from None
+    if report is not None:
+        model.summary['preprocessing'] = {'alignment': report.method, 'dt_s': report.dt,
+                                          'reference': report.reference, 'outlier_rounds': report.outlier_rounds,
+                                          'notes': list(report.notes), 'demos': report.as_dicts()}
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
-    return TrainingReport(model, path, tuple(d.name for d in demos), tuple(skipped))
+    return TrainingReport(model, path, tuple(d.name for d in demos), tuple(skipped), report)
