@@ -1,4 +1,7 @@
-"""learner_node as a real process: bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags."""
+"""learner_node as a real process: bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags, preprocessing."""
+
+import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +11,9 @@ from std_srvs.srv import Trigger
 from msg_adapters.bags import POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_bag_messages, pose_stamped, write_bag
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.synthetic import pick_and_place, pick_and_place_scene
+from tp_promp_ros.core.preprocess import PAPER_DT
+from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
+from tp_promp_ros.core.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
 from tp_promp_ros.core.synthetic_tasks import shooting_with_truth
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.nodes.client import Collector, call
@@ -46,6 +51,13 @@ def write_bad_bags(folder, demo):
     data = folder / 'bad_unreadable' / 'bad_unreadable.mcap'
     data.write_bytes(b'not an mcap file at all')
     (folder / 'bad_empty_dir').mkdir()
+
+
+def write_recordings(folder, recordings):
+    """Raw recordings (:class:`RawDemo`: rests around the motion, sensor noise) as bags named after them."""
+    for raw in recordings:
+        recorded = Demo(raw.times, raw.states, raw.objects, raw.name)
+        write_bag(folder / raw.name, demo_bag_messages(recorded, GRIPPER, TOPICS))
 
 
 def learner_args(bags, model, *extra):
@@ -172,3 +184,69 @@ def test_orientation_parameter_learns_7d(tmp_path, demos, launch):
         write_bag(folder / demo.name, demo_bag_messages(rotated, GRIPPER, TOPICS))
     with launch(learner_args(folder, tmp_path / 'model.npz', '-p', 'orientation:=true', '-p', 'learner:=ridge')):
         assert TPProMP.load(tmp_path / 'model.npz').dim == 7
+
+
+# -- preprocessing -------------------------------------------------------------------------------
+def test_preprocessing_removes_an_outlier_logs_why_and_trains_on_the_rest(tmp_path, launch):
+    recordings = [rec.raw for rec in raw_pick_and_place(5, seed=31)]
+    far = raw_pick_and_place(1, seed=32)[0]
+    # Starts 15 cm off to the side, the offset fading out along the motion: only the start point is wrong.
+    offset = np.array([0.0, 0.15, 0.0]) * (1.0 - far.truth.progress)[:, None]
+    write_recordings(tmp_path / 'bags', recordings + [replace(far.raw, states=far.raw.states + offset,
+                                                              name='far_start')])
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+        ready = proc.lines_matching('^READY')[0]
+        assert "trained on 5 demos ['rec_0', 'rec_1', 'rec_2', 'rec_3', 'rec_4']" in ready, proc.output
+        assert "removed 1 in preprocessing: 'far_start' at outliers: start point" in ready
+        assert proc.lines_matching(r'preprocessing:$')
+        assert proc.lines_matching(r'^far_start +no +.*outliers: start point [\d.]+ sigma from the mean')
+        assert proc.lines_matching(r"^5 of 6 demos kept; alignment 'dtw' onto 'rec_\d'")
+    summary = TPProMP.load(model_file).summary
+    assert summary['demos'] == [f'rec_{i}' for i in range(5)]
+    pre = summary['preprocessing']
+    assert pre['alignment'] == 'dtw' and pre['dt_s'] == PAPER_DT and pre['reference'] in summary['demos']
+    rows = {row['name']: row for row in pre['demos']}
+    assert list(rows) == ['far_start', *summary['demos']]            # bag order
+    assert not rows['far_start']['kept'] and rows['far_start']['stage'] == 'outliers'
+    assert 'start point' in rows['far_start']['reason'] and 'end point' not in rows['far_start']['reason']
+    assert all(rows[name]['kept'] and rows[name]['final_duration_s'] > 0 for name in summary['demos'])
+
+
+def test_split_recordings_makes_one_demo_per_motion_of_a_long_bag(tmp_path, launch):
+    """One bag: rest, there, rest, back, rest, there again, rest (1 s rests at 30 Hz, 1 mm noise)."""
+    rec = raw_pick_and_place(1, seed=33)[0]
+    there = rec.truth.clean[rec.truth.onset:rec.truth.stop]
+    n_rest = int(DEFAULT_CONFIG.rate_hz)
+    start, end = np.repeat(there[:1], n_rest, axis=0), np.repeat(there[-1:], n_rest, axis=0)
+    clean = np.vstack([start, there, end, there[::-1], start, there, end])
+    positions = clean + np.random.default_rng(3).normal(0.0, 0.001, clean.shape)
+    session = Demo(np.arange(len(clean)) / DEFAULT_CONFIG.rate_hz, positions, rec.raw.objects, 'session')
+    write_bag(tmp_path / 'session', demo_bag_messages(session, GRIPPER, TOPICS))
+    model_file = tmp_path / 'model.npz'
+    # Outlier removal off: the way back starts where the others end.  alignment: the option reaches the pipeline.
+    with launch(learner_args(tmp_path / 'session', model_file, '-p', 'split_recordings:=true',
+                             '-p', 'outlier_sigma:=0.0', '-p', 'alignment:=normalize')) as proc:
+        assert "trained on 3 demos ['session/0', 'session/1', 'session/2']" in proc.lines_matching('^READY')[0]
+    summary = TPProMP.load(model_file).summary
+    assert summary['demos'] == ['session/0', 'session/1', 'session/2']
+    rows = summary['preprocessing']['demos']
+    assert [(r['name'], r['source'], r['kept']) for r in rows] == [(f'session/{k}', 'session', True) for k in range(3)]
+    assert summary['preprocessing']['alignment'] == 'normalize'
+    assert summary['preprocessing']['outlier_rounds'] == 0
+
+
+def test_too_few_demos_after_preprocessing_leave_the_model_file_untouched(tmp_path):
+    good = raw_pick_and_place(1, seed=34)[0].raw
+    creeping = replace(good, name='creeping', states=np.linspace(good.states[0], good.states[0] + [0.05, 0, 0],
+                                                                  len(good.times)))    # 5 cm in about 4 s
+    write_recordings(tmp_path / 'bags', [good, creeping])
+    model_file = tmp_path / 'model.npz'
+    model_file.write_bytes(b'previous model')
+    with pytest.raises(TrainingError) as caught:
+        train(TrainingConfig(str(tmp_path / 'bags'), str(model_file), n_rbf=N_RBF))
+    message = str(caught.value)
+    assert message.startswith(f'preprocessing kept 1 of 2 demo(s), need at least 2; model file {model_file} '
+                              f'left untouched')
+    assert re.search(r'\ncreeping +no .* segmentation: .*no motion', message), message
+    assert model_file.read_bytes() == b'previous model'
