@@ -51,6 +51,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros.core import TPProMP, ViaPoint  # noqa: E402
+from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
 from tp_promp_ros.core.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene  # noqa: E402
 
 N_DEMOS, N_DISTRACTORS, N_STEPS, N_PHASES, VIA_STD = 10, 2, 100, 100, 0.01
@@ -121,7 +122,7 @@ def main():
 
     # -- reference: movement_primitives on the stacked 12-D local trajectories ----------
     names = model.frame_names
-    Ys = np.stack([TPProMP._stack_local(d.states, [d.frames[n] for n in names]) for d in demos])   # (N, T, 12)
+    Ys = np.stack([s for _, s in frame_trajectories(demos, names)])                        # (N, T, 12)
     Ts = np.stack([d.phase for d in demos])
     n_dims = Ys.shape[2]
     refs, iters = [], []

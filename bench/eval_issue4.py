@@ -52,7 +52,7 @@ from tp_promp_ros.core import TPProMP, TPProMPError, ViaPoint  # noqa: E402
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle  # noqa: E402
 from tp_promp_ros.core.mixture import point_estimate_gmm_labels  # noqa: E402
 from tp_promp_ros.core.synthetic_tasks import POUR_LEFT, POUR_RIGHT, task_config, task_split  # noqa: E402
-from tp_promp_ros.core.tppromp import _align_quaternions  # noqa: E402
+from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
 
 PHASES = np.linspace(0.0, 1.0, 101)
 POUR_PHASE = 0.5
@@ -80,10 +80,7 @@ def clustering_accuracy(labels, truth):
 
 def stacked_trajectories(model, demos):
     """The frame-local stacked trajectories the model was fit on: [(phases, (T, D*R))]."""
-    stacked = [TPProMP._stack_local(d.states, [f.pose(d.frames, model.up) for f in model.frames]) for d in demos]
-    if model.dim == 7:
-        stacked = _align_quaternions(stacked, model.dim, model.n_frames)
-    return [(d.phase, s) for d, s in zip(demos, stacked)]
+    return frame_trajectories(demos, model.frames, model.up)
 
 
 def pose_errors(mean, truth):

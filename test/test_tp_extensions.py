@@ -11,6 +11,7 @@ from tp_promp_ros.core.metrics import position_distance, quaternion_distance, ro
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
 from tp_promp_ros.core.synthetic import yaw_transform
 from tp_promp_ros.core.synthetic_tasks import task_split
+from tp_promp_ros.core.tppromp import frame_trajectories
 
 DATA = Path(__file__).parent / 'data'
 Z = np.linspace(0, 1, 50)
@@ -165,7 +166,7 @@ def test_mixture_clusters_pouring_demos_into_their_modes(pouring):
 
 def test_point_estimate_baseline_gives_a_labeling(bimodal):
     demos, labels = bimodal
-    trajs = [(d.phase, TPProMP._stack_local(d.states, [d.frames['a'], d.frames['b']])) for d in demos]
+    trajs = frame_trajectories(demos, ['a', 'b'])
     baseline = point_estimate_gmm_labels(trajs, BASIS, 2)
     assert baseline.shape == (12,) and set(baseline) == {0, 1}
 
@@ -212,7 +213,7 @@ def test_given_component_count_separates_bump_modes():
 
 def test_mixture_with_one_component_equals_the_single_gaussian_model(bimodal):
     demos, _ = bimodal
-    trajs = [(d.phase, TPProMP._stack_local(d.states, [d.frames['a'], d.frames['b']])) for d in demos]
+    trajs = frame_trajectories(demos, ['a', 'b'])
     single = ProMP.fit(trajs, BASIS)
     mix = fit_mixture(trajs, BASIS, n_components=1)
     assert mix.weights.tolist() == [1.0] and set(mix.labels) == {0}

@@ -9,8 +9,8 @@ from .errors import (CovarianceError, DemoError, FrameError, ModelFileError, Not
                      TPProMPError)
 from .frames import RigidTransform
 from .promp import ProMP
-from .tppromp import TPProMP, product_of_gaussians
+from .tppromp import TPProMP, fuse_frames, product_of_gaussians
 
 __all__ = ['Basis', 'CovarianceError', 'Demo', 'DemoError', 'FrameError', 'ModelFileError', 'NotFittedError',
            'PhaseError', 'ProMP', 'RigidTransform', 'TPProMP', 'TPProMPError', 'ViaPoint', 'phase_from_times',
-           'product_of_gaussians']
+           'fuse_frames', 'product_of_gaussians']

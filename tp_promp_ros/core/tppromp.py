@@ -73,7 +73,8 @@ class FrameSpec:
         return paired_frame(object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}')
 
 
-def _check_demos(demos):
+def check_demos(demos):
+    """Validated demos as a list, and the object names they share (first demo's order)."""
     demos = list(demos)
     if len(demos) < 2:
         raise TPProMPError(f'need at least 2 demonstrations, got {len(demos)}')
@@ -172,6 +173,53 @@ def _align_quaternions(stacked, D, R):
     return out
 
 
+def stack_local(states, poses):
+    """World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r) (eq. 2).
+
+    For 7-D states the quaternions are first made sign-continuous in time.
+    """
+    D = states.shape[1]
+    if D == 7:
+        states = np.concatenate([states[:, :3], continuous_quaternions(states[:, 3:])], axis=1)
+    parts = []
+    for pose in poses:
+        M, c = pose.state_map(D)
+        parts.append((states - c) @ M)
+    return np.concatenate(parts, axis=1)
+
+
+def frame_trajectories(demos, frames, up=(0.0, 0.0, 1.0)):
+    """Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
+
+    frames: FrameSpecs (or object names).  For 7-D demos each frame's local
+    quaternions are brought into one hemisphere across demos.
+    """
+    frames = [f if isinstance(f, FrameSpec) else FrameSpec(f) for f in frames]
+    stacked = [stack_local(d.states, [f.pose(d.frames, up) for f in frames]) for d in demos]
+    if demos[0].dim == 7:
+        stacked = _align_quaternions(stacked, 7, len(frames))
+    return [(d.phase, s) for d, s in zip(demos, stacked)]
+
+
+def fuse_frames(means, covs, dim):
+    """World-frame per-frame Gaussians (T, R, D), (T, R, D, D) -> fused mean (T, D), cov (T, D, D).
+
+    The product of Gaussians; for 7-D states the frames' quaternion means are
+    first brought to the hemisphere of the tightest frame at each phase, and
+    the fused quaternion is normalised and made sign-continuous over phases.
+    """
+    if dim == 7:
+        q = means[..., 3:]
+        ref = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)      # tightest frame per phase
+        q_ref = q[np.arange(len(q)), ref]
+        means = means.copy()
+        means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
+    mean, cov = product_of_gaussians(means, covs)
+    if dim == 7:
+        mean[:, 3:] = continuous_quaternions(mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True))
+    return mean, cov
+
+
 class TPProMP:
     """A (mixture of) ProMP(s) over trajectories stacked across task frames.
 
@@ -239,18 +287,14 @@ class TPProMP:
         per object, the frame where the demos cluster tightest.  Other options
         go to :meth:`ProMP.fit` (or :func:`fit_mixture`).
         """
-        demos, objects = _check_demos(demos)
+        demos, objects = check_demos(demos)
         basis = basis or Basis()
         scores = None
         if paired_frames:
             frames, scores = select_frames(demos, objects, up)
         else:
             frames = tuple(FrameSpec(o) for o in objects)
-        D, R = demos[0].dim, len(frames)
-        stacked = [cls._stack_local(d.states, [f.pose(d.frames, up) for f in frames]) for d in demos]
-        if D == 7:
-            stacked = _align_quaternions(stacked, D, R)
-        trajectories = [(d.phase, s) for d, s in zip(demos, stacked)]
+        trajectories = frame_trajectories(demos, frames, up)
         summary = {'demos': [d.name for d in demos], 'durations_s': [d.duration for d in demos]}
         if scores is not None:
             summary['frame_scores_m2'] = scores
@@ -265,7 +309,7 @@ class TPProMP:
             components, weights = mix.components, mix.weights
             summary.update(mix.summary, train_labels=mix.labels.tolist())
         duration = np.mean([d.duration for d in demos])
-        return cls(components, weights, frames, objects, D, duration, up, summary)
+        return cls(components, weights, frames, objects, demos[0].dim, duration, up, summary)
 
     @classmethod
     def fit_global(cls, demos, basis=None, learner='em', **options):
@@ -273,18 +317,6 @@ class TPProMP:
         world = {'world': RigidTransform()}
         demos = [Demo(d.times, d.states, world, d.name) if isinstance(d, Demo) else d for d in demos]
         return cls.fit(demos, basis, learner, **options)
-
-    @staticmethod
-    def _stack_local(states, poses):
-        """World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r)."""
-        D = states.shape[1]
-        if D == 7:
-            states = np.concatenate([states[:, :3], continuous_quaternions(states[:, 3:])], axis=1)
-        parts = []
-        for pose in poses:
-            M, c = pose.state_map(D)
-            parts.append((states - c) @ M)
-        return np.concatenate(parts, axis=1)
 
     # -- prediction -------------------------------------------------------------------
     def frame_poses(self, object_poses):
@@ -312,28 +344,15 @@ class TPProMP:
             mean[..., 3:] /= np.linalg.norm(mean[..., 3:], axis=-1, keepdims=True)
         return mean, cov
 
-    def _fuse(self, means, covs):
-        """Product of Gaussians over frames; for quaternions, frames are first brought to one hemisphere."""
-        if self.dim == 7:
-            q = means[..., 3:]
-            ref = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)     # tightest frame per phase
-            q_ref = q[np.arange(len(q)), ref]
-            means = means.copy()
-            means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
-        mean, cov = product_of_gaussians(means, covs)
-        if self.dim == 7:
-            mean[:, 3:] = continuous_quaternions(mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True))
-        return mean, cov
-
     def predict_modes(self, object_poses, phases):
         """Every mode: list of :class:`Mode` (weight, mean (T, D), cov (T, D, D)), most probable first."""
         order = np.argsort(-self.mixture_weights, kind='stable')
-        return [Mode(float(self.mixture_weights[c]), *self._fuse(*self.predict_frames(object_poses, phases, c)))
+        return [Mode(float(self.mixture_weights[c]), *fuse_frames(*self.predict_frames(object_poses, phases, c), self.dim))
                 for c in order]
 
     def predict(self, object_poses, phases):
         """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
-        return self._fuse(*self.predict_frames(object_poses, phases))
+        return fuse_frames(*self.predict_frames(object_poses, phases), self.dim)
 
     # -- via-points -------------------------------------------------------------------
     def condition(self, object_poses, via_points):

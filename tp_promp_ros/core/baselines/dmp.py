@@ -34,7 +34,7 @@ import numpy as np
 
 from ..demos import check_phases
 from ..errors import TPProMPError
-from ..tppromp import _check_demos
+from ..tppromp import check_demos
 from .common import Endpoints, mean_trajectory
 
 ALPHA_Z = 25.0
@@ -141,7 +141,7 @@ class SceneDMP:
     @classmethod
     def fit(cls, demos, endpoints=Endpoints(), n_basis=25):
         """Learn from the time-normalised mean demo; ``endpoints``' unset fields come from the training demos."""
-        demos, _ = _check_demos(demos)
+        demos, _ = check_demos(demos)
         phases = np.linspace(0.0, 1.0, N_LEARN)
         return cls(DMP.learn(phases, mean_trajectory(demos, phases), n_basis), endpoints.fitted(demos))
 

@@ -34,7 +34,7 @@ from scipy.special import logsumexp
 
 from ..demos import Demo, check_frame_poses, check_phases
 from ..errors import CovarianceError, TPProMPError
-from ..tppromp import TPProMP, _align_quaternions, _check_demos
+from ..tppromp import check_demos, frame_trajectories, fuse_frames
 from .common import states_at
 
 #: Candidate numbers of components, chosen on the validation demo (the TP-ProMP paper: 2-10).
@@ -86,15 +86,12 @@ class TPGMM:
         from sklearn.exceptions import ConvergenceWarning   # imported here: it takes half a second
         from sklearn.mixture import GaussianMixture
 
-        demos, names = _check_demos(demos)
+        demos, names = check_demos(demos)
         K = int(n_components)
         if K < 1:
             raise TPProMPError(f'TP-GMM: need at least 1 component, got {n_components}')
         D, R = demos[0].dim, len(names)
-        stacked = [TPProMP._stack_local(d.states, [d.frames[n] for n in names]) for d in demos]
-        if D == 7:
-            stacked = _align_quaternions(stacked, D, R)
-        data = np.concatenate([np.column_stack([d.phase, s]) for d, s in zip(demos, stacked)])
+        data = np.concatenate([np.column_stack([z, s]) for z, s in frame_trajectories(demos, names)])
         bins = np.minimum((data[:, 0] * K).astype(int), K - 1)
         counts = np.bincount(bins, minlength=K)
         if counts.min() < data.shape[1] + 1:
@@ -188,6 +185,6 @@ class TPGMM:
         """World mean (T, D) and covariance (T, D, D): the frames fused by the product of Gaussians.
 
         The fusion is TP-ProMP's (quaternions brought to one hemisphere first, the
-        fused quaternion normalised); it reads only ``self.dim``.
+        fused quaternion normalised).
         """
-        return TPProMP._fuse(self, *self.predict_frames(frame_poses, phases))
+        return fuse_frames(*self.predict_frames(frame_poses, phases), self.dim)
