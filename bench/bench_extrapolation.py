@@ -12,7 +12,7 @@ Methods, both EM with the default Basis():
              scene's poses (no via-points).
   global     TPProMP.fit_global (one identity 'world' frame), conditioned on a
              start via-point at phase 0 and an end via-point at phase 1
-             (std VIA_STD = 1 cm), predicted with {'world': RigidTransform()}.
+             (std VIA_STD = 1 cm): baselines.ConditionedGlobalProMP.
              Via-point placement (the paper's heuristic): start = test
              object_a position + mean over training demos of (demo start -
              object_a position), end = test object_b position + mean of (demo
@@ -48,22 +48,15 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tp_promp_ros.core import RigidTransform, TPProMP, TPProMPError, ViaPoint  # noqa: E402
-from tp_promp_ros.core.synthetic import (PICK_FRAME, PLACE_FRAME, extrapolation_split_with_truth,  # noqa: E402
+from tp_promp_ros.core import TPProMP, TPProMPError  # noqa: E402
+from tp_promp_ros.core.baselines import ConditionedGlobalProMP  # noqa: E402
+from tp_promp_ros.core.demos import states_at  # noqa: E402
+from tp_promp_ros.core.synthetic import (extrapolation_split_with_truth,  # noqa: E402
                                          pick_and_place_demo)
 
 N_PHASES = 100
 VIA_STD = 0.01
 TARGET_RATIO = 3.0
-WORLD = {'world': RigidTransform()}
-
-
-def start_end_via_points(train, test_frames, std=VIA_STD):
-    """Start/end via-points for the global baseline: test object positions + mean training offsets (world axes)."""
-    start_off = np.mean([d.states[0, :3] - d.frames[PICK_FRAME].b for d in train], axis=0)
-    end_off = np.mean([d.states[-1, :3] - d.frames[PLACE_FRAME].b for d in train], axis=0)
-    return [ViaPoint(0.0, test_frames[PICK_FRAME].b + start_off, std=std),
-            ViaPoint(1.0, test_frames[PLACE_FRAME].b + end_off, std=std)]
 
 
 def errors_mm(pred, truth):
@@ -73,25 +66,18 @@ def errors_mm(pred, truth):
     return traj[0], mid, traj[-1], traj.mean()
 
 
-def at_phases(demo, phases):
-    """A demo's positions linearly interpolated at the given phases, (len(phases), 3)."""
-    return np.stack([np.interp(phases, demo.phase, demo.states[:, j]) for j in range(3)], axis=1)
-
-
 def run_split(seed, n_train, phases, floor_samples):
     """Errors (start, middle, end, average) of TP-ProMP, global ProMP and the floor (None if floor_samples=0)."""
     train, _test, truth = extrapolation_split_with_truth(seed=seed, n_train=n_train)
-    truth_xyz = at_phases(truth, phases)
+    truth_xyz = states_at(truth, phases)
     scene = truth.frames
     tp = TPProMP.fit(train)
     tp_mean, _ = tp.predict(scene, phases)
-    glob = TPProMP.fit_global(train)
-    glob_c = glob.condition(WORLD, start_end_via_points(train, scene))
-    gl_mean, _ = glob_c.predict(WORLD, phases)
+    gl_mean, _ = ConditionedGlobalProMP.fit(train, via_std=VIA_STD).predict(scene, phases)
     floor = None
     if floor_samples:
         rng = np.random.default_rng([seed, 1])
-        true_mean = np.mean([at_phases(pick_and_place_demo(rng, scene).truth, phases)
+        true_mean = np.mean([states_at(pick_and_place_demo(rng, scene).truth, phases)
                              for _ in range(floor_samples)], axis=0)
         floor = errors_mm(true_mean, truth_xyz)
     return errors_mm(tp_mean, truth_xyz), errors_mm(gl_mean, truth_xyz), floor

@@ -52,6 +52,7 @@ from tp_promp_ros.core import TPProMP, TPProMPError, ViaPoint  # noqa: E402
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle  # noqa: E402
 from tp_promp_ros.core.mixture import point_estimate_gmm_labels  # noqa: E402
 from tp_promp_ros.core.synthetic_tasks import POUR_LEFT, POUR_RIGHT, task_config, task_split  # noqa: E402
+from tp_promp_ros.core.demos import states_at  # noqa: E402
 from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
 
 PHASES = np.linspace(0.0, 1.0, 101)
@@ -61,14 +62,6 @@ UP = (0.0, 0.0, 1.0)
 TARGETS = {'clustering': 0.95, 'quaternion': 0.15, 'via': 0.95, 'reduction': 0.20}
 N_TRAIN = {'pouring': 16, 'shooting': 8, 'sweeping': 8}
 SPLIT_OPTIONS = {'pouring': {}, 'shooting': {}, 'sweeping': {'n_augment': 1}}
-
-
-def states_at(demo, phases):
-    """Demo states (T, D) interpolated at phases; quaternions renormalised."""
-    out = np.stack([np.interp(phases, demo.phase, demo.states[:, j]) for j in range(demo.dim)], axis=1)
-    if demo.dim == 7:
-        out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
-    return out
 
 
 def clustering_accuracy(labels, truth):

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.demos import states_at
 from .core.errors import TPProMPError
 
 PROG = 'tp-promp'
@@ -54,11 +55,6 @@ class PredictionErrors:
         return cls(float(err[0]), float(err[-1]), float(err.mean()), via)
 
 
-def truth_at(truth, phases):
-    """Ground-truth positions (T, 3) at ``phases``, linearly interpolated over the truth demo's own phase."""
-    return np.column_stack([np.interp(phases, truth.phase, truth.states[:, k]) for k in range(3)])
-
-
 def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.03), via_std=0.005,
              n_rbf=21):
     """Train on the sample demos, predict and condition the held-out scene; returns a dict of results.
@@ -79,12 +75,12 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
         raise TPProMPError(f'via-point std must be a positive distance in metres, got {via_std}')
     train, test, truth = read_sample_demos()
     phases = np.linspace(0.0, 1.0, n_phases)
-    truth_xyz = truth_at(truth, phases)
+    truth_xyz = states_at(truth, phases)[:, :3]
 
     model = TPProMP.fit(train, basis=Basis(n_rbf=n_rbf), learner=learner)
     tp_mean, tp_cov = model.predict(test.frames, phases)
 
-    via_pos = truth_at(truth, [via_phase])[0] + np.asarray(via_shift, dtype=float)
+    via_pos = states_at(truth, [via_phase])[0, :3] + np.asarray(via_shift, dtype=float)
     cond_model = model.condition(test.frames, [ViaPoint(phase=via_phase, position=via_pos, std=via_std)])
     cond_mean, cond_cov = cond_model.predict(test.frames, phases)
     cond_at_via = cond_model.predict(test.frames, np.array([via_phase]))[0][0, :3]

@@ -114,7 +114,7 @@ def plot_evaluation_predictions(path, split, predictions, phases, title='', dpi=
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from .core.baselines.common import states_at
+    from .core.demos import states_at
 
     fig = plt.figure(figsize=(9.0, 5.4))
     ax = fig.add_axes((0.0, 0.02, 0.64, 0.92), projection='3d')

@@ -89,6 +89,19 @@ def phase_from_times(times):
     return (times - times[0]) / (times[-1] - times[0])
 
 
+def states_at(demo, phases):
+    """A demo's states (len(phases), D) at the given phases, linearly interpolated over its own phase.
+
+    Positions in metres; for 7-D states the interpolated quaternions (x, y, z, w)
+    are renormalised.
+    """
+    z = check_phases(phases)
+    out = np.column_stack([np.interp(z, demo.phase, demo.states[:, k]) for k in range(demo.dim)])
+    if demo.dim == 7:
+        out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
+    return out
+
+
 def check_phases(phases, what='phases'):
     """Phases as a 1-D float array, each finite and in [0, 1]."""
     z = np.atleast_1d(np.asarray(phases, dtype=float))

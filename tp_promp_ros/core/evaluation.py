@@ -28,7 +28,8 @@ from typing import Callable
 
 import numpy as np
 
-from .baselines.common import Endpoints, states_at
+from .baselines.common import Endpoints
+from .demos import states_at
 from .baselines.dmp import SceneDMP
 from .baselines.global_promp import VIA_STD, ConditionedGlobalProMP
 from .baselines.tpgmm import COMPONENT_CANDIDATES, TPGMM

@@ -1,7 +1,6 @@
 """Helpers shared by the baselines and the evaluation protocol.
 
-:func:`states_at` resamples a demo at given phases, :func:`mean_trajectory`
-averages demos in normalised time, and :class:`Endpoints` places the
+:func:`mean_trajectory` averages demos in normalised time, and :class:`Endpoints` places the
 start and end of a new scene for methods without task frames (the TP-ProMP
 paper's heuristic).
 
@@ -19,21 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..demos import Demo, check_frame_poses, check_phases
+from ..demos import Demo, check_frame_poses, check_phases, states_at
 from ..errors import FrameError, TPProMPError
-
-
-def states_at(demo, phases):
-    """A demo's states (len(phases), D) at the given phases, linearly interpolated over its own phase.
-
-    Positions in metres; for 7-D states the interpolated quaternions (x, y, z, w)
-    are renormalised.
-    """
-    z = check_phases(phases)
-    out = np.column_stack([np.interp(z, demo.phase, demo.states[:, k]) for k in range(demo.dim)])
-    if demo.dim == 7:
-        out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
-    return out
 
 
 def mean_trajectory(demos, phases):

@@ -35,7 +35,7 @@ from scipy.special import logsumexp
 from ..demos import Demo, check_frame_poses, check_phases
 from ..errors import CovarianceError, TPProMPError
 from ..tppromp import check_demos, frame_trajectories, fuse_frames
-from .common import states_at
+from ..demos import states_at
 
 #: Candidate numbers of components, chosen on the validation demo (the TP-ProMP paper: 2-10).
 COMPONENT_CANDIDATES = tuple(range(2, 11))
