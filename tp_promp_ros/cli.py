@@ -21,6 +21,8 @@ predictions in 3-D (evaluation_predictions.png) and the errors per method
 (evaluation_errors.png).
 """
 
+from . import single_blas_thread  # noqa: F401  (before numpy loads)
+
 import argparse
 import sys
 from dataclasses import dataclass
