@@ -1,0 +1,339 @@
+"""Obstacle-aware prediction: negative conditioning away from spheres, and the avoidance mode chosen by them.
+
+Obstacles are spheres in the world frame (the frame the object poses are
+given in): centre c (m), radius r (m), optional constant velocity v (m/s),
+so the centre at phase z is c + v * z * duration (seconds from the start of
+the predicted trajectory).
+
+Collision probability.  At a phase with predicted position N(mu, Sigma)
+(the fused TP-ProMP prediction), let u be the unit vector from c to mu and
+d = |mu - c|.  The sphere lies inside the slab |u^T (x - c)| <= r, so
+
+    P(enter) <= P_slab = Phi((r - d) / s) - Phi((-r - d) / s),   s = sqrt(u^T Sigma u),
+
+an analytic, deterministic upper bound (no sampling noise, vectorized over
+phases and obstacles, tight when the obstacle is small against the spread
+along u).  The reported collision probability of an obstacle is its largest
+P_slab over the checked phases (per phase, not a union over the whole
+trajectory: neighbouring phases are almost perfectly correlated).
+
+Negative conditioning (Alzugaray et al.'s idea, made a constrained
+projection).  A phase z is clear of an obstacle when
+
+    d(z) >= r + max(margin, k_p s(z)),   k_p = Phi^-1(1 - level),
+
+which gives P_slab <= level and a mean clearance >= margin.  While some
+phase is not clear, the worst phase of each offending obstacle gets a
+repulsive pseudo-observation: the hand passes at c + u (r + max(margin, k_p s))
+at that phase, constrained along u only (std ``obs_std_fraction`` * s along
+u; 1 m, i.e. free, across it), so it is pushed straight out of the inflated
+sphere and may move freely sideways.  The pseudo-observations are applied
+together with :meth:`TPProMP.condition` (eq. 10-11) to the original mode,
+and the check is repeated; a phase that stays short gets its target pushed
+out by the remaining shortfall.  Conditioning a Gaussian on a linear
+observation is the linear-Gaussian MAP step: its mean shift is the one of
+least Mahalanobis length in weight space that meets the observation, so the
+updated distribution stays as close as possible to the learned one.  Why
+this and not a general optimiser: it reuses the model's own, validated
+conditioning (frames, 7-D states, quaternion hemispheres), it needs a
+handful of small solves (a few ms for 5 obstacles), an obstacle that no
+phase comes near changes nothing at all (the model is returned as it is),
+and the cost of the move is measured in the learned variability itself:
+
+    sigma = sqrt(dw^T Sigma_w^-1 dw),   dw = mean shift of the stacked weights.
+
+If sigma exceeds ``max_sigma`` (or the loop does not clear every phase in
+``max_iter`` rounds) the mode is infeasible: the demos' variability does not
+reach a collision-free path, and that is reported, never silently returned.
+
+Mode choice (Stulp et al.: the avoidance strategy depends on where the
+obstacle is).  Every mixture component is avoided on its own; infeasible
+ones drop out and the rest are ranked by
+
+    score_c = log pi_c - sigma_c^2 / 2,
+
+the prior weight times the Gaussian cost of the move the mode needs (0 for a
+mode that is clear already).  The returned model holds the avoided modes
+with weights proportional to exp(score), the chosen one first.  Via-points
+conditioned into the model before avoidance stay approximately satisfied
+(the push is along obstacle directions only); they are not re-imposed.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.stats import norm
+
+from .demos import ViaPoint
+from .errors import TPProMPError
+from .tppromp import TPProMP
+
+#: Variance (m^2) of a repulsive pseudo-observation across its push direction: effectively unconstrained.
+FREE_VAR = 1.0
+#: Smallest std (m) of a pseudo-observation along its push direction.
+MIN_OBS_STD = 1e-4
+
+
+class ObstacleError(TPProMPError):
+    """An obstacle description is unusable (not finite, non-positive radius, wrong shape)."""
+
+
+class InfeasibleObstacleError(TPProMPError):
+    """No mode of the model can avoid the obstacles within the learned variability.
+
+    ``result`` is the :class:`ObstacleResult` with every mode's report (all infeasible).
+    """
+
+    def __init__(self, message, result):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A sphere: centre (3,) m and radius m in the world frame; velocity (3,) m/s moves the centre."""
+
+    centre: np.ndarray
+    radius: float
+    velocity: np.ndarray = None
+    name: str = 'obstacle'
+
+    def __post_init__(self):
+        centre = np.asarray(self.centre, dtype=float).reshape(-1)
+        velocity = np.zeros(3) if self.velocity is None else np.asarray(self.velocity, dtype=float).reshape(-1)
+        for what, v in (('centre', centre), ('velocity', velocity)):
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ObstacleError(f'obstacle {self.name!r}: {what} must be 3 finite numbers, got {v.tolist()}')
+        radius = float(self.radius)
+        if not (np.isfinite(radius) and radius > 0):
+            raise ObstacleError(f'obstacle {self.name!r}: radius must be > 0 m, got {self.radius}')
+        object.__setattr__(self, 'centre', centre)
+        object.__setattr__(self, 'velocity', velocity)
+        object.__setattr__(self, 'radius', radius)
+
+    def centres(self, times):
+        """Centre (T, 3) m at ``times`` (T,) seconds from the trajectory start."""
+        return self.centre + np.asarray(times, dtype=float)[:, None] * self.velocity
+
+
+@dataclass(frozen=True)
+class AvoidanceConfig:
+    """margin: clearance (m) the mean keeps from every sphere; level: largest collision probability (per phase)
+    accepted; max_sigma: largest Mahalanobis move of the weights (learned std) accepted; n_phases: phases
+    checked, evenly spaced in [0, 1]; max_iter: rounds of pseudo-observations; obs_std_fraction: std of a
+    pseudo-observation along its push, as a fraction of the predicted std there."""
+
+    margin: float = 0.02
+    level: float = 0.05
+    max_sigma: float = 3.0
+    n_phases: int = 101
+    max_iter: int = 25
+    obs_std_fraction: float = 0.2
+
+    def __post_init__(self):
+        checks = {'margin': self.margin >= 0, 'level': 0 < self.level < 0.5, 'max_sigma': self.max_sigma > 0,
+                  'n_phases': self.n_phases >= 2, 'max_iter': self.max_iter >= 1,
+                  'obs_std_fraction': self.obs_std_fraction > 0}
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise ObstacleError(f'avoidance settings out of range: {", ".join(f"{k}={getattr(self, k)}" for k in bad)}'
+                                ' (margin >= 0 m, 0 < level < 0.5, max_sigma > 0, n_phases >= 2, max_iter >= 1, '
+                                'obs_std_fraction > 0)')
+
+    @property
+    def phases(self):
+        return np.linspace(0.0, 1.0, self.n_phases)
+
+
+@dataclass(frozen=True)
+class ModeAvoidance:
+    """One mode's avoidance.  Per obstacle (O,): largest collision probability and smallest mean clearance
+    (m, distance to the surface; < 0 inside) before and after; sigma: Mahalanobis move of the weights;
+    via_points: the repulsive pseudo-observations; model: the avoided single-mode TPProMP (the original mode
+    when nothing had to move, or when infeasible)."""
+
+    component: int
+    weight: float
+    model: TPProMP
+    feasible: bool
+    sigma: float
+    probability_before: np.ndarray
+    probability: np.ndarray
+    clearance_before: np.ndarray
+    clearance: np.ndarray
+    via_points: tuple = ()
+    reason: str = ''
+
+    @property
+    def score(self):
+        """log prior weight - sigma^2 / 2 (-inf when infeasible)."""
+        return np.log(max(self.weight, 1e-300)) - 0.5 * self.sigma ** 2 if self.feasible else -np.inf
+
+
+@dataclass(frozen=True)
+class ObstacleResult:
+    """The obstacle-aware model (feasible modes, re-weighted, chosen first), the chosen component index of the
+    original model, every mode's :class:`ModeAvoidance` (original component order) and why it was chosen."""
+
+    model: TPProMP
+    chosen: int
+    modes: tuple = field(default_factory=tuple)
+    explanation: str = ''
+
+
+def _directions(mean_xyz, centres, cov_xyz):
+    """Unit vectors (O, T, 3) from the centres (O, T, 3) to the mean (T, 3), and the distances (O, T) m.
+
+    Where the mean sits on a centre the direction is the one of largest predicted variance (cov (T, 3, 3)):
+    the cheapest way out under the learned variability.
+    """
+    diff = mean_xyz[None] - centres
+    dist = np.linalg.norm(diff, axis=-1)
+    on_centre = dist < 1e-9
+    u = diff / np.where(on_centre, 1.0, dist)[..., None]
+    if on_centre.any():
+        principal = np.linalg.eigh(cov_xyz)[1][..., -1]                         # (T, 3)
+        u = np.where(on_centre[..., None], principal[None], u)
+    return u, dist
+
+
+def _spread(u, cov_xyz):
+    """Predicted std (O, T) m along the directions u (O, T, 3)."""
+    return np.sqrt(np.maximum(np.einsum('oti,tij,otj->ot', u, cov_xyz, u), 1e-24))
+
+
+def _slab(dist, s, radii):
+    return norm.cdf((radii[:, None] - dist) / s) - norm.cdf((-radii[:, None] - dist) / s)
+
+
+def _centres(obstacles, phases, duration):
+    times = np.asarray(phases, dtype=float) * duration
+    return np.stack([o.centres(times) for o in obstacles]), np.array([o.radius for o in obstacles])
+
+
+def collision_probability(mean, cov, phases, obstacles, duration):
+    """Slab upper bound on P(position inside obstacle) per obstacle and phase, (O, T).
+
+    mean (T, D) m and cov (T, D, D) m^2 of a prediction at ``phases`` (T,);
+    obstacles move over ``duration`` seconds (phase 1).
+    """
+    centres, radii = _centres(obstacles, phases, duration)
+    cov = np.asarray(cov, dtype=float)[:, :3, :3]
+    u, dist = _directions(np.asarray(mean, dtype=float)[:, :3], centres, cov)
+    return _slab(dist, _spread(u, cov), radii)
+
+
+def clearance(mean, phases, obstacles, duration):
+    """Distance (m) of the mean (T, D) to each obstacle's surface per phase, (O, T); negative inside."""
+    centres, radii = _centres(obstacles, phases, duration)
+    return np.linalg.norm(np.asarray(mean, dtype=float)[None, :, :3] - centres, axis=-1) - radii[:, None]
+
+
+def single_mode(model, component):
+    """Component ``component`` of ``model`` as a one-mode TPProMP (same frames, objects, duration)."""
+    return TPProMP([model.components[component]], [1.0], model.frames, model.object_names, model.dim,
+                   model.duration, model.up, model.summary)
+
+
+def _weight_sigma(before, after):
+    """Mahalanobis length of the mean shift of the weights, under the original weight covariance."""
+    L = np.linalg.cholesky(before.cov)
+    return float(np.linalg.norm(solve_triangular(L, after.mean - before.mean, lower=True)))
+
+
+def _pseudo_observation(phase, centre, u, distance, s, config):
+    """A ViaPoint at centre + u * distance, std obs_std_fraction * s along u and FREE_VAR across."""
+    obs_var = max(config.obs_std_fraction * s, MIN_OBS_STD) ** 2
+    uu = np.outer(u, u)
+    return ViaPoint(phase=float(phase), position=centre + distance * u,
+                    cov=obs_var * uu + FREE_VAR * (np.eye(3) - uu))
+
+
+def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConfig()):
+    """Negative conditioning of one mixture component against ``obstacles`` (module docstring): a ModeAvoidance.
+
+    Never raises for an unavoidable obstacle: ``feasible`` is False and ``reason`` says why.
+    """
+    mode = single_mode(model, component)
+    phases = config.phases
+    centres, radii = _centres(obstacles, phases, model.duration)
+    k_p = norm.isf(config.level)
+
+    def measure(m):
+        mean, cov = m.predict(object_poses, phases)
+        u, dist = _directions(mean[:, :3], centres, cov[:, :3, :3])
+        s = _spread(u, cov[:, :3, :3])
+        need = radii[:, None] + np.maximum(config.margin, k_p * s)
+        return u, dist, s, need - dist, _slab(dist, s, radii).max(axis=1), (dist - radii[:, None]).min(axis=1)
+
+    u, dist, s, short, prob0, clear0 = measure(mode)
+    weight = float(model.mixture_weights[component])
+
+    def report(m, feasible, sigma, prob, clear, targets, reason):
+        vias = tuple(_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
+                     for (o, t), (uo, d, so) in targets.items())
+        return ModeAvoidance(component, weight, m, feasible, sigma, prob0, prob, clear0, clear, vias, reason)
+
+    targets = {}                       # (obstacle, phase index) -> (push direction, distance from centre m, std m)
+    current, sigma, prob, clear = mode, 0.0, prob0, clear0
+    for _ in range(config.max_iter):
+        if not (short > 0).any():
+            return report(current, True, sigma, prob, clear, targets,
+                          'clear' if not targets else f'pushed at {len(targets)} phase(s)')
+        for o in np.flatnonzero((short > 0).any(axis=1)):
+            t = int(np.argmax(short[o]))
+            if (o, t) in targets:
+                uo, d, so = targets[(o, t)]
+                targets[(o, t)] = (uo, d + short[o, t], so)
+            else:
+                targets[(o, t)] = (u[o, t], radii[o] + max(config.margin, k_p * s[o, t]), s[o, t])
+        vias = [_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
+                for (o, t), (uo, d, so) in targets.items()]
+        current = mode.condition(object_poses, vias)
+        sigma = _weight_sigma(mode.components[0], current.components[0])
+        u, dist, s, short, prob, clear = measure(current)
+        if sigma > config.max_sigma:
+            worst = int(np.argmax(short.max(axis=1)))
+            return report(mode, False, sigma, prob0, clear0, targets,
+                          f'needs a {sigma:.2f}-sigma move of the weights (max_sigma {config.max_sigma}) to clear '
+                          f'{obstacles[worst].name!r}')
+    if (short > 0).any():
+        return report(mode, False, sigma, prob0, clear0, targets,
+                      f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)')
+    return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
+
+
+def avoid_obstacles(model, object_poses, obstacles, config=AvoidanceConfig()):
+    """Obstacle-aware version of ``model`` for this scene: every mode avoided, the best chosen (module docstring).
+
+    obstacles: list of :class:`Obstacle` (empty: the model unchanged).  Returns an
+    :class:`ObstacleResult`; raises :class:`InfeasibleObstacleError` when no mode is feasible.
+    """
+    obstacles = list(obstacles)
+    for i, o in enumerate(obstacles):
+        if not isinstance(o, Obstacle):
+            raise ObstacleError(f'obstacle {i}: expected an Obstacle, got {type(o).__name__}')
+    if not obstacles:
+        chosen = int(np.argmax(model.mixture_weights))
+        return ObstacleResult(model, chosen, (), 'no obstacles')
+    modes = tuple(avoid_mode(model, object_poses, obstacles, c, config) for c in range(model.n_components))
+    order = sorted((m for m in modes if m.feasible), key=lambda m: -m.score)
+    table = '; '.join(f'mode {m.component} (prior {m.weight:.2f}): collision p {m.probability_before.max():.3f}'
+                      f' -> {"%.3f" % m.probability.max() if m.feasible else "infeasible"}, '
+                      f'move {m.sigma:.2f} sigma, {m.reason}' for m in modes)
+    if not order:
+        result = ObstacleResult(model, -1, modes, f'no mode avoids the obstacles: {table}')
+        raise InfeasibleObstacleError(f'no collision-free prediction within the learned variability: {table}', result)
+    best = order[0]
+    if len(order) == len(modes) and not any(m.via_points for m in modes):
+        result_model = model                           # no mode had to move: exactly the original model
+    else:
+        scores = np.array([m.score for m in order])
+        weights = np.exp(scores - scores.max())
+        result_model = TPProMP([m.model.components[0] for m in order], weights / weights.sum(), model.frames,
+                               model.object_names, model.dim, model.duration, model.up,
+                               {**model.summary, 'obstacles': len(obstacles)})
+    explanation = (f'chose mode {best.component}: highest prior x exp(-sigma^2/2) among '
+                   f'{len(order)} feasible of {len(modes)} mode(s); {table}')
+    return ObstacleResult(result_model, best.component, modes, explanation)
