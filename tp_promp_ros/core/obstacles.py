@@ -29,9 +29,9 @@ at that phase, constrained along u only (std ``obs_std_fraction`` * s along
 u; 1 m, i.e. free, across it), so it is pushed straight out of the inflated
 sphere and may move freely sideways.  The pseudo-observations are applied
 together with :meth:`TPProMP.condition` (eq. 10-11) to the original mode,
-and the check is repeated; a phase that stays short gets its target pushed
-out by the remaining shortfall.  Conditioning a Gaussian on a linear
-observation is the linear-Gaussian MAP step: its mean shift is the one of
+and the check is repeated; a phase that stays short by more than
+CLEARANCE_TOL (0.1 mm) gets its target pushed out by the remaining
+shortfall.  Conditioning a Gaussian on a linear observation is the linear-Gaussian MAP step: its mean shift is the one of
 least Mahalanobis length in weight space that meets the observation, so the
 updated distribution stays as close as possible to the learned one.  Why
 this and not a general optimiser: it reuses the model's own, validated
@@ -73,6 +73,8 @@ from .tppromp import TPProMP
 FREE_VAR = 1.0
 #: Smallest std (m) of a pseudo-observation along its push direction.
 MIN_OBS_STD = 1e-4
+#: A phase counts as clear when it is short of its required distance by at most this much (m).
+CLEARANCE_TOL = 1e-4
 
 
 class ObstacleError(TPProMPError):
@@ -278,14 +280,14 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
     targets = {}                       # (obstacle, phase index) -> (push direction, distance from centre m, std m)
     current, sigma, prob, clear = mode, 0.0, prob0, clear0
     for _ in range(config.max_iter):
-        if not (short > 0).any():
+        if not (short > CLEARANCE_TOL).any():
             return report(current, True, sigma, prob, clear, targets,
                           'clear' if not targets else f'pushed at {len(targets)} phase(s)')
-        for o in np.flatnonzero((short > 0).any(axis=1)):
+        for o in np.flatnonzero((short > CLEARANCE_TOL).any(axis=1)):
             t = int(np.argmax(short[o]))
             if (o, t) in targets:
                 uo, d, so = targets[(o, t)]
-                targets[(o, t)] = (uo, d + short[o, t], so)
+                targets[(o, t)] = (uo, d + short[o, t] + CLEARANCE_TOL, so)
             else:
                 targets[(o, t)] = (u[o, t], radii[o] + max(config.margin, k_p * s[o, t]), s[o, t])
         vias = [_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
@@ -298,7 +300,7 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
             return report(mode, False, sigma, prob0, clear0, targets,
                           f'needs a {sigma:.2f}-sigma move of the weights (max_sigma {config.max_sigma}) to clear '
                           f'{obstacles[worst].name!r}')
-    if (short > 0).any():
+    if (short > CLEARANCE_TOL).any():
         return report(mode, False, sigma, prob0, clear0, targets,
                       f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)')
     return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
