@@ -27,3 +27,13 @@ predictor_node:
     via_point_std: 0.01
     # Orientation [x, y, z, w] of the published poses when the model is position-only.
     default_orientation: [0.0, 0.0, 0.0, 1.0]
+    # ~/obstacles message type: markers (visualization_msgs/MarkerArray of SPHERE markers, radius =
+    # half the largest scale) or poses (geometry_msgs/PoseArray, each pose a sphere of obstacle_radius m).
+    obstacles_type: markers
+    obstacle_radius: 0.05
+    # Predictions keep their mean >= obstacle_margin (m) from every obstacle, the per-phase probability of
+    # entering one <= collision_level, and move the learned weights by <= max_sigma standard deviations
+    # (else: an empty Path and an error in the log).
+    obstacle_margin: 0.02
+    collision_level: 0.05
+    max_sigma: 3.0

@@ -3,7 +3,9 @@
 Poses both ways; predictions as a nav_msgs/Path object (the serialized
 Path and PoseArray the predictor publishes come from :mod:`msg_adapters.cdr`)
 and a visualization_msgs/MarkerArray of 2-sigma ellipsoids; Path messages
-become via-points.  Positions in metres, times in seconds (``*_ns``: integer
+become via-points; obstacles come from a MarkerArray of spheres or a
+PoseArray with one radius, and go out as a MarkerArray of spheres and
+clearance lines.  Positions in metres, times in seconds (``*_ns``: integer
 nanoseconds), quaternions (x, y, z, w).
 """
 
@@ -16,6 +18,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.obstacles import Obstacle
 
 from .arrays import N_SIGMA, MessageError, ellipsoids, point_to_array, stamp_to_ns
 from .cdr import prediction_path_cdr
@@ -25,6 +28,10 @@ MODE_COLOURS = ((0.12, 0.47, 0.71), (1.0, 0.50, 0.05), (0.17, 0.63, 0.17), (0.84
                 (0.58, 0.40, 0.74), (0.55, 0.34, 0.29))
 UNCERTAINTY_ALPHA = 0.35
 UNCERTAINTY_NS = 'uncertainty'
+OBSTACLE_NS = 'obstacles'
+#: Obstacle sphere colour (r, g, b, a); clearance lines are green when >= the margin, red when short.
+OBSTACLE_RGBA = (0.8, 0.1, 0.1, 0.5)
+CLEAR_RGB, SHORT_RGB = (0.1, 0.7, 0.1), (0.9, 0.1, 0.1)
 
 
 def time_msg(t_ns):
@@ -139,3 +146,66 @@ def time_to_phase(t, duration, what):
         raise MessageError(f'{what}: time {t:.6g} s lies outside the trajectory [0, {duration:.6g}] s')
     return t / duration
 
+
+
+def _frame_of(header_frame, fallback, frame_id, what):
+    frame = header_frame or fallback
+    if frame != frame_id:
+        raise MessageError(f'{what}: frame_id {frame!r}, expected the object poses\' frame {frame_id!r}')
+
+
+def obstacles_from_markers(msg, frame_id):
+    """visualization_msgs/MarkerArray of SPHERE markers (action ADD) -> list of static :class:`Obstacle`.
+
+    Centre = marker pose position (m); radius = half the largest of scale.x/y/z
+    (the bounding sphere of an ellipsoid marker, m).  DELETEALL markers are
+    skipped, so an empty array or one DELETEALL clears the obstacles.  Every
+    marker must be in ``frame_id``; anything else raises MessageError naming the marker.
+    """
+    out = []
+    for i, m in enumerate(msg.markers):
+        what = f'obstacle marker {i} (ns {m.ns!r}, id {m.id})'
+        if m.action == Marker.DELETEALL:
+            continue
+        if m.type != Marker.SPHERE or m.action != Marker.ADD:
+            raise MessageError(f'{what}: expected a SPHERE with action ADD, got type {m.type}, action {m.action}')
+        _frame_of(m.header.frame_id, '', frame_id, what)
+        radius = 0.5 * max(m.scale.x, m.scale.y, m.scale.z)
+        out.append(Obstacle(point_to_array(m.pose.position), radius, name=f'{m.ns}/{m.id}' if m.ns else str(m.id)))
+    return out
+
+
+def obstacles_from_pose_array(msg, frame_id, radius):
+    """geometry_msgs/PoseArray -> list of static :class:`Obstacle`, one sphere of ``radius`` m per pose position.
+
+    The PoseArray's frame_id must be ``frame_id``; orientations are ignored.
+    """
+    _frame_of(msg.header.frame_id, '', frame_id, 'obstacle PoseArray')
+    return [Obstacle(point_to_array(p.position), radius, name=f'pose {i}') for i, p in enumerate(msg.poses)]
+
+
+def obstacle_markers(obstacles, nearest, clearances, margin, start_ns, frame_id):
+    """Obstacles and their clearance -> MarkerArray: a DELETEALL, then per obstacle a SPHERE and a LINE_LIST.
+
+    nearest (O, 3) m: the predicted mean's point closest to each obstacle;
+    clearances (O,) m: its distance to the surface.  The line runs from the
+    sphere's surface towards that point, green when the clearance is >=
+    ``margin`` (m), red when shorter.
+    """
+    header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
+    markers = [Marker(header=header, ns=OBSTACLE_NS, action=Marker.DELETEALL)]
+    for k, (o, p, gap) in enumerate(zip(obstacles, np.asarray(nearest, dtype=float), clearances)):
+        sphere = Marker(header=header, ns=OBSTACLE_NS, id=2 * k, type=Marker.SPHERE, action=Marker.ADD)
+        _fill_pose(sphere.pose, o.centre.tolist(), (0.0, 0.0, 0.0, 1.0))
+        sphere.scale.x = sphere.scale.y = sphere.scale.z = 2.0 * o.radius
+        sphere.color.r, sphere.color.g, sphere.color.b, sphere.color.a = OBSTACLE_RGBA
+        line = Marker(header=header, ns=OBSTACLE_NS, id=2 * k + 1, type=Marker.LINE_LIST, action=Marker.ADD)
+        line.pose.orientation.w = 1.0
+        direction = p - o.centre
+        surface = o.centre + o.radius * direction / max(np.linalg.norm(direction), 1e-12)
+        line.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in (surface, p)]
+        line.scale.x = 0.005
+        line.color.r, line.color.g, line.color.b = CLEAR_RGB if gap >= margin else SHORT_RGB
+        line.color.a = 1.0
+        markers += [sphere, line]
+    return MarkerArray(markers=markers)

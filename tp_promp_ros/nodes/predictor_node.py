@@ -14,7 +14,22 @@ gets the current plan):
                     colour per mode of a multi-modal (mixture) model.
 
 Path and PoseArray follow the most probable mode (after via-point
-re-weighting).
+re-weighting and obstacle-aware mode choice).
+
+Obstacles: ``~/obstacles`` (``obstacles_type`` 'markers': visualization_msgs/
+MarkerArray of SPHERE markers, radius half the largest scale; 'poses':
+geometry_msgs/PoseArray, every pose a sphere of ``obstacle_radius`` m; in
+``fixed_frame``) replaces the current obstacle set; an empty message clears
+it.  Every prediction (streamed and ``~/condition``) is then steered clear
+of them by :func:`tp_promp_ros.core.obstacles.avoid_obstacles` (mean
+clearance >= ``obstacle_margin`` m, per-phase collision probability <=
+``collision_level``, weight move <= ``max_sigma`` learned standard
+deviations, the best mode chosen), and ``~/obstacle_markers``
+(MarkerArray, latched) shows the spheres and the clearance of the published
+mean (green >= margin, red short).  When no mode can avoid them within the
+learned variability the node publishes an empty Path and PoseArray (never a
+colliding plan) and logs why.  A bad obstacle message is logged and ignored
+(the previous obstacles stay).
 
 It republishes only when an object moved more than ``min_motion`` metres or
 ``min_rotation`` radians (or the model or via-points changed), at most
@@ -51,9 +66,11 @@ from visualization_msgs.msg import MarkerArray
 from msg_adapters.arrays import pose_to_transform, stamp_to_ns
 from msg_adapters.bags import default_pose_topic
 from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
-from msg_adapters.ros import (path_msg, time_to_phase, uncertainty_markers, via_point, via_point_time,
+from msg_adapters.ros import (obstacle_markers, obstacles_from_markers, obstacles_from_pose_array, path_msg,
+                              time_msg, time_to_phase, uncertainty_markers, via_point, via_point_time,
                               via_points_from_path)
 from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.obstacles import AvoidanceConfig, InfeasibleObstacleError, avoid_obstacles, clearance
 from tp_promp_ros.core.tppromp import TPProMP
 
 from .common import LATCHED, ConfigError, Throttle, declare, report, run, stream_qos
@@ -110,10 +127,23 @@ class PredictorNode(Node):
                                            'Orientation [x, y, z, w] of Path poses when the model is position-only.')
         self.model_topic = declare(self, 'model_topic', '/learner_node/model',
                                    'std_msgs/String topic (latched) announcing a new model file to load.')
+        self.obstacles_type = declare(self, 'obstacles_type', 'markers',
+                                      "Message type of ~/obstacles: 'markers' (MarkerArray of spheres) or 'poses' "
+                                      '(PoseArray, radius obstacle_radius).')
+        self.obstacle_radius = declare(self, 'obstacle_radius', 0.05, 'Radius (m) of each PoseArray obstacle.')
+        margin = declare(self, 'obstacle_margin', 0.02, 'Clearance (m) the predicted mean keeps from every obstacle.')
+        level = declare(self, 'collision_level', 0.05,
+                        'Largest accepted per-phase probability of entering an obstacle (0 < level < 0.5).')
+        max_sigma = declare(self, 'max_sigma', 3.0,
+                            'Largest accepted move of the weights, in learned standard deviations (Mahalanobis).')
         qos_depth = declare(self, 'pose_qos_depth', 10, 'History depth of the object pose subscriptions.')
         qos_reliability = declare(self, 'pose_qos_reliability', 'reliable',
                                   "Reliability of the object pose subscriptions: 'reliable' or 'best_effort'.")
         self._check_parameters()
+        try:
+            self.avoidance = AvoidanceConfig(margin=margin, level=level, max_sigma=max_sigma)
+        except TPProMPError as exc:
+            raise ConfigError(str(exc)) from None
         self.pose_qos = stream_qos(qos_depth, qos_reliability)
         self.phases = np.linspace(0.0, 1.0, self.n_points)
         self.throttle = Throttle(self.get_logger())
@@ -122,6 +152,9 @@ class PredictorNode(Node):
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '~/poses', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/uncertainty', LATCHED)
+        self.obstacle_pub = self.create_publisher(MarkerArray, '~/obstacle_markers', LATCHED)
+        obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
+        self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
         self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
         self.create_subscription(String, self.model_topic, guard(self._on_model_topic), LATCHED)
         self.create_service(GetPlan, '~/condition', guard(self._on_condition))
@@ -132,6 +165,8 @@ class PredictorNode(Node):
         self.pose_subs = {}
         self.poses = {}            # object -> ObjectPose, the last valid pose of each model object
         self.via_path = Path()     # the persistent via-points as received
+        self.obstacles = []        # core Obstacles of the last valid ~/obstacles message
+        self.explanation = None    # the last mode-choice explanation logged
         self.published = None      # object -> RigidTransform of the last published prediction
         self.last_publish = -float('inf')
         self.held_back = None      # one-shot timer publishing a change the rate limit held back
@@ -155,6 +190,10 @@ class PredictorNode(Node):
             raise ConfigError(f'parameter n_ellipsoids must be >= 0, got {self.n_ellipsoids}')
         if not self.fixed_frame:
             raise ConfigError('parameter fixed_frame is empty')
+        if self.obstacles_type not in ('markers', 'poses'):
+            raise ConfigError(f"parameter obstacles_type must be 'markers' or 'poses', got {self.obstacles_type!r}")
+        if not self.obstacle_radius > 0:
+            raise ConfigError(f'parameter obstacle_radius must be > 0, got {self.obstacle_radius}')
         try:
             self.default_orientation = unit_quaternion(self.default_orientation, 'parameter default_orientation')
         except TPProMPError as exc:
@@ -234,6 +273,20 @@ class PredictorNode(Node):
         self.published = None
         self.update()
 
+    def _on_obstacles(self, msg):
+        try:
+            if self.obstacles_type == 'markers':
+                obstacles = obstacles_from_markers(msg, self.fixed_frame)
+            else:
+                obstacles = obstacles_from_pose_array(msg, self.fixed_frame, self.obstacle_radius)
+        except TPProMPError as exc:
+            self.get_logger().error(f'~/obstacles rejected, keeping the previous {len(self.obstacles)}: {exc}')
+            return
+        self.obstacles = obstacles
+        self.get_logger().info(f'~/obstacles: {len(obstacles)} obstacle(s)')
+        self.published = None
+        self.update()
+
     # -- prediction -------------------------------------------------------------------------------
     def current_poses(self):
         """(object -> RigidTransform, newest stamp ns) for the model's objects, or NotReady saying why."""
@@ -252,9 +305,26 @@ class PredictorNode(Node):
 
     def predict(self, poses, via_points):
         """Every mode (most probable first; weight, mean (T, D), cov (T, D, D)) at self.phases, world frame,
-        conditioned on the via-points if any."""
+        conditioned on the via-points if any, steered clear of the obstacles if any (InfeasibleObstacleError
+        when no mode can be)."""
         model = self.model.condition(poses, via_points) if via_points else self.model
+        if self.obstacles:
+            result = avoid_obstacles(model, poses, self.obstacles, self.avoidance)
+            if result.explanation != self.explanation:
+                self.explanation = result.explanation
+                self.get_logger().info(f'obstacles: {result.explanation}')
+            model = result.model
         return model.predict_modes(poses, self.phases)
+
+    def _publish_obstacles(self, mean, start_ns):
+        """~/obstacle_markers: the obstacles and the clearance of ``mean`` (T, D) from each."""
+        if self.obstacles:
+            gaps = clearance(mean, self.phases, self.obstacles, self.model.duration)
+            nearest, gaps = mean[gaps.argmin(axis=1), :3], gaps.min(axis=1)
+        else:
+            nearest, gaps = np.zeros((0, 3)), np.zeros(0)
+        self.obstacle_pub.publish(obstacle_markers(self.obstacles, nearest, gaps, self.avoidance.margin, start_ns,
+                                                   self.fixed_frame))
 
     def _moved(self, poses):
         if self.published is None:
@@ -280,18 +350,28 @@ class PredictorNode(Node):
             if self.held_back is None:
                 self.held_back = self.create_timer(wait, self.throttle.guard(self._on_held_back))
             return
+        frame, orientation = self.fixed_frame, self.default_orientation
         try:
             vias = via_points_from_path(self.via_path, self.fixed_frame, self.model.duration, self.via_point_std)
             modes = self.predict(poses, vias)
+        except InfeasibleObstacleError as exc:
+            self.throttle.warn('infeasible', f'publishing an empty Path: {exc}')
+            header = Header(stamp=time_msg(start_ns), frame_id=frame)
+            self.path_pub.publish(Path(header=header))
+            self.poses_pub.publish(PoseArray(header=header))
+            self._publish_obstacles(self.model.predict(poses, self.phases)[0], start_ns)
+            self.published, self.last_publish = poses, time.monotonic()
+            return
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
-        frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
+        mean = modes[0].mean
         # Path first (the latency that matters), as serialized bytes; the markers are message objects.
         self.path_pub.publish(prediction_path_cdr(mean, self.phases, self.model.duration, start_ns, frame, orientation))
         self.poses_pub.publish(prediction_pose_array_cdr(mean, start_ns, frame, orientation))
         self.markers_pub.publish(uncertainty_markers([(m.mean, m.cov) for m in modes], start_ns, frame,
                                                      self.n_ellipsoids))
+        self._publish_obstacles(mean, start_ns)
         self.published, self.last_publish = poses, time.monotonic()
 
     def _on_held_back(self):
