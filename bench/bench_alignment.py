@@ -12,7 +12,8 @@ preprocess.Pipeline twice, alignment='dtw' and alignment='normalize'
 3-sigma outliers) and TPProMP.fit (EM, default Basis) learns from each.
 
 Held-out truth: a new scene (same region) and the generator's nominal motion
-in it (no offset jitter, mean peak height, no sideways bend), performed with
+in it (synthetic.nominal_pick_place_motion: no keypoint jitter, mean lift,
+nominal knot times), performed with
 its own random warp over a random duration at 30 Hz, noise-free.  It is
 preprocessed like a training demo of each set: resampled to 0.08 s, then
 DTW-aligned onto that set's reference demo, or time-normalized.  Errors (mm,
@@ -38,8 +39,8 @@ sys.path.insert(0, str(ROOT))
 from tp_promp_ros.core import Demo, TPProMP  # noqa: E402
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, align, resample  # noqa: E402
 from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place  # noqa: E402
-from tp_promp_ros.core.synthetic import (DEFAULT_CONFIG, pick_and_place_path, pick_and_place_scene,  # noqa: E402
-                                         time_warp)
+from tp_promp_ros.core.synthetic import (DEFAULT_CONFIG, nominal_pick_place_motion, pick_and_place_path,  # noqa: E402
+                                         pick_and_place_scene, time_warp)
 
 N_PHASES = 100
 DENSE = 4000
@@ -50,12 +51,12 @@ COLUMNS = ('timed', 'path', 'start', 'end', 'std')
 def held_out(rng, config):
     """A new scene and its nominal motion with a random warp and duration, 30 Hz, noise-free; and its dense path."""
     frames = pick_and_place_scene(rng, 'train', 0, config)
-    nominal = (np.asarray(config.start_offset), np.asarray(config.end_offset), np.mean(config.peak_height), 0.0)
+    nominal = nominal_pick_place_motion(config)
     n = int(round(rng.uniform(*config.duration) * config.rate_hz)) + 1
     u = np.linspace(0.0, 1.0, n)
     s = time_warp(u, *rng.uniform(-config.warp, config.warp, 2))
-    truth = Demo(np.arange(n) / config.rate_hz, pick_and_place_path(frames, s, *nominal), frames, 'held_out')
-    return truth, pick_and_place_path(frames, np.linspace(0.0, 1.0, DENSE), *nominal)
+    truth = Demo(np.arange(n) / config.rate_hz, pick_and_place_path(frames, s, nominal, config), frames, 'held_out')
+    return truth, pick_and_place_path(frames, np.linspace(0.0, 1.0, DENSE), nominal, config)
 
 
 def errors_mm(model, reference, truth, dense, method):

@@ -6,8 +6,8 @@ import pytest
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.synthetic import (
     DEFAULT_CONFIG, PickPlaceConfig, extrapolation_split, extrapolation_split_with_truth, frame_yaw,
-    height_bump, minimum_jerk, pick_and_place, pick_and_place_demo, pick_and_place_scene,
-    pick_and_place_with_truth, time_warp,
+    height_bump, keyframe_path, minimum_jerk, nominal_pick_place_motion, pick_and_place, pick_and_place_demo,
+    pick_and_place_path, pick_and_place_scene, pick_and_place_with_truth, sample_pick_place_motion, time_warp,
 )
 
 CFG = DEFAULT_CONFIG
@@ -91,18 +91,99 @@ def test_start_is_tight_in_frame_a_end_tight_in_frame_b():
     assert np.linalg.norm(end_a - CFG.end_offset, axis=1).mean() > 0.15
 
 
-def test_arc_is_lifted_to_the_peak_height_and_smooth():
-    for sd in pick_and_place_with_truth(20, seed=5):
+def _at_phase(demo, phase):
+    return np.array([np.interp(phase, demo.phase, demo.states[:, j]) for j in range(3)])
+
+
+def test_motion_leaves_along_a_and_arrives_along_b():
+    """The first third is fixed in A's frame (out along A's -x and up), the last third in B's (in along B's -x,
+    down); the keypoints of the path are passed near, in their own object's frame, whatever the yaws."""
+    nominal = nominal_pick_place_motion()
+    for sd in pick_and_place_with_truth(30, seed=5, region='any'):
+        a, b = sd.truth.frames['object_a'], sd.truth.frames['object_b']
+        start, end = sd.truth.states[0], sd.truth.states[-1]
+        # lift-off: the displacement over the first 20 % of the motion, in A's frame, points along -x and up
+        out = a.to_local(_at_phase(sd.truth, 0.2)) - a.to_local(start)
+        assert out[0] < -0.8 * np.linalg.norm(out[:2]) and out[2] > 0.015
+        # placing: the displacement over the last 20 %, in B's frame, points along -x and down
+        into = b.to_local(end) - b.to_local(_at_phase(sd.truth, 0.8))
+        assert into[0] < -0.8 * np.linalg.norm(into[:2]) and into[2] < -0.015
+        # the path passes within a few cm of the retreat point (A's frame) and the approach point (B's frame)
+        retreat = np.linalg.norm(a.to_local(sd.truth.states) - nominal.retreat, axis=1).min()
+        approach = np.linalg.norm(b.to_local(sd.truth.states) - nominal.approach, axis=1).min()
+        assert retreat < 0.05 and approach < 0.05
+        # the transport is lifted above both end points, peaking mid-motion
         z = sd.truth.states[:, 2]
-        assert 0.195 <= z.max() <= 0.305
-        k = int(np.argmax(z))
-        assert 0.2 < sd.truth.phase[k] < 0.8
-        assert z.max() > max(z[0], z[-1]) + 0.05
-        # noise-free path: smooth, no sample-to-sample jumps beyond ~1.3 m/s * dt
-        steps = np.linalg.norm(np.diff(sd.truth.states, axis=0), axis=1)
-        assert steps.max() < 0.05
-        # starts and ends at rest (minimum-jerk ends)
-        assert steps[0] < 0.003 and steps[-1] < 0.003
+        assert z.max() > max(start[2], end[2]) + 0.08 and z.max() < 0.30
+        assert 0.3 < sd.truth.phase[int(np.argmax(z))] < 0.7
+
+
+def test_motion_is_smooth_starts_and_ends_at_rest_and_never_stops_between():
+    for sd in pick_and_place_with_truth(20, seed=6):
+        speed = np.linalg.norm(np.diff(sd.truth.states, axis=0), axis=1) * CFG.rate_hz
+        assert speed.max() < 1.5                              # m/s: no jumps, a human pace
+        assert speed[0] < 0.1 and speed[-1] < 0.1             # minimum-jerk ends
+        n = len(speed)
+        # the submovements overlap: the gripper slows at the retreat and approach points but keeps moving
+        assert speed[n // 5:-n // 5].min() > 0.02
+
+
+def test_world_axis_offsets_ignoring_yaw_are_off_by_centimetres():
+    """What a frame-less heuristic sees: start - A's origin in world axes spreads over the yaw circle."""
+    sds = pick_and_place_with_truth(40, seed=12, region='any')
+    start_world = np.array([sd.truth.states[0] - sd.truth.frames['object_a'].b for sd in sds])
+    end_world = np.array([sd.truth.states[-1] - sd.truth.frames['object_b'].b for sd in sds])
+    for rel, offset in ((start_world, CFG.start_offset), (end_world, CFG.end_offset)):
+        miss = np.linalg.norm(rel[:, :2] - rel[:, :2].mean(axis=0), axis=1)
+        assert np.mean(miss) > 0.6 * np.linalg.norm(offset[:2]) > 0.03
+
+
+def test_motion_draws_and_nominal_motion():
+    nominal = nominal_pick_place_motion()
+    assert np.allclose(nominal.retreat, np.add(CFG.start_offset, CFG.retreat))
+    assert np.allclose(nominal.approach, np.add(CFG.end_offset, CFG.approach))
+    assert nominal.lift == pytest.approx(np.mean(CFG.lift)) and np.allclose(nominal.knots, CFG.knots)
+    draws = [sample_pick_place_motion(np.random.default_rng(i)) for i in range(300)]
+    grasp = np.array([m.grasp for m in draws])
+    assert np.allclose(grasp.mean(axis=0), CFG.start_offset, atol=0.002)
+    assert np.allclose(grasp.std(axis=0), CFG.offset_jitter, rtol=0.15)
+    knots = np.array([m.knots for m in draws])
+    assert np.all(knots[:, 0] == 0) and np.all(knots[:, -1] == 1)
+    assert np.all(np.abs(knots - CFG.knots) <= CFG.knot_jitter) and np.ptp(knots[:, 1]) > CFG.knot_jitter
+    lifts = [m.lift for m in draws]
+    assert CFG.lift[0] <= min(lifts) and max(lifts) <= CFG.lift[1]
+    # the path is the keyframe path through the keypoints mapped to the world
+    frames = pick_and_place_scene(np.random.default_rng(0))
+    s = np.linspace(0, 1, 7)
+    points = [frames['object_a'].to_world(nominal.grasp), frames['object_a'].to_world(nominal.retreat),
+              frames['object_b'].to_world(nominal.approach), frames['object_b'].to_world(nominal.place)]
+    want = keyframe_path(s, nominal.knots, points, [0.0, nominal.lift, 0.0], CFG.overlap)
+    assert np.allclose(pick_and_place_path(frames, s, nominal), want, atol=1e-15)
+
+
+def test_keyframe_path_with_overlapping_submovements():
+    knots = np.array([0.0, 0.3, 0.7, 1.0])
+    values = np.array([[0.0, 0.0, 0.0], [-0.1, 0.0, 0.1], [0.4, 0.3, 0.1], [0.45, 0.3, 0.0]])
+    s = np.linspace(0, 1, 20001)
+    plain = keyframe_path(s, knots, values, lift=[0.0, 0.05, 0.0])
+    assert np.array_equal(keyframe_path(s, knots, values, [0.0, 0.05, 0.0], overlap=0.0), plain)
+    path = keyframe_path(s, knots, values, lift=[0.0, 0.05, 0.0], overlap=0.05)
+    assert np.allclose(path[0], values[0]) and np.allclose(path[-1], values[-1])
+    vel = np.linalg.norm(np.diff(path, axis=0), axis=1) / (s[1] - s[0])
+    assert vel[0] < 1e-3 and vel[-1] < 1e-3
+    # rounds the interior keyframes (passes near, does not stop there) ...
+    for v in values[1:3]:
+        assert 0.0 < np.linalg.norm(path - v, axis=1).min() < 0.03
+    assert vel[2000:-2000].min() > 0.05
+    assert np.linalg.norm(path[np.searchsorted(s, knots[1:3])] - values[1:3], axis=1).max() > 1e-3
+    # superposition: the sum of the three minimum-jerk submovements (first and last clipped at 0 and 1)
+    spans = [(0.0, 0.35), (0.25, 0.75), (0.65, 1.0)]
+    parts = sum(minimum_jerk(np.clip((s - a) / (b - a), 0, 1))[:, None] * d for (a, b), d in zip(spans, np.diff(
+        values, axis=0)))
+    lift = 0.05 * height_bump(np.clip((s - 0.25) / 0.5, 0, 1))
+    assert np.allclose(path, values[0] + parts + lift[:, None] * [0, 0, 1], atol=1e-12)
+    with pytest.raises(ValueError, match='overlap'):
+        keyframe_path(s, knots, values, overlap=-0.01)
 
 
 def test_timing_durations_rates_and_lengths():

@@ -5,13 +5,24 @@ table (x in [0.35, 0.85], y in [-0.45, 0.45], z = 0) with a random yaw.  Frame
 'object_a' is the pick object, 'object_b' the place object; optional
 'distractor_k' frames are ignored by the motion.
 
-A demo starts at a fixed offset in A's frame (plus ~1 cm jitter), ends at a
-fixed offset in B's frame (plus jitter) and in between follows a minimum-jerk
-blend of the two object-attached endpoints, lifted by a height bump (peak
-0.20-0.30 m) and bent sideways a little.  Each demo lasts 2.5-4 s, runs
-through a random smooth monotone time warp and is sampled at 30 Hz with
-~1 mm gaussian sensor noise.  So the start is tight in A's frame, the end
-tight in B's frame: exactly the structure TP-ProMP exploits.
+The motion is shaped by the objects, as a real pick and place is: A sits in a
+holder open towards A's -x, B is a holder entered along B's -x from its +x
+side.  A demo starts at the grasp (an offset of 7 cm on A's -x side, 5 cm up,
+in A's frame), pulls A out along A's -x axis while lifting (to a retreat
+point 12 cm further along A's -x and 8 cm higher), carries it over a
+moderate arc (4-8 cm above the straight line) to an approach point 12 cm out
+along B's +x axis and 8 cm up, and comes in along B's axis to the place pose
+(7 cm on B's +x side, 6 cm up, in B's frame).  The four keypoints are joined
+by minimum-jerk submovements that overlap a little in time, so the gripper
+slows at the retreat and approach points without stopping
+(:func:`keyframe_path` with ``overlap``).  The first third of the motion is
+thus fixed in A's frame, the last third in B's frame and only the transport
+between depends on both: the structure TP-ProMP exploits, and one that a
+frame-less method placing the start and end by world-axis offsets (object
+yaw ignored) cannot reproduce.  Per demo the keypoints are jittered (~1 cm
+per axis), the arc height, the knot times, the duration (2.5-4 s) and a
+smooth monotone time warp are drawn; samples at 30 Hz with ~1 mm gaussian
+sensor noise.  :class:`PickPlaceConfig` documents every number.
 
 Extrapolation split (as in the TP-ProMP paper): training scenes have both
 objects on the right half of the table (y < 0), test scenes at least one
@@ -20,10 +31,11 @@ object well inside the left half (y > 0.10).
 Everything is drawn from a ``numpy.random.Generator``; pass a seed or a
 generator, and the same seed gives the same demos.
 
-The scene, timing and noise helpers here (:class:`SceneConfig`,
+The scene, timing, path and noise helpers here (:class:`SceneConfig`,
 :func:`table_points`, :func:`sample_timing`, :func:`add_sensor_noise`,
-:func:`minimum_jerk`, :func:`time_warp`) are shared by the other synthetic
-tasks in :mod:`.synthetic_tasks`.
+:func:`minimum_jerk`, :func:`time_warp`, :func:`keyframe_path`,
+:func:`jitter_knots`) are shared by the other synthetic tasks in
+:mod:`.synthetic_tasks`.
 """
 
 from dataclasses import dataclass
@@ -65,17 +77,32 @@ class SceneConfig:
 
 @dataclass(frozen=True)
 class PickPlaceConfig(SceneConfig):
-    """Every constant of the pick-and-place generator; the defaults are the documented task."""
+    """Every constant of the pick-and-place generator; the defaults are the documented task (metres).
 
-    #: Gripper start offset in A's frame and end offset in B's frame (m).
-    start_offset: tuple = (-0.03, 0.02, 0.10)
-    end_offset: tuple = (0.03, -0.02, 0.12)
-    #: Std (m, per axis) of the per-demo jitter of those offsets.
+    Keypoints of the path, in the frame of the object they belong to:
+    grasp = ``start_offset`` (A), retreat = grasp + ``retreat`` (A), approach
+    = place + ``approach`` (B), place = ``end_offset`` (B).
+    """
+
+    #: Grasp (the gripper's start) in A's frame: a handle 7 cm behind A's centre (-x), 5 cm up.
+    start_offset: tuple = (-0.07, 0.0, 0.05)
+    #: Lift-off, from the grasp, in A's frame: A is pulled out of its holder along its -x and raised.
+    retreat: tuple = (-0.12, 0.0, 0.08)
+    #: Approach, from the place pose, in B's frame: B's holder is entered along -x from 12 cm out on +x, from above.
+    approach: tuple = (0.12, 0.0, 0.08)
+    #: Place pose (the gripper's end) in B's frame: 7 cm in front of B's centre (+x), 6 cm up.
+    end_offset: tuple = (0.07, 0.0, 0.06)
+    #: Std (m, per axis) of the per-demo jitter of each keypoint (grasp, retreat, approach, place).
     offset_jitter: float = 0.01
-    #: Absolute height (m) of the arc at mid-motion, uniform in this range.
-    peak_height: tuple = (0.20, 0.30)
-    #: Std (m) of the sideways bend of the arc at mid-motion.
-    lateral_std: float = 0.015
+    #: Height (m) of the transport arc above the straight retreat -> approach line at its middle, uniform.
+    lift: tuple = (0.04, 0.08)
+    #: Motion progress at the grasp, retreat, approach and place keypoints; interior knots jittered by
+    #: uniform +-knot_jitter per demo (how long a person takes to lift off and to line up varies).
+    knots: tuple = (0.0, 0.3, 0.7, 1.0)
+    knot_jitter: float = 0.03
+    #: Progress by which consecutive minimum-jerk submovements overlap: the transport starts before the
+    #: lift-off ends (and the approach before the transport ends), so the gripper slows but never stops.
+    overlap: float = 0.05
 
 
 DEFAULT_CONFIG = PickPlaceConfig()
@@ -189,6 +216,51 @@ def height_bump(s):
     return (4.0 * s * (1.0 - s)) ** 2
 
 
+def jitter_knots(rng, knots, jitter):
+    """Knot progress values (K,) with every interior knot moved by uniform +-``jitter``; ends stay at 0 and 1."""
+    knots = np.array(knots, dtype=float)
+    gaps = np.diff(knots)
+    if knots[0] != 0.0 or knots[-1] != 1.0 or np.any(gaps <= 2 * jitter):
+        raise ValueError(f'knots must run from 0 to 1 with gaps > 2 * jitter ({2 * jitter}), got {knots.tolist()}')
+    knots[1:-1] += rng.uniform(-jitter, jitter, len(knots) - 2)
+    return knots
+
+
+def keyframe_path(s, knots, values, lift=None, overlap=0.0):
+    """Minimum-jerk submovements between ``values`` (K, ...) held at progress ``knots`` (K,); s (N,) in [0, 1].
+
+    Submovement k moves from values[k] to values[k + 1] on a minimum-jerk
+    profile; the path is their sum (Flash & Henis' superposition of
+    submovements).  With ``overlap`` = 0 submovement k runs from knots[k] to
+    knots[k + 1], so every segment starts and ends at rest on its keyframes.
+    With ``overlap`` > 0 (progress units) each submovement starts that much
+    before its knot and ends that much after (never before 0 or after 1): the
+    path rounds the interior keyframes, passing near them without stopping,
+    and still starts at values[0] and ends at values[-1] at rest.  ``lift``
+    (K - 1,) metres raises submovement k by ``lift[k] * height_bump`` along the
+    last axis of the values (z for positions): an arc over obstacles.
+    """
+    if not overlap >= 0.0:
+        raise ValueError(f'overlap must be >= 0, got {overlap}')
+    s = np.asarray(s, dtype=float)
+    knots = np.asarray(knots, dtype=float)
+    values = np.asarray(values, dtype=float)
+    n = len(knots) - 1
+    k = np.clip(np.searchsorted(knots, s, side='right') - 1, 0, n - 1)
+    begin = np.maximum(knots[:-1] - overlap * (np.arange(n) > 0), 0.0)
+    end = np.minimum(knots[1:] + overlap * (np.arange(n) < n - 1), 1.0)
+    u = np.clip((s[..., None] - begin) / (end - begin), 0.0, 1.0)              # (N, K - 1)
+    # the sum of the submovements from values[0], written as values[k] plus each submovement's progress
+    # (minus 1 for those before k): without overlap those are exactly 0, so the sum is values[k] + h_k step_k
+    h = minimum_jerk(u) - (np.arange(n) < k[..., None])
+    step = np.diff(values, axis=0)
+    h = h.reshape(h.shape + (1,) * (values.ndim - 1))
+    out = values[k] + (h * step).sum(axis=s.ndim)
+    if lift is not None:
+        out[..., -1] += (np.asarray(lift, dtype=float) * height_bump(u)).sum(axis=-1)
+    return out
+
+
 def time_warp(u, c1, c2):
     """Smooth monotone warp of normalised time u in [0, 1] onto motion progress s in [0, 1].
 
@@ -237,39 +309,68 @@ def rotvec_to_quat(v):
     return np.concatenate([k * v, np.cos(0.5 * angle)], axis=-1)
 
 
-def pick_and_place_path(frames, s, start_local, end_local, peak_height, lateral):
-    """Noise-free gripper positions (N, 3) at motion progress ``s`` (N,) in [0, 1].
+class PickPlaceMotion(NamedTuple):
+    """One pick-and-place demo's own draws (see :class:`PickPlaceConfig`).
 
-    The start ``start_local`` is given in A's frame, the end ``end_local`` in
-    B's frame; in between a minimum-jerk blend of the two, plus a height bump
-    reaching ``peak_height`` (absolute z, m) at s = 0.5 and a sideways bend of
-    ``lateral`` metres (to the left of the start -> end direction).
+    grasp and retreat (3,): keypoints in object_a's frame; approach and place
+    (3,): keypoints in object_b's frame (m); lift: arc height (m) of the
+    transport; knots (4,): motion progress at the four keypoints.
     """
-    s = np.asarray(s, dtype=float)
-    start = frames[PICK_FRAME].to_world(start_local)
-    end = frames[PLACE_FRAME].to_world(end_local)
-    h = minimum_jerk(s)[:, None]
-    bump = height_bump(s)[:, None]
-    d = end[:2] - start[:2]
-    left = np.array([-d[1], d[0], 0.0]) / max(np.linalg.norm(d), 1e-9)
-    lift = peak_height - 0.5 * (start[2] + end[2])
-    return (1.0 - h) * start + h * end + bump * (lift * np.array([0.0, 0.0, 1.0]) + lateral * left)
+
+    grasp: np.ndarray
+    retreat: np.ndarray
+    approach: np.ndarray
+    place: np.ndarray
+    lift: float
+    knots: np.ndarray
+
+
+def sample_pick_place_motion(rng, config=DEFAULT_CONFIG):
+    """Draw one demo's :class:`PickPlaceMotion`: each keypoint jittered by N(0, offset_jitter^2) per axis,
+    the lift uniform in ``config.lift``, the interior knots by :func:`jitter_knots`.
+    """
+    rng = _rng(rng)
+    grasp = np.asarray(config.start_offset) + rng.normal(0.0, config.offset_jitter, 3)
+    place = np.asarray(config.end_offset) + rng.normal(0.0, config.offset_jitter, 3)
+    retreat = grasp + np.asarray(config.retreat) + rng.normal(0.0, config.offset_jitter, 3)
+    approach = place + np.asarray(config.approach) + rng.normal(0.0, config.offset_jitter, 3)
+    lift = rng.uniform(*config.lift)
+    return PickPlaceMotion(grasp, retreat, approach, place, lift, jitter_knots(rng, config.knots, config.knot_jitter))
+
+
+def nominal_pick_place_motion(config=DEFAULT_CONFIG):
+    """The :class:`PickPlaceMotion` without any per-demo variability (mean lift, nominal knots)."""
+    grasp, place = np.asarray(config.start_offset, dtype=float), np.asarray(config.end_offset, dtype=float)
+    return PickPlaceMotion(grasp, grasp + config.retreat, place + config.approach, place,
+                           float(np.mean(config.lift)), np.array(config.knots, dtype=float))
+
+
+def pick_and_place_path(frames, s, motion, config=DEFAULT_CONFIG):
+    """Noise-free gripper positions (N, 3) at motion progress ``s`` (N,) in [0, 1] of ``motion``
+    (a :class:`PickPlaceMotion`) in the scene ``frames``.
+
+    Grasp -> retreat (lift-off along A's axis), retreat -> approach (transport,
+    raised by ``motion.lift`` at its middle), approach -> place (along B's
+    axis): :func:`keyframe_path` through the keypoints mapped to the world,
+    submovements overlapping by ``config.overlap``.
+    """
+    a, b = frames[PICK_FRAME], frames[PLACE_FRAME]
+    points = [a.to_world(motion.grasp), a.to_world(motion.retreat), b.to_world(motion.approach),
+              b.to_world(motion.place)]
+    return keyframe_path(s, motion.knots, points, lift=[0.0, motion.lift, 0.0], overlap=config.overlap)
 
 
 def pick_and_place_demo(rng, frames, name='demo', config=DEFAULT_CONFIG):
     """One noisy demo in the scene ``frames`` and its noise-free truth, as a :class:`SyntheticDemo`.
 
-    Per demo it draws the offset jitter, peak height, sideways bend, duration
-    and time warp; then samples at ``rate_hz`` from t = 0 and adds sensor noise.
+    Per demo it draws the :class:`PickPlaceMotion` (keypoint jitter, lift, knot
+    times), then the duration and time warp; samples at ``rate_hz`` from t = 0
+    and adds sensor noise.
     """
     rng = _rng(rng)
-    start_local = np.asarray(config.start_offset) + rng.normal(0.0, config.offset_jitter, 3)
-    end_local = np.asarray(config.end_offset) + rng.normal(0.0, config.offset_jitter, 3)
-    peak = rng.uniform(*config.peak_height)
-    lateral = rng.normal(0.0, config.lateral_std)
+    motion = sample_pick_place_motion(rng, config)
     times, s = sample_timing(rng, config)
-    clean = pick_and_place_path(frames, s, start_local, end_local, peak, lateral)
-    return synthetic_demo(rng, times, clean, frames, name, config)
+    return synthetic_demo(rng, times, pick_and_place_path(frames, s, motion, config), frames, name, config)
 
 
 def synthetic_demo(rng, times, clean, frames, name, config, mode=None):

@@ -43,7 +43,7 @@ import numpy as np
 
 from .demos import Demo
 from .frames import RigidTransform, quat_multiply, quat_to_matrix
-from .synthetic import (SceneConfig, SyntheticDemo, _rng, frame_yaw, height_bump, minimum_jerk, sample_timing,
+from .synthetic import (SceneConfig, SyntheticDemo, _rng, frame_yaw, jitter_knots, keyframe_path, sample_timing,
                         synthetic_demo, table_points, yaw_transform)
 
 TASKS = ('pouring', 'shooting', 'sweeping')
@@ -63,35 +63,6 @@ def axis_quat(axis, angle):
 def wrap_angle(a):
     """Angle(s) wrapped to [-pi, pi) (rad)."""
     return (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
-
-
-def jitter_knots(rng, knots, jitter):
-    """Knot progress values (K,) with every interior knot moved by uniform +-``jitter``; ends stay at 0 and 1."""
-    knots = np.array(knots, dtype=float)
-    gaps = np.diff(knots)
-    if knots[0] != 0.0 or knots[-1] != 1.0 or np.any(gaps <= 2 * jitter):
-        raise ValueError(f'knots must run from 0 to 1 with gaps > 2 * jitter ({2 * jitter}), got {knots.tolist()}')
-    knots[1:-1] += rng.uniform(-jitter, jitter, len(knots) - 2)
-    return knots
-
-
-def keyframe_path(s, knots, values, lift=None):
-    """Piecewise minimum-jerk interpolation of ``values`` (K, ...) held at progress ``knots`` (K,); s (N,) in [0, 1].
-
-    Every segment starts and ends at rest.  ``lift`` (K - 1,) metres raises
-    segment k by ``lift[k] * height_bump`` along the last axis of the values
-    (z for positions): an arc over obstacles.
-    """
-    s = np.asarray(s, dtype=float)
-    knots = np.asarray(knots, dtype=float)
-    values = np.asarray(values, dtype=float)
-    k = np.clip(np.searchsorted(knots, s, side='right') - 1, 0, len(knots) - 2)
-    u = np.clip((s - knots[k]) / (knots[k + 1] - knots[k]), 0.0, 1.0)
-    h = minimum_jerk(u).reshape(u.shape + (1,) * (values.ndim - 1))
-    out = values[k] + h * (values[k + 1] - values[k])
-    if lift is not None:
-        out[..., -1] += np.asarray(lift, dtype=float)[k] * height_bump(u)
-    return out
 
 
 def _jitter(rng, std, n=3):

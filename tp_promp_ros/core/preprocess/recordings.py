@@ -13,8 +13,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ..demos import Demo
-from ..synthetic import (DEFAULT_CONFIG, PICK_FRAME, PLACE_FRAME, add_sensor_noise, pick_and_place_path,
-                         pick_and_place_scene, sample_timing, time_warp)
+from ..synthetic import (DEFAULT_CONFIG, PICK_FRAME, PLACE_FRAME, add_sensor_noise, nominal_pick_place_motion,
+                         pick_and_place_path, pick_and_place_scene, sample_pick_place_motion, sample_timing,
+                         time_warp)
 from .pipeline import RawDemo
 
 
@@ -41,15 +42,12 @@ class Recording(NamedTuple):
 def pick_and_place_motion(rng, frames, config=DEFAULT_CONFIG):
     """Noise-free positions (T, 3) of one pick-and-place motion at ``config.rate_hz`` from rest to rest,
     and its progress s (T,): :func:`~tp_promp_ros.core.synthetic.pick_and_place_demo`'s motion with
-    the same per-demo draws (offset jitter, peak height, sideways bend, duration, time warp), its
-    progress exposed.
+    the same per-demo draws (:func:`~tp_promp_ros.core.synthetic.sample_pick_place_motion`, duration,
+    time warp), its progress exposed.
     """
-    start = np.asarray(config.start_offset) + rng.normal(0.0, config.offset_jitter, 3)
-    end = np.asarray(config.end_offset) + rng.normal(0.0, config.offset_jitter, 3)
-    peak = rng.uniform(*config.peak_height)
-    lateral = rng.normal(0.0, config.lateral_std)
+    motion = sample_pick_place_motion(rng, config)
     _, s = sample_timing(rng, config)
-    return pick_and_place_path(frames, s, start, end, peak, lateral), s
+    return pick_and_place_path(frames, s, motion, config), s
 
 
 def raw_pick_and_place(n_recordings, seed=0, region='train', pause=(0.5, 1.5), n_glitches=0, glitch_size=0.05,
@@ -116,14 +114,12 @@ def warped_family(n_demos, n_samples, seed=0, warp=0.3, dt=0.08, config=DEFAULT_
     """
     rng = np.random.default_rng(seed)      # a Generator passes through unchanged
     frames = pick_and_place_scene(rng, 'train', 0, config)
-    start = np.asarray(config.start_offset)
-    end = np.asarray(config.end_offset)
-    peak = float(np.mean(config.peak_height))
+    motion = nominal_pick_place_motion(config)
     counts = np.broadcast_to(n_samples, (n_demos,))
     out = []
     for k, n in enumerate(counts):
         u = np.linspace(0.0, 1.0, int(n))
         s = time_warp(u, *rng.uniform(-warp, warp, 2))
-        positions = pick_and_place_path(frames, s, start, end, peak, 0.0)
+        positions = pick_and_place_path(frames, s, motion, config)
         out.append(WarpedDemo(Demo(np.arange(int(n)) * dt, positions, dict(frames), f'warped_{k}'), s))
     return out
