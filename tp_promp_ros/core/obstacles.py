@@ -36,8 +36,8 @@ least Mahalanobis length in weight space that meets the observation, so the
 updated distribution stays as close as possible to the learned one.  Why
 this and not a general optimiser: it reuses the model's own, validated
 conditioning (frames, 7-D states, quaternion hemispheres), it needs a
-handful of small solves (about 8 ms for 5 obstacles near a 2-mode model, bench/bench_obstacles.py), an obstacle that no
-phase comes near changes nothing at all (the model is returned as it is),
+handful of small solves (about 8 ms for 5 obstacles near a 2-mode model,
+bench/bench_obstacles.py), an obstacle that no phase comes near changes nothing at all (the model is returned as it is),
 and the cost of the move is measured in the learned variability itself:
 
     sigma = sqrt(dw^T Sigma_w^-1 dw),   dw = mean shift of the stacked weights.
