@@ -31,8 +31,9 @@ sphere and may move freely sideways.  The pseudo-observations are applied
 together with :meth:`TPProMP.condition` (eq. 10-11) to the original mode,
 and the check is repeated; a phase that stays short by more than
 CLEARANCE_TOL (0.1 mm) gets its target pushed out by the remaining
-shortfall.  Conditioning a Gaussian on a linear observation is the linear-Gaussian MAP step: its mean shift is the one of
-least Mahalanobis length in weight space that meets the observation, so the
+shortfall.  Conditioning a Gaussian on a linear observation is the
+linear-Gaussian MAP step: its mean shift is the one of least Mahalanobis
+length in weight space that meets the observation, so the
 updated distribution stays as close as possible to the learned one.  Why
 this and not a general optimiser: it reuses the model's own, validated
 conditioning (frames, 7-D states, quaternion hemispheres), it needs a
