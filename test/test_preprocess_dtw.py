@@ -69,7 +69,7 @@ def test_planted_time_warp_recovered():
             dtw_err.append(np.abs(dtw(v[0], vk).index - truth))
             linear_err.append(np.abs(time_normalization(v[0], vk).index - truth))
         mean_dtw, mean_linear = np.mean(dtw_err), np.mean(linear_err)
-        assert mean_dtw < 0.01 * n                       # < 1 % of the duration on average
+        assert mean_dtw < max(0.6, 0.01 * n)             # on average sub-sample, and < 1 % of a long duration
         assert mean_dtw < 0.5 * mean_linear              # less than half the error of no warping
         assert np.max(dtw_err) < 0.06 * n
 

@@ -62,14 +62,19 @@ def test_report_durations_glitches_and_costs(scenario):
     motion = [rows[r.raw.name].motion_duration for r in recs]
     median = sorted(motion)[len(motion) // 2 - 1:len(motion) // 2 + 1]
     assert median[0] <= ref.motion_duration <= median[1]          # the median-duration demo
-    for rec in recs:
+    for rec, demo in zip(recs, result.demos):
         row = rows[rec.raw.name]
         assert row.raw_duration == pytest.approx(rec.raw.duration)
         planted = (rec.truth.stop - 1 - rec.truth.onset) / RATE
-        assert abs(row.motion_duration - planted) <= 4 / RATE        # each boundary within 2 samples
+        # Each boundary at most a few samples inside the planted motion: with warp 0.3 a motion may leave its
+        # rest at 40 % of its nominal pace, and its minimum-jerk onset then stays within the 1 mm noise for
+        # several samples; in space the crop is tight, the demo starts and ends at the planted rest poses.
+        assert -10 / RATE <= row.motion_duration - planted <= 2 / RATE
+        for end, planted_pose in ((0, rec.truth.onset), (-1, rec.truth.stop - 1)):
+            assert np.linalg.norm(demo.states[end] - rec.truth.clean[planted_pose]) < 0.005
         assert row.glitches == 2
         assert row.final_duration == pytest.approx(result.demos[0].duration)
-        assert 0.0 <= row.alignment_cost < 0.05                     # m/s
+        assert 0.0 <= row.alignment_cost < 0.15                     # m/s, against peak speeds of 0.25-0.7 m/s
     assert rows['still'].motion_duration is None and rows['slow'].final_duration is None
 
 

@@ -34,16 +34,35 @@ def test_speed_is_the_central_difference_over_the_window():
     np.testing.assert_allclose(v[5:-5], np.hypot(0.5, t[5:-5]), atol=1e-12)   # central: exact for a parabola
 
 
-def test_planted_onsets_and_ends_found_within_two_samples():
-    # 0.5 mm noise at 30 Hz, rests of 0.5-1.5 s, 2 glitches per recording: every boundary within 2 samples.
+def boundary_gaps(recordings):
+    """Distances (m) between the noise-free positions at the cropped motion's first / last sample and the planted
+    rest poses: how much motion a late boundary loses (or how much rest an early one keeps)."""
+    gaps = []
+    for rec in recordings:
+        demo, _ = SEG.repair(rec.raw.trajectory)
+        (segment,) = SEG.segments(demo)
+        clean = rec.truth.clean
+        gaps += [np.linalg.norm(clean[segment.start] - clean[rec.truth.onset]),
+                 np.linalg.norm(clean[segment.stop - 1] - clean[rec.truth.stop - 1])]
+    return np.array(gaps)
+
+
+def test_planted_onsets_and_ends_found_within_a_few_samples_and_a_millimetre():
+    # 0.5 mm noise at 30 Hz, rests of 0.5-1.5 s, 2 glitches per recording.  The motion leaves and reaches its
+    # rests with zero acceleration (minimum jerk), so its first samples move less than the noise: a boundary
+    # may be placed up to 3 samples off, but the motion lost there is well below 1 mm.
     recs = raw_pick_and_place(40, seed=21, n_glitches=2, config=replace(DEFAULT_CONFIG, noise_std=0.0005))
     starts, stops = boundary_errors(recs)
-    assert np.abs(starts).max() <= 2 and np.abs(stops).max() <= 2
-    # The generator's default 1 mm noise: the speed alone is then 1-7 samples late (its rise is buried in the
-    # noise), the departure fit keeps almost all within 2.
-    starts, stops = boundary_errors(raw_pick_and_place(40, seed=22))
-    assert np.mean(np.abs(starts) <= 2) >= 0.95 and np.abs(starts).max() <= 3
-    assert np.mean(np.abs(stops) <= 2) >= 0.95 and np.abs(stops).max() <= 3
+    assert np.abs(starts).max() <= 3 and np.abs(stops).max() <= 3
+    assert np.mean(np.abs(starts) <= 2) >= 0.9 and np.mean(np.abs(stops) <= 2) >= 0.9
+    assert boundary_gaps(recs).max() < 0.001
+    # The generator's default 1 mm noise: the speed alone is then 3-11 samples late (its rise is buried in the
+    # noise), the departure fit keeps almost all within 3 samples, and every boundary within 2 mm of the rest.
+    recs = raw_pick_and_place(40, seed=22)
+    starts, stops = boundary_errors(recs)
+    assert np.mean(np.abs(starts) <= 3) >= 0.95 and np.abs(starts).max() <= 5
+    assert np.mean(np.abs(stops) <= 3) >= 0.95 and np.abs(stops).max() <= 5
+    assert boundary_gaps(recs).max() < 0.002
 
 
 def test_abrupt_start_at_constant_speed_found_within_two_samples():

@@ -14,8 +14,11 @@ to clear the noise), so each boundary is then placed where the positions
 leave (or reach) the rest pose: the last rest sample of a fitted
 "rest, then constant acceleration" model (see :func:`_departure`).  With
 0.5 mm noise at 30 Hz this puts the synthetic pick-and-place onsets and
-ends within 2 samples of the truth; with 1 mm noise 99 % of them (the rest
-within 4), where the speed threshold alone is 1 to 7 samples late.
+ends within 3 samples of the truth (97 % within 2) and within 1 mm of the
+rest pose; with 1 mm noise 99 % within 3 samples (the rest within 5) and
+within 2 mm, where the speed threshold alone is 3 to 11 samples late.  (That
+motion leaves and reaches its rests with zero acceleration, minimum jerk,
+so the boundary found is on average 1.5 samples inside the motion.)
 
 Isolated sensor glitches (a sample far from its neighbours' median) are
 repaired before the speed is computed.
