@@ -379,8 +379,9 @@ def test_bag_reading_and_training_work_without_rclpy(tmp_path, demos):
         raw = read_raw_bag({str(tmp_path / 'bags' / 'demo_0')!r}, {GRIPPER!r}, {TOPICS!r})
         print('RAW', type(raw).__name__, raw.name, raw.states.shape, sorted(raw.objects))
         for preprocess in (True, False):
+            # no outlier removal: with 3 demos a leave-one-out 3-sigma test drops one in ~40 % of random sets
             report = train(TrainingConfig({str(tmp_path / 'bags')!r}, {str(tmp_path / 'model.npz')!r}, n_rbf=6,
-                                          preprocess=preprocess))
+                                          preprocess=preprocess, outlier_sigma=0))
             print('DEMOS', list(report.demos), 'REPORT', report.preprocessing is not None)
         loaded = [m for m in sys.modules if m.split('.')[0] in BLOCKED]
         print('LOADED', loaded)
