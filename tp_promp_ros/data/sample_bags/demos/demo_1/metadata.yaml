@@ -3,15 +3,15 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 3800000000
+    nanoseconds: 3233333333
   files:
   - duration:
-      nanoseconds: 3800000000
-    message_count: 178
+      nanoseconds: 3233333333
+    message_count: 149
     path: demo_1.mcap
     starting_time:
       nanoseconds_since_epoch: 1699999999500000000
-  message_count: 178
+  message_count: 149
   relative_file_paths:
   - demo_1.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1699999999500000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 39
+  - message_count: 33
     topic_metadata:
       name: /object_a/pose
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 39
+  - message_count: 33
     topic_metadata:
       name: /object_b/pose
       offered_qos_profiles: []
@@ -35,7 +35,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 100
+  - message_count: 83
     topic_metadata:
       name: /gripper/pose
       offered_qos_profiles: []
