@@ -14,6 +14,8 @@ from .demos import check_phases
 from .errors import TPProMPError
 
 MAX_POLY_ORDER = 3
+#: Phase arrays whose basis values are kept.
+CACHE_SIZE = 8
 
 
 class Basis:
@@ -41,6 +43,7 @@ class Basis:
         self.width = width
         self.poly_order = poly_order
         self.centres = np.linspace(0.0, 1.0, n_rbf) if n_rbf > 1 else np.full(n_rbf, 0.5)
+        self._cache = {}
 
     @property
     def n_features(self):
@@ -48,8 +51,22 @@ class Basis:
         return self.n_rbf + self.poly_order + 1
 
     def __call__(self, phases):
-        """psi(z) for each phase: array (T, K), RBFs first, then 1, z, z^2, ..."""
+        """psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
+
+        A node predicts at the same phases again and again, so the last few
+        results are kept.
+        """
         z = check_phases(phases)
+        key = z.tobytes()
+        if key not in self._cache:
+            if len(self._cache) >= CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+            psi = self._evaluate(z)
+            psi.setflags(write=False)
+            self._cache[key] = psi
+        return self._cache[key]
+
+    def _evaluate(self, z):
         rbf = np.exp(-0.5 * ((z[:, None] - self.centres[None, :]) / self.width) ** 2)
         poly = z[:, None] ** np.arange(self.poly_order + 1)[None, :]
         return np.concatenate([rbf, poly], axis=1)

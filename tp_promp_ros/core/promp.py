@@ -20,6 +20,8 @@ sum_n log p(y_n | theta) + log p(theta), which is recorded per iteration.
 Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 """
 
+import functools
+
 import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
 
@@ -196,6 +198,24 @@ def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_v
     return mean, cov, noise_var, history, False
 
 
+@functools.lru_cache(maxsize=16)
+def _packing(M, K, block):
+    """Flat indices into an (M K, M K) covariance of S_de[k, l] and S_de[l, k] for every diagonal
+    block r, pair d <= e of its dims and pair k <= l of weights: two (P, R * npairs) arrays."""
+    if M % block:
+        raise TPProMPError(f'block size {block} does not divide {M} dims')
+    k, l = np.triu_indices(K)
+    d, e = np.triu_indices(block)
+    rows = (np.arange(M // block)[:, None] * block + d[None, :]).reshape(-1)       # (R * npairs,) dim of d
+    cols = (np.arange(M // block)[:, None] * block + e[None, :]).reshape(-1)
+    p = M * K
+    upper = (rows[None, :] * K + k[:, None]) * p + cols[None, :] * K + l[:, None]
+    lower = (rows[None, :] * K + l[:, None]) * p + cols[None, :] * K + k[:, None]
+    for a in (k, l, d, e, upper, lower):
+        a.setflags(write=False)
+    return k, l, d, e, upper, lower
+
+
 def _frozen(a):
     """A read-only float array; copies unless `a` already is one that nobody else can write."""
     a = np.asarray(a, dtype=float)
@@ -278,21 +298,12 @@ class ProMP:
 
         psi^T S_de psi = sum_{k<=l} psi_k psi_l (S_de + S_de^T)_kl (halved on k = l), so
         each block (r, d<=e) becomes one column over the K (K + 1) / 2 pairs k <= l.
-        Returns (pairs (2, P), packed (P, R * npairs), pair indices of d<=e).
+        Returns (k, l, d, e, packed (P, R * npairs)): the pairs k <= l and d <= e, and the columns.
         """
         if block not in self._blocks:
-            M, K = self.n_dims, self.basis.n_features
-            if M % block:
-                raise TPProMPError(f'block size {block} does not divide {M} dims')
-            R = M // block
-            r = np.arange(R)
-            c6 = self.cov.reshape(R, block, K, R, block, K)[r, :, :, r, :, :]     # (R, b, K, b, K)
-            sym = c6 + c6.transpose(0, 1, 4, 3, 2)                                 # S_de + S_de^T
-            k, l = np.triu_indices(K)
-            d, e = np.triu_indices(block)
-            packed = sym[:, d, :, e, :][:, :, k, l]                                 # (npairs, R, P)
-            packed[:, :, k == l] *= 0.5
-            self._blocks[block] = (k, l, d, e, np.ascontiguousarray(packed.transpose(2, 1, 0).reshape(len(k), -1)))
+            k, l, d, e, upper, lower = _packing(self.n_dims, self.basis.n_features, block)
+            flat = self.cov.reshape(-1)
+            self._blocks[block] = (k, l, d, e, 0.5 * (flat[upper] + flat[lower]) * (1 + (k != l))[:, None])
         return self._blocks[block]
 
     def marginal(self, phases, block=None):
@@ -348,7 +359,7 @@ class ProMP:
         covs = np.asarray(covs, dtype=float).reshape(V, M, M)
         observed = np.ones((V, M), bool) if observed is None else np.asarray(observed, bool).reshape(V, M)
         psi = self.basis(z)                                                    # (V, K)
-        HS = np.einsum('vk,mkq->vmq', psi, self.cov.reshape(M, K, -1))[observed]   # (n_obs, p) = H cov
+        HS = (psi @ self.cov.reshape(M, K, -1)).transpose(1, 0, 2)[observed]   # (n_obs, p) = H cov
         HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi)[:, observed]     # (n_obs, n_obs)
         y_mean = (psi @ self.mean.reshape(M, K).T)[observed]
         obs_cov = np.zeros_like(HSH)
@@ -367,6 +378,7 @@ class ProMP:
         innovation = solve_triangular(L, values[observed] - y_mean, lower=True, check_finite=False)
         mean = self.mean + Y.T @ innovation
         cov = self.cov - Y.T @ Y
+        cov.setflags(write=False)                                              # ours alone: no defensive copy
         conditioned = ProMP(self.basis, mean, cov, self.noise_var, self.summary)
         if not return_log_evidence:
             return conditioned
