@@ -26,5 +26,6 @@ demo: $(STAMP)
 test: $(STAMP)
 	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider
 
-bench: $(STAMP)
+bench: $(STAMP)  # the core speed and accuracy figures of the README table
 	$(PY) bench/bench_core.py
+	$(PY) bench/bench_extrapolation.py
