@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-ROW = re.compile(r'^(TP-ProMP|TP-ProMP \+ via-point|global ProMP)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(-|[\d.]+)$')
+ROW = re.compile(r'^(TP-ProMP|TP-ProMP \+ via-point|global ProMP \+ start/end)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(-|[\d.]+)$')
 
 
 def _run(*args, timeout=120):
@@ -39,16 +39,14 @@ def test_demo_exits_zero_and_prints_the_error_table(demo_run):
     proc, _ = demo_run
     assert proc.returncode == 0, proc.stderr
     rows = _table(proc.stdout)
-    assert set(rows) == {'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP'}, proc.stdout
-    tp, cond, glob = rows['TP-ProMP'], rows['TP-ProMP + via-point'], rows['global ProMP']
+    assert set(rows) == {'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP + start/end'}, proc.stdout
+    tp, cond, glob = rows['TP-ProMP'], rows['TP-ProMP + via-point'], rows['global ProMP + start/end']
     # TP-ProMP generalises to the held-out extrapolation scene: the start and end are pinned to
-    # the objects (the ~1.7 cm per-demo offset jitter is the floor), the global ProMP is far off,
-    # worst at the end attached to the object moved into the left half of the table.
+    # the objects (the ~1.7 cm per-demo offset jitter is the floor).  The global ProMP, pinned to
+    # start and end points offset from the objects in world axes, misses both by the offsets'
+    # unmodelled yaw and the whole object-shaped middle of the path.
     assert tp['start'] < 40 and tp['end'] < 40 and tp['mean'] < 80
-    from tp_promp_ros.core.sample_data import load_sample_demos
-    frames = load_sample_demos()[1].frames
-    moved = 'start' if frames['object_a'].b[1] > 0.10 else 'end'      # the end at the object in the left half
-    assert glob['mean'] > 200 and glob[moved] > 200
+    assert glob['mean'] > 100 and min(glob['start'], glob['end']) > 40
     assert min(glob['start'], glob['end']) > 2 * max(tp['start'], tp['end'])
     assert tp['mean'] < 0.25 * glob['mean']
     # conditioning passes through the via-point (std 5 mm) and stays a sane prediction

@@ -4,7 +4,8 @@
 with both objects on the right half of the table, one held-out scene in the
 extrapolation region), trains TP-ProMP, predicts the held-out scene, conditions
 the prediction on a via-point and compares it against the held-out ground truth
-and a global (single world frame) ProMP.  It prints a table of position errors
+and a global (single world frame) ProMP conditioned on start and end points
+offset from the objects.  It prints a table of position errors
 in millimetres and writes DIR/tp_promp_demo.png.
 
 ``tp-promp evaluate (--bags DIR | --task TASK) --out DIR`` compares TP-ProMP
@@ -39,7 +40,7 @@ EVAL_MARKDOWN, EVAL_CSV = 'evaluation.md', 'evaluation.csv'
 EVAL_PREDICTIONS, EVAL_ERRORS = 'evaluation_predictions.png', 'evaluation_errors.png'
 DEFAULT_OBJECT_TOPICS = (('object_a', '/object_a/pose'), ('object_b', '/object_b/pose'))
 #: Row labels of the error table, in print order.
-ROW_TP, ROW_COND, ROW_GLOBAL = 'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP'
+ROW_TP, ROW_COND, ROW_GLOBAL = 'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP + start/end'
 
 
 @dataclass
@@ -64,9 +65,9 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
     Keys: train, test, truth, phases, truth_xyz, via (phase, position), tp, cond, glob
     (each (mean, cov)), errors (row label -> :class:`PredictionErrors`), model.
     """
+    from .core.baselines import ConditionedGlobalProMP
     from .core.basis import Basis
     from .core.demos import ViaPoint, check_phases
-    from .core.frames import RigidTransform
     from .core.sample_data import read_sample_demos
     from .core.tppromp import TPProMP
 
@@ -87,8 +88,8 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
     cond_mean, cond_cov = cond_model.predict(test.frames, phases)
     cond_at_via = cond_model.predict(test.frames, np.array([via_phase]))[0][0, :3]
 
-    global_model = TPProMP.fit_global(train, basis=Basis(n_rbf=n_rbf), learner=learner)
-    gl_mean, gl_cov = global_model.predict({'world': RigidTransform()}, phases)
+    global_model = ConditionedGlobalProMP.fit(train, basis=Basis(n_rbf=n_rbf), learner=learner)
+    gl_mean, gl_cov = global_model.predict(truth.frames, phases)
 
     errors = {
         ROW_TP: PredictionErrors.of(tp_mean[:, :3], truth_xyz),
@@ -102,10 +103,10 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
 
 def format_table(errors):
     """The error table (mm) as lines: model, start, end, mean over phases, distance to the via-point."""
-    lines = [f'{"model":22s} {"start [mm]":>10s} {"end [mm]":>10s} {"mean [mm]":>10s} {"via [mm]":>10s}']
+    lines = [f'{"model":26s} {"start [mm]":>10s} {"end [mm]":>10s} {"mean [mm]":>10s} {"via [mm]":>10s}']
     for label, e in errors.items():
         via = '-' if e.via is None else f'{1e3 * e.via:.1f}'
-        lines.append(f'{label:22s} {1e3 * e.start:10.1f} {1e3 * e.end:10.1f} {1e3 * e.mean:10.1f} {via:>10s}')
+        lines.append(f'{label:26s} {1e3 * e.start:10.1f} {1e3 * e.end:10.1f} {1e3 * e.mean:10.1f} {via:>10s}')
     return lines
 
 
