@@ -33,7 +33,3 @@ class CovarianceError(TPProMPError):
 
 class ModelFileError(TPProMPError):
     """A model file is missing, truncated, corrupt, or of an unsupported version."""
-
-
-class NotFittedError(TPProMPError):
-    """The model was used before it was fitted."""
