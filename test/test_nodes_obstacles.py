@@ -13,7 +13,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from msg_adapters.arrays import MessageError, path_to_arrays, stamp_to_ns
 from msg_adapters.ros import obstacles_from_markers, obstacles_from_pose_array
-from test_nodes_predictor import PHASES, Rig, assert_no_crash, assert_path_is_prediction, predictor_args
+from test_nodes_predictor import model  # noqa: F401  (the fixture: the module's model_file, loaded)
+from test_nodes_predictor import PHASES, Rig, assert_path_is_prediction, predictor_fixture
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
@@ -44,16 +45,7 @@ def model_file(tmp_path_factory):
     return path
 
 
-@pytest.fixture(scope='module')
-def model(model_file):
-    return TPProMP.load(model_file)
-
-
-@pytest.fixture(scope='module')
-def predictor(launch, model_file):
-    with launch(predictor_args(model_file, '/obstacle_test/model')) as proc:
-        yield proc
-        assert_no_crash(proc)
+predictor = predictor_fixture('/obstacle_test/model')
 
 
 @pytest.fixture(scope='module')

@@ -113,11 +113,17 @@ def model(model_file):
     return TPProMP.load(model_file)
 
 
-@pytest.fixture(scope='module')
-def predictor(launch, model_file):
-    with launch(predictor_args(model_file, '/predictor_test/model')) as proc:
-        yield proc
-        assert_no_crash(proc)
+def predictor_fixture(model_topic):
+    """A module-scoped fixture: a predictor_node process serving the module's ``model_file``."""
+    @pytest.fixture(scope='module')
+    def predictor(launch, model_file):
+        with launch(predictor_args(model_file, model_topic)) as proc:
+            yield proc
+            assert_no_crash(proc)
+    return predictor
+
+
+predictor = predictor_fixture('/predictor_test/model')
 
 
 def assert_no_crash(proc):
