@@ -93,6 +93,13 @@ def ros_process(args, ready='^READY', timeout=60.0, **kwargs):
         proc.stop()
 
 
+@pytest.fixture(scope='module')
+def model(model_file):
+    """The test module's ``model_file`` fixture, loaded."""
+    from tp_promp_ros.core.tppromp import TPProMP
+    return TPProMP.load(model_file)
+
+
 @pytest.fixture(scope='session')
 def launch():
     return ros_process

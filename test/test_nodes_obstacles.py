@@ -13,7 +13,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from msg_adapters.arrays import MessageError, path_to_arrays, stamp_to_ns
 from msg_adapters.ros import obstacles_from_markers, obstacles_from_pose_array
-from test_nodes_predictor import model  # noqa: F401  (the fixture: the module's model_file, loaded)
 from test_nodes_predictor import PHASES, Rig, assert_path_is_prediction, predictor_fixture
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import TPProMPError

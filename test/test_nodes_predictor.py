@@ -108,11 +108,6 @@ def model_file(tmp_path_factory):
     return path
 
 
-@pytest.fixture(scope='module')
-def model(model_file):
-    return TPProMP.load(model_file)
-
-
 def predictor_fixture(model_topic):
     """A module-scoped fixture: a predictor_node process serving the module's ``model_file``."""
     @pytest.fixture(scope='module')

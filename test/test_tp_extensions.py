@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core import Basis, Demo, DemoError, FrameError, ProMP, RigidTransform, TPProMP, ViaPoint
-from tp_promp_ros.core.frames import paired_frame, quat_multiply, quat_to_matrix
+from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
 from tp_promp_ros.core.synthetic import yaw_transform

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..demos import Demo, check_frame_poses, check_phases, states_at
+from ..demos import Demo, check_frame_poses, states_at
 from ..errors import FrameError, TPProMPError
 
 

@@ -90,7 +90,7 @@ class TPGMM:
         K = int(n_components)
         if K < 1:
             raise TPProMPError(f'TP-GMM: need at least 1 component, got {n_components}')
-        D, R = demos[0].dim, len(names)
+        D = demos[0].dim
         data = np.concatenate([np.column_stack([z, s]) for z, s in frame_trajectories(demos, names)])
         bins = np.minimum((data[:, 0] * K).astype(int), K - 1)
         counts = np.bincount(bins, minlength=K)
