@@ -21,7 +21,7 @@ $(STAMP): requirements.txt setup.py
 	touch $@
 
 demo: $(STAMP)
-	$(PY) -m tp_promp_ros.nodes.pipeline_demo --out out
+	$(PY) -m tp_promp_ros.examples.pipeline_demo --out out
 
 test: $(STAMP)
 	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider

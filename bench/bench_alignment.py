@@ -38,8 +38,8 @@ sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros.core import Demo, TPProMP  # noqa: E402
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, align, resample  # noqa: E402
-from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place  # noqa: E402
-from tp_promp_ros.core.synthetic import (DEFAULT_CONFIG, nominal_pick_place_motion, pick_and_place_path,  # noqa: E402
+from tp_promp_ros.datasets.recordings import raw_pick_and_place  # noqa: E402
+from tp_promp_ros.datasets.synthetic import (DEFAULT_CONFIG, nominal_pick_place_motion, pick_and_place_path,  # noqa: E402
                                          pick_and_place_scene, time_warp)
 
 N_PHASES = 100

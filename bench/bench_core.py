@@ -52,7 +52,7 @@ sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros.core import TPProMP, ViaPoint  # noqa: E402
 from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
-from tp_promp_ros.core.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene  # noqa: E402
+from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene  # noqa: E402
 
 N_DEMOS, N_DISTRACTORS, N_STEPS, N_PHASES, VIA_STD = 10, 2, 100, 100, 0.01
 TARGETS_MS = {'fit': 300.0, 'predict': 0.5, 'condition': 1.0}

@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros.core.preprocess import dtw, gripper_speed  # noqa: E402
 from tp_promp_ros.core.preprocess.dtw import MOVES  # noqa: E402
-from tp_promp_ros.core.preprocess.recordings import warped_family  # noqa: E402
+from tp_promp_ros.datasets.recordings import warped_family  # noqa: E402
 
 TARGET_S = 0.050
 

@@ -49,9 +49,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros.core import TPProMP, TPProMPError  # noqa: E402
-from tp_promp_ros.core.baselines import ConditionedGlobalProMP  # noqa: E402
+from tp_promp_ros.evaluation.baselines import ConditionedGlobalProMP  # noqa: E402
 from tp_promp_ros.core.demos import states_at  # noqa: E402
-from tp_promp_ros.core.synthetic import (extrapolation_split_with_truth,  # noqa: E402
+from tp_promp_ros.datasets.synthetic import (extrapolation_split_with_truth,  # noqa: E402
                                          pick_and_place_demo)
 
 N_PHASES = 100

@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 from tp_promp_ros.core.basis import Basis  # noqa: E402
 from tp_promp_ros.core.obstacles import (CLEARANCE_TOL, AvoidanceConfig, InfeasibleObstacleError,  # noqa: E402
                                          Obstacle, avoid_obstacles, clearance, collision_probability)
-from tp_promp_ros.core.synthetic_reaching import (LEFT, REACHING, nominal_scene, obstacle_grid,  # noqa: E402
+from tp_promp_ros.datasets.synthetic_reaching import (LEFT, REACHING, nominal_scene, obstacle_grid,  # noqa: E402
                                                   reaching_with_truth)
 from tp_promp_ros.core.tppromp import TPProMP  # noqa: E402
 

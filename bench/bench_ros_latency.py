@@ -51,8 +51,8 @@ class Stream:
 
         from msg_adapters.bags import START_NS
         from msg_adapters.ros import pose_stamped_msg
-        from tp_promp_ros.nodes.client import wait_matched
-        from tp_promp_ros.nodes.resources import OBJECT_TOPICS
+        from tp_promp_ros.testing.client import wait_matched
+        from tp_promp_ros.datasets.sample_bags import OBJECT_TOPICS
 
         self.node, self.scene, self.msg = node, scene, pose_stamped_msg
         self.pubs = {f: node.create_publisher(PoseStamped, t, 10) for f, t in OBJECT_TOPICS.items()}
@@ -85,10 +85,11 @@ class Stream:
 def run(args):
     import rclpy
 
-    from tp_promp_ros.core.sample_data import load_sample_demos
-    from tp_promp_ros.nodes.client import spin_until
-    from tp_promp_ros.nodes.launch import start_node
-    from tp_promp_ros.nodes.resources import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_TOPICS, config_file
+    from tp_promp_ros.datasets.sample_data import load_sample_demos
+    from tp_promp_ros.testing.client import spin_until
+    from tp_promp_ros.testing.launch import start_node
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_TOPICS
+    from tp_promp_ros.share import config_file
     from tp_promp_ros.nodes.training import TrainingConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 from tp_promp_ros.core import TPProMP, TPProMPError, ViaPoint  # noqa: E402
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle  # noqa: E402
 from tp_promp_ros.core.mixture import point_estimate_gmm_labels  # noqa: E402
-from tp_promp_ros.core.synthetic_tasks import POUR_LEFT, POUR_RIGHT, task_config, task_split  # noqa: E402
+from tp_promp_ros.datasets.synthetic_tasks import POUR_LEFT, POUR_RIGHT, task_config, task_split  # noqa: E402
 from tp_promp_ros.core.demos import states_at  # noqa: E402
 from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
 

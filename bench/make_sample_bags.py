@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/make_sample_bags.py [--golden-only]
 
-Demo bags: the 8 embedded training demos (tp_promp_ros.core.sample_data), one
+Demo bags: the 8 embedded training demos (tp_promp_ros.datasets.sample_data), one
 mcap bag each, gripper at 30 Hz, objects at 10 Hz from 0.5 s before the motion,
 with 1 mm / 0.5 degree object-pose noise (seeded) so the learner's robust
 average has work to do.
@@ -31,11 +31,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from msg_adapters.bags import START_NS, demo_bag_messages, scene_stream_messages, write_bag  # noqa: E402
-from tp_promp_ros.core.sample_data import load_sample_demos  # noqa: E402
-from tp_promp_ros.nodes.resources import (DEMO_BAGS, FRAME_ID, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS,  # noqa: E402
-                                          REPLAY_GOLDEN)
+from tp_promp_ros.datasets.sample_data import load_sample_demos  # noqa: E402
+from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, FRAME_ID, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS  # noqa: E402
 from tp_promp_ros.nodes.training import TrainingConfig, train  # noqa: E402
 
+#: The replay test's golden predictions (source tree only: tests read it, the package never does).
+REPLAY_GOLDEN = ROOT / 'test' / 'data' / 'replay_golden.json'
 OBJECT_NOISE = (0.001, np.deg2rad(0.5))
 SCENE_RATE_HZ = 10.0
 SCENE_HOLD_S = 1.0

@@ -6,7 +6,7 @@ Fixed seed (SEED below): 8 synthetic pick-and-place training demos with both
 objects on the right half of the table (y < 0) and one held-out test demo
 with an object well inside the left half (y > 0.10, the extrapolation region),
 plus its noise-free ground truth.  Frames 'object_a' (pick) and 'object_b'
-(place); generator defaults of tp_promp_ros.core.synthetic (30 Hz, 2.5-4 s,
+(place); generator defaults of tp_promp_ros.datasets.synthetic (30 Hz, 2.5-4 s,
 1 mm sensor noise).  The output is byte-for-byte reproducible in content
 (the same seed gives the same arrays).
 """
@@ -20,8 +20,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tp_promp_ros.core.sample_data import read_sample_demos, save_sample_demos  # noqa: E402
-from tp_promp_ros.core.synthetic import extrapolation_split_with_truth  # noqa: E402
+from tp_promp_ros.datasets.sample_data import read_sample_demos, save_sample_demos  # noqa: E402
+from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth  # noqa: E402
 
 SEED = 2024
 N_TRAIN = 8

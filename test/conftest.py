@@ -6,7 +6,7 @@ at the same time on one machine (other checkouts, CI jobs) never see each
 other's nodes; each xdist worker takes the next id of its session's block.
 ROS_TEST_DOMAIN_BASE set by hand overrides the claim.
 
-Node processes come from :func:`tp_promp_ros.nodes.launch.start_node`; every
+Node processes come from :func:`tp_promp_ros.testing.launch.start_node`; every
 one started here is stopped (SIGINT, then SIGKILL) when its test or module
 ends, and a session reaper kills any survivor even when a timeout cut the
 cleanup short.  rclpy is imported lazily, so the ROS-free tests never load it.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from tp_promp_ros.nodes.launch import start_node
+from tp_promp_ros.testing.launch import start_node
 
 REPO = Path(__file__).resolve().parents[1]
 #: Domain ids per session (xdist workers gw0..gw7); blocks start at 1, 9, ..., 89 (ids up to 101 are valid).

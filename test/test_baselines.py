@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core import Demo, FrameError, RigidTransform, TPProMPError
-from tp_promp_ros.core.baselines import (DMP, TPGMM, ConditionedGlobalProMP, Endpoints, SceneDMP, mean_trajectory,
+from tp_promp_ros.evaluation.baselines import (DMP, TPGMM, ConditionedGlobalProMP, Endpoints, SceneDMP, mean_trajectory,
                                          states_at)
 from tp_promp_ros.core.frames import quat_to_matrix
-from tp_promp_ros.core.synthetic import extrapolation_split_with_truth, pick_and_place
+from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth, pick_and_place
 
 Z = np.linspace(0.0, 1.0, 51)
 

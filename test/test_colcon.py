@@ -16,10 +16,10 @@ import pytest
 from rcl_interfaces.srv import GetParameters
 
 from tp_promp_ros.core.basis import Basis
-from tp_promp_ros.core.synthetic import pick_and_place
+from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.nodes.client import call
-from tp_promp_ros.nodes.launch import NodeProcess
+from tp_promp_ros.testing.client import call
+from tp_promp_ros.testing.launch import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE_FILES = ['setup.py', 'setup.cfg', 'package.xml', 'resource', 'config', 'tp_promp_ros', 'msg_adapters']

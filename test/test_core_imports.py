@@ -1,10 +1,17 @@
-"""The core stays ROS-free: importing every core module loads neither rclpy, ROS messages nor matplotlib."""
+"""The house's directions: the core stays ROS-free, and neither the core nor the nodes lean on the
+rooms built around them (data sets, evaluation, test harness, examples)."""
 
+import ast
 import pkgutil
 import subprocess
 import sys
+from pathlib import Path
 
 import tp_promp_ros.core as core
+
+PACKAGE = Path(__file__).resolve().parents[1] / 'tp_promp_ros'
+#: Rooms beside the method: they may use core/ and nodes/, never the other way round.
+SIDE_ROOMS = ('datasets', 'evaluation', 'testing', 'examples')
 
 
 def test_core_modules_import_no_ros_and_no_plotting():
@@ -14,6 +21,40 @@ def test_core_modules_import_no_ros_and_no_plotting():
             f'for n in {names!r}: importlib.import_module(n)\n'
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('rclpy', 'rosbags', 'geometry_msgs', 'nav_msgs', 'matplotlib', 'sklearn'))\n"
+            "bad += sorted(m for m in sys.modules if m.split('.')[:2] in "
+            f"[['tp_promp_ros', r] for r in {SIDE_ROOMS!r}])\n"
             'print(bad); sys.exit(1 if bad else 0)\n')
     run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stdout + run.stderr
+
+
+def _imported_modules(path, package=PACKAGE):
+    """Absolute names of every module a file imports (relative imports resolved), lazy ones included."""
+    parts = list(path.relative_to(package.parent).with_suffix('').parts)
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = parts[:len(parts) - node.level] if node.level else []
+            mod = '.'.join(base + ([node.module] if node.module else []))
+            out.add(mod)
+            out.update(f'{mod}.{a.name}' for a in node.names)
+    return out
+
+
+def test_core_and_nodes_never_import_the_side_rooms():
+    files = sorted((PACKAGE / 'core').rglob('*.py')) + sorted((PACKAGE / 'nodes').rglob('*.py'))
+    assert len(files) > 20
+    wrong = {f'{f.relative_to(PACKAGE)} imports {m}' for f in files for m in _imported_modules(f)
+             if m.split('.')[:2] in [['tp_promp_ros', r] for r in SIDE_ROOMS]}
+    assert not wrong, sorted(wrong)
+
+
+def test_the_direction_check_sees_relative_and_lazy_imports(tmp_path):
+    """The checker itself: a lazy, relative import of a side room from a node module is seen."""
+    probe = tmp_path / 'tp_promp_ros' / 'nodes' / 'example.py'
+    probe.parent.mkdir(parents=True)
+    probe.write_text('import numpy\n\ndef f():\n    from ..datasets.synthetic import pick_and_place\n')
+    names = _imported_modules(probe, tmp_path / 'tp_promp_ros')
+    assert 'tp_promp_ros.datasets.synthetic' in names and 'numpy' in names

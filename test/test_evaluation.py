@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core import Demo, RigidTransform
-from tp_promp_ros.core.baselines import states_at
-from tp_promp_ros.core.evaluation import (RULE_CLOSEST, RULE_TOP, EvaluationError, Method, Split, evaluate,
+from tp_promp_ros.evaluation.baselines import states_at
+from tp_promp_ros.evaluation.protocol import (RULE_CLOSEST, RULE_TOP, EvaluationError, Method, Split, evaluate,
                                           format_csv, format_markdown, pool_splits, standard_methods, task_splits,
                                           trajectory_errors)
-from tp_promp_ros.core.synthetic import pick_and_place
+from tp_promp_ros.datasets.synthetic import pick_and_place
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE_BAGS = ROOT / 'tp_promp_ros' / 'data' / 'sample_bags' / 'demos'
@@ -253,7 +253,7 @@ def test_evaluate_command_errors_are_one_line(tmp_path):
 
 
 def test_pouring_splits_are_7d_and_follow_the_task_default_training_size():
-    from tp_promp_ros.core.synthetic_tasks import task_split
+    from tp_promp_ros.datasets.synthetic_tasks import task_split
     sp = task_splits('pouring', repeats=1, seed=0)[0]
     assert sp.test.dim == 7 and sp.validation.dim == 7
     assert all(isinstance(p, RigidTransform) for p in sp.test.frames.values())

@@ -23,9 +23,9 @@ from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, FrameError
 from tp_promp_ros.core.frames import RigidTransform, quat_to_matrix
 from tp_promp_ros.core.preprocess import RawDemo
-from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
-from tp_promp_ros.core.synthetic import pick_and_place
-from tp_promp_ros.nodes.launch import child_env
+from tp_promp_ros.datasets.recordings import raw_pick_and_place
+from tp_promp_ros.datasets.synthetic import pick_and_place
+from tp_promp_ros.testing.launch import child_env
 
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
 GRIPPER = '/gripper/pose'

@@ -12,11 +12,11 @@ from msg_adapters.bags import POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_ba
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.preprocess import PAPER_DT
-from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
-from tp_promp_ros.core.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
-from tp_promp_ros.core.synthetic_tasks import shooting_with_truth
+from tp_promp_ros.datasets.recordings import raw_pick_and_place
+from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
+from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
 from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.nodes.client import Collector, call
+from tp_promp_ros.testing.client import Collector, call
 from tp_promp_ros.nodes.common import LATCHED
 from tp_promp_ros.nodes.training import TrainingConfig, TrainingError, train
 

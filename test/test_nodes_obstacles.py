@@ -18,9 +18,9 @@ from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.obstacles import AvoidanceConfig, Obstacle, avoid_obstacles, clearance
-from tp_promp_ros.core.synthetic_reaching import LEFT, REACHING, nominal_scene, reaching_with_truth
+from tp_promp_ros.datasets.synthetic_reaching import LEFT, REACHING, nominal_scene, reaching_with_truth
 from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.nodes.client import Collector, spin_until, wait_matched
+from tp_promp_ros.testing.client import Collector, spin_until, wait_matched
 
 TOPICS = {'start': '/start/pose', 'goal': '/goal/pose'}
 NAME = 'predictor_node'

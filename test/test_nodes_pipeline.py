@@ -1,4 +1,4 @@
-"""The README's ROS pipeline (tp_promp_ros.nodes.pipeline_demo) end to end, as a user runs it."""
+"""The README's ROS pipeline (tp_promp_ros.examples.pipeline_demo) end to end, as a user runs it."""
 
 import re
 import subprocess
@@ -6,12 +6,12 @@ import sys
 
 import numpy as np
 
-from tp_promp_ros.nodes.launch import child_env
-from tp_promp_ros.nodes.pipeline_demo import FIGURE, GOAL_SHIFT
+from tp_promp_ros.testing.launch import child_env
+from tp_promp_ros.examples.pipeline_demo import FIGURE, GOAL_SHIFT
 
 
 def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
-    out = subprocess.run([sys.executable, '-m', 'tp_promp_ros.nodes.pipeline_demo', '--out', str(tmp_path),
+    out = subprocess.run([sys.executable, '-m', 'tp_promp_ros.examples.pipeline_demo', '--out', str(tmp_path),
                           '--n-rbf', '8', '--rate', '4'], capture_output=True, text=True, timeout=120, env=child_env())
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'learner: 8 demo bags' in out.stdout

@@ -19,10 +19,10 @@ from msg_adapters.ros import pose_stamped_msg
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.core.synthetic import pick_and_place, pick_and_place_scene
-from tp_promp_ros.core.synthetic_tasks import pouring_scene, pouring_with_truth
+from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
+from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth
 from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.nodes.client import Collector, call, spin_for, spin_until, wait_matched
+from tp_promp_ros.testing.client import Collector, call, spin_for, spin_until, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
 
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}

@@ -1,6 +1,7 @@
 """bag_replay as a real process; the recorded object-pose bag replayed into predictor_node against the golden file."""
 
 import json
+import pathlib
 import re
 import subprocess
 import sys
@@ -12,11 +13,13 @@ from nav_msgs.msg import Path
 
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
 from msg_adapters.bags import TYPESTORE
-from tp_promp_ros.nodes.client import Collector, spin_for, spin_until
-from tp_promp_ros.nodes.launch import NodeProcess, child_env
-from tp_promp_ros.nodes.resources import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS, REPLAY_GOLDEN
+from tp_promp_ros.testing.client import Collector, spin_for, spin_until
+from tp_promp_ros.testing.launch import NodeProcess, child_env
+from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.training import TrainingConfig, train
 
+#: Made by bench/make_sample_bags.py beside the sample bags.
+REPLAY_GOLDEN = pathlib.Path(__file__).resolve().parent / 'data' / 'replay_golden.json'
 REPLAY = ['-m', 'tp_promp_ros.nodes.bag_replay']
 
 

@@ -8,8 +8,8 @@ from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.obstacles import (AvoidanceConfig, InfeasibleObstacleError, Obstacle, ObstacleError,
                                          avoid_mode, avoid_obstacles, clearance, collision_probability)
-from tp_promp_ros.core.synthetic import pick_and_place, pick_and_place_scene
-from tp_promp_ros.core.synthetic_reaching import (LEFT, RIGHT, REACHING, nominal_scene, obstacle_grid,
+from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
+from tp_promp_ros.datasets.synthetic_reaching import (LEFT, RIGHT, REACHING, nominal_scene, obstacle_grid,
                                                   reaching_with_truth)
 from tp_promp_ros.core.tppromp import TPProMP
 

@@ -11,7 +11,7 @@ from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import (align, dtw, gripper_speed, median_reference, resample,
                                           time_normalization)
 from tp_promp_ros.core.preprocess.dtw import MOVES, warp_cost
-from tp_promp_ros.core.preprocess.recordings import warped_family
+from tp_promp_ros.datasets.recordings import warped_family
 
 
 def exhaustive(reference, speed):

@@ -7,7 +7,7 @@ from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import remove_outliers
-from tp_promp_ros.core.synthetic import pick_and_place
+from tp_promp_ros.datasets.synthetic import pick_and_place
 
 
 def shifted(demo, start=(0, 0, 0), end=(0, 0, 0), name=None):

@@ -9,8 +9,8 @@ import pytest
 from tp_promp_ros.core import TPProMP
 from tp_promp_ros.core.errors import DemoError, TPProMPError
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, RawDemo
-from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
-from tp_promp_ros.core.synthetic import DEFAULT_CONFIG
+from tp_promp_ros.datasets.recordings import raw_pick_and_place
+from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
 
 RATE = DEFAULT_CONFIG.rate_hz
 

@@ -8,8 +8,8 @@ import pytest
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, TPProMPError
 from tp_promp_ros.core.preprocess import Segmentation, gripper_speed, repair_glitches
-from tp_promp_ros.core.preprocess.recordings import raw_pick_and_place
-from tp_promp_ros.core.synthetic import DEFAULT_CONFIG
+from tp_promp_ros.datasets.recordings import raw_pick_and_place
+from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
 
 SEG = Segmentation()
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.synthetic import (
+from tp_promp_ros.datasets.synthetic import (
     DEFAULT_CONFIG, PickPlaceConfig, extrapolation_split, extrapolation_split_with_truth, frame_yaw,
     height_bump, keyframe_path, minimum_jerk, nominal_pick_place_motion, pick_and_place, pick_and_place_demo,
     pick_and_place_path, pick_and_place_scene, pick_and_place_with_truth, sample_pick_place_motion, time_warp,
@@ -267,7 +267,7 @@ def test_extrapolation_split():
 # -- the embedded sample data ---------------------------------------------------------------
 
 def test_embedded_sample_data_is_the_documented_extrapolation_split():
-    from tp_promp_ros.core.sample_data import load_sample_demos, load_sample_truth, sample_data_path
+    from tp_promp_ros.datasets.sample_data import load_sample_demos, load_sample_truth, sample_data_path
     train, test = load_sample_demos()
     truth = load_sample_truth()
     assert len(train) == 8 and [d.name for d in train] == [f'demo_{i}' for i in range(8)]
@@ -292,7 +292,7 @@ def test_embedded_sample_data_is_the_documented_extrapolation_split():
 
 def test_sample_format_round_trip_and_bad_files(tmp_path):
     from tp_promp_ros.core.errors import TPProMPError
-    from tp_promp_ros.core.sample_data import load_sample_demos, read_sample_demos, save_sample_demos
+    from tp_promp_ros.datasets.sample_data import load_sample_demos, read_sample_demos, save_sample_demos
     train, test, truth = extrapolation_split_with_truth(1, n_train=3, n_distractors=1)
     path = tmp_path / 's.npz'
     save_sample_demos(path, train, test, truth, seed=1, description='x')

@@ -6,8 +6,8 @@ import pytest
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.frames import quat_multiply, quat_to_matrix
 from tp_promp_ros.core.metrics import rotation_angle
-from tp_promp_ros.core.synthetic import frame_yaw
-from tp_promp_ros.core.synthetic_tasks import (
+from tp_promp_ros.datasets.synthetic import frame_yaw
+from tp_promp_ros.datasets.synthetic_tasks import (
     POUR_LEFT, POUR_RIGHT, POURING, SHOOTING, SWEEPING, TASKS, axis_quat, jitter_knots, keyframe_path,
     pitcher_axes, pouring_demo, pouring_scene, pouring_with_truth, rotate_scene, shooting_with_truth,
     sweeping_scene, sweeping_with_truth, task_config, task_split, task_with_truth, wrap_angle,

@@ -9,8 +9,8 @@ from tp_promp_ros.core import Basis, Demo, DemoError, FrameError, ProMP, RigidTr
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
-from tp_promp_ros.core.synthetic import yaw_transform
-from tp_promp_ros.core.synthetic_tasks import task_split
+from tp_promp_ros.datasets.synthetic import yaw_transform
+from tp_promp_ros.datasets.synthetic_tasks import task_split
 from tp_promp_ros.core.tppromp import frame_trajectories
 
 DATA = Path(__file__).parent / 'data'

@@ -8,7 +8,7 @@ import pytest
 from tp_promp_ros.core import (Basis, CovarianceError, Demo, DemoError, FrameError, ModelFileError, PhaseError,
                                ProMP, RigidTransform, TPProMP, TPProMPError, ViaPoint)
 from tp_promp_ros.core import tppromp as tppromp_module
-from tp_promp_ros.core.synthetic import extrapolation_split_with_truth, pick_and_place
+from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth, pick_and_place
 
 Z = np.linspace(0, 1, 100)
 

@@ -65,10 +65,10 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
     Keys: train, test, truth, phases, truth_xyz, via (phase, position), tp, cond, glob
     (each (mean, cov)), errors (row label -> :class:`PredictionErrors`), model.
     """
-    from .core.baselines import ConditionedGlobalProMP
+    from .evaluation.baselines import ConditionedGlobalProMP
     from .core.basis import Basis
     from .core.demos import ViaPoint, check_phases
-    from .core.sample_data import read_sample_demos
+    from .datasets.sample_data import read_sample_demos
     from .core.tppromp import TPProMP
 
     if n_phases < 2:
@@ -130,7 +130,7 @@ def cmd_demo(args):
     for line in format_table(res['errors']):
         print(line)
     if not args.no_plot:
-        from .plot import plot_demo
+        from .evaluation.plot import plot_demo
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / FIGURE
         preds = [(ROW_GLOBAL, *res['glob'], 'tab:red'), (ROW_TP, *res['tp'], 'tab:blue'),
@@ -164,9 +164,9 @@ def _progress(done, total):
 
 def cmd_evaluate(args):
     """`tp-promp evaluate`: the repeated-split comparison; prints the table, writes tables and figures."""
-    from .core.baselines.common import Endpoints
+    from .evaluation.baselines.common import Endpoints
     from .core.basis import Basis
-    from .core.evaluation import (N_TRAIN, evaluate, format_csv, format_markdown, pool_splits, standard_methods,
+    from .evaluation.protocol import (N_TRAIN, evaluate, format_csv, format_markdown, pool_splits, standard_methods,
                                   task_splits)
 
     if args.bags is not None:
@@ -199,7 +199,7 @@ def cmd_evaluate(args):
     if not args.no_plot:
         import numpy as np
 
-        from .plot import plot_evaluation_errors, plot_evaluation_predictions
+        from .evaluation.plot import plot_evaluation_errors, plot_evaluation_predictions
 
         phases = np.linspace(0.0, 1.0, evaluation.n_phases)
         written.append(plot_evaluation_predictions(args.out / EVAL_PREDICTIONS, evaluation.example_split,
@@ -227,8 +227,8 @@ def build_parser():
     demo.add_argument('--no-plot', action='store_true', help='print the table only')
     demo.set_defaults(func=cmd_demo)
 
-    from .core.baselines.global_promp import VIA_STD
-    from .core.evaluation import N_PHASES, N_REPEATS, N_TRAIN, TASKS, standard_methods
+    from .evaluation.baselines.global_promp import VIA_STD
+    from .evaluation.protocol import N_PHASES, N_REPEATS, N_TRAIN, TASKS, standard_methods
 
     methods = list(standard_methods())
     ev = sub.add_parser('evaluate', help='compare TP-ProMP with the baselines over repeated random splits',

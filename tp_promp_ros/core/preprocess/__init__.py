@@ -6,7 +6,6 @@ dtw.py           slope-constrained DTW on gripper speed onto the median-duration
 outliers.py      iterative 3-sigma outlier removal on start and end points
 object_pose.py   object poses from tracked parts (eq. 1) by Arun, Huang & Blostein's SVD fit
 pipeline.py      RawDemo -> Pipeline.run -> training demos + Report
-recordings.py    synthetic raw recordings with planted ground truth (tests, benchmarks)
 
 Units: seconds, metres, m/s, quaternions (x, y, z, w).
 """

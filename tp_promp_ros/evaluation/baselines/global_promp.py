@@ -8,10 +8,10 @@ with an isotropic ``via_std`` (metres).  Only positions are constrained: for
 7-D states the orientation keeps the ProMP's world-frame distribution.
 """
 
-from ..demos import ViaPoint
-from ..errors import TPProMPError
-from ..frames import RigidTransform
-from ..tppromp import TPProMP
+from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.tppromp import TPProMP
 from .common import Endpoints
 
 WORLD = {'world': RigidTransform()}

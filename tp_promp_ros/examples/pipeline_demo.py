@@ -1,6 +1,6 @@
 """The ROS pipeline end to end on the embedded sample bags; writes OUT/ros_pipeline.png.
 
-    python -m tp_promp_ros.nodes.pipeline_demo [--out DIR] [--rate R] [--n-rbf K]
+    python -m tp_promp_ros.examples.pipeline_demo [--out DIR] [--rate R] [--n-rbf K]
 
 1. learner_node (config/learner.yaml) trains on data/sample_bags/demos and
    writes OUT/model.npz;
@@ -50,9 +50,10 @@ def run_pipeline(args, node):
     from msg_adapters.arrays import path_to_arrays
     from msg_adapters.ros import pose_stamped_msg
 
-    from .client import Collector, call, spin_until
-    from .launch import NodeProcess, start_node
-    from .resources import DEMO_BAGS, OBJECT_BAG, config_file
+    from tp_promp_ros.testing.client import Collector, call, spin_until
+    from tp_promp_ros.testing.launch import NodeProcess, start_node
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, OBJECT_BAG
+    from tp_promp_ros.share import config_file
 
     model = (args.out / 'model.npz').resolve()
     learner_args = ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '--params-file',
@@ -135,8 +136,8 @@ def main(argv=None):
 
     from msg_adapters.bags import find_bags, read_demo_bag
 
-    from .resources import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
-    from .training import TrainingConfig
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
+    from tp_promp_ros.nodes.training import TrainingConfig
 
     rclpy.init()
     node = rclpy.create_node('pipeline_demo')
@@ -171,7 +172,7 @@ def _replayed_scenes(bag):
     from msg_adapters.arrays import pose_to_transform
     from msg_adapters.bags import TYPESTORE
 
-    from .resources import OBJECT_TOPICS
+    from tp_promp_ros.datasets.sample_bags import OBJECT_TOPICS
 
     frame_of = {t: f for f, t in OBJECT_TOPICS.items()}
     current, scenes = {}, []

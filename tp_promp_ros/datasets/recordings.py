@@ -1,6 +1,6 @@
 """Synthetic raw recordings with planted ground truth, for testing and benchmarking the preprocessing.
 
-Built on :mod:`tp_promp_ros.core.synthetic`'s pick-and-place motion: a
+Built on :mod:`tp_promp_ros.datasets.synthetic`'s pick-and-place motion: a
 recording is a rest, the motion, another rest, with sensor noise, optional
 glitches and optional tracked object parts (some occluded); a warped family
 is one motion performed with different, known timings.
@@ -12,11 +12,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demos import Demo
-from ..synthetic import (DEFAULT_CONFIG, PICK_FRAME, PLACE_FRAME, add_sensor_noise, nominal_pick_place_motion,
+from tp_promp_ros.core.demos import Demo
+from .synthetic import (DEFAULT_CONFIG, PICK_FRAME, PLACE_FRAME, add_sensor_noise, nominal_pick_place_motion,
                          pick_and_place_path, pick_and_place_scene, sample_pick_place_motion, sample_timing,
                          time_warp)
-from .pipeline import RawDemo
+from tp_promp_ros.core.preprocess.pipeline import RawDemo
 
 
 class RecordingTruth(NamedTuple):
@@ -41,8 +41,8 @@ class Recording(NamedTuple):
 
 def pick_and_place_motion(rng, frames, config=DEFAULT_CONFIG):
     """Noise-free positions (T, 3) of one pick-and-place motion at ``config.rate_hz`` from rest to rest,
-    and its progress s (T,): :func:`~tp_promp_ros.core.synthetic.pick_and_place_demo`'s motion with
-    the same per-demo draws (:func:`~tp_promp_ros.core.synthetic.sample_pick_place_motion`, duration,
+    and its progress s (T,): :func:`~tp_promp_ros.datasets.synthetic.pick_and_place_demo`'s motion with
+    the same per-demo draws (:func:`~tp_promp_ros.datasets.synthetic.sample_pick_place_motion`, duration,
     time warp), its progress exposed.
     """
     motion = sample_pick_place_motion(rng, config)

@@ -32,10 +32,10 @@ import warnings
 import numpy as np
 from scipy.special import logsumexp
 
-from ..demos import Demo, check_frame_poses, check_phases
-from ..errors import CovarianceError, TPProMPError
-from ..tppromp import check_demos, frame_trajectories, fuse_frames
-from ..demos import states_at
+from tp_promp_ros.core.demos import Demo, check_frame_poses, check_phases
+from tp_promp_ros.core.errors import CovarianceError, TPProMPError
+from tp_promp_ros.core.tppromp import check_demos, frame_trajectories, fuse_frames
+from tp_promp_ros.core.demos import states_at
 
 #: Candidate numbers of components, chosen on the validation demo (the TP-ProMP paper: 2-10).
 COMPONENT_CANDIDATES = tuple(range(2, 11))

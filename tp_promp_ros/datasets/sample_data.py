@@ -19,9 +19,9 @@ from importlib import resources
 
 import numpy as np
 
-from .demos import Demo
-from .errors import TPProMPError
-from .frames import RigidTransform
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.frames import RigidTransform
 
 SAMPLE_FILE = 'pick_place_samples.npz'
 FORMAT_VERSION = 1

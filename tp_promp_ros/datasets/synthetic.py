@@ -43,8 +43,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .demos import Demo
-from .frames import RigidTransform, quat_multiply
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.frames import RigidTransform, quat_multiply
 
 PICK_FRAME = 'object_a'
 PLACE_FRAME = 'object_b'

@@ -32,9 +32,9 @@ quaternions (x, y, z, w) are renormalised.
 
 import numpy as np
 
-from ..demos import check_phases
-from ..errors import TPProMPError
-from ..tppromp import check_demos
+from tp_promp_ros.core.demos import check_phases
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.tppromp import check_demos
 from .common import Endpoints, mean_trajectory
 
 ALPHA_Z = 25.0

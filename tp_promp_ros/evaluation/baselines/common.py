@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..demos import Demo, check_frame_poses, states_at
-from ..errors import FrameError, TPProMPError
+from tp_promp_ros.core.demos import Demo, check_frame_poses, states_at
+from tp_promp_ros.core.errors import FrameError, TPProMPError
 
 
 def mean_trajectory(demos, phases):

@@ -29,17 +29,17 @@ from typing import Callable
 import numpy as np
 
 from .baselines.common import Endpoints
-from .demos import states_at
+from tp_promp_ros.core.demos import states_at
 from .baselines.dmp import SceneDMP
 from .baselines.global_promp import VIA_STD, ConditionedGlobalProMP
 from .baselines.tpgmm import COMPONENT_CANDIDATES, TPGMM
-from .demos import Demo
-from .errors import TPProMPError
-from .metrics import position_distance, quaternion_distance
-from .synthetic import extrapolation_split_with_truth
-from .synthetic_tasks import TASKS as SYNTHETIC_TASKS
-from .synthetic_tasks import task_split, task_with_truth
-from .tppromp import TPProMP
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.metrics import position_distance, quaternion_distance
+from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import TASKS as SYNTHETIC_TASKS
+from tp_promp_ros.datasets.synthetic_tasks import task_split, task_with_truth
+from tp_promp_ros.core.tppromp import TPProMP
 
 N_PHASES = 101
 N_REPEATS = 100

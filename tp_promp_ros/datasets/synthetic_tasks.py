@@ -41,8 +41,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .demos import Demo
-from .frames import RigidTransform, quat_multiply, quat_to_matrix
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.frames import RigidTransform, quat_multiply, quat_to_matrix
 from .synthetic import (SceneConfig, SyntheticDemo, _rng, frame_yaw, jitter_knots, keyframe_path, sample_timing,
                         synthetic_demo, table_points, yaw_transform)
 

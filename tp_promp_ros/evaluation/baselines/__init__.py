@@ -7,7 +7,7 @@ end points), :class:`TPGMM` (time-based TP-GMM with GMR) and :class:`SceneDMP`
 Units: metres, seconds, quaternions (x, y, z, w), phases in [0, 1].
 """
 
-from ..demos import states_at
+from tp_promp_ros.core.demos import states_at
 from .common import Endpoints, mean_trajectory
 from .dmp import DMP, SceneDMP
 from .global_promp import ConditionedGlobalProMP

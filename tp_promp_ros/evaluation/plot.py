@@ -114,7 +114,7 @@ def plot_evaluation_predictions(path, split, predictions, phases, title='', dpi=
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from .core.demos import states_at
+    from tp_promp_ros.core.demos import states_at
 
     fig = plt.figure(figsize=(9.0, 5.4))
     ax = fig.add_axes((0.0, 0.02, 0.64, 0.92), projection='3d')
@@ -160,7 +160,7 @@ def plot_evaluation_errors(path, evaluation, title='', dpi=90):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from .core.evaluation import POINTS
+    from .protocol import POINTS
 
     rows, n = evaluation.rows, len(POINTS)
     panels = [('position error [mm]', slice(0, n))]

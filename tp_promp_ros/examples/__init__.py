@@ -1,0 +1,1 @@
+"""Runnable examples: the ROS pipeline demo behind `make demo`."""
