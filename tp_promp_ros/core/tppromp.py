@@ -24,24 +24,18 @@ Arrays crossing this interface: positions in metres (world = the frame the
 object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
 """
 
-import json
-import os
-import tempfile
-import zipfile
 from dataclasses import dataclass
 
 import numpy as np
 
 from .basis import Basis
 from .demos import Demo, check_frame_poses, check_phases
-from .errors import CovarianceError, DemoError, FrameError, ModelFileError, TPProMPError
+from .errors import CovarianceError, DemoError, FrameError, TPProMPError
 from .frames import RigidTransform, continuous_quaternions, paired_frame
 from .mixture import fit_mixture
+from .model_file import STATE_LAYOUTS, load_model, save_model
 from .promp import ProMP
 
-MODEL_FORMAT = 'tp_promp_ros.model'
-MODEL_VERSION = 2
-STATE_LAYOUTS = {3: 'position x y z [m]', 7: 'position x y z [m] + quaternion x y z w'}
 #: Phases at which the demos' spread is compared when frames are selected.
 SELECTION_PHASES = 50
 
@@ -450,76 +444,11 @@ class TPProMP:
 
     # -- model files ------------------------------------------------------------------
     def save(self, path):
-        """Write the model to one .npz file atomically (temp file in the same folder + rename).
-
-        Arrays: mixture_weights (C,), mean_w (C, P), cov_w (C, P, P), noise_var (C, M);
-        JSON meta: format version, objects, frames, state layout, basis, duration, units, summary.
-        """
-        meta = {'format': MODEL_FORMAT, 'version': MODEL_VERSION, 'objects': list(self.object_names),
-                'frames': [{'name': f.name, 'origin': f.origin, 'target': f.target} for f in self.frames],
-                'up': list(self.up), 'dim': self.dim, 'state_layout': STATE_LAYOUTS[self.dim],
-                'duration_s': self.duration, 'basis': self.basis.to_dict(),
-                'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'}, 'training_summary': self.summary}
-        arrays = {'meta': np.array(json.dumps(meta)), 'mixture_weights': self.mixture_weights,
-                  'mean_w': np.stack([c.mean for c in self.components]),
-                  'cov_w': np.stack([c.cov for c in self.components]),
-                  'noise_var': np.stack([c.noise_var for c in self.components])}
-        path = os.fspath(path)
-        folder = os.path.dirname(os.path.abspath(path))
-        mode = os.stat(path).st_mode & 0o777 if os.path.exists(path) else 0o644
-        fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', suffix='.tmp', dir=folder)
-        try:
-            with os.fdopen(fd, 'wb') as f:
-                np.savez(f, **arrays)
-                f.flush()
-                os.fsync(f.fileno())
-            os.chmod(tmp, mode)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
+        """Write the model to one .npz file atomically; see :mod:`.model_file` for the format."""
+        return save_model(self, path)
 
     @classmethod
     def load(cls, path):
         """Read a model file (format version 1 or 2); anything unreadable or inconsistent raises
         :class:`ModelFileError` and nothing is half-loaded."""
-        path = os.fspath(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise ModelFileError(f'{path}: no such model file') from None
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-            raise ModelFileError(f'{path}: not a readable tp_promp_ros model file ({type(e).__name__}: {e})') from None
-        try:
-            meta = json.loads(str(arrays['meta']))
-        except (KeyError, ValueError, TypeError) as e:
-            raise ModelFileError(f'{path}: metadata is missing or not valid JSON ({e})') from None
-        if not isinstance(meta, dict) or meta.get('format') != MODEL_FORMAT:
-            raise ModelFileError(f'{path}: not a {MODEL_FORMAT} file')
-        version = meta.get('version')
-        if version not in (1, MODEL_VERSION):
-            raise ModelFileError(f'{path}: model format version {version!r} is not supported '
-                                 f'(this build reads versions 1 to {MODEL_VERSION})')
-        try:
-            basis = Basis.from_dict(meta['basis'])
-            if version == 1:                                   # one component, one frame per object
-                objects = meta['frame_names']
-                frames = [FrameSpec(n) for n in objects]
-                params = [(arrays['mean_w'], arrays['cov_w'], arrays['noise_var'])]
-                weights = [1.0]
-            else:
-                objects = meta['objects']
-                frames = [FrameSpec(f['origin'], f['target']) for f in meta['frames']]
-                params = list(zip(arrays['mean_w'], arrays['cov_w'], arrays['noise_var']))
-                weights = arrays['mixture_weights']
-            components = []
-            for mean, cov, noise in params:
-                components.append(ProMP(basis, mean, cov, noise))
-                np.linalg.cholesky(components[-1].cov)
-            return cls(components, weights, frames, objects, meta['dim'], meta['duration_s'],
-                       meta.get('up', (0.0, 0.0, 1.0)), meta.get('training_summary'))
-        except (KeyError, TypeError, ValueError, np.linalg.LinAlgError) as e:
-            raise ModelFileError(f'{path}: inconsistent model contents ({type(e).__name__}: {e})') from None
+        return load_model(path, cls)
