@@ -1,0 +1,211 @@
+"""Realistic recordings of the synthetic tasks: few short demos, coarse and repeated stamps, tracker noise.
+
+They imitate what a motion tracker and a time-aligning export give a new
+user, as opposed to the clean 30 Hz demos of :mod:`.synthetic` and
+:mod:`.synthetic_tasks`:
+
+- few demos (``n_demos``, 5 - 8 is typical), each 20 - 40 samples at one
+  rate of 10 - 15 Hz per set (:class:`RealisticConfig` documents every number);
+- little or no rest at the ends: the task's motion from its first to its last
+  keyframe, plus 0 - ``max_rest`` s standing still at each end;
+- repeated stamps: the stamps are the instants of a reference timeline that
+  a DTW alignment matched each sample to.  Where the demo was slower than the
+  reference, several consecutive samples match one reference instant and share
+  its stamp (runs of 2 - 3 equal stamps at the default ``stamp_warp``); where it
+  was faster, reference instants are skipped;
+- tracker noise on the gripper (position, and orientation for 7-D tasks) and
+  on each object's pose (one error per object and demo, :attr:`RealisticRecording.frames`;
+  the bags add message jitter on top, see :func:`write_recording_bags`).
+
+The noise-free truth of each recording (:attr:`RealisticRecording.truth`) is
+a :class:`~tp_promp_ros.core.demos.Demo` at the true, distinct sample times
+with the true object poses; :func:`realistic_split` adds held-out test
+recordings.  The generator tests code; nothing here is tuned to make a
+method look good.
+
+Units: seconds, metres, degrees where a name says so; quaternions (x, y, z, w).
+"""
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from msg_adapters.bags import POSE_STAMPED, demo_bag_messages, default_pose_topic, write_bag
+from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.frames import RigidTransform, quat_multiply
+from .synthetic import DEFAULT_CONFIG, _rng, add_sensor_noise, pick_and_place_with_truth, rotvec_to_quat, time_warp
+from .synthetic_tasks import task_config, task_with_truth
+
+PICK_PLACE = 'pick_place'
+#: The tasks with realistic recordings: pick-and-place (:mod:`.synthetic`) and those of :mod:`.synthetic_tasks`.
+REALISTIC_TASKS = (PICK_PLACE, 'shooting', 'sweeping', 'pouring')
+
+
+@dataclass(frozen=True)
+class RealisticConfig:
+    """Every number of the realistic recordings.
+
+    samples:               motion samples per demo (both ends included): the duration is uniform in
+                           (lo - 1) / rate .. (hi - 1) / rate s; rests add a sample or so.
+    rate_hz:               the recorder's rate (Hz), one per set, uniform in this range.
+    max_rest:              s; each end gets a rest (the first / last pose held) uniform in [0, max_rest].
+    stamp_warp:            strength a of the export's time warp: the reference timeline runs locally at
+                           about 1 - a to 1 + a times the demo's own (0 <= a < 1; 0 = one stamp per sample).
+    position_noise:        m, std per axis of the gripper tracker noise.
+    orientation_noise_deg: deg, std per axis of the gripper's small random rotation (7-D tasks).
+    frame_noise:           (m, deg): std of each object pose's tracking error, one draw per object and demo.
+    """
+
+    samples: tuple = (20, 40)
+    rate_hz: tuple = (10.0, 15.0)
+    max_rest: float = 0.1
+    stamp_warp: float = 0.6
+    position_noise: float = 0.002
+    orientation_noise_deg: float = 1.0
+    frame_noise: tuple = (0.002, 1.0)
+
+    def __post_init__(self):
+        if not 0.0 <= self.stamp_warp < 1.0:
+            raise ValueError(f'stamp_warp must lie in [0, 1) to keep the stamps monotone, got {self.stamp_warp}')
+        if not 2 <= self.samples[0] <= self.samples[1]:
+            raise ValueError(f'samples must be a range (lo, hi) with 2 <= lo <= hi, got {self.samples}')
+
+
+REALISTIC = RealisticConfig()
+
+
+@dataclass(frozen=True)
+class RealisticRecording:
+    """One recording as the export writes it, and its truth.
+
+    times:  (T,) stamps (s) from 0, non-decreasing, with runs of equal stamps.
+    states: (T, 3) gripper positions (m) or (T, 7) position + quaternion (x, y, z, w), with tracker noise.
+    frames: frame name -> the tracked object pose (:class:`RigidTransform`, with its tracking error).
+    name:   'demo_<i>' or 'test_<i>'.
+    truth:  the noise-free recording: a :class:`Demo` at the true sample times (every 1 / rate s) with
+            the true object poses, named '<name>_truth'.
+    mode:   the task's mode label (pouring: 0 left, 1 right), None for single-mode tasks.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    frames: dict
+    name: str
+    truth: Demo
+    mode: int = None
+
+    @property
+    def dim(self):
+        return self.states.shape[1]
+
+    @property
+    def repeated(self):
+        """Samples whose stamp equals the previous sample's."""
+        return int(np.sum(np.diff(self.times) == 0))
+
+
+class RealisticSplit(NamedTuple):
+    """Training and held-out test :class:`RealisticRecording` s of one task, and the recorder's rate (Hz)."""
+
+    train: list
+    test: list
+    rate_hz: float
+
+
+def export_stamps(n, rate_hz, c1, c2):
+    """Stamps (n,) s of n samples matched onto a reference timeline at ``rate_hz``, as a DTW export writes them.
+
+    Sample i (true time i / rate) matches the reference instant
+    floor((n - 1) w(i / (n - 1))) / rate with w = :func:`.synthetic.time_warp`
+    (c1, c2): monotone, same first and last stamp as the truth, equal stamps
+    where w is flatter than 1, skipped reference instants where it is steeper.
+    """
+    u = np.arange(n) / (n - 1)
+    return np.floor((n - 1) * time_warp(u, c1, c2) + 1e-9) / rate_hz
+
+
+def _tracked(rng, pose, position_std, angle_std_deg):
+    """``pose`` with a tracking error: gaussian position (m) and a small random rotation (deg per axis)."""
+    dq = rotvec_to_quat(rng.normal(0.0, np.radians(angle_std_deg), 3))
+    return RigidTransform.from_pose(pose.b + rng.normal(0.0, position_std, 3), quat_multiply(pose.quaternion, dq))
+
+
+def _task_demos(task, n, rng, region, config):
+    """``n`` noise-free task demos (their truths are used) at ``config``'s rate and durations."""
+    if task == PICK_PLACE:
+        return pick_and_place_with_truth(n, rng, region, 0, config)
+    return task_with_truth(task, n, rng, region, config)
+
+
+def _base_config(task):
+    if task not in REALISTIC_TASKS:
+        raise ValueError(f'task must be one of {REALISTIC_TASKS}, got {task!r}')
+    return DEFAULT_CONFIG if task == PICK_PLACE else task_config(task)
+
+
+def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, prefix='demo', config=REALISTIC):
+    """``n_demos`` :class:`RealisticRecording` s of ``task`` (one of :data:`REALISTIC_TASKS`) named
+    '<prefix>_<i>', each in a fresh scene of ``region``; the rate is drawn unless ``rate_hz`` is given.
+
+    The motion is the task generator's (keyframes, jitter, time warp, modes),
+    sampled at the recorder's rate over (samples - 1) / rate seconds; then the
+    rests, the tracker noise and the export's stamps are added.
+    """
+    rng = _rng(seed)
+    base = _base_config(task)
+    rate = float(rng.uniform(*config.rate_hz)) if rate_hz is None else float(rate_hz)
+    lo, hi = config.samples
+    # durations uniform over (lo - 1) / rate .. (hi - 1) / rate: lo .. hi samples
+    task_cfg = replace(base, rate_hz=rate, duration=((lo - 1) / rate, (hi - 1) / rate))
+    motions = _task_demos(task, n_demos, rng, region, task_cfg)
+    noise = replace(base, noise_std=config.position_noise, orientation_noise_deg=config.orientation_noise_deg)
+    out = []
+    for i, sd in enumerate(motions):
+        name = f'{prefix}_{i}'
+        n_pre, n_post = (int(round(rng.uniform(0.0, config.max_rest) * rate)) for _ in range(2))
+        clean = sd.truth.states
+        clean = np.vstack([np.repeat(clean[:1], n_pre, axis=0), clean, np.repeat(clean[-1:], n_post, axis=0)])
+        n = len(clean)
+        share = rng.uniform()
+        c1, c2 = config.stamp_warp * np.array([share, 1.0 - share]) * rng.choice([-1.0, 1.0], 2)
+        truth = Demo(np.arange(n) / rate, clean, dict(sd.truth.frames), f'{name}_truth')
+        frames = {f: _tracked(rng, pose, *config.frame_noise) for f, pose in truth.frames.items()}
+        out.append(RealisticRecording(export_stamps(n, rate, c1, c2), add_sensor_noise(rng, clean, noise),
+                                      frames, name, truth, sd.mode))
+    return out
+
+
+def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_region='any', config=REALISTIC):
+    """A :class:`RealisticSplit`: ``n_train`` recordings 'demo_<i>' in ``train_region``, then ``n_test``
+    held-out 'test_<i>' in ``test_region``, all at one drawn rate.  Same seed, same split.
+    """
+    rng = _rng(seed)
+    rate = float(rng.uniform(*config.rate_hz))
+    train = realistic_recordings(task, n_train, rng, train_region, rate, 'demo', config)
+    test = realistic_recordings(task, n_test, rng, test_region, rate, 'test', config)
+    return RealisticSplit(train, test, rate)
+
+
+def write_recording_bags(recordings, folder, gripper_topic='/gripper/pose', object_topics=None, frame_id='world',
+                         object_rate_hz=10.0, object_noise=(0.001, np.radians(0.5)), storage='mcap', seed=0):
+    """One bag per recording, ``folder/<name>``, as the learner reads them; returns the bag paths.
+
+    The gripper on ``gripper_topic`` (PoseStamped) at the recording's own
+    stamps, repeated ones included; each object's tracked pose on its topic
+    (``object_topics``: frame -> topic, default ``/<frame>/pose``) at
+    ``object_rate_hz`` from 0.5 s before the first gripper sample, with
+    message jitter ``object_noise`` = (m, rad) seeded by ``seed`` and the
+    recording's index (see :func:`msg_adapters.bags.demo_bag_messages`).
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k, rec in enumerate(recordings):
+        topics = object_topics or {f: default_pose_topic(f) for f in rec.frames}
+        messages = demo_bag_messages(rec, gripper_topic, topics, frame_id, POSE_STAMPED, object_rate_hz,
+                                     object_noise=object_noise, seed=(seed, k))
+        write_bag(folder / rec.name, messages, storage)
+        paths.append(folder / rec.name)
+    return paths
