@@ -142,10 +142,12 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
     orientation:      states (T, 7) position + quaternion (x, y, z, w), made
                       sign-continuous; else (T, 3) positions.
 
-    Times (s) from the first gripper stamp; nothing is cropped.  Raises
-    :class:`BagError` (unreadable bag, missing topic, wrong type, NaN, mixed
-    frame ids, no object pose before the motion) or
-    :class:`~tp_promp_ros.core.errors.DemoError` (too short, non-increasing
+    Times (s) from the first gripper stamp; nothing is cropped; repeated
+    stamps are merged into one sample each (the core's one rule,
+    :func:`~tp_promp_ros.core.demos.merge_repeated_stamps`), the count in
+    ``merged``.  Raises :class:`BagError` (unreadable bag, missing topic, wrong
+    type, NaN, mixed frame ids, no object pose before the motion) or
+    :class:`~tp_promp_ros.core.errors.DemoError` (too short, decreasing
     stamps), both naming the bag.
     """
     name = Path(path).name
@@ -195,7 +197,7 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
             frames[frame] = RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
         except FrameError as exc:
             raise BagError(name, str(exc)) from None
-    return RawDemo(trajectory.times, trajectory.states, frames, name)
+    return RawDemo(trajectory.times, trajectory.states, frames, name, trajectory.merged)
 
 
 def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):

@@ -111,7 +111,7 @@ def test_report_is_printable_and_machine_readable(scenario):
     rows = result.report.as_dicts()
     assert len(rows) == len(raws)
     assert set(rows[0]) == {'name', 'source', 'kept', 'stage', 'reason', 'raw_duration_s', 'motion_duration_s',
-                            'final_duration_s', 'glitches', 'alignment_cost_mps', 'reference'}
+                            'final_duration_s', 'glitches', 'alignment_cost_mps', 'reference', 'merged'}
     far = next(r for r in rows if r['name'] == 'far')
     assert far['kept'] is False and far['stage'] == 'outliers' and far['final_duration_s'] is None
     json.dumps(rows)                                               # plain types only

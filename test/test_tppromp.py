@@ -185,7 +185,7 @@ def make_demo(name='d', T=20, frames=None, **override):
     (dict(states=np.full((20, 3), np.nan)), 'states', 'NaN or inf at sample 0'),
     (dict(states=np.zeros((20, 2))), 'states', r'expected shape \(T, 3\)'),
     (dict(states=np.zeros((19, 3))), 'states', '19 samples but 20 times'),
-    (dict(times=np.r_[np.linspace(0, 1, 10), np.linspace(1, 2, 10)]), 'times', 'not strictly increasing at index 10'),
+    (dict(times=np.r_[np.linspace(0, 1, 10), np.linspace(0.9, 2, 10)]), 'times', r'decreasing at index 10 \(1 -> 0.9 s'),
     (dict(times=np.full(20, np.inf)), 'times', 'not finite'),
     (dict(times=np.arange(3.0), states=np.zeros((3, 3))), 'times', 'at least 5'),
     (dict(states=np.c_[np.zeros((20, 3)), np.tile([0, 0, 0, 2.0], (20, 1))]), 'states', 'norm 2'),

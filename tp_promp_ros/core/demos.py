@@ -10,24 +10,83 @@ import numpy as np
 from .errors import DemoError, FrameError, PhaseError
 from .frames import RigidTransform
 
-#: Shortest demo accepted: fewer samples cannot pin down a trajectory.
+#: Shortest demo accepted (after merging repeated stamps): fewer samples cannot pin down a trajectory.
 MIN_SAMPLES = 5
+#: Seconds a stamp may step back and still count as a repeat of the previous stamp (see :func:`merge_repeated_stamps`).
+STAMP_TOLERANCE = 1e-3
+
+
+def _num(x):
+    """A float as a plain number in messages (not np.float64(...))."""
+    return f'{float(x):.9g}'
+
+
+def merge_repeated_stamps(times, states, name='demo', tolerance=STAMP_TOLERANCE):
+    """(times, states, merged): each run of repeated stamps merged into one sample; merged = samples removed.
+
+    The one rule for timestamps, applied wherever demos enter (:class:`Demo`,
+    and through it the bag reader and the preprocessing's ``RawDemo``).
+    A sample whose stamp is at most ``tolerance`` s before or equal to the
+    stamp its run started with belongs to that run; a later stamp starts a new
+    run; one further back is a :class:`DemoError` (truly decreasing times).
+    A run becomes one sample at the run's stamp (its first, which is also its
+    latest) holding the mean of the run's states: positions averaged, and
+    quaternions (x, y, z, w) put in the hemisphere of the run's first one,
+    averaged and normalised.  Finite times and states are required.
+
+    Why merge and not spread the samples over the time to the next stamp:
+    equal stamps mean the recorder (a DTW-aligned export, a tracker whose
+    clock ticks slower than its frames) put those samples at one instant, so
+    the state at that instant is best estimated by their mean; spreading would
+    invent timing that is in no message and has no next stamp to spread the
+    last run to.  The mean also does not depend on the order of the samples
+    within a run, which bag readers do not guarantee for equal stamps.  Forward
+    steps are never merged, however small: a 1 kHz recorder's 1 ms steps are
+    real samples.
+    """
+    times = np.asarray(times, dtype=float)
+    states = np.asarray(states, dtype=float)
+    if len(times) == 0:
+        return times, states, 0
+    run_stamp = np.maximum.accumulate(times)
+    back = run_stamp - times
+    if np.any(back > tolerance):
+        i = int(np.argmax(back > tolerance))
+        raise DemoError(name, 'times', f'decreasing at index {i} ({_num(run_stamp[i])} -> {_num(times[i])} s, '
+                                       f'{_num(back[i])} s back; up to {_num(tolerance)} s back counts as a '
+                                       f'repeated stamp)')
+    starts = np.flatnonzero(np.concatenate([[True], times[1:] > run_stamp[:-1]]))
+    if len(starts) == len(times):
+        return times, states, 0
+    if states.shape[1] == 7:
+        run = np.repeat(np.arange(len(starts)), np.diff(np.append(starts, len(times))))
+        first = states[starts[run], 3:]
+        states = states.copy()
+        states[:, 3:] *= np.where(np.einsum('ij,ij->i', states[:, 3:], first) < 0, -1.0, 1.0)[:, None]
+    merged = np.add.reduceat(states, starts, axis=0) / np.diff(np.append(starts, len(times)))[:, None]
+    if states.shape[1] == 7:
+        merged[:, 3:] /= np.linalg.norm(merged[:, 3:], axis=1, keepdims=True)
+    return times[starts], merged, len(times) - len(starts)
 
 
 @dataclass(frozen=True)
 class Demo:
     """One demonstration: the gripper trajectory and the pose of every task frame.
 
-    times:  (T,) seconds, strictly increasing (any origin).
+    times:  (T,) seconds, non-decreasing (any origin); repeated stamps are merged by
+            :func:`merge_repeated_stamps`, so the demo's own times are strictly increasing.
     states: (T, 3) positions in metres, or (T, 7) position + quaternion (x, y, z, w).
     frames: frame name -> :class:`RigidTransform`, the object poses for this demo.
     name:   used in every error message about this demo.
+    merged: samples merged away for repeated stamps: those merged here plus the
+            number given (so ``dataclasses.replace`` keeps a demo's count).
     """
 
     times: np.ndarray
     states: np.ndarray
     frames: dict = field(default_factory=dict)
     name: str = 'demo'
+    merged: int = 0
 
     def __post_init__(self):
         times = np.asarray(self.times, dtype=float)
@@ -39,18 +98,11 @@ class Demo:
                             f'expected shape (T, 3) positions or (T, 7) position + quaternion, got {states.shape}')
         if states.shape[0] != times.shape[0]:
             raise DemoError(self.name, 'states', f'{states.shape[0]} samples but {times.shape[0]} times')
-        if times.shape[0] < MIN_SAMPLES:
-            raise DemoError(self.name, 'times', f'{times.shape[0]} samples, need at least {MIN_SAMPLES}')
         if not np.all(np.isfinite(times)):
             raise DemoError(self.name, 'times', f'not finite at index {int(np.argmin(np.isfinite(times)))}')
         bad = ~np.all(np.isfinite(states), axis=1)
         if bad.any():
             raise DemoError(self.name, 'states', f'NaN or inf at sample {int(np.argmax(bad))}')
-        steps = np.diff(times)
-        if np.any(steps <= 0):
-            i = int(np.argmax(steps <= 0))
-            raise DemoError(self.name, 'times',
-                            f'not strictly increasing at index {i + 1} ({times[i]!r} -> {times[i + 1]!r})')
         if states.shape[1] == 7:
             norms = np.linalg.norm(states[:, 3:], axis=1)
             worst = int(np.argmax(np.abs(norms - 1.0)))
@@ -59,6 +111,10 @@ class Demo:
                                 f'quaternion at sample {worst} has norm {norms[worst]:.4g}, expected 1 (x, y, z, w)')
             states = states.copy()
             states[:, 3:] /= norms[:, None]
+        times, states, merged = merge_repeated_stamps(times, states, self.name)
+        if times.shape[0] < MIN_SAMPLES:
+            after = f' after merging {merged} repeated stamp(s)' if merged else ''
+            raise DemoError(self.name, 'times', f'{times.shape[0]} samples{after}, need at least {MIN_SAMPLES}')
         if not isinstance(self.frames, dict):
             raise DemoError(self.name, 'frames', 'expected a dict frame name -> RigidTransform')
         for fname, pose in self.frames.items():
@@ -68,6 +124,7 @@ class Demo:
         states.setflags(write=False)
         object.__setattr__(self, 'times', times)
         object.__setattr__(self, 'states', states)
+        object.__setattr__(self, 'merged', int(self.merged) + merged)
 
     @property
     def phase(self):

@@ -105,6 +105,10 @@ class RealisticRecording:
         """Samples whose stamp equals the previous sample's."""
         return int(np.sum(np.diff(self.times) == 0))
 
+    def demo(self):
+        """The recording as a core :class:`Demo` (its repeated stamps merged, see ``Demo.merged``)."""
+        return Demo(self.times, self.states, dict(self.frames), self.name)
+
 
 class RealisticSplit(NamedTuple):
     """Training and held-out test :class:`RealisticRecording` s of one task, and the recorder's rate (Hz)."""

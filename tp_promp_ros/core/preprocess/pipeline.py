@@ -38,21 +38,24 @@ class PreprocessError(TPProMPError):
 class RawDemo:
     """A raw recording: the gripper trajectory and an observation of every task object.
 
-    times:   (T,) seconds, strictly increasing.
+    times:   (T,) seconds, non-decreasing; repeated stamps are merged as in :class:`Demo`
+             (:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`).
     states:  (T, 3) gripper positions (m), or (T, 7) position + quaternion (x, y, z, w).
     objects: frame name -> the object's pose as a :class:`RigidTransform`, or its
              tracked parts as an (N, 3) array of world positions (m), an occluded
              part as a row of NaN.
     name:    names the recording in every error and in the report.
+    merged:  samples merged away for repeated stamps (here, plus the number given).
     """
 
     times: np.ndarray
     states: np.ndarray
     objects: dict = field(default_factory=dict)
     name: str = 'recording'
+    merged: int = 0
 
     def __post_init__(self):
-        trajectory = Demo(self.times, self.states, {}, self.name)
+        trajectory = Demo(self.times, self.states, {}, self.name, self.merged)
         if not isinstance(self.objects, dict) or not self.objects:
             raise DemoError(self.name, 'objects', 'expected a non-empty dict frame name -> RigidTransform or '
                                                   '(N, 3) tracked parts')
@@ -68,11 +71,12 @@ class RawDemo:
         object.__setattr__(self, 'times', trajectory.times)
         object.__setattr__(self, 'states', trajectory.states)
         object.__setattr__(self, 'objects', objects)
+        object.__setattr__(self, 'merged', trajectory.merged)
 
     @property
     def trajectory(self):
         """The gripper trajectory as a :class:`Demo` without frames."""
-        return Demo(self.times, self.states, {}, self.name)
+        return Demo(self.times, self.states, {}, self.name, self.merged)
 
     @property
     def duration(self):
@@ -86,7 +90,8 @@ class DemoReport:
     Durations in seconds: ``raw`` of the whole recording, ``motion`` after
     cropping, ``final`` after alignment (None where the demo did not get
     that far).  ``alignment_cost``: mean |speed difference| (m/s) to the
-    reference along the alignment.
+    reference along the alignment.  ``merged``: samples of the recording merged
+    away for repeated stamps.
     """
 
     name: str
@@ -100,6 +105,7 @@ class DemoReport:
     reason: str = ''
     alignment_cost: float = None
     reference: bool = False
+    merged: int = 0
 
     def remove(self, stage, reason):
         self.kept, self.stage, self.reason = False, stage, reason
@@ -130,18 +136,22 @@ class Report:
         return [r.name for r in self.rows if not r.kept]
 
     def as_dicts(self):
-        """One dict per demo: name, source, kept, stage, reason, durations (s), glitches, cost (m/s), reference."""
+        """One dict per demo: name, source, kept, stage, reason, durations (s), glitches, cost (m/s), reference,
+        merged samples."""
         return [{'name': r.name, 'source': r.source, 'kept': r.kept, 'stage': r.stage, 'reason': r.reason,
                  'raw_duration_s': r.raw_duration, 'motion_duration_s': r.motion_duration,
                  'final_duration_s': r.final_duration, 'glitches': r.glitches,
-                 'alignment_cost_mps': r.alignment_cost, 'reference': r.reference} for r in self.rows]
+                 'alignment_cost_mps': r.alignment_cost, 'reference': r.reference, 'merged': r.merged}
+                for r in self.rows]
 
     def format(self):
         """A small text table: one line per demo, then the set-wide choices and notes."""
-        header = ('demo', 'kept', 'raw [s]', 'motion [s]', 'final [s]', 'glitches', 'cost [m/s]', 'removed at: reason')
+        header = ('demo', 'kept', 'raw [s]', 'motion [s]', 'final [s]', 'glitches', 'merged', 'cost [m/s]',
+                  'removed at: reason')
         lines = [(r.name + (' (ref)' if r.reference else ''), 'yes' if r.kept else 'no',
                   _cell(r.raw_duration, '.2f'), _cell(r.motion_duration, '.2f'), _cell(r.final_duration, '.2f'),
-                  str(r.glitches), _cell(r.alignment_cost, '.4f'), f'{r.stage}: {r.reason}' if r.stage else '')
+                  str(r.glitches), str(r.merged), _cell(r.alignment_cost, '.4f'),
+                  f'{r.stage}: {r.reason}' if r.stage else '')
                  for r in self.rows]
         widths = [max(len(row[k]) for row in [header] + lines) for k in range(len(header) - 1)]
         text = ['  '.join(c.ljust(w) for c, w in zip(row, widths)) + '  ' + row[-1] for row in [header] + lines]
@@ -222,7 +232,7 @@ class Pipeline:
         """Repair glitches and crop (or split): (row, demo) per motion found."""
         pieces = []
         for rec in recordings:
-            row = DemoReport(rec.name, rec.name, rec.duration)
+            row = DemoReport(rec.name, rec.name, rec.duration, merged=rec.merged)
             try:
                 demo, glitches = self.segmentation.repair(rec.trajectory)
                 row.glitches = len(glitches)
@@ -232,7 +242,8 @@ class Pipeline:
                 report.rows.append(row)
                 continue
             for motion in motions:
-                piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, glitches=row.glitches)
+                piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, glitches=row.glitches,
+                                   merged=rec.merged)
                 report.rows.append(piece)
                 pieces.append((piece, motion))
         return pieces
