@@ -76,3 +76,21 @@ def test_bad_arguments():
     odd = Demo(demos[0].times, demos[0].states, {'object_c': RigidTransform()}, 'odd')
     with pytest.raises(TPProMPError, match=r"frame 'object_a' is missing in demo\(s\) \['odd'\]"):
         remove_outliers(demos + [odd], frame='object_a')
+
+
+def test_max_removed_caps_the_removal_and_reports_the_spared():
+    clean = pick_and_place(14, seed=7)
+    far = [shifted(clean[0], start=(0.0, 0.2, 0.0), name='far_0'), shifted(clean[1], start=(0.0, -0.3, 0.0),
+                                                                            name='far_1')]
+    demos = clean[2:] + far
+    free = remove_outliers(demos)
+    assert free.removed == ['far_1', 'far_0'] and free.spared == []        # far_1 masks far_0 in round 1
+    capped = remove_outliers(demos, max_removed=1)
+    assert capped.removed == ['far_1'] and len(capped.kept) == 13 and capped.rounds == 2
+    # round 2 finds far_0 with the cap used up: reported, kept
+    assert [(o.demo, o.round, o.point) for o in capped.spared] == [('far_0', 2, 'start')]
+    assert capped.spared[0].score == pytest.approx(free.outliers[-1].score)
+    none = remove_outliers(demos, max_removed=0)
+    assert len(none.kept) == 14 and [o.demo for o in none.spared] == ['far_1'] and none.rounds == 1
+    with pytest.raises(TPProMPError, match='max_removed must be >= 0'):
+        remove_outliers(demos, max_removed=-1)

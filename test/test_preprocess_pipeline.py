@@ -111,7 +111,8 @@ def test_report_is_printable_and_machine_readable(scenario):
     rows = result.report.as_dicts()
     assert len(rows) == len(raws)
     assert set(rows[0]) == {'name', 'source', 'kept', 'stage', 'reason', 'raw_duration_s', 'motion_duration_s',
-                            'final_duration_s', 'glitches', 'alignment_cost_mps', 'reference', 'merged'}
+                            'final_duration_s', 'glitches', 'alignment_cost_mps', 'reference', 'merged',
+                            'cut_start_s', 'cut_end_s'}
     far = next(r for r in rows if r['name'] == 'far')
     assert far['kept'] is False and far['stage'] == 'outliers' and far['final_duration_s'] is None
     json.dumps(rows)                                               # plain types only
@@ -153,7 +154,7 @@ def test_split_recording_orientation_states_and_position_only_frames():
         return with_changes(raw, raw.name, states=np.hstack([raw.states, quat]))
 
     out = Pipeline(position_only=('object_b',)).run([turning(r.raw) for r in recs[1:]])
-    assert out.report.notes == ['outlier removal skipped: 2 demo(s), it needs at least 3']
+    assert out.report.notes == ['outlier removal skipped: 2 demo(s), it runs on at least 8']
     for d in out.demos:
         assert d.states.shape[1] == 7
         np.testing.assert_allclose(np.linalg.norm(d.states[:, 3:], axis=1), 1.0, atol=1e-12)
@@ -163,7 +164,7 @@ def test_split_recording_orientation_states_and_position_only_frames():
 def test_too_few_demos_left_and_inconsistent_inputs():
     recs = raw_pick_and_place(3, seed=13)
     still = with_changes(recs[1].raw, 'still', states=np.repeat(recs[1].raw.states[:1], len(recs[1].raw.times), 0))
-    with pytest.raises(PreprocessError, match=r'kept 1 demo\(s\), need at least 2') as caught:
+    with pytest.raises(PreprocessError, match=r'kept 1 of 2 demo\(s\), need at least 2') as caught:
         Pipeline().run([recs[0].raw, still])
     assert caught.value.report.removed == ['still']
     assert 'still' in str(caught.value)                           # the table is in the message
@@ -184,3 +185,29 @@ def test_too_few_demos_left_and_inconsistent_inputs():
         Pipeline(alignment='warp')
     with pytest.raises(TPProMPError, match='interpolation must be one of'):
         Pipeline(interpolation='nearest')
+
+
+def test_outlier_removal_cannot_eat_the_data_set():
+    """No test below outlier_min_set demos; at most outlier_max_fraction removed; never below min_demos."""
+    recs = raw_pick_and_place(12, seed=21)
+    far = [with_changes(recs[0].raw, 'far_0', states=recs[0].raw.states + [0.0, 0.2, 0.0]),
+           with_changes(recs[1].raw, 'far_1', states=recs[1].raw.states + [0.0, -0.25, 0.0]),
+           with_changes(recs[2].raw, 'far_2', states=recs[2].raw.states + [0.25, 0.0, 0.0])]
+    raws = [r.raw for r in recs[3:]] + far                             # 9 clean + 3 far = 12
+    small = Pipeline().run(raws[:5])                                 # 5 demos: no outlier test at all
+    assert small.report.removed == [] and small.report.outlier_rounds == 0
+    assert small.report.notes == ['outlier removal skipped: 5 demo(s), it runs on at least 8']
+    assert sorted(Pipeline().run(raws).report.removed) == ['far_0', 'far_1', 'far_2']      # 3 = 25 % of 12
+    capped = Pipeline(outlier_max_fraction=0.2).run(raws)            # at most 2 of 12 (rounded down)
+    assert len(capped.report.removed) == 2 and set(capped.report.removed) < {'far_0', 'far_1', 'far_2'}
+    (note,) = [n for n in capped.report.notes if n.startswith('outlier kept: ')]
+    (spared,) = {'far_0', 'far_1', 'far_2'} - set(capped.report.removed)
+    assert note.startswith(f"outlier kept: '{spared}' ") and 'limit of 2 of 12 demos' in note
+    floor = Pipeline(outlier_max_fraction=0.9, min_demos=10).run(raws)  # 12 - 2 = 10 = min_demos
+    assert len(floor.report.removed) == 2 and 'min_demos 10' in floor.report.notes[-1]
+    with pytest.raises(PreprocessError, match=r'kept 5 of 5 demo\(s\), need at least 6'):
+        Pipeline(min_demos=6).run(raws[:5])
+    for bad, text in ((dict(min_demos=1), 'min_demos must be >= 2'), (dict(outlier_min_set=2), 'outlier_min_set'),
+                      (dict(outlier_max_fraction=1.0), 'outlier_max_fraction must lie in')):
+        with pytest.raises(TPProMPError, match=text):
+            Pipeline(**bad)

@@ -19,6 +19,11 @@ object's frame and its end in the place object's frame.  By default each of
 start and end is tested in the frame where the current set is most
 consistent (smallest total variance).
 
+``max_removed`` caps how many demos may go: a round that finds more than
+the cap still allows removes only the worst (highest score) and is the
+last; the tests that failed in it but were not acted on are returned as
+``spared``, so the cap hides nothing.
+
 Units: positions in metres.
 """
 
@@ -60,11 +65,13 @@ class Outlier:
 
 @dataclass(frozen=True)
 class OutlierResult:
-    """kept: the remaining demos (input order); outliers: every failed test; rounds: rounds run."""
+    """kept: the remaining demos (input order); outliers: every failed test of a removed demo; rounds: rounds
+    run; spared: failed tests of demos kept because removing them would exceed ``max_removed``."""
 
     kept: list
     outliers: list
     rounds: int
+    spared: list = ()
 
     @property
     def removed(self):
@@ -103,15 +110,18 @@ def _scores(x, exclude_self):
     return np.linalg.norm(x - others_mean, axis=1), sigma
 
 
-def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True):
+def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_removed=None):
     """Remove demos whose start or end point is more than ``n_sigma`` standard deviations off, repeatedly.
 
     demos:        list of :class:`Demo` (positions in metres; 7-D states use their position part).
     frame:        'world', a task frame name every demo has, or None to pick, per point and round,
                   the frame with the smallest spread.
     exclude_self: compare each demo with the others (default) instead of with the whole set.
-    Stops when a round finds no outlier or fewer demos remain than a test needs
-    (3, or 2 with ``exclude_self=False``).  Returns an :class:`OutlierResult`.
+    max_removed:  at most this many demos removed in all (None = no cap); a round finding more
+                  removes the highest-scoring ones up to the cap, reports the others as spared
+                  and is the last.
+    Stops when a round finds no outlier or more than the cap allows, or fewer demos
+    remain than a test needs (3, or 2 with ``exclude_self=False``).  Returns an :class:`OutlierResult`.
     """
     demos = list(demos)
     n_sigma = float(n_sigma)
@@ -124,18 +134,27 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True):
         missing = [d.name for d in demos if frame not in d.frames]
         if missing:
             raise TPProMPError(f'outliers: frame {frame!r} is missing in demo(s) {missing}')
-    kept, outliers, rounds = demos, [], 0
+    budget = len(demos) if max_removed is None else int(max_removed)
+    if budget < 0:
+        raise TPProMPError(f'outliers: max_removed must be >= 0 or None, got {max_removed}')
+    kept, outliers, spared, rounds = demos, [], [], 0
     while len(kept) >= need:
         rounds += 1
-        found, gone = [], set()
+        found = {}
         for point in POINTS:
             f = _tightest_frame(kept, point) if frame is None else frame
             deviation, sigma = _scores(_points(kept, point, f), exclude_self)
             for k in np.flatnonzero(deviation > n_sigma * sigma):
-                found.append(Outlier(kept[k].name, rounds, point, f, float(deviation[k]), float(sigma[k])))
-                gone.add(int(k))
+                found.setdefault(int(k), []).append(
+                    Outlier(kept[k].name, rounds, point, f, float(deviation[k]), float(sigma[k])))
         if not found:
             break
-        outliers.extend(found)
+        worst_first = sorted(found, key=lambda k: -max(o.score for o in found[k]))
+        gone = set(worst_first[:budget])
+        outliers.extend(o for k in sorted(gone) for o in found[k])
+        spared.extend(o for k in worst_first[budget:] for o in found[k])
+        budget -= len(gone)
         kept = [d for k, d in enumerate(kept) if k not in gone]
-    return OutlierResult(kept, outliers, rounds)
+        if len(gone) < len(found):          # the cap is reached: the rest are reported, not removed
+            break
+    return OutlierResult(kept, outliers, rounds, spared)

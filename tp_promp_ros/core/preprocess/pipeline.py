@@ -27,7 +27,7 @@ from .segmentation import Segmentation
 
 
 class PreprocessError(TPProMPError):
-    """Preprocessing left fewer than 2 demos; ``report`` says what happened to each."""
+    """Preprocessing left fewer than ``min_demos`` demos; ``report`` says what happened to each."""
 
     def __init__(self, message, report):
         self.report = report
@@ -91,7 +91,9 @@ class DemoReport:
     cropping, ``final`` after alignment (None where the demo did not get
     that far).  ``alignment_cost``: mean |speed difference| (m/s) to the
     reference along the alignment.  ``merged``: samples of the recording merged
-    away for repeated stamps.
+    away for repeated stamps.  ``cut_start`` / ``cut_end``: seconds of the
+    recording before / after this demo (the rests cropped off, or the rest of a
+    split recording).
     """
 
     name: str
@@ -106,6 +108,8 @@ class DemoReport:
     alignment_cost: float = None
     reference: bool = False
     merged: int = 0
+    cut_start: float = 0.0
+    cut_end: float = 0.0
 
     def remove(self, stage, reason):
         self.kept, self.stage, self.reason = False, stage, reason
@@ -137,12 +141,12 @@ class Report:
 
     def as_dicts(self):
         """One dict per demo: name, source, kept, stage, reason, durations (s), glitches, cost (m/s), reference,
-        merged samples."""
+        merged samples, seconds cut at the start and end."""
         return [{'name': r.name, 'source': r.source, 'kept': r.kept, 'stage': r.stage, 'reason': r.reason,
                  'raw_duration_s': r.raw_duration, 'motion_duration_s': r.motion_duration,
                  'final_duration_s': r.final_duration, 'glitches': r.glitches,
-                 'alignment_cost_mps': r.alignment_cost, 'reference': r.reference, 'merged': r.merged}
-                for r in self.rows]
+                 'alignment_cost_mps': r.alignment_cost, 'reference': r.reference, 'merged': r.merged,
+                 'cut_start_s': r.cut_start, 'cut_end_s': r.cut_end} for r in self.rows]
 
     def format(self):
         """A small text table: one line per demo, then the set-wide choices and notes."""
@@ -189,6 +193,11 @@ class Pipeline:
     position_only: frame names whose poses keep only the position (A = I), as the paper does where
                    the orientation does not matter (given or fitted to the parts).
     min_spread:    m; least spread of the visible parts off their best-fit line.
+    outlier_min_set:      the outlier test runs only on sets of at least this many demos (a 3-sigma
+                          test on a handful of demos mostly removes genuine ones).
+    outlier_max_fraction: at most this fraction of the set (rounded down) is removed as outliers.
+    min_demos:     fewest demos to end with (>= 2): outlier removal never leaves fewer, and
+                   :meth:`run` raises :class:`PreprocessError` when fewer survive.
     """
 
     segmentation: Segmentation = Segmentation()
@@ -201,15 +210,25 @@ class Pipeline:
     templates: dict = None
     position_only: tuple = ()
     min_spread: float = MIN_SPREAD
+    outlier_min_set: int = 8
+    outlier_max_fraction: float = 0.25
+    min_demos: int = 2
 
     def __post_init__(self):
         if self.alignment not in METHODS:
             raise TPProMPError(f'pipeline: alignment must be one of {METHODS}, got {self.alignment!r}')
         if self.interpolation not in INTERPOLATIONS:
             raise TPProMPError(f'pipeline: interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}')
+        if not self.min_demos >= 2:
+            raise TPProMPError(f'pipeline: min_demos must be >= 2, got {self.min_demos}')
+        if not self.outlier_min_set >= 3:
+            raise TPProMPError(f'pipeline: outlier_min_set must be >= 3 (the test compares each demo with '
+                               f'at least 2 others), got {self.outlier_min_set}')
+        if not 0.0 <= self.outlier_max_fraction < 1.0:
+            raise TPProMPError(f'pipeline: outlier_max_fraction must lie in [0, 1), got {self.outlier_max_fraction}')
 
     def run(self, recordings):
-        """A :class:`PipelineResult` from :class:`RawDemo` s; PreprocessError if fewer than 2 demos survive."""
+        """A :class:`PipelineResult` from :class:`RawDemo` s; PreprocessError if fewer than ``min_demos`` survive."""
         recordings = list(recordings)
         for i, r in enumerate(recordings):
             if not isinstance(r, RawDemo):
@@ -224,8 +243,9 @@ class Pipeline:
         pieces = _each(pieces, 'resampling', lambda row, d: resample(d, self.dt, self.interpolation))
         pieces = self._outliers(pieces, report)
         demos = self._align(pieces, report)
-        if len(demos) < 2:
-            raise PreprocessError(f'preprocessing kept {len(demos)} demo(s), need at least 2', report)
+        if len(demos) < self.min_demos:
+            raise PreprocessError(f'preprocessing kept {len(demos)} of {len(report.rows)} demo(s), need at least '
+                                  f'{self.min_demos}', report)
         return PipelineResult(demos, report)
 
     def _segment(self, recordings, report):
@@ -243,7 +263,8 @@ class Pipeline:
                 continue
             for motion in motions:
                 piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, glitches=row.glitches,
-                                   merged=rec.merged)
+                                   merged=rec.merged, cut_start=float(motion.times[0] - rec.times[0]),
+                                   cut_end=float(rec.times[-1] - motion.times[-1]))
                 report.rows.append(piece)
                 pieces.append((piece, motion))
         return pieces
@@ -289,14 +310,25 @@ class Pipeline:
         return _each(pieces, 'object pose', with_frames)
 
     def _outliers(self, pieces, report):
+        """Pieces minus the outliers, within the limits: none below ``outlier_min_set`` demos, at most
+        ``outlier_max_fraction`` of them, never fewer than ``min_demos`` left; each limit that holds one back
+        is a note."""
         if self.n_sigma is None:
             return pieces
-        if len(pieces) < 3:
-            report.notes.append(f'outlier removal skipped: {len(pieces)} demo(s), it needs at least 3')
+        n = len(pieces)
+        if n < self.outlier_min_set:
+            report.notes.append(f'outlier removal skipped: {n} demo(s), it runs on at least {self.outlier_min_set}')
             return pieces
-        result = remove_outliers([d for _, d in pieces], self.n_sigma, self.outlier_frame)
+        budget = min(int(np.floor(self.outlier_max_fraction * n + 1e-9)), n - self.min_demos)
+        result = remove_outliers([d for _, d in pieces], self.n_sigma, self.outlier_frame, max_removed=max(budget, 0))
         report.outlier_rounds = result.rounds
-        reasons = {}
+        spared, reasons = {}, {}
+        for o in result.spared:
+            spared.setdefault(o.demo, []).append(o.reason)
+        for demo, why in spared.items():
+            report.notes.append(f'outlier kept: {demo!r} {"; ".join(why)}; removing it would exceed the limit of '
+                                f'{max(budget, 0)} of {n} demos (outlier_max_fraction {self.outlier_max_fraction:g}, '
+                                f'min_demos {self.min_demos})')
         for o in result.outliers:
             reasons.setdefault(o.demo, []).append(o.reason)
         for row, _ in pieces:
