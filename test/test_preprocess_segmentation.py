@@ -8,6 +8,7 @@ import pytest
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, TPProMPError
 from tp_promp_ros.core.preprocess import Segmentation, gripper_speed, repair_glitches
+from tp_promp_ros.datasets.realistic import REALISTIC_TASKS, realistic_recordings
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
 
@@ -158,3 +159,22 @@ def test_bad_settings_are_rejected():
         Segmentation(min_rest=-1.0)
     with pytest.raises(TPProMPError, match='glitch_threshold'):
         Segmentation(glitch_threshold=0.0)
+
+
+def test_a_recording_moving_from_its_first_sample_is_not_cropped():
+    """Realistic recordings (0 - 0.1 s rests, 10 - 15 Hz, DTW-export stamps): kept whole, every task;
+    the same motion with a planted 1 s rest at one end is cropped at that end only."""
+    for task in REALISTIC_TASKS:
+        for rec in realistic_recordings(task, 8, seed=12):
+            demo = rec.demo()
+            cropped = SEG.crop(demo)
+            np.testing.assert_array_equal(cropped.times, demo.times)
+    rec = raw_pick_and_place(1, seed=8, pause=(1.0, 1.0))[0]
+    motion = rec.truth.clean[rec.truth.onset:]                  # the motion, then the 1 s rest
+    demo = Demo(np.arange(len(motion)) / 30.0, motion + np.random.default_rng(8).normal(0, 0.001, motion.shape))
+    (segment,) = SEG.segments(demo)
+    assert segment.start == 0 and abs(segment.stop - (rec.truth.stop - rec.truth.onset)) <= 4
+    reversed_demo = Demo(demo.times, demo.states[::-1])
+    (segment,) = SEG.segments(reversed_demo)
+    moving = rec.truth.stop - rec.truth.onset
+    assert segment.stop == len(demo.times) and abs(segment.start - (len(demo.times) - moving)) <= 4

@@ -20,6 +20,23 @@ within 2 mm, where the speed threshold alone is 3 to 11 samples late.  (That
 motion leaves and reaches its rests with zero acceleration, minimum jerk,
 so the boundary found is on average 1.5 samples inside the motion.)
 
+A rest lasts at least ``min_rest`` wherever it is: shorter dips inside a
+motion are bridged, and a recording is only cropped at an end where its
+speed stays at or below ``rest_threshold`` (or only dips above it without
+exceeding ``threshold``) for at least ``min_rest`` right before its first
+motion (after its last).  A burst shorter than
+``min_duration`` is a motion only if it moves the gripper at least
+``min_travel`` (first to last sample): a twitch or a glitch goes and comes
+back, the short last part of a quick demo does not.  A recording that is moving from its first
+sample, like a short one exported from the motion alone, is kept whole at
+that end: the slow start and end of a smooth motion are part of it, not
+rests.  (On the realistic recordings of :mod:`tp_promp_ros.datasets.realistic`,
+10 - 15 Hz with DTW-export stamps, a 0.25 s bar still cut 2 - 35 % of the
+recordings by up to 0.5 s; at 0.5 s none is cut, while every 0.5 - 1.5 s rest
+of 300 raw pick-and-place recordings is still found within 4 samples.
+Without the ``min_travel`` rule the quick pouring demos there lost their put-back
+after the hold, a burst of 0.4 s.)
+
 Isolated sensor glitches (a sample far from its neighbours' median) are
 repaired before the speed is computed.
 
@@ -97,9 +114,11 @@ class Segmentation:
     threshold:        m/s; a motion must exceed this speed somewhere.
     rest_threshold:   m/s (< threshold); a motion extends while the speed stays above this.
     min_duration:     s; shorter motions are discarded.
-    min_rest:         s; shorter rests inside a motion are bridged (and never split it).
+    min_rest:         s; shorter rests inside a motion are bridged (and never split it), shorter ones at
+                      the start or end of the recording are kept (it moves from its first / to its last sample).
     window:           s; span of the central difference giving the speed (see :func:`gripper_speed`).
     glitch_threshold: m; see :func:`repair_glitches`; None = no repair.
+    min_travel:       m; a burst shorter than min_duration still is a motion if it moves the gripper this far.
     """
 
     threshold: float = 0.06
@@ -108,6 +127,7 @@ class Segmentation:
     min_rest: float = 0.5
     window: float = 0.2
     glitch_threshold: float = 0.02
+    min_travel: float = 0.05
 
     def __post_init__(self):
         if not 0 < self.rest_threshold < self.threshold:
@@ -116,6 +136,8 @@ class Segmentation:
         for name in ('min_duration', 'min_rest', 'window'):
             if not getattr(self, name) >= 0:
                 raise TPProMPError(f'segmentation: {name} must be >= 0 seconds, got {getattr(self, name)}')
+        if not self.min_travel > 0:
+            raise TPProMPError(f'segmentation: min_travel must be > 0 m, got {self.min_travel}')
         if self.glitch_threshold is not None and not self.glitch_threshold > 0:
             raise TPProMPError(f'segmentation: glitch_threshold must be > 0 m or None, got {self.glitch_threshold}')
 
@@ -127,33 +149,40 @@ class Segmentation:
 
     def segments(self, demo):
         """The motions of a demo, in order, as :class:`Segment` s; DemoError when there is none."""
-        t = demo.times
-        v = gripper_speed(t, demo.states[:, :3], self.window)
+        t, x = demo.times, demo.states[:, :3]
+        v = gripper_speed(t, x, self.window)
         edges = np.diff(np.concatenate([[0], (v > self.rest_threshold).astype(np.int8), [0]]))
         starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
         high = np.concatenate([[0], np.cumsum(v > self.threshold)])
         moving = high[stops] - high[starts] > 0
         starts, stops = starts[moving], stops[moving]
+        runs = starts, stops              # every stretch above rest_threshold that exceeds threshold
         if len(starts):
             rest = t[starts[1:]] - t[stops[:-1] - 1] >= self.min_rest
             starts = starts[np.concatenate([[True], rest])]
             stops = stops[np.concatenate([rest, [True]])]
-            long_enough = t[stops - 1] - t[starts] >= self.min_duration
+            long_enough = ((t[stops - 1] - t[starts] >= self.min_duration)
+                           | (np.linalg.norm(x[stops - 1] - x[starts], axis=1) >= self.min_travel))
             starts, stops = starts[long_enough], stops[long_enough]
         if not len(starts):
             raise DemoError(demo.name, 'states',
                             f'no motion: the gripper speed (max {v.max():.3g} m/s) never exceeds '
                             f'{self.threshold:g} m/s for at least {self.min_duration:g} s')
         n = len(t)
-        x = demo.states[:, :3]
         lead = _half_width(t, self.window)
         t_rev, x_rev, v_rev = -t[::-1], x[::-1], v[::-1]
         out = []
         for k, (a, b) in enumerate(zip(starts, stops)):
             before = stops[k - 1] if k else 0
             after = starts[k + 1] if k + 1 < len(starts) else n
-            start = _departure(t, x, v, a, before, self.threshold, self.min_rest, lead)
-            stop = n - _departure(t_rev, x_rev, v_rev, n - b, n - after, self.threshold, self.min_rest, lead)
+            # no rest right before the first motion (after the last), measured from its first to its last
+            # sample at rest: the recording moves from its first (to its last) sample, kept whole at that end
+            rest_from = max([r for r in runs[1] if r <= a], default=0)
+            rest_to = min([r for r in runs[0] if r >= b], default=n)
+            start = (0 if k == 0 and t[max(a - 1, 0)] - t[rest_from] < self.min_rest else
+                     _departure(t, x, v, a, before, self.threshold, self.min_rest, lead))
+            stop = (n if k == len(starts) - 1 and t[rest_to - 1] - t[min(b, n - 1)] < self.min_rest else
+                    n - _departure(t_rev, x_rev, v_rev, n - b, n - after, self.threshold, self.min_rest, lead))
             out.append(Segment(int(start), int(stop)))
         return out
 
