@@ -45,3 +45,13 @@ learner_node:
     # With preprocess: a demo whose start or end point lies more than this many standard deviations
     # from the others' mean is removed, repeatedly; 0.0 = no outlier removal.
     outlier_sigma: 3.0
+    # With preprocess: a motion must exceed this gripper speed (m/s) and lasts while the speed stays
+    # above half of it; a recording that never does is dropped as 'no motion' (lower it for slow demos).
+    speed_threshold: 0.06
+    # Fewest demos to train on after reading and preprocessing; fewer: ERROR, the model file stays.
+    min_demos: 4
+    # With preprocess: outlier removal runs only on at least this many demos (a 3-sigma test on a
+    # handful of demos mostly removes genuine ones) ...
+    outlier_min_set: 8
+    # ... and removes at most this fraction of them (rounded down), never leaving fewer than min_demos.
+    outlier_max_fraction: 0.25

@@ -12,6 +12,7 @@ from msg_adapters.bags import POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_ba
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.preprocess import PAPER_DT
+from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
@@ -80,7 +81,7 @@ def test_learner_trains_from_mcap_and_sqlite3_bags_and_announces_the_model(tmp_p
     model_file = tmp_path / 'out' / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
         ready = proc.lines_matching('^READY')[0]
-        assert 'trained on 6 demos' in ready and str(model_file) in ready
+        assert 'trained on 6 of 6 demos given' in ready and str(model_file) in ready
         announced = Collector(node, String, '/learner_node/model', LATCHED).wait(1)   # latched: sent before we joined
         assert announced.data == str(model_file)
         model = TPProMP.load(model_file)
@@ -93,8 +94,8 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
     write_demos(tmp_path / 'bags', demos[:3])
     write_bad_bags(tmp_path / 'bags', demos[3])
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
-        assert 'trained on 3 demos' in proc.lines_matching('^READY')[0]
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'min_demos:=3')) as proc:
+        assert 'trained on 3 of 8 demos given' in proc.lines_matching('^READY')[0]
         log = proc.output
         assert "skipped bag 'bad_missing_topic': missing topic(s) ['/object_b/pose']" in log
         assert "skipped bag 'bad_nan': gripper pose on '/gripper/pose' is not finite at sample 0" in log
@@ -124,7 +125,7 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
 
         write_demos(bags, demos[2:5], start=2)                   # more data arrives; retrain on request
         done = call(node, Trigger, '/learner_node/train', Trigger.Request())
-        assert done.success and 'trained on 4 demos' in done.message, done.message
+        assert done.success and 'trained on 4 of 9 demos given' in done.message, done.message
         assert models.wait(1).data == str(model_file)
         reference = TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF))
         assert_same_predictions(TPProMP.load(model_file), reference)
@@ -168,7 +169,11 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
              (dict(split_recordings=True, preprocess=False), 'split_recordings needs preprocess'),
              (dict(resample_dt=0.0), 'resample_dt must be a positive time step in seconds, got 0.0'),
              (dict(alignment='warp'), "alignment must be one of \\['dtw', 'normalize'\\], got 'warp'"),
-             (dict(outlier_sigma=-1.0), r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0')]
+             (dict(outlier_sigma=-1.0), r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0'),
+             (dict(speed_threshold=0.0), 'speed_threshold must be a positive speed in m/s, got 0.0'),
+             (dict(min_demos=1), 'min_demos must be >= 2, got 1'),
+             (dict(outlier_min_set=2), 'outlier_min_set must be >= 3 demos, got 2'),
+             (dict(outlier_max_fraction=1.0), r'outlier_max_fraction must lie in \[0, 1\), got 1.0')]
     for change, message in cases:
         config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
         with pytest.raises(TrainingError, match=message):
@@ -182,7 +187,8 @@ def test_orientation_parameter_learns_7d(tmp_path, demos, launch):
         quats = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)])
         rotated = Demo(demo.times, np.hstack([demo.states, quats]), demo.frames, demo.name)
         write_bag(folder / demo.name, demo_bag_messages(rotated, GRIPPER, TOPICS))
-    with launch(learner_args(folder, tmp_path / 'model.npz', '-p', 'orientation:=true', '-p', 'learner:=ridge')):
+    with launch(learner_args(folder, tmp_path / 'model.npz', '-p', 'orientation:=true', '-p', 'learner:=ridge',
+                             '-p', 'min_demos:=3')):
         assert TPProMP.load(tmp_path / 'model.npz').dim == 7
 
 
@@ -195,9 +201,15 @@ def test_preprocessing_removes_an_outlier_logs_why_and_trains_on_the_rest(tmp_pa
     write_recordings(tmp_path / 'bags', recordings + [replace(far.raw, states=far.raw.states + offset,
                                                               name='far_start')])
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+    # 6 demos: the outlier test only runs when asked (outlier_min_set); it may remove 1 (25 %, rounded down)
+    with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'outlier_min_set:=6')) as proc:
         ready = proc.lines_matching('^READY')[0]
-        assert "trained on 5 demos ['rec_0', 'rec_1', 'rec_2', 'rec_3', 'rec_4']" in ready, proc.output
+        assert "trained on 5 of 6 demos given ['rec_0', 'rec_1', 'rec_2', 'rec_3', 'rec_4']" in ready, proc.output
+        assert proc.lines_matching(r"WARN.*dropped 'far_start' at outliers: start point [\d.]+ sigma from the mean")
+        # the rests around each motion are cropped, one warning each with the numbers
+        for rec in recordings:
+            assert proc.lines_matching(rf"WARN.*cropped '{rec.name}' to its motion: {rec.duration:.2f} s recorded, "
+                                       r"[\d.]+ s kept \(rests of [\d.]+ s cut at the start, [\d.]+ s at the end\)")
         assert "removed 1 in preprocessing: 'far_start' at outliers: start point" in ready
         assert proc.lines_matching(r'preprocessing:$')
         assert proc.lines_matching(r'^far_start +no +.*outliers: start point [\d.]+ sigma from the mean')
@@ -226,8 +238,9 @@ def test_split_recordings_makes_one_demo_per_motion_of_a_long_bag(tmp_path, laun
     model_file = tmp_path / 'model.npz'
     # Outlier removal off: the way back starts where the others end.  alignment: the option reaches the pipeline.
     with launch(learner_args(tmp_path / 'session', model_file, '-p', 'split_recordings:=true',
-                             '-p', 'outlier_sigma:=0.0', '-p', 'alignment:=normalize')) as proc:
-        assert "trained on 3 demos ['session/0', 'session/1', 'session/2']" in proc.lines_matching('^READY')[0]
+                             '-p', 'outlier_sigma:=0.0', '-p', 'alignment:=normalize', '-p', 'min_demos:=3')) as proc:
+        assert ("trained on 3 of 3 demos given ['session/0', 'session/1', 'session/2']"
+                in proc.lines_matching('^READY')[0])
     summary = TPProMP.load(model_file).summary
     assert summary['demos'] == ['session/0', 'session/1', 'session/2']
     rows = summary['preprocessing']['demos']
@@ -246,7 +259,93 @@ def test_too_few_demos_after_preprocessing_leave_the_model_file_untouched(tmp_pa
     with pytest.raises(TrainingError) as caught:
         train(TrainingConfig(str(tmp_path / 'bags'), str(model_file), n_rbf=N_RBF))
     message = str(caught.value)
-    assert message.startswith(f'preprocessing kept 1 of 2 demo(s), need at least 2; model file {model_file} '
-                              f'left untouched')
+    assert message.startswith(f'preprocessing kept 1 of 2 demo(s), need at least 4 (min_demos); model file '
+                              f'{model_file} left untouched')
     assert re.search(r'\ncreeping +no .* segmentation: .*no motion', message), message
     assert model_file.read_bytes() == b'previous model'
+
+
+# -- realistic recordings: repeated stamps, no rests, few demos ----------------------------------
+def test_repeated_stamps_lose_no_demo_and_whole_motions_are_not_cropped(tmp_path, launch):
+    """Default parameters on 6 realistic recordings (DTW-export stamps, 0 - 0.1 s rests): every demo trains,
+    each run of equal stamps merged and counted, no recording cropped, no outlier test on 6 demos."""
+    recs = realistic_recordings('pick_place', 6, seed=41)
+    assert all(r.repeated > 0 for r in recs)
+    write_recording_bags(recs, tmp_path / 'bags')
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+        ready = proc.lines_matching('^READY')[0]
+        assert f"trained on 6 of 6 demos given {[r.name for r in recs]}" in ready, proc.output
+        merged = ', '.join(f'{r.name} {r.repeated}' for r in recs)
+        assert proc.lines_matching(rf'INFO.*repeated stamps merged \(samples per demo\): {merged}$'), proc.output
+        assert not proc.lines_matching(r'\[(WARN|ERROR)\]'), proc.output
+    summary = TPProMP.load(model_file).summary
+    assert summary['training'] == 'trained on 6 of 6 demos given' and summary['demos_given'] == 6
+    assert summary['merged_samples'] == {r.name: r.repeated for r in recs}
+    rows = summary['preprocessing']['demos']
+    for row, rec in zip(rows, recs):
+        assert row['kept'] and row['merged'] == rec.repeated
+        assert row['motion_duration_s'] == row['raw_duration_s'] == pytest.approx(rec.times[-1], abs=1e-6)
+        assert row['cut_start_s'] == row['cut_end_s'] == 0.0
+    assert summary['preprocessing']['notes'] == ['outlier removal skipped: 6 demo(s), it runs on at least 8']
+
+
+def test_a_bag_folder_whose_recordings_repeat_stamps_trains_on_every_demo(tmp_path, launch):
+    """As recorded (no preprocessing), 7-D: the model is TPProMP.fit on the same recordings as core demos,
+    repeated stamps merged by the same rule."""
+    recs = realistic_recordings('pouring', 5, seed=42)
+    write_recording_bags(recs, tmp_path / 'bags', object_noise=(0.0, 0.0))   # frames as tracked, no jitter
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'objects:=[pitcher, cup]',
+                             '-p', 'orientation:=true')) as proc:
+        assert 'trained on 5 of 5 demos given' in proc.lines_matching('^READY')[0], proc.output
+    model = TPProMP.load(model_file)
+    reference = TPProMP.fit([r.demo() for r in recs], basis=Basis(n_rbf=N_RBF))
+    assert model.dim == 7 and model.summary['merged_samples'] == {r.name: r.repeated for r in recs}
+    scene = realistic_recordings('pouring', 1, seed=43)[0].truth.frames
+    mean, cov = model.predict(scene, PHASES)
+    ref_mean, ref_cov = reference.predict(scene, PHASES)
+    assert np.abs(mean - ref_mean).max() < 1e-6 and np.abs(cov - ref_cov).max() < 1e-9
+
+
+def test_too_few_demos_after_preprocessing_log_error_and_leave_the_model(tmp_path, launch, node):
+    """5 bags, 2 of them creeping 5 cm (no motion at 0.06 m/s): 3 left < min_demos = 4, so ERROR and the old
+    model file stays."""
+    recs = realistic_recordings('shooting', 3, seed=44)
+    still = [replace(r, name=f'still_{k}', states=np.linspace(r.states[0], r.states[0] + [0.05, 0, 0], len(r.times)))
+             for k, r in enumerate(realistic_recordings('shooting', 2, seed=45))]
+    write_recording_bags(recs + still, tmp_path / 'bags')
+    model_file = tmp_path / 'model.npz'
+    model_file.write_bytes(b'previous model')
+    with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]')) as proc:
+        assert ('untrained: preprocessing kept 3 of 5 demo(s), need at least 4 (min_demos)'
+                in proc.lines_matching('^READY')[0]), proc.output
+        assert proc.lines_matching(r'ERROR.*training failed: preprocessing kept 3 of 5 demo\(s\), need at least 4 '
+                                   r'\(min_demos\); model file .* left untouched')
+        assert proc.lines_matching(r'^still_0 +no .*segmentation: .*no motion')
+        assert model_file.read_bytes() == b'previous model'
+        # two demos fewer asked for: trains on the 3 that move
+        failed = call(node, Trigger, '/learner_node/train', Trigger.Request())
+        assert not failed.success and model_file.read_bytes() == b'previous model'
+    with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]', '-p', 'min_demos:=3')) as proc:
+        assert 'trained on 3 of 5 demos given' in proc.lines_matching('^READY')[0], proc.output
+        for name in ('still_0', 'still_1'):
+            assert proc.lines_matching(rf"WARN.*dropped '{name}' at segmentation: .*no motion")
+    assert TPProMP.load(model_file).summary['training'] == 'trained on 3 of 5 demos given'
+
+
+def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
+    """A small, slow motion (peak about 0.045 m/s) is 'no motion' at the default 0.06 m/s, a demo at 0.01 m/s."""
+    recs = realistic_recordings('sweeping', 4, seed=46)
+    start = recs[0].truth.states[0]
+    slow = replace(recs[0], name='slow', states=start + 0.03 * (recs[0].truth.states - start))    # 3 % of the path
+    write_recording_bags(recs + [slow], tmp_path / 'bags')
+    config = TrainingConfig(str(tmp_path / 'bags'), str(tmp_path / 'model.npz'), n_rbf=N_RBF,
+                            object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'})
+    report = train(config)
+    assert list(report.demos) == [r.name for r in recs]
+    assert any(w.startswith("dropped 'slow' at segmentation: ") and 'never exceeds 0.06 m/s' in w
+               for w in report.warnings())
+    lowered = train(replace(config, speed_threshold=0.01))
+    assert list(lowered.demos) == [r.name for r in recs] + ['slow']
+    assert not [w for w in lowered.warnings() if w.startswith('dropped')]

@@ -5,14 +5,16 @@ parameter values; writes ``model_path`` atomically and publishes its absolute
 path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
 that cannot give a demo are reported by name and skipped; with ``preprocess``
 the recordings go through the preprocessing pipeline (cropping or splitting,
-resampling, outlier removal, alignment) and its report table is logged.  With
-fewer than 2 demos left the training fails, says why, and the previous model
-file stays.
+resampling, outlier removal, alignment) and its report table is logged; each
+demo it drops or crops is a WARN line with the reason and the numbers.  With
+fewer than ``min_demos`` demos left the training fails with an ERROR line
+saying why, and the previous model file stays.
 
-Parameters (see config/learner.yaml): bag_path, model_path, gripper_topic,
+Parameters (see config/learner.yaml and the README's table): bag_path, model_path, gripper_topic,
 objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
 poly_order, learner, orientation, n_components, paired_frames, preprocess,
-split_recordings, resample_dt, alignment, outlier_sigma.
+split_recordings, resample_dt, alignment, outlier_sigma, speed_threshold,
+min_demos, outlier_min_set, outlier_max_fraction.
 """
 
 import sys
@@ -70,6 +72,14 @@ class LearnerNode(Node):
         declare(self, 'outlier_sigma', DEFAULTS.outlier_sigma,
                 'With preprocess: remove demos whose start or end point is more than this many standard deviations '
                 'off, repeatedly; 0 = keep all.', **rw)
+        declare(self, 'speed_threshold', DEFAULTS.speed_threshold,
+                'With preprocess: m/s; a motion must exceed this gripper speed and lasts while above half of it.', **rw)
+        declare(self, 'min_demos', DEFAULTS.min_demos,
+                'Fewest demos to train on after reading and preprocessing; fewer: ERROR, model file kept.', **rw)
+        declare(self, 'outlier_min_set', DEFAULTS.outlier_min_set,
+                'With preprocess: outlier removal runs only on at least this many demos.', **rw)
+        declare(self, 'outlier_max_fraction', DEFAULTS.outlier_max_fraction,
+                'With preprocess: at most this fraction of the demos is removed as outliers.', **rw)
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)
         self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train))
         self.last_result = self.train()
@@ -78,7 +88,8 @@ class LearnerNode(Node):
         p = {name: self.get_parameter(name).value for name in (
             'bag_path', 'model_path', 'gripper_topic', 'motion_threshold', 'n_rbf', 'rbf_width', 'poly_order',
             'learner', 'orientation', 'n_components', 'paired_frames', 'preprocess', 'split_recordings',
-            'resample_dt', 'alignment', 'outlier_sigma')}
+            'resample_dt', 'alignment', 'outlier_sigma', 'speed_threshold', 'min_demos', 'outlier_min_set',
+            'outlier_max_fraction')}
         topics = {o: self.get_parameter(f'object_topics.{o}').value for o in self.objects}
         return TrainingConfig(object_topics=topics, **p)
 
@@ -92,6 +103,11 @@ class LearnerNode(Node):
             return False, str(exc)
         for _, reason in report.skipped:
             log.warning(f'skipped {reason}')
+        if report.merged:
+            log.info('repeated stamps merged (samples per demo): '
+                     + ', '.join(f'{name} {n}' for name, n in report.merged.items()))
+        for line in report.warnings():
+            log.warning(line)
         if report.preprocessing is not None:
             log.info(f'preprocessing:\n{report.preprocessing.format()}')
         log.info(report.describe())

@@ -9,6 +9,11 @@ preprocessing :class:`~tp_promp_ros.core.preprocess.Pipeline` makes the
 training set (cropping to the motion or splitting at rests, resampling, 3-sigma
 outlier removal, alignment); its report is logged and saved in the model's
 training summary.  Without it each bag is one demo as recorded.
+
+Whatever happens to a demo is said: repeated stamps merged (counted per
+demo), bags skipped, demos dropped or cropped in preprocessing (one warning
+each, :meth:`TrainingReport.warnings`); the summary says 'trained on N of M
+demos given'.  With fewer than ``min_demos`` left no model is written.
 """
 
 from dataclasses import dataclass, field
@@ -17,7 +22,7 @@ from pathlib import Path
 from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import TPProMPError
-from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report
+from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
 from tp_promp_ros.core.tppromp import TPProMP
 
@@ -50,6 +55,12 @@ class TrainingConfig:
     alignment:        (preprocess only) 'dtw' (onto the median-duration demo) or 'normalize' (no warping).
     outlier_sigma:    (preprocess only) a demo whose start or end point is more than this many standard
                       deviations off is removed, repeatedly; 0 = no outlier removal.
+    speed_threshold:  (preprocess only) m/s; a motion must exceed this gripper speed and lasts while the
+                      speed stays above half of it; slower recordings are dropped as 'no motion'.
+    min_demos:        fewest demos to train on, after reading and preprocessing; fewer: no model is written.
+    outlier_min_set:  (preprocess only) outlier removal runs only on at least this many demos.
+    outlier_max_fraction: (preprocess only) at most this fraction of the demos is removed as outliers
+                      (and never so many that fewer than min_demos remain).
     """
 
     bag_path: str
@@ -69,6 +80,10 @@ class TrainingConfig:
     resample_dt: float = PAPER_DT
     alignment: str = 'dtw'
     outlier_sigma: float = 3.0
+    speed_threshold: float = Segmentation.threshold
+    min_demos: int = 4
+    outlier_min_set: int = 8
+    outlier_max_fraction: float = 0.25
 
     def check(self):
         """Raise TrainingError naming the first bad option."""
@@ -99,29 +114,52 @@ class TrainingConfig:
             raise TrainingError(f'alignment must be one of {list(ALIGNMENTS)}, got {self.alignment!r}')
         if not self.outlier_sigma >= 0:
             raise TrainingError(f'outlier_sigma must be >= 0 standard deviations (0 = off), got {self.outlier_sigma}')
+        if not self.speed_threshold > 0:
+            raise TrainingError(f'speed_threshold must be a positive speed in m/s, got {self.speed_threshold}')
+        if not self.min_demos >= 2:
+            raise TrainingError(f'min_demos must be >= 2, got {self.min_demos}')
+        if not self.outlier_min_set >= 3:
+            raise TrainingError(f'outlier_min_set must be >= 3 demos, got {self.outlier_min_set}')
+        if not 0 <= self.outlier_max_fraction < 1:
+            raise TrainingError(f'outlier_max_fraction must lie in [0, 1), got {self.outlier_max_fraction}')
 
     def basis(self):
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
 
     def pipeline(self):
         return Pipeline(split=self.split_recordings, dt=self.resample_dt, n_sigma=self.outlier_sigma or None,
-                        alignment=self.alignment)
+                        alignment=self.alignment,
+                        segmentation=Segmentation(self.speed_threshold, 0.5 * self.speed_threshold),
+                        outlier_min_set=self.outlier_min_set, outlier_max_fraction=self.outlier_max_fraction,
+                        min_demos=self.min_demos)
 
 
 @dataclass(frozen=True)
 class TrainingReport:
     """A successful training: the model, where it was written, which demos were used, which bags skipped,
-    and the preprocessing report (None without preprocessing)."""
+    the preprocessing report (None without preprocessing), how many demos were given (bags found, or
+    with split_recordings the pieces found) and the samples merged for repeated stamps per recording."""
 
     model: TPProMP
     model_path: str
     demos: tuple
     skipped: tuple   # (bag name, reason) pairs
     preprocessing: Report = None
+    given: int = 0
+    merged: dict = field(default_factory=dict)
+
+    def warnings(self):
+        """One line per demo dropped or cropped in preprocessing, with the reason and the numbers."""
+        rows = self.preprocessing.rows if self.preprocessing else []
+        out = [f'dropped {r.name!r} at {r.stage}: {r.reason}' for r in rows if not r.kept]
+        out += [f'cropped {r.name!r} to its motion: {r.raw_duration:.2f} s recorded, {r.motion_duration:.2f} s kept '
+                f'(rests of {r.cut_start:.2f} s cut at the start, {r.cut_end:.2f} s at the end)'
+                for r in rows if r.kept and r.name == r.source and r.cut_start + r.cut_end > 0]
+        return out
 
     def describe(self):
         m = self.model
-        text = (f'trained on {len(self.demos)} demos {list(self.demos)} -> {self.model_path} '
+        text = (f'trained on {len(self.demos)} of {self.given} demos given {list(self.demos)} -> {self.model_path} '
                 f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})')
         if self.skipped:
             text += f'; skipped {len(self.skipped)}: ' + '; '.join(reason for _, reason in self.skipped)
@@ -154,12 +192,15 @@ def train(config):
     """Read the bags, preprocess (if asked), fit, and save the model atomically; returns a :class:`TrainingReport`.
 
     With preprocessing the model's training summary gets the pipeline's
-    report under 'preprocessing'.  Raises :class:`TrainingError` (bad option,
-    fewer than 2 usable demos, a fit failure) and leaves any existing model
-    file untouched.
+    report under 'preprocessing', and 'training': 'trained on N of M demos
+    given'.  Raises :class:`TrainingError` (bad option, fewer than 2 usable
+    demos or fewer than ``min_demos`` left, a fit failure) and leaves any
+    existing model file untouched.
     """
     config.check()
     demos, skipped = load_demos(config)
+    merged = {d.name: d.merged for d in demos if d.merged}
+    given = len(demos) + len(skipped)
     untouched = f'model file {config.model_path} left untouched'
     reasons = ''.join(f'\n  {reason}' for _, reason in skipped)
     need = 1 if config.split_recordings else 2       # one recording can hold several demos
@@ -172,9 +213,13 @@ def train(config):
             result = config.pipeline().run(demos)
         except PreprocessError as exc:
             rows = exc.report.rows
-            raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need at least 2; '
-                                f'{untouched}{reasons}\n{exc.report.format()}') from None
+            raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need at least '
+                                f'{config.min_demos} (min_demos); {untouched}{reasons}\n{exc.report.format()}') from None
         demos, report = result.demos, result.report
+        given = len(report.rows) + len(skipped)
+    if len(demos) < config.min_demos:
+        raise TrainingError(f'{len(demos)} of {given} demos given remain, need at least {config.min_demos} '
+                            f'(min_demos); {untouched}{reasons}')
     try:
         model = TPProMP.fit(demos, basis=config.basis(), learner=config.learner,
                             n_components=config.n_components or None, paired_frames=config.paired_frames)
@@ -184,7 +229,9 @@ def train(config):
         model.summary['preprocessing'] = {'alignment': report.method, 'dt_s': report.dt,
                                           'reference': report.reference, 'outlier_rounds': report.outlier_rounds,
                                           'notes': list(report.notes), 'demos': report.as_dicts()}
+    model.summary.update(demos_given=given, merged_samples=merged,
+                         training=f'trained on {len(demos)} of {given} demos given')
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
-    return TrainingReport(model, path, tuple(d.name for d in demos), tuple(skipped), report)
+    return TrainingReport(model, path, tuple(d.name for d in demos), tuple(skipped), report, given, merged)
