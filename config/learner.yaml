@@ -1,5 +1,6 @@
 # learner_node parameters (ROS 2 --params-file format).  Units: metres, seconds.
-#   ros2 run tp_promp_ros learner_node --ros-args --params-file config/learner.yaml -p bag_path:=/my/bags
+#   ros2 run tp_promp_ros learner_node --ros-args --params-file "$(python -m tp_promp_ros.share learner.yaml)" -p bag_path:=/my/bags
+# Every value here is also the node's default; the README's table lists them all.
 learner_node:
   ros__parameters:
     # A bag, or a directory of bags (one recording per bag; sqlite3 or mcap).

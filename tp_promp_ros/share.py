@@ -1,4 +1,8 @@
-"""The package's share directory (config/, package.xml), wherever the package is installed."""
+"""The package's share directory (config/, package.xml), wherever the package is installed.
+
+``python -m tp_promp_ros.share learner.yaml`` prints the installed config file's path, so a command line
+can name it from any directory: ``--params-file "$(python -m tp_promp_ros.share learner.yaml)"``.
+"""
 
 import sys
 from pathlib import Path
@@ -25,3 +29,12 @@ def config_file(name):
     if not path.is_file():
         raise FileNotFoundError(f'config file {path} not found')
     return path
+
+
+if __name__ == '__main__':
+    if len(sys.argv) != 2:
+        sys.exit('usage: python -m tp_promp_ros.share CONFIG_FILE   (e.g. learner.yaml)')
+    try:
+        print(config_file(sys.argv[1]))
+    except FileNotFoundError as exc:
+        sys.exit(str(exc))

@@ -29,7 +29,7 @@ from tp_promp_ros.core.errors import TPProMPError
 from .common import LATCHED, Throttle, declare, run
 from .training import TrainingConfig, train
 
-DEFAULTS = TrainingConfig(bag_path='', model_path='')
+DEFAULTS = TrainingConfig(bag_path='', model_path='tp_promp_model.npz')   # as config/learner.yaml
 
 
 class LearnerNode(Node):
