@@ -23,19 +23,20 @@ so the boundary found is on average 1.5 samples inside the motion.)
 A rest lasts at least ``min_rest`` wherever it is: shorter dips inside a
 motion are bridged, and a recording is only cropped at an end where its
 speed stays at or below ``rest_threshold`` (or only dips above it without
-exceeding ``threshold``) for at least ``min_rest`` right before its first
-motion (after its last).  A burst shorter than
-``min_duration`` is a motion only if it moves the gripper at least
-``min_travel`` (first to last sample): a twitch or a glitch goes and comes
-back, the short last part of a quick demo does not.  A recording that is moving from its first
-sample, like a short one exported from the motion alone, is kept whole at
-that end: the slow start and end of a smooth motion are part of it, not
-rests.  (On the realistic recordings of :mod:`tp_promp_ros.datasets.realistic`,
-10 - 15 Hz with DTW-export stamps, a 0.25 s bar still cut 2 - 35 % of the
-recordings by up to 0.5 s; at 0.5 s none is cut, while every 0.5 - 1.5 s rest
-of 300 raw pick-and-place recordings is still found within 4 samples.
-Without the ``min_travel`` rule the quick pouring demos there lost their put-back
-after the hold, a burst of 0.4 s.)
+exceeding ``threshold``) for at least ``min_rest``, first to last sample at
+rest, right before its first motion (after its last).  A recording that is
+moving from its first sample, like a short one exported from the motion
+alone, is kept whole at that end: the slow start and end of a smooth motion
+are part of it, not rests.  A burst shorter than ``min_duration`` is a motion
+only if it moves the gripper at least ``min_travel`` (first to last sample):
+a twitch or a glitch goes and comes back, the short last part of a quick
+demo does not.  On 960 realistic recordings of
+:mod:`tp_promp_ros.datasets.realistic` (10 - 15 Hz, DTW-export stamps, 0 -
+0.1 s rests) this cuts 1 recording, by 0.25 s; the former rule (any slow
+stretch at an end was a rest, no ``min_travel``) cut 48 - 65 % of them per task
+by up to 0.6 s, and quick pouring demos lost their put-back after the hold.  The
+0.5 - 1.5 s rests of 300 raw pick-and-place recordings (1 mm noise)
+are still found within 4 samples.
 
 Isolated sensor glitches (a sample far from its neighbours' median) are
 repaired before the speed is computed.
