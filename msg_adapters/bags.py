@@ -230,11 +230,12 @@ def transform_stamped(t_ns, frame_id, child_frame_id, position, quaternion):
                                                    rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
 
 
-def write_bag(path, messages, storage='mcap'):
+def write_bag(path, messages, storage='mcap', qos=None):
     """Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
 
-    The bag receive time of each message is ``t_ns``.  rosbags refuses to
-    overwrite an existing directory.
+    The bag receive time of each message is ``t_ns``.  ``qos``: topic -> the
+    offered QoS profiles (rosbags ``Qos``) recorded with it; none by default.
+    rosbags refuses to overwrite an existing directory.
     """
     if storage not in STORAGES:
         raise ValueError(f'storage must be one of {sorted(STORAGES)}, got {storage!r}')
@@ -243,7 +244,8 @@ def write_bag(path, messages, storage='mcap'):
         conns = {}
         for topic, msgtype, _, _ in messages:
             if topic not in conns:
-                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE,
+                                                     offered_qos_profiles=(qos or {}).get(topic, ()))
         for topic, msgtype, t_ns, msg in messages:
             writer.write(conns[topic], int(t_ns), bytes(TYPESTORE.serialize_cdr(msg, msgtype)))
 

@@ -1,4 +1,5 @@
-"""bag_replay as a real process; the recorded object-pose bag replayed into predictor_node against the golden file."""
+"""bag_replay as a real process: timing, topics, loop, QoS, /clock, the start gate; the recorded
+object-pose bag replayed into predictor_node against the golden file."""
 
 import json
 import pathlib
@@ -10,12 +11,18 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                               QosTime)
+from rosgraph_msgs.msg import Clock
 
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
-from msg_adapters.bags import TYPESTORE
+from msg_adapters.bags import POSE_STAMPED, START_NS, TYPESTORE, pose_stamped, write_bag
 from tp_promp_ros.testing.client import Collector, spin_for, spin_until
 from tp_promp_ros.testing.launch import NodeProcess, child_env
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
+from tp_promp_ros.nodes.bag_replay import recorded_qos
 from tp_promp_ros.nodes.training import TrainingConfig, train
 
 #: Made by bench/make_sample_bags.py beside the sample bags.
@@ -30,14 +37,37 @@ def bag_messages(topic):
         return [(t, TYPESTORE.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages(connections=conns)]
 
 
-def replay_until_done(node, args, timeout=20.0):
-    proc = NodeProcess([*REPLAY, *args])
+#: rosbag2's infinite duration, as `ros2 bag record` writes it into offered_qos_profiles.
+INFINITE = QosTime(9223372036, 854775807)
+
+
+def recorded(reliability, durability):
+    """An offered QoS profile as rosbag2 records it (keep-last 10, default deadline etc.)."""
+    return Qos(QosHistory.KEEP_LAST, 10, QosReliability[reliability], QosDurability[durability],
+               INFINITE, INFINITE, QosLiveliness.AUTOMATIC, INFINITE, False)
+
+
+def pose_bag(path, times_s, topics, qos=None):
+    """PoseStamped on ``topics`` at bag times START_NS + ``times_s`` (header stamp = bag time)."""
+    stamps = [START_NS + round(t * 1e9) for t in times_s]
+    write_bag(path, [(topic, POSE_STAMPED, t, pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)))
+                     for topic in topics for i, t in enumerate(stamps)], qos=qos)
+    return stamps
+
+
+def finish(node, proc, timeout=20.0):
+    """Spin until the replay process exits by itself; its exit status."""
     try:
         spin_until(node, lambda: not proc.alive(), timeout, 'the replay to finish and exit')
         spin_for(node, 0.3)                        # the last messages' callbacks
-        assert proc.stop() == 0 and proc.lines_matching('^DONE'), proc.output
+        return proc.stop()
     finally:
         proc.kill()
+
+
+def replay_until_done(node, args, timeout=20.0):
+    proc = NodeProcess([*REPLAY, *args])
+    assert finish(node, proc, timeout) == 0 and proc.lines_matching('^DONE'), proc.output
     return proc
 
 
@@ -98,8 +128,142 @@ def test_replay_loops_until_interrupted(node):
                                              r"'/object_b/pose'\]"),
     (['/no/such/bag'], r'error: cannot open bag /no/such/bag'),
     ([str(OBJECT_BAG), '--rate', '0'], r'--rate must be > 0, got 0.0'),
+    ([str(OBJECT_BAG), '--clock', '0'], r'--clock must be > 0 Hz, got 0.0'),
+    ([str(OBJECT_BAG), '--subscribers', '0'], r'--subscribers must be >= 1, got 0'),
+    ([str(OBJECT_BAG), '--wait-for', '/object_a/pose', '--wait-subscribers', '0'],
+     r'--wait-for needs a deadline: --wait-subscribers > 0, got 0.0'),
+    ([str(OBJECT_BAG), '--wait-for', '/object_a/pose,'],
+     re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose,'")),
+    ([str(OBJECT_BAG), '--wait-for', '/object_a/pose:0'],
+     re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose:0'")),
+    ([str(OBJECT_BAG), '--wait-for', '/clock'],
+     r"--wait-for topic\(s\) \['/clock'\] not replayed; "
+     r"replayed: \['/object_a/pose', '/object_b/pose'\]"),
 ])
 def test_replay_refuses_bad_arguments_with_a_reason(args, message):
     out = subprocess.run([sys.executable, *REPLAY, *args], capture_output=True, text=True, timeout=30, env=child_env())
     assert out.returncode == 2
     assert re.search(message, out.stderr), out.stderr
+
+
+def test_recorded_qos_is_offered_and_without_one_reliable_volatile(tmp_path, node):
+    bag = tmp_path / 'qos_bag'
+    pose_bag(bag, [0.0, 0.1, 0.2, 0.3, 0.4], ['/be/pose', '/latched/pose', '/plain/pose'],
+             qos={'/be/pose': [recorded('BEST_EFFORT', 'VOLATILE')],
+                  '/latched/pose': [recorded('RELIABLE', 'TRANSIENT_LOCAL')]})
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    be = Collector(node, PoseStamped, '/be/pose', best_effort)
+    be_reliable = Collector(node, PoseStamped, '/be/pose')           # incompatible: gets nothing
+    plain = Collector(node, PoseStamped, '/plain/pose')
+    # held until /latched/pose is subscribed, so the offered profiles can be read first
+    proc = NodeProcess([*REPLAY, str(bag), '--wait-for', '/latched/pose',
+                        '--wait-subscribers', '30'])
+    try:
+        offered = {}
+        for topic in ('/be/pose', '/latched/pose', '/plain/pose'):
+            spin_until(node, lambda: node.get_publishers_info_by_topic(topic), 10.0,
+                       f'the replay publisher of {topic}')
+            (info,) = node.get_publishers_info_by_topic(topic)
+            offered[topic] = (info.qos_profile.reliability, info.qos_profile.durability)
+        assert offered == {
+            '/be/pose': (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE),
+            '/latched/pose': (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL),
+            '/plain/pose': (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)}
+        assert not proc.lines_matching('^READY')
+        latched = Collector(node, PoseStamped, '/latched/pose',
+                            QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        assert finish(node, proc) == 0, proc.output
+    finally:
+        proc.kill()
+    assert [m.pose.position.x for m in be.messages] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert len(latched.messages) == len(plain.messages) == 5 and be_reliable.messages == []
+    for line in ('/be/pose: offering the recorded QoS, best_effort + volatile',
+                 '/latched/pose: offering the recorded QoS, reliable + transient_local',
+                 '/plain/pose: no QoS profile recorded; offering reliable + volatile'):
+        assert proc.lines_matching(re.escape(line)), proc.output
+
+
+def test_recorded_qos_falls_back_on_disagreeing_or_unknown_profiles():
+    be, rel = recorded('BEST_EFFORT', 'VOLATILE'), recorded('RELIABLE', 'VOLATILE')
+    # history differs between the two: it is local to a publisher, the rest agrees
+    qos, reason = recorded_qos([be, be._replace(depth=1, history=QosHistory.KEEP_ALL)], depth=7)
+    assert reason is None
+    assert (qos.reliability, qos.durability, qos.depth) == \
+        (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, 7)
+    assert qos.deadline.nanoseconds == 2**63 - 1                   # rosbag2's infinite, kept
+    assert recorded_qos([be, rel], depth=7) == \
+        (None, '2 recorded publishers offered different QoS profiles')
+    assert recorded_qos([rel._replace(durability=QosDurability.UNKNOWN)], 7) == \
+        (None, 'recorded durability UNKNOWN cannot be offered')
+    assert recorded_qos([], 7) == (None, 'no QoS profile recorded')
+
+
+def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, ros):
+    times = [0.0, 0.3, 0.35, 0.9, 1.0, 1.5]
+    stamps = pose_bag(tmp_path / 'clock_bag', times, ['/object_a/pose'])
+    sim = ros.create_node('sim_time_listener',
+                          parameter_overrides=[Parameter('use_sim_time', value=True)])
+    sim.create_timer(0.1, lambda: None)                  # lets pytest-timeout interrupt a spin
+    try:
+        clock = Collector(sim, Clock, '/clock', qos=100)
+        seen = []                                            # (pose stamp, sim time then)
+        sim.create_subscription(PoseStamped, '/object_a/pose', lambda msg: seen.append(
+            (stamp_to_ns(msg.header.stamp), sim.get_clock().now().nanoseconds)), 10)
+        # rate 2, 20 Hz: a tick every 0.1 s of bag time, plus the off-grid message at 0.35 s;
+        # /clock has two subscriptions here: the collector and the node's time source
+        replay_until_done(sim, [str(tmp_path / 'clock_bag'), '--rate', '2', '--clock', '20',
+                                '--wait-for', '/object_a/pose,/clock:2'])
+        got = [stamp_to_ns(m.clock) for m in clock.messages]
+        grid = [START_NS + k * 100_000_000 for k in range(16)]
+        assert got == sorted(set(grid) | set(stamps))
+        # bag seconds per wall second
+        slope = np.polyfit(np.subtract(clock.arrivals, clock.arrivals[0]),
+                           np.subtract(got, got[0]) / 1e9, 1)[0]
+        assert abs(slope - 2.0) < 0.4, slope
+        # the use_sim_time node's clock follows: at each pose it reads that pose's bag time
+        assert seen == [(t, t) for t in stamps]
+        assert sim.get_clock().now().nanoseconds == stamps[-1]
+    finally:
+        sim.destroy_node()
+
+
+def test_wait_for_holds_the_replay_until_the_named_topic_is_subscribed(node):
+    early = Collector(node, PoseStamped, '/object_b/pose')      # an early listener elsewhere
+    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '4', '--wait-for', '/object_a/pose',
+                        '--wait-subscribers', '30'])
+    try:
+        early.wait_publisher()
+        spin_for(node, 1.5)
+        assert not proc.lines_matching('^READY') and early.messages == [], proc.output
+        a = Collector(node, PoseStamped, '/object_a/pose')
+        assert finish(node, proc) == 0, proc.output
+    finally:
+        proc.kill()
+    assert len(a.messages) == len(early.messages) == 50
+    assert [stamp_to_ns(m.header.stamp) for m in a.messages] == \
+        [stamp_to_ns(m.header.stamp) for _, m in bag_messages('/object_a/pose')]
+
+
+def test_wait_for_counts_subscribers(node):
+    first = Collector(node, PoseStamped, '/object_b/pose')
+    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '4', '--topics', '/object_b/pose',
+                        '--wait-for', '/object_b/pose:2', '--wait-subscribers', '30'])
+    try:
+        first.wait_publisher()
+        spin_for(node, 1.0)
+        assert not proc.lines_matching('^READY') and first.messages == [], proc.output
+        second = Collector(node, PoseStamped, '/object_b/pose')
+        assert finish(node, proc) == 0, proc.output
+    finally:
+        proc.kill()
+    assert len(first.messages) == len(second.messages) == 50
+
+
+def test_wait_for_gives_up_at_the_deadline_without_replaying(node):
+    early = Collector(node, PoseStamped, '/object_b/pose')
+    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--wait-for', '/object_a/pose',
+                        '--wait-subscribers', '1'])
+    assert finish(node, proc, timeout=15.0) == 3
+    assert proc.lines_matching(re.escape('error: too few subscriptions after 1.0 s: '
+                                         '/object_a/pose (0 of 1); nothing replayed')), proc.output
+    assert early.messages == [] and not proc.lines_matching('^READY')

@@ -1,13 +1,44 @@
-"""bag_replay: publish a bag's messages on their topics with the recorded timing (where ``ros2 bag play`` is missing).
+"""bag_replay: play a bag's messages on their topics with the recorded timing and QoS.
 
-    bag_replay BAG [--rate R] [--loop] [--topics T [T ...]] [--wait-subscribers S] [--qos-depth N]
+    bag_replay BAG [--rate R] [--loop] [--topics T [T ...]] [--clock [HZ]]
+               [--wait-for TOPIC[:N][,TOPIC[:N]...]] [--subscribers N]
+               [--wait-subscribers S] [--qos-depth N]
 
-Messages go out as the recorded serialized bytes (no decoding), reliable and
-volatile, spaced by their bag timestamps divided by ``--rate``.  Before the
-first message it waits up to ``--wait-subscribers`` seconds until every
-replayed topic has a subscriber, so a freshly started replay does not publish
-into the void.  Prints ``READY ...`` once publishing starts and
-``DONE <n> messages`` at the end (never with ``--loop``).
+A stand-in for ``ros2 bag play`` (not on PyPI).  Messages go out as the
+recorded serialized bytes (no decoding), spaced by their bag timestamps divided
+by ``--rate``.
+
+QoS: each topic is offered with the profile its publisher offered while it was
+recorded (reliability, durability, deadline, liveliness and its lease, from the
+bag's ``offered_qos_profiles``), so a best-effort sensor stays best-effort and
+a latched topic stays transient-local.  History is local to a publisher and
+is always keep-last ``--qos-depth``.  A topic recorded without a profile (as
+rosbags writes them), with a policy this rclpy cannot offer, or with several
+publishers that disagreed is offered reliable + volatile and the reason is
+logged (rosbag2 falls back the same way).
+
+Clock: ``--clock`` publishes ``rosgraph_msgs/Clock`` on ``/clock`` with the
+bag time (the recorded receive timestamps, not the header stamps): HZ times
+per wall-clock second (default 40, as ``ros2 bag play --clock``), and once at
+each message's own timestamp right before that message goes out, so a
+``use_sim_time`` node never sees a message from its future.  With ``--loop``
+the clock jumps back to the bag's start at every pass, as the messages do.
+/clock is offered reliable, which both rclpy's best-effort clock subscription
+and a default one match.
+
+Start: before the first message it waits up to ``--wait-subscribers`` seconds
+(default 5) until enough subscriptions are matched.  With ``--wait-for``, each
+named topic (a replayed topic or ``/clock``) needs N of them (``TOPIC:N``, else
+``--subscribers``, default 1) and the replay exits with status 3 if that does
+not happen in time; without it, every replayed topic needs ``--subscribers``
+and the replay starts anyway after the deadline, with a warning.  Name the
+topic only the node under test listens on, or count its subscription in, so an
+early listener elsewhere cannot start the replay before that node is there.
+Only compatible (matched) subscriptions count.
+
+Prints ``READY ...`` once publishing starts and ``DONE <n> messages`` at the
+end (never with ``--loop``).  Exit status: 0 done or interrupted, 2 bad
+arguments or an unreadable bag, 3 the ``--wait-for`` subscribers never came.
 """
 
 import argparse
@@ -16,14 +47,22 @@ import sys
 import time
 
 import rclpy
+from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
 from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import Reader, ReaderError
+from rosgraph_msgs.msg import Clock
 
 #: Seconds to wait at the end for subscribers to acknowledge the last messages.
 ACK_TIMEOUT = 2.0
+CLOCK_TOPIC = '/clock'
+#: /clock ticks per wall-clock second when ``--clock`` is given without a value.
+CLOCK_HZ = 40.0
+#: Exit status when the ``--wait-for`` subscribers are not there by the deadline.
+EXIT_NO_SUBSCRIBERS = 3
 
 
 def msg_class(msgtype):
@@ -32,45 +71,200 @@ def msg_class(msgtype):
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
+def _awaited_topics(text):
+    """argparse type of --wait-for: '/a:2,/b' -> {'/a': 2, '/b': None} (None: --subscribers)."""
+    awaited = {}
+    for item in text.split(','):
+        topic, sep, count = item.strip().partition(':')
+        if not topic or (sep and not (count.isdigit() and int(count) >= 1)):
+            raise argparse.ArgumentTypeError(
+                f'expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got {text!r}')
+        awaited[topic] = int(count) if sep else None
+    return awaited
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog='bag_replay', description=__doc__.split('\n')[0])
     parser.add_argument('bag', help='bag directory (sqlite3 or mcap)')
-    parser.add_argument('--rate', type=float, default=1.0, help='speed factor (2 = twice as fast)')
-    parser.add_argument('--loop', action='store_true', help='start over at the end, until interrupted')
+    parser.add_argument('--rate', type=float, default=1.0,
+                        help='speed factor (2 = twice as fast)')
+    parser.add_argument('--loop', action='store_true',
+                        help='start over at the end, until interrupted')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='replay only these topics')
+    parser.add_argument('--clock', type=float, nargs='?', const=CLOCK_HZ, metavar='HZ',
+                        help='publish the bag time on /clock, HZ times per wall-clock second '
+                             f'(default {CLOCK_HZ:g}) and at every message')
+    parser.add_argument('--wait-for', type=_awaited_topics, metavar='TOPIC[:N][,TOPIC[:N]...]',
+                        help='start once each of these topics has N subscriptions (default '
+                             f'--subscribers); exit {EXIT_NO_SUBSCRIBERS} if not within '
+                             '--wait-subscribers')
+    parser.add_argument('--subscribers', type=int, default=1, metavar='N',
+                        help='subscriptions an awaited topic needs (default 1)')
     parser.add_argument('--wait-subscribers', type=float, default=5.0, metavar='S',
-                        help='seconds to wait for a subscriber on every topic (0: do not wait)')
+                        help='seconds to wait for the subscribers (0: do not wait)')
     parser.add_argument('--qos-depth', type=int, default=100, help='publisher history depth')
     args = parser.parse_args(argv)
     if not args.rate > 0:
         parser.error(f'--rate must be > 0, got {args.rate}')
     if args.qos_depth < 1:
         parser.error(f'--qos-depth must be >= 1, got {args.qos_depth}')
+    if args.clock is not None and not args.clock > 0:
+        parser.error(f'--clock must be > 0 Hz, got {args.clock}')
+    if args.subscribers < 1:
+        parser.error(f'--subscribers must be >= 1, got {args.subscribers}')
+    if args.wait_for and not args.wait_subscribers > 0:
+        parser.error(f'--wait-for needs a deadline: --wait-subscribers > 0, '
+                     f'got {args.wait_subscribers}')
     return args
 
 
-def wait_for_subscribers(node, publishers, timeout):
-    """Spin until every publisher is matched or ``timeout`` passes; the topics still unmatched."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        lonely = [p.topic_name for p in publishers if p.get_subscription_count() == 0]
-        if not lonely:
-            return []
-        rclpy.spin_once(node, timeout_sec=0.02)
-    return [p.topic_name for p in publishers if p.get_subscription_count() == 0]
+# -- QoS ------------------------------------------------------------------------------------------
+#: The rclpy policy of each recorded (rosbags) policy, matched by name; UNKNOWN has none.
+_POLICIES = {field: {name: member for name, member in enum.__members__.items()
+                     if name != 'UNKNOWN'}
+             for field, enum in (('reliability', ReliabilityPolicy),
+                                 ('durability', DurabilityPolicy),
+                                 ('liveliness', LivelinessPolicy))}
 
 
-def replay(node, reader, connections, publishers, rate):
+def _duration(qos_time):
+    return Duration(seconds=qos_time.sec, nanoseconds=qos_time.nsec)
+
+
+def recorded_qos(profiles, depth):
+    """The QoSProfile to offer for a connection's recorded ``offered_qos_profiles``.
+
+    Returns (profile, None), or (None, reason) when the recording gives no
+    usable profile: none recorded, publishers that disagreed on a policy other
+    than history and lifespan (local to a publisher), or a policy rclpy cannot
+    offer.  History is keep-last ``depth`` in any case.
+    """
+    if not profiles:
+        return None, 'no QoS profile recorded'
+    offered = {(p.reliability.name, p.durability.name, p.liveliness.name, p.deadline,
+                p.liveliness_lease_duration) for p in profiles}
+    if len(offered) > 1:
+        return None, f'{len(profiles)} recorded publishers offered different QoS profiles'
+    reliability, durability, liveliness, deadline, lease = offered.pop()
+    policies = {}
+    for field, name in (('reliability', reliability), ('durability', durability),
+                        ('liveliness', liveliness)):
+        if name not in _POLICIES[field]:
+            return None, f'recorded {field} {name} cannot be offered'
+        policies[field] = _POLICIES[field][name]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, deadline=_duration(deadline),
+                      liveliness_lease_duration=_duration(lease), **policies), None
+
+
+def fallback_qos(depth):
+    """Reliable, volatile, keep-last ``depth``: for a topic with no usable recorded profile."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def describe_qos(qos):
+    return f'{qos.reliability.name.lower()} + {qos.durability.name.lower()}'
+
+
+def connection_qos(node, conn, depth):
+    """The profile to offer for one bag connection; logs what was chosen and why."""
+    qos, reason = recorded_qos(conn.ext.offered_qos_profiles, depth)
+    if qos is None:
+        qos = fallback_qos(depth)
+        node.get_logger().info(f'{conn.topic}: {reason}; offering {describe_qos(qos)}')
+    else:
+        node.get_logger().info(f'{conn.topic}: offering the recorded QoS, {describe_qos(qos)}')
+    return qos
+
+
+# -- time -----------------------------------------------------------------------------------------
+def sleep_until(t_wall):
+    delay = t_wall - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+
+
+def stamp(t_ns):
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+class BagClock:
+    """/clock at the bag time: on a grid of ``1 / hz`` wall seconds and at every message's time."""
+
+    def __init__(self, node, hz, rate, depth):
+        self.pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
+            depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE))
+        self.step_ns = max(1, round(rate * 1e9 / hz))   # bag time between two ticks
+        self.next_ns = self.last_ns = None
+
+    def start_pass(self, t_ns):
+        """A new pass over the bag begins at bag time ``t_ns``: the tick grid starts there."""
+        self.next_ns, self.last_ns = t_ns, None
+
+    def run_until(self, t_ns, wall_of):
+        """Publish the ticks due before bag time ``t_ns``, then ``t_ns``, each at its wall time."""
+        while self.next_ns < t_ns:
+            sleep_until(wall_of(self.next_ns))
+            self._publish(self.next_ns)
+            self.next_ns += self.step_ns
+        sleep_until(wall_of(t_ns))
+        self._publish(t_ns)
+
+    def _publish(self, t_ns):
+        if self.last_ns is None or t_ns > self.last_ns:   # never twice, never backwards
+            self.pub.publish(Clock(clock=stamp(t_ns)))
+            self.last_ns = t_ns
+
+
+def replay(reader, connections, publishers, rate, clock=None):
     """One pass over the bag in recorded timing; the number of messages published."""
     t_bag0, t_wall0, count = None, time.monotonic(), 0
+
+    def wall_of(t_ns):
+        return t_wall0 + (t_ns - t_bag0) / 1e9 / rate
+
     for conn, t_ns, raw in reader.messages(connections=connections):
-        t_bag0 = t_ns if t_bag0 is None else t_bag0
-        delay = t_wall0 + (t_ns - t_bag0) / 1e9 / rate - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+        if t_bag0 is None:
+            t_bag0 = t_ns
+            if clock:
+                clock.start_pass(t_ns)
+        if clock:
+            clock.run_until(t_ns, wall_of)
+        else:
+            sleep_until(wall_of(t_ns))
         publishers[conn.id].publish(raw)
         count += 1
     return count
+
+
+# -- start ----------------------------------------------------------------------------------------
+def wait_for_subscribers(node, awaited, timeout):
+    """Spin until each (publisher, count) has ``count`` subscriptions or ``timeout`` passes.
+
+    Returns the topics still short, as 'TOPIC (k of N)'.
+    """
+    def short():
+        return [f'{p.topic_name} ({p.get_subscription_count()} of {n})' for p, n in awaited
+                if p.get_subscription_count() < n]
+
+    deadline = time.monotonic() + timeout
+    while (missing := short()) and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.02)
+    return missing
+
+
+def awaited_publishers(args, publishers, clock):
+    """The (publisher, count) pairs gating the start; KeyError naming an unknown topic."""
+    if not args.wait_for:
+        return [(p, args.subscribers) for p in publishers.values()]
+    by_topic = {p.topic_name: p for p in publishers.values()}
+    if clock:
+        by_topic[CLOCK_TOPIC] = clock.pub
+    unknown = sorted(set(args.wait_for) - set(by_topic))
+    if unknown:
+        raise KeyError(f'--wait-for topic(s) {unknown} not replayed; replayed: {sorted(by_topic)}')
+    return [(by_topic[t], n or args.subscribers) for t, n in args.wait_for.items()]
 
 
 def main(argv=None):
@@ -85,26 +279,36 @@ def main(argv=None):
     connections = [c for c in reader.connections if not args.topics or c.topic in args.topics]
     unknown = sorted(set(args.topics or ()) - {c.topic for c in reader.connections})
     if unknown or not connections:
-        print(f'error: topic(s) {unknown} not in bag {args.bag}; it has {sorted(c.topic for c in reader.connections)}',
-              file=sys.stderr, flush=True)
+        print(f'error: topic(s) {unknown} not in bag {args.bag}; '
+              f'it has {sorted(c.topic for c in reader.connections)}', file=sys.stderr, flush=True)
         reader.close()
         return 2
     rclpy.init(args=argv)
     node = rclpy.create_node('bag_replay')
-    qos = QoSProfile(depth=args.qos_depth, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
     try:
-        publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic, qos) for c in connections}
+        publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic,
+                                                  connection_qos(node, c, args.qos_depth))
+                      for c in connections}
+        clock = BagClock(node, args.clock, args.rate, args.qos_depth) if args.clock else None
+        try:
+            awaited = awaited_publishers(args, publishers, clock)
+        except KeyError as exc:
+            print(f'error: {exc.args[0]}', file=sys.stderr, flush=True)
+            return 2
         if args.wait_subscribers > 0:
-            lonely = wait_for_subscribers(node, list(publishers.values()), args.wait_subscribers)
-            if lonely:
-                node.get_logger().warning(f'no subscriber after {args.wait_subscribers} s on {lonely}; '
-                                          'replaying anyway')
-        print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} rate={args.rate}', flush=True)
-        total = replay(node, reader, connections, publishers, args.rate)
+            missing = wait_for_subscribers(node, awaited, args.wait_subscribers)
+            short = f'too few subscriptions after {args.wait_subscribers} s: {", ".join(missing)}'
+            if missing and args.wait_for:
+                print(f'error: {short}; nothing replayed', file=sys.stderr, flush=True)
+                return EXIT_NO_SUBSCRIBERS
+            if missing:
+                node.get_logger().warning(f'{short}; replaying anyway')
+        print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} '
+              f'rate={args.rate} clock={args.clock or "off"}', flush=True)
+        total = replay(reader, connections, publishers, args.rate, clock)
         while args.loop:
-            total += replay(node, reader, connections, publishers, args.rate)
-        for pub in publishers.values():   # reliable delivery of the tail before the publishers go away
+            total += replay(reader, connections, publishers, args.rate, clock)
+        for pub in publishers.values():   # reliable delivery of the tail before they go away
             pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         print(f'DONE {total} messages', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
