@@ -107,3 +107,42 @@ def test_main_requires_a_command():
     assert exc.value.code == 2
     assert build_parser().parse_args(['demo']).out == Path('out')
     assert main(['demo', '--no-plot', '--via-std', '-1']) == 1
+
+
+def _run_without(modules, *args):
+    """The CLI in a process that cannot import ``modules``, as on an install without the extras."""
+    code = (f'import sys\nfor m in {modules!r}: sys.modules[m] = None\n'
+            'from tp_promp_ros.cli import main\nsys.exit(main(sys.argv[1:]))')
+    return subprocess.run([sys.executable, '-c', code, *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize('module, args, message', [
+    ('matplotlib', ['demo'], "matplotlib is not installed (needed for the figures): pip install "
+                             "matplotlib, or pip install 'tp_promp_ros[plot]'; or pass --no-plot"),
+    ('sklearn', ['evaluate', '--task', 'pick_place', '--no-plot'],
+     "scikit-learn is not installed (needed for the tp-gmm baseline): pip install scikit-learn, "
+     "or pip install 'tp_promp_ros[evaluation]'; or leave tp-gmm out of --methods"),
+    ('matplotlib', ['evaluate', '--task', 'pick_place', '--methods', 'tp-promp'],
+     "matplotlib is not installed (needed for the figures): pip install matplotlib, or pip "
+     "install 'tp_promp_ros[plot]'; or pass --no-plot"),
+])
+def test_a_missing_extra_is_named_with_its_install_command_before_any_work(tmp_path, module, args,
+                                                                          message):
+    out_dir = tmp_path / 'out'
+    proc = _run_without([module], *args, '--out', str(out_dir))
+    assert proc.returncode == 1 and proc.stderr.strip() == f'tp-promp: error: {message}'
+    assert proc.stdout == '' and not out_dir.exists()          # nothing computed or written
+
+
+def test_without_the_extras_what_needs_neither_still_runs(tmp_path):
+    demo = _run_without(['matplotlib', 'sklearn'], 'demo', '--no-plot')
+    assert demo.returncode == 0, demo.stderr
+    assert set(_table(demo.stdout)) == {'TP-ProMP', 'TP-ProMP + via-point',
+                                        'global ProMP + start/end'}
+    evaluation = _run_without(['matplotlib', 'sklearn'], 'evaluate', '--task', 'pick_place',
+                              '--repeats', '2', '--methods', 'tp-promp', 'promp', '--no-plot',
+                              '--out', str(tmp_path))
+    assert evaluation.returncode == 0, evaluation.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['evaluation.csv', 'evaluation.md']
+    assert '| TP-ProMP |' in evaluation.stdout and '| ProMP + start/end |' in evaluation.stdout

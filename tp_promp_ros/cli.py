@@ -25,6 +25,7 @@ predictions in 3-D (evaluation_predictions.png) and the errors per method
 from . import single_blas_thread  # noqa: F401  (before numpy loads)
 
 import argparse
+import importlib.util
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,25 @@ EVAL_PREDICTIONS, EVAL_ERRORS = 'evaluation_predictions.png', 'evaluation_errors
 DEFAULT_OBJECT_TOPICS = (('object_a', '/object_a/pose'), ('object_b', '/object_b/pose'))
 #: Row labels of the error table, in print order.
 ROW_TP, ROW_COND, ROW_GLOBAL = 'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP + start/end'
+#: Modules the package does not install by default:
+#: module -> (distribution, pip extra of this package, what needs it, how to do without).
+OPTIONAL = {
+    'matplotlib': ('matplotlib', 'plot', 'the figures', 'pass --no-plot'),
+    'sklearn': ('scikit-learn', 'evaluation', 'the tp-gmm baseline',
+                'leave tp-gmm out of --methods'),
+}
+
+
+class MissingDependency(RuntimeError):
+    """An optional module a command needs is not installed; the message says how to get it."""
+
+
+def require(module):
+    """Fail before any work when the optional ``module`` (a key of OPTIONAL) is not installed."""
+    if importlib.util.find_spec(module) is None:
+        dist, extra, needed_for, without = OPTIONAL[module]
+        raise MissingDependency(f"{dist} is not installed (needed for {needed_for}): pip install "
+                                f"{dist}, or pip install 'tp_promp_ros[{extra}]'; or {without}")
 
 
 @dataclass
@@ -116,6 +136,8 @@ def _xy(pose):
 
 def cmd_demo(args):
     """`tp-promp demo`: train, predict, condition, print the error table and write the figure."""
+    if not args.no_plot:
+        require('matplotlib')
     res = run_demo(args.learner, args.phases, args.via_phase, args.via_shift, args.via_std, args.n_rbf)
     test, model = res['test'], res['model']
     print(f'{PROG} demo: TP-ProMP ({args.learner}) on {len(res["train"])} sample demos, frames '
@@ -169,6 +191,10 @@ def cmd_evaluate(args):
     from .evaluation.protocol import (N_TRAIN, evaluate, format_csv, format_markdown, pool_splits, standard_methods,
                                   task_splits)
 
+    if 'tp-gmm' in args.methods:
+        require('sklearn')
+    if not args.no_plot:
+        require('matplotlib')
     if args.bags is not None:
         topics = dict(args.object_topic or DEFAULT_OBJECT_TOPICS)
         demos = load_bag_demos(args.bags, args.gripper_topic, topics, args.motion_threshold, args.orientation)
@@ -274,11 +300,12 @@ def build_parser():
 
 
 def main(argv=None):
-    """Entry point of ``tp-promp``; returns the exit code (0 ok, 1 on a TP-ProMP or file error)."""
+    """Entry point of ``tp-promp``; the exit code (0 ok, 1 on a TP-ProMP or file error or a
+    missing optional dependency)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (TPProMPError, OSError) as e:
+    except (TPProMPError, OSError, MissingDependency) as e:
         msg = ' '.join(str(e).split())
         print(f'{PROG}: error: {msg}', file=sys.stderr)
         return 1
