@@ -8,7 +8,9 @@
   <maintainer email="maintainers@tp-promp-ros.invalid">tp_promp_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- what the nodes and msg_adapters import (test/test_package_files.py derives it) -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -19,12 +21,18 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-sklearn</exec_depend>
+  <!-- launch/tp_promp.launch.py, and `ros2 launch` to run it -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
 
+  <!-- the tests; matplotlib and scikit-learn are otherwise only the command line's
+       (pip extras 'plot' and 'evaluation') -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <test_depend>python3-matplotlib</test_depend>
+  <test_depend>python3-sklearn</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -3,6 +3,9 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PKG = 'tp_promp_ros'
+# Only the command line and the evaluation need these; the nodes never import them.
+PLOT = ['matplotlib']                 # figures: `tp-promp demo` / `evaluate`, the pipeline demo
+EVALUATION = ['scikit-learn', *PLOT]  # `tp-promp evaluate`: the TP-GMM baseline, the figures
 
 setup(
     name=PKG,
@@ -13,14 +16,18 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PKG]),
         ('share/' + PKG, ['package.xml']),
         ('share/' + PKG + '/config', glob('config/*.yaml')),
+        ('share/' + PKG + '/launch', glob('launch/*.launch.py')),
+        ('share/' + PKG + '/rviz', glob('rviz/*.rviz')),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'matplotlib', 'pyyaml', 'rosbags', 'scikit-learn'],
+    # what the nodes and msg_adapters import; ROS packages come from package.xml
+    install_requires=['setuptools', 'numpy', 'scipy', 'rosbags'],
     zip_safe=True,
     maintainer='tp_promp_ros maintainers',
     maintainer_email='maintainers@tp-promp-ros.invalid',
     description='TP-ProMP trajectory learning and prediction as ROS 2 nodes',
     license='Apache-2.0',
-    extras_require={'test': ['pytest', 'pytest-timeout']},
+    extras_require={'plot': PLOT, 'evaluation': EVALUATION,
+                    'test': ['pytest', 'pytest-timeout', 'pyyaml', *EVALUATION]},
     entry_points={
         'console_scripts': [
             'tp-promp = tp_promp_ros.cli:main',

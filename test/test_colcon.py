@@ -22,7 +22,8 @@ from tp_promp_ros.testing.client import call
 from tp_promp_ros.testing.launch import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGE_FILES = ['setup.py', 'setup.cfg', 'package.xml', 'resource', 'config', 'tp_promp_ros', 'msg_adapters']
+PACKAGE_FILES = ['setup.py', 'setup.cfg', 'package.xml', 'resource', 'config', 'launch', 'rviz',
+                 'tp_promp_ros', 'msg_adapters']
 EXECUTABLES = ['learner_node', 'predictor_node', 'bag_replay']
 ROS2RUN = '''
 import os, sys
@@ -65,6 +66,8 @@ def test_install_layout(workspace):
     share = prefix / 'share' / 'tp_promp_ros'
     assert sorted(p.name for p in (share / 'config').iterdir()) == ['learner.yaml', 'predictor.yaml']
     assert (share / 'package.xml').is_file()
+    assert [p.name for p in (share / 'launch').iterdir()] == ['tp_promp.launch.py']
+    assert [p.name for p in (share / 'rviz').iterdir()] == ['tp_promp.rviz']
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'tp_promp_ros').is_file()
 
 

@@ -1,0 +1,53 @@
+"""Start the TP-ProMP learner and predictor with the package's parameter files.
+
+    ros2 launch tp_promp_ros tp_promp.launch.py bag_path:=/my/demo_bags
+    ros2 launch tp_promp_ros tp_promp.launch.py model_path:=/tmp/model.npz use_sim_time:=true
+
+The learner trains on ``bag_path`` when its ``~/train`` service is called and
+writes ``model_path``; the predictor loads the same ``model_path`` at start and
+whenever the learner announces a new model on ``/learner_node/model``.  The
+parameter files default to the installed ``config/learner.yaml`` and
+``config/predictor.yaml``; the arguments below override their entries.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+PACKAGE = 'tp_promp_ros'
+
+
+def generate_launch_description():
+    config = PathJoinSubstitution([FindPackageShare(PACKAGE), 'config'])
+    arguments = [
+        DeclareLaunchArgument('learner_params', default_value=PathJoinSubstitution(
+            [config, 'learner.yaml']), description='parameter file of learner_node'),
+        DeclareLaunchArgument('predictor_params', default_value=PathJoinSubstitution(
+            [config, 'predictor.yaml']), description='parameter file of predictor_node'),
+        DeclareLaunchArgument('bag_path', default_value='',
+                              description='a demo bag, or a directory of them (one demo per bag)'),
+        DeclareLaunchArgument('model_path', default_value='tp_promp_model.npz',
+                              description='model file the learner writes and the predictor loads'),
+        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description='true: both nodes follow /clock (bag_replay --clock)'),
+    ]
+    # ParameterValue keeps '' and paths as strings instead of parsing them as YAML
+    model_path = ParameterValue(LaunchConfiguration('model_path'), value_type=str)
+    use_sim_time = ParameterValue(LaunchConfiguration('use_sim_time'), value_type=bool)
+    learner = Node(
+        package=PACKAGE, executable='learner_node', name='learner_node', output='screen',
+        parameters=[LaunchConfiguration('learner_params'), {
+            'bag_path': ParameterValue(LaunchConfiguration('bag_path'), value_type=str),
+            'model_path': model_path,
+            'use_sim_time': use_sim_time,
+        }])
+    predictor = Node(
+        package=PACKAGE, executable='predictor_node', name='predictor_node', output='screen',
+        parameters=[LaunchConfiguration('predictor_params'), {
+            'model_path': model_path,
+            'use_sim_time': use_sim_time,
+        }])
+    return LaunchDescription([*arguments, learner, predictor])
