@@ -1,4 +1,5 @@
-"""Start the TP-ProMP learner and predictor with the package's parameter files.
+"""
+Start the TP-ProMP learner and predictor with the package's parameter files.
 
     ros2 launch tp_promp_ros tp_promp.launch.py bag_path:=/my/demo_bags
     ros2 launch tp_promp_ros tp_promp.launch.py model_path:=/tmp/model.npz use_sim_time:=true

@@ -1,4 +1,5 @@
-"""The files a ROS user looks for: the launch file, the RViz config, package.xml and setup.py.
+"""
+The files a ROS user looks for: the launch file, the RViz config, package.xml and setup.py.
 
 PyPI has no launch / launch_ros, so the launch file is checked statically
 (its nodes, parameter files and arguments against setup.py and config/), and
@@ -11,11 +12,11 @@ import ast
 import importlib.metadata
 import importlib.util
 import os
+from pathlib import Path
 import runpy
 import sys
-import xml.etree.ElementTree as ET
-from pathlib import Path
 from unittest import mock
+import xml.etree.ElementTree as ET
 
 import pytest
 import yaml
@@ -61,7 +62,7 @@ RVIZ_TRANSFORMERS = {'rviz_default_plugins/TF'}
 # -- helpers --------------------------------------------------------------------------------------
 @pytest.fixture(scope='module')
 def setup_kwargs():
-    """The keyword arguments setup.py passes to setuptools.setup, from running it in the repo."""
+    """Run setup.py in the repo; the keyword arguments it passes to setuptools.setup."""
     captured, cwd = {}, Path.cwd()
     with mock.patch('setuptools.setup', lambda **kwargs: captured.update(kwargs)):
         try:
@@ -91,7 +92,7 @@ def module_strings(tree):
 
 
 def literal(node, constants):
-    """A string argument: a literal or a module constant."""
+    """Evaluate a string argument: a literal or a module constant."""
     if isinstance(node, ast.Name):
         return constants[node.id]
     return ast.literal_eval(node)
@@ -251,7 +252,7 @@ def runtime_imports():
 
 
 def is_ros_package(module):
-    """A ROS package: installed from a ros-* wheel here (or one PyPI has no wheel of)."""
+    """Tell a ROS package: installed from a ros-* wheel here (or one PyPI has no wheel of)."""
     dists = importlib.metadata.packages_distributions().get(module, [])
     return module in ROS_WITHOUT_WHEELS or any(d.startswith('ros-') for d in dists)
 

@@ -1,4 +1,5 @@
-"""bag_replay: play a bag's messages on their topics with the recorded timing and QoS.
+"""
+bag_replay: play a bag's messages on their topics with the recorded timing and QoS.
 
     bag_replay BAG [--rate R] [--loop] [--topics T [T ...]] [--clock [HZ]]
                [--wait-for TOPIC[:N][,TOPIC[:N]...]] [--subscribers N]
@@ -46,8 +47,8 @@ import importlib
 import sys
 import time
 
-import rclpy
 from builtin_interfaces.msg import Time
+import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -72,7 +73,7 @@ def msg_class(msgtype):
 
 
 def _awaited_topics(text):
-    """argparse type of --wait-for: '/a:2,/b' -> {'/a': 2, '/b': None} (None: --subscribers)."""
+    """Parse --wait-for: '/a:2,/b' -> {'/a': 2, '/b': None} (None: --subscribers)."""
     awaited = {}
     for item in text.split(','):
         topic, sep, count = item.strip().partition(':')
@@ -84,7 +85,7 @@ def _awaited_topics(text):
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog='bag_replay', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='bag_replay', description=__doc__.strip().split('\n')[0])
     parser.add_argument('bag', help='bag directory (sqlite3 or mcap)')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='speed factor (2 = twice as fast)')
@@ -132,7 +133,8 @@ def _duration(qos_time):
 
 
 def recorded_qos(profiles, depth):
-    """The QoSProfile to offer for a connection's recorded ``offered_qos_profiles``.
+    """
+    Choose the QoSProfile to offer for a connection's recorded ``offered_qos_profiles``.
 
     Returns (profile, None), or (None, reason) when the recording gives no
     usable profile: none recorded, publishers that disagreed on a policy other
@@ -167,7 +169,7 @@ def describe_qos(qos):
 
 
 def connection_qos(node, conn, depth):
-    """The profile to offer for one bag connection; logs what was chosen and why."""
+    """Choose the profile to offer for one bag connection; log what was chosen and why."""
     qos, reason = recorded_qos(conn.ext.offered_qos_profiles, depth)
     if qos is None:
         qos = fallback_qos(depth)
@@ -199,7 +201,7 @@ class BagClock:
         self.next_ns = self.last_ns = None
 
     def start_pass(self, t_ns):
-        """A new pass over the bag begins at bag time ``t_ns``: the tick grid starts there."""
+        """Start a pass over the bag at bag time ``t_ns``: the tick grid starts there."""
         self.next_ns, self.last_ns = t_ns, None
 
     def run_until(self, t_ns, wall_of):
@@ -240,7 +242,8 @@ def replay(reader, connections, publishers, rate, clock=None):
 
 # -- start ----------------------------------------------------------------------------------------
 def wait_for_subscribers(node, awaited, timeout):
-    """Spin until each (publisher, count) has ``count`` subscriptions or ``timeout`` passes.
+    """
+    Spin until each (publisher, count) has ``count`` subscriptions or ``timeout`` passes.
 
     Returns the topics still short, as 'TOPIC (k of N)'.
     """
@@ -255,7 +258,7 @@ def wait_for_subscribers(node, awaited, timeout):
 
 
 def awaited_publishers(args, publishers, clock):
-    """The (publisher, count) pairs gating the start; KeyError naming an unknown topic."""
+    """Pair each publisher gating the start with its count; KeyError names an unknown topic."""
     if not args.wait_for:
         return [(p, args.subscribers) for p in publishers.values()]
     by_topic = {p.topic_name: p for p in publishers.values()}
