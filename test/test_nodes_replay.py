@@ -227,36 +227,25 @@ def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, r
         sim.destroy_node()
 
 
-def test_wait_for_holds_the_replay_until_the_named_topic_is_subscribed(node):
-    early = Collector(node, PoseStamped, '/object_b/pose')      # an early listener elsewhere
-    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '4', '--wait-for', '/object_a/pose',
-                        '--wait-subscribers', '30'])
+@pytest.mark.parametrize('gate, late_topic', [
+    (['--wait-for', '/object_a/pose'], '/object_a/pose'),      # while another topic has a listener
+    (['--topics', '/object_b/pose', '--wait-for', '/object_b/pose:2'], '/object_b/pose'),  # 1 of 2
+])
+def test_wait_for_holds_the_replay_until_the_awaited_subscriptions_are_there(node, gate,
+                                                                            late_topic):
+    early = Collector(node, PoseStamped, '/object_b/pose')      # a listener that is there first
+    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '4', *gate, '--wait-subscribers', '30'])
     try:
         early.wait_publisher()
         spin_for(node, 1.5)
         assert not proc.lines_matching('^READY') and early.messages == [], proc.output
-        a = Collector(node, PoseStamped, '/object_a/pose')
+        late = Collector(node, PoseStamped, late_topic)
         assert finish(node, proc) == 0, proc.output
     finally:
         proc.kill()
-    assert len(a.messages) == len(early.messages) == 50
-    assert [stamp_to_ns(m.header.stamp) for m in a.messages] == \
-        [stamp_to_ns(m.header.stamp) for _, m in bag_messages('/object_a/pose')]
-
-
-def test_wait_for_counts_subscribers(node):
-    first = Collector(node, PoseStamped, '/object_b/pose')
-    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '4', '--topics', '/object_b/pose',
-                        '--wait-for', '/object_b/pose:2', '--wait-subscribers', '30'])
-    try:
-        first.wait_publisher()
-        spin_for(node, 1.0)
-        assert not proc.lines_matching('^READY') and first.messages == [], proc.output
-        second = Collector(node, PoseStamped, '/object_b/pose')
-        assert finish(node, proc) == 0, proc.output
-    finally:
-        proc.kill()
-    assert len(first.messages) == len(second.messages) == 50
+    assert len(late.messages) == len(early.messages) == 50
+    assert [stamp_to_ns(m.header.stamp) for m in late.messages] == \
+        [stamp_to_ns(m.header.stamp) for _, m in bag_messages(late_topic)]
 
 
 def test_wait_for_gives_up_at_the_deadline_without_replaying(node):
