@@ -146,6 +146,8 @@ def test_replay_refuses_bad_arguments_with_a_reason(args, message):
     assert re.search(message, out.stderr), out.stderr
 
 
+# rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call
+@pytest.mark.filterwarnings('ignore:Deprecated in favor of:DeprecationWarning')
 def test_recorded_qos_is_offered_and_without_one_reliable_volatile(tmp_path, node):
     bag = tmp_path / 'qos_bag'
     pose_bag(bag, [0.0, 0.1, 0.2, 0.3, 0.4], ['/be/pose', '/latched/pose', '/plain/pose'],
