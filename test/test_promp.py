@@ -6,7 +6,7 @@ from scipy.stats import multivariate_normal
 
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import CovarianceError, PhaseError, TPProMPError
-from tp_promp_ros.core.promp import ProMP
+from tp_promp_ros.core.promp import CHECK_PHASES, ProMP
 
 
 def random_promp(rng, M=2, basis=None):
@@ -116,6 +116,105 @@ def test_em_objective_never_decreases():
         steps = np.diff(fit.summary['objective'])
         assert len(steps) == 39
         assert steps.min() >= -1e-9 * abs(fit.summary['objective'][-1])
+
+
+def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
+    """The textbook MAP-ECME iteration with dense (T M) x (M K) observation matrices and explicit inverses."""
+    from tp_promp_ros.core.promp import niw_prior
+    M, K = trajs[0][1].shape[1], basis.n_features
+    p = M * K
+    phis = [dense_phi(basis, z, M) for z, _ in trajs]
+    ys = [y.T.reshape(-1) for _, y in trajs]                                    # dimension-major, like Phi
+    W = np.array([np.linalg.solve(phi.T @ phi + ridge * len(z) * np.eye(p), phi.T @ y)
+                  for phi, (z, _), y in zip(phis, trajs, ys)])
+    T = sum(len(z) for z, _ in trajs)
+    noise = np.array([sum(((y - phi @ w).reshape(M, -1)[m] ** 2).sum() for phi, y, w in zip(phis, ys, W)) / T
+                      for m in range(M)])
+    S0, v0, cov = niw_prior(W, np.ones(len(W)), M, K, prior_jitter)
+    mean = W.mean(axis=0)
+    for _ in range(iterations):
+        Rinv = [np.kron(np.diag(1 / noise), np.eye(len(z))) for z, _ in trajs]
+        Cinv = [np.linalg.inv(phi @ cov @ phi.T + np.linalg.inv(r)) for phi, r in zip(phis, Rinv)]
+        A = sum(phi.T @ c @ phi for phi, c in zip(phis, Cinv))
+        b = sum(phi.T @ c @ (y - phi @ mean) for phi, c, y in zip(phis, Cinv, ys))
+        mean = mean + np.linalg.pinv(A, rcond=1e-12) @ b                    # exact maximiser over the mean
+        S = [np.linalg.inv(np.linalg.inv(cov) + phi.T @ r @ phi) for phi, r in zip(phis, Rinv)]
+        m = [s @ (phi.T @ r @ y + np.linalg.solve(cov, mean)) for s, phi, r, y in zip(S, phis, Rinv, ys)]
+        cov = (S0 + sum(np.outer(mi - mean, mi - mean) + s for mi, s in zip(m, S))) / (v0 + p + 1 + len(W))
+        noise = np.array([sum(((y - phi @ mi).reshape(M, -1)[m_] ** 2).sum()
+                              + np.trace(phi.reshape(M, -1, p)[m_] @ s @ phi.reshape(M, -1, p)[m_].T)
+                              for phi, y, mi, s in zip(phis, ys, m, S)) / T for m_ in range(M)])
+    return ProMP(basis, mean, 0.5 * (cov + cov.T), noise)
+
+
+@pytest.mark.parametrize('lengths', [(30, 41, 52, 35), (6, 6, 6, 6)])
+def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
+    """Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise) equals
+    the dense formulas to 1e-8 m of prediction; with K > T at shared phases the unreached weight
+    directions keep their starting value (pinv's minimum-norm step)."""
+    rng = np.random.default_rng(8)
+    basis = Basis(n_rbf=6, poly_order=1)
+    true = random_promp(rng, M=2, basis=basis)
+    trajs = [(np.linspace(0, 1, T) ** 1.1, true.sample(np.linspace(0, 1, T) ** 1.1, 1, rng)[0]) for T in lengths]
+    z = np.linspace(0, 1, 60)
+    for k in (1, 3):
+        fast = ProMP.fit(trajs, basis, max_iter=k, tol=0.0)
+        dense = dense_ecme(trajs, basis, k)
+        assert fast.summary['n_iter'] == k and not fast.summary['converged']
+        for got, want in zip(fast.marginal(z), dense.marginal(z)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-8)
+
+
+def test_em_stops_where_500_iterations_would_end():
+    """The stopping rule's prediction equals the one after 500 iterations to within tol, on demos
+    shorter than the basis (23 samples, K = 25, shared phases) and on long ones."""
+    rng = np.random.default_rng(9)
+    basis = Basis()
+    true = random_promp(rng, M=3, basis=basis)
+    tol = 1e-5
+    for T, n in ((23, 6), (400, 5)):
+        z = np.linspace(0, 1, T)
+        trajs = [(z, 0.1 * true.sample(z, 1, rng)[0]) for _ in range(n)]
+        fit = ProMP.fit(trajs, basis, tol=tol)
+        long = ProMP.fit(trajs, basis, max_iter=500, tol=0.0)
+        assert fit.summary['converged'] and fit.summary['n_iter'] <= 10
+        (m1, c1), (m2, c2) = fit.marginal(CHECK_PHASES), long.marginal(CHECK_PHASES)
+        assert np.abs(m1 - m2).max() < tol
+        sd1, sd2 = (np.sqrt(np.einsum('tii->ti', c)) for c in (c1, c2))
+        assert np.abs(sd1 - sd2).max() < tol
+
+
+def test_warm_start_from_a_superset_fit():
+    """Leave-one-out folds started from the full fit: the same model as a cold start, within tol."""
+    rng = np.random.default_rng(10)
+    basis = Basis(n_rbf=8, poly_order=3)
+    true = random_promp(rng, M=3, basis=basis)
+    z = np.linspace(0, 1, 30)
+    trajs = [(z, true.sample(z, 1, rng)[0]) for _ in range(7)]
+    full = ProMP.fit(trajs, basis)
+    for left_out in range(3):
+        fold = trajs[:left_out] + trajs[left_out + 1:]
+        warm, cold = ProMP.fit(fold, basis, init=full), ProMP.fit(fold, basis)
+        assert warm.summary['converged']
+        (mw, cw), (mc, cc) = warm.marginal(CHECK_PHASES), cold.marginal(CHECK_PHASES)
+        assert np.abs(mw - mc).max() < 2e-5
+        assert np.abs(np.sqrt(np.einsum('tii->ti', cw)) - np.sqrt(np.einsum('tii->ti', cc))).max() < 2e-5
+    # a warm start at the answer has nothing left to do
+    again = ProMP.fit(trajs, basis, init=full)
+    assert again.summary['prediction_change'][0] < 1e-5
+
+
+def test_warm_start_and_tol_reject_bad_values():
+    basis = Basis(n_rbf=3)
+    z = np.linspace(0, 1, 10)
+    trajs = [(z, np.sin(z)[:, None] * [1, 2] + k) for k in range(3)]
+    other = ProMP.fit(trajs, Basis(n_rbf=4))
+    with pytest.raises(TPProMPError, match='init: expected a ProMP on Basis.n_rbf=3.* with 2 dims.*n_rbf=4'):
+        ProMP.fit(trajs, basis, init=other)
+    with pytest.raises(TPProMPError, match='init: .*got dict'):
+        ProMP.fit(trajs, basis, init={'mean': 0})
+    with pytest.raises(TPProMPError, match='tol must be'):
+        ProMP.fit(trajs, basis, tol=-1.0)
 
 
 def test_em_recovers_the_generating_distribution():

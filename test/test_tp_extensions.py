@@ -235,11 +235,10 @@ def test_block_diagonal_posterior_equals_the_full_one():
     for m in range(M):
         full[m * K:(m + 1) * K, m * K:(m + 1) * K] = blocks[m]
     mean, noise = rng.standard_normal(M * K), np.array([0.1, 0.2, 0.3])
-    m_b, S_b, ll_b = _posterior(stats, mean, blocks, noise)
-    m_f, S_f, ll_f = _posterior(stats, mean, full, noise)
-    np.testing.assert_allclose(m_b, m_f, atol=1e-10)
-    np.testing.assert_allclose(ll_b, ll_f, rtol=1e-12)
-    np.testing.assert_allclose(S_b[1, 2], S_f[1, 2 * K:3 * K, 2 * K:3 * K], atol=1e-12)
+    b, f = _posterior(stats, mean, blocks, noise), _posterior(stats, mean, full, noise)
+    np.testing.assert_allclose(b.m, f.m, atol=1e-10)
+    np.testing.assert_allclose(b.loglik, f.loglik, rtol=1e-12)
+    np.testing.assert_allclose(b.S[b.group[1], 2], f.S[f.group[1], 2 * K:3 * K, 2 * K:3 * K], atol=1e-12)
 
 
 def test_mixture_rejects_too_few_demos(bimodal):

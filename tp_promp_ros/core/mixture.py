@@ -99,7 +99,7 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
     history = []
     for it in range(max_iter):
         posts = [_posterior(stats, mu[c], cov[c], noise_var) for c in range(C)]
-        log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack([ll for _, _, ll in posts], axis=1)
+        log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack([post.loglik for post in posts], axis=1)
         lse = logsumexp(log_joint, axis=1)
         resp = np.exp(log_joint - lse[:, None])
         logdet = 2 * np.log(np.diagonal(np.linalg.cholesky(cov), axis1=-2, axis2=-1)).sum(axis=(1, 2))
@@ -110,13 +110,13 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
         Nc = resp.sum(axis=0)
         pi = Nc / N
         sse = np.zeros(M)
-        for c, (m, S, _) in enumerate(posts):
+        for c, post in enumerate(posts):
             if Nc[c] > MIN_RESPONSIBILITY:
-                mu[c] = resp[:, c] @ m / Nc[c]
-                dev = (m - mu[c]).reshape(N, M, K)
-                scatter = np.einsum('n,nmk,nml->mkl', resp[:, c], dev, dev) + np.tensordot(resp[:, c], S, 1)
+                mu[c] = resp[:, c] @ post.m / Nc[c]
+                dev = (post.m - mu[c]).reshape(N, M, K)
+                scatter = np.einsum('n,nmk,nml->mkl', resp[:, c], dev, dev) + post.cov_sum(resp[:, c])
                 cov[c] = (S0[c] + scatter) / (v0 + p + 1 + Nc[c])
-            sse += resp[:, c] @ _sse(stats, m, S)
+            sse += resp[:, c] @ _sse(stats, post)
         noise_var = np.maximum(sse / stats.T.sum(), min_noise_var)
     return {'pi': pi, 'mu': mu, 'cov': cov, 'noise_var': noise_var, 'resp': resp,
             'loglik': float(lse.sum()), 'objective': history}
@@ -136,15 +136,18 @@ def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
         _, compact = np.unique(labels[train], return_inverse=True)       # a component may lose all its demos
         fit = _cluster(stats.subset(train), W[train], compact, noise_var, *options)
         held = stats.subset(test)
-        ll = np.stack([_posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var'])[2]
+        ll = np.stack([_posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var']).loglik
                        for c in range(len(fit['pi']))], axis=1)
         total += logsumexp(np.log(np.maximum(fit['pi'], 1e-300)) + ll, axis=1).sum()
     return float(total)
 
 
 def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), *, n_init=10, n_folds=4, seed=0,
-                max_iter=100, tol=1e-4, ridge=1e-6, prior_jitter=1e-4, min_noise_var=1e-12):
+                max_iter=100, tol=1e-5, cluster_tol=1e-4, ridge=1e-6, prior_jitter=1e-4, min_noise_var=1e-12):
     """Mixture of ProMPs over trajectories [(phases (T_n,), values (T_n, M)), ...].
+
+    Step 1 stops when an iteration gains less than cluster_tol nats per
+    observed scalar; step 2 as :meth:`ProMP.fit` with tol (data units).
 
     n_components: C, or None to choose C in component_range (inclusive) by
     cross-validated likelihood (n_folds interleaved folds of demos).  BIC was
@@ -175,7 +178,7 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     jitter_floor = W.var(axis=0).mean()
     features = _trajectory_features(stats, W, basis)
     rng = np.random.default_rng(seed)
-    options = (prior_jitter, jitter_floor, max_iter, tol, min_noise_var)
+    options = (prior_jitter, jitter_floor, max_iter, cluster_tol, min_noise_var)
     fits, heldout = {}, {}
     for C in candidates:
         fits[C] = _cluster(stats, W, _initial_labeling(features, C, rng, n_init), noise_var, *options)
@@ -192,7 +195,7 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
         S0, v0, sigma0 = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
         start = np.zeros((M, K, M, K))
         start[np.arange(M), :, np.arange(M), :] = step1['cov'][c]
-        mean, cov, noise, history, converged = _em(sub, step1['mu'][c], start.reshape(p, p),
+        mean, cov, noise, history, _, converged = _em(sub, step1['mu'][c], start.reshape(p, p),
                                                    step1['noise_var'], S0, v0, r[keep], max_iter, tol, min_noise_var)
         components.append(ProMP(basis, mean, cov, noise, {'learner': 'em', 'n_demos': float(r.sum()),
                                                           'n_iter': len(history), 'converged': converged}))

@@ -14,8 +14,12 @@ Normal-Inverse-Wishart prior on (mean, cov) with k0 = 0 (flat on the mean),
 v0 = dim(w) + 1 and scale S0 = (v0 + dim(w) + 1) Sigma0, so the prior's mode is
 Sigma0 = block-diagonal (per trajectory dimension) of the least-squares
 estimate's covariance, plus a small jitter.  With few demos and many weights
-this keeps cov well conditioned.  Each EM step cannot decrease the objective
-sum_n log p(y_n | theta) + log p(theta), which is recorded per iteration.
+this keeps cov well conditioned.  The mean is updated by exact maximisation
+given cov and noise (ECME, Liu & Rubin 1994) rather than EM's partial step,
+which creeps for hundreds of iterations on short demos.  No iteration can
+decrease the objective sum_n log p(y_n | theta) + log p(theta), which is
+recorded per iteration.  Each distinct posterior precision is factorised once
+(LAPACK potrf) and inverted from that factor (potri).
 
 Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 """
@@ -23,13 +27,18 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 import functools
 
 import numpy as np
-from scipy.linalg import cho_solve, solve_triangular
+from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dpotrf, dpotri
 
 from .basis import Basis
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
 
 LOG_2PI = np.log(2.0 * np.pi)
+#: Phases at which EM compares successive predictions to decide convergence.
+CHECK_PHASES = np.linspace(0.0, 1.0, 101)
+#: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase reaches.
+NULL_RTOL = 1e-10
 
 
 def _cholesky(S, what):
@@ -56,7 +65,10 @@ class _Statistics:
     """Per-demo sufficient statistics: G_n = sum_t psi psi^T, B_n = sum_t psi y^T, yy_n = sum_t y^2.
 
     Phi_n^T Sigma_eps^-1 Phi_n = diag(1 / noise_var) kron G_n, so one K x K
-    matrix per demo replaces the (T M) x (M K) observation matrix.
+    matrix per demo replaces the (T M) x (M K) observation matrix.  Demos
+    sampled at the same phases share G_n and hence, for given parameters, one
+    posterior covariance: group[n] indexes the distinct G_n, first[g] is a
+    demo of group g.
     """
 
     def __init__(self, basis, trajectories):
@@ -65,11 +77,20 @@ class _Statistics:
         self.B = np.stack([p.T @ y for p, (_, y) in zip(psis, trajectories)])  # (N, K, M)
         self.yy = np.stack([(y * y).sum(axis=0) for _, y in trajectories])     # (N, M)
         self.T = np.array([y.shape[0] for _, y in trajectories], dtype=float)  # (N,)
+        self.basis = basis
+        self._group()
+
+    def _group(self):
+        index = {}
+        self.group = np.array([index.setdefault(G.tobytes(), len(index)) for G in self.G], dtype=int)
+        self.first = np.unique(self.group, return_index=True)[1]
 
     def subset(self, index):
         """The statistics of the demos at `index`."""
         sub = object.__new__(_Statistics)
         sub.G, sub.B, sub.yy, sub.T = self.G[index], self.B[index], self.yy[index], self.T[index]
+        sub.basis = self.basis
+        sub._group()
         return sub
 
     def ridge_weights(self, ridge):
@@ -87,64 +108,116 @@ class _Statistics:
         return sse.sum(axis=0) / self.T.sum()
 
 
+def _spd_inverse(A, what):
+    """A^-1 and log det A of one SPD matrix from a single Cholesky factor (LAPACK potrf, then potri).
+
+    A is overwritten.  potri forms L^-T L^-1 from the factor, a third of the
+    work of a dense inverse and no second factorisation.
+    """
+    c, info = dpotrf(A.T, lower=1, clean=1, overwrite_a=1)                  # A.T: Fortran order, in place
+    if info:
+        raise CovarianceError(f'{what}: not positive definite')
+    logdet = 2.0 * np.log(np.diagonal(c)).sum()
+    inv, info = dpotri(c, lower=1, overwrite_c=1)                             # lower triangle, upper zero
+    if info:
+        raise CovarianceError(f'{what}: singular')
+    full = inv + inv.T
+    full[np.diag_indices(len(full))] *= 0.5
+    return full, logdet
+
+
+class _Posterior:
+    """The E-step's result: q(w_n) = N(m[n], S[group[n]]) and log p(y_n | theta) per demo.
+
+    S holds one covariance per distinct G_n, full (G, p, p) or per-dimension
+    blocks (G, M, K, K); cov_inv and logdet_cov are those of the weight covariance; e[n] =
+    Phi_n^T R^-1 (y_n - Phi_n mean), (N, p).
+    """
+
+    def __init__(self, m, S, group, loglik, cov_inv, logdet_cov, e):
+        self.m, self.S, self.group, self.loglik = m, S, group, loglik
+        self.cov_inv, self.logdet_cov, self.e = cov_inv, logdet_cov, e
+
+    def group_sum(self, x):
+        """x (N, ...) summed over each group of demos sharing S, (G, ...)."""
+        out = np.zeros((len(self.S),) + x.shape[1:])
+        np.add.at(out, self.group, x)
+        return out
+
+    def group_weights(self, weights):
+        """The weights summed over each group of demos sharing S."""
+        return self.group_sum(weights)
+
+    def cov_sum(self, weights):
+        """sum_n weights[n] S_n."""
+        return np.tensordot(self.group_weights(weights), self.S, 1)
+
+    def shift_mean(self, delta):
+        """The posterior means for the prior mean moved by delta (full S only): m_n += S_n cov^-1 delta."""
+        self.m = self.m + (self.S @ (self.cov_inv @ delta))[self.group]
+
+
 def _posterior(stats, mean, cov, noise_var):
-    """E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta).
+    """E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta), as a :class:`_Posterior`.
 
     cov is the full (M K, M K) weight covariance, or its per-dimension blocks
-    (M, K, K) when it is block diagonal (then every S_n is too, and is returned
-    as (N, M, K, K)).  Precision P_n = cov^-1 + diag(1/noise_var) kron G_n; the
-    marginal likelihood uses Woodbury and the determinant lemma in weight space,
-    so no (T M) x (T M) matrix is ever formed.
+    (M, K, K) when it is block diagonal (then every S_n is too).  Precision
+    P_n = cov^-1 + diag(1/noise_var) kron G_n, factorised once per distinct
+    G_n; the marginal likelihood uses Woodbury and the determinant lemma in
+    weight space, so no (T M) x (T M) matrix is ever formed.
     """
     N, K, M = stats.B.shape
     p = M * K
     mu = mean.reshape(M, K)
-    GR = stats.G[:, None] / noise_var[None, :, None, None]                    # (N, M, K, K) blocks of Phi^T R^-1 Phi
-    Bn = (stats.B / noise_var).transpose(0, 2, 1)                              # (N, M, K)   Phi^T R^-1 y
-    e = Bn - (GR @ mu[..., None])[..., 0]                                      # Phi^T R^-1 (y - Phi mean)
-    L = _cholesky(cov, 'weight covariance')
-    logdet_cov = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum()
+    GR = stats.G[stats.first][:, None] / noise_var[None, :, None, None]      # (G, M, K, K) blocks of Phi^T R^-1 Phi
+    e = (stats.B / noise_var).transpose(0, 2, 1) - np.einsum('nkl,ml->nmk', stats.G, mu) / noise_var[:, None]        # Phi^T R^-1 (y - Phi mean)
+    logdet_P = np.empty(len(stats.first))
     if cov.ndim == 3:
+        L = _cholesky(cov, 'weight covariance')
+        logdet_cov = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum()
         cov_inv = np.linalg.solve(cov, np.broadcast_to(np.eye(K), cov.shape))
-        P = cov_inv[None] + GR                                                 # (N, M, K, K)
-        Lp = np.linalg.cholesky(P)
+        P = cov_inv[None] + GR                                                 # (G, M, K, K)
+        logdet_P = 2.0 * np.log(np.diagonal(np.linalg.cholesky(P), axis1=-2, axis2=-1)).sum(axis=(1, 2))
         S = np.linalg.inv(P)
         S = 0.5 * (S + np.swapaxes(S, -1, -2))
-        m = (S @ (Bn + (cov_inv @ mu[..., None])[..., 0])[..., None])[..., 0].reshape(N, p)
-        eSe = np.einsum('nmk,nmk->n', e, (S @ e[..., None])[..., 0])
+        Se = (S[stats.group] @ e[..., None])[..., 0]
+        m = mean + Se.reshape(N, p)                                            # m_n = S_n (Bn + cov^-1 mean)
+        eSe = np.einsum('nmk,nmk->n', e, Se)
     else:
-        cov_inv = cho_solve((L, True), np.eye(p))
+        cov_inv, logdet_cov = _spd_inverse(np.array(cov), 'weight covariance')
         idx = np.arange(M)
-        P = np.broadcast_to(cov_inv, (N, p, p)).copy()
-        P.reshape(N, M, K, M, K)[:, idx, :, idx, :] += np.moveaxis(GR, 1, 0)
-        Lp = np.linalg.cholesky(P)
-        S = np.linalg.inv(P)
-        S = 0.5 * (S + S.transpose(0, 2, 1))
-        m = np.einsum('npq,nq->np', S, Bn.reshape(N, p) + cov_inv @ mean)
         e = e.reshape(N, p)
-        eSe = np.einsum('np,np->n', e, np.einsum('npq,nq->np', S, e))
+        S = np.empty((len(stats.first), p, p))
+        Se = np.empty((N, p))
+        for g in range(len(S)):
+            P = cov_inv.copy()
+            P.reshape(M, K, M, K)[idx, :, idx, :] += GR[g]
+            S[g], logdet_P[g] = _spd_inverse(P, 'posterior weight precision')
+            Se[stats.group == g] = e[stats.group == g] @ S[g]
+        m = mean + Se
+        eSe = np.einsum('np,np->n', e, Se)
     # log N(y; Phi mean, Phi cov Phi^T + Sigma_eps) with r = y - Phi mean
     rr = (stats.yy - 2 * np.einsum('mk,nkm->nm', mu, stats.B) + np.einsum('mk,nkl,ml->nm', mu, stats.G, mu)) / noise_var
-    logdet_P = 2.0 * np.log(np.diagonal(Lp, axis1=-2, axis2=-1)).reshape(N, -1).sum(axis=1)
-    logdet = stats.T * np.log(noise_var).sum() + logdet_cov + logdet_P
+    logdet = stats.T * np.log(noise_var).sum() + logdet_cov + logdet_P[stats.group]
     loglik = -0.5 * (rr.sum(axis=1) - eSe + logdet + stats.T * M * LOG_2PI)
-    return m, S, loglik
+    return _Posterior(m, S, stats.group, loglik, cov_inv, logdet_cov, e.reshape(N, p))
 
 
 def _dim_blocks(S, M, K):
-    """Per-dimension diagonal blocks (N, M, K, K) of posterior covariances, full or already blocked."""
+    """Per-dimension diagonal blocks (G, M, K, K) of posterior covariances, full or already blocked."""
     if S.ndim == 4:
         return S
     idx = np.arange(M)
     return np.moveaxis(S.reshape(len(S), M, K, M, K)[:, idx, :, idx, :], 0, 1)
 
 
-def _sse(stats, m, S):
+def _sse(stats, post):
     """E[sum_t |y_nt - Phi_t w_n|^2] per demo and dimension, (N, M), under q(w_n) = N(m_n, S_n)."""
     N, K, M = stats.B.shape
-    W = m.reshape(N, M, K)
+    W = post.m.reshape(N, M, K)
+    trace = np.einsum('gkl,gmlk->gm', stats.G[stats.first], _dim_blocks(post.S, M, K))   # tr(G_n S_n,mm)
     return (stats.yy - 2 * np.einsum('nmk,nkm->nm', W, stats.B) + np.einsum('nmk,nkl,nml->nm', W, stats.G, W)
-            + np.einsum('nkl,nmlk->nm', stats.G, _dim_blocks(S, M, K)))
+            + trace[post.group])
 
 
 def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=None):
@@ -172,30 +245,91 @@ def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=
     return (v0 + p + 1) * sigma0, v0, sigma0
 
 
-def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
-    """MAP-EM for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
+def _prediction(psi, mean, cov, noise_var):
+    """Predicted mean and standard deviation, both (Z, M), at the phases of psi (Z, K); cov full (p, p)."""
+    M, K = noise_var.shape[0], psi.shape[1]
+    blocks = _dim_blocks(cov[None], M, K)[0]                                   # (M, K, K)
+    var = np.einsum('mtk,tk->tm', psi @ blocks, psi) + noise_var
+    return np.concatenate([psi @ mean.reshape(M, K).T, np.sqrt(var)], axis=1)
 
-    Returns (mean, cov, noise_var, objective history, converged).  Each
-    iteration cannot decrease sum_n weights[n] log p(y_n | theta) + log p(theta).
+
+def _mean_step(stats, post, mean, noise_var, weights):
+    """The change of the mean that maximises sum_n w_n log p(y_n | mean, cov, noise_var) for the
+    E-step's cov and noise_var (the ECME step of Liu & Rubin 1994), (p,).
+
+    The normal equations sum_n w_n Phi_n^T C_n^-1 Phi_n delta = sum_n w_n Phi_n^T C_n^-1 r_n, with
+    Phi_n^T C_n^-1 = cov^-1 S_n Phi_n^T R^-1, become (sum_n w_n S_n H_n) delta = sum_n w_n (m_n - mean),
+    H_n = diag(1/noise_var) kron G_n: products only, no difference of large terms, and S_n H_n has
+    eigenvalues in [0, 1).  EM's own mean update takes only the fraction of this step that the
+    data explain, which on short demos leaves the mean creeping for hundreds of iterations.
+    Weight directions that no demo's phases reach (the common null space of the G_n, e.g. K > T
+    with shared phases) leave the objective flat; there the mean keeps its value.
+    """
+    N, K, M = stats.B.shape
+    p = M * K
+    Hb = stats.G[stats.first][:, None] / noise_var[None, :, None, None]      # (G, M, K, K) blocks of H_g
+    gw = post.group_weights(weights)
+    SH = np.zeros((M, p, K))
+    for g, S in enumerate(post.S):
+        SH += gw[g] * (S.reshape(p, M, K).transpose(1, 0, 2) @ Hb[g])         # columns of S_g H_g, by dim
+    SH = SH.transpose(1, 0, 2).reshape(p, p)
+    lam, U = np.linalg.eigh(np.tensordot(gw, stats.G[stats.first], 1))
+    null = U[:, lam <= NULL_RTOL * lam.max()]                                  # (K, n_null)
+    if null.size:
+        # sum_n w_n S_n H_n is zero on these directions; give them the scale of the rest, and a zero step.
+        SH += gw.sum() * np.kron(np.eye(M), null @ null.T)
+    try:
+        return np.linalg.solve(SH, np.einsum('gpq,gq->p', post.S, post.group_sum(weights[:, None] * post.e)))
+    except np.linalg.LinAlgError:
+        raise CovarianceError('EM mean step: the normal equations are singular') from None
+
+
+def _converged(changes, tol):
+    """Whether the prediction has settled: the last change c_k over the geometric estimate of all the
+    movement still to come, c_k / (1 - r) with r = c_k / c_(k-1), is within tol."""
+    if len(changes) < 2:
+        return False
+    last, prev = changes[-1], changes[-2]
+    return last <= tol * (1.0 - last / prev) if prev > 0 else last == 0
+
+
+def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
+    """MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
+
+    Each iteration: E-step at (mean, cov, noise_var); the mean that maximises the
+    objective for that cov and noise (:func:`_mean_step`); then the EM update of
+    cov and noise_var for that mean.  Neither step can decrease
+    sum_n weights[n] log p(y_n | theta) + log p(theta), recorded per iteration.
+    After each iteration the predicted mean and standard deviation at
+    CHECK_PHASES are compared with the previous ones; the largest absolute
+    change (units of the data) is recorded and decides convergence
+    (:func:`_converged`).  Returns (mean, cov, noise_var, objective history,
+    prediction changes, converged).
     """
     N, K, M = stats.B.shape
     p = M * K
     n_eff = weights.sum()
-    history = []
+    psi = stats.basis(CHECK_PHASES)
+    before = _prediction(psi, mean, cov, noise_var)
+    history, changes = [], []
     for it in range(max_iter):
-        m, S, loglik = _posterior(stats, mean, cov, noise_var)
-        L = np.linalg.cholesky(cov)
-        log_prior = -(v0 + p + 1) * np.log(np.diag(L)).sum() - 0.5 * np.trace(cho_solve((L, True), S0))
-        history.append(float(weights @ loglik + log_prior))
-        if it and history[-1] - history[-2] <= tol * (weights @ stats.T) * M:
-            return mean, cov, noise_var, history, True
-        # M-step: MAP mean, covariance and noise given q(w_n) = N(m_n, S_n).
-        mean = weights @ m / n_eff
-        dev = m - mean
-        cov = (S0 + (dev * weights[:, None]).T @ dev + np.tensordot(weights, S, 1)) / (v0 + p + 1 + n_eff)
+        post = _posterior(stats, mean, cov, noise_var)
+        log_prior = -0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * np.sum(post.cov_inv * S0)   # S0 symmetric
+        history.append(float(weights @ post.loglik + log_prior))
+        delta = _mean_step(stats, post, mean, noise_var, weights)
+        mean = mean + delta
+        post.shift_mean(delta)
+        # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
+        dev = post.m - mean
+        cov = (S0 + (dev * weights[:, None]).T @ dev + post.cov_sum(weights)) / (v0 + p + 1 + n_eff)
         cov = 0.5 * (cov + cov.T)
-        noise_var = np.maximum(weights @ _sse(stats, m, S) / (weights @ stats.T), min_noise_var)
-    return mean, cov, noise_var, history, False
+        noise_var = np.maximum(weights @ _sse(stats, post) / (weights @ stats.T), min_noise_var)
+        after = _prediction(psi, mean, cov, noise_var)
+        changes.append(float(np.abs(after - before).max()))
+        before = after
+        if _converged(changes, tol):
+            return mean, cov, noise_var, history, changes, True
+    return mean, cov, noise_var, history, changes, False
 
 
 @functools.lru_cache(maxsize=16)
@@ -255,15 +389,21 @@ class ProMP:
 
     # -- learning ---------------------------------------------------------------
     @classmethod
-    def fit(cls, trajectories, basis=None, learner='em', *, max_iter=100, tol=1e-4, ridge=1e-6,
+    def fit(cls, trajectories, basis=None, learner='em', *, max_iter=100, tol=1e-5, init=None, ridge=1e-6,
             prior_jitter=1e-4, prior_dof=None, min_noise_var=1e-12):
         """Fit to trajectories [(phases (T_n,), values (T_n, M)), ...]; lengths may differ.
 
-        learner 'em' (default): EM with the MAP prior, stopping when an
-        iteration gains less than tol nats per observed scalar (sum_n T_n * M)
-        or after max_iter iterations.  The remaining slow EM drift is in weight
-        directions the data barely constrains (RBF and polynomial terms overlap),
-        which move the predicted mean by well under a millimetre.
+        learner 'em' (default): MAP-ECME (:func:`_em`).  It stops when the
+        predicted mean and standard deviation of every dimension, at 101 phases
+        in [0, 1], have settled to within tol (in the data's units: metres for
+        positions) -- the last change divided by (1 - the ratio of the last two
+        changes), the geometric estimate of all the change still to come -- or
+        after max_iter iterations.  tol=0 runs exactly max_iter iterations.
+        init: a ProMP on the same basis and dimensions to start EM from (warm
+        start, e.g. a fit to a superset of the demos); by default EM starts at
+        the demos' ridge weights and the prior's mode.  The prior always comes
+        from these demos.  The summary records per iteration the objective
+        and the largest prediction change.
         learner 'ridge': per-demo ridge least squares, then the sample mean
         and covariance of the weights (plus prior_jitter * mean variance * I).
         """
@@ -284,12 +424,20 @@ class ProMP:
             return cls(basis, mean, cov, noise_var, {'learner': 'ridge', 'n_demos': N})
         if learner != 'em':
             raise TPProMPError(f"learner must be 'em' or 'ridge', got {learner!r}")
+        if not (np.isfinite(tol) and tol >= 0):
+            raise TPProMPError(f'tol must be a finite change >= 0 (data units, e.g. metres), got {tol!r}')
 
-        S0, v0, sigma0 = niw_prior(W, np.ones(N), M, K, prior_jitter, prior_dof)
-        mean, cov, noise_var, history, converged = _em(stats, mean, sigma0, noise_var, S0, v0, np.ones(N),
-                                                       max_iter, tol, min_noise_var)
+        S0, v0, cov = niw_prior(W, np.ones(N), M, K, prior_jitter, prior_dof)
+        if init is not None:
+            if not isinstance(init, ProMP) or init.basis != basis or init.n_dims != M:
+                raise TPProMPError(f'init: expected a ProMP on {basis} with {M} dims to start EM from, got '
+                                   + (f'one on {init.basis} with {init.n_dims} dims' if isinstance(init, ProMP)
+                                      else type(init).__name__))
+            mean, cov, noise_var = init.mean, init.cov, init.noise_var
+        mean, cov, noise_var, history, changes, converged = _em(stats, mean, cov, noise_var, S0, v0, np.ones(N),
+                                                                max_iter, tol, min_noise_var)
         summary = {'learner': 'em', 'n_demos': N, 'n_iter': len(history), 'converged': converged,
-                   'objective': history}
+                   'objective': history, 'prediction_change': changes}
         return cls(basis, mean, cov, noise_var, summary)
 
     # -- distribution over trajectories -------------------------------------------
@@ -342,7 +490,7 @@ class ProMP:
         trajectories = _as_trajectories(trajectories)
         if trajectories[0][1].shape[1] != self.n_dims:
             raise TPProMPError(f'trajectories have {trajectories[0][1].shape[1]} dims, the ProMP {self.n_dims}')
-        return _posterior(_Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var)[2]
+        return _posterior(_Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var).loglik
 
     # -- conditioning ---------------------------------------------------------------
     def condition(self, phases, values, covs, observed=None, return_log_evidence=False):
