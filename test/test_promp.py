@@ -93,6 +93,31 @@ def test_conditioning_matches_dense_formula_with_partial_observation():
     assert got is not pm and not np.array_equal(got.mean, pm.mean)
 
 
+def test_conditioned_marginal_and_chained_conditioning_match_the_dense_covariance():
+    """A conditioned ProMP keeps cov - Y^T Y unformed; its marginals, a second conditioning and the
+    formed cov must equal the dense results (one joint Kalman update with both via-points)."""
+    rng = np.random.default_rng(12)
+    pm = random_promp(rng, M=3)
+    z = np.array([0.0, 0.3, 0.55, 1.0])
+    v1, v2 = rng.standard_normal((1, 3)), rng.standard_normal((1, 3))
+    c1, c2 = 0.01 * np.eye(3)[None], np.diag([0.02, 0.01, 0.03])[None]
+    before = pm.marginal(z)[1]
+    once = pm.condition([0.2], v1, c1)
+    twice = once.condition([0.7], v2, c2)
+    H = np.concatenate([dense_phi(pm.basis, [0.2], 3), dense_phi(pm.basis, [0.7], 3)])
+    C = np.zeros((6, 6))
+    C[:3, :3], C[3:, 3:] = c1[0], c2[0]
+    gain = pm.cov @ H.T @ np.linalg.inv(H @ pm.cov @ H.T + C)
+    want = ProMP(pm.basis, pm.mean + gain @ (np.concatenate([v1[0], v2[0]]) - H @ pm.mean),
+                 pm.cov - gain @ H @ pm.cov, pm.noise_var)
+    for got, ref in ((twice.marginal(z), want.marginal(z)), (twice.marginal(z, block=1), want.marginal(z, block=1))):
+        np.testing.assert_allclose(got[0], ref[0], atol=1e-10)
+        np.testing.assert_allclose(got[1], ref[1], atol=1e-10)
+    np.testing.assert_allclose(twice.cov, want.cov, atol=1e-10)
+    assert np.array_equal(twice.cov, twice.cov.T) and not twice.cov.flags.writeable
+    np.testing.assert_array_equal(pm.marginal(z)[1], before)                  # the original is unchanged
+
+
 def test_conditioning_that_is_not_positive_definite_raises():
     rng = np.random.default_rng(3)
     pm = random_promp(rng, M=1, basis=Basis(n_rbf=2, poly_order=-1))

@@ -7,6 +7,7 @@ import pytest
 
 from tp_promp_ros.core import (Basis, CovarianceError, Demo, DemoError, FrameError, ModelFileError, PhaseError,
                                ProMP, RigidTransform, TPProMP, TPProMPError, ViaPoint)
+from tp_promp_ros.core import fuse_frames
 from tp_promp_ros.core import tppromp as tppromp_module
 from tp_promp_ros.core.synthetic import extrapolation_split_with_truth, pick_and_place
 
@@ -50,6 +51,39 @@ def test_prediction_is_the_product_of_the_frames_gaussians(model, scene):
         want_cov = np.linalg.inv(sum(precisions))
         np.testing.assert_allclose(cov[t], want_cov, rtol=1e-8, atol=1e-14)
         np.testing.assert_allclose(mean[t], want_cov @ sum(P @ m for P, m in zip(precisions, means[t])), atol=1e-10)
+
+
+def test_cached_prediction_follows_every_scene_and_phase_set(model, scene):
+    """predict keeps per-phase information for the model; each new scene and phase set must still give
+    the product of the frames' Gaussians (the general fuse_frames path)."""
+    rng = np.random.default_rng(5)
+    other = {n: RigidTransform.from_pose(p.b + rng.normal(0, 0.1, 3), [0, 0, np.sin(0.4), np.cos(0.4)])
+             for n, p in scene.items()}
+    for s, z in [(scene, Z), (other, Z), (scene, Z[:23]), (other, np.linspace(0, 1, 23)), (scene, Z)]:
+        mean, cov = model.predict(s, z)
+        want_mean, want_cov = fuse_frames(*model.predict_frames(s, z), 3)
+        np.testing.assert_allclose(mean, want_mean, atol=1e-10)
+        np.testing.assert_allclose(cov, want_cov, rtol=1e-9, atol=1e-16)
+        assert np.array_equal(cov, np.swapaxes(cov, 1, 2))
+
+
+def test_condition_then_predict_equals_the_dense_kalman_update(model, scene):
+    """The conditioned model (its cov left unformed) predicts as a ProMP built from the dense update."""
+    vp = ViaPoint(phase=0.45, position=model.predict(scene, [0.45])[0][0] + [0.01, 0.02, -0.01], std=0.004)
+    promp = model.promp
+    poses = [scene[n] for n in model.frame_names]
+    y = np.concatenate([p.to_local(vp.position) for p in poses])
+    C = np.zeros((6, 6))
+    for r, p in enumerate(poses):
+        C[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(vp.std ** 2 * np.eye(3))
+    H = np.kron(np.eye(6), model.basis([vp.phase]))
+    gain = promp.cov @ H.T @ np.linalg.inv(H @ promp.cov @ H.T + C)
+    dense = ProMP(model.basis, promp.mean + gain @ (y - H @ promp.mean), promp.cov - gain @ H @ promp.cov,
+                  promp.noise_var)
+    want = TPProMP([dense], [1.0], model.frames, model.object_names, 3, model.duration)
+    got = model.condition(scene, [vp])
+    for a, b in zip(got.predict(scene, Z), want.predict(scene, Z)):
+        np.testing.assert_allclose(a, b, atol=1e-10)
 
 
 def test_start_follows_object_a_and_end_follows_object_b(model, scene):
@@ -226,6 +260,16 @@ def test_bad_prediction_and_conditioning_input(model, scene):
         model.condition(scene, [ViaPoint(0.5, [0.5, np.nan, 0.2], std=0.01)])
     with pytest.raises(TPProMPError, match='position-only'):
         model.condition(scene, [ViaPoint(0.5, [0.5, 0, 0.2], std=0.01, orientation=[0, 0, 0, 1], orientation_std=0.1)])
+
+
+def test_fusing_a_singular_covariance_raises():
+    upper = np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1))
+    info = tppromp_module.local_information(np.zeros((2, 2, 3)), upper)
+    A, b = np.stack([np.eye(3)] * 2), np.zeros((2, 3))
+    np.testing.assert_allclose(tppromp_module.fuse_information(info, A, b)[1][0], np.diag([0.5, 0.5, 5e-4]))
+    upper[1, 0, 5] = 0.0
+    with pytest.raises(CovarianceError, match='singular'):
+        tppromp_module.local_information(np.zeros((2, 2, 3)), upper)
 
 
 def test_product_of_identical_gaussians_keeps_the_mean_and_halves_the_covariance():

@@ -27,10 +27,9 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 import functools
 
 import numpy as np
-from scipy.linalg import solve_triangular
-from scipy.linalg.lapack import dpotrf, dpotri
+from scipy.linalg.lapack import dpotrf, dpotri, dtrtrs
 
-from .basis import Basis
+from .basis import CACHE_SIZE, Basis
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
 
@@ -375,9 +374,33 @@ class ProMP:
                                f'({M * K}, {M * K}), got {mean.shape} and {cov.shape}')
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov)) and np.all(noise_var > 0)):
             raise CovarianceError('ProMP: parameters must be finite with positive noise variances')
-        self.mean, self.cov, self.noise_var = mean, cov, noise_var
+        self.mean, self._cov, self.noise_var = mean, cov, noise_var
         self.summary = dict(summary or {})
-        self._blocks = {}
+        # cov = root's cov - downdate^T downdate: conditioning adds rows to the downdate and leaves
+        # the (p, p) matrix unformed until someone asks for it (see :meth:`condition`).
+        self._root, self._downdate = self, np.zeros((0, mean.shape[0]))
+        self._blocks, self._pairs = {}, {}
+
+    def _downdated(self, mean, rows):
+        """A ProMP with this one's basis and noise, the given mean and cov = this cov - rows^T rows
+        (rows: a new array, taken over)."""
+        out = object.__new__(ProMP)
+        out.basis, out.noise_var, out.summary = self.basis, self.noise_var, dict(self.summary)
+        out.mean, out._cov = _frozen(mean), None
+        rows = np.concatenate([self._downdate, rows]) if len(self._downdate) else rows
+        rows.setflags(write=False)
+        out._root, out._downdate = self._root, rows
+        out._blocks, out._pairs = {}, {}
+        return out
+
+    @property
+    def cov(self):
+        """The weight covariance (M*K, M*K), read-only."""
+        if self._cov is None:
+            cov = self._root.cov - self._downdate.T @ self._downdate                  # syrk: symmetric
+            cov.setflags(write=False)
+            self._cov = cov
+        return self._cov
 
     @property
     def n_dims(self):
@@ -454,23 +477,47 @@ class ProMP:
             self._blocks[block] = (k, l, d, e, 0.5 * (flat[upper] + flat[lower]) * (1 + (k != l))[:, None])
         return self._blocks[block]
 
+    def _pair_marginal(self, z, b):
+        """Mean (T, M) and the entries d <= e of the diagonal b x b covariance blocks, (T, M // b, npairs),
+        observation noise included, at checked phases z.  Kept per phases (read-only): a node
+        predicts at the same phases again and again."""
+        key = (z.tobytes(), b)
+        if key not in self._pairs:
+            psi = self.basis(z)
+            M, K = self.n_dims, self.basis.n_features
+            mean = psi @ self.mean.reshape(M, K).T
+            if self._root is self:
+                k, l, d, e, packed = self._packed_blocks(b)
+                upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(len(z), M // b, len(d))   # psi^T S_de psi
+                diag = d == e
+                upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
+            else:
+                # root blocks - (Y Phi^T)_d (Y Phi^T)_e, summed over the downdate's rows
+                _, _, d, e, _, _ = _packing(M, K, b)
+                Z = (self._downdate.reshape(-1, K) @ psi.T).reshape(-1, M // b, b, len(z))    # (n, R, b, T)
+                upper = self._root._pair_marginal(z, b)[1] - (Z[:, :, d] * Z[:, :, e]).sum(axis=0).transpose(2, 0, 1)
+            for a in (mean, upper):
+                a.setflags(write=False)
+            if len(self._pairs) >= CACHE_SIZE:
+                self._pairs.pop(next(iter(self._pairs)))
+            self._pairs[key] = (mean, upper)
+        return self._pairs[key]
+
     def marginal(self, phases, block=None):
         """Mean (T, M) and covariance of y at each phase, including observation noise.
 
         block=None: full covariance (T, M, M).  block=b: only the diagonal
         b x b blocks, (T, M // b, b, b) -- e.g. one block per task frame.
+        The mean is read-only.
         """
-        psi = self.basis(phases)                                               # (T, K)
-        M, K = self.n_dims, self.basis.n_features
+        z = check_phases(phases)
+        M = self.n_dims
         b = M if block is None else block
-        R = M // b
-        mean = psi @ self.mean.reshape(M, K).T                                 # (T, M)
-        k, l, d, e, packed = self._packed_blocks(b)
-        upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(len(psi), R, len(d))  # psi^T S_de psi, d <= e
-        cov = np.empty((len(psi), R, b, b))
+        mean, upper = self._pair_marginal(z, b)
+        _, _, d, e, _, _ = _packing(M, self.basis.n_features, b)
+        cov = np.empty((len(z), M // b, b, b))
         cov[:, :, d, e] = upper
         cov[:, :, e, d] = upper
-        cov[:, :, np.arange(b), np.arange(b)] += self.noise_var.reshape(R, b)
         return (mean, cov[:, 0]) if block is None else (mean, cov)
 
     def sample(self, phases, n_samples, rng=None, noise=True):
@@ -507,27 +554,23 @@ class ProMP:
         covs = np.asarray(covs, dtype=float).reshape(V, M, M)
         observed = np.ones((V, M), bool) if observed is None else np.asarray(observed, bool).reshape(V, M)
         psi = self.basis(z)                                                    # (V, K)
-        HS = (psi @ self.cov.reshape(M, K, -1)).transpose(1, 0, 2)[observed]   # (n_obs, p) = H cov
+        HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)[observed]   # (n_obs, p) = H cov
+        if len(self._downdate):
+            HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))[observed]
+            HS = HS - HY @ self._downdate
         HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi)[:, observed]     # (n_obs, n_obs)
         y_mean = (psi @ self.mean.reshape(M, K).T)[observed]
-        obs_cov = np.zeros_like(HSH)
-        start = 0
-        for v in range(V):
-            sel = observed[v]
-            n = int(sel.sum())
-            obs_cov[start:start + n, start:start + n] = covs[v][np.ix_(sel, sel)]
-            start += n
+        sel = observed.reshape(-1)
+        obs_cov = np.einsum('vij,vw->viwj', covs, np.eye(V)).reshape(V * M, V * M)[sel][:, sel]   # blockdiag
         try:
             L = np.linalg.cholesky(HSH + obs_cov)
         except np.linalg.LinAlgError:
             raise CovarianceError('via-point covariance makes the conditioning singular') from None
-        # With H cov H^T + C = L L^T and Y = L^-1 H cov, the gain update is Y^T Y: symmetric by construction.
-        Y = solve_triangular(L, HS, lower=True, check_finite=False)
-        innovation = solve_triangular(L, values[observed] - y_mean, lower=True, check_finite=False)
-        mean = self.mean + Y.T @ innovation
-        cov = self.cov - Y.T @ Y
-        cov.setflags(write=False)                                              # ours alone: no defensive copy
-        conditioned = ProMP(self.basis, mean, cov, self.noise_var, self.summary)
+        # With H cov H^T + C = L L^T and Y = L^-1 H cov, the new cov is cov - Y^T Y: kept as the
+        # rows Y until asked for, since predictions need only Y's projection onto the basis.
+        X, _ = dtrtrs(L, np.concatenate([HS, (values[observed] - y_mean)[:, None]], axis=1), lower=1)
+        Y, innovation = np.ascontiguousarray(X[:, :-1]), X[:, -1]
+        conditioned = self._downdated(self.mean + Y.T @ innovation, Y)
         if not return_log_evidence:
             return conditioned
         log_evidence = -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - np.log(np.diag(L)).sum()

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .basis import Basis
+from .basis import CACHE_SIZE, Basis
 from .demos import Demo, check_frame_poses, check_phases
 from .errors import CovarianceError, DemoError, FrameError, ModelFileError, TPProMPError
 from .frames import RigidTransform, continuous_quaternions, paired_frame
@@ -220,6 +220,72 @@ def fuse_frames(means, covs, dim):
     return mean, cov
 
 
+#: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
+_PAIRS = np.triu_indices(3)
+_UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+# cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2], for the packed pairs (i, j)
+_COF = np.array([[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]).T
+
+
+def _inverse_sym3(a):
+    """Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate: one batched closed form,
+    exactly symmetric; its relative error is the matrices' condition number times eps, as for a solve."""
+    f = a[..., _COF]                                                            # (..., 4, 6)
+    cof = f[..., 0, :] * f[..., 1, :] - f[..., 2, :] * f[..., 3, :]
+    det = np.einsum('...i,...i->...', a[..., :3], cof[..., :3])[..., None]
+    if not det.min() > 0:                                                       # also catches NaN
+        raise CovarianceError('product of Gaussians: a covariance is singular or not positive definite')
+    return cof / det
+
+
+def _fusion_coefficients():
+    """Constant C (13, 13, 9, 9) with W_r = sum_ab C[a, b] x_a x_b for x = (vec A_r, A_r^T b_r, 1).
+
+    W_r maps a frame's local information (eta = Lambda mu, packed Lambda) to its world information
+    (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one matrix product.
+    """
+    C = np.zeros((13, 13, 9, 9))
+    for i in range(3):
+        for j in range(3):
+            C[3 * i + j, 12, j, i] = 1.0                                  # A eta
+    for q, (k, l) in enumerate(zip(*_PAIRS)):
+        half = 0.5 if k == l else 1.0                                       # Lambda_kl and Lambda_lk share an entry
+        for i in range(3):
+            C[3 * i + k, 9 + l, 3 + q, i] += half                           # A Lambda c, c = A^T b
+            C[3 * i + l, 9 + k, 3 + q, i] += half
+        for s_, (i, j) in enumerate(zip(*_PAIRS)):
+            C[3 * i + k, 3 * j + l, 3 + q, 3 + s_] += half                  # A Lambda A^T
+            C[3 * i + l, 3 * j + k, 3 + q, 3 + s_] += half
+    C = C.reshape(169, 81)
+    C.setflags(write=False)
+    return C
+
+
+_FUSION = _fusion_coefficients()
+
+
+def local_information(mean, upper):
+    """Per-frame local marginals, means (T, R, 3) and packed covariances (T, R, 6), in information
+    form for :func:`fuse_information`: (T, R * 9) rows of (Lambda mu, packed Lambda), Lambda = cov^-1."""
+    precision = _inverse_sym3(upper)
+    eta = np.einsum('trij,trj->tri', precision[..., _UNPACK], mean)
+    return np.concatenate([eta, precision], axis=-1).reshape(len(mean), -1)
+
+
+def fuse_information(info, A, b):
+    """Product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions: mean (T, 3), cov (T, 3, 3).
+
+    info (T, R * 9) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame r's
+    world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one matrix
+    product sums them over frames, one closed form inverts the sum.
+    """
+    x = np.concatenate([A.reshape(-1, 9), np.einsum('rji,rj->ri', A, b), np.ones((len(A), 1))], axis=1)
+    W = ((x[:, :, None] * x[:, None, :]).reshape(len(A), 169) @ _FUSION).reshape(-1, 9)
+    fused = info @ W                                                            # (T, 9): information vector, packed precision
+    cov = _inverse_sym3(fused[:, 3:])[:, _UNPACK]
+    return np.einsum('tij,tj->ti', cov, fused[:, :3]), cov
+
+
 class TPProMP:
     """A (mixture of) ProMP(s) over trajectories stacked across task frames.
 
@@ -344,15 +410,33 @@ class TPProMP:
             mean[..., 3:] /= np.linalg.norm(mean[..., 3:], axis=-1, keepdims=True)
         return mean, cov
 
+    def _fused(self, object_poses, phases, component):
+        """World mean (T, D) and covariance (T, D, D) of one component, its frames fused.
+
+        For 3-D positions the frames' local marginals depend only on the component and the
+        phases, so their information form is kept per phases and each scene costs one
+        product and one closed-form inverse (:func:`fuse_information`).
+        """
+        if self.dim != 3:
+            return fuse_frames(*self.predict_frames(object_poses, phases, component), self.dim)
+        z = check_phases(phases)
+        cache = self.__dict__.setdefault('_information', {})
+        key = (component, z.tobytes())
+        if key not in cache:
+            if len(cache) >= CACHE_SIZE * self.n_components:
+                cache.pop(next(iter(cache)))
+            mean, upper = self.components[component]._pair_marginal(z, 3)
+            cache[key] = local_information(mean.reshape(len(z), -1, 3), upper)
+        return fuse_information(cache[key], *self._maps(object_poses))
+
     def predict_modes(self, object_poses, phases):
         """Every mode: list of :class:`Mode` (weight, mean (T, D), cov (T, D, D)), most probable first."""
         order = np.argsort(-self.mixture_weights, kind='stable')
-        return [Mode(float(self.mixture_weights[c]), *fuse_frames(*self.predict_frames(object_poses, phases, c), self.dim))
-                for c in order]
+        return [Mode(float(self.mixture_weights[c]), *self._fused(object_poses, phases, int(c))) for c in order]
 
     def predict(self, object_poses, phases):
         """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
-        return fuse_frames(*self.predict_frames(object_poses, phases), self.dim)
+        return self._fused(object_poses, phases, int(np.argmax(self.mixture_weights)))
 
     # -- via-points -------------------------------------------------------------------
     def condition(self, object_poses, via_points):
@@ -368,20 +452,13 @@ class TPProMP:
         if not via_points:
             raise TPProMPError('condition: no via-points given')
         M, c = self._maps(object_poses)
-        R, D = self.n_frames, self.dim
-        phases, values, covs, observed = [], [], [], []
-        for i, vp in enumerate(via_points):
-            state, cov, mask = self._via_state(vp, i)
-            local = np.einsum('rde,rd->re', M, state - c)                      # M_r^T (x - c_r)
-            local_cov = np.swapaxes(M, -1, -2) @ cov @ M
-            phases.append(vp.phase)
-            values.append(local.reshape(-1))
-            full = np.zeros((R * D, R * D))
-            for r in range(R):
-                full[r * D:(r + 1) * D, r * D:(r + 1) * D] = local_cov[r]
-            covs.append(full)
-            observed.append(np.tile(mask, R))
-        phases, values, covs, observed = np.array(phases), np.array(values), np.array(covs), np.array(observed)
+        R, D, V = self.n_frames, self.dim, len(via_points)
+        state, cov, mask = (np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points))))
+        phases = np.array([vp.phase for vp in via_points], dtype=float)
+        values = np.einsum('rde,vrd->vre', M, state[:, None] - c).reshape(V, R * D)      # M_r^T (x - c_r)
+        local_cov = np.einsum('rdi,vde,rej->vrij', M, cov, M)                             # M_r^T cov M_r
+        covs = np.einsum('vrij,rs->vrisj', local_cov, np.eye(R)).reshape(V, R * D, R * D)  # blockdiag over frames
+        observed = np.tile(mask, (1, R))
         components, log_post = [], []
         for promp, weight in zip(self.components, self.mixture_weights):
             vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
