@@ -257,9 +257,9 @@ def _mean_step(stats, post, mean, noise_var, weights):
     E-step's cov and noise_var (the ECME step of Liu & Rubin 1994), (p,).
 
     The normal equations sum_n w_n Phi_n^T C_n^-1 Phi_n delta = sum_n w_n Phi_n^T C_n^-1 r_n, with
-    Phi_n^T C_n^-1 = cov^-1 S_n Phi_n^T R^-1, become (sum_n w_n S_n H_n) delta = sum_n w_n (m_n - mean),
-    H_n = diag(1/noise_var) kron G_n: products only, no difference of large terms, and S_n H_n has
-    eigenvalues in [0, 1).  EM's own mean update takes only the fraction of this step that the
+    Phi_n^T C_n^-1 = cov^-1 S_n Phi_n^T R^-1, become (sum_n w_n S_n H_n) delta = sum_n w_n S_n e_n
+    (e_n = Phi_n^T R^-1 r_n, S_n e_n = m_n - mean), H_n = diag(1/noise_var) kron G_n: products
+    only, no difference of large terms, and S_n H_n has eigenvalues in [0, 1).  EM's own mean update takes only the fraction of this step that the
     data explain, which on short demos leaves the mean creeping for hundreds of iterations.
     Weight directions that no demo's phases reach (the common null space of the G_n, e.g. K > T
     with shared phases) leave the objective flat; there the mean keeps its value.
@@ -311,7 +311,7 @@ def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_v
     psi = stats.basis(CHECK_PHASES)
     before = _prediction(psi, mean, cov, noise_var)
     history, changes = [], []
-    for it in range(max_iter):
+    for _ in range(max_iter):
         post = _posterior(stats, mean, cov, noise_var)
         log_prior = -0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * np.sum(post.cov_inv * S0)   # S0 symmetric
         history.append(float(weights @ post.loglik + log_prior))
