@@ -172,7 +172,6 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
             raise TPProMPError(f'mixture: no component count in {tuple(component_range)} fits {N} demos')
     stats = _Statistics(basis, trajectories)
     _, K, M = stats.B.shape
-    p = M * K
     W = stats.ridge_weights(ridge)
     noise_var = np.maximum(stats.residual_var(W), min_noise_var)
     jitter_floor = W.var(axis=0).mean()
@@ -192,11 +191,9 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
         r = step1['resp'][:, c]
         keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
         sub = stats.subset(keep)
-        S0, v0, sigma0 = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
-        start = np.zeros((M, K, M, K))
-        start[np.arange(M), :, np.arange(M), :] = step1['cov'][c]
-        mean, cov, noise, history, _, converged = _em(sub, step1['mu'][c], start.reshape(p, p),
-                                                   step1['noise_var'], S0, v0, r[keep], max_iter, tol, min_noise_var)
+        S0, v0, _ = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
+        mean, cov, noise, history, _, converged = _em(sub, step1['mu'][c], step1['cov'][c], step1['noise_var'],
+                                                      S0, v0, r[keep], max_iter, tol, min_noise_var)
         components.append(ProMP(basis, mean, cov, noise, {'learner': 'em', 'n_demos': float(r.sum()),
                                                           'n_iter': len(history), 'converged': converged}))
     summary = {'learner': 'em-mixture', 'n_components': C, 'clustering_objective': step1['objective'],

@@ -152,8 +152,14 @@ class _Posterior:
         return np.tensordot(self.group_weights(weights), self.S, 1)
 
     def shift_mean(self, delta):
-        """The posterior means for the prior mean moved by delta (full S only): m_n += S_n cov^-1 delta."""
-        self.m = self.m + (self.S @ (self.cov_inv @ delta))[self.group]
+        """The posterior means for the prior mean moved by delta: m_n += S_n cov^-1 delta."""
+        if self.S.ndim == 4:
+            M, K = self.S.shape[1:3]
+            v = np.einsum('mkl,ml->mk', self.cov_inv, delta.reshape(M, K))
+            shift = np.einsum('gmkl,ml->gmk', self.S, v).reshape(len(self.S), -1)
+        else:
+            shift = self.S @ (self.cov_inv @ delta)
+        self.m = self.m + shift[self.group]
 
 
 def _posterior(stats, mean, cov, noise_var):
@@ -202,6 +208,14 @@ def _posterior(stats, mean, cov, noise_var):
     return _Posterior(m, S, stats.group, loglik, cov_inv, logdet_cov, e.reshape(N, p))
 
 
+def _block_diagonal(blocks):
+    """The (M K, M K) matrix with the per-dimension blocks (M, K, K) on its diagonal."""
+    M, K, _ = blocks.shape
+    full = np.zeros((M, K, M, K))
+    full[np.arange(M), :, np.arange(M), :] = blocks
+    return full.reshape(M * K, M * K)
+
+
 def _dim_blocks(S, M, K):
     """Per-dimension diagonal blocks (G, M, K, K) of posterior covariances, full or already blocked."""
     if S.ndim == 4:
@@ -245,9 +259,10 @@ def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=
 
 
 def _prediction(psi, mean, cov, noise_var):
-    """Predicted mean and standard deviation, both (Z, M), at the phases of psi (Z, K); cov full (p, p)."""
+    """Predicted mean and standard deviation, both (Z, M), at the phases of psi (Z, K); cov full
+    (p, p) or per-dimension blocks (M, K, K)."""
     M, K = noise_var.shape[0], psi.shape[1]
-    blocks = _dim_blocks(cov[None], M, K)[0]                                   # (M, K, K)
+    blocks = cov if cov.ndim == 3 else _dim_blocks(cov[None], M, K)[0]         # (M, K, K)
     var = np.einsum('mtk,tk->tm', psi @ blocks, psi) + noise_var
     return np.concatenate([psi @ mean.reshape(M, K).T, np.sqrt(var)], axis=1)
 
@@ -268,17 +283,23 @@ def _mean_step(stats, post, mean, noise_var, weights):
     p = M * K
     Hb = stats.G[stats.first][:, None] / noise_var[None, :, None, None]      # (G, M, K, K) blocks of H_g
     gw = post.group_weights(weights)
-    SH = np.zeros((M, p, K))
-    for g, S in enumerate(post.S):
-        SH += gw[g] * (S.reshape(p, M, K).transpose(1, 0, 2) @ Hb[g])         # columns of S_g H_g, by dim
-    SH = SH.transpose(1, 0, 2).reshape(p, p)
+    we = post.group_sum(weights[:, None] * post.e)                            # (G, p)
     lam, U = np.linalg.eigh(np.tensordot(gw, stats.G[stats.first], 1))
     null = U[:, lam <= NULL_RTOL * lam.max()]                                  # (K, n_null)
-    if null.size:
-        # sum_n w_n S_n H_n is zero on these directions; give them the scale of the rest, and a zero step.
-        SH += gw.sum() * np.kron(np.eye(M), null @ null.T)
+    # sum_n w_n S_n H_n is zero on the null directions; give them the scale of the rest, and a zero step.
+    flat = gw.sum() * null @ null.T
     try:
-        return np.linalg.solve(SH, np.einsum('gpq,gq->p', post.S, post.group_sum(weights[:, None] * post.e)))
+        if post.S.ndim == 4:                                                   # block-diagonal cov: one system per dim
+            SH = np.einsum('g,gmkl,gmlj->mkj', gw, post.S, Hb) + flat
+            rhs = np.einsum('gmkl,gml->mk', post.S, we.reshape(-1, M, K))
+            return np.linalg.solve(SH, rhs[..., None])[..., 0].reshape(p)
+        SH = np.zeros((M, p, K))
+        for g, S in enumerate(post.S):
+            SH += gw[g] * (S.reshape(p, M, K).transpose(1, 0, 2) @ Hb[g])     # columns of S_g H_g, by dim
+        SH = SH.transpose(1, 0, 2).reshape(p, p)
+        if null.size:
+            SH += np.kron(np.eye(M), flat)
+        return np.linalg.solve(SH, np.einsum('gpq,gq->p', post.S, we))
     except np.linalg.LinAlgError:
         raise CovarianceError('EM mean step: the normal equations are singular') from None
 
@@ -295,6 +316,10 @@ def _converged(changes, tol):
 def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
     """MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
 
+    cov starts full (p, p) or block diagonal, as per-dimension blocks (M, K, K):
+    then the first iteration's posteriors are block diagonal too and cost M
+    K x K factorisations instead of p x p ones.
+
     Each iteration: E-step at (mean, cov, noise_var); the mean that maximises the
     objective for that cov and noise (:func:`_mean_step`); then the EM update of
     cov and noise_var for that mean.  Neither step can decrease
@@ -310,17 +335,20 @@ def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_v
     n_eff = weights.sum()
     psi = stats.basis(CHECK_PHASES)
     before = _prediction(psi, mean, cov, noise_var)
+    S0_blocks = _dim_blocks(S0[None], M, K)[0]
     history, changes = [], []
     for _ in range(max_iter):
         post = _posterior(stats, mean, cov, noise_var)
-        log_prior = -0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * np.sum(post.cov_inv * S0)   # S0 symmetric
-        history.append(float(weights @ post.loglik + log_prior))
+        trace = np.sum(post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks))   # tr(cov^-1 S0), S0 symmetric
+        history.append(float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace))
         delta = _mean_step(stats, post, mean, noise_var, weights)
         mean = mean + delta
         post.shift_mean(delta)
         # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
         dev = post.m - mean
-        cov = (S0 + (dev * weights[:, None]).T @ dev + post.cov_sum(weights)) / (v0 + p + 1 + n_eff)
+        S_sum = post.cov_sum(weights)
+        cov = (S0 + (dev * weights[:, None]).T @ dev + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))) \
+            / (v0 + p + 1 + n_eff)
         cov = 0.5 * (cov + cov.T)
         noise_var = np.maximum(weights @ _sse(stats, post) / (weights @ stats.T), min_noise_var)
         after = _prediction(psi, mean, cov, noise_var)
@@ -328,7 +356,7 @@ def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_v
         before = after
         if _converged(changes, tol):
             return mean, cov, noise_var, history, changes, True
-    return mean, cov, noise_var, history, changes, False
+    return mean, (cov if cov.ndim == 2 else _block_diagonal(cov)), noise_var, history, changes, False
 
 
 @functools.lru_cache(maxsize=16)
@@ -450,7 +478,8 @@ class ProMP:
         if not (np.isfinite(tol) and tol >= 0):
             raise TPProMPError(f'tol must be a finite change >= 0 (data units, e.g. metres), got {tol!r}')
 
-        S0, v0, cov = niw_prior(W, np.ones(N), M, K, prior_jitter, prior_dof)
+        S0, v0, sigma0 = niw_prior(W, np.ones(N), M, K, prior_jitter, prior_dof)
+        cov = _dim_blocks(sigma0[None], M, K)[0]                                # the prior's mode is block diagonal
         if init is not None:
             if not isinstance(init, ProMP) or init.basis != basis or init.n_dims != M:
                 raise TPProMPError(f'init: expected a ProMP on {basis} with {M} dims to start EM from, got '
