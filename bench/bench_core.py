@@ -1,22 +1,45 @@
-"""Core speed benchmark (issue 2): EM fit, predict, condition + predict, against movement_primitives.
+"""Core speed benchmark: EM fit, predict, condition + predict, against movement_primitives and the flop limit.
 
-    .venv/bin/python bench/bench_core.py [--threads N] [--repeats R] [--fit-repeats F] [--ref-fit-repeats G]
+    .venv/bin/python bench/bench_core.py [--shape NxT ...] [--threads N] [--repeats R] [--fit-repeats F]
+                                         [--ref-fit-repeats G] [--stop-shapes NxT,...] [--seed S]
 
-Job: 10 synthetic pick-and-place demos with 2 distractors (4 frames), exactly
-100 samples each (duration fixed at 99/30 s at 30 Hz; the time warp still
-varies), 3-D positions, default Basis() (21 RBF + polynomial up to order 3,
-K = 25).  Ours: TPProMP.fit (EM), predict at 100 phases for a new scene,
-condition on one world via-point (std 1 cm) and predict.  Reference, in the
-same process: movement_primitives.promp.ProMP with 25 weights per dimension on
-the same demos' stacked 12-D frame-local trajectories -- its EM `imitate`,
-mean_trajectory + var_trajectory at 100 steps, condition_position on the
-via-point mapped into all 4 frames + mean/var.  (Its predict gives per-dim
-variances of the 12 local dims only; ours also maps to the world and fuses
-the frames into full 3x3 covariances.)
+Jobs, per shape N x T (N synthetic pick-and-place demos with 2 distractors, so
+4 frames, exactly T samples each at 30 Hz -- the duration is fixed at
+(T - 1) / 30 s, the time warp still varies -- 3-D positions, default Basis():
+21 RBF + polynomial up to order 3, K = 25, p = 4 frames x 3 x 25 = 300 weights):
+fit (TPProMP.fit, EM), predict at 23 and 100 phases for a new scene, condition
+on one world via-point (std 1 cm) + predict at 23 and 100 phases.  Default
+shapes: 6x23 (the size of recorded demos after preprocessing) and 10x100.
 
-Each timing is printed as median and min over repeats (min is the robust
-figure on a shared machine); PASS/MISS against the issue's targets is judged
-on the median.  --threads N sets OPENBLAS_NUM_THREADS before numpy loads.
+Reference, in the same process: movement_primitives.promp.ProMP with 25
+weights per dimension on the same demos' stacked 12-D frame-local
+trajectories -- its EM `imitate`, mean_trajectory + var_trajectory, and
+condition_position on the via-point mapped into all 4 frames + mean/var.  (Its
+predict gives per-dim variances of the 12 local dims only; ours also maps to
+the world and fuses the frames into full 3x3 covariances.)
+
+Flops are counted from the algorithm's shapes (formulas in `fit_flops`,
+`predict_flops`, `condition_flops`), not measured.  For predict and condition
+they are the textbook cost of the job from scratch: the frames' marginals at
+the phases from the weight covariance, the map to the world, the product of
+Gaussians, and for conditioning the Kalman update including the (p, p)
+covariance downdate.  Ours skips part of that arithmetic (a model keeps its
+per-phase marginals; a conditioned model leaves cov - Y^T Y unformed), so a
+ratio below 1 is possible.  The peak is the best rate of a 512 x 512 numpy
+matmul probe, measured at the start and at the end of the run; "x peak" is
+time / (flops / peak).
+
+Per shape, the leave-one-demo-out fits are run once cold and once warm-started
+from the full fit (``TPProMP.fit(fold, init=full.promp)``), with their total
+time and largest prediction difference.
+
+The stopping check fits each of --stop-shapes with the default tolerance and
+with 500 iterations (tol=0), and prints the largest difference of the
+predicted world mean and standard deviation at 100 phases (metres).
+
+Timings are medians over repeats (min beside it); PASS/MISS against the
+issue's targets is judged on the median.  --threads N sets
+OPENBLAS_NUM_THREADS before numpy loads.
 """
 
 import os
@@ -54,8 +77,15 @@ from tp_promp_ros.core import TPProMP, ViaPoint  # noqa: E402
 from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
 from tp_promp_ros.core.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene  # noqa: E402
 
-N_DEMOS, N_DISTRACTORS, N_STEPS, N_PHASES, VIA_STD = 10, 2, 100, 100, 0.01
-TARGETS_MS = {'fit': 300.0, 'predict': 0.5, 'condition': 1.0}
+N_DISTRACTORS, RATE_HZ, VIA_STD, D = 2, 30.0, 0.01, 3
+PREDICT_PHASES = (23, 100)
+STOP_ITER = 500
+PROBE_N = 512
+#: The issue's targets: median time (ms) per job, and the least speed-up over movement_primitives.
+TARGET_MS = {('fit', '6x23'): 60.0, ('fit', '10x100'): 150.0, ('predict', 23): 0.3, ('predict', 100): 0.5,
+             ('condition', 23): 1.0, ('condition', 100): 1.0}
+TARGET_SPEEDUP = {('fit', '6x23'): 50.0}
+TARGET_PEAK_RATIO = 3.0                      # predict and condition + predict, x their flop count at peak
 
 
 def timings(fn, repeats, warmup=1):
@@ -70,127 +100,242 @@ def timings(fn, repeats, warmup=1):
     return np.array(out)
 
 
-def fmt_ms(ms):
-    return f'{ms:.3f}' if ms < 10 else f'{ms:.1f}'
+def peak_flops(repeats=20):
+    """Best rate (flop/s) of an n x n matmul, one call per repeat."""
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal((2, PROBE_N, PROBE_N))
+    return 2.0 * PROBE_N ** 3 / timings(lambda: a @ b, repeats).min()
+
+
+def parse_shape(text):
+    try:
+        n, t = (int(x) for x in text.lower().split('x'))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'shape must be N_DEMOSxN_SAMPLES, e.g. 6x23, got {text!r}') from None
+    if n < 2 or t < 2:
+        raise argparse.ArgumentTypeError(f'shape needs >= 2 demos of >= 2 samples, got {text!r}')
+    return n, t
+
+
+def shape_demos(n, t, seed):
+    cfg = dataclasses.replace(DEFAULT_CONFIG, rate_hz=RATE_HZ, duration=((t - 1) / RATE_HZ,) * 2)
+    demos = pick_and_place(n, seed=seed, n_distractors=N_DISTRACTORS, config=cfg)
+    assert all(d.states.shape == (t, D) for d in demos), [d.states.shape for d in demos]
+    return demos
+
+
+# -- flop counts (multiply and add counted separately) --------------------------------------
+def fit_flops(N, G, T_total, M, K, n_iter, check_phases=101):
+    """EM fit: setup (statistics, ridge weights, prior) + n_iter iterations; returns (fit, full iteration).
+
+    A full iteration: cov factor + inverse (potrf + potri, p^3), per distinct phase set G the
+    posterior precision's factor + inverse (p^3) and S H (2 p^2 K), the mean step's LU solve
+    (2 p^3 / 3), per demo the posterior mean, residual products and scatter (~6 p^2), and the
+    prediction check at 101 phases (2 * 101 * M * K^2).  The first iteration starts from the
+    prior's block-diagonal mode: the same on M blocks of K x K (~(4 + 3 G) M K^3) plus ~6 N p^2.
+    """
+    p = M * K
+    setup = 2 * T_total * K * (K + M) + N * (2 * K ** 3 / 3 + 2 * K * K * M) + 2 * N * p * p
+    shared = 6 * N * p * p + 2 * G * p * p + 2 * check_phases * M * K * K
+    full = (1 + G) * p ** 3 + G * 2 * p * p * K + 2 * p ** 3 / 3 + shared
+    first = (4 + 3 * G) * M * K ** 3 + shared
+    return setup + first + (n_iter - 1) * full, full
+
+
+def predict_flops(T, R, K):
+    """Predict from scratch: per phase the frames' means (2 K M) and covariance blocks (packed,
+    2 K (K + 1) / 2 per block entry d <= e), map to the world (4 D^3 + 2 D^2 per frame), the
+    frames' precisions and the fused inverse (~D^3 each) and the fused mean."""
+    M = R * D
+    pairs = K * (K + 1) // 2
+    return T * (2 * K * M + 2 * pairs * R * D * (D + 1) // 2 + R * (5 * D ** 3 + 4 * D * D) + D ** 3 + 2 * D * D)
+
+
+def condition_flops(R, K, n_via=1):
+    """Kalman update on n = n_via * R * D observed scalars: H cov (2 n K p), H cov H^T (2 n^2 K),
+    Cholesky (n^3 / 3), the triangular solve (n^2 p), the mean (2 n p) and the covariance
+    downdate cov - Y^T Y (p^2 n, symmetric)."""
+    p = R * D * K
+    n = n_via * R * D
+    return 2 * n * K * p + 2 * n * n * K + n ** 3 / 3 + n * n * p + 2 * n * p + p * p * n
+
+
+# -- the reference --------------------------------------------------------------------------
+def reference_fit(RefProMP, Ts, Ys, K, store):
+    """movement_primitives' EM imitate, counting its M-steps; appends (model, iterations) to store."""
+    ref = RefProMP(n_dims=Ys.shape[2], n_weights_per_dim=K)
+    count = [0]
+    inner = ref._maximization
+
+    def counted(*a, **kw):
+        count[0] += 1
+        return inner(*a, **kw)
+    ref._maximization = counted
+    ref.imitate(Ts.copy(), Ys)          # imitate normalises its time arrays in place
+    store.append((ref, count[0]))
+
+
+def bench_shape(shape, args, RefProMP):
+    """Every job on one shape; returns rows (job, key, ours seconds, mp seconds, flops, iterations)."""
+    n, t = shape
+    name = f'{n}x{t}'
+    demos = shape_demos(n, t, args.seed)
+    rng = np.random.default_rng(args.seed + 1)
+    scene = pick_and_place_scene(rng, 'any', N_DISTRACTORS, DEFAULT_CONFIG)
+    models = []
+    t_fit = timings(lambda: models.append(TPProMP.fit(demos)), args.fit_repeats)
+    model = models[-1]
+    R, K = model.n_frames, model.basis.n_features
+    n_iter = model.summary['n_iter']
+    distinct = len({d.phase.tobytes() for d in demos})                # demos at the same phases share S_n
+    flops_fit, per_iter = fit_flops(n, distinct, n * t, R * D, K, n_iter)
+    print(f'\n## shape {name}: {n} demos x {t} samples, {R} frames, {model.promp.n_weights} stacked weights; '
+          f'{distinct} distinct phase set(s); EM {n_iter} iterations (converged={model.summary["converged"]}), '
+          f'{per_iter / 1e6:.0f} MFLOP per full iteration (the first, block-diagonal one much less), '
+          f'{flops_fit / 1e6:.0f} MFLOP per fit')
+
+    print(leave_one_out(demos, model, scene))
+
+    names = model.frame_names
+    Ys = np.stack([s for _, s in frame_trajectories(demos, names)])
+    Ts = np.stack([d.phase for d in demos])
+    refs = []
+    t_ref_fit = timings(lambda: reference_fit(RefProMP, Ts, Ys, K, refs), args.ref_fit_repeats, warmup=0)
+    ref, ref_iter = refs[-1]
+    print(f'reference: movement_primitives ProMP, {Ys.shape[2]} dims x {K} weights (normalised RBF only), '
+          f'imitate {ref_iter} iterations')
+    rows = [(f'EM fit {name}', ('fit', name), t_fit, t_ref_fit, flops_fit, f'{n_iter} / {ref_iter}')]
+
+    mean_mid = model.predict(scene, [0.5])[0][0]
+    via_pos = mean_mid + np.array([0.02, -0.01, 0.01])
+    vp = ViaPoint(0.5, via_pos, std=VIA_STD)
+    poses = [scene[f] for f in names]
+    y_local = np.concatenate([p.to_local(via_pos) for p in poses])
+    y_cov = np.zeros((len(y_local), len(y_local)))
+    for r, p in enumerate(poses):
+        y_cov[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(VIA_STD ** 2 * np.eye(3))
+    for T in PREDICT_PHASES:
+        z = np.linspace(0.0, 1.0, T)
+        t_pred = timings(lambda: model.predict(scene, z), args.repeats)
+        t_ref_pred = timings(lambda: (ref.mean_trajectory(z), ref.var_trajectory(z)), max(args.repeats // 4, 5))
+        rows.append((f'predict {T} phases ({name} model)', ('predict', T), t_pred, t_ref_pred,
+                     predict_flops(T, R, K), ''))
+
+        def ref_cond():
+            c = ref.condition_position(y_local, y_cov, t=0.5, t_max=1.0)
+            return c.mean_trajectory(z), c.var_trajectory(z)
+        t_cond = timings(lambda: model.condition(scene, [vp]).predict(scene, z), args.repeats)
+        t_ref_cond = timings(ref_cond, max(args.repeats // 4, 5))
+        rows.append((f'condition + predict {T} phases ({name} model)', ('condition', T), t_cond, t_ref_cond,
+                     condition_flops(R, K) + predict_flops(T, R, K), ''))
+    cmean, ccov = model.condition(scene, [vp]).predict(scene, [0.5])
+    print(f'sanity: conditioned mean {np.linalg.norm(cmean[0] - via_pos) * 1e3:.2f} mm from the via-point '
+          f'(largest posterior std {np.sqrt(np.linalg.eigvalsh(ccov[0]).max()) * 1e3:.2f} mm, via std '
+          f'{VIA_STD * 1e3:.0f} mm)')
+    return name, rows
+
+
+def leave_one_out(demos, full, scene):
+    """One line: every leave-one-demo-out fit cold and warm-started from the full fit (init=)."""
+    z = np.linspace(0.0, 1.0, 100)
+    folds = [demos[:i] + demos[i + 1:] for i in range(len(demos))]
+    out = {}
+    for how, options in (('cold', {}), ('warm', {'init': full.promp})):
+        t0 = time.perf_counter()
+        fits = [TPProMP.fit(fold, **options) for fold in folds]
+        out[how] = (time.perf_counter() - t0, fits)
+    diff = max(np.abs(np.concatenate([a.predict(scene, z)[0] - b.predict(scene, z)[0],
+                                      np.sqrt(np.einsum('tii->ti', a.predict(scene, z)[1]))
+                                      - np.sqrt(np.einsum('tii->ti', b.predict(scene, z)[1]))])).max()
+               for a, b in zip(out['cold'][1], out['warm'][1]))
+    iters = {how: sorted({f.summary['n_iter'] for f in fits}) for how, (_, fits) in out.items()}
+    return (f'leave-one-out, {len(folds)} folds: cold {out["cold"][0] * 1e3:.0f} ms (iterations {iters["cold"]}), '
+            f'warm-started from the full fit {out["warm"][0] * 1e3:.0f} ms (iterations {iters["warm"]}); '
+            f'largest difference of predicted mean / std, warm - cold: {diff:.1e} m')
+
+
+def report(rows, peak):
+    """Markdown table of the jobs; returns the list of (PASS?, what) verdicts."""
+    print('\n| job | ours median [ms] | ours min [ms] | iterations ours / mp | MFLOP | x peak (median) '
+          '| mp median [ms] | mp / ours (median) | targets (median) |')
+    print('|---|---:|---:|---|---:|---:|---:|---:|---|')
+    verdicts = []
+    for label, key, ours, theirs, flops, iters in rows:
+        om, tm = np.median(ours), np.median(theirs)
+        at_peak = om / (flops / peak)
+        checks = []
+        if key in TARGET_MS:
+            checks.append((om * 1e3 <= TARGET_MS[key], f'<= {TARGET_MS[key]:g} ms'))
+        if key in TARGET_SPEEDUP:
+            checks.append((tm / om >= TARGET_SPEEDUP[key], f'>= {TARGET_SPEEDUP[key]:g}x mp'))
+        if key[0] in ('predict', 'condition'):
+            checks.append((at_peak <= TARGET_PEAK_RATIO, f'<= {TARGET_PEAK_RATIO:g}x peak'))
+        verdicts += [(ok, f'{label}: {what}') for ok, what in checks]
+        text = ', '.join(f'{what} {"PASS" if ok else "MISS"}' for ok, what in checks)
+        print(f'| {label} | {om * 1e3:.3f} | {ours.min() * 1e3:.3f} | {iters} | {flops / 1e6:.2f} | {at_peak:.1f} '
+              f'| {tm * 1e3:.2f} | {tm / om:.0f}x | {text} |')
+    return verdicts
+
+
+def stopping_check(shape, seed):
+    """(n_iter, max |mean difference|, max |std difference|) in metres against STOP_ITER iterations."""
+    demos = shape_demos(*shape, seed)
+    scene = pick_and_place_scene(np.random.default_rng(seed + 1), 'any', N_DISTRACTORS, DEFAULT_CONFIG)
+    z = np.linspace(0.0, 1.0, 100)
+    fit, long = TPProMP.fit(demos), TPProMP.fit(demos, max_iter=STOP_ITER, tol=0.0)
+    (m1, c1), (m2, c2) = fit.predict(scene, z), long.predict(scene, z)
+    sd1, sd2 = (np.sqrt(np.einsum('tii->ti', c)) for c in (c1, c2))
+    return fit.summary['n_iter'], np.abs(m1 - m2).max(), np.abs(sd1 - sd2).max()
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--threads', type=int, help='OPENBLAS_NUM_THREADS (set before numpy is imported)')
+    ap.add_argument('--shape', type=parse_shape, action='append',
+                    help='N_DEMOSxN_SAMPLES, repeatable (default: 6x23 and 10x100)')
     ap.add_argument('--repeats', type=int, default=200, help='repeats of predict / condition (default 200)')
-    ap.add_argument('--fit-repeats', type=int, default=7, help='repeats of our EM fit (default 7)')
+    ap.add_argument('--fit-repeats', type=int, default=15, help='repeats of our EM fit (default 15)')
     ap.add_argument('--ref-fit-repeats', type=int, default=3, help="repeats of movement_primitives' fit (default 3)")
+    ap.add_argument('--stop-shapes', default='6x23,10x100,6x2000',
+                    help=f'shapes whose default fit is compared with {STOP_ITER} iterations ("" to skip)')
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args()
+    shapes = args.shape or [(6, 23), (10, 100)]
+    stop_shapes = [parse_shape(s) for s in args.stop_shapes.split(',') if s.strip()]
 
     import movement_primitives
     from movement_primitives.promp import ProMP as RefProMP
 
     t_start = time.perf_counter()
-    load0 = os.getloadavg()
-    print('# bench_core: TP-ProMP core vs movement_primitives ProMP')
+    print('# bench_core: TP-ProMP core vs movement_primitives ProMP and the flop limit')
     print(f'numpy {np.__version__}, scipy {scipy.__version__}, movement_primitives '
           f'{getattr(movement_primitives, "__version__", "?")}, python {sys.version.split()[0]}')
     print(f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS", "unset (OpenBLAS default: all cores)")}, '
-          f'cpu_count={os.cpu_count()}, loadavg at start={tuple(round(x, 2) for x in load0)}')
+          f'cpu_count={os.cpu_count()}, loadavg at start={tuple(round(x, 2) for x in os.getloadavg())}')
+    peak_start = peak_flops()
+    rows = []
+    for shape in shapes:
+        rows += bench_shape(shape, args, RefProMP)[1]
+    peak_end = peak_flops()
+    peak = max(peak_start, peak_end)
+    print(f'\npeak (best {PROBE_N}x{PROBE_N} matmul): {peak_start / 1e9:.1f} GFLOP/s at the start, '
+          f'{peak_end / 1e9:.1f} at the end; using {peak / 1e9:.1f}')
+    verdicts = report(rows, peak)
 
-    cfg = dataclasses.replace(DEFAULT_CONFIG, duration=((N_STEPS - 1) / DEFAULT_CONFIG.rate_hz,) * 2)
-    demos = pick_and_place(N_DEMOS, seed=args.seed, n_distractors=N_DISTRACTORS, config=cfg)
-    assert all(d.states.shape == (N_STEPS, 3) for d in demos)
-    rng = np.random.default_rng(args.seed + 1)
-    scene = pick_and_place_scene(rng, 'any', N_DISTRACTORS, cfg)
-    z = np.linspace(0.0, 1.0, N_PHASES)
-    print(f'job: {N_DEMOS} demos x {N_STEPS} steps, {2 + N_DISTRACTORS} frames, 3-D, predict at {N_PHASES} phases')
+    if stop_shapes:
+        print(f'\n| stopping check | iterations (tol 1e-5 m) | max |mean - mean after {STOP_ITER} it.| [m] '
+              f'| max |std - std after {STOP_ITER} it.| [m] | within 1e-5 m |')
+        print('|---|---:|---:|---:|---|')
+        for shape in stop_shapes:
+            n_iter, dm, ds = stopping_check(shape, args.seed)
+            ok = max(dm, ds) <= 1e-5
+            verdicts.append((ok, f'stopping {shape[0]}x{shape[1]}'))
+            print(f'| {shape[0]}x{shape[1]} | {n_iter} | {dm:.2e} | {ds:.2e} | {"PASS" if ok else "MISS"} |')
 
-    # -- ours -------------------------------------------------------------------------
-    models = []
-    t_fit = timings(lambda: models.append(TPProMP.fit(demos)), args.fit_repeats)
-    model = models[-1]
-    s = model.summary
-    K = model.basis.n_features
-    print(f'ours: {model.basis}, K={K}, {model.promp.n_weights} stacked weights, '
-          f'EM n_iter={s["n_iter"]}, converged={s["converged"]}')
-    t_pred = timings(lambda: model.predict(scene, z), args.repeats)
-    mean_mid = model.predict(scene, [0.5])[0][0]
-    via_pos = mean_mid + np.array([0.02, -0.01, 0.01])
-    vp = ViaPoint(0.5, via_pos, std=VIA_STD)
-    t_cond = timings(lambda: model.condition(scene, [vp]).predict(scene, z), args.repeats)
-    t_cond_only = timings(lambda: model.condition(scene, [vp]), args.repeats)
-    cmean, ccov = model.condition(scene, [vp]).predict(scene, [0.5])
-    ours_via_err = np.linalg.norm(cmean[0] - via_pos) * 1e3
-    ours_via_std = np.sqrt(np.linalg.eigvalsh(ccov[0]).max()) * 1e3
-
-    # -- reference: movement_primitives on the stacked 12-D local trajectories ----------
-    names = model.frame_names
-    Ys = np.stack([s for _, s in frame_trajectories(demos, names)])                        # (N, T, 12)
-    Ts = np.stack([d.phase for d in demos])
-    n_dims = Ys.shape[2]
-    refs, iters = [], []
-
-    def ref_fit():
-        ref = RefProMP(n_dims=n_dims, n_weights_per_dim=K)
-        count = [0]
-        inner = ref._maximization
-
-        def counted(*a, **kw):
-            count[0] += 1
-            return inner(*a, **kw)
-        ref._maximization = counted
-        ref.imitate(Ts.copy(), Ys)          # imitate normalises its time arrays in place
-        refs.append(ref)
-        iters.append(count[0])
-    t_ref_fit = timings(ref_fit, args.ref_fit_repeats, warmup=0)
-    ref = refs[-1]
-    print(f'reference: movement_primitives ProMP, n_dims={n_dims}, n_weights_per_dim={K} (normalised RBF only), '
-          f'EM imitate iterations={iters[-1]}')
-    zr = z.copy()
-    t_ref_pred = timings(lambda: (ref.mean_trajectory(zr), ref.var_trajectory(zr)), max(args.repeats // 4, 5))
-    poses = [scene[n] for n in names]
-    y_local = np.concatenate([p.to_local(via_pos) for p in poses])
-    y_cov = np.zeros((n_dims, n_dims))
-    for r, p in enumerate(poses):
-        y_cov[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(VIA_STD ** 2 * np.eye(3))
-
-    def ref_cond():
-        c = ref.condition_position(y_local, y_cov, t=0.5, t_max=1.0)
-        return c.mean_trajectory(zr), c.var_trajectory(zr)
-    t_ref_cond = timings(ref_cond, max(args.repeats // 4, 5))
-    rc = ref.condition_position(y_local, y_cov, t=0.5, t_max=1.0)
-    ref_mid = rc.mean_trajectory(np.array([0.0, 0.5, 1.0]))[1]
-    ref_via_err = np.linalg.norm(ref_mid - y_local) / np.sqrt(len(poses)) * 1e3
-    ev = np.linalg.eigvalsh(ref.weight_cov)
-    ref_rank = int((ev > 1e-6 * ev.max()).sum())      # directions above its 1e-8 noise floor
-
-    # -- report -----------------------------------------------------------------------------
-    print()
-    print('| job | ours median [ms] | ours min [ms] | mp median [ms] | mp min [ms] | mp/ours median | mp/ours min '
-          '| target | target (median) | faster than mp (median) |')
-    print('|---|---:|---:|---:|---:|---:|---:|---|---|---|')
-    rows = [('EM fit, 10 demos', 'fit', t_fit, t_ref_fit),
-            ('predict, 100 phases', 'predict', t_pred, t_ref_pred),
-            ('condition (1 via-point) + predict', 'condition', t_cond, t_ref_cond)]
-    status = {}
-    for label, key, ours, theirs in rows:
-        om, on = np.median(ours) * 1e3, ours.min() * 1e3
-        tm, tn = np.median(theirs) * 1e3, theirs.min() * 1e3
-        status[key] = (om <= TARGETS_MS[key], om < tm)
-        print(f'| {label} | {fmt_ms(om)} | {fmt_ms(on)} | {fmt_ms(tm)} | {fmt_ms(tn)} '
-              f'| {tm / om:.1f}x | {tn / on:.1f}x '
-              f'| <= {TARGETS_MS[key]:g} ms | {"PASS" if status[key][0] else "MISS"} '
-              f'| {"PASS" if status[key][1] else "MISS"} |')
-    print()
-    print(f'repeats: ours fit {len(t_fit)}, mp fit {len(t_ref_fit)}, ours predict/condition {len(t_pred)}, '
-          f'mp predict/condition {len(t_ref_pred)}')
-    print(f'breakdown: ours condition alone median {np.median(t_cond_only) * 1e3:.3f} ms, '
-          f'min {t_cond_only.min() * 1e3:.3f} ms (the rest of condition + predict is the predict on the new model)')
-    print(f'sanity: ours conditioned mean at the via-point is {ours_via_err:.2f} mm off (largest posterior std '
-          f'{ours_via_std:.2f} mm, via std {VIA_STD * 1e3:.0f} mm); mp conditioned mean {ref_via_err:.2f} mm off '
-          f'(rms over the 4 local frames; its EM has no prior: weight cov rank {ref_rank} of {ref.n_weights} '
-          f'above 1e-6 of its largest eigenvalue, fewer than the {n_dims} constrained dims)')
-    print(f'loadavg at end={tuple(round(x, 2) for x in os.getloadavg())}')
-    n_ok = sum(a and b for a, b in status.values())
-    print(f'overall: {"PASS" if n_ok == len(status) else "MISS"} ({n_ok}/{len(status)} jobs within target and '
-          f'faster than mp, judged on medians); wall time {time.perf_counter() - t_start:.1f} s')
+    print(f'\nloadavg at end={tuple(round(x, 2) for x in os.getloadavg())}')
+    missed = [what for ok, what in verdicts if not ok]
+    print(f'overall: {len(verdicts) - len(missed)}/{len(verdicts)} targets met (judged on medians)'
+          + (f'; missed: {"; ".join(missed)}' if missed else '') + f'; wall time {time.perf_counter() - t_start:.1f} s')
 
 
 if __name__ == '__main__':
