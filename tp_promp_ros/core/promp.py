@@ -521,10 +521,10 @@ class ProMP:
                 diag = d == e
                 upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
             else:
-                # root blocks - (Y Phi^T)_d (Y Phi^T)_e, summed over the downdate's rows
+                # root blocks - Z Z^T per block and phase, Z = the downdate's rows projected on psi
                 _, _, d, e, _, _ = _packing(M, K, b)
-                Z = (self._downdate.reshape(-1, K) @ psi.T).reshape(-1, M // b, b, len(z))    # (n, R, b, T)
-                upper = self._root._pair_marginal(z, b)[1] - (Z[:, :, d] * Z[:, :, e]).sum(axis=0).transpose(2, 0, 1)
+                Z = (self._downdate.reshape(-1, K) @ psi.T).reshape(-1, M // b, b, len(z)).transpose(1, 3, 2, 0)
+                upper = self._root._pair_marginal(z, b)[1] - (Z @ Z.swapaxes(-1, -2))[..., d, e].transpose(1, 0, 2)
             for a in (mean, upper):
                 a.setflags(write=False)
             if len(self._pairs) >= CACHE_SIZE:
