@@ -225,6 +225,25 @@ def test_preprocessing_removes_an_outlier_logs_why_and_trains_on_the_rest(tmp_pa
     assert all(rows[name]['kept'] and rows[name]['final_duration_s'] > 0 for name in summary['demos'])
 
 
+def test_every_repaired_glitch_sample_is_a_warning_with_its_sample_time_and_distance(tmp_path, launch):
+    """4 recordings with 2 planted 5 cm glitches each: one WARN line per recording naming each repaired sample,
+    its time and how far it was moved; the model's training summary lists the same repairs."""
+    recs = raw_pick_and_place(4, seed=35, n_glitches=2)
+    write_recordings(tmp_path / 'bags', [rec.raw for rec in recs])
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
+        assert 'trained on 4 of 4 demos given' in proc.lines_matching('^READY')[0], proc.output
+        for rec in recs:
+            (line,) = proc.lines_matching(rf"WARN.*repaired 2 glitch sample\(s\) of '{rec.raw.name}': ")
+            samples = re.findall(r'sample (\d+) \(t = ([\d.]+) s\) moved (\d+) mm', line)
+            assert [int(k) for k, _, _ in samples] == rec.truth.glitches.tolist(), line
+            assert [t for _, t, _ in samples] == [f'{rec.raw.times[k]:.2f}' for k in rec.truth.glitches], line
+            assert all(45 <= int(mm) <= 55 for _, _, mm in samples), line           # the 5 cm kick undone
+    rows = TPProMP.load(model_file).summary['preprocessing']['demos']
+    for row, rec in zip(rows, recs):
+        assert [g['sample'] for g in row['repairs']] == rec.truth.glitches.tolist() and row['glitches'] == 2
+
+
 def test_split_recordings_makes_one_demo_per_motion_of_a_long_bag(tmp_path, launch):
     """One bag: rest, there, rest, back, rest, there again, rest (1 s rests at 30 Hz, 1 mm noise)."""
     rec = raw_pick_and_place(1, seed=33)[0]

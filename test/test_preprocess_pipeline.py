@@ -72,7 +72,11 @@ def test_report_durations_glitches_and_costs(scenario):
         assert -10 / RATE <= row.motion_duration - planted <= 2 / RATE
         for end, planted_pose in ((0, rec.truth.onset), (-1, rec.truth.stop - 1)):
             assert np.linalg.norm(demo.states[end] - rec.truth.clean[planted_pose]) < 0.005
-        assert row.glitches == 2
+        # every planted glitch repaired and reported: its sample, time and how far it moved (the 5 cm kick
+        # undone, to within the 1 mm noise of the samples it is interpolated from)
+        assert [g.sample for g in row.repairs] == rec.truth.glitches.tolist() and row.glitches == 2
+        assert [g.time for g in row.repairs] == rec.raw.times[rec.truth.glitches].tolist()
+        assert all(abs(g.moved - 0.05) < 0.005 for g in row.repairs)
         assert row.final_duration == pytest.approx(result.demos[0].duration)
         assert 0.0 <= row.alignment_cost < 0.15                     # m/s, against peak speeds of 0.25-0.7 m/s
     assert rows['still'].motion_duration is None and rows['slow'].final_duration is None
@@ -111,8 +115,9 @@ def test_report_is_printable_and_machine_readable(scenario):
     rows = result.report.as_dicts()
     assert len(rows) == len(raws)
     assert set(rows[0]) == {'name', 'source', 'kept', 'stage', 'reason', 'raw_duration_s', 'motion_duration_s',
-                            'final_duration_s', 'glitches', 'alignment_cost_mps', 'reference', 'merged',
+                            'final_duration_s', 'glitches', 'repairs', 'alignment_cost_mps', 'reference', 'merged',
                             'cut_start_s', 'cut_end_s'}
+    assert [set(g) for g in rows[0]['repairs']] == [{'sample', 'time_s', 'moved_m'}] * 2
     far = next(r for r in rows if r['name'] == 'far')
     assert far['kept'] is False and far['stage'] == 'outliers' and far['final_duration_s'] is None
     json.dumps(rows)                                               # plain types only

@@ -7,8 +7,8 @@ import pytest
 
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, TPProMPError
-from tp_promp_ros.core.preprocess import Segmentation, gripper_speed, repair_glitches
-from tp_promp_ros.datasets.realistic import REALISTIC_TASKS, realistic_recordings
+from tp_promp_ros.core.preprocess import Segmentation, find_glitches, gripper_speed, repair_glitches
+from tp_promp_ros.datasets.realistic import REALISTIC, REALISTIC_TASKS, realistic_recordings
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
 
@@ -84,6 +84,82 @@ def test_glitches_are_found_exactly_and_repaired_to_the_noise_level():
         assert err[found].max() < 5 * DEFAULT_CONFIG.noise_std          # was 50 mm
         clean = np.setdiff1d(np.arange(len(err)), found)
         np.testing.assert_array_equal(repaired.states[clean], rec.raw.states[clean])
+
+
+def test_runs_of_two_and_spikes_one_apart_are_found_a_step_is_not_a_spike():
+    t = np.arange(60) / 30.0
+    x = np.random.default_rng(9).normal(0.0, 0.001, (60, 3))
+    x[5:7] += [0.0, 0.05, 0.0]                                        # a run of 2
+    x[20] += [0.03, 0.0, 0.0]                                         # two spikes, one good sample between
+    x[22] += [0.0, 0.0, -0.03]
+    x[40:] += [0.05, 0.0, 0.0]                                        # jumps away and stays: a re-lock, kept
+    assert find_glitches(t, x).tolist() == [5, 6, 20, 22]
+    x[45:48] += [0.0, 0.05, 0.0]                                      # a run of 3 is a motion, not a glitch
+    assert find_glitches(t, x).tolist() == [5, 6, 20, 22]
+
+
+def straight_with_a_dip(rate):
+    """0.3 m/s along x, with a 10 cm dip and rise in z over 0.4 s at t = 1 s (a quick tilt): (times, positions)."""
+    t = np.arange(0.0, 3.0 + 1e-9, 1.0 / rate)
+    u = np.clip((t - 1.0) / 0.4, 0.0, 1.0)
+    return t, np.stack([0.3 * t, 0.0 * t, -0.1 * np.sin(np.pi * u) ** 2], axis=1)
+
+
+def test_the_rule_is_time_scaled_the_same_at_10_and_120_hz():
+    """What the motion explains is what it covers in about a sample interval: a quick dip is kept at every
+    rate; a 3 cm jump across the motion is a spike at every rate; one along it only where the gripper moves
+    much less than 3 cm per sample (a stamp off by one interval would explain it at 10 Hz)."""
+    for rate in (10.0, 15.0, 30.0, 120.0):
+        t, x = straight_with_a_dip(rate)
+        assert find_glitches(t, x).size == 0
+        across, along = int(2.0 * rate), int(2.5 * rate)
+        x[across] += [0.0, 0.03, 0.0]
+        x[along] += [0.03, 0.0, 0.0]
+        expected = [across, along] if rate == 120.0 else [across]
+        assert find_glitches(t, x).tolist() == expected, rate
+
+
+def at_120_hz(config=REALISTIC):
+    """The realistic recordings' motions and durations, sampled 12 times as often."""
+    return replace(config, samples=tuple(12 * n for n in config.samples), rate_hz=tuple(12 * r for r in config.rate_hz))
+
+
+def test_realistic_recordings_keep_every_sample():
+    """No glitches planted, none found: fast motions sampled at 10 - 15 Hz (up to 25 cm per sample, sharp
+    turns and stops, DTW-export stamps) and the same at 120 Hz are kept as recorded, every task."""
+    for task in REALISTIC_TASKS:
+        recs = [r for seed in range(10) for r in realistic_recordings(task, 6, seed=seed)]
+        recs += [r for seed in range(2) for r in realistic_recordings(task, 6, seed=seed, config=at_120_hz())]
+        for rec in recs:
+            demo = rec.demo()
+            repaired, found = repair_glitches(demo)
+            assert found.size == 0, (task, rec.name, found)
+            assert repaired is demo
+
+
+def test_spikes_planted_in_realistic_recordings():
+    """Two 5 cm spikes in random directions per recording.  At 120 Hz each is found and nothing else.  At
+    10 - 15 Hz the gripper moves up to 25 cm per sample and turns or stops within one: a spike there is
+    found where it leaves the motion by more than the motion explains (35 - 68 % of them per task here),
+    and a genuine sample is changed only next to a spike not found (0 - 0.8 % of the spikes here)."""
+    rng = np.random.default_rng(5)
+    for task in REALISTIC_TASKS:
+        planted_total, found_total, others = 0, 0, 0
+        for config, seeds in ((REALISTIC, range(20)), (at_120_hz(), range(2))):
+            for rec in (r for seed in seeds for r in realistic_recordings(task, 6, seed=seed, config=config)):
+                demo = rec.demo()
+                planted = np.sort(rng.choice(np.arange(1, len(demo.times) - 1), 2, replace=False))
+                kicks = rng.normal(size=(2, 3))
+                x = demo.states[:, :3].copy()
+                x[planted] += 0.05 * kicks / np.linalg.norm(kicks, axis=1, keepdims=True)
+                found = find_glitches(demo.times, x)
+                if config is not REALISTIC:
+                    assert found.tolist() == planted.tolist(), (task, rec.name)
+                    continue
+                planted_total += 2
+                found_total += len(np.intersect1d(found, planted))
+                others += len(np.setdiff1d(found, planted))
+        assert found_total >= 0.3 * planted_total and others <= 0.02 * planted_total, (task, found_total, others)
 
 
 def test_a_glitch_at_rest_is_not_a_motion_even_unrepaired():

@@ -6,7 +6,7 @@ path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
 that cannot give a demo are reported by name and skipped; with ``preprocess``
 the recordings go through the preprocessing pipeline (cropping or splitting,
 resampling, outlier removal, alignment) and its report table is logged; each
-demo it drops or crops is a WARN line with the reason and the numbers.  With
+demo it drops, repairs (glitch samples) or crops is a WARN line with the numbers.  With
 fewer than ``min_demos`` demos left the training fails with an ERROR line
 saying why, and the previous model file stays.
 

@@ -11,8 +11,8 @@ outlier removal, alignment); its report is logged and saved in the model's
 training summary.  Without it each bag is one demo as recorded.
 
 Whatever happens to a demo is said: repeated stamps merged (counted per
-demo), bags skipped, demos dropped or cropped in preprocessing (one warning
-each, :meth:`TrainingReport.warnings`); the summary says 'trained on N of M
+demo), bags skipped, demos dropped, repaired (glitch samples) or cropped in
+preprocessing (one warning each, :meth:`TrainingReport.warnings`); the summary says 'trained on N of M
 demos given'.  With fewer than ``min_demos`` left no model is written.
 """
 
@@ -149,9 +149,13 @@ class TrainingReport:
     merged: dict = field(default_factory=dict)
 
     def warnings(self):
-        """One line per demo dropped or cropped in preprocessing, with the reason and the numbers."""
+        """One line per demo dropped, repaired (its glitch samples) or cropped in preprocessing, with the numbers."""
         rows = self.preprocessing.rows if self.preprocessing else []
         out = [f'dropped {r.name!r} at {r.stage}: {r.reason}' for r in rows if not r.kept]
+        repaired = {r.source: r.repairs for r in rows if r.repairs}          # pieces of a split recording share it
+        out += [f'repaired {len(g)} glitch sample(s) of {source!r}: '
+                + ', '.join(f'sample {x.sample} (t = {x.time:.2f} s) moved {1000 * x.moved:.0f} mm' for x in g)
+                for source, g in repaired.items()]
         out += [f'cropped {r.name!r} to its motion: {r.raw_duration:.2f} s recorded, {r.motion_duration:.2f} s kept '
                 f'(rests of {r.cut_start:.2f} s cut at the start, {r.cut_end:.2f} s at the end)'
                 for r in rows if r.kept and r.name == r.source and r.cut_start + r.cut_end > 0]

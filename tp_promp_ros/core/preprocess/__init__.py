@@ -13,12 +13,12 @@ Units: seconds, metres, m/s, quaternions (x, y, z, w).
 from .dtw import Alignment, Warp, align, dtw, median_reference, time_normalization
 from .object_pose import ObjectTemplate, arun_fit, choose_template, spread_off_line
 from .outliers import Outlier, OutlierResult, remove_outliers
-from .pipeline import DemoReport, Pipeline, PipelineResult, PreprocessError, RawDemo, Report
+from .pipeline import DemoReport, Pipeline, PipelineResult, PreprocessError, RawDemo, Repair, Report
 from .resample import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
-from .segmentation import Segment, Segmentation, gripper_speed, repair_glitches
+from .segmentation import Segment, Segmentation, find_glitches, gripper_speed, repair_glitches
 
 __all__ = ['Alignment', 'DemoReport', 'ObjectTemplate', 'Outlier', 'OutlierResult', 'PAPER_DT', 'Pipeline',
-           'PipelineResult', 'PreprocessError', 'RawDemo', 'Report', 'Segment', 'Segmentation', 'Warp', 'align',
-           'arun_fit', 'choose_template', 'dtw', 'gripper_speed', 'interpolate_states', 'median_reference',
-           'remove_outliers', 'repair_glitches', 'resample', 'sign_continuous', 'slerp', 'spread_off_line',
-           'time_normalization']
+           'PipelineResult', 'PreprocessError', 'RawDemo', 'Repair', 'Report', 'Segment', 'Segmentation', 'Warp',
+           'align', 'arun_fit', 'choose_template', 'dtw', 'find_glitches', 'gripper_speed', 'interpolate_states',
+           'median_reference', 'remove_outliers', 'repair_glitches', 'resample', 'sign_continuous', 'slerp',
+           'spread_off_line', 'time_normalization']

@@ -12,6 +12,7 @@ Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, 
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -83,6 +84,15 @@ class RawDemo:
         return float(self.times[-1] - self.times[0])
 
 
+class Repair(NamedTuple):
+    """One glitch sample repaired: its index in the recording (after merging repeated stamps), its
+    time (s, the recording's clock) and how far the repair moved its position (m)."""
+
+    sample: int
+    time: float
+    moved: float
+
+
 @dataclass
 class DemoReport:
     """What the pipeline did with one demo (one recording, or one piece of a split recording).
@@ -90,8 +100,9 @@ class DemoReport:
     Durations in seconds: ``raw`` of the whole recording, ``motion`` after
     cropping, ``final`` after alignment (None where the demo did not get
     that far).  ``alignment_cost``: mean |speed difference| (m/s) to the
-    reference along the alignment.  ``merged``: samples of the recording merged
-    away for repeated stamps.  ``cut_start`` / ``cut_end``: seconds of the
+    reference along the alignment.  ``repairs``: the recording's glitch samples
+    repaired, as :class:`Repair` s (``glitches`` counts them).  ``merged``: samples
+    of the recording merged away for repeated stamps.  ``cut_start`` / ``cut_end``: seconds of the
     recording before / after this demo (the rests cropped off, or the rest of a
     split recording).
     """
@@ -101,7 +112,7 @@ class DemoReport:
     raw_duration: float
     motion_duration: float = None
     final_duration: float = None
-    glitches: int = 0
+    repairs: tuple = ()
     kept: bool = True
     stage: str = ''
     reason: str = ''
@@ -110,6 +121,10 @@ class DemoReport:
     merged: int = 0
     cut_start: float = 0.0
     cut_end: float = 0.0
+
+    @property
+    def glitches(self):
+        return len(self.repairs)
 
     def remove(self, stage, reason):
         self.kept, self.stage, self.reason = False, stage, reason
@@ -140,11 +155,12 @@ class Report:
         return [r.name for r in self.rows if not r.kept]
 
     def as_dicts(self):
-        """One dict per demo: name, source, kept, stage, reason, durations (s), glitches, cost (m/s), reference,
-        merged samples, seconds cut at the start and end."""
+        """One dict per demo: name, source, kept, stage, reason, durations (s), glitches and their repairs
+        (sample, time s, moved m), cost (m/s), reference, merged samples, seconds cut at the start and end."""
         return [{'name': r.name, 'source': r.source, 'kept': r.kept, 'stage': r.stage, 'reason': r.reason,
                  'raw_duration_s': r.raw_duration, 'motion_duration_s': r.motion_duration,
                  'final_duration_s': r.final_duration, 'glitches': r.glitches,
+                 'repairs': [{'sample': g.sample, 'time_s': g.time, 'moved_m': g.moved} for g in r.repairs],
                  'alignment_cost_mps': r.alignment_cost, 'reference': r.reference, 'merged': r.merged,
                  'cut_start_s': r.cut_start, 'cut_end_s': r.cut_end} for r in self.rows]
 
@@ -255,14 +271,15 @@ class Pipeline:
             row = DemoReport(rec.name, rec.name, rec.duration, merged=rec.merged)
             try:
                 demo, glitches = self.segmentation.repair(rec.trajectory)
-                row.glitches = len(glitches)
+                moved = np.linalg.norm(demo.states[glitches, :3] - rec.states[glitches, :3], axis=1)
+                row.repairs = tuple(Repair(int(i), float(rec.times[i]), float(m)) for i, m in zip(glitches, moved))
                 motions = self.segmentation.split(demo) if self.split else [self.segmentation.crop(demo)]
             except DemoError as exc:
                 row.remove('segmentation', str(exc))
                 report.rows.append(row)
                 continue
             for motion in motions:
-                piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, glitches=row.glitches,
+                piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, repairs=row.repairs,
                                    merged=rec.merged, cut_start=float(motion.times[0] - rec.times[0]),
                                    cut_end=float(rec.times[-1] - motion.times[-1]))
                 report.rows.append(piece)

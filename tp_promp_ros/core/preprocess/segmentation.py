@@ -38,8 +38,12 @@ by up to 0.6 s, and quick pouring demos lost their put-back after the hold.  The
 0.5 - 1.5 s rests of 300 raw pick-and-place recordings (1 mm noise)
 are still found within 4 samples.
 
-Isolated sensor glitches (a sample far from its neighbours' median) are
-repaired before the speed is computed.
+Sensor glitches, spikes of one or two samples that jump away from the
+motion and come back (:func:`find_glitches`), are repaired before the speed
+is computed; the rule is time-scaled, so a fast motion sampled at 10 - 15 Hz
+is not taken for one: on 4800 realistic recordings it changes no sample
+(the former rule, a sample over 2 cm from the median of its 5 neighbours,
+changed samples in 97 % of the pouring and 18 % of the pick-and-place ones).
 
 Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, z, w).
 """
@@ -48,7 +52,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.ndimage import median_filter
 
 from ..demos import Demo
 from ..errors import DemoError, TPProMPError
@@ -76,29 +79,100 @@ def _half_width(times, window):
     return max(1, int(round(window / (2.0 * np.median(np.diff(times))))))
 
 
-def repair_glitches(demo, threshold=0.02, window=5):
-    """(repaired demo, glitch sample indices): positions further than ``threshold`` m from
-    the median of the ``window`` samples around them are glitches.
+#: A spike is a run of at most this many consecutive samples.
+MAX_GLITCH_RUN = 2
 
-    A glitch sample is replaced by interpolating the good samples on either
-    side (positions linearly, quaternions by slerp); a glitch at either end
-    takes the nearest good sample.  ``window`` (odd) = 5 repairs runs of up to 2
-    consecutive glitch samples; the median of a smooth motion is the motion
-    itself, so moving samples are not touched.
+
+def _spike_excess(t, x, gap, threshold, tolerance):
+    """For every window of ``gap`` samples between two ends p and q = p + gap + 1: (p (m,), the
+    samples between (m, gap), their excess (m, gap)), excess > 1 meaning inconsistent with the motion.
+
+    A sample k is compared with the chord of the window's ends, e = x_k - x_p - (t_k - t_p) v_c,
+    v_c = (x_q - x_p) / (t_q - t_p).  A genuine sample can be off the chord in two ways.  Its
+    stamp may be off by up to the interval to its nearer neighbour: a shift along the chord of
+    up to |v_c| min(h1, h2) (h1 = t_k - t_p, h2 = t_q - t_k).  And the velocity may change: a
+    path whose velocity changes by dv once between t_p and t_q (a corner) is at most
+    dv h1 h2 / (h1 + h2) off the chord at t_k (exactly that with the corner at t_k), where dv is
+    the largest difference among v_c and the velocities of the segments just outside the window
+    (beyond an end of the recording, unknown, taken as -v_c: the motion may have turned there).
+    The excess is what is left of e after a shift of up to ``tolerance`` times the first, over
+    the larger of ``threshold`` and ``tolerance`` times the second.
     """
-    positions = demo.states[:, :3]
-    median = median_filter(positions, size=(window, 1), mode='nearest')
-    bad = np.linalg.norm(positions - median, axis=1) > threshold
+    n = len(t)
+    p = np.arange(n - gap - 1)
+    q = p + gap + 1
+    v_c = (x[q] - x[p]) / (t[q] - t[p])[:, None]
+    before, after = np.maximum(p - 1, 0), np.minimum(q + 1, n - 1)
+    v_in = np.where((p > 0)[:, None], (x[p] - x[before]) / np.where(p > 0, t[p] - t[before], 1.0)[:, None], -v_c)
+    v_out = np.where((q < n - 1)[:, None], (x[after] - x[q]) / np.where(q < n - 1, t[after] - t[q], 1.0)[:, None], -v_c)
+    dv = np.max([np.linalg.norm(v_out - v_in, axis=1), np.linalg.norm(v_c - v_in, axis=1),
+                 np.linalg.norm(v_out - v_c, axis=1)], axis=0)
+    k = p[:, None] + np.arange(1, gap + 1)
+    h1, h2 = t[k] - t[p][:, None], t[q][:, None] - t[k]
+    e = x[k] - x[p][:, None] - h1[:, :, None] * v_c[:, None]
+    speed = np.linalg.norm(v_c, axis=1)
+    u = v_c / np.where(speed > 0, speed, 1.0)[:, None]                 # chord direction (0 for a still chord)
+    along = np.einsum('mgj,mj->mg', e, u)
+    across = np.linalg.norm(e - along[:, :, None] * u[:, None], axis=2)
+    shift = tolerance * speed[:, None] * np.minimum(h1, h2)
+    unexplained = np.hypot(np.maximum(np.abs(along) - shift, 0.0), across)
+    return p, k, unexplained / np.maximum(threshold, tolerance * dv[:, None] * h1 * h2 / (h1 + h2))
+
+
+def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
+    """Indices of the spike samples of a trajectory: positions (T, 3) m at strictly increasing ``times`` (T,) s.
+
+    A spike jumps away from the motion and comes back: a run of at most
+    :data:`MAX_GLITCH_RUN` samples, each inconsistent with both its neighbours
+    and the local motion, i.e. more than ``threshold`` m off the chord of the
+    samples around the run, beyond what the stamps and the neighbouring
+    velocities explain (see :func:`_spike_excess`).  What they explain is a
+    distance the motion covers in about one sample interval, so the rule
+    means the same at 10 Hz as at 120 Hz: at 120 Hz it is a few mm and a 2 cm
+    jump is a spike; at 10 Hz in a 1 m/s motion it is several cm, and only a
+    sample further off than that is one.  ``tolerance`` = 2 allows for a
+    stamp off by up to one interval, which halves or doubles a segment's
+    apparent velocity.  Two spikes one sample apart are a window of 3 whose
+    middle sample is consistent.  The first and last samples are never spikes
+    (one neighbour only).  The strongest spike is taken first and replaced by
+    its chord before the others are judged, so it does not hide or fake its neighbours.
+    """
+    t = np.asarray(times, dtype=float)
+    x = np.array(positions, dtype=float)
+    bad = np.zeros(len(t), dtype=bool)
+    for _ in range(len(t)):
+        best = (1.0, None)
+        for gap in range(1, MAX_GLITCH_RUN + 2):
+            if len(t) < gap + 2:
+                break
+            p, k, excess = _spike_excess(t, x, gap, threshold, tolerance)
+            strength = np.minimum(excess[:, 0], excess[:, -1])
+            if gap > MAX_GLITCH_RUN:                                    # only two spikes with a good sample between
+                strength = np.where((excess[:, 1:-1] > 1.0).any(axis=1), 0.0, strength)
+            m = int(np.argmax(strength))
+            if strength[m] > best[0]:
+                best = (strength[m], (p[m], p[m] + gap + 1, k[m][excess[m] > 1.0]))
+        if best[1] is None:
+            break
+        p, q, spikes = best[1]
+        bad[spikes] = True
+        x[spikes] = x[p] + ((t[spikes] - t[p]) / (t[q] - t[p]))[:, None] * (x[q] - x[p])
+    return np.flatnonzero(bad)
+
+
+def repair_glitches(demo, threshold=0.02, tolerance=2.0):
+    """(repaired demo, glitch sample indices): the spikes of :func:`find_glitches` in the gripper positions.
+
+    A glitch sample's state is replaced by interpolating the good samples on
+    either side (positions linearly, quaternions by slerp); every other sample is kept as recorded.
+    """
+    bad = np.zeros(len(demo.times), dtype=bool)
+    bad[find_glitches(demo.times, demo.states[:, :3], threshold, tolerance)] = True
     if not bad.any():
         return demo, np.zeros(0, dtype=int)
-    good = ~bad
-    if good.sum() < 2:
-        raise DemoError(demo.name, 'states', f'{bad.sum()} of {len(bad)} samples are glitches '
-                                             f'(> {threshold} m from their neighbours\' median)')
-    t_good = demo.times[good]
     states = demo.states.copy()
-    states[bad] = interpolate_states(t_good, demo.states[good], np.clip(demo.times[bad], t_good[0], t_good[-1]))
-    return Demo(demo.times, states, demo.frames, demo.name), np.flatnonzero(bad)
+    states[bad] = interpolate_states(demo.times[~bad], demo.states[~bad], demo.times[bad])
+    return Demo(demo.times, states, demo.frames, demo.name, demo.merged), np.flatnonzero(bad)
 
 
 class Segment(NamedTuple):
