@@ -153,3 +153,23 @@ def test_align_keeps_quaternions_unit_and_rejects_what_it_cannot_align():
     with pytest.raises(DemoError, match="demo 'uneven'.*resample first"):
         align([a, uneven])
     assert len(align([a, resample(uneven)], reference=0).demos) == 2
+
+
+def test_dtw_takes_demos_resampled_over_their_whole_spans_and_rejects_another_step():
+    """Resampled to 0.08 s over their own spans (2.03, 2.47 and 3.01 s: steps of 0.0812, 0.0797 and
+    0.0803 s), three demos align onto one another, each ending at its own last sample; a demo sampled
+    every 0.09 s is no span rounded to whole 0.08 s steps."""
+    demos = []
+    for name, duration in (('a', 2.03), ('b', 2.47), ('c', 3.01)):
+        n = 200
+        t = np.linspace(0.0, duration, n)
+        s = 0.5 - 0.5 * np.cos(np.pi * t / duration)                 # rest to rest along a 0.3 m line
+        demos.append(resample(Demo(t, np.stack([0.3 * s, 0 * s, 0 * s], axis=1), {}, name)))
+    assert [len(d.times) for d in demos] == [26, 32, 39]
+    result = align(demos)
+    assert result.reference == 1
+    for d, original in zip(result.demos, demos):
+        np.testing.assert_allclose(d.states[[0, -1]], original.states[[0, -1]], atol=1e-9)   # ends matched
+    coarse = _demo('coarse', 26, dt=0.09)
+    with pytest.raises(DemoError, match=r"demo 'coarse', field 'times': time step 0.09 s is not the reference 'b'"):
+        align(demos + [coarse], reference=1)

@@ -88,8 +88,12 @@ def test_training_set_shares_the_reference_timing_and_fits(scenario):
     for d in result.demos:
         np.testing.assert_array_equal(d.times, ref_times)
         assert set(d.frames) == {'object_a', 'object_b'}
-    assert ref_times[0] == 0.0
-    np.testing.assert_allclose(np.diff(ref_times), PAPER_DT, atol=1e-12)
+    # equal steps over the reference's whole motion: about 0.08 s, the span rounded to whole steps
+    reference = next(r for r in result.report.rows if r.reference)
+    assert ref_times[0] == 0.0 and ref_times[-1] == pytest.approx(reference.motion_duration, abs=1e-12)
+    steps = len(ref_times) - 1
+    assert steps == round(reference.motion_duration / PAPER_DT)
+    np.testing.assert_allclose(np.diff(ref_times), reference.motion_duration / steps, atol=1e-12)
     model = TPProMP.fit(result.demos)
     errors = [np.linalg.norm(model.predict(d.frames, [0.0, 1.0])[0] - d.states[[0, -1]], axis=1) for d in result.demos]
     assert np.mean(errors) < 0.02                                 # start and end in the training scenes, m

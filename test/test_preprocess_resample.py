@@ -8,6 +8,7 @@ from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
+from tp_promp_ros.core.preprocess.resample import step_range
 
 
 def random_quats(rng, n):
@@ -80,8 +81,11 @@ def test_resample_onto_the_paper_step_keeps_frames_name_and_unit_quaternions():
     demo = Demo(times, states, frames, 'uneven')
     out = resample(demo)
     assert out.name == 'uneven' and out.frames == frames
-    np.testing.assert_allclose(np.diff(out.times), PAPER_DT, atol=1e-12)
-    assert out.times[0] == times[0] and times[-1] - PAPER_DT < out.times[-1] <= times[-1]
+    # equal steps from the first stamp to exactly the last: round(duration / 0.08) of them
+    steps = round(demo.duration / PAPER_DT)
+    assert len(out.times) == steps + 1 and out.times[0] == times[0] and out.times[-1] == times[-1]
+    np.testing.assert_allclose(np.diff(out.times), demo.duration / steps, atol=1e-12)
+    assert abs(demo.duration / steps - PAPER_DT) <= PAPER_DT / (2 * steps)
     np.testing.assert_allclose(out.states[:, :3], np.stack([out.times, 2 * out.times, 0 * out.times], axis=1),
                                atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(out.states[:, 3:], axis=1), 1.0, atol=1e-12)
@@ -91,9 +95,49 @@ def test_resample_onto_the_paper_step_keeps_frames_name_and_unit_quaternions():
     np.testing.assert_allclose(np.angle(np.exp(1j * (got - expected))), 0.0, atol=1e-9)
 
 
+def test_resample_keeps_the_whole_demo_and_its_first_and_last_states_exactly():
+    """Durations that are no multiple of dt (the tail a grid of whole 0.08 s steps would drop is up to
+    0.08 s): the last sample is the last stamp, the first and last positions the recorded ones bit for bit,
+    with linear or cubic interpolation, and their orientations the recorded rotations; in between, a constant
+    velocity is reproduced."""
+    rng = np.random.default_rng(4)
+    for duration in (2.0, 2.03, 2.07, 2.079, 0.3, 5.0 + 1e-7):
+        times = np.concatenate([[0.0], np.sort(rng.uniform(0.0, duration, 40)), [duration]]) + 1.5
+        positions = 0.1 + 0.4 * (times - 1.5)[:, None] * np.array([1.0, -0.5, 0.2])
+        quats = random_quats(rng, len(times))
+        demo = Demo(times, np.hstack([positions, quats]), {}, 'd')
+        for method in ('linear', 'cubic'):
+            out = resample(demo, method=method)
+            assert out.times[0] == demo.times[0] and out.times[-1] == demo.times[-1]
+            assert out.duration == demo.duration
+            np.testing.assert_array_equal(out.states[[0, -1], :3], demo.states[[0, -1], :3])
+            # the same rotations (the last quaternion possibly negated: q and -q are one rotation)
+            np.testing.assert_allclose(angle_between(out.states[[0, -1], 3:], demo.states[[0, -1], 3:]), 0.0,
+                                       atol=1e-7)
+            np.testing.assert_allclose(out.states[0, 3:], demo.states[0, 3:], atol=1e-15)
+            np.testing.assert_allclose(out.states[:, :3], 0.1 + 0.4 * (out.times - 1.5)[:, None] * [1.0, -0.5, 0.2],
+                                       atol=1e-9)
+            assert len(out.times) == round(demo.duration / PAPER_DT) + 1
+
+
 def test_resample_errors_name_the_demo():
-    short = Demo(np.linspace(0.0, 0.3, 10), np.zeros((10, 3)), {}, 'blip')
+    short = Demo(np.linspace(0.0, 0.25, 10), np.zeros((10, 3)), {}, 'blip')
     with pytest.raises(DemoError, match="demo 'blip', field 'times'.*4 samples at dt = 0.08 s"):
         resample(short)
     with pytest.raises(TPProMPError, match='positive number of seconds'):
         resample(short, dt=0.0)
+
+
+def test_step_range_holds_every_dt_that_gives_the_grid():
+    rng = np.random.default_rng(6)
+    for duration in rng.uniform(0.4, 6.0, 200):
+        demo = Demo(np.linspace(0.0, duration, 50), np.zeros((50, 3)), {}, 'd')
+        for dt in (0.05, PAPER_DT, 0.1):
+            out = resample(demo, dt)
+            steps = len(out.times) - 1
+            lo, hi = step_range(out.times[1] - out.times[0], steps)
+            assert lo - 1e-12 <= dt <= hi + 1e-12
+            # the range is tight: just inside it the grid has these steps, just outside it one more or one fewer
+            eps = 1e-9
+            assert round(duration / (lo * (1 + eps))) == steps == round(duration / (hi * (1 - eps)))
+            assert round(duration / (lo * (1 - eps))) == steps + 1 and round(duration / (hi * (1 + eps))) == steps - 1

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..demos import Demo
 from ..errors import DemoError, TPProMPError
-from .resample import interpolate_states
+from .resample import interpolate_states, step_range
 from .segmentation import gripper_speed
 
 #: DTW moves (reference samples, demo samples); every slope dj/di lies in [SLOPE_MIN, SLOPE_MAX].
@@ -165,7 +165,8 @@ def align(demos, method='dtw', reference=None, interpolation='linear'):
     """Demos (list of :class:`Demo`) realigned to the timing of a reference demo.
 
     method:    'dtw' (slope-constrained DTW on gripper speed; every demo must be
-               sampled at the reference's time step, see ``resample``) or
+               sampled at equal steps of one common time step, each span rounded
+               to whole steps as ``resample`` does, see ``step_range``) or
                'normalize' (linear time normalization onto the reference's samples).
     reference: index of the reference demo; default the median-duration one.
     Each aligned demo has the reference's times (shifted to start at 0 s) and
@@ -184,11 +185,14 @@ def align(demos, method='dtw', reference=None, interpolation='linear'):
     speeds = [gripper_speed(d.times, d.states[:, :3]) for d in demos]
     if method == 'dtw':
         step = _uniform_step(ref)
+        lo, hi = step_range(step, len(ref.times) - 1)
         for d in demos:
             other = _uniform_step(d)
-            if abs(other - step) > STEP_TOL:
-                raise DemoError(d.name, 'times', f'time step {other:.6g} s differs from the reference '
-                                                 f'{ref.name!r}\'s {step:.6g} s: resample first')
+            other_lo, other_hi = step_range(other, len(d.times) - 1)
+            if other_lo > hi + STEP_TOL or lo > other_hi + STEP_TOL:
+                raise DemoError(d.name, 'times', f'time step {other:.6g} s is not the reference {ref.name!r}\'s '
+                                                 f'{step:.6g} s, even with each span rounded to whole steps of a '
+                                                 f'common one: resample first')
     times = ref.times - ref.times[0]
     aligned, warps = [], []
     for k, (d, v) in enumerate(zip(demos, speeds)):

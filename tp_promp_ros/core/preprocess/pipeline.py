@@ -199,7 +199,8 @@ class Pipeline:
 
     segmentation:  a :class:`Segmentation` (thresholds in m/s, durations in s, glitch size in m).
     split:         split each recording at its rests into several demos instead of cropping.
-    dt:            common time step (s), the paper's 0.08 by default.
+    dt:            common time step (s), the paper's 0.08 by default; each demo gets equal steps of about dt
+                   over its whole span (see :func:`~.resample.resample`).
     interpolation: positions 'linear' or 'cubic' (quaternions always slerp), for resampling and alignment.
     n_sigma:       outlier threshold in standard deviations; None = no outlier removal.
     outlier_frame: frame for the outlier test; None = the tightest one (see :func:`remove_outliers`).

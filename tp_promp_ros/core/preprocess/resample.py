@@ -82,17 +82,35 @@ def interpolate_states(times, states, new_times, method='linear'):
 
 
 def resample(demo, dt=PAPER_DT, method='linear'):
-    """The demo sampled every ``dt`` seconds from its first sample, frames and name kept.
+    """The demo sampled at equal steps of about ``dt`` seconds over its whole span, frames and name kept.
 
-    The grid is t_0 + k dt for every k with t_0 + k dt <= t_end, so the last
-    (less than dt) of the demo is dropped when its duration is not a multiple of dt.
+    The grid has m = round(duration / dt) (at least 1) equal steps of
+    duration / m from the first stamp to exactly the last, so no part of the
+    demo is dropped and the step is within dt / (2 m) of ``dt`` (2 % for a
+    2 s demo at the paper's 0.08 s); a grid keeping ``dt`` would need a
+    shorter last step, and the DTW and the time normalization count steps.
+    The first and last states are the recorded ones: positions exactly, the
+    orientation the same rotation to rounding (slerp at the end samples; the
+    last quaternion possibly negated).  See :func:`step_range` for the steps
+    ``dt`` a grid is consistent with.
     """
     dt = float(dt)
     if not (np.isfinite(dt) and dt > 0):
         raise TPProMPError(f'resampling step dt must be a positive number of seconds, got {dt}')
-    n = int(np.floor(demo.duration / dt + 1e-9)) + 1
-    if n < MIN_SAMPLES:
-        raise DemoError(demo.name, 'times', f'lasts {demo.duration:.3g} s: {n} samples at dt = {dt:g} s, '
+    steps = max(1, int(np.round(demo.duration / dt)))
+    if steps + 1 < MIN_SAMPLES:
+        raise DemoError(demo.name, 'times', f'lasts {demo.duration:.3g} s: {steps + 1} samples at dt = {dt:g} s, '
                                             f'need at least {MIN_SAMPLES}')
-    new_times = np.minimum(demo.times[0] + dt * np.arange(n), demo.times[-1])
-    return Demo(new_times, interpolate_states(demo.times, demo.states, new_times, method), demo.frames, demo.name)
+    new_times = demo.times[0] + (demo.duration / steps) * np.arange(steps + 1)
+    new_times[-1] = demo.times[-1]
+    states = interpolate_states(demo.times, demo.states, new_times, method)
+    states[[0, -1], :3] = demo.states[[0, -1], :3]      # a spline at its end knots can be off in the last bits
+    return Demo(new_times, states, demo.frames, demo.name)
+
+
+def step_range(step, n_steps):
+    """(lo, hi): the time steps dt (s) for which :func:`resample` gives ``n_steps`` equal steps of ``step`` s.
+
+    round(n_steps step / dt) = n_steps holds for n_steps step / (n_steps + 1/2) <= dt <= n_steps step / (n_steps - 1/2).
+    """
+    return n_steps * step / (n_steps + 0.5), n_steps * step / (n_steps - 0.5)
