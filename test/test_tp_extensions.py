@@ -1,11 +1,14 @@
 """Issue 4 extensions: 7-D position + quaternion states, Gaussian-mixture weights, paired-object frames."""
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tp_promp_ros.core import Basis, Demo, DemoError, FrameError, ProMP, RigidTransform, TPProMP, ViaPoint
+from tp_promp_ros.core import (Basis, Demo, DemoError, FrameError, ModelFileError, ProMP, RigidTransform, TPProMP,
+                               TPProMPError, ViaPoint)
+from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
@@ -297,6 +300,44 @@ def test_frame_selection_picks_the_frame_that_holds_the_constraint():
     assert err_paired < 0.005 and err_paired < 0.5 * err_plain
 
 
+def test_frame_sets_objects_selected_and_all():
+    rng = np.random.default_rng(5)
+    demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(8)]
+    models = {fs: TPProMP.fit(demos, basis=BASIS, frames=fs) for fs in ('objects', 'selected', 'all')}
+    assert models['objects'].frame_names == ('puck', 'net')
+    assert models['selected'].frame_names[0] == 'puck->net' and len(models['selected'].frame_names) == 2
+    assert models['all'].frame_names == ('puck', 'net', 'puck->net', 'net->puck')
+    assert set(models['selected'].frame_names) < set(models['all'].frame_names)
+    assert {fs: m.frame_set for fs, m in models.items()} == {fs: fs for fs in models}
+    alias = TPProMP.fit(demos, basis=BASIS, paired_frames=True)           # the older name of 'selected'
+    assert alias.frame_set == 'selected' and alias.frame_names == models['selected'].frame_names
+    frames = aiming_scene(rng)
+    np.testing.assert_array_equal(alias.predict(frames, Z)[0], models['selected'].predict(frames, Z)[0])
+    truth = states_at(aiming_demo(np.random.default_rng(0), frames, "truth"), Z)
+    err = {fs: position_distance(m.predict(frames, Z)[0], truth).mean() for fs, m in models.items()}
+    # the stroke is fixed in the pair frame: every set holding it beats own frames alone
+    assert err['all'] < 0.005 and err['selected'] < 0.005 and err['all'] < 0.5 * err['objects']
+
+
+def test_frame_set_all_has_every_ordered_pair_and_bad_requests_say_why():
+    rng = np.random.default_rng(2)
+    demos = []
+    for i in range(4):
+        frames = {**scene(rng), 'c': yaw_transform(rng.uniform(0.9, 1.0), rng.uniform(-0.4, 0.4), 0.0)}
+        demos.append(Demo(np.linspace(0, 1, 20), np.linspace(frames['a'].b, frames['c'].b, 20)
+                          + rng.normal(0, 1e-3, (20, 3)), frames, f'd{i}'))
+    model = TPProMP.fit(demos, basis=BASIS, frames='all')
+    assert model.frame_names == ('a', 'b', 'c', 'a->b', 'a->c', 'b->a', 'b->c', 'c->a', 'c->b')
+    with pytest.raises(TPProMPError, match=r"frames must be one of \['objects', 'selected', 'all'\], got 'pairs'"):
+        TPProMP.fit(demos, basis=BASIS, frames='pairs')
+    with pytest.raises(TPProMPError, match="paired_frames=True is frames='selected', but frames='all'"):
+        TPProMP.fit(demos, basis=BASIS, frames='all', paired_frames=True)
+    same = {**demos[2].frames, 'b': demos[2].frames['a']}                  # b on top of a: no pair direction
+    demos[2] = Demo(demos[2].times, demos[2].states, same, 'd2')
+    with pytest.raises(FrameError, match=r"demo 'd2': frame 'a->b': the two objects coincide"):
+        TPProMP.fit(demos, basis=BASIS, frames='all')
+
+
 # -- model files ----------------------------------------------------------------------
 
 def test_model_file_carries_mixture_paired_frames_and_orientation(tmp_path, bimodal, oriented_demos):
@@ -314,6 +355,45 @@ def test_model_file_carries_mixture_paired_frames_and_orientation(tmp_path, bimo
             np.testing.assert_allclose(b.cov, a.cov, atol=1e-12, rtol=0)
 
 
+@pytest.mark.parametrize('frames', ['objects', 'selected', 'all'])
+def test_model_file_carries_the_frame_set(tmp_path, frames):
+    rng = np.random.default_rng(5)
+    demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(6)]
+    model = TPProMP.fit(demos, basis=BASIS, frames=frames)
+    path = model.save(tmp_path / 'm.npz')
+    with np.load(path) as z:
+        meta = json.loads(str(z['meta']))
+    assert meta['version'] == 3 and meta['frame_set'] == frames
+    loaded = TPProMP.load(path)
+    assert loaded.frame_set == frames and loaded.frame_names == model.frame_names
+    scene_ = aiming_scene(rng)
+    np.testing.assert_allclose(loaded.predict(scene_, Z)[0], model.predict(scene_, Z)[0], atol=1e-12, rtol=0)
+
+
+def test_a_frame_set_that_does_not_match_the_frames_is_a_model_file_error(tmp_path):
+    rng = np.random.default_rng(5)
+    path = TPProMP.fit([aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(4)], basis=BASIS).save(
+        tmp_path / 'm.npz')
+    with np.load(path) as z:
+        parts = {k: z[k] for k in z.files}
+    meta = json.loads(str(parts['meta']))
+    for frame_set in ('all', None):
+        np.savez(tmp_path / 'bad.npz', **{**parts, 'meta': np.array(json.dumps({**meta, 'frame_set': frame_set}))})
+        with pytest.raises(ModelFileError, match='bad.npz: inconsistent model contents'):
+            TPProMP.load(tmp_path / 'bad.npz')
+
+
+def test_format_version_2_files_still_load():
+    """A version-2 file (written before frame sets) with a selected pair frame: its frame set is read off."""
+    model = TPProMP.load(DATA / 'model_v2_shooting_paired.npz')
+    want = np.load(DATA / 'model_v2_expected.npz')
+    frames = {'puck': RigidTransform(want['puck_A'], want['puck_b']), 'net': RigidTransform(want['net_A'], want['net_b'])}
+    mean, cov = model.predict(frames, want['phases'])
+    np.testing.assert_allclose(mean, want['mean'], atol=1e-12)
+    np.testing.assert_allclose(cov, want['cov'], atol=1e-15)
+    assert model.frame_names == ('puck->net', 'net') and model.frame_set == 'selected'
+
+
 def test_format_version_1_files_still_load():
     model = TPProMP.load(DATA / 'model_v1_pick_place.npz')
     want = np.load(DATA / 'model_v1_expected.npz')
@@ -322,3 +402,4 @@ def test_format_version_1_files_still_load():
     np.testing.assert_allclose(mean, want['mean'], atol=1e-12)
     np.testing.assert_allclose(cov, want['cov'], atol=1e-15)
     assert model.n_components == 1 and model.frame_names == ('object_a', 'object_b')
+    assert model.frame_set == 'objects'

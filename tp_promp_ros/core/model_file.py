@@ -1,8 +1,10 @@
 """The model file: one .npz holding a fitted TP-ProMP (format 'tp_promp_ros.model').
 
 Arrays: mixture_weights (C,), mean_w (C, P), cov_w (C, P, P), noise_var (C, M);
-a JSON ``meta`` string: format version, objects, frames, state layout, basis,
-duration, units, training summary.  Positions in metres, time in seconds,
+a JSON ``meta`` string: format version, objects, frames and their frame set
+('objects', 'selected' or 'all'; since version 3), state layout, basis,
+duration, units, training summary.  Versions 1 (one frame per object) and 2
+(no frame set: read off the frames) still load.  Positions in metres, time in seconds,
 quaternions (x, y, z, w).
 
 Writes are atomic (temp file in the same folder + rename); reads never
@@ -22,7 +24,7 @@ from .errors import ModelFileError
 from .promp import ProMP
 
 MODEL_FORMAT = 'tp_promp_ros.model'
-MODEL_VERSION = 2
+MODEL_VERSION = 3
 STATE_LAYOUTS = {3: 'position x y z [m]', 7: 'position x y z [m] + quaternion x y z w'}
 
 
@@ -30,6 +32,7 @@ def save_model(model, path):
     """Write a TPProMP to one .npz file atomically (temp file in the same folder + rename); returns the path."""
     meta = {'format': MODEL_FORMAT, 'version': MODEL_VERSION, 'objects': list(model.object_names),
             'frames': [{'name': f.name, 'origin': f.origin, 'target': f.target} for f in model.frames],
+            'frame_set': model.frame_set,
             'up': list(model.up), 'dim': model.dim, 'state_layout': STATE_LAYOUTS[model.dim],
             'duration_s': model.duration, 'basis': model.basis.to_dict(),
             'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'}, 'training_summary': model.summary}
@@ -56,7 +59,7 @@ def save_model(model, path):
 
 
 def load_model(path, model_cls):
-    """Read a model file (format version 1 or 2) into a `model_cls` (TPProMP); anything unreadable or
+    """Read a model file (format version 1 to 3) into a `model_cls` (TPProMP); anything unreadable or
     inconsistent raises :class:`ModelFileError` and nothing is half-loaded."""
     path = os.fspath(path)
     try:
@@ -73,7 +76,7 @@ def load_model(path, model_cls):
     if not isinstance(meta, dict) or meta.get('format') != MODEL_FORMAT:
         raise ModelFileError(f'{path}: not a {MODEL_FORMAT} file')
     version = meta.get('version')
-    if version not in (1, MODEL_VERSION):
+    if version not in (1, 2, MODEL_VERSION):
         raise ModelFileError(f'{path}: model format version {version!r} is not supported '
                              f'(this build reads versions 1 to {MODEL_VERSION})')
     try:
@@ -88,11 +91,14 @@ def load_model(path, model_cls):
             frames = [(f['origin'], f['target']) for f in meta['frames']]
             params = list(zip(arrays['mean_w'], arrays['cov_w'], arrays['noise_var']))
             weights = arrays['mixture_weights']
+        frame_set = meta['frame_set'] if version >= 3 else None          # v1, v2: read off the frames
+        if version >= 3 and not isinstance(frame_set, str):
+            raise ValueError(f'frame_set must be a frame set name, got {frame_set!r}')
         components = []
         for mean, cov, noise in params:
             components.append(ProMP(basis, mean, cov, noise))
             np.linalg.cholesky(components[-1].cov)
         return model_cls(components, weights, frames, objects, meta['dim'], meta['duration_s'],
-                         meta.get('up', (0.0, 0.0, 1.0)), meta.get('training_summary'))
+                         meta.get('up', (0.0, 0.0, 1.0)), meta.get('training_summary'), frame_set)
     except (KeyError, TypeError, ValueError, np.linalg.LinAlgError) as e:
         raise ModelFileError(f'{path}: inconsistent model contents ({type(e).__name__}: {e})') from None

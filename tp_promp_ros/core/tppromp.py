@@ -17,8 +17,10 @@ frame with the scene's poses and the stacked weights are conditioned on all of
 them at once; a mixture's modes are re-weighted by how well each explains them.
 
 A frame is an object's own pose or a paired-object frame 'o->o2' (origin at o,
-x towards o2, y closest to up), chosen per object where the demos cluster
-tightest (sec. II-E); predictions always take the objects' poses.
+x towards o2, y closest to up).  The frame set of a fit is 'objects' (each
+object's own frame), 'selected' (per object, its own or a pair frame, where
+the demos cluster tightest, sec. II-E) or 'all' (each object's own frame and
+every ordered pair frame); predictions always take the objects' poses.
 
 Arrays crossing this interface: positions in metres (world = the frame the
 object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
@@ -38,6 +40,8 @@ from .promp import ProMP
 
 #: Phases at which the demos' spread is compared when frames are selected.
 SELECTION_PHASES = 50
+#: Frame sets of :meth:`TPProMP.fit` (see :func:`frame_set`).
+FRAME_SETS = ('objects', 'selected', 'all')
 
 
 @dataclass(frozen=True)
@@ -145,6 +149,47 @@ def select_frames(demos, objects, up):
     return tuple(frames), scores
 
 
+def all_frames(objects):
+    """Each object's own frame, then every ordered pair frame o->o2, in the objects' order."""
+    return (tuple(FrameSpec(o) for o in objects)
+            + tuple(FrameSpec(o, t) for o in objects for t in objects if t != o))
+
+
+def frame_set(demos, objects, which, up):
+    """The frames (FrameSpecs) of frame set ``which`` for these demos, and the selection scores (or None).
+
+    'objects': each object's own frame; 'selected': :func:`select_frames`;
+    'all': :func:`all_frames`, every pair frame checked for degeneracy in every demo.
+    """
+    if which == 'selected':
+        return select_frames(demos, objects, up)
+    if which == 'objects':
+        return tuple(FrameSpec(o) for o in objects), None
+    if which != 'all':
+        raise TPProMPError(f'frames must be one of {list(FRAME_SETS)}, got {which!r}')
+    frames = all_frames(objects)
+    for d in demos:
+        for f in frames[len(objects):]:
+            try:
+                f.pose(d.frames, up)
+            except FrameError as e:
+                raise FrameError(f'demo {d.name!r}: {e}') from None
+    return frames, None
+
+
+def frame_set_of(frames, objects, selected=False):
+    """Which frame set ``frames`` (FrameSpecs) over ``objects`` are: 'all', 'objects', else 'selected'.
+
+    selected: the frames came from a selection, so own frames only still count as 'selected'.
+    """
+    frames = tuple(frames)
+    if len(objects) > 1 and frames == all_frames(objects):
+        return 'all'
+    if not selected and frames == tuple(FrameSpec(o) for o in objects):
+        return 'objects'
+    return 'selected'
+
+
 def _canonical(q):
     """q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
     return q if q[np.argmax(np.abs(q))] >= 0 else -q
@@ -222,7 +267,8 @@ class TPProMP:
     Instances are immutable; conditioning returns a new model.
     """
 
-    def __init__(self, components, weights, frames, objects, dim, duration, up=(0.0, 0.0, 1.0), summary=None):
+    def __init__(self, components, weights, frames, objects, dim, duration, up=(0.0, 0.0, 1.0), summary=None,
+                 frame_set=None):
         self.components = tuple(components)
         self.mixture_weights = np.asarray(weights, dtype=float).reshape(-1)
         self.frames = tuple(f if isinstance(f, FrameSpec) else FrameSpec(*f) for f in frames)
@@ -243,6 +289,15 @@ class TPProMP:
         missing = {n for f in self.frames for n in (f.origin, f.target) if n is not None} - set(self.object_names)
         if missing:
             raise FrameError(f'frames refer to unknown objects {sorted(missing)}; objects are {self.object_names}')
+        # the frame set: given (model files), else the fit's (kept through conditioning), else read off the frames
+        self.frame_set = frame_set or self.summary.get('frame_set') or frame_set_of(
+            self.frames, self.object_names, 'frame_scores_m2' in self.summary)
+        fits = {'objects': self.frames == tuple(FrameSpec(o) for o in self.object_names),
+                'selected': [f.origin for f in self.frames] == list(self.object_names),
+                'all': self.frames == all_frames(self.object_names)}
+        if not fits.get(self.frame_set, False):
+            raise FrameError(f'frames {list(self.frame_names)} are not frame set {self.frame_set!r} of objects '
+                             f'{list(self.object_names)}')
 
     @property
     def basis(self):
@@ -273,23 +328,24 @@ class TPProMP:
     # -- learning -------------------------------------------------------------------
     @classmethod
     def fit(cls, demos, basis=None, learner='em', n_components=1, component_range=(1, 4), paired_frames=False,
-            up=(0.0, 0.0, 1.0), seed=0, **options):
+            up=(0.0, 0.0, 1.0), seed=0, frames=None, **options):
         """Learn from demos (each with a pose for every object).
 
         n_components: mixture size; None chooses it over component_range by held-out likelihood.
-        paired_frames: also consider each ordered object pair's frame and keep,
-        per object, the frame where the demos cluster tightest.  Other options
-        go to :meth:`ProMP.fit` (or :func:`fit_mixture`).
+        frames: the frame set, one of :data:`FRAME_SETS` (see :func:`frame_set`);
+        default 'objects', or 'selected' with ``paired_frames=True`` (its older
+        name).  Other options go to :meth:`ProMP.fit` (or :func:`fit_mixture`).
         """
         demos, objects = check_demos(demos)
         basis = basis or Basis()
-        scores = None
-        if paired_frames:
-            frames, scores = select_frames(demos, objects, up)
-        else:
-            frames = tuple(FrameSpec(o) for o in objects)
+        if frames is None:
+            frames = 'selected' if paired_frames else 'objects'
+        elif paired_frames and frames != 'selected':
+            raise TPProMPError(f"paired_frames=True is frames='selected', but frames={frames!r} was given")
+        which = frames
+        frames, scores = frame_set(demos, objects, which, up)
         trajectories = frame_trajectories(demos, frames, up)
-        summary = {'demos': [d.name for d in demos], 'durations_s': [d.duration for d in demos]}
+        summary = {'demos': [d.name for d in demos], 'durations_s': [d.duration for d in demos], 'frame_set': which}
         if scores is not None:
             summary['frame_scores_m2'] = scores
         if n_components == 1:
@@ -449,6 +505,6 @@ class TPProMP:
 
     @classmethod
     def load(cls, path):
-        """Read a model file (format version 1 or 2); anything unreadable or inconsistent raises
+        """Read a model file (format version 1 to 3); anything unreadable or inconsistent raises
         :class:`ModelFileError` and nothing is half-loaded."""
         return load_model(path, cls)
