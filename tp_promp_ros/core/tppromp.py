@@ -362,6 +362,22 @@ class TPProMP:
         return cls(components, weights, frames, objects, demos[0].dim, duration, up, summary)
 
     @classmethod
+    def fit_auto(cls, demos, frame_sets=FRAME_SETS, n_rbfs=None, pipelines=None, progress=None, **options):
+        """Choose frame set x n_rbf (x preprocessing) by leave-one-demo-out error on ``demos``, fit the best on all.
+
+        demos: as recorded (at least 3); they are also the held-out truth.
+        n_rbfs: basis sizes (default :data:`.auto.N_RBFS`); pipelines: label ->
+        preprocessing Pipeline or None (as given), default the demos as given
+        only (:func:`.auto.preprocessing_variants` gives crop / DTW on and off).
+        The returned model's summary['auto'] holds every candidate's held-out
+        errors (m), the choice and the time; see :mod:`.auto`.  Other options
+        go to :func:`.auto.fit_auto` and :meth:`fit`.
+        """
+        from .auto import N_RBFS, fit_auto       # auto builds on this module
+        return fit_auto(cls, demos, frame_sets, N_RBFS if n_rbfs is None else n_rbfs, pipelines,
+                        progress=progress, **options)[0]
+
+    @classmethod
     def fit_global(cls, demos, basis=None, learner='em', **options):
         """Plain ProMP baseline: one identity frame named 'world', object poses ignored."""
         world = {'world': RigidTransform()}

@@ -169,6 +169,7 @@ class Pipeline:
 
     segmentation:  a :class:`Segmentation` (thresholds in m/s, durations in s, glitch size in m).
     split:         split each recording at its rests into several demos instead of cropping.
+    crop:          (without split) crop each recording to its motion; False keeps it whole.
     dt:            common time step (s), the paper's 0.08 by default.
     interpolation: positions 'linear' or 'cubic' (quaternions always slerp), for resampling and alignment.
     n_sigma:       outlier threshold in standard deviations; None = no outlier removal.
@@ -183,6 +184,7 @@ class Pipeline:
 
     segmentation: Segmentation = Segmentation()
     split: bool = False
+    crop: bool = True
     dt: float = PAPER_DT
     interpolation: str = 'linear'
     n_sigma: float = 3.0
@@ -226,7 +228,8 @@ class Pipeline:
             try:
                 demo, glitches = self.segmentation.repair(rec.trajectory)
                 row.glitches = len(glitches)
-                motions = self.segmentation.split(demo) if self.split else [self.segmentation.crop(demo)]
+                motions = (self.segmentation.split(demo) if self.split else
+                           [self.segmentation.crop(demo)] if self.crop else [demo])
             except DemoError as exc:
                 row.remove('segmentation', str(exc))
                 report.rows.append(row)

@@ -1,0 +1,231 @@
+"""Settings chosen on the user's own demos: leave-one-demo-out validation of TP-ProMP candidates.
+
+A candidate is a preprocessing of the recordings x a frame set x a basis size
+(n_rbf Gaussian RBFs, width the centre spacing).  For every candidate and
+every demo k, the candidate is fit on the other demos -- preprocessed by the
+candidate's pipeline from those recordings alone -- and predicts demo k's
+scene from its object poses.  The held-out error is the mean position
+distance (m) between the predicted mean and demo k *as given* (the
+recording, minimally processed), both at the same :data:`PHASES` phases
+evenly spaced on [0, 1] of their own durations.  Every candidate is scored
+against the same recordings at the same phases, whatever it did to its
+training demos, so a preprocessing that distorts the motion (a crop cutting
+off real motion, a warp to the wrong timing) pays for it.  That is also the
+error of the path a predictor publishes against a new demonstration.
+
+The candidate with the lowest mean held-out error is fit on all demos; the
+table of candidates, their errors and the choice go to the model's summary
+under 'auto'.  Candidates are tried cheapest first (no preprocessing, own
+frames, few basis functions), so an exact tie goes to the simpler one.
+
+Units: metres, seconds; positions only in the error (quaternions are ignored).
+"""
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .basis import Basis
+from .demos import states_at
+from .errors import TPProMPError
+from .metrics import position_distance
+from .preprocess.pipeline import Pipeline, RawDemo
+from .tppromp import FRAME_SETS
+
+#: Basis sizes tried by default: 23 samples per demo make 21 RBFs already more weights than samples.
+N_RBFS = (5, 7, 10, 14, 21)
+#: Phases on [0, 1] at which held-out errors are measured.
+PHASES = 101
+#: Label of the candidates that use the demos as given.
+AS_GIVEN = 'none'
+
+
+def preprocessing_variants(pipeline=Pipeline()):
+    """Label -> Pipeline (None = the demos as given): cropping to the motion on or off x DTW alignment on or off.
+
+    Every variant but 'none' is ``pipeline`` (its resampling step, outlier
+    settings, ...) with cropping and alignment set: 'crop' (time
+    normalisation), 'dtw' (whole recordings), 'crop+dtw'.
+    """
+    return {AS_GIVEN: None, 'crop': replace(pipeline, crop=True, alignment='normalize'),
+            'dtw': replace(pipeline, crop=False, alignment='dtw'), 'crop+dtw': replace(pipeline, crop=True, alignment='dtw')}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One setting: preprocessing label, frame set, number of RBFs."""
+
+    preprocessing: str
+    frames: str
+    n_rbf: int
+
+    @property
+    def label(self):
+        return f'{self.preprocessing} / {self.frames} / n_rbf {self.n_rbf}'
+
+    def as_dict(self):
+        return {'preprocessing': self.preprocessing, 'frames': self.frames, 'n_rbf': self.n_rbf}
+
+
+@dataclass
+class Score:
+    """A candidate's held-out errors (m), one per demo left out, its time (s), or why it could not be scored."""
+
+    candidate: Candidate
+    fold_errors: list = field(default_factory=list)
+    seconds: float = 0.0
+    failure: str = ''
+
+    @property
+    def error(self):
+        """Mean held-out error (m); inf when the candidate failed."""
+        return float(np.mean(self.fold_errors)) if self.fold_errors and not self.failure else np.inf
+
+    def as_dict(self):
+        return {**self.candidate.as_dict(), 'error_m': None if self.failure else self.error,
+                'fold_errors_m': [float(e) for e in self.fold_errors], 'seconds': self.seconds,
+                'failure': self.failure}
+
+
+def held_out_error(model, demo, phases):
+    """Mean position distance (m) of the model's predicted mean for demo's scene to demo, at ``phases``."""
+    return float(position_distance(model.predict(demo.frames, phases)[0][:, :3], states_at(demo, phases)[:, :3]).mean())
+
+
+def preprocess(pipeline, demos):
+    """The training set made from ``demos`` by ``pipeline`` (None: as given) and its Report (None)."""
+    if pipeline is None:
+        return list(demos), None
+    result = pipeline.run([RawDemo(d.times, d.states, d.frames, d.name) for d in demos])
+    return result.demos, result.report
+
+
+def format_table(scores, chosen=None):
+    """The candidate table as text lines: preprocessing, frames, n_rbf, mean and worst held-out error (mm), time."""
+    lines = [f'{"preprocessing":13s} {"frames":9s} {"n_rbf":>5s} {"mean [mm]":>9s} {"worst [mm]":>10s} '
+             f'{"time [s]":>8s}']
+    for s in scores:
+        c = s.candidate
+        errors = (f'{"failed":>9s} {"":>10s}' if s.failure else
+                  f'{1e3 * s.error:9.2f} {1e3 * max(s.fold_errors):10.2f}')
+        mark = '  <- chosen' if c == chosen else ''
+        lines.append(f'{c.preprocessing:13s} {c.frames:9s} {c.n_rbf:5d} {errors} {s.seconds:8.2f}'
+                     + (f'  {s.failure}' if s.failure else mark))
+    return lines
+
+
+class _Folds:
+    """Each fold's training set per preprocessing, made once and shared by every candidate using it."""
+
+    def __init__(self, demos, pipelines):
+        self.demos, self.pipelines, self._sets = demos, pipelines, {}
+
+    def training_set(self, label, k):
+        """(demos, failure) of fold k: preprocessing ``label`` of all demos but k."""
+        if (label, k) not in self._sets:
+            try:
+                train, _ = preprocess(self.pipelines[label], self.demos[:k] + self.demos[k + 1:])
+                self._sets[label, k] = (train, '')
+            except TPProMPError as e:
+                self._sets[label, k] = (None, f'fold {self.demos[k].name!r} left out: {" ".join(str(e).split())}')
+        return self._sets[label, k]
+
+
+def fit_candidate(model_cls, candidate, demos, poly_order=3, **options):
+    """``model_cls.fit`` of ``candidate``'s frame set and basis (n_rbf RBFs, poly_order) on these (preprocessed) demos."""
+    return model_cls.fit(demos, basis=Basis(candidate.n_rbf, poly_order=poly_order), frames=candidate.frames,
+                         **options)
+
+
+def validate(model_cls, demos, candidates, pipelines, fit_options, fold_options=None, progress=None,
+             phases=PHASES):
+    """Leave-one-demo-out :class:`Score` of every candidate, in order, and the candidates' fits on all demos.
+
+    fit_options: keyword arguments of :func:`fit_candidate` shared by all fits.
+    fold_options: extra options of the fold fits only: a dict, or a callable
+    (the candidate's fit on all demos) -> dict, e.g. for a warm start from it
+    (which leaks nothing of the left-out demo only if the fold's EM then
+    converges); with a callable every candidate is first fit on all demos.  progress:
+    optional callable (candidates done, total, :class:`Score`).  Returns
+    (scores, full): full maps a candidate to its fit on all demos, where made.
+    """
+    demos = list(demos)
+    z = np.linspace(0.0, 1.0, phases)
+    folds = _Folds(demos, pipelines)
+    scores, full = [], {}
+    for i, c in enumerate(candidates):
+        score = Score(c)
+        t0 = time.perf_counter()
+        try:
+            extra = fold_options or {}
+            if callable(fold_options):
+                full[c] = fit_candidate(model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0], **fit_options)
+                extra = fold_options(full[c])
+            for k, demo in enumerate(demos):
+                train, failure = folds.training_set(c.preprocessing, k)
+                if failure:
+                    raise TPProMPError(failure)
+                score.fold_errors.append(held_out_error(fit_candidate(model_cls, c, train, **fit_options, **extra),
+                                                        demo, z))
+        except TPProMPError as e:
+            score.failure = ' '.join(str(e).split())
+        score.seconds = time.perf_counter() - t0
+        scores.append(score)
+        if progress is not None:
+            progress(i + 1, len(candidates), score)
+    return scores, full
+
+
+def candidate_grid(frame_sets=FRAME_SETS, n_rbfs=N_RBFS, preprocessings=(AS_GIVEN,)):
+    """Every combination, cheapest first: preprocessing (in the given order), then frame set, then n_rbf."""
+    for fs in frame_sets:
+        if fs not in FRAME_SETS:
+            raise TPProMPError(f'frame sets must be among {list(FRAME_SETS)}, got {fs!r}')
+    for n in n_rbfs:
+        if int(n) != n or n < 1:
+            raise TPProMPError(f'n_rbf candidates must be positive integers, got {n!r}')
+    cands = [Candidate(p, fs, int(n)) for p in preprocessings for fs in frame_sets for n in sorted(n_rbfs)]
+    if not cands:
+        raise TPProMPError('auto: no candidates (empty frame sets, basis sizes or preprocessings)')
+    return cands
+
+
+def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=None, fold_options=None,
+             progress=None, phases=PHASES, **fit_options):
+    """Validate every candidate, fit the best on all demos: (model, preprocessing Report or None).
+
+    demos: :class:`Demo` s as recorded (at least 3: each fold trains on 2 or
+    more); they are the held-out truth.  pipelines: label -> Pipeline or None
+    (as given), default only the demos as given; see
+    :func:`preprocessing_variants`.  fit_options go to every :func:`fit_candidate`
+    (poly_order, learner, n_components, up, EM options ...); fold_options and
+    progress: see :func:`validate`.  The model's
+    summary gets 'auto': the metric, every candidate's errors (m) and time
+    (s), the chosen candidate and the total time.  Raises TPProMPError when
+    no candidate can be scored.
+    """
+    demos = list(demos)
+    if len(demos) < 3:
+        raise TPProMPError(f'auto: leave-one-demo-out needs at least 3 demos, got {len(demos)}')
+    pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
+    t0 = time.perf_counter()
+    scores, full = validate(model_cls, demos, candidate_grid(frame_sets, n_rbfs, tuple(pipelines)), pipelines,
+                            fit_options, fold_options, progress, phases)
+    failures = []
+    for score in sorted((s for s in scores if not s.failure), key=lambda s: s.error):
+        c = score.candidate
+        try:
+            train, report = preprocess(pipelines[c.preprocessing], demos)
+            model = full[c] if c in full else fit_candidate(model_cls, c, train, **fit_options)
+        except TPProMPError as e:
+            failures.append(f'{c.label}: {e}')
+            continue
+        model.summary['auto'] = {
+            'metric': f'mean position distance (m) of the predicted mean to the left-out demo as given, at '
+                      f'{phases} phases, leave-one-demo-out over {len(demos)} demos',
+            'candidates': [s.as_dict() for s in scores], 'chosen': {**c.as_dict(), 'error_m': score.error},
+            'seconds': time.perf_counter() - t0}
+        return model, report
+    reasons = failures or [f'{s.candidate.label}: {s.failure}' for s in scores[:3]]
+    raise TPProMPError('auto: no candidate could be validated and fit; ' + '; '.join(reasons))
