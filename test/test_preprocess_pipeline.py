@@ -184,3 +184,15 @@ def test_too_few_demos_left_and_inconsistent_inputs():
         Pipeline(alignment='warp')
     with pytest.raises(TPProMPError, match='interpolation must be one of'):
         Pipeline(interpolation='nearest')
+
+
+def test_without_cropping_each_recording_is_kept_whole():
+    recs = raw_pick_and_place(4, seed=3)
+    raws = [r.raw for r in recs]
+    whole = Pipeline(crop=False, alignment='normalize').run(raws)
+    cropped = Pipeline(alignment='normalize').run(raws)
+    for row, rec in zip(whole.report.rows, recs):
+        assert row.motion_duration == row.raw_duration == rec.raw.duration
+    rests = [(r.truth.onset + len(r.raw.times) - r.truth.stop) / RATE for r in recs]     # pause seconds, >= 1 s
+    for row, rest in zip(cropped.report.rows, rests):
+        assert row.raw_duration - row.motion_duration > 0.8 * rest
