@@ -6,7 +6,7 @@ import re
 import struct
 import subprocess
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -194,6 +194,18 @@ def test_tp_promp_pins_start_and_end_better_than_every_baseline_on_pick_place():
     assert tp[0] < 0.03 and tp[2] < 0.035
 
 
+def test_the_auto_row_finds_the_pair_frame_of_shooting_on_the_training_demos():
+    """The stroke is aimed from the puck at the net: leave-one-demo-out on the training demos finds a frame set
+    holding the puck->net frame and so beats own frames; the row is as good as the best fixed frame set."""
+    splits = task_splits('shooting', n_train=6, repeats=2, seed=4)
+    methods = [standard_methods(frames=f)['tp-promp'] for f in ('objects', 'selected', 'all')]
+    methods = [replace(m, key=f, label=f) for m, f in zip(methods, ('objects', 'selected', 'all'))]
+    ev = evaluate(splits, methods + [standard_methods()['tp-promp-auto']])
+    average = {r.label: r.summary()[0][3] for r in ev.rows}
+    assert average['TP-ProMP auto (LOO)'] < 0.5 * average['objects']
+    assert average['TP-ProMP auto (LOO)'] < 1.1 * min(average['selected'], average['all'])
+
+
 # -- the command ----------------------------------------------------------------------------------
 def _run(*args, timeout=120):
     return subprocess.run([sys.executable, '-m', 'tp_promp_ros.cli', 'evaluate', *args], cwd=ROOT,
@@ -210,9 +222,10 @@ def test_evaluate_command_on_a_task_prints_and_writes_the_table_and_figures(tmp_
     proc = _run('--task', 'pick_place', '--repeats', '2', '--seed', '3', '--out', str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     rows = _table(proc.stdout)
-    assert list(rows) == ['TP-ProMP', f'TP-ProMP mixture (2 modes) [{RULE_CLOSEST}]',
+    assert list(rows) == ['TP-ProMP', 'TP-ProMP auto (LOO)', f'TP-ProMP mixture (2 modes) [{RULE_CLOSEST}]',
                           f'TP-ProMP mixture (2 modes) [{RULE_TOP}]', 'ProMP + start/end', 'TP-GMM (time-based)', 'DMP']
     assert all(len(v) == 6 and all(x >= 0 for x in v) for v in rows.values())
+    assert rows['TP-ProMP auto (LOO)'][4] > rows['TP-ProMP'][4]           # fit ms: it validates 15 candidates
     assert '2 random splits (seed 3) of 6 training, 1 validation and 1 test demo' in proc.stdout
     assert '2/2 splits' in proc.stderr
     # the printed table is the markdown file; the CSV file holds the same means

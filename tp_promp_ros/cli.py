@@ -8,8 +8,9 @@ and a global (single world frame) ProMP conditioned on start and end points
 offset from the objects.  It prints a table of position errors
 in millimetres and writes DIR/tp_promp_demo.png.
 
-``tp-promp evaluate (--bags DIR | --task TASK) --out DIR`` compares TP-ProMP
-and its mixture variant with the baselines (a global ProMP conditioned on
+``tp-promp evaluate (--bags DIR | --task TASK) --out DIR`` compares TP-ProMP,
+TP-ProMP with its frame set and basis size chosen by leave-one-demo-out error
+on the training demos (auto) and its mixture variant with the baselines (a global ProMP conditioned on
 start and end points, a time-based TP-GMM, a DMP) over repeated random
 splits of N training, one validation and one test demo, and prints the error
 table (markdown or CSV): mean +/- SD over the splits of the position error
@@ -183,7 +184,7 @@ def cmd_evaluate(args):
         truth = "the test demo's noise-free truth"
     endpoints = Endpoints(args.start_frame, args.end_frame, args.start_offset, args.end_offset)
     methods = standard_methods(Basis(n_rbf=args.n_rbf), args.learner, endpoints, args.via_std,
-                               paired_frames=args.paired_frames, n_modes=args.n_modes)
+                               paired_frames=args.paired_frames, n_modes=args.n_modes, frames=args.frames)
     evaluation = evaluate(splits, [methods[k] for k in dict.fromkeys(args.methods)], args.phases, _progress)
     print(f'{PROG} evaluate: {source}; {args.repeats} random splits (seed {args.seed}) of {n_train} training, '
           f'1 validation and 1 test demo; error of the predicted mean against {truth} at {args.phases} phases, '
@@ -228,6 +229,7 @@ def build_parser():
     demo.set_defaults(func=cmd_demo)
 
     from .evaluation.baselines.global_promp import VIA_STD
+    from .core.tppromp import FRAME_SETS
     from .evaluation.protocol import N_PHASES, N_REPEATS, N_TRAIN, TASKS, standard_methods
 
     methods = list(standard_methods())
@@ -250,8 +252,10 @@ def build_parser():
     ev.add_argument('--no-plot', action='store_true', help='write the tables only')
     ev.add_argument('--learner', choices=['em', 'ridge'], default='em', help='ProMP weight learner (default em)')
     ev.add_argument('--n-rbf', type=int, default=21, help='ProMP Gaussian basis functions (default 21)')
-    ev.add_argument('--paired-frames', action='store_true',
-                    help='TP-ProMP also considers each object pair\'s frame (e.g. puck -> net for shooting)')
+    ev.add_argument('--frames', choices=FRAME_SETS,
+                    help="TP-ProMP's frame set: each object's own frame (objects, the default), per object its own "
+                         "or a pair frame such as puck -> net (selected), or both kinds (all)")
+    ev.add_argument('--paired-frames', action='store_true', help='the same as --frames selected')
     ev.add_argument('--n-modes', type=int, default=2, help='mixture components of tp-promp-gmm (default 2)')
     ev.add_argument('--start-frame', help='object the frame-less baselines start from (default: the first frame)')
     ev.add_argument('--end-frame', help='object the frame-less baselines end at (default: the last frame)')

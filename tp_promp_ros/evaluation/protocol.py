@@ -33,6 +33,7 @@ from tp_promp_ros.core.demos import states_at
 from .baselines.dmp import SceneDMP
 from .baselines.global_promp import VIA_STD, ConditionedGlobalProMP
 from .baselines.tpgmm import COMPONENT_CANDIDATES, TPGMM
+from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance
@@ -149,23 +150,28 @@ class Method:
 
 
 def standard_methods(basis=None, learner='em', endpoints=Endpoints(), via_std=VIA_STD,
-                     gmm_candidates=COMPONENT_CANDIDATES, paired_frames=False, n_modes=2):
+                     gmm_candidates=COMPONENT_CANDIDATES, paired_frames=False, n_modes=2, frames=None):
     """The paper's comparison: key -> :class:`Method`, in table order.
 
-    tp-promp: TPProMP.fit (``paired_frames``: also consider each object pair's
-    frame).  tp-promp-gmm: TPProMP.fit with a mixture of ``n_modes`` ProMPs,
-    scored per mode (multi-modal).  promp: TPProMP.fit_global conditioned on
-    start and end via-points (std ``via_std`` m) placed by ``endpoints``
-    (default: the mean training offsets, world axes, from the first / last
-    object).  tp-gmm: time-based TP-GMM, components chosen on the validation
-    demo among ``gmm_candidates``.  dmp: a DMP of the mean demo between the
-    same start and end points.
+    tp-promp: TPProMP.fit with the frame set ``frames`` ('objects' by default,
+    'selected' with ``paired_frames``).  tp-promp-auto: TPProMP.fit_auto, frame
+    set and n_rbf chosen by leave-one-demo-out error on the training demos alone
+    (the demos as given, as every method gets them; ``basis`` gives only its
+    polynomial order).  tp-promp-gmm: TPProMP.fit with a mixture of ``n_modes``
+    ProMPs, scored per mode (multi-modal).  promp: TPProMP.fit_global
+    conditioned on start and end via-points (std ``via_std`` m) placed by
+    ``endpoints`` (default: the mean training offsets, world axes, from the
+    first / last object).  tp-gmm: time-based TP-GMM, components chosen on the
+    validation demo among ``gmm_candidates``.  dmp: a DMP of the mean demo
+    between the same start and end points.
     """
+    fit = dict(learner=learner, paired_frames=paired_frames, frames=frames)
     return {m.key: m for m in (
-        Method('tp-promp', 'TP-ProMP', lambda train, val: TPProMP.fit(train, basis, learner,
-                                                                      paired_frames=paired_frames)),
+        Method('tp-promp', 'TP-ProMP', lambda train, val: TPProMP.fit(train, basis, **fit)),
+        Method('tp-promp-auto', 'TP-ProMP auto (LOO)', lambda train, val: TPProMP.fit_auto(
+            train, learner=learner, poly_order=(basis or Basis()).poly_order)),
         Method('tp-promp-gmm', f'TP-ProMP mixture ({n_modes} modes)', lambda train, val: TPProMP.fit(
-            train, basis, learner, n_components=n_modes, paired_frames=paired_frames), multimodal=True),
+            train, basis, n_components=n_modes, **fit), multimodal=True),
         Method('promp', 'ProMP + start/end', lambda train, val: ConditionedGlobalProMP.fit(
             train, endpoints, via_std, basis, learner)),
         Method('tp-gmm', 'TP-GMM (time-based)', lambda train, val: TPGMM.fit_selected(train, val, gmm_candidates)),
