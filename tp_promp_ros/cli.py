@@ -10,8 +10,8 @@ in millimetres and writes DIR/tp_promp_demo.png.
 
 ``tp-promp evaluate (--bags DIR | --task TASK) --out DIR`` compares TP-ProMP,
 TP-ProMP with its frame set and basis size chosen by leave-one-demo-out error
-on the training demos (auto) and its mixture variant with the baselines (a global ProMP conditioned on
-start and end points, a time-based TP-GMM, a DMP) over repeated random
+on the training demos (auto) and its mixture variant with the baselines (a
+global ProMP conditioned on start and end points, a time-based TP-GMM, a DMP) over repeated random
 splits of N training, one validation and one test demo, and prints the error
 table (markdown or CSV): mean +/- SD over the splits of the position error
 (mm) of the predicted mean at the start, middle and end and averaged over the
