@@ -44,7 +44,7 @@ SCENE_HOLD_S = 1.0
 SCENE_SPECS = [('train_0', 'train_0'), ('test', 'train_0'), ('test', 'test'), ('train_1', 'test'),
                ('train_1', 'train_1')]
 #: The sample demos are clean (no rests, no outliers): the golden model is fit on them as recorded.
-GOLDEN_TRAINING = {'n_rbf': 8, 'learner': 'em', 'preprocess': False}
+GOLDEN_TRAINING = {'n_rbf': 8, 'learner': 'em', 'preprocess': False, 'auto': False}
 GOLDEN_PREDICTOR = {'n_points': 50, 'fixed_frame': FRAME_ID}
 
 

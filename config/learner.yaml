@@ -30,6 +30,13 @@ learner_node:
     # true: also consider each object pair's frame (origin at one object, x towards the other)
     # and keep, per object, the frame in which the demos cluster tightest.
     paired_frames: false
+    # Frame set: objects (each object's own frame), selected (the same as paired_frames: true),
+    # all (each object's own frame and every ordered pair frame o->o2).
+    frames: objects
+    # true: choose frames, n_rbf and (with preprocess) cropping / DTW alignment on or off by
+    # leave-one-demo-out error on the demos (3 or more; progress and the table in the log and in
+    # the model's training summary); false: use frames, n_rbf and preprocess as set here.
+    auto: true
     # true: preprocess the recordings (TP-ProMP paper sec. II-B/C): crop each to the motion (gripper
     # speed with hysteresis), resample, remove outliers, align; the report table is logged and saved
     # in the model's training summary.  false: one demo per bag as recorded.

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
-from tp_promp_ros.core.auto import Candidate, Score, fit_auto, format_table, held_out_error, preprocess
+from tp_promp_ros.core.auto import Candidate, ProgressLines, describe, fit_auto, held_out_error, preprocess
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
 from tp_promp_ros.core.preprocess.segmentation import gripper_speed
@@ -109,10 +109,11 @@ def test_a_candidate_that_cannot_be_scored_says_why_and_is_not_chosen(demos):
     rows = {c['frames']: c for c in model.summary['auto']['candidates']}
     assert rows['all']['error_m'] is None and "'on_net'" in rows['all']['failure'] and 'coincide' in rows['all']['failure']
     assert rows['objects']['error_m'] > 0 and model.frame_set == model.summary['auto']['chosen']['frames'] != 'all'
-    lines = format_table([Score(Candidate('none', f, 7), r['fold_errors_m'], r['seconds'], r['failure'])
-                          for f, r in rows.items()], Candidate('none', model.frame_set, 7))
-    assert 'failed' in lines[3] and lines[3].endswith(rows['all']['failure'])
-    assert lines[[r for r in rows].index(model.frame_set) + 1].endswith('<- chosen')
+    lines = describe(model.summary['auto'])
+    assert lines[0].startswith('auto: mean position distance (m) of the predicted mean to the left-out demo as given')
+    assert 'failed' in lines[4] and lines[4].endswith(rows['all']['failure'])
+    assert lines[list(rows).index(model.frame_set) + 2].endswith('<- chosen')
+    assert lines[-1].startswith(f'auto: chose preprocessing none, frames {model.frame_set}, n_rbf 7: ')
 
 
 def test_the_table_survives_the_model_file(tmp_path, auto):
@@ -128,3 +129,16 @@ def test_bad_requests_say_what_is_wrong(demos):
         TPProMP.fit_auto(demos, frame_sets=('pairs',))
     with pytest.raises(TPProMPError, match='n_rbf candidates must be positive integers, got 0'):
         TPProMP.fit_auto(demos, n_rbfs=(0, 5))
+
+
+def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos):
+    every, throttled = [], []
+    model = TPProMP.fit_auto(demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
+                             progress=ProgressLines(every.append, every_s=0.0))
+    TPProMP.fit_auto(demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
+                     progress=ProgressLines(throttled.append, every_s=3600.0))
+    rows = model.summary['auto']['candidates']
+    assert [line.split(' candidates')[0] for line in every] == ['auto: 1/2', 'auto: 2/2']
+    assert every[0].endswith(f'best so far none / objects / n_rbf 5: {1e3 * rows[0]["error_m"]:.2f} mm')
+    assert every[1].endswith(f'best so far none / selected / n_rbf 5: {1e3 * rows[1]["error_m"]:.2f} mm')
+    assert len(throttled) == 1 and throttled[0].startswith('auto: 2/2 candidates validated in ')

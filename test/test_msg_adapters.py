@@ -381,7 +381,7 @@ def test_bag_reading_and_training_work_without_rclpy(tmp_path, demos):
         for preprocess in (True, False):
             # no outlier removal: with 3 demos a leave-one-out 3-sigma test drops one in ~40 % of random sets
             report = train(TrainingConfig({str(tmp_path / 'bags')!r}, {str(tmp_path / 'model.npz')!r}, n_rbf=6,
-                                          preprocess=preprocess, outlier_sigma=0))
+                                          preprocess=preprocess, outlier_sigma=0, auto=False))
             print('DEMOS', list(report.demos), 'REPORT', report.preprocessing is not None)
         loaded = [m for m in sys.modules if m.split('.')[0] in BLOCKED]
         print('LOADED', loaded)

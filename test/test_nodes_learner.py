@@ -8,10 +8,12 @@ import pytest
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from msg_adapters.bags import POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_bag_messages, pose_stamped, write_bag
+from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_bag_messages, find_bags, pose_stamped,
+                               read_demo_bag, write_bag)
+from tp_promp_ros.core.auto import preprocess, preprocessing_variants
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.preprocess import PAPER_DT
+from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
@@ -61,8 +63,9 @@ def write_recordings(folder, recordings):
 
 
 def learner_args(bags, model, *extra):
+    """The learner with fixed settings (auto off), n_rbf = N_RBF."""
     return ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
-            '-p', f'model_path:={model}', '-p', f'n_rbf:={N_RBF}', *extra]
+            '-p', f'model_path:={model}', '-p', f'n_rbf:={N_RBF}', '-p', 'auto:=false', *extra]
 
 
 def assert_same_predictions(model, reference, seed=3):
@@ -135,9 +138,10 @@ def test_learner_options_reach_the_fit(tmp_path, demos, launch):
     write_demos(tmp_path / 'bags', demos[:4])
     model_file = tmp_path / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'learner:=ridge', '-p', 'poly_order:=1',
-                             '-p', 'rbf_width:=0.2', '-p', 'objects:=[object_b, object_a]')):
+                             '-p', 'rbf_width:=0.2', '-p', 'objects:=[object_b, object_a]', '-p', 'frames:=all')):
         model = TPProMP.load(model_file)
-    assert model.object_names == model.frame_names == ('object_b', 'object_a')
+    assert model.object_names == ('object_b', 'object_a') and model.frame_set == 'all'
+    assert model.frame_names == ('object_b', 'object_a', 'object_b->object_a', 'object_a->object_b')
     assert model.basis == Basis(n_rbf=N_RBF, width=0.2, poly_order=1)
     assert model.summary['learner'] == 'ridge' and model.n_components == 1
 
@@ -168,7 +172,9 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
              (dict(split_recordings=True, preprocess=False), 'split_recordings needs preprocess'),
              (dict(resample_dt=0.0), 'resample_dt must be a positive time step in seconds, got 0.0'),
              (dict(alignment='warp'), "alignment must be one of \\['dtw', 'normalize'\\], got 'warp'"),
-             (dict(outlier_sigma=-1.0), r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0')]
+             (dict(outlier_sigma=-1.0), r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0'),
+             (dict(frames='pairs'), "frames must be one of \\['objects', 'selected', 'all'\\], got 'pairs'"),
+             (dict(frames='all', paired_frames=True), "paired_frames is frames 'selected', but frames is 'all'")]
     for change, message in cases:
         config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
         with pytest.raises(TrainingError, match=message):
@@ -244,9 +250,41 @@ def test_too_few_demos_after_preprocessing_leave_the_model_file_untouched(tmp_pa
     model_file = tmp_path / 'model.npz'
     model_file.write_bytes(b'previous model')
     with pytest.raises(TrainingError) as caught:
-        train(TrainingConfig(str(tmp_path / 'bags'), str(model_file), n_rbf=N_RBF))
+        train(TrainingConfig(str(tmp_path / 'bags'), str(model_file), n_rbf=N_RBF, auto=False))
     message = str(caught.value)
     assert message.startswith(f'preprocessing kept 1 of 2 demo(s), need at least 2; model file {model_file} '
                               f'left untouched')
     assert re.search(r'\ncreeping +no .* segmentation: .*no motion', message), message
     assert model_file.read_bytes() == b'previous model'
+
+
+# -- auto ----------------------------------------------------------------------------------------
+def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_path, launch):
+    """Default parameters: frames x n_rbf x cropping / DTW on or off validated on the bags' own demos, with
+    progress lines and the table in the log; the chosen candidate is fit on all demos."""
+    write_recordings(tmp_path / 'bags', [rec.raw for rec in raw_pick_and_place(6, seed=41)])
+    model_file = tmp_path / 'model.npz'
+    with launch(['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={tmp_path / "bags"}',
+                 '-p', f'model_path:={model_file}'], timeout=180.0) as proc:
+        ready = proc.lines_matching('^READY')[0]
+        assert 'chosen by leave-one-demo-out: preprocessing ' in ready, proc.output
+        assert proc.lines_matching(r'auto: 60/60 candidates validated in [\d.]+ s; best so far ')
+        assert proc.lines_matching(r'\]: auto: mean position distance \(m\) of the predicted mean to the left-out demo')
+        assert len(proc.lines_matching(r'^(none|crop|dtw|crop\+dtw) +(objects|selected|all) +\d+ +[\d.]+ ')) == 60
+        assert len(proc.lines_matching(r'<- chosen$')) == 1
+    model = TPProMP.load(model_file)
+    table = model.summary['auto']
+    rows = table['candidates']
+    assert {r['preprocessing'] for r in rows} == {'none', 'crop', 'dtw', 'crop+dtw'}
+    assert {r['n_rbf'] for r in rows} == {5, 7, 10, 14, 21} and {r['frames'] for r in rows} == {'objects', 'selected', 'all'}
+    best = min((r for r in rows if not r['failure']), key=lambda r: r['error_m'])
+    chosen = table['chosen']
+    assert [chosen[k] for k in ('preprocessing', 'frames', 'n_rbf')] == [best[k] for k in ('preprocessing', 'frames', 'n_rbf')]
+    assert model.frame_set == chosen['frames'] and model.basis == Basis(n_rbf=chosen['n_rbf'])
+    # the chosen settings fit on every demo the bags give, as the core does it
+    demos = [read_demo_bag(b, GRIPPER, TOPICS) for b in find_bags(tmp_path / 'bags')]
+    pipeline = preprocessing_variants(Pipeline())[chosen['preprocessing']]
+    train_set = preprocess(pipeline, demos)[0]
+    assert model.summary['demos'] == [d.name for d in train_set]
+    assert ('preprocessing' in model.summary) == (pipeline is not None)
+    assert_same_predictions(model, TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames']))

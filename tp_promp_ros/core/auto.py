@@ -39,6 +39,8 @@ N_RBFS = (5, 7, 10, 14, 21)
 PHASES = 101
 #: Label of the candidates that use the demos as given.
 AS_GIVEN = 'none'
+#: Fewest demos leave-one-demo-out works with: each fold trains on 2 or more.
+MIN_DEMOS = 3
 
 
 def preprocessing_variants(pipeline=Pipeline()):
@@ -101,18 +103,50 @@ def preprocess(pipeline, demos):
     return result.demos, result.report
 
 
-def format_table(scores, chosen=None):
-    """The candidate table as text lines: preprocessing, frames, n_rbf, mean and worst held-out error (mm), time."""
+def format_table(rows, chosen=None):
+    """Candidate rows (:meth:`Score.as_dict`) as text lines: preprocessing, frames, n_rbf, mean and worst
+    held-out error (mm), time (s), and the failure or the mark of the ``chosen`` one (a dict with the
+    candidate's preprocessing, frames and n_rbf)."""
+    keys = ('preprocessing', 'frames', 'n_rbf')
+    pick = None if chosen is None else tuple(chosen[k] for k in keys)
     lines = [f'{"preprocessing":13s} {"frames":9s} {"n_rbf":>5s} {"mean [mm]":>9s} {"worst [mm]":>10s} '
              f'{"time [s]":>8s}']
-    for s in scores:
-        c = s.candidate
-        errors = (f'{"failed":>9s} {"":>10s}' if s.failure else
-                  f'{1e3 * s.error:9.2f} {1e3 * max(s.fold_errors):10.2f}')
-        mark = '  <- chosen' if c == chosen else ''
-        lines.append(f'{c.preprocessing:13s} {c.frames:9s} {c.n_rbf:5d} {errors} {s.seconds:8.2f}'
-                     + (f'  {s.failure}' if s.failure else mark))
+    for r in rows:
+        errors = (f'{"failed":>9s} {"":>10s}' if r['failure'] else
+                  f'{1e3 * r["error_m"]:9.2f} {1e3 * max(r["fold_errors_m"]):10.2f}')
+        mark = '  <- chosen' if tuple(r[k] for k in keys) == pick else ''
+        lines.append(f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors} {r["seconds"]:8.2f}'
+                     + (f'  {r["failure"]}' if r['failure'] else mark))
     return lines
+
+
+def describe(auto):
+    """A model's summary['auto'] as text lines: the metric, the candidate table, the choice."""
+    c = auto['chosen']
+    return ([f'auto: {auto["metric"]}'] + format_table(auto['candidates'], c)
+            + [f'auto: chose preprocessing {c["preprocessing"]}, frames {c["frames"]}, n_rbf {c["n_rbf"]}: '
+               f'{1e3 * c["error_m"]:.2f} mm held-out error; {len(auto["candidates"])} candidates in '
+               f'{auto["seconds"]:.1f} s'])
+
+
+class ProgressLines:
+    """A :func:`validate` progress callback that says, at most every ``every_s`` seconds and at the end, how
+    many candidates are done and the best so far, to ``say`` (a callable taking a line of text)."""
+
+    def __init__(self, say, every_s=1.0):
+        self.say, self.every_s = say, every_s
+        self.start = self.last = time.perf_counter()
+        self.best = None
+
+    def __call__(self, done, total, score):
+        if self.best is None or score.error < self.best.error:
+            self.best = score
+        now = time.perf_counter()
+        if done == total or now - self.last >= self.every_s:
+            self.last = now
+            best = (f'{self.best.candidate.label}: {1e3 * self.best.error:.2f} mm' if np.isfinite(self.best.error)
+                    else 'none scored yet')
+            self.say(f'auto: {done}/{total} candidates validated in {now - self.start:.1f} s; best so far {best}')
 
 
 class _Folds:
@@ -206,8 +240,8 @@ def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=N
     no candidate can be scored.
     """
     demos = list(demos)
-    if len(demos) < 3:
-        raise TPProMPError(f'auto: leave-one-demo-out needs at least 3 demos, got {len(demos)}')
+    if len(demos) < MIN_DEMOS:
+        raise TPProMPError(f'auto: leave-one-demo-out needs at least {MIN_DEMOS} demos, got {len(demos)}')
     pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
     t0 = time.perf_counter()
     scores, full = validate(model_cls, demos, candidate_grid(frame_sets, n_rbfs, tuple(pipelines)), pipelines,

@@ -6,13 +6,15 @@ path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
 that cannot give a demo are reported by name and skipped; with ``preprocess``
 the recordings go through the preprocessing pipeline (cropping or splitting,
 resampling, outlier removal, alignment) and its report table is logged.  With
-fewer than 2 demos left the training fails, says why, and the previous model
-file stays.
+``auto`` (the default) the frame set, the basis size and preprocessing on or
+off are chosen by leave-one-demo-out error on the bags' demos, with progress
+lines and the candidate table in the log.  With fewer than 2 demos left the
+training fails, says why, and the previous model file stays.
 
 Parameters (see config/learner.yaml): bag_path, model_path, gripper_topic,
 objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
-poly_order, learner, orientation, n_components, paired_frames, preprocess,
-split_recordings, resample_dt, alignment, outlier_sigma.
+poly_order, learner, orientation, n_components, paired_frames, frames, auto,
+preprocess, split_recordings, resample_dt, alignment, outlier_sigma.
 """
 
 import sys
@@ -58,6 +60,10 @@ class LearnerNode(Node):
                 'Mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).', **rw)
         declare(self, 'paired_frames', DEFAULTS.paired_frames,
                 "Also consider each object pair's frame (o->o2), keeping per object the tightest frame.", **rw)
+        declare(self, 'frames', DEFAULTS.frames, "Frame set: 'objects' (each object's own frame), 'selected' (per "
+                "object its own or a pair frame, the tightest; = paired_frames), 'all' (own and every pair frame).", **rw)
+        declare(self, 'auto', DEFAULTS.auto, 'Choose frames, n_rbf and preprocessing on or off by leave-one-demo-out '
+                'error on the demos (3 or more); false: use frames, n_rbf and preprocess as set.', **rw)
         declare(self, 'preprocess', DEFAULTS.preprocess,
                 'Preprocess the recordings (crop to the motion or split at rests, resample, remove 3-sigma '
                 'outliers, align) and log the report; false: one demo per bag as recorded.', **rw)
@@ -77,8 +83,8 @@ class LearnerNode(Node):
     def config(self):
         p = {name: self.get_parameter(name).value for name in (
             'bag_path', 'model_path', 'gripper_topic', 'motion_threshold', 'n_rbf', 'rbf_width', 'poly_order',
-            'learner', 'orientation', 'n_components', 'paired_frames', 'preprocess', 'split_recordings',
-            'resample_dt', 'alignment', 'outlier_sigma')}
+            'learner', 'orientation', 'n_components', 'paired_frames', 'frames', 'auto', 'preprocess',
+            'split_recordings', 'resample_dt', 'alignment', 'outlier_sigma')}
         topics = {o: self.get_parameter(f'object_topics.{o}').value for o in self.objects}
         return TrainingConfig(object_topics=topics, **p)
 
@@ -86,14 +92,18 @@ class LearnerNode(Node):
         """Train once; (success, message).  On success the model path is published on ~/model."""
         log = self.get_logger()
         try:
-            report = train(self.config())
+            report = train(self.config(), progress=log.info)
         except TPProMPError as exc:
             log.error(f'training failed: {exc}')
             return False, str(exc)
         for _, reason in report.skipped:
             log.warning(f'skipped {reason}')
+        for note in report.notes:
+            log.warning(note)
         if report.preprocessing is not None:
             log.info(f'preprocessing:\n{report.preprocessing.format()}')
+        if report.validation():
+            log.info('\n'.join(report.validation()))
         log.info(report.describe())
         self.model_pub.publish(String(data=report.model_path))
         return True, report.describe()

@@ -9,17 +9,25 @@ preprocessing :class:`~tp_promp_ros.core.preprocess.Pipeline` makes the
 training set (cropping to the motion or splitting at rests, resampling, 3-sigma
 outlier removal, alignment); its report is logged and saved in the model's
 training summary.  Without it each bag is one demo as recorded.
+
+With ``auto`` (the default) the frame set, the basis size and -- with
+``preprocess``, unless recordings are split -- cropping and DTW alignment on
+or off are chosen by leave-one-demo-out error on the bags' own demos
+(:mod:`tp_promp_ros.core.auto`); the candidate table goes to the log and to
+the model's training summary under 'auto'.
 """
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
+from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
+from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
-from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.core.tppromp import FRAME_SETS, TPProMP
 
 LEARNERS = ('em', 'ridge')
 
@@ -42,7 +50,13 @@ class TrainingConfig:
     learner:          'em' or 'ridge' ('em' for mixtures).
     orientation:      learn position + quaternion (7-D) instead of position only (3-D).
     n_components:     mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).
-    paired_frames:    also consider each object pair's frame and keep, per object, the tightest one.
+    paired_frames:    also consider each object pair's frame and keep, per object, the tightest one
+                      (the same as frames 'selected').
+    frames:           frame set: 'objects' (each object's own), 'selected' (per object its own or a pair
+                      frame, the tightest), 'all' (own frames and every ordered pair frame).
+    auto:             choose frames, n_rbf and (with preprocess, without split_recordings) cropping and DTW
+                      alignment on or off by leave-one-demo-out error on the demos (needs 3 or more; rbf_width
+                      is then the centre spacing); else use frames, n_rbf and the pipeline as given.
     preprocess:       run the preprocessing pipeline on the raw recordings; else one demo per bag as recorded.
     split_recordings: (preprocess only) split each recording at its rests into demos '<bag>/0', '<bag>/1', ...,
                       which share the bag's object poses (averaged before its first motion).
@@ -64,6 +78,8 @@ class TrainingConfig:
     orientation: bool = False
     n_components: int = 1
     paired_frames: bool = False
+    frames: str = 'objects'
+    auto: bool = True
     preprocess: bool = True
     split_recordings: bool = False
     resample_dt: float = PAPER_DT
@@ -99,6 +115,15 @@ class TrainingConfig:
             raise TrainingError(f'alignment must be one of {list(ALIGNMENTS)}, got {self.alignment!r}')
         if not self.outlier_sigma >= 0:
             raise TrainingError(f'outlier_sigma must be >= 0 standard deviations (0 = off), got {self.outlier_sigma}')
+        self.frame_set()
+
+    def frame_set(self):
+        """frames, or 'selected' with paired_frames (its older name); TrainingError when they disagree."""
+        if self.frames not in FRAME_SETS:
+            raise TrainingError(f'frames must be one of {list(FRAME_SETS)}, got {self.frames!r}')
+        if self.paired_frames and self.frames not in ('objects', 'selected'):
+            raise TrainingError(f"paired_frames is frames 'selected', but frames is {self.frames!r}: set one of them")
+        return 'selected' if self.paired_frames else self.frames
 
     def basis(self):
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
@@ -111,18 +136,28 @@ class TrainingConfig:
 @dataclass(frozen=True)
 class TrainingReport:
     """A successful training: the model, where it was written, which demos were used, which bags skipped,
-    and the preprocessing report (None without preprocessing)."""
+    the preprocessing report (None without preprocessing) and notes worth a warning."""
 
     model: TPProMP
     model_path: str
     demos: tuple
     skipped: tuple   # (bag name, reason) pairs
     preprocessing: Report = None
+    notes: tuple = ()
+
+    def validation(self):
+        """The auto candidate table and the choice as text lines; none without auto."""
+        table = self.model.summary.get('auto')
+        return auto_select.describe(table) if table else []
 
     def describe(self):
         m = self.model
         text = (f'trained on {len(self.demos)} demos {list(self.demos)} -> {self.model_path} '
                 f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})')
+        chosen = self.model.summary.get('auto', {}).get('chosen')
+        if chosen:
+            text += (f'; chosen by leave-one-demo-out: preprocessing {chosen["preprocessing"]}, frames '
+                     f'{chosen["frames"]}, n_rbf {chosen["n_rbf"]} ({1e3 * chosen["error_m"]:.1f} mm)')
         if self.skipped:
             text += f'; skipped {len(self.skipped)}: ' + '; '.join(reason for _, reason in self.skipped)
         removed = [r for r in self.preprocessing.rows if not r.kept] if self.preprocessing else []
@@ -150,13 +185,14 @@ def load_demos(config):
     return recordings, skipped
 
 
-def train(config):
+def train(config, progress=None):
     """Read the bags, preprocess (if asked), fit, and save the model atomically; returns a :class:`TrainingReport`.
 
     With preprocessing the model's training summary gets the pipeline's
-    report under 'preprocessing'.  Raises :class:`TrainingError` (bad option,
-    fewer than 2 usable demos, a fit failure) and leaves any existing model
-    file untouched.
+    report under 'preprocessing'; with ``auto`` the candidate table under
+    'auto', and ``progress`` (a callable taking a line of text) hears how the
+    validation goes.  Raises :class:`TrainingError` (bad option, fewer than 2
+    usable demos, a fit failure) and leaves any existing model file untouched.
     """
     config.check()
     demos, skipped = load_demos(config)
@@ -166,8 +202,10 @@ def train(config):
     if len(demos) < need:
         raise TrainingError(f'{len(demos)} usable demo(s) in {config.bag_path}, need at least {need}; '
                             f'{untouched}{reasons}')
-    report = None
-    if config.preprocess:
+    report, notes = None, []
+    # with auto, preprocessing on or off is one more choice, made on the recordings as given
+    vary = config.auto and config.preprocess and not config.split_recordings and len(demos) >= auto_select.MIN_DEMOS
+    if config.preprocess and not vary:
         try:
             result = config.pipeline().run(demos)
         except PreprocessError as exc:
@@ -175,9 +213,20 @@ def train(config):
             raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need at least 2; '
                                 f'{untouched}{reasons}\n{exc.report.format()}') from None
         demos, report = result.demos, result.report
+    fit_options = dict(learner=config.learner, n_components=config.n_components or None)
     try:
-        model = TPProMP.fit(demos, basis=config.basis(), learner=config.learner,
-                            n_components=config.n_components or None, paired_frames=config.paired_frames)
+        if config.auto and len(demos) >= auto_select.MIN_DEMOS:
+            pipelines = auto_select.preprocessing_variants(config.pipeline()) if vary else None
+            model, chosen = auto_select.fit_auto(TPProMP, [Demo(d.times, d.states, d.objects, d.name) for d in demos]
+                                                 if vary else demos, pipelines=pipelines, poly_order=config.poly_order,
+                                                 progress=progress and auto_select.ProgressLines(progress),
+                                                 **fit_options)
+            report = chosen if vary else report
+        else:
+            if config.auto:
+                notes.append(f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
+                             f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}')
+            model = TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options)
     except TPProMPError as exc:
         raise TrainingError(f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}') from None
     if report is not None:
@@ -187,4 +236,4 @@ def train(config):
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
-    return TrainingReport(model, path, tuple(d.name for d in demos), tuple(skipped), report)
+    return TrainingReport(model, path, tuple(model.summary['demos']), tuple(skipped), report, tuple(notes))
