@@ -1,5 +1,6 @@
 # learner_node parameters (ROS 2 --params-file format).  Units: metres, seconds.
-#   ros2 run tp_promp_ros learner_node --ros-args --params-file config/learner.yaml -p bag_path:=/my/bags
+#   ros2 run tp_promp_ros learner_node --ros-args --params-file "$(python -m tp_promp_ros.share learner.yaml)" -p bag_path:=/my/bags
+# Every value here is also the node's default; the README's table lists them all.
 learner_node:
   ros__parameters:
     # A bag, or a directory of bags (one recording per bag; sqlite3 or mcap).
@@ -52,3 +53,13 @@ learner_node:
     # With preprocess: a demo whose start or end point lies more than this many standard deviations
     # from the others' mean is removed, repeatedly; 0.0 = no outlier removal.
     outlier_sigma: 3.0
+    # With preprocess: a motion must exceed this gripper speed (m/s) and lasts while the speed stays
+    # above half of it; a recording that never does is dropped as 'no motion' (lower it for slow demos).
+    speed_threshold: 0.06
+    # Fewest demos to train on after reading and preprocessing; fewer: ERROR, the model file stays.
+    min_demos: 4
+    # With preprocess: outlier removal runs only on at least this many demos (a 3-sigma test on a
+    # handful of demos mostly removes genuine ones) ...
+    outlier_min_set: 8
+    # ... and removes at most this fraction of them (rounded down), never leaving fewer than min_demos.
+    outlier_max_fraction: 0.25

@@ -150,10 +150,15 @@ class ProgressLines:
 
 
 class _Folds:
-    """Each fold's training set per preprocessing, made once and shared by every candidate using it."""
+    """Each fold's training set per preprocessing, made once and shared by every candidate using it.
+
+    A fold's pipeline may end with one demo fewer than the pipeline's min_demos: one is left out.
+    """
 
     def __init__(self, demos, pipelines):
-        self.demos, self.pipelines, self._sets = demos, pipelines, {}
+        self.demos, self._sets = demos, {}
+        self.pipelines = {label: p if p is None else replace(p, min_demos=max(2, p.min_demos - 1))
+                          for label, p in pipelines.items()}
 
     def training_set(self, label, k):
         """(demos, failure) of fold k: preprocessing ``label`` of all demos but k."""
