@@ -1,0 +1,66 @@
+"""The learner's settings on realistic recordings: its defaults against every fixed configuration.
+
+A configuration is a candidate of :mod:`tp_promp_ros.core.auto` (preprocessing
+x frame set x n_rbf) used as fixed settings: fit on all training demos
+(preprocessed by the learner's pipeline with cropping / DTW alignment set as
+the candidate says) and scored on held-out test recordings.  Exhaustive
+validation scores every configuration; the best fixed configuration of a task
+is the one with the lowest mean error over its splits.
+
+Error of a model on a test recording: the mean position distance (m) of the
+predicted mean for the recording's tracked object poses to its noise-free
+truth, at :data:`~tp_promp_ros.core.auto.PHASES` phases of their own
+durations; over several recordings, the mean.  Used by
+``bench/bench_learner_defaults.py`` and the tests.
+"""
+
+import numpy as np
+
+from tp_promp_ros.core.auto import PHASES, candidate_grid, fit_candidate, preprocess, preprocessing_variants
+from tp_promp_ros.core.demos import states_at
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.metrics import position_distance
+from tp_promp_ros.core.tppromp import TPProMP
+
+
+def path_error(positions, truth):
+    """Mean distance (m) of positions (T, 3), evenly spaced in phase on [0, 1], to a truth Demo at those phases."""
+    z = np.linspace(0.0, 1.0, len(positions))
+    return float(position_distance(positions[:, :3], states_at(truth, z)[:, :3]).mean())
+
+
+def recording_error(model, recordings, phases=PHASES):
+    """Mean over :class:`~tp_promp_ros.datasets.realistic.RealisticRecording` s of the model's error (m) on each."""
+    z = np.linspace(0.0, 1.0, phases)
+    return float(np.mean([path_error(model.predict(r.frames, z)[0], r.truth) for r in recordings]))
+
+
+def configurations(pipeline):
+    """Label -> Pipeline (None: as given) and the candidate grid over them, as the learner's auto uses them."""
+    pipelines = preprocessing_variants(pipeline)
+    return pipelines, candidate_grid(preprocessings=tuple(pipelines))
+
+
+def fixed_errors(demos, tests, pipeline, **fit_options):
+    """Candidate -> test error (m; inf where it cannot be fit) of every configuration as fixed settings.
+
+    demos: the training recordings as :class:`Demo` s (as the learner reads them);
+    tests: held-out RealisticRecordings; pipeline: the learner's pipeline.
+    """
+    pipelines, grid = configurations(pipeline)
+    sets, out = {}, {}
+    for c in grid:
+        try:
+            if c.preprocessing not in sets:
+                sets[c.preprocessing] = preprocess(pipelines[c.preprocessing], demos)[0]
+            out[c] = recording_error(fit_candidate(TPProMP, c, sets[c.preprocessing], **fit_options), tests)
+        except TPProMPError:
+            out[c] = np.inf
+    return out
+
+
+def best_fixed(per_split):
+    """(candidate, mean error) of the lowest mean over splits, from a list of :func:`fixed_errors` dicts."""
+    means = {c: float(np.mean([errors[c] for errors in per_split])) for c in per_split[0]}
+    best = min(means, key=means.get)
+    return best, means[best]
