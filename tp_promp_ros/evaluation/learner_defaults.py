@@ -9,7 +9,8 @@ is the one with the lowest mean error over its splits.
 
 Error of a model on a test recording: the mean position distance (m) of the
 predicted mean for the recording's tracked object poses to its noise-free
-truth, at :data:`~tp_promp_ros.core.auto.PHASES` phases of their own
+truth (at the instants the samples were taken, not on the export's warped
+stamps), at :data:`~tp_promp_ros.core.auto.PHASES` phases of their own
 durations; over several recordings, the mean.  Used by
 ``bench/bench_learner_defaults.py`` and the tests.
 """
