@@ -199,6 +199,7 @@ class Pipeline:
 
     segmentation:  a :class:`Segmentation` (thresholds in m/s, durations in s, glitch size in m).
     split:         split each recording at its rests into several demos instead of cropping.
+    crop:          (without split) crop each recording to its motion; False keeps it whole.
     dt:            common time step (s), the paper's 0.08 by default; each demo gets equal steps of about dt
                    over its whole span (see :func:`~.resample.resample`).
     interpolation: positions 'linear' or 'cubic' (quaternions always slerp), for resampling and alignment.
@@ -219,6 +220,7 @@ class Pipeline:
 
     segmentation: Segmentation = Segmentation()
     split: bool = False
+    crop: bool = True
     dt: float = PAPER_DT
     interpolation: str = 'linear'
     n_sigma: float = 3.0
@@ -274,7 +276,8 @@ class Pipeline:
                 demo, glitches = self.segmentation.repair(rec.trajectory)
                 moved = np.linalg.norm(demo.states[glitches, :3] - rec.states[glitches, :3], axis=1)
                 row.repairs = tuple(Repair(int(i), float(rec.times[i]), float(m)) for i, m in zip(glitches, moved))
-                motions = self.segmentation.split(demo) if self.split else [self.segmentation.crop(demo)]
+                motions = (self.segmentation.split(demo) if self.split else
+                           [self.segmentation.crop(demo)] if self.crop else [demo])
             except DemoError as exc:
                 row.remove('segmentation', str(exc))
                 report.rows.append(row)
