@@ -151,7 +151,7 @@ def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
     with np.load(good) as z:
         parts = {k: z[k] for k in z.files}
     np.savez(tmp_path / 'shapes.npz', **{**parts, 'cov_w': parts['cov_w'][:-1, :-1]})
-    with pytest.raises(ModelFileError, match='inconsistent'):
+    with pytest.raises(ModelFileError, match=r'cov_w: shape \(0, 149, 150\), expected \(1, 150, 150\)'):
         TPProMP.load(tmp_path / 'shapes.npz')
 
 

@@ -1,33 +1,68 @@
 """The model file: one .npz holding a fitted TP-ProMP (format 'tp_promp_ros.model').
 
-Arrays: mixture_weights (C,), mean_w (C, P), cov_w (C, P, P), noise_var (C, M);
-a JSON ``meta`` string: format version, objects, frames, state layout, basis,
-duration, units, training summary.  Positions in metres, time in seconds,
-quaternions (x, y, z, w).
+Members (each an .npy array in the zip):
 
-Writes are atomic (temp file in the same folder + rename); reads never
-unpickle, and anything unreadable or inconsistent raises
-:class:`ModelFileError` with nothing half-loaded.
+- ``meta``: a JSON string: format, version, objects, frames, up axis, state
+  dimension and layout, basis, duration (s), units, training summary;
+- ``mixture_weights`` (C,), ``mean_w`` (C, P), ``cov_w`` (C, P, P),
+  ``noise_var`` (C, M) with M = dim x frames and P = M x basis functions
+  (version 1: one component, no mixture_weights, mean_w (P,), cov_w (P, P),
+  noise_var (M,)).
+
+Positions in metres, time in seconds, quaternions (x, y, z, w).
+
+Writes are atomic (temp file in the same folder + rename; temp files that an
+interrupted writer left behind are removed by the next write).  Reads trust
+nothing in the file: only regular files are opened (a FIFO or a device is
+refused before anything blocks), no pickles, no member the format does not
+define, every member's size is checked against the shape the metadata implies
+before its data is read, and every value is checked (finite, covariances
+symmetric and positive definite, noise variances positive, duration in
+range).  Anything else raises :class:`ModelFileError` naming the file and the
+field, and nothing is half-loaded.
 """
 
+import fcntl
 import json
+import math
 import os
+import stat
 import tempfile
 import zipfile
 
 import numpy as np
 
 from .basis import Basis
-from .errors import ModelFileError
+from .errors import ModelFileError, TPProMPError
 from .promp import ProMP
 
 MODEL_FORMAT = 'tp_promp_ros.model'
 MODEL_VERSION = 2
 STATE_LAYOUTS = {3: 'position x y z [m]', 7: 'position x y z [m] + quaternion x y z w'}
+#: The array members each format version defines (besides ``meta``), in reading order.
+MEMBERS = {1: ('mean_w', 'cov_w', 'noise_var'), 2: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var')}
+#: Largest array member read, in bytes (a 7-D model over 6 frames with 55 basis functions and
+#: 4 components has a 170 MB cov_w); checked on the member's header before its data is read.
+MAX_MEMBER_BYTES = 256 * 2 ** 20
+#: Largest ``meta`` JSON string (characters) and whole file (bytes).
+MAX_META_CHARS = 4 * 2 ** 20
+MAX_FILE_BYTES = 2 ** 30
+#: Bounds on what the metadata may declare, so no shape derived from it is absurd.
+MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
+#: Accepted trajectory duration (s): the Path stamps span it.
+MIN_DURATION_S, MAX_DURATION_S = 1e-3, 86400.0
+#: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
+SYMMETRY_RTOL = 1e-8
+TEMP_SUFFIX = '.tmp'
 
 
+# -- writing ----------------------------------------------------------------------------------------
 def save_model(model, path):
-    """Write a TPProMP to one .npz file atomically (temp file in the same folder + rename); returns the path."""
+    """Write a TPProMP to one .npz file atomically (temp file in the same folder + rename); returns the path.
+
+    An existing ``path`` that is not a regular file (a directory, FIFO,
+    device) is never replaced: :class:`ModelFileError`.
+    """
     meta = {'format': MODEL_FORMAT, 'version': MODEL_VERSION, 'objects': list(model.object_names),
             'frames': [{'name': f.name, 'origin': f.origin, 'target': f.target} for f in model.frames],
             'up': list(model.up), 'dim': model.dim, 'state_layout': STATE_LAYOUTS[model.dim],
@@ -39,60 +74,278 @@ def save_model(model, path):
               'noise_var': np.stack([c.noise_var for c in model.components])}
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    mode = os.stat(path).st_mode & 0o777 if os.path.exists(path) else 0o644
-    fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', suffix='.tmp', dir=folder)
+    mode = 0o644
+    if os.path.lexists(path):
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise ModelFileError(f'{path}: exists and is not a regular file ({_kind(st.st_mode)}); not replaced')
+        mode = st.st_mode & 0o777
+    prefix = _temp_prefix(path)
+    remove_stale_temps(folder, prefix)
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=TEMP_SUFFIX, dir=folder)
+    f = os.fdopen(fd, 'wb')
     try:
-        with os.fdopen(fd, 'wb') as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, mode)
+        # Held until the rename is done: a later writer removes only temp files nobody holds.
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        np.savez(f, **arrays)
+        f.flush()
+        os.fsync(fd)
+        os.fchmod(fd, mode)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    finally:
+        f.close()
     return path
 
 
-def load_model(path, model_cls):
-    """Read a model file (format version 1 or 2) into a `model_cls` (TPProMP); anything unreadable or
-    inconsistent raises :class:`ModelFileError` and nothing is half-loaded."""
-    path = os.fspath(path)
+def _temp_prefix(path):
+    return '.' + os.path.basename(path) + '.'
+
+
+def remove_stale_temps(folder, prefix):
+    """Delete the temp files ``prefix*.tmp`` in ``folder`` that no live writer holds (flock); their names.
+
+    A writer killed mid-write (SIGKILL, power loss) leaves its temp file; its
+    lock died with it.  A temp file a running writer holds is left alone.
+    """
+    removed = []
+    for name in os.listdir(folder):
+        if not (name.startswith(prefix) and name.endswith(TEMP_SUFFIX)):
+            continue
+        path = os.path.join(folder, name)
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+        except OSError:
+            continue
+        try:
+            st = os.fstat(fd)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            # Still the same file under that name (not renamed into place meanwhile): remove it.
+            if stat.S_ISREG(st.st_mode) and os.stat(path, follow_symlinks=False).st_ino == st.st_ino:
+                os.unlink(path)
+                removed.append(name)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+    return removed
+
+
+# -- reading ----------------------------------------------------------------------------------------
+def _kind(mode):
+    for test, kind in ((stat.S_ISDIR, 'a directory'), (stat.S_ISFIFO, 'a FIFO'), (stat.S_ISCHR, 'a character device'),
+                       (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'), (stat.S_ISLNK, 'a symlink')):
+        if test(mode):
+            return kind
+    return 'a regular file' if stat.S_ISREG(mode) else 'not a regular file'
+
+
+def open_regular_file(path, max_bytes=MAX_FILE_BYTES):
+    """``path`` opened for binary reading if it is a regular file of at most ``max_bytes``, else ModelFileError.
+
+    The file is opened non-blocking and checked on the open descriptor, so a
+    FIFO never blocks the caller and a swap after the check changes nothing.
+    """
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
     except FileNotFoundError:
         raise ModelFileError(f'{path}: no such model file') from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        raise ModelFileError(f'{path}: not a readable tp_promp_ros model file ({type(e).__name__}: {e})') from None
+    except OSError as e:
+        raise ModelFileError(f'{path}: cannot be opened ({e.strerror})') from None
+    st = os.fstat(fd)
+    problem = None
+    if not stat.S_ISREG(st.st_mode):
+        problem = f'is {_kind(st.st_mode)}, not a regular file'
+    elif st.st_size > max_bytes:
+        problem = f'is {st.st_size} bytes, more than the {max_bytes} a model file may have'
+    if problem:
+        os.close(fd)
+        raise ModelFileError(f'{path}: {problem}; not read')
+    return os.fdopen(fd, 'rb')
+
+
+def load_model(path, model_cls):
+    """Read and validate a model file (format version 1 or 2) into a ``model_cls`` (TPProMP).
+
+    Anything unreadable, inconsistent or out of range raises
+    :class:`ModelFileError` naming the file and the field; nothing is half-loaded.
+    """
+    path = os.fspath(path)
+    with open_regular_file(path) as f:
+        try:
+            with zipfile.ZipFile(f) as zf:
+                return _read(zf, model_cls)
+        except _Invalid as e:
+            raise ModelFileError(f'{path}: {e}') from None
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError, NotImplementedError) as e:
+            raise ModelFileError(f'{path}: not a readable tp_promp_ros model file ({type(e).__name__}: {e})') from None
+
+
+class _Invalid(Exception):
+    """A problem found in a model file; the text names the field (the path is added by load_model)."""
+
+
+def _read(zf, model_cls):
+    names = zf.namelist()
+    if len(names) != len(set(names)):
+        raise _Invalid('duplicate members in the archive')
+    members = {n[:-4] for n in names if n.endswith('.npy')}
+    if len(members) != len(names) or 'meta' not in members:
+        raise _Invalid(f'not a {MODEL_FORMAT} file (members {sorted(names)[:8]})')
+    meta = _read_meta(zf)
+    version = meta['version']
+    extra = sorted(members - {'meta', *MEMBERS[version]})
+    missing = [m for m in MEMBERS[version] if m not in members]
+    if extra:
+        raise _Invalid(f'member(s) {extra} are not part of model format version {version}')
+    if missing:
+        raise _Invalid(f'array(s) {missing} missing')
+    basis, dim, objects, frames, up, duration = _check_meta(meta)
+    M = dim * len(frames)
+    P = M * basis.n_features
+    if version == 1:
+        C, lead = 1, ()
+        weights = np.ones(1)
+    else:
+        weights = _read_array(zf, 'mixture_weights', lambda shape: len(shape) == 1 and 1 <= shape[0] <= MAX_COMPONENTS,
+                              f'(C,) with 1 <= C <= {MAX_COMPONENTS}')
+        C, lead = len(weights), (len(weights),)
+        if np.any(weights < 0) or abs(weights.sum() - 1.0) > 1e-6:
+            raise _Invalid(f'mixture_weights: must be >= 0 and sum to 1, got {weights.tolist()}')
+    means = _read_array(zf, 'mean_w', (*lead, P)).reshape(C, P)
+    covs = _read_array(zf, 'cov_w', (*lead, P, P)).reshape(C, P, P)
+    noise = _read_array(zf, 'noise_var', (*lead, M)).reshape(C, M)
+    _check_gaussians(means, covs, noise)
     try:
-        meta = json.loads(str(arrays['meta']))
-    except (KeyError, ValueError, TypeError) as e:
-        raise ModelFileError(f'{path}: metadata is missing or not valid JSON ({e})') from None
+        components = [ProMP(basis, mu, S, nv) for mu, S, nv in zip(means, covs, noise)]
+        return model_cls(components, weights, frames, objects, dim, duration, up, meta.get('training_summary'))
+    except TPProMPError as e:
+        raise _Invalid(f'inconsistent model contents ({e})') from None
+
+
+def _member(zf, name):
+    """Open member ``name``.npy; (file, shape, fortran order, dtype) from its header, data not read yet."""
+    f = zf.open(name + '.npy')
+    version = np.lib.format.read_magic(f)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+    else:
+        raise _Invalid(f'{name}: unsupported .npy version {version}')
+    return f, shape, fortran, dtype
+
+
+def _data(f, name, shape, fortran, dtype):
+    """The array data after the header: exactly prod(shape) items, nothing after them (so the CRC is checked)."""
+    nbytes = math.prod(shape) * dtype.itemsize
+    raw = f.read(nbytes)
+    if len(raw) != nbytes or f.read(1):
+        raise _Invalid(f'{name}: data size does not match its header (shape {shape})')
+    return np.frombuffer(raw, dtype=dtype).reshape(shape, order='F' if fortran else 'C')
+
+
+def _read_meta(zf):
+    f, shape, fortran, dtype = _member(zf, 'meta')
+    with f:
+        if shape != () or dtype.kind != 'U':
+            raise _Invalid(f'meta: expected a JSON string, got an array of {dtype} with shape {shape}')
+        if dtype.itemsize // 4 > MAX_META_CHARS:
+            raise _Invalid(f'meta: {dtype.itemsize // 4} characters, more than {MAX_META_CHARS}')
+        text = str(_data(f, 'meta', shape, fortran, dtype)[()])
+    try:
+        meta = json.loads(text)
+    except (ValueError, RecursionError) as e:
+        raise _Invalid(f'meta: not valid JSON ({type(e).__name__}: {e})') from None
     if not isinstance(meta, dict) or meta.get('format') != MODEL_FORMAT:
-        raise ModelFileError(f'{path}: not a {MODEL_FORMAT} file')
+        raise _Invalid(f'not a {MODEL_FORMAT} file')
     version = meta.get('version')
-    if version not in (1, MODEL_VERSION):
-        raise ModelFileError(f'{path}: model format version {version!r} is not supported '
-                             f'(this build reads versions 1 to {MODEL_VERSION})')
+    if not (isinstance(version, int) and not isinstance(version, bool) and version in MEMBERS):
+        raise _Invalid(f'model format version {version!r} is not supported '
+                       f'(this build reads versions 1 to {MODEL_VERSION})')
+    return meta
+
+
+def _read_array(zf, name, expected, description=None):
+    """Float array member ``name``; ``expected`` is its exact shape or a predicate on the header's shape."""
+    f, shape, fortran, dtype = _member(zf, name)
+    with f:
+        ok = expected(shape) if callable(expected) else shape == tuple(expected)
+        if not ok:
+            raise _Invalid(f'{name}: shape {shape}, expected {description or tuple(expected)} from the metadata')
+        if dtype.kind != 'f' or dtype.itemsize != 8:
+            raise _Invalid(f'{name}: dtype {dtype}, expected float64')
+        if math.prod(shape) * 8 > MAX_MEMBER_BYTES:
+            raise _Invalid(f'{name}: {math.prod(shape) * 8} bytes, more than the {MAX_MEMBER_BYTES} a member may have')
+        a = _data(f, name, shape, fortran, dtype).astype(float)
+    if not np.all(np.isfinite(a)):
+        at = tuple(int(i) for i in np.unravel_index(np.argmin(np.isfinite(a)), a.shape))
+        raise _Invalid(f'{name}: not finite at index {at}')
+    return a
+
+
+def _field(meta, key, check, expected):
+    if key not in meta:
+        raise _Invalid(f'meta.{key}: missing')
+    value = meta[key]
+    if not check(value):
+        raise _Invalid(f'meta.{key}: expected {expected}, got {value!r:.200}')
+    return value
+
+
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _is_names(v):
+    return (isinstance(v, list) and 1 <= len(v) <= MAX_OBJECTS and len(set(map(str, v))) == len(v)
+            and all(isinstance(n, str) and n for n in v))
+
+
+def _check_meta(meta):
+    """(basis, dim, objects, frames as (origin, target) tuples, up, duration) from a validated ``meta``."""
+    dim = _field(meta, 'dim', lambda v: isinstance(v, int) and not isinstance(v, bool) and v in STATE_LAYOUTS, 'state dimension 3 or 7')
+    duration = _field(meta, 'duration_s', lambda v: _is_number(v) and MIN_DURATION_S <= v <= MAX_DURATION_S,
+                      f'a duration in [{MIN_DURATION_S}, {MAX_DURATION_S}] s')
+    up = meta.get('up', [0.0, 0.0, 1.0])
+    if not (isinstance(up, list) and len(up) == 3 and all(map(_is_number, up)) and any(up)):
+        raise _Invalid(f'meta.up: expected 3 finite numbers, not all 0, got {up!r:.200}')
+    summary = meta.get('training_summary')
+    if summary is not None and not isinstance(summary, dict):
+        raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
+    spec = _field(meta, 'basis', lambda v: isinstance(v, dict) and isinstance(v.get('n_rbf'), int)
+                  and not isinstance(v.get('n_rbf'), bool) and 0 <= v['n_rbf'] <= MAX_RBF,
+                  f'a basis with 0 <= n_rbf <= {MAX_RBF}')
     try:
-        basis = Basis.from_dict(meta['basis'])
-        if version == 1:                                   # one component, one frame per object
-            objects = meta['frame_names']
-            frames = [(n,) for n in objects]
-            params = [(arrays['mean_w'], arrays['cov_w'], arrays['noise_var'])]
-            weights = [1.0]
-        else:
-            objects = meta['objects']
-            frames = [(f['origin'], f['target']) for f in meta['frames']]
-            params = list(zip(arrays['mean_w'], arrays['cov_w'], arrays['noise_var']))
-            weights = arrays['mixture_weights']
-        components = []
-        for mean, cov, noise in params:
-            components.append(ProMP(basis, mean, cov, noise))
-            np.linalg.cholesky(components[-1].cov)
-        return model_cls(components, weights, frames, objects, meta['dim'], meta['duration_s'],
-                         meta.get('up', (0.0, 0.0, 1.0)), meta.get('training_summary'))
-    except (KeyError, TypeError, ValueError, np.linalg.LinAlgError) as e:
-        raise ModelFileError(f'{path}: inconsistent model contents ({type(e).__name__}: {e})') from None
+        basis = Basis.from_dict(spec)
+    except (TPProMPError, KeyError, TypeError, ValueError) as e:
+        raise _Invalid(f'meta.basis: {type(e).__name__}: {e}') from None
+    if meta['version'] == 1:
+        objects = _field(meta, 'frame_names', _is_names, f'1 to {MAX_OBJECTS} distinct names')
+        return basis, dim, objects, [(n,) for n in objects], up, duration
+    objects = _field(meta, 'objects', _is_names, f'1 to {MAX_OBJECTS} distinct names')
+
+    def frame_ok(f):
+        return (isinstance(f, dict) and f.get('origin') in objects
+                and (f.get('target') is None or (f['target'] in objects and f['target'] != f['origin'])))
+    frames = _field(meta, 'frames', lambda v: isinstance(v, list) and 1 <= len(v) <= MAX_OBJECTS
+                    and all(map(frame_ok, v)), 'a list of frames {origin, target} over the objects')
+    return basis, dim, objects, [(f['origin'], f.get('target')) for f in frames], up, duration
+
+
+def _check_gaussians(means, covs, noise):
+    """Every component's weight covariance symmetric and positive definite (the whole matrix), noise > 0."""
+    for c, S in enumerate(covs):
+        asym = float(np.abs(S - S.T).max())
+        if asym > SYMMETRY_RTOL * float(np.abs(S).max()):
+            raise _Invalid(f'cov_w[{c}]: not symmetric (max |C - C^T| = {asym:.3g})')
+        try:
+            np.linalg.cholesky(0.5 * (S + S.T))
+        except np.linalg.LinAlgError:
+            raise _Invalid(f'cov_w[{c}]: not positive definite') from None
+    if np.any(noise <= 0):
+        c, m = np.argwhere(noise <= 0)[0]
+        raise _Invalid(f'noise_var[{c}][{m}]: must be a positive variance, got {noise[c, m]}')
