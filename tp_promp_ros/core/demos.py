@@ -7,11 +7,33 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DemoError, FrameError, PhaseError
+from .errors import DemoError, FrameError, PhaseError, RangeError
 from .frames import RigidTransform
 
 #: Shortest demo accepted: fewer samples cannot pin down a trajectory.
 MIN_SAMPLES = 5
+#: Accepted input range.  Positions (object poses, demo states, via-points, obstacles) within
+#: MAX_COORDINATE_M of the world origin: far beyond any workspace, and far from where squares and
+#: products of coordinates overflow (predictions there are exact to about 1e-9 m).  Via-point and
+#: obstacle sizes (std, radius, m) within [MIN_STD_M, MAX_COORDINATE_M].  Demo and model durations in
+#: [MIN_DURATION_S, MAX_DURATION_S], demo time stamps within MAX_TIME_S of 0 (Unix times fit).
+MAX_COORDINATE_M = 1e6
+MIN_STD_M = 1e-9
+MIN_DURATION_S, MAX_DURATION_S = 1e-3, 86400.0
+MAX_TIME_S = 1e10
+
+
+def check_range(values, low, high, what, unit):
+    """Raise RangeError unless every finite entry of ``values`` lies in [low, high] (NaN/inf: the caller's check)."""
+    v = np.asarray(values, dtype=float)
+    bad = np.isfinite(v) & ((v < low) | (v > high))
+    if bad.any():
+        raise RangeError(f'{what}: {v[bad].flat[0]:.6g} {unit} lies outside the accepted range [{low:g}, {high:g}] {unit}')
+
+
+def check_position(position, what):
+    """Raise RangeError unless every coordinate of ``position`` (m) is within MAX_COORDINATE_M of the origin."""
+    check_range(position, -MAX_COORDINATE_M, MAX_COORDINATE_M, what, 'm')
 
 
 @dataclass(frozen=True)
@@ -46,11 +68,14 @@ class Demo:
         bad = ~np.all(np.isfinite(states), axis=1)
         if bad.any():
             raise DemoError(self.name, 'states', f'NaN or inf at sample {int(np.argmax(bad))}')
+        self._in_range(check_range, times, -MAX_TIME_S, MAX_TIME_S, 'times', 's')
+        self._in_range(check_position, states[:, :3], 'states')
         steps = np.diff(times)
         if np.any(steps <= 0):
             i = int(np.argmax(steps <= 0))
             raise DemoError(self.name, 'times',
                             f'not strictly increasing at index {i + 1} ({times[i]!r} -> {times[i + 1]!r})')
+        self._in_range(check_range, times[-1] - times[0], MIN_DURATION_S, MAX_DURATION_S, 'duration', 's')
         if states.shape[1] == 7:
             norms = np.linalg.norm(states[:, 3:], axis=1)
             worst = int(np.argmax(np.abs(norms - 1.0)))
@@ -64,10 +89,19 @@ class Demo:
         for fname, pose in self.frames.items():
             if not isinstance(pose, RigidTransform):
                 raise DemoError(self.name, f'frames[{fname!r}]', f'expected RigidTransform, got {type(pose).__name__}')
+            self._in_range(check_position, pose.b, f'frames[{fname!r}]')
         times.setflags(write=False)
         states.setflags(write=False)
         object.__setattr__(self, 'times', times)
         object.__setattr__(self, 'states', states)
+
+    def _in_range(self, check, *args):
+        """``check(*args)``, its RangeError re-raised as a DemoError naming this demo and the field."""
+        try:
+            check(*args)
+        except RangeError as e:
+            field, _, problem = str(e).partition(': ')
+            raise DemoError(self.name, field, problem) from None
 
     @property
     def phase(self):
@@ -126,6 +160,7 @@ def check_frame_poses(frame_poses, names, what='frame_poses'):
         p = frame_poses[n]
         if not isinstance(p, RigidTransform):
             raise FrameError(f'{what}[{n!r}]: expected RigidTransform, got {type(p).__name__}')
+        check_position(p.b, f'{what}[{n!r}] position')
         poses.append(p)
     return poses
 
@@ -149,3 +184,15 @@ class ViaPoint:
     orientation: np.ndarray = None
     orientation_cov: np.ndarray = None
     orientation_std: float = None
+
+    def __post_init__(self):
+        """Range checks only (shapes, finiteness and definiteness are checked where the model uses it)."""
+        for what, value in (('position', self.position), ('std', self.std), ('orientation_std', self.orientation_std)):
+            if value is not None and np.asarray(value).dtype.kind in 'iuf':
+                if what == 'position':
+                    check_position(value, 'via-point position')
+                else:
+                    check_range(value, MIN_STD_M, MAX_COORDINATE_M, f'via-point {what}', 'm')
+        for what, value in (('cov', self.cov), ('orientation_cov', self.orientation_cov)):
+            if value is not None and np.asarray(value).dtype.kind in 'iuf':
+                check_range(value, -MAX_COORDINATE_M ** 2, MAX_COORDINATE_M ** 2, f'via-point {what}', 'm^2')

@@ -31,5 +31,10 @@ class CovarianceError(TPProMPError):
     """A covariance is not symmetric positive definite (singular, NaN, wrong shape)."""
 
 
+class RangeError(TPProMPError):
+    """A finite number lies outside the accepted input range, where the arithmetic would overflow or lose
+    all precision (see ``tp_promp_ros.core.demos.MAX_COORDINATE_M``)."""
+
+
 class ModelFileError(TPProMPError):
     """A model file is missing, truncated, corrupt, or of an unsupported version."""

@@ -33,6 +33,7 @@ import zipfile
 import numpy as np
 
 from .basis import Basis
+from .demos import MAX_DURATION_S, MIN_DURATION_S
 from .errors import ModelFileError, TPProMPError
 from .promp import ProMP
 
@@ -49,8 +50,6 @@ MAX_META_CHARS = 4 * 2 ** 20
 MAX_FILE_BYTES = 2 ** 30
 #: Bounds on what the metadata may declare, so no shape derived from it is absurd.
 MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
-#: Accepted trajectory duration (s): the Path stamps span it.
-MIN_DURATION_S, MAX_DURATION_S = 1e-3, 86400.0
 #: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
 SYMMETRY_RTOL = 1e-8
 TEMP_SUFFIX = '.tmp'

@@ -66,8 +66,8 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.stats import norm
 
-from .demos import ViaPoint
-from .errors import TPProMPError
+from .demos import MAX_COORDINATE_M, MIN_STD_M, ViaPoint, check_position, check_range
+from .errors import RangeError, TPProMPError
 from .tppromp import TPProMP
 
 #: Variance (m^2) of a repulsive pseudo-observation across its push direction: effectively unconstrained.
@@ -105,12 +105,19 @@ class Obstacle:
     def __post_init__(self):
         centre = np.asarray(self.centre, dtype=float).reshape(-1)
         velocity = np.zeros(3) if self.velocity is None else np.asarray(self.velocity, dtype=float).reshape(-1)
-        for what, v in (('centre', centre), ('velocity', velocity)):
+        what = f'obstacle {self.name!r}'
+        for field_name, v in (('centre', centre), ('velocity', velocity)):
             if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ObstacleError(f'obstacle {self.name!r}: {what} must be 3 finite numbers, got {v.tolist()}')
+                raise ObstacleError(f'{what}: {field_name} must be 3 finite numbers, got {v.tolist()}')
         radius = float(self.radius)
         if not (np.isfinite(radius) and radius > 0):
-            raise ObstacleError(f'obstacle {self.name!r}: radius must be > 0 m, got {self.radius}')
+            raise ObstacleError(f'{what}: radius must be > 0 m, got {self.radius}')
+        try:
+            check_position(centre, f'{what} centre')
+            check_range(velocity, -MAX_COORDINATE_M, MAX_COORDINATE_M, f'{what} velocity', 'm/s')
+            check_range(radius, MIN_STD_M, MAX_COORDINATE_M, f'{what} radius', 'm')
+        except RangeError as e:
+            raise ObstacleError(str(e)) from None
         object.__setattr__(self, 'centre', centre)
         object.__setattr__(self, 'velocity', velocity)
         object.__setattr__(self, 'radius', radius)
