@@ -107,3 +107,30 @@ def test_main_requires_a_command():
     assert exc.value.code == 2
     assert build_parser().parse_args(['demo']).out == Path('out')
     assert main(['demo', '--no-plot', '--via-std', '-1']) == 1
+
+
+@pytest.mark.parametrize('args, message', [
+    (['demo', '--no-plot', '--via-std', '1e200'], r'via-point std: 1e\+200 m lies outside the accepted range'),
+    (['evaluate', '--task', 'pick_place', '--seed', '-1', '--repeats', '1', '--no-plot'],
+     r'argument --seed: expected an integer in \[0, '),
+    (['evaluate', '--task', 'pick_place', '--repeats', '1', '--no-plot', '--methods', 'promp', '--via-std',
+      '1e200'], r'via-point std: 1e\+200 m lies outside the accepted range'),
+    (['demo', '--no-plot', '--via-shift', '1e300', '0', '0'], r'via-point position: 1e\+300 m lies outside'),
+    (['demo', '--no-plot', '--phases', '100000000'], r'argument --phases: expected an integer in \[2, 100000\]'),
+    (['evaluate', '--task', 'pick_place', '--n-rbf', '5000'], r'argument --n-rbf: expected an integer in \[0, 200\]'),
+])
+def test_out_of_range_arguments_end_in_one_line_errors_not_tracebacks(tmp_path, capsys, args, message):
+    """Exit 1 for a TP-ProMP error, 2 for an argument argparse refuses; either way one line, no traceback."""
+    try:
+        code = main_code(args + ['--out', str(tmp_path)])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code in (1, 2) and 'Traceback' not in err
+    assert re.search(message, err), err
+    assert len([line for line in err.splitlines() if 'error:' in line]) == 1
+
+
+def main_code(args):
+    from tp_promp_ros.cli import main
+    return main(args)

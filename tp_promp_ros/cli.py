@@ -141,6 +141,26 @@ def cmd_demo(args):
     return 0
 
 
+def _int_in(low, high):
+    """argparse type: an integer in [low, high] (bounds keep arrays and seeds within what the tools can use)."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f'expected an integer in [{low}, {high}], got {value}')
+        return value
+    parse.__name__ = 'integer'
+    return parse
+
+
+#: Upper bounds of the size arguments: beyond them the matrices no longer fit in memory
+#: (the weight covariance grows with the square of the basis functions).
+MAX_RBF, MAX_PHASES = 200, 100_000
+SEED = _int_in(0, 2 ** 63 - 1)
+
+
 def _object_topic(text):
     """argparse type of --object-topic: 'FRAME=TOPIC' -> (frame, topic)."""
     frame, sep, topic = text.partition('=')
@@ -218,8 +238,8 @@ def build_parser():
                           description=__doc__.split('\n\n')[1])
     demo.add_argument('--out', type=Path, default=Path('out'), help='directory for the figure (default: out)')
     demo.add_argument('--learner', choices=['em', 'ridge'], default='em', help='weight-distribution learner')
-    demo.add_argument('--n-rbf', type=int, default=21, help='Gaussian basis functions per dimension (default 21)')
-    demo.add_argument('--phases', type=int, default=100, help='phases to predict (default 100)')
+    demo.add_argument('--n-rbf', type=_int_in(0, MAX_RBF), default=21, help='Gaussian basis functions per dimension (default 21)')
+    demo.add_argument('--phases', type=_int_in(2, MAX_PHASES), default=100, help='phases to predict (default 100)')
     demo.add_argument('--via-phase', type=float, default=0.5, help='phase of the via-point (default 0.5)')
     demo.add_argument('--via-shift', type=float, nargs=3, default=(0.0, 0.03, 0.03), metavar=('DX', 'DY', 'DZ'),
                       help='via-point offset from the ground truth, metres (default 0 0.03 0.03)')
@@ -239,17 +259,17 @@ def build_parser():
     ev.add_argument('--methods', nargs='+', choices=methods, default=methods, metavar='METHOD',
                     help=f'methods to compare, in table order (default: all of {" ".join(methods)})')
     ev.add_argument('--repeats', type=int, default=N_REPEATS, help=f'random splits (default {N_REPEATS})')
-    ev.add_argument('--seed', type=int, default=0, help='seed of the splits (default 0)')
+    ev.add_argument('--seed', type=SEED, default=0, help='seed of the splits (default 0)')
     ev.add_argument('--n-train', type=int, help=f'training demos per split (default {N_TRAIN} for bags and '
                     'pick_place, the task default otherwise)')
-    ev.add_argument('--phases', type=int, default=N_PHASES,
+    ev.add_argument('--phases', type=_int_in(3, MAX_PHASES + 1), default=N_PHASES,
                     help=f'phases the errors are measured at, odd so 0.5 is one (default {N_PHASES})')
     ev.add_argument('--out', type=Path, default=Path('out'), help='directory for tables and figures (default: out)')
     ev.add_argument('--format', choices=['markdown', 'csv'], default='markdown',
                     help='table printed (default markdown)')
     ev.add_argument('--no-plot', action='store_true', help='write the tables only')
     ev.add_argument('--learner', choices=['em', 'ridge'], default='em', help='ProMP weight learner (default em)')
-    ev.add_argument('--n-rbf', type=int, default=21, help='ProMP Gaussian basis functions (default 21)')
+    ev.add_argument('--n-rbf', type=_int_in(0, MAX_RBF), default=21, help='ProMP Gaussian basis functions (default 21)')
     ev.add_argument('--paired-frames', action='store_true',
                     help='TP-ProMP also considers each object pair\'s frame (e.g. puck -> net for shooting)')
     ev.add_argument('--n-modes', type=int, default=2, help='mixture components of tp-promp-gmm (default 2)')
