@@ -2,8 +2,11 @@
 #   ros2 run tp_promp_ros predictor_node --ros-args --params-file config/predictor.yaml -p model_path:=model.npz
 predictor_node:
   ros__parameters:
-    # Model loaded at start and on ~/reload; a path on model_topic replaces it.
+    # Model loaded at start and on ~/reload; a path on model_topic replaces it.  Models are loaded
+    # only from model_dir (read-only; '' = the directory of model_path): whoever can write there
+    # chooses the model, anything outside it (or a FIFO, device, symlink out) is refused.
     model_path: tp_promp_model.npz
+    model_dir: ''
     model_topic: /learner_node/model
     # Every object pose must be in this frame; all outputs are in it too.
     fixed_frame: world
@@ -19,12 +22,17 @@ predictor_node:
     # min_rotation (rad), at most max_rate times per second.
     min_motion: 0.001
     min_rotation: 0.01
-    max_rate: 10.0
+    max_rate: 50.0
     # Poses per Path / PoseArray, and 2-sigma ellipsoids on ~/uncertainty.
     n_points: 100
     n_ellipsoids: 10
     # Via-point std (m) of ~/via_points, and of ~/condition when its tolerance is 0.
     via_point_std: 0.01
+    # Bounded work per message: a ~/via_points or ~/obstacles message with more entries is rejected
+    # (the previous set stays); ~/condition requests queued while one is served.
+    max_via_points: 20
+    max_obstacles: 8
+    condition_queue_depth: 100
     # Orientation [x, y, z, w] of the published poses when the model is position-only.
     default_orientation: [0.0, 0.0, 0.0, 1.0]
     # ~/obstacles message type: markers (visualization_msgs/MarkerArray of SPHERE markers, radius =

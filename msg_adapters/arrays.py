@@ -10,11 +10,14 @@ says ``ns``), quaternions as (x, y, z, w).
 
 import numpy as np
 
+from tp_promp_ros.core.demos import check_position
 from tp_promp_ros.core.errors import FrameError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform, matrix_to_quat
 
 #: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA * sqrt(eigenvalue)).
 N_SIGMA = 2.0
+#: Latest time a builtin_interfaces/Time can carry (int32 seconds: 2038-01-19T03:14:07Z), in nanoseconds.
+MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
 
 
 class MessageError(TPProMPError):
@@ -24,6 +27,26 @@ class MessageError(TPProMPError):
 def stamp_to_ns(stamp):
     """builtin_interfaces/Time -> integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def check_stamps(stamps_ns, what):
+    """Raise MessageError unless every stamp (ns) is one a builtin_interfaces/Time holds: 0 .. MAX_STAMP_NS.
+
+    Beyond int32 seconds a stamp would silently wrap to 1901 when serialized.
+    """
+    stamps = np.asarray(stamps_ns)
+    if stamps.size and (stamps.min() < 0 or stamps.max() > MAX_STAMP_NS):
+        bad = int(stamps.max() if stamps.max() > MAX_STAMP_NS else stamps.min())
+        sec, nanosec = divmod(bad, 1_000_000_000)
+        raise MessageError(f'{what}: stamp {sec}.{nanosec:09d} s lies outside what builtin_interfaces/Time holds '
+                           f'(0 .. {MAX_STAMP_NS // 10 ** 9} s: int32 seconds, 1970 to 2038-01-19)')
+
+
+def check_finite(array, what):
+    """Raise MessageError unless every entry of ``array`` is finite (never publish a NaN)."""
+    a = np.asarray(array, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise MessageError(f'{what}: not finite (first at index {np.argwhere(~np.isfinite(a))[0].tolist()})')
 
 
 def point_to_array(p):
@@ -54,11 +77,13 @@ def pose_to_arrays(msg):
 
 
 def pose_to_transform(msg, name='pose'):
-    """A pose message -> :class:`RigidTransform`; raises FrameError on NaN or a non-unit quaternion."""
+    """A pose message -> :class:`RigidTransform`; raises FrameError on NaN or a non-unit quaternion, RangeError
+    on a position beyond the core's accepted range."""
     position, quaternion = pose_to_arrays(msg)
     if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
         raise FrameError(f'{name}: pose is not finite (position {position.tolist()}, '
                          f'orientation {quaternion.tolist()})')
+    check_position(position, f'{name} position')
     return RigidTransform.from_pose(position, quaternion, name=name)
 
 

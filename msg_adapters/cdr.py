@@ -17,7 +17,7 @@ import struct
 
 import numpy as np
 
-from .arrays import MessageError
+from .arrays import MessageError, check_finite, check_stamps
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
 
@@ -32,6 +32,7 @@ def _string(s):
 
 
 def _header(t_ns, frame_id):
+    check_stamps([int(t_ns)], 'header')
     sec, nanosec = divmod(int(t_ns), 1_000_000_000)
     return struct.pack('<iI', sec, nanosec) + _string(frame_id)
 
@@ -63,9 +64,19 @@ def _pose_stamped_records(stamps_ns, poses, frame_id, start):
     return b''.join(parts)
 
 
-def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
-    """Serialized nav_msgs/Path: pose k = positions[k] (m), quaternions[k] (x, y, z, w), stamped stamps_ns[k]."""
+def _poses(positions, quaternions, what):
     poses = np.hstack([np.asarray(positions, dtype=float), np.asarray(quaternions, dtype=float)])
+    check_finite(poses, f'{what} poses')
+    return poses
+
+
+def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
+    """Serialized nav_msgs/Path: pose k = positions[k] (m), quaternions[k] (x, y, z, w), stamped stamps_ns[k].
+
+    Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
+    """
+    poses = _poses(positions, quaternions, 'Path')
+    check_stamps(stamps_ns, 'Path pose')
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload += _pose_stamped_records(stamps_ns, poses, frame_id, len(payload))
@@ -73,8 +84,8 @@ def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
 
 
 def pose_array_cdr(positions, quaternions, frame_id, header_ns):
-    """Serialized geometry_msgs/PoseArray of positions (N, 3) m and quaternions (N, 4) x, y, z, w."""
-    poses = np.hstack([np.asarray(positions, dtype=float), np.asarray(quaternions, dtype=float)])
+    """Serialized geometry_msgs/PoseArray of positions (N, 3) m and quaternions (N, 4) x, y, z, w (finite)."""
+    poses = _poses(positions, quaternions, 'PoseArray')
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload = _pad(payload, 8) + np.ascontiguousarray(poses, dtype='<f8').tobytes()

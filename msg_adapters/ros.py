@@ -20,7 +20,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.obstacles import Obstacle
 
-from .arrays import N_SIGMA, MessageError, ellipsoids, point_to_array, stamp_to_ns
+from .arrays import N_SIGMA, MessageError, check_finite, check_stamps, ellipsoids, point_to_array, stamp_to_ns
 from .cdr import prediction_path_cdr
 
 #: Colour (r, g, b) of each mode's ellipsoids, cycled; alpha is UNCERTAINTY_ALPHA.
@@ -35,8 +35,9 @@ CLEAR_RGB, SHORT_RGB = (0.1, 0.7, 0.1), (0.9, 0.1, 0.1)
 
 
 def time_msg(t_ns):
-    """Integer nanoseconds -> builtin_interfaces/Time."""
+    """Integer nanoseconds -> builtin_interfaces/Time (MessageError beyond its int32 seconds)."""
     t_ns = int(t_ns)
+    check_stamps([t_ns], 'header')
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
@@ -79,23 +80,33 @@ def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0,
     return deserialize_message(prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
 
 
-def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
-    """Position uncertainty -> MarkerArray: a DELETEALL, then n-sigma ellipsoids at sampled phases.
+def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
+    """Each mode's n-sigma position ellipsoids at ``n_ellipsoids`` phases spread evenly over its T phases.
 
-    modes: list of (mean (T, D), cov (T, D, D)) in the world frame, one per
-    mode of the prediction (one for a unimodal model); each mode gets its own
-    colour.  ``n_ellipsoids`` samples are spread evenly over the T phases,
-    first and last included.  Marker ids count up over all modes in one
-    namespace, so the DELETEALL removes every ellipsoid of the previous message.
+    modes: list of (mean (T, D), cov (T, D, D)) in the world frame.  Returns, per
+    mode, (centres (E, 3) m, diameters (E, 3) m, quaternions (E, 4) x, y, z, w);
+    MessageError when a mean or covariance is not finite or not positive semi-definite.
+    """
+    out = []
+    for mean, cov in modes:
+        mean, cov = np.asarray(mean, dtype=float), np.asarray(cov, dtype=float)
+        picks = np.unique(np.linspace(0, mean.shape[0] - 1, n_ellipsoids).round().astype(int))
+        check_finite(mean[picks, :3], 'uncertainty centres')
+        out.append((mean[picks, :3], *ellipsoids(cov[picks, :3, :3], n_sigma)))
+    return out
+
+
+def ellipsoid_markers(per_mode, start_ns, frame_id):
+    """:func:`mode_ellipsoids` -> MarkerArray: a DELETEALL, then one SPHERE per ellipsoid, a colour per mode.
+
+    Marker ids count up over all modes in one namespace, so the DELETEALL
+    removes every ellipsoid of the previous message.
     """
     header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
     markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
-    for m, (mean, cov) in enumerate(modes):
-        mean, cov = np.asarray(mean, dtype=float), np.asarray(cov, dtype=float)
+    for m, (centres, diameters, quats) in enumerate(per_mode):
         rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
-        picks = np.unique(np.linspace(0, mean.shape[0] - 1, n_ellipsoids).round().astype(int))
-        diameters, quats = ellipsoids(cov[picks, :3, :3], n_sigma)
-        for p, d, q in zip(mean[picks, :3].tolist(), diameters.tolist(), quats.tolist()):
+        for p, d, q in zip(centres.tolist(), diameters.tolist(), quats.tolist()):
             marker = Marker()
             marker.header = header
             marker.ns, marker.id = UNCERTAINTY_NS, len(markers) - 1
@@ -107,6 +118,13 @@ def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SI
             colour.a = UNCERTAINTY_ALPHA
             markers.append(marker)
     return MarkerArray(markers=markers)
+
+
+def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
+    """Position uncertainty of every mode (list of (mean (T, D), cov (T, D, D)), world frame) -> MarkerArray
+    of n-sigma ellipsoids at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
+    :func:`ellipsoid_markers`)."""
+    return ellipsoid_markers(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
 
 
 def via_point(pose_stamped, phase, std, what):
@@ -192,6 +210,8 @@ def obstacle_markers(obstacles, nearest, clearances, margin, start_ns, frame_id)
     sphere's surface towards that point, green when the clearance is >=
     ``margin`` (m), red when shorter.
     """
+    check_finite(nearest, 'obstacle clearance points')
+    check_finite(clearances, 'obstacle clearances')
     header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
     markers = [Marker(header=header, ns=OBSTACLE_NS, action=Marker.DELETEALL)]
     for k, (o, p, gap) in enumerate(zip(obstacles, np.asarray(nearest, dtype=float), clearances)):

@@ -166,6 +166,22 @@ def open_regular_file(path, max_bytes=MAX_FILE_BYTES):
     return os.fdopen(fd, 'rb')
 
 
+def trusted_path(path, directory):
+    """``path`` resolved (symlinks followed) if it lies inside ``directory`` (resolved too), else ModelFileError.
+
+    The trust rule of the nodes: whoever may write to ``directory`` chooses the
+    models; a path naming anything outside it -- directly, through '..' or
+    through a symlink -- is refused.
+    """
+    if not directory:
+        raise ModelFileError(f'{path}: no model directory is configured, so no model file is trusted')
+    root = os.path.realpath(directory)
+    real = os.path.realpath(os.path.join(root, os.fspath(path)))
+    if os.path.commonpath([root, real]) != root or real == root:
+        raise ModelFileError(f'{path}: resolves to {real}, outside the model directory {root}; not loaded')
+    return real
+
+
 def load_model(path, model_cls):
     """Read and validate a model file (format version 1 or 2) into a ``model_cls`` (TPProMP).
 

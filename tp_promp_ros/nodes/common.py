@@ -37,6 +37,15 @@ def stream_qos(depth, reliability):
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def service_qos(depth):
+    """Reliable KEEP_LAST QoS of a service's request queue, ``depth`` requests deep: a burst up to that size
+    waits its turn instead of being dropped unanswered (the default is 10)."""
+    if depth < 1:
+        raise ConfigError(f'service queue depth must be >= 1, got {depth}')
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 class Throttle:
     """Log each kind of problem at most once per ``period`` seconds, with how often it recurred meanwhile.
 

@@ -1,7 +1,8 @@
 """learner_node: trains a TP-ProMP from demonstration bags and announces the model file.
 
 Trains at start-up and on ``~/train`` (std_srvs/Trigger) with the current
-parameter values; writes ``model_path`` atomically and publishes its absolute
+parameter values; writes ``model_path`` (read-only: fixed at start-up, and
+never anything but a regular file) atomically and publishes its absolute
 path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
 that cannot give a demo are reported by name and skipped; with ``preprocess``
 the recordings go through the preprocessing pipeline (cropping or splitting,
@@ -42,7 +43,8 @@ class LearnerNode(Node):
         rw = dict(read_only=False)   # re-read by every ~/train
         declare(self, 'bag_path', DEFAULTS.bag_path,
                 'A bag, or a directory of bags (one recording per bag; see split_recordings).', **rw)
-        declare(self, 'model_path', DEFAULTS.model_path, 'Model file to write (atomically).', **rw)
+        # Read-only: a stranger's set_parameters must not choose which file ~/train overwrites.
+        declare(self, 'model_path', DEFAULTS.model_path, 'Model file to write (atomically); fixed at start.')
         declare(self, 'gripper_topic', DEFAULTS.gripper_topic,
                 'Gripper pose topic in the bags: geometry_msgs/PoseStamped or TransformStamped.', **rw)
         declare(self, 'motion_threshold', DEFAULTS.motion_threshold,

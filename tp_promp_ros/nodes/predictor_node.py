@@ -42,9 +42,20 @@ Also: ``~/via_points`` (nav_msgs/Path, persistent via-points conditioning every
 prediction; an empty Path clears them), ``~/condition`` (nav_msgs/srv/GetPlan,
 start/goal as via-points, see :meth:`PredictorNode._on_condition`),
 ``~/reload`` (std_srvs/Trigger) and the learner's latched model topic
-(``model_topic``, std_msgs/String with the model path).  A failed load keeps
-the previous model.  Via-points constrain positions only (their orientation
-is not used), with an isotropic std in metres.
+(``model_topic``, std_msgs/String with the model path).  Via-points constrain
+positions only (their orientation is not used), with an isotropic std in metres.
+
+Trust and bounded work.  Models are loaded only from ``model_dir`` (default:
+the directory of ``model_path``), only regular files (no FIFO, device, or
+symlink out of the directory), and only after the file passed the core's
+validation and a full prediction with the new model came out finite; else
+the previous model stays and an ERROR says why.  A new via-point or obstacle
+set likewise becomes current only after a prediction with it succeeded.
+Every output (Path, PoseArray, markers, ~/condition plan) is checked finite,
+with stamps a builtin_interfaces/Time can hold, before anything of it is
+published.  At most ``max_via_points`` via-points and ``max_obstacles``
+obstacles per message are accepted; ``~/condition`` queues up to
+``condition_queue_depth`` requests.
 """
 
 import os
@@ -63,17 +74,23 @@ from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from msg_adapters.arrays import pose_to_transform, stamp_to_ns
+from msg_adapters.arrays import MessageError, check_stamps, pose_to_transform, stamp_to_ns
 from msg_adapters.bags import default_pose_topic
 from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
-from msg_adapters.ros import (obstacle_markers, obstacles_from_markers, obstacles_from_pose_array, path_msg,
-                              time_msg, time_to_phase, uncertainty_markers, via_point, via_point_time,
+from msg_adapters.ros import (ellipsoid_markers, mode_ellipsoids, obstacle_markers, obstacles_from_markers,
+                              obstacles_from_pose_array, path_msg, time_msg, time_to_phase, via_point, via_point_time,
                               via_points_from_path)
-from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.demos import check_position
+from tp_promp_ros.core.errors import ModelFileError, TPProMPError
+from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.model_file import trusted_path
 from tp_promp_ros.core.obstacles import AvoidanceConfig, InfeasibleObstacleError, avoid_obstacles, clearance
 from tp_promp_ros.core.tppromp import TPProMP
 
-from .common import LATCHED, ConfigError, Throttle, declare, report, run, stream_qos
+from .common import LATCHED, ConfigError, Throttle, declare, report, run, service_qos, stream_qos
+
+#: Distance (m) between the objects of the scene a model is tried on before any pose arrived.
+PROBE_SPACING = 0.3
 
 
 class NotReady(TPProMPError):
@@ -100,6 +117,29 @@ def file_signature(path):
     return os.path.realpath(path), st.st_ino, st.st_mtime_ns, st.st_size
 
 
+@dataclass(frozen=True)
+class Outputs:
+    """A prediction ready to publish, every part already built and checked finite: serialized Path and
+    PoseArray, each mode's ellipsoids, and per obstacle the nearest point of the mean (O, 3) and its clearance (O,)."""
+
+    path: bytes
+    poses: bytes
+    ellipsoids: list
+    nearest: np.ndarray
+    clearances: np.ndarray
+
+
+def probe_scene(model):
+    """Object poses to try a model on when not every object has a pose yet: the objects PROBE_SPACING apart
+    on a line square to the model's up axis (so every paired frame is defined), identity orientations."""
+    up = np.asarray(model.up, dtype=float) / np.linalg.norm(model.up)
+    side = np.cross(up, [1.0, 0.0, 0.0])
+    if np.linalg.norm(side) < 0.5:
+        side = np.cross(up, [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    return {o: RigidTransform(b=PROBE_SPACING * i * side) for i, o in enumerate(model.object_names)}
+
+
 def rotation_angle(A, B):
     """Angle (rad) of the rotation between two rotation matrices."""
     return float(np.arccos(np.clip((np.trace(A.T @ B) - 1.0) / 2.0, -1.0, 1.0)))
@@ -109,8 +149,11 @@ class PredictorNode(Node):
 
     def __init__(self):
         super().__init__('predictor_node')
-        self.model_path = declare(self, 'model_path', '', 'Model file to load at start and on ~/reload.',
-                                  read_only=False)
+        self.model_path = declare(self, 'model_path', '', 'Model file to load at start and on ~/reload (inside '
+                                  'model_dir; a relative path is taken in model_dir).', read_only=False)
+        model_dir = declare(self, 'model_dir', '',
+                            'The only directory models are loaded from (model_path, ~/reload, model_topic); '
+                            'empty: the directory of model_path.')
         self.fixed_frame = declare(self, 'fixed_frame', 'world',
                                    'frame_id every object pose must have; the frame of all outputs.')
         self.pose_timeout = declare(self, 'pose_timeout', 1.0,
@@ -118,7 +161,7 @@ class PredictorNode(Node):
         self.min_motion = declare(self, 'min_motion', 0.001, 'Metres an object must move to trigger a new prediction.')
         self.min_rotation = declare(self, 'min_rotation', 0.01,
                                     'Radians an object must turn to trigger a new prediction.')
-        self.max_rate = declare(self, 'max_rate', 10.0, 'At most this many predictions per second (Hz).')
+        self.max_rate = declare(self, 'max_rate', 50.0, 'At most this many predictions per second (Hz).')
         self.n_points = declare(self, 'n_points', 100, 'Poses per predicted Path, evenly spaced in phase.')
         self.n_ellipsoids = declare(self, 'n_ellipsoids', 10, 'Uncertainty ellipsoids per mode on ~/uncertainty.')
         self.via_point_std = declare(self, 'via_point_std', 0.01,
@@ -136,6 +179,12 @@ class PredictorNode(Node):
                         'Largest accepted per-phase probability of entering an obstacle (0 < level < 0.5).')
         max_sigma = declare(self, 'max_sigma', 3.0,
                             'Largest accepted move of the weights, in learned standard deviations (Mahalanobis).')
+        self.max_via_points = declare(self, 'max_via_points', 20,
+                                      'Most via-points a ~/via_points message may carry; more is rejected.')
+        self.max_obstacles = declare(self, 'max_obstacles', 8, 'Most obstacles a ~/obstacles message may carry; '
+                                     'more is rejected.')
+        condition_depth = declare(self, 'condition_queue_depth', 100,
+                                  '~/condition requests queued while one is served; a larger burst loses requests.')
         qos_depth = declare(self, 'pose_qos_depth', 10, 'History depth of the object pose subscriptions.')
         qos_reliability = declare(self, 'pose_qos_reliability', 'reliable',
                                   "Reliability of the object pose subscriptions: 'reliable' or 'best_effort'.")
@@ -145,6 +194,9 @@ class PredictorNode(Node):
         except TPProMPError as exc:
             raise ConfigError(str(exc)) from None
         self.pose_qos = stream_qos(qos_depth, qos_reliability)
+        condition_qos = service_qos(condition_depth)
+        base = model_dir or (os.path.dirname(os.path.abspath(self.model_path)) if self.model_path else '')
+        self.model_dir = os.path.realpath(base) if base else ''
         self.phases = np.linspace(0.0, 1.0, self.n_points)
         self.throttle = Throttle(self.get_logger())
         guard = self.throttle.guard
@@ -157,7 +209,7 @@ class PredictorNode(Node):
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
         self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
         self.create_subscription(String, self.model_topic, guard(self._on_model_topic), LATCHED)
-        self.create_service(GetPlan, '~/condition', guard(self._on_condition))
+        self.create_service(GetPlan, '~/condition', guard(self._on_condition), qos_profile=condition_qos)
         self.create_service(Trigger, '~/reload', guard(self._on_reload))
 
         self.model = None
@@ -194,6 +246,9 @@ class PredictorNode(Node):
             raise ConfigError(f"parameter obstacles_type must be 'markers' or 'poses', got {self.obstacles_type!r}")
         if not self.obstacle_radius > 0:
             raise ConfigError(f'parameter obstacle_radius must be > 0, got {self.obstacle_radius}')
+        for name, value in {'max_via_points': self.max_via_points, 'max_obstacles': self.max_obstacles}.items():
+            if value < 0:
+                raise ConfigError(f'parameter {name} must be >= 0, got {value}')
         try:
             self.default_orientation = unit_quaternion(self.default_orientation, 'parameter default_orientation')
         except TPProMPError as exc:
@@ -207,10 +262,15 @@ class PredictorNode(Node):
 
     # -- model ------------------------------------------------------------------------------------
     def load(self, path):
-        """Load a model file; (success, message).  On failure the current model stays."""
+        """Load a model file from model_dir and try it; (success, message).  On failure the current model stays."""
         try:
-            signature = file_signature(path)
-            model = TPProMP.load(path)
+            real = trusted_path(path, self.model_dir)
+            signature = file_signature(real)
+            model = TPProMP.load(real)
+            try:
+                self.tried(model, [], [])
+            except TPProMPError as exc:
+                raise ModelFileError(f'{real}: a prediction with this model fails: {exc}') from None
         except (TPProMPError, OSError) as exc:
             kept = 'keeping the current model' if self.model is not None else 'no model loaded'
             return False, f'model load failed, {kept}: {exc}'
@@ -252,18 +312,31 @@ class PredictorNode(Node):
             self.throttle.warn(('frame_id', obj), f'{obj}: pose in frame {msg.header.frame_id!r}, expected '
                                                   f'fixed_frame {self.fixed_frame!r}; ignored')
             return
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
             transform = pose_to_transform(msg, obj)
         except TPProMPError as exc:
             self.throttle.warn(('invalid', obj), f'{exc}; ignored')
             return
-        self.poses[obj] = ObjectPose(transform, stamp_to_ns(msg.header.stamp), time.monotonic())
+        try:
+            # The Path is stamped from this stamp to duration later: both ends must fit a builtin_interfaces/Time.
+            check_stamps([stamp_ns, stamp_ns + int(self.model.duration * 1e9)], f'{obj}: Path from this pose')
+        except MessageError as exc:
+            self.throttle.warn(('stamp', obj), f'{exc}; ignored')
+            return
+        self.poses[obj] = ObjectPose(transform, stamp_ns, time.monotonic())
         self.update()
+
+    def via_points(self, path, duration):
+        """The ViaPoints of a via-point Path for a model lasting ``duration`` s; MessageError beyond max_via_points."""
+        if len(path.poses) > self.max_via_points:
+            raise MessageError(f'{len(path.poses)} via-points, more than max_via_points = {self.max_via_points}')
+        return via_points_from_path(path, self.fixed_frame, duration, self.via_point_std)
 
     def _on_via_points(self, msg):
         if self.model is not None:
             try:
-                via_points_from_path(msg, self.fixed_frame, self.model.duration, self.via_point_std)
+                self.tried(self.model, self.via_points(msg, self.model.duration), self.obstacles)
             except TPProMPError as exc:
                 kept = len(self.via_path.poses)
                 self.get_logger().error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
@@ -275,10 +348,16 @@ class PredictorNode(Node):
 
     def _on_obstacles(self, msg):
         try:
+            entries = (sum(m.action != m.DELETEALL for m in msg.markers) if self.obstacles_type == 'markers'
+                       else len(msg.poses))
+            if entries > self.max_obstacles:
+                raise MessageError(f'{entries} obstacles, more than max_obstacles = {self.max_obstacles}')
             if self.obstacles_type == 'markers':
                 obstacles = obstacles_from_markers(msg, self.fixed_frame)
             else:
                 obstacles = obstacles_from_pose_array(msg, self.fixed_frame, self.obstacle_radius)
+            if self.model is not None:
+                self.tried(self.model, self.via_points(self.via_path, self.model.duration), obstacles)
         except TPProMPError as exc:
             self.get_logger().error(f'~/obstacles rejected, keeping the previous {len(self.obstacles)}: {exc}')
             return
@@ -303,26 +382,53 @@ class PredictorNode(Node):
         return ({o: self.poses[o].transform for o in self.model.object_names},
                 max(p.stamp_ns for p in self.poses.values()))
 
-    def predict(self, poses, via_points):
-        """Every mode (most probable first; weight, mean (T, D), cov (T, D, D)) at self.phases, world frame,
-        conditioned on the via-points if any, steered clear of the obstacles if any (InfeasibleObstacleError
-        when no mode can be)."""
-        model = self.model.condition(poses, via_points) if via_points else self.model
-        if self.obstacles:
-            result = avoid_obstacles(model, poses, self.obstacles, self.avoidance)
-            if result.explanation != self.explanation:
-                self.explanation = result.explanation
-                self.get_logger().info(f'obstacles: {result.explanation}')
-            model = result.model
-        return model.predict_modes(poses, self.phases)
+    def predict(self, model, poses, via_points, obstacles):
+        """(every mode, most probable first, at self.phases in the world frame; the obstacle explanation or None)
+        of ``model`` conditioned on the via-points if any and steered clear of the obstacles if any
+        (InfeasibleObstacleError when no mode can be)."""
+        explanation = None
+        if via_points:
+            model = model.condition(poses, via_points)
+        if obstacles:
+            result = avoid_obstacles(model, poses, obstacles, self.avoidance)
+            model, explanation = result.model, result.explanation
+        return model.predict_modes(poses, self.phases), explanation
 
-    def _publish_obstacles(self, mean, start_ns):
-        """~/obstacle_markers: the obstacles and the clearance of ``mean`` (T, D) from each."""
-        if self.obstacles:
-            gaps = clearance(mean, self.phases, self.obstacles, self.model.duration)
+    def outputs(self, modes, duration, start_ns, obstacles):
+        """Every output of a prediction built and checked (MessageError if anything is not finite or a stamp
+        does not fit a builtin_interfaces/Time), so nothing is published unless all of it can be."""
+        frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
+        check_position(mean[:, :3], 'prediction')           # finite but absurd: a model that cannot be right
+        path = prediction_path_cdr(mean, self.phases, duration, start_ns, frame, orientation)
+        poses = prediction_pose_array_cdr(mean, start_ns, frame, orientation)
+        ellipsoids = mode_ellipsoids([(m.mean, m.cov) for m in modes], self.n_ellipsoids)
+        if obstacles:
+            gaps = clearance(mean, self.phases, obstacles, duration)
             nearest, gaps = mean[gaps.argmin(axis=1), :3], gaps.min(axis=1)
         else:
             nearest, gaps = np.zeros((0, 3)), np.zeros(0)
+        return Outputs(path, poses, ellipsoids, nearest, gaps)
+
+    def tried(self, model, via_points, obstacles):
+        """Predict with ``model``, via-points and obstacles on the current scene (or, before every object has a
+        pose, on :func:`probe_scene`) and check every output; raises TPProMPError if that fails.
+
+        A model, via-point set or obstacle set becomes current only after this
+        succeeded.  No collision-free mode is a valid outcome (an empty Path).
+        """
+        if all(o in self.poses for o in model.object_names):
+            scene = {o: self.poses[o].transform for o in model.object_names}
+            start_ns = max(self.poses[o].stamp_ns for o in model.object_names)
+        else:
+            scene, start_ns = probe_scene(model), 0
+        try:
+            modes, _ = self.predict(model, scene, via_points, obstacles)
+        except InfeasibleObstacleError:
+            return
+        self.outputs(modes, model.duration, start_ns, obstacles)
+
+    def _publish_obstacles(self, nearest, gaps, start_ns):
+        """~/obstacle_markers: the obstacles and the clearance of the published mean from each."""
         self.obstacle_pub.publish(obstacle_markers(self.obstacles, nearest, gaps, self.avoidance.margin, start_ns,
                                                    self.fixed_frame))
 
@@ -350,28 +456,41 @@ class PredictorNode(Node):
             if self.held_back is None:
                 self.held_back = self.create_timer(wait, self.throttle.guard(self._on_held_back))
             return
-        frame, orientation = self.fixed_frame, self.default_orientation
+        model = self.model
         try:
-            vias = via_points_from_path(self.via_path, self.fixed_frame, self.model.duration, self.via_point_std)
-            modes = self.predict(poses, vias)
+            vias = self.via_points(self.via_path, model.duration)
+            modes, explanation = self.predict(model, poses, vias, self.obstacles)
+            out = self.outputs(modes, model.duration, start_ns, self.obstacles)
         except InfeasibleObstacleError as exc:
-            self.throttle.warn('infeasible', f'publishing an empty Path: {exc}')
-            header = Header(stamp=time_msg(start_ns), frame_id=frame)
-            self.path_pub.publish(Path(header=header))
-            self.poses_pub.publish(PoseArray(header=header))
-            self._publish_obstacles(self.model.predict(poses, self.phases)[0], start_ns)
-            self.published, self.last_publish = poses, time.monotonic()
+            self._publish_infeasible(exc, poses, start_ns)
             return
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
-        mean = modes[0].mean
         # Path first (the latency that matters), as serialized bytes; the markers are message objects.
-        self.path_pub.publish(prediction_path_cdr(mean, self.phases, self.model.duration, start_ns, frame, orientation))
-        self.poses_pub.publish(prediction_pose_array_cdr(mean, start_ns, frame, orientation))
-        self.markers_pub.publish(uncertainty_markers([(m.mean, m.cov) for m in modes], start_ns, frame,
-                                                     self.n_ellipsoids))
-        self._publish_obstacles(mean, start_ns)
+        self.path_pub.publish(out.path)
+        self.poses_pub.publish(out.poses)
+        self.markers_pub.publish(ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame))
+        self._publish_obstacles(out.nearest, out.clearances, start_ns)
+        self.published, self.last_publish = poses, time.monotonic()
+        if explanation is not None and explanation != self.explanation:
+            self.explanation = explanation
+            self.get_logger().info(f'obstacles: {explanation}')
+
+    def _publish_infeasible(self, exc, poses, start_ns):
+        """No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan), and the clearances
+        of the plain prediction."""
+        try:
+            out = self.outputs(self.model.predict_modes(poses, self.phases), self.model.duration, start_ns,
+                               self.obstacles)
+        except TPProMPError as bad:
+            self.throttle.warn('predict', f'prediction failed, nothing published: {bad}')
+            return
+        self.throttle.warn('infeasible', f'publishing an empty Path: {exc}')
+        header = Header(stamp=time_msg(start_ns), frame_id=self.fixed_frame)
+        self.path_pub.publish(Path(header=header))
+        self.poses_pub.publish(PoseArray(header=header))
+        self._publish_obstacles(out.nearest, out.clearances, start_ns)
         self.published, self.last_publish = poses, time.monotonic()
 
     def _on_held_back(self):
@@ -398,7 +517,7 @@ class PredictorNode(Node):
             if not (np.isfinite(tolerance) and tolerance >= 0):
                 raise NotReady(f'tolerance must be a std >= 0 in metres, got {tolerance}')
             std = tolerance or self.via_point_std
-            vias = via_points_from_path(self.via_path, self.fixed_frame, duration, self.via_point_std)
+            vias = self.via_points(self.via_path, duration)
             for which, ps, zero_phase in (('start', request.start, 0.0), ('goal', request.goal, 1.0)):
                 if not ps.header.frame_id:
                     continue
@@ -407,11 +526,12 @@ class PredictorNode(Node):
                                    f'{self.fixed_frame!r}')
                 t = via_point_time(ps)
                 vias.append(via_point(ps, time_to_phase(t, duration, which) if t else zero_phase, std, which))
-            mean = self.predict(poses, vias)[0].mean
+            mean = self.predict(self.model, poses, vias, self.obstacles)[0][0].mean
+            plan = path_msg(mean, self.phases, duration, start_ns, self.fixed_frame, self.default_orientation)
         except TPProMPError as exc:
             self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
             return response
-        response.plan = path_msg(mean, self.phases, duration, start_ns, self.fixed_frame, self.default_orientation)
+        response.plan = plan
         self.get_logger().info(f'~/condition: plan of {len(response.plan.poses)} poses through '
                                f'{len(vias)} via-point(s)')
         return response

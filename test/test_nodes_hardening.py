@@ -1,0 +1,280 @@
+"""predictor_node and learner_node against hostile input, as real processes.
+
+Every case: the node stays alive, logs the reason, and publishes neither a
+non-finite Path nor one changed by the rejected input.  One predictor serves
+the module, with its own name and topics; its model directory is the
+module's ``trusted`` folder.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Path
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import QoSProfile
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from msg_adapters.arrays import MAX_STAMP_NS, path_to_arrays
+from msg_adapters.ros import pose_stamped_msg
+from test_model_file import write
+from test_nodes_obstacles import sphere
+from test_nodes_predictor import (PHASES, Rig, _goal_request, _via_path, assert_no_crash, assert_path_is_prediction,
+                                  fit, predictor_args, scene, shifted)
+from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.nodes.client import call, spin_until, wait_matched
+from tp_promp_ros.nodes.common import LATCHED
+
+NAME = 'hard_predictor'
+TOPICS = {f: f'/hard/{f}/pose' for f in ('object_a', 'object_b')}
+MODEL_TOPIC = '/hard/model'
+
+
+@pytest.fixture(scope='module')
+def trusted(tmp_path_factory):
+    return tmp_path_factory.mktemp('trusted')
+
+
+@pytest.fixture(scope='module')
+def model(trusted):
+    m = fit(31)
+    m.save(trusted / 'model.npz')
+    return m
+
+
+@pytest.fixture(scope='module')
+def parts(model, trusted):
+    with np.load(trusted / 'model.npz') as z:
+        return {k: z[k] for k in z.files}
+
+
+@pytest.fixture(scope='module')
+def predictor(launch, model, trusted):
+    remaps = ['-r', f'__node:={NAME}', *(a for f, t in TOPICS.items() for a in ('-p', f'pose_topics.{f}:={t}'))]
+    with launch(predictor_args(trusted / 'model.npz', MODEL_TOPIC, *remaps)) as proc:
+        yield proc
+        assert_no_crash(proc)
+
+
+@pytest.fixture(scope='module')
+def rig(predictor, module_node):
+    rig = Rig(module_node, NAME, TOPICS).match_poses()
+    rig.announce = module_node.create_publisher(String, MODEL_TOPIC, LATCHED)
+    wait_matched(module_node, rig.announce)
+    return rig
+
+
+def all_finite(rig):
+    """Every Path and PoseArray received so far has finite poses (and no wrapped stamp)."""
+    for path in rig.paths.messages:
+        stamps, positions, quats = path_to_arrays(path)
+        assert np.all(np.isfinite(positions)) and np.all(np.isfinite(quats)), path
+        assert len(stamps) < 2 or np.all(np.diff(stamps) > 0), stamps
+    for array in rig.arrays.messages:
+        assert all(np.isfinite([p.position.x, p.position.y, p.position.z]).all() for p in array.poses)
+    return True
+
+
+def clear(rig):
+    for c in (rig.paths, rig.arrays, rig.markers):
+        c.clear()
+
+
+def still_serves(rig, model, seed, vias=()):
+    """A new scene gets the prediction of ``model`` (conditioned on ``vias``): nothing rejected leaked in."""
+    s = scene(seed)
+    stamp = rig.publish(s)
+    expected = model.condition(s, list(vias)) if vias else model
+    assert_path_is_prediction(rig.path_stamped(stamp), expected.predict(s, PHASES)[0], stamp, model.duration)
+    assert all_finite(rig)
+
+
+def announce_fails(rig, predictor, path, reason):
+    mark = predictor.mark()
+    rig.announce.publish(String(data=str(path)))
+    line = predictor.wait_for(rf'{MODEL_TOPIC}: model load failed, keeping the current model: .*{reason}', since=mark)
+    assert line.startswith('[ERROR]'), line
+
+
+# -- 1. a corrupt model is never served ------------------------------------------------------------
+@pytest.mark.parametrize('seed, change, reason', [
+    (10, dict(noise_var='inf'), r'noise_var: not finite'),
+    (11, dict(cov_w='upper'), r'cov_w\[0\]: not symmetric'),
+    (12, dict(meta_duration_s=float('nan')), r'meta.duration_s: expected a duration'),
+    (13, dict(meta_duration_s=0.0), r'meta.duration_s: expected a duration'),
+    (14, dict(meta_duration_s=-3.0), r'meta.duration_s: expected a duration'),
+    (15, dict(meta_duration_s=1e12), r'meta.duration_s: expected a duration'),
+    (16, dict(padding=np.zeros(1000)), r"member\(s\) \['padding'\] are not part of model format version 2"),
+    (17, dict(mean_w='huge'), r'bad_17.npz: a prediction with this model fails: prediction: .* m lies outside the accepted range'),
+])
+def test_a_corrupt_model_is_rejected_and_the_previous_one_keeps_serving(rig, predictor, model, parts, trusted,
+                                                                       seed, change, reason):
+    rig.path_stamped(rig.publish(scene(seed)))
+    if change.get('noise_var') == 'inf':
+        noise = parts['noise_var'].copy()
+        noise[0, 1] = np.inf
+        change = dict(noise_var=noise)
+    elif change.get('cov_w') == 'upper':
+        cov = parts['cov_w'].copy()
+        cov[0, 2, 30] += 0.05                                      # above the diagonal only: Cholesky never reads it
+        change = dict(cov_w=cov)
+    elif change.get('mean_w') == 'huge':                           # a valid file whose prediction is absurd
+        change = dict(mean_w=parts['mean_w'] * 1e200)
+    bad = write(trusted / f'bad_{seed}.npz', parts, **change)
+    clear(rig)
+    announce_fails(rig, predictor, bad, reason)
+    assert rig.silent()
+    still_serves(rig, model, seed + 100)
+
+
+# -- 2. a NaN path from finite input ------------------------------------------------------------------
+def test_an_object_far_out_gives_no_path_and_a_warning(rig, predictor, model):
+    s = scene(20)
+    rig.path_stamped(rig.publish(s))
+    mark = predictor.mark()
+    clear(rig)
+    rig.stamp += 1_000_000
+    rig.pubs['object_a'].publish(pose_stamped_msg([1e305, 0.2, 0.0], [0, 0, 0, 1], 'world', rig.stamp))
+    predictor.wait_for(r'object_a position: 1e\+305 m lies outside the accepted range \[-1e\+06, 1e\+06\] m; '
+                       r'ignored', since=mark)
+    assert rig.silent() and all_finite(rig)
+    still_serves(rig, model, 21)
+
+
+# -- 3. bounded work per message -------------------------------------------------------------------
+def test_a_via_point_flood_is_rejected_and_the_previous_via_points_stay(rig, predictor, model):
+    s = scene(30)
+    stamp = rig.publish(s)
+    plain = model.predict(s, PHASES)[0]
+    rig.path_stamped(stamp)
+    t_ns = int(round(model.duration / 2 * 1e9))
+    target = plain[20] + [0.0, 0.0, 0.03]
+    clear(rig)
+    rig.via.publish(_via_path([(t_ns, target)]))
+    rig.path_stamped(stamp)
+    mark = predictor.mark()
+    flood = _via_path([(int(k * model.duration / 1000 * 1e9), plain[0]) for k in range(1000)])
+    clear(rig)
+    rig.via.publish(flood)
+    predictor.wait_for(r'~/via_points rejected, keeping the previous 1: 1000 via-points, more than '
+                       r'max_via_points = 20', since=mark)
+    assert rig.silent()
+    via = ViaPoint(t_ns / 1e9 / model.duration, target, std=0.005)
+    still_serves(rig, model, 31, vias=[via])
+    rig.via.publish(Path())
+    rig.paths.wait(1)
+
+
+def test_an_obstacle_flood_is_rejected(rig, predictor, model):
+    pub = rig.node.create_publisher(MarkerArray, f'/{NAME}/obstacles', 10)
+    wait_matched(rig.node, pub)
+    mark = predictor.mark()
+    pub.publish(MarkerArray(markers=[sphere([5.0, 5.0, float(k)], 0.01, marker_id=k) for k in range(500)]))
+    predictor.wait_for(r'~/obstacles rejected, keeping the previous 0: 500 obstacles, more than max_obstacles = 8',
+                       since=mark)
+    still_serves(rig, model, 32)
+
+
+def test_a_burst_of_condition_calls_is_answered_in_full(rig, predictor, model):
+    s = scene(40)
+    stamp = rig.publish(s)
+    rig.path_stamped(stamp)
+    plain = model.predict(s, PHASES)[0]
+    # The client's own request history is deep enough for the burst: what is tested is the server's queue.
+    client = rig.node.create_client(GetPlan, f'/{NAME}/condition', qos_profile=QoSProfile(depth=100))
+    try:
+        assert client.wait_for_service(timeout_sec=10.0)
+        goals = [plain[-1] + [0.0, 0.001 * k, 0.0] for k in range(60)]
+        futures = [client.call_async(_goal_request(goal=('world', 0, g))) for g in goals]
+        spin_until(rig.node, lambda: all(f.done() for f in futures), 60.0, 'answers to 60 ~/condition calls')
+        plans = [f.result().plan for f in futures]
+    finally:
+        rig.node.destroy_client(client)
+    assert all(len(p.poses) == len(PHASES) for p in plans)
+    for g, p in zip(goals[::15], plans[::15]):                     # and each is the plan for its own goal
+        expected = model.condition(s, [ViaPoint(1.0, g, std=0.005)]).predict(s, PHASES)[0]
+        assert_path_is_prediction(p, expected, stamp, model.duration)
+
+
+# -- 4. files chosen by strangers ------------------------------------------------------------------
+def test_models_outside_the_model_directory_are_refused(rig, predictor, model, trusted, tmp_path):
+    stranger = fit(44)
+    stranger.save(tmp_path / 'elsewhere.npz')
+    rig.path_stamped(rig.publish(scene(50)))
+    announce_fails(rig, predictor, tmp_path / 'elsewhere.npz', r'outside the model directory')
+    announce_fails(rig, predictor, f'{trusted}/../{tmp_path.name}/elsewhere.npz', r'outside the model directory')
+    link = trusted / 'link.npz'
+    link.symlink_to(tmp_path / 'elsewhere.npz')
+    announce_fails(rig, predictor, link, r'outside the model directory')
+    still_serves(rig, model, 51)
+
+
+def test_a_fifo_in_the_model_directory_is_refused_at_once(rig, predictor, model, trusted):
+    fifo = trusted / 'fifo.npz'
+    os.mkfifo(fifo)
+    try:
+        announce_fails(rig, predictor, fifo, r'is a FIFO, not a regular file')
+        still_serves(rig, model, 52)
+    finally:
+        try:                           # a node blocked in open() (the old behaviour) is let go
+            os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        except OSError:                # no reader: nothing blocked
+            pass
+        fifo.unlink()
+
+
+def set_parameter(node, name, target, value):
+    request = SetParameters.Request(parameters=[ParameterMsg(
+        name=target, value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(value)))])
+    return call(node, SetParameters, f'/{name}/set_parameters', request).results[0]
+
+
+def test_set_parameters_cannot_redirect_the_model_files(rig, predictor, model, trusted, tmp_path):
+    fit(45).save(tmp_path / 'other.npz')
+    assert not set_parameter(rig.node, NAME, 'model_dir', tmp_path).successful
+    assert set_parameter(rig.node, NAME, 'model_path', tmp_path / 'other.npz').successful
+    mark = predictor.mark()
+    reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request())
+    assert not reply.success and 'outside the model directory' in reply.message
+    predictor.wait_for(r'\[ERROR\].*~/reload: model load failed, keeping the current model', since=mark)
+    assert set_parameter(rig.node, NAME, 'model_path', trusted / 'model.npz').successful
+    still_serves(rig, model, 53)
+
+
+# -- 5. stamps -----------------------------------------------------------------------------------------
+def test_a_pose_stamp_whose_path_would_end_beyond_int32_seconds_is_rejected(rig, predictor, model):
+    s = scene(60)
+    rig.path_stamped(rig.publish(s))
+    mark = predictor.mark()
+    clear(rig)
+    late = MAX_STAMP_NS - 1_000_000_000                              # the Path would end ~2 s after 2038-01-19
+    moved = shifted(s, 'object_a', [0.02, 0, 0])['object_a']
+    rig.pubs['object_a'].publish(pose_stamped_msg(moved.b, moved.quaternion, 'world', late))
+    predictor.wait_for(r'object_a: Path from this pose: stamp 2147483\d+\.\d+ s lies outside what '
+                       r'builtin_interfaces/Time holds', since=mark)
+    assert rig.silent() and all_finite(rig)
+    still_serves(rig, model, 61)
+
+
+# -- learner: its output file is fixed at start ------------------------------------------------------
+def test_the_learners_model_path_cannot_be_changed_at_runtime(tmp_path, launch, node):
+    from test_nodes_learner import AS_RECORDED, learner_args, write_demos
+    from tp_promp_ros.core.synthetic import pick_and_place
+    write_demos(tmp_path / 'bags', pick_and_place(3, seed=2))
+    victim = tmp_path / 'victim.txt'
+    victim.write_text('precious')
+    with launch(learner_args(tmp_path / 'bags', tmp_path / 'model.npz', *AS_RECORDED,
+                             '-r', '__node:=hard_learner')) as proc:
+        result = set_parameter(node, 'hard_learner', 'model_path', victim)
+        assert not result.successful and 'read-only' in result.reason
+        reply = call(node, Trigger, '/hard_learner/train', Trigger.Request(), timeout=60.0)
+        assert reply.success and str(tmp_path / 'model.npz') in reply.message
+        assert victim.read_text() == 'precious'
+        assert proc.alive()
+    assert json.loads(str(np.load(tmp_path / 'model.npz')['meta']))['format'] == 'tp_promp_ros.model'
