@@ -1,20 +1,28 @@
-"""predictor_node latency and memory: pose in -> Path out at 30 Hz, and RSS growth over 10 000 pose messages.
+"""predictor_node latency and memory: pose in -> Path out at 30 Hz with the shipped config, with and without
+via-points and obstacles, and RSS growth over 10 000 pose messages.
 
-    .venv/bin/python bench/bench_ros_latency.py [--samples 300] [--rate 30] [--rss-messages 10000]
+    .venv/bin/python bench/bench_ros_latency.py [--seconds 120] [--rate 30] [--rss-messages 10000] [--max-rate HZ]
 
 The model is learned from the embedded sample bags with the learner's
-default options (config/learner.yaml).  predictor_node runs as its own
-process with config/predictor.yaml, except max_rate (raised so the rate
-limit does not hold back a 30 Hz stream).  Each tick publishes object_b
-(unchanged) then object_a (moved 2 mm, alternately back and forth); the
-latency is from just before object_a's publish to the arrival of the Path
-stamped with object_a's stamp in this process (deserialised), so it covers
-DDS both ways, the prediction and building the Path.
+default options.  predictor_node runs as its own process with
+config/predictor.yaml as shipped (only model_path set; --max-rate overrides
+the file's rate limit).  Each tick publishes object_b (unchanged) then
+object_a (moved 2 mm, alternately back and forth); the latency is from just
+before object_a's publish to the arrival of the Path stamped with object_a's
+stamp in this process, so it covers DDS both ways, the prediction and
+building the Path.  A pose whose Path never comes counts as unanswered.
 
-Memory: after a warm-up, pose messages go out in lock step with their
-Paths (each one processed, none dropped) and the predictor's VmRSS is read
-from /proc before and after.  Targets (issue 3): p50 <= 5 ms, p99 <= 20 ms,
-RSS growth < 5 MB.  Not a timed test: figures depend on the machine.
+Scenarios, each for --seconds: 'plain' (the model alone), and
+'2 via-points + 2 obstacles': two via-points on ~/via_points and two
+spheres on ~/obstacles placed 45 mm beside the conditioned prediction, so
+every prediction is conditioned and then pushed clear (negative
+conditioning).  The Path received there is compared with the core's
+avoid_obstacles result for the same scene.
+
+Memory: after the latency runs, pose messages go out in lock step with their
+Paths and the predictor's VmRSS is read from /proc before and after.
+Targets (issue 11): p50 <= 3 ms, p99 <= 10 ms, every pose answered, in both
+scenarios; RSS growth < 5 MB.  Not a timed test: figures depend on the machine.
 """
 
 import argparse
@@ -30,9 +38,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-TARGET_P50_MS, TARGET_P99_MS, TARGET_RSS_MB = 5.0, 20.0, 5.0
+TARGET_P50_MS, TARGET_P99_MS, TARGET_RSS_MB = 3.0, 10.0, 5.0
 STEP = np.array([0.002, 0.0, 0.0])
 WARMUP = 200
+#: Via-points (phase, offset from the plain prediction, m) and obstacles (phase, sideways offset from the
+#: conditioned prediction, m; radius m) of the loaded scenario.
+VIAS = ((0.3, (0.0, 0.02, 0.0)), (0.8, (0.0, 0.0, 0.02)))
+OBSTACLES = ((0.45, 0.045, 0.03), (0.6, -0.045, 0.03))
+VIA_STD = 0.01                     # config/predictor.yaml's via_point_std
 
 
 def rss_mb(pid):
@@ -56,7 +69,7 @@ class Stream:
 
         self.node, self.scene, self.msg = node, scene, pose_stamped_msg
         self.pubs = {f: node.create_publisher(PoseStamped, t, 10) for f, t in OBJECT_TOPICS.items()}
-        self.sent, self.latency = {}, {}
+        self.sent, self.latency, self.last_path = {}, {}, None
         # raw: the serialized Path as it arrives, its stamp read from the CDR header (no Python deserialisation)
         node.create_subscription(PathMsg, '/predictor_node/path', self._on_path, 10, raw=True)
         for pub in self.pubs.values():
@@ -68,6 +81,7 @@ class Stream:
         stamp = sec * 1_000_000_000 + nanosec
         if stamp in self.sent:
             self.latency[stamp] = time.monotonic() - self.sent.pop(stamp)
+        self.last_path = raw
 
     def publish(self):
         """One tick: object_b unchanged, object_a moved; the stamp the Path will carry."""
@@ -81,46 +95,126 @@ class Stream:
         self.pubs['object_a'].publish(self.msg(position, a.quaternion, 'world', self.stamp))
         return self.stamp
 
+    def run(self, seconds, rate):
+        """Poses at ``rate`` Hz for ``seconds``; (latencies ms of the answered ones, number sent)."""
+        import rclpy
+
+        from tp_promp_ros.nodes.client import spin_until
+
+        for _ in range(WARMUP):                                      # warm-up, lock step
+            stamp = self.publish()
+            spin_until(self.node, lambda: stamp in self.latency, 5.0, 'a warm-up path')
+        self.latency.clear()
+        self.sent.clear()
+        period, n = 1.0 / rate, int(seconds * rate)
+        next_tick = time.monotonic()
+        for _ in range(n):
+            self.publish()
+            next_tick += period
+            while (left := next_tick - time.monotonic()) > 0:
+                rclpy.spin_once(self.node, timeout_sec=left)
+        try:
+            spin_until(self.node, lambda: not self.sent, 2.0, 'the last paths')
+        except TimeoutError:
+            pass                                                     # unanswered: counted below
+        return np.array(list(self.latency.values())) * 1e3, n
+
+
+def loaded_scene(model, scene):
+    """The scenario's via-points (ViaPoint list, the ~/via_points Path) and obstacles (Obstacle list, MarkerArray)."""
+    from nav_msgs.msg import Path as PathMsg
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from msg_adapters.ros import pose_stamped_msg
+    from tp_promp_ros.core.demos import ViaPoint
+    from tp_promp_ros.core.obstacles import Obstacle
+
+    z = np.linspace(0.0, 1.0, 101)
+    plain = model.predict(scene, z)[0]
+    vias = [ViaPoint(phase, plain[int(round(phase * 100))] + offset, std=VIA_STD) for phase, offset in VIAS]
+    conditioned = model.condition(scene, vias).predict(scene, z)[0]
+    obstacles = []
+    for phase, side, radius in OBSTACLES:
+        k = int(round(phase * 100))
+        tangent = conditioned[k + 1] - conditioned[k - 1]
+        normal = np.cross(tangent, [0.0, 0.0, 1.0])
+        obstacles.append(Obstacle(conditioned[k] + side * normal / np.linalg.norm(normal), radius, name=f'o{k}'))
+    path = PathMsg(header=Header(frame_id='world'))
+    path.poses = [pose_stamped_msg(v.position, (0, 0, 0, 1), 'world', int(round(v.phase * model.duration * 1e9)))
+                  for v in vias]
+    markers = MarkerArray()
+    for i, o in enumerate(obstacles):
+        m = Marker(header=Header(frame_id='world'), ns='bench', id=i, type=Marker.SPHERE, action=Marker.ADD)
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = o.centre.tolist()
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 2.0 * o.radius
+        markers.markers.append(m)
+    return vias, path, obstacles, markers
+
+
+def print_latency(name, lat, n):
+    p50, p99 = np.percentile(lat, 50), np.percentile(lat, 99)
+    answered = len(lat) / n
+    ok = p50 <= TARGET_P50_MS and p99 <= TARGET_P99_MS and len(lat) == n
+    print(f'{name:28s} {n:6d} poses, answered {100 * answered:6.2f} %: p50 {p50:5.2f} ms, p99 {p99:5.2f} ms, '
+          f'max {lat.max():6.2f} ms  [targets p50 <= {TARGET_P50_MS:g}, p99 <= {TARGET_P99_MS:g}, all answered: '
+          f'{"PASS" if ok else "MISS"}]')
+
 
 def run(args):
     import rclpy
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
 
+    from msg_adapters.arrays import path_to_arrays
+    from tp_promp_ros.core.frames import RigidTransform
+    from tp_promp_ros.core.obstacles import AvoidanceConfig, avoid_obstacles
     from tp_promp_ros.core.sample_data import load_sample_demos
-    from tp_promp_ros.nodes.client import spin_until
+    from tp_promp_ros.nodes.client import spin_until, wait_matched
     from tp_promp_ros.nodes.launch import start_node
     from tp_promp_ros.nodes.resources import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_TOPICS, config_file
     from tp_promp_ros.nodes.training import TrainingConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:
-        model = Path(tmp) / 'model.npz'
-        report = train(TrainingConfig(str(DEMO_BAGS), str(model), GRIPPER_TOPIC, OBJECT_TOPICS))
-        print(f'model: {len(report.demos)} demos, basis {report.model.basis}, {report.model.dim}-D')
+        model_file = Path(tmp) / 'model.npz'
+        trained = train(TrainingConfig(str(DEMO_BAGS), str(model_file), GRIPPER_TOPIC, OBJECT_TOPICS))
+        model = trained.model
+        print(f'model: {len(trained.demos)} demos, basis {model.basis}, {model.dim}-D; predictor with '
+              f'config/predictor.yaml' + (f', max_rate {args.max_rate:g} Hz' if args.max_rate else ' as shipped'))
+        extra = ['-p', f'max_rate:={args.max_rate}'] if args.max_rate else []
         proc, _ = start_node(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '--params-file',
-                              str(config_file('predictor.yaml')), '-p', f'model_path:={model}',
-                              '-p', f'max_rate:={args.max_rate}'], timeout=60.0)
+                              str(config_file('predictor.yaml')), '-p', f'model_path:={model_file}', *extra],
+                             timeout=60.0)
         rclpy.init()
         node = rclpy.create_node('bench_ros_latency')
         try:
-            stream = Stream(node, load_sample_demos()[1].frames)
-            for _ in range(WARMUP):                                  # warm-up, lock step
-                stamp = stream.publish()
-                spin_until(node, lambda: stamp in stream.latency, 5.0, 'a warm-up path')
-            stream.latency.clear()
+            scene = load_sample_demos()[1].frames
+            stream = Stream(node, scene)
+            lat, n = stream.run(args.seconds, args.rate)
+            print_latency(f'plain, {args.rate:g} Hz', lat, n)
 
-            period = 1.0 / args.rate                                  # latency at the input rate
-            next_tick = time.monotonic()
-            for _ in range(args.samples):
-                stream.publish()
-                next_tick += period
-                while (left := next_tick - time.monotonic()) > 0:
-                    rclpy.spin_once(node, timeout_sec=left)
-            spin_until(node, lambda: not stream.sent, 2.0, 'the last paths')
-            lat = np.array(list(stream.latency.values())) * 1e3
-            p50, p99 = np.percentile(lat, 50), np.percentile(lat, 99)
-            print(f'latency pose -> Path at {args.rate:g} Hz, {len(lat)} samples: p50 {p50:.2f} ms, '
-                  f'p99 {p99:.2f} ms, max {lat.max():.2f} ms  [targets p50 <= {TARGET_P50_MS:g}: '
-                  f'{"PASS" if p50 <= TARGET_P50_MS else "MISS"}, p99 <= {TARGET_P99_MS:g}: '
-                  f'{"PASS" if p99 <= TARGET_P99_MS else "MISS"}]')
+            vias, via_path, obstacles, markers = loaded_scene(model, scene)
+            via_pub = node.create_publisher(PathMsg, '/predictor_node/via_points', 10)
+            obstacle_pub = node.create_publisher(MarkerArray, '/predictor_node/obstacles', 10)
+            for pub in (via_pub, obstacle_pub):
+                wait_matched(node, pub)
+            mark = proc.mark()
+            via_pub.publish(via_path)
+            obstacle_pub.publish(markers)
+            proc.wait_for(r'~/obstacles: 2 obstacle\(s\)', since=mark)
+            lat, n = stream.run(args.seconds, args.rate)
+            print_latency('2 via-points + 2 obstacles', lat, n)
+            stamp = stream.publish()                                  # the scene of the last tick, once more
+            spin_until(node, lambda: stamp in stream.latency, 5.0, 'a path')
+            a = scene['object_a']
+            last = {**scene, 'object_a': RigidTransform(a.A, a.b + STEP * (stream.k % 2))}
+            expected = avoid_obstacles(model.condition(last, vias), last, obstacles, AvoidanceConfig())
+            _, positions, _ = path_to_arrays(deserialize_message(stream.last_path, PathMsg))
+            mean = expected.model.predict(last, np.linspace(0, 1, len(positions)))[0]
+            print(f'  its Path equals the core\'s obstacle-aware prediction to {np.abs(positions - mean[:, :3]).max():.1e} m '
+                  f'({expected.explanation.split(";")[0]}; {", ".join(m.reason for m in expected.modes)})')
 
             before = rss_mb(proc.proc.pid)
             t0 = time.monotonic()
@@ -140,10 +234,10 @@ def run(args):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--samples', type=int, default=300, help='latency samples at --rate')
+    ap.add_argument('--seconds', type=float, default=120.0, help='duration of each latency scenario (s)')
     ap.add_argument('--rate', type=float, default=30.0, help='pose input rate (Hz)')
     ap.add_argument('--rss-messages', type=int, default=10_000, help='pose messages for the RSS figure')
-    ap.add_argument('--max-rate', type=float, default=1000.0, help="the predictor's max_rate parameter (Hz)")
+    ap.add_argument('--max-rate', type=float, help="override the predictor's max_rate parameter (Hz)")
     args = ap.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     run(args)

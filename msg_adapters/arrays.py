@@ -95,14 +95,14 @@ def path_to_arrays(path):
     return stamps, positions, quaternions
 
 
-def ellipsoids(covs, n_sigma=N_SIGMA):
-    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
+def ellipsoid_axes(covs, n_sigma=N_SIGMA):
+    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2: (diameters (N, 3) m, rotations (N, 3, 3)).
 
-    Returns (diameters (N, 3) m, quaternions (N, 4) x, y, z, w): the principal
-    axes are the eigenvectors, each full axis 2 * n_sigma * sqrt(eigenvalue)
-    long, ready for a SPHERE marker's ``scale`` and ``pose.orientation``.  Each
-    eigenvector matrix is made a proper rotation (det +1) by flipping its last
-    axis when needed; that does not change the ellipsoid.
+    The principal axes are the eigenvectors (the rotations' columns, each made
+    a proper rotation, det +1, by flipping its last axis when needed: that
+    does not change the ellipsoid), each full axis 2 * n_sigma *
+    sqrt(eigenvalue) long.  MessageError for a non-finite covariance or a
+    clearly negative eigenvalue.
     """
     covs = np.asarray(covs, dtype=float)
     if covs.ndim != 3 or covs.shape[1:] != (3, 3) or not np.all(np.isfinite(covs)):
@@ -112,5 +112,19 @@ def ellipsoids(covs, n_sigma=N_SIGMA):
     if worst < -1e-12 * max(1.0, eigval.max(initial=0.0)):
         raise MessageError(f'uncertainty: a covariance has a negative eigenvalue {worst:.3g}')
     eigvec[np.linalg.det(eigvec) < 0, :, 2] *= -1.0
-    quats = np.array([matrix_to_quat(v) for v in eigvec]).reshape(-1, 4)
-    return 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None)), quats
+    return 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None)), eigvec
+
+
+def rotation_quaternions(rotations):
+    """Rotation matrices (N, 3, 3) -> unit quaternions (N, 4) x, y, z, w."""
+    return np.array([matrix_to_quat(R) for R in rotations]).reshape(-1, 4)
+
+
+def ellipsoids(covs, n_sigma=N_SIGMA):
+    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2 (:func:`ellipsoid_axes`).
+
+    Returns (diameters (N, 3) m, quaternions (N, 4) x, y, z, w), ready for a
+    SPHERE marker's ``scale`` and ``pose.orientation``.
+    """
+    diameters, rotations = ellipsoid_axes(covs, n_sigma)
+    return diameters, rotation_quaternions(rotations)

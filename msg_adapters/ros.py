@@ -20,7 +20,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.obstacles import Obstacle
 
-from .arrays import N_SIGMA, MessageError, check_finite, check_stamps, ellipsoids, point_to_array, stamp_to_ns
+from .arrays import (N_SIGMA, MessageError, check_finite, check_stamps, ellipsoid_axes, point_to_array,
+                     rotation_quaternions, stamp_to_ns)
 from .cdr import prediction_path_cdr
 
 #: Colour (r, g, b) of each mode's ellipsoids, cycled; alpha is UNCERTAINTY_ALPHA.
@@ -84,15 +85,17 @@ def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
     """Each mode's n-sigma position ellipsoids at ``n_ellipsoids`` phases spread evenly over its T phases.
 
     modes: list of (mean (T, D), cov (T, D, D)) in the world frame.  Returns, per
-    mode, (centres (E, 3) m, diameters (E, 3) m, quaternions (E, 4) x, y, z, w);
-    MessageError when a mean or covariance is not finite or not positive semi-definite.
+    mode, (centres (E, 3) m, diameters (E, 3) m, principal axes as rotations
+    (E, 3, 3)); MessageError when a mean or covariance is not finite or not
+    positive semi-definite.  Cheap (the quaternions are left to
+    :func:`ellipsoid_markers`), so a prediction can be checked with it before anything is published.
     """
     out = []
     for mean, cov in modes:
         mean, cov = np.asarray(mean, dtype=float), np.asarray(cov, dtype=float)
         picks = np.unique(np.linspace(0, mean.shape[0] - 1, n_ellipsoids).round().astype(int))
         check_finite(mean[picks, :3], 'uncertainty centres')
-        out.append((mean[picks, :3], *ellipsoids(cov[picks, :3, :3], n_sigma)))
+        out.append((mean[picks, :3], *ellipsoid_axes(cov[picks, :3, :3], n_sigma)))
     return out
 
 
@@ -104,9 +107,9 @@ def ellipsoid_markers(per_mode, start_ns, frame_id):
     """
     header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
     markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
-    for m, (centres, diameters, quats) in enumerate(per_mode):
+    for m, (centres, diameters, rotations) in enumerate(per_mode):
         rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
-        for p, d, q in zip(centres.tolist(), diameters.tolist(), quats.tolist()):
+        for p, d, q in zip(centres.tolist(), diameters.tolist(), rotation_quaternions(rotations).tolist()):
             marker = Marker()
             marker.header = header
             marker.ns, marker.id = UNCERTAINTY_NS, len(markers) - 1

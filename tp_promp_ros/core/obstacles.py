@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import solve_triangular
+from scipy.special import ndtr
 from scipy.stats import norm
 
 from .demos import MAX_COORDINATE_M, MIN_STD_M, ViaPoint, check_position, check_range
@@ -214,7 +215,8 @@ def _spread(u, cov_xyz):
 
 
 def _slab(dist, s, radii):
-    return norm.cdf((radii[:, None] - dist) / s) - norm.cdf((-radii[:, None] - dist) / s)
+    # ndtr is the standard normal CDF without scipy.stats' per-call overhead (it runs every round)
+    return ndtr((radii[:, None] - dist) / s) - ndtr((-radii[:, None] - dist) / s)
 
 
 def _centres(obstacles, phases, duration):
@@ -246,9 +248,8 @@ def single_mode(model, component):
                    model.duration, model.up, model.summary)
 
 
-def _weight_sigma(before, after):
-    """Mahalanobis length of the mean shift of the weights, under the original weight covariance."""
-    L = np.linalg.cholesky(before.cov)
+def _weight_sigma(before, after, L):
+    """Mahalanobis length of the mean shift of the weights, under the original weight covariance (Cholesky L)."""
     return float(np.linalg.norm(solve_triangular(L, after.mean - before.mean, lower=True)))
 
 
@@ -286,7 +287,7 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
         return ModeAvoidance(component, weight, m, feasible, sigma, prob0, prob, clear0, clear, vias, reason)
 
     targets = {}                       # (obstacle, phase index) -> (push direction, distance from centre m, std m)
-    current, sigma, prob, clear = mode, 0.0, prob0, clear0
+    current, sigma, prob, clear, L = mode, 0.0, prob0, clear0, None
     for _ in range(config.max_iter):
         if not (short > CLEARANCE_TOL).any():
             return report(current, True, sigma, prob, clear, targets,
@@ -301,7 +302,9 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
         vias = [_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
                 for (o, t), (uo, d, so) in targets.items()]
         current = mode.condition(object_poses, vias)
-        sigma = _weight_sigma(mode.components[0], current.components[0])
+        if L is None:                  # factor once per mode: every round measures against the same covariance
+            L = np.linalg.cholesky(mode.components[0].cov)
+        sigma = _weight_sigma(mode.components[0], current.components[0], L)
         u, dist, s, short, prob, clear = measure(current)
         if sigma > config.max_sigma:
             worst = int(np.argmax(short.max(axis=1)))

@@ -218,7 +218,7 @@ class PredictorNode(Node):
         self.poses = {}            # object -> ObjectPose, the last valid pose of each model object
         self.via_path = Path()     # the persistent via-points as received
         self.obstacles = []        # core Obstacles of the last valid ~/obstacles message
-        self.explanation = None    # the last mode-choice explanation logged
+        self.obstacle_choice = None    # the last obstacle mode choice logged: (chosen, feasible per mode)
         self.published = None      # object -> RigidTransform of the last published prediction
         self.last_publish = -float('inf')
         self.held_back = None      # one-shot timer publishing a change the rate limit held back
@@ -361,7 +361,7 @@ class PredictorNode(Node):
         except TPProMPError as exc:
             self.get_logger().error(f'~/obstacles rejected, keeping the previous {len(self.obstacles)}: {exc}')
             return
-        self.obstacles = obstacles
+        self.obstacles, self.obstacle_choice = obstacles, None
         self.get_logger().info(f'~/obstacles: {len(obstacles)} obstacle(s)')
         self.published = None
         self.update()
@@ -383,16 +383,16 @@ class PredictorNode(Node):
                 max(p.stamp_ns for p in self.poses.values()))
 
     def predict(self, model, poses, via_points, obstacles):
-        """(every mode, most probable first, at self.phases in the world frame; the obstacle explanation or None)
+        """(every mode, most probable first, at self.phases in the world frame; the ObstacleResult or None)
         of ``model`` conditioned on the via-points if any and steered clear of the obstacles if any
         (InfeasibleObstacleError when no mode can be)."""
-        explanation = None
+        result = None
         if via_points:
             model = model.condition(poses, via_points)
         if obstacles:
             result = avoid_obstacles(model, poses, obstacles, self.avoidance)
-            model, explanation = result.model, result.explanation
-        return model.predict_modes(poses, self.phases), explanation
+            model = result.model
+        return model.predict_modes(poses, self.phases), result
 
     def outputs(self, modes, duration, start_ns, obstacles):
         """Every output of a prediction built and checked (MessageError if anything is not finite or a stamp
@@ -459,7 +459,7 @@ class PredictorNode(Node):
         model = self.model
         try:
             vias = self.via_points(self.via_path, model.duration)
-            modes, explanation = self.predict(model, poses, vias, self.obstacles)
+            modes, avoided = self.predict(model, poses, vias, self.obstacles)
             out = self.outputs(modes, model.duration, start_ns, self.obstacles)
         except InfeasibleObstacleError as exc:
             self._publish_infeasible(exc, poses, start_ns)
@@ -473,9 +473,12 @@ class PredictorNode(Node):
         self.markers_pub.publish(ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
         self.published, self.last_publish = poses, time.monotonic()
-        if explanation is not None and explanation != self.explanation:
-            self.explanation = explanation
-            self.get_logger().info(f'obstacles: {explanation}')
+        # Logged when the choice changes (which mode, which modes are feasible), not its figures: at 30 Hz
+        # those change every time, and a log line costs more than the prediction.
+        choice = avoided and (avoided.chosen, tuple(m.feasible for m in avoided.modes))
+        if avoided and choice != self.obstacle_choice:
+            self.obstacle_choice = choice
+            self.get_logger().info(f'obstacles: {avoided.explanation}')
 
     def _publish_infeasible(self, exc, poses, start_ns):
         """No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan), and the clearances
