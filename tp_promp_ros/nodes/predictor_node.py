@@ -80,7 +80,7 @@ from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, uni
 from msg_adapters.ros import (ellipsoid_markers, mode_ellipsoids, obstacle_markers, obstacles_from_markers,
                               obstacles_from_pose_array, path_msg, time_msg, time_to_phase, via_point, via_point_time,
                               via_points_from_path)
-from tp_promp_ros.core.demos import check_position
+from tp_promp_ros.core.demos import MAX_DURATION_S, check_position
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.model_file import trusted_path
@@ -334,13 +334,15 @@ class PredictorNode(Node):
         return via_points_from_path(path, self.fixed_frame, duration, self.via_point_std)
 
     def _on_via_points(self, msg):
-        if self.model is not None:
-            try:
-                self.tried(self.model, self.via_points(msg, self.model.duration), self.obstacles)
-            except TPProMPError as exc:
-                kept = len(self.via_path.poses)
-                self.get_logger().error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
-                return
+        try:
+            # Without a model, checked against the longest model there can be (the rest once one is loaded).
+            vias = self.via_points(msg, self.model.duration if self.model else MAX_DURATION_S)
+            if self.model is not None:
+                self.tried(self.model, vias, self.obstacles)
+        except TPProMPError as exc:
+            kept = len(self.via_path.poses)
+            self.get_logger().error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
+            return
         self.via_path = msg
         self.get_logger().info(f'~/via_points: {len(msg.poses)} via-point(s)')
         self.published = None
