@@ -90,7 +90,7 @@ def test_ros2_run_predictor_with_the_installed_params_file(workspace, tmp_path, 
         names = ['pose_timeout', 'max_rate', 'pose_qos_reliability', 'pose_topics.object_b']
         values = call(node, GetParameters, '/predictor_node/get_parameters', GetParameters.Request(names=names)).values
         assert [values[0].double_value, values[1].double_value, values[2].string_value, values[3].string_value] == \
-            [2.5, 10.0, 'reliable', '/object_b/pose']
+            [2.5, 50.0, 'reliable', '/object_b/pose']
         assert proc.stop() == 0
     finally:
         proc.kill()

@@ -26,7 +26,7 @@ from msg_adapters.ros import pose_stamped_msg
 from test_model_file import write
 from test_nodes_obstacles import sphere
 from test_nodes_predictor import (PHASES, Rig, _goal_request, _via_path, assert_no_crash, assert_path_is_prediction,
-                                  fit, predictor_args, scene, shifted)
+                                  fit, predictor_args, scene, send_mid_via_point, shifted)
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.nodes.client import call, spin_until, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
@@ -149,17 +149,10 @@ def test_an_object_far_out_gives_no_path_and_a_warning(rig, predictor, model):
 
 # -- 3. bounded work per message -------------------------------------------------------------------
 def test_a_via_point_flood_is_rejected_and_the_previous_via_points_stay(rig, predictor, model):
-    s = scene(30)
-    stamp = rig.publish(s)
-    plain = model.predict(s, PHASES)[0]
-    rig.path_stamped(stamp)
-    t_ns = int(round(model.duration / 2 * 1e9))
-    target = plain[20] + [0.0, 0.0, 0.03]
-    clear(rig)
-    rig.via.publish(_via_path([(t_ns, target)]))
+    s, stamp, t_ns, target = send_mid_via_point(rig, model, 30, 0.03)
     rig.path_stamped(stamp)
     mark = predictor.mark()
-    flood = _via_path([(int(k * model.duration / 1000 * 1e9), plain[0]) for k in range(1000)])
+    flood = _via_path([(int(k * model.duration / 1000 * 1e9), target) for k in range(1000)])
     clear(rig)
     rig.via.publish(flood)
     predictor.wait_for(r'~/via_points rejected, keeping the previous 1: 1000 via-points, more than '

@@ -192,15 +192,26 @@ def _via_path(points, frame='world'):
     return path
 
 
-def test_via_points_condition_every_streamed_prediction(rig, model, predictor):
-    s = scene(4)
+def send_mid_via_point(rig, model, seed, rise):
+    """Serve scene(seed), then send one via-point ``rise`` m above its prediction at half the duration.
+
+    Returns (scene, its stamp, the via-point's time ns, its position); the
+    collectors are cleared just before the via-point goes out.
+    """
+    s = scene(seed)
     stamp = rig.publish(s)
     plain = model.predict(s, PHASES)[0]
     rig.path_stamped(stamp)
     t_ns = int(round(model.duration / 2 * 1e9))
-    target = plain[20] + [0.0, 0.0, 0.04]
-    rig.paths.clear()
+    target = plain[20] + [0.0, 0.0, rise]
+    for c in (rig.paths, rig.arrays, rig.markers):
+        c.clear()
     rig.via.publish(_via_path([(t_ns, target)]))
+    return s, stamp, t_ns, target
+
+
+def test_via_points_condition_every_streamed_prediction(rig, model, predictor):
+    s, stamp, t_ns, target = send_mid_via_point(rig, model, 4, 0.04)
     conditioned = rig.paths.wait(1)
     expected = model.condition(s, [ViaPoint(t_ns / 1e9 / model.duration, target, std=VIA_STD)]).predict(s, PHASES)[0]
     assert_path_is_prediction(conditioned, expected, stamp, model.duration)
