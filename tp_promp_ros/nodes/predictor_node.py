@@ -220,7 +220,7 @@ class PredictorNode(Node):
         self.obstacles = []        # core Obstacles of the last valid ~/obstacles message
         self.obstacle_choice = None    # the last obstacle mode choice logged: (chosen, feasible per mode)
         self.published = None      # object -> RigidTransform of the last published prediction
-        self.last_publish = -float('inf')
+        self.last_prediction = -float('inf')   # monotonic start of the last published prediction
         self.held_back = None      # one-shot timer publishing a change the rate limit held back
         if self.model_path:
             ok, message = self.load(self.model_path)
@@ -453,7 +453,9 @@ class PredictorNode(Node):
             return
         if not self._moved(poses):
             return
-        wait = self.last_publish + 1.0 / self.max_rate - time.monotonic()
+        # Spaced from the start of the last prediction, so the time a prediction takes is not added to the interval.
+        started = time.monotonic()
+        wait = self.last_prediction + 1.0 / self.max_rate - started
         if wait > 0:
             if self.held_back is None:
                 self.held_back = self.create_timer(wait, self.throttle.guard(self._on_held_back))
@@ -464,7 +466,7 @@ class PredictorNode(Node):
             modes, avoided = self.predict(model, poses, vias, self.obstacles)
             out = self.outputs(modes, model.duration, start_ns, self.obstacles)
         except InfeasibleObstacleError as exc:
-            self._publish_infeasible(exc, poses, start_ns)
+            self._publish_infeasible(exc, poses, start_ns, started)
             return
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
@@ -474,7 +476,7 @@ class PredictorNode(Node):
         self.poses_pub.publish(out.poses)
         self.markers_pub.publish(ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_publish = poses, time.monotonic()
+        self.published, self.last_prediction = poses, started
         # Logged when the choice changes (which mode, which modes are feasible), not its figures: at 30 Hz
         # those change every time, and a log line costs more than the prediction.
         choice = avoided and (avoided.chosen, tuple(m.feasible for m in avoided.modes))
@@ -482,7 +484,7 @@ class PredictorNode(Node):
             self.obstacle_choice = choice
             self.get_logger().info(f'obstacles: {avoided.explanation}')
 
-    def _publish_infeasible(self, exc, poses, start_ns):
+    def _publish_infeasible(self, exc, poses, start_ns, started):
         """No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan), and the clearances
         of the plain prediction."""
         try:
@@ -496,7 +498,7 @@ class PredictorNode(Node):
         self.path_pub.publish(Path(header=header))
         self.poses_pub.publish(PoseArray(header=header))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_publish = poses, time.monotonic()
+        self.published, self.last_prediction = poses, started
 
     def _on_held_back(self):
         self.destroy_timer(self.held_back)
@@ -532,6 +534,7 @@ class PredictorNode(Node):
                 t = via_point_time(ps)
                 vias.append(via_point(ps, time_to_phase(t, duration, which) if t else zero_phase, std, which))
             mean = self.predict(self.model, poses, vias, self.obstacles)[0][0].mean
+            check_position(mean[:, :3], 'plan')
             plan = path_msg(mean, self.phases, duration, start_ns, self.fixed_frame, self.default_orientation)
         except TPProMPError as exc:
             self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
