@@ -88,7 +88,7 @@ def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
     mode, (centres (E, 3) m, diameters (E, 3) m, principal axes as rotations
     (E, 3, 3)); MessageError when a mean or covariance is not finite or not
     positive semi-definite.  Cheap (the quaternions are left to
-    :func:`ellipsoid_markers`), so a prediction can be checked with it before anything is published.
+    :class:`EllipsoidMarkers`), so a prediction can be checked with it before anything is published.
     """
     out = []
     for mean, cov in modes:
@@ -99,35 +99,43 @@ def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
     return out
 
 
-def ellipsoid_markers(per_mode, start_ns, frame_id):
+class EllipsoidMarkers:
     """:func:`mode_ellipsoids` -> MarkerArray: a DELETEALL, then one SPHERE per ellipsoid, a colour per mode.
 
     Marker ids count up over all modes in one namespace, so the DELETEALL
-    removes every ellipsoid of the previous message.
+    removes every ellipsoid of the previous message.  The SPHERE markers are
+    kept from call to call and refilled (building a Marker costs about 25 us,
+    refilling one 2 us): publish the returned message before the next call.
     """
-    header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
-    markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
-    for m, (centres, diameters, rotations) in enumerate(per_mode):
-        rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
-        for p, d, q in zip(centres.tolist(), diameters.tolist(), rotation_quaternions(rotations).tolist()):
-            marker = Marker()
-            marker.header = header
-            marker.ns, marker.id = UNCERTAINTY_NS, len(markers) - 1
-            marker.type, marker.action = Marker.SPHERE, Marker.ADD
-            _fill_pose(marker.pose, p, q)
-            marker.scale.x, marker.scale.y, marker.scale.z = d
-            colour = marker.color
-            colour.r, colour.g, colour.b = rgb
-            colour.a = UNCERTAINTY_ALPHA
-            markers.append(marker)
-    return MarkerArray(markers=markers)
+
+    def __init__(self):
+        self._spheres = []
+
+    def __call__(self, per_mode, start_ns, frame_id):
+        header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
+        markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
+        for m, (centres, diameters, rotations) in enumerate(per_mode):
+            rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
+            for p, d, q in zip(centres.tolist(), diameters.tolist(), rotation_quaternions(rotations).tolist()):
+                if len(markers) > len(self._spheres):
+                    self._spheres.append(Marker(ns=UNCERTAINTY_NS, id=len(markers) - 1, type=Marker.SPHERE,
+                                                action=Marker.ADD))
+                marker = self._spheres[len(markers) - 1]
+                marker.header = header
+                _fill_pose(marker.pose, p, q)
+                marker.scale.x, marker.scale.y, marker.scale.z = d
+                colour = marker.color
+                colour.r, colour.g, colour.b = rgb
+                colour.a = UNCERTAINTY_ALPHA
+                markers.append(marker)
+        return MarkerArray(markers=markers)
 
 
 def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
     """Position uncertainty of every mode (list of (mean (T, D), cov (T, D, D)), world frame) -> MarkerArray
     of n-sigma ellipsoids at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
-    :func:`ellipsoid_markers`)."""
-    return ellipsoid_markers(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
+    :class:`EllipsoidMarkers`)."""
+    return EllipsoidMarkers()(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
 
 
 def via_point(pose_stamped, phase, std, what):

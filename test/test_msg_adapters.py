@@ -17,8 +17,8 @@ from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, TYPEST
                                find_bags, mean_quaternion, pose_stamped, read_demo_bag, read_raw_bag, robust_pose,
                                scene_stream_messages, transform_stamped, write_bag)
 from msg_adapters.cdr import path_cdr, pose_array_cdr, prediction_pose_array_cdr
-from msg_adapters.ros import (MODE_COLOURS, path_msg, pose_stamped_msg, time_msg, transform_pose_msg,
-                              transform_stamped_msg, uncertainty_markers, via_points_from_path)
+from msg_adapters.ros import (MODE_COLOURS, EllipsoidMarkers, mode_ellipsoids, path_msg, pose_stamped_msg, time_msg,
+                              transform_pose_msg, transform_stamped_msg, uncertainty_markers, via_points_from_path)
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, FrameError
 from tp_promp_ros.core.frames import RigidTransform, quat_to_matrix
@@ -183,6 +183,19 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
         R = quat_to_matrix([m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w])
         d = np.array([m.scale.x, m.scale.y, m.scale.z])
         assert np.allclose(R @ np.diag((d / 4) ** 2) @ R.T, cov[10, :3, :3], atol=1e-12)
+
+
+def test_reused_ellipsoid_markers_equal_fresh_ones_call_after_call():
+    rng = np.random.default_rng(4)
+    pool = EllipsoidMarkers()
+    for n_modes, n in ((2, 6), (1, 3), (3, 4)):                  # more, then fewer, then more markers
+        modes = []
+        for _ in range(n_modes):
+            A = rng.normal(size=(12, 3, 3))
+            modes.append((rng.normal(size=(12, 3)), A @ np.swapaxes(A, 1, 2) * 1e-4))
+        reused = pool(mode_ellipsoids(modes, n), START_NS + n, 'world')
+        fresh = uncertainty_markers(modes, START_NS + n, 'world', n_ellipsoids=n)
+        assert len(reused.markers) == n_modes * n + 1 and reused == fresh
 
 
 # -- via-points ----------------------------------------------------------------------------------

@@ -81,11 +81,6 @@ def all_finite(rig):
     return True
 
 
-def clear(rig):
-    for c in (rig.paths, rig.arrays, rig.markers):
-        c.clear()
-
-
 def still_serves(rig, model, seed, vias=()):
     """A new scene gets the prediction of ``model`` (conditioned on ``vias``): nothing rejected leaked in."""
     s = scene(seed)
@@ -103,31 +98,31 @@ def announce_fails(rig, predictor, path, reason):
 
 
 # -- 1. a corrupt model is never served ------------------------------------------------------------
+def changed(array, index, value):
+    out = array.copy()
+    out[index] = value
+    return out
+
+
 @pytest.mark.parametrize('seed, change, reason', [
-    (10, dict(noise_var='inf'), r'noise_var: not finite'),
-    (11, dict(cov_w='upper'), r'cov_w\[0\]: not symmetric'),
-    (12, dict(meta_duration_s=float('nan')), r'meta.duration_s: expected a duration'),
-    (13, dict(meta_duration_s=0.0), r'meta.duration_s: expected a duration'),
-    (14, dict(meta_duration_s=-3.0), r'meta.duration_s: expected a duration'),
-    (15, dict(meta_duration_s=1e12), r'meta.duration_s: expected a duration'),
-    (16, dict(padding=np.zeros(1000)), r"member\(s\) \['padding'\] are not part of model format version 2"),
-    (17, dict(mean_w='huge'), r'bad_17.npz: a prediction with this model fails: prediction: .* m lies outside the accepted range'),
+    (10, lambda p: dict(noise_var=changed(p['noise_var'], (0, 1), np.inf)), r'noise_var: not finite'),
+    # above the diagonal only: Cholesky never reads it, the prediction does
+    (11, lambda p: dict(cov_w=changed(p['cov_w'], (0, 2, 30), p['cov_w'][0, 2, 30] + 0.05)),
+     r'cov_w\[0\]: not symmetric'),
+    (12, lambda p: dict(meta_duration_s=float('nan')), r'meta.duration_s: expected a duration'),
+    (13, lambda p: dict(meta_duration_s=0.0), r'meta.duration_s: expected a duration'),
+    (14, lambda p: dict(meta_duration_s=-3.0), r'meta.duration_s: expected a duration'),
+    (15, lambda p: dict(meta_duration_s=1e12), r'meta.duration_s: expected a duration'),
+    (16, lambda p: dict(padding=np.zeros(1000)), r"member\(s\) \['padding'\] are not part of model format version 2"),
+    # a valid file whose prediction is absurd: refused by the trial prediction
+    (17, lambda p: dict(mean_w=p['mean_w'] * 1e200),
+     r'bad_17.npz: a prediction with this model fails: prediction: .* m lies outside the accepted range'),
 ])
 def test_a_corrupt_model_is_rejected_and_the_previous_one_keeps_serving(rig, predictor, model, parts, trusted,
                                                                        seed, change, reason):
     rig.path_stamped(rig.publish(scene(seed)))
-    if change.get('noise_var') == 'inf':
-        noise = parts['noise_var'].copy()
-        noise[0, 1] = np.inf
-        change = dict(noise_var=noise)
-    elif change.get('cov_w') == 'upper':
-        cov = parts['cov_w'].copy()
-        cov[0, 2, 30] += 0.05                                      # above the diagonal only: Cholesky never reads it
-        change = dict(cov_w=cov)
-    elif change.get('mean_w') == 'huge':                           # a valid file whose prediction is absurd
-        change = dict(mean_w=parts['mean_w'] * 1e200)
-    bad = write(trusted / f'bad_{seed}.npz', parts, **change)
-    clear(rig)
+    bad = write(trusted / f'bad_{seed}.npz', parts, **change(parts))
+    rig.clear()
     announce_fails(rig, predictor, bad, reason)
     assert rig.silent()
     still_serves(rig, model, seed + 100)
@@ -138,7 +133,7 @@ def test_an_object_far_out_gives_no_path_and_a_warning(rig, predictor, model):
     s = scene(20)
     rig.path_stamped(rig.publish(s))
     mark = predictor.mark()
-    clear(rig)
+    rig.clear()
     rig.stamp += 1_000_000
     rig.pubs['object_a'].publish(pose_stamped_msg([1e305, 0.2, 0.0], [0, 0, 0, 1], 'world', rig.stamp))
     predictor.wait_for(r'object_a position: 1e\+305 m lies outside the accepted range \[-1e\+06, 1e\+06\] m; '
@@ -153,7 +148,7 @@ def test_a_via_point_flood_is_rejected_and_the_previous_via_points_stay(rig, pre
     rig.path_stamped(stamp)
     mark = predictor.mark()
     flood = _via_path([(int(k * model.duration / 1000 * 1e9), target) for k in range(1000)])
-    clear(rig)
+    rig.clear()
     rig.via.publish(flood)
     predictor.wait_for(r'~/via_points rejected, keeping the previous 1: 1000 via-points, more than '
                        r'max_via_points = 20', since=mark)
@@ -245,7 +240,7 @@ def test_a_pose_stamp_whose_path_would_end_beyond_int32_seconds_is_rejected(rig,
     s = scene(60)
     rig.path_stamped(rig.publish(s))
     mark = predictor.mark()
-    clear(rig)
+    rig.clear()
     late = MAX_STAMP_NS - 1_000_000_000                              # the Path would end ~2 s after 2038-01-19
     moved = shifted(s, 'object_a', [0.02, 0, 0])['object_a']
     rig.pubs['object_a'].publish(pose_stamped_msg(moved.b, moved.quaternion, 'world', late))

@@ -67,6 +67,11 @@ class Rig:
             c.wait_publisher()
         self.stamp = START_NS
 
+    def clear(self):
+        """Forget every output received so far."""
+        for c in (self.paths, self.arrays, self.markers):
+            c.clear()
+
     def match_poses(self):
         """Wait for the predictor's pose subscriptions (they exist once it has a model)."""
         for pub in self.pubs.values():
@@ -204,8 +209,7 @@ def send_mid_via_point(rig, model, seed, rise):
     rig.path_stamped(stamp)
     t_ns = int(round(model.duration / 2 * 1e9))
     target = plain[20] + [0.0, 0.0, rise]
-    for c in (rig.paths, rig.arrays, rig.markers):
-        c.clear()
+    rig.clear()
     rig.via.publish(_via_path([(t_ns, target)]))
     return s, stamp, t_ns, target
 

@@ -77,7 +77,7 @@ from visualization_msgs.msg import MarkerArray
 from msg_adapters.arrays import MessageError, check_stamps, pose_to_transform, stamp_to_ns
 from msg_adapters.bags import default_pose_topic
 from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
-from msg_adapters.ros import (ellipsoid_markers, mode_ellipsoids, obstacle_markers, obstacles_from_markers,
+from msg_adapters.ros import (EllipsoidMarkers, mode_ellipsoids, obstacle_markers, obstacles_from_markers,
                               obstacles_from_pose_array, path_msg, time_msg, time_to_phase, via_point, via_point_time,
                               via_points_from_path)
 from tp_promp_ros.core.demos import MAX_DURATION_S, check_position
@@ -204,6 +204,7 @@ class PredictorNode(Node):
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '~/poses', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/uncertainty', LATCHED)
+        self.ellipsoid_markers = EllipsoidMarkers()
         self.obstacle_pub = self.create_publisher(MarkerArray, '~/obstacle_markers', LATCHED)
         obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
@@ -474,7 +475,7 @@ class PredictorNode(Node):
         # Path first (the latency that matters), as serialized bytes; the markers are message objects.
         self.path_pub.publish(out.path)
         self.poses_pub.publish(out.poses)
-        self.markers_pub.publish(ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame))
+        self.markers_pub.publish(self.ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
         self.published, self.last_prediction = poses, started
         # Logged when the choice changes (which mode, which modes are feasible), not its figures: at 30 Hz
