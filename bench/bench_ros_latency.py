@@ -19,6 +19,10 @@ every prediction is conditioned and then pushed clear (negative
 conditioning).  The Path received there is compared with the core's
 avoid_obstacles result for the same scene.
 
+Baseline, run first in the same process: an echo node answering each pose
+with an empty Path at once, i.e. the DDS + rclpy round trip the machine
+allows at that moment; each scenario is also printed as a ratio to it.
+
 Memory: after the latency runs, pose messages go out in lock step with their
 Paths and the predictor's VmRSS is read from /proc before and after.
 Targets (issue 11): p50 <= 3 ms, p99 <= 10 ms, every pose answered, in both
@@ -46,6 +50,23 @@ WARMUP = 200
 VIAS = ((0.3, (0.0, 0.02, 0.0)), (0.8, (0.0, 0.0, 0.02)))
 OBSTACLES = ((0.45, 0.045, 0.03), (0.6, -0.045, 0.03))
 VIA_STD = 0.01                     # config/predictor.yaml's via_point_std
+#: The baseline: a node that answers object_a's pose at once with an empty Path carrying its header, on the
+#: predictor's topic, so its latency is the DDS and rclpy round trip this machine allows right now.
+ECHO_NODE = """
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+rclpy.init()
+node = rclpy.create_node('predictor_node')
+pub = node.create_publisher(Path, '/predictor_node/path', 10)
+node.create_subscription(PoseStamped, '/object_a/pose', lambda m: pub.publish(Path(header=m.header)), 10)
+node.create_subscription(PoseStamped, '/object_b/pose', lambda m: None, 10)
+print('READY', flush=True)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
 
 
 def rss_mb(pid):
@@ -153,13 +174,18 @@ def loaded_scene(model, scene):
     return vias, path, obstacles, markers
 
 
-def print_latency(name, lat, n):
+def print_latency(name, lat, n, floor=None):
+    """One scenario's line; with ``floor`` (the echo baseline's p50, p99) also the ratio to it."""
     p50, p99 = np.percentile(lat, 50), np.percentile(lat, 99)
     answered = len(lat) / n
+    line = (f'{name:28s} {n:6d} poses, answered {100 * answered:6.2f} %: p50 {p50:5.2f} ms, p99 {p99:5.2f} ms, '
+            f'max {lat.max():6.2f} ms')
+    if floor is None:
+        print(line)
+        return p50, p99
     ok = p50 <= TARGET_P50_MS and p99 <= TARGET_P99_MS and len(lat) == n
-    print(f'{name:28s} {n:6d} poses, answered {100 * answered:6.2f} %: p50 {p50:5.2f} ms, p99 {p99:5.2f} ms, '
-          f'max {lat.max():6.2f} ms  [targets p50 <= {TARGET_P50_MS:g}, p99 <= {TARGET_P99_MS:g}, all answered: '
-          f'{"PASS" if ok else "MISS"}]')
+    print(f'{line}; {p50 / floor[0]:.1f}x / {p99 / floor[1]:.1f}x the echo baseline  [targets p50 <= '
+          f'{TARGET_P50_MS:g}, p99 <= {TARGET_P99_MS:g}, all answered: {"PASS" if ok else "MISS"}]')
 
 
 def run(args):
@@ -183,17 +209,25 @@ def run(args):
         model = trained.model
         print(f'model: {len(trained.demos)} demos, basis {model.basis}, {model.dim}-D; predictor with '
               f'config/predictor.yaml' + (f', max_rate {args.max_rate:g} Hz' if args.max_rate else ' as shipped'))
+        rclpy.init()
+        node = rclpy.create_node('bench_ros_latency')
+        scene = load_sample_demos()[1].frames
+        echo, _ = start_node(['-c', ECHO_NODE], timeout=60.0)
+        try:
+            floor = print_latency(f'echo baseline, {args.rate:g} Hz', *Stream(node, scene).run(args.floor_seconds,
+                                                                                              args.rate))
+        finally:
+            echo.stop()
+            node.destroy_node()
         extra = ['-p', f'max_rate:={args.max_rate}'] if args.max_rate else []
         proc, _ = start_node(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '--params-file',
                               str(config_file('predictor.yaml')), '-p', f'model_path:={model_file}', *extra],
                              timeout=60.0)
-        rclpy.init()
         node = rclpy.create_node('bench_ros_latency')
         try:
-            scene = load_sample_demos()[1].frames
             stream = Stream(node, scene)
             lat, n = stream.run(args.seconds, args.rate)
-            print_latency(f'plain, {args.rate:g} Hz', lat, n)
+            print_latency(f'plain, {args.rate:g} Hz', lat, n, floor)
 
             vias, via_path, obstacles, markers = loaded_scene(model, scene)
             via_pub = node.create_publisher(PathMsg, '/predictor_node/via_points', 10)
@@ -205,7 +239,7 @@ def run(args):
             obstacle_pub.publish(markers)
             proc.wait_for(r'~/obstacles: 2 obstacle\(s\)', since=mark)
             lat, n = stream.run(args.seconds, args.rate)
-            print_latency('2 via-points + 2 obstacles', lat, n)
+            print_latency('2 via-points + 2 obstacles', lat, n, floor)
             stamp = stream.publish()                                  # the scene of the last tick, once more
             spin_until(node, lambda: stamp in stream.latency, 5.0, 'a path')
             a = scene['object_a']
@@ -236,6 +270,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=120.0, help='duration of each latency scenario (s)')
     ap.add_argument('--rate', type=float, default=30.0, help='pose input rate (Hz)')
+    ap.add_argument('--floor-seconds', type=float, default=20.0, help='duration of the echo baseline (s)')
     ap.add_argument('--rss-messages', type=int, default=10_000, help='pose messages for the RSS figure')
     ap.add_argument('--max-rate', type=float, help="override the predictor's max_rate parameter (Hz)")
     args = ap.parse_args(argv)
