@@ -20,7 +20,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.obstacles import Obstacle
 
-from .arrays import N_SIGMA, MessageError, ellipsoids, point_to_array, stamp_to_ns
+from .arrays import (N_SIGMA, MessageError, check_finite, check_stamps, ellipsoid_axes, point_to_array,
+                     rotation_quaternions, stamp_to_ns)
 from .cdr import prediction_path_cdr
 
 #: Colour (r, g, b) of each mode's ellipsoids, cycled; alpha is UNCERTAINTY_ALPHA.
@@ -35,8 +36,9 @@ CLEAR_RGB, SHORT_RGB = (0.1, 0.7, 0.1), (0.9, 0.1, 0.1)
 
 
 def time_msg(t_ns):
-    """Integer nanoseconds -> builtin_interfaces/Time."""
+    """Integer nanoseconds -> builtin_interfaces/Time (MessageError beyond its int32 seconds)."""
     t_ns = int(t_ns)
+    check_stamps([t_ns], 'header')
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
@@ -79,34 +81,61 @@ def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0,
     return deserialize_message(prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
 
 
-def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
-    """Position uncertainty -> MarkerArray: a DELETEALL, then n-sigma ellipsoids at sampled phases.
+def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
+    """Each mode's n-sigma position ellipsoids at ``n_ellipsoids`` phases spread evenly over its T phases.
 
-    modes: list of (mean (T, D), cov (T, D, D)) in the world frame, one per
-    mode of the prediction (one for a unimodal model); each mode gets its own
-    colour.  ``n_ellipsoids`` samples are spread evenly over the T phases,
-    first and last included.  Marker ids count up over all modes in one
-    namespace, so the DELETEALL removes every ellipsoid of the previous message.
+    modes: list of (mean (T, D), cov (T, D, D)) in the world frame.  Returns, per
+    mode, (centres (E, 3) m, diameters (E, 3) m, principal axes as rotations
+    (E, 3, 3)); MessageError when a mean or covariance is not finite or not
+    positive semi-definite.  Cheap (the quaternions are left to
+    :class:`EllipsoidMarkers`), so a prediction can be checked with it before anything is published.
     """
-    header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
-    markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
-    for m, (mean, cov) in enumerate(modes):
+    out = []
+    for mean, cov in modes:
         mean, cov = np.asarray(mean, dtype=float), np.asarray(cov, dtype=float)
-        rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
         picks = np.unique(np.linspace(0, mean.shape[0] - 1, n_ellipsoids).round().astype(int))
-        diameters, quats = ellipsoids(cov[picks, :3, :3], n_sigma)
-        for p, d, q in zip(mean[picks, :3].tolist(), diameters.tolist(), quats.tolist()):
-            marker = Marker()
-            marker.header = header
-            marker.ns, marker.id = UNCERTAINTY_NS, len(markers) - 1
-            marker.type, marker.action = Marker.SPHERE, Marker.ADD
-            _fill_pose(marker.pose, p, q)
-            marker.scale.x, marker.scale.y, marker.scale.z = d
-            colour = marker.color
-            colour.r, colour.g, colour.b = rgb
-            colour.a = UNCERTAINTY_ALPHA
-            markers.append(marker)
-    return MarkerArray(markers=markers)
+        check_finite(mean[picks, :3], 'uncertainty centres')
+        out.append((mean[picks, :3], *ellipsoid_axes(cov[picks, :3, :3], n_sigma)))
+    return out
+
+
+class EllipsoidMarkers:
+    """:func:`mode_ellipsoids` -> MarkerArray: a DELETEALL, then one SPHERE per ellipsoid, a colour per mode.
+
+    Marker ids count up over all modes in one namespace, so the DELETEALL
+    removes every ellipsoid of the previous message.  The SPHERE markers are
+    kept from call to call and refilled (building a Marker costs about 25 us,
+    refilling one 2 us): publish the returned message before the next call.
+    """
+
+    def __init__(self):
+        self._spheres = []
+
+    def __call__(self, per_mode, start_ns, frame_id):
+        header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
+        markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
+        for m, (centres, diameters, rotations) in enumerate(per_mode):
+            rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
+            for p, d, q in zip(centres.tolist(), diameters.tolist(), rotation_quaternions(rotations).tolist()):
+                if len(markers) > len(self._spheres):
+                    self._spheres.append(Marker(ns=UNCERTAINTY_NS, id=len(markers) - 1, type=Marker.SPHERE,
+                                                action=Marker.ADD))
+                marker = self._spheres[len(markers) - 1]
+                marker.header = header
+                _fill_pose(marker.pose, p, q)
+                marker.scale.x, marker.scale.y, marker.scale.z = d
+                colour = marker.color
+                colour.r, colour.g, colour.b = rgb
+                colour.a = UNCERTAINTY_ALPHA
+                markers.append(marker)
+        return MarkerArray(markers=markers)
+
+
+def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
+    """Position uncertainty of every mode (list of (mean (T, D), cov (T, D, D)), world frame) -> MarkerArray
+    of n-sigma ellipsoids at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
+    :class:`EllipsoidMarkers`)."""
+    return EllipsoidMarkers()(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
 
 
 def via_point(pose_stamped, phase, std, what):
@@ -192,6 +221,8 @@ def obstacle_markers(obstacles, nearest, clearances, margin, start_ns, frame_id)
     sphere's surface towards that point, green when the clearance is >=
     ``margin`` (m), red when shorter.
     """
+    check_finite(nearest, 'obstacle clearance points')
+    check_finite(clearances, 'obstacle clearances')
     header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
     markers = [Marker(header=header, ns=OBSTACLE_NS, action=Marker.DELETEALL)]
     for k, (o, p, gap) in enumerate(zip(obstacles, np.asarray(nearest, dtype=float), clearances)):
