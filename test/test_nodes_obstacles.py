@@ -96,7 +96,9 @@ def spin_until_stamped(rig, stamp):
 
 
 def test_bad_obstacle_messages_are_logged_and_ignored_and_the_node_keeps_serving(rig, model, predictor):
-    s = nominal_scene()
+    # Not the previous test's scene: the new obstacle set is served for the current poses at once, and
+    # unchanged poses would then trigger nothing.
+    s = {**nominal_scene(), 'goal': RigidTransform(nominal_scene()['goal'].A, nominal_scene()['goal'].b + [0, 0.01, 0])}
     obstacle = Obstacle(ON_LEFT_PATH, REACHING.obstacle_radius)
     set_obstacles(rig, predictor, [sphere(ON_LEFT_PATH, REACHING.obstacle_radius)], r'~/obstacles: 1 obstacle')
     rig.path_stamped(rig.publish(s))
