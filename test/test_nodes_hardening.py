@@ -8,6 +8,7 @@ module's ``trusted`` folder.
 
 import json
 import os
+import time
 
 import numpy as np
 import pytest
@@ -21,14 +22,14 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from msg_adapters.arrays import MAX_STAMP_NS, path_to_arrays
+from msg_adapters.arrays import MAX_STAMP_NS, path_to_arrays, stamp_to_ns
 from msg_adapters.ros import pose_stamped_msg
 from test_model_file import write
 from test_nodes_obstacles import sphere
 from test_nodes_predictor import (PHASES, Rig, _goal_request, _via_path, assert_no_crash, assert_path_is_prediction,
                                   fit, predictor_args, scene, send_mid_via_point, shifted)
 from tp_promp_ros.core.demos import ViaPoint
-from tp_promp_ros.nodes.client import call, spin_until, wait_matched
+from tp_promp_ros.nodes.client import call, spin_for, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
 
 NAME = 'hard_predictor'
@@ -180,14 +181,20 @@ def test_a_burst_of_condition_calls_is_answered_in_full(rig, predictor, model):
         assert client.wait_for_service(timeout_sec=10.0)
         goals = [plain[-1] + [0.0, 0.001 * k, 0.0] for k in range(60)]
         futures = [client.call_async(_goal_request(goal=('world', 0, g))) for g in goals]
-        spin_until(rig.node, lambda: all(f.done() for f in futures), 60.0, 'answers to 60 ~/condition calls')
+        stamps = {stamp}
+        deadline = time.monotonic() + 60.0
+        while not all(f.done() for f in futures):                  # the same scene kept fresh meanwhile
+            assert time.monotonic() < deadline, f'{sum(f.done() for f in futures)} of 60 ~/condition calls answered'
+            stamps.add(rig.publish(s))
+            spin_for(rig.node, 0.1)
         plans = [f.result().plan for f in futures]
     finally:
         rig.node.destroy_client(client)
     assert all(len(p.poses) == len(PHASES) for p in plans)
     for g, p in zip(goals[::15], plans[::15]):                     # and each is the plan for its own goal
         expected = model.condition(s, [ViaPoint(1.0, g, std=0.005)]).predict(s, PHASES)[0]
-        assert_path_is_prediction(p, expected, stamp, model.duration)
+        assert stamp_to_ns(p.header.stamp) in stamps
+        assert_path_is_prediction(p, expected, stamp_to_ns(p.header.stamp), model.duration)
 
 
 # -- 4. files chosen by strangers ------------------------------------------------------------------
