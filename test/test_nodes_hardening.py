@@ -29,7 +29,7 @@ from test_nodes_obstacles import sphere
 from test_nodes_predictor import (PHASES, Rig, _goal_request, _via_path, assert_no_crash, assert_path_is_prediction,
                                   fit, predictor_args, scene, send_mid_via_point, shifted)
 from tp_promp_ros.core.demos import ViaPoint
-from tp_promp_ros.testing.client import call, spin_for, spin_until, wait_matched
+from tp_promp_ros.testing.client import call, spin_for, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
 
 NAME = 'hard_predictor'
