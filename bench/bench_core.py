@@ -1,7 +1,24 @@
-"""Core speed benchmark: EM fit, predict, condition + predict, against movement_primitives and the flop limit.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-    .venv/bin/python bench/bench_core.py [--shape NxT ...] [--threads N] [--repeats R] [--fit-repeats F]
-                                         [--ref-fit-repeats G] [--stop-shapes NxT,...] [--seed S]
+"""
+Core speed benchmark.
+
+EM fit, predict, condition + predict, against movement_primitives and the flop limit.
+
+    .venv/bin/python bench/bench_core.py [--shape NxT ...] [--threads N] [--repeats R]
+        [--fit-repeats F] [--ref-fit-repeats G] [--stop-shapes NxT,...] [--seed S]
 
 Jobs, per shape N x T (N synthetic pick-and-place demos with 2 distractors, so
 4 frames, exactly T samples each at 30 Hz -- the duration is fixed at
@@ -42,8 +59,12 @@ issue's targets is judged on the median.  --threads N sets
 OPENBLAS_NUM_THREADS before numpy loads.
 """
 
+import argparse
+import dataclasses
 import os
+from pathlib import Path
 import sys
+import time
 
 
 def _threads_arg(argv):
@@ -62,30 +83,34 @@ if _THREADS is not None:
         raise SystemExit('bench_core: numpy was imported before --threads could take effect')
     os.environ['OPENBLAS_NUM_THREADS'] = _THREADS
 
-import argparse  # noqa: E402
-import dataclasses  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tp_promp_ros.core import TPProMP, ViaPoint  # noqa: E402
+from tp_promp_ros.core import TPProMP  # noqa: E402
+from tp_promp_ros.core import ViaPoint  # noqa: E402
 from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
-from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene  # noqa: E402
+from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG  # noqa: E402
+from tp_promp_ros.datasets.synthetic import pick_and_place  # noqa: E402
+from tp_promp_ros.datasets.synthetic import pick_and_place_scene  # noqa: E402
 
 N_DISTRACTORS, RATE_HZ, VIA_STD, D = 2, 30.0, 0.01, 3
 PREDICT_PHASES = (23, 100)
 STOP_ITER = 500
 PROBE_N = 512
 #: The issue's targets: median time (ms) per job, and the least speed-up over movement_primitives.
-TARGET_MS = {('fit', '6x23'): 60.0, ('fit', '10x100'): 150.0, ('predict', 23): 0.3, ('predict', 100): 0.5,
-             ('condition', 23): 1.0, ('condition', 100): 1.0}
+TARGET_MS = {
+    ('fit', '6x23'): 60.0,
+    ('fit', '10x100'): 150.0,
+    ('predict', 23): 0.3,
+    ('predict', 100): 0.5,
+    ('condition', 23): 1.0,
+    ('condition', 100): 1.0
+}
 TARGET_SPEEDUP = {('fit', '6x23'): 50.0}
-TARGET_PEAK_RATIO = 3.0                      # predict and condition + predict, x their flop count at peak
+TARGET_PEAK_RATIO = 3.0  # predict and condition + predict, x their flop count at peak
 
 
 def timings(fn, repeats, warmup=1):
@@ -111,7 +136,8 @@ def parse_shape(text):
     try:
         n, t = (int(x) for x in text.lower().split('x'))
     except ValueError:
-        raise argparse.ArgumentTypeError(f'shape must be N_DEMOSxN_SAMPLES, e.g. 6x23, got {text!r}') from None
+        raise argparse.ArgumentTypeError(
+            f'shape must be N_DEMOSxN_SAMPLES, e.g. 6x23, got {text!r}') from None
     if n < 2 or t < 2:
         raise argparse.ArgumentTypeError(f'shape needs >= 2 demos of >= 2 samples, got {text!r}')
     return n, t
@@ -126,7 +152,10 @@ def shape_demos(n, t, seed):
 
 # -- flop counts (multiply and add counted separately) --------------------------------------
 def fit_flops(N, G, T_total, M, K, n_iter, check_phases=101):
-    """EM fit: setup (statistics, ridge weights, prior) + n_iter iterations; returns (fit, full iteration).
+    """
+    EM fit.
+
+    Setup (statistics, ridge weights, prior) + n_iter iterations; returns (fit, full iteration).
 
     A full iteration: cov factor + inverse (potrf + potri, p^3), per distinct phase set G the
     posterior precision's factor + inverse (p^3) and S H (2 p^2 K), the mean step's LU solve
@@ -143,18 +172,26 @@ def fit_flops(N, G, T_total, M, K, n_iter, check_phases=101):
 
 
 def predict_flops(T, R, K):
-    """Predict from scratch: per phase the frames' means (2 K M) and covariance blocks (packed,
-    2 K (K + 1) / 2 per block entry d <= e), map to the world (4 D^3 + 2 D^2 per frame), the
-    frames' precisions and the fused inverse (~D^3 each) and the fused mean."""
+    """
+    Predict from scratch.
+
+    Per phase the frames' means (2 K M) and covariance blocks (packed, 2 K (K + 1) / 2 per block
+    entry d <= e), map to the world (4 D^3 + 2 D^2 per frame), the frames' precisions and the fused
+    inverse (~D^3 each) and the fused mean.
+    """
     M = R * D
     pairs = K * (K + 1) // 2
-    return T * (2 * K * M + 2 * pairs * R * D * (D + 1) // 2 + R * (5 * D ** 3 + 4 * D * D) + D ** 3 + 2 * D * D)
+    return T * (2 * K * M + 2 * pairs * R * D * (D + 1) // 2 + R *
+                (5 * D**3 + 4 * D * D) + D**3 + 2 * D * D)
 
 
 def condition_flops(R, K, n_via=1):
-    """Kalman update on n = n_via * R * D observed scalars: H cov (2 n K p), H cov H^T (2 n^2 K),
-    Cholesky (n^3 / 3), the triangular solve (n^2 p), the mean (2 n p) and the covariance
-    downdate cov - Y^T Y (p^2 n, symmetric)."""
+    """
+    Kalman update on n = n_via * R * D observed scalars.
+
+    H cov (2 n K p), H cov H^T (2 n^2 K), Cholesky (n^3 / 3), the triangular solve (n^2 p), the
+    mean (2 n p) and the covariance downdate cov - Y^T Y (p^2 n, symmetric).
+    """
     p = R * D * K
     n = n_via * R * D
     return 2 * n * K * p + 2 * n * n * K + n ** 3 / 3 + n * n * p + 2 * n * p + p * p * n
@@ -162,7 +199,11 @@ def condition_flops(R, K, n_via=1):
 
 # -- the reference --------------------------------------------------------------------------
 def reference_fit(RefProMP, Ts, Ys, K, store):
-    """movement_primitives' EM imitate, counting its M-steps; appends (model, iterations) to store."""
+    """
+    movement_primitives' EM imitate, counting its M-steps.
+
+    Appends (model, iterations) to store.
+    """
     ref = RefProMP(n_dims=Ys.shape[2], n_weights_per_dim=K)
     count = [0]
     inner = ref._maximization
@@ -176,7 +217,11 @@ def reference_fit(RefProMP, Ts, Ys, K, store):
 
 
 def bench_shape(shape, args, RefProMP):
-    """Every job on one shape; returns rows (job, key, ours seconds, mp seconds, flops, iterations)."""
+    """
+    Every job on one shape.
+
+    Returns rows (job, key, ours seconds, mp seconds, flops, iterations).
+    """
     n, t = shape
     name = f'{n}x{t}'
     demos = shape_demos(n, t, args.seed)
@@ -187,12 +232,16 @@ def bench_shape(shape, args, RefProMP):
     model = models[-1]
     R, K = model.n_frames, model.basis.n_features
     n_iter = model.summary['n_iter']
-    distinct = len({d.phase.tobytes() for d in demos})                # demos at the same phases share S_n
+    distinct = len({d.phase.tobytes() for d in demos})  # demos at the same phases share S_n
     flops_fit, per_iter = fit_flops(n, distinct, n * t, R * D, K, n_iter)
-    print(f'\n## shape {name}: {n} demos x {t} samples, {R} frames, {model.promp.n_weights} stacked weights; '
-          f'{distinct} distinct phase set(s); EM {n_iter} iterations (converged={model.summary["converged"]}), '
-          f'{per_iter / 1e6:.0f} MFLOP per full iteration (the first, block-diagonal one much less), '
-          f'{flops_fit / 1e6:.0f} MFLOP per fit')
+    print(
+        f'\n## shape {name}: {n} demos x {t} samples, {R} frames, {model.promp.n_weights} stacked '
+        'weights; '
+        f'{distinct} distinct phase set(s); EM {n_iter} iterations '
+        f'(converged={model.summary["converged"]}), '
+        f'{per_iter / 1e6:.0f} MFLOP per full iteration (the first, block-diagonal one much '
+        'less), '
+        f'{flops_fit / 1e6:.0f} MFLOP per fit')
 
     print(leave_one_out(demos, model, scene))
 
@@ -200,11 +249,15 @@ def bench_shape(shape, args, RefProMP):
     Ys = np.stack([s for _, s in frame_trajectories(demos, names)])
     Ts = np.stack([d.phase for d in demos])
     refs = []
-    t_ref_fit = timings(lambda: reference_fit(RefProMP, Ts, Ys, K, refs), args.ref_fit_repeats, warmup=0)
+    t_ref_fit = timings(lambda: reference_fit(RefProMP, Ts, Ys, K, refs), args.ref_fit_repeats,
+                        warmup=0)
     ref, ref_iter = refs[-1]
-    print(f'reference: movement_primitives ProMP, {Ys.shape[2]} dims x {K} weights (normalised RBF only), '
-          f'imitate {ref_iter} iterations')
-    rows = [(f'EM fit {name}', ('fit', name), t_fit, t_ref_fit, flops_fit, f'{n_iter} / {ref_iter}')]
+    print(
+        f'reference: movement_primitives ProMP, {Ys.shape[2]} dims x {K} weights (normalised RBF '
+        'only), '
+        f'imitate {ref_iter} iterations')
+    rows = [(f'EM fit {name}', ('fit', name), t_fit, t_ref_fit, flops_fit,
+             f'{n_iter} / {ref_iter}')]
 
     mean_mid = model.predict(scene, [0.5])[0][0]
     via_pos = mean_mid + np.array([0.02, -0.01, 0.01])
@@ -217,7 +270,8 @@ def bench_shape(shape, args, RefProMP):
     for T in PREDICT_PHASES:
         z = np.linspace(0.0, 1.0, T)
         t_pred = timings(lambda: model.predict(scene, z), args.repeats)
-        t_ref_pred = timings(lambda: (ref.mean_trajectory(z), ref.var_trajectory(z)), max(args.repeats // 4, 5))
+        t_ref_pred = timings(lambda: (ref.mean_trajectory(z), ref.var_trajectory(z)),
+                             max(args.repeats // 4, 5))
         rows.append((f'predict {T} phases ({name} model)', ('predict', T), t_pred, t_ref_pred,
                      predict_flops(T, R, K), ''))
 
@@ -226,12 +280,15 @@ def bench_shape(shape, args, RefProMP):
             return c.mean_trajectory(z), c.var_trajectory(z)
         t_cond = timings(lambda: model.condition(scene, [vp]).predict(scene, z), args.repeats)
         t_ref_cond = timings(ref_cond, max(args.repeats // 4, 5))
-        rows.append((f'condition + predict {T} phases ({name} model)', ('condition', T), t_cond, t_ref_cond,
-                     condition_flops(R, K) + predict_flops(T, R, K), ''))
+        rows.append((f'condition + predict {T} phases ({name} model)', ('condition', T), t_cond,
+                     t_ref_cond, condition_flops(R, K) + predict_flops(T, R, K), ''))
     cmean, ccov = model.condition(scene, [vp]).predict(scene, [0.5])
-    print(f'sanity: conditioned mean {np.linalg.norm(cmean[0] - via_pos) * 1e3:.2f} mm from the via-point '
-          f'(largest posterior std {np.sqrt(np.linalg.eigvalsh(ccov[0]).max()) * 1e3:.2f} mm, via std '
-          f'{VIA_STD * 1e3:.0f} mm)')
+    print(
+        f'sanity: conditioned mean {np.linalg.norm(cmean[0] - via_pos) * 1e3:.2f} mm from the '
+        'via-point '
+        f'(largest posterior std {np.sqrt(np.linalg.eigvalsh(ccov[0]).max()) * 1e3:.2f} mm, via '
+        'std '
+        f'{VIA_STD * 1e3:.0f} mm)')
     return name, rows
 
 
@@ -244,20 +301,30 @@ def leave_one_out(demos, full, scene):
         t0 = time.perf_counter()
         fits = [TPProMP.fit(fold, **options) for fold in folds]
         out[how] = (time.perf_counter() - t0, fits)
-    diff = max(np.abs(np.concatenate([a.predict(scene, z)[0] - b.predict(scene, z)[0],
-                                      np.sqrt(np.einsum('tii->ti', a.predict(scene, z)[1]))
-                                      - np.sqrt(np.einsum('tii->ti', b.predict(scene, z)[1]))])).max()
-               for a, b in zip(out['cold'][1], out['warm'][1]))
+    diff = max(
+        np.abs(
+            np.concatenate([
+                a.predict(scene, z)[0] - b.predict(scene, z)[0],
+                np.sqrt(np.einsum('tii->ti',
+                                  a.predict(scene, z)[1])) -
+                np.sqrt(np.einsum('tii->ti',
+                                  b.predict(scene, z)[1]))
+            ])).max() for a, b in zip(out['cold'][1], out['warm'][1]))
     iters = {how: sorted({f.summary['n_iter'] for f in fits}) for how, (_, fits) in out.items()}
-    return (f'leave-one-out, {len(folds)} folds: cold {out["cold"][0] * 1e3:.0f} ms (iterations {iters["cold"]}), '
-            f'warm-started from the full fit {out["warm"][0] * 1e3:.0f} ms (iterations {iters["warm"]}); '
-            f'largest difference of predicted mean / std, warm - cold: {diff:.1e} m')
+    return (
+        f'leave-one-out, {len(folds)} folds: cold {out["cold"][0] * 1e3:.0f} ms (iterations '
+        f'{iters["cold"]}), '
+        f'warm-started from the full fit {out["warm"][0] * 1e3:.0f} ms (iterations '
+        f'{iters["warm"]}); '
+        f'largest difference of predicted mean / std, warm - cold: {diff:.1e} m')
 
 
 def report(rows, peak):
     """Markdown table of the jobs; returns the list of (PASS?, what) verdicts."""
-    print('\n| job | ours median [ms] | ours min [ms] | iterations ours / mp | MFLOP | x peak (median) '
-          '| mp median [ms] | mp / ours (median) | targets (median) |')
+    print(
+        '\n| job | ours median [ms] | ours min [ms] | iterations ours / mp | MFLOP | x peak '
+        '(median) '
+        '| mp median [ms] | mp / ours (median) | targets (median) |')
     print('|---|---:|---:|---|---:|---:|---:|---:|---|')
     verdicts = []
     for label, key, ours, theirs, flops, iters in rows:
@@ -272,15 +339,22 @@ def report(rows, peak):
             checks.append((at_peak <= TARGET_PEAK_RATIO, f'<= {TARGET_PEAK_RATIO:g}x peak'))
         verdicts += [(ok, f'{label}: {what}') for ok, what in checks]
         text = ', '.join(f'{what} {"PASS" if ok else "MISS"}' for ok, what in checks)
-        print(f'| {label} | {om * 1e3:.3f} | {ours.min() * 1e3:.3f} | {iters} | {flops / 1e6:.2f} | {at_peak:.1f} '
-              f'| {tm * 1e3:.2f} | {tm / om:.0f}x | {text} |')
+        print(
+            f'| {label} | {om * 1e3:.3f} | {ours.min() * 1e3:.3f} | {iters} | {flops / 1e6:.2f} | '
+            f'{at_peak:.1f} '
+            f'| {tm * 1e3:.2f} | {tm / om:.0f}x | {text} |')
     return verdicts
 
 
 def stopping_check(shape, seed):
-    """(n_iter, max |mean difference|, max |std difference|) in metres against STOP_ITER iterations."""
+    """
+    Compare the default stopping rule with STOP_ITER iterations.
+
+    Returns (n_iter, max |mean difference|, max |std difference|) in metres.
+    """
     demos = shape_demos(*shape, seed)
-    scene = pick_and_place_scene(np.random.default_rng(seed + 1), 'any', N_DISTRACTORS, DEFAULT_CONFIG)
+    scene = pick_and_place_scene(np.random.default_rng(seed + 1), 'any', N_DISTRACTORS,
+                                 DEFAULT_CONFIG)
     z = np.linspace(0.0, 1.0, 100)
     fit, long = TPProMP.fit(demos), TPProMP.fit(demos, max_iter=STOP_ITER, tol=0.0)
     (m1, c1), (m2, c2) = fit.predict(scene, z), long.predict(scene, z)
@@ -289,15 +363,20 @@ def stopping_check(shape, seed):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--threads', type=int, help='OPENBLAS_NUM_THREADS (set before numpy is imported)')
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
+    ap.add_argument('--threads', type=int,
+                    help='OPENBLAS_NUM_THREADS (set before numpy is imported)')
     ap.add_argument('--shape', type=parse_shape, action='append',
                     help='N_DEMOSxN_SAMPLES, repeatable (default: 6x23 and 10x100)')
-    ap.add_argument('--repeats', type=int, default=200, help='repeats of predict / condition (default 200)')
-    ap.add_argument('--fit-repeats', type=int, default=15, help='repeats of our EM fit (default 15)')
-    ap.add_argument('--ref-fit-repeats', type=int, default=3, help="repeats of movement_primitives' fit (default 3)")
-    ap.add_argument('--stop-shapes', default='6x23,10x100,6x2000',
-                    help=f'shapes whose default fit is compared with {STOP_ITER} iterations ("" to skip)')
+    ap.add_argument('--repeats', type=int, default=200,
+                    help='repeats of predict / condition (default 200)')
+    ap.add_argument('--fit-repeats', type=int, default=15,
+                    help='repeats of our EM fit (default 15)')
+    ap.add_argument('--ref-fit-repeats', type=int, default=3,
+                    help="repeats of movement_primitives' fit (default 3)")
+    ap.add_argument(
+        '--stop-shapes', default='6x23,10x100,6x2000',
+        help=f'shapes whose default fit is compared with {STOP_ITER} iterations ("" to skip)')
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args()
     shapes = args.shape or [(6, 23), (10, 100)]
@@ -310,32 +389,41 @@ def main():
     print('# bench_core: TP-ProMP core vs movement_primitives ProMP and the flop limit')
     print(f'numpy {np.__version__}, scipy {scipy.__version__}, movement_primitives '
           f'{getattr(movement_primitives, "__version__", "?")}, python {sys.version.split()[0]}')
-    print(f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS", "unset (OpenBLAS default: all cores)")}, '
-          f'cpu_count={os.cpu_count()}, loadavg at start={tuple(round(x, 2) for x in os.getloadavg())}')
+    threads = os.environ.get('OPENBLAS_NUM_THREADS', 'unset (OpenBLAS default: all cores)')
+    print(f'OPENBLAS_NUM_THREADS={threads}, cpu_count={os.cpu_count()}, '
+          f'loadavg at start={tuple(round(x, 2) for x in os.getloadavg())}')
     peak_start = peak_flops()
     rows = []
     for shape in shapes:
         rows += bench_shape(shape, args, RefProMP)[1]
     peak_end = peak_flops()
     peak = max(peak_start, peak_end)
-    print(f'\npeak (best {PROBE_N}x{PROBE_N} matmul): {peak_start / 1e9:.1f} GFLOP/s at the start, '
-          f'{peak_end / 1e9:.1f} at the end; using {peak / 1e9:.1f}')
+    print(
+        f'\npeak (best {PROBE_N}x{PROBE_N} matmul): {peak_start / 1e9:.1f} GFLOP/s at the start, '
+        f'{peak_end / 1e9:.1f} at the end; using {peak / 1e9:.1f}')
     verdicts = report(rows, peak)
 
     if stop_shapes:
-        print(f'\n| stopping check | iterations (tol 1e-5 m) | max |mean - mean after {STOP_ITER} it.| [m] '
-              f'| max |std - std after {STOP_ITER} it.| [m] | within 1e-5 m |')
+        print(
+            f'\n| stopping check | iterations (tol 1e-5 m) | max |mean - mean after {STOP_ITER} '
+            'it.| [m] '
+            f'| max |std - std after {STOP_ITER} it.| [m] | within 1e-5 m |')
         print('|---|---:|---:|---:|---|')
         for shape in stop_shapes:
             n_iter, dm, ds = stopping_check(shape, args.seed)
             ok = max(dm, ds) <= 1e-5
             verdicts.append((ok, f'stopping {shape[0]}x{shape[1]}'))
-            print(f'| {shape[0]}x{shape[1]} | {n_iter} | {dm:.2e} | {ds:.2e} | {"PASS" if ok else "MISS"} |')
+            print(
+                f'| {shape[0]}x{shape[1]} | {n_iter} | {dm:.2e} | {ds:.2e} | '
+                f'{"PASS" if ok else "MISS"} |'
+            )
 
     print(f'\nloadavg at end={tuple(round(x, 2) for x in os.getloadavg())}')
     missed = [what for ok, what in verdicts if not ok]
-    print(f'overall: {len(verdicts) - len(missed)}/{len(verdicts)} targets met (judged on medians)'
-          + (f'; missed: {"; ".join(missed)}' if missed else '') + f'; wall time {time.perf_counter() - t_start:.1f} s')
+    print(
+        f'overall: {len(verdicts) - len(missed)}/{len(verdicts)} targets met (judged on medians)' +
+        (f'; missed: {"; ".join(missed)}' if missed else '') +
+        f'; wall time {time.perf_counter() - t_start:.1f} s')
 
 
 if __name__ == '__main__':

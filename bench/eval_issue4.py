@@ -1,7 +1,24 @@
-"""Issue 4 must-show figures: multi-modal pouring (mixture over weights), shooting and sweeping (paired frames).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-    .venv/bin/python bench/eval_issue4.py [--splits 100] [--seed 0] [--task all|pouring|shooting|sweeping]
-                                          [--n-train N] [--warp W]
+"""
+Issue 4 must-show figures.
+
+Multi-modal pouring (mixture over weights), shooting and sweeping (paired frames).
+
+    .venv/bin/python bench/eval_issue4.py [--splits 100] [--seed 0]
+        [--task all|pouring|shooting|sweeping] [--n-train N] [--warp W]
 
 Each split is synthetic_tasks.task_split(task, seed_i, N_TRAIN[task]): pouring
 16 training demos (8 per mode), shooting 8, sweeping 8 demos each plus one
@@ -36,24 +53,31 @@ demos' timing variability costs.
 """
 
 import argparse
+from collections import Counter
 import dataclasses
 import itertools
+from pathlib import Path
 import sys
 import time
-from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tp_promp_ros.core import TPProMP, TPProMPError, ViaPoint  # noqa: E402
-from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle  # noqa: E402
-from tp_promp_ros.core.mixture import point_estimate_gmm_labels  # noqa: E402
-from tp_promp_ros.datasets.synthetic_tasks import POUR_LEFT, POUR_RIGHT, task_config, task_split  # noqa: E402
+from tp_promp_ros.core import TPProMP  # noqa: E402
+from tp_promp_ros.core import TPProMPError  # noqa: E402
+from tp_promp_ros.core import ViaPoint  # noqa: E402
 from tp_promp_ros.core.demos import states_at  # noqa: E402
+from tp_promp_ros.core.metrics import position_distance  # noqa: E402
+from tp_promp_ros.core.metrics import quaternion_distance  # noqa: E402
+from tp_promp_ros.core.metrics import rotation_angle  # noqa: E402
+from tp_promp_ros.core.mixture import point_estimate_gmm_labels  # noqa: E402
 from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
+from tp_promp_ros.datasets.synthetic_tasks import POUR_LEFT  # noqa: E402
+from tp_promp_ros.datasets.synthetic_tasks import POUR_RIGHT  # noqa: E402
+from tp_promp_ros.datasets.synthetic_tasks import task_config  # noqa: E402
+from tp_promp_ros.datasets.synthetic_tasks import task_split  # noqa: E402
 
 PHASES = np.linspace(0.0, 1.0, 101)
 POUR_PHASE = 0.5
@@ -72,7 +96,7 @@ def clustering_accuracy(labels, truth):
 
 
 def stacked_trajectories(model, demos):
-    """The frame-local stacked trajectories the model was fit on: [(phases, (T, D*R))]."""
+    """Return the frame-local stacked trajectories the model was fit on: [(phases, (T, D*R))]."""
     return frame_trajectories(demos, model.frames, model.up)
 
 
@@ -84,7 +108,11 @@ def pose_errors(mean, truth):
 
 
 def component_sides(model, scene):
-    """Per component: the pouring mode (left / right of the cup) of its cup-frame mean at the pour phase."""
+    """
+    Per component.
+
+    The pouring mode (left / right of the cup) of its cup-frame mean at the pour phase.
+    """
     k = model.frame_names.index('cup')
     sides = []
     for c in range(model.n_components):
@@ -107,7 +135,10 @@ def run_pouring(seed, n_train, config):
     via = ViaPoint(POUR_PHASE, states_at(sp.truth, [POUR_PHASE])[0, :3], std=VIA_STD)
     cond = model.condition(scene, [via])
     if cond.n_components != model.n_components:
-        raise TPProMPError(f'conditioning changed the number of modes: {model.n_components} -> {cond.n_components}')
+        raise TPProMPError(
+            f'conditioning changed the number of modes: {model.n_components} -> '
+            f'{cond.n_components}'
+        )
     return {
         'clustering': clustering_accuracy(model.train_labels, sp.train_modes),
         'baseline': clustering_accuracy(baseline, sp.train_modes),
@@ -124,7 +155,10 @@ def run_aiming(task, seed, n_train, config):
     truth = states_at(sp.truth, PHASES)
     objects = TPProMP.fit(sp.train)
     paired = TPProMP.fit(sp.train, paired_frames=True, up=UP)
-    err = [1e3 * position_distance(m.predict(sp.truth.frames, PHASES)[0], truth).mean() for m in (objects, paired)]
+    err = [
+        1e3 * position_distance(m.predict(sp.truth.frames, PHASES)[0], truth).mean()
+        for m in (objects, paired)
+    ]
     return {'objects': err[0], 'paired': err[1], 'frames': ', '.join(paired.frame_names)}
 
 
@@ -140,7 +174,10 @@ def check(ok):
 def report_pouring(rows, n_train):
     get = lambda k: np.array([r[k] for r in rows])   # noqa: E731
     best, via_err = get('best'), get('top_after_via')
-    print(f'## Pouring: {len(rows)} splits, {n_train} training demos (2 modes), TPProMP.fit(n_components=2)')
+    print(
+        f'## Pouring: {len(rows)} splits, {n_train} training demos (2 modes), '
+        'TPProMP.fit(n_components=2)'
+    )
     print()
     print('| figure | TP-ProMP mixture | baseline | target |')
     print('|---|---:|---:|---|')
@@ -151,9 +188,10 @@ def report_pouring(rows, n_train):
           f'{check(best[:, 0].mean() <= TARGETS["quaternion"])} |')
     print(f'| best mode: position error [mm] | {pm(best[:, 1], ".1f")} | | |')
     print(f'| best mode: rotation angle [deg] | {pm(best[:, 2], ".1f")} | | |')
-    print(f'| via-point at phase {POUR_PHASE} ({VIA_STD * 1e3:g} mm): top mode = true mode [%] | '
-          f'{100 * get("via").mean():.1f} | {100 * get("no_via").mean():.1f} (no via-point) | >= 95 '
-          f'{check(get("via").mean() >= TARGETS["via"])} |')
+    print(
+        f'| via-point at phase {POUR_PHASE} ({VIA_STD * 1e3:g} mm): top mode = true mode [%] | '
+        f'{100 * get("via").mean():.1f} | {100 * get("no_via").mean():.1f} (no via-point) | >= 95 '
+        f'{check(get("via").mean() >= TARGETS["via"])} |')
     print(f'| top mode after via-point: quaternion distance / position [mm] / angle [deg] | '
           f'{pm(via_err[:, 0])} / {pm(via_err[:, 1], ".1f")} / {pm(via_err[:, 2], ".1f")} | | |')
     print()
@@ -173,27 +211,35 @@ def report_aiming(task, rows, n_train):
     print(f'| object-only | {pm(obj, ".1f")} |')
     print(f'| paired-object frame selection | {pm(par, ".1f")} |')
     print()
-    print(f'reduction: {100 * reduction:.1f} % (target >= 20 %: {check(reduction >= TARGETS["reduction"])}); '
-          f'per split {pm(1 - par / obj, ".1f", 100)} %; paired frames better in '
-          f'{int(np.sum(par < obj))}/{len(rows)} splits')
-    print('frames chosen: ' + '; '.join(f'{k}: {v}' for k, v in Counter(r['frames'] for r in rows).most_common()))
+    print(
+        f'reduction: {100 * reduction:.1f} % (target >= 20 %: '
+        f'{check(reduction >= TARGETS["reduction"])}); '
+        f'per split {pm(1 - par / obj, ".1f", 100)} %; paired frames better in '
+        f'{int(np.sum(par < obj))}/{len(rows)} splits')
+    print('frames chosen: ' + '; '.join(f'{k}: {v}'
+                                        for k, v in Counter(r['frames']
+                                                            for r in rows).most_common()))
     print()
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     ap.add_argument('--splits', type=int, default=100, help='random splits per task (default 100)')
     ap.add_argument('--seed', type=int, default=0, help='seed of the first split (default 0)')
     ap.add_argument('--task', choices=('all', 'pouring', 'shooting', 'sweeping'), default='all')
+    defaults = ', '.join(f'{k} {v}' for k, v in N_TRAIN.items())
     ap.add_argument('--n-train', type=int, default=None,
-                    help=f'training demos per split (default: {", ".join(f"{k} {v}" for k, v in N_TRAIN.items())})')
-    ap.add_argument('--warp', type=float, default=None, help='time-warp strength of every task (default 0.12)')
+                    help=f'training demos per split (default: {defaults})')
+    ap.add_argument('--warp', type=float, default=None,
+                    help='time-warp strength of every task (default 0.12)')
     args = ap.parse_args(argv)
     tasks = ('pouring', 'shooting', 'sweeping') if args.task == 'all' else (args.task,)
     t_all = time.perf_counter()
     warp = '' if args.warp is None else f', time warp {args.warp:g}'
-    print(f'# Issue 4 evaluation: seeds {args.seed}..{args.seed + args.splits - 1}{warp}, errors vs noise-free '
-          f'truth at {len(PHASES)} phases, mean +/- SD over splits')
+    print(
+        f'# Issue 4 evaluation: seeds {args.seed}..{args.seed + args.splits - 1}{warp}, errors vs '
+        'noise-free '
+        f'truth at {len(PHASES)} phases, mean +/- SD over splits')
     print()
     for task in tasks:
         t0 = time.perf_counter()
@@ -211,7 +257,8 @@ def main(argv=None):
                 failed.append(f'seed {seed}: {type(e).__name__}: {e}')
         if not rows:
             raise SystemExit(f'{task}: every split failed, e.g. {failed[0]}')
-        (report_pouring(rows, n_train) if task == 'pouring' else report_aiming(task, rows, n_train))
+        (report_pouring(rows, n_train) if task == 'pouring' else report_aiming(
+            task, rows, n_train))
         if failed:
             print(f'{len(failed)} split(s) failed: ' + '; '.join(failed[:3]))
             print()

@@ -1,4 +1,19 @@
-"""ROS message fields -> numpy, for rclpy messages and rosbags message objects alike.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+ROS message fields -> numpy, for rclpy messages and rosbags message objects alike.
 
 Both kinds of message expose the same attribute names (``pose.position.x``,
 ``transform.rotation.w``, ``header.stamp.sec``...), so these readers only use
@@ -9,19 +24,26 @@ says ``ns``), quaternions as (x, y, z, w).
 """
 
 import numpy as np
-
 from tp_promp_ros.core.demos import check_position
-from tp_promp_ros.core.errors import FrameError, TPProMPError
-from tp_promp_ros.core.frames import RigidTransform, matrix_to_quat
+from tp_promp_ros.core.errors import FrameError
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.frames import matrix_to_quat
+from tp_promp_ros.core.frames import RigidTransform
 
-#: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA * sqrt(eigenvalue)).
+#: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA *
+# sqrt(eigenvalue)).
 N_SIGMA = 2.0
-#: Latest time a builtin_interfaces/Time can carry (int32 seconds: 2038-01-19T03:14:07Z), in nanoseconds.
+#: Latest time a builtin_interfaces/Time can carry (int32 seconds: 2038-01-19T03:14:07Z), in
+# nanoseconds.
 MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
 
 
 class MessageError(TPProMPError):
-    """A ROS message cannot be used: the text names the message, the field and what was expected."""
+    """
+    A ROS message cannot be used.
+
+    The text names the message, the field and what was expected.
+    """
 
 
 def stamp_to_ns(stamp):
@@ -30,7 +52,10 @@ def stamp_to_ns(stamp):
 
 
 def check_stamps(stamps_ns, what):
-    """Raise MessageError unless every stamp (ns) is one a builtin_interfaces/Time holds: 0 .. MAX_STAMP_NS.
+    """
+    Raise MessageError unless every stamp (ns) is one a builtin_interfaces/Time holds: 0 ..
+
+    MAX_STAMP_NS.
 
     Beyond int32 seconds a stamp would silently wrap to 1901 when serialized.
     """
@@ -38,15 +63,17 @@ def check_stamps(stamps_ns, what):
     if stamps.size and (stamps.min() < 0 or stamps.max() > MAX_STAMP_NS):
         bad = int(stamps.max() if stamps.max() > MAX_STAMP_NS else stamps.min())
         sec, nanosec = divmod(bad, 1_000_000_000)
-        raise MessageError(f'{what}: stamp {sec}.{nanosec:09d} s lies outside what builtin_interfaces/Time holds '
-                           f'(0 .. {MAX_STAMP_NS // 10 ** 9} s: int32 seconds, 1970 to 2038-01-19)')
+        raise MessageError(
+            f'{what}: stamp {sec}.{nanosec:09d} s lies outside what builtin_interfaces/Time holds '
+            f'(0 .. {MAX_STAMP_NS // 10 ** 9} s: int32 seconds, 1970 to 2038-01-19)')
 
 
 def check_finite(array, what):
     """Raise MessageError unless every entry of ``array`` is finite (never publish a NaN)."""
     a = np.asarray(array, dtype=float)
     if not np.all(np.isfinite(a)):
-        raise MessageError(f'{what}: not finite (first at index {np.argwhere(~np.isfinite(a))[0].tolist()})')
+        raise MessageError(
+            f'{what}: not finite (first at index {np.argwhere(~np.isfinite(a))[0].tolist()})')
 
 
 def point_to_array(p):
@@ -60,7 +87,10 @@ def quaternion_to_array(q):
 
 
 def pose_to_arrays(msg):
-    """Pose, PoseStamped, Transform or TransformStamped -> (position (3,) m, quaternion (4,) x, y, z, w).
+    """
+    Return (position (3,) m, quaternion (4,) x, y, z, w) of a pose message.
+
+    The message is a Pose, PoseStamped, Transform or TransformStamped.
 
     The message kind is recognised from its fields, so one reader serves the
     gripper topic whichever of the two stamped types it carries.
@@ -73,12 +103,17 @@ def pose_to_arrays(msg):
         return point_to_array(msg.position), quaternion_to_array(msg.orientation)
     if hasattr(msg, 'translation'):
         return point_to_array(msg.translation), quaternion_to_array(msg.rotation)
-    raise MessageError(f'{type(msg).__name__} is not a Pose, PoseStamped, Transform or TransformStamped')
+    raise MessageError(
+        f'{type(msg).__name__} is not a Pose, PoseStamped, Transform or TransformStamped')
 
 
 def pose_to_transform(msg, name='pose'):
-    """A pose message -> :class:`RigidTransform`; raises FrameError on NaN or a non-unit quaternion, RangeError
-    on a position beyond the core's accepted range."""
+    """
+    Return a pose message -> :class:`RigidTransform`.
+
+    Raises FrameError on NaN or a non-unit quaternion, RangeError on a position beyond the core's
+    accepted range.
+    """
     position, quaternion = pose_to_arrays(msg)
     if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
         raise FrameError(f'{name}: pose is not finite (position {position.tolist()}, '
@@ -91,12 +126,16 @@ def path_to_arrays(path):
     """nav_msgs/Path -> (stamps_ns (N,) int, positions (N, 3) m, quaternions (N, 4) x, y, z, w)."""
     stamps = np.array([stamp_to_ns(ps.header.stamp) for ps in path.poses], dtype=np.int64)
     positions = np.array([point_to_array(ps.pose.position) for ps in path.poses]).reshape(-1, 3)
-    quaternions = np.array([quaternion_to_array(ps.pose.orientation) for ps in path.poses]).reshape(-1, 4)
+    quaternions = np.array([quaternion_to_array(ps.pose.orientation)
+                            for ps in path.poses]).reshape(-1, 4)
     return stamps, positions, quaternions
 
 
 def ellipsoid_axes(covs, n_sigma=N_SIGMA):
-    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2: (diameters (N, 3) m, rotations (N, 3, 3)).
+    """
+    Return the n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
+
+    (diameters (N, 3) m, rotations (N, 3, 3)).
 
     The principal axes are the eigenvectors (the rotations' columns, each made
     a proper rotation, det +1, by flipping its last axis when needed: that
@@ -106,7 +145,8 @@ def ellipsoid_axes(covs, n_sigma=N_SIGMA):
     """
     covs = np.asarray(covs, dtype=float)
     if covs.ndim != 3 or covs.shape[1:] != (3, 3) or not np.all(np.isfinite(covs)):
-        raise MessageError(f'uncertainty: expected finite (N, 3, 3) position covariances, got shape {covs.shape}')
+        raise MessageError(
+            f'uncertainty: expected finite (N, 3, 3) position covariances, got shape {covs.shape}')
     eigval, eigvec = np.linalg.eigh(0.5 * (covs + np.swapaxes(covs, 1, 2)))
     worst = eigval[:, 0].min(initial=0.0)
     if worst < -1e-12 * max(1.0, eigval.max(initial=0.0)):
@@ -121,7 +161,10 @@ def rotation_quaternions(rotations):
 
 
 def ellipsoids(covs, n_sigma=N_SIGMA):
-    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2 (:func:`ellipsoid_axes`).
+    """
+    Return the n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
+
+    See :func:`ellipsoid_axes`.
 
     Returns (diameters (N, 3) m, quaternions (N, 4) x, y, z, w), ready for a
     SPHERE marker's ``scale`` and ``pose.orientation``.

@@ -1,4 +1,21 @@
-"""ROS 2 bags (sqlite3 and mcap) <-> demonstrations, with ``rosbags`` only: no rclpy, no ROS message packages.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+ROS 2 bags (sqlite3 and mcap) <-> demonstrations, with ``rosbags`` only.
+
+No rclpy, no ROS message packages.
 
 Reading (the learner): one recording per bag, as a
 :class:`~tp_promp_ros.core.preprocess.RawDemo` for the preprocessing pipeline
@@ -21,21 +38,27 @@ Writing (tests, sample data): :func:`demo_bag_messages` turns a
 object-pose stream, and :func:`write_bag` stores messages in either storage.
 """
 
-import sqlite3
 from dataclasses import replace
 from pathlib import Path
+import sqlite3
 
 import numpy as np
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import ReaderError
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer
 from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, get_typestore
-
+from rosbags.typesys import get_typestore
+from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.errors import FrameError, TPProMPError
-from tp_promp_ros.core.frames import RigidTransform, quat_multiply
+from tp_promp_ros.core.errors import FrameError
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.frames import quat_multiply
+from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
 
-from .arrays import pose_to_arrays, stamp_to_ns
+from .arrays import pose_to_arrays
+from .arrays import stamp_to_ns
 
 TYPESTORE = get_typestore(Stores.ROS2_KILTED)
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
@@ -44,8 +67,10 @@ GRIPPER_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 #: Default first stamp of written bags (2023-11-14), nanoseconds since the epoch.
 START_NS = 1_700_000_000 * 1_000_000_000
-#: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk, bad CDR).
-_UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError, AssertionError)
+#: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk,
+# bad CDR).
+_UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError,
+               AssertionError)
 
 
 class BagError(TPProMPError):
@@ -57,19 +82,23 @@ class BagError(TPProMPError):
 
 
 def default_pose_topic(frame):
-    """The pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
+    """Return the pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
     return f'/{frame}/pose'
 
 
 def find_bags(path):
-    """The bags under ``path``: ``[path]`` if it is a bag, else its non-hidden subdirectories, sorted.
+    """
+    Return the bags under ``path``.
+
+    ``[path]`` if it is a bag, else its non-hidden subdirectories, sorted.
 
     A subdirectory that is not a valid bag is still returned, so reading it
     reports the problem under its name instead of silently ignoring it.
     """
     path = Path(path)
     if not path.is_dir():
-        raise BagError(str(path), 'bag path is not a directory (expected a bag or a directory of bags)')
+        raise BagError(str(path),
+                       'bag path is not a directory (expected a bag or a directory of bags)')
     if (path / 'metadata.yaml').is_file():
         return [path]
     return sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.'))
@@ -77,7 +106,11 @@ def find_bags(path):
 
 # -- reading -------------------------------------------------------------------------------------
 def _read_poses(path, gripper_topic, object_topics):
-    """Decode the bag: (gripper rows, {frame: object rows}); a row is (stamp_ns, frame_id, position, quaternion)."""
+    """
+    Decode the bag.
+
+    (gripper rows, {frame: object rows}); a row is (stamp_ns, frame_id, position, quaternion).
+    """
     name = Path(path).name
     with Reader(path) as reader:
         conns = {c.topic: c for c in reader.connections}
@@ -86,8 +119,9 @@ def _read_poses(path, gripper_topic, object_topics):
         if missing:
             raise BagError(name, f'missing topic(s) {missing}; the bag has {sorted(conns)}')
         if conns[gripper_topic].msgtype not in GRIPPER_TYPES:
-            raise BagError(name, f'gripper topic {gripper_topic!r} has type {conns[gripper_topic].msgtype}, '
-                                 f'expected one of {list(GRIPPER_TYPES)}')
+            raise BagError(
+                name, f'gripper topic {gripper_topic!r} has type {conns[gripper_topic].msgtype}, '
+                f'expected one of {list(GRIPPER_TYPES)}')
         for frame, topic in object_topics.items():
             if conns[topic].msgtype != POSE_STAMPED:
                 raise BagError(name, f'{frame} topic {topic!r} has type {conns[topic].msgtype}, '
@@ -110,7 +144,11 @@ def _align_hemisphere(quaternions, reference):
 
 
 def mean_quaternion(quaternions):
-    """Markley's average of unit quaternions (x, y, z, w): sign-agnostic, the principal eigenvector of sum q q^T."""
+    """
+    Markley's average of unit quaternions (x, y, z, w).
+
+    Sign-agnostic, the principal eigenvector of sum q q^T.
+    """
     q = np.asarray(quaternions, dtype=float)
     _, vecs = np.linalg.eigh(q.T @ q)
     mean = vecs[:, -1]
@@ -118,7 +156,11 @@ def mean_quaternion(quaternions):
 
 
 def robust_pose(positions, quaternions):
-    """Robust average pose of repeated measurements: median position (m), median quaternion (x, y, z, w)."""
+    """
+    Robust average pose of repeated measurements.
+
+    Median position (m), median quaternion (x, y, z, w).
+    """
     positions = np.asarray(positions, dtype=float)
     q = _align_hemisphere(quaternions, mean_quaternion(quaternions))
     q_med = np.median(q, axis=0)
@@ -132,7 +174,8 @@ def motion_start_ns(stamps_ns, positions, threshold):
 
 
 def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
-    """The whole recording of one bag as a :class:`RawDemo` named after the bag directory.
+    """
+    Return the whole recording of one bag as a :class:`RawDemo` named after the bag directory.
 
     path:             a bag directory (metadata.yaml + sqlite3 or mcap file).
     gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
@@ -172,13 +215,14 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
     if orientation:
         signs = np.where(np.einsum('ij,ij->i', quats[1:], quats[:-1]) < 0, -1.0, 1.0)
         quats = quats * np.concatenate([[1.0], np.cumprod(signs)])[:, None]
-    trajectory = Demo((stamps - stamps[0]) / 1e9, np.hstack([positions, quats]) if orientation else positions,
-                      {}, name)
+    trajectory = Demo((stamps - stamps[0]) / 1e9,
+                      np.hstack([positions, quats]) if orientation else positions, {}, name)
     world = gripper[0][1]
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
-        raise BagError(name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
-                             f'from its first pose')
+        raise BagError(
+            name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
+            f'from its first pose')
     frames = {}
     for frame, rows in objects.items():
         topic = object_topics[frame]
@@ -188,11 +232,14 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
                                  f'(t = {(start - stamps[0]) / 1e9:.3f} s)')
         other = sorted({r[1] for r in before} - {world})
         if other:
-            raise BagError(name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
+            raise BagError(
+                name,
+                f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
         p = np.array([r[2] for r in before])
         q = np.array([r[3] for r in before])
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
-            raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
+            raise BagError(name,
+                           f'{frame} pose on {topic!r} is not finite before the motion starts')
         try:
             frames[frame] = RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
         except FrameError as exc:
@@ -201,7 +248,11 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
 
 
 def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
-    """One demo from one bag: :func:`read_raw_bag`'s whole recording with its object poses as the frames."""
+    """
+    One demo from one bag.
+
+    :func:`read_raw_bag`'s whole recording with its object poses as the frames.
+    """
     raw = read_raw_bag(path, gripper_topic, object_topics, motion_threshold, orientation)
     return replace(raw.trajectory, frames=raw.objects)
 
@@ -213,27 +264,40 @@ def _time(t_ns):
 
 
 def pose_stamped(t_ns, frame_id, position, quaternion):
-    """A rosbags geometry_msgs/PoseStamped (position m, quaternion x, y, z, w) stamped ``t_ns``."""
+    """
+    Return a rosbags geometry_msgs/PoseStamped stamped ``t_ns``.
+
+    Position in m, quaternion (x, y, z, w).
+    """
     T = TYPESTORE.types
     (px, py, pz), (qx, qy, qz, qw) = (float(v) for v in position), (float(v) for v in quaternion)
-    return T[POSE_STAMPED](
-        header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id),
-        pose=T['geometry_msgs/msg/Pose'](position=T['geometry_msgs/msg/Point'](x=px, y=py, z=pz),
-                                         orientation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
+    return T[POSE_STAMPED](header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id),
+                           pose=T['geometry_msgs/msg/Pose'](
+                               position=T['geometry_msgs/msg/Point'](x=px, y=py, z=pz),
+                               orientation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz,
+                                                                             w=qw)))
 
 
 def transform_stamped(t_ns, frame_id, child_frame_id, position, quaternion):
-    """A rosbags geometry_msgs/TransformStamped (translation m, rotation x, y, z, w) stamped ``t_ns``."""
+    """
+    Return a rosbags geometry_msgs/TransformStamped stamped ``t_ns``.
+
+    Translation in m, rotation (x, y, z, w).
+    """
     T = TYPESTORE.types
     (px, py, pz), (qx, qy, qz, qw) = (float(v) for v in position), (float(v) for v in quaternion)
-    return T[TRANSFORM_STAMPED](
-        header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id), child_frame_id=child_frame_id,
-        transform=T['geometry_msgs/msg/Transform'](translation=T['geometry_msgs/msg/Vector3'](x=px, y=py, z=pz),
-                                                   rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
+    return T[TRANSFORM_STAMPED](header=T['std_msgs/msg/Header'](stamp=_time(t_ns),
+                                                                frame_id=frame_id),
+                                child_frame_id=child_frame_id,
+                                transform=T['geometry_msgs/msg/Transform'](
+                                    translation=T['geometry_msgs/msg/Vector3'](x=px, y=py, z=pz),
+                                    rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz,
+                                                                               w=qw)))
 
 
 def write_bag(path, messages, storage='mcap', qos=None):
-    """Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
+    """
+    Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
 
     The bag receive time of each message is ``t_ns``.  ``qos``: topic -> the
     offered QoS profiles (rosbags ``Qos``) recorded with it; none by default.
@@ -246,8 +310,9 @@ def write_bag(path, messages, storage='mcap', qos=None):
         conns = {}
         for topic, msgtype, _, _ in messages:
             if topic not in conns:
-                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE,
-                                                     offered_qos_profiles=(qos or {}).get(topic, ()))
+                conns[topic] = writer.add_connection(
+                    topic, msgtype, typestore=TYPESTORE,
+                    offered_qos_profiles=(qos or {}).get(topic, ()))
         for topic, msgtype, t_ns, msg in messages:
             writer.write(conns[topic], int(t_ns), bytes(TYPESTORE.serialize_cdr(msg, msgtype)))
 
@@ -257,20 +322,27 @@ def _ns(t_s):
 
 
 def _noisy(pose, position_std, angle_std, rng):
-    """(position, quaternion) of ``pose`` disturbed by gaussian noise: metres per axis, radians of rotation."""
+    """
+    (position, quaternion) of ``pose`` disturbed by gaussian noise.
+
+    Metres per axis, radians of rotation.
+    """
     if not (position_std or angle_std):
         return pose.b, pose.quaternion
     axis_angle = rng.normal(0.0, angle_std, 3)
     angle = np.linalg.norm(axis_angle)
     half = 0.5 * angle
-    dq = np.array([*(np.sin(half) * axis_angle / angle if angle > 0 else np.zeros(3)), np.cos(half)])
+    dq = np.array(
+        [*(np.sin(half) * axis_angle / angle if angle > 0 else np.zeros(3)),
+         np.cos(half)])
     return pose.b + rng.normal(0.0, position_std, 3), quat_multiply(pose.quaternion, dq)
 
 
 def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, frame_id='world',
-                      gripper_msgtype=POSE_STAMPED, object_rate_hz=10.0, pre_roll=0.5, start_ns=START_NS,
-                      object_noise=(0.0, 0.0), seed=0):
-    """The messages a recording of ``demo`` holds, for :func:`write_bag`.
+                      gripper_msgtype=POSE_STAMPED, object_rate_hz=10.0, pre_roll=0.5,
+                      start_ns=START_NS, object_noise=(0.0, 0.0), seed=0):
+    """
+    Return the messages a recording of ``demo`` holds, for :func:`write_bag`.
 
     The gripper is published at the demo's own sample times from ``start_ns``
     (orientation from 7-D states, else identity); each object's pose at
@@ -279,7 +351,8 @@ def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, f
     rotation std rad) drawn from ``seed``.
     """
     if gripper_msgtype not in GRIPPER_TYPES:
-        raise ValueError(f'gripper_msgtype must be one of {list(GRIPPER_TYPES)}, got {gripper_msgtype!r}')
+        raise ValueError(
+            f'gripper_msgtype must be one of {list(GRIPPER_TYPES)}, got {gripper_msgtype!r}')
     object_topics = object_topics or {f: default_pose_topic(f) for f in demo.frames}
     rng = np.random.default_rng(seed)
     times = demo.times - demo.times[0]
@@ -295,12 +368,17 @@ def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, f
         for k in range(n_obj):
             t_ns = start_ns - _ns(pre_roll) + _ns(k / object_rate_hz)
             position, quaternion = _noisy(demo.frames[frame], *object_noise, rng)
-            out.append((topic, POSE_STAMPED, t_ns, pose_stamped(t_ns, frame_id, position, quaternion)))
+            out.append(
+                (topic, POSE_STAMPED, t_ns, pose_stamped(t_ns, frame_id, position, quaternion)))
     return out
 
 
-def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1.0, start_ns=START_NS):
-    """A recorded stream of object poses: each scene (frame -> RigidTransform) held ``hold`` seconds.
+def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1.0,
+                          start_ns=START_NS):
+    """
+    Return a recorded stream of object poses.
+
+    Each scene (frame -> RigidTransform) held ``hold`` seconds.
 
     Every tick (``rate_hz``) publishes every frame of the current scene, in
     the order of ``topics`` (frame -> topic), all stamped with the tick time.
@@ -312,5 +390,6 @@ def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1
             t_ns = start_ns + _ns((s * ticks + k) / rate_hz)
             for i, (frame, topic) in enumerate(topics.items()):
                 pose = scene[frame]
-                out.append((topic, POSE_STAMPED, t_ns + i, pose_stamped(t_ns, frame_id, pose.b, pose.quaternion)))
+                out.append((topic, POSE_STAMPED, t_ns + i,
+                            pose_stamped(t_ns, frame_id, pose.b, pose.quaternion)))
     return out

@@ -1,4 +1,21 @@
-"""Predictions straight to serialized ROS 2 messages (CDR, little endian) with numpy: nav_msgs/Path and PoseArray.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Predictions straight to serialized ROS 2 messages (CDR, little endian) with numpy.
+
+The messages: nav_msgs/Path and PoseArray.
 
 The predictor publishes the bytes (rclpy publishes serialized messages as
 they are): building a 100-pose Path as Python message objects and converting
@@ -17,7 +34,9 @@ import struct
 
 import numpy as np
 
-from .arrays import MessageError, check_finite, check_stamps
+from .arrays import check_finite
+from .arrays import check_stamps
+from .arrays import MessageError
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
 
@@ -43,7 +62,7 @@ def _pad(buf, n):
 
 
 def _pose_stamped_records(stamps_ns, poses, frame_id, start):
-    """PoseStamped elements starting at payload offset ``start`` (4-aligned): bytes."""
+    """Serialize PoseStamped elements starting at payload offset ``start`` (4-aligned)."""
     name = frame_id.encode() + b'\0'
     n_chars = len(name)
 
@@ -71,7 +90,10 @@ def _poses(positions, quaternions, what):
 
 
 def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
-    """Serialized nav_msgs/Path: pose k = positions[k] (m), quaternions[k] (x, y, z, w), stamped stamps_ns[k].
+    """
+    Serialize nav_msgs/Path.
+
+    Pose k = positions[k] (m), quaternions[k] (x, y, z, w), stamped stamps_ns[k].
 
     Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
     """
@@ -84,7 +106,11 @@ def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
 
 
 def pose_array_cdr(positions, quaternions, frame_id, header_ns):
-    """Serialized geometry_msgs/PoseArray of positions (N, 3) m and quaternions (N, 4) x, y, z, w (finite)."""
+    """
+    Serialize geometry_msgs/PoseArray of positions and quaternions.
+
+    Positions (N, 3) m, quaternions (N, 4) x, y, z, w, all finite.
+    """
     poses = _poses(positions, quaternions, 'PoseArray')
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
@@ -94,24 +120,32 @@ def pose_array_cdr(positions, quaternions, frame_id, header_ns):
 
 # -- predictions ---------------------------------------------------------------------------------
 def unit_quaternion(q, what='orientation'):
-    """A (4,) unit quaternion (x, y, z, w), or MessageError naming ``what``."""
+    """Return a (4,) unit quaternion (x, y, z, w), or MessageError naming ``what``."""
     q = np.asarray(q, dtype=float)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
-        raise MessageError(f'{what}: expected a unit quaternion [x, y, z, w], got {np.asarray(q).tolist()}')
+        raise MessageError(
+            f'{what}: expected a unit quaternion [x, y, z, w], got {np.asarray(q).tolist()}')
     return q / np.linalg.norm(q)
 
 
 def prediction_orientations(mean, fixed_orientation):
-    """(T, 4) orientations of a predicted mean: the model's own when 7-D (normalised), else the fixed one."""
+    """
+    (T, 4) orientations of a predicted mean.
+
+    The model's own when 7-D (normalised), else the fixed one.
+    """
     mean = np.asarray(mean, dtype=float)
     if mean.shape[1] == 7:
         q = mean[:, 3:7]
         return q / np.linalg.norm(q, axis=1, keepdims=True)
-    return np.broadcast_to(unit_quaternion(fixed_orientation, 'fixed orientation'), (mean.shape[0], 4))
+    return np.broadcast_to(unit_quaternion(fixed_orientation, 'fixed orientation'),
+                           (mean.shape[0], 4))
 
 
-def prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) at ``phases`` -> serialized nav_msgs/Path.
+def prediction_path_cdr(mean, phases, duration, start_ns, frame_id,
+                        fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
+    """
+    Predicted mean (T, 3 or 7) at ``phases`` -> serialized nav_msgs/Path.
 
     Pose k is stamped ``start_ns + phases[k] * duration`` (seconds); the Path
     header carries ``start_ns``.  Orientation from the model when it has one
@@ -119,10 +153,16 @@ def prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orient
     """
     stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
     mean = np.asarray(mean, dtype=float)
-    return path_cdr(stamps, mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id, start_ns)
+    return path_cdr(stamps, mean[:, :3], prediction_orientations(mean, fixed_orientation),
+                    frame_id, start_ns)
 
 
 def prediction_pose_array_cdr(mean, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) -> serialized geometry_msgs/PoseArray (orientations as in the Path)."""
+    """
+    Serialize a predicted mean (T, 3 or 7) as a geometry_msgs/PoseArray.
+
+    Orientations as in the Path.
+    """
     mean = np.asarray(mean, dtype=float)
-    return pose_array_cdr(mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id, start_ns)
+    return pose_array_cdr(mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id,
+                          start_ns)

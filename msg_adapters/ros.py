@@ -1,4 +1,19 @@
-"""numpy <-> rclpy messages (geometry_msgs, nav_msgs, visualization_msgs).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+numpy <-> rclpy messages (geometry_msgs, nav_msgs, visualization_msgs).
 
 Poses both ways; predictions as a nav_msgs/Path object (the serialized
 Path and PoseArray the predictor publishes come from :mod:`msg_adapters.cdr`)
@@ -9,19 +24,30 @@ clearance lines.  Positions in metres, times in seconds (``*_ns``: integer
 nanoseconds), quaternions (x, y, z, w).
 """
 
-import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, TransformStamped, Vector3
+from geometry_msgs.msg import Point
+from geometry_msgs.msg import Pose
+from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Quaternion
+from geometry_msgs.msg import TransformStamped
+from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Path
+import numpy as np
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
-from visualization_msgs.msg import Marker, MarkerArray
-
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.obstacles import Obstacle
+from visualization_msgs.msg import Marker
+from visualization_msgs.msg import MarkerArray
 
-from .arrays import (N_SIGMA, MessageError, check_finite, check_stamps, ellipsoid_axes, point_to_array,
-                     rotation_quaternions, stamp_to_ns)
+from .arrays import check_finite
+from .arrays import check_stamps
+from .arrays import ellipsoid_axes
+from .arrays import MessageError
+from .arrays import N_SIGMA
+from .arrays import point_to_array
+from .arrays import rotation_quaternions
+from .arrays import stamp_to_ns
 from .cdr import prediction_path_cdr
 
 #: Colour (r, g, b) of each mode's ellipsoids, cycled; alpha is UNCERTAINTY_ALPHA.
@@ -30,7 +56,8 @@ MODE_COLOURS = ((0.12, 0.47, 0.71), (1.0, 0.50, 0.05), (0.17, 0.63, 0.17), (0.84
 UNCERTAINTY_ALPHA = 0.35
 UNCERTAINTY_NS = 'uncertainty'
 OBSTACLE_NS = 'obstacles'
-#: Obstacle sphere colour (r, g, b, a); clearance lines are green when >= the margin, red when short.
+#: Obstacle sphere colour (r, g, b, a); clearance lines are green when >= the margin, red when
+# short.
 OBSTACLE_RGBA = (0.8, 0.1, 0.1, 0.5)
 CLEAR_RGB, SHORT_RGB = (0.1, 0.7, 0.1), (0.9, 0.1, 0.1)
 
@@ -50,7 +77,8 @@ def pose_msg(position, quaternion):
 
 
 def pose_stamped_msg(position, quaternion, frame_id, t_ns):
-    return PoseStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id), pose=pose_msg(position, quaternion))
+    return PoseStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
+                       pose=pose_msg(position, quaternion))
 
 
 def transform_pose_msg(transform):
@@ -59,9 +87,10 @@ def transform_pose_msg(transform):
 
 
 def transform_stamped_msg(transform, frame_id, child_frame_id, t_ns):
-    """RigidTransform (pose of child in frame_id) -> geometry_msgs/TransformStamped."""
+    """Convert a RigidTransform (pose of child in frame_id) to geometry_msgs/TransformStamped."""
     (px, py, pz), (qx, qy, qz, qw) = transform.b.tolist(), transform.quaternion.tolist()
-    msg = TransformStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id), child_frame_id=child_frame_id)
+    msg = TransformStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
+                           child_frame_id=child_frame_id)
     msg.transform.translation = Vector3(x=px, y=py, z=pz)
     msg.transform.rotation = Quaternion(x=qx, y=qy, z=qz, w=qw)
     return msg
@@ -77,18 +106,27 @@ def _fill_pose(pose, p, q):
 
 
 def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) at ``phases`` -> nav_msgs/Path object (layout: :func:`.cdr.prediction_path_cdr`)."""
-    return deserialize_message(prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
+    """
+    Convert a predicted mean (T, 3 or 7) at ``phases`` to a nav_msgs/Path object.
+
+    Layout: :func:`.cdr.prediction_path_cdr`.
+    """
+    return deserialize_message(
+        prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
 
 
 def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
-    """Each mode's n-sigma position ellipsoids at ``n_ellipsoids`` phases spread evenly over its T phases.
+    """
+    Return each mode's n-sigma position ellipsoids at ``n_ellipsoids`` phases.
+
+    The phases are spread evenly over its T phases.
 
     modes: list of (mean (T, D), cov (T, D, D)) in the world frame.  Returns, per
     mode, (centres (E, 3) m, diameters (E, 3) m, principal axes as rotations
     (E, 3, 3)); MessageError when a mean or covariance is not finite or not
     positive semi-definite.  Cheap (the quaternions are left to
-    :class:`EllipsoidMarkers`), so a prediction can be checked with it before anything is published.
+    :class:`EllipsoidMarkers`), so a prediction can be checked with it before anything is
+    published.
     """
     out = []
     for mean, cov in modes:
@@ -100,7 +138,10 @@ def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
 
 
 class EllipsoidMarkers:
-    """:func:`mode_ellipsoids` -> MarkerArray: a DELETEALL, then one SPHERE per ellipsoid, a colour per mode.
+    """
+    :func:`mode_ellipsoids` -> MarkerArray.
+
+    A DELETEALL, then one SPHERE per ellipsoid, a colour per mode.
 
     Marker ids count up over all modes in one namespace, so the DELETEALL
     removes every ellipsoid of the previous message.  The SPHERE markers are
@@ -116,10 +157,12 @@ class EllipsoidMarkers:
         markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
         for m, (centres, diameters, rotations) in enumerate(per_mode):
             rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
-            for p, d, q in zip(centres.tolist(), diameters.tolist(), rotation_quaternions(rotations).tolist()):
+            for p, d, q in zip(centres.tolist(), diameters.tolist(),
+                               rotation_quaternions(rotations).tolist()):
                 if len(markers) > len(self._spheres):
-                    self._spheres.append(Marker(ns=UNCERTAINTY_NS, id=len(markers) - 1, type=Marker.SPHERE,
-                                                action=Marker.ADD))
+                    self._spheres.append(
+                        Marker(ns=UNCERTAINTY_NS, id=len(markers) - 1, type=Marker.SPHERE,
+                               action=Marker.ADD))
                 marker = self._spheres[len(markers) - 1]
                 marker.header = header
                 _fill_pose(marker.pose, p, q)
@@ -132,14 +175,22 @@ class EllipsoidMarkers:
 
 
 def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
-    """Position uncertainty of every mode (list of (mean (T, D), cov (T, D, D)), world frame) -> MarkerArray
-    of n-sigma ellipsoids at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
-    :class:`EllipsoidMarkers`)."""
+    """
+    Convert the position uncertainty of every mode to a MarkerArray of ellipsoids.
+
+    Modes: list of (mean (T, D), cov (T, D, D)), world frame.  The markers are n-sigma ellipsoids
+    at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
+    :class:`EllipsoidMarkers`).
+    """
     return EllipsoidMarkers()(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
 
 
 def via_point(pose_stamped, phase, std, what):
-    """The position of a PoseStamped as a :class:`ViaPoint` at ``phase`` with isotropic ``std`` (m)."""
+    """
+    Return the position of a PoseStamped as a :class:`ViaPoint` at ``phase``.
+
+    Isotropic ``std`` (m).
+    """
     position = point_to_array(pose_stamped.pose.position)
     if not np.all(np.isfinite(position)):
         raise MessageError(f'{what}: position is not finite: {position.tolist()}')
@@ -152,7 +203,8 @@ def via_point_time(pose_stamped):
 
 
 def via_points_from_path(path, frame_id, duration, std):
-    """nav_msgs/Path -> list of :class:`ViaPoint` (positions only; orientations are not constrained).
+    """
+    nav_msgs/Path -> list of :class:`ViaPoint` (positions only; orientations are not constrained).
 
     Each pose is a via-point; its header.stamp is the time from trajectory
     start (seconds, 0 .. ``duration``); its header.frame_id, or the Path's when
@@ -164,7 +216,8 @@ def via_points_from_path(path, frame_id, duration, std):
         what = f'via-point {i}'
         frame = ps.header.frame_id or path.header.frame_id
         if frame != frame_id:
-            raise MessageError(f'{what}: frame_id {frame!r}, expected the object poses\' frame {frame_id!r}')
+            raise MessageError(
+                f"{what}: frame_id {frame!r}, expected the object poses' frame {frame_id!r}")
         out.append(via_point(ps, time_to_phase(via_point_time(ps), duration, what), std, what))
     return out
 
@@ -172,19 +225,23 @@ def via_points_from_path(path, frame_id, duration, std):
 def time_to_phase(t, duration, what):
     """Seconds from trajectory start -> phase in [0, 1] of a model lasting ``duration`` seconds."""
     if not 0.0 <= t <= duration:
-        raise MessageError(f'{what}: time {t:.6g} s lies outside the trajectory [0, {duration:.6g}] s')
+        raise MessageError(
+            f'{what}: time {t:.6g} s lies outside the trajectory [0, {duration:.6g}] s')
     return t / duration
-
 
 
 def _frame_of(header_frame, fallback, frame_id, what):
     frame = header_frame or fallback
     if frame != frame_id:
-        raise MessageError(f'{what}: frame_id {frame!r}, expected the object poses\' frame {frame_id!r}')
+        raise MessageError(
+            f"{what}: frame_id {frame!r}, expected the object poses' frame {frame_id!r}")
 
 
 def obstacles_from_markers(msg, frame_id):
-    """visualization_msgs/MarkerArray of SPHERE markers (action ADD) -> list of static :class:`Obstacle`.
+    """
+    Convert a visualization_msgs/MarkerArray of SPHERE markers to static obstacles.
+
+    Markers with action ADD become a list of :class:`Obstacle`.
 
     Centre = marker pose position (m); radius = half the largest of scale.x/y/z
     (the bounding sphere of an ellipsoid marker, m).  DELETEALL markers are
@@ -197,24 +254,36 @@ def obstacles_from_markers(msg, frame_id):
         if m.action == Marker.DELETEALL:
             continue
         if m.type != Marker.SPHERE or m.action != Marker.ADD:
-            raise MessageError(f'{what}: expected a SPHERE with action ADD, got type {m.type}, action {m.action}')
+            raise MessageError(
+                f'{what}: expected a SPHERE with action ADD, got type {m.type}, action {m.action}')
         _frame_of(m.header.frame_id, '', frame_id, what)
         radius = 0.5 * max(m.scale.x, m.scale.y, m.scale.z)
-        out.append(Obstacle(point_to_array(m.pose.position), radius, name=f'{m.ns}/{m.id}' if m.ns else str(m.id)))
+        out.append(
+            Obstacle(point_to_array(m.pose.position), radius,
+                     name=f'{m.ns}/{m.id}' if m.ns else str(m.id)))
     return out
 
 
 def obstacles_from_pose_array(msg, frame_id, radius):
-    """geometry_msgs/PoseArray -> list of static :class:`Obstacle`, one sphere of ``radius`` m per pose position.
+    """
+    geometry_msgs/PoseArray -> list of static :class:`Obstacle`.
+
+    One sphere of ``radius`` m per pose position.
 
     The PoseArray's frame_id must be ``frame_id``; orientations are ignored.
     """
     _frame_of(msg.header.frame_id, '', frame_id, 'obstacle PoseArray')
-    return [Obstacle(point_to_array(p.position), radius, name=f'pose {i}') for i, p in enumerate(msg.poses)]
+    return [
+        Obstacle(point_to_array(p.position), radius, name=f'pose {i}')
+        for i, p in enumerate(msg.poses)
+    ]
 
 
 def obstacle_markers(obstacles, nearest, clearances, margin, start_ns, frame_id):
-    """Obstacles and their clearance -> MarkerArray: a DELETEALL, then per obstacle a SPHERE and a LINE_LIST.
+    """
+    Obstacles and their clearance -> MarkerArray.
+
+    A DELETEALL, then per obstacle a SPHERE and a LINE_LIST.
 
     nearest (O, 3) m: the predicted mean's point closest to each obstacle;
     clearances (O,) m: its distance to the surface.  The line runs from the
@@ -226,11 +295,13 @@ def obstacle_markers(obstacles, nearest, clearances, margin, start_ns, frame_id)
     header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
     markers = [Marker(header=header, ns=OBSTACLE_NS, action=Marker.DELETEALL)]
     for k, (o, p, gap) in enumerate(zip(obstacles, np.asarray(nearest, dtype=float), clearances)):
-        sphere = Marker(header=header, ns=OBSTACLE_NS, id=2 * k, type=Marker.SPHERE, action=Marker.ADD)
+        sphere = Marker(header=header, ns=OBSTACLE_NS, id=2 * k, type=Marker.SPHERE,
+                        action=Marker.ADD)
         _fill_pose(sphere.pose, o.centre.tolist(), (0.0, 0.0, 0.0, 1.0))
         sphere.scale.x = sphere.scale.y = sphere.scale.z = 2.0 * o.radius
         sphere.color.r, sphere.color.g, sphere.color.b, sphere.color.a = OBSTACLE_RGBA
-        line = Marker(header=header, ns=OBSTACLE_NS, id=2 * k + 1, type=Marker.LINE_LIST, action=Marker.ADD)
+        line = Marker(header=header, ns=OBSTACLE_NS, id=2 * k + 1, type=Marker.LINE_LIST,
+                      action=Marker.ADD)
         line.pose.orientation.w = 1.0
         direction = p - o.centre
         surface = o.centre + o.radius * direction / max(np.linalg.norm(direction), 1e-12)

@@ -1,4 +1,19 @@
-"""Shared fixtures for the ROS tests: a DDS domain of their own, rclpy in-process, node processes.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Shared fixtures for the ROS tests: a DDS domain of their own, rclpy in-process, node processes.
 
 Domains: each test session claims a block of DOMAIN_BLOCK domain ids (a lock
 file per block in the temp dir, held for the session), so test runs started
@@ -12,26 +27,30 @@ ends, and a session reaper kills any survivor even when a timeout cut the
 cleanup short.  rclpy is imported lazily, so the ROS-free tests never load it.
 """
 
+from contextlib import contextmanager
 import fcntl
 import os
+from pathlib import Path
 import tempfile
 import uuid
-from contextlib import contextmanager
-from pathlib import Path
 
 import pytest
-
 from tp_promp_ros.testing.launch import start_node
 
 REPO = Path(__file__).resolve().parents[1]
-#: Domain ids per session (xdist workers gw0..gw7); blocks start at 1, 9, ..., 89 (ids up to 101 are valid).
+#: Domain ids per session (xdist workers gw0..gw7); blocks start at 1, 9, ..., 89 (ids up to 101
+# are valid).
 DOMAIN_BLOCK = 8
 _PROCS = []
 _DOMAIN_LOCK = []
 
 
 def _claim_domain_block():
-    """The first domain block no other live session holds; its lock stays held until this process exits."""
+    """
+    Return the first domain block no other live session holds.
+
+    Its lock stays held until this process exits.
+    """
     for base in range(1, 102 - DOMAIN_BLOCK, DOMAIN_BLOCK):
         lock = open(Path(tempfile.gettempdir()) / f'tp_promp_ros_test_domains_{base}.lock', 'w')
         try:
@@ -45,13 +64,18 @@ def _claim_domain_block():
 
 
 def pytest_configure(config):
-    """Runs in the controller first (its environment passes to the xdist workers), then in every worker."""
+    """
+    Run in the controller first (its environment passes to the xdist workers).
+
+    Then in every worker.
+    """
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_LOG_DIR', str(REPO / '.ros_log'))
     if 'ROS_TEST_DOMAIN_BASE' not in os.environ:
         os.environ['ROS_TEST_DOMAIN_BASE'] = str(_claim_domain_block())
     worker = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
-    os.environ['ROS_DOMAIN_ID'] = str(int(os.environ['ROS_TEST_DOMAIN_BASE']) + worker % DOMAIN_BLOCK)
+    os.environ['ROS_DOMAIN_ID'] = str(
+        int(os.environ['ROS_TEST_DOMAIN_BASE']) + worker % DOMAIN_BLOCK)
 
 
 @pytest.fixture(scope='session')
@@ -84,7 +108,7 @@ def module_node(ros):
 
 @contextmanager
 def ros_process(args, ready='^READY', timeout=60.0, **kwargs):
-    """A node process, ready; stopped on exit.  ``with launch([...]) as proc:``."""
+    """Return a node process, ready; stopped on exit.  ``with launch([...]) as proc:``."""
     proc, _ = start_node(args, ready, timeout, **kwargs)
     _PROCS.append(proc)
     try:
@@ -95,7 +119,7 @@ def ros_process(args, ready='^READY', timeout=60.0, **kwargs):
 
 @pytest.fixture(scope='module')
 def model(model_file):
-    """The test module's ``model_file`` fixture, loaded."""
+    """Return the test module's ``model_file`` fixture, loaded."""
     from tp_promp_ros.core.tppromp import TPProMP
     return TPProMP.load(model_file)
 

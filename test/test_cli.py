@@ -1,21 +1,40 @@
-"""`tp-promp demo`, the main job: exit code, printed error table, the figure; and its error path."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
+"""
+`tp-promp demo`, the main job.
+
+Exit code, printed error table, the figure; and its error path.
+"""
+
+from pathlib import Path
 import re
 import struct
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-ROW = re.compile(r'^(TP-ProMP|TP-ProMP \+ via-point|global ProMP \+ start/end)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(-|[\d.]+)$')
+ROW = re.compile(r'^(TP-ProMP|TP-ProMP \+ via-point|global ProMP \+ start/end)'
+                 r'\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(-|[\d.]+)$')
 
 
 def _run(*args, timeout=120):
-    return subprocess.run([sys.executable, '-m', 'tp_promp_ros.cli', *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run([sys.executable, '-m', 'tp_promp_ros.cli', *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def _table(stdout):
@@ -24,7 +43,8 @@ def _table(stdout):
         m = ROW.match(line.strip())
         if m:
             via = None if m.group(5) == '-' else float(m.group(5))
-            rows[m.group(1)] = dict(start=float(m.group(2)), end=float(m.group(3)), mean=float(m.group(4)), via=via)
+            rows[m.group(1)] = dict(start=float(m.group(2)), end=float(m.group(3)),
+                                    mean=float(m.group(4)), via=via)
     return rows
 
 
@@ -39,8 +59,10 @@ def test_demo_exits_zero_and_prints_the_error_table(demo_run):
     proc, _ = demo_run
     assert proc.returncode == 0, proc.stderr
     rows = _table(proc.stdout)
-    assert set(rows) == {'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP + start/end'}, proc.stdout
-    tp, cond, glob = rows['TP-ProMP'], rows['TP-ProMP + via-point'], rows['global ProMP + start/end']
+    assert set(rows) == {'TP-ProMP', 'TP-ProMP + via-point',
+                         'global ProMP + start/end'}, proc.stdout
+    tp, cond, glob = rows['TP-ProMP'], rows['TP-ProMP + via-point'], rows[
+        'global ProMP + start/end']
     # TP-ProMP generalises to the held-out extrapolation scene: the start and end are pinned to
     # the objects (the ~1.7 cm per-demo offset jitter is the floor).  The global ProMP, pinned to
     # start and end points offset from the objects in world axes, misses both by the offsets'
@@ -61,14 +83,19 @@ def test_demo_writes_a_small_valid_png(demo_run):
     png = out / 'tp_promp_demo.png'
     assert png.is_file() and f'figure: {png}' in proc.stdout
     data = png.read_bytes()
-    assert data[:8] == b'\x89PNG\r\n\x1a\n' and data[12:16] == b'IHDR' and data.endswith(b'IEND\xaeB`\x82')
+    assert data[:8] == b'\x89PNG\r\n\x1a\n' and data[12:16] == b'IHDR' and data.endswith(
+        b'IEND\xaeB`\x82')
     width, height = struct.unpack('>II', data[16:24])
     assert 600 <= width <= 1400 and 250 <= height <= 700
     assert 10_000 < len(data) < 150_000
 
 
 def test_run_demo_numbers_match_the_table_and_the_model_structure():
-    from tp_promp_ros.cli import ROW_COND, ROW_GLOBAL, ROW_TP, format_table, run_demo
+    from tp_promp_ros.cli import format_table
+    from tp_promp_ros.cli import ROW_COND
+    from tp_promp_ros.cli import ROW_GLOBAL
+    from tp_promp_ros.cli import ROW_TP
+    from tp_promp_ros.cli import run_demo
     res = run_demo()
     assert res['model'].frame_names == ('object_a', 'object_b') and res['model'].dim == 3
     tp_mean, tp_cov = res['tp']
@@ -80,10 +107,12 @@ def test_run_demo_numbers_match_the_table_and_the_model_structure():
     e = res['errors']
     lines = format_table(e)
     assert len(lines) == 4 and lines[1].startswith(ROW_TP) and lines[3].startswith(ROW_GLOBAL)
-    assert _table('\n'.join(lines))[ROW_COND]['via'] == pytest.approx(1e3 * e[ROW_COND].via, abs=0.06)
+    assert _table('\n'.join(lines))[ROW_COND]['via'] == pytest.approx(
+        1e3 * e[ROW_COND].via, abs=0.06)
     # errors are measured against the held-out ground truth at the same phases
     truth_xyz = res['truth_xyz']
-    assert np.allclose(truth_xyz[0], res['truth'].states[0]) and np.allclose(truth_xyz[-1], res['truth'].states[-1])
+    assert np.allclose(truth_xyz[0], res['truth'].states[0]) and np.allclose(
+        truth_xyz[-1], res['truth'].states[-1])
     assert e[ROW_TP].start == pytest.approx(np.linalg.norm(tp_mean[0] - truth_xyz[0]))
 
 
@@ -97,11 +126,13 @@ def test_bad_input_gives_one_line_error_and_nonzero_exit(tmp_path):
     blocker.write_text('x')
     proc = _run('demo', '--out', str(blocker))
     assert proc.returncode == 1
-    assert len(proc.stderr.strip().splitlines()) == 1 and proc.stderr.startswith('tp-promp: error: ')
+    assert len(
+        proc.stderr.strip().splitlines()) == 1 and proc.stderr.startswith('tp-promp: error: ')
 
 
 def test_main_requires_a_command():
-    from tp_promp_ros.cli import build_parser, main
+    from tp_promp_ros.cli import build_parser
+    from tp_promp_ros.cli import main
     with pytest.raises(SystemExit) as exc:
         main([])
     assert exc.value.code == 2
@@ -110,7 +141,11 @@ def test_main_requires_a_command():
 
 
 def _run_without(modules, *args):
-    """The CLI in a process that cannot import ``modules``, as on an install without the extras."""
+    """
+    Return the CLI in a process that cannot import ``modules``.
+
+    As on an install without the extras.
+    """
     code = (f'import sys\nfor m in {modules!r}: sys.modules[m] = None\n'
             'from tp_promp_ros.cli import main\nsys.exit(main(sys.argv[1:]))')
     return subprocess.run([sys.executable, '-c', code, *args], cwd=ROOT, capture_output=True,
@@ -118,17 +153,17 @@ def _run_without(modules, *args):
 
 
 @pytest.mark.parametrize('module, args, message', [
-    ('matplotlib', ['demo'], "matplotlib is not installed (needed for the figures): pip install "
+    ('matplotlib', ['demo'], 'matplotlib is not installed (needed for the figures): pip install '
                              "matplotlib, or pip install 'tp_promp_ros[plot]'; or pass --no-plot"),
     ('sklearn', ['evaluate', '--task', 'pick_place', '--no-plot'],
-     "scikit-learn is not installed (needed for the tp-gmm baseline): pip install scikit-learn, "
+     'scikit-learn is not installed (needed for the tp-gmm baseline): pip install scikit-learn, '
      "or pip install 'tp_promp_ros[evaluation]'; or leave tp-gmm out of --methods"),
     ('matplotlib', ['evaluate', '--task', 'pick_place', '--methods', 'tp-promp'],
-     "matplotlib is not installed (needed for the figures): pip install matplotlib, or pip "
+     'matplotlib is not installed (needed for the figures): pip install matplotlib, or pip '
      "install 'tp_promp_ros[plot]'; or pass --no-plot"),
 ])
-def test_a_missing_extra_is_named_with_its_install_command_before_any_work(tmp_path, module, args,
-                                                                          message):
+def test_a_missing_extra_is_named_with_its_install_command_before_any_work(
+        tmp_path, module, args, message):
     out_dir = tmp_path / 'out'
     proc = _run_without([module], *args, '--out', str(out_dir))
     assert proc.returncode == 1 and proc.stderr.strip() == f'tp-promp: error: {message}'
@@ -149,17 +184,28 @@ def test_without_the_extras_what_needs_neither_still_runs(tmp_path):
 
 
 @pytest.mark.parametrize('args, message', [
-    (['demo', '--no-plot', '--via-std', '1e200'], r'via-point std: 1e\+200 m lies outside the accepted range'),
-    (['evaluate', '--task', 'pick_place', '--seed', '-1', '--repeats', '1', '--no-plot'],
-     r'argument --seed: expected an integer in \[0, '),
-    (['evaluate', '--task', 'pick_place', '--repeats', '1', '--no-plot', '--methods', 'promp', '--via-std',
-      '1e200'], r'via-point std: 1e\+200 m lies outside the accepted range'),
-    (['demo', '--no-plot', '--via-shift', '1e300', '0', '0'], r'via-point position: 1e\+300 m lies outside'),
-    (['demo', '--no-plot', '--phases', '100000000'], r'argument --phases: expected an integer in \[2, 100000\]'),
-    (['evaluate', '--task', 'pick_place', '--n-rbf', '5000'], r'argument --n-rbf: expected an integer in \[0, 200\]'),
+    (['demo', '--no-plot', '--via-std', '1e200'
+      ], r'via-point std: 1e\+200 m lies outside the accepted range'),
+    (['evaluate', '--task', 'pick_place', '--seed', '-1', '--repeats', '1', '--no-plot'
+      ], r'argument --seed: expected an integer in \[0, '),
+    ([
+        'evaluate', '--task', 'pick_place', '--repeats', '1', '--no-plot', '--methods', 'promp',
+        '--via-std', '1e200'
+    ], r'via-point std: 1e\+200 m lies outside the accepted range'),
+    (['demo', '--no-plot', '--via-shift', '1e300', '0', '0'
+      ], r'via-point position: 1e\+300 m lies outside'),
+    (['demo', '--no-plot', '--phases', '100000000'
+      ], r'argument --phases: expected an integer in \[2, 100000\]'),
+    (['evaluate', '--task', 'pick_place', '--n-rbf', '5000'
+      ], r'argument --n-rbf: expected an integer in \[0, 200\]'),
 ])
-def test_out_of_range_arguments_end_in_one_line_errors_not_tracebacks(tmp_path, capsys, args, message):
-    """Exit 1 for a TP-ProMP error, 2 for an argument argparse refuses; either way one line, no traceback."""
+def test_out_of_range_arguments_end_in_one_line_errors_not_tracebacks(
+        tmp_path, capsys, args, message):
+    """
+    Exit 1 for a TP-ProMP error, 2 for an argument argparse refuses.
+
+    Either way one line, no traceback.
+    """
     try:
         code = main_code(args + ['--out', str(tmp_path)])
     except SystemExit as exc:

@@ -1,23 +1,51 @@
-"""The evaluation protocol: splits never leak the test demo, scoring rules, tables, seeds, and `tp-promp evaluate`."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The evaluation protocol.
+
+Splits never leak the test demo, scoring rules, tables, seeds, and `tp-promp evaluate`.
+"""
 
 import csv
+from dataclasses import dataclass
+from dataclasses import replace
 import io
+from pathlib import Path
 import re
 import struct
 import subprocess
 import sys
-from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-from tp_promp_ros.core import Demo, RigidTransform
-from tp_promp_ros.evaluation.baselines import states_at
-from tp_promp_ros.evaluation.protocol import (RULE_CLOSEST, RULE_TOP, EvaluationError, Method, Split, evaluate,
-                                          format_csv, format_markdown, pool_splits, standard_methods, task_splits,
-                                          trajectory_errors)
+from tp_promp_ros.core import Demo
+from tp_promp_ros.core import RigidTransform
 from tp_promp_ros.datasets.synthetic import pick_and_place
+from tp_promp_ros.evaluation.baselines import states_at
+from tp_promp_ros.evaluation.protocol import evaluate
+from tp_promp_ros.evaluation.protocol import EvaluationError
+from tp_promp_ros.evaluation.protocol import format_csv
+from tp_promp_ros.evaluation.protocol import format_markdown
+from tp_promp_ros.evaluation.protocol import Method
+from tp_promp_ros.evaluation.protocol import pool_splits
+from tp_promp_ros.evaluation.protocol import RULE_CLOSEST
+from tp_promp_ros.evaluation.protocol import RULE_TOP
+from tp_promp_ros.evaluation.protocol import Split
+from tp_promp_ros.evaluation.protocol import standard_methods
+from tp_promp_ros.evaluation.protocol import task_splits
+from tp_promp_ros.evaluation.protocol import trajectory_errors
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE_BAGS = ROOT / 'tp_promp_ros' / 'data' / 'sample_bags' / 'demos'
@@ -29,7 +57,11 @@ def _fast_methods(*keys):
 
 
 def _table(stdout):
-    """{label: [mean of each column]} from a printed markdown table (error columns, then fit and predict ms)."""
+    """
+    Parse a printed markdown table into {label: [mean of each column]}.
+
+    Error columns, then fit and predict ms.
+    """
     rows = {}
     for line in stdout.splitlines():
         m = ROW.match(line.strip())
@@ -48,12 +80,13 @@ def test_pool_splits_never_put_the_test_demo_in_training_or_validation():
         names = [d.name for d in sp.train] + [sp.validation.name, sp.test.name]
         assert len(set(names)) == 8 and len(sp.train) == 6
         assert sp.test.name not in names[:7] and all(d is not sp.test for d in sp.train)
-        assert sp.truth is sp.test                                  # recorded data: the demo is its own truth
+        assert sp.truth is sp.test  # recorded data: the demo is its own truth
         tested.add(sp.test.name)
-    assert tested == {d.name for d in demos}                        # every demo is the test demo sometimes
+    assert tested == {d.name for d in demos}  # every demo is the test demo sometimes
     same = pool_splits(demos, 6, 300, seed=3)
     assert [s.test.name for s in same] == [s.test.name for s in splits]
-    assert [s.test.name for s in pool_splits(demos, 6, 300, seed=4)] != [s.test.name for s in splits]
+    assert [s.test.name
+            for s in pool_splits(demos, 6, 300, seed=4)] != [s.test.name for s in splits]
 
 
 def test_pool_splits_need_enough_demos():
@@ -68,10 +101,11 @@ def test_pick_place_splits_are_extrapolation_scenes_and_repeat_by_seed():
     splits = task_splits('pick_place', repeats=4, seed=7)
     for sp in splits:
         assert len(sp.train) == 6 and sp.validation.name == 'validation' and sp.test.name == 'test'
-        assert all(max(f.b[1] for f in d.frames.values()) < 0.0 for d in (*sp.train, sp.validation))
+        assert all(
+            max(f.b[1] for f in d.frames.values()) < 0.0 for d in (*sp.train, sp.validation))
         assert max(f.b[1] for f in sp.test.frames.values()) > 0.1
         np.testing.assert_array_equal(sp.truth.times, sp.test.times)
-    again = task_splits('pick_place', repeats=2, seed=7)               # split i does not depend on repeats
+    again = task_splits('pick_place', repeats=2, seed=7)  # split i does not depend on repeats
     for a, b in zip(again, splits):
         np.testing.assert_array_equal(a.test.states, b.test.states)
     with pytest.raises(EvaluationError, match='task must be one of'):
@@ -95,8 +129,10 @@ def test_evaluate_never_fits_on_the_test_demo():
     for (train, validation), sp in zip(seen, splits):
         assert validation is sp.validation and sp.test is not validation
         assert all(d is not sp.test and d.name != sp.test.name for d in train)
-    leaking = Split(0, (splits[0].test, *splits[0].train[1:]), splits[0].validation, splits[0].test, splits[0].truth)
-    with pytest.raises(EvaluationError, match="split 0: the test demo 'demo_.' is also a training"):
+    leaking = Split(0, (splits[0].test, *splits[0].train[1:]), splits[0].validation,
+                    splits[0].test, splits[0].truth)
+    with pytest.raises(EvaluationError,
+                       match="split 0: the test demo 'demo_.' is also a training"):
         evaluate([leaking], [Method('spy', 'spy', Spy)])
 
 
@@ -108,7 +144,7 @@ def test_trajectory_errors_at_start_middle_end_and_on_average():
     np.testing.assert_allclose(trajectory_errors(mean, truth), [0.01, 0.03, 0.05, 0.03])
     q = np.array([0.0, 0.0, np.sin(0.3), np.cos(0.3)])
     truth7 = np.column_stack([truth, np.tile(q, (5, 1))])
-    mean7 = np.column_stack([mean, np.tile(-q, (5, 1))])               # same rotation, other sign: distance 0
+    mean7 = np.column_stack([mean, np.tile(-q, (5, 1))])  # same rotation, other sign: distance 0
     mean7[2, 3:] = [0.0, 0.0, 0.0, 1.0]
     e = trajectory_errors(mean7, truth7)
     assert e.shape == (8,)
@@ -151,7 +187,7 @@ def test_multimodal_rules_closest_mode_and_top_weight_mode():
         np.testing.assert_allclose(closest.errors[k], trajectory_errors(near, truth))
         np.testing.assert_allclose(top.errors[k], trajectory_errors(near + [0.0, 0.0, 1.0], truth))
     assert np.all(top.errors[:, 3] > closest.errors[:, 3] + 0.5)
-    assert closest.fit_s is top.fit_s                                   # one fit, one prediction, two scores
+    assert closest.fit_s is top.fit_s  # one fit, one prediction, two scores
     assert list(ev.example_predictions) == [r.label for r in ev.rows]
 
 
@@ -176,7 +212,8 @@ def test_tables_hold_the_rows_numbers_in_table_units():
     for r, row in zip(rows, ev.rows):
         mean, sd = row.summary()
         assert float(r['average_mean_mm']) == pytest.approx(1e3 * mean[3], abs=5e-4)
-        assert float(r['start_sd_mm']) == pytest.approx(1e3 * np.std(row.errors[:, 0], ddof=1), abs=5e-4)
+        assert float(r['start_sd_mm']) == pytest.approx(1e3 * np.std(row.errors[:, 0], ddof=1),
+                                                        abs=5e-4)
         assert float(r['fit_ms']) == pytest.approx(1e3 * row.fit_s.mean(), abs=5e-4)
     md = _table('\n'.join(format_markdown(ev)))
     assert md['DMP'][3] == pytest.approx(1e3 * ev.row('DMP').summary()[0][3], abs=0.05)
@@ -184,9 +221,14 @@ def test_tables_hold_the_rows_numbers_in_table_units():
 
 
 def test_tp_promp_pins_start_and_end_better_than_every_baseline_on_pick_place():
-    """TP-ProMP's frames carry the start and end to the new objects; the frame-less baselines place them by
-    world-axis offsets that ignore the objects' yaw (the paper's heuristic), TP-GMM's regression is coarser."""
-    ev = evaluate(task_splits('pick_place', repeats=6, seed=0), _fast_methods('tp-promp', 'promp', 'tp-gmm', 'dmp'))
+    """
+    TP-ProMP's frames carry the start and end to the new objects.
+
+    The frame-less baselines place them by world-axis offsets that ignore the objects' yaw (the
+    paper's heuristic), TP-GMM's regression is coarser.
+    """
+    ev = evaluate(task_splits('pick_place', repeats=6, seed=0),
+                  _fast_methods('tp-promp', 'promp', 'tp-gmm', 'dmp'))
     tp = ev.row('TP-ProMP').summary()[0]
     for row in ev.rows[1:]:
         other = row.summary()[0]
@@ -195,8 +237,12 @@ def test_tp_promp_pins_start_and_end_better_than_every_baseline_on_pick_place():
 
 
 def test_the_auto_row_finds_the_pair_frame_of_shooting_on_the_training_demos():
-    """The stroke is aimed from the puck at the net: leave-one-demo-out on the training demos finds a frame set
-    holding the puck->net frame and so beats own frames; the row is as good as the best fixed frame set."""
+    """
+    The stroke is aimed from the puck at the net.
+
+    Leave-one-demo-out on the training demos finds a frame set holding the puck->net frame and so
+    beats own frames; the row is as good as the best fixed frame set.
+    """
     splits = task_splits('shooting', n_train=6, repeats=2, seed=4)
     methods = [standard_methods(frames=f)['tp-promp'] for f in ('objects', 'selected', 'all')]
     methods = [replace(m, key=f, label=f) for m, f in zip(methods, ('objects', 'selected', 'all'))]
@@ -222,16 +268,23 @@ def test_evaluate_command_on_a_task_prints_and_writes_the_table_and_figures(tmp_
     proc = _run('--task', 'pick_place', '--repeats', '2', '--seed', '3', '--out', str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     rows = _table(proc.stdout)
-    assert list(rows) == ['TP-ProMP', 'TP-ProMP auto (LOO)', f'TP-ProMP mixture (2 modes) [{RULE_CLOSEST}]',
-                          f'TP-ProMP mixture (2 modes) [{RULE_TOP}]', 'ProMP + start/end', 'TP-GMM (time-based)', 'DMP']
+    assert list(rows) == [
+        'TP-ProMP', 'TP-ProMP auto (LOO)', f'TP-ProMP mixture (2 modes) [{RULE_CLOSEST}]',
+        f'TP-ProMP mixture (2 modes) [{RULE_TOP}]', 'ProMP + start/end', 'TP-GMM (time-based)',
+        'DMP'
+    ]
     assert all(len(v) == 6 and all(x >= 0 for x in v) for v in rows.values())
-    assert rows['TP-ProMP auto (LOO)'][4] > rows['TP-ProMP'][4]           # fit ms: it validates 15 candidates
+    assert rows['TP-ProMP auto (LOO)'][4] > rows['TP-ProMP'][
+        4]  # fit ms: it validates 15 candidates
     assert '2 random splits (seed 3) of 6 training, 1 validation and 1 test demo' in proc.stdout
     assert '2/2 splits' in proc.stderr
     # the printed table is the markdown file; the CSV file holds the same means
     md = (tmp_path / 'evaluation.md').read_text()
     assert md.strip() in proc.stdout
-    table = {r['method']: r for r in csv.DictReader(io.StringIO((tmp_path / 'evaluation.csv').read_text()))}
+    table = {
+        r['method']: r
+        for r in csv.DictReader(io.StringIO((tmp_path / 'evaluation.csv').read_text()))
+    }
     assert float(table['DMP']['average_mean_mm']) == pytest.approx(rows['DMP'][3], abs=0.051)
     for name in ('evaluation_predictions.png', 'evaluation_errors.png'):
         (w, h), size = _png_size(tmp_path / name)
@@ -239,8 +292,8 @@ def test_evaluate_command_on_a_task_prints_and_writes_the_table_and_figures(tmp_
 
 
 def test_evaluate_command_on_bags_and_as_csv(tmp_path):
-    proc = _run('--bags', str(SAMPLE_BAGS), '--repeats', '2', '--methods', 'tp-promp', 'dmp', '--format', 'csv',
-                '--no-plot', '--out', str(tmp_path))
+    proc = _run('--bags', str(SAMPLE_BAGS), '--repeats', '2', '--methods', 'tp-promp', 'dmp',
+                '--format', 'csv', '--no-plot', '--out', str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert '8 demos from' in proc.stdout and 'against the recorded test demo' in proc.stdout
     lines = proc.stdout.splitlines()
@@ -252,14 +305,16 @@ def test_evaluate_command_on_bags_and_as_csv(tmp_path):
 
 
 def test_evaluate_command_errors_are_one_line(tmp_path):
-    for args, word in ((['--task', 'pick_place', '--repeats', '0'], 'repeats'),
-                       (['--bags', str(tmp_path / 'none')], 'not a directory'),
-                       (['--bags', str(SAMPLE_BAGS), '--n-train', '7'], 'at most 6'),
-                       (['--task', 'pick_place', '--repeats', '1', '--start-frame', 'cup', '--methods', 'dmp'],
-                        'cup')):
+    for args, word in ((['--task', 'pick_place', '--repeats',
+                         '0'], 'repeats'), (['--bags', str(tmp_path / 'none')], 'not a directory'),
+                       (['--bags', str(SAMPLE_BAGS), '--n-train', '7'], 'at most 6'), ([
+                           '--task', 'pick_place', '--repeats', '1', '--start-frame', 'cup',
+                           '--methods', 'dmp'
+                       ], 'cup')):
         proc = _run(*args, '--out', str(tmp_path / 'out'))
         err = proc.stderr.strip().splitlines()
-        assert proc.returncode == 1 and err[-1].startswith('tp-promp: error: ') and word in err[-1], proc.stderr
+        assert proc.returncode == 1 and err[-1].startswith(
+            'tp-promp: error: ') and word in err[-1], proc.stderr
         assert 'Traceback' not in proc.stderr
     proc = _run('--task', 'pick_place', '--methods', 'kmp')
     assert proc.returncode == 2 and 'invalid choice' in proc.stderr

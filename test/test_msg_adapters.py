@@ -1,31 +1,76 @@
-"""msg_adapters: ROS messages <-> numpy, prediction -> Path / PoseArray / MarkerArray, bags <-> demos."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+msg_adapters.
+
+ROS messages <-> numpy, prediction -> Path / PoseArray / MarkerArray, bags <-> demos.
+"""
 
 import subprocess
 import sys
 import textwrap
 
+from geometry_msgs.msg import PoseArray
+from msg_adapters.arrays import ellipsoids
+from msg_adapters.arrays import MessageError
+from msg_adapters.arrays import path_to_arrays
+from msg_adapters.arrays import pose_to_arrays
+from msg_adapters.arrays import pose_to_transform
+from msg_adapters.arrays import stamp_to_ns
+from msg_adapters.bags import BagError
+from msg_adapters.bags import demo_bag_messages
+from msg_adapters.bags import find_bags
+from msg_adapters.bags import mean_quaternion
+from msg_adapters.bags import POSE_STAMPED
+from msg_adapters.bags import pose_stamped
+from msg_adapters.bags import read_demo_bag
+from msg_adapters.bags import read_raw_bag
+from msg_adapters.bags import robust_pose
+from msg_adapters.bags import scene_stream_messages
+from msg_adapters.bags import START_NS
+from msg_adapters.bags import TRANSFORM_STAMPED
+from msg_adapters.bags import transform_stamped
+from msg_adapters.bags import TYPESTORE
+from msg_adapters.bags import write_bag
+from msg_adapters.cdr import path_cdr
+from msg_adapters.cdr import pose_array_cdr
+from msg_adapters.cdr import prediction_pose_array_cdr
+from msg_adapters.ros import EllipsoidMarkers
+from msg_adapters.ros import MODE_COLOURS
+from msg_adapters.ros import mode_ellipsoids
+from msg_adapters.ros import path_msg
+from msg_adapters.ros import pose_stamped_msg
+from msg_adapters.ros import time_msg
+from msg_adapters.ros import transform_pose_msg
+from msg_adapters.ros import transform_stamped_msg
+from msg_adapters.ros import uncertainty_markers
+from msg_adapters.ros import via_points_from_path
+from nav_msgs.msg import Path
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseArray
-from nav_msgs.msg import Path
 from rclpy.serialization import deserialize_message
-from visualization_msgs.msg import Marker
-
-from msg_adapters.arrays import (MessageError, ellipsoids, path_to_arrays, pose_to_arrays, pose_to_transform,
-                                 stamp_to_ns)
-from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, TYPESTORE, BagError, demo_bag_messages,
-                               find_bags, mean_quaternion, pose_stamped, read_demo_bag, read_raw_bag, robust_pose,
-                               scene_stream_messages, transform_stamped, write_bag)
-from msg_adapters.cdr import path_cdr, pose_array_cdr, prediction_pose_array_cdr
-from msg_adapters.ros import (MODE_COLOURS, EllipsoidMarkers, mode_ellipsoids, path_msg, pose_stamped_msg, time_msg,
-                              transform_pose_msg, transform_stamped_msg, uncertainty_markers, via_points_from_path)
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.errors import DemoError, FrameError
-from tp_promp_ros.core.frames import RigidTransform, quat_to_matrix
+from tp_promp_ros.core.errors import DemoError
+from tp_promp_ros.core.errors import FrameError
+from tp_promp_ros.core.frames import quat_to_matrix
+from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.testing.launch import child_env
+from visualization_msgs.msg import Marker
 
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
 GRIPPER = '/gripper/pose'
@@ -61,8 +106,10 @@ def test_pose_messages_round_trip_rigid_transforms():
 
 def test_rosbags_messages_read_like_rclpy_messages():
     T = RigidTransform.from_pose([0.1, -0.2, 0.3], [0.0, 0.0, np.sin(0.4), np.cos(0.4)])
-    for rb, rc in ((pose_stamped(7, 'world', T.b, T.quaternion), pose_stamped_msg(T.b, T.quaternion, 'world', 7)),
-                   (transform_stamped(7, 'world', 'g', T.b, T.quaternion), transform_stamped_msg(T, 'world', 'g', 7))):
+    for rb, rc in ((pose_stamped(7, 'world', T.b,
+                                 T.quaternion), pose_stamped_msg(T.b, T.quaternion, 'world', 7)),
+                   (transform_stamped(7, 'world', 'g', T.b,
+                                      T.quaternion), transform_stamped_msg(T, 'world', 'g', 7))):
         (p1, q1), (p2, q2) = pose_to_arrays(rb), pose_to_arrays(rc)
         assert np.array_equal(p1, p2) and np.array_equal(q1, q2)
         assert stamp_to_ns(rb.header.stamp) == stamp_to_ns(rc.header.stamp) == 7
@@ -98,7 +145,8 @@ def test_path_stamps_each_pose_at_start_plus_phase_times_duration():
     assert np.array_equal(positions, mean)
     assert np.allclose(quats, [0.0, 0.0, np.sin(0.1), np.cos(0.1)])
     arr = deserialize_message(prediction_pose_array_cdr(mean, start, 'map'), PoseArray)
-    assert len(arr.poses) == 7 and arr.header.frame_id == 'map' and stamp_to_ns(arr.header.stamp) == start
+    assert len(arr.poses) == 7 and arr.header.frame_id == 'map' and stamp_to_ns(
+        arr.header.stamp) == start
     assert np.array_equal([[p.position.x, p.position.y, p.position.z] for p in arr.poses], mean)
     assert [p.orientation.w for p in arr.poses] == [1.0] * 7
 
@@ -106,32 +154,42 @@ def test_path_stamps_each_pose_at_start_plus_phase_times_duration():
 def test_path_takes_orientation_from_a_7d_prediction_normalised():
     mean = np.zeros((3, 7))
     mean[:, 3:] = [[0, 0, 0, 2.0], [0, 0, 1.0, 1.0], [1.0, 0, 0, 0]]
-    _, _, quats = path_to_arrays(path_msg(mean, [0, 0.5, 1], 1.0, 0, 'w', fixed_orientation=(0, 1, 0, 0)))
+    _, _, quats = path_to_arrays(
+        path_msg(mean, [0, 0.5, 1], 1.0, 0, 'w', fixed_orientation=(0, 1, 0, 0)))
     assert np.allclose(quats, [[0, 0, 0, 1], [0, 0, np.sqrt(0.5), np.sqrt(0.5)], [1, 0, 0, 0]])
 
 
-@pytest.mark.parametrize('frame_id', ['', 'w', 'map', 'odom', 'world', 'base_l', 'camera1', 'odom_fix', 'map_frame'])
+@pytest.mark.parametrize(
+    'frame_id', ['', 'w', 'map', 'odom', 'world', 'base_l', 'camera1', 'odom_fix', 'map_frame'])
 @pytest.mark.parametrize('n', [0, 1, 2, 5])
 def test_serialized_path_and_pose_array_decode_exactly(frame_id, n):
-    """Every CDR alignment case (frame_id length mod 8, first element on or off 8), two independent decoders."""
+    """
+    Check every CDR alignment case (frame_id length mod 8, first element on or off 8).
+
+    Two independent decoders.
+    """
     rng = np.random.default_rng(n)
     positions, quats = rng.normal(size=(n, 3)), rng.normal(size=(n, 4))
     stamps = START_NS + rng.integers(0, 10**12, size=n)
     raw = path_cdr(stamps, positions, quats, frame_id, START_NS + 5)
-    for path in (deserialize_message(raw, Path), TYPESTORE.deserialize_cdr(raw, 'nav_msgs/msg/Path')):
+    for path in (deserialize_message(raw,
+                                     Path), TYPESTORE.deserialize_cdr(raw, 'nav_msgs/msg/Path')):
         got_stamps, got_positions, got_quats = path_to_arrays(path)
         assert path.header.frame_id == frame_id and stamp_to_ns(path.header.stamp) == START_NS + 5
         assert [p.header.frame_id for p in path.poses] == [frame_id] * n
         assert got_stamps.tolist() == stamps.tolist()
         assert np.array_equal(got_positions, positions) and np.array_equal(got_quats, quats)
     raw = pose_array_cdr(positions, quats, frame_id, START_NS + 6)
-    for arr in (deserialize_message(raw, PoseArray), TYPESTORE.deserialize_cdr(raw, 'geometry_msgs/msg/PoseArray')):
+    for arr in (deserialize_message(raw, PoseArray),
+                TYPESTORE.deserialize_cdr(raw, 'geometry_msgs/msg/PoseArray')):
         assert arr.header.frame_id == frame_id and stamp_to_ns(arr.header.stamp) == START_NS + 6
         assert len(arr.poses) == n
-        assert np.array_equal(np.reshape([[p.position.x, p.position.y, p.position.z] for p in arr.poses], (-1, 3)),
-                              positions)
-        assert np.array_equal(np.reshape([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
-                                          for p in arr.poses], (-1, 4)), quats)
+        assert np.array_equal(
+            np.reshape([[p.position.x, p.position.y, p.position.z] for p in arr.poses], (-1, 3)),
+            positions)
+        assert np.array_equal(
+            np.reshape([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+                        for p in arr.poses], (-1, 4)), quats)
 
 
 def test_fixed_orientation_must_be_a_unit_quaternion():
@@ -172,15 +230,19 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
     first, rest = msg.markers[0], msg.markers[1:]
     assert first.action == Marker.DELETEALL
     assert len(rest) == 10 and [m.id for m in rest] == list(range(10))
-    assert {m.type for m in rest} == {Marker.SPHERE} and {m.header.frame_id for m in rest} == {'world'}
+    assert {m.type
+            for m in rest} == {Marker.SPHERE} and {m.header.frame_id
+                                                   for m in rest} == {'world'}
     for mode, markers in enumerate((rest[:5], rest[5:])):
         mean, cov = modes[mode]
         assert {(m.color.r, m.color.g, m.color.b) for m in markers} == {MODE_COLOURS[mode]}
         picks = [0, 5, 10, 14, 19]
-        assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in markers],
-                           mean[picks, :3])
+        assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
+                            for m in markers], mean[picks, :3])
         m = markers[2]
-        R = quat_to_matrix([m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w])
+        R = quat_to_matrix([
+            m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w
+        ])
         d = np.array([m.scale.x, m.scale.y, m.scale.z])
         assert np.allclose(R @ np.diag((d / 4) ** 2) @ R.T, cov[10, :3, :3], atol=1e-12)
 
@@ -188,7 +250,7 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
 def test_reused_ellipsoid_markers_equal_fresh_ones_call_after_call():
     rng = np.random.default_rng(4)
     pool = EllipsoidMarkers()
-    for n_modes, n in ((2, 6), (1, 3), (3, 4)):                  # more, then fewer, then more markers
+    for n_modes, n in ((2, 6), (1, 3), (3, 4)):  # more, then fewer, then more markers
         modes = []
         for _ in range(n_modes):
             A = rng.normal(size=(12, 3, 3))
@@ -209,7 +271,8 @@ def _via_path(points, frame='world', pose_frame=''):
 
 
 def test_via_points_from_a_path_use_stamps_as_time_from_start():
-    vias = via_points_from_path(_via_path([(0.0, [1, 2, 3]), (1.5, [4, 5, 6]), (3.0, [7, 8, 9])]), 'world', 3.0, 0.02)
+    vias = via_points_from_path(_via_path([(0.0, [1, 2, 3]), (1.5, [4, 5, 6]), (3.0, [7, 8, 9])]),
+                                'world', 3.0, 0.02)
     assert [v.phase for v in vias] == [0.0, 0.5, 1.0]
     assert np.array_equal(vias[1].position, [4, 5, 6]) and {v.std for v in vias} == {0.02}
     assert via_points_from_path(Path(), 'world', 3.0, 0.02) == []
@@ -217,20 +280,24 @@ def test_via_points_from_a_path_use_stamps_as_time_from_start():
 
 def test_via_points_errors_name_the_pose_and_the_problem():
     with pytest.raises(MessageError, match=r"via-point 0: frame_id 'camera', expected .* 'world'"):
-        via_points_from_path(_via_path([(0.0, [0, 0, 0]), (1.0, [0, 0, 0])], pose_frame='camera'), 'world', 3, 0.01)
+        via_points_from_path(_via_path([(0.0, [0, 0, 0]), (1.0, [0, 0, 0])], pose_frame='camera'),
+                             'world', 3, 0.01)
     with pytest.raises(MessageError, match=r"via-point 0: frame_id 'map', expected .* 'world'"):
         via_points_from_path(_via_path([(1.0, [0, 0, 0])], frame='map'), 'world', 3, 0.01)
-    with pytest.raises(MessageError, match=r'via-point 0: time 3.5 s lies outside the trajectory \[0, 3\] s'):
+    with pytest.raises(MessageError,
+                       match=r'via-point 0: time 3.5 s lies outside the trajectory \[0, 3\] s'):
         via_points_from_path(_via_path([(3.5, [0, 0, 0])]), 'world', 3.0, 0.01)
     with pytest.raises(MessageError, match='via-point 0: position is not finite'):
         via_points_from_path(_via_path([(1.0, [np.nan, 0, 0])]), 'world', 3.0, 0.01)
 
 
 # -- bags ----------------------------------------------------------------------------------------
-@pytest.mark.parametrize('storage, gripper_type', [('mcap', POSE_STAMPED), ('sqlite3', TRANSFORM_STAMPED)])
+@pytest.mark.parametrize('storage, gripper_type', [('mcap', POSE_STAMPED),
+                                                   ('sqlite3', TRANSFORM_STAMPED)])
 def test_demo_bag_round_trip(tmp_path, demos, storage, gripper_type):
     demo = demos[0]
-    write_bag(tmp_path / 'bag', demo_bag_messages(demo, GRIPPER, TOPICS, gripper_msgtype=gripper_type), storage)
+    write_bag(tmp_path / 'bag',
+              demo_bag_messages(demo, GRIPPER, TOPICS, gripper_msgtype=gripper_type), storage)
     back = read_demo_bag(tmp_path / 'bag', GRIPPER, TOPICS)
     assert back.name == 'bag' and list(back.frames) == ['object_a', 'object_b']
     assert np.abs(back.times - demo.times).max() < 1e-9
@@ -245,10 +312,12 @@ def test_object_pose_is_a_robust_average_of_the_messages_before_the_motion(tmp_p
     msgs = demo_bag_messages(demo, GRIPPER, TOPICS, object_noise=(0.001, np.deg2rad(0.5)), seed=4)
     # One wild outlier before the motion, and object_a carried away after it starts.
     t_outlier = START_NS - 200_000_000
-    msgs.append(('/object_a/pose', POSE_STAMPED, t_outlier, pose_stamped(t_outlier, 'world', [5, 5, 5], [1, 0, 0, 0])))
+    msgs.append(('/object_a/pose', POSE_STAMPED, t_outlier,
+                 pose_stamped(t_outlier, 'world', [5, 5, 5], [1, 0, 0, 0])))
     for k in range(10):
         t = START_NS + 2_000_000_000 + k
-        msgs.append(('/object_a/pose', POSE_STAMPED, t, pose_stamped(t, 'world', [0, 0, 1], [0, 0, 0, 1])))
+        msgs.append(
+            ('/object_a/pose', POSE_STAMPED, t, pose_stamped(t, 'world', [0, 0, 1], [0, 0, 0, 1])))
     write_bag(tmp_path / 'noisy', msgs)
     back = read_demo_bag(tmp_path / 'noisy', GRIPPER, TOPICS)
     for f in TOPICS:
@@ -262,20 +331,26 @@ def test_raw_bag_is_the_whole_recording_with_object_poses_from_before_the_motion
     rec = raw_pick_and_place(1, seed=8)[0]                  # rests around the motion, 1 mm noise
     raw, onset = rec.raw, rec.truth.onset
     recorded = Demo(raw.times, raw.states, raw.objects, 'session')
-    msgs = demo_bag_messages(recorded, GRIPPER, TOPICS, object_noise=(0.001, np.deg2rad(0.5)), seed=5)
-    for k in range(100):                                    # object_a carried away once the motion is under way
+    msgs = demo_bag_messages(recorded, GRIPPER, TOPICS, object_noise=(0.001, np.deg2rad(0.5)),
+                             seed=5)
+    for k in range(100):  # object_a carried away once the motion is under way
         t = START_NS + int(raw.times[onset + 15] * 1e9) + k
-        msgs.append(('/object_a/pose', POSE_STAMPED, t, pose_stamped(t, 'world', [0, 0, 1], [0, 0, 0, 1])))
+        msgs.append(
+            ('/object_a/pose', POSE_STAMPED, t, pose_stamped(t, 'world', [0, 0, 1], [0, 0, 0, 1])))
     write_bag(tmp_path / 'session', msgs, 'sqlite3')
     back = read_raw_bag(tmp_path / 'session', GRIPPER, TOPICS)
-    assert isinstance(back, RawDemo) and back.name == 'session' and list(back.objects) == list(TOPICS)
-    assert np.abs(back.times - raw.times).max() < 1e-9 and np.array_equal(back.states, raw.states)  # not cropped
+    assert isinstance(back, RawDemo) and back.name == 'session' and list(
+        back.objects) == list(TOPICS)
+    assert np.abs(back.times - raw.times).max() < 1e-9 and np.array_equal(
+        back.states, raw.states)  # not cropped
     for f, true in rec.truth.frames.items():
         assert np.linalg.norm(back.objects[f].b - true.b) < 0.002
-        assert np.arccos(np.clip((np.trace(true.A.T @ back.objects[f].A) - 1) / 2, -1, 1)) < np.deg2rad(1.0)
+        assert np.arccos(np.clip((np.trace(true.A.T @ back.objects[f].A) - 1) / 2, -1,
+                                 1)) < np.deg2rad(1.0)
     with_orientation = read_raw_bag(tmp_path / 'session', GRIPPER, TOPICS, orientation=True)
     assert with_orientation.states.shape == (len(raw.times), 7)
-    assert np.array_equal(with_orientation.states[:, 3:], np.tile([0.0, 0.0, 0.0, 1.0], (len(raw.times), 1)))
+    assert np.array_equal(with_orientation.states[:, 3:],
+                          np.tile([0.0, 0.0, 0.0, 1.0], (len(raw.times), 1)))
     demo = read_demo_bag(tmp_path / 'session', GRIPPER, TOPICS)   # the same recording as a demo
     assert np.array_equal(demo.states, back.states) and demo.frames == back.objects
 
@@ -297,11 +372,14 @@ def test_orientation_states_are_7d_and_sign_continuous(tmp_path):
     states = np.hstack([np.column_stack([t * 0.1, np.zeros(30), np.zeros(30)]), quats])
     demo = Demo(t, states, {'object_a': RigidTransform()}, 'rot')
     write_bag(tmp_path / 'rot', demo_bag_messages(demo, GRIPPER, {'object_a': '/object_a/pose'}))
-    back = read_demo_bag(tmp_path / 'rot', GRIPPER, {'object_a': '/object_a/pose'}, orientation=True)
+    back = read_demo_bag(tmp_path / 'rot', GRIPPER, {'object_a': '/object_a/pose'},
+                         orientation=True)
     assert back.states.shape == (30, 7)
     assert np.all(np.einsum('ij,ij->i', back.states[1:, 3:], back.states[:-1, 3:]) > 0)
     assert np.allclose(np.abs(back.states[:, 3:]), np.abs(quats))
-    assert read_demo_bag(tmp_path / 'rot', GRIPPER, {'object_a': '/object_a/pose'}).states.shape == (30, 3)
+    assert read_demo_bag(tmp_path / 'rot', GRIPPER, {
+        'object_a': '/object_a/pose'
+    }).states.shape == (30, 3)
 
 
 def _write(tmp_path, name, messages, storage='mcap'):
@@ -313,29 +391,43 @@ def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
     demo = demos[2]
     good = demo_bag_messages(demo, GRIPPER, TOPICS)
     cases = {
-        'no_object_b': ([m for m in good if m[0] != '/object_b/pose'],
-                        BagError, r"bag 'no_object_b': missing topic\(s\) \['/object_b/pose'\]"),
-        'nan_gripper': ([m if not (m[0] == GRIPPER and m[2] == START_NS + 100_000_000) else
-                         (m[0], m[1], m[2], pose_stamped(m[2], 'world', [np.nan, 0, 0], [0, 0, 0, 1])) for m in good],
-                        BagError, r"bag 'nan_gripper': gripper pose on '/gripper/pose' is not finite at sample 3"),
-        'nan_object': ([m if not (m[0] == '/object_a/pose' and m[2] == START_NS) else
-                        (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, np.nan])) for m in good],
-                       BagError, r"bag 'nan_object': object_a pose on '/object_a/pose' is not finite"),
-        'short': ([m for m in good if m[0] != GRIPPER or m[2] < START_NS + 100_000_000],
-                  DemoError, r"demo 'short', field 'times': 3 samples, need at least 5"),
-        'late_objects': ([m for m in good if m[0] == GRIPPER or m[2] > START_NS + 2_000_000_000],
-                         BagError, r"bag 'late_objects': no object_a pose on '/object_a/pose' before the motion"),
-        'other_frame': ([m if m[0] != '/object_b/pose' else
-                         (m[0], m[1], m[2], pose_stamped(m[2], 'camera', demo.frames['object_b'].b, [0, 0, 0, 1]))
-                         for m in good],
-                        BagError, r"bag 'other_frame': object_b poses .* in frame\(s\) \['camera'\], the gripper in "
-                                  r"'world'"),
-        'still': ([m if m[0] != GRIPPER else (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 1]))
-                   for m in good], BagError, r"bag 'still': the gripper never moves more than motion_threshold"),
-        'wrong_type': ([m for m in good if m[0] != '/object_a/pose'] +
-                       [('/object_a/pose', 'std_msgs/msg/String', START_NS,
-                         TYPESTORE.types['std_msgs/msg/String'](data='x'))],
-                       BagError, r"bag 'wrong_type': object_a topic '/object_a/pose' has type std_msgs/msg/String"),
+        'no_object_b': ([m for m in good if m[0] != '/object_b/pose'], BagError,
+                        r"bag 'no_object_b': missing topic\(s\) \['/object_b/pose'\]"),
+        'nan_gripper': (
+            [
+                m if not (m[0] == GRIPPER and m[2] == START_NS + 100_000_000) else
+                (m[0], m[1], m[2], pose_stamped(m[2], 'world', [np.nan, 0, 0], [0, 0, 0, 1]))
+                for m in good
+            ], BagError,
+            r"bag 'nan_gripper': gripper pose on '/gripper/pose' is not finite at sample 3"),
+        'nan_object': ([
+            m if not (m[0] == '/object_a/pose' and m[2] == START_NS) else
+            (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, np.nan]))
+            for m in good
+        ], BagError, r"bag 'nan_object': object_a pose on '/object_a/pose' is not finite"),
+        'short': ([m for m in good if m[0] != GRIPPER or m[2] < START_NS + 100_000_000], DemoError,
+                  r"demo 'short', field 'times': 3 samples, need at least 5"),
+        'late_objects': (
+            [m for m in good if m[0] == GRIPPER or m[2] > START_NS + 2_000_000_000], BagError,
+            r"bag 'late_objects': no object_a pose on '/object_a/pose' before the motion"),
+        'other_frame': (
+            [
+                m if m[0] != '/object_b/pose' else
+                (m[0], m[1], m[2],
+                 pose_stamped(m[2], 'camera', demo.frames['object_b'].b, [0, 0, 0, 1]))
+                for m in good
+            ], BagError,
+            r"bag 'other_frame': object_b poses .* in frame\(s\) \['camera'\], the gripper in "
+            r"'world'"),
+        'still': ([
+            m if m[0] != GRIPPER else
+            (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 1])) for m in good
+        ], BagError, r"bag 'still': the gripper never moves more than motion_threshold"),
+        'wrong_type': (
+            [m for m in good if m[0] != '/object_a/pose'] +
+            [('/object_a/pose', 'std_msgs/msg/String', START_NS,
+              TYPESTORE.types['std_msgs/msg/String'](data='x'))], BagError,
+            r"bag 'wrong_type': object_a topic '/object_a/pose' has type std_msgs/msg/String"),
     }
     for name, (messages, error, pattern) in cases.items():
         with pytest.raises(error, match=pattern):
@@ -344,7 +436,8 @@ def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_damaged_bags_are_reported_as_unreadable(tmp_path, demos, storage):
-    bag = _write(tmp_path, f'damaged_{storage}', demo_bag_messages(demos[0], GRIPPER, TOPICS), storage)
+    bag = _write(tmp_path, f'damaged_{storage}', demo_bag_messages(demos[0], GRIPPER, TOPICS),
+                 storage)
     data = next(p for p in bag.iterdir() if p.name != 'metadata.yaml')
     data.write_bytes(data.read_bytes()[:200] + b'\0garbage' * 50)
     with pytest.raises(BagError, match=rf"bag 'damaged_{storage}': unreadable bag \("):
@@ -367,21 +460,28 @@ def test_find_bags_takes_one_bag_or_every_subdirectory(tmp_path, demos):
 
 def test_scene_stream_publishes_every_frame_each_tick_in_topic_order():
     a, b = RigidTransform(b=[1, 0, 0]), RigidTransform(b=[0, 1, 0])
-    msgs = scene_stream_messages([{'object_a': a, 'object_b': b}, {'object_a': b, 'object_b': b}], TOPICS,
-                                 rate_hz=10.0, hold=0.3)
+    msgs = scene_stream_messages([{
+        'object_a': a,
+        'object_b': b
+    }, {
+        'object_a': b,
+        'object_b': b
+    }], TOPICS, rate_hz=10.0, hold=0.3)
     assert [m[0] for m in msgs] == ['/object_a/pose', '/object_b/pose'] * 6
     stamps = [stamp_to_ns(m[3].header.stamp) for m in msgs]
-    assert stamps[::2] == [START_NS + k * 100_000_000 for k in range(6)] and stamps[::2] == stamps[1::2]
+    assert stamps[::2] == [START_NS + k * 100_000_000
+                           for k in range(6)] and stamps[::2] == stamps[1::2]
     assert [m[3].pose.position.x for m in msgs[::2]] == [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]
 
 
 def test_bag_reading_and_training_work_without_rclpy(tmp_path, demos):
-    """The learner's bag path in a process where importing rclpy or any ROS message package fails."""
+    """The learner's bag path in a process where importing rclpy or a ROS message package fails."""
     for d in demos:
         _write(tmp_path / 'bags', d.name, demo_bag_messages(d, GRIPPER, TOPICS))
-    code = textwrap.dedent(f'''
+    code = textwrap.dedent(f"""
         import sys
-        BLOCKED = ('rclpy', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'visualization_msgs', 'builtin_interfaces')
+        BLOCKED = ('rclpy', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'visualization_msgs',
+                   'builtin_interfaces')
         class Block:
             def find_spec(self, name, path=None, target=None):
                 if name.split('.')[0] in BLOCKED:
@@ -392,19 +492,25 @@ def test_bag_reading_and_training_work_without_rclpy(tmp_path, demos):
         raw = read_raw_bag({str(tmp_path / 'bags' / 'demo_0')!r}, {GRIPPER!r}, {TOPICS!r})
         print('RAW', type(raw).__name__, raw.name, raw.states.shape, sorted(raw.objects))
         for preprocess in (True, False):
-            # no outlier removal: with 3 demos a leave-one-out 3-sigma test drops one in ~40 % of random sets
-            report = train(TrainingConfig({str(tmp_path / 'bags')!r}, {str(tmp_path / 'model.npz')!r}, n_rbf=6,
-                                          preprocess=preprocess, outlier_sigma=0, min_demos=3, auto=False))
+            # no outlier removal: with 3 demos a leave-one-out 3-sigma test drops one in ~40 % of
+            # random sets
+            report = train(TrainingConfig({str(tmp_path / 'bags')!r},
+                                          {str(tmp_path / 'model.npz')!r}, n_rbf=6,
+                                          preprocess=preprocess, outlier_sigma=0,
+                                          min_demos=3, auto=False))
             print('DEMOS', list(report.demos), 'REPORT', report.preprocessing is not None)
         loaded = [m for m in sys.modules if m.split('.')[0] in BLOCKED]
         print('LOADED', loaded)
-    ''')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60, env=child_env())
+    """)
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60,
+                         env=child_env())
     assert out.returncode == 0, out.stderr
     n = len(demos[0].times)
     assert f"RAW RawDemo demo_0 ({n}, 3) ['object_a', 'object_b']" in out.stdout
     trained = [line for line in out.stdout.splitlines() if line.startswith('DEMOS')]
-    assert trained == [f"DEMOS ['demo_0', 'demo_1', 'demo_2'] REPORT {preprocessed}" for preprocessed in (True, False)]
+    assert trained == [
+        f"DEMOS ['demo_0', 'demo_1', 'demo_2'] REPORT {preprocessed}"
+        for preprocessed in (True, False)
+    ]
     assert 'LOADED []' in out.stdout
     assert (tmp_path / 'model.npz').is_file()
-

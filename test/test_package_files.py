@@ -1,3 +1,17 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """
 The files a ROS user looks for: the launch file, the RViz config, package.xml and setup.py.
 
@@ -158,7 +172,8 @@ def test_launch_file_parses_with_launch_ros():
     pytest.importorskip('launch_ros', reason='launch_ros is not on PyPI (ROS installs only); '
                                              'the static checks above cover the launch file')
     from launch import LaunchContext
-    from launch.utilities import normalize_to_list_of_substitutions, perform_substitutions
+    from launch.utilities import normalize_to_list_of_substitutions
+    from launch.utilities import perform_substitutions
     from launch_ros.actions import Node
 
     def text(value):                      # a string, or substitutions that give one

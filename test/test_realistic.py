@@ -1,13 +1,35 @@
-"""Realistic recordings: sizes, rates, repeated stamps, rests, noise levels, truth, reproducibility, bags."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
+"""
+Realistic recordings.
+
+Sizes, rates, repeated stamps, rests, noise levels, truth, reproducibility, bags.
+"""
+
+from msg_adapters.bags import TYPESTORE
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
-
-from msg_adapters.bags import TYPESTORE
 from tp_promp_ros.core.metrics import rotation_angle
-from tp_promp_ros.datasets.realistic import (REALISTIC, REALISTIC_TASKS, RealisticConfig, export_stamps,
-                                             realistic_recordings, realistic_split, write_recording_bags)
+from tp_promp_ros.datasets.realistic import export_stamps
+from tp_promp_ros.datasets.realistic import REALISTIC
+from tp_promp_ros.datasets.realistic import realistic_recordings
+from tp_promp_ros.datasets.realistic import realistic_split
+from tp_promp_ros.datasets.realistic import REALISTIC_TASKS
+from tp_promp_ros.datasets.realistic import RealisticConfig
+from tp_promp_ros.datasets.realistic import write_recording_bags
 
 
 def _runs(times):
@@ -45,8 +67,8 @@ def test_tracker_noise_levels_and_frame_errors():
     assert pos.std() == pytest.approx(REALISTIC.position_noise, rel=0.15)
     angles = np.concatenate([rotation_angle(r.states[:, 3:], r.truth.states[:, 3:]) for r in recs])
     # the angle of a rotation vector with N(0, s^2) per axis has rms sqrt(3) s
-    assert np.sqrt(np.mean(angles ** 2)) == pytest.approx(np.sqrt(3) * np.radians(REALISTIC.orientation_noise_deg),
-                                                          rel=0.15)
+    assert np.sqrt(np.mean(angles**2)) == pytest.approx(
+        np.sqrt(3) * np.radians(REALISTIC.orientation_noise_deg), rel=0.15)
     frame_err = np.array([r.frames[f].b - r.truth.frames[f].b for r in recs for f in r.frames])
     assert frame_err.std() == pytest.approx(REALISTIC.frame_noise[0], rel=0.35)
     # noise-free config: states and frames are the truth
@@ -58,7 +80,11 @@ def test_tracker_noise_levels_and_frame_errors():
 
 
 def test_little_rest_at_the_ends():
-    """At most max_rest s (one sample at 10 - 15 Hz) stands still at either end, then the gripper moves."""
+    """
+    At most max_rest s (one sample at 10 - 15 Hz) stands still at either end.
+
+    Then the gripper moves.
+    """
     for task in REALISTIC_TASKS:
         for r in realistic_recordings(task, 6, seed=1):
             still = np.linalg.norm(np.diff(r.truth.states[:, :3], axis=0), axis=1) < 1e-12
@@ -103,4 +129,5 @@ def test_bags_hold_every_sample_with_its_stamp(tmp_path):
         assert np.allclose((stamps - stamps[0]) / 1e9, rec.times, atol=1e-9)
         # equal stamps are written as they are; within a run the samples may come in any order
         got = sorted((round(t, 6), m.pose.position.x) for t, m in zip(rec.times, msgs))
-        assert np.allclose([x for _, x in got], [x for _, x in sorted(zip(np.round(rec.times, 6), rec.states[:, 0]))])
+        assert np.allclose([x for _, x in got],
+                           [x for _, x in sorted(zip(np.round(rec.times, 6), rec.states[:, 0]))])

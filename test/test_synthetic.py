@@ -1,14 +1,42 @@
-"""The synthetic pick-and-place generator: reproducibility, scene regions, frame structure, timing, noise."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The synthetic pick-and-place generator.
+
+Reproducibility, scene regions, frame structure, timing, noise.
+"""
 
 import numpy as np
 import pytest
-
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.datasets.synthetic import (
-    DEFAULT_CONFIG, PickPlaceConfig, extrapolation_split, extrapolation_split_with_truth, frame_yaw,
-    height_bump, keyframe_path, minimum_jerk, nominal_pick_place_motion, pick_and_place, pick_and_place_demo,
-    pick_and_place_path, pick_and_place_scene, pick_and_place_with_truth, sample_pick_place_motion, time_warp,
-)
+from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
+from tp_promp_ros.datasets.synthetic import extrapolation_split
+from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth
+from tp_promp_ros.datasets.synthetic import frame_yaw
+from tp_promp_ros.datasets.synthetic import height_bump
+from tp_promp_ros.datasets.synthetic import keyframe_path
+from tp_promp_ros.datasets.synthetic import minimum_jerk
+from tp_promp_ros.datasets.synthetic import nominal_pick_place_motion
+from tp_promp_ros.datasets.synthetic import pick_and_place
+from tp_promp_ros.datasets.synthetic import pick_and_place_demo
+from tp_promp_ros.datasets.synthetic import pick_and_place_path
+from tp_promp_ros.datasets.synthetic import pick_and_place_scene
+from tp_promp_ros.datasets.synthetic import pick_and_place_with_truth
+from tp_promp_ros.datasets.synthetic import PickPlaceConfig
+from tp_promp_ros.datasets.synthetic import sample_pick_place_motion
+from tp_promp_ros.datasets.synthetic import time_warp
 
 CFG = DEFAULT_CONFIG
 
@@ -39,7 +67,8 @@ def test_demo_names_types_and_frames():
     assert [d.name for d in demos] == ['demo_0', 'demo_1', 'demo_2', 'demo_3']
     for d in demos:
         assert isinstance(d, Demo) and d.dim == 3
-        assert list(d.frames) == ['object_a', 'object_b', 'distractor_1', 'distractor_2', 'distractor_3']
+        assert list(
+            d.frames) == ['object_a', 'object_b', 'distractor_1', 'distractor_2', 'distractor_3']
         for pose in d.frames.values():
             assert _on_table(pose)
             # yaw-only rotation: z axis stays vertical
@@ -85,8 +114,10 @@ def test_start_is_tight_in_frame_a_end_tight_in_frame_b():
     assert 0.012 < np.sqrt(np.mean(end_dev ** 2)) < 0.023
     # ... while in the world (relative to the object position) the yaw spreads them out:
     start_world_rel = np.array([sd.truth.states[0] - sd.truth.frames['object_a'].b for sd in sds])
-    assert np.std(start_world_rel[:, :2], axis=0).min() > 1.5 * np.std(start_a[:, :2], axis=0).max()
-    # The start is far from B's frame offset and the end far from A's: each end belongs to one frame.
+    assert np.std(start_world_rel[:, :2],
+                  axis=0).min() > 1.5 * np.std(start_a[:, :2], axis=0).max()
+    # The start is far from B's frame offset and the end far from A's: each end belongs to one
+    # frame.
     end_a = np.array([sd.truth.frames['object_a'].to_local(sd.truth.states[-1]) for sd in sds])
     assert np.linalg.norm(end_a - CFG.end_offset, axis=1).mean() > 0.15
 
@@ -96,19 +127,25 @@ def _at_phase(demo, phase):
 
 
 def test_motion_leaves_along_a_and_arrives_along_b():
-    """The first third is fixed in A's frame (out along A's -x and up), the last third in B's (in along B's -x,
-    down); the keypoints of the path are passed near, in their own object's frame, whatever the yaws."""
+    """
+    The first third is fixed in A's frame (out along A's -x and up).
+
+    The last third in B's (in along B's -x, down); the keypoints of the path are passed near, in
+    their own object's frame, whatever the yaws.
+    """
     nominal = nominal_pick_place_motion()
     for sd in pick_and_place_with_truth(30, seed=5, region='any'):
         a, b = sd.truth.frames['object_a'], sd.truth.frames['object_b']
         start, end = sd.truth.states[0], sd.truth.states[-1]
-        # lift-off: the displacement over the first 20 % of the motion, in A's frame, points along -x and up
+        # lift-off: the displacement over the first 20 % of the motion, in A's frame, points along
+        # -x and up
         out = a.to_local(_at_phase(sd.truth, 0.2)) - a.to_local(start)
         assert out[0] < -0.8 * np.linalg.norm(out[:2]) and out[2] > 0.015
         # placing: the displacement over the last 20 %, in B's frame, points along -x and down
         into = b.to_local(end) - b.to_local(_at_phase(sd.truth, 0.8))
         assert into[0] < -0.8 * np.linalg.norm(into[:2]) and into[2] < -0.015
-        # the path passes within a few cm of the retreat point (A's frame) and the approach point (B's frame)
+        # the path passes within a few cm of the retreat point (A's frame) and the approach point
+        # (B's frame)
         retreat = np.linalg.norm(a.to_local(sd.truth.states) - nominal.retreat, axis=1).min()
         approach = np.linalg.norm(b.to_local(sd.truth.states) - nominal.approach, axis=1).min()
         assert retreat < 0.05 and approach < 0.05
@@ -124,12 +161,17 @@ def test_motion_is_smooth_starts_and_ends_at_rest_and_never_stops_between():
         assert speed.max() < 1.5                              # m/s: no jumps, a human pace
         assert speed[0] < 0.1 and speed[-1] < 0.1             # minimum-jerk ends
         n = len(speed)
-        # the submovements overlap: the gripper slows at the retreat and approach points but keeps moving
+        # the submovements overlap: the gripper slows at the retreat and approach points but keeps
+        # moving
         assert speed[n // 5:-n // 5].min() > 0.02
 
 
 def test_world_axis_offsets_ignoring_yaw_are_off_by_centimetres():
-    """What a frame-less heuristic sees: start - A's origin in world axes spreads over the yaw circle."""
+    """
+    What a frame-less heuristic sees.
+
+    Start - A's origin in world axes spreads over the yaw circle.
+    """
     sds = pick_and_place_with_truth(40, seed=12, region='any')
     start_world = np.array([sd.truth.states[0] - sd.truth.frames['object_a'].b for sd in sds])
     end_world = np.array([sd.truth.states[-1] - sd.truth.frames['object_b'].b for sd in sds])
@@ -142,21 +184,25 @@ def test_motion_draws_and_nominal_motion():
     nominal = nominal_pick_place_motion()
     assert np.allclose(nominal.retreat, np.add(CFG.start_offset, CFG.retreat))
     assert np.allclose(nominal.approach, np.add(CFG.end_offset, CFG.approach))
-    assert nominal.lift == pytest.approx(np.mean(CFG.lift)) and np.allclose(nominal.knots, CFG.knots)
+    assert nominal.lift == pytest.approx(np.mean(CFG.lift)) and np.allclose(
+        nominal.knots, CFG.knots)
     draws = [sample_pick_place_motion(np.random.default_rng(i)) for i in range(300)]
     grasp = np.array([m.grasp for m in draws])
     assert np.allclose(grasp.mean(axis=0), CFG.start_offset, atol=0.002)
     assert np.allclose(grasp.std(axis=0), CFG.offset_jitter, rtol=0.15)
     knots = np.array([m.knots for m in draws])
     assert np.all(knots[:, 0] == 0) and np.all(knots[:, -1] == 1)
-    assert np.all(np.abs(knots - CFG.knots) <= CFG.knot_jitter) and np.ptp(knots[:, 1]) > CFG.knot_jitter
+    assert np.all(np.abs(knots - CFG.knots) <= CFG.knot_jitter) and np.ptp(
+        knots[:, 1]) > CFG.knot_jitter
     lifts = [m.lift for m in draws]
     assert CFG.lift[0] <= min(lifts) and max(lifts) <= CFG.lift[1]
     # the path is the keyframe path through the keypoints mapped to the world
     frames = pick_and_place_scene(np.random.default_rng(0))
     s = np.linspace(0, 1, 7)
-    points = [frames['object_a'].to_world(nominal.grasp), frames['object_a'].to_world(nominal.retreat),
-              frames['object_b'].to_world(nominal.approach), frames['object_b'].to_world(nominal.place)]
+    points = [
+        frames['object_a'].to_world(nominal.grasp), frames['object_a'].to_world(nominal.retreat),
+        frames['object_b'].to_world(nominal.approach), frames['object_b'].to_world(nominal.place)
+    ]
     want = keyframe_path(s, nominal.knots, points, [0.0, nominal.lift, 0.0], CFG.overlap)
     assert np.allclose(pick_and_place_path(frames, s, nominal), want, atol=1e-15)
 
@@ -176,10 +222,12 @@ def test_keyframe_path_with_overlapping_submovements():
         assert 0.0 < np.linalg.norm(path - v, axis=1).min() < 0.03
     assert vel[2000:-2000].min() > 0.05
     assert np.linalg.norm(path[np.searchsorted(s, knots[1:3])] - values[1:3], axis=1).max() > 1e-3
-    # superposition: the sum of the three minimum-jerk submovements (first and last clipped at 0 and 1)
+    # superposition: the sum of the three minimum-jerk submovements (first and last clipped at 0
+    # and 1)
     spans = [(0.0, 0.35), (0.25, 0.75), (0.65, 1.0)]
-    parts = sum(minimum_jerk(np.clip((s - a) / (b - a), 0, 1))[:, None] * d for (a, b), d in zip(spans, np.diff(
-        values, axis=0)))
+    parts = sum(
+        minimum_jerk(np.clip((s - a) / (b - a), 0, 1))[:, None] * d
+        for (a, b), d in zip(spans, np.diff(values, axis=0)))
     lift = 0.05 * height_bump(np.clip((s - 0.25) / 0.5, 0, 1))
     assert np.allclose(path, values[0] + parts + lift[:, None] * [0, 0, 1], atol=1e-12)
     with pytest.raises(ValueError, match='overlap'):
@@ -261,18 +309,22 @@ def test_extrapolation_split():
     assert 0.9e-3 < np.std(test.states - truth.states) < 1.1e-3
     for seed in range(20):
         _, t = extrapolation_split(seed=seed, n_train=2)
-        assert max(t.frames['object_a'].b[1], t.frames['object_b'].b[1]) > CFG.split_y + CFG.test_margin
+        assert max(t.frames['object_a'].b[1],
+                   t.frames['object_b'].b[1]) > CFG.split_y + CFG.test_margin
 
 
 # -- the embedded sample data ---------------------------------------------------------------
 
 def test_embedded_sample_data_is_the_documented_extrapolation_split():
-    from tp_promp_ros.datasets.sample_data import load_sample_demos, load_sample_truth, sample_data_path
+    from tp_promp_ros.datasets.sample_data import load_sample_demos
+    from tp_promp_ros.datasets.sample_data import load_sample_truth
+    from tp_promp_ros.datasets.sample_data import sample_data_path
     train, test = load_sample_demos()
     truth = load_sample_truth()
     assert len(train) == 8 and [d.name for d in train] == [f'demo_{i}' for i in range(8)]
     assert test.name == 'test' and truth.name == 'test_truth'
-    assert sample_data_path().read_bytes()[:2] == b'PK' and len(sample_data_path().read_bytes()) < 64 * 1024
+    assert sample_data_path().read_bytes()[:2] == b'PK' and len(
+        sample_data_path().read_bytes()) < 64 * 1024
     for d in train:
         assert list(d.frames) == ['object_a', 'object_b']
         assert d.frames['object_a'].b[1] < 0 and d.frames['object_b'].b[1] < 0
@@ -285,21 +337,26 @@ def test_embedded_sample_data_is_the_documented_extrapolation_split():
         seed = int(data['seed'][0])
         assert 'make_sample_data.py' in str(data['description'])
     g_train, g_test, g_truth = extrapolation_split_with_truth(seed, n_train=8)
-    assert all(np.allclose(a.states, b.states) and np.allclose(a.times, b.times) for a, b in zip(train, g_train))
+    assert all(
+        np.allclose(a.states, b.states) and np.allclose(a.times, b.times)
+        for a, b in zip(train, g_train))
     assert np.allclose(test.states, g_test.states) and np.allclose(truth.states, g_truth.states)
     assert np.allclose(test.frames['object_b'].matrix(), g_test.frames['object_b'].matrix())
 
 
 def test_sample_format_round_trip_and_bad_files(tmp_path):
     from tp_promp_ros.core.errors import TPProMPError
-    from tp_promp_ros.datasets.sample_data import load_sample_demos, read_sample_demos, save_sample_demos
+    from tp_promp_ros.datasets.sample_data import load_sample_demos
+    from tp_promp_ros.datasets.sample_data import read_sample_demos
+    from tp_promp_ros.datasets.sample_data import save_sample_demos
     train, test, truth = extrapolation_split_with_truth(1, n_train=3, n_distractors=1)
     path = tmp_path / 's.npz'
     save_sample_demos(path, train, test, truth, seed=1, description='x')
     r_train, r_test, r_truth = read_sample_demos(path)
     assert [d.name for d in r_train] == ['demo_0', 'demo_1', 'demo_2']
     assert list(r_test.frames) == ['object_a', 'object_b', 'distractor_1']
-    assert np.array_equal(r_truth.states, truth.states) and np.array_equal(r_test.times, test.times)
+    assert np.array_equal(r_truth.states, truth.states) and np.array_equal(
+        r_test.times, test.times)
     assert np.allclose(r_test.frames['distractor_1'].A, test.frames['distractor_1'].A)
     assert len(load_sample_demos(path)) == 2
     bad = tmp_path / 'bad.npz'

@@ -1,17 +1,51 @@
-"""Synthetic pouring, shooting and sweeping tasks: reproducibility, the geometry of each task, noise, augmentation, splits."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Synthetic pouring, shooting and sweeping tasks.
+
+Reproducibility, the geometry of each task, noise, augmentation, splits.
+"""
 
 import numpy as np
 import pytest
-
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.frames import quat_multiply, quat_to_matrix
+from tp_promp_ros.core.frames import quat_multiply
+from tp_promp_ros.core.frames import quat_to_matrix
 from tp_promp_ros.core.metrics import rotation_angle
 from tp_promp_ros.datasets.synthetic import frame_yaw
-from tp_promp_ros.datasets.synthetic_tasks import (
-    POUR_LEFT, POUR_RIGHT, POURING, SHOOTING, SWEEPING, TASKS, axis_quat, jitter_knots, keyframe_path,
-    pitcher_axes, pouring_demo, pouring_scene, pouring_with_truth, rotate_scene, shooting_with_truth,
-    sweeping_scene, sweeping_with_truth, task_config, task_split, task_with_truth, wrap_angle,
-)
+from tp_promp_ros.datasets.synthetic_tasks import axis_quat
+from tp_promp_ros.datasets.synthetic_tasks import jitter_knots
+from tp_promp_ros.datasets.synthetic_tasks import keyframe_path
+from tp_promp_ros.datasets.synthetic_tasks import pitcher_axes
+from tp_promp_ros.datasets.synthetic_tasks import POUR_LEFT
+from tp_promp_ros.datasets.synthetic_tasks import POUR_RIGHT
+from tp_promp_ros.datasets.synthetic_tasks import POURING
+from tp_promp_ros.datasets.synthetic_tasks import pouring_demo
+from tp_promp_ros.datasets.synthetic_tasks import pouring_scene
+from tp_promp_ros.datasets.synthetic_tasks import pouring_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import rotate_scene
+from tp_promp_ros.datasets.synthetic_tasks import SHOOTING
+from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import SWEEPING
+from tp_promp_ros.datasets.synthetic_tasks import sweeping_scene
+from tp_promp_ros.datasets.synthetic_tasks import sweeping_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import task_config
+from tp_promp_ros.datasets.synthetic_tasks import task_split
+from tp_promp_ros.datasets.synthetic_tasks import task_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import TASKS
+from tp_promp_ros.datasets.synthetic_tasks import wrap_angle
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -31,7 +65,11 @@ def _unit_xy(v):
 
 
 def _stroke(truth, height):
-    """Noise-free samples on the stroke (sweep) line: every sample at the stroke height, in time order."""
+    """
+    Noise-free samples on the stroke (sweep) line.
+
+    Every sample at the stroke height, in time order.
+    """
     return truth.states[truth.states[:, 2] < height + 1e-4, :3]
 
 
@@ -49,7 +87,8 @@ def test_same_seed_same_split_other_seed_other_split(task):
     rng = np.random.default_rng(5)
     first = task_with_truth(task, 3, rng)
     assert np.array_equal(first[0].demo.states, task_with_truth(task, 3, 5)[0].demo.states)
-    assert not np.array_equal(task_with_truth(task, 1, rng)[0].demo.states[0], first[0].demo.states[0])
+    assert not np.array_equal(
+        task_with_truth(task, 1, rng)[0].demo.states[0], first[0].demo.states[0])
 
 
 @pytest.mark.parametrize('task, dim, frames, n_default', [
@@ -57,7 +96,8 @@ def test_same_seed_same_split_other_seed_other_split(task):
     ('sweeping', 3, ['item', 'dustpan'], 8)])
 def test_split_shapes_names_frames_and_modes(task, dim, frames, n_default):
     sp = task_split(task, seed=1)
-    assert len(sp.train) == n_default and [d.name for d in sp.train] == [f'demo_{i}' for i in range(n_default)]
+    assert len(sp.train) == n_default and [d.name for d in sp.train
+                                           ] == [f'demo_{i}' for i in range(n_default)]
     assert sp.test.name == 'test' and sp.truth.name == 'test_truth'
     for d in sp.train + [sp.test, sp.truth]:
         assert isinstance(d, Demo) and d.dim == dim and list(d.frames) == frames
@@ -71,7 +111,11 @@ def test_split_shapes_names_frames_and_modes(task, dim, frames, n_default):
 
 @pytest.mark.parametrize('task', TASKS)
 def test_split_regions(task):
-    movable = {'pouring': ['pitcher', 'cup'], 'shooting': ['puck'], 'sweeping': ['item', 'dustpan']}[task]
+    movable = {
+        'pouring': ['pitcher', 'cup'],
+        'shooting': ['puck'],
+        'sweeping': ['item', 'dustpan']
+    }[task]
     cfg = task_config(task)
     for seed in range(15):
         sp = task_split(task, seed, n_train=4, train_region='train', test_region='test')
@@ -106,7 +150,8 @@ def test_sensor_noise_and_timing(task):
 def test_pouring_modes_balanced_and_test_mode_fair():
     sds = pouring_with_truth(12, seed=2)
     assert sorted(sd.mode for sd in sds) == [0] * 6 + [1] * 6
-    assert len({tuple(sd.mode for sd in pouring_with_truth(8, s)) for s in range(6)}) > 1   # order is shuffled
+    assert len({tuple(sd.mode for sd in pouring_with_truth(8, s))
+                for s in range(6)}) > 1  # order is shuffled
     modes = [task_split('pouring', s, n_train=2).test_mode for s in range(60)]
     assert 18 <= sum(modes) <= 42
     assert [sd.mode for sd in pouring_with_truth(3, 0, modes=[1, 1, 0])] == [1, 1, 0]
@@ -126,7 +171,9 @@ def test_pouring_quaternions_unit_and_sign_continuous():
 
 def test_pouring_orientation_noise_level():
     sds = pouring_with_truth(6, seed=8)
-    ang = np.degrees(np.concatenate([rotation_angle(sd.demo.states[:, 3:], sd.truth.states[:, 3:]) for sd in sds]))
+    ang = np.degrees(
+        np.concatenate(
+            [rotation_angle(sd.demo.states[:, 3:], sd.truth.states[:, 3:]) for sd in sds]))
     # rotation vector N(0, 0.5 deg^2) per axis: RMS angle 0.5 * sqrt(3) = 0.87 deg
     assert 0.8 < np.sqrt(np.mean(ang ** 2)) < 0.95 and ang.max() < 3.0
 
@@ -165,15 +212,19 @@ def test_pouring_grasp_fixed_in_pitcher_frame_large_turn_and_put_back():
         # the orientation in the pitcher frame at the start is exactly the grasp orientation
         local_q = quat_multiply(_conj(pitcher.quaternion), t.states[0, 3:])
         assert abs(local_q @ POURING.grasp_quaternion) > 1 - 1e-12
-        # the grasp (closest approach to the handle before the carry) is within ~1.5 cm of the handle
+        # the grasp (closest approach to the handle before the carry) is within ~1.5 cm of the
+        # handle
         early = t.phase < 0.2
         d_handle = np.linalg.norm(pitcher.to_local(t.states[early, :3]) - grasp, axis=1)
         assert d_handle.min() < 0.015
         # orientation turns by more than 90 degrees away from the start
         assert np.degrees(rotation_angle(t.states[0, 3:], t.states[:, 3:])).max() > 90
-        # the pitcher is put back near its start: late in the demo the gripper is back at the handle's old place
-        put_back.append(np.linalg.norm(pitcher.to_local(t.states[t.phase > 0.75, :3]) - grasp, axis=1).min())
-        assert np.linalg.norm(pitcher.to_local(t.states[-1, :3]) - pitcher.to_local(t.states[0, :3])) < 0.12
+        # the pitcher is put back near its start: late in the demo the gripper is back at the
+        # handle's old place
+        put_back.append(
+            np.linalg.norm(pitcher.to_local(t.states[t.phase > 0.75, :3]) - grasp, axis=1).min())
+        assert np.linalg.norm(
+            pitcher.to_local(t.states[-1, :3]) - pitcher.to_local(t.states[0, :3])) < 0.12
     assert max(put_back) < 0.05 and np.median(put_back) < 0.02
 
 
@@ -184,7 +235,8 @@ def test_pouring_yaws_and_separation():
     cy = np.array([frame_yaw(s['cup']) for s in scenes])
     assert py.min() < -0.9 and py.max() > 0.9 and np.all(np.abs(py) <= np.pi / 3)
     assert np.all(np.abs(cy) <= np.pi / 6)
-    assert min(np.linalg.norm(s['pitcher'].b - s['cup'].b) for s in scenes) >= POURING.min_separation
+    assert min(np.linalg.norm(s['pitcher'].b - s['cup'].b)
+               for s in scenes) >= POURING.min_separation
 
 
 # -- shooting ----------------------------------------------------------------------------------
@@ -222,7 +274,8 @@ def test_shooting_aim_point_is_tight_only_in_the_pair_frame():
         own.append(puck.to_local(aim))
     pair, own = np.array(pair), np.array(own)
     assert np.all(np.std(pair, axis=0) < 0.015) and -0.17 < pair[:, 0].mean() < -0.13
-    assert np.std(own[:, :2], axis=0).min() > 0.08     # puck yaw is random: its own frame spreads the aim point
+    assert np.std(own[:, :2],
+                  axis=0).min() > 0.08  # puck yaw is random: its own frame spreads the aim point
     assert len({tuple(sd.truth.frames['net'].b) for sd in sds}) == 1
     yaws = [frame_yaw(sd.truth.frames['puck']) for sd in sds]
     assert min(yaws) < -2.5 and max(yaws) > 2.5
@@ -236,7 +289,8 @@ def test_sweeping_scene_item_in_front_of_the_opening():
         s = sweeping_scene(rng)
         rel = s['item'].b - s['dustpan'].b
         assert SWEEPING.item_distance[0] <= np.linalg.norm(rel) <= SWEEPING.item_distance[1]
-        assert np.degrees(np.arccos(_unit_xy(rel) @ s['dustpan'].A[:, 0])) <= SWEEPING.item_cone_deg + 1e-9
+        assert np.degrees(np.arccos(
+            _unit_xy(rel) @ s['dustpan'].A[:, 0])) <= SWEEPING.item_cone_deg + 1e-9
 
 
 def test_sweeping_sweeps_the_item_in_a_straight_line_into_the_dustpan():
@@ -270,12 +324,15 @@ def test_augmentation_rotates_about_the_dustpan_vertical_axis():
                 assert np.isclose(np.linalg.norm(b.frames['item'].b - b.frames['dustpan'].b),
                                   np.linalg.norm(a.frames['item'].b - a.frames['dustpan'].b))
                 assert np.allclose(b.states[:, 2], a.states[:, 2])
-                assert np.allclose(np.linalg.norm(b.states[:, :2] - b.frames['dustpan'].b[:2], axis=1),
-                                   np.linalg.norm(a.states[:, :2] - a.frames['dustpan'].b[:2], axis=1))
+                assert np.allclose(
+                    np.linalg.norm(b.states[:, :2] - b.frames['dustpan'].b[:2], axis=1),
+                    np.linalg.norm(a.states[:, :2] - a.frames['dustpan'].b[:2], axis=1))
                 # one rigid rotation: every frame's local trajectory is unchanged
                 for name in ('item', 'dustpan'):
-                    assert np.allclose(b.frames[name].to_local(b.states), a.frames[name].to_local(a.states))
-            turn = wrap_angle(frame_yaw(rot.demo.frames['dustpan']) - frame_yaw(base.demo.frames['dustpan']))
+                    assert np.allclose(b.frames[name].to_local(b.states),
+                                       a.frames[name].to_local(a.states))
+            turn = wrap_angle(
+                frame_yaw(rot.demo.frames['dustpan']) - frame_yaw(base.demo.frames['dustpan']))
             a0 = base.demo.frames['item'].b - base.demo.frames['dustpan'].b
             a1 = rot.demo.frames['item'].b - rot.demo.frames['dustpan'].b
             item_turn = np.arctan2(a0[0] * a1[1] - a0[1] * a1[0], a0[:2] @ a1[:2])
@@ -309,7 +366,7 @@ def test_keyframe_path_holds_keyframes_and_rests_there():
     for k in knots[1:-1]:
         assert vel[int(k * 10000) - 1] < 1e-2
     assert np.allclose(path[(s > 0.3) & (s < 0.5)], values[1])      # a hold
-    assert abs(path[1500, 2] - 0.2) < 1e-9                          # lift: height bump peak mid-segment
+    assert abs(path[1500, 2] - 0.2) < 1e-9  # lift: height bump peak mid-segment
     assert np.allclose(keyframe_path([0.0, 0.5, 1.0], [0.0, 1.0], [0.0, 2.0]), [0.0, 1.0, 2.0])
 
 
@@ -318,7 +375,8 @@ def test_jitter_knots_and_axis_quat():
     base = np.array(POURING.knots)
     for _ in range(200):
         k = jitter_knots(rng, base, 0.015)
-        assert k[0] == 0 and k[-1] == 1 and np.all(np.abs(k - base) <= 0.015) and np.all(np.diff(k) > 0)
+        assert k[0] == 0 and k[-1] == 1 and np.all(np.abs(k - base) <= 0.015) and np.all(
+            np.diff(k) > 0)
     with pytest.raises(ValueError, match='knots'):
         jitter_knots(rng, [0.0, 0.5, 0.51, 1.0], 0.02)
     q = axis_quat([0.0, 1.0, 0.0], np.radians([0.0, 90.0]))

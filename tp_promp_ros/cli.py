@@ -1,4 +1,19 @@
-"""Command line: ``tp-promp demo`` (the main job) and ``tp-promp evaluate`` (the paper's comparison).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Command line: ``tp-promp demo`` (the main job) and ``tp-promp evaluate`` (the paper's comparison).
 
 ``tp-promp demo --out DIR`` loads the embedded sample demos (8 training demos
 with both objects on the right half of the table, one held-out scene in the
@@ -23,13 +38,14 @@ predictions in 3-D (evaluation_predictions.png) and the errors per method
 (evaluation_errors.png).
 """
 
-from . import single_blas_thread  # noqa: F401  (before numpy loads)
+# before numpy loads
+from . import single_blas_thread  # noqa: F401
 
-import argparse
-import importlib.util
-import sys
+import argparse  # noqa: I100
 from dataclasses import dataclass
+import importlib.util
 from pathlib import Path
+import sys
 
 import numpy as np
 
@@ -60,7 +76,7 @@ def require(module):
     """Fail before any work when the optional ``module`` (a key of OPTIONAL) is not installed."""
     if importlib.util.find_spec(module) is None:
         dist, extra, needed_for, without = OPTIONAL[module]
-        raise MissingDependency(f"{dist} is not installed (needed for {needed_for}): pip install "
+        raise MissingDependency(f'{dist} is not installed (needed for {needed_for}): pip install '
                                 f"{dist}, or pip install 'tp_promp_ros[{extra}]'; or {without}")
 
 
@@ -81,16 +97,18 @@ class PredictionErrors:
 
 def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.03), via_std=0.005,
              n_rbf=21):
-    """Train on the sample demos, predict and condition the held-out scene; returns a dict of results.
+    """
+    Train on the sample demos, predict and condition the held-out scene; returns a dict of results.
 
     Keys: train, test, truth, phases, truth_xyz, via (phase, position), tp, cond, glob
     (each (mean, cov)), errors (row label -> :class:`PredictionErrors`), model.
     """
-    from .evaluation.baselines import ConditionedGlobalProMP
     from .core.basis import Basis
-    from .core.demos import ViaPoint, check_phases
-    from .datasets.sample_data import read_sample_demos
+    from .core.demos import check_phases
+    from .core.demos import ViaPoint
     from .core.tppromp import TPProMP
+    from .datasets.sample_data import read_sample_demos
+    from .evaluation.baselines import ConditionedGlobalProMP
 
     if n_phases < 2:
         raise TPProMPError(f'need at least 2 phases to predict, got {n_phases}')
@@ -105,7 +123,8 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
     tp_mean, tp_cov = model.predict(test.frames, phases)
 
     via_pos = states_at(truth, [via_phase])[0, :3] + np.asarray(via_shift, dtype=float)
-    cond_model = model.condition(test.frames, [ViaPoint(phase=via_phase, position=via_pos, std=via_std)])
+    cond_model = model.condition(test.frames,
+                                 [ViaPoint(phase=via_phase, position=via_pos, std=via_std)])
     cond_mean, cond_cov = cond_model.predict(test.frames, phases)
     cond_at_via = cond_model.predict(test.frames, np.array([via_phase]))[0][0, :3]
 
@@ -114,7 +133,8 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
 
     errors = {
         ROW_TP: PredictionErrors.of(tp_mean[:, :3], truth_xyz),
-        ROW_COND: PredictionErrors.of(cond_mean[:, :3], truth_xyz, float(np.linalg.norm(cond_at_via - via_pos))),
+        ROW_COND: PredictionErrors.of(cond_mean[:, :3], truth_xyz,
+                                      float(np.linalg.norm(cond_at_via - via_pos))),
         ROW_GLOBAL: PredictionErrors.of(gl_mean[:, :3], truth_xyz),
     }
     return dict(train=train, test=test, truth=truth, phases=phases, truth_xyz=truth_xyz,
@@ -123,11 +143,20 @@ def run_demo(learner='em', n_phases=100, via_phase=0.5, via_shift=(0.0, 0.03, 0.
 
 
 def format_table(errors):
-    """The error table (mm) as lines: model, start, end, mean over phases, distance to the via-point."""
-    lines = [f'{"model":26s} {"start [mm]":>10s} {"end [mm]":>10s} {"mean [mm]":>10s} {"via [mm]":>10s}']
+    """
+    Return the error table (mm) as lines.
+
+    Model, start, end, mean over phases, distance to the via-point.
+    """
+    lines = [
+        f'{"model":26s} {"start [mm]":>10s} {"end [mm]":>10s} {"mean [mm]":>10s} {"via [mm]":>10s}'
+    ]
     for label, e in errors.items():
         via = '-' if e.via is None else f'{1e3 * e.via:.1f}'
-        lines.append(f'{label:26s} {1e3 * e.start:10.1f} {1e3 * e.end:10.1f} {1e3 * e.mean:10.1f} {via:>10s}')
+        lines.append(
+            f'{label:26s} {1e3 * e.start:10.1f} {1e3 * e.end:10.1f} {1e3 * e.mean:10.1f} '
+            f'{via:>10s}'
+        )
     return lines
 
 
@@ -139,7 +168,8 @@ def cmd_demo(args):
     """`tp-promp demo`: train, predict, condition, print the error table and write the figure."""
     if not args.no_plot:
         require('matplotlib')
-    res = run_demo(args.learner, args.phases, args.via_phase, args.via_shift, args.via_std, args.n_rbf)
+    res = run_demo(args.learner, args.phases, args.via_phase, args.via_shift, args.via_std,
+                   args.n_rbf)
     test, model = res['test'], res['model']
     print(f'{PROG} demo: TP-ProMP ({args.learner}) on {len(res["train"])} sample demos, frames '
           f'{", ".join(model.frame_names)}, both objects at y < 0 in training')
@@ -147,8 +177,12 @@ def cmd_demo(args):
           + ', '.join(f'{n} at {_xy(test.frames[n])}' for n in model.frame_names))
     vz, vp = res['via']
     shift_mm = ', '.join(f'{1e3 * s:+.0f}' for s in args.via_shift)
-    print(f'via-point at phase {vz:.2f}: ground truth + ({shift_mm}) mm = ({vp[0]:.3f}, {vp[1]:.3f}, {vp[2]:.3f}) m, '
-          f'std {1e3 * args.via_std:.0f} mm; errors against the held-out ground truth over {len(res["phases"])} phases:')
+    print(
+        f'via-point at phase {vz:.2f}: ground truth + ({shift_mm}) mm = ({vp[0]:.3f}, '
+        f'{vp[1]:.3f}, {vp[2]:.3f}) m, '
+        f'std {1e3 * args.via_std:.0f} mm; errors against the held-out ground truth over '
+        f'{len(res["phases"])} phases:'
+    )
     print()
     for line in format_table(res['errors']):
         print(line)
@@ -165,14 +199,19 @@ def cmd_demo(args):
 
 
 def _int_in(low, high):
-    """argparse type: an integer in [low, high] (bounds keep arrays and seeds within what the tools can use)."""
+    """
+    Return an argparse type: an integer in [low, high].
+
+    The bounds keep arrays and seeds within what the tools can use.
+    """
     def parse(text):
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
         if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f'expected an integer in [{low}, {high}], got {value}')
+            raise argparse.ArgumentTypeError(
+                f'expected an integer in [{low}, {high}], got {value}')
         return value
     parse.__name__ = 'integer'
     return parse
@@ -185,16 +224,23 @@ SEED = _int_in(0, 2 ** 63 - 1)
 
 
 def _object_topic(text):
-    """argparse type of --object-topic: 'FRAME=TOPIC' -> (frame, topic)."""
+    """Parse --object-topic (an argparse type): 'FRAME=TOPIC' -> (frame, topic)."""
     frame, sep, topic = text.partition('=')
     if not (sep and frame and topic):
-        raise argparse.ArgumentTypeError(f'expected FRAME=TOPIC, e.g. object_a=/object_a/pose, got {text!r}')
+        raise argparse.ArgumentTypeError(
+            f'expected FRAME=TOPIC, e.g. object_a=/object_a/pose, got {text!r}')
     return frame, topic
 
 
-def load_bag_demos(bag_dir, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
-    """One demo per bag under ``bag_dir`` (msg_adapters.bags); any unreadable bag raises its BagError."""
-    from msg_adapters.bags import find_bags, read_demo_bag
+def load_bag_demos(bag_dir, gripper_topic, object_topics, motion_threshold=0.01,
+                   orientation=False):
+    """
+    One demo per bag under ``bag_dir`` (msg_adapters.bags).
+
+    Any unreadable bag raises its BagError.
+    """
+    from msg_adapters.bags import find_bags
+    from msg_adapters.bags import read_demo_bag
 
     return [read_demo_bag(bag, gripper_topic, object_topics, motion_threshold, orientation)
             for bag in find_bags(bag_dir)]
@@ -206,11 +252,20 @@ def _progress(done, total):
 
 
 def cmd_evaluate(args):
-    """`tp-promp evaluate`: the repeated-split comparison; prints the table, writes tables and figures."""
-    from .evaluation.baselines.common import Endpoints
+    """
+    `tp-promp evaluate`.
+
+    The repeated-split comparison; prints the table, writes tables and figures.
+    """
     from .core.basis import Basis
-    from .evaluation.protocol import (N_TRAIN, evaluate, format_csv, format_markdown, pool_splits, standard_methods,
-                                  task_splits)
+    from .evaluation.baselines.common import Endpoints
+    from .evaluation.protocol import evaluate
+    from .evaluation.protocol import format_csv
+    from .evaluation.protocol import format_markdown
+    from .evaluation.protocol import N_TRAIN
+    from .evaluation.protocol import pool_splits
+    from .evaluation.protocol import standard_methods
+    from .evaluation.protocol import task_splits
 
     if 'tp-gmm' in args.methods:
         require('sklearn')
@@ -218,7 +273,8 @@ def cmd_evaluate(args):
         require('matplotlib')
     if args.bags is not None:
         topics = dict(args.object_topic or DEFAULT_OBJECT_TOPICS)
-        demos = load_bag_demos(args.bags, args.gripper_topic, topics, args.motion_threshold, args.orientation)
+        demos = load_bag_demos(args.bags, args.gripper_topic, topics, args.motion_threshold,
+                               args.orientation)
         n_train = N_TRAIN if args.n_train is None else args.n_train
         splits = pool_splits(demos, n_train, args.repeats, args.seed)
         source = f'{len(demos)} demos from {args.bags}'
@@ -230,12 +286,17 @@ def cmd_evaluate(args):
         truth = "the test demo's noise-free truth"
     endpoints = Endpoints(args.start_frame, args.end_frame, args.start_offset, args.end_offset)
     methods = standard_methods(Basis(n_rbf=args.n_rbf), args.learner, endpoints, args.via_std,
-                               paired_frames=args.paired_frames, n_modes=args.n_modes, frames=args.frames)
-    evaluation = evaluate(splits, [methods[k] for k in dict.fromkeys(args.methods)], args.phases, _progress)
-    print(f'{PROG} evaluate: {source}; {args.repeats} random splits (seed {args.seed}) of {n_train} training, '
-          f'1 validation and 1 test demo; error of the predicted mean against {truth} at {args.phases} phases, '
-          f'mean +/- SD over the splits' + ('; q = quaternion distance min(|q1 - q2|, |q1 + q2|)'
-                                           if evaluation.dim == 7 else ''))
+                               paired_frames=args.paired_frames, n_modes=args.n_modes,
+                               frames=args.frames)
+    evaluation = evaluate(splits, [methods[k] for k in dict.fromkeys(args.methods)], args.phases,
+                          _progress)
+    print(
+        f'{PROG} evaluate: {source}; {args.repeats} random splits (seed {args.seed}) of {n_train} '
+        'training, '
+        f'1 validation and 1 test demo; error of the predicted mean against {truth} at '
+        f'{args.phases} phases, '
+        f'mean +/- SD over the splits' +
+        ('; q = quaternion distance min(|q1 - q2|, |q1 + q2|)' if evaluation.dim == 7 else ''))
     print()
     markdown, table_csv = format_markdown(evaluation), format_csv(evaluation)
     print('\n'.join(markdown) if args.format == 'markdown' else table_csv.rstrip('\n'))
@@ -246,11 +307,13 @@ def cmd_evaluate(args):
     if not args.no_plot:
         import numpy as np
 
-        from .evaluation.plot import plot_evaluation_errors, plot_evaluation_predictions
+        from .evaluation.plot import plot_evaluation_errors
+        from .evaluation.plot import plot_evaluation_predictions
 
         phases = np.linspace(0.0, 1.0, evaluation.n_phases)
-        written.append(plot_evaluation_predictions(args.out / EVAL_PREDICTIONS, evaluation.example_split,
-                                                   evaluation.example_predictions, phases))
+        written.append(
+            plot_evaluation_predictions(args.out / EVAL_PREDICTIONS, evaluation.example_split,
+                                        evaluation.example_predictions, phases))
         written.append(plot_evaluation_errors(args.out / EVAL_ERRORS, evaluation))
     print()
     print('written: ' + ', '.join(str(p) for p in written))
@@ -258,74 +321,109 @@ def cmd_evaluate(args):
 
 
 def build_parser():
-    """argparse parser with one subparser per command (``demo``, ``evaluate``)."""
-    ap = argparse.ArgumentParser(prog=PROG, description='Task-Parameterized ProMPs (TP-ProMP) tools.')
+    """Build the argparse parser with one subparser per command (``demo``, ``evaluate``)."""
+    ap = argparse.ArgumentParser(prog=PROG,
+                                 description='Task-Parameterized ProMPs (TP-ProMP) tools.')
     sub = ap.add_subparsers(dest='command', required=True, metavar='COMMAND')
     demo = sub.add_parser('demo', help='train on the sample demos, predict a held-out scene, plot',
                           description=__doc__.split('\n\n')[1])
-    demo.add_argument('--out', type=Path, default=Path('out'), help='directory for the figure (default: out)')
-    demo.add_argument('--learner', choices=['em', 'ridge'], default='em', help='weight-distribution learner')
-    demo.add_argument('--n-rbf', type=_int_in(0, MAX_RBF), default=21, help='Gaussian basis functions per dimension (default 21)')
-    demo.add_argument('--phases', type=_int_in(2, MAX_PHASES), default=100, help='phases to predict (default 100)')
-    demo.add_argument('--via-phase', type=float, default=0.5, help='phase of the via-point (default 0.5)')
-    demo.add_argument('--via-shift', type=float, nargs=3, default=(0.0, 0.03, 0.03), metavar=('DX', 'DY', 'DZ'),
+    demo.add_argument('--out', type=Path, default=Path('out'),
+                      help='directory for the figure (default: out)')
+    demo.add_argument('--learner', choices=['em', 'ridge'], default='em',
+                      help='weight-distribution learner')
+    demo.add_argument('--n-rbf', type=_int_in(0, MAX_RBF), default=21,
+                      help='Gaussian basis functions per dimension (default 21)')
+    demo.add_argument('--phases', type=_int_in(2, MAX_PHASES), default=100,
+                      help='phases to predict (default 100)')
+    demo.add_argument('--via-phase', type=float, default=0.5,
+                      help='phase of the via-point (default 0.5)')
+    demo.add_argument('--via-shift', type=float, nargs=3, default=(0.0, 0.03, 0.03),
+                      metavar=('DX', 'DY', 'DZ'),
                       help='via-point offset from the ground truth, metres (default 0 0.03 0.03)')
-    demo.add_argument('--via-std', type=float, default=0.005, help='via-point std, metres (default 0.005)')
+    demo.add_argument('--via-std', type=float, default=0.005,
+                      help='via-point std, metres (default 0.005)')
     demo.add_argument('--no-plot', action='store_true', help='print the table only')
     demo.set_defaults(func=cmd_demo)
 
-    from .evaluation.baselines.global_promp import VIA_STD
     from .core.tppromp import FRAME_SETS
-    from .evaluation.protocol import N_PHASES, N_REPEATS, N_TRAIN, TASKS, standard_methods
+    from .evaluation.baselines.global_promp import VIA_STD
+    from .evaluation.protocol import N_PHASES
+    from .evaluation.protocol import N_REPEATS
+    from .evaluation.protocol import N_TRAIN
+    from .evaluation.protocol import standard_methods
+    from .evaluation.protocol import TASKS
 
     methods = list(standard_methods())
-    ev = sub.add_parser('evaluate', help='compare TP-ProMP with the baselines over repeated random splits',
+    ev = sub.add_parser('evaluate',
+                        help='compare TP-ProMP with the baselines over repeated random splits',
                         description=__doc__.split('\n\n')[2])
     source = ev.add_mutually_exclusive_group(required=True)
-    source.add_argument('--bags', type=Path, metavar='DIR', help='a directory of demo bags, one demo per bag')
-    source.add_argument('--task', choices=TASKS, help='a synthetic task (pick_place: the extrapolation split)')
-    ev.add_argument('--methods', nargs='+', choices=methods, default=methods, metavar='METHOD',
-                    help=f'methods to compare, in table order (default: all of {" ".join(methods)})')
-    ev.add_argument('--repeats', type=int, default=N_REPEATS, help=f'random splits (default {N_REPEATS})')
+    source.add_argument('--bags', type=Path, metavar='DIR',
+                        help='a directory of demo bags, one demo per bag')
+    source.add_argument('--task', choices=TASKS,
+                        help='a synthetic task (pick_place: the extrapolation split)')
+    ev.add_argument(
+        '--methods', nargs='+', choices=methods, default=methods, metavar='METHOD',
+        help=f'methods to compare, in table order (default: all of {" ".join(methods)})')
+    ev.add_argument('--repeats', type=int, default=N_REPEATS,
+                    help=f'random splits (default {N_REPEATS})')
     ev.add_argument('--seed', type=SEED, default=0, help='seed of the splits (default 0)')
-    ev.add_argument('--n-train', type=int, help=f'training demos per split (default {N_TRAIN} for bags and '
-                    'pick_place, the task default otherwise)')
-    ev.add_argument('--phases', type=_int_in(3, MAX_PHASES + 1), default=N_PHASES,
-                    help=f'phases the errors are measured at, odd so 0.5 is one (default {N_PHASES})')
-    ev.add_argument('--out', type=Path, default=Path('out'), help='directory for tables and figures (default: out)')
+    ev.add_argument(
+        '--n-train', type=int, help=f'training demos per split (default {N_TRAIN} for bags and '
+        'pick_place, the task default otherwise)')
+    ev.add_argument(
+        '--phases', type=_int_in(3, MAX_PHASES + 1), default=N_PHASES,
+        help=f'phases the errors are measured at, odd so 0.5 is one (default {N_PHASES})')
+    ev.add_argument('--out', type=Path, default=Path('out'),
+                    help='directory for tables and figures (default: out)')
     ev.add_argument('--format', choices=['markdown', 'csv'], default='markdown',
                     help='table printed (default markdown)')
     ev.add_argument('--no-plot', action='store_true', help='write the tables only')
-    ev.add_argument('--learner', choices=['em', 'ridge'], default='em', help='ProMP weight learner (default em)')
-    ev.add_argument('--n-rbf', type=_int_in(0, MAX_RBF), default=21, help='ProMP Gaussian basis functions (default 21)')
-    ev.add_argument('--frames', choices=FRAME_SETS,
-                    help="TP-ProMP's frame set: each object's own frame (objects, the default), per object its own "
-                         "or a pair frame such as puck -> net (selected), or both kinds (all)")
+    ev.add_argument('--learner', choices=['em', 'ridge'], default='em',
+                    help='ProMP weight learner (default em)')
+    ev.add_argument('--n-rbf', type=_int_in(0, MAX_RBF), default=21,
+                    help='ProMP Gaussian basis functions (default 21)')
+    ev.add_argument(
+        '--frames', choices=FRAME_SETS,
+        help="TP-ProMP's frame set: each object's own frame (objects, the default), per object "
+        'its own or a pair frame such as puck -> net (selected), or both kinds (all)')
     ev.add_argument('--paired-frames', action='store_true', help='the same as --frames selected')
-    ev.add_argument('--n-modes', type=int, default=2, help='mixture components of tp-promp-gmm (default 2)')
-    ev.add_argument('--start-frame', help='object the frame-less baselines start from (default: the first frame)')
-    ev.add_argument('--end-frame', help='object the frame-less baselines end at (default: the last frame)')
-    ev.add_argument('--start-offset', type=float, nargs=3, metavar=('DX', 'DY', 'DZ'),
-                    help='start offset from the start object, metres, world axes (default: the mean training one)')
-    ev.add_argument('--end-offset', type=float, nargs=3, metavar=('DX', 'DY', 'DZ'),
-                    help='end offset from the end object, metres, world axes (default: the mean training one)')
-    ev.add_argument('--via-std', type=float, default=VIA_STD,
-                    help=f'std of the global ProMP\'s start/end via-points, metres (default {VIA_STD})')
+    ev.add_argument('--n-modes', type=int, default=2,
+                    help='mixture components of tp-promp-gmm (default 2)')
+    ev.add_argument('--start-frame',
+                    help='object the frame-less baselines start from (default: the first frame)')
+    ev.add_argument('--end-frame',
+                    help='object the frame-less baselines end at (default: the last frame)')
+    ev.add_argument(
+        '--start-offset', type=float, nargs=3, metavar=('DX', 'DY', 'DZ'),
+        help='start offset from the start object, metres, world axes '
+        '(default: the mean training one)')
+    ev.add_argument(
+        '--end-offset', type=float, nargs=3, metavar=('DX', 'DY', 'DZ'),
+        help='end offset from the end object, metres, world axes (default: the mean training one)')
+    ev.add_argument(
+        '--via-std', type=float, default=VIA_STD,
+        help=f"std of the global ProMP's start/end via-points, metres (default {VIA_STD})")
     bags = ev.add_argument_group('bags (with --bags)')
-    bags.add_argument('--gripper-topic', default='/gripper/pose', help='gripper PoseStamped or TransformStamped topic')
+    bags.add_argument('--gripper-topic', default='/gripper/pose',
+                      help='gripper PoseStamped or TransformStamped topic')
     bags.add_argument('--object-topic', type=_object_topic, action='append', metavar='FRAME=TOPIC',
                       help='task frame and its PoseStamped topic, repeatable, in frame order '
                            '(default object_a=/object_a/pose object_b=/object_b/pose)')
     bags.add_argument('--motion-threshold', type=float, default=0.01,
                       help='metres the gripper moves before the motion starts (default 0.01)')
-    bags.add_argument('--orientation', action='store_true', help='7-D position + quaternion states')
+    bags.add_argument('--orientation', action='store_true',
+                      help='7-D position + quaternion states')
     ev.set_defaults(func=cmd_evaluate)
     return ap
 
 
 def main(argv=None):
-    """Entry point of ``tp-promp``; the exit code (0 ok, 1 on a TP-ProMP or file error or a
-    missing optional dependency)."""
+    """
+    Entry point of ``tp-promp``.
+
+    The exit code (0 ok, 1 on a TP-ProMP or file error or a missing optional dependency).
+    """
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

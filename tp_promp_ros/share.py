@@ -1,17 +1,37 @@
-"""The package's share directory (config/, package.xml), wherever the package is installed.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-``python -m tp_promp_ros.share learner.yaml`` prints the installed config file's path, so a command line
+"""
+The package's share directory (config/, package.xml), wherever the package is installed.
+
+``python -m tp_promp_ros.share learner.yaml`` prints the installed config file's path, so a command
+line
 can name it from any directory: ``--params-file "$(python -m tp_promp_ros.share learner.yaml)"``.
 """
 
-import sys
 from pathlib import Path
+import sys
 
 PKG = 'tp_promp_ros'
 
 
 def share_dir():
-    """The share directory: colcon install (ament index), pip install (sys.prefix/share), or the source tree."""
+    """
+    Return the share directory.
+
+    Colcon install (ament index), pip install (sys.prefix/share), or the source tree.
+    """
     try:
         from ament_index_python.packages import get_package_share_directory
         return Path(get_package_share_directory(PKG))
@@ -24,7 +44,7 @@ def share_dir():
 
 
 def config_file(name):
-    """config/<name> of the package, e.g. config_file('predictor.yaml')."""
+    """Return the package's file config/<name>, e.g. name ``'predictor.yaml'``."""
     path = share_dir() / 'config' / name
     if not path.is_file():
         raise FileNotFoundError(f'config file {path} not found')

@@ -1,4 +1,21 @@
-"""Data sets: synthetic generators with planted ground truth, raw recordings, the embedded sample data.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Data sets.
+
+Synthetic generators with planted ground truth, raw recordings, the embedded sample data.
 
 They test code and feed the benchmarks and examples; they are no evidence that the method works.
 Neither core/ nor nodes/ imports from here.

@@ -1,4 +1,21 @@
-"""Realistic recordings of the synthetic tasks: few short demos, coarse and repeated stamps, tracker noise.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Realistic recordings of the synthetic tasks.
+
+Few short demos, coarse and repeated stamps, tracker noise.
 
 They imitate what a motion tracker and a time-aligning export give a new
 user, as opposed to the clean 30 Hz demos of :mod:`.synthetic` and
@@ -26,36 +43,53 @@ method look good.
 Units: seconds, metres, degrees where a name says so; quaternions (x, y, z, w).
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
+from msg_adapters.bags import default_pose_topic
+from msg_adapters.bags import demo_bag_messages
+from msg_adapters.bags import POSE_STAMPED
+from msg_adapters.bags import write_bag
 import numpy as np
-
-from msg_adapters.bags import POSE_STAMPED, demo_bag_messages, default_pose_topic, write_bag
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.frames import RigidTransform, quat_multiply
-from .synthetic import DEFAULT_CONFIG, _rng, add_sensor_noise, pick_and_place_with_truth, rotvec_to_quat, time_warp
-from .synthetic_tasks import task_config, task_with_truth
+from tp_promp_ros.core.frames import quat_multiply
+from tp_promp_ros.core.frames import RigidTransform
+
+from .synthetic import _rng
+from .synthetic import add_sensor_noise
+from .synthetic import DEFAULT_CONFIG
+from .synthetic import pick_and_place_with_truth
+from .synthetic import rotvec_to_quat
+from .synthetic import time_warp
+from .synthetic_tasks import task_config
+from .synthetic_tasks import task_with_truth
 
 PICK_PLACE = 'pick_place'
-#: The tasks with realistic recordings: pick-and-place (:mod:`.synthetic`) and those of :mod:`.synthetic_tasks`.
+#: The tasks with realistic recordings: pick-and-place (:mod:`.synthetic`) and those of
+# :mod:`.synthetic_tasks`.
 REALISTIC_TASKS = (PICK_PLACE, 'shooting', 'sweeping', 'pouring')
 
 
 @dataclass(frozen=True)
 class RealisticConfig:
-    """Every number of the realistic recordings.
+    """
+    Every number of the realistic recordings.
 
     samples:               motion samples per demo (both ends included): the duration is uniform in
                            (lo - 1) / rate .. (hi - 1) / rate s; rests add a sample or so.
     rate_hz:               the recorder's rate (Hz), one per set, uniform in this range.
-    max_rest:              s; each end gets a rest (the first / last pose held) uniform in [0, max_rest].
-    stamp_warp:            strength a of the export's time warp: the reference timeline runs locally at
-                           about 1 - a to 1 + a times the demo's own (0 <= a < 1; 0 = one stamp per sample).
+    max_rest:              s; each end gets a rest (the first / last pose held) uniform in [0,
+    max_rest].
+    stamp_warp:            strength a of the export's time warp: the reference timeline runs
+    locally at
+                           about 1 - a to 1 + a times the demo's own (0
+                           <= a < 1; 0 = one stamp per sample).
     position_noise:        m, std per axis of the gripper tracker noise.
     orientation_noise_deg: deg, std per axis of the gripper's small random rotation (7-D tasks).
-    frame_noise:           (m, deg): std of each object pose's tracking error, one draw per object and demo.
+    frame_noise:           (m, deg): std of each object pose's tracking error, one draw per
+    object and demo.
     """
 
     samples: tuple = (20, 40)
@@ -68,9 +102,12 @@ class RealisticConfig:
 
     def __post_init__(self):
         if not 0.0 <= self.stamp_warp < 1.0:
-            raise ValueError(f'stamp_warp must lie in [0, 1) to keep the stamps monotone, got {self.stamp_warp}')
+            raise ValueError(
+                f'stamp_warp must lie in [0, 1) to keep the stamps monotone, got {self.stamp_warp}'
+            )
         if not 2 <= self.samples[0] <= self.samples[1]:
-            raise ValueError(f'samples must be a range (lo, hi) with 2 <= lo <= hi, got {self.samples}')
+            raise ValueError(
+                f'samples must be a range (lo, hi) with 2 <= lo <= hi, got {self.samples}')
 
 
 REALISTIC = RealisticConfig()
@@ -78,13 +115,17 @@ REALISTIC = RealisticConfig()
 
 @dataclass(frozen=True)
 class RealisticRecording:
-    """One recording as the export writes it, and its truth.
+    """
+    One recording as the export writes it, and its truth.
 
     times:  (T,) stamps (s) from 0, non-decreasing, with runs of equal stamps.
-    states: (T, 3) gripper positions (m) or (T, 7) position + quaternion (x, y, z, w), with tracker noise.
-    frames: frame name -> the tracked object pose (:class:`RigidTransform`, with its tracking error).
+    states: (T, 3) gripper positions (m) or (T, 7) position + quaternion (x, y, z, w), with
+    tracker noise.
+    frames: frame name -> the tracked object pose (:class:`RigidTransform`, with its tracking
+    error).
     name:   'demo_<i>' or 'test_<i>'.
-    truth:  the noise-free recording: a :class:`Demo` at the true sample times (every 1 / rate s) with
+    truth:  the noise-free recording: a :class:`Demo` at the true sample times (every 1 / rate
+    s) with
             the true object poses, named '<name>_truth'.
     mode:   the task's mode label (pouring: 0 left, 1 right), None for single-mode tasks.
     """
@@ -102,16 +143,24 @@ class RealisticRecording:
 
     @property
     def repeated(self):
-        """Samples whose stamp equals the previous sample's."""
+        """Sample whose stamp equals the previous sample's."""
         return int(np.sum(np.diff(self.times) == 0))
 
     def demo(self):
-        """The recording as a core :class:`Demo` (its repeated stamps merged, see ``Demo.merged``)."""
+        """
+        Return the recording as a core :class:`Demo`.
+
+        Its repeated stamps are merged, see ``Demo.merged``.
+        """
         return Demo(self.times, self.states, dict(self.frames), self.name)
 
 
 class RealisticSplit(NamedTuple):
-    """Training and held-out test :class:`RealisticRecording` s of one task, and the recorder's rate (Hz)."""
+    """
+    Training and held-out test :class:`RealisticRecording` s of one task.
+
+    With the recorder's rate (Hz).
+    """
 
     train: list
     test: list
@@ -119,7 +168,10 @@ class RealisticSplit(NamedTuple):
 
 
 def export_stamps(n, rate_hz, c1, c2):
-    """Stamps (n,) s of n samples matched onto a reference timeline at ``rate_hz``, as a DTW export writes them.
+    """
+    Stamps (n,) s of n samples matched onto a reference timeline at ``rate_hz``.
+
+    As a DTW export writes them.
 
     Sample i (true time i / rate) matches the reference instant
     floor((n - 1) w(i / (n - 1))) / rate with w = :func:`.synthetic.time_warp`
@@ -131,9 +183,14 @@ def export_stamps(n, rate_hz, c1, c2):
 
 
 def _tracked(rng, pose, position_std, angle_std_deg):
-    """``pose`` with a tracking error: gaussian position (m) and a small random rotation (deg per axis)."""
+    """
+    ``pose`` with a tracking error.
+
+    Gaussian position (m) and a small random rotation (deg per axis).
+    """
     dq = rotvec_to_quat(rng.normal(0.0, np.radians(angle_std_deg), 3))
-    return RigidTransform.from_pose(pose.b + rng.normal(0.0, position_std, 3), quat_multiply(pose.quaternion, dq))
+    return RigidTransform.from_pose(pose.b + rng.normal(0.0, position_std, 3),
+                                    quat_multiply(pose.quaternion, dq))
 
 
 def _task_demos(task, n, rng, region, config):
@@ -149,9 +206,13 @@ def _base_config(task):
     return DEFAULT_CONFIG if task == PICK_PLACE else task_config(task)
 
 
-def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, prefix='demo', config=REALISTIC):
-    """``n_demos`` :class:`RealisticRecording` s of ``task`` (one of :data:`REALISTIC_TASKS`) named
-    '<prefix>_<i>', each in a fresh scene of ``region``; the rate is drawn unless ``rate_hz`` is given.
+def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, prefix='demo',
+                         config=REALISTIC):
+    """
+    Return ``n_demos`` :class:`RealisticRecording` s of ``task``.
+
+    ``task`` is one of :data:`REALISTIC_TASKS`; the recordings are named '<prefix>_<i>', each in a
+    fresh scene of ``region``; the rate is drawn unless ``rate_hz`` is given.
 
     The motion is the task generator's (keyframes, jitter, time warp, modes),
     sampled at the recorder's rate over (samples - 1) / rate seconds; then the
@@ -164,26 +225,34 @@ def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, pref
     # durations uniform over (lo - 1) / rate .. (hi - 1) / rate: lo .. hi samples
     task_cfg = replace(base, rate_hz=rate, duration=((lo - 1) / rate, (hi - 1) / rate))
     motions = _task_demos(task, n_demos, rng, region, task_cfg)
-    noise = replace(base, noise_std=config.position_noise, orientation_noise_deg=config.orientation_noise_deg)
+    noise = replace(base, noise_std=config.position_noise,
+                    orientation_noise_deg=config.orientation_noise_deg)
     out = []
     for i, sd in enumerate(motions):
         name = f'{prefix}_{i}'
         n_pre, n_post = (int(round(rng.uniform(0.0, config.max_rest) * rate)) for _ in range(2))
         clean = sd.truth.states
-        clean = np.vstack([np.repeat(clean[:1], n_pre, axis=0), clean, np.repeat(clean[-1:], n_post, axis=0)])
+        clean = np.vstack(
+            [np.repeat(clean[:1], n_pre, axis=0), clean,
+             np.repeat(clean[-1:], n_post, axis=0)])
         n = len(clean)
         share = rng.uniform()
         c1, c2 = config.stamp_warp * np.array([share, 1.0 - share]) * rng.choice([-1.0, 1.0], 2)
         truth = Demo(np.arange(n) / rate, clean, dict(sd.truth.frames), f'{name}_truth')
         frames = {f: _tracked(rng, pose, *config.frame_noise) for f, pose in truth.frames.items()}
-        out.append(RealisticRecording(export_stamps(n, rate, c1, c2), add_sensor_noise(rng, clean, noise),
-                                      frames, name, truth, sd.mode))
+        out.append(
+            RealisticRecording(export_stamps(n, rate, c1, c2), add_sensor_noise(rng, clean, noise),
+                               frames, name, truth, sd.mode))
     return out
 
 
-def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_region='any', config=REALISTIC):
-    """A :class:`RealisticSplit`: ``n_train`` recordings 'demo_<i>' in ``train_region``, then ``n_test``
-    held-out 'test_<i>' in ``test_region``, all at one drawn rate.  Same seed, same split.
+def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_region='any',
+                    config=REALISTIC):
+    """
+    Return a :class:`RealisticSplit`.
+
+    ``n_train`` recordings 'demo_<i>' in ``train_region``, then ``n_test`` held-out 'test_<i>' in
+    ``test_region``, all at one drawn rate.  Same seed, same split.
     """
     rng = _rng(seed)
     rate = float(rng.uniform(*config.rate_hz))
@@ -192,9 +261,11 @@ def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_
     return RealisticSplit(train, test, rate)
 
 
-def write_recording_bags(recordings, folder, gripper_topic='/gripper/pose', object_topics=None, frame_id='world',
-                         object_rate_hz=10.0, object_noise=(0.001, np.radians(0.5)), storage='mcap', seed=0):
-    """One bag per recording, ``folder/<name>``, as the learner reads them; returns the bag paths.
+def write_recording_bags(recordings, folder, gripper_topic='/gripper/pose', object_topics=None,
+                         frame_id='world', object_rate_hz=10.0,
+                         object_noise=(0.001, np.radians(0.5)), storage='mcap', seed=0):
+    """
+    One bag per recording, ``folder/<name>``, as the learner reads them; returns the bag paths.
 
     The gripper on ``gripper_topic`` (PoseStamped) at the recording's own
     stamps, repeated ones included; each object's tracked pose on its topic
@@ -208,8 +279,8 @@ def write_recording_bags(recordings, folder, gripper_topic='/gripper/pose', obje
     paths = []
     for k, rec in enumerate(recordings):
         topics = object_topics or {f: default_pose_topic(f) for f in rec.frames}
-        messages = demo_bag_messages(rec, gripper_topic, topics, frame_id, POSE_STAMPED, object_rate_hz,
-                                     object_noise=object_noise, seed=(seed, k))
+        messages = demo_bag_messages(rec, gripper_topic, topics, frame_id, POSE_STAMPED,
+                                     object_rate_hz, object_noise=object_noise, seed=(seed, k))
         write_bag(folder / rec.name, messages, storage)
         paths.append(folder / rec.name)
     return paths

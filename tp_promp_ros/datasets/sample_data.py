@@ -1,4 +1,19 @@
-"""The embedded sample demonstrations: tp_promp_ros/data/pick_place_samples.npz.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The embedded sample demonstrations: tp_promp_ros/data/pick_place_samples.npz.
 
 The file holds synthetic pick-and-place demos (see :mod:`.synthetic`) made by
 ``bench/make_sample_data.py`` with a fixed seed: training demos with both
@@ -13,12 +28,11 @@ and ``<key>_frames`` (F, 4, 4) homogeneous poses in ``frame_names`` order, for
 keys ``train_0`` .. ``train_{N-1}`` and ``test``; plus ``test_truth_states`` (T, D).
 """
 
+from importlib import resources
 import io
 import zipfile
-from importlib import resources
 
 import numpy as np
-
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
@@ -49,7 +63,7 @@ def save_sample_demos(path, train, test, test_truth, seed, description=''):
         arrays[f'{key}_states'] = demo.states
         arrays[f'{key}_frames'] = np.stack([demo.frames[n].matrix() for n in names])
     if not np.array_equal(test_truth.times, test.times):
-        raise TPProMPError('test_truth must have the test demo\'s times')
+        raise TPProMPError("test_truth must have the test demo's times")
     arrays['test_truth_states'] = test_truth.states
     np.savez_compressed(path, **arrays)
 
@@ -61,7 +75,11 @@ def _demo(data, key, frame_names, name, states_key=None):
 
 
 def read_sample_demos(path=None):
-    """(train, test, test_truth) from a sample-format file; the embedded file when ``path`` is None."""
+    """
+    (train, test, test_truth) from a sample-format file.
+
+    The embedded file when ``path`` is None.
+    """
     src = sample_data_path() if path is None else path
     try:
         if path is None:
@@ -72,9 +90,13 @@ def read_sample_demos(path=None):
         with np.load(io.BytesIO(raw), allow_pickle=False) as data:
             version = int(data['format_version'][0])
             if version != FORMAT_VERSION:
-                raise TPProMPError(f'sample data {src}: format version {version}, expected {FORMAT_VERSION}')
+                raise TPProMPError(
+                    f'sample data {src}: format version {version}, expected {FORMAT_VERSION}')
             frame_names = [str(n) for n in data['frame_names']]
-            train = [_demo(data, f'train_{i}', frame_names, str(n)) for i, n in enumerate(data['train_names'])]
+            train = [
+                _demo(data, f'train_{i}', frame_names, str(n))
+                for i, n in enumerate(data['train_names'])
+            ]
             test = _demo(data, 'test', frame_names, 'test')
             truth = _demo(data, 'test', frame_names, 'test_truth', states_key='test_truth_states')
     except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as e:
@@ -91,5 +113,9 @@ def load_sample_demos(path=None):
 
 
 def load_sample_truth(path=None):
-    """Noise-free ground truth of the held-out test demo (same times and frames, name 'test_truth')."""
+    """
+    Return the noise-free ground truth of the held-out test demo.
+
+    Same times and frames, name 'test_truth'.
+    """
     return read_sample_demos(path)[2]

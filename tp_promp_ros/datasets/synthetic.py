@@ -1,4 +1,19 @@
-"""Synthetic pick-and-place demonstrations with human-like variability.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Synthetic pick-and-place demonstrations with human-like variability.
 
 World: REP 103 (x forward, y left, z up), metres, seconds.  Objects lie on a
 table (x in [0.35, 0.85], y in [-0.45, 0.45], z = 0) with a random yaw.  Frame
@@ -42,9 +57,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.frames import RigidTransform, quat_multiply
+from tp_promp_ros.core.frames import quat_multiply
+from tp_promp_ros.core.frames import RigidTransform
 
 PICK_FRAME = 'object_a'
 PLACE_FRAME = 'object_b'
@@ -71,13 +86,15 @@ class SceneConfig:
     warp: float = 0.12
     #: Std (m, per axis) of the gaussian sensor noise on every position sample.
     noise_std: float = 0.001
-    #: Std (degrees, per axis of a small rotation vector) of the orientation sensor noise (7-D demos).
+    #: Std (degrees, per axis of a small rotation vector) of the orientation sensor noise (7-D
+    # demos).
     orientation_noise_deg: float = 0.5
 
 
 @dataclass(frozen=True)
 class PickPlaceConfig(SceneConfig):
-    """Every constant of the pick-and-place generator; the defaults are the documented task (metres).
+    """
+    Every constant of the pick-and-place generator; the defaults are the documented task (metres).
 
     Keypoints of the path, in the frame of the object they belong to:
     grasp = ``start_offset`` (A), retreat = grasp + ``retreat`` (A), approach
@@ -86,22 +103,28 @@ class PickPlaceConfig(SceneConfig):
 
     #: Grasp (the gripper's start) in A's frame: a handle 7 cm behind A's centre (-x), 5 cm up.
     start_offset: tuple = (-0.07, 0.0, 0.05)
-    #: Lift-off, from the grasp, in A's frame: A is pulled out of its holder along its -x and raised.
+    #: Lift-off, from the grasp, in A's frame: A is pulled out of its holder along its -x and
+    # raised.
     retreat: tuple = (-0.12, 0.0, 0.08)
-    #: Approach, from the place pose, in B's frame: B's holder is entered along -x from 12 cm out on +x, from above.
+    #: Approach, from the place pose, in B's frame: B's holder is entered along -x from 12 cm out
+    # on +x, from above.
     approach: tuple = (0.12, 0.0, 0.08)
     #: Place pose (the gripper's end) in B's frame: 7 cm in front of B's centre (+x), 6 cm up.
     end_offset: tuple = (0.07, 0.0, 0.06)
     #: Std (m, per axis) of the per-demo jitter of each keypoint (grasp, retreat, approach, place).
     offset_jitter: float = 0.01
-    #: Height (m) of the transport arc above the straight retreat -> approach line at its middle, uniform.
+    #: Height (m) of the transport arc above the straight retreat -> approach line at its middle,
+    # uniform.
     lift: tuple = (0.04, 0.08)
-    #: Motion progress at the grasp, retreat, approach and place keypoints; interior knots jittered by
+    #: Motion progress at the grasp, retreat, approach and place keypoints; interior knots
+    # jittered by
     #: uniform +-knot_jitter per demo (how long a person takes to lift off and to line up varies).
     knots: tuple = (0.0, 0.3, 0.7, 1.0)
     knot_jitter: float = 0.03
-    #: Progress by which consecutive minimum-jerk submovements overlap: the transport starts before the
-    #: lift-off ends (and the approach before the transport ends), so the gripper slows but never stops.
+    #: Progress by which consecutive minimum-jerk submovements overlap: the transport starts
+    # before the
+    #: lift-off ends (and the approach before the transport ends), so the gripper slows but never
+    # stops.
     overlap: float = 0.05
 
 
@@ -109,7 +132,8 @@ DEFAULT_CONFIG = PickPlaceConfig()
 
 
 class SyntheticDemo(NamedTuple):
-    """A generated demo, its noise-free ground truth (same times and frames) and its true mode label.
+    """
+    A generated demo, its noise-free ground truth (same times and frames) and its true mode label.
 
     mode: index of the demo's discrete variant (e.g. pouring from the left = 0
     or the right = 1), None for single-mode tasks.
@@ -137,12 +161,13 @@ def frame_yaw(pose):
 
 
 def in_training_half(pose, config=DEFAULT_CONFIG):
-    """True if the frame's origin lies on the training half of the table (y < split_y)."""
+    """Return True if the frame's origin lies on the training half of the table (y < split_y)."""
     return bool(pose.b[1] < config.split_y)
 
 
 def in_region(points_xy, region, config=DEFAULT_CONFIG):
-    """True if the scene's objects (n, 2) lie in ``region``.
+    """
+    Return True if the scene's objects (n, 2) lie in ``region``.
 
     'train': every object at y < split_y; 'test': at least one object at
     y > split_y + test_margin; 'any': always.
@@ -157,8 +182,12 @@ def in_region(points_xy, region, config=DEFAULT_CONFIG):
     return True
 
 
-def table_points(rng, n, region='train', config=DEFAULT_CONFIG, min_separation=None, max_tries=10000, accept=None):
-    """``n`` random object positions (n, 2) on the table (metres), pairwise >= min_separation apart, in ``region``.
+def table_points(rng, n, region='train', config=DEFAULT_CONFIG, min_separation=None,
+                 max_tries=10000, accept=None):
+    """
+    ``n`` random object positions (n, 2) on the table (metres), pairwise >= min_separation apart.
+
+    In ``region``.
 
     For region 'train' the y range is cut to [table_y[0], split_y).  Draws x, y
     per point in order and retries the whole scene until it fits; ``accept``
@@ -177,8 +206,10 @@ def table_points(rng, n, region='train', config=DEFAULT_CONFIG, min_separation=N
     raise RuntimeError(f'no {region!r} scene with separation {sep} m in {max_tries} tries')
 
 
-def pick_and_place_scene(rng, region='train', n_distractors=0, config=DEFAULT_CONFIG, max_tries=10000):
-    """Random frame poses of one scene: 'object_a', 'object_b', then 'distractor_1', ...
+def pick_and_place_scene(rng, region='train', n_distractors=0, config=DEFAULT_CONFIG,
+                         max_tries=10000):
+    """
+    Random frame poses of one scene: 'object_a', 'object_b', then 'distractor_1', ...
 
     region: 'train' (both objects at y < split_y), 'test' (at least one object
     at y > split_y + test_margin) or 'any' (anywhere on the table).  Distractors are placed
@@ -201,11 +232,18 @@ def pick_and_place_scene(rng, region='train', n_distractors=0, config=DEFAULT_CO
             raise RuntimeError(f'no room for {n_distractors} distractors on the table')
         points.append(d)
     names = [PICK_FRAME, PLACE_FRAME] + [f'distractor_{k + 1}' for k in range(n_distractors)]
-    return {n: yaw_transform(p[0], p[1], rng.uniform(-np.pi, np.pi), name=n) for n, p in zip(names, points)}
+    return {
+        n: yaw_transform(p[0], p[1], rng.uniform(-np.pi, np.pi), name=n)
+        for n, p in zip(names, points)
+    }
 
 
 def minimum_jerk(s):
-    """Minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5: 0 -> 1 with zero velocity and acceleration at both ends."""
+    """
+    Minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5.
+
+    0 -> 1 with zero velocity and acceleration at both ends.
+    """
     s = np.asarray(s, dtype=float)
     return s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
@@ -217,17 +255,27 @@ def height_bump(s):
 
 
 def jitter_knots(rng, knots, jitter):
-    """Knot progress values (K,) with every interior knot moved by uniform +-``jitter``; ends stay at 0 and 1."""
+    """
+    Knot progress values (K,) with every interior knot moved by uniform +-``jitter``.
+
+    Ends stay at 0 and 1.
+    """
     knots = np.array(knots, dtype=float)
     gaps = np.diff(knots)
     if knots[0] != 0.0 or knots[-1] != 1.0 or np.any(gaps <= 2 * jitter):
-        raise ValueError(f'knots must run from 0 to 1 with gaps > 2 * jitter ({2 * jitter}), got {knots.tolist()}')
+        raise ValueError(
+            f'knots must run from 0 to 1 with gaps > 2 * jitter ({2 * jitter}), got '
+            f'{knots.tolist()}'
+        )
     knots[1:-1] += rng.uniform(-jitter, jitter, len(knots) - 2)
     return knots
 
 
 def keyframe_path(s, knots, values, lift=None, overlap=0.0):
-    """Minimum-jerk submovements between ``values`` (K, ...) held at progress ``knots`` (K,); s (N,) in [0, 1].
+    """
+    Minimum-jerk submovements between ``values`` (K, ...) held at progress ``knots`` (K,).
+
+    S (N,) in [0, 1].
 
     Submovement k moves from values[k] to values[k + 1] on a minimum-jerk
     profile; the path is their sum (Flash & Henis' superposition of
@@ -250,8 +298,10 @@ def keyframe_path(s, knots, values, lift=None, overlap=0.0):
     begin = np.maximum(knots[:-1] - overlap * (np.arange(n) > 0), 0.0)
     end = np.minimum(knots[1:] + overlap * (np.arange(n) < n - 1), 1.0)
     u = np.clip((s[..., None] - begin) / (end - begin), 0.0, 1.0)              # (N, K - 1)
-    # the sum of the submovements from values[0], written as values[k] plus each submovement's progress
-    # (minus 1 for those before k): without overlap those are exactly 0, so the sum is values[k] + h_k step_k
+    # the sum of the submovements from values[0], written as values[k] plus each submovement's
+    # progress
+    # (minus 1 for those before k): without overlap those are exactly 0, so the sum is values[k] +
+    # h_k step_k
     h = minimum_jerk(u) - (np.arange(n) < k[..., None])
     step = np.diff(values, axis=0)
     h = h.reshape(h.shape + (1,) * (values.ndim - 1))
@@ -262,7 +312,8 @@ def keyframe_path(s, knots, values, lift=None, overlap=0.0):
 
 
 def time_warp(u, c1, c2):
-    """Smooth monotone warp of normalised time u in [0, 1] onto motion progress s in [0, 1].
+    """
+    Smooth monotone warp of normalised time u in [0, 1] onto motion progress s in [0, 1].
 
     s = u + c1 sin(pi u) / pi + c2 sin(2 pi u) / (2 pi); ds/du = 1 + c1 cos(pi u)
     + c2 cos(2 pi u) > 0 whenever |c1| + |c2| < 1, and s(0) = 0, s(1) = 1.
@@ -272,13 +323,15 @@ def time_warp(u, c1, c2):
 
 
 def sample_timing(rng, config):
-    """Sample times (s) of one demo and its warped motion progress s in [0, 1], both (T,).
+    """
+    Sample times (s) of one demo and its warped motion progress s in [0, 1], both (T,).
 
     Draws the duration (uniform in ``config.duration``, s) and the two warp
     coefficients (uniform in +-``config.warp``); samples at ``config.rate_hz`` from t = 0.
     """
     if not 0.0 <= config.warp < 0.5:
-        raise ValueError(f'warp must lie in [0, 0.5) to keep the time warp monotone, got {config.warp}')
+        raise ValueError(
+            f'warp must lie in [0, 0.5) to keep the time warp monotone, got {config.warp}')
     duration = rng.uniform(*config.duration)
     c1, c2 = rng.uniform(-config.warp, config.warp, 2)
     n = int(round(duration * config.rate_hz)) + 1
@@ -287,21 +340,29 @@ def sample_timing(rng, config):
 
 
 def add_sensor_noise(rng, states, config):
-    """Noisy copy of states (T, 3) or (T, 7): gaussian position noise (``noise_std`` m per axis) and, for 7-D,
-    a random small rotation per sample (rotation vector ~ N(0, ``orientation_noise_deg``^2 I)), q * dq.
+    """
+    Noisy copy of states (T, 3) or (T, 7).
+
+    Gaussian position noise (``noise_std`` m per axis) and, for 7-D, a random small rotation per
+    sample (rotation vector ~ N(0, ``orientation_noise_deg``^2 I)), q * dq.
     """
     states = np.asarray(states, dtype=float)
     if states.shape[1] == 3:
         return states + rng.normal(0.0, config.noise_std, states.shape)
     out = states.copy()
     out[:, :3] += rng.normal(0.0, config.noise_std, (len(states), 3))
-    dq = rotvec_to_quat(rng.normal(0.0, np.radians(config.orientation_noise_deg), (len(states), 3)))
+    dq = rotvec_to_quat(rng.normal(0.0, np.radians(config.orientation_noise_deg),
+                                   (len(states), 3)))
     out[:, 3:] = quat_multiply(states[:, 3:], dq)
     return out
 
 
 def rotvec_to_quat(v):
-    """Unit quaternions (..., 4) as (x, y, z, w) of rotation vectors (..., 3) (axis * angle, radians)."""
+    """
+    Return unit quaternions (..., 4) as (x, y, z, w) of rotation vectors (..., 3).
+
+    A rotation vector is axis * angle, radians.
+    """
     v = np.asarray(v, dtype=float)
     angle = np.linalg.norm(v, axis=-1, keepdims=True)
     # sin(a/2)/a -> 1/2 as a -> 0
@@ -310,7 +371,8 @@ def rotvec_to_quat(v):
 
 
 class PickPlaceMotion(NamedTuple):
-    """One pick-and-place demo's own draws (see :class:`PickPlaceConfig`).
+    """
+    One pick-and-place demo's own draws (see :class:`PickPlaceConfig`).
 
     grasp and retreat (3,): keypoints in object_a's frame; approach and place
     (3,): keypoints in object_b's frame (m); lift: arc height (m) of the
@@ -326,8 +388,11 @@ class PickPlaceMotion(NamedTuple):
 
 
 def sample_pick_place_motion(rng, config=DEFAULT_CONFIG):
-    """Draw one demo's :class:`PickPlaceMotion`: each keypoint jittered by N(0, offset_jitter^2) per axis,
-    the lift uniform in ``config.lift``, the interior knots by :func:`jitter_knots`.
+    """
+    Draw one demo's :class:`PickPlaceMotion`.
+
+    Each keypoint jittered by N(0, offset_jitter^2) per axis, the lift uniform in ``config.lift``,
+    the interior knots by :func:`jitter_knots`.
     """
     rng = _rng(rng)
     grasp = np.asarray(config.start_offset) + rng.normal(0.0, config.offset_jitter, 3)
@@ -335,19 +400,27 @@ def sample_pick_place_motion(rng, config=DEFAULT_CONFIG):
     retreat = grasp + np.asarray(config.retreat) + rng.normal(0.0, config.offset_jitter, 3)
     approach = place + np.asarray(config.approach) + rng.normal(0.0, config.offset_jitter, 3)
     lift = rng.uniform(*config.lift)
-    return PickPlaceMotion(grasp, retreat, approach, place, lift, jitter_knots(rng, config.knots, config.knot_jitter))
+    return PickPlaceMotion(grasp, retreat, approach, place, lift,
+                           jitter_knots(rng, config.knots, config.knot_jitter))
 
 
 def nominal_pick_place_motion(config=DEFAULT_CONFIG):
-    """The :class:`PickPlaceMotion` without any per-demo variability (mean lift, nominal knots)."""
-    grasp, place = np.asarray(config.start_offset, dtype=float), np.asarray(config.end_offset, dtype=float)
+    """
+    Return the :class:`PickPlaceMotion` without any per-demo variability.
+
+    Mean lift, nominal knots.
+    """
+    grasp, place = np.asarray(config.start_offset,
+                              dtype=float), np.asarray(config.end_offset, dtype=float)
     return PickPlaceMotion(grasp, grasp + config.retreat, place + config.approach, place,
                            float(np.mean(config.lift)), np.array(config.knots, dtype=float))
 
 
 def pick_and_place_path(frames, s, motion, config=DEFAULT_CONFIG):
-    """Noise-free gripper positions (N, 3) at motion progress ``s`` (N,) in [0, 1] of ``motion``
-    (a :class:`PickPlaceMotion`) in the scene ``frames``.
+    """
+    Return noise-free gripper positions (N, 3) at motion progress ``s`` (N,).
+
+    ``s`` in [0, 1] of ``motion`` (a :class:`PickPlaceMotion`) in the scene ``frames``.
 
     Grasp -> retreat (lift-off along A's axis), retreat -> approach (transport,
     raised by ``motion.lift`` at its middle), approach -> place (along B's
@@ -357,11 +430,13 @@ def pick_and_place_path(frames, s, motion, config=DEFAULT_CONFIG):
     a, b = frames[PICK_FRAME], frames[PLACE_FRAME]
     points = [a.to_world(motion.grasp), a.to_world(motion.retreat), b.to_world(motion.approach),
               b.to_world(motion.place)]
-    return keyframe_path(s, motion.knots, points, lift=[0.0, motion.lift, 0.0], overlap=config.overlap)
+    return keyframe_path(s, motion.knots, points, lift=[0.0, motion.lift, 0.0],
+                         overlap=config.overlap)
 
 
 def pick_and_place_demo(rng, frames, name='demo', config=DEFAULT_CONFIG):
-    """One noisy demo in the scene ``frames`` and its noise-free truth, as a :class:`SyntheticDemo`.
+    """
+    One noisy demo in the scene ``frames`` and its noise-free truth, as a :class:`SyntheticDemo`.
 
     Per demo it draws the :class:`PickPlaceMotion` (keypoint jitter, lift, knot
     times), then the duration and time warp; samples at ``rate_hz`` from t = 0
@@ -370,18 +445,29 @@ def pick_and_place_demo(rng, frames, name='demo', config=DEFAULT_CONFIG):
     rng = _rng(rng)
     motion = sample_pick_place_motion(rng, config)
     times, s = sample_timing(rng, config)
-    return synthetic_demo(rng, times, pick_and_place_path(frames, s, motion, config), frames, name, config)
+    return synthetic_demo(rng, times, pick_and_place_path(frames, s, motion, config), frames, name,
+                          config)
 
 
 def synthetic_demo(rng, times, clean, frames, name, config, mode=None):
-    """Add sensor noise to the noise-free states ``clean`` (T, 3 or 7) and pack demo, truth ('<name>_truth') and mode."""
+    """
+    Add sensor noise to the noise-free states ``clean`` (T, 3 or 7) and pack the demo.
+
+    The result holds the demo, its truth ('<name>_truth') and the mode.
+    """
     noisy = add_sensor_noise(rng, clean, config)
     frames = dict(frames)
-    return SyntheticDemo(Demo(times, noisy, frames, name=name), Demo(times, clean, frames, name=f'{name}_truth'), mode)
+    return SyntheticDemo(Demo(times, noisy, frames, name=name),
+                         Demo(times, clean, frames, name=f'{name}_truth'), mode)
 
 
-def pick_and_place_with_truth(n_demos, seed=0, region='train', n_distractors=0, config=DEFAULT_CONFIG):
-    """``n_demos`` :class:`SyntheticDemo` s, each in a fresh random scene of ``region``, named 'demo_i'."""
+def pick_and_place_with_truth(n_demos, seed=0, region='train', n_distractors=0,
+                              config=DEFAULT_CONFIG):
+    """
+    ``n_demos`` :class:`SyntheticDemo` s.
+
+    Each in a fresh random scene of ``region``, named 'demo_i'.
+    """
     rng = _rng(seed)
     out = []
     for i in range(n_demos):
@@ -391,12 +477,22 @@ def pick_and_place_with_truth(n_demos, seed=0, region='train', n_distractors=0, 
 
 
 def pick_and_place(n_demos, seed=0, region='train', n_distractors=0, config=DEFAULT_CONFIG):
-    """``n_demos`` noisy demos (list of :class:`Demo`), each in a fresh random scene of ``region``."""
-    return [sd.demo for sd in pick_and_place_with_truth(n_demos, seed, region, n_distractors, config)]
+    """
+    ``n_demos`` noisy demos (list of :class:`Demo`).
+
+    Each in a fresh random scene of ``region``.
+    """
+    return [
+        sd.demo for sd in pick_and_place_with_truth(n_demos, seed, region, n_distractors, config)
+    ]
 
 
 def extrapolation_split_with_truth(seed=0, n_train=6, n_distractors=0, config=DEFAULT_CONFIG):
-    """Training demos (both objects at y < split_y), a test demo (an object at y > split_y + margin), its truth.
+    """
+    Return training demos, a test demo outside their region and its truth.
+
+    Both objects of a training demo lie at y < split_y, an object of the test demo at y > split_y +
+    margin.
 
     Returns (train: list[Demo], test: Demo, test_truth: Demo); the test demo is
     named 'test' and its truth 'test_truth'.
@@ -409,6 +505,10 @@ def extrapolation_split_with_truth(seed=0, n_train=6, n_distractors=0, config=DE
 
 
 def extrapolation_split(seed=0, n_train=6, n_distractors=0, config=DEFAULT_CONFIG):
-    """(train demos, test demo) of :func:`extrapolation_split_with_truth`, same seed, same demos."""
+    """
+    Return (train demos, test demo) of :func:`extrapolation_split_with_truth`.
+
+    Same seed, same demos.
+    """
     train, test, _ = extrapolation_split_with_truth(seed, n_train, n_distractors, config)
     return train, test

@@ -1,4 +1,21 @@
-"""Synthetic pouring, shooting and sweeping demos (TP-ProMP paper, sec. II-E and IV), with ground truth.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Synthetic pouring, shooting and sweeping demos, with ground truth.
+
+After the TP-ProMP paper, sec. II-E and IV.
 
 World: REP 103 (x forward, y left, z up), metres, seconds, quaternions
 (x, y, z, w).  Objects lie on the table at z = 0.  Each demo is a chain of
@@ -40,11 +57,21 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.frames import RigidTransform, quat_multiply, quat_to_matrix
-from .synthetic import (SceneConfig, SyntheticDemo, _rng, frame_yaw, jitter_knots, keyframe_path, sample_timing,
-                        synthetic_demo, table_points, yaw_transform)
+from tp_promp_ros.core.frames import quat_multiply
+from tp_promp_ros.core.frames import quat_to_matrix
+from tp_promp_ros.core.frames import RigidTransform
+
+from .synthetic import _rng
+from .synthetic import frame_yaw
+from .synthetic import jitter_knots
+from .synthetic import keyframe_path
+from .synthetic import sample_timing
+from .synthetic import SceneConfig
+from .synthetic import synthetic_demo
+from .synthetic import SyntheticDemo
+from .synthetic import table_points
+from .synthetic import yaw_transform
 
 TASKS = ('pouring', 'shooting', 'sweeping')
 #: Mode labels of the pouring task.
@@ -55,13 +82,19 @@ _Z = np.array([0.0, 0.0, 1.0])
 # -- shared motion helpers -------------------------------------------------------------------
 
 def axis_quat(axis, angle):
-    """Unit quaternions (..., 4) (x, y, z, w) of rotations by ``angle`` (rad, any shape) about a unit ``axis`` (3,)."""
+    """
+    Return unit quaternions (..., 4) (x, y, z, w) of rotations about an axis.
+
+    The rotations are by ``angle`` (rad, any shape) about a unit ``axis`` (3,).
+    """
     angle = np.asarray(angle, dtype=float)[..., None]
-    return np.concatenate([np.sin(0.5 * angle) * np.asarray(axis, dtype=float), np.cos(0.5 * angle)], axis=-1)
+    return np.concatenate(
+        [np.sin(0.5 * angle) * np.asarray(axis, dtype=float),
+         np.cos(0.5 * angle)], axis=-1)
 
 
 def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi) (rad)."""
+    """Return angle(s) wrapped to [-pi, pi) (rad)."""
     return (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
 
 
@@ -70,7 +103,7 @@ def _jitter(rng, std, n=3):
 
 
 def _xy_direction(a, b):
-    """Unit horizontal vector (3,) from point a to point b."""
+    """Return unit horizontal vector (3,) from point a to point b."""
     d = np.array([b[0] - a[0], b[1] - a[1], 0.0])
     return d / np.linalg.norm(d)
 
@@ -89,14 +122,20 @@ def _generate(scene, demo, n_demos, seed, region, config, modes=None):
 
 @dataclass(frozen=True)
 class PouringConfig(SceneConfig):
-    """Constants of the pouring task; positions in metres, angles in degrees unless noted (rad for yaw ranges)."""
+    """
+    Constants of the pouring task.
+
+    Positions in metres, angles in degrees unless noted (rad for yaw ranges).
+    """
 
     duration: tuple = (6.0, 8.5)
     min_separation: float = 0.25
-    #: Yaw ranges (rad) of the pitcher (its +x = spout; 0 = handle towards the robot) and of the cup.
+    #: Yaw ranges (rad) of the pitcher (its +x = spout; 0 = handle towards the robot) and of the
+    # cup.
     pitcher_yaw: tuple = (-np.pi / 3, np.pi / 3)
     cup_yaw: tuple = (-np.pi / 6, np.pi / 6)
-    #: Grasp on the handle, in the pitcher frame: position and orientation (x, y, z, w); the default
+    #: Grasp on the handle, in the pitcher frame: position and orientation (x, y, z, w); the
+    # default
     #: orientation turns the gripper's approach axis (z) onto the pitcher's +x.
     grasp_position: tuple = (-0.07, 0.0, 0.09)
     grasp_quaternion: tuple = (0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5))
@@ -127,7 +166,11 @@ POURING = PouringConfig()
 
 
 def pouring_scene(rng, region='any', config=POURING):
-    """Frame poses {'pitcher', 'cup'} of one pouring scene in ``region`` (see :func:`.synthetic.in_region`)."""
+    """
+    Return frame poses {'pitcher', 'cup'} of one pouring scene in ``region``.
+
+    See :func:`.synthetic.in_region`.
+    """
     rng = _rng(rng)
     p, c = table_points(rng, 2, region, config)
     return {'pitcher': yaw_transform(p[0], p[1], rng.uniform(*config.pitcher_yaw), name='pitcher'),
@@ -135,14 +178,23 @@ def pouring_scene(rng, region='any', config=POURING):
 
 
 def pour_side(mode):
-    """+1 for pouring from the left of the cup (mode 0, +y in the cup frame), -1 from the right (mode 1)."""
+    """
+    Return +1 for pouring from the left of the cup (mode 0, +y in the cup frame).
+
+    -1 from the right (mode 1).
+    """
     if mode not in (POUR_LEFT, POUR_RIGHT):
-        raise ValueError(f'pouring mode must be {POUR_LEFT} (left) or {POUR_RIGHT} (right), got {mode!r}')
+        raise ValueError(
+            f'pouring mode must be {POUR_LEFT} (left) or {POUR_RIGHT} (right), got {mode!r}')
     return 1.0 if mode == POUR_LEFT else -1.0
 
 
 def pitcher_axes(quaternions, config=POURING):
-    """Pitcher rotation matrices (..., 3, 3) held by a gripper at ``quaternions`` (..., 4): R_gripper R_grasp^T."""
+    """
+    Pitcher rotation matrices (..., 3, 3) held by a gripper at ``quaternions`` (..., 4).
+
+    R_gripper R_grasp^T.
+    """
     q = np.asarray(quaternions, dtype=float)
     G = quat_to_matrix(config.grasp_quaternion)
     R = np.array([quat_to_matrix(qi / np.linalg.norm(qi)) for qi in q.reshape(-1, 4)])
@@ -150,8 +202,11 @@ def pitcher_axes(quaternions, config=POURING):
 
 
 def pouring_demo(rng, frames, name='demo', config=POURING, mode=None):
-    """One pouring demo (7-D) in the scene ``frames``; mode 0 pours from the left of the cup, 1 from the right,
-    None draws it (50/50).  Returns a :class:`.synthetic.SyntheticDemo` with its mode.
+    """
+    One pouring demo (7-D) in the scene ``frames``.
+
+    Mode 0 pours from the left of the cup, 1 from the right, None draws it (50/50).  Returns a
+    :class:`.synthetic.SyntheticDemo` with its mode.
     """
     rng = _rng(rng)
     mode = int(rng.integers(2)) if mode is None else mode
@@ -180,17 +235,21 @@ def pouring_demo(rng, frames, name='demo', config=POURING, mode=None):
     knots = jitter_knots(rng, config.knots, config.knot_jitter)
     times, s = sample_timing(rng, config)
     position = keyframe_path(s, knots, positions, lift)
-    # pitcher orientation Rz(yaw) Ry(tilt): the tilt about the pitcher's own y tips its spout (+x) down
+    # pitcher orientation Rz(yaw) Ry(tilt): the tilt about the pitcher's own y tips its spout (+x)
+    # down
     q = quat_multiply(quat_multiply(axis_quat(_Z, keyframe_path(s, knots, yaws)),
                                     axis_quat([0.0, 1.0, 0.0], keyframe_path(s, knots, tilts))),
                       np.asarray(config.grasp_quaternion))
-    return synthetic_demo(rng, times, np.concatenate([position, q], axis=1), frames, name, config, mode)
+    return synthetic_demo(rng, times, np.concatenate([position, q], axis=1), frames, name, config,
+                          mode)
 
 
 def pouring_with_truth(n_demos, seed=0, region='any', config=POURING, modes=None):
-    """``n_demos`` pouring :class:`.synthetic.SyntheticDemo` s, each in a fresh scene, named 'demo_i'.
+    """
+    ``n_demos`` pouring :class:`.synthetic.SyntheticDemo` s, each in a fresh scene, named 'demo_i'.
 
-    modes: the mode of each demo; by default balanced, n // 2 of each in random order (odd n: one extra at random).
+    modes: the mode of each demo; by default balanced, n // 2 of each in random order (odd n:
+    one extra at random).
     """
     rng = _rng(seed)
     if modes is None:
@@ -210,19 +269,23 @@ class ShootingConfig(SceneConfig):
     duration: tuple = (3.0, 4.5)
     #: The net: fixed at the far end of the table, identity orientation.
     net_position: tuple = (1.30, 0.0, 0.0)
-    #: Start position in the net frame (fixed in the world, since the net is) and its per-demo jitter (std).
+    #: Start position in the net frame (fixed in the world, since the net is) and its per-demo
+    # jitter (std).
     start_offset: tuple = (-1.0, 0.0, 0.25)
     start_jitter: float = 0.01
-    #: Aiming point this far behind the puck, stroke end this far past it (uniform, along puck->net).
+    #: Aiming point this far behind the puck, stroke end this far past it (uniform, along
+    # puck->net).
     back_distance: tuple = (0.13, 0.17)
     follow_distance: tuple = (0.12, 0.20)
-    #: Height of the stick tip during the stroke; approach from this high above the aiming point; final lift.
+    #: Height of the stick tip during the stroke; approach from this high above the aiming point;
+    # final lift.
     stroke_height: float = 0.015
     approach_height: float = 0.08
     end_lift: float = 0.05
     #: Std of the aiming error across the stroke line at its two ends.
     aim_jitter: float = 0.003
-    #: Progress at: start, above the aim point, aim point, end of the aiming pause, stroke end, lifted.
+    #: Progress at: start, above the aim point, aim point, end of the aiming pause, stroke end,
+    # lifted.
     knots: tuple = (0.0, 0.35, 0.45, 0.58, 0.78, 1.0)
     knot_jitter: float = 0.015
 
@@ -231,7 +294,11 @@ SHOOTING = ShootingConfig()
 
 
 def shooting_scene(rng, region='any', config=SHOOTING):
-    """Frame poses {'puck' (random position in ``region``, random yaw), 'net' (fixed)} of one shooting scene."""
+    """
+    Return frame poses {'puck', 'net'} of one shooting scene.
+
+    'puck' at a random position in ``region`` with a random yaw, 'net' fixed.
+    """
     rng = _rng(rng)
     (p,) = table_points(rng, 1, region, config)
     return {'puck': yaw_transform(p[0], p[1], rng.uniform(-np.pi, np.pi), name='puck'),
@@ -239,8 +306,11 @@ def shooting_scene(rng, region='any', config=SHOOTING):
 
 
 def stroke_keyframes(rng, origin, target, back, past, height, aim_jitter):
-    """Aim point and stroke end (3,) on the horizontal line origin -> target, ``back`` before and ``past`` beyond
-    ``origin`` (m) at ``height``, each moved across the line by N(0, aim_jitter^2).
+    """
+    Aim point and stroke end (3,) on the horizontal line origin -> target.
+
+    ``back`` before and ``past`` beyond ``origin`` (m) at ``height``, each moved across the line by
+    N(0, aim_jitter^2).
     """
     u = _xy_direction(origin, target)
     n = np.cross(_Z, u)
@@ -250,20 +320,31 @@ def stroke_keyframes(rng, origin, target, back, past, height, aim_jitter):
 
 
 def shooting_demo(rng, frames, name='demo', config=SHOOTING):
-    """One shooting demo (3-D stick-tip positions) in the scene ``frames``, as a :class:`.synthetic.SyntheticDemo`."""
+    """
+    One shooting demo (3-D stick-tip positions) in the scene ``frames``.
+
+    As a :class:`.synthetic.SyntheticDemo`.
+    """
     rng = _rng(rng)
     puck, net = frames['puck'], frames['net']
     start = net.to_world(np.asarray(config.start_offset) + _jitter(rng, config.start_jitter))
     aim, end = stroke_keyframes(rng, puck.b, net.b, rng.uniform(*config.back_distance),
-                                rng.uniform(*config.follow_distance), config.stroke_height, config.aim_jitter)
-    positions = [start, aim + config.approach_height * _Z, aim, aim, end, end + config.end_lift * _Z]
+                                rng.uniform(*config.follow_distance), config.stroke_height,
+                                config.aim_jitter)
+    positions = [
+        start, aim + config.approach_height * _Z, aim, aim, end, end + config.end_lift * _Z
+    ]
     knots = jitter_knots(rng, config.knots, config.knot_jitter)
     times, s = sample_timing(rng, config)
     return synthetic_demo(rng, times, keyframe_path(s, knots, positions), frames, name, config)
 
 
 def shooting_with_truth(n_demos, seed=0, region='any', config=SHOOTING):
-    """``n_demos`` shooting :class:`.synthetic.SyntheticDemo` s, each with a fresh puck position, named 'demo_i'."""
+    """
+    ``n_demos`` shooting :class:`.synthetic.SyntheticDemo` s.
+
+    Each with a fresh puck position, named 'demo_i'.
+    """
     return _generate(shooting_scene, shooting_demo, n_demos, seed, region, config)
 
 
@@ -274,16 +355,19 @@ class SweepingConfig(SceneConfig):
     """Constants of the sweeping task (metres; the cone in degrees)."""
 
     duration: tuple = (4.0, 6.0)
-    #: Item distance from the dustpan (uniform) and largest angle off the dustpan's opening axis (+x).
+    #: Item distance from the dustpan (uniform) and largest angle off the dustpan's opening axis
+    # (+x).
     item_distance: tuple = (0.20, 0.40)
     item_cone_deg: float = 50.0
-    #: Dustpan footprint in its frame: x in [-pan_depth, 0] behind the opening at x = 0, |y| <= pan_width / 2.
+    #: Dustpan footprint in its frame: x in [-pan_depth, 0] behind the opening at x = 0, |y| <=
+    # pan_width / 2.
     pan_depth: float = 0.12
     pan_width: float = 0.16
     #: Start this high above the item, with this jitter (std, per axis).
     hover_height: float = 0.15
     start_jitter: float = 0.02
-    #: Sweep from this far behind the item to this far inside the dustpan (uniform, along item->dustpan).
+    #: Sweep from this far behind the item to this far inside the dustpan (uniform, along
+    # item->dustpan).
     back_distance: tuple = (0.06, 0.08)
     end_depth: tuple = (0.02, 0.05)
     #: Broom height while sweeping, approach height above the start of the sweep, final lift.
@@ -301,8 +385,11 @@ SWEEPING = SweepingConfig()
 
 
 def sweeping_scene(rng, region='any', config=SWEEPING):
-    """Frame poses {'item', 'dustpan'} of one sweeping scene: both in ``region``, the dustpan's +x (its opening)
-    within +-item_cone_deg of the direction to the item, item_distance apart.
+    """
+    Frame poses {'item', 'dustpan'} of one sweeping scene.
+
+    Both in ``region``, the dustpan's +x (its opening) within +-item_cone_deg of the direction to
+    the item, item_distance apart.
     """
     rng = _rng(rng)
     near, far = config.item_distance
@@ -310,27 +397,40 @@ def sweeping_scene(rng, region='any', config=SWEEPING):
                              accept=lambda p: np.linalg.norm(p[0] - p[1]) <= far)
     bearing = np.arctan2(item[1] - pan[1], item[0] - pan[0])
     cone = np.radians(config.item_cone_deg)
-    return {'item': yaw_transform(item[0], item[1], rng.uniform(-np.pi, np.pi), name='item'),
-            'dustpan': yaw_transform(pan[0], pan[1], wrap_angle(bearing - rng.uniform(-cone, cone)), name='dustpan')}
+    return {
+        'item': yaw_transform(item[0], item[1], rng.uniform(-np.pi, np.pi), name='item'),
+        'dustpan': yaw_transform(pan[0], pan[1], wrap_angle(bearing - rng.uniform(-cone, cone)),
+                                 name='dustpan')
+    }
 
 
 def sweeping_demo(rng, frames, name='demo', config=SWEEPING):
-    """One sweeping demo (3-D broom positions) in the scene ``frames``, as a :class:`.synthetic.SyntheticDemo`."""
+    """
+    One sweeping demo (3-D broom positions) in the scene ``frames``.
+
+    As a :class:`.synthetic.SyntheticDemo`.
+    """
     rng = _rng(rng)
     item, pan = frames['item'], frames['dustpan']
     start = item.b + config.hover_height * _Z + _jitter(rng, config.start_jitter)
     back = rng.uniform(*config.back_distance)
-    aim, end = stroke_keyframes(rng, item.b, pan.b, back, np.linalg.norm(pan.b - item.b) + rng.uniform(
-        *config.end_depth), config.sweep_height, config.aim_jitter)
-    positions = [start, aim + config.approach_height * _Z, aim, aim, end, end + config.end_lift * _Z]
+    aim, end = stroke_keyframes(rng, item.b, pan.b, back,
+                                np.linalg.norm(pan.b - item.b) + rng.uniform(*config.end_depth),
+                                config.sweep_height, config.aim_jitter)
+    positions = [
+        start, aim + config.approach_height * _Z, aim, aim, end, end + config.end_lift * _Z
+    ]
     knots = jitter_knots(rng, config.knots, config.knot_jitter)
     times, s = sample_timing(rng, config)
     return synthetic_demo(rng, times, keyframe_path(s, knots, positions), frames, name, config)
 
 
 def rotate_scene(sd, angle, pivot='dustpan', name=None):
-    """The demo, its truth and every frame rotated by ``angle`` (rad) about the vertical axis through frame
-    ``pivot``'s origin (the paper's augmentation).  Works for 3-D and 7-D states; the mode is kept.
+    """
+    Rotate the demo, its truth and every frame by ``angle`` (rad) about a vertical axis.
+
+    The axis goes through frame ``pivot``'s origin (the paper's augmentation).  Works for 3-D and
+    7-D states; the mode is kept.
     """
     p = sd.demo.frames[pivot].b
     rot = yaw_transform(0.0, 0.0, angle)
@@ -349,15 +449,19 @@ def rotate_scene(sd, angle, pivot='dustpan', name=None):
 
 
 def sweeping_with_truth(n_demos, seed=0, region='any', config=SWEEPING, n_augment=0):
-    """``n_demos`` sweeping demos 'demo_i', each followed by ``n_augment`` copies 'demo_i_rot_j' rotated about
-    the dustpan's vertical axis by a uniform random angle (rotated copies may leave the table and the region).
+    """
+    ``n_demos`` sweeping demos 'demo_i'.
+
+    Each followed by ``n_augment`` copies 'demo_i_rot_j' rotated about the dustpan's vertical axis
+    by a uniform random angle (rotated copies may leave the table and the region).
     """
     rng = _rng(seed)
     out = []
     for sd in _generate(sweeping_scene, sweeping_demo, n_demos, rng, region, config):
         out.append(sd)
-        out.extend(rotate_scene(sd, rng.uniform(-np.pi, np.pi), 'dustpan', f'{sd.demo.name}_rot_{j}')
-                   for j in range(n_augment))
+        out.extend(
+            rotate_scene(sd, rng.uniform(-np.pi, np.pi), 'dustpan', f'{sd.demo.name}_rot_{j}')
+            for j in range(n_augment))
     return out
 
 
@@ -385,20 +489,26 @@ def _task(task):
 
 
 def task_config(task):
-    """The default config of ``task``."""
+    """Return the default config of ``task``."""
     return _task(task).config
 
 
 def task_with_truth(task, n_demos, seed=0, region='any', config=None, **options):
-    """``n_demos`` :class:`.synthetic.SyntheticDemo` s of ``task`` in ``region``; options go to the task's
-    generator (``modes`` for pouring, ``n_augment`` for sweeping).
+    """
+    ``n_demos`` :class:`.synthetic.SyntheticDemo` s of ``task`` in ``region``.
+
+    Options go to the task's generator (``modes`` for pouring, ``n_augment`` for sweeping).
     """
     spec = _task(task)
     return spec.generate(n_demos, seed, region, config or spec.config, **options)
 
 
 class TaskSplit(NamedTuple):
-    """Training demos, a held-out test demo, its noise-free truth and the true mode labels (None: single-mode)."""
+    """
+    Training demos, a held-out test demo, its noise-free truth and the true mode labels.
+
+    The labels are None for a single-mode task.
+    """
 
     train: list
     test: Demo
@@ -407,9 +517,13 @@ class TaskSplit(NamedTuple):
     test_mode: int
 
 
-def task_split(task, seed=0, n_train=None, train_region='any', test_region='any', config=None, **options):
-    """A :class:`TaskSplit` of ``task``: ``n_train`` training demos (task default: pouring 10, shooting 8,
-    sweeping 8) in ``train_region``, then one test demo named 'test' (truth 'test_truth') in ``test_region``.
+def task_split(task, seed=0, n_train=None, train_region='any', test_region='any', config=None,
+               **options):
+    """
+    Return a :class:`TaskSplit` of ``task``.
+
+    ``n_train`` training demos (task default: pouring 10, shooting 8, sweeping 8) in
+    ``train_region``, then one test demo named 'test' (truth 'test_truth') in ``test_region``.
 
     Options go to the generator of the training demos (e.g. ``n_augment`` for
     sweeping: each training demo plus that many rotated copies); the test demo
@@ -418,7 +532,8 @@ def task_split(task, seed=0, n_train=None, train_region='any', test_region='any'
     spec = _task(task)
     config = config or spec.config
     rng = _rng(seed)
-    train = spec.generate(spec.n_train if n_train is None else n_train, rng, train_region, config, **options)
+    train = spec.generate(spec.n_train if n_train is None else n_train, rng, train_region, config,
+                          **options)
     test = spec.demo(rng, spec.scene(rng, test_region, config), 'test', config)
     modes = None if train[0].mode is None else tuple(sd.mode for sd in train)
     return TaskSplit([sd.demo for sd in train], test.demo, test.truth, modes, test.mode)

@@ -1,4 +1,21 @@
-"""The TP-ProMP paper's evaluation protocol (sec. II-F): repeated random splits, baselines, error tables.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The TP-ProMP paper's evaluation protocol (sec. II-F).
+
+Repeated random splits, baselines, error tables.
 
 A split is N training demos, one validation demo and one held-out test demo
 (with its ground truth: the noise-free trajectory of a synthetic demo, the
@@ -21,26 +38,32 @@ tables; quaternions (x, y, z, w).
 """
 
 import csv
+from dataclasses import dataclass
+from dataclasses import field
+from dataclasses import replace
 import io
 import time
-from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
-
-from .baselines.common import Endpoints
-from tp_promp_ros.core.demos import states_at
-from .baselines.dmp import SceneDMP
-from .baselines.global_promp import VIA_STD, ConditionedGlobalProMP
-from .baselines.tpgmm import COMPONENT_CANDIDATES, TPGMM
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.errors import TPProMPError
-from tp_promp_ros.core.metrics import position_distance, quaternion_distance
-from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth
-from tp_promp_ros.datasets.synthetic_tasks import TASKS as SYNTHETIC_TASKS
-from tp_promp_ros.datasets.synthetic_tasks import task_split, task_with_truth
+from tp_promp_ros.core.metrics import position_distance
+from tp_promp_ros.core.metrics import quaternion_distance
 from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import task_split
+from tp_promp_ros.datasets.synthetic_tasks import task_with_truth
+from tp_promp_ros.datasets.synthetic_tasks import TASKS as SYNTHETIC_TASKS
+
+from .baselines.common import Endpoints
+from .baselines.dmp import SceneDMP
+from .baselines.global_promp import ConditionedGlobalProMP
+from .baselines.global_promp import VIA_STD
+from .baselines.tpgmm import COMPONENT_CANDIDATES
+from .baselines.tpgmm import TPGMM
 
 N_PHASES = 101
 N_REPEATS = 100
@@ -72,7 +95,10 @@ class Split:
 
 
 def pool_splits(demos, n_train=N_TRAIN, repeats=N_REPEATS, seed=0, truths=None):
-    """``repeats`` random splits of one pool of demos: n_train training, 1 validation, 1 test, all distinct.
+    """
+    ``repeats`` random splits of one pool of demos.
+
+    N_train training, 1 validation, 1 test, all distinct.
 
     truths: the ground truth of each demo (same order), default the demos
     themselves (recorded data has no other truth).  Split i draws a random
@@ -86,20 +112,23 @@ def pool_splits(demos, n_train=N_TRAIN, repeats=N_REPEATS, seed=0, truths=None):
     if n_train < 2:
         raise EvaluationError(f'n_train must be at least 2, got {n_train}')
     if len(demos) < n_train + 2:
-        raise EvaluationError(f'{len(demos)} demos cannot give {n_train} training + 1 validation + 1 test demo; '
-                              f'lower n_train to at most {len(demos) - 2} or record more demos')
+        raise EvaluationError(
+            f'{len(demos)} demos cannot give {n_train} training + 1 validation + 1 test demo; '
+            f'lower n_train to at most {len(demos) - 2} or record more demos')
     _check_repeats(repeats)
     rng = np.random.default_rng(seed)
     splits = []
     for i in range(repeats):
         order = rng.permutation(len(demos))
         train, val, test = order[:n_train], order[n_train], order[n_train + 1]
-        splits.append(Split(i, tuple(demos[k] for k in train), demos[val], demos[test], truths[test]))
+        splits.append(
+            Split(i, tuple(demos[k] for k in train), demos[val], demos[test], truths[test]))
     return splits
 
 
 def task_splits(task, n_train=None, repeats=N_REPEATS, seed=0):
-    """Synthetic splits of ``task`` (one of :data:`TASKS`), fresh scenes for every split.
+    """
+    Synthetic splits of ``task`` (one of :data:`TASKS`), fresh scenes for every split.
 
     Split i is drawn from the i-th child of ``numpy.random.SeedSequence(seed)``.
     pick_place: :func:`~.synthetic.extrapolation_split_with_truth` with n_train
@@ -136,7 +165,8 @@ def _check_repeats(repeats):
 # -- methods --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Method:
-    """A method under evaluation: ``fit(train, validation) -> model``.
+    """
+    A method under evaluation: ``fit(train, validation) -> model``.
 
     The model has ``predict(frame_poses, phases) -> (mean (T, D), cov (T, D, D) or None)``,
     or, if ``multimodal``, ``predict_modes(frame_poses, phases) -> [mode, ...]``
@@ -150,8 +180,10 @@ class Method:
 
 
 def standard_methods(basis=None, learner='em', endpoints=Endpoints(), via_std=VIA_STD,
-                     gmm_candidates=COMPONENT_CANDIDATES, paired_frames=False, n_modes=2, frames=None):
-    """The paper's comparison: key -> :class:`Method`, in table order.
+                     gmm_candidates=COMPONENT_CANDIDATES, paired_frames=False, n_modes=2,
+                     frames=None):
+    """
+    Return the paper's comparison: key -> :class:`Method`, in table order.
 
     tp-promp: TPProMP.fit with the frame set ``frames`` ('objects' by default,
     'selected' with ``paired_frames``).  tp-promp-auto: TPProMP.fit_auto, frame
@@ -166,25 +198,32 @@ def standard_methods(basis=None, learner='em', endpoints=Endpoints(), via_std=VI
     between the same start and end points.
     """
     fit = dict(learner=learner, paired_frames=paired_frames, frames=frames)
-    return {m.key: m for m in (
-        Method('tp-promp', 'TP-ProMP', lambda train, val: TPProMP.fit(train, basis, **fit)),
-        Method('tp-promp-auto', 'TP-ProMP auto (LOO)', lambda train, val: TPProMP.fit_auto(
-            train, learner=learner, poly_order=(basis or Basis()).poly_order)),
-        Method('tp-promp-gmm', f'TP-ProMP mixture ({n_modes} modes)', lambda train, val: TPProMP.fit(
-            train, basis, n_components=n_modes, **fit), multimodal=True),
-        Method('promp', 'ProMP + start/end', lambda train, val: ConditionedGlobalProMP.fit(
-            train, endpoints, via_std, basis, learner)),
-        Method('tp-gmm', 'TP-GMM (time-based)', lambda train, val: TPGMM.fit_selected(train, val, gmm_candidates)),
-        Method('dmp', 'DMP', lambda train, val: SceneDMP.fit(train, endpoints)),
-    )}
+    return {
+        m.key: m
+        for m in (
+            Method('tp-promp', 'TP-ProMP', lambda train, val: TPProMP.fit(train, basis, **fit)),
+            Method(
+                'tp-promp-auto', 'TP-ProMP auto (LOO)', lambda train, val: TPProMP.fit_auto(
+                    train, learner=learner, poly_order=(basis or Basis()).poly_order)),
+            Method('tp-promp-gmm', f'TP-ProMP mixture ({n_modes} modes)', lambda train, val:
+                   TPProMP.fit(train, basis, n_components=n_modes, **fit), multimodal=True),
+            Method(
+                'promp', 'ProMP + start/end', lambda train, val: ConditionedGlobalProMP.fit(
+                    train, endpoints, via_std, basis, learner)),
+            Method('tp-gmm', 'TP-GMM (time-based)',
+                   lambda train, val: TPGMM.fit_selected(train, val, gmm_candidates)),
+            Method('dmp', 'DMP', lambda train, val: SceneDMP.fit(train, endpoints)),
+        )
+    }
 
 
 # -- scoring --------------------------------------------------------------------------------------
 def check_n_phases(n_phases):
-    """An odd number >= 3 of phases, so that 0, 0.5 and 1 are among them."""
+    """Return an odd number >= 3 of phases, so that 0, 0.5 and 1 are among them."""
     n = int(n_phases)
     if n < 3 or n % 2 == 0:
-        raise EvaluationError(f'n_phases must be odd and >= 3 (so phase 0.5 is sampled), got {n_phases}')
+        raise EvaluationError(
+            f'n_phases must be odd and >= 3 (so phase 0.5 is sampled), got {n_phases}')
     return n
 
 
@@ -199,7 +238,11 @@ class Column:
 
 
 def error_columns(dim):
-    """Position distances (m, shown in mm) at :data:`POINTS`; for 7-D states also quaternion distances there."""
+    """
+    Position distances (m, shown in mm) at :data:`POINTS`.
+
+    For 7-D states also quaternion distances there.
+    """
     columns = [Column(p, 'mm', 1e3, 1) for p in POINTS]
     if dim == 7:
         columns += [Column(f'q {p}', 'qdist', 1.0, 3) for p in POINTS]
@@ -207,7 +250,10 @@ def error_columns(dim):
 
 
 def trajectory_errors(mean, truth):
-    """Errors of a predicted mean (T, D) against the truth (T, D) at T (odd) phases, in :func:`error_columns` order.
+    """
+    Errors of a predicted mean (T, D) against the truth (T, D) at T (odd) phases.
+
+    In :func:`error_columns` order.
 
     Positions: Euclidean distance (m).  Quaternions (7-D): min(|q1 - q2|, |q1 + q2|)
     (:func:`~.metrics.quaternion_distance`, sign-invariant, in [0, sqrt 2]).
@@ -215,7 +261,8 @@ def trajectory_errors(mean, truth):
     """
     mean, truth = np.asarray(mean, dtype=float), np.asarray(truth, dtype=float)
     if mean.shape != truth.shape:
-        raise EvaluationError(f'predicted mean {mean.shape} and truth {truth.shape} differ in shape')
+        raise EvaluationError(
+            f'predicted mean {mean.shape} and truth {truth.shape} differ in shape')
     parts = [position_distance(mean[:, :3], truth[:, :3])]
     if truth.shape[1] == 7:
         parts.append(quaternion_distance(mean[:, 3:], truth[:, 3:]))
@@ -224,7 +271,8 @@ def trajectory_errors(mean, truth):
 
 @dataclass
 class Row:
-    """One table row: a method (and, for multi-modal methods, a scoring rule) over all splits.
+    """
+    One table row: a method (and, for multi-modal methods, a scoring rule) over all splits.
 
     errors (repeats, columns) in :func:`error_columns` order, metres and quaternion
     distances; fit_s and predict_s (repeats,) seconds.
@@ -237,19 +285,25 @@ class Row:
 
     def summary(self):
         """Mean and SD (ddof 1; 0 for one repeat) of each error column: two arrays (columns,)."""
-        sd = self.errors.std(axis=0, ddof=1) if len(self.errors) > 1 else np.zeros(self.errors.shape[1])
+        sd = self.errors.std(axis=0, ddof=1) if len(self.errors) > 1 else np.zeros(
+            self.errors.shape[1])
         return self.errors.mean(axis=0), sd
 
 
 @dataclass
 class Evaluation:
-    """The protocol's result: rows in method order, and every method's prediction on the first split."""
+    """
+    The protocol's result.
+
+    Rows in method order, and every method's prediction on the first split.
+    """
 
     rows: list
     n_phases: int
     dim: int
     example_split: Split
-    example_predictions: dict = field(default_factory=dict)   # label -> mean (T, D) on example_split
+    example_predictions: dict = field(
+        default_factory=dict)  # label -> mean (T, D) on example_split
 
     @property
     def n_repeats(self):
@@ -267,15 +321,17 @@ class Evaluation:
 
 
 def _check_split(split):
-    """The test demo must be neither a training nor the validation demo (by identity and by name)."""
+    """Check the test demo is neither a training nor the validation demo (identity and name)."""
     used = list(split.train) + [split.validation]
     if any(d is split.test or d.name == split.test.name for d in used):
-        raise EvaluationError(f'split {split.index}: the test demo {split.test.name!r} is also a training or '
-                              f'validation demo')
+        raise EvaluationError(
+            f'split {split.index}: the test demo {split.test.name!r} is also a training or '
+            f'validation demo')
 
 
 def evaluate(splits, methods, n_phases=N_PHASES, progress=None):
-    """Run every method on every split; returns an :class:`Evaluation`.
+    """
+    Run every method on every split; returns an :class:`Evaluation`.
 
     methods: iterable of :class:`Method`.  progress: optional callable
     (splits done, total) after each split.  A method raising a TPProMPError on
@@ -283,11 +339,13 @@ def evaluate(splits, methods, n_phases=N_PHASES, progress=None):
     """
     splits, methods = list(splits), list(methods)
     if not splits or not methods:
-        raise EvaluationError(f'need at least one split and one method, got {len(splits)} and {len(methods)}')
+        raise EvaluationError(
+            f'need at least one split and one method, got {len(splits)} and {len(methods)}')
     phases = np.linspace(0.0, 1.0, check_n_phases(n_phases))
     labels = []
     for m in methods:
-        labels += [f'{m.label} [{RULE_CLOSEST}]', f'{m.label} [{RULE_TOP}]'] if m.multimodal else [m.label]
+        labels += [f'{m.label} [{RULE_CLOSEST}]', f'{m.label} [{RULE_TOP}]'
+                   ] if m.multimodal else [m.label]
     if len(set(labels)) != len(labels):
         raise EvaluationError(f'method labels are not unique: {labels}')
     errors = {lab: [] for lab in labels}
@@ -330,14 +388,19 @@ def evaluate(splits, methods, n_phases=N_PHASES, progress=None):
     rows = []
     for m in methods:
         fit_s, predict_s = (np.array(t) for t in times[m.label])
-        for lab in ([f'{m.label} [{RULE_CLOSEST}]', f'{m.label} [{RULE_TOP}]'] if m.multimodal else [m.label]):
+        for lab in ([f'{m.label} [{RULE_CLOSEST}]', f'{m.label} [{RULE_TOP}]']
+                    if m.multimodal else [m.label]):
             rows.append(Row(lab, np.array(errors[lab]), fit_s, predict_s))
     return Evaluation(rows, len(phases), splits[0].truth.dim, splits[0], example)
 
 
 # -- tables ---------------------------------------------------------------------------------------
 def format_markdown(evaluation, timing=True):
-    """The table as markdown lines: mean +/- SD per error column, then mean fit / predict time in ms."""
+    """
+    Return the table as markdown lines.
+
+    Mean +/- SD per error column, then mean fit / predict time in ms.
+    """
     head = (['method'] + [f'{c.name} [{c.unit}]' for c in evaluation.columns]
             + (['fit [ms]', 'predict [ms]'] if timing else []))
     lines = ['| ' + ' | '.join(head) + ' |', '|---' + '|---:' * (len(head) - 1) + '|']
@@ -352,14 +415,23 @@ def format_markdown(evaluation, timing=True):
 
 
 def format_csv(evaluation, timing=True):
-    """The table as CSV text: mean and SD of each error column in its table unit, then fit / predict ms."""
+    """
+    Return the table as CSV text.
+
+    Mean and SD of each error column in its table unit, then fit / predict ms.
+    """
     out = io.StringIO()
     w = csv.writer(out, lineterminator='\n')
-    w.writerow(['method', 'repeats'] + [f'{c.name.replace(" ", "_")}_{s}_{c.unit}' for c in evaluation.columns
-                                        for s in ('mean', 'sd')] + (['fit_ms', 'predict_ms'] if timing else []))
+    w.writerow(['method', 'repeats'] + [
+        f'{c.name.replace(" ", "_")}_{s}_{c.unit}' for c in evaluation.columns
+        for s in ('mean', 'sd')
+    ] + (['fit_ms', 'predict_ms'] if timing else []))
     for r in evaluation.rows:
         mean, sd = r.summary()
-        cells = [f'{c.scale * v:.{c.digits + 2}f}' for c, pair in zip(evaluation.columns, zip(mean, sd)) for v in pair]
+        cells = [
+            f'{c.scale * v:.{c.digits + 2}f}' for c, pair in zip(evaluation.columns, zip(mean, sd))
+            for v in pair
+        ]
         if timing:
             cells += [f'{1e3 * r.fit_s.mean():.3f}', f'{1e3 * r.predict_s.mean():.3f}']
         w.writerow([r.label, len(r.errors)] + cells)

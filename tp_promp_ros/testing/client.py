@@ -1,4 +1,19 @@
-"""Talking to the nodes from another rclpy process, with every wait bounded.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Talking to the nodes from another rclpy process, with every wait bounded.
 
 Used by the pipeline demo, the latency benchmark and the integration tests.
 """
@@ -9,7 +24,11 @@ import rclpy
 
 
 def spin_until(node, predicate, timeout, what='condition'):
-    """Spin ``node`` until ``predicate()`` is true; TimeoutError naming ``what`` after ``timeout`` seconds."""
+    """
+    Spin ``node`` until ``predicate()`` is true.
+
+    TimeoutError naming ``what`` after ``timeout`` seconds.
+    """
     deadline = time.monotonic() + timeout
     while not predicate():
         left = deadline - time.monotonic()
@@ -60,7 +79,11 @@ class Collector:
 
 
 def call(node, srv_type, name, request, timeout=10.0):
-    """Call a service and return the response; TimeoutError if it is not there or does not answer in time."""
+    """
+    Call a service and return the response.
+
+    TimeoutError if it is not there or does not answer in time.
+    """
     client = node.create_client(srv_type, name)
     try:
         if not client.wait_for_service(timeout_sec=timeout):

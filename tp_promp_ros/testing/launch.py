@@ -1,4 +1,21 @@
-"""Start nodes as child processes and watch their output: the stand-in for ``ros2 launch`` (not on PyPI).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Start nodes as child processes and watch their output.
+
+The stand-in for ``ros2 launch`` (not on PyPI).
 
 Used by the integration tests, the pipeline demo and the latency benchmark.
 Every wait has a deadline; :meth:`NodeProcess.stop` sends SIGINT to the
@@ -7,13 +24,13 @@ No rclpy here: the parent needs none to supervise children.
 """
 
 import os
+from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 #: Directory holding the tp_promp_ros and msg_adapters packages, put on the children's PYTHONPATH
 #: so ``-m tp_promp_ros.nodes.<node>`` works from a source tree as well as from an install.
@@ -21,7 +38,11 @@ SOURCE_ROOT = str(Path(__file__).resolve().parents[2])
 
 
 def child_env(extra=None):
-    """The environment for a node process: ours (ROS_DOMAIN_ID etc.), unbuffered, with the sources importable."""
+    """
+    Return the environment for a node process.
+
+    Ours (ROS_DOMAIN_ID etc.), unbuffered, with the sources importable.
+    """
     env = {**os.environ, 'PYTHONUNBUFFERED': '1', 'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
            'RCUTILS_COLORIZED_OUTPUT': '0'}
     env['PYTHONPATH'] = os.pathsep.join(p for p in (SOURCE_ROOT, env.get('PYTHONPATH')) if p)
@@ -30,9 +51,11 @@ def child_env(extra=None):
 
 
 class NodeProcess:
-    """A child process whose merged stdout/stderr lines are collected as they arrive.
+    """
+    A child process whose merged stdout/stderr lines are collected as they arrive.
 
-    ``args`` follow the interpreter, e.g. ``['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', ...]``;
+    ``args`` follow the interpreter, e.g. ``['-m', 'tp_promp_ros.nodes.predictor_node',
+    '--ros-args', ...]``;
     give ``executable`` to run something else (an installed entry point).
     """
 
@@ -40,8 +63,9 @@ class NodeProcess:
         self.args = [executable, *args]
         self.lines = []
         self._cond = threading.Condition()
-        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     start_new_session=True, env=child_env(env), cwd=cwd)
+        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, start_new_session=True, env=child_env(env),
+                                     cwd=cwd)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -64,7 +88,8 @@ class NodeProcess:
             return len(self.lines)
 
     def wait_for(self, pattern, timeout=10.0, since=0):
-        """The first output line from ``since`` on matching the regex ``pattern``.
+        """
+        Return the first output line from ``since`` on matching the regex ``pattern``.
 
         Raises TimeoutError (with the output so far) after ``timeout`` seconds,
         or at once if the process exits without printing it.
@@ -81,9 +106,11 @@ class NodeProcess:
                 exited = self.proc.poll() is not None and not self._reader.is_alive()
                 left = deadline - time.monotonic()
                 if exited or left <= 0:
-                    state = f'exited with {self.proc.returncode}' if exited else f'no match in {timeout} s'
-                    raise TimeoutError(f'{self.args[1:3]}: {pattern!r} not printed ({state}); output:\n'
-                                       + '\n'.join(self.lines[-40:]))
+                    state = (f'exited with {self.proc.returncode}' if exited
+                             else f'no match in {timeout} s')
+                    raise TimeoutError(
+                        f'{self.args[1:3]}: {pattern!r} not printed ({state}); output:\n' +
+                        '\n'.join(self.lines[-40:]))
                 self._cond.wait(min(left, 0.1))
 
     def lines_matching(self, pattern, since=0):
@@ -118,7 +145,11 @@ class NodeProcess:
 
 
 def start_node(args, ready='^READY', timeout=20.0, **kwargs):
-    """Start a NodeProcess and wait for its ready line; (process, ready line).  Kills it if it never gets ready."""
+    """
+    Start a NodeProcess and wait for its ready line.
+
+    (process, ready line).  Kills it if it never gets ready.
+    """
     proc = NodeProcess(args, **kwargs)
     try:
         line = proc.wait_for(ready, timeout)

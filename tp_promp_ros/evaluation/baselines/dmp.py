@@ -1,4 +1,21 @@
-"""Dynamic Movement Primitive baseline (Ijspeert et al., Neural Computation 2013; as used by Stulp et al.).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Dynamic Movement Primitive baseline.
+
+After Ijspeert et al., Neural Computation 2013; as used by Stulp et al.
 
 One discrete DMP per state dimension, all sharing the canonical system:
 
@@ -31,26 +48,30 @@ quaternions (x, y, z, w) are renormalised.
 """
 
 import numpy as np
-
 from tp_promp_ros.core.demos import check_phases
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.tppromp import check_demos
-from .common import Endpoints, mean_trajectory
+
+from .common import Endpoints
+from .common import mean_trajectory
 
 ALPHA_Z = 25.0
 BETA_Z = ALPHA_Z / 4.0          # critically damped
 #: The canonical state at the end of the movement, x(1) = exp(-alpha_x).
 X_END = 0.01
 ALPHA_X = -np.log(X_END)
-#: Demonstrated |g - y0| (state units: m, or quaternion components) below which a dimension is not scaled.
+#: Demonstrated |g - y0| (state units: m, or quaternion components) below which a dimension is not
+# scaled.
 MIN_AMPLITUDE = 1e-6
-#: Samples of the mean demo the DMP is learned from, and Euler steps of one rollout over s in [0, 1].
+#: Samples of the mean demo the DMP is learned from, and Euler steps of one rollout over s in [0,
+# 1].
 N_LEARN = 200
 N_STEPS = 2000
 
 
 class DMP:
-    """Discrete DMPs for D dimensions with a shared canonical system and K basis functions.
+    """
+    Discrete DMPs for D dimensions with a shared canonical system and K basis functions.
 
     weights (D, K); y0, goal (D,): the demonstrated start and goal.
     """
@@ -80,11 +101,16 @@ class DMP:
 
     @classmethod
     def learn(cls, phases, y, n_basis=25):
-        """DMPs reproducing the trajectory y (T, D) sampled at increasing phases (T,) from 0 to 1."""
+        """
+        Learn DMPs reproducing the trajectory y (T, D).
+
+        y is sampled at increasing phases (T,) from 0 to 1.
+        """
         s = check_phases(phases, 'DMP phases')
         y = np.asarray(y, dtype=float)
         if y.ndim != 2 or y.shape[0] != s.shape[0] or s.shape[0] < 3:
-            raise TPProMPError(f'DMP: need a trajectory (T >= 3, D) at T phases, got {y.shape} at {s.shape[0]}')
+            raise TPProMPError(
+                f'DMP: need a trajectory (T >= 3, D) at T phases, got {y.shape} at {s.shape[0]}')
         if s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
             raise TPProMPError('DMP: phases must increase strictly from 0 to 1')
         if int(n_basis) < 1:
@@ -95,17 +121,25 @@ class DMP:
         f_target = ydd - ALPHA_Z * (BETA_Z * (dmp.goal - y) - yd)                  # (T, D)
         x = np.exp(-ALPHA_X * s)
         psi = dmp._psi(x)                                                           # (T, K)
-        xs = x[:, None] * dmp._amplitude(dmp.y0, dmp.goal)                          # (T, D): s_t = x (g - y0)
+        xs = x[:, None] * dmp._amplitude(dmp.y0, dmp.goal)  # (T, D): s_t = x (g - y0)
         dmp.weights = (np.einsum('td,tk,td->dk', xs, psi, f_target)
                        / np.einsum('td,tk->dk', xs ** 2, psi))
         return dmp
 
     def _amplitude(self, y0, goal):
-        """Per dimension g - y0 of a movement, 1 where the demonstrated amplitude is too small to scale."""
+        """
+        Per dimension g - y0 of a movement.
+
+        1 where the demonstrated amplitude is too small to scale.
+        """
         return np.where(np.abs(self.goal - self.y0) < MIN_AMPLITUDE, 1.0, goal - y0)
 
     def rollout(self, phases, y0=None, goal=None):
-        """States (T, D) at ``phases`` of the movement from y0 to goal (default: the demonstrated ones)."""
+        """
+        Return states (T, D) at ``phases`` of the movement from y0 to goal.
+
+        y0 and goal default to the demonstrated ones.
+        """
         z = check_phases(phases)
         y0 = self.y0 if y0 is None else np.asarray(y0, dtype=float)
         goal = self.goal if goal is None else np.asarray(goal, dtype=float)
@@ -114,11 +148,12 @@ class DMP:
         grid = np.linspace(0.0, 1.0, N_STEPS + 1)
         x = np.exp(-ALPHA_X * grid)
         psi = self._psi(x)
-        forcing = (psi / psi.sum(axis=1, keepdims=True)) @ self.weights.T * x[:, None] * amplitude   # (N + 1, D)
+        forcing = (psi / psi.sum(
+            axis=1, keepdims=True)) @ self.weights.T * x[:, None] * amplitude  # (N + 1, D)
         y, v = y0.copy(), np.zeros_like(y0)
         out = np.empty((N_STEPS + 1, self.dim))
         out[0] = y
-        for k in range(N_STEPS):                                                    # semi-implicit Euler
+        for k in range(N_STEPS):  # semi-implicit Euler
             v = v + ds * (ALPHA_Z * (BETA_Z * (goal - y) - v) + forcing[k])
             y = y + ds * v
             out[k + 1] = y
@@ -126,7 +161,11 @@ class DMP:
 
 
 class SceneDMP:
-    """The DMP baseline: a DMP of the mean training demo, started and ended at a new scene's objects."""
+    """
+    The DMP baseline.
+
+    A DMP of the mean training demo, started and ended at a new scene's objects.
+    """
 
     def __init__(self, dmp, endpoints):
         if not endpoints.is_fitted:
@@ -140,13 +179,22 @@ class SceneDMP:
 
     @classmethod
     def fit(cls, demos, endpoints=Endpoints(), n_basis=25):
-        """Learn from the time-normalised mean demo; ``endpoints``' unset fields come from the training demos."""
+        """
+        Learn from the time-normalised mean demo.
+
+        ``endpoints``' unset fields come from the training demos.
+        """
         demos, _ = check_demos(demos)
         phases = np.linspace(0.0, 1.0, N_LEARN)
-        return cls(DMP.learn(phases, mean_trajectory(demos, phases), n_basis), endpoints.fitted(demos))
+        return cls(DMP.learn(phases, mean_trajectory(demos, phases), n_basis),
+                   endpoints.fitted(demos))
 
     def predict(self, frame_poses, phases):
-        """World states (T, D) from this scene's start to its goal, and None: a DMP has no covariance."""
+        """
+        World states (T, D) from this scene's start to its goal, and None.
+
+        A DMP has no covariance.
+        """
         start, end = self.endpoints.positions(frame_poses)
         y0, goal = self.dmp.y0.copy(), self.dmp.goal.copy()
         y0[:3], goal[:3] = start, end
