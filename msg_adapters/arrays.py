@@ -23,6 +23,8 @@ imports rclpy.  Units: metres, seconds (or integer nanoseconds where the name
 says ``ns``), quaternions as (x, y, z, w).
 """
 
+from typing import Any, Tuple, Union
+
 import numpy as np
 from tp_promp_ros.core.demos import check_position
 from tp_promp_ros.core.errors import FrameError
@@ -31,11 +33,13 @@ from tp_promp_ros.core.frames import matrix_to_quat
 from tp_promp_ros.core.frames import RigidTransform
 
 #: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA *
-# sqrt(eigenvalue)).
+#: sqrt(eigenvalue)).
 N_SIGMA = 2.0
 #: Latest time a builtin_interfaces/Time can carry (int32 seconds: 2038-01-19T03:14:07Z), in
-# nanoseconds.
+#: nanoseconds.
 MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
+#: Nanoseconds per second.
+NS_PER_S = 1_000_000_000
 
 
 class MessageError(TPProMPError):
@@ -46,23 +50,42 @@ class MessageError(TPProMPError):
     """
 
 
-def stamp_to_ns(stamp):
-    """builtin_interfaces/Time -> integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+def stamp_to_ns(stamp: Any) -> int:
+    """Convert a builtin_interfaces/Time (any message with sec, nanosec) to integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_stamp(t_ns: Union[int, np.ndarray]) -> Tuple[Any, Any]:
+    """
+    Split integer nanoseconds into the (sec, nanosec) fields of a builtin_interfaces/Time.
+
+    Parameters
+    ----------
+    t_ns : int or array of int, shape (N,)
+        Nanoseconds since the epoch (or any time origin).
+
+    Returns
+    -------
+    sec, nanosec : int, or arrays of int64, shape (N,)
+        Floor division and remainder, so ``0 <= nanosec < 1e9`` also for negative times;
+        the inverse of :func:`stamp_to_ns`.  Range checks are :func:`check_stamps`'.
+
+    """
+    if np.ndim(t_ns):
+        return np.divmod(np.asarray(t_ns, dtype=np.int64), NS_PER_S)
+    return divmod(int(t_ns), NS_PER_S)
 
 
 def check_stamps(stamps_ns, what):
     """
-    Raise MessageError unless every stamp (ns) is one a builtin_interfaces/Time holds: 0 ..
-
-    MAX_STAMP_NS.
+    Raise MessageError unless every stamp (ns) fits a builtin_interfaces/Time (0 .. MAX_STAMP_NS).
 
     Beyond int32 seconds a stamp would silently wrap to 1901 when serialized.
     """
     stamps = np.asarray(stamps_ns)
     if stamps.size and (stamps.min() < 0 or stamps.max() > MAX_STAMP_NS):
         bad = int(stamps.max() if stamps.max() > MAX_STAMP_NS else stamps.min())
-        sec, nanosec = divmod(bad, 1_000_000_000)
+        sec, nanosec = ns_to_stamp(bad)
         raise MessageError(
             f'{what}: stamp {sec}.{nanosec:09d} s lies outside what builtin_interfaces/Time holds '
             f'(0 .. {MAX_STAMP_NS // 10 ** 9} s: int32 seconds, 1970 to 2038-01-19)')

@@ -53,10 +53,12 @@ from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.frames import continuous_quaternions
 from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
 
+from .arrays import ns_to_stamp
 from .arrays import pose_to_arrays
 from .arrays import stamp_to_ns
 
@@ -68,7 +70,7 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 #: Default first stamp of written bags (2023-11-14), nanoseconds since the epoch.
 START_NS = 1_700_000_000 * 1_000_000_000
 #: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk,
-# bad CDR).
+#: bad CDR).
 _UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError,
                AssertionError)
 
@@ -213,8 +215,7 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
         raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
                              f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
     if orientation:
-        signs = np.where(np.einsum('ij,ij->i', quats[1:], quats[:-1]) < 0, -1.0, 1.0)
-        quats = quats * np.concatenate([[1.0], np.cumprod(signs)])[:, None]
+        quats = continuous_quaternions(quats)
     trajectory = Demo((stamps - stamps[0]) / 1e9,
                       np.hstack([positions, quats]) if orientation else positions, {}, name)
     world = gripper[0][1]
@@ -259,8 +260,8 @@ def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, ori
 
 # -- writing -------------------------------------------------------------------------------------
 def _time(t_ns):
-    return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=int(t_ns) // 1_000_000_000,
-                                                          nanosec=int(t_ns) % 1_000_000_000)
+    sec, nanosec = ns_to_stamp(t_ns)
+    return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
 
 
 def pose_stamped(t_ns, frame_id, position, quaternion):

@@ -37,6 +37,7 @@ import numpy as np
 from .arrays import check_finite
 from .arrays import check_stamps
 from .arrays import MessageError
+from .arrays import ns_to_stamp
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
 
@@ -52,7 +53,7 @@ def _string(s):
 
 def _header(t_ns, frame_id):
     check_stamps([int(t_ns)], 'header')
-    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    sec, nanosec = ns_to_stamp(t_ns)
     return struct.pack('<iI', sec, nanosec) + _string(frame_id)
 
 
@@ -72,7 +73,7 @@ def _pose_stamped_records(stamps_ns, poses, frame_id, start):
                          'formats': ['<i4', '<u4', '<u4', f'S{n_chars}', ('<f8', (7,))],
                          'offsets': [0, 4, 8, 12, pose_at], 'itemsize': pose_at + 56})
 
-    sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
+    sec, nanosec = ns_to_stamp(np.asarray(stamps_ns, dtype=np.int64))
     first, rest = dtype(start), dtype(_align(start, 8))
     parts = []
     for dt, sl in ((first, slice(0, 1)), (rest, slice(1, None))):

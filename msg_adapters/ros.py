@@ -45,6 +45,7 @@ from .arrays import check_stamps
 from .arrays import ellipsoid_axes
 from .arrays import MessageError
 from .arrays import N_SIGMA
+from .arrays import ns_to_stamp
 from .arrays import point_to_array
 from .arrays import rotation_quaternions
 from .arrays import stamp_to_ns
@@ -57,16 +58,16 @@ UNCERTAINTY_ALPHA = 0.35
 UNCERTAINTY_NS = 'uncertainty'
 OBSTACLE_NS = 'obstacles'
 #: Obstacle sphere colour (r, g, b, a); clearance lines are green when >= the margin, red when
-# short.
+#: short.
 OBSTACLE_RGBA = (0.8, 0.1, 0.1, 0.5)
 CLEAR_RGB, SHORT_RGB = (0.1, 0.7, 0.1), (0.9, 0.1, 0.1)
 
 
 def time_msg(t_ns):
     """Integer nanoseconds -> builtin_interfaces/Time (MessageError beyond its int32 seconds)."""
-    t_ns = int(t_ns)
-    check_stamps([t_ns], 'header')
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+    check_stamps([int(t_ns)], 'header')
+    sec, nanosec = ns_to_stamp(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def pose_msg(position, quaternion):
@@ -214,10 +215,7 @@ def via_points_from_path(path, frame_id, duration, std):
     out = []
     for i, ps in enumerate(path.poses):
         what = f'via-point {i}'
-        frame = ps.header.frame_id or path.header.frame_id
-        if frame != frame_id:
-            raise MessageError(
-                f"{what}: frame_id {frame!r}, expected the object poses' frame {frame_id!r}")
+        _frame_of(ps.header.frame_id, path.header.frame_id, frame_id, what)
         out.append(via_point(ps, time_to_phase(via_point_time(ps), duration, what), std, what))
     return out
 

@@ -39,7 +39,7 @@ from tp_promp_ros.testing.launch import start_node
 
 REPO = Path(__file__).resolve().parents[1]
 #: Domain ids per session (xdist workers gw0..gw7); blocks start at 1, 9, ..., 89 (ids up to 101
-# are valid).
+#: are valid).
 DOMAIN_BLOCK = 8
 _PROCS = []
 _DOMAIN_LOCK = []

@@ -25,6 +25,7 @@ import textwrap
 from geometry_msgs.msg import PoseArray
 from msg_adapters.arrays import ellipsoids
 from msg_adapters.arrays import MessageError
+from msg_adapters.arrays import ns_to_stamp
 from msg_adapters.arrays import path_to_arrays
 from msg_adapters.arrays import pose_to_arrays
 from msg_adapters.arrays import pose_to_transform
@@ -118,6 +119,17 @@ def test_rosbags_messages_read_like_rclpy_messages():
 def test_time_messages_keep_nanoseconds():
     t = 1_700_000_123_456_789_012
     assert stamp_to_ns(time_msg(t)) == t
+
+
+def test_one_nanosecond_split_serves_scalars_arrays_rclpy_and_rosbags_stamps():
+    assert ns_to_stamp(1_700_000_123_456_789_012) == (1_700_000_123, 456_789_012)
+    assert ns_to_stamp(-1) == (-1, 999_999_999)   # floor division: nanosec stays in [0, 1e9)
+    sec, nanosec = ns_to_stamp(np.array([0, 1_999_999_999, 5]))
+    assert sec.tolist() == [0, 1, 0] and nanosec.tolist() == [0, 999_999_999, 5]
+    t = 1_700_000_001_000_000_007
+    rosbags_stamp = pose_stamped(t, 'world', [0, 0, 0], [0, 0, 0, 1]).header.stamp
+    assert (rosbags_stamp.sec, rosbags_stamp.nanosec) == ns_to_stamp(t)
+    assert (time_msg(t).sec, time_msg(t).nanosec) == ns_to_stamp(t)
 
 
 def test_bad_poses_raise_frame_errors_naming_the_frame():

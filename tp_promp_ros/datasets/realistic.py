@@ -57,9 +57,9 @@ from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import RigidTransform
 
-from .synthetic import _rng
 from .synthetic import add_sensor_noise
 from .synthetic import DEFAULT_CONFIG
+from .synthetic import make_rng
 from .synthetic import pick_and_place_with_truth
 from .synthetic import rotvec_to_quat
 from .synthetic import time_warp
@@ -68,7 +68,7 @@ from .synthetic_tasks import task_with_truth
 
 PICK_PLACE = 'pick_place'
 #: The tasks with realistic recordings: pick-and-place (:mod:`.synthetic`) and those of
-# :mod:`.synthetic_tasks`.
+#: :mod:`.synthetic_tasks`.
 REALISTIC_TASKS = (PICK_PLACE, 'shooting', 'sweeping', 'pouring')
 
 
@@ -218,7 +218,7 @@ def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, pref
     sampled at the recorder's rate over (samples - 1) / rate seconds; then the
     rests, the tracker noise and the export's stamps are added.
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     base = _base_config(task)
     rate = float(rng.uniform(*config.rate_hz)) if rate_hz is None else float(rate_hz)
     lo, hi = config.samples
@@ -254,7 +254,7 @@ def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_
     ``n_train`` recordings 'demo_<i>' in ``train_region``, then ``n_test`` held-out 'test_<i>' in
     ``test_region``, all at one drawn rate.  Same seed, same split.
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     rate = float(rng.uniform(*config.rate_hz))
     train = realistic_recordings(task, n_train, rng, train_region, rate, 'demo', config)
     test = realistic_recordings(task, n_test, rng, test_region, rate, 'test', config)

@@ -87,7 +87,7 @@ class SceneConfig:
     #: Std (m, per axis) of the gaussian sensor noise on every position sample.
     noise_std: float = 0.001
     #: Std (degrees, per axis of a small rotation vector) of the orientation sensor noise (7-D
-    # demos).
+    #: demos).
     orientation_noise_deg: float = 0.5
 
 
@@ -104,27 +104,27 @@ class PickPlaceConfig(SceneConfig):
     #: Grasp (the gripper's start) in A's frame: a handle 7 cm behind A's centre (-x), 5 cm up.
     start_offset: tuple = (-0.07, 0.0, 0.05)
     #: Lift-off, from the grasp, in A's frame: A is pulled out of its holder along its -x and
-    # raised.
+    #: raised.
     retreat: tuple = (-0.12, 0.0, 0.08)
     #: Approach, from the place pose, in B's frame: B's holder is entered along -x from 12 cm out
-    # on +x, from above.
+    #: on +x, from above.
     approach: tuple = (0.12, 0.0, 0.08)
     #: Place pose (the gripper's end) in B's frame: 7 cm in front of B's centre (+x), 6 cm up.
     end_offset: tuple = (0.07, 0.0, 0.06)
     #: Std (m, per axis) of the per-demo jitter of each keypoint (grasp, retreat, approach, place).
     offset_jitter: float = 0.01
     #: Height (m) of the transport arc above the straight retreat -> approach line at its middle,
-    # uniform.
+    #: uniform.
     lift: tuple = (0.04, 0.08)
     #: Motion progress at the grasp, retreat, approach and place keypoints; interior knots
-    # jittered by
+    #: jittered by
     #: uniform +-knot_jitter per demo (how long a person takes to lift off and to line up varies).
     knots: tuple = (0.0, 0.3, 0.7, 1.0)
     knot_jitter: float = 0.03
     #: Progress by which consecutive minimum-jerk submovements overlap: the transport starts
-    # before the
+    #: before the
     #: lift-off ends (and the approach before the transport ends), so the gripper slows but never
-    # stops.
+    #: stops.
     overlap: float = 0.05
 
 
@@ -144,7 +144,8 @@ class SyntheticDemo(NamedTuple):
     mode: int = None
 
 
-def _rng(seed):
+def make_rng(seed):
+    """Return ``seed`` if it is a numpy Generator, else a new ``default_rng(seed)``."""
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
@@ -220,7 +221,7 @@ def pick_and_place_scene(rng, region='train', n_distractors=0, config=DEFAULT_CO
         raise ValueError(f'region must be one of {REGIONS}, got {region!r}')
     if n_distractors < 0:
         raise ValueError(f'n_distractors must be >= 0, got {n_distractors}')
-    rng = _rng(rng)
+    rng = make_rng(rng)
     (x0, x1), (y0, y1) = config.table_x, config.table_y
     points = list(table_points(rng, 2, region, config, max_tries=max_tries))
     for _ in range(n_distractors):
@@ -394,7 +395,7 @@ def sample_pick_place_motion(rng, config=DEFAULT_CONFIG):
     Each keypoint jittered by N(0, offset_jitter^2) per axis, the lift uniform in ``config.lift``,
     the interior knots by :func:`jitter_knots`.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     grasp = np.asarray(config.start_offset) + rng.normal(0.0, config.offset_jitter, 3)
     place = np.asarray(config.end_offset) + rng.normal(0.0, config.offset_jitter, 3)
     retreat = grasp + np.asarray(config.retreat) + rng.normal(0.0, config.offset_jitter, 3)
@@ -442,7 +443,7 @@ def pick_and_place_demo(rng, frames, name='demo', config=DEFAULT_CONFIG):
     times), then the duration and time warp; samples at ``rate_hz`` from t = 0
     and adds sensor noise.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     motion = sample_pick_place_motion(rng, config)
     times, s = sample_timing(rng, config)
     return synthetic_demo(rng, times, pick_and_place_path(frames, s, motion, config), frames, name,
@@ -468,7 +469,7 @@ def pick_and_place_with_truth(n_demos, seed=0, region='train', n_distractors=0,
 
     Each in a fresh random scene of ``region``, named 'demo_i'.
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     out = []
     for i in range(n_demos):
         frames = pick_and_place_scene(rng, region, n_distractors, config)
@@ -497,7 +498,7 @@ def extrapolation_split_with_truth(seed=0, n_train=6, n_distractors=0, config=DE
     Returns (train: list[Demo], test: Demo, test_truth: Demo); the test demo is
     named 'test' and its truth 'test_truth'.
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     train = pick_and_place(n_train, rng, 'train', n_distractors, config)
     frames = pick_and_place_scene(rng, 'test', n_distractors, config)
     test, truth, _ = pick_and_place_demo(rng, frames, 'test', config)

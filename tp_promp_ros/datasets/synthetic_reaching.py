@@ -42,8 +42,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .synthetic import _rng
 from .synthetic import height_bump
+from .synthetic import make_rng
 from .synthetic import minimum_jerk
 from .synthetic import sample_timing
 from .synthetic import SceneConfig
@@ -60,12 +60,12 @@ class ReachingConfig(SceneConfig):
     """Every constant of the reaching generator (metres, seconds)."""
 
     #: Nominal start and goal pad positions (x, y) on the table, and the std of their per-demo
-    # jitter.
+    #: jitter.
     start_xy: tuple = (0.30, 0.0)
     goal_xy: tuple = (0.80, 0.0)
     pad_jitter: float = 0.02
     #: Hand height above the pads along the whole motion, and the peak of an extra small vertical
-    # arc.
+    #: arc.
     hand_height: float = 0.10
     arc_height: tuple = (0.0, 0.03)
     #: Obstacle sphere radius; the grid's rows (x) and the y spacing of positions within a row.
@@ -117,7 +117,7 @@ def nominal_scene(config=REACHING):
 
 def reaching_scene(rng, config=REACHING):
     """Start and goal frames jittered around their nominal positions (std ``pad_jitter`` m)."""
-    rng = _rng(rng)
+    rng = make_rng(rng)
     return {
         name: yaw_transform(*(np.asarray(xy) + rng.normal(0.0, config.pad_jitter, 2)), 0.0,
                             name=name)
@@ -179,7 +179,7 @@ def required_detour(frames, obstacle, mode, config=REACHING):
 
 def reaching_demo(rng, frames, obstacle, name='demo', config=REACHING):
     """One demo past ``obstacle`` (3,) in the scene ``frames``: a :class:`ReachingDemo`."""
-    rng = _rng(rng)
+    rng = make_rng(rng)
     obstacle = np.asarray(obstacle, dtype=float)
     mode = avoidance_mode(obstacle, rng, config)
     side = 1.0 if mode == LEFT else -1.0
@@ -203,7 +203,7 @@ def reaching_with_truth(n_demos, seed=0, config=REACHING):
     Each in a fresh jittered scene past an obstacle drawn from the grid (cycling through a random
     permutation, so the grid is covered evenly).
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     grid = obstacle_grid(config)
     order = np.concatenate([rng.permutation(len(grid))
                             for _ in range(n_demos // len(grid) + 1)])[:n_demos]

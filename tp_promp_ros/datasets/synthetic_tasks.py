@@ -62,10 +62,10 @@ from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import quat_to_matrix
 from tp_promp_ros.core.frames import RigidTransform
 
-from .synthetic import _rng
 from .synthetic import frame_yaw
 from .synthetic import jitter_knots
 from .synthetic import keyframe_path
+from .synthetic import make_rng
 from .synthetic import sample_timing
 from .synthetic import SceneConfig
 from .synthetic import synthetic_demo
@@ -109,7 +109,7 @@ def _xy_direction(a, b):
 
 
 def _generate(scene, demo, n_demos, seed, region, config, modes=None):
-    rng = _rng(seed)
+    rng = make_rng(seed)
     out = []
     for i in range(n_demos):
         frames = scene(rng, region, config)
@@ -131,11 +131,11 @@ class PouringConfig(SceneConfig):
     duration: tuple = (6.0, 8.5)
     min_separation: float = 0.25
     #: Yaw ranges (rad) of the pitcher (its +x = spout; 0 = handle towards the robot) and of the
-    # cup.
+    #: cup.
     pitcher_yaw: tuple = (-np.pi / 3, np.pi / 3)
     cup_yaw: tuple = (-np.pi / 6, np.pi / 6)
     #: Grasp on the handle, in the pitcher frame: position and orientation (x, y, z, w); the
-    # default
+    #: default
     #: orientation turns the gripper's approach axis (z) onto the pitcher's +x.
     grasp_position: tuple = (-0.07, 0.0, 0.09)
     grasp_quaternion: tuple = (0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5))
@@ -171,7 +171,7 @@ def pouring_scene(rng, region='any', config=POURING):
 
     See :func:`.synthetic.in_region`.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     p, c = table_points(rng, 2, region, config)
     return {'pitcher': yaw_transform(p[0], p[1], rng.uniform(*config.pitcher_yaw), name='pitcher'),
             'cup': yaw_transform(c[0], c[1], rng.uniform(*config.cup_yaw), name='cup')}
@@ -208,7 +208,7 @@ def pouring_demo(rng, frames, name='demo', config=POURING, mode=None):
     Mode 0 pours from the left of the cup, 1 from the right, None draws it (50/50).  Returns a
     :class:`.synthetic.SyntheticDemo` with its mode.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     mode = int(rng.integers(2)) if mode is None else mode
     side = pour_side(mode)
     pitcher, cup = frames['pitcher'], frames['cup']
@@ -251,7 +251,7 @@ def pouring_with_truth(n_demos, seed=0, region='any', config=POURING, modes=None
     modes: the mode of each demo; by default balanced, n // 2 of each in random order (odd n:
     one extra at random).
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     if modes is None:
         modes = (rng.permutation(n_demos) + rng.integers(2)) % 2
     if len(modes) != n_demos:
@@ -270,22 +270,22 @@ class ShootingConfig(SceneConfig):
     #: The net: fixed at the far end of the table, identity orientation.
     net_position: tuple = (1.30, 0.0, 0.0)
     #: Start position in the net frame (fixed in the world, since the net is) and its per-demo
-    # jitter (std).
+    #: jitter (std).
     start_offset: tuple = (-1.0, 0.0, 0.25)
     start_jitter: float = 0.01
     #: Aiming point this far behind the puck, stroke end this far past it (uniform, along
-    # puck->net).
+    #: puck->net).
     back_distance: tuple = (0.13, 0.17)
     follow_distance: tuple = (0.12, 0.20)
     #: Height of the stick tip during the stroke; approach from this high above the aiming point;
-    # final lift.
+    #: final lift.
     stroke_height: float = 0.015
     approach_height: float = 0.08
     end_lift: float = 0.05
     #: Std of the aiming error across the stroke line at its two ends.
     aim_jitter: float = 0.003
     #: Progress at: start, above the aim point, aim point, end of the aiming pause, stroke end,
-    # lifted.
+    #: lifted.
     knots: tuple = (0.0, 0.35, 0.45, 0.58, 0.78, 1.0)
     knot_jitter: float = 0.015
 
@@ -299,7 +299,7 @@ def shooting_scene(rng, region='any', config=SHOOTING):
 
     'puck' at a random position in ``region`` with a random yaw, 'net' fixed.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     (p,) = table_points(rng, 1, region, config)
     return {'puck': yaw_transform(p[0], p[1], rng.uniform(-np.pi, np.pi), name='puck'),
             'net': RigidTransform(None, config.net_position, name='net')}
@@ -325,7 +325,7 @@ def shooting_demo(rng, frames, name='demo', config=SHOOTING):
 
     As a :class:`.synthetic.SyntheticDemo`.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     puck, net = frames['puck'], frames['net']
     start = net.to_world(np.asarray(config.start_offset) + _jitter(rng, config.start_jitter))
     aim, end = stroke_keyframes(rng, puck.b, net.b, rng.uniform(*config.back_distance),
@@ -356,18 +356,18 @@ class SweepingConfig(SceneConfig):
 
     duration: tuple = (4.0, 6.0)
     #: Item distance from the dustpan (uniform) and largest angle off the dustpan's opening axis
-    # (+x).
+    #: (+x).
     item_distance: tuple = (0.20, 0.40)
     item_cone_deg: float = 50.0
     #: Dustpan footprint in its frame: x in [-pan_depth, 0] behind the opening at x = 0, |y| <=
-    # pan_width / 2.
+    #: pan_width / 2.
     pan_depth: float = 0.12
     pan_width: float = 0.16
     #: Start this high above the item, with this jitter (std, per axis).
     hover_height: float = 0.15
     start_jitter: float = 0.02
     #: Sweep from this far behind the item to this far inside the dustpan (uniform, along
-    # item->dustpan).
+    #: item->dustpan).
     back_distance: tuple = (0.06, 0.08)
     end_depth: tuple = (0.02, 0.05)
     #: Broom height while sweeping, approach height above the start of the sweep, final lift.
@@ -391,7 +391,7 @@ def sweeping_scene(rng, region='any', config=SWEEPING):
     Both in ``region``, the dustpan's +x (its opening) within +-item_cone_deg of the direction to
     the item, item_distance apart.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     near, far = config.item_distance
     item, pan = table_points(rng, 2, region, config, min_separation=near,
                              accept=lambda p: np.linalg.norm(p[0] - p[1]) <= far)
@@ -410,7 +410,7 @@ def sweeping_demo(rng, frames, name='demo', config=SWEEPING):
 
     As a :class:`.synthetic.SyntheticDemo`.
     """
-    rng = _rng(rng)
+    rng = make_rng(rng)
     item, pan = frames['item'], frames['dustpan']
     start = item.b + config.hover_height * _Z + _jitter(rng, config.start_jitter)
     back = rng.uniform(*config.back_distance)
@@ -455,7 +455,7 @@ def sweeping_with_truth(n_demos, seed=0, region='any', config=SWEEPING, n_augmen
     Each followed by ``n_augment`` copies 'demo_i_rot_j' rotated about the dustpan's vertical axis
     by a uniform random angle (rotated copies may leave the table and the region).
     """
-    rng = _rng(seed)
+    rng = make_rng(seed)
     out = []
     for sd in _generate(sweeping_scene, sweeping_demo, n_demos, rng, region, config):
         out.append(sd)
@@ -531,7 +531,7 @@ def task_split(task, seed=0, n_train=None, train_region='any', test_region='any'
     """
     spec = _task(task)
     config = config or spec.config
-    rng = _rng(seed)
+    rng = make_rng(seed)
     train = spec.generate(spec.n_train if n_train is None else n_train, rng, train_region, config,
                           **options)
     test = spec.demo(rng, spec.scene(rng, test_region, config), 'test', config)

@@ -45,7 +45,7 @@ FIGURE = 'ros_pipeline.png'
 GOAL_SHIFT = np.array([0.0, 0.06, 0.04])
 GOAL_STD = 0.003
 #: Seconds the last replayed object poses stay current in the predictor (the bag ends before the
-# service call).
+#: service call).
 POSE_TIMEOUT = 60.0
 
 

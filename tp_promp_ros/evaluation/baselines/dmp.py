@@ -61,10 +61,10 @@ BETA_Z = ALPHA_Z / 4.0          # critically damped
 X_END = 0.01
 ALPHA_X = -np.log(X_END)
 #: Demonstrated |g - y0| (state units: m, or quaternion components) below which a dimension is not
-# scaled.
+#: scaled.
 MIN_AMPLITUDE = 1e-6
 #: Samples of the mean demo the DMP is learned from, and Euler steps of one rollout over s in [0,
-# 1].
+#: 1].
 N_LEARN = 200
 N_STEPS = 2000
 
