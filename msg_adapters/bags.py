@@ -175,6 +175,52 @@ def motion_start_ns(stamps_ns, positions, threshold):
     return int(stamps_ns[int(np.argmax(moved))]) if moved.any() else None
 
 
+def _decoded_poses(path, name, gripper_topic, object_topics):
+    """Return :func:`_read_poses` of the bag, every rosbags failure a BagError naming it."""
+    try:
+        return _read_poses(Path(path), gripper_topic, object_topics)
+    except BagError:
+        raise
+    except FileNotFoundError as exc:
+        raise BagError(name, f'not a bag: {exc}') from None
+    except _UNREADABLE as exc:
+        raise BagError(name, f'unreadable bag ({type(exc).__name__}: {exc})') from None
+
+
+def _gripper_arrays(name, gripper, gripper_topic):
+    """Return stamps (T,) ns, positions (T, 3) m, quaternions (T, 4) of the finite gripper rows."""
+    if not gripper:
+        raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
+    stamps = np.array([r[0] for r in gripper], dtype=np.int64)
+    positions = np.array([r[2] for r in gripper])
+    quats = np.array([r[3] for r in gripper])
+    bad = ~np.all(np.isfinite(np.hstack([positions, quats])), axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
+                             f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
+    return stamps, positions, quats
+
+
+def _object_pose(name, frame, topic, rows, start, at, world):
+    """Return the robust pose of ``frame`` from its rows stamped before ``start`` (ns)."""
+    before = [r for r in rows if r[0] < start]
+    if not before:
+        raise BagError(name, f'no {frame} pose on {topic!r} before the motion starts {at}')
+    other = sorted({r[1] for r in before} - {world})
+    if other:
+        raise BagError(
+            name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
+    p = np.array([r[2] for r in before])
+    q = np.array([r[3] for r in before])
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+        raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
+    try:
+        return RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
+    except FrameError as exc:
+        raise BagError(name, str(exc)) from None
+
+
 def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
     """
     Return the whole recording of one bag as a :class:`RawDemo` named after the bag directory.
@@ -196,55 +242,21 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
     stamps), both naming the bag.
     """
     name = Path(path).name
-    try:
-        gripper, objects = _read_poses(Path(path), gripper_topic, object_topics)
-    except BagError:
-        raise
-    except FileNotFoundError as exc:
-        raise BagError(name, f'not a bag: {exc}') from None
-    except _UNREADABLE as exc:
-        raise BagError(name, f'unreadable bag ({type(exc).__name__}: {exc})') from None
-    if not gripper:
-        raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
-    stamps = np.array([r[0] for r in gripper], dtype=np.int64)
-    positions = np.array([r[2] for r in gripper])
-    quats = np.array([r[3] for r in gripper])
-    bad = ~np.all(np.isfinite(np.hstack([positions, quats])), axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
-                             f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
+    gripper, objects = _decoded_poses(path, name, gripper_topic, object_topics)
+    stamps, positions, quats = _gripper_arrays(name, gripper, gripper_topic)
     if orientation:
         quats = continuous_quaternions(quats)
     trajectory = Demo((stamps - stamps[0]) / 1e9,
                       np.hstack([positions, quats]) if orientation else positions, {}, name)
-    world = gripper[0][1]
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
         raise BagError(
             name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
             f'from its first pose')
-    frames = {}
-    for frame, rows in objects.items():
-        topic = object_topics[frame]
-        before = [r for r in rows if r[0] < start]
-        if not before:
-            raise BagError(name, f'no {frame} pose on {topic!r} before the motion starts '
-                                 f'(t = {(start - stamps[0]) / 1e9:.3f} s)')
-        other = sorted({r[1] for r in before} - {world})
-        if other:
-            raise BagError(
-                name,
-                f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
-        p = np.array([r[2] for r in before])
-        q = np.array([r[3] for r in before])
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
-            raise BagError(name,
-                           f'{frame} pose on {topic!r} is not finite before the motion starts')
-        try:
-            frames[frame] = RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
-        except FrameError as exc:
-            raise BagError(name, str(exc)) from None
+    at = f'(t = {(start - stamps[0]) / 1e9:.3f} s)'
+    world = gripper[0][1]
+    frames = {frame: _object_pose(name, frame, object_topics[frame], rows, start, at, world)
+              for frame, rows in objects.items()}
     return RawDemo(trajectory.times, trajectory.states, frames, name, trajectory.merged)
 
 

@@ -41,6 +41,24 @@ def _sigma_ellipse(mean_xy, cov_xy, n_sigma=2.0, n=40):
     return mean_xy[:, None] + vecs @ (n_sigma * np.sqrt(np.maximum(vals, 0))[:, None] * circle)
 
 
+def _plot_prediction(top, side, phases, mean, cov, color, label, outline):
+    """Draw one prediction with its 2-sigma band: outlines only, or filled."""
+    top.plot(mean[:, 1], mean[:, 0], color=color, lw=1.8, label=label)
+    side.plot(phases, mean[:, 2], color=color, lw=1.8, label=label)
+    sd = 2.0 * np.sqrt(np.maximum(cov[:, 2, 2], 0.0))
+    if outline:
+        side.plot(phases, mean[:, 2] - sd, phases, mean[:, 2] + sd, color=color, lw=0.7, ls=':')
+    else:
+        side.fill_between(phases, mean[:, 2] - sd, mean[:, 2] + sd, color=color, alpha=0.15,
+                          lw=0)
+    for k in np.linspace(0, len(phases) - 1, 9).round().astype(int):
+        e = _sigma_ellipse(mean[k, [1, 0]], cov[k][np.ix_([1, 0], [1, 0])])
+        if outline:
+            top.plot(e[0], e[1], color=color, lw=0.6, ls=':')
+        else:
+            top.fill(e[0], e[1], color=color, alpha=0.10, lw=0)
+
+
 def plot_demo(path, train, truth, phases, predictions, via, frame_poses, split_y=0.0, dpi=90):
     """
     Top view and height (z over phase) of the demos, predictions and ground truth; writes a PNG.
@@ -73,21 +91,7 @@ def plot_demo(path, train, truth, phases, predictions, via, frame_poses, split_y
     top.plot(gt_xyz[:, 1], gt_xyz[:, 0], 'k--', lw=1.4, label='held-out ground truth')
     side.plot(phases, gt_xyz[:, 2], 'k--', lw=1.4, label='held-out ground truth')
     for i, (label, mean, cov, color) in enumerate(predictions):
-        top.plot(mean[:, 1], mean[:, 0], color=color, lw=1.8, label=label)
-        side.plot(phases, mean[:, 2], color=color, lw=1.8, label=label)
-        sd = 2.0 * np.sqrt(np.maximum(cov[:, 2, 2], 0.0))
-        if i == 0:
-            side.plot(phases, mean[:, 2] - sd, phases, mean[:, 2] + sd, color=color, lw=0.7,
-                      ls=':')
-        else:
-            side.fill_between(phases, mean[:, 2] - sd, mean[:, 2] + sd, color=color, alpha=0.15,
-                              lw=0)
-        for k in np.linspace(0, len(phases) - 1, 9).round().astype(int):
-            e = _sigma_ellipse(mean[k, [1, 0]], cov[k][np.ix_([1, 0], [1, 0])])
-            if i == 0:
-                top.plot(e[0], e[1], color=color, lw=0.6, ls=':')
-            else:
-                top.fill(e[0], e[1], color=color, alpha=0.10, lw=0)
+        _plot_prediction(top, side, phases, mean, cov, color, label, outline=i == 0)
     if via is not None:
         z, p = via
         top.plot(p[1], p[0], '*', color='gold', mec='k', ms=13, label='via-point', zorder=5)

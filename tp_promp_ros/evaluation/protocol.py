@@ -329,6 +329,49 @@ def _check_split(split):
             f'validation demo')
 
 
+def _labels(method):
+    """Return the row labels of ``method``: its label, or one per mode rule for a mixture."""
+    if method.multimodal:
+        return [f'{method.label} [{RULE_CLOSEST}]', f'{method.label} [{RULE_TOP}]']
+    return [method.label]
+
+
+def _fit_predict(method, split, phases):
+    """Fit ``method`` on ``split``, predict its test scene: (prediction, fit s, predict s)."""
+    try:
+        t0 = time.perf_counter()
+        model = method.fit(list(split.train), split.validation)
+        t1 = time.perf_counter()
+        if method.multimodal:
+            prediction = list(model.predict_modes(split.test.frames, phases))
+        else:
+            prediction = model.predict(split.test.frames, phases)[0]
+        t2 = time.perf_counter()
+    except TPProMPError as e:
+        raise EvaluationError(f'{method.label} failed on split {split.index}: {e}') from None
+    return prediction, t1 - t0, t2 - t1
+
+
+def _scored(method, prediction, truth, split):
+    """
+    Return label -> (errors, predicted mean) of one method's prediction on one split.
+
+    A mixture's modes are scored twice: the mode closest to the truth on average and the
+    mode of largest weight.
+    """
+    if not method.multimodal:
+        return {method.label: (trajectory_errors(prediction, truth), prediction)}
+    modes = prediction
+    if not modes:
+        raise EvaluationError(f'{method.label} predicted no modes on split {split.index}')
+    per_mode = [trajectory_errors(mode.mean, truth) for mode in modes]
+    closest = int(np.argmin([e[-1] for e in per_mode]))
+    top = int(np.argmax([mode.weight for mode in modes]))
+    label_closest, label_top = _labels(method)
+    return {label_closest: (per_mode[closest], modes[closest].mean),
+            label_top: (per_mode[top], modes[top].mean)}
+
+
 def evaluate(splits, methods, n_phases=N_PHASES, progress=None):
     """
     Run every method on every split; returns an :class:`Evaluation`.
@@ -342,10 +385,7 @@ def evaluate(splits, methods, n_phases=N_PHASES, progress=None):
         raise EvaluationError(
             f'need at least one split and one method, got {len(splits)} and {len(methods)}')
     phases = np.linspace(0.0, 1.0, check_n_phases(n_phases))
-    labels = []
-    for m in methods:
-        labels += [f'{m.label} [{RULE_CLOSEST}]', f'{m.label} [{RULE_TOP}]'
-                   ] if m.multimodal else [m.label]
+    labels = [lab for m in methods for lab in _labels(m)]
     if len(set(labels)) != len(labels):
         raise EvaluationError(f'method labels are not unique: {labels}')
     errors = {lab: [] for lab in labels}
@@ -355,43 +395,26 @@ def evaluate(splits, methods, n_phases=N_PHASES, progress=None):
         _check_split(split)
         truth = states_at(split.truth, phases)
         for m in methods:
-            try:
-                t0 = time.perf_counter()
-                model = m.fit(list(split.train), split.validation)
-                t1 = time.perf_counter()
-                if m.multimodal:
-                    modes = list(model.predict_modes(split.test.frames, phases))
-                else:
-                    mean = model.predict(split.test.frames, phases)[0]
-                t2 = time.perf_counter()
-            except TPProMPError as e:
-                raise EvaluationError(f'{m.label} failed on split {split.index}: {e}') from None
-            times[m.label][0].append(t1 - t0)
-            times[m.label][1].append(t2 - t1)
-            if m.multimodal:
-                if not modes:
-                    raise EvaluationError(f'{m.label} predicted no modes on split {split.index}')
-                per_mode = [trajectory_errors(mode.mean, truth) for mode in modes]
-                closest = int(np.argmin([e[-1] for e in per_mode]))
-                top = int(np.argmax([mode.weight for mode in modes]))
-                errors[f'{m.label} [{RULE_CLOSEST}]'].append(per_mode[closest])
-                errors[f'{m.label} [{RULE_TOP}]'].append(per_mode[top])
+            prediction, fit_s, predict_s = _fit_predict(m, split, phases)
+            times[m.label][0].append(fit_s)
+            times[m.label][1].append(predict_s)
+            for lab, (err, mean) in _scored(m, prediction, truth, split).items():
+                errors[lab].append(err)
                 if n == 0:
-                    example[f'{m.label} [{RULE_CLOSEST}]'] = modes[closest].mean
-                    example[f'{m.label} [{RULE_TOP}]'] = modes[top].mean
-            else:
-                errors[m.label].append(trajectory_errors(mean, truth))
-                if n == 0:
-                    example[m.label] = mean
+                    example[lab] = mean
         if progress is not None:
             progress(n + 1, len(splits))
+    return Evaluation(_rows(methods, errors, times), len(phases), splits[0].truth.dim, splits[0],
+                      example)
+
+
+def _rows(methods, errors, times):
+    """Return the table rows in method order: errors per label, fit and predict s per method."""
     rows = []
     for m in methods:
         fit_s, predict_s = (np.array(t) for t in times[m.label])
-        for lab in ([f'{m.label} [{RULE_CLOSEST}]', f'{m.label} [{RULE_TOP}]']
-                    if m.multimodal else [m.label]):
-            rows.append(Row(lab, np.array(errors[lab]), fit_s, predict_s))
-    return Evaluation(rows, len(phases), splits[0].truth.dim, splits[0], example)
+        rows += [Row(lab, np.array(errors[lab]), fit_s, predict_s) for lab in _labels(m)]
+    return rows
 
 
 # -- tables ---------------------------------------------------------------------------------------
