@@ -26,6 +26,7 @@ says ``ns``), quaternions as (x, y, z, w).
 from typing import Any, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 from tp_promp_ros.core.demos import check_position
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.errors import TPProMPError
@@ -76,7 +77,7 @@ def ns_to_stamp(t_ns: Union[int, np.ndarray]) -> Tuple[Any, Any]:
     return divmod(int(t_ns), NS_PER_S)
 
 
-def check_stamps(stamps_ns, what):
+def check_stamps(stamps_ns: ArrayLike, what: str) -> None:
     """
     Raise MessageError unless every stamp (ns) fits a builtin_interfaces/Time (0 .. MAX_STAMP_NS).
 
@@ -91,7 +92,7 @@ def check_stamps(stamps_ns, what):
             f'(0 .. {MAX_STAMP_NS // 10 ** 9} s: int32 seconds, 1970 to 2038-01-19)')
 
 
-def check_finite(array, what):
+def check_finite(array: ArrayLike, what: str) -> None:
     """Raise MessageError unless every entry of ``array`` is finite (never publish a NaN)."""
     a = np.asarray(array, dtype=float)
     if not np.all(np.isfinite(a)):
@@ -99,17 +100,17 @@ def check_finite(array, what):
             f'{what}: not finite (first at index {np.argwhere(~np.isfinite(a))[0].tolist()})')
 
 
-def point_to_array(p):
+def point_to_array(p: Any) -> np.ndarray:
     """geometry_msgs Point or Vector3 -> (3,) metres."""
     return np.array([p.x, p.y, p.z], dtype=float)
 
 
-def quaternion_to_array(q):
+def quaternion_to_array(q: Any) -> np.ndarray:
     """geometry_msgs Quaternion -> (4,) as (x, y, z, w)."""
     return np.array([q.x, q.y, q.z, q.w], dtype=float)
 
 
-def pose_to_arrays(msg):
+def pose_to_arrays(msg: Any) -> Tuple[np.ndarray, np.ndarray]:
     """
     Return (position (3,) m, quaternion (4,) x, y, z, w) of a pose message.
 
@@ -130,7 +131,7 @@ def pose_to_arrays(msg):
         f'{type(msg).__name__} is not a Pose, PoseStamped, Transform or TransformStamped')
 
 
-def pose_to_transform(msg, name='pose'):
+def pose_to_transform(msg: Any, name: str = 'pose') -> RigidTransform:
     """
     Return a pose message -> :class:`RigidTransform`.
 
@@ -145,8 +146,25 @@ def pose_to_transform(msg, name='pose'):
     return RigidTransform.from_pose(position, quaternion, name=name)
 
 
-def path_to_arrays(path):
-    """nav_msgs/Path -> (stamps_ns (N,) int, positions (N, 3) m, quaternions (N, 4) x, y, z, w)."""
+def path_to_arrays(path: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Convert a nav_msgs/Path to arrays.
+
+    Parameters
+    ----------
+    path : nav_msgs/Path
+        Any object with the Path's fields (rclpy or rosbags message).
+
+    Returns
+    -------
+    stamps_ns : array of int64, shape (N,)
+        Pose stamps, nanoseconds.
+    positions : array, shape (N, 3)
+        Positions, metres.
+    quaternions : array, shape (N, 4)
+        Orientations (x, y, z, w).
+
+    """
     stamps = np.array([stamp_to_ns(ps.header.stamp) for ps in path.poses], dtype=np.int64)
     positions = np.array([point_to_array(ps.pose.position) for ps in path.poses]).reshape(-1, 3)
     quaternions = np.array([quaternion_to_array(ps.pose.orientation)
@@ -154,17 +172,31 @@ def path_to_arrays(path):
     return stamps, positions, quaternions
 
 
-def ellipsoid_axes(covs, n_sigma=N_SIGMA):
+def ellipsoid_axes(covs: ArrayLike,
+                   n_sigma: float = N_SIGMA) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Return the n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
+    Return the n-sigma ellipsoids of position covariances.
 
-    (diameters (N, 3) m, rotations (N, 3, 3)).
+    Parameters
+    ----------
+    covs : array, shape (N, 3, 3)
+        Position covariances, m^2.
+    n_sigma : float
+        Standard deviations a semi-axis spans.
+
+    Returns
+    -------
+    diameters : array, shape (N, 3)
+        Full axis lengths, metres.
+    rotations : array, shape (N, 3, 3)
+        Principal axes as proper rotations (columns).
 
     The principal axes are the eigenvectors (the rotations' columns, each made
     a proper rotation, det +1, by flipping its last axis when needed: that
     does not change the ellipsoid), each full axis 2 * n_sigma *
     sqrt(eigenvalue) long.  MessageError for a non-finite covariance or a
     clearly negative eigenvalue.
+
     """
     covs = np.asarray(covs, dtype=float)
     if covs.ndim != 3 or covs.shape[1:] != (3, 3) or not np.all(np.isfinite(covs)):
@@ -178,12 +210,12 @@ def ellipsoid_axes(covs, n_sigma=N_SIGMA):
     return 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None)), eigvec
 
 
-def rotation_quaternions(rotations):
+def rotation_quaternions(rotations: ArrayLike) -> np.ndarray:
     """Rotation matrices (N, 3, 3) -> unit quaternions (N, 4) x, y, z, w."""
     return np.array([matrix_to_quat(R) for R in rotations]).reshape(-1, 4)
 
 
-def ellipsoids(covs, n_sigma=N_SIGMA):
+def ellipsoids(covs: ArrayLike, n_sigma: float = N_SIGMA) -> Tuple[np.ndarray, np.ndarray]:
     """
     Return the n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
 

@@ -41,8 +41,10 @@ object-pose stream, and :func:`write_bag` stores messages in either storage.
 from dataclasses import replace
 from pathlib import Path
 import sqlite3
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2 import ReaderError
 from rosbags.rosbag2 import StoragePlugin
@@ -83,12 +85,12 @@ class BagError(TPProMPError):
         super().__init__(f'bag {bag!r}: {problem}')
 
 
-def default_pose_topic(frame):
+def default_pose_topic(frame: str) -> str:
     """Return the pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
     return f'/{frame}/pose'
 
 
-def find_bags(path):
+def find_bags(path: Union[str, Path]) -> List[Path]:
     """
     Return the bags under ``path``.
 
@@ -145,7 +147,7 @@ def _align_hemisphere(quaternions, reference):
     return np.where((q @ reference)[:, None] < 0, -q, q)
 
 
-def mean_quaternion(quaternions):
+def mean_quaternion(quaternions: ArrayLike) -> np.ndarray:
     """
     Markley's average of unit quaternions (x, y, z, w).
 
@@ -157,11 +159,24 @@ def mean_quaternion(quaternions):
     return mean if mean[3] >= 0 else -mean
 
 
-def robust_pose(positions, quaternions):
+def robust_pose(positions: ArrayLike, quaternions: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Robust average pose of repeated measurements.
+    Return the robust average pose of repeated measurements.
 
-    Median position (m), median quaternion (x, y, z, w).
+    Parameters
+    ----------
+    positions : array, shape (N, 3)
+        Measured positions, metres.
+    quaternions : array, shape (N, 4)
+        Measured unit quaternions (x, y, z, w), either sign.
+
+    Returns
+    -------
+    position : array, shape (3,)
+        Median position, metres.
+    quaternion : array, shape (4,)
+        Median of the quaternions brought to one hemisphere, normalised.
+
     """
     positions = np.asarray(positions, dtype=float)
     q = _align_hemisphere(quaternions, mean_quaternion(quaternions))
@@ -169,8 +184,26 @@ def robust_pose(positions, quaternions):
     return np.median(positions, axis=0), q_med / np.linalg.norm(q_med)
 
 
-def motion_start_ns(stamps_ns, positions, threshold):
-    """Stamp of the first sample further than ``threshold`` metres from the first one, or None."""
+def motion_start_ns(stamps_ns: ArrayLike, positions: ArrayLike,
+                    threshold: float) -> Optional[int]:
+    """
+    Return the stamp of the first sample further than ``threshold`` from the first one.
+
+    Parameters
+    ----------
+    stamps_ns : array of int, shape (T,)
+        Sample stamps, nanoseconds.
+    positions : array, shape (T, 3)
+        Gripper positions, metres.
+    threshold : float
+        Displacement (m) that marks the motion start.
+
+    Returns
+    -------
+    int or None
+        The stamp, or None if the gripper never moves that far.
+
+    """
     moved = np.linalg.norm(np.asarray(positions) - positions[0], axis=1) > threshold
     return int(stamps_ns[int(np.argmax(moved))]) if moved.any() else None
 
@@ -221,7 +254,8 @@ def _object_pose(name, frame, topic, rows, start, at, world):
         raise BagError(name, str(exc)) from None
 
 
-def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
+def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],
+                 motion_threshold: float = 0.01, orientation: bool = False) -> RawDemo:
     """
     Return the whole recording of one bag as a :class:`RawDemo` named after the bag directory.
 
@@ -260,7 +294,8 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
     return RawDemo(trajectory.times, trajectory.states, frames, name, trajectory.merged)
 
 
-def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
+def read_demo_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],
+                  motion_threshold: float = 0.01, orientation: bool = False) -> Demo:
     """
     One demo from one bag.
 
@@ -276,7 +311,7 @@ def _time(t_ns):
     return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
 
 
-def pose_stamped(t_ns, frame_id, position, quaternion):
+def pose_stamped(t_ns: int, frame_id: str, position: ArrayLike, quaternion: ArrayLike) -> Any:
     """
     Return a rosbags geometry_msgs/PoseStamped stamped ``t_ns``.
 
@@ -291,7 +326,8 @@ def pose_stamped(t_ns, frame_id, position, quaternion):
                                                                              w=qw)))
 
 
-def transform_stamped(t_ns, frame_id, child_frame_id, position, quaternion):
+def transform_stamped(t_ns: int, frame_id: str, child_frame_id: str, position: ArrayLike,
+                      quaternion: ArrayLike) -> Any:
     """
     Return a rosbags geometry_msgs/TransformStamped stamped ``t_ns``.
 
@@ -308,7 +344,8 @@ def transform_stamped(t_ns, frame_id, child_frame_id, position, quaternion):
                                                                                w=qw)))
 
 
-def write_bag(path, messages, storage='mcap', qos=None):
+def write_bag(path: Union[str, Path], messages: Iterable[Tuple[str, str, int, Any]],
+              storage: str = 'mcap', qos: Optional[Dict[str, Any]] = None) -> None:
     """
     Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
 
@@ -351,9 +388,12 @@ def _noisy(pose, position_std, angle_std, rng):
     return pose.b + rng.normal(0.0, position_std, 3), quat_multiply(pose.quaternion, dq)
 
 
-def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, frame_id='world',
-                      gripper_msgtype=POSE_STAMPED, object_rate_hz=10.0, pre_roll=0.5,
-                      start_ns=START_NS, object_noise=(0.0, 0.0), seed=0):
+def demo_bag_messages(demo: Demo, gripper_topic: str = '/gripper/pose',
+                      object_topics: Optional[Dict[str, str]] = None, frame_id: str = 'world',
+                      gripper_msgtype: str = POSE_STAMPED, object_rate_hz: float = 10.0,
+                      pre_roll: float = 0.5, start_ns: int = START_NS,
+                      object_noise: Tuple[float, float] = (0.0, 0.0),
+                      seed: int = 0) -> List[Tuple[str, str, int, Any]]:
     """
     Return the messages a recording of ``demo`` holds, for :func:`write_bag`.
 
@@ -386,8 +426,9 @@ def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, f
     return out
 
 
-def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1.0,
-                          start_ns=START_NS):
+def scene_stream_messages(scenes: Sequence[Dict[str, RigidTransform]], topics: Dict[str, str],
+                          frame_id: str = 'world', rate_hz: float = 10.0, hold: float = 1.0,
+                          start_ns: int = START_NS) -> List[Tuple[str, str, int, Any]]:
     """
     Return a recorded stream of object poses.
 

@@ -33,6 +33,7 @@ Positions in metres, quaternions (x, y, z, w), stamps in integer nanoseconds.
 import struct
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .arrays import check_finite
 from .arrays import check_stamps
@@ -90,13 +91,31 @@ def _poses(positions, quaternions, what):
     return poses
 
 
-def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
+def path_cdr(stamps_ns: ArrayLike, positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
+             header_ns: int) -> bytes:
     """
-    Serialize nav_msgs/Path.
+    Serialize a nav_msgs/Path.
 
-    Pose k = positions[k] (m), quaternions[k] (x, y, z, w), stamped stamps_ns[k].
+    Parameters
+    ----------
+    stamps_ns : array of int, shape (N,)
+        Stamp of each pose, integer nanoseconds.
+    positions : array, shape (N, 3)
+        Pose positions, metres.
+    quaternions : array, shape (N, 4)
+        Pose orientations (x, y, z, w).
+    frame_id : str
+        Frame of the Path and of every pose.
+    header_ns : int
+        Stamp of the Path header, nanoseconds.
+
+    Returns
+    -------
+    bytes
+        The CDR message, ready for a serialized publisher.
 
     Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
+
     """
     poses = _poses(positions, quaternions, 'Path')
     check_stamps(stamps_ns, 'Path pose')
@@ -106,11 +125,27 @@ def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
     return ENCAPSULATION + payload
 
 
-def pose_array_cdr(positions, quaternions, frame_id, header_ns):
+def pose_array_cdr(positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
+                   header_ns: int) -> bytes:
     """
-    Serialize geometry_msgs/PoseArray of positions and quaternions.
+    Serialize a geometry_msgs/PoseArray.
 
-    Positions (N, 3) m, quaternions (N, 4) x, y, z, w, all finite.
+    Parameters
+    ----------
+    positions : array, shape (N, 3)
+        Finite positions, metres.
+    quaternions : array, shape (N, 4)
+        Finite orientations (x, y, z, w).
+    frame_id : str
+        Frame of the header.
+    header_ns : int
+        Header stamp, nanoseconds.
+
+    Returns
+    -------
+    bytes
+        The CDR message.
+
     """
     poses = _poses(positions, quaternions, 'PoseArray')
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
@@ -120,7 +155,7 @@ def pose_array_cdr(positions, quaternions, frame_id, header_ns):
 
 
 # -- predictions ---------------------------------------------------------------------------------
-def unit_quaternion(q, what='orientation'):
+def unit_quaternion(q: ArrayLike, what: str = 'orientation') -> np.ndarray:
     """Return a (4,) unit quaternion (x, y, z, w), or MessageError naming ``what``."""
     q = np.asarray(q, dtype=float)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
@@ -129,11 +164,22 @@ def unit_quaternion(q, what='orientation'):
     return q / np.linalg.norm(q)
 
 
-def prediction_orientations(mean, fixed_orientation):
+def prediction_orientations(mean: ArrayLike, fixed_orientation: ArrayLike) -> np.ndarray:
     """
-    (T, 4) orientations of a predicted mean.
+    Return the orientations of a predicted mean.
 
-    The model's own when 7-D (normalised), else the fixed one.
+    Parameters
+    ----------
+    mean : array, shape (T, 3) or (T, 7)
+        Predicted states; 7-D ones carry a quaternion (x, y, z, w) after the position.
+    fixed_orientation : array, shape (4,)
+        Unit quaternion (x, y, z, w) used for every pose of a 3-D mean.
+
+    Returns
+    -------
+    array, shape (T, 4)
+        The model's own quaternions, normalised, when 7-D, else ``fixed_orientation``.
+
     """
     mean = np.asarray(mean, dtype=float)
     if mean.shape[1] == 7:
@@ -143,14 +189,32 @@ def prediction_orientations(mean, fixed_orientation):
                            (mean.shape[0], 4))
 
 
-def prediction_path_cdr(mean, phases, duration, start_ns, frame_id,
-                        fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
+def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
+                        frame_id: str,
+                        fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
     """
-    Predicted mean (T, 3 or 7) at ``phases`` -> serialized nav_msgs/Path.
+    Serialize a predicted mean at ``phases`` as a nav_msgs/Path.
 
-    Pose k is stamped ``start_ns + phases[k] * duration`` (seconds); the Path
-    header carries ``start_ns``.  Orientation from the model when it has one
-    (7-D), else ``fixed_orientation``.
+    Parameters
+    ----------
+    mean : array, shape (T, 3) or (T, 7)
+        Predicted positions (m), with quaternions (x, y, z, w) when 7-D.
+    phases : array, shape (T,)
+        Phase of each row in [0, 1].
+    duration : float
+        Seconds from phase 0 to phase 1.
+    start_ns : int
+        Stamp of phase 0 and of the Path header, nanoseconds.
+    frame_id : str
+        Frame of the Path.
+    fixed_orientation : array, shape (4,)
+        Orientation (x, y, z, w) of every pose of a 3-D mean.
+
+    Returns
+    -------
+    bytes
+        The CDR message; pose k is stamped ``start_ns + phases[k] * duration``.
+
     """
     stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
     mean = np.asarray(mean, dtype=float)
@@ -158,11 +222,27 @@ def prediction_path_cdr(mean, phases, duration, start_ns, frame_id,
                     frame_id, start_ns)
 
 
-def prediction_pose_array_cdr(mean, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
+def prediction_pose_array_cdr(mean: ArrayLike, start_ns: int, frame_id: str,
+                              fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
     """
-    Serialize a predicted mean (T, 3 or 7) as a geometry_msgs/PoseArray.
+    Serialize a predicted mean as a geometry_msgs/PoseArray.
 
-    Orientations as in the Path.
+    Parameters
+    ----------
+    mean : array, shape (T, 3) or (T, 7)
+        Predicted positions (m), with quaternions (x, y, z, w) when 7-D.
+    start_ns : int
+        Header stamp, nanoseconds.
+    frame_id : str
+        Frame of the header.
+    fixed_orientation : array, shape (4,)
+        Orientation (x, y, z, w) of every pose of a 3-D mean, as in the Path.
+
+    Returns
+    -------
+    bytes
+        The CDR message.
+
     """
     mean = np.asarray(mean, dtype=float)
     return pose_array_cdr(mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id,

@@ -24,6 +24,8 @@ clearance lines.  Positions in metres, times in seconds (``*_ns``: integer
 nanoseconds), quaternions (x, y, z, w).
 """
 
+from typing import Any, List, Sequence, Tuple
+
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from geometry_msgs.msg import Pose
@@ -33,9 +35,11 @@ from geometry_msgs.msg import TransformStamped
 from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Path
 import numpy as np
+from numpy.typing import ArrayLike
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.obstacles import Obstacle
 from visualization_msgs.msg import Marker
 from visualization_msgs.msg import MarkerArray
@@ -63,31 +67,33 @@ OBSTACLE_RGBA = (0.8, 0.1, 0.1, 0.5)
 CLEAR_RGB, SHORT_RGB = (0.1, 0.7, 0.1), (0.9, 0.1, 0.1)
 
 
-def time_msg(t_ns):
+def time_msg(t_ns: int) -> Time:
     """Integer nanoseconds -> builtin_interfaces/Time (MessageError beyond its int32 seconds)."""
     check_stamps([int(t_ns)], 'header')
     sec, nanosec = ns_to_stamp(t_ns)
     return Time(sec=sec, nanosec=nanosec)
 
 
-def pose_msg(position, quaternion):
+def pose_msg(position: ArrayLike, quaternion: ArrayLike) -> Pose:
     """(3,) metres and (4,) quaternion (x, y, z, w) -> geometry_msgs/Pose."""
     px, py, pz = (float(v) for v in position)
     qx, qy, qz, qw = (float(v) for v in quaternion)
     return Pose(position=Point(x=px, y=py, z=pz), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
 
 
-def pose_stamped_msg(position, quaternion, frame_id, t_ns):
+def pose_stamped_msg(position: ArrayLike, quaternion: ArrayLike, frame_id: str,
+                     t_ns: int) -> PoseStamped:
     return PoseStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
                        pose=pose_msg(position, quaternion))
 
 
-def transform_pose_msg(transform):
+def transform_pose_msg(transform: RigidTransform) -> Pose:
     """:class:`~tp_promp_ros.core.frames.RigidTransform` -> geometry_msgs/Pose."""
     return pose_msg(transform.b, transform.quaternion)
 
 
-def transform_stamped_msg(transform, frame_id, child_frame_id, t_ns):
+def transform_stamped_msg(transform: RigidTransform, frame_id: str, child_frame_id: str,
+                          t_ns: int) -> TransformStamped:
     """Convert a RigidTransform (pose of child in frame_id) to geometry_msgs/TransformStamped."""
     (px, py, pz), (qx, qy, qz, qw) = transform.b.tolist(), transform.quaternion.tolist()
     msg = TransformStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
@@ -106,7 +112,8 @@ def _fill_pose(pose, p, q):
     return pose
 
 
-def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
+def path_msg(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int, frame_id: str,
+             fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> Path:
     """
     Convert a predicted mean (T, 3 or 7) at ``phases`` to a nav_msgs/Path object.
 
@@ -116,7 +123,8 @@ def path_msg(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0,
         prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
 
 
-def mode_ellipsoids(modes, n_ellipsoids=10, n_sigma=N_SIGMA):
+def mode_ellipsoids(modes: Sequence[Tuple[ArrayLike, ArrayLike]], n_ellipsoids: int = 10,
+                    n_sigma: float = N_SIGMA) -> List[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """
     Return each mode's n-sigma position ellipsoids at ``n_ellipsoids`` phases.
 
@@ -150,10 +158,11 @@ class EllipsoidMarkers:
     refilling one 2 us): publish the returned message before the next call.
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._spheres = []
 
-    def __call__(self, per_mode, start_ns, frame_id):
+    def __call__(self, per_mode: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
+                 start_ns: int, frame_id: str) -> MarkerArray:
         header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
         markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
         for m, (centres, diameters, rotations) in enumerate(per_mode):
@@ -175,7 +184,8 @@ class EllipsoidMarkers:
         return MarkerArray(markers=markers)
 
 
-def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SIGMA):
+def uncertainty_markers(modes: Sequence[Tuple[ArrayLike, ArrayLike]], start_ns: int, frame_id: str,
+                        n_ellipsoids: int = 10, n_sigma: float = N_SIGMA) -> MarkerArray:
     """
     Convert the position uncertainty of every mode to a MarkerArray of ellipsoids.
 
@@ -186,7 +196,7 @@ def uncertainty_markers(modes, start_ns, frame_id, n_ellipsoids=10, n_sigma=N_SI
     return EllipsoidMarkers()(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
 
 
-def via_point(pose_stamped, phase, std, what):
+def via_point(pose_stamped: PoseStamped, phase: float, std: float, what: str) -> ViaPoint:
     """
     Return the position of a PoseStamped as a :class:`ViaPoint` at ``phase``.
 
@@ -198,12 +208,13 @@ def via_point(pose_stamped, phase, std, what):
     return ViaPoint(phase=float(phase), position=position, std=float(std))
 
 
-def via_point_time(pose_stamped):
+def via_point_time(pose_stamped: PoseStamped) -> float:
     """Seconds from trajectory start carried in a via-point's header.stamp."""
     return stamp_to_ns(pose_stamped.header.stamp) / 1e9
 
 
-def via_points_from_path(path, frame_id, duration, std):
+def via_points_from_path(path: Path, frame_id: str, duration: float,
+                         std: float) -> List[ViaPoint]:
     """
     nav_msgs/Path -> list of :class:`ViaPoint` (positions only; orientations are not constrained).
 
@@ -220,7 +231,7 @@ def via_points_from_path(path, frame_id, duration, std):
     return out
 
 
-def time_to_phase(t, duration, what):
+def time_to_phase(t: float, duration: float, what: str) -> float:
     """Seconds from trajectory start -> phase in [0, 1] of a model lasting ``duration`` seconds."""
     if not 0.0 <= t <= duration:
         raise MessageError(
@@ -235,7 +246,7 @@ def _frame_of(header_frame, fallback, frame_id, what):
             f"{what}: frame_id {frame!r}, expected the object poses' frame {frame_id!r}")
 
 
-def obstacles_from_markers(msg, frame_id):
+def obstacles_from_markers(msg: MarkerArray, frame_id: str) -> List[Obstacle]:
     """
     Convert a visualization_msgs/MarkerArray of SPHERE markers to static obstacles.
 
@@ -262,7 +273,7 @@ def obstacles_from_markers(msg, frame_id):
     return out
 
 
-def obstacles_from_pose_array(msg, frame_id, radius):
+def obstacles_from_pose_array(msg: Any, frame_id: str, radius: float) -> List[Obstacle]:
     """
     geometry_msgs/PoseArray -> list of static :class:`Obstacle`.
 
@@ -277,7 +288,8 @@ def obstacles_from_pose_array(msg, frame_id, radius):
     ]
 
 
-def obstacle_markers(obstacles, nearest, clearances, margin, start_ns, frame_id):
+def obstacle_markers(obstacles: Sequence[Obstacle], nearest: ArrayLike, clearances: ArrayLike,
+                     margin: float, start_ns: int, frame_id: str) -> MarkerArray:
     """
     Obstacles and their clearance -> MarkerArray.
 

@@ -116,7 +116,7 @@ class Endpoints:
         return Endpoints(start_frame, end_frame, start, end)
 
     def positions(self, frame_poses):
-        """Return the world start and end positions, each (3,) in metres, of scene ``frame_poses``."""
+        """Return the world start and end positions, each (3,) m, of scene ``frame_poses``."""
         if not self.is_fitted:
             raise TPProMPError(f'endpoints {self}: not fitted to training demos')
         first, last = check_frame_poses(frame_poses, [self.start_frame, self.end_frame])
