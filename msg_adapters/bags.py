@@ -1,4 +1,21 @@
-"""ROS 2 bags (sqlite3 and mcap) <-> demonstrations, with ``rosbags`` only: no rclpy, no ROS message packages.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+ROS 2 bags (sqlite3 and mcap) <-> demonstrations, with ``rosbags`` only.
+
+No rclpy, no ROS message packages.
 
 Reading (the learner): one recording per bag, as a
 :class:`~tp_promp_ros.core.preprocess.RawDemo` for the preprocessing pipeline
@@ -21,21 +38,31 @@ Writing (tests, sample data): :func:`demo_bag_messages` turns a
 object-pose stream, and :func:`write_bag` stores messages in either storage.
 """
 
-import sqlite3
 from dataclasses import replace
 from pathlib import Path
+import sqlite3
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
+from numpy.typing import ArrayLike
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import ReaderError
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer
 from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, get_typestore
-
+from rosbags.typesys import get_typestore
+from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.errors import FrameError, TPProMPError
-from tp_promp_ros.core.frames import RigidTransform, quat_multiply
+from tp_promp_ros.core.errors import FrameError
+from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.frames import continuous_quaternions
+from tp_promp_ros.core.frames import quat_multiply
+from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
 
-from .arrays import pose_to_arrays, stamp_to_ns
+from .arrays import ns_to_stamp
+from .arrays import pose_to_arrays
+from .arrays import stamp_to_ns
 
 TYPESTORE = get_typestore(Stores.ROS2_KILTED)
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
@@ -44,8 +71,10 @@ GRIPPER_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 #: Default first stamp of written bags (2023-11-14), nanoseconds since the epoch.
 START_NS = 1_700_000_000 * 1_000_000_000
-#: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk, bad CDR).
-_UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError, AssertionError)
+#: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk,
+#: bad CDR).
+_UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError,
+               AssertionError)
 
 
 class BagError(TPProMPError):
@@ -56,20 +85,24 @@ class BagError(TPProMPError):
         super().__init__(f'bag {bag!r}: {problem}')
 
 
-def default_pose_topic(frame):
-    """The pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
+def default_pose_topic(frame: str) -> str:
+    """Return the pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
     return f'/{frame}/pose'
 
 
-def find_bags(path):
-    """The bags under ``path``: ``[path]`` if it is a bag, else its non-hidden subdirectories, sorted.
+def find_bags(path: Union[str, Path]) -> List[Path]:
+    """
+    Return the bags under ``path``.
+
+    ``[path]`` if it is a bag, else its non-hidden subdirectories, sorted.
 
     A subdirectory that is not a valid bag is still returned, so reading it
     reports the problem under its name instead of silently ignoring it.
     """
     path = Path(path)
     if not path.is_dir():
-        raise BagError(str(path), 'bag path is not a directory (expected a bag or a directory of bags)')
+        raise BagError(str(path),
+                       'bag path is not a directory (expected a bag or a directory of bags)')
     if (path / 'metadata.yaml').is_file():
         return [path]
     return sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.'))
@@ -77,7 +110,11 @@ def find_bags(path):
 
 # -- reading -------------------------------------------------------------------------------------
 def _read_poses(path, gripper_topic, object_topics):
-    """Decode the bag: (gripper rows, {frame: object rows}); a row is (stamp_ns, frame_id, position, quaternion)."""
+    """
+    Decode the bag.
+
+    (gripper rows, {frame: object rows}); a row is (stamp_ns, frame_id, position, quaternion).
+    """
     name = Path(path).name
     with Reader(path) as reader:
         conns = {c.topic: c for c in reader.connections}
@@ -86,8 +123,9 @@ def _read_poses(path, gripper_topic, object_topics):
         if missing:
             raise BagError(name, f'missing topic(s) {missing}; the bag has {sorted(conns)}')
         if conns[gripper_topic].msgtype not in GRIPPER_TYPES:
-            raise BagError(name, f'gripper topic {gripper_topic!r} has type {conns[gripper_topic].msgtype}, '
-                                 f'expected one of {list(GRIPPER_TYPES)}')
+            raise BagError(
+                name, f'gripper topic {gripper_topic!r} has type {conns[gripper_topic].msgtype}, '
+                f'expected one of {list(GRIPPER_TYPES)}')
         for frame, topic in object_topics.items():
             if conns[topic].msgtype != POSE_STAMPED:
                 raise BagError(name, f'{frame} topic {topic!r} has type {conns[topic].msgtype}, '
@@ -109,30 +147,117 @@ def _align_hemisphere(quaternions, reference):
     return np.where((q @ reference)[:, None] < 0, -q, q)
 
 
-def mean_quaternion(quaternions):
-    """Markley's average of unit quaternions (x, y, z, w): sign-agnostic, the principal eigenvector of sum q q^T."""
+def mean_quaternion(quaternions: ArrayLike) -> np.ndarray:
+    """
+    Markley's average of unit quaternions (x, y, z, w).
+
+    Sign-agnostic, the principal eigenvector of sum q q^T.
+    """
     q = np.asarray(quaternions, dtype=float)
     _, vecs = np.linalg.eigh(q.T @ q)
     mean = vecs[:, -1]
     return mean if mean[3] >= 0 else -mean
 
 
-def robust_pose(positions, quaternions):
-    """Robust average pose of repeated measurements: median position (m), median quaternion (x, y, z, w)."""
+def robust_pose(positions: ArrayLike, quaternions: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the robust average pose of repeated measurements.
+
+    Parameters
+    ----------
+    positions : array, shape (N, 3)
+        Measured positions, metres.
+    quaternions : array, shape (N, 4)
+        Measured unit quaternions (x, y, z, w), either sign.
+
+    Returns
+    -------
+    position : array, shape (3,)
+        Median position, metres.
+    quaternion : array, shape (4,)
+        Median of the quaternions brought to one hemisphere, normalised.
+
+    """
     positions = np.asarray(positions, dtype=float)
     q = _align_hemisphere(quaternions, mean_quaternion(quaternions))
     q_med = np.median(q, axis=0)
     return np.median(positions, axis=0), q_med / np.linalg.norm(q_med)
 
 
-def motion_start_ns(stamps_ns, positions, threshold):
-    """Stamp of the first sample further than ``threshold`` metres from the first one, or None."""
+def motion_start_ns(stamps_ns: ArrayLike, positions: ArrayLike,
+                    threshold: float) -> Optional[int]:
+    """
+    Return the stamp of the first sample further than ``threshold`` from the first one.
+
+    Parameters
+    ----------
+    stamps_ns : array of int, shape (T,)
+        Sample stamps, nanoseconds.
+    positions : array, shape (T, 3)
+        Gripper positions, metres.
+    threshold : float
+        Displacement (m) that marks the motion start.
+
+    Returns
+    -------
+    int or None
+        The stamp, or None if the gripper never moves that far.
+
+    """
     moved = np.linalg.norm(np.asarray(positions) - positions[0], axis=1) > threshold
     return int(stamps_ns[int(np.argmax(moved))]) if moved.any() else None
 
 
-def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
-    """The whole recording of one bag as a :class:`RawDemo` named after the bag directory.
+def _decoded_poses(path, name, gripper_topic, object_topics):
+    """Return :func:`_read_poses` of the bag, every rosbags failure a BagError naming it."""
+    try:
+        return _read_poses(Path(path), gripper_topic, object_topics)
+    except BagError:
+        raise
+    except FileNotFoundError as exc:
+        raise BagError(name, f'not a bag: {exc}') from None
+    except _UNREADABLE as exc:
+        raise BagError(name, f'unreadable bag ({type(exc).__name__}: {exc})') from None
+
+
+def _gripper_arrays(name, gripper, gripper_topic):
+    """Return stamps (T,) ns, positions (T, 3) m, quaternions (T, 4) of the finite gripper rows."""
+    if not gripper:
+        raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
+    stamps = np.array([r[0] for r in gripper], dtype=np.int64)
+    positions = np.array([r[2] for r in gripper])
+    quats = np.array([r[3] for r in gripper])
+    bad = ~np.all(np.isfinite(np.hstack([positions, quats])), axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
+                             f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
+    return stamps, positions, quats
+
+
+def _object_pose(name, frame, topic, rows, start, at, world):
+    """Return the robust pose of ``frame`` from its rows stamped before ``start`` (ns)."""
+    before = [r for r in rows if r[0] < start]
+    if not before:
+        raise BagError(name, f'no {frame} pose on {topic!r} before the motion starts {at}')
+    other = sorted({r[1] for r in before} - {world})
+    if other:
+        raise BagError(
+            name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
+    p = np.array([r[2] for r in before])
+    q = np.array([r[3] for r in before])
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+        raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
+    try:
+        return RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
+    except FrameError as exc:
+        raise BagError(name, str(exc)) from None
+
+
+def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],
+                 motion_threshold: float = 0.01, orientation: bool = False) -> RawDemo:
+    """
+    Return the whole recording of one bag as a :class:`RawDemo` named after the bag directory.
 
     path:             a bag directory (metadata.yaml + sqlite3 or mcap file).
     gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
@@ -151,89 +276,78 @@ def read_raw_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orie
     stamps), both naming the bag.
     """
     name = Path(path).name
-    try:
-        gripper, objects = _read_poses(Path(path), gripper_topic, object_topics)
-    except BagError:
-        raise
-    except FileNotFoundError as exc:
-        raise BagError(name, f'not a bag: {exc}') from None
-    except _UNREADABLE as exc:
-        raise BagError(name, f'unreadable bag ({type(exc).__name__}: {exc})') from None
-    if not gripper:
-        raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
-    stamps = np.array([r[0] for r in gripper], dtype=np.int64)
-    positions = np.array([r[2] for r in gripper])
-    quats = np.array([r[3] for r in gripper])
-    bad = ~np.all(np.isfinite(np.hstack([positions, quats])), axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
-                             f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
+    gripper, objects = _decoded_poses(path, name, gripper_topic, object_topics)
+    stamps, positions, quats = _gripper_arrays(name, gripper, gripper_topic)
     if orientation:
-        signs = np.where(np.einsum('ij,ij->i', quats[1:], quats[:-1]) < 0, -1.0, 1.0)
-        quats = quats * np.concatenate([[1.0], np.cumprod(signs)])[:, None]
-    trajectory = Demo((stamps - stamps[0]) / 1e9, np.hstack([positions, quats]) if orientation else positions,
-                      {}, name)
-    world = gripper[0][1]
+        quats = continuous_quaternions(quats)
+    trajectory = Demo((stamps - stamps[0]) / 1e9,
+                      np.hstack([positions, quats]) if orientation else positions, {}, name)
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
-        raise BagError(name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
-                             f'from its first pose')
-    frames = {}
-    for frame, rows in objects.items():
-        topic = object_topics[frame]
-        before = [r for r in rows if r[0] < start]
-        if not before:
-            raise BagError(name, f'no {frame} pose on {topic!r} before the motion starts '
-                                 f'(t = {(start - stamps[0]) / 1e9:.3f} s)')
-        other = sorted({r[1] for r in before} - {world})
-        if other:
-            raise BagError(name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
-        p = np.array([r[2] for r in before])
-        q = np.array([r[3] for r in before])
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
-            raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
-        try:
-            frames[frame] = RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
-        except FrameError as exc:
-            raise BagError(name, str(exc)) from None
+        raise BagError(
+            name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
+            f'from its first pose')
+    at = f'(t = {(start - stamps[0]) / 1e9:.3f} s)'
+    world = gripper[0][1]
+    frames = {frame: _object_pose(name, frame, object_topics[frame], rows, start, at, world)
+              for frame, rows in objects.items()}
     return RawDemo(trajectory.times, trajectory.states, frames, name, trajectory.merged)
 
 
-def read_demo_bag(path, gripper_topic, object_topics, motion_threshold=0.01, orientation=False):
-    """One demo from one bag: :func:`read_raw_bag`'s whole recording with its object poses as the frames."""
+def read_demo_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],
+                  motion_threshold: float = 0.01, orientation: bool = False) -> Demo:
+    """
+    One demo from one bag.
+
+    :func:`read_raw_bag`'s whole recording with its object poses as the frames.
+    """
     raw = read_raw_bag(path, gripper_topic, object_topics, motion_threshold, orientation)
     return replace(raw.trajectory, frames=raw.objects)
 
 
 # -- writing -------------------------------------------------------------------------------------
 def _time(t_ns):
-    return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=int(t_ns) // 1_000_000_000,
-                                                          nanosec=int(t_ns) % 1_000_000_000)
+    sec, nanosec = ns_to_stamp(t_ns)
+    return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
 
 
-def pose_stamped(t_ns, frame_id, position, quaternion):
-    """A rosbags geometry_msgs/PoseStamped (position m, quaternion x, y, z, w) stamped ``t_ns``."""
+def pose_stamped(t_ns: int, frame_id: str, position: ArrayLike, quaternion: ArrayLike) -> Any:
+    """
+    Return a rosbags geometry_msgs/PoseStamped stamped ``t_ns``.
+
+    Position in m, quaternion (x, y, z, w).
+    """
     T = TYPESTORE.types
     (px, py, pz), (qx, qy, qz, qw) = (float(v) for v in position), (float(v) for v in quaternion)
-    return T[POSE_STAMPED](
-        header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id),
-        pose=T['geometry_msgs/msg/Pose'](position=T['geometry_msgs/msg/Point'](x=px, y=py, z=pz),
-                                         orientation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
+    return T[POSE_STAMPED](header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id),
+                           pose=T['geometry_msgs/msg/Pose'](
+                               position=T['geometry_msgs/msg/Point'](x=px, y=py, z=pz),
+                               orientation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz,
+                                                                             w=qw)))
 
 
-def transform_stamped(t_ns, frame_id, child_frame_id, position, quaternion):
-    """A rosbags geometry_msgs/TransformStamped (translation m, rotation x, y, z, w) stamped ``t_ns``."""
+def transform_stamped(t_ns: int, frame_id: str, child_frame_id: str, position: ArrayLike,
+                      quaternion: ArrayLike) -> Any:
+    """
+    Return a rosbags geometry_msgs/TransformStamped stamped ``t_ns``.
+
+    Translation in m, rotation (x, y, z, w).
+    """
     T = TYPESTORE.types
     (px, py, pz), (qx, qy, qz, qw) = (float(v) for v in position), (float(v) for v in quaternion)
-    return T[TRANSFORM_STAMPED](
-        header=T['std_msgs/msg/Header'](stamp=_time(t_ns), frame_id=frame_id), child_frame_id=child_frame_id,
-        transform=T['geometry_msgs/msg/Transform'](translation=T['geometry_msgs/msg/Vector3'](x=px, y=py, z=pz),
-                                                   rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw)))
+    return T[TRANSFORM_STAMPED](header=T['std_msgs/msg/Header'](stamp=_time(t_ns),
+                                                                frame_id=frame_id),
+                                child_frame_id=child_frame_id,
+                                transform=T['geometry_msgs/msg/Transform'](
+                                    translation=T['geometry_msgs/msg/Vector3'](x=px, y=py, z=pz),
+                                    rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz,
+                                                                               w=qw)))
 
 
-def write_bag(path, messages, storage='mcap', qos=None):
-    """Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
+def write_bag(path: Union[str, Path], messages: Iterable[Tuple[str, str, int, Any]],
+              storage: str = 'mcap', qos: Optional[Dict[str, Any]] = None) -> None:
+    """
+    Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
 
     The bag receive time of each message is ``t_ns``.  ``qos``: topic -> the
     offered QoS profiles (rosbags ``Qos``) recorded with it; none by default.
@@ -246,8 +360,9 @@ def write_bag(path, messages, storage='mcap', qos=None):
         conns = {}
         for topic, msgtype, _, _ in messages:
             if topic not in conns:
-                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE,
-                                                     offered_qos_profiles=(qos or {}).get(topic, ()))
+                conns[topic] = writer.add_connection(
+                    topic, msgtype, typestore=TYPESTORE,
+                    offered_qos_profiles=(qos or {}).get(topic, ()))
         for topic, msgtype, t_ns, msg in messages:
             writer.write(conns[topic], int(t_ns), bytes(TYPESTORE.serialize_cdr(msg, msgtype)))
 
@@ -257,20 +372,30 @@ def _ns(t_s):
 
 
 def _noisy(pose, position_std, angle_std, rng):
-    """(position, quaternion) of ``pose`` disturbed by gaussian noise: metres per axis, radians of rotation."""
+    """
+    (position, quaternion) of ``pose`` disturbed by gaussian noise.
+
+    Metres per axis, radians of rotation.
+    """
     if not (position_std or angle_std):
         return pose.b, pose.quaternion
     axis_angle = rng.normal(0.0, angle_std, 3)
     angle = np.linalg.norm(axis_angle)
     half = 0.5 * angle
-    dq = np.array([*(np.sin(half) * axis_angle / angle if angle > 0 else np.zeros(3)), np.cos(half)])
+    dq = np.array(
+        [*(np.sin(half) * axis_angle / angle if angle > 0 else np.zeros(3)),
+         np.cos(half)])
     return pose.b + rng.normal(0.0, position_std, 3), quat_multiply(pose.quaternion, dq)
 
 
-def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, frame_id='world',
-                      gripper_msgtype=POSE_STAMPED, object_rate_hz=10.0, pre_roll=0.5, start_ns=START_NS,
-                      object_noise=(0.0, 0.0), seed=0):
-    """The messages a recording of ``demo`` holds, for :func:`write_bag`.
+def demo_bag_messages(demo: Demo, gripper_topic: str = '/gripper/pose',
+                      object_topics: Optional[Dict[str, str]] = None, frame_id: str = 'world',
+                      gripper_msgtype: str = POSE_STAMPED, object_rate_hz: float = 10.0,
+                      pre_roll: float = 0.5, start_ns: int = START_NS,
+                      object_noise: Tuple[float, float] = (0.0, 0.0),
+                      seed: int = 0) -> List[Tuple[str, str, int, Any]]:
+    """
+    Return the messages a recording of ``demo`` holds, for :func:`write_bag`.
 
     The gripper is published at the demo's own sample times from ``start_ns``
     (orientation from 7-D states, else identity); each object's pose at
@@ -279,7 +404,8 @@ def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, f
     rotation std rad) drawn from ``seed``.
     """
     if gripper_msgtype not in GRIPPER_TYPES:
-        raise ValueError(f'gripper_msgtype must be one of {list(GRIPPER_TYPES)}, got {gripper_msgtype!r}')
+        raise ValueError(
+            f'gripper_msgtype must be one of {list(GRIPPER_TYPES)}, got {gripper_msgtype!r}')
     object_topics = object_topics or {f: default_pose_topic(f) for f in demo.frames}
     rng = np.random.default_rng(seed)
     times = demo.times - demo.times[0]
@@ -295,12 +421,18 @@ def demo_bag_messages(demo, gripper_topic='/gripper/pose', object_topics=None, f
         for k in range(n_obj):
             t_ns = start_ns - _ns(pre_roll) + _ns(k / object_rate_hz)
             position, quaternion = _noisy(demo.frames[frame], *object_noise, rng)
-            out.append((topic, POSE_STAMPED, t_ns, pose_stamped(t_ns, frame_id, position, quaternion)))
+            out.append(
+                (topic, POSE_STAMPED, t_ns, pose_stamped(t_ns, frame_id, position, quaternion)))
     return out
 
 
-def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1.0, start_ns=START_NS):
-    """A recorded stream of object poses: each scene (frame -> RigidTransform) held ``hold`` seconds.
+def scene_stream_messages(scenes: Sequence[Dict[str, RigidTransform]], topics: Dict[str, str],
+                          frame_id: str = 'world', rate_hz: float = 10.0, hold: float = 1.0,
+                          start_ns: int = START_NS) -> List[Tuple[str, str, int, Any]]:
+    """
+    Return a recorded stream of object poses.
+
+    Each scene (frame -> RigidTransform) held ``hold`` seconds.
 
     Every tick (``rate_hz``) publishes every frame of the current scene, in
     the order of ``topics`` (frame -> topic), all stamped with the tick time.
@@ -312,5 +444,6 @@ def scene_stream_messages(scenes, topics, frame_id='world', rate_hz=10.0, hold=1
             t_ns = start_ns + _ns((s * ticks + k) / rate_hz)
             for i, (frame, topic) in enumerate(topics.items()):
                 pose = scene[frame]
-                out.append((topic, POSE_STAMPED, t_ns + i, pose_stamped(t_ns, frame_id, pose.b, pose.quaternion)))
+                out.append((topic, POSE_STAMPED, t_ns + i,
+                            pose_stamped(t_ns, frame_id, pose.b, pose.quaternion)))
     return out

@@ -1,4 +1,21 @@
-"""Predictions straight to serialized ROS 2 messages (CDR, little endian) with numpy: nav_msgs/Path and PoseArray.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Predictions straight to serialized ROS 2 messages (CDR, little endian) with numpy.
+
+The messages: nav_msgs/Path and PoseArray.
 
 The predictor publishes the bytes (rclpy publishes serialized messages as
 they are): building a 100-pose Path as Python message objects and converting
@@ -16,8 +33,12 @@ Positions in metres, quaternions (x, y, z, w), stamps in integer nanoseconds.
 import struct
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .arrays import MessageError, check_finite, check_stamps
+from .arrays import check_finite
+from .arrays import check_stamps
+from .arrays import MessageError
+from .arrays import ns_to_stamp
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
 
@@ -33,7 +54,7 @@ def _string(s):
 
 def _header(t_ns, frame_id):
     check_stamps([int(t_ns)], 'header')
-    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    sec, nanosec = ns_to_stamp(t_ns)
     return struct.pack('<iI', sec, nanosec) + _string(frame_id)
 
 
@@ -43,7 +64,7 @@ def _pad(buf, n):
 
 
 def _pose_stamped_records(stamps_ns, poses, frame_id, start):
-    """PoseStamped elements starting at payload offset ``start`` (4-aligned): bytes."""
+    """Serialize PoseStamped elements starting at payload offset ``start`` (4-aligned)."""
     name = frame_id.encode() + b'\0'
     n_chars = len(name)
 
@@ -53,7 +74,7 @@ def _pose_stamped_records(stamps_ns, poses, frame_id, start):
                          'formats': ['<i4', '<u4', '<u4', f'S{n_chars}', ('<f8', (7,))],
                          'offsets': [0, 4, 8, 12, pose_at], 'itemsize': pose_at + 56})
 
-    sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
+    sec, nanosec = ns_to_stamp(np.asarray(stamps_ns, dtype=np.int64))
     first, rest = dtype(start), dtype(_align(start, 8))
     parts = []
     for dt, sl in ((first, slice(0, 1)), (rest, slice(1, None))):
@@ -70,10 +91,31 @@ def _poses(positions, quaternions, what):
     return poses
 
 
-def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
-    """Serialized nav_msgs/Path: pose k = positions[k] (m), quaternions[k] (x, y, z, w), stamped stamps_ns[k].
+def path_cdr(stamps_ns: ArrayLike, positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
+             header_ns: int) -> bytes:
+    """
+    Serialize a nav_msgs/Path.
+
+    Parameters
+    ----------
+    stamps_ns : array of int, shape (N,)
+        Stamp of each pose, integer nanoseconds.
+    positions : array, shape (N, 3)
+        Pose positions, metres.
+    quaternions : array, shape (N, 4)
+        Pose orientations (x, y, z, w).
+    frame_id : str
+        Frame of the Path and of every pose.
+    header_ns : int
+        Stamp of the Path header, nanoseconds.
+
+    Returns
+    -------
+    bytes
+        The CDR message, ready for a serialized publisher.
 
     Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
+
     """
     poses = _poses(positions, quaternions, 'Path')
     check_stamps(stamps_ns, 'Path pose')
@@ -83,8 +125,28 @@ def path_cdr(stamps_ns, positions, quaternions, frame_id, header_ns):
     return ENCAPSULATION + payload
 
 
-def pose_array_cdr(positions, quaternions, frame_id, header_ns):
-    """Serialized geometry_msgs/PoseArray of positions (N, 3) m and quaternions (N, 4) x, y, z, w (finite)."""
+def pose_array_cdr(positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
+                   header_ns: int) -> bytes:
+    """
+    Serialize a geometry_msgs/PoseArray.
+
+    Parameters
+    ----------
+    positions : array, shape (N, 3)
+        Finite positions, metres.
+    quaternions : array, shape (N, 4)
+        Finite orientations (x, y, z, w).
+    frame_id : str
+        Frame of the header.
+    header_ns : int
+        Header stamp, nanoseconds.
+
+    Returns
+    -------
+    bytes
+        The CDR message.
+
+    """
     poses = _poses(positions, quaternions, 'PoseArray')
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
@@ -93,36 +155,95 @@ def pose_array_cdr(positions, quaternions, frame_id, header_ns):
 
 
 # -- predictions ---------------------------------------------------------------------------------
-def unit_quaternion(q, what='orientation'):
-    """A (4,) unit quaternion (x, y, z, w), or MessageError naming ``what``."""
+def unit_quaternion(q: ArrayLike, what: str = 'orientation') -> np.ndarray:
+    """Return a (4,) unit quaternion (x, y, z, w), or MessageError naming ``what``."""
     q = np.asarray(q, dtype=float)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
-        raise MessageError(f'{what}: expected a unit quaternion [x, y, z, w], got {np.asarray(q).tolist()}')
+        raise MessageError(
+            f'{what}: expected a unit quaternion [x, y, z, w], got {np.asarray(q).tolist()}')
     return q / np.linalg.norm(q)
 
 
-def prediction_orientations(mean, fixed_orientation):
-    """(T, 4) orientations of a predicted mean: the model's own when 7-D (normalised), else the fixed one."""
+def prediction_orientations(mean: ArrayLike, fixed_orientation: ArrayLike) -> np.ndarray:
+    """
+    Return the orientations of a predicted mean.
+
+    Parameters
+    ----------
+    mean : array, shape (T, 3) or (T, 7)
+        Predicted states; 7-D ones carry a quaternion (x, y, z, w) after the position.
+    fixed_orientation : array, shape (4,)
+        Unit quaternion (x, y, z, w) used for every pose of a 3-D mean.
+
+    Returns
+    -------
+    array, shape (T, 4)
+        The model's own quaternions, normalised, when 7-D, else ``fixed_orientation``.
+
+    """
     mean = np.asarray(mean, dtype=float)
     if mean.shape[1] == 7:
         q = mean[:, 3:7]
         return q / np.linalg.norm(q, axis=1, keepdims=True)
-    return np.broadcast_to(unit_quaternion(fixed_orientation, 'fixed orientation'), (mean.shape[0], 4))
+    return np.broadcast_to(unit_quaternion(fixed_orientation, 'fixed orientation'),
+                           (mean.shape[0], 4))
 
 
-def prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) at ``phases`` -> serialized nav_msgs/Path.
+def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
+                        frame_id: str,
+                        fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+    """
+    Serialize a predicted mean at ``phases`` as a nav_msgs/Path.
 
-    Pose k is stamped ``start_ns + phases[k] * duration`` (seconds); the Path
-    header carries ``start_ns``.  Orientation from the model when it has one
-    (7-D), else ``fixed_orientation``.
+    Parameters
+    ----------
+    mean : array, shape (T, 3) or (T, 7)
+        Predicted positions (m), with quaternions (x, y, z, w) when 7-D.
+    phases : array, shape (T,)
+        Phase of each row in [0, 1].
+    duration : float
+        Seconds from phase 0 to phase 1.
+    start_ns : int
+        Stamp of phase 0 and of the Path header, nanoseconds.
+    frame_id : str
+        Frame of the Path.
+    fixed_orientation : array, shape (4,)
+        Orientation (x, y, z, w) of every pose of a 3-D mean.
+
+    Returns
+    -------
+    bytes
+        The CDR message; pose k is stamped ``start_ns + phases[k] * duration``.
+
     """
     stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
     mean = np.asarray(mean, dtype=float)
-    return path_cdr(stamps, mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id, start_ns)
+    return path_cdr(stamps, mean[:, :3], prediction_orientations(mean, fixed_orientation),
+                    frame_id, start_ns)
 
 
-def prediction_pose_array_cdr(mean, start_ns, frame_id, fixed_orientation=(0.0, 0.0, 0.0, 1.0)):
-    """Predicted mean (T, 3 or 7) -> serialized geometry_msgs/PoseArray (orientations as in the Path)."""
+def prediction_pose_array_cdr(mean: ArrayLike, start_ns: int, frame_id: str,
+                              fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+    """
+    Serialize a predicted mean as a geometry_msgs/PoseArray.
+
+    Parameters
+    ----------
+    mean : array, shape (T, 3) or (T, 7)
+        Predicted positions (m), with quaternions (x, y, z, w) when 7-D.
+    start_ns : int
+        Header stamp, nanoseconds.
+    frame_id : str
+        Frame of the header.
+    fixed_orientation : array, shape (4,)
+        Orientation (x, y, z, w) of every pose of a 3-D mean, as in the Path.
+
+    Returns
+    -------
+    bytes
+        The CDR message.
+
+    """
     mean = np.asarray(mean, dtype=float)
-    return pose_array_cdr(mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id, start_ns)
+    return pose_array_cdr(mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id,
+                          start_ns)
