@@ -9,7 +9,11 @@ rest, tracker noise).  Split s of a task is realistic_split(task, seed + s):
 6 training recordings and 5 held-out test recordings, each with its
 noise-free truth.  Error (mm): the mean position distance of the predicted
 mean for a test recording's tracked object poses to its truth, at 101 phases
-evenly spaced over both, averaged over the test recordings and the splits.
+evenly spaced over both, averaged over the test recordings and the splits;
+the truth on the recorded clock (the recording's own stamps, as the user has
+the held-out demo) and on the true clock (the instants the samples were
+taken, which the export's stamps warp), a table each
+(evaluation/learner_defaults.py).
 
 Through the core (on the recordings as the learner reads them):
   old defaults   the learner's former defaults (TrainingConfig(auto=False)):
@@ -72,7 +76,7 @@ def core_split(task, split):
     """Old defaults, new defaults and every fixed configuration on one split: errors (m) and fit times (s)."""
     from tp_promp_ros.core.auto import Candidate, fit_auto, preprocess
     from tp_promp_ros.core.tppromp import TPProMP
-    from tp_promp_ros.evaluation.learner_defaults import configurations, fixed_errors, recording_error
+    from tp_promp_ros.evaluation.learner_defaults import configurations, fixed_errors, recording_errors
 
     demos = [r.demo() for r in split.train]
     old, new = learner_config(auto=False), learner_config()
@@ -86,7 +90,7 @@ def core_split(task, split):
     # the lowest mean held-out error alone, without the one-standard-error rule: that candidate's fixed fit
     lowest = min((r for r in table['candidates'] if not r['failure']), key=lambda r: r['error_m'])
     c = table['chosen']
-    return {'old': recording_error(old_model, split.test), 'new': recording_error(new_model, split.test),
+    return {'old': recording_errors(old_model, split.test), 'new': recording_errors(new_model, split.test),
             'lowest': fixed[Candidate(lowest['preprocessing'], lowest['frames'], lowest['n_rbf'])],
             'old_s': t1 - t0, 'new_s': t2 - t1, 'chosen': f'{c["preprocessing"]} / {c["frames"]} / {c["n_rbf"]}',
             'fixed': fixed}
@@ -156,7 +160,7 @@ class RosPipeline:
 def ros_split(ros, task, split, folder):
     """Errors (m) and learner times (s) of the old and new defaults through learner_node and predictor_node."""
     from tp_promp_ros.datasets.realistic import write_recording_bags
-    from tp_promp_ros.evaluation.learner_defaults import path_error
+    from tp_promp_ros.evaluation.learner_defaults import CLOCKS, path_error, truth_of
 
     bags = folder / 'bags'
     write_recording_bags(split.train, bags)
@@ -166,7 +170,8 @@ def ros_split(ros, task, split, folder):
         model = folder / f'{key}.npz'
         out[f'{key}_s'] = ros.train(bags, model, OBJECTS[task], extra)
         paths = ros.paths(model, scenes)
-        out[key] = float(np.mean([path_error(p, r.truth) for p, r in zip(paths, split.test)]))
+        out[key] = {clock: float(np.mean([path_error(p, truth_of(r, clock)) for p, r in zip(paths, split.test)]))
+                    for clock in CLOCKS}
     return out
 
 
@@ -194,7 +199,7 @@ def budget():
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from tp_promp_ros.datasets.realistic import realistic_split
-    from tp_promp_ros.evaluation.learner_defaults import best_fixed
+    from tp_promp_ros.evaluation.learner_defaults import CLOCKS, best_fixed
 
     auto_s, base_s, samples = budget()
     print(f'budget: fit_auto on {N_TRAIN} demos x {samples} samples x 2 objects: {auto_s:.2f} s '
@@ -212,44 +217,48 @@ def main(argv=None):
                 split = realistic_split(task, args.seed + s, N_TRAIN, N_TEST)
                 rows.append(core_split(task, split))
                 r = rows[-1]
-                print(f'{task} split {s}: old {1e3 * r["old"]:.1f} mm, new {1e3 * r["new"]:.1f} mm (chose '
-                      f'{r["chosen"]}, {r["new_s"]:.1f} s)', flush=True)
+                print(f'{task} split {s}: old {1e3 * r["old"]["true"]:.1f} mm, new {1e3 * r["new"]["true"]:.1f} mm '
+                      f'(true clock; chose {r["chosen"]}, {r["new_s"]:.1f} s)', flush=True)
                 if s < args.ros_splits:
                     with tempfile.TemporaryDirectory() as tmp:
                         ros_runs.append(ros_split(ros, task, split, Path(tmp)))
                     q = ros_runs[-1]
-                    print(f'{task} split {s} via learner_node: old {1e3 * q["old"]:.1f} mm ({q["old_s"]:.1f} s), '
-                          f'new {1e3 * q["new"]:.1f} mm ({q["new_s"]:.1f} s)', flush=True)
+                    print(f'{task} split {s} via learner_node: old {1e3 * q["old"]["true"]:.1f} mm '
+                          f'({q["old_s"]:.1f} s), new {1e3 * q["new"]["true"]:.1f} mm ({q["new_s"]:.1f} s)', flush=True)
             core[task] = rows
             ros_rows[task] = ros_runs
     finally:
         if ros is not None:
             ros.close()
 
-    mean = lambda rows, key: float(np.mean([r[key] for r in rows]))     # noqa: E731
-    print()
-    print(f'core, {args.splits} splits per task (error in mm, mean over splits of {N_TEST} test recordings; '
-          f'fit time s per split):')
-    print()
-    print('| task | old defaults | new defaults (auto) | best fixed configuration | new / best | new / old '
-          '| lowest mean alone / best | fit old / new [s] |')
-    print('|---|---:|---:|---|---:|---:|---:|---:|')
-    for task, rows in core.items():
-        best, best_err = best_fixed([r['fixed'] for r in rows])
-        old, new = mean(rows, 'old'), mean(rows, 'new')
-        print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} | {1e3 * best_err:.1f} ({best.label}) | '
-              f'{new / best_err:.3f} | {new / old:.3f} | {mean(rows, "lowest") / best_err:.3f} | '
-              f'{mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
+    def mean(rows, key, clock=None):
+        return float(np.mean([r[key] if clock is None else r[key][clock] for r in rows]))
+
+    for clock in CLOCKS:
+        print()
+        print(f'core, {args.splits} splits per task; error (mm) against the truth on the {clock} clock, mean over '
+              f'splits of {N_TEST} test recordings; fit time (s) per split:')
+        print()
+        print('| task | old defaults | new defaults (auto) | best fixed configuration | new / best | new / old '
+              '| lowest mean alone / best | fit old / new [s] |')
+        print('|---|---:|---:|---|---:|---:|---:|---:|')
+        for task, rows in core.items():
+            best, best_err = best_fixed([r['fixed'] for r in rows], clock)
+            old, new = mean(rows, 'old', clock), mean(rows, 'new', clock)
+            print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} | {1e3 * best_err:.1f} ({best.label}) | '
+                  f'{new / best_err:.3f} | {new / old:.3f} | {mean(rows, "lowest", clock) / best_err:.3f} | '
+                  f'{mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
     if args.ros_splits:
         print()
-        print(f'ROS pipeline (bags -> learner_node -> predictor_node ~/path), {args.ros_splits} splits per task '
-              f'(error in mm; learner start to READY in s):')
+        print(f'ROS pipeline (bags -> learner_node -> predictor_node ~/path), {args.ros_splits} splits per task; '
+              f'error (mm) on the recorded / true clock; learner start to READY (s):')
         print()
         print('| task | old defaults | new defaults (auto) | new / old | learner old / new [s] |')
         print('|---|---:|---:|---:|---:|')
         for task, runs in ros_rows.items():
-            old, new = mean(runs, 'old'), mean(runs, 'new')
-            print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} | {new / old:.3f} | '
+            old, new = ({c: mean(runs, key, c) for c in CLOCKS} for key in ('old', 'new'))
+            print(f'| {task} | {1e3 * old["recorded"]:.1f} / {1e3 * old["true"]:.1f} | {1e3 * new["recorded"]:.1f} / '
+                  f'{1e3 * new["true"]:.1f} | {new["recorded"] / old["recorded"]:.3f} / {new["true"] / old["true"]:.3f} | '
                   f'{mean(runs, "old_s"):.1f} / {mean(runs, "new_s"):.1f} |')
     return 0
 

@@ -9,16 +9,19 @@ is the one with the lowest mean error over its splits.
 
 Error of a model on a test recording: the mean position distance (m) of the
 predicted mean for the recording's tracked object poses to its noise-free
-truth (at the instants the samples were taken, not on the export's warped
-stamps), at :data:`~tp_promp_ros.core.auto.PHASES` phases of their own
-durations; over several recordings, the mean.  Used by
+truth, at :data:`~tp_promp_ros.core.auto.PHASES` phases of their own
+durations; over several recordings, the mean.  The truth runs on one of two
+clocks (:func:`truth_of`): 'recorded', the recording's own stamps (the
+export's, as the user has them: the held-out demo as recorded, noise-free),
+or 'true', the instants the tracker took the samples, which the export's
+stamps warp and the user never sees.  Used by
 ``bench/bench_learner_defaults.py`` and the tests.
 """
 
 import numpy as np
 
 from tp_promp_ros.core.auto import PHASES, candidate_grid, fit_candidate, preprocess, preprocessing_variants
-from tp_promp_ros.core.demos import states_at
+from tp_promp_ros.core.demos import Demo, states_at
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.metrics import position_distance
 from tp_promp_ros.core.tppromp import TPProMP
@@ -30,10 +33,25 @@ def path_error(positions, truth):
     return float(position_distance(positions[:, :3], states_at(truth, z)[:, :3]).mean())
 
 
-def recording_error(model, recordings, phases=PHASES):
-    """Mean over :class:`~tp_promp_ros.datasets.realistic.RealisticRecording` s of the model's error (m) on each."""
+#: Clocks of the truth (see the module docstring).
+CLOCKS = ('recorded', 'true')
+
+
+def truth_of(recording, clock):
+    """The noise-free truth of a RealisticRecording as a Demo on ``clock``: its own stamps ('recorded', runs of
+    equal stamps merged as in every Demo) or the true sample times ('true')."""
+    if clock not in CLOCKS:
+        raise ValueError(f'clock must be one of {CLOCKS}, got {clock!r}')
+    truth = recording.truth
+    return truth if clock == 'true' else Demo(recording.times, truth.states, truth.frames, truth.name)
+
+
+def recording_errors(model, recordings, phases=PHASES):
+    """Clock -> mean over :class:`~tp_promp_ros.datasets.realistic.RealisticRecording` s of the model's error (m)."""
     z = np.linspace(0.0, 1.0, phases)
-    return float(np.mean([path_error(model.predict(r.frames, z)[0], r.truth) for r in recordings]))
+    means = [model.predict(r.frames, z)[0] for r in recordings]
+    return {clock: float(np.mean([path_error(m, truth_of(r, clock)) for m, r in zip(means, recordings)]))
+            for clock in CLOCKS}
 
 
 def configurations(pipeline):
@@ -43,7 +61,8 @@ def configurations(pipeline):
 
 
 def fixed_errors(demos, tests, pipeline, **fit_options):
-    """Candidate -> test error (m; inf where it cannot be fit) of every configuration as fixed settings.
+    """Candidate -> :func:`recording_errors` (m; inf where it cannot be fit) of every configuration as fixed
+    settings.
 
     demos: the training recordings as :class:`Demo` s (as the learner reads them);
     tests: held-out RealisticRecordings; pipeline: the learner's pipeline.
@@ -54,14 +73,14 @@ def fixed_errors(demos, tests, pipeline, **fit_options):
         try:
             if c.preprocessing not in sets:
                 sets[c.preprocessing] = preprocess(pipelines[c.preprocessing], demos)[0]
-            out[c] = recording_error(fit_candidate(TPProMP, c, sets[c.preprocessing], **fit_options), tests)
+            out[c] = recording_errors(fit_candidate(TPProMP, c, sets[c.preprocessing], **fit_options), tests)
         except TPProMPError:
-            out[c] = np.inf
+            out[c] = dict.fromkeys(CLOCKS, np.inf)
     return out
 
 
-def best_fixed(per_split):
-    """(candidate, mean error) of the lowest mean over splits, from a list of :func:`fixed_errors` dicts."""
-    means = {c: float(np.mean([errors[c] for errors in per_split])) for c in per_split[0]}
+def best_fixed(per_split, clock):
+    """(candidate, mean error) of the lowest mean over splits on ``clock``, from a list of :func:`fixed_errors`."""
+    means = {c: float(np.mean([errors[c][clock] for errors in per_split])) for c in per_split[0]}
     best = min(means, key=means.get)
     return best, means[best]
