@@ -20,8 +20,6 @@ Through the core (on the recordings as the learner reads them):
                  its preprocessing pipeline (today's), own object frames, n_rbf 21;
   new defaults   the learner's defaults: auto, TPProMP.fit_auto over the learner's
                  pipeline with cropping / DTW alignment on or off x frame set x n_rbf;
-                 beside it the candidate with the lowest mean held-out error alone
-                 (without the one-standard-error rule of core/auto.py: choose);
   best fixed     exhaustive validation: every candidate of that grid used as fixed
                  settings and scored on the test recordings; the one with the lowest
                  mean error over the task's splits (an oracle: it has seen the tests).
@@ -74,7 +72,7 @@ def learner_config(**changes):
 
 def core_split(task, split):
     """Old defaults, new defaults and every fixed configuration on one split: errors (m) and fit times (s)."""
-    from tp_promp_ros.core.auto import Candidate, fit_auto, preprocess
+    from tp_promp_ros.core.auto import fit_auto, preprocess
     from tp_promp_ros.core.tppromp import TPProMP
     from tp_promp_ros.evaluation.learner_defaults import configurations, fixed_errors, recording_errors
 
@@ -85,15 +83,10 @@ def core_split(task, split):
     t1 = time.perf_counter()
     new_model, _ = fit_auto(TPProMP, demos, pipelines=configurations(new.pipeline())[0], poly_order=new.poly_order)
     t2 = time.perf_counter()
-    table = new_model.summary['auto']
-    fixed = fixed_errors(demos, split.test, new.pipeline())
-    # the lowest mean held-out error alone, without the one-standard-error rule: that candidate's fixed fit
-    lowest = min((r for r in table['candidates'] if not r['failure']), key=lambda r: r['error_m'])
-    c = table['chosen']
+    c = new_model.summary['auto']['chosen']
     return {'old': recording_errors(old_model, split.test), 'new': recording_errors(new_model, split.test),
-            'lowest': fixed[Candidate(lowest['preprocessing'], lowest['frames'], lowest['n_rbf'])],
             'old_s': t1 - t0, 'new_s': t2 - t1, 'chosen': f'{c["preprocessing"]} / {c["frames"]} / {c["n_rbf"]}',
-            'fixed': fixed}
+            'fixed': fixed_errors(demos, split.test, new.pipeline())}
 
 
 class RosPipeline:
@@ -240,14 +233,13 @@ def main(argv=None):
               f'splits of {N_TEST} test recordings; fit time (s) per split:')
         print()
         print('| task | old defaults | new defaults (auto) | best fixed configuration | new / best | new / old '
-              '| lowest mean alone / best | fit old / new [s] |')
-        print('|---|---:|---:|---|---:|---:|---:|---:|')
+              '| fit old / new [s] |')
+        print('|---|---:|---:|---|---:|---:|---:|')
         for task, rows in core.items():
             best, best_err = best_fixed([r['fixed'] for r in rows], clock)
             old, new = mean(rows, 'old', clock), mean(rows, 'new', clock)
             print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} | {1e3 * best_err:.1f} ({best.label}) | '
-                  f'{new / best_err:.3f} | {new / old:.3f} | {mean(rows, "lowest", clock) / best_err:.3f} | '
-                  f'{mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
+                  f'{new / best_err:.3f} | {new / old:.3f} | {mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
     if args.ros_splits:
         print()
         print(f'ROS pipeline (bags -> learner_node -> predictor_node ~/path), {args.ros_splits} splits per task; '

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
-from tp_promp_ros.core.auto import (Candidate, ProgressLines, Score, choose, describe, fit_auto, held_out_error,
-                                    preprocess)
+from tp_promp_ros.core.auto import Candidate, ProgressLines, describe, fit_auto, held_out_error, preprocess
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
 from tp_promp_ros.core.preprocess.segmentation import gripper_speed
@@ -143,19 +142,3 @@ def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos
     assert every[0].endswith(f'best so far none / objects / n_rbf 5: {1e3 * rows[0]["error_m"]:.2f} mm')
     assert every[1].endswith(f'best so far none / selected / n_rbf 5: {1e3 * rows[1]["error_m"]:.2f} mm')
     assert len(throttled) == 1 and throttled[0].startswith('auto: 2/2 candidates validated in ')
-
-
-def scored(preprocessing, n_rbf, errors):
-    return Score(Candidate(preprocessing, 'objects', n_rbf), list(errors))
-
-
-def test_a_preprocessing_is_chosen_only_when_it_beats_the_less_processed_by_more_than_one_standard_error():
-    """Per preprocessing its lowest mean; the least processed one within one paired standard error of the best."""
-    none = [scored('none', 5, [0.050, 0.040, 0.060, 0.050]), scored('none', 7, [0.048, 0.041, 0.058, 0.049])]
-    noisy_dtw = scored('dtw', 7, [0.030, 0.050, 0.040, 0.060])       # 4.5 mm better on average, +-5.7 mm SE
-    assert choose(none + [noisy_dtw], ('none', 'dtw')) is none[1]
-    steady_dtw = scored('dtw', 7, [0.044, 0.037, 0.054, 0.045])      # 4 mm better in every fold
-    assert choose(none + [steady_dtw], ('none', 'dtw')) is steady_dtw
-    assert choose(none + [steady_dtw], ('dtw', 'none')) is steady_dtw  # the order says what counts as less processing
-    failed = Score(Candidate('none', 'objects', 5), [0.01], failure='fold left out: no motion')
-    assert choose([failed, noisy_dtw], ('none', 'dtw')) is noisy_dtw and choose([failed], ('none',)) is None

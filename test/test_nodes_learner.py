@@ -10,7 +10,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_bag_messages, find_bags, pose_stamped,
                                read_demo_bag, write_bag)
-from tp_promp_ros.core.auto import RULE, Candidate, Score, choose, preprocess, preprocessing_variants
+from tp_promp_ros.core.auto import preprocess, preprocessing_variants
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
@@ -376,11 +376,9 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     rows = table['candidates']
     assert {r['preprocessing'] for r in rows} == {'none', 'crop', 'dtw', 'crop+dtw'}
     assert {r['n_rbf'] for r in rows} == {5, 7, 10, 14, 21} and {r['frames'] for r in rows} == {'objects', 'selected', 'all'}
-    scores = [Score(Candidate(r['preprocessing'], r['frames'], r['n_rbf']), r['fold_errors_m'], failure=r['failure'])
-              for r in rows]
+    best = min((r for r in rows if not r['failure']), key=lambda r: r['error_m'])
     chosen = table['chosen']
-    assert Candidate(chosen['preprocessing'], chosen['frames'], chosen['n_rbf']) == choose(
-        scores, ('none', 'crop', 'dtw', 'crop+dtw')).candidate and table['rule'] == RULE
+    assert [chosen[k] for k in ('preprocessing', 'frames', 'n_rbf')] == [best[k] for k in ('preprocessing', 'frames', 'n_rbf')]
     assert model.frame_set == chosen['frames'] and model.basis == Basis(n_rbf=chosen['n_rbf'])
     # the chosen settings fit on every demo the bags give, as the core does it
     demos = [read_demo_bag(b, GRIPPER, TOPICS) for b in find_bags(tmp_path / 'bags')]

@@ -13,20 +13,10 @@ training demos, so a preprocessing that distorts the motion (a crop cutting
 off real motion, a warp to the wrong timing) pays for it.  That is also the
 error of the path a predictor publishes against a new demonstration.
 
-The choice (:func:`choose`): within each preprocessing the candidate with the
-lowest mean held-out error; of those, the least processed (no preprocessing
-first) whose error is within one standard error of the overall lowest, the
-standard error of its fold-by-fold difference to it (the one-standard-error
-rule, Hastie, Tibshirani & Friedman, sec. 7.10, paired over the folds).  With
-5 - 8 demos the differences between preprocessings are mostly within that
-noise, and a preprocessing chosen on noise costs more on new demos than it
-seemed to gain (aligning by DTW gives the model one demo's timing); the
-README's table (bench/bench_learner_defaults.py) compares this rule with the
-lowest mean alone on realistic recordings.  The chosen candidate is fit
-on all demos; the table of candidates, their errors and the choice go to the
-model's summary under 'auto'.  Candidates are tried cheapest first (no
-preprocessing, own frames, few basis functions), so an exact tie goes to the
-simpler one.
+The candidate with the lowest mean held-out error is fit on all demos; the
+table of candidates, their errors and the choice go to the model's summary
+under 'auto'.  Candidates are tried cheapest first (no preprocessing, own
+frames, few basis functions), so an exact tie goes to the simpler one.
 
 Units: metres, seconds; positions only in the error (quaternions are ignored).
 """
@@ -51,9 +41,6 @@ PHASES = 101
 AS_GIVEN = 'none'
 #: Fewest demos leave-one-demo-out works with: each fold trains on 2 or more.
 MIN_DEMOS = 3
-#: The choice, as the model's summary states it (see :func:`choose`).
-RULE = ('per preprocessing the lowest mean held-out error; of those the least processed within one standard '
-        'error (paired over the folds) of the lowest overall')
 
 
 def preprocessing_variants(pipeline=Pipeline()):
@@ -243,25 +230,6 @@ def candidate_grid(frame_sets=FRAME_SETS, n_rbfs=N_RBFS, preprocessings=(AS_GIVE
     return cands
 
 
-def choose(scores, order):
-    """The chosen :class:`Score`: per preprocessing (``order``: least processed first) the lowest mean error; of
-    those the first within one paired standard error of the lowest overall (see the module docstring).
-    None when every candidate failed."""
-    scored = [s for s in scores if not s.failure]
-    if not scored:
-        return None
-    best = min(scored, key=lambda s: s.error)
-    for label in order:
-        mine = [s for s in scored if s.candidate.preprocessing == label]
-        if not mine:
-            continue
-        top = min(mine, key=lambda s: s.error)
-        d = np.asarray(top.fold_errors) - np.asarray(best.fold_errors)
-        if d.mean() <= d.std(ddof=1) / np.sqrt(len(d)):
-            return top
-    return best
-
-
 def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=None, fold_options=None,
              progress=None, phases=PHASES, **fit_options):
     """Validate every candidate, fit the best on all demos: (model, preprocessing Report or None).
@@ -284,9 +252,7 @@ def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=N
     scores, full = validate(model_cls, demos, candidate_grid(frame_sets, n_rbfs, tuple(pipelines)), pipelines,
                             fit_options, fold_options, progress, phases)
     failures = []
-    chosen = choose(scores, tuple(pipelines))
-    others = sorted((s for s in scores if not s.failure and s is not chosen), key=lambda s: s.error)
-    for score in ([chosen] if chosen else []) + others:              # if the chosen cannot be fit: the next best
+    for score in sorted((s for s in scores if not s.failure), key=lambda s: s.error):
         c = score.candidate
         try:
             train, report = preprocess(pipelines[c.preprocessing], demos)
@@ -297,8 +263,8 @@ def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=N
         model.summary['auto'] = {
             'metric': f'mean position distance (m) of the predicted mean to the left-out demo as given, at '
                       f'{phases} phases, leave-one-demo-out over {len(demos)} demos',
-            'rule': RULE, 'candidates': [s.as_dict() for s in scores],
-            'chosen': {**c.as_dict(), 'error_m': score.error}, 'seconds': time.perf_counter() - t0}
+            'candidates': [s.as_dict() for s in scores], 'chosen': {**c.as_dict(), 'error_m': score.error},
+            'seconds': time.perf_counter() - t0}
         return model, report
     reasons = failures or [f'{s.candidate.label}: {s.failure}' for s in scores[:3]]
     raise TPProMPError('auto: no candidate could be validated and fit; ' + '; '.join(reasons))
