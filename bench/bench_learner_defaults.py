@@ -1,6 +1,6 @@
 """The learner's defaults on realistic recordings: old defaults, new defaults (auto) and the best fixed configuration.
 
-    .venv/bin/python bench/bench_learner_defaults.py [--splits 10] [--ros-splits 2] [--seed 0]
+    .venv/bin/python bench/bench_learner_defaults.py [--splits 10] [--ros-splits 2] [--seed 1000]
                                                      [--tasks pick_place shooting sweeping pouring]
 
 Data: datasets/realistic.py, as a motion tracker's time-aligned export gives
