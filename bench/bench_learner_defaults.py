@@ -15,7 +15,7 @@ the held-out demo) and on the true clock (the instants the samples were
 taken, which the export's stamps warp), a table each
 (evaluation/learner_defaults.py).
 
-Through the core (on the recordings as the learner reads them):
+Through the core (on the recordings as the learner reads them with its defaults: positions only):
   old defaults   the learner's former defaults (TrainingConfig(auto=False)):
                  its preprocessing pipeline (today's), own object frames, n_rbf 21;
   new defaults   the learner's defaults: auto, TPProMP.fit_auto over the learner's
@@ -70,13 +70,19 @@ def learner_config(**changes):
     return TrainingConfig('', '', **changes)
 
 
+def as_read(recording):
+    """A recording as the learner reads it with its defaults: positions only (orientation false), stamps merged."""
+    from tp_promp_ros.core.demos import Demo
+    return Demo(recording.times, recording.states[:, :3], dict(recording.frames), recording.name)
+
+
 def core_split(task, split):
     """Old defaults, new defaults and every fixed configuration on one split: errors (m) and fit times (s)."""
     from tp_promp_ros.core.auto import fit_auto, preprocess
     from tp_promp_ros.core.tppromp import TPProMP
     from tp_promp_ros.evaluation.learner_defaults import configurations, fixed_errors, recording_errors
 
-    demos = [r.demo() for r in split.train]
+    demos = [as_read(r) for r in split.train]
     old, new = learner_config(auto=False), learner_config()
     t0 = time.perf_counter()
     old_model = TPProMP.fit(preprocess(old.pipeline(), demos)[0], basis=old.basis(), frames=old.frame_set())

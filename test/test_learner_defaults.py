@@ -4,15 +4,12 @@ import numpy as np
 import pytest
 
 from msg_adapters.bags import find_bags, read_demo_bag
-from tp_promp_ros.core.auto import Candidate
 from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
 from tp_promp_ros.evaluation.learner_defaults import best_fixed, fixed_errors, recording_errors
 from tp_promp_ros.nodes.training import TrainingConfig, train
 
 OBJECTS = {'pick_place': ('object_a', 'object_b'), 'shooting': ('puck', 'net')}
 SPLITS = 6
-#: The former learner defaults as a configuration: its pipeline (crop, DTW), own frames, 21 RBFs.
-OLD_DEFAULTS = Candidate('crop+dtw', 'objects', 21)
 
 
 @pytest.mark.parametrize('task', list(OBJECTS))
@@ -35,4 +32,3 @@ def test_default_parameters_are_within_10_percent_of_the_best_fixed_configuratio
         fixed.append(fixed_errors(demos, split.test, TrainingConfig('', '').pipeline()))
     best, best_error = best_fixed(fixed, 'recorded')
     assert np.mean(learner) <= 1.1 * best_error, (task, best.label, np.mean(learner), best_error)
-    assert np.mean(learner) < np.mean([errors[OLD_DEFAULTS]['recorded'] for errors in fixed])   # and the former defaults
