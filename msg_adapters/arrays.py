@@ -10,11 +10,14 @@ says ``ns``), quaternions as (x, y, z, w).
 
 import numpy as np
 
+from tp_promp_ros.core.demos import check_position
 from tp_promp_ros.core.errors import FrameError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform, matrix_to_quat
 
 #: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA * sqrt(eigenvalue)).
 N_SIGMA = 2.0
+#: Latest time a builtin_interfaces/Time can carry (int32 seconds: 2038-01-19T03:14:07Z), in nanoseconds.
+MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
 
 
 class MessageError(TPProMPError):
@@ -24,6 +27,26 @@ class MessageError(TPProMPError):
 def stamp_to_ns(stamp):
     """builtin_interfaces/Time -> integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def check_stamps(stamps_ns, what):
+    """Raise MessageError unless every stamp (ns) is one a builtin_interfaces/Time holds: 0 .. MAX_STAMP_NS.
+
+    Beyond int32 seconds a stamp would silently wrap to 1901 when serialized.
+    """
+    stamps = np.asarray(stamps_ns)
+    if stamps.size and (stamps.min() < 0 or stamps.max() > MAX_STAMP_NS):
+        bad = int(stamps.max() if stamps.max() > MAX_STAMP_NS else stamps.min())
+        sec, nanosec = divmod(bad, 1_000_000_000)
+        raise MessageError(f'{what}: stamp {sec}.{nanosec:09d} s lies outside what builtin_interfaces/Time holds '
+                           f'(0 .. {MAX_STAMP_NS // 10 ** 9} s: int32 seconds, 1970 to 2038-01-19)')
+
+
+def check_finite(array, what):
+    """Raise MessageError unless every entry of ``array`` is finite (never publish a NaN)."""
+    a = np.asarray(array, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise MessageError(f'{what}: not finite (first at index {np.argwhere(~np.isfinite(a))[0].tolist()})')
 
 
 def point_to_array(p):
@@ -54,11 +77,13 @@ def pose_to_arrays(msg):
 
 
 def pose_to_transform(msg, name='pose'):
-    """A pose message -> :class:`RigidTransform`; raises FrameError on NaN or a non-unit quaternion."""
+    """A pose message -> :class:`RigidTransform`; raises FrameError on NaN or a non-unit quaternion, RangeError
+    on a position beyond the core's accepted range."""
     position, quaternion = pose_to_arrays(msg)
     if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
         raise FrameError(f'{name}: pose is not finite (position {position.tolist()}, '
                          f'orientation {quaternion.tolist()})')
+    check_position(position, f'{name} position')
     return RigidTransform.from_pose(position, quaternion, name=name)
 
 
@@ -70,14 +95,14 @@ def path_to_arrays(path):
     return stamps, positions, quaternions
 
 
-def ellipsoids(covs, n_sigma=N_SIGMA):
-    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2.
+def ellipsoid_axes(covs, n_sigma=N_SIGMA):
+    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2: (diameters (N, 3) m, rotations (N, 3, 3)).
 
-    Returns (diameters (N, 3) m, quaternions (N, 4) x, y, z, w): the principal
-    axes are the eigenvectors, each full axis 2 * n_sigma * sqrt(eigenvalue)
-    long, ready for a SPHERE marker's ``scale`` and ``pose.orientation``.  Each
-    eigenvector matrix is made a proper rotation (det +1) by flipping its last
-    axis when needed; that does not change the ellipsoid.
+    The principal axes are the eigenvectors (the rotations' columns, each made
+    a proper rotation, det +1, by flipping its last axis when needed: that
+    does not change the ellipsoid), each full axis 2 * n_sigma *
+    sqrt(eigenvalue) long.  MessageError for a non-finite covariance or a
+    clearly negative eigenvalue.
     """
     covs = np.asarray(covs, dtype=float)
     if covs.ndim != 3 or covs.shape[1:] != (3, 3) or not np.all(np.isfinite(covs)):
@@ -87,5 +112,19 @@ def ellipsoids(covs, n_sigma=N_SIGMA):
     if worst < -1e-12 * max(1.0, eigval.max(initial=0.0)):
         raise MessageError(f'uncertainty: a covariance has a negative eigenvalue {worst:.3g}')
     eigvec[np.linalg.det(eigvec) < 0, :, 2] *= -1.0
-    quats = np.array([matrix_to_quat(v) for v in eigvec]).reshape(-1, 4)
-    return 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None)), quats
+    return 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None)), eigvec
+
+
+def rotation_quaternions(rotations):
+    """Rotation matrices (N, 3, 3) -> unit quaternions (N, 4) x, y, z, w."""
+    return np.array([matrix_to_quat(R) for R in rotations]).reshape(-1, 4)
+
+
+def ellipsoids(covs, n_sigma=N_SIGMA):
+    """The n-sigma ellipsoids of position covariances (N, 3, 3) in m^2 (:func:`ellipsoid_axes`).
+
+    Returns (diameters (N, 3) m, quaternions (N, 4) x, y, z, w), ready for a
+    SPHERE marker's ``scale`` and ``pose.orientation``.
+    """
+    diameters, rotations = ellipsoid_axes(covs, n_sigma)
+    return diameters, rotation_quaternions(rotations)

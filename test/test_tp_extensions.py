@@ -376,9 +376,10 @@ def test_a_frame_set_that_does_not_match_the_frames_is_a_model_file_error(tmp_pa
     with np.load(path) as z:
         parts = {k: z[k] for k in z.files}
     meta = json.loads(str(parts['meta']))
-    for frame_set in ('all', None):
+    for frame_set, message in (('all', "inconsistent model contents .*are not frame set 'all'"),
+                               (None, 'meta.frame_set: expected a frame set name, got None')):
         np.savez(tmp_path / 'bad.npz', **{**parts, 'meta': np.array(json.dumps({**meta, 'frame_set': frame_set}))})
-        with pytest.raises(ModelFileError, match='bad.npz: inconsistent model contents'):
+        with pytest.raises(ModelFileError, match='bad.npz: ' + message):
             TPProMP.load(tmp_path / 'bad.npz')
 
 

@@ -64,10 +64,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import solve_triangular
+from scipy.special import ndtr
 from scipy.stats import norm
 
-from .demos import ViaPoint
-from .errors import TPProMPError
+from .demos import MAX_COORDINATE_M, MIN_STD_M, ViaPoint, check_position, check_range
+from .errors import RangeError, TPProMPError
 from .tppromp import TPProMP
 
 #: Variance (m^2) of a repulsive pseudo-observation across its push direction: effectively unconstrained.
@@ -105,12 +106,19 @@ class Obstacle:
     def __post_init__(self):
         centre = np.asarray(self.centre, dtype=float).reshape(-1)
         velocity = np.zeros(3) if self.velocity is None else np.asarray(self.velocity, dtype=float).reshape(-1)
-        for what, v in (('centre', centre), ('velocity', velocity)):
+        what = f'obstacle {self.name!r}'
+        for field_name, v in (('centre', centre), ('velocity', velocity)):
             if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ObstacleError(f'obstacle {self.name!r}: {what} must be 3 finite numbers, got {v.tolist()}')
+                raise ObstacleError(f'{what}: {field_name} must be 3 finite numbers, got {v.tolist()}')
         radius = float(self.radius)
         if not (np.isfinite(radius) and radius > 0):
-            raise ObstacleError(f'obstacle {self.name!r}: radius must be > 0 m, got {self.radius}')
+            raise ObstacleError(f'{what}: radius must be > 0 m, got {self.radius}')
+        try:
+            check_position(centre, f'{what} centre')
+            check_range(velocity, -MAX_COORDINATE_M, MAX_COORDINATE_M, f'{what} velocity', 'm/s')
+            check_range(radius, MIN_STD_M, MAX_COORDINATE_M, f'{what} radius', 'm')
+        except RangeError as e:
+            raise ObstacleError(str(e)) from None
         object.__setattr__(self, 'centre', centre)
         object.__setattr__(self, 'velocity', velocity)
         object.__setattr__(self, 'radius', radius)
@@ -207,7 +215,8 @@ def _spread(u, cov_xyz):
 
 
 def _slab(dist, s, radii):
-    return norm.cdf((radii[:, None] - dist) / s) - norm.cdf((-radii[:, None] - dist) / s)
+    # ndtr is the standard normal CDF without scipy.stats' per-call overhead (it runs every round)
+    return ndtr((radii[:, None] - dist) / s) - ndtr((-radii[:, None] - dist) / s)
 
 
 def _centres(obstacles, phases, duration):
@@ -239,9 +248,8 @@ def single_mode(model, component):
                    model.duration, model.up, model.summary)
 
 
-def _weight_sigma(before, after):
-    """Mahalanobis length of the mean shift of the weights, under the original weight covariance."""
-    L = np.linalg.cholesky(before.cov)
+def _weight_sigma(before, after, L):
+    """Mahalanobis length of the mean shift of the weights, under the original weight covariance (Cholesky L)."""
     return float(np.linalg.norm(solve_triangular(L, after.mean - before.mean, lower=True)))
 
 
@@ -279,7 +287,7 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
         return ModeAvoidance(component, weight, m, feasible, sigma, prob0, prob, clear0, clear, vias, reason)
 
     targets = {}                       # (obstacle, phase index) -> (push direction, distance from centre m, std m)
-    current, sigma, prob, clear = mode, 0.0, prob0, clear0
+    current, sigma, prob, clear, L = mode, 0.0, prob0, clear0, None
     for _ in range(config.max_iter):
         if not (short > CLEARANCE_TOL).any():
             return report(current, True, sigma, prob, clear, targets,
@@ -294,7 +302,9 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
         vias = [_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
                 for (o, t), (uo, d, so) in targets.items()]
         current = mode.condition(object_poses, vias)
-        sigma = _weight_sigma(mode.components[0], current.components[0])
+        if L is None:                  # factor once per mode: every round measures against the same covariance
+            L = np.linalg.cholesky(mode.components[0].cov)
+        sigma = _weight_sigma(mode.components[0], current.components[0], L)
         u, dist, s, short, prob, clear = measure(current)
         if sigma > config.max_sigma:
             worst = int(np.argmax(short.max(axis=1)))
