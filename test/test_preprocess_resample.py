@@ -7,7 +7,8 @@ from scipy.spatial.transform import Rotation, Slerp
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.core.preprocess import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
+from tp_promp_ros.core.frames import continuous_quaternions
+from tp_promp_ros.core.preprocess import PAPER_DT, interpolate_states, resample, slerp
 from tp_promp_ros.core.preprocess.resample import step_range
 
 
@@ -49,7 +50,7 @@ def test_slerp_matches_scipy_rotation_slerp():
 def test_sign_continuous_flips_to_the_previous_hemisphere():
     q = np.array([[0, 0, 0, 1.0], [0, 0, 0.1, -0.995], [0, 0, 0.2, -0.98], [0, 0, 0.3, 0.954]])
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    c = sign_continuous(q)
+    c = continuous_quaternions(q)
     assert np.all(np.einsum('ij,ij->i', c[1:], c[:-1]) > 0)
     np.testing.assert_allclose(np.abs(c), np.abs(q))
     np.testing.assert_allclose(c[0], q[0])

@@ -228,17 +228,17 @@ def test_mixture_with_one_component_equals_the_single_gaussian_model(bimodal):
 
 
 def test_block_diagonal_posterior_equals_the_full_one():
-    from tp_promp_ros.core.promp import _posterior, _Statistics
+    from tp_promp_ros.core.promp import posterior, Statistics
     rng = np.random.default_rng(4)
     M, K = 3, BASIS.n_features
     trajs = [(np.linspace(0, 1, n), rng.standard_normal((n, M))) for n in (20, 31)]
-    stats = _Statistics(BASIS, trajs)
+    stats = Statistics(BASIS, trajs)
     blocks = np.stack([np.cov(rng.standard_normal((K, 3 * K))) + 0.1 * np.eye(K) for _ in range(M)])
     full = np.zeros((M * K, M * K))
     for m in range(M):
         full[m * K:(m + 1) * K, m * K:(m + 1) * K] = blocks[m]
     mean, noise = rng.standard_normal(M * K), np.array([0.1, 0.2, 0.3])
-    b, f = _posterior(stats, mean, blocks, noise), _posterior(stats, mean, full, noise)
+    b, f = posterior(stats, mean, blocks, noise), posterior(stats, mean, full, noise)
     np.testing.assert_allclose(b.m, f.m, atol=1e-10)
     np.testing.assert_allclose(b.loglik, f.loglik, rtol=1e-12)
     np.testing.assert_allclose(b.S[b.group[1], 2], f.S[f.group[1], 2 * K:3 * K, 2 * K:3 * K], atol=1e-12)

@@ -182,6 +182,28 @@ def phase_from_times(times):
     return (times - times[0]) / (times[-1] - times[0])
 
 
+def interp_columns(x_new, x, values):
+    """Piecewise-linear interpolation of every column of ``values`` (``np.interp`` per column).
+
+    Parameters
+    ----------
+    x_new : array, shape (K,)
+        Where to evaluate, e.g. phases or times.
+    x : array, shape (T,)
+        Increasing sample positions.
+    values : array, shape (T, D)
+        Samples, one column per state dimension.
+
+    Returns
+    -------
+    array, shape (K, D)
+        The interpolated columns; outside ``[x[0], x[-1]]`` the end values.
+
+    """
+    values = np.asarray(values, dtype=float)
+    return np.column_stack([np.interp(x_new, x, values[:, k]) for k in range(values.shape[1])])
+
+
 def states_at(demo, phases):
     """A demo's states (len(phases), D) at the given phases, linearly interpolated over its own phase.
 
@@ -189,7 +211,7 @@ def states_at(demo, phases):
     are renormalised.
     """
     z = check_phases(phases)
-    out = np.column_stack([np.interp(z, demo.phase, demo.states[:, k]) for k in range(demo.dim)])
+    out = interp_columns(z, demo.phase, demo.states)
     if demo.dim == 7:
         out[:, 3:] /= np.linalg.norm(out[:, 3:], axis=1, keepdims=True)
     return out

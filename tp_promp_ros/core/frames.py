@@ -6,6 +6,7 @@ the world, ``x = A x_local + b``; hence ``x_local = A^T (x - b)`` (TP-ProMP eq. 
 """
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .errors import FrameError
 
@@ -15,7 +16,28 @@ ORTHONORMAL_TOL = 1e-6
 QUAT_NORM_TOL = 1e-3
 
 
-def _as_quaternion(q, what='quaternion'):
+def as_unit_quaternion(q, what='quaternion'):
+    """Check a unit quaternion and return it normalised.
+
+    Parameters
+    ----------
+    q : array, shape (4,)
+        Quaternion (x, y, z, w).
+    what : str
+        Name of the input, for the error message.
+
+    Returns
+    -------
+    array, shape (4,)
+        ``q / |q|``.
+
+    Raises
+    ------
+    FrameError
+        When q has the wrong shape, is not finite, or its norm is further
+        than :data:`QUAT_NORM_TOL` from 1 (rejected rather than normalised).
+
+    """
     q = np.asarray(q, dtype=float)
     if q.shape != (4,):
         raise FrameError(f'{what}: expected shape (4,) as (x, y, z, w), got {q.shape}')
@@ -28,35 +50,37 @@ def _as_quaternion(q, what='quaternion'):
 
 
 def quat_to_matrix(q):
-    """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = _as_quaternion(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    """Rotation matrix of a unit quaternion.
+
+    Parameters
+    ----------
+    q : array, shape (4,)
+        Unit quaternion (x, y, z, w); see :func:`as_unit_quaternion`.
+
+    Returns
+    -------
+    array, shape (3, 3)
+        The proper rotation matrix R with ``R v = q * v * q^-1``.
+
+    """
+    return Rotation.from_quat(as_unit_quaternion(q)).as_matrix()
 
 
 def matrix_to_quat(A):
-    """Unit quaternion (x, y, z, w), with w >= 0, of a rotation matrix (Shepperd's method)."""
-    A = np.asarray(A, dtype=float)
-    tr = np.trace(A)
-    diag = np.diag(A)
-    k = int(np.argmax([tr, *diag]))
-    if k == 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [(A[2, 1] - A[1, 2]) / s, (A[0, 2] - A[2, 0]) / s, (A[1, 0] - A[0, 1]) / s, s / 4]
-    elif k == 1:
-        s = 2.0 * np.sqrt(1.0 + A[0, 0] - A[1, 1] - A[2, 2])
-        q = [s / 4, (A[0, 1] + A[1, 0]) / s, (A[0, 2] + A[2, 0]) / s, (A[2, 1] - A[1, 2]) / s]
-    elif k == 2:
-        s = 2.0 * np.sqrt(1.0 - A[0, 0] + A[1, 1] - A[2, 2])
-        q = [(A[0, 1] + A[1, 0]) / s, s / 4, (A[1, 2] + A[2, 1]) / s, (A[0, 2] - A[2, 0]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 - A[0, 0] - A[1, 1] + A[2, 2])
-        q = [(A[0, 2] + A[2, 0]) / s, (A[1, 2] + A[2, 1]) / s, s / 4, (A[1, 0] - A[0, 1]) / s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
+    """Unit quaternion of a rotation matrix, on the hemisphere w >= 0.
+
+    Parameters
+    ----------
+    A : array, shape (3, 3)
+        Rotation matrix.
+
+    Returns
+    -------
+    array, shape (4,)
+        Unit quaternion (x, y, z, w) with w >= 0.
+
+    """
+    q = Rotation.from_matrix(np.asarray(A, dtype=float)).as_quat()
     return q if q[3] >= 0 else -q
 
 
@@ -136,7 +160,7 @@ class RigidTransform:
     @classmethod
     def from_pose(cls, position, quaternion, name='frame'):
         """From a position (m) and a unit quaternion (x, y, z, w)."""
-        return cls(quat_to_matrix(_as_quaternion(quaternion, f'{name} orientation')), position, name=name)
+        return cls(quat_to_matrix(as_unit_quaternion(quaternion, f'{name} orientation')), position, name=name)
 
     @property
     def quaternion(self):

@@ -25,7 +25,7 @@ from scipy.cluster.vq import kmeans2
 from scipy.special import logsumexp
 
 from .errors import TPProMPError
-from .promp import ProMP, _as_trajectories, _em, _posterior, _sse, _Statistics, niw_prior
+from .promp import ProMP, as_trajectories, em, posterior, expected_sse, Statistics, niw_prior
 
 #: Responsibility below which a demo is left out of a component's step-2 EM.
 MIN_RESPONSIBILITY = 1e-8
@@ -98,7 +98,7 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
     pi = resp.mean(axis=0)
     history = []
     for it in range(max_iter):
-        posts = [_posterior(stats, mu[c], cov[c], noise_var) for c in range(C)]
+        posts = [posterior(stats, mu[c], cov[c], noise_var) for c in range(C)]
         log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack([post.loglik for post in posts], axis=1)
         lse = logsumexp(log_joint, axis=1)
         resp = np.exp(log_joint - lse[:, None])
@@ -116,7 +116,7 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
                 dev = (post.m - mu[c]).reshape(N, M, K)
                 scatter = np.einsum('n,nmk,nml->mkl', resp[:, c], dev, dev) + post.cov_sum(resp[:, c])
                 cov[c] = (S0[c] + scatter) / (v0 + p + 1 + Nc[c])
-            sse += resp[:, c] @ _sse(stats, post)
+            sse += resp[:, c] @ expected_sse(stats, post)
         noise_var = np.maximum(sse / stats.T.sum(), min_noise_var)
     return {'pi': pi, 'mu': mu, 'cov': cov, 'noise_var': noise_var, 'resp': resp,
             'loglik': float(lse.sum()), 'objective': history}
@@ -136,7 +136,7 @@ def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
         _, compact = np.unique(labels[train], return_inverse=True)       # a component may lose all its demos
         fit = _cluster(stats.subset(train), W[train], compact, noise_var, *options)
         held = stats.subset(test)
-        ll = np.stack([_posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var']).loglik
+        ll = np.stack([posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var']).loglik
                        for c in range(len(fit['pi']))], axis=1)
         total += logsumexp(np.log(np.maximum(fit['pi'], 1e-300)) + ll, axis=1).sum()
     return float(total)
@@ -158,7 +158,7 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     The initial labeling comes from the demos' least-squares fits at common
     phases (see :func:`_initial_labeling`).
     """
-    trajectories = _as_trajectories(trajectories)
+    trajectories = as_trajectories(trajectories)
     N = len(trajectories)
     if n_components is not None:
         candidates = [int(n_components)]
@@ -170,7 +170,7 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
                       if C >= 1 and (C == 1 or 2 * C <= N)]
         if not candidates:
             raise TPProMPError(f'mixture: no component count in {tuple(component_range)} fits {N} demos')
-    stats = _Statistics(basis, trajectories)
+    stats = Statistics(basis, trajectories)
     _, K, M = stats.B.shape
     W = stats.ridge_weights(ridge)
     noise_var = np.maximum(stats.residual_var(W), min_noise_var)
@@ -192,7 +192,7 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
         keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
         sub = stats.subset(keep)
         S0, v0, _ = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
-        mean, cov, noise, history, _, converged = _em(sub, step1['mu'][c], step1['cov'][c], step1['noise_var'],
+        mean, cov, noise, history, _, converged = em(sub, step1['mu'][c], step1['cov'][c], step1['noise_var'],
                                                       S0, v0, r[keep], max_iter, tol, min_noise_var)
         components.append(ProMP(basis, mean, cov, noise, {'learner': 'em', 'n_demos': float(r.sum()),
                                                           'n_iter': len(history), 'converged': converged}))
@@ -229,8 +229,8 @@ def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
 def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6,
                               reg_covar=1e-6):
     """Baseline (Ewerton et al. 2015): a diagonal GMM on least-squares weights; labels (N,)."""
-    trajectories = _as_trajectories(trajectories)
-    W = _Statistics(basis, trajectories).ridge_weights(ridge)
+    trajectories = as_trajectories(trajectories)
+    W = Statistics(basis, trajectories).ridge_weights(ridge)
     rng = np.random.default_rng(seed)
     fits = [_diagonal_gmm(W, kmeans2(W, n_components, minit='++', seed=rng)[1], reg_covar) for _ in range(n_init)]
     return max(fits, key=lambda f: f[1])[0]

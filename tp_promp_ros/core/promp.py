@@ -47,7 +47,7 @@ def _cholesky(S, what):
         raise CovarianceError(f'{what}: not positive definite') from None
 
 
-def _as_trajectories(trajectories):
+def as_trajectories(trajectories):
     out = []
     for i, (z, y) in enumerate(trajectories):
         z = check_phases(z, f'trajectory {i} phases')
@@ -60,7 +60,7 @@ def _as_trajectories(trajectories):
     return out
 
 
-class _Statistics:
+class Statistics:
     """Per-demo sufficient statistics: G_n = sum_t psi psi^T, B_n = sum_t psi y^T, yy_n = sum_t y^2.
 
     Phi_n^T Sigma_eps^-1 Phi_n = diag(1 / noise_var) kron G_n, so one K x K
@@ -86,7 +86,7 @@ class _Statistics:
 
     def subset(self, index):
         """The statistics of the demos at `index`."""
-        sub = object.__new__(_Statistics)
+        sub = object.__new__(Statistics)
         sub.G, sub.B, sub.yy, sub.T = self.G[index], self.B[index], self.yy[index], self.T[index]
         sub.basis = self.basis
         sub._group()
@@ -162,7 +162,7 @@ class _Posterior:
         self.m = self.m + shift[self.group]
 
 
-def _posterior(stats, mean, cov, noise_var):
+def posterior(stats, mean, cov, noise_var):
     """E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta), as a :class:`_Posterior`.
 
     cov is the full (M K, M K) weight covariance, or its per-dimension blocks
@@ -224,7 +224,7 @@ def _dim_blocks(S, M, K):
     return np.moveaxis(S.reshape(len(S), M, K, M, K)[:, idx, :, idx, :], 0, 1)
 
 
-def _sse(stats, post):
+def expected_sse(stats, post):
     """E[sum_t |y_nt - Phi_t w_n|^2] per demo and dimension, (N, M), under q(w_n) = N(m_n, S_n)."""
     N, K, M = stats.B.shape
     W = post.m.reshape(N, M, K)
@@ -313,7 +313,7 @@ def _converged(changes, tol):
     return last <= tol * (1.0 - last / prev) if prev > 0 else last == 0
 
 
-def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
+def em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
     """MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
 
     cov starts full (p, p) or block diagonal, as per-dimension blocks (M, K, K):
@@ -338,7 +338,7 @@ def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_v
     S0_blocks = _dim_blocks(S0[None], M, K)[0]
     history, changes = [], []
     for _ in range(max_iter):
-        post = _posterior(stats, mean, cov, noise_var)
+        post = posterior(stats, mean, cov, noise_var)
         trace = np.sum(post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks))   # tr(cov^-1 S0), S0 symmetric
         history.append(float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace))
         delta = _mean_step(stats, post, mean, noise_var, weights)
@@ -350,7 +350,7 @@ def _em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_v
         cov = (S0 + (dev * weights[:, None]).T @ dev + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))) \
             / (v0 + p + 1 + n_eff)
         cov = 0.5 * (cov + cov.T)
-        noise_var = np.maximum(weights @ _sse(stats, post) / (weights @ stats.T), min_noise_var)
+        noise_var = np.maximum(weights @ expected_sse(stats, post) / (weights @ stats.T), min_noise_var)
         after = _prediction(psi, mean, cov, noise_var)
         changes.append(float(np.abs(after - before).max()))
         before = after
@@ -444,7 +444,7 @@ class ProMP:
             prior_jitter=1e-4, prior_dof=None, min_noise_var=1e-12):
         """Fit to trajectories [(phases (T_n,), values (T_n, M)), ...]; lengths may differ.
 
-        learner 'em' (default): MAP-ECME (:func:`_em`).  It stops when the
+        learner 'em' (default): MAP-ECME (:func:`em`).  It stops when the
         predicted mean and standard deviation of every dimension, at 101 phases
         in [0, 1], have settled to within tol (in the data's units: metres for
         positions) -- the last change divided by (1 - the ratio of the last two
@@ -459,10 +459,10 @@ class ProMP:
         and covariance of the weights (plus prior_jitter * mean variance * I).
         """
         basis = basis or Basis()
-        trajectories = _as_trajectories(trajectories)
+        trajectories = as_trajectories(trajectories)
         if len(trajectories) < 2:
             raise TPProMPError(f'need at least 2 demonstrations to learn a distribution, got {len(trajectories)}')
-        stats = _Statistics(basis, trajectories)
+        stats = Statistics(basis, trajectories)
         N, K, M = stats.B.shape
         p = M * K
         W = stats.ridge_weights(ridge)
@@ -486,7 +486,7 @@ class ProMP:
                                    + (f'one on {init.basis} with {init.n_dims} dims' if isinstance(init, ProMP)
                                       else type(init).__name__))
             mean, cov, noise_var = init.mean, init.cov, init.noise_var
-        mean, cov, noise_var, history, changes, converged = _em(stats, mean, cov, noise_var, S0, v0, np.ones(N),
+        mean, cov, noise_var, history, changes, converged = em(stats, mean, cov, noise_var, S0, v0, np.ones(N),
                                                                 max_iter, tol, min_noise_var)
         summary = {'learner': 'em', 'n_demos': N, 'n_iter': len(history), 'converged': converged,
                    'objective': history, 'prediction_change': changes}
@@ -563,10 +563,10 @@ class ProMP:
 
     def log_likelihood(self, trajectories):
         """log p(y_n | mean, cov, noise_var) of each trajectory, weights integrated out."""
-        trajectories = _as_trajectories(trajectories)
+        trajectories = as_trajectories(trajectories)
         if trajectories[0][1].shape[1] != self.n_dims:
             raise TPProMPError(f'trajectories have {trajectories[0][1].shape[1]} dims, the ProMP {self.n_dims}')
-        return _posterior(_Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var).loglik
+        return posterior(Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var).loglik
 
     # -- conditioning ---------------------------------------------------------------
     def condition(self, phases, values, covs, observed=None, return_log_evidence=False):

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .basis import CACHE_SIZE, Basis
-from .demos import Demo, check_frame_poses, check_phases
+from .demos import check_frame_poses, check_phases, Demo, interp_columns
 from .errors import CovarianceError, DemoError, FrameError, TPProMPError
-from .frames import RigidTransform, continuous_quaternions, paired_frame
+from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
 from .mixture import fit_mixture
 from .model_file import STATE_LAYOUTS, load_model, save_model
 from .promp import ProMP
@@ -116,10 +116,6 @@ def product_of_gaussians(means, covs):
     return fused[..., D], _symmetric(fused[..., :D])
 
 
-def _interp(z_new, z, x):
-    return np.stack([np.interp(z_new, z, x[:, k]) for k in range(x.shape[1])], axis=1)
-
-
 def select_frames(demos, objects, up):
     """Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
 
@@ -135,7 +131,7 @@ def select_frames(demos, objects, up):
         for target in [None] + [t for t in objects if t != o]:
             spec = FrameSpec(o, target)
             try:
-                local = np.stack([_interp(z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3]))
+                local = np.stack([interp_columns(z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3]))
                                   for d in demos])
             except FrameError as e:
                 scores[spec.name] = str(e)
@@ -559,9 +555,7 @@ class TPProMP:
             if D != 7:
                 raise TPProMPError(f'{what}: has an orientation but the model is position-only ({D}-D)')
             q = self._vector(vp.orientation, 4, f'{what} orientation')
-            if abs(np.linalg.norm(q) - 1.0) > 1e-3:
-                raise TPProMPError(f'{what} orientation: norm {np.linalg.norm(q):.4g}, expected a unit (x, y, z, w)')
-            state[3:] = q / np.linalg.norm(q)
+            state[3:] = as_unit_quaternion(q, f'{what} orientation')
             cov[3:, 3:] = self._covariance(vp.orientation_cov, vp.orientation_std, 4, f'{what} orientation')
             mask[3:] = True
         return state, cov, mask

@@ -14,11 +14,11 @@ from .dtw import Alignment, Warp, align, dtw, median_reference, time_normalizati
 from .object_pose import ObjectTemplate, arun_fit, choose_template, spread_off_line
 from .outliers import Outlier, OutlierResult, remove_outliers
 from .pipeline import DemoReport, Pipeline, PipelineResult, PreprocessError, RawDemo, Repair, Report
-from .resample import PAPER_DT, interpolate_states, resample, sign_continuous, slerp
+from .resample import PAPER_DT, interpolate_states, resample, slerp
 from .segmentation import Segment, Segmentation, find_glitches, gripper_speed, repair_glitches
 
 __all__ = ['Alignment', 'DemoReport', 'ObjectTemplate', 'Outlier', 'OutlierResult', 'PAPER_DT', 'Pipeline',
            'PipelineResult', 'PreprocessError', 'RawDemo', 'Repair', 'Report', 'Segment', 'Segmentation', 'Warp',
            'align', 'arun_fit', 'choose_template', 'dtw', 'find_glitches', 'gripper_speed', 'interpolate_states',
-           'median_reference', 'remove_outliers', 'repair_glitches', 'resample', 'sign_continuous', 'slerp',
+           'median_reference', 'remove_outliers', 'repair_glitches', 'resample', 'slerp',
            'spread_off_line', 'time_normalization']

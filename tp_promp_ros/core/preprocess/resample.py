@@ -8,26 +8,15 @@ Units: times in seconds, positions in metres, quaternions (x, y, z, w).
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..demos import MIN_SAMPLES, Demo
+from ..demos import Demo, interp_columns, MIN_SAMPLES
 from ..errors import DemoError, TPProMPError
+from ..frames import continuous_quaternions
 
 #: The paper's common time step (s).
 PAPER_DT = 0.08
 METHODS = ('linear', 'cubic')
 #: Below this angle between two quaternions slerp falls back to a normalised lerp (no 0/0).
 _SLERP_LINEAR_BELOW = 1e-8
-
-
-def sign_continuous(quaternions):
-    """(T, 4) quaternions (x, y, z, w) with each one's sign flipped to lie in the previous one's hemisphere.
-
-    q and -q are the same rotation; interpolating between neighbours on
-    opposite hemispheres would take the long way round.
-    """
-    q = np.asarray(quaternions, dtype=float)
-    flips = np.einsum('ij,ij->i', q[1:], q[:-1]) < 0
-    signs = np.concatenate([[1.0], np.cumprod(np.where(flips, -1.0, 1.0))])
-    return q * signs[:, None]
 
 
 def slerp(q0, q1, u):
@@ -72,10 +61,10 @@ def interpolate_states(times, states, new_times, method='linear'):
     if method == 'cubic':
         positions = CubicSpline(times, states[:, :3], axis=0)(new_times)
     else:
-        positions = np.stack([np.interp(new_times, times, states[:, j]) for j in range(3)], axis=1)
+        positions = interp_columns(new_times, times, states[:, :3])
     if states.shape[1] == 3:
         return positions
-    quats = sign_continuous(states[:, 3:])
+    quats = continuous_quaternions(states[:, 3:])
     k = np.clip(np.searchsorted(times, new_times, side='right') - 1, 0, len(times) - 2)
     u = np.clip((new_times - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)
     return np.hstack([positions, slerp(quats[k], quats[k + 1], u)])
