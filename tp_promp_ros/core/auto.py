@@ -1,4 +1,19 @@
-"""Settings chosen on the user's own demos: leave-one-demo-out validation of TP-ProMP candidates.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Settings chosen on the user's own demos: leave-one-demo-out validation of TP-ProMP candidates.
 
 A candidate is a preprocessing of the recordings x a frame set x a basis size
 (n_rbf Gaussian RBFs, width the centre spacing).  For every candidate and
@@ -31,8 +46,8 @@ simpler one.
 Units: metres, seconds; positions only in the error (quaternions are ignored).
 """
 
-import time
 from dataclasses import dataclass, field, replace
+import time
 
 import numpy as np
 
@@ -43,7 +58,8 @@ from .metrics import position_distance
 from .preprocess.pipeline import Pipeline, RawDemo
 from .tppromp import FRAME_SETS
 
-#: Basis sizes tried by default: 23 samples per demo make 21 RBFs already more weights than samples.
+#: Basis sizes tried by default: 23 samples per demo make 21 RBFs already more weights than
+#: samples.
 N_RBFS = (5, 7, 10, 14, 21)
 #: Phases on [0, 1] at which held-out errors are measured.
 PHASES = 101
@@ -52,19 +68,28 @@ AS_GIVEN = 'none'
 #: Fewest demos leave-one-demo-out works with: each fold trains on 2 or more.
 MIN_DEMOS = 3
 #: The choice, as the model's summary states it (see :func:`choose`).
-RULE = ('per preprocessing the lowest mean held-out error; of those the least processed within one standard '
-        'error (paired over the folds) of the lowest overall')
+RULE = (
+    'per preprocessing the lowest mean held-out error; of those the least processed within one'
+    ' standard error (paired over the folds) of the lowest overall'
+)
 
 
 def preprocessing_variants(pipeline=Pipeline()):
-    """Label -> Pipeline (None = the demos as given): cropping to the motion on or off x DTW alignment on or off.
+    """
+    Label -> Pipeline (None = the demos as given).
+
+    Cropping to the motion on or off x DTW alignment on or off.
 
     Every variant but 'none' is ``pipeline`` (its resampling step, outlier
     settings, ...) with cropping and alignment set: 'crop' (time
     normalisation), 'dtw' (whole recordings), 'crop+dtw'.
     """
-    return {AS_GIVEN: None, 'crop': replace(pipeline, crop=True, alignment='normalize'),
-            'dtw': replace(pipeline, crop=False, alignment='dtw'), 'crop+dtw': replace(pipeline, crop=True, alignment='dtw')}
+    return {
+        AS_GIVEN: None,
+        'crop': replace(pipeline, crop=True, alignment='normalize'),
+        'dtw': replace(pipeline, crop=False, alignment='dtw'),
+        'crop+dtw': replace(pipeline, crop=True, alignment='dtw'),
+    }
 
 
 @dataclass(frozen=True)
@@ -85,7 +110,11 @@ class Candidate:
 
 @dataclass
 class Score:
-    """A candidate's held-out errors (m), one per demo left out, its time (s), or why it could not be scored."""
+    """
+    A candidate's held-out errors (m), one per demo left out, its time (s).
+
+    Or why it could not be scored.
+    """
 
     candidate: Candidate
     fold_errors: list = field(default_factory=list)
@@ -94,22 +123,40 @@ class Score:
 
     @property
     def error(self):
-        """Mean held-out error (m); inf when the candidate failed."""
-        return float(np.mean(self.fold_errors)) if self.fold_errors and not self.failure else np.inf
+        """Return the mean held-out error in metres; inf when the candidate failed."""
+        return (
+            float(np.mean(self.fold_errors)) if self.fold_errors and not self.failure else np.inf
+        )
 
     def as_dict(self):
-        return {**self.candidate.as_dict(), 'error_m': None if self.failure else self.error,
-                'fold_errors_m': [float(e) for e in self.fold_errors], 'seconds': self.seconds,
-                'failure': self.failure}
+        return {
+            **self.candidate.as_dict(),
+            'error_m': None if self.failure else self.error,
+            'fold_errors_m': [float(e) for e in self.fold_errors],
+            'seconds': self.seconds,
+            'failure': self.failure,
+        }
 
 
 def held_out_error(model, demo, phases):
-    """Mean position distance (m) of the model's predicted mean for demo's scene to demo, at ``phases``."""
-    return float(position_distance(model.predict(demo.frames, phases)[0][:, :3], states_at(demo, phases)[:, :3]).mean())
+    """
+    Mean position distance (m) of the model's predicted mean for demo's scene to demo.
+
+    At ``phases``.
+    """
+    return float(
+        position_distance(
+            model.predict(demo.frames, phases)[0][:, :3], states_at(demo, phases)[:, :3]
+        ).mean()
+    )
 
 
 def preprocess(pipeline, demos):
-    """The training set made from ``demos`` by ``pipeline`` (None: as given) and its Report (None)."""
+    """
+    Return the training set made from ``demos`` by ``pipeline``, and its Report.
+
+    ``pipeline`` None takes the demos as given (and the Report is None).
+    """
     if pipeline is None:
         return list(demos), None
     result = pipeline.run([RawDemo(d.times, d.states, d.frames, d.name) for d in demos])
@@ -117,34 +164,54 @@ def preprocess(pipeline, demos):
 
 
 def format_table(rows, chosen=None):
-    """Candidate rows (:meth:`Score.as_dict`) as text lines: preprocessing, frames, n_rbf, mean and worst
-    held-out error (mm), time (s), and the failure or the mark of the ``chosen`` one (a dict with the
-    candidate's preprocessing, frames and n_rbf)."""
+    """
+    Candidate rows (:meth:`Score.as_dict`) as text lines.
+
+    preprocessing, frames, n_rbf, mean and worst held-out error (mm), time (s), and the failure or
+    the mark of the ``chosen`` one (a dict with the candidate's preprocessing, frames and n_rbf).
+    """
     keys = ('preprocessing', 'frames', 'n_rbf')
     pick = None if chosen is None else tuple(chosen[k] for k in keys)
-    lines = [f'{"preprocessing":13s} {"frames":9s} {"n_rbf":>5s} {"mean [mm]":>9s} {"worst [mm]":>10s} '
-             f'{"time [s]":>8s}']
+    lines = [
+        f'{"preprocessing":13s} {"frames":9s} {"n_rbf":>5s} {"mean [mm]":>9s} {"worst [mm]":>10s} '
+        f'{"time [s]":>8s}'
+    ]
     for r in rows:
-        errors = (f'{"failed":>9s} {"":>10s}' if r['failure'] else
-                  f'{1e3 * r["error_m"]:9.2f} {1e3 * max(r["fold_errors_m"]):10.2f}')
+        errors = (
+            f'{"failed":>9s} {"":>10s}'
+            if r['failure']
+            else f'{1e3 * r["error_m"]:9.2f} {1e3 * max(r["fold_errors_m"]):10.2f}'
+        )
         mark = '  <- chosen' if tuple(r[k] for k in keys) == pick else ''
-        lines.append(f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors} {r["seconds"]:8.2f}'
-                     + (f'  {r["failure"]}' if r['failure'] else mark))
+        lines.append(
+            f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors}'
+            f' {r["seconds"]:8.2f}'
+            + (f'  {r["failure"]}' if r['failure'] else mark)
+        )
     return lines
 
 
 def describe(auto):
-    """A model's summary['auto'] as text lines: the metric, the candidate table, the choice."""
+    """Return a model's summary['auto'] as text lines: metric, candidate table, choice."""
     c = auto['chosen']
-    return ([f'auto: {auto["metric"]}'] + format_table(auto['candidates'], c)
-            + [f'auto: chose preprocessing {c["preprocessing"]}, frames {c["frames"]}, n_rbf {c["n_rbf"]}: '
-               f'{1e3 * c["error_m"]:.2f} mm held-out error; {len(auto["candidates"])} candidates in '
-               f'{auto["seconds"]:.1f} s'])
+    return (
+        [f'auto: {auto["metric"]}']
+        + format_table(auto['candidates'], c)
+        + [
+            f'auto: chose preprocessing {c["preprocessing"]}, frames {c["frames"]}, n_rbf'
+            f' {c["n_rbf"]}: {1e3 * c["error_m"]:.2f} mm held-out error; {len(auto["candidates"])}'
+            f' candidates in {auto["seconds"]:.1f} s'
+        ]
+    )
 
 
 class ProgressLines:
-    """A :func:`validate` progress callback that says, at most every ``every_s`` seconds and at the end, how
-    many candidates are done and the best so far, to ``say`` (a callable taking a line of text)."""
+    """
+    A :func:`validate` progress callback that says.
+
+    At most every ``every_s`` seconds and at the end, how many candidates are done and the best so
+    far, to ``say`` (a callable taking a line of text).
+    """
 
     def __init__(self, say, every_s=1.0):
         self.say, self.every_s = say, every_s
@@ -157,21 +224,30 @@ class ProgressLines:
         now = time.perf_counter()
         if done == total or now - self.last >= self.every_s:
             self.last = now
-            best = (f'{self.best.candidate.label}: {1e3 * self.best.error:.2f} mm' if np.isfinite(self.best.error)
-                    else 'none scored yet')
-            self.say(f'auto: {done}/{total} candidates validated in {now - self.start:.1f} s; best so far {best}')
+            best = (
+                f'{self.best.candidate.label}: {1e3 * self.best.error:.2f} mm'
+                if np.isfinite(self.best.error)
+                else 'none scored yet'
+            )
+            self.say(
+                f'auto: {done}/{total} candidates validated in {now - self.start:.1f} s; best so'
+                f' far {best}'
+            )
 
 
 class _Folds:
-    """Each fold's training set per preprocessing, made once and shared by every candidate using it.
+    """
+    Each fold's training set per preprocessing, made once and shared by every candidate using it.
 
     A fold's pipeline may end with one demo fewer than the pipeline's min_demos: one is left out.
     """
 
     def __init__(self, demos, pipelines):
         self.demos, self._sets = demos, {}
-        self.pipelines = {label: p if p is None else replace(p, min_demos=max(2, p.min_demos - 1))
-                          for label, p in pipelines.items()}
+        self.pipelines = {
+            label: p if p is None else replace(p, min_demos=max(2, p.min_demos - 1))
+            for label, p in pipelines.items()
+        }
 
     def training_set(self, label, k):
         """(demos, failure) of fold k: preprocessing ``label`` of all demos but k."""
@@ -180,19 +256,41 @@ class _Folds:
                 train, _ = preprocess(self.pipelines[label], self.demos[:k] + self.demos[k + 1:])
                 self._sets[label, k] = (train, '')
             except TPProMPError as e:
-                self._sets[label, k] = (None, f'fold {self.demos[k].name!r} left out: {" ".join(str(e).split())}')
+                self._sets[label, k] = (
+                    None,
+                    f'fold {self.demos[k].name!r} left out: {" ".join(str(e).split())}',
+                )
         return self._sets[label, k]
 
 
 def fit_candidate(model_cls, candidate, demos, poly_order=3, **options):
-    """``model_cls.fit`` of ``candidate``'s frame set and basis (n_rbf RBFs, poly_order) on these (preprocessed) demos."""
-    return model_cls.fit(demos, basis=Basis(candidate.n_rbf, poly_order=poly_order), frames=candidate.frames,
-                         **options)
+    """
+    Fit ``model_cls`` with ``candidate``'s frame set and basis on these (preprocessed) demos.
+
+    The basis has the candidate's n_rbf RBFs and ``poly_order``.
+    """
+    return model_cls.fit(
+        demos,
+        basis=Basis(candidate.n_rbf, poly_order=poly_order),
+        frames=candidate.frames,
+        **options,
+    )
 
 
-def validate(model_cls, demos, candidates, pipelines, fit_options, fold_options=None, progress=None,
-             phases=PHASES):
-    """Leave-one-demo-out :class:`Score` of every candidate, in order, and the candidates' fits on all demos.
+def validate(
+    model_cls,
+    demos,
+    candidates,
+    pipelines,
+    fit_options,
+    fold_options=None,
+    progress=None,
+    phases=PHASES,
+):
+    """
+    Leave-one-demo-out :class:`Score` of every candidate, in order.
+
+    And the candidates' fits on all demos.
 
     fit_options: keyword arguments of :func:`fit_candidate` shared by all fits.
     fold_options: extra options of the fold fits only: a dict, or a callable
@@ -212,14 +310,19 @@ def validate(model_cls, demos, candidates, pipelines, fit_options, fold_options=
         try:
             extra = fold_options or {}
             if callable(fold_options):
-                full[c] = fit_candidate(model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0], **fit_options)
+                full[c] = fit_candidate(
+                    model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0], **fit_options
+                )
                 extra = fold_options(full[c])
             for k, demo in enumerate(demos):
                 train, failure = folds.training_set(c.preprocessing, k)
                 if failure:
                     raise TPProMPError(failure)
-                score.fold_errors.append(held_out_error(fit_candidate(model_cls, c, train, **fit_options, **extra),
-                                                        demo, z))
+                score.fold_errors.append(
+                    held_out_error(
+                        fit_candidate(model_cls, c, train, **fit_options, **extra), demo, z
+                    )
+                )
         except TPProMPError as e:
             score.failure = ' '.join(str(e).split())
         score.seconds = time.perf_counter() - t0
@@ -230,23 +333,36 @@ def validate(model_cls, demos, candidates, pipelines, fit_options, fold_options=
 
 
 def candidate_grid(frame_sets=FRAME_SETS, n_rbfs=N_RBFS, preprocessings=(AS_GIVEN,)):
-    """Every combination, cheapest first: preprocessing (in the given order), then frame set, then n_rbf."""
+    """
+    Every combination, cheapest first.
+
+    Preprocessing (in the given order), then frame set, then n_rbf.
+    """
     for fs in frame_sets:
         if fs not in FRAME_SETS:
             raise TPProMPError(f'frame sets must be among {list(FRAME_SETS)}, got {fs!r}')
     for n in n_rbfs:
         if int(n) != n or n < 1:
             raise TPProMPError(f'n_rbf candidates must be positive integers, got {n!r}')
-    cands = [Candidate(p, fs, int(n)) for p in preprocessings for fs in frame_sets for n in sorted(n_rbfs)]
+    cands = [
+        Candidate(p, fs, int(n))
+        for p in preprocessings
+        for fs in frame_sets
+        for n in sorted(n_rbfs)
+    ]
     if not cands:
         raise TPProMPError('auto: no candidates (empty frame sets, basis sizes or preprocessings)')
     return cands
 
 
 def choose(scores, order):
-    """The chosen :class:`Score`: per preprocessing (``order``: least processed first) the lowest mean error; of
-    those the first within one paired standard error of the lowest overall (see the module docstring).
-    None when every candidate failed."""
+    """
+    Return the chosen :class:`Score`.
+
+    Per preprocessing (``order``: least processed first) the lowest mean error; of those the first
+    within one paired standard error of the lowest overall (see the module docstring). None when
+    every candidate failed.
+    """
     scored = [s for s in scores if not s.failure]
     if not scored:
         return None
@@ -262,9 +378,19 @@ def choose(scores, order):
     return best
 
 
-def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=None, fold_options=None,
-             progress=None, phases=PHASES, **fit_options):
-    """Validate every candidate, fit the best on all demos: (model, preprocessing Report or None).
+def fit_auto(
+    model_cls,
+    demos,
+    frame_sets=FRAME_SETS,
+    n_rbfs=N_RBFS,
+    pipelines=None,
+    fold_options=None,
+    progress=None,
+    phases=PHASES,
+    **fit_options,
+):
+    """
+    Validate every candidate, fit the best on all demos: (model, preprocessing Report or None).
 
     demos: :class:`Demo` s as recorded (at least 3: each fold trains on 2 or
     more); they are the held-out truth.  pipelines: label -> Pipeline or None
@@ -278,15 +404,29 @@ def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=N
     """
     demos = list(demos)
     if len(demos) < MIN_DEMOS:
-        raise TPProMPError(f'auto: leave-one-demo-out needs at least {MIN_DEMOS} demos, got {len(demos)}')
+        raise TPProMPError(
+            f'auto: leave-one-demo-out needs at least {MIN_DEMOS} demos, got {len(demos)}'
+        )
     pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
     t0 = time.perf_counter()
-    scores, full = validate(model_cls, demos, candidate_grid(frame_sets, n_rbfs, tuple(pipelines)), pipelines,
-                            fit_options, fold_options, progress, phases)
+    scores, full = validate(
+        model_cls,
+        demos,
+        candidate_grid(frame_sets, n_rbfs, tuple(pipelines)),
+        pipelines,
+        fit_options,
+        fold_options,
+        progress,
+        phases,
+    )
     failures = []
     chosen = choose(scores, tuple(pipelines))
-    others = sorted((s for s in scores if not s.failure and s is not chosen), key=lambda s: s.error)
-    for score in ([chosen] if chosen else []) + others:              # if the chosen cannot be fit: the next best
+    others = sorted(
+        (s for s in scores if not s.failure and s is not chosen), key=lambda s: s.error
+    )
+    for score in (
+        [chosen] if chosen else []
+    ) + others:  # if the chosen cannot be fit: the next best
         c = score.candidate
         try:
             train, report = preprocess(pipelines[c.preprocessing], demos)
@@ -295,10 +435,15 @@ def fit_auto(model_cls, demos, frame_sets=FRAME_SETS, n_rbfs=N_RBFS, pipelines=N
             failures.append(f'{c.label}: {e}')
             continue
         model.summary['auto'] = {
-            'metric': f'mean position distance (m) of the predicted mean to the left-out demo as given, at '
-                      f'{phases} phases, leave-one-demo-out over {len(demos)} demos',
-            'rule': RULE, 'candidates': [s.as_dict() for s in scores],
-            'chosen': {**c.as_dict(), 'error_m': score.error}, 'seconds': time.perf_counter() - t0}
+            'metric': (
+                'mean position distance (m) of the predicted mean to the left-out demo as given,'
+                f' at {phases} phases, leave-one-demo-out over {len(demos)} demos'
+            ),
+            'rule': RULE,
+            'candidates': [s.as_dict() for s in scores],
+            'chosen': {**c.as_dict(), 'error_m': score.error},
+            'seconds': time.perf_counter() - t0,
+        }
         return model, report
     reasons = failures or [f'{s.candidate.label}: {s.failure}' for s in scores[:3]]
     raise TPProMPError('auto: no candidate could be validated and fit; ' + '; '.join(reasons))

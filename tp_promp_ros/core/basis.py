@@ -1,4 +1,19 @@
-"""Basis functions psi(z) of a ProMP over the phase z in [0, 1].
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Basis functions psi(z) of a ProMP over the phase z in [0, 1].
 
 K = n_rbf Gaussian radial basis functions with centres evenly spaced on
 [0, 1], plus polynomial terms 1, z, ..., z^poly_order (TP-ProMP, sec. II-D).
@@ -19,7 +34,8 @@ CACHE_SIZE = 8
 
 
 class Basis:
-    """Gaussian RBF + polynomial basis.
+    """
+    Gaussian RBF + polynomial basis.
 
     n_rbf:      number of Gaussian bumps (default 21).
     width:      standard deviation of each bump in phase units; default the
@@ -31,9 +47,13 @@ class Basis:
         n_rbf = int(n_rbf)
         poly_order = int(poly_order)
         if n_rbf < 0 or (n_rbf == 0 and poly_order < 0):
-            raise TPProMPError(f'basis: need at least one basis function (n_rbf={n_rbf}, poly_order={poly_order})')
+            raise TPProMPError(
+                f'basis: need at least one basis function (n_rbf={n_rbf}, poly_order={poly_order})'
+            )
         if not -1 <= poly_order <= MAX_POLY_ORDER:
-            raise TPProMPError(f'basis: poly_order must be -1 (none) .. {MAX_POLY_ORDER}, got {poly_order}')
+            raise TPProMPError(
+                f'basis: poly_order must be -1 (none) .. {MAX_POLY_ORDER}, got {poly_order}'
+            )
         if width is None:
             width = 1.0 / max(n_rbf - 1, 1)
         width = float(width)
@@ -51,7 +71,8 @@ class Basis:
         return self.n_rbf + self.poly_order + 1
 
     def __call__(self, phases):
-        """psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
+        """
+        psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
 
         A node predicts at the same phases again and again, so the last few
         results are kept.
@@ -72,7 +93,12 @@ class Basis:
         return np.concatenate([rbf, poly], axis=1)
 
     def to_dict(self):
-        return {'type': 'rbf+poly', 'n_rbf': self.n_rbf, 'width': self.width, 'poly_order': self.poly_order}
+        return {
+            'type': 'rbf+poly',
+            'n_rbf': self.n_rbf,
+            'width': self.width,
+            'poly_order': self.poly_order,
+        }
 
     @classmethod
     def from_dict(cls, d):

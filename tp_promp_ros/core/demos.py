@@ -1,4 +1,19 @@
-"""Demonstrations and via-points: the validated inputs of the model.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Demonstrations and via-points: the validated inputs of the model.
 
 Units: seconds, metres; orientations as unit quaternions (x, y, z, w).
 """
@@ -10,19 +25,24 @@ import numpy as np
 from .errors import DemoError, FrameError, PhaseError, RangeError
 from .frames import RigidTransform
 
-#: Shortest demo accepted (after merging repeated stamps): fewer samples cannot pin down a trajectory.
+#: Shortest demo accepted (after merging repeated stamps): fewer samples cannot pin down a
+#: trajectory.
 MIN_SAMPLES = 5
-#: Seconds a stamp may step back and still count as a repeat of the previous stamp (see :func:`merge_repeated_stamps`).
+#: Seconds a stamp may step back and still count as a repeat of the previous stamp (see
+#: :func:`merge_repeated_stamps`).
 STAMP_TOLERANCE = 1e-3
 
 
 def _num(x):
-    """A float as a plain number in messages (not np.float64(...))."""
+    """Return a float as a plain number in messages (not np.float64(...))."""
     return f'{float(x):.9g}'
 
 
 def merge_repeated_stamps(times, states, name='demo', tolerance=STAMP_TOLERANCE):
-    """(times, states, merged): each run of repeated stamps merged into one sample; merged = samples removed.
+    """
+    Merge each run of repeated stamps into one sample.
+
+    Returns (times, states, merged); merged is the number of samples removed.
 
     The one rule for timestamps, applied wherever demos enter (:class:`Demo`,
     and through it the bag reader and the preprocessing's ``RawDemo``).
@@ -52,9 +72,13 @@ def merge_repeated_stamps(times, states, name='demo', tolerance=STAMP_TOLERANCE)
     back = run_stamp - times
     if np.any(back > tolerance):
         i = int(np.argmax(back > tolerance))
-        raise DemoError(name, 'times', f'decreasing at index {i} ({_num(run_stamp[i])} -> {_num(times[i])} s, '
-                                       f'{_num(back[i])} s back; up to {_num(tolerance)} s back counts as a '
-                                       f'repeated stamp)')
+        raise DemoError(
+            name,
+            'times',
+            f'decreasing at index {i} ({_num(run_stamp[i])} -> {_num(times[i])} s, '
+            f'{_num(back[i])} s back; up to {_num(tolerance)} s back counts as a '
+            'repeated stamp)',
+        )
     starts = np.flatnonzero(np.concatenate([[True], times[1:] > run_stamp[:-1]]))
     if len(starts) == len(times):
         return times, states, 0
@@ -62,8 +86,12 @@ def merge_repeated_stamps(times, states, name='demo', tolerance=STAMP_TOLERANCE)
         run = np.repeat(np.arange(len(starts)), np.diff(np.append(starts, len(times))))
         first = states[starts[run], 3:]
         states = states.copy()
-        states[:, 3:] *= np.where(np.einsum('ij,ij->i', states[:, 3:], first) < 0, -1.0, 1.0)[:, None]
-    merged = np.add.reduceat(states, starts, axis=0) / np.diff(np.append(starts, len(times)))[:, None]
+        states[:, 3:] *= np.where(np.einsum('ij,ij->i', states[:, 3:], first) < 0, -1.0, 1.0)[
+            :, None
+        ]
+    merged = (
+        np.add.reduceat(states, starts, axis=0) / np.diff(np.append(starts, len(times)))[:, None]
+    )
     if states.shape[1] == 7:
         merged[:, 3:] /= np.linalg.norm(merged[:, 3:], axis=1, keepdims=True)
     return times[starts], merged, len(times) - len(starts)
@@ -72,7 +100,8 @@ def merge_repeated_stamps(times, states, name='demo', tolerance=STAMP_TOLERANCE)
 #: Accepted input range.  Positions (object poses, demo states, via-points, obstacles) within
 #: MAX_COORDINATE_M of the world origin: far beyond any workspace, and far from where squares and
 #: products of coordinates overflow (predictions there are exact to about 1e-9 m).  Via-point and
-#: obstacle sizes (std, radius, m) within [MIN_STD_M, MAX_COORDINATE_M].  Demo and model durations in
+#: obstacle sizes (std, radius, m) within [MIN_STD_M, MAX_COORDINATE_M].  Demo and model durations
+#: in
 #: [MIN_DURATION_S, MAX_DURATION_S], demo time stamps within MAX_TIME_S of 0 (Unix times fit).
 MAX_COORDINATE_M = 1e6
 MIN_STD_M = 1e-9
@@ -81,21 +110,29 @@ MAX_TIME_S = 1e10
 
 
 def check_range(values, low, high, what, unit):
-    """Raise RangeError unless every finite entry of ``values`` lies in [low, high] (NaN/inf: the caller's check)."""
+    """
+    Raise RangeError unless every finite entry of ``values`` lies in [low, high].
+
+    NaN and inf are left to the caller's own check.
+    """
     v = np.asarray(values, dtype=float)
     bad = np.isfinite(v) & ((v < low) | (v > high))
     if bad.any():
-        raise RangeError(f'{what}: {v[bad].flat[0]:.6g} {unit} lies outside the accepted range [{low:g}, {high:g}] {unit}')
+        raise RangeError(
+            f'{what}: {v[bad].flat[0]:.6g} {unit} lies outside the accepted range [{low:g},'
+            f' {high:g}] {unit}'
+        )
 
 
 def check_position(position, what):
-    """Raise RangeError unless every coordinate of ``position`` (m) is within MAX_COORDINATE_M of the origin."""
+    """Raise RangeError unless every coordinate (m) of ``position`` is within MAX_COORDINATE_M."""
     check_range(position, -MAX_COORDINATE_M, MAX_COORDINATE_M, what, 'm')
 
 
 @dataclass(frozen=True)
 class Demo:
-    """One demonstration: the gripper trajectory and the pose of every task frame.
+    """
+    One demonstration: the gripper trajectory and the pose of every task frame.
 
     times:  (T,) seconds, non-decreasing (any origin); repeated stamps are merged by
             :func:`merge_repeated_stamps`, so the demo's own times are strictly increasing.
@@ -118,35 +155,55 @@ class Demo:
         if times.ndim != 1:
             raise DemoError(self.name, 'times', f'expected shape (T,), got {times.shape}')
         if states.ndim != 2 or states.shape[1] not in (3, 7):
-            raise DemoError(self.name, 'states',
-                            f'expected shape (T, 3) positions or (T, 7) position + quaternion, got {states.shape}')
+            raise DemoError(
+                self.name,
+                'states',
+                'expected shape (T, 3) positions or (T, 7) position + quaternion, got'
+                f' {states.shape}',
+            )
         if states.shape[0] != times.shape[0]:
-            raise DemoError(self.name, 'states', f'{states.shape[0]} samples but {times.shape[0]} times')
+            raise DemoError(
+                self.name, 'states', f'{states.shape[0]} samples but {times.shape[0]} times'
+            )
         if not np.all(np.isfinite(times)):
-            raise DemoError(self.name, 'times', f'not finite at index {int(np.argmin(np.isfinite(times)))}')
+            raise DemoError(
+                self.name, 'times', f'not finite at index {int(np.argmin(np.isfinite(times)))}'
+            )
         bad = ~np.all(np.isfinite(states), axis=1)
         if bad.any():
             raise DemoError(self.name, 'states', f'NaN or inf at sample {int(np.argmax(bad))}')
         self._in_range(check_range, times, -MAX_TIME_S, MAX_TIME_S, 'times', 's')
         self._in_range(check_position, states[:, :3], 'states')
-        self._in_range(check_range, times[-1] - times[0], MIN_DURATION_S, MAX_DURATION_S, 'duration', 's')
+        self._in_range(
+            check_range, times[-1] - times[0], MIN_DURATION_S, MAX_DURATION_S, 'duration', 's'
+        )
         if states.shape[1] == 7:
             norms = np.linalg.norm(states[:, 3:], axis=1)
             worst = int(np.argmax(np.abs(norms - 1.0)))
             if abs(norms[worst] - 1.0) > 1e-2:
-                raise DemoError(self.name, 'states',
-                                f'quaternion at sample {worst} has norm {norms[worst]:.4g}, expected 1 (x, y, z, w)')
+                raise DemoError(
+                    self.name,
+                    'states',
+                    f'quaternion at sample {worst} has norm {norms[worst]:.4g}, expected 1 (x, y,'
+                    ' z, w)',
+                )
             states = states.copy()
             states[:, 3:] /= norms[:, None]
         times, states, merged = merge_repeated_stamps(times, states, self.name)
         if times.shape[0] < MIN_SAMPLES:
             after = f' after merging {merged} repeated stamp(s)' if merged else ''
-            raise DemoError(self.name, 'times', f'{times.shape[0]} samples{after}, need at least {MIN_SAMPLES}')
+            raise DemoError(
+                self.name, 'times', f'{times.shape[0]} samples{after}, need at least {MIN_SAMPLES}'
+            )
         if not isinstance(self.frames, dict):
             raise DemoError(self.name, 'frames', 'expected a dict frame name -> RigidTransform')
         for fname, pose in self.frames.items():
             if not isinstance(pose, RigidTransform):
-                raise DemoError(self.name, f'frames[{fname!r}]', f'expected RigidTransform, got {type(pose).__name__}')
+                raise DemoError(
+                    self.name,
+                    f'frames[{fname!r}]',
+                    f'expected RigidTransform, got {type(pose).__name__}',
+                )
             self._in_range(check_position, pose.b, f'frames[{fname!r}]')
         times.setflags(write=False)
         states.setflags(write=False)
@@ -155,7 +212,11 @@ class Demo:
         object.__setattr__(self, 'merged', int(self.merged) + merged)
 
     def _in_range(self, check, *args):
-        """``check(*args)``, its RangeError re-raised as a DemoError naming this demo and the field."""
+        """
+        ``check(*args)``.
+
+        Its RangeError re-raised as a DemoError naming this demo and the field.
+        """
         try:
             check(*args)
         except RangeError as e:
@@ -183,7 +244,8 @@ def phase_from_times(times):
 
 
 def interp_columns(x_new, x, values):
-    """Piecewise-linear interpolation of every column of ``values`` (``np.interp`` per column).
+    """
+    Piecewise-linear interpolation of every column of ``values`` (``np.interp`` per column).
 
     Parameters
     ----------
@@ -205,7 +267,10 @@ def interp_columns(x_new, x, values):
 
 
 def states_at(demo, phases):
-    """A demo's states (len(phases), D) at the given phases, linearly interpolated over its own phase.
+    """
+    Return a demo's states (len(phases), D) at the given phases.
+
+    Linearly interpolated over the demo's own phase.
 
     Positions in metres; for 7-D states the interpolated quaternions (x, y, z, w)
     are renormalised.
@@ -230,7 +295,7 @@ def check_phases(phases, what='phases'):
 
 
 def check_frame_poses(frame_poses, names, what='frame_poses'):
-    """The poses for exactly the model's frames, in the model's frame order."""
+    """Return the poses for exactly the model's frames, in the model's frame order."""
     if not isinstance(frame_poses, dict):
         raise FrameError(f'{what}: expected a dict frame name -> RigidTransform')
     missing = [n for n in names if n not in frame_poses]
@@ -248,7 +313,8 @@ def check_frame_poses(frame_poses, names, what='frame_poses'):
 
 @dataclass(frozen=True)
 class ViaPoint:
-    """A desired world-frame state at a phase, with its uncertainty.
+    """
+    A desired world-frame state at a phase, with its uncertainty.
 
     phase:    z in [0, 1].
     position: (3,) metres in the world (the frame the object poses are given in).
@@ -267,8 +333,16 @@ class ViaPoint:
     orientation_std: float = None
 
     def __post_init__(self):
-        """Range checks only (shapes, finiteness and definiteness are checked where the model uses it)."""
-        for what, value in (('position', self.position), ('std', self.std), ('orientation_std', self.orientation_std)):
+        """
+        Check ranges only.
+
+        Shapes, finiteness and definiteness are checked where the model uses the via-point.
+        """
+        for what, value in (
+            ('position', self.position),
+            ('std', self.std),
+            ('orientation_std', self.orientation_std),
+        ):
             if value is not None and np.asarray(value).dtype.kind in 'iuf':
                 if what == 'position':
                     check_position(value, 'via-point position')
@@ -276,4 +350,6 @@ class ViaPoint:
                     check_range(value, MIN_STD_M, MAX_COORDINATE_M, f'via-point {what}', 'm')
         for what, value in (('cov', self.cov), ('orientation_cov', self.orientation_cov)):
             if value is not None and np.asarray(value).dtype.kind in 'iuf':
-                check_range(value, -MAX_COORDINATE_M ** 2, MAX_COORDINATE_M ** 2, f'via-point {what}', 'm^2')
+                check_range(
+                    value, -(MAX_COORDINATE_M**2), MAX_COORDINATE_M**2, f'via-point {what}', 'm^2'
+                )

@@ -1,4 +1,19 @@
-"""Exceptions raised by the TP-ProMP core.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Exceptions raised by the TP-ProMP core.
 
 Every error the core raises on bad input subclasses :class:`TPProMPError`
 (itself a ``ValueError``), so callers can catch one type; the subclasses say
@@ -32,8 +47,12 @@ class CovarianceError(TPProMPError):
 
 
 class RangeError(TPProMPError):
-    """A finite number lies outside the accepted input range, where the arithmetic would overflow or lose
-    all precision (see ``tp_promp_ros.core.demos.MAX_COORDINATE_M``)."""
+    """
+    A finite number lies outside the accepted input range.
+
+    Where the arithmetic would overflow or lose all precision (see
+    ``tp_promp_ros.core.demos.MAX_COORDINATE_M``).
+    """
 
 
 class ModelFileError(TPProMPError):

@@ -1,4 +1,19 @@
-"""Task frames: rigid transforms (A, b) and quaternion helpers.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Task frames: rigid transforms (A, b) and quaternion helpers.
 
 Conventions (the same as ROS): positions in metres, REP 103 axes, quaternions
 stored as (x, y, z, w).  A frame pose (A, b) maps a point given in the frame to
@@ -17,7 +32,8 @@ QUAT_NORM_TOL = 1e-3
 
 
 def as_unit_quaternion(q, what='quaternion'):
-    """Check a unit quaternion and return it normalised.
+    """
+    Check a unit quaternion and return it normalised.
 
     Parameters
     ----------
@@ -50,7 +66,8 @@ def as_unit_quaternion(q, what='quaternion'):
 
 
 def quat_to_matrix(q):
-    """Rotation matrix of a unit quaternion.
+    """
+    Rotation matrix of a unit quaternion.
 
     Parameters
     ----------
@@ -67,7 +84,8 @@ def quat_to_matrix(q):
 
 
 def matrix_to_quat(A):
-    """Unit quaternion of a rotation matrix, on the hemisphere w >= 0.
+    """
+    Return unit quaternion of a rotation matrix, on the hemisphere w >= 0.
 
     Parameters
     ----------
@@ -85,7 +103,8 @@ def matrix_to_quat(A):
 
 
 def quat_left_matrix(q):
-    """4x4 matrix L(q) with ``q * p = L(q) p`` for quaternions in (x, y, z, w) order.
+    """
+    4x4 matrix L(q) with ``q * p = L(q) p`` for quaternions in (x, y, z, w) order.
 
     For a unit q, L(q) is orthogonal, so expressing an orientation in a frame,
     ``p = q_frame^-1 * q``, is the linear map ``L(q_frame)^T``.
@@ -100,21 +119,25 @@ def quat_left_matrix(q):
 
 
 def quat_multiply(q, p):
-    """Hamilton product ``q * p`` of quaternions in (x, y, z, w) order (broadcasts over leading axes)."""
+    """Return the Hamilton product ``q * p`` of quaternions (x, y, z, w), broadcasting."""
     q = np.asarray(q, dtype=float)
     p = np.asarray(p, dtype=float)
     qx, qy, qz, qw = np.moveaxis(q, -1, 0)
     px, py, pz, pw = np.moveaxis(p, -1, 0)
-    return np.stack([
-        qw * px + qx * pw + qy * pz - qz * py,
-        qw * py - qx * pz + qy * pw + qz * px,
-        qw * pz + qx * py - qy * px + qz * pw,
-        qw * pw - qx * px - qy * py - qz * pz,
-    ], axis=-1)
+    return np.stack(
+        [
+            qw * px + qx * pw + qy * pz - qz * py,
+            qw * py - qx * pz + qy * pw + qz * px,
+            qw * pz + qx * py - qy * px + qz * pw,
+            qw * pw - qx * px - qy * py - qz * pz,
+        ],
+        axis=-1,
+    )
 
 
 class RigidTransform:
-    """Pose (A, b) of a task frame in the world: ``x_world = A x_local + b``.
+    """
+    Pose (A, b) of a task frame in the world: ``x_world = A x_local + b``.
 
     ``A`` is a proper rotation (orthonormal, det +1); anything else raises
     :class:`FrameError`, since a reflection or shear would silently corrupt
@@ -134,10 +157,14 @@ class RigidTransform:
             raise FrameError(f'{name}: pose is not finite')
         err = np.abs(A.T @ A - np.eye(3)).max()
         if err > ORTHONORMAL_TOL:
-            raise FrameError(f'{name}: rotation A is not orthonormal (max |A^T A - I| = {err:.3g})')
+            raise FrameError(
+                f'{name}: rotation A is not orthonormal (max |A^T A - I| = {err:.3g})'
+            )
         det = np.linalg.det(A)
         if det < 0:
-            raise FrameError(f'{name}: rotation A has det {det:.6g}; a reflection is not a rigid pose')
+            raise FrameError(
+                f'{name}: rotation A has det {det:.6g}; a reflection is not a rigid pose'
+            )
         A.setflags(write=False)
         b.setflags(write=False)
         self.A = A
@@ -154,17 +181,24 @@ class RigidTransform:
         if T.shape != (4, 4):
             raise FrameError(f'{name}: homogeneous matrix must be 4x4, got {T.shape}')
         if not np.allclose(T[3], [0, 0, 0, 1], atol=ORTHONORMAL_TOL):
-            raise FrameError(f'{name}: last row of a homogeneous matrix must be (0, 0, 0, 1), got {T[3].tolist()}')
+            raise FrameError(
+                f'{name}: last row of a homogeneous matrix must be (0, 0, 0, 1), got'
+                f' {T[3].tolist()}'
+            )
         return cls(T[:3, :3], T[:3, 3], name=name)
 
     @classmethod
     def from_pose(cls, position, quaternion, name='frame'):
         """From a position (m) and a unit quaternion (x, y, z, w)."""
-        return cls(quat_to_matrix(as_unit_quaternion(quaternion, f'{name} orientation')), position, name=name)
+        return cls(
+            quat_to_matrix(as_unit_quaternion(quaternion, f'{name} orientation')),
+            position,
+            name=name,
+        )
 
     @property
     def quaternion(self):
-        """Orientation as a unit quaternion (x, y, z, w) with w >= 0."""
+        """Return the orientation as a unit quaternion in (x, y, z, w) order, w >= 0."""
         return matrix_to_quat(self.A)
 
     def matrix(self):
@@ -181,7 +215,11 @@ class RigidTransform:
         return RigidTransform(self.A @ other.A, self.A @ other.b + self.b)
 
     def __eq__(self, other):
-        return isinstance(other, RigidTransform) and np.array_equal(self.A, other.A) and np.array_equal(self.b, other.b)
+        return (
+            isinstance(other, RigidTransform)
+            and np.array_equal(self.A, other.A)
+            and np.array_equal(self.b, other.b)
+        )
 
     def __repr__(self):
         return f'RigidTransform(b={self.b.tolist()}, q_xyzw={self.quaternion.round(6).tolist()})'
@@ -205,7 +243,8 @@ class RigidTransform:
 
     # -- full state maps (position, or position + quaternion) --------------------
     def state_map(self, dim):
-        """Linear map (M, c) with ``state_world = M state_local + c``.
+        """
+        Linear map (M, c) with ``state_world = M state_local + c``.
 
         dim 3: position only, ``M = A``.  dim 7: position and quaternion
         (x, y, z, w), ``M = blockdiag(A, L(q_A))`` since ``q_world = q_A * q_local``.
@@ -220,13 +259,18 @@ class RigidTransform:
             c = np.zeros(7)
             c[:3] = self.b
             return M, c
-        raise FrameError(f'state dimension must be 3 (position) or 7 (position + quaternion), got {dim}')
+        raise FrameError(
+            f'state dimension must be 3 (position) or 7 (position + quaternion), got {dim}'
+        )
 
 
 def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
-    """Frame of an ordered object pair (TP-ProMP sec. II-E): origin at `origin`'s centre,
-    x towards `target`'s centre, y the unit vector orthogonal to x closest to `up`,
-    z = x cross y.  Raises :class:`FrameError` when the objects coincide or x is parallel to up.
+    """
+    Frame of an ordered object pair (TP-ProMP sec.
+
+    II-E): origin at `origin`'s centre, x towards `target`'s centre, y the unit vector orthogonal
+    to x closest to `up`, z = x cross y.  Raises :class:`FrameError` when the objects coincide or x
+    is parallel to up.
     """
     up = np.asarray(up, dtype=float)
     if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) == 0:
@@ -234,18 +278,26 @@ def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
     x = np.asarray(target.b - origin.b)
     dist = np.linalg.norm(x)
     if dist < 1e-6:
-        raise FrameError(f'{name}: the two objects coincide (distance {dist:.3g} m); the pair has no direction')
+        raise FrameError(
+            f'{name}: the two objects coincide (distance {dist:.3g} m); the pair has no direction'
+        )
     x = x / dist
     u = up / np.linalg.norm(up)
     y = u - (u @ x) * x
     if np.linalg.norm(y) < 1e-6:
-        raise FrameError(f'{name}: the direction between the objects is parallel to the up axis {u.tolist()}')
+        raise FrameError(
+            f'{name}: the direction between the objects is parallel to the up axis {u.tolist()}'
+        )
     y /= np.linalg.norm(y)
     return RigidTransform(np.column_stack([x, y, np.cross(x, y)]), origin.b, name=name)
 
 
 def continuous_quaternions(q):
-    """Quaternions (T, 4) with signs flipped so consecutive samples lie in one hemisphere (q . q_prev >= 0)."""
+    """
+    Quaternions (T, 4) with signs flipped so consecutive samples lie in one hemisphere (q .
+
+    q_prev >= 0).
+    """
     q = np.asarray(q, dtype=float)
     flips = np.sign(np.einsum('ti,ti->t', q[1:], q[:-1]))
     flips[flips == 0] = 1.0

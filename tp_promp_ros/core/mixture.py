@@ -1,4 +1,19 @@
-"""Gaussian mixture over ProMP weights for multi-modal demos (TP-ProMP, sec. II-E).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Gaussian mixture over ProMP weights for multi-modal demos (TP-ProMP, sec. II-E).
 
     w_n ~ sum_c pi_c N(mu_c, Sigma_c),   y_n | w_n ~ N(Phi_n w_n, Sigma_eps)
 
@@ -25,7 +40,7 @@ from scipy.cluster.vq import kmeans2
 from scipy.special import logsumexp
 
 from .errors import TPProMPError
-from .promp import ProMP, as_trajectories, em, posterior, expected_sse, Statistics, niw_prior
+from .promp import as_trajectories, em, expected_sse, niw_prior, posterior, ProMP, Statistics
 
 #: Responsibility below which a demo is left out of a component's step-2 EM.
 MIN_RESPONSIBILITY = 1e-8
@@ -33,8 +48,12 @@ MIN_RESPONSIBILITY = 1e-8
 
 @dataclass
 class MixtureFit:
-    """Result of :func:`fit_mixture`: pi (C,), one ProMP per component, responsibilities (N, C),
-    and the held-out log-likelihood of each component count tried."""
+    """
+    Result of :func:`fit_mixture`.
+
+    Pi (C,), one ProMP per component, responsibilities (N, C), and the held-out log-likelihood of
+    each component count tried.
+    """
 
     weights: np.ndarray
     components: list
@@ -55,7 +74,8 @@ def _trajectory_features(stats, W, basis, n_phases=50):
 
 
 def _initial_labeling(X, C, rng, n_init):
-    """The initial labeling of the demos' features X (N, F, in metres) into C non-empty groups.
+    """
+    Return the initial labeling of the demos' features X (N, F, in metres) into C non-empty groups.
 
     n_init k-means++ labelings, each refined by a diagonal GMM on the
     features; the most likely one is returned.  Choosing here rather than by
@@ -70,12 +90,17 @@ def _initial_labeling(X, C, rng, n_init):
     fits = [_diagonal_gmm(X, kmeans2(X, C, minit='++', seed=rng)[1]) for _ in range(n_init)]
     fits = [f for f in fits if len(np.unique(f[0])) == C]
     if not fits:
-        raise TPProMPError(f'mixture: could not split {len(X)} demos into {C} non-empty components')
+        raise TPProMPError(
+            f'mixture: could not split {len(X)} demos into {C} non-empty components'
+        )
     return max(fits, key=lambda f: f[1])[0]
 
 
-def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var):
-    """Step 1: EM over (pi, mu_c, Sigma_c, Sigma_eps) from an initial hard labeling.
+def _cluster(
+    stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var
+):
+    """
+    Step 1: EM over (pi, mu_c, Sigma_c, Sigma_eps) from an initial hard labeling.
 
     Sigma_c is kept block diagonal across trajectory dimensions (one K x K block
     per dimension): the weights of one dimension move together when a demo's
@@ -92,17 +117,21 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
     for c in range(C):
         s0, v0, _ = niw_prior(W, resp[:, c], M, K, prior_jitter, None, jitter_floor)
         blocks0.append(s0.reshape(M, K, M, K)[idx, :, idx, :])
-    S0 = np.array(blocks0)                                                     # (C, M, K, K)
-    cov = S0 / (v0 + p + 1)                                                    # the prior's mode
+    S0 = np.array(blocks0)  # (C, M, K, K)
+    cov = S0 / (v0 + p + 1)  # the prior's mode
     mu = resp.T @ W / resp.sum(axis=0)[:, None]
     pi = resp.mean(axis=0)
     history = []
     for it in range(max_iter):
         posts = [posterior(stats, mu[c], cov[c], noise_var) for c in range(C)]
-        log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack([post.loglik for post in posts], axis=1)
+        log_joint = np.log(np.maximum(pi, 1e-300)) + np.stack(
+            [post.loglik for post in posts], axis=1
+        )
         lse = logsumexp(log_joint, axis=1)
         resp = np.exp(log_joint - lse[:, None])
-        logdet = 2 * np.log(np.diagonal(np.linalg.cholesky(cov), axis1=-2, axis2=-1)).sum(axis=(1, 2))
+        logdet = 2 * np.log(np.diagonal(np.linalg.cholesky(cov), axis1=-2, axis2=-1)).sum(
+            axis=(1, 2)
+        )
         trace = np.trace(np.linalg.solve(cov, S0), axis1=-2, axis2=-1).sum(axis=1)
         history.append(float(lse.sum() + (-(v0 + p + 1) / 2 * logdet - 0.5 * trace).sum()))
         if it and history[-1] - history[-2] <= tol * stats.T.sum() * M:
@@ -114,16 +143,26 @@ def _cluster(stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, 
             if Nc[c] > MIN_RESPONSIBILITY:
                 mu[c] = resp[:, c] @ post.m / Nc[c]
                 dev = (post.m - mu[c]).reshape(N, M, K)
-                scatter = np.einsum('n,nmk,nml->mkl', resp[:, c], dev, dev) + post.cov_sum(resp[:, c])
+                scatter = np.einsum('n,nmk,nml->mkl', resp[:, c], dev, dev) + post.cov_sum(
+                    resp[:, c]
+                )
                 cov[c] = (S0[c] + scatter) / (v0 + p + 1 + Nc[c])
             sse += resp[:, c] @ expected_sse(stats, post)
         noise_var = np.maximum(sse / stats.T.sum(), min_noise_var)
-    return {'pi': pi, 'mu': mu, 'cov': cov, 'noise_var': noise_var, 'resp': resp,
-            'loglik': float(lse.sum()), 'objective': history}
+    return {
+        'pi': pi,
+        'mu': mu,
+        'cov': cov,
+        'noise_var': noise_var,
+        'resp': resp,
+        'loglik': float(lse.sum()),
+        'objective': history,
+    }
 
 
 def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
-    """Cross-validated log-likelihood of a step-1 mixture started from `labels`.
+    """
+    Cross-validated log-likelihood of a step-1 mixture started from `labels`.
 
     The demos are split into n_folds interleaved folds; each fold's demos are
     scored, log sum_c pi_c p(y_n | c), under the mixture fit to the other folds.
@@ -133,18 +172,40 @@ def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
     for f in range(n_folds):
         test = np.arange(f, N, n_folds)
         train = np.setdiff1d(np.arange(N), test)
-        _, compact = np.unique(labels[train], return_inverse=True)       # a component may lose all its demos
+        _, compact = np.unique(
+            labels[train], return_inverse=True
+        )  # a component may lose all its demos
         fit = _cluster(stats.subset(train), W[train], compact, noise_var, *options)
         held = stats.subset(test)
-        ll = np.stack([posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var']).loglik
-                       for c in range(len(fit['pi']))], axis=1)
+        ll = np.stack(
+            [
+                posterior(held, fit['mu'][c], fit['cov'][c], fit['noise_var']).loglik
+                for c in range(len(fit['pi']))
+            ],
+            axis=1,
+        )
         total += logsumexp(np.log(np.maximum(fit['pi'], 1e-300)) + ll, axis=1).sum()
     return float(total)
 
 
-def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), *, n_init=10, n_folds=4, seed=0,
-                max_iter=100, tol=1e-5, cluster_tol=1e-4, ridge=1e-6, prior_jitter=1e-4, min_noise_var=1e-12):
-    """Mixture of ProMPs over trajectories [(phases (T_n,), values (T_n, M)), ...].
+def fit_mixture(
+    trajectories,
+    basis,
+    n_components=None,
+    component_range=(1, 4),
+    *,
+    n_init=10,
+    n_folds=4,
+    seed=0,
+    max_iter=100,
+    tol=1e-5,
+    cluster_tol=1e-4,
+    ridge=1e-6,
+    prior_jitter=1e-4,
+    min_noise_var=1e-12,
+):
+    """
+    Mixture of ProMPs over trajectories [(phases (T_n,), values (T_n, M)), ...].
 
     Step 1 stops when an iteration gains less than cluster_tol nats per
     observed scalar; step 2 as :meth:`ProMP.fit` with tol (data units).
@@ -163,13 +224,20 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     if n_components is not None:
         candidates = [int(n_components)]
         if candidates[0] < 1 or (candidates[0] > 1 and 2 * candidates[0] > N):
-            raise TPProMPError(f'mixture: {candidates[0]} components need at least {2 * candidates[0]} demos '
-                               f'(2 per component), got {N}')
+            raise TPProMPError(
+                f'mixture: {candidates[0]} components need at least {2 * candidates[0]} demos '
+                f'(2 per component), got {N}'
+            )
     else:
-        candidates = [C for C in range(int(component_range[0]), int(component_range[1]) + 1)
-                      if C >= 1 and (C == 1 or 2 * C <= N)]
+        candidates = [
+            C
+            for C in range(int(component_range[0]), int(component_range[1]) + 1)
+            if C >= 1 and (C == 1 or 2 * C <= N)
+        ]
         if not candidates:
-            raise TPProMPError(f'mixture: no component count in {tuple(component_range)} fits {N} demos')
+            raise TPProMPError(
+                f'mixture: no component count in {tuple(component_range)} fits {N} demos'
+            )
     stats = Statistics(basis, trajectories)
     _, K, M = stats.B.shape
     W = stats.ridge_weights(ridge)
@@ -180,10 +248,13 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
     options = (prior_jitter, jitter_floor, max_iter, cluster_tol, min_noise_var)
     fits, heldout = {}, {}
     for C in candidates:
-        fits[C] = _cluster(stats, W, _initial_labeling(features, C, rng, n_init), noise_var, *options)
+        fits[C] = _cluster(
+            stats, W, _initial_labeling(features, C, rng, n_init), noise_var, *options
+        )
         if len(candidates) > 1:
-            heldout[C] = _heldout_loglik(stats, W, fits[C]['resp'].argmax(axis=1), noise_var,
-                                         min(n_folds, N), options)
+            heldout[C] = _heldout_loglik(
+                stats, W, fits[C]['resp'].argmax(axis=1), noise_var, min(n_folds, N), options
+            )
     C = max(heldout, key=heldout.get) if heldout else candidates[0]
     step1 = fits[C]
     components = []
@@ -192,17 +263,44 @@ def fit_mixture(trajectories, basis, n_components=None, component_range=(1, 4), 
         keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
         sub = stats.subset(keep)
         S0, v0, _ = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
-        mean, cov, noise, history, _, converged = em(sub, step1['mu'][c], step1['cov'][c], step1['noise_var'],
-                                                      S0, v0, r[keep], max_iter, tol, min_noise_var)
-        components.append(ProMP(basis, mean, cov, noise, {'learner': 'em', 'n_demos': float(r.sum()),
-                                                          'n_iter': len(history), 'converged': converged}))
-    summary = {'learner': 'em-mixture', 'n_components': C, 'clustering_objective': step1['objective'],
-               'heldout_loglik': {str(k): v for k, v in heldout.items()}}
+        mean, cov, noise, history, _, converged = em(
+            sub,
+            step1['mu'][c],
+            step1['cov'][c],
+            step1['noise_var'],
+            S0,
+            v0,
+            r[keep],
+            max_iter,
+            tol,
+            min_noise_var,
+        )
+        components.append(
+            ProMP(
+                basis,
+                mean,
+                cov,
+                noise,
+                {
+                    'learner': 'em',
+                    'n_demos': float(r.sum()),
+                    'n_iter': len(history),
+                    'converged': converged,
+                },
+            )
+        )
+    summary = {
+        'learner': 'em-mixture',
+        'n_components': C,
+        'clustering_objective': step1['objective'],
+        'heldout_loglik': {str(k): v for k, v in heldout.items()},
+    }
     return MixtureFit(step1['pi'], components, step1['resp'], heldout, summary)
 
 
 def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
-    """EM of a diagonal-covariance GMM on points X (N, F) from an initial labeling.
+    """
+    EM of a diagonal-covariance GMM on points X (N, F) from an initial labeling.
 
     reg_covar is added to every variance, relative to the mean variance of X.
     Returns (labels (N,), log-likelihood).
@@ -216,8 +314,10 @@ def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
         Nc = resp.sum(axis=0) + 1e-300
         mu = resp.T @ X / Nc[:, None]
         var = np.stack([resp[:, c] @ (X - mu[c]) ** 2 / Nc[c] for c in range(C)]) + floor
-        log_joint = np.log(Nc / N) - 0.5 * (np.log(2 * np.pi * var).sum(axis=1)
-                                             + (((X[:, None] - mu[None]) ** 2) / var[None]).sum(axis=2))
+        log_joint = np.log(Nc / N) - 0.5 * (
+            np.log(2 * np.pi * var).sum(axis=1)
+            + (((X[:, None] - mu[None]) ** 2) / var[None]).sum(axis=2)
+        )
         lse = logsumexp(log_joint, axis=1)
         resp = np.exp(log_joint - lse[:, None])
         if lse.sum() - prev < 1e-9 * abs(lse.sum()):
@@ -226,11 +326,15 @@ def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
     return resp.argmax(axis=1), float(lse.sum())
 
 
-def point_estimate_gmm_labels(trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6,
-                              reg_covar=1e-6):
+def point_estimate_gmm_labels(
+    trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6, reg_covar=1e-6
+):
     """Baseline (Ewerton et al. 2015): a diagonal GMM on least-squares weights; labels (N,)."""
     trajectories = as_trajectories(trajectories)
     W = Statistics(basis, trajectories).ridge_weights(ridge)
     rng = np.random.default_rng(seed)
-    fits = [_diagonal_gmm(W, kmeans2(W, n_components, minit='++', seed=rng)[1], reg_covar) for _ in range(n_init)]
+    fits = [
+        _diagonal_gmm(W, kmeans2(W, n_components, minit='++', seed=rng)[1], reg_covar)
+        for _ in range(n_init)
+    ]
     return max(fits, key=lambda f: f[1])[0]

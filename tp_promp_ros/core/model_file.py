@@ -1,4 +1,19 @@
-"""The model file: one .npz holding a fitted TP-ProMP (format 'tp_promp_ros.model').
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The model file: one .npz holding a fitted TP-ProMP (format 'tp_promp_ros.model').
 
 Members (each an .npy array in the zip):
 
@@ -43,14 +58,17 @@ MODEL_FORMAT = 'tp_promp_ros.model'
 MODEL_VERSION = 3
 STATE_LAYOUTS = {3: 'position x y z [m]', 7: 'position x y z [m] + quaternion x y z w'}
 #: The array members each format version defines (besides ``meta``), in reading order.
-MEMBERS = {1: ('mean_w', 'cov_w', 'noise_var'), 2: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var'),
-           3: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var')}
+MEMBERS = {
+    1: ('mean_w', 'cov_w', 'noise_var'),
+    2: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var'),
+    3: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var'),
+}
 #: Largest array member read, in bytes (a 7-D model over 6 frames with 55 basis functions and
 #: 4 components has a 170 MB cov_w); checked on the member's header before its data is read.
-MAX_MEMBER_BYTES = 256 * 2 ** 20
+MAX_MEMBER_BYTES = 256 * 2**20
 #: Largest ``meta`` JSON string (characters) and whole file (bytes).
-MAX_META_CHARS = 4 * 2 ** 20
-MAX_FILE_BYTES = 2 ** 30
+MAX_META_CHARS = 4 * 2**20
+MAX_FILE_BYTES = 2**30
 #: Bounds on what the metadata may declare, so no shape derived from it is absurd.
 MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
 #: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
@@ -58,30 +76,47 @@ SYMMETRY_RTOL = 1e-8
 TEMP_SUFFIX = '.tmp'
 
 
-# -- writing ----------------------------------------------------------------------------------------
+# -- writing
+# ----------------------------------------------------------------------------------------
 def save_model(model, path):
-    """Write a TPProMP to one .npz file atomically (temp file in the same folder + rename); returns the path.
+    """
+    Write a TPProMP to one .npz file atomically (temp file in the same folder + rename).
+
+    Returns the path.
 
     An existing ``path`` that is not a regular file (a directory, FIFO,
     device) is never replaced: :class:`ModelFileError`.
     """
-    meta = {'format': MODEL_FORMAT, 'version': MODEL_VERSION, 'objects': list(model.object_names),
-            'frames': [{'name': f.name, 'origin': f.origin, 'target': f.target} for f in model.frames],
-            'frame_set': model.frame_set,
-            'up': list(model.up), 'dim': model.dim, 'state_layout': STATE_LAYOUTS[model.dim],
-            'duration_s': model.duration, 'basis': model.basis.to_dict(),
-            'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'}, 'training_summary': model.summary}
-    arrays = {'meta': np.array(json.dumps(meta)), 'mixture_weights': model.mixture_weights,
-              'mean_w': np.stack([c.mean for c in model.components]),
-              'cov_w': np.stack([c.cov for c in model.components]),
-              'noise_var': np.stack([c.noise_var for c in model.components])}
+    meta = {
+        'format': MODEL_FORMAT,
+        'version': MODEL_VERSION,
+        'objects': list(model.object_names),
+        'frames': [{'name': f.name, 'origin': f.origin, 'target': f.target} for f in model.frames],
+        'frame_set': model.frame_set,
+        'up': list(model.up),
+        'dim': model.dim,
+        'state_layout': STATE_LAYOUTS[model.dim],
+        'duration_s': model.duration,
+        'basis': model.basis.to_dict(),
+        'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'},
+        'training_summary': model.summary,
+    }
+    arrays = {
+        'meta': np.array(json.dumps(meta)),
+        'mixture_weights': model.mixture_weights,
+        'mean_w': np.stack([c.mean for c in model.components]),
+        'cov_w': np.stack([c.cov for c in model.components]),
+        'noise_var': np.stack([c.noise_var for c in model.components]),
+    }
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     mode = 0o644
     if os.path.lexists(path):
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):
-            raise ModelFileError(f'{path}: exists and is not a regular file ({_kind(st.st_mode)}); not replaced')
+            raise ModelFileError(
+                f'{path}: exists and is not a regular file ({_kind(st.st_mode)}); not replaced'
+            )
         mode = st.st_mode & 0o777
     prefix = _temp_prefix(path)
     remove_stale_temps(folder, prefix)
@@ -109,7 +144,10 @@ def _temp_prefix(path):
 
 
 def remove_stale_temps(folder, prefix):
-    """Delete the temp files ``prefix*.tmp`` in ``folder`` that no live writer holds (flock); their names.
+    """
+    Delete the temp files ``prefix*.tmp`` in ``folder`` that no live writer holds (flock).
+
+    Their names.
 
     A writer killed mid-write (SIGKILL, power loss) leaves its temp file; its
     lock died with it.  A temp file a running writer holds is left alone.
@@ -127,7 +165,10 @@ def remove_stale_temps(folder, prefix):
             st = os.fstat(fd)
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             # Still the same file under that name (not renamed into place meanwhile): remove it.
-            if stat.S_ISREG(st.st_mode) and os.stat(path, follow_symlinks=False).st_ino == st.st_ino:
+            if (
+                stat.S_ISREG(st.st_mode)
+                and os.stat(path, follow_symlinks=False).st_ino == st.st_ino
+            ):
                 os.unlink(path)
                 removed.append(name)
         except OSError:
@@ -137,17 +178,27 @@ def remove_stale_temps(folder, prefix):
     return removed
 
 
-# -- reading ----------------------------------------------------------------------------------------
+# -- reading
+# ----------------------------------------------------------------------------------------
 def _kind(mode):
-    for test, kind in ((stat.S_ISDIR, 'a directory'), (stat.S_ISFIFO, 'a FIFO'), (stat.S_ISCHR, 'a character device'),
-                       (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'), (stat.S_ISLNK, 'a symlink')):
+    for test, kind in (
+        (stat.S_ISDIR, 'a directory'),
+        (stat.S_ISFIFO, 'a FIFO'),
+        (stat.S_ISCHR, 'a character device'),
+        (stat.S_ISBLK, 'a block device'),
+        (stat.S_ISSOCK, 'a socket'),
+        (stat.S_ISLNK, 'a symlink'),
+    ):
         if test(mode):
             return kind
     return 'a regular file' if stat.S_ISREG(mode) else 'not a regular file'
 
 
 def open_regular_file(path, max_bytes=MAX_FILE_BYTES):
-    """``path`` opened for binary reading if it is a regular file of at most ``max_bytes``, else ModelFileError.
+    """
+    ``path`` opened for binary reading if it is a regular file of at most ``max_bytes``.
+
+    Else ModelFileError.
 
     The file is opened non-blocking and checked on the open descriptor, so a
     FIFO never blocks the caller and a swap after the check changes nothing.
@@ -171,23 +222,31 @@ def open_regular_file(path, max_bytes=MAX_FILE_BYTES):
 
 
 def trusted_path(path, directory):
-    """``path`` resolved (symlinks followed) if it lies inside ``directory`` (resolved too), else ModelFileError.
+    """
+    ``path`` resolved (symlinks followed) if it lies inside ``directory`` (resolved too).
+
+    Else ModelFileError.
 
     The trust rule of the nodes: whoever may write to ``directory`` chooses the
     models; a path naming anything outside it -- directly, through '..' or
     through a symlink -- is refused.
     """
     if not directory:
-        raise ModelFileError(f'{path}: no model directory is configured, so no model file is trusted')
+        raise ModelFileError(
+            f'{path}: no model directory is configured, so no model file is trusted'
+        )
     root = os.path.realpath(directory)
     real = os.path.realpath(os.path.join(root, os.fspath(path)))
     if os.path.commonpath([root, real]) != root or real == root:
-        raise ModelFileError(f'{path}: resolves to {real}, outside the model directory {root}; not loaded')
+        raise ModelFileError(
+            f'{path}: resolves to {real}, outside the model directory {root}; not loaded'
+        )
     return real
 
 
 def load_model(path, model_cls):
-    """Read and validate a model file (format version 1 to 3) into a ``model_cls`` (TPProMP).
+    """
+    Read and validate a model file (format version 1 to 3) into a ``model_cls`` (TPProMP).
 
     Anything unreadable, inconsistent or out of range raises
     :class:`ModelFileError` naming the file and the field; nothing is half-loaded.
@@ -199,13 +258,27 @@ def load_model(path, model_cls):
                 return _read(zf, model_cls)
         except _Invalid as e:
             raise ModelFileError(f'{path}: {e}') from None
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError, NotImplementedError,
-                SyntaxError, tokenize.TokenError) as e:     # the last two: numpy parsing a mangled .npy header
-            raise ModelFileError(f'{path}: not a readable tp_promp_ros model file ({type(e).__name__}: {e})') from None
+        except (
+            zipfile.BadZipFile,
+            zipfile.LargeZipFile,
+            OSError,
+            EOFError,
+            ValueError,
+            NotImplementedError,
+            SyntaxError,
+            tokenize.TokenError,
+        ) as e:  # the last two: numpy parsing a mangled .npy header
+            raise ModelFileError(
+                f'{path}: not a readable tp_promp_ros model file ({type(e).__name__}: {e})'
+            ) from None
 
 
 class _Invalid(Exception):
-    """A problem found in a model file; the text names the field (the path is added by load_model)."""
+    """
+    A problem found in a model file.
+
+    The text names the field (the path is added by load_model).
+    """
 
 
 def _read(zf, model_cls):
@@ -224,17 +297,23 @@ def _read(zf, model_cls):
     if missing:
         raise _Invalid(f'array(s) {missing} missing')
     basis, dim, objects, frames, up, duration = _check_meta(meta)
-    frame_set = None                                  # versions 1, 2: read off the frames by the model
+    frame_set = None  # versions 1, 2: read off the frames by the model
     if version >= 3:
-        frame_set = _field(meta, 'frame_set', lambda v: isinstance(v, str) and v, 'a frame set name')
+        frame_set = _field(
+            meta, 'frame_set', lambda v: isinstance(v, str) and v, 'a frame set name'
+        )
     M = dim * len(frames)
     P = M * basis.n_features
     if version == 1:
         C, lead = 1, ()
         weights = np.ones(1)
     else:
-        weights = _read_array(zf, 'mixture_weights', lambda shape: len(shape) == 1 and 1 <= shape[0] <= MAX_COMPONENTS,
-                              f'(C,) with 1 <= C <= {MAX_COMPONENTS}')
+        weights = _read_array(
+            zf,
+            'mixture_weights',
+            lambda shape: len(shape) == 1 and 1 <= shape[0] <= MAX_COMPONENTS,
+            f'(C,) with 1 <= C <= {MAX_COMPONENTS}',
+        )
         C, lead = len(weights), (len(weights),)
         if np.any(weights < 0) or abs(weights.sum() - 1.0) > 1e-6:
             raise _Invalid(f'mixture_weights: must be >= 0 and sum to 1, got {weights.tolist()}')
@@ -244,14 +323,27 @@ def _read(zf, model_cls):
     _check_gaussians(means, covs, noise)
     try:
         components = [ProMP(basis, mu, S, nv) for mu, S, nv in zip(means, covs, noise)]
-        return model_cls(components, weights, frames, objects, dim, duration, up, meta.get('training_summary'),
-                         frame_set)
+        return model_cls(
+            components,
+            weights,
+            frames,
+            objects,
+            dim,
+            duration,
+            up,
+            meta.get('training_summary'),
+            frame_set,
+        )
     except TPProMPError as e:
         raise _Invalid(f'inconsistent model contents ({e})') from None
 
 
 def _member(zf, name):
-    """Open member ``name``.npy; (file, shape, fortran order, dtype) from its header, data not read yet."""
+    """
+    Open member ``name``.npy.
+
+    (file, shape, fortran order, dtype) from its header, data not read yet.
+    """
     f = zf.open(name + '.npy')
     version = np.lib.format.read_magic(f)
     if version == (1, 0):
@@ -264,7 +356,11 @@ def _member(zf, name):
 
 
 def _data(f, name, shape, fortran, dtype):
-    """The array data after the header: exactly prod(shape) items, nothing after them (so the CRC is checked)."""
+    """
+    Return the array data after the header.
+
+    Exactly prod(shape) items, nothing after them (so the CRC is checked).
+    """
     nbytes = math.prod(shape) * dtype.itemsize
     raw = f.read(nbytes)
     if len(raw) != nbytes or f.read(1):
@@ -276,7 +372,9 @@ def _read_meta(zf):
     f, shape, fortran, dtype = _member(zf, 'meta')
     with f:
         if shape != () or dtype.kind != 'U':
-            raise _Invalid(f'meta: expected a JSON string, got an array of {dtype} with shape {shape}')
+            raise _Invalid(
+                f'meta: expected a JSON string, got an array of {dtype} with shape {shape}'
+            )
         if dtype.itemsize // 4 > MAX_META_CHARS:
             raise _Invalid(f'meta: {dtype.itemsize // 4} characters, more than {MAX_META_CHARS}')
         text = str(_data(f, 'meta', shape, fortran, dtype)[()])
@@ -288,22 +386,34 @@ def _read_meta(zf):
         raise _Invalid(f'not a {MODEL_FORMAT} file')
     version = meta.get('version')
     if not (isinstance(version, int) and not isinstance(version, bool) and version in MEMBERS):
-        raise _Invalid(f'model format version {version!r} is not supported '
-                       f'(this build reads versions 1 to {MODEL_VERSION})')
+        raise _Invalid(
+            f'model format version {version!r} is not supported '
+            f'(this build reads versions 1 to {MODEL_VERSION})'
+        )
     return meta
 
 
 def _read_array(zf, name, expected, description=None):
-    """Float array member ``name``; ``expected`` is its exact shape or a predicate on the header's shape."""
+    """
+    Float array member ``name``.
+
+    ``expected`` is its exact shape or a predicate on the header's shape.
+    """
     f, shape, fortran, dtype = _member(zf, name)
     with f:
         ok = expected(shape) if callable(expected) else shape == tuple(expected)
         if not ok:
-            raise _Invalid(f'{name}: shape {shape}, expected {description or tuple(expected)} from the metadata')
+            raise _Invalid(
+                f'{name}: shape {shape}, expected {description or tuple(expected)} from the'
+                ' metadata'
+            )
         if dtype.kind != 'f' or dtype.itemsize != 8:
             raise _Invalid(f'{name}: dtype {dtype}, expected float64')
         if math.prod(shape) * 8 > MAX_MEMBER_BYTES:
-            raise _Invalid(f'{name}: {math.prod(shape) * 8} bytes, more than the {MAX_MEMBER_BYTES} a member may have')
+            raise _Invalid(
+                f'{name}: {math.prod(shape) * 8} bytes, more than the {MAX_MEMBER_BYTES} a member'
+                ' may have'
+            )
         a = _data(f, name, shape, fortran, dtype).astype(float)
     if not np.all(np.isfinite(a)):
         at = tuple(int(i) for i in np.unravel_index(np.argmin(np.isfinite(a)), a.shape))
@@ -325,24 +435,47 @@ def _is_number(v):
 
 
 def _is_names(v):
-    return (isinstance(v, list) and 1 <= len(v) <= MAX_OBJECTS and len(set(map(str, v))) == len(v)
-            and all(isinstance(n, str) and n for n in v))
+    return (
+        isinstance(v, list)
+        and 1 <= len(v) <= MAX_OBJECTS
+        and len(set(map(str, v))) == len(v)
+        and all(isinstance(n, str) and n for n in v)
+    )
 
 
 def _check_meta(meta):
-    """(basis, dim, objects, frames as (origin, target) tuples, up, duration) from a validated ``meta``."""
-    dim = _field(meta, 'dim', lambda v: isinstance(v, int) and not isinstance(v, bool) and v in STATE_LAYOUTS, 'state dimension 3 or 7')
-    duration = _field(meta, 'duration_s', lambda v: _is_number(v) and MIN_DURATION_S <= v <= MAX_DURATION_S,
-                      f'a duration in [{MIN_DURATION_S}, {MAX_DURATION_S}] s')
+    """
+    Return (basis, dim, objects, frames, up, duration) from a validated ``meta``.
+
+    The frames come as (origin, target) tuples.
+    """
+    dim = _field(
+        meta,
+        'dim',
+        lambda v: isinstance(v, int) and not isinstance(v, bool) and v in STATE_LAYOUTS,
+        'state dimension 3 or 7',
+    )
+    duration = _field(
+        meta,
+        'duration_s',
+        lambda v: _is_number(v) and MIN_DURATION_S <= v <= MAX_DURATION_S,
+        f'a duration in [{MIN_DURATION_S}, {MAX_DURATION_S}] s',
+    )
     up = meta.get('up', [0.0, 0.0, 1.0])
     if not (isinstance(up, list) and len(up) == 3 and all(map(_is_number, up)) and any(up)):
         raise _Invalid(f'meta.up: expected 3 finite numbers, not all 0, got {up!r:.200}')
     summary = meta.get('training_summary')
     if summary is not None and not isinstance(summary, dict):
         raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
-    spec = _field(meta, 'basis', lambda v: isinstance(v, dict) and isinstance(v.get('n_rbf'), int)
-                  and not isinstance(v.get('n_rbf'), bool) and 0 <= v['n_rbf'] <= MAX_RBF,
-                  f'a basis with 0 <= n_rbf <= {MAX_RBF}')
+    spec = _field(
+        meta,
+        'basis',
+        lambda v: isinstance(v, dict)
+        and isinstance(v.get('n_rbf'), int)
+        and not isinstance(v.get('n_rbf'), bool)
+        and 0 <= v['n_rbf'] <= MAX_RBF,
+        f'a basis with 0 <= n_rbf <= {MAX_RBF}',
+    )
     try:
         basis = Basis.from_dict(spec)
     except (TPProMPError, KeyError, TypeError, ValueError) as e:
@@ -353,15 +486,29 @@ def _check_meta(meta):
     objects = _field(meta, 'objects', _is_names, f'1 to {MAX_OBJECTS} distinct names')
 
     def frame_ok(f):
-        return (isinstance(f, dict) and f.get('origin') in objects
-                and (f.get('target') is None or (f['target'] in objects and f['target'] != f['origin'])))
-    frames = _field(meta, 'frames', lambda v: isinstance(v, list) and 1 <= len(v) <= MAX_OBJECTS
-                    and all(map(frame_ok, v)), 'a list of frames {origin, target} over the objects')
+        return (
+            isinstance(f, dict)
+            and f.get('origin') in objects
+            and (
+                f.get('target') is None or (f['target'] in objects and f['target'] != f['origin'])
+            )
+        )
+
+    frames = _field(
+        meta,
+        'frames',
+        lambda v: isinstance(v, list) and 1 <= len(v) <= MAX_OBJECTS and all(map(frame_ok, v)),
+        'a list of frames {origin, target} over the objects',
+    )
     return basis, dim, objects, [(f['origin'], f.get('target')) for f in frames], up, duration
 
 
 def _check_gaussians(means, covs, noise):
-    """Every component's weight covariance symmetric and positive definite (the whole matrix), noise > 0."""
+    """
+    Every component's weight covariance symmetric and positive definite (the whole matrix).
+
+    Noise > 0.
+    """
     for c, S in enumerate(covs):
         asym = float(np.abs(S - S.T).max())
         if asym > SYMMETRY_RTOL * float(np.abs(S).max()):

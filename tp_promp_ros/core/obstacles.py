@@ -1,4 +1,21 @@
-"""Obstacle-aware prediction: negative conditioning away from spheres, and the avoidance mode chosen by them.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Obstacle-aware prediction.
+
+Negative conditioning away from spheres, and the avoidance mode chosen by them.
 
 Obstacles are spheres in the world frame (the frame the object poses are
 given in): centre c (m), radius r (m), optional constant velocity v (m/s),
@@ -38,7 +55,8 @@ updated distribution stays as close as possible to the learned one.  Why
 this and not a general optimiser: it reuses the model's own, validated
 conditioning (frames, 7-D states, quaternion hemispheres), it needs a
 handful of small solves (about 8 ms for 5 obstacles near a 2-mode model,
-bench/bench_obstacles.py), an obstacle that no phase comes near changes nothing at all (the model is returned as it is),
+bench/bench_obstacles.py), an obstacle that no phase comes near changes nothing at all (the model
+is returned as it is),
 and the cost of the move is measured in the learned variability itself:
 
     sigma = sqrt(dw^T Sigma_w^-1 dw),   dw = mean shift of the stacked weights.
@@ -67,11 +85,12 @@ from scipy.linalg import solve_triangular
 from scipy.special import ndtr
 from scipy.stats import norm
 
-from .demos import MAX_COORDINATE_M, MIN_STD_M, ViaPoint, check_position, check_range
+from .demos import check_position, check_range, MAX_COORDINATE_M, MIN_STD_M, ViaPoint
 from .errors import RangeError, TPProMPError
 from .tppromp import TPProMP
 
-#: Variance (m^2) of a repulsive pseudo-observation across its push direction: effectively unconstrained.
+#: Variance (m^2) of a repulsive pseudo-observation across its push direction: effectively
+#: unconstrained.
 FREE_VAR = 1.0
 #: Smallest std (m) of a pseudo-observation along its push direction.
 MIN_OBS_STD = 1e-4
@@ -84,7 +103,8 @@ class ObstacleError(TPProMPError):
 
 
 class InfeasibleObstacleError(TPProMPError):
-    """No mode of the model can avoid the obstacles within the learned variability.
+    """
+    No mode of the model can avoid the obstacles within the learned variability.
 
     ``result`` is the :class:`ObstacleResult` with every mode's report (all infeasible).
     """
@@ -96,7 +116,11 @@ class InfeasibleObstacleError(TPProMPError):
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A sphere: centre (3,) m and radius m in the world frame; velocity (3,) m/s moves the centre."""
+    """
+    A sphere: centre (3,) m and radius m in the world frame.
+
+    Velocity (3,) m/s moves the centre.
+    """
 
     centre: np.ndarray
     radius: float
@@ -105,11 +129,17 @@ class Obstacle:
 
     def __post_init__(self):
         centre = np.asarray(self.centre, dtype=float).reshape(-1)
-        velocity = np.zeros(3) if self.velocity is None else np.asarray(self.velocity, dtype=float).reshape(-1)
+        velocity = (
+            np.zeros(3)
+            if self.velocity is None
+            else np.asarray(self.velocity, dtype=float).reshape(-1)
+        )
         what = f'obstacle {self.name!r}'
         for field_name, v in (('centre', centre), ('velocity', velocity)):
             if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ObstacleError(f'{what}: {field_name} must be 3 finite numbers, got {v.tolist()}')
+                raise ObstacleError(
+                    f'{what}: {field_name} must be 3 finite numbers, got {v.tolist()}'
+                )
         radius = float(self.radius)
         if not (np.isfinite(radius) and radius > 0):
             raise ObstacleError(f'{what}: radius must be > 0 m, got {self.radius}')
@@ -130,10 +160,14 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class AvoidanceConfig:
-    """margin: clearance (m) the mean keeps from every sphere; level: largest collision probability (per phase)
-    accepted; max_sigma: largest Mahalanobis move of the weights (learned std) accepted; n_phases: phases
-    checked, evenly spaced in [0, 1]; max_iter: rounds of pseudo-observations; obs_std_fraction: std of a
-    pseudo-observation along its push, as a fraction of the predicted std there."""
+    """
+    margin: clearance (m) the mean keeps from every sphere; level.
+
+    Largest collision probability (per phase) accepted; max_sigma: largest Mahalanobis move of the
+    weights (learned std) accepted; n_phases: phases checked, evenly spaced in [0, 1]; max_iter:
+    rounds of pseudo-observations; obs_std_fraction: std of a pseudo-observation along its push, as
+    a fraction of the predicted std there.
+    """
 
     margin: float = 0.02
     level: float = 0.05
@@ -143,14 +177,21 @@ class AvoidanceConfig:
     obs_std_fraction: float = 0.2
 
     def __post_init__(self):
-        checks = {'margin': self.margin >= 0, 'level': 0 < self.level < 0.5, 'max_sigma': self.max_sigma > 0,
-                  'n_phases': self.n_phases >= 2, 'max_iter': self.max_iter >= 1,
-                  'obs_std_fraction': self.obs_std_fraction > 0}
+        checks = {
+            'margin': self.margin >= 0,
+            'level': 0 < self.level < 0.5,
+            'max_sigma': self.max_sigma > 0,
+            'n_phases': self.n_phases >= 2,
+            'max_iter': self.max_iter >= 1,
+            'obs_std_fraction': self.obs_std_fraction > 0,
+        }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
-            raise ObstacleError(f'avoidance settings out of range: {", ".join(f"{k}={getattr(self, k)}" for k in bad)}'
-                                ' (margin >= 0 m, 0 < level < 0.5, max_sigma > 0, n_phases >= 2, max_iter >= 1, '
-                                'obs_std_fraction > 0)')
+            raise ObstacleError(
+                'avoidance settings out of range:'
+                f' {", ".join(f"{k}={getattr(self, k)}" for k in bad)} (margin >= 0 m, 0 < level <'
+                ' 0.5, max_sigma > 0, n_phases >= 2, max_iter >= 1, obs_std_fraction > 0)'
+            )
 
     @property
     def phases(self):
@@ -159,10 +200,14 @@ class AvoidanceConfig:
 
 @dataclass(frozen=True)
 class ModeAvoidance:
-    """One mode's avoidance.  Per obstacle (O,): largest collision probability and smallest mean clearance
-    (m, distance to the surface; < 0 inside) before and after; sigma: Mahalanobis move of the weights;
-    via_points: the repulsive pseudo-observations; model: the avoided single-mode TPProMP (the original mode
-    when nothing had to move, or when infeasible)."""
+    """
+    One mode's avoidance.
+
+    Per obstacle (O,): largest collision probability and smallest mean clearance (m, distance to
+    the surface; < 0 inside) before and after; sigma: Mahalanobis move of the weights; via_points:
+    the repulsive pseudo-observations; model: the avoided single-mode TPProMP (the original mode
+    when nothing had to move, or when infeasible).
+    """
 
     component: int
     weight: float
@@ -178,14 +223,18 @@ class ModeAvoidance:
 
     @property
     def score(self):
-        """log prior weight - sigma^2 / 2 (-inf when infeasible)."""
-        return np.log(max(self.weight, 1e-300)) - 0.5 * self.sigma ** 2 if self.feasible else -np.inf
+        """Log prior weight - sigma^2 / 2 (-inf when infeasible)."""
+        return np.log(max(self.weight, 1e-300)) - 0.5 * self.sigma**2 if self.feasible else -np.inf
 
 
 @dataclass(frozen=True)
 class ObstacleResult:
-    """The obstacle-aware model (feasible modes, re-weighted, chosen first), the chosen component index of the
-    original model, every mode's :class:`ModeAvoidance` (original component order) and why it was chosen."""
+    """
+    The obstacle-aware model (feasible modes, re-weighted, chosen first).
+
+    The chosen component index of the original model, every mode's :class:`ModeAvoidance` (original
+    component order) and why it was chosen.
+    """
 
     model: TPProMP
     chosen: int
@@ -194,9 +243,13 @@ class ObstacleResult:
 
 
 def _directions(mean_xyz, centres, cov_xyz):
-    """Unit vectors (O, T, 3) from the centres (O, T, 3) to the mean (T, 3), and the distances (O, T) m.
+    """
+    Return unit vectors (O, T, 3) from the centres (O, T, 3) to the mean (T, 3).
 
-    Where the mean sits on a centre the direction is the one of largest predicted variance (cov (T, 3, 3)):
+    And the distances (O, T) m.
+
+    Where the mean sits on a centre the direction is the one of largest predicted variance (cov (T,
+    3, 3)):
     the cheapest way out under the learned variability.
     """
     diff = mean_xyz[None] - centres
@@ -204,7 +257,7 @@ def _directions(mean_xyz, centres, cov_xyz):
     on_centre = dist < 1e-9
     u = diff / np.where(on_centre, 1.0, dist)[..., None]
     if on_centre.any():
-        principal = np.linalg.eigh(cov_xyz)[1][..., -1]                         # (T, 3)
+        principal = np.linalg.eigh(cov_xyz)[1][..., -1]  # (T, 3)
         u = np.where(on_centre[..., None], principal[None], u)
     return u, dist
 
@@ -225,7 +278,8 @@ def _centres(obstacles, phases, duration):
 
 
 def collision_probability(mean, cov, phases, obstacles, duration):
-    """Slab upper bound on P(position inside obstacle) per obstacle and phase, (O, T).
+    """
+    Slab upper bound on P(position inside obstacle) per obstacle and phase, (O, T).
 
     mean (T, D) m and cov (T, D, D) m^2 of a prediction at ``phases`` (T,);
     obstacles move over ``duration`` seconds (phase 1).
@@ -237,32 +291,65 @@ def collision_probability(mean, cov, phases, obstacles, duration):
 
 
 def clearance(mean, phases, obstacles, duration):
-    """Distance (m) of the mean (T, D) to each obstacle's surface per phase, (O, T); negative inside."""
+    """
+    Distance (m) of the mean (T, D) to each obstacle's surface per phase, (O, T).
+
+    Negative inside.
+    """
     centres, radii = _centres(obstacles, phases, duration)
-    return np.linalg.norm(np.asarray(mean, dtype=float)[None, :, :3] - centres, axis=-1) - radii[:, None]
+    return (
+        np.linalg.norm(np.asarray(mean, dtype=float)[None, :, :3] - centres, axis=-1)
+        - radii[:, None]
+    )
 
 
 def single_mode(model, component):
-    """Component ``component`` of ``model`` as a one-mode TPProMP (same frames, objects, duration)."""
-    return TPProMP([model.components[component]], [1.0], model.frames, model.object_names, model.dim,
-                   model.duration, model.up, model.summary)
+    """
+    Return component ``component`` of ``model`` as a one-mode TPProMP.
+
+    Frames, objects and duration are the model's.
+    """
+    return TPProMP(
+        [model.components[component]],
+        [1.0],
+        model.frames,
+        model.object_names,
+        model.dim,
+        model.duration,
+        model.up,
+        model.summary,
+    )
 
 
 def _weight_sigma(before, after, L):
-    """Mahalanobis length of the mean shift of the weights, under the original weight covariance (Cholesky L)."""
+    """
+    Mahalanobis length of the mean shift of the weights.
+
+    Under the original weight covariance (Cholesky L).
+    """
     return float(np.linalg.norm(solve_triangular(L, after.mean - before.mean, lower=True)))
 
 
 def _pseudo_observation(phase, centre, u, distance, s, config):
-    """A ViaPoint at centre + u * distance, std obs_std_fraction * s along u and FREE_VAR across."""
+    """
+    Return a ViaPoint at centre + u * distance.
+
+    Std obs_std_fraction * s along u and FREE_VAR across.
+    """
     obs_var = max(config.obs_std_fraction * s, MIN_OBS_STD) ** 2
     uu = np.outer(u, u)
-    return ViaPoint(phase=float(phase), position=centre + distance * u,
-                    cov=obs_var * uu + FREE_VAR * (np.eye(3) - uu))
+    return ViaPoint(
+        phase=float(phase),
+        position=centre + distance * u,
+        cov=obs_var * uu + FREE_VAR * (np.eye(3) - uu),
+    )
 
 
 def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConfig()):
-    """Negative conditioning of one mixture component against ``obstacles`` (module docstring): a ModeAvoidance.
+    """
+    Negative conditioning of one mixture component against ``obstacles`` (module docstring).
+
+    A ModeAvoidance.
 
     Never raises for an unavoidable obstacle: ``feasible`` is False and ``reason`` says why.
     """
@@ -276,49 +363,86 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
         u, dist = _directions(mean[:, :3], centres, cov[:, :3, :3])
         s = _spread(u, cov[:, :3, :3])
         need = radii[:, None] + np.maximum(config.margin, k_p * s)
-        return u, dist, s, need - dist, _slab(dist, s, radii).max(axis=1), (dist - radii[:, None]).min(axis=1)
+        return (
+            u,
+            dist,
+            s,
+            need - dist,
+            _slab(dist, s, radii).max(axis=1),
+            (dist - radii[:, None]).min(axis=1),
+        )
 
     u, dist, s, short, prob0, clear0 = measure(mode)
     weight = float(model.mixture_weights[component])
 
     def report(m, feasible, sigma, prob, clear, targets, reason):
-        vias = tuple(_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
-                     for (o, t), (uo, d, so) in targets.items())
-        return ModeAvoidance(component, weight, m, feasible, sigma, prob0, prob, clear0, clear, vias, reason)
+        vias = tuple(
+            _pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
+            for (o, t), (uo, d, so) in targets.items()
+        )
+        return ModeAvoidance(
+            component, weight, m, feasible, sigma, prob0, prob, clear0, clear, vias, reason
+        )
 
-    targets = {}                       # (obstacle, phase index) -> (push direction, distance from centre m, std m)
+    targets = {}  # (obstacle, phase index) -> (push direction, distance from centre m, std m)
     current, sigma, prob, clear, L = mode, 0.0, prob0, clear0, None
     for _ in range(config.max_iter):
         if not (short > CLEARANCE_TOL).any():
-            return report(current, True, sigma, prob, clear, targets,
-                          'clear' if not targets else f'pushed at {len(targets)} phase(s)')
+            return report(
+                current,
+                True,
+                sigma,
+                prob,
+                clear,
+                targets,
+                'clear' if not targets else f'pushed at {len(targets)} phase(s)',
+            )
         for o in np.flatnonzero((short > CLEARANCE_TOL).any(axis=1)):
             t = int(np.argmax(short[o]))
             if (o, t) in targets:
-                uo, d, so = targets[(o, t)]
-                targets[(o, t)] = (uo, d + short[o, t] + CLEARANCE_TOL, so)
+                uo, d, so = targets[o, t]
+                targets[o, t] = (uo, d + short[o, t] + CLEARANCE_TOL, so)
             else:
-                targets[(o, t)] = (u[o, t], radii[o] + max(config.margin, k_p * s[o, t]), s[o, t])
-        vias = [_pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
-                for (o, t), (uo, d, so) in targets.items()]
+                targets[o, t] = (u[o, t], radii[o] + max(config.margin, k_p * s[o, t]), s[o, t])
+        vias = [
+            _pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
+            for (o, t), (uo, d, so) in targets.items()
+        ]
         current = mode.condition(object_poses, vias)
-        if L is None:                  # factor once per mode: every round measures against the same covariance
+        if L is None:  # factor once per mode: every round measures against the same covariance
             L = np.linalg.cholesky(mode.components[0].cov)
         sigma = _weight_sigma(mode.components[0], current.components[0], L)
         u, dist, s, short, prob, clear = measure(current)
         if sigma > config.max_sigma:
             worst = int(np.argmax(short.max(axis=1)))
-            return report(mode, False, sigma, prob0, clear0, targets,
-                          f'needs a {sigma:.2f}-sigma move of the weights (max_sigma {config.max_sigma}) to clear '
-                          f'{obstacles[worst].name!r}')
+            return report(
+                mode,
+                False,
+                sigma,
+                prob0,
+                clear0,
+                targets,
+                f'needs a {sigma:.2f}-sigma move of the weights (max_sigma {config.max_sigma}) to'
+                f' clear {obstacles[worst].name!r}',
+            )
     if (short > CLEARANCE_TOL).any():
-        return report(mode, False, sigma, prob0, clear0, targets,
-                      f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)')
+        return report(
+            mode,
+            False,
+            sigma,
+            prob0,
+            clear0,
+            targets,
+            f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)',
+        )
     return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
 
 
 def avoid_obstacles(model, object_poses, obstacles, config=AvoidanceConfig()):
-    """Obstacle-aware version of ``model`` for this scene: every mode avoided, the best chosen (module docstring).
+    """
+    Obstacle-aware version of ``model`` for this scene.
+
+    Every mode avoided, the best chosen (module docstring).
 
     obstacles: list of :class:`Obstacle` (empty: the model unchanged).  Returns an
     :class:`ObstacleResult`; raises :class:`InfeasibleObstacleError` when no mode is feasible.
@@ -330,23 +454,39 @@ def avoid_obstacles(model, object_poses, obstacles, config=AvoidanceConfig()):
     if not obstacles:
         chosen = int(np.argmax(model.mixture_weights))
         return ObstacleResult(model, chosen, (), 'no obstacles')
-    modes = tuple(avoid_mode(model, object_poses, obstacles, c, config) for c in range(model.n_components))
+    modes = tuple(
+        avoid_mode(model, object_poses, obstacles, c, config) for c in range(model.n_components)
+    )
     order = sorted((m for m in modes if m.feasible), key=lambda m: -m.score)
-    table = '; '.join(f'mode {m.component} (prior {m.weight:.2f}): collision p {m.probability_before.max():.3f}'
-                      f' -> {"%.3f" % m.probability.max() if m.feasible else "infeasible"}, '
-                      f'move {m.sigma:.2f} sigma, {m.reason}' for m in modes)
+    table = '; '.join(
+        f'mode {m.component} (prior {m.weight:.2f}): collision p {m.probability_before.max():.3f}'
+        f' -> {"%.3f" % m.probability.max() if m.feasible else "infeasible"}, '
+        f'move {m.sigma:.2f} sigma, {m.reason}'
+        for m in modes
+    )
     if not order:
         result = ObstacleResult(model, -1, modes, f'no mode avoids the obstacles: {table}')
-        raise InfeasibleObstacleError(f'no collision-free prediction within the learned variability: {table}', result)
+        raise InfeasibleObstacleError(
+            f'no collision-free prediction within the learned variability: {table}', result
+        )
     best = order[0]
     if len(order) == len(modes) and not any(m.via_points for m in modes):
-        result_model = model                           # no mode had to move: exactly the original model
+        result_model = model  # no mode had to move: exactly the original model
     else:
         scores = np.array([m.score for m in order])
         weights = np.exp(scores - scores.max())
-        result_model = TPProMP([m.model.components[0] for m in order], weights / weights.sum(), model.frames,
-                               model.object_names, model.dim, model.duration, model.up,
-                               {**model.summary, 'obstacles': len(obstacles)})
-    explanation = (f'chose mode {best.component}: highest prior x exp(-sigma^2/2) among '
-                   f'{len(order)} feasible of {len(modes)} mode(s); {table}')
+        result_model = TPProMP(
+            [m.model.components[0] for m in order],
+            weights / weights.sum(),
+            model.frames,
+            model.object_names,
+            model.dim,
+            model.duration,
+            model.up,
+            {**model.summary, 'obstacles': len(obstacles)},
+        )
+    explanation = (
+        f'chose mode {best.component}: highest prior x exp(-sigma^2/2) among '
+        f'{len(order)} feasible of {len(modes)} mode(s); {table}'
+    )
     return ObstacleResult(result_model, best.component, modes, explanation)

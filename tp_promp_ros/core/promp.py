@@ -1,4 +1,19 @@
-"""Probabilistic Movement Primitive: a Gaussian over basis-function weights.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Probabilistic Movement Primitive: a Gaussian over basis-function weights.
 
 Model (Paraschos et al. 2013), for a trajectory y_t in R^M at phase z_t:
 
@@ -29,14 +44,15 @@ import functools
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotri, dtrtrs
 
-from .basis import CACHE_SIZE, Basis
+from .basis import Basis, CACHE_SIZE
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
 
 LOG_2PI = np.log(2.0 * np.pi)
 #: Phases at which EM compares successive predictions to decide convergence.
 CHECK_PHASES = np.linspace(0.0, 1.0, 101)
-#: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase reaches.
+#: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase
+#: reaches.
 NULL_RTOL = 1e-10
 
 
@@ -53,15 +69,21 @@ def as_trajectories(trajectories):
         z = check_phases(z, f'trajectory {i} phases')
         y = np.asarray(y, dtype=float)
         if y.ndim != 2 or y.shape[0] != z.shape[0]:
-            raise TPProMPError(f'trajectory {i}: values must be (T, M) with T = {z.shape[0]} phases, got {y.shape}')
+            raise TPProMPError(
+                f'trajectory {i}: values must be (T, M) with T = {z.shape[0]} phases, got'
+                f' {y.shape}'
+            )
         out.append((z, y))
     if out and len({y.shape[1] for _, y in out}) != 1:
-        raise TPProMPError(f'trajectories differ in dimension: {sorted({y.shape[1] for _, y in out})}')
+        raise TPProMPError(
+            f'trajectories differ in dimension: {sorted({y.shape[1] for _, y in out})}'
+        )
     return out
 
 
 class Statistics:
-    """Per-demo sufficient statistics: G_n = sum_t psi psi^T, B_n = sum_t psi y^T, yy_n = sum_t y^2.
+    """
+    Per-demo sufficient statistics: G_n = sum_t psi psi^T, B_n = sum_t psi y^T, yy_n = sum_t y^2.
 
     Phi_n^T Sigma_eps^-1 Phi_n = diag(1 / noise_var) kron G_n, so one K x K
     matrix per demo replaces the (T M) x (M K) observation matrix.  Demos
@@ -72,20 +94,22 @@ class Statistics:
 
     def __init__(self, basis, trajectories):
         psis = [basis(z) for z, _ in trajectories]
-        self.G = np.stack([p.T @ p for p in psis])                            # (N, K, K)
+        self.G = np.stack([p.T @ p for p in psis])  # (N, K, K)
         self.B = np.stack([p.T @ y for p, (_, y) in zip(psis, trajectories)])  # (N, K, M)
-        self.yy = np.stack([(y * y).sum(axis=0) for _, y in trajectories])     # (N, M)
+        self.yy = np.stack([(y * y).sum(axis=0) for _, y in trajectories])  # (N, M)
         self.T = np.array([y.shape[0] for _, y in trajectories], dtype=float)  # (N,)
         self.basis = basis
         self._group()
 
     def _group(self):
         index = {}
-        self.group = np.array([index.setdefault(G.tobytes(), len(index)) for G in self.G], dtype=int)
+        self.group = np.array(
+            [index.setdefault(G.tobytes(), len(index)) for G in self.G], dtype=int
+        )
         self.first = np.unique(self.group, return_index=True)[1]
 
     def subset(self, index):
-        """The statistics of the demos at `index`."""
+        """Return the statistics of the demos at `index`."""
         sub = object.__new__(Statistics)
         sub.G, sub.B, sub.yy, sub.T = self.G[index], self.B[index], self.yy[index], self.T[index]
         sub.basis = self.basis
@@ -96,28 +120,33 @@ class Statistics:
         """Least-squares weights per demo, (N, M*K), with penalty ridge * T_n."""
         N, K, M = self.B.shape
         reg = (ridge * self.T)[:, None, None] * np.eye(K)
-        W = np.linalg.solve(self.G + reg, self.B)                              # (N, K, M)
+        W = np.linalg.solve(self.G + reg, self.B)  # (N, K, M)
         return W.transpose(0, 2, 1).reshape(N, M * K)
 
     def residual_var(self, weights):
         """Mean squared residual per dimension of weights (N, M*K), ignoring their uncertainty."""
         N, K, M = self.B.shape
         W = weights.reshape(N, M, K)
-        sse = self.yy - 2 * np.einsum('nmk,nkm->nm', W, self.B) + np.einsum('nmk,nkl,nml->nm', W, self.G, W)
+        sse = (
+            self.yy
+            - 2 * np.einsum('nmk,nkm->nm', W, self.B)
+            + np.einsum('nmk,nkl,nml->nm', W, self.G, W)
+        )
         return sse.sum(axis=0) / self.T.sum()
 
 
 def _spd_inverse(A, what):
-    """A^-1 and log det A of one SPD matrix from a single Cholesky factor (LAPACK potrf, then potri).
+    """
+    A^-1 and log det A of one SPD matrix from a single Cholesky factor (LAPACK potrf, then potri).
 
     A is overwritten.  potri forms L^-T L^-1 from the factor, a third of the
     work of a dense inverse and no second factorisation.
     """
-    c, info = dpotrf(A.T, lower=1, clean=1, overwrite_a=1)                  # A.T: Fortran order, in place
+    c, info = dpotrf(A.T, lower=1, clean=1, overwrite_a=1)  # A.T: Fortran order, in place
     if info:
         raise CovarianceError(f'{what}: not positive definite')
     logdet = 2.0 * np.log(np.diagonal(c)).sum()
-    inv, info = dpotri(c, lower=1, overwrite_c=1)                             # lower triangle, upper zero
+    inv, info = dpotri(c, lower=1, overwrite_c=1)  # lower triangle, upper zero
     if info:
         raise CovarianceError(f'{what}: singular')
     full = inv + inv.T
@@ -126,7 +155,8 @@ def _spd_inverse(A, what):
 
 
 class _Posterior:
-    """The E-step's result: q(w_n) = N(m[n], S[group[n]]) and log p(y_n | theta) per demo.
+    """
+    The E-step's result: q(w_n) = N(m[n], S[group[n]]) and log p(y_n | theta) per demo.
 
     S holds one covariance per distinct G_n, full (G, p, p) or per-dimension
     blocks (G, M, K, K); cov_inv and logdet_cov are those of the weight covariance; e[n] =
@@ -138,13 +168,13 @@ class _Posterior:
         self.cov_inv, self.logdet_cov, self.e = cov_inv, logdet_cov, e
 
     def group_sum(self, x):
-        """x (N, ...) summed over each group of demos sharing S, (G, ...)."""
+        """X (N, ...) summed over each group of demos sharing S, (G, ...)."""
         out = np.zeros((len(self.S),) + x.shape[1:])
         np.add.at(out, self.group, x)
         return out
 
     def group_weights(self, weights):
-        """The weights summed over each group of demos sharing S."""
+        """Return the weights summed over each group of demos sharing S."""
         return self.group_sum(weights)
 
     def cov_sum(self, weights):
@@ -152,7 +182,7 @@ class _Posterior:
         return np.tensordot(self.group_weights(weights), self.S, 1)
 
     def shift_mean(self, delta):
-        """The posterior means for the prior mean moved by delta: m_n += S_n cov^-1 delta."""
+        """Move the posterior means for the prior mean moved by delta: m_n += S_n cov^-1 delta."""
         if self.S.ndim == 4:
             M, K = self.S.shape[1:3]
             v = np.einsum('mkl,ml->mk', self.cov_inv, delta.reshape(M, K))
@@ -163,7 +193,10 @@ class _Posterior:
 
 
 def posterior(stats, mean, cov, noise_var):
-    """E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta), as a :class:`_Posterior`.
+    """
+    E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta).
+
+    As a :class:`_Posterior`.
 
     cov is the full (M K, M K) weight covariance, or its per-dimension blocks
     (M, K, K) when it is block diagonal (then every S_n is too).  Precision
@@ -174,19 +207,27 @@ def posterior(stats, mean, cov, noise_var):
     N, K, M = stats.B.shape
     p = M * K
     mu = mean.reshape(M, K)
-    GR = stats.G[stats.first][:, None] / noise_var[None, :, None, None]      # (G, M, K, K) blocks of Phi^T R^-1 Phi
-    e = (stats.B / noise_var).transpose(0, 2, 1) - np.einsum('nkl,ml->nmk', stats.G, mu) / noise_var[:, None]        # Phi^T R^-1 (y - Phi mean)
+    GR = (
+        stats.G[stats.first][:, None] / noise_var[None, :, None, None]
+    )  # (G, M, K, K) blocks of Phi^T R^-1 Phi
+    e = (stats.B / noise_var).transpose(0, 2, 1) - np.einsum(
+        'nkl,ml->nmk', stats.G, mu
+    ) / noise_var[
+        :, None
+    ]  # Phi^T R^-1 (y - Phi mean)
     logdet_P = np.empty(len(stats.first))
     if cov.ndim == 3:
         L = _cholesky(cov, 'weight covariance')
         logdet_cov = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum()
         cov_inv = np.linalg.solve(cov, np.broadcast_to(np.eye(K), cov.shape))
-        P = cov_inv[None] + GR                                                 # (G, M, K, K)
-        logdet_P = 2.0 * np.log(np.diagonal(np.linalg.cholesky(P), axis1=-2, axis2=-1)).sum(axis=(1, 2))
+        P = cov_inv[None] + GR  # (G, M, K, K)
+        logdet_P = 2.0 * np.log(np.diagonal(np.linalg.cholesky(P), axis1=-2, axis2=-1)).sum(
+            axis=(1, 2)
+        )
         S = np.linalg.inv(P)
         S = 0.5 * (S + np.swapaxes(S, -1, -2))
         Se = (S[stats.group] @ e[..., None])[..., 0]
-        m = mean + Se.reshape(N, p)                                            # m_n = S_n (Bn + cov^-1 mean)
+        m = mean + Se.reshape(N, p)  # m_n = S_n (Bn + cov^-1 mean)
         eSe = np.einsum('nmk,nmk->n', e, Se)
     else:
         cov_inv, logdet_cov = _spd_inverse(np.array(cov), 'weight covariance')
@@ -202,14 +243,18 @@ def posterior(stats, mean, cov, noise_var):
         m = mean + Se
         eSe = np.einsum('np,np->n', e, Se)
     # log N(y; Phi mean, Phi cov Phi^T + Sigma_eps) with r = y - Phi mean
-    rr = (stats.yy - 2 * np.einsum('mk,nkm->nm', mu, stats.B) + np.einsum('mk,nkl,ml->nm', mu, stats.G, mu)) / noise_var
+    rr = (
+        stats.yy
+        - 2 * np.einsum('mk,nkm->nm', mu, stats.B)
+        + np.einsum('mk,nkl,ml->nm', mu, stats.G, mu)
+    ) / noise_var
     logdet = stats.T * np.log(noise_var).sum() + logdet_cov + logdet_P[stats.group]
     loglik = -0.5 * (rr.sum(axis=1) - eSe + logdet + stats.T * M * LOG_2PI)
     return _Posterior(m, S, stats.group, loglik, cov_inv, logdet_cov, e.reshape(N, p))
 
 
 def _block_diagonal(blocks):
-    """The (M K, M K) matrix with the per-dimension blocks (M, K, K) on its diagonal."""
+    """Return the (M K, M K) matrix with the per-dimension blocks (M, K, K) on its diagonal."""
     M, K, _ = blocks.shape
     full = np.zeros((M, K, M, K))
     full[np.arange(M), :, np.arange(M), :] = blocks
@@ -217,7 +262,11 @@ def _block_diagonal(blocks):
 
 
 def _dim_blocks(S, M, K):
-    """Per-dimension diagonal blocks (G, M, K, K) of posterior covariances, full or already blocked."""
+    """
+    Per-dimension diagonal blocks (G, M, K, K) of posterior covariances.
+
+    Full or already blocked.
+    """
     if S.ndim == 4:
         return S
     idx = np.arange(M)
@@ -228,13 +277,20 @@ def expected_sse(stats, post):
     """E[sum_t |y_nt - Phi_t w_n|^2] per demo and dimension, (N, M), under q(w_n) = N(m_n, S_n)."""
     N, K, M = stats.B.shape
     W = post.m.reshape(N, M, K)
-    trace = np.einsum('gkl,gmlk->gm', stats.G[stats.first], _dim_blocks(post.S, M, K))   # tr(G_n S_n,mm)
-    return (stats.yy - 2 * np.einsum('nmk,nkm->nm', W, stats.B) + np.einsum('nmk,nkl,nml->nm', W, stats.G, W)
-            + trace[post.group])
+    trace = np.einsum(
+        'gkl,gmlk->gm', stats.G[stats.first], _dim_blocks(post.S, M, K)
+    )  # tr(G_n S_n,mm)
+    return (
+        stats.yy
+        - 2 * np.einsum('nmk,nkm->nm', W, stats.B)
+        + np.einsum('nmk,nkl,nml->nm', W, stats.G, W)
+        + trace[post.group]
+    )
 
 
 def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=None):
-    """Normal-Inverse-Wishart prior (k0 = 0) on a weight covariance from point estimates W (N, M*K).
+    """
+    Normal-Inverse-Wishart prior (k0 = 0) on a weight covariance from point estimates W (N, M*K).
 
     Sigma0 = per-dimension K x K blocks of the (weighted) least-squares covariance
     plus prior_jitter * its mean variance (at least jitter_floor) on the diagonal;
@@ -250,7 +306,9 @@ def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=
     sigma0 = np.zeros((M, K, M, K))
     sigma0[idx, :, idx, :] = mle[idx, :, idx, :]
     sigma0 = sigma0.reshape(p, p)
-    jitter = prior_jitter * max(np.trace(sigma0) / p, 1e-12 if jitter_floor is None else jitter_floor)
+    jitter = prior_jitter * max(
+        np.trace(sigma0) / p, 1e-12 if jitter_floor is None else jitter_floor
+    )
     sigma0 += jitter * np.eye(p)
     v0 = p + 1 if prior_dof is None else float(prior_dof)
     if v0 <= p - 1:
@@ -259,43 +317,55 @@ def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=
 
 
 def _prediction(psi, mean, cov, noise_var):
-    """Predicted mean and standard deviation, both (Z, M), at the phases of psi (Z, K); cov full
-    (p, p) or per-dimension blocks (M, K, K)."""
+    """
+    Predicted mean and standard deviation, both (Z, M), at the phases of psi (Z, K).
+
+    Cov full (p, p) or per-dimension blocks (M, K, K).
+    """
     M, K = noise_var.shape[0], psi.shape[1]
-    blocks = cov if cov.ndim == 3 else _dim_blocks(cov[None], M, K)[0]         # (M, K, K)
+    blocks = cov if cov.ndim == 3 else _dim_blocks(cov[None], M, K)[0]  # (M, K, K)
     var = np.einsum('mtk,tk->tm', psi @ blocks, psi) + noise_var
     return np.concatenate([psi @ mean.reshape(M, K).T, np.sqrt(var)], axis=1)
 
 
 def _mean_step(stats, post, mean, noise_var, weights):
-    """The change of the mean that maximises sum_n w_n log p(y_n | mean, cov, noise_var) for the
-    E-step's cov and noise_var (the ECME step of Liu & Rubin 1994), (p,).
+    """
+    Return the ECME change of the mean (Liu & Rubin 1994), (p,).
+
+    The change maximises sum_n w_n log p(y_n | mean, cov, noise_var) for the
+    E-step's cov and noise_var.
 
     The normal equations sum_n w_n Phi_n^T C_n^-1 Phi_n delta = sum_n w_n Phi_n^T C_n^-1 r_n, with
     Phi_n^T C_n^-1 = cov^-1 S_n Phi_n^T R^-1, become (sum_n w_n S_n H_n) delta = sum_n w_n S_n e_n
     (e_n = Phi_n^T R^-1 r_n, S_n e_n = m_n - mean), H_n = diag(1/noise_var) kron G_n: products
-    only, no difference of large terms, and S_n H_n has eigenvalues in [0, 1).  EM's own mean update takes only the fraction of this step that the
+    only, no difference of large terms, and S_n H_n has eigenvalues in [0, 1).  EM's own mean
+    update takes only the fraction of this step that the
     data explain, which on short demos leaves the mean creeping for hundreds of iterations.
     Weight directions that no demo's phases reach (the common null space of the G_n, e.g. K > T
     with shared phases) leave the objective flat; there the mean keeps its value.
     """
     N, K, M = stats.B.shape
     p = M * K
-    Hb = stats.G[stats.first][:, None] / noise_var[None, :, None, None]      # (G, M, K, K) blocks of H_g
+    Hb = (
+        stats.G[stats.first][:, None] / noise_var[None, :, None, None]
+    )  # (G, M, K, K) blocks of H_g
     gw = post.group_weights(weights)
-    we = post.group_sum(weights[:, None] * post.e)                            # (G, p)
+    we = post.group_sum(weights[:, None] * post.e)  # (G, p)
     lam, U = np.linalg.eigh(np.tensordot(gw, stats.G[stats.first], 1))
-    null = U[:, lam <= NULL_RTOL * lam.max()]                                  # (K, n_null)
-    # sum_n w_n S_n H_n is zero on the null directions; give them the scale of the rest, and a zero step.
+    null = U[:, lam <= NULL_RTOL * lam.max()]  # (K, n_null)
+    # sum_n w_n S_n H_n is zero on the null directions; give them the scale of the rest, and a zero
+    # step.
     flat = gw.sum() * null @ null.T
     try:
-        if post.S.ndim == 4:                                                   # block-diagonal cov: one system per dim
+        if post.S.ndim == 4:  # block-diagonal cov: one system per dim
             SH = np.einsum('g,gmkl,gmlj->mkj', gw, post.S, Hb) + flat
             rhs = np.einsum('gmkl,gml->mk', post.S, we.reshape(-1, M, K))
             return np.linalg.solve(SH, rhs[..., None])[..., 0].reshape(p)
         SH = np.zeros((M, p, K))
         for g, S in enumerate(post.S):
-            SH += gw[g] * (S.reshape(p, M, K).transpose(1, 0, 2) @ Hb[g])     # columns of S_g H_g, by dim
+            SH += gw[g] * (
+                S.reshape(p, M, K).transpose(1, 0, 2) @ Hb[g]
+            )  # columns of S_g H_g, by dim
         SH = SH.transpose(1, 0, 2).reshape(p, p)
         if null.size:
             SH += np.kron(np.eye(M), flat)
@@ -305,8 +375,12 @@ def _mean_step(stats, post, mean, noise_var, weights):
 
 
 def _converged(changes, tol):
-    """Whether the prediction has settled: the last change c_k over the geometric estimate of all the
-    movement still to come, c_k / (1 - r) with r = c_k / c_(k-1), is within tol."""
+    """
+    Whether the prediction has settled.
+
+    The last change c_k over the geometric estimate of all the movement still to come, c_k / (1 -
+    r) with r = c_k / c_(k-1), is within tol.
+    """
     if len(changes) < 2:
         return False
     last, prev = changes[-1], changes[-2]
@@ -314,7 +388,8 @@ def _converged(changes, tol):
 
 
 def em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
-    """MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
+    """
+    MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
 
     cov starts full (p, p) or block diagonal, as per-dimension blocks (M, K, K):
     then the first iteration's posteriors are block diagonal too and cost M
@@ -339,35 +414,57 @@ def em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_va
     history, changes = [], []
     for _ in range(max_iter):
         post = posterior(stats, mean, cov, noise_var)
-        trace = np.sum(post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks))   # tr(cov^-1 S0), S0 symmetric
-        history.append(float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace))
+        trace = np.sum(
+            post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks)
+        )  # tr(cov^-1 S0), S0 symmetric
+        history.append(
+            float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace)
+        )
         delta = _mean_step(stats, post, mean, noise_var, weights)
         mean = mean + delta
         post.shift_mean(delta)
         # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
         dev = post.m - mean
         S_sum = post.cov_sum(weights)
-        cov = (S0 + (dev * weights[:, None]).T @ dev + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))) \
-            / (v0 + p + 1 + n_eff)
+        cov = (
+            S0
+            + (dev * weights[:, None]).T @ dev
+            + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))
+        ) / (v0 + p + 1 + n_eff)
         cov = 0.5 * (cov + cov.T)
-        noise_var = np.maximum(weights @ expected_sse(stats, post) / (weights @ stats.T), min_noise_var)
+        noise_var = np.maximum(
+            weights @ expected_sse(stats, post) / (weights @ stats.T), min_noise_var
+        )
         after = _prediction(psi, mean, cov, noise_var)
         changes.append(float(np.abs(after - before).max()))
         before = after
         if _converged(changes, tol):
             return mean, cov, noise_var, history, changes, True
-    return mean, (cov if cov.ndim == 2 else _block_diagonal(cov)), noise_var, history, changes, False
+    return (
+        mean,
+        (cov if cov.ndim == 2 else _block_diagonal(cov)),
+        noise_var,
+        history,
+        changes,
+        False,
+    )
 
 
 @functools.lru_cache(maxsize=16)
 def _packing(M, K, block):
-    """Flat indices into an (M K, M K) covariance of S_de[k, l] and S_de[l, k] for every diagonal
-    block r, pair d <= e of its dims and pair k <= l of weights: two (P, R * npairs) arrays."""
+    """
+    Return flat indices into an (M K, M K) covariance: two (P, R * npairs) arrays.
+
+    They index S_de[k, l] and S_de[l, k] for every diagonal block r, pair d <= e
+    of its dims and pair k <= l of weights.
+    """
     if M % block:
         raise TPProMPError(f'block size {block} does not divide {M} dims')
-    k, l = np.triu_indices(K)
+    k, l = np.triu_indices(K)  # noqa: E741, the paper's index names
     d, e = np.triu_indices(block)
-    rows = (np.arange(M // block)[:, None] * block + d[None, :]).reshape(-1)       # (R * npairs,) dim of d
+    rows = (np.arange(M // block)[:, None] * block + d[None, :]).reshape(
+        -1
+    )  # (R * npairs,) dim of d
     cols = (np.arange(M // block)[:, None] * block + e[None, :]).reshape(-1)
     p = M * K
     upper = (rows[None, :] * K + k[:, None]) * p + cols[None, :] * K + l[:, None]
@@ -378,7 +475,7 @@ def _packing(M, K, block):
 
 
 def _frozen(a):
-    """A read-only float array; copies unless `a` already is one that nobody else can write."""
+    """Return a read-only float array; a copy unless `a` is one nobody else can write."""
     a = np.asarray(a, dtype=float)
     if a.flags.writeable or a.base is not None:
         a = a.copy()
@@ -387,7 +484,8 @@ def _frozen(a):
 
 
 class ProMP:
-    """A ProMP: weight distribution N(mean, cov) over a basis, plus observation noise.
+    """
+    A ProMP: weight distribution N(mean, cov) over a basis, plus observation noise.
 
     mean (M*K,), cov (M*K, M*K), noise_var (M,): all read-only after construction.
     """
@@ -395,11 +493,17 @@ class ProMP:
     def __init__(self, basis, mean, cov, noise_var, summary=None):
         self.basis = basis
         K = basis.n_features
-        mean, cov, noise_var = (_frozen(mean).reshape(-1), _frozen(cov), _frozen(noise_var).reshape(-1))
+        mean, cov, noise_var = (
+            _frozen(mean).reshape(-1),
+            _frozen(cov),
+            _frozen(noise_var).reshape(-1),
+        )
         M = noise_var.shape[0]
         if mean.shape != (M * K,) or cov.shape != (M * K, M * K):
-            raise TPProMPError(f'ProMP: with {M} dims and {K} basis functions expected mean ({M * K},) and cov '
-                               f'({M * K}, {M * K}), got {mean.shape} and {cov.shape}')
+            raise TPProMPError(
+                f'ProMP: with {M} dims and {K} basis functions expected mean ({M * K},) and cov '
+                f'({M * K}, {M * K}), got {mean.shape} and {cov.shape}'
+            )
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov)) and np.all(noise_var > 0)):
             raise CovarianceError('ProMP: parameters must be finite with positive noise variances')
         self.mean, self._cov, self.noise_var = mean, cov, noise_var
@@ -410,8 +514,11 @@ class ProMP:
         self._blocks, self._pairs = {}, {}
 
     def _downdated(self, mean, rows):
-        """A ProMP with this one's basis and noise, the given mean and cov = this cov - rows^T rows
-        (rows: a new array, taken over)."""
+        """
+        Return a ProMP with this one's basis and noise.
+
+        The given mean and cov = this cov - rows^T rows (rows: a new array, taken over).
+        """
         out = object.__new__(ProMP)
         out.basis, out.noise_var, out.summary = self.basis, self.noise_var, dict(self.summary)
         out.mean, out._cov = _frozen(mean), None
@@ -423,9 +530,9 @@ class ProMP:
 
     @property
     def cov(self):
-        """The weight covariance (M*K, M*K), read-only."""
+        """Return the weight covariance (M*K, M*K), read-only."""
         if self._cov is None:
-            cov = self._root.cov - self._downdate.T @ self._downdate                  # syrk: symmetric
+            cov = self._root.cov - self._downdate.T @ self._downdate  # syrk: symmetric
             cov.setflags(write=False)
             self._cov = cov
         return self._cov
@@ -440,9 +547,22 @@ class ProMP:
 
     # -- learning ---------------------------------------------------------------
     @classmethod
-    def fit(cls, trajectories, basis=None, learner='em', *, max_iter=100, tol=1e-5, init=None, ridge=1e-6,
-            prior_jitter=1e-4, prior_dof=None, min_noise_var=1e-12):
-        """Fit to trajectories [(phases (T_n,), values (T_n, M)), ...]; lengths may differ.
+    def fit(
+        cls,
+        trajectories,
+        basis=None,
+        learner='em',
+        *,
+        max_iter=100,
+        tol=1e-5,
+        init=None,
+        ridge=1e-6,
+        prior_jitter=1e-4,
+        prior_dof=None,
+        min_noise_var=1e-12,
+    ):
+        """
+        Fit to trajectories [(phases (T_n,), values (T_n, M)), ...]; lengths may differ.
 
         learner 'em' (default): MAP-ECME (:func:`em`).  It stops when the
         predicted mean and standard deviation of every dimension, at 101 phases
@@ -461,7 +581,9 @@ class ProMP:
         basis = basis or Basis()
         trajectories = as_trajectories(trajectories)
         if len(trajectories) < 2:
-            raise TPProMPError(f'need at least 2 demonstrations to learn a distribution, got {len(trajectories)}')
+            raise TPProMPError(
+                f'need at least 2 demonstrations to learn a distribution, got {len(trajectories)}'
+            )
         stats = Statistics(basis, trajectories)
         N, K, M = stats.B.shape
         p = M * K
@@ -476,25 +598,40 @@ class ProMP:
         if learner != 'em':
             raise TPProMPError(f"learner must be 'em' or 'ridge', got {learner!r}")
         if not (np.isfinite(tol) and tol >= 0):
-            raise TPProMPError(f'tol must be a finite change >= 0 (data units, e.g. metres), got {tol!r}')
+            raise TPProMPError(
+                f'tol must be a finite change >= 0 (data units, e.g. metres), got {tol!r}'
+            )
 
         S0, v0, sigma0 = niw_prior(W, np.ones(N), M, K, prior_jitter, prior_dof)
-        cov = _dim_blocks(sigma0[None], M, K)[0]                                # the prior's mode is block diagonal
+        cov = _dim_blocks(sigma0[None], M, K)[0]  # the prior's mode is block diagonal
         if init is not None:
             if not isinstance(init, ProMP) or init.basis != basis or init.n_dims != M:
-                raise TPProMPError(f'init: expected a ProMP on {basis} with {M} dims to start EM from, got '
-                                   + (f'one on {init.basis} with {init.n_dims} dims' if isinstance(init, ProMP)
-                                      else type(init).__name__))
+                raise TPProMPError(
+                    f'init: expected a ProMP on {basis} with {M} dims to start EM from, got '
+                    + (
+                        f'one on {init.basis} with {init.n_dims} dims'
+                        if isinstance(init, ProMP)
+                        else type(init).__name__
+                    )
+                )
             mean, cov, noise_var = init.mean, init.cov, init.noise_var
-        mean, cov, noise_var, history, changes, converged = em(stats, mean, cov, noise_var, S0, v0, np.ones(N),
-                                                                max_iter, tol, min_noise_var)
-        summary = {'learner': 'em', 'n_demos': N, 'n_iter': len(history), 'converged': converged,
-                   'objective': history, 'prediction_change': changes}
+        mean, cov, noise_var, history, changes, converged = em(
+            stats, mean, cov, noise_var, S0, v0, np.ones(N), max_iter, tol, min_noise_var
+        )
+        summary = {
+            'learner': 'em',
+            'n_demos': N,
+            'n_iter': len(history),
+            'converged': converged,
+            'objective': history,
+            'prediction_change': changes,
+        }
         return cls(basis, mean, cov, noise_var, summary)
 
     # -- distribution over trajectories -------------------------------------------
     def _packed_blocks(self, block):
-        """The diagonal blocks of cov for groups of `block` dims, packed for one matrix product.
+        """
+        Return the diagonal blocks of cov for groups of `block` dims, packed for one product.
 
         psi^T S_de psi = sum_{k<=l} psi_k psi_l (S_de + S_de^T)_kl (halved on k = l), so
         each block (r, d<=e) becomes one column over the K (K + 1) / 2 pairs k <= l.
@@ -503,13 +640,22 @@ class ProMP:
         if block not in self._blocks:
             k, l, d, e, upper, lower = _packing(self.n_dims, self.basis.n_features, block)
             flat = self.cov.reshape(-1)
-            self._blocks[block] = (k, l, d, e, 0.5 * (flat[upper] + flat[lower]) * (1 + (k != l))[:, None])
+            self._blocks[block] = (
+                k,
+                l,
+                d,
+                e,
+                0.5 * (flat[upper] + flat[lower]) * (1 + (k != l))[:, None],
+            )
         return self._blocks[block]
 
     def _pair_marginal(self, z, b):
-        """Mean (T, M) and the entries d <= e of the diagonal b x b covariance blocks, (T, M // b, npairs),
-        observation noise included, at checked phases z.  Kept per phases (read-only): a node
-        predicts at the same phases again and again."""
+        """
+        Mean (T, M) and the entries d <= e of the diagonal b x b covariance blocks.
+
+        (T, M // b, npairs), observation noise included, at checked phases z.  Kept per phases
+        (read-only): a node predicts at the same phases again and again.
+        """
         key = (z.tobytes(), b)
         if key not in self._pairs:
             psi = self.basis(z)
@@ -517,14 +663,22 @@ class ProMP:
             mean = psi @ self.mean.reshape(M, K).T
             if self._root is self:
                 k, l, d, e, packed = self._packed_blocks(b)
-                upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(len(z), M // b, len(d))   # psi^T S_de psi
+                upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(
+                    len(z), M // b, len(d)
+                )  # psi^T S_de psi
                 diag = d == e
                 upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
             else:
                 # root blocks - Z Z^T per block and phase, Z = the downdate's rows projected on psi
                 _, _, d, e, _, _ = _packing(M, K, b)
-                Z = (self._downdate.reshape(-1, K) @ psi.T).reshape(-1, M // b, b, len(z)).transpose(1, 3, 2, 0)
-                upper = self._root._pair_marginal(z, b)[1] - (Z @ Z.swapaxes(-1, -2))[..., d, e].transpose(1, 0, 2)
+                Z = (
+                    (self._downdate.reshape(-1, K) @ psi.T)
+                    .reshape(-1, M // b, b, len(z))
+                    .transpose(1, 3, 2, 0)
+                )
+                upper = self._root._pair_marginal(z, b)[1] - (Z @ Z.swapaxes(-1, -2))[
+                    ..., d, e
+                ].transpose(1, 0, 2)
             for a in (mean, upper):
                 a.setflags(write=False)
             if len(self._pairs) >= CACHE_SIZE:
@@ -533,7 +687,8 @@ class ProMP:
         return self._pairs[key]
 
     def marginal(self, phases, block=None):
-        """Mean (T, M) and covariance of y at each phase, including observation noise.
+        """
+        Mean (T, M) and covariance of y at each phase, including observation noise.
 
         block=None: full covariance (T, M, M).  block=b: only the diagonal
         b x b blocks, (T, M // b, b, b) -- e.g. one block per task frame.
@@ -562,15 +717,20 @@ class ProMP:
         return y
 
     def log_likelihood(self, trajectories):
-        """log p(y_n | mean, cov, noise_var) of each trajectory, weights integrated out."""
+        """Log p(y_n | mean, cov, noise_var) of each trajectory, weights integrated out."""
         trajectories = as_trajectories(trajectories)
         if trajectories[0][1].shape[1] != self.n_dims:
-            raise TPProMPError(f'trajectories have {trajectories[0][1].shape[1]} dims, the ProMP {self.n_dims}')
-        return posterior(Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var).loglik
+            raise TPProMPError(
+                f'trajectories have {trajectories[0][1].shape[1]} dims, the ProMP {self.n_dims}'
+            )
+        return posterior(
+            Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var
+        ).loglik
 
     # -- conditioning ---------------------------------------------------------------
     def condition(self, phases, values, covs, observed=None, return_log_evidence=False):
-        """Condition the weights on y(z_v) = values[v] +- covs[v] (Paraschos et al. 2013, eq. 10-11).
+        """
+        Condition the weights on y(z_v) = values[v] +- covs[v] (Paraschos et al. 2013, eq. 10-11).
 
         phases (V,), values (V, M), covs (V, M, M); observed (V, M) bool marks
         the components each via-point constrains (default: all).  Returns a new
@@ -581,26 +741,36 @@ class ProMP:
         V, M, K = z.shape[0], self.n_dims, self.basis.n_features
         values = np.asarray(values, dtype=float).reshape(V, M)
         covs = np.asarray(covs, dtype=float).reshape(V, M, M)
-        observed = np.ones((V, M), bool) if observed is None else np.asarray(observed, bool).reshape(V, M)
-        psi = self.basis(z)                                                    # (V, K)
-        HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)[observed]   # (n_obs, p) = H cov
+        observed = (
+            np.ones((V, M), bool) if observed is None else np.asarray(observed, bool).reshape(V, M)
+        )
+        psi = self.basis(z)  # (V, K)
+        HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)[
+            observed
+        ]  # (n_obs, p) = H cov
         if len(self._downdate):
             HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))[observed]
             HS = HS - HY @ self._downdate
-        HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi)[:, observed]     # (n_obs, n_obs)
+        HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi)[:, observed]  # (n_obs, n_obs)
         y_mean = (psi @ self.mean.reshape(M, K).T)[observed]
         sel = observed.reshape(-1)
-        obs_cov = np.einsum('vij,vw->viwj', covs, np.eye(V)).reshape(V * M, V * M)[sel][:, sel]   # blockdiag
+        obs_cov = np.einsum('vij,vw->viwj', covs, np.eye(V)).reshape(V * M, V * M)[sel][
+            :, sel
+        ]  # blockdiag
         try:
             L = np.linalg.cholesky(HSH + obs_cov)
         except np.linalg.LinAlgError:
             raise CovarianceError('via-point covariance makes the conditioning singular') from None
         # With H cov H^T + C = L L^T and Y = L^-1 H cov, the new cov is cov - Y^T Y: kept as the
         # rows Y until asked for, since predictions need only Y's projection onto the basis.
-        X, _ = dtrtrs(L, np.concatenate([HS, (values[observed] - y_mean)[:, None]], axis=1), lower=1)
+        X, _ = dtrtrs(
+            L, np.concatenate([HS, (values[observed] - y_mean)[:, None]], axis=1), lower=1
+        )
         Y, innovation = np.ascontiguousarray(X[:, :-1]), X[:, -1]
         conditioned = self._downdated(self.mean + Y.T @ innovation, Y)
         if not return_log_evidence:
             return conditioned
-        log_evidence = -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - np.log(np.diag(L)).sum()
+        log_evidence = (
+            -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - np.log(np.diag(L)).sum()
+        )
         return conditioned, float(log_evidence)

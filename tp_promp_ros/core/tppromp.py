@@ -1,4 +1,19 @@
-"""Task-Parameterized ProMP (Yao, Chen & Tripp, RA-L 2024).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Task-Parameterized ProMP (Yao, Chen & Tripp, RA-L 2024).
 
 Learning: each demo's trajectory is expressed in every task frame r,
 ``x_r = M_r^T (x - c_r)`` (eq. 2; for positions M_r = A_r, c_r = b_r; for
@@ -30,12 +45,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .basis import CACHE_SIZE, Basis
+from .basis import Basis, CACHE_SIZE
 from .demos import check_frame_poses, check_phases, Demo, interp_columns
 from .errors import CovarianceError, DemoError, FrameError, TPProMPError
 from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
 from .mixture import fit_mixture
-from .model_file import STATE_LAYOUTS, load_model, save_model
+from .model_file import load_model, save_model, STATE_LAYOUTS
 from .promp import ProMP
 
 #: Phases at which the demos' spread is compared when frames are selected.
@@ -46,7 +61,11 @@ FRAME_SETS = ('objects', 'selected', 'all')
 
 @dataclass(frozen=True)
 class Mode:
-    """One mode of a prediction: mixture weight, mean (T, D) and covariance (T, D, D), world frame."""
+    """
+    One mode of a prediction.
+
+    Mixture weight, mean (T, D) and covariance (T, D, D), world frame.
+    """
 
     weight: float
     mean: np.ndarray
@@ -65,14 +84,16 @@ class FrameSpec:
         return self.origin if self.target is None else f'{self.origin}->{self.target}'
 
     def pose(self, object_poses, up):
-        """This frame's RigidTransform, from a dict object name -> RigidTransform."""
+        """Return this frame's RigidTransform, from a dict object name -> RigidTransform."""
         if self.target is None:
             return object_poses[self.origin]
-        return paired_frame(object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}')
+        return paired_frame(
+            object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}'
+        )
 
 
 def check_demos(demos):
-    """Validated demos as a list, and the object names they share (first demo's order)."""
+    """Validate demos; return them as a list and the object names they share (in order)."""
     demos = list(demos)
     if len(demos) < 2:
         raise TPProMPError(f'need at least 2 demonstrations, got {len(demos)}')
@@ -85,10 +106,16 @@ def check_demos(demos):
         raise FrameError(f'demo {first.name!r}: has no task frames')
     for d in demos[1:]:
         if set(d.frames) != set(names):
-            raise FrameError(f'demo {d.name!r}: frames {sorted(d.frames)} differ from demo {first.name!r}\'s '
-                             f'{sorted(names)}')
+            raise FrameError(
+                f"demo {d.name!r}: frames {sorted(d.frames)} differ from demo {first.name!r}'s "
+                f'{sorted(names)}'
+            )
         if d.dim != first.dim:
-            raise DemoError(d.name, 'states', f'dimension {d.dim} differs from demo {first.name!r}\'s {first.dim}')
+            raise DemoError(
+                d.name,
+                'states',
+                f"dimension {d.dim} differs from demo {first.name!r}'s {first.dim}",
+            )
     return demos, names
 
 
@@ -97,7 +124,8 @@ def _symmetric(S):
 
 
 def product_of_gaussians(means, covs):
-    """Fuse R Gaussians per point (TP-ProMP eq. 8-9): means (..., R, D), covs (..., R, D, D).
+    """
+    Fuse R Gaussians per point (TP-ProMP eq. 8-9): means (..., R, D), covs (..., R, D, D).
 
     Sigma = (sum_r Sigma_r^-1)^-1 and mu = Sigma sum_r Sigma_r^-1 mu_r, computed in
     information form with batched SPD solves, never explicit inverses of the
@@ -109,15 +137,18 @@ def product_of_gaussians(means, covs):
     eye = np.broadcast_to(np.eye(D), covs.shape)
     try:
         info = np.linalg.solve(covs, np.concatenate([eye, means[..., None]], axis=-1)).sum(axis=-3)
-        fused = np.linalg.solve(_symmetric(info[..., :D]),
-                                np.concatenate([np.broadcast_to(np.eye(D), info[..., :D].shape), info[..., D:]], -1))
+        fused = np.linalg.solve(
+            _symmetric(info[..., :D]),
+            np.concatenate([np.broadcast_to(np.eye(D), info[..., :D].shape), info[..., D:]], -1),
+        )
     except np.linalg.LinAlgError:
         raise CovarianceError('product of Gaussians: a covariance is singular') from None
     return fused[..., D], _symmetric(fused[..., :D])
 
 
 def select_frames(demos, objects, up):
-    """Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
+    """
+    Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
 
     Score of a candidate = min over phases of the total position variance (m^2)
     across demos in that frame.  Returns (frames, scores); a candidate that is
@@ -131,8 +162,10 @@ def select_frames(demos, objects, up):
         for target in [None] + [t for t in objects if t != o]:
             spec = FrameSpec(o, target)
             try:
-                local = np.stack([interp_columns(z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3]))
-                                  for d in demos])
+                local = np.stack([
+                    interp_columns(z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3]))
+                    for d in demos
+                ])
             except FrameError as e:
                 scores[spec.name] = str(e)
                 continue
@@ -140,19 +173,25 @@ def select_frames(demos, objects, up):
             if best is None or scores[spec.name] < scores[best.name]:
                 best = spec
         if best is None:
-            raise FrameError(f'object {o!r}: no usable frame among its own and paired frames: {scores}')
+            raise FrameError(
+                f'object {o!r}: no usable frame among its own and paired frames: {scores}'
+            )
         frames.append(best)
     return tuple(frames), scores
 
 
 def all_frames(objects):
     """Each object's own frame, then every ordered pair frame o->o2, in the objects' order."""
-    return (tuple(FrameSpec(o) for o in objects)
-            + tuple(FrameSpec(o, t) for o in objects for t in objects if t != o))
+    return tuple(FrameSpec(o) for o in objects) + tuple(
+        FrameSpec(o, t) for o in objects for t in objects if t != o
+    )
 
 
 def frame_set(demos, objects, which, up):
-    """The frames (FrameSpecs) of frame set ``which`` for these demos, and the selection scores (or None).
+    """
+    Return the frames (FrameSpecs) of frame set ``which`` for these demos.
+
+    And the selection scores (or None).
 
     'objects': each object's own frame; 'selected': :func:`select_frames`;
     'all': :func:`all_frames`, every pair frame checked for degeneracy in every demo.
@@ -174,7 +213,10 @@ def frame_set(demos, objects, which, up):
 
 
 def frame_set_of(frames, objects, selected=False):
-    """Which frame set ``frames`` (FrameSpecs) over ``objects`` are: 'all', 'objects', else 'selected'.
+    """
+    Which frame set ``frames`` (FrameSpecs) over ``objects`` are.
+
+    'all', 'objects', else 'selected'.
 
     selected: the frames came from a selection, so own frames only still count as 'selected'.
     """
@@ -187,12 +229,13 @@ def frame_set_of(frames, objects, selected=False):
 
 
 def _canonical(q):
-    """q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
+    """Q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
     return q if q[np.argmax(np.abs(q))] >= 0 else -q
 
 
 def _align_quaternions(stacked, D, R):
-    """Bring each frame's local quaternions (x, y, z, w) of every demo into one hemisphere.
+    """
+    Bring each frame's local quaternions (x, y, z, w) of every demo into one hemisphere.
 
     stacked: list of (T_n, R*D) local trajectories whose quaternions are already
     sign-continuous in time.  Per frame, a demo is negated when its mean
@@ -209,7 +252,8 @@ def _align_quaternions(stacked, D, R):
 
 
 def stack_local(states, poses):
-    """World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r) (eq. 2).
+    """
+    World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r) (eq. 2).
 
     For 7-D states the quaternions are first made sign-continuous in time.
     """
@@ -224,7 +268,8 @@ def stack_local(states, poses):
 
 
 def frame_trajectories(demos, frames, up=(0.0, 0.0, 1.0)):
-    """Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
+    """
+    Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
 
     frames: FrameSpecs (or object names).  For 7-D demos each frame's local
     quaternions are brought into one hemisphere across demos.
@@ -237,7 +282,8 @@ def frame_trajectories(demos, frames, up=(0.0, 0.0, 1.0)):
 
 
 def fuse_frames(means, covs, dim):
-    """World-frame per-frame Gaussians (T, R, D), (T, R, D, D) -> fused mean (T, D), cov (T, D, D).
+    """
+    World-frame per-frame Gaussians (T, R, D), (T, R, D, D) -> fused mean (T, D), cov (T, D, D).
 
     The product of Gaussians; for 7-D states the frames' quaternion means are
     first brought to the hemisphere of the tightest frame at each phase, and
@@ -245,13 +291,17 @@ def fuse_frames(means, covs, dim):
     """
     if dim == 7:
         q = means[..., 3:]
-        ref = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)      # tightest frame per phase
+        ref = np.argmin(
+            np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1
+        )  # tightest frame per phase
         q_ref = q[np.arange(len(q)), ref]
         means = means.copy()
         means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
     mean, cov = product_of_gaussians(means, covs)
     if dim == 7:
-        mean[:, 3:] = continuous_quaternions(mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True))
+        mean[:, 3:] = continuous_quaternions(
+            mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)
+        )
     return mean, cov
 
 
@@ -259,37 +309,47 @@ def fuse_frames(means, covs, dim):
 _PAIRS = np.triu_indices(3)
 _UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 # cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2], for the packed pairs (i, j)
-_COF = np.array([[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]).T
+_COF = np.array(
+    [[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]
+).T
 
 
 def _inverse_sym3(a):
-    """Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate: one batched closed form,
-    exactly symmetric; its relative error is the matrices' condition number times eps, as for a solve."""
-    f = a[..., _COF]                                                            # (..., 4, 6)
+    """
+    Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate.
+
+    One batched closed form, exactly symmetric; its relative error is the matrices' condition
+    number times eps, as for a solve.
+    """
+    f = a[..., _COF]  # (..., 4, 6)
     cof = f[..., 0, :] * f[..., 1, :] - f[..., 2, :] * f[..., 3, :]
     det = np.einsum('...i,...i->...', a[..., :3], cof[..., :3])[..., None]
-    if not det.min() > 0:                                                       # also catches NaN
-        raise CovarianceError('product of Gaussians: a covariance is singular or not positive definite')
+    if not det.min() > 0:  # also catches NaN
+        raise CovarianceError(
+            'product of Gaussians: a covariance is singular or not positive definite'
+        )
     return cof / det
 
 
 def _fusion_coefficients():
-    """Constant C (13, 13, 9, 9) with W_r = sum_ab C[a, b] x_a x_b for x = (vec A_r, A_r^T b_r, 1).
+    """
+    Constant C (13, 13, 9, 9) with W_r = sum_ab C[a, b] x_a x_b for x = (vec A_r, A_r^T b_r, 1).
 
     W_r maps a frame's local information (eta = Lambda mu, packed Lambda) to its world information
-    (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one matrix product.
+    (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one matrix
+    product.
     """
     C = np.zeros((13, 13, 9, 9))
     for i in range(3):
         for j in range(3):
-            C[3 * i + j, 12, j, i] = 1.0                                  # A eta
+            C[3 * i + j, 12, j, i] = 1.0  # A eta
     for q, (k, l) in enumerate(zip(*_PAIRS)):
-        half = 0.5 if k == l else 1.0                                       # Lambda_kl and Lambda_lk share an entry
+        half = 0.5 if k == l else 1.0  # Lambda_kl and Lambda_lk share an entry
         for i in range(3):
-            C[3 * i + k, 9 + l, 3 + q, i] += half                           # A Lambda c, c = A^T b
+            C[3 * i + k, 9 + l, 3 + q, i] += half  # A Lambda c, c = A^T b
             C[3 * i + l, 9 + k, 3 + q, i] += half
         for s_, (i, j) in enumerate(zip(*_PAIRS)):
-            C[3 * i + k, 3 * j + l, 3 + q, 3 + s_] += half                  # A Lambda A^T
+            C[3 * i + k, 3 * j + l, 3 + q, 3 + s_] += half  # A Lambda A^T
             C[3 * i + l, 3 * j + k, 3 + q, 3 + s_] += half
     C = C.reshape(169, 81)
     C.setflags(write=False)
@@ -300,37 +360,57 @@ _FUSION = _fusion_coefficients()
 
 
 def local_information(mean, upper):
-    """Per-frame local marginals, means (T, R, 3) and packed covariances (T, R, 6), in information
-    form for :func:`fuse_information`: (T, R * 9) rows of (Lambda mu, packed Lambda), Lambda = cov^-1."""
+    """
+    Per-frame local marginals, means (T, R, 3) and packed covariances (T, R, 6).
+
+    In information form for :func:`fuse_information`: (T, R * 9) rows of (Lambda mu, packed
+    Lambda), Lambda = cov^-1.
+    """
     precision = _inverse_sym3(upper)
     eta = np.einsum('trij,trj->tri', precision[..., _UNPACK], mean)
     return np.concatenate([eta, precision], axis=-1).reshape(len(mean), -1)
 
 
 def fuse_information(info, A, b):
-    """Product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions: mean (T, 3), cov (T, 3, 3).
+    """
+    Product of the frames' Gaussians in the world (eq.
+
+    8-9) for 3-D positions: mean (T, 3), cov (T, 3, 3).
 
     info (T, R * 9) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame r's
     world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one matrix
     product sums them over frames, one closed form inverts the sum.
     """
-    x = np.concatenate([A.reshape(-1, 9), np.einsum('rji,rj->ri', A, b), np.ones((len(A), 1))], axis=1)
+    x = np.concatenate(
+        [A.reshape(-1, 9), np.einsum('rji,rj->ri', A, b), np.ones((len(A), 1))], axis=1
+    )
     W = ((x[:, :, None] * x[:, None, :]).reshape(len(A), 169) @ _FUSION).reshape(-1, 9)
-    fused = info @ W                                                            # (T, 9): information vector, packed precision
+    fused = info @ W  # (T, 9): information vector, packed precision
     cov = _inverse_sym3(fused[:, 3:])[:, _UNPACK]
     return np.einsum('tij,tj->ti', cov, fused[:, :3]), cov
 
 
 class TPProMP:
-    """A (mixture of) ProMP(s) over trajectories stacked across task frames.
+    """
+    A (mixture of) ProMP(s) over trajectories stacked across task frames.
 
     Use :meth:`fit` (or :meth:`fit_global` for the single-identity-frame
     baseline), then :meth:`predict` / :meth:`predict_modes` and :meth:`condition`.
     Instances are immutable; conditioning returns a new model.
     """
 
-    def __init__(self, components, weights, frames, objects, dim, duration, up=(0.0, 0.0, 1.0), summary=None,
-                 frame_set=None):
+    def __init__(
+        self,
+        components,
+        weights,
+        frames,
+        objects,
+        dim,
+        duration,
+        up=(0.0, 0.0, 1.0),
+        summary=None,
+        frame_set=None,
+    ):
         self.components = tuple(components)
         self.mixture_weights = np.asarray(weights, dtype=float).reshape(-1)
         self.frames = tuple(f if isinstance(f, FrameSpec) else FrameSpec(*f) for f in frames)
@@ -341,25 +421,44 @@ class TPProMP:
         self.summary = dict(summary or {})
         if self.dim not in STATE_LAYOUTS:
             raise TPProMPError(f'state dimension must be 3 or 7, got {self.dim}')
-        if len(self.mixture_weights) != len(self.components) or not np.isclose(self.mixture_weights.sum(), 1.0):
-            raise TPProMPError(f'{len(self.components)} components need as many mixture weights summing to 1, '
-                               f'got {self.mixture_weights.tolist()}')
+        if len(self.mixture_weights) != len(self.components) or not np.isclose(
+            self.mixture_weights.sum(), 1.0
+        ):
+            raise TPProMPError(
+                f'{len(self.components)} components need as many mixture weights summing to 1, '
+                f'got {self.mixture_weights.tolist()}'
+            )
         for c in self.components:
             if c.n_dims != self.dim * len(self.frames) or c.basis != self.components[0].basis:
-                raise TPProMPError(f'component ProMP has {c.n_dims} dims, expected {self.dim} x '
-                                   f'{len(self.frames)} frames on one basis')
-        missing = {n for f in self.frames for n in (f.origin, f.target) if n is not None} - set(self.object_names)
+                raise TPProMPError(
+                    f'component ProMP has {c.n_dims} dims, expected {self.dim} x '
+                    f'{len(self.frames)} frames on one basis'
+                )
+        missing = {n for f in self.frames for n in (f.origin, f.target) if n is not None} - set(
+            self.object_names
+        )
         if missing:
-            raise FrameError(f'frames refer to unknown objects {sorted(missing)}; objects are {self.object_names}')
-        # the frame set: given (model files), else the fit's (kept through conditioning), else read off the frames
-        self.frame_set = frame_set or self.summary.get('frame_set') or frame_set_of(
-            self.frames, self.object_names, 'frame_scores_m2' in self.summary)
-        fits = {'objects': self.frames == tuple(FrameSpec(o) for o in self.object_names),
-                'selected': [f.origin for f in self.frames] == list(self.object_names),
-                'all': self.frames == all_frames(self.object_names)}
+            raise FrameError(
+                f'frames refer to unknown objects {sorted(missing)}; objects are'
+                f' {self.object_names}'
+            )
+        # the frame set: given (model files), else the fit's (kept through conditioning), else read
+        # off the frames
+        self.frame_set = (
+            frame_set
+            or self.summary.get('frame_set')
+            or frame_set_of(self.frames, self.object_names, 'frame_scores_m2' in self.summary)
+        )
+        fits = {
+            'objects': self.frames == tuple(FrameSpec(o) for o in self.object_names),
+            'selected': [f.origin for f in self.frames] == list(self.object_names),
+            'all': self.frames == all_frames(self.object_names),
+        }
         if not fits.get(self.frame_set, False):
-            raise FrameError(f'frames {list(self.frame_names)} are not frame set {self.frame_set!r} of objects '
-                             f'{list(self.object_names)}')
+            raise FrameError(
+                f'frames {list(self.frame_names)} are not frame set {self.frame_set!r} of objects '
+                f'{list(self.object_names)}'
+            )
 
     @property
     def basis(self):
@@ -367,7 +466,7 @@ class TPProMP:
 
     @property
     def promp(self):
-        """The most probable component's ProMP."""
+        """Return the most probable component's ProMP."""
         return self.components[int(np.argmax(self.mixture_weights))]
 
     @property
@@ -389,9 +488,21 @@ class TPProMP:
 
     # -- learning -------------------------------------------------------------------
     @classmethod
-    def fit(cls, demos, basis=None, learner='em', n_components=1, component_range=(1, 4), paired_frames=False,
-            up=(0.0, 0.0, 1.0), seed=0, frames=None, **options):
-        """Learn from demos (each with a pose for every object).
+    def fit(
+        cls,
+        demos,
+        basis=None,
+        learner='em',
+        n_components=1,
+        component_range=(1, 4),
+        paired_frames=False,
+        up=(0.0, 0.0, 1.0),
+        seed=0,
+        frames=None,
+        **options,
+    ):
+        """
+        Learn from demos (each with a pose for every object).
 
         n_components: mixture size; None chooses it over component_range by held-out likelihood.
         frames: the frame set, one of :data:`FRAME_SETS` (see :func:`frame_set`);
@@ -403,11 +514,17 @@ class TPProMP:
         if frames is None:
             frames = 'selected' if paired_frames else 'objects'
         elif paired_frames and frames != 'selected':
-            raise TPProMPError(f"paired_frames=True is frames='selected', but frames={frames!r} was given")
+            raise TPProMPError(
+                f"paired_frames=True is frames='selected', but frames={frames!r} was given"
+            )
         which = frames
         frames, scores = frame_set(demos, objects, which, up)
         trajectories = frame_trajectories(demos, frames, up)
-        summary = {'demos': [d.name for d in demos], 'durations_s': [d.duration for d in demos], 'frame_set': which}
+        summary = {
+            'demos': [d.name for d in demos],
+            'durations_s': [d.duration for d in demos],
+            'frame_set': which,
+        }
         if scores is not None:
             summary['frame_scores_m2'] = scores
         if n_components == 1:
@@ -416,16 +533,25 @@ class TPProMP:
             summary.update(promp.summary, train_labels=[0] * len(demos))
         else:
             if learner != 'em':
-                raise TPProMPError(f"a mixture is learned by EM: learner must be 'em', got {learner!r}")
-            mix = fit_mixture(trajectories, basis, n_components, component_range, seed=seed, **options)
+                raise TPProMPError(
+                    f"a mixture is learned by EM: learner must be 'em', got {learner!r}"
+                )
+            mix = fit_mixture(
+                trajectories, basis, n_components, component_range, seed=seed, **options
+            )
             components, weights = mix.components, mix.weights
             summary.update(mix.summary, train_labels=mix.labels.tolist())
         duration = np.mean([d.duration for d in demos])
         return cls(components, weights, frames, objects, demos[0].dim, duration, up, summary)
 
     @classmethod
-    def fit_auto(cls, demos, frame_sets=FRAME_SETS, n_rbfs=None, pipelines=None, progress=None, **options):
-        """Choose frame set x n_rbf (x preprocessing) by leave-one-demo-out error on ``demos``, fit the best on all.
+    def fit_auto(
+        cls, demos, frame_sets=FRAME_SETS, n_rbfs=None, pipelines=None, progress=None, **options
+    ):
+        """
+        Choose frame set x n_rbf (x preprocessing) by leave-one-demo-out error on ``demos``.
+
+        Fit the best on all.
 
         demos: as recorded (at least 3); they are also the held-out truth.
         n_rbfs: basis sizes (default :data:`.auto.N_RBFS`); pipelines: label ->
@@ -435,29 +561,40 @@ class TPProMP:
         errors (m), the choice and the time; see :mod:`.auto`.  Other options
         go to :func:`.auto.fit_auto` and :meth:`fit`.
         """
-        from .auto import N_RBFS, fit_auto       # auto builds on this module
-        return fit_auto(cls, demos, frame_sets, N_RBFS if n_rbfs is None else n_rbfs, pipelines,
-                        progress=progress, **options)[0]
+        from .auto import N_RBFS, fit_auto  # auto builds on this module
+
+        return fit_auto(
+            cls,
+            demos,
+            frame_sets,
+            N_RBFS if n_rbfs is None else n_rbfs,
+            pipelines,
+            progress=progress,
+            **options,
+        )[0]
 
     @classmethod
     def fit_global(cls, demos, basis=None, learner='em', **options):
         """Plain ProMP baseline: one identity frame named 'world', object poses ignored."""
         world = {'world': RigidTransform()}
-        demos = [Demo(d.times, d.states, world, d.name) if isinstance(d, Demo) else d for d in demos]
+        demos = [
+            Demo(d.times, d.states, world, d.name) if isinstance(d, Demo) else d for d in demos
+        ]
         return cls.fit(demos, basis, learner, **options)
 
     # -- prediction -------------------------------------------------------------------
     def frame_poses(self, object_poses):
-        """The model's frames' poses for a dict object name -> RigidTransform (world)."""
+        """Return the model's frames' poses for a dict object name -> RigidTransform (world)."""
         check_frame_poses(object_poses, self.object_names, 'object poses')
         return [f.pose(object_poses, self.up) for f in self.frames]
 
     def _maps(self, object_poses):
         maps = [p.state_map(self.dim) for p in self.frame_poses(object_poses)]
-        return np.stack([m for m, _ in maps]), np.stack([c for _, c in maps])   # (R, D, D), (R, D)
+        return np.stack([m for m, _ in maps]), np.stack([c for _, c in maps])  # (R, D, D), (R, D)
 
     def predict_frames(self, object_poses, phases, component=None):
-        """Each frame's marginal in the world: means (T, R, D), covariances (T, R, D, D).
+        """
+        Each frame's marginal in the world: means (T, R, D), covariances (T, R, D, D).
 
         component: index of the mixture component (default: the most probable).
         Quaternion means are normalised.
@@ -465,7 +602,7 @@ class TPProMP:
         promp = self.promp if component is None else self.components[component]
         M, c = self._maps(object_poses)
         T, R, D = len(np.atleast_1d(phases)), self.n_frames, self.dim
-        mean, cov = promp.marginal(phases, block=D)                              # (T, R*D), (T, R, D, D)
+        mean, cov = promp.marginal(phases, block=D)  # (T, R*D), (T, R, D, D)
         mean = np.einsum('rde,tre->trd', M, mean.reshape(T, R, D)) + c
         cov = M @ cov @ np.swapaxes(M, -1, -2)
         if D == 7:
@@ -473,7 +610,8 @@ class TPProMP:
         return mean, cov
 
     def _fused(self, object_poses, phases, component):
-        """World mean (T, D) and covariance (T, D, D) of one component, its frames fused.
+        """
+        World mean (T, D) and covariance (T, D, D) of one component, its frames fused.
 
         For 3-D positions the frames' local marginals depend only on the component and the
         phases, so their information form is kept per phases and each scene costs one
@@ -492,9 +630,16 @@ class TPProMP:
         return fuse_information(cache[key], *self._maps(object_poses))
 
     def predict_modes(self, object_poses, phases):
-        """Every mode: list of :class:`Mode` (weight, mean (T, D), cov (T, D, D)), most probable first."""
+        """
+        Every mode: list of :class:`Mode` (weight, mean (T, D), cov (T, D, D)).
+
+        Most probable first.
+        """
         order = np.argsort(-self.mixture_weights, kind='stable')
-        return [Mode(float(self.mixture_weights[c]), *self._fused(object_poses, phases, int(c))) for c in order]
+        return [
+            Mode(float(self.mixture_weights[c]), *self._fused(object_poses, phases, int(c)))
+            for c in order
+        ]
 
     def predict(self, object_poses, phases):
         """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
@@ -502,7 +647,8 @@ class TPProMP:
 
     # -- via-points -------------------------------------------------------------------
     def condition(self, object_poses, via_points):
-        """A new model conditioned on world-frame via-points for this scene (eq. 10-11).
+        """
+        Return a new model conditioned on world-frame via-points for this scene (eq. 10-11).
 
         Each via-point is mapped into every frame with the scene's poses; the
         returned model's predictions are meant for the same object poses.  With
@@ -515,31 +661,56 @@ class TPProMP:
             raise TPProMPError('condition: no via-points given')
         M, c = self._maps(object_poses)
         R, D, V = self.n_frames, self.dim, len(via_points)
-        state, cov, mask = (np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points))))
+        state, cov, mask = (
+            np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points)))
+        )
         phases = np.array([vp.phase for vp in via_points], dtype=float)
-        values = np.einsum('rde,vrd->vre', M, state[:, None] - c).reshape(V, R * D)      # M_r^T (x - c_r)
-        local_cov = np.einsum('rdi,vde,rej->vrij', M, cov, M)                             # M_r^T cov M_r
-        covs = np.einsum('vrij,rs->vrisj', local_cov, np.eye(R)).reshape(V, R * D, R * D)  # blockdiag over frames
+        values = np.einsum('rde,vrd->vre', M, state[:, None] - c).reshape(
+            V, R * D
+        )  # M_r^T (x - c_r)
+        local_cov = np.einsum('rdi,vde,rej->vrij', M, cov, M)  # M_r^T cov M_r
+        covs = np.einsum('vrij,rs->vrisj', local_cov, np.eye(R)).reshape(
+            V, R * D, R * D
+        )  # blockdiag over frames
         observed = np.tile(mask, (1, R))
         components, log_post = [], []
         for promp, weight in zip(self.components, self.mixture_weights):
             vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
-            cond, log_evidence = promp.condition(phases, vals, covs, observed, return_log_evidence=True)
+            cond, log_evidence = promp.condition(
+                phases, vals, covs, observed, return_log_evidence=True
+            )
             components.append(cond)
             log_post.append(np.log(max(weight, 1e-300)) + log_evidence)
         log_post = np.array(log_post)
         weights = np.exp(log_post - log_post.max())
-        summary = {**self.summary, 'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0)}
-        return TPProMP(components, weights / weights.sum(), self.frames, self.object_names, D, self.duration,
-                       self.up, summary)
+        summary = {
+            **self.summary,
+            'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
+        }
+        return TPProMP(
+            components,
+            weights / weights.sum(),
+            self.frames,
+            self.object_names,
+            D,
+            self.duration,
+            self.up,
+            summary,
+        )
 
     def _hemisphere_like(self, promp, phases, values):
-        """Via-point quaternions, per frame, negated where they point away from the ProMP's mean there."""
+        """
+        Via-point quaternions, per frame.
+
+        Negated where they point away from the ProMP's mean there.
+        """
         mean = promp.marginal(phases)[0]
         values = values.copy()
         for r in range(self.n_frames):
             q = slice(r * self.dim + 3, r * self.dim + 7)
-            values[:, q] *= np.where(np.einsum('vd,vd->v', values[:, q], mean[:, q]) < 0, -1.0, 1.0)[:, None]
+            values[:, q] *= np.where(
+                np.einsum('vd,vd->v', values[:, q], mean[:, q]) < 0, -1.0, 1.0
+            )[:, None]
         return values
 
     def _via_state(self, vp, i):
@@ -553,10 +724,14 @@ class TPProMP:
         mask[:3] = True
         if vp.orientation is not None:
             if D != 7:
-                raise TPProMPError(f'{what}: has an orientation but the model is position-only ({D}-D)')
+                raise TPProMPError(
+                    f'{what}: has an orientation but the model is position-only ({D}-D)'
+                )
             q = self._vector(vp.orientation, 4, f'{what} orientation')
             state[3:] = as_unit_quaternion(q, f'{what} orientation')
-            cov[3:, 3:] = self._covariance(vp.orientation_cov, vp.orientation_std, 4, f'{what} orientation')
+            cov[3:, 3:] = self._covariance(
+                vp.orientation_cov, vp.orientation_std, 4, f'{what} orientation'
+            )
             mask[3:] = True
         return state, cov, mask
 
@@ -564,7 +739,9 @@ class TPProMP:
     def _vector(v, n, what):
         v = np.asarray(v, dtype=float).reshape(-1)
         if v.shape != (n,) or not np.all(np.isfinite(v)):
-            raise TPProMPError(f'{what}: expected {n} finite numbers, got {np.asarray(v).tolist()}')
+            raise TPProMPError(
+                f'{what}: expected {n} finite numbers, got {np.asarray(v).tolist()}'
+            )
         return v
 
     @staticmethod
@@ -575,10 +752,12 @@ class TPProMP:
             std = float(std)
             if not (np.isfinite(std) and std > 0):
                 raise CovarianceError(f'{what}: std must be a positive number, got {std}')
-            return std ** 2 * np.eye(n)
+            return std**2 * np.eye(n)
         cov = np.asarray(cov, dtype=float)
         if cov.shape != (n, n) or not np.all(np.isfinite(cov)):
-            raise CovarianceError(f'{what}: covariance must be a finite {n}x{n} matrix, got shape {cov.shape}')
+            raise CovarianceError(
+                f'{what}: covariance must be a finite {n}x{n} matrix, got shape {cov.shape}'
+            )
         if not np.allclose(cov, cov.T, rtol=1e-9, atol=1e-15):
             raise CovarianceError(f'{what}: covariance is not symmetric')
         if np.linalg.eigvalsh(cov).min() <= 0:
@@ -592,6 +771,10 @@ class TPProMP:
 
     @classmethod
     def load(cls, path):
-        """Read a model file (format version 1 to 3); anything unreadable or inconsistent raises
-        :class:`ModelFileError` and nothing is half-loaded."""
+        """
+        Read a model file (format version 1 to 3).
+
+        Anything unreadable or inconsistent raises :class:`ModelFileError` and nothing is
+        half-loaded.
+        """
         return load_model(path, cls)

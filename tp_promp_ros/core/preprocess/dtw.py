@@ -1,4 +1,19 @@
-"""Dynamic time warping onto a reference demo (TP-ProMP sec. II-C), and plain time normalization.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Dynamic time warping onto a reference demo (TP-ProMP sec. II-C), and plain time normalization.
 
 The reference is the demo with the median duration; the cost is the
 difference in gripper speed.  A warp j(i) maps reference sample i to a
@@ -15,7 +30,8 @@ linear in between, so every local slope dj/di lies between 1/2 and 2 (the
 demo's step is between half and twice the reference's).  With the cost of
 a move summed over its di reference samples, the recursion
 
-    D[i, j] = min over moves of  D[i-di, j-dj] + sum_{k<di} |v_ref[i-k] - (dj/di) v(j - k dj/di)|,  D[0, 0] = 0,
+    D[i, j] = min over moves of  D[i-di, j-dj] + sum_{k<di} |v_ref[i-k] - (dj/di) v(j - k dj/di)|,
+    D[0, 0] = 0,
 
 gives the optimal warp, and D[N-1, M-1] / (N-1) its cost.  Row i depends on
 rows i-1..i-3 only: the loop runs over rows, each row a few vector operations.
@@ -31,10 +47,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..demos import Demo
-from ..errors import DemoError, TPProMPError
 from .resample import interpolate_states, step_range
 from .segmentation import gripper_speed
+from ..demos import Demo
+from ..errors import DemoError, TPProMPError
 
 #: DTW moves (reference samples, demo samples); every slope dj/di lies in [SLOPE_MIN, SLOPE_MAX].
 MOVES = ((1, 1), (1, 2), (2, 1), (2, 3), (3, 2))
@@ -46,7 +62,8 @@ STEP_TOL = 1e-6
 
 @dataclass(frozen=True)
 class Warp:
-    """A monotone map from reference samples to (fractional) demo samples.
+    """
+    A monotone map from reference samples to (fractional) demo samples.
 
     index: (N,) demo sample index matched to each reference sample, from 0 to M - 1.
     path:  (P, 2) integer (reference, demo) sample pairs the warp passes through
@@ -63,12 +80,17 @@ class Warp:
 def _speed(v, what):
     v = np.asarray(v, dtype=float)
     if v.ndim != 1 or len(v) < 2 or not np.all(np.isfinite(v)):
-        raise TPProMPError(f'dtw: {what} must be a finite (T,) speed profile with T >= 2, got shape {v.shape}')
+        raise TPProMPError(
+            f'dtw: {what} must be a finite (T,) speed profile with T >= 2, got shape {v.shape}'
+        )
     return v
 
 
 def warp_cost(reference, speed, index):
-    """Mean over reference samples 1..N-1 of |v_ref(i) - j'(i) v(j(i))| (m/s) for a warp ``index`` (N,).
+    """
+    Return the mean of |v_ref(i) - j'(i) v(j(i))| (m/s) over reference samples 1..N-1.
+
+    ``index`` (N,) is the warp.
 
     reference (N,) and speed (M,): gripper speeds in m/s at the same time
     step; j'(i) = index[i] - index[i-1]; v(j) is linearly interpolated.
@@ -80,7 +102,10 @@ def warp_cost(reference, speed, index):
 
 
 def dtw(reference, speed):
-    """Slope-constrained DTW of a speed profile ``speed`` (M,) onto ``reference`` (N,), both m/s, same time step.
+    """
+    Slope-constrained DTW of a speed profile ``speed`` (M,) onto ``reference`` (N,), both m/s.
+
+    Same time step.
 
     Returns the optimal :class:`Warp` (moves :data:`MOVES`, cost D[N-1, M-1] / (N-1)).
     Raises TPProMPError when no such path joins the two ends, i.e. unless
@@ -89,8 +114,10 @@ def dtw(reference, speed):
     ref, v = _speed(reference, 'reference'), _speed(speed, 'speed')
     n, m = len(ref), len(v)
     if not (n - 1 <= SLOPE_MAX * (m - 1) and m - 1 <= SLOPE_MAX * (n - 1)):
-        raise TPProMPError(f'dtw: cannot align {m} samples onto {n}: slopes between {SLOPE_MIN:g} and '
-                           f'{SLOPE_MAX:g} join only lengths within a factor 2')
+        raise TPProMPError(
+            f'dtw: cannot align {m} samples onto {n}: slopes between {SLOPE_MIN:g} and '
+            f'{SLOPE_MAX:g} join only lengths within a factor 2'
+        )
     j = np.arange(m)
     steps = np.array(MOVES)
     # cost[i, c, j]: cost of move c ending at (i, j); inf where the move would start before row 0
@@ -99,10 +126,12 @@ def dtw(reference, speed):
         r = dj / di
         cost[:di, c] = np.inf
         for k in range(di):
-            cost[di:, c] += np.abs(ref[di - k:n - k, None] - r * np.interp(j - k * r, j, v)[None, :])
+            cost[di:, c] += np.abs(
+                ref[di - k:n - k, None] - r * np.interp(j - k * r, j, v)[None, :]
+            )
     pad = int(steps[:, 1].max())
     width = m + pad
-    acc = np.full(n * width, np.inf)                    # D[i, j] = acc[i * width + pad + j], row-major
+    acc = np.full(n * width, np.inf)  # D[i, j] = acc[i * width + pad + j], row-major
     acc[pad] = 0.0
     # flat offset of each move's start cell relative to row i's cell (i, j); rows before 0 wrap
     # around harmlessly, since their move cost is inf
@@ -125,7 +154,11 @@ def dtw(reference, speed):
 
 
 def time_normalization(reference, speed):
-    """The linear warp (no warping): reference sample i -> demo sample i (M-1)/(N-1); same inputs as :func:`dtw`."""
+    """
+    Return the linear warp (no warping).
+
+    Reference sample i -> demo sample i (M-1)/(N-1); same inputs as :func:`dtw`.
+    """
     n, m = len(_speed(reference, 'reference')), len(_speed(speed, 'speed'))
     index = np.arange(n) * (m - 1) / (n - 1)
     return Warp(index, np.array([[0, 0], [n - 1, m - 1]]), warp_cost(reference, speed, index))
@@ -139,7 +172,8 @@ def median_reference(demos):
 
 @dataclass(frozen=True)
 class Alignment:
-    """Demos on the reference's timing.
+    """
+    Demos on the reference's timing.
 
     demos:     aligned demos (input order), times = the reference's, from 0 s.
     reference: index of the reference demo.
@@ -156,13 +190,18 @@ class Alignment:
 def _uniform_step(demo):
     steps = np.diff(demo.times)
     if steps.max() - steps.min() > STEP_TOL:
-        raise DemoError(demo.name, 'times', f'steps vary from {steps.min():.6g} to {steps.max():.6g} s; '
-                                            f'DTW needs a common time step: resample first')
+        raise DemoError(
+            demo.name,
+            'times',
+            f'steps vary from {steps.min():.6g} to {steps.max():.6g} s; '
+            'DTW needs a common time step: resample first',
+        )
     return float(steps.mean())
 
 
 def align(demos, method='dtw', reference=None, interpolation='linear'):
-    """Demos (list of :class:`Demo`) realigned to the timing of a reference demo.
+    """
+    Demos (list of :class:`Demo`) realigned to the timing of a reference demo.
 
     method:    'dtw' (slope-constrained DTW on gripper speed; every demo must be
                sampled at equal steps of one common time step, each span rounded
@@ -180,7 +219,9 @@ def align(demos, method='dtw', reference=None, interpolation='linear'):
         raise TPProMPError('align: no demos')
     ref_index = median_reference(demos) if reference is None else int(reference)
     if not 0 <= ref_index < len(demos):
-        raise TPProMPError(f'align: reference index {ref_index} is not one of the {len(demos)} demos')
+        raise TPProMPError(
+            f'align: reference index {ref_index} is not one of the {len(demos)} demos'
+        )
     ref = demos[ref_index]
     speeds = [gripper_speed(d.times, d.states[:, :3]) for d in demos]
     if method == 'dtw':
@@ -190,9 +231,13 @@ def align(demos, method='dtw', reference=None, interpolation='linear'):
             other = _uniform_step(d)
             other_lo, other_hi = step_range(other, len(d.times) - 1)
             if other_lo > hi + STEP_TOL or lo > other_hi + STEP_TOL:
-                raise DemoError(d.name, 'times', f'time step {other:.6g} s is not the reference {ref.name!r}\'s '
-                                                 f'{step:.6g} s, even with each span rounded to whole steps of a '
-                                                 f'common one: resample first')
+                raise DemoError(
+                    d.name,
+                    'times',
+                    f"time step {other:.6g} s is not the reference {ref.name!r}'s "
+                    f'{step:.6g} s, even with each span rounded to whole steps of a '
+                    'common one: resample first',
+                )
     times = ref.times - ref.times[0]
     aligned, warps = [], []
     for k, (d, v) in enumerate(zip(demos, speeds)):
@@ -202,13 +247,24 @@ def align(demos, method='dtw', reference=None, interpolation='linear'):
             try:
                 warp = dtw(speeds[ref_index], v)
             except TPProMPError:
-                raise DemoError(d.name, 'times', f'{len(d.times)} samples ({d.duration:.3g} s) cannot be aligned '
-                                                 f'onto the reference {ref.name!r} ({len(times)} samples, '
-                                                 f'{ref.duration:.3g} s): DTW slopes are limited to '
-                                                 f'{SLOPE_MIN:g}..{SLOPE_MAX:g}') from None
+                raise DemoError(
+                    d.name,
+                    'times',
+                    f'{len(d.times)} samples ({d.duration:.3g} s) cannot be aligned '
+                    f'onto the reference {ref.name!r} ({len(times)} samples, '
+                    f'{ref.duration:.3g} s): DTW slopes are limited to '
+                    f'{SLOPE_MIN:g}..{SLOPE_MAX:g}',
+                ) from None
         else:
             warp = time_normalization(speeds[ref_index], v)
         query_times = np.interp(warp.index, np.arange(len(d.times)), d.times)
-        aligned.append(Demo(times, interpolate_states(d.times, d.states, query_times, interpolation), d.frames, d.name))
+        aligned.append(
+            Demo(
+                times,
+                interpolate_states(d.times, d.states, query_times, interpolation),
+                d.frames,
+                d.name,
+            )
+        )
         warps.append(warp)
     return Alignment(aligned, ref_index, warps, method)

@@ -1,4 +1,21 @@
-"""Object poses from tracked parts (TP-ProMP eq. 1), by the SVD method of Arun, Huang & Blostein (1987).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Object poses from tracked parts (TP-ProMP eq.
+
+1), by the SVD method of Arun, Huang & Blostein (1987).
 
 An object is seen as N tracked parts (markers, keypoints).  The template is
 an observation where all N parts are visible; its frame has the parts'
@@ -28,7 +45,11 @@ MIN_SPREAD = 1e-3
 
 
 def spread_off_line(points):
-    """RMS distance (m) of points (N, 3) from their best-fit line; 0 for collinear or coincident points."""
+    """
+    RMS distance (m) of points (N, 3) from their best-fit line.
+
+    0 for collinear or coincident points.
+    """
     centred = np.asarray(points, dtype=float) - np.mean(points, axis=0)
     s = np.linalg.svd(centred, compute_uv=False)
     return float(np.sqrt((s[1:] ** 2).sum() / len(centred)))
@@ -40,13 +61,16 @@ def _geometry_problem(points, min_spread):
         return f'{len(points)} points, need at least {MIN_PARTS}'
     spread = spread_off_line(points)
     if spread <= min_spread:
-        return (f'the points are collinear: RMS distance from their best-fit line {spread * 1e3:.3g} mm '
-                f'<= {min_spread * 1e3:.3g} mm, so the rotation about that line is undetermined')
+        return (
+            f'the points are collinear: RMS distance from their best-fit line {spread * 1e3:.3g}'
+            f' mm <= {min_spread * 1e3:.3g} mm, so the rotation about that line is undetermined'
+        )
     return None
 
 
 def arun_fit(source, target, min_spread=0.0):
-    """Least-squares rigid transform with ``target_i ~ A source_i + b``, reflection-safe.
+    """
+    Least-squares rigid transform with ``target_i ~ A source_i + b``, reflection-safe.
 
     source, target: (N, 3) corresponding points (m), N >= 3, the source not
     collinear (spread off its best-fit line > ``min_spread`` m).  With the
@@ -56,8 +80,10 @@ def arun_fit(source, target, min_spread=0.0):
     source = np.asarray(source, dtype=float)
     target = np.asarray(target, dtype=float)
     if source.ndim != 2 or source.shape[1] != 3 or source.shape != target.shape:
-        raise TPProMPError(f'arun_fit: need two (N, 3) arrays of corresponding points, got {source.shape} '
-                           f'and {target.shape}')
+        raise TPProMPError(
+            f'arun_fit: need two (N, 3) arrays of corresponding points, got {source.shape} '
+            f'and {target.shape}'
+        )
     if not (np.all(np.isfinite(source)) and np.all(np.isfinite(target))):
         raise TPProMPError('arun_fit: points are not finite')
     problem = _geometry_problem(source, min_spread)
@@ -72,7 +98,11 @@ def arun_fit(source, target, min_spread=0.0):
 
 @dataclass(frozen=True)
 class ObjectTemplate:
-    """All N parts of an object seen at once: parts (N, 3) world positions (m), and where they came from."""
+    """
+    All N parts of an object seen at once.
+
+    Parts (N, 3) world positions (m), and where they came from.
+    """
 
     parts: np.ndarray
     source: str = 'template'
@@ -80,8 +110,10 @@ class ObjectTemplate:
     def __post_init__(self):
         parts = np.array(self.parts, dtype=float)
         if parts.ndim != 2 or parts.shape[1] != 3 or not np.all(np.isfinite(parts)):
-            raise FrameError(f'template from {self.source!r}: parts must be a finite (N, 3) array, '
-                             f'got shape {parts.shape}')
+            raise FrameError(
+                f'template from {self.source!r}: parts must be a finite (N, 3) array, '
+                f'got shape {parts.shape}'
+            )
         parts.setflags(write=False)
         object.__setattr__(self, 'parts', parts)
 
@@ -91,7 +123,8 @@ class ObjectTemplate:
         return self.parts.mean(axis=0)
 
     def pose(self, observed, demo='demo', frame='object', min_spread=MIN_SPREAD):
-        """The object pose in the world (eq. 1) from one observation of its parts.
+        """
+        Return the object pose in the world (eq. 1) from one observation of its parts.
 
         observed: (N, 3) part positions (m) in the template's part order, an
         occluded part as a row containing NaN.  Needs at least 3 visible parts
@@ -102,23 +135,35 @@ class ObjectTemplate:
         observed = np.asarray(observed, dtype=float)
         n = len(self.parts)
         if observed.shape != (n, 3):
-            raise DemoError(demo, field, f'expected ({n}, 3) tracked parts like the template from '
-                                         f'{self.source!r}, got shape {observed.shape}')
+            raise DemoError(
+                demo,
+                field,
+                f'expected ({n}, 3) tracked parts like the template from '
+                f'{self.source!r}, got shape {observed.shape}',
+            )
         visible = np.all(np.isfinite(observed), axis=1)
         if visible.sum() < MIN_PARTS:
-            raise DemoError(demo, field, f'only {visible.sum()} of {n} tracked parts visible, '
-                                         f'need at least {MIN_PARTS}')
+            raise DemoError(
+                demo,
+                field,
+                f'only {visible.sum()} of {n} tracked parts visible, need at least {MIN_PARTS}',
+            )
         centre = self.centre
-        local = self.parts[visible] - centre                  # template frame: A1 = I, b1 = centre
+        local = self.parts[visible] - centre  # template frame: A1 = I, b1 = centre
         problem = _geometry_problem(local, min_spread)
         if problem:
-            raise DemoError(demo, field, f'visible parts {np.flatnonzero(visible).tolist()}: {problem}')
+            raise DemoError(
+                demo, field, f'visible parts {np.flatnonzero(visible).tolist()}: {problem}'
+            )
         relative = arun_fit(local, observed[visible] - centre)  # (A2, b2) in the template frame
-        return RigidTransform(relative.A, relative.b + centre, name=f'{demo} {frame}')   # (A1 A2, A1 b2 + b1)
+        return RigidTransform(
+            relative.A, relative.b + centre, name=f'{demo} {frame}'
+        )  # (A1 A2, A1 b2 + b1)
 
 
 def choose_template(observations, frame='object'):
-    """The :class:`ObjectTemplate` from the first observation with every part visible.
+    """
+    Return the :class:`ObjectTemplate` from the first observation with every part visible.
 
     observations: list of (demo name, parts (N, 3)) in demo order, occluded parts as NaN rows.
     """
@@ -126,5 +171,7 @@ def choose_template(observations, frame='object'):
         parts = np.asarray(parts, dtype=float)
         if parts.ndim == 2 and np.all(np.isfinite(parts)):
             return ObjectTemplate(parts, name)
-    raise FrameError(f'object {frame!r}: no demo sees all of its tracked parts at once; '
-                     f'give a template (all parts visible)')
+    raise FrameError(
+        f'object {frame!r}: no demo sees all of its tracked parts at once; '
+        'give a template (all parts visible)'
+    )

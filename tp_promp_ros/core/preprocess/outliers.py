@@ -1,4 +1,19 @@
-"""Iterative outlier removal on start and end points (TP-ProMP sec. II-B).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Iterative outlier removal on start and end points (TP-ProMP sec. II-B).
 
 A demo is an outlier when its start or its end point lies more than
 ``n_sigma`` (default 3) standard deviations from the mean of the current set;
@@ -39,14 +54,15 @@ POINTS = ('start', 'end')
 
 @dataclass(frozen=True)
 class Outlier:
-    """One failed test: ``point`` ('start' or 'end') of demo ``demo`` in round ``round`` (from 1).
+    """
+    One failed test: ``point`` ('start' or 'end') of demo ``demo`` in round ``round`` (from 1).
 
     deviation: m, distance of the point from the reference mean in ``frame``.
     sigma:     m, standard deviation (RMS distance from the mean) of the reference points.
     """
 
     demo: str
-    round: int
+    round: int  # noqa: A003, public name kept
     point: str
     frame: str
     deviation: float
@@ -59,14 +75,20 @@ class Outlier:
 
     @property
     def reason(self):
-        return (f'{self.point} point {self.score:.1f} sigma from the mean in frame {self.frame!r} '
-                f'({self.deviation * 1e3:.1f} mm, sigma {self.sigma * 1e3:.1f} mm; round {self.round})')
+        return (
+            f'{self.point} point {self.score:.1f} sigma from the mean in frame {self.frame!r} '
+            f'({self.deviation * 1e3:.1f} mm, sigma {self.sigma * 1e3:.1f} mm; round {self.round})'
+        )
 
 
 @dataclass(frozen=True)
 class OutlierResult:
-    """kept: the remaining demos (input order); outliers: every failed test of a removed demo; rounds: rounds
-    run; spared: failed tests of demos kept because removing them would exceed ``max_removed``."""
+    """
+    kept: the remaining demos (input order); outliers.
+
+    Every failed test of a removed demo; rounds: rounds run; spared: failed tests of demos kept
+    because removing them would exceed ``max_removed``.
+    """
 
     kept: list
     outliers: list
@@ -96,22 +118,29 @@ def _tightest_frame(demos, point):
 
 
 def _scores(x, exclude_self):
-    """(deviation (n,), sigma (n,)) of each point against the others' (or all points') mean and spread."""
+    """
+    Return (deviation (n,), sigma (n,)) of each point.
+
+    Against the others' (or all points') mean and spread.
+    """
     n = len(x)
-    x = x - x.mean(axis=0)          # centred: the sums below then lose no precision
+    x = x - x.mean(axis=0)  # centred: the sums below then lose no precision
     if not exclude_self:
-        sigma = np.sqrt((x ** 2).sum() / (n - 1))
+        sigma = np.sqrt((x**2).sum() / (n - 1))
         return np.linalg.norm(x, axis=1), np.full(n, sigma)
-    total, total_sq = x.sum(axis=0), (x ** 2).sum()
+    total, total_sq = x.sum(axis=0), (x**2).sum()
     others_mean = (total - x) / (n - 1)
     # sum over the others of ||x_j - mean||^2 = sum ||x_j||^2 - (n - 1) ||mean||^2
-    others_ss = (total_sq - (x ** 2).sum(axis=1)) - (n - 1) * (others_mean ** 2).sum(axis=1)
+    others_ss = (total_sq - (x**2).sum(axis=1)) - (n - 1) * (others_mean**2).sum(axis=1)
     sigma = np.sqrt(np.maximum(others_ss, 0.0) / (n - 2))
     return np.linalg.norm(x - others_mean, axis=1), sigma
 
 
 def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_removed=None):
-    """Remove demos whose start or end point is more than ``n_sigma`` standard deviations off, repeatedly.
+    """
+    Remove demos whose start or end point is more than ``n_sigma`` standard deviations off.
+
+    repeatedly.
 
     demos:        list of :class:`Demo` (positions in metres; 7-D states use their position part).
     frame:        'world', a task frame name every demo has, or None to pick, per point and round,
@@ -121,7 +150,8 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_remov
                   removes the highest-scoring ones up to the cap, reports the others as spared
                   and is the last.
     Stops when a round finds no outlier or more than the cap allows, or fewer demos
-    remain than a test needs (3, or 2 with ``exclude_self=False``).  Returns an :class:`OutlierResult`.
+    remain than a test needs (3, or 2 with ``exclude_self=False``).  Returns an
+    :class:`OutlierResult`.
     """
     demos = list(demos)
     n_sigma = float(n_sigma)
@@ -129,7 +159,9 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_remov
         raise TPProMPError(f'outliers: n_sigma must be a positive number, got {n_sigma}')
     need = 3 if exclude_self else 2
     if len(demos) < need:
-        raise TPProMPError(f'outliers: need at least {need} demos to estimate a spread, got {len(demos)}')
+        raise TPProMPError(
+            f'outliers: need at least {need} demos to estimate a spread, got {len(demos)}'
+        )
     if frame is not None and frame != WORLD:
         missing = [d.name for d in demos if frame not in d.frames]
         if missing:
@@ -146,7 +178,8 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_remov
             deviation, sigma = _scores(_points(kept, point, f), exclude_self)
             for k in np.flatnonzero(deviation > n_sigma * sigma):
                 found.setdefault(int(k), []).append(
-                    Outlier(kept[k].name, rounds, point, f, float(deviation[k]), float(sigma[k])))
+                    Outlier(kept[k].name, rounds, point, f, float(deviation[k]), float(sigma[k]))
+                )
         if not found:
             break
         worst_first = sorted(found, key=lambda k: -max(o.score for o in found[k]))
@@ -155,6 +188,6 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_remov
         spared.extend(o for k in worst_first[budget:] for o in found[k])
         budget -= len(gone)
         kept = [d for k, d in enumerate(kept) if k not in gone]
-        if len(gone) < len(found):          # the cap is reached: the rest are reported, not removed
+        if len(gone) < len(found):  # the cap is reached: the rest are reported, not removed
             break
     return OutlierResult(kept, outliers, rounds, spared)

@@ -1,4 +1,19 @@
-"""From raw recordings to a clean training set, with a report of what was done.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+From raw recordings to a clean training set, with a report of what was done.
 
 :class:`Pipeline` runs, per recording: glitch repair and cropping to the
 motion (or splitting at rests), object poses from tracked parts, resampling
@@ -16,15 +31,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..demos import Demo
-from ..errors import DemoError, TPProMPError
-from ..frames import RigidTransform
-from .dtw import METHODS, align
-from .object_pose import MIN_SPREAD, ObjectTemplate, choose_template
+from .dtw import align, METHODS
+from .object_pose import choose_template, MIN_SPREAD, ObjectTemplate
 from .outliers import remove_outliers
 from .resample import METHODS as INTERPOLATIONS
 from .resample import PAPER_DT, resample
 from .segmentation import Segmentation
+from ..demos import Demo
+from ..errors import DemoError, TPProMPError
+from ..frames import RigidTransform
 
 
 class PreprocessError(TPProMPError):
@@ -37,7 +52,8 @@ class PreprocessError(TPProMPError):
 
 @dataclass(frozen=True)
 class RawDemo:
-    """A raw recording: the gripper trajectory and an observation of every task object.
+    """
+    A raw recording: the gripper trajectory and an observation of every task object.
 
     times:   (T,) seconds, non-decreasing; repeated stamps are merged as in :class:`Demo`
              (:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`).
@@ -58,15 +74,22 @@ class RawDemo:
     def __post_init__(self):
         trajectory = Demo(self.times, self.states, {}, self.name, self.merged)
         if not isinstance(self.objects, dict) or not self.objects:
-            raise DemoError(self.name, 'objects', 'expected a non-empty dict frame name -> RigidTransform or '
-                                                  '(N, 3) tracked parts')
+            raise DemoError(
+                self.name,
+                'objects',
+                'expected a non-empty dict frame name -> RigidTransform or (N, 3) tracked parts',
+            )
         objects = {}
         for frame, obs in self.objects.items():
             if not isinstance(obs, RigidTransform):
                 obs = np.array(obs, dtype=float)
                 if obs.ndim != 2 or obs.shape[1] != 3:
-                    raise DemoError(self.name, f'objects[{frame!r}]', f'expected a RigidTransform or (N, 3) '
-                                                                      f'tracked parts, got shape {obs.shape}')
+                    raise DemoError(
+                        self.name,
+                        f'objects[{frame!r}]',
+                        'expected a RigidTransform or (N, 3) '
+                        f'tracked parts, got shape {obs.shape}',
+                    )
                 obs.setflags(write=False)
             objects[frame] = obs
         object.__setattr__(self, 'times', trajectory.times)
@@ -76,7 +99,7 @@ class RawDemo:
 
     @property
     def trajectory(self):
-        """The gripper trajectory as a :class:`Demo` without frames."""
+        """Return the gripper trajectory as a :class:`Demo` without frames."""
         return Demo(self.times, self.states, {}, self.name, self.merged)
 
     @property
@@ -85,8 +108,12 @@ class RawDemo:
 
 
 class Repair(NamedTuple):
-    """One glitch sample repaired: its index in the recording (after merging repeated stamps), its
-    time (s, the recording's clock) and how far the repair moved its position (m)."""
+    """
+    One glitch sample repaired.
+
+    Its index in the recording (after merging repeated stamps), its time (s, the recording's clock)
+    and how far the repair moved its position (m).
+    """
 
     sample: int
     time: float
@@ -95,7 +122,8 @@ class Repair(NamedTuple):
 
 @dataclass
 class DemoReport:
-    """What the pipeline did with one demo (one recording, or one piece of a split recording).
+    """
+    What the pipeline did with one demo (one recording, or one piece of a split recording).
 
     Durations in seconds: ``raw`` of the whole recording, ``motion`` after
     cropping, ``final`` after alignment (None where the demo did not get
@@ -155,29 +183,74 @@ class Report:
         return [r.name for r in self.rows if not r.kept]
 
     def as_dicts(self):
-        """One dict per demo: name, source, kept, stage, reason, durations (s), glitches and their repairs
-        (sample, time s, moved m), cost (m/s), reference, merged samples, seconds cut at the start and end."""
-        return [{'name': r.name, 'source': r.source, 'kept': r.kept, 'stage': r.stage, 'reason': r.reason,
-                 'raw_duration_s': r.raw_duration, 'motion_duration_s': r.motion_duration,
-                 'final_duration_s': r.final_duration, 'glitches': r.glitches,
-                 'repairs': [{'sample': g.sample, 'time_s': g.time, 'moved_m': g.moved} for g in r.repairs],
-                 'alignment_cost_mps': r.alignment_cost, 'reference': r.reference, 'merged': r.merged,
-                 'cut_start_s': r.cut_start, 'cut_end_s': r.cut_end} for r in self.rows]
+        """
+        One dict per demo.
 
-    def format(self):
-        """A small text table: one line per demo, then the set-wide choices and notes."""
-        header = ('demo', 'kept', 'raw [s]', 'motion [s]', 'final [s]', 'glitches', 'merged', 'cost [m/s]',
-                  'removed at: reason')
-        lines = [(r.name + (' (ref)' if r.reference else ''), 'yes' if r.kept else 'no',
-                  _cell(r.raw_duration, '.2f'), _cell(r.motion_duration, '.2f'), _cell(r.final_duration, '.2f'),
-                  str(r.glitches), str(r.merged), _cell(r.alignment_cost, '.4f'),
-                  f'{r.stage}: {r.reason}' if r.stage else '')
-                 for r in self.rows]
+        name, source, kept, stage, reason, durations (s), glitches and their repairs (sample, time
+        s, moved m), cost (m/s), reference, merged samples, seconds cut at the start and end.
+        """
+        return [
+            {
+                'name': r.name,
+                'source': r.source,
+                'kept': r.kept,
+                'stage': r.stage,
+                'reason': r.reason,
+                'raw_duration_s': r.raw_duration,
+                'motion_duration_s': r.motion_duration,
+                'final_duration_s': r.final_duration,
+                'glitches': r.glitches,
+                'repairs': [
+                    {'sample': g.sample, 'time_s': g.time, 'moved_m': g.moved} for g in r.repairs
+                ],
+                'alignment_cost_mps': r.alignment_cost,
+                'reference': r.reference,
+                'merged': r.merged,
+                'cut_start_s': r.cut_start,
+                'cut_end_s': r.cut_end,
+            }
+            for r in self.rows
+        ]
+
+    def format(self):  # noqa: A003, public name kept
+        """Return a small text table: one line per demo, then the set-wide choices and notes."""
+        header = (
+            'demo',
+            'kept',
+            'raw [s]',
+            'motion [s]',
+            'final [s]',
+            'glitches',
+            'merged',
+            'cost [m/s]',
+            'removed at: reason',
+        )
+        lines = [
+            (
+                r.name + (' (ref)' if r.reference else ''),
+                'yes' if r.kept else 'no',
+                _cell(r.raw_duration, '.2f'),
+                _cell(r.motion_duration, '.2f'),
+                _cell(r.final_duration, '.2f'),
+                str(r.glitches),
+                str(r.merged),
+                _cell(r.alignment_cost, '.4f'),
+                f'{r.stage}: {r.reason}' if r.stage else '',
+            )
+            for r in self.rows
+        ]
         widths = [max(len(row[k]) for row in [header] + lines) for k in range(len(header) - 1)]
-        text = ['  '.join(c.ljust(w) for c, w in zip(row, widths)) + '  ' + row[-1] for row in [header] + lines]
-        text.append(f'{len(self.kept)} of {len(self.rows)} demos kept; alignment {self.method!r} onto '
-                    f'{self.reference!r}, time step {self.dt:g} s; outlier rounds: {self.outlier_rounds}')
-        text.extend(f'template for {f!r}: parts seen in {src!r}' for f, src in self.templates.items())
+        text = [
+            '  '.join(c.ljust(w) for c, w in zip(row, widths)) + '  ' + row[-1]
+            for row in [header] + lines
+        ]
+        text.append(
+            f'{len(self.kept)} of {len(self.rows)} demos kept; alignment {self.method!r} onto '
+            f'{self.reference!r}, time step {self.dt:g} s; outlier rounds: {self.outlier_rounds}'
+        )
+        text.extend(
+            f'template for {f!r}: parts seen in {src!r}' for f, src in self.templates.items()
+        )
         text.extend(self.notes)
         return '\n'.join(line.rstrip() for line in text)
 
@@ -187,7 +260,11 @@ class Report:
 
 @dataclass(frozen=True)
 class PipelineResult:
-    """demos: the training set (list of :class:`Demo`, times from 0 s, common timing); report: a :class:`Report`."""
+    """
+    demos: the training set (list of :class:`Demo`, times from 0 s, common timing); report.
+
+    A :class:`Report`.
+    """
 
     demos: list
     report: Report
@@ -195,16 +272,20 @@ class PipelineResult:
 
 @dataclass(frozen=True)
 class Pipeline:
-    """Raw recordings -> training demos.
+    """
+    Raw recordings -> training demos.
 
     segmentation:  a :class:`Segmentation` (thresholds in m/s, durations in s, glitch size in m).
     split:         split each recording at its rests into several demos instead of cropping.
     crop:          (without split) crop each recording to its motion; False keeps it whole.
-    dt:            common time step (s), the paper's 0.08 by default; each demo gets equal steps of about dt
+    dt:            common time step (s), the paper's 0.08 by default; each demo gets equal steps of
+    about dt
                    over its whole span (see :func:`~.resample.resample`).
-    interpolation: positions 'linear' or 'cubic' (quaternions always slerp), for resampling and alignment.
+    interpolation: positions 'linear' or 'cubic' (quaternions always slerp), for resampling and
+    alignment.
     n_sigma:       outlier threshold in standard deviations; None = no outlier removal.
-    outlier_frame: frame for the outlier test; None = the tightest one (see :func:`remove_outliers`).
+    outlier_frame: frame for the outlier test; None = the tightest one (see
+    :func:`remove_outliers`).
     alignment:     'dtw' or 'normalize'.
     templates:     frame name -> (N, 3) parts (m) with all visible; default: the first recording
                    (in input order) that sees them all.
@@ -235,23 +316,39 @@ class Pipeline:
 
     def __post_init__(self):
         if self.alignment not in METHODS:
-            raise TPProMPError(f'pipeline: alignment must be one of {METHODS}, got {self.alignment!r}')
+            raise TPProMPError(
+                f'pipeline: alignment must be one of {METHODS}, got {self.alignment!r}'
+            )
         if self.interpolation not in INTERPOLATIONS:
-            raise TPProMPError(f'pipeline: interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}')
+            raise TPProMPError(
+                f'pipeline: interpolation must be one of {INTERPOLATIONS}, got'
+                f' {self.interpolation!r}'
+            )
         if not self.min_demos >= 2:
             raise TPProMPError(f'pipeline: min_demos must be >= 2, got {self.min_demos}')
         if not self.outlier_min_set >= 3:
-            raise TPProMPError(f'pipeline: outlier_min_set must be >= 3 (the test compares each demo with '
-                               f'at least 2 others), got {self.outlier_min_set}')
+            raise TPProMPError(
+                'pipeline: outlier_min_set must be >= 3 (the test compares each demo with '
+                f'at least 2 others), got {self.outlier_min_set}'
+            )
         if not 0.0 <= self.outlier_max_fraction < 1.0:
-            raise TPProMPError(f'pipeline: outlier_max_fraction must lie in [0, 1), got {self.outlier_max_fraction}')
+            raise TPProMPError(
+                'pipeline: outlier_max_fraction must lie in [0, 1), got'
+                f' {self.outlier_max_fraction}'
+            )
 
     def run(self, recordings):
-        """A :class:`PipelineResult` from :class:`RawDemo` s; PreprocessError if fewer than ``min_demos`` survive."""
+        """
+        Return a :class:`PipelineResult` from :class:`RawDemo` s.
+
+        PreprocessError if fewer than ``min_demos`` survive.
+        """
         recordings = list(recordings)
         for i, r in enumerate(recordings):
             if not isinstance(r, RawDemo):
-                raise DemoError(f'#{i}', 'recording', f'expected a RawDemo, got {type(r).__name__}')
+                raise DemoError(
+                    f'#{i}', 'recording', f'expected a RawDemo, got {type(r).__name__}'
+                )
         names = [r.name for r in recordings]
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
@@ -259,12 +356,17 @@ class Pipeline:
         report = Report([], self.alignment, self.dt)
         pieces = self._segment(recordings, report)
         pieces = self._poses(pieces, recordings, report)
-        pieces = _each(pieces, 'resampling', lambda row, d: resample(d, self.dt, self.interpolation))
+        pieces = _each(
+            pieces, 'resampling', lambda row, d: resample(d, self.dt, self.interpolation)
+        )
         pieces = self._outliers(pieces, report)
         demos = self._align(pieces, report)
         if len(demos) < self.min_demos:
-            raise PreprocessError(f'preprocessing kept {len(demos)} of {len(report.rows)} demo(s), need at least '
-                                  f'{self.min_demos}', report)
+            raise PreprocessError(
+                f'preprocessing kept {len(demos)} of {len(report.rows)} demo(s), need at least '
+                f'{self.min_demos}',
+                report,
+            )
         return PipelineResult(demos, report)
 
     def _segment(self, recordings, report):
@@ -274,18 +376,32 @@ class Pipeline:
             row = DemoReport(rec.name, rec.name, rec.duration, merged=rec.merged)
             try:
                 demo, glitches = self.segmentation.repair(rec.trajectory)
-                moved = np.linalg.norm(demo.states[glitches, :3] - rec.states[glitches, :3], axis=1)
-                row.repairs = tuple(Repair(int(i), float(rec.times[i]), float(m)) for i, m in zip(glitches, moved))
-                motions = (self.segmentation.split(demo) if self.split else
-                           [self.segmentation.crop(demo)] if self.crop else [demo])
+                moved = np.linalg.norm(
+                    demo.states[glitches, :3] - rec.states[glitches, :3], axis=1
+                )
+                row.repairs = tuple(
+                    Repair(int(i), float(rec.times[i]), float(m)) for i, m in zip(glitches, moved)
+                )
+                motions = (
+                    self.segmentation.split(demo)
+                    if self.split
+                    else [self.segmentation.crop(demo)] if self.crop else [demo]
+                )
             except DemoError as exc:
                 row.remove('segmentation', str(exc))
                 report.rows.append(row)
                 continue
             for motion in motions:
-                piece = DemoReport(motion.name, rec.name, rec.duration, motion.duration, repairs=row.repairs,
-                                   merged=rec.merged, cut_start=float(motion.times[0] - rec.times[0]),
-                                   cut_end=float(rec.times[-1] - motion.times[-1]))
+                piece = DemoReport(
+                    motion.name,
+                    rec.name,
+                    rec.duration,
+                    motion.duration,
+                    repairs=row.repairs,
+                    merged=rec.merged,
+                    cut_start=float(motion.times[0] - rec.times[0]),
+                    cut_end=float(rec.times[-1] - motion.times[-1]),
+                )
                 report.rows.append(piece)
                 pieces.append((piece, motion))
         return pieces
@@ -299,15 +415,22 @@ class Pipeline:
             if not any(as_parts):
                 continue
             if not all(as_parts):
-                raise TPProMPError(f'pipeline: object {frame!r} is given as a pose in some recordings and as '
-                                   f'tracked parts in others; poses from parts are relative to the template, '
-                                   f'so give it one way only')
+                raise TPProMPError(
+                    f'pipeline: object {frame!r} is given as a pose in some recordings and as '
+                    'tracked parts in others; poses from parts are relative to the template, '
+                    'so give it one way only'
+                )
             given = (self.templates or {}).get(frame)
-            templates[frame] = ObjectTemplate(given, 'given') if given is not None else choose_template(seen, frame)
+            templates[frame] = (
+                ObjectTemplate(given, 'given')
+                if given is not None
+                else choose_template(seen, frame)
+            )
         return templates
 
     def _poses(self, pieces, recordings, report):
-        """Each demo with its frames: given poses, or poses fitted to the tracked parts (eq. 1).
+        """
+        Each demo with its frames: given poses, or poses fitted to the tracked parts (eq. 1).
 
         The frames are the set most recordings observe (the first such recording's order); a
         recording with another set is removed.
@@ -321,35 +444,52 @@ class Pipeline:
         def with_frames(row, demo):
             seen = objects[row.source]
             if set(seen) != common:
-                raise DemoError(demo.name, 'objects', f'observes {sorted(seen)}, the other recordings {sorted(common)}')
+                raise DemoError(
+                    demo.name,
+                    'objects',
+                    f'observes {sorted(seen)}, the other recordings {sorted(common)}',
+                )
             poses = {}
             for f in frames:
-                pose = seen[f] if f not in templates else templates[f].pose(seen[f], demo.name, f, self.min_spread)
+                pose = (
+                    seen[f]
+                    if f not in templates
+                    else templates[f].pose(seen[f], demo.name, f, self.min_spread)
+                )
                 poses[f] = RigidTransform(None, pose.b) if f in self.position_only else pose
             return Demo(demo.times, demo.states, poses, demo.name)
 
         return _each(pieces, 'object pose', with_frames)
 
     def _outliers(self, pieces, report):
-        """Pieces minus the outliers, within the limits: none below ``outlier_min_set`` demos, at most
-        ``outlier_max_fraction`` of them, never fewer than ``min_demos`` left; each limit that holds one back
-        is a note."""
+        """
+        Pieces minus the outliers, within the limits.
+
+        None below ``outlier_min_set`` demos, at most ``outlier_max_fraction`` of them, never fewer
+        than ``min_demos`` left; each limit that holds one back is a note.
+        """
         if self.n_sigma is None:
             return pieces
         n = len(pieces)
         if n < self.outlier_min_set:
-            report.notes.append(f'outlier removal skipped: {n} demo(s), it runs on at least {self.outlier_min_set}')
+            report.notes.append(
+                f'outlier removal skipped: {n} demo(s), it runs on at least {self.outlier_min_set}'
+            )
             return pieces
         budget = min(int(np.floor(self.outlier_max_fraction * n + 1e-9)), n - self.min_demos)
-        result = remove_outliers([d for _, d in pieces], self.n_sigma, self.outlier_frame, max_removed=max(budget, 0))
+        result = remove_outliers(
+            [d for _, d in pieces], self.n_sigma, self.outlier_frame, max_removed=max(budget, 0)
+        )
         report.outlier_rounds = result.rounds
         spared, reasons = {}, {}
         for o in result.spared:
             spared.setdefault(o.demo, []).append(o.reason)
         for demo, why in spared.items():
-            report.notes.append(f'outlier kept: {demo!r} {"; ".join(why)}; removing it would exceed the limit of '
-                                f'{max(budget, 0)} of {n} demos (outlier_max_fraction {self.outlier_max_fraction:g}, '
-                                f'min_demos {self.min_demos})')
+            report.notes.append(
+                f'outlier kept: {demo!r} {"; ".join(why)}; removing it would exceed the limit of'
+                f' {max(budget, 0)} of {n} demos (outlier_max_fraction'
+                f' {self.outlier_max_fraction:g}, min_demos {self.min_demos})'
+            )
         for o in result.outliers:
             reasons.setdefault(o.demo, []).append(o.reason)
         for row, _ in pieces:
@@ -358,24 +498,38 @@ class Pipeline:
         return [(row, d) for row, d in pieces if row.kept]
 
     def _align(self, pieces, report):
-        """Aligned demos; a demo the alignment cannot take is removed and the rest aligned again."""
+        """
+        Return the aligned demos.
+
+        A demo the alignment cannot take is removed and the rest aligned again.
+        """
         pieces = list(pieces)
         while pieces:
             try:
-                result = align([d for _, d in pieces], self.alignment, interpolation=self.interpolation)
+                result = align(
+                    [d for _, d in pieces], self.alignment, interpolation=self.interpolation
+                )
             except DemoError as exc:
                 k = next(k for k, (row, _) in enumerate(pieces) if row.name == exc.demo)
                 pieces.pop(k)[0].remove('alignment', str(exc))
                 continue
             for k, ((row, _), demo, warp) in enumerate(zip(pieces, result.demos, result.warps)):
-                row.final_duration, row.alignment_cost, row.reference = demo.duration, warp.cost, k == result.reference
+                row.final_duration, row.alignment_cost, row.reference = (
+                    demo.duration,
+                    warp.cost,
+                    k == result.reference,
+                )
             report.reference = pieces[result.reference][0].name
             return result.demos
         return []
 
 
 def _each(pieces, stage, step):
-    """(row, step(demo)) for each piece; a DemoError removes the demo at ``stage`` with the error as reason."""
+    """
+    (row, step(demo)) for each piece.
+
+    A DemoError removes the demo at ``stage`` with the error as reason.
+    """
     out = []
     for row, demo in pieces:
         try:

@@ -1,4 +1,19 @@
-"""Resampling to a common time step (TP-ProMP sec. II-B; the paper uses 0.08 s).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Resampling to a common time step (TP-ProMP sec. II-B; the paper uses 0.08 s).
 
 Positions are interpolated linearly or by a cubic spline, orientations by
 slerp (spherical linear interpolation) between neighbouring samples.
@@ -20,7 +35,8 @@ _SLERP_LINEAR_BELOW = 1e-8
 
 
 def slerp(q0, q1, u):
-    """Spherical linear interpolation from q0 (u = 0) to q1 (u = 1) along the shorter arc.
+    """
+    Spherical linear interpolation from q0 (u = 0) to q1 (u = 1) along the shorter arc.
 
     q0, q1: (..., 4) unit quaternions (x, y, z, w); u: (...) in [0, 1].  All
     broadcast together.  Returns unit quaternions (..., 4); at u = 0 the result
@@ -43,7 +59,8 @@ def slerp(q0, q1, u):
 
 
 def interpolate_states(times, states, new_times, method='linear'):
-    """States (T, 3) or (T, 7) given at ``times`` (T,) s, evaluated at ``new_times`` (K,) s.
+    """
+    States (T, 3) or (T, 7) given at ``times`` (T,) s, evaluated at ``new_times`` (K,) s.
 
     Positions (m): 'linear' or 'cubic' (not-a-knot cubic spline).  Quaternions
     (x, y, z, w), for 7-D states: slerp between the two neighbouring samples,
@@ -56,8 +73,10 @@ def interpolate_states(times, states, new_times, method='linear'):
     states = np.asarray(states, dtype=float)
     new_times = np.asarray(new_times, dtype=float)
     if new_times.size and (new_times.min() < times[0] or new_times.max() > times[-1]):
-        raise TPProMPError(f'interpolation times [{new_times.min():.6g}, {new_times.max():.6g}] s leave the '
-                           f'sampled span [{times[0]:.6g}, {times[-1]:.6g}] s')
+        raise TPProMPError(
+            f'interpolation times [{new_times.min():.6g}, {new_times.max():.6g}] s leave the '
+            f'sampled span [{times[0]:.6g}, {times[-1]:.6g}] s'
+        )
     if method == 'cubic':
         positions = CubicSpline(times, states[:, :3], axis=0)(new_times)
     else:
@@ -71,7 +90,10 @@ def interpolate_states(times, states, new_times, method='linear'):
 
 
 def resample(demo, dt=PAPER_DT, method='linear'):
-    """The demo sampled at equal steps of about ``dt`` seconds over its whole span, frames and name kept.
+    """
+    Return the demo sampled at equal steps of about ``dt`` seconds over its whole span.
+
+    Frames and name kept.
 
     The grid has m = round(duration / dt) (at least 1) equal steps of
     duration / m from the first stamp to exactly the last, so no part of the
@@ -88,18 +110,28 @@ def resample(demo, dt=PAPER_DT, method='linear'):
         raise TPProMPError(f'resampling step dt must be a positive number of seconds, got {dt}')
     steps = max(1, int(np.round(demo.duration / dt)))
     if steps + 1 < MIN_SAMPLES:
-        raise DemoError(demo.name, 'times', f'lasts {demo.duration:.3g} s: {steps + 1} samples at dt = {dt:g} s, '
-                                            f'need at least {MIN_SAMPLES}')
+        raise DemoError(
+            demo.name,
+            'times',
+            f'lasts {demo.duration:.3g} s: {steps + 1} samples at dt = {dt:g} s, '
+            f'need at least {MIN_SAMPLES}',
+        )
     new_times = demo.times[0] + (demo.duration / steps) * np.arange(steps + 1)
     new_times[-1] = demo.times[-1]
     states = interpolate_states(demo.times, demo.states, new_times, method)
-    states[[0, -1], :3] = demo.states[[0, -1], :3]      # a spline at its end knots can be off in the last bits
+    states[[0, -1], :3] = demo.states[
+        [0, -1], :3
+    ]  # a spline at its end knots can be off in the last bits
     return Demo(new_times, states, demo.frames, demo.name)
 
 
 def step_range(step, n_steps):
-    """(lo, hi): the time steps dt (s) for which :func:`resample` gives ``n_steps`` equal steps of ``step`` s.
+    """
+    Return (lo, hi), the range of dt (s) for which :func:`resample` keeps the grid.
 
-    round(n_steps step / dt) = n_steps holds for n_steps step / (n_steps + 1/2) <= dt <= n_steps step / (n_steps - 1/2).
+    That is, it gives ``n_steps`` equal steps of ``step`` s.
+
+    round(n_steps step / dt) = n_steps holds for
+    n_steps step / (n_steps + 1/2) <= dt <= n_steps step / (n_steps - 1/2).
     """
     return n_steps * step / (n_steps + 0.5), n_steps * step / (n_steps - 0.5)

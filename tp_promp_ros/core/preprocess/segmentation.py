@@ -1,4 +1,19 @@
-"""Segmentation and cropping of raw recordings to the motion (TP-ProMP sec. II-B).
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Segmentation and cropping of raw recordings to the motion (TP-ProMP sec. II-B).
 
 A recording is cropped to where the gripper moves: as Stulp et al. crop
 reaching motions from hand start to object lift, the motion is where the
@@ -53,13 +68,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .resample import interpolate_states
 from ..demos import Demo
 from ..errors import DemoError, TPProMPError
-from .resample import interpolate_states
 
 
 def gripper_speed(times, positions, window=0.1):
-    """Gripper speed (T,) in m/s from positions (T, 3) in metres at ``times`` (T,) in seconds.
+    """
+    Gripper speed (T,) in m/s from positions (T, 3) in metres at ``times`` (T,) in seconds.
 
     Central difference over about ``window`` seconds, (x[i+k] - x[i-k]) /
     (t[i+k] - t[i-k]) with k = round(window / (2 * median step)) >= 1 (one-sided
@@ -75,7 +91,7 @@ def gripper_speed(times, positions, window=0.1):
 
 
 def _half_width(times, window):
-    """Samples k on either side of the central difference spanning about ``window`` seconds."""
+    """Return k, the samples either side of a central difference spanning ``window`` s."""
     return max(1, int(round(window / (2.0 * np.median(np.diff(times))))))
 
 
@@ -84,8 +100,11 @@ MAX_GLITCH_RUN = 2
 
 
 def _spike_excess(t, x, gap, threshold, tolerance):
-    """For every window of ``gap`` samples between two ends p and q = p + gap + 1: (p (m,), the
-    samples between (m, gap), their excess (m, gap)), excess > 1 meaning inconsistent with the motion.
+    """
+    For every window of ``gap`` samples between two ends p and q = p + gap + 1.
+
+    (p (m,), the samples between (m, gap), their excess (m, gap)), excess > 1 meaning inconsistent
+    with the motion.
 
     A sample k is compared with the chord of the window's ends, e = x_k - x_p - (t_k - t_p) v_c,
     v_c = (x_q - x_p) / (t_q - t_p).  A genuine sample can be off the chord in two ways.  Its
@@ -103,15 +122,29 @@ def _spike_excess(t, x, gap, threshold, tolerance):
     q = p + gap + 1
     v_c = (x[q] - x[p]) / (t[q] - t[p])[:, None]
     before, after = np.maximum(p - 1, 0), np.minimum(q + 1, n - 1)
-    v_in = np.where((p > 0)[:, None], (x[p] - x[before]) / np.where(p > 0, t[p] - t[before], 1.0)[:, None], -v_c)
-    v_out = np.where((q < n - 1)[:, None], (x[after] - x[q]) / np.where(q < n - 1, t[after] - t[q], 1.0)[:, None], -v_c)
-    dv = np.max([np.linalg.norm(v_out - v_in, axis=1), np.linalg.norm(v_c - v_in, axis=1),
-                 np.linalg.norm(v_out - v_c, axis=1)], axis=0)
+    v_in = np.where(
+        (p > 0)[:, None],
+        (x[p] - x[before]) / np.where(p > 0, t[p] - t[before], 1.0)[:, None],
+        -v_c,
+    )
+    v_out = np.where(
+        (q < n - 1)[:, None],
+        (x[after] - x[q]) / np.where(q < n - 1, t[after] - t[q], 1.0)[:, None],
+        -v_c,
+    )
+    dv = np.max(
+        [
+            np.linalg.norm(v_out - v_in, axis=1),
+            np.linalg.norm(v_c - v_in, axis=1),
+            np.linalg.norm(v_out - v_c, axis=1),
+        ],
+        axis=0,
+    )
     k = p[:, None] + np.arange(1, gap + 1)
     h1, h2 = t[k] - t[p][:, None], t[q][:, None] - t[k]
     e = x[k] - x[p][:, None] - h1[:, :, None] * v_c[:, None]
     speed = np.linalg.norm(v_c, axis=1)
-    u = v_c / np.where(speed > 0, speed, 1.0)[:, None]                 # chord direction (0 for a still chord)
+    u = v_c / np.where(speed > 0, speed, 1.0)[:, None]  # chord direction (0 for a still chord)
     along = np.einsum('mgj,mj->mg', e, u)
     across = np.linalg.norm(e - along[:, :, None] * u[:, None], axis=2)
     shift = tolerance * speed[:, None] * np.minimum(h1, h2)
@@ -120,7 +153,10 @@ def _spike_excess(t, x, gap, threshold, tolerance):
 
 
 def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
-    """Indices of the spike samples of a trajectory: positions (T, 3) m at strictly increasing ``times`` (T,) s.
+    """
+    Return indices of the spike samples of a trajectory.
+
+    Positions (T, 3) m at strictly increasing ``times`` (T,) s.
 
     A spike jumps away from the motion and comes back: a run of at most
     :data:`MAX_GLITCH_RUN` samples, each inconsistent with both its neighbours
@@ -147,7 +183,7 @@ def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
                 break
             p, k, excess = _spike_excess(t, x, gap, threshold, tolerance)
             strength = np.minimum(excess[:, 0], excess[:, -1])
-            if gap > MAX_GLITCH_RUN:                                    # only two spikes with a good sample between
+            if gap > MAX_GLITCH_RUN:  # only two spikes with a good sample between
                 strength = np.where((excess[:, 1:-1] > 1.0).any(axis=1), 0.0, strength)
             m = int(np.argmax(strength))
             if strength[m] > best[0]:
@@ -161,7 +197,10 @@ def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
 
 
 def repair_glitches(demo, threshold=0.02, tolerance=2.0):
-    """(repaired demo, glitch sample indices): the spikes of :func:`find_glitches` in the gripper positions.
+    """
+    (repaired demo, glitch sample indices).
+
+    The spikes of :func:`find_glitches` in the gripper positions.
 
     A glitch sample's state is replaced by interpolating the good samples on
     either side (positions linearly, quaternions by slerp); every other sample is kept as recorded.
@@ -184,16 +223,21 @@ class Segment(NamedTuple):
 
 @dataclass(frozen=True)
 class Segmentation:
-    """Motion detection by gripper speed with hysteresis, minimum duration and minimum rest.
+    """
+    Motion detection by gripper speed with hysteresis, minimum duration and minimum rest.
 
     threshold:        m/s; a motion must exceed this speed somewhere.
     rest_threshold:   m/s (< threshold); a motion extends while the speed stays above this.
     min_duration:     s; shorter motions are discarded.
-    min_rest:         s; shorter rests inside a motion are bridged (and never split it), shorter ones at
-                      the start or end of the recording are kept (it moves from its first / to its last sample).
-    window:           s; span of the central difference giving the speed (see :func:`gripper_speed`).
+    min_rest:         s; shorter rests inside a motion are bridged (and never split it), shorter
+    ones at
+                      the start or end of the recording are kept (it moves from its first / to its
+                      last sample).
+    window:           s; span of the central difference giving the speed (see
+    :func:`gripper_speed`).
     glitch_threshold: m; see :func:`repair_glitches`; None = no repair.
-    min_travel:       m; a burst shorter than min_duration still is a motion if it moves the gripper this far.
+    min_travel:       m; a burst shorter than min_duration still is a motion if it moves the
+    gripper this far.
     """
 
     threshold: float = 0.06
@@ -206,24 +250,35 @@ class Segmentation:
 
     def __post_init__(self):
         if not 0 < self.rest_threshold < self.threshold:
-            raise TPProMPError(f'segmentation: need 0 < rest_threshold < threshold (m/s), got '
-                               f'{self.rest_threshold} and {self.threshold}')
+            raise TPProMPError(
+                'segmentation: need 0 < rest_threshold < threshold (m/s), got '
+                f'{self.rest_threshold} and {self.threshold}'
+            )
         for name in ('min_duration', 'min_rest', 'window'):
             if not getattr(self, name) >= 0:
-                raise TPProMPError(f'segmentation: {name} must be >= 0 seconds, got {getattr(self, name)}')
+                raise TPProMPError(
+                    f'segmentation: {name} must be >= 0 seconds, got {getattr(self, name)}'
+                )
         if not self.min_travel > 0:
             raise TPProMPError(f'segmentation: min_travel must be > 0 m, got {self.min_travel}')
         if self.glitch_threshold is not None and not self.glitch_threshold > 0:
-            raise TPProMPError(f'segmentation: glitch_threshold must be > 0 m or None, got {self.glitch_threshold}')
+            raise TPProMPError(
+                'segmentation: glitch_threshold must be > 0 m or None, got'
+                f' {self.glitch_threshold}'
+            )
 
     def repair(self, demo):
-        """(demo, glitch indices) after :func:`repair_glitches`, or unchanged when repair is off."""
+        """
+        (demo, glitch indices) after :func:`repair_glitches`.
+
+        Or unchanged when repair is off.
+        """
         if self.glitch_threshold is None:
             return demo, np.zeros(0, dtype=int)
         return repair_glitches(demo, self.glitch_threshold)
 
     def segments(self, demo):
-        """The motions of a demo, in order, as :class:`Segment` s; DemoError when there is none."""
+        """Return the motions of a demo, in order, as Segments; DemoError when there is none."""
         t, x = demo.times, demo.states[:, :3]
         v = gripper_speed(t, x, self.window)
         edges = np.diff(np.concatenate([[0], (v > self.rest_threshold).astype(np.int8), [0]]))
@@ -231,18 +286,22 @@ class Segmentation:
         high = np.concatenate([[0], np.cumsum(v > self.threshold)])
         moving = high[stops] - high[starts] > 0
         starts, stops = starts[moving], stops[moving]
-        runs = starts, stops              # every stretch above rest_threshold that exceeds threshold
+        runs = starts, stops  # every stretch above rest_threshold that exceeds threshold
         if len(starts):
             rest = t[starts[1:]] - t[stops[:-1] - 1] >= self.min_rest
             starts = starts[np.concatenate([[True], rest])]
             stops = stops[np.concatenate([rest, [True]])]
-            long_enough = ((t[stops - 1] - t[starts] >= self.min_duration)
-                           | (np.linalg.norm(x[stops - 1] - x[starts], axis=1) >= self.min_travel))
+            long_enough = (t[stops - 1] - t[starts] >= self.min_duration) | (
+                np.linalg.norm(x[stops - 1] - x[starts], axis=1) >= self.min_travel
+            )
             starts, stops = starts[long_enough], stops[long_enough]
         if not len(starts):
-            raise DemoError(demo.name, 'states',
-                            f'no motion: the gripper speed (max {v.max():.3g} m/s) never exceeds '
-                            f'{self.threshold:g} m/s for at least {self.min_duration:g} s')
+            raise DemoError(
+                demo.name,
+                'states',
+                f'no motion: the gripper speed (max {v.max():.3g} m/s) never exceeds '
+                f'{self.threshold:g} m/s for at least {self.min_duration:g} s',
+            )
         n = len(t)
         lead = _half_width(t, self.window)
         t_rev, x_rev, v_rev = -t[::-1], x[::-1], v[::-1]
@@ -250,19 +309,30 @@ class Segmentation:
         for k, (a, b) in enumerate(zip(starts, stops)):
             before = stops[k - 1] if k else 0
             after = starts[k + 1] if k + 1 < len(starts) else n
-            # no rest right before the first motion (after the last), measured from its first to its last
-            # sample at rest: the recording moves from its first (to its last) sample, kept whole at that end
+            # no rest right before the first motion (after the last), measured from its first to
+            # its last
+            # sample at rest: the recording moves from its first (to its last) sample, kept whole
+            # at that end
             rest_from = max([r for r in runs[1] if r <= a], default=0)
             rest_to = min([r for r in runs[0] if r >= b], default=n)
-            start = (0 if k == 0 and t[max(a - 1, 0)] - t[rest_from] < self.min_rest else
-                     _departure(t, x, v, a, before, self.threshold, self.min_rest, lead))
-            stop = (n if k == len(starts) - 1 and t[rest_to - 1] - t[min(b, n - 1)] < self.min_rest else
-                    n - _departure(t_rev, x_rev, v_rev, n - b, n - after, self.threshold, self.min_rest, lead))
+            start = (
+                0
+                if k == 0 and t[max(a - 1, 0)] - t[rest_from] < self.min_rest
+                else _departure(t, x, v, a, before, self.threshold, self.min_rest, lead)
+            )
+            stop = (
+                n
+                if k == len(starts) - 1 and t[rest_to - 1] - t[min(b, n - 1)] < self.min_rest
+                else n
+                - _departure(
+                    t_rev, x_rev, v_rev, n - b, n - after, self.threshold, self.min_rest, lead
+                )
+            )
             out.append(Segment(int(start), int(stop)))
         return out
 
     def crop(self, demo):
-        """The demo from its first motion's start to its last motion's end (times kept)."""
+        """Return the demo from its first motion's start to its last motion's end (times kept)."""
         segments = self.segments(demo)
         return _cut(demo, Segment(segments[0].start, segments[-1].stop), demo.name)
 
@@ -272,7 +342,10 @@ class Segmentation:
 
 
 def _departure(t, x, v, first, limit, threshold, rest, lead):
-    """The last sample at rest before the motion whose speed first exceeds ``threshold`` after sample ``first``.
+    """
+    Return the last sample at rest before the motion.
+
+    The motion is where the speed first exceeds ``threshold`` after sample ``first``.
 
     Leaving its rest pose x0 at t0 with some acceleration, a motion starts as
     x(t) = x0 + c (t - t0)^2 for t > t0 (x0 before).  The model is fitted by
@@ -286,13 +359,18 @@ def _departure(t, x, v, first, limit, threshold, rest, lead):
     last = min(cross + lead, len(t) - 1)
     lo = max(limit, int(np.searchsorted(t, t[first] - rest)))
     tw, xw = t[lo:last + 1], x[lo:last + 1]
-    q = np.clip(tw[None, :] - tw[:, None], 0.0, None) ** 2          # q[c, i] for candidate t0 = tw[c]
-    q -= q.mean(axis=1, keepdims=True)                              # centring absorbs x0
+    q = np.clip(tw[None, :] - tw[:, None], 0.0, None) ** 2  # q[c, i] for candidate t0 = tw[c]
+    q -= q.mean(axis=1, keepdims=True)  # centring absorbs x0
     sqq = np.einsum('ci,ci->c', q, q)
-    sqx = q @ (xw - xw.mean(axis=0))                                # (candidates, 3)
-    explained = (sqx ** 2).sum(axis=1) / np.where(sqq > 0, sqq, np.inf)
+    sqx = q @ (xw - xw.mean(axis=0))  # (candidates, 3)
+    explained = (sqx**2).sum(axis=1) / np.where(sqq > 0, sqq, np.inf)
     return lo + int(np.argmax(explained))
 
 
 def _cut(demo, segment, name):
-    return Demo(demo.times[segment.start:segment.stop], demo.states[segment.start:segment.stop], demo.frames, name)
+    return Demo(
+        demo.times[segment.start:segment.stop],
+        demo.states[segment.start:segment.stop],
+        demo.frames,
+        name,
+    )
