@@ -188,6 +188,28 @@ def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
     return float(total)
 
 
+def _component_counts(n_components, component_range, N):
+    """Return the component counts to try for N demos (2 demos per component at least)."""
+    if n_components is not None:
+        candidates = [int(n_components)]
+        if candidates[0] < 1 or (candidates[0] > 1 and 2 * candidates[0] > N):
+            raise TPProMPError(
+                f'mixture: {candidates[0]} components need at least {2 * candidates[0]} demos '
+                f'(2 per component), got {N}'
+            )
+        return candidates
+    candidates = [
+        C
+        for C in range(int(component_range[0]), int(component_range[1]) + 1)
+        if C >= 1 and (C == 1 or 2 * C <= N)
+    ]
+    if not candidates:
+        raise TPProMPError(
+            f'mixture: no component count in {tuple(component_range)} fits {N} demos'
+        )
+    return candidates
+
+
 def fit_mixture(
     trajectories,
     basis,
@@ -221,23 +243,7 @@ def fit_mixture(
     """
     trajectories = as_trajectories(trajectories)
     N = len(trajectories)
-    if n_components is not None:
-        candidates = [int(n_components)]
-        if candidates[0] < 1 or (candidates[0] > 1 and 2 * candidates[0] > N):
-            raise TPProMPError(
-                f'mixture: {candidates[0]} components need at least {2 * candidates[0]} demos '
-                f'(2 per component), got {N}'
-            )
-    else:
-        candidates = [
-            C
-            for C in range(int(component_range[0]), int(component_range[1]) + 1)
-            if C >= 1 and (C == 1 or 2 * C <= N)
-        ]
-        if not candidates:
-            raise TPProMPError(
-                f'mixture: no component count in {tuple(component_range)} fits {N} demos'
-            )
+    candidates = _component_counts(n_components, component_range, N)
     stats = Statistics(basis, trajectories)
     _, K, M = stats.B.shape
     W = stats.ridge_weights(ridge)

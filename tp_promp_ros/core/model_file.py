@@ -281,7 +281,8 @@ class _Invalid(Exception):
     """
 
 
-def _read(zf, model_cls):
+def _read_members(zf):
+    """Return the validated meta of an archive whose members are those of its format version."""
     names = zf.namelist()
     if len(names) != len(set(names)):
         raise _Invalid('duplicate members in the archive')
@@ -296,6 +297,27 @@ def _read(zf, model_cls):
         raise _Invalid(f'member(s) {extra} are not part of model format version {version}')
     if missing:
         raise _Invalid(f'array(s) {missing} missing')
+    return meta
+
+
+def _read_weights(zf, version):
+    """Return the mixture weights (C,) (version 1: one component, weight 1)."""
+    if version == 1:
+        return np.ones(1)
+    weights = _read_array(
+        zf,
+        'mixture_weights',
+        lambda shape: len(shape) == 1 and 1 <= shape[0] <= MAX_COMPONENTS,
+        f'(C,) with 1 <= C <= {MAX_COMPONENTS}',
+    )
+    if np.any(weights < 0) or abs(weights.sum() - 1.0) > 1e-6:
+        raise _Invalid(f'mixture_weights: must be >= 0 and sum to 1, got {weights.tolist()}')
+    return weights
+
+
+def _read(zf, model_cls):
+    meta = _read_members(zf)
+    version = meta['version']
     basis, dim, objects, frames, up, duration = _check_meta(meta)
     frame_set = None  # versions 1, 2: read off the frames by the model
     if version >= 3:
@@ -304,19 +326,8 @@ def _read(zf, model_cls):
         )
     M = dim * len(frames)
     P = M * basis.n_features
-    if version == 1:
-        C, lead = 1, ()
-        weights = np.ones(1)
-    else:
-        weights = _read_array(
-            zf,
-            'mixture_weights',
-            lambda shape: len(shape) == 1 and 1 <= shape[0] <= MAX_COMPONENTS,
-            f'(C,) with 1 <= C <= {MAX_COMPONENTS}',
-        )
-        C, lead = len(weights), (len(weights),)
-        if np.any(weights < 0) or abs(weights.sum() - 1.0) > 1e-6:
-            raise _Invalid(f'mixture_weights: must be >= 0 and sum to 1, got {weights.tolist()}')
+    weights = _read_weights(zf, version)
+    C, lead = len(weights), (() if version == 1 else (len(weights),))
     means = _read_array(zf, 'mean_w', (*lead, P)).reshape(C, P)
     covs = _read_array(zf, 'cov_w', (*lead, P, P)).reshape(C, P, P)
     noise = _read_array(zf, 'noise_var', (*lead, M)).reshape(C, M)
@@ -467,6 +478,13 @@ def _check_meta(meta):
     summary = meta.get('training_summary')
     if summary is not None and not isinstance(summary, dict):
         raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
+    basis = _check_basis(meta)
+    objects, frames = _check_frames(meta)
+    return basis, dim, objects, frames, up, duration
+
+
+def _check_basis(meta):
+    """Return the Basis of meta.basis."""
     spec = _field(
         meta,
         'basis',
@@ -480,9 +498,14 @@ def _check_meta(meta):
         basis = Basis.from_dict(spec)
     except (TPProMPError, KeyError, TypeError, ValueError) as e:
         raise _Invalid(f'meta.basis: {type(e).__name__}: {e}') from None
+    return basis
+
+
+def _check_frames(meta):
+    """Return (objects, frames as (origin, target) tuples) of meta."""
     if meta['version'] == 1:
         objects = _field(meta, 'frame_names', _is_names, f'1 to {MAX_OBJECTS} distinct names')
-        return basis, dim, objects, [(n,) for n in objects], up, duration
+        return objects, [(n,) for n in objects]
     objects = _field(meta, 'objects', _is_names, f'1 to {MAX_OBJECTS} distinct names')
 
     def frame_ok(f):
@@ -500,15 +523,11 @@ def _check_meta(meta):
         lambda v: isinstance(v, list) and 1 <= len(v) <= MAX_OBJECTS and all(map(frame_ok, v)),
         'a list of frames {origin, target} over the objects',
     )
-    return basis, dim, objects, [(f['origin'], f.get('target')) for f in frames], up, duration
+    return objects, [(f['origin'], f.get('target')) for f in frames]
 
 
 def _check_gaussians(means, covs, noise):
-    """
-    Every component's weight covariance symmetric and positive definite (the whole matrix).
-
-    Noise > 0.
-    """
+    """Check every weight covariance is symmetric positive definite and every noise is > 0."""
     for c, S in enumerate(covs):
         asym = float(np.abs(S - S.T).max())
         if asym > SYMMETRY_RTOL * float(np.abs(S).max()):

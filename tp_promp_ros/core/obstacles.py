@@ -438,6 +438,34 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
     return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
 
 
+def _mode_table(modes):
+    """Return one text line on every mode: prior, collision probability before and after."""
+    return '; '.join(
+        f'mode {m.component} (prior {m.weight:.2f}): collision p {m.probability_before.max():.3f}'
+        f' -> {"%.3f" % m.probability.max() if m.feasible else "infeasible"}, '
+        f'move {m.sigma:.2f} sigma, {m.reason}'
+        for m in modes
+    )
+
+
+def _feasible_model(model, modes, order, n_obstacles):
+    """Return the model of the feasible modes (``order``), re-weighted by their scores."""
+    if len(order) == len(modes) and not any(m.via_points for m in modes):
+        return model  # no mode had to move: exactly the original model
+    scores = np.array([m.score for m in order])
+    weights = np.exp(scores - scores.max())
+    return TPProMP(
+        [m.model.components[0] for m in order],
+        weights / weights.sum(),
+        model.frames,
+        model.object_names,
+        model.dim,
+        model.duration,
+        model.up,
+        {**model.summary, 'obstacles': n_obstacles},
+    )
+
+
 def avoid_obstacles(model, object_poses, obstacles, config=AvoidanceConfig()):
     """
     Obstacle-aware version of ``model`` for this scene.
@@ -458,33 +486,14 @@ def avoid_obstacles(model, object_poses, obstacles, config=AvoidanceConfig()):
         avoid_mode(model, object_poses, obstacles, c, config) for c in range(model.n_components)
     )
     order = sorted((m for m in modes if m.feasible), key=lambda m: -m.score)
-    table = '; '.join(
-        f'mode {m.component} (prior {m.weight:.2f}): collision p {m.probability_before.max():.3f}'
-        f' -> {"%.3f" % m.probability.max() if m.feasible else "infeasible"}, '
-        f'move {m.sigma:.2f} sigma, {m.reason}'
-        for m in modes
-    )
+    table = _mode_table(modes)
     if not order:
         result = ObstacleResult(model, -1, modes, f'no mode avoids the obstacles: {table}')
         raise InfeasibleObstacleError(
             f'no collision-free prediction within the learned variability: {table}', result
         )
     best = order[0]
-    if len(order) == len(modes) and not any(m.via_points for m in modes):
-        result_model = model  # no mode had to move: exactly the original model
-    else:
-        scores = np.array([m.score for m in order])
-        weights = np.exp(scores - scores.max())
-        result_model = TPProMP(
-            [m.model.components[0] for m in order],
-            weights / weights.sum(),
-            model.frames,
-            model.object_names,
-            model.dim,
-            model.duration,
-            model.up,
-            {**model.summary, 'obstacles': len(obstacles)},
-        )
+    result_model = _feasible_model(model, modes, order, len(obstacles))
     explanation = (
         f'chose mode {best.component}: highest prior x exp(-sigma^2/2) among '
         f'{len(order)} feasible of {len(modes)} mode(s); {table}'

@@ -419,6 +419,18 @@ class TPProMP:
         self.duration = float(duration)
         self.up = tuple(float(u) for u in up)
         self.summary = dict(summary or {})
+        self._check_components()
+        # the frame set: given (model files), else the fit's (kept through conditioning), else
+        # read off the frames
+        self.frame_set = (
+            frame_set
+            or self.summary.get('frame_set')
+            or frame_set_of(self.frames, self.object_names, 'frame_scores_m2' in self.summary)
+        )
+        self._check_frames()
+
+    def _check_components(self):
+        """Raise TPProMPError unless dim, mixture weights and component ProMPs fit together."""
         if self.dim not in STATE_LAYOUTS:
             raise TPProMPError(f'state dimension must be 3 or 7, got {self.dim}')
         if len(self.mixture_weights) != len(self.components) or not np.isclose(
@@ -434,6 +446,9 @@ class TPProMP:
                     f'component ProMP has {c.n_dims} dims, expected {self.dim} x '
                     f'{len(self.frames)} frames on one basis'
                 )
+
+    def _check_frames(self):
+        """Raise FrameError unless the frames refer to known objects and make the frame set."""
         missing = {n for f in self.frames for n in (f.origin, f.target) if n is not None} - set(
             self.object_names
         )
@@ -442,13 +457,6 @@ class TPProMP:
                 f'frames refer to unknown objects {sorted(missing)}; objects are'
                 f' {self.object_names}'
             )
-        # the frame set: given (model files), else the fit's (kept through conditioning), else read
-        # off the frames
-        self.frame_set = (
-            frame_set
-            or self.summary.get('frame_set')
-            or frame_set_of(self.frames, self.object_names, 'frame_scores_m2' in self.summary)
-        )
         fits = {
             'objects': self.frames == tuple(FrameSpec(o) for o in self.object_names),
             'selected': [f.origin for f in self.frames] == list(self.object_names),

@@ -136,24 +136,8 @@ def _scores(x, exclude_self):
     return np.linalg.norm(x - others_mean, axis=1), sigma
 
 
-def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_removed=None):
-    """
-    Remove demos whose start or end point is more than ``n_sigma`` standard deviations off.
-
-    repeatedly.
-
-    demos:        list of :class:`Demo` (positions in metres; 7-D states use their position part).
-    frame:        'world', a task frame name every demo has, or None to pick, per point and round,
-                  the frame with the smallest spread.
-    exclude_self: compare each demo with the others (default) instead of with the whole set.
-    max_removed:  at most this many demos removed in all (None = no cap); a round finding more
-                  removes the highest-scoring ones up to the cap, reports the others as spared
-                  and is the last.
-    Stops when a round finds no outlier or more than the cap allows, or fewer demos
-    remain than a test needs (3, or 2 with ``exclude_self=False``).  Returns an
-    :class:`OutlierResult`.
-    """
-    demos = list(demos)
+def _check_arguments(demos, n_sigma, frame, exclude_self, max_removed):
+    """Return (n_sigma, demos a test needs, removal budget); TPProMPError on bad arguments."""
     n_sigma = float(n_sigma)
     if not (np.isfinite(n_sigma) and n_sigma > 0):
         raise TPProMPError(f'outliers: n_sigma must be a positive number, got {n_sigma}')
@@ -169,17 +153,45 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_remov
     budget = len(demos) if max_removed is None else int(max_removed)
     if budget < 0:
         raise TPProMPError(f'outliers: max_removed must be >= 0 or None, got {max_removed}')
+    return n_sigma, need, budget
+
+
+def _round(kept, rounds, n_sigma, frame, exclude_self):
+    """Return the failed tests of one round, {index in kept: [Outlier, ...]}."""
+    found = {}
+    for point in POINTS:
+        f = _tightest_frame(kept, point) if frame is None else frame
+        deviation, sigma = _scores(_points(kept, point, f), exclude_self)
+        for k in np.flatnonzero(deviation > n_sigma * sigma):
+            found.setdefault(int(k), []).append(
+                Outlier(kept[k].name, rounds, point, f, float(deviation[k]), float(sigma[k]))
+            )
+    return found
+
+
+def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_removed=None):
+    """
+    Remove demos whose start or end point is more than ``n_sigma`` standard deviations off.
+
+    The test is repeated on the demos kept until a round finds no outlier.
+
+    demos:        list of :class:`Demo` (positions in metres; 7-D states use their position part).
+    frame:        'world', a task frame name every demo has, or None to pick, per point and round,
+                  the frame with the smallest spread.
+    exclude_self: compare each demo with the others (default) instead of with the whole set.
+    max_removed:  at most this many demos removed in all (None = no cap); a round finding more
+                  removes the highest-scoring ones up to the cap, reports the others as spared
+                  and is the last.
+    Stops when a round finds no outlier or more than the cap allows, or fewer demos
+    remain than a test needs (3, or 2 with ``exclude_self=False``).  Returns an
+    :class:`OutlierResult`.
+    """
+    demos = list(demos)
+    n_sigma, need, budget = _check_arguments(demos, n_sigma, frame, exclude_self, max_removed)
     kept, outliers, spared, rounds = demos, [], [], 0
     while len(kept) >= need:
         rounds += 1
-        found = {}
-        for point in POINTS:
-            f = _tightest_frame(kept, point) if frame is None else frame
-            deviation, sigma = _scores(_points(kept, point, f), exclude_self)
-            for k in np.flatnonzero(deviation > n_sigma * sigma):
-                found.setdefault(int(k), []).append(
-                    Outlier(kept[k].name, rounds, point, f, float(deviation[k]), float(sigma[k]))
-                )
+        found = _round(kept, rounds, n_sigma, frame, exclude_self)
         if not found:
             break
         worst_first = sorted(found, key=lambda k: -max(o.score for o in found[k]))
