@@ -185,8 +185,7 @@ def format_table(rows, chosen=None):
         mark = '  <- chosen' if tuple(r[k] for k in keys) == pick else ''
         lines.append(
             f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors}'
-            f' {r["seconds"]:8.2f}'
-            + (f'  {r["failure"]}' if r['failure'] else mark)
+            f' {r["seconds"]:8.2f}' + (f'  {r["failure"]}' if r['failure'] else mark)
         )
     return lines
 

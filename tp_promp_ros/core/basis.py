@@ -23,7 +23,12 @@ matrix is block diagonal, Phi_t = I_D kron psi(z_t)^T, so weights are laid out
 dimension-major: w = (w_1[0..K), w_2[0..K), ...).
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .demos import check_phases
 from .errors import TPProMPError
@@ -43,7 +48,7 @@ class Basis:
     poly_order: highest polynomial power (0..3), or -1 for none.
     """
 
-    def __init__(self, n_rbf=21, width=None, poly_order=3):
+    def __init__(self, n_rbf: int = 21, width: float | None = None, poly_order: int = 3) -> None:
         n_rbf = int(n_rbf)
         poly_order = int(poly_order)
         if n_rbf < 0 or (n_rbf == 0 and poly_order < 0):
@@ -63,14 +68,14 @@ class Basis:
         self.width = width
         self.poly_order = poly_order
         self.centres = np.linspace(0.0, 1.0, n_rbf) if n_rbf > 1 else np.full(n_rbf, 0.5)
-        self._cache = {}
+        self._cache: dict[bytes, np.ndarray] = {}
 
     @property
-    def n_features(self):
+    def n_features(self) -> int:
         """K, the number of weights per trajectory dimension."""
         return self.n_rbf + self.poly_order + 1
 
-    def __call__(self, phases):
+    def __call__(self, phases: ArrayLike) -> np.ndarray:
         """
         psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
 
@@ -87,12 +92,12 @@ class Basis:
             self._cache[key] = psi
         return self._cache[key]
 
-    def _evaluate(self, z):
+    def _evaluate(self, z: np.ndarray) -> np.ndarray:
         rbf = np.exp(-0.5 * ((z[:, None] - self.centres[None, :]) / self.width) ** 2)
         poly = z[:, None] ** np.arange(self.poly_order + 1)[None, :]
         return np.concatenate([rbf, poly], axis=1)
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return {
             'type': 'rbf+poly',
             'n_rbf': self.n_rbf,
@@ -101,13 +106,13 @@ class Basis:
         }
 
     @classmethod
-    def from_dict(cls, d):
+    def from_dict(cls, d: dict[str, Any]) -> Basis:
         if d.get('type') != 'rbf+poly':
             raise TPProMPError(f'basis: unknown type {d.get("type")!r}')
         return cls(n_rbf=d['n_rbf'], width=d['width'], poly_order=d['poly_order'])
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         return isinstance(other, Basis) and self.to_dict() == other.to_dict()
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f'Basis(n_rbf={self.n_rbf}, width={self.width:.4g}, poly_order={self.poly_order})'

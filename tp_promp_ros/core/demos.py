@@ -18,9 +18,13 @@ Demonstrations and via-points: the validated inputs of the model.
 Units: seconds, metres; orientations as unit quaternions (x, y, z, w).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import DemoError, FrameError, PhaseError, RangeError
 from .frames import RigidTransform
@@ -33,12 +37,14 @@ MIN_SAMPLES = 5
 STAMP_TOLERANCE = 1e-3
 
 
-def _num(x):
-    """Return a float as a plain number in messages (not np.float64(...))."""
+def _num(x: float) -> str:
+    """Format a float as a plain number for messages (not np.float64(...))."""
     return f'{float(x):.9g}'
 
 
-def merge_repeated_stamps(times, states, name='demo', tolerance=STAMP_TOLERANCE):
+def merge_repeated_stamps(
+    times: ArrayLike, states: ArrayLike, name: str = 'demo', tolerance: float = STAMP_TOLERANCE
+) -> tuple[np.ndarray, np.ndarray, int]:
     """
     Merge each run of repeated stamps into one sample.
 
@@ -109,7 +115,7 @@ MIN_DURATION_S, MAX_DURATION_S = 1e-3, 86400.0
 MAX_TIME_S = 1e10
 
 
-def check_range(values, low, high, what, unit):
+def check_range(values: ArrayLike, low: float, high: float, what: str, unit: str) -> None:
     """
     Raise RangeError unless every finite entry of ``values`` lies in [low, high].
 
@@ -124,7 +130,7 @@ def check_range(values, low, high, what, unit):
         )
 
 
-def check_position(position, what):
+def check_position(position: ArrayLike, what: str) -> None:
     """Raise RangeError unless every coordinate (m) of ``position`` is within MAX_COORDINATE_M."""
     check_range(position, -MAX_COORDINATE_M, MAX_COORDINATE_M, what, 'm')
 
@@ -149,7 +155,7 @@ class Demo:
     name: str = 'demo'
     merged: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         times = np.asarray(self.times, dtype=float)
         states = np.asarray(self.states, dtype=float)
         if times.ndim != 1:
@@ -211,7 +217,7 @@ class Demo:
         object.__setattr__(self, 'states', states)
         object.__setattr__(self, 'merged', int(self.merged) + merged)
 
-    def _in_range(self, check, *args):
+    def _in_range(self, check: Callable[..., None], *args: Any) -> None:
         """
         ``check(*args)``.
 
@@ -224,26 +230,26 @@ class Demo:
             raise DemoError(self.name, field, problem) from None
 
     @property
-    def phase(self):
+    def phase(self) -> np.ndarray:
         """Normalised phase z in [0, 1] from this demo's own timestamps."""
         return phase_from_times(self.times)
 
     @property
-    def duration(self):
+    def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         return self.states.shape[1]
 
 
-def phase_from_times(times):
+def phase_from_times(times: ArrayLike) -> np.ndarray:
     """z_t = (t - t_0) / (t_T - t_0): the ProMP phase of each sample."""
     times = np.asarray(times, dtype=float)
     return (times - times[0]) / (times[-1] - times[0])
 
 
-def interp_columns(x_new, x, values):
+def interp_columns(x_new: ArrayLike, x: ArrayLike, values: ArrayLike) -> np.ndarray:
     """
     Piecewise-linear interpolation of every column of ``values`` (``np.interp`` per column).
 
@@ -262,11 +268,12 @@ def interp_columns(x_new, x, values):
         The interpolated columns; outside ``[x[0], x[-1]]`` the end values.
 
     """
+    x_new, x = np.asarray(x_new, dtype=float), np.asarray(x, dtype=float)
     values = np.asarray(values, dtype=float)
     return np.column_stack([np.interp(x_new, x, values[:, k]) for k in range(values.shape[1])])
 
 
-def states_at(demo, phases):
+def states_at(demo: Demo, phases: ArrayLike) -> np.ndarray:
     """
     Return a demo's states (len(phases), D) at the given phases.
 
@@ -282,7 +289,7 @@ def states_at(demo, phases):
     return out
 
 
-def check_phases(phases, what='phases'):
+def check_phases(phases: ArrayLike, what: str = 'phases') -> np.ndarray:
     """Phases as a 1-D float array, each finite and in [0, 1]."""
     z = np.atleast_1d(np.asarray(phases, dtype=float))
     if z.ndim != 1:
@@ -294,7 +301,9 @@ def check_phases(phases, what='phases'):
     return z
 
 
-def check_frame_poses(frame_poses, names, what='frame_poses'):
+def check_frame_poses(
+    frame_poses: Mapping[str, RigidTransform], names: Iterable[str], what: str = 'frame_poses'
+) -> list[RigidTransform]:
     """Return the poses for exactly the model's frames, in the model's frame order."""
     if not isinstance(frame_poses, dict):
         raise FrameError(f'{what}: expected a dict frame name -> RigidTransform')
@@ -326,13 +335,13 @@ class ViaPoint:
 
     phase: float
     position: np.ndarray
-    cov: np.ndarray = None
-    std: float = None
-    orientation: np.ndarray = None
-    orientation_cov: np.ndarray = None
-    orientation_std: float = None
+    cov: np.ndarray | None = None
+    std: float | None = None
+    orientation: np.ndarray | None = None
+    orientation_cov: np.ndarray | None = None
+    orientation_std: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """
         Check ranges only.
 

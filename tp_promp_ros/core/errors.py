@@ -28,7 +28,7 @@ class TPProMPError(ValueError):
 class DemoError(TPProMPError):
     """A demonstration is malformed; the message names the demo and the field."""
 
-    def __init__(self, demo, field, problem):
+    def __init__(self, demo: str, field: str, problem: str) -> None:
         self.demo = demo
         self.field = field
         super().__init__(f'demo {demo!r}, field {field!r}: {problem}')

@@ -20,7 +20,10 @@ stored as (x, y, z, w).  A frame pose (A, b) maps a point given in the frame to
 the world, ``x = A x_local + b``; hence ``x_local = A^T (x - b)`` (TP-ProMP eq. 2).
 """
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from .errors import FrameError
@@ -31,7 +34,7 @@ ORTHONORMAL_TOL = 1e-6
 QUAT_NORM_TOL = 1e-3
 
 
-def as_unit_quaternion(q, what='quaternion'):
+def as_unit_quaternion(q: ArrayLike, what: str = 'quaternion') -> np.ndarray:
     """
     Check a unit quaternion and return it normalised.
 
@@ -65,7 +68,7 @@ def as_unit_quaternion(q, what='quaternion'):
     return q / n
 
 
-def quat_to_matrix(q):
+def quat_to_matrix(q: ArrayLike) -> np.ndarray:
     """
     Rotation matrix of a unit quaternion.
 
@@ -83,7 +86,7 @@ def quat_to_matrix(q):
     return Rotation.from_quat(as_unit_quaternion(q)).as_matrix()
 
 
-def matrix_to_quat(A):
+def matrix_to_quat(A: ArrayLike) -> np.ndarray:
     """
     Return unit quaternion of a rotation matrix, on the hemisphere w >= 0.
 
@@ -102,7 +105,7 @@ def matrix_to_quat(A):
     return q if q[3] >= 0 else -q
 
 
-def quat_left_matrix(q):
+def quat_left_matrix(q: ArrayLike) -> np.ndarray:
     """
     4x4 matrix L(q) with ``q * p = L(q) p`` for quaternions in (x, y, z, w) order.
 
@@ -110,15 +113,17 @@ def quat_left_matrix(q):
     ``p = q_frame^-1 * q``, is the linear map ``L(q_frame)^T``.
     """
     x, y, z, w = np.asarray(q, dtype=float)
-    return np.array([
-        [w, -z, y, x],
-        [z, w, -x, y],
-        [-y, x, w, z],
-        [-x, -y, -z, w],
-    ])
+    return np.array(
+        [
+            [w, -z, y, x],
+            [z, w, -x, y],
+            [-y, x, w, z],
+            [-x, -y, -z, w],
+        ]
+    )
 
 
-def quat_multiply(q, p):
+def quat_multiply(q: ArrayLike, p: ArrayLike) -> np.ndarray:
     """Return the Hamilton product ``q * p`` of quaternions (x, y, z, w), broadcasting."""
     q = np.asarray(q, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -146,7 +151,9 @@ class RigidTransform:
 
     __slots__ = ('A', 'b')
 
-    def __init__(self, A=None, b=None, name='frame'):
+    def __init__(
+        self, A: ArrayLike | None = None, b: ArrayLike | None = None, name: str = 'frame'
+    ) -> None:
         A = np.eye(3) if A is None else np.array(A, dtype=float)
         b = np.zeros(3) if b is None else np.array(b, dtype=float).reshape(-1)
         if A.shape != (3, 3):
@@ -171,11 +178,11 @@ class RigidTransform:
         self.b = b
 
     @classmethod
-    def identity(cls):
+    def identity(cls) -> RigidTransform:
         return cls()
 
     @classmethod
-    def from_matrix(cls, T, name='frame'):
+    def from_matrix(cls, T: ArrayLike, name: str = 'frame') -> RigidTransform:
         """From a 4x4 homogeneous matrix whose last row is (0, 0, 0, 1)."""
         T = np.asarray(T, dtype=float)
         if T.shape != (4, 4):
@@ -188,7 +195,9 @@ class RigidTransform:
         return cls(T[:3, :3], T[:3, 3], name=name)
 
     @classmethod
-    def from_pose(cls, position, quaternion, name='frame'):
+    def from_pose(
+        cls, position: ArrayLike, quaternion: ArrayLike, name: str = 'frame'
+    ) -> RigidTransform:
         """From a position (m) and a unit quaternion (x, y, z, w)."""
         return cls(
             quat_to_matrix(as_unit_quaternion(quaternion, f'{name} orientation')),
@@ -197,52 +206,52 @@ class RigidTransform:
         )
 
     @property
-    def quaternion(self):
+    def quaternion(self) -> np.ndarray:
         """Return the orientation as a unit quaternion in (x, y, z, w) order, w >= 0."""
         return matrix_to_quat(self.A)
 
-    def matrix(self):
+    def matrix(self) -> np.ndarray:
         T = np.eye(4)
         T[:3, :3] = self.A
         T[:3, 3] = self.b
         return T
 
-    def inverse(self):
+    def inverse(self) -> RigidTransform:
         return RigidTransform(self.A.T, -self.A.T @ self.b)
 
-    def __matmul__(self, other):
+    def __matmul__(self, other: RigidTransform) -> RigidTransform:
         """Composition: ``(self @ other)`` maps other's local frame through self."""
         return RigidTransform(self.A @ other.A, self.A @ other.b + self.b)
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         return (
             isinstance(other, RigidTransform)
             and np.array_equal(self.A, other.A)
             and np.array_equal(self.b, other.b)
         )
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f'RigidTransform(b={self.b.tolist()}, q_xyzw={self.quaternion.round(6).tolist()})'
 
     # -- points and covariances (positions, 3-D) --------------------------------
-    def to_local(self, x):
+    def to_local(self, x: ArrayLike) -> np.ndarray:
         """World points (..., 3) -> frame coordinates ``A^T (x - b)``."""
         return (np.asarray(x, dtype=float) - self.b) @ self.A
 
-    def to_world(self, x_local):
+    def to_world(self, x_local: ArrayLike) -> np.ndarray:
         """Frame points (..., 3) -> world ``A x + b``."""
         return np.asarray(x_local, dtype=float) @ self.A.T + self.b
 
-    def cov_to_local(self, S):
+    def cov_to_local(self, S: ArrayLike) -> np.ndarray:
         """World covariances (..., 3, 3) -> frame ``A^T S A``."""
         return self.A.T @ np.asarray(S, dtype=float) @ self.A
 
-    def cov_to_world(self, S_local):
+    def cov_to_world(self, S_local: ArrayLike) -> np.ndarray:
         """Frame covariances (..., 3, 3) -> world ``A S A^T``."""
         return self.A @ np.asarray(S_local, dtype=float) @ self.A.T
 
     # -- full state maps (position, or position + quaternion) --------------------
-    def state_map(self, dim):
+    def state_map(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
         """
         Linear map (M, c) with ``state_world = M state_local + c``.
 
@@ -264,7 +273,12 @@ class RigidTransform:
         )
 
 
-def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
+def paired_frame(
+    origin: RigidTransform,
+    target: RigidTransform,
+    up: ArrayLike = (0.0, 0.0, 1.0),
+    name: str = 'paired frame',
+) -> RigidTransform:
     """
     Frame of an ordered object pair (TP-ProMP sec.
 
@@ -292,7 +306,7 @@ def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
     return RigidTransform(np.column_stack([x, y, np.cross(x, y)]), origin.b, name=name)
 
 
-def continuous_quaternions(q):
+def continuous_quaternions(q: ArrayLike) -> np.ndarray:
     """
     Quaternions (T, 4) with signs flipped so consecutive samples lie in one hemisphere (q .
 

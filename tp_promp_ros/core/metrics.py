@@ -15,14 +15,15 @@
 """Trajectory error metrics (positions in metres, quaternions (x, y, z, w))."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def position_distance(p, q):
+def position_distance(p: ArrayLike, q: ArrayLike) -> np.ndarray:
     """Euclidean distance of positions (..., 3) -> (...)."""
     return np.linalg.norm(np.asarray(p, dtype=float) - np.asarray(q, dtype=float), axis=-1)
 
 
-def quaternion_distance(q1, q2):
+def quaternion_distance(q1: ArrayLike, q2: ArrayLike) -> np.ndarray:
     """
     min(|q1 - q2|, |q1 + q2|) of unit quaternions (..., 4).
 
@@ -33,7 +34,7 @@ def quaternion_distance(q1, q2):
     return np.minimum(np.linalg.norm(q1 - q2, axis=-1), np.linalg.norm(q1 + q2, axis=-1))
 
 
-def rotation_angle(q1, q2):
+def rotation_angle(q1: ArrayLike, q2: ArrayLike) -> np.ndarray:
     """
     Angle in radians, in [0, pi], of the rotation taking q1 to q2.
 

@@ -124,7 +124,7 @@ class Obstacle:
 
     centre: np.ndarray
     radius: float
-    velocity: np.ndarray = None
+    velocity: np.ndarray | None = None
     name: str = 'obstacle'
 
     def __post_init__(self):

@@ -41,12 +41,17 @@ Arrays crossing this interface: positions in metres (world = the frame the
 object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .basis import Basis, CACHE_SIZE
-from .demos import check_frame_poses, check_phases, Demo, interp_columns
+from .demos import check_frame_poses, check_phases, Demo, interp_columns, ViaPoint
 from .errors import CovarianceError, DemoError, FrameError, TPProMPError
 from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
 from .mixture import fit_mixture
@@ -77,13 +82,13 @@ class FrameSpec:
     """A task frame: the pose of object `origin`, or the paired frame origin -> target."""
 
     origin: str
-    target: str = None
+    target: str | None = None
 
     @property
-    def name(self):
+    def name(self) -> str:
         return self.origin if self.target is None else f'{self.origin}->{self.target}'
 
-    def pose(self, object_poses, up):
+    def pose(self, object_poses: Mapping[str, RigidTransform], up: ArrayLike) -> RigidTransform:
         """Return this frame's RigidTransform, from a dict object name -> RigidTransform."""
         if self.target is None:
             return object_poses[self.origin]
@@ -162,10 +167,14 @@ def select_frames(demos, objects, up):
         for target in [None] + [t for t in objects if t != o]:
             spec = FrameSpec(o, target)
             try:
-                local = np.stack([
-                    interp_columns(z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3]))
-                    for d in demos
-                ])
+                local = np.stack(
+                    [
+                        interp_columns(
+                            z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3])
+                        )
+                        for d in demos
+                    ]
+                )
             except FrameError as e:
                 scores[spec.name] = str(e)
                 continue
@@ -401,16 +410,16 @@ class TPProMP:
 
     def __init__(
         self,
-        components,
-        weights,
-        frames,
-        objects,
-        dim,
-        duration,
-        up=(0.0, 0.0, 1.0),
-        summary=None,
-        frame_set=None,
-    ):
+        components: Iterable[ProMP],
+        weights: ArrayLike,
+        frames: Iterable[FrameSpec | tuple[str, ...]],
+        objects: Iterable[str],
+        dim: int,
+        duration: float,
+        up: Iterable[float] = (0.0, 0.0, 1.0),
+        summary: Mapping[str, Any] | None = None,
+        frame_set: str | None = None,
+    ) -> None:
         self.components = tuple(components)
         self.mixture_weights = np.asarray(weights, dtype=float).reshape(-1)
         self.frames = tuple(f if isinstance(f, FrameSpec) else FrameSpec(*f) for f in frames)
@@ -469,28 +478,28 @@ class TPProMP:
             )
 
     @property
-    def basis(self):
+    def basis(self) -> Basis:
         return self.components[0].basis
 
     @property
-    def promp(self):
+    def promp(self) -> ProMP:
         """Return the most probable component's ProMP."""
         return self.components[int(np.argmax(self.mixture_weights))]
 
     @property
-    def frame_names(self):
+    def frame_names(self) -> tuple[str, ...]:
         return tuple(f.name for f in self.frames)
 
     @property
-    def n_frames(self):
+    def n_frames(self) -> int:
         return len(self.frames)
 
     @property
-    def n_components(self):
+    def n_components(self) -> int:
         return len(self.components)
 
     @property
-    def train_labels(self):
+    def train_labels(self) -> np.ndarray:
         """Component index of each training demo (argmax responsibility), in training order."""
         return np.asarray(self.summary.get('train_labels', []), dtype=int)
 
@@ -498,17 +507,17 @@ class TPProMP:
     @classmethod
     def fit(
         cls,
-        demos,
-        basis=None,
-        learner='em',
-        n_components=1,
-        component_range=(1, 4),
-        paired_frames=False,
-        up=(0.0, 0.0, 1.0),
-        seed=0,
-        frames=None,
-        **options,
-    ):
+        demos: Sequence[Demo],
+        basis: Basis | None = None,
+        learner: str = 'em',
+        n_components: int | None = 1,
+        component_range: tuple[int, int] = (1, 4),
+        paired_frames: bool = False,
+        up: Sequence[float] = (0.0, 0.0, 1.0),
+        seed: int = 0,
+        frames: str | None = None,
+        **options: Any,
+    ) -> TPProMP:
         """
         Learn from demos (each with a pose for every object).
 
@@ -526,8 +535,8 @@ class TPProMP:
                 f"paired_frames=True is frames='selected', but frames={frames!r} was given"
             )
         which = frames
-        frames, scores = frame_set(demos, objects, which, up)
-        trajectories = frame_trajectories(demos, frames, up)
+        specs, scores = frame_set(demos, objects, which, up)
+        trajectories = frame_trajectories(demos, specs, up)
         summary = {
             'demos': [d.name for d in demos],
             'durations_s': [d.duration for d in demos],
@@ -549,8 +558,8 @@ class TPProMP:
             )
             components, weights = mix.components, mix.weights
             summary.update(mix.summary, train_labels=mix.labels.tolist())
-        duration = np.mean([d.duration for d in demos])
-        return cls(components, weights, frames, objects, demos[0].dim, duration, up, summary)
+        duration = float(np.mean([d.duration for d in demos]))
+        return cls(components, weights, specs, objects, demos[0].dim, duration, up, summary)
 
     @classmethod
     def fit_auto(
@@ -582,7 +591,9 @@ class TPProMP:
         )[0]
 
     @classmethod
-    def fit_global(cls, demos, basis=None, learner='em', **options):
+    def fit_global(
+        cls, demos: Sequence[Demo], basis: Basis | None = None, learner: str = 'em', **options: Any
+    ) -> TPProMP:
         """Plain ProMP baseline: one identity frame named 'world', object poses ignored."""
         world = {'world': RigidTransform()}
         demos = [
@@ -591,7 +602,7 @@ class TPProMP:
         return cls.fit(demos, basis, learner, **options)
 
     # -- prediction -------------------------------------------------------------------
-    def frame_poses(self, object_poses):
+    def frame_poses(self, object_poses: Mapping[str, RigidTransform]) -> list[RigidTransform]:
         """Return the model's frames' poses for a dict object name -> RigidTransform (world)."""
         check_frame_poses(object_poses, self.object_names, 'object poses')
         return [f.pose(object_poses, self.up) for f in self.frames]
@@ -600,7 +611,12 @@ class TPProMP:
         maps = [p.state_map(self.dim) for p in self.frame_poses(object_poses)]
         return np.stack([m for m, _ in maps]), np.stack([c for _, c in maps])  # (R, D, D), (R, D)
 
-    def predict_frames(self, object_poses, phases, component=None):
+    def predict_frames(
+        self,
+        object_poses: Mapping[str, RigidTransform],
+        phases: ArrayLike,
+        component: int | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """
         Each frame's marginal in the world: means (T, R, D), covariances (T, R, D, D).
 
@@ -637,7 +653,9 @@ class TPProMP:
             cache[key] = local_information(mean.reshape(len(z), -1, 3), upper)
         return fuse_information(cache[key], *self._maps(object_poses))
 
-    def predict_modes(self, object_poses, phases):
+    def predict_modes(
+        self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
+    ) -> list[Mode]:
         """
         Every mode: list of :class:`Mode` (weight, mean (T, D), cov (T, D, D)).
 
@@ -649,12 +667,16 @@ class TPProMP:
             for c in order
         ]
 
-    def predict(self, object_poses, phases):
+    def predict(
+        self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
         """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
         return self._fused(object_poses, phases, int(np.argmax(self.mixture_weights)))
 
     # -- via-points -------------------------------------------------------------------
-    def condition(self, object_poses, via_points):
+    def condition(
+        self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]
+    ) -> TPProMP:
         """
         Return a new model conditioned on world-frame via-points for this scene (eq. 10-11).
 
@@ -689,8 +711,8 @@ class TPProMP:
             )
             components.append(cond)
             log_post.append(np.log(max(weight, 1e-300)) + log_evidence)
-        log_post = np.array(log_post)
-        weights = np.exp(log_post - log_post.max())
+        log_weights = np.array(log_post)
+        weights = np.exp(log_weights - log_weights.max())
         summary = {
             **self.summary,
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
@@ -773,12 +795,12 @@ class TPProMP:
         return cov
 
     # -- model files ------------------------------------------------------------------
-    def save(self, path):
+    def save(self, path: str | Path) -> Path:
         """Write the model to one .npz file atomically; see :mod:`.model_file` for the format."""
         return save_model(self, path)
 
     @classmethod
-    def load(cls, path):
+    def load(cls, path: str | Path) -> TPProMP:
         """
         Read a model file (format version 1 to 3).
 

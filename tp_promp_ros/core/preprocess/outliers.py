@@ -43,6 +43,7 @@ Units: positions in metres.
 """
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -93,7 +94,7 @@ class OutlierResult:
     kept: list
     outliers: list
     rounds: int
-    spared: list = ()
+    spared: Sequence[Outlier] = ()
 
     @property
     def removed(self):

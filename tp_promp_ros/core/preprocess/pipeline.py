@@ -138,13 +138,13 @@ class DemoReport:
     name: str
     source: str
     raw_duration: float
-    motion_duration: float = None
-    final_duration: float = None
+    motion_duration: float | None = None
+    final_duration: float | None = None
     repairs: tuple = ()
     kept: bool = True
     stage: str = ''
     reason: str = ''
-    alignment_cost: float = None
+    alignment_cost: float | None = None
     reference: bool = False
     merged: int = 0
     cut_start: float = 0.0
@@ -169,7 +169,7 @@ class Report:
     rows: list
     method: str
     dt: float
-    reference: str = None
+    reference: str | None = None
     outlier_rounds: int = 0
     templates: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
@@ -305,9 +305,9 @@ class Pipeline:
     dt: float = PAPER_DT
     interpolation: str = 'linear'
     n_sigma: float = 3.0
-    outlier_frame: str = None
+    outlier_frame: str | None = None
     alignment: str = 'dtw'
-    templates: dict = None
+    templates: dict | None = None
     position_only: tuple = ()
     min_spread: float = MIN_SPREAD
     outlier_min_set: int = 8
