@@ -127,7 +127,7 @@ def dtw(reference, speed):
         cost[:di, c] = np.inf
         for k in range(di):
             cost[di:, c] += np.abs(
-                ref[di - k:n - k, None] - r * np.interp(j - k * r, j, v)[None,:]
+                ref[di - k:n - k, None] - r * np.interp(j - k * r, j, v)[None, :]
             )
     pad = int(steps[:, 1].max())
     width = m + pad
