@@ -1,4 +1,22 @@
-"""Issue 4 extensions: 7-D position + quaternion states, Gaussian-mixture weights, paired-object frames."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Issue 4 extensions.
+
+7-D position + quaternion states, Gaussian-mixture weights, paired-object frames.
+"""
 
 import json
 from pathlib import Path
@@ -6,15 +24,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tp_promp_ros.core import (Basis, Demo, DemoError, FrameError, ModelFileError, ProMP, RigidTransform, TPProMP,
-                               TPProMPError, ViaPoint)
+from tp_promp_ros.core import (
+    Basis,
+    Demo,
+    DemoError,
+    FrameError,
+    ModelFileError,
+    ProMP,
+    RigidTransform,
+    TPProMP,
+    TPProMPError,
+    ViaPoint,
+)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
+from tp_promp_ros.core.tppromp import frame_trajectories
 from tp_promp_ros.datasets.synthetic import yaw_transform
 from tp_promp_ros.datasets.synthetic_tasks import task_split
-from tp_promp_ros.core.tppromp import frame_trajectories
 
 DATA = Path(__file__).parent / 'data'
 Z = np.linspace(0, 1, 50)
@@ -27,20 +55,30 @@ def axis_angle(axis, angle):
 
 
 def scene(rng, max_yaw=np.pi):
-    return {'a': yaw_transform(rng.uniform(0.3, 0.8), rng.uniform(-0.4, 0.0), rng.uniform(-max_yaw, max_yaw)),
-            'b': yaw_transform(rng.uniform(0.3, 0.8), rng.uniform(0.1, 0.4), rng.uniform(-max_yaw, max_yaw))}
+    return {
+        'a': yaw_transform(
+            rng.uniform(0.3, 0.8), rng.uniform(-0.4, 0.0), rng.uniform(-max_yaw, max_yaw)
+        ),
+        'b': yaw_transform(
+            rng.uniform(0.3, 0.8), rng.uniform(0.1, 0.4), rng.uniform(-max_yaw, max_yaw)
+        ),
+    }
 
 
 def oriented_demo(rng, frames, name, side=0.0):
-    """Gripper from above a to above b; orientation = a's yaw, tilting 60 degrees mid-way and turning to b's yaw.
+    """
+    Gripper from above a to above b.
 
-    side: offset along b's y axis of the second half of the path (two modes: +-side), as a pour from b's
+    Orientation = a's yaw, tilting 60 degrees mid-way and turning to b's yaw.
+
+    side: offset along b's y axis of the second half of the path (two modes: +-side), as a pour
+    from b's
     left or right.
     """
     T = int(rng.integers(60, 90))
     t = np.linspace(0, 2.5, T)
     s = t / t[-1]
-    h = s ** 3 * (10 - 15 * s + 6 * s * s)
+    h = s**3 * (10 - 15 * s + 6 * s * s)
     start = frames['a'].to_world([0.05, 0.0, 0.1])
     end = frames['b'].to_world([0.0, 0.05, 0.1] + rng.normal(0, 0.005, 3))
     bump = (4 * s * (1 - s)) ** 2
@@ -66,14 +104,15 @@ def oriented_demos():
 
 # -- 7-D ------------------------------------------------------------------------------
 
+
 def test_flipped_quaternion_signs_give_the_same_model(oriented_demos):
     flipped = []
     for i, d in enumerate(oriented_demos):
         q = d.states[:, 3:].copy()
         if i == 0:
-            q *= -1.0                                   # the reference demo entirely
+            q *= -1.0  # the reference demo entirely
         elif i % 2:
-            q[::2] *= -1.0                              # every other sample: breaks sign continuity
+            q[::2] *= -1.0  # every other sample: breaks sign continuity
         flipped.append(Demo(d.times, np.c_[d.states[:, :3], q], d.frames, d.name))
     a, b = TPProMP.fit(oriented_demos, basis=BASIS), TPProMP.fit(flipped, basis=BASIS)
     np.testing.assert_allclose(b.promp.mean, a.promp.mean, atol=1e-12)
@@ -92,32 +131,42 @@ def test_seven_d_prediction_has_unit_quaternions_and_tracks_the_truth(oriented_d
     q_true /= np.linalg.norm(q_true, axis=1, keepdims=True)
     assert quaternion_distance(mean[:, 3:], q_true).mean() < 0.1
     assert np.degrees(rotation_angle(mean[:, 3:], q_true)).max() < 15
-    assert np.all(np.einsum('ti,ti->t', mean[1:, 3:], mean[:-1, 3:]) > 0)      # sign-continuous in phase
+    assert np.all(
+        np.einsum('ti,ti->t', mean[1:, 3:], mean[:-1, 3:]) > 0
+    )  # sign-continuous in phase
 
 
-def test_orientation_via_point_is_reached_and_position_only_leaves_orientation_free(oriented_demos):
+def test_orientation_via_point_is_reached_and_position_only_leaves_orientation_free(
+    oriented_demos,
+):
     model = TPProMP.fit(oriented_demos, basis=BASIS)
     frames = scene(np.random.default_rng(7))
     mean, _ = model.predict(frames, Z)
     target_q = quat_multiply(mean[25, 3:], axis_angle([0, 0, 1], np.radians(20)))
-    vp = ViaPoint(Z[25], mean[25, :3], std=0.002, orientation=-target_q, orientation_std=0.01)   # either sign
+    vp = ViaPoint(
+        Z[25], mean[25, :3], std=0.002, orientation=-target_q, orientation_std=0.01
+    )  # either sign
     c_mean, _ = model.condition(frames, [vp]).predict(frames, Z)
     assert np.degrees(rotation_angle(c_mean[25, 3:], target_q)) < 3
     # a position-only via-point, two prior std off along the loosest position axis
     _, cov = model.predict(frames, Z)
     var, vec = np.linalg.eigh(cov[25, :3, :3])
     target = mean[25, :3] + 2 * np.sqrt(var[-1]) * vec[:, -1]
-    p_mean, p_cov = model.condition(frames, [ViaPoint(Z[25], target, std=0.002)]).predict(frames, Z)
+    p_mean, p_cov = model.condition(frames, [ViaPoint(Z[25], target, std=0.002)]).predict(
+        frames, Z
+    )
     assert position_distance(p_mean[25, :3], target) < 3 * 0.002
     assert np.degrees(rotation_angle(p_mean[25, 3:], mean[25, 3:])) < 5
-    assert np.trace(p_cov[25, 3:, 3:]) > 0.5 * np.trace(cov[25, 3:, 3:])       # orientation still free
+    assert np.trace(p_cov[25, 3:, 3:]) > 0.5 * np.trace(cov[25, 3:, 3:])  # orientation still free
 
 
 def test_demo_with_a_quaternion_far_from_unit_norm_is_rejected(oriented_demos):
     d = oriented_demos[0]
     q = d.states[:, 3:].copy()
     q[10] *= 1.5
-    with pytest.raises(DemoError, match=r"demo 'd0', field 'states': quaternion at sample 10 has norm 1.5"):
+    with pytest.raises(
+        DemoError, match=r"demo 'd0', field 'states': quaternion at sample 10 has norm 1.5"
+    ):
         Demo(d.times, np.c_[d.states[:, :3], q], d.frames, d.name)
 
 
@@ -132,18 +181,23 @@ def test_metrics():
 
 # -- mixture --------------------------------------------------------------------------
 
+
 @pytest.fixture(scope='module')
 def bimodal():
-    """Demos ending left (+y in b's frame) or right of b, 6 of each; object yaws within +-30 degrees.
+    """
+    Demos ending left (+y in b's frame) or right of b, 6 of each; object yaws within +-30 degrees.
 
     (With yaws over the full circle the other object's position in a frame spreads on a ring, and a
-    mixture then spends its components on that non-Gaussian scene geometry rather than on the modes.)
+    mixture then spends its components on that non-Gaussian scene geometry rather than on the
+    modes.)
     """
     rng = np.random.default_rng(3)
     demos, labels = [], []
     for i in range(12):
         side = i % 2
-        demos.append(oriented_demo(rng, scene(rng, max_yaw=0.5), f'd{i}', side=0.15 if side else -0.15))
+        demos.append(
+            oriented_demo(rng, scene(rng, max_yaw=0.5), f'd{i}', side=0.15 if side else -0.15)
+        )
         labels.append(side)
     pos = [Demo(d.times, d.states[:, :3], d.frames, d.name) for d in demos]
     return pos, np.array(labels)
@@ -177,23 +231,32 @@ def test_point_estimate_baseline_gives_a_labeling(bimodal):
 def test_via_point_selects_the_mode_that_explains_it(pouring):
     for sp, model in pouring:
         scene = sp.truth.frames
-        z = 0.5                                                                # pouring
+        z = 0.5  # pouring
         modes = model.predict_modes(scene, [z])
         assert len(modes) == 2 and modes[0].weight >= modes[1].weight
         target = np.array([np.interp(z, sp.truth.phase, sp.truth.states[:, k]) for k in range(3)])
         top = model.condition(scene, [ViaPoint(z, target, std=0.015)]).predict_modes(scene, [z])[0]
         assert top.weight > 0.99
         assert position_distance(top.mean[0, :3], target) < 0.03
-        assert max(position_distance(m.mean[0, :3], target) for m in modes) > 0.1     # the other mode is far
+        assert (
+            max(position_distance(m.mean[0, :3], target) for m in modes) > 0.1
+        )  # the other mode is far
 
 
 def bump_trajectories(rng, n, modes):
-    """1-D paths z -> +-0.1 sin(pi z) (one sign per mode) plus a time-like channel, with jitter and noise."""
+    """
+    1-D paths z -> +-0.1 sin(pi z) (one sign per mode) plus a time-like channel.
+
+    With jitter and noise.
+    """
     trajs = []
     for i in range(n):
         z = np.linspace(0, 1, int(rng.integers(40, 70)))
         sign = modes[i % len(modes)]
-        y = np.c_[z + 0.01 * rng.standard_normal(), sign * 0.1 * np.sin(np.pi * z) * (1 + 0.1 * rng.standard_normal())]
+        y = np.c_[
+            z + 0.01 * rng.standard_normal(),
+            sign * 0.1 * np.sin(np.pi * z) * (1 + 0.1 * rng.standard_normal()),
+        ]
         trajs.append((z, y + 0.002 * rng.standard_normal(y.shape)))
     return trajs
 
@@ -209,7 +272,10 @@ def test_automatic_component_count_keeps_unimodal_demos_in_one_component():
 def test_given_component_count_separates_bump_modes():
     rng = np.random.default_rng(1)
     two = fit_mixture(bump_trajectories(rng, 12, [-1, 1]), BASIS, 2)
-    assert np.array_equal(two.labels[::2], np.full(6, two.labels[0])) and two.labels[0] != two.labels[1]
+    assert (
+        np.array_equal(two.labels[::2], np.full(6, two.labels[0]))
+        and two.labels[0] != two.labels[1]
+    )
     peaks = sorted(c.marginal([0.5])[0][0, 1] for c in two.components)
     np.testing.assert_allclose(peaks, [-0.1, 0.1], atol=0.01)
 
@@ -222,18 +288,22 @@ def test_mixture_with_one_component_equals_the_single_gaussian_model(bimodal):
     assert mix.weights.tolist() == [1.0] and set(mix.labels) == {0}
     a_mean, a_cov = single.marginal(Z)
     b_mean, b_cov = mix.components[0].marginal(Z)
-    np.testing.assert_allclose(b_mean, a_mean, atol=1e-3)                   # same fixed point, 1 mm
-    np.testing.assert_allclose(np.sqrt(np.einsum('tii->ti', b_cov)), np.sqrt(np.einsum('tii->ti', a_cov)),
-                               rtol=0.02)
+    np.testing.assert_allclose(b_mean, a_mean, atol=1e-3)  # same fixed point, 1 mm
+    np.testing.assert_allclose(
+        np.sqrt(np.einsum('tii->ti', b_cov)), np.sqrt(np.einsum('tii->ti', a_cov)), rtol=0.02
+    )
 
 
 def test_block_diagonal_posterior_equals_the_full_one():
     from tp_promp_ros.core.promp import posterior, Statistics
+
     rng = np.random.default_rng(4)
     M, K = 3, BASIS.n_features
     trajs = [(np.linspace(0, 1, n), rng.standard_normal((n, M))) for n in (20, 31)]
     stats = Statistics(BASIS, trajs)
-    blocks = np.stack([np.cov(rng.standard_normal((K, 3 * K))) + 0.1 * np.eye(K) for _ in range(M)])
+    blocks = np.stack(
+        [np.cov(rng.standard_normal((K, 3 * K))) + 0.1 * np.eye(K) for _ in range(M)]
+    )
     full = np.zeros((M * K, M * K))
     for m in range(M):
         full[m * K:(m + 1) * K, m * K:(m + 1) * K] = blocks[m]
@@ -241,7 +311,9 @@ def test_block_diagonal_posterior_equals_the_full_one():
     b, f = posterior(stats, mean, blocks, noise), posterior(stats, mean, full, noise)
     np.testing.assert_allclose(b.m, f.m, atol=1e-10)
     np.testing.assert_allclose(b.loglik, f.loglik, rtol=1e-12)
-    np.testing.assert_allclose(b.S[b.group[1], 2], f.S[f.group[1], 2 * K:3 * K, 2 * K:3 * K], atol=1e-12)
+    np.testing.assert_allclose(
+        b.S[b.group[1], 2], f.S[f.group[1], 2 * K:3 * K, 2 * K:3 * K], atol=1e-12
+    )
 
 
 def test_mixture_rejects_too_few_demos(bimodal):
@@ -252,23 +324,30 @@ def test_mixture_rejects_too_few_demos(bimodal):
 
 # -- paired frames ----------------------------------------------------------------------
 
+
 def test_paired_frame_axes():
     o = RigidTransform(b=[1.0, 1.0, 0.0])
     t = RigidTransform(b=[1.0, 3.0, 0.5])
     F = paired_frame(o, t)
     np.testing.assert_allclose(F.to_local(t.b), [np.hypot(2, 0.5), 0, 0], atol=1e-12)
-    assert F.A[:, 1] @ [0, 0, 1] > 0.9 and abs(F.A[:, 1] @ F.A[:, 0]) < 1e-12     # y leans to up
+    assert F.A[:, 1] @ [0, 0, 1] > 0.9 and abs(F.A[:, 1] @ F.A[:, 0]) < 1e-12  # y leans to up
     np.testing.assert_allclose(np.cross(F.A[:, 0], F.A[:, 1]), F.A[:, 2], atol=1e-12)
 
 
-@pytest.mark.parametrize('target, match', [([1.0, 1.0, 0.0], 'coincide'), ([1.0, 1.0, 2.0], 'parallel to the up')])
+@pytest.mark.parametrize(
+    'target, match', [([1.0, 1.0, 0.0], 'coincide'), ([1.0, 1.0, 2.0], 'parallel to the up')]
+)
 def test_degenerate_pairs_raise(target, match):
     with pytest.raises(FrameError, match=match):
         paired_frame(RigidTransform(b=[1.0, 1.0, 0.0]), RigidTransform(b=target))
 
 
 def aiming_demo(rng, frames, name):
-    """A stroke through the puck along the puck->net line: fixed in the paired frame, not in either object's."""
+    """
+    Return a stroke through the puck along the puck->net line.
+
+    Fixed in the paired frame, not in either object's.
+    """
     F = paired_frame(frames['puck'], frames['net'])
     T = int(rng.integers(50, 80))
     t = np.linspace(0, 1.5, T)
@@ -278,8 +357,12 @@ def aiming_demo(rng, frames, name):
 
 
 def aiming_scene(rng):
-    return {'puck': yaw_transform(rng.uniform(0.3, 0.8), rng.uniform(-0.4, 0.4), rng.uniform(-np.pi, np.pi)),
-            'net': yaw_transform(1.5, rng.uniform(-0.1, 0.1), 0.0)}
+    return {
+        'puck': yaw_transform(
+            rng.uniform(0.3, 0.8), rng.uniform(-0.4, 0.4), rng.uniform(-np.pi, np.pi)
+        ),
+        'net': yaw_transform(1.5, rng.uniform(-0.1, 0.1), 0.0),
+    }
 
 
 def test_frame_selection_picks_the_frame_that_holds_the_constraint():
@@ -302,18 +385,27 @@ def test_frame_selection_picks_the_frame_that_holds_the_constraint():
 def test_frame_sets_objects_selected_and_all():
     rng = np.random.default_rng(5)
     demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(8)]
-    models = {fs: TPProMP.fit(demos, basis=BASIS, frames=fs) for fs in ('objects', 'selected', 'all')}
+    models = {
+        fs: TPProMP.fit(demos, basis=BASIS, frames=fs) for fs in ('objects', 'selected', 'all')
+    }
     assert models['objects'].frame_names == ('puck', 'net')
-    assert models['selected'].frame_names[0] == 'puck->net' and len(models['selected'].frame_names) == 2
+    assert (
+        models['selected'].frame_names[0] == 'puck->net'
+        and len(models['selected'].frame_names) == 2
+    )
     assert models['all'].frame_names == ('puck', 'net', 'puck->net', 'net->puck')
     assert set(models['selected'].frame_names) < set(models['all'].frame_names)
     assert {fs: m.frame_set for fs, m in models.items()} == {fs: fs for fs in models}
-    alias = TPProMP.fit(demos, basis=BASIS, paired_frames=True)           # the older name of 'selected'
+    alias = TPProMP.fit(demos, basis=BASIS, paired_frames=True)  # the older name of 'selected'
     assert alias.frame_set == 'selected' and alias.frame_names == models['selected'].frame_names
     frames = aiming_scene(rng)
-    np.testing.assert_array_equal(alias.predict(frames, Z)[0], models['selected'].predict(frames, Z)[0])
-    truth = states_at(aiming_demo(np.random.default_rng(0), frames, "truth"), Z)
-    err = {fs: position_distance(m.predict(frames, Z)[0], truth).mean() for fs, m in models.items()}
+    np.testing.assert_array_equal(
+        alias.predict(frames, Z)[0], models['selected'].predict(frames, Z)[0]
+    )
+    truth = states_at(aiming_demo(np.random.default_rng(0), frames, 'truth'), Z)
+    err = {
+        fs: position_distance(m.predict(frames, Z)[0], truth).mean() for fs, m in models.items()
+    }
     # the stroke is fixed in the pair frame: every set holding it beats own frames alone
     assert err['all'] < 0.005 and err['selected'] < 0.005 and err['all'] < 0.5 * err['objects']
 
@@ -322,16 +414,29 @@ def test_frame_set_all_has_every_ordered_pair_and_bad_requests_say_why():
     rng = np.random.default_rng(2)
     demos = []
     for i in range(4):
-        frames = {**scene(rng), 'c': yaw_transform(rng.uniform(0.9, 1.0), rng.uniform(-0.4, 0.4), 0.0)}
-        demos.append(Demo(np.linspace(0, 1, 20), np.linspace(frames['a'].b, frames['c'].b, 20)
-                          + rng.normal(0, 1e-3, (20, 3)), frames, f'd{i}'))
+        frames = {
+            **scene(rng),
+            'c': yaw_transform(rng.uniform(0.9, 1.0), rng.uniform(-0.4, 0.4), 0.0),
+        }
+        demos.append(
+            Demo(
+                np.linspace(0, 1, 20),
+                np.linspace(frames['a'].b, frames['c'].b, 20) + rng.normal(0, 1e-3, (20, 3)),
+                frames,
+                f'd{i}',
+            )
+        )
     model = TPProMP.fit(demos, basis=BASIS, frames='all')
     assert model.frame_names == ('a', 'b', 'c', 'a->b', 'a->c', 'b->a', 'b->c', 'c->a', 'c->b')
-    with pytest.raises(TPProMPError, match=r"frames must be one of \['objects', 'selected', 'all'\], got 'pairs'"):
+    with pytest.raises(
+        TPProMPError, match=r"frames must be one of \['objects', 'selected', 'all'\], got 'pairs'"
+    ):
         TPProMP.fit(demos, basis=BASIS, frames='pairs')
-    with pytest.raises(TPProMPError, match="paired_frames=True is frames='selected', but frames='all'"):
+    with pytest.raises(
+        TPProMPError, match="paired_frames=True is frames='selected', but frames='all'"
+    ):
         TPProMP.fit(demos, basis=BASIS, frames='all', paired_frames=True)
-    same = {**demos[2].frames, 'b': demos[2].frames['a']}                  # b on top of a: no pair direction
+    same = {**demos[2].frames, 'b': demos[2].frames['a']}  # b on top of a: no pair direction
     demos[2] = Demo(demos[2].times, demos[2].states, same, 'd2')
     with pytest.raises(FrameError, match=r"demo 'd2': frame 'a->b': the two objects coincide"):
         TPProMP.fit(demos, basis=BASIS, frames='all')
@@ -339,15 +444,24 @@ def test_frame_set_all_has_every_ordered_pair_and_bad_requests_say_why():
 
 # -- model files ----------------------------------------------------------------------
 
-def test_model_file_carries_mixture_paired_frames_and_orientation(tmp_path, bimodal, oriented_demos):
+
+def test_model_file_carries_mixture_paired_frames_and_orientation(
+    tmp_path, bimodal, oriented_demos
+):
     demos, _ = bimodal
     rng = np.random.default_rng(9)
     frames = scene(rng, max_yaw=0.5)
-    for model in (TPProMP.fit(demos, basis=BASIS, n_components=2, paired_frames=True),
-                  TPProMP.fit(oriented_demos, basis=BASIS)):
+    for model in (
+        TPProMP.fit(demos, basis=BASIS, n_components=2, paired_frames=True),
+        TPProMP.fit(oriented_demos, basis=BASIS),
+    ):
         loaded = TPProMP.load(model.save(tmp_path / 'm.npz'))
-        assert loaded.frame_names == model.frame_names and loaded.n_components == model.n_components
-        assert loaded.dim == model.dim and loaded.train_labels.tolist() == model.train_labels.tolist()
+        assert (
+            loaded.frame_names == model.frame_names and loaded.n_components == model.n_components
+        )
+        assert (
+            loaded.dim == model.dim and loaded.train_labels.tolist() == model.train_labels.tolist()
+        )
         for a, b in zip(model.predict_modes(frames, Z), loaded.predict_modes(frames, Z)):
             assert a.weight == b.weight
             np.testing.assert_allclose(b.mean, a.mean, atol=1e-12, rtol=0)
@@ -366,28 +480,43 @@ def test_model_file_carries_the_frame_set(tmp_path, frames):
     loaded = TPProMP.load(path)
     assert loaded.frame_set == frames and loaded.frame_names == model.frame_names
     scene_ = aiming_scene(rng)
-    np.testing.assert_allclose(loaded.predict(scene_, Z)[0], model.predict(scene_, Z)[0], atol=1e-12, rtol=0)
+    np.testing.assert_allclose(
+        loaded.predict(scene_, Z)[0], model.predict(scene_, Z)[0], atol=1e-12, rtol=0
+    )
 
 
 def test_a_frame_set_that_does_not_match_the_frames_is_a_model_file_error(tmp_path):
     rng = np.random.default_rng(5)
-    path = TPProMP.fit([aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(4)], basis=BASIS).save(
-        tmp_path / 'm.npz')
+    path = TPProMP.fit(
+        [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(4)], basis=BASIS
+    ).save(tmp_path / 'm.npz')
     with np.load(path) as z:
         parts = {k: z[k] for k in z.files}
     meta = json.loads(str(parts['meta']))
-    for frame_set, message in (('all', "inconsistent model contents .*are not frame set 'all'"),
-                               (None, 'meta.frame_set: expected a frame set name, got None')):
-        np.savez(tmp_path / 'bad.npz', **{**parts, 'meta': np.array(json.dumps({**meta, 'frame_set': frame_set}))})
+    for frame_set, message in (
+        ('all', "inconsistent model contents .*are not frame set 'all'"),
+        (None, 'meta.frame_set: expected a frame set name, got None'),
+    ):
+        np.savez(
+            tmp_path / 'bad.npz',
+            **{**parts, 'meta': np.array(json.dumps({**meta, 'frame_set': frame_set}))},
+        )
         with pytest.raises(ModelFileError, match='bad.npz: ' + message):
             TPProMP.load(tmp_path / 'bad.npz')
 
 
 def test_format_version_2_files_still_load():
-    """A version-2 file (written before frame sets) with a selected pair frame: its frame set is read off."""
+    """
+    A version-2 file (written before frame sets) with a selected pair frame.
+
+    Its frame set is read off.
+    """
     model = TPProMP.load(DATA / 'model_v2_shooting_paired.npz')
     want = np.load(DATA / 'model_v2_expected.npz')
-    frames = {'puck': RigidTransform(want['puck_A'], want['puck_b']), 'net': RigidTransform(want['net_A'], want['net_b'])}
+    frames = {
+        'puck': RigidTransform(want['puck_A'], want['puck_b']),
+        'net': RigidTransform(want['net_A'], want['net_b']),
+    }
     mean, cov = model.predict(frames, want['phases'])
     np.testing.assert_allclose(mean, want['mean'], atol=1e-12)
     np.testing.assert_allclose(cov, want['cov'], atol=1e-15)
@@ -397,7 +526,10 @@ def test_format_version_2_files_still_load():
 def test_format_version_1_files_still_load():
     model = TPProMP.load(DATA / 'model_v1_pick_place.npz')
     want = np.load(DATA / 'model_v1_expected.npz')
-    frames = {'object_a': RigidTransform(want['a_A'], want['a_b']), 'object_b': RigidTransform(want['b_A'], want['b_b'])}
+    frames = {
+        'object_a': RigidTransform(want['a_A'], want['a_b']),
+        'object_b': RigidTransform(want['b_A'], want['b_b']),
+    }
     mean, cov = model.predict(frames, want['phases'])
     np.testing.assert_allclose(mean, want['mean'], atol=1e-12)
     np.testing.assert_allclose(cov, want['cov'], atol=1e-15)

@@ -415,26 +415,14 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
         u, dist, s, short, prob, clear = measure(current)
         if sigma > config.max_sigma:
             worst = int(np.argmax(short.max(axis=1)))
-            return report(
-                mode,
-                False,
-                sigma,
-                prob0,
-                clear0,
-                targets,
+            reason = (
                 f'needs a {sigma:.2f}-sigma move of the weights (max_sigma {config.max_sigma}) to'
-                f' clear {obstacles[worst].name!r}',
+                f' clear {obstacles[worst].name!r}'
             )
+            return report(mode, False, sigma, prob0, clear0, targets, reason)
     if (short > CLEARANCE_TOL).any():
-        return report(
-            mode,
-            False,
-            sigma,
-            prob0,
-            clear0,
-            targets,
-            f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)',
-        )
+        reason = f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)'
+        return report(mode, False, sigma, prob0, clear0, targets, reason)
     return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
 
 
