@@ -140,9 +140,9 @@ class Score:
 
 def held_out_error(model, demo, phases):
     """
-    Mean position distance (m) of the model's predicted mean for demo's scene to demo.
+    Return the mean position distance (m) at ``phases`` of the prediction to ``demo``.
 
-    At ``phases``.
+    The model predicts the mean for demo's scene (its object poses).
     """
     return float(
         position_distance(

@@ -219,9 +219,9 @@ class Demo:
 
     def _in_range(self, check: Callable[..., None], *args: Any) -> None:
         """
-        ``check(*args)``.
+        Run ``check(*args)``; its RangeError is re-raised as a DemoError naming this demo.
 
-        Its RangeError re-raised as a DemoError naming this demo and the field.
+        The DemoError also names the field.
         """
         try:
             check(*args)

@@ -280,9 +280,9 @@ def paired_frame(
     name: str = 'paired frame',
 ) -> RigidTransform:
     """
-    Frame of an ordered object pair (TP-ProMP sec.
+    Return the frame of an ordered object pair (TP-ProMP sec. II-E).
 
-    II-E): origin at `origin`'s centre, x towards `target`'s centre, y the unit vector orthogonal
+    Origin at `origin`'s centre, x towards `target`'s centre, y the unit vector orthogonal
     to x closest to `up`, z = x cross y.  Raises :class:`FrameError` when the objects coincide or x
     is parallel to up.
     """
@@ -308,9 +308,21 @@ def paired_frame(
 
 def continuous_quaternions(q: ArrayLike) -> np.ndarray:
     """
-    Quaternions (T, 4) with signs flipped so consecutive samples lie in one hemisphere (q .
+    Flip quaternion signs so consecutive samples lie in one hemisphere.
 
-    q_prev >= 0).
+    q and -q are the same rotation; interpolating or averaging neighbours on
+    opposite hemispheres would take the long way round.
+
+    Parameters
+    ----------
+    q : array, shape (T, 4)
+        Quaternions (x, y, z, w) in time order.
+
+    Returns
+    -------
+    array, shape (T, 4)
+        The same rotations, each with q_t . q_(t-1) >= 0 (a zero product keeps the sign).
+
     """
     q = np.asarray(q, dtype=float)
     flips = np.sign(np.einsum('ti,ti->t', q[1:], q[:-1]))

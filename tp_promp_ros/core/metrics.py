@@ -25,9 +25,9 @@ def position_distance(p: ArrayLike, q: ArrayLike) -> np.ndarray:
 
 def quaternion_distance(q1: ArrayLike, q2: ArrayLike) -> np.ndarray:
     """
-    min(|q1 - q2|, |q1 + q2|) of unit quaternions (..., 4).
+    Return min(|q1 - q2|, |q1 + q2|) of unit quaternions (..., 4).
 
-    sign-invariant, in [0, sqrt 2] (Huynh 2009).
+    Sign-invariant, in [0, sqrt 2] (Huynh 2009).
     """
     q1 = np.asarray(q1, dtype=float)
     q2 = np.asarray(q2, dtype=float)

@@ -421,7 +421,9 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
             )
             return report(mode, False, sigma, prob0, clear0, targets, reason)
     if (short > CLEARANCE_TOL).any():
-        reason = f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)'
+        reason = (
+            f'not clear after {config.max_iter} rounds (largest shortfall {short.max():.4f} m)'
+        )
         return report(mode, False, sigma, prob0, clear0, targets, reason)
     return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
 

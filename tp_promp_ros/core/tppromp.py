@@ -382,9 +382,9 @@ def local_information(mean, upper):
 
 def fuse_information(info, A, b):
     """
-    Product of the frames' Gaussians in the world (eq.
+    Return the product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions.
 
-    8-9) for 3-D positions: mean (T, 3), cov (T, 3, 3).
+    Mean (T, 3), cov (T, 3, 3).
 
     info (T, R * 9) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame r's
     world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one matrix

@@ -13,9 +13,9 @@
 # limitations under the License.
 
 """
-Object poses from tracked parts (TP-ProMP eq.
+Object poses from tracked parts (TP-ProMP eq. 1).
 
-1), by the SVD method of Arun, Huang & Blostein (1987).
+By the SVD method of Arun, Huang & Blostein (1987).
 
 An object is seen as N tracked parts (markers, keypoints).  The template is
 an observation where all N parts are visible; its frame has the parts'
