@@ -88,7 +88,12 @@ def quat_to_matrix(q: ArrayLike) -> np.ndarray:
 
 def matrix_to_quat(A: ArrayLike) -> np.ndarray:
     """
-    Return unit quaternion of a rotation matrix, on the hemisphere w >= 0.
+    Return the unit quaternion of a rotation matrix, on the hemisphere w >= 0.
+
+    Shepperd's method, kept by hand rather than scipy's ``Rotation.from_matrix``:
+    the two differ in the last bits, and the frame-local quaternions' sign choice
+    (:func:`.tppromp.frame_trajectories`) can turn on those bits when quaternion
+    entries tie, so predictions would move.
 
     Parameters
     ----------
@@ -101,8 +106,24 @@ def matrix_to_quat(A: ArrayLike) -> np.ndarray:
         Unit quaternion (x, y, z, w) with w >= 0.
 
     """
-    q = Rotation.from_matrix(np.asarray(A, dtype=float)).as_quat()
-    return q if q[3] >= 0 else -q
+    R = np.asarray(A, dtype=float)
+    tr = np.trace(R)
+    diag = np.diag(R)
+    k = int(np.argmax([tr, *diag]))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
+        q = [(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
+        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
+    unit = np.asarray(q) / np.linalg.norm(q)
+    return unit if unit[3] >= 0 else -unit
 
 
 def quat_left_matrix(q: ArrayLike) -> np.ndarray:
