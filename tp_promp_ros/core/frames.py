@@ -1,11 +1,30 @@
-"""Task frames: rigid transforms (A, b) and quaternion helpers.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Task frames: rigid transforms (A, b) and quaternion helpers.
 
 Conventions (the same as ROS): positions in metres, REP 103 axes, quaternions
 stored as (x, y, z, w).  A frame pose (A, b) maps a point given in the frame to
 the world, ``x = A x_local + b``; hence ``x_local = A^T (x - b)`` (TP-ProMP eq. 2).
 """
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
 
 from .errors import FrameError
 
@@ -15,7 +34,29 @@ ORTHONORMAL_TOL = 1e-6
 QUAT_NORM_TOL = 1e-3
 
 
-def _as_quaternion(q, what='quaternion'):
+def as_unit_quaternion(q: ArrayLike, what: str = 'quaternion') -> np.ndarray:
+    """
+    Check a unit quaternion and return it normalised.
+
+    Parameters
+    ----------
+    q : array, shape (4,)
+        Quaternion (x, y, z, w).
+    what : str
+        Name of the input, for the error message.
+
+    Returns
+    -------
+    array, shape (4,)
+        ``q / |q|``.
+
+    Raises
+    ------
+    FrameError
+        When q has the wrong shape, is not finite, or its norm is further
+        than :data:`QUAT_NORM_TOL` from 1 (rejected rather than normalised).
+
+    """
     q = np.asarray(q, dtype=float)
     if q.shape != (4,):
         raise FrameError(f'{what}: expected shape (4,) as (x, y, z, w), got {q.shape}')
@@ -27,70 +68,102 @@ def _as_quaternion(q, what='quaternion'):
     return q / n
 
 
-def quat_to_matrix(q):
-    """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = _as_quaternion(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+def quat_to_matrix(q: ArrayLike) -> np.ndarray:
+    """
+    Rotation matrix of a unit quaternion.
+
+    Parameters
+    ----------
+    q : array, shape (4,)
+        Unit quaternion (x, y, z, w); see :func:`as_unit_quaternion`.
+
+    Returns
+    -------
+    array, shape (3, 3)
+        The proper rotation matrix R with ``R v = q * v * q^-1``.
+
+    """
+    return Rotation.from_quat(as_unit_quaternion(q)).as_matrix()
 
 
-def matrix_to_quat(A):
-    """Unit quaternion (x, y, z, w), with w >= 0, of a rotation matrix (Shepperd's method)."""
-    A = np.asarray(A, dtype=float)
-    tr = np.trace(A)
-    diag = np.diag(A)
+def matrix_to_quat(A: ArrayLike) -> np.ndarray:
+    """
+    Return the unit quaternion of a rotation matrix, on the hemisphere w >= 0.
+
+    Shepperd's method, kept by hand rather than scipy's ``Rotation.from_matrix``:
+    the two differ in the last bits, and the frame-local quaternions' sign choice
+    (:func:`.tppromp.frame_trajectories`) can turn on those bits when quaternion
+    entries tie, so predictions would move.
+
+    Parameters
+    ----------
+    A : array, shape (3, 3)
+        Rotation matrix.
+
+    Returns
+    -------
+    array, shape (4,)
+        Unit quaternion (x, y, z, w) with w >= 0.
+
+    """
+    R = np.asarray(A, dtype=float)
+    tr = np.trace(R)
+    diag = np.diag(R)
     k = int(np.argmax([tr, *diag]))
     if k == 0:
         s = 2.0 * np.sqrt(1.0 + tr)
-        q = [(A[2, 1] - A[1, 2]) / s, (A[0, 2] - A[2, 0]) / s, (A[1, 0] - A[0, 1]) / s, s / 4]
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
     elif k == 1:
-        s = 2.0 * np.sqrt(1.0 + A[0, 0] - A[1, 1] - A[2, 2])
-        q = [s / 4, (A[0, 1] + A[1, 0]) / s, (A[0, 2] + A[2, 0]) / s, (A[2, 1] - A[1, 2]) / s]
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
     elif k == 2:
-        s = 2.0 * np.sqrt(1.0 - A[0, 0] + A[1, 1] - A[2, 2])
-        q = [(A[0, 1] + A[1, 0]) / s, s / 4, (A[1, 2] + A[2, 1]) / s, (A[0, 2] - A[2, 0]) / s]
+        s = 2.0 * np.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
+        q = [(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
     else:
-        s = 2.0 * np.sqrt(1.0 - A[0, 0] - A[1, 1] + A[2, 2])
-        q = [(A[0, 2] + A[2, 0]) / s, (A[1, 2] + A[2, 1]) / s, s / 4, (A[1, 0] - A[0, 1]) / s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return q if q[3] >= 0 else -q
+        s = 2.0 * np.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
+        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
+    unit = np.asarray(q) / np.linalg.norm(q)
+    return unit if unit[3] >= 0 else -unit
 
 
-def quat_left_matrix(q):
-    """4x4 matrix L(q) with ``q * p = L(q) p`` for quaternions in (x, y, z, w) order.
+def quat_left_matrix(q: ArrayLike) -> np.ndarray:
+    """
+    4x4 matrix L(q) with ``q * p = L(q) p`` for quaternions in (x, y, z, w) order.
 
     For a unit q, L(q) is orthogonal, so expressing an orientation in a frame,
     ``p = q_frame^-1 * q``, is the linear map ``L(q_frame)^T``.
     """
     x, y, z, w = np.asarray(q, dtype=float)
-    return np.array([
-        [w, -z, y, x],
-        [z, w, -x, y],
-        [-y, x, w, z],
-        [-x, -y, -z, w],
-    ])
+    return np.array(
+        [
+            [w, -z, y, x],
+            [z, w, -x, y],
+            [-y, x, w, z],
+            [-x, -y, -z, w],
+        ]
+    )
 
 
-def quat_multiply(q, p):
-    """Hamilton product ``q * p`` of quaternions in (x, y, z, w) order (broadcasts over leading axes)."""
+def quat_multiply(q: ArrayLike, p: ArrayLike) -> np.ndarray:
+    """Return the Hamilton product ``q * p`` of quaternions (x, y, z, w), broadcasting."""
     q = np.asarray(q, dtype=float)
     p = np.asarray(p, dtype=float)
     qx, qy, qz, qw = np.moveaxis(q, -1, 0)
     px, py, pz, pw = np.moveaxis(p, -1, 0)
-    return np.stack([
-        qw * px + qx * pw + qy * pz - qz * py,
-        qw * py - qx * pz + qy * pw + qz * px,
-        qw * pz + qx * py - qy * px + qz * pw,
-        qw * pw - qx * px - qy * py - qz * pz,
-    ], axis=-1)
+    return np.stack(
+        [
+            qw * px + qx * pw + qy * pz - qz * py,
+            qw * py - qx * pz + qy * pw + qz * px,
+            qw * pz + qx * py - qy * px + qz * pw,
+            qw * pw - qx * px - qy * py - qz * pz,
+        ],
+        axis=-1,
+    )
 
 
 class RigidTransform:
-    """Pose (A, b) of a task frame in the world: ``x_world = A x_local + b``.
+    """
+    Pose (A, b) of a task frame in the world: ``x_world = A x_local + b``.
 
     ``A`` is a proper rotation (orthonormal, det +1); anything else raises
     :class:`FrameError`, since a reflection or shear would silently corrupt
@@ -99,7 +172,9 @@ class RigidTransform:
 
     __slots__ = ('A', 'b')
 
-    def __init__(self, A=None, b=None, name='frame'):
+    def __init__(
+        self, A: ArrayLike | None = None, b: ArrayLike | None = None, name: str = 'frame'
+    ) -> None:
         A = np.eye(3) if A is None else np.array(A, dtype=float)
         b = np.zeros(3) if b is None else np.array(b, dtype=float).reshape(-1)
         if A.shape != (3, 3):
@@ -110,78 +185,96 @@ class RigidTransform:
             raise FrameError(f'{name}: pose is not finite')
         err = np.abs(A.T @ A - np.eye(3)).max()
         if err > ORTHONORMAL_TOL:
-            raise FrameError(f'{name}: rotation A is not orthonormal (max |A^T A - I| = {err:.3g})')
+            raise FrameError(
+                f'{name}: rotation A is not orthonormal (max |A^T A - I| = {err:.3g})'
+            )
         det = np.linalg.det(A)
         if det < 0:
-            raise FrameError(f'{name}: rotation A has det {det:.6g}; a reflection is not a rigid pose')
+            raise FrameError(
+                f'{name}: rotation A has det {det:.6g}; a reflection is not a rigid pose'
+            )
         A.setflags(write=False)
         b.setflags(write=False)
         self.A = A
         self.b = b
 
     @classmethod
-    def identity(cls):
+    def identity(cls) -> RigidTransform:
         return cls()
 
     @classmethod
-    def from_matrix(cls, T, name='frame'):
+    def from_matrix(cls, T: ArrayLike, name: str = 'frame') -> RigidTransform:
         """From a 4x4 homogeneous matrix whose last row is (0, 0, 0, 1)."""
         T = np.asarray(T, dtype=float)
         if T.shape != (4, 4):
             raise FrameError(f'{name}: homogeneous matrix must be 4x4, got {T.shape}')
         if not np.allclose(T[3], [0, 0, 0, 1], atol=ORTHONORMAL_TOL):
-            raise FrameError(f'{name}: last row of a homogeneous matrix must be (0, 0, 0, 1), got {T[3].tolist()}')
+            raise FrameError(
+                f'{name}: last row of a homogeneous matrix must be (0, 0, 0, 1), got'
+                f' {T[3].tolist()}'
+            )
         return cls(T[:3, :3], T[:3, 3], name=name)
 
     @classmethod
-    def from_pose(cls, position, quaternion, name='frame'):
+    def from_pose(
+        cls, position: ArrayLike, quaternion: ArrayLike, name: str = 'frame'
+    ) -> RigidTransform:
         """From a position (m) and a unit quaternion (x, y, z, w)."""
-        return cls(quat_to_matrix(_as_quaternion(quaternion, f'{name} orientation')), position, name=name)
+        return cls(
+            quat_to_matrix(as_unit_quaternion(quaternion, f'{name} orientation')),
+            position,
+            name=name,
+        )
 
     @property
-    def quaternion(self):
-        """Orientation as a unit quaternion (x, y, z, w) with w >= 0."""
+    def quaternion(self) -> np.ndarray:
+        """Return the orientation as a unit quaternion in (x, y, z, w) order, w >= 0."""
         return matrix_to_quat(self.A)
 
-    def matrix(self):
+    def matrix(self) -> np.ndarray:
         T = np.eye(4)
         T[:3, :3] = self.A
         T[:3, 3] = self.b
         return T
 
-    def inverse(self):
+    def inverse(self) -> RigidTransform:
         return RigidTransform(self.A.T, -self.A.T @ self.b)
 
-    def __matmul__(self, other):
+    def __matmul__(self, other: RigidTransform) -> RigidTransform:
         """Composition: ``(self @ other)`` maps other's local frame through self."""
         return RigidTransform(self.A @ other.A, self.A @ other.b + self.b)
 
-    def __eq__(self, other):
-        return isinstance(other, RigidTransform) and np.array_equal(self.A, other.A) and np.array_equal(self.b, other.b)
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, RigidTransform)
+            and np.array_equal(self.A, other.A)
+            and np.array_equal(self.b, other.b)
+        )
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f'RigidTransform(b={self.b.tolist()}, q_xyzw={self.quaternion.round(6).tolist()})'
 
     # -- points and covariances (positions, 3-D) --------------------------------
-    def to_local(self, x):
+    def to_local(self, x: ArrayLike) -> np.ndarray:
         """World points (..., 3) -> frame coordinates ``A^T (x - b)``."""
         return (np.asarray(x, dtype=float) - self.b) @ self.A
 
-    def to_world(self, x_local):
+    def to_world(self, x_local: ArrayLike) -> np.ndarray:
         """Frame points (..., 3) -> world ``A x + b``."""
         return np.asarray(x_local, dtype=float) @ self.A.T + self.b
 
-    def cov_to_local(self, S):
+    def cov_to_local(self, S: ArrayLike) -> np.ndarray:
         """World covariances (..., 3, 3) -> frame ``A^T S A``."""
         return self.A.T @ np.asarray(S, dtype=float) @ self.A
 
-    def cov_to_world(self, S_local):
+    def cov_to_world(self, S_local: ArrayLike) -> np.ndarray:
         """Frame covariances (..., 3, 3) -> world ``A S A^T``."""
         return self.A @ np.asarray(S_local, dtype=float) @ self.A.T
 
     # -- full state maps (position, or position + quaternion) --------------------
-    def state_map(self, dim):
-        """Linear map (M, c) with ``state_world = M state_local + c``.
+    def state_map(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Linear map (M, c) with ``state_world = M state_local + c``.
 
         dim 3: position only, ``M = A``.  dim 7: position and quaternion
         (x, y, z, w), ``M = blockdiag(A, L(q_A))`` since ``q_world = q_A * q_local``.
@@ -196,13 +289,23 @@ class RigidTransform:
             c = np.zeros(7)
             c[:3] = self.b
             return M, c
-        raise FrameError(f'state dimension must be 3 (position) or 7 (position + quaternion), got {dim}')
+        raise FrameError(
+            f'state dimension must be 3 (position) or 7 (position + quaternion), got {dim}'
+        )
 
 
-def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
-    """Frame of an ordered object pair (TP-ProMP sec. II-E): origin at `origin`'s centre,
-    x towards `target`'s centre, y the unit vector orthogonal to x closest to `up`,
-    z = x cross y.  Raises :class:`FrameError` when the objects coincide or x is parallel to up.
+def paired_frame(
+    origin: RigidTransform,
+    target: RigidTransform,
+    up: ArrayLike = (0.0, 0.0, 1.0),
+    name: str = 'paired frame',
+) -> RigidTransform:
+    """
+    Return the frame of an ordered object pair (TP-ProMP sec. II-E).
+
+    Origin at `origin`'s centre, x towards `target`'s centre, y the unit vector orthogonal
+    to x closest to `up`, z = x cross y.  Raises :class:`FrameError` when the objects coincide or x
+    is parallel to up.
     """
     up = np.asarray(up, dtype=float)
     if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) == 0:
@@ -210,18 +313,38 @@ def paired_frame(origin, target, up=(0.0, 0.0, 1.0), name='paired frame'):
     x = np.asarray(target.b - origin.b)
     dist = np.linalg.norm(x)
     if dist < 1e-6:
-        raise FrameError(f'{name}: the two objects coincide (distance {dist:.3g} m); the pair has no direction')
+        raise FrameError(
+            f'{name}: the two objects coincide (distance {dist:.3g} m); the pair has no direction'
+        )
     x = x / dist
     u = up / np.linalg.norm(up)
     y = u - (u @ x) * x
     if np.linalg.norm(y) < 1e-6:
-        raise FrameError(f'{name}: the direction between the objects is parallel to the up axis {u.tolist()}')
+        raise FrameError(
+            f'{name}: the direction between the objects is parallel to the up axis {u.tolist()}'
+        )
     y /= np.linalg.norm(y)
     return RigidTransform(np.column_stack([x, y, np.cross(x, y)]), origin.b, name=name)
 
 
-def continuous_quaternions(q):
-    """Quaternions (T, 4) with signs flipped so consecutive samples lie in one hemisphere (q . q_prev >= 0)."""
+def continuous_quaternions(q: ArrayLike) -> np.ndarray:
+    """
+    Flip quaternion signs so consecutive samples lie in one hemisphere.
+
+    q and -q are the same rotation; interpolating or averaging neighbours on
+    opposite hemispheres would take the long way round.
+
+    Parameters
+    ----------
+    q : array, shape (T, 4)
+        Quaternions (x, y, z, w) in time order.
+
+    Returns
+    -------
+    array, shape (T, 4)
+        The same rotations, each with q_t . q_(t-1) >= 0 (a zero product keeps the sign).
+
+    """
     q = np.asarray(q, dtype=float)
     flips = np.sign(np.einsum('ti,ti->t', q[1:], q[:-1]))
     flips[flips == 0] = 1.0
