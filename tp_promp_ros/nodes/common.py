@@ -1,15 +1,22 @@
 """What every node shares: parameter declaration, throttled warnings, QoS profiles, and main()."""
 
+import math
 import sys
 import time
+from typing import Any, Dict, Sequence
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import NameValidationException, ParameterException
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.exceptions import InvalidParameterValueException, NameValidationException, ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tp_promp_ros.core.errors import TPProMPError
+
+from .parameters import Spec, first_reason
 
 #: Latched: a late subscriber still gets the last message (the model path, the last prediction).
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -21,10 +28,54 @@ class ConfigError(TPProMPError):
     """A node parameter has a value the node cannot work with; the message names it."""
 
 
-def declare(node, name, default, description, read_only=True):
-    """Declare a parameter with its description and return its value (from -p, a params file, or ``default``)."""
-    node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=read_only))
-    return node.get_parameter(name).value
+#: ROS parameter type of each Python default type.
+PARAMETER_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+                   float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+def descriptor(name: str, spec: Spec, default: Any) -> ParameterDescriptor:
+    """The ParameterDescriptor of ``spec``: type, description with unit and range, its range, read-only."""
+    if isinstance(default, list):
+        kind = (ParameterType.PARAMETER_STRING_ARRAY if all(isinstance(v, str) for v in default)
+                else ParameterType.PARAMETER_DOUBLE_ARRAY)
+    else:
+        kind = PARAMETER_TYPES[type(default)]
+    out = ParameterDescriptor(name=name, type=kind, description=spec.description(),
+                              read_only=spec.read_only)
+    if spec.low is not None or spec.high is not None:
+        if kind == ParameterType.PARAMETER_INTEGER:
+            out.integer_range = [IntegerRange(
+                from_value=int(spec.low) if spec.low is not None else -2 ** 63,
+                to_value=int(spec.high) if spec.high is not None else 2 ** 63 - 1, step=1)]
+        else:
+            out.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low) if spec.low is not None else -math.inf,
+                to_value=float(spec.high) if spec.high is not None else math.inf, step=0.0)]
+    return out
+
+
+def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
+    """Declare parameter ``name`` as ``spec`` says and return its value (from -p, a params file, or the default).
+
+    ``default`` replaces ``spec.default`` (the learner's defaults are TrainingConfig's).  A start-up value
+    outside the range ends the node with the reason (ConfigError).
+    """
+    default = spec.default if default is None else default
+    try:
+        node.declare_parameter(name, default, descriptor(name, spec, default))
+    except InvalidParameterValueException as exc:
+        raise ConfigError(f'parameter {exc}') from None
+    value = node.get_parameter(name).value
+    reason = spec.reason(name, value)
+    if reason:
+        raise ConfigError(f'parameter {reason}')
+    return value
+
+
+def checked_changes(table: Dict[str, Spec], parameters: Sequence[Parameter]) -> SetParametersResult:
+    """The on-set verdict on ``parameters`` by their Specs in ``table``: the first bad value's reason, if any."""
+    reason = first_reason(table, {p.name: p.value for p in parameters})
+    return SetParametersResult(successful=reason is None, reason=reason or '')
 
 
 def stream_qos(depth, reliability):

@@ -31,10 +31,9 @@ from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
-from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
-from tp_promp_ros.core.tppromp import FRAME_SETS, TPProMP
+from tp_promp_ros.core.tppromp import TPProMP
 
-LEARNERS = ('em', 'ridge')
+from .parameters import LEARNER, first_reason
 
 
 class TrainingError(TPProMPError):
@@ -114,36 +113,15 @@ class TrainingConfig:
         empty = [f for f, t in self.object_topics.items() if not t]
         if empty:
             raise TrainingError(f'object topic of frame(s) {empty} is empty')
-        if not self.motion_threshold > 0:
-            raise TrainingError(f'motion_threshold must be a positive distance in metres, got {self.motion_threshold}')
-        if self.learner not in LEARNERS:
-            raise TrainingError(f'learner must be one of {list(LEARNERS)}, got {self.learner!r}')
-        if self.rbf_width < 0:
-            raise TrainingError(f'rbf_width must be >= 0 (0 = default), got {self.rbf_width}')
-        if self.n_components < 0:
-            raise TrainingError(f'n_components must be >= 1, or 0 to choose by held-out likelihood, got {self.n_components}')
         if self.split_recordings and not self.preprocess:
             raise TrainingError('split_recordings needs preprocess: the split is the pipeline\'s segmentation')
-        if not self.resample_dt > 0:
-            raise TrainingError(f'resample_dt must be a positive time step in seconds, got {self.resample_dt}')
-        if self.alignment not in ALIGNMENTS:
-            raise TrainingError(f'alignment must be one of {list(ALIGNMENTS)}, got {self.alignment!r}')
-        if not self.outlier_sigma >= 0:
-            raise TrainingError(f'outlier_sigma must be >= 0 standard deviations (0 = off), got {self.outlier_sigma}')
-        if not self.speed_threshold > 0:
-            raise TrainingError(f'speed_threshold must be a positive speed in m/s, got {self.speed_threshold}')
-        if not self.min_demos >= 2:
-            raise TrainingError(f'min_demos must be >= 2, got {self.min_demos}')
-        if not self.outlier_min_set >= 3:
-            raise TrainingError(f'outlier_min_set must be >= 3 demos, got {self.outlier_min_set}')
-        if not 0 <= self.outlier_max_fraction < 1:
-            raise TrainingError(f'outlier_max_fraction must lie in [0, 1), got {self.outlier_max_fraction}')
+        reason = first_reason(LEARNER, {name: getattr(self, name) for name in LEARNER if hasattr(self, name)})
+        if reason:
+            raise TrainingError(reason)
         self.frame_set()
 
     def frame_set(self):
-        """frames, or 'selected' with paired_frames (its older name); TrainingError when they disagree."""
-        if self.frames not in FRAME_SETS:
-            raise TrainingError(f'frames must be one of {list(FRAME_SETS)}, got {self.frames!r}')
+        """frames (checked by :meth:`check`), or 'selected' with paired_frames (its older name); TrainingError when they disagree."""
         if self.paired_frames and self.frames not in ('objects', 'selected'):
             raise TrainingError(f"paired_frames is frames 'selected', but frames is {self.frames!r}: set one of them")
         return 'selected' if self.paired_frames else self.frames
