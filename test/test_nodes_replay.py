@@ -258,3 +258,35 @@ def test_wait_for_gives_up_at_the_deadline_without_replaying(node):
     assert proc.lines_matching(re.escape('error: too few subscriptions after 1.0 s: '
                                          '/object_a/pose (0 of 1); nothing replayed')), proc.output
     assert early.messages == [] and not proc.lines_matching('^READY')
+
+
+def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(tmp_path, golden, launch, node):
+    """Two predictors hear the same replay; when it ends the replayed clock stops.
+
+    Two wall seconds later (pose_timeout 1 s) the use_sim_time predictor still
+    holds its poses current (ROS time has not moved since the last one) and
+    plans; the wall-clock one calls them stale.
+    """
+    from nav_msgs.srv import GetPlan
+    from tp_promp_ros.testing.client import call
+    train(TrainingConfig(str(DEMO_BAGS), str(tmp_path / 'model.npz'), GRIPPER_TOPIC, OBJECT_TOPICS,
+                         **golden['training']))
+    base = ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={tmp_path / "model.npz"}',
+            '-p', 'model_topic:=/sim_time_test/model', '-p', 'pose_timeout:=1.0']
+    with launch([*base, '-r', '__node:=sim_predictor', '-p', 'use_sim_time:=true']) as sim, \
+            launch([*base, '-r', '__node:=wall_predictor']) as wall:
+        paths = Collector(node, Path, '/sim_predictor/path')
+        paths.wait_publisher()
+        awaited = ','.join(f'{t}:2' for t in OBJECT_TOPICS.values())
+        replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '4', '--clock', '--wait-for', f'{awaited},/clock'])
+        last_stamp = max(stamp_to_ns(m.header.stamp) for t in OBJECT_TOPICS.values() for _, m in bag_messages(t))
+        spin_for(node, 2.0)
+        plans = {name: call(node, GetPlan, f'/{name}/condition', GetPlan.Request()).plan
+                 for name in ('sim_predictor', 'wall_predictor')}
+        assert len(plans['sim_predictor'].poses) == 100, sim.output       # n_points' default
+        assert stamp_to_ns(plans['sim_predictor'].header.stamp) == last_stamp
+        assert plans['wall_predictor'].poses == []
+        wall.wait_for(r'~/condition failed, returning an empty plan: stale pose \(object_\w \d+\.\d+ s old')
+        assert not sim.lines_matching('stale'), sim.output
+        assert paths.messages                              # it streamed during the replay too
+        assert replay.lines_matching(r'^DONE 100 messages')
