@@ -18,17 +18,33 @@ README = (REPO / 'README.md').read_text()
 VENV_BIN = Path(sys.executable).parent
 
 
-def learner_table():
-    """README rows of the learner parameter table: name -> (default as YAML text, unit)."""
-    section = README[README.index('### Training: `learner_node`'):]
-    header = section.index('| parameter | default | unit | meaning |')
+def parameter_table(title, header):
+    """README rows of a node's parameter table: name -> its cells after the name, stripped of backticks."""
+    section = README[README.index(title):]
     rows = {}
-    for line in section[header:].splitlines()[2:]:
+    for line in section[section.index(header):].splitlines()[2:]:
         if not line.startswith('|'):
             break
-        name, default, unit, _ = (cell.strip().strip('`') for cell in line.strip('|').split('|', 3))
-        rows[name] = (default, unit)
+        cells = [cell.strip().strip('`') for cell in line.strip('|').split('|', header.count('|') - 2)]
+        rows[cells[0]] = cells[1:]
     return rows
+
+
+def learner_table():
+    """README rows of the learner parameter table: name -> (default as YAML text, unit)."""
+    rows = parameter_table('### Training: `learner_node`', '| parameter | default | unit | meaning |')
+    return {name: (default, unit) for name, (default, unit, _) in rows.items()}
+
+
+def declared_parameters(node):
+    """name -> value of every parameter ``node`` declares beyond what every node has."""
+    import rclpy
+    bare = rclpy.create_node('bare_node')
+    try:
+        inherited = set(bare.list_parameters([], 0).names)
+    finally:
+        bare.destroy_node()
+    return {n: node.get_parameter(n).value for n in node.list_parameters([], 0).names if n not in inherited}
 
 
 def learner_commands():
@@ -38,15 +54,12 @@ def learner_commands():
 
 def test_parameter_table_lists_every_learner_parameter_with_its_default(ros):
     from tp_promp_ros.nodes.learner_node import LearnerNode
-    bare = ros.create_node('bare_node')
+    from tp_promp_ros.nodes.parameters import LEARNER
     learner = LearnerNode()
     try:
-        inherited = set(bare.list_parameters([], 0).names)
-        declared = {n: learner.get_parameter(n).value for n in learner.list_parameters([], 0).names
-                    if n not in inherited}
+        declared = declared_parameters(learner)
     finally:
         learner.destroy_node()
-        bare.destroy_node()
     table = learner_table()
     objects = declared['objects']
     assert {n for n in declared if not n.startswith('object_topics.')} | {'object_topics.<object>'} == set(table)
@@ -57,6 +70,7 @@ def test_parameter_table_lists_every_learner_parameter_with_its_default(ros):
             assert all(declared[f'object_topics.{o}'] == f'/{o}/pose' for o in objects)
         else:
             assert yaml.safe_load(default if default != "''" else '""') == declared[name], name
+            assert unit == LEARNER[name].unit, name      # the unit of the parameter table in the code
     # the shipped parameter file holds the same values
     shipped = yaml.safe_load((REPO / 'config' / 'learner.yaml').read_text())['learner_node']['ros__parameters']
     topics = shipped.pop('object_topics')
@@ -79,3 +93,38 @@ def test_learner_commands_work_as_written_from_another_directory(command, tmp_pa
     model = TPProMP.load(tmp_path / 'my_model.npz')
     assert model.object_names == ('object_a', 'object_b')
     assert model.summary['demos_given'] == n
+
+
+def test_predictor_parameter_table_is_the_declarations_and_the_parameter_table(ros, tmp_path):
+    from tp_promp_ros.nodes.parameters import PREDICTOR
+    from tp_promp_ros.nodes.predictor_node import PredictorNode
+    predictor = PredictorNode()           # no model_path: declares everything but pose_topics.<object>
+    try:
+        declared = declared_parameters(predictor)
+        described = {d.name: d for d in predictor.describe_parameters(list(declared))}
+    finally:
+        predictor.destroy_node()
+    table = parameter_table('### Prediction: `predictor_node`',
+                            '| parameter | default | unit | range | live | meaning |')
+    assert set(declared) | {'pose_topics.<object>'} == set(table)
+    for name, (default, unit, allowed, live, _) in table.items():
+        if name == 'pose_topics.<object>':
+            assert (default, live) == ('/<object>/pose', 'no')
+            continue
+        spec = PREDICTOR[name]
+        assert yaml.safe_load(default if default != "''" else '""') == declared[name], name
+        assert unit == spec.unit and live == ('no' if spec.read_only else 'yes'), name
+        assert described[name].read_only == spec.read_only, name
+        if spec.choices:
+            assert allowed == 'one of ' + ', '.join(spec.choices), name
+        elif spec.low is not None or spec.high is not None:
+            assert allowed and allowed in spec.range_text(), name
+            assert described[name].floating_point_range or described[name].integer_range, name
+        else:
+            assert allowed == '-', name
+    # the shipped parameter file sets every parameter, to the defaults but for the model file
+    shipped = yaml.safe_load((REPO / 'config' / 'predictor.yaml').read_text())['predictor_node']['ros__parameters']
+    topics = shipped.pop('pose_topics')
+    assert shipped.pop('model_path') == 'tp_promp_model.npz'
+    assert shipped == {n: v for n, v in declared.items() if n != 'model_path'}
+    assert topics == {o: f'/{o}/pose' for o in ('object_a', 'object_b')}

@@ -140,7 +140,7 @@ LEARNER = {
                         rule='must be a positive time step in seconds'),
     'alignment': Spec(None, '-', "With preprocess: 'dtw' (time-warp onto the median-duration "
                       "demo) or 'normalize' (no warping).", choices=tuple(ALIGNMENTS)),
-    'outlier_sigma': Spec(None, 'std', 'With preprocess: remove demos whose start or end point is '
+    'outlier_sigma': Spec(None, 'sigma', 'With preprocess: remove demos whose start or end point is '
                           'more than this many standard deviations off, repeatedly; 0 = keep '
                           'all.', low=0.0, rule='must be >= 0 standard deviations (0 = off)'),
     'speed_threshold': Spec(None, 'm/s', 'With preprocess: a motion must '
@@ -197,7 +197,7 @@ PREDICTOR = {
     'collision_level': Spec(_AVOID.level, 'probability', 'Largest accepted per-phase probability '
                             'of entering an obstacle.', low=0.0, high=0.5, above=True,
                             below=True),
-    'max_sigma': Spec(_AVOID.max_sigma, 'std', 'Largest accepted move of the weights, in learned '
+    'max_sigma': Spec(_AVOID.max_sigma, 'sigma', 'Largest accepted move of the weights, in learned '
                       'standard deviations (Mahalanobis).', low=0.0, above=True),
     'max_via_points': Spec(20, 'via-points', 'Most via-points a ~/via_points message may carry; '
                            'more is rejected.', low=0, high=10000),
