@@ -61,14 +61,16 @@ class Spec:
         """Why ``value`` is not allowed for parameter ``name``, or None if it is."""
         if self.choices and value not in self.choices:
             return f'{name} must be one of {list(self.choices)}, got {value!r}'
-        if self.low is None and self.high is None:
+        if self.low is None and self.high is None or self.in_range(value):
             return None
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-        if ok and self.low is not None:
-            ok = value > self.low if self.above else value >= self.low
-        if ok and self.high is not None:
-            ok = value < self.high if self.below else value <= self.high
-        return None if ok else f'{name} {self.rule or self.range_text()}, got {value}'
+        return f'{name} {self.rule or self.range_text()}, got {value}'
+
+    def in_range(self, value: Any) -> bool:
+        """Whether ``value`` is a finite number within the bounds."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return False
+        low_ok = self.low is None or (value > self.low if self.above else value >= self.low)
+        return low_ok and (self.high is None or (value < self.high if self.below else value <= self.high))
 
     def range_text(self) -> str:
         """The range as a rule, e.g. 'must be > 0' or 'must lie in [0, 1)'."""

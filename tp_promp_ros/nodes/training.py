@@ -207,8 +207,47 @@ def load_demos(config):
     return recordings, skipped
 
 
-def train(config, progress=None):
-    """Read the bags, preprocess (if asked), fit, and save the model atomically; returns a :class:`TrainingReport`.
+def _preprocessed(config, demos, skipped, untouched, reasons):
+    """(demos, report, given) after the preprocessing pipeline; TrainingError when too few demos remain."""
+    try:
+        result = config.pipeline().run(demos)
+    except PreprocessError as exc:
+        rows = exc.report.rows
+        raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need '
+                            f'at least {config.min_demos} (min_demos); {untouched}{reasons}\n'
+                            f'{exc.report.format()}') from None
+    return result.demos, result.report, len(result.report.rows) + len(skipped)
+
+
+def _fit(config, demos, vary, progress, notes):
+    """(model, the auto choice's preprocessing report or None): by leave-one-demo-out with auto, else as set."""
+    fit_options = {'learner': config.learner, 'n_components': config.n_components or None}
+    if config.auto and len(demos) >= auto_select.MIN_DEMOS:
+        pipelines = auto_select.preprocessing_variants(config.pipeline()) if vary else None
+        if vary:
+            demos = [Demo(d.times, d.states, d.objects, d.name) for d in demos]
+        return auto_select.fit_auto(TPProMP, demos, pipelines=pipelines, poly_order=config.poly_order,
+                                    progress=progress and auto_select.ProgressLines(progress),
+                                    **fit_options)
+    if config.auto:
+        notes.append(f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
+                     f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}')
+    return TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options), None
+
+
+def _summarize(model, report, given, merged):
+    """Write the preprocessing report, the demo counts and merged samples into the model's summary."""
+    if report is not None:
+        model.summary['preprocessing'] = {'alignment': report.method, 'dt_s': report.dt,
+                                          'reference': report.reference,
+                                          'outlier_rounds': report.outlier_rounds,
+                                          'notes': list(report.notes), 'demos': report.as_dicts()}
+    model.summary.update(demos_given=given, merged_samples=merged,
+                         training=f'trained on {len(model.summary["demos"])} of {given} demos given')
+
+
+def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
+    """Read the bags, preprocess (if asked), fit, and save the model atomically; a :class:`TrainingReport`.
 
     With preprocessing the model's training summary gets the pipeline's
     report under 'preprocessing', and 'training': 'trained on N of M demos
@@ -230,41 +269,19 @@ def train(config, progress=None):
                             f'{untouched}{reasons}')
     report, notes = None, []
     # with auto, preprocessing on or off is one more choice, made on the recordings as given
-    vary = config.auto and config.preprocess and not config.split_recordings and len(demos) >= auto_select.MIN_DEMOS
+    vary = (config.auto and config.preprocess and not config.split_recordings
+            and len(demos) >= auto_select.MIN_DEMOS)
     if config.preprocess and not vary:
-        try:
-            result = config.pipeline().run(demos)
-        except PreprocessError as exc:
-            rows = exc.report.rows
-            raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need at least '
-                                f'{config.min_demos} (min_demos); {untouched}{reasons}\n{exc.report.format()}') from None
-        demos, report = result.demos, result.report
-        given = len(report.rows) + len(skipped)
+        demos, report, given = _preprocessed(config, demos, skipped, untouched, reasons)
     if len(demos) < config.min_demos:
         raise TrainingError(f'{len(demos)} of {given} demos given remain, need at least {config.min_demos} '
                             f'(min_demos); {untouched}{reasons}')
-    fit_options = dict(learner=config.learner, n_components=config.n_components or None)
     try:
-        if config.auto and len(demos) >= auto_select.MIN_DEMOS:
-            pipelines = auto_select.preprocessing_variants(config.pipeline()) if vary else None
-            model, chosen = auto_select.fit_auto(TPProMP, [Demo(d.times, d.states, d.objects, d.name) for d in demos]
-                                                 if vary else demos, pipelines=pipelines, poly_order=config.poly_order,
-                                                 progress=progress and auto_select.ProgressLines(progress),
-                                                 **fit_options)
-            report = chosen if vary else report
-        else:
-            if config.auto:
-                notes.append(f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
-                             f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}')
-            model = TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options)
+        model, chosen = _fit(config, demos, vary, progress, notes)
     except TPProMPError as exc:
         raise TrainingError(f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}') from None
-    if report is not None:
-        model.summary['preprocessing'] = {'alignment': report.method, 'dt_s': report.dt,
-                                          'reference': report.reference, 'outlier_rounds': report.outlier_rounds,
-                                          'notes': list(report.notes), 'demos': report.as_dicts()}
-    model.summary.update(demos_given=given, merged_samples=merged,
-                         training=f'trained on {len(model.summary["demos"])} of {given} demos given')
+    report = chosen if vary else report
+    _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
