@@ -1,3 +1,17 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """What every node shares: parameter declaration, throttled warnings, QoS profiles, and main()."""
 
 import math
@@ -5,23 +19,30 @@ import sys
 import time
 from typing import Any, Dict, Sequence
 
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
-from rclpy.exceptions import InvalidParameterValueException, NameValidationException, ParameterException
+from rclpy.exceptions import (InvalidParameterValueException, NameValidationException,
+                              ParameterException)
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
 from tp_promp_ros.core.errors import TPProMPError
 
-from .parameters import Spec, first_reason
+from .parameters import first_reason, Spec
 
 #: Latched: a late subscriber still gets the last message (the model path, the last prediction).
-LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
+LATCHED = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+RELIABILITY = {
+    'reliable': ReliabilityPolicy.RELIABLE,
+    'best_effort': ReliabilityPolicy.BEST_EFFORT,
+}
 
 
 class ConfigError(TPProMPError):
@@ -29,35 +50,59 @@ class ConfigError(TPProMPError):
 
 
 #: ROS parameter type of each Python default type.
-PARAMETER_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
-                   float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+PARAMETER_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
 
 
 def descriptor(name: str, spec: Spec, default: Any) -> ParameterDescriptor:
-    """The ParameterDescriptor of ``spec``: type, description with unit and range, its range, read-only."""
+    """
+    Return the ParameterDescriptor of ``spec``.
+
+    Type, description with unit and range, its range, read-only.
+    """
     if isinstance(default, list):
-        kind = (ParameterType.PARAMETER_STRING_ARRAY if all(isinstance(v, str) for v in default)
-                else ParameterType.PARAMETER_DOUBLE_ARRAY)
+        kind = (
+            ParameterType.PARAMETER_STRING_ARRAY
+            if all(isinstance(v, str) for v in default)
+            else ParameterType.PARAMETER_DOUBLE_ARRAY
+        )
     else:
         kind = PARAMETER_TYPES[type(default)]
-    out = ParameterDescriptor(name=name, type=kind, description=spec.description(),
-                              read_only=spec.read_only)
+    out = ParameterDescriptor(
+        name=name, type=kind, description=spec.description(), read_only=spec.read_only
+    )
     if spec.low is not None or spec.high is not None:
         if kind == ParameterType.PARAMETER_INTEGER:
-            out.integer_range = [IntegerRange(
-                from_value=int(spec.low) if spec.low is not None else -2 ** 63,
-                to_value=int(spec.high) if spec.high is not None else 2 ** 63 - 1, step=1)]
+            out.integer_range = [
+                IntegerRange(
+                    from_value=int(spec.low) if spec.low is not None else -(2**63),
+                    to_value=int(spec.high) if spec.high is not None else 2**63 - 1,
+                    step=1,
+                )
+            ]
         else:
-            out.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.low) if spec.low is not None else -math.inf,
-                to_value=float(spec.high) if spec.high is not None else math.inf, step=0.0)]
+            out.floating_point_range = [
+                FloatingPointRange(
+                    from_value=float(spec.low) if spec.low is not None else -math.inf,
+                    to_value=float(spec.high) if spec.high is not None else math.inf,
+                    step=0.0,
+                )
+            ]
     return out
 
 
 def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
-    """Declare parameter ``name`` as ``spec`` says and return its value (from -p, a params file, or the default).
+    """
+    Declare parameter ``name`` as ``spec`` says and return its value (from -p, a params file.
 
-    ``default`` replaces ``spec.default`` (the learner's defaults are TrainingConfig's).  A start-up value
+    Or the default).
+
+    ``default`` replaces ``spec.default`` (the learner's defaults are
+    TrainingConfig's).  A start-up value
     outside the range ends the node with the reason (ConfigError).
     """
     default = spec.default if default is None else default
@@ -72,8 +117,14 @@ def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
     return value
 
 
-def checked_changes(table: Dict[str, Spec], parameters: Sequence[Parameter]) -> SetParametersResult:
-    """The on-set verdict on ``parameters`` by their Specs in ``table``: the first bad value's reason, if any."""
+def checked_changes(
+    table: Dict[str, Spec], parameters: Sequence[Parameter]
+) -> SetParametersResult:
+    """
+    Return the on-set verdict on ``parameters`` by their Specs in ``table``.
+
+    The first bad value's reason, if any.
+    """
     reason = first_reason(table, {p.name: p.value for p in parameters})
     return SetParametersResult(successful=reason is None, reason=reason or '')
 
@@ -81,24 +132,41 @@ def checked_changes(table: Dict[str, Spec], parameters: Sequence[Parameter]) -> 
 def stream_qos(depth, reliability):
     """Volatile KEEP_LAST QoS for pose streams: ``reliability`` 'reliable' or 'best_effort'."""
     if reliability not in RELIABILITY:
-        raise ConfigError(f'QoS reliability must be one of {sorted(RELIABILITY)}, got {reliability!r}')
+        raise ConfigError(
+            f'QoS reliability must be one of {sorted(RELIABILITY)}, got {reliability!r}'
+        )
     if depth < 1:
         raise ConfigError(f'QoS depth must be >= 1, got {depth}')
-    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=RELIABILITY[reliability],
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=RELIABILITY[reliability],
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def service_qos(depth):
-    """Reliable KEEP_LAST QoS of a service's request queue, ``depth`` requests deep: a burst up to that size
-    waits its turn instead of being dropped unanswered (the default is 10)."""
+    """
+    Reliable KEEP_LAST QoS of a service's request queue, ``depth`` requests deep.
+
+    A burst up to that size
+    waits its turn instead of being dropped unanswered (the default is 10).
+    """
     if depth < 1:
         raise ConfigError(f'service queue depth must be >= 1, got {depth}')
-    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 class Throttle:
-    """Log each kind of problem at most once per ``period`` seconds, with how often it recurred meanwhile.
+    """
+    Log each kind of problem at most once per ``period`` seconds.
+
+    With how often it recurred meanwhile.
 
     A bad stream (say NaN poses at 30 Hz) then gives one line every few
     seconds per reason instead of flooding the log, and distinct reasons
@@ -112,7 +180,11 @@ class Throttle:
         self._suppressed = {}
 
     def warn(self, key, text, level='warning'):
-        """Log ``text`` at 'warning' (or 'info') level unless ``key`` was logged less than ``period`` s ago."""
+        """
+        Log ``text`` at 'warning'.
+
+        (or 'info') level unless ``key`` was logged less than ``period`` s ago.
+        """
         now = time.monotonic()
         if now - self._last.get(key, -float('inf')) < self.period:
             self._suppressed[key] = self._suppressed.get(key, 0) + 1
@@ -127,7 +199,10 @@ class Throttle:
             self.logger.warning(text)
 
     def guard(self, callback, name=None):
-        """``callback`` that logs (throttled) instead of raising, so one bad message or request never kills the node.
+        """
+        Wrap ``callback`` to log (throttled) instead of raising.
+
+        So one bad message or request never kills the node.
 
         For a service callback (request, response) the response is returned
         as it stands when the callback fails (an empty plan, success false).
@@ -137,14 +212,23 @@ class Throttle:
         def guarded(*args):
             try:
                 return callback(*args)
-            except Exception as exc:   # noqa: BLE001 - the node keeps serving whatever a message does
-                self.warn(('exception', name), f'{name} failed, ignored: {type(exc).__name__}: {exc}')
+            except (
+                Exception
+            ) as exc:  # noqa: BLE001 - the node keeps serving whatever a message does
+                self.warn(
+                    ('exception', name), f'{name} failed, ignored: {type(exc).__name__}: {exc}'
+                )
                 return args[1] if len(args) == 2 else None
+
         return guarded
 
 
 def report(logger, ok, text):
-    """Log an outcome: info when ``ok``, else error (separate call sites: rclpy fixes the severity per call site)."""
+    """
+    Log an outcome: info when ``ok``, else error (separate call sites.
+
+    Rclpy fixes the severity per call site).
+    """
     if ok:
         logger.info(text)
     else:
@@ -152,7 +236,10 @@ def report(logger, ok, text):
 
 
 def run(node_factory, args=None):
-    """main() of a node: init, build, print READY (flushed, for supervisors and tests), spin, clean up.
+    """
+    Run a node as its main(): init, build, print READY (flushed, for supervisors and tests), spin.
+
+    Clean up.
 
     SIGINT or SIGTERM end the node with status 0; a bad parameter ends it
     with status 2 and a one-line reason.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The predictor's inputs checked and converted, without node state: poses, via-points, obstacles.
+"""
+The predictor's inputs checked and converted, without node state: poses, via-points, obstacles.
 
 Via-point time rule (``~/via_points`` and ``~/condition``): a via-point's
 ``header.stamp`` at or after the plan's start stamp (the newest object-pose
@@ -27,10 +28,10 @@ Without any object pose yet (no plan start) every stamp is a time from start.
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import numpy as np
-
 from msg_adapters.arrays import MessageError, stamp_to_ns
-from msg_adapters.ros import obstacles_from_markers, obstacles_from_pose_array, time_to_phase, via_point
+from msg_adapters.ros import (obstacles_from_markers, obstacles_from_pose_array, time_to_phase,
+                              via_point)
+import numpy as np
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.metrics import rotation_angle
@@ -46,7 +47,11 @@ VARIABILITY_SIGMA = 3.0
 
 @dataclass(frozen=True)
 class ObjectPose:
-    """The last valid pose of an object: world <- object, its header stamp, node-clock arrival (ns)."""
+    """
+    The last valid pose of an object.
+
+    World <- object, its header stamp, node-clock arrival (ns).
+    """
 
     transform: RigidTransform
     stamp_ns: int
@@ -54,7 +59,8 @@ class ObjectPose:
 
 
 def probe_scene(model) -> Dict[str, RigidTransform]:
-    """Object poses to try a model on before every object has a pose.
+    """
+    Object poses to try a model on before every object has a pose.
 
     The objects lie PROBE_SPACING apart on a line square to the model's up
     axis (so every paired frame is defined), with identity orientations.
@@ -64,32 +70,50 @@ def probe_scene(model) -> Dict[str, RigidTransform]:
     if np.linalg.norm(side) < 0.5:
         side = np.cross(up, [0.0, 1.0, 0.0])
     side /= np.linalg.norm(side)
-    return {o: RigidTransform(b=PROBE_SPACING * i * side) for i, o in enumerate(model.object_names)}
+    return {
+        o: RigidTransform(b=PROBE_SPACING * i * side) for i, o in enumerate(model.object_names)
+    }
 
 
-def moved(poses: Dict[str, RigidTransform], published: Optional[Dict[str, RigidTransform]],
-          min_motion: float, min_rotation: float) -> bool:
-    """Whether any object moved more than ``min_motion`` m or turned more than ``min_rotation`` rad."""
+def moved(
+    poses: Dict[str, RigidTransform],
+    published: Optional[Dict[str, RigidTransform]],
+    min_motion: float,
+    min_rotation: float,
+) -> bool:
+    """
+    Whether any object moved more than ``min_motion`` m or turned more than ``min_rotation`` ...
+
+    ... rad.
+    """
     if published is None:
         return True
-    return any(np.linalg.norm(T.b - published[f].b) > min_motion
-               or rotation_angle(T.quaternion, published[f].quaternion) > min_rotation
-               for f, T in poses.items())
+    return any(
+        np.linalg.norm(T.b - published[f].b) > min_motion
+        or rotation_angle(T.quaternion, published[f].quaternion) > min_rotation
+        for f, T in poses.items()
+    )
 
 
 def seconds_from_start(stamp_ns: int, start_ns: Optional[int]) -> float:
-    """A via-point stamp as seconds from the plan start, by the module's time rule."""
+    """Return a via-point stamp as seconds from the plan start, by the module's time rule."""
     if start_ns and stamp_ns >= start_ns:
         return (stamp_ns - start_ns) / 1e9
     return stamp_ns / 1e9
 
 
 def via_frame(frame: str, fixed_frame: str, what: str, notes: List[str]) -> None:
-    """Check a via-point's frame_id: empty means ``fixed_frame`` (noted), anything else must equal it."""
+    """
+    Check a via-point's frame_id.
+
+    Empty means ``fixed_frame`` (noted), anything else must equal it.
+    """
     if not frame:
         notes.append(f'{what}: empty frame_id, taken as fixed_frame {fixed_frame!r}')
     elif frame != fixed_frame:
-        raise MessageError(f'{what}: frame_id {frame!r}, expected the object poses\' frame {fixed_frame!r}')
+        raise MessageError(
+            f"{what}: frame_id {frame!r}, expected the object poses' frame {fixed_frame!r}"
+        )
 
 
 @dataclass(frozen=True)
@@ -100,9 +124,11 @@ class TimedPoint:
     position: np.ndarray
 
 
-def timed_points(path, fixed_frame: str, start_ns: Optional[int], limit: int,
-                 notes: List[str]) -> List[TimedPoint]:
-    """The TimedPoints of a nav_msgs/Path of via-points; MessageError naming the bad pose.
+def timed_points(
+    path, fixed_frame: str, start_ns: Optional[int], limit: int, notes: List[str]
+) -> List[TimedPoint]:
+    """
+    Return the TimedPoints of a nav_msgs/Path of via-points; MessageError naming the bad pose.
 
     Each pose's frame_id, or the Path's when empty, must be ``fixed_frame``
     (both empty: fixed_frame, noted in ``notes``); stamps follow the time rule
@@ -120,21 +146,44 @@ def timed_points(path, fixed_frame: str, start_ns: Optional[int], limit: int,
 
 
 def as_via_points(points: Sequence[TimedPoint], duration: float, std: float) -> List[ViaPoint]:
-    """ViaPoints of a model lasting ``duration`` s, isotropic ``std`` (m); MessageError beyond it."""
-    return [ViaPoint(phase=time_to_phase(p.t, duration, f'via-point {i}'), position=p.position,
-                     std=std) for i, p in enumerate(points)]
+    """
+    Return the ViaPoints of a model lasting ``duration`` s, isotropic ``std`` (m).
+
+    MessageError beyond it.
+    """
+    return [
+        ViaPoint(
+            phase=time_to_phase(p.t, duration, f'via-point {i}'), position=p.position, std=std
+        )
+        for i, p in enumerate(points)
+    ]
 
 
 def is_unset(pose_stamped) -> bool:
-    """A GetPlan start / goal left as constructed (no frame_id, stamp 0, position 0): no via-point."""
+    """
+    Return a GetPlan start / goal left as constructed (no frame_id, stamp 0, position 0).
+
+    No via-point.
+    """
     p = pose_stamped.pose.position
-    return (not pose_stamped.header.frame_id and stamp_to_ns(pose_stamped.header.stamp) == 0
-            and p.x == p.y == p.z == 0.0)
+    return (
+        not pose_stamped.header.frame_id
+        and stamp_to_ns(pose_stamped.header.stamp) == 0
+        and p.x == p.y == p.z == 0.0
+    )
 
 
-def end_via_point(pose_stamped, which: str, fixed_frame: str, duration: float, std: float,
-                  start_ns: Optional[int], notes: List[str]) -> Optional[ViaPoint]:
-    """The ViaPoint of a GetPlan ``start`` or ``goal`` (None when unset); MessageError if bad.
+def end_via_point(
+    pose_stamped,
+    which: str,
+    fixed_frame: str,
+    duration: float,
+    std: float,
+    start_ns: Optional[int],
+    notes: List[str],
+) -> Optional[ViaPoint]:
+    """
+    Return the ViaPoint of a GetPlan ``start`` or ``goal`` (None when unset); MessageError if bad.
 
     A zero stamp puts ``start`` at phase 0 and ``goal`` at phase 1; any other
     stamp follows the time rule.
@@ -143,7 +192,9 @@ def end_via_point(pose_stamped, which: str, fixed_frame: str, duration: float, s
         return None
     frame = pose_stamped.header.frame_id
     if frame and frame != fixed_frame:
-        raise MessageError(f'{which} frame_id {frame!r} is not the object poses\' frame {fixed_frame!r}')
+        raise MessageError(
+            f"{which} frame_id {frame!r} is not the object poses' frame {fixed_frame!r}"
+        )
     via_frame(frame, fixed_frame, which, notes)
     stamp_ns = stamp_to_ns(pose_stamped.header.stamp)
     if stamp_ns == 0:
@@ -153,9 +204,13 @@ def end_via_point(pose_stamped, which: str, fixed_frame: str, duration: float, s
     return via_point(pose_stamped, phase, std, which)
 
 
-def outside_variability(model, poses: Dict[str, RigidTransform],
-                        vias: Sequence[ViaPoint]) -> List[Tuple[int, float]]:
-    """(index, distance) of each via-point farther than VARIABILITY_SIGMA learned std from the prediction.
+def outside_variability(
+    model, poses: Dict[str, RigidTransform], vias: Sequence[ViaPoint]
+) -> List[Tuple[int, float]]:
+    """
+    (index, distance) of each via-point farther than VARIABILITY_SIGMA learned std from the ...
+
+    ... prediction.
 
     The distance is the Mahalanobis distance of the via-point's position
     from the unconditioned prediction's position at its phase, in learned
@@ -175,7 +230,11 @@ def outside_variability(model, poses: Dict[str, RigidTransform],
 
 
 def obstacle_set(msg, kind: str, fixed_frame: str, radius: float, limit: int) -> List[Obstacle]:
-    """The Obstacles of a ~/obstacles message of type ``kind`` ('markers' or 'poses'); MessageError if bad."""
+    """
+    Return the Obstacles of a ~/obstacles message of type ``kind`` ('markers' or 'poses').
+
+    MessageError if bad.
+    """
     if kind == 'markers':
         entries = sum(m.action != m.DELETEALL for m in msg.markers)
     else:

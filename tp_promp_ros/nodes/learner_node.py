@@ -1,4 +1,19 @@
-"""learner_node: trains a TP-ProMP from demonstration bags and announces the model file.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+learner_node: trains a TP-ProMP from demonstration bags and announces the model file.
 
 Trains at start-up and on ``~/train`` (std_srvs/Trigger) with the current
 parameter values; writes ``model_path`` (read-only: fixed at start-up, and
@@ -21,22 +36,21 @@ preprocess, split_recordings, resample_dt, alignment, outlier_sigma,
 speed_threshold, min_demos, outlier_min_set, outlier_max_fraction.
 """
 
-import sys
 from functools import partial
+import sys
 
+from msg_adapters.bags import default_pose_topic
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-
-from msg_adapters.bags import default_pose_topic
 from tp_promp_ros.core.errors import TPProMPError
 
-from .common import LATCHED, Throttle, checked_changes, declare, run
+from .common import checked_changes, declare, LATCHED, run, Throttle
 from .parameters import LEARNER, Spec
-from .training import TrainingConfig, train
+from .training import train, TrainingConfig
 
-DEFAULTS = TrainingConfig(bag_path='', model_path='tp_promp_model.npz')   # as config/learner.yaml
-#: The TrainingConfig fields set by parameters of the same name (all but the object list and topics).
+DEFAULTS = TrainingConfig(bag_path='', model_path='tp_promp_model.npz')  # as config/learner.yaml
+#: TrainingConfig fields set by parameters of the same name (all but the objects and their topics).
 TUNABLE = tuple(name for name in LEARNER if name != 'objects')
 
 
@@ -46,9 +60,18 @@ class LearnerNode(Node):
         super().__init__('learner_node')
         self.objects = declare(self, 'objects', LEARNER['objects'], list(DEFAULTS.object_topics))
         for name in self.objects:
-            declare(self, f'object_topics.{name}', Spec(default_pose_topic(name), '-', f'geometry_msgs/PoseStamped '
-                                                        f'topic of {name} in the bags.', read_only=True))
-        # Every other parameter is re-read by ~/train; model_path is read-only (a stranger's set_parameters
+            declare(
+                self,
+                f'object_topics.{name}',
+                Spec(
+                    default_pose_topic(name),
+                    '-',
+                    f'geometry_msgs/PoseStamped ' f'topic of {name} in the bags.',
+                    read_only=True,
+                ),
+            )
+        # Every other parameter is re-read by ~/train; model_path is read-only (a stranger's
+        # set_parameters
         # must not choose which file ~/train overwrites).
         for name in TUNABLE:
             declare(self, name, LEARNER[name], getattr(DEFAULTS, name))
@@ -73,8 +96,10 @@ class LearnerNode(Node):
         for _, reason in report.skipped:
             log.warning(f'skipped {reason}')
         if report.merged:
-            log.info('repeated stamps merged (samples per demo): '
-                     + ', '.join(f'{name} {n}' for name, n in report.merged.items()))
+            log.info(
+                'repeated stamps merged (samples per demo): '
+                + ', '.join(f'{name} {n}' for name, n in report.merged.items())
+            )
         for line in report.warnings():
             log.warning(line)
         if report.preprocessing is not None:

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The nodes' parameters in one table: unit, range, meaning; ROS-free.
+"""
+The nodes' parameters in one table: unit, range, meaning; ROS-free.
 
 Each :class:`Spec` is the single statement of a parameter's range.  The
 nodes turn it into a ``ParameterDescriptor`` (type, ``FloatingPointRange`` /
@@ -21,12 +22,11 @@ runtime changes with :meth:`Spec.reason`; :class:`TrainingConfig`'s check
 (used without rclpy by the CLI and the tests) reads the same table.
 """
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Mapping, Optional, Sequence
 
 from tp_promp_ros.core.obstacles import AvoidanceConfig
-
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
 from tp_promp_ros.core.tppromp import FRAME_SETS
 
@@ -37,7 +37,8 @@ RELIABILITIES = ('reliable', 'best_effort')
 
 @dataclass(frozen=True)
 class Spec:
-    """One parameter: default, unit ('-' none), meaning, and the values it may take.
+    """
+    One parameter: default, unit ('-' none), meaning, and the values it may take.
 
     ``low`` / ``high`` bound a number (inclusive, as a ROS range is);
     ``above`` makes the lower bound exclusive (``value > low``), ``below``
@@ -67,31 +68,45 @@ class Spec:
 
     def in_range(self, value: Any) -> bool:
         """Whether ``value`` is a finite number within the bounds."""
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
             return False
         low_ok = self.low is None or (value > self.low if self.above else value >= self.low)
-        return low_ok and (self.high is None or (value < self.high if self.below else value <= self.high))
+        return low_ok and (
+            self.high is None or (value < self.high if self.below else value <= self.high)
+        )
 
     def range_text(self) -> str:
-        """The range as a rule, e.g. 'must be > 0' or 'must lie in [0, 1)'."""
+        """Return the range as a rule, e.g. 'must be > 0' or 'must lie in [0, 1)'."""
         if self.low is not None and self.high is not None:
-            return (f'must lie in {"(" if self.above else "["}{self.low:g}, '
-                    f'{self.high:g}{")" if self.below else "]"}')
+            return (
+                f'must lie in {"(" if self.above else "["}{self.low:g}, '
+                f'{self.high:g}{")" if self.below else "]"}'
+            )
         if self.low is not None:
             return f'must be {">" if self.above else ">="} {self.low:g}'
         return f'must be {"<" if self.below else "<="} {self.high:g}'
 
     def description(self) -> str:
-        """The ROS parameter description: meaning, unit and range."""
-        allowed = (f'one of {list(self.choices)}' if self.choices else
-                   self.range_text().replace('must ', '') if self.low is not None or
-                   self.high is not None else '')
+        """Return the ROS parameter description: meaning, unit and range."""
+        allowed = (
+            f'one of {list(self.choices)}'
+            if self.choices
+            else (
+                self.range_text().replace('must ', '')
+                if self.low is not None or self.high is not None
+                else ''
+            )
+        )
         unit = '' if self.unit == '-' else f' Unit: {self.unit}.'
         return f'{self.meaning}{unit}' + (f' Range: {allowed}.' if allowed else '')
 
 
 def first_reason(table: Mapping[str, Spec], values: Mapping[str, Any]) -> Optional[str]:
-    """The first reason any of ``values`` (name -> value) breaks its Spec in ``table``."""
+    """Return the first reason any of ``values`` (name -> value) breaks its Spec in ``table``."""
     for name, value in values.items():
         spec = table.get(name)
         reason = spec and spec.reason(name, value)
@@ -102,110 +117,282 @@ def first_reason(table: Mapping[str, Spec], values: Mapping[str, Any]) -> Option
 
 #: The learner's parameters; the defaults are TrainingConfig's (None here).
 LEARNER = {
-    'objects': Spec(None, '-', 'Object names, in model order; each has a '
-                    'pose topic object_topics.<object>.', read_only=True),
-    'bag_path': Spec(None, '-', 'A bag, or a directory of bags (one recording per bag; see '
-                     'split_recordings).'),
-    'model_path': Spec(None, '-', 'Model file to write (atomically); fixed at '
-                       'start.', read_only=True),
-    'gripper_topic': Spec(None, '-', 'Gripper pose topic in the bags: '
-                          'geometry_msgs/PoseStamped or TransformStamped.'),
-    'motion_threshold': Spec(None, 'm', 'Distance the gripper moves from its first pose when the '
-                             'motion starts; object poses are the robust average of their '
-                             'messages before that.', low=0.0, above=True,
-                             rule='must be a positive distance in metres'),
+    'objects': Spec(
+        None,
+        '-',
+        'Object names, in model order; each has a ' 'pose topic object_topics.<object>.',
+        read_only=True,
+    ),
+    'bag_path': Spec(
+        None,
+        '-',
+        'A bag, or a directory of bags (one recording per bag; see ' 'split_recordings).',
+    ),
+    'model_path': Spec(
+        None, '-', 'Model file to write (atomically); fixed at ' 'start.', read_only=True
+    ),
+    'gripper_topic': Spec(
+        None,
+        '-',
+        'Gripper pose topic in the bags: ' 'geometry_msgs/PoseStamped or TransformStamped.',
+    ),
+    'motion_threshold': Spec(
+        None,
+        'm',
+        'Distance the gripper moves from its first pose when the '
+        'motion starts; object poses are the robust average of their '
+        'messages before that.',
+        low=0.0,
+        above=True,
+        rule='must be a positive distance in metres',
+    ),
     'n_rbf': Spec(None, '-', 'Number of Gaussian basis functions.', low=1),
-    'rbf_width': Spec(None, 'phase', 'Basis width; 0 = the centre spacing.', low=0.0,
-                      rule='must be >= 0 (0 = default)'),
+    'rbf_width': Spec(
+        None,
+        'phase',
+        'Basis width; 0 = the centre spacing.',
+        low=0.0,
+        rule='must be >= 0 (0 = default)',
+    ),
     'poly_order': Spec(None, '-', 'Polynomial terms up to z^poly_order (-1 = none).', low=-1),
     'learner': Spec(None, '-', 'Weight-distribution learner.', choices=LEARNERS),
-    'orientation': Spec(None, '-', 'Learn position + orientation quaternion (7-D) instead of '
-                        'position only.'),
-    'n_components': Spec(None, '-', 'Mixture components for multi-modal demos: 1 = one ProMP, '
-                         '0 = chosen by held-out likelihood (1..4).', low=0,
-                         rule='must be >= 1, or 0 to choose by held-out likelihood'),
-    'paired_frames': Spec(None, '-', "Also consider each object pair's frame (o->o2), keeping "
-                          'per object the tightest frame.'),
-    'frames': Spec(None, '-', "Frame set: 'objects' (each object's own frame), 'selected' "
-                   '(per object its own or a pair frame, the tightest; = paired_frames), '
-                   "'all' (own and every pair frame).", choices=FRAME_SETS),
-    'auto': Spec(None, '-', 'Choose frames, n_rbf and preprocessing on or off by '
-                 'leave-one-demo-out error on the demos (3 or more); false: use frames, n_rbf '
-                 'and preprocess as set.'),
-    'preprocess': Spec(None, '-', 'Preprocess the recordings (crop to the motion or split at '
-                       'rests, resample, remove 3-sigma outliers, align) and log the report; '
-                       'false: one demo per bag as recorded.'),
-    'split_recordings': Spec(None, '-', "With preprocess: split each bag at the gripper's rests "
-                             "into demos '<bag>/0', '<bag>/1', ..."),
-    'resample_dt': Spec(None, 's', 'With preprocess: common time step of the demos (paper: '
-                        '0.08).', low=0.0, above=True,
-                        rule='must be a positive time step in seconds'),
-    'alignment': Spec(None, '-', "With preprocess: 'dtw' (time-warp onto the median-duration "
-                      "demo) or 'normalize' (no warping).", choices=tuple(ALIGNMENTS)),
-    'outlier_sigma': Spec(None, 'sigma', 'With preprocess: remove demos whose start or end point is '
-                          'more than this many standard deviations off, repeatedly; 0 = keep '
-                          'all.', low=0.0, rule='must be >= 0 standard deviations (0 = off)'),
-    'speed_threshold': Spec(None, 'm/s', 'With preprocess: a motion must '
-                            'exceed this gripper speed and lasts while above half of it.',
-                            low=0.0, above=True, rule='must be a positive speed in m/s'),
-    'min_demos': Spec(None, 'demos', 'Fewest demos to train on after reading and preprocessing; '
-                      'fewer: ERROR, model file kept.', low=2),
-    'outlier_min_set': Spec(None, 'demos', 'With preprocess: outlier removal runs only on at least '
-                            'this many demos.', low=3, rule='must be >= 3 demos'),
-    'outlier_max_fraction': Spec(None, '-', 'With preprocess: at most this fraction of the demos '
-                                 'is removed as outliers.', low=0.0, high=1.0, below=True),
+    'orientation': Spec(
+        None, '-', 'Learn position + orientation quaternion (7-D) instead of ' 'position only.'
+    ),
+    'n_components': Spec(
+        None,
+        '-',
+        'Mixture components for multi-modal demos: 1 = one ProMP, '
+        '0 = chosen by held-out likelihood (1..4).',
+        low=0,
+        rule='must be >= 1, or 0 to choose by held-out likelihood',
+    ),
+    'paired_frames': Spec(
+        None,
+        '-',
+        "Also consider each object pair's frame (o->o2), keeping "
+        'per object the tightest frame.',
+    ),
+    'frames': Spec(
+        None,
+        '-',
+        "Frame set: 'objects' (each object's own frame), 'selected' "
+        '(per object its own or a pair frame, the tightest; = paired_frames), '
+        "'all' (own and every pair frame).",
+        choices=FRAME_SETS,
+    ),
+    'auto': Spec(
+        None,
+        '-',
+        'Choose frames, n_rbf and preprocessing on or off by '
+        'leave-one-demo-out error on the demos (3 or more); false: use frames, n_rbf '
+        'and preprocess as set.',
+    ),
+    'preprocess': Spec(
+        None,
+        '-',
+        'Preprocess the recordings (crop to the motion or split at '
+        'rests, resample, remove 3-sigma outliers, align) and log the report; '
+        'false: one demo per bag as recorded.',
+    ),
+    'split_recordings': Spec(
+        None,
+        '-',
+        "With preprocess: split each bag at the gripper's rests "
+        "into demos '<bag>/0', '<bag>/1', ...",
+    ),
+    'resample_dt': Spec(
+        None,
+        's',
+        'With preprocess: common time step of the demos (paper: ' '0.08).',
+        low=0.0,
+        above=True,
+        rule='must be a positive time step in seconds',
+    ),
+    'alignment': Spec(
+        None,
+        '-',
+        "With preprocess: 'dtw' (time-warp onto the median-duration "
+        "demo) or 'normalize' (no warping).",
+        choices=tuple(ALIGNMENTS),
+    ),
+    'outlier_sigma': Spec(
+        None,
+        'sigma',
+        'With preprocess: remove demos whose start or end point is '
+        'more than this many standard deviations off, repeatedly; 0 = keep '
+        'all.',
+        low=0.0,
+        rule='must be >= 0 standard deviations (0 = off)',
+    ),
+    'speed_threshold': Spec(
+        None,
+        'm/s',
+        'With preprocess: a motion must '
+        'exceed this gripper speed and lasts while above half of it.',
+        low=0.0,
+        above=True,
+        rule='must be a positive speed in m/s',
+    ),
+    'min_demos': Spec(
+        None,
+        'demos',
+        'Fewest demos to train on after reading and preprocessing; '
+        'fewer: ERROR, model file kept.',
+        low=2,
+    ),
+    'outlier_min_set': Spec(
+        None,
+        'demos',
+        'With preprocess: outlier removal runs only on at least ' 'this many demos.',
+        low=3,
+        rule='must be >= 3 demos',
+    ),
+    'outlier_max_fraction': Spec(
+        None,
+        '-',
+        'With preprocess: at most this fraction of the demos ' 'is removed as outliers.',
+        low=0.0,
+        high=1.0,
+        below=True,
+    ),
 }
 
 _AVOID = AvoidanceConfig()
 
 PREDICTOR = {
-    'model_path': Spec('', '-', 'Model file to load at start and on ~/reload (inside model_dir; '
-                       'a relative path is taken in model_dir); set by model_topic.'),
-    'model_dir': Spec('', '-', 'The only directory models are loaded from (model_path, '
-                      '~/reload, model_topic); empty: the directory of model_path.',
-                      read_only=True),
-    'model_topic': Spec('/learner_node/model', '-', 'std_msgs/String topic (latched) announcing '
-                        'a new model file to load.', read_only=True),
-    'fixed_frame': Spec('world', '-', 'frame_id every object pose must have; the frame of all '
-                        'outputs.', read_only=True),
-    'pose_qos_depth': Spec(10, 'messages', 'History depth of the object pose subscriptions.',
-                           low=1, read_only=True),
-    'pose_qos_reliability': Spec('reliable', '-', 'Reliability of the object pose '
-                                 'subscriptions (best_effort for a best-effort publisher).',
-                                 choices=RELIABILITIES, read_only=True),
-    'pose_timeout': Spec(1.0, 's', 'Node-clock age (now - arrival) up to which an object pose '
-                         'counts as current.', low=0.0, above=True),
-    'min_motion': Spec(0.001, 'm', 'Distance an object must move to trigger a new prediction.',
-                       low=0.0),
-    'min_rotation': Spec(0.01, 'rad', 'Angle an object must turn to trigger a new prediction.',
-                         low=0.0, high=math.pi),
-    'max_rate': Spec(50.0, 'Hz', 'At most this many predictions per second of the node clock.',
-                     low=0.0, above=True),
-    'n_points': Spec(100, 'poses', 'Poses per predicted Path, evenly spaced in phase.', low=2,
-                     high=100000),
-    'n_ellipsoids': Spec(10, 'markers', 'Uncertainty ellipsoids per mode on ~/uncertainty.',
-                         low=0, high=1000),
-    'via_point_std': Spec(0.01, 'm', 'Via-point std for ~/via_points, and for ~/condition when '
-                          'tolerance is 0.', low=0.0, above=True),
-    'default_orientation': Spec([0.0, 0.0, 0.0, 1.0], 'quaternion', 'Orientation [x, y, z, w] '
-                                'of Path poses when the model is position-only (unit norm).'),
-    'obstacles_type': Spec('markers', '-', "Message type of ~/obstacles: 'markers' (MarkerArray "
-                           "of spheres) or 'poses' (PoseArray, radius obstacle_radius).",
-                           choices=OBSTACLE_TYPES, read_only=True),
-    'obstacle_radius': Spec(0.05, 'm', 'Radius of each PoseArray obstacle (from the next '
-                            '~/obstacles message on).', low=0.0, above=True),
-    'obstacle_margin': Spec(_AVOID.margin, 'm', 'Clearance the predicted mean keeps from every '
-                            'obstacle.', low=0.0),
-    'collision_level': Spec(_AVOID.level, 'probability', 'Largest accepted per-phase probability '
-                            'of entering an obstacle.', low=0.0, high=0.5, above=True,
-                            below=True),
-    'max_sigma': Spec(_AVOID.max_sigma, 'sigma', 'Largest accepted move of the weights, in learned '
-                      'standard deviations (Mahalanobis).', low=0.0, above=True),
-    'max_via_points': Spec(20, 'via-points', 'Most via-points a ~/via_points message may carry; '
-                           'more is rejected.', low=0, high=10000),
-    'max_obstacles': Spec(8, 'obstacles', 'Most obstacles a ~/obstacles message may carry; more '
-                          'is rejected.', low=0, high=10000),
-    'condition_queue_depth': Spec(100, 'requests', '~/condition requests queued while one is '
-                                  'served; a larger burst loses requests.', low=1, high=100000,
-                                  read_only=True),
+    'model_path': Spec(
+        '',
+        '-',
+        'Model file to load at start and on ~/reload (inside model_dir; '
+        'a relative path is taken in model_dir); set by model_topic.',
+    ),
+    'model_dir': Spec(
+        '',
+        '-',
+        'The only directory models are loaded from (model_path, '
+        '~/reload, model_topic); empty: the directory of model_path.',
+        read_only=True,
+    ),
+    'model_topic': Spec(
+        '/learner_node/model',
+        '-',
+        'std_msgs/String topic (latched) announcing ' 'a new model file to load.',
+        read_only=True,
+    ),
+    'fixed_frame': Spec(
+        'world',
+        '-',
+        'frame_id every object pose must have; the frame of all ' 'outputs.',
+        read_only=True,
+    ),
+    'pose_qos_depth': Spec(
+        10, 'messages', 'History depth of the object pose subscriptions.', low=1, read_only=True
+    ),
+    'pose_qos_reliability': Spec(
+        'reliable',
+        '-',
+        'Reliability of the object pose '
+        'subscriptions (best_effort for a best-effort publisher).',
+        choices=RELIABILITIES,
+        read_only=True,
+    ),
+    'pose_timeout': Spec(
+        1.0,
+        's',
+        'Node-clock age (now - arrival) up to which an object pose ' 'counts as current.',
+        low=0.0,
+        above=True,
+    ),
+    'min_motion': Spec(
+        0.001, 'm', 'Distance an object must move to trigger a new prediction.', low=0.0
+    ),
+    'min_rotation': Spec(
+        0.01,
+        'rad',
+        'Angle an object must turn to trigger a new prediction.',
+        low=0.0,
+        high=math.pi,
+    ),
+    'max_rate': Spec(
+        50.0,
+        'Hz',
+        'At most this many predictions per second of the node clock.',
+        low=0.0,
+        above=True,
+    ),
+    'n_points': Spec(
+        100, 'poses', 'Poses per predicted Path, evenly spaced in phase.', low=2, high=100000
+    ),
+    'n_ellipsoids': Spec(
+        10, 'markers', 'Uncertainty ellipsoids per mode on ~/uncertainty.', low=0, high=1000
+    ),
+    'via_point_std': Spec(
+        0.01,
+        'm',
+        'Via-point std for ~/via_points, and for ~/condition when ' 'tolerance is 0.',
+        low=0.0,
+        above=True,
+    ),
+    'default_orientation': Spec(
+        [0.0, 0.0, 0.0, 1.0],
+        'quaternion',
+        'Orientation [x, y, z, w] ' 'of Path poses when the model is position-only (unit norm).',
+    ),
+    'obstacles_type': Spec(
+        'markers',
+        '-',
+        "Message type of ~/obstacles: 'markers' (MarkerArray "
+        "of spheres) or 'poses' (PoseArray, radius obstacle_radius).",
+        choices=OBSTACLE_TYPES,
+        read_only=True,
+    ),
+    'obstacle_radius': Spec(
+        0.05,
+        'm',
+        'Radius of each PoseArray obstacle (from the next ' '~/obstacles message on).',
+        low=0.0,
+        above=True,
+    ),
+    'obstacle_margin': Spec(
+        _AVOID.margin, 'm', 'Clearance the predicted mean keeps from every ' 'obstacle.', low=0.0
+    ),
+    'collision_level': Spec(
+        _AVOID.level,
+        'probability',
+        'Largest accepted per-phase probability ' 'of entering an obstacle.',
+        low=0.0,
+        high=0.5,
+        above=True,
+        below=True,
+    ),
+    'max_sigma': Spec(
+        _AVOID.max_sigma,
+        'sigma',
+        'Largest accepted move of the weights, in learned ' 'standard deviations (Mahalanobis).',
+        low=0.0,
+        above=True,
+    ),
+    'max_via_points': Spec(
+        20,
+        'via-points',
+        'Most via-points a ~/via_points message may carry; ' 'more is rejected.',
+        low=0,
+        high=10000,
+    ),
+    'max_obstacles': Spec(
+        8,
+        'obstacles',
+        'Most obstacles a ~/obstacles message may carry; more ' 'is rejected.',
+        low=0,
+        high=10000,
+    ),
+    'condition_queue_depth': Spec(
+        100,
+        'requests',
+        '~/condition requests queued while one is ' 'served; a larger burst loses requests.',
+        low=1,
+        high=100000,
+        read_only=True,
+    ),
 }

@@ -1,4 +1,19 @@
-"""predictor_node: object poses in, the TP-ProMP trajectory for that scene out.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+predictor_node: object poses in, the TP-ProMP trajectory for that scene out.
 
 Subscribes one geometry_msgs/PoseStamped topic per object of the model
 (``pose_topics.<object>``, default ``/<object>/pose``; the model's task frames,
@@ -58,42 +73,54 @@ obstacles per message are accepted; ``~/condition`` queues up to
 ``condition_queue_depth`` requests.
 """
 
-import os
-import sys
 from dataclasses import dataclass
 from functools import partial
+import os
+import sys
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
+from msg_adapters.arrays import check_stamps, MessageError, pose_to_transform, stamp_to_ns
+from msg_adapters.bags import default_pose_topic
+from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
+from msg_adapters.ros import (EllipsoidMarkers, mode_ellipsoids, obstacle_markers, path_msg,
+                              time_msg)
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
-
-from msg_adapters.arrays import MessageError, check_stamps, pose_to_transform, stamp_to_ns
-from msg_adapters.bags import default_pose_topic
-from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
-from msg_adapters.ros import EllipsoidMarkers, mode_ellipsoids, obstacle_markers, path_msg, time_msg
-from tp_promp_ros.core.demos import MAX_DURATION_S, ViaPoint, check_position
+from tp_promp_ros.core.demos import check_position, MAX_DURATION_S, ViaPoint
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.model_file import trusted_path
-from tp_promp_ros.core.obstacles import AvoidanceConfig, InfeasibleObstacleError, avoid_obstacles, clearance
+from tp_promp_ros.core.obstacles import (avoid_obstacles, AvoidanceConfig, clearance,
+                                         InfeasibleObstacleError)
 from tp_promp_ros.core.tppromp import TPProMP
+from visualization_msgs.msg import MarkerArray
 
-from .common import LATCHED, ConfigError, Throttle, declare, report, run, service_qos, stream_qos
-from .inputs import (VARIABILITY_SIGMA, ObjectPose, as_via_points, end_via_point, moved,
-                     obstacle_set, outside_variability, probe_scene, timed_points)
-from .parameters import PREDICTOR, Spec, first_reason
+from .common import ConfigError, declare, LATCHED, report, run, service_qos, stream_qos, Throttle
+from .inputs import (as_via_points, end_via_point, moved, ObjectPose, obstacle_set,
+                     outside_variability, probe_scene, timed_points, VARIABILITY_SIGMA)
+from .parameters import first_reason, PREDICTOR, Spec
 
 #: The parameters applied at once when set at runtime (the rest are read-only or read on use).
-TUNABLE = ('pose_timeout', 'min_motion', 'min_rotation', 'max_rate', 'n_points', 'n_ellipsoids',
-           'via_point_std', 'default_orientation', 'obstacle_radius', 'max_via_points', 'max_obstacles')
+TUNABLE = (
+    'pose_timeout',
+    'min_motion',
+    'min_rotation',
+    'max_rate',
+    'n_points',
+    'n_ellipsoids',
+    'via_point_std',
+    'default_orientation',
+    'obstacle_radius',
+    'max_via_points',
+    'max_obstacles',
+)
 AVOIDANCE = {'obstacle_margin': 'margin', 'collision_level': 'level', 'max_sigma': 'max_sigma'}
 
 
@@ -106,7 +133,11 @@ class Waiting(NotReady):
 
 
 def file_signature(path: str) -> Optional[Tuple[str, int, int, int]]:
-    """(real path, inode, mtime ns, size) of a file, or None: tells a rewritten model file apart."""
+    """
+    (real path, inode, mtime ns, size) of a file, or None.
+
+    Tells a rewritten model file apart.
+    """
     try:
         st = os.stat(path)
     except OSError:
@@ -116,7 +147,8 @@ def file_signature(path: str) -> Optional[Tuple[str, int, int, int]]:
 
 @dataclass(frozen=True)
 class Outputs:
-    """A prediction ready to publish, every part built and checked finite.
+    """
+    A prediction ready to publish, every part built and checked finite.
 
     Serialized Path and PoseArray, each mode's ellipsoids, and per obstacle
     the nearest point of the mean (O, 3) and its clearance (O,), metres.
@@ -146,7 +178,9 @@ class PredictorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pose_qos = stream_qos(values['pose_qos_depth'], values['pose_qos_reliability'])
         model_dir = values['model_dir']
-        base = model_dir or (os.path.dirname(os.path.abspath(self.model_path)) if self.model_path else '')
+        base = model_dir or (
+            os.path.dirname(os.path.abspath(self.model_path)) if self.model_path else ''
+        )
         self.model_dir = os.path.realpath(base) if base else ''
         self.throttle = Throttle(self.get_logger())
         self._create_interfaces(service_qos(values['condition_queue_depth']))
@@ -154,18 +188,22 @@ class PredictorNode(Node):
         self.model = None
         self.model_signature = None
         self.pose_subs = {}
-        self.poses = {}            # object -> ObjectPose, the last valid pose of each model object
-        self.via_times = []        # the persistent via-points, TimedPoints (s from the plan start)
-        self.obstacles = []        # core Obstacles of the last valid ~/obstacles message
-        self.obstacle_choice = None    # the last obstacle mode choice logged: (chosen, feasible per mode)
-        self.published = None      # object -> RigidTransform of the last published prediction
+        self.poses = {}  # object -> ObjectPose, the last valid pose of each model object
+        self.via_times = []  # the persistent via-points, TimedPoints (s from the plan start)
+        self.obstacles = []  # core Obstacles of the last valid ~/obstacles message
+        self.obstacle_choice = (
+            None  # the last obstacle mode choice logged: (chosen, feasible per mode)
+        )
+        self.published = None  # object -> RigidTransform of the last published prediction
         self.last_prediction_ns = None  # node-clock start of the last published prediction
-        self.held_back = None      # one-shot timer publishing a change the rate limit held back
+        self.held_back = None  # one-shot timer publishing a change the rate limit held back
         if self.model_path:
             ok, message = self.load(self.model_path)
             report(self.get_logger(), ok, message)
         else:
-            self.get_logger().warning(f'no model_path; waiting for a model on {self.model_topic} or ~/reload')
+            self.get_logger().warning(
+                f'no model_path; waiting for a model on {self.model_topic} or ~/reload'
+            )
 
     def _create_interfaces(self, condition_qos):
         guard = self.throttle.guard
@@ -178,19 +216,26 @@ class PredictorNode(Node):
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
         self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
         self.create_subscription(String, self.model_topic, guard(self._on_model_topic), LATCHED)
-        self.create_service(GetPlan, '~/condition', guard(self._on_condition), qos_profile=condition_qos)
+        self.create_service(
+            GetPlan, '~/condition', guard(self._on_condition), qos_profile=condition_qos
+        )
         self.create_service(Trigger, '~/reload', guard(self._on_reload))
 
     # -- parameters -------------------------------------------------------------------------------
     def apply(self, values: Dict[str, object]) -> SetParametersResult:
-        """Check the tunables in ``values`` (name -> value) and, if all are good, make them current."""
+        """
+        Check the tunables in ``values`` (name -> value) and, if all are good.
+
+        Make them current.
+        """
         reason = first_reason(PREDICTOR, values)
         settings = {**self.settings, **{n: v for n, v in values.items() if n in TUNABLE}}
         avoidance = self.avoidance
         try:
             if 'default_orientation' in values:
                 settings['default_orientation'] = unit_quaternion(
-                    values['default_orientation'], 'default_orientation')
+                    values['default_orientation'], 'default_orientation'
+                )
             changes = {AVOIDANCE[n]: v for n, v in values.items() if n in AVOIDANCE}
             if changes and not reason:
                 avoidance = AvoidanceConfig(**{**vars(self.avoidance), **changes})
@@ -207,8 +252,10 @@ class PredictorNode(Node):
     def _on_set_parameters(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         result = self.apply({p.name: p.value for p in parameters})
         if result.successful and any(p.name in TUNABLE or p.name in AVOIDANCE for p in parameters):
-            self.get_logger().info('parameters set: ' + ', '.join(f'{p.name}={p.value}' for p in parameters))
-            self.published = None          # the next update publishes with the new settings
+            self.get_logger().info(
+                'parameters set: ' + ', '.join(f'{p.name}={p.value}' for p in parameters)
+            )
+            self.published = None  # the next update publishes with the new settings
             if self.model is not None:
                 self.update()
         return result
@@ -216,12 +263,18 @@ class PredictorNode(Node):
     def ready_info(self):
         if self.model is None:
             return 'no model'
-        return (f'model={self.model_path} objects={",".join(self.model.object_names)} '
-                f'frames={",".join(self.model.frame_names)}')
+        return (
+            f'model={self.model_path} objects={",".join(self.model.object_names)} '
+            f'frames={",".join(self.model.frame_names)}'
+        )
 
     # -- model ------------------------------------------------------------------------------------
     def load(self, path: str) -> Tuple[bool, str]:
-        """Load a model file from model_dir and try it; (success, message).  On failure the model stays."""
+        """
+        Load a model file from model_dir and try it.
+
+        (success, message).  On failure the model stays.
+        """
         try:
             real = trusted_path(path, self.model_dir)
             signature = file_signature(real)
@@ -229,7 +282,9 @@ class PredictorNode(Node):
             try:
                 self.tried(model, [], [])
             except TPProMPError as exc:
-                raise ModelFileError(f'{real}: a prediction with this model fails: {exc}') from None
+                raise ModelFileError(
+                    f'{real}: a prediction with this model fails: {exc}'
+                ) from None
         except (TPProMPError, OSError) as exc:
             kept = 'keeping the current model' if self.model is not None else 'no model loaded'
             return False, f'model load failed, {kept}: {exc}'
@@ -238,8 +293,10 @@ class PredictorNode(Node):
         self.published = None
         self.update()
         topics = {o: self.get_parameter(f'pose_topics.{o}').value for o in model.object_names}
-        return True, (f'loaded model {path}: objects on {topics}, frames {list(model.frame_names)}, '
-                      f'{model.dim}-D, {model.n_components} mode(s), duration {model.duration:.3f} s')
+        return True, (
+            f'loaded model {path}: objects on {topics}, frames {list(model.frame_names)}, '
+            f'{model.dim}-D, {model.n_components} mode(s), duration {model.duration:.3f} s'
+        )
 
     def _subscribe_poses(self, model):
         """One pose subscription per object of ``model`` (topic parameter pose_topics.<object>)."""
@@ -250,11 +307,26 @@ class PredictorNode(Node):
             if obj in self.pose_subs:
                 continue
             name = f'pose_topics.{obj}'
-            topic = (self.get_parameter(name).value if self.has_parameter(name) else
-                     declare(self, name, Spec(default_pose_topic(obj), '-', f'PoseStamped topic of object {obj}.',
-                                              read_only=True)))
+            topic = (
+                self.get_parameter(name).value
+                if self.has_parameter(name)
+                else declare(
+                    self,
+                    name,
+                    Spec(
+                        default_pose_topic(obj),
+                        '-',
+                        f'PoseStamped topic of object {obj}.',
+                        read_only=True,
+                    ),
+                )
+            )
             self.pose_subs[obj] = self.create_subscription(
-                PoseStamped, topic, self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose'), self.pose_qos)
+                PoseStamped,
+                topic,
+                self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose'),
+                self.pose_qos,
+            )
 
     def _on_reload(self, request, response):
         response.success, response.message = self.load(self.get_parameter('model_path').value)
@@ -272,13 +344,16 @@ class PredictorNode(Node):
 
     # -- inputs -----------------------------------------------------------------------------------
     def now_ns(self) -> int:
-        """The node clock (ROS time: the /clock topic with use_sim_time) in nanoseconds."""
+        """Return the node clock (ROS time: the /clock topic with use_sim_time) in nanoseconds."""
         return self.get_clock().now().nanoseconds
 
     def _on_pose(self, obj, msg):
         if msg.header.frame_id != self.fixed_frame:
-            self.throttle.warn(('frame_id', obj), f'{obj}: pose in frame {msg.header.frame_id!r}, expected '
-                                                  f'fixed_frame {self.fixed_frame!r}; ignored')
+            self.throttle.warn(
+                ('frame_id', obj),
+                f'{obj}: pose in frame {msg.header.frame_id!r}, expected '
+                f'fixed_frame {self.fixed_frame!r}; ignored',
+            )
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
@@ -287,8 +362,12 @@ class PredictorNode(Node):
             self.throttle.warn(('invalid', obj), f'{exc}; ignored')
             return
         try:
-            # The Path is stamped from this stamp to duration later: both ends must fit a builtin_interfaces/Time.
-            check_stamps([stamp_ns, stamp_ns + int(self.model.duration * 1e9)], f'{obj}: Path from this pose')
+            # The Path is stamped from this stamp to duration later: both ends must fit a
+            # builtin_interfaces/Time.
+            check_stamps(
+                [stamp_ns, stamp_ns + int(self.model.duration * 1e9)],
+                f'{obj}: Path from this pose',
+            )
         except MessageError as exc:
             self.throttle.warn(('stamp', obj), f'{exc}; ignored')
             return
@@ -296,14 +375,20 @@ class PredictorNode(Node):
         self.update()
 
     def scene(self) -> Tuple[Optional[Dict[str, RigidTransform]], Optional[int]]:
-        """(object -> pose, plan start stamp ns) of the current plan, or (None, None) before every pose."""
+        """
+        (object -> pose, plan start stamp ns) of the current plan, or (None.
+
+        None) before every pose.
+        """
         if self.model is None or any(o not in self.poses for o in self.model.object_names):
             return None, None
         names = self.model.object_names
-        return {o: self.poses[o].transform for o in names}, max(self.poses[o].stamp_ns for o in names)
+        return {o: self.poses[o].transform for o in names}, max(
+            self.poses[o].stamp_ns for o in names
+        )
 
     def via_points(self, duration: float) -> List[ViaPoint]:
-        """The persistent via-points as ViaPoints of a model lasting ``duration`` s."""
+        """Return the persistent via-points as ViaPoints of a model lasting ``duration`` s."""
         return as_via_points(self.via_times, duration, self.via_point_std)
 
     def warn_outside(self, what: str, poses, vias: Sequence[ViaPoint]):
@@ -313,16 +398,20 @@ class PredictorNode(Node):
         for i, distance in outside_variability(self.model, poses, vias):
             self.get_logger().warning(
                 f'{what}: via-point {i} lies {distance:.1f} learned standard deviations from the '
-                f'prediction, outside the learned variability (> {VARIABILITY_SIGMA:g}); used anyway')
+                f'prediction, outside the learned variability (> {VARIABILITY_SIGMA:g}); '
+                'used anyway'
+            )
 
     def _on_via_points(self, msg):
         notes = []
         poses, start_ns = self.scene()
         try:
             points = timed_points(msg, self.fixed_frame, start_ns, self.max_via_points, notes)
-            # Without a model, checked against the longest model there can be (the rest once one is loaded).
-            vias = as_via_points(points, self.model.duration if self.model else MAX_DURATION_S,
-                                 self.via_point_std)
+            # Without a model, checked against the longest model there can be (the rest once one is
+            # loaded).
+            vias = as_via_points(
+                points, self.model.duration if self.model else MAX_DURATION_S, self.via_point_std
+            )
             if self.model is not None:
                 self.tried(self.model, vias, self.obstacles)
         except TPProMPError as exc:
@@ -340,12 +429,19 @@ class PredictorNode(Node):
 
     def _on_obstacles(self, msg):
         try:
-            obstacles = obstacle_set(msg, self.obstacles_type, self.fixed_frame, self.obstacle_radius,
-                                     self.max_obstacles)
+            obstacles = obstacle_set(
+                msg,
+                self.obstacles_type,
+                self.fixed_frame,
+                self.obstacle_radius,
+                self.max_obstacles,
+            )
             if self.model is not None:
                 self.tried(self.model, self.via_points(self.model.duration), obstacles)
         except TPProMPError as exc:
-            self.get_logger().error(f'~/obstacles rejected, keeping the previous {len(self.obstacles)}: {exc}')
+            self.get_logger().error(
+                f'~/obstacles rejected, keeping the previous {len(self.obstacles)}: {exc}'
+            )
             return
         self.obstacles, self.obstacle_choice = obstacles, None
         self.get_logger().info(f'~/obstacles: {len(obstacles)} obstacle(s)')
@@ -354,7 +450,10 @@ class PredictorNode(Node):
 
     # -- prediction -------------------------------------------------------------------------------
     def current_poses(self) -> Tuple[Dict[str, RigidTransform], int]:
-        """(object -> RigidTransform, newest stamp ns) for the model's objects, or NotReady saying why.
+        """
+        (object -> RigidTransform, newest stamp ns) for the model's objects.
+
+        Or NotReady saying why.
 
         A pose is stale when the node clock (ROS time) has moved more than
         pose_timeout past its arrival.
@@ -373,7 +472,10 @@ class PredictorNode(Node):
         return self.scene()
 
     def predict(self, model, poses, via_points, obstacles):
-        """(every mode, most probable first, at self.phases in the world frame; the ObstacleResult or None).
+        """
+        (every mode, most probable first, at self.phases in the world frame.
+
+        The ObstacleResult or None).
 
         ``model`` is conditioned on the via-points if any and steered clear of
         the obstacles if any (InfeasibleObstacleError when no mode can be).
@@ -387,13 +489,18 @@ class PredictorNode(Node):
         return model.predict_modes(poses, self.phases), result
 
     def outputs(self, modes, duration: float, start_ns: int, obstacles) -> Outputs:
-        """Every output of a prediction built and checked, so nothing is published unless all of it can be.
+        """
+        Every output of a prediction built and checked.
+
+        So nothing is published unless all of it can be.
 
         MessageError if anything is not finite or a stamp does not fit a
         builtin_interfaces/Time.
         """
         frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
-        check_position(mean[:, :3], 'prediction')           # finite but absurd: a model that cannot be right
+        check_position(
+            mean[:, :3], 'prediction'
+        )  # finite but absurd: a model that cannot be right
         path = prediction_path_cdr(mean, self.phases, duration, start_ns, frame, orientation)
         poses = prediction_pose_array_cdr(mean, start_ns, frame, orientation)
         ellipsoids = mode_ellipsoids([(m.mean, m.cov) for m in modes], self.n_ellipsoids)
@@ -405,7 +512,10 @@ class PredictorNode(Node):
         return Outputs(path, poses, ellipsoids, nearest, gaps)
 
     def tried(self, model, via_points, obstacles):
-        """Predict on the current scene (or :func:`probe_scene`) and check every output; TPProMPError if not.
+        """
+        Predict on the current scene (or :func:`probe_scene`) and check every output.
+
+        TPProMPError if not.
 
         A model, via-point set or obstacle set becomes current only after this
         succeeded.  No collision-free mode is a valid outcome (an empty Path).
@@ -423,11 +533,17 @@ class PredictorNode(Node):
 
     def _publish_obstacles(self, nearest, gaps, start_ns):
         """~/obstacle_markers: the obstacles and the clearance of the published mean from each."""
-        self.obstacle_pub.publish(obstacle_markers(self.obstacles, nearest, gaps, self.avoidance.margin,
-                                                   start_ns, self.fixed_frame))
+        self.obstacle_pub.publish(
+            obstacle_markers(
+                self.obstacles, nearest, gaps, self.avoidance.margin, start_ns, self.fixed_frame
+            )
+        )
 
     def held_back_by_rate(self, now_ns: int) -> bool:
-        """Whether the rate limit holds this prediction back (then a one-shot timer publishes it later).
+        """
+        Whether the rate limit holds this prediction back.
+
+        (then a one-shot timer publishes it later).
 
         Spaced from the start of the last prediction on the node clock, so the
         time a prediction takes is not added to the interval.
@@ -450,7 +566,9 @@ class PredictorNode(Node):
             self.throttle.warn(type(exc).__name__, f'not predicting: {exc}', level)
             return
         started = self.now_ns()
-        if not moved(poses, self.published, self.min_motion, self.min_rotation) or self.held_back_by_rate(started):
+        if not moved(
+            poses, self.published, self.min_motion, self.min_rotation
+        ) or self.held_back_by_rate(started):
             return
         model = self.model
         try:
@@ -463,16 +581,20 @@ class PredictorNode(Node):
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
-        # Path first (the latency that matters), as serialized bytes; the markers are message objects.
+        # Path first (the latency that matters), as serialized bytes; the markers are message
+        # objects.
         self.path_pub.publish(out.path)
         self.poses_pub.publish(out.poses)
-        self.markers_pub.publish(self.ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame))
+        self.markers_pub.publish(
+            self.ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame)
+        )
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
         self.published, self.last_prediction_ns = poses, started
         self._log_obstacle_choice(avoided)
 
     def _log_obstacle_choice(self, avoided):
-        # Logged when the choice changes (which mode, which modes are feasible), not its figures: at 30 Hz
+        # Logged when the choice changes (which mode, which modes are feasible), not its figures:
+        # at 30 Hz
         # those change every time, and a log line costs more than the prediction.
         choice = avoided and (avoided.chosen, tuple(m.feasible for m in avoided.modes))
         if avoided and choice != self.obstacle_choice:
@@ -480,13 +602,18 @@ class PredictorNode(Node):
             self.get_logger().info(f'obstacles: {avoided.explanation}')
 
     def _publish_infeasible(self, exc, poses, start_ns, started):
-        """No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan).
+        """
+        No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan).
 
         ~/obstacle_markers shows the clearances of the plain prediction.
         """
         try:
-            out = self.outputs(self.model.predict_modes(poses, self.phases), self.model.duration, start_ns,
-                               self.obstacles)
+            out = self.outputs(
+                self.model.predict_modes(poses, self.phases),
+                self.model.duration,
+                start_ns,
+                self.obstacles,
+            )
         except TPProMPError as bad:
             self.throttle.warn('predict', f'prediction failed, nothing published: {bad}')
             return
@@ -504,7 +631,8 @@ class PredictorNode(Node):
 
     # -- ~/condition ------------------------------------------------------------------------------
     def _on_condition(self, request, response):
-        """GetPlan: ``start`` and ``goal`` are via-points unless left unset.
+        """
+        GetPlan: ``start`` and ``goal`` are via-points unless left unset.
 
         frame_id must be the object poses' frame (empty: fixed_frame, noted in
         the log); header.stamp follows the via-point time rule of
@@ -519,11 +647,19 @@ class PredictorNode(Node):
         notes = []
         try:
             poses, start_ns = self.current_poses()
-            vias = self.via_points(self.model.duration) + self._end_via_points(request, start_ns, notes)
+            vias = self.via_points(self.model.duration) + self._end_via_points(
+                request, start_ns, notes
+            )
             mean = self.predict(self.model, poses, vias, self.obstacles)[0][0].mean
             check_position(mean[:, :3], 'plan')
-            plan = path_msg(mean, self.phases, self.model.duration, start_ns, self.fixed_frame,
-                            self.default_orientation)
+            plan = path_msg(
+                mean,
+                self.phases,
+                self.model.duration,
+                start_ns,
+                self.fixed_frame,
+                self.default_orientation,
+            )
         except TPProMPError as exc:
             self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
             return response
@@ -531,18 +667,22 @@ class PredictorNode(Node):
             self.get_logger().info(f'~/condition: {note}')
         self.warn_outside('~/condition', poses, vias)
         response.plan = plan
-        self.get_logger().info(f'~/condition: plan of {len(response.plan.poses)} poses through '
-                               f'{len(vias)} via-point(s)')
+        self.get_logger().info(
+            f'~/condition: plan of {len(response.plan.poses)} poses through '
+            f'{len(vias)} via-point(s)'
+        )
         return response
 
     def _end_via_points(self, request, start_ns: int, notes: List[str]) -> List[ViaPoint]:
-        """The via-points of a GetPlan request's start and goal (those set)."""
+        """Return the via-points of a GetPlan request's start and goal (those set)."""
         tolerance = float(request.tolerance)
         if not (np.isfinite(tolerance) and tolerance >= 0):
             raise NotReady(f'tolerance must be a std >= 0 in metres, got {tolerance}')
         std = tolerance or self.via_point_std
-        ends = [end_via_point(ps, which, self.fixed_frame, self.model.duration, std, start_ns, notes)
-                for which, ps in (('start', request.start), ('goal', request.goal))]
+        ends = [
+            end_via_point(ps, which, self.fixed_frame, self.model.duration, std, start_ns, notes)
+            for which, ps in (('start', request.start), ('goal', request.goal))
+        ]
         return [v for v in ends if v is not None]
 
 

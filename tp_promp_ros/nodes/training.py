@@ -1,4 +1,19 @@
-"""Bags -> demos -> TP-ProMP -> model file: the learner's work, without rclpy.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Bags -> demos -> TP-ProMP -> model file: the learner's work, without rclpy.
 
 ``learner_node`` is a ROS shell around :func:`train`; this module imports only
 the core and :mod:`msg_adapters.bags` (rosbags), so training from bags also
@@ -12,7 +27,8 @@ training summary.  Without it each bag is one demo as recorded.
 
 Whatever happens to a demo is said: repeated stamps merged (counted per
 demo), bags skipped, demos dropped, repaired (glitch samples) or cropped in
-preprocessing (one warning each, :meth:`TrainingReport.warnings`); the summary says 'trained on N of M
+preprocessing (one warning each, :meth:`TrainingReport.warnings`); the summary
+says 'trained on N of M
 demos given'.  With fewer than ``min_demos`` left no model is written.
 
 With ``auto`` (the default) the frame set, the basis size and -- with
@@ -33,7 +49,7 @@ from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
-from .parameters import LEARNER, first_reason
+from .parameters import first_reason, LEARNER
 
 
 class TrainingError(TPProMPError):
@@ -42,44 +58,23 @@ class TrainingError(TPProMPError):
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    """What to read and how to fit.
+    """
+    What to read and how to fit: the learner's parameters of the same name.
 
-    bag_path:         one bag, or a directory whose subdirectories are bags (one recording each).
-    model_path:       model file to write (atomically; untouched when training fails).
-    gripper_topic:    PoseStamped or TransformStamped topic of the gripper.
-    object_topics:    object name -> PoseStamped topic of that object (order = the model's object order).
-    motion_threshold: metres the gripper must move from its first pose to start the motion;
-                      object poses are averaged over the messages before that.
-    n_rbf, rbf_width, poly_order: the basis (width 0 = the default, the centre spacing).
-    learner:          'em' or 'ridge' ('em' for mixtures).
-    orientation:      learn position + quaternion (7-D) instead of position only (3-D).
-    n_components:     mixture components for multi-modal demos: 1 = one ProMP, 0 = chosen by held-out likelihood (1..4).
-    paired_frames:    also consider each object pair's frame and keep, per object, the tightest one
-                      (the same as frames 'selected').
-    frames:           frame set: 'objects' (each object's own), 'selected' (per object its own or a pair
-                      frame, the tightest), 'all' (own frames and every ordered pair frame).
-    auto:             choose frames, n_rbf and (with preprocess, without split_recordings) cropping and DTW
-                      alignment on or off by leave-one-demo-out error on the demos (needs 3 or more; rbf_width
-                      is then the centre spacing); else use frames, n_rbf and the pipeline as given.
-    preprocess:       run the preprocessing pipeline on the raw recordings; else one demo per bag as recorded.
-    split_recordings: (preprocess only) split each recording at its rests into demos '<bag>/0', '<bag>/1', ...,
-                      which share the bag's object poses (averaged before its first motion).
-    resample_dt:      (preprocess only) common time step in seconds (paper: 0.08).
-    alignment:        (preprocess only) 'dtw' (onto the median-duration demo) or 'normalize' (no warping).
-    outlier_sigma:    (preprocess only) a demo whose start or end point is more than this many standard
-                      deviations off is removed, repeatedly; 0 = no outlier removal.
-    speed_threshold:  (preprocess only) m/s; a motion must exceed this gripper speed and lasts while the
-                      speed stays above half of it; slower recordings are dropped as 'no motion'.
-    min_demos:        fewest demos to train on, after reading and preprocessing; fewer: no model is written.
-    outlier_min_set:  (preprocess only) outlier removal runs only on at least this many demos.
-    outlier_max_fraction: (preprocess only) at most this fraction of the demos is removed as outliers
-                      (and never so many that fewer than min_demos remain).
+    bag_path is one bag or a directory whose subdirectories are bags (one
+    recording each), model_path the model file to write (atomically;
+    untouched when training fails), object_topics object name -> PoseStamped
+    topic (order = the model's object order).  The unit, range and meaning
+    of every other field is in :data:`tp_promp_ros.nodes.parameters.LEARNER`,
+    the one table the learner node, the CLI and :meth:`check` read.
     """
 
     bag_path: str
     model_path: str
     gripper_topic: str = '/gripper/pose'
-    object_topics: dict = field(default_factory=lambda: {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'})
+    object_topics: dict = field(
+        default_factory=lambda: {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
+    )
     motion_threshold: float = 0.01
     n_rbf: int = 21
     rbf_width: float = 0.0
@@ -114,84 +109,132 @@ class TrainingConfig:
         if empty:
             raise TrainingError(f'object topic of frame(s) {empty} is empty')
         if self.split_recordings and not self.preprocess:
-            raise TrainingError('split_recordings needs preprocess: the split is the pipeline\'s segmentation')
-        reason = first_reason(LEARNER, {name: getattr(self, name) for name in LEARNER if hasattr(self, name)})
+            raise TrainingError(
+                "split_recordings needs preprocess: the split is the pipeline's segmentation"
+            )
+        reason = first_reason(
+            LEARNER, {name: getattr(self, name) for name in LEARNER if hasattr(self, name)}
+        )
         if reason:
             raise TrainingError(reason)
         self.frame_set()
 
     def frame_set(self):
-        """frames (checked by :meth:`check`), or 'selected' with paired_frames (its older name); TrainingError when they disagree."""
+        """
+        Return frames (checked by :meth:`check`), or 'selected' with paired_frames (older name).
+
+        TrainingError when they disagree.
+        """
         if self.paired_frames and self.frames not in ('objects', 'selected'):
-            raise TrainingError(f"paired_frames is frames 'selected', but frames is {self.frames!r}: set one of them")
+            raise TrainingError(
+                f"paired_frames is frames 'selected', but frames is {self.frames!r}: "
+                'set one of them'
+            )
         return 'selected' if self.paired_frames else self.frames
 
     def basis(self):
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
 
     def pipeline(self):
-        return Pipeline(split=self.split_recordings, dt=self.resample_dt, n_sigma=self.outlier_sigma or None,
-                        alignment=self.alignment,
-                        segmentation=Segmentation(self.speed_threshold, 0.5 * self.speed_threshold),
-                        outlier_min_set=self.outlier_min_set, outlier_max_fraction=self.outlier_max_fraction,
-                        min_demos=self.min_demos)
+        return Pipeline(
+            split=self.split_recordings,
+            dt=self.resample_dt,
+            n_sigma=self.outlier_sigma or None,
+            alignment=self.alignment,
+            segmentation=Segmentation(self.speed_threshold, 0.5 * self.speed_threshold),
+            outlier_min_set=self.outlier_min_set,
+            outlier_max_fraction=self.outlier_max_fraction,
+            min_demos=self.min_demos,
+        )
 
 
 @dataclass(frozen=True)
 class TrainingReport:
-    """A successful training: the model, where it was written, which demos were used, which bags skipped,
-    the preprocessing report (None without preprocessing), how many demos were given (bags found, or
-    with split_recordings the pieces found), the samples merged for repeated stamps per recording and
-    notes worth a warning."""
+    """
+    A successful training.
+
+    The model, where it was written, which demos were used, which bags skipped, the preprocessing
+    report (None without preprocessing), how many demos were given (bags found, or with
+    split_recordings the pieces found), the samples merged for repeated stamps per recording and
+    notes worth a warning.
+    """
 
     model: TPProMP
     model_path: str
     demos: tuple
-    skipped: tuple   # (bag name, reason) pairs
+    skipped: tuple  # (bag name, reason) pairs
     preprocessing: Report = None
     given: int = 0
     merged: dict = field(default_factory=dict)
     notes: tuple = ()
 
     def warnings(self):
-        """The notes, then one line per demo dropped, repaired (its glitch samples) or cropped in preprocessing,
-        with the numbers."""
+        """
+        Return the notes, then one line per demo dropped.
+
+        Repaired (its glitch samples) or cropped in preprocessing,
+        with the numbers.
+        """
         rows = self.preprocessing.rows if self.preprocessing else []
-        out = list(self.notes) + [f'dropped {r.name!r} at {r.stage}: {r.reason}' for r in rows if not r.kept]
-        repaired = {r.source: r.repairs for r in rows if r.repairs}          # pieces of a split recording share it
-        out += [f'repaired {len(g)} glitch sample(s) of {source!r}: '
-                + ', '.join(f'sample {x.sample} (t = {x.time:.2f} s) moved {1000 * x.moved:.0f} mm' for x in g)
-                for source, g in repaired.items()]
-        out += [f'cropped {r.name!r} to its motion: {r.raw_duration:.2f} s recorded, {r.motion_duration:.2f} s kept '
-                f'(rests of {r.cut_start:.2f} s cut at the start, {r.cut_end:.2f} s at the end)'
-                for r in rows if r.kept and r.name == r.source and r.cut_start + r.cut_end > 0]
+        out = list(self.notes) + [
+            f'dropped {r.name!r} at {r.stage}: {r.reason}' for r in rows if not r.kept
+        ]
+        repaired = {
+            r.source: r.repairs for r in rows if r.repairs
+        }  # pieces of a split recording share it
+        out += [
+            f'repaired {len(g)} glitch sample(s) of {source!r}: '
+            + ', '.join(
+                f'sample {x.sample} (t = {x.time:.2f} s) moved {1000 * x.moved:.0f} mm' for x in g
+            )
+            for source, g in repaired.items()
+        ]
+        out += [
+            f'cropped {r.name!r} to its motion: {r.raw_duration:.2f} s recorded, '
+            f'{r.motion_duration:.2f} s kept '
+            f'(rests of {r.cut_start:.2f} s cut at the start, {r.cut_end:.2f} s at the end)'
+            for r in rows
+            if r.kept and r.name == r.source and r.cut_start + r.cut_end > 0
+        ]
         return out
 
     def validation(self):
-        """The auto candidate table and the choice as text lines; none without auto."""
+        """Return the auto candidate table and the choice as text lines; none without auto."""
         table = self.model.summary.get('auto')
         return auto_select.describe(table) if table else []
 
     def describe(self):
         m = self.model
-        text = (f'trained on {len(self.demos)} of {self.given} demos given {list(self.demos)} -> {self.model_path} '
-                f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})')
+        text = (
+            f'trained on {len(self.demos)} of {self.given} demos given {list(self.demos)} -> '
+            f'{self.model_path} '
+            f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})'
+        )
         chosen = self.model.summary.get('auto', {}).get('chosen')
         if chosen:
-            text += (f'; chosen by leave-one-demo-out: preprocessing {chosen["preprocessing"]}, frames '
-                     f'{chosen["frames"]}, n_rbf {chosen["n_rbf"]} ({1e3 * chosen["error_m"]:.1f} mm)')
+            text += (
+                f'; chosen by leave-one-demo-out: preprocessing {chosen["preprocessing"]}, frames '
+                f'{chosen["frames"]}, n_rbf {chosen["n_rbf"]} ({1e3 * chosen["error_m"]:.1f} mm)'
+            )
         if self.skipped:
-            text += f'; skipped {len(self.skipped)}: ' + '; '.join(reason for _, reason in self.skipped)
+            text += f'; skipped {len(self.skipped)}: ' + '; '.join(
+                reason for _, reason in self.skipped
+            )
         removed = [r for r in self.preprocessing.rows if not r.kept] if self.preprocessing else []
         if removed:
-            text += (f'; removed {len(removed)} in preprocessing: '
-                     + '; '.join(f'{r.name!r} at {r.stage}: {r.reason}' for r in removed))
+            text += f'; removed {len(removed)} in preprocessing: ' + '; '.join(
+                f'{r.name!r} at {r.stage}: {r.reason}' for r in removed
+            )
         return text
 
 
 def load_demos(config):
-    """(recordings, skipped): one per readable bag, a :class:`RawDemo` with ``preprocess``, else a
-    :class:`Demo`; skipped lists (bag name, reason) for the others."""
+    """
+    Read every bag: (recordings, skipped).
+
+    One recording per readable bag, a :class:`RawDemo` with ``preprocess``,
+    else a :class:`Demo`; skipped lists (bag name, reason) for the others.
+    """
     read = read_raw_bag if config.preprocess else read_demo_bag
     recordings, skipped = [], []
     try:
@@ -200,54 +243,92 @@ def load_demos(config):
         raise TrainingError(str(exc)) from None
     for bag in bags:
         try:
-            recordings.append(read(bag, config.gripper_topic, config.object_topics,
-                                   config.motion_threshold, config.orientation))
+            recordings.append(
+                read(
+                    bag,
+                    config.gripper_topic,
+                    config.object_topics,
+                    config.motion_threshold,
+                    config.orientation,
+                )
+            )
         except TPProMPError as exc:
             skipped.append((bag.name, str(exc)))
     return recordings, skipped
 
 
 def _preprocessed(config, demos, skipped, untouched, reasons):
-    """(demos, report, given) after the preprocessing pipeline; TrainingError when too few demos remain."""
+    """
+    (demos, report, given) after the preprocessing pipeline.
+
+    TrainingError when too few demos remain.
+    """
     try:
         result = config.pipeline().run(demos)
     except PreprocessError as exc:
         rows = exc.report.rows
-        raise TrainingError(f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need '
-                            f'at least {config.min_demos} (min_demos); {untouched}{reasons}\n'
-                            f'{exc.report.format()}') from None
+        raise TrainingError(
+            f'preprocessing kept {len(exc.report.kept)} of {len(rows)} demo(s), need '
+            f'at least {config.min_demos} (min_demos); {untouched}{reasons}\n'
+            f'{exc.report.format()}'
+        ) from None
     return result.demos, result.report, len(result.report.rows) + len(skipped)
 
 
 def _fit(config, demos, vary, progress, notes):
-    """(model, the auto choice's preprocessing report or None): by leave-one-demo-out with auto, else as set."""
+    """
+    (model, the auto choice's preprocessing report or None).
+
+    By leave-one-demo-out with auto, else as set.
+    """
     fit_options = {'learner': config.learner, 'n_components': config.n_components or None}
     if config.auto and len(demos) >= auto_select.MIN_DEMOS:
         pipelines = auto_select.preprocessing_variants(config.pipeline()) if vary else None
         if vary:
             demos = [Demo(d.times, d.states, d.objects, d.name) for d in demos]
-        return auto_select.fit_auto(TPProMP, demos, pipelines=pipelines, poly_order=config.poly_order,
-                                    progress=progress and auto_select.ProgressLines(progress),
-                                    **fit_options)
+        return auto_select.fit_auto(
+            TPProMP,
+            demos,
+            pipelines=pipelines,
+            poly_order=config.poly_order,
+            progress=progress and auto_select.ProgressLines(progress),
+            **fit_options,
+        )
     if config.auto:
-        notes.append(f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
-                     f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}')
+        notes.append(
+            f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
+            f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}'
+        )
     return TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options), None
 
 
 def _summarize(model, report, given, merged):
-    """Write the preprocessing report, the demo counts and merged samples into the model's summary."""
+    """
+    Write the preprocessing report.
+
+    The demo counts and merged samples into the model's summary.
+    """
     if report is not None:
-        model.summary['preprocessing'] = {'alignment': report.method, 'dt_s': report.dt,
-                                          'reference': report.reference,
-                                          'outlier_rounds': report.outlier_rounds,
-                                          'notes': list(report.notes), 'demos': report.as_dicts()}
-    model.summary.update(demos_given=given, merged_samples=merged,
-                         training=f'trained on {len(model.summary["demos"])} of {given} demos given')
+        model.summary['preprocessing'] = {
+            'alignment': report.method,
+            'dt_s': report.dt,
+            'reference': report.reference,
+            'outlier_rounds': report.outlier_rounds,
+            'notes': list(report.notes),
+            'demos': report.as_dicts(),
+        }
+    model.summary.update(
+        demos_given=given,
+        merged_samples=merged,
+        training=f'trained on {len(model.summary["demos"])} of {given} demos given',
+    )
 
 
 def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
-    """Read the bags, preprocess (if asked), fit, and save the model atomically; a :class:`TrainingReport`.
+    """
+    Read the bags, preprocess (if asked), fit, and save the model atomically.
+
+    A :class:`TrainingReport`.
 
     With preprocessing the model's training summary gets the pipeline's
     report under 'preprocessing', and 'training': 'trained on N of M demos
@@ -263,27 +344,45 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
     given = len(demos) + len(skipped)
     untouched = f'model file {config.model_path} left untouched'
     reasons = ''.join(f'\n  {reason}' for _, reason in skipped)
-    need = 1 if config.split_recordings else 2       # one recording can hold several demos
+    need = 1 if config.split_recordings else 2  # one recording can hold several demos
     if len(demos) < need:
-        raise TrainingError(f'{len(demos)} usable demo(s) in {config.bag_path}, need at least {need}; '
-                            f'{untouched}{reasons}')
+        raise TrainingError(
+            f'{len(demos)} usable demo(s) in {config.bag_path}, need at least {need}; '
+            f'{untouched}{reasons}'
+        )
     report, notes = None, []
     # with auto, preprocessing on or off is one more choice, made on the recordings as given
-    vary = (config.auto and config.preprocess and not config.split_recordings
-            and len(demos) >= auto_select.MIN_DEMOS)
+    vary = (
+        config.auto
+        and config.preprocess
+        and not config.split_recordings
+        and len(demos) >= auto_select.MIN_DEMOS
+    )
     if config.preprocess and not vary:
         demos, report, given = _preprocessed(config, demos, skipped, untouched, reasons)
     if len(demos) < config.min_demos:
-        raise TrainingError(f'{len(demos)} of {given} demos given remain, need at least {config.min_demos} '
-                            f'(min_demos); {untouched}{reasons}')
+        raise TrainingError(
+            f'{len(demos)} of {given} demos given remain, need at least {config.min_demos} '
+            f'(min_demos); {untouched}{reasons}'
+        )
     try:
         model, chosen = _fit(config, demos, vary, progress, notes)
     except TPProMPError as exc:
-        raise TrainingError(f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}') from None
+        raise TrainingError(
+            f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}'
+        ) from None
     report = chosen if vary else report
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
-    return TrainingReport(model, path, tuple(model.summary['demos']), tuple(skipped), report, given, merged,
-                          tuple(notes))
+    return TrainingReport(
+        model,
+        path,
+        tuple(model.summary['demos']),
+        tuple(skipped),
+        report,
+        given,
+        merged,
+        tuple(notes),
+    )
