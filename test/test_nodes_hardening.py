@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""predictor_node and learner_node against hostile input, as real processes.
+"""
+predictor_node and learner_node against hostile input, as real processes.
 
 Every case: the node stays alive, logs the reason, and publishes neither a
 non-finite Path nor one changed by the rejected input.  One predictor serves
@@ -23,27 +24,37 @@ module's ``trusted`` folder.
 import json
 import os
 
-import numpy as np
-import pytest
+from msg_adapters.arrays import MAX_STAMP_NS, path_to_arrays
+from msg_adapters.ros import pose_stamped_msg
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
+import numpy as np
+import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import QoSProfile
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
-
-from msg_adapters.arrays import MAX_STAMP_NS, path_to_arrays
-from msg_adapters.ros import pose_stamped_msg
 from test_model_file import write
 from test_nodes_obstacles import sphere
-from test_nodes_predictor import (PHASES, Rig, _goal_request, _via_path, assert_no_crash, assert_path_is_prediction,
-                                  fit, predictor_args, scene, send_mid_via_point, shifted)
+from test_nodes_predictor import (
+    _goal_request,
+    _via_path,
+    assert_no_crash,
+    assert_path_is_prediction,
+    fit,
+    PHASES,
+    predictor_args,
+    Rig,
+    scene,
+    send_mid_via_point,
+    shifted,
+)
 from tp_promp_ros.core.demos import ViaPoint
-from tp_promp_ros.testing.client import call, spin_until, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
+from tp_promp_ros.testing.client import call, spin_until, wait_matched
+from visualization_msgs.msg import MarkerArray
 
 NAME = 'hard_predictor'
 TOPICS = {f: f'/hard/{f}/pose' for f in ('object_a', 'object_b')}
@@ -70,7 +81,11 @@ def parts(model, trusted):
 
 @pytest.fixture(scope='module')
 def predictor(launch, model, trusted):
-    remaps = ['-r', f'__node:={NAME}', *(a for f, t in TOPICS.items() for a in ('-p', f'pose_topics.{f}:={t}'))]
+    remaps = [
+        '-r',
+        f'__node:={NAME}',
+        *(a for f, t in TOPICS.items() for a in ('-p', f'pose_topics.{f}:={t}')),
+    ]
     with launch(predictor_args(trusted / 'model.npz', MODEL_TOPIC, *remaps)) as proc:
         yield proc
         assert_no_crash(proc)
@@ -91,49 +106,83 @@ def all_finite(rig):
         assert np.all(np.isfinite(positions)) and np.all(np.isfinite(quats)), path
         assert len(stamps) < 2 or np.all(np.diff(stamps) > 0), stamps
     for array in rig.arrays.messages:
-        assert all(np.isfinite([p.position.x, p.position.y, p.position.z]).all() for p in array.poses)
+        assert all(
+            np.isfinite([p.position.x, p.position.y, p.position.z]).all() for p in array.poses
+        )
     return True
 
 
 def still_serves(rig, model, seed, vias=()):
-    """A new scene gets the prediction of ``model`` (conditioned on ``vias``): nothing rejected leaked in."""
+    """
+    Return a new scene gets the prediction of ``model`` (conditioned on ``vias``).
+
+    Nothing rejected leaked in.
+    """
     s = scene(seed)
     stamp = rig.publish(s)
     expected = model.condition(s, list(vias)) if vias else model
-    assert_path_is_prediction(rig.path_stamped(stamp), expected.predict(s, PHASES)[0], stamp, model.duration)
+    assert_path_is_prediction(
+        rig.path_stamped(stamp), expected.predict(s, PHASES)[0], stamp, model.duration
+    )
     assert all_finite(rig)
 
 
 def announce_fails(rig, predictor, path, reason):
     mark = predictor.mark()
     rig.announce.publish(String(data=str(path)))
-    line = predictor.wait_for(rf'{MODEL_TOPIC}: model load failed, keeping the current model: .*{reason}', since=mark)
+    line = predictor.wait_for(
+        rf'{MODEL_TOPIC}: model load failed, keeping the current model: .*{reason}', since=mark
+    )
     assert line.startswith('[ERROR]'), line
 
 
-# -- 1. a corrupt model is never served ------------------------------------------------------------
+# -- 1. a corrupt model is never served
+# ------------------------------------------------------------
 def changed(array, index, value):
     out = array.copy()
     out[index] = value
     return out
 
 
-@pytest.mark.parametrize('seed, change, reason', [
-    (10, lambda p: dict(noise_var=changed(p['noise_var'], (0, 1), np.inf)), r'noise_var: not finite'),
-    # above the diagonal only: Cholesky never reads it, the prediction does
-    (11, lambda p: dict(cov_w=changed(p['cov_w'], (0, 2, 30), p['cov_w'][0, 2, 30] + 0.05)),
-     r'cov_w\[0\]: not symmetric'),
-    (12, lambda p: dict(meta_duration_s=float('nan')), r'meta.duration_s: expected a duration'),
-    (13, lambda p: dict(meta_duration_s=0.0), r'meta.duration_s: expected a duration'),
-    (14, lambda p: dict(meta_duration_s=-3.0), r'meta.duration_s: expected a duration'),
-    (15, lambda p: dict(meta_duration_s=1e12), r'meta.duration_s: expected a duration'),
-    (16, lambda p: dict(padding=np.zeros(1000)), r"member\(s\) \['padding'\] are not part of model format version \d"),
-    # a valid file whose prediction is absurd: refused by the trial prediction
-    (17, lambda p: dict(mean_w=p['mean_w'] * 1e200),
-     r'bad_17.npz: a prediction with this model fails: prediction: .* m lies outside the accepted range'),
-])
-def test_a_corrupt_model_is_rejected_and_the_previous_one_keeps_serving(rig, predictor, model, parts, trusted,
-                                                                       seed, change, reason):
+@pytest.mark.parametrize(
+    'seed, change, reason',
+    [
+        (
+            10,
+            lambda p: {'noise_var': changed(p['noise_var'], (0, 1), np.inf)},
+            r'noise_var: not finite',
+        ),
+        # above the diagonal only: Cholesky never reads it, the prediction does
+        (
+            11,
+            lambda p: {'cov_w': changed(p['cov_w'], (0, 2, 30), p['cov_w'][0, 2, 30] + 0.05)},
+            r'cov_w\[0\]: not symmetric',
+        ),
+        (
+            12,
+            lambda p: {'meta_duration_s': float('nan')},
+            r'meta.duration_s: expected a duration',
+        ),
+        (13, lambda p: {'meta_duration_s': 0.0}, r'meta.duration_s: expected a duration'),
+        (14, lambda p: {'meta_duration_s': -3.0}, r'meta.duration_s: expected a duration'),
+        (15, lambda p: {'meta_duration_s': 1e12}, r'meta.duration_s: expected a duration'),
+        (
+            16,
+            lambda p: {'padding': np.zeros(1000)},
+            r"member\(s\) \['padding'\] are not part of model format version \d",
+        ),
+        # a valid file whose prediction is absurd: refused by the trial prediction
+        (
+            17,
+            lambda p: {'mean_w': p['mean_w'] * 1e200},
+            r'bad_17.npz: a prediction with this model fails: prediction: .* m lies outside the '
+            r'accepted range',
+        ),
+    ],
+)
+def test_a_corrupt_model_is_rejected_and_the_previous_one_keeps_serving(
+    rig, predictor, model, parts, trusted, seed, change, reason
+):
     rig.path_stamped(rig.publish(scene(seed)))
     bad = write(trusted / f'bad_{seed}.npz', parts, **change(parts))
     rig.clear()
@@ -142,21 +191,28 @@ def test_a_corrupt_model_is_rejected_and_the_previous_one_keeps_serving(rig, pre
     still_serves(rig, model, seed + 100)
 
 
-# -- 2. a NaN path from finite input ------------------------------------------------------------------
+# -- 2. a NaN path from finite input
+# ------------------------------------------------------------------
 def test_an_object_far_out_gives_no_path_and_a_warning(rig, predictor, model):
     s = scene(20)
     rig.path_stamped(rig.publish(s))
     mark = predictor.mark()
     rig.clear()
     rig.stamp += 1_000_000
-    rig.pubs['object_a'].publish(pose_stamped_msg([1e305, 0.2, 0.0], [0, 0, 0, 1], 'world', rig.stamp))
-    predictor.wait_for(r'object_a position: 1e\+305 m lies outside the accepted range \[-1e\+06, 1e\+06\] m; '
-                       r'ignored', since=mark)
+    rig.pubs['object_a'].publish(
+        pose_stamped_msg([1e305, 0.2, 0.0], [0, 0, 0, 1], 'world', rig.stamp)
+    )
+    predictor.wait_for(
+        r'object_a position: 1e\+305 m lies outside the accepted range \[-1e\+06, 1e\+06\] m; '
+        r'ignored',
+        since=mark,
+    )
     assert rig.silent() and all_finite(rig)
     still_serves(rig, model, 21)
 
 
-# -- 3. bounded work per message -------------------------------------------------------------------
+# -- 3. bounded work per message
+# -------------------------------------------------------------------
 def test_a_via_point_flood_is_rejected_and_the_previous_via_points_stay(rig, predictor, model):
     s, stamp, t_ns, target = send_mid_via_point(rig, model, 30, 0.03)
     rig.path_stamped(stamp)
@@ -164,8 +220,11 @@ def test_a_via_point_flood_is_rejected_and_the_previous_via_points_stay(rig, pre
     flood = _via_path([(int(k * model.duration / 1000 * 1e9), target) for k in range(1000)])
     rig.clear()
     rig.via.publish(flood)
-    predictor.wait_for(r'~/via_points rejected, keeping the previous 1: 1000 via-points, more than '
-                       r'max_via_points = 20', since=mark)
+    predictor.wait_for(
+        r'~/via_points rejected, keeping the previous 1: 1000 via-points, more than '
+        r'max_via_points = 20',
+        since=mark,
+    )
     assert rig.silent()
     via = ViaPoint(t_ns / 1e9 / model.duration, target, std=0.005)
     still_serves(rig, model, 31, vias=[via])
@@ -177,9 +236,14 @@ def test_an_obstacle_flood_is_rejected(rig, predictor, model):
     pub = rig.node.create_publisher(MarkerArray, f'/{NAME}/obstacles', 10)
     wait_matched(rig.node, pub)
     mark = predictor.mark()
-    pub.publish(MarkerArray(markers=[sphere([5.0, 5.0, float(k)], 0.01, marker_id=k) for k in range(500)]))
-    predictor.wait_for(r'~/obstacles rejected, keeping the previous 0: 500 obstacles, more than max_obstacles = 8',
-                       since=mark)
+    pub.publish(
+        MarkerArray(markers=[sphere([5.0, 5.0, float(k)], 0.01, marker_id=k) for k in range(500)])
+    )
+    predictor.wait_for(
+        r'~/obstacles rejected, keeping the previous 0: 500 obstacles, '
+        r'more than max_obstacles = 8',
+        since=mark,
+    )
     still_serves(rig, model, 32)
 
 
@@ -188,29 +252,43 @@ def test_a_burst_of_condition_calls_is_answered_in_full(rig, predictor, model):
     stamp = rig.publish(s)
     rig.path_stamped(stamp)
     plain = model.predict(s, PHASES)[0]
-    # The client's own request history is deep enough for the burst: what is tested is the server's queue.
-    client = rig.node.create_client(GetPlan, f'/{NAME}/condition', qos_profile=QoSProfile(depth=100))
+    # The client's own request history is deep enough for the burst: what is tested is the server's
+    # queue.
+    client = rig.node.create_client(
+        GetPlan, f'/{NAME}/condition', qos_profile=QoSProfile(depth=100)
+    )
     try:
         assert client.wait_for_service(timeout_sec=10.0)
         goals = [plain[-1] + [0.0, 0.001 * k, 0.0] for k in range(60)]
         futures = [client.call_async(_goal_request(goal=('world', 0, g))) for g in goals]
-        spin_until(rig.node, lambda: all(f.done() for f in futures), 60.0, 'answers to 60 ~/condition calls')
+        spin_until(
+            rig.node,
+            lambda: all(f.done() for f in futures),
+            60.0,
+            'answers to 60 ~/condition calls',
+        )
         plans = [f.result().plan for f in futures]
     finally:
         rig.node.destroy_client(client)
     assert all(len(p.poses) == len(PHASES) for p in plans)
-    for g, p in zip(goals[::15], plans[::15]):                     # and each is the plan for its own goal
+    for g, p in zip(goals[::15], plans[::15]):  # and each is the plan for its own goal
         expected = model.condition(s, [ViaPoint(1.0, g, std=0.005)]).predict(s, PHASES)[0]
         assert_path_is_prediction(p, expected, stamp, model.duration)
 
 
-# -- 4. files chosen by strangers ------------------------------------------------------------------
+# -- 4. files chosen by strangers
+# ------------------------------------------------------------------
 def test_models_outside_the_model_directory_are_refused(rig, predictor, model, trusted, tmp_path):
     stranger = fit(44)
     stranger.save(tmp_path / 'elsewhere.npz')
     rig.path_stamped(rig.publish(scene(50)))
     announce_fails(rig, predictor, tmp_path / 'elsewhere.npz', r'outside the model directory')
-    announce_fails(rig, predictor, f'{trusted}/../{tmp_path.name}/elsewhere.npz', r'outside the model directory')
+    announce_fails(
+        rig,
+        predictor,
+        f'{trusted}/../{tmp_path.name}/elsewhere.npz',
+        r'outside the model directory',
+    )
     link = trusted / 'link.npz'
     link.symlink_to(tmp_path / 'elsewhere.npz')
     announce_fails(rig, predictor, link, r'outside the model directory')
@@ -224,16 +302,22 @@ def test_a_fifo_in_the_model_directory_is_refused_at_once(rig, predictor, model,
         announce_fails(rig, predictor, fifo, r'is a FIFO, not a regular file')
         still_serves(rig, model, 52)
     finally:
-        try:                           # a node blocked in open() (the old behaviour) is let go
+        try:  # a node blocked in open() (the old behaviour) is let go
             os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
-        except OSError:                # no reader: nothing blocked
+        except OSError:  # no reader: nothing blocked
             pass
         fifo.unlink()
 
 
 def set_parameter(node, name, target, value):
-    request = SetParameters.Request(parameters=[ParameterMsg(
-        name=target, value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(value)))])
+    request = SetParameters.Request(
+        parameters=[
+            ParameterMsg(
+                name=target,
+                value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(value)),
+            )
+        ]
+    )
     return call(node, SetParameters, f'/{name}/set_parameters', request).results[0]
 
 
@@ -244,39 +328,52 @@ def test_set_parameters_cannot_redirect_the_model_files(rig, predictor, model, t
     mark = predictor.mark()
     reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request())
     assert not reply.success and 'outside the model directory' in reply.message
-    predictor.wait_for(r'\[ERROR\].*~/reload: model load failed, keeping the current model', since=mark)
+    predictor.wait_for(
+        r'\[ERROR\].*~/reload: model load failed, keeping the current model', since=mark
+    )
     assert set_parameter(rig.node, NAME, 'model_path', trusted / 'model.npz').successful
     still_serves(rig, model, 53)
 
 
-# -- 5. stamps -----------------------------------------------------------------------------------------
+# -- 5. stamps
+# -----------------------------------------------------------------------------------------
 def test_a_pose_stamp_whose_path_would_end_beyond_int32_seconds_is_rejected(rig, predictor, model):
     s = scene(60)
     rig.path_stamped(rig.publish(s))
     mark = predictor.mark()
     rig.clear()
-    late = MAX_STAMP_NS - 1_000_000_000                              # the Path would end ~2 s after 2038-01-19
+    late = MAX_STAMP_NS - 1_000_000_000  # the Path would end ~2 s after 2038-01-19
     moved = shifted(s, 'object_a', [0.02, 0, 0])['object_a']
     rig.pubs['object_a'].publish(pose_stamped_msg(moved.b, moved.quaternion, 'world', late))
-    predictor.wait_for(r'object_a: Path from this pose: stamp 2147483\d+\.\d+ s lies outside what '
-                       r'builtin_interfaces/Time holds', since=mark)
+    predictor.wait_for(
+        r'object_a: Path from this pose: stamp 2147483\d+\.\d+ s lies outside what '
+        r'builtin_interfaces/Time holds',
+        since=mark,
+    )
     assert rig.silent() and all_finite(rig)
     still_serves(rig, model, 61)
 
 
-# -- learner: its output file is fixed at start ------------------------------------------------------
+# -- learner: its output file is fixed at start
+# ------------------------------------------------------
 def test_the_learners_model_path_cannot_be_changed_at_runtime(tmp_path, launch, node):
     from test_nodes_learner import AS_RECORDED, learner_args, write_demos
     from tp_promp_ros.datasets.synthetic import pick_and_place
-    write_demos(tmp_path / 'bags', pick_and_place(4, seed=2))   # min_demos = 4
+
+    write_demos(tmp_path / 'bags', pick_and_place(4, seed=2))  # min_demos = 4
     victim = tmp_path / 'victim.txt'
     victim.write_text('precious')
-    with launch(learner_args(tmp_path / 'bags', tmp_path / 'model.npz', *AS_RECORDED,
-                             '-r', '__node:=hard_learner')) as proc:
+    with launch(
+        learner_args(
+            tmp_path / 'bags', tmp_path / 'model.npz', *AS_RECORDED, '-r', '__node:=hard_learner'
+        )
+    ) as proc:
         result = set_parameter(node, 'hard_learner', 'model_path', victim)
         assert not result.successful and 'read-only' in result.reason
         reply = call(node, Trigger, '/hard_learner/train', Trigger.Request(), timeout=60.0)
         assert reply.success and str(tmp_path / 'model.npz') in reply.message
         assert victim.read_text() == 'precious'
         assert proc.alive()
-    assert json.loads(str(np.load(tmp_path / 'model.npz')['meta']))['format'] == 'tp_promp_ros.model'
+    assert (
+        json.loads(str(np.load(tmp_path / 'model.npz')['meta']))['format'] == 'tp_promp_ros.model'
+    )

@@ -12,36 +12,54 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""learner_node as a real process: bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags, preprocessing."""
+"""
+learner_node as a real process.
 
-import re
+Bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags, preprocessing.
+"""
+
 from dataclasses import replace
+import re
 
+from msg_adapters.bags import (
+    demo_bag_messages,
+    find_bags,
+    POSE_STAMPED,
+    pose_stamped,
+    read_demo_bag,
+    START_NS,
+    TRANSFORM_STAMPED,
+    write_bag,
+)
 import numpy as np
 import pytest
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-
-from msg_adapters.bags import (POSE_STAMPED, START_NS, TRANSFORM_STAMPED, demo_bag_messages, find_bags, pose_stamped,
-                               read_demo_bag, write_bag)
-from tp_promp_ros.core.auto import RULE, Candidate, Score, choose, preprocess, preprocessing_variants
+from tp_promp_ros.core.auto import (
+    Candidate,
+    choose,
+    preprocess,
+    preprocessing_variants,
+    RULE,
+    Score,
+)
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
+from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
-from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.testing.client import Collector, call
 from tp_promp_ros.nodes.common import LATCHED
-from tp_promp_ros.nodes.training import TrainingConfig, TrainingError, train
+from tp_promp_ros.nodes.training import train, TrainingConfig, TrainingError
+from tp_promp_ros.testing.client import call, Collector
 
 GRIPPER = '/gripper/pose'
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
 N_RBF = 8
 PHASES = np.linspace(0, 1, 30)
-#: One demo per bag as recorded (no preprocessing): the model equals TPProMP.fit on the written demos.
+#: One demo per bag as recorded (no preprocessing): the model equals TPProMP.fit on the demos.
 AS_RECORDED = ('-p', 'preprocess:=false')
 
 
@@ -54,16 +72,28 @@ def write_demos(folder, demos, start=0):
     """Bags alternating mcap + PoseStamped gripper and sqlite3 + TransformStamped gripper."""
     for i, demo in enumerate(demos, start):
         kind, storage = (POSE_STAMPED, 'mcap') if i % 2 == 0 else (TRANSFORM_STAMPED, 'sqlite3')
-        write_bag(folder / f'bag_{i}', demo_bag_messages(demo, GRIPPER, TOPICS, gripper_msgtype=kind), storage)
+        write_bag(
+            folder / f'bag_{i}',
+            demo_bag_messages(demo, GRIPPER, TOPICS, gripper_msgtype=kind),
+            storage,
+        )
 
 
 def write_bad_bags(folder, demo):
     good = demo_bag_messages(demo, GRIPPER, TOPICS)
     write_bag(folder / 'bad_missing_topic', [m for m in good if m[0] != '/object_b/pose'])
-    nan = [m if m[0] != GRIPPER or m[2] != START_NS else
-           (m[0], m[1], m[2], pose_stamped(m[2], 'world', [np.nan] * 3, [0, 0, 0, 1])) for m in good]
+    nan = [
+        (
+            m
+            if m[0] != GRIPPER or m[2] != START_NS
+            else (m[0], m[1], m[2], pose_stamped(m[2], 'world', [np.nan] * 3, [0, 0, 0, 1]))
+        )
+        for m in good
+    ]
     write_bag(folder / 'bad_nan', nan, 'sqlite3')
-    write_bag(folder / 'bad_short', [m for m in good if m[0] != GRIPPER or m[2] < START_NS + 100_000_000])
+    write_bag(
+        folder / 'bad_short', [m for m in good if m[0] != GRIPPER or m[2] < START_NS + 100_000_000]
+    )
     write_bag(folder / 'bad_unreadable', good)
     data = folder / 'bad_unreadable' / 'bad_unreadable.mcap'
     data.write_bytes(b'not an mcap file at all')
@@ -71,16 +101,32 @@ def write_bad_bags(folder, demo):
 
 
 def write_recordings(folder, recordings):
-    """Raw recordings (:class:`RawDemo`: rests around the motion, sensor noise) as bags named after them."""
+    """
+    Raw recordings (:class:`RawDemo`.
+
+    Rests around the motion, sensor noise) as bags named after them.
+    """
     for raw in recordings:
         recorded = Demo(raw.times, raw.states, raw.objects, raw.name)
         write_bag(folder / raw.name, demo_bag_messages(recorded, GRIPPER, TOPICS))
 
 
 def learner_args(bags, model, *extra):
-    """The learner with fixed settings (auto off), n_rbf = N_RBF."""
-    return ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
-            '-p', f'model_path:={model}', '-p', f'n_rbf:={N_RBF}', '-p', 'auto:=false', *extra]
+    """Return the learner with fixed settings (auto off), n_rbf = N_RBF."""
+    return [
+        '-m',
+        'tp_promp_ros.nodes.learner_node',
+        '--ros-args',
+        '-p',
+        f'bag_path:={bags}',
+        '-p',
+        f'model_path:={model}',
+        '-p',
+        f'n_rbf:={N_RBF}',
+        '-p',
+        'auto:=false',
+        *extra,
+    ]
 
 
 def assert_same_predictions(model, reference, seed=3):
@@ -93,13 +139,17 @@ def assert_same_predictions(model, reference, seed=3):
     assert np.abs(cov - ref_cov).max() < 1e-9
 
 
-def test_learner_trains_from_mcap_and_sqlite3_bags_and_announces_the_model(tmp_path, demos, launch, node):
+def test_learner_trains_from_mcap_and_sqlite3_bags_and_announces_the_model(
+    tmp_path, demos, launch, node
+):
     write_demos(tmp_path / 'bags', demos)
     model_file = tmp_path / 'out' / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
         ready = proc.lines_matching('^READY')[0]
         assert 'trained on 6 of 6 demos given' in ready and str(model_file) in ready
-        announced = Collector(node, String, '/learner_node/model', LATCHED).wait(1)   # latched: sent before we joined
+        announced = Collector(node, String, '/learner_node/model', LATCHED).wait(
+            1
+        )  # latched: sent before we joined
         assert announced.data == str(model_file)
         model = TPProMP.load(model_file)
         assert model.summary['demos'] == [f'bag_{i}' for i in range(6)]
@@ -111,15 +161,22 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
     write_demos(tmp_path / 'bags', demos[:3])
     write_bad_bags(tmp_path / 'bags', demos[3])
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'min_demos:=3')) as proc:
+    with launch(
+        learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'min_demos:=3')
+    ) as proc:
         assert 'trained on 3 of 8 demos given' in proc.lines_matching('^READY')[0]
         log = proc.output
         assert "skipped bag 'bad_missing_topic': missing topic(s) ['/object_b/pose']" in log
-        assert "skipped bag 'bad_nan': gripper pose on '/gripper/pose' is not finite at sample 0" in log
+        assert (
+            "skipped bag 'bad_nan': gripper pose on '/gripper/pose' is not finite at sample 0"
+            in log
+        )
         assert "skipped demo 'bad_short', field 'times': 3 samples, need at least 5" in log
         assert "skipped bag 'bad_unreadable': unreadable bag (" in log
         assert "skipped bag 'bad_empty_dir': not a bag" in log
-        assert_same_predictions(TPProMP.load(model_file), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF)))
+        assert_same_predictions(
+            TPProMP.load(model_file), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF))
+        )
         assert proc.alive()
 
 
@@ -131,16 +188,22 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
     model_file.write_bytes(b'previous model')
     with launch(learner_args(bags, model_file, *AS_RECORDED)) as proc:
         assert 'untrained: 1 usable demo(s)' in proc.lines_matching('^READY')[0]
-        assert proc.lines_matching(r'training failed: 1 usable demo\(s\) in .* need at least 2; model file .* '
-                                   r'left untouched')
+        assert proc.lines_matching(
+            r'training failed: 1 usable demo\(s\) in .* need at least 2; model file .* '
+            r'left untouched'
+        )
         assert model_file.read_bytes() == b'previous model'
         models = Collector(node, String, '/learner_node/model', LATCHED)
 
         failed = call(node, Trigger, '/learner_node/train', Trigger.Request())
-        assert not failed.success and 'need at least 2' in failed.message and 'bad_nan' in failed.message
+        assert (
+            not failed.success
+            and 'need at least 2' in failed.message
+            and 'bad_nan' in failed.message
+        )
         assert model_file.read_bytes() == b'previous model' and models.messages == []
 
-        write_demos(bags, demos[2:5], start=2)                   # more data arrives; retrain on request
+        write_demos(bags, demos[2:5], start=2)  # more data arrives; retrain on request
         done = call(node, Trigger, '/learner_node/train', Trigger.Request())
         assert done.success and 'trained on 4 of 9 demos given' in done.message, done.message
         assert models.wait(1).data == str(model_file)
@@ -152,11 +215,30 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
 def test_learner_options_reach_the_fit(tmp_path, demos, launch):
     write_demos(tmp_path / 'bags', demos[:4])
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'learner:=ridge', '-p', 'poly_order:=1',
-                             '-p', 'rbf_width:=0.2', '-p', 'objects:=[object_b, object_a]', '-p', 'frames:=all')):
+    with launch(
+        learner_args(
+            tmp_path / 'bags',
+            model_file,
+            '-p',
+            'learner:=ridge',
+            '-p',
+            'poly_order:=1',
+            '-p',
+            'rbf_width:=0.2',
+            '-p',
+            'objects:=[object_b, object_a]',
+            '-p',
+            'frames:=all',
+        )
+    ):
         model = TPProMP.load(model_file)
     assert model.object_names == ('object_b', 'object_a') and model.frame_set == 'all'
-    assert model.frame_names == ('object_b', 'object_a', 'object_b->object_a', 'object_a->object_b')
+    assert model.frame_names == (
+        'object_b',
+        'object_a',
+        'object_b->object_a',
+        'object_a->object_b',
+    )
     assert model.basis == Basis(n_rbf=N_RBF, width=0.2, poly_order=1)
     assert model.summary['learner'] == 'ridge' and model.n_components == 1
 
@@ -168,8 +250,20 @@ def test_mixture_and_paired_frame_options(tmp_path, launch):
     for demo in demos:
         write_bag(tmp_path / 'bags' / demo.name, demo_bag_messages(demo, GRIPPER, topics))
     model_file = tmp_path / 'model.npz'
-    args = learner_args(tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]', '-p', 'paired_frames:=true',
-                        '-p', 'n_components:=2', '-p', 'n_rbf:=4', '-p', 'motion_threshold:=0.005')
+    args = learner_args(
+        tmp_path / 'bags',
+        model_file,
+        '-p',
+        'objects:=[puck, net]',
+        '-p',
+        'paired_frames:=true',
+        '-p',
+        'n_components:=2',
+        '-p',
+        'n_rbf:=4',
+        '-p',
+        'motion_threshold:=0.005',
+    )
     with launch(args) as proc:
         assert "2 component(s), frames ['puck->net', 'net']" in proc.lines_matching('^READY')[0]
     model = TPProMP.load(model_file)
@@ -178,24 +272,43 @@ def test_mixture_and_paired_frame_options(tmp_path, launch):
 
 
 def test_training_errors_say_which_option_is_wrong(tmp_path):
-    cases = [(dict(bag_path=''), 'bag_path is empty'),
-             (dict(learner='gmm'), "learner must be one of \\['em', 'ridge'\\], got 'gmm'"),
-             (dict(motion_threshold=0.0), 'motion_threshold must be a positive distance'),
-             (dict(object_topics={'object_a': ''}), r"object topic of frame\(s\) \['object_a'\] is empty"),
-             (dict(bag_path=str(tmp_path / 'nowhere')), 'bag path is not a directory'),
-             (dict(n_components=-1), 'n_components must be >= 1, or 0 to choose by held-out likelihood, got -1'),
-             (dict(split_recordings=True, preprocess=False), 'split_recordings needs preprocess'),
-             (dict(resample_dt=0.0), 'resample_dt must be a positive time step in seconds, got 0.0'),
-             (dict(alignment='warp'), "alignment must be one of \\['dtw', 'normalize'\\], got 'warp'"),
-             (dict(outlier_sigma=-1.0), r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0'),
-             (dict(speed_threshold=0.0), 'speed_threshold must be a positive speed in m/s, got 0.0'),
-             (dict(min_demos=1), 'min_demos must be >= 2, got 1'),
-             (dict(outlier_min_set=2), 'outlier_min_set must be >= 3 demos, got 2'),
-             (dict(outlier_max_fraction=1.0), r'outlier_max_fraction must lie in \[0, 1\), got 1.0'),
-             (dict(frames='pairs'), "frames must be one of \\['objects', 'selected', 'all'\\], got 'pairs'"),
-             (dict(frames='all', paired_frames=True), "paired_frames is frames 'selected', but frames is 'all'")]
+    cases = [
+        ({'bag_path': ''}, 'bag_path is empty'),
+        ({'learner': 'gmm'}, "learner must be one of \\['em', 'ridge'\\], got 'gmm'"),
+        ({'motion_threshold': 0.0}, 'motion_threshold must be a positive distance'),
+        (
+            {'object_topics': {'object_a': ''}},
+            r"object topic of frame\(s\) \['object_a'\] is empty",
+        ),
+        ({'bag_path': str(tmp_path / 'nowhere')}, 'bag path is not a directory'),
+        (
+            {'n_components': -1},
+            'n_components must be >= 1, or 0 to choose by held-out likelihood, got -1',
+        ),
+        ({'split_recordings': True, 'preprocess': False}, 'split_recordings needs preprocess'),
+        ({'resample_dt': 0.0}, 'resample_dt must be a positive time step in seconds, got 0.0'),
+        ({'alignment': 'warp'}, "alignment must be one of \\['dtw', 'normalize'\\], got 'warp'"),
+        (
+            {'outlier_sigma': -1.0},
+            r'outlier_sigma must be >= 0 standard deviations \(0 = off\), got -1.0',
+        ),
+        ({'speed_threshold': 0.0}, 'speed_threshold must be a positive speed in m/s, got 0.0'),
+        ({'min_demos': 1}, 'min_demos must be >= 2, got 1'),
+        ({'outlier_min_set': 2}, 'outlier_min_set must be >= 3 demos, got 2'),
+        ({'outlier_max_fraction': 1.0}, r'outlier_max_fraction must lie in \[0, 1\), got 1.0'),
+        (
+            {'frames': 'pairs'},
+            "frames must be one of \\['objects', 'selected', 'all'\\], got 'pairs'",
+        ),
+        (
+            {'frames': 'all', 'paired_frames': True},
+            "paired_frames is frames 'selected', but frames is 'all'",
+        ),
+    ]
     for change, message in cases:
-        config = TrainingConfig(**{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change})
+        config = TrainingConfig(
+            **{'bag_path': str(tmp_path), 'model_path': str(tmp_path / 'm.npz'), **change}
+        )
         with pytest.raises(TrainingError, match=message):
             train(config)
 
@@ -204,11 +317,23 @@ def test_orientation_parameter_learns_7d(tmp_path, demos, launch):
     folder = tmp_path / 'bags'
     for i, demo in enumerate(demos[:3]):
         yaw = np.linspace(0, 0.5 + 0.1 * i, len(demo.times))
-        quats = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)])
+        quats = np.column_stack(
+            [np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)]
+        )
         rotated = Demo(demo.times, np.hstack([demo.states, quats]), demo.frames, demo.name)
         write_bag(folder / demo.name, demo_bag_messages(rotated, GRIPPER, TOPICS))
-    with launch(learner_args(folder, tmp_path / 'model.npz', '-p', 'orientation:=true', '-p', 'learner:=ridge',
-                             '-p', 'min_demos:=3')):
+    with launch(
+        learner_args(
+            folder,
+            tmp_path / 'model.npz',
+            '-p',
+            'orientation:=true',
+            '-p',
+            'learner:=ridge',
+            '-p',
+            'min_demos:=3',
+        )
+    ):
         assert TPProMP.load(tmp_path / 'model.npz').dim == 7
 
 
@@ -216,107 +341,175 @@ def test_orientation_parameter_learns_7d(tmp_path, demos, launch):
 def test_preprocessing_removes_an_outlier_logs_why_and_trains_on_the_rest(tmp_path, launch):
     recordings = [rec.raw for rec in raw_pick_and_place(5, seed=31)]
     far = raw_pick_and_place(1, seed=32)[0]
-    # Starts 15 cm off to the side, the offset fading out along the motion: only the start point is wrong.
+    # Starts 15 cm off to the side, the offset fading out along the motion: only the start point is
+    # wrong.
     offset = np.array([0.0, 0.15, 0.0]) * (1.0 - far.truth.progress)[:, None]
-    write_recordings(tmp_path / 'bags', recordings + [replace(far.raw, states=far.raw.states + offset,
-                                                              name='far_start')])
+    write_recordings(
+        tmp_path / 'bags',
+        recordings + [replace(far.raw, states=far.raw.states + offset, name='far_start')],
+    )
     model_file = tmp_path / 'model.npz'
-    # 6 demos: the outlier test only runs when asked (outlier_min_set); it may remove 1 (25 %, rounded down)
+    # 6 demos: the outlier test only runs when asked (outlier_min_set); it may remove 1 (25 %,
+    # rounded down)
     with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'outlier_min_set:=6')) as proc:
         ready = proc.lines_matching('^READY')[0]
-        assert "trained on 5 of 6 demos given ['rec_0', 'rec_1', 'rec_2', 'rec_3', 'rec_4']" in ready, proc.output
-        assert proc.lines_matching(r"WARN.*dropped 'far_start' at outliers: start point [\d.]+ sigma from the mean")
+        assert (
+            "trained on 5 of 6 demos given ['rec_0', 'rec_1', 'rec_2', 'rec_3', 'rec_4']" in ready
+        ), proc.output
+        assert proc.lines_matching(
+            r"WARN.*dropped 'far_start' at outliers: start point [\d.]+ sigma from the mean"
+        )
         # the rests around each motion are cropped, one warning each with the numbers
         for rec in recordings:
-            assert proc.lines_matching(rf"WARN.*cropped '{rec.name}' to its motion: {rec.duration:.2f} s recorded, "
-                                       r"[\d.]+ s kept \(rests of [\d.]+ s cut at the start, [\d.]+ s at the end\)")
+            assert proc.lines_matching(
+                rf"WARN.*cropped '{rec.name}' to its motion: {rec.duration:.2f} s recorded, "
+                r'[\d.]+ s kept \(rests of [\d.]+ s cut at the start, [\d.]+ s at the end\)'
+            )
         assert "removed 1 in preprocessing: 'far_start' at outliers: start point" in ready
         assert proc.lines_matching(r'preprocessing:$')
-        assert proc.lines_matching(r'^far_start +no +.*outliers: start point [\d.]+ sigma from the mean')
+        assert proc.lines_matching(
+            r'^far_start +no +.*outliers: start point [\d.]+ sigma from the mean'
+        )
         assert proc.lines_matching(r"^5 of 6 demos kept; alignment 'dtw' onto 'rec_\d'")
     summary = TPProMP.load(model_file).summary
     assert summary['demos'] == [f'rec_{i}' for i in range(5)]
     pre = summary['preprocessing']
-    assert pre['alignment'] == 'dtw' and pre['dt_s'] == PAPER_DT and pre['reference'] in summary['demos']
+    assert (
+        pre['alignment'] == 'dtw'
+        and pre['dt_s'] == PAPER_DT
+        and pre['reference'] in summary['demos']
+    )
     rows = {row['name']: row for row in pre['demos']}
-    assert list(rows) == ['far_start', *summary['demos']]            # bag order
+    assert list(rows) == ['far_start', *summary['demos']]  # bag order
     assert not rows['far_start']['kept'] and rows['far_start']['stage'] == 'outliers'
-    assert 'start point' in rows['far_start']['reason'] and 'end point' not in rows['far_start']['reason']
-    assert all(rows[name]['kept'] and rows[name]['final_duration_s'] > 0 for name in summary['demos'])
+    assert (
+        'start point' in rows['far_start']['reason']
+        and 'end point' not in rows['far_start']['reason']
+    )
+    assert all(
+        rows[name]['kept'] and rows[name]['final_duration_s'] > 0 for name in summary['demos']
+    )
 
 
-def test_every_repaired_glitch_sample_is_a_warning_with_its_sample_time_and_distance(tmp_path, launch):
-    """4 recordings with 2 planted 5 cm glitches each: one WARN line per recording naming each repaired sample,
-    its time and how far it was moved; the model's training summary lists the same repairs."""
+def test_every_repaired_glitch_sample_is_a_warning_with_its_sample_time_and_distance(
+    tmp_path, launch
+):
+    """
+    4 recordings with 2 planted 5 cm glitches each.
+
+    One WARN line per recording naming each repaired sample,
+    its time and how far it was moved; the model's training summary lists the same repairs.
+    """
     recs = raw_pick_and_place(4, seed=35, n_glitches=2)
     write_recordings(tmp_path / 'bags', [rec.raw for rec in recs])
     model_file = tmp_path / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
         assert 'trained on 4 of 4 demos given' in proc.lines_matching('^READY')[0], proc.output
         for rec in recs:
-            (line,) = proc.lines_matching(rf"WARN.*repaired 2 glitch sample\(s\) of '{rec.raw.name}': ")
+            (line,) = proc.lines_matching(
+                rf"WARN.*repaired 2 glitch sample\(s\) of '{rec.raw.name}': "
+            )
             samples = re.findall(r'sample (\d+) \(t = ([\d.]+) s\) moved (\d+) mm', line)
             assert [int(k) for k, _, _ in samples] == rec.truth.glitches.tolist(), line
-            assert [t for _, t, _ in samples] == [f'{rec.raw.times[k]:.2f}' for k in rec.truth.glitches], line
-            assert all(45 <= int(mm) <= 55 for _, _, mm in samples), line           # the 5 cm kick undone
+            assert [t for _, t, _ in samples] == [
+                f'{rec.raw.times[k]:.2f}' for k in rec.truth.glitches
+            ], line
+            assert all(45 <= int(mm) <= 55 for _, _, mm in samples), line  # the 5 cm kick undone
     rows = TPProMP.load(model_file).summary['preprocessing']['demos']
     for row, rec in zip(rows, recs):
-        assert [g['sample'] for g in row['repairs']] == rec.truth.glitches.tolist() and row['glitches'] == 2
+        assert [g['sample'] for g in row['repairs']] == rec.truth.glitches.tolist() and row[
+            'glitches'
+        ] == 2
 
 
 def test_split_recordings_makes_one_demo_per_motion_of_a_long_bag(tmp_path, launch):
-    """One bag: rest, there, rest, back, rest, there again, rest (1 s rests at 30 Hz, 1 mm noise)."""
+    """
+    One bag: rest, there, rest, back, rest, there again, rest (1 s rests at 30 Hz.
+
+    1 mm noise).
+    """
     rec = raw_pick_and_place(1, seed=33)[0]
-    there = rec.truth.clean[rec.truth.onset:rec.truth.stop]
+    onset, stop = rec.truth.onset, rec.truth.stop
+    there = rec.truth.clean[onset:stop]
     n_rest = int(DEFAULT_CONFIG.rate_hz)
     start, end = np.repeat(there[:1], n_rest, axis=0), np.repeat(there[-1:], n_rest, axis=0)
     clean = np.vstack([start, there, end, there[::-1], start, there, end])
     positions = clean + np.random.default_rng(3).normal(0.0, 0.001, clean.shape)
-    session = Demo(np.arange(len(clean)) / DEFAULT_CONFIG.rate_hz, positions, rec.raw.objects, 'session')
+    session = Demo(
+        np.arange(len(clean)) / DEFAULT_CONFIG.rate_hz, positions, rec.raw.objects, 'session'
+    )
     write_bag(tmp_path / 'session', demo_bag_messages(session, GRIPPER, TOPICS))
     model_file = tmp_path / 'model.npz'
-    # Outlier removal off: the way back starts where the others end.  alignment: the option reaches the pipeline.
-    with launch(learner_args(tmp_path / 'session', model_file, '-p', 'split_recordings:=true',
-                             '-p', 'outlier_sigma:=0.0', '-p', 'alignment:=normalize', '-p', 'min_demos:=3')) as proc:
-        assert ("trained on 3 of 3 demos given ['session/0', 'session/1', 'session/2']"
-                in proc.lines_matching('^READY')[0])
+    # Outlier removal off: the way back starts where the others end.  alignment: the option reaches
+    # the pipeline.
+    with launch(
+        learner_args(
+            tmp_path / 'session',
+            model_file,
+            '-p',
+            'split_recordings:=true',
+            '-p',
+            'outlier_sigma:=0.0',
+            '-p',
+            'alignment:=normalize',
+            '-p',
+            'min_demos:=3',
+        )
+    ) as proc:
+        assert (
+            "trained on 3 of 3 demos given ['session/0', 'session/1', 'session/2']"
+            in proc.lines_matching('^READY')[0]
+        )
     summary = TPProMP.load(model_file).summary
     assert summary['demos'] == ['session/0', 'session/1', 'session/2']
     rows = summary['preprocessing']['demos']
-    assert [(r['name'], r['source'], r['kept']) for r in rows] == [(f'session/{k}', 'session', True) for k in range(3)]
+    assert [(r['name'], r['source'], r['kept']) for r in rows] == [
+        (f'session/{k}', 'session', True) for k in range(3)
+    ]
     assert summary['preprocessing']['alignment'] == 'normalize'
     assert summary['preprocessing']['outlier_rounds'] == 0
 
 
 def test_too_few_demos_after_preprocessing_leave_the_model_file_untouched(tmp_path):
     good = raw_pick_and_place(1, seed=34)[0].raw
-    creeping = replace(good, name='creeping', states=np.linspace(good.states[0], good.states[0] + [0.05, 0, 0],
-                                                                  len(good.times)))    # 5 cm in about 4 s
+    creeping = replace(
+        good,
+        name='creeping',
+        states=np.linspace(good.states[0], good.states[0] + [0.05, 0, 0], len(good.times)),
+    )  # 5 cm in about 4 s
     write_recordings(tmp_path / 'bags', [good, creeping])
     model_file = tmp_path / 'model.npz'
     model_file.write_bytes(b'previous model')
     with pytest.raises(TrainingError) as caught:
         train(TrainingConfig(str(tmp_path / 'bags'), str(model_file), n_rbf=N_RBF, auto=False))
     message = str(caught.value)
-    assert message.startswith(f'preprocessing kept 1 of 2 demo(s), need at least 4 (min_demos); model file '
-                              f'{model_file} left untouched')
+    assert message.startswith(
+        f'preprocessing kept 1 of 2 demo(s), need at least 4 (min_demos); model file '
+        f'{model_file} left untouched'
+    )
     assert re.search(r'\ncreeping +no .* segmentation: .*no motion', message), message
     assert model_file.read_bytes() == b'previous model'
 
 
 # -- realistic recordings: repeated stamps, no rests, few demos ----------------------------------
 def test_repeated_stamps_lose_no_demo_and_whole_motions_are_not_cropped(tmp_path, launch):
-    """The default pipeline (auto off) on 6 realistic recordings (DTW-export stamps, 0 - 0.1 s rests): every demo trains,
-    each run of equal stamps merged and counted, no recording cropped, no outlier test on 6 demos."""
+    """
+    The default pipeline (auto off) on 6 realistic recordings (DTW-export stamps.
+
+    0 - 0.1 s rests): every demo trains, each run of equal stamps merged and counted, no recording
+    cropped, no outlier test on 6 demos.
+    """
     recs = realistic_recordings('pick_place', 6, seed=41)
     assert all(r.repeated > 0 for r in recs)
     write_recording_bags(recs, tmp_path / 'bags')
     model_file = tmp_path / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file)) as proc:
         ready = proc.lines_matching('^READY')[0]
-        assert f"trained on 6 of 6 demos given {[r.name for r in recs]}" in ready, proc.output
+        assert f'trained on 6 of 6 demos given {[r.name for r in recs]}' in ready, proc.output
         merged = ', '.join(f'{r.name} {r.repeated}' for r in recs)
-        assert proc.lines_matching(rf'INFO.*repeated stamps merged \(samples per demo\): {merged}$'), proc.output
+        assert proc.lines_matching(
+            rf'INFO.*repeated stamps merged \(samples per demo\): {merged}$'
+        ), proc.output
         assert not proc.lines_matching(r'\[(WARN|ERROR)\]'), proc.output
     summary = TPProMP.load(model_file).summary
     assert summary['training'] == 'trained on 6 of 6 demos given' and summary['demos_given'] == 6
@@ -324,19 +517,40 @@ def test_repeated_stamps_lose_no_demo_and_whole_motions_are_not_cropped(tmp_path
     rows = summary['preprocessing']['demos']
     for row, rec in zip(rows, recs):
         assert row['kept'] and row['merged'] == rec.repeated
-        assert row['motion_duration_s'] == row['raw_duration_s'] == pytest.approx(rec.times[-1], abs=1e-6)
+        assert (
+            row['motion_duration_s']
+            == row['raw_duration_s']
+            == pytest.approx(rec.times[-1], abs=1e-6)
+        )
         assert row['cut_start_s'] == row['cut_end_s'] == 0.0
-    assert summary['preprocessing']['notes'] == ['outlier removal skipped: 6 demo(s), it runs on at least 8']
+    assert summary['preprocessing']['notes'] == [
+        'outlier removal skipped: 6 demo(s), it runs on at least 8'
+    ]
 
 
 def test_a_bag_folder_whose_recordings_repeat_stamps_trains_on_every_demo(tmp_path, launch):
-    """As recorded (no preprocessing), 7-D: the model is TPProMP.fit on the same recordings as core demos,
-    repeated stamps merged by the same rule."""
+    """
+    As recorded (no preprocessing), 7-D.
+
+    The model is TPProMP.fit on the same recordings as core demos,
+    repeated stamps merged by the same rule.
+    """
     recs = realistic_recordings('pouring', 5, seed=42)
-    write_recording_bags(recs, tmp_path / 'bags', object_noise=(0.0, 0.0))   # frames as tracked, no jitter
+    write_recording_bags(
+        recs, tmp_path / 'bags', object_noise=(0.0, 0.0)
+    )  # frames as tracked, no jitter
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'objects:=[pitcher, cup]',
-                             '-p', 'orientation:=true')) as proc:
+    with launch(
+        learner_args(
+            tmp_path / 'bags',
+            model_file,
+            *AS_RECORDED,
+            '-p',
+            'objects:=[pitcher, cup]',
+            '-p',
+            'orientation:=true',
+        )
+    ) as proc:
         assert 'trained on 5 of 5 demos given' in proc.lines_matching('^READY')[0], proc.output
     model = TPProMP.load(model_file)
     reference = TPProMP.fit([r.demo() for r in recs], basis=Basis(n_rbf=N_RBF))
@@ -348,25 +562,43 @@ def test_a_bag_folder_whose_recordings_repeat_stamps_trains_on_every_demo(tmp_pa
 
 
 def test_too_few_demos_after_preprocessing_log_error_and_leave_the_model(tmp_path, launch, node):
-    """5 bags, 2 of them creeping 5 cm (no motion at 0.06 m/s): 3 left < min_demos = 4, so ERROR and the old
-    model file stays."""
+    """
+    5 bags, 2 of them creeping 5 cm (no motion at 0.06 m/s).
+
+    3 left < min_demos = 4, so ERROR and the old
+    model file stays.
+    """
     recs = realistic_recordings('shooting', 3, seed=44)
-    still = [replace(r, name=f'still_{k}', states=np.linspace(r.states[0], r.states[0] + [0.05, 0, 0], len(r.times)))
-             for k, r in enumerate(realistic_recordings('shooting', 2, seed=45))]
+    still = [
+        replace(
+            r,
+            name=f'still_{k}',
+            states=np.linspace(r.states[0], r.states[0] + [0.05, 0, 0], len(r.times)),
+        )
+        for k, r in enumerate(realistic_recordings('shooting', 2, seed=45))
+    ]
     write_recording_bags(recs + still, tmp_path / 'bags')
     model_file = tmp_path / 'model.npz'
     model_file.write_bytes(b'previous model')
     with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]')) as proc:
-        assert ('untrained: preprocessing kept 3 of 5 demo(s), need at least 4 (min_demos)'
-                in proc.lines_matching('^READY')[0]), proc.output
-        assert proc.lines_matching(r'ERROR.*training failed: preprocessing kept 3 of 5 demo\(s\), need at least 4 '
-                                   r'\(min_demos\); model file .* left untouched')
+        assert (
+            'untrained: preprocessing kept 3 of 5 demo(s), need at least 4 (min_demos)'
+            in proc.lines_matching('^READY')[0]
+        ), proc.output
+        assert proc.lines_matching(
+            r'ERROR.*training failed: preprocessing kept 3 of 5 demo\(s\), need at least 4 '
+            r'\(min_demos\); model file .* left untouched'
+        )
         assert proc.lines_matching(r'^still_0 +no .*segmentation: .*no motion')
         assert model_file.read_bytes() == b'previous model'
         # two demos fewer asked for: trains on the 3 that move
         failed = call(node, Trigger, '/learner_node/train', Trigger.Request())
         assert not failed.success and model_file.read_bytes() == b'previous model'
-    with launch(learner_args(tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]', '-p', 'min_demos:=3')) as proc:
+    with launch(
+        learner_args(
+            tmp_path / 'bags', model_file, '-p', 'objects:=[puck, net]', '-p', 'min_demos:=3'
+        )
+    ) as proc:
         assert 'trained on 3 of 5 demos given' in proc.lines_matching('^READY')[0], proc.output
         for name in ('still_0', 'still_1'):
             assert proc.lines_matching(rf"WARN.*dropped '{name}' at segmentation: .*no motion")
@@ -374,17 +606,29 @@ def test_too_few_demos_after_preprocessing_log_error_and_leave_the_model(tmp_pat
 
 
 def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
-    """A small, slow motion (peak about 0.045 m/s) is 'no motion' at the default 0.06 m/s, a demo at 0.01 m/s."""
+    """
+    A small, slow motion (peak about 0.045 m/s) is 'no motion' at the default 0.06 m/s.
+
+    A demo at 0.01 m/s.
+    """
     recs = realistic_recordings('sweeping', 4, seed=46)
     start = recs[0].truth.states[0]
-    slow = replace(recs[0], name='slow', states=start + 0.03 * (recs[0].truth.states - start))    # 3 % of the path
+    slow = replace(
+        recs[0], name='slow', states=start + 0.03 * (recs[0].truth.states - start)
+    )  # 3 % of the path
     write_recording_bags(recs + [slow], tmp_path / 'bags')
-    config = TrainingConfig(str(tmp_path / 'bags'), str(tmp_path / 'model.npz'), n_rbf=N_RBF,
-                            object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'})
+    config = TrainingConfig(
+        str(tmp_path / 'bags'),
+        str(tmp_path / 'model.npz'),
+        n_rbf=N_RBF,
+        object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'},
+    )
     report = train(config)
     assert list(report.demos) == [r.name for r in recs]
-    assert any(w.startswith("dropped 'slow' at segmentation: ") and 'never exceeds 0.06 m/s' in w
-               for w in report.warnings())
+    assert any(
+        w.startswith("dropped 'slow' at segmentation: ") and 'never exceeds 0.06 m/s' in w
+        for w in report.warnings()
+    )
     lowered = train(replace(config, speed_threshold=0.01))
     assert list(lowered.demos) == [r.name for r in recs] + ['slow']
     assert not [w for w in lowered.warnings() if w.startswith('dropped')]
@@ -392,28 +636,64 @@ def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
 
 # -- auto ----------------------------------------------------------------------------------------
 def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_path, launch):
-    """Default parameters: frames x n_rbf x cropping / DTW on or off validated on the bags' own demos, with
-    progress lines and the table in the log; the chosen candidate is fit on all demos."""
+    """
+    Default parameters: frames x n_rbf x cropping / DTW on or off validated on the bags' own ...
+
+    ... demos, with
+    progress lines and the table in the log; the chosen candidate is fit on all demos.
+    """
     write_recordings(tmp_path / 'bags', [rec.raw for rec in raw_pick_and_place(6, seed=41)])
     model_file = tmp_path / 'model.npz'
-    with launch(['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={tmp_path / "bags"}',
-                 '-p', f'model_path:={model_file}'], timeout=180.0) as proc:
+    with launch(
+        [
+            '-m',
+            'tp_promp_ros.nodes.learner_node',
+            '--ros-args',
+            '-p',
+            f'bag_path:={tmp_path / "bags"}',
+            '-p',
+            f'model_path:={model_file}',
+        ],
+        timeout=180.0,
+    ) as proc:
         ready = proc.lines_matching('^READY')[0]
         assert 'chosen by leave-one-demo-out: preprocessing ' in ready, proc.output
         assert proc.lines_matching(r'auto: 60/60 candidates validated in [\d.]+ s; best so far ')
-        assert proc.lines_matching(r'\]: auto: mean position distance \(m\) of the predicted mean to the left-out demo')
-        assert len(proc.lines_matching(r'^(none|crop|dtw|crop\+dtw) +(objects|selected|all) +\d+ +[\d.]+ ')) == 60
+        assert proc.lines_matching(
+            r'\]: auto: mean position distance \(m\) of the predicted mean to the left-out demo'
+        )
+        assert (
+            len(
+                proc.lines_matching(
+                    r'^(none|crop|dtw|crop\+dtw) +(objects|selected|all) +\d+ +[\d.]+ '
+                )
+            )
+            == 60
+        )
         assert len(proc.lines_matching(r'<- chosen$')) == 1
     model = TPProMP.load(model_file)
     table = model.summary['auto']
     rows = table['candidates']
     assert {r['preprocessing'] for r in rows} == {'none', 'crop', 'dtw', 'crop+dtw'}
-    assert {r['n_rbf'] for r in rows} == {5, 7, 10, 14, 21} and {r['frames'] for r in rows} == {'objects', 'selected', 'all'}
-    scores = [Score(Candidate(r['preprocessing'], r['frames'], r['n_rbf']), r['fold_errors_m'], failure=r['failure'])
-              for r in rows]
+    assert {r['n_rbf'] for r in rows} == {5, 7, 10, 14, 21} and {r['frames'] for r in rows} == {
+        'objects',
+        'selected',
+        'all',
+    }
+    scores = [
+        Score(
+            Candidate(r['preprocessing'], r['frames'], r['n_rbf']),
+            r['fold_errors_m'],
+            failure=r['failure'],
+        )
+        for r in rows
+    ]
     chosen = table['chosen']
-    assert Candidate(chosen['preprocessing'], chosen['frames'], chosen['n_rbf']) == choose(
-        scores, ('none', 'crop', 'dtw', 'crop+dtw')).candidate and table['rule'] == RULE
+    assert (
+        Candidate(chosen['preprocessing'], chosen['frames'], chosen['n_rbf'])
+        == choose(scores, ('none', 'crop', 'dtw', 'crop+dtw')).candidate
+        and table['rule'] == RULE
+    )
     assert model.frame_set == chosen['frames'] and model.basis == Basis(n_rbf=chosen['n_rbf'])
     # the chosen settings fit on every demo the bags give, as the core does it
     demos = [read_demo_bag(b, GRIPPER, TOPICS) for b in find_bags(tmp_path / 'bags')]
@@ -421,4 +701,6 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     train_set = preprocess(pipeline, demos)[0]
     assert model.summary['demos'] == [d.name for d in train_set]
     assert ('preprocessing' in model.summary) == (pipeline is not None)
-    assert_same_predictions(model, TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames']))
+    assert_same_predictions(
+        model, TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
+    )

@@ -14,15 +14,25 @@
 
 """predictor_node's parameters changed live and its via-points in ROS time, as a real process."""
 
+from msg_adapters.arrays import path_to_arrays, stamp_to_ns
+from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
-from nav_msgs.srv import GetPlan
 from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
-
-from msg_adapters.arrays import path_to_arrays, stamp_to_ns
-from test_nodes_predictor import (PHASES, VIA_STD, Rig, _goal_request, _via_path, assert_no_crash,
-                                  assert_path_is_prediction, fit, predictor_args, scene, shifted)
+from test_nodes_predictor import (
+    _goal_request,
+    _via_path,
+    assert_no_crash,
+    assert_path_is_prediction,
+    fit,
+    PHASES,
+    predictor_args,
+    Rig,
+    scene,
+    shifted,
+    VIA_STD,
+)
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.nodes.parameters import PREDICTOR
 from tp_promp_ros.testing.client import call
@@ -41,7 +51,9 @@ def model(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def predictor(launch, model):
-    remaps = ['-r', f'__node:={NAME}'] + [a for f, t in TOPICS.items() for a in ('-p', f'pose_topics.{f}:={t}')]
+    remaps = ['-r', f'__node:={NAME}'] + [
+        a for f, t in TOPICS.items() for a in ('-p', f'pose_topics.{f}:={t}')
+    ]
     with launch(predictor_args(model[1], '/param/model', *remaps)) as proc:
         yield proc
         assert_no_crash(proc)
@@ -54,48 +66,70 @@ def rig(predictor, module_node):
 
 def set_parameters(node, **values):
     """Set each parameter (one by one, as ``ros2 param set`` does); the results."""
-    request = SetParameters.Request(parameters=[Parameter(n, value=v).to_parameter_msg()
-                                                for n, v in values.items()])
+    request = SetParameters.Request(
+        parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
+    )
     return call(node, SetParameters, f'/{NAME}/set_parameters', request).results
 
 
 def set_atomically(node, **values):
     """Set the parameters all or none; the one result."""
-    request = SetParametersAtomically.Request(parameters=[Parameter(n, value=v).to_parameter_msg()
-                                                          for n, v in values.items()])
-    return call(node, SetParametersAtomically, f'/{NAME}/set_parameters_atomically', request).result
+    request = SetParametersAtomically.Request(
+        parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
+    )
+    return call(
+        node, SetParametersAtomically, f'/{NAME}/set_parameters_atomically', request
+    ).result
 
 
 def test_descriptors_carry_the_range_type_and_unit_of_the_table(rig):
     names = ['max_rate', 'n_points', 'collision_level', 'model_dir', 'obstacles_type']
-    described = call(rig.node, DescribeParameters, f'/{NAME}/describe_parameters',
-                     DescribeParameters.Request(names=names)).descriptors
+    described = call(
+        rig.node,
+        DescribeParameters,
+        f'/{NAME}/describe_parameters',
+        DescribeParameters.Request(names=names),
+    ).descriptors
     got = {d.name: d for d in described}
     assert got['max_rate'].floating_point_range[0].from_value == 0.0
     assert got['max_rate'].floating_point_range[0].to_value == float('inf')
-    assert 'Unit: Hz.' in got['max_rate'].description and 'Range: be > 0.' in got['max_rate'].description
-    assert (got['n_points'].integer_range[0].from_value, got['n_points'].integer_range[0].to_value) == (2, 100000)
+    assert (
+        'Unit: Hz.' in got['max_rate'].description
+        and 'Range: be > 0.' in got['max_rate'].description
+    )
+    assert (
+        got['n_points'].integer_range[0].from_value,
+        got['n_points'].integer_range[0].to_value,
+    ) == (2, 100000)
     assert got['collision_level'].floating_point_range[0].to_value == 0.5
     assert got['model_dir'].read_only and got['obstacles_type'].read_only
     assert not got['max_rate'].read_only
     assert "one of ['markers', 'poses']" in got['obstacles_type'].description
 
 
-def test_a_live_parameter_change_takes_effect_and_a_bad_one_is_refused_with_the_reason(rig, model, predictor):
+def test_a_live_parameter_change_takes_effect_and_a_bad_one_is_refused_with_the_reason(
+    rig, model, predictor
+):
     m = model[0]
     s = scene(81)
     stamp = rig.publish(s)
     assert len(rig.path_stamped(stamp).poses) == len(PHASES)
     rig.clear()
     assert set_parameters(rig.node, n_points=11)[0].successful
-    path = rig.paths.wait(1)                              # republished at once with the new setting
+    path = rig.paths.wait(1)  # republished at once with the new setting
     stamps, positions, _ = path_to_arrays(path)
     phases = np.linspace(0, 1, 11)
     assert np.abs(positions - m.predict(s, phases)[0][:, :3]).max() < 1e-6
     assert np.array_equal(stamps, stamp + np.rint(phases * m.duration * 1e9).astype(np.int64))
 
-    refused = {'max_rate': -1.0, 'collision_level': 0.5, 'pose_timeout': 0.0,
-               'default_orientation': [0.0, 0.0, 0.0, 2.0], 'obstacles_type': 'poses', 'n_points': 1}
+    refused = {
+        'max_rate': -1.0,
+        'collision_level': 0.5,
+        'pose_timeout': 0.0,
+        'default_orientation': [0.0, 0.0, 0.0, 2.0],
+        'obstacles_type': 'poses',
+        'n_points': 1,
+    }
     for name, value in refused.items():
         result = set_parameters(rig.node, **{name: value})[0]
         assert not result.successful, name
@@ -115,25 +149,39 @@ def test_every_predictor_parameter_spec_states_a_unit_and_its_default_passes_its
         assert spec.unit and spec.meaning, name
         assert spec.reason(name, spec.default) is None, name
     assert PREDICTOR['max_rate'].reason('max_rate', 0.0) == 'max_rate must be > 0, got 0.0'
-    assert PREDICTOR['collision_level'].reason('collision_level', 0.5) == \
-        'collision_level must lie in (0, 0.5), got 0.5'
+    assert (
+        PREDICTOR['collision_level'].reason('collision_level', 0.5)
+        == 'collision_level must lie in (0, 0.5), got 0.5'
+    )
 
 
 def plan(rig, start=None, goal=None, tolerance=0.0):
-    return call(rig.node, GetPlan, f'/{NAME}/condition', _goal_request(start, goal, tolerance)).plan
+    return call(
+        rig.node, GetPlan, f'/{NAME}/condition', _goal_request(start, goal, tolerance)
+    ).plan
 
 
-def test_absolute_stamp_via_points_give_the_same_plan_as_time_from_start_ones(rig, model, predictor):
-    m = model[0]
-    s = scene(84)
+def serve(rig, seed):
+    """Publish scene(seed) and wait for its prediction: (scene, its stamp)."""
+    s = scene(seed)
     stamp = rig.publish(s)
     rig.path_stamped(stamp)
+    return s, stamp
+
+
+def test_absolute_stamp_via_points_give_the_same_plan_as_time_from_start_ones(
+    rig, model, predictor
+):
+    m = model[0]
+    s, stamp = serve(rig, 84)
     plain = m.predict(s, PHASES)[0]
     t_ns = int(round(m.duration / 2 * 1e9))
     target = plain[20] + [0.0, 0.0, 0.03]
     relative = plan(rig, goal=('world', t_ns, target))
     absolute = plan(rig, goal=('world', stamp + t_ns, target))
-    expected = m.condition(s, [ViaPoint(t_ns / 1e9 / m.duration, target, std=VIA_STD)]).predict(s, PHASES)[0]
+    expected = m.condition(s, [ViaPoint(t_ns / 1e9 / m.duration, target, std=VIA_STD)]).predict(
+        s, PHASES
+    )[0]
     assert_path_is_prediction(relative, expected, stamp, m.duration)
     assert_path_is_prediction(absolute, expected, stamp, m.duration)
     # a pose copied from ~/path (absolute stamp) pins the plan there
@@ -149,11 +197,15 @@ def test_absolute_stamp_via_points_give_the_same_plan_as_time_from_start_ones(ri
     rig.clear()
     rig.via.publish(_via_path([(stamp + t_ns, target)]))
     streamed = rig.paths.wait(1)
-    expected = m.condition(s, [ViaPoint(t_ns / 1e9 / m.duration, target, std=VIA_STD)]).predict(s, PHASES)[0]
+    expected = m.condition(s, [ViaPoint(t_ns / 1e9 / m.duration, target, std=VIA_STD)]).predict(
+        s, PHASES
+    )[0]
     assert_path_is_prediction(streamed, expected, stamp, m.duration)
     moved = shifted(s, 'object_b', [0.02, 0, 0])
-    later = rig.publish(moved)                      # a later plan start: the via-point keeps its time from start
-    expected = m.condition(moved, [ViaPoint(t_ns / 1e9 / m.duration, target, std=VIA_STD)]).predict(moved, PHASES)[0]
+    later = rig.publish(moved)  # a later plan start: the via-point keeps its time from start
+    expected = m.condition(
+        moved, [ViaPoint(t_ns / 1e9 / m.duration, target, std=VIA_STD)]
+    ).predict(moved, PHASES)[0]
     assert_path_is_prediction(rig.path_stamped(later), expected, later, m.duration)
     rig.clear()
     rig.via.publish(_via_path([]))
@@ -162,16 +214,16 @@ def test_absolute_stamp_via_points_give_the_same_plan_as_time_from_start_ones(ri
 
 def test_an_empty_frame_id_means_fixed_frame_and_is_noted(rig, model, predictor):
     m = model[0]
-    s = scene(85)
-    stamp = rig.publish(s)
-    rig.path_stamped(stamp)
+    s, stamp = serve(rig, 85)
     plain = m.predict(s, PHASES)[0]
     goal = plain[-1] + [0.0, 0.01, 0.0]
     mark = predictor.mark()
     got = plan(rig, goal=('', 0, goal))
     expected = m.condition(s, [ViaPoint(1.0, goal, std=VIA_STD)]).predict(s, PHASES)[0]
     assert_path_is_prediction(got, expected, stamp, m.duration)
-    predictor.wait_for(r"~/condition: goal: empty frame_id, taken as fixed_frame 'world'", since=mark)
+    predictor.wait_for(
+        r"~/condition: goal: empty frame_id, taken as fixed_frame 'world'", since=mark
+    )
     predictor.wait_for(r'~/condition: plan of 41 poses through 1 via-point\(s\)', since=mark)
 
     rig.clear()
@@ -179,24 +231,28 @@ def test_an_empty_frame_id_means_fixed_frame_and_is_noted(rig, model, predictor)
     rig.via.publish(_via_path([(t_ns, plain[20])], frame=''))
     expected = m.condition(s, [ViaPoint(0.5, plain[20], std=VIA_STD)]).predict(s, PHASES)[0]
     assert_path_is_prediction(rig.paths.wait(1), expected, stamp, m.duration)
-    predictor.wait_for(r"~/via_points: via-point 0: empty frame_id, taken as fixed_frame 'world'", since=mark)
+    predictor.wait_for(
+        r"~/via_points: via-point 0: empty frame_id, taken as fixed_frame 'world'", since=mark
+    )
     rig.clear()
     rig.via.publish(_via_path([]))
     rig.paths.wait(1)
 
 
-def test_a_via_point_outside_the_learned_variability_is_warned_about_with_its_distance(rig, model, predictor):
+def test_a_via_point_outside_the_learned_variability_is_warned_about_with_its_distance(
+    rig, model, predictor
+):
     m = model[0]
-    s = scene(86)
-    stamp = rig.publish(s)
-    rig.path_stamped(stamp)
+    s, stamp = serve(rig, 86)
     mean, cov = m.predict(s, np.array([1.0]))
     gap = np.array([0.0, 0.0, 2.0])
     far = mean[0, :3] + gap
-    sigma = np.sqrt(gap @ np.linalg.solve(cov[0, :3, :3], gap))     # Mahalanobis, learned std
+    sigma = np.sqrt(gap @ np.linalg.solve(cov[0, :3, :3], gap))  # Mahalanobis, learned std
     mark = predictor.mark()
     assert len(plan(rig, goal=('world', 0, far)).poses) == len(PHASES)
-    line = predictor.wait_for(r'~/condition: via-point 0 lies [\d.]+ learned standard deviations', since=mark)
+    line = predictor.wait_for(
+        r'~/condition: via-point 0 lies [\d.]+ learned standard deviations', since=mark
+    )
     distance = float(line.split(' lies ')[1].split()[0])
     assert distance > 3 and abs(distance - sigma) < 0.051 + 1e-3 * sigma, (line, sigma)
     near = mean[0, :3]

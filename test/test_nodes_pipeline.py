@@ -12,26 +12,45 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The README's ROS pipeline (tp_promp_ros.examples.pipeline_demo) end to end, as a user runs it."""
+"""
+The README's ROS pipeline (tp_promp_ros.examples.pipeline_demo) end to end.
+
+As a user runs it.
+"""
 
 import re
 import subprocess
 import sys
 
 import numpy as np
-
-from tp_promp_ros.testing.launch import child_env
 from tp_promp_ros.examples.pipeline_demo import FIGURE, GOAL_SHIFT
+from tp_promp_ros.testing.launch import child_env
 
 
 def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
-    out = subprocess.run([sys.executable, '-m', 'tp_promp_ros.examples.pipeline_demo', '--out', str(tmp_path),
-                          '--n-rbf', '8', '--rate', '4'], capture_output=True, text=True, timeout=120, env=child_env())
+    out = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'tp_promp_ros.examples.pipeline_demo',
+            '--out',
+            str(tmp_path),
+            '--n-rbf',
+            '8',
+            '--rate',
+            '4',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=child_env(),
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'learner: 8 demo bags' in out.stdout
     assert 'predictor: 5 paths for 5 replayed scenes' in out.stdout
     end_mm = float(re.search(r'plan ends ([\d.]+) mm from it', out.stdout).group(1))
-    # the plan goes most of the way to the goal (std 3 mm, a compromise with the model's own spread there)
+    # the plan goes most of the way to the goal (std 3 mm, a compromise with the model's own spread
+    # there)
     assert end_mm < 0.15 * 1e3 * float(np.linalg.norm(GOAL_SHIFT))
     png = (tmp_path / FIGURE).read_bytes()
     assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 20_000

@@ -12,46 +12,65 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""predictor_node as a real process: object poses in, the core's prediction out as Path / PoseArray / MarkerArray.
+"""
+predictor_node as a real process.
+
+Object poses in, the core's prediction out as Path / PoseArray / MarkerArray.
 
 One predictor serves the module (each test moves the objects to a scene of
 its own); the reload test starts its own.
 """
 
-import numpy as np
-import pytest
 from geometry_msgs.msg import PoseArray, PoseStamped
-from nav_msgs.msg import Path
-from nav_msgs.srv import GetPlan
-from std_msgs.msg import String
-from std_srvs.srv import Trigger
-from visualization_msgs.msg import Marker, MarkerArray
-
 from msg_adapters.arrays import ellipsoids, path_to_arrays, stamp_to_ns
 from msg_adapters.bags import START_NS
 from msg_adapters.ros import pose_stamped_msg
+from nav_msgs.msg import Path
+from nav_msgs.srv import GetPlan
+import numpy as np
+import pytest
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth
-from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.testing.client import Collector, call, spin_for, spin_until, wait_matched
 from tp_promp_ros.nodes.common import LATCHED
+from tp_promp_ros.testing.client import call, Collector, spin_for, spin_until, wait_matched
+from visualization_msgs.msg import Marker, MarkerArray
 
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
-N_POINTS = 41                      # phase 0.5 is sample 20
+N_POINTS = 41  # phase 0.5 is sample 20
 PHASES = np.linspace(0, 1, N_POINTS)
 POSE_TIMEOUT = 0.6
 MAX_RATE = 20.0
 VIA_STD = 0.005
-QUIET = 0.4                        # seconds of silence that show no (wrong) output follows
+QUIET = 0.4  # seconds of silence that show no (wrong) output follows
 
 
 def predictor_args(model_path, model_topic, *extra):
-    return ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={model_path}',
-            '-p', f'model_topic:={model_topic}', '-p', f'pose_timeout:={POSE_TIMEOUT}', '-p', f'max_rate:={MAX_RATE}',
-            '-p', f'n_points:={N_POINTS}', '-p', 'n_ellipsoids:=5', '-p', f'via_point_std:={VIA_STD}', *extra]
+    return [
+        '-m',
+        'tp_promp_ros.nodes.predictor_node',
+        '--ros-args',
+        '-p',
+        f'model_path:={model_path}',
+        '-p',
+        f'model_topic:={model_topic}',
+        '-p',
+        f'pose_timeout:={POSE_TIMEOUT}',
+        '-p',
+        f'max_rate:={MAX_RATE}',
+        '-p',
+        f'n_points:={N_POINTS}',
+        '-p',
+        'n_ellipsoids:=5',
+        '-p',
+        f'via_point_std:={VIA_STD}',
+        *extra,
+    ]
 
 
 def fit(seed, learner='em'):
@@ -93,7 +112,10 @@ class Rig:
         return self
 
     def publish(self, poses, frame_id='world', only=None):
-        """Publish the scene's poses (each a new, later stamp; only the frames in ``only`` if given); the last stamp.
+        """
+        Publish the scene's poses (each a new, later stamp.
+
+        Only the frames in ``only`` if given); the last stamp.
 
         The prediction for the new scene carries the last stamp when the last
         frame published is one that moved (or when every frame is new).
@@ -105,12 +127,25 @@ class Rig:
         return self.stamp
 
     def path_stamped(self, stamp, timeout=5.0):
-        """The Path whose header stamp (= newest pose stamp) is ``stamp``, once its PoseArray and markers came too."""
+        """
+        Return the Path whose header stamp (= newest pose stamp) is ``stamp``.
+
+        Once its PoseArray and markers came too.
+        """
+
         def stamped(c):
-            return [m for m in c.messages
-                    if stamp_to_ns((m.markers[0] if c is self.markers else m).header.stamp) == stamp]
-        spin_until(self.node, lambda: all(stamped(c) for c in (self.paths, self.arrays, self.markers)), timeout,
-                   f'a prediction stamped {stamp}')
+            return [
+                m
+                for m in c.messages
+                if stamp_to_ns((m.markers[0] if c is self.markers else m).header.stamp) == stamp
+            ]
+
+        spin_until(
+            self.node,
+            lambda: all(stamped(c) for c in (self.paths, self.arrays, self.markers)),
+            timeout,
+            f'a prediction stamped {stamp}',
+        )
         return stamped(self.paths)[0]
 
     def silent(self, seconds=QUIET):
@@ -128,12 +163,14 @@ def model_file(tmp_path_factory):
 
 
 def predictor_fixture(model_topic):
-    """A module-scoped fixture: a predictor_node process serving the module's ``model_file``."""
+    """Return a module-scoped fixture: a predictor_node process serving ``model_file``."""
+
     @pytest.fixture(scope='module')
     def predictor(launch, model_file):
         with launch(predictor_args(model_file, model_topic)) as proc:
             yield proc
             assert_no_crash(proc)
+
     return predictor
 
 
@@ -169,23 +206,32 @@ def test_path_poses_and_uncertainty_equal_the_core_prediction(rig, model, predic
     array = next(a for a in rig.arrays.messages if stamp_to_ns(a.header.stamp) == stamp)
     xyz = np.array([[p.position.x, p.position.y, p.position.z] for p in array.poses])
     assert np.abs(xyz - mean).max() < 1e-6
-    markers = next(m for m in rig.markers.messages if stamp_to_ns(m.markers[0].header.stamp) == stamp).markers
+    markers = next(
+        m for m in rig.markers.messages if stamp_to_ns(m.markers[0].header.stamp) == stamp
+    ).markers
     assert markers[0].action == Marker.DELETEALL and len(markers) == 6
     picks = [0, 10, 20, 30, 40]
     diameters, _ = ellipsoids(cov[picks])
-    assert np.allclose([[m.scale.x, m.scale.y, m.scale.z] for m in markers[1:]], diameters, rtol=1e-6)
-    assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in markers[1:]],
-                       mean[picks], atol=1e-6)
+    assert np.allclose(
+        [[m.scale.x, m.scale.y, m.scale.z] for m in markers[1:]], diameters, rtol=1e-6
+    )
+    assert np.allclose(
+        [[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in markers[1:]],
+        mean[picks],
+        atol=1e-6,
+    )
 
 
 def test_republishes_only_when_an_object_moves(rig, model):
     s = scene(2)
     rig.path_stamped(rig.publish(s))
-    rig.publish(shifted(s, 'object_a', [0.0004, 0, 0]))           # below min_motion (1 mm): nothing new
+    rig.publish(shifted(s, 'object_a', [0.0004, 0, 0]))  # below min_motion (1 mm): nothing new
     assert rig.silent()
     moved = shifted(s, 'object_b', [0, 0.02, 0])
     stamp = rig.publish(moved)
-    assert_path_is_prediction(rig.path_stamped(stamp), model.predict(moved, PHASES)[0], stamp, model.duration)
+    assert_path_is_prediction(
+        rig.path_stamped(stamp), model.predict(moved, PHASES)[0], stamp, model.duration
+    )
 
 
 def test_rate_limit_holds_back_changes_and_publishes_the_latest(rig, model):
@@ -193,7 +239,7 @@ def test_rate_limit_holds_back_changes_and_publishes_the_latest(rig, model):
     rig.path_stamped(rig.publish(s))
     rig.paths.clear()
     t0 = rig.node.get_clock().now()
-    for k in range(30):                                           # 30 moves at ~100 Hz, limit 20 Hz
+    for k in range(30):  # 30 moves at ~100 Hz, limit 20 Hz
         last = shifted(s, 'object_a', [0.005 * (k + 1), 0, 0])
         stamp = rig.publish(last, only={'object_a'})
         spin_for(rig.node, 0.01)
@@ -212,7 +258,10 @@ def _via_path(points, frame='world'):
 
 
 def send_mid_via_point(rig, model, seed, rise):
-    """Serve scene(seed), then send one via-point ``rise`` m above its prediction at half the duration.
+    """
+    Serve scene(seed), then send one via-point ``rise`` m above its prediction at half the ...
+
+    ... duration.
 
     Returns (scene, its stamp, the via-point's time ns, its position); the
     collectors are cleared just before the via-point goes out.
@@ -231,25 +280,38 @@ def send_mid_via_point(rig, model, seed, rise):
 def test_via_points_condition_every_streamed_prediction(rig, model, predictor):
     s, stamp, t_ns, target = send_mid_via_point(rig, model, 4, 0.04)
     conditioned = rig.paths.wait(1)
-    expected = model.condition(s, [ViaPoint(t_ns / 1e9 / model.duration, target, std=VIA_STD)]).predict(s, PHASES)[0]
+    expected = model.condition(
+        s, [ViaPoint(t_ns / 1e9 / model.duration, target, std=VIA_STD)]
+    ).predict(s, PHASES)[0]
     assert_path_is_prediction(conditioned, expected, stamp, model.duration)
-    assert np.linalg.norm(path_to_arrays(conditioned)[1][20] - target) < 0.005   # through the via-point
+    assert (
+        np.linalg.norm(path_to_arrays(conditioned)[1][20] - target) < 0.005
+    )  # through the via-point
 
-    moved = shifted(s, 'object_b', [0.03, 0, 0])                   # it conditions the next scene too
+    moved = shifted(s, 'object_b', [0.03, 0, 0])  # it conditions the next scene too
     stamp = rig.publish(moved)
     expected = model.condition(moved, [ViaPoint(t_ns / 1e9 / model.duration, target, std=VIA_STD)])
-    assert_path_is_prediction(rig.path_stamped(stamp), expected.predict(moved, PHASES)[0], stamp, model.duration)
+    assert_path_is_prediction(
+        rig.path_stamped(stamp), expected.predict(moved, PHASES)[0], stamp, model.duration
+    )
 
     mark = predictor.mark()
     rig.paths.clear()
-    rig.via.publish(_via_path([(t_ns, target)], frame='camera'))     # rejected, the old ones stay
-    predictor.wait_for(r"~/via_points rejected, keeping the previous 1: via-point 0: frame_id 'camera'", since=mark)
+    rig.via.publish(_via_path([(t_ns, target)], frame='camera'))  # rejected, the old ones stay
+    predictor.wait_for(
+        r"~/via_points rejected, keeping the previous 1: via-point 0: frame_id 'camera'",
+        since=mark,
+    )
     rig.via.publish(_via_path([(int(100e9), target)]))
-    predictor.wait_for(r'~/via_points rejected.*time 100 s lies outside the trajectory', since=mark)
+    predictor.wait_for(
+        r'~/via_points rejected.*time 100 s lies outside the trajectory', since=mark
+    )
     assert rig.silent()
 
-    rig.via.publish(Path())                                         # an empty Path clears them
-    assert_path_is_prediction(rig.paths.wait(1), model.predict(moved, PHASES)[0], stamp, model.duration)
+    rig.via.publish(Path())  # an empty Path clears them
+    assert_path_is_prediction(
+        rig.paths.wait(1), model.predict(moved, PHASES)[0], stamp, model.duration
+    )
 
 
 def _goal_request(start=None, goal=None, tolerance=0.0):
@@ -270,30 +332,59 @@ def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
     rig.path_stamped(stamp)
     plain = model.predict(s, PHASES)[0]
     p_start, p_goal = plain[0] + [0.02, 0, 0], plain[-1] + [0, -0.03, 0.02]
-    plan = call(rig.node, GetPlan, '/predictor_node/condition',
-                _goal_request(('world', 0, p_start), ('world', 0, p_goal), tolerance=0.002)).plan
-    expected = model.condition(s, [ViaPoint(0.0, p_start, std=0.002), ViaPoint(1.0, p_goal, std=0.002)])
+    plan = call(
+        rig.node,
+        GetPlan,
+        '/predictor_node/condition',
+        _goal_request(('world', 0, p_start), ('world', 0, p_goal), tolerance=0.002),
+    ).plan
+    expected = model.condition(
+        s, [ViaPoint(0.0, p_start, std=0.002), ViaPoint(1.0, p_goal, std=0.002)]
+    )
     assert_path_is_prediction(plan, expected.predict(s, PHASES)[0], stamp, model.duration)
     _, positions, _ = path_to_arrays(plan)
-    # the 2 mm tolerance pulls both ends most of the way from the plain prediction to the requested points
+    # the 2 mm tolerance pulls both ends most of the way from the plain prediction to the requested
+    # points
     # (how far depends on the model's own spread there: a compromise, not an exact pin)
     assert np.linalg.norm(positions[0] - p_start) < 0.3 * np.linalg.norm(p_start - plain[0])
     assert np.linalg.norm(positions[-1] - p_goal) < 0.3 * np.linalg.norm(p_goal - plain[-1])
 
     # Only the start, 1 s into the motion, with the default std; the unset goal is ignored.
     p_mid = plain[10] + [0, 0, 0.03]
-    plan = call(rig.node, GetPlan, '/predictor_node/condition', _goal_request(('world', 1_000_000_000, p_mid))).plan
+    plan = call(
+        rig.node,
+        GetPlan,
+        '/predictor_node/condition',
+        _goal_request(('world', 1_000_000_000, p_mid)),
+    ).plan
     expected = model.condition(s, [ViaPoint(1.0 / model.duration, p_mid, std=VIA_STD)])
     assert_path_is_prediction(plan, expected.predict(s, PHASES)[0], stamp, model.duration)
 
 
-@pytest.mark.parametrize('seed, request_spec, reason', [
-    (60, dict(start=('camera', 0, [0, 0, 0])), "start frame_id 'camera' is not the object poses' frame 'world'"),
-    (61, dict(goal=('world', 100_000_000_000, [0, 0, 0])), r'goal: time 100 s lies outside the trajectory \[0, '),
-    (62, dict(goal=('world', 0, [np.nan, 0, 0])), 'goal: position is not finite'),
-    (63, dict(goal=('world', 0, [0, 0, 0]), tolerance=-1.0), 'tolerance must be a std >= 0 in metres, got -1'),
-])
-def test_condition_failures_give_an_empty_plan_and_say_why(rig, predictor, seed, request_spec, reason):
+@pytest.mark.parametrize(
+    'seed, request_spec, reason',
+    [
+        (
+            60,
+            {'start': ('camera', 0, [0, 0, 0])},
+            "start frame_id 'camera' is not the object poses' frame 'world'",
+        ),
+        (
+            61,
+            {'goal': ('world', 100_000_000_000, [0, 0, 0])},
+            r'goal: time 100 s lies outside the trajectory \[0, ',
+        ),
+        (62, {'goal': ('world', 0, [np.nan, 0, 0])}, 'goal: position is not finite'),
+        (
+            63,
+            {'goal': ('world', 0, [0, 0, 0]), 'tolerance': -1.0},
+            'tolerance must be a std >= 0 in metres, got -1',
+        ),
+    ],
+)
+def test_condition_failures_give_an_empty_plan_and_say_why(
+    rig, predictor, seed, request_spec, reason
+):
     rig.path_stamped(rig.publish(scene(seed)))
     mark = predictor.mark()
     plan = call(rig.node, GetPlan, '/predictor_node/condition', _goal_request(**request_spec)).plan
@@ -308,43 +399,70 @@ def test_bad_poses_are_ignored_with_a_warning_and_no_wrong_path(rig, model, pred
     mark = predictor.mark()
 
     rig.stamp += 1_000_000
-    rig.pubs['object_a'].publish(pose_stamped_msg([np.nan, 0.5, 0.0], [0, 0, 0, 1], 'world', rig.stamp))
+    rig.pubs['object_a'].publish(
+        pose_stamped_msg([np.nan, 0.5, 0.0], [0, 0, 0, 1], 'world', rig.stamp)
+    )
     predictor.wait_for(r'object_a: pose is not finite .*; ignored', since=mark)
     rig.publish(shifted(s, 'object_b', [0.05, 0, 0]), frame_id='camera', only={'object_b'})
-    predictor.wait_for(r"object_b: pose in frame 'camera', expected fixed_frame 'world'; ignored", since=mark)
+    predictor.wait_for(
+        r"object_b: pose in frame 'camera', expected fixed_frame 'world'; ignored", since=mark
+    )
     assert rig.silent()
 
-    spin_for(rig.node, POSE_TIMEOUT + 0.1)                          # object_b goes stale
+    spin_for(rig.node, POSE_TIMEOUT + 0.1)  # object_b goes stale
     rig.publish(shifted(s, 'object_a', [0.05, 0, 0]), only={'object_a'})
-    predictor.wait_for(r'not predicting: stale pose \(object_b \d\.\d\d s old; pose_timeout 0.6 s\)', since=mark)
+    predictor.wait_for(
+        r'not predicting: stale pose \(object_b \d\.\d\d s old; pose_timeout 0.6 s\)', since=mark
+    )
     assert rig.silent()
-    plan = call(rig.node, GetPlan, '/predictor_node/condition', _goal_request(goal=('world', 0, [0.5, 0, 0.1]))).plan
+    plan = call(
+        rig.node,
+        GetPlan,
+        '/predictor_node/condition',
+        _goal_request(goal=('world', 0, [0.5, 0, 0.1])),
+    ).plan
     assert plan.poses == []
     predictor.wait_for(r'~/condition failed, returning an empty plan: stale pose', since=mark)
 
-    back = shifted(s, 'object_a', [0.05, 0, 0])                     # fresh poses again: served as before
+    back = shifted(s, 'object_a', [0.05, 0, 0])  # fresh poses again: served as before
     stamp = rig.publish(back)
-    assert_path_is_prediction(rig.path_stamped(stamp), model.predict(back, PHASES)[0], stamp, model.duration)
+    assert_path_is_prediction(
+        rig.path_stamped(stamp), model.predict(back, PHASES)[0], stamp, model.duration
+    )
     assert predictor.alive()
 
 
-def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp_path, launch, node):
+def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(
+    tmp_path, launch, node
+):
     model_file = tmp_path / 'model.npz'
     model_file.write_bytes(b'PK\x03\x04 truncated')
     topic = '/reload_test/model'
     # Its own node name and pose topics: the module's predictor is still running.
     topics = {f: f'/reload_test/{f}/pose' for f in TOPICS}
-    remaps = ['-r', '__node:=reload_predictor',
-              *(a for f, t in topics.items() for a in ('-p', f'pose_topics.{f}:={t}'))]
+    remaps = [
+        '-r',
+        '__node:=reload_predictor',
+        *(a for f, t in topics.items() for a in ('-p', f'pose_topics.{f}:={t}')),
+    ]
     with launch(predictor_args(model_file, topic, *remaps)) as proc:
         assert 'no model' in proc.lines_matching('^READY')[0]
-        assert proc.lines_matching(r'model load failed, no model loaded: .*model.npz: not a readable tp_promp_ros '
-                                   r'model file')
+        assert proc.lines_matching(
+            r'model load failed, no model loaded: .*model.npz: not a readable tp_promp_ros '
+            r'model file'
+        )
         r = Rig(node, 'reload_predictor', topics)
         s = scene(8)
-        assert r.pubs['object_a'].get_subscription_count() == 0      # no model, no frames to listen to yet
+        assert (
+            r.pubs['object_a'].get_subscription_count() == 0
+        )  # no model, no frames to listen to yet
         assert r.silent()
-        plan = call(node, GetPlan, '/reload_predictor/condition', _goal_request(goal=('world', 0, [0.5, 0, 0.1]))).plan
+        plan = call(
+            node,
+            GetPlan,
+            '/reload_predictor/condition',
+            _goal_request(goal=('world', 0, [0.5, 0, 0.1])),
+        ).plan
         assert plan.poses == []
         proc.wait_for(r'~/condition failed, returning an empty plan: no model loaded')
 
@@ -353,16 +471,22 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp
         reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())
         assert reply.success and 'loaded model' in reply.message
         stamp = r.match_poses().publish(s)
-        assert_path_is_prediction(r.path_stamped(stamp), first.predict(s, PHASES)[0], stamp, first.duration)
+        assert_path_is_prediction(
+            r.path_stamped(stamp), first.predict(s, PHASES)[0], stamp, first.duration
+        )
 
-        model_file.write_bytes(model_file.read_bytes()[:300])          # truncated: reload fails, old model stays
+        model_file.write_bytes(
+            model_file.read_bytes()[:300]
+        )  # truncated: reload fails, old model stays
         reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())
         assert not reply.success and 'keeping the current model' in reply.message
         moved = shifted(s, 'object_a', [0.02, 0, 0])
         stamp = r.publish(moved, only={'object_a'})
-        assert_path_is_prediction(r.path_stamped(stamp), first.predict(moved, PHASES)[0], stamp, first.duration)
+        assert_path_is_prediction(
+            r.path_stamped(stamp), first.predict(moved, PHASES)[0], stamp, first.duration
+        )
 
-        second = fit(42, learner='ridge')                              # the learner announces a new file
+        second = fit(42, learner='ridge')  # the learner announces a new file
         second.save(tmp_path / 'second.npz')
         announce = node.create_publisher(String, topic, LATCHED)
         mark = proc.mark()
@@ -372,25 +496,39 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(tmp
         expected = second.predict(shifted(moved, 'object_b', [0.02, 0, 0]), PHASES)[0]
         assert_path_is_prediction(r.path_stamped(stamp), expected, stamp, second.duration)
 
-        announce.publish(String(data=str(tmp_path / 'second.npz')))   # announced again, unchanged: not reloaded
+        announce.publish(
+            String(data=str(tmp_path / 'second.npz'))
+        )  # announced again, unchanged: not reloaded
         proc.wait_for(rf'{topic}: .*second.npz is the model already loaded', since=mark)
 
         announce.publish(String(data=str(tmp_path / 'missing.npz')))
-        proc.wait_for(rf'{topic}: model load failed, keeping the current model: .*missing.npz: no such model file',
-                      since=mark)
-        reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())   # model_path followed the topic
+        proc.wait_for(
+            rf'{topic}: model load failed, keeping the current model: '
+            r'.*missing.npz: no such model file',
+            since=mark,
+        )
+        reply = call(
+            node, Trigger, '/reload_predictor/reload', Trigger.Request()
+        )  # model_path followed the topic
         assert reply.success and 'second.npz' in reply.message
         assert_no_crash(proc)
 
 
-def test_multimodal_7d_model_paths_carry_orientation_and_markers_show_each_mode(tmp_path, launch, node):
+def test_multimodal_7d_model_paths_carry_orientation_and_markers_show_each_mode(
+    tmp_path, launch, node
+):
     """Pouring (pitcher left or right of the cup): a 2-component 7-D mixture."""
     demos = [sd.demo for sd in pouring_with_truth(6, seed=1)]
     model = TPProMP.fit(demos, basis=Basis(n_rbf=3), n_components=2)
     model.save(tmp_path / 'pour.npz')
     topics = {o: f'/pour_test/{o}/pose' for o in model.object_names}
-    remaps = ['-r', '__node:=pour_predictor', '-p', 'n_ellipsoids:=4',
-              *(a for o, t in topics.items() for a in ('-p', f'pose_topics.{o}:={t}'))]
+    remaps = [
+        '-r',
+        '__node:=pour_predictor',
+        '-p',
+        'n_ellipsoids:=4',
+        *(a for o, t in topics.items() for a in ('-p', f'pose_topics.{o}:={t}')),
+    ]
     with launch(predictor_args(tmp_path / 'pour.npz', '/pour_test/model', *remaps)) as proc:
         assert 'objects=pitcher,cup' in proc.lines_matching('^READY')[0]
         r = Rig(node, 'pour_predictor', topics).match_poses()
@@ -401,12 +539,19 @@ def test_multimodal_7d_model_paths_carry_orientation_and_markers_show_each_mode(
         assert len(modes) == 2 and modes[0].weight >= modes[1].weight
         _, positions, quats = path_to_arrays(path)
         assert np.abs(positions - modes[0].mean[:, :3]).max() < 1e-6
-        assert np.abs(quats - modes[0].mean[:, 3:]).max() < 1e-6           # the model's orientation, not a fixed one
+        assert (
+            np.abs(quats - modes[0].mean[:, 3:]).max() < 1e-6
+        )  # the model's orientation, not a fixed one
         assert np.allclose(np.linalg.norm(quats, axis=1), 1.0)
-        markers = next(m for m in r.markers.messages if stamp_to_ns(m.markers[0].header.stamp) == stamp).markers[1:]
+        markers = next(
+            m for m in r.markers.messages if stamp_to_ns(m.markers[0].header.stamp) == stamp
+        ).markers[1:]
         assert len(markers) == 8 and len({(m.color.r, m.color.g, m.color.b) for m in markers}) == 2
         picks = [0, 13, 27, 40]
         for mode, group in zip(modes, (markers[:4], markers[4:])):
-            assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in group],
-                               mode.mean[picks, :3], atol=1e-6)
+            assert np.allclose(
+                [[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in group],
+                mode.mean[picks, :3],
+                atol=1e-6,
+            )
         assert_no_crash(proc)

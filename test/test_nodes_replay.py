@@ -12,8 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""bag_replay as a real process: timing, topics, loop, QoS, /clock, the start gate; the recorded
-object-pose bag replayed into predictor_node against the golden file."""
+"""
+bag_replay as a real process: timing, topics, loop, QoS, /clock, the start gate.
+
+Also the recorded object-pose bag replayed into predictor_node against the
+golden file, and with use_sim_time.
+"""
 
 import json
 import pathlib
@@ -21,23 +25,28 @@ import re
 import subprocess
 import sys
 
+from geometry_msgs.msg import PoseStamped
+from msg_adapters.arrays import path_to_arrays, stamp_to_ns
+from msg_adapters.bags import POSE_STAMPED, pose_stamped, START_NS, TYPESTORE, write_bag
+from nav_msgs.msg import Path
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
-                               QosTime)
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosgraph_msgs.msg import Clock
-
-from msg_adapters.arrays import path_to_arrays, stamp_to_ns
-from msg_adapters.bags import POSE_STAMPED, START_NS, TYPESTORE, pose_stamped, write_bag
-from tp_promp_ros.testing.client import Collector, spin_for, spin_until
-from tp_promp_ros.testing.launch import NodeProcess, child_env
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.bag_replay import recorded_qos
-from tp_promp_ros.nodes.training import TrainingConfig, train
+from tp_promp_ros.nodes.training import train, TrainingConfig
+from tp_promp_ros.testing.client import Collector, spin_for, spin_until
+from tp_promp_ros.testing.launch import child_env, NodeProcess
 
 #: Made by bench/make_sample_bags.py beside the sample bags.
 REPLAY_GOLDEN = pathlib.Path(__file__).resolve().parent / 'data' / 'replay_golden.json'
@@ -46,9 +55,13 @@ REPLAY = ['-m', 'tp_promp_ros.nodes.bag_replay']
 
 def bag_messages(topic):
     from rosbags.rosbag2 import Reader
+
     with Reader(OBJECT_BAG) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
-        return [(t, TYPESTORE.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages(connections=conns)]
+        return [
+            (t, TYPESTORE.deserialize_cdr(raw, c.msgtype))
+            for c, t, raw in reader.messages(connections=conns)
+        ]
 
 
 #: rosbag2's infinite duration, as `ros2 bag record` writes it into offered_qos_profiles.
@@ -56,16 +69,32 @@ INFINITE = QosTime(9223372036, 854775807)
 
 
 def recorded(reliability, durability):
-    """An offered QoS profile as rosbag2 records it (keep-last 10, default deadline etc.)."""
-    return Qos(QosHistory.KEEP_LAST, 10, QosReliability[reliability], QosDurability[durability],
-               INFINITE, INFINITE, QosLiveliness.AUTOMATIC, INFINITE, False)
+    """Return an offered QoS profile as rosbag2 records it (keep-last 10, default deadline ...)."""
+    return Qos(
+        QosHistory.KEEP_LAST,
+        10,
+        QosReliability[reliability],
+        QosDurability[durability],
+        INFINITE,
+        INFINITE,
+        QosLiveliness.AUTOMATIC,
+        INFINITE,
+        False,
+    )
 
 
 def pose_bag(path, times_s, topics, qos=None):
-    """PoseStamped on ``topics`` at bag times START_NS + ``times_s`` (header stamp = bag time)."""
+    """Write PoseStamped on ``topics`` at bag times START_NS + ``times_s`` (stamp = bag time)."""
     stamps = [START_NS + round(t * 1e9) for t in times_s]
-    write_bag(path, [(topic, POSE_STAMPED, t, pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)))
-                     for topic in topics for i, t in enumerate(stamps)], qos=qos)
+    write_bag(
+        path,
+        [
+            (topic, POSE_STAMPED, t, pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)))
+            for topic in topics
+            for i, t in enumerate(stamps)
+        ],
+        qos=qos,
+    )
     return stamps
 
 
@@ -73,7 +102,7 @@ def finish(node, proc, timeout=20.0):
     """Spin until the replay process exits by itself; its exit status."""
     try:
         spin_until(node, lambda: not proc.alive(), timeout, 'the replay to finish and exit')
-        spin_for(node, 0.3)                        # the last messages' callbacks
+        spin_for(node, 0.3)  # the last messages' callbacks
         return proc.stop()
     finally:
         proc.kill()
@@ -85,25 +114,44 @@ def replay_until_done(node, args, timeout=20.0):
     return proc
 
 
+def predictor_command(model, model_topic, *extra):
+    """Return the arguments starting predictor_node on ``model``, announced on ``model_topic``."""
+    return ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={model}',
+            '-p', f'model_topic:={model_topic}', *extra]
+
+
 @pytest.fixture(scope='module')
 def golden():
     return json.loads(REPLAY_GOLDEN.read_text())
 
 
 def test_replayed_object_poses_give_the_golden_paths(tmp_path, golden, launch, node):
-    report = train(TrainingConfig(str(DEMO_BAGS), str(tmp_path / 'model.npz'), GRIPPER_TOPIC, OBJECT_TOPICS,
-                                  **golden['training']))
-    assert list(report.demos) == golden['demos'] and abs(report.model.duration - golden['duration_s']) < 1e-12
+    report = train(
+        TrainingConfig(
+            str(DEMO_BAGS),
+            str(tmp_path / 'model.npz'),
+            GRIPPER_TOPIC,
+            OBJECT_TOPICS,
+            **golden['training'],
+        )
+    )
+    assert (
+        list(report.demos) == golden['demos']
+        and abs(report.model.duration - golden['duration_s']) < 1e-12
+    )
     settings = [a for k, v in golden['predictor'].items() for a in ('-p', f'{k}:={v}')]
-    with launch(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={tmp_path / "model.npz"}',
-                 '-p', 'model_topic:=/replay_test/model', *settings]) as predictor:
+    with launch(
+        predictor_command(tmp_path / 'model.npz', '/replay_test/model', *settings)
+    ) as predictor:
         paths = Collector(node, Path, '/predictor_node/path')
         paths.wait_publisher()
         replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '4'])
         assert replay.lines_matching(r'^DONE 100 messages')
         assert predictor.alive() and not predictor.lines_matching('Traceback|WARN')
     expected = golden['paths']
-    assert [stamp_to_ns(p.header.stamp) for p in paths.messages] == [g['start_ns'] for g in expected]
+    assert [stamp_to_ns(p.header.stamp) for p in paths.messages] == [
+        g['start_ns'] for g in expected
+    ]
     for path, gold in zip(paths.messages, expected):
         stamps, positions, _ = path_to_arrays(path)
         assert stamps.tolist() == gold['stamps_ns']
@@ -113,22 +161,29 @@ def test_replayed_object_poses_give_the_golden_paths(tmp_path, golden, launch, n
 def test_replay_keeps_the_recorded_timing_scaled_by_rate_and_filters_topics(node):
     a = Collector(node, PoseStamped, '/object_a/pose')
     b = Collector(node, PoseStamped, '/object_b/pose')
-    replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '3.0', '--topics', '/object_a/pose'])
+    replay = replay_until_done(
+        node, [str(OBJECT_BAG), '--rate', '3.0', '--topics', '/object_a/pose']
+    )
     assert "topics=['/object_a/pose'] rate=3.0" in replay.lines_matching('^READY')[0]
     recorded = bag_messages('/object_a/pose')
     assert len(a.messages) == len(recorded) == 50 and b.messages == []
     for got, (_, want) in zip(a.messages, recorded):
         assert stamp_to_ns(got.header.stamp) == stamp_to_ns(want.header.stamp)
-        assert (got.pose.position.x, got.pose.position.y) == (want.pose.position.x, want.pose.position.y)
+        assert (got.pose.position.x, got.pose.position.y) == (
+            want.pose.position.x,
+            want.pose.position.y,
+        )
     gaps = np.diff(a.arrivals)
-    recorded_gaps = np.diff([t for t, _ in recorded]) / 1e9 / 3.0          # 0.033 s at rate 3
+    recorded_gaps = np.diff([t for t, _ in recorded]) / 1e9 / 3.0  # 0.033 s at rate 3
     assert abs(np.median(gaps) - np.median(recorded_gaps)) < 0.01
     assert abs((a.arrivals[-1] - a.arrivals[0]) - recorded_gaps.sum()) < 0.15
 
 
 def test_replay_loops_until_interrupted(node):
     a = Collector(node, PoseStamped, '/object_a/pose')
-    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '10', '--loop', '--topics', '/object_a/pose'])
+    proc = NodeProcess(
+        [*REPLAY, str(OBJECT_BAG), '--rate', '10', '--loop', '--topics', '/object_a/pose']
+    )
     try:
         spin_until(node, lambda: len(a.messages) > 60, 15.0, 'a second pass over the bag')
         assert proc.alive() and not proc.lines_matching('^DONE')
@@ -137,25 +192,45 @@ def test_replay_loops_until_interrupted(node):
         proc.kill()
 
 
-@pytest.mark.parametrize('args, message', [
-    ([str(OBJECT_BAG), '--topics', '/nope'], r"error: topic\(s\) \['/nope'\] not in bag .* it has \['/object_a/pose', "
-                                             r"'/object_b/pose'\]"),
-    (['/no/such/bag'], r'error: cannot open bag /no/such/bag'),
-    ([str(OBJECT_BAG), '--rate', '0'], r'--rate must be > 0, got 0.0'),
-    ([str(OBJECT_BAG), '--clock', '0'], r'--clock must be > 0 Hz, got 0.0'),
-    ([str(OBJECT_BAG), '--subscribers', '0'], r'--subscribers must be >= 1, got 0'),
-    ([str(OBJECT_BAG), '--wait-for', '/object_a/pose', '--wait-subscribers', '0'],
-     r'--wait-for needs a deadline: --wait-subscribers > 0, got 0.0'),
-    ([str(OBJECT_BAG), '--wait-for', '/object_a/pose,'],
-     re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose,'")),
-    ([str(OBJECT_BAG), '--wait-for', '/object_a/pose:0'],
-     re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose:0'")),
-    ([str(OBJECT_BAG), '--wait-for', '/clock'],
-     r"--wait-for topic\(s\) \['/clock'\] not replayed; "
-     r"replayed: \['/object_a/pose', '/object_b/pose'\]"),
-])
+@pytest.mark.parametrize(
+    'args, message',
+    [
+        (
+            [str(OBJECT_BAG), '--topics', '/nope'],
+            r"error: topic\(s\) \['/nope'\] not in bag .* it has \['/object_a/pose', "
+            r"'/object_b/pose'\]",
+        ),
+        (['/no/such/bag'], r'error: cannot open bag /no/such/bag'),
+        ([str(OBJECT_BAG), '--rate', '0'], r'--rate must be > 0, got 0.0'),
+        ([str(OBJECT_BAG), '--clock', '0'], r'--clock must be > 0 Hz, got 0.0'),
+        ([str(OBJECT_BAG), '--subscribers', '0'], r'--subscribers must be >= 1, got 0'),
+        (
+            [str(OBJECT_BAG), '--wait-for', '/object_a/pose', '--wait-subscribers', '0'],
+            r'--wait-for needs a deadline: --wait-subscribers > 0, got 0.0',
+        ),
+        (
+            [str(OBJECT_BAG), '--wait-for', '/object_a/pose,'],
+            re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose,'"),
+        ),
+        (
+            [str(OBJECT_BAG), '--wait-for', '/object_a/pose:0'],
+            re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose:0'"),
+        ),
+        (
+            [str(OBJECT_BAG), '--wait-for', '/clock'],
+            r"--wait-for topic\(s\) \['/clock'\] not replayed; "
+            r"replayed: \['/object_a/pose', '/object_b/pose'\]",
+        ),
+    ],
+)
 def test_replay_refuses_bad_arguments_with_a_reason(args, message):
-    out = subprocess.run([sys.executable, *REPLAY, *args], capture_output=True, text=True, timeout=30, env=child_env())
+    out = subprocess.run(
+        [sys.executable, *REPLAY, *args],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env=child_env(),
+    )
     assert out.returncode == 2
     assert re.search(message, out.stderr), out.stderr
 
@@ -164,38 +239,56 @@ def test_replay_refuses_bad_arguments_with_a_reason(args, message):
 @pytest.mark.filterwarnings('ignore:Deprecated in favor of:DeprecationWarning')
 def test_recorded_qos_is_offered_and_without_one_reliable_volatile(tmp_path, node):
     bag = tmp_path / 'qos_bag'
-    pose_bag(bag, [0.0, 0.1, 0.2, 0.3, 0.4], ['/be/pose', '/latched/pose', '/plain/pose'],
-             qos={'/be/pose': [recorded('BEST_EFFORT', 'VOLATILE')],
-                  '/latched/pose': [recorded('RELIABLE', 'TRANSIENT_LOCAL')]})
+    pose_bag(
+        bag,
+        [0.0, 0.1, 0.2, 0.3, 0.4],
+        ['/be/pose', '/latched/pose', '/plain/pose'],
+        qos={
+            '/be/pose': [recorded('BEST_EFFORT', 'VOLATILE')],
+            '/latched/pose': [recorded('RELIABLE', 'TRANSIENT_LOCAL')],
+        },
+    )
     best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
     be = Collector(node, PoseStamped, '/be/pose', best_effort)
-    be_reliable = Collector(node, PoseStamped, '/be/pose')           # incompatible: gets nothing
+    be_reliable = Collector(node, PoseStamped, '/be/pose')  # incompatible: gets nothing
     plain = Collector(node, PoseStamped, '/plain/pose')
     # held until /latched/pose is subscribed, so the offered profiles can be read first
-    proc = NodeProcess([*REPLAY, str(bag), '--wait-for', '/latched/pose',
-                        '--wait-subscribers', '30'])
+    proc = NodeProcess(
+        [*REPLAY, str(bag), '--wait-for', '/latched/pose', '--wait-subscribers', '30']
+    )
     try:
         offered = {}
         for topic in ('/be/pose', '/latched/pose', '/plain/pose'):
-            spin_until(node, lambda: node.get_publishers_info_by_topic(topic), 10.0,
-                       f'the replay publisher of {topic}')
+            spin_until(
+                node,
+                lambda: node.get_publishers_info_by_topic(topic),
+                10.0,
+                f'the replay publisher of {topic}',
+            )
             (info,) = node.get_publishers_info_by_topic(topic)
             offered[topic] = (info.qos_profile.reliability, info.qos_profile.durability)
         assert offered == {
             '/be/pose': (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE),
             '/latched/pose': (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL),
-            '/plain/pose': (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)}
+            '/plain/pose': (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE),
+        }
         assert not proc.lines_matching('^READY')
-        latched = Collector(node, PoseStamped, '/latched/pose',
-                            QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        latched = Collector(
+            node,
+            PoseStamped,
+            '/latched/pose',
+            QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        )
         assert finish(node, proc) == 0, proc.output
     finally:
         proc.kill()
     assert [m.pose.position.x for m in be.messages] == [0.0, 1.0, 2.0, 3.0, 4.0]
     assert len(latched.messages) == len(plain.messages) == 5 and be_reliable.messages == []
-    for line in ('/be/pose: offering the recorded QoS, best_effort + volatile',
-                 '/latched/pose: offering the recorded QoS, reliable + transient_local',
-                 '/plain/pose: no QoS profile recorded; offering reliable + volatile'):
+    for line in (
+        '/be/pose: offering the recorded QoS, best_effort + volatile',
+        '/latched/pose: offering the recorded QoS, reliable + transient_local',
+        '/plain/pose: no QoS profile recorded; offering reliable + volatile',
+    ):
         assert proc.lines_matching(re.escape(line)), proc.output
 
 
@@ -204,37 +297,62 @@ def test_recorded_qos_falls_back_on_disagreeing_or_unknown_profiles():
     # history differs between the two: it is local to a publisher, the rest agrees
     qos, reason = recorded_qos([be, be._replace(depth=1, history=QosHistory.KEEP_ALL)], depth=7)
     assert reason is None
-    assert (qos.reliability, qos.durability, qos.depth) == \
-        (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, 7)
-    assert qos.deadline.nanoseconds == 2**63 - 1                   # rosbag2's infinite, kept
-    assert recorded_qos([be, rel], depth=7) == \
-        (None, '2 recorded publishers offered different QoS profiles')
-    assert recorded_qos([rel._replace(durability=QosDurability.UNKNOWN)], 7) == \
-        (None, 'recorded durability UNKNOWN cannot be offered')
+    assert (qos.reliability, qos.durability, qos.depth) == (
+        ReliabilityPolicy.BEST_EFFORT,
+        DurabilityPolicy.VOLATILE,
+        7,
+    )
+    assert qos.deadline.nanoseconds == 2**63 - 1  # rosbag2's infinite, kept
+    assert recorded_qos([be, rel], depth=7) == (
+        None,
+        '2 recorded publishers offered different QoS profiles',
+    )
+    assert recorded_qos([rel._replace(durability=QosDurability.UNKNOWN)], 7) == (
+        None,
+        'recorded durability UNKNOWN cannot be offered',
+    )
     assert recorded_qos([], 7) == (None, 'no QoS profile recorded')
 
 
 def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, ros):
     times = [0.0, 0.3, 0.35, 0.9, 1.0, 1.5]
     stamps = pose_bag(tmp_path / 'clock_bag', times, ['/object_a/pose'])
-    sim = ros.create_node('sim_time_listener',
-                          parameter_overrides=[Parameter('use_sim_time', value=True)])
-    sim.create_timer(0.1, lambda: None)                  # lets pytest-timeout interrupt a spin
+    sim = ros.create_node(
+        'sim_time_listener', parameter_overrides=[Parameter('use_sim_time', value=True)]
+    )
+    sim.create_timer(0.1, lambda: None)  # lets pytest-timeout interrupt a spin
     try:
         clock = Collector(sim, Clock, '/clock', qos=100)
-        seen = []                                            # (pose stamp, sim time then)
-        sim.create_subscription(PoseStamped, '/object_a/pose', lambda msg: seen.append(
-            (stamp_to_ns(msg.header.stamp), sim.get_clock().now().nanoseconds)), 10)
+        seen = []  # (pose stamp, sim time then)
+        sim.create_subscription(
+            PoseStamped,
+            '/object_a/pose',
+            lambda msg: seen.append(
+                (stamp_to_ns(msg.header.stamp), sim.get_clock().now().nanoseconds)
+            ),
+            10,
+        )
         # rate 2, 20 Hz: a tick every 0.1 s of bag time, plus the off-grid message at 0.35 s;
         # /clock has two subscriptions here: the collector and the node's time source
-        replay_until_done(sim, [str(tmp_path / 'clock_bag'), '--rate', '2', '--clock', '20',
-                                '--wait-for', '/object_a/pose,/clock:2'])
+        replay_until_done(
+            sim,
+            [
+                str(tmp_path / 'clock_bag'),
+                '--rate',
+                '2',
+                '--clock',
+                '20',
+                '--wait-for',
+                '/object_a/pose,/clock:2',
+            ],
+        )
         got = [stamp_to_ns(m.clock) for m in clock.messages]
         grid = [START_NS + k * 100_000_000 for k in range(16)]
         assert got == sorted(set(grid) | set(stamps))
         # bag seconds per wall second
-        slope = np.polyfit(np.subtract(clock.arrivals, clock.arrivals[0]),
-                           np.subtract(got, got[0]) / 1e9, 1)[0]
+        slope = np.polyfit(
+            np.subtract(clock.arrivals, clock.arrivals[0]), np.subtract(got, got[0]) / 1e9, 1
+        )[0]
         assert abs(slope - 2.0) < 0.4, slope
         # the use_sim_time node's clock follows: at each pose it reads that pose's bag time
         assert seen == [(t, t) for t in stamps]
@@ -243,14 +361,23 @@ def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, r
         sim.destroy_node()
 
 
-@pytest.mark.parametrize('gate, late_topic', [
-    (['--wait-for', '/object_a/pose'], '/object_a/pose'),      # while another topic has a listener
-    (['--topics', '/object_b/pose', '--wait-for', '/object_b/pose:2'], '/object_b/pose'),  # 1 of 2
-])
-def test_wait_for_holds_the_replay_until_the_awaited_subscriptions_are_there(node, gate,
-                                                                            late_topic):
-    early = Collector(node, PoseStamped, '/object_b/pose')      # a listener that is there first
-    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--rate', '4', *gate, '--wait-subscribers', '30'])
+@pytest.mark.parametrize(
+    'gate, late_topic',
+    [
+        (['--wait-for', '/object_a/pose'], '/object_a/pose'),  # while another topic has a listener
+        (
+            ['--topics', '/object_b/pose', '--wait-for', '/object_b/pose:2'],
+            '/object_b/pose',
+        ),  # 1 of 2
+    ],
+)
+def test_wait_for_holds_the_replay_until_the_awaited_subscriptions_are_there(
+    node, gate, late_topic
+):
+    early = Collector(node, PoseStamped, '/object_b/pose')  # a listener that is there first
+    proc = NodeProcess(
+        [*REPLAY, str(OBJECT_BAG), '--rate', '4', *gate, '--wait-subscribers', '30']
+    )
     try:
         early.wait_publisher()
         spin_for(node, 1.5)
@@ -260,22 +387,31 @@ def test_wait_for_holds_the_replay_until_the_awaited_subscriptions_are_there(nod
     finally:
         proc.kill()
     assert len(late.messages) == len(early.messages) == 50
-    assert [stamp_to_ns(m.header.stamp) for m in late.messages] == \
-        [stamp_to_ns(m.header.stamp) for _, m in bag_messages(late_topic)]
+    assert [stamp_to_ns(m.header.stamp) for m in late.messages] == [
+        stamp_to_ns(m.header.stamp) for _, m in bag_messages(late_topic)
+    ]
 
 
 def test_wait_for_gives_up_at_the_deadline_without_replaying(node):
     early = Collector(node, PoseStamped, '/object_b/pose')
-    proc = NodeProcess([*REPLAY, str(OBJECT_BAG), '--wait-for', '/object_a/pose',
-                        '--wait-subscribers', '1'])
+    proc = NodeProcess(
+        [*REPLAY, str(OBJECT_BAG), '--wait-for', '/object_a/pose', '--wait-subscribers', '1']
+    )
     assert finish(node, proc, timeout=15.0) == 3
-    assert proc.lines_matching(re.escape('error: too few subscriptions after 1.0 s: '
-                                         '/object_a/pose (0 of 1); nothing replayed')), proc.output
+    assert proc.lines_matching(
+        re.escape(
+            'error: too few subscriptions after 1.0 s: '
+            '/object_a/pose (0 of 1); nothing replayed'
+        )
+    ), proc.output
     assert early.messages == [] and not proc.lines_matching('^READY')
 
 
-def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(tmp_path, golden, launch, node):
-    """Two predictors hear the same replay; when it ends the replayed clock stops.
+def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
+    tmp_path, golden, launch, node
+):
+    """
+    Two predictors hear the same replay; when it ends the replayed clock stops.
 
     Two wall seconds later (pose_timeout 1 s) the use_sim_time predictor still
     holds its poses current (ROS time has not moved since the last one) and
@@ -283,24 +419,42 @@ def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
     """
     from nav_msgs.srv import GetPlan
     from tp_promp_ros.testing.client import call
-    train(TrainingConfig(str(DEMO_BAGS), str(tmp_path / 'model.npz'), GRIPPER_TOPIC, OBJECT_TOPICS,
-                         **golden['training']))
-    base = ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={tmp_path / "model.npz"}',
-            '-p', 'model_topic:=/sim_time_test/model', '-p', 'pose_timeout:=1.0']
-    with launch([*base, '-r', '__node:=sim_predictor', '-p', 'use_sim_time:=true']) as sim, \
-            launch([*base, '-r', '__node:=wall_predictor']) as wall:
+
+    train(
+        TrainingConfig(
+            str(DEMO_BAGS),
+            str(tmp_path / 'model.npz'),
+            GRIPPER_TOPIC,
+            OBJECT_TOPICS,
+            **golden['training'],
+        )
+    )
+    base = predictor_command(
+        tmp_path / 'model.npz', '/sim_time_test/model', '-p', 'pose_timeout:=1.0'
+    )
+    with launch([*base, '-r', '__node:=sim_predictor', '-p', 'use_sim_time:=true']) as sim, launch(
+        [*base, '-r', '__node:=wall_predictor']
+    ) as wall:
         paths = Collector(node, Path, '/sim_predictor/path')
         paths.wait_publisher()
         awaited = ','.join(f'{t}:2' for t in OBJECT_TOPICS.values())
-        replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '4', '--clock', '--wait-for', f'{awaited},/clock'])
-        last_stamp = max(stamp_to_ns(m.header.stamp) for t in OBJECT_TOPICS.values() for _, m in bag_messages(t))
+        replay = replay_until_done(
+            node, [str(OBJECT_BAG), '--rate', '4', '--clock', '--wait-for', f'{awaited},/clock']
+        )
+        last_stamp = max(
+            stamp_to_ns(m.header.stamp) for t in OBJECT_TOPICS.values() for _, m in bag_messages(t)
+        )
         spin_for(node, 2.0)
-        plans = {name: call(node, GetPlan, f'/{name}/condition', GetPlan.Request()).plan
-                 for name in ('sim_predictor', 'wall_predictor')}
-        assert len(plans['sim_predictor'].poses) == 100, sim.output       # n_points' default
+        plans = {
+            name: call(node, GetPlan, f'/{name}/condition', GetPlan.Request()).plan
+            for name in ('sim_predictor', 'wall_predictor')
+        }
+        assert len(plans['sim_predictor'].poses) == 100, sim.output  # n_points' default
         assert stamp_to_ns(plans['sim_predictor'].header.stamp) == last_stamp
         assert plans['wall_predictor'].poses == []
-        wall.wait_for(r'~/condition failed, returning an empty plan: stale pose \(object_\w \d+\.\d+ s old')
+        wall.wait_for(
+            r'~/condition failed, returning an empty plan: stale pose \(object_\w \d+\.\d+ s old'
+        )
         assert not sim.lines_matching('stale'), sim.output
-        assert paths.messages                              # it streamed during the replay too
+        assert paths.messages  # it streamed during the replay too
         assert replay.lines_matching(r'^DONE 100 messages')

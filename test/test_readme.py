@@ -12,20 +12,23 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The README's learner section: its parameter table is the node's declarations, its commands run as written."""
+"""
+The README's learner section.
+
+Its parameter table is the node's declarations, its commands run as written.
+"""
 
 import os
+from pathlib import Path
 import re
 import shutil
 import sys
-from pathlib import Path
 
 import pytest
-import yaml
-
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
 from tp_promp_ros.testing.launch import NodeProcess
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text()
@@ -33,42 +36,61 @@ VENV_BIN = Path(sys.executable).parent
 
 
 def parameter_table(title, header):
-    """README rows of a node's parameter table: name -> its cells after the name, stripped of backticks."""
+    """
+    README rows of a node's parameter table.
+
+    Name -> its cells after the name, stripped of backticks.
+    """
     section = README[README.index(title):]
     rows = {}
-    for line in section[section.index(header):].splitlines()[2:]:
+    start = section.index(header)
+    for line in section[start:].splitlines()[2:]:
         if not line.startswith('|'):
             break
-        cells = [cell.strip().strip('`') for cell in line.strip('|').split('|', header.count('|') - 2)]
+        cells = [
+            cell.strip().strip('`') for cell in line.strip('|').split('|', header.count('|') - 2)
+        ]
         rows[cells[0]] = cells[1:]
     return rows
 
 
 def learner_table():
     """README rows of the learner parameter table: name -> (default as YAML text, unit)."""
-    rows = parameter_table('### Training: `learner_node`', '| parameter | default | unit | meaning |')
+    rows = parameter_table(
+        '### Training: `learner_node`', '| parameter | default | unit | meaning |'
+    )
     return {name: (default, unit) for name, (default, unit, _) in rows.items()}
 
 
 def declared_parameters(node):
-    """name -> value of every parameter ``node`` declares beyond what every node has."""
+    """Map name -> value of every parameter ``node`` declares beyond what every node has."""
     import rclpy
+
     bare = rclpy.create_node('bare_node')
     try:
         inherited = set(bare.list_parameters([], 0).names)
     finally:
         bare.destroy_node()
-    return {n: node.get_parameter(n).value for n in node.list_parameters([], 0).names if n not in inherited}
+    return {
+        n: node.get_parameter(n).value
+        for n in node.list_parameters([], 0).names
+        if n not in inherited
+    }
 
 
 def learner_commands():
-    """The README's bash commands starting learner_node, as written."""
-    return [c for c in re.findall(r'```bash\n(.*?)\n```', README, re.S) if c.startswith('learner_node ')]
+    """Return the README's bash commands starting learner_node, as written."""
+    return [
+        c
+        for c in re.findall(r'```bash\n(.*?)\n```', README, re.S)
+        if c.startswith('learner_node ')
+    ]
 
 
 def test_parameter_table_lists_every_learner_parameter_with_its_default(ros):
     from tp_promp_ros.nodes.learner_node import LearnerNode
     from tp_promp_ros.nodes.parameters import LEARNER
+
     learner = LearnerNode()
     try:
         declared = declared_parameters(learner)
@@ -76,7 +98,9 @@ def test_parameter_table_lists_every_learner_parameter_with_its_default(ros):
         learner.destroy_node()
     table = learner_table()
     objects = declared['objects']
-    assert {n for n in declared if not n.startswith('object_topics.')} | {'object_topics.<object>'} == set(table)
+    assert {n for n in declared if not n.startswith('object_topics.')} | {
+        'object_topics.<object>'
+    } == set(table)
     for name, (default, unit) in table.items():
         assert unit, f'{name}: no unit column'
         if name == 'object_topics.<object>':
@@ -84,9 +108,11 @@ def test_parameter_table_lists_every_learner_parameter_with_its_default(ros):
             assert all(declared[f'object_topics.{o}'] == f'/{o}/pose' for o in objects)
         else:
             assert yaml.safe_load(default if default != "''" else '""') == declared[name], name
-            assert unit == LEARNER[name].unit, name      # the unit of the parameter table in the code
+            assert unit == LEARNER[name].unit, name  # the unit of the parameter table in the code
     # the shipped parameter file holds the same values
-    shipped = yaml.safe_load((REPO / 'config' / 'learner.yaml').read_text())['learner_node']['ros__parameters']
+    shipped = yaml.safe_load((REPO / 'config' / 'learner.yaml').read_text())['learner_node'][
+        'ros__parameters'
+    ]
     topics = shipped.pop('object_topics')
     assert shipped == {n: v for n, v in declared.items() if not n.startswith('object_topics.')}
     assert topics == {o: declared[f'object_topics.{o}'] for o in objects}
@@ -112,14 +138,17 @@ def test_learner_commands_work_as_written_from_another_directory(command, tmp_pa
 def test_predictor_parameter_table_is_the_declarations_and_the_parameter_table(ros, tmp_path):
     from tp_promp_ros.nodes.parameters import PREDICTOR
     from tp_promp_ros.nodes.predictor_node import PredictorNode
-    predictor = PredictorNode()           # no model_path: declares everything but pose_topics.<object>
+
+    predictor = PredictorNode()  # no model_path: declares everything but pose_topics.<object>
     try:
         declared = declared_parameters(predictor)
         described = {d.name: d for d in predictor.describe_parameters(list(declared))}
     finally:
         predictor.destroy_node()
-    table = parameter_table('### Prediction: `predictor_node`',
-                            '| parameter | default | unit | range | live | meaning |')
+    table = parameter_table(
+        '### Prediction: `predictor_node`',
+        '| parameter | default | unit | range | live | meaning |',
+    )
     assert set(declared) | {'pose_topics.<object>'} == set(table)
     for name, (default, unit, allowed, live, _) in table.items():
         if name == 'pose_topics.<object>':
@@ -137,7 +166,9 @@ def test_predictor_parameter_table_is_the_declarations_and_the_parameter_table(r
         else:
             assert allowed == '-', name
     # the shipped parameter file sets every parameter, to the defaults but for the model file
-    shipped = yaml.safe_load((REPO / 'config' / 'predictor.yaml').read_text())['predictor_node']['ros__parameters']
+    shipped = yaml.safe_load((REPO / 'config' / 'predictor.yaml').read_text())['predictor_node'][
+        'ros__parameters'
+    ]
     topics = shipped.pop('pose_topics')
     assert shipped.pop('model_path') == 'tp_promp_model.npz'
     assert shipped == {n: v for n, v in declared.items() if n != 'model_path'}
