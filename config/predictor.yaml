@@ -1,5 +1,8 @@
 # predictor_node parameters (ROS 2 --params-file format).  Units: metres, seconds, radians.
 #   ros2 run tp_promp_ros predictor_node --ros-args --params-file config/predictor.yaml -p model_path:=model.npz
+# Ranges and units: `ros2 param describe /predictor_node <name>` or the README's table; the
+# tunables (pose_timeout ... max_obstacles, not the topics, frames, QoS or model_dir) can be set
+# live with `ros2 param set`.  Times are node-clock times (use_sim_time: the /clock topic).
 predictor_node:
   ros__parameters:
     # Model loaded at start and on ~/reload; a path on model_topic replaces it.  Models are loaded
@@ -16,7 +19,7 @@ predictor_node:
       object_b: /object_b/pose
     pose_qos_depth: 10
     pose_qos_reliability: reliable     # or best_effort
-    # A pose counts as current for this many seconds after it arrived.
+    # A pose counts as current for this many seconds (node clock) after it arrived.
     pose_timeout: 1.0
     # Republish when an object moved more than min_motion (m) or turned more than
     # min_rotation (rad), at most max_rate times per second.

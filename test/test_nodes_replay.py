@@ -141,7 +141,10 @@ def test_replayed_object_poses_give_the_golden_paths(tmp_path, golden, launch, n
     )
     settings = [a for k, v in golden['predictor'].items() for a in ('-p', f'{k}:={v}')]
     with launch(
-        predictor_command(tmp_path / 'model.npz', '/replay_test/model', *settings)
+        # 100 messages at --rate 4 arrive at ~80 msg/s: a history of 10 per pose topic can lose the
+        # first scene's poses to the next ones while a loaded predictor is still starting its spin
+        predictor_command(tmp_path / 'model.npz', '/replay_test/model', *settings,
+                          '-p', 'pose_qos_depth:=200')
     ) as predictor:
         paths = Collector(node, Path, '/predictor_node/path')
         paths.wait_publisher()

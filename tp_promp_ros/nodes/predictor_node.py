@@ -18,7 +18,8 @@ predictor_node: object poses in, the TP-ProMP trajectory for that scene out.
 Subscribes one geometry_msgs/PoseStamped topic per object of the model
 (``pose_topics.<object>``, default ``/<object>/pose``; the model's task frames,
 paired-object frames included, are built from these poses).  When every
-object has a valid pose received less than ``pose_timeout`` seconds ago, all
+object has a valid pose received less than ``pose_timeout`` seconds ago (on
+the node clock, so ``use_sim_time`` and a replayed /clock apply), all
 in ``fixed_frame``, it predicts and publishes (latched, so a late subscriber
 gets the current plan):
 
@@ -54,7 +55,8 @@ Stale, wrong-frame or NaN poses are warned about (throttled) and never
 produce a path.
 
 Also: ``~/via_points`` (nav_msgs/Path, persistent via-points conditioning every
-prediction; an empty Path clears them), ``~/condition`` (nav_msgs/srv/GetPlan,
+prediction, stamps by the time rule of :mod:`tp_promp_ros.nodes.inputs`; an
+empty Path clears them), ``~/condition`` (nav_msgs/srv/GetPlan,
 start/goal as via-points, see :meth:`PredictorNode._on_condition`),
 ``~/reload`` (std_srvs/Trigger) and the learner's latched model topic
 (``model_topic``, std_msgs/String with the model path).  Via-points constrain
