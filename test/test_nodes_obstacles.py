@@ -152,7 +152,10 @@ def test_bad_obstacle_messages_are_logged_and_ignored_and_the_node_keeps_serving
         [sphere(ON_LEFT_PATH, REACHING.obstacle_radius)],
         r'~/obstacles: 1 obstacle',
     )
-    rig.path_stamped(rig.publish(s))
+    # Not the scene the previous test left published: its poses may still be current, and then
+    # the obstacle's own update already published them, so the same scene again would not be.
+    first = {**s, 'goal': RigidTransform(s['goal'].A, s['goal'].b + [0.0, 0.01, 0.0])}
+    rig.path_stamped(rig.publish(first))
     cube = sphere((0.5, 0.0, 0.1), 0.03)
     cube.type = Marker.CUBE
     for bad, why in (

@@ -173,3 +173,27 @@ def test_predictor_parameter_table_is_the_declarations_and_the_parameter_table(r
     assert shipped.pop('model_path') == 'tp_promp_model.npz'
     assert shipped == {n: v for n, v in declared.items() if n != 'model_path'}
     assert topics == {o: f'/{o}/pose' for o in ('object_a', 'object_b')}
+
+
+def condition_snippet():
+    """Return the README's ~/condition client (the predictor section's Python block)."""
+    section = README[README.index('### Prediction: `predictor_node`'):]
+    return re.findall(r'```python\n(.*?)\n```', section, re.S)[0]
+
+
+def test_the_condition_client_works_as_written(launch, node, tmp_path):
+    from test_nodes_predictor import fit, Rig, scene
+    fit(31).save(tmp_path / 'model.npz')
+    args = ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p',
+            f'model_path:={tmp_path / "model.npz"}', '-p', 'model_topic:=/readme_test/model',
+            '-p', 'pose_timeout:=60.0']
+    with launch(args) as predictor:
+        rig = Rig(node).match_poses()
+        rig.path_stamped(rig.publish(scene(3)))
+        client = NodeProcess(['-c', condition_snippet()])
+        try:
+            line = client.wait_for(r'^\d+ poses$', timeout=30)
+        finally:
+            client.stop()
+        assert line == '100 poses', client.output
+        predictor.wait_for(r'~/condition: plan of 100 poses through 1 via-point\(s\)')
