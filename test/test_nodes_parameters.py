@@ -95,7 +95,7 @@ def test_descriptors_carry_the_range_type_and_unit_of_the_table(rig):
     assert got['max_rate'].floating_point_range[0].to_value == float('inf')
     assert (
         'Unit: Hz.' in got['max_rate'].description
-        and 'Range: be > 0.' in got['max_rate'].description
+        and 'Range: > 0.' in got['max_rate'].description
     )
     assert (
         got['n_points'].integer_range[0].from_value,

@@ -62,7 +62,8 @@ def descriptor(name: str, spec: Spec, default: Any) -> ParameterDescriptor:
     """
     Return the ParameterDescriptor of ``spec``.
 
-    Type, description with unit and range, its range, read-only.
+    It carries the type, the description with unit and range, the range
+    itself and whether the parameter is read-only.
     """
     if isinstance(default, list):
         kind = (
@@ -97,13 +98,12 @@ def descriptor(name: str, spec: Spec, default: Any) -> ParameterDescriptor:
 
 def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
     """
-    Declare parameter ``name`` as ``spec`` says and return its value (from -p, a params file.
+    Declare parameter ``name`` as ``spec`` says and return its value.
 
-    Or the default).
-
-    ``default`` replaces ``spec.default`` (the learner's defaults are
-    TrainingConfig's).  A start-up value
-    outside the range ends the node with the reason (ConfigError).
+    The value comes from -p, a params file or the default; ``default``
+    replaces ``spec.default`` (the learner's defaults are TrainingConfig's).
+    A start-up value outside the range ends the node with the reason
+    (ConfigError).
     """
     default = spec.default if default is None else default
     try:
@@ -121,9 +121,9 @@ def checked_changes(
     table: Dict[str, Spec], parameters: Sequence[Parameter]
 ) -> SetParametersResult:
     """
-    Return the on-set verdict on ``parameters`` by their Specs in ``table``.
+    Judge ``parameters`` by their Specs in ``table`` (an on-set callback).
 
-    The first bad value's reason, if any.
+    The result carries the first bad value's reason, if any.
     """
     reason = first_reason(table, {p.name: p.value for p in parameters})
     return SetParametersResult(successful=reason is None, reason=reason or '')
@@ -147,10 +147,10 @@ def stream_qos(depth, reliability):
 
 def service_qos(depth):
     """
-    Reliable KEEP_LAST QoS of a service's request queue, ``depth`` requests deep.
+    Return the reliable KEEP_LAST QoS of a service's request queue, ``depth`` requests deep.
 
-    A burst up to that size
-    waits its turn instead of being dropped unanswered (the default is 10).
+    A burst up to that size waits its turn instead of being dropped
+    unanswered (the default depth is 10).
     """
     if depth < 1:
         raise ConfigError(f'service queue depth must be >= 1, got {depth}')
@@ -166,8 +166,7 @@ class Throttle:
     """
     Log each kind of problem at most once per ``period`` seconds.
 
-    With how often it recurred meanwhile.
-
+    Each line says how often the problem recurred meanwhile.
     A bad stream (say NaN poses at 30 Hz) then gives one line every few
     seconds per reason instead of flooding the log, and distinct reasons
     (keys) never hide each other.
@@ -181,9 +180,9 @@ class Throttle:
 
     def warn(self, key, text, level='warning'):
         """
-        Log ``text`` at 'warning'.
+        Log ``text`` at 'warning' (or 'info') level.
 
-        (or 'info') level unless ``key`` was logged less than ``period`` s ago.
+        Unless ``key`` was logged less than ``period`` s ago.
         """
         now = time.monotonic()
         if now - self._last.get(key, -float('inf')) < self.period:
@@ -202,7 +201,7 @@ class Throttle:
         """
         Wrap ``callback`` to log (throttled) instead of raising.
 
-        So one bad message or request never kills the node.
+        One bad message or request then never kills the node.
 
         For a service callback (request, response) the response is returned
         as it stands when the callback fails (an empty plan, success false).
@@ -225,9 +224,9 @@ class Throttle:
 
 def report(logger, ok, text):
     """
-    Log an outcome: info when ``ok``, else error (separate call sites.
+    Log an outcome: info when ``ok``, else error.
 
-    Rclpy fixes the severity per call site).
+    Separate call sites: rclpy fixes the severity per call site.
     """
     if ok:
         logger.info(text)
@@ -237,10 +236,9 @@ def report(logger, ok, text):
 
 def run(node_factory, args=None):
     """
-    Run a node as its main(): init, build, print READY (flushed, for supervisors and tests), spin.
+    Run a node as its main(): init, build, print READY, spin, clean up.
 
-    Clean up.
-
+    READY is flushed at once, for supervisors and tests.
     SIGINT or SIGTERM end the node with status 0; a bad parameter ends it
     with status 2 and a one-line reason.
     """

@@ -82,9 +82,9 @@ def moved(
     min_rotation: float,
 ) -> bool:
     """
-    Whether any object moved more than ``min_motion`` m or turned more than ``min_rotation`` ...
+    Tell whether any object moved or turned since ``published``.
 
-    ... rad.
+    Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad.
     """
     if published is None:
         return True
@@ -208,10 +208,9 @@ def outside_variability(
     model, poses: Dict[str, RigidTransform], vias: Sequence[ViaPoint]
 ) -> List[Tuple[int, float]]:
     """
-    (index, distance) of each via-point farther than VARIABILITY_SIGMA learned std from the ...
+    Find the via-points outside the learned variability: (index, distance) pairs.
 
-    ... prediction.
-
+    Those farther than VARIABILITY_SIGMA learned standard deviations.
     The distance is the Mahalanobis distance of the via-point's position
     from the unconditioned prediction's position at its phase, in learned
     standard deviations, to the nearest mode.

@@ -96,7 +96,7 @@ class Spec:
             f'one of {list(self.choices)}'
             if self.choices
             else (
-                self.range_text().replace('must ', '')
+                self.range_text().replace('must be ', '').replace('must lie in ', '')
                 if self.low is not None or self.high is not None
                 else ''
             )

@@ -136,9 +136,9 @@ class Waiting(NotReady):
 
 def file_signature(path: str) -> Optional[Tuple[str, int, int, int]]:
     """
-    (real path, inode, mtime ns, size) of a file, or None.
+    Return (real path, inode, mtime ns, size) of a file, or None if there is none.
 
-    Tells a rewritten model file apart.
+    It tells a rewritten model file apart.
     """
     try:
         st = os.stat(path)
@@ -226,9 +226,9 @@ class PredictorNode(Node):
     # -- parameters -------------------------------------------------------------------------------
     def apply(self, values: Dict[str, object]) -> SetParametersResult:
         """
-        Check the tunables in ``values`` (name -> value) and, if all are good.
+        Check the parameters in ``values`` (name -> value); if all are good, apply the tunables.
 
-        Make them current.
+        The result says why not otherwise, and nothing changes then.
         """
         reason = first_reason(PREDICTOR, values)
         settings = {**self.settings, **{n: v for n, v in values.items() if n in TUNABLE}}
@@ -273,9 +273,9 @@ class PredictorNode(Node):
     # -- model ------------------------------------------------------------------------------------
     def load(self, path: str) -> Tuple[bool, str]:
         """
-        Load a model file from model_dir and try it.
+        Load a model file from model_dir and try it: (success, message).
 
-        (success, message).  On failure the model stays.
+        On failure the current model stays.
         """
         try:
             real = trusted_path(path, self.model_dir)
@@ -378,9 +378,9 @@ class PredictorNode(Node):
 
     def scene(self) -> Tuple[Optional[Dict[str, RigidTransform]], Optional[int]]:
         """
-        (object -> pose, plan start stamp ns) of the current plan, or (None.
+        Return (object -> pose, plan start stamp ns) of the current plan.
 
-        None) before every pose.
+        Before every object has a pose: (None, None).
         """
         if self.model is None or any(o not in self.poses for o in self.model.object_names):
             return None, None
@@ -453,10 +453,9 @@ class PredictorNode(Node):
     # -- prediction -------------------------------------------------------------------------------
     def current_poses(self) -> Tuple[Dict[str, RigidTransform], int]:
         """
-        (object -> RigidTransform, newest stamp ns) for the model's objects.
+        Return (object -> RigidTransform, newest stamp ns) for the model's objects.
 
-        Or NotReady saying why.
-
+        Raises NotReady saying why there is none.
         A pose is stale when the node clock (ROS time) has moved more than
         pose_timeout past its arrival.
         """
@@ -475,10 +474,9 @@ class PredictorNode(Node):
 
     def predict(self, model, poses, via_points, obstacles):
         """
-        (every mode, most probable first, at self.phases in the world frame.
+        Predict: (every mode, most probable first, at self.phases; the ObstacleResult or None).
 
-        The ObstacleResult or None).
-
+        The modes are in the world frame.
         ``model`` is conditioned on the via-points if any and steered clear of
         the obstacles if any (InfeasibleObstacleError when no mode can be).
         """
@@ -492,17 +490,15 @@ class PredictorNode(Node):
 
     def outputs(self, modes, duration: float, start_ns: int, obstacles) -> Outputs:
         """
-        Every output of a prediction built and checked.
+        Build and check every output of a prediction.
 
-        So nothing is published unless all of it can be.
-
-        MessageError if anything is not finite or a stamp does not fit a
+        Nothing is published unless all of it can be: raises MessageError if
+        anything is not finite or a stamp does not fit a
         builtin_interfaces/Time.
         """
         frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
-        check_position(
-            mean[:, :3], 'prediction'
-        )  # finite but absurd: a model that cannot be right
+        # finite but absurd: a model that cannot be right
+        check_position(mean[:, :3], 'prediction')
         path = prediction_path_cdr(mean, self.phases, duration, start_ns, frame, orientation)
         poses = prediction_pose_array_cdr(mean, start_ns, frame, orientation)
         ellipsoids = mode_ellipsoids([(m.mean, m.cov) for m in modes], self.n_ellipsoids)
@@ -517,8 +513,7 @@ class PredictorNode(Node):
         """
         Predict on the current scene (or :func:`probe_scene`) and check every output.
 
-        TPProMPError if not.
-
+        Raises TPProMPError if that fails.
         A model, via-point set or obstacle set becomes current only after this
         succeeded.  No collision-free mode is a valid outcome (an empty Path).
         """
@@ -543,10 +538,9 @@ class PredictorNode(Node):
 
     def held_back_by_rate(self, now_ns: int) -> bool:
         """
-        Whether the rate limit holds this prediction back.
+        Tell whether the rate limit holds this prediction back.
 
-        (then a one-shot timer publishes it later).
-
+        If so a one-shot timer publishes it later.
         Spaced from the start of the last prediction on the node clock, so the
         time a prediction takes is not added to the interval.
         """

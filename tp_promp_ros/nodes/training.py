@@ -123,7 +123,7 @@ class TrainingConfig:
         """
         Return frames (checked by :meth:`check`), or 'selected' with paired_frames (older name).
 
-        TrainingError when they disagree.
+        Raises TrainingError when the two disagree.
         """
         if self.paired_frames and self.frames not in ('objects', 'selected'):
             raise TrainingError(
@@ -151,7 +151,7 @@ class TrainingConfig:
 @dataclass(frozen=True)
 class TrainingReport:
     """
-    A successful training.
+    Describe a successful training.
 
     The model, where it was written, which demos were used, which bags skipped, the preprocessing
     report (None without preprocessing), how many demos were given (bags found, or with
@@ -170,10 +170,9 @@ class TrainingReport:
 
     def warnings(self):
         """
-        Return the notes, then one line per demo dropped.
+        Return the notes, then one line per demo dropped, repaired or cropped.
 
-        Repaired (its glitch samples) or cropped in preprocessing,
-        with the numbers.
+        Repairs name their glitch samples; every line gives the numbers.
         """
         rows = self.preprocessing.rows if self.preprocessing else []
         out = list(self.notes) + [
@@ -259,9 +258,9 @@ def load_demos(config):
 
 def _preprocessed(config, demos, skipped, untouched, reasons):
     """
-    (demos, report, given) after the preprocessing pipeline.
+    Run the preprocessing pipeline: (demos, report, given).
 
-    TrainingError when too few demos remain.
+    Raises TrainingError when too few demos remain.
     """
     try:
         result = config.pipeline().run(demos)
@@ -277,9 +276,9 @@ def _preprocessed(config, demos, skipped, untouched, reasons):
 
 def _fit(config, demos, vary, progress, notes):
     """
-    (model, the auto choice's preprocessing report or None).
+    Fit: (model, the auto choice's preprocessing report or None).
 
-    By leave-one-demo-out with auto, else as set.
+    By leave-one-demo-out with auto (3 or more demos), else as set.
     """
     fit_options = {'learner': config.learner, 'n_components': config.n_components or None}
     if config.auto and len(demos) >= auto_select.MIN_DEMOS:
@@ -303,11 +302,7 @@ def _fit(config, demos, vary, progress, notes):
 
 
 def _summarize(model, report, given, merged):
-    """
-    Write the preprocessing report.
-
-    The demo counts and merged samples into the model's summary.
-    """
+    """Write the preprocessing report, demo counts and merged samples into the model summary."""
     if report is not None:
         model.summary['preprocessing'] = {
             'alignment': report.method,
@@ -327,8 +322,6 @@ def _summarize(model, report, given, merged):
 def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
     """
     Read the bags, preprocess (if asked), fit, and save the model atomically.
-
-    A :class:`TrainingReport`.
 
     With preprocessing the model's training summary gets the pipeline's
     report under 'preprocessing', and 'training': 'trained on N of M demos
