@@ -17,7 +17,7 @@
 import math
 import sys
 import time
-from typing import Any, Dict, Sequence
+from typing import Any, Callable, Dict, Hashable, List, Optional, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -129,7 +129,7 @@ def checked_changes(
     return SetParametersResult(successful=reason is None, reason=reason or '')
 
 
-def stream_qos(depth, reliability):
+def stream_qos(depth: int, reliability: str) -> QoSProfile:
     """Volatile KEEP_LAST QoS for pose streams: ``reliability`` 'reliable' or 'best_effort'."""
     if reliability not in RELIABILITY:
         raise ConfigError(
@@ -145,7 +145,7 @@ def stream_qos(depth, reliability):
     )
 
 
-def service_qos(depth):
+def service_qos(depth: int) -> QoSProfile:
     """
     Return the reliable KEEP_LAST QoS of a service's request queue, ``depth`` requests deep.
 
@@ -178,7 +178,7 @@ class Throttle:
         self._last = {}
         self._suppressed = {}
 
-    def warn(self, key, text, level='warning'):
+    def warn(self, key: Hashable, text: str, level: str = 'warning') -> None:
         """
         Log ``text`` at 'warning' (or 'info') level.
 
@@ -197,7 +197,7 @@ class Throttle:
         else:
             self.logger.warning(text)
 
-    def guard(self, callback, name=None):
+    def guard(self, callback: Callable, name: Optional[str] = None) -> Callable:
         """
         Wrap ``callback`` to log (throttled) instead of raising.
 
@@ -222,7 +222,7 @@ class Throttle:
         return guarded
 
 
-def report(logger, ok, text):
+def report(logger, ok: bool, text: str) -> None:
     """
     Log an outcome: info when ``ok``, else error.
 
@@ -234,7 +234,7 @@ def report(logger, ok, text):
         logger.error(text)
 
 
-def run(node_factory, args=None):
+def run(node_factory: Callable[[], Node], args: Optional[List[str]] = None) -> int:
     """
     Run a node as its main(): init, build, print READY, spin, clean up.
 

@@ -40,6 +40,7 @@ the model's training summary under 'auto'.
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import List, Tuple
 
 from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
 from tp_promp_ros.core import auto as auto_select
@@ -95,7 +96,7 @@ class TrainingConfig:
     outlier_min_set: int = 8
     outlier_max_fraction: float = 0.25
 
-    def check(self):
+    def check(self) -> None:
         """Raise TrainingError naming the first bad option."""
         if not self.bag_path:
             raise TrainingError('bag_path is empty: give a bag or a directory of bags')
@@ -119,7 +120,7 @@ class TrainingConfig:
             raise TrainingError(reason)
         self.frame_set()
 
-    def frame_set(self):
+    def frame_set(self) -> str:
         """
         Return frames (checked by :meth:`check`), or 'selected' with paired_frames (older name).
 
@@ -132,10 +133,10 @@ class TrainingConfig:
             )
         return 'selected' if self.paired_frames else self.frames
 
-    def basis(self):
+    def basis(self) -> Basis:
         return Basis(n_rbf=self.n_rbf, width=self.rbf_width or None, poly_order=self.poly_order)
 
-    def pipeline(self):
+    def pipeline(self) -> Pipeline:
         return Pipeline(
             split=self.split_recordings,
             dt=self.resample_dt,
@@ -168,7 +169,7 @@ class TrainingReport:
     merged: dict = field(default_factory=dict)
     notes: tuple = ()
 
-    def warnings(self):
+    def warnings(self) -> List[str]:
         """
         Return the notes, then one line per demo dropped, repaired or cropped.
 
@@ -197,12 +198,12 @@ class TrainingReport:
         ]
         return out
 
-    def validation(self):
+    def validation(self) -> List[str]:
         """Return the auto candidate table and the choice as text lines; none without auto."""
         table = self.model.summary.get('auto')
         return auto_select.describe(table) if table else []
 
-    def describe(self):
+    def describe(self) -> str:
         m = self.model
         text = (
             f'trained on {len(self.demos)} of {self.given} demos given {list(self.demos)} -> '
@@ -227,7 +228,7 @@ class TrainingReport:
         return text
 
 
-def load_demos(config):
+def load_demos(config: TrainingConfig) -> Tuple[list, list]:
     """
     Read every bag: (recordings, skipped).
 
