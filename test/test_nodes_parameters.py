@@ -260,3 +260,30 @@ def test_a_via_point_outside_the_learned_variability_is_warned_about_with_its_di
     plan(rig, goal=('world', 0, near))
     predictor.wait_for(r'~/condition: plan of', since=mark)
     assert not predictor.lines_matching('learned standard deviations', since=mark)
+
+
+def test_the_learner_refuses_a_bad_value_and_its_next_train_reads_the_new_one(
+    tmp_path, launch, node
+):
+    from std_srvs.srv import Trigger
+    from test_nodes_learner import AS_RECORDED, learner_args, N_RBF, write_demos
+    from tp_promp_ros.core.tppromp import TPProMP
+    from tp_promp_ros.datasets.synthetic import pick_and_place
+    write_demos(tmp_path / 'bags', pick_and_place(6, seed=21))
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)):
+        assert TPProMP.load(model_file).basis.n_rbf == N_RBF
+        request = SetParameters.Request(parameters=[
+            Parameter('n_rbf', value=0).to_parameter_msg(),
+            Parameter('learner', value='gmm').to_parameter_msg(),
+            Parameter('model_path', value=str(tmp_path / 'elsewhere.npz')).to_parameter_msg(),
+            Parameter('n_rbf', value=5).to_parameter_msg()])
+        results = call(node, SetParameters, '/learner_node/set_parameters', request).results
+        assert [r.successful for r in results] == [False, False, False, True]
+        # the descriptor's range, enforced by rclpy itself
+        assert 'Parameter n_rbf out of range. Min: 1' in results[0].reason
+        assert "learner must be one of ['em', 'ridge'], got 'gmm'" in results[1].reason
+        reply = call(node, Trigger, '/learner_node/train', Trigger.Request(), timeout=60.0)
+        assert reply.success, reply.message
+        assert TPProMP.load(model_file).basis.n_rbf == 5
+        assert not (tmp_path / 'elsewhere.npz').exists()
