@@ -1,23 +1,56 @@
-"""The README's ROS pipeline (tp_promp_ros.examples.pipeline_demo) end to end, as a user runs it."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The README's ROS pipeline (tp_promp_ros.examples.pipeline_demo) end to end.
+
+As a user runs it.
+"""
 
 import re
 import subprocess
 import sys
 
 import numpy as np
-
-from tp_promp_ros.testing.launch import child_env
 from tp_promp_ros.examples.pipeline_demo import FIGURE, GOAL_SHIFT
+from tp_promp_ros.testing.launch import child_env
 
 
 def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
-    out = subprocess.run([sys.executable, '-m', 'tp_promp_ros.examples.pipeline_demo', '--out', str(tmp_path),
-                          '--n-rbf', '8', '--rate', '4'], capture_output=True, text=True, timeout=120, env=child_env())
+    out = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'tp_promp_ros.examples.pipeline_demo',
+            '--out',
+            str(tmp_path),
+            '--n-rbf',
+            '8',
+            '--rate',
+            '4',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=child_env(),
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'learner: 8 demo bags' in out.stdout
     assert 'predictor: 5 paths for 5 replayed scenes' in out.stdout
     end_mm = float(re.search(r'plan ends ([\d.]+) mm from it', out.stdout).group(1))
-    # the plan goes most of the way to the goal (std 3 mm, a compromise with the model's own spread there)
+    # the plan goes most of the way to the goal (std 3 mm, a compromise with the model's own spread
+    # there)
     assert end_mm < 0.15 * 1e3 * float(np.linalg.norm(GOAL_SHIFT))
     png = (tmp_path / FIGURE).read_bytes()
     assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 20_000
