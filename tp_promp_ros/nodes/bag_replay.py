@@ -284,50 +284,83 @@ def awaited_publishers(args, publishers, clock):
     return [(by_topic[t], n or args.subscribers) for t, n in args.wait_for.items()]
 
 
-def main(argv=None):
-    argv = sys.argv if argv is None else argv
-    args = parse_args(remove_ros_args(argv)[1:])
+class _Refused(Exception):
+    """The replay cannot start: the message for stderr and the exit status."""
+
+    def __init__(self, message, status=2):
+        super().__init__(message)
+        self.status = status
+
+
+def open_bag(args):
+    """
+    Open the bag and pick the connections to replay: (reader, connections).
+
+    Raises _Refused for a bag that does not open or topics it does not have.
+    """
     try:
         reader = Reader(args.bag)
         reader.open()
     except (ReaderError, FileNotFoundError, OSError) as exc:
-        print(f'error: cannot open bag {args.bag}: {exc}', file=sys.stderr, flush=True)
-        return 2
+        raise _Refused(f'cannot open bag {args.bag}: {exc}') from None
     connections = [c for c in reader.connections if not args.topics or c.topic in args.topics]
     unknown = sorted(set(args.topics or ()) - {c.topic for c in reader.connections})
     if unknown or not connections:
-        print(f'error: topic(s) {unknown} not in bag {args.bag}; '
-              f'it has {sorted(c.topic for c in reader.connections)}', file=sys.stderr, flush=True)
         reader.close()
-        return 2
+        raise _Refused(f'topic(s) {unknown} not in bag {args.bag}; '
+                       f'it has {sorted(c.topic for c in reader.connections)}')
+    return reader, connections
+
+
+def gate_start(node, args, awaited):
+    """Wait for the subscriptions the start needs; _Refused when --wait-for's are not there."""
+    if args.wait_subscribers <= 0:
+        return
+    missing = wait_for_subscribers(node, awaited, args.wait_subscribers)
+    if not missing:
+        return
+    short = f'too few subscriptions after {args.wait_subscribers} s: {", ".join(missing)}'
+    if args.wait_for:
+        raise _Refused(f'{short}; nothing replayed', EXIT_NO_SUBSCRIBERS)
+    node.get_logger().warning(f'{short}; replaying anyway')
+
+
+def play(node, args, reader, connections):
+    """Create the publishers, gate the start and replay the bag (again with --loop); the count sent."""
+    publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic,
+                                              connection_qos(node, c, args.qos_depth))
+                  for c in connections}
+    clock = BagClock(node, args.clock, args.rate, args.qos_depth) if args.clock else None
+    try:
+        awaited = awaited_publishers(args, publishers, clock)
+    except KeyError as exc:
+        raise _Refused(exc.args[0]) from None
+    gate_start(node, args, awaited)
+    print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} '
+          f'rate={args.rate} clock={args.clock or "off"}', flush=True)
+    total = replay(reader, connections, publishers, args.rate, clock)
+    while args.loop:
+        total += replay(reader, connections, publishers, args.rate, clock)
+    for pub in publishers.values():   # reliable delivery of the tail before they go away
+        pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+    return total
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    args = parse_args(remove_ros_args(argv)[1:])
+    try:
+        reader, connections = open_bag(args)
+    except _Refused as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        return exc.status
     rclpy.init(args=argv)
     node = rclpy.create_node('bag_replay')
     try:
-        publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic,
-                                                  connection_qos(node, c, args.qos_depth))
-                      for c in connections}
-        clock = BagClock(node, args.clock, args.rate, args.qos_depth) if args.clock else None
-        try:
-            awaited = awaited_publishers(args, publishers, clock)
-        except KeyError as exc:
-            print(f'error: {exc.args[0]}', file=sys.stderr, flush=True)
-            return 2
-        if args.wait_subscribers > 0:
-            missing = wait_for_subscribers(node, awaited, args.wait_subscribers)
-            short = f'too few subscriptions after {args.wait_subscribers} s: {", ".join(missing)}'
-            if missing and args.wait_for:
-                print(f'error: {short}; nothing replayed', file=sys.stderr, flush=True)
-                return EXIT_NO_SUBSCRIBERS
-            if missing:
-                node.get_logger().warning(f'{short}; replaying anyway')
-        print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} '
-              f'rate={args.rate} clock={args.clock or "off"}', flush=True)
-        total = replay(reader, connections, publishers, args.rate, clock)
-        while args.loop:
-            total += replay(reader, connections, publishers, args.rate, clock)
-        for pub in publishers.values():   # reliable delivery of the tail before they go away
-            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-        print(f'DONE {total} messages', flush=True)
+        print(f'DONE {play(node, args, reader, connections)} messages', flush=True)
+    except _Refused as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        return exc.status
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
