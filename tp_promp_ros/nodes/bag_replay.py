@@ -306,9 +306,9 @@ def open_bag(args):
     connections = [c for c in reader.connections if not args.topics or c.topic in args.topics]
     unknown = sorted(set(args.topics or ()) - {c.topic for c in reader.connections})
     if unknown or not connections:
+        has = sorted(c.topic for c in reader.connections)
         reader.close()
-        raise _Refused(f'topic(s) {unknown} not in bag {args.bag}; '
-                       f'it has {sorted(c.topic for c in reader.connections)}')
+        raise _Refused(f'topic(s) {unknown} not in bag {args.bag}; it has {has}')
     return reader, connections
 
 
