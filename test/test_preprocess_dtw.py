@@ -1,4 +1,22 @@
-"""DTW onto a reference: optimality, slope constraint, planted warps recovered, alignment of demos."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+DTW onto a reference.
+
+Optimality, slope constraint, planted warps recovered, alignment of demos.
+"""
 
 import time
 
@@ -59,7 +77,8 @@ def test_warp_never_violates_the_slope_constraint():
 
 
 def test_planted_time_warp_recovered():
-    # One motion, six timings (warp +-0.3): DTW's match of every reference sample against the truth.
+    # One motion, six timings (warp +-0.3): DTW's match of every reference sample against the
+    # truth.
     for n in (40, 100):
         family = warped_family(6, n, seed=3, warp=0.3)
         v = speeds(family)
@@ -69,7 +88,7 @@ def test_planted_time_warp_recovered():
             dtw_err.append(np.abs(dtw(v[0], vk).index - truth))
             linear_err.append(np.abs(time_normalization(v[0], vk).index - truth))
         mean_dtw, mean_linear = np.mean(dtw_err), np.mean(linear_err)
-        assert mean_dtw < max(0.6, 0.01 * n)             # on average sub-sample, and < 1 % of a long duration
+        assert mean_dtw < max(0.6, 0.01 * n)  # on average sub-sample, and < 1 % of a long duration
         assert mean_dtw < 0.5 * mean_linear              # less than half the error of no warping
         assert np.max(dtw_err) < 0.06 * n
 
@@ -82,7 +101,8 @@ def test_dtw_of_a_profile_onto_itself_is_the_identity():
 
 
 def test_vectorized_dtw_is_fast():
-    # Two 500-sample demos; the budget is 50 ms (bench/bench_dtw.py), asserted loosely on a shared machine.
+    # Two 500-sample demos; the budget is 50 ms (bench/bench_dtw.py), asserted loosely on a shared
+    # machine.
     a, b = speeds(warped_family(2, 500, seed=5))
     best = min(_timed(lambda: dtw(a, b)) for _ in range(3))
     assert best < 0.25
@@ -112,11 +132,13 @@ def test_align_puts_every_demo_on_the_reference_timing():
     for method in ('dtw', 'normalize'):
         result = align(demos, method)
         ref = result.reference
-        assert ref == 4 and result.method == method                   # 42 samples: the median duration
+        assert ref == 4 and result.method == method  # 42 samples: the median duration
         for d, aligned, warp in zip(demos, result.demos, result.warps):
             np.testing.assert_array_equal(aligned.times, np.arange(42) * 0.08)
             assert aligned.name == d.name and aligned.frames == d.frames
-            np.testing.assert_allclose(aligned.states[[0, -1]], d.states[[0, -1]], atol=1e-12)   # ends kept
+            np.testing.assert_allclose(
+                aligned.states[[0, -1]], d.states[[0, -1]], atol=1e-12
+            )  # ends kept
         assert result.warps[ref].cost == 0.0
     # DTW brings the realigned progress closer to the reference's than time normalization does.
     errors = {}
@@ -139,10 +161,14 @@ def test_align_keeps_quaternions_unit_and_rejects_what_it_cannot_align():
     for d in align([a, b]).demos:
         np.testing.assert_allclose(np.linalg.norm(d.states[:, 3:], axis=1), 1.0, atol=1e-12)
     slow = _demo('slow', 100)
-    with pytest.raises(DemoError, match=r"demo 'slow', field 'times'.*cannot be aligned onto the reference 'a'"):
+    with pytest.raises(
+        DemoError, match=r"demo 'slow', field 'times'.*cannot be aligned onto the reference 'a'"
+    ):
         align([a, _demo('c', 41), slow], reference=0)
     coarse = _demo('coarse', 40, dt=0.1)
-    with pytest.raises(DemoError, match=r"demo 'coarse', field 'times': time step 0.1 s.*resample first"):
+    with pytest.raises(
+        DemoError, match=r"demo 'coarse', field 'times': time step 0.1 s.*resample first"
+    ):
         align([a, coarse], reference=0)
     assert len(align([a, coarse], 'normalize').demos) == 2            # no common step needed
     with pytest.raises(TPProMPError, match='alignment method'):
@@ -156,20 +182,28 @@ def test_align_keeps_quaternions_unit_and_rejects_what_it_cannot_align():
 
 
 def test_dtw_takes_demos_resampled_over_their_whole_spans_and_rejects_another_step():
-    """Resampled to 0.08 s over their own spans (2.03, 2.47 and 3.01 s: steps of 0.0812, 0.0797 and
-    0.0803 s), three demos align onto one another, each ending at its own last sample; a demo sampled
-    every 0.09 s is no span rounded to whole 0.08 s steps."""
+    """
+    Demos resampled over their whole spans align; another step is rejected.
+
+    Resampled to 0.08 s over their own spans (2.03, 2.47 and 3.01 s: steps of 0.0812, 0.0797 and
+    0.0803 s), three demos align onto one another, each ending at its own last sample; a demo
+    sampled every 0.09 s is no span rounded to whole 0.08 s steps.
+    """
     demos = []
     for name, duration in (('a', 2.03), ('b', 2.47), ('c', 3.01)):
         n = 200
         t = np.linspace(0.0, duration, n)
-        s = 0.5 - 0.5 * np.cos(np.pi * t / duration)                 # rest to rest along a 0.3 m line
+        s = 0.5 - 0.5 * np.cos(np.pi * t / duration)  # rest to rest along a 0.3 m line
         demos.append(resample(Demo(t, np.stack([0.3 * s, 0 * s, 0 * s], axis=1), {}, name)))
     assert [len(d.times) for d in demos] == [26, 32, 39]
     result = align(demos)
     assert result.reference == 1
     for d, original in zip(result.demos, demos):
-        np.testing.assert_allclose(d.states[[0, -1]], original.states[[0, -1]], atol=1e-9)   # ends matched
+        np.testing.assert_allclose(
+            d.states[[0, -1]], original.states[[0, -1]], atol=1e-9
+        )  # ends matched
     coarse = _demo('coarse', 26, dt=0.09)
-    with pytest.raises(DemoError, match=r"demo 'coarse', field 'times': time step 0.09 s is not the reference 'b'"):
+    with pytest.raises(
+        DemoError, match=r"demo 'coarse', field 'times': time step 0.09 s is not the reference 'b'"
+    ):
         align(demos + [coarse], reference=1)

@@ -1,3 +1,17 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Object poses from tracked parts (TP-ProMP eq. 1) by Arun, Huang & Blostein's SVD fit."""
 
 import numpy as np
@@ -5,11 +19,15 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from tp_promp_ros.core.errors import DemoError, FrameError, TPProMPError
-from tp_promp_ros.core.preprocess import ObjectTemplate, arun_fit, choose_template, spread_off_line
+from tp_promp_ros.core.preprocess import arun_fit, choose_template, ObjectTemplate, spread_off_line
 
 
 def planted(seed, n_parts=6):
-    """(template parts (N, 3) in the world, rotation R, translation t): the object moved by x -> R x + t."""
+    """
+    Plant an object pose: the template's parts moved by x -> R x + t.
+
+    Returns (template parts (N, 3) in the world, rotation R, translation t).
+    """
     rng = np.random.default_rng(seed)
     parts = np.array([0.6, -0.2, 0.05]) + rng.uniform(-0.05, 0.05, (n_parts, 3))
     return parts, Rotation.random(random_state=seed).as_matrix(), rng.uniform(-0.3, 0.3, 3)
@@ -33,7 +51,7 @@ def test_arun_never_returns_a_reflection():
     flat[:, 2] = 0.05                                              # coplanar parts
     fit = arun_fit(flat, flat @ R.T + t)
     np.testing.assert_allclose(fit.A, R, atol=1e-9)
-    mirrored = parts * [1, 1, -1]                                  # only a reflection maps parts onto these
+    mirrored = parts * [1, 1, -1]  # only a reflection maps parts onto these
     fit = arun_fit(parts, mirrored)
     assert np.linalg.det(fit.A) == pytest.approx(1.0)
     np.testing.assert_allclose(fit.A.T @ fit.A, np.eye(3), atol=1e-12)
@@ -46,7 +64,7 @@ def test_pose_of_eq_1_template_frame_and_moved_object():
     at_template = template.pose(parts)                            # (A1, b1) = (I, centre)
     np.testing.assert_allclose(at_template.A, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(at_template.b, c, atol=1e-12)
-    moved = template.pose(parts @ R.T + t)                        # (A1 A2, A1 b2 + b1) = (R, R c + t)
+    moved = template.pose(parts @ R.T + t)  # (A1 A2, A1 b2 + b1) = (R, R c + t)
     np.testing.assert_allclose(moved.A, R, atol=1e-9)
     np.testing.assert_allclose(moved.b, R @ c + t, atol=1e-9)
 
@@ -64,7 +82,8 @@ def test_pose_copes_with_occluded_parts():
 
 
 def test_noise_degrades_the_pose_gracefully():
-    # Gaussian part noise sigma: errors grow in proportion; the position is as good as the mean of N parts.
+    # Gaussian part noise sigma: errors grow in proportion; the position is as good as the mean of
+    # N parts.
     parts, R, t = planted(4, n_parts=8)
     template = ObjectTemplate(parts)
     target_b = R @ parts.mean(axis=0) + t
@@ -76,8 +95,8 @@ def test_noise_degrades_the_pose_gracefully():
             pose = template.pose(parts @ R.T + t + rng.normal(0.0, sigma, parts.shape))
             errs.append((np.linalg.norm(pose.b - target_b), rotation_angle(pose.A, R)))
         position[sigma], angle[sigma] = np.mean(errs, axis=0)
-        assert position[sigma] < 1.2 * sigma * np.sqrt(3 / 8)          # the centroid's RMS error, 3-D
-        assert angle[sigma] < sigma / spread_off_line(parts)          # radians, ~ noise / object size
+        assert position[sigma] < 1.2 * sigma * np.sqrt(3 / 8)  # the centroid's RMS error, 3-D
+        assert angle[sigma] < sigma / spread_off_line(parts)  # radians, ~ noise / object size
     for a, b in ((0.0005, 0.001), (0.001, 0.002)):
         assert 1.5 < position[b] / position[a] < 2.5 and 1.5 < angle[b] / angle[a] < 2.5
 
@@ -87,16 +106,23 @@ def test_too_few_or_collinear_parts_are_named_errors():
     template = ObjectTemplate(parts, 'rec_0')
     seen = parts @ R.T + t
     seen[[0, 1, 2]] = np.nan
-    with pytest.raises(DemoError, match=r"demo 'rec_7', field \"objects\['object_a'\]\": only 2 of 5 tracked parts"):
+    with pytest.raises(
+        DemoError,
+        match=r"demo 'rec_7', field \"objects\['object_a'\]\": only 2 of 5 tracked parts",
+    ):
         template.pose(seen, 'rec_7', 'object_a')
     line = np.outer(np.linspace(0.0, 0.1, 5), [1.0, 0.5, 0.0]) + [0.6, 0.0, 0.0]
     line[4] += [0.0, 0.0, 0.01]                                   # only part 4 is off the line
     stick = ObjectTemplate(line, 'rec_0')
     seen = line.copy()
     seen[4] = np.nan
-    with pytest.raises(DemoError, match=r"demo 'rec_8'.*visible parts \[0, 1, 2, 3\]: the points are collinear"):
+    with pytest.raises(
+        DemoError, match=r"demo 'rec_8'.*visible parts \[0, 1, 2, 3\]: the points are collinear"
+    ):
         stick.pose(seen, 'rec_8', 'stick')
-    assert np.allclose(stick.pose(line, 'rec_8', 'stick').b, line.mean(axis=0))   # with part 4: fine
+    assert np.allclose(
+        stick.pose(line, 'rec_8', 'stick').b, line.mean(axis=0)
+    )  # with part 4: fine
     with pytest.raises(DemoError, match=r'expected \(5, 3\) tracked parts'):
         template.pose(parts[:4], 'rec_9', 'object_a')
     with pytest.raises(TPProMPError, match='arun_fit: 2 points, need at least 3'):
@@ -107,8 +133,12 @@ def test_template_is_the_first_observation_with_every_part_visible():
     parts, _, _ = planted(6)
     occluded = parts.copy()
     occluded[2] = np.nan
-    template = choose_template([('rec_0', occluded), ('rec_1', parts + 0.1), ('rec_2', parts)], 'object_a')
+    template = choose_template(
+        [('rec_0', occluded), ('rec_1', parts + 0.1), ('rec_2', parts)], 'object_a'
+    )
     assert template.source == 'rec_1'
     np.testing.assert_allclose(template.parts, parts + 0.1)
-    with pytest.raises(FrameError, match="object 'object_a': no demo sees all of its tracked parts"):
+    with pytest.raises(
+        FrameError, match="object 'object_a': no demo sees all of its tracked parts"
+    ):
         choose_template([('rec_0', occluded)], 'object_a')

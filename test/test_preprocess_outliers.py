@@ -1,3 +1,17 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Iterative 3-sigma outlier removal on start and end points."""
 
 import numpy as np
@@ -11,7 +25,7 @@ from tp_promp_ros.datasets.synthetic import pick_and_place
 
 
 def shifted(demo, start=(0, 0, 0), end=(0, 0, 0), name=None):
-    """The demo with its start and end moved (world, m), blended linearly in between."""
+    """Return the demo with its start and end moved (world, m), blended linearly in between."""
     w = np.linspace(0.0, 1.0, len(demo.times))[:, None]
     states = demo.states + (1 - w) * np.asarray(start) + w * np.asarray(end)
     return Demo(demo.times, states, demo.frames, name or demo.name)
@@ -20,7 +34,10 @@ def shifted(demo, start=(0, 0, 0), end=(0, 0, 0), name=None):
 def test_score_is_distance_over_the_others_rms_spread():
     frames = {}
     starts = [0.0, 0.01, 0.02, 0.5]
-    demos = [Demo(np.arange(5.0), np.array([[x, 0, 0]] * 5), frames, f'd{k}') for k, x in enumerate(starts)]
+    demos = [
+        Demo(np.arange(5.0), np.array([[x, 0, 0]] * 5), frames, f'd{k}')
+        for k, x in enumerate(starts)
+    ]
     result = remove_outliers(demos, frame='world')
     assert result.removed == ['d3'] and result.rounds == 2
     (o_start, o_end) = result.outliers
@@ -33,8 +50,8 @@ def test_score_is_distance_over_the_others_rms_spread():
 
 def test_injected_outliers_removed_and_no_clean_demo():
     clean = pick_and_place(12, seed=3)
-    bad_start = shifted(clean[0], start=(0.0, 0.08, 0.0), name='bad_start')     # 8 cm off at the pick
-    bad_end = shifted(clean[1], end=(0.0, 0.0, 0.07), name='bad_end')           # 7 cm off at the place
+    bad_start = shifted(clean[0], start=(0.0, 0.08, 0.0), name='bad_start')  # 8 cm off at the pick
+    bad_end = shifted(clean[1], end=(0.0, 0.0, 0.07), name='bad_end')  # 7 cm off at the place
     demos = clean[2:] + [bad_start, bad_end]
     result = remove_outliers(demos)
     assert sorted(result.removed) == ['bad_end', 'bad_start']
@@ -80,11 +97,13 @@ def test_bad_arguments():
 
 def test_max_removed_caps_the_removal_and_reports_the_spared():
     clean = pick_and_place(14, seed=7)
-    far = [shifted(clean[0], start=(0.0, 0.2, 0.0), name='far_0'), shifted(clean[1], start=(0.0, -0.3, 0.0),
-                                                                            name='far_1')]
+    far = [
+        shifted(clean[0], start=(0.0, 0.2, 0.0), name='far_0'),
+        shifted(clean[1], start=(0.0, -0.3, 0.0), name='far_1'),
+    ]
     demos = clean[2:] + far
     free = remove_outliers(demos)
-    assert free.removed == ['far_1', 'far_0'] and free.spared == []        # far_1 masks far_0 in round 1
+    assert free.removed == ['far_1', 'far_0'] and free.spared == []  # far_1 masks far_0 in round 1
     capped = remove_outliers(demos, max_removed=1)
     assert capped.removed == ['far_1'] and len(capped.kept) == 13 and capped.rounds == 2
     # round 2 finds far_0 with the cap used up: reported, kept

@@ -1,7 +1,21 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The preprocessing pipeline: raw recordings -> training demos + report."""
 
-import json
 from dataclasses import replace
+import json
 
 import numpy as np
 import pytest
@@ -22,7 +36,11 @@ def with_changes(raw, name, times=None, states=None, objects=None):
 
 @pytest.fixture(scope='module')
 def scenario():
-    """10 clean recordings (2 glitches each, objects as 5 tracked parts, 1 occluded) plus 4 bad ones."""
+    """
+    Build 10 clean recordings plus 4 bad ones.
+
+    The clean ones have 2 glitches each and objects as 5 tracked parts, 1 of them occluded.
+    """
     recs = raw_pick_and_place(10, seed=11, n_glitches=2, n_parts=5, n_occluded=1,
                               config=replace(DEFAULT_CONFIG, warp=0.3))
     base = recs[3].raw
@@ -42,11 +60,19 @@ def test_report_says_what_happened_to_each_recording(scenario):
     report = result.report
     assert [r.name for r in report.rows] == [r.name for r in raws]
     stages = {r.name: r.stage for r in report.rows if not r.kept}
-    assert stages == {'still': 'segmentation', 'hidden': 'object pose', 'far': 'outliers', 'slow': 'alignment'}
+    assert stages == {
+        'still': 'segmentation',
+        'hidden': 'object pose',
+        'far': 'outliers',
+        'slow': 'alignment',
+    }
     reasons = {r.name: r.reason for r in report.rows}
     assert 'no motion' in reasons['still']
     visible = np.all(np.isfinite(raws[11].objects['object_a']), axis=1).sum()
-    assert f"field \"objects['object_a']\": only {visible} of 5 tracked parts visible" in reasons['hidden']
+    assert (
+        f"field \"objects['object_a']\": only {visible} of 5 tracked parts visible"
+        in reasons['hidden']
+    )
     assert 'sigma from the mean' in reasons['far']
     assert 'cannot be aligned onto the reference' in reasons['slow']
     assert report.kept == [f'rec_{k}' for k in range(10)] and len(result.demos) == 10
@@ -66,19 +92,20 @@ def test_report_durations_glitches_and_costs(scenario):
         row = rows[rec.raw.name]
         assert row.raw_duration == pytest.approx(rec.raw.duration)
         planted = (rec.truth.stop - 1 - rec.truth.onset) / RATE
-        # Each boundary at most a few samples inside the planted motion: with warp 0.3 a motion may leave its
-        # rest at 40 % of its nominal pace, and its minimum-jerk onset then stays within the 1 mm noise for
-        # several samples; in space the crop is tight, the demo starts and ends at the planted rest poses.
+        # Each boundary at most a few samples inside the planted motion: with warp 0.3 a motion may
+        # leave its rest at 40 % of its nominal pace, and its minimum-jerk onset then stays within
+        # the 1 mm noise for several samples; in space the crop is tight, the demo starts and ends
+        # at the planted rest poses.
         assert -10 / RATE <= row.motion_duration - planted <= 2 / RATE
         for end, planted_pose in ((0, rec.truth.onset), (-1, rec.truth.stop - 1)):
             assert np.linalg.norm(demo.states[end] - rec.truth.clean[planted_pose]) < 0.005
-        # every planted glitch repaired and reported: its sample, time and how far it moved (the 5 cm kick
-        # undone, to within the 1 mm noise of the samples it is interpolated from)
+        # every planted glitch repaired and reported: its sample, time and how far it moved (the
+        # 5 cm kick undone, to within the 1 mm noise of the samples it is interpolated from)
         assert [g.sample for g in row.repairs] == rec.truth.glitches.tolist() and row.glitches == 2
         assert [g.time for g in row.repairs] == rec.raw.times[rec.truth.glitches].tolist()
         assert all(abs(g.moved - 0.05) < 0.005 for g in row.repairs)
         assert row.final_duration == pytest.approx(result.demos[0].duration)
-        assert 0.0 <= row.alignment_cost < 0.15                     # m/s, against peak speeds of 0.25-0.7 m/s
+        assert 0.0 <= row.alignment_cost < 0.15  # m/s, against peak speeds of 0.25-0.7 m/s
     assert rows['still'].motion_duration is None and rows['slow'].final_duration is None
 
 
@@ -90,13 +117,18 @@ def test_training_set_shares_the_reference_timing_and_fits(scenario):
         assert set(d.frames) == {'object_a', 'object_b'}
     # equal steps over the reference's whole motion: about 0.08 s, the span rounded to whole steps
     reference = next(r for r in result.report.rows if r.reference)
-    assert ref_times[0] == 0.0 and ref_times[-1] == pytest.approx(reference.motion_duration, abs=1e-12)
+    assert ref_times[0] == 0.0 and ref_times[-1] == pytest.approx(
+        reference.motion_duration, abs=1e-12
+    )
     steps = len(ref_times) - 1
     assert steps == round(reference.motion_duration / PAPER_DT)
     np.testing.assert_allclose(np.diff(ref_times), reference.motion_duration / steps, atol=1e-12)
     model = TPProMP.fit(result.demos)
-    errors = [np.linalg.norm(model.predict(d.frames, [0.0, 1.0])[0] - d.states[[0, -1]], axis=1) for d in result.demos]
-    assert np.mean(errors) < 0.02                                 # start and end in the training scenes, m
+    errors = [
+        np.linalg.norm(model.predict(d.frames, [0.0, 1.0])[0] - d.states[[0, -1]], axis=1)
+        for d in result.demos
+    ]
+    assert np.mean(errors) < 0.02  # start and end in the training scenes, m
 
 
 def test_poses_from_tracked_parts_are_the_true_poses_relative_to_the_template(scenario):
@@ -111,16 +143,32 @@ def test_poses_from_tracked_parts_are_the_true_poses_relative_to_the_template(sc
     positions = Pipeline(position_only=('object_a',)).run([r.raw for r in recs])
     for d, rec in zip(positions.demos, recs):
         np.testing.assert_array_equal(d.frames['object_a'].A, np.eye(3))
-        np.testing.assert_allclose(d.frames['object_a'].b, rec.truth.frames['object_a'].b, atol=1e-9)
+        np.testing.assert_allclose(
+            d.frames['object_a'].b, rec.truth.frames['object_a'].b, atol=1e-9
+        )
 
 
 def test_report_is_printable_and_machine_readable(scenario):
     _, raws, result = scenario
     rows = result.report.as_dicts()
     assert len(rows) == len(raws)
-    assert set(rows[0]) == {'name', 'source', 'kept', 'stage', 'reason', 'raw_duration_s', 'motion_duration_s',
-                            'final_duration_s', 'glitches', 'repairs', 'alignment_cost_mps', 'reference', 'merged',
-                            'cut_start_s', 'cut_end_s'}
+    assert set(rows[0]) == {
+        'name',
+        'source',
+        'kept',
+        'stage',
+        'reason',
+        'raw_duration_s',
+        'motion_duration_s',
+        'final_duration_s',
+        'glitches',
+        'repairs',
+        'alignment_cost_mps',
+        'reference',
+        'merged',
+        'cut_start_s',
+        'cut_end_s',
+    }
     assert [set(g) for g in rows[0]['repairs']] == [{'sample', 'time_s', 'moved_m'}] * 2
     far = next(r for r in rows if r['name'] == 'far')
     assert far['kept'] is False and far['stage'] == 'outliers' and far['final_duration_s'] is None
@@ -128,9 +176,11 @@ def test_report_is_printable_and_machine_readable(scenario):
     text = str(result.report)
     lines = text.splitlines()
     assert lines[0].split()[:3] == ['demo', 'kept', 'raw']
-    assert len(lines) == 1 + len(raws) + 1 + 2                     # header, rows, summary, 2 templates
-    assert lines[1 + len(raws)] == (f"10 of 14 demos kept; alignment 'dtw' onto {result.report.reference!r}, "
-                                    f"time step 0.08 s; outlier rounds: {result.report.outlier_rounds}")
+    assert len(lines) == 1 + len(raws) + 1 + 2  # header, rows, summary, 2 templates
+    assert lines[1 + len(raws)] == (
+        f"10 of 14 demos kept; alignment 'dtw' onto {result.report.reference!r}, "
+        f'time step 0.08 s; outlier rounds: {result.report.outlier_rounds}'
+    )
     still = next(line for line in lines if line.startswith('still'))
     assert still.split()[1] == 'no' and 'segmentation: demo' in still
 
@@ -156,8 +206,9 @@ def test_split_recording_orientation_states_and_position_only_frames():
     result = Pipeline(split=True, n_sigma=None).run([session] + [r.raw for r in recs[1:]])
     assert result.report.kept == ['session/0', 'session/1', 'rec_1/0', 'rec_2/0']
     assert {r.source for r in result.report.rows} == {'session', 'rec_1', 'rec_2'}
+
     # 7-D states: quaternions (x, y, z, w) stay unit through resampling and alignment.
-    def turning(raw):                                             # 0.5 rad about x over the recording
+    def turning(raw):  # 0.5 rad about x over the recording
         angle = np.linspace(0.0, 0.5, len(raw.times))
         quat = np.stack([np.sin(angle / 2), 0 * angle, 0 * angle, np.cos(angle / 2)], axis=1)
         return with_changes(raw, raw.name, states=np.hstack([raw.states, quat]))
@@ -172,20 +223,30 @@ def test_split_recording_orientation_states_and_position_only_frames():
 
 def test_too_few_demos_left_and_inconsistent_inputs():
     recs = raw_pick_and_place(3, seed=13)
-    still = with_changes(recs[1].raw, 'still', states=np.repeat(recs[1].raw.states[:1], len(recs[1].raw.times), 0))
+    still = with_changes(
+        recs[1].raw, 'still', states=np.repeat(recs[1].raw.states[:1], len(recs[1].raw.times), 0)
+    )
     with pytest.raises(PreprocessError, match=r'kept 1 of 2 demo\(s\), need at least 2') as caught:
         Pipeline().run([recs[0].raw, still])
     assert caught.value.report.removed == ['still']
     assert 'still' in str(caught.value)                           # the table is in the message
     with pytest.raises(TPProMPError, match=r"names must be unique, repeated: \['rec_0'\]"):
         Pipeline().run([recs[0].raw, recs[0].raw])
-    parts = with_changes(recs[2].raw, 'parts', objects={**recs[2].raw.objects, 'object_a': np.zeros((4, 3))})
-    with pytest.raises(TPProMPError, match="object 'object_a' is given as a pose in some recordings"):
+    parts = with_changes(
+        recs[2].raw, 'parts', objects={**recs[2].raw.objects, 'object_a': np.zeros((4, 3))}
+    )
+    with pytest.raises(
+        TPProMPError, match="object 'object_a' is given as a pose in some recordings"
+    ):
         Pipeline().run([r.raw for r in recs] + [parts])
-    lacking = with_changes(recs[2].raw, 'lacking', objects={'object_a': recs[2].raw.objects['object_a']})
+    lacking = with_changes(
+        recs[2].raw, 'lacking', objects={'object_a': recs[2].raw.objects['object_a']}
+    )
     result = Pipeline().run([r.raw for r in recs] + [lacking])
     row = next(r for r in result.report.rows if r.name == 'lacking')
-    assert row.stage == 'object pose' and "observes ['object_a'], the other recordings" in row.reason
+    assert (
+        row.stage == 'object pose' and "observes ['object_a'], the other recordings" in row.reason
+    )
     with pytest.raises(DemoError, match=r"demo 'bad', field \"objects\['object_a'\]\""):
         RawDemo(recs[0].raw.times, recs[0].raw.states, {'object_a': np.zeros(3)}, 'bad')
     with pytest.raises(DemoError, match="demo 'empty', field 'objects'"):
@@ -203,24 +264,39 @@ def test_without_cropping_each_recording_is_kept_whole():
     cropped = Pipeline(alignment='normalize').run(raws)
     for row, rec in zip(whole.report.rows, recs):
         assert row.motion_duration == row.raw_duration == rec.raw.duration
-    rests = [(r.truth.onset + len(r.raw.times) - r.truth.stop) / RATE for r in recs]     # pause seconds, >= 1 s
+    rests = [
+        (r.truth.onset + len(r.raw.times) - r.truth.stop) / RATE for r in recs
+    ]  # pause seconds, >= 1 s
     for row, rest in zip(cropped.report.rows, rests):
         assert row.raw_duration - row.motion_duration > 0.8 * rest
 
 
 def test_outlier_removal_cannot_eat_the_data_set():
-    """No test below outlier_min_set demos; at most outlier_max_fraction removed; never below min_demos."""
+    """
+    Outlier removal cannot eat the data set.
+
+    No test below outlier_min_set demos; at most outlier_max_fraction removed; never below
+    min_demos.
+    """
     recs = raw_pick_and_place(12, seed=21)
     far = [with_changes(recs[0].raw, 'far_0', states=recs[0].raw.states + [0.0, 0.2, 0.0]),
            with_changes(recs[1].raw, 'far_1', states=recs[1].raw.states + [0.0, -0.25, 0.0]),
            with_changes(recs[2].raw, 'far_2', states=recs[2].raw.states + [0.25, 0.0, 0.0])]
     raws = [r.raw for r in recs[3:]] + far                             # 9 clean + 3 far = 12
-    small = Pipeline().run(raws[:5])                                 # 5 demos: no outlier test at all
+    small = Pipeline().run(raws[:5])  # 5 demos: no outlier test at all
     assert small.report.removed == [] and small.report.outlier_rounds == 0
     assert small.report.notes == ['outlier removal skipped: 5 demo(s), it runs on at least 8']
-    assert sorted(Pipeline().run(raws).report.removed) == ['far_0', 'far_1', 'far_2']      # 3 = 25 % of 12
-    capped = Pipeline(outlier_max_fraction=0.2).run(raws)            # at most 2 of 12 (rounded down)
-    assert len(capped.report.removed) == 2 and set(capped.report.removed) < {'far_0', 'far_1', 'far_2'}
+    assert sorted(Pipeline().run(raws).report.removed) == [
+        'far_0',
+        'far_1',
+        'far_2',
+    ]  # 3 = 25 % of 12
+    capped = Pipeline(outlier_max_fraction=0.2).run(raws)  # at most 2 of 12 (rounded down)
+    assert len(capped.report.removed) == 2 and set(capped.report.removed) < {
+        'far_0',
+        'far_1',
+        'far_2',
+    }
     (note,) = [n for n in capped.report.notes if n.startswith('outlier kept: ')]
     (spared,) = {'far_0', 'far_1', 'far_2'} - set(capped.report.removed)
     assert note.startswith(f"outlier kept: '{spared}' ") and 'limit of 2 of 12 demos' in note
@@ -228,7 +304,10 @@ def test_outlier_removal_cannot_eat_the_data_set():
     assert len(floor.report.removed) == 2 and 'min_demos 10' in floor.report.notes[-1]
     with pytest.raises(PreprocessError, match=r'kept 5 of 5 demo\(s\), need at least 6'):
         Pipeline(min_demos=6).run(raws[:5])
-    for bad, text in ((dict(min_demos=1), 'min_demos must be >= 2'), (dict(outlier_min_set=2), 'outlier_min_set'),
-                      (dict(outlier_max_fraction=1.0), 'outlier_max_fraction must lie in')):
+    for bad, text in (
+        (dict(min_demos=1), 'min_demos must be >= 2'),
+        (dict(outlier_min_set=2), 'outlier_min_set'),
+        (dict(outlier_max_fraction=1.0), 'outlier_max_fraction must lie in'),
+    ):
         with pytest.raises(TPProMPError, match=text):
             Pipeline(**bad)

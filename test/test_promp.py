@@ -1,3 +1,17 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Basis and ProMP: every structured computation checked against the dense textbook formula."""
 
 import numpy as np
@@ -13,7 +27,9 @@ def random_promp(rng, M=2, basis=None):
     basis = basis or Basis(n_rbf=4, poly_order=1)
     p = M * basis.n_features
     A = rng.standard_normal((p, p)) * 0.1
-    return ProMP(basis, rng.standard_normal(p), A @ A.T + 0.01 * np.eye(p), rng.uniform(0.01, 0.05, M))
+    return ProMP(
+        basis, rng.standard_normal(p), A @ A.T + 0.01 * np.eye(p), rng.uniform(0.01, 0.05, M)
+    )
 
 
 def dense_phi(basis, z, M):
@@ -27,13 +43,16 @@ def test_basis_shape_values_and_polynomial_terms():
     psi = b(z)
     assert psi.shape == (11, 25) and b.n_features == 25
     np.testing.assert_allclose(psi[:, 21:], z[:, None] ** np.arange(4))
-    assert psi[0, 0] == 1.0 and psi[-1, 20] == 1.0                           # a bump centred at each end
+    assert psi[0, 0] == 1.0 and psi[-1, 20] == 1.0  # a bump centred at each end
     np.testing.assert_allclose(b.width, 1 / 20)
     assert Basis(n_rbf=5, poly_order=-1)(z).shape == (11, 5)
     assert Basis.from_dict(b.to_dict()) == b
 
 
-@pytest.mark.parametrize('kwargs', [dict(poly_order=4), dict(poly_order=-2), dict(width=0.0), dict(n_rbf=0, poly_order=-1)])
+@pytest.mark.parametrize(
+    'kwargs',
+    [dict(poly_order=4), dict(poly_order=-2), dict(width=0.0), dict(n_rbf=0, poly_order=-1)],
+)
 def test_basis_rejects_bad_parameters(kwargs):
     with pytest.raises(TPProMPError, match='basis'):
         Basis(**kwargs)
@@ -53,7 +72,9 @@ def test_marginal_matches_dense_formula_and_blocks_are_its_diagonal():
     for t, zt in enumerate(z):
         phi = dense_phi(pm.basis, [zt], 4)
         np.testing.assert_allclose(mean[t], phi @ pm.mean, atol=1e-12)
-        np.testing.assert_allclose(cov[t], phi @ pm.cov @ phi.T + np.diag(pm.noise_var), atol=1e-12)
+        np.testing.assert_allclose(
+            cov[t], phi @ pm.cov @ phi.T + np.diag(pm.noise_var), atol=1e-12
+        )
     _, blocks = pm.marginal(z, block=2)
     assert blocks.shape == (4, 2, 2, 2)
     np.testing.assert_allclose(blocks[:, 1], cov[:, 2:, 2:], atol=1e-14)
@@ -87,15 +108,21 @@ def test_conditioning_matches_dense_formula_with_partial_observation():
     C[:3, :3] = covs[0]
     C[3:, 3:] = covs[1][np.ix_(observed[1], observed[1])]
     gain = pm.cov @ H.T @ np.linalg.inv(H @ pm.cov @ H.T + C)
-    np.testing.assert_allclose(got.mean, pm.mean + gain @ (values[observed] - H @ pm.mean), atol=1e-10)
+    np.testing.assert_allclose(
+        got.mean, pm.mean + gain @ (values[observed] - H @ pm.mean), atol=1e-10
+    )
     np.testing.assert_allclose(got.cov, pm.cov - gain @ H @ pm.cov, atol=1e-10)
     assert np.array_equal(got.cov, got.cov.T)
     assert got is not pm and not np.array_equal(got.mean, pm.mean)
 
 
 def test_conditioned_marginal_and_chained_conditioning_match_the_dense_covariance():
-    """A conditioned ProMP keeps cov - Y^T Y unformed; its marginals, a second conditioning and the
-    formed cov must equal the dense results (one joint Kalman update with both via-points)."""
+    """
+    Conditioned marginals and chained conditioning match the dense covariance.
+
+    A conditioned ProMP keeps cov - Y^T Y unformed; its marginals, a second conditioning and the
+    formed cov must equal the dense results (one joint Kalman update with both via-points).
+    """
     rng = np.random.default_rng(12)
     pm = random_promp(rng, M=3)
     z = np.array([0.0, 0.3, 0.55, 1.0])
@@ -110,12 +137,15 @@ def test_conditioned_marginal_and_chained_conditioning_match_the_dense_covarianc
     gain = pm.cov @ H.T @ np.linalg.inv(H @ pm.cov @ H.T + C)
     want = ProMP(pm.basis, pm.mean + gain @ (np.concatenate([v1[0], v2[0]]) - H @ pm.mean),
                  pm.cov - gain @ H @ pm.cov, pm.noise_var)
-    for got, ref in ((twice.marginal(z), want.marginal(z)), (twice.marginal(z, block=1), want.marginal(z, block=1))):
+    for got, ref in (
+        (twice.marginal(z), want.marginal(z)),
+        (twice.marginal(z, block=1), want.marginal(z, block=1)),
+    ):
         np.testing.assert_allclose(got[0], ref[0], atol=1e-10)
         np.testing.assert_allclose(got[1], ref[1], atol=1e-10)
     np.testing.assert_allclose(twice.cov, want.cov, atol=1e-10)
     assert np.array_equal(twice.cov, twice.cov.T) and not twice.cov.flags.writeable
-    np.testing.assert_array_equal(pm.marginal(z)[1], before)                  # the original is unchanged
+    np.testing.assert_array_equal(pm.marginal(z)[1], before)  # the original is unchanged
 
 
 def test_conditioning_that_is_not_positive_definite_raises():
@@ -144,17 +174,25 @@ def test_em_objective_never_decreases():
 
 
 def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
-    """The textbook MAP-ECME iteration with dense (T M) x (M K) observation matrices and explicit inverses."""
+    """
+    Run the textbook MAP-ECME iteration.
+
+    Dense (T M) x (M K) observation matrices and explicit inverses.
+    """
     from tp_promp_ros.core.promp import niw_prior
     M, K = trajs[0][1].shape[1], basis.n_features
     p = M * K
     phis = [dense_phi(basis, z, M) for z, _ in trajs]
-    ys = [y.T.reshape(-1) for _, y in trajs]                                    # dimension-major, like Phi
+    ys = [y.T.reshape(-1) for _, y in trajs]  # dimension-major, like Phi
     W = np.array([np.linalg.solve(phi.T @ phi + ridge * len(z) * np.eye(p), phi.T @ y)
                   for phi, (z, _), y in zip(phis, trajs, ys)])
     T = sum(len(z) for z, _ in trajs)
-    noise = np.array([sum(((y - phi @ w).reshape(M, -1)[m] ** 2).sum() for phi, y, w in zip(phis, ys, W)) / T
-                      for m in range(M)])
+    noise = np.array(
+        [
+            sum(((y - phi @ w).reshape(M, -1)[m] ** 2).sum() for phi, y, w in zip(phis, ys, W)) / T
+            for m in range(M)
+        ]
+    )
     S0, v0, cov = niw_prior(W, np.ones(len(W)), M, K, prior_jitter)
     mean = W.mean(axis=0)
     for _ in range(iterations):
@@ -162,25 +200,45 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
         Cinv = [np.linalg.inv(phi @ cov @ phi.T + np.linalg.inv(r)) for phi, r in zip(phis, Rinv)]
         A = sum(phi.T @ c @ phi for phi, c in zip(phis, Cinv))
         b = sum(phi.T @ c @ (y - phi @ mean) for phi, c, y in zip(phis, Cinv, ys))
-        mean = mean + np.linalg.pinv(A, rcond=1e-12) @ b                    # exact maximiser over the mean
+        mean = mean + np.linalg.pinv(A, rcond=1e-12) @ b  # exact maximiser over the mean
         S = [np.linalg.inv(np.linalg.inv(cov) + phi.T @ r @ phi) for phi, r in zip(phis, Rinv)]
-        m = [s @ (phi.T @ r @ y + np.linalg.solve(cov, mean)) for s, phi, r, y in zip(S, phis, Rinv, ys)]
-        cov = (S0 + sum(np.outer(mi - mean, mi - mean) + s for mi, s in zip(m, S))) / (v0 + p + 1 + len(W))
-        noise = np.array([sum(((y - phi @ mi).reshape(M, -1)[m_] ** 2).sum()
-                              + np.trace(phi.reshape(M, -1, p)[m_] @ s @ phi.reshape(M, -1, p)[m_].T)
-                              for phi, y, mi, s in zip(phis, ys, m, S)) / T for m_ in range(M)])
+        m = [
+            s @ (phi.T @ r @ y + np.linalg.solve(cov, mean))
+            for s, phi, r, y in zip(S, phis, Rinv, ys)
+        ]
+        cov = (S0 + sum(np.outer(mi - mean, mi - mean) + s for mi, s in zip(m, S))) / (
+            v0 + p + 1 + len(W)
+        )
+        noise = np.array(
+            [
+                sum(
+                    ((y - phi @ mi).reshape(M, -1)[m_] ** 2).sum()
+                    + np.trace(phi.reshape(M, -1, p)[m_] @ s @ phi.reshape(M, -1, p)[m_].T)
+                    for phi, y, mi, s in zip(phis, ys, m, S)
+                )
+                / T
+                for m_ in range(M)
+            ]
+        )
     return ProMP(basis, mean, 0.5 * (cov + cov.T), noise)
 
 
 @pytest.mark.parametrize('lengths', [(30, 41, 52, 35), (6, 6, 6, 6)])
 def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
-    """Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise) equals
-    the dense formulas to 1e-8 m of prediction; with K > T at shared phases the unreached weight
-    directions keep their starting value (pinv's minimum-norm step)."""
+    """
+    EM iterations equal the dense textbook formulas.
+
+    Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise)
+    equals the dense formulas to 1e-8 m of prediction; with K > T at shared phases the unreached
+    weight directions keep their starting value (pinv's minimum-norm step).
+    """
     rng = np.random.default_rng(8)
     basis = Basis(n_rbf=6, poly_order=1)
     true = random_promp(rng, M=2, basis=basis)
-    trajs = [(np.linspace(0, 1, T) ** 1.1, true.sample(np.linspace(0, 1, T) ** 1.1, 1, rng)[0]) for T in lengths]
+    trajs = [
+        (np.linspace(0, 1, T) ** 1.1, true.sample(np.linspace(0, 1, T) ** 1.1, 1, rng)[0])
+        for T in lengths
+    ]
     z = np.linspace(0, 1, 60)
     for k in (1, 3):
         fast = ProMP.fit(trajs, basis, max_iter=k, tol=0.0)
@@ -191,8 +249,12 @@ def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
 
 
 def test_em_stops_where_500_iterations_would_end():
-    """The stopping rule's prediction equals the one after 500 iterations to within tol, on demos
-    shorter than the basis (23 samples, K = 25, shared phases) and on long ones."""
+    """
+    EM stops where 500 iterations would end.
+
+    The stopping rule's prediction equals the one after 500 iterations to within tol, on demos
+    shorter than the basis (23 samples, K = 25, shared phases) and on long ones.
+    """
     rng = np.random.default_rng(9)
     basis = Basis()
     true = random_promp(rng, M=3, basis=basis)
@@ -210,7 +272,11 @@ def test_em_stops_where_500_iterations_would_end():
 
 
 def test_warm_start_from_a_superset_fit():
-    """Leave-one-out folds started from the full fit: the same model as a cold start, within tol."""
+    """
+    Leave-one-out folds started from the full fit.
+
+    They give the same model as a cold start, within tol.
+    """
     rng = np.random.default_rng(10)
     basis = Basis(n_rbf=8, poly_order=3)
     true = random_promp(rng, M=3, basis=basis)
@@ -223,7 +289,10 @@ def test_warm_start_from_a_superset_fit():
         assert warm.summary['converged']
         (mw, cw), (mc, cc) = warm.marginal(CHECK_PHASES), cold.marginal(CHECK_PHASES)
         assert np.abs(mw - mc).max() < 2e-5
-        assert np.abs(np.sqrt(np.einsum('tii->ti', cw)) - np.sqrt(np.einsum('tii->ti', cc))).max() < 2e-5
+        assert (
+            np.abs(np.sqrt(np.einsum('tii->ti', cw)) - np.sqrt(np.einsum('tii->ti', cc))).max()
+            < 2e-5
+        )
     # a warm start at the answer has nothing left to do
     again = ProMP.fit(trajs, basis, init=full)
     assert again.summary['prediction_change'][0] < 1e-5
@@ -234,7 +303,9 @@ def test_warm_start_and_tol_reject_bad_values():
     z = np.linspace(0, 1, 10)
     trajs = [(z, np.sin(z)[:, None] * [1, 2] + k) for k in range(3)]
     other = ProMP.fit(trajs, Basis(n_rbf=4))
-    with pytest.raises(TPProMPError, match='init: expected a ProMP on Basis.n_rbf=3.* with 2 dims.*n_rbf=4'):
+    with pytest.raises(
+        TPProMPError, match='init: expected a ProMP on Basis.n_rbf=3.* with 2 dims.*n_rbf=4'
+    ):
         ProMP.fit(trajs, basis, init=other)
     with pytest.raises(TPProMPError, match='init: .*got dict'):
         ProMP.fit(trajs, basis, init={'mean': 0})
@@ -253,7 +324,7 @@ def test_em_recovers_the_generating_distribution():
     m_fit, c_fit = fit.marginal(z)
     sd_true = np.sqrt(np.einsum('tii->ti', c_true))
     sd_fit = np.sqrt(np.einsum('tii->ti', c_fit))
-    assert (np.abs(m_fit - m_true) / sd_true).max() < 4 / np.sqrt(n)        # within 4 standard errors
+    assert (np.abs(m_fit - m_true) / sd_true).max() < 4 / np.sqrt(n)  # within 4 standard errors
     assert 0.8 < (sd_fit / sd_true).min() and (sd_fit / sd_true).max() < 1.2
     np.testing.assert_allclose(np.sqrt(fit.noise_var), np.sqrt(true.noise_var), rtol=0.05)
     assert fit.summary['converged']

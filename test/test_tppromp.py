@@ -1,3 +1,17 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """TP-ProMP: frame stacking, fused prediction, via-points, model files and bad input."""
 
 import os
@@ -5,8 +19,20 @@ import os
 import numpy as np
 import pytest
 
-from tp_promp_ros.core import (Basis, CovarianceError, Demo, DemoError, FrameError, ModelFileError, PhaseError,
-                               ProMP, RigidTransform, TPProMP, TPProMPError, ViaPoint)
+from tp_promp_ros.core import (
+    Basis,
+    CovarianceError,
+    Demo,
+    DemoError,
+    FrameError,
+    ModelFileError,
+    PhaseError,
+    ProMP,
+    RigidTransform,
+    TPProMP,
+    TPProMPError,
+    ViaPoint,
+)
 from tp_promp_ros.core import fuse_frames
 from tp_promp_ros.core import tppromp as tppromp_module
 from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth, pick_and_place
@@ -50,16 +76,30 @@ def test_prediction_is_the_product_of_the_frames_gaussians(model, scene):
         precisions = [np.linalg.inv(c) for c in covs[t]]
         want_cov = np.linalg.inv(sum(precisions))
         np.testing.assert_allclose(cov[t], want_cov, rtol=1e-8, atol=1e-14)
-        np.testing.assert_allclose(mean[t], want_cov @ sum(P @ m for P, m in zip(precisions, means[t])), atol=1e-10)
+        np.testing.assert_allclose(
+            mean[t], want_cov @ sum(P @ m for P, m in zip(precisions, means[t])), atol=1e-10
+        )
 
 
 def test_cached_prediction_follows_every_scene_and_phase_set(model, scene):
-    """predict keeps per-phase information for the model; each new scene and phase set must still give
-    the product of the frames' Gaussians (the general fuse_frames path)."""
+    """
+    Cached prediction follows every scene and phase set.
+
+    predict keeps per-phase information for the model; each new scene and phase set must still
+    give the product of the frames' Gaussians (the general fuse_frames path).
+    """
     rng = np.random.default_rng(5)
-    other = {n: RigidTransform.from_pose(p.b + rng.normal(0, 0.1, 3), [0, 0, np.sin(0.4), np.cos(0.4)])
-             for n, p in scene.items()}
-    for s, z in [(scene, Z), (other, Z), (scene, Z[:23]), (other, np.linspace(0, 1, 23)), (scene, Z)]:
+    other = {
+        n: RigidTransform.from_pose(p.b + rng.normal(0, 0.1, 3), [0, 0, np.sin(0.4), np.cos(0.4)])
+        for n, p in scene.items()
+    }
+    for s, z in [
+        (scene, Z),
+        (other, Z),
+        (scene, Z[:23]),
+        (other, np.linspace(0, 1, 23)),
+        (scene, Z),
+    ]:
         mean, cov = model.predict(s, z)
         want_mean, want_cov = fuse_frames(*model.predict_frames(s, z), 3)
         np.testing.assert_allclose(mean, want_mean, atol=1e-10)
@@ -68,8 +108,14 @@ def test_cached_prediction_follows_every_scene_and_phase_set(model, scene):
 
 
 def test_condition_then_predict_equals_the_dense_kalman_update(model, scene):
-    """The conditioned model (its cov left unformed) predicts as a ProMP built from the dense update."""
-    vp = ViaPoint(phase=0.45, position=model.predict(scene, [0.45])[0][0] + [0.01, 0.02, -0.01], std=0.004)
+    """
+    Conditioned model predicts as a ProMP built from the dense update.
+
+    The conditioned model leaves its cov unformed.
+    """
+    vp = ViaPoint(
+        phase=0.45, position=model.predict(scene, [0.45])[0][0] + [0.01, 0.02, -0.01], std=0.004
+    )
     promp = model.promp
     poses = [scene[n] for n in model.frame_names]
     y = np.concatenate([p.to_local(vp.position) for p in poses])
@@ -78,8 +124,12 @@ def test_condition_then_predict_equals_the_dense_kalman_update(model, scene):
         C[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(vp.std ** 2 * np.eye(3))
     H = np.kron(np.eye(6), model.basis([vp.phase]))
     gain = promp.cov @ H.T @ np.linalg.inv(H @ promp.cov @ H.T + C)
-    dense = ProMP(model.basis, promp.mean + gain @ (y - H @ promp.mean), promp.cov - gain @ H @ promp.cov,
-                  promp.noise_var)
+    dense = ProMP(
+        model.basis,
+        promp.mean + gain @ (y - H @ promp.mean),
+        promp.cov - gain @ H @ promp.cov,
+        promp.noise_var,
+    )
     want = TPProMP([dense], [1.0], model.frames, model.object_names, 3, model.duration)
     got = model.condition(scene, [vp])
     for a, b in zip(got.predict(scene, Z), want.predict(scene, Z)):
@@ -90,8 +140,8 @@ def test_start_follows_object_a_and_end_follows_object_b(model, scene):
     """The start is tight in A's frame, the end in B's: the fused mean must follow each object."""
     mean, _ = model.predict(scene, [0.0, 1.0])
     means, _ = model.predict_frames(scene, [0.0, 1.0])
-    assert np.linalg.norm(mean[0] - means[0, 0]) < 0.01          # object_a's frame decides the start
-    assert np.linalg.norm(mean[1] - means[1, 1]) < 0.01          # object_b's frame decides the end
+    assert np.linalg.norm(mean[0] - means[0, 0]) < 0.01  # object_a's frame decides the start
+    assert np.linalg.norm(mean[1] - means[1, 1]) < 0.01  # object_b's frame decides the end
 
 
 def test_conditioning_passes_through_the_via_point(model, scene):
@@ -128,9 +178,13 @@ def test_single_identity_frame_equals_plain_promp(demos):
 
 
 def test_moving_the_whole_scene_moves_the_prediction(demos, model, scene):
-    G = RigidTransform.from_pose([0.3, -1.2, 0.4], [0.1, -0.3, 0.5, 0.8] / np.linalg.norm([0.1, -0.3, 0.5, 0.8]))
-    moved_demos = [Demo(d.times, G.to_world(d.states), {n: moved(p, G) for n, p in d.frames.items()}, d.name)
-                   for d in demos]
+    G = RigidTransform.from_pose(
+        [0.3, -1.2, 0.4], [0.1, -0.3, 0.5, 0.8] / np.linalg.norm([0.1, -0.3, 0.5, 0.8])
+    )
+    moved_demos = [
+        Demo(d.times, G.to_world(d.states), {n: moved(p, G) for n, p in d.frames.items()}, d.name)
+        for d in demos
+    ]
     moved_model = TPProMP.fit(moved_demos)
     mean, cov = model.predict(scene, Z)
     m_mean, m_cov = moved_model.predict({n: moved(p, G) for n, p in scene.items()}, Z)
@@ -146,10 +200,17 @@ def test_em_objective_never_decreases_on_stacked_frames(demos):
 
 
 def test_ridge_and_em_learn_the_same_per_frame_mean(demos, model, scene):
-    """EM's mean is the average of the demos' posterior means, which sit next to their ridge weights."""
+    """
+    Ridge and EM learn the same per-frame mean.
+
+    EM's mean is the average of the demos' posterior means, which sit next to their ridge
+    weights.
+    """
     ridge = TPProMP.fit(demos, learner='ridge')
     assert ridge.summary['learner'] == 'ridge'
-    np.testing.assert_allclose(ridge.predict_frames(scene, Z)[0], model.predict_frames(scene, Z)[0], atol=2e-3)
+    np.testing.assert_allclose(
+        ridge.predict_frames(scene, Z)[0], model.predict_frames(scene, Z)[0], atol=2e-3
+    )
 
 
 # -- model files --------------------------------------------------------------------
@@ -163,7 +224,7 @@ def test_save_load_predict_identical(tmp_path, model, scene):
     np.testing.assert_allclose(b_cov, a_cov, atol=1e-12, rtol=0)
     assert loaded.frame_names == model.frame_names and loaded.duration == model.duration
     assert loaded.basis == model.basis and loaded.summary['demos'] == model.summary['demos']
-    assert os.listdir(tmp_path) == ['model.npz']                          # no temp file left behind
+    assert os.listdir(tmp_path) == ['model.npz']  # no temp file left behind
 
 
 def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
@@ -178,14 +239,21 @@ def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
     for name in ('truncated.npz', 'garbage.npz', 'flipped.npz', 'missing.npz'):
         with pytest.raises(ModelFileError, match=name):
             TPProMP.load(tmp_path / name)
-    np.savez(tmp_path / 'v99.npz', meta=np.array('{"format": "tp_promp_ros.model", "version": 99}'),
-             mean_w=np.zeros(1), cov_w=np.zeros((1, 1)), noise_var=np.ones(1))
+    np.savez(
+        tmp_path / 'v99.npz',
+        meta=np.array('{"format": "tp_promp_ros.model", "version": 99}'),
+        mean_w=np.zeros(1),
+        cov_w=np.zeros((1, 1)),
+        noise_var=np.ones(1),
+    )
     with pytest.raises(ModelFileError, match='version 99 is not supported'):
         TPProMP.load(tmp_path / 'v99.npz')
     with np.load(good) as z:
         parts = {k: z[k] for k in z.files}
     np.savez(tmp_path / 'shapes.npz', **{**parts, 'cov_w': parts['cov_w'][:-1, :-1]})
-    with pytest.raises(ModelFileError, match=r'cov_w: shape \(0, 149, 150\), expected \(1, 150, 150\)'):
+    with pytest.raises(
+        ModelFileError, match=r'cov_w: shape \(0, 149, 150\), expected \(1, 150, 150\)'
+    ):
         TPProMP.load(tmp_path / 'shapes.npz')
 
 
@@ -209,21 +277,36 @@ def test_failed_save_keeps_the_previous_file(tmp_path, model, demos, monkeypatch
 
 def make_demo(name='d', T=20, frames=None, **override):
     t = np.linspace(0, 2, T)
-    args = dict(times=t, states=np.stack([t, t ** 2, np.sin(t)], 1), frames={'cup': RigidTransform()} if frames is None else frames,
-                name=name)
+    args = dict(
+        times=t,
+        states=np.stack([t, t**2, np.sin(t)], 1),
+        frames={'cup': RigidTransform()} if frames is None else frames,
+        name=name,
+    )
     args.update(override)
     return Demo(**args)
 
 
-@pytest.mark.parametrize('override, field, text', [
-    (dict(states=np.full((20, 3), np.nan)), 'states', 'NaN or inf at sample 0'),
-    (dict(states=np.zeros((20, 2))), 'states', r'expected shape \(T, 3\)'),
-    (dict(states=np.zeros((19, 3))), 'states', '19 samples but 20 times'),
-    (dict(times=np.r_[np.linspace(0, 1, 10), np.linspace(0.9, 2, 10)]), 'times', r'decreasing at index 10 \(1 -> 0.9 s'),
-    (dict(times=np.full(20, np.inf)), 'times', 'not finite'),
-    (dict(times=np.arange(3.0), states=np.zeros((3, 3))), 'times', 'at least 5'),
-    (dict(states=np.c_[np.zeros((20, 3)), np.tile([0, 0, 0, 2.0], (20, 1))]), 'states', 'norm 2'),
-])
+@pytest.mark.parametrize(
+    'override, field, text',
+    [
+        (dict(states=np.full((20, 3), np.nan)), 'states', 'NaN or inf at sample 0'),
+        (dict(states=np.zeros((20, 2))), 'states', r'expected shape \(T, 3\)'),
+        (dict(states=np.zeros((19, 3))), 'states', '19 samples but 20 times'),
+        (
+            dict(times=np.r_[np.linspace(0, 1, 10), np.linspace(0.9, 2, 10)]),
+            'times',
+            r'decreasing at index 10 \(1 -> 0.9 s',
+        ),
+        (dict(times=np.full(20, np.inf)), 'times', 'not finite'),
+        (dict(times=np.arange(3.0), states=np.zeros((3, 3))), 'times', 'at least 5'),
+        (
+            dict(states=np.c_[np.zeros((20, 3)), np.tile([0, 0, 0, 2.0], (20, 1))]),
+            'states',
+            'norm 2',
+        ),
+    ],
+)
 def test_bad_demo_fields_name_the_demo_and_field(override, field, text):
     with pytest.raises(DemoError, match=text) as info:
         make_demo(name='bag_07', **override)
@@ -259,14 +342,23 @@ def test_bad_prediction_and_conditioning_input(model, scene):
     with pytest.raises(TPProMPError, match='via-point 0 position: expected 3 finite'):
         model.condition(scene, [ViaPoint(0.5, [0.5, np.nan, 0.2], std=0.01)])
     with pytest.raises(TPProMPError, match='position-only'):
-        model.condition(scene, [ViaPoint(0.5, [0.5, 0, 0.2], std=0.01, orientation=[0, 0, 0, 1], orientation_std=0.1)])
+        model.condition(
+            scene,
+            [
+                ViaPoint(
+                    0.5, [0.5, 0, 0.2], std=0.01, orientation=[0, 0, 0, 1], orientation_std=0.1
+                )
+            ],
+        )
 
 
 def test_fusing_a_singular_covariance_raises():
     upper = np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1))
     info = tppromp_module.local_information(np.zeros((2, 2, 3)), upper)
     A, b = np.stack([np.eye(3)] * 2), np.zeros((2, 3))
-    np.testing.assert_allclose(tppromp_module.fuse_information(info, A, b)[1][0], np.diag([0.5, 0.5, 5e-4]))
+    np.testing.assert_allclose(
+        tppromp_module.fuse_information(info, A, b)[1][0], np.diag([0.5, 0.5, 5e-4])
+    )
     upper[1, 0, 5] = 0.0
     with pytest.raises(CovarianceError, match='singular'):
         tppromp_module.local_information(np.zeros((2, 2, 3)), upper)
