@@ -1,4 +1,19 @@
-"""The learner's defaults on realistic recordings: old defaults, new defaults (auto) and the best fixed configuration.
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The learner's defaults on realistic recordings: old, new (auto) and the best fixed configuration.
 
     .venv/bin/python bench/bench_learner_defaults.py [--splits 10] [--ros-splits 2] [--seed 1000]
                                                      [--tasks pick_place shooting sweeping pouring]
@@ -15,7 +30,8 @@ the held-out demo) and on the true clock (the instants the samples were
 taken, which the export's stamps warp), a table each
 (evaluation/learner_defaults.py).
 
-Through the core (on the recordings as the learner reads them with its defaults: positions only):
+Through the core (on the recordings as the learner reads them with its defaults:
+positions only):
   old defaults   the learner's former defaults (TrainingConfig(auto=False)):
                  its preprocessing pipeline (today's), own object frames, n_rbf 21;
   new defaults   the learner's defaults: auto, TPProMP.fit_auto over the learner's
@@ -36,10 +52,10 @@ printed with the ratio to one fit of the old defaults in the same process.
 
 import argparse
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -52,15 +68,18 @@ TASKS = ('pick_place', 'shooting', 'sweeping', 'pouring')
 N_TRAIN, N_TEST = 6, 5
 BUDGET_S = 10.0
 #: Object names of each task's recordings, in model order.
-OBJECTS = {'pick_place': ('object_a', 'object_b'), 'shooting': ('puck', 'net'), 'sweeping': ('item', 'dustpan'),
-           'pouring': ('pitcher', 'cup')}
+OBJECTS = {'pick_place': ('object_a', 'object_b'), 'shooting': ('puck', 'net'),
+           'sweeping': ('item', 'dustpan'), 'pouring': ('pitcher', 'cup')}
 
 
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--splits', type=int, default=10, help='splits per task through the core (default 10)')
-    ap.add_argument('--ros-splits', type=int, default=2, help='of those, through learner_node (default 2; 0 = none)')
-    ap.add_argument('--seed', type=int, default=1000, help='seed of the first split (default 1000)')
+    ap.add_argument('--splits', type=int, default=10,
+                    help='splits per task through the core (default 10)')
+    ap.add_argument('--ros-splits', type=int, default=2,
+                    help='of those, through learner_node (default 2; 0 = none)')
+    ap.add_argument('--seed', type=int, default=1000,
+                    help='seed of the first split (default 1000)')
     ap.add_argument('--tasks', nargs='+', choices=TASKS, default=list(TASKS))
     return ap.parse_args(argv)
 
@@ -71,32 +90,49 @@ def learner_config(**changes):
 
 
 def as_read(recording):
-    """A recording as the learner reads it with its defaults: positions only (orientation false), stamps merged."""
+    """
+    Return a recording as the learner reads it with its defaults.
+
+    Positions only (orientation false), stamps merged.
+    """
     from tp_promp_ros.core.demos import Demo
     return Demo(recording.times, recording.states[:, :3], dict(recording.frames), recording.name)
 
 
 def core_split(task, split):
-    """Old defaults, new defaults and every fixed configuration on one split: errors (m) and fit times (s)."""
+    """
+    Old defaults, new defaults and every fixed configuration on one split.
+
+    Returns errors (m) and fit times (s).
+    """
     from tp_promp_ros.core.auto import fit_auto, preprocess
     from tp_promp_ros.core.tppromp import TPProMP
-    from tp_promp_ros.evaluation.learner_defaults import configurations, fixed_errors, recording_errors
+    from tp_promp_ros.evaluation.learner_defaults import (
+        configurations, fixed_errors, recording_errors)
 
     demos = [as_read(r) for r in split.train]
     old, new = learner_config(auto=False), learner_config()
     t0 = time.perf_counter()
-    old_model = TPProMP.fit(preprocess(old.pipeline(), demos)[0], basis=old.basis(), frames=old.frame_set())
+    old_model = TPProMP.fit(preprocess(old.pipeline(), demos)[0], basis=old.basis(),
+                            frames=old.frame_set())
     t1 = time.perf_counter()
-    new_model, _ = fit_auto(TPProMP, demos, pipelines=configurations(new.pipeline())[0], poly_order=new.poly_order)
+    new_model, _ = fit_auto(TPProMP, demos, pipelines=configurations(new.pipeline())[0],
+                            poly_order=new.poly_order)
     t2 = time.perf_counter()
     c = new_model.summary['auto']['chosen']
-    return {'old': recording_errors(old_model, split.test), 'new': recording_errors(new_model, split.test),
-            'old_s': t1 - t0, 'new_s': t2 - t1, 'chosen': f'{c["preprocessing"]} / {c["frames"]} / {c["n_rbf"]}',
+    return {'old': recording_errors(old_model, split.test),
+            'new': recording_errors(new_model, split.test),
+            'old_s': t1 - t0, 'new_s': t2 - t1,
+            'chosen': f'{c["preprocessing"]} / {c["frames"]} / {c["n_rbf"]}',
             'fixed': fixed_errors(demos, split.test, new.pipeline())}
 
 
 class RosPipeline:
-    """learner_node and predictor_node as processes, this process publishing object poses and collecting paths."""
+    """
+    learner_node and predictor_node as processes.
+
+    This process publishes the object poses and collects the paths.
+    """
 
     def __init__(self):
         import rclpy
@@ -111,7 +147,8 @@ class RosPipeline:
     def train(self, bags, model, objects, extra=()):
         """Seconds from learner start to READY; raises if it did not train."""
         from tp_promp_ros.testing.launch import start_node
-        args = ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
+        args = ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args',
+                '-p', f'bag_path:={bags}',
                 '-p', f'model_path:={model}', '-p', f'objects:=[{", ".join(objects)}]', *extra]
         t0 = time.monotonic()
         proc, ready = start_node(args, timeout=600.0)
@@ -122,7 +159,11 @@ class RosPipeline:
         return seconds
 
     def paths(self, model, scenes):
-        """The predictor's ~/path (positions (101, 3)) for each scene (object -> RigidTransform)."""
+        """
+        Return the predictor's ~/path (positions (101, 3)) for each scene.
+
+        scenes: object -> RigidTransform, one dict per scene.
+        """
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Path as PathMsg
 
@@ -131,9 +172,10 @@ class RosPipeline:
         from tp_promp_ros.testing.client import Collector, spin_for, spin_until, wait_matched
         from tp_promp_ros.testing.launch import start_node
 
-        proc, _ = start_node(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={model}',
-                              '-p', 'model_topic:=/bench_learner_defaults/none', '-p', 'n_points:=101',
-                              '-p', 'pose_timeout:=5.0'], timeout=60.0)
+        proc, _ = start_node(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args',
+                              '-p', f'model_path:={model}',
+                              '-p', 'model_topic:=/bench_learner_defaults/none',
+                              '-p', 'n_points:=101', '-p', 'pose_timeout:=5.0'], timeout=60.0)
         pubs = {o: self.node.create_publisher(PoseStamped, f'/{o}/pose', 10) for o in scenes[0]}
         try:
             collector = Collector(self.node, PathMsg, '/predictor_node/path')
@@ -144,8 +186,10 @@ class RosPipeline:
             for scene in scenes:
                 collector.clear()
                 for obj, pose in scene.items():
-                    pubs[obj].publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', time.time_ns()))
-                # the predictor republishes as each object's pose arrives: keep the path once both are in
+                    pubs[obj].publish(pose_stamped_msg(pose.b, pose.quaternion, 'world',
+                                                       time.time_ns()))
+                # the predictor republishes as each object's pose arrives: keep the path once
+                # both are in
                 spin_until(self.node, lambda: len(collector.messages) >= 1, 10.0, 'a path')
                 spin_for(self.node, 0.5)
                 out.append(path_to_arrays(collector.messages[-1])[1])
@@ -157,7 +201,11 @@ class RosPipeline:
 
 
 def ros_split(ros, task, split, folder):
-    """Errors (m) and learner times (s) of the old and new defaults through learner_node and predictor_node."""
+    """
+    Errors (m) and learner times (s) of the old and new defaults.
+
+    Both run through learner_node and predictor_node.
+    """
     from tp_promp_ros.datasets.realistic import write_recording_bags
     from tp_promp_ros.evaluation.learner_defaults import CLOCKS, path_error, truth_of
 
@@ -169,7 +217,8 @@ def ros_split(ros, task, split, folder):
         model = folder / f'{key}.npz'
         out[f'{key}_s'] = ros.train(bags, model, OBJECTS[task], extra)
         paths = ros.paths(model, scenes)
-        out[key] = {clock: float(np.mean([path_error(p, truth_of(r, clock)) for p, r in zip(paths, split.test)]))
+        out[key] = {clock: float(np.mean([path_error(p, truth_of(r, clock))
+                                          for p, r in zip(paths, split.test)]))
                     for clock in CLOCKS}
     return out
 
@@ -183,9 +232,8 @@ def budget():
     from tp_promp_ros.datasets.realistic import REALISTIC, realistic_recordings
     from tp_promp_ros.evaluation.learner_defaults import configurations
 
-    demos = [r.demo() for r in realistic_recordings('pick_place', N_TRAIN, seed=7,
-                                                     config=replace(REALISTIC, samples=(23, 23), max_rest=0.0,
-                                                                    stamp_warp=0.0))]
+    config = replace(REALISTIC, samples=(23, 23), max_rest=0.0, stamp_warp=0.0)
+    demos = [r.demo() for r in realistic_recordings('pick_place', N_TRAIN, seed=7, config=config)]
     old, new = learner_config(auto=False), learner_config()
     t0 = time.perf_counter()
     TPProMP.fit(preprocess(old.pipeline(), demos)[0], basis=old.basis())
@@ -202,8 +250,8 @@ def main(argv=None):
 
     auto_s, base_s, samples = budget()
     print(f'budget: fit_auto on {N_TRAIN} demos x {samples} samples x 2 objects: {auto_s:.2f} s '
-          f'(budget {BUDGET_S:g} s: {"PASS" if auto_s <= BUDGET_S else "MISS"}); one old-defaults fit {base_s:.3f} s, '
-          f'ratio {auto_s / base_s:.0f}x', flush=True)
+          f'(budget {BUDGET_S:g} s: {"PASS" if auto_s <= BUDGET_S else "MISS"}); '
+          f'one old-defaults fit {base_s:.3f} s, ratio {auto_s / base_s:.0f}x', flush=True)
     core, ros_rows = {}, {}
     ros = None
     if args.ros_splits:
@@ -216,14 +264,16 @@ def main(argv=None):
                 split = realistic_split(task, args.seed + s, N_TRAIN, N_TEST)
                 rows.append(core_split(task, split))
                 r = rows[-1]
-                print(f'{task} split {s}: old {1e3 * r["old"]["true"]:.1f} mm, new {1e3 * r["new"]["true"]:.1f} mm '
+                print(f'{task} split {s}: old {1e3 * r["old"]["true"]:.1f} mm, '
+                      f'new {1e3 * r["new"]["true"]:.1f} mm '
                       f'(true clock; chose {r["chosen"]}, {r["new_s"]:.1f} s)', flush=True)
                 if s < args.ros_splits:
                     with tempfile.TemporaryDirectory() as tmp:
                         ros_runs.append(ros_split(ros, task, split, Path(tmp)))
                     q = ros_runs[-1]
-                    print(f'{task} split {s} via learner_node: old {1e3 * q["old"]["true"]:.1f} mm '
-                          f'({q["old_s"]:.1f} s), new {1e3 * q["new"]["true"]:.1f} mm ({q["new_s"]:.1f} s)', flush=True)
+                    print(f'{task} split {s} via learner_node: '
+                          f'old {1e3 * q["old"]["true"]:.1f} mm ({q["old_s"]:.1f} s), '
+                          f'new {1e3 * q["new"]["true"]:.1f} mm ({q["new_s"]:.1f} s)', flush=True)
             core[task] = rows
             ros_rows[task] = ros_runs
     finally:
@@ -235,29 +285,33 @@ def main(argv=None):
 
     for clock in CLOCKS:
         print()
-        print(f'core, {args.splits} splits per task; error (mm) against the truth on the {clock} clock, mean over '
-              f'splits of {N_TEST} test recordings; fit time (s) per split:')
+        print(f'core, {args.splits} splits per task; error (mm) against the truth on the {clock} '
+              f'clock, mean over splits of {N_TEST} test recordings; fit time (s) per split:')
         print()
-        print('| task | old defaults | new defaults (auto) | best fixed configuration | new / best | new / old '
-              '| fit old / new [s] |')
+        print('| task | old defaults | new defaults (auto) | best fixed configuration '
+              '| new / best | new / old | fit old / new [s] |')
         print('|---|---:|---:|---|---:|---:|---:|')
         for task, rows in core.items():
             best, best_err = best_fixed([r['fixed'] for r in rows], clock)
             old, new = mean(rows, 'old', clock), mean(rows, 'new', clock)
-            print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} | {1e3 * best_err:.1f} ({best.label}) | '
-                  f'{new / best_err:.3f} | {new / old:.3f} | {mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
+            print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} '
+                  f'| {1e3 * best_err:.1f} ({best.label}) '
+                  f'| {new / best_err:.3f} | {new / old:.3f} '
+                  f'| {mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
     if args.ros_splits:
         print()
-        print(f'ROS pipeline (bags -> learner_node -> predictor_node ~/path), {args.ros_splits} splits per task; '
+        print(f'ROS pipeline (bags -> learner_node -> predictor_node ~/path), '
+              f'{args.ros_splits} splits per task; '
               f'error (mm) on the recorded / true clock; learner start to READY (s):')
         print()
         print('| task | old defaults | new defaults (auto) | new / old | learner old / new [s] |')
         print('|---|---:|---:|---:|---:|')
         for task, runs in ros_rows.items():
             old, new = ({c: mean(runs, key, c) for c in CLOCKS} for key in ('old', 'new'))
-            print(f'| {task} | {1e3 * old["recorded"]:.1f} / {1e3 * old["true"]:.1f} | {1e3 * new["recorded"]:.1f} / '
-                  f'{1e3 * new["true"]:.1f} | {new["recorded"] / old["recorded"]:.3f} / {new["true"] / old["true"]:.3f} | '
-                  f'{mean(runs, "old_s"):.1f} / {mean(runs, "new_s"):.1f} |')
+            print(f'| {task} | {1e3 * old["recorded"]:.1f} / {1e3 * old["true"]:.1f} '
+                  f'| {1e3 * new["recorded"]:.1f} / {1e3 * new["true"]:.1f} '
+                  f'| {new["recorded"] / old["recorded"]:.3f} / {new["true"] / old["true"]:.3f} '
+                  f'| {mean(runs, "old_s"):.1f} / {mean(runs, "new_s"):.1f} |')
     return 0
 
 

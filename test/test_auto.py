@@ -1,10 +1,28 @@
-"""TPProMP.fit_auto: leave-one-demo-out choice of frame set x basis size (x preprocessing) on the user's demos."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+TPProMP.fit_auto: leave-one-demo-out choice on the user's demos.
+
+It chooses frame set x basis size (x preprocessing).
+"""
 
 import numpy as np
 import pytest
-
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
-from tp_promp_ros.core.auto import Candidate, ProgressLines, describe, fit_auto, held_out_error, preprocess
+from tp_promp_ros.core.auto import (
+    Candidate, describe, fit_auto, held_out_error, preprocess, ProgressLines)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
 from tp_promp_ros.core.preprocess.segmentation import gripper_speed
@@ -15,14 +33,22 @@ Z = np.linspace(0.0, 1.0, 101)
 
 
 def short(demo, n=23):
-    """The demo at n samples spread over its duration: a short recording, as a tracker at 10 Hz gives."""
+    """
+    Resample the demo at n samples spread over its duration.
+
+    A short recording, as a tracker at 10 Hz gives.
+    """
     idx = np.linspace(0, len(demo.times) - 1, n).round().astype(int)
     return Demo(demo.times[idx], demo.states[idx], demo.frames, demo.name)
 
 
 @pytest.fixture(scope='module')
 def demos():
-    """Six short shooting demos: the stroke is fixed in the puck->net pair frame, in neither object's own."""
+    """
+    Six short shooting demos.
+
+    The stroke is fixed in the puck->net pair frame, in neither object's own.
+    """
     return [short(sd.demo) for sd in shooting_with_truth(6, seed=1)]
 
 
@@ -34,23 +60,28 @@ def auto(demos):
 
 
 def by_candidate(model):
-    return {Candidate(c['preprocessing'], c['frames'], c['n_rbf']): c for c in model.summary['auto']['candidates']}
+    return {Candidate(c['preprocessing'], c['frames'], c['n_rbf']): c
+            for c in model.summary['auto']['candidates']}
 
 
 def test_every_candidate_is_validated_and_the_best_is_fit_on_all_demos(demos, auto):
     model, calls = auto
     table = model.summary['auto']['candidates']
-    assert [(c['frames'], c['n_rbf']) for c in table] == [(f, n) for f in ('objects', 'selected', 'all') for n in N_RBFS]
+    assert [(c['frames'], c['n_rbf']) for c in table] == [
+        (f, n) for f in ('objects', 'selected', 'all') for n in N_RBFS]
     assert all(len(c['fold_errors_m']) == 6 and not c['failure'] for c in table)
     best = min(table, key=lambda c: c['error_m'])
     chosen = model.summary['auto']['chosen']
-    assert (chosen['frames'], chosen['n_rbf'], chosen['error_m']) == (best['frames'], best['n_rbf'], best['error_m'])
-    assert model.frame_set == chosen['frames'] != 'objects' and model.basis == Basis(n_rbf=chosen['n_rbf'])
+    assert ((chosen['frames'], chosen['n_rbf'], chosen['error_m'])
+            == (best['frames'], best['n_rbf'], best['error_m']))
+    assert (model.frame_set == chosen['frames'] != 'objects'
+            and model.basis == Basis(n_rbf=chosen['n_rbf']))
     # own frames cannot hold a stroke aimed from the puck at the net: several times the error
     own = min(c['error_m'] for c in table if c['frames'] == 'objects')
     assert best['error_m'] < 0.5 * own
     reference = TPProMP.fit(demos, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
-    np.testing.assert_array_equal(model.predict(demos[0].frames, Z)[0], reference.predict(demos[0].frames, Z)[0])
+    np.testing.assert_array_equal(model.predict(demos[0].frames, Z)[0],
+                                  reference.predict(demos[0].frames, Z)[0])
     assert [(i, n) for i, n, _ in calls] == [(i + 1, len(table)) for i in range(len(table))]
     assert [s.candidate.n_rbf for *_, s in calls] == [c['n_rbf'] for c in table]
 
@@ -61,30 +92,42 @@ def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, a
     by_hand = []
     for k, demo in enumerate(demos):
         fold = TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7), frames='selected')
-        by_hand.append(np.linalg.norm(fold.predict(demo.frames, Z)[0] - states_at(demo, Z), axis=1).mean())
+        by_hand.append(
+            np.linalg.norm(fold.predict(demo.frames, Z)[0] - states_at(demo, Z), axis=1).mean())
     np.testing.assert_allclose(row['fold_errors_m'], by_hand, rtol=1e-12)
     assert row['error_m'] == pytest.approx(np.mean(by_hand), rel=1e-12)
 
 
 def test_a_preprocessing_is_scored_against_the_recording_as_given(demos):
-    """A crop that cuts off the slow start and end of every demo looks good against cropped demos, not against
-    the recordings: the comparison with the recordings as given exposes it and it is not chosen."""
+    """
+    Score a preprocessing against the recordings as given.
+
+    A crop that cuts off the slow start and end of every demo looks good
+    against cropped demos, not against the recordings: the comparison with the
+    recordings as given exposes it and it is not chosen.
+    """
     fastest = min(gripper_speed(d.times, d.states).max() for d in demos)
-    cut = Pipeline(segmentation=Segmentation(threshold=0.3 * fastest, rest_threshold=0.25 * fastest, min_rest=0.0,
-                                             min_duration=0.0, glitch_threshold=None), dt=0.1, alignment='normalize', n_sigma=None)
-    model, report = fit_auto(TPProMP, demos, frame_sets=('selected',), n_rbfs=(7,), pipelines={'none': None, 'cut': cut})
+    cut = Pipeline(segmentation=Segmentation(threshold=0.3 * fastest,
+                                             rest_threshold=0.25 * fastest, min_rest=0.0,
+                                             min_duration=0.0, glitch_threshold=None),
+                   dt=0.1, alignment='normalize', n_sigma=None)
+    model, report = fit_auto(TPProMP, demos, frame_sets=('selected',), n_rbfs=(7,),
+                             pipelines={'none': None, 'cut': cut})
     rows = by_candidate(model)
     assert report is None and model.summary['auto']['chosen']['preprocessing'] == 'none'
     kept = preprocess(cut, demos)[0]
     assert [k.name for k in kept] == [d.name for d in demos]
-    assert max(k.duration / d.duration for k, d in zip(kept, demos)) < 0.9           # the cut is real
+    assert max(k.duration / d.duration for k, d in zip(kept, demos)) < 0.9  # the cut is real
     cut_errors, cut_against_cut = [], []
     for k, demo in enumerate(demos):
-        fold = TPProMP.fit(preprocess(cut, demos[:k] + demos[k + 1:])[0], basis=Basis(n_rbf=7), frames='selected')
+        fold = TPProMP.fit(preprocess(cut, demos[:k] + demos[k + 1:])[0], basis=Basis(n_rbf=7),
+                           frames='selected')
         cut_errors.append(held_out_error(fold, demo, Z))
         cut_against_cut.append(held_out_error(fold, kept[k], Z))
-    np.testing.assert_allclose(rows[Candidate('cut', 'selected', 7)]['fold_errors_m'], cut_errors, rtol=1e-12)
-    assert np.mean(cut_errors) > 1.5 * rows[Candidate('none', 'selected', 7)]['error_m'] > np.mean(cut_against_cut)
+    np.testing.assert_allclose(rows[Candidate('cut', 'selected', 7)]['fold_errors_m'], cut_errors,
+                               rtol=1e-12)
+    assert (np.mean(cut_errors) > 1.5 * rows[Candidate('none', 'selected', 7)]['error_m']
+            > np.mean(cut_against_cut))
 
 
 def test_fold_options_reach_the_fold_fits_only(demos):
@@ -94,26 +137,38 @@ def test_fold_options_reach_the_fold_fits_only(demos):
         fulls.append(full)
         return {'max_iter': 1}
 
-    model = TPProMP.fit_auto(demos, frame_sets=('objects',), n_rbfs=(7,), fold_options=one_iteration)
-    assert len(fulls) == 1 and fulls[0].summary['n_iter'] > 1 and model.summary['n_iter'] == fulls[0].summary['n_iter']
-    by_hand = [held_out_error(TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7), max_iter=1), d, Z)
+    model = TPProMP.fit_auto(demos, frame_sets=('objects',), n_rbfs=(7,),
+                             fold_options=one_iteration)
+    assert (len(fulls) == 1 and fulls[0].summary['n_iter'] > 1
+            and model.summary['n_iter'] == fulls[0].summary['n_iter'])
+    by_hand = [held_out_error(TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7),
+                                          max_iter=1), d, Z)
                for k, d in enumerate(demos)]
-    np.testing.assert_allclose(model.summary['auto']['candidates'][0]['fold_errors_m'], by_hand, rtol=1e-12)
+    np.testing.assert_allclose(model.summary['auto']['candidates'][0]['fold_errors_m'], by_hand,
+                               rtol=1e-12)
 
 
 def test_a_candidate_that_cannot_be_scored_says_why_and_is_not_chosen(demos):
-    """A demo whose puck lies on the net: no pair frame in its scene, so only own frames can predict it."""
+    """
+    A demo whose puck lies on the net.
+
+    No pair frame in its scene, so only own frames can predict it.
+    """
     d = demos[2]
     on_net = Demo(d.times, d.states, {**d.frames, 'puck': d.frames['net']}, 'on_net')
     model = TPProMP.fit_auto(demos[:2] + [on_net] + demos[3:], n_rbfs=(7,))
     rows = {c['frames']: c for c in model.summary['auto']['candidates']}
-    assert rows['all']['error_m'] is None and "'on_net'" in rows['all']['failure'] and 'coincide' in rows['all']['failure']
-    assert rows['objects']['error_m'] > 0 and model.frame_set == model.summary['auto']['chosen']['frames'] != 'all'
+    assert (rows['all']['error_m'] is None and "'on_net'" in rows['all']['failure']
+            and 'coincide' in rows['all']['failure'])
+    assert (rows['objects']['error_m'] > 0
+            and model.frame_set == model.summary['auto']['chosen']['frames'] != 'all')
     lines = describe(model.summary['auto'])
-    assert lines[0].startswith('auto: mean position distance (m) of the predicted mean to the left-out demo as given')
+    assert lines[0].startswith('auto: mean position distance (m) of the predicted mean '
+                               'to the left-out demo as given')
     assert 'failed' in lines[4] and lines[4].endswith(rows['all']['failure'])
     assert lines[list(rows).index(model.frame_set) + 2].endswith('<- chosen')
-    assert lines[-1].startswith(f'auto: chose preprocessing none, frames {model.frame_set}, n_rbf 7: ')
+    assert lines[-1].startswith(
+        f'auto: chose preprocessing none, frames {model.frame_set}, n_rbf 7: ')
 
 
 def test_the_table_survives_the_model_file(tmp_path, auto):
@@ -125,7 +180,8 @@ def test_the_table_survives_the_model_file(tmp_path, auto):
 def test_bad_requests_say_what_is_wrong(demos):
     with pytest.raises(TPProMPError, match='leave-one-demo-out needs at least 3 demos, got 2'):
         TPProMP.fit_auto(demos[:2])
-    with pytest.raises(TPProMPError, match=r"frame sets must be among \['objects', 'selected', 'all'\], got 'pairs'"):
+    with pytest.raises(TPProMPError, match=r'frame sets must be among '
+                                           r"\['objects', 'selected', 'all'\], got 'pairs'"):
         TPProMP.fit_auto(demos, frame_sets=('pairs',))
     with pytest.raises(TPProMPError, match='n_rbf candidates must be positive integers, got 0'):
         TPProMP.fit_auto(demos, n_rbfs=(0, 5))
@@ -139,6 +195,8 @@ def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos
                      progress=ProgressLines(throttled.append, every_s=3600.0))
     rows = model.summary['auto']['candidates']
     assert [line.split(' candidates')[0] for line in every] == ['auto: 1/2', 'auto: 2/2']
-    assert every[0].endswith(f'best so far none / objects / n_rbf 5: {1e3 * rows[0]["error_m"]:.2f} mm')
-    assert every[1].endswith(f'best so far none / selected / n_rbf 5: {1e3 * rows[1]["error_m"]:.2f} mm')
+    assert every[0].endswith(
+        f'best so far none / objects / n_rbf 5: {1e3 * rows[0]["error_m"]:.2f} mm')
+    assert every[1].endswith(
+        f'best so far none / selected / n_rbf 5: {1e3 * rows[1]["error_m"]:.2f} mm')
     assert len(throttled) == 1 and throttled[0].startswith('auto: 2/2 candidates validated in ')

@@ -1,11 +1,29 @@
-"""The house's directions: the core stays ROS-free, and neither the core nor the nodes lean on the
-rooms built around them (data sets, evaluation, test harness, examples)."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The house's directions: the core stays ROS-free and leans on nothing built around it.
+
+Neither the core nor the nodes lean on the rooms built around them (data sets,
+evaluation, test harness, examples).
+"""
 
 import ast
+from pathlib import Path
 import pkgutil
 import subprocess
 import sys
-from pathlib import Path
 
 import tp_promp_ros.core as core
 
@@ -29,7 +47,11 @@ def test_core_modules_import_no_ros_and_no_plotting():
 
 
 def _imported_modules(path, package=PACKAGE):
-    """Absolute names of every module a file imports (relative imports resolved), lazy ones included."""
+    """
+    Absolute names of every module a file imports, lazy ones included.
+
+    Relative imports are resolved against ``package``.
+    """
     parts = list(path.relative_to(package.parent).with_suffix('').parts)
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
@@ -44,7 +66,8 @@ def _imported_modules(path, package=PACKAGE):
 
 
 def test_core_and_nodes_never_import_the_side_rooms():
-    files = sorted((PACKAGE / 'core').rglob('*.py')) + sorted((PACKAGE / 'nodes').rglob('*.py'))
+    files = (sorted((PACKAGE / 'core').rglob('*.py'))
+             + sorted((PACKAGE / 'nodes').rglob('*.py')))
     assert len(files) > 20
     wrong = {f'{f.relative_to(PACKAGE)} imports {m}' for f in files for m in _imported_modules(f)
              if m.split('.')[:2] in [['tp_promp_ros', r] for r in SIDE_ROOMS]}
@@ -55,6 +78,7 @@ def test_the_direction_check_sees_relative_and_lazy_imports(tmp_path):
     """The checker itself: a lazy, relative import of a side room from a node module is seen."""
     probe = tmp_path / 'tp_promp_ros' / 'nodes' / 'example.py'
     probe.parent.mkdir(parents=True)
-    probe.write_text('import numpy\n\ndef f():\n    from ..datasets.synthetic import pick_and_place\n')
+    probe.write_text('import numpy\n\ndef f():\n'
+                     '    from ..datasets.synthetic import pick_and_place\n')
     names = _imported_modules(probe, tmp_path / 'tp_promp_ros')
     assert 'tp_promp_ros.datasets.synthetic' in names and 'numpy' in names

@@ -1,11 +1,24 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Rigid transforms and quaternions (x, y, z, w)."""
 
 import numpy as np
 import pytest
-
 from tp_promp_ros.core.errors import FrameError, TPProMPError
-from tp_promp_ros.core.frames import (RigidTransform, matrix_to_quat, quat_left_matrix, quat_multiply,
-                                      quat_to_matrix)
+from tp_promp_ros.core.frames import (matrix_to_quat, quat_left_matrix, quat_multiply,
+                                      quat_to_matrix, RigidTransform)
 
 
 def random_quat(rng):
@@ -27,7 +40,8 @@ def test_quaternion_matrix_round_trip_and_known_rotation():
 def test_quaternion_product_matches_rotation_composition_and_left_matrix():
     rng = np.random.default_rng(1)
     q, p = random_quat(rng), random_quat(rng)
-    np.testing.assert_allclose(quat_to_matrix(quat_multiply(q, p)), quat_to_matrix(q) @ quat_to_matrix(p), atol=1e-12)
+    np.testing.assert_allclose(quat_to_matrix(quat_multiply(q, p)),
+                               quat_to_matrix(q) @ quat_to_matrix(p), atol=1e-12)
     np.testing.assert_allclose(quat_left_matrix(q) @ p, quat_multiply(q, p), atol=1e-15)
     L = quat_left_matrix(q)
     np.testing.assert_allclose(L.T @ L, np.eye(4), atol=1e-12)
@@ -37,17 +51,20 @@ def test_points_and_covariances_round_trip_and_paper_convention():
     rng = np.random.default_rng(2)
     T = RigidTransform.from_pose([0.5, -0.2, 0.1], random_quat(rng))
     x = rng.standard_normal((7, 3))
-    np.testing.assert_allclose(T.to_local(x), (x - T.b) @ T.A, atol=1e-15)       # A^T (x - b) per row
+    # A^T (x - b) per row
+    np.testing.assert_allclose(T.to_local(x), (x - T.b) @ T.A, atol=1e-15)
     np.testing.assert_allclose(T.to_world(T.to_local(x)), x, atol=1e-14)
     S = np.cov(rng.standard_normal((3, 20)))
     np.testing.assert_allclose(T.cov_to_world(T.cov_to_local(S)), S, atol=1e-14)
-    np.testing.assert_allclose(np.linalg.eigvalsh(T.cov_to_local(S)), np.linalg.eigvalsh(S), atol=1e-14)
+    np.testing.assert_allclose(np.linalg.eigvalsh(T.cov_to_local(S)), np.linalg.eigvalsh(S),
+                               atol=1e-14)
 
 
 def test_matrix_pose_inverse_and_composition():
     rng = np.random.default_rng(3)
     T1 = RigidTransform.from_pose(rng.standard_normal(3), random_quat(rng))
-    T2 = RigidTransform.from_matrix(RigidTransform.from_pose(rng.standard_normal(3), random_quat(rng)).matrix())
+    T2 = RigidTransform.from_matrix(
+        RigidTransform.from_pose(rng.standard_normal(3), random_quat(rng)).matrix())
     np.testing.assert_allclose((T1 @ T2).matrix(), T1.matrix() @ T2.matrix(), atol=1e-14)
     np.testing.assert_allclose((T1 @ T1.inverse()).matrix(), np.eye(4), atol=1e-14)
     x = rng.standard_normal(3)

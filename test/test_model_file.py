@@ -1,5 +1,23 @@
-"""The model file as an untrusted input: every field validated on load, sizes bounded before reading,
-only regular files opened, interrupted writes cleaned up; and what a valid file must still do."""
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The model file as an untrusted input, and what a valid file must still do.
+
+Every field validated on load, sizes bounded before reading, only regular
+files opened, interrupted writes cleaned up.
+"""
 
 import json
 import os
@@ -14,12 +32,11 @@ import zipfile
 
 import numpy as np
 import pytest
-
 from tp_promp_ros.core import model_file
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import ModelFileError
-from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.synthetic import pick_and_place
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -31,14 +48,18 @@ def model():
 
 @pytest.fixture(scope='module')
 def parts(model, tmp_path_factory):
-    """The members of a valid file, to corrupt one at a time."""
+    """Return the members of a valid file, to corrupt one at a time."""
     path = model.save(tmp_path_factory.mktemp('good') / 'good.npz')
     with np.load(path) as z:
         return {k: z[k] for k in z.files}
 
 
 def write(path, parts, **changes):
-    """An .npz of ``parts`` with ``changes`` (member -> array, or meta key -> value under 'meta_<key>')."""
+    """
+    Write an .npz of ``parts`` with ``changes``.
+
+    changes: member -> array, or meta key -> value under 'meta_<key>'.
+    """
     meta = json.loads(str(parts['meta']))
     arrays = {k: v for k, v in parts.items() if k != 'meta'}
     for k, v in changes.items():
@@ -76,9 +97,13 @@ def test_non_finite_or_non_positive_noise_is_rejected(tmp_path, parts):
 
 
 def test_a_covariance_corrupted_only_above_the_diagonal_is_rejected(tmp_path, parts, model):
-    """Cholesky reads one triangle: the upper one must be checked too (it drives the prediction)."""
+    """
+    Cholesky reads one triangle: the upper one must be checked too.
+
+    It drives the prediction.
+    """
     cov = parts['cov_w'].copy()
-    cov[0, 3, 40] += 0.05                                      # row 3 < column 40: upper triangle only
+    cov[0, 3, 40] += 0.05  # row 3 < column 40: upper triangle only
     path = write(tmp_path / 'upper.npz', parts, cov_w=cov)
     load_fails(path, r'cov_w\[0\]: not symmetric \(max \|C - C\^T\| = 0.05\)')
     # Rounding-level asymmetry is not corruption.
@@ -89,15 +114,19 @@ def test_a_covariance_corrupted_only_above_the_diagonal_is_rejected(tmp_path, pa
 def test_a_symmetric_but_indefinite_covariance_is_rejected(tmp_path, parts):
     cov = parts['cov_w'].copy()
     cov[0] -= 2 * np.eye(cov.shape[1]) * np.linalg.eigvalsh(cov[0]).max()
-    load_fails(write(tmp_path / 'indefinite.npz', parts, cov_w=cov), r'cov_w\[0\]: not positive definite')
+    load_fails(write(tmp_path / 'indefinite.npz', parts, cov_w=cov),
+               r'cov_w\[0\]: not positive definite')
 
 
 def test_non_finite_means_and_bad_mixture_weights_are_rejected(tmp_path, parts):
     mean = parts['mean_w'].copy()
     mean[0, 7] = np.nan
-    load_fails(write(tmp_path / 'mean.npz', parts, mean_w=mean), r'mean_w: not finite at index \(0, 7\)')
-    load_fails(write(tmp_path / 'w.npz', parts, mixture_weights=np.array([np.inf])), 'mixture_weights: not finite')
-    two = dict(parts, mean_w=np.repeat(parts['mean_w'], 2, 0), cov_w=np.repeat(parts['cov_w'], 2, 0),
+    load_fails(write(tmp_path / 'mean.npz', parts, mean_w=mean),
+               r'mean_w: not finite at index \(0, 7\)')
+    load_fails(write(tmp_path / 'w.npz', parts, mixture_weights=np.array([np.inf])),
+               'mixture_weights: not finite')
+    two = dict(parts, mean_w=np.repeat(parts['mean_w'], 2, 0),
+               cov_w=np.repeat(parts['cov_w'], 2, 0),
                noise_var=np.repeat(parts['noise_var'], 2, 0))
     load_fails(write(tmp_path / 'neg.npz', two, mixture_weights=np.array([1.5, -0.5])),
                r'mixture_weights: must be >= 0 and sum to 1, got \[1.5, -0.5\]')
@@ -114,9 +143,12 @@ def test_a_duration_out_of_range_is_rejected(tmp_path, parts, duration):
     ('dim', [3], r'meta.dim: expected state dimension 3 or 7'),
     ('up', [0, 0, float('nan')], r'meta.up: expected 3 finite numbers'),
     ('objects', ['object_a', 'object_a'], r'meta.objects: expected 1 to 64 distinct names'),
-    ('frames', [{'origin': 'nowhere', 'target': None}], r'meta.frames: expected a list of frames'),
-    ('basis', {'type': 'rbf+poly', 'n_rbf': 10 ** 9, 'width': 0.1, 'poly_order': 1}, r'meta.basis: expected a basis'),
-    ('basis', {'type': 'rbf+poly', 'n_rbf': 5, 'width': -1.0, 'poly_order': 1}, r'meta.basis: .*width'),
+    ('frames', [{'origin': 'nowhere', 'target': None}],
+     r'meta.frames: expected a list of frames'),
+    ('basis', {'type': 'rbf+poly', 'n_rbf': 10 ** 9, 'width': 0.1, 'poly_order': 1},
+     r'meta.basis: expected a basis'),
+    ('basis', {'type': 'rbf+poly', 'n_rbf': 5, 'width': -1.0, 'poly_order': 1},
+     r'meta.basis: .*width'),
     ('version', [2], r'model format version \[2\] is not supported'),
     ('training_summary', [1, 2], r'meta.training_summary: expected an object'),
 ])
@@ -124,20 +156,26 @@ def test_bad_metadata_fields_are_named(tmp_path, parts, key, value, pattern):
     load_fails(write(tmp_path / 'meta.npz', parts, **{f'meta_{key}': value}), pattern)
 
 
-def test_metadata_that_disagrees_with_the_arrays_is_rejected_before_their_data_is_read(tmp_path, parts):
-    load_fails(write(tmp_path / 'rbf.npz', parts, meta_basis={'type': 'rbf+poly', 'n_rbf': 6, 'width': 0.2,
-                                                            'poly_order': 1}),
+def test_metadata_that_disagrees_with_the_arrays_is_rejected_before_their_data_is_read(
+        tmp_path, parts):
+    load_fails(write(tmp_path / 'rbf.npz', parts,
+                     meta_basis={'type': 'rbf+poly', 'n_rbf': 6, 'width': 0.2, 'poly_order': 1}),
                r'mean_w: shape \(1, 54\), expected \(1, 48\) from the metadata')
 
 
 def _header_only_member(zf, name, shape):
-    """A member whose .npy header declares ``shape`` float64, with no data after it."""
+    """Write a member whose .npy header declares ``shape`` float64, with no data after it."""
     with zf.open(name + '.npy', 'w') as w:
-        np.lib.format.write_array_header_1_0(w, {'descr': '<f8', 'fortran_order': False, 'shape': shape})
+        np.lib.format.write_array_header_1_0(
+            w, {'descr': '<f8', 'fortran_order': False, 'shape': shape})
 
 
 def test_a_declared_size_beyond_the_limit_is_refused_without_allocating(tmp_path, parts):
-    """meta declares a huge but consistent model: cov_w's header matches it; its 2.5 TB are never allocated."""
+    """
+    The metadata declares a huge but consistent model.
+
+    cov_w's header matches it; its 2.5 TB are never allocated.
+    """
     meta = json.loads(str(parts['meta']))
     objects = [f'o{i}' for i in range(40)]
     meta.update(objects=objects, frames=[{'origin': o, 'target': None} for o in objects], dim=7,
@@ -150,11 +188,16 @@ def test_a_declared_size_beyond_the_limit_is_refused_without_allocating(tmp_path
                 np.lib.format.write_array(w, value)
         _header_only_member(zf, 'cov_w', (1, P, P))
         _header_only_member(zf, 'noise_var', (1, M))
-    load_fails(tmp_path / 'huge.npz', rf'cov_w: {P * P * 8} bytes, more than the {model_file.MAX_MEMBER_BYTES}')
+    load_fails(tmp_path / 'huge.npz',
+               rf'cov_w: {P * P * 8} bytes, more than the {model_file.MAX_MEMBER_BYTES}')
 
 
 def test_a_mangled_npy_header_is_a_model_file_error(tmp_path, parts):
-    """A header whose dict does not parse (numpy raises tokenize.TokenError or SyntaxError) is a ModelFileError."""
+    """
+    A header whose dict does not parse is a ModelFileError.
+
+    numpy raises tokenize.TokenError or SyntaxError on it.
+    """
     header = b"{'descr': '<f8', 'fortran_order': False, 'shape': (3, "
     header += b' ' * (63 - 10 - len(header)) + b'\n'
     with zipfile.ZipFile(tmp_path / 'mangled.npz', 'w') as zf:
@@ -168,14 +211,15 @@ def test_a_mangled_npy_header_is_a_model_file_error(tmp_path, parts):
 
 @pytest.fixture(scope='module')
 def bomb(parts, tmp_path_factory):
-    """A valid model file plus a deflated 1.5 GB array of zeros (1.6 MB on disk)."""
+    """Write a valid model file plus a deflated 1.5 GB array of zeros (1.6 MB on disk)."""
     path = tmp_path_factory.mktemp('bomb') / 'bomb.npz'
     write(path, parts)
     n = 1536 * 2 ** 20 // 8
     chunk = bytes(2 ** 20)
     with zipfile.ZipFile(path, 'a', compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         with zf.open('padding.npy', 'w', force_zip64=True) as w:
-            np.lib.format.write_array_header_1_0(w, {'descr': '<f8', 'fortran_order': False, 'shape': (n,)})
+            np.lib.format.write_array_header_1_0(
+                w, {'descr': '<f8', 'fortran_order': False, 'shape': (n,)})
             for _ in range(n * 8 // len(chunk)):
                 w.write(chunk)
     return path
@@ -183,7 +227,8 @@ def bomb(parts, tmp_path_factory):
 
 def test_an_extra_member_is_refused_and_never_read(bomb):
     assert os.path.getsize(bomb) < 10 * 2 ** 20
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss            # KiB, the process' peak so far
+    # KiB, the process' peak so far
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.monotonic()
     load_fails(bomb, r"member\(s\) \['padding'\] are not part of model format version \d")
     assert time.monotonic() - t0 < 1.0
@@ -191,11 +236,13 @@ def test_an_extra_member_is_refused_and_never_read(bomb):
 
 
 def test_missing_members_and_non_float_arrays_are_rejected(tmp_path, parts):
-    load_fails(write(tmp_path / 'missing.npz', parts, noise_var=None), r"array\(s\) \['noise_var'\] missing")
+    load_fails(write(tmp_path / 'missing.npz', parts, noise_var=None),
+               r"array\(s\) \['noise_var'\] missing")
     load_fails(write(tmp_path / 'ints.npz', parts, noise_var=parts['noise_var'].astype(np.int64)),
                r'noise_var: dtype int64, expected float64')
     np.savez(tmp_path / 'pickle.npz', meta=parts['meta'], mixture_weights=parts['mixture_weights'],
-             mean_w=np.full((1, 54), None, dtype=object), cov_w=parts['cov_w'], noise_var=parts['noise_var'])
+             mean_w=np.full((1, 54), None, dtype=object), cov_w=parts['cov_w'],
+             noise_var=parts['noise_var'])
     load_fails(tmp_path / 'pickle.npz', r'mean_w: dtype object, expected float64')
 
 
@@ -213,7 +260,7 @@ def test_a_fifo_is_refused_at_once_instead_of_blocking(tmp_path):
     t = threading.Thread(target=load, daemon=True)
     t.start()
     t.join(5.0)
-    if t.is_alive():                                  # it blocked in open(): release it before failing
+    if t.is_alive():  # it blocked in open(): release it before failing
         os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
         t.join(5.0)
     assert outcome and 'is a FIFO, not a regular file; not read' in outcome[0]
@@ -227,7 +274,8 @@ def test_devices_and_directories_are_refused(tmp_path):
 def test_save_never_replaces_something_that_is_not_a_regular_file(tmp_path, model):
     fifo = tmp_path / 'model.npz'
     os.mkfifo(fifo)
-    with pytest.raises(ModelFileError, match='exists and is not a regular file \\(a FIFO\\); not replaced'):
+    with pytest.raises(ModelFileError,
+                       match='exists and is not a regular file \\(a FIFO\\); not replaced'):
         model.save(fifo)
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
@@ -246,11 +294,13 @@ model.save(sys.argv[1])
 """
 
 
-def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_its_temp_file(tmp_path, model):
+def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_its_temp_file(
+        tmp_path, model):
     path = tmp_path / 'model.npz'
     model.save(path)
     before = path.read_bytes()
-    writer = subprocess.Popen([sys.executable, '-c', WRITER, str(path)], stdout=subprocess.PIPE, text=True, cwd=REPO)
+    writer = subprocess.Popen([sys.executable, '-c', WRITER, str(path)], stdout=subprocess.PIPE,
+                              text=True, cwd=REPO)
     try:
         assert writer.stdout.readline().strip() == 'WRITING'
         temps = [n for n in os.listdir(tmp_path) if n.endswith('.tmp')]
@@ -262,7 +312,8 @@ def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_i
     finally:
         writer.kill()
         writer.stdout.close()
-    assert path.read_bytes() == before and sorted(os.listdir(tmp_path)) == sorted(['model.npz', *temps])
+    assert path.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == sorted(['model.npz', *temps])
     # ... and the dead writer's is removed by the next write.
     model.save(path)
     assert sorted(os.listdir(tmp_path)) == ['model.npz']
