@@ -326,7 +326,7 @@ def gate_start(node, args, awaited):
 
 
 def play(node, args, reader, connections):
-    """Create the publishers, gate the start and replay the bag (again with --loop); the count sent."""
+    """Create the publishers, gate the start, then send the bag, again with --loop: the count."""
     publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic,
                                               connection_qos(node, c, args.qos_depth))
                   for c in connections}
