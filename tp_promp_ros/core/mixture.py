@@ -34,11 +34,14 @@ least-squares weights, then a plain diagonal GMM on them.
 """
 
 from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.cluster.vq import kmeans2
 from scipy.special import logsumexp
 
+from .basis import Basis
 from .errors import TPProMPError
 from .promp import as_trajectories, em, expected_sse, niw_prior, posterior, ProMP, Statistics
 
@@ -56,24 +59,28 @@ class MixtureFit:
     """
 
     weights: np.ndarray
-    components: list
+    components: list[ProMP]
     responsibilities: np.ndarray
-    heldout_loglik: dict
-    summary: dict
+    heldout_loglik: dict[int, float]
+    summary: dict[str, Any]
 
     @property
-    def labels(self):
+    def labels(self) -> np.ndarray:
         return np.argmax(self.responsibilities, axis=1)
 
 
-def _trajectory_features(stats, W, basis, n_phases=50):
+def _trajectory_features(
+    stats: Statistics, W: np.ndarray, basis: Basis, n_phases: int = 50
+) -> np.ndarray:
     """Each demo's least-squares fit at common phases, (N, n_phases * M), in the data's units."""
     N, K, M = stats.B.shape
     psi = basis(np.linspace(0.0, 1.0, n_phases))
     return np.einsum('tk,nmk->ntm', psi, W.reshape(N, M, K)).reshape(N, -1)
 
 
-def _initial_labeling(X, C, rng, n_init):
+def _initial_labeling(
+    X: np.ndarray, C: int, rng: np.random.Generator, n_init: int
+) -> np.ndarray:
     """
     Return the initial labeling of the demos' features X (N, F, in metres) into C non-empty groups.
 
@@ -97,8 +104,16 @@ def _initial_labeling(X, C, rng, n_init):
 
 
 def _cluster(
-    stats, W, labels, noise_var, prior_jitter, jitter_floor, max_iter, tol, min_noise_var
-):
+    stats: Statistics,
+    W: np.ndarray,
+    labels: np.ndarray,
+    noise_var: np.ndarray,
+    prior_jitter: float,
+    jitter_floor: float,
+    max_iter: int,
+    tol: float,
+    min_noise_var: float,
+) -> dict[str, Any]:
     """
     Step 1: EM over (pi, mu_c, Sigma_c, Sigma_eps) from an initial hard labeling.
 
@@ -160,7 +175,14 @@ def _cluster(
     }
 
 
-def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
+def _heldout_loglik(
+    stats: Statistics,
+    W: np.ndarray,
+    labels: np.ndarray,
+    noise_var: np.ndarray,
+    n_folds: int,
+    options: tuple[Any, ...],
+) -> float:
     """
     Cross-validated log-likelihood of a step-1 mixture started from `labels`.
 
@@ -188,7 +210,9 @@ def _heldout_loglik(stats, W, labels, noise_var, n_folds, options):
     return float(total)
 
 
-def _component_counts(n_components, component_range, N):
+def _component_counts(
+    n_components: int | None, component_range: Sequence[int], N: int
+) -> list[int]:
     """Return the component counts to try for N demos (2 demos per component at least)."""
     if n_components is not None:
         candidates = [int(n_components)]
@@ -211,21 +235,21 @@ def _component_counts(n_components, component_range, N):
 
 
 def fit_mixture(
-    trajectories,
-    basis,
-    n_components=None,
-    component_range=(1, 4),
+    trajectories: Sequence[tuple[ArrayLike, ArrayLike]],
+    basis: Basis,
+    n_components: int | None = None,
+    component_range: Sequence[int] = (1, 4),
     *,
-    n_init=10,
-    n_folds=4,
-    seed=0,
-    max_iter=100,
-    tol=1e-5,
-    cluster_tol=1e-4,
-    ridge=1e-6,
-    prior_jitter=1e-4,
-    min_noise_var=1e-12,
-):
+    n_init: int = 10,
+    n_folds: int = 4,
+    seed: int = 0,
+    max_iter: int = 100,
+    tol: float = 1e-5,
+    cluster_tol: float = 1e-4,
+    ridge: float = 1e-6,
+    prior_jitter: float = 1e-4,
+    min_noise_var: float = 1e-12,
+) -> MixtureFit:
     """
     Mixture of ProMPs over trajectories [(phases (T_n,), values (T_n, M)), ...].
 
@@ -252,7 +276,8 @@ def fit_mixture(
     features = _trajectory_features(stats, W, basis)
     rng = np.random.default_rng(seed)
     options = (prior_jitter, jitter_floor, max_iter, cluster_tol, min_noise_var)
-    fits, heldout = {}, {}
+    fits: dict[int, dict[str, Any]] = {}
+    heldout: dict[int, float] = {}
     for C in candidates:
         fits[C] = _cluster(
             stats, W, _initial_labeling(features, C, rng, n_init), noise_var, *options
@@ -261,7 +286,7 @@ def fit_mixture(
             heldout[C] = _heldout_loglik(
                 stats, W, fits[C]['resp'].argmax(axis=1), noise_var, min(n_folds, N), options
             )
-    C = max(heldout, key=heldout.get) if heldout else candidates[0]
+    C = max(heldout, key=heldout.__getitem__) if heldout else candidates[0]
     step1 = fits[C]
     components = []
     for c in range(C):
@@ -304,7 +329,9 @@ def fit_mixture(
     return MixtureFit(step1['pi'], components, step1['resp'], heldout, summary)
 
 
-def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
+def _diagonal_gmm(
+    X: np.ndarray, labels: np.ndarray, reg_covar: float = 1e-6, max_iter: int = 200
+) -> tuple[np.ndarray, float]:
     """
     EM of a diagonal-covariance GMM on points X (N, F) from an initial labeling.
 
@@ -333,8 +360,15 @@ def _diagonal_gmm(X, labels, reg_covar=1e-6, max_iter=200):
 
 
 def point_estimate_gmm_labels(
-    trajectories, basis, n_components, *, seed=0, n_init=5, ridge=1e-6, reg_covar=1e-6
-):
+    trajectories: Sequence[tuple[ArrayLike, ArrayLike]],
+    basis: Basis,
+    n_components: int,
+    *,
+    seed: int = 0,
+    n_init: int = 5,
+    ridge: float = 1e-6,
+    reg_covar: float = 1e-6,
+) -> np.ndarray:
     """Baseline (Ewerton et al. 2015): a diagonal GMM on least-squares weights; labels (N,)."""
     trajectories = as_trajectories(trajectories)
     W = Statistics(basis, trajectories).ridge_weights(ridge)

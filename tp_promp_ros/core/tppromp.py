@@ -544,6 +544,7 @@ class TPProMP:
         }
         if scores is not None:
             summary['frame_scores_m2'] = scores
+        weights: list[float] | np.ndarray
         if n_components == 1:
             promp = ProMP.fit(trajectories, basis, learner=learner, **options)
             components, weights = [promp], [1.0]
