@@ -38,15 +38,16 @@ Units: metres, seconds; positions only in the error (quaternions are ignored).
 
 from dataclasses import dataclass, field, replace
 import time
+from typing import Any, Callable, cast, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from .basis import Basis
-from .demos import states_at
+from .demos import Demo, states_at
 from .errors import TPProMPError
 from .metrics import position_distance
-from .preprocess.pipeline import Pipeline, RawDemo
-from .tppromp import FRAME_SETS
+from .preprocess.pipeline import Pipeline, RawDemo, Report
+from .tppromp import FRAME_SETS, TPProMP
 
 #: Basis sizes tried by default: 23 samples per demo make 21 RBFs already more weights than
 #: samples.
@@ -58,8 +59,13 @@ AS_GIVEN = 'none'
 #: Fewest demos leave-one-demo-out works with: each fold trains on 2 or more.
 MIN_DEMOS = 3
 
+#: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
+FoldOptions = Mapping[str, Any] | Callable[[TPProMP], Mapping[str, Any]] | None
+#: Progress callback: (candidates done, total, the latest Score).
+Progress = Callable[[int, int, 'Score'], Any] | None
 
-def preprocessing_variants(pipeline=Pipeline()):
+
+def preprocessing_variants(pipeline: Pipeline = Pipeline()) -> dict[str, Pipeline | None]:
     """
     Label -> Pipeline (None = the demos as given).
 
@@ -86,10 +92,10 @@ class Candidate:
     n_rbf: int
 
     @property
-    def label(self):
+    def label(self) -> str:
         return f'{self.preprocessing} / {self.frames} / n_rbf {self.n_rbf}'
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {'preprocessing': self.preprocessing, 'frames': self.frames, 'n_rbf': self.n_rbf}
 
 
@@ -102,18 +108,18 @@ class Score:
     """
 
     candidate: Candidate
-    fold_errors: list = field(default_factory=list)
+    fold_errors: list[float] = field(default_factory=list)
     seconds: float = 0.0
     failure: str = ''
 
     @property
-    def error(self):
+    def error(self) -> float:
         """Return the mean held-out error in metres; inf when the candidate failed."""
         return (
             float(np.mean(self.fold_errors)) if self.fold_errors and not self.failure else np.inf
         )
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             **self.candidate.as_dict(),
             'error_m': None if self.failure else self.error,
@@ -123,7 +129,7 @@ class Score:
         }
 
 
-def held_out_error(model, demo, phases):
+def held_out_error(model: TPProMP, demo: Demo, phases: np.ndarray) -> float:
     """
     Return the mean position distance (m) at ``phases`` of the prediction to ``demo``.
 
@@ -136,7 +142,9 @@ def held_out_error(model, demo, phases):
     )
 
 
-def preprocess(pipeline, demos):
+def preprocess(
+    pipeline: Pipeline | None, demos: Iterable[Demo]
+) -> tuple[list[Demo], Report | None]:
     """
     Return the training set made from ``demos`` by ``pipeline``, and its Report.
 
@@ -148,7 +156,9 @@ def preprocess(pipeline, demos):
     return result.demos, result.report
 
 
-def format_table(rows, chosen=None):
+def format_table(
+    rows: Sequence[Mapping[str, Any]], chosen: Mapping[str, Any] | None = None
+) -> list[str]:
     """
     Candidate rows (:meth:`Score.as_dict`) as text lines.
 
@@ -175,7 +185,7 @@ def format_table(rows, chosen=None):
     return lines
 
 
-def describe(auto):
+def describe(auto: Mapping[str, Any]) -> list[str]:
     """Return a model's summary['auto'] as text lines: metric, candidate table, choice."""
     c = auto['chosen']
     return (
@@ -197,12 +207,12 @@ class ProgressLines:
     far, to ``say`` (a callable taking a line of text).
     """
 
-    def __init__(self, say, every_s=1.0):
+    def __init__(self, say: Callable[[str], Any], every_s: float = 1.0) -> None:
         self.say, self.every_s = say, every_s
         self.start = self.last = time.perf_counter()
-        self.best = None
+        self.best: Score | None = None
 
-    def __call__(self, done, total, score):
+    def __call__(self, done: int, total: int, score: Score) -> None:
         if self.best is None or score.error < self.best.error:
             self.best = score
         now = time.perf_counter()
@@ -226,14 +236,15 @@ class _Folds:
     A fold's pipeline may end with one demo fewer than the pipeline's min_demos: one is left out.
     """
 
-    def __init__(self, demos, pipelines):
-        self.demos, self._sets = demos, {}
+    def __init__(self, demos: list[Demo], pipelines: Mapping[str, Pipeline | None]) -> None:
+        self.demos = demos
+        self._sets: dict[tuple[str, int], tuple[list[Demo] | None, str]] = {}
         self.pipelines = {
             label: p if p is None else replace(p, min_demos=max(2, p.min_demos - 1))
             for label, p in pipelines.items()
         }
 
-    def training_set(self, label, k):
+    def training_set(self, label: str, k: int) -> tuple[list[Demo] | None, str]:
         """(demos, failure) of fold k: preprocessing ``label`` of all demos but k."""
         if (label, k) not in self._sets:
             try:
@@ -247,7 +258,13 @@ class _Folds:
         return self._sets[label, k]
 
 
-def fit_candidate(model_cls, candidate, demos, poly_order=3, **options):
+def fit_candidate(
+    model_cls: type[TPProMP],
+    candidate: Candidate,
+    demos: Sequence[Demo],
+    poly_order: int = 3,
+    **options: Any,
+) -> TPProMP:
     """
     Fit ``model_cls`` with ``candidate``'s frame set and basis on these (preprocessed) demos.
 
@@ -262,15 +279,15 @@ def fit_candidate(model_cls, candidate, demos, poly_order=3, **options):
 
 
 def validate(
-    model_cls,
-    demos,
-    candidates,
-    pipelines,
-    fit_options,
-    fold_options=None,
-    progress=None,
-    phases=PHASES,
-):
+    model_cls: type[TPProMP],
+    demos: Iterable[Demo],
+    candidates: Sequence[Candidate],
+    pipelines: Mapping[str, Pipeline | None],
+    fit_options: Mapping[str, Any],
+    fold_options: FoldOptions = None,
+    progress: Progress = None,
+    phases: int = PHASES,
+) -> tuple[list[Score], dict[Candidate, TPProMP]]:
     """
     Leave-one-demo-out :class:`Score` of every candidate, in order.
 
@@ -287,12 +304,13 @@ def validate(
     demos = list(demos)
     z = np.linspace(0.0, 1.0, phases)
     folds = _Folds(demos, pipelines)
-    scores, full = [], {}
+    scores: list[Score] = []
+    full: dict[Candidate, TPProMP] = {}
     for i, c in enumerate(candidates):
         score = Score(c)
         t0 = time.perf_counter()
         try:
-            extra = fold_options or {}
+            extra: Any = fold_options or {}
             if callable(fold_options):
                 full[c] = fit_candidate(
                     model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0], **fit_options
@@ -302,11 +320,10 @@ def validate(
                 train, failure = folds.training_set(c.preprocessing, k)
                 if failure:
                     raise TPProMPError(failure)
-                score.fold_errors.append(
-                    held_out_error(
-                        fit_candidate(model_cls, c, train, **fit_options, **extra), demo, z
-                    )
+                model = fit_candidate(
+                    model_cls, c, cast(list[Demo], train), **fit_options, **extra
                 )
+                score.fold_errors.append(held_out_error(model, demo, z))
         except TPProMPError as e:
             score.failure = ' '.join(str(e).split())
         score.seconds = time.perf_counter() - t0
@@ -316,7 +333,11 @@ def validate(
     return scores, full
 
 
-def candidate_grid(frame_sets=FRAME_SETS, n_rbfs=N_RBFS, preprocessings=(AS_GIVEN,)):
+def candidate_grid(
+    frame_sets: Sequence[str] = FRAME_SETS,
+    n_rbfs: Sequence[int] = N_RBFS,
+    preprocessings: Sequence[str] = (AS_GIVEN,),
+) -> list[Candidate]:
     """
     Every combination, cheapest first.
 
@@ -340,16 +361,16 @@ def candidate_grid(frame_sets=FRAME_SETS, n_rbfs=N_RBFS, preprocessings=(AS_GIVE
 
 
 def fit_auto(
-    model_cls,
-    demos,
-    frame_sets=FRAME_SETS,
-    n_rbfs=N_RBFS,
-    pipelines=None,
-    fold_options=None,
-    progress=None,
-    phases=PHASES,
-    **fit_options,
-):
+    model_cls: type[TPProMP],
+    demos: Iterable[Demo],
+    frame_sets: Sequence[str] = FRAME_SETS,
+    n_rbfs: Sequence[int] = N_RBFS,
+    pipelines: Mapping[str, Pipeline | None] | None = None,
+    fold_options: FoldOptions = None,
+    progress: Progress = None,
+    phases: int = PHASES,
+    **fit_options: Any,
+) -> tuple[TPProMP, Report | None]:
     """
     Validate every candidate, fit the best on all demos: (model, preprocessing Report or None).
 
@@ -380,7 +401,7 @@ def fit_auto(
         progress,
         phases,
     )
-    failures = []
+    failures: list[str] = []
     for score in sorted((s for s in scores if not s.failure), key=lambda s: s.error):
         c = score.candidate
         try:
