@@ -78,15 +78,21 @@ conditioned into the model before avoidance stay approximately satisfied
 (the push is along obstacle directions only); they are not re-imposed.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_triangular
 from scipy.special import ndtr
 from scipy.stats import norm
 
 from .demos import check_position, check_range, MAX_COORDINATE_M, MIN_STD_M, ViaPoint
 from .errors import RangeError, TPProMPError
+from .frames import RigidTransform
+from .promp import ProMP
 from .tppromp import TPProMP
 
 #: Variance (m^2) of a repulsive pseudo-observation across its push direction: effectively
@@ -109,7 +115,7 @@ class InfeasibleObstacleError(TPProMPError):
     ``result`` is the :class:`ObstacleResult` with every mode's report (all infeasible).
     """
 
-    def __init__(self, message, result):
+    def __init__(self, message: str, result: ObstacleResult) -> None:
         super().__init__(message)
         self.result = result
 
@@ -127,7 +133,7 @@ class Obstacle:
     velocity: np.ndarray | None = None
     name: str = 'obstacle'
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         centre = np.asarray(self.centre, dtype=float).reshape(-1)
         velocity = (
             np.zeros(3)
@@ -153,8 +159,21 @@ class Obstacle:
         object.__setattr__(self, 'velocity', velocity)
         object.__setattr__(self, 'radius', radius)
 
-    def centres(self, times):
-        """Centre (T, 3) m at ``times`` (T,) seconds from the trajectory start."""
+    def centres(self, times: ArrayLike) -> np.ndarray:
+        """
+        Centre (T, 3) m at ``times`` (T,) seconds from the trajectory start.
+
+        Parameters
+        ----------
+        times : array, shape (T,)
+            Seconds from the trajectory start.
+
+        Returns
+        -------
+        centres : array, shape (T, 3)
+            The centre at each time, metres, world frame.
+
+        """
         return self.centre + np.asarray(times, dtype=float)[:, None] * self.velocity
 
 
@@ -176,7 +195,7 @@ class AvoidanceConfig:
     max_iter: int = 25
     obs_std_fraction: float = 0.2
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         checks = {
             'margin': self.margin >= 0,
             'level': 0 < self.level < 0.5,
@@ -194,7 +213,7 @@ class AvoidanceConfig:
             )
 
     @property
-    def phases(self):
+    def phases(self) -> np.ndarray:
         return np.linspace(0.0, 1.0, self.n_phases)
 
 
@@ -218,11 +237,11 @@ class ModeAvoidance:
     probability: np.ndarray
     clearance_before: np.ndarray
     clearance: np.ndarray
-    via_points: tuple = ()
+    via_points: tuple[ViaPoint, ...] = ()
     reason: str = ''
 
     @property
-    def score(self):
+    def score(self) -> float:
         """Log prior weight - sigma^2 / 2 (-inf when infeasible)."""
         return np.log(max(self.weight, 1e-300)) - 0.5 * self.sigma**2 if self.feasible else -np.inf
 
@@ -238,11 +257,13 @@ class ObstacleResult:
 
     model: TPProMP
     chosen: int
-    modes: tuple = field(default_factory=tuple)
+    modes: tuple[ModeAvoidance, ...] = field(default_factory=tuple)
     explanation: str = ''
 
 
-def _directions(mean_xyz, centres, cov_xyz):
+def _directions(
+    mean_xyz: np.ndarray, centres: np.ndarray, cov_xyz: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """
     Return unit vectors (O, T, 3) from the centres (O, T, 3) to the mean (T, 3).
 
@@ -262,27 +283,54 @@ def _directions(mean_xyz, centres, cov_xyz):
     return u, dist
 
 
-def _spread(u, cov_xyz):
+def _spread(u: np.ndarray, cov_xyz: np.ndarray) -> np.ndarray:
     """Predicted std (O, T) m along the directions u (O, T, 3)."""
     return np.sqrt(np.maximum(np.einsum('oti,tij,otj->ot', u, cov_xyz, u), 1e-24))
 
 
-def _slab(dist, s, radii):
+def _slab(dist: np.ndarray, s: np.ndarray, radii: np.ndarray) -> np.ndarray:
     # ndtr is the standard normal CDF without scipy.stats' per-call overhead (it runs every round)
     return ndtr((radii[:, None] - dist) / s) - ndtr((-radii[:, None] - dist) / s)
 
 
-def _centres(obstacles, phases, duration):
+def _centres(
+    obstacles: Sequence[Obstacle], phases: ArrayLike, duration: float
+) -> tuple[np.ndarray, np.ndarray]:
     times = np.asarray(phases, dtype=float) * duration
     return np.stack([o.centres(times) for o in obstacles]), np.array([o.radius for o in obstacles])
 
 
-def collision_probability(mean, cov, phases, obstacles, duration):
+def collision_probability(
+    mean: ArrayLike,
+    cov: ArrayLike,
+    phases: ArrayLike,
+    obstacles: Sequence[Obstacle],
+    duration: float,
+) -> np.ndarray:
     """
     Slab upper bound on P(position inside obstacle) per obstacle and phase, (O, T).
 
     mean (T, D) m and cov (T, D, D) m^2 of a prediction at ``phases`` (T,);
     obstacles move over ``duration`` seconds (phase 1).
+
+    Parameters
+    ----------
+    mean : array, shape (T, D)
+        Predicted mean, positions first, metres.
+    cov : array, shape (T, D, D)
+        Predicted covariance, m^2.
+    phases : array, shape (T,)
+        Phases of the prediction in [0, 1].
+    obstacles : sequence of Obstacle
+        The O spheres.
+    duration : float
+        Seconds from phase 0 to phase 1.
+
+    Returns
+    -------
+    probability : array, shape (O, T)
+        The bound per obstacle and phase.
+
     """
     centres, radii = _centres(obstacles, phases, duration)
     cov = np.asarray(cov, dtype=float)[:, :3, :3]
@@ -290,11 +338,30 @@ def collision_probability(mean, cov, phases, obstacles, duration):
     return _slab(dist, _spread(u, cov), radii)
 
 
-def clearance(mean, phases, obstacles, duration):
+def clearance(
+    mean: ArrayLike, phases: ArrayLike, obstacles: Sequence[Obstacle], duration: float
+) -> np.ndarray:
     """
     Distance (m) of the mean (T, D) to each obstacle's surface per phase, (O, T).
 
     Negative inside.
+
+    Parameters
+    ----------
+    mean : array, shape (T, D)
+        Predicted mean, positions first, metres.
+    phases : array, shape (T,)
+        Phases of the mean in [0, 1].
+    obstacles : sequence of Obstacle
+        The O spheres.
+    duration : float
+        Seconds from phase 0 to phase 1.
+
+    Returns
+    -------
+    clearance : array, shape (O, T)
+        Distance to each surface, metres.
+
     """
     centres, radii = _centres(obstacles, phases, duration)
     return (
@@ -303,7 +370,7 @@ def clearance(mean, phases, obstacles, duration):
     )
 
 
-def single_mode(model, component):
+def single_mode(model: TPProMP, component: int) -> TPProMP:
     """
     Return component ``component`` of ``model`` as a one-mode TPProMP.
 
@@ -321,7 +388,7 @@ def single_mode(model, component):
     )
 
 
-def _weight_sigma(before, after, L):
+def _weight_sigma(before: ProMP, after: ProMP, L: np.ndarray) -> float:
     """
     Mahalanobis length of the mean shift of the weights.
 
@@ -330,7 +397,14 @@ def _weight_sigma(before, after, L):
     return float(np.linalg.norm(solve_triangular(L, after.mean - before.mean, lower=True)))
 
 
-def _pseudo_observation(phase, centre, u, distance, s, config):
+def _pseudo_observation(
+    phase: float,
+    centre: np.ndarray,
+    u: np.ndarray,
+    distance: float,
+    s: float,
+    config: AvoidanceConfig,
+) -> ViaPoint:
     """
     Return a ViaPoint at centre + u * distance.
 
@@ -345,7 +419,13 @@ def _pseudo_observation(phase, centre, u, distance, s, config):
     )
 
 
-def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConfig()):
+def avoid_mode(
+    model: TPProMP,
+    object_poses: Mapping[str, RigidTransform],
+    obstacles: Sequence[Obstacle],
+    component: int = 0,
+    config: AvoidanceConfig = AvoidanceConfig(),
+) -> ModeAvoidance:
     """
     Negative conditioning of one mixture component against ``obstacles`` (module docstring).
 
@@ -358,7 +438,7 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
     centres, radii = _centres(obstacles, phases, model.duration)
     k_p = norm.isf(config.level)
 
-    def measure(m):
+    def measure(m: TPProMP) -> tuple[np.ndarray, ...]:
         mean, cov = m.predict(object_poses, phases)
         u, dist = _directions(mean[:, :3], centres, cov[:, :3, :3])
         s = _spread(u, cov[:, :3, :3])
@@ -375,7 +455,15 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
     u, dist, s, short, prob0, clear0 = measure(mode)
     weight = float(model.mixture_weights[component])
 
-    def report(m, feasible, sigma, prob, clear, targets, reason):
+    def report(
+        m: TPProMP,
+        feasible: bool,
+        sigma: float,
+        prob: np.ndarray,
+        clear: np.ndarray,
+        targets: Mapping[tuple[Any, int], tuple[Any, Any, Any]],
+        reason: str,
+    ) -> ModeAvoidance:
         vias = tuple(
             _pseudo_observation(phases[t], centres[o, t], uo, d, so, config)
             for (o, t), (uo, d, so) in targets.items()
@@ -384,7 +472,8 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
             component, weight, m, feasible, sigma, prob0, prob, clear0, clear, vias, reason
         )
 
-    targets = {}  # (obstacle, phase index) -> (push direction, distance from centre m, std m)
+    # (obstacle, phase index) -> (push direction, distance from centre m, std m)
+    targets: dict[tuple[Any, int], tuple[Any, Any, Any]] = {}
     current, sigma, prob, clear, L = mode, 0.0, prob0, clear0, None
     for _ in range(config.max_iter):
         if not (short > CLEARANCE_TOL).any():
@@ -428,7 +517,7 @@ def avoid_mode(model, object_poses, obstacles, component=0, config=AvoidanceConf
     return report(current, True, sigma, prob, clear, targets, f'pushed at {len(targets)} phase(s)')
 
 
-def _mode_table(modes):
+def _mode_table(modes: Iterable[ModeAvoidance]) -> str:
     """Return one text line on every mode: prior, collision probability before and after."""
     return '; '.join(
         f'mode {m.component} (prior {m.weight:.2f}): collision p {m.probability_before.max():.3f}'
@@ -438,7 +527,12 @@ def _mode_table(modes):
     )
 
 
-def _feasible_model(model, modes, order, n_obstacles):
+def _feasible_model(
+    model: TPProMP,
+    modes: Sequence[ModeAvoidance],
+    order: Sequence[ModeAvoidance],
+    n_obstacles: int,
+) -> TPProMP:
     """Return the model of the feasible modes (``order``), re-weighted by their scores."""
     if len(order) == len(modes) and not any(m.via_points for m in modes):
         return model  # no mode had to move: exactly the original model
@@ -456,7 +550,12 @@ def _feasible_model(model, modes, order, n_obstacles):
     )
 
 
-def avoid_obstacles(model, object_poses, obstacles, config=AvoidanceConfig()):
+def avoid_obstacles(
+    model: TPProMP,
+    object_poses: Mapping[str, RigidTransform],
+    obstacles: Iterable[Obstacle],
+    config: AvoidanceConfig = AvoidanceConfig(),
+) -> ObstacleResult:
     """
     Obstacle-aware version of ``model`` for this scene.
 
