@@ -38,6 +38,8 @@ range).  Anything else raises :class:`ModelFileError` naming the file and the
 field, and nothing is half-loaded.
 """
 
+from __future__ import annotations
+
 import fcntl
 import json
 import math
@@ -45,6 +47,7 @@ import os
 import stat
 import tempfile
 import tokenize
+from typing import Any, BinaryIO, Callable, IO, TYPE_CHECKING
 import zipfile
 
 import numpy as np
@@ -53,6 +56,9 @@ from .basis import Basis
 from .demos import MAX_DURATION_S, MIN_DURATION_S
 from .errors import ModelFileError, TPProMPError
 from .promp import ProMP
+
+if TYPE_CHECKING:  # tppromp imports this module
+    from .tppromp import TPProMP
 
 MODEL_FORMAT = 'tp_promp_ros.model'
 MODEL_VERSION = 3
@@ -78,7 +84,7 @@ TEMP_SUFFIX = '.tmp'
 
 # -- writing
 # ----------------------------------------------------------------------------------------
-def save_model(model, path):
+def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     """
     Write a TPProMP to one .npz file atomically (temp file in the same folder + rename).
 
@@ -101,7 +107,7 @@ def save_model(model, path):
         'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'},
         'training_summary': model.summary,
     }
-    arrays = {
+    arrays: dict[str, Any] = {
         'meta': np.array(json.dumps(meta)),
         'mixture_weights': model.mixture_weights,
         'mean_w': np.stack([c.mean for c in model.components]),
@@ -139,11 +145,11 @@ def save_model(model, path):
     return path
 
 
-def _temp_prefix(path):
+def _temp_prefix(path: str) -> str:
     return '.' + os.path.basename(path) + '.'
 
 
-def remove_stale_temps(folder, prefix):
+def remove_stale_temps(folder: str, prefix: str) -> list[str]:
     """
     Delete the temp files ``prefix*.tmp`` in ``folder`` that no live writer holds (flock).
 
@@ -180,7 +186,7 @@ def remove_stale_temps(folder, prefix):
 
 # -- reading
 # ----------------------------------------------------------------------------------------
-def _kind(mode):
+def _kind(mode: int) -> str:
     for test, kind in (
         (stat.S_ISDIR, 'a directory'),
         (stat.S_ISFIFO, 'a FIFO'),
@@ -194,7 +200,7 @@ def _kind(mode):
     return 'a regular file' if stat.S_ISREG(mode) else 'not a regular file'
 
 
-def open_regular_file(path, max_bytes=MAX_FILE_BYTES):
+def open_regular_file(path: str | os.PathLike[str], max_bytes: int = MAX_FILE_BYTES) -> BinaryIO:
     """
     ``path`` opened for binary reading if it is a regular file of at most ``max_bytes``.
 
@@ -221,7 +227,7 @@ def open_regular_file(path, max_bytes=MAX_FILE_BYTES):
     return os.fdopen(fd, 'rb')
 
 
-def trusted_path(path, directory):
+def trusted_path(path: str | os.PathLike[str], directory: str | None) -> str:
     """
     ``path`` resolved (symlinks followed) if it lies inside ``directory`` (resolved too).
 
@@ -244,7 +250,7 @@ def trusted_path(path, directory):
     return real
 
 
-def load_model(path, model_cls):
+def load_model(path: str | os.PathLike[str], model_cls: type[TPProMP]) -> TPProMP:
     """
     Read and validate a model file (format version 1 to 3) into a ``model_cls`` (TPProMP).
 
@@ -281,7 +287,7 @@ class _Invalid(Exception):
     """
 
 
-def _read_members(zf):
+def _read_members(zf: zipfile.ZipFile) -> dict[str, Any]:
     """Return the validated meta of an archive whose members are those of its format version."""
     names = zf.namelist()
     if len(names) != len(set(names)):
@@ -300,7 +306,7 @@ def _read_members(zf):
     return meta
 
 
-def _read_weights(zf, version):
+def _read_weights(zf: zipfile.ZipFile, version: int) -> np.ndarray:
     """Return the mixture weights (C,) (version 1: one component, weight 1)."""
     if version == 1:
         return np.ones(1)
@@ -315,7 +321,7 @@ def _read_weights(zf, version):
     return weights
 
 
-def _read(zf, model_cls):
+def _read(zf: zipfile.ZipFile, model_cls: type[TPProMP]) -> TPProMP:
     meta = _read_members(zf)
     version = meta['version']
     basis, dim, objects, frames, up, duration = _check_meta(meta)
@@ -349,7 +355,7 @@ def _read(zf, model_cls):
         raise _Invalid(f'inconsistent model contents ({e})') from None
 
 
-def _member(zf, name):
+def _member(zf: zipfile.ZipFile, name: str) -> tuple[IO[bytes], Any, bool, np.dtype[Any]]:
     """
     Open member ``name``.npy.
 
@@ -366,7 +372,9 @@ def _member(zf, name):
     return f, shape, fortran, dtype
 
 
-def _data(f, name, shape, fortran, dtype):
+def _data(
+    f: IO[bytes], name: str, shape: tuple[int, ...], fortran: bool, dtype: np.dtype[Any]
+) -> np.ndarray:
     """
     Return the array data after the header.
 
@@ -379,7 +387,7 @@ def _data(f, name, shape, fortran, dtype):
     return np.frombuffer(raw, dtype=dtype).reshape(shape, order='F' if fortran else 'C')
 
 
-def _read_meta(zf):
+def _read_meta(zf: zipfile.ZipFile) -> dict[str, Any]:
     f, shape, fortran, dtype = _member(zf, 'meta')
     with f:
         if shape != () or dtype.kind != 'U':
@@ -404,7 +412,12 @@ def _read_meta(zf):
     return meta
 
 
-def _read_array(zf, name, expected, description=None):
+def _read_array(
+    zf: zipfile.ZipFile,
+    name: str,
+    expected: tuple[int, ...] | Callable[[tuple[int, ...]], bool],
+    description: str | None = None,
+) -> np.ndarray:
     """
     Float array member ``name``.
 
@@ -415,8 +428,9 @@ def _read_array(zf, name, expected, description=None):
         ok = expected(shape) if callable(expected) else shape == tuple(expected)
         if not ok:
             raise _Invalid(
-                f'{name}: shape {shape}, expected {description or tuple(expected)} from the'
-                ' metadata'
+                # a predicate always comes with a description
+                f'{name}: shape {shape}, expected'
+                f' {description or tuple(expected)} from the metadata'  # type: ignore[arg-type]
             )
         if dtype.kind != 'f' or dtype.itemsize != 8:
             raise _Invalid(f'{name}: dtype {dtype}, expected float64')
@@ -432,7 +446,9 @@ def _read_array(zf, name, expected, description=None):
     return a
 
 
-def _field(meta, key, check, expected):
+def _field(
+    meta: dict[str, Any], key: str, check: Callable[[Any], Any], expected: str
+) -> Any:
     if key not in meta:
         raise _Invalid(f'meta.{key}: missing')
     value = meta[key]
@@ -441,11 +457,11 @@ def _field(meta, key, check, expected):
     return value
 
 
-def _is_number(v):
+def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _is_names(v):
+def _is_names(v: Any) -> bool:
     return (
         isinstance(v, list)
         and 1 <= len(v) <= MAX_OBJECTS
@@ -454,7 +470,9 @@ def _is_names(v):
     )
 
 
-def _check_meta(meta):
+def _check_meta(
+    meta: dict[str, Any],
+) -> tuple[Basis, int, list[str], list[tuple[str, ...]], list[float], float]:
     """
     Return (basis, dim, objects, frames, up, duration) from a validated ``meta``.
 
@@ -483,7 +501,7 @@ def _check_meta(meta):
     return basis, dim, objects, frames, up, duration
 
 
-def _check_basis(meta):
+def _check_basis(meta: dict[str, Any]) -> Basis:
     """Return the Basis of meta.basis."""
     spec = _field(
         meta,
@@ -501,14 +519,14 @@ def _check_basis(meta):
     return basis
 
 
-def _check_frames(meta):
+def _check_frames(meta: dict[str, Any]) -> tuple[list[str], list[tuple[str, ...]]]:
     """Return (objects, frames as (origin, target) tuples) of meta."""
     if meta['version'] == 1:
         objects = _field(meta, 'frame_names', _is_names, f'1 to {MAX_OBJECTS} distinct names')
         return objects, [(n,) for n in objects]
     objects = _field(meta, 'objects', _is_names, f'1 to {MAX_OBJECTS} distinct names')
 
-    def frame_ok(f):
+    def frame_ok(f: Any) -> bool:
         return (
             isinstance(f, dict)
             and f.get('origin') in objects
@@ -526,7 +544,7 @@ def _check_frames(meta):
     return objects, [(f['origin'], f.get('target')) for f in frames]
 
 
-def _check_gaussians(means, covs, noise):
+def _check_gaussians(means: np.ndarray, covs: np.ndarray, noise: np.ndarray) -> None:
     """Check every weight covariance is symmetric positive definite and every noise is > 0."""
     for c, S in enumerate(covs):
         asym = float(np.abs(S - S.T).max())
