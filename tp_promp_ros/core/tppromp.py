@@ -796,7 +796,7 @@ class TPProMP:
         return cov
 
     # -- model files ------------------------------------------------------------------
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path) -> str:
         """Write the model to one .npz file atomically; see :mod:`.model_file` for the format."""
         return save_model(self, path)
 
