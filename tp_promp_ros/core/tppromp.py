@@ -45,7 +45,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -57,6 +57,10 @@ from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, Ri
 from .mixture import fit_mixture
 from .model_file import load_model, save_model, STATE_LAYOUTS
 from .promp import ProMP
+
+if TYPE_CHECKING:  # both build on this module
+    from .auto import Score
+    from .preprocess.pipeline import Pipeline
 
 #: Phases at which the demos' spread is compared when frames are selected.
 SELECTION_PHASES = 50
@@ -97,7 +101,7 @@ class FrameSpec:
         )
 
 
-def check_demos(demos):
+def check_demos(demos: Iterable[Demo]) -> tuple[list[Demo], tuple[str, ...]]:
     """Validate demos; return them as a list and the object names they share (in order)."""
     demos = list(demos)
     if len(demos) < 2:
@@ -124,17 +128,32 @@ def check_demos(demos):
     return demos, names
 
 
-def _symmetric(S):
+def _symmetric(S: np.ndarray) -> np.ndarray:
     return 0.5 * (S + np.swapaxes(S, -1, -2))
 
 
-def product_of_gaussians(means, covs):
+def product_of_gaussians(means: ArrayLike, covs: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """
     Fuse R Gaussians per point (TP-ProMP eq. 8-9): means (..., R, D), covs (..., R, D, D).
 
     Sigma = (sum_r Sigma_r^-1)^-1 and mu = Sigma sum_r Sigma_r^-1 mu_r, computed in
     information form with batched SPD solves, never explicit inverses of the
     (possibly ill-conditioned) covariances.  Returns mean (..., D), cov (..., D, D).
+
+    Parameters
+    ----------
+    means : array, shape (..., R, D)
+        The R Gaussians' means.
+    covs : array, shape (..., R, D, D)
+        Their covariances.
+
+    Returns
+    -------
+    mean : array, shape (..., D)
+        The product's mean.
+    cov : array, shape (..., D, D)
+        The product's covariance.
+
     """
     means = np.asarray(means, dtype=float)
     covs = np.asarray(covs, dtype=float)
@@ -151,7 +170,9 @@ def product_of_gaussians(means, covs):
     return fused[..., D], _symmetric(fused[..., :D])
 
 
-def select_frames(demos, objects, up):
+def select_frames(
+    demos: Sequence[Demo], objects: Sequence[str], up: ArrayLike
+) -> tuple[tuple[FrameSpec, ...], dict[str, float | str]]:
     """
     Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
 
@@ -161,9 +182,10 @@ def select_frames(demos, objects, up):
     skipped and its score is the reason.
     """
     z = np.linspace(0.0, 1.0, SELECTION_PHASES)
-    frames, scores = [], {}
+    frames: list[FrameSpec] = []
+    scores: dict[str, Any] = {}
     for o in objects:
-        best = None
+        best: FrameSpec | None = None
         for target in [None] + [t for t in objects if t != o]:
             spec = FrameSpec(o, target)
             try:
@@ -189,14 +211,16 @@ def select_frames(demos, objects, up):
     return tuple(frames), scores
 
 
-def all_frames(objects):
+def all_frames(objects: Sequence[str]) -> tuple[FrameSpec, ...]:
     """Each object's own frame, then every ordered pair frame o->o2, in the objects' order."""
     return tuple(FrameSpec(o) for o in objects) + tuple(
         FrameSpec(o, t) for o in objects for t in objects if t != o
     )
 
 
-def frame_set(demos, objects, which, up):
+def frame_set(
+    demos: Sequence[Demo], objects: Sequence[str], which: str, up: ArrayLike
+) -> tuple[tuple[FrameSpec, ...], dict[str, float | str] | None]:
     """
     Return the frames (FrameSpecs) of frame set ``which`` for these demos.
 
@@ -221,7 +245,9 @@ def frame_set(demos, objects, which, up):
     return frames, None
 
 
-def frame_set_of(frames, objects, selected=False):
+def frame_set_of(
+    frames: Iterable[FrameSpec], objects: Sequence[str], selected: bool = False
+) -> str:
     """
     Which frame set ``frames`` (FrameSpecs) over ``objects`` are.
 
@@ -237,12 +263,12 @@ def frame_set_of(frames, objects, selected=False):
     return 'selected'
 
 
-def _canonical(q):
+def _canonical(q: np.ndarray) -> np.ndarray:
     """Q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
     return q if q[np.argmax(np.abs(q))] >= 0 else -q
 
 
-def _align_quaternions(stacked, D, R):
+def _align_quaternions(stacked: Sequence[np.ndarray], D: int, R: int) -> list[np.ndarray]:
     """
     Bring each frame's local quaternions (x, y, z, w) of every demo into one hemisphere.
 
@@ -260,11 +286,24 @@ def _align_quaternions(stacked, D, R):
     return out
 
 
-def stack_local(states, poses):
+def stack_local(states: np.ndarray, poses: Sequence[RigidTransform]) -> np.ndarray:
     """
     World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r) (eq. 2).
 
     For 7-D states the quaternions are first made sign-continuous in time.
+
+    Parameters
+    ----------
+    states : array, shape (T, D)
+        World states: position (m), then quaternion (x, y, z, w) when D is 7.
+    poses : sequence of RigidTransform
+        The R frames' poses in the world.
+
+    Returns
+    -------
+    local : array, shape (T, D * R)
+        The states in each frame, side by side.
+
     """
     D = states.shape[1]
     if D == 7:
@@ -276,27 +315,50 @@ def stack_local(states, poses):
     return np.concatenate(parts, axis=1)
 
 
-def frame_trajectories(demos, frames, up=(0.0, 0.0, 1.0)):
+def frame_trajectories(
+    demos: Sequence[Demo],
+    frames: Iterable[FrameSpec | str],
+    up: ArrayLike = (0.0, 0.0, 1.0),
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """
     Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
 
     frames: FrameSpecs (or object names).  For 7-D demos each frame's local
     quaternions are brought into one hemisphere across demos.
     """
-    frames = [f if isinstance(f, FrameSpec) else FrameSpec(f) for f in frames]
-    stacked = [stack_local(d.states, [f.pose(d.frames, up) for f in frames]) for d in demos]
+    specs = [f if isinstance(f, FrameSpec) else FrameSpec(f) for f in frames]
+    stacked = [stack_local(d.states, [f.pose(d.frames, up) for f in specs]) for d in demos]
     if demos[0].dim == 7:
-        stacked = _align_quaternions(stacked, 7, len(frames))
+        stacked = _align_quaternions(stacked, 7, len(specs))
     return [(d.phase, s) for d, s in zip(demos, stacked)]
 
 
-def fuse_frames(means, covs, dim):
+def fuse_frames(
+    means: np.ndarray, covs: np.ndarray, dim: int
+) -> tuple[np.ndarray, np.ndarray]:
     """
     World-frame per-frame Gaussians (T, R, D), (T, R, D, D) -> fused mean (T, D), cov (T, D, D).
 
     The product of Gaussians; for 7-D states the frames' quaternion means are
     first brought to the hemisphere of the tightest frame at each phase, and
     the fused quaternion is normalised and made sign-continuous over phases.
+
+    Parameters
+    ----------
+    means : array, shape (T, R, D)
+        Each frame's mean in the world.
+    covs : array, shape (T, R, D, D)
+        Each frame's covariance in the world.
+    dim : int
+        D, 3 (position, m) or 7 (position, quaternion x, y, z, w).
+
+    Returns
+    -------
+    mean : array, shape (T, D)
+        The fused mean.
+    cov : array, shape (T, D, D)
+        The fused covariance.
+
     """
     if dim == 7:
         q = means[..., 3:]
@@ -315,7 +377,7 @@ def fuse_frames(means, covs, dim):
 
 
 #: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
-_PAIRS = np.triu_indices(3)
+_PAIRS: tuple[Any, ...] = np.triu_indices(3)
 _UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 # cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2], for the packed pairs (i, j)
 _COF = np.array(
@@ -323,7 +385,7 @@ _COF = np.array(
 ).T
 
 
-def _inverse_sym3(a):
+def _inverse_sym3(a: np.ndarray) -> np.ndarray:
     """
     Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate.
 
@@ -340,7 +402,7 @@ def _inverse_sym3(a):
     return cof / det
 
 
-def _fusion_coefficients():
+def _fusion_coefficients() -> np.ndarray:
     """
     Constant C (13, 13, 9, 9) with W_r = sum_ab C[a, b] x_a x_b for x = (vec A_r, A_r^T b_r, 1).
 
@@ -348,7 +410,7 @@ def _fusion_coefficients():
     (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one matrix
     product.
     """
-    C = np.zeros((13, 13, 9, 9))
+    C: np.ndarray = np.zeros((13, 13, 9, 9))
     for i in range(3):
         for j in range(3):
             C[3 * i + j, 12, j, i] = 1.0  # A eta
@@ -368,7 +430,7 @@ def _fusion_coefficients():
 _FUSION = _fusion_coefficients()
 
 
-def local_information(mean, upper):
+def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """
     Per-frame local marginals, means (T, R, 3) and packed covariances (T, R, 6).
 
@@ -380,7 +442,9 @@ def local_information(mean, upper):
     return np.concatenate([eta, precision], axis=-1).reshape(len(mean), -1)
 
 
-def fuse_information(info, A, b):
+def fuse_information(
+    info: np.ndarray, A: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """
     Return the product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions.
 
@@ -438,7 +502,7 @@ class TPProMP:
         )
         self._check_frames()
 
-    def _check_components(self):
+    def _check_components(self) -> None:
         """Raise TPProMPError unless dim, mixture weights and component ProMPs fit together."""
         if self.dim not in STATE_LAYOUTS:
             raise TPProMPError(f'state dimension must be 3 or 7, got {self.dim}')
@@ -456,7 +520,7 @@ class TPProMP:
                     f'{len(self.frames)} frames on one basis'
                 )
 
-    def _check_frames(self):
+    def _check_frames(self) -> None:
         """Raise FrameError unless the frames refer to known objects and make the frame set."""
         missing = {n for f in self.frames for n in (f.origin, f.target) if n is not None} - set(
             self.object_names
@@ -564,8 +628,14 @@ class TPProMP:
 
     @classmethod
     def fit_auto(
-        cls, demos, frame_sets=FRAME_SETS, n_rbfs=None, pipelines=None, progress=None, **options
-    ):
+        cls,
+        demos: Iterable[Demo],
+        frame_sets: Sequence[str] = FRAME_SETS,
+        n_rbfs: Sequence[int] | None = None,
+        pipelines: Mapping[str, Pipeline | None] | None = None,
+        progress: Callable[[int, int, Score], Any] | None = None,
+        **options: Any,
+    ) -> TPProMP:
         """
         Choose frame set x n_rbf (x preprocessing) by leave-one-demo-out error on ``demos``.
 
@@ -608,7 +678,9 @@ class TPProMP:
         check_frame_poses(object_poses, self.object_names, 'object poses')
         return [f.pose(object_poses, self.up) for f in self.frames]
 
-    def _maps(self, object_poses):
+    def _maps(
+        self, object_poses: Mapping[str, RigidTransform]
+    ) -> tuple[np.ndarray, np.ndarray]:
         maps = [p.state_map(self.dim) for p in self.frame_poses(object_poses)]
         return np.stack([m for m, _ in maps]), np.stack([c for _, c in maps])  # (R, D, D), (R, D)
 
@@ -634,7 +706,9 @@ class TPProMP:
             mean[..., 3:] /= np.linalg.norm(mean[..., 3:], axis=-1, keepdims=True)
         return mean, cov
 
-    def _fused(self, object_poses, phases, component):
+    def _fused(
+        self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike, component: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         """
         World mean (T, D) and covariance (T, D, D) of one component, its frames fused.
 
@@ -729,7 +803,9 @@ class TPProMP:
             summary,
         )
 
-    def _hemisphere_like(self, promp, phases, values):
+    def _hemisphere_like(
+        self, promp: ProMP, phases: np.ndarray, values: np.ndarray
+    ) -> np.ndarray:
         """
         Via-point quaternions, per frame.
 
@@ -744,7 +820,7 @@ class TPProMP:
             )[:, None]
         return values
 
-    def _via_state(self, vp, i):
+    def _via_state(self, vp: ViaPoint, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World state (D,), covariance (D, D) and observed mask (D,) of via-point i."""
         what = f'via-point {i}'
         check_phases([vp.phase], f'{what} phase')
@@ -767,7 +843,7 @@ class TPProMP:
         return state, cov, mask
 
     @staticmethod
-    def _vector(v, n, what):
+    def _vector(v: ArrayLike, n: int, what: str) -> np.ndarray:
         v = np.asarray(v, dtype=float).reshape(-1)
         if v.shape != (n,) or not np.all(np.isfinite(v)):
             raise TPProMPError(
@@ -776,7 +852,7 @@ class TPProMP:
         return v
 
     @staticmethod
-    def _covariance(cov, std, n, what):
+    def _covariance(cov: ArrayLike | None, std: float | None, n: int, what: str) -> np.ndarray:
         if (cov is None) == (std is None):
             raise CovarianceError(f'{what}: give exactly one of a covariance or a scalar std')
         if std is not None:
