@@ -39,9 +39,13 @@ recorded per iteration.  Each distinct posterior precision is factorised once
 Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 """
 
+from __future__ import annotations
+
 import functools
+from typing import Any, Literal, overload, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dpotrf, dpotri, dtrtrs
 
 from .basis import Basis, CACHE_SIZE
@@ -56,14 +60,16 @@ CHECK_PHASES = np.linspace(0.0, 1.0, 101)
 NULL_RTOL = 1e-10
 
 
-def _cholesky(S, what):
+def _cholesky(S: np.ndarray, what: str) -> np.ndarray:
     try:
         return np.linalg.cholesky(S)
     except np.linalg.LinAlgError:
         raise CovarianceError(f'{what}: not positive definite') from None
 
 
-def as_trajectories(trajectories):
+def as_trajectories(
+    trajectories: Sequence[tuple[ArrayLike, ArrayLike]],
+) -> list[tuple[np.ndarray, np.ndarray]]:
     out = []
     for i, (z, y) in enumerate(trajectories):
         z = check_phases(z, f'trajectory {i} phases')
@@ -92,7 +98,9 @@ class Statistics:
     demo of group g.
     """
 
-    def __init__(self, basis, trajectories):
+    def __init__(
+        self, basis: Basis, trajectories: Sequence[tuple[np.ndarray, np.ndarray]]
+    ) -> None:
         psis = [basis(z) for z, _ in trajectories]
         self.G = np.stack([p.T @ p for p in psis])  # (N, K, K)
         self.B = np.stack([p.T @ y for p, (_, y) in zip(psis, trajectories)])  # (N, K, M)
@@ -101,14 +109,14 @@ class Statistics:
         self.basis = basis
         self._group()
 
-    def _group(self):
-        index = {}
+    def _group(self) -> None:
+        index: dict[bytes, int] = {}
         self.group = np.array(
             [index.setdefault(G.tobytes(), len(index)) for G in self.G], dtype=int
         )
         self.first = np.unique(self.group, return_index=True)[1]
 
-    def subset(self, index):
+    def subset(self, index: np.ndarray) -> Statistics:
         """Return the statistics of the demos at `index`."""
         sub = object.__new__(Statistics)
         sub.G, sub.B, sub.yy, sub.T = self.G[index], self.B[index], self.yy[index], self.T[index]
@@ -116,14 +124,14 @@ class Statistics:
         sub._group()
         return sub
 
-    def ridge_weights(self, ridge):
+    def ridge_weights(self, ridge: float) -> np.ndarray:
         """Least-squares weights per demo, (N, M*K), with penalty ridge * T_n."""
         N, K, M = self.B.shape
         reg = (ridge * self.T)[:, None, None] * np.eye(K)
         W = np.linalg.solve(self.G + reg, self.B)  # (N, K, M)
         return W.transpose(0, 2, 1).reshape(N, M * K)
 
-    def residual_var(self, weights):
+    def residual_var(self, weights: np.ndarray) -> np.ndarray:
         """Mean squared residual per dimension of weights (N, M*K), ignoring their uncertainty."""
         N, K, M = self.B.shape
         W = weights.reshape(N, M, K)
@@ -135,7 +143,7 @@ class Statistics:
         return sse.sum(axis=0) / self.T.sum()
 
 
-def _spd_inverse(A, what):
+def _spd_inverse(A: np.ndarray, what: str) -> tuple[np.ndarray, float]:
     """
     A^-1 and log det A of one SPD matrix from a single Cholesky factor (LAPACK potrf, then potri).
 
@@ -163,25 +171,34 @@ class _Posterior:
     Phi_n^T R^-1 (y_n - Phi_n mean), (N, p).
     """
 
-    def __init__(self, m, S, group, loglik, cov_inv, logdet_cov, e):
+    def __init__(
+        self,
+        m: np.ndarray,
+        S: np.ndarray,
+        group: np.ndarray,
+        loglik: np.ndarray,
+        cov_inv: np.ndarray,
+        logdet_cov: float,
+        e: np.ndarray,
+    ) -> None:
         self.m, self.S, self.group, self.loglik = m, S, group, loglik
         self.cov_inv, self.logdet_cov, self.e = cov_inv, logdet_cov, e
 
-    def group_sum(self, x):
+    def group_sum(self, x: np.ndarray) -> np.ndarray:
         """X (N, ...) summed over each group of demos sharing S, (G, ...)."""
         out = np.zeros((len(self.S),) + x.shape[1:])
         np.add.at(out, self.group, x)
         return out
 
-    def group_weights(self, weights):
+    def group_weights(self, weights: np.ndarray) -> np.ndarray:
         """Return the weights summed over each group of demos sharing S."""
         return self.group_sum(weights)
 
-    def cov_sum(self, weights):
+    def cov_sum(self, weights: np.ndarray) -> np.ndarray:
         """sum_n weights[n] S_n."""
         return np.tensordot(self.group_weights(weights), self.S, 1)
 
-    def shift_mean(self, delta):
+    def shift_mean(self, delta: np.ndarray) -> None:
         """Move the posterior means for the prior mean moved by delta: m_n += S_n cov^-1 delta."""
         if self.S.ndim == 4:
             M, K = self.S.shape[1:3]
@@ -192,7 +209,9 @@ class _Posterior:
         self.m = self.m + shift[self.group]
 
 
-def posterior(stats, mean, cov, noise_var):
+def posterior(
+    stats: Statistics, mean: np.ndarray, cov: np.ndarray, noise_var: np.ndarray
+) -> _Posterior:
     """
     E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta).
 
@@ -253,7 +272,7 @@ def posterior(stats, mean, cov, noise_var):
     return _Posterior(m, S, stats.group, loglik, cov_inv, logdet_cov, e.reshape(N, p))
 
 
-def _block_diagonal(blocks):
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
     """Return the (M K, M K) matrix with the per-dimension blocks (M, K, K) on its diagonal."""
     M, K, _ = blocks.shape
     full = np.zeros((M, K, M, K))
@@ -261,7 +280,7 @@ def _block_diagonal(blocks):
     return full.reshape(M * K, M * K)
 
 
-def _dim_blocks(S, M, K):
+def _dim_blocks(S: np.ndarray, M: int, K: int) -> np.ndarray:
     """
     Per-dimension diagonal blocks (G, M, K, K) of posterior covariances.
 
@@ -273,7 +292,7 @@ def _dim_blocks(S, M, K):
     return np.moveaxis(S.reshape(len(S), M, K, M, K)[:, idx, :, idx, :], 0, 1)
 
 
-def expected_sse(stats, post):
+def expected_sse(stats: Statistics, post: _Posterior) -> np.ndarray:
     """E[sum_t |y_nt - Phi_t w_n|^2] per demo and dimension, (N, M), under q(w_n) = N(m_n, S_n)."""
     N, K, M = stats.B.shape
     W = post.m.reshape(N, M, K)
@@ -288,7 +307,15 @@ def expected_sse(stats, post):
     )
 
 
-def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=None):
+def niw_prior(
+    W: np.ndarray,
+    weights: ArrayLike,
+    M: int,
+    K: int,
+    prior_jitter: float = 1e-4,
+    prior_dof: float | None = None,
+    jitter_floor: float | None = None,
+) -> tuple[np.ndarray, float, np.ndarray]:
     """
     Normal-Inverse-Wishart prior (k0 = 0) on a weight covariance from point estimates W (N, M*K).
 
@@ -303,7 +330,7 @@ def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=
     dev = W - mean
     mle = ((dev * w[:, None]).T @ dev / w.sum()).reshape(M, K, M, K)
     idx = np.arange(M)
-    sigma0 = np.zeros((M, K, M, K))
+    sigma0: np.ndarray = np.zeros((M, K, M, K))
     sigma0[idx, :, idx, :] = mle[idx, :, idx, :]
     sigma0 = sigma0.reshape(p, p)
     jitter = prior_jitter * max(
@@ -316,7 +343,9 @@ def niw_prior(W, weights, M, K, prior_jitter=1e-4, prior_dof=None, jitter_floor=
     return (v0 + p + 1) * sigma0, v0, sigma0
 
 
-def _prediction(psi, mean, cov, noise_var):
+def _prediction(
+    psi: np.ndarray, mean: np.ndarray, cov: np.ndarray, noise_var: np.ndarray
+) -> np.ndarray:
     """
     Predicted mean and standard deviation, both (Z, M), at the phases of psi (Z, K).
 
@@ -328,7 +357,13 @@ def _prediction(psi, mean, cov, noise_var):
     return np.concatenate([psi @ mean.reshape(M, K).T, np.sqrt(var)], axis=1)
 
 
-def _mean_step(stats, post, mean, noise_var, weights):
+def _mean_step(
+    stats: Statistics,
+    post: _Posterior,
+    mean: np.ndarray,
+    noise_var: np.ndarray,
+    weights: np.ndarray,
+) -> np.ndarray:
     """
     Return the ECME change of the mean (Liu & Rubin 1994), (p,).
 
@@ -374,7 +409,7 @@ def _mean_step(stats, post, mean, noise_var, weights):
         raise CovarianceError('EM mean step: the normal equations are singular') from None
 
 
-def _converged(changes, tol):
+def _converged(changes: Sequence[float], tol: float) -> bool:
     """
     Whether the prediction has settled.
 
@@ -387,7 +422,18 @@ def _converged(changes, tol):
     return last <= tol * (1.0 - last / prev) if prev > 0 else last == 0
 
 
-def em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_var):
+def em(
+    stats: Statistics,
+    mean: np.ndarray,
+    cov: np.ndarray,
+    noise_var: np.ndarray,
+    S0: np.ndarray,
+    v0: float,
+    weights: np.ndarray,
+    max_iter: int,
+    tol: float,
+    min_noise_var: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float], list[float], bool]:
     """
     MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
 
@@ -451,7 +497,7 @@ def em(stats, mean, cov, noise_var, S0, v0, weights, max_iter, tol, min_noise_va
 
 
 @functools.lru_cache(maxsize=16)
-def _packing(M, K, block):
+def _packing(M: int, K: int, block: int) -> tuple[np.ndarray, ...]:
     """
     Return flat indices into an (M K, M K) covariance: two (P, R * npairs) arrays.
 
@@ -474,7 +520,7 @@ def _packing(M, K, block):
     return k, l, d, e, upper, lower
 
 
-def _frozen(a):
+def _frozen(a: ArrayLike) -> np.ndarray:
     """Return a read-only float array; a copy unless `a` is one nobody else can write."""
     a = np.asarray(a, dtype=float)
     if a.flags.writeable or a.base is not None:
@@ -490,7 +536,14 @@ class ProMP:
     mean (M*K,), cov (M*K, M*K), noise_var (M,): all read-only after construction.
     """
 
-    def __init__(self, basis, mean, cov, noise_var, summary=None):
+    def __init__(
+        self,
+        basis: Basis,
+        mean: ArrayLike,
+        cov: ArrayLike,
+        noise_var: ArrayLike,
+        summary: dict[str, Any] | None = None,
+    ) -> None:
         self.basis = basis
         K = basis.n_features
         mean, cov, noise_var = (
@@ -506,14 +559,16 @@ class ProMP:
             )
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov)) and np.all(noise_var > 0)):
             raise CovarianceError('ProMP: parameters must be finite with positive noise variances')
+        self._cov: np.ndarray | None
         self.mean, self._cov, self.noise_var = mean, cov, noise_var
         self.summary = dict(summary or {})
         # cov = root's cov - downdate^T downdate: conditioning adds rows to the downdate and leaves
         # the (p, p) matrix unformed until someone asks for it (see :meth:`condition`).
         self._root, self._downdate = self, np.zeros((0, mean.shape[0]))
-        self._blocks, self._pairs = {}, {}
+        self._blocks: dict[int, tuple[Any, ...]] = {}
+        self._pairs: dict[tuple[bytes, int], tuple[np.ndarray, np.ndarray]] = {}
 
-    def _downdated(self, mean, rows):
+    def _downdated(self, mean: np.ndarray, rows: np.ndarray) -> ProMP:
         """
         Return a ProMP with this one's basis and noise.
 
@@ -529,7 +584,7 @@ class ProMP:
         return out
 
     @property
-    def cov(self):
+    def cov(self) -> np.ndarray:
         """Return the weight covariance (M*K, M*K), read-only."""
         if self._cov is None:
             cov = self._root.cov - self._downdate.T @ self._downdate  # syrk: symmetric
@@ -538,29 +593,29 @@ class ProMP:
         return self._cov
 
     @property
-    def n_dims(self):
+    def n_dims(self) -> int:
         return self.noise_var.shape[0]
 
     @property
-    def n_weights(self):
+    def n_weights(self) -> int:
         return self.mean.shape[0]
 
     # -- learning ---------------------------------------------------------------
     @classmethod
     def fit(
         cls,
-        trajectories,
-        basis=None,
-        learner='em',
+        trajectories: Sequence[tuple[ArrayLike, ArrayLike]],
+        basis: Basis | None = None,
+        learner: str = 'em',
         *,
-        max_iter=100,
-        tol=1e-5,
-        init=None,
-        ridge=1e-6,
-        prior_jitter=1e-4,
-        prior_dof=None,
-        min_noise_var=1e-12,
-    ):
+        max_iter: int = 100,
+        tol: float = 1e-5,
+        init: ProMP | None = None,
+        ridge: float = 1e-6,
+        prior_jitter: float = 1e-4,
+        prior_dof: float | None = None,
+        min_noise_var: float = 1e-12,
+    ) -> ProMP:
         """
         Fit to trajectories [(phases (T_n,), values (T_n, M)), ...]; lengths may differ.
 
@@ -629,7 +684,7 @@ class ProMP:
         return cls(basis, mean, cov, noise_var, summary)
 
     # -- distribution over trajectories -------------------------------------------
-    def _packed_blocks(self, block):
+    def _packed_blocks(self, block: int) -> tuple[Any, ...]:
         """
         Return the diagonal blocks of cov for groups of `block` dims, packed for one product.
 
@@ -649,7 +704,7 @@ class ProMP:
             )
         return self._blocks[block]
 
-    def _pair_marginal(self, z, b):
+    def _pair_marginal(self, z: np.ndarray, b: int) -> tuple[np.ndarray, np.ndarray]:
         """
         Mean (T, M) and the entries d <= e of the diagonal b x b covariance blocks.
 
@@ -686,7 +741,9 @@ class ProMP:
             self._pairs[key] = (mean, upper)
         return self._pairs[key]
 
-    def marginal(self, phases, block=None):
+    def marginal(
+        self, phases: ArrayLike, block: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """
         Mean (T, M) and covariance of y at each phase, including observation noise.
 
@@ -704,7 +761,13 @@ class ProMP:
         cov[:, :, e, d] = upper
         return (mean, cov[:, 0]) if block is None else (mean, cov)
 
-    def sample(self, phases, n_samples, rng=None, noise=True):
+    def sample(
+        self,
+        phases: ArrayLike,
+        n_samples: int,
+        rng: int | np.random.Generator | None = None,
+        noise: bool = True,
+    ) -> np.ndarray:
         """Trajectories (n_samples, T, M) drawn from the weight distribution."""
         rng = np.random.default_rng(rng)
         psi = self.basis(phases)
@@ -716,7 +779,7 @@ class ProMP:
             y = y + rng.standard_normal(y.shape) * np.sqrt(self.noise_var)
         return y
 
-    def log_likelihood(self, trajectories):
+    def log_likelihood(self, trajectories: Sequence[tuple[ArrayLike, ArrayLike]]) -> np.ndarray:
         """Log p(y_n | mean, cov, noise_var) of each trajectory, weights integrated out."""
         trajectories = as_trajectories(trajectories)
         if trajectories[0][1].shape[1] != self.n_dims:
@@ -728,7 +791,45 @@ class ProMP:
         ).loglik
 
     # -- conditioning ---------------------------------------------------------------
-    def condition(self, phases, values, covs, observed=None, return_log_evidence=False):
+    @overload
+    def condition(
+        self,
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None = None,
+        return_log_evidence: Literal[False] = False,
+    ) -> ProMP: ...
+
+    @overload
+    def condition(
+        self,
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None,
+        return_log_evidence: Literal[True],
+    ) -> tuple[ProMP, float]: ...
+
+    @overload
+    def condition(
+        self,
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None = None,
+        *,
+        return_log_evidence: Literal[True],
+    ) -> tuple[ProMP, float]: ...
+
+    def condition(
+        self,
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None = None,
+        return_log_evidence: bool = False,
+    ) -> ProMP | tuple[ProMP, float]:
         """
         Condition the weights on y(z_v) = values[v] +- covs[v] (Paraschos et al. 2013, eq. 10-11).
 
