@@ -32,8 +32,10 @@ Units: part positions in metres in the world frame; an occluded part is a row of
 """
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import DemoError, FrameError, TPProMPError
 from ..frames import RigidTransform
@@ -44,7 +46,7 @@ MIN_PARTS = 3
 MIN_SPREAD = 1e-3
 
 
-def spread_off_line(points):
+def spread_off_line(points: np.ndarray) -> float:
     """
     RMS distance (m) of points (N, 3) from their best-fit line.
 
@@ -55,7 +57,7 @@ def spread_off_line(points):
     return float(np.sqrt((s[1:] ** 2).sum() / len(centred)))
 
 
-def _geometry_problem(points, min_spread):
+def _geometry_problem(points: np.ndarray, min_spread: float) -> str | None:
     """Why the points cannot fix a rigid pose, or None."""
     if len(points) < MIN_PARTS:
         return f'{len(points)} points, need at least {MIN_PARTS}'
@@ -68,7 +70,7 @@ def _geometry_problem(points, min_spread):
     return None
 
 
-def arun_fit(source, target, min_spread=0.0):
+def arun_fit(source: ArrayLike, target: ArrayLike, min_spread: float = 0.0) -> RigidTransform:
     """
     Least-squares rigid transform with ``target_i ~ A source_i + b``, reflection-safe.
 
@@ -107,7 +109,7 @@ class ObjectTemplate:
     parts: np.ndarray
     source: str = 'template'
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         parts = np.array(self.parts, dtype=float)
         if parts.ndim != 2 or parts.shape[1] != 3 or not np.all(np.isfinite(parts)):
             raise FrameError(
@@ -118,11 +120,17 @@ class ObjectTemplate:
         object.__setattr__(self, 'parts', parts)
 
     @property
-    def centre(self):
+    def centre(self) -> np.ndarray:
         """b1, the template frame's origin: the mean of the parts (m)."""
         return self.parts.mean(axis=0)
 
-    def pose(self, observed, demo='demo', frame='object', min_spread=MIN_SPREAD):
+    def pose(
+        self,
+        observed: ArrayLike,
+        demo: str = 'demo',
+        frame: str = 'object',
+        min_spread: float = MIN_SPREAD,
+    ) -> RigidTransform:
         """
         Return the object pose in the world (eq. 1) from one observation of its parts.
 
@@ -161,7 +169,9 @@ class ObjectTemplate:
         )  # (A1 A2, A1 b2 + b1)
 
 
-def choose_template(observations, frame='object'):
+def choose_template(
+    observations: Iterable[tuple[str, ArrayLike]], frame: str = 'object'
+) -> ObjectTemplate:
     """
     Return the :class:`ObjectTemplate` from the first observation with every part visible.
 

@@ -21,6 +21,7 @@ Units: times in seconds, positions in metres, quaternions (x, y, z, w).
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from ..demos import Demo, interp_columns, MIN_SAMPLES
@@ -34,7 +35,7 @@ METHODS = ('linear', 'cubic')
 _SLERP_LINEAR_BELOW = 1e-8
 
 
-def slerp(q0, q1, u):
+def slerp(q0: ArrayLike, q1: ArrayLike, u: ArrayLike) -> np.ndarray:
     """
     Spherical linear interpolation from q0 (u = 0) to q1 (u = 1) along the shorter arc.
 
@@ -58,7 +59,9 @@ def slerp(q0, q1, u):
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def interpolate_states(times, states, new_times, method='linear'):
+def interpolate_states(
+    times: ArrayLike, states: ArrayLike, new_times: ArrayLike, method: str = 'linear'
+) -> np.ndarray:
     """
     States (T, 3) or (T, 7) given at ``times`` (T,) s, evaluated at ``new_times`` (K,) s.
 
@@ -66,6 +69,23 @@ def interpolate_states(times, states, new_times, method='linear'):
     (x, y, z, w), for 7-D states: slerp between the two neighbouring samples,
     after making the samples sign-continuous; results are unit quaternions.
     ``new_times`` must lie within [times[0], times[-1]].
+
+    Parameters
+    ----------
+    times : array, shape (T,)
+        Sample times, seconds, increasing.
+    states : array, shape (T, D)
+        States, D = 3 (position, m) or 7 (position, quaternion x, y, z, w).
+    new_times : array, shape (K,)
+        Times to evaluate at, seconds.
+    method : str
+        'linear' or 'cubic', for the positions.
+
+    Returns
+    -------
+    states : array, shape (K, D)
+        The states at ``new_times``.
+
     """
     if method not in METHODS:
         raise TPProMPError(f'interpolation method must be one of {METHODS}, got {method!r}')
@@ -89,7 +109,7 @@ def interpolate_states(times, states, new_times, method='linear'):
     return np.hstack([positions, slerp(quats[k], quats[k + 1], u)])
 
 
-def resample(demo, dt=PAPER_DT, method='linear'):
+def resample(demo: Demo, dt: float = PAPER_DT, method: str = 'linear') -> Demo:
     """
     Return the demo sampled at equal steps of about ``dt`` seconds over its whole span.
 
@@ -125,7 +145,7 @@ def resample(demo, dt=PAPER_DT, method='linear'):
     return Demo(new_times, states, demo.frames, demo.name)
 
 
-def step_range(step, n_steps):
+def step_range(step: float, n_steps: int) -> tuple[float, float]:
     """
     Return (lo, hi), the range of dt (s) for which :func:`resample` keeps the grid.
 
