@@ -43,10 +43,11 @@ Units: positions in metres.
 """
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
+from ..demos import Demo
 from ..errors import TPProMPError
 
 WORLD = 'world'
@@ -70,12 +71,12 @@ class Outlier:
     sigma: float
 
     @property
-    def score(self):
+    def score(self) -> float:
         """Deviation in standard deviations."""
         return self.deviation / self.sigma if self.sigma > 0 else float('inf')
 
     @property
-    def reason(self):
+    def reason(self) -> str:
         return (
             f'{self.point} point {self.score:.1f} sigma from the mean in frame {self.frame!r} '
             f'({self.deviation * 1e3:.1f} mm, sigma {self.sigma * 1e3:.1f} mm; round {self.round})'
@@ -91,18 +92,18 @@ class OutlierResult:
     because removing them would exceed ``max_removed``.
     """
 
-    kept: list
-    outliers: list
+    kept: list[Demo]
+    outliers: list[Outlier]
     rounds: int
     spared: Sequence[Outlier] = ()
 
     @property
-    def removed(self):
+    def removed(self) -> list[str]:
         """Names of the removed demos, in the order they were found."""
         return list(dict.fromkeys(o.demo for o in self.outliers))
 
 
-def _points(demos, point, frame):
+def _points(demos: Sequence[Demo], point: str, frame: str) -> np.ndarray:
     """(n, 3) start or end positions of the demos, in ``frame``."""
     row = 0 if point == 'start' else -1
     x = np.array([d.states[row, :3] for d in demos])
@@ -111,14 +112,14 @@ def _points(demos, point, frame):
     return np.array([d.frames[frame].to_local(p) for d, p in zip(demos, x)])
 
 
-def _tightest_frame(demos, point):
+def _tightest_frame(demos: Sequence[Demo], point: str) -> str:
     shared = set.intersection(*(set(d.frames) for d in demos))
     candidates = [WORLD] + sorted(shared)
     spread = [np.var(_points(demos, point, f), axis=0).sum() for f in candidates]
     return candidates[int(np.argmin(spread))]
 
 
-def _scores(x, exclude_self):
+def _scores(x: np.ndarray, exclude_self: bool) -> tuple[np.ndarray, np.ndarray]:
     """
     Return (deviation (n,), sigma (n,)) of each point.
 
@@ -137,7 +138,13 @@ def _scores(x, exclude_self):
     return np.linalg.norm(x - others_mean, axis=1), sigma
 
 
-def _check_arguments(demos, n_sigma, frame, exclude_self, max_removed):
+def _check_arguments(
+    demos: Sequence[Demo],
+    n_sigma: float,
+    frame: str | None,
+    exclude_self: bool,
+    max_removed: int | None,
+) -> tuple[float, int, int]:
     """Return (n_sigma, demos a test needs, removal budget); TPProMPError on bad arguments."""
     n_sigma = float(n_sigma)
     if not (np.isfinite(n_sigma) and n_sigma > 0):
@@ -157,9 +164,11 @@ def _check_arguments(demos, n_sigma, frame, exclude_self, max_removed):
     return n_sigma, need, budget
 
 
-def _round(kept, rounds, n_sigma, frame, exclude_self):
+def _round(
+    kept: list[Demo], rounds: int, n_sigma: float, frame: str | None, exclude_self: bool
+) -> dict[int, list[Outlier]]:
     """Return the failed tests of one round, {index in kept: [Outlier, ...]}."""
-    found = {}
+    found: dict[int, list[Outlier]] = {}
     for point in POINTS:
         f = _tightest_frame(kept, point) if frame is None else frame
         deviation, sigma = _scores(_points(kept, point, f), exclude_self)
@@ -170,7 +179,13 @@ def _round(kept, rounds, n_sigma, frame, exclude_self):
     return found
 
 
-def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_removed=None):
+def remove_outliers(
+    demos: Iterable[Demo],
+    n_sigma: float = 3.0,
+    frame: str | None = None,
+    exclude_self: bool = True,
+    max_removed: int | None = None,
+) -> OutlierResult:
     """
     Remove demos whose start or end point is more than ``n_sigma`` standard deviations off.
 
@@ -189,7 +204,9 @@ def remove_outliers(demos, n_sigma=3.0, frame=None, exclude_self=True, max_remov
     """
     demos = list(demos)
     n_sigma, need, budget = _check_arguments(demos, n_sigma, frame, exclude_self, max_removed)
-    kept, outliers, spared, rounds = demos, [], [], 0
+    outliers: list[Outlier] = []
+    spared: list[Outlier] = []
+    kept, rounds = demos, 0
     while len(kept) >= need:
         rounds += 1
         found = _round(kept, rounds, n_sigma, frame, exclude_self)
