@@ -44,8 +44,10 @@ Units: times in seconds, positions in metres, speeds and costs in m/s, quaternio
 """
 
 from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .resample import interpolate_states, step_range
 from .segmentation import gripper_speed
@@ -77,7 +79,7 @@ class Warp:
     cost: float
 
 
-def _speed(v, what):
+def _speed(v: ArrayLike, what: str) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     if v.ndim != 1 or len(v) < 2 or not np.all(np.isfinite(v)):
         raise TPProMPError(
@@ -86,7 +88,7 @@ def _speed(v, what):
     return v
 
 
-def warp_cost(reference, speed, index):
+def warp_cost(reference: ArrayLike, speed: ArrayLike, index: ArrayLike) -> float:
     """
     Return the mean of |v_ref(i) - j'(i) v(j(i))| (m/s) over reference samples 1..N-1.
 
@@ -101,7 +103,7 @@ def warp_cost(reference, speed, index):
     return float(np.abs(reference[1:] - matched).mean())
 
 
-def dtw(reference, speed):
+def dtw(reference: ArrayLike, speed: ArrayLike) -> Warp:
     """
     Slope-constrained DTW of a speed profile ``speed`` (M,) onto ``reference`` (N,), both m/s.
 
@@ -142,7 +144,7 @@ def dtw(reference, speed):
         cand += cost[i]
         choice[i] = cand.argmin(axis=0)
         acc[i * width + pad:(i + 1) * width] = cand.min(axis=0)
-    path = [(n - 1, m - 1)]
+    path: Any = [(n - 1, m - 1)]  # the pairs, then their (P, 2) array
     i, jj = n - 1, m - 1
     while i > 0:
         di, dj = MOVES[choice[i, jj]]
@@ -153,7 +155,7 @@ def dtw(reference, speed):
     return Warp(index, path, float(acc[n * width - 1] / (n - 1)))
 
 
-def time_normalization(reference, speed):
+def time_normalization(reference: ArrayLike, speed: ArrayLike) -> Warp:
     """
     Return the linear warp (no warping).
 
@@ -164,7 +166,7 @@ def time_normalization(reference, speed):
     return Warp(index, np.array([[0, 0], [n - 1, m - 1]]), warp_cost(reference, speed, index))
 
 
-def median_reference(demos):
+def median_reference(demos: Sequence[Demo]) -> int:
     """Index of the demo whose duration is closest to the median duration (the first on ties)."""
     durations = np.array([d.duration for d in demos])
     return int(np.argmin(np.abs(durations - np.median(durations))))
@@ -181,13 +183,13 @@ class Alignment:
     method:    'dtw' or 'normalize'.
     """
 
-    demos: list
+    demos: list[Demo]
     reference: int
-    warps: list
+    warps: list[Warp]
     method: str
 
 
-def _uniform_step(demo):
+def _uniform_step(demo: Demo) -> float:
     steps = np.diff(demo.times)
     if steps.max() - steps.min() > STEP_TOL:
         raise DemoError(
@@ -199,7 +201,12 @@ def _uniform_step(demo):
     return float(steps.mean())
 
 
-def align(demos, method='dtw', reference=None, interpolation='linear'):
+def align(
+    demos: Iterable[Demo],
+    method: str = 'dtw',
+    reference: int | None = None,
+    interpolation: str = 'linear',
+) -> Alignment:
     """
     Demos (list of :class:`Demo`) realigned to the timing of a reference demo.
 
@@ -239,7 +246,8 @@ def align(demos, method='dtw', reference=None, interpolation='linear'):
                     'common one: resample first',
                 )
     times = ref.times - ref.times[0]
-    aligned, warps = [], []
+    aligned: list[Demo] = []
+    warps: list[Warp] = []
     for k, (d, v) in enumerate(zip(demos, speeds)):
         if k == ref_index:
             warp = time_normalization(v, v)
