@@ -64,22 +64,38 @@ Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, 
 """
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .resample import interpolate_states
 from ..demos import Demo
 from ..errors import DemoError, TPProMPError
 
 
-def gripper_speed(times, positions, window=0.1):
+def gripper_speed(times: ArrayLike, positions: ArrayLike, window: float = 0.1) -> np.ndarray:
     """
     Gripper speed (T,) in m/s from positions (T, 3) in metres at ``times`` (T,) in seconds.
 
     Central difference over about ``window`` seconds, (x[i+k] - x[i-k]) /
     (t[i+k] - t[i-k]) with k = round(window / (2 * median step)) >= 1 (one-sided
     at the ends), which averages out sensor noise and works for uneven sampling.
+
+    Parameters
+    ----------
+    times : array, shape (T,)
+        Sample times, seconds.
+    positions : array, shape (T, 3)
+        Gripper positions, metres.
+    window : float
+        Span of the central difference, seconds.
+
+    Returns
+    -------
+    speed : array, shape (T,)
+        The speed, m/s.
+
     """
     times = np.asarray(times, dtype=float)
     positions = np.asarray(positions, dtype=float)
@@ -90,7 +106,7 @@ def gripper_speed(times, positions, window=0.1):
     return np.linalg.norm(positions[hi] - positions[lo], axis=1) / (times[hi] - times[lo])
 
 
-def _half_width(times, window):
+def _half_width(times: np.ndarray, window: float) -> int:
     """Return k, the samples either side of a central difference spanning ``window`` s."""
     return max(1, int(round(window / (2.0 * np.median(np.diff(times))))))
 
@@ -99,7 +115,9 @@ def _half_width(times, window):
 MAX_GLITCH_RUN = 2
 
 
-def _spike_excess(t, x, gap, threshold, tolerance):
+def _spike_excess(
+    t: np.ndarray, x: np.ndarray, gap: int, threshold: float, tolerance: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     For every window of ``gap`` samples between two ends p and q = p + gap + 1.
 
@@ -152,7 +170,9 @@ def _spike_excess(t, x, gap, threshold, tolerance):
     return p, k, unexplained / np.maximum(threshold, tolerance * dv[:, None] * h1 * h2 / (h1 + h2))
 
 
-def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
+def find_glitches(
+    times: ArrayLike, positions: ArrayLike, threshold: float = 0.02, tolerance: float = 2.0
+) -> np.ndarray:
     """
     Return indices of the spike samples of a trajectory.
 
@@ -177,7 +197,7 @@ def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
     x = np.array(positions, dtype=float)
     bad = np.zeros(len(t), dtype=bool)
     for _ in range(len(t)):
-        best = (1.0, None)
+        best: tuple[float, tuple[Any, Any, Any] | None] = (1.0, None)
         for gap in range(1, MAX_GLITCH_RUN + 2):
             if len(t) < gap + 2:
                 break
@@ -196,7 +216,9 @@ def find_glitches(times, positions, threshold=0.02, tolerance=2.0):
     return np.flatnonzero(bad)
 
 
-def repair_glitches(demo, threshold=0.02, tolerance=2.0):
+def repair_glitches(
+    demo: Demo, threshold: float = 0.02, tolerance: float = 2.0
+) -> tuple[Demo, np.ndarray]:
     """
     (repaired demo, glitch sample indices).
 
@@ -248,7 +270,7 @@ class Segmentation:
     glitch_threshold: float = 0.02
     min_travel: float = 0.05
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not 0 < self.rest_threshold < self.threshold:
             raise TPProMPError(
                 'segmentation: need 0 < rest_threshold < threshold (m/s), got '
@@ -267,7 +289,7 @@ class Segmentation:
                 f' {self.glitch_threshold}'
             )
 
-    def repair(self, demo):
+    def repair(self, demo: Demo) -> tuple[Demo, np.ndarray]:
         """
         (demo, glitch indices) after :func:`repair_glitches`.
 
@@ -277,7 +299,7 @@ class Segmentation:
             return demo, np.zeros(0, dtype=int)
         return repair_glitches(demo, self.glitch_threshold)
 
-    def segments(self, demo):
+    def segments(self, demo: Demo) -> list[Segment]:
         """Return the motions of a demo, in order, as Segments; DemoError when there is none."""
         t, x = demo.times, demo.states[:, :3]
         v = gripper_speed(t, x, self.window)
@@ -331,17 +353,26 @@ class Segmentation:
             out.append(Segment(int(start), int(stop)))
         return out
 
-    def crop(self, demo):
+    def crop(self, demo: Demo) -> Demo:
         """Return the demo from its first motion's start to its last motion's end (times kept)."""
         segments = self.segments(demo)
         return _cut(demo, Segment(segments[0].start, segments[-1].stop), demo.name)
 
-    def split(self, demo):
+    def split(self, demo: Demo) -> list[Demo]:
         """One demo per motion, named '<name>/0', '<name>/1', ... (times kept)."""
         return [_cut(demo, s, f'{demo.name}/{k}') for k, s in enumerate(self.segments(demo))]
 
 
-def _departure(t, x, v, first, limit, threshold, rest, lead):
+def _departure(
+    t: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    first: int,
+    limit: int,
+    threshold: float,
+    rest: float,
+    lead: int,
+) -> int:
     """
     Return the last sample at rest before the motion.
 
@@ -367,7 +398,7 @@ def _departure(t, x, v, first, limit, threshold, rest, lead):
     return lo + int(np.argmax(explained))
 
 
-def _cut(demo, segment, name):
+def _cut(demo: Demo, segment: Segment, name: str) -> Demo:
     return Demo(
         demo.times[segment.start:segment.stop],
         demo.states[segment.start:segment.stop],
