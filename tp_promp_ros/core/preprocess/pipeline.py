@@ -25,9 +25,11 @@ the :class:`Report` says which step and why.
 Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, z, w).
 """
 
+from __future__ import annotations
+
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, Callable, Iterable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -45,7 +47,7 @@ from ..frames import RigidTransform
 class PreprocessError(TPProMPError):
     """Preprocessing left fewer than ``min_demos`` demos; ``report`` says what happened to each."""
 
-    def __init__(self, message, report):
+    def __init__(self, message: str, report: Report) -> None:
         self.report = report
         super().__init__(f'{message}\n{report.format()}')
 
@@ -67,11 +69,11 @@ class RawDemo:
 
     times: np.ndarray
     states: np.ndarray
-    objects: dict = field(default_factory=dict)
+    objects: dict[str, Any] = field(default_factory=dict)
     name: str = 'recording'
     merged: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         trajectory = Demo(self.times, self.states, {}, self.name, self.merged)
         if not isinstance(self.objects, dict) or not self.objects:
             raise DemoError(
@@ -98,12 +100,12 @@ class RawDemo:
         object.__setattr__(self, 'merged', trajectory.merged)
 
     @property
-    def trajectory(self):
+    def trajectory(self) -> Demo:
         """Return the gripper trajectory as a :class:`Demo` without frames."""
         return Demo(self.times, self.states, {}, self.name, self.merged)
 
     @property
-    def duration(self):
+    def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
 
 
@@ -140,7 +142,7 @@ class DemoReport:
     raw_duration: float
     motion_duration: float | None = None
     final_duration: float | None = None
-    repairs: tuple = ()
+    repairs: tuple[Repair, ...] = ()
     kept: bool = True
     stage: str = ''
     reason: str = ''
@@ -151,14 +153,14 @@ class DemoReport:
     cut_end: float = 0.0
 
     @property
-    def glitches(self):
+    def glitches(self) -> int:
         return len(self.repairs)
 
-    def remove(self, stage, reason):
+    def remove(self, stage: str, reason: str) -> None:
         self.kept, self.stage, self.reason = False, stage, reason
 
 
-def _cell(value, spec):
+def _cell(value: Any, spec: str) -> str:
     return '-' if value is None else format(value, spec)
 
 
@@ -166,23 +168,23 @@ def _cell(value, spec):
 class Report:
     """Per-demo rows, in recording order, and the choices made for the whole set."""
 
-    rows: list
+    rows: list[DemoReport]
     method: str
     dt: float
     reference: str | None = None
     outlier_rounds: int = 0
-    templates: dict = field(default_factory=dict)
-    notes: list = field(default_factory=list)
+    templates: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
     @property
-    def kept(self):
+    def kept(self) -> list[str]:
         return [r.name for r in self.rows if r.kept]
 
     @property
-    def removed(self):
+    def removed(self) -> list[str]:
         return [r.name for r in self.rows if not r.kept]
 
-    def as_dicts(self):
+    def as_dicts(self) -> list[dict[str, Any]]:
         """
         One dict per demo.
 
@@ -212,7 +214,7 @@ class Report:
             for r in self.rows
         ]
 
-    def format(self):  # noqa: A003, public name kept
+    def format(self) -> str:  # noqa: A003, public name kept
         """Return a small text table: one line per demo, then the set-wide choices and notes."""
         header = (
             'demo',
@@ -254,7 +256,7 @@ class Report:
         text.extend(self.notes)
         return '\n'.join(line.rstrip() for line in text)
 
-    def __str__(self):
+    def __str__(self) -> str:
         return self.format()
 
 
@@ -266,7 +268,7 @@ class PipelineResult:
     A :class:`Report`.
     """
 
-    demos: list
+    demos: list[Demo]
     report: Report
 
 
@@ -314,7 +316,7 @@ class Pipeline:
     outlier_max_fraction: float = 0.25
     min_demos: int = 2
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.alignment not in METHODS:
             raise TPProMPError(
                 f'pipeline: alignment must be one of {METHODS}, got {self.alignment!r}'
@@ -337,7 +339,7 @@ class Pipeline:
                 f' {self.outlier_max_fraction}'
             )
 
-    def run(self, recordings):
+    def run(self, recordings: Iterable[RawDemo]) -> PipelineResult:
         """
         Return a :class:`PipelineResult` from :class:`RawDemo` s.
 
@@ -369,9 +371,11 @@ class Pipeline:
             )
         return PipelineResult(demos, report)
 
-    def _segment(self, recordings, report):
+    def _segment(
+        self, recordings: Sequence[RawDemo], report: Report
+    ) -> list[tuple[DemoReport, Demo]]:
         """Repair glitches and crop (or split): (row, demo) per motion found."""
-        pieces = []
+        pieces: list[tuple[DemoReport, Demo]] = []
         for rec in recordings:
             row = DemoReport(rec.name, rec.name, rec.duration, merged=rec.merged)
             try:
@@ -406,9 +410,11 @@ class Pipeline:
                 pieces.append((piece, motion))
         return pieces
 
-    def _templates(self, recordings, frames):
+    def _templates(
+        self, recordings: Sequence[RawDemo], frames: Iterable[str]
+    ) -> dict[str, ObjectTemplate]:
         """Frame name -> ObjectTemplate for every frame observed as tracked parts."""
-        templates = {}
+        templates: dict[str, ObjectTemplate] = {}
         for frame in frames:
             seen = [(r.name, r.objects[frame]) for r in recordings if frame in r.objects]
             as_parts = [not isinstance(obs, RigidTransform) for _, obs in seen]
@@ -428,7 +434,9 @@ class Pipeline:
             )
         return templates
 
-    def _poses(self, pieces, recordings, report):
+    def _poses(
+        self, pieces: list[tuple[DemoReport, Demo]], recordings: Sequence[RawDemo], report: Report
+    ) -> list[tuple[DemoReport, Demo]]:
         """
         Each demo with its frames: given poses, or poses fitted to the tracked parts (eq. 1).
 
@@ -441,7 +449,7 @@ class Pipeline:
         report.templates = {f: t.source for f, t in templates.items()}
         objects = {r.name: r.objects for r in recordings}
 
-        def with_frames(row, demo):
+        def with_frames(row: DemoReport, demo: Demo) -> Demo:
             seen = objects[row.source]
             if set(seen) != common:
                 raise DemoError(
@@ -449,7 +457,7 @@ class Pipeline:
                     'objects',
                     f'observes {sorted(seen)}, the other recordings {sorted(common)}',
                 )
-            poses = {}
+            poses: dict[str, RigidTransform] = {}
             for f in frames:
                 pose = (
                     seen[f]
@@ -461,7 +469,9 @@ class Pipeline:
 
         return _each(pieces, 'object pose', with_frames)
 
-    def _outliers(self, pieces, report):
+    def _outliers(
+        self, pieces: list[tuple[DemoReport, Demo]], report: Report
+    ) -> list[tuple[DemoReport, Demo]]:
         """
         Pieces minus the outliers, within the limits.
 
@@ -481,7 +491,8 @@ class Pipeline:
             [d for _, d in pieces], self.n_sigma, self.outlier_frame, max_removed=max(budget, 0)
         )
         report.outlier_rounds = result.rounds
-        spared, reasons = {}, {}
+        spared: dict[str, list[str]] = {}
+        reasons: dict[str, list[str]] = {}
         for o in result.spared:
             spared.setdefault(o.demo, []).append(o.reason)
         for demo, why in spared.items():
@@ -497,7 +508,7 @@ class Pipeline:
                 row.remove('outliers', '; '.join(reasons[row.name]))
         return [(row, d) for row, d in pieces if row.kept]
 
-    def _align(self, pieces, report):
+    def _align(self, pieces: Iterable[tuple[DemoReport, Demo]], report: Report) -> list[Demo]:
         """
         Return the aligned demos.
 
@@ -524,13 +535,15 @@ class Pipeline:
         return []
 
 
-def _each(pieces, stage, step):
+def _each(
+    pieces: Iterable[tuple[DemoReport, Demo]], stage: str, step: Callable[[DemoReport, Demo], Any]
+) -> list[tuple[DemoReport, Any]]:
     """
     (row, step(demo)) for each piece.
 
     A DemoError removes the demo at ``stage`` with the error as reason.
     """
-    out = []
+    out: list[tuple[DemoReport, Any]] = []
     for row, demo in pieces:
         try:
             out.append((row, step(row, demo)))
