@@ -15,7 +15,7 @@
 """
 The learner's defaults on realistic recordings: old, new (auto) and the best fixed configuration.
 
-    .venv/bin/python bench/bench_learner_defaults.py [--splits 10] [--ros-splits 2] [--seed 1000]
+    .venv/bin/python bench/bench_learner_defaults.py [--splits 20] [--ros-splits 2] [--seed 1000]
                                                      [--tasks pick_place shooting sweeping pouring]
 
 Data: datasets/realistic.py, as a motion tracker's time-aligned export gives
@@ -35,7 +35,9 @@ positions only):
   old defaults   the learner's former defaults (TrainingConfig(auto=False)):
                  its preprocessing pipeline (today's), own object frames, n_rbf 21;
   new defaults   the learner's defaults: auto, TPProMP.fit_auto over the learner's
-                 pipeline with cropping / DTW alignment on or off x frame set x n_rbf;
+                 pipeline with cropping / DTW alignment on or off x frame set x n_rbf,
+                 the simplest candidate within auto_margin paired standard errors of
+                 the lowest mean (bench_selection_rule.py compares margins);
   best fixed     exhaustive validation: every candidate of that grid used as fixed
                  settings and scored on the test recordings; the one with the lowest
                  mean error over the task's splits (an oracle: it has seen the tests).
@@ -74,8 +76,8 @@ OBJECTS = {'pick_place': ('object_a', 'object_b'), 'shooting': ('puck', 'net'),
 
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--splits', type=int, default=10,
-                    help='splits per task through the core (default 10)')
+    ap.add_argument('--splits', type=int, default=20,
+                    help='splits per task through the core (default 20)')
     ap.add_argument('--ros-splits', type=int, default=2,
                     help='of those, through learner_node (default 2; 0 = none)')
     ap.add_argument('--seed', type=int, default=1000,
@@ -117,7 +119,7 @@ def core_split(task, split):
                             frames=old.frame_set())
     t1 = time.perf_counter()
     new_model, _ = fit_auto(TPProMP, demos, pipelines=configurations(new.pipeline())[0],
-                            poly_order=new.poly_order)
+                            poly_order=new.poly_order, margin=new.auto_margin)
     t2 = time.perf_counter()
     c = new_model.summary['auto']['chosen']
     return {'old': recording_errors(old_model, split.test),
@@ -283,20 +285,27 @@ def main(argv=None):
     def mean(rows, key, clock=None):
         return float(np.mean([r[key] if clock is None else r[key][clock] for r in rows]))
 
+    def ratio(new, base):
+        """Return mean(new) / mean(base) +- the standard error of the paired split differences."""
+        new, base = np.asarray(new), np.asarray(base)
+        se = (new - base).std(ddof=1) / np.sqrt(new.size) if new.size > 1 else np.nan
+        return f'{new.mean() / base.mean():.3f} +- {se / base.mean():.3f}'
+
     for clock in CLOCKS:
         print()
         print(f'core, {args.splits} splits per task; error (mm) against the truth on the {clock} '
-              f'clock, mean over splits of {N_TEST} test recordings; fit time (s) per split:')
+              f'clock, mean over splits of {N_TEST} test recordings; ratios +- the standard '
+              'error of the paired split differences; fit time (s) per split:')
         print()
         print('| task | old defaults | new defaults (auto) | best fixed configuration '
               '| new / best | new / old | fit old / new [s] |')
         print('|---|---:|---:|---|---:|---:|---:|')
         for task, rows in core.items():
             best, best_err = best_fixed([r['fixed'] for r in rows], clock)
-            old, new = mean(rows, 'old', clock), mean(rows, 'new', clock)
-            print(f'| {task} | {1e3 * old:.1f} | {1e3 * new:.1f} '
+            old, new = ([r[key][clock] for r in rows] for key in ('old', 'new'))
+            print(f'| {task} | {1e3 * np.mean(old):.1f} | {1e3 * np.mean(new):.1f} '
                   f'| {1e3 * best_err:.1f} ({best.label}) '
-                  f'| {new / best_err:.3f} | {new / old:.3f} '
+                  f'| {ratio(new, [r["fixed"][best][clock] for r in rows])} | {ratio(new, old)} '
                   f'| {mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
     if args.ros_splits:
         print()

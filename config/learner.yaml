@@ -38,6 +38,10 @@ learner_node:
     # leave-one-demo-out error on the demos (3 or more; progress and the table in the log and in
     # the model's training summary); false: use frames, n_rbf and preprocess as set here.
     auto: true
+    # With auto: the simplest candidate (least preprocessing, fewest frames, fewest RBFs) whose mean
+    # held-out error is within this many paired standard errors of the lowest is taken; 0 takes
+    # the lowest mean.
+    auto_margin: 0.75
     # true: preprocess the recordings (TP-ProMP paper sec. II-B/C): crop each to the motion (gripper
     # speed with hysteresis), resample, remove outliers, align; the report table is logged and saved
     # in the model's training summary.  false: one demo per bag as recorded.

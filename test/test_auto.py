@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
 from tp_promp_ros.core.auto import (
-    Candidate, describe, fit_auto, held_out_error, preprocess, ProgressLines)
+    Candidate, describe, fit_auto, held_out_error, MARGIN, preprocess, ProgressLines, ranked,
+    Score)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
 from tp_promp_ros.core.preprocess.segmentation import gripper_speed
@@ -72,8 +73,16 @@ def test_every_candidate_is_validated_and_the_best_is_fit_on_all_demos(demos, au
     assert all(len(c['fold_errors_m']) == 6 and not c['failure'] for c in table)
     best = min(table, key=lambda c: c['error_m'])
     chosen = model.summary['auto']['chosen']
+    lowest = model.summary['auto']['lowest_mean']
+    assert (lowest['frames'], lowest['n_rbf'], lowest['error_m']) == (
+        best['frames'], best['n_rbf'], best['error_m'])
+    # the rule, by hand: the first row (simplest) within MARGIN paired standard errors of the best
+    for row in table:
+        d = np.subtract(row['fold_errors_m'], best['fold_errors_m'])
+        if d.mean() <= MARGIN * d.std(ddof=1) / np.sqrt(d.size):
+            break
     assert ((chosen['frames'], chosen['n_rbf'], chosen['error_m'])
-            == (best['frames'], best['n_rbf'], best['error_m']))
+            == (row['frames'], row['n_rbf'], row['error_m']))
     assert (model.frame_set == chosen['frames'] != 'objects'
             and model.basis == Basis(n_rbf=chosen['n_rbf']))
     # own frames cannot hold a stroke aimed from the puck at the net: several times the error
@@ -84,6 +93,36 @@ def test_every_candidate_is_validated_and_the_best_is_fit_on_all_demos(demos, au
                                   reference.predict(demos[0].frames, Z)[0])
     assert [(i, n) for i, n, _ in calls] == [(i + 1, len(table)) for i in range(len(table))]
     assert [s.candidate.n_rbf for *_, s in calls] == [c['n_rbf'] for c in table]
+
+
+def scores(*fold_errors, failed=()):
+    """Score rows for candidates 'none / objects / n_rbf k' (k = 1, 2, ...) in grid order."""
+    return [Score(Candidate('none', 'objects', k + 1), list(e), failure='x' if k in failed else '')
+            for k, e in enumerate(fold_errors)]
+
+
+def test_the_simplest_candidate_within_the_margin_is_chosen_over_a_lucky_lowest_mean():
+    simple = [0.050, 0.060, 0.040, 0.070, 0.055, 0.045]
+    # lower mean by 3 mm, but the fold differences scatter by 16 mm: within the noise
+    lucky = [0.030, 0.075, 0.030, 0.050, 0.070, 0.046]
+    # lower mean by 3 mm on every fold: a real improvement
+    better = [e - 0.003 for e in simple]
+    assert np.mean(lucky) < np.mean(simple)
+    assert ranked(scores(simple, lucky))[0].candidate.n_rbf == 1
+    assert ranked(scores(simple, lucky), margin=0.0)[0].candidate.n_rbf == 2
+    assert ranked(scores(simple, better))[0].candidate.n_rbf == 2
+    # after the choice, the fallbacks by mean error; a failed candidate is never tried
+    order = ranked(scores(simple, lucky, better, simple, failed=(2,)))
+    assert [s.candidate.n_rbf for s in order] == [1, 2, 4]
+    # an exact tie goes to the simpler candidate, with any margin
+    assert ranked(scores(simple, simple), margin=0.0)[0].candidate.n_rbf == 1
+    assert ranked(scores(simple, failed=(0,))) == []
+
+
+def test_a_bad_margin_is_refused(demos):
+    for margin in (-0.5, float('nan')):
+        with pytest.raises(TPProMPError, match='margin must be a finite number >= 0'):
+            TPProMP.fit_auto(demos, n_rbfs=(5,), margin=margin)
 
 
 def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, auto):
@@ -200,3 +239,19 @@ def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos
     assert every[1].endswith(
         f'best so far none / selected / n_rbf 5: {1e3 * rows[1]["error_m"]:.2f} mm')
     assert len(throttled) == 1 and throttled[0].startswith('auto: 2/2 candidates validated in ')
+
+
+def test_a_choice_other_than_the_lowest_mean_is_explained(demos):
+    """Any margin large enough takes the simplest candidate; the log says what it passed over."""
+    model = TPProMP.fit_auto(demos, frame_sets=('objects', 'selected'), n_rbfs=(5,), margin=1e9)
+    auto = model.summary['auto']
+    assert auto['chosen']['frames'] == model.frame_set == 'objects'
+    assert auto['lowest_mean']['frames'] == 'selected'
+    assert auto['lowest_mean']['error_m'] < auto['chosen']['error_m']
+    lines = describe(auto)
+    assert lines[-2] == (
+        f'auto: lowest mean none / selected / n_rbf 5: '
+        f'{1e3 * auto["lowest_mean"]["error_m"]:.2f} mm; the simplest candidate within 1e+09 '
+        'paired standard errors of the lowest mean (least preprocessing, then fewest frames, '
+        'then fewest RBFs)')
+    assert lines[-1].startswith('auto: chose preprocessing none, frames objects, n_rbf 5: ')

@@ -28,10 +28,19 @@ training demos, so a preprocessing that distorts the motion (a crop cutting
 off real motion, a warp to the wrong timing) pays for it.  That is also the
 error of the path a predictor publishes against a new demonstration.
 
-The candidate with the lowest mean held-out error is fit on all demos; the
-table of candidates, their errors and the choice go to the model's summary
-under 'auto'.  Candidates are tried cheapest first (no preprocessing, own
-frames, few basis functions), so an exact tie goes to the simpler one.
+Which candidate is fit on all demos: the simplest one whose mean held-out
+error is within ``margin`` (default :data:`MARGIN`) standard errors of the
+lowest mean, the standard error being that of the mean of the paired
+fold-by-fold differences to the lowest-mean candidate.  With six demos the
+mean over six folds is a noisy estimate; the lowest of 60 such means is
+biased low, and its candidate is more often a lucky one than a better one, so
+a simpler candidate that is as good within the noise generalises at least as
+well (the one-standard-error rule of cross-validation, here with a paired
+standard error).  Simplest = first in the grid's order: least preprocessing
+(none, crop, dtw, crop+dtw), then fewest frames (objects, selected, all),
+then fewest basis functions.  ``margin`` 0 takes the lowest mean.  The table
+of candidates, their errors, the lowest mean and the choice go to the
+model's summary under 'auto'.
 
 Units: metres, seconds; positions only in the error (quaternions are ignored).
 """
@@ -58,6 +67,10 @@ PHASES = 101
 AS_GIVEN = 'none'
 #: Fewest demos leave-one-demo-out works with: each fold trains on 2 or more.
 MIN_DEMOS = 3
+#: Paired standard errors within which the simplest candidate is taken over the lowest mean:
+#: chosen on realistic recordings (splits other than the benchmark's), see
+#: bench/bench_selection_rule.py.
+MARGIN = 0.75
 
 #: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
 FoldOptions = Mapping[str, Any] | Callable[[TPProMP], Mapping[str, Any]] | None
@@ -188,15 +201,16 @@ def format_table(
 def describe(auto: Mapping[str, Any]) -> list[str]:
     """Return a model's summary['auto'] as text lines: metric, candidate table, choice."""
     c = auto['chosen']
-    return (
-        [f'auto: {auto["metric"]}']
-        + format_table(auto['candidates'], c)
-        + [
-            f'auto: chose preprocessing {c["preprocessing"]}, frames {c["frames"]}, n_rbf'
-            f' {c["n_rbf"]}: {1e3 * c["error_m"]:.2f} mm held-out error; {len(auto["candidates"])}'
-            f' candidates in {auto["seconds"]:.1f} s'
-        ]
-    )
+    lines = [f'auto: {auto["metric"]}'] + format_table(auto['candidates'], c)
+    low = auto.get('lowest_mean', c)  # model files before the rule hold no 'lowest_mean'
+    if low != c:
+        label = Candidate(low['preprocessing'], low['frames'], low['n_rbf']).label
+        lines.append(f'auto: lowest mean {label}: {1e3 * low["error_m"]:.2f} mm; {auto["rule"]}')
+    return lines + [
+        f'auto: chose preprocessing {c["preprocessing"]}, frames {c["frames"]}, n_rbf'
+        f' {c["n_rbf"]}: {1e3 * c["error_m"]:.2f} mm held-out error; {len(auto["candidates"])}'
+        f' candidates in {auto["seconds"]:.1f} s'
+    ]
 
 
 class ProgressLines:
@@ -360,6 +374,31 @@ def candidate_grid(
     return cands
 
 
+def paired_standard_error(score: Score, best: Score) -> float:
+    """Return the standard error (m) of the mean fold-by-fold difference of two scores."""
+    d = np.subtract(score.fold_errors, best.fold_errors)
+    return float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else 0.0
+
+
+def ranked(scores: Sequence[Score], margin: float = MARGIN) -> list[Score]:
+    """
+    Return the scored candidates in the order they are tried for the fit on all demos.
+
+    First the choice: the first of ``scores`` (in grid order, simplest first)
+    whose mean error exceeds the lowest mean by at most ``margin``
+    :func:`paired_standard_error` s; then the others by mean error, the
+    fallbacks should the choice fail to fit on all demos.
+    """
+    scored = [s for s in scores if not s.failure]
+    if not scored:
+        return []
+    best = min(scored, key=lambda s: s.error)
+    pick = next(
+        s for s in scored if s.error - best.error <= margin * paired_standard_error(s, best)
+    )
+    return [pick] + sorted((s for s in scored if s is not pick), key=lambda s: s.error)
+
+
 def fit_auto(
     model_cls: type[TPProMP],
     demos: Iterable[Demo],
@@ -369,26 +408,30 @@ def fit_auto(
     fold_options: FoldOptions = None,
     progress: Progress = None,
     phases: int = PHASES,
+    margin: float = MARGIN,
     **fit_options: Any,
 ) -> tuple[TPProMP, Report | None]:
     """
-    Validate every candidate, fit the best on all demos: (model, preprocessing Report or None).
+    Validate every candidate, fit the chosen one on all demos: (model, its Report or None).
 
     demos: :class:`Demo` s as recorded (at least 3: each fold trains on 2 or
     more); they are the held-out truth.  pipelines: label -> Pipeline or None
     (as given), default only the demos as given; see
-    :func:`preprocessing_variants`.  fit_options go to every :func:`fit_candidate`
-    (poly_order, learner, n_components, up, EM options ...); fold_options and
-    progress: see :func:`validate`.  The model's
-    summary gets 'auto': the metric, every candidate's errors (m) and time
-    (s), the chosen candidate and the total time.  Raises TPProMPError when
-    no candidate can be scored.
+    :func:`preprocessing_variants`.  margin: paired standard errors, see
+    :func:`ranked` (0 takes the lowest mean).  fit_options go to every
+    :func:`fit_candidate` (poly_order, learner, n_components, up, EM options
+    ...); fold_options and progress: see :func:`validate`.  The model's
+    summary gets 'auto': the metric, the rule, every candidate's errors (m)
+    and time (s), the lowest-mean and the chosen candidate and the total time.
+    Raises TPProMPError when no candidate can be scored.
     """
     demos = list(demos)
     if len(demos) < MIN_DEMOS:
         raise TPProMPError(
             f'auto: leave-one-demo-out needs at least {MIN_DEMOS} demos, got {len(demos)}'
         )
+    if not np.isfinite(margin) or margin < 0:
+        raise TPProMPError(f'auto: margin must be a finite number >= 0, got {margin!r}')
     pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
     t0 = time.perf_counter()
     scores, full = validate(
@@ -402,7 +445,8 @@ def fit_auto(
         phases,
     )
     failures: list[str] = []
-    for score in sorted((s for s in scores if not s.failure), key=lambda s: s.error):
+    order = ranked(scores, margin)
+    for score in order:
         c = score.candidate
         try:
             train, report = preprocess(pipelines[c.preprocessing], demos)
@@ -410,12 +454,18 @@ def fit_auto(
         except TPProMPError as e:
             failures.append(f'{c.label}: {e}')
             continue
+        lowest = min(order, key=lambda s: s.error)
         model.summary['auto'] = {
             'metric': (
                 'mean position distance (m) of the predicted mean to the left-out demo as given,'
                 f' at {phases} phases, leave-one-demo-out over {len(demos)} demos'
             ),
+            'rule': (
+                f'the simplest candidate within {margin:g} paired standard errors of the lowest'
+                ' mean (least preprocessing, then fewest frames, then fewest RBFs)'
+            ),
             'candidates': [s.as_dict() for s in scores],
+            'lowest_mean': {**lowest.candidate.as_dict(), 'error_m': lowest.error},
             'chosen': {**c.as_dict(), 'error_m': score.error},
             'seconds': time.perf_counter() - t0,
         }

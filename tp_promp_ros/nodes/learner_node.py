@@ -32,7 +32,7 @@ file stays.
 Parameters (see config/learner.yaml and the README's table): bag_path, model_path, gripper_topic,
 objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
 poly_order, learner, orientation, n_components, paired_frames, frames, auto,
-preprocess, split_recordings, resample_dt, alignment, outlier_sigma,
+auto_margin, preprocess, split_recordings, resample_dt, alignment, outlier_sigma,
 speed_threshold, min_demos, outlier_min_set, outlier_max_fraction.
 """
 

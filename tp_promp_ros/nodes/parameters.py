@@ -188,6 +188,13 @@ LEARNER = {
         'leave-one-demo-out error on the demos (3 or more); false: use frames, n_rbf '
         'and preprocess as set.',
     ),
+    'auto_margin': Spec(
+        None,
+        'standard errors',
+        'With auto: take the simplest candidate whose mean held-out error is within this '
+        'many paired standard errors of the lowest (0: the lowest mean).',
+        low=0.0,
+    ),
     'preprocess': Spec(
         None,
         '-',

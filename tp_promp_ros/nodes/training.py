@@ -86,6 +86,7 @@ class TrainingConfig:
     paired_frames: bool = False
     frames: str = 'objects'
     auto: bool = True
+    auto_margin: float = auto_select.MARGIN
     preprocess: bool = True
     split_recordings: bool = False
     resample_dt: float = PAPER_DT
@@ -292,6 +293,7 @@ def _fit(config, demos, vary, progress, notes):
             pipelines=pipelines,
             poly_order=config.poly_order,
             progress=progress and auto_select.ProgressLines(progress),
+            margin=config.auto_margin,
             **fit_options,
         )
     if config.auto:
