@@ -35,7 +35,8 @@ import numpy as np
 import pytest
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-from tp_promp_ros.core.auto import preprocess, preprocessing_variants
+from tp_promp_ros.core.auto import (
+    Candidate, MARGIN, preprocess, preprocessing_variants, ranked, Score)
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
@@ -628,6 +629,23 @@ def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
 
 
 # -- auto ----------------------------------------------------------------------------------------
+def test_auto_margin_reaches_the_choice(tmp_path):
+    """auto_margin 0 takes the lowest mean; a huge one the simplest candidate of the grid."""
+    write_recording_bags(realistic_recordings('sweeping', 5, seed=47), tmp_path / 'bags')
+    config = TrainingConfig(
+        str(tmp_path / 'bags'),
+        str(tmp_path / 'model.npz'),
+        object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'},
+    )
+    keys = ('preprocessing', 'frames', 'n_rbf')
+    lowest = train(replace(config, auto_margin=0.0)).model.summary['auto']
+    assert [lowest['chosen'][k] for k in keys] == [lowest['lowest_mean'][k] for k in keys]
+    simplest = train(replace(config, auto_margin=1e9)).model.summary['auto']
+    assert [simplest['chosen'][k] for k in keys] == ['none', 'objects', 5]
+    with pytest.raises(TrainingError, match='auto_margin'):
+        train(replace(config, auto_margin=-1.0))
+
+
 def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_path, launch):
     """
     Default parameters: frames x n_rbf x cropping / DTW on or off validated on the bags' own ...
@@ -673,7 +691,11 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     best = min((r for r in rows if not r['failure']), key=lambda r: r['error_m'])
     chosen = table['chosen']
     keys = ('preprocessing', 'frames', 'n_rbf')
-    assert [chosen[k] for k in keys] == [best[k] for k in keys]
+    assert [table['lowest_mean'][k] for k in keys] == [best[k] for k in keys]
+    # the learner's rule: the simplest within auto_margin paired standard errors of the lowest
+    scores = [Score(Candidate(*(r[k] for k in keys)), r['fold_errors_m'], failure=r['failure'])
+              for r in rows]
+    assert Candidate(*(chosen[k] for k in keys)) == ranked(scores, MARGIN)[0].candidate
     assert model.frame_set == chosen['frames'] and model.basis == Basis(n_rbf=chosen['n_rbf'])
     # the chosen settings fit on every demo the bags give, as the core does it
     demos = [read_demo_bag(b, GRIPPER, TOPICS) for b in find_bags(tmp_path / 'bags')]
