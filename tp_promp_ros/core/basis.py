@@ -36,6 +36,20 @@ from .errors import TPProMPError
 MAX_POLY_ORDER = 3
 #: Phase arrays whose basis values are kept.
 CACHE_SIZE = 8
+_FLOAT = np.dtype(float)
+
+
+def phase_key(phases: ArrayLike) -> bytes | None:
+    """
+    Cache key of phases given as a 1-D native float array (their bytes), else None.
+
+    Caches keyed on checked phases' bytes can be looked up with it before checking: equal
+    bytes of the same dtype and shape are equal values, and only checked phases are stored.
+    Anything else (lists, other dtypes or shapes) has no key and is checked first.
+    """
+    if type(phases) is np.ndarray and phases.dtype == _FLOAT and phases.ndim == 1:
+        return phases.tobytes()
+    return None
 
 
 class Basis:
@@ -82,15 +96,30 @@ class Basis:
         A node predicts at the same phases again and again, so the last few
         results are kept.
         """
-        z = check_phases(phases)
-        key = z.tobytes()
-        if key not in self._cache:
-            if len(self._cache) >= CACHE_SIZE:
-                self._cache.pop(next(iter(self._cache)))
-            psi = self._evaluate(z)
-            psi.setflags(write=False)
-            self._cache[key] = psi
-        return self._cache[key]
+        key = phase_key(phases)
+        psi = None if key is None else self._cache.get(key)
+        if psi is None:
+            z = check_phases(phases)
+            key = z.tobytes()
+            psi = self._cache.get(key)
+            if psi is None:
+                if len(self._cache) >= CACHE_SIZE:
+                    self._cache.pop(next(iter(self._cache)))
+                psi = self._evaluate(z)
+                psi.setflags(write=False)
+                self._cache[key] = psi
+        return psi
+
+    def checked_phases(self, phases: ArrayLike) -> np.ndarray:
+        """
+        Return :func:`check_phases` (phases), without a second check of phases kept here.
+
+        Phases whose basis values are kept were checked when they were evaluated.
+        """
+        key = phase_key(phases)
+        if key is not None and key in self._cache:
+            return phases  # type: ignore[return-value]  # phase_key: a 1-D float array
+        return check_phases(phases)
 
     def _evaluate(self, z: np.ndarray) -> np.ndarray:
         rbf = np.exp(-0.5 * ((z[:, None] - self.centres[None, :]) / self.width) ** 2)

@@ -46,7 +46,7 @@ from typing import Any, Literal, overload, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg.lapack import dpotrf, dpotri, dtrtrs
+from scipy.linalg.lapack import dpotrf, dpotri, dtrtri
 
 from .basis import Basis, CACHE_SIZE
 from .demos import check_phases
@@ -520,6 +520,16 @@ def _packing(M: int, K: int, block: int) -> tuple[np.ndarray, ...]:
     return k, l, d, e, upper, lower
 
 
+@functools.lru_cache(maxsize=16)
+def _block_pairs(M: int, block: int) -> np.ndarray:
+    """Flat indices into an (M, M) matrix of each diagonal block's entries d <= e, (M // block, P)."""
+    d, e = np.triu_indices(block)
+    start = np.arange(M // block)[:, None] * block
+    index = (start + d) * M + start + e
+    index.setflags(write=False)
+    return index
+
+
 def _frozen(a: ArrayLike) -> np.ndarray:
     """Return a read-only float array; a copy unless `a` is one nobody else can write."""
     a = np.asarray(a, dtype=float)
@@ -567,20 +577,22 @@ class ProMP:
         self._root, self._downdate = self, np.zeros((0, mean.shape[0]))
         self._blocks: dict[int, tuple[Any, ...]] = {}
         self._pairs: dict[tuple[bytes, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._observations: dict[tuple[bytes, bytes | None], tuple[np.ndarray, ...]] = {}
 
     def _downdated(self, mean: np.ndarray, rows: np.ndarray) -> ProMP:
         """
         Return a ProMP with this one's basis and noise.
 
-        The given mean and cov = this cov - rows^T rows (rows: a new array, taken over).
+        The given mean and cov = this cov - rows^T rows (mean, rows: new arrays, taken over).
         """
         out = object.__new__(ProMP)
         out.basis, out.noise_var, out.summary = self.basis, self.noise_var, dict(self.summary)
-        out.mean, out._cov = _frozen(mean), None
+        mean.setflags(write=False)
+        out.mean, out._cov = mean, None
         rows = np.concatenate([self._downdate, rows]) if len(self._downdate) else rows
         rows.setflags(write=False)
         out._root, out._downdate = self._root, rows
-        out._blocks, out._pairs = {}, {}
+        out._blocks, out._pairs, out._observations = {}, {}, {}
         return out
 
     @property
@@ -724,16 +736,12 @@ class ProMP:
                 diag = d == e
                 upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
             else:
-                # root blocks - Z Z^T per block and phase, Z = the downdate's rows projected on psi
-                _, _, d, e, _, _ = _packing(M, K, b)
-                Z = (
-                    (self._downdate.reshape(-1, K) @ psi.T)
-                    .reshape(-1, M // b, b, len(z))
-                    .transpose(1, 3, 2, 0)
-                )
-                upper = self._root._pair_marginal(z, b)[1] - (Z @ Z.swapaxes(-1, -2))[
-                    ..., d, e
-                ].transpose(1, 0, 2)
+                # root blocks - Z^T Z per phase, Z (J, M) = the downdate's J rows projected on psi;
+                # the whole M x M product in one batched call beats picking the blocks first
+                J = len(self._downdate)
+                Z = (self._downdate.reshape(J * M, K) @ psi.T).reshape(J, M, len(z)).T
+                gram = (Z @ Z.transpose(0, 2, 1)).reshape(len(z), M * M)  # (T, M, J) (T, J, M)
+                upper = self._root._pair_marginal(z, b)[1] - gram[:, _block_pairs(M, b)]
             for a in (mean, upper):
                 a.setflags(write=False)
             if len(self._pairs) >= CACHE_SIZE:
@@ -839,39 +847,77 @@ class ProMP:
         log N(values; H mean, H cov H^T + covs) of the via-points under this ProMP.
         """
         z = check_phases(phases, 'via-point phases')
-        V, M, K = z.shape[0], self.n_dims, self.basis.n_features
+        V, M = z.shape[0], self.n_dims
         values = np.asarray(values, dtype=float).reshape(V, M)
         covs = np.asarray(covs, dtype=float).reshape(V, M, M)
         observed = (
             np.ones((V, M), bool) if observed is None else np.asarray(observed, bool).reshape(V, M)
         )
-        psi = self.basis(z)  # (V, K)
-        HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)[
-            observed
-        ]  # (n_obs, p) = H cov
-        if len(self._downdate):
-            HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))[observed]
-            HS = HS - HY @ self._downdate
-        HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi)[:, observed]  # (n_obs, n_obs)
-        y_mean = (psi @ self.mean.reshape(M, K).T)[observed]
         sel = observed.reshape(-1)
         obs_cov = np.einsum('vij,vw->viwj', covs, np.eye(V)).reshape(V * M, V * M)[sel][
             :, sel
         ]  # blockdiag
-        try:
-            L = np.linalg.cholesky(HSH + obs_cov)
-        except np.linalg.LinAlgError:
-            raise CovarianceError('via-point covariance makes the conditioning singular') from None
+        conditioned, log_evidence = self._kalman(
+            z, None if sel.all() else observed, values[observed], obs_cov
+        )
+        return (conditioned, log_evidence) if return_log_evidence else conditioned
+
+    def _observation(
+        self, z: np.ndarray, observed: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        H cov (n, p), H cov H^T (n, n) and H mean (n,) of the observed entries at phases z.
+
+        z: checked phases (V,); observed: (V, M) bool, or None for all.  They depend on neither
+        the observed values nor their noise, so they are kept per phases and mask (read-only): a
+        node conditions at the same via-point phases as the scene moves.
+        """
+        key = (z.tobytes(), None if observed is None else observed.tobytes())
+        if key not in self._observations:
+            V, M, K = len(z), self.n_dims, self.basis.n_features
+            psi = self.basis(z)  # (V, K)
+            HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)  # (V, M, p)
+            HS = HS.reshape(V * M, -1) if observed is None else HS[observed]
+            if len(self._downdate):
+                HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))
+                HS = HS - (HY.reshape(V * M, -1) if observed is None else HY[observed]) @ (
+                    self._downdate
+                )
+            HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi).reshape(len(HS), V * M)
+            y_mean = (psi @ self.mean.reshape(M, K).T).reshape(-1)
+            if observed is not None:
+                sel = observed.reshape(-1)
+                HSH, y_mean = HSH[:, sel], y_mean[sel]
+            for a in (HS, HSH, y_mean):
+                a.setflags(write=False)
+            if len(self._observations) >= CACHE_SIZE:
+                self._observations.pop(next(iter(self._observations)))
+            self._observations[key] = (HS, HSH, y_mean)
+        return self._observations[key]  # type: ignore[return-value]
+
+    def _kalman(
+        self, z: np.ndarray, observed: np.ndarray | None, values: np.ndarray, obs_cov: np.ndarray
+    ) -> tuple[ProMP, float]:
+        """
+        The conditioned ProMP and the log evidence, for checked input.
+
+        z (V,) checked phases, observed (V, M) bool or None for all, values (n,) the observed
+        entries, obs_cov (n, n) their noise covariance.
+        """
+        HS, HSH, y_mean = self._observation(z, observed)
+        L, info = dpotrf(HSH + obs_cov, lower=1, clean=1)
+        if info:
+            raise CovarianceError('via-point covariance makes the conditioning singular')
         # With H cov H^T + C = L L^T and Y = L^-1 H cov, the new cov is cov - Y^T Y: kept as the
         # rows Y until asked for, since predictions need only Y's projection onto the basis.
-        X, _ = dtrtrs(
-            L, np.concatenate([HS, (values[observed] - y_mean)[:, None]], axis=1), lower=1
-        )
-        Y, innovation = np.ascontiguousarray(X[:, :-1]), X[:, -1]
+        # L^-1 (n x n, triangular) times H cov: for these few rows and many columns one product
+        # is many times faster than a triangular solve (trsm), with errors of the same order.
+        L_inv, _ = dtrtri(L, lower=1)  # L's diagonal is positive
+        Y = L_inv @ HS
+        innovation = L_inv @ (values - y_mean)
         conditioned = self._downdated(self.mean + Y.T @ innovation, Y)
-        if not return_log_evidence:
-            return conditioned
         log_evidence = (
-            -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - np.log(np.diag(L)).sum()
+            -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI)
+            - np.log(L.diagonal()).sum()
         )
         return conditioned, float(log_evidence)

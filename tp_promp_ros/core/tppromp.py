@@ -50,8 +50,15 @@ from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .basis import Basis, CACHE_SIZE
-from .demos import check_frame_poses, check_phases, Demo, interp_columns, ViaPoint
+from .basis import Basis, CACHE_SIZE, phase_key
+from .demos import (
+    check_frame_poses,
+    check_phases,
+    Demo,
+    interp_columns,
+    MAX_COORDINATE_M,
+    ViaPoint,
+)
 from .errors import CovarianceError, DemoError, FrameError, TPProMPError
 from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
 from .mixture import fit_mixture
@@ -126,6 +133,26 @@ def check_demos(demos: Iterable[Demo]) -> tuple[list[Demo], tuple[str, ...]]:
                 f"dimension {d.dim} differs from demo {first.name!r}'s {first.dim}",
             )
     return demos, names
+
+
+def checked_object_poses(
+    object_poses: Mapping[str, RigidTransform], names: Sequence[str]
+) -> tuple[list[RigidTransform], np.ndarray]:
+    """
+    :func:`check_frame_poses` of 'object poses': the poses of ``names`` and their origins (n, 3).
+
+    Valid scenes pass in one vectorised range check; anything else goes through
+    check_frame_poses itself, which raises its specific error (or accepts what it accepts).
+    """
+    if isinstance(object_poses, dict):
+        got = [object_poses.get(n) for n in names]
+        poses = [p for p in got if isinstance(p, RigidTransform)]
+        if len(poses) == len(got):
+            origins = np.array([p.b for p in poses])
+            if np.abs(origins).max() <= MAX_COORDINATE_M:
+                return poses, origins
+    poses = check_frame_poses(object_poses, names, 'object poses')
+    return poses, np.array([p.b for p in poses])
 
 
 def _symmetric(S: np.ndarray) -> np.ndarray:
@@ -379,22 +406,28 @@ def fuse_frames(
 #: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
 _PAIRS: tuple[Any, ...] = np.triu_indices(3)
 _UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
-# cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2], for the packed pairs (i, j)
+#: Where the packed entries sit among the 9 of the full matrix.
+_PACK = np.ravel_multi_index(_PAIRS, (3, 3))
+# cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2]; per layout (the packed pairs (i, j) or
+# all 9 entries) the indices are arranged ((u1, v1), (u2, v2)), so that one product and one
+# difference give every cofactor
 _COF = np.array(
     [[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]
-).T
+).T[[0, 2, 1, 3]]
+_COFACTORS = {False: _COF.reshape(2, 2, 6), True: _COF[:, _UNPACK.ravel()].reshape(2, 2, 9)}
 
 
-def _inverse_sym3(a: np.ndarray) -> np.ndarray:
+def _inverse_sym3(a: np.ndarray, full: bool = False) -> np.ndarray:
     """
-    Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate.
+    Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate: packed, or all 9 entries.
 
     One batched closed form, exactly symmetric; its relative error is the matrices' condition
-    number times eps, as for a solve.
+    number times eps, as for a solve.  Both layouts start with row 0, which gives the determinant.
     """
-    f = a[..., _COF]  # (..., 4, 6)
-    cof = f[..., 0, :] * f[..., 1, :] - f[..., 2, :] * f[..., 3, :]
-    det = np.einsum('...i,...i->...', a[..., :3], cof[..., :3])[..., None]
+    f = a[..., _COFACTORS[full]]  # (..., 2, 2, 6 or 9)
+    products = f[..., 0, :, :] * f[..., 1, :, :]
+    cof = products[..., 0, :] - products[..., 1, :]
+    det = (a[..., None, :3] @ cof[..., :3, None])[..., 0]
     if not det.min() > 0:  # also catches NaN
         raise CovarianceError(
             'product of Gaussians: a covariance is singular or not positive definite'
@@ -404,11 +437,12 @@ def _inverse_sym3(a: np.ndarray) -> np.ndarray:
 
 def _fusion_coefficients() -> np.ndarray:
     """
-    Constant C (13, 13, 9, 9) with W_r = sum_ab C[a, b] x_a x_b for x = (vec A_r, A_r^T b_r, 1).
+    Constant C with W_r = sum_ab C[a, b] x_a x_b (9, 9) for x = (vec A_r, A_r^T b_r, 1).
 
     W_r maps a frame's local information (eta = Lambda mu, packed Lambda) to its world information
     (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one matrix
-    product.
+    product.  C[a, b] is zero unless a indexes vec A; returned as C'[b, a] = C[a, b] for
+    a < 9, shape (13, 9 * 81).
     """
     C: np.ndarray = np.zeros((13, 13, 9, 9))
     for i in range(3):
@@ -422,7 +456,8 @@ def _fusion_coefficients() -> np.ndarray:
         for s_, (i, j) in enumerate(zip(*_PAIRS)):
             C[3 * i + k, 3 * j + l, 3 + q, 3 + s_] += half  # A Lambda A^T
             C[3 * i + l, 3 * j + k, 3 + q, 3 + s_] += half
-    C = C.reshape(169, 81)
+    # a always indexes vec A: W_r = x[:9]^T (x C') with C'[b, a] = C[a, b], two small products
+    C = np.ascontiguousarray(C[:9].transpose(1, 0, 2, 3).reshape(13, 9 * 81))
     C.setflags(write=False)
     return C
 
@@ -437,9 +472,9 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     In information form for :func:`fuse_information`: (T, R * 9) rows of (Lambda mu, packed
     Lambda), Lambda = cov^-1.
     """
-    precision = _inverse_sym3(upper)
-    eta = np.einsum('trij,trj->tri', precision[..., _UNPACK], mean)
-    return np.concatenate([eta, precision], axis=-1).reshape(len(mean), -1)
+    precision = _inverse_sym3(upper, full=True)  # (T, R, 9)
+    eta = precision.reshape(*precision.shape[:-1], 3, 3) @ mean[..., None]
+    return np.concatenate([eta[..., 0], precision[..., _PACK]], axis=-1).reshape(len(mean), -1)
 
 
 def fuse_information(
@@ -454,13 +489,15 @@ def fuse_information(
     world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one matrix
     product sums them over frames, one closed form inverts the sum.
     """
-    x = np.concatenate(
-        [A.reshape(-1, 9), np.einsum('rji,rj->ri', A, b), np.ones((len(A), 1))], axis=1
-    )
-    W = ((x[:, :, None] * x[:, None, :]).reshape(len(A), 169) @ _FUSION).reshape(-1, 9)
-    fused = info @ W  # (T, 9): information vector, packed precision
-    cov = _inverse_sym3(fused[:, 3:])[:, _UNPACK]
-    return np.einsum('tij,tj->ti', cov, fused[:, :3]), cov
+    R = len(A)
+    x = np.empty((R, 13))
+    x[:, :9] = A.reshape(R, 9)
+    np.matmul(b[:, None], A, out=x[:, None, 9:12])  # A^T b
+    x[:, 12] = 1.0
+    W = x[:, None, :9] @ (x @ _FUSION).reshape(R, 9, 81)  # (R, 1, 81): x^T C x per frame
+    fused = info @ W.reshape(R * 9, 9)  # (T, 9): information vector, packed precision
+    cov = _inverse_sym3(fused[:, 3:], full=True).reshape(-1, 3, 3)
+    return (cov @ fused[:, :3, None])[:, :, 0], cov
 
 
 class TPProMP:
@@ -492,6 +529,9 @@ class TPProMP:
         self.duration = float(duration)
         self.up = tuple(float(u) for u in up)
         self.summary = dict(summary or {})
+        # (component, phases' bytes) -> local information (see _fused); per instance, so a
+        # conditioned or other model never sees it
+        self._information: dict[tuple[int, bytes], np.ndarray] = {}
         self._check_components()
         # the frame set: given (model files), else the fit's (kept through conditioning), else
         # read off the frames
@@ -501,24 +541,30 @@ class TPProMP:
             or frame_set_of(self.frames, self.object_names, 'frame_scores_m2' in self.summary)
         )
         self._check_frames()
+        self._own_frames = self.frames == tuple(FrameSpec(o) for o in self.object_names)
 
     def _check_components(self) -> None:
         """Raise TPProMPError unless dim, mixture weights and component ProMPs fit together."""
         if self.dim not in STATE_LAYOUTS:
             raise TPProMPError(f'state dimension must be 3 or 7, got {self.dim}')
-        if len(self.mixture_weights) != len(self.components) or not np.isclose(
-            self.mixture_weights.sum(), 1.0
-        ):
-            raise TPProMPError(
-                f'{len(self.components)} components need as many mixture weights summing to 1, '
-                f'got {self.mixture_weights.tolist()}'
-            )
+        self._check_weights()
         for c in self.components:
             if c.n_dims != self.dim * len(self.frames) or c.basis != self.components[0].basis:
                 raise TPProMPError(
                     f'component ProMP has {c.n_dims} dims, expected {self.dim} x '
                     f'{len(self.frames)} frames on one basis'
                 )
+
+    def _check_weights(self) -> None:
+        """Raise TPProMPError unless there is one mixture weight per component, summing to 1."""
+        # np.isclose(sum, 1) with its default tolerances, without its per-call cost
+        if len(self.mixture_weights) != len(self.components) or not (
+            abs(self.mixture_weights.sum() - 1.0) <= 1e-8 + 1e-5
+        ):
+            raise TPProMPError(
+                f'{len(self.components)} components need as many mixture weights summing to 1, '
+                f'got {self.mixture_weights.tolist()}'
+            )
 
     def _check_frames(self) -> None:
         """Raise FrameError unless the frames refer to known objects and make the frame set."""
@@ -675,14 +721,18 @@ class TPProMP:
     # -- prediction -------------------------------------------------------------------
     def frame_poses(self, object_poses: Mapping[str, RigidTransform]) -> list[RigidTransform]:
         """Return the model's frames' poses for a dict object name -> RigidTransform (world)."""
-        check_frame_poses(object_poses, self.object_names, 'object poses')
+        checked_object_poses(object_poses, self.object_names)
         return [f.pose(object_poses, self.up) for f in self.frames]
 
     def _maps(
         self, object_poses: Mapping[str, RigidTransform]
     ) -> tuple[np.ndarray, np.ndarray]:
-        maps = [p.state_map(self.dim) for p in self.frame_poses(object_poses)]
-        return np.stack([m for m, _ in maps]), np.stack([c for _, c in maps])  # (R, D, D), (R, D)
+        """The frames' state maps M (R, D, D) and offsets c (R, D) in a checked scene."""
+        poses, origins = checked_object_poses(object_poses, self.object_names)
+        if self.dim == 3 and self._own_frames:  # the frames are the objects' poses
+            return np.array([p.A for p in poses]), origins
+        maps = [f.pose(object_poses, self.up).state_map(self.dim) for f in self.frames]
+        return np.array([m for m, _ in maps]), np.array([c for _, c in maps])
 
     def predict_frames(
         self,
@@ -718,15 +768,20 @@ class TPProMP:
         """
         if self.dim != 3:
             return fuse_frames(*self.predict_frames(object_poses, phases, component), self.dim)
-        z = check_phases(phases)
-        cache = self.__dict__.setdefault('_information', {})
-        key = (component, z.tobytes())
-        if key not in cache:
-            if len(cache) >= CACHE_SIZE * self.n_components:
-                cache.pop(next(iter(cache)))
-            mean, upper = self.components[component]._pair_marginal(z, 3)
-            cache[key] = local_information(mean.reshape(len(z), -1, 3), upper)
-        return fuse_information(cache[key], *self._maps(object_poses))
+        cache = self._information
+        key = phase_key(phases)
+        info = None if key is None else cache.get((component, key))
+        if info is None:  # phases not seen before: check them
+            z = self.basis.checked_phases(phases)
+            info = cache.get((component, z.tobytes()))
+            if info is None:
+                if len(cache) >= CACHE_SIZE * self.n_components:
+                    cache.pop(next(iter(cache)))
+                mean, upper = self.components[component]._pair_marginal(z, 3)
+                info = local_information(mean.reshape(len(z), -1, 3), upper)
+                info.setflags(write=False)
+                cache[component, z.tobytes()] = info
+        return fuse_information(info, *self._maps(object_poses))
 
     def predict_modes(
         self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
@@ -746,7 +801,8 @@ class TPProMP:
         self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
-        return self._fused(object_poses, phases, int(np.argmax(self.mixture_weights)))
+        best = 0 if len(self.components) == 1 else int(np.argmax(self.mixture_weights))
+        return self._fused(object_poses, phases, best)
 
     # -- via-points -------------------------------------------------------------------
     def condition(
@@ -769,21 +825,26 @@ class TPProMP:
         state, cov, mask = (
             np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points)))
         )
-        phases = np.array([vp.phase for vp in via_points], dtype=float)
-        values = np.einsum('rde,vrd->vre', M, state[:, None] - c).reshape(
-            V, R * D
-        )  # M_r^T (x - c_r)
-        local_cov = np.einsum('rdi,vde,rej->vrij', M, cov, M)  # M_r^T cov M_r
-        covs = np.einsum('vrij,rs->vrisj', local_cov, np.eye(R)).reshape(
-            V, R * D, R * D
-        )  # blockdiag over frames
-        observed = np.tile(mask, (1, R))
+        phases = np.array([vp.phase for vp in via_points], dtype=float)  # each checked
+        # in every frame r: M_r^T (x - c_r), with covariance M_r^T cov M_r, independent over
+        # frames and via-points (block diagonal)
+        values = ((state[:, None, None, :] - c[:, None, :]) @ M).reshape(V, R * D)
+        n = V * R
+        blocks = np.zeros((n, D, n, D))
+        blocks[np.arange(n), :, np.arange(n), :] = (
+            np.swapaxes(M, -1, -2) @ cov[:, None] @ M
+        ).reshape(n, D, D)
+        obs_cov = blocks.reshape(n * D, n * D)
+        observed = np.broadcast_to(mask[:, None], (V, R, D)).reshape(V, R * D)
+        sel = observed.reshape(-1)
+        if sel.all():
+            observed_or_all = None
+        else:
+            observed_or_all, obs_cov = observed, obs_cov[sel][:, sel]
         components, log_post = [], []
         for promp, weight in zip(self.components, self.mixture_weights):
             vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
-            cond, log_evidence = promp.condition(
-                phases, vals, covs, observed, return_log_evidence=True
-            )
+            cond, log_evidence = promp._kalman(phases, observed_or_all, vals[observed], obs_cov)
             components.append(cond)
             log_post.append(np.log(max(weight, 1e-300)) + log_evidence)
         log_weights = np.array(log_post)
@@ -792,16 +853,24 @@ class TPProMP:
             **self.summary,
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
         }
-        return TPProMP(
-            components,
-            weights / weights.sum(),
-            self.frames,
-            self.object_names,
-            D,
-            self.duration,
-            self.up,
-            summary,
-        )
+        return self._derived(components, weights / weights.sum(), summary)
+
+    def _derived(
+        self, components: Sequence[ProMP], weights: np.ndarray, summary: dict[str, Any]
+    ) -> TPProMP:
+        """
+        This model with other components and mixture weights (e.g. conditioned ones).
+
+        Frames, objects, dimension, duration and up are this checked model's and the components
+        come from its own, so only the weights are checked again; the caches start empty.
+        """
+        out = object.__new__(TPProMP)
+        out.components, out.mixture_weights, out.summary = tuple(components), weights, summary
+        out.frames, out.object_names, out.dim = self.frames, self.object_names, self.dim
+        out.duration, out.up, out.frame_set = self.duration, self.up, self.frame_set
+        out._own_frames, out._information = self._own_frames, {}
+        out._check_weights()
+        return out
 
     def _hemisphere_like(
         self, promp: ProMP, phases: np.ndarray, values: np.ndarray
