@@ -44,6 +44,7 @@ object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
 
@@ -835,18 +836,18 @@ class TPProMP:
             np.swapaxes(M, -1, -2) @ cov[:, None] @ M
         ).reshape(n, D, D)
         obs_cov = blocks.reshape(n * D, n * D)
-        observed = np.broadcast_to(mask[:, None], (V, R, D)).reshape(V, R * D)
-        sel = observed.reshape(-1)
-        if sel.all():
-            observed_or_all = None
-        else:
-            observed_or_all, obs_cov = observed, obs_cov[sel][:, sel]
+        observed = None  # all
+        if not mask.all():  # orientations left free
+            observed = np.tile(mask, (1, R))
+            obs_cov = obs_cov[observed.reshape(-1)][:, observed.reshape(-1)]
         components, log_post = [], []
         for promp, weight in zip(self.components, self.mixture_weights):
             vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
-            cond, log_evidence = promp._kalman(phases, observed_or_all, vals[observed], obs_cov)
+            cond, log_evidence = promp._kalman(
+                phases, observed, vals.reshape(-1) if observed is None else vals[observed], obs_cov
+            )
             components.append(cond)
-            log_post.append(np.log(max(weight, 1e-300)) + log_evidence)
+            log_post.append(math.log(max(weight, 1e-300)) + log_evidence)
         log_weights = np.array(log_post)
         weights = np.exp(log_weights - log_weights.max())
         summary = {
@@ -892,7 +893,8 @@ class TPProMP:
     def _via_state(self, vp: ViaPoint, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World state (D,), covariance (D, D) and observed mask (D,) of via-point i."""
         what = f'via-point {i}'
-        check_phases([vp.phase], f'{what} phase')
+        if not (isinstance(vp.phase, (int, float)) and 0.0 <= vp.phase <= 1.0):
+            check_phases([vp.phase], f'{what} phase')  # anything but a plain number in [0, 1]
         D = self.dim
         state, cov, mask = np.zeros(D), np.eye(D), np.zeros(D, bool)
         state[:3] = self._vector(vp.position, 3, f'{what} position')
@@ -914,7 +916,7 @@ class TPProMP:
     @staticmethod
     def _vector(v: ArrayLike, n: int, what: str) -> np.ndarray:
         v = np.asarray(v, dtype=float).reshape(-1)
-        if v.shape != (n,) or not np.all(np.isfinite(v)):
+        if v.shape != (n,) or not np.isfinite(v).all():
             raise TPProMPError(
                 f'{what}: expected {n} finite numbers, got {np.asarray(v).tolist()}'
             )
@@ -926,7 +928,7 @@ class TPProMP:
             raise CovarianceError(f'{what}: give exactly one of a covariance or a scalar std')
         if std is not None:
             std = float(std)
-            if not (np.isfinite(std) and std > 0):
+            if not (math.isfinite(std) and std > 0):
                 raise CovarianceError(f'{what}: std must be a positive number, got {std}')
             return std**2 * np.eye(n)
         cov = np.asarray(cov, dtype=float)
