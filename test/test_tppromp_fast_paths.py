@@ -248,13 +248,14 @@ def test_closed_form_inverse_of_symmetric_3x3_matrices():
     rng = np.random.default_rng(0)
     A = rng.standard_normal((7, 5, 3, 3))
     S = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(3)
-    packed = S[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
-    full = tppromp_module._inverse_sym3(packed, full=True).reshape(7, 5, 3, 3)
+    packed = np.moveaxis(S[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]], -1, 0)  # (6, 7, 5)
+    full = np.moveaxis(tppromp_module._inverse_sym3(packed, full=True), 0, -1).reshape(7, 5, 3, 3)
     np.testing.assert_allclose(full, np.linalg.inv(S), rtol=1e-9, atol=1e-12)
     assert np.array_equal(full, np.swapaxes(full, -1, -2))
     np.testing.assert_array_equal(
-        tppromp_module._inverse_sym3(packed), full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
+        np.moveaxis(tppromp_module._inverse_sym3(packed), 0, -1),
+        full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]],
     )
-    packed[3, 2] = [1.0, 1.0, 0.0, 1.0, 0.0, 1.0]  # rank 2
+    packed[:, 3, 2] = [1.0, 1.0, 0.0, 1.0, 0.0, 1.0]  # rank 2
     with pytest.raises(CovarianceError, match='singular'):
         tppromp_module._inverse_sym3(packed)

@@ -739,7 +739,9 @@ class ProMP:
                 # root blocks - Z^T Z per phase, Z (J, M) = the downdate's J rows projected on psi;
                 # the whole M x M product in one batched call beats picking the blocks first
                 J = len(self._downdate)
-                Z = (self._downdate.reshape(J * M, K) @ psi.T).reshape(J, M, len(z)).T
+                Z = (self._downdate.reshape(J * M, K) @ np.ascontiguousarray(psi.T)).reshape(
+                    J, M, len(z)
+                ).T
                 gram = (Z @ Z.transpose(0, 2, 1)).reshape(len(z), M * M)  # (T, M, J) (T, J, M)
                 upper = self._root._pair_marginal(z, b)[1] - gram[:, _block_pairs(M, b)]
             for a in (mean, upper):

@@ -420,15 +420,16 @@ _COFACTORS = {False: _COF.reshape(2, 2, 6), True: _COF[:, _UNPACK.ravel()].resha
 
 def _inverse_sym3(a: np.ndarray, full: bool = False) -> np.ndarray:
     """
-    Inverse of packed symmetric 3x3 matrices (..., 6) by the adjugate: packed, or all 9 entries.
+    Inverse of symmetric 3x3 matrices, packed entries first (6, ...), by the adjugate.
 
-    One batched closed form, exactly symmetric; its relative error is the matrices' condition
-    number times eps, as for a solve.  Both layouts start with row 0, which gives the determinant.
+    Returns the packed entries (6, ...) or all 9 (9, ...).  One batched closed form on whole
+    rows, exactly symmetric; its relative error is the matrices' condition number times eps, as
+    for a solve.  Both layouts start with row 0, which gives the determinant.
     """
-    f = a[..., _COFACTORS[full]]  # (..., 2, 2, 6 or 9)
-    products = f[..., 0, :, :] * f[..., 1, :, :]
-    cof = products[..., 0, :] - products[..., 1, :]
-    det = (a[..., None, :3] @ cof[..., :3, None])[..., 0]
+    f = a[_COFACTORS[full]]  # (2, 2, 6 or 9, ...)
+    products = f[0] * f[1]
+    cof = products[0] - products[1]
+    det = (a[:3] * cof[:3]).sum(axis=0)
     if not det.min() > 0:  # also catches NaN
         raise CovarianceError(
             'product of Gaussians: a covariance is singular or not positive definite'
@@ -470,12 +471,16 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """
     Per-frame local marginals, means (T, R, 3) and packed covariances (T, R, 6).
 
-    In information form for :func:`fuse_information`: (T, R * 9) rows of (Lambda mu, packed
-    Lambda), Lambda = cov^-1.
+    In information form for :func:`fuse_information`: (R * 9, T), per frame the rows
+    Lambda mu (3) and packed Lambda (6), Lambda = cov^-1; phases last, so that every step
+    works on whole rows.
     """
-    precision = _inverse_sym3(upper, full=True)  # (T, R, 9)
-    eta = precision.reshape(*precision.shape[:-1], 3, 3) @ mean[..., None]
-    return np.concatenate([eta[..., 0], precision[..., _PACK]], axis=-1).reshape(len(mean), -1)
+    T, R = mean.shape[:2]
+    precision = _inverse_sym3(np.ascontiguousarray(upper.transpose(2, 1, 0)), full=True)
+    info = np.empty((9, R, T))  # (9, R, T)
+    np.sum(precision.reshape(3, 3, R, T) * mean.transpose(2, 1, 0), axis=1, out=info[:3])
+    info[3:] = precision[_PACK]
+    return info.transpose(1, 0, 2).reshape(R * 9, T)
 
 
 def fuse_information(
@@ -486,9 +491,9 @@ def fuse_information(
 
     Mean (T, 3), cov (T, 3, 3).
 
-    info (T, R * 9) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame r's
-    world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one matrix
-    product sums them over frames, one closed form inverts the sum.
+    info (R * 9, T) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame
+    r's world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one
+    matrix product sums them over frames, one closed form inverts the sum.
     """
     R = len(A)
     x = np.empty((R, 13))
@@ -496,9 +501,9 @@ def fuse_information(
     np.matmul(b[:, None], A, out=x[:, None, 9:12])  # A^T b
     x[:, 12] = 1.0
     W = x[:, None, :9] @ (x @ _FUSION).reshape(R, 9, 81)  # (R, 1, 81): x^T C x per frame
-    fused = info @ W.reshape(R * 9, 9)  # (T, 9): information vector, packed precision
-    cov = _inverse_sym3(fused[:, 3:], full=True).reshape(-1, 3, 3)
-    return (cov @ fused[:, :3, None])[:, :, 0], cov
+    fused = W.reshape(R * 9, 9).T @ info  # (9, T): information vector, packed precision
+    cov = np.ascontiguousarray(_inverse_sym3(fused[3:], full=True).T).reshape(-1, 3, 3)
+    return (cov @ fused[:3].T[:, :, None])[:, :, 0], cov
 
 
 class TPProMP:
