@@ -477,10 +477,11 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """
     T, R = mean.shape[:2]
     precision = _inverse_sym3(np.ascontiguousarray(upper.transpose(2, 1, 0)), full=True)
-    info = np.empty((9, R, T))  # (9, R, T)
-    np.sum(precision.reshape(3, 3, R, T) * mean.transpose(2, 1, 0), axis=1, out=info[:3])
-    info[3:] = precision[_PACK]
-    return info.transpose(1, 0, 2).reshape(R * 9, T)
+    info = np.empty((R, 9, T))
+    rows = info.transpose(1, 0, 2)  # (9, R, T) view
+    np.sum(precision.reshape(3, 3, R, T) * mean.transpose(2, 1, 0), axis=1, out=rows[:3])
+    rows[3:] = precision[_PACK]
+    return info.reshape(R * 9, T)
 
 
 def fuse_information(
