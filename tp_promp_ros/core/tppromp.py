@@ -854,13 +854,17 @@ class TPProMP:
             )
             components.append(cond)
             log_post.append(math.log(max(weight, 1e-300)) + log_evidence)
-        log_weights = np.array(log_post)
-        weights = np.exp(log_weights - log_weights.max())
+        if len(log_post) == 1 and math.isfinite(log_post[0]):
+            weights = np.ones(1)  # the posterior responsibility of a single mode
+        else:
+            log_weights = np.array(log_post)
+            weights = np.exp(log_weights - log_weights.max())
+            weights /= weights.sum()
         summary = {
             **self.summary,
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
         }
-        return self._derived(components, weights / weights.sum(), summary)
+        return self._derived(components, weights, summary)
 
     def _derived(
         self, components: Sequence[ProMP], weights: np.ndarray, summary: dict[str, Any]
