@@ -117,4 +117,5 @@ def test_basis_values_follow_the_phase_values_not_the_array():
     for n in range(CACHE_SIZE + 4):
         basis(np.linspace(0, 1, 2 + n))
     assert len(basis._cache) == CACHE_SIZE
-    np.testing.assert_array_equal(basis(np.linspace(0, 1, 2)), basis._evaluate(np.linspace(0, 1, 2)))
+    z = np.linspace(0, 1, 2)
+    np.testing.assert_array_equal(basis(z), basis._evaluate(z))

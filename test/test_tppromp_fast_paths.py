@@ -65,7 +65,7 @@ def other_scene(scene, seed):
 
 def dense_prediction(promp, poses, z):
     """World mean and cov from Phi cov Phi^T + noise per frame and inverses of the frames' covs."""
-    M, K = promp.n_dims, promp.basis.n_features
+    M = promp.n_dims
     psi = promp.basis._evaluate(np.asarray(z, dtype=float))
     means, covs = [], []
     for t in range(len(psi)):
@@ -84,7 +84,7 @@ def dense_prediction(promp, poses, z):
 
 
 def dense_condition(promp, poses, vias):
-    """The dense Kalman update of the stacked weights on world via-points mapped to each frame."""
+    """Return the dense Kalman update of the stacked weights on world via-points in each frame."""
     H, y, blocks = [], [], []
     for vp in vias:
         H.append(np.kron(np.eye(promp.n_dims), promp.basis._evaluate(np.array([vp.phase]))))
@@ -146,20 +146,22 @@ def test_cached_information_is_per_model_component_and_phase_set(model, scene):
             modes = mixture.predict_modes(s, z)
             assert [m.weight for m in modes] == [0.6, 0.4]
             for mode, promp in zip(modes, (wide, model.promp)):
-                assert_matches((mode.mean, mode.cov), dense_prediction(promp, mixture.frame_poses(s), z))
-    assert_matches(mixture.predict(scene, z1), dense_prediction(wide, mixture.frame_poses(scene), z1))
+                want = dense_prediction(promp, mixture.frame_poses(s), z)
+                assert_matches((mode.mean, mode.cov), want)
+    poses = mixture.frame_poses(scene)
+    assert_matches(mixture.predict(scene, z1), dense_prediction(wide, poses, z1))
     before = model.predict(scene, z1)
     vp = ViaPoint(0.5, before[0][11] + [0.02, -0.01, 0.0], std=0.005)
     conditioned = model.condition(scene, [vp])
     assert conditioned._information == {}
     dense = dense_condition(model.promp, model.frame_poses(scene), [vp])
-    assert_matches(conditioned.predict(scene, z1), dense_prediction(dense, model.frame_poses(scene), z1))
+    assert_matches(conditioned.predict(scene, z1), dense_prediction(dense, poses, z1))
     np.testing.assert_array_equal(model.predict(scene, z1)[0], before[0])  # the model's own cache
     np.testing.assert_array_equal(model.predict(scene, z1)[1], before[1])
     for n in range(2 * CACHE_SIZE + 3):  # more phase sets than kept: the oldest go
         mixture.predict(scene, np.linspace(0, 1, 5 + n))
     assert len(mixture._information) <= CACHE_SIZE * mixture.n_components
-    assert_matches(mixture.predict(scene, z1), dense_prediction(wide, mixture.frame_poses(scene), z1))
+    assert_matches(mixture.predict(scene, z1), dense_prediction(wide, poses, z1))
 
 
 def test_repeated_and_chained_conditioning_equal_the_dense_kalman_update(model, scene):
@@ -226,7 +228,8 @@ def test_scene_checks_are_those_of_check_frame_poses(model, scene):
             with pytest.raises(type(want.value)) as got:
                 call()
             assert str(got.value) == str(want.value)
-    assert_matches(model.predict(near, [0.5]), dense_prediction(model.promp, model.frame_poses(near), [0.5]))
+    want = dense_prediction(model.promp, model.frame_poses(near), [0.5])
+    assert_matches(model.predict(near, [0.5]), want)
 
 
 def test_via_point_phases_are_checked_as_before(model, scene):

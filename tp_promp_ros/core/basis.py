@@ -118,7 +118,7 @@ class Basis:
         """
         key = phase_key(phases)
         if key is not None and key in self._cache:
-            return phases  # type: ignore[return-value]  # phase_key: a 1-D float array
+            return np.asarray(phases)  # phase_key: already a 1-D float array, returned as is
         return check_phases(phases)
 
     def _evaluate(self, z: np.ndarray) -> np.ndarray:

@@ -522,7 +522,7 @@ def _packing(M: int, K: int, block: int) -> tuple[np.ndarray, ...]:
 
 @functools.lru_cache(maxsize=16)
 def _block_pairs(M: int, block: int) -> np.ndarray:
-    """Flat indices into an (M, M) matrix of each diagonal block's entries d <= e, (M // block, P)."""
+    """Return flat indices into (M, M) of each diagonal block's entries d <= e, (M // block, P)."""
     d, e = np.triu_indices(block)
     start = np.arange(M // block)[:, None] * block
     index = (start + d) * M + start + e
@@ -577,7 +577,9 @@ class ProMP:
         self._root, self._downdate = self, np.zeros((0, mean.shape[0]))
         self._blocks: dict[int, tuple[Any, ...]] = {}
         self._pairs: dict[tuple[bytes, int], tuple[np.ndarray, np.ndarray]] = {}
-        self._observations: dict[tuple[bytes, bytes | None], tuple[np.ndarray, ...]] = {}
+        self._observations: dict[
+            tuple[bytes, bytes | None], tuple[np.ndarray, np.ndarray, np.ndarray]
+        ] = {}
 
     def _downdated(self, mean: np.ndarray, rows: np.ndarray) -> ProMP:
         """
@@ -895,13 +897,13 @@ class ProMP:
             if len(self._observations) >= CACHE_SIZE:
                 self._observations.pop(next(iter(self._observations)))
             self._observations[key] = (HS, HSH, y_mean)
-        return self._observations[key]  # type: ignore[return-value]
+        return self._observations[key]
 
     def _kalman(
         self, z: np.ndarray, observed: np.ndarray | None, values: np.ndarray, obs_cov: np.ndarray
     ) -> tuple[ProMP, float]:
         """
-        The conditioned ProMP and the log evidence, for checked input.
+        Return the conditioned ProMP and the log evidence, for checked input.
 
         z (V,) checked phases, observed (V, M) bool or None for all, values (n,) the observed
         entries, obs_cov (n, n) their noise covariance.

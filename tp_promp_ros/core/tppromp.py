@@ -734,7 +734,7 @@ class TPProMP:
     def _maps(
         self, object_poses: Mapping[str, RigidTransform]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The frames' state maps M (R, D, D) and offsets c (R, D) in a checked scene."""
+        """Return the frames' state maps M (R, D, D) and offsets c (R, D) in a checked scene."""
         poses, origins = checked_object_poses(object_poses, self.object_names)
         if self.dim == 3 and self._own_frames:  # the frames are the objects' poses
             return np.array([p.A for p in poses]), origins
@@ -870,7 +870,7 @@ class TPProMP:
         self, components: Sequence[ProMP], weights: np.ndarray, summary: dict[str, Any]
     ) -> TPProMP:
         """
-        This model with other components and mixture weights (e.g. conditioned ones).
+        Return this model with other components and mixture weights (e.g. conditioned ones).
 
         Frames, objects, dimension, duration and up are this checked model's and the components
         come from its own, so only the weights are checked again; the caches start empty.
