@@ -883,10 +883,9 @@ class ProMP:
             HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)  # (V, M, p)
             HS = HS.reshape(V * M, -1) if observed is None else HS[observed]
             if len(self._downdate):
-                HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))
-                HS = HS - (HY.reshape(V * M, -1) if observed is None else HY[observed]) @ (
-                    self._downdate
-                )
+                HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))  # (V, M, J)
+                HY = HY.reshape(V * M, -1) if observed is None else HY[observed]
+                HS = HS - HY @ self._downdate
             HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi).reshape(len(HS), V * M)
             y_mean = (psi @ self.mean.reshape(M, K).T).reshape(-1)
             if observed is not None:
