@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from tp_promp_ros.core.basis import Basis
+from tp_promp_ros.core.basis import Basis, CACHE_SIZE
+from tp_promp_ros.core.demos import check_phases
 from tp_promp_ros.core.errors import CovarianceError, PhaseError, TPProMPError
 from tp_promp_ros.core.promp import CHECK_PHASES, ProMP
 
@@ -368,3 +369,87 @@ def test_fit_rejects_bad_input():
         ProMP.fit([(z, np.zeros((10, 2))), (z, np.zeros((10, 3)))], basis)
     with pytest.raises(TPProMPError, match="'em' or 'ridge'"):
         ProMP.fit([(z, np.zeros((10, 2)))] * 2, basis, learner='gmm')
+
+
+def dense_update(pm, z, values, covs, observed):
+    """Conditioned (mean, cov) and log N(values; H mean, H cov H^T + C), all dense."""
+    H = np.concatenate([np.kron(np.eye(pm.n_dims), pm.basis._evaluate(np.array([zv])))[o]
+                        for zv, o in zip(z, observed)])
+    blocks = [c[np.ix_(o, o)] for c, o in zip(covs, observed)]
+    C = np.zeros((len(H), len(H)))
+    start = 0
+    for block in blocks:
+        C[start:start + len(block), start:start + len(block)] = block
+        start += len(block)
+    S = H @ pm.cov @ H.T + C
+    gain = pm.cov @ H.T @ np.linalg.inv(S)
+    y = np.concatenate([v[o] for v, o in zip(values, observed)])
+    evidence = multivariate_normal(H @ pm.mean, S).logpdf(y)
+    return pm.mean + gain @ (y - H @ pm.mean), pm.cov - gain @ H @ pm.cov, evidence
+
+
+def test_kept_observation_rows_follow_phases_masks_and_values():
+    rng = np.random.default_rng(4)
+    pm = random_promp(rng, M=3, basis=Basis(n_rbf=6, poly_order=1))
+    z = np.array([0.25, 0.8])
+    masks = [
+        np.ones((2, 3), bool),
+        np.array([[True, False, True], [False, True, True]]),
+        np.array([[True, True, True], [True, False, False]]),
+        np.ones((2, 3), bool),
+    ]
+    for i, observed in enumerate(masks + masks[:2]):
+        if i == len(masks):
+            z[1] = 0.6  # the same array at other phases
+        values = rng.standard_normal((2, 3))
+        A = rng.standard_normal((2, 3, 3)) * 0.1
+        covs = A @ np.swapaxes(A, 1, 2) + 0.01 * np.eye(3)
+        got, evidence = pm.condition(z, values, covs, observed, return_log_evidence=True)
+        mean, cov, want = dense_update(pm, z, values, covs, observed)
+        np.testing.assert_allclose(got.mean, mean, atol=1e-10)
+        np.testing.assert_allclose(got.cov, cov, atol=1e-10)
+        assert evidence == pytest.approx(want, rel=1e-10)
+    assert len(pm._observations) <= CACHE_SIZE
+
+
+def test_conditioning_a_conditioned_promp_uses_its_own_covariance():
+    rng = np.random.default_rng(5)
+    pm = random_promp(rng, M=3, basis=Basis(n_rbf=6, poly_order=1))
+    once = pm.condition([0.4], rng.standard_normal((1, 3)), 0.01 * np.eye(3)[None])
+    dense_once = ProMP(pm.basis, once.mean, once.cov, once.noise_var)
+    for zv in (0.4, 0.7, 0.4):  # at the first via-point's phase, another, and again
+        values = rng.standard_normal((1, 3))
+        covs = np.diag([0.02, 0.01, 0.03])[None]
+        got, evidence = once.condition([zv], values, covs, return_log_evidence=True)
+        mean, cov, want = dense_update(dense_once, [zv], values, covs, np.ones((1, 3), bool))
+        np.testing.assert_allclose(got.mean, mean, atol=1e-10)
+        np.testing.assert_allclose(got.cov, cov, atol=1e-10)
+        np.testing.assert_allclose(got.marginal([0.1, 0.4, 0.7])[1],
+                                   ProMP(pm.basis, mean, cov, pm.noise_var).marginal(
+                                       [0.1, 0.4, 0.7])[1], atol=1e-10)
+        assert evidence == pytest.approx(want, rel=1e-10)
+
+
+def test_basis_values_follow_the_phase_values_not_the_array():
+    basis = Basis(n_rbf=5, poly_order=2)
+    z = np.linspace(0, 1, 7)
+    first = basis(z).copy()
+    np.testing.assert_array_equal(first, basis._evaluate(z))
+    z[3] = 0.9
+    np.testing.assert_array_equal(basis(z), basis._evaluate(z))
+    assert not np.array_equal(basis(z), first)
+    np.testing.assert_array_equal(basis(z.tolist()), basis._evaluate(z))
+    np.testing.assert_array_equal(basis(z.astype('>f8')), basis._evaluate(z))
+    assert basis.checked_phases(z) is z
+    for bad, match in ((np.nan, 'not finite'), (1.01, r'\[0, 1\]')):
+        z[3] = bad
+        for call in (basis, basis.checked_phases, check_phases):
+            with pytest.raises(PhaseError, match=match):
+                call(z)
+    with pytest.raises(PhaseError, match='1-D'):
+        basis.checked_phases(np.linspace(0, 1, 7)[:, None])
+    for n in range(CACHE_SIZE + 4):
+        basis(np.linspace(0, 1, 2 + n))
+    assert len(basis._cache) == CACHE_SIZE
+    z = np.linspace(0, 1, 2)
+    np.testing.assert_array_equal(basis(z), basis._evaluate(z))
