@@ -522,6 +522,7 @@ def test_repeated_and_chained_conditioning_equal_the_dense_kalman_update(model, 
 def test_conditioned_model_keeps_the_models_layout(model, scene):
     vp = ViaPoint(0.3, model.predict(scene, [0.3])[0][0], std=0.01)
     conditioned = model.condition(scene, [vp])
+    assert set(vars(conditioned)) == set(vars(model))  # built without __init__: nothing missing
     for attribute in ('frames', 'object_names', 'dim', 'duration', 'up', 'frame_set'):
         assert getattr(conditioned, attribute) == getattr(model, attribute)
     assert conditioned.mixture_weights.tolist() == [1.0]

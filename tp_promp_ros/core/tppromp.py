@@ -537,7 +537,7 @@ class TPProMP:
         self.up = tuple(float(u) for u in up)
         self.summary = dict(summary or {})
         # (component, phases' bytes) -> local information (see _fused); per instance, so a
-        # conditioned or other model never sees it
+        # conditioned or other model never sees it.  (_derived builds models without __init__.)
         self._information: dict[tuple[int, bytes], np.ndarray] = {}
         self._check_components()
         # the frame set: given (model files), else the fit's (kept through conditioning), else
