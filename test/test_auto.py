@@ -18,15 +18,18 @@ TPProMP.fit_auto: leave-one-demo-out choice on the user's demos.
 It chooses frame set x basis size (x preprocessing).
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
 from tp_promp_ros.core.auto import (
-    Candidate, describe, fit_auto, held_out_error, MARGIN, preprocess, ProgressLines, ranked,
-    Score)
+    Candidate, candidate_grid, describe, fit_auto, format_table, held_out_error, MARGIN,
+    preprocess, preprocessing_variants, ProgressLines, ranked, Score, validate)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
 from tp_promp_ros.core.preprocess.segmentation import gripper_speed
+from tp_promp_ros.datasets.realistic import REALISTIC, realistic_recordings
 from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
 
 N_RBFS = (5, 7, 10)
@@ -255,3 +258,32 @@ def test_a_choice_other_than_the_lowest_mean_is_explained(demos):
         'paired standard errors of the lowest mean (least preprocessing, then fewest frames, '
         'then fewest RBFs)')
     assert lines[-1].startswith('auto: chose preprocessing none, frames objects, n_rbf 5: ')
+
+
+def test_a_preprocessing_with_the_same_training_sets_reuses_its_twins_errors():
+    """
+    Recordings with no rest to crop: 'crop+dtw' trains every fold on what 'dtw' does.
+
+    Its rows are 'dtw''s errors, not fits of their own; with rests to crop they are fits.
+    """
+    pipelines = preprocessing_variants(Pipeline())
+    grid = candidate_grid(('objects',), (5,), tuple(pipelines))
+
+    def table(max_rest):
+        config = replace(REALISTIC, max_rest=max_rest)
+        demos = [r.demo() for r in realistic_recordings('pick_place', 6, seed=8, config=config)]
+        scores = validate(TPProMP, demos, grid, pipelines, {})[0]
+        return {s.candidate.preprocessing: s for s in scores}, demos
+
+    still, demos = table(0.0)
+    assert [still[p].same_as for p in pipelines] == ['', '', '', 'dtw']
+    assert still['crop+dtw'].fold_errors == still['dtw'].fold_errors
+    assert still['crop+dtw'].seconds == 0.0 < still['dtw'].seconds
+    assert format_table([still['crop+dtw'].as_dict()])[1].endswith(
+        '(the same training demos as dtw)')
+    # scored on its own, without its twin, the same errors
+    alone = validate(TPProMP, demos, grid[3:], {'crop+dtw': pipelines['crop+dtw']}, {})[0][0]
+    assert alone.same_as == '' and alone.fold_errors == still['dtw'].fold_errors
+    rested, _ = table(1.0)
+    assert [rested[p].same_as for p in pipelines] == ['', '', '', '']
+    assert rested['crop+dtw'].fold_errors != rested['dtw'].fold_errors

@@ -124,6 +124,8 @@ class Score:
     fold_errors: list[float] = field(default_factory=list)
     seconds: float = 0.0
     failure: str = ''
+    #: The preprocessing whose fold training sets this one's equal, so its errors were reused.
+    same_as: str = ''
 
     @property
     def error(self) -> float:
@@ -139,6 +141,7 @@ class Score:
             'fold_errors_m': [float(e) for e in self.fold_errors],
             'seconds': self.seconds,
             'failure': self.failure,
+            'same_as': self.same_as,
         }
 
 
@@ -191,6 +194,8 @@ def format_table(
             else f'{1e3 * r["error_m"]:9.2f} {1e3 * max(r["fold_errors_m"]):10.2f}'
         )
         mark = '  <- chosen' if tuple(r[k] for k in keys) == pick else ''
+        if r.get('same_as'):  # model files before twins were reused have no 'same_as'
+            mark += f'  (the same training demos as {r["same_as"]})'
         lines.append(
             f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors}'
             f' {r["seconds"]:8.2f}' + (f'  {r["failure"]}' if r['failure'] else mark)
@@ -271,6 +276,40 @@ class _Folds:
                 )
         return self._sets[label, k]
 
+    def twin(self, label: str) -> str:
+        """
+        Return the first preprocessing whose every fold's training set equals ``label``'s.
+
+        ``label`` itself when none before it does (a crop that finds no rest to cut, say, leaves
+        'crop+dtw' the twin of 'dtw').
+        """
+        for other in self.pipelines:
+            if other == label or all(
+                _same_sets(self.training_set(other, k), self.training_set(label, k))
+                for k in range(len(self.demos))
+            ):
+                return other
+        return label
+
+
+def _same_sets(a: tuple[list[Demo] | None, str], b: tuple[list[Demo] | None, str]) -> bool:
+    """Whether two (demos, failure) training sets hold the same demos, or fail alike."""
+    (da, fa), (db, fb) = a, b
+    if da is None or db is None:
+        return da is db and fa == fb
+    return len(da) == len(db) and all(
+        x.name == y.name
+        and np.array_equal(x.times, y.times)
+        and np.array_equal(x.states, y.states)
+        and x.frames.keys() == y.frames.keys()
+        and all(
+            np.array_equal(x.frames[n].A, y.frames[n].A)
+            and np.array_equal(x.frames[n].b, y.frames[n].b)
+            for n in x.frames
+        )
+        for x, y in zip(da, db)
+    )
+
 
 def fit_candidate(
     model_cls: type[TPProMP],
@@ -290,6 +329,28 @@ def fit_candidate(
         frames=candidate.frames,
         **options,
     )
+
+
+def fold_errors(
+    model_cls: type[TPProMP],
+    candidate: Candidate,
+    folds: _Folds,
+    options: Mapping[str, Any],
+    z: np.ndarray,
+) -> list[float]:
+    """
+    Return the held-out error (m) of each fold of ``candidate``.
+
+    Raises TPProMPError where a fold cannot be preprocessed or fit.
+    """
+    errors = []
+    for k, demo in enumerate(folds.demos):
+        train, failure = folds.training_set(candidate.preprocessing, k)
+        if failure:
+            raise TPProMPError(failure)
+        model = fit_candidate(model_cls, candidate, cast(list[Demo], train), **options)
+        errors.append(held_out_error(model, demo, z))
+    return errors
 
 
 def validate(
@@ -320,27 +381,30 @@ def validate(
     folds = _Folds(demos, pipelines)
     scores: list[Score] = []
     full: dict[Candidate, TPProMP] = {}
+    by_candidate: dict[Candidate, Score] = {}
     for i, c in enumerate(candidates):
         score = Score(c)
         t0 = time.perf_counter()
-        try:
-            extra: Any = fold_options or {}
-            if callable(fold_options):
-                full[c] = fit_candidate(
-                    model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0], **fit_options
+        twin = replace(c, preprocessing=folds.twin(c.preprocessing))
+        if twin in by_candidate:  # the same fold training sets give the same fits: reuse them
+            done = by_candidate[twin]
+            score = Score(c, list(done.fold_errors), 0.0, done.failure, twin.preprocessing)
+        else:
+            try:
+                extra: Any = fold_options or {}
+                if callable(fold_options):
+                    full[c] = fit_candidate(
+                        model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0],
+                        **fit_options
+                    )
+                    extra = fold_options(full[c])
+                score.fold_errors = fold_errors(
+                    model_cls, c, folds, {**fit_options, **extra}, z
                 )
-                extra = fold_options(full[c])
-            for k, demo in enumerate(demos):
-                train, failure = folds.training_set(c.preprocessing, k)
-                if failure:
-                    raise TPProMPError(failure)
-                model = fit_candidate(
-                    model_cls, c, cast(list[Demo], train), **fit_options, **extra
-                )
-                score.fold_errors.append(held_out_error(model, demo, z))
-        except TPProMPError as e:
-            score.failure = ' '.join(str(e).split())
-        score.seconds = time.perf_counter() - t0
+            except TPProMPError as e:
+                score.failure = ' '.join(str(e).split())
+            score.seconds = time.perf_counter() - t0
+        by_candidate[c] = score
         scores.append(score)
         if progress is not None:
             progress(i + 1, len(candidates), score)
