@@ -25,8 +25,11 @@ Jobs, per shape N x T (N synthetic pick-and-place demos with 2 distractors, so
 (T - 1) / 30 s, the time warp still varies -- 3-D positions, default Basis():
 21 RBF + polynomial up to order 3, K = 25, p = 4 frames x 3 x 25 = 300 weights):
 fit (TPProMP.fit, EM), predict at 23 and 100 phases for a new scene, condition
-on one world via-point (std 1 cm) + predict at 23 and 100 phases.  Default
-shapes: 6x23 (the size of recorded demos after preprocessing) and 10x100.
+on one world via-point (std 1 cm) + predict at 23 and 100 phases, once at the
+same via-point phase every call (as the predictor node's persistent via-points:
+H cov is kept per via-point phases) and once at a new phase every call (nothing
+kept).  Default shapes: 6x23 (the size of recorded demos after preprocessing)
+and 10x100.
 
 Reference, in the same process: movement_primitives.promp.ProMP with 25
 weights per dimension on the same demos' stacked 12-D frame-local
@@ -61,6 +64,7 @@ OPENBLAS_NUM_THREADS before numpy loads.
 
 import argparse
 import dataclasses
+import itertools
 import os
 from pathlib import Path
 import sys
@@ -100,6 +104,7 @@ N_DISTRACTORS, RATE_HZ, VIA_STD, D = 2, 30.0, 0.01, 3
 PREDICT_PHASES = (23, 100)
 STOP_ITER = 500
 PROBE_N = 512
+GOLDEN = (5 ** 0.5 - 1) / 2
 #: The issue's targets: median time (ms) per job, and the least speed-up over movement_primitives.
 TARGET_MS = {
     ('fit', '6x23'): 60.0,
@@ -197,6 +202,17 @@ def condition_flops(R, K, n_via=1):
     return 2 * n * K * p + 2 * n * n * K + n ** 3 / 3 + n * n * p + 2 * n * p + p * p * n
 
 
+def cold_phases():
+    """
+    Via-point phases in [0.1, 0.9] that never repeat: a golden-ratio sequence.
+
+    Conditioning keeps H cov per via-point phase set; the predictor node's via-points persist,
+    so the repeated-phase rows hit that cache, and these phases show the cost without it.
+    """
+    for k in itertools.count(1):
+        yield 0.1 + 0.8 * ((k * GOLDEN) % 1.0)
+
+
 # -- the reference --------------------------------------------------------------------------
 def reference_fit(RefProMP, Ts, Ys, K, store):
     """
@@ -267,6 +283,7 @@ def bench_shape(shape, args, RefProMP):
     y_cov = np.zeros((len(y_local), len(y_local)))
     for r, p in enumerate(poses):
         y_cov[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(VIA_STD ** 2 * np.eye(3))
+    cold = cold_phases()
     for T in PREDICT_PHASES:
         z = np.linspace(0.0, 1.0, T)
         t_pred = timings(lambda: model.predict(scene, z), args.repeats)
@@ -282,6 +299,14 @@ def bench_shape(shape, args, RefProMP):
         t_ref_cond = timings(ref_cond, max(args.repeats // 4, 5))
         rows.append((f'condition + predict {T} phases ({name} model)', ('condition', T), t_cond,
                      t_ref_cond, condition_flops(R, K) + predict_flops(T, R, K), ''))
+
+        def cold_cond():
+            return model.condition(scene, [ViaPoint(next(cold), via_pos, std=VIA_STD)]).predict(
+                scene, z)
+        t_cold = timings(cold_cond, args.repeats)
+        rows.append((f'condition + predict {T} phases, new via-point phase each call ({name} '
+                     'model)', ('condition', T), t_cold, t_ref_cond,
+                     condition_flops(R, K) + predict_flops(T, R, K), ''))
     cmean, ccov = model.condition(scene, [vp]).predict(scene, [0.5])
     print(
         f'sanity: conditioned mean {np.linalg.norm(cmean[0] - via_pos) * 1e3:.2f} mm from the '
