@@ -356,15 +356,15 @@ def test_bad_prediction_and_conditioning_input(model, scene):
 
 
 def test_fusing_a_singular_covariance_raises():
-    upper = np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1))
-    info = tppromp_module.local_information(np.zeros((2, 2, 3)), upper)
+    upper = np.moveaxis(np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1)), -1, 0)  # (6, R, T)
+    info = tppromp_module.local_information(np.zeros((3, 2, 2)), upper)
     A, b = np.stack([np.eye(3)] * 2), np.zeros((2, 3))
     np.testing.assert_allclose(
         tppromp_module.fuse_information(info, A, b)[1][0], np.diag([0.5, 0.5, 5e-4])
     )
-    upper[1, 0, 5] = 0.0
+    upper[5, 0, 1] = 0.0
     with pytest.raises(CovarianceError, match='singular'):
-        tppromp_module.local_information(np.zeros((2, 2, 3)), upper)
+        tppromp_module.local_information(np.zeros((3, 2, 2)), upper)
 
 
 def test_product_of_identical_gaussians_keeps_the_mean_and_halves_the_covariance():

@@ -98,16 +98,18 @@ class Basis:
         """
         key = phase_key(phases)
         psi = None if key is None else self._cache.get(key)
+        return self.at_checked(check_phases(phases)) if psi is None else psi
+
+    def at_checked(self, z: np.ndarray) -> np.ndarray:
+        """Return psi(z) (T, K) for phases z already checked, read-only and kept as __call__'s."""
+        key = z.tobytes()
+        psi = self._cache.get(key)
         if psi is None:
-            z = check_phases(phases)
-            key = z.tobytes()
-            psi = self._cache.get(key)
-            if psi is None:
-                if len(self._cache) >= CACHE_SIZE:
-                    self._cache.pop(next(iter(self._cache)))
-                psi = self._evaluate(z)
-                psi.setflags(write=False)
-                self._cache[key] = psi
+            if len(self._cache) >= CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+            psi = self._evaluate(z)
+            psi.setflags(write=False)
+            self._cache[key] = psi
         return psi
 
     def checked_phases(self, phases: ArrayLike) -> np.ndarray:

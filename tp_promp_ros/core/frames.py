@@ -30,6 +30,8 @@ from .errors import FrameError
 
 #: Tolerance on ``A^T A = I`` and ``det A = +1`` when a rotation is accepted.
 ORTHONORMAL_TOL = 1e-6
+#: A rotation further than this from ``A^T A = I`` is replaced by the nearest one.
+SNAP_TOL = 1e-13
 #: A quaternion whose norm is further than this from 1 is rejected, not normalised.
 QUAT_NORM_TOL = 1e-3
 
@@ -167,7 +169,10 @@ class RigidTransform:
 
     ``A`` is a proper rotation (orthonormal, det +1); anything else raises
     :class:`FrameError`, since a reflection or shear would silently corrupt
-    the frame-fused prediction.
+    the frame-fused prediction.  An A within :data:`ORTHONORMAL_TOL` but further
+    than :data:`SNAP_TOL` from orthonormal is replaced by the nearest rotation
+    (its polar factor), so that ``A^-1 = A^T`` holds to rounding: the frame fusion
+    maps precisions as ``A Lambda A^T`` and local states as ``A^T (x - b)``.
     """
 
     __slots__ = ('A', 'b')
@@ -193,9 +198,13 @@ class RigidTransform:
             raise FrameError(
                 f'{name}: rotation A has det {det:.6g}; a reflection is not a rigid pose'
             )
-        A.setflags(write=False)
+        rotation: np.ndarray = A
+        if err > SNAP_TOL:
+            U, _, Vt = np.linalg.svd(A)
+            rotation = U @ Vt  # det +1: A is within ORTHONORMAL_TOL of a rotation
+        rotation.setflags(write=False)
         b.setflags(write=False)
-        self.A = A
+        self.A = rotation
         self.b = b
 
     @classmethod

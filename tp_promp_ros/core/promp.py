@@ -720,32 +720,34 @@ class ProMP:
 
     def _pair_marginal(self, z: np.ndarray, b: int) -> tuple[np.ndarray, np.ndarray]:
         """
-        Mean (T, M) and the entries d <= e of the diagonal b x b covariance blocks.
+        Mean (M, T) and the entries d <= e of the diagonal b x b covariance blocks.
 
-        (T, M // b, npairs), observation noise included, at checked phases z.  Kept per phases
+        (npairs, M // b, T), observation noise included, at checked phases z: phases last, the
+        layout of the frame fusion, so that each step there works on whole rows.  Kept per phases
         (read-only): a node predicts at the same phases again and again.
         """
         key = (z.tobytes(), b)
         if key not in self._pairs:
-            psi = self.basis(z)
-            M, K = self.n_dims, self.basis.n_features
-            mean = psi @ self.mean.reshape(M, K).T
+            psi = self.basis.at_checked(z)
+            M, K, T = self.n_dims, self.basis.n_features, len(z)
+            mean = self.mean.reshape(M, K) @ psi.T
             if self._root is self:
                 k, l, d, e, packed = self._packed_blocks(b)
-                upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(
-                    len(z), M // b, len(d)
-                )  # psi^T S_de psi
+                upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(T, M // b, len(d))
                 diag = d == e
                 upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
+                upper = np.ascontiguousarray(upper.transpose(2, 1, 0))  # psi^T S_de psi
             else:
                 # root blocks - Z^T Z per phase, Z (J, M) = the downdate's J rows projected on psi;
                 # the whole M x M product in one batched call beats picking the blocks first
                 J = len(self._downdate)
                 Z = (self._downdate.reshape(J * M, K) @ np.ascontiguousarray(psi.T)).reshape(
-                    J, M, len(z)
+                    J, M, T
                 ).T
-                gram = (Z @ Z.transpose(0, 2, 1)).reshape(len(z), M * M)  # (T, M, J) (T, J, M)
-                upper = self._root._pair_marginal(z, b)[1] - gram[:, _block_pairs(M, b)]
+                gram = (Z @ Z.transpose(0, 2, 1)).reshape(T, M * M)  # (T, M, J) (T, J, M)
+                upper = self._root._pair_marginal(z, b)[1] - gram.take(
+                    _block_pairs(M, b), axis=1
+                ).transpose(2, 1, 0)
             for a in (mean, upper):
                 a.setflags(write=False)
             if len(self._pairs) >= CACHE_SIZE:
@@ -767,11 +769,10 @@ class ProMP:
         M = self.n_dims
         b = M if block is None else block
         mean, upper = self._pair_marginal(z, b)
-        _, _, d, e, _, _ = _packing(M, self.basis.n_features, b)
+        d, e = _packing(M, self.basis.n_features, b)[2:4]
         cov = np.empty((len(z), M // b, b, b))
-        cov[:, :, d, e] = upper
-        cov[:, :, e, d] = upper
-        return (mean, cov[:, 0]) if block is None else (mean, cov)
+        cov[:, :, d, e] = cov[:, :, e, d] = upper.transpose(2, 1, 0)
+        return (mean.T, cov[:, 0]) if block is None else (mean.T, cov)
 
     def sample(
         self,
@@ -879,14 +880,17 @@ class ProMP:
         key = (z.tobytes(), None if observed is None else observed.tobytes())
         if key not in self._observations:
             V, M, K = len(z), self.n_dims, self.basis.n_features
-            psi = self.basis(z)  # (V, K)
-            HS = (psi @ self._root.cov.reshape(M, K, -1)).transpose(1, 0, 2)  # (V, M, p)
-            HS = HS.reshape(V * M, -1) if observed is None else HS[observed]
+            psi, p = self.basis.at_checked(z), M * K  # (V, K)
+            # cov is symmetric, so its row m K + k is its column: H cov in one product, (V, M, p)
+            HS = (self._root.cov.reshape(p * M, K) @ psi.T).reshape(p, M, V).transpose(2, 1, 0)
+            HS = HS.reshape(V * M, p) if observed is None else HS[observed]
             if len(self._downdate):
                 HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))  # (V, M, J)
                 HY = HY.reshape(V * M, -1) if observed is None else HY[observed]
                 HS = HS - HY @ self._downdate
-            HSH = np.einsum('jmk,vk->jvm', HS.reshape(-1, M, K), psi).reshape(len(HS), V * M)
+            HSH = (
+                (HS.reshape(-1, K) @ psi.T).reshape(len(HS), M, V).transpose(0, 2, 1)
+            ).reshape(len(HS), V * M)
             y_mean = (psi @ self.mean.reshape(M, K).T).reshape(-1)
             if observed is not None:
                 sel = observed.reshape(-1)

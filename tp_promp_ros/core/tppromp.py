@@ -44,6 +44,7 @@ object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
@@ -107,6 +108,15 @@ class FrameSpec:
         return paired_frame(
             object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}'
         )
+
+
+@functools.lru_cache(maxsize=16)
+def _block_diagonal(n: int, D: int) -> np.ndarray:
+    """Flat indices into an (n D, n D) matrix of its n diagonal D x D blocks' entries, in order."""
+    i, a, b = np.indices((n, D, D)).reshape(3, -1)
+    index = (i * D + a) * (n * D) + i * D + b
+    index.setflags(write=False)
+    return index
 
 
 def check_demos(demos: Iterable[Demo]) -> tuple[list[Demo], tuple[str, ...]]:
@@ -418,15 +428,15 @@ _COF = np.array(
 _COFACTORS = {False: _COF.reshape(2, 2, 6), True: _COF[:, _UNPACK.ravel()].reshape(2, 2, 9)}
 
 
-def _inverse_sym3(a: np.ndarray, full: bool = False) -> np.ndarray:
+def _inverse_sym3(a: np.ndarray, full: bool = False, out: np.ndarray | None = None) -> np.ndarray:
     """
     Inverse of symmetric 3x3 matrices, packed entries first (6, ...), by the adjugate.
 
-    Returns the packed entries (6, ...) or all 9 (9, ...).  One batched closed form on whole
-    rows, exactly symmetric; its relative error is the matrices' condition number times eps, as
-    for a solve.  Both layouts start with row 0, which gives the determinant.
+    Returns the packed entries (6, ...) or all 9 (9, ...), in ``out`` if given.  One batched
+    closed form on whole rows, exactly symmetric; its relative error is the matrices' condition
+    number times eps, as for a solve.  Both layouts start with row 0, which gives the determinant.
     """
-    f = a[_COFACTORS[full]]  # (2, 2, 6 or 9, ...)
+    f = a.take(_COFACTORS[full], axis=0)  # (2, 2, 6 or 9, ...)
     products = f[0] * f[1]
     cof = products[0] - products[1]
     det = (a[:3] * cof[:3]).sum(axis=0)
@@ -434,54 +444,57 @@ def _inverse_sym3(a: np.ndarray, full: bool = False) -> np.ndarray:
         raise CovarianceError(
             'product of Gaussians: a covariance is singular or not positive definite'
         )
-    return cof / det
+    return np.divide(cof, det, out=out)
 
 
 def _fusion_coefficients() -> np.ndarray:
     """
-    Constant C with W_r = sum_ab C[a, b] x_a x_b (9, 9) for x = (vec A_r, A_r^T b_r, 1).
+    Constant C with W_r = sum_ab C[a, b] x_a x_b (12, 9) for x = (vec A_r, A_r^T b_r, 1).
 
-    W_r maps a frame's local information (eta = Lambda mu, packed Lambda) to its world information
-    (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one matrix
-    product.  C[a, b] is zero unless a indexes vec A; returned as C'[b, a] = C[a, b] for
-    a < 9, shape (13, 9 * 81).
+    W_r maps a frame's local information (eta = Lambda mu, the 9 entries of Lambda) to its world
+    information (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one
+    matrix product.  C[a, b] is zero unless a indexes vec A; returned as C'[b, a] = C[a, b] for
+    a < 9, shape (13, 9 * 108).
     """
-    C: np.ndarray = np.zeros((13, 13, 9, 9))
+    C: np.ndarray = np.zeros((13, 13, 12, 9))  # [a, b, local entry, world entry]
     for i in range(3):
-        for j in range(3):
-            C[3 * i + j, 12, j, i] = 1.0  # A eta
-    for q, (k, l) in enumerate(zip(*_PAIRS)):
-        half = 0.5 if k == l else 1.0  # Lambda_kl and Lambda_lk share an entry
-        for i in range(3):
-            C[3 * i + k, 9 + l, 3 + q, i] += half  # A Lambda c, c = A^T b
-            C[3 * i + l, 9 + k, 3 + q, i] += half
-        for s_, (i, j) in enumerate(zip(*_PAIRS)):
-            C[3 * i + k, 3 * j + l, 3 + q, 3 + s_] += half  # A Lambda A^T
-            C[3 * i + l, 3 * j + k, 3 + q, 3 + s_] += half
+        for k in range(3):
+            C[3 * i + k, 12, k, i] = 1.0  # A eta
+            for l in range(3):  # noqa: E741, the entry's index names
+                C[3 * i + k, 9 + l, 3 + 3 * k + l, i] = 1.0  # A Lambda c, c = A^T b
+    for q, (i, j) in enumerate(zip(*_PAIRS)):
+        for k in range(3):
+            for l in range(3):  # noqa: E741
+                C[3 * i + k, 3 * j + l, 3 + 3 * k + l, 3 + q] = 1.0  # A Lambda A^T
     # a always indexes vec A: W_r = x[:9]^T (x C') with C'[b, a] = C[a, b], two small products
-    C = np.ascontiguousarray(C[:9].transpose(1, 0, 2, 3).reshape(13, 9 * 81))
+    C = np.ascontiguousarray(C[:9].transpose(1, 0, 2, 3).reshape(13, 9 * 108))
     C.setflags(write=False)
     return C
 
 
 _FUSION = _fusion_coefficients()
+#: Observed entries of a position via-point.
+_OBSERVED3 = np.ones(3, bool)
+_OBSERVED3.setflags(write=False)
+#: The mixture weights of one component.
+_ONE = np.ones(1)
+_ONE.setflags(write=False)
 
 
 def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """
-    Per-frame local marginals, means (T, R, 3) and packed covariances (T, R, 6).
+    Per-frame local marginals, means (3, R, T) and packed covariances (6, R, T), phases last.
 
-    In information form for :func:`fuse_information`: (R * 9, T), per frame the rows
-    Lambda mu (3) and packed Lambda (6), Lambda = cov^-1; phases last, so that every step
+    In information form for :func:`fuse_information`: (R * 12, T), per frame the rows
+    Lambda mu (3) and the 9 entries of Lambda = cov^-1; phases last, so that every step
     works on whole rows.
     """
-    T, R = mean.shape[:2]
-    precision = _inverse_sym3(np.ascontiguousarray(upper.transpose(2, 1, 0)), full=True)
-    info = np.empty((R, 9, T))
-    rows = info.transpose(1, 0, 2)  # (9, R, T) view
-    np.sum(precision.reshape(3, 3, R, T) * mean.transpose(2, 1, 0), axis=1, out=rows[:3])
-    rows[3:] = precision[_PACK]
-    return info.reshape(R * 9, T)
+    R, T = mean.shape[1:]
+    info = np.empty((R, 12, T))
+    rows = info.transpose(1, 0, 2)  # (12, R, T) view
+    precision = _inverse_sym3(upper, full=True, out=rows[3:])
+    np.sum(precision.reshape(3, 3, R, T) * mean, axis=1, out=rows[:3])
+    return info.reshape(R * 12, T)
 
 
 def fuse_information(
@@ -492,18 +505,19 @@ def fuse_information(
 
     Mean (T, 3), cov (T, 3, 3).
 
-    info (R * 9, T) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame
-    r's world precision is A Lambda A^T, and its information vector A (eta + Lambda A^T b); one
-    matrix product sums them over frames, one closed form inverts the sum.
+    info (R * 12, T) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame
+    r's world precision is A Lambda A^T (A is a rotation, so this is the inverse of its world
+    covariance A Lambda^-1 A^T), and its information vector A (eta + Lambda A^T b); one matrix
+    product sums them over frames, one closed form inverts the sum.
     """
     R = len(A)
     x = np.empty((R, 13))
     x[:, :9] = A.reshape(R, 9)
     np.matmul(b[:, None], A, out=x[:, None, 9:12])  # A^T b
     x[:, 12] = 1.0
-    W = x[:, None, :9] @ (x @ _FUSION).reshape(R, 9, 81)  # (R, 1, 81): x^T C x per frame
-    fused = W.reshape(R * 9, 9).T @ info  # (9, T): information vector, packed precision
-    cov = np.ascontiguousarray(_inverse_sym3(fused[3:], full=True).T).reshape(-1, 3, 3)
+    W = x[:, None, :9] @ (x @ _FUSION).reshape(R, 9, 108)  # (R, 1, 108): x^T C x per frame
+    fused = W.reshape(R * 12, 9).T @ info  # (9, T): information vector, packed precision
+    cov = _inverse_sym3(fused[3:], full=True).T.reshape(-1, 3, 3)
     return (cov @ fused[:3].T[:, :, None])[:, :, 0], cov
 
 
@@ -539,6 +553,8 @@ class TPProMP:
         # (component, phases' bytes) -> local information (see _fused); per instance, so a
         # conditioned or other model never sees it.  (_derived builds models without __init__.)
         self._information: dict[tuple[int, bytes], np.ndarray] = {}
+        # a conditioned model's scene: object poses, M and c (see _maps)
+        self._scene: tuple[tuple[RigidTransform, ...], np.ndarray, np.ndarray] | None = None
         self._check_components()
         # the frame set: given (model files), else the fit's (kept through conditioning), else
         # read off the frames
@@ -734,12 +750,27 @@ class TPProMP:
     def _maps(
         self, object_poses: Mapping[str, RigidTransform]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Return the frames' state maps M (R, D, D) and offsets c (R, D) in a checked scene."""
+        """
+        Return the frames' state maps M (R, D, D) and offsets c (R, D) in a checked scene.
+
+        A conditioned model keeps those of the scene it was conditioned in, for the same pose
+        objects (RigidTransforms are immutable).
+        """
+        if self._scene is not None and isinstance(object_poses, dict):
+            poses, M, c = self._scene
+            if all(object_poses.get(n) is p for n, p in zip(self.object_names, poses)):
+                return M, c
+        return self._scene_maps(object_poses)[1:]
+
+    def _scene_maps(
+        self, object_poses: Mapping[str, RigidTransform]
+    ) -> tuple[tuple[RigidTransform, ...], np.ndarray, np.ndarray]:
+        """Return the checked scene's object poses (in model order), M and c (see _maps)."""
         poses, origins = checked_object_poses(object_poses, self.object_names)
         if self.dim == 3 and self._own_frames:  # the frames are the objects' poses
-            return np.array([p.A for p in poses]), origins
+            return tuple(poses), np.array([p.A for p in poses]), origins
         maps = [f.pose(object_poses, self.up).state_map(self.dim) for f in self.frames]
-        return np.array([m for m, _ in maps]), np.array([c for _, c in maps])
+        return tuple(poses), np.array([m for m, _ in maps]), np.array([c for _, c in maps])
 
     def predict_frames(
         self,
@@ -785,7 +816,7 @@ class TPProMP:
                 if len(cache) >= CACHE_SIZE * self.n_components:
                     cache.pop(next(iter(cache)))
                 mean, upper = self.components[component]._pair_marginal(z, 3)
-                info = local_information(mean.reshape(len(z), -1, 3), upper)
+                info = local_information(mean.reshape(-1, 3, len(z)).transpose(1, 0, 2), upper)
                 info.setflags(write=False)
                 cache[component, z.tobytes()] = info
         return fuse_information(info, *self._maps(object_poses))
@@ -827,7 +858,8 @@ class TPProMP:
         via_points = list(via_points)
         if not via_points:
             raise TPProMPError('condition: no via-points given')
-        M, c = self._maps(object_poses)
+        scene = self._scene_maps(object_poses)
+        M, c = scene[1:]
         R, D, V = self.n_frames, self.dim, len(via_points)
         state, cov, mask = (
             np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points)))
@@ -836,14 +868,12 @@ class TPProMP:
         # in every frame r: M_r^T (x - c_r), with covariance M_r^T cov M_r, independent over
         # frames and via-points (block diagonal)
         values = ((state[:, None, None, :] - c[:, None, :]) @ M).reshape(V, R * D)
-        n = V * R
-        blocks = np.zeros((n, D, n, D))
-        blocks[np.arange(n), :, np.arange(n), :] = (
-            np.swapaxes(M, -1, -2) @ cov[:, None] @ M
-        ).reshape(n, D, D)
-        obs_cov = blocks.reshape(n * D, n * D)
+        n = V * R * D
+        obs_cov: np.ndarray = np.zeros((n, n))
+        local_cov = np.swapaxes(M, -1, -2) @ cov[:, None] @ M  # (V, R, D, D)
+        obs_cov.reshape(-1)[_block_diagonal(V * R, D)] = local_cov.reshape(-1)
         observed = None  # all
-        if not mask.all():  # orientations left free
+        if D == 7 and not mask.all():  # orientations left free
             observed = np.tile(mask, (1, R))
             obs_cov = obs_cov[observed.reshape(-1)][:, observed.reshape(-1)]
         components, log_post = [], []
@@ -855,7 +885,7 @@ class TPProMP:
             components.append(cond)
             log_post.append(math.log(max(weight, 1e-300)) + log_evidence)
         if len(log_post) == 1 and math.isfinite(log_post[0]):
-            weights = np.ones(1)  # the posterior responsibility of a single mode
+            weights = _ONE  # the posterior responsibility of a single mode
         else:
             log_weights = np.array(log_post)
             weights = np.exp(log_weights - log_weights.max())
@@ -864,7 +894,11 @@ class TPProMP:
             **self.summary,
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
         }
-        return self._derived(components, weights, summary)
+        out = self._derived(components, weights, summary)
+        for a in scene[1:]:
+            a.setflags(write=False)
+        out._scene = scene  # its predictions are meant for this scene
+        return out
 
     def _derived(
         self, components: Sequence[ProMP], weights: np.ndarray, summary: dict[str, Any]
@@ -879,8 +913,9 @@ class TPProMP:
         out.components, out.mixture_weights, out.summary = tuple(components), weights, summary
         out.frames, out.object_names, out.dim = self.frames, self.object_names, self.dim
         out.duration, out.up, out.frame_set = self.duration, self.up, self.frame_set
-        out._own_frames, out._information = self._own_frames, {}
-        out._check_weights()
+        out._own_frames, out._information, out._scene = self._own_frames, {}, None
+        if weights is not _ONE:
+            out._check_weights()
         return out
 
     def _hemisphere_like(
@@ -906,10 +941,12 @@ class TPProMP:
         if not (isinstance(vp.phase, (int, float)) and 0.0 <= vp.phase <= 1.0):
             check_phases([vp.phase], f'{what} phase')  # anything but a plain number in [0, 1]
         D = self.dim
+        position = self._vector(vp.position, 3, f'{what} position')
+        position_cov = self._covariance(vp.cov, vp.std, 3, f'{what} position')
+        if D == 3 and vp.orientation is None:
+            return position, position_cov, _OBSERVED3
         state, cov, mask = np.zeros(D), np.eye(D), np.zeros(D, bool)
-        state[:3] = self._vector(vp.position, 3, f'{what} position')
-        cov[:3, :3] = self._covariance(vp.cov, vp.std, 3, f'{what} position')
-        mask[:3] = True
+        state[:3], cov[:3, :3], mask[:3] = position, position_cov, True
         if vp.orientation is not None:
             if D != 7:
                 raise TPProMPError(
