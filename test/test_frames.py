@@ -106,3 +106,18 @@ def test_rejects_bad_quaternions_and_matrices():
     bad[3, 0] = 1.0
     with pytest.raises(FrameError, match='last row'):
         RigidTransform.from_matrix(bad)
+
+
+def test_a_nearly_orthonormal_rotation_becomes_the_nearest_rotation():
+    rng = np.random.default_rng(4)
+    exact = quat_to_matrix(random_quat(rng))
+    assert np.array_equal(RigidTransform(exact).A, exact)  # rotations to rounding: kept as given
+    given = exact + rng.uniform(-2e-7, 2e-7, (3, 3))
+    assert np.abs(given.T @ given - np.eye(3)).max() > 1e-8
+    A = RigidTransform(given, [0.1, 0.2, 0.3]).A
+    np.testing.assert_allclose(A.T @ A, np.eye(3), rtol=0, atol=1e-14)
+    assert np.linalg.det(A) == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_allclose(A, exact, rtol=0, atol=1e-6)
+    u, _, vt = np.linalg.svd(given)
+    np.testing.assert_allclose(A, u @ vt, rtol=0, atol=1e-15)  # the polar factor of what was given
+    assert not A.flags.writeable

@@ -453,3 +453,17 @@ def test_basis_values_follow_the_phase_values_not_the_array():
     assert len(basis._cache) == CACHE_SIZE
     z = np.linspace(0, 1, 2)
     np.testing.assert_array_equal(basis(z), basis._evaluate(z))
+
+
+def test_basis_keeps_phases_in_use_while_new_phases_come_and_go():
+    basis = Basis(n_rbf=5, poly_order=2)
+    z = np.linspace(0, 1, 23)
+    kept = basis(z)
+    for n in range(3 * CACHE_SIZE):  # e.g. a via-point at a new phase before every prediction
+        phase = np.array([0.1 + 0.8 * n / (3 * CACHE_SIZE)])
+        np.testing.assert_array_equal(basis.at_checked(phase), basis._evaluate(phase))
+        assert basis(z) is kept
+        assert basis.at_checked(z) is kept
+    assert len(basis._cache) == CACHE_SIZE
+    first = np.array([0.1])
+    assert first.tobytes() not in basis._cache  # the least recently used went first

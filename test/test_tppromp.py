@@ -595,3 +595,54 @@ def test_closed_form_inverse_of_symmetric_3x3_matrices():
     packed[:, 3, 2] = [1.0, 1.0, 0.0, 1.0, 0.0, 1.0]  # rank 2
     with pytest.raises(CovarianceError, match='singular'):
         tppromp_module._inverse_sym3(packed)
+
+
+def test_a_pose_given_as_a_nearly_orthonormal_matrix_fuses_as_the_dense_formula(model, scene):
+    rng = np.random.default_rng(6)
+    z = np.linspace(0, 1, 23)
+    pose = scene['object_a']
+    given = pose.A + rng.uniform(-5e-7, 5e-7, (3, 3))  # accepted, within ORTHONORMAL_TOL
+    near = {**scene, 'object_a': RigidTransform(given, pose.b)}
+    poses = model.frame_poses(near)
+    assert_matches(model.predict(near, z), dense_prediction(model.promp, poses, z))
+    vp = ViaPoint(0.5, model.predict(near, [0.5])[0][0] + 0.01, std=0.01)
+    dense = dense_condition(model.promp, poses, [vp])
+    assert_matches(model.condition(near, [vp]).predict(near, z), dense_prediction(dense, poses, z))
+
+
+def test_a_conditioned_model_reuses_its_scene_only_for_the_same_pose_objects(model, scene):
+    z = np.linspace(0, 1, 23)
+    vp = ViaPoint(0.5, model.predict(scene, [0.5])[0][0] + [0.02, -0.01, 0.0], std=0.01)
+    conditioned = model.condition(scene, [vp])
+    assert model._scene is None and conditioned._scene is not None
+    dense = dense_condition(model.promp, model.frame_poses(scene), [vp])
+    want = dense_prediction(dense, model.frame_poses(scene), z)
+    moved = {**scene, 'object_b': moved_pose(scene['object_b'])}
+    copied = {n: RigidTransform(p.A, p.b) for n, p in scene.items()}  # equal, other objects
+    others = [moved, other_scene(scene, 8)]
+    for s in [scene, dict(scene), copied] + others + [scene]:
+        conditioned._information.clear()  # predict from the scene's maps every time
+        conditioned.components[0]._pairs.clear()
+        got = conditioned.predict(s, z)
+        assert_matches(got, dense_prediction(dense, model.frame_poses(s), z))
+        if any(s is o for o in others):
+            assert np.abs(got[0] - want[0]).max() > 1e-3  # another scene: its own maps
+
+
+def moved_pose(pose):
+    return RigidTransform(pose.A, pose.b + [0.05, 0.0, 0.0])
+
+
+def test_conditioning_at_ever_new_phases_equals_the_dense_update(model, scene):
+    z = np.linspace(0, 1, 23)
+    poses = model.frame_poses(scene)
+    mid = model.predict(scene, [0.5])[0][0]
+    model.predict(scene, z)
+    kept = model.basis(z)
+    for n in range(CACHE_SIZE + 3):  # more via-point phases than H cov is kept for
+        vp = ViaPoint(0.1 + 0.8 * ((n * 0.618034) % 1.0), mid + [0.0, 0.02, 0.0], std=0.01)
+        dense = dense_condition(model.promp, poses, [vp])
+        assert_matches(model.condition(scene, [vp]).predict(scene, z),
+                       dense_prediction(dense, poses, z))
+    assert len(model.promp._observations) <= CACHE_SIZE
+    assert model.basis(z) is kept  # the prediction phases stay while via-point phases come and go

@@ -94,17 +94,23 @@ class Basis:
         psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
 
         A node predicts at the same phases again and again, so the last few
-        results are kept.
+        results are kept, the least recently used going first (via-points at ever new
+        phases must not push out the phases a node predicts at).
         """
         key = phase_key(phases)
-        psi = None if key is None else self._cache.get(key)
-        return self.at_checked(check_phases(phases)) if psi is None else psi
+        psi = None if key is None else self._cache.pop(key, None)
+        if psi is None:
+            return self.at_checked(check_phases(phases))
+        self._cache[key] = psi  # now the most recently used
+        return psi
 
     def at_checked(self, z: np.ndarray) -> np.ndarray:
         """Return psi(z) (T, K) for phases z already checked, read-only and kept as __call__'s."""
         key = z.tobytes()
-        psi = self._cache.get(key)
-        if psi is None:
+        psi = self._cache.pop(key, None)
+        if psi is not None:
+            self._cache[key] = psi
+        else:
             if len(self._cache) >= CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
             psi = self._evaluate(z)
