@@ -360,7 +360,8 @@ def test_fusing_a_singular_covariance_raises():
     info = tppromp_module.local_information(np.zeros((3, 2, 2)), upper)
     A, b = np.stack([np.eye(3)] * 2), np.zeros((2, 3))
     np.testing.assert_allclose(
-        tppromp_module.fuse_information(info, A, b)[1][0], np.diag([0.5, 0.5, 5e-4])
+        tppromp_module.fuse_information(info, tppromp_module.fusion_matrix(A, b))[1][0],
+        np.diag([0.5, 0.5, 5e-4]),
     )
     upper[5, 0, 1] = 0.0
     with pytest.raises(CovarianceError, match='singular'):

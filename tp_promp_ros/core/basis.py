@@ -98,11 +98,12 @@ class Basis:
         phases must not push out the phases a node predicts at).
         """
         key = phase_key(phases)
-        psi = None if key is None else self._cache.pop(key, None)
-        if psi is None:
-            return self.at_checked(check_phases(phases))
-        self._cache[key] = psi  # now the most recently used
-        return psi
+        if key is not None:
+            psi = self._cache.pop(key, None)
+            if psi is not None:
+                self._cache[key] = psi  # now the most recently used
+                return psi
+        return self.at_checked(check_phases(phases))
 
     def at_checked(self, z: np.ndarray) -> np.ndarray:
         """Return psi(z) (T, K) for phases z already checked, read-only and kept as __call__'s."""

@@ -497,18 +497,13 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     return info.reshape(R * 12, T)
 
 
-def fuse_information(
-    info: np.ndarray, A: np.ndarray, b: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def fusion_matrix(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
-    Return the product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions.
+    Return the map (9, R * 12) of the frames' local information to their summed world information.
 
-    Mean (T, 3), cov (T, 3, 3).
-
-    info (R * 12, T) from :func:`local_information`; frame poses A (R, 3, 3), b (R, 3).  Frame
-    r's world precision is A Lambda A^T (A is a rotation, so this is the inverse of its world
-    covariance A Lambda^-1 A^T), and its information vector A (eta + Lambda A^T b); one matrix
-    product sums them over frames, one closed form inverts the sum.
+    Frame poses A (R, 3, 3), b (R, 3).  Frame r's world precision is A Lambda A^T (A is a
+    rotation, so this is the inverse of its world covariance A Lambda^-1 A^T) and its information
+    vector A (eta + Lambda A^T b); rows: information vector (3), packed precision (6).
     """
     R = len(A)
     x = np.empty((R, 13))
@@ -516,9 +511,37 @@ def fuse_information(
     np.matmul(b[:, None], A, out=x[:, None, 9:12])  # A^T b
     x[:, 12] = 1.0
     W = x[:, None, :9] @ (x @ _FUSION).reshape(R, 9, 108)  # (R, 1, 108): x^T C x per frame
-    fused = W.reshape(R * 12, 9).T @ info  # (9, T): information vector, packed precision
+    return W.reshape(R * 12, 9).T
+
+
+def fuse_information(info: np.ndarray, fusion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions.
+
+    Mean (T, 3), cov (T, 3, 3).  info (R * 12, T) from :func:`local_information`, fusion from
+    :func:`fusion_matrix`: one matrix product sums the frames, one closed form inverts the sum.
+    """
+    fused = fusion @ info  # (9, T): information vector, packed precision
     cov = _inverse_sym3(fused[3:], full=True).T.reshape(-1, 3, 3)
     return (cov @ fused[:3].T[:, :, None])[:, :, 0], cov
+
+
+class _Scene:
+    """A conditioned model's scene: the object poses (model order), M, c and the fusion matrix."""
+
+    __slots__ = ('poses', 'M', 'c', 'fusion')
+
+    def __init__(self, poses: tuple[RigidTransform, ...], M: np.ndarray, c: np.ndarray) -> None:
+        M.setflags(write=False)
+        c.setflags(write=False)
+        self.poses, self.M, self.c = poses, M, c
+        self.fusion: np.ndarray | None = None
+
+    def holds(self, object_poses: Mapping[str, RigidTransform], names: Sequence[str]) -> bool:
+        """Tell whether object_poses (a dict) has this scene's pose objects (immutable)."""
+        return isinstance(object_poses, dict) and all(
+            object_poses.get(n) is p for n, p in zip(names, self.poses)
+        )
 
 
 class TPProMP:
@@ -553,8 +576,7 @@ class TPProMP:
         # (component, phases' bytes) -> local information (see _fused); per instance, so a
         # conditioned or other model never sees it.  (_derived builds models without __init__.)
         self._information: dict[tuple[int, bytes], np.ndarray] = {}
-        # a conditioned model's scene: object poses, M and c (see _maps)
-        self._scene: tuple[tuple[RigidTransform, ...], np.ndarray, np.ndarray] | None = None
+        self._scene: _Scene | None = None  # a conditioned model's (see _maps)
         self._check_components()
         # the frame set: given (model files), else the fit's (kept through conditioning), else
         # read off the frames
@@ -756,11 +778,18 @@ class TPProMP:
         A conditioned model keeps those of the scene it was conditioned in, for the same pose
         objects (RigidTransforms are immutable).
         """
-        if self._scene is not None and isinstance(object_poses, dict):
-            poses, M, c = self._scene
-            if all(object_poses.get(n) is p for n, p in zip(self.object_names, poses)):
-                return M, c
+        if self._scene is not None and self._scene.holds(object_poses, self.object_names):
+            return self._scene.M, self._scene.c
         return self._scene_maps(object_poses)[1:]
+
+    def _fusion(self, object_poses: Mapping[str, RigidTransform]) -> np.ndarray:
+        """Return :func:`fusion_matrix` of a checked scene (3-D), kept for a conditioned model's."""
+        scene = self._scene
+        if scene is not None and scene.holds(object_poses, self.object_names):
+            if scene.fusion is None:
+                scene.fusion = fusion_matrix(scene.M, scene.c)
+            return scene.fusion
+        return fusion_matrix(*self._scene_maps(object_poses)[1:])
 
     def _scene_maps(
         self, object_poses: Mapping[str, RigidTransform]
@@ -819,7 +848,7 @@ class TPProMP:
                 info = local_information(mean.reshape(-1, 3, len(z)).transpose(1, 0, 2), upper)
                 info.setflags(write=False)
                 cache[component, z.tobytes()] = info
-        return fuse_information(info, *self._maps(object_poses))
+        return fuse_information(info, self._fusion(object_poses))
 
     def predict_modes(
         self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
@@ -858,8 +887,8 @@ class TPProMP:
         via_points = list(via_points)
         if not via_points:
             raise TPProMPError('condition: no via-points given')
-        scene = self._scene_maps(object_poses)
-        M, c = scene[1:]
+        scene = _Scene(*self._scene_maps(object_poses))
+        M, c = scene.M, scene.c
         R, D, V = self.n_frames, self.dim, len(via_points)
         state, cov, mask = (
             np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points)))
@@ -895,8 +924,6 @@ class TPProMP:
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
         }
         out = self._derived(components, weights, summary)
-        for a in scene[1:]:
-            a.setflags(write=False)
         out._scene = scene  # its predictions are meant for this scene
         return out
 
