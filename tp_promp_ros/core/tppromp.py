@@ -783,7 +783,7 @@ class TPProMP:
         return self._scene_maps(object_poses)[1:]
 
     def _fusion(self, object_poses: Mapping[str, RigidTransform]) -> np.ndarray:
-        """Return :func:`fusion_matrix` of a checked scene (3-D), kept for a conditioned model's."""
+        """Return :func:`fusion_matrix` of a checked scene (3-D); a conditioned model keeps its."""
         scene = self._scene
         if scene is not None and scene.holds(object_poses, self.object_names):
             if scene.fusion is None:
