@@ -417,8 +417,6 @@ def fuse_frames(
 #: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
 _PAIRS: tuple[Any, ...] = np.triu_indices(3)
 _UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
-#: Where the packed entries sit among the 9 of the full matrix.
-_PACK = np.ravel_multi_index(_PAIRS, (3, 3))
 # cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2]; per layout (the packed pairs (i, j) or
 # all 9 entries) the indices are arranged ((u1, v1), (u2, v2)), so that one product and one
 # difference give every cofactor
