@@ -94,20 +94,29 @@ class Basis:
         psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
 
         A node predicts at the same phases again and again, so the last few
-        results are kept.
+        results are kept, the least recently used going first (via-points at ever new
+        phases must not push out the phases a node predicts at).
         """
         key = phase_key(phases)
-        psi = None if key is None else self._cache.get(key)
-        if psi is None:
-            z = check_phases(phases)
-            key = z.tobytes()
-            psi = self._cache.get(key)
-            if psi is None:
-                if len(self._cache) >= CACHE_SIZE:
-                    self._cache.pop(next(iter(self._cache)))
-                psi = self._evaluate(z)
-                psi.setflags(write=False)
-                self._cache[key] = psi
+        if key is not None:
+            psi = self._cache.pop(key, None)
+            if psi is not None:
+                self._cache[key] = psi  # now the most recently used
+                return psi
+        return self.at_checked(check_phases(phases))
+
+    def at_checked(self, z: np.ndarray) -> np.ndarray:
+        """Return psi(z) (T, K) for phases z already checked, read-only and kept as __call__'s."""
+        key = z.tobytes()
+        psi = self._cache.pop(key, None)
+        if psi is not None:
+            self._cache[key] = psi
+        else:
+            if len(self._cache) >= CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+            psi = self._evaluate(z)
+            psi.setflags(write=False)
+            self._cache[key] = psi
         return psi
 
     def checked_phases(self, phases: ArrayLike) -> np.ndarray:
