@@ -13,13 +13,17 @@
 # limitations under the License.
 
 """
-Predictions straight to serialized ROS 2 messages (CDR, little endian) with numpy.
+Serialized ROS 2 messages (CDR) <-> numpy, without Python message objects.
 
-The messages: nav_msgs/Path and PoseArray.
+Out: predictions as nav_msgs/Path and PoseArray (little endian).  In:
+geometry_msgs/PoseStamped (either byte order).
 
 The predictor publishes the bytes (rclpy publishes serialized messages as
 they are): building a 100-pose Path as Python message objects and converting
-it for publishing costs ~1.5 ms, writing the CDR record array ~0.05 ms.
+it for publishing costs ~1.5 ms, writing the CDR record array ~0.05 ms.  It
+subscribes to object poses raw for the same reason: rclpy's conversion to a
+PoseStamped object costs ~25 us (six Python objects), reading the fields
+from the bytes ~1 us.
 
 Layout (XCDR1 as used by ROS 2; alignment counted from after the 4-byte
 encapsulation header): Header = int32 sec, uint32 nanosec, string frame_id
@@ -31,6 +35,7 @@ Positions in metres, quaternions (x, y, z, w), stamps in integer nanoseconds.
 """
 
 import struct
+from typing import Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -39,8 +44,11 @@ from .arrays import check_finite
 from .arrays import check_stamps
 from .arrays import MessageError
 from .arrays import ns_to_stamp
+from .arrays import NS_PER_S
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
+#: Byte-order character of struct per encapsulation kind (the first two bytes): CDR_BE, CDR_LE.
+BYTE_ORDER = {b'\x00\x00': '>', b'\x00\x01': '<'}
 
 
 def _align(offset, n):
@@ -152,6 +160,53 @@ def pose_array_cdr(positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
     if len(poses):
         payload = _pad(payload, 8) + np.ascontiguousarray(poses, dtype='<f8').tobytes()
     return ENCAPSULATION + payload
+
+
+def pose_stamped_from_cdr(raw: bytes, what: str = 'pose') -> Tuple[int, str, np.ndarray,
+                                                                  np.ndarray]:
+    """
+    Read a serialized geometry_msgs/PoseStamped (as a raw subscription delivers it).
+
+    Parameters
+    ----------
+    raw : bytes
+        The CDR message, encapsulation header included (little or big endian).
+    what : str
+        Name of the message in errors.
+
+    Returns
+    -------
+    stamp_ns : int
+        Header stamp, nanoseconds.
+    frame_id : str
+        Header frame_id.
+    position : array, shape (3,)
+        Metres, as sent (not checked finite).
+    quaternion : array, shape (4,)
+        (x, y, z, w), as sent.
+
+    Raises MessageError for an unknown encapsulation, a truncated message or a
+    frame_id that is not UTF-8.
+
+    """
+    order = BYTE_ORDER.get(bytes(raw[:2]))
+    if order is None:
+        raise MessageError(f'{what}: not a plain CDR PoseStamped (encapsulation '
+                           f'{bytes(raw[:4]).hex()}, expected 00010000 or 00000000)')
+    payload = memoryview(raw)[4:]
+    if len(payload) < 12:
+        raise MessageError(f'{what}: serialized PoseStamped truncated ({len(raw)} bytes)')
+    sec, nanosec, n_chars = struct.unpack_from(order + 'iII', payload)
+    pose_at = _align(12 + n_chars, 8)
+    if n_chars < 1 or len(payload) < pose_at + 56:
+        raise MessageError(f'{what}: serialized PoseStamped truncated ({len(raw)} bytes, '
+                           f'frame_id length {n_chars})')
+    try:
+        frame_id = bytes(payload[12:12 + n_chars - 1]).decode()
+    except UnicodeDecodeError as exc:
+        raise MessageError(f'{what}: frame_id is not UTF-8 ({exc})') from None
+    pose = np.frombuffer(payload, dtype=order + 'f8', count=7, offset=pose_at).astype(float)
+    return sec * NS_PER_S + nanosec, frame_id, pose[:3], pose[3:]
 
 
 # -- predictions ---------------------------------------------------------------------------------

@@ -18,17 +18,20 @@ msg_adapters.
 ROS messages <-> numpy, prediction -> Path / PoseArray / MarkerArray, bags <-> demos.
 """
 
+import struct
 import subprocess
 import sys
 import textwrap
 
 from geometry_msgs.msg import PoseArray
+from msg_adapters.arrays import checked_transform
 from msg_adapters.arrays import ellipsoids
 from msg_adapters.arrays import MessageError
 from msg_adapters.arrays import ns_to_stamp
 from msg_adapters.arrays import path_to_arrays
 from msg_adapters.arrays import pose_to_arrays
 from msg_adapters.arrays import pose_to_transform
+from msg_adapters.arrays import rotation_matrix
 from msg_adapters.arrays import stamp_to_ns
 from msg_adapters.bags import BagError
 from msg_adapters.bags import demo_bag_messages
@@ -45,8 +48,10 @@ from msg_adapters.bags import TRANSFORM_STAMPED
 from msg_adapters.bags import transform_stamped
 from msg_adapters.bags import TYPESTORE
 from msg_adapters.bags import write_bag
+from msg_adapters.cdr import ENCAPSULATION
 from msg_adapters.cdr import path_cdr
 from msg_adapters.cdr import pose_array_cdr
+from msg_adapters.cdr import pose_stamped_from_cdr
 from msg_adapters.cdr import prediction_pose_array_cdr
 from msg_adapters.ros import EllipsoidMarkers
 from msg_adapters.ros import MODE_COLOURS
@@ -62,6 +67,7 @@ from nav_msgs.msg import Path
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
+from rclpy.serialization import serialize_message
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError
 from tp_promp_ros.core.errors import FrameError
@@ -140,6 +146,54 @@ def test_bad_poses_raise_frame_errors_naming_the_frame():
         pose_to_transform(pose_stamped_msg([0, 0, 0], [0, 0, 0, 2], 'world', 0), 'object_b')
     with pytest.raises(MessageError, match='is not a Pose'):
         pose_to_arrays(Path())
+
+
+@pytest.mark.parametrize(
+    'frame_id', ['', 'w', 'map', 'odom', 'world', 'base_l', 'camera1', 'odom_fix', 'kamera_\u00fc'])
+def test_serialized_pose_stamped_reads_exactly_in_either_byte_order(frame_id):
+    """Every frame_id length mod 8 (where the pose starts), negative stamps, both encodings."""
+    rng = np.random.default_rng(len(frame_id))
+    position, quaternion = rng.normal(size=3), rng.normal(size=4)
+    t_ns = int(rng.integers(-10**12, 10**18))
+    rclpy_raw = serialize_message(pose_stamped_msg(position, quaternion, frame_id, 0))
+    sources = [TYPESTORE.serialize_cdr(pose_stamped(t_ns, frame_id, position, quaternion),
+                                       POSE_STAMPED, little_endian=little)
+               for little in (True, False)]
+    assert bytes(sources[1][:2]) == b'\x00\x00'  # big endian really tested
+    for raw, stamp in ((rclpy_raw, 0), (bytes(sources[0]), t_ns), (bytes(sources[1]), t_ns)):
+        got_stamp, got_frame, got_position, got_quaternion = pose_stamped_from_cdr(raw)
+        assert (got_stamp, got_frame) == (stamp, frame_id)
+        assert np.array_equal(got_position, position)
+        assert np.array_equal(got_quaternion, quaternion)
+
+
+def test_unreadable_serialized_poses_say_why():
+    raw = serialize_message(pose_stamped_msg([1, 2, 3], [0, 0, 0, 1], 'world', 5))
+    with pytest.raises(MessageError, match=r'object_a: serialized PoseStamped truncated '
+                                           r'\(83 bytes, frame_id length 6\)'):
+        pose_stamped_from_cdr(raw[:-1], 'object_a')
+    with pytest.raises(MessageError, match=r'truncated \(12 bytes\)'):
+        pose_stamped_from_cdr(ENCAPSULATION + bytes(8))
+    with pytest.raises(MessageError, match=r'not a plain CDR PoseStamped \(encapsulation '
+                                           r'00070000, expected 00010000 or 00000000\)'):
+        pose_stamped_from_cdr(b'\x00\x07\x00\x00' + raw[4:])
+    bad_name = (ENCAPSULATION + struct.pack('<iII', 0, 0, 3) + b'\xff\xfe\x00' + bytes(1)
+                + struct.pack('<7d', 0, 0, 0, 0, 0, 0, 1))
+    with pytest.raises(MessageError, match='frame_id is not UTF-8'):
+        pose_stamped_from_cdr(bad_name)
+
+
+def test_pose_transforms_agree_with_the_core_rotation_to_rounding():
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        assert np.abs(np.array(rotation_matrix(q)) - quat_to_matrix(q)).max() < 2e-15
+        b = rng.uniform(-1, 1, 3)
+        T, core = checked_transform(b, q, 'o'), RigidTransform.from_pose(b, q)
+        assert np.array_equal(T.b, core.b) and np.abs(T.A - core.A).max() < 2e-15
+    with pytest.raises(FrameError, match=r'object_b orientation: norm 2 is not 1'):
+        checked_transform(np.zeros(3), np.array([0.0, 0, 0, 2]), 'object_b')
 
 
 # -- predictions ---------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ its own); the reload test starts its own.
 from geometry_msgs.msg import PoseArray, PoseStamped
 from msg_adapters.arrays import ellipsoids, path_to_arrays, stamp_to_ns
 from msg_adapters.bags import START_NS
+from msg_adapters.cdr import ENCAPSULATION
 from msg_adapters.ros import pose_stamped_msg
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
@@ -403,6 +404,10 @@ def test_bad_poses_are_ignored_with_a_warning_and_no_wrong_path(rig, model, pred
         pose_stamped_msg([np.nan, 0.5, 0.0], [0, 0, 0, 1], 'world', rig.stamp)
     )
     predictor.wait_for(r'object_a: pose is not finite .*; ignored', since=mark)
+    # The poses are read from the serialized message: a truncated one is named, not a crash.
+    rig.pubs['object_a'].publish(ENCAPSULATION + bytes(8))
+    predictor.wait_for(r'object_a: serialized PoseStamped truncated \(12 bytes\); ignored',
+                       since=mark)
     rig.publish(shifted(s, 'object_b', [0.05, 0, 0]), frame_id='camera', only={'object_b'})
     predictor.wait_for(
         r"object_b: pose in frame 'camera', expected fixed_frame 'world'; ignored", since=mark

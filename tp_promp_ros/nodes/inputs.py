@@ -26,6 +26,7 @@ Without any object pose yet (no plan start) every stamp is a time from start.
 """
 
 from dataclasses import dataclass
+import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from msg_adapters.arrays import MessageError, stamp_to_ns
@@ -34,7 +35,6 @@ from msg_adapters.ros import (obstacles_from_markers, obstacles_from_pose_array,
 import numpy as np
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.core.metrics import rotation_angle
 from tp_promp_ros.core.obstacles import Obstacle
 
 #: Distance (m) between the objects of the scene a model is tried on before any pose arrived.
@@ -50,12 +50,24 @@ class ObjectPose:
     """
     The last valid pose of an object.
 
-    World <- object, its header stamp, node-clock arrival (ns).
+    World <- object, its header stamp, node-clock arrival (ns), and the
+    position (m) and unit quaternion (x, y, z, w) as float tuples, which
+    :func:`moved` compares without numpy.
     """
 
     transform: RigidTransform
     stamp_ns: int
     received_ns: int
+    position: Tuple[float, float, float]
+    quaternion: Tuple[float, float, float, float]
+
+    @classmethod
+    def of(cls, transform: RigidTransform, quaternion: np.ndarray, stamp_ns: int,
+           received_ns: int) -> 'ObjectPose':
+        """Return the ObjectPose of ``transform``, its quaternion (4,) as sent (near unit)."""
+        unit = quaternion / np.linalg.norm(quaternion)
+        return cls(transform, stamp_ns, received_ns, tuple(transform.b.tolist()),
+                   tuple(unit.tolist()))
 
 
 def probe_scene(model) -> Dict[str, RigidTransform]:
@@ -76,23 +88,28 @@ def probe_scene(model) -> Dict[str, RigidTransform]:
 
 
 def moved(
-    poses: Dict[str, RigidTransform],
-    published: Optional[Dict[str, RigidTransform]],
+    poses: Dict[str, ObjectPose],
+    published: Optional[Dict[str, ObjectPose]],
     min_motion: float,
     min_rotation: float,
 ) -> bool:
     """
     Tell whether any object moved or turned since ``published``.
 
-    Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad.
+    Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad
+    (the angle of the rotation between the two orientations).  Plain float
+    arithmetic: this runs on every pose message.
     """
     if published is None:
         return True
-    return any(
-        np.linalg.norm(T.b - published[f].b) > min_motion
-        or rotation_angle(T.quaternion, published[f].quaternion) > min_rotation
-        for f, T in poses.items()
-    )
+    for f, pose in poses.items():
+        before = published[f]
+        if math.dist(pose.position, before.position) > min_motion:
+            return True
+        dot = abs(sum(a * b for a, b in zip(pose.quaternion, before.quaternion)))
+        if 2.0 * math.acos(min(dot, 1.0)) > min_rotation:
+            return True
+    return False
 
 
 def seconds_from_start(stamp_ns: int, start_ns: Optional[int]) -> float:

@@ -82,9 +82,10 @@ import sys
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import PoseArray, PoseStamped
-from msg_adapters.arrays import check_stamps, MessageError, pose_to_transform, stamp_to_ns
+from msg_adapters.arrays import check_stamps, checked_transform, MessageError
 from msg_adapters.bags import default_pose_topic
-from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
+from msg_adapters.cdr import (pose_stamped_from_cdr, prediction_path_cdr,
+                              prediction_pose_array_cdr, unit_quaternion)
 from msg_adapters.ros import (EllipsoidMarkers, mode_ellipsoids, obstacle_markers, path_msg,
                               time_msg)
 from nav_msgs.msg import Path
@@ -196,7 +197,7 @@ class PredictorNode(Node):
         self.obstacle_choice = (
             None  # the last obstacle mode choice logged: (chosen, feasible per mode)
         )
-        self.published = None  # object -> RigidTransform of the last published prediction
+        self.published = None  # object -> ObjectPose of the last published prediction
         self.last_prediction_ns = None  # node-clock start of the last published prediction
         self.held_back = None  # one-shot timer publishing a change the rate limit held back
         if self.model_path:
@@ -328,6 +329,7 @@ class PredictorNode(Node):
                 topic,
                 self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose'),
                 self.pose_qos,
+                raw=True,  # read by msg_adapters.cdr: no Python message object per pose
             )
 
     def _on_reload(self, request, response):
@@ -349,17 +351,22 @@ class PredictorNode(Node):
         """Return the node clock (ROS time: the /clock topic with use_sim_time) in nanoseconds."""
         return self.get_clock().now().nanoseconds
 
-    def _on_pose(self, obj, msg):
-        if msg.header.frame_id != self.fixed_frame:
+    def _on_pose(self, obj, raw):
+        """Take a serialized PoseStamped of ``obj``: checked, stored, and predicted from."""
+        try:
+            stamp_ns, frame_id, position, quaternion = pose_stamped_from_cdr(raw, obj)
+        except MessageError as exc:
+            self.throttle.warn(('unreadable', obj), f'{exc}; ignored')
+            return
+        if frame_id != self.fixed_frame:
             self.throttle.warn(
                 ('frame_id', obj),
-                f'{obj}: pose in frame {msg.header.frame_id!r}, expected '
+                f'{obj}: pose in frame {frame_id!r}, expected '
                 f'fixed_frame {self.fixed_frame!r}; ignored',
             )
             return
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
-            transform = pose_to_transform(msg, obj)
+            transform = checked_transform(position, quaternion, obj)
         except TPProMPError as exc:
             self.throttle.warn(('invalid', obj), f'{exc}; ignored')
             return
@@ -373,7 +380,7 @@ class PredictorNode(Node):
         except MessageError as exc:
             self.throttle.warn(('stamp', obj), f'{exc}; ignored')
             return
-        self.poses[obj] = ObjectPose(transform, stamp_ns, self.now_ns())
+        self.poses[obj] = ObjectPose.of(transform, quaternion, stamp_ns, self.now_ns())
         self.update()
 
     def scene(self) -> Tuple[Optional[Dict[str, RigidTransform]], Optional[int]]:
@@ -562,8 +569,9 @@ class PredictorNode(Node):
             self.throttle.warn(type(exc).__name__, f'not predicting: {exc}', level)
             return
         started = self.now_ns()
+        state = {o: self.poses[o] for o in poses}
         if not moved(
-            poses, self.published, self.min_motion, self.min_rotation
+            state, self.published, self.min_motion, self.min_rotation
         ) or self.held_back_by_rate(started):
             return
         model = self.model
@@ -572,7 +580,7 @@ class PredictorNode(Node):
             modes, avoided = self.predict(model, poses, vias, self.obstacles)
             out = self.outputs(modes, model.duration, start_ns, self.obstacles)
         except InfeasibleObstacleError as exc:
-            self._publish_infeasible(exc, poses, start_ns, started)
+            self._publish_infeasible(exc, poses, state, start_ns, started)
             return
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
@@ -585,7 +593,7 @@ class PredictorNode(Node):
             self.ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame)
         )
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_prediction_ns = poses, started
+        self.published, self.last_prediction_ns = state, started
         self._log_obstacle_choice(avoided)
 
     def _log_obstacle_choice(self, avoided):
@@ -597,7 +605,7 @@ class PredictorNode(Node):
             self.obstacle_choice = choice
             self.get_logger().info(f'obstacles: {avoided.explanation}')
 
-    def _publish_infeasible(self, exc, poses, start_ns, started):
+    def _publish_infeasible(self, exc, poses, state, start_ns, started):
         """
         No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan).
 
@@ -618,7 +626,7 @@ class PredictorNode(Node):
         self.path_pub.publish(Path(header=header))
         self.poses_pub.publish(PoseArray(header=header))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_prediction_ns = poses, started
+        self.published, self.last_prediction_ns = state, started
 
     def _on_held_back(self):
         self.destroy_timer(self.held_back)
