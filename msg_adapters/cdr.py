@@ -34,6 +34,7 @@ the same layout, and the first one differs only when it starts 4 bytes off.
 Positions in metres, quaternions (x, y, z, w), stamps in integer nanoseconds.
 """
 
+import functools
 import struct
 from typing import Tuple
 
@@ -71,8 +72,14 @@ def _pad(buf, n):
     return buf + b'\0' * (_align(len(buf), n) - len(buf))
 
 
-def _pose_stamped_records(stamps_ns, poses, frame_id, start):
-    """Serialize PoseStamped elements starting at payload offset ``start`` (4-aligned)."""
+@functools.lru_cache(maxsize=16)
+def _pose_stamped_templates(frame_id, start, n):
+    """
+    Return PoseStamped record arrays (first element, the rest) for ``n`` poses at ``start``.
+
+    The frame_id is filled in; read-only, cached: the layout depends only on
+    the frame_id, the count and where the first element starts.
+    """
     name = frame_id.encode() + b'\0'
     n_chars = len(name)
 
@@ -82,13 +89,23 @@ def _pose_stamped_records(stamps_ns, poses, frame_id, start):
                          'formats': ['<i4', '<u4', '<u4', f'S{n_chars}', ('<f8', (7,))],
                          'offsets': [0, 4, 8, 12, pose_at], 'itemsize': pose_at + 56})
 
+    templates = []
+    for dt, count in ((dtype(start), min(n, 1)), (dtype(_align(start, 8)), max(n - 1, 0))):
+        rec = np.zeros(count, dtype=dt)
+        rec['len'], rec['chars'] = n_chars, name
+        rec.setflags(write=False)
+        templates.append(rec)
+    return templates
+
+
+def _pose_stamped_records(stamps_ns, poses, frame_id, start):
+    """Serialize PoseStamped elements starting at payload offset ``start`` (4-aligned)."""
     sec, nanosec = ns_to_stamp(np.asarray(stamps_ns, dtype=np.int64))
-    first, rest = dtype(start), dtype(_align(start, 8))
     parts = []
-    for dt, sl in ((first, slice(0, 1)), (rest, slice(1, None))):
-        rec = np.zeros(len(poses[sl]), dtype=dt)
-        rec['sec'], rec['nanosec'], rec['len'], rec['chars'] = sec[sl], nanosec[sl], n_chars, name
-        rec['pose'] = poses[sl]
+    for template, sl in zip(_pose_stamped_templates(frame_id, start, len(poses)),
+                            (slice(0, 1), slice(1, None))):
+        rec = template.copy()
+        rec['sec'], rec['nanosec'], rec['pose'] = sec[sl], nanosec[sl], poses[sl]
         parts.append(rec.tobytes())
     return b''.join(parts)
 
@@ -127,6 +144,10 @@ def path_cdr(stamps_ns: ArrayLike, positions: ArrayLike, quaternions: ArrayLike,
     """
     poses = _poses(positions, quaternions, 'Path')
     check_stamps(stamps_ns, 'Path pose')
+    return _path_bytes(stamps_ns, poses, frame_id, header_ns)
+
+
+def _path_bytes(stamps_ns, poses, frame_id, header_ns):
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload += _pose_stamped_records(stamps_ns, poses, frame_id, len(payload))
@@ -155,7 +176,10 @@ def pose_array_cdr(positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
         The CDR message.
 
     """
-    poses = _poses(positions, quaternions, 'PoseArray')
+    return _pose_array_bytes(_poses(positions, quaternions, 'PoseArray'), frame_id, header_ns)
+
+
+def _pose_array_bytes(poses, frame_id, header_ns):
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload = _pad(payload, 8) + np.ascontiguousarray(poses, dtype='<f8').tobytes()
@@ -244,11 +268,11 @@ def prediction_orientations(mean: ArrayLike, fixed_orientation: ArrayLike) -> np
                            (mean.shape[0], 4))
 
 
-def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
-                        frame_id: str,
-                        fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+def prediction_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
+                   frame_id: str,
+                   fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> Tuple[bytes, bytes]:
     """
-    Serialize a predicted mean at ``phases`` as a nav_msgs/Path.
+    Serialize a predicted mean at ``phases`` as a nav_msgs/Path and a geometry_msgs/PoseArray.
 
     Parameters
     ----------
@@ -259,22 +283,35 @@ def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, sta
     duration : float
         Seconds from phase 0 to phase 1.
     start_ns : int
-        Stamp of phase 0 and of the Path header, nanoseconds.
+        Stamp of phase 0 and of both headers, nanoseconds.
     frame_id : str
-        Frame of the Path.
+        Frame of both messages.
     fixed_orientation : array, shape (4,)
         Orientation (x, y, z, w) of every pose of a 3-D mean.
 
     Returns
     -------
-    bytes
-        The CDR message; pose k is stamped ``start_ns + phases[k] * duration``.
+    path, pose_array : bytes
+        The CDR messages with the same poses; Path pose k is stamped
+        ``start_ns + phases[k] * duration``.  The poses are built and checked
+        once for both.
+
+    Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
 
     """
-    stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
     mean = np.asarray(mean, dtype=float)
-    return path_cdr(stamps, mean[:, :3], prediction_orientations(mean, fixed_orientation),
-                    frame_id, start_ns)
+    stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
+    poses = _poses(mean[:, :3], prediction_orientations(mean, fixed_orientation), 'Path')
+    check_stamps(stamps, 'Path pose')
+    return (_path_bytes(stamps, poses, frame_id, start_ns),
+            _pose_array_bytes(poses, frame_id, start_ns))
+
+
+def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
+                        frame_id: str,
+                        fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+    """Serialize a predicted mean at ``phases`` as a nav_msgs/Path: see :func:`prediction_cdr`."""
+    return prediction_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation)[0]
 
 
 def prediction_pose_array_cdr(mean: ArrayLike, start_ns: int, frame_id: str,

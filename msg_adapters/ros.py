@@ -24,6 +24,7 @@ clearance lines.  Positions in metres, times in seconds (``*_ns``: integer
 nanoseconds), quaternions (x, y, z, w).
 """
 
+import functools
 from typing import Any, List, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
@@ -140,10 +141,18 @@ def mode_ellipsoids(modes: Sequence[Tuple[ArrayLike, ArrayLike]], n_ellipsoids: 
     out = []
     for mean, cov in modes:
         mean, cov = np.asarray(mean, dtype=float), np.asarray(cov, dtype=float)
-        picks = np.unique(np.linspace(0, mean.shape[0] - 1, n_ellipsoids).round().astype(int))
+        picks = ellipsoid_phases(mean.shape[0], n_ellipsoids)
         check_finite(mean[picks, :3], 'uncertainty centres')
         out.append((mean[picks, :3], *ellipsoid_axes(cov[picks, :3, :3], n_sigma)))
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def ellipsoid_phases(n_phases: int, n_ellipsoids: int) -> np.ndarray:
+    """Return the indices (read-only) of ``n_ellipsoids`` phases spread evenly over ``n_phases``."""
+    picks = np.unique(np.linspace(0, n_phases - 1, n_ellipsoids).round().astype(int))
+    picks.setflags(write=False)
+    return picks
 
 
 class EllipsoidMarkers:

@@ -84,8 +84,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 from geometry_msgs.msg import PoseArray, PoseStamped
 from msg_adapters.arrays import check_stamps, checked_transform, MessageError
 from msg_adapters.bags import default_pose_topic
-from msg_adapters.cdr import (pose_stamped_from_cdr, prediction_path_cdr,
-                              prediction_pose_array_cdr, unit_quaternion)
+from msg_adapters.cdr import pose_stamped_from_cdr, prediction_cdr, unit_quaternion
 from msg_adapters.ros import (EllipsoidMarkers, mode_ellipsoids, obstacle_markers, path_msg,
                               time_msg)
 from nav_msgs.msg import Path
@@ -506,8 +505,7 @@ class PredictorNode(Node):
         frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
         # finite but absurd: a model that cannot be right
         check_position(mean[:, :3], 'prediction')
-        path = prediction_path_cdr(mean, self.phases, duration, start_ns, frame, orientation)
-        poses = prediction_pose_array_cdr(mean, start_ns, frame, orientation)
+        path, poses = prediction_cdr(mean, self.phases, duration, start_ns, frame, orientation)
         ellipsoids = mode_ellipsoids([(m.mean, m.cov) for m in modes], self.n_ellipsoids)
         if obstacles:
             gaps = clearance(mean, self.phases, obstacles, duration)
