@@ -18,6 +18,8 @@ Serialized ROS 2 messages (CDR) <-> numpy, without Python message objects.
 Out: predictions as nav_msgs/Path and PoseArray (little endian).  In:
 geometry_msgs/PoseStamped (either byte order).
 
+visualization_msgs/MarkerArray likewise (no texture, mesh or text used).
+
 The predictor publishes the bytes (rclpy publishes serialized messages as
 they are): building a 100-pose Path as Python message objects and converting
 it for publishing costs ~1.5 ms, writing the CDR record array ~0.05 ms.  It
@@ -36,7 +38,7 @@ Positions in metres, quaternions (x, y, z, w), stamps in integer nanoseconds.
 
 import functools
 import struct
-from typing import Tuple
+from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -184,6 +186,84 @@ def _pose_array_bytes(poses, frame_id, header_ns):
     if len(poses):
         payload = _pad(payload, 8) + np.ascontiguousarray(poses, dtype='<f8').tobytes()
     return ENCAPSULATION + payload
+
+
+class MarkerFields(NamedTuple):
+    """
+    The fields of a visualization_msgs/Marker that :func:`marker_array_cdr` writes.
+
+    pose: position (m) and quaternion (x, y, z, w), 7 floats; scale: 3 floats (m);
+    rgba: 4 floats; points: (x, y, z) m each.  Every other field is its default
+    (zero lifetime, not frame-locked, no colors, texture, uv, text or mesh).
+    """
+
+    ns: str
+    id: int
+    type: int
+    action: int
+    pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    scale: Sequence[float] = (0.0, 0.0, 0.0)
+    rgba: Sequence[float] = (0.0, 0.0, 0.0, 0.0)
+    points: Sequence[Sequence[float]] = ()
+
+
+def _empty_marker_tail():
+    """
+    Return the bytes of a Marker from ``colors`` on, all defaults, starting 4-aligned.
+
+    colors[], texture_resource, texture (CompressedImage: header, format,
+    data[]), uv_coordinates[], text, mesh_resource, mesh_file (filename,
+    data[]), mesh_use_embedded_materials.  Nothing in it aligns beyond 4, so
+    the bytes are the same wherever (4-aligned) it starts.
+    """
+    empty_string, empty_seq = _string(''), struct.pack('<I', 0)
+    fields = [empty_seq, empty_string, struct.pack('<iI', 0, 0), empty_string, empty_string,
+              empty_seq, empty_seq, empty_string, empty_string, empty_string, empty_seq]
+    out = b''
+    for f in fields:
+        out = _pad(out, 4) + f
+    return out + b'\0'   # mesh_use_embedded_materials = false
+
+
+_MARKER_TAIL = _empty_marker_tail()
+
+
+def marker_array_cdr(stamp_ns: int, frame_id: str, markers: Sequence[MarkerFields]) -> bytes:
+    """
+    Serialize a visualization_msgs/MarkerArray whose markers share one header.
+
+    Parameters
+    ----------
+    stamp_ns : int
+        Header stamp of every marker, nanoseconds.
+    frame_id : str
+        Header frame of every marker.
+    markers : sequence of MarkerFields
+        The markers, in order.
+
+    Returns
+    -------
+    bytes
+        The CDR message.
+
+    Raises MessageError for a stamp a builtin_interfaces/Time cannot hold.
+
+    """
+    header = _header(stamp_ns, frame_id)
+    out = bytearray(struct.pack('<I', len(markers)))
+    for m in markers:
+        for part, align in ((header, 4), (_string(m.ns), 4),
+                            (struct.pack('<iii', m.id, m.type, m.action), 4),
+                            (struct.pack('<10d', *m.pose, *m.scale), 8),
+                            # color (float32), lifetime (0 s), frame_locked (false)
+                            (struct.pack('<4fiI?', *m.rgba, 0, 0, False), 1),
+                            (struct.pack('<I', len(m.points)), 4)):
+            out += bytes(_align(len(out), align) - len(out)) + part
+        if len(m.points):
+            out += bytes(_align(len(out), 8) - len(out))
+            out += np.asarray(m.points, dtype='<f8').tobytes()
+        out += _MARKER_TAIL
+    return ENCAPSULATION + bytes(out)
 
 
 def pose_stamped_from_cdr(raw: bytes, what: str = 'pose') -> Tuple[int, str, np.ndarray,

@@ -54,6 +54,8 @@ from .arrays import ns_to_stamp
 from .arrays import point_to_array
 from .arrays import rotation_quaternions
 from .arrays import stamp_to_ns
+from .cdr import marker_array_cdr
+from .cdr import MarkerFields
 from .cdr import prediction_path_cdr
 
 #: Colour (r, g, b) of each mode's ellipsoids, cycled; alpha is UNCERTAINTY_ALPHA.
@@ -104,15 +106,6 @@ def transform_stamped_msg(transform: RigidTransform, frame_id: str, child_frame_
     return msg
 
 
-def _fill_pose(pose, p, q):
-    # Filling the default sub-messages in place is twice as fast as the keyword constructors,
-    # which build a throw-away default for every field they are given.
-    position, orientation = pose.position, pose.orientation
-    position.x, position.y, position.z = p
-    orientation.x, orientation.y, orientation.z, orientation.w = q
-    return pose
-
-
 def path_msg(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int, frame_id: str,
              fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> Path:
     """
@@ -135,7 +128,7 @@ def mode_ellipsoids(modes: Sequence[Tuple[ArrayLike, ArrayLike]], n_ellipsoids: 
     mode, (centres (E, 3) m, diameters (E, 3) m, principal axes as rotations
     (E, 3, 3)); MessageError when a mean or covariance is not finite or not
     positive semi-definite.  Cheap (the quaternions are left to
-    :class:`EllipsoidMarkers`), so a prediction can be checked with it before anything is
+    :func:`uncertainty_markers_cdr`), so a prediction can be checked with it before anything is
     published.
     """
     out = []
@@ -155,42 +148,24 @@ def ellipsoid_phases(n_phases: int, n_ellipsoids: int) -> np.ndarray:
     return picks
 
 
-class EllipsoidMarkers:
+def uncertainty_markers_cdr(per_mode: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
+                            start_ns: int, frame_id: str) -> bytes:
     """
-    :func:`mode_ellipsoids` -> MarkerArray.
+    Serialize :func:`mode_ellipsoids` as a MarkerArray: a DELETEALL, then one SPHERE per ellipsoid.
 
-    A DELETEALL, then one SPHERE per ellipsoid, a colour per mode.
-
-    Marker ids count up over all modes in one namespace, so the DELETEALL
-    removes every ellipsoid of the previous message.  The SPHERE markers are
-    kept from call to call and refilled (building a Marker costs about 25 us,
-    refilling one 2 us): publish the returned message before the next call.
+    A colour per mode; marker ids count up over all modes in one namespace, so
+    the DELETEALL removes every ellipsoid of the previous message.  Written
+    straight to CDR (:func:`.cdr.marker_array_cdr`): filling ten Marker
+    objects and converting them for publishing costs ~250 us, this ~30 us.
     """
-
-    def __init__(self) -> None:
-        self._spheres = []
-
-    def __call__(self, per_mode: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
-                 start_ns: int, frame_id: str) -> MarkerArray:
-        header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
-        markers = [Marker(header=header, ns=UNCERTAINTY_NS, action=Marker.DELETEALL)]
-        for m, (centres, diameters, rotations) in enumerate(per_mode):
-            rgb = MODE_COLOURS[m % len(MODE_COLOURS)]
-            for p, d, q in zip(centres.tolist(), diameters.tolist(),
-                               rotation_quaternions(rotations).tolist()):
-                if len(markers) > len(self._spheres):
-                    self._spheres.append(
-                        Marker(ns=UNCERTAINTY_NS, id=len(markers) - 1, type=Marker.SPHERE,
-                               action=Marker.ADD))
-                marker = self._spheres[len(markers) - 1]
-                marker.header = header
-                _fill_pose(marker.pose, p, q)
-                marker.scale.x, marker.scale.y, marker.scale.z = d
-                colour = marker.color
-                colour.r, colour.g, colour.b = rgb
-                colour.a = UNCERTAINTY_ALPHA
-                markers.append(marker)
-        return MarkerArray(markers=markers)
+    markers = [MarkerFields(UNCERTAINTY_NS, 0, Marker.ARROW, Marker.DELETEALL)]
+    for m, (centres, diameters, rotations) in enumerate(per_mode):
+        rgba = (*MODE_COLOURS[m % len(MODE_COLOURS)], UNCERTAINTY_ALPHA)
+        for p, d, q in zip(centres.tolist(), diameters.tolist(),
+                           rotation_quaternions(rotations).tolist()):
+            markers.append(MarkerFields(UNCERTAINTY_NS, len(markers) - 1, Marker.SPHERE, Marker.ADD,
+                                        (*p, *q), d, rgba))
+    return marker_array_cdr(start_ns, frame_id, markers)
 
 
 def uncertainty_markers(modes: Sequence[Tuple[ArrayLike, ArrayLike]], start_ns: int, frame_id: str,
@@ -200,9 +175,11 @@ def uncertainty_markers(modes: Sequence[Tuple[ArrayLike, ArrayLike]], start_ns: 
 
     Modes: list of (mean (T, D), cov (T, D, D)), world frame.  The markers are n-sigma ellipsoids
     at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
-    :class:`EllipsoidMarkers`).
+    :func:`uncertainty_markers_cdr`).
     """
-    return EllipsoidMarkers()(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id)
+    return deserialize_message(
+        uncertainty_markers_cdr(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id),
+        MarkerArray)
 
 
 def via_point(pose_stamped: PoseStamped, phase: float, std: float, what: str) -> ViaPoint:
@@ -297,10 +274,11 @@ def obstacles_from_pose_array(msg: Any, frame_id: str, radius: float) -> List[Ob
     ]
 
 
-def obstacle_markers(obstacles: Sequence[Obstacle], nearest: ArrayLike, clearances: ArrayLike,
-                     margin: float, start_ns: int, frame_id: str) -> MarkerArray:
+def obstacle_markers_cdr(obstacles: Sequence[Obstacle], nearest: ArrayLike,
+                         clearances: ArrayLike, margin: float, start_ns: int,
+                         frame_id: str) -> bytes:
     """
-    Obstacles and their clearance -> MarkerArray.
+    Serialize obstacles and their clearance as a MarkerArray.
 
     A DELETEALL, then per obstacle a SPHERE and a LINE_LIST.
 
@@ -311,22 +289,16 @@ def obstacle_markers(obstacles: Sequence[Obstacle], nearest: ArrayLike, clearanc
     """
     check_finite(nearest, 'obstacle clearance points')
     check_finite(clearances, 'obstacle clearances')
-    header = Header(stamp=time_msg(start_ns), frame_id=frame_id)
-    markers = [Marker(header=header, ns=OBSTACLE_NS, action=Marker.DELETEALL)]
+    markers = [MarkerFields(OBSTACLE_NS, 0, Marker.ARROW, Marker.DELETEALL)]
     for k, (o, p, gap) in enumerate(zip(obstacles, np.asarray(nearest, dtype=float), clearances)):
-        sphere = Marker(header=header, ns=OBSTACLE_NS, id=2 * k, type=Marker.SPHERE,
-                        action=Marker.ADD)
-        _fill_pose(sphere.pose, o.centre.tolist(), (0.0, 0.0, 0.0, 1.0))
-        sphere.scale.x = sphere.scale.y = sphere.scale.z = 2.0 * o.radius
-        sphere.color.r, sphere.color.g, sphere.color.b, sphere.color.a = OBSTACLE_RGBA
-        line = Marker(header=header, ns=OBSTACLE_NS, id=2 * k + 1, type=Marker.LINE_LIST,
-                      action=Marker.ADD)
-        line.pose.orientation.w = 1.0
+        diameter = 2.0 * o.radius
+        markers.append(MarkerFields(OBSTACLE_NS, 2 * k, Marker.SPHERE, Marker.ADD,
+                                    (*o.centre.tolist(), 0.0, 0.0, 0.0, 1.0),
+                                    (diameter,) * 3, OBSTACLE_RGBA))
         direction = p - o.centre
         surface = o.centre + o.radius * direction / max(np.linalg.norm(direction), 1e-12)
-        line.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in (surface, p)]
-        line.scale.x = 0.005
-        line.color.r, line.color.g, line.color.b = CLEAR_RGB if gap >= margin else SHORT_RGB
-        line.color.a = 1.0
-        markers += [sphere, line]
-    return MarkerArray(markers=markers)
+        markers.append(MarkerFields(OBSTACLE_NS, 2 * k + 1, Marker.LINE_LIST, Marker.ADD,
+                                    scale=(0.005, 0.0, 0.0),
+                                    rgba=(*(CLEAR_RGB if gap >= margin else SHORT_RGB), 1.0),
+                                    points=(surface, p)))
+    return marker_array_cdr(start_ns, frame_id, markers)

@@ -23,7 +23,11 @@ import subprocess
 import sys
 import textwrap
 
+from geometry_msgs.msg import Point
+from geometry_msgs.msg import Pose
 from geometry_msgs.msg import PoseArray
+from geometry_msgs.msg import Quaternion
+from geometry_msgs.msg import Vector3
 from msg_adapters.arrays import checked_transform
 from msg_adapters.arrays import ellipsoids
 from msg_adapters.arrays import MessageError
@@ -32,6 +36,7 @@ from msg_adapters.arrays import path_to_arrays
 from msg_adapters.arrays import pose_to_arrays
 from msg_adapters.arrays import pose_to_transform
 from msg_adapters.arrays import rotation_matrix
+from msg_adapters.arrays import rotation_quaternions
 from msg_adapters.arrays import stamp_to_ns
 from msg_adapters.bags import BagError
 from msg_adapters.bags import demo_bag_messages
@@ -53,31 +58,40 @@ from msg_adapters.cdr import path_cdr
 from msg_adapters.cdr import pose_array_cdr
 from msg_adapters.cdr import pose_stamped_from_cdr
 from msg_adapters.cdr import prediction_pose_array_cdr
-from msg_adapters.ros import EllipsoidMarkers
+from msg_adapters.ros import CLEAR_RGB
 from msg_adapters.ros import MODE_COLOURS
 from msg_adapters.ros import mode_ellipsoids
+from msg_adapters.ros import OBSTACLE_RGBA
+from msg_adapters.ros import obstacle_markers_cdr
 from msg_adapters.ros import path_msg
 from msg_adapters.ros import pose_stamped_msg
+from msg_adapters.ros import SHORT_RGB
 from msg_adapters.ros import time_msg
 from msg_adapters.ros import transform_pose_msg
 from msg_adapters.ros import transform_stamped_msg
+from msg_adapters.ros import UNCERTAINTY_ALPHA
 from msg_adapters.ros import uncertainty_markers
+from msg_adapters.ros import uncertainty_markers_cdr
 from msg_adapters.ros import via_points_from_path
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
+from std_msgs.msg import ColorRGBA
+from std_msgs.msg import Header
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.frames import quat_to_matrix
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.obstacles import Obstacle
 from tp_promp_ros.core.preprocess import RawDemo
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.testing.launch import child_env
 from visualization_msgs.msg import Marker
+from visualization_msgs.msg import MarkerArray
 
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
 GRIPPER = '/gripper/pose'
@@ -301,7 +315,8 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
                                                    for m in rest} == {'world'}
     for mode, markers in enumerate((rest[:5], rest[5:])):
         mean, cov = modes[mode]
-        assert {(m.color.r, m.color.g, m.color.b) for m in markers} == {MODE_COLOURS[mode]}
+        float32_rgb = tuple(np.float32(MODE_COLOURS[mode]).tolist())  # ColorRGBA is float32
+        assert {(m.color.r, m.color.g, m.color.b) for m in markers} == {float32_rgb}
         picks = [0, 5, 10, 14, 19]
         assert np.allclose([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
                             for m in markers], mean[picks, :3])
@@ -313,17 +328,76 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
         assert np.allclose(R @ np.diag((d / 4) ** 2) @ R.T, cov[10, :3, :3], atol=1e-12)
 
 
-def test_reused_ellipsoid_markers_equal_fresh_ones_call_after_call():
-    rng = np.random.default_rng(4)
-    pool = EllipsoidMarkers()
-    for n_modes, n in ((2, 6), (1, 3), (3, 4)):  # more, then fewer, then more markers
+def expected_marker(header, ns, mid, mtype, action, pose=None, scale=(0, 0, 0), rgba=(0, 0, 0, 0),
+                    points=()):
+    """A Marker built field by field as rclpy objects: what the serialized one must decode to."""
+    m = Marker(header=header, ns=ns, id=mid, type=mtype, action=action)
+    if pose is not None:
+        m.pose = Pose(position=Point(x=pose[0], y=pose[1], z=pose[2]),
+                      orientation=Quaternion(x=pose[3], y=pose[4], z=pose[5], w=pose[6]))
+    m.scale = Vector3(x=float(scale[0]), y=float(scale[1]), z=float(scale[2]))
+    r, g, b, a = np.float32(rgba).tolist()  # as the wire carries them
+    m.color = ColorRGBA(r=r, g=g, b=b, a=a)
+    m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
+    return m
+
+
+def decoded_marker_arrays(raw):
+    """The serialized MarkerArray decoded by rclpy, and by rosbags (fields compared to rclpy's)."""
+    msg = deserialize_message(raw, MarkerArray)
+    other = TYPESTORE.deserialize_cdr(raw, 'visualization_msgs/msg/MarkerArray')
+    assert len(other.markers) == len(msg.markers)
+    for a, b in zip(msg.markers, other.markers):
+        assert (a.ns, a.id, a.type, a.action, a.header.frame_id, a.text, a.mesh_resource) == (
+            b.ns, b.id, b.type, b.action, b.header.frame_id, b.text, b.mesh_resource)
+        assert [a.pose.position.x, a.scale.x, a.color.r, len(a.points)] == [
+            b.pose.position.x, b.scale.x, b.color.r, len(b.points)]
+    return msg
+
+
+@pytest.mark.parametrize('frame_id', ['w', 'map', 'world', 'base_link', 'camera_1'])
+def test_serialized_uncertainty_markers_decode_to_the_markers_built_field_by_field(frame_id):
+    """Every frame_id length mod 8 and 1 - 3 modes: where each marker's pose lands varies."""
+    rng = np.random.default_rng(len(frame_id))
+    for n_modes, n in ((2, 6), (1, 3), (3, 4)):
         modes = []
         for _ in range(n_modes):
             A = rng.normal(size=(12, 3, 3))
             modes.append((rng.normal(size=(12, 3)), A @ np.swapaxes(A, 1, 2) * 1e-4))
-        reused = pool(mode_ellipsoids(modes, n), START_NS + n, 'world')
-        fresh = uncertainty_markers(modes, START_NS + n, 'world', n_ellipsoids=n)
-        assert len(reused.markers) == n_modes * n + 1 and reused == fresh
+        per_mode = mode_ellipsoids(modes, n)
+        header = Header(stamp=time_msg(START_NS + n), frame_id=frame_id)
+        expected = [expected_marker(header, 'uncertainty', 0, Marker.ARROW, Marker.DELETEALL)]
+        for mode, (centres, diameters, rotations) in enumerate(per_mode):
+            for p, d, q in zip(centres, diameters, rotation_quaternions(rotations)):
+                expected.append(expected_marker(
+                    header, 'uncertainty', len(expected) - 1, Marker.SPHERE, Marker.ADD,
+                    [*p, *q], d, [*MODE_COLOURS[mode], UNCERTAINTY_ALPHA]))
+        got = decoded_marker_arrays(uncertainty_markers_cdr(per_mode, START_NS + n, frame_id))
+        assert len(got.markers) == n_modes * n + 1 and got.markers == expected
+        assert uncertainty_markers(modes, START_NS + n, frame_id, n_ellipsoids=n) == got
+
+
+def test_serialized_obstacle_markers_decode_to_spheres_and_clearance_lines():
+    obstacles = [Obstacle(np.array([0.5, 0.0, 0.2]), 0.05, name='a'),
+                 Obstacle(np.array([0.1, 0.3, 0.2]), 0.1, name='b')]
+    nearest = np.array([[0.5, 0.2, 0.2], [0.1, 0.3, 0.5]])
+    clearances = np.array([0.15, 0.005])
+    raw = obstacle_markers_cdr(obstacles, nearest, clearances, 0.02, START_NS, 'world')
+    header = Header(stamp=time_msg(START_NS), frame_id='world')
+    expected = [expected_marker(header, 'obstacles', 0, Marker.ARROW, Marker.DELETEALL)]
+    for k, (o, p, rgb) in enumerate(zip(obstacles, nearest, (CLEAR_RGB, SHORT_RGB))):
+        surface = o.centre + o.radius * (p - o.centre) / np.linalg.norm(p - o.centre)
+        expected += [
+            expected_marker(header, 'obstacles', 2 * k, Marker.SPHERE, Marker.ADD,
+                            [*o.centre, 0, 0, 0, 1], [2 * o.radius] * 3, OBSTACLE_RGBA),
+            expected_marker(header, 'obstacles', 2 * k + 1, Marker.LINE_LIST, Marker.ADD,
+                            scale=[0.005, 0, 0], rgba=[*rgb, 1.0], points=[surface, p])]
+    assert decoded_marker_arrays(raw).markers == expected
+    cleared = decoded_marker_arrays(
+        obstacle_markers_cdr([], np.zeros((0, 3)), np.zeros(0), 0.02, START_NS, 'world'))
+    assert cleared.markers == expected[:1]
+    with pytest.raises(MessageError, match='obstacle clearances: not finite'):
+        obstacle_markers_cdr(obstacles, nearest, [np.nan, 0.1], 0.02, START_NS, 'world')
 
 
 # -- via-points ----------------------------------------------------------------------------------

@@ -85,8 +85,8 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from msg_adapters.arrays import check_stamps, checked_transform, MessageError
 from msg_adapters.bags import default_pose_topic
 from msg_adapters.cdr import pose_stamped_from_cdr, prediction_cdr, unit_quaternion
-from msg_adapters.ros import (EllipsoidMarkers, mode_ellipsoids, obstacle_markers, path_msg,
-                              time_msg)
+from msg_adapters.ros import (mode_ellipsoids, obstacle_markers_cdr, path_msg, time_msg,
+                              uncertainty_markers_cdr)
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -212,7 +212,6 @@ class PredictorNode(Node):
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '~/poses', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/uncertainty', LATCHED)
-        self.ellipsoid_markers = EllipsoidMarkers()
         self.obstacle_pub = self.create_publisher(MarkerArray, '~/obstacle_markers', LATCHED)
         obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
@@ -536,7 +535,7 @@ class PredictorNode(Node):
     def _publish_obstacles(self, nearest, gaps, start_ns):
         """~/obstacle_markers: the obstacles and the clearance of the published mean from each."""
         self.obstacle_pub.publish(
-            obstacle_markers(
+            obstacle_markers_cdr(
                 self.obstacles, nearest, gaps, self.avoidance.margin, start_ns, self.fixed_frame
             )
         )
@@ -583,12 +582,11 @@ class PredictorNode(Node):
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
-        # Path first (the latency that matters), as serialized bytes; the markers are message
-        # objects.
+        # Path first (the latency that matters); everything goes out as serialized bytes.
         self.path_pub.publish(out.path)
         self.poses_pub.publish(out.poses)
         self.markers_pub.publish(
-            self.ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame)
+            uncertainty_markers_cdr(out.ellipsoids, start_ns, self.fixed_frame)
         )
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
         self.published, self.last_prediction_ns = state, started
