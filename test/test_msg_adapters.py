@@ -83,6 +83,7 @@ from std_msgs.msg import Header
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError
 from tp_promp_ros.core.errors import FrameError
+from tp_promp_ros.core.frames import matrix_to_quat
 from tp_promp_ros.core.frames import quat_to_matrix
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.obstacles import Obstacle
@@ -326,6 +327,15 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
         ])
         d = np.array([m.scale.x, m.scale.y, m.scale.z])
         assert np.allclose(R @ np.diag((d / 4) ** 2) @ R.T, cov[10, :3, :3], atol=1e-12)
+
+
+def test_batch_rotation_quaternions_agree_with_the_core_on_every_shepperd_branch():
+    rng = np.random.default_rng(5)
+    turns = [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
+    rotations = np.array([random_rotation(rng) for _ in range(400)] + turns)
+    got = rotation_quaternions(rotations)
+    assert np.abs(got - [matrix_to_quat(R) for R in rotations]).max() < 1e-15
+    assert np.all(got[:, 3] >= 0) and rotation_quaternions(np.zeros((0, 3, 3))).shape == (0, 4)
 
 
 def expected_marker(header, ns, mid, mtype, action, pose=None, scale=(0, 0, 0), rgba=(0, 0, 0, 0),
