@@ -19,7 +19,8 @@ With and without via-points and obstacles, and RSS growth over 10 000 pose
 messages.
 
     .venv/bin/python bench/bench_ros_latency.py [--seconds 120] [--rate 30]
-                                                [--rss-messages 10000] [--max-rate HZ]
+                                                [--floor-seconds S] [--rss-messages 10000]
+                                                [--max-rate HZ]
 
 The model is learned from the embedded sample bags with the learner's
 default options.  predictor_node runs as its own process with
@@ -37,9 +38,12 @@ every prediction is conditioned and then pushed clear (negative
 conditioning).  The Path received there is compared with the core's
 avoid_obstacles result for the same scene.
 
-Baseline, run first in the same process: an echo node answering each pose
-with an empty Path at once, i.e. the DDS + rclpy round trip the machine
-allows at that moment; each scenario is also printed as a ratio to it.
+Baseline, run first in the same process (for --floor-seconds, default
+--seconds): an echo node answering each pose with an empty Path at once,
+i.e. the DDS + rclpy round trip the machine allows at that moment; each
+scenario is also printed as a ratio to it and as the time the predictor adds
+to it (p50 and p99 differences).  The load average is printed before and
+after: the machine may be shared.
 
 Memory: after the latency runs, pose messages go out in lock step with their
 Paths and the predictor's VmRSS is read from /proc before and after.
@@ -228,9 +232,16 @@ def print_latency(name, lat, n, floor=None):
         print(line)
         return p50, p99
     ok = p50 <= TARGET_P50_MS and p99 <= TARGET_P99_MS and len(lat) == n
-    print(f'{line}; {p50 / floor[0]:.1f}x / {p99 / floor[1]:.1f}x the echo baseline  '
+    print(f'{line}; {p50 / floor[0]:.1f}x / {p99 / floor[1]:.1f}x the echo baseline, '
+          f'{p50 - floor[0]:+.2f} / {p99 - floor[1]:+.2f} ms over it  '
           f'[targets p50 <= {TARGET_P50_MS:g}, p99 <= {TARGET_P99_MS:g}, '
           f'all answered: {"PASS" if ok else "MISS"}]')
+
+
+def print_load(when):
+    """Print the 1, 5 and 15 minute load averages (the machine's cores may be shared)."""
+    print(f'load average {when}: ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
+          + f' ({os.cpu_count()} cores)')
 
 
 def run(args):
@@ -257,13 +268,15 @@ def run(args):
         print(f'model: {len(trained.demos)} demos, basis {model.basis}, {model.dim}-D; '
               f'predictor with config/predictor.yaml'
               + (f', max_rate {args.max_rate:g} Hz' if args.max_rate else ' as shipped'))
+        print_load('before')
         rclpy.init()
         node = rclpy.create_node('bench_ros_latency')
         scene = load_sample_demos()[1].frames
         echo, _ = start_node(['-c', ECHO_NODE], timeout=60.0)
         try:
             floor = print_latency(f'echo baseline, {args.rate:g} Hz',
-                                  *Stream(node, scene).run(args.floor_seconds, args.rate))
+                                  *Stream(node, scene).run(args.floor_seconds or args.seconds,
+                                                           args.rate))
         finally:
             echo.stop()
             node.destroy_node()
@@ -289,6 +302,7 @@ def run(args):
             proc.wait_for(r'~/obstacles: 2 obstacle\(s\)', since=mark)
             lat, n = stream.run(args.seconds, args.rate)
             print_latency('2 via-points + 2 obstacles', lat, n, floor)
+            print_load('after the latency runs')
             stamp = stream.publish()  # the scene of the last tick, once more
             spin_until(node, lambda: stamp in stream.latency, 5.0, 'a path')
             a = scene['object_a']
@@ -325,8 +339,8 @@ def main(argv=None):
     ap.add_argument('--seconds', type=float, default=120.0,
                     help='duration of each latency scenario (s)')
     ap.add_argument('--rate', type=float, default=30.0, help='pose input rate (Hz)')
-    ap.add_argument('--floor-seconds', type=float, default=20.0,
-                    help='duration of the echo baseline (s)')
+    ap.add_argument('--floor-seconds', type=float,
+                    help='duration of the echo baseline (s; default: --seconds)')
     ap.add_argument('--rss-messages', type=int, default=10_000,
                     help='pose messages for the RSS figure')
     ap.add_argument('--max-rate', type=float,
