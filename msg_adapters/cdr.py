@@ -46,8 +46,8 @@ from numpy.typing import ArrayLike
 from .arrays import check_finite
 from .arrays import check_stamps
 from .arrays import MessageError
-from .arrays import ns_to_stamp
 from .arrays import NS_PER_S
+from .arrays import ns_to_stamp
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
 #: Byte-order character of struct per encapsulation kind (the first two bytes): CDR_BE, CDR_LE.
@@ -266,8 +266,8 @@ def marker_array_cdr(stamp_ns: int, frame_id: str, markers: Sequence[MarkerField
     return ENCAPSULATION + bytes(out)
 
 
-def pose_stamped_from_cdr(raw: bytes, what: str = 'pose') -> Tuple[int, str, np.ndarray,
-                                                                  np.ndarray]:
+def pose_stamped_from_cdr(
+        raw: bytes, what: str = 'pose') -> Tuple[int, str, np.ndarray, np.ndarray]:
     """
     Read a serialized geometry_msgs/PoseStamped (as a raw subscription delivers it).
 

@@ -142,7 +142,7 @@ def mode_ellipsoids(modes: Sequence[Tuple[ArrayLike, ArrayLike]], n_ellipsoids: 
 
 @functools.lru_cache(maxsize=8)
 def ellipsoid_phases(n_phases: int, n_ellipsoids: int) -> np.ndarray:
-    """Return the indices (read-only) of ``n_ellipsoids`` phases spread evenly over ``n_phases``."""
+    """Return the indices (read-only) of ``n_ellipsoids`` phases evenly over ``n_phases``."""
     picks = np.unique(np.linspace(0, n_phases - 1, n_ellipsoids).round().astype(int))
     picks.setflags(write=False)
     return picks
@@ -156,15 +156,15 @@ def uncertainty_markers_cdr(per_mode: Sequence[Tuple[np.ndarray, np.ndarray, np.
     A colour per mode; marker ids count up over all modes in one namespace, so
     the DELETEALL removes every ellipsoid of the previous message.  Written
     straight to CDR (:func:`.cdr.marker_array_cdr`): filling ten Marker
-    objects and converting them for publishing costs ~250 us, this ~30 us.
+    objects and converting them for publishing cost ~250 us, this ~70 us.
     """
     markers = [MarkerFields(UNCERTAINTY_NS, 0, Marker.ARROW, Marker.DELETEALL)]
     for m, (centres, diameters, rotations) in enumerate(per_mode):
         rgba = (*MODE_COLOURS[m % len(MODE_COLOURS)], UNCERTAINTY_ALPHA)
         for p, d, q in zip(centres.tolist(), diameters.tolist(),
                            rotation_quaternions(rotations).tolist()):
-            markers.append(MarkerFields(UNCERTAINTY_NS, len(markers) - 1, Marker.SPHERE, Marker.ADD,
-                                        (*p, *q), d, rgba))
+            markers.append(MarkerFields(UNCERTAINTY_NS, len(markers) - 1, Marker.SPHERE,
+                                        Marker.ADD, (*p, *q), d, rgba))
     return marker_array_cdr(start_ns, frame_id, markers)
 
 

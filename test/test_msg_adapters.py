@@ -61,8 +61,8 @@ from msg_adapters.cdr import prediction_pose_array_cdr
 from msg_adapters.ros import CLEAR_RGB
 from msg_adapters.ros import MODE_COLOURS
 from msg_adapters.ros import mode_ellipsoids
-from msg_adapters.ros import OBSTACLE_RGBA
 from msg_adapters.ros import obstacle_markers_cdr
+from msg_adapters.ros import OBSTACLE_RGBA
 from msg_adapters.ros import path_msg
 from msg_adapters.ros import pose_stamped_msg
 from msg_adapters.ros import SHORT_RGB
@@ -164,7 +164,7 @@ def test_bad_poses_raise_frame_errors_naming_the_frame():
 
 
 @pytest.mark.parametrize(
-    'frame_id', ['', 'w', 'map', 'odom', 'world', 'base_l', 'camera1', 'odom_fix', 'kamera_\u00fc'])
+    'frame_id', ['', 'w', 'map', 'odom', 'world', 'base_l', 'camera1', 'odom_fix', 'r\u00fcck'])
 def test_serialized_pose_stamped_reads_exactly_in_either_byte_order(frame_id):
     """Every frame_id length mod 8 (where the pose starts), negative stamps, both encodings."""
     rng = np.random.default_rng(len(frame_id))
@@ -340,7 +340,7 @@ def test_batch_rotation_quaternions_agree_with_the_core_on_every_shepperd_branch
 
 def expected_marker(header, ns, mid, mtype, action, pose=None, scale=(0, 0, 0), rgba=(0, 0, 0, 0),
                     points=()):
-    """A Marker built field by field as rclpy objects: what the serialized one must decode to."""
+    """Build a Marker field by field as rclpy objects: what the serialized one must decode to."""
     m = Marker(header=header, ns=ns, id=mid, type=mtype, action=action)
     if pose is not None:
         m.pose = Pose(position=Point(x=pose[0], y=pose[1], z=pose[2]),
@@ -353,7 +353,7 @@ def expected_marker(header, ns, mid, mtype, action, pose=None, scale=(0, 0, 0), 
 
 
 def decoded_marker_arrays(raw):
-    """The serialized MarkerArray decoded by rclpy, and by rosbags (fields compared to rclpy's)."""
+    """Decode a serialized MarkerArray by rclpy, and by rosbags (fields compared to rclpy's)."""
     msg = deserialize_message(raw, MarkerArray)
     other = TYPESTORE.deserialize_cdr(raw, 'visualization_msgs/msg/MarkerArray')
     assert len(other.markers) == len(msg.markers)

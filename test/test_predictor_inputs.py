@@ -22,7 +22,7 @@ MIN_MOTION, MIN_ROTATION = 0.001, 0.01
 
 
 def pose(position, angle=0.0, sign=1.0):
-    """ObjectPose at ``position`` (m), turned ``angle`` rad about z; ``sign`` flips q to -q."""
+    """Return an ObjectPose at ``position`` (m) turned ``angle`` rad about z; ``sign`` flips q."""
     q = sign * np.array([0.0, 0.0, np.sin(angle / 2), np.cos(angle / 2)])
     return ObjectPose.of(RigidTransform.from_pose(position, q), q, 0, 0)
 
