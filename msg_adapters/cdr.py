@@ -13,13 +13,19 @@
 # limitations under the License.
 
 """
-Predictions straight to serialized ROS 2 messages (CDR, little endian) with numpy.
+Serialized ROS 2 messages (CDR) <-> numpy, without Python message objects.
 
-The messages: nav_msgs/Path and PoseArray.
+Out: predictions as nav_msgs/Path and PoseArray (little endian).  In:
+geometry_msgs/PoseStamped (either byte order).
+
+visualization_msgs/MarkerArray likewise (no texture, mesh or text used).
 
 The predictor publishes the bytes (rclpy publishes serialized messages as
 they are): building a 100-pose Path as Python message objects and converting
-it for publishing costs ~1.5 ms, writing the CDR record array ~0.05 ms.
+it for publishing costs ~1.5 ms, writing the CDR record array ~0.05 ms.  It
+subscribes to object poses raw for the same reason: rclpy's conversion to a
+PoseStamped object costs ~25 us (six Python objects), reading the fields
+from the bytes ~1 us.
 
 Layout (XCDR1 as used by ROS 2; alignment counted from after the 4-byte
 encapsulation header): Header = int32 sec, uint32 nanosec, string frame_id
@@ -30,7 +36,9 @@ the same layout, and the first one differs only when it starts 4 bytes off.
 Positions in metres, quaternions (x, y, z, w), stamps in integer nanoseconds.
 """
 
+import functools
 import struct
+from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,9 +46,12 @@ from numpy.typing import ArrayLike
 from .arrays import check_finite
 from .arrays import check_stamps
 from .arrays import MessageError
+from .arrays import NS_PER_S
 from .arrays import ns_to_stamp
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE
+#: Byte-order character of struct per encapsulation kind (the first two bytes): CDR_BE, CDR_LE.
+BYTE_ORDER = {b'\x00\x00': '>', b'\x00\x01': '<'}
 
 
 def _align(offset, n):
@@ -63,8 +74,14 @@ def _pad(buf, n):
     return buf + b'\0' * (_align(len(buf), n) - len(buf))
 
 
-def _pose_stamped_records(stamps_ns, poses, frame_id, start):
-    """Serialize PoseStamped elements starting at payload offset ``start`` (4-aligned)."""
+@functools.lru_cache(maxsize=16)
+def _pose_stamped_templates(frame_id, start, n):
+    """
+    Return PoseStamped record arrays (first element, the rest) for ``n`` poses at ``start``.
+
+    The frame_id is filled in; read-only, cached: the layout depends only on
+    the frame_id, the count and where the first element starts.
+    """
     name = frame_id.encode() + b'\0'
     n_chars = len(name)
 
@@ -74,13 +91,23 @@ def _pose_stamped_records(stamps_ns, poses, frame_id, start):
                          'formats': ['<i4', '<u4', '<u4', f'S{n_chars}', ('<f8', (7,))],
                          'offsets': [0, 4, 8, 12, pose_at], 'itemsize': pose_at + 56})
 
+    templates = []
+    for dt, count in ((dtype(start), min(n, 1)), (dtype(_align(start, 8)), max(n - 1, 0))):
+        rec = np.zeros(count, dtype=dt)
+        rec['len'], rec['chars'] = n_chars, name
+        rec.setflags(write=False)
+        templates.append(rec)
+    return templates
+
+
+def _pose_stamped_records(stamps_ns, poses, frame_id, start):
+    """Serialize PoseStamped elements starting at payload offset ``start`` (4-aligned)."""
     sec, nanosec = ns_to_stamp(np.asarray(stamps_ns, dtype=np.int64))
-    first, rest = dtype(start), dtype(_align(start, 8))
     parts = []
-    for dt, sl in ((first, slice(0, 1)), (rest, slice(1, None))):
-        rec = np.zeros(len(poses[sl]), dtype=dt)
-        rec['sec'], rec['nanosec'], rec['len'], rec['chars'] = sec[sl], nanosec[sl], n_chars, name
-        rec['pose'] = poses[sl]
+    for template, sl in zip(_pose_stamped_templates(frame_id, start, len(poses)),
+                            (slice(0, 1), slice(1, None))):
+        rec = template.copy()
+        rec['sec'], rec['nanosec'], rec['pose'] = sec[sl], nanosec[sl], poses[sl]
         parts.append(rec.tobytes())
     return b''.join(parts)
 
@@ -119,6 +146,10 @@ def path_cdr(stamps_ns: ArrayLike, positions: ArrayLike, quaternions: ArrayLike,
     """
     poses = _poses(positions, quaternions, 'Path')
     check_stamps(stamps_ns, 'Path pose')
+    return _path_bytes(stamps_ns, poses, frame_id, header_ns)
+
+
+def _path_bytes(stamps_ns, poses, frame_id, header_ns):
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload += _pose_stamped_records(stamps_ns, poses, frame_id, len(payload))
@@ -147,11 +178,139 @@ def pose_array_cdr(positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
         The CDR message.
 
     """
-    poses = _poses(positions, quaternions, 'PoseArray')
+    return _pose_array_bytes(_poses(positions, quaternions, 'PoseArray'), frame_id, header_ns)
+
+
+def _pose_array_bytes(poses, frame_id, header_ns):
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload = _pad(payload, 8) + np.ascontiguousarray(poses, dtype='<f8').tobytes()
     return ENCAPSULATION + payload
+
+
+class MarkerFields(NamedTuple):
+    """
+    The fields of a visualization_msgs/Marker that :func:`marker_array_cdr` writes.
+
+    pose: position (m) and quaternion (x, y, z, w), 7 floats; scale: 3 floats (m);
+    rgba: 4 floats; points: (x, y, z) m each.  Every other field is its default
+    (zero lifetime, not frame-locked, no colors, texture, uv, text or mesh).
+    """
+
+    ns: str
+    id: int
+    type: int
+    action: int
+    pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    scale: Sequence[float] = (0.0, 0.0, 0.0)
+    rgba: Sequence[float] = (0.0, 0.0, 0.0, 0.0)
+    points: Sequence[Sequence[float]] = ()
+
+
+def _empty_marker_tail():
+    """
+    Return the bytes of a Marker from ``colors`` on, all defaults, starting 4-aligned.
+
+    colors[], texture_resource, texture (CompressedImage: header, format,
+    data[]), uv_coordinates[], text, mesh_resource, mesh_file (filename,
+    data[]), mesh_use_embedded_materials.  Nothing in it aligns beyond 4, so
+    the bytes are the same wherever (4-aligned) it starts.
+    """
+    empty_string, empty_seq = _string(''), struct.pack('<I', 0)
+    fields = [empty_seq, empty_string, struct.pack('<iI', 0, 0), empty_string, empty_string,
+              empty_seq, empty_seq, empty_string, empty_string, empty_string, empty_seq]
+    out = b''
+    for f in fields:
+        out = _pad(out, 4) + f
+    return out + b'\0'   # mesh_use_embedded_materials = false
+
+
+_MARKER_TAIL = _empty_marker_tail()
+
+
+def marker_array_cdr(stamp_ns: int, frame_id: str, markers: Sequence[MarkerFields]) -> bytes:
+    """
+    Serialize a visualization_msgs/MarkerArray whose markers share one header.
+
+    Parameters
+    ----------
+    stamp_ns : int
+        Header stamp of every marker, nanoseconds.
+    frame_id : str
+        Header frame of every marker.
+    markers : sequence of MarkerFields
+        The markers, in order.
+
+    Returns
+    -------
+    bytes
+        The CDR message.
+
+    Raises MessageError for a stamp a builtin_interfaces/Time cannot hold.
+
+    """
+    header = _header(stamp_ns, frame_id)
+    out = bytearray(struct.pack('<I', len(markers)))
+    for m in markers:
+        for part, align in ((header, 4), (_string(m.ns), 4),
+                            (struct.pack('<iii', m.id, m.type, m.action), 4),
+                            (struct.pack('<10d', *m.pose, *m.scale), 8),
+                            # color (float32), lifetime (0 s), frame_locked (false)
+                            (struct.pack('<4fiI?', *m.rgba, 0, 0, False), 1),
+                            (struct.pack('<I', len(m.points)), 4)):
+            out += bytes(_align(len(out), align) - len(out)) + part
+        if len(m.points):
+            out += bytes(_align(len(out), 8) - len(out))
+            out += np.asarray(m.points, dtype='<f8').tobytes()
+        out += _MARKER_TAIL
+    return ENCAPSULATION + bytes(out)
+
+
+def pose_stamped_from_cdr(
+        raw: bytes, what: str = 'pose') -> Tuple[int, str, np.ndarray, np.ndarray]:
+    """
+    Read a serialized geometry_msgs/PoseStamped (as a raw subscription delivers it).
+
+    Parameters
+    ----------
+    raw : bytes
+        The CDR message, encapsulation header included (little or big endian).
+    what : str
+        Name of the message in errors.
+
+    Returns
+    -------
+    stamp_ns : int
+        Header stamp, nanoseconds.
+    frame_id : str
+        Header frame_id.
+    position : array, shape (3,)
+        Metres, as sent (not checked finite).
+    quaternion : array, shape (4,)
+        (x, y, z, w), as sent.
+
+    Raises MessageError for an unknown encapsulation, a truncated message or a
+    frame_id that is not UTF-8.
+
+    """
+    order = BYTE_ORDER.get(bytes(raw[:2]))
+    if order is None:
+        raise MessageError(f'{what}: not a plain CDR PoseStamped (encapsulation '
+                           f'{bytes(raw[:4]).hex()}, expected 00010000 or 00000000)')
+    payload = memoryview(raw)[4:]
+    if len(payload) < 12:
+        raise MessageError(f'{what}: serialized PoseStamped truncated ({len(raw)} bytes)')
+    sec, nanosec, n_chars = struct.unpack_from(order + 'iII', payload)
+    pose_at = _align(12 + n_chars, 8)
+    if n_chars < 1 or len(payload) < pose_at + 56:
+        raise MessageError(f'{what}: serialized PoseStamped truncated ({len(raw)} bytes, '
+                           f'frame_id length {n_chars})')
+    try:
+        frame_id = bytes(payload[12:12 + n_chars - 1]).decode()
+    except UnicodeDecodeError as exc:
+        raise MessageError(f'{what}: frame_id is not UTF-8 ({exc})') from None
+    pose = np.frombuffer(payload, dtype=order + 'f8', count=7, offset=pose_at).astype(float)
+    return sec * NS_PER_S + nanosec, frame_id, pose[:3], pose[3:]
 
 
 # -- predictions ---------------------------------------------------------------------------------
@@ -189,11 +348,11 @@ def prediction_orientations(mean: ArrayLike, fixed_orientation: ArrayLike) -> np
                            (mean.shape[0], 4))
 
 
-def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
-                        frame_id: str,
-                        fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+def prediction_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
+                   frame_id: str,
+                   fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> Tuple[bytes, bytes]:
     """
-    Serialize a predicted mean at ``phases`` as a nav_msgs/Path.
+    Serialize a predicted mean at ``phases`` as a nav_msgs/Path and a geometry_msgs/PoseArray.
 
     Parameters
     ----------
@@ -204,22 +363,35 @@ def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, sta
     duration : float
         Seconds from phase 0 to phase 1.
     start_ns : int
-        Stamp of phase 0 and of the Path header, nanoseconds.
+        Stamp of phase 0 and of both headers, nanoseconds.
     frame_id : str
-        Frame of the Path.
+        Frame of both messages.
     fixed_orientation : array, shape (4,)
         Orientation (x, y, z, w) of every pose of a 3-D mean.
 
     Returns
     -------
-    bytes
-        The CDR message; pose k is stamped ``start_ns + phases[k] * duration``.
+    path, pose_array : bytes
+        The CDR messages with the same poses; Path pose k is stamped
+        ``start_ns + phases[k] * duration``.  The poses are built and checked
+        once for both.
+
+    Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
 
     """
-    stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
     mean = np.asarray(mean, dtype=float)
-    return path_cdr(stamps, mean[:, :3], prediction_orientations(mean, fixed_orientation),
-                    frame_id, start_ns)
+    stamps = start_ns + np.rint(np.asarray(phases, dtype=float) * duration * 1e9).astype(np.int64)
+    poses = _poses(mean[:, :3], prediction_orientations(mean, fixed_orientation), 'Path')
+    check_stamps(stamps, 'Path pose')
+    return (_path_bytes(stamps, poses, frame_id, start_ns),
+            _pose_array_bytes(poses, frame_id, start_ns))
+
+
+def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
+                        frame_id: str,
+                        fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+    """Serialize a predicted mean at ``phases`` as a nav_msgs/Path: see :func:`prediction_cdr`."""
+    return prediction_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation)[0]
 
 
 def prediction_pose_array_cdr(mean: ArrayLike, start_ns: int, frame_id: str,

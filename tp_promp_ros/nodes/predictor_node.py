@@ -82,11 +82,11 @@ import sys
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import PoseArray, PoseStamped
-from msg_adapters.arrays import check_stamps, MessageError, pose_to_transform, stamp_to_ns
+from msg_adapters.arrays import check_stamps, checked_transform, MessageError
 from msg_adapters.bags import default_pose_topic
-from msg_adapters.cdr import prediction_path_cdr, prediction_pose_array_cdr, unit_quaternion
-from msg_adapters.ros import (EllipsoidMarkers, mode_ellipsoids, obstacle_markers, path_msg,
-                              time_msg)
+from msg_adapters.cdr import pose_stamped_from_cdr, prediction_cdr, unit_quaternion
+from msg_adapters.ros import (mode_ellipsoids, obstacle_markers_cdr, path_msg, time_msg,
+                              uncertainty_markers_cdr)
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -196,7 +196,7 @@ class PredictorNode(Node):
         self.obstacle_choice = (
             None  # the last obstacle mode choice logged: (chosen, feasible per mode)
         )
-        self.published = None  # object -> RigidTransform of the last published prediction
+        self.published = None  # object -> ObjectPose of the last published prediction
         self.last_prediction_ns = None  # node-clock start of the last published prediction
         self.held_back = None  # one-shot timer publishing a change the rate limit held back
         if self.model_path:
@@ -212,7 +212,6 @@ class PredictorNode(Node):
         self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '~/poses', LATCHED)
         self.markers_pub = self.create_publisher(MarkerArray, '~/uncertainty', LATCHED)
-        self.ellipsoid_markers = EllipsoidMarkers()
         self.obstacle_pub = self.create_publisher(MarkerArray, '~/obstacle_markers', LATCHED)
         obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
@@ -328,6 +327,7 @@ class PredictorNode(Node):
                 topic,
                 self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose'),
                 self.pose_qos,
+                raw=True,  # read by msg_adapters.cdr: no Python message object per pose
             )
 
     def _on_reload(self, request, response):
@@ -349,17 +349,22 @@ class PredictorNode(Node):
         """Return the node clock (ROS time: the /clock topic with use_sim_time) in nanoseconds."""
         return self.get_clock().now().nanoseconds
 
-    def _on_pose(self, obj, msg):
-        if msg.header.frame_id != self.fixed_frame:
+    def _on_pose(self, obj, raw):
+        """Take a serialized PoseStamped of ``obj``: checked, stored, and predicted from."""
+        try:
+            stamp_ns, frame_id, position, quaternion = pose_stamped_from_cdr(raw, obj)
+        except MessageError as exc:
+            self.throttle.warn(('unreadable', obj), f'{exc}; ignored')
+            return
+        if frame_id != self.fixed_frame:
             self.throttle.warn(
                 ('frame_id', obj),
-                f'{obj}: pose in frame {msg.header.frame_id!r}, expected '
+                f'{obj}: pose in frame {frame_id!r}, expected '
                 f'fixed_frame {self.fixed_frame!r}; ignored',
             )
             return
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
-            transform = pose_to_transform(msg, obj)
+            transform = checked_transform(position, quaternion, obj)
         except TPProMPError as exc:
             self.throttle.warn(('invalid', obj), f'{exc}; ignored')
             return
@@ -373,7 +378,7 @@ class PredictorNode(Node):
         except MessageError as exc:
             self.throttle.warn(('stamp', obj), f'{exc}; ignored')
             return
-        self.poses[obj] = ObjectPose(transform, stamp_ns, self.now_ns())
+        self.poses[obj] = ObjectPose.of(transform, quaternion, stamp_ns, self.now_ns())
         self.update()
 
     def scene(self) -> Tuple[Optional[Dict[str, RigidTransform]], Optional[int]]:
@@ -499,8 +504,7 @@ class PredictorNode(Node):
         frame, orientation, mean = self.fixed_frame, self.default_orientation, modes[0].mean
         # finite but absurd: a model that cannot be right
         check_position(mean[:, :3], 'prediction')
-        path = prediction_path_cdr(mean, self.phases, duration, start_ns, frame, orientation)
-        poses = prediction_pose_array_cdr(mean, start_ns, frame, orientation)
+        path, poses = prediction_cdr(mean, self.phases, duration, start_ns, frame, orientation)
         ellipsoids = mode_ellipsoids([(m.mean, m.cov) for m in modes], self.n_ellipsoids)
         if obstacles:
             gaps = clearance(mean, self.phases, obstacles, duration)
@@ -531,7 +535,7 @@ class PredictorNode(Node):
     def _publish_obstacles(self, nearest, gaps, start_ns):
         """~/obstacle_markers: the obstacles and the clearance of the published mean from each."""
         self.obstacle_pub.publish(
-            obstacle_markers(
+            obstacle_markers_cdr(
                 self.obstacles, nearest, gaps, self.avoidance.margin, start_ns, self.fixed_frame
             )
         )
@@ -562,8 +566,9 @@ class PredictorNode(Node):
             self.throttle.warn(type(exc).__name__, f'not predicting: {exc}', level)
             return
         started = self.now_ns()
+        state = {o: self.poses[o] for o in poses}
         if not moved(
-            poses, self.published, self.min_motion, self.min_rotation
+            state, self.published, self.min_motion, self.min_rotation
         ) or self.held_back_by_rate(started):
             return
         model = self.model
@@ -572,20 +577,19 @@ class PredictorNode(Node):
             modes, avoided = self.predict(model, poses, vias, self.obstacles)
             out = self.outputs(modes, model.duration, start_ns, self.obstacles)
         except InfeasibleObstacleError as exc:
-            self._publish_infeasible(exc, poses, start_ns, started)
+            self._publish_infeasible(exc, poses, state, start_ns, started)
             return
         except TPProMPError as exc:
             self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
             return
-        # Path first (the latency that matters), as serialized bytes; the markers are message
-        # objects.
+        # Path first (the latency that matters); everything goes out as serialized bytes.
         self.path_pub.publish(out.path)
         self.poses_pub.publish(out.poses)
         self.markers_pub.publish(
-            self.ellipsoid_markers(out.ellipsoids, start_ns, self.fixed_frame)
+            uncertainty_markers_cdr(out.ellipsoids, start_ns, self.fixed_frame)
         )
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_prediction_ns = poses, started
+        self.published, self.last_prediction_ns = state, started
         self._log_obstacle_choice(avoided)
 
     def _log_obstacle_choice(self, avoided):
@@ -597,7 +601,7 @@ class PredictorNode(Node):
             self.obstacle_choice = choice
             self.get_logger().info(f'obstacles: {avoided.explanation}')
 
-    def _publish_infeasible(self, exc, poses, start_ns, started):
+    def _publish_infeasible(self, exc, poses, state, start_ns, started):
         """
         No mode avoids the obstacles: an empty Path and PoseArray (never a colliding plan).
 
@@ -618,7 +622,7 @@ class PredictorNode(Node):
         self.path_pub.publish(Path(header=header))
         self.poses_pub.publish(PoseArray(header=header))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_prediction_ns = poses, started
+        self.published, self.last_prediction_ns = state, started
 
     def _on_held_back(self):
         self.destroy_timer(self.held_back)
