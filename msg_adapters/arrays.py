@@ -23,7 +23,6 @@ imports rclpy.  Units: metres, seconds (or integer nanoseconds where the name
 says ``ns``), quaternions as (x, y, z, w).
 """
 
-import math
 from typing import Any, Tuple, Union
 
 import numpy as np
@@ -31,7 +30,7 @@ from numpy.typing import ArrayLike
 from tp_promp_ros.core.demos import check_position
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.errors import TPProMPError
-from tp_promp_ros.core.frames import as_unit_quaternion
+from tp_promp_ros.core.frames import matrix_to_quat
 from tp_promp_ros.core.frames import RigidTransform
 
 #: Standard deviations spanned by an uncertainty ellipsoid (semi-axis = N_SIGMA *
@@ -153,24 +152,7 @@ def checked_transform(position: np.ndarray, quaternion: np.ndarray,
         raise FrameError(f'{name}: pose is not finite (position {position.tolist()}, '
                          f'orientation {quaternion.tolist()})')
     check_position(position, f'{name} position')
-    unit = as_unit_quaternion(quaternion, f'{name} orientation')
-    return RigidTransform(rotation_matrix(unit), position, name=name)
-
-
-def rotation_matrix(q: np.ndarray) -> list:
-    """
-    Return the rotation matrix (3x3 nested list) of a unit quaternion (4,) (x, y, z, w).
-
-    Plain float arithmetic: on every pose message it takes ~1 us where
-    scipy's Rotation takes ~15 us; it agrees with
-    :func:`tp_promp_ros.core.frames.quat_to_matrix` to a few 1e-16.
-    """
-    x, y, z, w = q.tolist()
-    xx, yy, zz, ww = x * x, y * y, z * z, w * w
-    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
-    return [[xx - yy - zz + ww, 2.0 * (xy - zw), 2.0 * (xz + yw)],
-            [2.0 * (xy + zw), -xx + yy - zz + ww, 2.0 * (yz - xw)],
-            [2.0 * (xz - yw), 2.0 * (yz + xw), -xx - yy + zz + ww]]
+    return RigidTransform.from_pose(position, quaternion, name=name)
 
 
 def path_to_arrays(path: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -238,32 +220,8 @@ def ellipsoid_axes(covs: ArrayLike,
 
 
 def rotation_quaternions(rotations: ArrayLike) -> np.ndarray:
-    """
-    Rotation matrices (N, 3, 3) -> unit quaternions (N, 4) x, y, z, w, with w >= 0.
-
-    :func:`tp_promp_ros.core.frames.matrix_to_quat` (Shepperd's method) in plain
-    float arithmetic: ~2 us per matrix instead of ~10 us (it runs on every
-    prediction's ellipsoids); the two agree to a few 1e-16.
-    """
-    out = []
-    for (a, b, c), (d, e, f), (g, h, i) in np.asarray(rotations, dtype=float).tolist():
-        tr = a + e + i
-        k = max(range(4), key=(tr, a, e, i).__getitem__)
-        if k == 0:
-            s = 2.0 * math.sqrt(1.0 + tr)
-            q = ((h - f) / s, (c - g) / s, (d - b) / s, s / 4)
-        elif k == 1:
-            s = 2.0 * math.sqrt(1.0 + a - e - i)
-            q = (s / 4, (b + d) / s, (c + g) / s, (h - f) / s)
-        elif k == 2:
-            s = 2.0 * math.sqrt(1.0 - a + e - i)
-            q = ((b + d) / s, s / 4, (f + h) / s, (c - g) / s)
-        else:
-            s = 2.0 * math.sqrt(1.0 - a - e + i)
-            q = ((c + g) / s, (f + h) / s, s / 4, (d - b) / s)
-        n = math.sqrt(sum(v * v for v in q)) * (1.0 if q[3] >= 0 else -1.0)
-        out.append([v / n for v in q])
-    return np.array(out, dtype=float).reshape(-1, 4)
+    """Rotation matrices (N, 3, 3) -> unit quaternions (N, 4) x, y, z, w, with w >= 0."""
+    return np.array([matrix_to_quat(R) for R in rotations], dtype=float).reshape(-1, 4)
 
 
 def ellipsoids(covs: ArrayLike, n_sigma: float = N_SIGMA) -> Tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from tp_promp_ros.core.errors import FrameError, TPProMPError
 from tp_promp_ros.core.frames import (matrix_to_quat, quat_left_matrix, quat_multiply,
                                       quat_to_matrix, RigidTransform)
@@ -35,6 +36,20 @@ def test_quaternion_matrix_round_trip_and_known_rotation():
     # 90 degrees about z, (x, y, z, w) order: x axis -> y axis
     q = [0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)]
     np.testing.assert_allclose(quat_to_matrix(q) @ [1, 0, 0], [0, 1, 0], atol=1e-15)
+
+
+def test_the_rotation_matrix_is_scipys_to_rounding_and_the_quaternion_on_every_branch():
+    """Compare with SciPy's Rotation (the former implementation); all four Shepperd branches."""
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        q = random_quat(rng)
+        assert np.abs(quat_to_matrix(q) - Rotation.from_quat(q).as_matrix()).max() < 2e-15
+        w = Rotation.from_matrix(quat_to_matrix(q)).as_quat()
+        assert np.abs(matrix_to_quat(quat_to_matrix(q)) - w * np.sign(w[3])).max() < 1e-15
+    for R in (np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])):
+        q = matrix_to_quat(R)
+        assert np.linalg.norm(q) == pytest.approx(1.0) and q[3] >= 0
+        np.testing.assert_allclose(quat_to_matrix(q), R, atol=1e-15)
 
 
 def test_quaternion_product_matches_rotation_composition_and_left_matrix():

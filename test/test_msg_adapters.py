@@ -35,7 +35,6 @@ from msg_adapters.arrays import ns_to_stamp
 from msg_adapters.arrays import path_to_arrays
 from msg_adapters.arrays import pose_to_arrays
 from msg_adapters.arrays import pose_to_transform
-from msg_adapters.arrays import rotation_matrix
 from msg_adapters.arrays import rotation_quaternions
 from msg_adapters.arrays import stamp_to_ns
 from msg_adapters.bags import BagError
@@ -198,15 +197,14 @@ def test_unreadable_serialized_poses_say_why():
         pose_stamped_from_cdr(bad_name)
 
 
-def test_pose_transforms_agree_with_the_core_rotation_to_rounding():
+def test_pose_transforms_are_the_cores():
     rng = np.random.default_rng(3)
     for _ in range(500):
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
-        assert np.abs(np.array(rotation_matrix(q)) - quat_to_matrix(q)).max() < 2e-15
         b = rng.uniform(-1, 1, 3)
         T, core = checked_transform(b, q, 'o'), RigidTransform.from_pose(b, q)
-        assert np.array_equal(T.b, core.b) and np.abs(T.A - core.A).max() < 2e-15
+        assert np.array_equal(T.b, core.b) and np.array_equal(T.A, core.A)
     with pytest.raises(FrameError, match=r'object_b orientation: norm 2 is not 1'):
         checked_transform(np.zeros(3), np.array([0.0, 0, 0, 2]), 'object_b')
 

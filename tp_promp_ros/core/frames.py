@@ -22,9 +22,10 @@ the world, ``x = A x_local + b``; hence ``x_local = A^T (x - b)`` (TP-ProMP eq. 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from .errors import FrameError
 
@@ -74,6 +75,9 @@ def quat_to_matrix(q: ArrayLike) -> np.ndarray:
     """
     Rotation matrix of a unit quaternion.
 
+    Plain float arithmetic: it runs on every pose message a node takes, in about 1 us where
+    scipy's ``Rotation`` takes about 15 us.
+
     Parameters
     ----------
     q : array, shape (4,)
@@ -85,7 +89,12 @@ def quat_to_matrix(q: ArrayLike) -> np.ndarray:
         The proper rotation matrix R with ``R v = q * v * q^-1``.
 
     """
-    return Rotation.from_quat(as_unit_quaternion(q)).as_matrix()
+    x, y, z, w = as_unit_quaternion(q).tolist()
+    xx, yy, zz, ww = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.array([[xx - yy - zz + ww, 2.0 * (xy - zw), 2.0 * (xz + yw)],
+                     [2.0 * (xy + zw), -xx + yy - zz + ww, 2.0 * (yz - xw)],
+                     [2.0 * (xz - yw), 2.0 * (yz + xw), -xx - yy + zz + ww]])
 
 
 def matrix_to_quat(A: ArrayLike) -> np.ndarray:
@@ -108,24 +117,23 @@ def matrix_to_quat(A: ArrayLike) -> np.ndarray:
         Unit quaternion (x, y, z, w) with w >= 0.
 
     """
-    R = np.asarray(A, dtype=float)
-    tr = np.trace(R)
-    diag = np.diag(R)
-    k = int(np.argmax([tr, *diag]))
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(A, dtype=float).tolist()
+    tr = a + e + i  # plain floats: about 2 us where numpy indexing takes about 10
+    k = max(range(4), key=(tr, a, e, i).__getitem__)
     if k == 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = ((h - f) / s, (c - g) / s, (d - b) / s, s / 4)
     elif k == 1:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = [s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
+        s = 2.0 * math.sqrt(1.0 + a - e - i)
+        q = (s / 4, (b + d) / s, (c + g) / s, (h - f) / s)
     elif k == 2:
-        s = 2.0 * np.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
-        q = [(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
+        s = 2.0 * math.sqrt(1.0 - a + e - i)
+        q = ((b + d) / s, s / 4, (f + h) / s, (c - g) / s)
     else:
-        s = 2.0 * np.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
-        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
-    unit = np.asarray(q) / np.linalg.norm(q)
-    return unit if unit[3] >= 0 else -unit
+        s = 2.0 * math.sqrt(1.0 - a - e + i)
+        q = ((c + g) / s, (f + h) / s, s / 4, (d - b) / s)
+    n = math.sqrt(sum(v * v for v in q)) * (1.0 if q[3] >= 0 else -1.0)
+    return np.array([v / n for v in q])
 
 
 def quat_left_matrix(q: ArrayLike) -> np.ndarray:
