@@ -350,11 +350,15 @@ def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, r
             ],
         )
         got = [stamp_to_ns(m.clock) for m in clock.messages]
+        # the start time is held for CLOCK_LEAD (0.25 s, 5 ticks at 20 Hz) before the first pose
+        held = next(i for i, t in enumerate(got) if t != START_NS)
+        assert 2 <= held <= 6, got[:8]
+        got, arrivals = got[held - 1:], clock.arrivals[held - 1:]
         grid = [START_NS + k * 100_000_000 for k in range(16)]
         assert got == sorted(set(grid) | set(stamps))
         # bag seconds per wall second
         slope = np.polyfit(
-            np.subtract(clock.arrivals, clock.arrivals[0]), np.subtract(got, got[0]) / 1e9, 1
+            np.subtract(arrivals, arrivals[0]), np.subtract(got, got[0]) / 1e9, 1
         )[0]
         assert abs(slope - 2.0) < 0.4, slope
         # the use_sim_time node's clock follows: at each pose it reads that pose's bag time

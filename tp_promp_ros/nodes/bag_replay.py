@@ -36,8 +36,13 @@ Clock: ``--clock`` publishes ``rosgraph_msgs/Clock`` on ``/clock`` with the
 bag time (the recorded receive timestamps, not the header stamps): HZ times
 per wall-clock second (default 40, as ``ros2 bag play --clock``), and once at
 each message's own timestamp right before that message goes out, so a
-``use_sim_time`` node never sees a message from its future.  With ``--loop``
-the clock jumps back to the bag's start at every pass, as the messages do.
+``use_sim_time`` node never sees a message from its future.  Before the first
+message the start time goes out at that rate for ``CLOCK_LEAD`` wall seconds:
+the replayer sees a subscription matched before the subscriber has matched the
+replayer, and a best-effort clock subscription (rclpy's time source) would
+otherwise lose the only tick before the first message and read 0 there.  With
+``--loop`` the clock jumps back to the bag's start at every pass, as the
+messages do.
 /clock is offered reliable, which both rclpy's best-effort clock subscription
 and a default one match.
 
@@ -76,6 +81,8 @@ ACK_TIMEOUT = 2.0
 CLOCK_TOPIC = '/clock'
 #: /clock ticks per wall-clock second when ``--clock`` is given without a value.
 CLOCK_HZ = 40.0
+#: Wall seconds the start time is held on /clock before the first message.
+CLOCK_LEAD = 0.25
 #: Exit status when the ``--wait-for`` subscribers are not there by the deadline.
 EXIT_NO_SUBSCRIBERS = 3
 
@@ -211,8 +218,20 @@ class BagClock:
         self.pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
             depth=depth, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE))
+        self.period = 1.0 / hz                              # wall time between two ticks
         self.step_ns = max(1, round(rate * 1e9 / hz))   # bag time between two ticks
         self.next_ns = self.last_ns = None
+
+    def hold(self, t_ns, seconds):
+        """Publish bag time ``t_ns`` every tick for ``seconds`` of wall time (the clock stands)."""
+        end = time.monotonic() + seconds
+        while True:
+            self.pub.publish(Clock(clock=stamp(t_ns)))
+            if time.monotonic() + self.period > end:
+                break
+            time.sleep(self.period)
+        sleep_until(end)
+        self.last_ns = t_ns
 
     def start_pass(self, t_ns):
         """Start a pass over the bag at bag time ``t_ns``: the tick grid starts there."""
@@ -233,9 +252,13 @@ class BagClock:
             self.last_ns = t_ns
 
 
-def replay(reader, connections, publishers, rate, clock=None):
-    """One pass over the bag in recorded timing; the number of messages published."""
-    t_bag0, t_wall0, count = None, time.monotonic(), 0
+def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
+    """
+    One pass over the bag in recorded timing; the number of messages published.
+
+    With a clock, its start time is held for ``lead`` wall seconds before the first message.
+    """
+    t_bag0, t_wall0, count = None, None, 0
 
     def wall_of(t_ns):
         return t_wall0 + (t_ns - t_bag0) / 1e9 / rate
@@ -245,6 +268,9 @@ def replay(reader, connections, publishers, rate, clock=None):
             t_bag0 = t_ns
             if clock:
                 clock.start_pass(t_ns)
+                if lead > 0:
+                    clock.hold(t_ns, lead)
+            t_wall0 = time.monotonic()
         if clock:
             clock.run_until(t_ns, wall_of)
         else:
@@ -338,7 +364,7 @@ def play(node, args, reader, connections):
     gate_start(node, args, awaited)
     print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} '
           f'rate={args.rate} clock={args.clock or "off"}', flush=True)
-    total = replay(reader, connections, publishers, args.rate, clock)
+    total = replay(reader, connections, publishers, args.rate, clock, lead=CLOCK_LEAD)
     while args.loop:
         total += replay(reader, connections, publishers, args.rate, clock)
     for pub in publishers.values():   # reliable delivery of the tail before they go away
