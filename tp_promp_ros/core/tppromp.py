@@ -491,7 +491,7 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     info = np.empty((R, 12, T))
     rows = info.transpose(1, 0, 2)  # (12, R, T) view
     precision = _inverse_sym3(upper, full=True, out=rows[3:])
-    np.sum(precision.reshape(3, 3, R, T) * mean, axis=1, out=rows[:3])
+    np.einsum('ijrt,jrt->irt', precision.reshape(3, 3, R, T), mean, out=rows[:3])
     return info.reshape(R * 12, T)
 
 
