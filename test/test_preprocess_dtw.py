@@ -18,6 +18,7 @@ DTW onto a reference.
 Optimality, slope constraint, planted warps recovered, alignment of demos.
 """
 
+import itertools
 import time
 
 import numpy as np
@@ -122,8 +123,22 @@ def _demo(name, n, dt=0.08):
 def test_median_duration_demo_is_the_reference():
     demos = [_demo('a', 40), _demo('b', 30), _demo('c', 45), _demo('d', 35), _demo('e', 50)]
     assert median_reference(demos) == 0
-    # durations 2.32, 3.52, 2.72, 3.92 s, median 3.12 s: 'c' and 'd' tie at 0.4 s, the first wins
-    assert median_reference(demos[1:]) == 1
+
+
+def test_reference_ties_go_to_the_most_typical_demo_whatever_the_order():
+    # durations 2.32, 3.52, 2.72, 3.92 s, median 3.12 s: 'c' and 'd' tie at 0.4 s, as the two
+    # middle ones of an even number always do: one of them, the same in all 24 orders
+    demos = [_demo('b', 30), _demo('c', 45), _demo('d', 35), _demo('e', 50)]
+    chosen = {order[median_reference(order)].name for order in itertools.permutations(demos)}
+    assert len(chosen) == 1 and chosen <= {'c', 'd'}, chosen
+    # equal durations: the one between the others wins, in every order
+    base = _demo('base', 40)
+    shifted = [
+        Demo(base.times, base.states + [0.0, dy, 0.0], base.frames, name)
+        for name, dy in (('low', 0.0), ('middle', 0.01), ('high', 0.03))
+    ]
+    for order in itertools.permutations(shifted):
+        assert order[median_reference(order)].name == 'middle'
 
 
 def test_align_puts_every_demo_on_the_reference_timing():

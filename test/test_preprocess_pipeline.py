@@ -311,3 +311,23 @@ def test_outlier_removal_cannot_eat_the_data_set():
     ):
         with pytest.raises(TPProMPError, match=text):
             Pipeline(**bad)
+
+
+def test_the_order_of_the_demos_does_not_change_the_model():
+    # 6 realistic recordings (an even number: the two middle durations tie for the DTW
+    # reference) through the learner's cropping + DTW pipeline, in three orders
+    from tp_promp_ros.core.auto import preprocess
+    from tp_promp_ros.datasets.realistic import realistic_split
+    from tp_promp_ros.nodes.training import TrainingConfig
+
+    split = realistic_split('pick_place', seed=1001, n_train=6, n_test=1)
+    demos = [r.demo() for r in split.train]
+    pipeline = TrainingConfig('', '', auto=False).pipeline()
+    z = np.linspace(0.0, 1.0, 50)
+    means = []
+    for order in (demos, demos[::-1], demos[3:] + demos[:3]):
+        prepared, report = preprocess(pipeline, order)
+        assert sorted(d.name for d in prepared) == sorted(d.name for d in demos), report
+        means.append(TPProMP.fit(prepared).predict(split.test[0].frames, z)[0])
+    np.testing.assert_allclose(means[1], means[0], atol=1e-9)
+    np.testing.assert_allclose(means[2], means[0], atol=1e-9)

@@ -15,7 +15,8 @@
 """
 Dynamic time warping onto a reference demo (TP-ProMP sec. II-C), and plain time normalization.
 
-The reference is the demo with the median duration; the cost is the
+The reference is the demo with the median duration (the most typical one
+on ties, see :func:`median_reference`); the cost is the
 difference in gripper speed.  A warp j(i) maps reference sample i to a
 (fractional) sample of the demo; the realigned demo x(j(i)) then moves, on
 the reference's clock, at speed j'(i) v(j(i)), and the cost of the warp is
@@ -51,7 +52,7 @@ from numpy.typing import ArrayLike
 
 from .resample import interpolate_states, step_range
 from .segmentation import gripper_speed
-from ..demos import Demo
+from ..demos import Demo, states_at
 from ..errors import DemoError, TPProMPError
 
 #: DTW moves (reference samples, demo samples); every slope dj/di lies in [SLOPE_MIN, SLOPE_MAX].
@@ -60,6 +61,8 @@ SLOPE_MIN, SLOPE_MAX = 0.5, 2.0
 METHODS = ('dtw', 'normalize')
 #: Samples of two demos count as equally spaced when their steps differ by less than this (s).
 STEP_TOL = 1e-6
+#: Phases at which the reference candidates' gripper paths are compared.
+REFERENCE_PHASES = 50
 
 
 @dataclass(frozen=True)
@@ -167,9 +170,25 @@ def time_normalization(reference: ArrayLike, speed: ArrayLike) -> Warp:
 
 
 def median_reference(demos: Sequence[Demo]) -> int:
-    """Index of the demo whose duration is closest to the median duration (the first on ties)."""
+    """
+    Index of the reference demo: the most typical one of median duration.
+
+    Candidates are the demos whose duration is closest to the median (within ``STEP_TOL`` s):
+    with an even number of demos the two middle ones always are, and equal durations are common
+    in exported recordings.  Of these, the one whose gripper positions, at ``REFERENCE_PHASES``
+    common phases, lie closest to all demos' (least summed mean distance) is taken.  The choice
+    depends on the demos' content, not their order: the learner reading bags sorted by name and
+    the core given the same demos in another order align them onto the same reference.
+    """
     durations = np.array([d.duration for d in demos])
-    return int(np.argmin(np.abs(durations - np.median(durations))))
+    off = np.abs(durations - np.median(durations))
+    candidates = np.flatnonzero(off <= off.min() + STEP_TOL)
+    if len(candidates) == 1:
+        return int(candidates[0])
+    z = np.linspace(0.0, 1.0, REFERENCE_PHASES)
+    paths = np.stack([states_at(d, z)[:, :3] for d in demos])  # (N, phases, 3)
+    spread = [np.linalg.norm(paths - paths[i], axis=2).mean(axis=1).sum() for i in candidates]
+    return int(candidates[int(np.argmin(spread))])
 
 
 @dataclass(frozen=True)
