@@ -822,14 +822,20 @@ class TPProMP:
         return mean, cov
 
     def _fused(
-        self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike, component: int
+        self,
+        object_poses: Mapping[str, RigidTransform],
+        phases: ArrayLike,
+        component: int,
+        fusion: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """
         World mean (T, D) and covariance (T, D, D) of one component, its frames fused.
 
         For 3-D positions the frames' local marginals depend only on the component and the
         phases, so their information form is kept per phases and each scene costs one
-        product and one closed-form inverse (:func:`fuse_information`).
+        product and one closed-form inverse (:func:`fuse_information`); ``fusion``, the
+        scene's :meth:`_fusion` if the caller has it already (it is the same for every
+        component).
         """
         if self.dim != 3:
             return fuse_frames(*self.predict_frames(object_poses, phases, component), self.dim)
@@ -846,7 +852,7 @@ class TPProMP:
                 info = local_information(mean.reshape(-1, 3, len(z)).transpose(1, 0, 2), upper)
                 info.setflags(write=False)
                 cache[component, z.tobytes()] = info
-        return fuse_information(info, self._fusion(object_poses))
+        return fuse_information(info, self._fusion(object_poses) if fusion is None else fusion)
 
     def predict_modes(
         self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
@@ -857,8 +863,11 @@ class TPProMP:
         Most probable first.
         """
         order = np.argsort(-self.mixture_weights, kind='stable')
+        fusion = self._fusion(object_poses) if self.dim == 3 and len(order) > 1 else None
         return [
-            Mode(float(self.mixture_weights[c]), *self._fused(object_poses, phases, int(c)))
+            Mode(
+                float(self.mixture_weights[c]), *self._fused(object_poses, phases, int(c), fusion)
+            )
             for c in order
         ]
 
