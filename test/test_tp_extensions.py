@@ -42,7 +42,7 @@ from tp_promp_ros.core.metrics import position_distance, quaternion_distance, ro
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
 from tp_promp_ros.core.tppromp import frame_trajectories
 from tp_promp_ros.datasets.synthetic import yaw_transform
-from tp_promp_ros.datasets.synthetic_tasks import task_split
+from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth, task_split
 
 DATA = Path(__file__).parent / 'data'
 Z = np.linspace(0, 1, 50)
@@ -219,6 +219,20 @@ def test_mixture_clusters_pouring_demos_into_their_modes(pouring):
         assert model.n_components == 2 and model.dim == 7
         assert same_partition(model.train_labels, np.asarray(sp.train_modes))
         np.testing.assert_allclose(model.mixture_weights, [0.5, 0.5], atol=1e-6)
+
+
+def test_the_order_of_the_demos_changes_neither_the_modes_nor_their_order():
+    # 4 vs 4 demos: equal weights, so "most probable first" falls back on the components'
+    # numbering, which must come from the demos' content, not their order
+    demos = [d.demo for d in pouring_with_truth(8, seed=0)]
+    scene = pouring_scene(np.random.default_rng(99))
+    z = np.linspace(0.0, 1.0, 20)
+    expected = TPProMP.fit(demos, n_components=2).predict_modes(scene, z)
+    for order in (demos[::-1], demos[3:] + demos[:3]):
+        got = TPProMP.fit(order, n_components=2).predict_modes(scene, z)
+        for a, b in zip(got, expected):
+            assert a.weight == pytest.approx(b.weight, abs=1e-9)
+            np.testing.assert_allclose(a.mean, b.mean, atol=1e-8)
 
 
 def test_point_estimate_baseline_gives_a_labeling(bimodal):

@@ -94,13 +94,20 @@ def _initial_labeling(
     """
     if C == 1:
         return np.zeros(len(X), int)
-    fits = [_diagonal_gmm(X, kmeans2(X, C, minit='++', seed=rng)[1]) for _ in range(n_init)]
+    # k-means++ draws demos by index: it runs on the demos sorted by their features, so that
+    # neither the groups nor their numbering (the order of equally weighted modes) depends on
+    # the order the demos came in
+    order = np.lexsort(X.T[::-1])
+    Xs = X[order]
+    fits = [_diagonal_gmm(Xs, kmeans2(Xs, C, minit='++', seed=rng)[1]) for _ in range(n_init)]
     fits = [f for f in fits if len(np.unique(f[0])) == C]
     if not fits:
         raise TPProMPError(
             f'mixture: could not split {len(X)} demos into {C} non-empty components'
         )
-    return max(fits, key=lambda f: f[1])[0]
+    labels = np.empty(len(X), int)
+    labels[order] = max(fits, key=lambda f: f[1])[0]
+    return labels
 
 
 def _cluster(
