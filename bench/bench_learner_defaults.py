@@ -59,12 +59,12 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tp_promp_ros import single_blas_thread  # noqa: E402,F401  (before numpy does any work)
+# before numpy loads: OpenBLAS reads its thread count once, when numpy imports it
+from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100
+import numpy as np  # noqa: E402,I100
 
 TASKS = ('pick_place', 'shooting', 'sweeping', 'pouring')
 N_TRAIN, N_TEST = 6, 5

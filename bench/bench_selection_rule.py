@@ -37,12 +37,12 @@ import argparse
 from pathlib import Path
 import sys
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100  (before numpy does any work)
+# before numpy loads: OpenBLAS reads its thread count once, when numpy imports it
+from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100
+import numpy as np  # noqa: E402,I100
 from bench_learner_defaults import (  # noqa: E402,I100,I202
     as_read, learner_config, N_TEST, N_TRAIN, TASKS)
 
