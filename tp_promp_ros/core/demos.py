@@ -122,6 +122,8 @@ def check_range(values: ArrayLike, low: float, high: float, what: str, unit: str
     NaN and inf are left to the caller's own check.
     """
     v = np.asarray(values, dtype=float)
+    if v.size and low <= v.min() and v.max() <= high:  # all in range (NaN fails both tests)
+        return
     bad = np.isfinite(v) & ((v < low) | (v > high))
     if bad.any():
         raise RangeError(

@@ -85,9 +85,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import solve_triangular
-from scipy.special import ndtr
-from scipy.stats import norm
+from scipy.linalg.lapack import dtrtrs
+from scipy.special import ndtr, ndtri
 
 from .demos import check_position, check_range, MAX_COORDINATE_M, MIN_STD_M, ViaPoint
 from .errors import RangeError, TPProMPError
@@ -394,7 +393,9 @@ def _weight_sigma(before: ProMP, after: ProMP, L: np.ndarray) -> float:
 
     Under the original weight covariance (Cholesky L).
     """
-    return float(np.linalg.norm(solve_triangular(L, after.mean - before.mean, lower=True)))
+    # LAPACK directly: solve_triangular's input checks cost more than the solve at this size
+    shift, _ = dtrtrs(L, after.mean - before.mean, lower=1)  # L's diagonal is positive
+    return float(np.linalg.norm(shift))
 
 
 def _pseudo_observation(
@@ -436,7 +437,7 @@ def avoid_mode(
     mode = single_mode(model, component)
     phases = config.phases
     centres, radii = _centres(obstacles, phases, model.duration)
-    k_p = norm.isf(config.level)
+    k_p = -ndtri(config.level)  # norm.isf(level), without scipy.stats' per-call overhead
 
     def measure(m: TPProMP) -> tuple[np.ndarray, ...]:
         mean, cov = m.predict(object_poses, phases)

@@ -1017,7 +1017,8 @@ class TPProMP:
             raise CovarianceError(
                 f'{what}: covariance must be a finite {n}x{n} matrix, got shape {cov.shape}'
             )
-        if not np.allclose(cov, cov.T, rtol=1e-9, atol=1e-15):
+        # np.allclose(cov, cov.T, rtol=1e-9, atol=1e-15) for finite entries, at a third of its cost
+        if not (np.abs(cov - cov.T) <= 1e-15 + 1e-9 * np.abs(cov.T)).all():
             raise CovarianceError(f'{what}: covariance is not symmetric')
         if np.linalg.eigvalsh(cov).min() <= 0:
             raise CovarianceError(f'{what}: covariance is singular or not positive definite')
