@@ -125,20 +125,22 @@ def test_median_duration_demo_is_the_reference():
     assert median_reference(demos) == 0
 
 
-def test_reference_ties_go_to_the_most_typical_demo_whatever_the_order():
+def test_reference_ties_go_to_the_demo_the_others_warp_onto_best_whatever_the_order():
     # durations 2.32, 3.52, 2.72, 3.92 s, median 3.12 s: 'c' and 'd' tie at 0.4 s, as the two
     # middle ones of an even number always do: one of them, the same in all 24 orders
     demos = [_demo('b', 30), _demo('c', 45), _demo('d', 35), _demo('e', 50)]
     chosen = {order[median_reference(order)].name for order in itertools.permutations(demos)}
     assert len(chosen) == 1 and chosen <= {'c', 'd'}, chosen
-    # equal durations: the one between the others wins, in every order
+    # equal durations, the same motion 1.0x, 1.1x and 1.3x as long: speeds that no warp
+    # matches; the middle one is the cheapest to warp the others onto, in every order
     base = _demo('base', 40)
-    shifted = [
-        Demo(base.times, base.states + [0.0, dy, 0.0], base.frames, name)
-        for name, dy in (('low', 0.0), ('middle', 0.01), ('high', 0.03))
+    scaled = [
+        Demo(base.times, base.states[0] + k * (base.states - base.states[0]), base.frames, name)
+        for name, k in (('short', 1.0), ('middle', 1.1), ('long', 1.3))
     ]
-    for order in itertools.permutations(shifted):
-        assert order[median_reference(order)].name == 'middle'
+    for method in ('dtw', 'normalize'):
+        for order in itertools.permutations(scaled):
+            assert order[median_reference(order, method)].name == 'middle', method
 
 
 def test_align_puts_every_demo_on_the_reference_timing():

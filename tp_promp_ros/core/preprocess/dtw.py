@@ -15,8 +15,8 @@
 """
 Dynamic time warping onto a reference demo (TP-ProMP sec. II-C), and plain time normalization.
 
-The reference is the demo with the median duration (the most typical one
-on ties, see :func:`median_reference`); the cost is the
+The reference is the demo with the median duration (on ties, the one the
+others warp onto at the least cost, see :func:`median_reference`); the cost is the
 difference in gripper speed.  A warp j(i) maps reference sample i to a
 (fractional) sample of the demo; the realigned demo x(j(i)) then moves, on
 the reference's clock, at speed j'(i) v(j(i)), and the cost of the warp is
@@ -45,6 +45,7 @@ Units: times in seconds, positions in metres, speeds and costs in m/s, quaternio
 """
 
 from dataclasses import dataclass
+import math
 from typing import Any, Iterable, Sequence
 
 import numpy as np
@@ -52,7 +53,7 @@ from numpy.typing import ArrayLike
 
 from .resample import interpolate_states, step_range
 from .segmentation import gripper_speed
-from ..demos import Demo, states_at
+from ..demos import Demo
 from ..errors import DemoError, TPProMPError
 
 #: DTW moves (reference samples, demo samples); every slope dj/di lies in [SLOPE_MIN, SLOPE_MAX].
@@ -61,8 +62,6 @@ SLOPE_MIN, SLOPE_MAX = 0.5, 2.0
 METHODS = ('dtw', 'normalize')
 #: Samples of two demos count as equally spaced when their steps differ by less than this (s).
 STEP_TOL = 1e-6
-#: Phases at which the reference candidates' gripper paths are compared.
-REFERENCE_PHASES = 50
 
 
 @dataclass(frozen=True)
@@ -169,26 +168,33 @@ def time_normalization(reference: ArrayLike, speed: ArrayLike) -> Warp:
     return Warp(index, np.array([[0, 0], [n - 1, m - 1]]), warp_cost(reference, speed, index))
 
 
-def median_reference(demos: Sequence[Demo]) -> int:
+def median_reference(demos: Sequence[Demo], method: str = 'dtw') -> int:
     """
-    Index of the reference demo: the most typical one of median duration.
+    Index of the reference demo: of median duration, the one the others warp onto best.
 
     Candidates are the demos whose duration is closest to the median (within ``STEP_TOL`` s):
-    with an even number of demos the two middle ones always are, and equal durations are common
-    in exported recordings.  Of these, the one whose gripper positions, at ``REFERENCE_PHASES``
-    common phases, lie closest to all demos' (least summed mean distance) is taken.  The choice
-    depends on the demos' content, not their order: the learner reading bags sorted by name and
-    the core given the same demos in another order align them onto the same reference.
+    with an even number of demos the two middle ones always are, and exported recordings often
+    share one duration.  Of these, the one with the least summed warp cost of every other demo's
+    gripper speed onto it under ``method`` (m/s; a demo DTW cannot join makes it inf) is taken:
+    the medoid under the alignment's own cost.  The choice depends on the demos' content, not
+    their order: the learner reading bags sorted by name and the core given the same demos in
+    another order align them onto the same reference.
     """
     durations = np.array([d.duration for d in demos])
     off = np.abs(durations - np.median(durations))
     candidates = np.flatnonzero(off <= off.min() + STEP_TOL)
     if len(candidates) == 1:
         return int(candidates[0])
-    z = np.linspace(0.0, 1.0, REFERENCE_PHASES)
-    paths = np.stack([states_at(d, z)[:, :3] for d in demos])  # (N, phases, 3)
-    spread = [np.linalg.norm(paths - paths[i], axis=2).mean(axis=1).sum() for i in candidates]
-    return int(candidates[int(np.argmin(spread))])
+    warp = dtw if method == 'dtw' else time_normalization
+    speeds = [gripper_speed(d.times, d.states[:, :3]) for d in demos]
+
+    def summed_cost(i: int) -> float:
+        try:
+            return sum(warp(speeds[i], v).cost for j, v in enumerate(speeds) if j != i)
+        except TPProMPError:  # some demo's length is beyond DTW's slopes from this one's
+            return math.inf
+
+    return int(candidates[int(np.argmin([summed_cost(i) for i in candidates]))])
 
 
 @dataclass(frozen=True)
@@ -243,7 +249,7 @@ def align(
         raise TPProMPError(f'alignment method must be one of {METHODS}, got {method!r}')
     if not demos:
         raise TPProMPError('align: no demos')
-    ref_index = median_reference(demos) if reference is None else int(reference)
+    ref_index = median_reference(demos, method) if reference is None else int(reference)
     if not 0 <= ref_index < len(demos):
         raise TPProMPError(
             f'align: reference index {ref_index} is not one of the {len(demos)} demos'
