@@ -194,7 +194,7 @@ def median_reference(demos: Sequence[Demo], method: str = 'dtw') -> int:
         except TPProMPError:  # some demo's length is beyond DTW's slopes from this one's
             return math.inf
 
-    return int(candidates[int(np.argmin([summed_cost(i) for i in candidates]))])
+    return int(candidates[int(np.argmin([summed_cost(int(i)) for i in candidates]))])
 
 
 @dataclass(frozen=True)
