@@ -358,9 +358,9 @@ def test_bad_prediction_and_conditioning_input(model, scene):
 def test_fusing_a_singular_covariance_raises():
     upper = np.moveaxis(np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1)), -1, 0)  # (6, R, T)
     info = tppromp_module.local_information(np.zeros((3, 2, 2)), upper)
-    A, b = np.stack([np.eye(3)] * 2), np.zeros((2, 3))
+    rows = tppromp_module.stacked_local_rows([RigidTransform()] * 2)
     np.testing.assert_allclose(
-        tppromp_module.fuse_information(info, tppromp_module.fusion_matrix(A, b))[1][0],
+        tppromp_module.fuse_information(info, tppromp_module.fusion_matrix(rows))[1][0],
         np.diag([0.5, 0.5, 5e-4]),
     )
     upper[5, 0, 1] = 0.0

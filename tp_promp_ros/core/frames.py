@@ -181,9 +181,13 @@ class RigidTransform:
     than :data:`SNAP_TOL` from orthonormal is replaced by the nearest rotation
     (its polar factor), so that ``A^-1 = A^T`` holds to rounding: the frame fusion
     maps precisions as ``A Lambda A^T`` and local states as ``A^T (x - b)``.
+
+    ``local_rows`` (4, 3), read-only: A over the row b^T A, so that a world point x (a row)
+    is ``x @ A - b @ A`` in the frame; kept since poses are immutable and every prediction
+    in a scene needs both per frame.  ``A`` is a view of its first three rows.
     """
 
-    __slots__ = ('A', 'b')
+    __slots__ = ('A', 'b', 'local_rows')
 
     def __init__(
         self, A: ArrayLike | None = None, b: ArrayLike | None = None, name: str = 'frame'
@@ -210,10 +214,12 @@ class RigidTransform:
         if err > SNAP_TOL:
             U, _, Vt = np.linalg.svd(A)
             rotation = U @ Vt  # det +1: A is within ORTHONORMAL_TOL of a rotation
-        rotation.setflags(write=False)
+        rows = np.empty((4, 3))
+        rows[:3] = rotation
+        np.matmul(b, rotation, out=rows[3])  # b^T A = (A^T b)^T
+        rows.setflags(write=False)
         b.setflags(write=False)
-        self.A = rotation
-        self.b = b
+        self.A, self.b, self.local_rows = rows[:3], b, rows
 
     @classmethod
     def identity(cls) -> RigidTransform:

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
+import itertools
 import math
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
@@ -150,20 +151,22 @@ def checked_object_poses(
     object_poses: Mapping[str, RigidTransform], names: Sequence[str]
 ) -> tuple[list[RigidTransform], np.ndarray]:
     """
-    :func:`check_frame_poses` of 'object poses': the poses of ``names`` and their origins (n, 3).
+    :func:`check_frame_poses` of 'object poses': the poses of ``names`` and their local rows.
 
-    Valid scenes pass in one vectorised range check; anything else goes through
-    check_frame_poses itself, which raises its specific error (or accepts what it accepts).
+    The rows as :func:`stacked_local_rows`.  Valid scenes pass in one range check on the rows:
+    entries within MAX_COORDINATE_M / 2 bound every origin, since |b| = |A^T b| <= sqrt(3) max
+    |A^T b| (A is a rotation); anything else goes through check_frame_poses itself, which raises
+    its specific error (or accepts what it accepts).
     """
     if isinstance(object_poses, dict):
         got = [object_poses.get(n) for n in names]
         poses = [p for p in got if isinstance(p, RigidTransform)]
         if len(poses) == len(got):
-            origins = np.array([p.b for p in poses])
-            if np.abs(origins).max() <= MAX_COORDINATE_M:
-                return poses, origins
+            x = stacked_local_rows(poses)
+            if np.abs(x).max() <= 0.5 * MAX_COORDINATE_M:
+                return poses, x
     poses = check_frame_poses(object_poses, names, 'object poses')
-    return poses, np.array([p.b for p in poses])
+    return poses, stacked_local_rows(poses)
 
 
 def _symmetric(S: np.ndarray) -> np.ndarray:
@@ -445,32 +448,42 @@ def _inverse_sym3(a: np.ndarray, full: bool = False, out: np.ndarray | None = No
     return np.divide(cof, det, out=out)
 
 
-def _fusion_coefficients() -> np.ndarray:
+#: The 1 and 0 that :func:`fusion_matrix`'s entries need besides the frames' numbers.
+_UNIT_ROWS = np.zeros((4, 3))
+_UNIT_ROWS[0, 0] = 1.0
+_UNIT_ROWS.setflags(write=False)
+
+
+def stacked_local_rows(frames: Sequence[RigidTransform]) -> np.ndarray:
+    """Return x (12 R + 12,) for :func:`fusion_matrix`: each frame's local_rows, then 1, 0, ..."""
+    return np.array([f.local_rows for f in frames] + [_UNIT_ROWS]).reshape(-1)
+
+
+@functools.lru_cache(maxsize=16)
+def _fusion_index(R: int) -> np.ndarray:
     """
-    Constant C with W_r = sum_ab C[a, b] x_a x_b (12, 9) for x = (vec A_r, A_r^T b_r, 1).
+    Factor indices (2, 9, R * 12) of :func:`fusion_matrix`'s entries into x.
 
-    W_r maps a frame's local information (eta = Lambda mu, the 9 entries of Lambda) to its world
-    information (A eta + A Lambda A^T b, packed A Lambda A^T), so that summing the frames is one
-    matrix product.  C[a, b] is zero unless a indexes vec A; returned as C'[b, a] = C[a, b] for
-    a < 9, shape (13, 9 * 108).
+    x from :func:`stacked_local_rows`: per frame r the 12 numbers (A_r row-major, A_r^T b_r),
+    then 1 and 0.  Every entry of the fusion matrix is the product of two of them: rows 0-2
+    (world information vector A eta + A Lambda A^T b): A[i, l] * 1 on eta_l, A[i, k] (A^T b)[l]
+    on Lambda_kl; rows 3-8 (packed world precision (i, j), i <= j): 0 on eta, A[i, k] A[j, l]
+    on Lambda_kl.
     """
-    C: np.ndarray = np.zeros((13, 13, 12, 9))  # [a, b, local entry, world entry]
-    for i in range(3):
-        for k in range(3):
-            C[3 * i + k, 12, k, i] = 1.0  # A eta
-            for l in range(3):  # noqa: E741, the entry's index names
-                C[3 * i + k, 9 + l, 3 + 3 * k + l, i] = 1.0  # A Lambda c, c = A^T b
-    for q, (i, j) in enumerate(zip(*_PAIRS)):
-        for k in range(3):
-            for l in range(3):  # noqa: E741
-                C[3 * i + k, 3 * j + l, 3 + 3 * k + l, 3 + q] = 1.0  # A Lambda A^T
-    # a always indexes vec A: W_r = x[:9]^T (x C') with C'[b, a] = C[a, b], two small products
-    C = np.ascontiguousarray(C[:9].transpose(1, 0, 2, 3).reshape(13, 9 * 108))
-    C.setflags(write=False)
-    return C
+    one, zero = 12 * R, 12 * R + 1
+    rows = [(i, 3) for i in range(3)] + list(zip(*_PAIRS))
+    index = np.full((2, 9, R, 12), zero)
+    for r in range(R):
+        for w, (i, j) in enumerate(rows):  # j = 3: the row A^T b of the frame's 4 x 3 in x
+            for k, l in itertools.product(range(3), repeat=2):  # noqa: E741, the paper's indices
+                index[:, w, r, 3 + 3 * k + l] = 12 * r + 3 * i + k, 12 * r + 3 * j + l
+            if j == 3:
+                index[0, w, r, :3], index[1, w, r, :3] = 12 * r + 3 * i + np.arange(3), one
+    flat = index.reshape(2, 9, 12 * R)
+    flat.setflags(write=False)
+    return flat
 
 
-_FUSION = _fusion_coefficients()
 #: Observed entries of a position via-point.
 _OBSERVED3 = np.ones(3, bool)
 _OBSERVED3.setflags(write=False)
@@ -495,21 +508,17 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     return info.reshape(R * 12, T)
 
 
-def fusion_matrix(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+def fusion_matrix(x: np.ndarray) -> np.ndarray:
     """
     Return the map (9, R * 12) of the frames' local information to their summed world information.
 
-    Frame poses A (R, 3, 3), b (R, 3).  Frame r's world precision is A Lambda A^T (A is a
-    rotation, so this is the inverse of its world covariance A Lambda^-1 A^T) and its information
-    vector A (eta + Lambda A^T b); rows: information vector (3), packed precision (6).
+    x: the frames' :func:`stacked_local_rows`.  Frame r's world precision is A Lambda A^T (A is
+    a rotation, so this is the inverse of its world covariance A Lambda^-1 A^T) and its
+    information vector A (eta + Lambda A^T b); rows: information vector (3), packed precision
+    (6).  Each entry is a product of two numbers of x (:func:`_fusion_index`).
     """
-    R = len(A)
-    x = np.empty((R, 13))
-    x[:, :9] = A.reshape(R, 9)
-    np.matmul(b[:, None], A, out=x[:, None, 9:12])  # A^T b
-    x[:, 12] = 1.0
-    W = x[:, None, :9] @ (x @ _FUSION).reshape(R, 9, 108)  # (R, 1, 108): x^T C x per frame
-    return W.reshape(R * 12, 9).T
+    factors = x.take(_fusion_index(len(x) // 12 - 1))
+    return np.multiply(factors[0], factors[1], out=factors[0])
 
 
 def fuse_information(info: np.ndarray, fusion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -525,14 +534,25 @@ def fuse_information(info: np.ndarray, fusion: np.ndarray) -> tuple[np.ndarray, 
 
 
 class _Scene:
-    """A conditioned model's scene: the object poses (model order), M, c and the fusion matrix."""
+    """
+    A conditioned model's scene.
 
-    __slots__ = ('poses', 'M', 'c', 'fusion')
+    The object poses (model order), the frames' M, c and local rows, and the fusion matrix once
+    asked for.
+    """
 
-    def __init__(self, poses: tuple[RigidTransform, ...], M: np.ndarray, c: np.ndarray) -> None:
-        M.setflags(write=False)
-        c.setflags(write=False)
-        self.poses, self.M, self.c = poses, M, c
+    __slots__ = ('poses', 'M', 'c', 'local_rows', 'fusion')
+
+    def __init__(
+        self,
+        poses: tuple[RigidTransform, ...],
+        M: np.ndarray,
+        c: np.ndarray,
+        local_rows: np.ndarray,
+    ) -> None:
+        for a in (M, c, local_rows):
+            a.setflags(write=False)
+        self.poses, self.M, self.c, self.local_rows = poses, M, c, local_rows
         self.fusion: np.ndarray | None = None
 
     def holds(self, object_poses: Mapping[str, RigidTransform], names: Sequence[str]) -> bool:
@@ -778,26 +798,35 @@ class TPProMP:
         """
         if self._scene is not None and self._scene.holds(object_poses, self.object_names):
             return self._scene.M, self._scene.c
-        return self._scene_maps(object_poses)[1:]
+        return self._scene_maps(object_poses)[1:3]
 
     def _fusion(self, object_poses: Mapping[str, RigidTransform]) -> np.ndarray:
         """Return :func:`fusion_matrix` of a checked scene (3-D); a conditioned model keeps its."""
         scene = self._scene
         if scene is not None and scene.holds(object_poses, self.object_names):
             if scene.fusion is None:
-                scene.fusion = fusion_matrix(scene.M, scene.c)
+                scene.fusion = fusion_matrix(scene.local_rows)
             return scene.fusion
-        return fusion_matrix(*self._scene_maps(object_poses)[1:])
+        if self._own_frames:  # the frames are the objects' poses
+            return fusion_matrix(checked_object_poses(object_poses, self.object_names)[1])
+        return fusion_matrix(self._scene_maps(object_poses)[3])
 
     def _scene_maps(
         self, object_poses: Mapping[str, RigidTransform]
-    ) -> tuple[tuple[RigidTransform, ...], np.ndarray, np.ndarray]:
-        """Return the checked scene's object poses (in model order), M and c (see _maps)."""
-        poses, origins = checked_object_poses(object_poses, self.object_names)
+    ) -> tuple[tuple[RigidTransform, ...], np.ndarray, np.ndarray, np.ndarray]:
+        """Return the checked scene's object poses (model order), M, c (see _maps), local rows."""
+        poses, rows = checked_object_poses(object_poses, self.object_names)
         if self.dim == 3 and self._own_frames:  # the frames are the objects' poses
-            return tuple(poses), np.array([p.A for p in poses]), origins
-        maps = [f.pose(object_poses, self.up).state_map(self.dim) for f in self.frames]
-        return tuple(poses), np.array([m for m, _ in maps]), np.array([c for _, c in maps])
+            M = rows[:-12].reshape(-1, 4, 3)[:, :3]
+            return tuple(poses), M, np.array([p.b for p in poses]), rows
+        frames = [f.pose(object_poses, self.up) for f in self.frames]
+        maps = [f.state_map(self.dim) for f in frames]
+        return (
+            tuple(poses),
+            np.array([m for m, _ in maps]),
+            np.array([c for _, c in maps]),
+            stacked_local_rows(frames),
+        )
 
     def predict_frames(
         self,
