@@ -24,12 +24,13 @@ Jobs, per shape N x T (N synthetic pick-and-place demos with 2 distractors, so
 4 frames, exactly T samples each at 30 Hz -- the duration is fixed at
 (T - 1) / 30 s, the time warp still varies -- 3-D positions, default Basis():
 21 RBF + polynomial up to order 3, K = 25, p = 4 frames x 3 x 25 = 300 weights):
-fit (TPProMP.fit, EM), predict at 23 and 100 phases for a new scene, condition
-on one world via-point (std 1 cm) + predict at 23 and 100 phases, once at the
-same via-point phase every call (as the predictor node's persistent via-points:
-H cov is kept per via-point phases) and once at a new phase every call (nothing
-kept).  Default shapes: 6x23 (the size of recorded demos after preprocessing)
-and 10x100.
+fit (TPProMP.fit, EM), predict at 23 and 100 phases, condition on one world
+via-point (std 1 cm) + predict at 23 and 100 phases, once at the same via-point
+phase every call (as the predictor node's persistent via-points: what depends on
+the phases and the via-point noise alone is kept) and once at a new phase every
+call (nothing kept).  Each call is in the next of N_SCENES scenes (the objects
+moved, as the node sees them), so that nothing kept for one scene can help.
+Default shapes: 6x23 (the size of recorded demos after preprocessing) and 10x100.
 
 Reference, in the same process: movement_primitives.promp.ProMP with 25
 weights per dimension on the same demos' stacked 12-D frame-local
@@ -101,6 +102,7 @@ from tp_promp_ros.datasets.synthetic import pick_and_place  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place_scene  # noqa: E402
 
 N_DISTRACTORS, RATE_HZ, VIA_STD, D = 2, 30.0, 0.01, 3
+N_SCENES = 64
 PREDICT_PHASES = (23, 100)
 STOP_ITER = 500
 PROBE_N = 512
@@ -284,9 +286,16 @@ def bench_shape(shape, args, RefProMP):
     for r, p in enumerate(poses):
         y_cov[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(VIA_STD ** 2 * np.eye(3))
     cold = cold_phases()
+    scenes = itertools.cycle(
+        [scene] + [pick_and_place_scene(rng, 'any', N_DISTRACTORS, DEFAULT_CONFIG)
+                   for _ in range(N_SCENES - 1)])
+
+    def in_next_scene(job):
+        s = next(scenes)
+        return job(s)
     for T in PREDICT_PHASES:
         z = np.linspace(0.0, 1.0, T)
-        t_pred = timings(lambda: model.predict(scene, z), args.repeats)
+        t_pred = timings(lambda: in_next_scene(lambda s: model.predict(s, z)), args.repeats)
         t_ref_pred = timings(lambda: (ref.mean_trajectory(z), ref.var_trajectory(z)),
                              max(args.repeats // 4, 5))
         rows.append((f'predict {T} phases ({name} model)', ('predict', T), t_pred, t_ref_pred,
@@ -295,18 +304,23 @@ def bench_shape(shape, args, RefProMP):
         def ref_cond():
             c = ref.condition_position(y_local, y_cov, t=0.5, t_max=1.0)
             return c.mean_trajectory(z), c.var_trajectory(z)
-        t_cond = timings(lambda: model.condition(scene, [vp]).predict(scene, z), args.repeats)
+        t_cond = timings(
+            lambda: in_next_scene(lambda s: model.condition(s, [vp]).predict(s, z)), args.repeats)
         t_ref_cond = timings(ref_cond, max(args.repeats // 4, 5))
         rows.append((f'condition + predict {T} phases ({name} model)', ('condition', T), t_cond,
                      t_ref_cond, condition_flops(R, K) + predict_flops(T, R, K), ''))
 
-        def cold_cond():
-            return model.condition(scene, [ViaPoint(next(cold), via_pos, std=VIA_STD)]).predict(
-                scene, z)
-        t_cold = timings(cold_cond, args.repeats)
+        def cold_cond(s):
+            return model.condition(s, [ViaPoint(next(cold), via_pos, std=VIA_STD)]).predict(s, z)
+        t_cold = timings(lambda: in_next_scene(cold_cond), args.repeats)
         rows.append((f'condition + predict {T} phases, new via-point phase each call ({name} '
                      'model)', ('condition', T), t_cold, t_ref_cond,
                      condition_flops(R, K) + predict_flops(T, R, K), ''))
+    cov = model.promp.cov
+    print(
+        f'a new via-point phase: H cov reads the whole {cov.shape} weight covariance '
+        f'({cov.nbytes / 1e6:.2f} MB); reading it once takes '
+        f'{timings(lambda: np.add.reduce(cov, axis=None), 50).min() * 1e6:.0f} us here')
     cmean, ccov = model.condition(scene, [vp]).predict(scene, [0.5])
     print(
         f'sanity: conditioned mean {np.linalg.norm(cmean[0] - via_pos) * 1e3:.2f} mm from the '

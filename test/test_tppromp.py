@@ -38,6 +38,7 @@ from tp_promp_ros.core import tppromp as tppromp_module
 from tp_promp_ros.core.basis import CACHE_SIZE
 from tp_promp_ros.core.demos import check_frame_poses
 from tp_promp_ros.core.errors import RangeError
+from tp_promp_ros.core.promp import inverse_sym3
 from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth, pick_and_place
 
 Z = np.linspace(0, 1, 100)
@@ -357,7 +358,7 @@ def test_bad_prediction_and_conditioning_input(model, scene):
 
 def test_fusing_a_singular_covariance_raises():
     upper = np.moveaxis(np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1)), -1, 0)  # (6, R, T)
-    info = tppromp_module.local_information(np.zeros((3, 2, 2)), upper)
+    info = tppromp_module.local_information(np.zeros((3, 2, 2)), inverse_sym3(upper, full=True))
     rows = tppromp_module.stacked_local_rows([RigidTransform()] * 2)
     np.testing.assert_allclose(
         tppromp_module.fuse_information(info, tppromp_module.fusion_matrix(rows))[1][0],
@@ -365,7 +366,7 @@ def test_fusing_a_singular_covariance_raises():
     )
     upper[5, 0, 1] = 0.0
     with pytest.raises(CovarianceError, match='singular'):
-        tppromp_module.local_information(np.zeros((3, 2, 2)), upper)
+        inverse_sym3(upper, full=True)
 
 
 def test_product_of_identical_gaussians_keeps_the_mean_and_halves_the_covariance():
@@ -586,16 +587,16 @@ def test_closed_form_inverse_of_symmetric_3x3_matrices():
     A = rng.standard_normal((7, 5, 3, 3))
     S = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(3)
     packed = np.moveaxis(S[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]], -1, 0)  # (6, 7, 5)
-    full = np.moveaxis(tppromp_module._inverse_sym3(packed, full=True), 0, -1).reshape(7, 5, 3, 3)
+    full = np.moveaxis(inverse_sym3(packed, full=True), 0, -1).reshape(7, 5, 3, 3)
     np.testing.assert_allclose(full, np.linalg.inv(S), rtol=1e-9, atol=1e-12)
     assert np.array_equal(full, np.swapaxes(full, -1, -2))
     np.testing.assert_array_equal(
-        np.moveaxis(tppromp_module._inverse_sym3(packed), 0, -1),
+        np.moveaxis(inverse_sym3(packed), 0, -1),
         full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]],
     )
     packed[:, 3, 2] = [1.0, 1.0, 0.0, 1.0, 0.0, 1.0]  # rank 2
     with pytest.raises(CovarianceError, match='singular'):
-        tppromp_module._inverse_sym3(packed)
+        inverse_sym3(packed)
 
 
 def test_a_pose_given_as_a_nearly_orthonormal_matrix_fuses_as_the_dense_formula(model, scene):
@@ -645,5 +646,39 @@ def test_conditioning_at_ever_new_phases_equals_the_dense_update(model, scene):
         dense = dense_condition(model.promp, poses, [vp])
         assert_matches(model.condition(scene, [vp]).predict(scene, z),
                        dense_prediction(dense, poses, z))
-    assert len(model.promp._observations) <= CACHE_SIZE
+    assert len(model.promp._observations) <= CACHE_SIZE and len(model.promp._gains) <= CACHE_SIZE
     assert model.basis(z) is kept  # the prediction phases stay while via-point phases come and go
+
+
+def test_persistent_via_points_reuse_the_gain_in_moving_scenes_and_equal_the_dense_update(
+        model, scene):
+    """
+    An isotropic std is the same noise in every frame of every scene.
+
+    So a node's persistent via-points condition with one kept gain as the objects move, and the
+    conditioned models share their covariance blocks; a full covariance turns with the frames,
+    so its gain is not kept.
+    """
+    promp = ProMP(model.basis, model.promp.mean, model.promp.cov, model.promp.noise_var)
+    fresh = TPProMP([promp], [1.0], model.frames, model.object_names, 3, model.duration)
+    z = np.linspace(0, 1, 23)
+    mid = fresh.predict(scene, [0.5])[0][0]
+    vp = ViaPoint(0.5, mid + [0.02, -0.01, 0.0], std=0.01)
+    scenes = [scene] + [other_scene(scene, seed) for seed in (21, 22, 23)]
+    conditioned = []
+    for s in scenes + scenes[:1]:
+        poses = fresh.frame_poses(s)
+        got = fresh.condition(s, [vp])
+        assert_matches(got.predict(s, z),
+                       dense_prediction(dense_condition(promp, poses, [vp]), poses, z))
+        conditioned.append(got.components[0])
+    assert len(promp._gains) == 1
+    assert all(c._by_cov is conditioned[0]._by_cov for c in conditioned)
+    assert np.abs(conditioned[1].mean - conditioned[0].mean).max() > 1e-3  # the values are not
+    np.testing.assert_array_equal(conditioned[-1].mean, conditioned[0].mean)
+    full = ViaPoint(0.5, mid, cov=np.diag([1e-4, 4e-4, 1e-5]))
+    for s in scenes[:2]:
+        poses = fresh.frame_poses(s)
+        assert_matches(fresh.condition(s, [full]).predict(s, z),
+                       dense_prediction(dense_condition(promp, poses, [full]), poses, z))
+    assert len(promp._gains) == 1  # a noise that turns with the frames is not kept

@@ -25,7 +25,7 @@ dimension-major: w = (w_1[0..K), w_2[0..K), ...).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -37,6 +37,24 @@ MAX_POLY_ORDER = 3
 #: Phase arrays whose basis values are kept.
 CACHE_SIZE = 8
 _FLOAT = np.dtype(float)
+
+
+_K = TypeVar('_K')
+_V = TypeVar('_V')
+
+
+def keep(cache: dict[_K, _V], key: _K, value: _V, size: int = CACHE_SIZE) -> _V:
+    """
+    Store value in a cache of at most ``size`` entries, the oldest going first; return it.
+
+    A key stored again moves to the end, so a cache that stores on every use drops the least
+    recently used one.
+    """
+    cache.pop(key, None)
+    if len(cache) >= size:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+    return value
 
 
 def phase_key(phases: ArrayLike) -> bytes | None:
@@ -98,26 +116,18 @@ class Basis:
         phases must not push out the phases a node predicts at).
         """
         key = phase_key(phases)
-        if key is not None:
-            psi = self._cache.pop(key, None)
-            if psi is not None:
-                self._cache[key] = psi  # now the most recently used
-                return psi
+        if key is not None and key in self._cache:
+            return keep(self._cache, key, self._cache[key])  # now the most recently used
         return self.at_checked(check_phases(phases))
 
     def at_checked(self, z: np.ndarray) -> np.ndarray:
         """Return psi(z) (T, K) for phases z already checked, read-only and kept as __call__'s."""
         key = z.tobytes()
-        psi = self._cache.pop(key, None)
-        if psi is not None:
-            self._cache[key] = psi
-        else:
-            if len(self._cache) >= CACHE_SIZE:
-                self._cache.pop(next(iter(self._cache)))
+        psi = self._cache.get(key)
+        if psi is None:
             psi = self._evaluate(z)
             psi.setflags(write=False)
-            self._cache[key] = psi
-        return psi
+        return keep(self._cache, key, psi)
 
     def checked_phases(self, phases: ArrayLike) -> np.ndarray:
         """

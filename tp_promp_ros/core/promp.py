@@ -42,13 +42,13 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 from __future__ import annotations
 
 import functools
-from typing import Any, Literal, overload, Sequence
+from typing import Any, Literal, NamedTuple, overload, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dpotrf, dpotri, dtrtri
 
-from .basis import Basis, CACHE_SIZE
+from .basis import Basis, keep
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
 
@@ -58,6 +58,37 @@ CHECK_PHASES = np.linspace(0.0, 1.0, 101)
 #: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase
 #: reaches.
 NULL_RTOL = 1e-10
+
+
+#: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2), the
+#: order of np.triu_indices(3) and of the marginal blocks' pairs d <= e.
+_UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+# cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2]; per layout (the packed pairs (i, j) or
+# all 9 entries) the indices are arranged ((u1, v1), (u2, v2)), so that one product and one
+# difference give every cofactor
+_COF = np.array(
+    [[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]
+).T[[0, 2, 1, 3]]
+_COFACTORS = {False: _COF.reshape(2, 2, 6), True: _COF[:, _UNPACK.ravel()].reshape(2, 2, 9)}
+
+
+def inverse_sym3(a: np.ndarray, full: bool = False, out: np.ndarray | None = None) -> np.ndarray:
+    """
+    Inverse of symmetric 3x3 matrices, packed entries first (6, ...), by the adjugate.
+
+    Returns the packed entries (6, ...) or all 9 (9, ...), in ``out`` if given.  One batched
+    closed form on whole rows, exactly symmetric; its relative error is the matrices' condition
+    number times eps, as for a solve.  Both layouts start with row 0, which gives the determinant.
+    """
+    f = a.take(_COFACTORS[full], axis=0)  # (2, 2, 6 or 9, ...)
+    products = f[0] * f[1]
+    cof = products[0] - products[1]
+    det = (a[:3] * cof[:3]).sum(axis=0)
+    if not det.min() > 0:  # also catches NaN
+        raise CovarianceError(
+            'product of Gaussians: a covariance is singular or not positive definite'
+        )
+    return np.divide(cof, det, out=out)
 
 
 def _cholesky(S: np.ndarray, what: str) -> np.ndarray:
@@ -539,6 +570,33 @@ def _frozen(a: ArrayLike) -> np.ndarray:
     return a
 
 
+class _Gain(NamedTuple):
+    """
+    A Kalman step of :meth:`ProMP.condition` but its values.
+
+    L_inv: inverse of the Cholesky factor of H cov H^T + C; Y = L_inv H cov; rows: the
+    conditioned ProMP's whole downdate (earlier steps' rows, then Y); y_mean = H mean;
+    log_det: log det of that factor; by_cov: the conditioned ProMPs' shared :class:`_CovBlocks`.
+    """
+
+    L_inv: np.ndarray
+    Y: np.ndarray
+    rows: np.ndarray
+    y_mean: np.ndarray
+    log_det: float
+    by_cov: dict[tuple[bytes, int], _CovBlocks]
+
+
+class _CovBlocks:
+    """The packed diagonal covariance blocks at some phases (read-only) and their precision."""
+
+    __slots__ = ('upper', 'precision')
+
+    def __init__(self, upper: np.ndarray) -> None:
+        self.upper = upper
+        self.precision: np.ndarray | None = None
+
+
 class ProMP:
     """
     A ProMP: weight distribution N(mean, cov) over a basis, plus observation noise.
@@ -580,21 +638,23 @@ class ProMP:
         self._observations: dict[
             tuple[bytes, bytes | None], tuple[np.ndarray, np.ndarray, np.ndarray]
         ] = {}
+        self._gains: dict[tuple[bytes, bytes | None, bytes], _Gain] = {}
+        # what depends on the covariance alone, shared by the ProMPs conditioned alike (_Gain)
+        self._by_cov: dict[tuple[bytes, int], _CovBlocks] = {}
 
-    def _downdated(self, mean: np.ndarray, rows: np.ndarray) -> ProMP:
+    def _downdated(self, mean: np.ndarray, gain: _Gain) -> ProMP:
         """
-        Return a ProMP with this one's basis and noise.
+        Return a ProMP with this one's basis and noise, the given mean (taken over), gain's cov.
 
-        The given mean and cov = this cov - rows^T rows (mean, rows: new arrays, taken over).
+        That is the root's cov - gain.rows^T gain.rows; what depends on it alone is shared with
+        every ProMP of the same gain.
         """
         out = object.__new__(ProMP)
         out.basis, out.noise_var, out.summary = self.basis, self.noise_var, dict(self.summary)
         mean.setflags(write=False)
         out.mean, out._cov = mean, None
-        rows = np.concatenate([self._downdate, rows]) if len(self._downdate) else rows
-        rows.setflags(write=False)
-        out._root, out._downdate = self._root, rows
-        out._blocks, out._pairs, out._observations = {}, {}, {}
+        out._root, out._downdate, out._by_cov = self._root, gain.rows, gain.by_cov
+        out._blocks, out._pairs, out._observations, out._gains = {}, {}, {}, {}
         return out
 
     @property
@@ -727,33 +787,53 @@ class ProMP:
         (read-only): a node predicts at the same phases again and again.
         """
         key = (z.tobytes(), b)
-        if key not in self._pairs:
-            psi = self.basis.at_checked(z)
-            M, K, T = self.n_dims, self.basis.n_features, len(z)
-            mean = self.mean.reshape(M, K) @ psi.T
-            if self._root is self:
-                k, l, d, e, packed = self._packed_blocks(b)
-                upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(T, M // b, len(d))
-                diag = d == e
-                upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
-                upper = np.ascontiguousarray(upper.transpose(2, 1, 0))  # psi^T S_de psi
-            else:
-                # root blocks - Z^T Z per phase, Z (J, M) = the downdate's J rows projected on psi;
-                # the whole M x M product in one batched call beats picking the blocks first
-                J = len(self._downdate)
-                Z = (self._downdate.reshape(J * M, K) @ np.ascontiguousarray(psi.T)).reshape(
-                    J, M, T
-                ).T
-                gram = (Z @ Z.transpose(0, 2, 1)).reshape(T, M * M)  # (T, M, J) (T, J, M)
-                upper = self._root._pair_marginal(z, b)[1] - gram.take(
-                    _block_pairs(M, b), axis=1
-                ).transpose(2, 1, 0)
-            for a in (mean, upper):
-                a.setflags(write=False)
-            if len(self._pairs) >= CACHE_SIZE:
-                self._pairs.pop(next(iter(self._pairs)))
-            self._pairs[key] = (mean, upper)
-        return self._pairs[key]
+        pair = self._pairs.get(key)
+        if pair is None:
+            mean = self.mean.reshape(self.n_dims, -1) @ self.basis.at_checked(z).T
+            mean.setflags(write=False)
+            pair = keep(self._pairs, key, (mean, self._cov_blocks(z, b).upper))
+        return pair
+
+    def _cov_blocks(self, z: np.ndarray, b: int) -> _CovBlocks:
+        """Return the diagonal b x b covariance blocks at checked phases z (see _pair_marginal)."""
+        key = (z.tobytes(), b)
+        blocks = self._by_cov.get(key)
+        if blocks is not None:
+            return blocks
+        psi = self.basis.at_checked(z)
+        M, K, T = self.n_dims, self.basis.n_features, len(z)
+        if self._root is self:
+            k, l, d, e, packed = self._packed_blocks(b)
+            upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(T, M // b, len(d))
+            diag = d == e
+            upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
+            upper = np.ascontiguousarray(upper.transpose(2, 1, 0))  # psi^T S_de psi
+        else:
+            # root blocks - Z^T Z per phase, Z (J, M) = the downdate's J rows projected on psi;
+            # the whole M x M product in one batched call beats picking the blocks first
+            J = len(self._downdate)
+            Z = (self._downdate.reshape(J * M, K) @ np.ascontiguousarray(psi.T)).reshape(
+                J, M, T
+            ).T
+            gram = (Z @ Z.transpose(0, 2, 1)).reshape(T, M * M)  # (T, M, J) (T, J, M)
+            upper = self._root._cov_blocks(z, b).upper - gram.take(
+                _block_pairs(M, b), axis=1
+            ).transpose(2, 1, 0)
+        upper.setflags(write=False)
+        return keep(self._by_cov, key, _CovBlocks(upper))
+
+    def _block_precision(self, z: np.ndarray) -> np.ndarray:
+        """
+        Return the inverse of each diagonal 3 x 3 covariance block, all 9 entries (9, M // 3, T).
+
+        At checked phases z, observation noise included; kept with the blocks.
+        """
+        blocks = self._cov_blocks(z, 3)
+        if blocks.precision is None:
+            precision = inverse_sym3(blocks.upper, full=True)
+            precision.setflags(write=False)
+            blocks.precision = precision
+        return blocks.precision
 
     def marginal(
         self, phases: ArrayLike, block: int | None = None
@@ -897,19 +977,45 @@ class ProMP:
                 HSH, y_mean = HSH[:, sel], y_mean[sel]
             for a in (HS, HSH, y_mean):
                 a.setflags(write=False)
-            if len(self._observations) >= CACHE_SIZE:
-                self._observations.pop(next(iter(self._observations)))
-            self._observations[key] = (HS, HSH, y_mean)
+            keep(self._observations, key, (HS, HSH, y_mean))
         return self._observations[key]
 
     def _kalman(
-        self, z: np.ndarray, observed: np.ndarray | None, values: np.ndarray, obs_cov: np.ndarray
+        self,
+        z: np.ndarray,
+        observed: np.ndarray | None,
+        values: np.ndarray,
+        obs_cov: np.ndarray,
+        keep_gain: bool = False,
     ) -> tuple[ProMP, float]:
         """
         Return the conditioned ProMP and the log evidence, for checked input.
 
         z (V,) checked phases, observed (V, M) bool or None for all, values (n,) the observed
-        entries, obs_cov (n, n) their noise covariance.
+        entries, obs_cov (n, n) their noise covariance.  keep_gain: keep the :meth:`_gain` per
+        phases, mask and noise, for a caller that conditions with the same noise again.
+        """
+        if not keep_gain:
+            gain = self._gain(z, observed, obs_cov)
+        else:
+            key = (
+                z.tobytes(), None if observed is None else observed.tobytes(), obs_cov.tobytes()
+            )
+            kept = self._gains.get(key)
+            gain = kept if kept is not None else self._gain(z, observed, obs_cov)
+            keep(self._gains, key, gain)  # the most recently used last
+        innovation = gain.L_inv @ (values - gain.y_mean)
+        conditioned = self._downdated(self.mean + gain.Y.T @ innovation, gain)
+        log_evidence = -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - gain.log_det
+        return conditioned, float(log_evidence)
+
+    def _gain(self, z: np.ndarray, observed: np.ndarray | None, obs_cov: np.ndarray) -> _Gain:
+        """
+        Return what conditioning on values with noise obs_cov at phases z needs but the values.
+
+        It depends on the phases and the noise only: a node conditions on the same via-points
+        with the same std as the scene moves, and an isotropic std is the same in every frame of
+        every scene, so :class:`.TPProMP` keeps it then (_kalman's keep_gain).
         """
         HS, HSH, y_mean = self._observation(z, observed)
         L, info = dpotrf(HSH + obs_cov, lower=1, clean=1)
@@ -921,10 +1027,7 @@ class ProMP:
         # is many times faster than a triangular solve (trsm), with errors of the same order.
         L_inv, _ = dtrtri(L, lower=1)  # L's diagonal is positive
         Y = L_inv @ HS
-        innovation = L_inv @ (values - y_mean)
-        conditioned = self._downdated(self.mean + Y.T @ innovation, Y)
-        log_evidence = (
-            -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI)
-            - np.log(L.diagonal()).sum()
-        )
-        return conditioned, float(log_evidence)
+        rows = np.concatenate([self._downdate, Y]) if len(self._downdate) else Y
+        for a in (L_inv, Y, rows):
+            a.setflags(write=False)
+        return _Gain(L_inv, Y, rows, y_mean, float(np.log(L.diagonal()).sum()), {})

@@ -53,7 +53,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .basis import Basis, CACHE_SIZE, phase_key
+from .basis import Basis, CACHE_SIZE, keep, phase_key
 from .demos import (
     check_frame_poses,
     check_phases,
@@ -66,7 +66,7 @@ from .errors import CovarianceError, DemoError, FrameError, TPProMPError
 from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
 from .mixture import fit_mixture
 from .model_file import load_model, save_model, STATE_LAYOUTS
-from .promp import ProMP
+from .promp import inverse_sym3, ProMP
 
 if TYPE_CHECKING:  # both build on this module
     from .auto import Score
@@ -419,34 +419,6 @@ def fuse_frames(
 
 #: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
 _PAIRS: tuple[Any, ...] = np.triu_indices(3)
-_UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
-# cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2]; per layout (the packed pairs (i, j) or
-# all 9 entries) the indices are arranged ((u1, v1), (u2, v2)), so that one product and one
-# difference give every cofactor
-_COF = np.array(
-    [[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]
-).T[[0, 2, 1, 3]]
-_COFACTORS = {False: _COF.reshape(2, 2, 6), True: _COF[:, _UNPACK.ravel()].reshape(2, 2, 9)}
-
-
-def _inverse_sym3(a: np.ndarray, full: bool = False, out: np.ndarray | None = None) -> np.ndarray:
-    """
-    Inverse of symmetric 3x3 matrices, packed entries first (6, ...), by the adjugate.
-
-    Returns the packed entries (6, ...) or all 9 (9, ...), in ``out`` if given.  One batched
-    closed form on whole rows, exactly symmetric; its relative error is the matrices' condition
-    number times eps, as for a solve.  Both layouts start with row 0, which gives the determinant.
-    """
-    f = a.take(_COFACTORS[full], axis=0)  # (2, 2, 6 or 9, ...)
-    products = f[0] * f[1]
-    cof = products[0] - products[1]
-    det = (a[:3] * cof[:3]).sum(axis=0)
-    if not det.min() > 0:  # also catches NaN
-        raise CovarianceError(
-            'product of Gaussians: a covariance is singular or not positive definite'
-        )
-    return np.divide(cof, det, out=out)
-
 
 #: The 1 and 0 that :func:`fusion_matrix`'s entries need besides the frames' numbers.
 _UNIT_ROWS = np.zeros((4, 3))
@@ -455,20 +427,20 @@ _UNIT_ROWS.setflags(write=False)
 
 
 def stacked_local_rows(frames: Sequence[RigidTransform]) -> np.ndarray:
-    """Return x (12 R + 12,) for :func:`fusion_matrix`: each frame's local_rows, then 1, 0, ..."""
-    return np.array([f.local_rows for f in frames] + [_UNIT_ROWS]).reshape(-1)
+    """Return x (R + 1, 4, 3) for :func:`fusion_matrix`: each frame's local_rows, then 1, 0, ..."""
+    return np.array([f.local_rows for f in frames] + [_UNIT_ROWS])
 
 
 @functools.lru_cache(maxsize=16)
 def _fusion_index(R: int) -> np.ndarray:
     """
-    Factor indices (2, 9, R * 12) of :func:`fusion_matrix`'s entries into x.
+    Factor indices (2, 9, R * 12) of :func:`fusion_matrix`'s entries, flat into x.
 
     x from :func:`stacked_local_rows`: per frame r the 12 numbers (A_r row-major, A_r^T b_r),
-    then 1 and 0.  Every entry of the fusion matrix is the product of two of them: rows 0-2
-    (world information vector A eta + A Lambda A^T b): A[i, l] * 1 on eta_l, A[i, k] (A^T b)[l]
-    on Lambda_kl; rows 3-8 (packed world precision (i, j), i <= j): 0 on eta, A[i, k] A[j, l]
-    on Lambda_kl.
+    then 1 and 0 (and ten zeros).  Every entry of the fusion matrix is the product of two of
+    them: rows 0-2 (world information vector A eta + A Lambda A^T b): A[i, l] * 1 on eta_l,
+    A[i, k] (A^T b)[l] on Lambda_kl; rows 3-8 (packed world precision (i, j), i <= j): 0 on eta,
+    A[i, k] A[j, l] on Lambda_kl.
     """
     one, zero = 12 * R, 12 * R + 1
     rows = [(i, 3) for i in range(3)] + list(zip(*_PAIRS))
@@ -492,9 +464,9 @@ _ONE = np.ones(1)
 _ONE.setflags(write=False)
 
 
-def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
+def local_information(mean: np.ndarray, precision: np.ndarray) -> np.ndarray:
     """
-    Per-frame local marginals, means (3, R, T) and packed covariances (6, R, T), phases last.
+    Per-frame local marginals, means (3, R, T) and precisions (9, R, T), phases last.
 
     In information form for :func:`fuse_information`: (R * 12, T), per frame the rows
     Lambda mu (3) and the 9 entries of Lambda = cov^-1; phases last, so that every step
@@ -503,7 +475,7 @@ def local_information(mean: np.ndarray, upper: np.ndarray) -> np.ndarray:
     R, T = mean.shape[1:]
     info = np.empty((R, 12, T))
     rows = info.transpose(1, 0, 2)  # (12, R, T) view
-    precision = _inverse_sym3(upper, full=True, out=rows[3:])
+    rows[3:] = precision
     np.einsum('ijrt,jrt->irt', precision.reshape(3, 3, R, T), mean, out=rows[:3])
     return info.reshape(R * 12, T)
 
@@ -517,7 +489,7 @@ def fusion_matrix(x: np.ndarray) -> np.ndarray:
     information vector A (eta + Lambda A^T b); rows: information vector (3), packed precision
     (6).  Each entry is a product of two numbers of x (:func:`_fusion_index`).
     """
-    factors = x.take(_fusion_index(len(x) // 12 - 1))
+    factors = x.take(_fusion_index(len(x) - 1))  # flat indices into x
     return np.multiply(factors[0], factors[1], out=factors[0])
 
 
@@ -529,7 +501,7 @@ def fuse_information(info: np.ndarray, fusion: np.ndarray) -> tuple[np.ndarray, 
     :func:`fusion_matrix`: one matrix product sums the frames, one closed form inverts the sum.
     """
     fused = fusion @ info  # (9, T): information vector, packed precision
-    cov = _inverse_sym3(fused[3:], full=True).T.reshape(-1, 3, 3)
+    cov = inverse_sym3(fused[3:], full=True).T.reshape(-1, 3, 3)
     return (cov @ fused[:3].T[:, :, None])[:, :, 0], cov
 
 
@@ -817,7 +789,7 @@ class TPProMP:
         """Return the checked scene's object poses (model order), M, c (see _maps), local rows."""
         poses, rows = checked_object_poses(object_poses, self.object_names)
         if self.dim == 3 and self._own_frames:  # the frames are the objects' poses
-            M = rows[:-12].reshape(-1, 4, 3)[:, :3]
+            M = rows[:-1, :3]
             return tuple(poses), M, np.array([p.b for p in poses]), rows
         frames = [f.pose(object_poses, self.up) for f in self.frames]
         maps = [f.state_map(self.dim) for f in frames]
@@ -875,12 +847,11 @@ class TPProMP:
             z = self.basis.checked_phases(phases)
             info = cache.get((component, z.tobytes()))
             if info is None:
-                if len(cache) >= CACHE_SIZE * self.n_components:
-                    cache.pop(next(iter(cache)))
-                mean, upper = self.components[component]._pair_marginal(z, 3)
-                info = local_information(mean.reshape(-1, 3, len(z)).transpose(1, 0, 2), upper)
+                promp = self.components[component]
+                mean = promp._pair_marginal(z, 3)[0].reshape(-1, 3, len(z)).transpose(1, 0, 2)
+                info = local_information(mean, promp._block_precision(z))
                 info.setflags(write=False)
-                cache[component, z.tobytes()] = info
+                keep(cache, (component, z.tobytes()), info, CACHE_SIZE * self.n_components)
         return fuse_information(info, self._fusion(object_poses) if fusion is None else fusion)
 
     def predict_modes(
@@ -935,7 +906,13 @@ class TPProMP:
         values = ((state[:, None, None, :] - c[:, None, :]) @ M).reshape(V, R * D)
         n = V * R * D
         obs_cov: np.ndarray = np.zeros((n, n))
-        local_cov = np.swapaxes(M, -1, -2) @ cov[:, None] @ M  # (V, R, D, D)
+        isotropic = all(vp.cov is None and vp.orientation_cov is None for vp in via_points)
+        if isotropic:
+            # std I per block stays std I under the orthogonal, block-diagonal M_r: exactly the
+            # same noise in every frame and scene, so the conditioning's gain is kept across them
+            local_cov = np.repeat(cov, R, axis=0)  # (V R, D, D), frames inner
+        else:
+            local_cov = np.swapaxes(M, -1, -2) @ cov[:, None] @ M  # (V, R, D, D)
         obs_cov.reshape(-1)[_block_diagonal(V * R, D)] = local_cov.reshape(-1)
         observed = None  # all
         if D == 7 and not mask.all():  # orientations left free
@@ -945,7 +922,11 @@ class TPProMP:
         for promp, weight in zip(self.components, self.mixture_weights):
             vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
             cond, log_evidence = promp._kalman(
-                phases, observed, vals.reshape(-1) if observed is None else vals[observed], obs_cov
+                phases,
+                observed,
+                vals.reshape(-1) if observed is None else vals[observed],
+                obs_cov,
+                keep_gain=isotropic,
             )
             components.append(cond)
             log_post.append(math.log(max(weight, 1e-300)) + log_evidence)
