@@ -182,12 +182,13 @@ class RigidTransform:
     (its polar factor), so that ``A^-1 = A^T`` holds to rounding: the frame fusion
     maps precisions as ``A Lambda A^T`` and local states as ``A^T (x - b)``.
 
-    ``local_rows`` (4, 3), read-only: A over the row b^T A, so that a world point x (a row)
-    is ``x @ A - b @ A`` in the frame; kept since poses are immutable and every prediction
-    in a scene needs both per frame.  ``A`` is a view of its first three rows.
+    Kept since poses are immutable, for what every prediction in a scene reads per frame:
+    ``local_rows`` (4, 3), read-only, A over the row b^T A, so that a world point x (a row) is
+    ``x @ A - b @ A`` in the frame (``A`` is a view of its first three rows); ``reach``, the
+    largest |coordinate| of the origin b (m), for range checks.
     """
 
-    __slots__ = ('A', 'b', 'local_rows')
+    __slots__ = ('A', 'b', 'local_rows', 'reach')
 
     def __init__(
         self, A: ArrayLike | None = None, b: ArrayLike | None = None, name: str = 'frame'
@@ -220,6 +221,7 @@ class RigidTransform:
         rows.setflags(write=False)
         b.setflags(write=False)
         self.A, self.b, self.local_rows = rows[:3], b, rows
+        self.reach = float(np.abs(b).max())
 
     @classmethod
     def identity(cls) -> RigidTransform:

@@ -153,18 +153,15 @@ def checked_object_poses(
     """
     :func:`check_frame_poses` of 'object poses': the poses of ``names`` and their local rows.
 
-    The rows as :func:`stacked_local_rows`.  Valid scenes pass in one range check on the rows:
-    entries within MAX_COORDINATE_M / 2 bound every origin, since |b| = |A^T b| <= sqrt(3) max
-    |A^T b| (A is a rotation); anything else goes through check_frame_poses itself, which raises
-    its specific error (or accepts what it accepts).
+    The rows as :func:`stacked_local_rows`.  Valid scenes pass on the poses' reach alone;
+    anything else goes through check_frame_poses itself, which raises its specific error (or
+    accepts what it accepts).
     """
     if isinstance(object_poses, dict):
         got = [object_poses.get(n) for n in names]
         poses = [p for p in got if isinstance(p, RigidTransform)]
-        if len(poses) == len(got):
-            x = stacked_local_rows(poses)
-            if np.abs(x).max() <= 0.5 * MAX_COORDINATE_M:
-                return poses, x
+        if len(poses) == len(got) and max(p.reach for p in poses) <= MAX_COORDINATE_M:
+            return poses, stacked_local_rows(poses)
     poses = check_frame_poses(object_poses, names, 'object poses')
     return poses, stacked_local_rows(poses)
 
