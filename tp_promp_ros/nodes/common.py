@@ -30,6 +30,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tp_promp_ros.core.errors import TPProMPError
 
+from .logtext import printable
 from .parameters import first_reason, Spec
 
 #: Latched: a late subscriber still gets the last message (the model path, the last prediction).
@@ -215,7 +216,8 @@ class Throttle:
                 Exception
             ) as exc:  # noqa: BLE001 - the node keeps serving whatever a message does
                 self.warn(
-                    ('exception', name), f'{name} failed, ignored: {type(exc).__name__}: {exc}'
+                    ('exception', name),
+                    f'{name} failed, ignored: {type(exc).__name__}: {printable(exc)}',
                 )
                 return args[1] if len(args) == 2 else None
 
