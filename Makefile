@@ -24,7 +24,7 @@ demo: $(STAMP)
 	$(PY) -m tp_promp_ros.examples.pipeline_demo --out out
 
 test: $(STAMP)
-	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider
+	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider -n 2 --dist loadfile
 
 bench: $(STAMP)  # the core speed and accuracy figures of the README table
 	$(PY) bench/bench_core.py

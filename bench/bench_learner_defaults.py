@@ -69,6 +69,8 @@ import numpy as np  # noqa: E402,I100
 TASKS = ('pick_place', 'shooting', 'sweeping', 'pouring')
 N_TRAIN, N_TEST = 6, 5
 BUDGET_S = 10.0
+#: The defaults' target: mean held-out error at most this times the best fixed configuration's.
+DEFAULTS_LIMIT = 1.1
 #: Object names of each task's recordings, in model order.
 OBJECTS = {'pick_place': ('object_a', 'object_b'), 'shooting': ('puck', 'net'),
            'sweeping': ('item', 'dustpan'), 'pouring': ('pitcher', 'cup')}
@@ -300,13 +302,18 @@ def main(argv=None):
         print('| task | old defaults | new defaults (auto) | best fixed configuration '
               '| new / best | new / old | fit old / new [s] |')
         print('|---|---:|---:|---|---:|---:|---:|')
+        worst = 0.0
         for task, rows in core.items():
             best, best_err = best_fixed([r['fixed'] for r in rows], clock)
             old, new = ([r[key][clock] for r in rows] for key in ('old', 'new'))
+            worst = max(worst, float(np.mean(new)) / best_err)
             print(f'| {task} | {1e3 * np.mean(old):.1f} | {1e3 * np.mean(new):.1f} '
                   f'| {1e3 * best_err:.1f} ({best.label}) '
                   f'| {ratio(new, [r["fixed"][best][clock] for r in rows])} | {ratio(new, old)} '
                   f'| {mean(rows, "old_s"):.2f} / {mean(rows, "new_s"):.2f} |')
+        verdict = 'PASS' if worst <= DEFAULTS_LIMIT else 'MISS'
+        print(f'\nnew defaults within {DEFAULTS_LIMIT:g} x the best fixed configuration on every '
+              f'task ({clock} clock): worst {worst:.3f}, {verdict}')
     if args.ros_splits:
         print()
         print(f'ROS pipeline (bags -> learner_node -> predictor_node ~/path), '

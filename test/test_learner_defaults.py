@@ -18,42 +18,40 @@ The learner with default parameters on realistic bags.
 Compared against exhaustive validation of fixed configurations.
 """
 
+from dataclasses import replace
+
 from msg_adapters.bags import find_bags, read_demo_bag
-import numpy as np
-import pytest
 from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
 from tp_promp_ros.evaluation.learner_defaults import best_fixed, fixed_errors, recording_errors
 from tp_promp_ros.nodes.training import train, TrainingConfig
 
-OBJECTS = {'pick_place': ('object_a', 'object_b'), 'shooting': ('puck', 'net')}
-SPLITS = 6
+TOPICS = {'puck': '/puck/pose', 'net': '/net/pose'}
 
 
-@pytest.mark.parametrize('task', list(OBJECTS))
-def test_default_parameters_are_within_10_percent_of_the_best_fixed_configuration(task, tmp_path):
+def test_default_parameters_find_the_stroke_frame_and_come_near_the_best_fixed_configuration(
+        tmp_path):
     """
-    Compare the learner's defaults with the best fixed configuration, split by split.
+    On one realistic shooting split the learner's defaults beat its fixed settings.
 
-    Per split: 6 realistic recordings as bags -> the learner's train() with
-    default parameters -> error on 5 held-out test recordings against their
-    noise-free truth on their own stamps (the held-out demos as the user has
-    them).  Exhaustive validation: every configuration of the learner's
-    candidate grid (preprocessing x frames x n_rbf) fit as fixed settings on the
-    same demos and scored on the same tests; the best is the one with the
-    lowest mean over the splits, chosen knowing the tests.
+    6 realistic recordings as bags -> the learner's train() with default
+    parameters (auto) and with auto off -> error on 5 held-out test recordings
+    against their noise-free truth on their own stamps.  Shooting's stroke
+    lives in the puck -> net frame, which the fixed settings (own object
+    frames) lack and auto finds.  Exhaustive validation: every configuration
+    of the learner's candidate grid fit as fixed settings and scored on the
+    same tests (an oracle that knows the tests).  The claim over 20 splits and
+    all four tasks is bench/bench_learner_defaults.py's.
     """
-    topics = {o: f'/{o}/pose' for o in OBJECTS[task]}
-    learner, fixed = [], []
-    for s in range(SPLITS):
-        split = realistic_split(task, seed=2000 + s, n_train=6, n_test=5)
-        bags = tmp_path / f'bags_{s}'
-        write_recording_bags(split.train, bags, object_topics=topics)
-        report = train(TrainingConfig(str(bags), str(tmp_path / f'model_{s}.npz'),
-                                      object_topics=topics))
-        assert len(report.demos) == 6 and report.model.summary['auto']['chosen']
-        learner.append(recording_errors(report.model, split.test)['recorded'])
-        demos = [read_demo_bag(b, '/gripper/pose', topics) for b in find_bags(bags)]
-        fixed.append(fixed_errors(demos, split.test, TrainingConfig('', '').pipeline()))
-    best, best_error = best_fixed(fixed, 'recorded')
-    assert np.mean(learner) <= 1.1 * best_error, (
-        task, best.label, np.mean(learner), best_error)
+    split = realistic_split('shooting', seed=2000, n_train=6, n_test=5)
+    bags = tmp_path / 'bags'
+    write_recording_bags(split.train, bags, object_topics=TOPICS)
+    config = TrainingConfig(str(bags), str(tmp_path / 'model.npz'), object_topics=TOPICS)
+    defaults = train(config).model
+    fixed = train(replace(config, auto=False)).model
+    assert len(defaults.summary['demos']) == 6 and defaults.summary['auto']['chosen']
+    error = recording_errors(defaults, split.test)['recorded']
+    demos = [read_demo_bag(b, '/gripper/pose', TOPICS) for b in find_bags(bags)]
+    best, best_error = best_fixed(
+        [fixed_errors(demos, split.test, TrainingConfig('', '').pipeline())], 'recorded')
+    assert error <= 1.1 * best_error, (best.label, error, best_error)
+    assert error <= 0.75 * recording_errors(fixed, split.test)['recorded']

@@ -14,6 +14,7 @@
 
 """The core passes mypy with the project's configuration (setup.cfg, section [mypy])."""
 
+import configparser
 from pathlib import Path
 import subprocess
 import sys
@@ -21,24 +22,22 @@ import sys
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_mypy(*args):
-    """Run mypy from the repository root; return the finished process."""
-    return subprocess.run(
-        [sys.executable, '-m', 'mypy', '--config-file', 'setup.cfg', '--no-incremental', *args],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )
-
-
-def test_core_passes_mypy():
-    run = run_mypy()
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert 'Success: no issues found' in run.stdout
-
-
-def test_mypy_config_rejects_a_wrong_type(tmp_path):
-    # The same configuration does flag a type error, so a pass above means something.
+def test_core_passes_mypy_and_the_same_run_flags_a_planted_type_error(tmp_path):
+    # One mypy run (about 7 s) over the configured files and a file with a type error: the
+    # error is found, so the core's clean result means something.
     bad = tmp_path / 'bad.py'
     bad.write_text('from tp_promp_ros.core.frames import quat_left_matrix\n'
                    "quat_left_matrix(q='not a quaternion', extra=1)\n")
-    run = run_mypy(str(bad))
-    assert run.returncode == 1 and 'bad.py:2: error' in run.stdout, run.stdout + run.stderr
+    # Files named on the command line replace the configuration's: name those too.
+    config = configparser.ConfigParser()
+    config.read(ROOT / 'setup.cfg')
+    files = config['mypy']['files'].replace(',', ' ').split()
+    run = subprocess.run(
+        [sys.executable, '-m', 'mypy', '--config-file', 'setup.cfg', '--no-incremental',
+         *files, str(bad)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )
+    errors = [line for line in run.stdout.splitlines() if ': error' in line]
+    assert run.returncode == 1 and errors, run.stdout + run.stderr
+    assert all(line.startswith(str(bad)) for line in errors), run.stdout
+    assert any(line.startswith(f'{bad}:2: error') for line in errors), run.stdout
