@@ -43,7 +43,7 @@ from rosbags.interfaces import (
 )
 from rosgraph_msgs.msg import Clock
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
-from tp_promp_ros.nodes.bag_replay import recorded_qos
+from tp_promp_ros.nodes.bag_replay import parse_args, recorded_qos
 from tp_promp_ros.nodes.training import train, TrainingConfig
 from tp_promp_ros.testing.client import Collector, spin_for, spin_until
 from tp_promp_ros.testing.launch import child_env, NodeProcess
@@ -195,6 +195,17 @@ def test_replay_loops_until_interrupted(node):
         proc.kill()
 
 
+def run_replay(args, timeout=30):
+    """Run bag_replay to its end (``timeout`` bounds a hang); the finished process."""
+    return subprocess.run(
+        [sys.executable, *REPLAY, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=child_env(),
+    )
+
+
 @pytest.mark.parametrize(
     'args, message',
     [
@@ -204,20 +215,23 @@ def test_replay_loops_until_interrupted(node):
             r"'/object_b/pose'\]",
         ),
         (['/no/such/bag'], r'error: cannot open bag /no/such/bag'),
-        ([str(OBJECT_BAG), '--rate', '0'], r'--rate must be > 0, got 0.0'),
-        ([str(OBJECT_BAG), '--clock', '0'], r'--clock must be > 0 Hz, got 0.0'),
-        ([str(OBJECT_BAG), '--subscribers', '0'], r'--subscribers must be >= 1, got 0'),
+        # a pybind TypeError from rclpy's int32 depth before
+        (
+            [str(OBJECT_BAG), '--qos-depth', '2147483648'],
+            r"argument --qos-depth: expected a number in \[1, 100000\], got '2147483648'",
+        ),
+        # a /clock grid of 1 ns steps before: a hang
+        (
+            [str(OBJECT_BAG), '--clock', 'inf'],
+            r"argument --clock: expected a number in \[0.1, 1000\], got 'inf'",
+        ),
+        (
+            [str(OBJECT_BAG), '--rate', 'inf'],
+            r"argument --rate: expected a number in \[0.001, 1000\], got 'inf'",
+        ),
         (
             [str(OBJECT_BAG), '--wait-for', '/object_a/pose', '--wait-subscribers', '0'],
             r'--wait-for needs a deadline: --wait-subscribers > 0, got 0.0',
-        ),
-        (
-            [str(OBJECT_BAG), '--wait-for', '/object_a/pose,'],
-            re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose,'"),
-        ),
-        (
-            [str(OBJECT_BAG), '--wait-for', '/object_a/pose:0'],
-            re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose:0'"),
         ),
         (
             [str(OBJECT_BAG), '--wait-for', '/clock'],
@@ -227,15 +241,59 @@ def test_replay_loops_until_interrupted(node):
     ],
 )
 def test_replay_refuses_bad_arguments_with_a_reason(args, message):
-    out = subprocess.run(
-        [sys.executable, *REPLAY, *args],
-        capture_output=True,
-        text=True,
-        timeout=30,
-        env=child_env(),
-    )
-    assert out.returncode == 2
+    out = run_replay(args)
+    assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stderr
     assert re.search(message, out.stderr), out.stderr
+
+
+@pytest.mark.parametrize(
+    'option, value',
+    [
+        ('--rate', '0'),
+        ('--rate', '-1'),
+        ('--rate', 'nan'),
+        ('--rate', '1e308'),  # its /clock step overflowed int before
+        ('--clock', '0'),
+        ('--clock', '-1'),
+        ('--clock', 'nan'),
+        ('--clock', '1e9'),
+        ('--subscribers', '0'),
+        ('--subscribers', '1001'),
+        ('--wait-subscribers', '-1'),
+        ('--wait-subscribers', 'nan'),  # started at once, "after nan s", before
+        ('--wait-subscribers', 'inf'),
+        ('--qos-depth', '0'),
+        ('--qos-depth', '1.5'),
+        ('--wait-for', '/a:0'),
+        ('--wait-for', '/a:1001'),
+        ('--wait-for', '/a:\u0663'),  # int() reads an Arabic-Indic 3
+        ('--wait-for', '/a,'),
+    ],
+)
+def test_every_numeric_argument_is_range_checked_at_parse_time(option, value, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(['bag', option, value])
+    assert exit_.value.code == 2
+    assert re.search(f'argument {option}: expected .*got ', capsys.readouterr().err)
+
+
+def test_numeric_arguments_accept_their_range_ends():
+    lows = parse_args(
+        ['bag', '--rate', '0.001', '--clock', '0.1', '--subscribers', '1', '--wait-subscribers',
+         '0', '--qos-depth', '1']
+    )
+    highs = parse_args(
+        ['bag', '--rate', '1000', '--clock', '1000', '--subscribers', '1000',
+         '--wait-subscribers', '3600', '--qos-depth', '100000', '--wait-for', '/a:1000,/b']
+    )
+    assert (lows.rate, lows.clock, lows.subscribers, lows.wait_subscribers, lows.qos_depth) == (
+        0.001, 0.1, 1, 0.0, 1
+    )
+    assert (highs.rate, highs.clock, highs.subscribers, highs.wait_subscribers) == (
+        1000.0, 1000.0, 1000, 3600.0
+    )
+    assert (highs.qos_depth, highs.wait_for) == (100_000, {'/a': 1000, '/b': None})
+    assert parse_args(['bag', '--clock']).clock == 40.0
 
 
 # rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call

@@ -63,6 +63,7 @@ arguments or an unreadable bag, 3 the ``--wait-for`` subscribers never came.
 
 import argparse
 import importlib
+import re
 import sys
 import time
 
@@ -76,6 +77,8 @@ from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import Reader, ReaderError
 from rosgraph_msgs.msg import Clock
 
+from .logtext import printable
+
 #: Seconds to wait at the end for subscribers to acknowledge the last messages.
 ACK_TIMEOUT = 2.0
 CLOCK_TOPIC = '/clock'
@@ -85,6 +88,13 @@ CLOCK_HZ = 40.0
 CLOCK_LEAD = 0.25
 #: Exit status when the ``--wait-for`` subscribers are not there by the deadline.
 EXIT_NO_SUBSCRIBERS = 3
+#: Accepted ranges of the numeric arguments (both ends included): finite, and small enough
+#: that no timer, /clock grid or rmw integer overflows (rmw's depth is an int32 in rclpy).
+RATE_RANGE = (1e-3, 1e3)
+CLOCK_HZ_RANGE = (0.1, 1e3)
+SUBSCRIBERS_RANGE = (1, 1000)
+WAIT_RANGE = (0.0, 3600.0)
+QOS_DEPTH_RANGE = (1, 100_000)
 
 
 def msg_class(msgtype):
@@ -93,14 +103,31 @@ def msg_class(msgtype):
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
+def _in_range(kind, low, high):
+    """Return an argparse type: ``kind`` (int or float) within [low, high], finite."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:   # false for nan too
+            raise argparse.ArgumentTypeError(f'expected a number in [{low:g}, {high:g}], '
+                                             f'got {printable(text)!r}')
+        return value
+    return parse
+
+
 def _awaited_topics(text):
     """Parse --wait-for: '/a:2,/b' -> {'/a': 2, '/b': None} (None: --subscribers)."""
+    low, high = SUBSCRIBERS_RANGE
     awaited = {}
     for item in text.split(','):
         topic, sep, count = item.strip().partition(':')
-        if not topic or (sep and not (count.isdigit() and int(count) >= 1)):
+        if not topic or (sep and not (re.fullmatch('[0-9]{1,4}', count)
+                                      and low <= int(count) <= high)):
             raise argparse.ArgumentTypeError(
-                f'expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got {text!r}')
+                f'expected TOPIC[:N][,TOPIC[:N]...] with N in [{low}, {high}], '
+                f'got {printable(text)!r}')
         awaited[topic] = int(count) if sep else None
     return awaited
 
@@ -108,32 +135,30 @@ def _awaited_topics(text):
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog='bag_replay', description=__doc__.strip().split('\n')[0])
     parser.add_argument('bag', help='bag directory (sqlite3 or mcap)')
-    parser.add_argument('--rate', type=float, default=1.0,
-                        help='speed factor (2 = twice as fast)')
+    parser.add_argument('--rate', type=_in_range(float, *RATE_RANGE), default=1.0,
+                        help='speed factor (2 = twice as fast), %g to %g' % RATE_RANGE)
     parser.add_argument('--loop', action='store_true',
-                        help='start over at the end, until interrupted')
+                        help='start over at the end, until interrupted; /clock jumps back to '
+                             "the bag's start at every pass, as the messages do")
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='replay only these topics')
-    parser.add_argument('--clock', type=float, nargs='?', const=CLOCK_HZ, metavar='HZ',
+    parser.add_argument('--clock', type=_in_range(float, *CLOCK_HZ_RANGE), nargs='?',
+                        const=CLOCK_HZ, metavar='HZ',
                         help='publish the bag time on /clock, HZ times per wall-clock second '
-                             f'(default {CLOCK_HZ:g}) and at every message')
+                             f'(default {CLOCK_HZ:g}; %g to %g) and at every message'
+                             % CLOCK_HZ_RANGE)
     parser.add_argument('--wait-for', type=_awaited_topics, metavar='TOPIC[:N][,TOPIC[:N]...]',
                         help='start once each of these topics has N subscriptions (default '
                              f'--subscribers); exit {EXIT_NO_SUBSCRIBERS} if not within '
                              '--wait-subscribers')
-    parser.add_argument('--subscribers', type=int, default=1, metavar='N',
-                        help='subscriptions an awaited topic needs (default 1)')
-    parser.add_argument('--wait-subscribers', type=float, default=5.0, metavar='S',
-                        help='seconds to wait for the subscribers (0: do not wait)')
-    parser.add_argument('--qos-depth', type=int, default=100, help='publisher history depth')
+    parser.add_argument('--subscribers', type=_in_range(int, *SUBSCRIBERS_RANGE), default=1,
+                        metavar='N', help='subscriptions an awaited topic needs (default 1; '
+                                          '%d to %d)' % SUBSCRIBERS_RANGE)
+    parser.add_argument('--wait-subscribers', type=_in_range(float, *WAIT_RANGE), default=5.0,
+                        metavar='S', help='seconds to wait for the subscribers (0: do not wait; '
+                                          'at most %g)' % WAIT_RANGE[1])
+    parser.add_argument('--qos-depth', type=_in_range(int, *QOS_DEPTH_RANGE), default=100,
+                        help='publisher history depth (%d to %d)' % QOS_DEPTH_RANGE)
     args = parser.parse_args(argv)
-    if not args.rate > 0:
-        parser.error(f'--rate must be > 0, got {args.rate}')
-    if args.qos_depth < 1:
-        parser.error(f'--qos-depth must be >= 1, got {args.qos_depth}')
-    if args.clock is not None and not args.clock > 0:
-        parser.error(f'--clock must be > 0 Hz, got {args.clock}')
-    if args.subscribers < 1:
-        parser.error(f'--subscribers must be >= 1, got {args.subscribers}')
     if args.wait_for and not args.wait_subscribers > 0:
         parser.error(f'--wait-for needs a deadline: --wait-subscribers > 0, '
                      f'got {args.wait_subscribers}')
