@@ -20,6 +20,7 @@ golden file, and with use_sim_time.
 """
 
 import json
+import os
 import pathlib
 import re
 import subprocess
@@ -41,6 +42,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+from rosbags.rosbag2 import StoragePlugin, Writer
 from rosgraph_msgs.msg import Clock
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.bag_replay import parse_args, recorded_qos
@@ -294,6 +296,138 @@ def test_numeric_arguments_accept_their_range_ends():
     )
     assert (highs.qos_depth, highs.wait_for) == (100_000, {'/a': 1000, '/b': None})
     assert parse_args(['bag', '--clock']).clock == 40.0
+
+
+def hundred_poses(path, storage='mcap'):
+    """Write 100 PoseStamped on /a/pose, 10 ms apart, x = 0..99; the bag's data file."""
+    write_bag(
+        path,
+        [
+            (
+                '/a/pose',
+                POSE_STAMPED,
+                START_NS + i * 10_000_000,
+                pose_stamped(START_NS + i * 10_000_000, 'world', (i, 0, 0), (0, 0, 0, 1)),
+            )
+            for i in range(100)
+        ],
+        storage=storage,
+    )
+    return next(path.glob('*.mcap' if storage == 'mcap' else '*.db3'))
+
+
+def message_record(data, i):
+    """Offset of pose i's mcap Message record: opcode, length (u64), then 30 header bytes."""
+    t = START_NS + i * 10_000_000
+    raw = bytes(TYPESTORE.serialize_cdr(pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)),
+                                        POSE_STAMPED))
+    at = data.index(raw) - 31
+    assert data[at] == 0x05, 'not a Message record'
+    return at
+
+
+def patched(file, edit):
+    """Rewrite ``file`` with ``edit(bytearray of its bytes)`` applied."""
+    data = bytearray(file.read_bytes())
+    edit(data)
+    file.write_bytes(bytes(data))
+
+
+def set_record_length(length):
+    def edit(data):
+        at = message_record(data, 0)
+        data[at + 1:at + 9] = length.to_bytes(8, 'little')
+    return edit
+
+
+def unknown_opcodes_from(first):
+    """Make the Message records of poses ``first``..99 unknown records (skipped by the reader)."""
+    def edit(data):
+        for i in range(first, 100):
+            data[message_record(data, i)] = 0x7F
+    return edit
+
+
+def damage(kind, bag):
+    """Write the bag ``kind`` names at ``bag``: damaged, empty or otherwise unreplayable."""
+    if kind == 'garbage metadata.yaml':
+        hundred_poses(bag, 'sqlite3')
+        (bag / 'metadata.yaml').write_bytes(b'\xff\xfe rosbag2_bagfile_information: [\n')
+    elif kind.startswith('truncated'):
+        data = hundred_poses(bag, kind.split()[1])
+        os.truncate(data, data.stat().st_size // 2)
+    elif kind == 'mcap record length past the chunk':
+        patched(hundred_poses(bag), set_record_length(10**6))
+    elif kind == 'mcap record length 2**63':
+        patched(hundred_poses(bag), set_record_length(2**63))
+    elif kind == 'mcap records 49.. unreadable':
+        patched(hundred_poses(bag), unknown_opcodes_from(49))
+    elif kind == 'no messages':
+        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            writer.add_connection('/a/pose', POSE_STAMPED, typestore=TYPESTORE)
+    else:
+        raise ValueError(kind)
+
+
+@pytest.mark.parametrize(
+    'kind, lines',
+    [
+        # each raised out of bag_replay with a traceback before (the last two: silent, or a hang)
+        (
+            'garbage metadata.yaml',
+            [r"^error: cannot open bag \S+: UnicodeDecodeError: 'utf-8' codec can't decode"],
+        ),
+        (
+            'truncated sqlite3',
+            [r'^error: cannot open bag \S+: ReaderError: Cannot open database .*malformed'],
+        ),
+        ('truncated mcap', [r'^error: cannot open bag \S+: ReaderError: File end magic']),
+        (
+            'mcap record length past the chunk',
+            [
+                r'\[WARN\] .* 100 of the 100 messages on the replayed topics could not be read '
+                r'from bag \S+ \(ReaderError: Truncated record at offset \d+: expected 1000000 '
+                r'bytes, got \d+\.\); replay stopped$',
+                r'^DONE 0 messages, 100 unreadable$',
+            ],
+        ),
+        (
+            'mcap record length 2**63',
+            [
+                r"\(OverflowError: cannot fit 'int' into an index-sized integer\); "
+                r'replay stopped$',
+                r'^DONE 0 messages, 100 unreadable$',
+            ],
+        ),
+        (
+            # read as 49 messages and DONE 49, status 0 before
+            'mcap records 49.. unreadable',
+            [
+                r'\[WARN\] .* 51 of the 100 messages on the replayed topics could not be read '
+                r'from bag \S+ \(it ended early\); replay stopped$',
+                r'^DONE 49 messages, 51 unreadable$',
+            ],
+        ),
+        # --loop over it spun forever before
+        ('no messages', [r'^error: nothing to replay from bag \S+: it lists no messages on '
+                         r"\['/a/pose'\]$"]),
+    ],
+)
+def test_damaged_or_empty_bags_exit_2_with_a_reason_never_a_traceback(tmp_path, kind, lines):
+    damage(kind, tmp_path / 'bag')
+    out = run_replay([str(tmp_path / 'bag'), '--rate', '100', '--loop', '--wait-subscribers', '0'])
+    assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stdout + out.stderr
+    for line in lines:
+        assert re.search(line, out.stdout + out.stderr, re.MULTILINE), out.stdout + out.stderr
+
+
+def test_a_damaged_mcap_replays_what_it_can_read_then_exits_2(tmp_path, node):
+    damage('mcap records 49.. unreadable', tmp_path / 'bag')
+    poses = Collector(node, PoseStamped, '/a/pose')
+    proc = NodeProcess([*REPLAY, str(tmp_path / 'bag'), '--rate', '10', '--wait-for', '/a/pose'])
+    assert finish(node, proc) == 2, proc.output
+    assert [m.pose.position.x for m in poses.messages] == [float(i) for i in range(49)]
+    assert proc.lines_matching('^DONE 49 messages, 51 unreadable$'), proc.output
 
 
 # rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call

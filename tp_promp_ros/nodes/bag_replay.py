@@ -56,9 +56,18 @@ topic only the node under test listens on, or count its subscription in, so an
 early listener elsewhere cannot start the replay before that node is there.
 Only compatible (matched) subscriptions count.
 
+Damaged bags: whatever the bag library raises is a reason, never a
+traceback.  A bag that does not open, or lists no messages on the replayed
+topics, is refused (``error: ...`` on stderr, status 2).  A pass that cannot
+read every message the bag lists (the library fails part way, or the data
+ends early) replays what it could read, logs a WARN saying how many of them
+were lost and why, prints ``DONE <n> messages, <k> unreadable`` and exits
+with status 2, ``--loop`` or not.
+
 Prints ``READY ...`` once publishing starts and ``DONE <n> messages`` at the
-end (never with ``--loop``).  Exit status: 0 done or interrupted, 2 bad
-arguments or an unreadable bag, 3 the ``--wait-for`` subscribers never came.
+end (never with ``--loop`` unless messages were lost).  Exit status: 0 done or
+interrupted, 2 bad arguments, an unreadable bag or lost messages, 3 the
+``--wait-for`` subscribers never came.
 """
 
 import argparse
@@ -74,7 +83,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.utilities import remove_ros_args
-from rosbags.rosbag2 import Reader, ReaderError
+from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from .logtext import printable
@@ -88,6 +97,8 @@ CLOCK_HZ = 40.0
 CLOCK_LEAD = 0.25
 #: Exit status when the ``--wait-for`` subscribers are not there by the deadline.
 EXIT_NO_SUBSCRIBERS = 3
+#: Exit status of a replay that could not read every message (after replaying the rest).
+EXIT_DAMAGED = 2
 #: Accepted ranges of the numeric arguments (both ends included): finite, and small enough
 #: that no timer, /clock grid or rmw integer overflows (rmw's depth is an int32 in rclpy).
 RATE_RANGE = (1e-3, 1e3)
@@ -277,18 +288,38 @@ class BagClock:
             self.last_ns = t_ns
 
 
+def read_messages(reader, connections, problems):
+    """
+    Yield the bag's (connection, t_ns, raw) in time order, until the bag library fails.
+
+    Whatever rosbags raises on a damaged bag (its ReaderError, but also
+    UnicodeDecodeError, OverflowError, struct.error, ...) ends the pass: the
+    reason is appended to ``problems``.
+    """
+    messages = reader.messages(connections=connections)
+    while True:
+        try:
+            message = next(messages)
+        except StopIteration:
+            return
+        except Exception as exc:   # any failure inside the library is a damaged bag
+            problems.append(f'{type(exc).__name__}: {printable(exc)}')
+            return
+        yield message
+
+
 def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
     """
-    One pass over the bag in recorded timing; the number of messages published.
+    One pass over the bag in recorded timing: (messages published, read error or None).
 
     With a clock, its start time is held for ``lead`` wall seconds before the first message.
     """
-    t_bag0, t_wall0, count = None, None, 0
+    t_bag0, t_wall0, count, problems = None, None, 0, []
 
     def wall_of(t_ns):
         return t_wall0 + (t_ns - t_bag0) / 1e9 / rate
 
-    for conn, t_ns, raw in reader.messages(connections=connections):
+    for conn, t_ns, raw in read_messages(reader, connections, problems):
         if t_bag0 is None:
             t_bag0 = t_ns
             if clock:
@@ -302,7 +333,7 @@ def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
             sleep_until(wall_of(t_ns))
         publishers[conn.id].publish(raw)
         count += 1
-    return count
+    return count, (problems or [None])[0]
 
 
 # -- start ----------------------------------------------------------------------------------------
@@ -345,22 +376,38 @@ class _Refused(Exception):
 
 def open_bag(args):
     """
-    Open the bag and pick the connections to replay: (reader, connections).
+    Open the bag and pick the connections to replay: (reader, [(connection, message class)]).
 
-    Raises _Refused for a bag that does not open or topics it does not have.
+    Raises _Refused for a bag that does not open, topics it does not have, or
+    no messages on them.
     """
-    try:
+    bag = printable(args.bag)
+    try:   # whatever a damaged bag makes rosbags raise (UnicodeDecodeError, MemoryError, ...)
         reader = Reader(args.bag)
         reader.open()
-    except (ReaderError, FileNotFoundError, OSError) as exc:
-        raise _Refused(f'cannot open bag {args.bag}: {exc}') from None
-    connections = [c for c in reader.connections if not args.topics or c.topic in args.topics]
-    unknown = sorted(set(args.topics or ()) - {c.topic for c in reader.connections})
-    if unknown or not connections:
-        has = sorted(c.topic for c in reader.connections)
+    except Exception as exc:
+        raise _Refused(f'cannot open bag {bag}: {type(exc).__name__}: {printable(exc)}') from None
+    try:
+        return reader, _replayable(args, reader.connections, bag)
+    except BaseException:
         reader.close()
-        raise _Refused(f'topic(s) {unknown} not in bag {args.bag}; it has {has}')
-    return reader, connections
+        raise
+
+
+def _replayable(args, connections, bag):
+    """Return [(connection, message class)] to replay, checked as open_bag says."""
+    if any(type(c.msgcount) is not int or c.msgcount < 0 for c in connections):
+        raise _Refused(f'cannot open bag {bag}: its message counts are not counts')
+    unknown = sorted(set(args.topics or ()) - {c.topic for c in connections})
+    if unknown:
+        raise _Refused(f'topic(s) {unknown} not in bag {bag}; it has '
+                       f'{sorted(c.topic for c in connections)}')
+    replayed = [(c, msg_class(c.msgtype)) for c in connections
+                if not args.topics or c.topic in args.topics]
+    if not sum(c.msgcount for c, _ in replayed):
+        raise _Refused(f'nothing to replay from bag {bag}: it lists no messages on '
+                       f'{sorted(c.topic for c, _ in replayed)}')
+    return replayed
 
 
 def gate_start(node, args, awaited):
@@ -376,49 +423,62 @@ def gate_start(node, args, awaited):
     node.get_logger().warning(f'{short}; replaying anyway')
 
 
-def play(node, args, reader, connections):
-    """Create the publishers, gate the start, then send the bag, again with --loop: the count."""
-    publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic,
+def play(node, args, reader, replayed):
+    """
+    Create the publishers, gate the start, then send the bag, again with --loop.
+
+    Returns (messages published, messages lost, damaged): a pass that could
+    not read every message the bag lists ends the replay, --loop or not.
+    """
+    connections = [c for c, _ in replayed]
+    publishers = {c.id: node.create_publisher(cls, c.topic,
                                               connection_qos(node, c, args.qos_depth))
-                  for c in connections}
+                  for c, cls in replayed}
     clock = BagClock(node, args.clock, args.rate, args.qos_depth) if args.clock else None
     try:
         awaited = awaited_publishers(args, publishers, clock)
     except KeyError as exc:
         raise _Refused(exc.args[0]) from None
     gate_start(node, args, awaited)
-    print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} '
+    print(f'READY bag_replay {printable(args.bag)} topics={sorted(c.topic for c in connections)} '
           f'rate={args.rate} clock={args.clock or "off"}', flush=True)
-    total = replay(reader, connections, publishers, args.rate, clock, lead=CLOCK_LEAD)
-    while args.loop:
-        total += replay(reader, connections, publishers, args.rate, clock)
+    listed = sum(c.msgcount for c in connections)   # the bag's own count of one pass
+    total, lead = 0, CLOCK_LEAD
+    while True:
+        count, problem = replay(reader, connections, publishers, args.rate, clock, lead)
+        total, lead, lost = total + count, 0.0, max(0, listed - count)
+        if lost or problem:
+            node.get_logger().warning(
+                f'{lost} of the {listed} messages on the replayed topics could not be read from '
+                f'bag {printable(args.bag)} ({problem or "it ended early"}); replay stopped')
+            break
+        if not args.loop:
+            break
     for pub in publishers.values():   # reliable delivery of the tail before they go away
         pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-    return total
+    return total, lost, bool(lost or problem)
 
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
-    try:
-        reader, connections = open_bag(args)
-    except _Refused as exc:
-        print(f'error: {exc}', file=sys.stderr, flush=True)
-        return exc.status
     rclpy.init(args=argv)
-    node = rclpy.create_node('bag_replay')
+    node, reader = rclpy.create_node('bag_replay'), None
     try:
-        print(f'DONE {play(node, args, reader, connections)} messages', flush=True)
+        reader, replayed = open_bag(args)
+        total, lost, damaged = play(node, args, reader, replayed)
+        print(f'DONE {total} messages' + (f', {lost} unreadable' if damaged else ''), flush=True)
+        return EXIT_DAMAGED if damaged else 0
     except _Refused as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
         return exc.status
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        return 0
     finally:
-        reader.close()
+        if reader is not None:
+            reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
 
 
 if __name__ == '__main__':
