@@ -43,6 +43,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosgraph_msgs.msg import Clock
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.bag_replay import parse_args, recorded_qos
@@ -430,6 +431,48 @@ def test_a_damaged_mcap_replays_what_it_can_read_then_exits_2(tmp_path, node):
     assert proc.lines_matching('^DONE 49 messages, 51 unreadable$'), proc.output
 
 
+def test_topics_that_cannot_be_published_are_skipped_with_a_warning(tmp_path):
+    """A type whose package is not installed, a name no ROS topic can have; the rest plays."""
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    typestore.register(get_types_from_msg('int32 x', 'foo_msgs/msg/Bar'))
+    evil = '/evil\n[ERROR] [0.0] [bag_replay]: forged'
+    bag = tmp_path / 'bag'
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        bar = writer.add_connection('/foo/bar', 'foo_msgs/msg/Bar', typestore=typestore)
+        forged = writer.add_connection(evil, POSE_STAMPED, typestore=typestore)
+        poses = writer.add_connection('/a/pose', POSE_STAMPED, typestore=typestore)
+        for i in range(5):
+            t = START_NS + i * 10_000_000
+            pose = bytes(TYPESTORE.serialize_cdr(pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)),
+                                                 POSE_STAMPED))
+            writer.write(bar, t, bytes(typestore.serialize_cdr(
+                typestore.types['foo_msgs/msg/Bar'](x=i), 'foo_msgs/msg/Bar')))
+            writer.write(forged, t, pose)
+            writer.write(poses, t, pose)
+    out = run_replay([str(bag), '--rate', '100', '--wait-subscribers', '0'])
+    assert out.returncode == 0 and 'Traceback' not in out.stderr, out.stderr
+    assert re.search(r'^DONE 5 messages$', out.stdout, re.MULTILINE), out.stdout
+    assert "topics=['/a/pose']" in out.stdout
+    assert re.search(
+        r'\[WARN\] .* skipping /foo/bar \(foo_msgs/msg/Bar\): message type not installed '
+        r"\(ModuleNotFoundError: No module named 'foo_msgs'\)$",
+        out.stderr,
+        re.MULTILINE,
+    ), out.stderr
+    # the topic's newline is escaped: one WARN line, no forged ERROR line
+    assert re.search(
+        r'\[WARN\] .* skipping ' + re.escape(r'/evil\n[ERROR] [0.0] [bag_replay]: forged') +
+        r' \(geometry_msgs/msg/PoseStamped\): Invalid topic name: ',
+        out.stderr,
+    ), out.stderr
+    assert not re.search('^\\[ERROR\\]', out.stderr, re.MULTILINE), out.stderr
+    out = run_replay([str(bag), '--topics', '/foo/bar'])
+    assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stderr
+    listed = re.escape(str(sorted(['/a/pose', evil, '/foo/bar'])))   # a repr: escaped
+    assert re.search(r'^error: nothing to replay from bag \S+: no publishable topic among ' +
+                     listed + '$', out.stderr, re.MULTILINE), out.stderr
+
+
 # rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call
 @pytest.mark.filterwarnings('ignore:Deprecated in favor of:DeprecationWarning')
 def test_recorded_qos_is_offered_and_without_one_reliable_volatile(tmp_path, node):
@@ -507,6 +550,11 @@ def test_recorded_qos_falls_back_on_disagreeing_or_unknown_profiles():
         'recorded durability UNKNOWN cannot be offered',
     )
     assert recorded_qos([], 7) == (None, 'no QoS profile recorded')
+    # an OverflowError out of rclpy's Duration before
+    assert recorded_qos([rel._replace(deadline=QosTime(2**62, 0))], 7) == (
+        None,
+        'recorded deadline or liveliness lease out of range',
+    )
 
 
 def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, ros):

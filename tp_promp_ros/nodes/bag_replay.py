@@ -30,7 +30,14 @@ a latched topic stays transient-local.  History is local to a publisher and
 is always keep-last ``--qos-depth``.  A topic recorded without a profile (as
 rosbags writes them), with a policy this rclpy cannot offer, or with several
 publishers that disagreed is offered reliable + volatile and the reason is
-logged (rosbag2 falls back the same way).
+logged (rosbag2 falls back the same way), as is one whose recorded deadline
+or lease rclpy cannot hold.
+
+Topics: a topic that cannot be published, because its message package is not
+installed here or its name is not a valid ROS name, is skipped with a WARN
+naming it and its type; the others are replayed, and a bag with none left is
+refused.  Every string from the bag or the library that is logged (topics,
+types, paths, error texts) has its control characters escaped.
 
 Clock: ``--clock`` publishes ``rosgraph_msgs/Clock`` on ``/clock`` with the
 bag time (the recorded receive timestamps, not the header stamps): HZ times
@@ -79,10 +86,13 @@ import time
 from builtin_interfaces.msg import Time
 import rclpy
 from rclpy.duration import Duration
+from rclpy.exceptions import NameValidationException
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
+from rclpy.type_support import check_is_valid_msg_type
 from rclpy.utilities import remove_ros_args
+from rclpy.validate_topic_name import validate_topic_name
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
@@ -99,6 +109,8 @@ CLOCK_LEAD = 0.25
 EXIT_NO_SUBSCRIBERS = 3
 #: Exit status of a replay that could not read every message (after replaying the rest).
 EXIT_DAMAGED = 2
+#: ROS message type names a bag may give: only these are imported.
+_MSGTYPE = re.compile(r'([A-Za-z_][A-Za-z0-9_]*)/msg/([A-Za-z_][A-Za-z0-9_]*)')
 #: Accepted ranges of the numeric arguments (both ends included): finite, and small enough
 #: that no timer, /clock grid or rmw integer overflows (rmw's depth is an int32 in rclpy).
 RATE_RANGE = (1e-3, 1e3)
@@ -109,9 +121,22 @@ QOS_DEPTH_RANGE = (1, 100_000)
 
 
 def msg_class(msgtype):
-    """'nav_msgs/msg/Path' -> the rclpy message class."""
-    package, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    """
+    'nav_msgs/msg/Path' -> the rclpy message class.
+
+    Raises LookupError with the reason for a name that is not a message type
+    or one whose package is not installed.
+    """
+    match = _MSGTYPE.fullmatch(msgtype)
+    if not match:
+        raise LookupError('not a ROS message type name')
+    package, name = match.groups()
+    try:
+        cls = getattr(importlib.import_module(f'{package}.msg'), name)
+        check_is_valid_msg_type(cls)
+    except Exception as exc:   # ImportError, AttributeError, or whatever that module raises
+        raise LookupError(f'message type not installed ({type(exc).__name__}: {exc})') from None
+    return cls
 
 
 def _in_range(kind, low, high):
@@ -211,8 +236,12 @@ def recorded_qos(profiles, depth):
         if name not in _POLICIES[field]:
             return None, f'recorded {field} {name} cannot be offered'
         policies[field] = _POLICIES[field][name]
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, deadline=_duration(deadline),
-                      liveliness_lease_duration=_duration(lease), **policies), None
+    try:
+        deadline, lease = _duration(deadline), _duration(lease)
+    except (OverflowError, ValueError, TypeError):   # from a damaged or foreign recording
+        return None, 'recorded deadline or liveliness lease out of range'
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, deadline=deadline,
+                      liveliness_lease_duration=lease, **policies), None
 
 
 def fallback_qos(depth):
@@ -228,11 +257,12 @@ def describe_qos(qos):
 def connection_qos(node, conn, depth):
     """Choose the profile to offer for one bag connection; log what was chosen and why."""
     qos, reason = recorded_qos(conn.ext.offered_qos_profiles, depth)
+    topic = printable(conn.topic)
     if qos is None:
         qos = fallback_qos(depth)
-        node.get_logger().info(f'{conn.topic}: {reason}; offering {describe_qos(qos)}')
+        node.get_logger().info(f'{topic}: {reason}; offering {describe_qos(qos)}')
     else:
-        node.get_logger().info(f'{conn.topic}: offering the recorded QoS, {describe_qos(qos)}')
+        node.get_logger().info(f'{topic}: offering the recorded QoS, {describe_qos(qos)}')
     return qos
 
 
@@ -374,12 +404,13 @@ class _Refused(Exception):
         self.status = status
 
 
-def open_bag(args):
+def open_bag(node, args):
     """
     Open the bag and pick the connections to replay: (reader, [(connection, message class)]).
 
-    Raises _Refused for a bag that does not open, topics it does not have, or
-    no messages on them.
+    A topic that cannot be published (message type not installed, invalid
+    name) is skipped with a warning.  Raises _Refused for a bag that does not
+    open, topics it does not have, or nothing left to replay.
     """
     bag = printable(args.bag)
     try:   # whatever a damaged bag makes rosbags raise (UnicodeDecodeError, MemoryError, ...)
@@ -388,22 +419,42 @@ def open_bag(args):
     except Exception as exc:
         raise _Refused(f'cannot open bag {bag}: {type(exc).__name__}: {printable(exc)}') from None
     try:
-        return reader, _replayable(args, reader.connections, bag)
+        return reader, _replayable(node, args, reader.connections, bag)
     except BaseException:
         reader.close()
         raise
 
 
-def _replayable(args, connections, bag):
+def publishable_class(conn):
+    """Return the message class to publish ``conn`` with; LookupError says why there is none."""
+    if not (isinstance(conn.topic, str) and isinstance(conn.msgtype, str)):
+        raise LookupError('topic name and type are not text')
+    try:
+        validate_topic_name(conn.topic)
+    except NameValidationException as exc:
+        raise LookupError(str(exc)) from None
+    return msg_class(conn.msgtype)
+
+
+def _replayable(node, args, connections, bag):
     """Return [(connection, message class)] to replay, checked as open_bag says."""
     if any(type(c.msgcount) is not int or c.msgcount < 0 for c in connections):
         raise _Refused(f'cannot open bag {bag}: its message counts are not counts')
+    topics = sorted(c.topic for c in connections)   # a list's repr escapes as printable() does
     unknown = sorted(set(args.topics or ()) - {c.topic for c in connections})
     if unknown:
-        raise _Refused(f'topic(s) {unknown} not in bag {bag}; it has '
-                       f'{sorted(c.topic for c in connections)}')
-    replayed = [(c, msg_class(c.msgtype)) for c in connections
-                if not args.topics or c.topic in args.topics]
+        raise _Refused(f'topic(s) {unknown} not in bag {bag}; it has {topics}')
+    replayed = []
+    for conn in connections:
+        if args.topics and conn.topic not in args.topics:
+            continue
+        try:
+            replayed.append((conn, publishable_class(conn)))
+        except LookupError as exc:
+            node.get_logger().warning(f'skipping {printable(conn.topic)} '
+                                      f'({printable(conn.msgtype)}): {printable(exc)}')
+    if not replayed:
+        raise _Refused(f'nothing to replay from bag {bag}: no publishable topic among {topics}')
     if not sum(c.msgcount for c, _ in replayed):
         raise _Refused(f'nothing to replay from bag {bag}: it lists no messages on '
                        f'{sorted(c.topic for c, _ in replayed)}')
@@ -465,7 +516,7 @@ def main(argv=None):
     rclpy.init(args=argv)
     node, reader = rclpy.create_node('bag_replay'), None
     try:
-        reader, replayed = open_bag(args)
+        reader, replayed = open_bag(node, args)
         total, lost, damaged = play(node, args, reader, replayed)
         print(f'DONE {total} messages' + (f', {lost} unreadable' if damaged else ''), flush=True)
         return EXIT_DAMAGED if damaged else 0
