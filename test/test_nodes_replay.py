@@ -86,7 +86,7 @@ def recorded(reliability, durability):
     )
 
 
-def pose_bag(path, times_s, topics, qos=None):
+def pose_bag(path, times_s, topics, qos=None, storage='mcap'):
     """Write PoseStamped on ``topics`` at bag times START_NS + ``times_s`` (stamp = bag time)."""
     stamps = [START_NS + round(t * 1e9) for t in times_s]
     write_bag(
@@ -97,6 +97,7 @@ def pose_bag(path, times_s, topics, qos=None):
             for i, t in enumerate(stamps)
         ],
         qos=qos,
+        storage=storage,
     )
     return stamps
 
@@ -301,19 +302,7 @@ def test_numeric_arguments_accept_their_range_ends():
 
 def hundred_poses(path, storage='mcap'):
     """Write 100 PoseStamped on /a/pose, 10 ms apart, x = 0..99; the bag's data file."""
-    write_bag(
-        path,
-        [
-            (
-                '/a/pose',
-                POSE_STAMPED,
-                START_NS + i * 10_000_000,
-                pose_stamped(START_NS + i * 10_000_000, 'world', (i, 0, 0), (0, 0, 0, 1)),
-            )
-            for i in range(100)
-        ],
-        storage=storage,
-    )
+    pose_bag(path, [i / 100 for i in range(100)], ['/a/pose'], storage=storage)
     return next(path.glob('*.mcap' if storage == 'mcap' else '*.db3'))
 
 
