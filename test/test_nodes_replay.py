@@ -405,6 +405,7 @@ def damage(kind, bag):
 )
 def test_damaged_or_empty_bags_exit_2_with_a_reason_never_a_traceback(tmp_path, kind, lines):
     damage(kind, tmp_path / 'bag')
+    # --loop: a pass that lost messages must end the replay all the same
     out = run_replay([str(tmp_path / 'bag'), '--rate', '100', '--loop', '--wait-subscribers', '0'])
     assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stdout + out.stderr
     for line in lines:
@@ -595,6 +596,31 @@ def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, r
         assert sim.get_clock().now().nanoseconds == stamps[-1]
     finally:
         sim.destroy_node()
+
+
+def test_looped_clock_repeats_each_pass_and_jumps_back_only_to_the_start(tmp_path, node):
+    stamps = pose_bag(tmp_path / 'bag', [0.0, 0.1, 0.25], ['/object_a/pose'])
+    clock = Collector(node, Clock, '/clock', qos=100)
+    poses = Collector(node, PoseStamped, '/object_a/pose', qos=100)
+    # rate 2, 20 Hz: a tick every 0.1 s of bag time; a pass takes 0.125 s of wall time
+    proc = NodeProcess(
+        [*REPLAY, str(tmp_path / 'bag'), '--rate', '2', '--clock', '20', '--loop',
+         '--wait-for', '/object_a/pose,/clock']
+    )
+    try:
+        spin_until(node, lambda: len(poses.messages) >= 5 * 3, 15.0, 'five passes')
+        assert proc.stop() == 0, proc.output
+    finally:
+        proc.kill()
+    got = [stamp_to_ns(m.clock) for m in clock.messages]
+    starts = [i for i in range(1, len(got)) if got[i] < got[i - 1]]
+    passes = [got[a:b] for a, b in zip([0, *starts], [*starts, len(got)])]
+    one_pass = [START_NS, START_NS + 100_000_000, START_NS + 200_000_000, stamps[-1]]
+    # the first pass begins with the start time held (CLOCK_LEAD), every later one is the same
+    assert set(passes[0][:-3]) == {START_NS} and passes[0][-3:] == one_pass[1:]
+    assert len(passes) >= 5 and all(p == one_pass for p in passes[1:-1]), passes
+    assert passes[-1] == one_pass[:len(passes[-1])]
+    assert [stamp_to_ns(m.header.stamp) for m in poses.messages[:15]] == stamps * 5
 
 
 @pytest.mark.parametrize(

@@ -49,7 +49,8 @@ the replayer sees a subscription matched before the subscriber has matched the
 replayer, and a best-effort clock subscription (rclpy's time source) would
 otherwise lose the only tick before the first message and read 0 there.  With
 ``--loop`` the clock jumps back to the bag's start at every pass, as the
-messages do.
+messages do (by design: every pass publishes the same ticks, and within a pass
+the clock never goes back).
 /clock is offered reliable, which both rclpy's best-effort clock subscription
 and a default one match.
 
