@@ -23,6 +23,7 @@ import json
 import os
 import pathlib
 import re
+import sqlite3
 import subprocess
 import sys
 
@@ -352,6 +353,9 @@ def damage(kind, bag):
         patched(hundred_poses(bag), set_record_length(2**63))
     elif kind == 'mcap records 49.. unreadable':
         patched(hundred_poses(bag), unknown_opcodes_from(49))
+    elif kind == 'sqlite3 timestamp decades off':
+        with sqlite3.connect(hundred_poses(bag, 'sqlite3')) as db:   # pose 50 at +36 years
+            db.execute('UPDATE messages SET timestamp = timestamp + (1 << 60) WHERE id = 51')
     elif kind == 'no messages':
         with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
             writer.add_connection('/a/pose', POSE_STAMPED, typestore=TYPESTORE)
@@ -396,6 +400,16 @@ def damage(kind, bag):
                 r'\[WARN\] .* 51 of the 100 messages on the replayed topics could not be read '
                 r'from bag \S+ \(it ended early\); replay stopped$',
                 r'^DONE 49 messages, 51 unreadable$',
+            ],
+        ),
+        (
+            # waited for that message for 36 years before
+            'sqlite3 timestamp decades off',
+            [
+                r'\[WARN\] .* 1 of the 100 messages on the replayed topics could not be read '
+                r'from bag \S+ \(1 stamped outside the span the bag lists, '
+                r'\[1700000000000000000, 1700000000990000001\) ns\); replay stopped$',
+                r'^DONE 99 messages, 1 unreadable$',
             ],
         ),
         # --loop over it spun forever before

@@ -67,10 +67,11 @@ Only compatible (matched) subscriptions count.
 Damaged bags: whatever the bag library raises is a reason, never a
 traceback.  A bag that does not open, or lists no messages on the replayed
 topics, is refused (``error: ...`` on stderr, status 2).  A pass that cannot
-read every message the bag lists (the library fails part way, or the data
-ends early) replays what it could read, logs a WARN saying how many of them
-were lost and why, prints ``DONE <n> messages, <k> unreadable`` and exits
-with status 2, ``--loop`` or not.
+read every message the bag lists (the library fails part way, the data ends
+early, or a message is stamped outside the bag's listed time span: a damaged
+timestamp, skipped rather than waited for) replays what it could read, logs a
+WARN saying how many of them were lost and why, prints ``DONE <n> messages,
+<k> unreadable`` and exits with status 2, ``--loop`` or not.
 
 Prints ``READY ...`` once publishing starts and ``DONE <n> messages`` at the
 end (never with ``--loop`` unless messages were lost).  Exit status: 0 done or
@@ -325,23 +326,34 @@ def read_messages(reader, connections, problems):
 
     Whatever rosbags raises on a damaged bag (its ReaderError, but also
     UnicodeDecodeError, OverflowError, struct.error, ...) ends the pass: the
-    reason is appended to ``problems``.
+    reason is appended to ``problems``.  A message stamped outside the time
+    span the bag lists is skipped and counted there too: a damaged timestamp
+    would otherwise be waited for, years ahead.
     """
-    messages = reader.messages(connections=connections)
-    while True:
-        try:
-            message = next(messages)
-        except StopIteration:
-            return
-        except Exception as exc:   # any failure inside the library is a damaged bag
-            problems.append(f'{type(exc).__name__}: {printable(exc)}')
-            return
-        yield message
+    start, end = reader.start_time, reader.end_time   # end exclusive
+    messages, outside = reader.messages(connections=connections), 0
+    try:
+        while True:
+            try:
+                conn, t_ns, raw = next(messages)
+            except StopIteration:
+                return
+            except Exception as exc:   # any failure inside the library is a damaged bag
+                problems.append(f'{type(exc).__name__}: {printable(exc)}')
+                return
+            if start <= t_ns < end:
+                yield conn, t_ns, raw
+            else:
+                outside += 1
+    finally:
+        if outside:
+            problems.append(f'{outside} stamped outside the span the bag lists, '
+                            f'[{start}, {end}) ns')
 
 
 def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
     """
-    One pass over the bag in recorded timing: (messages published, read error or None).
+    One pass over the bag in recorded timing: (messages published, read problems or None).
 
     With a clock, its start time is held for ``lead`` wall seconds before the first message.
     """
@@ -364,7 +376,7 @@ def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
             sleep_until(wall_of(t_ns))
         publishers[conn.id].publish(raw)
         count += 1
-    return count, (problems or [None])[0]
+    return count, '; '.join(problems) or None
 
 
 # -- start ----------------------------------------------------------------------------------------
