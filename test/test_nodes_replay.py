@@ -428,7 +428,7 @@ def test_damaged_or_empty_bags_exit_2_with_a_reason_never_a_traceback(tmp_path, 
 
 def test_a_damaged_mcap_replays_what_it_can_read_then_exits_2(tmp_path, node):
     damage('mcap records 49.. unreadable', tmp_path / 'bag')
-    poses = Collector(node, PoseStamped, '/a/pose')
+    poses = Collector(node, PoseStamped, '/a/pose', qos=100)   # all 49 in ~50 ms: keep them
     proc = NodeProcess([*REPLAY, str(tmp_path / 'bag'), '--rate', '10', '--wait-for', '/a/pose'])
     assert finish(node, proc) == 2, proc.output
     assert [m.pose.position.x for m in poses.messages] == [float(i) for i in range(49)]
