@@ -23,9 +23,11 @@ import json
 import os
 import pathlib
 import re
+import signal
 import sqlite3
 import subprocess
 import sys
+import time
 
 from geometry_msgs.msg import PoseStamped
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
@@ -475,6 +477,19 @@ def test_topics_that_cannot_be_published_are_skipped_with_a_warning(tmp_path):
     listed = re.escape(str(sorted(['/a/pose', evil, '/foo/bar'])))   # a repr: escaped
     assert re.search(r'^error: nothing to replay from bag \S+: no publishable topic among ' +
                      listed + '$', out.stderr, re.MULTILINE), out.stderr
+
+
+def test_sigterm_ends_a_replay_waiting_for_its_next_message_with_status_0(tmp_path):
+    pose_bag(tmp_path / 'bag', [0.0, 60.0], ['/a/pose'])
+    proc = NodeProcess([*REPLAY, str(tmp_path / 'bag'), '--wait-subscribers', '0'])
+    try:
+        proc.wait_for('^READY', 15.0)
+        time.sleep(0.3)   # into the 60 s wait for the second message
+        os.killpg(proc.proc.pid, signal.SIGTERM)
+        assert proc.proc.wait(timeout=5) == 0, proc.output   # ran on to the end before
+        assert not proc.lines_matching('Traceback|^DONE'), proc.output
+    finally:
+        proc.kill()
 
 
 # rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call

@@ -75,13 +75,14 @@ WARN saying how many of them were lost and why, prints ``DONE <n> messages,
 
 Prints ``READY ...`` once publishing starts and ``DONE <n> messages`` at the
 end (never with ``--loop`` unless messages were lost).  Exit status: 0 done or
-interrupted, 2 bad arguments, an unreadable bag or lost messages, 3 the
-``--wait-for`` subscribers never came.
+interrupted (SIGINT or SIGTERM), 2 bad arguments, an unreadable bag or lost
+messages, 3 the ``--wait-for`` subscribers never came.
 """
 
 import argparse
 import importlib
 import re
+import signal
 import sys
 import time
 
@@ -527,6 +528,9 @@ def main(argv=None):
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
+    # rclpy's own SIGTERM handler only shuts the context down, which a replay asleep until its
+    # next message never notices (it ran on): end it as SIGINT does
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     node, reader = rclpy.create_node('bag_replay'), None
     try:
         reader, replayed = open_bag(node, args)
