@@ -20,10 +20,14 @@ golden file, and with use_sim_time.
 """
 
 import json
+import os
 import pathlib
 import re
+import signal
+import sqlite3
 import subprocess
 import sys
+import time
 
 from geometry_msgs.msg import PoseStamped
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
@@ -41,9 +45,11 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosgraph_msgs.msg import Clock
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
-from tp_promp_ros.nodes.bag_replay import recorded_qos
+from tp_promp_ros.nodes.bag_replay import parse_args, recorded_qos
 from tp_promp_ros.nodes.training import train, TrainingConfig
 from tp_promp_ros.testing.client import Collector, spin_for, spin_until
 from tp_promp_ros.testing.launch import child_env, NodeProcess
@@ -83,7 +89,7 @@ def recorded(reliability, durability):
     )
 
 
-def pose_bag(path, times_s, topics, qos=None):
+def pose_bag(path, times_s, topics, qos=None, storage='mcap'):
     """Write PoseStamped on ``topics`` at bag times START_NS + ``times_s`` (stamp = bag time)."""
     stamps = [START_NS + round(t * 1e9) for t in times_s]
     write_bag(
@@ -94,6 +100,7 @@ def pose_bag(path, times_s, topics, qos=None):
             for i, t in enumerate(stamps)
         ],
         qos=qos,
+        storage=storage,
     )
     return stamps
 
@@ -195,6 +202,17 @@ def test_replay_loops_until_interrupted(node):
         proc.kill()
 
 
+def run_replay(args, timeout=30):
+    """Run bag_replay to its end (``timeout`` bounds a hang); the finished process."""
+    return subprocess.run(
+        [sys.executable, *REPLAY, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=child_env(),
+    )
+
+
 @pytest.mark.parametrize(
     'args, message',
     [
@@ -204,20 +222,23 @@ def test_replay_loops_until_interrupted(node):
             r"'/object_b/pose'\]",
         ),
         (['/no/such/bag'], r'error: cannot open bag /no/such/bag'),
-        ([str(OBJECT_BAG), '--rate', '0'], r'--rate must be > 0, got 0.0'),
-        ([str(OBJECT_BAG), '--clock', '0'], r'--clock must be > 0 Hz, got 0.0'),
-        ([str(OBJECT_BAG), '--subscribers', '0'], r'--subscribers must be >= 1, got 0'),
+        # a pybind TypeError from rclpy's int32 depth before
+        (
+            [str(OBJECT_BAG), '--qos-depth', '2147483648'],
+            r"argument --qos-depth: expected a number in \[1, 100000\], got '2147483648'",
+        ),
+        # a /clock grid of 1 ns steps before: a hang
+        (
+            [str(OBJECT_BAG), '--clock', 'inf'],
+            r"argument --clock: expected a number in \[0.1, 1000\], got 'inf'",
+        ),
+        (
+            [str(OBJECT_BAG), '--rate', 'inf'],
+            r"argument --rate: expected a number in \[0.001, 1000\], got 'inf'",
+        ),
         (
             [str(OBJECT_BAG), '--wait-for', '/object_a/pose', '--wait-subscribers', '0'],
             r'--wait-for needs a deadline: --wait-subscribers > 0, got 0.0',
-        ),
-        (
-            [str(OBJECT_BAG), '--wait-for', '/object_a/pose,'],
-            re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose,'"),
-        ),
-        (
-            [str(OBJECT_BAG), '--wait-for', '/object_a/pose:0'],
-            re.escape("expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got '/object_a/pose:0'"),
         ),
         (
             [str(OBJECT_BAG), '--wait-for', '/clock'],
@@ -227,15 +248,248 @@ def test_replay_loops_until_interrupted(node):
     ],
 )
 def test_replay_refuses_bad_arguments_with_a_reason(args, message):
-    out = subprocess.run(
-        [sys.executable, *REPLAY, *args],
-        capture_output=True,
-        text=True,
-        timeout=30,
-        env=child_env(),
-    )
-    assert out.returncode == 2
+    out = run_replay(args)
+    assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stderr
     assert re.search(message, out.stderr), out.stderr
+
+
+@pytest.mark.parametrize(
+    'option, value',
+    [
+        ('--rate', '0'),
+        ('--rate', '-1'),
+        ('--rate', 'nan'),
+        ('--rate', '1e308'),  # its /clock step overflowed int before
+        ('--clock', '0'),
+        ('--clock', '-1'),
+        ('--clock', 'nan'),
+        ('--clock', '1e9'),
+        ('--subscribers', '0'),
+        ('--subscribers', '1001'),
+        ('--wait-subscribers', '-1'),
+        ('--wait-subscribers', 'nan'),  # started at once, "after nan s", before
+        ('--wait-subscribers', 'inf'),
+        ('--qos-depth', '0'),
+        ('--qos-depth', '1.5'),
+        ('--wait-for', '/a:0'),
+        ('--wait-for', '/a:1001'),
+        ('--wait-for', '/a:\u0663'),  # int() reads an Arabic-Indic 3
+        ('--wait-for', '/a,'),
+    ],
+)
+def test_every_numeric_argument_is_range_checked_at_parse_time(option, value, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(['bag', option, value])
+    assert exit_.value.code == 2
+    assert re.search(f'argument {option}: expected .*got ', capsys.readouterr().err)
+
+
+def test_numeric_arguments_accept_their_range_ends():
+    lows = parse_args(
+        ['bag', '--rate', '0.001', '--clock', '0.1', '--subscribers', '1', '--wait-subscribers',
+         '0', '--qos-depth', '1']
+    )
+    highs = parse_args(
+        ['bag', '--rate', '1000', '--clock', '1000', '--subscribers', '1000',
+         '--wait-subscribers', '3600', '--qos-depth', '100000', '--wait-for', '/a:1000,/b']
+    )
+    assert (lows.rate, lows.clock, lows.subscribers, lows.wait_subscribers, lows.qos_depth) == (
+        0.001, 0.1, 1, 0.0, 1
+    )
+    assert (highs.rate, highs.clock, highs.subscribers, highs.wait_subscribers) == (
+        1000.0, 1000.0, 1000, 3600.0
+    )
+    assert (highs.qos_depth, highs.wait_for) == (100_000, {'/a': 1000, '/b': None})
+    assert parse_args(['bag', '--clock']).clock == 40.0
+
+
+def hundred_poses(path, storage='mcap'):
+    """Write 100 PoseStamped on /a/pose, 10 ms apart, x = 0..99; the bag's data file."""
+    pose_bag(path, [i / 100 for i in range(100)], ['/a/pose'], storage=storage)
+    return next(path.glob('*.mcap' if storage == 'mcap' else '*.db3'))
+
+
+def message_record(data, i):
+    """Offset of pose i's mcap Message record: opcode, length (u64), then 30 header bytes."""
+    t = START_NS + i * 10_000_000
+    raw = bytes(TYPESTORE.serialize_cdr(pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)),
+                                        POSE_STAMPED))
+    at = data.index(raw) - 31
+    assert data[at] == 0x05, 'not a Message record'
+    return at
+
+
+def patched(file, edit):
+    """Rewrite ``file`` with ``edit(bytearray of its bytes)`` applied."""
+    data = bytearray(file.read_bytes())
+    edit(data)
+    file.write_bytes(bytes(data))
+
+
+def set_record_length(length):
+    def edit(data):
+        at = message_record(data, 0)
+        data[at + 1:at + 9] = length.to_bytes(8, 'little')
+    return edit
+
+
+def unknown_opcodes_from(first):
+    """Make the Message records of poses ``first``..99 unknown records (skipped by the reader)."""
+    def edit(data):
+        for i in range(first, 100):
+            data[message_record(data, i)] = 0x7F
+    return edit
+
+
+def damage(kind, bag):
+    """Write the bag ``kind`` names at ``bag``: damaged, empty or otherwise unreplayable."""
+    if kind == 'garbage metadata.yaml':
+        hundred_poses(bag, 'sqlite3')
+        (bag / 'metadata.yaml').write_bytes(b'\xff\xfe rosbag2_bagfile_information: [\n')
+    elif kind.startswith('truncated'):
+        data = hundred_poses(bag, kind.split()[1])
+        os.truncate(data, data.stat().st_size // 2)
+    elif kind == 'mcap record length past the chunk':
+        patched(hundred_poses(bag), set_record_length(10**6))
+    elif kind == 'mcap record length 2**63':
+        patched(hundred_poses(bag), set_record_length(2**63))
+    elif kind == 'mcap records 49.. unreadable':
+        patched(hundred_poses(bag), unknown_opcodes_from(49))
+    elif kind == 'sqlite3 timestamp decades off':
+        with sqlite3.connect(hundred_poses(bag, 'sqlite3')) as db:   # pose 50 at +36 years
+            db.execute('UPDATE messages SET timestamp = timestamp + (1 << 60) WHERE id = 51')
+    elif kind == 'no messages':
+        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            writer.add_connection('/a/pose', POSE_STAMPED, typestore=TYPESTORE)
+    else:
+        raise ValueError(kind)
+
+
+@pytest.mark.parametrize(
+    'kind, lines',
+    [
+        # each raised out of bag_replay with a traceback before (the last two: silent, or a hang)
+        (
+            'garbage metadata.yaml',
+            [r"^error: cannot open bag \S+: UnicodeDecodeError: 'utf-8' codec can't decode"],
+        ),
+        (
+            'truncated sqlite3',
+            [r'^error: cannot open bag \S+: ReaderError: Cannot open database .*malformed'],
+        ),
+        ('truncated mcap', [r'^error: cannot open bag \S+: ReaderError: File end magic']),
+        (
+            'mcap record length past the chunk',
+            [
+                r'\[WARN\] .* 100 of the 100 messages on the replayed topics could not be read '
+                r'from bag \S+ \(ReaderError: Truncated record at offset \d+: expected 1000000 '
+                r'bytes, got \d+\.\); replay stopped$',
+                r'^DONE 0 messages, 100 unreadable$',
+            ],
+        ),
+        (
+            'mcap record length 2**63',
+            [
+                r"\(OverflowError: cannot fit 'int' into an index-sized integer\); "
+                r'replay stopped$',
+                r'^DONE 0 messages, 100 unreadable$',
+            ],
+        ),
+        (
+            # read as 49 messages and DONE 49, status 0 before
+            'mcap records 49.. unreadable',
+            [
+                r'\[WARN\] .* 51 of the 100 messages on the replayed topics could not be read '
+                r'from bag \S+ \(it ended early\); replay stopped$',
+                r'^DONE 49 messages, 51 unreadable$',
+            ],
+        ),
+        (
+            # waited for that message for 36 years before
+            'sqlite3 timestamp decades off',
+            [
+                r'\[WARN\] .* 1 of the 100 messages on the replayed topics could not be read '
+                r'from bag \S+ \(1 stamped outside the span the bag lists, '
+                r'\[1700000000000000000, 1700000000990000001\) ns\); replay stopped$',
+                r'^DONE 99 messages, 1 unreadable$',
+            ],
+        ),
+        # --loop over it spun forever before
+        ('no messages', [r'^error: nothing to replay from bag \S+: it lists no messages on '
+                         r"\['/a/pose'\]$"]),
+    ],
+)
+def test_damaged_or_empty_bags_exit_2_with_a_reason_never_a_traceback(tmp_path, kind, lines):
+    damage(kind, tmp_path / 'bag')
+    # --loop: a pass that lost messages must end the replay all the same
+    out = run_replay([str(tmp_path / 'bag'), '--rate', '100', '--loop', '--wait-subscribers', '0'])
+    assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stdout + out.stderr
+    for line in lines:
+        assert re.search(line, out.stdout + out.stderr, re.MULTILINE), out.stdout + out.stderr
+
+
+def test_a_damaged_mcap_replays_what_it_can_read_then_exits_2(tmp_path, node):
+    damage('mcap records 49.. unreadable', tmp_path / 'bag')
+    poses = Collector(node, PoseStamped, '/a/pose', qos=100)   # all 49 in ~50 ms: keep them
+    proc = NodeProcess([*REPLAY, str(tmp_path / 'bag'), '--rate', '10', '--wait-for', '/a/pose'])
+    assert finish(node, proc) == 2, proc.output
+    assert [m.pose.position.x for m in poses.messages] == [float(i) for i in range(49)]
+    assert proc.lines_matching('^DONE 49 messages, 51 unreadable$'), proc.output
+
+
+def test_topics_that_cannot_be_published_are_skipped_with_a_warning(tmp_path):
+    """A type whose package is not installed, a name no ROS topic can have; the rest plays."""
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    typestore.register(get_types_from_msg('int32 x', 'foo_msgs/msg/Bar'))
+    evil = '/evil\n[ERROR] [0.0] [bag_replay]: forged'
+    bag = tmp_path / 'bag'
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        bar = writer.add_connection('/foo/bar', 'foo_msgs/msg/Bar', typestore=typestore)
+        forged = writer.add_connection(evil, POSE_STAMPED, typestore=typestore)
+        poses = writer.add_connection('/a/pose', POSE_STAMPED, typestore=typestore)
+        for i in range(5):
+            t = START_NS + i * 10_000_000
+            pose = bytes(TYPESTORE.serialize_cdr(pose_stamped(t, 'world', (i, 0, 0), (0, 0, 0, 1)),
+                                                 POSE_STAMPED))
+            writer.write(bar, t, bytes(typestore.serialize_cdr(
+                typestore.types['foo_msgs/msg/Bar'](x=i), 'foo_msgs/msg/Bar')))
+            writer.write(forged, t, pose)
+            writer.write(poses, t, pose)
+    out = run_replay([str(bag), '--rate', '100', '--wait-subscribers', '0'])
+    assert out.returncode == 0 and 'Traceback' not in out.stderr, out.stderr
+    assert re.search(r'^DONE 5 messages$', out.stdout, re.MULTILINE), out.stdout
+    assert "topics=['/a/pose']" in out.stdout
+    assert re.search(
+        r'\[WARN\] .* skipping /foo/bar \(foo_msgs/msg/Bar\): message type not installed '
+        r"\(ModuleNotFoundError: No module named 'foo_msgs'\)$",
+        out.stderr,
+        re.MULTILINE,
+    ), out.stderr
+    # the topic's newline is escaped: one WARN line, no forged ERROR line
+    assert re.search(
+        r'\[WARN\] .* skipping ' + re.escape(r'/evil\n[ERROR] [0.0] [bag_replay]: forged') +
+        r' \(geometry_msgs/msg/PoseStamped\): Invalid topic name: ',
+        out.stderr,
+    ), out.stderr
+    assert not re.search('^\\[ERROR\\]', out.stderr, re.MULTILINE), out.stderr
+    out = run_replay([str(bag), '--topics', '/foo/bar'])
+    assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stderr
+    listed = re.escape(str(sorted(['/a/pose', evil, '/foo/bar'])))   # a repr: escaped
+    assert re.search(r'^error: nothing to replay from bag \S+: no publishable topic among ' +
+                     listed + '$', out.stderr, re.MULTILINE), out.stderr
+
+
+def test_sigterm_ends_a_replay_waiting_for_its_next_message_with_status_0(tmp_path):
+    pose_bag(tmp_path / 'bag', [0.0, 60.0], ['/a/pose'])
+    proc = NodeProcess([*REPLAY, str(tmp_path / 'bag'), '--wait-subscribers', '0'])
+    try:
+        proc.wait_for('^READY', 15.0)
+        time.sleep(0.3)   # into the 60 s wait for the second message
+        os.killpg(proc.proc.pid, signal.SIGTERM)
+        assert proc.proc.wait(timeout=5) == 0, proc.output   # ran on to the end before
+        assert not proc.lines_matching('Traceback|^DONE'), proc.output
+    finally:
+        proc.kill()
 
 
 # rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call
@@ -315,6 +569,11 @@ def test_recorded_qos_falls_back_on_disagreeing_or_unknown_profiles():
         'recorded durability UNKNOWN cannot be offered',
     )
     assert recorded_qos([], 7) == (None, 'no QoS profile recorded')
+    # an OverflowError out of rclpy's Duration before
+    assert recorded_qos([rel._replace(deadline=QosTime(2**62, 0))], 7) == (
+        None,
+        'recorded deadline or liveliness lease out of range',
+    )
 
 
 def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, ros):
@@ -366,6 +625,31 @@ def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, r
         assert sim.get_clock().now().nanoseconds == stamps[-1]
     finally:
         sim.destroy_node()
+
+
+def test_looped_clock_repeats_each_pass_and_jumps_back_only_to_the_start(tmp_path, node):
+    stamps = pose_bag(tmp_path / 'bag', [0.0, 0.1, 0.25], ['/object_a/pose'])
+    clock = Collector(node, Clock, '/clock', qos=100)
+    poses = Collector(node, PoseStamped, '/object_a/pose', qos=100)
+    # rate 2, 20 Hz: a tick every 0.1 s of bag time; a pass takes 0.125 s of wall time
+    proc = NodeProcess(
+        [*REPLAY, str(tmp_path / 'bag'), '--rate', '2', '--clock', '20', '--loop',
+         '--wait-for', '/object_a/pose,/clock']
+    )
+    try:
+        spin_until(node, lambda: len(poses.messages) >= 5 * 3, 15.0, 'five passes')
+        assert proc.stop() == 0, proc.output
+    finally:
+        proc.kill()
+    got = [stamp_to_ns(m.clock) for m in clock.messages]
+    starts = [i for i in range(1, len(got)) if got[i] < got[i - 1]]
+    passes = [got[a:b] for a, b in zip([0, *starts], [*starts, len(got)])]
+    one_pass = [START_NS, START_NS + 100_000_000, START_NS + 200_000_000, stamps[-1]]
+    # the first pass begins with the start time held (CLOCK_LEAD), every later one is the same
+    assert set(passes[0][:-3]) == {START_NS} and passes[0][-3:] == one_pass[1:]
+    assert len(passes) >= 5 and all(p == one_pass for p in passes[1:-1]), passes
+    assert passes[-1] == one_pass[:len(passes[-1])]
+    assert [stamp_to_ns(m.header.stamp) for m in poses.messages[:15]] == stamps * 5
 
 
 @pytest.mark.parametrize(

@@ -30,7 +30,14 @@ a latched topic stays transient-local.  History is local to a publisher and
 is always keep-last ``--qos-depth``.  A topic recorded without a profile (as
 rosbags writes them), with a policy this rclpy cannot offer, or with several
 publishers that disagreed is offered reliable + volatile and the reason is
-logged (rosbag2 falls back the same way).
+logged (rosbag2 falls back the same way), as is one whose recorded deadline
+or lease rclpy cannot hold.
+
+Topics: a topic that cannot be published, because its message package is not
+installed here or its name is not a valid ROS name, is skipped with a WARN
+naming it and its type; the others are replayed, and a bag with none left is
+refused.  Every string from the bag or the library that is logged (topics,
+types, paths, error texts) has its control characters escaped.
 
 Clock: ``--clock`` publishes ``rosgraph_msgs/Clock`` on ``/clock`` with the
 bag time (the recorded receive timestamps, not the header stamps): HZ times
@@ -42,7 +49,8 @@ the replayer sees a subscription matched before the subscriber has matched the
 replayer, and a best-effort clock subscription (rclpy's time source) would
 otherwise lose the only tick before the first message and read 0 there.  With
 ``--loop`` the clock jumps back to the bag's start at every pass, as the
-messages do.
+messages do (by design: every pass publishes the same ticks, and within a pass
+the clock never goes back).
 /clock is offered reliable, which both rclpy's best-effort clock subscription
 and a default one match.
 
@@ -56,25 +64,42 @@ topic only the node under test listens on, or count its subscription in, so an
 early listener elsewhere cannot start the replay before that node is there.
 Only compatible (matched) subscriptions count.
 
+Damaged bags: whatever the bag library raises is a reason, never a
+traceback.  A bag that does not open, or lists no messages on the replayed
+topics, is refused (``error: ...`` on stderr, status 2).  A pass that cannot
+read every message the bag lists (the library fails part way, the data ends
+early, or a message is stamped outside the bag's listed time span: a damaged
+timestamp, skipped rather than waited for) replays what it could read, logs a
+WARN saying how many of them were lost and why, prints ``DONE <n> messages,
+<k> unreadable`` and exits with status 2, ``--loop`` or not.
+
 Prints ``READY ...`` once publishing starts and ``DONE <n> messages`` at the
-end (never with ``--loop``).  Exit status: 0 done or interrupted, 2 bad
-arguments or an unreadable bag, 3 the ``--wait-for`` subscribers never came.
+end (never with ``--loop`` unless messages were lost).  Exit status: 0 done or
+interrupted (SIGINT or SIGTERM), 2 bad arguments, an unreadable bag or lost
+messages, 3 the ``--wait-for`` subscribers never came.
 """
 
 import argparse
 import importlib
+import re
+import signal
 import sys
 import time
 
 from builtin_interfaces.msg import Time
 import rclpy
 from rclpy.duration import Duration
+from rclpy.exceptions import NameValidationException
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
+from rclpy.type_support import check_is_valid_msg_type
 from rclpy.utilities import remove_ros_args
-from rosbags.rosbag2 import Reader, ReaderError
+from rclpy.validate_topic_name import validate_topic_name
+from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
+
+from .logtext import printable
 
 #: Seconds to wait at the end for subscribers to acknowledge the last messages.
 ACK_TIMEOUT = 2.0
@@ -85,22 +110,63 @@ CLOCK_HZ = 40.0
 CLOCK_LEAD = 0.25
 #: Exit status when the ``--wait-for`` subscribers are not there by the deadline.
 EXIT_NO_SUBSCRIBERS = 3
+#: Exit status of a replay that could not read every message (after replaying the rest).
+EXIT_DAMAGED = 2
+#: ROS message type names a bag may give: only these are imported.
+_MSGTYPE = re.compile(r'([A-Za-z_][A-Za-z0-9_]*)/msg/([A-Za-z_][A-Za-z0-9_]*)')
+#: Accepted ranges of the numeric arguments (both ends included): finite, and small enough
+#: that no timer, /clock grid or rmw integer overflows (rmw's depth is an int32 in rclpy).
+RATE_RANGE = (1e-3, 1e3)
+CLOCK_HZ_RANGE = (0.1, 1e3)
+SUBSCRIBERS_RANGE = (1, 1000)
+WAIT_RANGE = (0.0, 3600.0)
+QOS_DEPTH_RANGE = (1, 100_000)
 
 
 def msg_class(msgtype):
-    """'nav_msgs/msg/Path' -> the rclpy message class."""
-    package, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    """
+    'nav_msgs/msg/Path' -> the rclpy message class.
+
+    Raises LookupError with the reason for a name that is not a message type
+    or one whose package is not installed.
+    """
+    match = _MSGTYPE.fullmatch(msgtype)
+    if not match:
+        raise LookupError('not a ROS message type name')
+    package, name = match.groups()
+    try:
+        cls = getattr(importlib.import_module(f'{package}.msg'), name)
+        check_is_valid_msg_type(cls)
+    except Exception as exc:   # ImportError, AttributeError, or whatever that module raises
+        raise LookupError(f'message type not installed ({type(exc).__name__}: {exc})') from None
+    return cls
+
+
+def _in_range(kind, low, high):
+    """Return an argparse type: ``kind`` (int or float) within [low, high], finite."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:   # false for nan too
+            raise argparse.ArgumentTypeError(f'expected a number in [{low:g}, {high:g}], '
+                                             f'got {printable(text)!r}')
+        return value
+    return parse
 
 
 def _awaited_topics(text):
     """Parse --wait-for: '/a:2,/b' -> {'/a': 2, '/b': None} (None: --subscribers)."""
+    low, high = SUBSCRIBERS_RANGE
     awaited = {}
     for item in text.split(','):
         topic, sep, count = item.strip().partition(':')
-        if not topic or (sep and not (count.isdigit() and int(count) >= 1)):
+        if not topic or (sep and not (re.fullmatch('[0-9]{1,4}', count)
+                                      and low <= int(count) <= high)):
             raise argparse.ArgumentTypeError(
-                f'expected TOPIC[:N][,TOPIC[:N]...] with N >= 1, got {text!r}')
+                f'expected TOPIC[:N][,TOPIC[:N]...] with N in [{low}, {high}], '
+                f'got {printable(text)!r}')
         awaited[topic] = int(count) if sep else None
     return awaited
 
@@ -108,32 +174,30 @@ def _awaited_topics(text):
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog='bag_replay', description=__doc__.strip().split('\n')[0])
     parser.add_argument('bag', help='bag directory (sqlite3 or mcap)')
-    parser.add_argument('--rate', type=float, default=1.0,
-                        help='speed factor (2 = twice as fast)')
+    parser.add_argument('--rate', type=_in_range(float, *RATE_RANGE), default=1.0,
+                        help='speed factor (2 = twice as fast), %g to %g' % RATE_RANGE)
     parser.add_argument('--loop', action='store_true',
-                        help='start over at the end, until interrupted')
+                        help='start over at the end, until interrupted; /clock jumps back to '
+                             "the bag's start at every pass, as the messages do")
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='replay only these topics')
-    parser.add_argument('--clock', type=float, nargs='?', const=CLOCK_HZ, metavar='HZ',
+    parser.add_argument('--clock', type=_in_range(float, *CLOCK_HZ_RANGE), nargs='?',
+                        const=CLOCK_HZ, metavar='HZ',
                         help='publish the bag time on /clock, HZ times per wall-clock second '
-                             f'(default {CLOCK_HZ:g}) and at every message')
+                             f'(default {CLOCK_HZ:g}; %g to %g) and at every message'
+                             % CLOCK_HZ_RANGE)
     parser.add_argument('--wait-for', type=_awaited_topics, metavar='TOPIC[:N][,TOPIC[:N]...]',
                         help='start once each of these topics has N subscriptions (default '
                              f'--subscribers); exit {EXIT_NO_SUBSCRIBERS} if not within '
                              '--wait-subscribers')
-    parser.add_argument('--subscribers', type=int, default=1, metavar='N',
-                        help='subscriptions an awaited topic needs (default 1)')
-    parser.add_argument('--wait-subscribers', type=float, default=5.0, metavar='S',
-                        help='seconds to wait for the subscribers (0: do not wait)')
-    parser.add_argument('--qos-depth', type=int, default=100, help='publisher history depth')
+    parser.add_argument('--subscribers', type=_in_range(int, *SUBSCRIBERS_RANGE), default=1,
+                        metavar='N', help='subscriptions an awaited topic needs (default 1; '
+                                          '%d to %d)' % SUBSCRIBERS_RANGE)
+    parser.add_argument('--wait-subscribers', type=_in_range(float, *WAIT_RANGE), default=5.0,
+                        metavar='S', help='seconds to wait for the subscribers (0: do not wait; '
+                                          'at most %g)' % WAIT_RANGE[1])
+    parser.add_argument('--qos-depth', type=_in_range(int, *QOS_DEPTH_RANGE), default=100,
+                        help='publisher history depth (%d to %d)' % QOS_DEPTH_RANGE)
     args = parser.parse_args(argv)
-    if not args.rate > 0:
-        parser.error(f'--rate must be > 0, got {args.rate}')
-    if args.qos_depth < 1:
-        parser.error(f'--qos-depth must be >= 1, got {args.qos_depth}')
-    if args.clock is not None and not args.clock > 0:
-        parser.error(f'--clock must be > 0 Hz, got {args.clock}')
-    if args.subscribers < 1:
-        parser.error(f'--subscribers must be >= 1, got {args.subscribers}')
     if args.wait_for and not args.wait_subscribers > 0:
         parser.error(f'--wait-for needs a deadline: --wait-subscribers > 0, '
                      f'got {args.wait_subscribers}')
@@ -175,8 +239,12 @@ def recorded_qos(profiles, depth):
         if name not in _POLICIES[field]:
             return None, f'recorded {field} {name} cannot be offered'
         policies[field] = _POLICIES[field][name]
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, deadline=_duration(deadline),
-                      liveliness_lease_duration=_duration(lease), **policies), None
+    try:
+        deadline, lease = _duration(deadline), _duration(lease)
+    except (OverflowError, ValueError, TypeError):   # from a damaged or foreign recording
+        return None, 'recorded deadline or liveliness lease out of range'
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, deadline=deadline,
+                      liveliness_lease_duration=lease, **policies), None
 
 
 def fallback_qos(depth):
@@ -192,11 +260,12 @@ def describe_qos(qos):
 def connection_qos(node, conn, depth):
     """Choose the profile to offer for one bag connection; log what was chosen and why."""
     qos, reason = recorded_qos(conn.ext.offered_qos_profiles, depth)
+    topic = printable(conn.topic)
     if qos is None:
         qos = fallback_qos(depth)
-        node.get_logger().info(f'{conn.topic}: {reason}; offering {describe_qos(qos)}')
+        node.get_logger().info(f'{topic}: {reason}; offering {describe_qos(qos)}')
     else:
-        node.get_logger().info(f'{conn.topic}: offering the recorded QoS, {describe_qos(qos)}')
+        node.get_logger().info(f'{topic}: offering the recorded QoS, {describe_qos(qos)}')
     return qos
 
 
@@ -252,18 +321,49 @@ class BagClock:
             self.last_ns = t_ns
 
 
+def read_messages(reader, connections, problems):
+    """
+    Yield the bag's (connection, t_ns, raw) in time order, until the bag library fails.
+
+    Whatever rosbags raises on a damaged bag (its ReaderError, but also
+    UnicodeDecodeError, OverflowError, struct.error, ...) ends the pass: the
+    reason is appended to ``problems``.  A message stamped outside the time
+    span the bag lists is skipped and counted there too: a damaged timestamp
+    would otherwise be waited for, years ahead.
+    """
+    start, end = reader.start_time, reader.end_time   # end exclusive
+    messages, outside = reader.messages(connections=connections), 0
+    try:
+        while True:
+            try:
+                conn, t_ns, raw = next(messages)
+            except StopIteration:
+                return
+            except Exception as exc:   # any failure inside the library is a damaged bag
+                problems.append(f'{type(exc).__name__}: {printable(exc)}')
+                return
+            if start <= t_ns < end:
+                yield conn, t_ns, raw
+            else:
+                outside += 1
+    finally:
+        if outside:
+            problems.append(f'{outside} stamped outside the span the bag lists, '
+                            f'[{start}, {end}) ns')
+
+
 def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
     """
-    One pass over the bag in recorded timing; the number of messages published.
+    One pass over the bag in recorded timing: (messages published, read problems or None).
 
     With a clock, its start time is held for ``lead`` wall seconds before the first message.
     """
-    t_bag0, t_wall0, count = None, None, 0
+    t_bag0, t_wall0, count, problems = None, None, 0, []
 
     def wall_of(t_ns):
         return t_wall0 + (t_ns - t_bag0) / 1e9 / rate
 
-    for conn, t_ns, raw in reader.messages(connections=connections):
+    for conn, t_ns, raw in read_messages(reader, connections, problems):
         if t_bag0 is None:
             t_bag0 = t_ns
             if clock:
@@ -277,7 +377,7 @@ def replay(reader, connections, publishers, rate, clock=None, lead=0.0):
             sleep_until(wall_of(t_ns))
         publishers[conn.id].publish(raw)
         count += 1
-    return count
+    return count, '; '.join(problems) or None
 
 
 # -- start ----------------------------------------------------------------------------------------
@@ -318,24 +418,61 @@ class _Refused(Exception):
         self.status = status
 
 
-def open_bag(args):
+def open_bag(node, args):
     """
-    Open the bag and pick the connections to replay: (reader, connections).
+    Open the bag and pick the connections to replay: (reader, [(connection, message class)]).
 
-    Raises _Refused for a bag that does not open or topics it does not have.
+    A topic that cannot be published (message type not installed, invalid
+    name) is skipped with a warning.  Raises _Refused for a bag that does not
+    open, topics it does not have, or nothing left to replay.
     """
-    try:
+    bag = printable(args.bag)
+    try:   # whatever a damaged bag makes rosbags raise (UnicodeDecodeError, MemoryError, ...)
         reader = Reader(args.bag)
         reader.open()
-    except (ReaderError, FileNotFoundError, OSError) as exc:
-        raise _Refused(f'cannot open bag {args.bag}: {exc}') from None
-    connections = [c for c in reader.connections if not args.topics or c.topic in args.topics]
-    unknown = sorted(set(args.topics or ()) - {c.topic for c in reader.connections})
-    if unknown or not connections:
-        has = sorted(c.topic for c in reader.connections)
+    except Exception as exc:
+        raise _Refused(f'cannot open bag {bag}: {type(exc).__name__}: {printable(exc)}') from None
+    try:
+        return reader, _replayable(node, args, reader.connections, bag)
+    except BaseException:
         reader.close()
-        raise _Refused(f'topic(s) {unknown} not in bag {args.bag}; it has {has}')
-    return reader, connections
+        raise
+
+
+def publishable_class(conn):
+    """Return the message class to publish ``conn`` with; LookupError says why there is none."""
+    if not (isinstance(conn.topic, str) and isinstance(conn.msgtype, str)):
+        raise LookupError('topic name and type are not text')
+    try:
+        validate_topic_name(conn.topic)
+    except NameValidationException as exc:
+        raise LookupError(str(exc)) from None
+    return msg_class(conn.msgtype)
+
+
+def _replayable(node, args, connections, bag):
+    """Return [(connection, message class)] to replay, checked as open_bag says."""
+    if any(type(c.msgcount) is not int or c.msgcount < 0 for c in connections):
+        raise _Refused(f'cannot open bag {bag}: its message counts are not counts')
+    topics = sorted(c.topic for c in connections)   # a list's repr escapes as printable() does
+    unknown = sorted(set(args.topics or ()) - {c.topic for c in connections})
+    if unknown:
+        raise _Refused(f'topic(s) {unknown} not in bag {bag}; it has {topics}')
+    replayed = []
+    for conn in connections:
+        if args.topics and conn.topic not in args.topics:
+            continue
+        try:
+            replayed.append((conn, publishable_class(conn)))
+        except LookupError as exc:
+            node.get_logger().warning(f'skipping {printable(conn.topic)} '
+                                      f'({printable(conn.msgtype)}): {printable(exc)}')
+    if not replayed:
+        raise _Refused(f'nothing to replay from bag {bag}: no publishable topic among {topics}')
+    if not sum(c.msgcount for c, _ in replayed):
+        raise _Refused(f'nothing to replay from bag {bag}: it lists no messages on '
+                       f'{sorted(c.topic for c, _ in replayed)}')
+    return replayed
 
 
 def gate_start(node, args, awaited):
@@ -351,49 +488,65 @@ def gate_start(node, args, awaited):
     node.get_logger().warning(f'{short}; replaying anyway')
 
 
-def play(node, args, reader, connections):
-    """Create the publishers, gate the start, then send the bag, again with --loop: the count."""
-    publishers = {c.id: node.create_publisher(msg_class(c.msgtype), c.topic,
+def play(node, args, reader, replayed):
+    """
+    Create the publishers, gate the start, then send the bag, again with --loop.
+
+    Returns (messages published, messages lost, damaged): a pass that could
+    not read every message the bag lists ends the replay, --loop or not.
+    """
+    connections = [c for c, _ in replayed]
+    publishers = {c.id: node.create_publisher(cls, c.topic,
                                               connection_qos(node, c, args.qos_depth))
-                  for c in connections}
+                  for c, cls in replayed}
     clock = BagClock(node, args.clock, args.rate, args.qos_depth) if args.clock else None
     try:
         awaited = awaited_publishers(args, publishers, clock)
     except KeyError as exc:
         raise _Refused(exc.args[0]) from None
     gate_start(node, args, awaited)
-    print(f'READY bag_replay {args.bag} topics={sorted(c.topic for c in connections)} '
+    print(f'READY bag_replay {printable(args.bag)} topics={sorted(c.topic for c in connections)} '
           f'rate={args.rate} clock={args.clock or "off"}', flush=True)
-    total = replay(reader, connections, publishers, args.rate, clock, lead=CLOCK_LEAD)
-    while args.loop:
-        total += replay(reader, connections, publishers, args.rate, clock)
+    listed = sum(c.msgcount for c in connections)   # the bag's own count of one pass
+    total, lead = 0, CLOCK_LEAD
+    while True:
+        count, problem = replay(reader, connections, publishers, args.rate, clock, lead)
+        total, lead, lost = total + count, 0.0, max(0, listed - count)
+        if lost or problem:
+            node.get_logger().warning(
+                f'{lost} of the {listed} messages on the replayed topics could not be read from '
+                f'bag {printable(args.bag)} ({problem or "it ended early"}); replay stopped')
+            break
+        if not args.loop:
+            break
     for pub in publishers.values():   # reliable delivery of the tail before they go away
         pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-    return total
+    return total, lost, bool(lost or problem)
 
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
-    try:
-        reader, connections = open_bag(args)
-    except _Refused as exc:
-        print(f'error: {exc}', file=sys.stderr, flush=True)
-        return exc.status
     rclpy.init(args=argv)
-    node = rclpy.create_node('bag_replay')
+    # rclpy's own SIGTERM handler only shuts the context down, which a replay asleep until its
+    # next message never notices (it ran on): end it as SIGINT does
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    node, reader = rclpy.create_node('bag_replay'), None
     try:
-        print(f'DONE {play(node, args, reader, connections)} messages', flush=True)
+        reader, replayed = open_bag(node, args)
+        total, lost, damaged = play(node, args, reader, replayed)
+        print(f'DONE {total} messages' + (f', {lost} unreadable' if damaged else ''), flush=True)
+        return EXIT_DAMAGED if damaged else 0
     except _Refused as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
         return exc.status
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        return 0
     finally:
-        reader.close()
+        if reader is not None:
+            reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
 
 
 if __name__ == '__main__':
