@@ -1,13 +1,14 @@
 # predictor_node parameters (ROS 2 --params-file format).  Units: metres, seconds, radians.
 #   ros2 run tp_promp_ros predictor_node --ros-args --params-file config/predictor.yaml -p model_path:=model.npz
 # Ranges and units: `ros2 param describe /predictor_node <name>` or the README's table; the
-# tunables (pose_timeout ... max_obstacles, not the topics, frames, QoS or model_dir) can be set
-# live with `ros2 param set`.  Times are node-clock times (use_sim_time: the /clock topic).
+# tunables (pose_timeout ... max_sigma, not the topics, frames, QoS, model_dir or the work caps
+# max_via_points / max_obstacles) can be set live with `ros2 param set`.  Times are node-clock times (use_sim_time: the /clock topic).
 predictor_node:
   ros__parameters:
     # Model loaded at start and on ~/reload; a path on model_topic replaces it.  Models are loaded
-    # only from model_dir (read-only; '' = the directory of model_path): whoever can write there
-    # chooses the model, anything outside it (or a FIFO, device, symlink out) is refused.
+    # only from model_dir (read-only; '' = the directory of model_path, refused at start if every
+    # user may write there, like /tmp): whoever can write there chooses the model, anything
+    # outside it (or a FIFO, device, symlink out) is refused.
     model_path: tp_promp_model.npz
     model_dir: ''
     model_topic: /learner_node/model
@@ -31,8 +32,10 @@ predictor_node:
     n_ellipsoids: 10
     # Via-point std (m) of ~/via_points, and of ~/condition when its tolerance is 0.
     via_point_std: 0.01
-    # Bounded work per message: a ~/via_points or ~/obstacles message with more entries is rejected
-    # (the previous set stays); ~/condition requests queued while one is served.
+    # Bounded work per message (read-only): a ~/via_points or ~/obstacles message with more entries
+    # is rejected (the previous set stays); n_points x model weights x max_via_points must fit the
+    # 50 ms prediction budget (refused with the reason otherwise); ~/condition requests queued
+    # while one is served.
     max_via_points: 20
     max_obstacles: 8
     condition_queue_depth: 100

@@ -34,7 +34,7 @@ from test_nodes_predictor import (
     VIA_STD,
 )
 from tp_promp_ros.core.demos import ViaPoint
-from tp_promp_ros.nodes.parameters import PREDICTOR
+from tp_promp_ros.nodes.parameters import MAX_POINTS, PREDICTOR
 from tp_promp_ros.testing.client import call
 
 NAME = 'param_predictor'
@@ -91,16 +91,16 @@ def test_descriptors_carry_the_range_type_and_unit_of_the_table(rig):
         DescribeParameters.Request(names=names),
     ).descriptors
     got = {d.name: d for d in described}
-    assert got['max_rate'].floating_point_range[0].from_value == 0.0
+    assert got['max_rate'].floating_point_range[0].from_value == 1e-3
     assert got['max_rate'].floating_point_range[0].to_value == float('inf')
     assert (
         'Unit: Hz.' in got['max_rate'].description
-        and 'Range: > 0.' in got['max_rate'].description
+        and 'Range: >= 0.001.' in got['max_rate'].description
     )
     assert (
         got['n_points'].integer_range[0].from_value,
         got['n_points'].integer_range[0].to_value,
-    ) == (2, 100000)
+    ) == (2, MAX_POINTS)
     assert got['collision_level'].floating_point_range[0].to_value == 0.5
     assert got['model_dir'].read_only and got['obstacles_type'].read_only
     assert not got['max_rate'].read_only
@@ -148,7 +148,7 @@ def test_every_predictor_parameter_spec_states_a_unit_and_its_default_passes_its
     for name, spec in PREDICTOR.items():
         assert spec.unit and spec.meaning, name
         assert spec.reason(name, spec.default) is None, name
-    assert PREDICTOR['max_rate'].reason('max_rate', 0.0) == 'max_rate must be > 0, got 0.0'
+    assert PREDICTOR['max_rate'].reason('max_rate', 0.0) == 'max_rate must be >= 0.001, got 0.0'
     assert (
         PREDICTOR['collision_level'].reason('collision_level', 0.5)
         == 'collision_level must lie in (0, 0.5), got 0.5'
@@ -157,7 +157,8 @@ def test_every_predictor_parameter_spec_states_a_unit_and_its_default_passes_its
 
 def plan(rig, start=None, goal=None, tolerance=0.0):
     return call(
-        rig.node, GetPlan, f'/{NAME}/condition', _goal_request(start, goal, tolerance)
+        rig.node, GetPlan, f'/{NAME}/condition', _goal_request(start, goal, tolerance),
+        idempotent=True,
     ).plan
 
 

@@ -163,6 +163,28 @@ def service_qos(depth: int) -> QoSProfile:
     )
 
 
+class PrintableLogger:
+    """
+    A node's logger whose every line goes through :func:`printable`.
+
+    Paths, topic content, frame ids and exception texts come from outside: a
+    newline in one must not print a second, genuine-looking log line.
+    """
+
+    def __init__(self, logger):
+        self.logger = logger
+
+    # One call site per severity: rclpy refuses a severity change at the same call site.
+    def info(self, text: str) -> None:
+        self.logger.info(printable(text))
+
+    def warning(self, text: str) -> None:
+        self.logger.warning(printable(text))
+
+    def error(self, text: str) -> None:
+        self.logger.error(printable(text))
+
+
 class Throttle:
     """
     Log each kind of problem at most once per ``period`` seconds.

@@ -33,7 +33,7 @@ from msg_adapters.arrays import MessageError, stamp_to_ns
 from msg_adapters.ros import (obstacles_from_markers, obstacles_from_pose_array, time_to_phase,
                               via_point)
 import numpy as np
-from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M, ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.obstacles import Obstacle
 
@@ -174,6 +174,24 @@ def as_via_points(points: Sequence[TimedPoint], duration: float, std: float) -> 
         )
         for i, p in enumerate(points)
     ]
+
+
+#: Relative rounding of a float32 (GetPlan.tolerance): 1e-9 arrives as 9.99999972e-10.
+FLOAT32_EPS = float(np.finfo(np.float32).eps)
+
+
+def float32_std(value: float) -> float:
+    """
+    Return a std (m) sent as float32, snapped to the accepted range when only rounding is outside.
+
+    A value within float32 rounding of MIN_STD_M or MAX_COORDINATE_M is that
+    bound; any other value is returned as it is (and judged by the core).
+    """
+    if MIN_STD_M * (1 - FLOAT32_EPS) <= value < MIN_STD_M:
+        return MIN_STD_M
+    if MAX_COORDINATE_M < value <= MAX_COORDINATE_M * (1 + FLOAT32_EPS):
+        return MAX_COORDINATE_M
+    return value
 
 
 def is_unset(pose_stamped) -> bool:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping, Optional, Sequence
 
+from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
 from tp_promp_ros.core.obstacles import AvoidanceConfig
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
 from tp_promp_ros.core.tppromp import FRAME_SETS
@@ -267,18 +268,97 @@ LEARNER = {
 
 _AVOID = AvoidanceConfig()
 
+# -- the predictor's work budget --------------------------------------------------------------
+#: One prediction (streamed or ~/condition) may take this long (s): a 30 Hz pose stream is then
+#: served with time to spare on two cores, and a ~/condition call waits at most this per request
+#: queued before it.
+PREDICTION_BUDGET_S = 0.05
+#: Measured costs (2 cores under load 2-4 from other jobs, min of 3-5 runs, models of 72-2424
+#: weights).  The first prediction at a set of phases (after a model load or an n_points change)
+#: fills the core's per-phase cache and costs about n_points x weights^2; the node serves nothing
+#: else meanwhile, so that cold cost is the one budgeted.
+#: Per Path pose, whatever the model: building and sending Path, PoseArray and markers (end to
+#: end, pose in -> Path out, 10000 poses: 37-41 ms).
+SECONDS_PER_POINT = 5e-6
+#: Per Path pose and squared model weight, cold (100 phases: 28 ms at 624 weights, 656 ms at
+#: 2424; 1000 phases at 150 weights: 11-29 ms): 0.9-1.3 ns, the largest taken.
+SECONDS_PER_POINT_WEIGHT2 = 1.3e-9
+#: Per via-point cubed: solving the conditioning system (200 via-points: 19.7-25.9 ms at 72-264
+#: weights).
+SECONDS_PER_VIA3 = 3.5e-9
+#: Per via-point and model weight: conditioning the weights (22 via-points: 1.0 ms at 1224
+#: weights, 1.7 ms at 2424).
+SECONDS_PER_VIA_WEIGHT = 4e-8
+#: ~/condition adds its start and goal to the persistent via-points.
+CONDITION_VIA_POINTS = 2
+#: Fewest weights a model has (one basis function, 3-D, one frame): the static ranges below are
+#: what such a model can do within the budget; a larger model is checked when it is loaded.
+MIN_WEIGHTS = 3
+
+
+def prediction_seconds(n_points: int, n_weights: int, n_via: int) -> float:
+    """
+    Return the estimated time (s) of one prediction.
+
+    ``n_points`` phases of a model of ``n_weights`` weights (all modes
+    together) conditioned on ``n_via`` via-points:
+    ``n_points (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 n_weights^2)
+    + n_via (SECONDS_PER_VIA3 n_via^2 + SECONDS_PER_VIA_WEIGHT n_weights)``.
+    Each coefficient is the worst measured (an upper envelope), so the
+    estimate errs long.
+    """
+    return (n_points * (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 * n_weights ** 2)
+            + n_via * (SECONDS_PER_VIA3 * n_via ** 2 + SECONDS_PER_VIA_WEIGHT * n_weights))
+
+
+def over_budget(n_points: int, n_weights: int, max_via_points: int) -> Optional[str]:
+    """
+    Say why predictions with these sizes would exceed PREDICTION_BUDGET_S, or None if not.
+
+    The worst case counts: a ~/condition call on top of ``max_via_points`` persistent ones.
+    """
+    n_via = max_via_points + CONDITION_VIA_POINTS
+    seconds = prediction_seconds(n_points, n_weights, n_via)
+    if seconds <= PREDICTION_BUDGET_S:
+        return None
+    return (
+        f'n_points {n_points} x {n_weights} model weights with up to {n_via} via-points '
+        f'would take about {1e3 * seconds:.0f} ms per prediction, over the '
+        f'{1e3 * PREDICTION_BUDGET_S:.0f} ms budget'
+    )
+
+
+#: Obstacle sizes (radius, margin; m) and weight moves (sigma) beyond these push the avoiding
+#: pseudo-observations out of the core's coordinate range (MAX_COORDINATE_M), so every prediction
+#: with an obstacle would fail; within them the worst outcome is no collision-free mode (an empty
+#: Path, as documented).
+MAX_AVOIDANCE_M = 1e3
+MAX_AVOIDANCE_SIGMA = 1e3
+#: The avoidance runs up to AvoidanceConfig.max_iter (25) rounds of conditioning whatever the
+#: model; measured worst per prediction: 2 ms with 8 obstacles on a 72-weight model, 2.6-103 ms
+#: (geometry dependent) on 150 weights, 24-47 ms with 16.  The cap stays at 16: more obstacles
+#: than that cannot be kept within the budget by this node (the rounds are the core's).
+MAX_OBSTACLES = 16
+#: The largest n_points and max_via_points within the budget, for the smallest model.
+MAX_POINTS = int(
+    PREDICTION_BUDGET_S / (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 * MIN_WEIGHTS ** 2)
+)
+MAX_VIA_POINTS = int((PREDICTION_BUDGET_S / SECONDS_PER_VIA3) ** (1 / 3)) - CONDITION_VIA_POINTS
+
 PREDICTOR = {
     'model_path': Spec(
         '',
         '-',
         'Model file to load at start and on ~/reload (inside model_dir; '
-        'a relative path is taken in model_dir); set by model_topic.',
+        'a relative path is taken in model_dir, or with model_dir empty in the working '
+        'directory at start); set by model_topic.',
     ),
     'model_dir': Spec(
         '',
         '-',
         'The only directory models are loaded from (model_path, '
-        '~/reload, model_topic); empty: the directory of model_path.',
+        '~/reload, model_topic); empty: the directory of model_path, which must then not be '
+        'writable by every user (world-writable or sticky, like /tmp): the node exits.',
         read_only=True,
     ),
     'model_topic': Spec(
@@ -321,15 +401,20 @@ PREDICTOR = {
         low=0.0,
         high=math.pi,
     ),
+    # >= 1 mHz: a change held back waits up to 1 / max_rate, a timer rclpy can make (int64 ns).
     'max_rate': Spec(
         50.0,
         'Hz',
         'At most this many predictions per second of the node clock.',
-        low=0.0,
-        above=True,
+        low=1e-3,
     ),
     'n_points': Spec(
-        100, 'poses', 'Poses per predicted Path, evenly spaced in phase.', low=2, high=100000
+        100,
+        'poses',
+        'Poses per predicted Path, evenly spaced in phase; with the model and '
+        'max_via_points within the prediction budget (PREDICTION_BUDGET_S).',
+        low=2,
+        high=MAX_POINTS,
     ),
     'n_ellipsoids': Spec(
         10, 'markers', 'Uncertainty ellipsoids per mode on ~/uncertainty.', low=0, high=1000
@@ -338,8 +423,8 @@ PREDICTOR = {
         0.01,
         'm',
         'Via-point std for ~/via_points, and for ~/condition when ' 'tolerance is 0.',
-        low=0.0,
-        above=True,
+        low=MIN_STD_M,
+        high=MAX_COORDINATE_M,
     ),
     'default_orientation': Spec(
         [0.0, 0.0, 0.0, 1.0],
@@ -358,11 +443,15 @@ PREDICTOR = {
         0.05,
         'm',
         'Radius of each PoseArray obstacle (from the next ' '~/obstacles message on).',
-        low=0.0,
-        above=True,
+        low=MIN_STD_M,
+        high=MAX_AVOIDANCE_M,
     ),
     'obstacle_margin': Spec(
-        _AVOID.margin, 'm', 'Clearance the predicted mean keeps from every ' 'obstacle.', low=0.0
+        _AVOID.margin,
+        'm',
+        'Clearance the predicted mean keeps from every ' 'obstacle.',
+        low=0.0,
+        high=MAX_AVOIDANCE_M,
     ),
     'collision_level': Spec(
         _AVOID.level,
@@ -379,20 +468,25 @@ PREDICTOR = {
         'Largest accepted move of the weights, in learned ' 'standard deviations (Mahalanobis).',
         low=0.0,
         above=True,
+        high=MAX_AVOIDANCE_SIGMA,
     ),
     'max_via_points': Spec(
         20,
         'via-points',
-        'Most via-points a ~/via_points message may carry; ' 'more is rejected.',
+        'Most via-points a ~/via_points message may carry; more is rejected; '
+        'bounds the work of a prediction, so fixed at start.',
         low=0,
-        high=10000,
+        high=MAX_VIA_POINTS,
+        read_only=True,
     ),
     'max_obstacles': Spec(
         8,
         'obstacles',
-        'Most obstacles a ~/obstacles message may carry; more ' 'is rejected.',
+        'Most obstacles a ~/obstacles message may carry; more is rejected; '
+        'bounds the work of a prediction, so fixed at start.',
         low=0,
-        high=10000,
+        high=MAX_OBSTACLES,
+        read_only=True,
     ),
     'condition_queue_depth': Spec(
         100,

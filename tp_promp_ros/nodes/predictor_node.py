@@ -51,6 +51,9 @@ It republishes only when an object moved more than ``min_motion`` metres or
 ``min_rotation`` radians (or the model or via-points changed), at most
 ``max_rate`` times a second; a change held back by the rate limit is
 published (from the poses current then) as soon as the limit allows.
+The node clock may jump back (a replay restarting, ``bag_replay --loop``, a
+simulator reset): the jump is logged once, and pose ages and the rate limit
+restart from the new time, so output never stalls.
 Stale, wrong-frame or NaN poses are warned about (throttled) and never
 produce a path.
 
@@ -63,7 +66,8 @@ start/goal as via-points, see :meth:`PredictorNode._on_condition`),
 positions only (their orientation is not used), with an isotropic std in metres.
 
 Trust and bounded work.  Models are loaded only from ``model_dir`` (default:
-the directory of ``model_path``), only regular files (no FIFO, device, or
+the directory of ``model_path``, refused at start when every user may write
+there), only regular files (no FIFO, device, or
 symlink out of the directory), and only after the file passed the core's
 validation and a full prediction with the new model came out finite; else
 the previous model stays and an ERROR says why.  A new via-point or obstacle
@@ -71,11 +75,15 @@ set likewise becomes current only after a prediction with it succeeded.
 Every output (Path, PoseArray, markers, ~/condition plan) is checked finite,
 with stamps a builtin_interfaces/Time can hold, before anything of it is
 published.  At most ``max_via_points`` via-points and ``max_obstacles``
-obstacles per message are accepted; ``~/condition`` queues up to
-``condition_queue_depth`` requests.
+obstacles per message are accepted (both read-only); n_points, the model's
+weights and max_via_points must fit the prediction budget of
+:func:`tp_promp_ros.nodes.parameters.over_budget` (else the setting or the
+model is refused with the reason); ``~/condition`` queues up to
+``condition_queue_depth`` requests.  Every logged line passes through
+:func:`tp_promp_ros.nodes.logtext.printable`.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 import os
 import sys
@@ -91,6 +99,7 @@ from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header, String
@@ -104,10 +113,14 @@ from tp_promp_ros.core.obstacles import (avoid_obstacles, AvoidanceConfig, clear
 from tp_promp_ros.core.tppromp import TPProMP
 from visualization_msgs.msg import MarkerArray
 
-from .common import ConfigError, declare, LATCHED, report, run, service_qos, stream_qos, Throttle
-from .inputs import (as_via_points, end_via_point, moved, ObjectPose, obstacle_set,
-                     outside_variability, probe_scene, timed_points, VARIABILITY_SIGMA)
-from .parameters import first_reason, PREDICTOR, Spec
+from .common import (ConfigError, declare, LATCHED, PrintableLogger, report, run, service_qos,
+                     stream_qos, Throttle)
+from .inputs import (as_via_points, end_via_point, float32_std, moved, ObjectPose,
+                     obstacle_set, outside_variability, probe_scene, timed_points,
+                     VARIABILITY_SIGMA)
+from .model_source import trust_root
+from .pacing import ClockWatch, RateLimit
+from .parameters import first_reason, over_budget, PREDICTOR, Spec
 
 #: The parameters applied at once when set at runtime (the rest are read-only or read on use).
 TUNABLE = (
@@ -120,8 +133,6 @@ TUNABLE = (
     'via_point_std',
     'default_orientation',
     'obstacle_radius',
-    'max_via_points',
-    'max_obstacles',
 )
 AVOIDANCE = {'obstacle_margin': 'margin', 'collision_level': 'level', 'max_sigma': 'max_sigma'}
 
@@ -147,6 +158,11 @@ def file_signature(path: str) -> Optional[Tuple[str, int, int, int]]:
     return os.path.realpath(path), st.st_ino, st.st_mtime_ns, st.st_size
 
 
+def weights(model: TPProMP) -> int:
+    """Return the number of weights a prediction of ``model`` works on (every mode's)."""
+    return sum(c.n_weights for c in model.components)
+
+
 @dataclass(frozen=True)
 class Outputs:
     """
@@ -167,9 +183,13 @@ class PredictorNode(Node):
 
     def __init__(self):
         super().__init__('predictor_node')
+        self.log = PrintableLogger(self.get_logger())  # every line: outside text is escaped
         values = {name: declare(self, name, spec) for name, spec in PREDICTOR.items()}
         self.model_path, self.fixed_frame = values['model_path'], values['fixed_frame']
         self.model_topic, self.obstacles_type = values['model_topic'], values['obstacles_type']
+        # Read-only: they bound the work of every prediction (see over_budget).
+        self.max_via_points, self.max_obstacles = values['max_via_points'], values['max_obstacles']
+        self.model = None
         if not self.fixed_frame:
             raise ConfigError('parameter fixed_frame is empty')
         self.settings = {}
@@ -179,15 +199,13 @@ class PredictorNode(Node):
             raise ConfigError(f'parameter {result.reason}')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pose_qos = stream_qos(values['pose_qos_depth'], values['pose_qos_reliability'])
-        model_dir = values['model_dir']
-        base = model_dir or (
-            os.path.dirname(os.path.abspath(self.model_path)) if self.model_path else ''
-        )
-        self.model_dir = os.path.realpath(base) if base else ''
-        self.throttle = Throttle(self.get_logger())
+        self.model_dir, path = trust_root(values['model_dir'], self.model_path)
+        if path != self.model_path:  # made absolute: ~/reload must not join it to model_dir again
+            self.model_path = path
+            self.set_parameters([Parameter('model_path', Parameter.Type.STRING, path)])
+        self.throttle = Throttle(self.log)
         self._create_interfaces(service_qos(values['condition_queue_depth']))
 
-        self.model = None
         self.model_signature = None
         self.pose_subs = {}
         self.poses = {}  # object -> ObjectPose, the last valid pose of each model object
@@ -197,13 +215,16 @@ class PredictorNode(Node):
             None  # the last obstacle mode choice logged: (chosen, feasible per mode)
         )
         self.published = None  # object -> ObjectPose of the last published prediction
-        self.last_prediction_ns = None  # node-clock start of the last published prediction
+        self.clock_watch = ClockWatch()
+        self.rate = RateLimit()  # spaces the published predictions on the node clock
         self.held_back = None  # one-shot timer publishing a change the rate limit held back
+        # The held-back timer runs on the steady clock: a node clock set back cannot strand it.
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.model_path:
             ok, message = self.load(self.model_path)
-            report(self.get_logger(), ok, message)
+            report(self.log, ok, message)
         else:
-            self.get_logger().warning(
+            self.log.warning(
                 f'no model_path; waiting for a model on {self.model_topic} or ~/reload'
             )
 
@@ -242,6 +263,8 @@ class PredictorNode(Node):
                 avoidance = AvoidanceConfig(**{**vars(self.avoidance), **changes})
         except TPProMPError as exc:
             reason = reason or str(exc)
+        if not reason and self.model is not None:
+            reason = over_budget(settings['n_points'], weights(self.model), self.max_via_points)
         if reason:
             return SetParametersResult(successful=False, reason=reason)
         self.settings, self.avoidance = settings, avoidance
@@ -253,7 +276,7 @@ class PredictorNode(Node):
     def _on_set_parameters(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         result = self.apply({p.name: p.value for p in parameters})
         if result.successful and any(p.name in TUNABLE or p.name in AVOIDANCE for p in parameters):
-            self.get_logger().info(
+            self.log.info(
                 'parameters set: ' + ', '.join(f'{p.name}={p.value}' for p in parameters)
             )
             self.published = None  # the next update publishes with the new settings
@@ -280,6 +303,10 @@ class PredictorNode(Node):
             real = trusted_path(path, self.model_dir)
             signature = file_signature(real)
             model = TPProMP.load(real)
+            reason = over_budget(self.n_points, weights(model), self.max_via_points)
+            if reason:
+                raise ModelFileError(f'{real}: {reason}; set a smaller n_points or train a '
+                                     'smaller model')
             try:
                 self.tried(model, [], [])
             except TPProMPError as exc:
@@ -332,22 +359,36 @@ class PredictorNode(Node):
 
     def _on_reload(self, request, response):
         response.success, response.message = self.load(self.get_parameter('model_path').value)
-        report(self.get_logger(), response.success, f'~/reload: {response.message}')
+        report(self.log, response.success, f'~/reload: {response.message}')
         return response
 
     def _on_model_topic(self, msg):
         if self.model is not None and file_signature(msg.data) == self.model_signature:
-            self.get_logger().info(f'{self.model_topic}: {msg.data} is the model already loaded')
+            self.log.info(f'{self.model_topic}: {msg.data} is the model already loaded')
             return
         ok, message = self.load(msg.data)
         if ok:
             self.set_parameters([Parameter('model_path', Parameter.Type.STRING, msg.data)])
-        report(self.get_logger(), ok, f'{self.model_topic}: {message}')
+        report(self.log, ok, f'{self.model_topic}: {message}')
 
     # -- inputs -----------------------------------------------------------------------------------
     def now_ns(self) -> int:
-        """Return the node clock (ROS time: the /clock topic with use_sim_time) in nanoseconds."""
-        return self.get_clock().now().nanoseconds
+        """
+        Return the node clock (ROS time: the /clock topic with use_sim_time) in nanoseconds.
+
+        A clock that went back since the last reading is logged once, and the
+        poses held count as received now (their age on the old time line means
+        nothing on the new one).
+        """
+        now = self.get_clock().now().nanoseconds
+        back = self.clock_watch.back(now)
+        if back:
+            self.poses = {o: replace(p, received_ns=now) for o, p in self.poses.items()}
+            self.log.info(
+                f'node clock went back {back / 1e9:.3f} s (a replay restarting, --loop, a '
+                'simulator reset): pose ages and the rate limit restart from now'
+            )
+        return now
 
     def _on_pose(self, obj, raw):
         """Take a serialized PoseStamped of ``obj``: checked, stored, and predicted from."""
@@ -403,7 +444,7 @@ class PredictorNode(Node):
         if poses is None:
             return
         for i, distance in outside_variability(self.model, poses, vias):
-            self.get_logger().warning(
+            self.log.warning(
                 f'{what}: via-point {i} lies {distance:.1f} learned standard deviations from the '
                 f'prediction, outside the learned variability (> {VARIABILITY_SIGMA:g}); '
                 'used anyway'
@@ -423,14 +464,14 @@ class PredictorNode(Node):
                 self.tried(self.model, vias, self.obstacles)
         except TPProMPError as exc:
             kept = len(self.via_times)
-            self.get_logger().error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
+            self.log.error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
             return
         for note in notes:
-            self.get_logger().info(f'~/via_points: {note}')
+            self.log.info(f'~/via_points: {note}')
         if self.model is not None:
             self.warn_outside('~/via_points', poses, vias)
         self.via_times = points
-        self.get_logger().info(f'~/via_points: {len(msg.poses)} via-point(s)')
+        self.log.info(f'~/via_points: {len(msg.poses)} via-point(s)')
         self.published = None
         self.update()
 
@@ -446,12 +487,12 @@ class PredictorNode(Node):
             if self.model is not None:
                 self.tried(self.model, self.via_points(self.model.duration), obstacles)
         except TPProMPError as exc:
-            self.get_logger().error(
+            self.log.error(
                 f'~/obstacles rejected, keeping the previous {len(self.obstacles)}: {exc}'
             )
             return
         self.obstacles, self.obstacle_choice = obstacles, None
-        self.get_logger().info(f'~/obstacles: {len(obstacles)} obstacle(s)')
+        self.log.info(f'~/obstacles: {len(obstacles)} obstacle(s)')
         self.published = None
         self.update()
 
@@ -548,13 +589,13 @@ class PredictorNode(Node):
         Spaced from the start of the last prediction on the node clock, so the
         time a prediction takes is not added to the interval.
         """
-        if self.last_prediction_ns is None:
-            return False
-        wait = (self.last_prediction_ns - now_ns) / 1e9 + 1.0 / self.max_rate
+        wait = self.rate.wait(now_ns, self.max_rate)
         if wait <= 0:
             return False
         if self.held_back is None:
-            self.held_back = self.create_timer(wait, self.throttle.guard(self._on_held_back))
+            self.held_back = self.create_timer(
+                wait, self.throttle.guard(self._on_held_back), clock=self.steady
+            )
         return True
 
     def update(self):
@@ -589,7 +630,8 @@ class PredictorNode(Node):
             uncertainty_markers_cdr(out.ellipsoids, start_ns, self.fixed_frame)
         )
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_prediction_ns = state, started
+        self.published = state
+        self.rate.mark(started)
         self._log_obstacle_choice(avoided)
 
     def _log_obstacle_choice(self, avoided):
@@ -599,7 +641,7 @@ class PredictorNode(Node):
         choice = avoided and (avoided.chosen, tuple(m.feasible for m in avoided.modes))
         if avoided and choice != self.obstacle_choice:
             self.obstacle_choice = choice
-            self.get_logger().info(f'obstacles: {avoided.explanation}')
+            self.log.info(f'obstacles: {avoided.explanation}')
 
     def _publish_infeasible(self, exc, poses, state, start_ns, started):
         """
@@ -622,7 +664,8 @@ class PredictorNode(Node):
         self.path_pub.publish(Path(header=header))
         self.poses_pub.publish(PoseArray(header=header))
         self._publish_obstacles(out.nearest, out.clearances, start_ns)
-        self.published, self.last_prediction_ns = state, started
+        self.published = state
+        self.rate.mark(started)
 
     def _on_held_back(self):
         self.destroy_timer(self.held_back)
@@ -661,13 +704,13 @@ class PredictorNode(Node):
                 self.default_orientation,
             )
         except TPProMPError as exc:
-            self.get_logger().error(f'~/condition failed, returning an empty plan: {exc}')
+            self.log.error(f'~/condition failed, returning an empty plan: {exc}')
             return response
         for note in notes:
-            self.get_logger().info(f'~/condition: {note}')
+            self.log.info(f'~/condition: {note}')
         self.warn_outside('~/condition', poses, vias)
         response.plan = plan
-        self.get_logger().info(
+        self.log.info(
             f'~/condition: plan of {len(response.plan.poses)} poses through '
             f'{len(vias)} via-point(s)'
         )
@@ -678,7 +721,7 @@ class PredictorNode(Node):
         tolerance = float(request.tolerance)
         if not (np.isfinite(tolerance) and tolerance >= 0):
             raise NotReady(f'tolerance must be a std >= 0 in metres, got {tolerance}')
-        std = tolerance or self.via_point_std
+        std = float32_std(tolerance) or self.via_point_std
         ends = [
             end_via_point(ps, which, self.fixed_frame, self.model.duration, std, start_ns, notes)
             for which, ps in (('start', request.start), ('goal', request.goal))

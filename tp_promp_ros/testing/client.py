@@ -21,6 +21,20 @@ Used by the pipeline demo, the latency benchmark and the integration tests.
 import time
 
 import rclpy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: QoS of a service client: reliable and keep-all, so neither a request waiting for its
+#: acknowledgement nor a reply waiting to be taken is dropped, however many calls are in flight.
+#: rclpy's default keeps the last 10 of each: a burst of 100 ~/condition calls got 64 answers.
+CLIENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: A call unanswered this long (s) is sent again, if resending is safe.  wait_for_service sees the
+#: server before the server has matched the client's reply reader; DDS drops a reply to a reader
+#: not matched yet (73-88 of 100 calls made right after wait_for_service were answered).
+RESEND_S = 0.5
 
 
 def spin_until(node, predicate, timeout, what='condition'):
@@ -78,20 +92,29 @@ class Collector:
         self.arrivals.clear()
 
 
-def call(node, srv_type, name, request, timeout=10.0):
+def call(node, srv_type, name, request, timeout=10.0, idempotent=False):
     """
     Call a service and return the response.
 
-    TimeoutError if it is not there or does not answer in time.
+    TimeoutError if it is not there or does not answer in time.  An
+    ``idempotent`` call (one that may safely run twice: a query, a plan) is
+    sent again every RESEND_S seconds until answered, which also covers a
+    reply lost right after wait_for_service.
     """
-    client = node.create_client(srv_type, name)
+    client = node.create_client(srv_type, name, qos_profile=CLIENT_QOS)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f'service {name} not available within {timeout} s')
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-        if not future.done():
-            raise TimeoutError(f'service {name} did not answer within {timeout} s')
-        return future.result()
+        deadline = time.monotonic() + timeout
+        futures, sent = [client.call_async(request)], time.monotonic()
+        while not any(f.done() for f in futures):
+            now = time.monotonic()
+            if now >= deadline:
+                raise TimeoutError(f'service {name} did not answer within {timeout} s')
+            if idempotent and now >= sent + RESEND_S:
+                futures.append(client.call_async(request))
+                sent = now
+            rclpy.spin_once(node, timeout_sec=min(deadline - now, 0.05))
+        return next(f for f in futures if f.done()).result()
     finally:
         node.destroy_client(client)
