@@ -31,9 +31,6 @@ from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rclpy.qos import QoSProfile
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -52,9 +49,14 @@ from test_nodes_predictor import (
     send_mid_via_point,
     shifted,
 )
+from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.nodes.common import LATCHED
-from tp_promp_ros.testing.client import call, spin_for, wait_matched
+from tp_promp_ros.nodes.parameters import MAX_POINTS
+from tp_promp_ros.testing.client import (call, CLIENT_QOS, set_parameters, spin_for,
+                                         wait_matched)
 from visualization_msgs.msg import MarkerArray
 
 NAME = 'hard_predictor'
@@ -313,29 +315,140 @@ def test_a_fifo_in_the_model_directory_is_refused_at_once(rig, predictor, model,
 
 
 def set_parameter(node, name, target, value):
-    request = SetParameters.Request(
-        parameters=[
-            ParameterMsg(
-                name=target,
-                value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(value)),
-            )
-        ]
-    )
-    return call(node, SetParameters, f'/{name}/set_parameters', request).results[0]
+    return set_parameters(node, f'/{name}', **{target: value})[0]
 
 
 def test_set_parameters_cannot_redirect_the_model_files(rig, predictor, model, trusted, tmp_path):
     fit(45).save(tmp_path / 'other.npz')
-    assert not set_parameter(rig.node, NAME, 'model_dir', tmp_path).successful
-    assert set_parameter(rig.node, NAME, 'model_path', tmp_path / 'other.npz').successful
+    assert not set_parameter(rig.node, NAME, 'model_dir', str(tmp_path)).successful
+    assert set_parameter(rig.node, NAME, 'model_path', str(tmp_path / 'other.npz')).successful
     mark = predictor.mark()
     reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request())
     assert not reply.success and 'outside the model directory' in reply.message
     predictor.wait_for(
         r'\[ERROR\].*~/reload: model load failed, keeping the current model', since=mark
     )
-    assert set_parameter(rig.node, NAME, 'model_path', trusted / 'model.npz').successful
+    assert set_parameter(rig.node, NAME, 'model_path', str(trusted / 'model.npz')).successful
     still_serves(rig, model, 53)
+
+
+# -- 4b. every value a parameter may take is one the node works with
+# ------------------------------------------------------
+@pytest.mark.parametrize(
+    'seed, name, value, reason',
+    [
+        # was: a one-shot timer of 1e21 ns, TypeError in the callback, exit status 1
+        (80, 'max_rate', 1e-12, 'Parameter max_rate out of range Min: 0.001, Max: inf'),
+        (81, 'via_point_std', 1e-12, 'out of range Min: 1e-09, Max: 1000000.0, value: 1e-12'),
+        (82, 'via_point_std', 1e7, 'out of range Min: 1e-09, Max: 1000000.0, value: 10000000.0'),
+        (83, 'obstacle_margin', 1e300, 'obstacle_margin out of range Min: 0.0, Max: 1000.0'),
+        (84, 'n_points', MAX_POINTS, f'n_points {MAX_POINTS} x 72 model weights with up to 22 '
+                                     'via-points would take about'),
+        (85, 'max_via_points', 10000, 'Trying to set a read-only parameter: max_via_points.'),
+        (86, 'max_obstacles', 10000, 'Trying to set a read-only parameter: max_obstacles.'),
+    ],
+)
+def test_a_value_the_node_cannot_work_with_is_refused_with_the_reason(
+    rig, predictor, model, seed, name, value, reason
+):
+    result = set_parameter(rig.node, NAME, name, value)
+    assert not result.successful and reason in result.reason, result.reason
+    assert predictor.alive()
+    still_serves(rig, model, seed)
+
+
+def test_the_extremes_of_via_point_std_still_give_a_path_through_the_via_point(
+    rig, predictor, model
+):
+    try:
+        for std in (1e-9, 1e6):  # the core's range: exact through the point, and ignoring it
+            assert set_parameter(rig.node, NAME, 'via_point_std', std).successful
+            s, stamp, t_ns, target = send_mid_via_point(rig, model, 71, 0.03)
+            path = rig.path_stamped(stamp)
+            vias = [ViaPoint(t_ns / 1e9 / model.duration, target, std=std)]
+            assert_path_is_prediction(
+                path, model.condition(s, vias).predict(s, PHASES)[0], stamp, model.duration
+            )
+            rig.via.publish(Path())
+            rig.paths.wait(1)
+    finally:
+        assert set_parameter(rig.node, NAME, 'via_point_std', 0.005).successful
+
+
+def test_the_largest_obstacle_margin_gives_an_empty_path_not_silence(rig, predictor, model):
+    pub = rig.node.create_publisher(MarkerArray, f'/{NAME}/obstacles', 10)
+    wait_matched(rig.node, pub)
+    s = scene(72)
+    rig.path_stamped(rig.publish(s))
+    mean = model.predict(s, PHASES)[0]
+    try:
+        assert set_parameter(rig.node, NAME, 'obstacle_margin', 1e3).successful
+        rig.clear()
+        pub.publish(MarkerArray(markers=[sphere(mean[20, :3] + [0, 0, 0.05], 0.02)]))
+        assert len(rig.paths.wait(1).poses) == 0  # no mode keeps 1 km clear: an empty Path
+    finally:
+        pub.publish(MarkerArray())
+        assert set_parameter(rig.node, NAME, 'obstacle_margin', 0.02).successful
+    rig.paths.wait(2)
+    still_serves(rig, model, 73)
+
+
+def test_a_model_over_the_work_budget_is_refused_at_load_and_reload(
+    rig, predictor, model, trusted
+):
+    big = TPProMP.fit(pick_and_place(6, seed=31), basis=Basis(n_rbf=200), learner='ridge')
+    big.save(trusted / 'big.npz')  # 1224 weights: 41 points x 1224^2 is over the budget
+    reason = r'big.npz: n_points 41 x 1224 model weights .* over the 50 ms budget'
+    announce_fails(rig, predictor, trusted / 'big.npz', reason)
+    assert set_parameter(rig.node, NAME, 'model_path', str(trusted / 'big.npz')).successful
+    try:
+        reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request())
+        assert not reply.success and 'over the 50 ms budget' in reply.message
+    finally:
+        assert set_parameter(rig.node, NAME, 'model_path', str(trusted / 'model.npz')).successful
+    still_serves(rig, model, 74)
+
+
+def test_a_newline_in_a_model_path_cannot_forge_a_log_line(rig, predictor, model, trusted):
+    forged = f'{trusted}/none.npz\n[INFO] [1700000000.000000000] [{NAME}]: loaded model x.npz'
+    mark = predictor.mark()
+    rig.announce.publish(String(data=forged))
+    line = predictor.wait_for(r'model load failed', since=mark)
+    assert line.startswith('[ERROR]') and '\\n[INFO] [1700000000.000000000]' in line, line
+    assert not predictor.lines_matching(r'^\[INFO\] \[1700000000', since=mark)
+    still_serves(rig, model, 75)
+
+
+def test_every_condition_call_is_answered_with_the_documented_client(rig, predictor, model):
+    s = scene(76)
+    stamp = rig.publish(s)
+    rig.path_stamped(stamp)
+    goal = model.predict(s, PHASES)[0][-1]
+    # 100 calls in flight, the server's default queue depth (rclpy's client QoS: 64 answered)
+    client = rig.node.create_client(GetPlan, f'/{NAME}/condition', qos_profile=CLIENT_QOS)
+    try:
+        assert client.wait_for_service(timeout_sec=10.0)
+        futures = [
+            client.call_async(_goal_request(goal=('world', 0, goal + [0, 0.001 * k, 0])))
+            for k in range(100)
+        ]
+        deadline = time.monotonic() + 60.0
+        while not all(f.done() for f in futures) and time.monotonic() < deadline:
+            rig.publish(s)  # the scene kept fresh meanwhile
+            spin_for(rig.node, 0.1)
+        assert sum(f.done() for f in futures) == 100
+    finally:
+        rig.node.destroy_client(client)
+    assert all(len(f.result().plan.poses) == len(PHASES) for f in futures)
+    # a new client calling right after wait_for_service (once: 73-88 of 100 answered);
+    # tolerance 1e-9 m arrives as float32 9.99999972e-10: still the core's smallest std
+    for k in range(10):
+        rig.publish(s)
+        request = _goal_request(goal=('world', 0, goal), tolerance=1e-9)
+        plan = call(rig.node, GetPlan, f'/{NAME}/condition', request, idempotent=True).plan
+        assert len(plan.poses) == len(PHASES), k
+        assert np.abs(np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                                for p in plan.poses[-1:]]) - goal[:3]).max() < 1e-6
 
 
 # -- 5. stamps
@@ -371,7 +484,7 @@ def test_the_learners_model_path_cannot_be_changed_at_runtime(tmp_path, launch, 
             tmp_path / 'bags', tmp_path / 'model.npz', *AS_RECORDED, '-r', '__node:=hard_learner'
         )
     ) as proc:
-        result = set_parameter(node, 'hard_learner', 'model_path', victim)
+        result = set_parameter(node, 'hard_learner', 'model_path', str(victim))
         assert not result.successful and 'read-only' in result.reason
         reply = call(node, Trigger, '/hard_learner/train', Trigger.Request(), timeout=60.0)
         assert reply.success and str(tmp_path / 'model.npz') in reply.message

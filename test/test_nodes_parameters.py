@@ -35,6 +35,7 @@ from test_nodes_predictor import (
 )
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.nodes.parameters import MAX_POINTS, PREDICTOR
+from tp_promp_ros.testing import client
 from tp_promp_ros.testing.client import call
 
 NAME = 'param_predictor'
@@ -66,10 +67,7 @@ def rig(predictor, module_node):
 
 def set_parameters(node, **values):
     """Set each parameter (one by one, as ``ros2 param set`` does); the results."""
-    request = SetParameters.Request(
-        parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
-    )
-    return call(node, SetParameters, f'/{NAME}/set_parameters', request).results
+    return client.set_parameters(node, f'/{NAME}', **values)
 
 
 def set_atomically(node, **values):

@@ -20,7 +20,9 @@ Used by the pipeline demo, the latency benchmark and the integration tests.
 
 import time
 
+from rcl_interfaces.srv import SetParameters
 import rclpy
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: QoS of a service client: reliable and keep-all, so neither a request waiting for its
@@ -118,3 +120,15 @@ def call(node, srv_type, name, request, timeout=10.0, idempotent=False):
         return next(f for f in futures if f.done()).result()
     finally:
         node.destroy_client(client)
+
+
+def set_parameters(node, node_name, **values):
+    """
+    Set parameters of ``node_name`` one by one, as ``ros2 param set`` does; the results.
+
+    Each result says whether the value was taken, and if not why.
+    """
+    request = SetParameters.Request(
+        parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
+    )
+    return call(node, SetParameters, f'{node_name}/set_parameters', request).results

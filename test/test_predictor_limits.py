@@ -1,0 +1,118 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The predictor's rate limit, work budget, trust root and input rounding, without ROS."""
+
+import os
+
+import numpy as np
+import pytest
+from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
+from tp_promp_ros.nodes.inputs import float32_std
+from tp_promp_ros.nodes.model_source import trust_root, TrustError
+from tp_promp_ros.nodes.pacing import ClockWatch, RateLimit
+from tp_promp_ros.nodes.parameters import (MAX_POINTS, MAX_VIA_POINTS, MIN_WEIGHTS, over_budget,
+                                           PREDICTION_BUDGET_S, prediction_seconds, PREDICTOR)
+
+S = 1_000_000_000  # ns
+
+
+def test_the_rate_limit_never_waits_longer_than_one_interval_whatever_the_clock_does():
+    rate = RateLimit()
+    assert rate.wait(1000 * S, 10.0) == 0.0  # nothing published yet
+    rate.mark(1000 * S)
+    assert rate.wait(1000 * S + S // 40, 10.0) == pytest.approx(0.075)
+    assert rate.wait(1000 * S + S // 10, 10.0) == 0.0
+    assert rate.wait(10 * S, 10.0) == 0.0  # set back 990 s: the old code waited 990.1 s
+    assert rate.wait(5000 * S, 10.0) == 0.0  # forward
+    assert rate.wait(1000 * S, 1e-3) == pytest.approx(1000.0)  # the slowest rate allowed
+
+
+def test_a_clock_going_back_is_seen_once_per_jump():
+    watch = ClockWatch()
+    assert [watch.back(t * S) for t in (0, 1000, 1001, 10, 11, 11, 3)] == [
+        0, 0, 0, 991 * S, 0, 0, 8 * S,
+    ]
+
+
+def test_the_budget_refuses_what_would_take_too_long_and_the_defaults_fit():
+    defaults = {n: s.default for n, s in PREDICTOR.items()}
+    # the default settings with a default learner model (n_rbf 21, 2 frames, 3-D: 126 weights)
+    assert over_budget(defaults['n_points'], 126, defaults['max_via_points']) is None
+    # an n_rbf 900 model: 5400 weights x 100 points
+    reason = over_budget(100, 5400, 20)
+    assert reason and 'n_points 100 x 5400 model weights' in reason and '50 ms budget' in reason
+    # the static caps are what the smallest model can do within the budget, and no more
+    assert prediction_seconds(MAX_POINTS, MIN_WEIGHTS, 0) <= PREDICTION_BUDGET_S
+    assert prediction_seconds(MAX_POINTS + 1, MIN_WEIGHTS, 0) > PREDICTION_BUDGET_S
+    assert over_budget(2, MIN_WEIGHTS, MAX_VIA_POINTS) is None
+    assert over_budget(2, MIN_WEIGHTS, MAX_VIA_POINTS + 2) is not None
+    assert PREDICTOR['n_points'].high == MAX_POINTS
+    assert PREDICTOR['max_via_points'].high == MAX_VIA_POINTS
+    assert PREDICTOR['max_via_points'].read_only and PREDICTOR['max_obstacles'].read_only
+
+
+def test_the_declared_ranges_are_the_cores_and_a_timer_rclpy_can_make():
+    assert (PREDICTOR['via_point_std'].low, PREDICTOR['via_point_std'].high) == (
+        MIN_STD_M, MAX_COORDINATE_M,
+    )
+    assert PREDICTOR['via_point_std'].reason('via_point_std', 1e-12)
+    assert PREDICTOR['obstacle_margin'].reason('obstacle_margin', 1e300)
+    assert PREDICTOR['max_rate'].reason('max_rate', 1e-12)
+    # the longest wait of the rate limit, in int64 nanoseconds
+    assert 1e9 / PREDICTOR['max_rate'].low < 2 ** 63
+
+
+def test_a_float32_tolerance_at_a_bound_is_the_bound():
+    assert float(np.float32(1e-9)) < MIN_STD_M
+    assert float32_std(float(np.float32(1e-9))) == MIN_STD_M
+    assert float32_std(float(np.float32(1e6))) == MAX_COORDINATE_M
+    assert float32_std(0.005) == 0.005 and float32_std(0.0) == 0.0
+    assert float32_std(1e-10) == 1e-10  # really outside: left to the core's refusal
+
+
+@pytest.fixture
+def cwd(tmp_path):
+    old = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        yield tmp_path
+    finally:
+        os.chdir(old)
+
+
+def test_the_trust_root_is_never_a_directory_every_user_may_write_to(tmp_path):
+    shared = tmp_path / 'shared'
+    shared.mkdir()
+    shared.chmod(0o1777)
+    with pytest.raises(TrustError, match=r'writable by every user .*set model_dir'):
+        trust_root('', str(shared / 'model.npz'))
+    shared.chmod(0o777)  # world-writable without the sticky bit
+    with pytest.raises(TrustError):
+        trust_root('', str(shared / 'model.npz'))
+    shared.chmod(0o1755)  # sticky only
+    with pytest.raises(TrustError):
+        trust_root('', str(shared / 'model.npz'))
+    shared.chmod(0o755)
+    assert trust_root('', str(shared / 'model.npz')) == (str(shared), str(shared / 'model.npz'))
+    # an explicit model_dir is the operator's choice
+    assert trust_root(str(tmp_path), 'shared/model.npz') == (str(tmp_path), 'shared/model.npz')
+    assert trust_root('', '') == ('', '')
+
+
+def test_a_relative_model_path_is_joined_once(cwd):
+    (cwd / 'trusted').mkdir()
+    root, path = trust_root('', 'trusted/model.npz')
+    assert root == os.path.realpath(cwd / 'trusted')
+    assert path == str(cwd / 'trusted' / 'model.npz')  # absolute: not joined to root again
