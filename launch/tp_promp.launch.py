@@ -16,7 +16,7 @@
 Start the TP-ProMP learner and predictor with the package's parameter files.
 
     ros2 launch tp_promp_ros tp_promp.launch.py bag_path:=/my/demo_bags
-    ros2 launch tp_promp_ros tp_promp.launch.py model_path:=/tmp/model.npz use_sim_time:=true
+    ros2 launch tp_promp_ros tp_promp.launch.py model_path:=$HOME/tpp/model.npz use_sim_time:=true
 
 The learner trains on ``bag_path`` when its ``~/train`` service is called and
 writes ``model_path``; the predictor loads the same ``model_path`` at start and

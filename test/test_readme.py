@@ -197,3 +197,38 @@ def test_the_condition_client_works_as_written(launch, node, tmp_path):
             client.stop()
         assert line == '100 poses', client.output
         predictor.wait_for(r'~/condition: plan of 100 poses through 1 via-point\(s\)')
+
+
+def replay_command():
+    """Return the README's bag_replay command (the replay section's first bash block)."""
+    section = README[README.index('### Replaying a bag (`bag_replay`)'):]
+    return re.findall(r'```bash\n(.*?)\n```', section, re.S)[0]
+
+
+def test_the_condition_client_works_after_the_readme_replay_played_once(launch, node, tmp_path):
+    from test_nodes_predictor import fit
+    from tp_promp_ros.testing.client import Collector, spin_for
+    from nav_msgs.msg import Path as PathMsg
+
+    fit(31).save(tmp_path / 'model.npz')  # objects object_a and object_b, as the sample bags
+    args = ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p',
+            f'model_path:={tmp_path / "model.npz"}', '-p', 'model_topic:=/readme_replay/model']
+    # as the README starts it: on the wall clock, where poses age after the replay ends
+    env = {'PATH': f'{VENV_BIN}{os.pathsep}{os.environ["PATH"]}'}
+    with launch(args) as predictor:
+        paths = Collector(node, PathMsg, '/predictor_node/path')
+        replay = NodeProcess(['-c', f'exec {replay_command()}'], executable='bash', env=env,
+                             cwd=REPO)
+        try:
+            paths.wait(1, timeout=30)
+            # one pass of the 4.9 s bag at --rate 2, then the poses' pose_timeout (1 s): the
+            # newcomer's client comes later than that
+            spin_for(node, 2.45 + 1.0 + 0.5)
+            client = NodeProcess(['-c', condition_snippet()])
+            try:
+                line = client.wait_for(r'^\d+ poses$', timeout=30)
+            finally:
+                client.stop()
+        finally:
+            replay.stop()
+        assert line == '100 poses', predictor.output
