@@ -283,8 +283,12 @@ SECONDS_PER_POINT = 5e-6
 #: Per Path pose and squared model weight, cold (100 phases: 28 ms at 624 weights, 656 ms at
 #: 2424; 1000 phases at 150 weights: 11-29 ms): 0.9-1.3 ns, the largest taken.
 SECONDS_PER_POINT_WEIGHT2 = 1.3e-9
-#: Per via-point cubed: solving the conditioning system (200 via-points: 19.7-25.9 ms at 72-264
-#: weights).
+#: Per via-point, in the node: building and checking its ViaPoint and its share of the
+#: conditioning (a prediction per pose with 20 via-points: 1.7-10 ms, 100: 10-13 ms, 150: 39-72
+#: ms, 72 weights).
+SECONDS_PER_VIA = 4e-4
+#: Per via-point cubed: solving the conditioning system (200 via-points in the core: 19.7-25.9 ms
+#: at 72-264 weights).
 SECONDS_PER_VIA3 = 3.5e-9
 #: Per via-point and model weight: conditioning the weights (22 via-points: 1.0 ms at 1224
 #: weights, 1.7 ms at 2424).
@@ -303,12 +307,13 @@ def prediction_seconds(n_points: int, n_weights: int, n_via: int) -> float:
     ``n_points`` phases of a model of ``n_weights`` weights (all modes
     together) conditioned on ``n_via`` via-points:
     ``n_points (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 n_weights^2)
-    + n_via (SECONDS_PER_VIA3 n_via^2 + SECONDS_PER_VIA_WEIGHT n_weights)``.
+    + n_via (SECONDS_PER_VIA + SECONDS_PER_VIA3 n_via^2 + SECONDS_PER_VIA_WEIGHT n_weights)``.
     Each coefficient is the worst measured (an upper envelope), so the
     estimate errs long.
     """
     return (n_points * (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 * n_weights ** 2)
-            + n_via * (SECONDS_PER_VIA3 * n_via ** 2 + SECONDS_PER_VIA_WEIGHT * n_weights))
+            + n_via * (SECONDS_PER_VIA + SECONDS_PER_VIA3 * n_via ** 2
+                       + SECONDS_PER_VIA_WEIGHT * n_weights))
 
 
 def over_budget(n_points: int, n_weights: int, max_via_points: int) -> Optional[str]:
@@ -343,7 +348,10 @@ MAX_OBSTACLES = 16
 MAX_POINTS = int(
     PREDICTION_BUDGET_S / (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 * MIN_WEIGHTS ** 2)
 )
-MAX_VIA_POINTS = int((PREDICTION_BUDGET_S / SECONDS_PER_VIA3) ** (1 / 3)) - CONDITION_VIA_POINTS
+MAX_VIA_POINTS = max(
+    v for v in range(10000)
+    if prediction_seconds(2, MIN_WEIGHTS, v + CONDITION_VIA_POINTS) <= PREDICTION_BUDGET_S
+)
 
 PREDICTOR = {
     'model_path': Spec(
