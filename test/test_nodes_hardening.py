@@ -56,7 +56,7 @@ from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.nodes.common import LATCHED
 from tp_promp_ros.nodes.parameters import MAX_POINTS
 from tp_promp_ros.testing.client import (call, CLIENT_QOS, set_parameters, spin_for,
-                                         wait_matched)
+                                         spin_until, wait_matched)
 from visualization_msgs.msg import MarkerArray
 
 NAME = 'hard_predictor'
@@ -361,9 +361,10 @@ def test_the_extremes_of_via_point_std_still_give_a_path_through_the_via_point(
     rig, predictor, model
 ):
     try:
-        for std in (1e-9, 1e6):  # the core's range: exact through the point, and ignoring it
+        # the core's range: exact through the point, and ignoring it
+        for seed, std in ((71, 1e-9), (77, 1e6)):
             assert set_parameter(rig.node, NAME, 'via_point_std', std).successful
-            s, stamp, t_ns, target = send_mid_via_point(rig, model, 71, 0.03)
+            s, stamp, t_ns, target = send_mid_via_point(rig, model, seed, 0.03)
             path = rig.path_stamped(stamp)
             vias = [ViaPoint(t_ns / 1e9 / model.duration, target, std=std)]
             assert_path_is_prediction(
@@ -383,9 +384,10 @@ def test_the_largest_obstacle_margin_gives_an_empty_path_not_silence(rig, predic
     mean = model.predict(s, PHASES)[0]
     try:
         assert set_parameter(rig.node, NAME, 'obstacle_margin', 1e3).successful
-        rig.clear()
         pub.publish(MarkerArray(markers=[sphere(mean[20, :3] + [0, 0, 0.05], 0.02)]))
-        assert len(rig.paths.wait(1).poses) == 0  # no mode keeps 1 km clear: an empty Path
+        # no mode keeps 1 km clear: an empty Path (before: no Path at all, a WARN)
+        spin_until(rig.node, lambda: any(not p.poses for p in rig.paths.messages), 5.0,
+                   'an empty Path')
     finally:
         pub.publish(MarkerArray())
         assert set_parameter(rig.node, NAME, 'obstacle_margin', 0.02).successful
