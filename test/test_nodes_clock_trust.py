@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-predictor_node as a real process: a replayed clock jumping back, and where models come from.
+predictor_node as a real process: a replayed clock jumping back, and what it refuses at start.
 
 Each test starts its own predictor (its own name and topics).
 """
@@ -70,24 +70,47 @@ def test_predictions_go_on_after_the_replayed_clock_jumps_back(launch, node, tmp
         assert len(proc.lines_matching('node clock went back', since=first)) == 2  # once a jump
 
 
+def refusal_at_start(args):
+    """Run a predictor that must refuse to start: its one error line (exit status 2)."""
+    proc = NodeProcess(args)
+    try:
+        assert proc.proc.wait(timeout=30) == 2, proc.output
+    finally:
+        proc.kill()
+        proc.stop()
+    assert not proc.lines_matching('^READY'), proc.output
+    errors = proc.lines_matching('^error: ')
+    assert len(errors) == 1, proc.output
+    return errors[0]
+
+
 def test_a_model_in_a_directory_every_user_may_write_is_refused_at_start(tmp_path):
     shared = tmp_path / 'shared'
     shared.mkdir()
     fit(31).save(shared / 'model.npz')
     shared.chmod(0o1777)  # like /tmp
     _, args = remapped('shared_predictor')
-    proc = NodeProcess(predictor_args(shared / 'model.npz', '/shared_predictor/model', *args))
-    try:
-        assert proc.proc.wait(timeout=30) == 2
-    finally:
-        proc.kill()
-        proc.stop()
-    assert proc.lines_matching('^error: ') == [
+    assert refusal_at_start(
+        predictor_args(shared / 'model.npz', '/shared_predictor/model', *args)
+    ) == (
         f'error: TrustError: model_dir is empty and the directory of model_path, {shared}, is '
         'writable by every user (world-writable or sticky, like /tmp): any of them could choose '
         'the model; put the model in a directory of its own or set model_dir'
-    ], proc.output
-    assert not proc.lines_matching('^READY')
+    )
+
+
+def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path):
+    fit(31).save(tmp_path / 'model.npz')  # 72 weights: 41 points fit the budget, 5000 do not
+    _, args = remapped('budget_predictor')
+    line = refusal_at_start(
+        predictor_args(tmp_path / 'model.npz', '/budget_predictor/model', *args,
+                       '-p', 'n_points:=5000')
+    )
+    assert line == (
+        f'error: ConfigError: model_path {tmp_path / "model.npz"}: n_points 5000 x 72 model '
+        'weights with up to 22 via-points would take about 68 ms per prediction, over the 50 ms '
+        'budget; set a smaller n_points or train a smaller model'
+    )
 
 
 def test_a_relative_model_path_is_joined_to_its_directory_once(launch, node, tmp_path):

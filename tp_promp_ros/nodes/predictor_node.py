@@ -78,7 +78,8 @@ published.  At most ``max_via_points`` via-points and ``max_obstacles``
 obstacles per message are accepted (both read-only); n_points, the model's
 weights and max_via_points must fit the prediction budget of
 :func:`tp_promp_ros.nodes.parameters.over_budget` (else the setting or the
-model is refused with the reason); ``~/condition`` queues up to
+model is refused with the reason; at start-up the node exits with status 2);
+``~/condition`` queues up to
 ``condition_queue_depth`` requests.  Every logged line passes through
 :func:`tp_promp_ros.nodes.logtext.printable`.
 """
@@ -143,6 +144,10 @@ class NotReady(TPProMPError):
 
 class Waiting(NotReady):
     """Nothing to predict from yet (no model, or an object without a pose): logged as info."""
+
+
+class OverBudget(ModelFileError):
+    """A model whose predictions with the current settings would exceed the work budget."""
 
 
 def file_signature(path: str) -> Optional[Tuple[str, int, int, int]]:
@@ -221,7 +226,7 @@ class PredictorNode(Node):
         # The held-back timer runs on the steady clock: a node clock set back cannot strand it.
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.model_path:
-            ok, message = self.load(self.model_path)
+            ok, message = self.load(self.model_path, at_start=True)
             report(self.log, ok, message)
         else:
             self.log.warning(
@@ -293,11 +298,12 @@ class PredictorNode(Node):
         )
 
     # -- model ------------------------------------------------------------------------------------
-    def load(self, path: str) -> Tuple[bool, str]:
+    def load(self, path: str, at_start: bool = False) -> Tuple[bool, str]:
         """
         Load a model file from model_dir and try it: (success, message).
 
-        On failure the current model stays.
+        On failure the current model stays.  ``at_start`` a model over the
+        budget is a ConfigError (the start-up settings and model do not fit).
         """
         try:
             real = trusted_path(path, self.model_dir)
@@ -305,8 +311,8 @@ class PredictorNode(Node):
             model = TPProMP.load(real)
             reason = over_budget(self.n_points, weights(model), self.max_via_points)
             if reason:
-                raise ModelFileError(f'{real}: {reason}; set a smaller n_points or train a '
-                                     'smaller model')
+                raise OverBudget(f'{real}: {reason}; set a smaller n_points or train a '
+                                 'smaller model')
             try:
                 self.tried(model, [], [])
             except TPProMPError as exc:
@@ -314,6 +320,8 @@ class PredictorNode(Node):
                     f'{real}: a prediction with this model fails: {exc}'
                 ) from None
         except (TPProMPError, OSError) as exc:
+            if at_start and isinstance(exc, OverBudget):
+                raise ConfigError(f'model_path {exc}') from None
             kept = 'keeping the current model' if self.model is not None else 'no model loaded'
             return False, f'model load failed, {kept}: {exc}'
         self.model, self.model_path, self.model_signature = model, path, signature
