@@ -338,6 +338,7 @@ def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
         GetPlan,
         '/predictor_node/condition',
         _goal_request(('world', 0, p_start), ('world', 0, p_goal), tolerance=0.002),
+        idempotent=True,
     ).plan
     expected = model.condition(
         s, [ViaPoint(0.0, p_start, std=0.002), ViaPoint(1.0, p_goal, std=0.002)]
@@ -357,6 +358,7 @@ def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
         GetPlan,
         '/predictor_node/condition',
         _goal_request(('world', 1_000_000_000, p_mid)),
+        idempotent=True,
     ).plan
     expected = model.condition(s, [ViaPoint(1.0 / model.duration, p_mid, std=VIA_STD)])
     assert_path_is_prediction(plan, expected.predict(s, PHASES)[0], stamp, model.duration)
