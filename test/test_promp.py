@@ -467,3 +467,17 @@ def test_basis_keeps_phases_in_use_while_new_phases_come_and_go():
     assert len(basis._cache) == CACHE_SIZE
     first = np.array([0.1])
     assert first.tobytes() not in basis._cache  # the least recently used went first
+
+
+@pytest.mark.parametrize('flat', [False, True])
+def test_em_on_identical_demos_gives_a_model_of_that_demo(flat):
+    # Zero spread: the prior's variance floor is relative to the weights (an absolute 1e-16
+    # left the ECME mean step's normal equations singular for 100 m-scale weights).
+    t = np.linspace(0, 1, 100)
+    y = 100.0 * (np.ones((100, 3)) if flat else np.stack([np.sin(3 * t + k) for k in range(3)], 1))
+    promp = ProMP.fit([(t, y)] * 5, basis=Basis(n_rbf=21))
+    mean, cov = promp.marginal(t)
+    # within the basis' approximation error of the demo (0.012 m for the sine), and as sure
+    np.testing.assert_allclose(mean, y, atol=0.05)
+    assert np.sqrt(np.diagonal(cov, axis1=1, axis2=2)).max() < 0.01
+    assert np.linalg.eigvalsh(promp.cov).min() > 0

@@ -58,6 +58,9 @@ CHECK_PHASES = np.linspace(0.0, 1.0, 101)
 #: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase
 #: reaches.
 NULL_RTOL = 1e-10
+#: With no spread in the demos the prior's variance floor is this fraction of the mean squared
+#: weight (times prior_jitter): a relative std of 1e-7, far below any demo's spread.
+FLAT_RTOL = 1e-10
 
 
 #: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2), the
@@ -364,9 +367,11 @@ def niw_prior(
     sigma0: np.ndarray = np.zeros((M, K, M, K))
     sigma0[idx, :, idx, :] = mle[idx, :, idx, :]
     sigma0 = sigma0.reshape(p, p)
-    jitter = prior_jitter * max(
-        np.trace(sigma0) / p, 1e-12 if jitter_floor is None else jitter_floor
-    )
+    if jitter_floor is None:
+        # Relative to the weights' own size: an absolute floor vanishes next to large weights, and
+        # on identical demos (zero spread) leaves EM's normal equations numerically singular.
+        jitter_floor = max(FLAT_RTOL * float(np.mean(mean**2)), 1e-12)
+    jitter = prior_jitter * max(np.trace(sigma0) / p, jitter_floor)
     sigma0 += jitter * np.eye(p)
     v0 = p + 1 if prior_dof is None else float(prior_dof)
     if v0 <= p - 1:
