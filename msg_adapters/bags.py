@@ -40,16 +40,13 @@ object-pose stream, and :func:`write_bag` stores messages in either storage.
 
 from dataclasses import replace
 from pathlib import Path
-import sqlite3
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
 from rosbags.rosbag2 import Reader
-from rosbags.rosbag2 import ReaderError
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer
-from rosbags.serde import SerdeError
 from rosbags.typesys import get_typestore
 from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
@@ -59,10 +56,12 @@ from tp_promp_ros.core.frames import continuous_quaternions
 from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
+from tp_promp_ros.nodes.logtext import printable
 
 from .arrays import ns_to_stamp
 from .arrays import pose_to_arrays
 from .arrays import stamp_to_ns
+from .cdr import pose_stamped_from_cdr
 
 TYPESTORE = get_typestore(Stores.ROS2_KILTED)
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
@@ -71,10 +70,9 @@ GRIPPER_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 #: Default first stamp of written bags (2023-11-14), nanoseconds since the epoch.
 START_NS = 1_700_000_000 * 1_000_000_000
-#: What reading a damaged bag raises inside rosbags (bad metadata, truncated database or chunk,
-#: bad CDR).
-_UNREADABLE = (ReaderError, SerdeError, sqlite3.Error, OSError, KeyError, ValueError, IndexError,
-               AssertionError)
+#: Most messages read from one bag on the gripper and object topics, checked on the metadata's
+#: counts before reading: kept as arrays (68 bytes each), 5e6 take 340 MB.
+MAX_MESSAGES = 5_000_000
 
 
 class BagError(TPProMPError):
@@ -109,11 +107,52 @@ def find_bags(path: Union[str, Path]) -> List[Path]:
 
 
 # -- reading -------------------------------------------------------------------------------------
+class _Poses:
+    """
+    One topic's decoded messages as arrays, grown as they come (no message objects kept).
+
+    ``stamps`` (n,) int64 ns, ``poses`` (n, 7) position m + quaternion (x, y, z, w),
+    ``frame`` (n,) index into ``frame_ids`` (the distinct header frame ids, in order seen).
+    """
+
+    def __init__(self, capacity):
+        self.n = 0
+        self.stamps = np.empty(capacity, dtype=np.int64)
+        self.poses = np.empty((capacity, 7))
+        self.frame = np.empty(capacity, dtype=np.int32)
+        self.frame_ids = {}
+
+    def add(self, stamp_ns, frame_id, position, quaternion):
+        if self.n == len(self.stamps):  # the metadata's count was short: grow by half
+            grow = max(16, self.n // 2)
+            self.stamps = np.concatenate([self.stamps, np.empty(grow, dtype=np.int64)])
+            self.poses = np.concatenate([self.poses, np.empty((grow, 7))])
+            self.frame = np.concatenate([self.frame, np.empty(grow, dtype=np.int32)])
+        i = self.n
+        self.stamps[i] = stamp_ns
+        self.poses[i, :3], self.poses[i, 3:] = position, quaternion
+        self.frame[i] = self.frame_ids.setdefault(frame_id, len(self.frame_ids))
+        self.n += 1
+
+    def trimmed(self):
+        """Return the arrays cut to the messages read: (stamps, poses, frame, frame_ids list)."""
+        n = self.n
+        return self.stamps[:n], self.poses[:n], self.frame[:n], list(self.frame_ids)
+
+
+def _decode(raw, msgtype):
+    """Return (stamp ns, frame_id, position (3,), quaternion (4,)) of one serialized message."""
+    if msgtype == POSE_STAMPED:  # the raw CDR reader, several times faster than rosbags' objects
+        return pose_stamped_from_cdr(raw)
+    msg = TYPESTORE.deserialize_cdr(raw, msgtype)
+    return (stamp_to_ns(msg.header.stamp), msg.header.frame_id, *pose_to_arrays(msg))
+
+
 def _read_poses(path, gripper_topic, object_topics):
     """
     Decode the bag.
 
-    (gripper rows, {frame: object rows}); a row is (stamp_ns, frame_id, position, quaternion).
+    (gripper, {frame: object}) as :class:`_Poses` arrays; at most MAX_MESSAGES in all.
     """
     name = Path(path).name
     with Reader(path) as reader:
@@ -124,22 +163,30 @@ def _read_poses(path, gripper_topic, object_topics):
             raise BagError(name, f'missing topic(s) {missing}; the bag has {sorted(conns)}')
         if conns[gripper_topic].msgtype not in GRIPPER_TYPES:
             raise BagError(
-                name, f'gripper topic {gripper_topic!r} has type {conns[gripper_topic].msgtype}, '
+                name, f'gripper topic {gripper_topic!r} has type '
+                f'{printable(conns[gripper_topic].msgtype)}, '
                 f'expected one of {list(GRIPPER_TYPES)}')
         for frame, topic in object_topics.items():
             if conns[topic].msgtype != POSE_STAMPED:
-                raise BagError(name, f'{frame} topic {topic!r} has type {conns[topic].msgtype}, '
-                                     f'expected {POSE_STAMPED}')
-        frame_of_topic = {t: f for f, t in object_topics.items()}
-        gripper, objects = [], {f: [] for f in object_topics}
-        for conn, _, raw in reader.messages(connections=[conns[t] for t in wanted]):
-            msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
-            row = (stamp_to_ns(msg.header.stamp), msg.header.frame_id, *pose_to_arrays(msg))
-            if conn.topic == gripper_topic:
-                gripper.append(row)
-            if conn.topic in frame_of_topic:
-                objects[frame_of_topic[conn.topic]].append(row)
-    return gripper, objects
+                raise BagError(name, f'{frame} topic {topic!r} has type '
+                                     f'{printable(conns[topic].msgtype)}, expected {POSE_STAMPED}')
+        counts = {t: conns[t].msgcount for t in wanted}
+        if sum(counts.values()) > MAX_MESSAGES:
+            raise BagError(name, _too_many(sum(counts.values())))
+        rows = {t: _Poses(max(counts[t], 0)) for t in dict.fromkeys(wanted)}
+        read = 0
+        for conn, _, raw in reader.messages(connections=[conns[t] for t in rows]):
+            read += 1
+            if read > MAX_MESSAGES:  # the metadata understated the count
+                raise BagError(name, _too_many(f'more than {read - 1}'))
+            rows[conn.topic].add(*_decode(raw, conn.msgtype))
+    return rows[gripper_topic], {f: rows[t] for f, t in object_topics.items()}
+
+
+def _too_many(count):
+    return (f'{count} messages on the gripper and object topics, more than the {MAX_MESSAGES} '
+            f'a bag may hold (MAX_MESSAGES: one recording, {MAX_MESSAGES // 1000} s of gripper '
+            f'poses at 1 kHz)')
 
 
 def _align_hemisphere(quaternions, reference):
@@ -209,47 +256,50 @@ def motion_start_ns(stamps_ns: ArrayLike, positions: ArrayLike,
 
 
 def _decoded_poses(path, name, gripper_topic, object_topics):
-    """Return :func:`_read_poses` of the bag, every rosbags failure a BagError naming it."""
+    """Return :func:`_read_poses` of the bag, every failure while reading it a BagError."""
     try:
         return _read_poses(Path(path), gripper_topic, object_topics)
     except BagError:
         raise
     except FileNotFoundError as exc:
-        raise BagError(name, f'not a bag: {exc}') from None
-    except _UNREADABLE as exc:
-        raise BagError(name, f'unreadable bag ({type(exc).__name__}: {exc})') from None
+        raise BagError(name, f'not a bag: {printable(exc)}') from None
+    except MemoryError:
+        raise BagError(name, 'ran out of memory reading it (MemoryError)') from None
+    # rosbags and its storage libraries raise whatever a damaged file provokes (ReaderError,
+    # OverflowError, UnicodeDecodeError, struct.error, KeyError, ...): each is this bag's problem.
+    except Exception as exc:
+        raise BagError(
+            name, f'unreadable bag ({type(exc).__name__}: {printable(exc)})') from None
 
 
 def _gripper_arrays(name, gripper, gripper_topic):
     """Return stamps (T,) ns, positions (T, 3) m, quaternions (T, 4) of the finite gripper rows."""
-    if not gripper:
+    stamps, poses, _, _ = gripper.trimmed()
+    if not len(stamps):
         raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
-    stamps = np.array([r[0] for r in gripper], dtype=np.int64)
-    positions = np.array([r[2] for r in gripper])
-    quats = np.array([r[3] for r in gripper])
-    bad = ~np.all(np.isfinite(np.hstack([positions, quats])), axis=1)
+    bad = ~np.all(np.isfinite(poses), axis=1)
     if bad.any():
         i = int(np.argmax(bad))
         raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
                              f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
-    return stamps, positions, quats
+    return stamps, poses[:, :3], poses[:, 3:]
 
 
 def _object_pose(name, frame, topic, rows, start, at, world):
-    """Return the robust pose of ``frame`` from its rows stamped before ``start`` (ns)."""
-    before = [r for r in rows if r[0] < start]
-    if not before:
+    """Return the robust pose of ``frame`` from its messages stamped before ``start`` (ns)."""
+    stamps, poses, frame_index, frame_ids = rows.trimmed()
+    before = stamps < start
+    if not before.any():
         raise BagError(name, f'no {frame} pose on {topic!r} before the motion starts {at}')
-    other = sorted({r[1] for r in before} - {world})
+    other = sorted({frame_ids[i] for i in np.unique(frame_index[before])} - {world})
     if other:
         raise BagError(
             name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
-    p = np.array([r[2] for r in before])
-    q = np.array([r[3] for r in before])
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+    p, q = poses[before, :3], poses[before, 3:]
+    if not np.all(np.isfinite(poses[before])):
         raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
     try:
-        return RigidTransform.from_pose(*robust_pose(p, q), name=f'{name} {frame}')
+        return RigidTransform.from_pose(*robust_pose(p, q), name=f'{printable(name)} {frame}')
     except FrameError as exc:
         raise BagError(name, str(exc)) from None
 
@@ -280,18 +330,21 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
     stamps, positions, quats = _gripper_arrays(name, gripper, gripper_topic)
     if orientation:
         quats = continuous_quaternions(quats)
+    # the demo's name is logged, reported and saved: escaped once here (see printable)
     trajectory = Demo((stamps - stamps[0]) / 1e9,
-                      np.hstack([positions, quats]) if orientation else positions, {}, name)
+                      np.hstack([positions, quats]) if orientation else positions, {},
+                      printable(name))
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
         raise BagError(
             name, f'the gripper never moves more than motion_threshold = {motion_threshold} m '
             f'from its first pose')
     at = f'(t = {(start - stamps[0]) / 1e9:.3f} s)'
-    world = gripper[0][1]
+    world = gripper.trimmed()[3][gripper.frame[0]]
     frames = {frame: _object_pose(name, frame, object_topics[frame], rows, start, at, world)
               for frame, rows in objects.items()}
-    return RawDemo(trajectory.times, trajectory.states, frames, name, trajectory.merged)
+    return RawDemo(trajectory.times, trajectory.states, frames, trajectory.name,
+                   trajectory.merged)
 
 
 def read_demo_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],

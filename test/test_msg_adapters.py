@@ -18,6 +18,7 @@ msg_adapters.
 ROS messages <-> numpy, prediction -> Path / PoseArray / MarkerArray, bags <-> demos.
 """
 
+import re
 import struct
 import subprocess
 import sys
@@ -28,6 +29,7 @@ from geometry_msgs.msg import Pose
 from geometry_msgs.msg import PoseArray
 from geometry_msgs.msg import Quaternion
 from geometry_msgs.msg import Vector3
+from msg_adapters import bags
 from msg_adapters.arrays import checked_transform
 from msg_adapters.arrays import ellipsoids
 from msg_adapters.arrays import MessageError
@@ -453,6 +455,27 @@ def test_demo_bag_round_trip(tmp_path, demos, storage, gripper_type):
     for f in TOPICS:
         assert np.allclose(back.frames[f].A, demo.frames[f].A, atol=1e-12)
         assert np.array_equal(back.frames[f].b, demo.frames[f].b)
+
+
+def test_message_counts_are_bounded_and_a_short_metadata_count_still_reads_all(
+        tmp_path, demos, monkeypatch):
+    demo = demos[0]
+    write_bag(tmp_path / 'bag', demo_bag_messages(demo, GRIPPER, TOPICS))
+    n_objects = 2 * (int(np.floor((0.5 + demo.times[-1] - demo.times[0]) * 10)) + 1)
+    total = len(demo.times) + n_objects
+    # the metadata's counts size the arrays; counts understated (1 each) grow them instead
+    meta = tmp_path / 'bag' / 'metadata.yaml'
+    meta.write_text(re.sub(r'(\n  - message_count: )\d+', r'\g<1>1', meta.read_text()))
+    back = read_demo_bag(tmp_path / 'bag', GRIPPER, TOPICS)
+    assert np.array_equal(back.states, demo.states)
+    assert np.abs(back.times - (demo.times - demo.times[0])).max() < 1e-9
+    monkeypatch.setattr(bags, 'MAX_MESSAGES', total - 1)
+    with pytest.raises(BagError, match=f"bag 'bag': more than {total - 1} messages on the "
+                                       f'gripper and object topics, more than the {total - 1}'):
+        read_demo_bag(tmp_path / 'bag', GRIPPER, TOPICS)
+    write_bag(tmp_path / 'counted', demo_bag_messages(demo, GRIPPER, TOPICS))
+    with pytest.raises(BagError, match=f"bag 'counted': {total} messages on the gripper"):
+        read_demo_bag(tmp_path / 'counted', GRIPPER, TOPICS)
 
 
 def test_object_pose_is_a_robust_average_of_the_messages_before_the_motion(tmp_path, demos):

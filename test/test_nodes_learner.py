@@ -20,6 +20,7 @@ Bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags, preprocessing
 
 from dataclasses import replace
 import re
+import struct
 
 from msg_adapters.bags import (
     demo_bag_messages,
@@ -92,6 +93,22 @@ def write_bad_bags(folder, demo):
     data = folder / 'bad_unreadable' / 'bad_unreadable.mcap'
     data.write_bytes(b'not an mcap file at all')
     (folder / 'bad_empty_dir').mkdir()
+    write_bag(folder / 'bad_damaged_chunk', good)
+    damage_first_message(folder / 'bad_damaged_chunk' / 'bad_damaged_chunk.mcap')
+
+
+def damage_first_message(mcap):
+    """Flip the 3 top bytes of the length of the first message record in the first chunk."""
+    data = bytearray(mcap.read_bytes())
+    at = 8  # after the magic: records of opcode (1 byte) + length (u64) + content
+    while data[at] != 0x06:  # to the first chunk
+        at += 9 + struct.unpack_from('<Q', data, at + 1)[0]
+    compression = struct.unpack_from('<I', data, at + 9 + 28)[0]
+    at += 9 + 32 + compression + 8  # times, size, crc, compression name, records length
+    while data[at] != 0x05:  # to its first message record
+        at += 9 + struct.unpack_from('<Q', data, at + 1)[0]
+    data[at + 6:at + 9] = bytes(b ^ 0xFF for b in data[at + 6:at + 9])
+    mcap.write_bytes(bytes(data))
 
 
 def write_recordings(folder, recordings):
@@ -158,7 +175,7 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
     with launch(
         learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'min_demos:=3')
     ) as proc:
-        assert 'trained on 3 of 8 demos given' in proc.lines_matching('^READY')[0]
+        assert 'trained on 3 of 9 demos given' in proc.lines_matching('^READY')[0]
         log = proc.output
         assert "skipped bag 'bad_missing_topic': missing topic(s) ['/object_b/pose']" in log
         assert (
@@ -168,6 +185,11 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
         assert "skipped demo 'bad_short', field 'times': 3 samples, need at least 5" in log
         assert "skipped bag 'bad_unreadable': unreadable bag (" in log
         assert "skipped bag 'bad_empty_dir': not a bag" in log
+        # rosbags' own OverflowError on a mangled record length (it used to end the node)
+        assert (
+            "skipped bag 'bad_damaged_chunk': unreadable bag (OverflowError: cannot fit 'int' "
+            'into an index-sized integer)' in log
+        )
         assert_same_predictions(
             TPProMP.load(model_file), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF))
         )
@@ -199,7 +221,7 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
 
         write_demos(bags, demos[2:5], start=2)  # more data arrives; retrain on request
         done = call(node, Trigger, '/learner_node/train', Trigger.Request())
-        assert done.success and 'trained on 4 of 9 demos given' in done.message, done.message
+        assert done.success and 'trained on 4 of 10 demos given' in done.message, done.message
         assert models.wait(1).data == str(model_file)
         reference = TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF))
         assert_same_predictions(TPProMP.load(model_file), reference)
