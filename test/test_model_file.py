@@ -34,7 +34,7 @@ import numpy as np
 import pytest
 from tp_promp_ros.core import model_file
 from tp_promp_ros.core.basis import Basis
-from tp_promp_ros.core.errors import ModelFileError
+from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place
 
@@ -189,7 +189,54 @@ def test_a_declared_size_beyond_the_limit_is_refused_without_allocating(tmp_path
         _header_only_member(zf, 'cov_w', (1, P, P))
         _header_only_member(zf, 'noise_var', (1, M))
     load_fails(tmp_path / 'huge.npz',
-               rf'cov_w: {P * P * 8} bytes, more than the {model_file.MAX_MEMBER_BYTES}')
+               rf'meta: weight dimension 7 dims x 40 frame\(s\) x 1004 basis functions = {P}, '
+               rf'more than MAX_WEIGHTS = {model_file.MAX_WEIGHTS}')
+
+
+def test_a_weight_dimension_over_the_bound_is_refused_on_the_metadata_before_any_array(
+        tmp_path, parts):
+    """
+    n_rbf 900 over 2 frames: a valid such file (deflated: 0.3 MB) took 6-8 s and 1.4 GB to load.
+
+    Its members declare the right shapes (cov_w 235 MB, under the member limit) but hold no data:
+    only the metadata is read.
+    """
+    meta = json.loads(str(parts['meta']))
+    meta['basis'] = {'type': 'rbf+poly', 'n_rbf': 900, 'width': 1 / 900, 'poly_order': 3}
+    P = 3 * 2 * 904
+    assert P * P * 8 < model_file.MAX_MEMBER_BYTES
+    with zipfile.ZipFile(tmp_path / 'wide.npz', 'w') as zf:
+        for name, value in (('meta', np.array(json.dumps(meta))), ('mixture_weights', np.ones(1))):
+            with zf.open(name + '.npy', 'w') as w:
+                np.lib.format.write_array(w, value)
+        for name, shape in (('mean_w', (1, P)), ('cov_w', (1, P, P)), ('noise_var', (1, 6))):
+            _header_only_member(zf, name, shape)
+    load_fails(tmp_path / 'wide.npz',
+               rf'meta: weight dimension 3 dims x 2 frame\(s\) x 904 basis functions = {P}, '
+               rf'more than MAX_WEIGHTS = {model_file.MAX_WEIGHTS} ')
+
+
+def test_the_fit_refuses_a_weight_dimension_over_the_bound_before_fitting():
+    demos = pick_and_place(4, seed=5)
+    n_rbf = model_file.MAX_WEIGHTS // 6 - 4  # 3-D, 2 frames: exactly the bound
+    assert TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf), learner='ridge').promp.n_weights == \
+        model_file.MAX_WEIGHTS
+    with pytest.raises(TPProMPError, match=rf'model too large: weight dimension 3 dims x 2 '
+                                           rf'frame\(s\) x {n_rbf + 5} basis functions'):
+        TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf + 1))
+
+
+def test_save_never_replaces_a_model_by_one_the_loader_refuses(tmp_path, model):
+    path = tmp_path / 'model.npz'
+    model.save(path)
+    before = path.read_bytes()
+    bloated = TPProMP(model.components, model.mixture_weights, model.frames, model.object_names,
+                      model.dim, model.duration, model.up,
+                      {'note': 'x' * (model_file.MAX_META_CHARS + 1)})
+    with pytest.raises(ModelFileError, match=r'model.npz: not replaced: the model written would '
+                                             r'not load \(meta: \d+ characters, more than '):
+        bloated.save(path)
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ['model.npz']
 
 
 def test_a_mangled_npy_header_is_a_model_file_error(tmp_path, parts):

@@ -77,9 +77,27 @@ MAX_META_CHARS = 4 * 2**20
 MAX_FILE_BYTES = 2**30
 #: Bounds on what the metadata may declare, so no shape derived from it is absurd.
 MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
+#: Largest weight dimension P = state dimension x frames x basis functions a model may have,
+#: checked on the metadata before any array is read and by the fit before fitting.  At P = 2400
+#: (e.g. 7-D over 6 frames with 57 basis functions) a load takes 0.85 s and 330 MB and a first
+#: prediction 0.19 s; at 5424 (3-D, 2 frames, n_rbf 900) 6.3 s, 1.4 GB and 1.3 s, from a 0.3 MB
+#: deflated file (bench/bench_model_bounds.py).  P^2 scales the memory, P^3 the time.
+MAX_WEIGHTS = 2400
 #: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
 SYMMETRY_RTOL = 1e-8
 TEMP_SUFFIX = '.tmp'
+
+
+def weight_dimension_problem(dim: int, n_frames: int, n_features: int) -> str | None:
+    """Why a model of these sizes is too large (see MAX_WEIGHTS), or None if it is not."""
+    P = dim * n_frames * n_features
+    if P <= MAX_WEIGHTS:
+        return None
+    return (
+        f'weight dimension {dim} dims x {n_frames} frame(s) x {n_features} basis functions = '
+        f'{P}, more than MAX_WEIGHTS = {MAX_WEIGHTS} (what loading and predicting handle '
+        'in about a second)'
+    )
 
 
 # -- writing
@@ -91,7 +109,8 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     Returns the path.
 
     An existing ``path`` that is not a regular file (a directory, FIFO,
-    device) is never replaced: :class:`ModelFileError`.
+    device) is never replaced, nor is any file by one that :func:`load_model`
+    refuses (the temp file is loaded before the rename): :class:`ModelFileError`.
     """
     meta = {
         'format': MODEL_FORMAT,
@@ -135,6 +154,13 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
         f.flush()
         os.fsync(fd)
         os.fchmod(fd, mode)
+        try:
+            load_model(tmp, type(model))
+        except ModelFileError as e:
+            raise ModelFileError(
+                f'{path}: not replaced: the model written would not load '
+                f'({str(e).removeprefix(tmp + ": ")})'
+            ) from None
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -330,6 +356,9 @@ def _read(zf: zipfile.ZipFile, model_cls: type[TPProMP]) -> TPProMP:
         frame_set = _field(
             meta, 'frame_set', lambda v: isinstance(v, str) and v, 'a frame set name'
         )
+    problem = weight_dimension_problem(dim, len(frames), basis.n_features)
+    if problem:
+        raise _Invalid(f'meta: {problem}')
     M = dim * len(frames)
     P = M * basis.n_features
     weights = _read_weights(zf, version)

@@ -65,7 +65,7 @@ from .demos import (
 from .errors import CovarianceError, DemoError, FrameError, TPProMPError
 from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
 from .mixture import fit_mixture
-from .model_file import load_model, save_model, STATE_LAYOUTS
+from .model_file import load_model, save_model, STATE_LAYOUTS, weight_dimension_problem
 from .promp import inverse_sym3, ProMP
 
 if TYPE_CHECKING:  # both build on this module
@@ -667,6 +667,7 @@ class TPProMP:
         frames: the frame set, one of :data:`FRAME_SETS` (see :func:`frame_set`);
         default 'objects', or 'selected' with ``paired_frames=True`` (its older
         name).  Other options go to :meth:`ProMP.fit` (or :func:`fit_mixture`).
+        A weight dimension over :data:`.model_file.MAX_WEIGHTS` is refused before fitting.
         """
         demos, objects = check_demos(demos)
         basis = basis or Basis()
@@ -678,6 +679,10 @@ class TPProMP:
             )
         which = frames
         specs, scores = frame_set(demos, objects, which, up)
+        # before fitting: a model too large to load and predict with is never made
+        problem = weight_dimension_problem(demos[0].dim, len(specs), basis.n_features)
+        if problem:
+            raise TPProMPError(f'model too large: {problem}')
         trajectories = frame_trajectories(demos, specs, up)
         summary = {
             'demos': [d.name for d in demos],
