@@ -22,7 +22,7 @@ from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import DemoError, TPProMPError
 from tp_promp_ros.core.frames import continuous_quaternions, RigidTransform
 from tp_promp_ros.core.preprocess import interpolate_states, PAPER_DT, resample, slerp
-from tp_promp_ros.core.preprocess.resample import step_range
+from tp_promp_ros.core.preprocess.resample import MAX_SAMPLES, step_range
 
 
 def random_quats(rng, n):
@@ -176,3 +176,13 @@ def test_step_range_holds_every_dt_that_gives_the_grid():
                 round(duration / (lo * (1 - eps))) == steps + 1
                 and round(duration / (hi * (1 + eps))) == steps - 1
             )
+
+
+def test_a_grid_of_more_than_max_samples_is_refused_before_it_is_built():
+    t = np.linspace(0.0, 4.0, 50)
+    demo = Demo(t, np.column_stack([t, t, t]), {'a': RigidTransform()}, 'long')
+    assert len(resample(demo, 4.0 / (MAX_SAMPLES - 1)).times) == MAX_SAMPLES
+    # 1e-4 s over 4 s: the DTW of 40001-sample demos would need 64 GB
+    with pytest.raises(DemoError, match=r"'long', field 'times': lasts 4 s: 40001 samples at "
+                                        rf'dt = 0.0001 s, more than MAX_SAMPLES = {MAX_SAMPLES}'):
+        resample(demo, 1e-4)

@@ -28,6 +28,11 @@ from ..demos import Demo, interp_columns, MIN_SAMPLES
 from ..errors import DemoError, TPProMPError
 from ..frames import continuous_quaternions
 
+#: Most samples a resampled demo may have: the DTW alignment of two such demos takes 40 bytes
+#: per sample pair (2000 x 2000: 0.75 s, 200 MB; 4000 x 4000: 2.5 s, 850 MB), and the
+#: reference choice aligns every pair of demos.  160 s at the paper's 0.08 s.
+MAX_SAMPLES = 2000
+
 #: The paper's common time step (s).
 PAPER_DT = 0.08
 METHODS = ('linear', 'cubic')
@@ -123,18 +128,20 @@ def resample(demo: Demo, dt: float = PAPER_DT, method: str = 'linear') -> Demo:
     The first and last states are the recorded ones: positions exactly, the
     orientation the same rotation to rounding (slerp at the end samples; the
     last quaternion possibly negated).  See :func:`step_range` for the steps
-    ``dt`` a grid is consistent with.
+    ``dt`` a grid is consistent with.  A grid of fewer than MIN_SAMPLES or
+    more than :data:`MAX_SAMPLES` samples is a DemoError.
     """
     dt = float(dt)
     if not (np.isfinite(dt) and dt > 0):
         raise TPProMPError(f'resampling step dt must be a positive number of seconds, got {dt}')
     steps = max(1, int(np.round(demo.duration / dt)))
-    if steps + 1 < MIN_SAMPLES:
+    if not MIN_SAMPLES <= steps + 1 <= MAX_SAMPLES:
         raise DemoError(
             demo.name,
             'times',
             f'lasts {demo.duration:.3g} s: {steps + 1} samples at dt = {dt:g} s, '
-            f'need at least {MIN_SAMPLES}',
+            + (f'need at least {MIN_SAMPLES}' if steps + 1 < MIN_SAMPLES else
+               f'more than MAX_SAMPLES = {MAX_SAMPLES} (a larger dt, or shorter demos)'),
         )
     new_times = demo.times[0] + (demo.duration / steps) * np.arange(steps + 1)
     new_times[-1] = demo.times[-1]
