@@ -34,12 +34,15 @@ from msg_adapters.bags import (
 )
 import numpy as np
 import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tp_promp_ros.core.auto import (
     Candidate, MARGIN, preprocess, preprocessing_variants, ranked, Score)
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.model_file import MAX_WEIGHTS
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
@@ -728,3 +731,59 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     assert_same_predictions(
         model, TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
     )
+
+
+def set_learner_parameters(node, **values):
+    """Set the learner's parameters one by one, as ``ros2 param set`` does; the results."""
+    request = SetParameters.Request(
+        parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
+    )
+    return call(node, SetParameters, '/learner_node/set_parameters', request).results
+
+
+def test_a_model_too_large_to_load_is_refused_before_fitting_and_the_old_model_kept(
+    tmp_path, demos, launch, node
+):
+    write_demos(tmp_path / 'bags', demos[:4])
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
+        before = model_file.read_bytes()
+        # n_rbf 1000 used to train for 30 s into a 290 MB file that TPProMP.load refuses
+        refused = set_learner_parameters(node, n_rbf=1000)[0]
+        assert not refused.successful and 'Max: 800' in refused.reason, refused.reason
+        assert set_learner_parameters(node, n_rbf=500)[0].successful  # fits 1 object, not 2
+        reply = call(node, Trigger, '/learner_node/train', Trigger.Request(), timeout=60.0)
+        assert not reply.success and reply.message.startswith(
+            'model too large: weight dimension 3 dims x 2 frame(s) x 504 basis functions = '
+            f'3024, more than MAX_WEIGHTS = {MAX_WEIGHTS} '
+        ), reply.message
+        assert "frames 'objects' over 2 object(s); lower n_rbf" in reply.message
+        # resample_dt 1e-4: 2e4+ samples per demo, a DTW of tens of GB (was MemoryError, no text)
+        assert all(r.successful for r in set_learner_parameters(
+            node, n_rbf=N_RBF, preprocess=True, resample_dt=1e-4))
+        reply = call(node, Trigger, '/learner_node/train', Trigger.Request(), timeout=60.0)
+        assert not reply.success and reply.message.startswith('preprocessing kept 0 of 4 demo(s)')
+        assert re.search(
+            r'bag_0 .*resampling.*samples at dt = 0\.0001 s, more than MAX_SAMPLES = 2000',
+            reply.message), reply.message
+        assert proc.lines_matching(r'\[ERROR\].*training failed: model too large')
+        assert model_file.read_bytes() == before and proc.alive()
+
+
+def test_running_out_of_memory_is_a_training_error_that_says_so(tmp_path, demos, monkeypatch):
+    from tp_promp_ros.nodes import training
+
+    write_demos(tmp_path / 'bags', demos[:4])
+    model_file = tmp_path / 'model.npz'
+    model_file.write_bytes(b'previous model')
+
+    def out_of_memory(*args):
+        raise MemoryError()
+
+    monkeypatch.setattr(training, '_fit', out_of_memory)  # what n_rbf 5000 used to do
+    config = TrainingConfig(str(tmp_path / 'bags'), str(model_file), auto=False, preprocess=False)
+    with pytest.raises(TrainingError, match=r'^ran out of memory \(MemoryError\) reading, '
+                                            r'preprocessing or fitting the demos in .*/bags: '
+                                            r'lower n_rbf, .* model file .* left untouched$'):
+        train(config)
+    assert model_file.read_bytes() == b'previous model'

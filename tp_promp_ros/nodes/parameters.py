@@ -26,8 +26,11 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping, Optional, Sequence
 
+from tp_promp_ros.core.basis import MAX_POLY_ORDER
+from tp_promp_ros.core.model_file import MAX_WEIGHTS
 from tp_promp_ros.core.obstacles import AvoidanceConfig
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
+from tp_promp_ros.core.preprocess.resample import MAX_SAMPLES
 from tp_promp_ros.core.tppromp import FRAME_SETS
 
 LEARNERS = ('em', 'ridge')
@@ -146,7 +149,14 @@ LEARNER = {
         above=True,
         rule='must be a positive distance in metres',
     ),
-    'n_rbf': Spec(None, '-', 'Number of Gaussian basis functions.', low=1),
+    'n_rbf': Spec(
+        None,
+        '-',
+        'Number of Gaussian basis functions; the weight dimension dims x frames x '
+        f'(n_rbf + poly_order + 1) must not exceed {MAX_WEIGHTS}.',
+        low=1,
+        high=MAX_WEIGHTS // 3,
+    ),
     'rbf_width': Spec(
         None,
         'phase',
@@ -154,7 +164,9 @@ LEARNER = {
         low=0.0,
         rule='must be >= 0 (0 = default)',
     ),
-    'poly_order': Spec(None, '-', 'Polynomial terms up to z^poly_order (-1 = none).', low=-1),
+    'poly_order': Spec(
+        None, '-', 'Polynomial terms up to z^poly_order (-1 = none).', low=-1, high=MAX_POLY_ORDER
+    ),
     'learner': Spec(None, '-', 'Weight-distribution learner.', choices=LEARNERS),
     'orientation': Spec(
         None, '-', 'Learn position + orientation quaternion (7-D) instead of ' 'position only.'
@@ -211,7 +223,8 @@ LEARNER = {
     'resample_dt': Spec(
         None,
         's',
-        'With preprocess: common time step of the demos (paper: ' '0.08).',
+        'With preprocess: common time step of the demos (paper: 0.08); a demo of more than '
+        f'{MAX_SAMPLES} samples at this step is dropped with the reason.',
         low=0.0,
         above=True,
         rule='must be a positive time step in seconds',

@@ -46,10 +46,12 @@ from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
 from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.errors import ModelFileError, TPProMPError
+from tp_promp_ros.core.model_file import weight_dimension_problem
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
+from .logtext import printable
 from .parameters import first_reason, LEARNER
 
 
@@ -119,7 +121,16 @@ class TrainingConfig:
         )
         if reason:
             raise TrainingError(reason)
-        self.frame_set()
+        frames = len(self.object_topics) ** (2 if self.frame_set() == 'all' else 1)
+        problem = weight_dimension_problem(
+            7 if self.orientation else 3, frames, self.basis().n_features
+        )
+        if problem:
+            raise TrainingError(
+                f'model too large: {problem}, from n_rbf {self.n_rbf}, poly_order '
+                f'{self.poly_order}, frames {self.frame_set()!r} over {len(self.object_topics)} '
+                f'object(s){", orientation" if self.orientation else ""}; lower n_rbf'
+            )
 
     def frame_set(self) -> str:
         """
@@ -208,7 +219,7 @@ class TrainingReport:
         m = self.model
         text = (
             f'trained on {len(self.demos)} of {self.given} demos given {list(self.demos)} -> '
-            f'{self.model_path} '
+            f'{printable(self.model_path)} '
             f'({m.dim}-D, {m.n_components} component(s), frames {list(m.frame_names)})'
         )
         chosen = self.model.summary.get('auto', {}).get('chosen')
@@ -331,19 +342,31 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
     given'; with ``auto`` the candidate table under 'auto', and ``progress``
     (a callable taking a line of text) hears how the validation goes.  Raises
     :class:`TrainingError` (bad option, fewer than 2 usable demos or fewer
-    than ``min_demos`` left, a fit failure) and leaves any existing model file
-    untouched.
+    than ``min_demos`` left, a fit failure, running out of memory, a model the
+    loader would refuse) and leaves any existing model file untouched.
     """
     config.check()
+    try:
+        return _train(config, progress)
+    except MemoryError:
+        raise TrainingError(
+            'ran out of memory (MemoryError) reading, preprocessing or fitting the demos in '
+            f'{printable(config.bag_path)}: lower n_rbf, raise resample_dt or train on fewer '
+            f'or shorter recordings; model file {printable(config.model_path)} left untouched'
+        ) from None
+
+
+def _train(config, progress):
+    """Return the :func:`train` report of a checked config."""
     demos, skipped = load_demos(config)
     merged = {d.name: d.merged for d in demos if d.merged}
     given = len(demos) + len(skipped)
-    untouched = f'model file {config.model_path} left untouched'
+    untouched = f'model file {printable(config.model_path)} left untouched'
     reasons = ''.join(f'\n  {reason}' for _, reason in skipped)
     need = 1 if config.split_recordings else 2  # one recording can hold several demos
     if len(demos) < need:
         raise TrainingError(
-            f'{len(demos)} usable demo(s) in {config.bag_path}, need at least {need}; '
+            f'{len(demos)} usable demo(s) in {printable(config.bag_path)}, need at least {need}; '
             f'{untouched}{reasons}'
         )
     report, notes = None, []
@@ -371,7 +394,10 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
+    try:
+        model.save(path)
+    except ModelFileError as exc:
+        raise TrainingError(f'{exc}; {untouched}') from None
     return TrainingReport(
         model,
         path,
