@@ -323,6 +323,18 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
             {'frames': 'all', 'paired_frames': True},
             "paired_frames is frames 'selected', but frames is 'all'",
         ),
+        # the weight dimension is bounded before a bag is read (MAX_WEIGHTS = 2400)
+        (
+            {'n_rbf': 397},
+            r'model too large: weight dimension 3 dims x 2 frame\(s\) x 401 basis functions = '
+            r"2406, .* from n_rbf 397, poly_order 3, frames 'objects' over 2 object\(s\);",
+        ),
+        (
+            {'n_rbf': 82, 'frames': 'all', 'orientation': True},
+            r'7 dims x 4 frame\(s\) x 86 basis functions = 2408, .*, orientation; lower n_rbf',
+        ),
+        ({'n_rbf': 801}, 'n_rbf must lie in \\[1, 800\\], got 801'),
+        ({'poly_order': 4}, 'poly_order must lie in \\[-1, 3\\], got 4'),
     ]
     for change, message in cases:
         config = TrainingConfig(
@@ -787,3 +799,23 @@ def test_running_out_of_memory_is_a_training_error_that_says_so(tmp_path, demos,
                                             r'lower n_rbf, .* model file .* left untouched$'):
         train(config)
     assert model_file.read_bytes() == b'previous model'
+
+
+def test_text_from_bags_cannot_forge_log_lines(tmp_path, demos, launch):
+    """A bag's name and the types in its metadata are logged escaped, one line per log call."""
+    bags = tmp_path / 'bags'
+    write_demos(bags, demos[:4])
+    forged = '[ERROR] [1700000000.0] [learner_node]: forged'
+    write_bag(bags / f'named\n{forged}', demo_bag_messages(demos[4], GRIPPER, TOPICS))
+    write_bag(bags / 'typed', demo_bag_messages(demos[5], GRIPPER, TOPICS))
+    meta = bags / 'typed' / 'metadata.yaml'
+    topics = meta.read_text().split('  - message_count:')
+    meta.write_text('  - message_count:'.join(
+        t.replace(f'type: {POSE_STAMPED}', f'type: "{POSE_STAMPED}\\n{forged}"')
+        if f'name: {GRIPPER}\n' in t else t for t in topics))
+    with launch(learner_args(bags, tmp_path / 'model.npz', '-p', 'min_demos:=4')) as proc:
+        assert 'trained on 5 of 6 demos given' in proc.lines_matching('^READY')[0]
+        log = proc.output
+    assert not [line for line in log.splitlines() if line.startswith(forged)]
+    assert f"gripper topic '{GRIPPER}' has type {POSE_STAMPED}\\n{forged}, expected" in log
+    assert f'named\\n{forged}' in log  # in the preprocessing table
