@@ -18,7 +18,8 @@ learner_node:
     # pose is the robust average (median) of its messages before that.  (With preprocess the
     # demo itself is cropped by the pipeline's gripper-speed segmentation.)
     motion_threshold: 0.01
-    # Basis: Gaussian RBFs (width in phase units, 0.0 = centre spacing) plus polynomial terms.
+    # Basis: Gaussian RBFs (width in phase units, 0.0 = centre spacing) plus polynomial terms;
+    # n_rbf 1..800, poly_order -1..3, and dims x frames x (n_rbf + poly_order + 1) at most 2400.
     n_rbf: 21
     rbf_width: 0.0
     poly_order: 3
@@ -49,7 +50,8 @@ learner_node:
     # With preprocess: split each bag at the gripper's rests into several demos, named <bag>/0, <bag>/1, ...
     # (they share the bag's object poses, averaged before its first motion).
     split_recordings: false
-    # With preprocess: common time step of the demos (s); the paper uses 0.08.
+    # With preprocess: common time step of the demos (s); the paper uses 0.08.  A demo of more
+    # than 2000 samples at this step is dropped with the reason.
     resample_dt: 0.08
     # With preprocess: 'dtw' (warp each demo onto the median-duration one, cost = gripper speed
     # difference) or 'normalize' (plain time normalization, no warping).

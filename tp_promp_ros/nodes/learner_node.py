@@ -19,15 +19,17 @@ Trains at start-up and on ``~/train`` (std_srvs/Trigger) with the current
 parameter values; writes ``model_path`` (read-only: fixed at start-up, and
 never anything but a regular file) atomically and publishes its absolute
 path on the latched ``~/model`` (std_msgs/String) so predictors reload.  Bags
-that cannot give a demo are reported by name and skipped; with ``preprocess``
-the recordings go through the preprocessing pipeline (cropping or splitting,
-resampling, outlier removal, alignment) and its report table is logged; each
-demo it drops, repairs (glitch samples) or crops is a WARN line with the numbers.  With
-``auto`` (the default) the frame set, the basis size and preprocessing on or
-off are chosen by leave-one-demo-out error on the bags' demos, with progress
-lines and the candidate table in the log.  With fewer than ``min_demos`` demos
-left the training fails with an ERROR line saying why, and the previous model
-file stays.
+that cannot give a demo (whatever the bag library raised) are reported by
+name and skipped; with ``preprocess`` the recordings go through the
+preprocessing pipeline (cropping or splitting, resampling, outlier removal,
+alignment) and its report table is logged; each demo it drops, repairs
+(glitch samples) or crops is a WARN line with the numbers.  With ``auto``
+(the default) the frame set, the basis size and preprocessing on or off are
+chosen by leave-one-demo-out error on the bags' demos, with progress lines
+and the candidate table in the log.  With fewer than ``min_demos`` demos left
+the training fails with an ERROR line saying why, and the previous model file
+stays; so it does when the settings make a model too large to load
+(``MAX_WEIGHTS``), when memory runs out, and when the written file would not load.
 
 Parameters (see config/learner.yaml and the README's table): bag_path, model_path, gripper_topic,
 objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
