@@ -224,6 +224,11 @@ def test_the_fit_refuses_a_weight_dimension_over_the_bound_before_fitting():
     with pytest.raises(TPProMPError, match=rf'model too large: weight dimension 3 dims x 2 '
                                            rf'frame\(s\) x {n_rbf + 5} basis functions'):
         TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf + 1))
+    # 6 such covariances (P = 2400) would not fit in a file member; 4 (n_components=None) do
+    with pytest.raises(TPProMPError, match=rf'6 components of weight dimension .* = 2400: their '
+                                           rf'covariances take {6 * 2400**2 * 8} bytes, more '
+                                           rf'than the {model_file.MAX_MEMBER_BYTES}'):
+        TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf), n_components=6)
 
 
 def test_save_never_replaces_a_model_by_one_the_loader_refuses(tmp_path, model):

@@ -333,6 +333,10 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
             {'n_rbf': 82, 'frames': 'all', 'orientation': True},
             r'7 dims x 4 frame\(s\) x 86 basis functions = 2408, .*, orientation; lower n_rbf',
         ),
+        (
+            {'n_rbf': 396, 'n_components': 6},
+            r'model too large: 6 components of weight dimension .* = 2400: their covariances',
+        ),
         ({'n_rbf': 801}, 'n_rbf must lie in \\[1, 800\\], got 801'),
         ({'poly_order': 4}, 'poly_order must lie in \\[-1, 3\\], got 4'),
     ]

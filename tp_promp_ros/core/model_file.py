@@ -88,16 +88,29 @@ SYMMETRY_RTOL = 1e-8
 TEMP_SUFFIX = '.tmp'
 
 
-def weight_dimension_problem(dim: int, n_frames: int, n_features: int) -> str | None:
-    """Why a model of these sizes is too large (see MAX_WEIGHTS), or None if it is not."""
+def weight_dimension_problem(
+    dim: int, n_frames: int, n_features: int, n_components: int = 1
+) -> str | None:
+    """
+    Why a model of these sizes is too large, or None if it is not.
+
+    Its weight dimension must not exceed MAX_WEIGHTS, nor its ``n_components``
+    weight covariances (C, P, P) the MAX_MEMBER_BYTES of a file member.
+    """
     P = dim * n_frames * n_features
-    if P <= MAX_WEIGHTS:
-        return None
-    return (
-        f'weight dimension {dim} dims x {n_frames} frame(s) x {n_features} basis functions = '
-        f'{P}, more than MAX_WEIGHTS = {MAX_WEIGHTS} (what loading and predicting handle '
-        'in about a second)'
-    )
+    sizes = f'{dim} dims x {n_frames} frame(s) x {n_features} basis functions = {P}'
+    if P > MAX_WEIGHTS:
+        return (
+            f'weight dimension {sizes}, more than MAX_WEIGHTS = {MAX_WEIGHTS} (what loading '
+            'and predicting handle in about a second)'
+        )
+    if n_components * P * P * 8 > MAX_MEMBER_BYTES:
+        return (
+            f'{n_components} components of weight dimension {sizes}: their covariances take '
+            f'{n_components * P * P * 8} bytes, more than the {MAX_MEMBER_BYTES} a model file '
+            'member may have'
+        )
+    return None
 
 
 # -- writing

@@ -680,7 +680,9 @@ class TPProMP:
         which = frames
         specs, scores = frame_set(demos, objects, which, up)
         # before fitting: a model too large to load and predict with is never made
-        problem = weight_dimension_problem(demos[0].dim, len(specs), basis.n_features)
+        problem = weight_dimension_problem(
+            demos[0].dim, len(specs), basis.n_features, n_components or max(component_range)
+        )
         if problem:
             raise TPProMPError(f'model too large: {problem}')
         trajectories = frame_trajectories(demos, specs, up)

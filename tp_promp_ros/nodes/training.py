@@ -123,7 +123,10 @@ class TrainingConfig:
             raise TrainingError(reason)
         frames = len(self.object_topics) ** (2 if self.frame_set() == 'all' else 1)
         problem = weight_dimension_problem(
-            7 if self.orientation else 3, frames, self.basis().n_features
+            7 if self.orientation else 3,
+            frames,
+            self.basis().n_features,
+            self.n_components or 1,  # 0: TPProMP.fit checks the most components it may choose
         )
         if problem:
             raise TrainingError(
