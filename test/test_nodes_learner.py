@@ -823,3 +823,28 @@ def test_text_from_bags_cannot_forge_log_lines(tmp_path, demos, launch):
     assert not [line for line in log.splitlines() if line.startswith(forged)]
     assert f"gripper topic '{GRIPPER}' has type {POSE_STAMPED}\\n{forged}, expected" in log
     assert f'named\\n{forged}' in log  # in the preprocessing table
+
+
+def test_a_demo_too_long_to_fit_as_recorded_is_skipped_with_the_reason(
+    tmp_path, demos, monkeypatch
+):
+    from tp_promp_ros.nodes import training
+
+    bags = tmp_path / 'bags'
+    write_demos(bags, demos[:4])
+    t = np.linspace(demos[4].times[0], demos[4].times[-1], 3000)  # a 1 kHz recording, say
+    dense = Demo(t, np.column_stack([np.interp(t, demos[4].times, x) for x in demos[4].states.T]),
+                 demos[4].frames, 'dense')
+    write_bag(bags / 'dense', demo_bag_messages(dense, GRIPPER, TOPICS))
+    monkeypatch.setattr(training, 'MAX_RECORDED_SAMPLES', 2000)  # 20000 in earnest
+    config = TrainingConfig(str(bags), str(tmp_path / 'model.npz'), auto=False, preprocess=False,
+                            n_rbf=N_RBF)
+    report = train(config)
+    assert report.demos == tuple(f'bag_{i}' for i in range(4))
+    assert report.skipped == ((
+        'dense', "bag 'dense': 3000 samples, more than MAX_RECORDED_SAMPLES = 2000 for a demo "
+        'fit as recorded (preprocess false, or auto); record at a lower rate, or resample it '
+        '(preprocess true, auto false)'),)
+    assert 'skipped 1: ' in report.describe()
+    # resampled by the preprocessing it is kept
+    assert 'dense' in train(replace(config, preprocess=True)).demos

@@ -54,6 +54,11 @@ from tp_promp_ros.core.tppromp import TPProMP
 from .logtext import printable
 from .parameters import first_reason, LEARNER
 
+#: Most samples of a demo fit as recorded (preprocess false, or auto's candidates without
+#: preprocessing): its held-out error predicts at each of its samples, 8.7 kB each with 4 frames
+#: (20000: fit 2.8 s, prediction 1.5 s, 235 MB; 1e6 would take 9 GB).
+MAX_RECORDED_SAMPLES = 20_000
+
 
 class TrainingError(TPProMPError):
     """Training did not produce a model; the message lists every skipped bag and why."""
@@ -272,6 +277,14 @@ def load_demos(config: TrainingConfig) -> Tuple[list, list]:
     return recordings, skipped
 
 
+def _too_long(demo):
+    return (
+        f'bag {demo.name!r}: {len(demo.times)} samples, more than MAX_RECORDED_SAMPLES = '
+        f'{MAX_RECORDED_SAMPLES} for a demo fit as recorded (preprocess false, or auto); '
+        'record at a lower rate, or resample it (preprocess true, auto false)'
+    )
+
+
 def _preprocessed(config, demos, skipped, untouched, reasons):
     """
     Run the preprocessing pipeline: (demos, report, given).
@@ -362,6 +375,9 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
 def _train(config, progress):
     """Return the :func:`train` report of a checked config."""
     demos, skipped = load_demos(config)
+    if not config.preprocess or (config.auto and not config.split_recordings):
+        skipped += [(d.name, _too_long(d)) for d in demos if len(d.times) > MAX_RECORDED_SAMPLES]
+        demos = [d for d in demos if len(d.times) <= MAX_RECORDED_SAMPLES]
     merged = {d.name: d.merged for d in demos if d.merged}
     given = len(demos) + len(skipped)
     untouched = f'model file {printable(config.model_path)} left untouched'
