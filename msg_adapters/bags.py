@@ -172,21 +172,21 @@ def _read_poses(path, gripper_topic, object_topics):
                                      f'{printable(conns[topic].msgtype)}, expected {POSE_STAMPED}')
         counts = {t: conns[t].msgcount for t in wanted}
         if sum(counts.values()) > MAX_MESSAGES:
-            raise BagError(name, _too_many(sum(counts.values())))
+            raise BagError(name, _too_many(sum(counts.values()), ' by its metadata'))
         rows = {t: _Poses(max(counts[t], 0)) for t in dict.fromkeys(wanted)}
         read = 0
         for conn, _, raw in reader.messages(connections=[conns[t] for t in rows]):
             read += 1
             if read > MAX_MESSAGES:  # the metadata understated the count
-                raise BagError(name, _too_many(f'more than {read - 1}'))
+                raise BagError(name, _too_many(f'more than {read - 1}', ''))
             rows[conn.topic].add(*_decode(raw, conn.msgtype))
     return rows[gripper_topic], {f: rows[t] for f, t in object_topics.items()}
 
 
-def _too_many(count):
-    return (f'{count} messages on the gripper and object topics, more than the {MAX_MESSAGES} '
-            f'a bag may hold (MAX_MESSAGES: one recording, {MAX_MESSAGES // 1000} s of gripper '
-            f'poses at 1 kHz)')
+def _too_many(count, how):
+    return (f'{count} messages on the gripper and object topics{how}, more than the '
+            f'{MAX_MESSAGES} a bag may hold (MAX_MESSAGES: one recording, '
+            f'{MAX_MESSAGES // 1000} s of gripper poses at 1 kHz)')
 
 
 def _align_hemisphere(quaternions, reference):

@@ -474,7 +474,8 @@ def test_message_counts_are_bounded_and_a_short_metadata_count_still_reads_all(
                                        f'gripper and object topics, more than the {total - 1}'):
         read_demo_bag(tmp_path / 'bag', GRIPPER, TOPICS)
     write_bag(tmp_path / 'counted', demo_bag_messages(demo, GRIPPER, TOPICS))
-    with pytest.raises(BagError, match=f"bag 'counted': {total} messages on the gripper"):
+    with pytest.raises(BagError, match=f"bag 'counted': {total} messages on the gripper and "
+                                       'object topics by its metadata, more than'):
         read_demo_bag(tmp_path / 'counted', GRIPPER, TOPICS)
 
 
