@@ -20,6 +20,7 @@ Bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags, preprocessing
 
 from dataclasses import replace
 import re
+import struct
 
 from msg_adapters.bags import (
     demo_bag_messages,
@@ -33,12 +34,15 @@ from msg_adapters.bags import (
 )
 import numpy as np
 import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tp_promp_ros.core.auto import (
     Candidate, MARGIN, preprocess, preprocessing_variants, ranked, Score)
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.model_file import MAX_WEIGHTS
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
@@ -92,6 +96,22 @@ def write_bad_bags(folder, demo):
     data = folder / 'bad_unreadable' / 'bad_unreadable.mcap'
     data.write_bytes(b'not an mcap file at all')
     (folder / 'bad_empty_dir').mkdir()
+    write_bag(folder / 'bad_damaged_chunk', good)
+    damage_first_message(folder / 'bad_damaged_chunk' / 'bad_damaged_chunk.mcap')
+
+
+def damage_first_message(mcap):
+    """Flip the 3 top bytes of the length of the first message record in the first chunk."""
+    data = bytearray(mcap.read_bytes())
+    at = 8  # after the magic: records of opcode (1 byte) + length (u64) + content
+    while data[at] != 0x06:  # to the first chunk
+        at += 9 + struct.unpack_from('<Q', data, at + 1)[0]
+    compression = struct.unpack_from('<I', data, at + 9 + 28)[0]
+    at += 9 + 32 + compression + 8  # times, size, crc, compression name, records length
+    while data[at] != 0x05:  # to its first message record
+        at += 9 + struct.unpack_from('<Q', data, at + 1)[0]
+    data[at + 6:at + 9] = bytes(b ^ 0xFF for b in data[at + 6:at + 9])
+    mcap.write_bytes(bytes(data))
 
 
 def write_recordings(folder, recordings):
@@ -158,7 +178,7 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
     with launch(
         learner_args(tmp_path / 'bags', model_file, *AS_RECORDED, '-p', 'min_demos:=3')
     ) as proc:
-        assert 'trained on 3 of 8 demos given' in proc.lines_matching('^READY')[0]
+        assert 'trained on 3 of 9 demos given' in proc.lines_matching('^READY')[0]
         log = proc.output
         assert "skipped bag 'bad_missing_topic': missing topic(s) ['/object_b/pose']" in log
         assert (
@@ -168,6 +188,11 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
         assert "skipped demo 'bad_short', field 'times': 3 samples, need at least 5" in log
         assert "skipped bag 'bad_unreadable': unreadable bag (" in log
         assert "skipped bag 'bad_empty_dir': not a bag" in log
+        # rosbags' own OverflowError on a mangled record length (it used to end the node)
+        assert (
+            "skipped bag 'bad_damaged_chunk': unreadable bag (OverflowError: cannot fit 'int' "
+            'into an index-sized integer)' in log
+        )
         assert_same_predictions(
             TPProMP.load(model_file), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF))
         )
@@ -199,7 +224,7 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
 
         write_demos(bags, demos[2:5], start=2)  # more data arrives; retrain on request
         done = call(node, Trigger, '/learner_node/train', Trigger.Request())
-        assert done.success and 'trained on 4 of 9 demos given' in done.message, done.message
+        assert done.success and 'trained on 4 of 10 demos given' in done.message, done.message
         assert models.wait(1).data == str(model_file)
         reference = TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF))
         assert_same_predictions(TPProMP.load(model_file), reference)
@@ -298,6 +323,22 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
             {'frames': 'all', 'paired_frames': True},
             "paired_frames is frames 'selected', but frames is 'all'",
         ),
+        # the weight dimension is bounded before a bag is read (MAX_WEIGHTS = 2400)
+        (
+            {'n_rbf': 397},
+            r'model too large: weight dimension 3 dims x 2 frame\(s\) x 401 basis functions = '
+            r"2406, .* from n_rbf 397, poly_order 3, frames 'objects' over 2 object\(s\);",
+        ),
+        (
+            {'n_rbf': 82, 'frames': 'all', 'orientation': True},
+            r'7 dims x 4 frame\(s\) x 86 basis functions = 2408, .*, orientation; lower n_rbf',
+        ),
+        (
+            {'n_rbf': 396, 'n_components': 6},
+            r'model too large: 6 components of weight dimension .* = 2400: their covariances',
+        ),
+        ({'n_rbf': 801}, 'n_rbf must lie in \\[1, 800\\], got 801'),
+        ({'poly_order': 4}, 'poly_order must lie in \\[-1, 3\\], got 4'),
     ]
     for change, message in cases:
         config = TrainingConfig(
@@ -706,3 +747,104 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     assert_same_predictions(
         model, TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
     )
+
+
+def set_learner_parameters(node, **values):
+    """Set the learner's parameters one by one, as ``ros2 param set`` does; the results."""
+    request = SetParameters.Request(
+        parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
+    )
+    return call(node, SetParameters, '/learner_node/set_parameters', request).results
+
+
+def test_a_model_too_large_to_load_is_refused_before_fitting_and_the_old_model_kept(
+    tmp_path, demos, launch, node
+):
+    write_demos(tmp_path / 'bags', demos[:4])
+    model_file = tmp_path / 'model.npz'
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)) as proc:
+        before = model_file.read_bytes()
+        # n_rbf 1000 used to train for 30 s into a 290 MB file that TPProMP.load refuses
+        refused = set_learner_parameters(node, n_rbf=1000)[0]
+        assert not refused.successful and 'Max: 800' in refused.reason, refused.reason
+        assert set_learner_parameters(node, n_rbf=500)[0].successful  # fits 1 object, not 2
+        reply = call(node, Trigger, '/learner_node/train', Trigger.Request(), timeout=60.0)
+        assert not reply.success and reply.message.startswith(
+            'model too large: weight dimension 3 dims x 2 frame(s) x 504 basis functions = '
+            f'3024, more than MAX_WEIGHTS = {MAX_WEIGHTS} '
+        ), reply.message
+        assert "frames 'objects' over 2 object(s); lower n_rbf" in reply.message
+        # resample_dt 1e-4: 2e4+ samples per demo, a DTW of tens of GB (was MemoryError, no text)
+        assert all(r.successful for r in set_learner_parameters(
+            node, n_rbf=N_RBF, preprocess=True, resample_dt=1e-4))
+        reply = call(node, Trigger, '/learner_node/train', Trigger.Request(), timeout=60.0)
+        assert not reply.success and reply.message.startswith('preprocessing kept 0 of 4 demo(s)')
+        assert re.search(
+            r'bag_0 .*resampling.*samples at dt = 0\.0001 s, more than MAX_SAMPLES = 2000',
+            reply.message), reply.message
+        assert proc.lines_matching(r'\[ERROR\].*training failed: model too large')
+        assert model_file.read_bytes() == before and proc.alive()
+
+
+def test_running_out_of_memory_is_a_training_error_that_says_so(tmp_path, demos, monkeypatch):
+    from tp_promp_ros.nodes import training
+
+    write_demos(tmp_path / 'bags', demos[:4])
+    model_file = tmp_path / 'model.npz'
+    model_file.write_bytes(b'previous model')
+
+    def out_of_memory(*args):
+        raise MemoryError()
+
+    monkeypatch.setattr(training, '_fit', out_of_memory)  # what n_rbf 5000 used to do
+    config = TrainingConfig(str(tmp_path / 'bags'), str(model_file), auto=False, preprocess=False)
+    with pytest.raises(TrainingError, match=r'^ran out of memory \(MemoryError\) reading, '
+                                            r'preprocessing or fitting the demos in .*/bags: '
+                                            r'lower n_rbf, .* model file .* left untouched$'):
+        train(config)
+    assert model_file.read_bytes() == b'previous model'
+
+
+def test_text_from_bags_cannot_forge_log_lines(tmp_path, demos, launch):
+    """A bag's name and the types in its metadata are logged escaped, one line per log call."""
+    bags = tmp_path / 'bags'
+    write_demos(bags, demos[:4])
+    forged = '[ERROR] [1700000000.0] [learner_node]: forged'
+    write_bag(bags / f'named\n{forged}', demo_bag_messages(demos[4], GRIPPER, TOPICS))
+    write_bag(bags / 'typed', demo_bag_messages(demos[5], GRIPPER, TOPICS))
+    meta = bags / 'typed' / 'metadata.yaml'
+    topics = meta.read_text().split('  - message_count:')
+    meta.write_text('  - message_count:'.join(
+        t.replace(f'type: {POSE_STAMPED}', f'type: "{POSE_STAMPED}\\n{forged}"')
+        if f'name: {GRIPPER}\n' in t else t for t in topics))
+    with launch(learner_args(bags, tmp_path / 'model.npz', '-p', 'min_demos:=4')) as proc:
+        assert 'trained on 5 of 6 demos given' in proc.lines_matching('^READY')[0]
+        log = proc.output
+    assert not [line for line in log.splitlines() if line.startswith(forged)]
+    assert f"gripper topic '{GRIPPER}' has type {POSE_STAMPED}\\n{forged}, expected" in log
+    assert f'named\\n{forged}' in log  # in the preprocessing table
+
+
+def test_a_demo_too_long_to_fit_as_recorded_is_skipped_with_the_reason(
+    tmp_path, demos, monkeypatch
+):
+    from tp_promp_ros.nodes import training
+
+    bags = tmp_path / 'bags'
+    write_demos(bags, demos[:4])
+    t = np.linspace(demos[4].times[0], demos[4].times[-1], 3000)  # a 1 kHz recording, say
+    dense = Demo(t, np.column_stack([np.interp(t, demos[4].times, x) for x in demos[4].states.T]),
+                 demos[4].frames, 'dense')
+    write_bag(bags / 'dense', demo_bag_messages(dense, GRIPPER, TOPICS))
+    monkeypatch.setattr(training, 'MAX_RECORDED_SAMPLES', 2000)  # 20000 in earnest
+    config = TrainingConfig(str(bags), str(tmp_path / 'model.npz'), auto=False, preprocess=False,
+                            n_rbf=N_RBF)
+    report = train(config)
+    assert report.demos == tuple(f'bag_{i}' for i in range(4))
+    assert report.skipped == ((
+        'dense', "bag 'dense': 3000 samples, more than MAX_RECORDED_SAMPLES = 2000 for a demo "
+        'fit as recorded (preprocess false, or auto); record at a lower rate, or resample it '
+        '(preprocess true, auto false)'),)
+    assert 'skipped 1: ' in report.describe()
+    # resampled by the preprocessing it is kept
+    assert 'dense' in train(replace(config, preprocess=True)).demos
