@@ -56,12 +56,12 @@ from tp_promp_ros.core.frames import continuous_quaternions
 from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
-from tp_promp_ros.nodes.logtext import printable
 
 from .arrays import ns_to_stamp
 from .arrays import pose_to_arrays
 from .arrays import stamp_to_ns
 from .cdr import pose_stamped_from_cdr
+from .logtext import printable
 
 TYPESTORE = get_typestore(Stores.ROS2_KILTED)
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'

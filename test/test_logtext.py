@@ -13,9 +13,9 @@
 # limitations under the License.
 
 
-"""Log text from outside is one printable line (nodes.logtext.printable)."""
+"""Log text from outside is one printable line (msg_adapters.logtext.printable)."""
 
-from tp_promp_ros.nodes.logtext import printable
+from msg_adapters.logtext import printable
 
 
 def test_a_forged_log_line_stays_on_the_senders_line():

@@ -87,6 +87,7 @@ import sys
 import time
 
 from builtin_interfaces.msg import Time
+from msg_adapters.logtext import printable
 import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import NameValidationException
@@ -99,7 +100,6 @@ from rclpy.validate_topic_name import validate_topic_name
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
-from .logtext import printable
 
 #: Seconds to wait at the end for subscribers to acknowledge the last messages.
 ACK_TIMEOUT = 2.0

@@ -19,6 +19,7 @@ import sys
 import time
 from typing import Any, Callable, Dict, Hashable, List, Optional, Sequence
 
+from msg_adapters.logtext import printable
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
@@ -30,7 +31,6 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tp_promp_ros.core.errors import TPProMPError
 
-from .logtext import printable
 from .parameters import first_reason, Spec
 
 #: Latched: a late subscriber still gets the last message (the model path, the last prediction).

@@ -81,7 +81,7 @@ weights and max_via_points must fit the prediction budget of
 model is refused with the reason; at start-up the node exits with status 2);
 ``~/condition`` queues up to
 ``condition_queue_depth`` requests.  Every logged line passes through
-:func:`tp_promp_ros.nodes.logtext.printable`.
+:func:`msg_adapters.logtext.printable`.
 """
 
 from dataclasses import dataclass, replace

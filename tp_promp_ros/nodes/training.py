@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import List, Tuple
 
 from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
+from msg_adapters.logtext import printable
 from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
@@ -51,7 +52,6 @@ from tp_promp_ros.core.model_file import weight_dimension_problem
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
-from .logtext import printable
 from .parameters import first_reason, LEARNER
 
 #: Most samples of a demo fit as recorded (preprocess false, or auto's candidates without
