@@ -96,7 +96,7 @@ sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros.core import TPProMP  # noqa: E402
 from tp_promp_ros.core import ViaPoint  # noqa: E402
-from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
+from tp_promp_ros.core.frame_sets import frame_trajectories  # noqa: E402
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place_scene  # noqa: E402

@@ -69,11 +69,11 @@ from tp_promp_ros.core import TPProMP  # noqa: E402
 from tp_promp_ros.core import TPProMPError  # noqa: E402
 from tp_promp_ros.core import ViaPoint  # noqa: E402
 from tp_promp_ros.core.demos import states_at  # noqa: E402
+from tp_promp_ros.core.frame_sets import frame_trajectories  # noqa: E402
 from tp_promp_ros.core.metrics import position_distance  # noqa: E402
 from tp_promp_ros.core.metrics import quaternion_distance  # noqa: E402
 from tp_promp_ros.core.metrics import rotation_angle  # noqa: E402
 from tp_promp_ros.core.mixture import point_estimate_gmm_labels  # noqa: E402
-from tp_promp_ros.core.tppromp import frame_trajectories  # noqa: E402
 from tp_promp_ros.datasets.synthetic_tasks import POUR_LEFT  # noqa: E402
 from tp_promp_ros.datasets.synthetic_tasks import POUR_RIGHT  # noqa: E402
 from tp_promp_ros.datasets.synthetic_tasks import task_config  # noqa: E402

@@ -120,8 +120,9 @@ def ros_process(args, ready='^READY', timeout=60.0, **kwargs):
 @pytest.fixture(scope='module')
 def model(model_file):
     """Return the test module's ``model_file`` fixture, loaded."""
+    from tp_promp_ros.core.model_file import load_model
     from tp_promp_ros.core.tppromp import TPProMP
-    return TPProMP.load(model_file)
+    return load_model(model_file, TPProMP)
 
 
 @pytest.fixture(scope='session')

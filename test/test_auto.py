@@ -27,6 +27,7 @@ from tp_promp_ros.core.auto import (
     Candidate, candidate_grid, describe, fit_auto, format_table, held_out_error, MARGIN,
     preprocess, preprocessing_variants, ProgressLines, ranked, Score, validate)
 from tp_promp_ros.core.demos import states_at
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
 from tp_promp_ros.core.preprocess.segmentation import gripper_speed
 from tp_promp_ros.datasets.realistic import REALISTIC, realistic_recordings
@@ -59,7 +60,7 @@ def demos():
 @pytest.fixture(scope='module')
 def auto(demos):
     calls = []
-    model = TPProMP.fit_auto(demos, n_rbfs=N_RBFS, progress=lambda *a: calls.append(a))
+    model = fit_auto(TPProMP, demos, n_rbfs=N_RBFS, progress=lambda *a: calls.append(a))[0]
     return model, calls
 
 
@@ -125,7 +126,7 @@ def test_the_simplest_candidate_within_the_margin_is_chosen_over_a_lucky_lowest_
 def test_a_bad_margin_is_refused(demos):
     for margin in (-0.5, float('nan')):
         with pytest.raises(TPProMPError, match='margin must be a finite number >= 0'):
-            TPProMP.fit_auto(demos, n_rbfs=(5,), margin=margin)
+            fit_auto(TPProMP, demos, n_rbfs=(5,), margin=margin)[0]
 
 
 def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, auto):
@@ -179,8 +180,8 @@ def test_fold_options_reach_the_fold_fits_only(demos):
         fulls.append(full)
         return {'max_iter': 1}
 
-    model = TPProMP.fit_auto(demos, frame_sets=('objects',), n_rbfs=(7,),
-                             fold_options=one_iteration)
+    model = fit_auto(TPProMP, demos, frame_sets=('objects',), n_rbfs=(7,),
+                     fold_options=one_iteration)[0]
     assert (len(fulls) == 1 and fulls[0].summary['n_iter'] > 1
             and model.summary['n_iter'] == fulls[0].summary['n_iter'])
     by_hand = [held_out_error(TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7),
@@ -198,7 +199,7 @@ def test_a_candidate_that_cannot_be_scored_says_why_and_is_not_chosen(demos):
     """
     d = demos[2]
     on_net = Demo(d.times, d.states, {**d.frames, 'puck': d.frames['net']}, 'on_net')
-    model = TPProMP.fit_auto(demos[:2] + [on_net] + demos[3:], n_rbfs=(7,))
+    model = fit_auto(TPProMP, demos[:2] + [on_net] + demos[3:], n_rbfs=(7,))[0]
     rows = {c['frames']: c for c in model.summary['auto']['candidates']}
     assert (rows['all']['error_m'] is None and "'on_net'" in rows['all']['failure']
             and 'coincide' in rows['all']['failure'])
@@ -215,26 +216,26 @@ def test_a_candidate_that_cannot_be_scored_says_why_and_is_not_chosen(demos):
 
 def test_the_table_survives_the_model_file(tmp_path, auto):
     model, _ = auto
-    loaded = TPProMP.load(model.save(tmp_path / 'auto.npz'))
+    loaded = load_model(save_model(model, tmp_path / 'auto.npz'), TPProMP)
     assert loaded.summary['auto'] == model.summary['auto']
 
 
 def test_bad_requests_say_what_is_wrong(demos):
     with pytest.raises(TPProMPError, match='leave-one-demo-out needs at least 3 demos, got 2'):
-        TPProMP.fit_auto(demos[:2])
+        fit_auto(TPProMP, demos[:2])[0]
     with pytest.raises(TPProMPError, match=r'frame sets must be among '
                                            r"\['objects', 'selected', 'all'\], got 'pairs'"):
-        TPProMP.fit_auto(demos, frame_sets=('pairs',))
+        fit_auto(TPProMP, demos, frame_sets=('pairs',))[0]
     with pytest.raises(TPProMPError, match='n_rbf candidates must be positive integers, got 0'):
-        TPProMP.fit_auto(demos, n_rbfs=(0, 5))
+        fit_auto(TPProMP, demos, n_rbfs=(0, 5))[0]
 
 
 def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos):
     every, throttled = [], []
-    model = TPProMP.fit_auto(demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
-                             progress=ProgressLines(every.append, every_s=0.0))
-    TPProMP.fit_auto(demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
-                     progress=ProgressLines(throttled.append, every_s=3600.0))
+    model = fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
+                     progress=ProgressLines(every.append, every_s=0.0))[0]
+    fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
+             progress=ProgressLines(throttled.append, every_s=3600.0))
     rows = model.summary['auto']['candidates']
     assert [line.split(' candidates')[0] for line in every] == ['auto: 1/2', 'auto: 2/2']
     assert every[0].endswith(
@@ -246,7 +247,8 @@ def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos
 
 def test_a_choice_other_than_the_lowest_mean_is_explained(demos):
     """Any margin large enough takes the simplest candidate; the log says what it passed over."""
-    model = TPProMP.fit_auto(demos, frame_sets=('objects', 'selected'), n_rbfs=(5,), margin=1e9)
+    model = fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
+                     margin=1e9)[0]
     auto = model.summary['auto']
     assert auto['chosen']['frames'] == model.frame_set == 'objects'
     assert auto['lowest_mean']['frames'] == 'selected'

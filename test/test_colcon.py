@@ -30,6 +30,7 @@ import sys
 import pytest
 from rcl_interfaces.srv import GetParameters
 from tp_promp_ros.core.basis import Basis
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.testing.client import call
@@ -111,7 +112,8 @@ def test_install_layout(workspace):
 
 def test_ros2_run_predictor_with_the_installed_params_file(workspace, tmp_path, node):
     model = tmp_path / 'model.npz'
-    TPProMP.fit(pick_and_place(4, seed=9), basis=Basis(n_rbf=6), learner='ridge').save(model)
+    save_model(TPProMP.fit(pick_and_place(4, seed=9), basis=Basis(n_rbf=6), learner='ridge'),
+               model)
     (tmp_path / 'ros2run.py').write_text(ROS2RUN)
     share = workspace / 'install' / 'tp_promp_ros' / 'share' / 'tp_promp_ros'
     env = {'PYTHONPATH': ''}

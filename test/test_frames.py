@@ -73,11 +73,7 @@ def test_points_and_covariances_round_trip_and_paper_convention():
     np.testing.assert_allclose(T.cov_to_world(T.cov_to_local(S)), S, atol=1e-14)
     np.testing.assert_allclose(np.linalg.eigvalsh(T.cov_to_local(S)), np.linalg.eigvalsh(S),
                                atol=1e-14)
-    # the kept rows: [x, -1] @ local_rows is the point in the frame; reach is max |b_i|
-    np.testing.assert_allclose(np.hstack([x, -np.ones((7, 1))]) @ T.local_rows, T.to_local(x),
-                               atol=1e-15)
-    assert T.reach == 0.5 and np.shares_memory(T.A, T.local_rows)
-    assert not T.local_rows.flags.writeable and not T.A.flags.writeable
+    assert not T.A.flags.writeable and not T.b.flags.writeable
 
 
 def test_matrix_pose_inverse_and_composition():

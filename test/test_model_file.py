@@ -35,6 +35,7 @@ import pytest
 from tp_promp_ros.core import model_file
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import ModelFileError
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place
 
@@ -49,7 +50,7 @@ def model():
 @pytest.fixture(scope='module')
 def parts(model, tmp_path_factory):
     """Return the members of a valid file, to corrupt one at a time."""
-    path = model.save(tmp_path_factory.mktemp('good') / 'good.npz')
+    path = save_model(model, tmp_path_factory.mktemp('good') / 'good.npz')
     with np.load(path) as z:
         return {k: z[k] for k in z.files}
 
@@ -75,12 +76,12 @@ def write(path, parts, **changes):
 
 def load_fails(path, pattern):
     with pytest.raises(ModelFileError, match=pattern) as info:
-        TPProMP.load(path)
+        load_model(path, TPProMP)
     assert str(path) in str(info.value)
 
 
 def test_a_valid_file_round_trips(tmp_path, model, parts):
-    loaded = TPProMP.load(write(tmp_path / 'same.npz', parts))
+    loaded = load_model(write(tmp_path / 'same.npz', parts), TPProMP)
     scene = {n: p for n, p in pick_and_place(1, seed=9)[0].frames.items()}
     z = np.linspace(0, 1, 7)
     np.testing.assert_array_equal(loaded.predict(scene, z)[0], model.predict(scene, z)[0])
@@ -108,7 +109,7 @@ def test_a_covariance_corrupted_only_above_the_diagonal_is_rejected(tmp_path, pa
     load_fails(path, r'cov_w\[0\]: not symmetric \(max \|C - C\^T\| = 0.05\)')
     # Rounding-level asymmetry is not corruption.
     cov = parts['cov_w'] * (1 + 1e-15 * np.triu(np.ones_like(parts['cov_w'][0]), 1))
-    TPProMP.load(write(tmp_path / 'rounding.npz', parts, cov_w=cov))
+    load_model(write(tmp_path / 'rounding.npz', parts, cov_w=cov), TPProMP)
 
 
 def test_a_symmetric_but_indefinite_covariance_is_rejected(tmp_path, parts):
@@ -253,7 +254,7 @@ def test_a_fifo_is_refused_at_once_instead_of_blocking(tmp_path):
 
     def load():
         try:
-            TPProMP.load(fifo)
+            load_model(fifo, TPProMP)
         except ModelFileError as e:
             outcome.append(str(e))
 
@@ -276,7 +277,7 @@ def test_save_never_replaces_something_that_is_not_a_regular_file(tmp_path, mode
     os.mkfifo(fifo)
     with pytest.raises(ModelFileError,
                        match='exists and is not a regular file \\(a FIFO\\); not replaced'):
-        model.save(fifo)
+        save_model(model, fifo)
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
 
@@ -284,20 +285,21 @@ WRITER = """
 import os, sys, time
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.datasets.synthetic import pick_and_place
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
 model = TPProMP.fit(pick_and_place(4, seed=5), basis=Basis(n_rbf=4), learner='ridge')
 def stuck(fd):                     # the data is written: announce it and hang before the rename
     print('WRITING', flush=True)
     time.sleep(60)
 os.fsync = stuck
-model.save(sys.argv[1])
+save_model(model, sys.argv[1])
 """
 
 
 def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_its_temp_file(
         tmp_path, model):
     path = tmp_path / 'model.npz'
-    model.save(path)
+    save_model(model, path)
     before = path.read_bytes()
     writer = subprocess.Popen([sys.executable, '-c', WRITER, str(path)], stdout=subprocess.PIPE,
                               text=True, cwd=REPO)
@@ -315,6 +317,6 @@ def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_i
     assert path.read_bytes() == before
     assert sorted(os.listdir(tmp_path)) == sorted(['model.npz', *temps])
     # ... and the dead writer's is removed by the next write.
-    model.save(path)
+    save_model(model, path)
     assert sorted(os.listdir(tmp_path)) == ['model.npz']
-    TPProMP.load(path)
+    load_model(path, TPProMP)

@@ -43,6 +43,7 @@ from test_nodes_predictor import (
     predictor_args,
     scene,
 )
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.nodes.common import LATCHED
 from tp_promp_ros.testing.client import Collector, spin_for, spin_until, wait_matched
 from visualization_msgs.msg import Marker, MarkerArray
@@ -60,8 +61,8 @@ SPECIAL = (np.nan, np.inf, -np.inf, 1e305, -1e7, 1e-300, 0.0, 2.0**31)
 @pytest.fixture(scope='module')
 def trusted(tmp_path_factory):
     folder = tmp_path_factory.mktemp('fuzz_models')
-    fit(31).save(folder / 'a.npz')
-    fit(32, learner='ridge').save(folder / 'b.npz')
+    save_model(fit(31), folder / 'a.npz')
+    save_model(fit(32, learner='ridge'), folder / 'b.npz')
     return folder
 
 

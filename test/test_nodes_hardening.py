@@ -53,6 +53,7 @@ from test_nodes_predictor import (
     shifted,
 )
 from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.nodes.common import LATCHED
 from tp_promp_ros.testing.client import call, spin_for, wait_matched
 from visualization_msgs.msg import MarkerArray
@@ -70,7 +71,7 @@ def trusted(tmp_path_factory):
 @pytest.fixture(scope='module')
 def model(trusted):
     m = fit(31)
-    m.save(trusted / 'model.npz')
+    save_model(m, trusted / 'model.npz')
     return m
 
 
@@ -283,7 +284,7 @@ def test_a_burst_of_condition_calls_is_answered_in_full(rig, predictor, model):
 # ------------------------------------------------------------------
 def test_models_outside_the_model_directory_are_refused(rig, predictor, model, trusted, tmp_path):
     stranger = fit(44)
-    stranger.save(tmp_path / 'elsewhere.npz')
+    save_model(stranger, tmp_path / 'elsewhere.npz')
     rig.path_stamped(rig.publish(scene(50)))
     announce_fails(rig, predictor, tmp_path / 'elsewhere.npz', r'outside the model directory')
     announce_fails(
@@ -325,7 +326,7 @@ def set_parameter(node, name, target, value):
 
 
 def test_set_parameters_cannot_redirect_the_model_files(rig, predictor, model, trusted, tmp_path):
-    fit(45).save(tmp_path / 'other.npz')
+    save_model(fit(45), tmp_path / 'other.npz')
     assert not set_parameter(rig.node, NAME, 'model_dir', tmp_path).successful
     assert set_parameter(rig.node, NAME, 'model_path', tmp_path / 'other.npz').successful
     mark = predictor.mark()

@@ -39,6 +39,7 @@ from tp_promp_ros.core.auto import (
     Candidate, MARGIN, preprocess, preprocessing_variants, ranked, Score)
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.model_file import load_model
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
@@ -145,7 +146,7 @@ def test_learner_trains_from_mcap_and_sqlite3_bags_and_announces_the_model(
             1
         )  # latched: sent before we joined
         assert announced.data == str(model_file)
-        model = TPProMP.load(model_file)
+        model = load_model(model_file, TPProMP)
         assert model.summary['demos'] == [f'bag_{i}' for i in range(6)]
         assert_same_predictions(model, TPProMP.fit(demos, basis=Basis(n_rbf=N_RBF)))
         assert proc.alive()
@@ -169,7 +170,7 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
         assert "skipped bag 'bad_unreadable': unreadable bag (" in log
         assert "skipped bag 'bad_empty_dir': not a bag" in log
         assert_same_predictions(
-            TPProMP.load(model_file), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF))
+            load_model(model_file, TPProMP), TPProMP.fit(demos[:3], basis=Basis(n_rbf=N_RBF))
         )
         assert proc.alive()
 
@@ -202,7 +203,7 @@ def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demo
         assert done.success and 'trained on 4 of 9 demos given' in done.message, done.message
         assert models.wait(1).data == str(model_file)
         reference = TPProMP.fit([demos[0], *demos[2:5]], basis=Basis(n_rbf=N_RBF))
-        assert_same_predictions(TPProMP.load(model_file), reference)
+        assert_same_predictions(load_model(model_file, TPProMP), reference)
         assert proc.alive()
 
 
@@ -225,7 +226,7 @@ def test_learner_options_reach_the_fit(tmp_path, demos, launch):
             'frames:=all',
         )
     ):
-        model = TPProMP.load(model_file)
+        model = load_model(model_file, TPProMP)
     assert model.object_names == ('object_b', 'object_a') and model.frame_set == 'all'
     assert model.frame_names == (
         'object_b',
@@ -260,7 +261,7 @@ def test_mixture_and_paired_frame_options(tmp_path, launch):
     )
     with launch(args) as proc:
         assert "2 component(s), frames ['puck->net', 'net']" in proc.lines_matching('^READY')[0]
-    model = TPProMP.load(model_file)
+    model = load_model(model_file, TPProMP)
     assert model.frame_names == ('puck->net', 'net') and model.object_names == ('puck', 'net')
     assert model.n_components == 2 and len(model.train_labels) == 6
 
@@ -328,7 +329,7 @@ def test_orientation_parameter_learns_7d(tmp_path, demos, launch):
             'min_demos:=3',
         )
     ):
-        assert TPProMP.load(tmp_path / 'model.npz').dim == 7
+        assert load_model(tmp_path / 'model.npz', TPProMP).dim == 7
 
 
 # -- preprocessing -------------------------------------------------------------------------------
@@ -365,7 +366,7 @@ def test_preprocessing_removes_an_outlier_logs_why_and_trains_on_the_rest(tmp_pa
             r'^far_start +no +.*outliers: start point [\d.]+ sigma from the mean'
         )
         assert proc.lines_matching(r"^5 of 6 demos kept; alignment 'dtw' onto 'rec_\d'")
-    summary = TPProMP.load(model_file).summary
+    summary = load_model(model_file, TPProMP).summary
     assert summary['demos'] == [f'rec_{i}' for i in range(5)]
     pre = summary['preprocessing']
     assert (
@@ -409,7 +410,7 @@ def test_every_repaired_glitch_sample_is_a_warning_with_its_sample_time_and_dist
                 f'{rec.raw.times[k]:.2f}' for k in rec.truth.glitches
             ], line
             assert all(45 <= int(mm) <= 55 for _, _, mm in samples), line  # the 5 cm kick undone
-    rows = TPProMP.load(model_file).summary['preprocessing']['demos']
+    rows = load_model(model_file, TPProMP).summary['preprocessing']['demos']
     for row, rec in zip(rows, recs):
         assert [g['sample'] for g in row['repairs']] == rec.truth.glitches.tolist() and row[
             'glitches'
@@ -454,7 +455,7 @@ def test_split_recordings_makes_one_demo_per_motion_of_a_long_bag(tmp_path, laun
             "trained on 3 of 3 demos given ['session/0', 'session/1', 'session/2']"
             in proc.lines_matching('^READY')[0]
         )
-    summary = TPProMP.load(model_file).summary
+    summary = load_model(model_file, TPProMP).summary
     assert summary['demos'] == ['session/0', 'session/1', 'session/2']
     rows = summary['preprocessing']['demos']
     assert [(r['name'], r['source'], r['kept']) for r in rows] == [
@@ -505,7 +506,7 @@ def test_repeated_stamps_lose_no_demo_and_whole_motions_are_not_cropped(tmp_path
             rf'INFO.*repeated stamps merged \(samples per demo\): {merged}$'
         ), proc.output
         assert not proc.lines_matching(r'\[(WARN|ERROR)\]'), proc.output
-    summary = TPProMP.load(model_file).summary
+    summary = load_model(model_file, TPProMP).summary
     assert summary['training'] == 'trained on 6 of 6 demos given' and summary['demos_given'] == 6
     assert summary['merged_samples'] == {r.name: r.repeated for r in recs}
     rows = summary['preprocessing']['demos']
@@ -546,7 +547,7 @@ def test_a_bag_folder_whose_recordings_repeat_stamps_trains_on_every_demo(tmp_pa
         )
     ) as proc:
         assert 'trained on 5 of 5 demos given' in proc.lines_matching('^READY')[0], proc.output
-    model = TPProMP.load(model_file)
+    model = load_model(model_file, TPProMP)
     reference = TPProMP.fit([r.demo() for r in recs], basis=Basis(n_rbf=N_RBF))
     assert model.dim == 7 and model.summary['merged_samples'] == {r.name: r.repeated for r in recs}
     scene = realistic_recordings('pouring', 1, seed=43)[0].truth.frames
@@ -596,7 +597,7 @@ def test_too_few_demos_after_preprocessing_log_error_and_leave_the_model(tmp_pat
         assert 'trained on 3 of 5 demos given' in proc.lines_matching('^READY')[0], proc.output
         for name in ('still_0', 'still_1'):
             assert proc.lines_matching(rf"WARN.*dropped '{name}' at segmentation: .*no motion")
-    assert TPProMP.load(model_file).summary['training'] == 'trained on 3 of 5 demos given'
+    assert load_model(model_file, TPProMP).summary['training'] == 'trained on 3 of 5 demos given'
 
 
 def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
@@ -682,7 +683,7 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
             == 60
         )
         assert len(proc.lines_matching(r'<- chosen$')) == 1
-    model = TPProMP.load(model_file)
+    model = load_model(model_file, TPProMP)
     table = model.summary['auto']
     rows = table['candidates']
     assert {r['preprocessing'] for r in rows} == {'none', 'crop', 'dtw', 'crop+dtw'}

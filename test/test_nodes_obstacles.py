@@ -32,6 +32,7 @@ from test_nodes_predictor import assert_path_is_prediction, PHASES, predictor_fi
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.obstacles import avoid_obstacles, AvoidanceConfig, clearance, Obstacle
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic_reaching import (
@@ -67,7 +68,7 @@ def sphere(centre, radius, frame='world', marker_id=0):
 def model_file(tmp_path_factory):
     demos = [d.demo for d in reaching_with_truth(20, seed=0) if d.mode == LEFT]
     path = tmp_path_factory.mktemp('model') / 'reaching_left.npz'
-    TPProMP.fit(demos, basis=Basis(n_rbf=8)).save(path)
+    save_model(TPProMP.fit(demos, basis=Basis(n_rbf=8)), path)
     return path
 
 

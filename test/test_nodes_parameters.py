@@ -34,6 +34,7 @@ from test_nodes_predictor import (
     VIA_STD,
 )
 from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.nodes.parameters import PREDICTOR
 from tp_promp_ros.testing.client import call
 
@@ -45,7 +46,7 @@ TOPICS = {f: f'/param/{f}/pose' for f in ('object_a', 'object_b')}
 def model(tmp_path_factory):
     path = tmp_path_factory.mktemp('model') / 'model.npz'
     m = fit(31)
-    m.save(path)
+    save_model(m, path)
     return m, path
 
 
@@ -272,7 +273,7 @@ def test_the_learner_refuses_a_bad_value_and_its_next_train_reads_the_new_one(
     write_demos(tmp_path / 'bags', pick_and_place(6, seed=21))
     model_file = tmp_path / 'model.npz'
     with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)):
-        assert TPProMP.load(model_file).basis.n_rbf == N_RBF
+        assert load_model(model_file, TPProMP).basis.n_rbf == N_RBF
         request = SetParameters.Request(parameters=[
             Parameter('n_rbf', value=0).to_parameter_msg(),
             Parameter('learner', value='gmm').to_parameter_msg(),
@@ -285,5 +286,5 @@ def test_the_learner_refuses_a_bad_value_and_its_next_train_reads_the_new_one(
         assert "learner must be one of ['em', 'ridge'], got 'gmm'" in results[1].reason
         reply = call(node, Trigger, '/learner_node/train', Trigger.Request(), timeout=60.0)
         assert reply.success, reply.message
-        assert TPProMP.load(model_file).basis.n_rbf == 5
+        assert load_model(model_file, TPProMP).basis.n_rbf == 5
         assert not (tmp_path / 'elsewhere.npz').exists()

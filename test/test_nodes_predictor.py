@@ -35,6 +35,7 @@ from std_srvs.srv import Trigger
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth
@@ -159,7 +160,7 @@ class Rig:
 @pytest.fixture(scope='module')
 def model_file(tmp_path_factory):
     path = tmp_path_factory.mktemp('model') / 'model.npz'
-    fit(31).save(path)
+    save_model(fit(31), path)
     return path
 
 
@@ -472,7 +473,7 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(
         proc.wait_for(r'~/condition failed, returning an empty plan: no model loaded')
 
         first = fit(41)
-        first.save(model_file)
+        save_model(first, model_file)
         reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())
         assert reply.success and 'loaded model' in reply.message
         stamp = r.match_poses().publish(s)
@@ -492,7 +493,7 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(
         )
 
         second = fit(42, learner='ridge')  # the learner announces a new file
-        second.save(tmp_path / 'second.npz')
+        save_model(second, tmp_path / 'second.npz')
         announce = node.create_publisher(String, topic, LATCHED)
         mark = proc.mark()
         announce.publish(String(data=str(tmp_path / 'second.npz')))
@@ -525,7 +526,7 @@ def test_multimodal_7d_model_paths_carry_orientation_and_markers_show_each_mode(
     """Pouring (pitcher left or right of the cup): a 2-component 7-D mixture."""
     demos = [sd.demo for sd in pouring_with_truth(6, seed=1)]
     model = TPProMP.fit(demos, basis=Basis(n_rbf=3), n_components=2)
-    model.save(tmp_path / 'pour.npz')
+    save_model(model, tmp_path / 'pour.npz')
     topics = {o: f'/pour_test/{o}/pose' for o in model.object_names}
     remaps = [
         '-r',

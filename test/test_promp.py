@@ -18,10 +18,9 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from tp_promp_ros.core.basis import Basis, CACHE_SIZE
-from tp_promp_ros.core.demos import check_phases
+from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import CovarianceError, PhaseError, TPProMPError
-from tp_promp_ros.core.promp import CHECK_PHASES, ProMP
+from tp_promp_ros.core.promp import CHECK_PHASES, posterior, ProMP, Statistics
 
 
 def random_promp(rng, M=2, basis=None):
@@ -31,6 +30,14 @@ def random_promp(rng, M=2, basis=None):
     return ProMP(
         basis, rng.standard_normal(p), A @ A.T + 0.01 * np.eye(p), rng.uniform(0.01, 0.05, M)
     )
+
+
+def draw(pm, z, n, rng):
+    """Draw n trajectories (n, T, M): weights w ~ N(mean, cov), then Phi w + noise."""
+    M, K = pm.n_dims, pm.basis.n_features
+    w = pm.mean + rng.standard_normal((n, pm.n_weights)) @ np.linalg.cholesky(pm.cov).T
+    y = np.einsum('nmk,tk->ntm', w.reshape(n, M, K), pm.basis(z))
+    return y + rng.standard_normal(y.shape) * np.sqrt(pm.noise_var)
 
 
 def dense_phi(basis, z, M):
@@ -88,7 +95,7 @@ def test_log_likelihood_matches_dense_gaussian():
     for T in (7, 9, 12):
         z = np.sort(np.concatenate([[0, 1], rng.uniform(0, 1, T - 2)]))
         trajs.append((z, rng.standard_normal((T, 2))))
-    ll = pm.log_likelihood(trajs)
+    ll = posterior(Statistics(pm.basis, trajs), pm.mean, pm.cov, pm.noise_var).loglik
     for (z, y), got in zip(trajs, ll):
         phi = dense_phi(pm.basis, z, 2)
         C = phi @ pm.cov @ phi.T + np.kron(np.diag(pm.noise_var), np.eye(len(z)))
@@ -121,8 +128,8 @@ def test_conditioned_marginal_and_chained_conditioning_match_the_dense_covarianc
     """
     Conditioned marginals and chained conditioning match the dense covariance.
 
-    A conditioned ProMP keeps cov - Y^T Y unformed; its marginals, a second conditioning and the
-    formed cov must equal the dense results (one joint Kalman update with both via-points).
+    Its marginals, a second conditioning and its cov must equal the dense results (one joint
+    Kalman update with both via-points).
     """
     rng = np.random.default_rng(12)
     pm = random_promp(rng, M=3)
@@ -160,7 +167,7 @@ def sample_trajectories(pm, rng, n, lengths=(40, 80)):
     trajs = []
     for _ in range(n):
         z = np.linspace(0, 1, rng.integers(*lengths))
-        trajs.append((z, pm.sample(z, 1, rng)[0]))
+        trajs.append((z, draw(pm, z, 1, rng)[0]))
     return trajs
 
 
@@ -237,7 +244,7 @@ def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
     basis = Basis(n_rbf=6, poly_order=1)
     true = random_promp(rng, M=2, basis=basis)
     trajs = [
-        (np.linspace(0, 1, T) ** 1.1, true.sample(np.linspace(0, 1, T) ** 1.1, 1, rng)[0])
+        (np.linspace(0, 1, T) ** 1.1, draw(true, np.linspace(0, 1, T) ** 1.1, 1, rng)[0])
         for T in lengths
     ]
     z = np.linspace(0, 1, 60)
@@ -262,7 +269,7 @@ def test_em_stops_where_500_iterations_would_end():
     tol = 1e-5
     for T, n in ((23, 6), (400, 5)):
         z = np.linspace(0, 1, T)
-        trajs = [(z, 0.1 * true.sample(z, 1, rng)[0]) for _ in range(n)]
+        trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for _ in range(n)]
         fit = ProMP.fit(trajs, basis, tol=tol)
         long = ProMP.fit(trajs, basis, max_iter=500, tol=0.0)
         assert fit.summary['converged'] and fit.summary['n_iter'] <= 10
@@ -282,7 +289,7 @@ def test_warm_start_from_a_superset_fit():
     basis = Basis(n_rbf=8, poly_order=3)
     true = random_promp(rng, M=3, basis=basis)
     z = np.linspace(0, 1, 30)
-    trajs = [(z, true.sample(z, 1, rng)[0]) for _ in range(7)]
+    trajs = [(z, draw(true, z, 1, rng)[0]) for _ in range(7)]
     full = ProMP.fit(trajs, basis)
     for left_out in range(3):
         fold = trajs[:left_out] + trajs[left_out + 1:]
@@ -335,7 +342,7 @@ def test_sampling_matches_the_marginal():
     rng = np.random.default_rng(6)
     pm = random_promp(rng, M=2)
     z = np.array([0.1, 0.6])
-    y = pm.sample(z, 20000, rng)
+    y = draw(pm, z, 20000, rng)
     mean, cov = pm.marginal(z)
     sd = np.sqrt(np.einsum('tii->ti', cov))
     assert np.abs(y.mean(axis=0) - mean).max() < 5 * sd.max() / np.sqrt(20000)
@@ -373,7 +380,7 @@ def test_fit_rejects_bad_input():
 
 def dense_update(pm, z, values, covs, observed):
     """Conditioned (mean, cov) and log N(values; H mean, H cov H^T + C), all dense."""
-    H = np.concatenate([np.kron(np.eye(pm.n_dims), pm.basis._evaluate(np.array([zv])))[o]
+    H = np.concatenate([np.kron(np.eye(pm.n_dims), rbf_poly(pm.basis, [zv]))[o]
                         for zv, o in zip(z, observed)])
     blocks = [c[np.ix_(o, o)] for c, o in zip(covs, observed)]
     C = np.zeros((len(H), len(H)))
@@ -388,7 +395,7 @@ def dense_update(pm, z, values, covs, observed):
     return pm.mean + gain @ (y - H @ pm.mean), pm.cov - gain @ H @ pm.cov, evidence
 
 
-def test_kept_observation_rows_follow_phases_masks_and_values():
+def test_conditioning_follows_phases_masks_and_values():
     rng = np.random.default_rng(4)
     pm = random_promp(rng, M=3, basis=Basis(n_rbf=6, poly_order=1))
     z = np.array([0.25, 0.8])
@@ -404,12 +411,12 @@ def test_kept_observation_rows_follow_phases_masks_and_values():
         values = rng.standard_normal((2, 3))
         A = rng.standard_normal((2, 3, 3)) * 0.1
         covs = A @ np.swapaxes(A, 1, 2) + 0.01 * np.eye(3)
-        got, evidence = pm.condition(z, values, covs, observed, return_log_evidence=True)
+        got = pm.condition(z, values, covs, observed)
+        evidence = pm.via_point_update(z, values, covs, observed).log_evidence
         mean, cov, want = dense_update(pm, z, values, covs, observed)
         np.testing.assert_allclose(got.mean, mean, atol=1e-10)
         np.testing.assert_allclose(got.cov, cov, atol=1e-10)
         assert evidence == pytest.approx(want, rel=1e-10)
-    assert len(pm._observations) <= CACHE_SIZE
 
 
 def test_conditioning_a_conditioned_promp_uses_its_own_covariance():
@@ -420,7 +427,8 @@ def test_conditioning_a_conditioned_promp_uses_its_own_covariance():
     for zv in (0.4, 0.7, 0.4):  # at the first via-point's phase, another, and again
         values = rng.standard_normal((1, 3))
         covs = np.diag([0.02, 0.01, 0.03])[None]
-        got, evidence = once.condition([zv], values, covs, return_log_evidence=True)
+        got = once.condition([zv], values, covs)
+        evidence = once.via_point_update([zv], values, covs).log_evidence
         mean, cov, want = dense_update(dense_once, [zv], values, covs, np.ones((1, 3), bool))
         np.testing.assert_allclose(got.mean, mean, atol=1e-10)
         np.testing.assert_allclose(got.cov, cov, atol=1e-10)
@@ -430,40 +438,28 @@ def test_conditioning_a_conditioned_promp_uses_its_own_covariance():
         assert evidence == pytest.approx(want, rel=1e-10)
 
 
+def rbf_poly(basis, z):
+    """psi(z) as the basis is defined: the Gaussian bumps, then 1, z, ..., z^poly_order."""
+    z = np.asarray(z, dtype=float)
+    rbf = np.exp(-0.5 * ((z[:, None] - basis.centres) / basis.width) ** 2)
+    return np.hstack([rbf] + [z[:, None] ** j for j in range(basis.poly_order + 1)])
+
+
 def test_basis_values_follow_the_phase_values_not_the_array():
     basis = Basis(n_rbf=5, poly_order=2)
     z = np.linspace(0, 1, 7)
-    first = basis(z).copy()
-    np.testing.assert_array_equal(first, basis._evaluate(z))
+    first = basis(z)
+    np.testing.assert_allclose(first, rbf_poly(basis, z), rtol=1e-15)
     z[3] = 0.9
-    np.testing.assert_array_equal(basis(z), basis._evaluate(z))
+    np.testing.assert_array_equal(basis(z), basis(z.copy()))
     assert not np.array_equal(basis(z), first)
-    np.testing.assert_array_equal(basis(z.tolist()), basis._evaluate(z))
-    np.testing.assert_array_equal(basis(z.astype('>f8')), basis._evaluate(z))
-    assert basis.checked_phases(z) is z
+    np.testing.assert_array_equal(basis(z.tolist()), basis(z))
+    np.testing.assert_array_equal(basis(z.astype('>f8')), basis(z))
     for bad, match in ((np.nan, 'not finite'), (1.01, r'\[0, 1\]')):
         z[3] = bad
-        for call in (basis, basis.checked_phases, check_phases):
-            with pytest.raises(PhaseError, match=match):
-                call(z)
+        with pytest.raises(PhaseError, match=match):
+            basis(z)
     with pytest.raises(PhaseError, match='1-D'):
-        basis.checked_phases(np.linspace(0, 1, 7)[:, None])
-    for n in range(CACHE_SIZE + 4):
-        basis(np.linspace(0, 1, 2 + n))
-    assert len(basis._cache) == CACHE_SIZE
-    z = np.linspace(0, 1, 2)
-    np.testing.assert_array_equal(basis(z), basis._evaluate(z))
-
-
-def test_basis_keeps_phases_in_use_while_new_phases_come_and_go():
-    basis = Basis(n_rbf=5, poly_order=2)
-    z = np.linspace(0, 1, 23)
-    kept = basis(z)
-    for n in range(3 * CACHE_SIZE):  # e.g. a via-point at a new phase before every prediction
-        phase = np.array([0.1 + 0.8 * n / (3 * CACHE_SIZE)])
-        np.testing.assert_array_equal(basis.at_checked(phase), basis._evaluate(phase))
-        assert basis(z) is kept
-        assert basis.at_checked(z) is kept
-    assert len(basis._cache) == CACHE_SIZE
-    first = np.array([0.1])
-    assert first.tobytes() not in basis._cache  # the least recently used went first
+        basis(np.linspace(0, 1, 7)[:, None])
+    with pytest.raises(PhaseError, match='via-point phases'):
+        basis([2.0], 'via-point phases')

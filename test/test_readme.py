@@ -25,6 +25,7 @@ import shutil
 import sys
 
 import pytest
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
 from tp_promp_ros.testing.launch import NodeProcess
@@ -130,7 +131,7 @@ def test_learner_commands_work_as_written_from_another_directory(command, tmp_pa
         proc.stop()
     n = len(list(DEMO_BAGS.iterdir()))
     assert re.search(rf'trained: trained on \d+ of {n} demos given', ready), proc.output
-    model = TPProMP.load(tmp_path / 'my_model.npz')
+    model = load_model(tmp_path / 'my_model.npz', TPProMP)
     assert model.object_names == ('object_a', 'object_b')
     assert model.summary['demos_given'] == n
 
@@ -183,7 +184,7 @@ def condition_snippet():
 
 def test_the_condition_client_works_as_written(launch, node, tmp_path):
     from test_nodes_predictor import fit, Rig, scene
-    fit(31).save(tmp_path / 'model.npz')
+    save_model(fit(31), tmp_path / 'model.npz')
     args = ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p',
             f'model_path:={tmp_path / "model.npz"}', '-p', 'model_topic:=/readme_test/model',
             '-p', 'pose_timeout:=60.0']

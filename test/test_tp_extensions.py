@@ -37,10 +37,11 @@ from tp_promp_ros.core import (
     ViaPoint,
 )
 from tp_promp_ros.core.demos import states_at
+from tp_promp_ros.core.frame_sets import frame_trajectories
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
-from tp_promp_ros.core.tppromp import frame_trajectories
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.datasets.synthetic import yaw_transform
 from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth, task_split
 
@@ -469,7 +470,7 @@ def test_model_file_carries_mixture_paired_frames_and_orientation(
         TPProMP.fit(demos, basis=BASIS, n_components=2, paired_frames=True),
         TPProMP.fit(oriented_demos, basis=BASIS),
     ):
-        loaded = TPProMP.load(model.save(tmp_path / 'm.npz'))
+        loaded = load_model(save_model(model, tmp_path / 'm.npz'), TPProMP)
         assert (
             loaded.frame_names == model.frame_names and loaded.n_components == model.n_components
         )
@@ -487,11 +488,11 @@ def test_model_file_carries_the_frame_set(tmp_path, frames):
     rng = np.random.default_rng(5)
     demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(6)]
     model = TPProMP.fit(demos, basis=BASIS, frames=frames)
-    path = model.save(tmp_path / 'm.npz')
+    path = save_model(model, tmp_path / 'm.npz')
     with np.load(path) as z:
         meta = json.loads(str(z['meta']))
     assert meta['version'] == 3 and meta['frame_set'] == frames
-    loaded = TPProMP.load(path)
+    loaded = load_model(path, TPProMP)
     assert loaded.frame_set == frames and loaded.frame_names == model.frame_names
     scene_ = aiming_scene(rng)
     np.testing.assert_allclose(
@@ -501,9 +502,9 @@ def test_model_file_carries_the_frame_set(tmp_path, frames):
 
 def test_a_frame_set_that_does_not_match_the_frames_is_a_model_file_error(tmp_path):
     rng = np.random.default_rng(5)
-    path = TPProMP.fit(
+    path = save_model(TPProMP.fit(
         [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(4)], basis=BASIS
-    ).save(tmp_path / 'm.npz')
+    ), tmp_path / 'm.npz')
     with np.load(path) as z:
         parts = {k: z[k] for k in z.files}
     meta = json.loads(str(parts['meta']))
@@ -516,7 +517,7 @@ def test_a_frame_set_that_does_not_match_the_frames_is_a_model_file_error(tmp_pa
             **{**parts, 'meta': np.array(json.dumps({**meta, 'frame_set': frame_set}))},
         )
         with pytest.raises(ModelFileError, match='bad.npz: ' + message):
-            TPProMP.load(tmp_path / 'bad.npz')
+            load_model(tmp_path / 'bad.npz', TPProMP)
 
 
 def test_format_version_2_files_still_load():
@@ -525,7 +526,7 @@ def test_format_version_2_files_still_load():
 
     Its frame set is read off.
     """
-    model = TPProMP.load(DATA / 'model_v2_shooting_paired.npz')
+    model = load_model(DATA / 'model_v2_shooting_paired.npz', TPProMP)
     want = np.load(DATA / 'model_v2_expected.npz')
     frames = {
         'puck': RigidTransform(want['puck_A'], want['puck_b']),
@@ -538,7 +539,7 @@ def test_format_version_2_files_still_load():
 
 
 def test_format_version_1_files_still_load():
-    model = TPProMP.load(DATA / 'model_v1_pick_place.npz')
+    model = load_model(DATA / 'model_v1_pick_place.npz', TPProMP)
     want = np.load(DATA / 'model_v1_expected.npz')
     frames = {
         'object_a': RigidTransform(want['a_A'], want['a_b']),

@@ -35,10 +35,10 @@ from tp_promp_ros.core import (
 )
 from tp_promp_ros.core import fuse_frames
 from tp_promp_ros.core import tppromp as tppromp_module
-from tp_promp_ros.core.basis import CACHE_SIZE
 from tp_promp_ros.core.demos import check_frame_poses
 from tp_promp_ros.core.errors import RangeError
-from tp_promp_ros.core.promp import inverse_sym3
+from tp_promp_ros.core.fusion import fuse_positions, inverse_spd, product_of_gaussians, to_world
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth, pick_and_place
 
 Z = np.linspace(0, 1, 100)
@@ -85,13 +85,8 @@ def test_prediction_is_the_product_of_the_frames_gaussians(model, scene):
         )
 
 
-def test_cached_prediction_follows_every_scene_and_phase_set(model, scene):
-    """
-    Cached prediction follows every scene and phase set.
-
-    predict keeps per-phase information for the model; each new scene and phase set must still
-    give the product of the frames' Gaussians (the general fuse_frames path).
-    """
+def test_prediction_follows_every_scene_and_phase_set(model, scene):
+    """Each scene and phase set gives the product of the frames' Gaussians (fuse_frames)."""
     rng = np.random.default_rng(5)
     other = {
         n: RigidTransform.from_pose(p.b + rng.normal(0, 0.1, 3), [0, 0, np.sin(0.4), np.cos(0.4)])
@@ -220,8 +215,8 @@ def test_ridge_and_em_learn_the_same_per_frame_mean(demos, model, scene):
 # -- model files --------------------------------------------------------------------
 
 def test_save_load_predict_identical(tmp_path, model, scene):
-    path = model.save(tmp_path / 'model.npz')
-    loaded = TPProMP.load(path)
+    path = save_model(model, tmp_path / 'model.npz')
+    loaded = load_model(path, TPProMP)
     a_mean, a_cov = model.predict(scene, Z)
     b_mean, b_cov = loaded.predict(scene, Z)
     np.testing.assert_allclose(b_mean, a_mean, atol=1e-12, rtol=0)
@@ -233,7 +228,7 @@ def test_save_load_predict_identical(tmp_path, model, scene):
 
 def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
     good = tmp_path / 'good.npz'
-    model.save(good)
+    save_model(model, good)
     data = good.read_bytes()
     (tmp_path / 'truncated.npz').write_bytes(data[:len(data) // 2])
     (tmp_path / 'garbage.npz').write_bytes(b'not a model at all')
@@ -242,7 +237,7 @@ def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
     (tmp_path / 'flipped.npz').write_bytes(bytes(flipped))
     for name in ('truncated.npz', 'garbage.npz', 'flipped.npz', 'missing.npz'):
         with pytest.raises(ModelFileError, match=name):
-            TPProMP.load(tmp_path / name)
+            load_model(tmp_path / name, TPProMP)
     np.savez(
         tmp_path / 'v99.npz',
         meta=np.array('{"format": "tp_promp_ros.model", "version": 99}'),
@@ -251,19 +246,19 @@ def test_truncated_corrupt_and_wrong_version_files_raise(tmp_path, model):
         noise_var=np.ones(1),
     )
     with pytest.raises(ModelFileError, match='version 99 is not supported'):
-        TPProMP.load(tmp_path / 'v99.npz')
+        load_model(tmp_path / 'v99.npz', TPProMP)
     with np.load(good) as z:
         parts = {k: z[k] for k in z.files}
     np.savez(tmp_path / 'shapes.npz', **{**parts, 'cov_w': parts['cov_w'][:-1, :-1]})
     with pytest.raises(
         ModelFileError, match=r'cov_w: shape \(0, 149, 150\), expected \(1, 150, 150\)'
     ):
-        TPProMP.load(tmp_path / 'shapes.npz')
+        load_model(tmp_path / 'shapes.npz', TPProMP)
 
 
 def test_failed_save_keeps_the_previous_file(tmp_path, model, demos, monkeypatch):
     path = tmp_path / 'model.npz'
-    model.save(path)
+    save_model(model, path)
     before = path.read_bytes()
 
     def broken_savez(f, **arrays):
@@ -272,7 +267,7 @@ def test_failed_save_keeps_the_previous_file(tmp_path, model, demos, monkeypatch
 
     monkeypatch.setattr(tppromp_module.np, 'savez', broken_savez)
     with pytest.raises(OSError, match='disk full'):
-        TPProMP.fit(demos[:3]).save(path)
+        save_model(TPProMP.fit(demos[:3]), path)
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ['model.npz']
 
@@ -357,33 +352,32 @@ def test_bad_prediction_and_conditioning_input(model, scene):
 
 
 def test_fusing_a_singular_covariance_raises():
-    upper = np.moveaxis(np.tile([1.0, 0.0, 0.0, 1.0, 0.0, 1e-3], (2, 2, 1)), -1, 0)  # (6, R, T)
-    info = tppromp_module.local_information(np.zeros((3, 2, 2)), inverse_sym3(upper, full=True))
-    rows = tppromp_module.stacked_local_rows([RigidTransform()] * 2)
-    np.testing.assert_allclose(
-        tppromp_module.fuse_information(info, tppromp_module.fusion_matrix(rows))[1][0],
-        np.diag([0.5, 0.5, 5e-4]),
-    )
-    upper[5, 0, 1] = 0.0
+    covs = np.tile(np.diag([1.0, 1.0, 1e-3]), (2, 2, 1, 1))  # (T, R, 3, 3)
+    _, cov = fuse_frames(np.zeros((2, 2, 3)), covs, 3)
+    np.testing.assert_allclose(cov[0], np.diag([0.5, 0.5, 5e-4]))
+    covs[0, 1, 2, 2] = 0.0
     with pytest.raises(CovarianceError, match='singular'):
-        inverse_sym3(upper, full=True)
+        fuse_frames(np.zeros((2, 2, 3)), covs, 3)
+    with pytest.raises(CovarianceError, match='singular'):
+        fuse_frames(np.zeros((2, 2, 7)), np.zeros((2, 2, 7, 7)), 7)
 
 
 def test_product_of_identical_gaussians_keeps_the_mean_and_halves_the_covariance():
-    from tp_promp_ros.core import product_of_gaussians
     rng = np.random.default_rng(0)
     A = rng.standard_normal((5, 3, 3))
     cov = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(3)
     mean = rng.standard_normal((5, 3))
-    f_mean, f_cov = product_of_gaussians(np.stack([mean, mean], 1), np.stack([cov, cov], 1))
+    precision = np.linalg.inv(cov)
+    f_mean, f_cov = product_of_gaussians(np.stack([mean, mean], 1),
+                                         np.stack([precision, precision], 1))
     np.testing.assert_allclose(f_mean, mean, atol=1e-12)
     np.testing.assert_allclose(f_cov, cov / 2, atol=1e-12)
 
-# -- fast paths against dense formulas ---------------------------------------------------
-# Prediction keeps per-phase information per model and component, looks phases up by their bytes,
-# checks valid scenes in one vectorised test; conditioning keeps H cov per via-point phases and
-# builds the conditioned model without checking it again.  Each shortcut must give what the dense
-# textbook formulas give, and reject what the full checks reject.
+
+# -- against the dense textbook formulas --------------------------------------------------
+# The plan's marginals, the fast position fusion and the plan's conditioning must give what the
+# dense formulas give (Phi = I kron psi^T as a matrix, explicit inverses), and reject what the
+# full checks reject.
 
 
 def other_scene(scene, seed):
@@ -400,7 +394,7 @@ def other_scene(scene, seed):
 def dense_prediction(promp, poses, z):
     """World mean and cov from Phi cov Phi^T + noise per frame and inverses of the frames' covs."""
     M = promp.n_dims
-    psi = promp.basis._evaluate(np.asarray(z, dtype=float))
+    psi = promp.basis(z)
     means, covs = [], []
     for t in range(len(psi)):
         Phi = np.kron(np.eye(M), psi[t])
@@ -421,7 +415,7 @@ def dense_condition(promp, poses, vias):
     """Return the dense Kalman update of the stacked weights on world via-points in each frame."""
     H, y, blocks = [], [], []
     for vp in vias:
-        H.append(np.kron(np.eye(promp.n_dims), promp.basis._evaluate(np.array([vp.phase]))))
+        H.append(np.kron(np.eye(promp.n_dims), promp.basis([vp.phase])))
         cov = vp.std ** 2 * np.eye(3) if vp.cov is None else np.asarray(vp.cov)
         for pose in poses:
             y.append(pose.to_local(vp.position))
@@ -467,7 +461,7 @@ def test_predictions_follow_the_phase_values_not_the_array(model, scene):
     assert_matches(single, dense_prediction(model.promp, poses, [0.4]))
 
 
-def test_cached_information_is_per_model_component_and_phase_set(model, scene):
+def test_mixture_modes_and_conditioned_models_equal_the_dense_formulas(model, scene):
     rng = np.random.default_rng(1)
     wide = ProMP(model.basis, model.promp.mean + rng.normal(0, 0.01, model.promp.n_weights),
                  4.0 * model.promp.cov, 2.0 * model.promp.noise_var)
@@ -487,15 +481,10 @@ def test_cached_information_is_per_model_component_and_phase_set(model, scene):
     before = model.predict(scene, z1)
     vp = ViaPoint(0.5, before[0][11] + [0.02, -0.01, 0.0], std=0.005)
     conditioned = model.condition(scene, [vp])
-    assert conditioned._information == {}
     dense = dense_condition(model.promp, model.frame_poses(scene), [vp])
     assert_matches(conditioned.predict(scene, z1), dense_prediction(dense, poses, z1))
-    np.testing.assert_array_equal(model.predict(scene, z1)[0], before[0])  # the model's own cache
+    np.testing.assert_array_equal(model.predict(scene, z1)[0], before[0])  # unchanged
     np.testing.assert_array_equal(model.predict(scene, z1)[1], before[1])
-    for n in range(2 * CACHE_SIZE + 3):  # more phase sets than kept: the oldest go
-        mixture.predict(scene, np.linspace(0, 1, 5 + n))
-    assert len(mixture._information) <= CACHE_SIZE * mixture.n_components
-    assert_matches(mixture.predict(scene, z1), dense_prediction(wide, poses, z1))
 
 
 def test_repeated_and_chained_conditioning_equal_the_dense_kalman_update(model, scene):
@@ -503,7 +492,7 @@ def test_repeated_and_chained_conditioning_equal_the_dense_kalman_update(model, 
     mid = model.predict(scene, [0.5])[0][0]
     cases = [
         (scene, [ViaPoint(0.5, mid + [0.02, 0.0, 0.01], std=0.01)]),
-        (other_scene(scene, 4), [ViaPoint(0.5, mid - [0.01, 0.03, 0.0], std=0.002)]),  # H cov kept
+        (other_scene(scene, 4), [ViaPoint(0.5, mid - [0.01, 0.03, 0.0], std=0.002)]),
         (scene, [ViaPoint(0.5, mid, cov=np.diag([1e-4, 4e-4, 1e-5]))]),
         (scene, [ViaPoint(0.3, mid, std=0.01)]),  # another phase, as many via-points
         (scene, [ViaPoint(0.2, mid, std=0.01), ViaPoint(0.9, mid + 0.05, std=0.02)]),
@@ -582,21 +571,48 @@ def test_via_point_phases_are_checked_as_before(model, scene):
             model.condition(scene, [ViaPoint(0.5, position, std=std)])
 
 
-def test_closed_form_inverse_of_symmetric_3x3_matrices():
+def test_closed_form_inverse_of_symmetric_3x3_matrices_equals_the_lapack_inverse():
     rng = np.random.default_rng(0)
     A = rng.standard_normal((7, 5, 3, 3))
     S = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(3)
-    packed = np.moveaxis(S[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]], -1, 0)  # (6, 7, 5)
-    full = np.moveaxis(inverse_sym3(packed, full=True), 0, -1).reshape(7, 5, 3, 3)
-    np.testing.assert_allclose(full, np.linalg.inv(S), rtol=1e-9, atol=1e-12)
-    assert np.array_equal(full, np.swapaxes(full, -1, -2))
-    np.testing.assert_array_equal(
-        np.moveaxis(inverse_sym3(packed), 0, -1),
-        full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]],
-    )
-    packed[:, 3, 2] = [1.0, 1.0, 0.0, 1.0, 0.0, 1.0]  # rank 2
-    with pytest.raises(CovarianceError, match='singular'):
-        inverse_sym3(packed)
+    got = inverse_spd(S, 'test')
+    np.testing.assert_allclose(got, np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+    assert np.array_equal(got, np.swapaxes(got, -1, -2))
+    B = rng.standard_normal((4, 7, 7))
+    S7 = B @ np.swapaxes(B, -1, -2) + 0.1 * np.eye(7)
+    np.testing.assert_allclose(inverse_spd(S7, 'test'), np.linalg.inv(S7), rtol=1e-9)
+    S[3, 2] = [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # rank 2
+    with pytest.raises(CovarianceError, match='test: .*singular'):
+        inverse_spd(S, 'test')
+
+
+def test_fast_position_fusion_equals_the_product_of_the_world_gaussians(model, scene):
+    plan = model.at_phases(np.linspace(0, 1, 23))
+    for s in (scene, other_scene(scene, 3)):
+        maps, offsets = model.state_maps(s)
+        means, covs = to_world(maps, offsets, plan.means[0], plan.covs[0])
+        want = product_of_gaussians(means, np.linalg.inv(covs))
+        got = fuse_positions(maps, offsets, plan.information[0], plan.precisions[0])
+        np.testing.assert_allclose(got[0], want[0], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(got[1], want[1], rtol=1e-10, atol=1e-18)
+
+
+def test_a_plan_predicts_and_conditions_as_the_model(model, scene):
+    z = np.linspace(0, 1, 23)
+    plan = model.at_phases(z)
+    mid = model.predict(scene, [0.5])[0][0]
+    vias = [ViaPoint(0.5, mid + [0.02, -0.01, 0.0], std=0.01),
+            ViaPoint(0.8, mid, cov=np.diag([1e-4, 4e-4, 1e-5]))]
+    for s in (scene, other_scene(scene, 5)):
+        for got, want in zip(plan.predict(s), model.predict(s, z)):
+            np.testing.assert_array_equal(got, want)
+        conditioned = plan.condition(s, vias)
+        assert_matches(conditioned.predict(s), model.condition(s, vias).predict(s, z))
+        assert conditioned.phases is plan.phases and plan.condition(s, vias[:1]).weights == [1.0]
+        with pytest.raises(TPProMPError, match='conditioned already'):
+            conditioned.condition(s, vias)
+    for got, want in zip(plan.predict_frames(scene), model.predict_frames(scene, z)):
+        np.testing.assert_array_equal(got, want)
 
 
 def test_a_pose_given_as_a_nearly_orthonormal_matrix_fuses_as_the_dense_formula(model, scene):
@@ -612,19 +628,16 @@ def test_a_pose_given_as_a_nearly_orthonormal_matrix_fuses_as_the_dense_formula(
     assert_matches(model.condition(near, [vp]).predict(near, z), dense_prediction(dense, poses, z))
 
 
-def test_a_conditioned_model_reuses_its_scene_only_for_the_same_pose_objects(model, scene):
+def test_a_conditioned_model_predicts_in_any_scene_with_that_scenes_frames(model, scene):
     z = np.linspace(0, 1, 23)
     vp = ViaPoint(0.5, model.predict(scene, [0.5])[0][0] + [0.02, -0.01, 0.0], std=0.01)
     conditioned = model.condition(scene, [vp])
-    assert model._scene is None and conditioned._scene is not None
     dense = dense_condition(model.promp, model.frame_poses(scene), [vp])
     want = dense_prediction(dense, model.frame_poses(scene), z)
     moved = {**scene, 'object_b': moved_pose(scene['object_b'])}
     copied = {n: RigidTransform(p.A, p.b) for n, p in scene.items()}  # equal, other objects
     others = [moved, other_scene(scene, 8)]
     for s in [scene, dict(scene), copied] + others + [scene]:
-        conditioned._information.clear()  # predict from the scene's maps every time
-        conditioned.components[0]._pairs.clear()
         got = conditioned.predict(s, z)
         assert_matches(got, dense_prediction(dense, model.frame_poses(s), z))
         if any(s is o for o in others):
@@ -639,46 +652,8 @@ def test_conditioning_at_ever_new_phases_equals_the_dense_update(model, scene):
     z = np.linspace(0, 1, 23)
     poses = model.frame_poses(scene)
     mid = model.predict(scene, [0.5])[0][0]
-    model.predict(scene, z)
-    kept = model.basis(z)
-    for n in range(CACHE_SIZE + 3):  # more via-point phases than H cov is kept for
+    for n in range(11):
         vp = ViaPoint(0.1 + 0.8 * ((n * 0.618034) % 1.0), mid + [0.0, 0.02, 0.0], std=0.01)
         dense = dense_condition(model.promp, poses, [vp])
         assert_matches(model.condition(scene, [vp]).predict(scene, z),
                        dense_prediction(dense, poses, z))
-    assert len(model.promp._observations) <= CACHE_SIZE and len(model.promp._gains) <= CACHE_SIZE
-    assert model.basis(z) is kept  # the prediction phases stay while via-point phases come and go
-
-
-def test_persistent_via_points_reuse_the_gain_in_moving_scenes_and_equal_the_dense_update(
-        model, scene):
-    """
-    An isotropic std is the same noise in every frame of every scene.
-
-    So a node's persistent via-points condition with one kept gain as the objects move, and the
-    conditioned models share their covariance blocks; a full covariance turns with the frames,
-    so its gain is not kept.
-    """
-    promp = ProMP(model.basis, model.promp.mean, model.promp.cov, model.promp.noise_var)
-    fresh = TPProMP([promp], [1.0], model.frames, model.object_names, 3, model.duration)
-    z = np.linspace(0, 1, 23)
-    mid = fresh.predict(scene, [0.5])[0][0]
-    vp = ViaPoint(0.5, mid + [0.02, -0.01, 0.0], std=0.01)
-    scenes = [scene] + [other_scene(scene, seed) for seed in (21, 22, 23)]
-    conditioned = []
-    for s in scenes + scenes[:1]:
-        poses = fresh.frame_poses(s)
-        got = fresh.condition(s, [vp])
-        assert_matches(got.predict(s, z),
-                       dense_prediction(dense_condition(promp, poses, [vp]), poses, z))
-        conditioned.append(got.components[0])
-    assert len(promp._gains) == 1
-    assert all(c._by_cov is conditioned[0]._by_cov for c in conditioned)
-    assert np.abs(conditioned[1].mean - conditioned[0].mean).max() > 1e-3  # the values are not
-    np.testing.assert_array_equal(conditioned[-1].mean, conditioned[0].mean)
-    full = ViaPoint(0.5, mid, cov=np.diag([1e-4, 4e-4, 1e-5]))
-    for s in scenes[:2]:
-        poses = fresh.frame_poses(s)
-        assert_matches(fresh.condition(s, [full]).predict(s, z),
-                       dense_prediction(dense_condition(promp, poses, [full]), poses, z))
-    assert len(promp._gains) == 1  # a noise that turns with the frames is not kept

@@ -345,7 +345,7 @@ def build_parser():
     demo.add_argument('--no-plot', action='store_true', help='print the table only')
     demo.set_defaults(func=cmd_demo)
 
-    from .core.tppromp import FRAME_SETS
+    from .core.frame_sets import FRAME_SETS
     from .evaluation.baselines.global_promp import VIA_STD
     from .evaluation.protocol import N_PHASES
     from .evaluation.protocol import N_REPEATS

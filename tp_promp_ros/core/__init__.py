@@ -29,8 +29,9 @@ from .errors import (
     TPProMPError,
 )
 from .frames import RigidTransform
+from .fusion import fuse_frames
 from .promp import ProMP
-from .tppromp import fuse_frames, product_of_gaussians, TPProMP
+from .tppromp import TPProMP
 
 __all__ = [
     'Basis',
@@ -47,5 +48,4 @@ __all__ = [
     'ViaPoint',
     'phase_from_times',
     'fuse_frames',
-    'product_of_gaussians',
 ]

@@ -54,9 +54,10 @@ import numpy as np
 from .basis import Basis
 from .demos import Demo, states_at
 from .errors import TPProMPError
+from .frame_sets import FRAME_SETS
 from .metrics import position_distance
 from .preprocess.pipeline import Pipeline, RawDemo, Report
-from .tppromp import FRAME_SETS, TPProMP
+from .tppromp import TPProMP
 
 #: Basis sizes tried by default: 23 samples per demo make 21 RBFs already more weights than
 #: samples.

@@ -25,7 +25,7 @@ dimension-major: w = (w_1[0..K), w_2[0..K), ...).
 
 from __future__ import annotations
 
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -34,40 +34,6 @@ from .demos import check_phases
 from .errors import TPProMPError
 
 MAX_POLY_ORDER = 3
-#: Phase arrays whose basis values are kept.
-CACHE_SIZE = 8
-_FLOAT = np.dtype(float)
-
-
-_K = TypeVar('_K')
-_V = TypeVar('_V')
-
-
-def keep(cache: dict[_K, _V], key: _K, value: _V, size: int = CACHE_SIZE) -> _V:
-    """
-    Store value in a cache of at most ``size`` entries, the oldest going first; return it.
-
-    A key stored again moves to the end, so a cache that stores on every use drops the least
-    recently used one.
-    """
-    cache.pop(key, None)
-    if len(cache) >= size:
-        cache.pop(next(iter(cache)))
-    cache[key] = value
-    return value
-
-
-def phase_key(phases: ArrayLike) -> bytes | None:
-    """
-    Cache key of phases given as a 1-D native float array (their bytes), else None.
-
-    Caches keyed on checked phases' bytes can be looked up with it before checking: equal
-    bytes of the same dtype and shape are equal values, and only checked phases are stored.
-    Anything else (lists, other dtypes or shapes) has no key and is checked first.
-    """
-    if type(phases) is np.ndarray and phases.dtype == _FLOAT and phases.ndim == 1:
-        return phases.tobytes()
-    return None
 
 
 class Basis:
@@ -100,47 +66,30 @@ class Basis:
         self.width = width
         self.poly_order = poly_order
         self.centres = np.linspace(0.0, 1.0, n_rbf) if n_rbf > 1 else np.full(n_rbf, 0.5)
-        self._cache: dict[bytes, np.ndarray] = {}
 
     @property
     def n_features(self) -> int:
         """K, the number of weights per trajectory dimension."""
         return self.n_rbf + self.poly_order + 1
 
-    def __call__(self, phases: ArrayLike) -> np.ndarray:
+    def __call__(self, phases: ArrayLike, what: str = 'phases') -> np.ndarray:
         """
-        psi(z) for each phase: array (T, K), read-only, RBFs first, then 1, z, z^2, ...
+        Return psi(z) at each phase.
 
-        A node predicts at the same phases again and again, so the last few
-        results are kept, the least recently used going first (via-points at ever new
-        phases must not push out the phases a node predicts at).
+        Parameters
+        ----------
+        phases : array_like, shape (T,)
+            Phases z in [0, 1].
+        what : str
+            What the phases are, for the error if they are not phases.
+
+        Returns
+        -------
+        array, shape (T, K)
+            The RBFs exp(-(z - c_k)^2 / (2 width^2)), then 1, z, ..., z^poly_order.
+
         """
-        key = phase_key(phases)
-        if key is not None and key in self._cache:
-            return keep(self._cache, key, self._cache[key])  # now the most recently used
-        return self.at_checked(check_phases(phases))
-
-    def at_checked(self, z: np.ndarray) -> np.ndarray:
-        """Return psi(z) (T, K) for phases z already checked, read-only and kept as __call__'s."""
-        key = z.tobytes()
-        psi = self._cache.get(key)
-        if psi is None:
-            psi = self._evaluate(z)
-            psi.setflags(write=False)
-        return keep(self._cache, key, psi)
-
-    def checked_phases(self, phases: ArrayLike) -> np.ndarray:
-        """
-        Return :func:`check_phases` (phases), without a second check of phases kept here.
-
-        Phases whose basis values are kept were checked when they were evaluated.
-        """
-        key = phase_key(phases)
-        if key is not None and key in self._cache:
-            return np.asarray(phases)  # phase_key: already a 1-D float array, returned as is
-        return check_phases(phases)
-
-    def _evaluate(self, z: np.ndarray) -> np.ndarray:
+        z = check_phases(phases, what)
         rbf = np.exp(-0.5 * ((z[:, None] - self.centres[None, :]) / self.width) ** 2)
         poly = z[:, None] ** np.arange(self.poly_order + 1)[None, :]
         return np.concatenate([rbf, poly], axis=1)

@@ -21,13 +21,14 @@ Units: seconds, metres; orientations as unit quaternions (x, y, z, w).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import DemoError, FrameError, PhaseError, RangeError
-from .frames import RigidTransform
+from .errors import CovarianceError, DemoError, FrameError, PhaseError, RangeError, TPProMPError
+from .frames import as_unit_quaternion, RigidTransform
 
 #: Shortest demo accepted (after merging repeated stamps): fewer samples cannot pin down a
 #: trajectory.
@@ -364,3 +365,91 @@ class ViaPoint:
                 check_range(
                     value, -(MAX_COORDINATE_M**2), MAX_COORDINATE_M**2, f'via-point {what}', 'm^2'
                 )
+
+
+def check_demos(demos: Iterable[Demo]) -> tuple[list[Demo], tuple[str, ...]]:
+    """Validate demos; return them as a list and the object names they share (in order)."""
+    demos = list(demos)
+    if len(demos) < 2:
+        raise TPProMPError(f'need at least 2 demonstrations, got {len(demos)}')
+    for i, d in enumerate(demos):
+        if not isinstance(d, Demo):
+            raise DemoError(f'#{i}', 'demo', f'expected a Demo, got {type(d).__name__}')
+    first = demos[0]
+    names = tuple(first.frames)
+    if not names:
+        raise FrameError(f'demo {first.name!r}: has no task frames')
+    for d in demos[1:]:
+        if set(d.frames) != set(names):
+            raise FrameError(
+                f"demo {d.name!r}: frames {sorted(d.frames)} differ from demo {first.name!r}'s "
+                f'{sorted(names)}'
+            )
+        if d.dim != first.dim:
+            raise DemoError(
+                d.name,
+                'states',
+                f"dimension {d.dim} differs from demo {first.name!r}'s {first.dim}",
+            )
+    return demos, names
+
+
+def via_point_state(
+    vp: ViaPoint, D: int, what: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return a via-point's checked world state (D,), covariance (D, D) and observed mask (D,).
+
+    D: the model's state dimension, 3 or 7; what: the via-point's name in errors.
+    """
+    if not (isinstance(vp.phase, (int, float)) and 0.0 <= vp.phase <= 1.0):
+        check_phases([vp.phase], f'{what} phase')  # anything but a plain number in [0, 1]
+    position = _finite_vector(vp.position, 3, f'{what} position')
+    position_cov = _via_covariance(vp.cov, vp.std, 3, f'{what} position')
+    if D == 3 and vp.orientation is None:
+        return position, position_cov, np.ones(3, bool)
+    state, cov, mask = np.zeros(D), np.eye(D), np.zeros(D, bool)
+    state[:3], cov[:3, :3], mask[:3] = position, position_cov, True
+    if vp.orientation is not None:
+        if D != 7:
+            raise TPProMPError(
+                f'{what}: has an orientation but the model is position-only ({D}-D)'
+            )
+        q = _finite_vector(vp.orientation, 4, f'{what} orientation')
+        state[3:] = as_unit_quaternion(q, f'{what} orientation')
+        cov[3:, 3:] = _via_covariance(
+            vp.orientation_cov, vp.orientation_std, 4, f'{what} orientation'
+        )
+        mask[3:] = True
+    return state, cov, mask
+
+
+def _finite_vector(v: ArrayLike, n: int, what: str) -> np.ndarray:
+    v = np.asarray(v, dtype=float).reshape(-1)
+    if v.shape != (n,) or not np.isfinite(v).all():
+        raise TPProMPError(
+            f'{what}: expected {n} finite numbers, got {np.asarray(v).tolist()}'
+        )
+    return v
+
+
+def _via_covariance(
+    cov: ArrayLike | None, std: float | None, n: int, what: str
+) -> np.ndarray:
+    if (cov is None) == (std is None):
+        raise CovarianceError(f'{what}: give exactly one of a covariance or a scalar std')
+    if std is not None:
+        std = float(std)
+        if not (math.isfinite(std) and std > 0):
+            raise CovarianceError(f'{what}: std must be a positive number, got {std}')
+        return std**2 * np.eye(n)
+    cov = np.asarray(cov, dtype=float)
+    if cov.shape != (n, n) or not np.all(np.isfinite(cov)):
+        raise CovarianceError(
+            f'{what}: covariance must be a finite {n}x{n} matrix, got shape {cov.shape}'
+        )
+    if not np.allclose(cov, cov.T, rtol=1e-9, atol=1e-15):
+        raise CovarianceError(f'{what}: covariance is not symmetric')
+    if np.linalg.eigvalsh(cov).min() <= 0:
+        raise CovarianceError(f'{what}: covariance is singular or not positive definite')
+    return cov

@@ -103,7 +103,7 @@ def matrix_to_quat(A: ArrayLike) -> np.ndarray:
 
     Shepperd's method, kept by hand rather than scipy's ``Rotation.from_matrix``:
     the two differ in the last bits, and the frame-local quaternions' sign choice
-    (:func:`.tppromp.frame_trajectories`) can turn on those bits when quaternion
+    (:func:`.frame_sets.frame_trajectories`) can turn on those bits when quaternion
     entries tie, so predictions would move.
 
     Parameters
@@ -180,15 +180,11 @@ class RigidTransform:
     the frame-fused prediction.  An A within :data:`ORTHONORMAL_TOL` but further
     than :data:`SNAP_TOL` from orthonormal is replaced by the nearest rotation
     (its polar factor), so that ``A^-1 = A^T`` holds to rounding: the frame fusion
-    maps precisions as ``A Lambda A^T`` and local states as ``A^T (x - b)``.
-
-    Kept since poses are immutable, for what every prediction in a scene reads per frame:
-    ``local_rows`` (4, 3), read-only, A over the row b^T A, so that a world point x (a row) is
-    ``x @ A - b @ A`` in the frame (``A`` is a view of its first three rows); ``reach``, the
-    largest |coordinate| of the origin b (m), for range checks.
+    maps precisions as ``A Lambda A^T`` and local states as ``A^T (x - b)``.  A and b are
+    read-only.
     """
 
-    __slots__ = ('A', 'b', 'local_rows', 'reach')
+    __slots__ = ('A', 'b')
 
     def __init__(
         self, A: ArrayLike | None = None, b: ArrayLike | None = None, name: str = 'frame'
@@ -215,13 +211,9 @@ class RigidTransform:
         if err > SNAP_TOL:
             U, _, Vt = np.linalg.svd(A)
             rotation = U @ Vt  # det +1: A is within ORTHONORMAL_TOL of a rotation
-        rows = np.empty((4, 3))
-        rows[:3] = rotation
-        np.matmul(b, rotation, out=rows[3])  # b^T A = (A^T b)^T
-        rows.setflags(write=False)
+        rotation.setflags(write=False)
         b.setflags(write=False)
-        self.A, self.b, self.local_rows = rows[:3], b, rows
-        self.reach = float(np.abs(b).max())
+        self.A, self.b = rotation, b
 
     @classmethod
     def identity(cls) -> RigidTransform:

@@ -41,14 +41,13 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 
 from __future__ import annotations
 
-import functools
-from typing import Any, Literal, NamedTuple, overload, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dpotrf, dpotri, dtrtri
 
-from .basis import Basis, keep
+from .basis import Basis
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
 
@@ -58,37 +57,6 @@ CHECK_PHASES = np.linspace(0.0, 1.0, 101)
 #: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase
 #: reaches.
 NULL_RTOL = 1e-10
-
-
-#: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2), the
-#: order of np.triu_indices(3) and of the marginal blocks' pairs d <= e.
-_UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
-# cofactor (i, j) of packed a = a[u1] a[u2] - a[v1] a[v2]; per layout (the packed pairs (i, j) or
-# all 9 entries) the indices are arranged ((u1, v1), (u2, v2)), so that one product and one
-# difference give every cofactor
-_COF = np.array(
-    [[3, 5, 4, 4], [2, 4, 1, 5], [1, 4, 2, 3], [0, 5, 2, 2], [1, 2, 0, 4], [0, 3, 1, 1]]
-).T[[0, 2, 1, 3]]
-_COFACTORS = {False: _COF.reshape(2, 2, 6), True: _COF[:, _UNPACK.ravel()].reshape(2, 2, 9)}
-
-
-def inverse_sym3(a: np.ndarray, full: bool = False, out: np.ndarray | None = None) -> np.ndarray:
-    """
-    Inverse of symmetric 3x3 matrices, packed entries first (6, ...), by the adjugate.
-
-    Returns the packed entries (6, ...) or all 9 (9, ...), in ``out`` if given.  One batched
-    closed form on whole rows, exactly symmetric; its relative error is the matrices' condition
-    number times eps, as for a solve.  Both layouts start with row 0, which gives the determinant.
-    """
-    f = a.take(_COFACTORS[full], axis=0)  # (2, 2, 6 or 9, ...)
-    products = f[0] * f[1]
-    cof = products[0] - products[1]
-    det = (a[:3] * cof[:3]).sum(axis=0)
-    if not det.min() > 0:  # also catches NaN
-        raise CovarianceError(
-            'product of Gaussians: a covariance is singular or not positive definite'
-        )
-    return np.divide(cof, det, out=out)
 
 
 def _cholesky(S: np.ndarray, what: str) -> np.ndarray:
@@ -527,40 +495,6 @@ def em(
     )
 
 
-@functools.lru_cache(maxsize=16)
-def _packing(M: int, K: int, block: int) -> tuple[np.ndarray, ...]:
-    """
-    Return flat indices into an (M K, M K) covariance: two (P, R * npairs) arrays.
-
-    They index S_de[k, l] and S_de[l, k] for every diagonal block r, pair d <= e
-    of its dims and pair k <= l of weights.
-    """
-    if M % block:
-        raise TPProMPError(f'block size {block} does not divide {M} dims')
-    k, l = np.triu_indices(K)  # noqa: E741, the paper's index names
-    d, e = np.triu_indices(block)
-    rows = (np.arange(M // block)[:, None] * block + d[None, :]).reshape(
-        -1
-    )  # (R * npairs,) dim of d
-    cols = (np.arange(M // block)[:, None] * block + e[None, :]).reshape(-1)
-    p = M * K
-    upper = (rows[None, :] * K + k[:, None]) * p + cols[None, :] * K + l[:, None]
-    lower = (rows[None, :] * K + l[:, None]) * p + cols[None, :] * K + k[:, None]
-    for a in (k, l, d, e, upper, lower):
-        a.setflags(write=False)
-    return k, l, d, e, upper, lower
-
-
-@functools.lru_cache(maxsize=16)
-def _block_pairs(M: int, block: int) -> np.ndarray:
-    """Return flat indices into (M, M) of each diagonal block's entries d <= e, (M // block, P)."""
-    d, e = np.triu_indices(block)
-    start = np.arange(M // block)[:, None] * block
-    index = (start + d) * M + start + e
-    index.setflags(write=False)
-    return index
-
-
 def _frozen(a: ArrayLike) -> np.ndarray:
     """Return a read-only float array; a copy unless `a` is one nobody else can write."""
     a = np.asarray(a, dtype=float)
@@ -570,31 +504,17 @@ def _frozen(a: ArrayLike) -> np.ndarray:
     return a
 
 
-class _Gain(NamedTuple):
+class ViaPointUpdate(NamedTuple):
     """
-    A Kalman step of :meth:`ProMP.condition` but its values.
+    A ProMP conditioned on via-points (:meth:`ProMP.via_point_update`).
 
-    L_inv: inverse of the Cholesky factor of H cov H^T + C; Y = L_inv H cov; rows: the
-    conditioned ProMP's whole downdate (earlier steps' rows, then Y); y_mean = H mean;
-    log_det: log det of that factor; by_cov: the conditioned ProMPs' shared :class:`_CovBlocks`.
+    mean (p,): the conditioned weight mean; rows (n, p): Y, the conditioned weight covariance
+    being Sigma_w - Y^T Y; log_evidence: log N(y; H mu_w, H Sigma_w H^T + Sigma_y).
     """
 
-    L_inv: np.ndarray
-    Y: np.ndarray
+    mean: np.ndarray
     rows: np.ndarray
-    y_mean: np.ndarray
-    log_det: float
-    by_cov: dict[tuple[bytes, int], _CovBlocks]
-
-
-class _CovBlocks:
-    """The packed diagonal covariance blocks at some phases (read-only) and their precision."""
-
-    __slots__ = ('upper', 'precision')
-
-    def __init__(self, upper: np.ndarray) -> None:
-        self.upper = upper
-        self.precision: np.ndarray | None = None
+    log_evidence: float
 
 
 class ProMP:
@@ -627,44 +547,8 @@ class ProMP:
             )
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov)) and np.all(noise_var > 0)):
             raise CovarianceError('ProMP: parameters must be finite with positive noise variances')
-        self._cov: np.ndarray | None
-        self.mean, self._cov, self.noise_var = mean, cov, noise_var
+        self.mean, self.cov, self.noise_var = mean, cov, noise_var
         self.summary = dict(summary or {})
-        # cov = root's cov - downdate^T downdate: conditioning adds rows to the downdate and leaves
-        # the (p, p) matrix unformed until someone asks for it (see :meth:`condition`).
-        self._root, self._downdate = self, np.zeros((0, mean.shape[0]))
-        self._blocks: dict[int, tuple[Any, ...]] = {}
-        self._pairs: dict[tuple[bytes, int], tuple[np.ndarray, np.ndarray]] = {}
-        self._observations: dict[
-            tuple[bytes, bytes | None], tuple[np.ndarray, np.ndarray, np.ndarray]
-        ] = {}
-        self._gains: dict[tuple[bytes, bytes | None, bytes], _Gain] = {}
-        # what depends on the covariance alone, shared by the ProMPs conditioned alike (_Gain)
-        self._by_cov: dict[tuple[bytes, int], _CovBlocks] = {}
-
-    def _downdated(self, mean: np.ndarray, gain: _Gain) -> ProMP:
-        """
-        Return a ProMP with this one's basis and noise, the given mean (taken over), gain's cov.
-
-        That is the root's cov - gain.rows^T gain.rows; what depends on it alone is shared with
-        every ProMP of the same gain.
-        """
-        out = object.__new__(ProMP)
-        out.basis, out.noise_var, out.summary = self.basis, self.noise_var, dict(self.summary)
-        mean.setflags(write=False)
-        out.mean, out._cov = mean, None
-        out._root, out._downdate, out._by_cov = self._root, gain.rows, gain.by_cov
-        out._blocks, out._pairs, out._observations, out._gains = {}, {}, {}, {}
-        return out
-
-    @property
-    def cov(self) -> np.ndarray:
-        """Return the weight covariance (M*K, M*K), read-only."""
-        if self._cov is None:
-            cov = self._root.cov - self._downdate.T @ self._downdate  # syrk: symmetric
-            cov.setflags(write=False)
-            self._cov = cov
-        return self._cov
 
     @property
     def n_dims(self) -> int:
@@ -758,276 +642,133 @@ class ProMP:
         return cls(basis, mean, cov, noise_var, summary)
 
     # -- distribution over trajectories -------------------------------------------
-    def _packed_blocks(self, block: int) -> tuple[Any, ...]:
-        """
-        Return the diagonal blocks of cov for groups of `block` dims, packed for one product.
-
-        psi^T S_de psi = sum_{k<=l} psi_k psi_l (S_de + S_de^T)_kl (halved on k = l), so
-        each block (r, d<=e) becomes one column over the K (K + 1) / 2 pairs k <= l.
-        Returns (k, l, d, e, packed (P, R * npairs)): the pairs k <= l and d <= e, and the columns.
-        """
-        if block not in self._blocks:
-            k, l, d, e, upper, lower = _packing(self.n_dims, self.basis.n_features, block)
-            flat = self.cov.reshape(-1)
-            self._blocks[block] = (
-                k,
-                l,
-                d,
-                e,
-                0.5 * (flat[upper] + flat[lower]) * (1 + (k != l))[:, None],
-            )
-        return self._blocks[block]
-
-    def _pair_marginal(self, z: np.ndarray, b: int) -> tuple[np.ndarray, np.ndarray]:
-        """
-        Mean (M, T) and the entries d <= e of the diagonal b x b covariance blocks.
-
-        (npairs, M // b, T), observation noise included, at checked phases z: phases last, the
-        layout of the frame fusion, so that each step there works on whole rows.  Kept per phases
-        (read-only): a node predicts at the same phases again and again.
-        """
-        key = (z.tobytes(), b)
-        pair = self._pairs.get(key)
-        if pair is None:
-            mean = self.mean.reshape(self.n_dims, -1) @ self.basis.at_checked(z).T
-            mean.setflags(write=False)
-            pair = keep(self._pairs, key, (mean, self._cov_blocks(z, b).upper))
-        return pair
-
-    def _cov_blocks(self, z: np.ndarray, b: int) -> _CovBlocks:
-        """Return the diagonal b x b covariance blocks at checked phases z (see _pair_marginal)."""
-        key = (z.tobytes(), b)
-        blocks = self._by_cov.get(key)
-        if blocks is not None:
-            return blocks
-        psi = self.basis.at_checked(z)
-        M, K, T = self.n_dims, self.basis.n_features, len(z)
-        if self._root is self:
-            k, l, d, e, packed = self._packed_blocks(b)
-            upper = ((psi[:, k] * psi[:, l]) @ packed).reshape(T, M // b, len(d))
-            diag = d == e
-            upper[:, :, diag] += self.noise_var.reshape(M // b, b)[:, d[diag]]
-            upper = np.ascontiguousarray(upper.transpose(2, 1, 0))  # psi^T S_de psi
-        else:
-            # root blocks - Z^T Z per phase, Z (J, M) = the downdate's J rows projected on psi;
-            # the whole M x M product in one batched call beats picking the blocks first
-            J = len(self._downdate)
-            Z = (self._downdate.reshape(J * M, K) @ np.ascontiguousarray(psi.T)).reshape(
-                J, M, T
-            ).T
-            gram = (Z @ Z.transpose(0, 2, 1)).reshape(T, M * M)  # (T, M, J) (T, J, M)
-            upper = self._root._cov_blocks(z, b).upper - gram.take(
-                _block_pairs(M, b), axis=1
-            ).transpose(2, 1, 0)
-        upper.setflags(write=False)
-        return keep(self._by_cov, key, _CovBlocks(upper))
-
-    def _block_precision(self, z: np.ndarray) -> np.ndarray:
-        """
-        Return the inverse of each diagonal 3 x 3 covariance block, all 9 entries (9, M // 3, T).
-
-        At checked phases z, observation noise included; kept with the blocks.
-        """
-        blocks = self._cov_blocks(z, 3)
-        if blocks.precision is None:
-            precision = inverse_sym3(blocks.upper, full=True)
-            precision.setflags(write=False)
-            blocks.precision = precision
-        return blocks.precision
-
     def marginal(
         self, phases: ArrayLike, block: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """
-        Mean (T, M) and covariance of y at each phase, including observation noise.
+        Return the distribution of y at each phase, the weights integrated out.
 
-        block=None: full covariance (T, M, M).  block=b: only the diagonal
-        b x b blocks, (T, M // b, b, b) -- e.g. one block per task frame.
-        The mean is read-only.
+        N(Phi_t mu_w, Phi_t Sigma_w Phi_t^T + Sigma_eps) (Paraschos et al. 2013).
+
+        Parameters
+        ----------
+        phases : array_like, shape (T,)
+            Phases z_t in [0, 1].
+        block : int, optional
+            Only the diagonal ``block`` x ``block`` blocks of the covariance (e.g. one per task
+            frame); default the whole covariance.
+
+        Returns
+        -------
+        mean : array, shape (T, M)
+            Phi_t mu_w.
+        cov : array, shape (T, M, M), or (T, M // block, block, block) with ``block``
+            Phi_t Sigma_w Phi_t^T + Sigma_eps, observation noise included.
+
         """
-        z = check_phases(phases)
-        M = self.n_dims
-        b = M if block is None else block
-        mean, upper = self._pair_marginal(z, b)
-        d, e = _packing(M, self.basis.n_features, b)[2:4]
-        cov = np.empty((len(z), M // b, b, b))
-        cov[:, :, d, e] = cov[:, :, e, d] = upper.transpose(2, 1, 0)
-        return (mean.T, cov[:, 0]) if block is None else (mean.T, cov)
+        return self.marginal_at(self.basis(phases), block)
 
-    def sample(
-        self,
-        phases: ArrayLike,
-        n_samples: int,
-        rng: int | np.random.Generator | None = None,
-        noise: bool = True,
-    ) -> np.ndarray:
-        """Trajectories (n_samples, T, M) drawn from the weight distribution."""
-        rng = np.random.default_rng(rng)
-        psi = self.basis(phases)
+    def marginal_at(
+        self, psi: np.ndarray, block: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`marginal` from the basis values psi (T, K) at the phases."""
         M, K = self.n_dims, self.basis.n_features
-        L = _cholesky(self.cov, 'weight covariance')
-        w = self.mean + rng.standard_normal((n_samples, self.n_weights)) @ L.T
-        y = np.einsum('nmk,tk->ntm', w.reshape(n_samples, M, K), psi)
-        if noise:
-            y = y + rng.standard_normal(y.shape) * np.sqrt(self.noise_var)
-        return y
-
-    def log_likelihood(self, trajectories: Sequence[tuple[ArrayLike, ArrayLike]]) -> np.ndarray:
-        """Log p(y_n | mean, cov, noise_var) of each trajectory, weights integrated out."""
-        trajectories = as_trajectories(trajectories)
-        if trajectories[0][1].shape[1] != self.n_dims:
-            raise TPProMPError(
-                f'trajectories have {trajectories[0][1].shape[1]} dims, the ProMP {self.n_dims}'
-            )
-        return posterior(
-            Statistics(self.basis, trajectories), self.mean, self.cov, self.noise_var
-        ).loglik
+        b = M if block is None else block
+        if M % b:
+            raise TPProMPError(f'block size {b} does not divide {M} dims')
+        n = M // b
+        # Phi_t = I_M kron psi_t^T on dimension-major weights: (Phi_t mu_w)_m = psi_t . mu_w[m]
+        mean = psi @ self.mean.reshape(M, K).T
+        # Sigma_w's diagonal (b K, b K) blocks, one per group of b dims: S[r, d, k, e, l]
+        S = np.einsum('rirj->rij', self.cov.reshape(n, b * K, n, b * K)).reshape(n, b, K, b, K)
+        # (Phi_t Sigma_w Phi_t^T)_(r, d, e) = psi_t^T S[r, d, :, e, :] psi_t
+        right = (S.reshape(-1, K) @ psi.T).reshape(n, b, K, b, len(psi))
+        cov = np.einsum('tk,rdket->trde', psi, right)
+        cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))  # exactly symmetric
+        d = np.arange(b)
+        cov[:, :, d, d] += self.noise_var.reshape(n, b)  # + Sigma_eps
+        return mean, (cov[:, 0] if block is None else cov)
 
     # -- conditioning ---------------------------------------------------------------
-    @overload
     def condition(
         self,
         phases: ArrayLike,
         values: ArrayLike,
         covs: ArrayLike,
         observed: ArrayLike | None = None,
-        return_log_evidence: Literal[False] = False,
-    ) -> ProMP: ...
-
-    @overload
-    def condition(
-        self,
-        phases: ArrayLike,
-        values: ArrayLike,
-        covs: ArrayLike,
-        observed: ArrayLike | None,
-        return_log_evidence: Literal[True],
-    ) -> tuple[ProMP, float]: ...
-
-    @overload
-    def condition(
-        self,
-        phases: ArrayLike,
-        values: ArrayLike,
-        covs: ArrayLike,
-        observed: ArrayLike | None = None,
-        *,
-        return_log_evidence: Literal[True],
-    ) -> tuple[ProMP, float]: ...
-
-    def condition(
-        self,
-        phases: ArrayLike,
-        values: ArrayLike,
-        covs: ArrayLike,
-        observed: ArrayLike | None = None,
-        return_log_evidence: bool = False,
-    ) -> ProMP | tuple[ProMP, float]:
+    ) -> ProMP:
         """
-        Condition the weights on y(z_v) = values[v] +- covs[v] (Paraschos et al. 2013, eq. 10-11).
+        Condition the weights on via-points y(z_v) = values[v] with noise covs[v] (eq. 10-11).
 
-        phases (V,), values (V, M), covs (V, M, M); observed (V, M) bool marks
-        the components each via-point constrains (default: all).  Returns a new
-        ProMP (this one is unchanged) and, if asked, the log evidence
-        log N(values; H mean, H cov H^T + covs) of the via-points under this ProMP.
+        The Gaussian conditioning of w on H w + noise = y (Paraschos et al. 2013; TP-ProMP
+        eq. 10-11), with H the observed rows of Phi at the via-points' phases:
+        mu_w' = mu_w + Sigma_w H^T (H Sigma_w H^T + Sigma_y)^-1 (y - H mu_w),
+        Sigma_w' = Sigma_w - Sigma_w H^T (H Sigma_w H^T + Sigma_y)^-1 H Sigma_w.
+
+        Parameters
+        ----------
+        phases : array_like, shape (V,)
+            The via-points' phases.
+        values : array_like, shape (V, M)
+            Their values (entries not observed are ignored).
+        covs : array_like, shape (V, M, M)
+            Their noise covariances, independent between via-points.
+        observed : array_like of bool, shape (V, M), optional
+            The entries each via-point constrains; default all.
+
+        Returns
+        -------
+        ProMP
+            The conditioned ProMP; this one is unchanged.
+
         """
-        z = check_phases(phases, 'via-point phases')
-        V, M = z.shape[0], self.n_dims
-        values = np.asarray(values, dtype=float).reshape(V, M)
-        covs = np.asarray(covs, dtype=float).reshape(V, M, M)
-        observed = (
-            np.ones((V, M), bool) if observed is None else np.asarray(observed, bool).reshape(V, M)
+        return self.updated(self.via_point_update(phases, values, covs, observed))
+
+    def updated(self, update: ViaPointUpdate) -> ProMP:
+        """Return the ProMP of a :meth:`via_point_update` of this one."""
+        return ProMP(
+            self.basis,
+            update.mean,
+            self.cov - update.rows.T @ update.rows,  # eq. 11
+            self.noise_var,
+            self.summary,
         )
-        sel = observed.reshape(-1)
-        obs_cov = np.einsum('vij,vw->viwj', covs, np.eye(V)).reshape(V * M, V * M)[sel][
-            :, sel
-        ]  # blockdiag
-        conditioned, log_evidence = self._kalman(
-            z, None if sel.all() else observed, values[observed], obs_cov
-        )
-        return (conditioned, log_evidence) if return_log_evidence else conditioned
 
-    def _observation(
-        self, z: np.ndarray, observed: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """
-        H cov (n, p), H cov H^T (n, n) and H mean (n,) of the observed entries at phases z.
-
-        z: checked phases (V,); observed: (V, M) bool, or None for all.  They depend on neither
-        the observed values nor their noise, so they are kept per phases and mask (read-only): a
-        node conditions at the same via-point phases as the scene moves.
-        """
-        key = (z.tobytes(), None if observed is None else observed.tobytes())
-        if key not in self._observations:
-            V, M, K = len(z), self.n_dims, self.basis.n_features
-            psi, p = self.basis.at_checked(z), M * K  # (V, K)
-            # cov is symmetric, so its row m K + k is its column: H cov in one product, (V, M, p)
-            HS = (self._root.cov.reshape(p * M, K) @ psi.T).reshape(p, M, V).transpose(2, 1, 0)
-            HS = HS.reshape(V * M, p) if observed is None else HS[observed]
-            if len(self._downdate):
-                HY = np.einsum('vk,jmk->vmj', psi, self._downdate.reshape(-1, M, K))  # (V, M, J)
-                HY = HY.reshape(V * M, -1) if observed is None else HY[observed]
-                HS = HS - HY @ self._downdate
-            HSH = (
-                (HS.reshape(-1, K) @ psi.T).reshape(len(HS), M, V).transpose(0, 2, 1)
-            ).reshape(len(HS), V * M)
-            y_mean = (psi @ self.mean.reshape(M, K).T).reshape(-1)
-            if observed is not None:
-                sel = observed.reshape(-1)
-                HSH, y_mean = HSH[:, sel], y_mean[sel]
-            for a in (HS, HSH, y_mean):
-                a.setflags(write=False)
-            keep(self._observations, key, (HS, HSH, y_mean))
-        return self._observations[key]
-
-    def _kalman(
+    def via_point_update(
         self,
-        z: np.ndarray,
-        observed: np.ndarray | None,
-        values: np.ndarray,
-        obs_cov: np.ndarray,
-        keep_gain: bool = False,
-    ) -> tuple[ProMP, float]:
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None = None,
+    ) -> ViaPointUpdate:
         """
-        Return the conditioned ProMP and the log evidence, for checked input.
+        Return the Gaussian conditioning of the weights on via-points, its covariance as rows.
 
-        z (V,) checked phases, observed (V, M) bool or None for all, values (n,) the observed
-        entries, obs_cov (n, n) their noise covariance.  keep_gain: keep the :meth:`_gain` per
-        phases, mask and noise, for a caller that conditions with the same noise again.
+        Arguments as :meth:`condition`.  With H Sigma_w H^T + Sigma_y = L L^T and
+        Y = L^-1 H Sigma_w, the conditioned covariance is Sigma_w - Y^T Y: a prediction needs
+        only Y's projection on the basis at its phases, not the (p, p) matrix.
         """
-        if not keep_gain:
-            gain = self._gain(z, observed, obs_cov)
-        else:
-            key = (
-                z.tobytes(), None if observed is None else observed.tobytes(), obs_cov.tobytes()
-            )
-            kept = self._gains.get(key)
-            gain = kept if kept is not None else self._gain(z, observed, obs_cov)
-            keep(self._gains, key, gain)  # the most recently used last
-        innovation = gain.L_inv @ (values - gain.y_mean)
-        conditioned = self._downdated(self.mean + gain.Y.T @ innovation, gain)
-        log_evidence = -0.5 * (innovation @ innovation + len(innovation) * LOG_2PI) - gain.log_det
-        return conditioned, float(log_evidence)
-
-    def _gain(self, z: np.ndarray, observed: np.ndarray | None, obs_cov: np.ndarray) -> _Gain:
-        """
-        Return what conditioning on values with noise obs_cov at phases z needs but the values.
-
-        It depends on the phases and the noise only: a node conditions on the same via-points
-        with the same std as the scene moves, and an isotropic std is the same in every frame of
-        every scene, so :class:`.TPProMP` keeps it then (_kalman's keep_gain).
-        """
-        HS, HSH, y_mean = self._observation(z, observed)
-        L, info = dpotrf(HSH + obs_cov, lower=1, clean=1)
+        psi = self.basis(phases, 'via-point phases')  # (V, K)
+        V, M, K = len(psi), self.n_dims, self.basis.n_features
+        # H Sigma_w: row (v, m) is psi_v^T times the K rows of Sigma_w of dimension m, which
+        # are its K columns too (Sigma_w is symmetric): one matrix product
+        HS = (self.cov.reshape(-1, K) @ psi.T).reshape(-1, M, V).transpose(2, 1, 0)
+        HS = HS.reshape(V * M, -1)
+        # H Sigma_w H^T + Sigma_y, Sigma_y block diagonal: independent between via-points
+        innovation_cov = np.einsum('nwk,vk->nvw', HS.reshape(-1, M, K), psi).reshape(V * M, -1)
+        for v, cov in enumerate(np.reshape(covs, (V, M, M))):
+            innovation_cov[v * M:(v + 1) * M, v * M:(v + 1) * M] += cov
+        residual = np.reshape(values, -1) - (psi @ self.mean.reshape(M, K).T).reshape(-1)
+        if observed is not None:  # keep the observed rows
+            sel = np.asarray(observed, bool).reshape(-1)
+            HS, innovation_cov, residual = HS[sel], innovation_cov[sel][:, sel], residual[sel]
+        L, info = dpotrf(innovation_cov, lower=1, clean=1)
         if info:
             raise CovarianceError('via-point covariance makes the conditioning singular')
-        # With H cov H^T + C = L L^T and Y = L^-1 H cov, the new cov is cov - Y^T Y: kept as the
-        # rows Y until asked for, since predictions need only Y's projection onto the basis.
-        # L^-1 (n x n, triangular) times H cov: for these few rows and many columns one product
-        # is many times faster than a triangular solve (trsm), with errors of the same order.
-        L_inv, _ = dtrtri(L, lower=1)  # L's diagonal is positive
-        Y = L_inv @ HS
-        rows = np.concatenate([self._downdate, Y]) if len(self._downdate) else Y
-        for a in (L_inv, Y, rows):
-            a.setflags(write=False)
-        return _Gain(L_inv, Y, rows, y_mean, float(np.log(L.diagonal()).sum()), {})
+        # L^-1 times the few rows of H Sigma_w: one product, many times faster than a
+        # triangular solve (trsm) on these shapes, with errors of the same order
+        L_inv = dtrtri(L, lower=1)[0]
+        Y, r = L_inv @ HS, L_inv @ residual
+        log_evidence = -0.5 * (r @ r + len(r) * LOG_2PI) - np.log(L.diagonal()).sum()
+        # mu_w' = mu_w + Sigma_w H^T (L L^T)^-1 (y - H mu_w) = mu_w + Y^T L^-1 (y - H mu_w)
+        return ViaPointUpdate(self.mean + Y.T @ r, Y, float(log_evidence))

@@ -44,38 +44,26 @@ object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
 from __future__ import annotations
 
 from dataclasses import dataclass
-import functools
-import itertools
 import math
-from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence, TYPE_CHECKING
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .basis import Basis, CACHE_SIZE, keep, phase_key
-from .demos import (
-    check_frame_poses,
-    check_phases,
-    Demo,
-    interp_columns,
-    MAX_COORDINATE_M,
-    ViaPoint,
+from .basis import Basis
+from .demos import check_demos, check_frame_poses, check_phases, Demo, via_point_state, ViaPoint
+from .errors import FrameError, TPProMPError
+from .frame_sets import (
+    all_frames,
+    frame_set,
+    frame_set_of,
+    frame_trajectories,
+    FrameSpec,
 )
-from .errors import CovarianceError, DemoError, FrameError, TPProMPError
-from .frames import as_unit_quaternion, continuous_quaternions, paired_frame, RigidTransform
+from .frames import RigidTransform
+from .fusion import fuse_frames, fuse_positions, inverse_spd, to_world
 from .mixture import fit_mixture
-from .model_file import load_model, save_model, STATE_LAYOUTS
-from .promp import inverse_sym3, ProMP
-
-if TYPE_CHECKING:  # both build on this module
-    from .auto import Score
-    from .preprocess.pipeline import Pipeline
-
-#: Phases at which the demos' spread is compared when frames are selected.
-SELECTION_PHASES = 50
-#: Frame sets of :meth:`TPProMP.fit` (see :func:`frame_set`).
-FRAME_SETS = ('objects', 'selected', 'all')
+from .promp import ProMP, ViaPointUpdate
 
 
 @dataclass(frozen=True)
@@ -91,444 +79,124 @@ class Mode:
     cov: np.ndarray
 
 
-@dataclass(frozen=True)
-class FrameSpec:
-    """A task frame: the pose of object `origin`, or the paired frame origin -> target."""
-
-    origin: str
-    target: str | None = None
-
-    @property
-    def name(self) -> str:
-        return self.origin if self.target is None else f'{self.origin}->{self.target}'
-
-    def pose(self, object_poses: Mapping[str, RigidTransform], up: ArrayLike) -> RigidTransform:
-        """Return this frame's RigidTransform, from a dict object name -> RigidTransform."""
-        if self.target is None:
-            return object_poses[self.origin]
-        return paired_frame(
-            object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}'
-        )
-
-
-@functools.lru_cache(maxsize=16)
-def _block_diagonal(n: int, D: int) -> np.ndarray:
-    """Flat indices into an (n D, n D) matrix of its n diagonal D x D blocks' entries, in order."""
-    i, a, b = np.indices((n, D, D)).reshape(3, -1)
-    index = (i * D + a) * (n * D) + i * D + b
-    index.setflags(write=False)
-    return index
-
-
-def check_demos(demos: Iterable[Demo]) -> tuple[list[Demo], tuple[str, ...]]:
-    """Validate demos; return them as a list and the object names they share (in order)."""
-    demos = list(demos)
-    if len(demos) < 2:
-        raise TPProMPError(f'need at least 2 demonstrations, got {len(demos)}')
-    for i, d in enumerate(demos):
-        if not isinstance(d, Demo):
-            raise DemoError(f'#{i}', 'demo', f'expected a Demo, got {type(d).__name__}')
-    first = demos[0]
-    names = tuple(first.frames)
-    if not names:
-        raise FrameError(f'demo {first.name!r}: has no task frames')
-    for d in demos[1:]:
-        if set(d.frames) != set(names):
-            raise FrameError(
-                f"demo {d.name!r}: frames {sorted(d.frames)} differ from demo {first.name!r}'s "
-                f'{sorted(names)}'
-            )
-        if d.dim != first.dim:
-            raise DemoError(
-                d.name,
-                'states',
-                f"dimension {d.dim} differs from demo {first.name!r}'s {first.dim}",
-            )
-    return demos, names
-
-
-def checked_object_poses(
-    object_poses: Mapping[str, RigidTransform], names: Sequence[str]
-) -> tuple[list[RigidTransform], np.ndarray]:
+class PredictionPlan:
     """
-    :func:`check_frame_poses` of 'object poses': the poses of ``names`` and their local rows.
+    A model's prediction at fixed phases, for any scene (:meth:`TPProMP.at_phases`).
 
-    The rows as :func:`stacked_local_rows`.  Valid scenes pass on the poses' reach alone;
-    anything else goes through check_frame_poses itself, which raises its specific error (or
-    accepts what it accepts).
-    """
-    if isinstance(object_poses, dict):
-        got = [object_poses.get(n) for n in names]
-        poses = [p for p in got if isinstance(p, RigidTransform)]
-        if len(poses) == len(got) and max(p.reach for p in poses) <= MAX_COORDINATE_M:
-            return poses, stacked_local_rows(poses)
-    poses = check_frame_poses(object_poses, names, 'object poses')
-    return poses, stacked_local_rows(poses)
+    What depends on the phases alone is computed once: each component's frame-local marginals
+    N(Phi mu_w, Phi Sigma_w Phi^T + Sigma_eps) and their information form.  A scene then costs
+    the map to the world and the product of Gaussians; via-points cost their conditioning, not
+    the marginals again.  A node predicting at the same phases as the objects move keeps one
+    plan per model.
 
-
-def _symmetric(S: np.ndarray) -> np.ndarray:
-    return 0.5 * (S + np.swapaxes(S, -1, -2))
-
-
-def product_of_gaussians(means: ArrayLike, covs: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Fuse R Gaussians per point (TP-ProMP eq. 8-9): means (..., R, D), covs (..., R, D, D).
-
-    Sigma = (sum_r Sigma_r^-1)^-1 and mu = Sigma sum_r Sigma_r^-1 mu_r, computed in
-    information form with batched SPD solves, never explicit inverses of the
-    (possibly ill-conditioned) covariances.  Returns mean (..., D), cov (..., D, D).
-
-    Parameters
+    Attributes
     ----------
-    means : array, shape (..., R, D)
-        The R Gaussians' means.
-    covs : array, shape (..., R, D, D)
-        Their covariances.
-
-    Returns
-    -------
-    mean : array, shape (..., D)
-        The product's mean.
-    cov : array, shape (..., D, D)
-        The product's covariance.
-
-    """
-    means = np.asarray(means, dtype=float)
-    covs = np.asarray(covs, dtype=float)
-    D = means.shape[-1]
-    eye = np.broadcast_to(np.eye(D), covs.shape)
-    try:
-        info = np.linalg.solve(covs, np.concatenate([eye, means[..., None]], axis=-1)).sum(axis=-3)
-        fused = np.linalg.solve(
-            _symmetric(info[..., :D]),
-            np.concatenate([np.broadcast_to(np.eye(D), info[..., :D].shape), info[..., D:]], -1),
-        )
-    except np.linalg.LinAlgError:
-        raise CovarianceError('product of Gaussians: a covariance is singular') from None
-    return fused[..., D], _symmetric(fused[..., :D])
-
-
-def select_frames(
-    demos: Sequence[Demo], objects: Sequence[str], up: ArrayLike
-) -> tuple[tuple[FrameSpec, ...], dict[str, float | str]]:
-    """
-    Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
-
-    Score of a candidate = min over phases of the total position variance (m^2)
-    across demos in that frame.  Returns (frames, scores); a candidate that is
-    degenerate in some demo (objects coincide, direction parallel to up) is
-    skipped and its score is the reason.
-    """
-    z = np.linspace(0.0, 1.0, SELECTION_PHASES)
-    frames: list[FrameSpec] = []
-    scores: dict[str, Any] = {}
-    for o in objects:
-        best: FrameSpec | None = None
-        for target in [None] + [t for t in objects if t != o]:
-            spec = FrameSpec(o, target)
-            try:
-                local = np.stack(
-                    [
-                        interp_columns(
-                            z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3])
-                        )
-                        for d in demos
-                    ]
-                )
-            except FrameError as e:
-                scores[spec.name] = str(e)
-                continue
-            scores[spec.name] = float(local.var(axis=0).sum(axis=1).min())
-            if best is None or scores[spec.name] < scores[best.name]:
-                best = spec
-        if best is None:
-            raise FrameError(
-                f'object {o!r}: no usable frame among its own and paired frames: {scores}'
-            )
-        frames.append(best)
-    return tuple(frames), scores
-
-
-def all_frames(objects: Sequence[str]) -> tuple[FrameSpec, ...]:
-    """Each object's own frame, then every ordered pair frame o->o2, in the objects' order."""
-    return tuple(FrameSpec(o) for o in objects) + tuple(
-        FrameSpec(o, t) for o in objects for t in objects if t != o
-    )
-
-
-def frame_set(
-    demos: Sequence[Demo], objects: Sequence[str], which: str, up: ArrayLike
-) -> tuple[tuple[FrameSpec, ...], dict[str, float | str] | None]:
-    """
-    Return the frames (FrameSpecs) of frame set ``which`` for these demos.
-
-    And the selection scores (or None).
-
-    'objects': each object's own frame; 'selected': :func:`select_frames`;
-    'all': :func:`all_frames`, every pair frame checked for degeneracy in every demo.
-    """
-    if which == 'selected':
-        return select_frames(demos, objects, up)
-    if which == 'objects':
-        return tuple(FrameSpec(o) for o in objects), None
-    if which != 'all':
-        raise TPProMPError(f'frames must be one of {list(FRAME_SETS)}, got {which!r}')
-    frames = all_frames(objects)
-    for d in demos:
-        for f in frames[len(objects):]:
-            try:
-                f.pose(d.frames, up)
-            except FrameError as e:
-                raise FrameError(f'demo {d.name!r}: {e}') from None
-    return frames, None
-
-
-def frame_set_of(
-    frames: Iterable[FrameSpec], objects: Sequence[str], selected: bool = False
-) -> str:
-    """
-    Which frame set ``frames`` (FrameSpecs) over ``objects`` are.
-
-    'all', 'objects', else 'selected'.
-
-    selected: the frames came from a selection, so own frames only still count as 'selected'.
-    """
-    frames = tuple(frames)
-    if len(objects) > 1 and frames == all_frames(objects):
-        return 'all'
-    if not selected and frames == tuple(FrameSpec(o) for o in objects):
-        return 'objects'
-    return 'selected'
-
-
-def _canonical(q: np.ndarray) -> np.ndarray:
-    """Q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
-    return q if q[np.argmax(np.abs(q))] >= 0 else -q
-
-
-def _align_quaternions(stacked: Sequence[np.ndarray], D: int, R: int) -> list[np.ndarray]:
-    """
-    Bring each frame's local quaternions (x, y, z, w) of every demo into one hemisphere.
-
-    stacked: list of (T_n, R*D) local trajectories whose quaternions are already
-    sign-continuous in time.  Per frame, a demo is negated when its mean
-    quaternion points away from the (canonically signed) first demo's.
-    """
-    out = [s.copy() for s in stacked]
-    for r in range(R):
-        q = slice(r * D + 3, r * D + 7)
-        ref = _canonical(out[0][:, q].mean(axis=0))
-        for s in out:
-            if s[:, q].mean(axis=0) @ ref < 0:
-                s[:, q] *= -1.0
-    return out
-
-
-def stack_local(states: np.ndarray, poses: Sequence[RigidTransform]) -> np.ndarray:
-    """
-    World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r) (eq. 2).
-
-    For 7-D states the quaternions are first made sign-continuous in time.
-
-    Parameters
-    ----------
-    states : array, shape (T, D)
-        World states: position (m), then quaternion (x, y, z, w) when D is 7.
-    poses : sequence of RigidTransform
-        The R frames' poses in the world.
-
-    Returns
-    -------
-    local : array, shape (T, D * R)
-        The states in each frame, side by side.
+    model : TPProMP
+        The model it predicts (for a conditioned plan, the model before conditioning).
+    phases : array, shape (T,)
+        The phases, checked.
+    basis : array, shape (T, K)
+        psi at the phases.
+    weights : array, shape (C,)
+        The mixture weights (conditioned ones for a conditioned plan).
+    means : array, shape (C, T, R, D)
+        Each component's local means, per phase and frame.
+    covs : array, shape (C, T, R, D, D)
+        Their local covariances, observation noise included.
+    precisions : array, shape (C, T, R, D, D)
+        The covariances' inverses.
+    information : array, shape (C, T, R, D)
+        precisions @ means.
+    conditioned : bool
+        Whether it is the plan of the model conditioned on via-points (:meth:`condition`).
 
     """
-    D = states.shape[1]
-    if D == 7:
-        states = np.concatenate([states[:, :3], continuous_quaternions(states[:, 3:])], axis=1)
-    parts = []
-    for pose in poses:
-        M, c = pose.state_map(D)
-        parts.append((states - c) @ M)
-    return np.concatenate(parts, axis=1)
-
-
-def frame_trajectories(
-    demos: Sequence[Demo],
-    frames: Iterable[FrameSpec | str],
-    up: ArrayLike = (0.0, 0.0, 1.0),
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """
-    Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
-
-    frames: FrameSpecs (or object names).  For 7-D demos each frame's local
-    quaternions are brought into one hemisphere across demos.
-    """
-    specs = [f if isinstance(f, FrameSpec) else FrameSpec(f) for f in frames]
-    stacked = [stack_local(d.states, [f.pose(d.frames, up) for f in specs]) for d in demos]
-    if demos[0].dim == 7:
-        stacked = _align_quaternions(stacked, 7, len(specs))
-    return [(d.phase, s) for d, s in zip(demos, stacked)]
-
-
-def fuse_frames(
-    means: np.ndarray, covs: np.ndarray, dim: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """
-    World-frame per-frame Gaussians (T, R, D), (T, R, D, D) -> fused mean (T, D), cov (T, D, D).
-
-    The product of Gaussians; for 7-D states the frames' quaternion means are
-    first brought to the hemisphere of the tightest frame at each phase, and
-    the fused quaternion is normalised and made sign-continuous over phases.
-
-    Parameters
-    ----------
-    means : array, shape (T, R, D)
-        Each frame's mean in the world.
-    covs : array, shape (T, R, D, D)
-        Each frame's covariance in the world.
-    dim : int
-        D, 3 (position, m) or 7 (position, quaternion x, y, z, w).
-
-    Returns
-    -------
-    mean : array, shape (T, D)
-        The fused mean.
-    cov : array, shape (T, D, D)
-        The fused covariance.
-
-    """
-    if dim == 7:
-        q = means[..., 3:]
-        ref = np.argmin(
-            np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1
-        )  # tightest frame per phase
-        q_ref = q[np.arange(len(q)), ref]
-        means = means.copy()
-        means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
-    mean, cov = product_of_gaussians(means, covs)
-    if dim == 7:
-        mean[:, 3:] = continuous_quaternions(
-            mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)
-        )
-    return mean, cov
-
-
-#: Symmetric 3x3 matrices are packed as their entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
-_PAIRS: tuple[Any, ...] = np.triu_indices(3)
-
-#: The 1 and 0 that :func:`fusion_matrix`'s entries need besides the frames' numbers.
-_UNIT_ROWS = np.zeros((4, 3))
-_UNIT_ROWS[0, 0] = 1.0
-_UNIT_ROWS.setflags(write=False)
-
-
-def stacked_local_rows(frames: Sequence[RigidTransform]) -> np.ndarray:
-    """Return x (R + 1, 4, 3) for :func:`fusion_matrix`: each frame's local_rows, then 1, 0, ..."""
-    return np.array([f.local_rows for f in frames] + [_UNIT_ROWS])
-
-
-@functools.lru_cache(maxsize=16)
-def _fusion_index(R: int) -> np.ndarray:
-    """
-    Factor indices (2, 9, R * 12) of :func:`fusion_matrix`'s entries, flat into x.
-
-    x from :func:`stacked_local_rows`: per frame r the 12 numbers (A_r row-major, A_r^T b_r),
-    then 1 and 0 (and ten zeros).  Every entry of the fusion matrix is the product of two of
-    them: rows 0-2 (world information vector A eta + A Lambda A^T b): A[i, l] * 1 on eta_l,
-    A[i, k] (A^T b)[l] on Lambda_kl; rows 3-8 (packed world precision (i, j), i <= j): 0 on eta,
-    A[i, k] A[j, l] on Lambda_kl.
-    """
-    one, zero = 12 * R, 12 * R + 1
-    rows = [(i, 3) for i in range(3)] + list(zip(*_PAIRS))
-    index = np.full((2, 9, R, 12), zero)
-    for r in range(R):
-        for w, (i, j) in enumerate(rows):  # j = 3: the row A^T b of the frame's 4 x 3 in x
-            for k, l in itertools.product(range(3), repeat=2):  # noqa: E741, the paper's indices
-                index[:, w, r, 3 + 3 * k + l] = 12 * r + 3 * i + k, 12 * r + 3 * j + l
-            if j == 3:
-                index[0, w, r, :3], index[1, w, r, :3] = 12 * r + 3 * i + np.arange(3), one
-    flat = index.reshape(2, 9, 12 * R)
-    flat.setflags(write=False)
-    return flat
-
-
-#: Observed entries of a position via-point.
-_OBSERVED3 = np.ones(3, bool)
-_OBSERVED3.setflags(write=False)
-#: The mixture weights of one component.
-_ONE = np.ones(1)
-_ONE.setflags(write=False)
-
-
-def local_information(mean: np.ndarray, precision: np.ndarray) -> np.ndarray:
-    """
-    Per-frame local marginals, means (3, R, T) and precisions (9, R, T), phases last.
-
-    In information form for :func:`fuse_information`: (R * 12, T), per frame the rows
-    Lambda mu (3) and the 9 entries of Lambda = cov^-1; phases last, so that every step
-    works on whole rows.
-    """
-    R, T = mean.shape[1:]
-    info = np.empty((R, 12, T))
-    rows = info.transpose(1, 0, 2)  # (12, R, T) view
-    rows[3:] = precision
-    np.einsum('ijrt,jrt->irt', precision.reshape(3, 3, R, T), mean, out=rows[:3])
-    return info.reshape(R * 12, T)
-
-
-def fusion_matrix(x: np.ndarray) -> np.ndarray:
-    """
-    Return the map (9, R * 12) of the frames' local information to their summed world information.
-
-    x: the frames' :func:`stacked_local_rows`.  Frame r's world precision is A Lambda A^T (A is
-    a rotation, so this is the inverse of its world covariance A Lambda^-1 A^T) and its
-    information vector A (eta + Lambda A^T b); rows: information vector (3), packed precision
-    (6).  Each entry is a product of two numbers of x (:func:`_fusion_index`).
-    """
-    factors = x.take(_fusion_index(len(x) - 1))  # flat indices into x
-    return np.multiply(factors[0], factors[1], out=factors[0])
-
-
-def fuse_information(info: np.ndarray, fusion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Return the product of the frames' Gaussians in the world (eq. 8-9) for 3-D positions.
-
-    Mean (T, 3), cov (T, 3, 3).  info (R * 12, T) from :func:`local_information`, fusion from
-    :func:`fusion_matrix`: one matrix product sums the frames, one closed form inverts the sum.
-    """
-    fused = fusion @ info  # (9, T): information vector, packed precision
-    cov = inverse_sym3(fused[3:], full=True).T.reshape(-1, 3, 3)
-    return (cov @ fused[:3].T[:, :, None])[:, :, 0], cov
-
-
-class _Scene:
-    """
-    A conditioned model's scene.
-
-    The object poses (model order), the frames' M, c and local rows, and the fusion matrix once
-    asked for.
-    """
-
-    __slots__ = ('poses', 'M', 'c', 'local_rows', 'fusion')
 
     def __init__(
         self,
-        poses: tuple[RigidTransform, ...],
-        M: np.ndarray,
-        c: np.ndarray,
-        local_rows: np.ndarray,
+        model: TPProMP,
+        phases: np.ndarray,
+        basis: np.ndarray,
+        weights: np.ndarray,
+        means: np.ndarray,
+        covs: np.ndarray,
+        conditioned: bool = False,
     ) -> None:
-        for a in (M, c, local_rows):
-            a.setflags(write=False)
-        self.poses, self.M, self.c, self.local_rows = poses, M, c, local_rows
-        self.fusion: np.ndarray | None = None
+        self.model, self.phases, self.basis, self.weights = model, phases, basis, weights
+        self.means, self.covs, self.conditioned = means, covs, conditioned
+        self.precisions = inverse_spd(covs, 'frame marginal')
+        self.information = (self.precisions @ means[..., None])[..., 0]
 
-    def holds(self, object_poses: Mapping[str, RigidTransform], names: Sequence[str]) -> bool:
-        """Tell whether object_poses (a dict) has this scene's pose objects (immutable)."""
-        return isinstance(object_poses, dict) and all(
-            object_poses.get(n) is p for n, p in zip(names, self.poses)
+    def condition(
+        self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]
+    ) -> PredictionPlan:
+        """
+        Return the plan at these phases of the model conditioned on via-points (eq. 10-11).
+
+        As ``model.condition(object_poses, via_points).at_phases(phases)``.
+
+        Conditioning (:meth:`TPProMP.condition`) leaves Sigma_w' = Sigma_w - Y^T Y, so the
+        local marginals become Phi Sigma_w' Phi^T = Phi Sigma_w Phi^T - (Y Phi^T)^T (Y Phi^T)
+        per frame block: no (p, p) covariance is formed.  Meant for the same object poses.  A
+        conditioned plan has no weight covariance to condition again: give all via-points at
+        once (or condition the model).
+        """
+        if self.conditioned:
+            raise TPProMPError('plan.condition: this plan is conditioned already; give all '
+                               'via-points to one condition')
+        updates, weights = self.model.via_point_updates(object_poses, via_points)
+        T, R, D = self.means.shape[1:]
+        M, K = R * D, self.basis.shape[1]
+        means, covs = [], []
+        for update, cov in zip(updates, self.covs):
+            means.append((self.basis @ update.mean.reshape(M, K).T).reshape(T, R, D))
+            projected = (update.rows.reshape(-1, M, K) @ self.basis.T).reshape(-1, R, D, T)
+            covs.append(cov - np.einsum('nrdt,nret->trde', projected, projected))
+        return PredictionPlan(
+            self.model, self.phases, self.basis, weights, np.array(means), np.array(covs), True
         )
+
+    def predict_frames(
+        self, object_poses: Mapping[str, RigidTransform], component: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each frame's marginal in the world: see :meth:`TPProMP.predict_frames`."""
+        c = int(np.argmax(self.weights)) if component is None else component
+        return self._world(*self.model.state_maps(object_poses), c)
+
+    def _world(
+        self, maps: np.ndarray, offsets: np.ndarray, c: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Component c's frame marginals in the world, (T, R, D) and (T, R, D, D)."""
+        means, covs = to_world(maps, offsets, self.means[c], self.covs[c])
+        if self.model.dim == 7:
+            means[..., 3:] /= np.linalg.norm(means[..., 3:], axis=-1, keepdims=True)
+        return means, covs
+
+    def _fused(
+        self, maps: np.ndarray, offsets: np.ndarray, c: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World mean (T, D) and cov (T, D, D) of component c, its frames fused."""
+        if self.model.dim == 3:
+            return fuse_positions(maps, offsets, self.information[c], self.precisions[c])
+        means, covs = self._world(maps, offsets, c)
+        # M_r is orthogonal, so the world precision is M_r Sigma_r^-1 M_r^T
+        precisions = maps @ self.precisions[c] @ np.swapaxes(maps, -1, -2)
+        return fuse_frames(means, covs, self.model.dim, precisions)
+
+    def predict_modes(self, object_poses: Mapping[str, RigidTransform]) -> list[Mode]:
+        """Every mode in this scene, most probable first: see :meth:`TPProMP.predict_modes`."""
+        maps, offsets = self.model.state_maps(object_poses)
+        return [
+            Mode(float(self.weights[c]), *self._fused(maps, offsets, int(c)))
+            for c in np.argsort(-self.weights, kind='stable')
+        ]
+
+    def predict(
+        self, object_poses: Mapping[str, RigidTransform]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World mean (T, D) and covariance (T, D, D) of the most probable mode in this scene."""
+        maps, offsets = self.model.state_maps(object_poses)
+        return self._fused(maps, offsets, int(np.argmax(self.weights)))
 
 
 class TPProMP:
@@ -560,10 +228,6 @@ class TPProMP:
         self.duration = float(duration)
         self.up = tuple(float(u) for u in up)
         self.summary = dict(summary or {})
-        # (component, phases' bytes) -> local information (see _fused); per instance, so a
-        # conditioned or other model never sees it.  (_derived builds models without __init__.)
-        self._information: dict[tuple[int, bytes], np.ndarray] = {}
-        self._scene: _Scene | None = None  # a conditioned model's (see _maps)
         self._check_components()
         # the frame set: given (model files), else the fit's (kept through conditioning), else
         # read off the frames
@@ -573,11 +237,10 @@ class TPProMP:
             or frame_set_of(self.frames, self.object_names, 'frame_scores_m2' in self.summary)
         )
         self._check_frames()
-        self._own_frames = self.frames == tuple(FrameSpec(o) for o in self.object_names)
 
     def _check_components(self) -> None:
         """Raise TPProMPError unless dim, mixture weights and component ProMPs fit together."""
-        if self.dim not in STATE_LAYOUTS:
+        if self.dim not in (3, 7):  # positions, or positions and quaternions
             raise TPProMPError(f'state dimension must be 3 or 7, got {self.dim}')
         self._check_weights()
         for c in self.components:
@@ -589,9 +252,8 @@ class TPProMP:
 
     def _check_weights(self) -> None:
         """Raise TPProMPError unless there is one mixture weight per component, summing to 1."""
-        # np.isclose(sum, 1) with its default tolerances, without its per-call cost
-        if len(self.mixture_weights) != len(self.components) or not (
-            abs(self.mixture_weights.sum() - 1.0) <= 1e-8 + 1e-5
+        if len(self.mixture_weights) != len(self.components) or not np.isclose(
+            self.mixture_weights.sum(), 1.0
         ):
             raise TPProMPError(
                 f'{len(self.components)} components need as many mixture weights summing to 1, '
@@ -626,7 +288,7 @@ class TPProMP:
     @property
     def promp(self) -> ProMP:
         """Return the most probable component's ProMP."""
-        return self.components[int(np.argmax(self.mixture_weights))]
+        return self.components[self.best_component]
 
     @property
     def frame_names(self) -> tuple[str, ...]:
@@ -664,9 +326,10 @@ class TPProMP:
         Learn from demos (each with a pose for every object).
 
         n_components: mixture size; None chooses it over component_range by held-out likelihood.
-        frames: the frame set, one of :data:`FRAME_SETS` (see :func:`frame_set`);
-        default 'objects', or 'selected' with ``paired_frames=True`` (its older
-        name).  Other options go to :meth:`ProMP.fit` (or :func:`fit_mixture`).
+        frames: the frame set, one of :data:`.frame_sets.FRAME_SETS` (see
+        :func:`.frame_sets.frame_set`); default 'objects', or 'selected' with
+        ``paired_frames=True`` (its older name).  Other options go to :meth:`ProMP.fit`
+        (or :func:`fit_mixture`).
         """
         demos, objects = check_demos(demos)
         basis = basis or Basis()
@@ -705,41 +368,6 @@ class TPProMP:
         return cls(components, weights, specs, objects, demos[0].dim, duration, up, summary)
 
     @classmethod
-    def fit_auto(
-        cls,
-        demos: Iterable[Demo],
-        frame_sets: Sequence[str] = FRAME_SETS,
-        n_rbfs: Sequence[int] | None = None,
-        pipelines: Mapping[str, Pipeline | None] | None = None,
-        progress: Callable[[int, int, Score], Any] | None = None,
-        **options: Any,
-    ) -> TPProMP:
-        """
-        Choose frame set x n_rbf (x preprocessing) by leave-one-demo-out error on ``demos``.
-
-        Fit the best on all.
-
-        demos: as recorded (at least 3); they are also the held-out truth.
-        n_rbfs: basis sizes (default :data:`.auto.N_RBFS`); pipelines: label ->
-        preprocessing Pipeline or None (as given), default the demos as given
-        only (:func:`.auto.preprocessing_variants` gives crop / DTW on and off).
-        The returned model's summary['auto'] holds every candidate's held-out
-        errors (m), the choice and the time; see :mod:`.auto`.  Other options
-        go to :func:`.auto.fit_auto` and :meth:`fit`.
-        """
-        from .auto import N_RBFS, fit_auto  # auto builds on this module
-
-        return fit_auto(
-            cls,
-            demos,
-            frame_sets,
-            N_RBFS if n_rbfs is None else n_rbfs,
-            pipelines,
-            progress=progress,
-            **options,
-        )[0]
-
-    @classmethod
     def fit_global(
         cls, demos: Sequence[Demo], basis: Basis | None = None, learner: str = 'em', **options: Any
     ) -> TPProMP:
@@ -750,52 +378,33 @@ class TPProMP:
         ]
         return cls.fit(demos, basis, learner, **options)
 
+    @property
+    def best_component(self) -> int:
+        """Index of the most probable component (the first of equals)."""
+        return int(np.argmax(self.mixture_weights))
+
     # -- prediction -------------------------------------------------------------------
     def frame_poses(self, object_poses: Mapping[str, RigidTransform]) -> list[RigidTransform]:
         """Return the model's frames' poses for a dict object name -> RigidTransform (world)."""
-        checked_object_poses(object_poses, self.object_names)
+        check_frame_poses(object_poses, self.object_names, 'object poses')
         return [f.pose(object_poses, self.up) for f in self.frames]
 
-    def _maps(
+    def state_maps(
         self, object_poses: Mapping[str, RigidTransform]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        Return the frames' state maps M (R, D, D) and offsets c (R, D) in a checked scene.
+        """Return the frames' state maps M (R, D, D) and offsets c (R, D) in this scene."""
+        maps = [f.state_map(self.dim) for f in self.frame_poses(object_poses)]
+        return np.array([M for M, _ in maps]), np.array([c for _, c in maps])
 
-        A conditioned model keeps those of the scene it was conditioned in, for the same pose
-        objects (RigidTransforms are immutable).
-        """
-        if self._scene is not None and self._scene.holds(object_poses, self.object_names):
-            return self._scene.M, self._scene.c
-        return self._scene_maps(object_poses)[1:3]
-
-    def _fusion(self, object_poses: Mapping[str, RigidTransform]) -> np.ndarray:
-        """Return :func:`fusion_matrix` of a checked scene (3-D); a conditioned model keeps its."""
-        scene = self._scene
-        if scene is not None and scene.holds(object_poses, self.object_names):
-            if scene.fusion is None:
-                scene.fusion = fusion_matrix(scene.local_rows)
-            return scene.fusion
-        if self._own_frames:  # the frames are the objects' poses
-            return fusion_matrix(checked_object_poses(object_poses, self.object_names)[1])
-        return fusion_matrix(self._scene_maps(object_poses)[3])
-
-    def _scene_maps(
-        self, object_poses: Mapping[str, RigidTransform]
-    ) -> tuple[tuple[RigidTransform, ...], np.ndarray, np.ndarray, np.ndarray]:
-        """Return the checked scene's object poses (model order), M, c (see _maps), local rows."""
-        poses, rows = checked_object_poses(object_poses, self.object_names)
-        if self.dim == 3 and self._own_frames:  # the frames are the objects' poses
-            M = rows[:-1, :3]
-            return tuple(poses), M, np.array([p.b for p in poses]), rows
-        frames = [f.pose(object_poses, self.up) for f in self.frames]
-        maps = [f.state_map(self.dim) for f in frames]
-        return (
-            tuple(poses),
-            np.array([m for m, _ in maps]),
-            np.array([c for _, c in maps]),
-            stacked_local_rows(frames),
-        )
+    def at_phases(self, phases: ArrayLike) -> PredictionPlan:
+        """Return the :class:`PredictionPlan` of this model at these phases (T,)."""
+        z = check_phases(phases)
+        psi = self.basis(z)
+        T, R, D = len(z), self.n_frames, self.dim
+        marginals = [c.marginal_at(psi, block=D) for c in self.components]
+        means = np.array([mean.reshape(T, R, D) for mean, _ in marginals])
+        covs = np.array([cov for _, cov in marginals])
+        return PredictionPlan(self, z, psi, self.mixture_weights, means, covs)
 
     def predict_frames(
         self,
@@ -809,47 +418,7 @@ class TPProMP:
         component: index of the mixture component (default: the most probable).
         Quaternion means are normalised.
         """
-        promp = self.promp if component is None else self.components[component]
-        M, c = self._maps(object_poses)
-        T, R, D = len(np.atleast_1d(phases)), self.n_frames, self.dim
-        mean, cov = promp.marginal(phases, block=D)  # (T, R*D), (T, R, D, D)
-        mean = np.einsum('rde,tre->trd', M, mean.reshape(T, R, D)) + c
-        cov = M @ cov @ np.swapaxes(M, -1, -2)
-        if D == 7:
-            mean[..., 3:] /= np.linalg.norm(mean[..., 3:], axis=-1, keepdims=True)
-        return mean, cov
-
-    def _fused(
-        self,
-        object_poses: Mapping[str, RigidTransform],
-        phases: ArrayLike,
-        component: int,
-        fusion: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        World mean (T, D) and covariance (T, D, D) of one component, its frames fused.
-
-        For 3-D positions the frames' local marginals depend only on the component and the
-        phases, so their information form is kept per phases and each scene costs one
-        product and one closed-form inverse (:func:`fuse_information`); ``fusion``, the
-        scene's :meth:`_fusion` if the caller has it already (it is the same for every
-        component).
-        """
-        if self.dim != 3:
-            return fuse_frames(*self.predict_frames(object_poses, phases, component), self.dim)
-        cache = self._information
-        key = phase_key(phases)
-        info = None if key is None else cache.get((component, key))
-        if info is None:  # phases not seen before: check them
-            z = self.basis.checked_phases(phases)
-            info = cache.get((component, z.tobytes()))
-            if info is None:
-                promp = self.components[component]
-                mean = promp._pair_marginal(z, 3)[0].reshape(-1, 3, len(z)).transpose(1, 0, 2)
-                info = local_information(mean, promp._block_precision(z))
-                info.setflags(write=False)
-                keep(cache, (component, z.tobytes()), info, CACHE_SIZE * self.n_components)
-        return fuse_information(info, self._fusion(object_poses) if fusion is None else fusion)
+        return self.at_phases(phases).predict_frames(object_poses, component)
 
     def predict_modes(
         self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
@@ -859,21 +428,13 @@ class TPProMP:
 
         Most probable first.
         """
-        order = np.argsort(-self.mixture_weights, kind='stable')
-        fusion = self._fusion(object_poses) if self.dim == 3 and len(order) > 1 else None
-        return [
-            Mode(
-                float(self.mixture_weights[c]), *self._fused(object_poses, phases, int(c), fusion)
-            )
-            for c in order
-        ]
+        return self.at_phases(phases).predict_modes(object_poses)
 
     def predict(
         self, object_poses: Mapping[str, RigidTransform], phases: ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """World-frame mean (T, D) and covariance (T, D, D) of the most probable mode."""
-        best = 0 if len(self.components) == 1 else int(np.argmax(self.mixture_weights))
-        return self._fused(object_poses, phases, best)
+        return self.at_phases(phases).predict(object_poses)
 
     # -- via-points -------------------------------------------------------------------
     def condition(
@@ -882,82 +443,85 @@ class TPProMP:
         """
         Return a new model conditioned on world-frame via-points for this scene (eq. 10-11).
 
-        Each via-point is mapped into every frame with the scene's poses; the
-        returned model's predictions are meant for the same object poses.  With
-        a mixture, every component is conditioned and the mixture weights
-        become pi_c N(via-points | component c) / sum, the posterior
-        responsibility of each mode for the via-points.
+        Each via-point is mapped into every frame with the scene's poses and the stacked
+        weights are conditioned on all of them at once (:meth:`.ProMP.condition`); the
+        returned model's predictions are meant for the same object poses.  With a mixture,
+        every component is conditioned and the mixture weights become
+        pi_c N(via-points | component c) / sum, the posterior responsibility of each mode for
+        the via-points.
+
+        Parameters
+        ----------
+        object_poses : dict of str to RigidTransform
+            The scene: every object's pose in the world.
+        via_points : sequence of ViaPoint
+            World-frame via-points (position, optionally orientation for 7-D models).
+
+        Returns
+        -------
+        TPProMP
+            The conditioned model; this one is unchanged.
+
         """
         via_points = list(via_points)
-        if not via_points:
-            raise TPProMPError('condition: no via-points given')
-        scene = _Scene(*self._scene_maps(object_poses))
-        M, c = scene.M, scene.c
-        R, D, V = self.n_frames, self.dim, len(via_points)
-        state, cov, mask = (
-            np.array(a) for a in zip(*(self._via_state(vp, i) for i, vp in enumerate(via_points)))
-        )
-        phases = np.array([vp.phase for vp in via_points], dtype=float)  # each checked
-        # in every frame r: M_r^T (x - c_r), with covariance M_r^T cov M_r, independent over
-        # frames and via-points (block diagonal)
-        values = ((state[:, None, None, :] - c[:, None, :]) @ M).reshape(V, R * D)
-        n = V * R * D
-        obs_cov: np.ndarray = np.zeros((n, n))
-        isotropic = all(vp.cov is None and vp.orientation_cov is None for vp in via_points)
-        if isotropic:
-            # std I per block stays std I under the orthogonal, block-diagonal M_r: exactly the
-            # same noise in every frame and scene, so the conditioning's gain is kept across them
-            local_cov = np.repeat(cov, R, axis=0)  # (V R, D, D), frames inner
-        else:
-            local_cov = np.swapaxes(M, -1, -2) @ cov[:, None] @ M  # (V, R, D, D)
-        obs_cov.reshape(-1)[_block_diagonal(V * R, D)] = local_cov.reshape(-1)
-        observed = None  # all
-        if D == 7 and not mask.all():  # orientations left free
-            observed = np.tile(mask, (1, R))
-            obs_cov = obs_cov[observed.reshape(-1)][:, observed.reshape(-1)]
-        components, log_post = [], []
-        for promp, weight in zip(self.components, self.mixture_weights):
-            vals = self._hemisphere_like(promp, phases, values) if D == 7 else values
-            cond, log_evidence = promp._kalman(
-                phases,
-                observed,
-                vals.reshape(-1) if observed is None else vals[observed],
-                obs_cov,
-                keep_gain=isotropic,
-            )
-            components.append(cond)
-            log_post.append(math.log(max(weight, 1e-300)) + log_evidence)
-        if len(log_post) == 1 and math.isfinite(log_post[0]):
-            weights = _ONE  # the posterior responsibility of a single mode
-        else:
-            log_weights = np.array(log_post)
-            weights = np.exp(log_weights - log_weights.max())
-            weights /= weights.sum()
+        updates, weights = self.via_point_updates(object_poses, via_points)
+        components = [c.updated(u) for c, u in zip(self.components, updates)]
         summary = {
             **self.summary,
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
         }
-        out = self._derived(components, weights, summary)
-        out._scene = scene  # its predictions are meant for this scene
-        return out
+        return TPProMP(
+            components,
+            weights,
+            self.frames,
+            self.object_names,
+            self.dim,
+            self.duration,
+            self.up,
+            summary,
+            self.frame_set,
+        )
 
-    def _derived(
-        self, components: Sequence[ProMP], weights: np.ndarray, summary: dict[str, Any]
-    ) -> TPProMP:
+    def via_point_updates(
+        self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]
+    ) -> tuple[list[ViaPointUpdate], np.ndarray]:
         """
-        Return this model with other components and mixture weights (e.g. conditioned ones).
+        Return each component's :meth:`.ProMP.via_point_update` and the conditioned weights.
 
-        Frames, objects, dimension, duration and up are this checked model's and the components
-        come from its own, so only the weights are checked again; the caches start empty.
+        Arguments as :meth:`condition`.
         """
-        out = object.__new__(TPProMP)
-        out.components, out.mixture_weights, out.summary = tuple(components), weights, summary
-        out.frames, out.object_names, out.dim = self.frames, self.object_names, self.dim
-        out.duration, out.up, out.frame_set = self.duration, self.up, self.frame_set
-        out._own_frames, out._information, out._scene = self._own_frames, {}, None
-        if weights is not _ONE:
-            out._check_weights()
-        return out
+        via_points = list(via_points)
+        if not via_points:
+            raise TPProMPError('condition: no via-points given')
+        maps, offsets = self.state_maps(object_poses)
+        R, D, V = self.n_frames, self.dim, len(via_points)
+        states, covs, masks = (
+            np.array(a)
+            for a in zip(
+                *(via_point_state(vp, D, f'via-point {i}') for i, vp in enumerate(via_points))
+            )
+        )
+        phases = np.array([vp.phase for vp in via_points], dtype=float)  # each checked
+        # in every frame r: x_r = M_r^T (x - c_r) with covariance M_r^T Sigma M_r (eq. 2),
+        # independent between frames
+        values = np.einsum('vrd,rde->vre', states[:, None, :] - offsets, maps).reshape(V, R * D)
+        local_covs = np.zeros((V, R, D, R, D))
+        local_covs[:, np.arange(R), :, np.arange(R), :] = (
+            np.swapaxes(maps, -1, -2) @ covs[:, None] @ maps
+        ).transpose(1, 0, 2, 3)
+        observed = None if masks.all() else np.tile(masks, (1, R))
+        updates, log_post = [], []
+        for promp, weight in zip(self.components, self.mixture_weights):
+            update = promp.via_point_update(
+                phases,
+                self._hemisphere_like(promp, phases, values) if D == 7 else values,
+                local_covs.reshape(V, R * D, R * D),
+                observed,
+            )
+            updates.append(update)
+            log_post.append(math.log(max(weight, 1e-300)) + update.log_evidence)
+        weights = np.exp(np.array(log_post) - max(log_post))
+        return updates, weights / weights.sum()
 
     def _hemisphere_like(
         self, promp: ProMP, phases: np.ndarray, values: np.ndarray
@@ -967,7 +531,7 @@ class TPProMP:
 
         Negated where they point away from the ProMP's mean there.
         """
-        mean = promp.marginal(phases)[0]
+        mean = promp.basis(phases) @ promp.mean.reshape(promp.n_dims, -1).T  # Phi mu_w
         values = values.copy()
         for r in range(self.n_frames):
             q = slice(r * self.dim + 3, r * self.dim + 7)
@@ -975,73 +539,3 @@ class TPProMP:
                 np.einsum('vd,vd->v', values[:, q], mean[:, q]) < 0, -1.0, 1.0
             )[:, None]
         return values
-
-    def _via_state(self, vp: ViaPoint, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World state (D,), covariance (D, D) and observed mask (D,) of via-point i."""
-        what = f'via-point {i}'
-        if not (isinstance(vp.phase, (int, float)) and 0.0 <= vp.phase <= 1.0):
-            check_phases([vp.phase], f'{what} phase')  # anything but a plain number in [0, 1]
-        D = self.dim
-        position = self._vector(vp.position, 3, f'{what} position')
-        position_cov = self._covariance(vp.cov, vp.std, 3, f'{what} position')
-        if D == 3 and vp.orientation is None:
-            return position, position_cov, _OBSERVED3
-        state, cov, mask = np.zeros(D), np.eye(D), np.zeros(D, bool)
-        state[:3], cov[:3, :3], mask[:3] = position, position_cov, True
-        if vp.orientation is not None:
-            if D != 7:
-                raise TPProMPError(
-                    f'{what}: has an orientation but the model is position-only ({D}-D)'
-                )
-            q = self._vector(vp.orientation, 4, f'{what} orientation')
-            state[3:] = as_unit_quaternion(q, f'{what} orientation')
-            cov[3:, 3:] = self._covariance(
-                vp.orientation_cov, vp.orientation_std, 4, f'{what} orientation'
-            )
-            mask[3:] = True
-        return state, cov, mask
-
-    @staticmethod
-    def _vector(v: ArrayLike, n: int, what: str) -> np.ndarray:
-        v = np.asarray(v, dtype=float).reshape(-1)
-        if v.shape != (n,) or not np.isfinite(v).all():
-            raise TPProMPError(
-                f'{what}: expected {n} finite numbers, got {np.asarray(v).tolist()}'
-            )
-        return v
-
-    @staticmethod
-    def _covariance(cov: ArrayLike | None, std: float | None, n: int, what: str) -> np.ndarray:
-        if (cov is None) == (std is None):
-            raise CovarianceError(f'{what}: give exactly one of a covariance or a scalar std')
-        if std is not None:
-            std = float(std)
-            if not (math.isfinite(std) and std > 0):
-                raise CovarianceError(f'{what}: std must be a positive number, got {std}')
-            return std**2 * np.eye(n)
-        cov = np.asarray(cov, dtype=float)
-        if cov.shape != (n, n) or not np.all(np.isfinite(cov)):
-            raise CovarianceError(
-                f'{what}: covariance must be a finite {n}x{n} matrix, got shape {cov.shape}'
-            )
-        # np.allclose(cov, cov.T, rtol=1e-9, atol=1e-15) for finite entries, at a third of its cost
-        if not (np.abs(cov - cov.T) <= 1e-15 + 1e-9 * np.abs(cov.T)).all():
-            raise CovarianceError(f'{what}: covariance is not symmetric')
-        if np.linalg.eigvalsh(cov).min() <= 0:
-            raise CovarianceError(f'{what}: covariance is singular or not positive definite')
-        return cov
-
-    # -- model files ------------------------------------------------------------------
-    def save(self, path: str | Path) -> str:
-        """Write the model to one .npz file atomically; see :mod:`.model_file` for the format."""
-        return save_model(self, path)
-
-    @classmethod
-    def load(cls, path: str | Path) -> TPProMP:
-        """
-        Read a model file (format version 1 to 3).
-
-        Anything unreadable or inconsistent raises :class:`ModelFileError` and nothing is
-        half-loaded.
-        """
-        return load_model(path, cls)

@@ -161,11 +161,6 @@ def frame_yaw(pose):
     return float(np.arctan2(pose.A[1, 0], pose.A[0, 0]))
 
 
-def in_training_half(pose, config=DEFAULT_CONFIG):
-    """Return True if the frame's origin lies on the training half of the table (y < split_y)."""
-    return bool(pose.b[1] < config.split_y)
-
-
 def in_region(points_xy, region, config=DEFAULT_CONFIG):
     """
     Return True if the scene's objects (n, 2) lie in ``region``.

@@ -46,6 +46,7 @@ import time
 from typing import Callable
 
 import numpy as np
+from tp_promp_ros.core.auto import fit_auto
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.demos import states_at
@@ -203,8 +204,8 @@ def standard_methods(basis=None, learner='em', endpoints=Endpoints(), via_std=VI
         for m in (
             Method('tp-promp', 'TP-ProMP', lambda train, val: TPProMP.fit(train, basis, **fit)),
             Method(
-                'tp-promp-auto', 'TP-ProMP auto (LOO)', lambda train, val: TPProMP.fit_auto(
-                    train, learner=learner, poly_order=(basis or Basis()).poly_order)),
+                'tp-promp-auto', 'TP-ProMP auto (LOO)', lambda train, val: fit_auto(
+                    TPProMP, train, learner=learner, poly_order=(basis or Basis()).poly_order)[0]),
             Method('tp-promp-gmm', f'TP-ProMP mixture ({n_modes} modes)', lambda train, val:
                    TPProMP.fit(train, basis, n_components=n_modes, **fit), multimodal=True),
             Method(

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping, Optional, Sequence
 
+from tp_promp_ros.core.frame_sets import FRAME_SETS
 from tp_promp_ros.core.obstacles import AvoidanceConfig
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
-from tp_promp_ros.core.tppromp import FRAME_SETS
 
 LEARNERS = ('em', 'ridge')
 OBSTACLE_TYPES = ('markers', 'poses')

@@ -98,7 +98,7 @@ from std_srvs.srv import Trigger
 from tp_promp_ros.core.demos import check_position, MAX_DURATION_S, ViaPoint
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.core.model_file import trusted_path
+from tp_promp_ros.core.model_file import load_model, trusted_path
 from tp_promp_ros.core.obstacles import (avoid_obstacles, AvoidanceConfig, clearance,
                                          InfeasibleObstacleError)
 from tp_promp_ros.core.tppromp import TPProMP
@@ -279,7 +279,7 @@ class PredictorNode(Node):
         try:
             real = trusted_path(path, self.model_dir)
             signature = file_signature(real)
-            model = TPProMP.load(real)
+            model = load_model(real, TPProMP)
             try:
                 self.tried(model, [], [])
             except TPProMPError as exc:

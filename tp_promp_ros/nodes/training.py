@@ -47,6 +47,7 @@ from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
@@ -371,7 +372,7 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
+    save_model(model, path)
     return TrainingReport(
         model,
         path,

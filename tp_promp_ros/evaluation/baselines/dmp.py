@@ -48,9 +48,9 @@ quaternions (x, y, z, w) are renormalised.
 """
 
 import numpy as np
+from tp_promp_ros.core.demos import check_demos
 from tp_promp_ros.core.demos import check_phases
 from tp_promp_ros.core.errors import TPProMPError
-from tp_promp_ros.core.tppromp import check_demos
 
 from .common import Endpoints
 from .common import mean_trajectory

@@ -37,7 +37,7 @@ Sigma_r(t) = sum_k h_k (Sigma_k^c + (mu_k(t) - mu_r(t)) (mu_k(t) - mu_r(t))^T).
 
 Prediction for new frame poses: N(M_r mu_r + c_r, M_r Sigma_r M_r^T) per frame,
 fused by the product of Gaussians exactly as TP-ProMP fuses its frames
-(:func:`~tp_promp_ros.core.tppromp.product_of_gaussians`, with TP-ProMP's
+(:func:`~tp_promp_ros.core.fusion.product_of_gaussians`, with TP-ProMP's
 quaternion hemisphere handling for 7-D states; the local quaternions of the
 demos are brought to one hemisphere per frame before EM, as TP-ProMP does).
 
@@ -48,15 +48,15 @@ import warnings
 
 import numpy as np
 from scipy.special import logsumexp
+from tp_promp_ros.core.demos import check_demos
 from tp_promp_ros.core.demos import check_frame_poses
 from tp_promp_ros.core.demos import check_phases
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.errors import CovarianceError
 from tp_promp_ros.core.errors import TPProMPError
-from tp_promp_ros.core.tppromp import check_demos
-from tp_promp_ros.core.tppromp import frame_trajectories
-from tp_promp_ros.core.tppromp import fuse_frames
+from tp_promp_ros.core.frame_sets import frame_trajectories
+from tp_promp_ros.core.fusion import fuse_frames
 
 #: Candidate numbers of components, chosen on the validation demo (the TP-ProMP paper: 2-10).
 COMPONENT_CANDIDATES = tuple(range(2, 11))

@@ -1,0 +1,223 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Task frames, frame sets (TP-ProMP sec. II-E) and the demos stacked across frames (eq. 2).
+
+A frame is an object's own pose or a paired-object frame 'o->o2' (origin at o,
+x towards o2, y closest to up).  The frame set of a fit is 'objects' (each
+object's own frame), 'selected' (per object, its own or a pair frame, where
+the demos cluster tightest) or 'all' (each object's own frame and every
+ordered pair frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .demos import Demo, interp_columns
+from .errors import FrameError, TPProMPError
+from .frames import continuous_quaternions, paired_frame, RigidTransform
+
+#: Phases at which the demos' spread is compared when frames are selected.
+SELECTION_PHASES = 50
+#: Frame sets of :meth:`.TPProMP.fit` (see :func:`frame_set`).
+FRAME_SETS = ('objects', 'selected', 'all')
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """A task frame: the pose of object `origin`, or the paired frame origin -> target."""
+
+    origin: str
+    target: str | None = None
+
+    @property
+    def name(self) -> str:
+        return self.origin if self.target is None else f'{self.origin}->{self.target}'
+
+    def pose(self, object_poses: Mapping[str, RigidTransform], up: ArrayLike) -> RigidTransform:
+        """Return this frame's RigidTransform, from a dict object name -> RigidTransform."""
+        if self.target is None:
+            return object_poses[self.origin]
+        return paired_frame(
+            object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}'
+        )
+
+
+def select_frames(
+    demos: Sequence[Demo], objects: Sequence[str], up: ArrayLike
+) -> tuple[tuple[FrameSpec, ...], dict[str, float | str]]:
+    """
+    Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
+
+    Score of a candidate = min over phases of the total position variance (m^2)
+    across demos in that frame.  Returns (frames, scores); a candidate that is
+    degenerate in some demo (objects coincide, direction parallel to up) is
+    skipped and its score is the reason.
+    """
+    z = np.linspace(0.0, 1.0, SELECTION_PHASES)
+    frames: list[FrameSpec] = []
+    scores: dict[str, Any] = {}
+    for o in objects:
+        best: FrameSpec | None = None
+        for target in [None] + [t for t in objects if t != o]:
+            spec = FrameSpec(o, target)
+            try:
+                local = np.stack(
+                    [
+                        interp_columns(
+                            z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3])
+                        )
+                        for d in demos
+                    ]
+                )
+            except FrameError as e:
+                scores[spec.name] = str(e)
+                continue
+            scores[spec.name] = float(local.var(axis=0).sum(axis=1).min())
+            if best is None or scores[spec.name] < scores[best.name]:
+                best = spec
+        if best is None:
+            raise FrameError(
+                f'object {o!r}: no usable frame among its own and paired frames: {scores}'
+            )
+        frames.append(best)
+    return tuple(frames), scores
+
+
+def all_frames(objects: Sequence[str]) -> tuple[FrameSpec, ...]:
+    """Each object's own frame, then every ordered pair frame o->o2, in the objects' order."""
+    return tuple(FrameSpec(o) for o in objects) + tuple(
+        FrameSpec(o, t) for o in objects for t in objects if t != o
+    )
+
+
+def frame_set(
+    demos: Sequence[Demo], objects: Sequence[str], which: str, up: ArrayLike
+) -> tuple[tuple[FrameSpec, ...], dict[str, float | str] | None]:
+    """
+    Return the frames (FrameSpecs) of frame set ``which`` for these demos.
+
+    And the selection scores (or None).
+
+    'objects': each object's own frame; 'selected': :func:`select_frames`;
+    'all': :func:`all_frames`, every pair frame checked for degeneracy in every demo.
+    """
+    if which == 'selected':
+        return select_frames(demos, objects, up)
+    if which == 'objects':
+        return tuple(FrameSpec(o) for o in objects), None
+    if which != 'all':
+        raise TPProMPError(f'frames must be one of {list(FRAME_SETS)}, got {which!r}')
+    frames = all_frames(objects)
+    for d in demos:
+        for f in frames[len(objects):]:
+            try:
+                f.pose(d.frames, up)
+            except FrameError as e:
+                raise FrameError(f'demo {d.name!r}: {e}') from None
+    return frames, None
+
+
+def frame_set_of(
+    frames: Iterable[FrameSpec], objects: Sequence[str], selected: bool = False
+) -> str:
+    """
+    Which frame set ``frames`` (FrameSpecs) over ``objects`` are.
+
+    'all', 'objects', else 'selected'.
+
+    selected: the frames came from a selection, so own frames only still count as 'selected'.
+    """
+    frames = tuple(frames)
+    if len(objects) > 1 and frames == all_frames(objects):
+        return 'all'
+    if not selected and frames == tuple(FrameSpec(o) for o in objects):
+        return 'objects'
+    return 'selected'
+
+
+def _canonical(q: np.ndarray) -> np.ndarray:
+    """Q or -q, whichever has its largest-magnitude entry positive: a sign-free reference."""
+    return q if q[np.argmax(np.abs(q))] >= 0 else -q
+
+
+def _align_quaternions(stacked: Sequence[np.ndarray], D: int, R: int) -> list[np.ndarray]:
+    """
+    Bring each frame's local quaternions (x, y, z, w) of every demo into one hemisphere.
+
+    stacked: list of (T_n, R*D) local trajectories whose quaternions are already
+    sign-continuous in time.  Per frame, a demo is negated when its mean
+    quaternion points away from the (canonically signed) first demo's.
+    """
+    out = [s.copy() for s in stacked]
+    for r in range(R):
+        q = slice(r * D + 3, r * D + 7)
+        ref = _canonical(out[0][:, q].mean(axis=0))
+        for s in out:
+            if s[:, q].mean(axis=0) @ ref < 0:
+                s[:, q] *= -1.0
+    return out
+
+
+def stack_local(states: np.ndarray, poses: Sequence[RigidTransform]) -> np.ndarray:
+    """
+    World states (T, D) -> stacked frame-local states (T, D*R), x_r = M_r^T (x - c_r) (eq. 2).
+
+    For 7-D states the quaternions are first made sign-continuous in time.
+
+    Parameters
+    ----------
+    states : array, shape (T, D)
+        World states: position (m), then quaternion (x, y, z, w) when D is 7.
+    poses : sequence of RigidTransform
+        The R frames' poses in the world.
+
+    Returns
+    -------
+    local : array, shape (T, D * R)
+        The states in each frame, side by side.
+
+    """
+    D = states.shape[1]
+    if D == 7:
+        states = np.concatenate([states[:, :3], continuous_quaternions(states[:, 3:])], axis=1)
+    parts = []
+    for pose in poses:
+        M, c = pose.state_map(D)
+        parts.append((states - c) @ M)
+    return np.concatenate(parts, axis=1)
+
+
+def frame_trajectories(
+    demos: Sequence[Demo],
+    frames: Iterable[FrameSpec | str],
+    up: ArrayLike = (0.0, 0.0, 1.0),
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """
+    Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
+
+    frames: FrameSpecs (or object names).  For 7-D demos each frame's local
+    quaternions are brought into one hemisphere across demos.
+    """
+    specs = [f if isinstance(f, FrameSpec) else FrameSpec(f) for f in frames]
+    stacked = [stack_local(d.states, [f.pose(d.frames, up) for f in specs]) for d in demos]
+    if demos[0].dim == 7:
+        stacked = _align_quaternions(stacked, 7, len(specs))
+    return [(d.phase, s) for d, s in zip(demos, stacked)]

@@ -1,0 +1,211 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The frames' Gaussians in the world and their product (TP-ProMP eq. 8-9), per phase.
+
+Each frame r predicts N(mu_r, Sigma_r) in its own coordinates; mapped to the world it is
+N(M_r mu_r + c_r, M_r Sigma_r M_r^T) (:func:`to_world`), and the frames are fused by the
+product of Gaussians, Sigma = (sum_r Sigma_r^-1)^-1, mu = Sigma sum_r Sigma_r^-1 mu_r
+(:func:`product_of_gaussians`; :func:`fuse_frames` with the quaternion hemispheres of 7-D
+states).  :func:`fuse_positions` is the same for 3-D positions from the frames' local
+information form, the fast path of a prediction plan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import CovarianceError
+from .frames import continuous_quaternions
+
+
+def to_world(
+    maps: np.ndarray, offsets: np.ndarray, means: np.ndarray, covs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Map each frame's local Gaussian to the world: N(M_r mu_r + c_r, M_r Sigma_r M_r^T) (eq. 8).
+
+    Parameters
+    ----------
+    maps : array, shape (R, D, D)
+        M_r, each frame's state map (:meth:`.RigidTransform.state_map`): the rotation A_r
+        for positions, with the quaternion product q_A * q for 7-D states.
+    offsets : array, shape (R, D)
+        c_r: the frame's origin b_r (then zeros for the quaternion).
+    means : array, shape (T, R, D)
+        mu_r, the frames' local means.
+    covs : array, shape (T, R, D, D)
+        Sigma_r, their local covariances.
+
+    Returns
+    -------
+    means : array, shape (T, R, D)
+        The frames' means in the world.
+    covs : array, shape (T, R, D, D)
+        Their covariances in the world.
+
+    """
+    return (
+        np.einsum('rde,tre->trd', maps, means) + offsets,
+        maps @ covs @ np.swapaxes(maps, -1, -2),
+    )
+
+
+#: Flat indices into a 3x3 matrix of the two products whose difference is each entry of its
+#: adjugate, (0, 0) .. (2, 2): adj_ij = S_ab S_cd - S_ef S_gh, from the upper triangle only, so
+#: that the adjugate of a symmetric matrix is exactly symmetric.
+_ADJUGATE = np.array([
+    [4, 8, 5, 5], [2, 5, 1, 8], [1, 5, 2, 4],
+    [2, 5, 1, 8], [0, 8, 2, 2], [2, 1, 0, 5],
+    [1, 5, 2, 4], [2, 1, 0, 5], [0, 4, 1, 1],
+]).T
+
+
+def inverse_spd(S: np.ndarray, what: str) -> np.ndarray:
+    """
+    Return the inverses of symmetric positive definite matrices (..., D, D), symmetric.
+
+    3x3 ones (positions) by their adjugate over their determinant: np.linalg.inv loops over
+    the matrices at about 0.5 us each, and a prediction inverts one per phase and frame.
+    """
+    if S.shape[-1] != 3:
+        try:
+            inverse = np.linalg.inv(S)
+        except np.linalg.LinAlgError:
+            raise CovarianceError(f'{what}: a covariance is singular') from None
+        return 0.5 * (inverse + np.swapaxes(inverse, -1, -2))
+    flat = S.reshape(-1, 9)
+    a, b, c, d = (flat[:, i] for i in _ADJUGATE)
+    adjugate = a * b - c * d
+    determinant = (flat[:, :3] * adjugate[:, :3]).sum(axis=1)
+    if not determinant.min() > 0:  # also catches NaN
+        raise CovarianceError(f'{what}: a covariance is singular or not positive definite')
+    return (adjugate / determinant[:, None]).reshape(S.shape)
+
+
+def product_of_gaussians(
+    means: np.ndarray, precisions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Fuse R Gaussians per point by their product (eq. 9), in information form.
+
+    Sigma = (sum_r Sigma_r^-1)^-1 and mu = Sigma sum_r Sigma_r^-1 mu_r.
+
+    Parameters
+    ----------
+    means : array, shape (..., R, D)
+        The R Gaussians' means mu_r.
+    precisions : array, shape (..., R, D, D)
+        Their precisions Sigma_r^-1.
+
+    Returns
+    -------
+    mean : array, shape (..., D)
+        The product's mean mu.
+    cov : array, shape (..., D, D)
+        The product's covariance Sigma.
+
+    """
+    cov = inverse_spd(precisions.sum(axis=-3), 'product of Gaussians')
+    information = (precisions @ means[..., None]).sum(axis=-3)  # sum_r Sigma_r^-1 mu_r
+    return (cov @ information)[..., 0], cov
+
+
+def fuse_frames(
+    means: np.ndarray, covs: np.ndarray, dim: int, precisions: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Fuse the frames' world Gaussians at each phase (:func:`product_of_gaussians`).
+
+    For 7-D states the frames' quaternion means are first brought to the hemisphere of the
+    tightest frame at each phase, and the fused quaternion is normalised and made
+    sign-continuous over phases.
+
+    Parameters
+    ----------
+    means : array, shape (T, R, D)
+        Each frame's mean in the world.
+    covs : array, shape (T, R, D, D)
+        Each frame's covariance in the world.
+    dim : int
+        D, 3 (position, m) or 7 (position, quaternion x, y, z, w).
+    precisions : array, shape (T, R, D, D), optional
+        The covariances' inverses, if the caller has them.
+
+    Returns
+    -------
+    mean : array, shape (T, D)
+        The fused mean.
+    cov : array, shape (T, D, D)
+        The fused covariance.
+
+    """
+    if precisions is None:
+        precisions = inverse_spd(covs, 'product of Gaussians')
+    if dim == 7:
+        q = means[..., 3:]
+        tightest = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)
+        q_ref = q[np.arange(len(q)), tightest]
+        means = means.copy()
+        means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
+    mean, cov = product_of_gaussians(means, precisions)
+    if dim == 7:
+        mean[:, 3:] = continuous_quaternions(
+            mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)
+        )
+    return mean, cov
+
+
+def fuse_positions(
+    maps: np.ndarray, offsets: np.ndarray, information: np.ndarray, precisions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Fuse the frames' 3-D position Gaussians in the world from their local information form.
+
+    The fast path of :class:`.PredictionPlan` for positions, equal to :func:`to_world` then
+    :func:`product_of_gaussians` (the tests hold it to them) at about a third of the cost.
+    The world precision sum_r A_r Lambda_r A_r^T and information sum_r A_r Lambda_r A_r^T
+    (A_r mu_r + b_r) are linear in the frames' local precision Lambda_r and information
+    h_r = Lambda_r mu_r, since vec(A Lambda A^T) = (A kron A) vec(Lambda): one matrix product
+    per term with the scene's coefficients gives them at every phase.
+
+    Parameters
+    ----------
+    maps : array, shape (R, 3, 3)
+        A_r, the frames' rotations.
+    offsets : array, shape (R, 3)
+        b_r, their origins.
+    information : array, shape (T, R, 3)
+        h_r = Lambda_r mu_r, per phase and frame, local.
+    precisions : array, shape (T, R, 3, 3)
+        Lambda_r, local.
+
+    Returns
+    -------
+    mean : array, shape (T, 3)
+        The fused mean.
+    cov : array, shape (T, 3, 3)
+        The fused covariance.
+
+    """
+    T, R = information.shape[:2]
+    u = np.einsum('rda,rd->ra', maps, offsets)  # A_r^T b_r: the world origin in frame r
+    h_coefficients = np.swapaxes(maps, 1, 2).reshape(R * 3, 3)  # A_r h_r
+    u_coefficients = np.einsum('rad,re->rdea', maps, u).reshape(R * 9, 3)  # A_r Lambda_r u_r
+    kron = np.einsum('rad,rbe->rdeab', maps, maps).reshape(R * 9, 9)  # A_r Lambda_r A_r^T
+    flat = precisions.reshape(T, R * 9)
+    cov = inverse_spd((flat @ kron).reshape(T, 3, 3), 'product of Gaussians')
+    world_information = information.reshape(T, R * 3) @ h_coefficients + flat @ u_coefficients
+    return (cov @ world_information[..., None])[..., 0], cov
