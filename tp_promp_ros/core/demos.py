@@ -313,13 +313,14 @@ def check_frame_poses(
     missing = [n for n in names if n not in frame_poses]
     if missing:
         raise FrameError(f'{what}: missing frame(s) {missing}; the model has frames {list(names)}')
-    poses = []
-    for n in names:
-        p = frame_poses[n]
+    poses = [frame_poses[n] for n in names]
+    for n, p in zip(names, poses):
         if not isinstance(p, RigidTransform):
             raise FrameError(f'{what}[{n!r}]: expected RigidTransform, got {type(p).__name__}')
-        check_position(p.b, f'{what}[{n!r}] position')
-        poses.append(p)
+    # all positions at once (a pose's b is finite); the per-pose check names the one out of range
+    if poses and np.abs([p.b for p in poses]).max() > MAX_COORDINATE_M:
+        for n, p in zip(names, poses):
+            check_position(p.b, f'{what}[{n!r}] position')
     return poses
 
 

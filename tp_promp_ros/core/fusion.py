@@ -87,8 +87,8 @@ def inverse_spd(S: np.ndarray, what: str) -> np.ndarray:
             raise CovarianceError(f'{what}: a covariance is singular') from None
         return 0.5 * (inverse + np.swapaxes(inverse, -1, -2))
     flat = S.reshape(-1, 9)
-    a, b, c, d = (flat[:, i] for i in _ADJUGATE)
-    adjugate = a * b - c * d
+    factors = flat[:, _ADJUGATE]  # (N, 4, 9)
+    adjugate = factors[:, 0] * factors[:, 1] - factors[:, 2] * factors[:, 3]
     determinant = (flat[:, :3] * adjugate[:, :3]).sum(axis=1)
     if not determinant.min() > 0:  # also catches NaN
         raise CovarianceError(f'{what}: a covariance is singular or not positive definite')
@@ -177,9 +177,10 @@ def fuse_positions(
     The fast path of :class:`.PredictionPlan` for positions, equal to :func:`to_world` then
     :func:`product_of_gaussians` (the tests hold it to them) at about a third of the cost.
     The world precision sum_r A_r Lambda_r A_r^T and information sum_r A_r Lambda_r A_r^T
-    (A_r mu_r + b_r) are linear in the frames' local precision Lambda_r and information
-    h_r = Lambda_r mu_r, since vec(A Lambda A^T) = (A kron A) vec(Lambda): one matrix product
-    per term with the scene's coefficients gives them at every phase.
+    (A_r mu_r + b_r) = A_r h_r + A_r Lambda_r A_r^T b_r are linear in the frames' local
+    information h_r = Lambda_r mu_r and precision Lambda_r, since vec(A Lambda A^T) =
+    (A kron A) vec(Lambda): one matrix product of the 12 local numbers per frame with the
+    scene's coefficients gives both at every phase.
 
     Parameters
     ----------
@@ -201,11 +202,15 @@ def fuse_positions(
 
     """
     T, R = information.shape[:2]
-    u = np.einsum('rda,rd->ra', maps, offsets)  # A_r^T b_r: the world origin in frame r
-    h_coefficients = np.swapaxes(maps, 1, 2).reshape(R * 3, 3)  # A_r h_r
-    u_coefficients = np.einsum('rad,re->rdea', maps, u).reshape(R * 9, 3)  # A_r Lambda_r u_r
-    kron = np.einsum('rad,rbe->rdeab', maps, maps).reshape(R * 9, 9)  # A_r Lambda_r A_r^T
-    flat = precisions.reshape(T, R * 9)
-    cov = inverse_spd((flat @ kron).reshape(T, 3, 3), 'product of Gaussians')
-    world_information = information.reshape(T, R * 3) @ h_coefficients + flat @ u_coefficients
-    return (cov @ world_information[..., None])[..., 0], cov
+    At = np.swapaxes(maps, 1, 2)  # At[r, d, a] = A_r[a, d]
+    u = (offsets[:, None, :] @ maps)[:, 0]  # A_r^T b_r
+    # per frame, rows: the local h_d, then Lambda_de; columns: the world information, then
+    # the world precision P_ab
+    coefficients = np.zeros((R, 12, 12))
+    coefficients[:, :3, :3] = At  # A_r h_r
+    coefficients[:, 3:, :3] = (At[:, :, None, :] * u[:, None, :, None]).reshape(R, 9, 3)
+    coefficients[:, 3:, 3:] = (At[:, :, None, :, None] * At[:, None, :, None, :]).reshape(R, 9, 9)
+    local = np.concatenate([information, precisions.reshape(T, R, 9)], axis=2)
+    world = local.reshape(T, R * 12) @ coefficients.reshape(R * 12, 12)  # summed over frames
+    cov = inverse_spd(world[:, 3:].reshape(T, 3, 3), 'product of Gaussians')
+    return (cov @ world[:, :3, None])[..., 0], cov
