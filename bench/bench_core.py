@@ -25,11 +25,13 @@ Jobs, per shape N x T (N synthetic pick-and-place demos with 2 distractors, so
 (T - 1) / 30 s, the time warp still varies -- 3-D positions, default Basis():
 21 RBF + polynomial up to order 3, K = 25, p = 4 frames x 3 x 25 = 300 weights):
 fit (TPProMP.fit, EM), predict at 23 and 100 phases, condition on one world
-via-point (std 1 cm) + predict at 23 and 100 phases, once at the same via-point
-phase every call (as the predictor node's persistent via-points: what depends on
-the phases and the via-point noise alone is kept) and once at a new phase every
-call (nothing kept).  Each call is in the next of N_SCENES scenes (the objects
-moved, as the node sees them), so that nothing kept for one scene can help.
+via-point (std 1 cm) + predict at 23 and 100 phases: through a prediction plan
+held for the phases (``plan = model.at_phases(z)``, then ``plan.predict(scene)``
+and ``plan.condition(scene, [via]).predict(scene)``, as a node predicting at
+fixed phases does) and in one shot (``model.predict(scene, z)``,
+``model.condition(scene, [via]).predict(scene, z)``: the plan built every
+call).  Each call is in the next of N_SCENES scenes (the objects moved, as the
+node sees them) and nothing else is kept between calls.
 Default shapes: 6x23 (the size of recorded demos after preprocessing) and 10x100.
 
 Reference, in the same process: movement_primitives.promp.ProMP with 25
@@ -44,8 +46,8 @@ Flops are counted from the algorithm's shapes (formulas in `fit_flops`,
 they are the textbook cost of the job from scratch: the frames' marginals at
 the phases from the weight covariance, the map to the world, the product of
 Gaussians, and for conditioning the Kalman update including the (p, p)
-covariance downdate.  Ours skips part of that arithmetic (a model keeps its
-per-phase marginals; a conditioned model leaves cov - Y^T Y unformed), so a
+covariance downdate.  The plan rows skip part of that arithmetic (a plan holds
+its per-phase marginals; plan.condition leaves cov - Y^T Y unformed), so a
 ratio below 1 is possible.  The peak is the best rate of a 512 x 512 numpy
 matmul probe, measured at the start and at the end of the run; "x peak" is
 time / (flops / peak).
@@ -106,15 +108,14 @@ N_SCENES = 64
 PREDICT_PHASES = (23, 100)
 STOP_ITER = 500
 PROBE_N = 512
-GOLDEN = (5 ** 0.5 - 1) / 2
 #: The issue's targets: median time (ms) per job, and the least speed-up over movement_primitives.
 TARGET_MS = {
     ('fit', '6x23'): 60.0,
     ('fit', '10x100'): 150.0,
-    ('predict', 23): 0.3,
+    ('predict', 23): 0.1,
     ('predict', 100): 0.5,
-    ('condition', 23): 1.0,
-    ('condition', 100): 1.0
+    ('condition', 23): 0.5,
+    ('condition', 100): 0.5
 }
 TARGET_SPEEDUP = {('fit', '6x23'): 50.0}
 TARGET_PEAK_RATIO = 3.0  # predict and condition + predict, x their flop count at peak
@@ -204,17 +205,6 @@ def condition_flops(R, K, n_via=1):
     return 2 * n * K * p + 2 * n * n * K + n ** 3 / 3 + n * n * p + 2 * n * p + p * p * n
 
 
-def cold_phases():
-    """
-    Via-point phases in [0.1, 0.9] that never repeat: a golden-ratio sequence.
-
-    Conditioning keeps H cov per via-point phase set; the predictor node's via-points persist,
-    so the repeated-phase rows hit that cache, and these phases show the cost without it.
-    """
-    for k in itertools.count(1):
-        yield 0.1 + 0.8 * ((k * GOLDEN) % 1.0)
-
-
 # -- the reference --------------------------------------------------------------------------
 def reference_fit(RefProMP, Ts, Ys, K, store):
     """
@@ -285,7 +275,6 @@ def bench_shape(shape, args, RefProMP):
     y_cov = np.zeros((len(y_local), len(y_local)))
     for r, p in enumerate(poses):
         y_cov[3 * r:3 * r + 3, 3 * r:3 * r + 3] = p.cov_to_local(VIA_STD ** 2 * np.eye(3))
-    cold = cold_phases()
     scenes = itertools.cycle(
         [scene] + [pick_and_place_scene(rng, 'any', N_DISTRACTORS, DEFAULT_CONFIG)
                    for _ in range(N_SCENES - 1)])
@@ -295,30 +284,33 @@ def bench_shape(shape, args, RefProMP):
         return job(s)
     for T in PREDICT_PHASES:
         z = np.linspace(0.0, 1.0, T)
-        t_pred = timings(lambda: in_next_scene(lambda s: model.predict(s, z)), args.repeats)
+        plan = model.at_phases(z)
         t_ref_pred = timings(lambda: (ref.mean_trajectory(z), ref.var_trajectory(z)),
                              max(args.repeats // 4, 5))
-        rows.append((f'predict {T} phases ({name} model)', ('predict', T), t_pred, t_ref_pred,
-                     predict_flops(T, R, K), ''))
+        for label, key, job in (
+            ('predict', ('predict', T), lambda s: plan.predict(s)),
+            ('predict, one shot', ('predict once', T), lambda s: model.predict(s, z)),
+        ):
+            rows.append((f'{label} {T} phases ({name} model)', key,
+                         timings(lambda: in_next_scene(job), args.repeats), t_ref_pred,
+                         predict_flops(T, R, K), ''))
 
         def ref_cond():
             c = ref.condition_position(y_local, y_cov, t=0.5, t_max=1.0)
             return c.mean_trajectory(z), c.var_trajectory(z)
-        t_cond = timings(
-            lambda: in_next_scene(lambda s: model.condition(s, [vp]).predict(s, z)), args.repeats)
         t_ref_cond = timings(ref_cond, max(args.repeats // 4, 5))
-        rows.append((f'condition + predict {T} phases ({name} model)', ('condition', T), t_cond,
-                     t_ref_cond, condition_flops(R, K) + predict_flops(T, R, K), ''))
-
-        def cold_cond(s):
-            return model.condition(s, [ViaPoint(next(cold), via_pos, std=VIA_STD)]).predict(s, z)
-        t_cold = timings(lambda: in_next_scene(cold_cond), args.repeats)
-        rows.append((f'condition + predict {T} phases, new via-point phase each call ({name} '
-                     'model)', ('condition', T), t_cold, t_ref_cond,
-                     condition_flops(R, K) + predict_flops(T, R, K), ''))
+        for label, key, job in (
+            ('condition + predict', ('condition', T),
+             lambda s: plan.condition(s, [vp]).predict(s)),
+            ('condition + predict, one shot', ('condition once', T),
+             lambda s: model.condition(s, [vp]).predict(s, z)),
+        ):
+            rows.append((f'{label} {T} phases ({name} model)', key,
+                         timings(lambda: in_next_scene(job), args.repeats), t_ref_cond,
+                         condition_flops(R, K) + predict_flops(T, R, K), ''))
     cov = model.promp.cov
     print(
-        f'a new via-point phase: H cov reads the whole {cov.shape} weight covariance '
+        f'conditioning: H cov reads the whole {cov.shape} weight covariance '
         f'({cov.nbytes / 1e6:.2f} MB); reading it once takes '
         f'{timings(lambda: np.add.reduce(cov, axis=None), 50).min() * 1e6:.0f} us here')
     cmean, ccov = model.condition(scene, [vp]).predict(scene, [0.5])
