@@ -297,9 +297,9 @@ def check_phases(phases: ArrayLike, what: str = 'phases') -> np.ndarray:
     z = np.atleast_1d(np.asarray(phases, dtype=float))
     if z.ndim != 1:
         raise PhaseError(f'{what}: expected a 1-D array of phases, got shape {z.shape}')
-    if not np.all(np.isfinite(z)):
-        raise PhaseError(f'{what}: not finite')
-    if z.size and (z.min() < 0.0 or z.max() > 1.0):
+    if z.size and not (0.0 <= z.min() and z.max() <= 1.0):  # NaN fails both comparisons
+        if not np.all(np.isfinite(z)):
+            raise PhaseError(f'{what}: not finite')
         raise PhaseError(f'{what}: must lie in [0, 1], got range [{z.min():.6g}, {z.max():.6g}]')
     return z
 

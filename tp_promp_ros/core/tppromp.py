@@ -150,8 +150,10 @@ class PredictionPlan:
         means, covs = [], []
         for update, cov in zip(updates, self.covs):
             means.append((self.basis @ update.mean.reshape(M, K).T).reshape(T, R, D))
+            # Y Phi^T per phase and frame block: (T, R, n, D)
             projected = (update.rows.reshape(-1, M, K) @ self.basis.T).reshape(-1, R, D, T)
-            covs.append(cov - np.einsum('nrdt,nret->trde', projected, projected))
+            projected = projected.transpose(3, 1, 0, 2)
+            covs.append(cov - np.swapaxes(projected, -1, -2) @ projected)
         return PredictionPlan(
             self.model, self.phases, self.basis, weights, np.array(means), np.array(covs), True
         )
@@ -504,11 +506,10 @@ class TPProMP:
         phases = np.array([vp.phase for vp in via_points], dtype=float)  # each checked
         # in every frame r: x_r = M_r^T (x - c_r) with covariance M_r^T Sigma M_r (eq. 2),
         # independent between frames
-        values = np.einsum('vrd,rde->vre', states[:, None, :] - offsets, maps).reshape(V, R * D)
+        values = ((states[:, None, None, :] - offsets[:, None, :]) @ maps).reshape(V, R * D)
         local_covs = np.zeros((V, R, D, R, D))
-        local_covs[:, np.arange(R), :, np.arange(R), :] = (
-            np.swapaxes(maps, -1, -2) @ covs[:, None] @ maps
-        ).transpose(1, 0, 2, 3)
+        for r, M in enumerate(maps):
+            local_covs[:, r, :, r, :] = M.T @ covs @ M
         observed = None if masks.all() else np.tile(masks, (1, R))
         updates, log_post = [], []
         for promp, weight in zip(self.components, self.mixture_weights):
