@@ -125,7 +125,7 @@ class PredictionPlan:
         self.model, self.phases, self.basis, self.weights = model, phases, basis, weights
         self.means, self.covs, self.conditioned = means, covs, conditioned
         self.precisions = inverse_spd(covs, 'frame marginal')
-        self.information = (self.precisions @ means[..., None])[..., 0]
+        self.information = np.einsum('...de,...e->...d', self.precisions, means)
 
     def condition(
         self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]
@@ -150,10 +150,8 @@ class PredictionPlan:
         means, covs = [], []
         for update, cov in zip(updates, self.covs):
             means.append((self.basis @ update.mean.reshape(M, K).T).reshape(T, R, D))
-            # Y Phi^T per phase and frame block: (T, R, n, D)
             projected = (update.rows.reshape(-1, M, K) @ self.basis.T).reshape(-1, R, D, T)
-            projected = projected.transpose(3, 1, 0, 2)
-            covs.append(cov - np.swapaxes(projected, -1, -2) @ projected)
+            covs.append(cov - np.einsum('nrdt,nret->trde', projected, projected))
         return PredictionPlan(
             self.model, self.phases, self.basis, weights, np.array(means), np.array(covs), True
         )
