@@ -682,8 +682,9 @@ class ProMP:
         # Sigma_w's diagonal (b K, b K) blocks, one per group of b dims: S[r, d, k, e, l]
         S = np.einsum('rirj->rij', self.cov.reshape(n, b * K, n, b * K)).reshape(n, b, K, b, K)
         # (Phi_t Sigma_w Phi_t^T)_(r, d, e) = psi_t^T S[r, d, :, e, :] psi_t
-        right = (S.reshape(-1, K) @ psi.T).reshape(n, b, K, b, len(psi))
-        cov = np.einsum('tk,rdket->trde', psi, right)
+        # = (psi_t kron psi_t) . vec(S[r, d, :, e, :]): one product for all phases and blocks
+        outer = (psi[:, :, None] * psi[:, None, :]).reshape(len(psi), K * K)
+        cov = (outer @ S.transpose(2, 4, 0, 1, 3).reshape(K * K, -1)).reshape(-1, n, b, b)
         cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))  # exactly symmetric
         d = np.arange(b)
         cov[:, :, d, d] += self.noise_var.reshape(n, b)  # + Sigma_eps
