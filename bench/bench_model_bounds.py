@@ -21,7 +21,7 @@ Per weight dimension P (3-D, 2 object frames, n_rbf = P / 6 - 4): a valid
 model (diagonal weight covariance) is saved with zip deflate, as a crafted
 file can be, then loaded and used for one prediction at 101 phases in a fresh
 process; the file size, load time, prediction time and the process' peak RSS
-are printed.  The measuring process raises ``model_file.MAX_WEIGHTS`` to P,
+are printed.  The measuring process raises ``limits.MAX_WEIGHTS`` to P,
 so sizes the loader refuses are measured too.
 """
 
@@ -38,12 +38,13 @@ import numpy as np
 CHILD = r"""
 import resource, sys, time
 import numpy as np
-from tp_promp_ros.core import model_file
+from tp_promp_ros.core import limits
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.model_file import load_model
 from tp_promp_ros.core.tppromp import TPProMP
-model_file.MAX_WEIGHTS = max(model_file.MAX_WEIGHTS, int(sys.argv[2]))
+limits.MAX_WEIGHTS = max(limits.MAX_WEIGHTS, int(sys.argv[2]))
 t = time.perf_counter()
-m = TPProMP.load(sys.argv[1])
+m = load_model(sys.argv[1], TPProMP)
 load = time.perf_counter() - t
 poses = {o: RigidTransform.from_pose([0.1 * i, 0.2, 0.0], [0, 0, 0, 1])
          for i, o in enumerate(m.object_names)}

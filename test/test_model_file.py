@@ -32,9 +32,10 @@ import zipfile
 
 import numpy as np
 import pytest
-from tp_promp_ros.core import model_file
+from tp_promp_ros.core import limits, model_file
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place
 
@@ -49,7 +50,7 @@ def model():
 @pytest.fixture(scope='module')
 def parts(model, tmp_path_factory):
     """Return the members of a valid file, to corrupt one at a time."""
-    path = model.save(tmp_path_factory.mktemp('good') / 'good.npz')
+    path = save_model(model, tmp_path_factory.mktemp('good') / 'good.npz')
     with np.load(path) as z:
         return {k: z[k] for k in z.files}
 
@@ -75,12 +76,12 @@ def write(path, parts, **changes):
 
 def load_fails(path, pattern):
     with pytest.raises(ModelFileError, match=pattern) as info:
-        TPProMP.load(path)
+        load_model(path, TPProMP)
     assert str(path) in str(info.value)
 
 
 def test_a_valid_file_round_trips(tmp_path, model, parts):
-    loaded = TPProMP.load(write(tmp_path / 'same.npz', parts))
+    loaded = load_model(write(tmp_path / 'same.npz', parts), TPProMP)
     scene = {n: p for n, p in pick_and_place(1, seed=9)[0].frames.items()}
     z = np.linspace(0, 1, 7)
     np.testing.assert_array_equal(loaded.predict(scene, z)[0], model.predict(scene, z)[0])
@@ -108,7 +109,7 @@ def test_a_covariance_corrupted_only_above_the_diagonal_is_rejected(tmp_path, pa
     load_fails(path, r'cov_w\[0\]: not symmetric \(max \|C - C\^T\| = 0.05\)')
     # Rounding-level asymmetry is not corruption.
     cov = parts['cov_w'] * (1 + 1e-15 * np.triu(np.ones_like(parts['cov_w'][0]), 1))
-    TPProMP.load(write(tmp_path / 'rounding.npz', parts, cov_w=cov))
+    load_model(write(tmp_path / 'rounding.npz', parts, cov_w=cov), TPProMP)
 
 
 def test_a_symmetric_but_indefinite_covariance_is_rejected(tmp_path, parts):
@@ -190,7 +191,7 @@ def test_a_declared_size_beyond_the_limit_is_refused_without_allocating(tmp_path
         _header_only_member(zf, 'noise_var', (1, M))
     load_fails(tmp_path / 'huge.npz',
                rf'meta: weight dimension 7 dims x 40 frame\(s\) x 1004 basis functions = {P}, '
-               rf'more than MAX_WEIGHTS = {model_file.MAX_WEIGHTS}')
+               rf'more than MAX_WEIGHTS = {limits.MAX_WEIGHTS}')
 
 
 def test_a_weight_dimension_over_the_bound_is_refused_on_the_metadata_before_any_array(
@@ -204,7 +205,7 @@ def test_a_weight_dimension_over_the_bound_is_refused_on_the_metadata_before_any
     meta = json.loads(str(parts['meta']))
     meta['basis'] = {'type': 'rbf+poly', 'n_rbf': 900, 'width': 1 / 900, 'poly_order': 3}
     P = 3 * 2 * 904
-    assert P * P * 8 < model_file.MAX_MEMBER_BYTES
+    assert P * P * 8 < limits.MAX_MEMBER_BYTES
     with zipfile.ZipFile(tmp_path / 'wide.npz', 'w') as zf:
         for name, value in (('meta', np.array(json.dumps(meta))), ('mixture_weights', np.ones(1))):
             with zf.open(name + '.npy', 'w') as w:
@@ -213,34 +214,34 @@ def test_a_weight_dimension_over_the_bound_is_refused_on_the_metadata_before_any
             _header_only_member(zf, name, shape)
     load_fails(tmp_path / 'wide.npz',
                rf'meta: weight dimension 3 dims x 2 frame\(s\) x 904 basis functions = {P}, '
-               rf'more than MAX_WEIGHTS = {model_file.MAX_WEIGHTS} ')
+               rf'more than MAX_WEIGHTS = {limits.MAX_WEIGHTS} ')
 
 
 def test_the_fit_refuses_a_weight_dimension_over_the_bound_before_fitting():
     demos = pick_and_place(4, seed=5)
-    n_rbf = model_file.MAX_WEIGHTS // 6 - 4  # 3-D, 2 frames: exactly the bound
+    n_rbf = limits.MAX_WEIGHTS // 6 - 4  # 3-D, 2 frames: exactly the bound
     assert TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf), learner='ridge').promp.n_weights == \
-        model_file.MAX_WEIGHTS
+        limits.MAX_WEIGHTS
     with pytest.raises(TPProMPError, match=rf'model too large: weight dimension 3 dims x 2 '
                                            rf'frame\(s\) x {n_rbf + 5} basis functions'):
         TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf + 1))
     # 6 such covariances (P = 2400) would not fit in a file member; 4 (n_components=None) do
     with pytest.raises(TPProMPError, match=rf'6 components of weight dimension .* = 2400: their '
                                            rf'covariances take {6 * 2400**2 * 8} bytes, more '
-                                           rf'than the {model_file.MAX_MEMBER_BYTES}'):
+                                           rf'than the {limits.MAX_MEMBER_BYTES}'):
         TPProMP.fit(demos, basis=Basis(n_rbf=n_rbf), n_components=6)
 
 
 def test_save_never_replaces_a_model_by_one_the_loader_refuses(tmp_path, model):
     path = tmp_path / 'model.npz'
-    model.save(path)
+    save_model(model, path)
     before = path.read_bytes()
     bloated = TPProMP(model.components, model.mixture_weights, model.frames, model.object_names,
                       model.dim, model.duration, model.up,
                       {'note': 'x' * (model_file.MAX_META_CHARS + 1)})
     with pytest.raises(ModelFileError, match=r'model.npz: not replaced: the model written would '
                                              r'not load \(meta: \d+ characters, more than '):
-        bloated.save(path)
+        save_model(bloated, path)
     assert path.read_bytes() == before and os.listdir(tmp_path) == ['model.npz']
 
 
@@ -305,7 +306,7 @@ def test_a_fifo_is_refused_at_once_instead_of_blocking(tmp_path):
 
     def load():
         try:
-            TPProMP.load(fifo)
+            load_model(fifo, TPProMP)
         except ModelFileError as e:
             outcome.append(str(e))
 
@@ -328,7 +329,7 @@ def test_save_never_replaces_something_that_is_not_a_regular_file(tmp_path, mode
     os.mkfifo(fifo)
     with pytest.raises(ModelFileError,
                        match='exists and is not a regular file \\(a FIFO\\); not replaced'):
-        model.save(fifo)
+        save_model(model, fifo)
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
 
@@ -336,20 +337,21 @@ WRITER = """
 import os, sys, time
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.datasets.synthetic import pick_and_place
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
 model = TPProMP.fit(pick_and_place(4, seed=5), basis=Basis(n_rbf=4), learner='ridge')
 def stuck(fd):                     # the data is written: announce it and hang before the rename
     print('WRITING', flush=True)
     time.sleep(60)
 os.fsync = stuck
-model.save(sys.argv[1])
+save_model(model, sys.argv[1])
 """
 
 
 def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_its_temp_file(
         tmp_path, model):
     path = tmp_path / 'model.npz'
-    model.save(path)
+    save_model(model, path)
     before = path.read_bytes()
     writer = subprocess.Popen([sys.executable, '-c', WRITER, str(path)], stdout=subprocess.PIPE,
                               text=True, cwd=REPO)
@@ -367,6 +369,6 @@ def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_i
     assert path.read_bytes() == before
     assert sorted(os.listdir(tmp_path)) == sorted(['model.npz', *temps])
     # ... and the dead writer's is removed by the next write.
-    model.save(path)
+    save_model(model, path)
     assert sorted(os.listdir(tmp_path)) == ['model.npz']
-    TPProMP.load(path)
+    load_model(path, TPProMP)

@@ -22,6 +22,7 @@ from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from test_nodes_predictor import fit, predictor_args, Rig, scene
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.testing.client import call, spin_for, wait_matched
 from tp_promp_ros.testing.launch import NodeProcess
 
@@ -35,7 +36,7 @@ def remapped(name):
 
 
 def test_predictions_go_on_after_the_replayed_clock_jumps_back(launch, node, tmp_path):
-    fit(31).save(tmp_path / 'model.npz')
+    save_model(fit(31), tmp_path / 'model.npz')
     topics, args = remapped('sim_predictor')
     clock = node.create_publisher(Clock, '/clock', 10)
     sim = ['-p', 'use_sim_time:=true', *args]
@@ -87,7 +88,7 @@ def refusal_at_start(args):
 def test_a_model_in_a_directory_every_user_may_write_is_refused_at_start(tmp_path):
     shared = tmp_path / 'shared'
     shared.mkdir()
-    fit(31).save(shared / 'model.npz')
+    save_model(fit(31), shared / 'model.npz')
     shared.chmod(0o1777)  # like /tmp
     _, args = remapped('shared_predictor')
     assert refusal_at_start(
@@ -100,7 +101,8 @@ def test_a_model_in_a_directory_every_user_may_write_is_refused_at_start(tmp_pat
 
 
 def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path):
-    fit(31).save(tmp_path / 'model.npz')  # 72 weights: 41 points fit the budget, 5000 do not
+    # 72 weights: 41 points fit the budget, 5000 do not
+    save_model(fit(31), tmp_path / 'model.npz')
     _, args = remapped('budget_predictor')
     line = refusal_at_start(
         predictor_args(tmp_path / 'model.npz', '/budget_predictor/model', *args,
@@ -115,7 +117,7 @@ def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path
 
 def test_a_relative_model_path_is_joined_to_its_directory_once(launch, node, tmp_path):
     (tmp_path / 'trusted').mkdir()
-    fit(31).save(tmp_path / 'trusted' / 'model.npz')
+    save_model(fit(31), tmp_path / 'trusted' / 'model.npz')
     _, args = remapped('relative_predictor')
     for cwd, extra, loaded in (
         (tmp_path, [], tmp_path / 'trusted' / 'model.npz'),  # model_dir empty: from cwd

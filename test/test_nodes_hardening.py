@@ -51,6 +51,7 @@ from test_nodes_predictor import (
 )
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import ViaPoint
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.nodes.common import LATCHED
@@ -72,7 +73,7 @@ def trusted(tmp_path_factory):
 @pytest.fixture(scope='module')
 def model(trusted):
     m = fit(31)
-    m.save(trusted / 'model.npz')
+    save_model(m, trusted / 'model.npz')
     return m
 
 
@@ -285,7 +286,7 @@ def test_a_burst_of_condition_calls_is_answered_in_full(rig, predictor, model):
 # ------------------------------------------------------------------
 def test_models_outside_the_model_directory_are_refused(rig, predictor, model, trusted, tmp_path):
     stranger = fit(44)
-    stranger.save(tmp_path / 'elsewhere.npz')
+    save_model(stranger, tmp_path / 'elsewhere.npz')
     rig.path_stamped(rig.publish(scene(50)))
     announce_fails(rig, predictor, tmp_path / 'elsewhere.npz', r'outside the model directory')
     announce_fails(
@@ -319,7 +320,7 @@ def set_parameter(node, name, target, value):
 
 
 def test_set_parameters_cannot_redirect_the_model_files(rig, predictor, model, trusted, tmp_path):
-    fit(45).save(tmp_path / 'other.npz')
+    save_model(fit(45), tmp_path / 'other.npz')
     assert not set_parameter(rig.node, NAME, 'model_dir', str(tmp_path)).successful
     assert set_parameter(rig.node, NAME, 'model_path', str(tmp_path / 'other.npz')).successful
     mark = predictor.mark()
@@ -399,7 +400,7 @@ def test_a_model_over_the_work_budget_is_refused_at_load_and_reload(
     rig, predictor, model, trusted
 ):
     big = TPProMP.fit(pick_and_place(6, seed=31), basis=Basis(n_rbf=200), learner='ridge')
-    big.save(trusted / 'big.npz')  # 1224 weights: 41 points x 1224^2 is over the budget
+    save_model(big, trusted / 'big.npz')  # 1224 weights: 41 points x 1224^2 is over the budget
     reason = r'big.npz: n_points 41 x 1224 model weights .* over the 50 ms budget'
     announce_fails(rig, predictor, trusted / 'big.npz', reason)
     assert set_parameter(rig.node, NAME, 'model_path', str(trusted / 'big.npz')).successful

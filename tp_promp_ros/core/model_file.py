@@ -55,6 +55,7 @@ import numpy as np
 from .basis import Basis
 from .demos import MAX_DURATION_S, MIN_DURATION_S
 from .errors import ModelFileError, TPProMPError
+from .limits import MAX_MEMBER_BYTES, weight_dimension_problem
 from .promp import ProMP
 
 if TYPE_CHECKING:  # tppromp imports this module
@@ -69,49 +70,14 @@ MEMBERS = {
     2: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var'),
     3: ('mixture_weights', 'mean_w', 'cov_w', 'noise_var'),
 }
-#: Largest array member read, in bytes (a 7-D model over 6 frames with 55 basis functions and
-#: 4 components has a 170 MB cov_w); checked on the member's header before its data is read.
-MAX_MEMBER_BYTES = 256 * 2**20
 #: Largest ``meta`` JSON string (characters) and whole file (bytes).
 MAX_META_CHARS = 4 * 2**20
 MAX_FILE_BYTES = 2**30
 #: Bounds on what the metadata may declare, so no shape derived from it is absurd.
 MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
-#: Largest weight dimension P = state dimension x frames x basis functions a model may have,
-#: checked on the metadata before any array is read and by the fit before fitting.  At P = 2400
-#: (e.g. 7-D over 6 frames with 57 basis functions) a load takes 0.85-1.9 s and 330 MB and a
-#: first prediction 0.2 s; at 5424 (3-D, 2 frames, n_rbf 900) 6.3-8.4 s, 1.4 GB and 1.3-1.8 s,
-#: from a 0.3 MB deflated file (bench/bench_model_bounds.py, 2 shared cores).  P^2 scales the
-#: memory, P^3 the time.
-MAX_WEIGHTS = 2400
 #: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
 SYMMETRY_RTOL = 1e-8
 TEMP_SUFFIX = '.tmp'
-
-
-def weight_dimension_problem(
-    dim: int, n_frames: int, n_features: int, n_components: int = 1
-) -> str | None:
-    """
-    Why a model of these sizes is too large, or None if it is not.
-
-    Its weight dimension must not exceed MAX_WEIGHTS, nor its ``n_components``
-    weight covariances (C, P, P) the MAX_MEMBER_BYTES of a file member.
-    """
-    P = dim * n_frames * n_features
-    sizes = f'{dim} dims x {n_frames} frame(s) x {n_features} basis functions = {P}'
-    if P > MAX_WEIGHTS:
-        return (
-            f'weight dimension {sizes}, more than MAX_WEIGHTS = {MAX_WEIGHTS} (what loading '
-            'and predicting handle in about a second)'
-        )
-    if n_components * P * P * 8 > MAX_MEMBER_BYTES:
-        return (
-            f'{n_components} components of weight dimension {sizes}: their covariances take '
-            f'{n_components * P * P * 8} bytes, more than the {MAX_MEMBER_BYTES} a model file '
-            'member may have'
-        )
-    return None
 
 
 # -- writing

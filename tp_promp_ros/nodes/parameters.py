@@ -28,11 +28,11 @@ from typing import Any, Mapping, Optional, Sequence
 
 from tp_promp_ros.core.basis import MAX_POLY_ORDER
 from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
-from tp_promp_ros.core.model_file import MAX_WEIGHTS
+from tp_promp_ros.core.frame_sets import FRAME_SETS
+from tp_promp_ros.core.limits import MAX_WEIGHTS
 from tp_promp_ros.core.obstacles import AvoidanceConfig
 from tp_promp_ros.core.preprocess.dtw import METHODS as ALIGNMENTS
 from tp_promp_ros.core.preprocess.resample import MAX_SAMPLES
-from tp_promp_ros.core.tppromp import FRAME_SETS
 
 LEARNERS = ('em', 'ridge')
 OBSTACLE_TYPES = ('markers', 'poses')

@@ -48,7 +48,8 @@ from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
-from tp_promp_ros.core.model_file import weight_dimension_problem
+from tp_promp_ros.core.limits import weight_dimension_problem
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
@@ -414,7 +415,7 @@ def _train(config, progress):
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:
-        model.save(path)
+        save_model(model, path)
     except ModelFileError as exc:
         raise TrainingError(f'{exc}; {untouched}') from None
     return TrainingReport(
