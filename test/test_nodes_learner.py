@@ -657,6 +657,7 @@ def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
         str(tmp_path / 'bags'),
         str(tmp_path / 'model.npz'),
         n_rbf=N_RBF,
+        auto=False,  # the subject is segmentation: one fit, not the validation grid
         object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'},
     )
     report = train(config)
