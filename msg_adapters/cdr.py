@@ -118,67 +118,11 @@ def _poses(positions, quaternions, what):
     return poses
 
 
-def path_cdr(stamps_ns: ArrayLike, positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
-             header_ns: int) -> bytes:
-    """
-    Serialize a nav_msgs/Path.
-
-    Parameters
-    ----------
-    stamps_ns : array of int, shape (N,)
-        Stamp of each pose, integer nanoseconds.
-    positions : array, shape (N, 3)
-        Pose positions, metres.
-    quaternions : array, shape (N, 4)
-        Pose orientations (x, y, z, w).
-    frame_id : str
-        Frame of the Path and of every pose.
-    header_ns : int
-        Stamp of the Path header, nanoseconds.
-
-    Returns
-    -------
-    bytes
-        The CDR message, ready for a serialized publisher.
-
-    Raises MessageError for a non-finite pose or a stamp a builtin_interfaces/Time cannot hold.
-
-    """
-    poses = _poses(positions, quaternions, 'Path')
-    check_stamps(stamps_ns, 'Path pose')
-    return _path_bytes(stamps_ns, poses, frame_id, header_ns)
-
-
 def _path_bytes(stamps_ns, poses, frame_id, header_ns):
     payload = _pad(_header(header_ns, frame_id), 4) + struct.pack('<I', len(poses))
     if len(poses):
         payload += _pose_stamped_records(stamps_ns, poses, frame_id, len(payload))
     return ENCAPSULATION + payload
-
-
-def pose_array_cdr(positions: ArrayLike, quaternions: ArrayLike, frame_id: str,
-                   header_ns: int) -> bytes:
-    """
-    Serialize a geometry_msgs/PoseArray.
-
-    Parameters
-    ----------
-    positions : array, shape (N, 3)
-        Finite positions, metres.
-    quaternions : array, shape (N, 4)
-        Finite orientations (x, y, z, w).
-    frame_id : str
-        Frame of the header.
-    header_ns : int
-        Header stamp, nanoseconds.
-
-    Returns
-    -------
-    bytes
-        The CDR message.
-
-    """
-    return _pose_array_bytes(_poses(positions, quaternions, 'PoseArray'), frame_id, header_ns)
 
 
 def _pose_array_bytes(poses, frame_id, header_ns):
@@ -392,30 +336,3 @@ def prediction_path_cdr(mean: ArrayLike, phases: ArrayLike, duration: float, sta
                         fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
     """Serialize a predicted mean at ``phases`` as a nav_msgs/Path: see :func:`prediction_cdr`."""
     return prediction_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation)[0]
-
-
-def prediction_pose_array_cdr(mean: ArrayLike, start_ns: int, frame_id: str,
-                              fixed_orientation: ArrayLike = (0.0, 0.0, 0.0, 1.0)) -> bytes:
-    """
-    Serialize a predicted mean as a geometry_msgs/PoseArray.
-
-    Parameters
-    ----------
-    mean : array, shape (T, 3) or (T, 7)
-        Predicted positions (m), with quaternions (x, y, z, w) when 7-D.
-    start_ns : int
-        Header stamp, nanoseconds.
-    frame_id : str
-        Frame of the header.
-    fixed_orientation : array, shape (4,)
-        Orientation (x, y, z, w) of every pose of a 3-D mean, as in the Path.
-
-    Returns
-    -------
-    bytes
-        The CDR message.
-
-    """
-    mean = np.asarray(mean, dtype=float)
-    return pose_array_cdr(mean[:, :3], prediction_orientations(mean, fixed_orientation), frame_id,
-                          start_ns)

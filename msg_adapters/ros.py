@@ -17,8 +17,8 @@ numpy <-> rclpy messages (geometry_msgs, nav_msgs, visualization_msgs).
 
 Poses both ways; predictions as a nav_msgs/Path object (the serialized
 Path and PoseArray the predictor publishes come from :mod:`msg_adapters.cdr`)
-and a visualization_msgs/MarkerArray of 2-sigma ellipsoids; Path messages
-become via-points; obstacles come from a MarkerArray of spheres or a
+and 2-sigma ellipsoids serialized as a visualization_msgs/MarkerArray;
+PoseStamped messages become via-points; obstacles come from a MarkerArray of spheres or a
 PoseArray with one radius, and go out as a MarkerArray of spheres and
 clearance lines.  Positions in metres, times in seconds (``*_ns``: integer
 nanoseconds), quaternions (x, y, z, w).
@@ -32,15 +32,12 @@ from geometry_msgs.msg import Point
 from geometry_msgs.msg import Pose
 from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Quaternion
-from geometry_msgs.msg import TransformStamped
-from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Path
 import numpy as np
 from numpy.typing import ArrayLike
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 from tp_promp_ros.core.demos import ViaPoint
-from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.obstacles import Obstacle
 from visualization_msgs.msg import Marker
 from visualization_msgs.msg import MarkerArray
@@ -53,7 +50,6 @@ from .arrays import N_SIGMA
 from .arrays import ns_to_stamp
 from .arrays import point_to_array
 from .arrays import rotation_quaternions
-from .arrays import stamp_to_ns
 from .cdr import marker_array_cdr
 from .cdr import MarkerFields
 from .cdr import prediction_path_cdr
@@ -88,22 +84,6 @@ def pose_stamped_msg(position: ArrayLike, quaternion: ArrayLike, frame_id: str,
                      t_ns: int) -> PoseStamped:
     return PoseStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
                        pose=pose_msg(position, quaternion))
-
-
-def transform_pose_msg(transform: RigidTransform) -> Pose:
-    """:class:`~tp_promp_ros.core.frames.RigidTransform` -> geometry_msgs/Pose."""
-    return pose_msg(transform.b, transform.quaternion)
-
-
-def transform_stamped_msg(transform: RigidTransform, frame_id: str, child_frame_id: str,
-                          t_ns: int) -> TransformStamped:
-    """Convert a RigidTransform (pose of child in frame_id) to geometry_msgs/TransformStamped."""
-    (px, py, pz), (qx, qy, qz, qw) = transform.b.tolist(), transform.quaternion.tolist()
-    msg = TransformStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
-                           child_frame_id=child_frame_id)
-    msg.transform.translation = Vector3(x=px, y=py, z=pz)
-    msg.transform.rotation = Quaternion(x=qx, y=qy, z=qz, w=qw)
-    return msg
 
 
 def path_msg(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int, frame_id: str,
@@ -168,20 +148,6 @@ def uncertainty_markers_cdr(per_mode: Sequence[Tuple[np.ndarray, np.ndarray, np.
     return marker_array_cdr(start_ns, frame_id, markers)
 
 
-def uncertainty_markers(modes: Sequence[Tuple[ArrayLike, ArrayLike]], start_ns: int, frame_id: str,
-                        n_ellipsoids: int = 10, n_sigma: float = N_SIGMA) -> MarkerArray:
-    """
-    Convert the position uncertainty of every mode to a MarkerArray of ellipsoids.
-
-    Modes: list of (mean (T, D), cov (T, D, D)), world frame.  The markers are n-sigma ellipsoids
-    at ``n_ellipsoids`` sampled phases, first and last included (:func:`mode_ellipsoids`,
-    :func:`uncertainty_markers_cdr`).
-    """
-    return deserialize_message(
-        uncertainty_markers_cdr(mode_ellipsoids(modes, n_ellipsoids, n_sigma), start_ns, frame_id),
-        MarkerArray)
-
-
 def via_point(pose_stamped: PoseStamped, phase: float, std: float, what: str) -> ViaPoint:
     """
     Return the position of a PoseStamped as a :class:`ViaPoint` at ``phase``.
@@ -192,29 +158,6 @@ def via_point(pose_stamped: PoseStamped, phase: float, std: float, what: str) ->
     if not np.all(np.isfinite(position)):
         raise MessageError(f'{what}: position is not finite: {position.tolist()}')
     return ViaPoint(phase=float(phase), position=position, std=float(std))
-
-
-def via_point_time(pose_stamped: PoseStamped) -> float:
-    """Seconds from trajectory start carried in a via-point's header.stamp."""
-    return stamp_to_ns(pose_stamped.header.stamp) / 1e9
-
-
-def via_points_from_path(path: Path, frame_id: str, duration: float,
-                         std: float) -> List[ViaPoint]:
-    """
-    nav_msgs/Path -> list of :class:`ViaPoint` (positions only; orientations are not constrained).
-
-    Each pose is a via-point; its header.stamp is the time from trajectory
-    start (seconds, 0 .. ``duration``); its header.frame_id, or the Path's when
-    empty, must equal ``frame_id``.  An empty Path gives an empty list.
-    Raises MessageError naming the offending pose.
-    """
-    out = []
-    for i, ps in enumerate(path.poses):
-        what = f'via-point {i}'
-        _frame_of(ps.header.frame_id, path.header.frame_id, frame_id, what)
-        out.append(via_point(ps, time_to_phase(via_point_time(ps), duration, what), std, what))
-    return out
 
 
 def time_to_phase(t: float, duration: float, what: str) -> float:

@@ -28,6 +28,7 @@ from geometry_msgs.msg import Point
 from geometry_msgs.msg import Pose
 from geometry_msgs.msg import PoseArray
 from geometry_msgs.msg import Quaternion
+from geometry_msgs.msg import TransformStamped
 from geometry_msgs.msg import Vector3
 from msg_adapters import bags
 from msg_adapters.arrays import checked_transform
@@ -55,25 +56,20 @@ from msg_adapters.bags import transform_stamped
 from msg_adapters.bags import TYPESTORE
 from msg_adapters.bags import write_bag
 from msg_adapters.cdr import ENCAPSULATION
-from msg_adapters.cdr import path_cdr
-from msg_adapters.cdr import pose_array_cdr
 from msg_adapters.cdr import pose_stamped_from_cdr
-from msg_adapters.cdr import prediction_pose_array_cdr
+from msg_adapters.cdr import prediction_cdr
 from msg_adapters.ros import CLEAR_RGB
 from msg_adapters.ros import MODE_COLOURS
 from msg_adapters.ros import mode_ellipsoids
 from msg_adapters.ros import obstacle_markers_cdr
 from msg_adapters.ros import OBSTACLE_RGBA
 from msg_adapters.ros import path_msg
+from msg_adapters.ros import pose_msg
 from msg_adapters.ros import pose_stamped_msg
 from msg_adapters.ros import SHORT_RGB
 from msg_adapters.ros import time_msg
-from msg_adapters.ros import transform_pose_msg
-from msg_adapters.ros import transform_stamped_msg
 from msg_adapters.ros import UNCERTAINTY_ALPHA
-from msg_adapters.ros import uncertainty_markers
 from msg_adapters.ros import uncertainty_markers_cdr
-from msg_adapters.ros import via_points_from_path
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -115,11 +111,21 @@ def demos():
 
 
 # -- poses ---------------------------------------------------------------------------------------
+def transform_stamped_msg(transform, frame_id, child_frame_id, t_ns):
+    """Return a RigidTransform (pose of child in frame_id) as a geometry_msgs/TransformStamped."""
+    (px, py, pz), (qx, qy, qz, qw) = transform.b.tolist(), transform.quaternion.tolist()
+    msg = TransformStamped(header=Header(stamp=time_msg(t_ns), frame_id=frame_id),
+                           child_frame_id=child_frame_id)
+    msg.transform.translation = Vector3(x=px, y=py, z=pz)
+    msg.transform.rotation = Quaternion(x=qx, y=qy, z=qz, w=qw)
+    return msg
+
+
 def test_pose_messages_round_trip_rigid_transforms():
     rng = np.random.default_rng(0)
     for _ in range(20):
         T = random_transform(rng)
-        for msg in (transform_pose_msg(T), pose_stamped_msg(T.b, T.quaternion, 'world', 5),
+        for msg in (pose_msg(T.b, T.quaternion), pose_stamped_msg(T.b, T.quaternion, 'world', 5),
                     transform_stamped_msg(T, 'world', 'obj', 5)):
             back = pose_to_transform(msg)
             assert np.allclose(back.A, T.A, atol=1e-12) and np.allclose(back.b, T.b, atol=1e-15)
@@ -225,7 +231,7 @@ def test_path_stamps_each_pose_at_start_plus_phase_times_duration():
     assert stamps[-1] - stamps[0] == 2_500_000_000
     assert np.array_equal(positions, mean)
     assert np.allclose(quats, [0.0, 0.0, np.sin(0.1), np.cos(0.1)])
-    arr = deserialize_message(prediction_pose_array_cdr(mean, start, 'map'), PoseArray)
+    arr = deserialize_message(prediction_cdr(mean, phases, 2.5, start, 'map')[1], PoseArray)
     assert len(arr.poses) == 7 and arr.header.frame_id == 'map' and stamp_to_ns(
         arr.header.stamp) == start
     assert np.array_equal([[p.position.x, p.position.y, p.position.z] for p in arr.poses], mean)
@@ -250,20 +256,22 @@ def test_serialized_path_and_pose_array_decode_exactly(frame_id, n):
     Two independent decoders.
     """
     rng = np.random.default_rng(n)
-    positions, quats = rng.normal(size=(n, 3)), rng.normal(size=(n, 4))
-    stamps = START_NS + rng.integers(0, 10**12, size=n)
-    raw = path_cdr(stamps, positions, quats, frame_id, START_NS + 5)
-    for path in (deserialize_message(raw,
-                                     Path), TYPESTORE.deserialize_cdr(raw, 'nav_msgs/msg/Path')):
+    positions, raw_quats = rng.normal(size=(n, 3)), rng.normal(size=(n, 4))
+    quats = raw_quats / np.linalg.norm(raw_quats, axis=1, keepdims=True)  # as sent: normalised
+    phases = np.sort(rng.uniform(0.0, 1.0, size=n))
+    stamps = START_NS + 5 + np.rint(phases * 7.5e9).astype(np.int64)
+    raw_path, raw_poses = prediction_cdr(np.hstack([positions, raw_quats]), phases, 7.5,
+                                         START_NS + 5, frame_id)
+    for path in (deserialize_message(raw_path, Path),
+                 TYPESTORE.deserialize_cdr(raw_path, 'nav_msgs/msg/Path')):
         got_stamps, got_positions, got_quats = path_to_arrays(path)
         assert path.header.frame_id == frame_id and stamp_to_ns(path.header.stamp) == START_NS + 5
         assert [p.header.frame_id for p in path.poses] == [frame_id] * n
         assert got_stamps.tolist() == stamps.tolist()
         assert np.array_equal(got_positions, positions) and np.array_equal(got_quats, quats)
-    raw = pose_array_cdr(positions, quats, frame_id, START_NS + 6)
-    for arr in (deserialize_message(raw, PoseArray),
-                TYPESTORE.deserialize_cdr(raw, 'geometry_msgs/msg/PoseArray')):
-        assert arr.header.frame_id == frame_id and stamp_to_ns(arr.header.stamp) == START_NS + 6
+    for arr in (deserialize_message(raw_poses, PoseArray),
+                TYPESTORE.deserialize_cdr(raw_poses, 'geometry_msgs/msg/PoseArray')):
+        assert arr.header.frame_id == frame_id and stamp_to_ns(arr.header.stamp) == START_NS + 5
         assert len(arr.poses) == n
         assert np.array_equal(
             np.reshape([[p.position.x, p.position.y, p.position.z] for p in arr.poses], (-1, 3)),
@@ -307,7 +315,8 @@ def test_uncertainty_markers_one_colour_per_mode_and_a_deleteall_first():
         cov[:] = np.eye(7) * 1e-6
         cov[:, :3, :3] = R @ np.diag([1e-4, 4e-4, 9e-4]) @ R.T
         modes.append((rng.normal(size=(20, 7)), cov))
-    msg = uncertainty_markers(modes, START_NS, 'world', n_ellipsoids=5)
+    msg = deserialize_message(
+        uncertainty_markers_cdr(mode_ellipsoids(modes, 5), START_NS, 'world'), MarkerArray)
     first, rest = msg.markers[0], msg.markers[1:]
     assert first.action == Marker.DELETEALL
     assert len(rest) == 10 and [m.id for m in rest] == list(range(10))
@@ -384,7 +393,6 @@ def test_serialized_uncertainty_markers_decode_to_the_markers_built_field_by_fie
                     [*p, *q], d, [*MODE_COLOURS[mode], UNCERTAINTY_ALPHA]))
         got = decoded_marker_arrays(uncertainty_markers_cdr(per_mode, START_NS + n, frame_id))
         assert len(got.markers) == n_modes * n + 1 and got.markers == expected
-        assert uncertainty_markers(modes, START_NS + n, frame_id, n_ellipsoids=n) == got
 
 
 def test_serialized_obstacle_markers_decode_to_spheres_and_clearance_lines():
@@ -408,37 +416,6 @@ def test_serialized_obstacle_markers_decode_to_spheres_and_clearance_lines():
     assert cleared.markers == expected[:1]
     with pytest.raises(MessageError, match='obstacle clearances: not finite'):
         obstacle_markers_cdr(obstacles, nearest, [np.nan, 0.1], 0.02, START_NS, 'world')
-
-
-# -- via-points ----------------------------------------------------------------------------------
-def _via_path(points, frame='world', pose_frame=''):
-    path = Path()
-    path.header.frame_id = frame
-    for t, p in points:
-        ps = pose_stamped_msg(p, (0, 0, 0, 1), pose_frame, int(t * 1e9))
-        path.poses.append(ps)
-    return path
-
-
-def test_via_points_from_a_path_use_stamps_as_time_from_start():
-    vias = via_points_from_path(_via_path([(0.0, [1, 2, 3]), (1.5, [4, 5, 6]), (3.0, [7, 8, 9])]),
-                                'world', 3.0, 0.02)
-    assert [v.phase for v in vias] == [0.0, 0.5, 1.0]
-    assert np.array_equal(vias[1].position, [4, 5, 6]) and {v.std for v in vias} == {0.02}
-    assert via_points_from_path(Path(), 'world', 3.0, 0.02) == []
-
-
-def test_via_points_errors_name_the_pose_and_the_problem():
-    with pytest.raises(MessageError, match=r"via-point 0: frame_id 'camera', expected .* 'world'"):
-        via_points_from_path(_via_path([(0.0, [0, 0, 0]), (1.0, [0, 0, 0])], pose_frame='camera'),
-                             'world', 3, 0.01)
-    with pytest.raises(MessageError, match=r"via-point 0: frame_id 'map', expected .* 'world'"):
-        via_points_from_path(_via_path([(1.0, [0, 0, 0])], frame='map'), 'world', 3, 0.01)
-    with pytest.raises(MessageError,
-                       match=r'via-point 0: time 3.5 s lies outside the trajectory \[0, 3\] s'):
-        via_points_from_path(_via_path([(3.5, [0, 0, 0])]), 'world', 3.0, 0.01)
-    with pytest.raises(MessageError, match='via-point 0: position is not finite'):
-        via_points_from_path(_via_path([(1.0, [np.nan, 0, 0])]), 'world', 3.0, 0.01)
 
 
 # -- bags ----------------------------------------------------------------------------------------

@@ -12,11 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The predictor's republish rule (inputs.moved) on ObjectPoses, without a node."""
+"""The predictor's republish rule (inputs.moved) and via-point time rule, without a node."""
 
+from msg_adapters.arrays import MessageError
 import numpy as np
+import pytest
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.nodes.inputs import moved, ObjectPose
+from tp_promp_ros.nodes.inputs import as_via_points, moved, ObjectPose, timed_points
 
 MIN_MOTION, MIN_ROTATION = 0.001, 0.01
 
@@ -55,3 +57,42 @@ def test_object_poses_keep_the_transform_and_a_unit_quaternion():
     assert p.transform is T and (p.stamp_ns, p.received_ns) == (5, 7)
     assert p.position == (1.0, 2.0, 3.0)
     assert np.allclose(p.quaternion, [0.0, 0.0, 0.6, 0.8], atol=1e-15)
+
+
+def via_path(points, frame='world', pose_frame=''):
+    """Return a nav_msgs/Path of via-points: (stamp s, position) pairs."""
+    from msg_adapters.ros import pose_stamped_msg
+    from nav_msgs.msg import Path
+    path = Path()
+    path.header.frame_id = frame
+    path.poses = [pose_stamped_msg(p, (0, 0, 0, 1), pose_frame, int(t * 1e9)) for t, p in points]
+    return path
+
+
+def test_via_point_stamps_before_the_plan_start_are_times_from_start_and_later_ones_absolute():
+    start_ns = 100 * 10**9
+    notes = []
+    points = timed_points(via_path([(0.0, [1, 2, 3]), (1.5, [4, 5, 6]), (101.5, [7, 8, 9])]),
+                          'world', start_ns, 3, notes)
+    assert [p.t for p in points] == [0.0, 1.5, 1.5] and notes == []
+    vias = as_via_points(points, 3.0, 0.02)
+    assert [v.phase for v in vias] == [0.0, 0.5, 0.5] and {v.std for v in vias} == {0.02}
+    assert np.array_equal(vias[2].position, [7, 8, 9])
+    timed_points(via_path([(1.0, [0, 0, 0])], frame=''), 'world', None, 1, notes)
+    assert notes == ["via-point 0: empty frame_id, taken as fixed_frame 'world'"]
+
+
+def test_via_point_errors_name_the_pose_and_the_problem():
+    def bad(path, limit=5, duration=3.0):
+        with pytest.raises(MessageError) as info:
+            as_via_points(timed_points(path, 'world', None, limit, []), duration, 0.01)
+        return str(info.value)
+
+    assert bad(via_path([(0.0, [0, 0, 0]), (1.0, [0, 0, 0])], pose_frame='camera')) == (
+        "via-point 0: frame_id 'camera', expected the object poses' frame 'world'")
+    assert bad(via_path([(1.0, [0, 0, 0])], frame='map')).startswith("via-point 0: frame_id 'map'")
+    assert bad(via_path([(3.5, [0, 0, 0])])) == (
+        'via-point 0: time 3.5 s lies outside the trajectory [0, 3] s')
+    assert bad(via_path([(1.0, [np.nan, 0, 0])])).startswith('via-point 0: position is not finite')
+    assert bad(via_path([(1.0, [0, 0, 0])] * 3), limit=2) == (
+        '3 via-points, more than max_via_points = 2')

@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
-from tp_promp_ros.datasets.synthetic import extrapolation_split
 from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth
 from tp_promp_ros.datasets.synthetic import frame_yaw
 from tp_promp_ros.datasets.synthetic import height_bump
@@ -297,18 +296,15 @@ def test_motion_ignores_distractors():
 
 
 def test_extrapolation_split():
-    train, test = extrapolation_split(seed=4, n_train=6, n_distractors=2)
-    train2, test2, truth = extrapolation_split_with_truth(seed=4, n_train=6, n_distractors=2)
+    train, test, truth = extrapolation_split_with_truth(seed=4, n_train=6, n_distractors=2)
     assert len(train) == 6 and test.name == 'test' and truth.name == 'test_truth'
-    assert np.array_equal(test.states, test2.states)
-    assert all(np.array_equal(a.states, b.states) for a, b in zip(train, train2))
     for d in train:
         assert d.frames['object_a'].b[1] < 0 and d.frames['object_b'].b[1] < 0
         assert len(d.frames) == 4
     assert max(test.frames['object_a'].b[1], test.frames['object_b'].b[1]) > 0.10
     assert 0.9e-3 < np.std(test.states - truth.states) < 1.1e-3
     for seed in range(20):
-        _, t = extrapolation_split(seed=seed, n_train=2)
+        _, t, _ = extrapolation_split_with_truth(seed=seed, n_train=2)
         assert max(t.frames['object_a'].b[1],
                    t.frames['object_b'].b[1]) > CFG.split_y + CFG.test_margin
 
@@ -317,10 +313,10 @@ def test_extrapolation_split():
 
 def test_embedded_sample_data_is_the_documented_extrapolation_split():
     from tp_promp_ros.datasets.sample_data import load_sample_demos
-    from tp_promp_ros.datasets.sample_data import load_sample_truth
+    from tp_promp_ros.datasets.sample_data import read_sample_demos
     from tp_promp_ros.datasets.sample_data import sample_data_path
     train, test = load_sample_demos()
-    truth = load_sample_truth()
+    truth = read_sample_demos()[2]
     assert len(train) == 8 and [d.name for d in train] == [f'demo_{i}' for i in range(8)]
     assert test.name == 'test' and truth.name == 'test_truth'
     assert sample_data_path().read_bytes()[:2] == b'PK' and len(

@@ -28,7 +28,6 @@ from tp_promp_ros.datasets.synthetic import frame_yaw
 from tp_promp_ros.datasets.synthetic_tasks import axis_quat
 from tp_promp_ros.datasets.synthetic_tasks import jitter_knots
 from tp_promp_ros.datasets.synthetic_tasks import keyframe_path
-from tp_promp_ros.datasets.synthetic_tasks import pitcher_axes
 from tp_promp_ros.datasets.synthetic_tasks import POUR_LEFT
 from tp_promp_ros.datasets.synthetic_tasks import POUR_RIGHT
 from tp_promp_ros.datasets.synthetic_tasks import POURING
@@ -176,6 +175,14 @@ def test_pouring_orientation_noise_level():
             [rotation_angle(sd.demo.states[:, 3:], sd.truth.states[:, 3:]) for sd in sds]))
     # rotation vector N(0, 0.5 deg^2) per axis: RMS angle 0.5 * sqrt(3) = 0.87 deg
     assert 0.8 < np.sqrt(np.mean(ang ** 2)) < 0.95 and ang.max() < 3.0
+
+
+def pitcher_axes(quaternions, config=POURING):
+    """Pitcher rotation matrices (..., 3, 3) held by a gripper at ``quaternions`` (..., 4)."""
+    q = np.asarray(quaternions, dtype=float)
+    G = quat_to_matrix(config.grasp_quaternion)
+    R = np.array([quat_to_matrix(qi / np.linalg.norm(qi)) for qi in q.reshape(-1, 4)])
+    return (R @ G.T).reshape(q.shape[:-1] + (3, 3))
 
 
 def test_pouring_tilt_at_mid_trajectory_tips_the_spout_towards_the_cup():

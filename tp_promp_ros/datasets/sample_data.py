@@ -110,12 +110,3 @@ def load_sample_demos(path=None):
     """(train demos, held-out test demo) of the embedded sample data."""
     train, test, _ = read_sample_demos(path)
     return train, test
-
-
-def load_sample_truth(path=None):
-    """
-    Return the noise-free ground truth of the held-out test demo.
-
-    Same times and frames, name 'test_truth'.
-    """
-    return read_sample_demos(path)[2]

@@ -498,13 +498,3 @@ def extrapolation_split_with_truth(seed=0, n_train=6, n_distractors=0, config=DE
     frames = pick_and_place_scene(rng, 'test', n_distractors, config)
     test, truth, _ = pick_and_place_demo(rng, frames, 'test', config)
     return train, test, truth
-
-
-def extrapolation_split(seed=0, n_train=6, n_distractors=0, config=DEFAULT_CONFIG):
-    """
-    Return (train demos, test demo) of :func:`extrapolation_split_with_truth`.
-
-    Same seed, same demos.
-    """
-    train, test, _ = extrapolation_split_with_truth(seed, n_train, n_distractors, config)
-    return train, test

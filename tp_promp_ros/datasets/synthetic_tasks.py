@@ -59,7 +59,6 @@ from typing import NamedTuple
 import numpy as np
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.frames import quat_multiply
-from tp_promp_ros.core.frames import quat_to_matrix
 from tp_promp_ros.core.frames import RigidTransform
 
 from .synthetic import frame_yaw
@@ -187,18 +186,6 @@ def pour_side(mode):
         raise ValueError(
             f'pouring mode must be {POUR_LEFT} (left) or {POUR_RIGHT} (right), got {mode!r}')
     return 1.0 if mode == POUR_LEFT else -1.0
-
-
-def pitcher_axes(quaternions, config=POURING):
-    """
-    Pitcher rotation matrices (..., 3, 3) held by a gripper at ``quaternions`` (..., 4).
-
-    R_gripper R_grasp^T.
-    """
-    q = np.asarray(quaternions, dtype=float)
-    G = quat_to_matrix(config.grasp_quaternion)
-    R = np.array([quat_to_matrix(qi / np.linalg.norm(qi)) for qi in q.reshape(-1, 4)])
-    return (R @ G.T).reshape(q.shape[:-1] + (3, 3))
 
 
 def pouring_demo(rng, frames, name='demo', config=POURING, mode=None):
