@@ -101,7 +101,7 @@ def test_a_model_in_a_directory_every_user_may_write_is_refused_at_start(tmp_pat
 
 
 def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path):
-    # 72 weights: 41 points fit the budget, 5000 do not
+    # 72 weights: 1800 points fit the budget, 5000 do not
     save_model(fit(31), tmp_path / 'model.npz')
     _, args = remapped('budget_predictor')
     line = refusal_at_start(
@@ -110,7 +110,7 @@ def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path
     )
     assert line == (
         f'error: ConfigError: model_path {tmp_path / "model.npz"}: n_points 5000 x 72 model '
-        'weights with up to 22 via-points would take about 68 ms per prediction, over the 50 ms '
+        'weights with up to 22 via-points would take about 119 ms per prediction, over the 50 ms '
         'budget; set a smaller n_points or train a smaller model'
     )
 

@@ -18,7 +18,8 @@ from msg_adapters.arrays import MessageError
 import numpy as np
 import pytest
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.nodes.inputs import as_via_points, moved, ObjectPose, timed_points
+from tp_promp_ros.nodes.inputs import as_via_points, timed_points
+from tp_promp_ros.nodes.scene import moved, ObjectPose
 
 MIN_MOTION, MIN_ROTATION = 0.001, 0.01
 

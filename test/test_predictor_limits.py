@@ -18,12 +18,17 @@ import os
 
 import numpy as np
 import pytest
+from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
+from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.synthetic_tasks import pouring_with_truth
 from tp_promp_ros.nodes.inputs import float32_std
 from tp_promp_ros.nodes.model_source import trust_root, TrustError
 from tp_promp_ros.nodes.pacing import ClockWatch, RateLimit
-from tp_promp_ros.nodes.parameters import (MAX_POINTS, MAX_VIA_POINTS, MIN_WEIGHTS, over_budget,
-                                           PREDICTION_BUDGET_S, prediction_seconds, PREDICTOR)
+from tp_promp_ros.nodes.parameters import (component_weights, MAX_POINTS, MAX_VIA_POINTS,
+                                           MIN_WEIGHTS, over_budget, PLAN_BUDGET_S,
+                                           plan_seconds, PREDICTION_BUDGET_S, prediction_seconds,
+                                           PREDICTOR)
 
 S = 1_000_000_000  # ns
 
@@ -48,19 +53,55 @@ def test_a_clock_going_back_is_seen_once_per_jump():
 
 def test_the_budget_refuses_what_would_take_too_long_and_the_defaults_fit():
     defaults = {n: s.default for n, s in PREDICTOR.items()}
-    # the default settings with a default learner model (n_rbf 21, 2 frames, 3-D: 126 weights)
-    assert over_budget(defaults['n_points'], 126, defaults['max_via_points']) is None
-    # an n_rbf 900 model: 5400 weights x 100 points
-    reason = over_budget(100, 5400, 20)
-    assert reason and 'n_points 100 x 5400 model weights' in reason and '50 ms budget' in reason
+    # the default settings with a default learner model (n_rbf 21, 2 frames, 3-D: 150 weights)
+    assert over_budget(defaults['n_points'], (150,), defaults['max_via_points']) is None
+    # an n_rbf 396 model: 2400 weights (the most a model may have) x 100 points
+    reason = over_budget(100, (2400,), 20)
+    assert reason == ('n_points 100 x 2400 model weights with up to 22 via-points would take '
+                      'about 192 ms per prediction, over the 50 ms budget')
+    # the plan is budgeted on its own: 2400 weights at 9000 points is 4.7 s to build
+    assert over_budget(9000, (2400,), 0).startswith(
+        'n_points 9000 x 2400 model weights: building the prediction plan would take about 5')
+    assert plan_seconds(9000, (2400,)) > PLAN_BUDGET_S
+    # each component's W^2, not (sum W)^2: two modes of 700 build as fast as 2 x 1 mode
+    assert plan_seconds(100, (700, 700)) == pytest.approx(2 * plan_seconds(100, (700,)), rel=0.1)
+    assert plan_seconds(100, (700, 700)) < 0.6 * plan_seconds(100, (1400,))
     # the static caps are what the smallest model can do within the budget, and no more
-    assert prediction_seconds(MAX_POINTS, MIN_WEIGHTS, 0) <= PREDICTION_BUDGET_S
-    assert prediction_seconds(MAX_POINTS + 1, MIN_WEIGHTS, 0) > PREDICTION_BUDGET_S
-    assert over_budget(2, MIN_WEIGHTS, MAX_VIA_POINTS) is None
-    assert over_budget(2, MIN_WEIGHTS, MAX_VIA_POINTS + 2) is not None
+    assert prediction_seconds(MAX_POINTS, (MIN_WEIGHTS,), 0) <= PREDICTION_BUDGET_S
+    assert prediction_seconds(MAX_POINTS + 1, (MIN_WEIGHTS,), 0) > PREDICTION_BUDGET_S
+    assert plan_seconds(MAX_POINTS, (MIN_WEIGHTS,)) <= PLAN_BUDGET_S
+    assert over_budget(2, (MIN_WEIGHTS,), MAX_VIA_POINTS) is None
+    assert over_budget(2, (MIN_WEIGHTS,), MAX_VIA_POINTS + 2) is not None
     assert PREDICTOR['n_points'].high == MAX_POINTS
     assert PREDICTOR['max_via_points'].high == MAX_VIA_POINTS
     assert PREDICTOR['max_via_points'].read_only and PREDICTOR['max_obstacles'].read_only
+
+
+@pytest.fixture(scope='module')
+def pouring_all_frames():
+    """Return a 7-D model of every frame (own and pair frames), n_rbf 21: 700 weights."""
+    demos = [sd.demo for sd in pouring_with_truth(8, seed=3)]
+    return TPProMP.fit(demos, Basis(n_rbf=21), frames='all', learner='ridge')
+
+
+def test_a_7d_all_frames_model_fits_the_default_budget(pouring_all_frames):
+    model = pouring_all_frames
+    defaults = {n: s.default for n, s in PREDICTOR.items()}
+    assert model.dim == 7 and model.n_frames == 4 and component_weights(model) == (700,)
+    # issue 19's estimate counted the cold plan on every prediction: 74 ms, refused
+    assert over_budget(defaults['n_points'], component_weights(model),
+                       defaults['max_via_points']) is None
+    assert plan_seconds(defaults['n_points'], (700,)) == pytest.approx(0.0054)
+    assert prediction_seconds(defaults['n_points'], (700,), 22) == pytest.approx(0.0366, abs=1e-4)
+
+
+def test_a_model_over_the_budget_is_still_refused_with_the_reason(pouring_all_frames):
+    # 2 modes of 700 weights with up to 22 via-points: 64 ms estimated per prediction
+    reason = over_budget(100, (700, 700), 20)
+    assert reason == ('n_points 100 x 700+700 model weights with up to 22 via-points would take '
+                      'about 64 ms per prediction, over the 50 ms budget')
+    assert over_budget(400, component_weights(pouring_all_frames), 20).endswith(
+        'per prediction, over the 50 ms budget')
 
 
 def test_the_declared_ranges_are_the_cores_and_a_timer_rclpy_can_make():

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The predictor's inputs checked and converted, without node state: poses, via-points, obstacles.
+The predictor's inputs checked and converted, without node state: via-points, obstacles.
 
 Via-point time rule (``~/via_points`` and ``~/condition``): a via-point's
 ``header.stamp`` at or after the plan's start stamp (the newest object-pose
@@ -26,7 +26,6 @@ Without any object pose yet (no plan start) every stamp is a time from start.
 """
 
 from dataclasses import dataclass
-import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from msg_adapters.arrays import MessageError, stamp_to_ns
@@ -45,31 +44,6 @@ PROBE_SPACING = 0.3
 VARIABILITY_SIGMA = 3.0
 
 
-@dataclass(frozen=True)
-class ObjectPose:
-    """
-    The last valid pose of an object.
-
-    World <- object, its header stamp, node-clock arrival (ns), and the
-    position (m) and unit quaternion (x, y, z, w) as float tuples, which
-    :func:`moved` compares without numpy.
-    """
-
-    transform: RigidTransform
-    stamp_ns: int
-    received_ns: int
-    position: Tuple[float, float, float]
-    quaternion: Tuple[float, float, float, float]
-
-    @classmethod
-    def of(cls, transform: RigidTransform, quaternion: np.ndarray, stamp_ns: int,
-           received_ns: int) -> 'ObjectPose':
-        """Return the ObjectPose of ``transform``, its quaternion (4,) as sent (near unit)."""
-        unit = quaternion / np.linalg.norm(quaternion)
-        return cls(transform, stamp_ns, received_ns, tuple(transform.b.tolist()),
-                   tuple(unit.tolist()))
-
-
 def probe_scene(model) -> Dict[str, RigidTransform]:
     """
     Object poses to try a model on before every object has a pose.
@@ -85,31 +59,6 @@ def probe_scene(model) -> Dict[str, RigidTransform]:
     return {
         o: RigidTransform(b=PROBE_SPACING * i * side) for i, o in enumerate(model.object_names)
     }
-
-
-def moved(
-    poses: Dict[str, ObjectPose],
-    published: Optional[Dict[str, ObjectPose]],
-    min_motion: float,
-    min_rotation: float,
-) -> bool:
-    """
-    Tell whether any object moved or turned since ``published``.
-
-    Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad
-    (the angle of the rotation between the two orientations).  Plain float
-    arithmetic: this runs on every pose message.
-    """
-    if published is None:
-        return True
-    for f, pose in poses.items():
-        before = published[f]
-        if math.dist(pose.position, before.position) > min_motion:
-            return True
-        dot = abs(sum(a * b for a, b in zip(pose.quaternion, before.quaternion)))
-        if 2.0 * math.acos(min(dot, 1.0)) > min_rotation:
-            return True
-    return False
 
 
 def seconds_from_start(stamp_ns: int, start_ns: Optional[int]) -> float:
@@ -239,6 +188,25 @@ def end_via_point(
     return via_point(pose_stamped, phase, std, which)
 
 
+def request_via_points(request, fixed_frame: str, duration: float, default_std: float,
+                       start_ns: Optional[int], notes: List[str]) -> List[ViaPoint]:
+    """
+    Return the via-points of a GetPlan request's ``start`` and ``goal`` (those set).
+
+    frame_id must be ``fixed_frame`` (empty: noted in ``notes``); header.stamp
+    follows the time rule, 0 meaning the start for ``start`` and the end for
+    ``goal``; ``tolerance`` is the via-point std in metres (0: ``default_std``).
+    MessageError if bad.
+    """
+    tolerance = float(request.tolerance)
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise MessageError(f'tolerance must be a std >= 0 in metres, got {tolerance}')
+    std = float32_std(tolerance) or default_std
+    ends = [end_via_point(ps, which, fixed_frame, duration, std, start_ns, notes)
+            for which, ps in (('start', request.start), ('goal', request.goal))]
+    return [v for v in ends if v is not None]
+
+
 def outside_variability(
     model, poses: Dict[str, RigidTransform], vias: Sequence[ViaPoint]
 ) -> List[Tuple[int, float]]:
@@ -261,6 +229,14 @@ def outside_variability(
         d = np.sqrt(np.einsum('ki,ki->k', gaps, np.linalg.solve(covs, gaps[..., None])[..., 0]))
         nearest = np.minimum(nearest, d)
     return [(i, float(d)) for i, d in enumerate(nearest) if d > VARIABILITY_SIGMA]
+
+
+def outside_warnings(what: str, model, poses: Optional[Dict[str, RigidTransform]],
+                     vias: Sequence[ViaPoint]) -> List[str]:
+    """Return a warning on each via-point outside the learned variability (none without poses)."""
+    return [f'{what}: via-point {i} lies {distance:.1f} learned standard deviations from the '
+            f'prediction, outside the learned variability (> {VARIABILITY_SIGMA:g}); used anyway'
+            for i, distance in (outside_variability(model, poses, vias) if poses else ())]
 
 
 def obstacle_set(msg, kind: str, fixed_frame: str, radius: float, limit: int) -> List[Obstacle]:

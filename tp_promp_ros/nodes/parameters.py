@@ -24,7 +24,7 @@ runtime changes with :meth:`Spec.reason`; :class:`TrainingConfig`'s check
 
 from dataclasses import dataclass
 import math
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence, Tuple
 
 from tp_promp_ros.core.basis import MAX_POLY_ORDER
 from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
@@ -286,26 +286,35 @@ _AVOID = AvoidanceConfig()
 #: served with time to spare on two cores, and a ~/condition call waits at most this per request
 #: queued before it.
 PREDICTION_BUDGET_S = 0.05
-#: Measured costs (2 cores under load 2-4 from other jobs, min of 3-5 runs, models of 72-2424
-#: weights).  The first prediction at a set of phases (after a model load or an n_points change)
-#: fills the core's per-phase cache and costs about n_points x weights^2; the node serves nothing
-#: else meanwhile, so that cold cost is the one budgeted.
+#: The prediction plan (``model.at_phases``) is built once per model and n_points, at a load or an
+#: n_points change, and may take this long (s): the node serves nothing else meanwhile.
+PLAN_BUDGET_S = 0.5
+#: Measured costs (bench/bench_prediction_budget.py on this 2-core machine under load 3-5 from
+#: other jobs, min of 3 runs, one BLAS thread; models of 150-1248 weights per component, 1-2
+#: components, 23-400 points, 2 and 22 via-points); each coefficient is the largest measured, with
+#: room for the load, so the estimates err long.
 #: Per Path pose, whatever the model: building and sending Path, PoseArray and markers (end to
 #: end, pose in -> Path out, 10000 poses: 37-41 ms).
 SECONDS_PER_POINT = 5e-6
-#: Per Path pose and squared model weight, cold (100 phases: 28 ms at 624 weights, 656 ms at
-#: 2424; 1000 phases at 150 weights: 11-29 ms): 0.9-1.3 ns, the largest taken.
-SECONDS_PER_POINT_WEIGHT2 = 1.3e-9
-#: Per via-point, in the node: building and checking its ViaPoint and its share of the
-#: conditioning (a prediction per pose with 20 via-points: 1.7-10 ms, 100: 10-13 ms, 150: 39-72
-#: ms, 72 weights).
-SECONDS_PER_VIA = 4e-4
+#: Plan build, per Path pose (0.12 ms at 23 poses and 150 weights: 3-5 us a pose).
+PLAN_SECONDS_PER_POINT = 5e-6
+#: Plan build, per Path pose and squared weights of each component (measured 1.3e-11 - 4.3e-11:
+#: 1.3 ms at 100 poses, 700 weights; 20.7 ms at 400 poses, 1248 weights).
+PLAN_SECONDS_PER_POINT_WEIGHT2 = 1e-10
+#: Prediction with the plan, per Path pose and weight of each component: the map to the world
+#: and the fusion (measured 0.7e-9 - 1.3e-8: 0.66 ms at 100 poses, 700 weights).
+SECONDS_PER_POINT_WEIGHT = 1.5e-8
+#: Per via-point and squared weights of each component: conditioning the weights; and per
+#: via-point, Path pose and weight of each component: the conditioned plan's marginals (22
+#: via-points: 18.7 ms at 100 poses, 700 weights; 46.5 ms at 400; 41.7 ms at 100 poses and 2
+#: components of 700; 17.5 ms at 100 poses, 1248 weights).
+SECONDS_PER_VIA_WEIGHT2 = 1e-9
+SECONDS_PER_VIA_POINT_WEIGHT = 1e-8
 #: Per via-point cubed: solving the conditioning system (200 via-points in the core: 19.7-25.9 ms
 #: at 72-264 weights).
 SECONDS_PER_VIA3 = 3.5e-9
-#: Per via-point and model weight: conditioning the weights (22 via-points: 1.0 ms at 1224
-#: weights, 1.7 ms at 2424).
-SECONDS_PER_VIA_WEIGHT = 4e-8
+#: Per via-point, in the node: building and checking its ViaPoint.
+SECONDS_PER_VIA = 4e-4
 #: ~/condition adds its start and goal to the persistent via-points.
 CONDITION_VIA_POINTS = 2
 #: Fewest weights a model has (one basis function, 3-D, one frame): the static ranges below are
@@ -313,37 +322,56 @@ CONDITION_VIA_POINTS = 2
 MIN_WEIGHTS = 3
 
 
-def prediction_seconds(n_points: int, n_weights: int, n_via: int) -> float:
+def component_weights(model) -> Tuple[int, ...]:
+    """Return the weight count of each mixture component of ``model`` (a TPProMP)."""
+    return tuple(c.n_weights for c in model.components)
+
+
+def plan_seconds(n_points: int, weights: Sequence[int]) -> float:
     """
-    Return the estimated time (s) of one prediction.
+    Return the estimated time (s) of building a model's prediction plan at ``n_points`` phases.
 
-    ``n_points`` phases of a model of ``n_weights`` weights (all modes
-    together) conditioned on ``n_via`` via-points:
-    ``n_points (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 n_weights^2)
-    + n_via (SECONDS_PER_VIA + SECONDS_PER_VIA3 n_via^2 + SECONDS_PER_VIA_WEIGHT n_weights)``.
-    Each coefficient is the worst measured (an upper envelope), so the
-    estimate errs long.
+    ``weights`` are the components' weight counts W_c: ``n_points (PLAN_SECONDS_PER_POINT
+    + PLAN_SECONDS_PER_POINT_WEIGHT2 sum_c W_c^2)``, each component's marginals at every phase.
     """
-    return (n_points * (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 * n_weights ** 2)
-            + n_via * (SECONDS_PER_VIA + SECONDS_PER_VIA3 * n_via ** 2
-                       + SECONDS_PER_VIA_WEIGHT * n_weights))
+    return n_points * (PLAN_SECONDS_PER_POINT
+                       + PLAN_SECONDS_PER_POINT_WEIGHT2 * sum(w ** 2 for w in weights))
 
 
-def over_budget(n_points: int, n_weights: int, max_via_points: int) -> Optional[str]:
+def prediction_seconds(n_points: int, weights: Sequence[int], n_via: int) -> float:
     """
-    Say why predictions with these sizes would exceed PREDICTION_BUDGET_S, or None if not.
+    Return the estimated time (s) of one prediction with the plan built.
 
-    The worst case counts: a ~/condition call on top of ``max_via_points`` persistent ones.
+    ``n_points`` phases of a model whose components have ``weights`` W_c, conditioned on
+    ``n_via`` via-points: ``n_points (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT sum W_c)
+    + n_via (SECONDS_PER_VIA + SECONDS_PER_VIA3 n_via^2 + sum_c (SECONDS_PER_VIA_WEIGHT2 W_c^2
+    + SECONDS_PER_VIA_POINT_WEIGHT n_points W_c))``.  Each coefficient is the largest measured
+    (an upper envelope), so the estimate errs long.
+    """
+    via = sum(SECONDS_PER_VIA_WEIGHT2 * w ** 2 + SECONDS_PER_VIA_POINT_WEIGHT * n_points * w
+              for w in weights)
+    return (n_points * (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT * sum(weights))
+            + n_via * (SECONDS_PER_VIA + SECONDS_PER_VIA3 * n_via ** 2 + via))
+
+
+def over_budget(n_points: int, weights: Sequence[int], max_via_points: int) -> Optional[str]:
+    """
+    Say why a model with these sizes would exceed the budgets, or None if not.
+
+    The plan build must fit PLAN_BUDGET_S; a prediction, in the worst case a ~/condition call on
+    top of ``max_via_points`` persistent via-points, PREDICTION_BUDGET_S.
     """
     n_via = max_via_points + CONDITION_VIA_POINTS
-    seconds = prediction_seconds(n_points, n_weights, n_via)
-    if seconds <= PREDICTION_BUDGET_S:
-        return None
-    return (
-        f'n_points {n_points} x {n_weights} model weights with up to {n_via} via-points '
-        f'would take about {1e3 * seconds:.0f} ms per prediction, over the '
-        f'{1e3 * PREDICTION_BUDGET_S:.0f} ms budget'
-    )
+    size = f'n_points {n_points} x {"+".join(map(str, weights))} model weights'
+    build = plan_seconds(n_points, weights)
+    if build > PLAN_BUDGET_S:
+        return (f'{size}: building the prediction plan would take about {1e3 * build:.0f} ms, '
+                f'over the {1e3 * PLAN_BUDGET_S:.0f} ms budget')
+    seconds = prediction_seconds(n_points, weights, n_via)
+    if seconds > PREDICTION_BUDGET_S:
+        return (f'{size} with up to {n_via} via-points would take about {1e3 * seconds:.0f} ms '
+                f'per prediction, over the {1e3 * PREDICTION_BUDGET_S:.0f} ms budget')
+    return None
 
 
 #: Obstacle sizes (radius, margin; m) and weight moves (sigma) beyond these push the avoiding
@@ -358,12 +386,13 @@ MAX_AVOIDANCE_SIGMA = 1e3
 #: than that cannot be kept within the budget by this node (the rounds are the core's).
 MAX_OBSTACLES = 16
 #: The largest n_points and max_via_points within the budget, for the smallest model.
-MAX_POINTS = int(
-    PREDICTION_BUDGET_S / (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT2 * MIN_WEIGHTS ** 2)
-)
+MAX_POINTS = int(min(
+    PREDICTION_BUDGET_S / (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT * MIN_WEIGHTS),
+    PLAN_BUDGET_S / plan_seconds(1, [MIN_WEIGHTS]),
+))
 MAX_VIA_POINTS = max(
     v for v in range(10000)
-    if prediction_seconds(2, MIN_WEIGHTS, v + CONDITION_VIA_POINTS) <= PREDICTION_BUDGET_S
+    if prediction_seconds(2, [MIN_WEIGHTS], v + CONDITION_VIA_POINTS) <= PREDICTION_BUDGET_S
 )
 
 PREDICTOR = {
