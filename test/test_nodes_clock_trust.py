@@ -110,7 +110,7 @@ def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path
     )
     assert line == (
         f'error: ConfigError: model_path {tmp_path / "model.npz"}: n_points 5000 x 72 model '
-        'weights with up to 22 via-points would take about 119 ms per prediction, over the 50 ms '
+        'weights with up to 22 via-points would take about 120 ms per prediction, over the 50 ms '
         'budget; set a smaller n_points or train a smaller model'
     )
 

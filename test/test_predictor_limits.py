@@ -58,8 +58,8 @@ def test_the_budget_refuses_what_would_take_too_long_and_the_defaults_fit():
     # an n_rbf 396 model: 2400 weights (the most a model may have) x 100 points
     reason = over_budget(100, (2400,), 20)
     assert reason == ('n_points 100 x 2400 model weights with up to 22 via-points would take '
-                      'about 192 ms per prediction, over the 50 ms budget')
-    # the plan is budgeted on its own: 2400 weights at 9000 points is 4.7 s to build
+                      'about 320 ms per prediction, over the 50 ms budget')
+    # the plan is budgeted on its own: 2400 weights at 9000 points is 5.2 s to build
     assert over_budget(9000, (2400,), 0).startswith(
         'n_points 9000 x 2400 model weights: building the prediction plan would take about 5')
     assert plan_seconds(9000, (2400,)) > PLAN_BUDGET_S
@@ -92,14 +92,14 @@ def test_a_7d_all_frames_model_fits_the_default_budget(pouring_all_frames):
     assert over_budget(defaults['n_points'], component_weights(model),
                        defaults['max_via_points']) is None
     assert plan_seconds(defaults['n_points'], (700,)) == pytest.approx(0.0054)
-    assert prediction_seconds(defaults['n_points'], (700,), 22) == pytest.approx(0.0366, abs=1e-4)
+    assert prediction_seconds(defaults['n_points'], (700,), 22) == pytest.approx(0.0483, abs=1e-4)
 
 
 def test_a_model_over_the_budget_is_still_refused_with_the_reason(pouring_all_frames):
-    # 2 modes of 700 weights with up to 22 via-points: 64 ms estimated per prediction
+    # 2 modes of 700 weights with up to 22 via-points: 86 ms estimated per prediction
     reason = over_budget(100, (700, 700), 20)
     assert reason == ('n_points 100 x 700+700 model weights with up to 22 via-points would take '
-                      'about 64 ms per prediction, over the 50 ms budget')
+                      'about 86 ms per prediction, over the 50 ms budget')
     assert over_budget(400, component_weights(pouring_all_frames), 20).endswith(
         'per prediction, over the 50 ms budget')
 

@@ -289,26 +289,31 @@ PREDICTION_BUDGET_S = 0.05
 #: The prediction plan (``model.at_phases``) is built once per model and n_points, at a load or an
 #: n_points change, and may take this long (s): the node serves nothing else meanwhile.
 PLAN_BUDGET_S = 0.5
-#: Measured costs (bench/bench_prediction_budget.py on this 2-core machine under load 3-5 from
-#: other jobs, min of 3 runs, one BLAS thread; models of 150-1248 weights per component, 1-2
-#: components, 23-400 points, 2 and 22 via-points); each coefficient is the largest measured, with
-#: room for the load, so the estimates err long.
+#: Measured costs: bench/bench_prediction_budget.py, two runs on this 2-core machine under load
+#: 3-9 from other jobs (min of 3 and 5 calls, one BLAS thread; pick-and-place 3-D and pouring 7-D
+#: models of 150-1248 weights per component, 1-2 components, 23-400 points, 2 and 22
+#: via-points).  Each coefficient is taken so that every measured row lies under its estimate,
+#: so the estimates err long.
 #: Per Path pose, whatever the model: building and sending Path, PoseArray and markers (end to
 #: end, pose in -> Path out, 10000 poses: 37-41 ms).
 SECONDS_PER_POINT = 5e-6
-#: Plan build, per Path pose (0.12 ms at 23 poses and 150 weights: 3-5 us a pose).
+#: Per prediction, whatever its size: the scene's frames, the modes, the Python around them
+#: (0.05-0.6 ms at 23 poses).
+SECONDS_PER_PREDICTION = 1e-3
+#: Plan build, per Path pose (0.12-0.13 ms at 23 poses and 150 weights: 3-6 us a pose).
 PLAN_SECONDS_PER_POINT = 5e-6
-#: Plan build, per Path pose and squared weights of each component (measured 1.3e-11 - 4.3e-11:
-#: 1.3 ms at 100 poses, 700 weights; 20.7 ms at 400 poses, 1248 weights).
+#: Plan build, per Path pose and squared weights of each component (measured 1.3e-11 - 4.8e-11:
+#: 1.3-2.3 ms at 100 poses, 700 weights; 18 ms at 400 poses, 2 x 700; 21-29 ms at 400 poses,
+#: 1248 weights).
 PLAN_SECONDS_PER_POINT_WEIGHT2 = 1e-10
 #: Prediction with the plan, per Path pose and weight of each component: the map to the world
-#: and the fusion (measured 0.7e-9 - 1.3e-8: 0.66 ms at 100 poses, 700 weights).
+#: and the fusion (0.66-0.74 ms at 100 poses, 700 weights; 6.6 ms at 400 poses, 2 x 700).
 SECONDS_PER_POINT_WEIGHT = 1.5e-8
 #: Per via-point and squared weights of each component: conditioning the weights; and per
 #: via-point, Path pose and weight of each component: the conditioned plan's marginals (22
-#: via-points: 18.7 ms at 100 poses, 700 weights; 46.5 ms at 400; 41.7 ms at 100 poses and 2
-#: components of 700; 17.5 ms at 100 poses, 1248 weights).
-SECONDS_PER_VIA_WEIGHT2 = 1e-9
+#: via-points, 700 weights: 25-27 ms at 23-100 poses, 35-47 ms at 400; 2 x 700: 41 ms at 23
+#: poses, 42-57 ms at 100, 129 ms at 400; 1248 weights: 28 ms at 23-100 poses).
+SECONDS_PER_VIA_WEIGHT2 = 2e-9
 SECONDS_PER_VIA_POINT_WEIGHT = 1e-8
 #: Per via-point cubed: solving the conditioning system (200 via-points in the core: 19.7-25.9 ms
 #: at 72-264 weights).
@@ -343,14 +348,16 @@ def prediction_seconds(n_points: int, weights: Sequence[int], n_via: int) -> flo
     Return the estimated time (s) of one prediction with the plan built.
 
     ``n_points`` phases of a model whose components have ``weights`` W_c, conditioned on
-    ``n_via`` via-points: ``n_points (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT sum W_c)
-    + n_via (SECONDS_PER_VIA + SECONDS_PER_VIA3 n_via^2 + sum_c (SECONDS_PER_VIA_WEIGHT2 W_c^2
-    + SECONDS_PER_VIA_POINT_WEIGHT n_points W_c))``.  Each coefficient is the largest measured
-    (an upper envelope), so the estimate errs long.
+    ``n_via`` via-points: ``SECONDS_PER_PREDICTION
+    + n_points (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT sum W_c)
+    + n_via (SECONDS_PER_VIA + SECONDS_PER_VIA3 n_via^2
+    + sum_c (SECONDS_PER_VIA_WEIGHT2 W_c^2 + SECONDS_PER_VIA_POINT_WEIGHT n_points W_c))``.
+    The coefficients are an upper envelope of the measured costs, so the estimate errs long.
     """
     via = sum(SECONDS_PER_VIA_WEIGHT2 * w ** 2 + SECONDS_PER_VIA_POINT_WEIGHT * n_points * w
               for w in weights)
-    return (n_points * (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT * sum(weights))
+    return (SECONDS_PER_PREDICTION
+            + n_points * (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT * sum(weights))
             + n_via * (SECONDS_PER_VIA + SECONDS_PER_VIA3 * n_via ** 2 + via))
 
 
@@ -387,7 +394,8 @@ MAX_AVOIDANCE_SIGMA = 1e3
 MAX_OBSTACLES = 16
 #: The largest n_points and max_via_points within the budget, for the smallest model.
 MAX_POINTS = int(min(
-    PREDICTION_BUDGET_S / (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT * MIN_WEIGHTS),
+    (PREDICTION_BUDGET_S - SECONDS_PER_PREDICTION)
+    / (SECONDS_PER_POINT + SECONDS_PER_POINT_WEIGHT * MIN_WEIGHTS),
     PLAN_BUDGET_S / plan_seconds(1, [MIN_WEIGHTS]),
 ))
 MAX_VIA_POINTS = max(
