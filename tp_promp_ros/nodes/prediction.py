@@ -20,7 +20,10 @@ model and ``n_points`` (``model.at_phases(settings.phases)``).  A plain
 prediction is ``plan.predict_modes``, one with via-points
 ``plan.condition(...).predict_modes``; obstacles steer the model itself
 (:func:`~tp_promp_ros.core.obstacles.avoid_obstacles`), whose plan is built
-only when a mode had to move.
+only when a mode had to move.  A new via-point or obstacle set is tried on
+the plan before it becomes current (:func:`tried`); ``~/condition`` is
+:func:`condition_plan`.  Functions that log return their lines, (level,
+text), for the node to write.
 """
 
 from dataclasses import dataclass
