@@ -69,8 +69,8 @@ def test_the_scene_is_current_only_with_every_pose_fresh():
     scene = Scene()
     with pytest.raises(Waiting, match='no model loaded'):
         scene.current(None, 10 * S, 1.0)
+    scene.poses['a'] = pose(0.1)
     with pytest.raises(Waiting, match=r"no pose yet for \['b'\]"):
-        scene.poses['a'] = pose(0.1)
         scene.current(('a', 'b'), 10 * S, 1.0)
     scene.poses['b'] = pose(0.5, stamp_s=12, received_s=11)
     poses, start_ns = scene.current(('a', 'b'), 11 * S, 1.0)
