@@ -1,0 +1,528 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Online prediction: follow a motion from its first observed samples (:func:`observe`).
+
+Three steps, for a scene (object poses) and the gripper states y_i seen at times t_i (s from
+the motion start):
+
+1. **Phase and speed** (eq. O1).  The phase is z = t / T for the motion's unknown duration T.
+   Over a grid of durations, with the training durations as a log-normal prior,
+   p(T, c | y) ~ pi_c p(T) N(y; mu_c(t / T), Sigma_c(t / T)), where N(mu_c, Sigma_c) is
+   component c's *joint* distribution of the observed samples in the world: each frame's joint
+   marginal over the observed phases (weights integrated out, eq. 8) mapped to the world and
+   the frames fused by one product of Gaussians (eq. 9), so the observation is scored once,
+   not once per frame.  The duration is the posterior's mode; the mixture weights are
+   p(c | y) = sum_T p(T, c | y) (the mode being executed is recognised).
+2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
+   via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
+   a copy of the same observation, so each copy carries 1 / R of its information (R frames;
+   the product of the R conditioned frames then counts it once, a power likelihood), and s is
+   the trust in it.  Either plainly, or keeping the end: the update is confined to the weight
+   directions the end state (phase 1, in every frame) does not see.  With
+   P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (H_e: the rows of Phi at phase 1),
+   mu_w' = mu_w + P Sigma_w H^T S^-1 (y - H mu_w) and
+   Sigma_w' = Sigma_w - P Sigma_w H^T S^-1 H Sigma_w P^T, S = H Sigma_w H^T + Sigma_y: eq. 10-11
+   with Sigma_w H^T replaced by the weight covariance given the end, P Sigma_w.  Then
+   H_e mu_w' = H_e mu_w and H_e Sigma_w' H_e^T = H_e Sigma_w H_e^T (H_e P = 0): the goal the
+   object frames know stays as learned, while the rest of the motion follows the observation.
+3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, and whether
+   the end is kept, are chosen by leave-one-demo-out on the training demos, the way
+   ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
+   model fit on the others (duration unknown), and among no conditioning and
+   :data:`TRUST_SCALES` x (plain, end kept) the candidate with the lowest mean rest-of-motion
+   error is kept whose mean end error is at most the static prediction's at every fraction.
+   Why: with 5 - 8 demos the learned start -> end correlations are partly noise (the plain
+   update drags the goal: issue 21), yet on some tasks they are real and the plain update
+   improves the end as well; which holds is a property of the demos, which only held-out
+   demos measure.  Phase and mode (step 1) need no trust.
+
+Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.special import logsumexp
+
+from .demos import Demo, states_at, ViaPoint
+from .errors import TPProMPError
+from .frames import RigidTransform
+from .promp import ProMP, ViaPointUpdate
+
+if TYPE_CHECKING:  # tppromp imports this module lazily
+    from .tppromp import TPProMP
+
+#: Durations on the phase grid of eq. O1, evenly spaced in log duration over +/- GRID_SIGMAS
+#: standard deviations of the training durations' log-normal prior.
+N_DURATIONS, GRID_SIGMAS = 41, 3.0
+#: Smallest standard deviation of the log duration (5 %): demos of equal durations still
+#: leave the speed of a new motion open.
+MIN_LOG_SPREAD = 0.05
+#: Most samples the observation keeps (evenly spaced, the last one always): samples closer in
+#: phase than the basis functions carry no more about the weights than their noise.
+MAX_OBSERVED = 16
+#: Trust scales s of eq. O2 the leave-one-demo-out rule chooses among (variance factors on
+#: the model's own noise).
+TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
+#: Observed fractions of each held-out demo in :func:`calibrate_observation`.
+CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
+#: Phases the calibration measures errors at (the rest: those after the observed fraction).
+ERROR_PHASES = np.linspace(0.0, 1.0, 51)
+TRUST_KEY = 'observation_trust'
+#: m: an end error counts as the static one's within this (rounding; the end-keeping update
+#: leaves the end as it is up to it).
+END_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Trust:
+    """How far an observation is trusted (eq. O2): variance scale s, whether the end is kept."""
+
+    scale: float
+    keep_end: bool
+
+    def label(self) -> str:
+        """Return e.g. 's=16, end kept'."""
+        return f"s={self.scale:g}{', end kept' if self.keep_end else ''}"
+
+
+#: The trust of a model never calibrated: the observation counted once, the end kept.
+DEFAULT_TRUST = Trust(1.0, True)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """
+    What :func:`observe` makes of an observed motion start.
+
+    Attributes
+    ----------
+    model : TPProMP
+        The model conditioned on the observation (eq. O2), its mixture weights
+        ``mode_weights`` and its duration ``duration``; meant for the same object poses.
+    phase : float
+        Estimated phase of the last observed sample, t_n / duration, in [0, 1].
+    duration : float
+        Estimated (or given) duration of the whole motion, s.
+    log_likelihood : float
+        log p(y) of the observation under the model, the durations (if estimated) and
+        modes integrated out (eq. O1).
+    mode_weights : array, shape (C,)
+        p(c | y), the mixture weights after the observation.
+    phases : array, shape (n,)
+        The phases of the samples used (at most :data:`MAX_OBSERVED`).
+    trust : Trust or None
+        The trust used (eq. O2); None: not conditioned (phase and modes only).
+
+    """
+
+    model: TPProMP
+    phase: float
+    duration: float
+    log_likelihood: float
+    mode_weights: np.ndarray
+    phases: np.ndarray
+    trust: Trust | None
+
+
+def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.ndarray, ...]:
+    """Return times (n,) and states (n, 3 or 7), checked, thinned to MAX_OBSERVED samples."""
+    t = np.asarray(times, dtype=float).reshape(-1)
+    y = np.asarray(states, dtype=float)
+    if y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7) or not len(t):
+        raise TPProMPError(
+            f'observe: expected times (n,) and states (n, 3) or (n, 7) with n >= 1, got '
+            f'{t.shape} and {y.shape}'
+        )
+    if not (np.isfinite(t).all() and np.isfinite(y).all()):
+        raise TPProMPError('observe: times and states must be finite')
+    if t[0] < 0 or np.any(np.diff(t) < 0) or t[-1] <= 0:
+        raise TPProMPError(
+            'observe: times must be seconds from the motion start, non-decreasing, >= 0, the '
+            f'last one > 0; got {t[0]:.6g} .. {t[-1]:.6g}'
+        )
+    y = y[:, :model.dim]  # a position-only model uses the positions
+    if y.shape[1] == 7:
+        y = y.copy()
+        y[:, 3:] /= np.linalg.norm(y[:, 3:], axis=1, keepdims=True)
+    if len(t) > MAX_OBSERVED:
+        keep = np.round(np.linspace(0, len(t) - 1, MAX_OBSERVED)).astype(int)
+        t, y = t[keep], y[keep]
+    return t, y
+
+
+def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the candidate durations (G,) s and their log prior mass (G,) (eq. O1).
+
+    The prior is log-normal with the mean and the predictive spread, sd sqrt(1 + 1 / N) (at
+    least :data:`MIN_LOG_SPREAD`), of the N training durations' logs (``summary['durations_s']``;
+    a model without them has the spread's floor around its duration).  Durations shorter than
+    the observation are raised to it: the motion has lasted t_last already.
+    """
+    durations = np.asarray(model.summary.get('durations_s') or [model.duration], dtype=float)
+    logs = np.log(durations)
+    spread = logs.std(ddof=1) * math.sqrt(1 + 1 / len(logs)) if len(logs) > 1 else 0.0
+    u = np.linspace(-GRID_SIGMAS, GRID_SIGMAS, N_DURATIONS)
+    grid = np.exp(logs.mean() + max(spread, MIN_LOG_SPREAD) * u)
+    # even steps in log T: the prior mass of a cell is proportional to the density in log T
+    return np.maximum(grid, t_last), -0.5 * u**2 - logsumexp(-0.5 * u**2)
+
+
+def _hemisphere_signs(means: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Return signs (..., n, D) flipping each frame's quaternion means to the observed ones."""
+    signs = np.ones(means.shape)
+    if y.shape[1] == 7:
+        signs[..., 3:] = np.where(
+            np.einsum('...nd,nd->...n', means[..., 3:], y[:, 3:]) < 0, -1.0, 1.0
+        )[..., None]
+    return signs
+
+
+def joint_log_likelihood(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    states: np.ndarray,
+) -> np.ndarray:
+    """
+    Return log N(y; mu_c, Sigma_c) (C, G) of the observed states under each component (eq. O1).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model.
+    object_poses : dict of str to RigidTransform
+        The scene.
+    phases : array, shape (G, n)
+        The samples' phases under each candidate duration.
+    states : array, shape (n, E)
+        The observed world states, E = 3 (positions) or the model's 7.
+
+    Returns
+    -------
+    array, shape (C, G)
+        Per component and duration, the log density of the n samples jointly: each frame's
+        joint marginal at the phases (Phi_r Sigma_w,rr Phi_r^T + Sigma_eps, eq. 8) in the
+        world, the frames fused by one product of Gaussians (eq. 9).
+
+    """
+    maps, offsets = model.state_maps(object_poses)
+    R, D, K = model.n_frames, model.dim, model.basis.n_features
+    G, n = phases.shape
+    E = states.shape[1]
+    psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
+    out = []
+    for promp in model.components:
+        mean = promp.mean.reshape(R, D, K)
+        blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))
+        local_mean = np.einsum('gnk,rdk->grnd', psi, mean)
+        half = np.einsum('gik,rdkel->girdel', psi, blocks)
+        local_cov = np.einsum('girdel,gjl->gridje', half, psi)
+        idx_n, idx_d = np.arange(n), np.arange(D)
+        noise = promp.noise_var.reshape(R, D)
+        local_cov[:, :, idx_n[:, None], idx_d[None, :], idx_n[:, None], idx_d[None, :]] += (
+            noise[None, :, None, :]
+        )
+        # to the world: M_r mu + c_r, M_r Sigma M_r^T per sample (eq. 8)
+        world_mean = np.einsum('rab,grnb->grna', maps, local_mean) + offsets[None, :, None, :]
+        world_cov = np.einsum('rab,gribjc,rdc->griajd', maps, local_cov, maps)
+        signs = _hemisphere_signs(world_mean, states)
+        world_mean = (world_mean * signs)[..., :E].reshape(G, R, n * E)
+        s = signs[..., :E].reshape(G, R, n * E)
+        world_cov = world_cov[..., :E, :, :E].reshape(G, R, n * E, n * E) * (
+            s[..., :, None] * s[..., None, :]
+        )
+        precision = np.linalg.inv(world_cov)
+        fused_cov = np.linalg.inv(precision.sum(axis=1))  # product of Gaussians (eq. 9)
+        fused_cov = 0.5 * (fused_cov + np.swapaxes(fused_cov, -1, -2))
+        fused_mean = np.einsum(
+            'gab,gb->ga', fused_cov, np.einsum('grab,grb->ga', precision, world_mean)
+        )
+        L = np.linalg.cholesky(fused_cov)
+        r = np.linalg.solve(L, (states.reshape(-1) - fused_mean)[..., None])[..., 0]
+        logdet = 2 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=-1)
+        out.append(-0.5 * ((r * r).sum(axis=-1) + logdet + n * E * math.log(2 * math.pi)))
+    return np.array(out)
+
+
+def observation_noise(model: TPProMP, scale: float) -> tuple[float, float]:
+    """
+    Return the via-point std (m) and quaternion std of eq. O2: sqrt(s R sigma^2).
+
+    sigma^2: the model's mean noise variance of the positions (and of the quaternion entries),
+    over its frames and components.
+    """
+    noise = np.array([c.noise_var.reshape(model.n_frames, model.dim) for c in model.components])
+    scale = scale * model.n_frames
+    position = math.sqrt(scale * noise[..., :3].mean())
+    return position, (math.sqrt(scale * noise[..., 3:].mean()) if model.dim == 7 else position)
+
+
+def observe(
+    model: TPProMP,
+    object_poses: Mapping[str, RigidTransform],
+    times: ArrayLike,
+    states: ArrayLike,
+    duration: float | None = None,
+    trust: Trust | None | str = 'calibrated',
+) -> Observation:
+    """
+    Estimate phase, speed and mode from an observed motion start and condition on it (eq. O1-O3).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model; unchanged.
+    object_poses : dict of str to RigidTransform
+        The scene: every object's pose in the world.
+    times : array_like, shape (n,)
+        Seconds from the motion start of the observed samples, non-decreasing.
+    states : array_like, shape (n, 3) or (n, 7)
+        The observed gripper positions (m), optionally with quaternions (x, y, z, w) for a 7-D
+        model (a 3-D model uses the positions only).
+    duration : float, optional
+        The motion's duration (s), used as given; default: estimated (eq. O1).
+    trust : Trust, None or 'calibrated'
+        How far the observation is trusted (eq. O2); 'calibrated' (default): the trust
+        :func:`calibrate_observation` stored in the model (``summary['observation_trust']``),
+        or :data:`DEFAULT_TRUST` if it was never calibrated; None: no conditioning (phase and
+        modes only).
+
+    Returns
+    -------
+    Observation
+        The conditioned model, the phase of the last sample, the duration, the log-likelihood
+        and the mode weights.
+
+    """
+    t, y = _checked(model, times, states)
+    T, weights, total = estimate_duration(model, object_poses, t, y, duration)
+    phases = np.minimum(t / T, 1.0)
+    if isinstance(trust, str):
+        trust = calibrated_trust(model, phases[-1])
+    conditioned = conditioned_on(model, object_poses, phases, y, trust, T, weights)
+    return Observation(conditioned, float(phases[-1]), T, total, weights, phases, trust)
+
+
+def estimate_duration(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
+    states: np.ndarray, duration: float | None = None,
+) -> tuple[float, np.ndarray, float]:
+    """
+    Return the duration (s), the mode weights p(c | y) (C,) and log p(y) (eq. O1).
+
+    Arguments as :func:`observe`, checked; a given duration is used as is.
+    """
+    if duration is None:
+        grid, log_prior = duration_grid(model, times[-1])
+    else:
+        if not (math.isfinite(duration) and duration >= times[-1] and duration > 0):
+            raise TPProMPError(
+                f'observe: duration must be finite and at least the last time {times[-1]:.6g} '
+                f's, got {duration}'
+            )
+        grid, log_prior = np.array([float(duration)]), np.zeros(1)
+    loglik = joint_log_likelihood(model, object_poses, times[None, :] / grid[:, None], states)
+    log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
+    total = logsumexp(log_joint)
+    weights = np.exp(logsumexp(log_joint, axis=1) - total)
+    return float(grid[np.argmax(logsumexp(log_joint, axis=0))]), weights, float(total)
+
+
+def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
+    """
+    Return the trust :func:`calibrate_observation` chose at the fraction nearest ``phase``.
+
+    :data:`DEFAULT_TRUST` for a model never calibrated.
+    """
+    stored = model.summary.get(TRUST_KEY)
+    if stored is None:
+        return DEFAULT_TRUST
+    nearest = stored['trust'][int(np.argmin(np.abs(np.array(stored['fractions']) - phase)))]
+    return None if nearest is None else Trust(nearest['scale'], nearest['keep_end'])
+
+
+class EndKeepingProMP(ProMP):
+    """A ProMP whose conditioning leaves the end state's distribution as it is (eq. O2)."""
+
+    def via_point_update(
+        self,
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None = None,
+    ) -> ViaPointUpdate:
+        """
+        Return :meth:`.ProMP.via_point_update` confined to the directions the end does not see.
+
+        With the plain update's mean mu_w + Sigma_w H^T S^-1 r and rows Y = L^-1 H Sigma_w
+        (S = L L^T), the end-keeping one is mu_w + P (Sigma_w H^T S^-1 r) and Y P^T, with
+        P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (eq. O2); the evidence is the same.
+        """
+        plain = super().via_point_update(phases, values, covs, observed)
+        M, K = self.n_dims, self.basis.n_features
+        psi = self.basis(np.ones(1))[0]  # (K,)
+        # H_e Sigma_w: row m is psi^T times the K rows of Sigma_w of dimension m
+        end_rows = np.einsum('k,mkp->mp', psi, self.cov.reshape(M, K, -1))
+        end_cov = np.einsum('mlk,k->ml', end_rows.reshape(M, M, K), psi)
+        end_cov += 1e-12 * np.trace(end_cov) / M * np.eye(M)
+        # P^T = I - H_e^T (H_e Sigma_w H_e^T)^-1 H_e Sigma_w; H_e^T x spreads x_m over psi
+        gain = np.linalg.solve(end_cov, end_rows)  # (M, p)
+
+        def keep_end(v: np.ndarray) -> np.ndarray:  # v P^T for rows v (..., p)
+            seen = np.einsum('...mk,k->...m', v.reshape(v.shape[:-1] + (M, K)), psi)
+            return v - seen @ gain
+
+        return ViaPointUpdate(
+            self.mean + keep_end((plain.mean - self.mean)[None])[0],
+            keep_end(plain.rows),
+            plain.log_evidence,
+        )
+
+
+def conditioned_on(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    states: np.ndarray, trust: Trust | None, duration: float, weights: np.ndarray,
+) -> TPProMP:
+    """
+    Return the model conditioned on the observed states at their phases (eq. O2).
+
+    Covariance s R sigma^2 per frame (:func:`observation_noise`), plainly or keeping the end
+    (:class:`EndKeepingProMP`); trust None: not conditioned.  The result has the mixture
+    weights ``weights`` and the duration ``duration``.
+    """
+    components = model.components
+    if trust is not None:
+        std, q_std = observation_noise(model, trust.scale)
+        seven = states.shape[1] == 7
+        via_points = [
+            ViaPoint(float(z), s[:3], std=std, orientation=s[3:] if seven else None,
+                     orientation_std=q_std if seven else None)
+            for z, s in zip(phases, states)
+        ]
+        if trust.keep_end:
+            model = type(model)(
+                [EndKeepingProMP(c.basis, c.mean, c.cov, c.noise_var, c.summary)
+                 for c in components],
+                model.mixture_weights, model.frames, model.object_names, model.dim,
+                model.duration, model.up, model.summary, model.frame_set,
+            )
+        components = model.condition(object_poses, via_points).components
+    return type(model)(
+        components, weights, model.frames, model.object_names, model.dim, duration, model.up,
+        {**model.summary, 'observed': len(phases)}, model.frame_set,
+    )
+
+
+def observed_part(demo: Demo, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the times (s from its start) and states of a demo's samples at phase <= fraction."""
+    keep = demo.phase <= fraction + 1e-12
+    return demo.times[keep] - demo.times[0], demo.states[keep]
+
+
+def errors_after(mean: np.ndarray, truth: np.ndarray, fraction: float) -> tuple[float, float]:
+    """
+    Return the mean position error after the observed fraction and the end error, m.
+
+    mean, truth: (len(ERROR_PHASES), D) at :data:`ERROR_PHASES`.
+    """
+    distance = np.linalg.norm(mean[:, :3] - truth[:, :3], axis=1)
+    return float(distance[ERROR_PHASES > fraction].mean()), float(distance[-1])
+
+
+def calibrate_observation(
+    model: TPProMP,
+    demos: Sequence[Demo],
+    fit: Callable[[list[Demo]], TPProMP] | None = None,
+    scales: Sequence[float] = TRUST_SCALES,
+    fractions: Sequence[float] = CALIBRATION_FRACTIONS,
+) -> TPProMP:
+    """
+    Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
+
+    Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
+    with this model's basis, frame set, components and up axis) observes the first
+    ``fractions`` of the held-out demo, duration unknown, and is conditioned with every
+    :class:`Trust` of ``scales`` x (plain, end kept), and not at all.  The rest-of-motion and
+    end errors of each, and of the static prediction, are averaged over the demos.  Kept: the
+    candidate of lowest mean rest error (over the fractions) among those whose mean end error
+    is at most the static one at every fraction (to :data:`END_TOLERANCE`).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model fit on ``demos``.
+    demos : sequence of Demo
+        Its training demos (3 or more).
+    fit : callable, optional
+        demos -> TPProMP, how the model was fit.
+    scales : sequence of float
+        Candidate trust scales s.
+    fractions : sequence of float
+        Observed fractions of each held-out demo.
+
+    Returns
+    -------
+    TPProMP
+        A copy of the model whose ``summary['observation_trust']`` holds the choice
+        (``scale``, None: no conditioning, and ``keep_end``) and the table: the candidates'
+        labels and their mean rest and end errors (m), per fraction, the static last.
+
+    """
+    demos = list(demos)
+    if len(demos) < 3:
+        raise TPProMPError(f'calibrate_observation: needs 3 or more demos, got {len(demos)}')
+    if fit is None:
+        def fit(train: list[Demo]) -> TPProMP:
+            return type(model).fit(train, model.basis, n_components=model.n_components,
+                                   frames=model.frame_set, up=model.up)
+    candidates = [None, *(Trust(float(s), keep) for keep in (False, True) for s in scales)]
+    # errors[k, f, j, 0 / 1]: rest / end error of candidate j (the last: static) on demo k
+    errors = np.zeros((len(demos), len(fractions), len(candidates) + 1, 2))
+    for k, held_out in enumerate(demos):
+        fold = fit(demos[:k] + demos[k + 1:])
+        truth = states_at(held_out, ERROR_PHASES)
+        static = fold.predict(held_out.frames, ERROR_PHASES)[0]
+        for f, fraction in enumerate(fractions):
+            t, y = _checked(fold, *observed_part(held_out, fraction))
+            T, weights, _ = estimate_duration(fold, held_out.frames, t, y)
+            for j, trust in enumerate(candidates):
+                seen = conditioned_on(fold, held_out.frames, np.minimum(t / T, 1.0), y, trust, T,
+                                      weights)
+                errors[k, f, j] = errors_after(
+                    seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
+            errors[k, f, -1] = errors_after(static, truth, fraction)
+    mean = errors.mean(axis=0)  # (F, J + 1, 2)
+    keeps_end = mean[:, :-1, 1] <= mean[:, -1:, 1] + END_TOLERANCE
+    # none keeps the end: argmin 0, no conditioning
+    best = np.argmin(np.where(keeps_end, mean[:, :-1, 0], np.inf), axis=1)
+    chosen = [candidates[j] for j in best]
+    table: dict[str, Any] = {
+        'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
+                  for c in chosen],
+        'fractions': list(fractions),
+        'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
+        'rest_m': mean[..., 0].tolist(),
+        'end_m': mean[..., 1].tolist(),
+    }
+    return type(model)(
+        model.components, model.mixture_weights, model.frames, model.object_names, model.dim,
+        model.duration, model.up, {**model.summary, TRUST_KEY: table}, model.frame_set,
+    )
