@@ -82,6 +82,9 @@ MAX_OBSERVED = 16
 #: Trust scales s of eq. O2 the leave-one-demo-out rule chooses among (variance factors on
 #: the model's own noise).
 TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
+#: Variances v (m^2) added to the likelihood of eq. O1 the leave-one-demo-out rule chooses
+#: among: the model's covariance from a few demos is overconfident about the shape.
+LIKELIHOOD_VARIANCES = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)
 #: Observed fractions of each held-out demo in :func:`calibrate_observation`.
 CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
 #: Phases the calibration measures errors at (the rest: those after the observed fraction).
@@ -187,22 +190,12 @@ def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray
     return np.maximum(grid, t_last), -0.5 * u**2 - logsumexp(-0.5 * u**2)
 
 
-def _hemisphere_signs(means: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Return signs (..., n, D) flipping each frame's quaternion means to the observed ones."""
-    signs = np.ones(means.shape)
-    if y.shape[1] == 7:
-        signs[..., 3:] = np.where(
-            np.einsum('...nd,nd->...n', means[..., 3:], y[:, 3:]) < 0, -1.0, 1.0
-        )[..., None]
-    return signs
-
-
 def joint_log_likelihood(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
-    states: np.ndarray,
+    positions: np.ndarray, extra_var: float = 0.0,
 ) -> np.ndarray:
     """
-    Return log N(y; mu_c, Sigma_c) (C, G) of the observed states under each component (eq. O1).
+    Return log N(y; mu_c, Sigma_c + v I) (C, G) of the observed positions per component (eq. O1).
 
     Parameters
     ----------
@@ -212,53 +205,51 @@ def joint_log_likelihood(
         The scene.
     phases : array, shape (G, n)
         The samples' phases under each candidate duration.
-    states : array, shape (n, E)
-        The observed world states, E = 3 (positions) or the model's 7.
+    positions : array, shape (n, 3)
+        The observed world positions, m.
+    extra_var : float
+        v, m^2: variance added to every observed coordinate (:func:`calibrate_observation`
+        chooses it, eq. O3).
 
     Returns
     -------
     array, shape (C, G)
-        Per component and duration, the log density of the n samples jointly: each frame's
+        Per component and duration, the log density of the n positions jointly: each frame's
         joint marginal at the phases (Phi_r Sigma_w,rr Phi_r^T + Sigma_eps, eq. 8) in the
-        world, the frames fused by one product of Gaussians (eq. 9).
+        world, the frames fused by one product of Gaussians (eq. 9).  Positions only: the
+        quaternions' sign and scale would need a noise model of their own.
 
     """
     maps, offsets = model.state_maps(object_poses)
+    maps, offsets = maps[:, :3, :3], offsets[:, :3]
     R, D, K = model.n_frames, model.dim, model.basis.n_features
     G, n = phases.shape
-    E = states.shape[1]
     psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
+    idx_n, idx_d = np.arange(n)[:, None], np.arange(3)[None, :]
     out = []
     for promp in model.components:
-        mean = promp.mean.reshape(R, D, K)
-        blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))
+        mean = promp.mean.reshape(R, D, K)[:, :3]
+        blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
         local_mean = np.einsum('gnk,rdk->grnd', psi, mean)
         half = np.einsum('gik,rdkel->girdel', psi, blocks)
         local_cov = np.einsum('girdel,gjl->gridje', half, psi)
-        idx_n, idx_d = np.arange(n), np.arange(D)
-        noise = promp.noise_var.reshape(R, D)
-        local_cov[:, :, idx_n[:, None], idx_d[None, :], idx_n[:, None], idx_d[None, :]] += (
-            noise[None, :, None, :]
-        )
-        # to the world: M_r mu + c_r, M_r Sigma M_r^T per sample (eq. 8)
+        local_cov[:, :, idx_n, idx_d, idx_n, idx_d] += promp.noise_var.reshape(R, D)[
+            None, :, None, :3
+        ]
+        # to the world: A_r mu + b_r, A_r Sigma A_r^T per sample (eq. 8)
         world_mean = np.einsum('rab,grnb->grna', maps, local_mean) + offsets[None, :, None, :]
         world_cov = np.einsum('rab,gribjc,rdc->griajd', maps, local_cov, maps)
-        signs = _hemisphere_signs(world_mean, states)
-        world_mean = (world_mean * signs)[..., :E].reshape(G, R, n * E)
-        s = signs[..., :E].reshape(G, R, n * E)
-        world_cov = world_cov[..., :E, :, :E].reshape(G, R, n * E, n * E) * (
-            s[..., :, None] * s[..., None, :]
-        )
-        precision = np.linalg.inv(world_cov)
+        precision = np.linalg.inv(world_cov.reshape(G, R, 3 * n, 3 * n))
         fused_cov = np.linalg.inv(precision.sum(axis=1))  # product of Gaussians (eq. 9)
         fused_cov = 0.5 * (fused_cov + np.swapaxes(fused_cov, -1, -2))
         fused_mean = np.einsum(
-            'gab,gb->ga', fused_cov, np.einsum('grab,grb->ga', precision, world_mean)
+            'gab,gb->ga', fused_cov,
+            np.einsum('grab,grb->ga', precision, world_mean.reshape(G, R, 3 * n)),
         )
-        L = np.linalg.cholesky(fused_cov)
-        r = np.linalg.solve(L, (states.reshape(-1) - fused_mean)[..., None])[..., 0]
+        L = np.linalg.cholesky(fused_cov + extra_var * np.eye(3 * n))
+        r = np.linalg.solve(L, (positions.reshape(-1) - fused_mean)[..., None])[..., 0]
         logdet = 2 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=-1)
-        out.append(-0.5 * ((r * r).sum(axis=-1) + logdet + n * E * math.log(2 * math.pi)))
+        out.append(-0.5 * ((r * r).sum(axis=-1) + logdet + 3 * n * math.log(2 * math.pi)))
     return np.array(out)
 
 
@@ -323,13 +314,16 @@ def observe(
 
 def estimate_duration(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
-    states: np.ndarray, duration: float | None = None,
+    states: np.ndarray, duration: float | None = None, extra_var: float | None = None,
 ) -> tuple[float, np.ndarray, float]:
     """
     Return the duration (s), the mode weights p(c | y) (C,) and log p(y) (eq. O1).
 
-    Arguments as :func:`observe`, checked; a given duration is used as is.
+    Arguments as :func:`observe`, checked; a given duration is used as is.  extra_var: the
+    likelihood's added variance (m^2), default the calibrated one (0 if never calibrated).
     """
+    if extra_var is None:
+        extra_var = model.summary.get(TRUST_KEY, {}).get('likelihood_var_m2', 0.0)
     if duration is None:
         grid, log_prior = duration_grid(model, times[-1])
     else:
@@ -339,7 +333,9 @@ def estimate_duration(
                 f's, got {duration}'
             )
         grid, log_prior = np.array([float(duration)]), np.zeros(1)
-    loglik = joint_log_likelihood(model, object_poses, times[None, :] / grid[:, None], states)
+    loglik = joint_log_likelihood(
+        model, object_poses, times[None, :] / grid[:, None], states[:, :3], extra_var
+    )
     log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
     total = logsumexp(log_joint)
     weights = np.exp(logsumexp(log_joint, axis=1) - total)
@@ -437,14 +433,16 @@ def observed_part(demo: Demo, fraction: float) -> tuple[np.ndarray, np.ndarray]:
     return demo.times[keep] - demo.times[0], demo.states[keep]
 
 
-def errors_after(mean: np.ndarray, truth: np.ndarray, fraction: float) -> tuple[float, float]:
+def errors_after(
+    mean: np.ndarray, truth: np.ndarray, fraction: float, phases: np.ndarray = ERROR_PHASES
+) -> tuple[float, float]:
     """
     Return the mean position error after the observed fraction and the end error, m.
 
-    mean, truth: (len(ERROR_PHASES), D) at :data:`ERROR_PHASES`.
+    mean, truth: (T, D) at ``phases`` (T,), the last one 1.
     """
     distance = np.linalg.norm(mean[:, :3] - truth[:, :3], axis=1)
-    return float(distance[ERROR_PHASES > fraction].mean()), float(distance[-1])
+    return float(distance[phases > fraction].mean()), float(distance[-1])
 
 
 def calibrate_observation(
@@ -453,6 +451,7 @@ def calibrate_observation(
     fit: Callable[[list[Demo]], TPProMP] | None = None,
     scales: Sequence[float] = TRUST_SCALES,
     fractions: Sequence[float] = CALIBRATION_FRACTIONS,
+    variances: Sequence[float] = LIKELIHOOD_VARIANCES,
 ) -> TPProMP:
     """
     Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
@@ -477,6 +476,9 @@ def calibrate_observation(
         Candidate trust scales s.
     fractions : sequence of float
         Observed fractions of each held-out demo.
+    variances : sequence of float
+        Candidate variances (m^2) added to the likelihood of eq. O1; the one of lowest mean
+        phase error of the held-out demos' last observed samples is kept (first).
 
     Returns
     -------
@@ -494,22 +496,33 @@ def calibrate_observation(
             return type(model).fit(train, model.basis, n_components=model.n_components,
                                    frames=model.frame_set, up=model.up)
     candidates = [None, *(Trust(float(s), keep) for keep in (False, True) for s in scales)]
-    # errors[k, f, j, 0 / 1]: rest / end error of candidate j (the last: static) on demo k
-    errors = np.zeros((len(demos), len(fractions), len(candidates) + 1, 2))
+    cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
     for k, held_out in enumerate(demos):
         fold = fit(demos[:k] + demos[k + 1:])
         truth = states_at(held_out, ERROR_PHASES)
         static = fold.predict(held_out.frames, ERROR_PHASES)[0]
-        for f, fraction in enumerate(fractions):
+        for fraction in fractions:
             t, y = _checked(fold, *observed_part(held_out, fraction))
-            T, weights, _ = estimate_duration(fold, held_out.frames, t, y)
-            for j, trust in enumerate(candidates):
-                seen = conditioned_on(fold, held_out.frames, np.minimum(t / T, 1.0), y, trust, T,
-                                      weights)
-                errors[k, f, j] = errors_after(
-                    seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
-            errors[k, f, -1] = errors_after(static, truth, fraction)
-    mean = errors.mean(axis=0)  # (F, J + 1, 2)
+            estimates = [estimate_duration(fold, held_out.frames, t, y, None, v)
+                         for v in variances]
+            cases.append((fold, held_out, truth, static, t, y, estimates))
+    # the likelihood's extra variance: the lowest mean phase error of the held-out demos
+    phase_errors = np.array([[abs(min(t[-1] / e[0], 1.0) - t[-1] / demo.duration)
+                              for e in estimates]
+                             for _, demo, _, _, t, _, estimates in cases])
+    v = int(np.argmin(phase_errors.mean(axis=0)))
+    # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
+    errors = np.zeros((len(cases), len(candidates) + 1, 2))
+    for i, (fold, held_out, truth, static, t, y, estimates) in enumerate(cases):
+        fraction = fractions[i % len(fractions)]
+        T, weights, _ = estimates[v]
+        for j, trust in enumerate(candidates):
+            seen = conditioned_on(fold, held_out.frames, np.minimum(t / T, 1.0), y, trust, T,
+                                  weights)
+            errors[i, j] = errors_after(
+                seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
+        errors[i, -1] = errors_after(static, truth, fraction)
+    mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
     keeps_end = mean[:, :-1, 1] <= mean[:, -1:, 1] + END_TOLERANCE
     # none keeps the end: argmin 0, no conditioning
     best = np.argmin(np.where(keeps_end, mean[:, :-1, 0], np.inf), axis=1)
@@ -517,10 +530,12 @@ def calibrate_observation(
     table: dict[str, Any] = {
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
                   for c in chosen],
+        'likelihood_var_m2': float(variances[v]),
         'fractions': list(fractions),
         'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
         'rest_m': mean[..., 0].tolist(),
         'end_m': mean[..., 1].tolist(),
+        'phase_error': phase_errors.mean(axis=0).tolist(),
     }
     return type(model)(
         model.components, model.mixture_weights, model.frames, model.object_names, model.dim,

@@ -1,0 +1,124 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Online prediction benchmark on the realistic recordings (issue 21).
+
+    .venv/bin/python bench/bench_online.py [--splits 30] [--seed 0] [--out out/bench_online]
+
+Per task of ``realistic.REALISTIC_TASKS`` and split i (``realistic_split(task, seed + i)``:
+6 training recordings at one drawn rate, durations 19 - 39 samples at it, so the demos differ
+in speed up to 2x, plus their own time warps), TP-ProMP is fit on the training recordings as
+exported (repeated stamps merged), one component (pouring: two, the left and the right pour),
+and its observation trust calibrated on them.  The test recording is observed as a live stream
+gives it: its true sample times from its start, its noisy tracked states.  With 10, 30 and
+50 % of it observed, duration unknown, the observed model is scored against the static
+prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, writes it
+(``online.md``) and, with matplotlib, ``online.png`` (error ratio vs observed fraction).
+"""
+
+import argparse
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100
+from tp_promp_ros.core.demos import Demo  # noqa: E402
+from tp_promp_ros.core.tppromp import TPProMP  # noqa: E402
+from tp_promp_ros.datasets.realistic import realistic_split  # noqa: E402
+from tp_promp_ros.datasets.realistic import REALISTIC_TASKS  # noqa: E402
+from tp_promp_ros.evaluation.online import evaluate_online  # noqa: E402
+from tp_promp_ros.evaluation.online import format_online_markdown  # noqa: E402
+from tp_promp_ros.evaluation.online import OBSERVED_FRACTIONS  # noqa: E402
+from tp_promp_ros.evaluation.protocol import Method  # noqa: E402
+from tp_promp_ros.evaluation.protocol import Split  # noqa: E402
+
+#: Mixture components per task: pouring has two modes.
+COMPONENTS = {'pouring': 2}
+
+
+def live(recording, name):
+    """Return a recording as a live stream gives it: true times, noisy states, tracked poses."""
+    return Demo(recording.truth.times, recording.states, dict(recording.frames), name)
+
+
+def splits(task, n, seed):
+    """Return ``n`` :class:`Split` s of realistic recordings of ``task``."""
+    out = []
+    for i in range(n):
+        s = realistic_split(task, seed=seed + i, n_test=2)
+        out.append(Split(i, tuple(r.demo() for r in s.train), live(s.test[1], 'validation'),
+                         live(s.test[0], 'test'), s.test[0].truth))
+    return out
+
+
+def plot(rows_by_task, path):
+    """Write the rest and end error ratios vs the observed fraction, one line per task."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), sharey=True)
+    for task, rows in rows_by_task.items():
+        fractions = [100 * r.fraction for r in rows]
+        ratios = np.array([r.ratios() for r in rows])
+        for ax, k in zip(axes, (0, 1)):
+            ax.plot(fractions, ratios[:, k], 'o-', label=task)
+    for ax, what in zip(axes, ('rest of the motion', 'end point')):
+        ax.axhline(1.0, color='k', lw=0.8)
+        ax.set(title=f'{what}: observed / static error', xlabel='observed [% of the motion]')
+        ax.grid(alpha=0.3)
+    axes[0].axhline(0.85, color='k', lw=0.8, ls=':')
+    axes[0].set_ylabel('ratio of mean errors')
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--splits', type=int, default=30)
+    ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--tasks', nargs='+', choices=REALISTIC_TASKS, default=REALISTIC_TASKS)
+    ap.add_argument('--out', type=Path, default=ROOT / 'out' / 'bench_online')
+    args = ap.parse_args()
+    rows_by_task, lines = {}, []
+    for task in args.tasks:
+        t0 = time.perf_counter()
+        n = COMPONENTS.get(task, 1)
+        method = Method(task, task, lambda train, val, n=n: TPProMP.fit(train, n_components=n))
+        rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed), [method],
+                                             OBSERVED_FRACTIONS)
+        print(f'{task}: {time.perf_counter() - t0:.0f} s', file=sys.stderr, flush=True)
+    for task, rows in rows_by_task.items():
+        table = format_online_markdown(rows)
+        lines += table if not lines else table[2:]
+    print('\n'.join(lines))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / 'online.md').write_text('\n'.join(lines) + '\n')
+    try:
+        plot(rows_by_task, args.out / 'online.png')
+    except ImportError:
+        print('matplotlib is not installed: no plot', file=sys.stderr)
+
+
+if __name__ == '__main__':
+    main()
