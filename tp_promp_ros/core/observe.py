@@ -85,6 +85,9 @@ TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
 #: Variances v (m^2) added to the likelihood of eq. O1 the leave-one-demo-out rule chooses
 #: among: the model's covariance from a few demos is overconfident about the shape.
 LIKELIHOOD_VARIANCES = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)
+#: Paired standard errors within which the simplest trust is taken, as ``fit_auto``'s
+#: ``auto_margin`` (core/auto.py MARGIN) takes the simplest settings.
+MARGIN = 0.75
 #: Observed fractions of each held-out demo in :func:`calibrate_observation`.
 CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
 #: Phases the calibration measures errors at (the rest: those after the observed fraction).
@@ -445,6 +448,34 @@ def errors_after(
     return float(distance[phases > fraction].mean()), float(distance[-1])
 
 
+def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float = MARGIN) -> int:
+    """
+    Return the simplest candidate within ``margin`` paired standard errors of the best (eq. O3).
+
+    Parameters
+    ----------
+    rest : array, shape (N, J)
+        Held-out rest-of-motion errors of J candidates, simplest first, on N demos.
+    allowed : array of bool, shape (J,)
+        The candidates that keep the end (the best is taken among these).
+    margin : float
+        Paired standard errors.
+
+    Returns
+    -------
+    int
+        The first allowed candidate j with mean(rest_j) <= mean(rest_best) + margin se_j,
+        se_j = sd(rest_j - rest_best) / sqrt(N); 0 when none is allowed.
+
+    """
+    means = np.where(allowed, rest.mean(axis=0), np.inf)
+    if not np.isfinite(means).any():
+        return 0
+    best = int(np.argmin(means))
+    se = (rest - rest[:, best:best + 1]).std(axis=0, ddof=1) / math.sqrt(len(rest))
+    return int(np.flatnonzero(allowed & (means <= means[best] + margin * se))[0])
+
+
 def calibrate_observation(
     model: TPProMP,
     demos: Sequence[Demo],
@@ -495,7 +526,9 @@ def calibrate_observation(
         def fit(train: list[Demo]) -> TPProMP:
             return type(model).fit(train, model.basis, n_components=model.n_components,
                                    frames=model.frame_set, up=model.up)
-    candidates = [None, *(Trust(float(s), keep) for keep in (False, True) for s in scales)]
+    # simplest first: no conditioning, then less trust before more, the end kept before not
+    candidates = [None, *(Trust(float(s), keep) for s in sorted(scales, reverse=True)
+                          for keep in (True, False))]
     cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
     for k, held_out in enumerate(demos):
         fold = fit(demos[:k] + demos[k + 1:])
@@ -523,10 +556,10 @@ def calibrate_observation(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
-    keeps_end = mean[:, :-1, 1] <= mean[:, -1:, 1] + END_TOLERANCE
-    # none keeps the end: argmin 0, no conditioning
-    best = np.argmin(np.where(keeps_end, mean[:, :-1, 0], np.inf), axis=1)
-    chosen = [candidates[j] for j in best]
+    rest = errors[..., 0].reshape(len(demos), len(fractions), -1)
+    chosen = [candidates[simplest_within_margin(rest[:, f, :-1], mean[f, :-1, 1] <= mean[f, -1, 1]
+                                                + END_TOLERANCE)]
+              for f in range(len(fractions))]
     table: dict[str, Any] = {
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
                   for c in chosen],

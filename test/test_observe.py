@@ -1,0 +1,135 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Online prediction (core/observe.py): phase and speed, conditioning, trust, modes (issue 21)."""
+
+import numpy as np
+import pytest
+
+from tp_promp_ros.core import Demo, RigidTransform, TPProMP, TPProMPError
+from tp_promp_ros.core.demos import states_at
+from tp_promp_ros.core.model_file import load_model, save_model
+from tp_promp_ros.core.observe import (
+    calibrate_observation,
+    errors_after,
+    observed_part,
+    Trust,
+    TRUST_KEY,
+)
+
+Z = np.linspace(0.0, 1.0, 51)
+
+
+def reach(rng, duration, side=0.0, name='demo', rate=20.0):
+    """
+    Return a demo from object a to object b at ``duration`` s: a minimum-jerk arc.
+
+    The arc bulges sideways by ``side`` m (the mode) and 0.1 m up; the objects are placed
+    at random around fixed spots; 1 mm noise.
+    """
+    a = np.array([0.4, -0.2, 0.0]) + rng.normal(0.0, 0.03, 3) * [1, 1, 0]
+    b = np.array([0.5, 0.2, 0.0]) + rng.normal(0.0, 0.03, 3) * [1, 1, 0]
+    t = np.arange(0.0, duration + 1e-9, 1.0 / rate)
+    u = t / t[-1]
+    s = 10 * u**3 - 15 * u**4 + 6 * u**5
+    bump = np.sin(np.pi * s)[:, None]
+    path = a + s[:, None] * (b - a) + bump * [side, 0.0, 0.1]
+    states = path + rng.normal(0.0, 0.001, path.shape)
+    yaw = rng.uniform(-0.2, 0.2, 2) / 2
+    frames = {o: RigidTransform.from_pose(p, [0.0, 0.0, np.sin(h), np.cos(h)])
+              for o, p, h in zip('ab', (a, b), yaw)}
+    return Demo(t, states, frames, name)
+
+
+@pytest.fixture(scope='module')
+def reaches():
+    rng = np.random.default_rng(4)
+    train = [reach(rng, d, name=f'demo_{i}') for i, d in enumerate([1.6, 2.0, 2.4, 2.8, 3.2])]
+    return train, reach(rng, 2.6, name='test')
+
+
+@pytest.fixture(scope='module')
+def model(reaches):
+    return TPProMP.fit(reaches[0])
+
+
+def test_observe_recovers_the_phase_and_duration_and_leaves_the_model(reaches, model):
+    _, test = reaches
+    before = [(c.mean.copy(), c.cov.copy()) for c in model.components], model.duration
+    times, states = observed_part(test, 0.4)
+    seen = model.observe(test.frames, times, states)
+    assert seen.duration == pytest.approx(2.6, rel=0.06)  # prior: 1.6 - 3.2 s
+    assert abs(seen.phase - times[-1] / 2.6) < 0.02
+    assert seen.model.duration == seen.duration and np.isfinite(seen.log_likelihood)
+    for (mean, cov), c in zip(before[0], model.components):
+        assert np.array_equal(mean, c.mean) and np.array_equal(cov, c.cov)
+    assert model.duration == before[1] and TRUST_KEY not in model.summary
+    # a given duration is used as is
+    assert model.observe(test.frames, times, states, duration=3.0).duration == 3.0
+
+
+def test_conditioning_improves_the_rest_and_keeping_the_end_keeps_it(reaches, model):
+    _, test = reaches
+    truth = states_at(test, Z)
+    times, states = observed_part(test, 0.4)
+    static = model.predict(test.frames, Z)
+    kept = model.observe(test.frames, times, states, duration=2.6, trust=Trust(1.0, True))
+    mean, cov = kept.model.predict(test.frames, Z)
+    assert np.allclose(mean[-1], static[0][-1], atol=1e-9)  # eq. O2: H_e mu_w' = H_e mu_w
+    assert np.allclose(cov[-1], static[1][-1], atol=1e-12)
+    rest_static, _ = errors_after(static[0], truth, 0.4, Z)
+    rest_kept, _ = errors_after(mean, truth, 0.4, Z)
+    assert rest_kept < 0.85 * rest_static
+
+
+def test_calibrated_trust_keeps_the_end_on_a_held_out_demo(reaches, model, tmp_path):
+    train, test = reaches
+    calibrated = calibrate_observation(model, train)
+    table = calibrated.summary[TRUST_KEY]
+    assert len(table['trust']) == len(table['fractions']) == 3
+    truth = states_at(test, Z)
+    times, states = observed_part(test, 0.3)
+    seen = calibrated.observe(test.frames, times, states)
+    rest, end = errors_after(seen.model.predict(test.frames, Z)[0], truth, 0.3, Z)
+    rest_static, end_static = errors_after(model.predict(test.frames, Z)[0], truth, 0.3, Z)
+    assert end <= end_static + 1e-9 and rest <= rest_static
+    # the choice survives the model file
+    loaded = load_model(save_model(calibrated, tmp_path / 'm.npz'), TPProMP)
+    again = loaded.observe(test.frames, times, states)
+    assert again.trust == seen.trust and again.duration == seen.duration
+
+
+def test_a_mixture_recognises_the_mode_being_executed():
+    rng = np.random.default_rng(7)
+    train = [reach(rng, 2.0 + 0.2 * i, side=side, name=f'demo_{i}_{side}')
+             for i in range(4) for side in (-0.15, 0.15)]
+    mixture = TPProMP.fit(train, n_components=2)
+    labels = mixture.train_labels.reshape(4, 2)  # demo i, side
+    assert (labels == labels[0]).all() and labels[0, 0] != labels[0, 1]  # one mode per side
+    for k, side in enumerate((-0.15, 0.15)):
+        test = reach(rng, 2.3, side=side, name='test')
+        seen = mixture.observe(test.frames, *observed_part(test, 0.3))
+        assert seen.mode_weights[labels[0, k]] > 0.95
+        assert np.allclose(seen.model.mixture_weights, seen.mode_weights)
+
+
+def test_bad_observations_are_refused(model, reaches):
+    frames = reaches[1].frames
+    good = np.zeros((3, 3))
+    for times, states in [([0.0, 0.1], good), ([0.0, np.nan, 0.2], good),
+                          ([0.2, 0.1, 0.3], good), ([0.0, 0.1, 0.2], np.zeros((3, 4)))]:
+        with pytest.raises(TPProMPError):
+            model.observe(frames, times, states)
+    with pytest.raises(TPProMPError):
+        model.observe(frames, [0.0, 0.5, 1.0], good, duration=0.5)
