@@ -33,8 +33,6 @@ from pathlib import Path
 import sys
 import time
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -68,31 +66,6 @@ def splits(task, n, seed):
     return out
 
 
-def plot(rows_by_task, path):
-    """Write the rest and end error ratios vs the observed fraction, one line per task."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), sharey=True)
-    for task, rows in rows_by_task.items():
-        fractions = [100 * r.fraction for r in rows]
-        ratios = np.array([r.ratios() for r in rows])
-        for ax, k in zip(axes, (0, 1)):
-            ax.plot(fractions, ratios[:, k], 'o-', label=task)
-    for ax, what in zip(axes, ('rest of the motion', 'end point')):
-        ax.axhline(1.0, color='k', lw=0.8)
-        ax.set(title=f'{what}: observed / static error', xlabel='observed [% of the motion]')
-        ax.grid(alpha=0.3)
-    axes[0].axhline(0.85, color='k', lw=0.8, ls=':')
-    axes[0].set_ylabel('ratio of mean errors')
-    axes[1].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--splits', type=int, default=30)
@@ -115,9 +88,11 @@ def main():
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'online.md').write_text('\n'.join(lines) + '\n')
     try:
-        plot(rows_by_task, args.out / 'online.png')
+        from tp_promp_ros.evaluation.plot import plot_online_ratios
     except ImportError:
         print('matplotlib is not installed: no plot', file=sys.stderr)
+    else:
+        plot_online_ratios(args.out / 'online.png', rows_by_task)
 
 
 if __name__ == '__main__':

@@ -56,6 +56,7 @@ PROG = 'tp-promp'
 FIGURE = 'tp_promp_demo.png'
 EVAL_MARKDOWN, EVAL_CSV = 'evaluation.md', 'evaluation.csv'
 EVAL_PREDICTIONS, EVAL_ERRORS = 'evaluation_predictions.png', 'evaluation_errors.png'
+EVAL_ONLINE, EVAL_ONLINE_PLOT = 'evaluation_online.md', 'evaluation_online.png'
 DEFAULT_OBJECT_TOPICS = (('object_a', '/object_a/pose'), ('object_b', '/object_b/pose'))
 #: Row labels of the error table, in print order.
 ROW_TP, ROW_COND, ROW_GLOBAL = 'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP + start/end'
@@ -288,6 +289,8 @@ def cmd_evaluate(args):
     methods = standard_methods(Basis(n_rbf=args.n_rbf), args.learner, endpoints, args.via_std,
                                paired_frames=args.paired_frames, n_modes=args.n_modes,
                                frames=args.frames)
+    if args.observe is not None:
+        return evaluate_observed(args, splits, methods, source, n_train)
     evaluation = evaluate(splits, [methods[k] for k in dict.fromkeys(args.methods)], args.phases,
                           _progress)
     print(
@@ -318,6 +321,53 @@ def cmd_evaluate(args):
     print()
     print('written: ' + ', '.join(str(p) for p in written))
     return 0
+
+
+def evaluate_observed(args, splits, methods, source, n_train):
+    """
+    `tp-promp evaluate --observe F1,F2,...`: online prediction against the static one.
+
+    The TP-ProMP methods of ``--methods`` only; prints the table, writes DIR/evaluation_online.md
+    and, unless --no-plot, DIR/evaluation_online.png.
+    """
+    from .evaluation.online import by_label
+    from .evaluation.online import evaluate_online
+    from .evaluation.online import format_online_markdown
+
+    chosen = [methods[k] for k in dict.fromkeys(args.methods) if k.startswith('tp-promp')]
+    if not chosen:
+        raise TPProMPError('--observe evaluates the TP-ProMP methods: give one of them in '
+                           '--methods (tp-promp, tp-promp-auto, tp-promp-gmm)')
+    rows = evaluate_online(splits, chosen, args.observe, args.phases, _progress)
+    observed = ', '.join(f'{100 * f:.0f}' for f in args.observe)
+    print(f'{PROG} evaluate --observe: {source}; {args.repeats} random splits (seed {args.seed}) '
+          f'of {n_train} training demos and 1 test demo, its first {observed} % observed, '
+          f'duration unknown; errors of the predicted mean at {args.phases} phases, means over '
+          'the splits')
+    print()
+    markdown = format_online_markdown(rows)
+    print('\n'.join(markdown))
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = [args.out / EVAL_ONLINE]
+    written[0].write_text('\n'.join(markdown) + '\n')
+    if not args.no_plot:
+        from .evaluation.plot import plot_online_ratios
+
+        written.append(plot_online_ratios(args.out / EVAL_ONLINE_PLOT, by_label(rows)))
+    print()
+    print('written: ' + ', '.join(str(p) for p in written))
+    return 0
+
+
+def _fractions(text):
+    """Parse --observe: comma-separated fractions in (0, 1)."""
+    try:
+        fractions = [float(f) for f in text.split(',')]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected fractions such as 0.1,0.3,0.5, got {text!r}')
+    if not fractions or not all(0.0 < f < 1.0 for f in fractions):
+        raise argparse.ArgumentTypeError(f'observed fractions must lie in (0, 1), got {text!r}')
+    return fractions
 
 
 def build_parser():
@@ -404,6 +454,11 @@ def build_parser():
     ev.add_argument(
         '--via-std', type=float, default=VIA_STD,
         help=f"std of the global ProMP's start/end via-points, metres (default {VIA_STD})")
+    ev.add_argument(
+        '--observe', type=_fractions, metavar='F1,F2,...',
+        help='online prediction instead of the comparison: observe the first F1, F2, ... of each '
+        'test motion (duration unknown) and compare the rest-of-motion, end and phase errors '
+        'with the static prediction, for the TP-ProMP methods of --methods (e.g. 0.1,0.3,0.5)')
     bags = ev.add_argument_group('bags (with --bags)')
     bags.add_argument('--gripper-topic', default='/gripper/pose',
                       help='gripper PoseStamped or TransformStamped topic')

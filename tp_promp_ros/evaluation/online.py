@@ -137,6 +137,14 @@ def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PH
     return rows
 
 
+def by_label(rows):
+    """Return label -> its :class:`OnlineRow` s, in row order."""
+    out = {}
+    for r in rows:
+        out.setdefault(r.label, []).append(r)
+    return out
+
+
 def format_online_markdown(rows):
     """Return the table as markdown lines: means over the splits, mm; ratios observed / static."""
     head = ['method', 'observed', 'rest static [mm]', 'rest observed [mm]', 'rest ratio',

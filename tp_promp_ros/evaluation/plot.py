@@ -232,3 +232,33 @@ def plot_evaluation_errors(path, evaluation, title='', dpi=90):
     _save_png(fig, path, dpi)
     plt.close(fig)
     return path
+
+
+def plot_online_ratios(path, rows_by_label, dpi=90):
+    """
+    Rest-of-motion and end error ratios (observed / static) vs the observed fraction; a PNG.
+
+    rows_by_label: label -> its :class:`~.online.OnlineRow` s, one line each; the dotted line
+    is issue 21's target for the rest (0.85).
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), sharey=True)
+    for (label, rows), color in zip(rows_by_label.items(), EVAL_COLORS):
+        fractions = [100 * r.fraction for r in rows]
+        ratios = np.array([r.ratios() for r in rows])
+        for ax, k in zip(axes, (0, 1)):
+            ax.plot(fractions, ratios[:, k], 'o-', color=color, label=label)
+    for ax, what in zip(axes, ('rest of the motion', 'end point')):
+        ax.axhline(1.0, color='k', lw=0.8)
+        ax.set(title=f'{what}: observed / static', xlabel='observed [% of the motion]')
+        ax.grid(alpha=0.3)
+    axes[0].axhline(0.85, color='k', lw=0.8, ls=':')
+    axes[0].set_ylabel('ratio of mean errors')
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    _save_png(fig, path, dpi)
+    plt.close(fig)
+    return path
