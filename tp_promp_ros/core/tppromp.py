@@ -64,7 +64,7 @@ from .frames import RigidTransform
 from .fusion import fuse_frames, fuse_positions, inverse_spd, to_world
 from .limits import weight_dimension_problem
 from .mixture import fit_mixture
-from .observe import Observation, observe as observe_motion, Trust
+from .observe import observe as observe_motion
 from .promp import ProMP, ViaPointUpdate
 
 
@@ -491,21 +491,9 @@ class TPProMP:
             self.frame_set,
         )
 
-    def observe(
-        self,
-        object_poses: Mapping[str, RigidTransform],
-        times: ArrayLike,
-        states: ArrayLike,
-        duration: float | None = None,
-        trust: Trust | None | str = 'calibrated',
-    ) -> Observation:
-        """
-        Follow a motion from its observed start: phase, speed, mode, conditioned model.
-
-        :func:`.observe.observe` (eq. O1-O3): ``times`` (n,) s from the motion start,
-        ``states`` (n, 3) or (n, 7); ``duration`` None estimates it.  This model is unchanged.
-        """
-        return observe_motion(self, object_poses, times, states, duration, trust)
+    #: Follow a motion from its observed start: phase, speed, mode and the conditioned model
+    #: (:func:`.observe.observe`, eq. O1-O3, with this model as ``model``).
+    observe = observe_motion
 
     def via_point_updates(
         self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]

@@ -25,8 +25,8 @@ against the test demo's truth at ``n_phases`` phases:
   static prediction (the object poses alone);
 - end: the position error at phase 1, both;
 - phase: |estimated - true phase| of the last observed sample;
-- mode (mixtures): whether the observation's most probable mode is the static model's mode
-  closest to the truth (by the mean error over all phases).
+- mode (mixtures): whether the most probable mode, static and after the observation, is the
+  mode closest to the truth (by the static modes' mean error over all phases).
 
 Ratios are of the means over the splits.  Units: metres in the arrays, mm in the tables.
 """
@@ -53,7 +53,8 @@ class OnlineRow:
     One method at one observed fraction, over the splits.
 
     rest, end: (splits, 2) errors (m), static then observed; phase_error (splits,); right_mode
-    (splits,) bool, or None for a single-mode model; trust: the trust each split used (label).
+    (splits, 2) bool, static then observed, or None for a single-mode model; trust: the trust
+    each split used (its label).
     """
 
     label: str
@@ -96,7 +97,8 @@ def observe_split(model, split, fractions, phases):
         mean = seen.model.predict(test.frames, phases)[0]
         (rest_s, end_s), (rest_o, end_o) = (errors_after(m, truth, fraction, phases)
                                             for m in (static, mean))
-        right = None if closest is None else int(np.argmax(seen.mode_weights)) == closest
+        right = None if closest is None else (model.best_component == closest,
+                                              int(np.argmax(seen.mode_weights)) == closest)
         out.append(((rest_s, rest_o), (end_s, end_o),
                     abs(seen.phase - float(test.phase[len(times) - 1])), right,
                     'none' if seen.trust is None else seen.trust.label()))
@@ -149,12 +151,13 @@ def format_online_markdown(rows):
     """Return the table as markdown lines: means over the splits, mm; ratios observed / static."""
     head = ['method', 'observed', 'rest static [mm]', 'rest observed [mm]', 'rest ratio',
             'end static [mm]', 'end observed [mm]', 'end ratio', 'phase error (mean / max)',
-            'right mode', 'splits']
+            'right mode (static -> observed)', 'splits']
     lines = ['| ' + ' | '.join(head) + ' |', '|---' + '|---:' * (len(head) - 1) + '|']
     for r in rows:
         rest, end = 1e3 * r.rest.mean(axis=0), 1e3 * r.end.mean(axis=0)
         rest_ratio, end_ratio = r.ratios()
-        mode = '-' if r.right_mode is None else f'{100 * r.right_mode.mean():.0f} %'
+        mode = ('-' if r.right_mode is None else
+                ' -> '.join(f'{100 * m:.0f} %' for m in r.right_mode.mean(axis=0)))
         lines.append(
             f'| {r.label} | {100 * r.fraction:.0f} % | {rest[0]:.1f} | {rest[1]:.1f} | '
             f'{rest_ratio:.2f}x | {end[0]:.1f} | {end[1]:.1f} | {end_ratio:.2f}x | '
