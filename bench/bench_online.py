@@ -22,7 +22,8 @@ Per task of ``realistic.REALISTIC_TASKS`` and split i (``realistic_split(task, s
 in speed up to 2x, plus their own time warps), TP-ProMP is fit on the training recordings as
 exported (repeated stamps merged), one component (pouring: two, the left and the right pour),
 and its observation trust calibrated on them.  The test recording is observed as a live stream
-gives it: its true sample times from its start, its noisy tracked states.  With 10, 30 and
+gives it: its true sample times from its start, its noisy tracked states (``--stamps
+export``: at its export stamps instead, the training demos' time base).  With 10, 30 and
 50 % of it observed, duration unknown, the observed model is scored against the static
 prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, writes it
 (``online.md``) and, with matplotlib, ``online.png`` (error ratio vs observed fraction).
@@ -56,13 +57,26 @@ def live(recording, name):
     return Demo(recording.truth.times, recording.states, dict(recording.frames), name)
 
 
-def splits(task, n, seed):
-    """Return ``n`` :class:`Split` s of realistic recordings of ``task``."""
+def exported(recording, name):
+    """Return a recording with its export stamps as the training demos have them, and its truth."""
+    merged = Demo(recording.times, recording.truth.states, dict(recording.truth.frames), name)
+    return recording.demo(), merged
+
+
+def splits(task, n, seed, stamps='live'):
+    """
+    Return ``n`` :class:`Split` s of realistic recordings of ``task``.
+
+    stamps 'live': the test recording at its true times (a live stream); 'export': at its export
+    stamps, the time base of the training demos (the truth too).
+    """
     out = []
     for i in range(n):
         s = realistic_split(task, seed=seed + i, n_test=2)
+        test, truth = ((live(s.test[0], 'test'), s.test[0].truth) if stamps == 'live'
+                       else exported(s.test[0], 'truth'))
         out.append(Split(i, tuple(r.demo() for r in s.train), live(s.test[1], 'validation'),
-                         live(s.test[0], 'test'), s.test[0].truth))
+                         test, truth))
     return out
 
 
@@ -72,14 +86,17 @@ def main():
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--tasks', nargs='+', choices=REALISTIC_TASKS, default=REALISTIC_TASKS)
     ap.add_argument('--out', type=Path, default=ROOT / 'out' / 'bench_online')
+    ap.add_argument('--stamps', choices=('live', 'export'), default='live',
+                    help="the test recording's time base: true times (live, default) or the "
+                    "training demos' export stamps (a check of what the time base costs)")
     args = ap.parse_args()
     rows_by_task, lines = {}, []
     for task in args.tasks:
         t0 = time.perf_counter()
         n = COMPONENTS.get(task, 1)
         method = Method(task, task, lambda train, val, n=n: TPProMP.fit(train, n_components=n))
-        rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed), [method],
-                                             OBSERVED_FRACTIONS)
+        rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps),
+                                             [method], OBSERVED_FRACTIONS)
         print(f'{task}: {time.perf_counter() - t0:.0f} s', file=sys.stderr, flush=True)
     for task, rows in rows_by_task.items():
         table = format_online_markdown(rows)

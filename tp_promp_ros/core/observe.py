@@ -20,12 +20,14 @@ the motion start):
 
 1. **Phase and speed** (eq. O1).  The phase is z = t / T for the motion's unknown duration T.
    Over a grid of durations, with the training durations as a log-normal prior,
-   p(T, c | y) ~ pi_c p(T) N(y; mu_c(t / T), Sigma_c(t / T)), where N(mu_c, Sigma_c) is
-   component c's *joint* distribution of the observed samples in the world: each frame's joint
-   marginal over the observed phases (weights integrated out, eq. 8) mapped to the world and
-   the frames fused by one product of Gaussians (eq. 9), so the observation is scored once,
-   not once per frame.  The duration is the posterior's mode; the mixture weights are
-   p(c | y) = sum_T p(T, c | y) (the mode being executed is recognised).
+   p(T, c | y) ~ pi_c p(T) N(y; mu_c(t / T), Sigma_c(t / T) + v I), where N(mu_c, Sigma_c) is
+   component c's *joint* distribution of the observed positions in the world: each frame's
+   joint marginal over the observed phases (weights integrated out, eq. 8) mapped to the world
+   and the frames fused by one product of Gaussians (eq. 9), so the observation is scored
+   once, not once per frame.  The duration is the posterior's mode; the mixture weights are
+   p(c | y) = sum_T p(T, c | y) (the mode being executed is recognised).  v, a variance on
+   every coordinate, is chosen by leave-one-demo-out phase error (step 3): a covariance
+   learned from a few demos is overconfident about the shape of the motion.
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
    via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
    a copy of the same observation, so each copy carries 1 / R of its information (R frames;
@@ -41,13 +43,16 @@ the motion start):
 3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, and whether
    the end is kept, are chosen by leave-one-demo-out on the training demos, the way
    ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
-   model fit on the others (duration unknown), and among no conditioning and
-   :data:`TRUST_SCALES` x (plain, end kept) the candidate with the lowest mean rest-of-motion
-   error is kept whose mean end error is at most the static prediction's at every fraction.
-   Why: with 5 - 8 demos the learned start -> end correlations are partly noise (the plain
-   update drags the goal: issue 21), yet on some tasks they are real and the plain update
-   improves the end as well; which holds is a property of the demos, which only held-out
-   demos measure.  Phase and mode (step 1) need no trust.
+   model fit on the others (duration unknown), and, per fraction, among no conditioning and
+   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error is at most the static
+   prediction's, the simplest candidate (no conditioning, then less trust, the end kept before
+   plain) within :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error
+   is kept (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
+   nearest its estimated phase.  Why: with 5 - 8 demos the learned start -> end correlations
+   are partly noise (the plain update drags the goal: issue 21), yet on some tasks they are
+   real and the plain update improves the end as well; which holds is a property of the
+   demos, which only held-out demos measure, and a margin keeps a choice the held-out demos
+   cannot tell from no conditioning from being taken.
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
@@ -489,11 +494,12 @@ def calibrate_observation(
 
     Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
     with this model's basis, frame set, components and up axis) observes the first
-    ``fractions`` of the held-out demo, duration unknown, and is conditioned with every
-    :class:`Trust` of ``scales`` x (plain, end kept), and not at all.  The rest-of-motion and
-    end errors of each, and of the static prediction, are averaged over the demos.  Kept: the
-    candidate of lowest mean rest error (over the fractions) among those whose mean end error
-    is at most the static one at every fraction (to :data:`END_TOLERANCE`).
+    ``fractions`` of the held-out demo, duration unknown.  First the likelihood's added
+    variance (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
+    every :class:`Trust` of ``scales`` x (end kept, plain), and not at all, and the
+    rest-of-motion and end errors of each, and of the static prediction, are taken per demo and
+    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates whose
+    mean end error is at most the static one (to :data:`END_TOLERANCE`).
 
     Parameters
     ----------
