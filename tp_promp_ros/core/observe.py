@@ -233,20 +233,21 @@ def joint_log_likelihood(
     R, D, K = model.n_frames, model.dim, model.basis.n_features
     G, n = phases.shape
     psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
-    idx_n, idx_d = np.arange(n)[:, None], np.arange(3)[None, :]
+    idx_n = np.arange(n)
     out = []
     for promp in model.components:
         mean = promp.mean.reshape(R, D, K)[:, :3]
         blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
-        local_mean = np.einsum('gnk,rdk->grnd', psi, mean)
-        half = np.einsum('gik,rdkel->girdel', psi, blocks)
-        local_cov = np.einsum('girdel,gjl->gridje', half, psi)
-        local_cov[:, :, idx_n, idx_d, idx_n, idx_d] += promp.noise_var.reshape(R, D)[
-            None, :, None, :3
-        ]
+        # psi_i^T Sigma_w[r, d, e] psi_j as (G, R, n, n, 3, 3): matrix products, no einsum
+        local_cov = (psi[:, None, None, None] @ blocks.transpose(0, 1, 3, 2, 4)[None]
+                     @ np.swapaxes(psi, 1, 2)[:, None, None, None]).transpose(0, 1, 4, 5, 2, 3)
+        local_cov[:, :, idx_n, idx_n] += np.einsum(
+            'rd,de->rde', promp.noise_var.reshape(R, D)[:, :3], np.eye(3))[None, :, None]
         # to the world: A_r mu + b_r, A_r Sigma A_r^T per sample (eq. 8)
-        world_mean = np.einsum('rab,grnb->grna', maps, local_mean) + offsets[None, :, None, :]
-        world_cov = np.einsum('rab,gribjc,rdc->griajd', maps, local_cov, maps)
+        local_mean = (psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3).transpose(0, 2, 1, 3)
+        world_mean = local_mean @ np.swapaxes(maps, 1, 2)[None] + offsets[None, :, None, :]
+        A = maps[None, :, None, None]
+        world_cov = (A @ local_cov @ np.swapaxes(A, -1, -2)).transpose(0, 1, 2, 4, 3, 5)
         precision = np.linalg.inv(world_cov.reshape(G, R, 3 * n, 3 * n))
         fused_cov = np.linalg.inv(precision.sum(axis=1))  # product of Gaussians (eq. 9)
         fused_cov = 0.5 * (fused_cov + np.swapaxes(fused_cov, -1, -2))
