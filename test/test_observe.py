@@ -133,3 +133,6 @@ def test_bad_observations_are_refused(model, reaches):
             model.observe(frames, times, states)
     with pytest.raises(TPProMPError):
         model.observe(frames, [0.0, 0.5, 1.0], good, duration=0.5)
+    # the motion's first sample alone: phase 0, the prior's duration
+    start = model.observe(frames, [0.0], reaches[1].states[:1])
+    assert start.phase == 0.0 and 1.6 < start.duration < 3.2

@@ -165,10 +165,10 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
         )
     if not (np.isfinite(t).all() and np.isfinite(y).all()):
         raise TPProMPError('observe: times and states must be finite')
-    if t[0] < 0 or np.any(np.diff(t) < 0) or t[-1] <= 0:
+    if t[0] < 0 or np.any(np.diff(t) < 0):
         raise TPProMPError(
-            'observe: times must be seconds from the motion start, non-decreasing, >= 0, the '
-            f'last one > 0; got {t[0]:.6g} .. {t[-1]:.6g}'
+            'observe: times must be seconds from the motion start, non-decreasing and >= 0; '
+            f'got {t[0]:.6g} .. {t[-1]:.6g}'
         )
     y = y[:, :model.dim]  # a position-only model uses the positions
     if y.shape[1] == 7:
