@@ -19,15 +19,17 @@ Three steps, for a scene (object poses) and the gripper states y_i seen at times
 the motion start):
 
 1. **Phase and speed** (eq. O1).  The phase is z = t / T for the motion's unknown duration T.
-   Over a grid of durations, with the training durations as a log-normal prior,
-   p(T, c | y) ~ pi_c p(T) N(y; mu_c(t / T), Sigma_c(t / T) + v I), where N(mu_c, Sigma_c) is
-   component c's *joint* distribution of the observed positions in the world: each frame's
-   joint marginal over the observed phases (weights integrated out, eq. 8) mapped to the world
-   and the frames fused by one product of Gaussians (eq. 9), so the observation is scored
-   once, not once per frame.  The duration is the posterior's mode; the mixture weights are
-   p(c | y) = sum_T p(T, c | y) (the mode being executed is recognised).  v, a variance on
-   every coordinate, is chosen by leave-one-demo-out phase error (step 3): a covariance
-   learned from a few demos is overconfident about the shape of the motion.
+   Over a grid of durations, with the training durations as a log-normal prior p(T), each
+   candidate T and mode c is scored by N(y; mu_c(t / T), Sigma_c(t / T)), component c's
+   *joint* distribution of the observed positions in the world: each frame's joint marginal
+   over the observed phases (weights integrated out, eq. 8) mapped to the world and the frames
+   fused by one product of Gaussians (eq. 9), so the observation is scored once, not once per
+   frame.  The duration is the mode of the generalised posterior p(T) p(y | T)^eta, the
+   learning rate eta in [0, 1] chosen by leave-one-demo-out phase error (step 3; SafeBayes,
+   Grunwald 2012): a covariance learned from a few demos is overconfident about the shape of
+   the motion, and eta = 0 (the prior) is kept when the observation misleads the held-out
+   demos.  The mixture weights are p(c | y, T) at that duration (the mode being executed is
+   recognised).
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
    via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
    a copy of the same observation, so each copy carries 1 / R of its information (R frames;
@@ -87,9 +89,9 @@ MAX_OBSERVED = 16
 #: Trust scales s of eq. O2 the leave-one-demo-out rule chooses among (variance factors on
 #: the model's own noise).
 TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
-#: Variances v (m^2) added to the likelihood of eq. O1 the leave-one-demo-out rule chooses
-#: among: the model's covariance from a few demos is overconfident about the shape.
-LIKELIHOOD_VARIANCES = (0.0, 1e-5, 1e-4, 1e-3, 1e-2)
+#: Learning rates of the duration's generalised posterior p(T) p(y | T)^rate (eq. O1) the
+#: leave-one-demo-out rule chooses among; 0: the prior alone.
+DURATION_RATES = (1.0, 0.25, 0.0625, 0.015625, 0.0)
 #: Paired standard errors within which the simplest trust is taken, as ``fit_auto``'s
 #: ``auto_margin`` (core/auto.py MARGIN) takes the simplest settings.
 MARGIN = 0.75
@@ -200,10 +202,10 @@ def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray
 
 def joint_log_likelihood(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
-    positions: np.ndarray, extra_var: float = 0.0,
+    positions: np.ndarray,
 ) -> np.ndarray:
     """
-    Return log N(y; mu_c, Sigma_c + v I) (C, G) of the observed positions per component (eq. O1).
+    Return log N(y; mu_c, Sigma_c) (C, G) of the observed positions per component (eq. O1).
 
     Parameters
     ----------
@@ -215,9 +217,6 @@ def joint_log_likelihood(
         The samples' phases under each candidate duration.
     positions : array, shape (n, 3)
         The observed world positions, m.
-    extra_var : float
-        v, m^2: variance added to every observed coordinate (:func:`calibrate_observation`
-        chooses it, eq. O3).
 
     Returns
     -------
@@ -255,7 +254,7 @@ def joint_log_likelihood(
             'gab,gb->ga', fused_cov,
             np.einsum('grab,grb->ga', precision, world_mean.reshape(G, R, 3 * n)),
         )
-        L = np.linalg.cholesky(fused_cov + extra_var * np.eye(3 * n))
+        L = np.linalg.cholesky(fused_cov)
         r = np.linalg.solve(L, (positions.reshape(-1) - fused_mean)[..., None])[..., 0]
         logdet = 2 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=-1)
         out.append(-0.5 * ((r * r).sum(axis=-1) + logdet + 3 * n * math.log(2 * math.pi)))
@@ -313,7 +312,8 @@ def observe(
 
     """
     t, y = _checked(model, times, states)
-    T, weights, total = estimate_duration(model, object_poses, t, y, duration)
+    T, weights, total = duration_estimate(
+        model, *duration_terms(model, object_poses, t, y, duration))
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
@@ -321,18 +321,15 @@ def observe(
     return Observation(conditioned, float(phases[-1]), T, total, weights, phases, trust)
 
 
-def estimate_duration(
+def duration_terms(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
-    states: np.ndarray, duration: float | None = None, extra_var: float | None = None,
-) -> tuple[float, np.ndarray, float]:
+    states: np.ndarray, duration: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Return the duration (s), the mode weights p(c | y) (C,) and log p(y) (eq. O1).
+    Return the candidate durations (G,), their log prior (G,) and log-likelihoods (C, G) (eq. O1).
 
-    Arguments as :func:`observe`, checked; a given duration is used as is.  extra_var: the
-    likelihood's added variance (m^2), default the calibrated one (0 if never calibrated).
+    Arguments as :func:`observe`, checked; a given duration is the only candidate.
     """
-    if extra_var is None:
-        extra_var = model.summary.get(TRUST_KEY, {}).get('likelihood_var_m2', 0.0)
     if duration is None:
         grid, log_prior = duration_grid(model, times[-1])
     else:
@@ -342,13 +339,32 @@ def estimate_duration(
                 f's, got {duration}'
             )
         grid, log_prior = np.array([float(duration)]), np.zeros(1)
-    loglik = joint_log_likelihood(
-        model, object_poses, times[None, :] / grid[:, None], states[:, :3], extra_var
-    )
-    log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
-    total = logsumexp(log_joint)
-    weights = np.exp(logsumexp(log_joint, axis=1) - total)
-    return float(grid[np.argmax(logsumexp(log_joint, axis=0))]), weights, float(total)
+    loglik = joint_log_likelihood(model, object_poses, times[None, :] / grid[:, None],
+                                  states[:, :3])
+    return grid, log_prior, loglik
+
+
+def duration_estimate(
+    model: TPProMP, grid: np.ndarray, log_prior: np.ndarray, loglik: np.ndarray,
+    rate: float | None = None,
+) -> tuple[float, np.ndarray, float]:
+    """
+    Return the duration (s), the mode weights (C,) and log p(y) from :func:`duration_terms`.
+
+    The duration is the mode of p(T) p(y | T)^rate (eq. O1; rate 1: the posterior, 0: the
+    prior's mode; default the calibrated rate, 1 if never calibrated): a generalised posterior
+    whose learning rate is chosen on held-out demos (SafeBayes, Grunwald 2012), since a
+    covariance learned from a few demos is overconfident about the motion's shape.  The mode
+    weights are p(c | y, T) at that duration; log p(y) integrates the durations and modes.
+    """
+    if rate is None:
+        rate = model.summary.get(TRUST_KEY, {}).get('duration_rate', 1.0)
+    log_pi = np.log(np.maximum(model.mixture_weights, 1e-300))
+    mixed = logsumexp(log_pi[:, None] + loglik, axis=0)  # log p(y | T), (G,)
+    g = int(np.argmax(log_prior + rate * mixed))
+    log_w = log_pi + loglik[:, g]
+    return (float(grid[g]), np.exp(log_w - logsumexp(log_w)),
+            float(logsumexp(log_prior + mixed)))
 
 
 def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
@@ -488,15 +504,15 @@ def calibrate_observation(
     fit: Callable[[list[Demo]], TPProMP] | None = None,
     scales: Sequence[float] = TRUST_SCALES,
     fractions: Sequence[float] = CALIBRATION_FRACTIONS,
-    variances: Sequence[float] = LIKELIHOOD_VARIANCES,
+    rates: Sequence[float] = DURATION_RATES,
 ) -> TPProMP:
     """
     Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
 
     Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
     with this model's basis, frame set, components and up axis) observes the first
-    ``fractions`` of the held-out demo, duration unknown.  First the likelihood's added
-    variance (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
+    ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
+    (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
     every :class:`Trust` of ``scales`` x (end kept, plain), and not at all, and the
     rest-of-motion and end errors of each, and of the static prediction, are taken per demo and
     fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates whose
@@ -514,9 +530,9 @@ def calibrate_observation(
         Candidate trust scales s.
     fractions : sequence of float
         Observed fractions of each held-out demo.
-    variances : sequence of float
-        Candidate variances (m^2) added to the likelihood of eq. O1; the one of lowest mean
-        phase error of the held-out demos' last observed samples is kept (first).
+    rates : sequence of float
+        Candidate learning rates of the duration's posterior (eq. O1); the one of lowest mean
+        phase error of the held-out demos' last observed samples is kept (the first of equals).
 
     Returns
     -------
@@ -543,10 +559,10 @@ def calibrate_observation(
         static = fold.predict(held_out.frames, ERROR_PHASES)[0]
         for fraction in fractions:
             t, y = _checked(fold, *observed_part(held_out, fraction))
-            estimates = [estimate_duration(fold, held_out.frames, t, y, None, v)
-                         for v in variances]
+            terms = duration_terms(fold, held_out.frames, t, y)
+            estimates = [duration_estimate(fold, *terms, rate) for rate in rates]
             cases.append((fold, held_out, truth, static, t, y, estimates))
-    # the likelihood's extra variance: the lowest mean phase error of the held-out demos
+    # the duration's learning rate: the lowest mean phase error of the held-out demos
     phase_errors = np.array([[abs(min(t[-1] / e[0], 1.0) - t[-1] / demo.duration)
                               for e in estimates]
                              for _, demo, _, _, t, _, estimates in cases])
@@ -570,7 +586,7 @@ def calibrate_observation(
     table: dict[str, Any] = {
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
                   for c in chosen],
-        'likelihood_var_m2': float(variances[v]),
+        'duration_rate': float(rates[v]),
         'fractions': list(fractions),
         'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
         'rest_m': mean[..., 0].tolist(),
