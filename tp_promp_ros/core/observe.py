@@ -46,10 +46,11 @@ the motion start):
    the end is kept, are chosen by leave-one-demo-out on the training demos, the way
    ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
    model fit on the others (duration unknown), and, per fraction, among no conditioning and
-   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error is at most the static
-   prediction's, the simplest candidate (no conditioning, then less trust, the end kept before
-   plain) within :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error
-   is kept (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
+   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error plus :data:`MARGIN` paired
+   standard errors is at most the static prediction's (:func:`keeps_end`), the simplest
+   candidate (no conditioning, then less trust, the end kept before plain) within
+   :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error is kept
+   (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
    nearest its estimated phase.  Why: with 5 - 8 demos the learned start -> end correlations
    are partly noise (the plain update drags the goal: issue 21), yet on some tasks they are
    real and the plain update improves the end as well; which holds is a property of the
@@ -470,6 +471,30 @@ def errors_after(
     return float(distance[phases > fraction].mean()), float(distance[-1])
 
 
+def keeps_end(end: np.ndarray, margin: float = MARGIN) -> np.ndarray:
+    """
+    Return which candidates keep the end: mean error + ``margin`` paired SE <= the static one.
+
+    Parameters
+    ----------
+    end : array, shape (N, J + 1)
+        Held-out end errors of J candidates and, last, of the static prediction, on N demos.
+    margin : float
+        Paired standard errors.
+
+    Returns
+    -------
+    array of bool, shape (J,)
+        mean(end_j) + margin se_j <= mean(end_static) (to :data:`END_TOLERANCE`), se_j =
+        sd(end_j - end_static) / sqrt(N): an end the held-out demos cannot tell from a worse
+        one is not kept.
+
+    """
+    diff = end[:, :-1] - end[:, -1:]
+    se = diff.std(axis=0, ddof=1) / math.sqrt(len(end))
+    return diff.mean(axis=0) + margin * se <= END_TOLERANCE
+
+
 def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float = MARGIN) -> int:
     """
     Return the simplest candidate within ``margin`` paired standard errors of the best (eq. O3).
@@ -515,8 +540,8 @@ def calibrate_observation(
     (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
     every :class:`Trust` of ``scales`` x (end kept, plain), and not at all, and the
     rest-of-motion and end errors of each, and of the static prediction, are taken per demo and
-    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates whose
-    mean end error is at most the static one (to :data:`END_TOLERANCE`).
+    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates that keep
+    the end (:func:`keeps_end`).
 
     Parameters
     ----------
@@ -579,9 +604,8 @@ def calibrate_observation(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
-    rest = errors[..., 0].reshape(len(demos), len(fractions), -1)
-    chosen = [candidates[simplest_within_margin(rest[:, f, :-1], mean[f, :-1, 1] <= mean[f, -1, 1]
-                                                + END_TOLERANCE)]
+    rest, end = errors.reshape(len(demos), len(fractions), -1, 2).transpose(3, 1, 0, 2)
+    chosen = [candidates[simplest_within_margin(rest[f, :, :-1], keeps_end(end[f]))]
               for f in range(len(fractions))]
     table: dict[str, Any] = {
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
