@@ -579,7 +579,11 @@ def calibrate_observation(
                           for keep in (True, False))]
     cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
     for k, held_out in enumerate(demos):
-        fold = fit(demos[:k] + demos[k + 1:])
+        try:
+            fold = fit(demos[:k] + demos[k + 1:])
+        except TPProMPError as e:
+            raise TPProMPError(f'calibrate_observation: the fit without demo {k} '
+                               f'({held_out.name!r}) failed: {e}') from None
         truth = states_at(held_out, ERROR_PHASES)
         static = fold.predict(held_out.frames, ERROR_PHASES)[0]
         for fraction in fractions:
