@@ -28,7 +28,7 @@ the motion start):
    learning rate eta in [0, 1] chosen by leave-one-demo-out phase error (step 3; SafeBayes,
    Grunwald 2012): a covariance learned from a few demos is overconfident about the shape of
    the motion, and eta = 0 (the prior) is kept when the observation misleads the held-out
-   demos.  The mixture weights are p(c | y, T) at that duration (the mode being executed is
+   demos.  The mixture weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is
    recognised).
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
    via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
@@ -356,16 +356,16 @@ def duration_estimate(
     prior's mode; default the calibrated rate, 1 if never calibrated): a generalised posterior
     whose learning rate is chosen on held-out demos (SafeBayes, Grunwald 2012), since a
     covariance learned from a few demos is overconfident about the motion's shape.  The mode
-    weights are p(c | y, T) at that duration; log p(y) integrates the durations and modes.
+    weights are p(c | y) = sum_T p(c, T | y), the durations integrated out with their prior;
+    log p(y) integrates the durations and modes.
     """
     if rate is None:
         rate = model.summary.get(TRUST_KEY, {}).get('duration_rate', 1.0)
-    log_pi = np.log(np.maximum(model.mixture_weights, 1e-300))
-    mixed = logsumexp(log_pi[:, None] + loglik, axis=0)  # log p(y | T), (G,)
+    log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
+    total = logsumexp(log_joint)  # log p(y)
+    mixed = logsumexp(log_joint, axis=0) - log_prior  # log p(y | T), (G,)
     g = int(np.argmax(log_prior + rate * mixed))
-    log_w = log_pi + loglik[:, g]
-    return (float(grid[g]), np.exp(log_w - logsumexp(log_w)),
-            float(logsumexp(log_prior + mixed)))
+    return float(grid[g]), np.exp(logsumexp(log_joint, axis=1) - total), float(total)
 
 
 def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
