@@ -60,6 +60,16 @@ The stopping check fits each of --stop-shapes with the default tolerance and
 with 500 iterations (tol=0), and prints the largest difference of the
 predicted world mean and standard deviation at 100 phases (metres).
 
+Realistic shape (--realistic N, default 6; 0 skips): N realistic pick-and-place
+recordings (datasets/realistic.py at 20 - 30 samples, every demo at phases of
+its own, tracker noise; positions only), frames 'all' (2 objects: 4 frames),
+21 RBFs (K = 25, p = 300), seeds --seed .. --seed + 4, one fit each per repeat.
+Where the synthetic shapes share one phase set, these take 5 - 8 EM
+iterations from the prior's block-diagonal mode.  The baseline in the same
+process is EM started from that mode as a full matrix (no phase over
+block-diagonal covariances: the algorithm before it); the stopping check
+compares both with 500 iterations.
+
 Timings are medians over repeats (min beside it); PASS/MISS against the
 issue's targets is judged on the median.  --threads N sets
 OPENBLAS_NUM_THREADS before numpy loads.
@@ -99,6 +109,7 @@ sys.path.insert(0, str(ROOT))
 from tp_promp_ros.core import TPProMP  # noqa: E402
 from tp_promp_ros.core import ViaPoint  # noqa: E402
 from tp_promp_ros.core.frame_sets import frame_trajectories  # noqa: E402
+from tp_promp_ros.datasets.realistic import REALISTIC, realistic_recordings  # noqa: E402
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place_scene  # noqa: E402
@@ -112,6 +123,7 @@ PROBE_N = 512
 TARGET_MS = {
     ('fit', '6x23'): 60.0,
     ('fit', '10x100'): 150.0,
+    ('fit', 'realistic'): 40.0,
     ('predict', 23): 0.1,
     ('predict', 100): 0.5,
     ('condition', 23): 0.5,
@@ -350,12 +362,76 @@ def leave_one_out(demos, full, scene):
         f'largest difference of predicted mean / std, warm - cold: {diff:.1e} m')
 
 
+def realistic_fits(n, args):
+    """
+    Realistic recordings, 4 frames, 21 RBFs: rows of our fit against the full-start EM.
+
+    Returns (rows, stopping-check rows (label, n_iter, mean diff, std diff)).
+    """
+    from tp_promp_ros.core import Demo, ProMP
+    from tp_promp_ros.core.basis import Basis
+    from tp_promp_ros.core.promp import niw_prior, Statistics
+
+    config = dataclasses.replace(REALISTIC, samples=(20, 30))
+    sets = []
+    for seed in range(args.seed, args.seed + 5):
+        recordings = realistic_recordings('pick_place', n, seed=seed, config=config)
+        sets.append([Demo(r.times, r.states[:, :3], dict(r.frames), r.name) for r in recordings])
+    basis = Basis()
+
+    def full_start(demos):
+        """Return a ProMP at the prior's mode, a full matrix: EM without the block phase."""
+        trajectories = frame_trajectories(demos, TPProMP.fit(demos, frames='all',
+                                                             max_iter=1).frames)
+        stats = Statistics(basis, trajectories)
+        N, K, M = stats.B.shape
+        W = stats.ridge_weights(1e-6)
+        sigma0 = niw_prior(W, np.ones(N), M, K)[2]
+        return ProMP(basis, W.mean(axis=0), sigma0, np.maximum(stats.residual_var(W), 1e-12))
+
+    starts = [full_start(d) for d in sets]
+    fits = {'ours': [], 'full start': []}
+
+    def fit_all(how):
+        fits[how] = [TPProMP.fit(d, basis=basis, frames='all',
+                                 **({'init': s} if how == 'full start' else {}))
+                     for d, s in zip(sets, starts)]
+    t_ours = timings(lambda: fit_all('ours'), args.fit_repeats) / len(sets)
+    t_base = timings(lambda: fit_all('full start'), max(args.fit_repeats // 3, 3)) / len(sets)
+    samples = sorted({len(d.times) for demos in sets for d in demos})
+    iters = {how: [f.summary['n_iter'] for f in fs] for how, fs in fits.items()}
+    print(f'\n## realistic: {n} demos x {samples[0]} - {samples[-1]} samples, 4 frames, '
+          f'{fits["ours"][0].promp.n_weights} stacked weights, {len(sets)} seeds; EM iterations '
+          f'{iters["ours"]} (full start: {iters["full start"]})')
+    p, K = fits['ours'][0].promp.n_weights, basis.n_features
+    # flops of the full iterations and the first (block-diagonal) one; the other block-diagonal
+    # iterations cost M K^3 per demo, left out
+    flops = np.mean([fit_flops(n, n, sum(len(d.times) for d in demos), p // K, K,
+                               f.summary['n_iter'] - f.summary['n_block_iter'])[0]
+                     for demos, f in zip(sets, fits['ours'])])
+    rows = [(f'EM fit realistic {n} demos (baseline: full start)', ('fit', 'realistic'), t_ours,
+             t_base, flops, f'{np.mean(iters["ours"]):.1f} / {np.mean(iters["full start"]):.1f}')]
+    z = np.linspace(0.0, 1.0, 100)
+    stops = []
+    for demos, start in zip(sets, starts):
+        scene = dict(demos[0].frames)
+        long = TPProMP.fit(demos, basis=basis, frames='all', max_iter=STOP_ITER, tol=0.0)
+        for how, fit in (('ours', TPProMP.fit(demos, basis=basis, frames='all')),
+                         ('full start', TPProMP.fit(demos, basis=basis, frames='all',
+                                                    init=start))):
+            (m1, c1), (m2, c2) = fit.predict(scene, z), long.predict(scene, z)
+            sd1, sd2 = (np.sqrt(np.einsum('tii->ti', c)) for c in (c1, c2))
+            stops.append((f'realistic {n} demos, {how}', fit.summary['n_iter'],
+                          np.abs(m1 - m2).max(), np.abs(sd1 - sd2).max()))
+    return rows, stops
+
+
 def report(rows, peak):
     """Markdown table of the jobs; returns the list of (PASS?, what) verdicts."""
     print(
-        '\n| job | ours median [ms] | ours min [ms] | iterations ours / mp | MFLOP | x peak '
-        '(median) '
-        '| mp median [ms] | mp / ours (median) | targets (median) |')
+        '\n| job | ours median [ms] | ours min [ms] | iterations ours / reference | MFLOP '
+        '| x peak (median) | reference median [ms] (mp, or the baseline the row names) '
+        '| reference / ours (median) | targets (median) |')
     print('|---|---:|---:|---|---:|---:|---:|---:|---|')
     verdicts = []
     for label, key, ours, theirs, flops, iters in rows:
@@ -408,6 +484,8 @@ def main():
     ap.add_argument(
         '--stop-shapes', default='6x23,10x100,6x2000',
         help=f'shapes whose default fit is compared with {STOP_ITER} iterations ("" to skip)')
+    ap.add_argument('--realistic', type=int, default=6,
+                    help='demos of the realistic shape (default 6; 0 skips it)')
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args()
     shapes = args.shape or [(6, 23), (10, 100)]
@@ -427,6 +505,9 @@ def main():
     rows = []
     for shape in shapes:
         rows += bench_shape(shape, args, RefProMP)[1]
+    realistic_rows, realistic_stops = realistic_fits(args.realistic, args) if args.realistic \
+        else ([], [])
+    rows += realistic_rows
     peak_end = peak_flops()
     peak = max(peak_start, peak_end)
     print(
@@ -434,7 +515,7 @@ def main():
         f'{peak_end / 1e9:.1f} at the end; using {peak / 1e9:.1f}')
     verdicts = report(rows, peak)
 
-    if stop_shapes:
+    if stop_shapes or realistic_stops:
         print(
             f'\n| stopping check | iterations (tol 1e-5 m) | max |mean - mean after {STOP_ITER} '
             'it.| [m] '
@@ -448,6 +529,10 @@ def main():
                 f'| {shape[0]}x{shape[1]} | {n_iter} | {dm:.2e} | {ds:.2e} | '
                 f'{"PASS" if ok else "MISS"} |'
             )
+        for label, n_iter, dm, ds in realistic_stops:
+            ok = max(dm, ds) <= 1e-5
+            verdicts.append((ok, f'stopping {label}'))
+            print(f'| {label} | {n_iter} | {dm:.2e} | {ds:.2e} | {"PASS" if ok else "MISS"} |')
 
     print(f'\nloadavg at end={tuple(round(x, 2) for x in os.getloadavg())}')
     missed = [what for ok, what in verdicts if not ok]

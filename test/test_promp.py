@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
+from tp_promp_ros.core import promp as promp_module
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import CovarianceError, PhaseError, TPProMPError
 from tp_promp_ros.core.promp import CHECK_PHASES, posterior, ProMP, Statistics
@@ -171,7 +172,9 @@ def sample_trajectories(pm, rng, n, lengths=(40, 80)):
     return trajs
 
 
-def test_em_objective_never_decreases():
+def test_em_objective_never_decreases(monkeypatch):
+    """The objective never decreases, over block-diagonal covariances (10 iterations) and after."""
+    monkeypatch.setattr(promp_module, 'BLOCK_ITER', 10)
     for seed in range(4):
         rng = np.random.default_rng(seed)
         pm = random_promp(rng, M=3, basis=Basis(n_rbf=8, poly_order=3))
@@ -181,11 +184,12 @@ def test_em_objective_never_decreases():
         assert steps.min() >= -1e-9 * abs(fit.summary['objective'][-1])
 
 
-def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
+def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4, blocks=0):
     """
     Run the textbook MAP-ECME iteration.
 
-    Dense (T M) x (M K) observation matrices and explicit inverses.
+    Dense (T M) x (M K) observation matrices and explicit inverses; the first ``blocks``
+    iterations keep only the covariance update's per-dimension diagonal blocks.
     """
     from tp_promp_ros.core.promp import niw_prior
     M, K = trajs[0][1].shape[1], basis.n_features
@@ -203,7 +207,7 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
     )
     S0, v0, cov = niw_prior(W, np.ones(len(W)), M, K, prior_jitter)
     mean = W.mean(axis=0)
-    for _ in range(iterations):
+    for it in range(iterations):
         Rinv = [np.kron(np.diag(1 / noise), np.eye(len(z))) for z, _ in trajs]
         Cinv = [np.linalg.inv(phi @ cov @ phi.T + np.linalg.inv(r)) for phi, r in zip(phis, Rinv)]
         A = sum(phi.T @ c @ phi for phi, c in zip(phis, Cinv))
@@ -217,6 +221,8 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
         cov = (S0 + sum(np.outer(mi - mean, mi - mean) + s for mi, s in zip(m, S))) / (
             v0 + p + 1 + len(W)
         )
+        if it < blocks:
+            cov = np.kron(np.eye(M), np.ones((K, K))) * cov
         noise = np.array(
             [
                 sum(
@@ -232,14 +238,16 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
 
 
 @pytest.mark.parametrize('lengths', [(30, 41, 52, 35), (6, 6, 6, 6)])
-def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
+def test_em_iterations_equal_the_dense_textbook_formulas(lengths, monkeypatch):
     """
     EM iterations equal the dense textbook formulas.
 
-    Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise)
-    equals the dense formulas to 1e-8 m of prediction; with K > T at shared phases the unreached
-    weight directions keep their starting value (pinv's minimum-norm step).
+    Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise,
+    over block-diagonal covariances for the first BLOCK_ITER, here 2) equals the dense formulas
+    to 1e-8 m of prediction; with K > T at shared phases the unreached weight directions keep
+    their starting value (pinv's minimum-norm step).
     """
+    monkeypatch.setattr(promp_module, 'BLOCK_ITER', 2)
     rng = np.random.default_rng(8)
     basis = Basis(n_rbf=6, poly_order=1)
     true = random_promp(rng, M=2, basis=basis)
@@ -248,9 +256,9 @@ def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
         for T in lengths
     ]
     z = np.linspace(0, 1, 60)
-    for k in (1, 3):
+    for k in (1, 2, 4):
         fast = ProMP.fit(trajs, basis, max_iter=k, tol=0.0)
-        dense = dense_ecme(trajs, basis, k)
+        dense = dense_ecme(trajs, basis, k, blocks=2)
         assert fast.summary['n_iter'] == k and not fast.summary['converged']
         for got, want in zip(fast.marginal(z), dense.marginal(z)):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-8)
@@ -261,15 +269,17 @@ def test_em_stops_where_500_iterations_would_end():
     EM stops where 500 iterations would end.
 
     The stopping rule's prediction equals the one after 500 iterations to within tol, on demos
-    shorter than the basis (23 samples, K = 25, shared phases) and on long ones.
+    shorter than the basis (23 samples, K = 25, shared phases), on long ones and on 20 - 30
+    samples at phases of each demo's own.
     """
     rng = np.random.default_rng(9)
     basis = Basis()
     true = random_promp(rng, M=3, basis=basis)
     tol = 1e-5
-    for T, n in ((23, 6), (400, 5)):
-        z = np.linspace(0, 1, T)
-        trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for _ in range(n)]
+    for T, n in ((23, 6), (400, 5), (None, 6)):
+        # None: 20 - 30 samples, every demo at phases of its own (recordings of their own lengths)
+        zs = [np.linspace(0, 1, T or rng.integers(20, 31)) for _ in range(n)]
+        trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs]
         fit = ProMP.fit(trajs, basis, tol=tol)
         long = ProMP.fit(trajs, basis, max_iter=500, tol=0.0)
         assert fit.summary['converged'] and fit.summary['n_iter'] <= 10
