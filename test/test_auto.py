@@ -24,8 +24,9 @@ import numpy as np
 import pytest
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
 from tp_promp_ros.core.auto import (
-    Candidate, candidate_grid, describe, fit_auto, format_table, held_out_error, MARGIN,
-    preprocess, preprocessing_variants, ProgressLines, ranked, Score, validate)
+    Candidate, candidate_grid, demo_digest, describe, DROP_SE, dropped, FIRST_ROUND, fit_auto,
+    folds_of, format_table, held_out_error, MARGIN, preprocess, preprocessing_variants,
+    ProgressLines, ranked, rounds, Score, validate)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
@@ -74,14 +75,22 @@ def test_every_candidate_is_validated_and_the_best_is_fit_on_all_demos(demos, au
     table = model.summary['auto']['candidates']
     assert [(c['frames'], c['n_rbf']) for c in table] == [
         (f, n) for f in ('objects', 'selected', 'all') for n in N_RBFS]
-    assert all(len(c['fold_errors_m']) == 6 and not c['failure'] for c in table)
-    best = min(table, key=lambda c: c['error_m'])
+    # six demos: leave-one-demo-out; own frames, several times the error, stop after the first
+    # round of folds, the others are scored on all six
+    complete = [c for c in table if not c['dropped_after']]
+    assert all(len(c['fold_errors_m']) == 6 and not c['failure'] for c in complete)
+    out = [c for c in table if c['dropped_after']]
+    assert out and all(c['frames'] == 'objects' and c['dropped_after'] == FIRST_ROUND == 3
+                       and len(c['fold_errors_m']) == 3 for c in out)
+    assert model.summary['auto']['folds'] == [[demos[i].name] for i in folds_of(demos)
+                                              for i in i]
+    best = min(complete, key=lambda c: c['error_m'])
     chosen = model.summary['auto']['chosen']
     lowest = model.summary['auto']['lowest_mean']
     assert (lowest['frames'], lowest['n_rbf'], lowest['error_m']) == (
         best['frames'], best['n_rbf'], best['error_m'])
     # the rule, by hand: the first row (simplest) within MARGIN paired standard errors of the best
-    for row in table:
+    for row in complete:
         d = np.subtract(row['fold_errors_m'], best['fold_errors_m'])
         if d.mean() <= MARGIN * d.std(ddof=1) / np.sqrt(d.size):
             break
@@ -95,8 +104,60 @@ def test_every_candidate_is_validated_and_the_best_is_fit_on_all_demos(demos, au
     reference = TPProMP.fit(demos, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
     np.testing.assert_array_equal(model.predict(demos[0].frames, Z)[0],
                                   reference.predict(demos[0].frames, Z)[0])
+    # progress: each candidate once, as it is done (the dropped ones after the first round)
     assert [(i, n) for i, n, _ in calls] == [(i + 1, len(table)) for i in range(len(table))]
-    assert [s.candidate.n_rbf for *_, s in calls] == [c['n_rbf'] for c in table]
+    assert [s.candidate.n_rbf for *_, s in calls[:len(out)]] == [c['n_rbf'] for c in out]
+    assert sorted((s.candidate.frames, s.candidate.n_rbf) for *_, s in calls) == sorted(
+        (c['frames'], c['n_rbf']) for c in table)
+
+
+def test_folds_hold_every_demo_once_whatever_their_order():
+    """
+    Up to MAX_FOLDS demos each is a fold; with more, MAX_FOLDS folds of about equal size.
+
+    Which demos share a fold depends on their content alone: reordered or renamed, the same.
+    """
+    many = [short(sd.demo) for sd in shooting_with_truth(23, seed=4)]
+    assert folds_of(many[:6]) != [[i] for i in range(6)]  # by digest, not by position
+    assert sorted(folds_of(many[:6])) == [[i] for i in range(6)]
+    folds = folds_of(many)
+    assert len(folds) == 10 and sorted(len(f) for f in folds) == [2] * 7 + [3] * 3
+    assert sorted(i for f in folds for i in f) == list(range(23))
+    shuffled = [many[i] for i in np.random.default_rng(0).permutation(23)]
+    renamed = [Demo(d.times, d.states, d.frames, f'take_{k}') for k, d in enumerate(many)]
+    for other in (shuffled, renamed):
+        digests = [sorted(demo_digest(other[i]) for i in f) for f in folds_of(other)]
+        assert digests == [sorted(demo_digest(many[i]) for i in f) for f in folds]
+    assert rounds(6) == [3, 6] and rounds(10) == [3, 6, 10] and rounds(3) == [3]
+
+
+def test_k_fold_errors_are_each_folds_demos_against_a_fit_on_the_others():
+    many = [short(sd.demo) for sd in shooting_with_truth(8, seed=5)]
+    model = fit_auto(TPProMP, many, frame_sets=('selected',), n_rbfs=(5,), max_folds=3)[0]
+    folds = folds_of(many, 3)
+    assert model.summary['auto']['folds'] == [[many[i].name for i in f] for f in folds]
+    assert '3-fold cross-validation' in model.summary['auto']['metric']
+    by_hand = []
+    for fold in folds:
+        fit = TPProMP.fit([d for i, d in enumerate(many) if i not in fold], basis=Basis(n_rbf=5),
+                          frames='selected')
+        by_hand.append(np.mean([held_out_error(fit, many[i], Z) for i in fold]))
+    np.testing.assert_allclose(model.summary['auto']['candidates'][0]['fold_errors_m'], by_hand,
+                               rtol=1e-12)
+
+
+def test_a_candidate_far_behind_after_a_round_is_dropped_and_never_chosen():
+    near = [0.050, 0.060, 0.040]
+    behind = [e + 0.010 + 0.001 * k for k, e in enumerate(near)]  # 10 - 12 mm worse on each fold
+    noisy = [0.030, 0.095, 0.046]  # worse on average, but within the noise
+    rows = scores(near, behind, noisy)
+    assert [s.candidate.n_rbf for s in dropped(rows)] == [2]
+    assert dropped(rows, drop_se=1e9) == []
+    rows[1].dropped_after = 3
+    assert [s.candidate.n_rbf for s in ranked(rows, margin=1e9)] == [1, 3]
+    line = format_table([rows[1].as_dict()])[1]
+    assert line.endswith('(dropped after 3 folds: behind the lowest mean)')
+    assert DROP_SE > 2 * MARGIN
 
 
 def scores(*fold_errors, failed=()):
@@ -133,10 +194,10 @@ def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, a
     model, _ = auto
     row = by_candidate(model)[Candidate('none', 'selected', 7)]
     by_hand = []
-    for k, demo in enumerate(demos):
+    for (k,) in folds_of(demos):  # one demo each, in the folds' order
         fold = TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7), frames='selected')
-        by_hand.append(
-            np.linalg.norm(fold.predict(demo.frames, Z)[0] - states_at(demo, Z), axis=1).mean())
+        by_hand.append(np.linalg.norm(fold.predict(demos[k].frames, Z)[0]
+                                      - states_at(demos[k], Z), axis=1).mean())
     np.testing.assert_allclose(row['fold_errors_m'], by_hand, rtol=1e-12)
     assert row['error_m'] == pytest.approx(np.mean(by_hand), rel=1e-12)
 
@@ -162,13 +223,15 @@ def test_a_preprocessing_is_scored_against_the_recording_as_given(demos):
     assert [k.name for k in kept] == [d.name for d in demos]
     assert max(k.duration / d.duration for k, d in zip(kept, demos)) < 0.9  # the cut is real
     cut_errors, cut_against_cut = [], []
-    for k, demo in enumerate(demos):
+    for (k,) in folds_of(demos):
         fold = TPProMP.fit(preprocess(cut, demos[:k] + demos[k + 1:])[0], basis=Basis(n_rbf=7),
                            frames='selected')
-        cut_errors.append(held_out_error(fold, demo, Z))
+        cut_errors.append(held_out_error(fold, demos[k], Z))
         cut_against_cut.append(held_out_error(fold, kept[k], Z))
-    np.testing.assert_allclose(rows[Candidate('cut', 'selected', 7)]['fold_errors_m'], cut_errors,
-                               rtol=1e-12)
+    # far behind after the first round of folds, the cut is dropped there
+    scored = rows[Candidate('cut', 'selected', 7)]['fold_errors_m']
+    assert len(scored) in (3, 6)
+    np.testing.assert_allclose(scored, cut_errors[:len(scored)], rtol=1e-12)
     assert (np.mean(cut_errors) > 1.5 * rows[Candidate('none', 'selected', 7)]['error_m']
             > np.mean(cut_against_cut))
 
@@ -185,8 +248,8 @@ def test_fold_options_reach_the_fold_fits_only(demos):
     assert (len(fulls) == 1 and fulls[0].summary['n_iter'] > 1
             and model.summary['n_iter'] == fulls[0].summary['n_iter'])
     by_hand = [held_out_error(TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7),
-                                          max_iter=1), d, Z)
-               for k, d in enumerate(demos)]
+                                          max_iter=1), demos[k], Z)
+               for (k,) in folds_of(demos)]
     np.testing.assert_allclose(model.summary['auto']['candidates'][0]['fold_errors_m'], by_hand,
                                rtol=1e-12)
 
@@ -231,9 +294,10 @@ def test_bad_requests_say_what_is_wrong(demos):
 
 
 def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos):
-    every, throttled = [], []
+    every, throttled, dropping = [], [], []
+    # a margin that large drops nothing: both are scored on every fold
     model = fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
-                     progress=ProgressLines(every.append, every_s=0.0))[0]
+                     margin=1e9, progress=ProgressLines(every.append, every_s=0.0))[0]
     fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
              progress=ProgressLines(throttled.append, every_s=3600.0))
     rows = model.summary['auto']['candidates']
@@ -243,6 +307,11 @@ def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos
     assert every[1].endswith(
         f'best so far none / selected / n_rbf 5: {1e3 * rows[1]["error_m"]:.2f} mm')
     assert len(throttled) == 1 and throttled[0].startswith('auto: 2/2 candidates validated in ')
+    # own frames dropped after the first round: done first, and never the best so far
+    fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
+             progress=ProgressLines(dropping.append, every_s=0.0))
+    assert dropping[0].endswith('best so far none scored yet')
+    assert dropping[1].endswith(every[1].split('; ')[-1])
 
 
 def test_a_choice_other_than_the_lowest_mean_is_explained(demos):
@@ -274,7 +343,7 @@ def test_a_preprocessing_with_the_same_training_sets_reuses_its_twins_errors():
     def table(max_rest):
         config = replace(REALISTIC, max_rest=max_rest)
         demos = [r.demo() for r in realistic_recordings('pick_place', 6, seed=8, config=config)]
-        scores = validate(TPProMP, demos, grid, pipelines, {})[0]
+        scores = validate(TPProMP, demos, grid, pipelines, {}, drop_se=np.inf)[0]
         return {s.candidate.preprocessing: s for s in scores}, demos
 
     still, demos = table(0.0)

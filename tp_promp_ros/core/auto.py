@@ -13,20 +13,36 @@
 # limitations under the License.
 
 """
-Settings chosen on the user's own demos: leave-one-demo-out validation of TP-ProMP candidates.
+Settings chosen on the user's own demos: cross-validation of TP-ProMP candidates.
 
 A candidate is a preprocessing of the recordings x a frame set x a basis size
-(n_rbf Gaussian RBFs, width the centre spacing).  For every candidate and
-every demo k, the candidate is fit on the other demos -- preprocessed by the
-candidate's pipeline from those recordings alone -- and predicts demo k's
-scene from its object poses.  The held-out error is the mean position
-distance (m) between the predicted mean and demo k *as given* (the
-recording, minimally processed), both at the same :data:`PHASES` phases
-evenly spaced on [0, 1] of their own durations.  Every candidate is scored
-against the same recordings at the same phases, whatever it did to its
-training demos, so a preprocessing that distorts the motion (a crop cutting
-off real motion, a warp to the wrong timing) pays for it.  That is also the
-error of the path a predictor publishes against a new demonstration.
+(n_rbf Gaussian RBFs, width the centre spacing).  The demos are split into
+folds (:func:`folds_of`): with up to :data:`MAX_FOLDS` demos each demo is a
+fold of its own (leave-one-demo-out), with more there are MAX_FOLDS folds of
+about equal size.  Which demo goes to which fold depends on the demos' content
+alone (a digest of their times, states and object poses), never on their
+order, and no demo is left out of the training sets or the folds.  For every
+candidate and fold, the candidate is fit on the other demos -- preprocessed by
+the candidate's pipeline from those recordings alone, in the order given --
+and predicts each held-out demo's scene from its object poses.  The held-out
+error is the mean position distance (m) between the predicted mean and the
+demo *as given* (the recording, minimally processed), both at the same
+:data:`PHASES` phases evenly spaced on [0, 1] of their own durations; a fold's
+error is the mean over its demos.  Every candidate is scored against the same
+recordings at the same phases, whatever it did to its training demos, so a
+preprocessing that distorts the motion (a crop cutting off real motion, a
+warp to the wrong timing) pays for it.  That is also the error of the path a
+predictor publishes against a new demonstration.
+
+The folds are validated in rounds (successive halving): first
+:data:`FIRST_ROUND` folds for every candidate, then twice as many for those
+still in, and so on.  After each round but the last, a candidate whose mean
+error over the folds so far exceeds the lowest by more than :data:`DROP_SE`
+paired standard errors (at least four times ``margin``) is dropped: the
+choice takes candidates within ``margin`` (0.75) of them, and one that far
+behind on every fold so far cannot come back but by a fluke.  A
+preprocessing whose training set of a fold equals an earlier one's reuses
+that one's fits there.
 
 Which candidate is fit on all demos: the simplest one whose mean held-out
 error is within ``margin`` (default :data:`MARGIN`) standard errors of the
@@ -46,6 +62,7 @@ Units: metres, seconds; positions only in the error (quaternions are ignored).
 """
 
 from dataclasses import dataclass, field, replace
+import hashlib
 import time
 from typing import Any, Callable, cast, Iterable, Mapping, Sequence
 
@@ -68,6 +85,13 @@ PHASES = 101
 AS_GIVEN = 'none'
 #: Fewest demos leave-one-demo-out works with: each fold trains on 2 or more.
 MIN_DEMOS = 3
+#: Most folds: up to this many demos each is a fold of its own, with more this many folds.
+MAX_FOLDS = 10
+#: Folds of the first round of validation; each later round doubles them (the last: all).
+FIRST_ROUND = 3
+#: Paired standard errors behind the lowest mean so far at which a candidate is dropped after a
+#: round: four times MARGIN, and never fewer than four times the margin in use.
+DROP_SE = 3.0
 #: Paired standard errors within which the simplest candidate is taken over the lowest mean:
 #: chosen on realistic recordings (splits other than the benchmark's), see
 #: bench/bench_selection_rule.py.
@@ -127,10 +151,16 @@ class Score:
     failure: str = ''
     #: The preprocessing whose fold training sets this one's equal, so its errors were reused.
     same_as: str = ''
+    #: Folds scored when it was dropped for trailing the lowest mean (0: not dropped).
+    dropped_after: int = 0
 
     @property
     def error(self) -> float:
-        """Return the mean held-out error in metres; inf when the candidate failed."""
+        """
+        Return the mean held-out error in metres over the folds scored.
+
+        inf when the candidate failed.
+        """
         return (
             float(np.mean(self.fold_errors)) if self.fold_errors and not self.failure else np.inf
         )
@@ -143,6 +173,7 @@ class Score:
             'seconds': self.seconds,
             'failure': self.failure,
             'same_as': self.same_as,
+            'dropped_after': self.dropped_after,
         }
 
 
@@ -197,6 +228,8 @@ def format_table(
         mark = '  <- chosen' if tuple(r[k] for k in keys) == pick else ''
         if r.get('same_as'):  # model files before twins were reused have no 'same_as'
             mark += f'  (the same training demos as {r["same_as"]})'
+        if r.get('dropped_after'):  # nor before candidates were dropped
+            mark += f'  (dropped after {r["dropped_after"]} folds: behind the lowest mean)'
         lines.append(
             f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors}'
             f' {r["seconds"]:8.2f}' + (f'  {r["failure"]}' if r['failure'] else mark)
@@ -233,20 +266,68 @@ class ProgressLines:
         self.best: Score | None = None
 
     def __call__(self, done: int, total: int, score: Score) -> None:
-        if self.best is None or score.error < self.best.error:
+        if not score.dropped_after and (self.best is None or score.error < self.best.error):
             self.best = score
         now = time.perf_counter()
         if done == total or now - self.last >= self.every_s:
             self.last = now
             best = (
                 f'{self.best.candidate.label}: {1e3 * self.best.error:.2f} mm'
-                if np.isfinite(self.best.error)
+                if self.best is not None and np.isfinite(self.best.error)
                 else 'none scored yet'
             )
             self.say(
                 f'auto: {done}/{total} candidates validated in {now - self.start:.1f} s; best so'
                 f' far {best}'
             )
+
+
+def demo_digest(demo: Demo) -> str:
+    """
+    Return a digest of a demo's content: its times, states and object poses.
+
+    Not its name nor its place in a list: the fold a demo goes to (:func:`folds_of`) does not
+    change when the demos are given in another order or renamed.
+    """
+    h = hashlib.sha256()
+    for a in (demo.times, demo.states):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    for name in sorted(demo.frames):
+        pose = demo.frames[name]
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(pose.A, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(pose.b, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def folds_of(demos: Sequence[Demo], max_folds: int = MAX_FOLDS) -> list[list[int]]:
+    """
+    Return each fold's held-out demos (indices into ``demos``, ascending), in validation order.
+
+    min(len(demos), max_folds) folds: the demos sorted by :func:`demo_digest` (equal content by
+    name), fold j holds every K-th of that order from the j-th.  Up to max_folds demos, each is a
+    fold of its own (leave-one-demo-out); every demo is in exactly one fold.
+    """
+    order = sorted(range(len(demos)), key=lambda i: (demo_digest(demos[i]), demos[i].name))
+    k = min(len(demos), max_folds)
+    return [sorted(order[j::k]) for j in range(k)]
+
+
+def rounds(n_folds: int) -> list[int]:
+    """
+    Return the folds validated by the end of each round: FIRST_ROUND, doubling, n_folds last.
+
+    Returns
+    -------
+    ends : list of int
+        Increasing fold counts, the last n_folds.
+
+    """
+    ends, n = [], FIRST_ROUND
+    while n < n_folds:
+        ends.append(n)
+        n *= 2
+    return ends + [n_folds]
 
 
 class _Folds:
@@ -256,38 +337,45 @@ class _Folds:
     A fold's pipeline may end with one demo fewer than the pipeline's min_demos: one is left out.
     """
 
-    def __init__(self, demos: list[Demo], pipelines: Mapping[str, Pipeline | None]) -> None:
+    def __init__(
+        self, demos: list[Demo], pipelines: Mapping[str, Pipeline | None], max_folds: int
+    ) -> None:
         self.demos = demos
+        self.folds = folds_of(demos, max_folds)
         self._sets: dict[tuple[str, int], tuple[list[Demo] | None, str]] = {}
         self.pipelines = {
             label: p if p is None else replace(p, min_demos=max(2, p.min_demos - 1))
             for label, p in pipelines.items()
         }
 
-    def training_set(self, label: str, k: int) -> tuple[list[Demo] | None, str]:
-        """(demos, failure) of fold k: preprocessing ``label`` of all demos but k."""
-        if (label, k) not in self._sets:
-            try:
-                train, _ = preprocess(self.pipelines[label], self.demos[:k] + self.demos[k + 1:])
-                self._sets[label, k] = (train, '')
-            except TPProMPError as e:
-                self._sets[label, k] = (
-                    None,
-                    f'fold {self.demos[k].name!r} left out: {" ".join(str(e).split())}',
-                )
-        return self._sets[label, k]
+    def held_out(self, j: int) -> list[Demo]:
+        """Return fold j's held-out demos."""
+        return [self.demos[i] for i in self.folds[j]]
 
-    def twin(self, label: str) -> str:
+    def training_set(self, label: str, j: int) -> tuple[list[Demo] | None, str]:
+        """(demos, failure) of fold j: preprocessing ``label`` of the other demos, in order."""
+        if (label, j) not in self._sets:
+            out = set(self.folds[j])
+            try:
+                train, _ = preprocess(
+                    self.pipelines[label], [d for i, d in enumerate(self.demos) if i not in out]
+                )
+                self._sets[label, j] = (train, '')
+            except TPProMPError as e:
+                names = ', '.join(repr(d.name) for d in self.held_out(j))
+                self._sets[label, j] = (None, f'fold {names} left out: {" ".join(str(e).split())}')
+        return self._sets[label, j]
+
+    def twin(self, label: str, j: int) -> str:
         """
-        Return the first preprocessing whose every fold's training set equals ``label``'s.
+        Return the first preprocessing whose fold-j training set equals ``label``'s.
 
         ``label`` itself when none before it does (a crop that finds no rest to cut, say, leaves
         'crop+dtw' the twin of 'dtw').
         """
         for other in self.pipelines:
-            if other == label or all(
-                _same_sets(self.training_set(other, k), self.training_set(label, k))
-                for k in range(len(self.demos))
+            if other == label or _same_sets(
+                self.training_set(other, j), self.training_set(label, j)
             ):
                 return other
         return label
@@ -332,26 +420,19 @@ def fit_candidate(
     )
 
 
-def fold_errors(
-    model_cls: type[TPProMP],
-    candidate: Candidate,
-    folds: _Folds,
-    options: Mapping[str, Any],
-    z: np.ndarray,
-) -> list[float]:
+def dropped(scores: Sequence[Score], drop_se: float = DROP_SE) -> list[Score]:
     """
-    Return the held-out error (m) of each fold of ``candidate``.
+    Return the scores (on the same folds so far) too far behind the lowest mean to stay in.
 
-    Raises TPProMPError where a fold cannot be preprocessed or fit.
+    Those whose mean exceeds the lowest by more than ``drop_se`` :func:`paired_standard_error` s;
+    failed ones are out anyway and not among them.
     """
-    errors = []
-    for k, demo in enumerate(folds.demos):
-        train, failure = folds.training_set(candidate.preprocessing, k)
-        if failure:
-            raise TPProMPError(failure)
-        model = fit_candidate(model_cls, candidate, cast(list[Demo], train), **options)
-        errors.append(held_out_error(model, demo, z))
-    return errors
+    scored = [s for s in scores if not s.failure]
+    if not scored:
+        return []
+    best = min(scored, key=lambda s: s.error)
+    return [s for s in scored
+            if s.error - best.error > drop_se * paired_standard_error(s, best)]
 
 
 def validate(
@@ -363,53 +444,88 @@ def validate(
     fold_options: FoldOptions = None,
     progress: Progress = None,
     phases: int = PHASES,
+    max_folds: int = MAX_FOLDS,
+    drop_se: float = DROP_SE,
 ) -> tuple[list[Score], dict[Candidate, TPProMP]]:
     """
-    Leave-one-demo-out :class:`Score` of every candidate, in order.
+    Cross-validated :class:`Score` of every candidate, in order, and their fits on all demos.
 
-    And the candidates' fits on all demos.
-
-    fit_options: keyword arguments of :func:`fit_candidate` shared by all fits.
-    fold_options: extra options of the fold fits only: a dict, or a callable
-    (the candidate's fit on all demos) -> dict, e.g. for a warm start from it
-    (which leaks nothing of the left-out demo only if the fold's EM then
-    converges); with a callable every candidate is first fit on all demos.  progress:
-    optional callable (candidates done, total, :class:`Score`).  Returns
-    (scores, full): full maps a candidate to its fit on all demos, where made.
+    Folds :func:`folds_of` (``max_folds``), validated in :func:`rounds`; after each round but
+    the last the :func:`dropped` ones (``drop_se``) stop, with the folds they have
+    (``dropped_after``).  A candidate whose preprocessing's training set of a fold equals an
+    earlier preprocessing's (:meth:`_Folds.twin`) takes that one's fold error; when it does on
+    every fold, ``same_as`` names it.  fit_options: keyword arguments of
+    :func:`fit_candidate` shared by all fits.  fold_options: extra options of the fold fits
+    only: a dict, or a callable (the candidate's fit on all demos) -> dict, e.g. for a warm start
+    from it (which leaks nothing of the left-out demos only if the fold's EM then converges);
+    with a callable every candidate is first fit on all demos.  progress: optional callable
+    (candidates done, total, :class:`Score`), called as each candidate is done (scored on every
+    fold, dropped or failed).  Returns (scores, full): full maps a candidate to its fit on all
+    demos, where made.
     """
     demos = list(demos)
     z = np.linspace(0.0, 1.0, phases)
-    folds = _Folds(demos, pipelines)
-    scores: list[Score] = []
+    folds = _Folds(demos, pipelines, max_folds)
+    scores = {c: Score(c) for c in candidates}
     full: dict[Candidate, TPProMP] = {}
-    by_candidate: dict[Candidate, Score] = {}
-    for i, c in enumerate(candidates):
-        score = Score(c)
-        t0 = time.perf_counter()
-        twin = replace(c, preprocessing=folds.twin(c.preprocessing))
-        if twin in by_candidate:  # the same fold training sets give the same fits: reuse them
-            done = by_candidate[twin]
-            score = Score(c, list(done.fold_errors), 0.0, done.failure, twin.preprocessing)
-        else:
+    extra: dict[Candidate, Mapping[str, Any]] = {}
+    # (preprocessing, frames, n_rbf, fold) -> (error, failure), shared by twins
+    errors: dict[tuple[str, str, int, int], tuple[float, str]] = {}
+    twins: dict[Candidate, set[str]] = {c: set() for c in candidates}
+
+    def fold_error(c: Candidate, j: int) -> float:
+        """Return c's error on fold j; raises TPProMPError where it cannot be had."""
+        twin = replace(c, preprocessing=folds.twin(c.preprocessing, j))
+        twins[c].add(twin.preprocessing)
+        key = (twin.preprocessing, c.frames, c.n_rbf, j)
+        if key not in errors:
+            t0 = time.perf_counter()
+            train, failure = folds.training_set(twin.preprocessing, j)
             try:
-                extra: Any = fold_options or {}
-                if callable(fold_options):
-                    full[c] = fit_candidate(
-                        model_cls, c, preprocess(pipelines[c.preprocessing], demos)[0],
-                        **fit_options
-                    )
-                    extra = fold_options(full[c])
-                score.fold_errors = fold_errors(
-                    model_cls, c, folds, {**fit_options, **extra}, z
-                )
+                if failure:
+                    raise TPProMPError(failure)
+                if twin not in extra:
+                    if callable(fold_options):
+                        full[twin] = fit_candidate(
+                            model_cls, twin, preprocess(pipelines[twin.preprocessing], demos)[0],
+                            **fit_options
+                        )
+                        extra[twin] = fold_options(full[twin])
+                    else:
+                        extra[twin] = fold_options or {}
+                model = fit_candidate(model_cls, twin, cast(list[Demo], train),
+                                      **{**fit_options, **extra[twin]})
+                errors[key] = (float(np.mean([held_out_error(model, d, z)
+                                              for d in folds.held_out(j)])), '')
             except TPProMPError as e:
-                score.failure = ' '.join(str(e).split())
-            score.seconds = time.perf_counter() - t0
-        by_candidate[c] = score
-        scores.append(score)
-        if progress is not None:
-            progress(i + 1, len(candidates), score)
-    return scores, full
+                errors[key] = (np.nan, ' '.join(str(e).split()))
+            scores[c].seconds += time.perf_counter() - t0
+        error, failure = errors[key]
+        if failure:
+            raise TPProMPError(failure)
+        return error
+
+    live, start, done = list(candidates), 0, 0
+    ends = rounds(len(folds.folds))
+    for end in ends:
+        for c in live:
+            try:
+                scores[c].fold_errors += [fold_error(c, j) for j in range(start, end)]
+            except TPProMPError as e:
+                scores[c].failure = str(e)
+        out = [s.candidate for s in dropped([scores[c] for c in live], drop_se)]
+        for c in out if end < ends[-1] else ():
+            scores[c].dropped_after = end
+        for c in live:
+            if scores[c].failure or scores[c].dropped_after or end == ends[-1]:
+                same = twins[c] - {c.preprocessing}
+                scores[c].same_as = same.pop() if len(same) == 1 == len(twins[c]) else ''
+                done += 1
+                if progress is not None:
+                    progress(done, len(candidates), scores[c])
+        live = [c for c in live if not (scores[c].failure or scores[c].dropped_after)]
+        start = end
+    return [scores[c] for c in candidates], full
 
 
 def candidate_grid(
@@ -454,7 +570,7 @@ def ranked(scores: Sequence[Score], margin: float = MARGIN) -> list[Score]:
     :func:`paired_standard_error` s; then the others by mean error, the
     fallbacks should the choice fail to fit on all demos.
     """
-    scored = [s for s in scores if not s.failure]
+    scored = [s for s in scores if not (s.failure or s.dropped_after)]
     if not scored:
         return []
     best = min(scored, key=lambda s: s.error)
@@ -474,6 +590,7 @@ def fit_auto(
     progress: Progress = None,
     phases: int = PHASES,
     margin: float = MARGIN,
+    max_folds: int = MAX_FOLDS,
     **fit_options: Any,
 ) -> tuple[TPProMP, Report | None]:
     """
@@ -483,12 +600,13 @@ def fit_auto(
     more); they are the held-out truth.  pipelines: label -> Pipeline or None
     (as given), default only the demos as given; see
     :func:`preprocessing_variants`.  margin: paired standard errors, see
-    :func:`ranked` (0 takes the lowest mean).  fit_options go to every
-    :func:`fit_candidate` (poly_order, learner, n_components, up, EM options
-    ...); fold_options and progress: see :func:`validate`.  The model's
-    summary gets 'auto': the metric, the rule, every candidate's errors (m)
-    and time (s), the lowest-mean and the chosen candidate and the total time.
-    Raises TPProMPError when no candidate can be scored.
+    :func:`ranked` (0 takes the lowest mean).  max_folds: see :func:`folds_of`.
+    fit_options go to every :func:`fit_candidate` (poly_order, learner,
+    n_components, up, EM options ...); fold_options and progress: see
+    :func:`validate`.  The model's summary gets 'auto': the metric, the rule,
+    the folds (the names of their demos), every candidate's errors (m) and time
+    (s), the lowest-mean and the chosen candidate and the total time.  Raises
+    TPProMPError when no candidate can be scored.
     """
     demos = list(demos)
     if len(demos) < MIN_DEMOS:
@@ -508,6 +626,13 @@ def fit_auto(
         fold_options,
         progress,
         phases,
+        max_folds,
+        max(DROP_SE, 4.0 * margin),
+    )
+    folds = folds_of(demos, max_folds)
+    validation = (
+        'leave-one-demo-out' if len(folds) == len(demos)
+        else f"{len(folds)}-fold cross-validation (folds by a digest of the demos' content)"
     )
     failures: list[str] = []
     order = ranked(scores, margin)
@@ -523,12 +648,16 @@ def fit_auto(
         model.summary['auto'] = {
             'metric': (
                 'mean position distance (m) of the predicted mean to the left-out demo as given,'
-                f' at {phases} phases, leave-one-demo-out over {len(demos)} demos'
+                f' at {phases} phases, {validation} over {len(demos)} demos; after each round of'
+                f' folds ({", ".join(map(str, rounds(len(folds))))}) the candidates more than'
+                f' {max(DROP_SE, 4.0 * margin):g} paired standard errors behind the lowest mean'
+                ' dropped'
             ),
             'rule': (
                 f'the simplest candidate within {margin:g} paired standard errors of the lowest'
                 ' mean (least preprocessing, then fewest frames, then fewest RBFs)'
             ),
+            'folds': [[demos[i].name for i in fold] for fold in folds],
             'candidates': [s.as_dict() for s in scores],
             'lowest_mean': {**lowest.candidate.as_dict(), 'error_m': lowest.error},
             'chosen': {**c.as_dict(), 'error_m': score.error},

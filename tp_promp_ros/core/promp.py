@@ -64,6 +64,9 @@ NULL_RTOL = 1e-10
 FLAT_RTOL = 1e-10
 #: Most EM iterations over block-diagonal weight covariances before the full ones (see em).
 BLOCK_ITER = 50
+#: The phase over block-diagonal covariances ends at this many times tol: it settles the noise
+#: roughly, and the full phase's own check decides convergence.
+BLOCK_TOL = 10.0
 
 
 def _cholesky(S: np.ndarray, what: str) -> np.ndarray:
@@ -526,7 +529,9 @@ def em(
     Each phase ends when the predicted mean and standard deviation at
     CHECK_PHASES have settled: after each iteration their largest absolute change
     from the previous (units of the data) is recorded, and the phase ends when
-    :func:`_converged` says so for its last two.  Neither phase's steps can
+    :func:`_converged` says so for its last two, at :data:`BLOCK_TOL` x tol for
+    the phase over blocks; the full phase's first change after blocks, the jump to a full
+    covariance, is not one of them.  Neither phase's steps can
     decrease sum_n weights[n] log p(y_n | theta) + log p(theta), recorded per
     iteration.  Returns (mean, cov, noise_var, objective history, prediction
     changes, converged, iterations over block-diagonal covariances).
@@ -540,13 +545,16 @@ def em(
     for blocks in (True, False) if cov.ndim == 3 else (False,):
         start = n_blocks = len(history)
         limit = min(max_iter, start + BLOCK_ITER) if blocks else max_iter
+        phase_tol = BLOCK_TOL * tol if blocks else tol
+        # the first change after blocks is the jump to a full covariance: no rate of this phase
+        need = 3 if n_blocks and not blocks else 2
         while len(history) < limit:
             objective, theta = _em_step(stats, theta, S0, v0, weights, min_noise_var, blocks)
             history.append(objective)
             after = _prediction(psi, *theta)
             changes.append(float(np.abs(after - before).max()))
             before = after
-            if len(history) - start >= 2 and _converged(changes[-2:], tol):
+            if len(history) - start >= need and _converged(changes[-2:], phase_tol):
                 if not blocks:
                     return (*theta, history, changes, True, n_blocks)
                 break
