@@ -60,7 +60,7 @@ def parse_args(argv):
 
 def split_table(task, seed):
     """Return one split's LOO Scores of every candidate and candidate -> test errors per clock."""
-    from tp_promp_ros.core.auto import Candidate, fit_auto, Score
+    from tp_promp_ros.core.auto import fit_auto, Score
     from tp_promp_ros.core.tppromp import TPProMP
     from tp_promp_ros.datasets.realistic import realistic_split
     from tp_promp_ros.evaluation.learner_defaults import configurations, fixed_errors
@@ -70,8 +70,7 @@ def split_table(task, seed):
     config = learner_config()
     model = fit_auto(TPProMP, demos, pipelines=configurations(config.pipeline())[0],
                      poly_order=config.poly_order, margin=0.0)[0]
-    scores = [Score(Candidate(c['preprocessing'], c['frames'], c['n_rbf']), c['fold_errors_m'],
-                    failure=c['failure']) for c in model.summary['auto']['candidates']]
+    scores = [Score.from_dict(c) for c in model.summary['auto']['candidates']]
     return scores, fixed_errors(demos, split.test, config.pipeline())
 
 

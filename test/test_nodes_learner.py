@@ -34,7 +34,8 @@ from msg_adapters.bags import (
 )
 import numpy as np
 import pytest
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
+import rclpy
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -200,6 +201,21 @@ def test_bad_bags_are_skipped_by_name_with_the_reason(tmp_path, demos, launch):
         assert proc.alive()
 
 
+def test_more_demos_than_max_demos_are_refused_and_the_model_file_stays(tmp_path, demos):
+    bags = tmp_path / 'bags'
+    write_demos(bags, demos[:5])
+    model_file = tmp_path / 'model.npz'
+    model_file.write_bytes(b'previous model')
+    config = TrainingConfig(str(bags), str(model_file), min_demos=2, max_demos=4, auto=False,
+                            preprocess=False)
+    with pytest.raises(TrainingError, match=r'5 demos in .*bags, more than max_demos 4: '
+                                            r'training refused .* raise max_demos or train on '
+                                            r'fewer recordings; model file .* left untouched'):
+        train(config)
+    assert model_file.read_bytes() == b'previous model'
+    assert train(replace(config, max_demos=5)).model.summary['n_demos'] == 5
+
+
 def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demos, launch, node):
     bags = tmp_path / 'bags'
     write_demos(bags, demos[:1])
@@ -314,6 +330,8 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
         ),
         ({'speed_threshold': 0.0}, 'speed_threshold must be a positive speed in m/s, got 0.0'),
         ({'min_demos': 1}, 'min_demos must be >= 2, got 1'),
+        ({'max_demos': 1}, r'max_demos must lie in \[2, 1000\], got 1'),
+        ({'min_demos': 8, 'max_demos': 6}, 'min_demos 8 exceeds max_demos 6: no number of demos'),
         ({'outlier_min_set': 2}, 'outlier_min_set must be >= 3 demos, got 2'),
         ({'outlier_max_fraction': 1.0}, r'outlier_max_fraction must lie in \[0, 1\), got 1.0'),
         (
@@ -730,13 +748,13 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     assert {r['preprocessing'] for r in rows} == {'none', 'crop', 'dtw', 'crop+dtw'}
     assert {r['n_rbf'] for r in rows} == {5, 7, 10, 14, 21}
     assert {r['frames'] for r in rows} == {'objects', 'selected', 'all'}
-    best = min((r for r in rows if not r['failure']), key=lambda r: r['error_m'])
+    best = min((r for r in rows if not (r['failure'] or r['dropped_after'])),
+               key=lambda r: r['error_m'])
     chosen = table['chosen']
     keys = ('preprocessing', 'frames', 'n_rbf')
     assert [table['lowest_mean'][k] for k in keys] == [best[k] for k in keys]
     # the learner's rule: the simplest within auto_margin paired standard errors of the lowest
-    scores = [Score(Candidate(*(r[k] for k in keys)), r['fold_errors_m'], failure=r['failure'])
-              for r in rows]
+    scores = [Score.from_dict(r) for r in rows]
     assert Candidate(*(chosen[k] for k in keys)) == ranked(scores, MARGIN)[0].candidate
     assert model.frame_set == chosen['frames'] and model.basis == Basis(n_rbf=chosen['n_rbf'])
     # the chosen settings fit on every demo the bags give, as the core does it
@@ -849,3 +867,33 @@ def test_a_demo_too_long_to_fit_as_recorded_is_skipped_with_the_reason(
     assert 'skipped 1: ' in report.describe()
     # resampled by the preprocessing it is kept
     assert 'dense' in train(replace(config, preprocess=True)).demos
+
+
+def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path, launch, node):
+    """
+    Training runs off the executor thread.
+
+    While the start-up training (auto on 12 realistic recordings: seconds) runs, a parameter get
+    is answered within 0.5 s and ~/train answers at once that it is busy; READY and the model
+    file come when the training ends.
+    """
+    bags = tmp_path / 'bags'
+    write_recording_bags(realistic_recordings('pick_place', 12, seed=3), bags)
+    model_file = tmp_path / 'model.npz'
+    args = ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
+            '-p', f'model_path:={model_file}', '-p', 'objects:=[object_a, object_b]']
+    with launch(args, ready='training started on ') as proc:
+        client = node.create_client(GetParameters, '/learner_node/get_parameters')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(GetParameters.Request(names=['n_rbf', 'auto']))
+        rclpy.spin_until_future_complete(node, future, timeout_sec=0.5)
+        assert future.done(), 'no answer within 0.5 s'
+        assert [v.integer_value for v in future.result().values[:1]] == [21]
+        assert future.result().values[1].bool_value
+        busy = call(node, Trigger, '/learner_node/train', Trigger.Request())
+        assert not busy.success and busy.message.startswith('busy: a training is running')
+        # both answered while the start-up training ran: it had not ended, nothing written
+        assert not proc.lines_matching('^READY') and not model_file.exists()
+        ready = proc.wait_for('^READY', timeout=600.0)
+        assert 'trained on 12 of 12 demos given' in ready and model_file.exists()
+        assert len(proc.lines_matching('training started on ')) == 1  # the busy call queued none

@@ -165,6 +165,18 @@ class Score:
             float(np.mean(self.fold_errors)) if self.fold_errors and not self.failure else np.inf
         )
 
+    @classmethod
+    def from_dict(cls, row: Mapping[str, Any]) -> 'Score':
+        """Return the Score of a table row (:meth:`as_dict`, as a model's summary holds it)."""
+        return cls(
+            Candidate(row['preprocessing'], row['frames'], row['n_rbf']),
+            list(row['fold_errors_m']),
+            row['seconds'],
+            row['failure'],
+            row.get('same_as', ''),  # model files before twins were reused have none
+            row.get('dropped_after', 0),  # nor before candidates were dropped
+        )
+
     def as_dict(self) -> dict[str, Any]:
         return {
             **self.candidate.as_dict(),

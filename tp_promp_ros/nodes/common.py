@@ -25,7 +25,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 import rclpy
 from rclpy.exceptions import (InvalidParameterValueException, NameValidationException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
+                             SingleThreadedExecutor)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -258,21 +259,38 @@ def report(logger, ok: bool, text: str) -> None:
         logger.error(text)
 
 
-def run(node_factory: Callable[[], Node], args: Optional[List[str]] = None) -> int:
+def run(
+    node_factory: Callable[[], Node], args: Optional[List[str]] = None, threads: int = 1
+) -> int:
     """
     Run a node as its main(): init, build, print READY, spin, clean up.
 
-    READY is flushed at once, for supervisors and tests.
-    SIGINT or SIGTERM end the node with status 0; a bad parameter ends it
-    with status 2 and a one-line reason.
+    READY is flushed at once, for supervisors and tests; a node with a
+    ``when_ready(announce)`` method calls ``announce`` itself when it is ready
+    (the learner after its start-up training), the executor spinning meanwhile.
+    ``threads`` > 1 spins a MultiThreadedExecutor of that many threads (callbacks
+    in a reentrant group then run while another waits).  SIGINT or SIGTERM end
+    the node with status 0; a bad parameter ends it with status 2 and a one-line
+    reason.
     """
     rclpy.init(args=args)
     node = None
     status = 0
     try:
         node = node_factory()
-        print(f'READY {node.get_fully_qualified_name()} {node.ready_info()}'.rstrip(), flush=True)
-        rclpy.spin(node)
+        built = node
+
+        def announce():
+            print(f'READY {built.get_fully_qualified_name()} {built.ready_info()}'.rstrip(),
+                  flush=True)
+        when_ready = getattr(node, 'when_ready', None)
+        if when_ready is None:
+            announce()
+        else:
+            when_ready(announce)
+        executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (TPProMPError, ParameterException, NameValidationException) as exc:

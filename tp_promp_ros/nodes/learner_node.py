@@ -31,6 +31,14 @@ the training fails with an ERROR line saying why, and the previous model file
 stays; so it does when the settings make a model too large to load
 (``MAX_WEIGHTS``), when memory runs out, and when the written file would not load.
 
+Training runs in a thread of its own, never on the executor's: parameter
+services, ``~/model`` and ``~/train`` answer while it runs.  ``~/train``
+answers when its training ends (success and the summary, or the reason); one
+called while a training runs answers at once with success false, "busy" and
+how long it has been running: it is not queued.  READY is printed when the
+start-up training ends.  The model file is only ever replaced by a training
+that finished and whose file loads.
+
 Parameters (see config/learner.yaml and the README's table): bag_path, model_path, gripper_topic,
 objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
 poly_order, learner, orientation, n_components, paired_frames, frames, auto,
@@ -40,8 +48,12 @@ speed_threshold, min_demos, outlier_min_set, outlier_max_fraction.
 
 from functools import partial
 import sys
+import threading
+import time
 
 from msg_adapters.bags import default_pose_topic
+from msg_adapters.logtext import printable
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -54,6 +66,8 @@ from .training import train, TrainingConfig
 DEFAULTS = TrainingConfig(bag_path='', model_path='tp_promp_model.npz')  # as config/learner.yaml
 #: TrainingConfig fields set by parameters of the same name (all but the objects and their topics).
 TUNABLE = tuple(name for name in LEARNER if name != 'objects')
+#: Executor threads: ~/train waits in one while the others answer everything else.
+THREADS = 3
 
 
 class LearnerNode(Node):
@@ -79,19 +93,61 @@ class LearnerNode(Node):
             declare(self, name, LEARNER[name], getattr(DEFAULTS, name))
         self.add_on_set_parameters_callback(partial(checked_changes, LEARNER))
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)
-        self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train))
-        self.last_result = self.train()
+        self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train),
+                            callback_group=ReentrantCallbackGroup())
+        self._lock = threading.Lock()
+        self._training: threading.Thread | None = None
+        self._started = 0.0
+        self._announce = None
+        self.last_result = (False, 'start-up training running')
+        self.start_training(self._startup_done)
+
+    def start_training(self, done) -> str:
+        """
+        Train in a thread of its own with the current parameters, then call done(success, message).
+
+        Returns '' when it started, else why not (a training is running: busy).
+        """
+        with self._lock:
+            if self._training is not None:
+                return (f'busy: a training is running (for {time.monotonic() - self._started:.1f}'
+                        ' s); call ~/train again when it has ended')
+            config = self.config()
+
+            def work():
+                result = self.train(config)
+                with self._lock:
+                    self.last_result, self._training = result, None
+                done(*result)
+            self._training = threading.Thread(target=work, name='training', daemon=True)
+            self._started = time.monotonic()
+            self._training.start()
+        return ''
+
+    def _startup_done(self, ok, message):
+        with self._lock:
+            announce, self._announce = self._announce, True
+        if callable(announce):
+            announce()
+
+    def when_ready(self, announce):
+        """Call ``announce`` once the start-up training has ended (at once if it has)."""
+        with self._lock:
+            announce_now, self._announce = self._announce is True, announce
+        if announce_now:
+            announce()
 
     def config(self):
         p = {name: self.get_parameter(name).value for name in TUNABLE}
         topics = {o: self.get_parameter(f'object_topics.{o}').value for o in self.objects}
         return TrainingConfig(object_topics=topics, **p)
 
-    def train(self):
+    def train(self, config):
         """Train once; (success, message).  On success the model path is published on ~/model."""
         log = self.get_logger()
+        log.info(f'training started on {printable(config.bag_path)}')
         try:
-            report = train(self.config(), progress=log.info)
+            report = train(config, progress=log.info)
         except TPProMPError as exc:
             log.error(f'training failed: {exc}')
             return False, str(exc)
@@ -117,12 +173,21 @@ class LearnerNode(Node):
         return ('trained: ' if ok else 'untrained: ') + message.splitlines()[0]
 
     def _on_train(self, request, response):
-        response.success, response.message = self.last_result = self.train()
+        ended = threading.Event()
+
+        def done(ok, message):
+            response.success, response.message = ok, message
+            ended.set()
+        busy = self.start_training(done)
+        if busy:
+            response.success, response.message = False, busy
+            return response
+        ended.wait()
         return response
 
 
 def main(args=None):
-    return run(LearnerNode, args)
+    return run(LearnerNode, args, threads=THREADS)
 
 
 if __name__ == '__main__':

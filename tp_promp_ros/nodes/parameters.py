@@ -262,6 +262,14 @@ LEARNER = {
         'fewer: ERROR, model file kept.',
         low=2,
     ),
+    'max_demos': Spec(
+        None,
+        'demos',
+        'Most demos to train on, read from the bags (auto validates every candidate on them: '
+        'about 10 s for 50 demos on 2 cores); more: ERROR, training refused, model file kept.',
+        low=2,
+        high=1000,
+    ),
     'outlier_min_set': Spec(
         None,
         'demos',

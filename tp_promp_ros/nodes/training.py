@@ -102,6 +102,7 @@ class TrainingConfig:
     outlier_sigma: float = 3.0
     speed_threshold: float = Segmentation.threshold
     min_demos: int = 4
+    max_demos: int = 60
     outlier_min_set: int = 8
     outlier_max_fraction: float = 0.25
 
@@ -127,6 +128,11 @@ class TrainingConfig:
         )
         if reason:
             raise TrainingError(reason)
+        if self.min_demos > self.max_demos:
+            raise TrainingError(
+                f'min_demos {self.min_demos} exceeds max_demos {self.max_demos}: no number of '
+                'demos could train'
+            )
         frames = len(self.object_topics) ** (2 if self.frame_set() == 'all' else 1)
         problem = weight_dimension_problem(
             7 if self.orientation else 3,
@@ -383,6 +389,13 @@ def _train(config, progress):
     given = len(demos) + len(skipped)
     untouched = f'model file {printable(config.model_path)} left untouched'
     reasons = ''.join(f'\n  {reason}' for _, reason in skipped)
+    if len(demos) > config.max_demos:
+        raise TrainingError(
+            f'{len(demos)} demos in {printable(config.bag_path)}, more than max_demos '
+            f'{config.max_demos}: training refused (with auto every candidate is validated on '
+            'all of them); raise max_demos or train on fewer recordings; '
+            f'{untouched}'
+        )
     need = 1 if config.split_recordings else 2  # one recording can hold several demos
     if len(demos) < need:
         raise TrainingError(
