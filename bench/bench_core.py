@@ -63,12 +63,10 @@ predicted world mean and standard deviation at 100 phases (metres).
 Realistic shape (--realistic N, default 6; 0 skips): N realistic pick-and-place
 recordings (datasets/realistic.py at 20 - 30 samples, every demo at phases of
 its own, tracker noise; positions only), frames 'all' (2 objects: 4 frames),
-21 RBFs (K = 25, p = 300), seeds --seed .. --seed + 4, one fit each per repeat.
-Where the synthetic shapes share one phase set, these take 5 - 8 EM
-iterations from the prior's block-diagonal mode.  The baseline in the same
-process is EM started from that mode as a full matrix (no phase over
-block-diagonal covariances: the algorithm before it); the stopping check
-compares both with 500 iterations.
+21 RBFs (K = 25, p = 300), seeds --seed .. --seed + 4, one fit each per
+repeat; the baseline in the same process is the synthetic N x 23 fit (one
+phase set, 4 frames, the same K): the same size, easier data.  Its stopping
+check compares each fit with 500 iterations.
 
 Timings are medians over repeats (min beside it); PASS/MISS against the
 issue's targets is judged on the median.  --threads N sets
@@ -364,13 +362,12 @@ def leave_one_out(demos, full, scene):
 
 def realistic_fits(n, args):
     """
-    Realistic recordings, 4 frames, 21 RBFs: rows of our fit against the full-start EM.
+    Realistic recordings, 4 frames, 21 RBFs: a row of our fit against the synthetic n x 23.
 
     Returns (rows, stopping-check rows (label, n_iter, mean diff, std diff)).
     """
-    from tp_promp_ros.core import Demo, ProMP
+    from tp_promp_ros.core import Demo
     from tp_promp_ros.core.basis import Basis
-    from tp_promp_ros.core.promp import niw_prior, Statistics
 
     config = dataclasses.replace(REALISTIC, samples=(20, 30))
     sets = []
@@ -378,51 +375,33 @@ def realistic_fits(n, args):
         recordings = realistic_recordings('pick_place', n, seed=seed, config=config)
         sets.append([Demo(r.times, r.states[:, :3], dict(r.frames), r.name) for r in recordings])
     basis = Basis()
+    fits = []
 
-    def full_start(demos):
-        """Return a ProMP at the prior's mode, a full matrix: EM without the block phase."""
-        trajectories = frame_trajectories(demos, TPProMP.fit(demos, frames='all',
-                                                             max_iter=1).frames)
-        stats = Statistics(basis, trajectories)
-        N, K, M = stats.B.shape
-        W = stats.ridge_weights(1e-6)
-        sigma0 = niw_prior(W, np.ones(N), M, K)[2]
-        return ProMP(basis, W.mean(axis=0), sigma0, np.maximum(stats.residual_var(W), 1e-12))
-
-    starts = [full_start(d) for d in sets]
-    fits = {'ours': [], 'full start': []}
-
-    def fit_all(how):
-        fits[how] = [TPProMP.fit(d, basis=basis, frames='all',
-                                 **({'init': s} if how == 'full start' else {}))
-                     for d, s in zip(sets, starts)]
-    t_ours = timings(lambda: fit_all('ours'), args.fit_repeats) / len(sets)
-    t_base = timings(lambda: fit_all('full start'), max(args.fit_repeats // 3, 3)) / len(sets)
+    def fit_all():
+        fits[:] = [TPProMP.fit(d, basis=basis, frames='all') for d in sets]
+    synthetic = shape_demos(n, 23, args.seed)
+    t_ours = timings(fit_all, args.fit_repeats) / len(sets)
+    t_base = timings(lambda: TPProMP.fit(synthetic, basis=basis), args.fit_repeats)
     samples = sorted({len(d.times) for demos in sets for d in demos})
-    iters = {how: [f.summary['n_iter'] for f in fs] for how, fs in fits.items()}
-    print(f'\n## realistic: {n} demos x {samples[0]} - {samples[-1]} samples, 4 frames, '
-          f'{fits["ours"][0].promp.n_weights} stacked weights, {len(sets)} seeds; EM iterations '
-          f'{iters["ours"]} (full start: {iters["full start"]})')
-    p, K = fits['ours'][0].promp.n_weights, basis.n_features
-    # flops of the full iterations and the first (block-diagonal) one; the other block-diagonal
-    # iterations cost M K^3 per demo, left out
-    flops = np.mean([fit_flops(n, n, sum(len(d.times) for d in demos), p // K, K,
-                               f.summary['n_iter'] - f.summary['n_block_iter'])[0]
-                     for demos, f in zip(sets, fits['ours'])])
-    rows = [(f'EM fit realistic {n} demos (baseline: full start)', ('fit', 'realistic'), t_ours,
-             t_base, flops, f'{np.mean(iters["ours"]):.1f} / {np.mean(iters["full start"]):.1f}')]
+    iters = [f.summary['n_iter'] for f in fits]
+    base_iter = TPProMP.fit(synthetic, basis=basis).summary['n_iter']
+    print(f'\n## realistic: {n} demos x {samples[0]} - {samples[-1]} samples (each demo at '
+          f'phases of its own), 4 frames, {fits[0].promp.n_weights} stacked weights, '
+          f'{len(sets)} seeds; EM iterations {iters} (synthetic {n}x23: {base_iter})')
+    p, K = fits[0].promp.n_weights, basis.n_features
+    flops = np.mean([fit_flops(n, n, sum(len(d.times) for d in demos), p // K, K, k)[0]
+                     for demos, k in zip(sets, iters)])
+    rows = [(f'EM fit realistic {n} demos (reference: synthetic {n}x23)', ('fit', 'realistic'),
+             t_ours, t_base, flops, f'{np.mean(iters):.1f} / {base_iter}')]
     z = np.linspace(0.0, 1.0, 100)
     stops = []
-    for demos, start in zip(sets, starts):
+    for demos, fit in zip(sets, fits):
         scene = dict(demos[0].frames)
         long = TPProMP.fit(demos, basis=basis, frames='all', max_iter=STOP_ITER, tol=0.0)
-        for how, fit in (('ours', TPProMP.fit(demos, basis=basis, frames='all')),
-                         ('full start', TPProMP.fit(demos, basis=basis, frames='all',
-                                                    init=start))):
-            (m1, c1), (m2, c2) = fit.predict(scene, z), long.predict(scene, z)
-            sd1, sd2 = (np.sqrt(np.einsum('tii->ti', c)) for c in (c1, c2))
-            stops.append((f'realistic {n} demos, {how}', fit.summary['n_iter'],
-                          np.abs(m1 - m2).max(), np.abs(sd1 - sd2).max()))
+        (m1, c1), (m2, c2) = fit.predict(scene, z), long.predict(scene, z)
+        sd1, sd2 = (np.sqrt(np.einsum('tii->ti', c)) for c in (c1, c2))
+        stops.append((f'realistic {n} demos', fit.summary['n_iter'], np.abs(m1 - m2).max(),
+                      np.abs(sd1 - sd2).max()))
     return rows, stops
 
 

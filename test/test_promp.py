@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from tp_promp_ros.core import promp as promp_module
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import CovarianceError, PhaseError, TPProMPError
 from tp_promp_ros.core.promp import CHECK_PHASES, posterior, ProMP, Statistics
@@ -172,9 +171,7 @@ def sample_trajectories(pm, rng, n, lengths=(40, 80)):
     return trajs
 
 
-def test_em_objective_never_decreases(monkeypatch):
-    """The objective never decreases, over block-diagonal covariances (10 iterations) and after."""
-    monkeypatch.setattr(promp_module, 'BLOCK_ITER', 10)
+def test_em_objective_never_decreases():
     for seed in range(4):
         rng = np.random.default_rng(seed)
         pm = random_promp(rng, M=3, basis=Basis(n_rbf=8, poly_order=3))
@@ -184,12 +181,11 @@ def test_em_objective_never_decreases(monkeypatch):
         assert steps.min() >= -1e-9 * abs(fit.summary['objective'][-1])
 
 
-def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4, blocks=0):
+def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4):
     """
     Run the textbook MAP-ECME iteration.
 
-    Dense (T M) x (M K) observation matrices and explicit inverses; the first ``blocks``
-    iterations keep only the covariance update's per-dimension diagonal blocks.
+    Dense (T M) x (M K) observation matrices and explicit inverses.
     """
     from tp_promp_ros.core.promp import niw_prior
     M, K = trajs[0][1].shape[1], basis.n_features
@@ -207,7 +203,7 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4, blocks=0
     )
     S0, v0, cov = niw_prior(W, np.ones(len(W)), M, K, prior_jitter)
     mean = W.mean(axis=0)
-    for it in range(iterations):
+    for _ in range(iterations):
         Rinv = [np.kron(np.diag(1 / noise), np.eye(len(z))) for z, _ in trajs]
         Cinv = [np.linalg.inv(phi @ cov @ phi.T + np.linalg.inv(r)) for phi, r in zip(phis, Rinv)]
         A = sum(phi.T @ c @ phi for phi, c in zip(phis, Cinv))
@@ -221,8 +217,6 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4, blocks=0
         cov = (S0 + sum(np.outer(mi - mean, mi - mean) + s for mi, s in zip(m, S))) / (
             v0 + p + 1 + len(W)
         )
-        if it < blocks:
-            cov = np.kron(np.eye(M), np.ones((K, K))) * cov
         noise = np.array(
             [
                 sum(
@@ -238,16 +232,14 @@ def dense_ecme(trajs, basis, iterations, ridge=1e-6, prior_jitter=1e-4, blocks=0
 
 
 @pytest.mark.parametrize('lengths', [(30, 41, 52, 35), (6, 6, 6, 6)])
-def test_em_iterations_equal_the_dense_textbook_formulas(lengths, monkeypatch):
+def test_em_iterations_equal_the_dense_textbook_formulas(lengths):
     """
     EM iterations equal the dense textbook formulas.
 
-    Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise,
-    over block-diagonal covariances for the first BLOCK_ITER, here 2) equals the dense formulas
-    to 1e-8 m of prediction; with K > T at shared phases the unreached weight directions keep
-    their starting value (pinv's minimum-norm step).
+    Each ECME iteration (MAP mean by exact maximisation, then the EM update of cov and noise)
+    equals the dense formulas to 1e-8 m of prediction; with K > T at shared phases the unreached
+    weight directions keep their starting value (pinv's minimum-norm step).
     """
-    monkeypatch.setattr(promp_module, 'BLOCK_ITER', 2)
     rng = np.random.default_rng(8)
     basis = Basis(n_rbf=6, poly_order=1)
     true = random_promp(rng, M=2, basis=basis)
@@ -256,9 +248,9 @@ def test_em_iterations_equal_the_dense_textbook_formulas(lengths, monkeypatch):
         for T in lengths
     ]
     z = np.linspace(0, 1, 60)
-    for k in (1, 2, 4):
+    for k in (1, 3):
         fast = ProMP.fit(trajs, basis, max_iter=k, tol=0.0)
-        dense = dense_ecme(trajs, basis, k, blocks=2)
+        dense = dense_ecme(trajs, basis, k)
         assert fast.summary['n_iter'] == k and not fast.summary['converged']
         for got, want in zip(fast.marginal(z), dense.marginal(z)):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-8)

@@ -301,7 +301,7 @@ def fit_mixture(
         keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
         sub = stats.subset(keep)
         S0, v0, _ = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
-        mean, cov, noise, history, _, converged, _ = em(
+        mean, cov, noise, history, _, converged = em(
             sub,
             step1['mu'][c],
             step1['cov'][c],

@@ -34,9 +34,7 @@ given cov and noise (ECME, Liu & Rubin 1994) rather than EM's partial step,
 which creeps for hundreds of iterations on short demos.  No iteration can
 decrease the objective sum_n log p(y_n | theta) + log p(theta), which is
 recorded per iteration.  Each distinct posterior precision is factorised once
-(LAPACK potrf) and inverted from that factor (potri).  EM first iterates over
-block-diagonal covariances (cheap: M K x K factorisations per demo), where the
-noise variances settle, then over full ones (see :func:`em`).
+(LAPACK potrf) and inverted from that factor (potri).
 
 Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 """
@@ -62,11 +60,6 @@ NULL_RTOL = 1e-10
 #: With no spread in the demos the prior's variance floor is this fraction of the mean squared
 #: weight (times prior_jitter): a relative std of 1e-7, far below any demo's spread.
 FLAT_RTOL = 1e-10
-#: Most EM iterations over block-diagonal weight covariances before the full ones (see em).
-BLOCK_ITER = 50
-#: The phase over block-diagonal covariances ends at this many times tol: it settles the noise
-#: roughly, and the full phase's own check decides convergence.
-BLOCK_TOL = 10.0
 
 
 def _cholesky(S: np.ndarray, what: str) -> np.ndarray:
@@ -433,73 +426,6 @@ def _converged(changes: Sequence[float], tol: float) -> bool:
     return last <= tol * (1.0 - last / prev) if prev > 0 else last == 0
 
 
-def _em_step(
-    stats: Statistics,
-    theta: tuple[np.ndarray, np.ndarray, np.ndarray],
-    S0: np.ndarray,
-    v0: float,
-    weights: np.ndarray,
-    min_noise_var: float,
-    blocks: bool,
-) -> tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """
-    One MAP-ECME iteration: (the objective at theta, the next theta).
-
-    The E-step at theta = (mean, cov, noise_var); the mean that maximises the
-    objective sum_n weights[n] log p(y_n | theta) + log p(theta) for that cov
-    and noise (:func:`_mean_step`); then the EM update of cov and noise_var for
-    that mean, over block-diagonal covariances only if ``blocks`` (the blocks of
-    the full update: with a block-diagonal prior scale the expected complete-data
-    objective separates per block).  No step decreases the objective.
-
-    Parameters
-    ----------
-    stats : Statistics
-        The N demos' statistics, K basis functions, M dimensions (p = M K).
-    theta : (array (p,), array (p, p) or (M, K, K), array (M,))
-        mean, cov (full, or its per-dimension blocks), noise_var.
-    S0 : array, shape (p, p)
-        The prior's scale (block diagonal).
-    v0 : float
-        The prior's degrees of freedom.
-    weights : array, shape (N,)
-        Each demo's weight (responsibility).
-    min_noise_var : float
-        The noise variances' floor.
-    blocks : bool
-        Keep cov block diagonal, (M, K, K) (theta's cov must be).
-
-    """
-    mean, cov, noise_var = theta
-    N, K, M = stats.B.shape
-    p = M * K
-    S0_blocks = _dim_blocks(S0[None], M, K)[0]
-    post = posterior(stats, mean, cov, noise_var)
-    trace = np.sum(post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks))  # tr(cov^-1 S0)
-    objective = float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace)
-    delta = _mean_step(stats, post, mean, noise_var, weights)
-    mean = mean + delta
-    post.shift_mean(delta)
-    # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
-    dev = post.m - mean
-    S_sum = post.cov_sum(weights)
-    if blocks:
-        d = dev.reshape(N, M, K)
-        scatter = np.einsum('n,nmk,nml->mkl', weights, d, d)
-        cov = (S0_blocks + scatter + S_sum) / (v0 + p + 1 + weights.sum())
-    else:
-        cov = (
-            S0
-            + (dev * weights[:, None]).T @ dev
-            + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))
-        ) / (v0 + p + 1 + weights.sum())
-    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
-    noise_var = np.maximum(
-        weights @ expected_sse(stats, post) / (weights @ stats.T), min_noise_var
-    )
-    return objective, (mean, cov, noise_var)
-
-
 def em(
     stats: Statistics,
     mean: np.ndarray,
@@ -511,56 +437,80 @@ def em(
     max_iter: int,
     tol: float,
     min_noise_var: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float], list[float], bool, int]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float], list[float], bool]:
     """
     MAP-ECME for one weight Gaussian; demo n counts with weight weights[n] (responsibilities).
 
-    Iterations are :func:`_em_step`.  cov starts full (p, p) or block
-    diagonal, as per-dimension blocks (M, K, K).  From blocks, EM first runs
-    over block-diagonal covariances (at most :data:`BLOCK_ITER` iterations,
-    each posterior M K x K factorisations instead of one p x p), then over full
-    ones.  The phase over blocks is where the noise variances settle: they
-    start at the ridge fit's residual, which on short demos (about as many
-    samples as basis functions) is a fraction of the noise, and EM moves
-    variance from the weights to the noise slowly, the changes shrinking by only
-    0.4 - 0.65 an iteration where every demo has phases of its own.  With the
-    noise settled, the full phase takes 2 - 3 iterations where it took 5 - 11.
+    cov starts full (p, p) or block diagonal, as per-dimension blocks (M, K, K):
+    then the first iteration's posteriors are block diagonal too and cost M
+    K x K factorisations instead of p x p ones.
 
-    Each phase ends when the predicted mean and standard deviation at
-    CHECK_PHASES have settled: after each iteration their largest absolute change
-    from the previous (units of the data) is recorded, and the phase ends when
-    :func:`_converged` says so for its last two, at :data:`BLOCK_TOL` x tol for
-    the phase over blocks; the full phase's first change after blocks, the jump to a full
-    covariance, is not one of them.  Neither phase's steps can
-    decrease sum_n weights[n] log p(y_n | theta) + log p(theta), recorded per
-    iteration.  Returns (mean, cov, noise_var, objective history, prediction
-    changes, converged, iterations over block-diagonal covariances).
+    Each iteration: E-step at (mean, cov, noise_var); the mean that maximises the
+    objective for that cov and noise (:func:`_mean_step`); then the EM update of
+    cov and noise_var for that mean.  Neither step can decrease
+    sum_n weights[n] log p(y_n | theta) + log p(theta), recorded per iteration.
+    After each iteration the predicted mean and standard deviation at
+    CHECK_PHASES are compared with the previous ones; the largest absolute
+    change (units of the data) is recorded and decides convergence
+    (:func:`_converged`).  Returns (mean, cov, noise_var, objective history,
+    prediction changes, converged).
+
+    Iterations: on recordings of their own lengths and stamps (every demo at
+    phases of its own, about as many samples as basis functions) EM takes 4 - 5
+    iterations where demos sharing one phase set take 2, and 11 on 45 such
+    demos: the noise variances start at the ridge fit's residual, a fraction
+    of the noise when the fit nearly interpolates, and EM moves variance from
+    the weights to the noise slowly (the changes shrink by 0.4 - 0.65 an
+    iteration); with shared phases that trade leaves the prediction unchanged.
+    Started at the converged noise the same fits take 2 iterations.  Settling
+    the noise first by EM over block-diagonal covariances (cheap iterations)
+    saved full iterations on 20 - 30 samples but cost more than it saved in
+    the validation of auto, so it is not done (bench/bench_core.py, realistic
+    shape).
     """
+    N, K, M = stats.B.shape
+    p = M * K
+    n_eff = weights.sum()
     psi = stats.basis(CHECK_PHASES)
-    theta = (mean, cov, noise_var)
-    before = _prediction(psi, *theta)
-    history: list[float] = []
-    changes: list[float] = []
-    n_blocks = 0
-    for blocks in (True, False) if cov.ndim == 3 else (False,):
-        start = n_blocks = len(history)
-        limit = min(max_iter, start + BLOCK_ITER) if blocks else max_iter
-        phase_tol = BLOCK_TOL * tol if blocks else tol
-        # the first change after blocks is the jump to a full covariance: no rate of this phase
-        need = 3 if n_blocks and not blocks else 2
-        while len(history) < limit:
-            objective, theta = _em_step(stats, theta, S0, v0, weights, min_noise_var, blocks)
-            history.append(objective)
-            after = _prediction(psi, *theta)
-            changes.append(float(np.abs(after - before).max()))
-            before = after
-            if len(history) - start >= need and _converged(changes[-2:], phase_tol):
-                if not blocks:
-                    return (*theta, history, changes, True, n_blocks)
-                break
-    mean, cov, noise_var = theta
-    full = cov if cov.ndim == 2 else _block_diagonal(cov)
-    return mean, full, noise_var, history, changes, False, n_blocks
+    before = _prediction(psi, mean, cov, noise_var)
+    S0_blocks = _dim_blocks(S0[None], M, K)[0]
+    history, changes = [], []
+    for _ in range(max_iter):
+        post = posterior(stats, mean, cov, noise_var)
+        trace = np.sum(
+            post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks)
+        )  # tr(cov^-1 S0), S0 symmetric
+        history.append(
+            float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace)
+        )
+        delta = _mean_step(stats, post, mean, noise_var, weights)
+        mean = mean + delta
+        post.shift_mean(delta)
+        # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
+        dev = post.m - mean
+        S_sum = post.cov_sum(weights)
+        cov = (
+            S0
+            + (dev * weights[:, None]).T @ dev
+            + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))
+        ) / (v0 + p + 1 + n_eff)
+        cov = 0.5 * (cov + cov.T)
+        noise_var = np.maximum(
+            weights @ expected_sse(stats, post) / (weights @ stats.T), min_noise_var
+        )
+        after = _prediction(psi, mean, cov, noise_var)
+        changes.append(float(np.abs(after - before).max()))
+        before = after
+        if _converged(changes, tol):
+            return mean, cov, noise_var, history, changes, True
+    return (
+        mean,
+        (cov if cov.ndim == 2 else _block_diagonal(cov)),
+        noise_var,
+        history,
+        changes,
+        False,
+    )
 
 
 def _frozen(a: ArrayLike) -> np.ndarray:
@@ -696,14 +646,13 @@ class ProMP:
                     )
                 )
             mean, cov, noise_var = init.mean, init.cov, init.noise_var
-        mean, cov, noise_var, history, changes, converged, n_blocks = em(
+        mean, cov, noise_var, history, changes, converged = em(
             stats, mean, cov, noise_var, S0, v0, np.ones(N), max_iter, tol, min_noise_var
         )
         summary = {
             'learner': 'em',
             'n_demos': N,
             'n_iter': len(history),
-            'n_block_iter': n_blocks,
             'converged': converged,
             'objective': history,
             'prediction_change': changes,
