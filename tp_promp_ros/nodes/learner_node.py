@@ -98,7 +98,8 @@ class LearnerNode(Node):
         self._lock = threading.Lock()
         self._training: threading.Thread | None = None
         self._started = 0.0
-        self._announce = None
+        self._announce = None  # READY's printer, from run()
+        self._started_up = False  # the start-up training has ended
         self.last_result = (False, 'start-up training running')
         self.start_training(self._startup_done)
 
@@ -115,7 +116,12 @@ class LearnerNode(Node):
             config = self.config()
 
             def work():
-                result = self.train(config)
+                try:
+                    result = self.train(config)
+                except Exception as exc:  # noqa: BLE001 - a failed training must not stay busy
+                    self.get_logger().error(
+                        f'training failed: {type(exc).__name__}: {printable(exc)}')
+                    result = (False, f'{type(exc).__name__}: {exc}')
                 with self._lock:
                     self.last_result, self._training = result, None
                 done(*result)
@@ -126,15 +132,15 @@ class LearnerNode(Node):
 
     def _startup_done(self, ok, message):
         with self._lock:
-            announce, self._announce = self._announce, True
-        if callable(announce):
+            self._started_up, announce = True, self._announce
+        if announce is not None:
             announce()
 
     def when_ready(self, announce):
         """Call ``announce`` once the start-up training has ended (at once if it has)."""
         with self._lock:
-            announce_now, self._announce = self._announce is True, announce
-        if announce_now:
+            self._announce, ended = announce, self._started_up
+        if ended:
             announce()
 
     def config(self):
