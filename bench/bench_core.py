@@ -425,10 +425,11 @@ def report(rows, peak):
             checks.append((at_peak <= TARGET_PEAK_RATIO, f'<= {TARGET_PEAK_RATIO:g}x peak'))
         verdicts += [(ok, f'{label}: {what}') for ok, what in checks]
         text = ', '.join(f'{what} {"PASS" if ok else "MISS"}' for ok, what in checks)
+        ratio = f'{tm / om:.0f}x' if tm >= 10 * om else f'{tm / om:.2f}x'
         print(
             f'| {label} | {om * 1e3:.3f} | {ours.min() * 1e3:.3f} | {iters} | {flops / 1e6:.2f} | '
             f'{at_peak:.1f} '
-            f'| {tm * 1e3:.2f} | {tm / om:.0f}x | {text} |')
+            f'| {tm * 1e3:.2f} | {ratio} | {text} |')
     return verdicts
 
 
