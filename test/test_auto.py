@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
 from tp_promp_ros.core.auto import (
-    Candidate, candidate_grid, demo_digest, describe, DROP_SE, dropped, FIRST_ROUND, fit_auto,
-    folds_of, format_table, held_out_error, MARGIN, preprocess, preprocessing_variants,
+    Candidate, candidate_grid, demo_digest, describe, DROP_RATIO, DROP_SE, dropped, FIRST_ROUND,
+    fit_auto, folds_of, format_table, held_out_error, MARGIN, preprocess, preprocessing_variants,
     ProgressLines, ranked, rounds, Score, validate)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.model_file import load_model, save_model
@@ -148,16 +148,17 @@ def test_k_fold_errors_are_each_folds_demos_against_a_fit_on_the_others():
 
 def test_a_candidate_far_behind_after_a_round_is_dropped_and_never_chosen():
     near = [0.050, 0.060, 0.040]
-    behind = [e + 0.010 + 0.001 * k for k, e in enumerate(near)]  # 10 - 12 mm worse on each fold
-    noisy = [0.030, 0.095, 0.046]  # worse on average, but within the noise
-    rows = scores(near, behind, noisy)
+    behind = [e + 0.020 + 0.001 * k for k, e in enumerate(near)]  # 20 - 22 mm worse on each fold
+    noisy = [0.050, 0.115, 0.066]  # worse on average, but within the noise
+    close = [e + 0.005 + 0.0001 * k for k, e in enumerate(near)]  # steadily, but only 10 % worse
+    rows = scores(near, behind, noisy, close)
     assert [s.candidate.n_rbf for s in dropped(rows)] == [2]
     assert dropped(rows, drop_se=1e9) == []
     rows[1].dropped_after = 3
-    assert [s.candidate.n_rbf for s in ranked(rows, margin=1e9)] == [1, 3]
+    assert [s.candidate.n_rbf for s in ranked(rows, margin=1e9)] == [1, 4, 3]
     line = format_table([rows[1].as_dict()])[1]
     assert line.endswith('(dropped after 3 folds: behind the lowest mean)')
-    assert DROP_SE > 2 * MARGIN
+    assert DROP_SE > 2 * MARGIN and DROP_RATIO > 1
 
 
 def scores(*fold_errors, failed=()):

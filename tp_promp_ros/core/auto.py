@@ -38,7 +38,8 @@ The folds are validated in rounds (successive halving): first
 :data:`FIRST_ROUND` folds for every candidate, then twice as many for those
 still in, and so on.  After each round but the last, a candidate whose mean
 error over the folds so far exceeds the lowest by more than :data:`DROP_SE`
-paired standard errors (at least four times ``margin``) is dropped: the
+paired standard errors (at least four times ``margin``) and by more than
+:data:`DROP_RATIO` times the lowest is dropped: the
 choice takes candidates within ``margin`` (0.75) of them, and one that far
 behind on every fold so far cannot come back but by a fluke.  A
 preprocessing whose training set of a fold equals an earlier one's reuses
@@ -92,6 +93,8 @@ FIRST_ROUND = 3
 #: Paired standard errors behind the lowest mean so far at which a candidate is dropped after a
 #: round: four times MARGIN, and never fewer than four times the margin in use.
 DROP_SE = 3.0
+#: ... and more than this times the lowest mean so far.
+DROP_RATIO = 1.25
 #: Paired standard errors within which the simplest candidate is taken over the lowest mean:
 #: chosen on realistic recordings (splits other than the benchmark's), see
 #: bench/bench_selection_rule.py.
@@ -436,15 +439,17 @@ def dropped(scores: Sequence[Score], drop_se: float = DROP_SE) -> list[Score]:
     """
     Return the scores (on the same folds so far) too far behind the lowest mean to stay in.
 
-    Those whose mean exceeds the lowest by more than ``drop_se`` :func:`paired_standard_error` s;
-    failed ones are out anyway and not among them.
+    Those whose mean exceeds the lowest by more than ``drop_se`` :func:`paired_standard_error` s
+    and by more than DROP_RATIO times it (a standard error from 3 folds can be small by
+    chance); failed ones are out anyway and not among them.
     """
     scored = [s for s in scores if not s.failure]
     if not scored:
         return []
     best = min(scored, key=lambda s: s.error)
     return [s for s in scored
-            if s.error - best.error > drop_se * paired_standard_error(s, best)]
+            if s.error > DROP_RATIO * best.error
+            and s.error - best.error > drop_se * paired_standard_error(s, best)]
 
 
 def validate(
@@ -662,8 +667,8 @@ def fit_auto(
                 'mean position distance (m) of the predicted mean to the left-out demo as given,'
                 f' at {phases} phases, {validation} over {len(demos)} demos; after each round of'
                 f' folds ({", ".join(map(str, rounds(len(folds))))}) the candidates more than'
-                f' {max(DROP_SE, 4.0 * margin):g} paired standard errors behind the lowest mean'
-                ' dropped'
+                f' {max(DROP_SE, 4.0 * margin):g} paired standard errors and {DROP_RATIO:g} times'
+                ' behind the lowest mean dropped'
             ),
             'rule': (
                 f'the simplest candidate within {margin:g} paired standard errors of the lowest'
