@@ -65,7 +65,7 @@ learner_node:
     # Fewest demos to train on after reading and preprocessing; fewer: ERROR, the model file stays.
     min_demos: 4
     # Most demos to train on (read from the bags); more: ERROR, training refused, the model file
-    # stays.  auto validates every candidate on all of them: about 30 s for 50 demos on 2 busy cores.
+    # stays.  auto validates every candidate on all of them: about 40 s for 50 demos on 2 busy cores.
     max_demos: 60
     # With preprocess: outlier removal runs only on at least this many demos (a 3-sigma test on a
     # handful of demos mostly removes genuine ones) ...
