@@ -60,6 +60,14 @@ The stopping check fits each of --stop-shapes with the default tolerance and
 with 500 iterations (tol=0), and prints the largest difference of the
 predicted world mean and standard deviation at 100 phases (metres).
 
+Realistic shape (--realistic N, default 6; 0 skips): N realistic pick-and-place
+recordings (datasets/realistic.py at 20 - 30 samples, every demo at phases of
+its own, tracker noise; positions only), frames 'all' (2 objects: 4 frames),
+21 RBFs (K = 25, p = 300), seeds --seed .. --seed + 4, one fit each per
+repeat; the baseline in the same process is the synthetic N x 23 fit (one
+phase set, 4 frames, the same K): the same size, easier data.  Its stopping
+check compares each fit with 500 iterations.
+
 Timings are medians over repeats (min beside it); PASS/MISS against the
 issue's targets is judged on the median.  --threads N sets
 OPENBLAS_NUM_THREADS before numpy loads.
@@ -99,6 +107,7 @@ sys.path.insert(0, str(ROOT))
 from tp_promp_ros.core import TPProMP  # noqa: E402
 from tp_promp_ros.core import ViaPoint  # noqa: E402
 from tp_promp_ros.core.frame_sets import frame_trajectories  # noqa: E402
+from tp_promp_ros.datasets.realistic import REALISTIC, realistic_recordings  # noqa: E402
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place_scene  # noqa: E402
@@ -112,6 +121,7 @@ PROBE_N = 512
 TARGET_MS = {
     ('fit', '6x23'): 60.0,
     ('fit', '10x100'): 150.0,
+    ('fit', 'realistic'): 40.0,
     ('predict', 23): 0.1,
     ('predict', 100): 0.5,
     ('condition', 23): 0.5,
@@ -350,12 +360,57 @@ def leave_one_out(demos, full, scene):
         f'largest difference of predicted mean / std, warm - cold: {diff:.1e} m')
 
 
+def realistic_fits(n, args):
+    """
+    Realistic recordings, 4 frames, 21 RBFs: a row of our fit against the synthetic n x 23.
+
+    Returns (rows, stopping-check rows (label, n_iter, mean diff, std diff)).
+    """
+    from tp_promp_ros.core import Demo
+    from tp_promp_ros.core.basis import Basis
+
+    config = dataclasses.replace(REALISTIC, samples=(20, 30))
+    sets = []
+    for seed in range(args.seed, args.seed + 5):
+        recordings = realistic_recordings('pick_place', n, seed=seed, config=config)
+        sets.append([Demo(r.times, r.states[:, :3], dict(r.frames), r.name) for r in recordings])
+    basis = Basis()
+    fits = []
+
+    def fit_all():
+        fits[:] = [TPProMP.fit(d, basis=basis, frames='all') for d in sets]
+    synthetic = shape_demos(n, 23, args.seed)
+    t_ours = timings(fit_all, args.fit_repeats) / len(sets)
+    t_base = timings(lambda: TPProMP.fit(synthetic, basis=basis), args.fit_repeats)
+    samples = sorted({len(d.times) for demos in sets for d in demos})
+    iters = [f.summary['n_iter'] for f in fits]
+    base_iter = TPProMP.fit(synthetic, basis=basis).summary['n_iter']
+    print(f'\n## realistic: {n} demos x {samples[0]} - {samples[-1]} samples (each demo at '
+          f'phases of its own), 4 frames, {fits[0].promp.n_weights} stacked weights, '
+          f'{len(sets)} seeds; EM iterations {iters} (synthetic {n}x23: {base_iter})')
+    p, K = fits[0].promp.n_weights, basis.n_features
+    flops = np.mean([fit_flops(n, n, sum(len(d.times) for d in demos), p // K, K, k)[0]
+                     for demos, k in zip(sets, iters)])
+    rows = [(f'EM fit realistic {n} demos (reference: synthetic {n}x23)', ('fit', 'realistic'),
+             t_ours, t_base, flops, f'{np.mean(iters):.1f} / {base_iter}')]
+    z = np.linspace(0.0, 1.0, 100)
+    stops = []
+    for demos, fit in zip(sets, fits):
+        scene = dict(demos[0].frames)
+        long = TPProMP.fit(demos, basis=basis, frames='all', max_iter=STOP_ITER, tol=0.0)
+        (m1, c1), (m2, c2) = fit.predict(scene, z), long.predict(scene, z)
+        sd1, sd2 = (np.sqrt(np.einsum('tii->ti', c)) for c in (c1, c2))
+        stops.append((f'realistic {n} demos', fit.summary['n_iter'], np.abs(m1 - m2).max(),
+                      np.abs(sd1 - sd2).max()))
+    return rows, stops
+
+
 def report(rows, peak):
     """Markdown table of the jobs; returns the list of (PASS?, what) verdicts."""
     print(
-        '\n| job | ours median [ms] | ours min [ms] | iterations ours / mp | MFLOP | x peak '
-        '(median) '
-        '| mp median [ms] | mp / ours (median) | targets (median) |')
+        '\n| job | ours median [ms] | ours min [ms] | iterations ours / reference | MFLOP '
+        '| x peak (median) | reference median [ms] (mp, or the baseline the row names) '
+        '| reference / ours (median) | targets (median) |')
     print('|---|---:|---:|---|---:|---:|---:|---:|---|')
     verdicts = []
     for label, key, ours, theirs, flops, iters in rows:
@@ -370,10 +425,11 @@ def report(rows, peak):
             checks.append((at_peak <= TARGET_PEAK_RATIO, f'<= {TARGET_PEAK_RATIO:g}x peak'))
         verdicts += [(ok, f'{label}: {what}') for ok, what in checks]
         text = ', '.join(f'{what} {"PASS" if ok else "MISS"}' for ok, what in checks)
+        ratio = f'{tm / om:.0f}x' if tm >= 10 * om else f'{tm / om:.2f}x'
         print(
             f'| {label} | {om * 1e3:.3f} | {ours.min() * 1e3:.3f} | {iters} | {flops / 1e6:.2f} | '
             f'{at_peak:.1f} '
-            f'| {tm * 1e3:.2f} | {tm / om:.0f}x | {text} |')
+            f'| {tm * 1e3:.2f} | {ratio} | {text} |')
     return verdicts
 
 
@@ -408,6 +464,8 @@ def main():
     ap.add_argument(
         '--stop-shapes', default='6x23,10x100,6x2000',
         help=f'shapes whose default fit is compared with {STOP_ITER} iterations ("" to skip)')
+    ap.add_argument('--realistic', type=int, default=6,
+                    help='demos of the realistic shape (default 6; 0 skips it)')
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args()
     shapes = args.shape or [(6, 23), (10, 100)]
@@ -427,6 +485,9 @@ def main():
     rows = []
     for shape in shapes:
         rows += bench_shape(shape, args, RefProMP)[1]
+    realistic_rows, realistic_stops = realistic_fits(args.realistic, args) if args.realistic \
+        else ([], [])
+    rows += realistic_rows
     peak_end = peak_flops()
     peak = max(peak_start, peak_end)
     print(
@@ -434,7 +495,7 @@ def main():
         f'{peak_end / 1e9:.1f} at the end; using {peak / 1e9:.1f}')
     verdicts = report(rows, peak)
 
-    if stop_shapes:
+    if stop_shapes or realistic_stops:
         print(
             f'\n| stopping check | iterations (tol 1e-5 m) | max |mean - mean after {STOP_ITER} '
             'it.| [m] '
@@ -448,6 +509,10 @@ def main():
                 f'| {shape[0]}x{shape[1]} | {n_iter} | {dm:.2e} | {ds:.2e} | '
                 f'{"PASS" if ok else "MISS"} |'
             )
+        for label, n_iter, dm, ds in realistic_stops:
+            ok = max(dm, ds) <= 1e-5
+            verdicts.append((ok, f'stopping {label}'))
+            print(f'| {label} | {n_iter} | {dm:.2e} | {ds:.2e} | {"PASS" if ok else "MISS"} |')
 
     print(f'\nloadavg at end={tuple(round(x, 2) for x in os.getloadavg())}')
     missed = [what for ok, what in verdicts if not ok]

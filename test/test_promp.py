@@ -261,15 +261,17 @@ def test_em_stops_where_500_iterations_would_end():
     EM stops where 500 iterations would end.
 
     The stopping rule's prediction equals the one after 500 iterations to within tol, on demos
-    shorter than the basis (23 samples, K = 25, shared phases) and on long ones.
+    shorter than the basis (23 samples, K = 25, shared phases), on long ones and on 20 - 30
+    samples at phases of each demo's own.
     """
     rng = np.random.default_rng(9)
     basis = Basis()
     true = random_promp(rng, M=3, basis=basis)
     tol = 1e-5
-    for T, n in ((23, 6), (400, 5)):
-        z = np.linspace(0, 1, T)
-        trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for _ in range(n)]
+    for T, n in ((23, 6), (400, 5), (None, 6)):
+        # None: 20 - 30 samples, every demo at phases of its own (recordings of their own lengths)
+        zs = [np.linspace(0, 1, T or rng.integers(20, 31)) for _ in range(n)]
+        trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs]
         fit = ProMP.fit(trajs, basis, tol=tol)
         long = ProMP.fit(trajs, basis, max_iter=500, tol=0.0)
         assert fit.summary['converged'] and fit.summary['n_iter'] <= 10

@@ -397,7 +397,7 @@ def _mean_step(
     flat = gw.sum() * null @ null.T
     try:
         if post.S.ndim == 4:  # block-diagonal cov: one system per dim
-            SH = np.einsum('g,gmkl,gmlj->mkj', gw, post.S, Hb) + flat
+            SH = np.tensordot(gw, post.S @ Hb, 1) + flat  # sum_g w_g S_g H_g, per dim
             rhs = np.einsum('gmkl,gml->mk', post.S, we.reshape(-1, M, K))
             return np.linalg.solve(SH, rhs[..., None])[..., 0].reshape(p)
         SH = np.zeros((M, p, K))
@@ -454,6 +454,19 @@ def em(
     change (units of the data) is recorded and decides convergence
     (:func:`_converged`).  Returns (mean, cov, noise_var, objective history,
     prediction changes, converged).
+
+    Iterations: on recordings of their own lengths and stamps (every demo at
+    phases of its own, about as many samples as basis functions) EM takes 4 - 5
+    iterations where demos sharing one phase set take 2, and 11 on 45 such
+    demos: the noise variances start at the ridge fit's residual, a fraction
+    of the noise when the fit nearly interpolates, and EM moves variance from
+    the weights to the noise slowly (the changes shrink by 0.4 - 0.65 an
+    iteration); with shared phases that trade leaves the prediction unchanged.
+    Started at the converged noise the same fits take 2 iterations.  Settling
+    the noise first by EM over block-diagonal covariances (cheap iterations)
+    saved full iterations on 20 - 30 samples but cost more than it saved in
+    the validation of auto, so it is not done (bench/bench_core.py, realistic
+    shape).
     """
     N, K, M = stats.B.shape
     p = M * K
