@@ -64,6 +64,7 @@ from .frames import RigidTransform
 from .fusion import fuse_frames, fuse_positions, inverse_spd, to_world
 from .limits import weight_dimension_problem
 from .mixture import fit_mixture
+from .observe import observe as observe_motion
 from .promp import ProMP, ViaPointUpdate
 
 
@@ -489,6 +490,10 @@ class TPProMP:
             summary,
             self.frame_set,
         )
+
+    #: Follow a motion from its observed start: phase, speed, mode and the conditioned model
+    #: (:func:`.observe.observe`, eq. O1-O3, with this model as ``model``).
+    observe = observe_motion
 
     def via_point_updates(
         self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]

@@ -1,0 +1,599 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Online prediction: follow a motion from its first observed samples (:func:`observe`).
+
+Three steps, for a scene (object poses) and the gripper states y_i seen at times t_i (s from
+the motion start):
+
+1. **Phase and speed** (eq. O1).  The phase is z = t / T for the motion's unknown duration T.
+   Over a grid of durations, with the training durations as a log-normal prior p(T), each
+   candidate T and mode c is scored by N(y; mu_c(t / T), Sigma_c(t / T)), component c's
+   *joint* distribution of the observed positions in the world: each frame's joint marginal
+   over the observed phases (weights integrated out, eq. 8) mapped to the world and the frames
+   fused by one product of Gaussians (eq. 9), so the observation is scored once, not once per
+   frame.  The duration is the mode of the generalised posterior p(T) p(y | T)^eta, the
+   learning rate eta in [0, 1] chosen by leave-one-demo-out phase error (step 3; SafeBayes,
+   Grunwald 2012): a covariance learned from a few demos is overconfident about the shape of
+   the motion, and eta = 0 (the prior) is kept when the observation misleads the held-out
+   demos.  The mixture weights are p(c | y, T) at that duration (the mode being executed is
+   recognised).
+2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
+   via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
+   a copy of the same observation, so each copy carries 1 / R of its information (R frames;
+   the product of the R conditioned frames then counts it once, a power likelihood), and s is
+   the trust in it.  Either plainly, or keeping the end: the update is confined to the weight
+   directions the end state (phase 1, in every frame) does not see.  With
+   P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (H_e: the rows of Phi at phase 1),
+   mu_w' = mu_w + P Sigma_w H^T S^-1 (y - H mu_w) and
+   Sigma_w' = Sigma_w - P Sigma_w H^T S^-1 H Sigma_w P^T, S = H Sigma_w H^T + Sigma_y: eq. 10-11
+   with Sigma_w H^T replaced by the weight covariance given the end, P Sigma_w.  Then
+   H_e mu_w' = H_e mu_w and H_e Sigma_w' H_e^T = H_e Sigma_w H_e^T (H_e P = 0): the goal the
+   object frames know stays as learned, while the rest of the motion follows the observation.
+3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, and whether
+   the end is kept, are chosen by leave-one-demo-out on the training demos, the way
+   ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
+   model fit on the others (duration unknown), and, per fraction, among no conditioning and
+   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error is at most the static
+   prediction's, the simplest candidate (no conditioning, then less trust, the end kept before
+   plain) within :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error
+   is kept (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
+   nearest its estimated phase.  Why: with 5 - 8 demos the learned start -> end correlations
+   are partly noise (the plain update drags the goal: issue 21), yet on some tasks they are
+   real and the plain update improves the end as well; which holds is a property of the
+   demos, which only held-out demos measure, and a margin keeps a choice the held-out demos
+   cannot tell from no conditioning from being taken.
+
+Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.special import logsumexp
+
+from .demos import Demo, states_at, ViaPoint
+from .errors import TPProMPError
+from .frames import RigidTransform
+from .promp import ProMP, ViaPointUpdate
+
+if TYPE_CHECKING:  # tppromp imports this module lazily
+    from .tppromp import TPProMP
+
+#: Durations on the phase grid of eq. O1, evenly spaced in log duration over +/- GRID_SIGMAS
+#: standard deviations of the training durations' log-normal prior.
+N_DURATIONS, GRID_SIGMAS = 41, 3.0
+#: Smallest standard deviation of the log duration (5 %): demos of equal durations still
+#: leave the speed of a new motion open.
+MIN_LOG_SPREAD = 0.05
+#: Most samples the observation keeps (evenly spaced, the last one always): samples closer in
+#: phase than the basis functions carry no more about the weights than their noise.
+MAX_OBSERVED = 16
+#: Trust scales s of eq. O2 the leave-one-demo-out rule chooses among (variance factors on
+#: the model's own noise).
+TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
+#: Learning rates of the duration's generalised posterior p(T) p(y | T)^rate (eq. O1) the
+#: leave-one-demo-out rule chooses among; 0: the prior alone.
+DURATION_RATES = (1.0, 0.25, 0.0625, 0.015625, 0.0)
+#: Paired standard errors within which the simplest trust is taken, as ``fit_auto``'s
+#: ``auto_margin`` (core/auto.py MARGIN) takes the simplest settings.
+MARGIN = 0.75
+#: Observed fractions of each held-out demo in :func:`calibrate_observation`.
+CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
+#: Phases the calibration measures errors at (the rest: those after the observed fraction).
+ERROR_PHASES = np.linspace(0.0, 1.0, 51)
+TRUST_KEY = 'observation_trust'
+#: m: an end error counts as the static one's within this (rounding; the end-keeping update
+#: leaves the end as it is up to it).
+END_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Trust:
+    """How far an observation is trusted (eq. O2): variance scale s, whether the end is kept."""
+
+    scale: float
+    keep_end: bool
+
+    def label(self) -> str:
+        """Return e.g. 's=16, end kept'."""
+        return f"s={self.scale:g}{', end kept' if self.keep_end else ''}"
+
+
+#: The trust of a model never calibrated: the observation counted once, the end kept.
+DEFAULT_TRUST = Trust(1.0, True)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """
+    What :func:`observe` makes of an observed motion start.
+
+    Attributes
+    ----------
+    model : TPProMP
+        The model conditioned on the observation (eq. O2), its mixture weights
+        ``mode_weights`` and its duration ``duration``; meant for the same object poses.
+    phase : float
+        Estimated phase of the last observed sample, t_n / duration, in [0, 1].
+    duration : float
+        Estimated (or given) duration of the whole motion, s.
+    log_likelihood : float
+        log p(y) of the observation under the model, the durations (if estimated) and
+        modes integrated out (eq. O1).
+    mode_weights : array, shape (C,)
+        p(c | y), the mixture weights after the observation.
+    phases : array, shape (n,)
+        The phases of the samples used (at most :data:`MAX_OBSERVED`).
+    trust : Trust or None
+        The trust used (eq. O2); None: not conditioned (phase and modes only).
+
+    """
+
+    model: TPProMP
+    phase: float
+    duration: float
+    log_likelihood: float
+    mode_weights: np.ndarray
+    phases: np.ndarray
+    trust: Trust | None
+
+
+def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.ndarray, ...]:
+    """Return times (n,) and states (n, 3 or 7), checked, thinned to MAX_OBSERVED samples."""
+    t = np.asarray(times, dtype=float).reshape(-1)
+    y = np.asarray(states, dtype=float)
+    if y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7) or not len(t):
+        raise TPProMPError(
+            f'observe: expected times (n,) and states (n, 3) or (n, 7) with n >= 1, got '
+            f'{t.shape} and {y.shape}'
+        )
+    if not (np.isfinite(t).all() and np.isfinite(y).all()):
+        raise TPProMPError('observe: times and states must be finite')
+    if t[0] < 0 or np.any(np.diff(t) < 0):
+        raise TPProMPError(
+            'observe: times must be seconds from the motion start, non-decreasing and >= 0; '
+            f'got {t[0]:.6g} .. {t[-1]:.6g}'
+        )
+    y = y[:, :model.dim]  # a position-only model uses the positions
+    if y.shape[1] == 7:
+        y = y.copy()
+        y[:, 3:] /= np.linalg.norm(y[:, 3:], axis=1, keepdims=True)
+    if len(t) > MAX_OBSERVED:
+        keep = np.round(np.linspace(0, len(t) - 1, MAX_OBSERVED)).astype(int)
+        t, y = t[keep], y[keep]
+    return t, y
+
+
+def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the candidate durations (G,) s and their log prior mass (G,) (eq. O1).
+
+    The prior is log-normal with the mean and the predictive spread, sd sqrt(1 + 1 / N) (at
+    least :data:`MIN_LOG_SPREAD`), of the N training durations' logs (``summary['durations_s']``;
+    a model without them has the spread's floor around its duration).  Durations shorter than
+    the observation are raised to it: the motion has lasted t_last already.
+    """
+    durations = np.asarray(model.summary.get('durations_s') or [model.duration], dtype=float)
+    logs = np.log(durations)
+    spread = logs.std(ddof=1) * math.sqrt(1 + 1 / len(logs)) if len(logs) > 1 else 0.0
+    u = np.linspace(-GRID_SIGMAS, GRID_SIGMAS, N_DURATIONS)
+    grid = np.exp(logs.mean() + max(spread, MIN_LOG_SPREAD) * u)
+    # even steps in log T: the prior mass of a cell is proportional to the density in log T
+    return np.maximum(grid, t_last), -0.5 * u**2 - logsumexp(-0.5 * u**2)
+
+
+def joint_log_likelihood(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    positions: np.ndarray,
+) -> np.ndarray:
+    """
+    Return log N(y; mu_c, Sigma_c) (C, G) of the observed positions per component (eq. O1).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model.
+    object_poses : dict of str to RigidTransform
+        The scene.
+    phases : array, shape (G, n)
+        The samples' phases under each candidate duration.
+    positions : array, shape (n, 3)
+        The observed world positions, m.
+
+    Returns
+    -------
+    array, shape (C, G)
+        Per component and duration, the log density of the n positions jointly: each frame's
+        joint marginal at the phases (Phi_r Sigma_w,rr Phi_r^T + Sigma_eps, eq. 8) in the
+        world, the frames fused by one product of Gaussians (eq. 9).  Positions only: the
+        quaternions' sign and scale would need a noise model of their own.
+
+    """
+    maps, offsets = model.state_maps(object_poses)
+    maps, offsets = maps[:, :3, :3], offsets[:, :3]
+    R, D, K = model.n_frames, model.dim, model.basis.n_features
+    G, n = phases.shape
+    psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
+    idx_n = np.arange(n)
+    out = []
+    for promp in model.components:
+        mean = promp.mean.reshape(R, D, K)[:, :3]
+        blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
+        # psi_i^T Sigma_w[r, d, e] psi_j as (G, R, n, n, 3, 3): matrix products, no einsum
+        local_cov = (psi[:, None, None, None] @ blocks.transpose(0, 1, 3, 2, 4)[None]
+                     @ np.swapaxes(psi, 1, 2)[:, None, None, None]).transpose(0, 1, 4, 5, 2, 3)
+        local_cov[:, :, idx_n, idx_n] += np.einsum(
+            'rd,de->rde', promp.noise_var.reshape(R, D)[:, :3], np.eye(3))[None, :, None]
+        # to the world: A_r mu + b_r, A_r Sigma A_r^T per sample (eq. 8)
+        local_mean = (psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3).transpose(0, 2, 1, 3)
+        world_mean = local_mean @ np.swapaxes(maps, 1, 2)[None] + offsets[None, :, None, :]
+        A = maps[None, :, None, None]
+        world_cov = (A @ local_cov @ np.swapaxes(A, -1, -2)).transpose(0, 1, 2, 4, 3, 5)
+        precision = np.linalg.inv(world_cov.reshape(G, R, 3 * n, 3 * n))
+        fused_cov = np.linalg.inv(precision.sum(axis=1))  # product of Gaussians (eq. 9)
+        fused_cov = 0.5 * (fused_cov + np.swapaxes(fused_cov, -1, -2))
+        fused_mean = np.einsum(
+            'gab,gb->ga', fused_cov,
+            np.einsum('grab,grb->ga', precision, world_mean.reshape(G, R, 3 * n)),
+        )
+        L = np.linalg.cholesky(fused_cov)
+        r = np.linalg.solve(L, (positions.reshape(-1) - fused_mean)[..., None])[..., 0]
+        logdet = 2 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=-1)
+        out.append(-0.5 * ((r * r).sum(axis=-1) + logdet + 3 * n * math.log(2 * math.pi)))
+    return np.array(out)
+
+
+def observation_noise(model: TPProMP, scale: float) -> tuple[float, float]:
+    """
+    Return the via-point std (m) and quaternion std of eq. O2: sqrt(s R sigma^2).
+
+    sigma^2: the model's mean noise variance of the positions (and of the quaternion entries),
+    over its frames and components.
+    """
+    noise = np.array([c.noise_var.reshape(model.n_frames, model.dim) for c in model.components])
+    scale = scale * model.n_frames
+    position = math.sqrt(scale * noise[..., :3].mean())
+    return position, (math.sqrt(scale * noise[..., 3:].mean()) if model.dim == 7 else position)
+
+
+def observe(
+    model: TPProMP,
+    object_poses: Mapping[str, RigidTransform],
+    times: ArrayLike,
+    states: ArrayLike,
+    duration: float | None = None,
+    trust: Trust | None | str = 'calibrated',
+) -> Observation:
+    """
+    Estimate phase, speed and mode from an observed motion start and condition on it (eq. O1-O3).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model; unchanged.
+    object_poses : dict of str to RigidTransform
+        The scene: every object's pose in the world.
+    times : array_like, shape (n,)
+        Seconds from the motion start of the observed samples, non-decreasing.
+    states : array_like, shape (n, 3) or (n, 7)
+        The observed gripper positions (m), optionally with quaternions (x, y, z, w) for a 7-D
+        model (a 3-D model uses the positions only).
+    duration : float, optional
+        The motion's duration (s), used as given; default: estimated (eq. O1).
+    trust : Trust, None or 'calibrated'
+        How far the observation is trusted (eq. O2); 'calibrated' (default): the trust
+        :func:`calibrate_observation` stored in the model (``summary['observation_trust']``),
+        or :data:`DEFAULT_TRUST` if it was never calibrated; None: no conditioning (phase and
+        modes only).
+
+    Returns
+    -------
+    Observation
+        The conditioned model, the phase of the last sample, the duration, the log-likelihood
+        and the mode weights.
+
+    """
+    t, y = _checked(model, times, states)
+    T, weights, total = duration_estimate(
+        model, *duration_terms(model, object_poses, t, y, duration))
+    phases = np.minimum(t / T, 1.0)
+    if isinstance(trust, str):
+        trust = calibrated_trust(model, phases[-1])
+    conditioned = conditioned_on(model, object_poses, phases, y, trust, T, weights)
+    return Observation(conditioned, float(phases[-1]), T, total, weights, phases, trust)
+
+
+def duration_terms(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
+    states: np.ndarray, duration: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the candidate durations (G,), their log prior (G,) and log-likelihoods (C, G) (eq. O1).
+
+    Arguments as :func:`observe`, checked; a given duration is the only candidate.
+    """
+    if duration is None:
+        grid, log_prior = duration_grid(model, times[-1])
+    else:
+        if not (math.isfinite(duration) and duration >= times[-1] and duration > 0):
+            raise TPProMPError(
+                f'observe: duration must be finite and at least the last time {times[-1]:.6g} '
+                f's, got {duration}'
+            )
+        grid, log_prior = np.array([float(duration)]), np.zeros(1)
+    loglik = joint_log_likelihood(model, object_poses, times[None, :] / grid[:, None],
+                                  states[:, :3])
+    return grid, log_prior, loglik
+
+
+def duration_estimate(
+    model: TPProMP, grid: np.ndarray, log_prior: np.ndarray, loglik: np.ndarray,
+    rate: float | None = None,
+) -> tuple[float, np.ndarray, float]:
+    """
+    Return the duration (s), the mode weights (C,) and log p(y) from :func:`duration_terms`.
+
+    The duration is the mode of p(T) p(y | T)^rate (eq. O1; rate 1: the posterior, 0: the
+    prior's mode; default the calibrated rate, 1 if never calibrated): a generalised posterior
+    whose learning rate is chosen on held-out demos (SafeBayes, Grunwald 2012), since a
+    covariance learned from a few demos is overconfident about the motion's shape.  The mode
+    weights are p(c | y, T) at that duration; log p(y) integrates the durations and modes.
+    """
+    if rate is None:
+        rate = model.summary.get(TRUST_KEY, {}).get('duration_rate', 1.0)
+    log_pi = np.log(np.maximum(model.mixture_weights, 1e-300))
+    mixed = logsumexp(log_pi[:, None] + loglik, axis=0)  # log p(y | T), (G,)
+    g = int(np.argmax(log_prior + rate * mixed))
+    log_w = log_pi + loglik[:, g]
+    return (float(grid[g]), np.exp(log_w - logsumexp(log_w)),
+            float(logsumexp(log_prior + mixed)))
+
+
+def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
+    """
+    Return the trust :func:`calibrate_observation` chose at the fraction nearest ``phase``.
+
+    :data:`DEFAULT_TRUST` for a model never calibrated.
+    """
+    stored = model.summary.get(TRUST_KEY)
+    if stored is None:
+        return DEFAULT_TRUST
+    nearest = stored['trust'][int(np.argmin(np.abs(np.array(stored['fractions']) - phase)))]
+    return None if nearest is None else Trust(nearest['scale'], nearest['keep_end'])
+
+
+class EndKeepingProMP(ProMP):
+    """A ProMP whose conditioning leaves the end state's distribution as it is (eq. O2)."""
+
+    def via_point_update(
+        self,
+        phases: ArrayLike,
+        values: ArrayLike,
+        covs: ArrayLike,
+        observed: ArrayLike | None = None,
+    ) -> ViaPointUpdate:
+        """
+        Return :meth:`.ProMP.via_point_update` confined to the directions the end does not see.
+
+        With the plain update's mean mu_w + Sigma_w H^T S^-1 r and rows Y = L^-1 H Sigma_w
+        (S = L L^T), the end-keeping one is mu_w + P (Sigma_w H^T S^-1 r) and Y P^T, with
+        P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (eq. O2); the evidence is the same.
+        """
+        plain = super().via_point_update(phases, values, covs, observed)
+        M, K = self.n_dims, self.basis.n_features
+        psi = self.basis(np.ones(1))[0]  # (K,)
+        # H_e Sigma_w: row m is psi^T times the K rows of Sigma_w of dimension m
+        end_rows = np.einsum('k,mkp->mp', psi, self.cov.reshape(M, K, -1))
+        end_cov = np.einsum('mlk,k->ml', end_rows.reshape(M, M, K), psi)
+        end_cov += 1e-12 * np.trace(end_cov) / M * np.eye(M)
+        # P^T = I - H_e^T (H_e Sigma_w H_e^T)^-1 H_e Sigma_w; H_e^T x spreads x_m over psi
+        gain = np.linalg.solve(end_cov, end_rows)  # (M, p)
+
+        def keep_end(v: np.ndarray) -> np.ndarray:  # v P^T for rows v (..., p)
+            seen = np.einsum('...mk,k->...m', v.reshape(v.shape[:-1] + (M, K)), psi)
+            return v - seen @ gain
+
+        return ViaPointUpdate(
+            self.mean + keep_end((plain.mean - self.mean)[None])[0],
+            keep_end(plain.rows),
+            plain.log_evidence,
+        )
+
+
+def conditioned_on(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    states: np.ndarray, trust: Trust | None, duration: float, weights: np.ndarray,
+) -> TPProMP:
+    """
+    Return the model conditioned on the observed states at their phases (eq. O2).
+
+    Covariance s R sigma^2 per frame (:func:`observation_noise`), plainly or keeping the end
+    (:class:`EndKeepingProMP`); trust None: not conditioned.  The result has the mixture
+    weights ``weights`` and the duration ``duration``.
+    """
+    components = model.components
+    if trust is not None:
+        std, q_std = observation_noise(model, trust.scale)
+        seven = states.shape[1] == 7
+        via_points = [
+            ViaPoint(float(z), s[:3], std=std, orientation=s[3:] if seven else None,
+                     orientation_std=q_std if seven else None)
+            for z, s in zip(phases, states)
+        ]
+        if trust.keep_end:
+            model = type(model)(
+                [EndKeepingProMP(c.basis, c.mean, c.cov, c.noise_var, c.summary)
+                 for c in components],
+                model.mixture_weights, model.frames, model.object_names, model.dim,
+                model.duration, model.up, model.summary, model.frame_set,
+            )
+        components = model.condition(object_poses, via_points).components
+    return type(model)(
+        components, weights, model.frames, model.object_names, model.dim, duration, model.up,
+        {**model.summary, 'observed': len(phases)}, model.frame_set,
+    )
+
+
+def observed_part(demo: Demo, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the times (s from its start) and states of a demo's samples at phase <= fraction."""
+    keep = demo.phase <= fraction + 1e-12
+    return demo.times[keep] - demo.times[0], demo.states[keep]
+
+
+def errors_after(
+    mean: np.ndarray, truth: np.ndarray, fraction: float, phases: np.ndarray = ERROR_PHASES
+) -> tuple[float, float]:
+    """
+    Return the mean position error after the observed fraction and the end error, m.
+
+    mean, truth: (T, D) at ``phases`` (T,), the last one 1.
+    """
+    distance = np.linalg.norm(mean[:, :3] - truth[:, :3], axis=1)
+    return float(distance[phases > fraction].mean()), float(distance[-1])
+
+
+def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float = MARGIN) -> int:
+    """
+    Return the simplest candidate within ``margin`` paired standard errors of the best (eq. O3).
+
+    Parameters
+    ----------
+    rest : array, shape (N, J)
+        Held-out rest-of-motion errors of J candidates, simplest first, on N demos.
+    allowed : array of bool, shape (J,)
+        The candidates that keep the end (the best is taken among these).
+    margin : float
+        Paired standard errors.
+
+    Returns
+    -------
+    int
+        The first allowed candidate j with mean(rest_j) <= mean(rest_best) + margin se_j,
+        se_j = sd(rest_j - rest_best) / sqrt(N); 0 when none is allowed.
+
+    """
+    means = np.where(allowed, rest.mean(axis=0), np.inf)
+    if not np.isfinite(means).any():
+        return 0
+    best = int(np.argmin(means))
+    se = (rest - rest[:, best:best + 1]).std(axis=0, ddof=1) / math.sqrt(len(rest))
+    return int(np.flatnonzero(allowed & (means <= means[best] + margin * se))[0])
+
+
+def calibrate_observation(
+    model: TPProMP,
+    demos: Sequence[Demo],
+    fit: Callable[[list[Demo]], TPProMP] | None = None,
+    scales: Sequence[float] = TRUST_SCALES,
+    fractions: Sequence[float] = CALIBRATION_FRACTIONS,
+    rates: Sequence[float] = DURATION_RATES,
+) -> TPProMP:
+    """
+    Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
+
+    Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
+    with this model's basis, frame set, components and up axis) observes the first
+    ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
+    (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
+    every :class:`Trust` of ``scales`` x (end kept, plain), and not at all, and the
+    rest-of-motion and end errors of each, and of the static prediction, are taken per demo and
+    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates whose
+    mean end error is at most the static one (to :data:`END_TOLERANCE`).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model fit on ``demos``.
+    demos : sequence of Demo
+        Its training demos (3 or more).
+    fit : callable, optional
+        demos -> TPProMP, how the model was fit.
+    scales : sequence of float
+        Candidate trust scales s.
+    fractions : sequence of float
+        Observed fractions of each held-out demo.
+    rates : sequence of float
+        Candidate learning rates of the duration's posterior (eq. O1); the one of lowest mean
+        phase error of the held-out demos' last observed samples is kept (the first of equals).
+
+    Returns
+    -------
+    TPProMP
+        A copy of the model whose ``summary['observation_trust']`` holds the choice
+        (``scale``, None: no conditioning, and ``keep_end``) and the table: the candidates'
+        labels and their mean rest and end errors (m), per fraction, the static last.
+
+    """
+    demos = list(demos)
+    if len(demos) < 3:
+        raise TPProMPError(f'calibrate_observation: needs 3 or more demos, got {len(demos)}')
+    if fit is None:
+        def fit(train: list[Demo]) -> TPProMP:
+            return type(model).fit(train, model.basis, n_components=model.n_components,
+                                   frames=model.frame_set, up=model.up)
+    # simplest first: no conditioning, then less trust before more, the end kept before not
+    candidates = [None, *(Trust(float(s), keep) for s in sorted(scales, reverse=True)
+                          for keep in (True, False))]
+    cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
+    for k, held_out in enumerate(demos):
+        fold = fit(demos[:k] + demos[k + 1:])
+        truth = states_at(held_out, ERROR_PHASES)
+        static = fold.predict(held_out.frames, ERROR_PHASES)[0]
+        for fraction in fractions:
+            t, y = _checked(fold, *observed_part(held_out, fraction))
+            terms = duration_terms(fold, held_out.frames, t, y)
+            estimates = [duration_estimate(fold, *terms, rate) for rate in rates]
+            cases.append((fold, held_out, truth, static, t, y, estimates))
+    # the duration's learning rate: the lowest mean phase error of the held-out demos
+    phase_errors = np.array([[abs(min(t[-1] / e[0], 1.0) - t[-1] / demo.duration)
+                              for e in estimates]
+                             for _, demo, _, _, t, _, estimates in cases])
+    v = int(np.argmin(phase_errors.mean(axis=0)))
+    # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
+    errors = np.zeros((len(cases), len(candidates) + 1, 2))
+    for i, (fold, held_out, truth, static, t, y, estimates) in enumerate(cases):
+        fraction = fractions[i % len(fractions)]
+        T, weights, _ = estimates[v]
+        for j, trust in enumerate(candidates):
+            seen = conditioned_on(fold, held_out.frames, np.minimum(t / T, 1.0), y, trust, T,
+                                  weights)
+            errors[i, j] = errors_after(
+                seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
+        errors[i, -1] = errors_after(static, truth, fraction)
+    mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
+    rest = errors[..., 0].reshape(len(demos), len(fractions), -1)
+    chosen = [candidates[simplest_within_margin(rest[:, f, :-1], mean[f, :-1, 1] <= mean[f, -1, 1]
+                                                + END_TOLERANCE)]
+              for f in range(len(fractions))]
+    table: dict[str, Any] = {
+        'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
+                  for c in chosen],
+        'duration_rate': float(rates[v]),
+        'fractions': list(fractions),
+        'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
+        'rest_m': mean[..., 0].tolist(),
+        'end_m': mean[..., 1].tolist(),
+        'phase_error': phase_errors.mean(axis=0).tolist(),
+    }
+    return type(model)(
+        model.components, model.mixture_weights, model.frames, model.object_names, model.dim,
+        model.duration, model.up, {**model.summary, TRUST_KEY: table}, model.frame_set,
+    )
