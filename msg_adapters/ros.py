@@ -25,6 +25,7 @@ nanoseconds), quaternions (x, y, z, w).
 """
 
 import functools
+import math
 from typing import Any, List, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
@@ -36,7 +37,10 @@ from nav_msgs.msg import Path
 import numpy as np
 from numpy.typing import ArrayLike
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import Header
+from std_msgs.msg import MultiArrayDimension
+from std_msgs.msg import MultiArrayLayout
 from tp_promp_ros.core.demos import ViaPoint
 from tp_promp_ros.core.obstacles import Obstacle
 from visualization_msgs.msg import Marker
@@ -95,6 +99,23 @@ def path_msg(mean: ArrayLike, phases: ArrayLike, duration: float, start_ns: int,
     """
     return deserialize_message(
         prediction_path_cdr(mean, phases, duration, start_ns, frame_id, fixed_orientation), Path)
+
+
+#: ~/progress layout: the label of its one dimension.
+PROGRESS_LABEL = 'phase,duration_s,mode_weights'
+
+
+def progress_msg(phase: float, duration: float, weights: ArrayLike) -> Float64MultiArray:
+    """
+    Return ~/progress: [phase, duration (s), mode weights...] as a std_msgs/Float64MultiArray.
+
+    ``weights`` (C,) are in the model's component order.  No motion under way (``phase`` NaN):
+    an empty array.  One dimension, labelled :data:`PROGRESS_LABEL`.
+    """
+    data = [] if math.isnan(phase) else [float(phase), float(duration),
+                                         *(float(w) for w in weights)]
+    return Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(
+        label=PROGRESS_LABEL, size=len(data), stride=len(data))]), data=data)
 
 
 def mode_ellipsoids(modes: Sequence[Tuple[ArrayLike, ArrayLike]], n_ellipsoids: int = 10,

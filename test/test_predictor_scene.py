@@ -30,9 +30,10 @@ S = 1_000_000_000  # ns
 DEFAULTS = {n: s.default for n, s in PREDICTOR.items()}
 
 
-def test_the_scene_settings_and_model_source_modules_never_import_rclpy():
+def test_the_scene_settings_model_source_and_observed_modules_never_import_rclpy():
     code = ('import sys\n'
             'import tp_promp_ros.nodes.scene, tp_promp_ros.nodes.model_source\n'
+            'import tp_promp_ros.nodes.observed\n'
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('rclpy', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'visualization_msgs'))\n"
             'print(bad); sys.exit(1 if bad else 0)\n')

@@ -546,6 +546,41 @@ PREDICTOR = {
         high=MAX_OBSTACLES,
         read_only=True,
     ),
+    'observed_topic': Spec(
+        '',
+        '-',
+        'geometry_msgs/PoseStamped topic of the observed gripper (in fixed_frame): while it '
+        'moves, ~/path is the rest of the motion conditioned on what was seen and ~/progress '
+        'its phase, duration and mode weights; empty: off (the scene alone).',
+        read_only=True,
+    ),
+    'observed_motion_threshold': Spec(
+        0.01,
+        'm',
+        'The observed gripper moves once this far from where it rested, and rests again once '
+        'within it of one position for observed_rest_time.',
+        low=0.0,
+        above=True,
+        high=MAX_COORDINATE_M,
+    ),
+    'observed_rest_time': Spec(
+        0.3, 's', 'Time (of stamps) the observed gripper stays put to be at rest again.',
+        low=0.0, above=True, high=3600.0,
+    ),
+    'observed_rate': Spec(
+        10.0,
+        'Hz',
+        'At most this many re-estimations from the observed gripper per second of the node '
+        'clock (and at most half the node time: each waits twice the cost of the one before).',
+        low=1e-3,
+    ),
+    'observed_max_speed': Spec(
+        5.0,
+        'm/s',
+        'An observed gripper pose this much faster than the previous one is a jump, refused.',
+        low=0.0,
+        above=True,
+    ),
     'condition_queue_depth': Spec(
         100,
         'requests',

@@ -38,12 +38,14 @@ import numpy as np
 from std_msgs.msg import Header
 from tp_promp_ros.core.demos import check_position, MAX_DURATION_S, ViaPoint
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.observe import Observation
 from tp_promp_ros.core.obstacles import (avoid_obstacles, clearance, InfeasibleObstacleError,
                                          Obstacle, ObstacleResult)
 from tp_promp_ros.core.tppromp import Mode, PredictionPlan
 
 from .inputs import (as_via_points, obstacle_set, outside_warnings, probe_scene,
                      request_via_points, timed_points)
+from .observed import Follower
 from .scene import Scene, Settings
 
 
@@ -89,16 +91,19 @@ def predict(plan: PredictionPlan, poses: Dict[str, RigidTransform],
 
 
 def outputs(modes: Sequence[Mode], plan: PredictionPlan, start_ns: int,
-            obstacles: Sequence[Obstacle], settings: Settings, frame: str) -> Outputs:
+            obstacles: Sequence[Obstacle], settings: Settings, frame: str,
+            from_phase: float = 0.0) -> Outputs:
     """
     Build and check every output of a prediction, in ``frame``.
 
-    Nothing is published unless all of it can be: raises MessageError if
-    anything is not finite or a stamp does not fit a builtin_interfaces/Time.
+    Path pose k is stamped ``start_ns + (phase_k - from_phase) duration`` (``from_phase``: the
+    phase at ``start_ns``, that of an observed motion now).  Nothing is published unless all
+    of it can be: raises MessageError if anything is not finite or a stamp does not fit a
+    builtin_interfaces/Time.
     """
     mean, duration = modes[0].mean, plan.model.duration
     check_position(mean[:, :3], 'prediction')  # finite but absurd: a model that cannot be right
-    path, poses = prediction_cdr(mean, plan.phases, duration, start_ns, frame,
+    path, poses = prediction_cdr(mean, plan.phases - from_phase, duration, start_ns, frame,
                                  settings.default_orientation)
     ellipsoids = mode_ellipsoids([(m.mean, m.cov) for m in modes], settings.n_ellipsoids)
     if obstacles:
@@ -111,21 +116,61 @@ def outputs(modes: Sequence[Mode], plan: PredictionPlan, start_ns: int,
 
 def prediction_step(plan: PredictionPlan, poses: Dict[str, RigidTransform], start_ns: int,
                     via_points: Sequence[ViaPoint], obstacles: Sequence[Obstacle],
-                    settings: Settings, frame: str) -> Tuple[Outputs, Optional[ObstacleResult],
-                                                             Optional[InfeasibleObstacleError]]:
+                    settings: Settings, frame: str, from_phase: float = 0.0
+                    ) -> Tuple[Outputs, Optional[ObstacleResult],
+                               Optional[InfeasibleObstacleError]]:
     """
     Return the outputs of a streamed prediction, its ObstacleResult, and why none is feasible.
 
     When no mode avoids the obstacles (the third item, else None) the outputs are those of the
-    plain prediction, for the clearances shown; the node then publishes an empty Path.  Raises
-    TPProMPError when the prediction fails.
+    plain prediction, for the clearances shown; the node then publishes an empty Path.
+    ``from_phase``: :func:`outputs`.  Raises TPProMPError when the prediction fails.
     """
     try:
         modes, avoided = predict(plan, poses, via_points, obstacles, settings)
         infeasible = None
     except InfeasibleObstacleError as exc:
         modes, avoided, infeasible = plan.predict_modes(poses), None, exc
-    return outputs(modes, plan, start_ns, obstacles, settings, frame), avoided, infeasible
+    return (outputs(modes, plan, start_ns, obstacles, settings, frame, from_phase), avoided,
+            infeasible)
+
+
+def observed_step(seen: Observation, poses: Dict[str, RigidTransform], now_ns: int,
+                  via_times: Sequence[Any], obstacles: Sequence[Obstacle], settings: Settings,
+                  frame: str) -> Tuple[Outputs, Optional[ObstacleResult],
+                                       Optional[InfeasibleObstacleError]]:
+    """
+    Return :func:`prediction_step` of the rest of an observed motion, from its phase on.
+
+    ``seen`` is the motion's observation (``TPProMP.observe``); its conditioned model is
+    predicted at ``n_points`` phases from ``seen.phase`` to 1, the Path stamped from ``now_ns``
+    (the phase now) on: pose k at now + (phase_k - seen.phase) x the estimated duration.  The
+    persistent via-points (``via_times``, s from the motion start) and obstacles apply on top.
+    """
+    model = seen.model
+    plan = model.at_phases(np.linspace(seen.phase, 1.0, settings.n_points))
+    vias = as_via_points(via_times, model.duration, settings.via_point_std)
+    return prediction_step(plan, poses, now_ns, vias, obstacles, settings, frame, seen.phase)
+
+
+def streamed_step(plan: PredictionPlan, scene: Scene, follower: Follower,
+                  poses: Dict[str, RigidTransform], start_ns: int, now_ns: int,
+                  settings: Settings, frame: str) -> Tuple[Any, int, Optional[Observation]]:
+    """
+    Return a streamed prediction: (prediction step, its Path's start ns, Observation or None).
+
+    While ``follower`` follows a motion, the re-estimation from it and the rest of the motion
+    from now (:func:`observed_step`, stamped from ``now_ns``); else the scene-only
+    :func:`prediction_step` of ``plan``, stamped from ``start_ns``.  The persistent via-points
+    and obstacles of ``scene`` apply to both.  Raises TPProMPError when the prediction fails.
+    """
+    if follower.moving:
+        seen = follower.observe(plan.model, scene.poses, poses, now_ns)
+        return (observed_step(seen, poses, now_ns, scene.via_times, scene.obstacles, settings,
+                              frame), now_ns, seen)
+    vias = as_via_points(scene.via_times, plan.model.duration, settings.via_point_std)
+    return (prediction_step(plan, poses, start_ns, vias, scene.obstacles, settings, frame),
+            start_ns, None)
 
 
 def messages(out: Outputs, infeasible: bool, start_ns: int, obstacles: Sequence[Obstacle],

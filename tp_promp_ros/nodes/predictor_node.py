@@ -15,9 +15,9 @@
 """
 predictor_node: object poses in, the TP-ProMP trajectory for that scene out (README, "Prediction").
 
-The ROS shell: the scene and settings are :mod:`.scene`, model trust and budget
-:mod:`.model_source`, the prediction on one plan per model and ``n_points`` and everything it
-publishes :mod:`.prediction`, the input rules :mod:`.inputs`.
+The ROS shell: scene and settings :mod:`.scene`, model trust and budget :mod:`.model_source`,
+the prediction on one plan per model and ``n_points`` and its outputs :mod:`.prediction` and
+:mod:`.publishers`, the input rules :mod:`.inputs`, the observed gripper :mod:`.observed`.
 """
 
 from functools import partial
@@ -34,16 +34,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
+from tp_promp_ros.core.demos import MAX_DURATION_S
 from tp_promp_ros.core.errors import TPProMPError
 from visualization_msgs.msg import MarkerArray
 
 from .common import (ConfigError, declare, LATCHED, PrintableLogger, report, run, service_qos,
                      stream_qos, Throttle)
-from .inputs import as_via_points
 from .model_source import ModelSource, OverBudget, trust_root
+from .observed import Follower
 from .parameters import component_weights, over_budget, PREDICTOR, Spec
-from .prediction import (condition_plan, messages, obstacle_set_tried, prediction_step, tried,
-                         via_point_set)
+from .prediction import condition_plan, obstacle_set_tried, streamed_step, tried, via_point_set
+from .publishers import Publishers
 from .scene import AVOIDANCE, BadPose, NotReady, read_pose, Scene, Settings, TUNABLE, Waiting
 
 
@@ -55,6 +56,7 @@ class PredictorNode(Node):
         values = {name: declare(self, name, spec) for name, spec in PREDICTOR.items()}
         self.model_path, self.fixed_frame = values['model_path'], values['fixed_frame']
         self.model_topic, self.obstacles_type = values['model_topic'], values['obstacles_type']
+        self.observed_topic, self.follower = values['observed_topic'], Follower()
         # Read-only: they bound the work of every prediction (see over_budget).
         self.max_via_points, self.max_obstacles = values['max_via_points'], values['max_obstacles']
         if not self.fixed_frame:
@@ -71,9 +73,7 @@ class PredictorNode(Node):
         if path != self.model_path:  # made absolute: ~/reload must not join it to model_dir again
             self.model_path = path
             self.set_parameters([Parameter('model_path', Parameter.Type.STRING, path)])
-        self.throttle = Throttle(self.log)
-        # the last obstacle mode choice logged; a one-shot timer publishing what the rate held back
-        self.obstacle_choice = self.held_back = None
+        self.throttle, self.held_back = Throttle(self.log), None  # held_back: held_back_by_rate
         # The held-back timer runs on the steady clock: a node clock set back cannot strand it.
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._create_interfaces(service_qos(values['condition_queue_depth']))
@@ -85,10 +85,10 @@ class PredictorNode(Node):
 
     def _create_interfaces(self, condition_qos):
         guard = self.throttle.guard
-        self.path_pub = self.create_publisher(Path, '~/path', LATCHED)
-        self.poses_pub = self.create_publisher(PoseArray, '~/poses', LATCHED)
-        self.markers_pub = self.create_publisher(MarkerArray, '~/uncertainty', LATCHED)
-        self.obstacle_pub = self.create_publisher(MarkerArray, '~/obstacle_markers', LATCHED)
+        self.outputs = Publishers(self, self.log, self.throttle, self.fixed_frame)
+        if self.observed_topic:
+            self.create_subscription(PoseStamped, self.observed_topic, guard(
+                self._on_observed, 'gripper pose'), self.pose_qos, raw=True)
         obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
         self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
@@ -128,8 +128,8 @@ class PredictorNode(Node):
     def ready_info(self):
         m = self.source.model
         return 'no model' if m is None else (f'model={self.model_path} objects='
-                                             f'{",".join(m.object_names)} '
-                                             f'frames={",".join(m.frame_names)}')
+                                             f'{",".join(m.object_names)} frames='
+                                             f'{",".join(m.frame_names)}')
 
     # -- model ------------------------------------------------------------------------------------
     def load(self, path: str, at_start: bool = False) -> Tuple[bool, str]:
@@ -143,6 +143,7 @@ class PredictorNode(Node):
                 raise ConfigError(f'model_path {exc}') from None
             return False, self.source.failure(exc)
         self.model_path = path
+        self.follower.stop()
         self._subscribe_poses(model)
         self.scene.published = None
         self.update()
@@ -193,19 +194,27 @@ class PredictorNode(Node):
             pose = read_pose(raw, obj, self.fixed_frame, self.source.model.duration,
                              self.now_ns())
         except BadPose as exc:
-            self.throttle.warn((exc.kind, obj), str(exc))
-            return
+            return self.throttle.warn((exc.kind, obj), str(exc))
         self.scene.poses[obj] = pose
         self.update()
+
+    def _on_observed(self, raw):
+        """Take a serialized gripper PoseStamped (:class:`.observed.Follower`), then update."""
+        try:
+            event = self.follower.add(read_pose(raw, 'gripper', self.fixed_frame, MAX_DURATION_S,
+                                                self.now_ns()), self.settings)
+        except BadPose as exc:
+            return self.throttle.warn((exc.kind, 'gripper'), str(exc))
+        return self._changed(f'{self.observed_topic}: gripper motion {event}') if event else (
+            self.update())
 
     def _on_via_points(self, msg):
         try:
             points, lines = via_point_set(msg, self.source.plan, self.scene, self.settings,
                                           self.fixed_frame, self.max_via_points)
         except TPProMPError as exc:
-            kept = len(self.scene.via_times)
-            self.log.error(f'~/via_points rejected, keeping the previous {kept}: {exc}')
-            return
+            return self.log.error(f'~/via_points rejected, keeping the previous '
+                                  f'{len(self.scene.via_times)}: {exc}')
         for level, text in lines[:-1]:
             getattr(self.log, level)(text)
         self.scene.via_times = points
@@ -216,10 +225,9 @@ class PredictorNode(Node):
             obstacles = obstacle_set_tried(msg, self.obstacles_type, self.source.plan, self.scene,
                                            self.settings, self.fixed_frame, self.max_obstacles)
         except TPProMPError as exc:
-            kept = len(self.scene.obstacles)
-            self.log.error(f'~/obstacles rejected, keeping the previous {kept}: {exc}')
-            return
-        self.scene.obstacles, self.obstacle_choice = obstacles, None
+            return self.log.error(f'~/obstacles rejected, keeping the previous '
+                                  f'{len(self.scene.obstacles)}: {exc}')
+        self.scene.obstacles, self.outputs.obstacle_choice = obstacles, None  # log the next
         self._changed(f'~/obstacles: {len(obstacles)} obstacle(s)')
 
     # -- prediction -------------------------------------------------------------------------------
@@ -242,33 +250,26 @@ class PredictorNode(Node):
         try:
             poses, start_ns = self.current_poses()
         except NotReady as exc:
-            level = 'info' if isinstance(exc, Waiting) else 'warning'
-            self.throttle.warn(type(exc).__name__, f'not predicting: {exc}', level)
-            return
-        started, objects, obstacles = self.now_ns(), list(poses), self.scene.obstacles
-        if not self.scene.due(objects, self.settings) or self.held_back_by_rate(started):
+            return self.throttle.warn(type(exc).__name__, f'not predicting: {exc}',
+                                      'info' if isinstance(exc, Waiting) else 'warning')
+        started, objects = self.now_ns(), list(poses)
+        if self.follower.left(self.scene.poses, self.settings):
+            return self._changed('scene changed: the observed motion is followed no more')
+        moving = self.follower.moving
+        if not (self.follower.due(started, self.settings) if moving else
+                self.scene.due(objects, self.settings) and not self.held_back_by_rate(started)):
             return
         try:
-            vias = as_via_points(self.scene.via_times, self.source.model.duration,
-                                 self.settings.via_point_std)
-            out, avoided, infeasible = prediction_step(self.source.plan, poses, start_ns, vias,
-                                                       obstacles, self.settings, self.fixed_frame)
+            step, stamp_ns, seen = streamed_step(self.source.plan, self.scene, self.follower,
+                                                 poses, start_ns, started, self.settings,
+                                                 self.fixed_frame)
         except TPProMPError as exc:
-            self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
-            return
-        if infeasible:
-            self.throttle.warn('infeasible', f'publishing an empty Path: {infeasible}')
-        publishers = (self.path_pub, self.poses_pub, self.markers_pub, self.obstacle_pub)
-        for pub, msg in zip(publishers, messages(out, bool(infeasible), start_ns, obstacles,
-                                                 self.settings, self.fixed_frame)):
-            if msg is not None:
-                pub.publish(msg)
-        self.scene.published_at(objects, started)
-        # Logged when the choice changes, not its figures (at 30 Hz those change every time).
-        choice = avoided and (avoided.chosen, tuple(m.feasible for m in avoided.modes))
-        if avoided and choice != self.obstacle_choice:
-            self.obstacle_choice = choice
-            self.log.info(f'obstacles: {avoided.explanation}')
+            return self.throttle.warn('predict', f'prediction failed, nothing published: {exc}')
+        self.outputs.prediction(step, stamp_ns, self.scene.obstacles, self.settings, seen)
+        if not moving:
+            self.scene.published_at(objects, started)
+        elif over := self.follower.spent():
+            self.throttle.warn('observe budget', over)
 
     def _on_held_back(self):
         self.destroy_timer(self.held_back)

@@ -39,7 +39,8 @@ from .parameters import first_reason, PREDICTOR
 
 #: The parameters applied at once when set at runtime (the rest are read-only or read on use).
 TUNABLE = ('pose_timeout', 'min_motion', 'min_rotation', 'max_rate', 'n_points', 'n_ellipsoids',
-           'via_point_std', 'default_orientation', 'obstacle_radius')
+           'via_point_std', 'default_orientation', 'obstacle_radius', 'observed_motion_threshold',
+           'observed_rest_time', 'observed_rate', 'observed_max_speed')
 #: Parameter -> field of :class:`AvoidanceConfig`.
 AVOIDANCE = {'obstacle_margin': 'margin', 'collision_level': 'level', 'max_sigma': 'max_sigma'}
 
@@ -83,6 +84,15 @@ class Settings:
         Unit quaternion (x, y, z, w) of the poses of a position-only model.
     obstacle_radius : float
         Radius (m) of a PoseArray obstacle.
+    observed_motion_threshold : float
+        Distance (m) from its rest at which the observed gripper's motion starts; it rests
+        again once it stayed within it for observed_rest_time.
+    observed_rest_time : float
+        Seconds (of stamps) the observed gripper stays put to be at rest again.
+    observed_rate : float
+        Most re-estimations from the observed gripper per second of the node clock.
+    observed_max_speed : float
+        Speed (m/s) between two observed poses above which the newer is a jump, refused.
     avoidance : AvoidanceConfig
         obstacle_margin, collision_level and max_sigma.
 
@@ -97,6 +107,10 @@ class Settings:
     via_point_std: float
     default_orientation: np.ndarray
     obstacle_radius: float
+    observed_motion_threshold: float
+    observed_rest_time: float
+    observed_rate: float
+    observed_max_speed: float
     avoidance: AvoidanceConfig
 
     @classmethod

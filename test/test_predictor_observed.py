@@ -1,0 +1,184 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The predictor's observed gripper without rclpy: motion start and rest, refusals, rate, budget.
+
+Also the re-estimation and the remaining Path it gives (nodes/observed.py, prediction.py).
+"""
+
+from msg_adapters.arrays import path_to_arrays
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.observe import calibrate_observation
+from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.realistic import realistic_split
+from tp_promp_ros.nodes.inputs import TimedPoint
+from tp_promp_ros.nodes.observed import Follower, MAX_DUTY
+from tp_promp_ros.nodes.parameters import PREDICTION_BUDGET_S, PREDICTOR
+from tp_promp_ros.nodes.prediction import observed_step
+from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Settings
+
+S = 1_000_000_000  # ns
+SETTINGS = Settings.of({n: s.default for n, s in PREDICTOR.items()})
+Q = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def pose(t, x, y=0.0):
+    """Return the gripper at (x, y, 0) m, stamped and received at t s."""
+    return ObjectPose.of(RigidTransform.from_pose([x, y, 0.0], Q), Q, round(t * S), round(t * S))
+
+
+def feed(follower, samples):
+    """Feed (t, x) samples; return the events (index, event) that happened."""
+    return [(i, e) for i, (t, x) in enumerate(samples)
+            if (e := follower.add(pose(t, x), SETTINGS)) is not None]
+
+
+def test_motion_starts_beyond_the_threshold_from_the_last_sample_still_at_rest():
+    f = Follower()
+    # at rest with 3 mm jitter (threshold 10 mm), then away at 0.1 m/s from t = 1 s
+    rest = [(0.1 * i, 0.003 * (-1) ** i) for i in range(10)]
+    motion = [(1.0 + 0.1 * i, 0.01 * i) for i in range(1, 3)]
+    events = feed(f, rest + motion)
+    # from the rest's first sample (x 0.003) 0.007 m at t = 1.1 s is not beyond; 0.017 m is
+    assert events == [(11, 'started')] and f.moving
+    # the start: the newest earlier sample within 5 mm of the rest position, t = 0.8 s (x 0.003;
+    # t = 0.9 s, x -0.003, is 6 mm off)
+    times, states = f.times_states()
+    assert f.samples[0].stamp_ns == round(0.8 * S)
+    assert np.allclose(times, [0.0, 0.1, 0.3, 0.4]) and states.shape == (4, 7)
+    assert np.allclose(states[:, 0], [0.003, -0.003, 0.01, 0.02]) and np.allclose(states[:, 3:], Q)
+    feed(f, [(1.6, 0.06)])
+    assert len(f.samples) == 5 and f.times_states()[0][-1] == pytest.approx(0.8)
+
+
+def test_at_rest_only_the_rest_start_and_the_last_rest_time_are_kept():
+    f = Follower()
+    assert feed(f, [(0.01 * i, 0.0) for i in range(200)]) == []
+    kept = [s.stamp_ns / S for s in f.samples]
+    assert kept[0] == 0.0 and kept[1] == pytest.approx(1.99 - 0.3) and len(kept) == 32
+
+
+def test_the_motion_rests_again_after_rest_time_within_the_threshold():
+    f = Follower()
+    feed(f, [(0.0, 0.0), (0.1, 0.05), (0.2, 0.1)])
+    assert f.moving
+    # still within 10 mm of 0.1 from t = 0.2 s: resting once 0.3 s of stamps are that still
+    events = feed(f, [(0.2 + 0.05 * i, 0.1 + 0.001 * i) for i in range(1, 8)])
+    assert events == [(5, 'rested')] and not f.moving
+    # the rest from t = 0.5 s on (then 0.55 s at rest)
+    assert [s.stamp_ns for s in f.samples] == [round(0.5 * S), round(0.55 * S)]
+    # the new rest: the next motion starts from it
+    assert feed(f, [(0.6, 0.11), (0.7, 0.2)]) == [(1, 'started')]
+
+
+def test_jumps_and_stamps_out_of_order_are_refused_and_change_nothing():
+    f = Follower()
+    feed(f, [(0.0, 0.0), (0.1, 0.05)])
+    before = list(f.samples)
+    with pytest.raises(BadPose, match=r'gripper: moved at 10.00 m/s since the previous pose, '
+                                      r'over observed_max_speed 5.0 m/s; ignored') as jump:
+        f.add(pose(0.2, 1.05), SETTINGS)
+    assert jump.value.kind == 'jump'
+    with pytest.raises(BadPose, match=r'stamp 0.000 s from the previous one, not after it'):
+        f.add(pose(0.1, 0.05), SETTINGS)
+    assert f.samples == before and f.moving
+    # a slower move after a gap is no jump
+    assert f.add(pose(1.0, 1.05), SETTINGS) is None and len(f.samples) == 3
+    # a stamp 0.3 s or more back (a replay restarting) starts over
+    assert f.add(pose(0.5, 0.0), SETTINGS) == 'restarted'
+    assert not f.moving and [s.stamp_ns for s in f.samples] == [] and f.scene is None
+    assert f.add(pose(0.6, 0.0), SETTINGS) is None and len(f.samples) == 1
+
+
+def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(monkeypatch):
+    f = Follower()
+    assert not f.due(0, SETTINGS)  # no motion
+    feed(f, [(0.0, 0.0), (0.1, 0.05)])
+    clock = iter([10.0, 10.002, 20.0, 20.2])
+    monkeypatch.setattr('tp_promp_ros.nodes.observed.time.perf_counter', lambda: next(clock))
+
+    class Model:
+        def observe(self, transforms, times, states):
+            return times, states
+
+    assert f.due(0, SETTINGS)
+    f.observe(Model(), {}, {}, 0)
+    assert f.spent() is None and f.cost_s == pytest.approx(0.002)
+    # 10 Hz: 0.1 s of the node clock
+    assert not f.due(S // 10 - 1, SETTINGS) and f.due(S // 10, SETTINGS)
+    f.observe(Model(), {}, {}, S)
+    assert f.spent() == ('an observed update took 200 ms, over the 50 ms budget: the next waits '
+                         '400 ms at least')
+    assert MAX_DUTY == 0.5 and 0.2 > PREDICTION_BUDGET_S
+    assert not f.due(S + round(0.4 * S) - 1, SETTINGS) and f.due(S + round(0.4 * S), SETTINGS)
+
+
+def test_an_object_moving_ends_the_followed_motion():
+    f = Follower()
+    feed(f, [(0.0, 0.0), (0.1, 0.05)])
+    scene = {'a': pose(0.0, 0.5)}
+    f.scene = dict(scene)
+    assert not f.left({'a': pose(0.1, 0.5009)}, SETTINGS) and f.moving  # 0.9 mm < min_motion
+    assert f.left({'a': pose(0.2, 0.502)}, SETTINGS)
+    assert not f.moving and f.scene is None and len(f.samples) == 1
+
+
+@pytest.fixture(scope='module')
+def recorded():
+    """Return a pick-and-place model of 6 realistic recordings, calibrated, and a held-out one."""
+    split = realistic_split('pick_place', seed=4, n_test=1)
+    demos = [r.demo() for r in split.train]
+    return calibrate_observation(TPProMP.fit(demos), demos), split.test[0]
+
+
+def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(recorded):
+    model, test = recorded
+    truth = test.truth
+    f = Follower()
+    n = int(0.4 * len(truth.times))  # 40 % observed
+    for t, state in zip(truth.times[:n], test.states[:n]):
+        f.add(ObjectPose.of(RigidTransform.from_pose(state[:3], Q), Q, round(t * S), 0),
+              SETTINGS)
+    assert f.moving and f.samples[0].stamp_ns == round(truth.times[1] * S)
+    now = 5 * S
+    seen = f.observe(model, {}, test.frames, now)
+    out, avoided, infeasible = observed_step(seen, test.frames, now, [], [], SETTINGS, 'world')
+    assert avoided is None and infeasible is None
+    stamps, positions, _ = path_to_arrays(deserialize_message(out.path, Path))
+    # pose k at now + (phase_k - phase) x duration: from now to the estimated end
+    assert stamps[0] == now and len(stamps) == SETTINGS.n_points
+    assert stamps[-1] - now == pytest.approx((1 - seen.phase) * seen.duration * S, abs=2)
+    # the core's observation of the same samples (times from the motion start), unchanged
+    start = truth.times[1]
+    core = model.observe(test.frames, truth.times[1:n] - start, test.states[1:n])
+    # (stamps rounded to ns)
+    assert (core.phase, core.duration) == pytest.approx((seen.phase, seen.duration), abs=1e-8)
+    expected = core.model.predict(test.frames, np.linspace(core.phase, 1, 100))[0][:, :3]
+    assert np.abs(positions - expected).max() < 1e-6
+    true_phase = (truth.times[n - 1] - start) / (truth.times[-1] - start)
+    assert abs(seen.phase - true_phase) < 0.1, (seen.phase, true_phase)
+    # a via-point 0.3 s from now, 5 cm off the path, pulls it to 2.1 cm (std 1 cm, against the
+    # tight observed model)
+    z = seen.phase + 0.3 / seen.duration
+    k = int(np.argmin(np.abs(np.linspace(seen.phase, 1, 100) - z)))
+    goal = positions[k] + [0.0, 0.0, 0.05]
+    via = [TimedPoint((truth.times[n - 1] - start) + 0.3, goal)]
+    pulled = path_to_arrays(deserialize_message(observed_step(
+        seen, test.frames, now, via, [], SETTINGS, 'world')[0].path, Path))[1]
+    assert np.linalg.norm(pulled[k] - goal) < 0.025 < 0.049 < np.linalg.norm(positions[k] - goal)

@@ -1,0 +1,178 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The predictor's observed gripper: motion start and rest, the samples, re-estimation; ROS-free.
+
+:class:`Follower` takes the gripper poses of ``observed_topic`` (each already read and checked
+by :func:`.scene.read_pose`: fixed frame, finite, unit quaternion) in stamp order.  At rest it
+waits until the gripper is more than ``observed_motion_threshold`` m from where it rested; the
+motion then started at the newest earlier sample within half that distance of the rest
+position (the last one still at rest), and every sample from there on is observed, its time
+the stamp difference (s).  The motion ends when the gripper has stayed within the threshold of
+its newest position for ``observed_rest_time`` s of stamps, or when an object moves (the scene
+the motion was observed in changed, :meth:`Follower.scene_changed`).  A pose faster than
+``observed_max_speed`` from the previous one is a jump and refused, a stamp not after the
+previous one too; a stamp more than ``observed_rest_time`` back starts over (a replay
+restarting).
+
+Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion)
+is rate limited: at most ``observed_rate`` per second of the node clock and, as its cost grows
+with the samples, at most :data:`MAX_DUTY` of the node's time (the interval is at least the
+last re-estimation's cost / MAX_DUTY), so the node keeps serving its other callbacks.
+Units: m, s (node clock and stamps in integer ns), quaternions (x, y, z, w).
+"""
+
+import math
+import time
+from typing import Dict, List, Optional
+
+import numpy as np
+from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.observe import Observation
+
+from .pacing import RateLimit
+from .parameters import PREDICTION_BUDGET_S
+from .scene import BadPose, moved, ObjectPose, Settings
+
+#: Most of the node's time the re-estimations may take: the next one waits at least the last
+#: one's cost divided by this.
+MAX_DUTY = 0.5
+
+
+class Follower:
+    """
+    The observed gripper motion, if one is under way.
+
+    Attributes
+    ----------
+    samples : list of ObjectPose
+        At rest: the samples since the rest began (at most ``observed_rest_time`` s of
+        them); moving: every sample from the motion start on.
+    moving : bool
+        Whether a motion is under way.
+    scene : dict of str to ObjectPose or None
+        The object poses the motion is observed in (set by :meth:`observe`).
+    cost_s : float
+        Cost (s) of the last re-estimation.
+
+    """
+
+    def __init__(self) -> None:
+        self.samples: List[ObjectPose] = []
+        self.moving = False
+        self.scene: Optional[Dict[str, ObjectPose]] = None
+        self.cost_s = self.begun = 0.0  # s; perf_counter at the last observe
+        self.rate = RateLimit()
+
+    def stop(self) -> None:
+        """End the motion (if any): the newest sample is the new rest position."""
+        self.samples, self.moving, self.scene = self.samples[-1:], False, None
+
+    def add(self, pose: ObjectPose, settings: Settings) -> Optional[str]:
+        """
+        Take the next observed gripper pose; return what happened ('started', 'rested') or None.
+
+        Raises BadPose (kind 'jump' or 'stamp') for a pose that is refused; the state is
+        then as before.
+        """
+        if self.samples:
+            last = self.samples[-1]
+            dt = (pose.stamp_ns - last.stamp_ns) / 1e9
+            if dt < -settings.observed_rest_time:
+                self.samples, self.moving, self.scene = [], False, None
+                return 'restarted'
+            if dt <= 0:
+                raise BadPose('stamp', f'gripper: stamp {dt:.3f} s from the previous one, not '
+                                       'after it; ignored')
+            speed = math.dist(pose.position, last.position) / dt
+            if speed > settings.observed_max_speed:
+                raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the previous '
+                                      f'pose, over observed_max_speed '
+                                      f'{settings.observed_max_speed} m/s; ignored')
+        self.samples.append(pose)
+        threshold, window_ns = settings.observed_motion_threshold, settings.observed_rest_time
+        window_ns = int(window_ns * 1e9)
+        if not self.moving:
+            rest = self.samples[0]
+            if math.dist(pose.position, rest.position) <= threshold:
+                # keep the rest's first sample and the newest observed_rest_time s
+                self.samples = [rest] + [s for s in self.samples[1:]
+                                         if pose.stamp_ns - s.stamp_ns <= window_ns]
+                return None
+            still = [i for i, s in enumerate(self.samples[:-1])
+                     if math.dist(s.position, rest.position) <= threshold / 2]
+            self.samples, self.moving = self.samples[still[-1] if still else 0:], True
+            return 'started'
+        recent = [s for s in self.samples if pose.stamp_ns - s.stamp_ns <= window_ns]
+        span = pose.stamp_ns - recent[0].stamp_ns if len(recent) < len(self.samples) else 0
+        if (span >= window_ns - 1
+                and all(math.dist(s.position, pose.position) <= threshold for s in recent)):
+            self.stop()
+            return 'rested'
+        return None
+
+    def times_states(self) -> tuple:
+        """Return the motion's sample times (n,) s from its start and states (n, 7)."""
+        start = self.samples[0].stamp_ns
+        times = np.array([(s.stamp_ns - start) / 1e9 for s in self.samples])
+        return times, np.array([s.position + s.quaternion for s in self.samples])
+
+    def left(self, poses: Dict[str, ObjectPose], settings: Settings) -> bool:
+        """
+        Stop following if an object moved or turned (min_motion, min_rotation) since the scene.
+
+        Return whether it did: the motion is then followed no more.
+        """
+        changed = self.scene is not None and moved(poses, self.scene, settings.min_motion,
+                                                   settings.min_rotation)
+        if changed:
+            self.stop()
+        return changed
+
+    def due(self, now_ns: int, settings: Settings) -> bool:
+        """Tell whether a re-estimation may run now (the rate limit, :data:`MAX_DUTY`)."""
+        rate = settings.observed_rate
+        if self.cost_s > 0:
+            rate = min(rate, MAX_DUTY / self.cost_s)
+        return self.moving and self.rate.wait(now_ns, rate) == 0
+
+    def spent(self) -> Optional[str]:
+        """
+        Record the cost (s) of the update since :meth:`observe`; say why it broke the budget.
+
+        None if it did not.  Over :data:`.parameters.PREDICTION_BUDGET_S` the next
+        re-estimation waits cost / :data:`MAX_DUTY` at least (:meth:`due`).
+        """
+        self.cost_s = cost_s = time.perf_counter() - self.begun
+        if cost_s <= PREDICTION_BUDGET_S:
+            return None
+        return (f'an observed update took {1e3 * cost_s:.0f} ms, over the '
+                f'{1e3 * PREDICTION_BUDGET_S:.0f} ms budget: the next waits '
+                f'{1e3 * cost_s / MAX_DUTY:.0f} ms at least')
+
+    def observe(self, model, poses: Dict[str, ObjectPose], transforms: Dict[str, RigidTransform],
+                now_ns: int) -> Observation:
+        """
+        Re-estimate: ``model.observe`` on the motion's samples in the scene ``transforms``.
+
+        ``poses`` are the object poses they come from (the scene of :meth:`left`),
+        ``now_ns`` the node clock; the caller's update ends with :meth:`spent`.
+        Raises TPProMPError if the observation fails.
+        """
+        self.rate.mark(now_ns)
+        self.begun = time.perf_counter()
+        if self.scene is None:
+            self.scene = dict(poses)
+        return model.observe(transforms, *self.times_states())
