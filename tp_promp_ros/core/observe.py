@@ -28,7 +28,7 @@ the motion start):
    learning rate eta in [0, 1] chosen by leave-one-demo-out phase error (step 3; SafeBayes,
    Grunwald 2012): a covariance learned from a few demos is overconfident about the shape of
    the motion, and eta = 0 (the prior) is kept when the observation misleads the held-out
-   demos.  The mixture weights are p(c | y, T) at that duration (the mode being executed is
+   demos.  The mixture weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is
    recognised).
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
    via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
@@ -46,10 +46,11 @@ the motion start):
    the end is kept, are chosen by leave-one-demo-out on the training demos, the way
    ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
    model fit on the others (duration unknown), and, per fraction, among no conditioning and
-   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error is at most the static
-   prediction's, the simplest candidate (no conditioning, then less trust, the end kept before
-   plain) within :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error
-   is kept (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
+   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error plus :data:`MARGIN` paired
+   standard errors is at most the static prediction's (:func:`keeps_end`), the simplest
+   candidate (no conditioning, then less trust, the end kept before plain) within
+   :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error is kept
+   (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
    nearest its estimated phase.  Why: with 5 - 8 demos the learned start -> end correlations
    are partly noise (the plain update drags the goal: issue 21), yet on some tasks they are
    real and the plain update improves the end as well; which holds is a property of the
@@ -355,16 +356,16 @@ def duration_estimate(
     prior's mode; default the calibrated rate, 1 if never calibrated): a generalised posterior
     whose learning rate is chosen on held-out demos (SafeBayes, Grunwald 2012), since a
     covariance learned from a few demos is overconfident about the motion's shape.  The mode
-    weights are p(c | y, T) at that duration; log p(y) integrates the durations and modes.
+    weights are p(c | y) = sum_T p(c, T | y), the durations integrated out with their prior;
+    log p(y) integrates the durations and modes.
     """
     if rate is None:
         rate = model.summary.get(TRUST_KEY, {}).get('duration_rate', 1.0)
-    log_pi = np.log(np.maximum(model.mixture_weights, 1e-300))
-    mixed = logsumexp(log_pi[:, None] + loglik, axis=0)  # log p(y | T), (G,)
+    log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
+    total = logsumexp(log_joint)  # log p(y)
+    mixed = logsumexp(log_joint, axis=0) - log_prior  # log p(y | T), (G,)
     g = int(np.argmax(log_prior + rate * mixed))
-    log_w = log_pi + loglik[:, g]
-    return (float(grid[g]), np.exp(log_w - logsumexp(log_w)),
-            float(logsumexp(log_prior + mixed)))
+    return float(grid[g]), np.exp(logsumexp(log_joint, axis=1) - total), float(total)
 
 
 def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
@@ -470,6 +471,30 @@ def errors_after(
     return float(distance[phases > fraction].mean()), float(distance[-1])
 
 
+def keeps_end(end: np.ndarray, margin: float = MARGIN) -> np.ndarray:
+    """
+    Return which candidates keep the end: mean error + ``margin`` paired SE <= the static one.
+
+    Parameters
+    ----------
+    end : array, shape (N, J + 1)
+        Held-out end errors of J candidates and, last, of the static prediction, on N demos.
+    margin : float
+        Paired standard errors.
+
+    Returns
+    -------
+    array of bool, shape (J,)
+        mean(end_j) + margin se_j <= mean(end_static) (to :data:`END_TOLERANCE`), se_j =
+        sd(end_j - end_static) / sqrt(N): an end the held-out demos cannot tell from a worse
+        one is not kept.
+
+    """
+    diff = end[:, :-1] - end[:, -1:]
+    se = diff.std(axis=0, ddof=1) / math.sqrt(len(end))
+    return diff.mean(axis=0) + margin * se <= END_TOLERANCE
+
+
 def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float = MARGIN) -> int:
     """
     Return the simplest candidate within ``margin`` paired standard errors of the best (eq. O3).
@@ -515,8 +540,8 @@ def calibrate_observation(
     (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
     every :class:`Trust` of ``scales`` x (end kept, plain), and not at all, and the
     rest-of-motion and end errors of each, and of the static prediction, are taken per demo and
-    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates whose
-    mean end error is at most the static one (to :data:`END_TOLERANCE`).
+    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates that keep
+    the end (:func:`keeps_end`).
 
     Parameters
     ----------
@@ -554,7 +579,11 @@ def calibrate_observation(
                           for keep in (True, False))]
     cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
     for k, held_out in enumerate(demos):
-        fold = fit(demos[:k] + demos[k + 1:])
+        try:
+            fold = fit(demos[:k] + demos[k + 1:])
+        except TPProMPError as e:
+            raise TPProMPError(f'calibrate_observation: the fit without demo {k} '
+                               f'({held_out.name!r}) failed: {e}') from None
         truth = states_at(held_out, ERROR_PHASES)
         static = fold.predict(held_out.frames, ERROR_PHASES)[0]
         for fraction in fractions:
@@ -579,9 +608,8 @@ def calibrate_observation(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
-    rest = errors[..., 0].reshape(len(demos), len(fractions), -1)
-    chosen = [candidates[simplest_within_margin(rest[:, f, :-1], mean[f, :-1, 1] <= mean[f, -1, 1]
-                                                + END_TOLERANCE)]
+    rest, end = errors.reshape(len(demos), len(fractions), -1, 2).transpose(3, 1, 0, 2)
+    chosen = [candidates[simplest_within_margin(rest[f, :, :-1], keeps_end(end[f]))]
               for f in range(len(fractions))]
     table: dict[str, Any] = {
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
