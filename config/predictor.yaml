@@ -58,6 +58,6 @@ predictor_node:
     # most half the node's time); a pose faster than observed_max_speed (m/s) is a jump, refused.
     observed_topic: ''
     observed_motion_threshold: 0.01
-    observed_rest_time: 0.3
+    observed_rest_time: 1.0
     observed_rate: 10.0
     observed_max_speed: 5.0

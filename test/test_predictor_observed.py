@@ -34,7 +34,9 @@ from tp_promp_ros.nodes.prediction import observed_step
 from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Settings
 
 S = 1_000_000_000  # ns
-SETTINGS = Settings.of({n: s.default for n, s in PREDICTOR.items()})
+#: observed_rest_time 0.3 s (default 1 s): the rests below are shorter
+SETTINGS = Settings.of({n: s.default for n, s in PREDICTOR.items()}).changed(
+    {'observed_rest_time': 0.3})
 Q = np.array([0.0, 0.0, 0.0, 1.0])
 
 

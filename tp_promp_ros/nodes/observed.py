@@ -115,13 +115,14 @@ class Follower:
                      if math.dist(s.position, rest.position) <= threshold / 2]
             self.samples, self.moving = self.samples[still[-1] if still else 0:], True
             return 'started'
-        recent = [s for s in self.samples if pose.stamp_ns - s.stamp_ns <= window_ns]
-        span = pose.stamp_ns - recent[0].stamp_ns if len(recent) < len(self.samples) else 0
-        if (span >= window_ns - 1
-                and all(math.dist(s.position, pose.position) <= threshold for s in recent)):
-            self.stop()
-            return 'rested'
-        return None
+        # still since: the oldest sample from which on all are within the threshold of this one
+        still = len(self.samples) - 1
+        while still and math.dist(self.samples[still - 1].position, pose.position) <= threshold:
+            still -= 1
+        if pose.stamp_ns - self.samples[still].stamp_ns < window_ns:
+            return None
+        self.stop()
+        return 'rested'
 
     def times_states(self) -> tuple:
         """Return the motion's sample times (n,) s from its start and states (n, 7)."""

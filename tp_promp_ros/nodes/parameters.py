@@ -564,7 +564,8 @@ PREDICTOR = {
         high=MAX_COORDINATE_M,
     ),
     'observed_rest_time': Spec(
-        0.3, 's', 'Time (of stamps) the observed gripper stays put to be at rest again.',
+        1.0, 's', 'Time (of stamps) the observed gripper stays put to be at rest again; longer '
+        'than the pauses within a motion (up to 0.64 s in the realistic recordings).',
         low=0.0, above=True, high=3600.0,
     ),
     'observed_rate': Spec(
@@ -577,7 +578,8 @@ PREDICTOR = {
     'observed_max_speed': Spec(
         5.0,
         'm/s',
-        'An observed gripper pose this much faster than the previous one is a jump, refused.',
+        'An observed gripper pose reached from the previous one faster than this is a jump, '
+        'refused.',
         low=0.0,
         above=True,
     ),

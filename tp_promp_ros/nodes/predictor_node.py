@@ -85,7 +85,7 @@ class PredictorNode(Node):
 
     def _create_interfaces(self, condition_qos):
         guard = self.throttle.guard
-        self.outputs = Publishers(self, self.log, self.throttle, self.fixed_frame)
+        self.outputs = Publishers(self, self.fixed_frame, self.observed_topic)
         if self.observed_topic:
             self.create_subscription(PoseStamped, self.observed_topic, guard(
                 self._on_observed, 'gripper pose'), self.pose_qos, raw=True)

@@ -34,14 +34,21 @@ from .prediction import messages
 
 
 class Publishers:
-    """The latched publishers of a predictor node, and the last obstacle choice logged."""
+    """
+    The latched publishers of a predictor node, and the last obstacle choice logged.
 
-    def __init__(self, node, log, throttle, frame: str) -> None:
-        self.log, self.throttle, self.frame = log, throttle, frame
+    Logged through ``node.log`` and ``node.throttle``, in ``frame``; ~/progress exists when
+    ``observed`` (the observed_topic) is not empty.
+    """
+
+    def __init__(self, node, frame: str, observed: str) -> None:
+        self.log, self.throttle, self.frame = node.log, node.throttle, frame
         self.topics = [node.create_publisher(cls, name, LATCHED) for cls, name in (
             (Path, '~/path'), (PoseArray, '~/poses'), (MarkerArray, '~/uncertainty'),
             (MarkerArray, '~/obstacle_markers'))]
-        self.progress_pub = node.create_publisher(Float64MultiArray, '~/progress', LATCHED)
+        # ~/progress only with an observed gripper: without, the node is as it was
+        self.progress_pub = observed and node.create_publisher(
+            Float64MultiArray, '~/progress', LATCHED)
         self.obstacle_choice = None  # the last obstacle mode choice logged
         self.following = None  # what ~/progress says: None before the first, then True / False
 
@@ -68,6 +75,8 @@ class Publishers:
 
     def progress(self, seen=None) -> None:
         """Publish ~/progress of an Observation ``seen``, or once empty (None: the scene alone)."""
+        if not self.progress_pub:
+            return
         if seen is not None:
             self.progress_pub.publish(progress_msg(seen.phase, seen.duration, seen.mode_weights))
         elif self.following is not False:

@@ -1,0 +1,175 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+predictor_node with observed_topic, a real process: a held-out recording replayed in real time.
+
+The gripper and object topics of a held-out realistic recording are written to a bag and
+replayed (``bag_replay``) into the predictor; the remaining paths it publishes while the motion
+unfolds are scored against the recording's rest of motion, as the core's evaluation scores them
+(:func:`tp_promp_ros.core.observe.errors_after`: at the true phases after the observed part),
+against the scene-only path published before the motion.  Bad gripper poses are refused with
+their reason.
+"""
+
+from dataclasses import replace
+
+from geometry_msgs.msg import PoseStamped
+from msg_adapters.arrays import path_to_arrays, stamp_to_ns
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray
+from test_nodes_replay import predictor_command, replay_until_done
+from tp_promp_ros.core.model_file import save_model
+from tp_promp_ros.core.observe import calibrate_observation
+from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
+from tp_promp_ros.testing.client import Collector, spin_for
+
+#: The split replayed: shooting (3-D, objects puck and net), 6 training recordings; its test
+#: recording has 27 samples over 2.07 s at 12.6 Hz.
+TASK, SEED = 'shooting', 1
+#: Object-pose jitter of the bag (1 mm, 0.5 deg per message): min_motion and min_rotation must
+#: lie above it, or every object message would be a scene change ending the followed motion.
+STEADY = ['-p', 'min_motion:=0.01', '-p', 'min_rotation:=0.05']
+#: Samples the gripper is held still after the recording: 1.27 s, over observed_rest_time (1 s).
+REST_SAMPLES = 16
+
+
+def at_phases(phases, path_phases, positions):
+    """Return the path's positions (P, 3) interpolated at ``phases`` (clamped at its ends)."""
+    return np.column_stack([np.interp(phases, path_phases, positions[:, k]) for k in range(3)])
+
+
+def rest_errors(phases, positions, truth, true_phase):
+    """
+    Return the mean and end distance (m) of a path from the truth's rest of the motion.
+
+    The path's poses are at ``phases`` (P,); the truth (T, 3) is the rest of the recorded motion
+    from phase ``true_phase`` on, evenly in time; compared at 50 phases from it to 1.
+    """
+    z = np.linspace(true_phase, 1.0, 50)
+    rest = at_phases(np.linspace(0, 1, 50), np.linspace(0, 1, len(truth)), truth)
+    gaps = np.linalg.norm(at_phases(z, phases, positions) - rest, axis=1)
+    return float(gaps.mean()), float(gaps[-1])
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    """Return the model file (calibrated), the held-out recording and its bag."""
+    folder = tmp_path_factory.mktemp('observed')
+    split = realistic_split(TASK, seed=SEED, n_test=1)
+    demos = [r.demo() for r in split.train]
+    save_model(calibrate_observation(TPProMP.fit(demos), demos), folder / 'model.npz')
+    # the gripper at its true sample times, as a live tracker streams it, then held still for
+    # REST_SAMPLES more (the recording's own rests are at most 0.1 s, under observed_rest_time)
+    test = split.test[0]
+    dt = np.diff(test.truth.times).mean()
+    live = replace(test, times=np.r_[test.truth.times,
+                                     test.truth.times[-1] + dt * np.arange(1, REST_SAMPLES + 1)],
+                   states=np.vstack([test.states, np.repeat(test.states[-1:], REST_SAMPLES, 0)]))
+    (bag,) = write_recording_bags([live], folder / 'bags')
+    return folder / 'model.npz', test, bag
+
+
+def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launch, node):
+    model, test, bag = recorded
+    truth = test.truth
+    received = []  # (node clock ns, gripper stamp ns) of each gripper pose here
+    node.create_subscription(PoseStamped, '/gripper/pose', lambda m: received.append(
+        (node.get_clock().now().nanoseconds, stamp_to_ns(m.header.stamp))), 100)
+    with launch(predictor_command(model, '/observed_test/model', '-p', 'pose_qos_depth:=200',
+                                  '-p', 'observed_topic:=/gripper/pose', *STEADY)) as predictor:
+        paths = Collector(node, Path, '/predictor_node/path', qos=100)
+        progress = Collector(node, Float64MultiArray, '/predictor_node/progress', qos=100)
+        paths.wait_publisher()
+        begun = node.get_clock().now().nanoseconds
+        replay_until_done(node, [str(bag), '--wait-for', '/gripper/pose:2,/puck/pose,/net/pose',
+                                 '--wait-subscribers', '20'])
+        spin_for(node, 1.0)
+        predictor.wait_for(r'/gripper/pose: gripper motion started')
+        predictor.wait_for(r'/gripper/pose: gripper motion rested')
+        assert predictor.alive() and not predictor.lines_matching('Traceback|WARN'), (
+            predictor.output)
+    # the followed paths are stamped with the node clock, the scene-only ones at the newest
+    # object stamp (bag time, 2023)
+    followed = [p for p in paths.messages if stamp_to_ns(p.header.stamp) >= begun]
+    scene_only = [i for i, p in enumerate(paths.messages) if stamp_to_ns(p.header.stamp) < begun]
+    seen = [m.data for m in progress.messages if len(m.data)]
+    assert len(received) == len(truth.times) + REST_SAMPLES and len(followed) == len(seen) >= 10
+    assert [len(m.data) for m in progress.messages][-1] == 0  # at rest: the scene alone again
+    assert scene_only[-1] == len(paths.messages) - 1 and scene_only[0] == 0
+    _, static, _ = path_to_arrays(paths.messages[scene_only[0]])
+    static_phases = np.linspace(0, 1, len(static))
+    first = received[0][1]
+    rows = []  # (true phase, rest ratio, end observed, end static, phase error)
+    for path, (phase, duration, *weights) in zip(followed, seen):
+        assert weights == [1.0]
+        stamp = stamp_to_ns(path.header.stamp)
+        stamps, positions, _ = path_to_arrays(path)
+        assert stamps[0] == stamp and len(stamps) == 100
+        # the newest gripper pose received by then is the last one observed
+        i = max(k for k, (at, _) in enumerate(received) if at <= stamp)
+        if i >= len(truth.times) - 1:
+            continue  # held still after the motion
+        true_phase = (received[i][1] - first) / 1e9 / truth.times[-1]
+        phases = phase + (stamps - stamp) / 1e9 / duration
+        assert phases[-1] == pytest.approx(1.0, abs=1e-6)
+        rest, end = rest_errors(phases, positions, truth.states[i:, :3], true_phase)
+        rest_static, end_static = rest_errors(static_phases, static, truth.states[i:, :3],
+                                              true_phase)
+        rows.append((true_phase, rest / rest_static, end, end_static, abs(phase - true_phase)))
+    rows = np.array(rows)
+    text = '\n'.join(' '.join(f'{v:.3f}' for v in r) for r in rows)
+    late = rows[:, 0] >= 0.3
+    assert late.sum() >= 5, text
+    # measured: the rest 0.60 - 0.64x the scene-only path's error in the first 12 % of the
+    # motion, 0.17 - 0.36x past 30 %; the end 28 - 84 mm off against the scene-only 157 mm; the
+    # phase 0.006 - 0.075 off (the duration from the training durations: 2.24 s, truly 2.07 s)
+    assert np.median(rows[late, 1]) < 0.45 and rows[late, 1].max() < 0.6, text
+    assert np.median(rows[late, 1]) < rows[0, 1] < 1.0, text  # closer as the motion unfolds
+    assert np.all(rows[:, 2] <= rows[:, 3] + 0.005), text
+    assert np.median(rows[late, 4]) < 0.1, text
+
+
+def test_bad_gripper_poses_are_refused_with_the_reason_and_the_node_serves_on(
+        recorded, launch, node):
+    from msg_adapters.ros import pose_stamped_msg
+
+    model, test, _ = recorded
+    pub = node.create_publisher(PoseStamped, '/bad_gripper/pose', 10)
+    objects = {f: node.create_publisher(PoseStamped, f'/{f}/pose', 10) for f in test.frames}
+    with launch(predictor_command(model, '/observed_bad/model', '-p',
+                                  'observed_topic:=/bad_gripper/pose', *STEADY)) as predictor:
+        paths = Collector(node, Path, '/predictor_node/path', qos=100)
+        paths.wait_publisher()
+        spin_for(node, 0.5)
+        now = node.get_clock().now().nanoseconds
+        for f, p in objects.items():
+            pose = test.frames[f]
+            p.publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', now))
+        paths.wait(1)
+        start = test.states[0, :3]
+        for k, (frame, position) in enumerate([
+                ('map', start), ('world', [np.nan, 0.0, 0.0]), ('world', start),
+                ('world', start + [1.0, 0.0, 0.0]), ('world', start)]):
+            pub.publish(pose_stamped_msg(position, [0.0, 0.0, 0.0, 1.0], frame,
+                                         now + k * 100_000_000))
+        predictor.wait_for(r"gripper: pose in frame 'map', expected fixed_frame 'world'; ignored")
+        predictor.wait_for(r'gripper: pose is not finite')
+        predictor.wait_for(r'gripper: moved at 10\.00 m/s since the previous pose, over '
+                           r'observed_max_speed 5\.0 m/s; ignored')
+        assert predictor.alive() and not predictor.lines_matching('gripper motion started')
+        assert not predictor.lines_matching('Traceback')
