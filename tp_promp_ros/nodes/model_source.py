@@ -33,6 +33,7 @@ from typing import Callable, Optional, Tuple
 import numpy as np
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.model_file import load_model, trusted_path
+from tp_promp_ros.core.observe import TRUST_KEY
 from tp_promp_ros.core.tppromp import PredictionPlan, TPProMP
 
 from .parameters import component_weights, over_budget
@@ -161,10 +162,17 @@ class ModelSource:
         return model
 
     def loaded(self, path: str, topics: dict) -> str:
-        """Return the log line of the current model loaded from ``path``, poses on ``topics``."""
+        """
+        Return the log line of the current model loaded from ``path``, poses on ``topics``.
+
+        It says whether the model carries an observation trust (``calibrate_observation``).
+        """
         m = self.model
+        trust = ('calibrated' if TRUST_KEY in m.summary
+                 else 'not calibrated (README: Following an observed motion)')
         return (f'loaded model {path}: objects on {topics}, frames {list(m.frame_names)}, '
-                f'{m.dim}-D, {m.n_components} mode(s), duration {m.duration:.3f} s')
+                f'{m.dim}-D, {m.n_components} mode(s), duration {m.duration:.3f} s, '
+                f'observation trust {trust}')
 
     def failure(self, exc: Exception) -> str:
         """Return the log line of a load that failed with ``exc`` (the current model stays)."""
