@@ -28,7 +28,7 @@ from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split
 from tp_promp_ros.nodes.inputs import TimedPoint
-from tp_promp_ros.nodes.observed import Follower, MAX_DUTY
+from tp_promp_ros.nodes.observed import Follower, MAX_DUTY, MAX_SAMPLES
 from tp_promp_ros.nodes.parameters import PREDICTION_BUDGET_S, PREDICTOR
 from tp_promp_ros.nodes.prediction import observed_step
 from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Settings
@@ -87,6 +87,17 @@ def test_the_motion_rests_again_after_rest_time_within_the_threshold():
     assert [s.stamp_ns for s in f.samples] == [round(0.5 * S), round(0.55 * S)]
     # the new rest: the next motion starts from it
     assert feed(f, [(0.6, 0.11), (0.7, 0.2)]) == [(1, 'started')]
+
+
+def test_a_motion_that_never_rests_keeps_bounded_samples_from_its_start_to_the_newest():
+    f = Follower()
+    feed(f, [(0.01 * i, 0.001 * i) for i in range(3 * MAX_SAMPLES)])  # 0.1 m/s for 30 s
+    assert f.moving and len(f.samples) <= MAX_SAMPLES
+    times, _ = f.times_states()
+    start = f.samples[0].stamp_ns / S
+    assert start == pytest.approx(0.05) and times[-1] == pytest.approx(29.99 - start)
+    # still even in time: 40 ms apart after two halvings, the newest 10 - 40 ms after the last
+    assert np.allclose(np.diff(times)[:-1], 0.04) and 0.01 - 1e-9 <= np.diff(times)[-1] <= 0.04
 
 
 def test_jumps_and_stamps_out_of_order_are_refused_and_change_nothing():

@@ -49,6 +49,11 @@ from .scene import BadPose, moved, ObjectPose, Settings
 #: Most of the node's time the re-estimations may take: the next one waits at least the last
 #: one's cost divided by this.
 MAX_DUTY = 0.5
+#: Most samples a motion keeps: beyond, every other one is dropped (the first and the newest
+#: kept) and later ones are kept at that spacing, so a motion that never rests holds bounded
+#: memory, its samples still even in time; ``observe`` uses at most 16 (``MAX_OBSERVED``),
+#: evenly spaced, anyway.
+MAX_SAMPLES = 1000
 
 
 class Follower:
@@ -74,6 +79,7 @@ class Follower:
         self.moving = False
         self.scene: Optional[Dict[str, ObjectPose]] = None
         self.cost_s = self.begun = 0.0  # s; perf_counter at the last observe
+        self.spacing_ns = 0  # kept samples' spacing while moving (MAX_SAMPLES)
         self.rate = RateLimit()
 
     def stop(self) -> None:
@@ -101,6 +107,9 @@ class Follower:
                 raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the previous '
                                       f'pose, over observed_max_speed '
                                       f'{settings.observed_max_speed} m/s; ignored')
+        if self.moving and len(self.samples) > 1 and (
+                self.samples[-1].stamp_ns - self.samples[-2].stamp_ns < self.spacing_ns):
+            self.samples.pop()  # the newest so far, closer to the one before than the spacing
         self.samples.append(pose)
         threshold, window_ns = settings.observed_motion_threshold, settings.observed_rest_time
         window_ns = int(window_ns * 1e9)
@@ -114,7 +123,11 @@ class Follower:
             still = [i for i, s in enumerate(self.samples[:-1])
                      if math.dist(s.position, rest.position) <= threshold / 2]
             self.samples, self.moving = self.samples[still[-1] if still else 0:], True
+            self.spacing_ns = 0
             return 'started'
+        if len(self.samples) > MAX_SAMPLES:
+            self.samples = self.samples[:-1:2] + self.samples[-1:]
+            self.spacing_ns = self.samples[1].stamp_ns - self.samples[0].stamp_ns
         # still since: the oldest sample from which on all are within the threshold of this one
         still = len(self.samples) - 1
         while still and math.dist(self.samples[still - 1].position, pose.position) <= threshold:
