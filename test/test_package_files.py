@@ -39,6 +39,8 @@ REPO = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = REPO / 'launch' / 'tp_promp.launch.py'
 RVIZ_FILE = REPO / 'rviz' / 'tp_promp.rviz'
 PREDICTOR_SOURCE = REPO / 'tp_promp_ros' / 'nodes' / 'predictor_node.py'
+#: The predictor's ROS shell and its publishers (nodes/publishers.py).
+PREDICTOR_SOURCES = (PREDICTOR_SOURCE, PREDICTOR_SOURCE.with_name('publishers.py'))
 #: What runs on the robot: the nodes, the message adapters, the core, the package's top modules
 #: and the launch file.  The side rooms (evaluation, datasets, ...) are not among them.
 RUNTIME_SOURCES = [*sorted((REPO / 'tp_promp_ros' / 'nodes').glob('*.py')),
@@ -193,12 +195,13 @@ def test_launch_file_parses_with_launch_ros():
 
 # -- RViz config ----------------------------------------------------------------------------------
 def predictor_publishers():
-    """Topic -> (message type, latched) of each publisher in predictor_node's source."""
-    tree = ast.parse(PREDICTOR_SOURCE.read_text())
-    types = {a.asname or a.name: f'{n.module.replace(".", "/")}/{a.name}' for n in tree.body
+    """Topic -> (message type, latched) of each publisher in predictor_node's sources."""
+    trees = [ast.parse(source.read_text()) for source in PREDICTOR_SOURCES]
+    types = {a.asname or a.name: f'{n.module.replace(".", "/")}/{a.name}' for tree in trees
+             for n in tree.body
              if isinstance(n, ast.ImportFrom) and n.module and n.module.endswith('.msg')
              for a in n.names}
-    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)]
+    calls = [n for tree in trees for n in ast.walk(tree) if isinstance(n, ast.Call)]
     (node_name,) = [c.args[0].value for c in calls if call_name(c) == '__init__' and c.args
                     and isinstance(c.args[0], ast.Constant)]
     publishers = {}

@@ -142,14 +142,22 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
     assert not f.due(S + round(0.4 * S) - 1, SETTINGS) and f.due(S + round(0.4 * S), SETTINGS)
 
 
-def test_an_object_moving_ends_the_followed_motion():
+def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion():
     f = Follower()
     feed(f, [(0.0, 0.0), (0.1, 0.05)])
-    scene = {'a': pose(0.0, 0.5)}
-    f.scene = dict(scene)
-    assert not f.left({'a': pose(0.1, 0.5009)}, SETTINGS) and f.moving  # 0.9 mm < min_motion
-    assert f.left({'a': pose(0.2, 0.502)}, SETTINGS)
+    f.scene = {'a': pose(0.0, 0.5)}
+    now = round(0.2 * S)
+    assert f.left({'a': pose(0.1, 0.5009)}, now, SETTINGS) is None  # 0.9 mm < min_motion
+    assert f.moving
+    assert f.left({'a': pose(0.2, 0.502)}, now, SETTINGS) == 'an object moved'
     assert not f.moving and f.scene is None and len(f.samples) == 1
+    assert f.left({'a': pose(0.2, 0.6)}, now, SETTINGS) is None  # not following: nothing to end
+    feed(f, [(0.3, 0.1)])
+    assert f.moving  # the last pose received at 0.3 s; pose_timeout 1 s
+    assert f.left({'a': pose(0.2, 0.502)}, round(1.3 * S), SETTINGS) is None
+    assert f.left({'a': pose(0.2, 0.502)}, round(1.31 * S), SETTINGS) == (
+        'no gripper pose for 1.01 s (pose_timeout 1.0 s)')
+    assert not f.moving
 
 
 @pytest.fixture(scope='module')

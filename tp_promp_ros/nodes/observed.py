@@ -21,8 +21,9 @@ waits until the gripper is more than ``observed_motion_threshold`` m from where 
 motion then started at the newest earlier sample within half that distance of the rest
 position (the last one still at rest), and every sample from there on is observed, its time
 the stamp difference (s).  The motion ends when the gripper has stayed within the threshold of
-its newest position for ``observed_rest_time`` s of stamps, or when an object moves (the scene
-the motion was observed in changed, :meth:`Follower.scene_changed`).  A pose faster than
+its newest position for ``observed_rest_time`` s of stamps, when an object moves (the scene
+the motion was observed in changed) or when no gripper pose came for ``pose_timeout`` s
+(:meth:`Follower.left`).  A pose faster than
 ``observed_max_speed`` from the previous one is a jump and refused, a stamp not after the
 previous one too; a stamp more than ``observed_rest_time`` back starts over (a replay
 restarting).
@@ -143,17 +144,25 @@ class Follower:
         times = np.array([(s.stamp_ns - start) / 1e9 for s in self.samples])
         return times, np.array([s.position + s.quaternion for s in self.samples])
 
-    def left(self, poses: Dict[str, ObjectPose], settings: Settings) -> bool:
+    def left(self, poses: Dict[str, ObjectPose], now_ns: int, settings: Settings) -> Optional[str]:
         """
-        Stop following if an object moved or turned (min_motion, min_rotation) since the scene.
+        Stop following if the scene changed or the gripper went silent; say which (None: not).
 
-        Return whether it did: the motion is then followed no more.
+        Changed: an object moved or turned (min_motion, min_rotation) since the motion's scene;
+        silent: no gripper pose for pose_timeout s of the node clock (``now_ns``).
         """
-        changed = self.scene is not None and moved(poses, self.scene, settings.min_motion,
-                                                   settings.min_rotation)
-        if changed:
-            self.stop()
-        return changed
+        if not self.moving:
+            return None
+        silent = (now_ns - self.samples[-1].received_ns) / 1e9
+        if silent > settings.pose_timeout:
+            reason = f'no gripper pose for {silent:.2f} s (pose_timeout {settings.pose_timeout} s)'
+        elif self.scene is not None and moved(poses, self.scene, settings.min_motion,
+                                              settings.min_rotation):
+            reason = 'an object moved'
+        else:
+            return None
+        self.stop()
+        return reason
 
     def due(self, now_ns: int, settings: Settings) -> bool:
         """Tell whether a re-estimation may run now (the rate limit, :data:`MAX_DUTY`)."""

@@ -253,8 +253,8 @@ class PredictorNode(Node):
             return self.throttle.warn(type(exc).__name__, f'not predicting: {exc}',
                                       'info' if isinstance(exc, Waiting) else 'warning')
         started, objects = self.now_ns(), list(poses)
-        if self.follower.left(self.scene.poses, self.settings):
-            return self._changed('scene changed: the observed motion is followed no more')
+        if left := self.follower.left(self.scene.poses, started, self.settings):
+            return self._changed(f'{left}: the observed motion is followed no more')
         moving = self.follower.moving
         if not (self.follower.due(started, self.settings) if moving else
                 self.scene.due(objects, self.settings) and not self.held_back_by_rate(started)):

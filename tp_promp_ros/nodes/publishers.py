@@ -43,9 +43,10 @@ class Publishers:
 
     def __init__(self, node, frame: str, observed: str) -> None:
         self.log, self.throttle, self.frame = node.log, node.throttle, frame
-        self.topics = [node.create_publisher(cls, name, LATCHED) for cls, name in (
-            (Path, '~/path'), (PoseArray, '~/poses'), (MarkerArray, '~/uncertainty'),
-            (MarkerArray, '~/obstacle_markers'))]
+        self.topics = [node.create_publisher(Path, '~/path', LATCHED),
+                       node.create_publisher(PoseArray, '~/poses', LATCHED),
+                       node.create_publisher(MarkerArray, '~/uncertainty', LATCHED),
+                       node.create_publisher(MarkerArray, '~/obstacle_markers', LATCHED)]
         # ~/progress only with an observed gripper: without, the node is as it was
         self.progress_pub = observed and node.create_publisher(
             Float64MultiArray, '~/progress', LATCHED)
