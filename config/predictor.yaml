@@ -51,12 +51,13 @@ predictor_node:
     obstacle_margin: 0.02
     collision_level: 0.05
     max_sigma: 3.0
-    # Online prediction (README, "Following an observed motion"): the gripper's PoseStamped topic
+    # Online prediction (README, "Following an observed motion"): the gripper's pose topic
     # (read-only; '' = off, the scene alone).  Its motion starts when it is observed_motion_threshold
     # (m) from its rest and ends when it stays within it for observed_rest_time (s); while it moves,
     # ~/path is the rest of the motion, re-estimated at most observed_rate times a second (and at
     # most half the node's time); a pose faster than observed_max_speed (m/s) is a jump, refused.
     observed_topic: ''
+    observed_type: PoseStamped          # or TransformStamped
     observed_motion_threshold: 0.01
     observed_rest_time: 1.0
     observed_rate: 10.0

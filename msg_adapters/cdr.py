@@ -211,7 +211,8 @@ def marker_array_cdr(stamp_ns: int, frame_id: str, markers: Sequence[MarkerField
 
 
 def pose_stamped_from_cdr(
-        raw: bytes, what: str = 'pose') -> Tuple[int, str, np.ndarray, np.ndarray]:
+        raw: bytes, what: str = 'pose',
+        transform: bool = False) -> Tuple[int, str, np.ndarray, np.ndarray]:
     """
     Read a serialized geometry_msgs/PoseStamped (as a raw subscription delivers it).
 
@@ -221,6 +222,9 @@ def pose_stamped_from_cdr(
         The CDR message, encapsulation header included (little or big endian).
     what : str
         Name of the message in errors.
+    transform : bool
+        A geometry_msgs/TransformStamped instead: its child_frame_id is skipped, its
+        translation and rotation are the position and quaternion.
 
     Returns
     -------
@@ -237,17 +241,21 @@ def pose_stamped_from_cdr(
     frame_id that is not UTF-8.
 
     """
+    kind = 'TransformStamped' if transform else 'PoseStamped'
     order = BYTE_ORDER.get(bytes(raw[:2]))
     if order is None:
-        raise MessageError(f'{what}: not a plain CDR PoseStamped (encapsulation '
+        raise MessageError(f'{what}: not a plain CDR {kind} (encapsulation '
                            f'{bytes(raw[:4]).hex()}, expected 00010000 or 00000000)')
     payload = memoryview(raw)[4:]
     if len(payload) < 12:
-        raise MessageError(f'{what}: serialized PoseStamped truncated ({len(raw)} bytes)')
+        raise MessageError(f'{what}: serialized {kind} truncated ({len(raw)} bytes)')
     sec, nanosec, n_chars = struct.unpack_from(order + 'iII', payload)
     pose_at = _align(12 + n_chars, 8)
+    if transform and len(payload) >= _align(12 + n_chars, 4) + 4:  # child_frame_id, then it
+        child_at = _align(12 + n_chars, 4)
+        pose_at = _align(child_at + 4 + struct.unpack_from(order + 'I', payload, child_at)[0], 8)
     if n_chars < 1 or len(payload) < pose_at + 56:
-        raise MessageError(f'{what}: serialized PoseStamped truncated ({len(raw)} bytes, '
+        raise MessageError(f'{what}: serialized {kind} truncated ({len(raw)} bytes, '
                            f'frame_id length {n_chars})')
     try:
         frame_id = bytes(payload[12:12 + n_chars - 1]).decode()

@@ -189,6 +189,24 @@ def test_serialized_pose_stamped_reads_exactly_in_either_byte_order(frame_id):
         assert np.array_equal(got_quaternion, quaternion)
 
 
+@pytest.mark.parametrize('frame_id, child', [('w', 'g'), ('world', 'gripper'), ('map', ''),
+                                             ('a' * 8, 'b' * 5)])
+def test_serialized_transform_stamped_reads_its_translation_and_rotation(frame_id, child):
+    """Every frame_id / child_frame_id length mod 8 that moves where the Transform starts."""
+    rng = np.random.default_rng(len(frame_id) + 10 * len(child))
+    position, quaternion = rng.normal(size=3), rng.normal(size=4)
+    t_ns = int(rng.integers(0, 10**18))
+    for little in (True, False):
+        raw = bytes(TYPESTORE.serialize_cdr(transform_stamped(
+            t_ns, frame_id, child, position, quaternion), TRANSFORM_STAMPED,
+            little_endian=little))
+        got = pose_stamped_from_cdr(raw, 'gripper', transform=True)
+        assert got[:2] == (t_ns, frame_id)
+        assert np.array_equal(got[2], position) and np.array_equal(got[3], quaternion)
+        with pytest.raises(MessageError, match=r'gripper: serialized TransformStamped truncated'):
+            pose_stamped_from_cdr(raw[:-1], 'gripper', transform=True)
+
+
 def test_unreadable_serialized_poses_say_why():
     raw = serialize_message(pose_stamped_msg([1, 2, 3], [0, 0, 0, 1], 'world', 5))
     with pytest.raises(MessageError, match=r'object_a: serialized PoseStamped truncated '

@@ -174,3 +174,34 @@ def test_bad_gripper_poses_are_refused_with_the_reason_and_the_node_serves_on(
                            r'observed_max_speed 5\.0 m/s; ignored')
         assert predictor.alive() and not predictor.lines_matching('gripper motion started')
         assert not predictor.lines_matching('Traceback')
+
+
+def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
+    from geometry_msgs.msg import TransformStamped
+    from msg_adapters.ros import pose_stamped_msg, time_msg
+
+    model, test, _ = recorded
+    pub = node.create_publisher(TransformStamped, '/tf_gripper', 10)
+    objects = {f: node.create_publisher(PoseStamped, f'/{f}/pose', 10) for f in test.frames}
+    with launch(predictor_command(model, '/observed_tf/model', '-p', 'observed_topic:=/tf_gripper',
+                                  '-p', 'observed_type:=TransformStamped', *STEADY)) as predictor:
+        progress = Collector(node, Float64MultiArray, '/predictor_node/progress', qos=100)
+        progress.wait_publisher()
+        spin_for(node, 0.5)
+        now = node.get_clock().now().nanoseconds
+        for f, p in objects.items():
+            pose = test.frames[f]
+            p.publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', now))
+        # the recording's first 10 samples, 0.1 s apart (its own spacing is 0.08 s)
+        for k, state in enumerate(test.states[:10]):
+            msg = TransformStamped(child_frame_id='gripper')
+            msg.header.frame_id, msg.header.stamp = 'world', time_msg(now + k * 100_000_000)
+            t = msg.transform.translation
+            t.x, t.y, t.z = (float(v) for v in state[:3])
+            msg.transform.rotation.w = 1.0
+            pub.publish(msg)
+            spin_for(node, 0.02)
+        predictor.wait_for(r'/tf_gripper: gripper motion started')
+        last = progress.wait(2)
+        assert 0.0 < last.data[0] < 1.0 and list(last.data[2:]) == [1.0], predictor.output
+        assert not predictor.lines_matching('Traceback|WARN'), predictor.output

@@ -174,6 +174,12 @@ class ModelSource:
                 f'{m.dim}-D, {m.n_components} mode(s), duration {m.duration:.3f} s, '
                 f'observation trust {trust}')
 
+    def ready(self, path: str) -> str:
+        """Return what the READY line says of the current model (loaded from ``path``)."""
+        m = self.model
+        return 'no model' if m is None else (f'model={path} objects={",".join(m.object_names)} '
+                                             f'frames={",".join(m.frame_names)}')
+
     def failure(self, exc: Exception) -> str:
         """Return the log line of a load that failed with ``exc`` (the current model stays)."""
         kept = 'no model loaded' if self.model is None else 'keeping the current model'

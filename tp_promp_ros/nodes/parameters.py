@@ -37,6 +37,7 @@ from tp_promp_ros.core.preprocess.resample import MAX_SAMPLES
 LEARNERS = ('em', 'ridge')
 OBSTACLE_TYPES = ('markers', 'poses')
 RELIABILITIES = ('reliable', 'best_effort')
+OBSERVED_TYPES = ('PoseStamped', 'TransformStamped')
 
 
 @dataclass(frozen=True)
@@ -552,6 +553,14 @@ PREDICTOR = {
         'geometry_msgs/PoseStamped topic of the observed gripper (in fixed_frame): while it '
         'moves, ~/path is the rest of the motion conditioned on what was seen and ~/progress '
         'its phase, duration and mode weights; empty: off (the scene alone).',
+        read_only=True,
+    ),
+    'observed_type': Spec(
+        'PoseStamped',
+        '-',
+        'Message type of observed_topic: geometry_msgs PoseStamped or TransformStamped (its '
+        'translation and rotation).',
+        choices=OBSERVED_TYPES,
         read_only=True,
     ),
     'observed_motion_threshold': Spec(

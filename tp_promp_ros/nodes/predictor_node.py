@@ -24,7 +24,7 @@ from functools import partial
 import sys
 from typing import Sequence, Tuple
 
-from geometry_msgs.msg import PoseArray, PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped, TransformStamped
 from msg_adapters.bags import default_pose_topic
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
@@ -57,6 +57,7 @@ class PredictorNode(Node):
         self.model_path, self.fixed_frame = values['model_path'], values['fixed_frame']
         self.model_topic, self.obstacles_type = values['model_topic'], values['obstacles_type']
         self.observed_topic, self.follower = values['observed_topic'], Follower()
+        self.observed_transform = values['observed_type'] == 'TransformStamped'
         # Read-only: they bound the work of every prediction (see over_budget).
         self.max_via_points, self.max_obstacles = values['max_via_points'], values['max_obstacles']
         if not self.fixed_frame:
@@ -87,8 +88,9 @@ class PredictorNode(Node):
         guard = self.throttle.guard
         self.outputs = Publishers(self, self.fixed_frame, self.observed_topic)
         if self.observed_topic:
-            self.create_subscription(PoseStamped, self.observed_topic, guard(
-                self._on_observed, 'gripper pose'), self.pose_qos, raw=True)
+            self.create_subscription(TransformStamped if self.observed_transform else PoseStamped,
+                                     self.observed_topic, guard(self._on_observed, 'gripper pose'),
+                                     self.pose_qos, raw=True)
         obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
         self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
@@ -126,10 +128,7 @@ class PredictorNode(Node):
             self.update()
 
     def ready_info(self):
-        m = self.source.model
-        return 'no model' if m is None else (f'model={self.model_path} objects='
-                                             f'{",".join(m.object_names)} frames='
-                                             f'{",".join(m.frame_names)}')
+        return self.source.ready(self.model_path)
 
     # -- model ------------------------------------------------------------------------------------
     def load(self, path: str, at_start: bool = False) -> Tuple[bool, str]:
@@ -202,7 +201,8 @@ class PredictorNode(Node):
         """Take a serialized gripper PoseStamped (:class:`.observed.Follower`), then update."""
         try:
             event = self.follower.add(read_pose(raw, 'gripper', self.fixed_frame, MAX_DURATION_S,
-                                                self.now_ns()), self.settings)
+                                                self.now_ns(), self.observed_transform),
+                                      self.settings)
         except BadPose as exc:
             return self.throttle.warn((exc.kind, 'gripper'), str(exc))
         return self._changed(f'{self.observed_topic}: gripper motion {event}') if event else (

@@ -169,16 +169,18 @@ class ObjectPose:
 
 
 def read_pose(raw: bytes, obj: str, fixed_frame: str, duration: float,
-              received_ns: int) -> ObjectPose:
+              received_ns: int, transform: bool = False) -> ObjectPose:
     """
     Return the ObjectPose of a serialized PoseStamped of ``obj``; BadPose saying why not.
+
+    ``transform``: a serialized TransformStamped (its translation and rotation) instead.
 
     The frame must be ``fixed_frame``, the pose finite with a unit quaternion,
     and the Path from its stamp to ``duration`` s later must fit a
     builtin_interfaces/Time.
     """
     try:
-        stamp_ns, frame_id, position, quaternion = pose_stamped_from_cdr(raw, obj)
+        stamp_ns, frame_id, position, quaternion = pose_stamped_from_cdr(raw, obj, transform)
     except MessageError as exc:
         raise BadPose('unreadable', f'{exc}; ignored') from None
     if frame_id != fixed_frame:
