@@ -25,8 +25,9 @@ their reason.
 
 from dataclasses import replace
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
+from msg_adapters.ros import pose_stamped_msg, time_msg
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -36,7 +37,7 @@ from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
-from tp_promp_ros.testing.client import Collector, spin_for
+from tp_promp_ros.testing.client import Collector, spin_for, spin_until, wait_matched
 
 #: The split replayed: shooting (3-D, objects puck and net), 6 training recordings; its test
 #: recording has 27 samples over 2.07 s at 12.6 Hz.
@@ -145,22 +146,26 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
     assert np.median(rows[late, 4]) < 0.1, text
 
 
+def publish_scene(node, test):
+    """Publish the recording's object poses once, stamped now, once matched; now (ns)."""
+    now = node.get_clock().now().nanoseconds
+    for f, pose in test.frames.items():
+        pub = node.create_publisher(PoseStamped, f'/{f}/pose', 10)
+        wait_matched(node, pub)
+        pub.publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', now))
+    return now
+
+
 def test_bad_gripper_poses_are_refused_with_the_reason_and_the_node_serves_on(
         recorded, launch, node):
-    from msg_adapters.ros import pose_stamped_msg
-
     model, test, _ = recorded
     pub = node.create_publisher(PoseStamped, '/bad_gripper/pose', 10)
-    objects = {f: node.create_publisher(PoseStamped, f'/{f}/pose', 10) for f in test.frames}
     with launch(predictor_command(model, '/observed_bad/model', '-p',
                                   'observed_topic:=/bad_gripper/pose', *STEADY)) as predictor:
         paths = Collector(node, Path, '/predictor_node/path', qos=100)
         paths.wait_publisher()
-        spin_for(node, 0.5)
-        now = node.get_clock().now().nanoseconds
-        for f, p in objects.items():
-            pose = test.frames[f]
-            p.publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', now))
+        wait_matched(node, pub)
+        now = publish_scene(node, test)
         paths.wait(1)
         start = test.states[0, :3]
         for k, (frame, position) in enumerate([
@@ -177,21 +182,14 @@ def test_bad_gripper_poses_are_refused_with_the_reason_and_the_node_serves_on(
 
 
 def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
-    from geometry_msgs.msg import TransformStamped
-    from msg_adapters.ros import pose_stamped_msg, time_msg
-
     model, test, _ = recorded
     pub = node.create_publisher(TransformStamped, '/tf_gripper', 10)
-    objects = {f: node.create_publisher(PoseStamped, f'/{f}/pose', 10) for f in test.frames}
     with launch(predictor_command(model, '/observed_tf/model', '-p', 'observed_topic:=/tf_gripper',
                                   '-p', 'observed_type:=TransformStamped', *STEADY)) as predictor:
         progress = Collector(node, Float64MultiArray, '/predictor_node/progress', qos=100)
         progress.wait_publisher()
-        spin_for(node, 0.5)
-        now = node.get_clock().now().nanoseconds
-        for f, p in objects.items():
-            pose = test.frames[f]
-            p.publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', now))
+        wait_matched(node, pub)
+        now = publish_scene(node, test)
         # the recording's first 10 samples, 0.1 s apart (its own spacing is 0.08 s)
         for k, state in enumerate(test.states[:10]):
             msg = TransformStamped(child_frame_id='gripper')
@@ -202,6 +200,7 @@ def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
             pub.publish(msg)
             spin_for(node, 0.02)
         predictor.wait_for(r'/tf_gripper: gripper motion started')
-        last = progress.wait(2)
+        spin_until(node, lambda: len(progress.messages) >= 2, 10.0, predictor.output)
+        last = progress.messages[-1]
         assert 0.0 < last.data[0] < 1.0 and list(last.data[2:]) == [1.0], predictor.output
         assert not predictor.lines_matching('Traceback|WARN'), predictor.output
