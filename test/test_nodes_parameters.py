@@ -128,12 +128,18 @@ def test_a_live_parameter_change_takes_effect_and_a_bad_one_is_refused_with_the_
         'default_orientation': [0.0, 0.0, 0.0, 2.0],
         'obstacles_type': 'poses',
         'n_points': 1,
+        'observed_topic': '/gripper/pose',  # read-only
+        'observed_type': 'TransformStamped',
+        'observed_rest_time': 0.0,
+        'observed_motion_threshold': -0.01,
+        'observed_max_speed': float('nan'),
     }
     for name, value in refused.items():
         result = set_parameters(rig.node, **{name: value})[0]
         assert not result.successful, name
         assert result.reason, name
     assert 'unit' in set_parameters(rig.node, default_orientation=[0.0, 0.0, 0.0, 2.0])[0].reason
+    assert set_parameters(rig.node, observed_rate=5.0)[0].successful  # live
     # an atomic batch with one bad value changes nothing
     assert not set_atomically(rig.node, n_points=21, max_rate=0.0).successful
     rig.clear()
