@@ -37,6 +37,7 @@ from tp_promp_ros.core.preprocess.resample import MAX_SAMPLES
 LEARNERS = ('em', 'ridge')
 OBSTACLE_TYPES = ('markers', 'poses')
 RELIABILITIES = ('reliable', 'best_effort')
+OBSERVED_TYPES = ('PoseStamped', 'TransformStamped')
 
 
 @dataclass(frozen=True)
@@ -554,6 +555,51 @@ PREDICTOR = {
         low=0,
         high=MAX_OBSTACLES,
         read_only=True,
+    ),
+    'observed_topic': Spec(
+        '',
+        '-',
+        'geometry_msgs/PoseStamped topic of the observed gripper (in fixed_frame): while it '
+        'moves, ~/path is the rest of the motion conditioned on what was seen and ~/progress '
+        'its phase, duration and mode weights; empty: off (the scene alone).',
+        read_only=True,
+    ),
+    'observed_type': Spec(
+        'PoseStamped',
+        '-',
+        'Message type of observed_topic: geometry_msgs PoseStamped or TransformStamped (its '
+        'translation and rotation).',
+        choices=OBSERVED_TYPES,
+        read_only=True,
+    ),
+    'observed_motion_threshold': Spec(
+        0.01,
+        'm',
+        'The observed gripper moves once this far from where it rested, and rests again once '
+        'within it of one position for observed_rest_time.',
+        low=0.0,
+        above=True,
+        high=MAX_COORDINATE_M,
+    ),
+    'observed_rest_time': Spec(
+        1.0, 's', 'Time (of stamps) the observed gripper stays put to be at rest again; longer '
+        'than the pauses within a motion (up to 0.64 s in the realistic recordings).',
+        low=0.0, above=True, high=3600.0,
+    ),
+    'observed_rate': Spec(
+        10.0,
+        'Hz',
+        'At most this many re-estimations from the observed gripper per second of the node '
+        'clock (and at most half the node time: each waits twice the cost of the one before).',
+        low=1e-3,
+    ),
+    'observed_max_speed': Spec(
+        5.0,
+        'm/s',
+        'An observed gripper pose reached from the previous one faster than this is a jump, '
+        'refused.',
+        low=0.0,
+        above=True,
     ),
     'condition_queue_depth': Spec(
         100,
