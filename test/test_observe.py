@@ -22,7 +22,10 @@ from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (
     calibrate_observation,
+    duration_grid,
     errors_after,
+    fused_log_likelihood,
+    joint_log_likelihood,
     observed_part,
     Trust,
     TRUST_KEY,
@@ -77,6 +80,22 @@ def test_observe_recovers_the_phase_and_duration_and_leaves_the_model(reaches, m
     assert model.duration == before[1] and TRUST_KEY not in model.summary
     # a given duration is used as is
     assert model.observe(test.frames, times, states, duration=3.0).duration == 3.0
+
+
+@pytest.mark.parametrize('frames, n_components', [('objects', 1), ('all', 1), ('objects', 2)])
+def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components):
+    train, test = reaches
+    fitted = TPProMP.fit(train, n_components=n_components, frames=frames)
+    for fraction in (0.0, 0.2, 0.5):
+        times, states = observed_part(test, fraction)
+        keep = np.unique(np.linspace(0, len(times) - 1, 16).astype(int))  # 1 to 16 samples
+        times, states = times[keep], states[keep]
+        grid, _ = duration_grid(fitted, times[-1])
+        phases = times[None] / grid[:, None]
+        reference = joint_log_likelihood(fitted, test.frames, phases, states)
+        fast = fused_log_likelihood(fitted, test.frames, phases, states)
+        assert fast.shape == reference.shape == (n_components, len(grid))
+        assert np.allclose(fast, reference, rtol=1e-9, atol=1e-9)
 
 
 def test_conditioning_improves_the_rest_and_keeping_the_end_keeps_it(reaches, model):

@@ -104,6 +104,9 @@ TRUST_KEY = 'observation_trust'
 #: m: an end error counts as the static one's within this (rounding; the end-keeping update
 #: leaves the end as it is up to it).
 END_TOLERANCE = 1e-9
+#: c of :func:`gaussian_log_density`'s bordered matrix: a squared residual above it has a
+#: density of exp(-5e299), zero.
+BORDER = 1e300
 
 
 @dataclass(frozen=True)
@@ -262,6 +265,81 @@ def joint_log_likelihood(
     return np.array(out)
 
 
+def gaussian_log_density(residuals: np.ndarray, covs: np.ndarray) -> np.ndarray:
+    """
+    Return log N(r; 0, S) (...,) of residuals r (..., N) under covariances S (..., N, N).
+
+    -0.5 (|L^-1 r|^2 + 2 sum log diag L + N log 2 pi), S = L L^T, from one batched Cholesky
+    factor, of the bordered matrix [[S, r], [r^T, c]]: its first N rows are L and its last
+    row is [(L^-1 r)^T, sqrt(c - |L^-1 r|^2)] (forward substitution), so any c above
+    |L^-1 r|^2 gives L^-1 r; c = :data:`BORDER`, far above the squared residual of any
+    density that is not zero in floating point.
+    """
+    N = residuals.shape[-1]
+    bordered = np.empty(covs.shape[:-2] + (N + 1, N + 1))
+    bordered[..., :N, :N] = covs
+    bordered[..., N, :N] = bordered[..., :N, N] = residuals
+    bordered[..., N, N] = BORDER
+    L = np.linalg.cholesky(bordered)
+    r = L[..., N, :N]
+    logdet = 2 * np.log(np.diagonal(L[..., :N, :N], axis1=-2, axis2=-1)).sum(axis=-1)
+    return -0.5 * ((r * r).sum(axis=-1) + logdet + N * math.log(2 * math.pi))
+
+
+def fused_log_likelihood(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    positions: np.ndarray,
+) -> np.ndarray:
+    """
+    Return :func:`joint_log_likelihood` (C, G), computed without inverting a covariance.
+
+    The same density by two identities, so that each duration costs R + R - 1 Cholesky
+    factors of (3n, 3n) and no inverse:
+
+    * The frame map A_r acts on the dimensions and the basis on the features, so they
+      commute: the world marginal of frame r is that of the weights mapped to the world,
+      A_r mu_w,r + b_r and (A_r kron I_K) Sigma_w,rr (A_r kron I_K)^T (eq. 8), mapped once
+      per scene, not once per duration and sample.
+    * The product of the frames' Gaussians (eq. 9) is prod_r N(y; m_r, C_r) =
+      Z N(y; m, C), so log N(y; m, C) = sum_r log N(y; m_r, C_r) - log Z, where, fusing the
+      frames one by one (m, C of frames 1..r-1, then the Kalman form m + C S^-1 (m_r - m),
+      C - C S^-1 C), log Z = sum_{r >= 2} log N(m_r - m; 0, S), S = C + C_r.
+
+    Arguments and result as :func:`joint_log_likelihood`, which is the readable reference
+    (tested equal to rounding).
+    """
+    maps, offsets = model.state_maps(object_poses)
+    maps, offsets = maps[:, :3, :3], offsets[:, :3]
+    R, D, K = model.n_frames, model.dim, model.basis.n_features
+    G, n = phases.shape
+    psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
+    y = positions.T.reshape(-1)
+    out = []
+    for promp in model.components:
+        mean = np.einsum('rad,rdk->rak', maps, promp.mean.reshape(R, D, K)[:, :3])
+        blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
+        blocks = np.einsum('rad,rdkel,rbe->rakbl', maps, blocks, maps, optimize=True)
+        noise = np.einsum('rad,rd,rbd->rab', maps, promp.noise_var.reshape(R, D)[:, :3], maps)
+        # psi_i^T B[r, a, b] psi_j, two batched products: (G, R, 3, n, 3 K), then (G, R, 3n, 3n)
+        # laid out dimension-major (a, i), (b, j), as the positions y.T and the means
+        rows = psi[:, None, None] @ blocks.reshape(R, 3, K, 3 * K)[None]
+        covs = (rows.reshape(G, R, 3 * n * 3, K) @ np.swapaxes(psi, 1, 2)[:, None]).reshape(
+            G, R, 3 * n, 3 * n) + np.kron(noise, np.eye(n))[None]
+        means = ((psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3)
+                 + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, R, 3 * n)
+        log_density = gaussian_log_density(y - means, covs).sum(axis=1)
+        m, C = means[:, 0], covs[:, 0]
+        for r in range(1, R):
+            S = C + covs[:, r]
+            log_density -= gaussian_log_density(means[:, r] - m, S)
+            if r + 1 < R:
+                gain = np.swapaxes(np.linalg.solve(S, C), -1, -2)  # C S^-1
+                m = m + (gain @ (means[:, r] - m)[..., None])[..., 0]
+                C = C - gain @ C
+        out.append(log_density)
+    return np.array(out)
+
+
 def observation_noise(model: TPProMP, scale: float) -> tuple[float, float]:
     """
     Return the via-point std (m) and quaternion std of eq. O2: sqrt(s R sigma^2).
@@ -340,7 +418,7 @@ def duration_terms(
                 f's, got {duration}'
             )
         grid, log_prior = np.array([float(duration)]), np.zeros(1)
-    loglik = joint_log_likelihood(model, object_poses, times[None, :] / grid[:, None],
+    loglik = fused_log_likelihood(model, object_poses, times[None, :] / grid[:, None],
                                   states[:, :3])
     return grid, log_prior, loglik
 
