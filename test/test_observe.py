@@ -23,6 +23,7 @@ from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (
     calibrate_observation,
     duration_grid,
+    duration_terms,
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
@@ -86,7 +87,7 @@ def test_observe_recovers_the_phase_and_duration_and_leaves_the_model(reaches, m
 def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components):
     train, test = reaches
     fitted = TPProMP.fit(train, n_components=n_components, frames=frames)
-    for fraction in (0.0, 0.2, 0.5):
+    for fraction in (0.0, 0.2, 0.5, 1.0):  # 1.0: durations raised to the last time
         times, states = observed_part(test, fraction)
         keep = np.unique(np.linspace(0, len(times) - 1, 16).astype(int))  # 1 to 16 samples
         times, states = times[keep], states[keep]
@@ -96,6 +97,8 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
         fast = fused_log_likelihood(fitted, test.frames, phases, states)
         assert fast.shape == reference.shape == (n_components, len(grid))
         assert np.allclose(fast, reference, rtol=1e-9, atol=1e-9)
+        terms = duration_terms(fitted, test.frames, times, states)
+        assert np.array_equal(terms[0], grid) and np.allclose(terms[2], reference, rtol=1e-9)
 
 
 def test_conditioning_improves_the_rest_and_keeping_the_end_keeps_it(reaches, model):

@@ -407,7 +407,9 @@ def duration_terms(
     """
     Return the candidate durations (G,), their log prior (G,) and log-likelihoods (C, G) (eq. O1).
 
-    Arguments as :func:`observe`, checked; a given duration is the only candidate.
+    Arguments as :func:`observe`, checked; a given duration is the only candidate.  The
+    likelihood is computed once per distinct duration: those the grid raised to the last time
+    (:func:`duration_grid`) share one.
     """
     if duration is None:
         grid, log_prior = duration_grid(model, times[-1])
@@ -418,9 +420,10 @@ def duration_terms(
                 f's, got {duration}'
             )
         grid, log_prior = np.array([float(duration)]), np.zeros(1)
-    loglik = fused_log_likelihood(model, object_poses, times[None, :] / grid[:, None],
+    distinct, index = np.unique(grid, return_inverse=True)
+    loglik = fused_log_likelihood(model, object_poses, times[None, :] / distinct[:, None],
                                   states[:, :3])
-    return grid, log_prior, loglik
+    return grid, log_prior, loglik[:, index]
 
 
 def duration_estimate(
