@@ -774,7 +774,8 @@ class ProMP:
         HS = (self.cov.reshape(-1, K) @ psi.T).reshape(-1, M, V).transpose(2, 1, 0)
         HS = HS.reshape(V * M, -1)
         # H Sigma_w H^T + Sigma_y, Sigma_y block diagonal: independent between via-points
-        innovation_cov = np.einsum('nwk,vk->nvw', HS.reshape(-1, M, K), psi).reshape(V * M, -1)
+        innovation_cov = (HS.reshape(-1, K) @ psi.T).reshape(V * M, M, V).transpose(0, 2, 1)
+        innovation_cov = innovation_cov.reshape(V * M, -1)
         for v, cov in enumerate(np.reshape(covs, (V, M, M))):
             innovation_cov[v * M:(v + 1) * M, v * M:(v + 1) * M] += cov
         residual = np.reshape(values, -1) - (psi @ self.mean.reshape(M, K).T).reshape(-1)
