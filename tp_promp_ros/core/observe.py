@@ -267,13 +267,26 @@ def joint_log_likelihood(
 
 def gaussian_log_density(residuals: np.ndarray, covs: np.ndarray) -> np.ndarray:
     """
-    Return log N(r; 0, S) (...,) of residuals r (..., N) under covariances S (..., N, N).
+    Return the Gaussian log densities log N(r; 0, S) of residuals under their covariances.
 
     -0.5 (|L^-1 r|^2 + 2 sum log diag L + N log 2 pi), S = L L^T, from one batched Cholesky
     factor, of the bordered matrix [[S, r], [r^T, c]]: its first N rows are L and its last
     row is [(L^-1 r)^T, sqrt(c - |L^-1 r|^2)] (forward substitution), so any c above
     |L^-1 r|^2 gives L^-1 r; c = :data:`BORDER`, far above the squared residual of any
     density that is not zero in floating point.
+
+    Parameters
+    ----------
+    residuals : array, shape (..., N)
+        r.
+    covs : array, shape (..., N, N)
+        S, symmetric positive definite.
+
+    Returns
+    -------
+    array, shape (...,)
+        log N(r; 0, S).
+
     """
     N = residuals.shape[-1]
     bordered = np.empty(covs.shape[:-2] + (N + 1, N + 1))
@@ -305,8 +318,25 @@ def fused_log_likelihood(
       frames one by one (m, C of frames 1..r-1, then the Kalman form m + C S^-1 (m_r - m),
       C - C S^-1 C), log Z = sum_{r >= 2} log N(m_r - m; 0, S), S = C + C_r.
 
-    Arguments and result as :func:`joint_log_likelihood`, which is the readable reference
-    (tested equal to rounding).
+    :func:`joint_log_likelihood` is the readable reference (tested equal to rounding).
+
+    Parameters
+    ----------
+    model : TPProMP
+        The model.
+    object_poses : dict of str to RigidTransform
+        The scene.
+    phases : array, shape (G, n)
+        The samples' phases under each candidate duration.
+    positions : array, shape (n, 3)
+        The observed world positions, m.
+
+    Returns
+    -------
+    array, shape (C, G)
+        Per component and duration, log N(y; mu_c, Sigma_c) of the n positions jointly, the
+        frames fused (eq. 9), as :func:`joint_log_likelihood`.
+
     """
     maps, offsets = model.state_maps(object_poses)
     maps, offsets = maps[:, :3, :3], offsets[:, :3]
