@@ -306,8 +306,9 @@ def fused_log_likelihood(
     """
     Return :func:`joint_log_likelihood` (C, G), computed without inverting a covariance.
 
-    The same density by two identities, so that each duration costs R + R - 1 Cholesky
-    factors of (3n, 3n) and no inverse:
+    The same density by two identities, so that each duration and mode costs 2 R - 1 Cholesky
+    factors of (3n + 1, 3n + 1) (:func:`gaussian_log_density`), R - 2 solves beyond two
+    frames, and no inverse:
 
     * The frame map A_r acts on the dimensions and the basis on the features, so they
       commute: the world marginal of frame r is that of the weights mapped to the world,
@@ -318,25 +319,9 @@ def fused_log_likelihood(
       frames one by one (m, C of frames 1..r-1, then the Kalman form m + C S^-1 (m_r - m),
       C - C S^-1 C), log Z = sum_{r >= 2} log N(m_r - m; 0, S), S = C + C_r.
 
-    :func:`joint_log_likelihood` is the readable reference (tested equal to rounding).
-
-    Parameters
-    ----------
-    model : TPProMP
-        The model.
-    object_poses : dict of str to RigidTransform
-        The scene.
-    phases : array, shape (G, n)
-        The samples' phases under each candidate duration.
-    positions : array, shape (n, 3)
-        The observed world positions, m.
-
-    Returns
-    -------
-    array, shape (C, G)
-        Per component and duration, log N(y; mu_c, Sigma_c) of the n positions jointly, the
-        frames fused (eq. 9), as :func:`joint_log_likelihood`.
-
+    :func:`joint_log_likelihood` is the readable reference (tested equal to rounding); the
+    arguments are its own: the model, the scene, the phases (G, n) under each candidate
+    duration and the observed world positions (n, 3), m; the result is its (C, G).
     """
     maps, offsets = model.state_maps(object_poses)
     maps, offsets = maps[:, :3, :3], offsets[:, :3]
