@@ -1,0 +1,101 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+fit_auto's time and choices with the learner's defaults on realistic recordings (issue 22).
+
+    .venv/bin/python bench/bench_auto_speed.py [--cases pick_place:1:6 shooting:2:50 ...]
+                                               [--save table.json] [--compare table.json]
+
+A case task:seed:n is n realistic recordings of the task (datasets/realistic.py, seed),
+as the learner reads them (positions only), through fit_auto with the learner's
+pipelines (none, crop, dtw, crop+dtw), margin and poly order; one process, one BLAS thread.
+Printed per case: the time, the chosen candidate and a digest of every candidate's fold
+errors.  --save writes the choices and the fold errors; --compare reads such a file (from
+another version of the code, run in the same window) and prints the largest fold-error
+difference (m) and whether every choice is the same.
+"""
+
+import argparse
+import json
+from pathlib import Path
+import sys
+import time
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+# before numpy loads: OpenBLAS reads its thread count once, when numpy imports it
+from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100
+import numpy as np  # noqa: E402,I100
+
+DEFAULT_CASES = ('pick_place:11:6', 'shooting:1:6', 'pouring:3:6', 'sweeping:4:6',
+                 'pick_place:11:50', 'shooting:1:50')
+
+
+def run_case(case):
+    """Return (seconds, the model's summary['auto']) of fit_auto on one case task:seed:n."""
+    from tp_promp_ros.core.auto import fit_auto, preprocessing_variants
+    from tp_promp_ros.core.demos import Demo
+    from tp_promp_ros.core.tppromp import TPProMP
+    from tp_promp_ros.datasets.realistic import realistic_recordings
+    from tp_promp_ros.nodes.training import TrainingConfig
+
+    task, seed, n = case.split(':')
+    demos = [Demo(r.times, r.states[:, :3], dict(r.frames), r.name)
+             for r in realistic_recordings(task, int(n), seed=int(seed))]
+    config = TrainingConfig('', '')
+    t0 = time.perf_counter()
+    model, _ = fit_auto(TPProMP, demos, pipelines=preprocessing_variants(config.pipeline()),
+                        poly_order=config.poly_order, margin=config.auto_margin,
+                        learner=config.learner, n_components=config.n_components or None)
+    return time.perf_counter() - t0, model.summary['auto']
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
+    ap.add_argument('--cases', nargs='+', default=list(DEFAULT_CASES))
+    ap.add_argument('--save', type=Path)
+    ap.add_argument('--compare', type=Path)
+    args = ap.parse_args(argv)
+    table = {}
+    for case in args.cases:
+        seconds, auto = run_case(case)
+        c = auto['chosen']
+        table[case] = {'seconds': seconds, 'chosen': c,
+                       'candidates': [[r['fold_errors_m'], r['failure'], r['dropped_after']]
+                                      for r in auto['candidates']]}
+        print(f'{case:18s} {seconds:7.2f} s  chosen {c["preprocessing"]} / {c["frames"]} /'
+              f' {c["n_rbf"]}: {1e3 * c["error_m"]:.3f} mm')
+    if args.save:
+        args.save.write_text(json.dumps(table))
+    if args.compare:
+        other = json.loads(args.compare.read_text())
+        for case, row in table.items():
+            if case not in other:
+                continue
+            ref = other[case]
+            worst = max((float(np.max(np.abs(np.subtract(a[0], b[0])))) if a[0] else 0.0
+                         for a, b in zip(row['candidates'], ref['candidates'])
+                         if len(a[0]) == len(b[0])), default=0.0)
+            keys = ('preprocessing', 'frames', 'n_rbf')
+            same = (all(row['chosen'][k] == ref['chosen'][k] for k in keys)
+                    and all(len(a[0]) == len(b[0]) and a[1:] == b[1:]
+                            for a, b in zip(row['candidates'], ref['candidates'])))
+            print(f'{case:18s} {ref["seconds"]:7.2f} s -> {row["seconds"]:7.2f} s; largest fold'
+                  f' error difference {worst:.2e} m; same choice and rounds: {same}')
+
+
+if __name__ == '__main__':
+    main()
