@@ -37,7 +37,7 @@ from tp_promp_ros.core import (
     ViaPoint,
 )
 from tp_promp_ros.core.demos import states_at
-from tp_promp_ros.core.frame_sets import frame_trajectories
+from tp_promp_ros.core.frame_sets import frame_trajectories, FrameCache
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
@@ -456,6 +456,29 @@ def test_frame_set_all_has_every_ordered_pair_and_bad_requests_say_why():
     with pytest.raises(FrameError, match=r"demo 'd2': frame 'a->b': the two objects coincide"):
         TPProMP.fit(demos, basis=BASIS, frames='all')
 
+
+def test_fits_sharing_a_frame_cache_equal_fits_on_their_own():
+    """A validation's shared FrameCache changes nothing: the same fits, the same errors."""
+    rng = np.random.default_rng(5)
+    demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(8)]
+    cache = FrameCache()
+    for train in (demos[1:], demos[:-1], demos):  # folds, then all: the same demo objects
+        for fs in ('objects', 'selected', 'all'):
+            shared = TPProMP.fit(train, basis=BASIS, frames=fs, frame_cache=cache)
+            alone = TPProMP.fit(train, basis=BASIS, frames=fs)
+            assert shared.frame_names == alone.frame_names
+            np.testing.assert_array_equal(shared.promp.mean, alone.promp.mean)
+            np.testing.assert_array_equal(shared.promp.cov, alone.promp.cov)
+            assert shared.summary.get('frame_scores_m2') == alone.summary.get('frame_scores_m2')
+    np.testing.assert_array_equal(
+        frame_trajectories(demos, ('puck', 'net'), cache=cache)[3][1],
+        frame_trajectories(demos, ('puck', 'net'))[3][1],
+    )
+    same = {**demos[2].frames, 'net': demos[2].frames['puck']}  # no pair direction
+    bad = demos[:2] + [Demo(demos[2].times, demos[2].states, same, 'd2')]
+    for _ in range(2):  # raised again from the cache, with its demo
+        with pytest.raises(FrameError, match=r"demo 'd2': frame 'puck->net': the two objects"):
+            TPProMP.fit(bad, basis=BASIS, frames='all', frame_cache=cache)
 
 # -- model files ----------------------------------------------------------------------
 

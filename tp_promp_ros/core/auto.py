@@ -72,7 +72,7 @@ import numpy as np
 from .basis import Basis
 from .demos import Demo, states_at
 from .errors import TPProMPError
-from .frame_sets import FRAME_SETS
+from .frame_sets import FRAME_SETS, FrameCache
 from .metrics import position_distance
 from .preprocess.pipeline import Pipeline, RawDemo, Report
 from .tppromp import TPProMP
@@ -483,6 +483,8 @@ def validate(
     demos = list(demos)
     z = np.linspace(0.0, 1.0, phases)
     folds = _Folds(demos, pipelines, max_folds)
+    # the fits share the demos' frame poses and frame-local trajectories
+    fit_options = {**fit_options, 'frame_cache': FrameCache()}
     scores = {c: Score(c) for c in candidates}
     full: dict[Candidate, TPProMP] = {}
     extra: dict[Candidate, Mapping[str, Any]] = {}

@@ -25,7 +25,7 @@ ordered pair frame).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -60,8 +60,85 @@ class FrameSpec:
         )
 
 
+class FrameCache:
+    """
+    Frame poses and frame-local trajectories of demos, each computed once.
+
+    :meth:`.TPProMP.fit` makes a fresh one per fit; the fits of one validation
+    (:func:`.auto.validate`: every fold x basis size of a frame set, on the same demo objects)
+    share one, so a demo's paired frames and its trajectory in the frames are computed once,
+    not once per fit.  Keyed by the demo object (held, so that its id stays its own), the
+    frame(s) and the up axis; the values are those the uncached computation gives, bit for
+    bit (a FrameError is raised again each time it is asked for).
+    """
+
+    def __init__(self) -> None:
+        self._values: dict[tuple[Any, ...], Any] = {}
+        self._demos: dict[int, Demo] = {}
+
+    def _value(self, key: tuple[Any, ...], demo: Demo, make: Callable[[], Any]) -> Any:
+        """Return make()'s value for (key, demo), made at the first call."""
+        k = (id(demo),) + key
+        if k not in self._values:
+            self._demos[id(demo)] = demo
+            try:
+                self._values[k] = make()
+            except FrameError as e:
+                self._values[k] = e
+        value = self._values[k]
+        if isinstance(value, FrameError):
+            raise FrameError(str(value))
+        return value
+
+    def pose(self, demo: Demo, spec: FrameSpec, up: ArrayLike) -> RigidTransform:
+        """Return the pose of frame ``spec`` in demo's scene, as :meth:`FrameSpec.pose` does."""
+        up = tuple(float(u) for u in np.ravel(up))
+        return self._value(('pose', spec, up), demo, lambda: spec.pose(demo.frames, up))
+
+    def selection_positions(self, demo: Demo, spec: FrameSpec, up: ArrayLike) -> np.ndarray:
+        """
+        Return demo's positions in frame ``spec`` at :data:`SELECTION_PHASES` phases.
+
+        Returns
+        -------
+        local : array, shape (SELECTION_PHASES, 3)
+            The positions in the frame, interpolated at phases evenly spaced on [0, 1].
+
+        """
+        up = tuple(float(u) for u in np.ravel(up))
+        return self._value(
+            ('selection', spec, up),
+            demo,
+            lambda: interp_columns(
+                np.linspace(0.0, 1.0, SELECTION_PHASES),
+                demo.phase,
+                self.pose(demo, spec, up).to_local(demo.states[:, :3]),
+            ),
+        )
+
+    def stacked(self, demo: Demo, specs: Sequence[FrameSpec], up: ArrayLike) -> np.ndarray:
+        """
+        Return :func:`stack_local` of demo in the frames ``specs``.
+
+        Returns
+        -------
+        local : array, shape (T, D * R)
+            The demo's states in each of the R frames, side by side.
+
+        """
+        up = tuple(float(u) for u in np.ravel(up))
+        return self._value(
+            ('stacked', tuple(specs), up),
+            demo,
+            lambda: stack_local(demo.states, [self.pose(demo, f, up) for f in specs]),
+        )
+
+
 def select_frames(
-    demos: Sequence[Demo], objects: Sequence[str], up: ArrayLike
+    demos: Sequence[Demo],
+    objects: Sequence[str],
+    up: ArrayLike,
+    cache: FrameCache | None = None,
 ) -> tuple[tuple[FrameSpec, ...], dict[str, float | str]]:
     """
     Per object, its own frame or a paired frame o->o2: the one where the demos cluster tightest.
@@ -69,9 +146,10 @@ def select_frames(
     Score of a candidate = min over phases of the total position variance (m^2)
     across demos in that frame.  Returns (frames, scores); a candidate that is
     degenerate in some demo (objects coincide, direction parallel to up) is
-    skipped and its score is the reason.
+    skipped and its score is the reason.  cache: a :class:`FrameCache` shared
+    with other fits (default a fresh one).
     """
-    z = np.linspace(0.0, 1.0, SELECTION_PHASES)
+    cache = FrameCache() if cache is None else cache
     frames: list[FrameSpec] = []
     scores: dict[str, Any] = {}
     for o in objects:
@@ -79,14 +157,7 @@ def select_frames(
         for target in [None] + [t for t in objects if t != o]:
             spec = FrameSpec(o, target)
             try:
-                local = np.stack(
-                    [
-                        interp_columns(
-                            z, d.phase, spec.pose(d.frames, up).to_local(d.states[:, :3])
-                        )
-                        for d in demos
-                    ]
-                )
+                local = np.stack([cache.selection_positions(d, spec, up) for d in demos])
             except FrameError as e:
                 scores[spec.name] = str(e)
                 continue
@@ -109,7 +180,11 @@ def all_frames(objects: Sequence[str]) -> tuple[FrameSpec, ...]:
 
 
 def frame_set(
-    demos: Sequence[Demo], objects: Sequence[str], which: str, up: ArrayLike
+    demos: Sequence[Demo],
+    objects: Sequence[str],
+    which: str,
+    up: ArrayLike,
+    cache: FrameCache | None = None,
 ) -> tuple[tuple[FrameSpec, ...], dict[str, float | str] | None]:
     """
     Return the frames (FrameSpecs) of frame set ``which`` for these demos.
@@ -118,9 +193,11 @@ def frame_set(
 
     'objects': each object's own frame; 'selected': :func:`select_frames`;
     'all': :func:`all_frames`, every pair frame checked for degeneracy in every demo.
+    cache: a :class:`FrameCache` shared with other fits (default a fresh one).
     """
+    cache = FrameCache() if cache is None else cache
     if which == 'selected':
-        return select_frames(demos, objects, up)
+        return select_frames(demos, objects, up, cache)
     if which == 'objects':
         return tuple(FrameSpec(o) for o in objects), None
     if which != 'all':
@@ -129,7 +206,7 @@ def frame_set(
     for d in demos:
         for f in frames[len(objects):]:
             try:
-                f.pose(d.frames, up)
+                cache.pose(d, f, up)
             except FrameError as e:
                 raise FrameError(f'demo {d.name!r}: {e}') from None
     return frames, None
@@ -209,15 +286,18 @@ def frame_trajectories(
     demos: Sequence[Demo],
     frames: Iterable[FrameSpec | str],
     up: ArrayLike = (0.0, 0.0, 1.0),
+    cache: FrameCache | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """
     Every demo expressed in every frame and stacked: [(phases (T_n,), (T_n, D*R)), ...].
 
     frames: FrameSpecs (or object names).  For 7-D demos each frame's local
-    quaternions are brought into one hemisphere across demos.
+    quaternions are brought into one hemisphere across demos.  cache: a
+    :class:`FrameCache` shared with other fits (default a fresh one).
     """
+    cache = FrameCache() if cache is None else cache
     specs = [f if isinstance(f, FrameSpec) else FrameSpec(f) for f in frames]
-    stacked = [stack_local(d.states, [f.pose(d.frames, up) for f in specs]) for d in demos]
+    stacked = [cache.stacked(d, specs, up) for d in demos]
     if demos[0].dim == 7:
         stacked = _align_quaternions(stacked, 7, len(specs))
     return [(d.phase, s) for d, s in zip(demos, stacked)]

@@ -58,6 +58,7 @@ from .frame_sets import (
     frame_set,
     frame_set_of,
     frame_trajectories,
+    FrameCache,
     FrameSpec,
 )
 from .frames import RigidTransform
@@ -322,6 +323,7 @@ class TPProMP:
         up: Sequence[float] = (0.0, 0.0, 1.0),
         seed: int = 0,
         frames: str | None = None,
+        frame_cache: FrameCache | None = None,
         **options: Any,
     ) -> TPProMP:
         """
@@ -330,7 +332,10 @@ class TPProMP:
         n_components: mixture size; None chooses it over component_range by held-out likelihood.
         frames: the frame set, one of :data:`.frame_sets.FRAME_SETS` (see
         :func:`.frame_sets.frame_set`); default 'objects', or 'selected' with
-        ``paired_frames=True`` (its older name).  Other options go to :meth:`ProMP.fit`
+        ``paired_frames=True`` (its older name).  frame_cache: a :class:`.FrameCache`
+        shared by many fits on the same demo objects (e.g. a validation's), so that their
+        frame poses and frame-local trajectories are computed once; default a fresh one.
+        Other options go to :meth:`ProMP.fit`
         (or :func:`fit_mixture`).  A weight dimension over :data:`.limits.MAX_WEIGHTS` is
         refused before fitting.
         """
@@ -343,14 +348,15 @@ class TPProMP:
                 f"paired_frames=True is frames='selected', but frames={frames!r} was given"
             )
         which = frames
-        specs, scores = frame_set(demos, objects, which, up)
+        frame_cache = FrameCache() if frame_cache is None else frame_cache
+        specs, scores = frame_set(demos, objects, which, up, frame_cache)
         # before fitting: a model too large to load and predict with is never made
         problem = weight_dimension_problem(
             demos[0].dim, len(specs), basis.n_features, n_components or max(component_range)
         )
         if problem:
             raise TPProMPError(f'model too large: {problem}')
-        trajectories = frame_trajectories(demos, specs, up)
+        trajectories = frame_trajectories(demos, specs, up, frame_cache)
         summary = {
             'demos': [d.name for d in demos],
             'durations_s': [d.duration for d in demos],
