@@ -359,3 +359,20 @@ def test_a_preprocessing_with_the_same_training_sets_reuses_its_twins_errors():
     rested, _ = table(1.0)
     assert [rested[p].same_as for p in pipelines] == ['', '', '', '']
     assert rested['crop+dtw'].fold_errors != rested['dtw'].fold_errors
+
+
+def test_a_frame_set_that_fits_the_frames_of_an_earlier_one_reuses_its_errors():
+    """
+    On pick-and-place 'selected' picks each object's own frame: 'objects' fits, to the bit.
+
+    Its fold errors are those 'objects' scored, and the same as validated on its own.
+    """
+    demos = [r.demo() for r in realistic_recordings('pick_place', 6, seed=11)]
+    model = TPProMP.fit(demos, basis=Basis(5), frames='selected')
+    assert model.frame_names == ('object_a', 'object_b')
+    grid = candidate_grid(('objects', 'selected'), (5, 7))
+    both = validate(TPProMP, demos, grid, {'none': None}, {}, drop_se=np.inf)[0]
+    alone = validate(TPProMP, demos, grid[2:], {'none': None}, {}, drop_se=np.inf)[0]
+    assert [s.fold_errors for s in both[2:]] == [s.fold_errors for s in both[:2]]
+    assert [s.fold_errors for s in both[2:]] == [s.fold_errors for s in alone]
+    assert all(s.seconds < t.seconds for s, t in zip(both[2:], alone))

@@ -43,7 +43,9 @@ paired standard errors (at least four times ``margin``) and by more than
 choice takes candidates within ``margin`` (0.75) of them, and one that far
 behind on every fold so far cannot come back but by a fluke.  A
 preprocessing whose training set of a fold equals an earlier one's reuses
-that one's fits there.
+that one's fits there, and so does a frame set whose fit of a fold takes the
+frames an earlier one's did ('selected' picking every object's own frame is
+'objects' again).
 
 Which candidate is fit on all demos: the simplest one whose mean held-out
 error is within ``margin`` (default :data:`MARGIN`) standard errors of the
@@ -72,7 +74,7 @@ import numpy as np
 from .basis import Basis
 from .demos import Demo, states_at
 from .errors import TPProMPError
-from .frame_sets import FRAME_SETS, FrameCache
+from .frame_sets import frame_set, FRAME_SETS, FrameCache, FrameSpec, UP
 from .metrics import position_distance
 from .preprocess.pipeline import Pipeline, RawDemo, Report
 from .tppromp import TPProMP
@@ -415,6 +417,24 @@ def _same_sets(a: tuple[list[Demo] | None, str], b: tuple[list[Demo] | None, str
     )
 
 
+def _fit_frames(
+    demos: list[Demo], frames: str, fit_options: Mapping[str, Any]
+) -> tuple[FrameSpec, ...] | None:
+    """
+    Return the frames a fit of frame set ``frames`` on these demos takes (:func:`.frame_set`).
+
+    With the fit options' up axis and frame cache; None where the fit would refuse them (it says
+    why) or could take another frame set than asked for (``paired_frames``).
+    """
+    if fit_options.get('paired_frames'):
+        return None
+    try:
+        return frame_set(demos, tuple(demos[0].frames), frames, fit_options.get('up', UP),
+                         fit_options.get('frame_cache'))[0]
+    except TPProMPError:
+        return None
+
+
 def fit_candidate(
     model_cls: type[TPProMP],
     candidate: Candidate,
@@ -490,6 +510,9 @@ def validate(
     extra: dict[Candidate, Mapping[str, Any]] = {}
     # (preprocessing, frames, n_rbf, fold) -> (error, failure), shared by twins
     errors: dict[tuple[str, str, int, int], tuple[float, str]] = {}
+    # (preprocessing, the frames fit, n_rbf, fold) -> error of the first frame set fit there:
+    # 'selected' that picks every object's own frame fits what 'objects' fit, to the bit
+    by_frames: dict[tuple[str, tuple[FrameSpec, ...] | None, int, int], float] = {}
     twins: dict[Candidate, set[str]] = {c: set() for c in candidates}
 
     def fold_error(c: Candidate, j: int) -> float:
@@ -512,10 +535,16 @@ def validate(
                         extra[twin] = fold_options(full[twin])
                     else:
                         extra[twin] = fold_options or {}
-                model = fit_candidate(model_cls, twin, cast(list[Demo], train),
-                                      **{**fit_options, **extra[twin]})
-                errors[key] = (float(np.mean([held_out_error(model, d, z)
-                                              for d in folds.held_out(j)])), '')
+                train = cast(list[Demo], train)
+                # with per-candidate fold options (a warm start) fits of equal frames differ
+                specs = (None if callable(fold_options)
+                         else _fit_frames(train, c.frames, fit_options))
+                same = (twin.preprocessing, specs, c.n_rbf, j)
+                if specs is None or same not in by_frames:
+                    model = fit_candidate(model_cls, twin, train, **{**fit_options, **extra[twin]})
+                    by_frames[same] = float(np.mean([held_out_error(model, d, z)
+                                                     for d in folds.held_out(j)]))
+                errors[key] = (by_frames[same], '')
             except TPProMPError as e:
                 errors[key] = (np.nan, ' '.join(str(e).split()))
             scores[c].seconds += time.perf_counter() - t0

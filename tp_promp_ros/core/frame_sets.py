@@ -38,6 +38,8 @@ from .frames import continuous_quaternions, paired_frame, RigidTransform
 SELECTION_PHASES = 50
 #: Frame sets of :meth:`.TPProMP.fit` (see :func:`frame_set`).
 FRAME_SETS = ('objects', 'selected', 'all')
+#: The up axis a fit takes by default (paired frames' y axis is the closest to it).
+UP = (0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -285,7 +287,7 @@ def stack_local(states: np.ndarray, poses: Sequence[RigidTransform]) -> np.ndarr
 def frame_trajectories(
     demos: Sequence[Demo],
     frames: Iterable[FrameSpec | str],
-    up: ArrayLike = (0.0, 0.0, 1.0),
+    up: ArrayLike = UP,
     cache: FrameCache | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """

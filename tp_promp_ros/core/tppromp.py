@@ -60,6 +60,7 @@ from .frame_sets import (
     frame_trajectories,
     FrameCache,
     FrameSpec,
+    UP,
 )
 from .frames import RigidTransform
 from .fusion import fuse_frames, fuse_positions, inverse_spd, to_world
@@ -320,7 +321,7 @@ class TPProMP:
         n_components: int | None = 1,
         component_range: tuple[int, int] = (1, 4),
         paired_frames: bool = False,
-        up: Sequence[float] = (0.0, 0.0, 1.0),
+        up: Sequence[float] = UP,
         seed: int = 0,
         frames: str | None = None,
         frame_cache: FrameCache | None = None,
