@@ -691,7 +691,11 @@ def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
 
 # -- auto ----------------------------------------------------------------------------------------
 def test_auto_margin_reaches_the_choice(tmp_path):
-    """auto_margin 0 takes the lowest mean; a huge one the simplest candidate of the grid."""
+    """
+    auto_margin reaches the rule: 0 takes the lowest mean; a negative one is refused.
+
+    What other margins choose is the core's (test_auto.py: ranked, fit_auto with margin 1e9).
+    """
     write_recording_bags(realistic_recordings('sweeping', 5, seed=47), tmp_path / 'bags')
     config = TrainingConfig(
         str(tmp_path / 'bags'),
@@ -700,9 +704,8 @@ def test_auto_margin_reaches_the_choice(tmp_path):
     )
     keys = ('preprocessing', 'frames', 'n_rbf')
     lowest = train(replace(config, auto_margin=0.0)).model.summary['auto']
+    assert lowest['rule'].startswith('the simplest candidate within 0 paired standard errors')
     assert [lowest['chosen'][k] for k in keys] == [lowest['lowest_mean'][k] for k in keys]
-    simplest = train(replace(config, auto_margin=1e9)).model.summary['auto']
-    assert [simplest['chosen'][k] for k in keys] == ['none', 'objects', 5]
     with pytest.raises(TrainingError, match='auto_margin'):
         train(replace(config, auto_margin=-1.0))
 
