@@ -39,7 +39,7 @@ from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth
-from tp_promp_ros.nodes.common import LATCHED
+from tp_promp_ros.nodes.common import LATCHED, Throttle
 from tp_promp_ros.testing.client import call, Collector, spin_for, spin_until, wait_matched
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -417,7 +417,9 @@ def test_bad_poses_are_ignored_with_a_warning_and_no_wrong_path(rig, model, pred
     )
     assert rig.silent()
 
-    spin_for(rig.node, POSE_TIMEOUT + 0.1)  # object_b goes stale
+    # object_b goes stale; and a stale-pose line of an earlier test on this node is more than
+    # the throttle's period old, so this one is printed
+    spin_for(rig.node, max(POSE_TIMEOUT + 0.1, Throttle(None).period + 0.1))
     rig.publish(shifted(s, 'object_a', [0.05, 0, 0]), only={'object_a'})
     predictor.wait_for(
         r'not predicting: stale pose \(object_b \d\.\d\d s old; pose_timeout 0.6 s\)', since=mark
