@@ -13,17 +13,15 @@
 # limitations under the License.
 
 """
-Fuzz predictor_node for a bounded time.
+Fuzz predictor_node with FUZZ_INPUTS random inputs.
 
 Random finite and non-finite PoseStamped, via-point Paths, obstacle MarkerArrays, model files and
 ~/condition requests; every output must stay finite.
 
-The generator is seeded, so a failure reproduces.  Afterwards the node must
+The generator is seeded and the inputs counted, so a failure reproduces.  Afterwards the node must
 be alive, must never have hit its catch-all guard, and must serve a clean
 scene with the model it was last told to load.
 """
-
-import time
 
 from geometry_msgs.msg import PoseArray, PoseStamped
 from msg_adapters.arrays import MAX_STAMP_NS, path_to_arrays, stamp_to_ns
@@ -52,7 +50,8 @@ NAME = 'fuzz_predictor'
 OBJECTS = ('object_a', 'object_b')
 TOPICS = {o: f'/fuzz/{o}/pose' for o in OBJECTS}
 MODEL_TOPIC = '/fuzz/model'
-FUZZ_SECONDS = 12.0
+#: Random inputs sent, ~0.01 s apart (a count, not a duration: the same inputs on any machine).
+FUZZ_INPUTS = 400
 #: Values a fuzzed number is drawn from besides ordinary ones: non-finite, beyond the accepted
 #: range, extremes.
 SPECIAL = (np.nan, np.inf, -np.inf, 1e305, -1e7, 1e-300, 0.0, 2.0**31)
@@ -230,10 +229,8 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         assert client.wait_for_service(timeout_sec=10.0)
 
         rng = np.random.default_rng(12)
-        stamp, futures, counts, k = 1_700_000_000 * 10**9, [], {}, 0
-        deadline = time.monotonic() + FUZZ_SECONDS
-        while time.monotonic() < deadline:
-            k += 1
+        stamp, futures, counts = 1_700_000_000 * 10**9, [], {}
+        for k in range(1, FUZZ_INPUTS + 1):
             stamp += 5_000_000
             action = str(rng.choice(['pose'] * 12 + ['via', 'obstacles', 'model', 'condition']))
             counts[action] = counts.get(action, 0) + 1
