@@ -190,17 +190,21 @@ def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
         progress.wait_publisher()
         wait_matched(node, pub)
         now = publish_scene(node, test)
-        # the recording's first 10 samples, 0.1 s apart (its own spacing is 0.08 s)
-        for k, state in enumerate(test.states[:10]):
+        # the recording's samples 0.1 s apart in stamp and wall time (its own spacing is 0.08 s),
+        # as a tracker streams them, until two re-estimations came (a loaded node's next update
+        # waits for its last one's cost: samples sent faster could all fall in that wait)
+        for k, state in enumerate(test.states):
             msg = TransformStamped(child_frame_id='gripper')
             msg.header.frame_id, msg.header.stamp = 'world', time_msg(now + k * 100_000_000)
             t = msg.transform.translation
             t.x, t.y, t.z = (float(v) for v in state[:3])
             msg.transform.rotation.w = 1.0
             pub.publish(msg)
-            spin_for(node, 0.02)
+            spin_for(node, 0.1)
+            if len(progress.messages) >= 2:
+                break
         predictor.wait_for(r'/tf_gripper: gripper motion started')
-        spin_until(node, lambda: len(progress.messages) >= 2, 10.0, predictor.output)
+        spin_until(node, lambda: len(progress.messages) >= 2, 5.0, predictor.output)
         last = progress.messages[-1]
         assert 0.0 < last.data[0] < 1.0 and list(last.data[2:]) == [1.0], predictor.output
         assert not predictor.lines_matching('Traceback|WARN'), predictor.output
