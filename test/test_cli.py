@@ -116,18 +116,17 @@ def test_run_demo_numbers_match_the_table_and_the_model_structure():
     assert e[ROW_TP].start == pytest.approx(np.linalg.norm(tp_mean[0] - truth_xyz[0]))
 
 
-def test_bad_input_gives_one_line_error_and_nonzero_exit(tmp_path):
-    proc = _run('demo', '--no-plot', '--via-phase', '1.5')
-    assert proc.returncode == 1
-    err = proc.stderr.strip().splitlines()
+def test_bad_input_gives_one_line_error_and_nonzero_exit(tmp_path, capsys):
+    from tp_promp_ros.cli import main
+    # in process: an exception main() lets through fails the test as a traceback would
+    assert main(['demo', '--no-plot', '--via-phase', '1.5']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('tp-promp: error: ') and 'phase' in err[0]
-    assert 'Traceback' not in proc.stderr
     blocker = tmp_path / 'not_a_dir'
     blocker.write_text('x')
-    proc = _run('demo', '--out', str(blocker))
-    assert proc.returncode == 1
-    assert len(
-        proc.stderr.strip().splitlines()) == 1 and proc.stderr.startswith('tp-promp: error: ')
+    assert main(['demo', '--out', str(blocker)]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith('tp-promp: error: ')
 
 
 def test_main_requires_a_command():

@@ -304,20 +304,30 @@ def test_evaluate_command_on_bags_and_as_csv(tmp_path):
     assert not (tmp_path / 'evaluation_errors.png').exists()
 
 
-def test_evaluate_command_errors_are_one_line(tmp_path):
+def _evaluate_in_process(capsys, *args):
+    """Return the exit code and stderr of ``tp-promp evaluate`` run by its main() here."""
+    from tp_promp_ros.cli import main
+    try:
+        code = main(['evaluate', *args])
+    except SystemExit as e:  # argparse's errors
+        code = e.code
+    return code, capsys.readouterr().err
+
+
+def test_evaluate_command_errors_are_one_line(tmp_path, capsys):
+    # in process: an exception main() lets through fails the test as a traceback would
     for args, word in ((['--task', 'pick_place', '--repeats',
                          '0'], 'repeats'), (['--bags', str(tmp_path / 'none')], 'not a directory'),
                        (['--bags', str(SAMPLE_BAGS), '--n-train', '7'], 'at most 6'), ([
                            '--task', 'pick_place', '--repeats', '1', '--start-frame', 'cup',
                            '--methods', 'dmp'
                        ], 'cup')):
-        proc = _run(*args, '--out', str(tmp_path / 'out'))
-        err = proc.stderr.strip().splitlines()
-        assert proc.returncode == 1 and err[-1].startswith(
-            'tp-promp: error: ') and word in err[-1], proc.stderr
-        assert 'Traceback' not in proc.stderr
-    proc = _run('--task', 'pick_place', '--methods', 'kmp')
-    assert proc.returncode == 2 and 'invalid choice' in proc.stderr
+        code, stderr = _evaluate_in_process(capsys, *args, '--out', str(tmp_path / 'out'))
+        err = stderr.strip().splitlines()
+        assert code == 1 and err[-1].startswith(
+            'tp-promp: error: ') and word in err[-1], stderr
+    code, stderr = _evaluate_in_process(capsys, '--task', 'pick_place', '--methods', 'kmp')
+    assert code == 2 and 'invalid choice' in stderr
 
 
 def test_pouring_splits_are_7d_and_follow_the_task_default_training_size():
