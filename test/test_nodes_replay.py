@@ -132,16 +132,22 @@ def golden():
     return json.loads(REPLAY_GOLDEN.read_text())
 
 
-def test_replayed_object_poses_give_the_golden_paths(tmp_path, golden, launch, node):
-    report = train(
+@pytest.fixture(scope='module')
+def golden_model(golden, tmp_path_factory):
+    """Return the training report of the sample demo bags with the golden file's settings."""
+    return train(
         TrainingConfig(
             str(DEMO_BAGS),
-            str(tmp_path / 'model.npz'),
+            str(tmp_path_factory.mktemp('golden') / 'model.npz'),
             GRIPPER_TOPIC,
             OBJECT_TOPICS,
             **golden['training'],
         )
     )
+
+
+def test_replayed_object_poses_give_the_golden_paths(golden, golden_model, launch, node):
+    report = golden_model
     assert (
         list(report.demos) == golden['demos']
         and abs(report.model.duration - golden['duration_s']) < 1e-12
@@ -150,7 +156,7 @@ def test_replayed_object_poses_give_the_golden_paths(tmp_path, golden, launch, n
     with launch(
         # 100 messages at --rate 4 arrive at ~80 msg/s: a history of 10 per pose topic can lose the
         # first scene's poses to the next ones while a loaded predictor is still starting its spin
-        predictor_command(tmp_path / 'model.npz', '/replay_test/model', *settings,
+        predictor_command(report.model_path, '/replay_test/model', *settings,
                           '-p', 'pose_qos_depth:=200')
     ) as predictor:
         paths = Collector(node, Path, '/predictor_node/path')
@@ -699,7 +705,7 @@ def test_wait_for_gives_up_at_the_deadline_without_replaying(node):
 
 
 def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
-    tmp_path, golden, launch, node
+    golden_model, launch, node
 ):
     """
     Two predictors hear the same replay; when it ends the replayed clock stops.
@@ -711,18 +717,8 @@ def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
     from nav_msgs.srv import GetPlan
     from tp_promp_ros.testing.client import call
 
-    train(
-        TrainingConfig(
-            str(DEMO_BAGS),
-            str(tmp_path / 'model.npz'),
-            GRIPPER_TOPIC,
-            OBJECT_TOPICS,
-            **golden['training'],
-        )
-    )
-    base = predictor_command(
-        tmp_path / 'model.npz', '/sim_time_test/model', '-p', 'pose_timeout:=1.0'
-    )
+    base = predictor_command(golden_model.model_path, '/sim_time_test/model',
+                             '-p', 'pose_timeout:=1.0')
     with launch([*base, '-r', '__node:=sim_predictor', '-p', 'use_sim_time:=true']) as sim, launch(
         [*base, '-r', '__node:=wall_predictor']
     ) as wall:
