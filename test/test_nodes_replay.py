@@ -155,9 +155,11 @@ def test_replayed_object_poses_give_the_golden_paths(golden, golden_model, launc
     settings = [a for k, v in golden['predictor'].items() for a in ('-p', f'{k}:={v}')]
     with launch(
         # 100 messages at --rate 4 arrive at ~80 msg/s: a history of 10 per pose topic can lose the
-        # first scene's poses to the next ones while a loaded predictor is still starting its spin
+        # first scene's poses to the next ones while a loaded predictor is still starting its spin;
+        # and when it then takes them in a burst, max_rate's 20 ms would hold a scene's change back
+        # until a later pose came (a path stamped 1.1 s for the scene of 1.0 s: seen under load)
         predictor_command(report.model_path, '/replay_test/model', *settings,
-                          '-p', 'pose_qos_depth:=200')
+                          '-p', 'pose_qos_depth:=200', '-p', 'max_rate:=1000.0')
     ) as predictor:
         paths = Collector(node, Path, '/predictor_node/path')
         paths.wait_publisher()
