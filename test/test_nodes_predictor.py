@@ -243,6 +243,8 @@ def test_rate_limit_holds_back_changes_and_publishes_the_latest(rig, model):
     t0 = rig.node.get_clock().now()
     for k in range(30):  # 30 moves at ~100 Hz, limit 20 Hz
         last = shifted(s, 'object_a', [0.005 * (k + 1), 0, 0])
+        # object_b kept current: on a loaded machine the loop can outlast pose_timeout
+        rig.publish(last, only={'object_b'})
         stamp = rig.publish(last, only={'object_a'})
         spin_for(rig.node, 0.01)
     final = rig.path_stamped(stamp)
