@@ -15,13 +15,10 @@
 """
 bag_replay as a real process: timing, topics, loop, QoS, /clock, the start gate.
 
-Also the recorded object-pose bag replayed into predictor_node against the
-golden file, and with use_sim_time.
+The replays into predictor_node are test_nodes_replay_predictor.py's.
 """
 
-import json
 import os
-import pathlib
 import re
 import signal
 import sqlite3
@@ -30,9 +27,8 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseStamped
-from msg_adapters.arrays import path_to_arrays, stamp_to_ns
+from msg_adapters.arrays import stamp_to_ns
 from msg_adapters.bags import POSE_STAMPED, pose_stamped, START_NS, TYPESTORE, write_bag
-from nav_msgs.msg import Path
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -48,14 +44,11 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosgraph_msgs.msg import Clock
-from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
+from tp_promp_ros.datasets.sample_bags import OBJECT_BAG
 from tp_promp_ros.nodes.bag_replay import parse_args, recorded_qos
-from tp_promp_ros.nodes.training import train, TrainingConfig
 from tp_promp_ros.testing.client import Collector, spin_for, spin_until
 from tp_promp_ros.testing.launch import child_env, NodeProcess
 
-#: Made by bench/make_sample_bags.py beside the sample bags.
-REPLAY_GOLDEN = pathlib.Path(__file__).resolve().parent / 'data' / 'replay_golden.json'
 REPLAY = ['-m', 'tp_promp_ros.nodes.bag_replay']
 
 
@@ -125,55 +118,6 @@ def predictor_command(model, model_topic, *extra):
     """Return the arguments starting predictor_node on ``model``, announced on ``model_topic``."""
     return ['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p', f'model_path:={model}',
             '-p', f'model_topic:={model_topic}', *extra]
-
-
-@pytest.fixture(scope='module')
-def golden():
-    return json.loads(REPLAY_GOLDEN.read_text())
-
-
-@pytest.fixture(scope='module')
-def golden_model(golden, tmp_path_factory):
-    """Return the training report of the sample demo bags with the golden file's settings."""
-    return train(
-        TrainingConfig(
-            str(DEMO_BAGS),
-            str(tmp_path_factory.mktemp('golden') / 'model.npz'),
-            GRIPPER_TOPIC,
-            OBJECT_TOPICS,
-            **golden['training'],
-        )
-    )
-
-
-def test_replayed_object_poses_give_the_golden_paths(golden, golden_model, launch, node):
-    report = golden_model
-    assert (
-        list(report.demos) == golden['demos']
-        and abs(report.model.duration - golden['duration_s']) < 1e-12
-    )
-    settings = [a for k, v in golden['predictor'].items() for a in ('-p', f'{k}:={v}')]
-    with launch(
-        # 100 messages at --rate 4 arrive at ~80 msg/s: a history of 10 per pose topic can lose the
-        # first scene's poses to the next ones while a loaded predictor is still starting its spin;
-        # and when it then takes them in a burst, max_rate's 20 ms would hold a scene's change back
-        # until a later pose came (a path stamped 1.1 s for the scene of 1.0 s: seen under load)
-        predictor_command(report.model_path, '/replay_test/model', *settings,
-                          '-p', 'pose_qos_depth:=200', '-p', 'max_rate:=1000.0')
-    ) as predictor:
-        paths = Collector(node, Path, '/predictor_node/path')
-        paths.wait_publisher()
-        replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '4'])
-        assert replay.lines_matching(r'^DONE 100 messages')
-        assert predictor.alive() and not predictor.lines_matching('Traceback|WARN')
-    expected = golden['paths']
-    assert [stamp_to_ns(p.header.stamp) for p in paths.messages] == [
-        g['start_ns'] for g in expected
-    ]
-    for path, gold in zip(paths.messages, expected):
-        stamps, positions, _ = path_to_arrays(path)
-        assert stamps.tolist() == gold['stamps_ns']
-        assert np.abs(positions - np.array(gold['positions'])).max() < 1e-6, gold['scene']
 
 
 def test_replay_keeps_the_recorded_timing_scaled_by_rate_and_filters_topics(node):
@@ -704,46 +648,3 @@ def test_wait_for_gives_up_at_the_deadline_without_replaying(node):
         )
     ), proc.output
     assert early.messages == [] and not proc.lines_matching('^READY')
-
-
-def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
-    golden_model, launch, node
-):
-    """
-    Two predictors hear the same replay; when it ends the replayed clock stops.
-
-    Two wall seconds later (pose_timeout 1 s) the use_sim_time predictor still
-    holds its poses current (ROS time has not moved since the last one) and
-    plans; the wall-clock one calls them stale.
-    """
-    from nav_msgs.srv import GetPlan
-    from tp_promp_ros.testing.client import call
-
-    base = predictor_command(golden_model.model_path, '/sim_time_test/model',
-                             '-p', 'pose_timeout:=1.0')
-    with launch([*base, '-r', '__node:=sim_predictor', '-p', 'use_sim_time:=true']) as sim, launch(
-        [*base, '-r', '__node:=wall_predictor']
-    ) as wall:
-        paths = Collector(node, Path, '/sim_predictor/path')
-        paths.wait_publisher()
-        awaited = ','.join(f'{t}:2' for t in OBJECT_TOPICS.values())
-        replay = replay_until_done(
-            node, [str(OBJECT_BAG), '--rate', '4', '--clock', '--wait-for', f'{awaited},/clock']
-        )
-        last_stamp = max(
-            stamp_to_ns(m.header.stamp) for t in OBJECT_TOPICS.values() for _, m in bag_messages(t)
-        )
-        spin_for(node, 2.0)
-        plans = {
-            name: call(node, GetPlan, f'/{name}/condition', GetPlan.Request()).plan
-            for name in ('sim_predictor', 'wall_predictor')
-        }
-        assert len(plans['sim_predictor'].poses) == 100, sim.output  # n_points' default
-        assert stamp_to_ns(plans['sim_predictor'].header.stamp) == last_stamp
-        assert plans['wall_predictor'].poses == []
-        wall.wait_for(
-            r'~/condition failed, returning an empty plan: stale pose \(object_\w \d+\.\d+ s old'
-        )
-        assert not sim.lines_matching('stale'), sim.output
-        assert paths.messages  # it streamed during the replay too
-        assert replay.lines_matching(r'^DONE 100 messages')
