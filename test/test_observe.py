@@ -27,6 +27,7 @@ from tp_promp_ros.core.observe import (
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
+    logsumexp,
     observed_part,
     Trust,
     TRUST_KEY,
@@ -81,6 +82,14 @@ def test_observe_recovers_the_phase_and_duration_and_leaves_the_model(reaches, m
     assert model.duration == before[1] and TRUST_KEY not in model.summary
     # a given duration is used as is
     assert model.observe(test.frames, times, states, duration=3.0).duration == 3.0
+
+
+def test_logsumexp_is_scipys():
+    from scipy.special import logsumexp as reference
+    a = np.random.default_rng(0).normal(0.0, 300.0, (3, 41))  # spans far beyond exp's range
+    for axis in (None, 0, 1):
+        assert np.allclose(logsumexp(a, axis), reference(a, axis=axis), rtol=1e-14, atol=0)
+    assert isinstance(float(logsumexp(a[0])), float)
 
 
 @pytest.mark.parametrize('frames, n_components', [('objects', 1), ('all', 1), ('objects', 2)])

@@ -68,7 +68,6 @@ from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import logsumexp
 
 from .demos import Demo, states_at, ViaPoint
 from .errors import TPProMPError
@@ -184,6 +183,30 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
         keep = np.round(np.linspace(0, len(t) - 1, MAX_OBSERVED)).astype(int)
         t, y = t[keep], y[keep]
     return t, y
+
+
+def logsumexp(a: np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """
+    Return log sum exp(a) over ``axis`` (all entries for None), as ``scipy.special.logsumexp``.
+
+    For the finite log densities of eq. O1, shifted by their maximum: scipy's own takes
+    ~0.1 ms a call in its array-API layer, and an update makes four.
+
+    Parameters
+    ----------
+    a : array, shape (...)
+        Finite log values.
+    axis : int, optional
+        The axis summed over; default all.
+
+    Returns
+    -------
+    array or float
+        a's shape without ``axis`` (a float for None).
+
+    """
+    top = np.max(a, axis=axis, keepdims=True)
+    return np.squeeze(top, axis=axis) + np.log(np.sum(np.exp(a - top), axis=axis))
 
 
 def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray]:
