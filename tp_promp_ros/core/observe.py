@@ -187,7 +187,7 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
 
 def logsumexp(a: np.ndarray, axis: int | None = None) -> np.ndarray | float:
     """
-    Return log sum exp(a) over ``axis`` (all entries for None), as ``scipy.special.logsumexp``.
+    Return the log of the sum of exp over ``axis`` (all: None), as scipy.special's.
 
     For the finite log densities of eq. O1, shifted by their maximum: scipy's own takes
     ~0.1 ms a call in its array-API layer, and an update makes four.
