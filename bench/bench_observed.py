@@ -26,7 +26,8 @@ time) :func:`~tp_promp_ros.nodes.prediction.streamed_step` and the serialized me
 node clock is the stream's stamps.  Scene-only: the same prediction and messages with no
 motion followed (what every object-pose update costs).  Prints p50 / p99 / max (ms) per pose
 message, per re-estimating one, and of the scene-only prediction, and their ratios; the
-re-estimations over PREDICTION_BUDGET_S.  One BLAS thread.
+re-estimations over PREDICTION_BUDGET_S.  One BLAS thread, and the node's freed memory kept
+(:mod:`tp_promp_ros.freed_memory`, set on importing ``tp_promp_ros.nodes``).
 """
 
 import argparse

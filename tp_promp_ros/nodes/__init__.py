@@ -15,3 +15,7 @@
 """ROS 2 nodes: thin rclpy shells over :mod:`tp_promp_ros.core`."""
 
 from .. import single_blas_thread  # noqa: F401  (before numpy loads)
+from ..freed_memory import keep_freed_memory  # noqa: I100
+
+# an update's arrays reuse the last one's pages (freed_memory)
+keep_freed_memory()
