@@ -356,13 +356,16 @@ def fused_log_likelihood(
     for promp in model.components:
         mean = np.einsum('rad,rdk->rak', maps, promp.mean.reshape(R, D, K)[:, :3])
         blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
-        blocks = np.einsum('rad,rdkel,rbe->rakbl', maps, blocks, maps, optimize=True)
+        # A_r on either side, one einsum each (a three-operand one spends longer choosing its
+        # order than computing)
+        blocks = np.einsum('rakel,rbe->rakbl', np.einsum('rad,rdkel->rakel', maps, blocks), maps)
         noise = np.einsum('rad,rd,rbd->rab', maps, promp.noise_var.reshape(R, D)[:, :3], maps)
         # psi_i^T B[r, a, b] psi_j, two batched products: (G, R, 3, n, 3 K), then (G, R, 3n, 3n)
         # laid out dimension-major (a, i), (b, j), as the positions y.T and the means
         rows = psi[:, None, None] @ blocks.reshape(R, 3, K, 3 * K)[None]
         covs = (rows.reshape(G, R, 3 * n * 3, K) @ np.swapaxes(psi, 1, 2)[:, None]).reshape(
-            G, R, 3 * n, 3 * n) + np.kron(noise, np.eye(n))[None]
+            G, R, 3 * n, 3 * n)
+        covs += np.kron(noise, np.eye(n))
         means = ((psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3)
                  + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, R, 3 * n)
         log_density = gaussian_log_density(y - means, covs).sum(axis=1)
