@@ -18,16 +18,18 @@ import numpy as np
 import pytest
 
 from tp_promp_ros.core import Demo, RigidTransform, TPProMP, TPProMPError
-from tp_promp_ros.core.demos import states_at
+from tp_promp_ros.core.demos import states_at, ViaPoint
 from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (
     calibrate_observation,
+    conditioned_on,
     duration_grid,
     duration_terms,
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
     logsumexp,
+    observation_noise,
     observed_part,
     Trust,
     TRUST_KEY,
@@ -108,6 +110,32 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
         assert np.allclose(fast, reference, rtol=1e-9, atol=1e-9)
         terms = duration_terms(fitted, test.frames, times, states)
         assert np.array_equal(terms[0], grid) and np.allclose(terms[2], reference, rtol=1e-9)
+
+
+def turning(demo):
+    """Return the demo with a quaternion turning 0.6 rad about z along it (7-D)."""
+    angle = 0.6 * demo.phase[:, None]
+    q = np.hstack([np.zeros((len(angle), 2)), np.sin(angle / 2), np.cos(angle / 2)])
+    return Demo(demo.times, np.hstack([demo.states, q]), demo.frames, demo.name)
+
+
+def test_conditioning_on_the_samples_is_conditioning_on_their_via_points(reaches):
+    train, test = reaches
+    for model, seen in ((TPProMP.fit(train), test),
+                        (TPProMP.fit([turning(d) for d in train]), turning(test))):
+        times, states = observed_part(seen, 0.4)
+        phases = times / seen.duration
+        std, q_std = observation_noise(model, 4.0)
+        seven = model.dim == 7
+        vias = [ViaPoint(float(z), s[:3], std=std, orientation=s[3:] if seven else None,
+                         orientation_std=q_std if seven else None)
+                for z, s in zip(phases, states)]
+        fast = conditioned_on(model, seen.frames, phases, states, Trust(4.0, False),
+                              seen.duration, model.mixture_weights)
+        reference = model.condition(seen.frames, vias)
+        for c, r in zip(fast.components, reference.components):
+            assert np.allclose(c.mean, r.mean, rtol=1e-12, atol=1e-12)
+            assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
 
 
 def test_conditioning_improves_the_rest_and_keeping_the_end_keeps_it(reaches, model):

@@ -69,7 +69,7 @@ from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .demos import Demo, states_at, ViaPoint
+from .demos import Demo, states_at
 from .errors import TPProMPError
 from .frames import RigidTransform
 from .promp import ProMP, ViaPointUpdate
@@ -555,12 +555,9 @@ def conditioned_on(
     components = model.components
     if trust is not None:
         std, q_std = observation_noise(model, trust.scale)
-        seven = states.shape[1] == 7
-        via_points = [
-            ViaPoint(float(z), s[:3], std=std, orientation=s[3:] if seven else None,
-                     orientation_std=q_std if seven else None)
-            for z, s in zip(phases, states)
-        ]
+        # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
+        variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
+        covs = np.broadcast_to(np.diag(variances), (len(phases), model.dim, model.dim))
         if trust.keep_end:
             model = type(model)(
                 [EndKeepingProMP(c.basis, c.mean, c.cov, c.noise_var, c.summary)
@@ -568,7 +565,8 @@ def conditioned_on(
                 model.mixture_weights, model.frames, model.object_names, model.dim,
                 model.duration, model.up, model.summary, model.frame_set,
             )
-        components = model.condition(object_poses, via_points).components
+        updates, _ = model.state_updates(object_poses, phases, states, covs)
+        components = [c.updated(u) for c, u in zip(model.components, updates)]
     return type(model)(
         components, weights, model.frames, model.object_names, model.dim, duration, model.up,
         {**model.summary, 'observed': len(phases)}, model.frame_set,

@@ -513,22 +513,53 @@ class TPProMP:
         via_points = list(via_points)
         if not via_points:
             raise TPProMPError('condition: no via-points given')
-        maps, offsets = self.state_maps(object_poses)
-        R, D, V = self.n_frames, self.dim, len(via_points)
         states, covs, masks = (
             np.array(a)
             for a in zip(
-                *(via_point_state(vp, D, f'via-point {i}') for i, vp in enumerate(via_points))
+                *(via_point_state(vp, self.dim, f'via-point {i}')
+                  for i, vp in enumerate(via_points))
             )
         )
         phases = np.array([vp.phase for vp in via_points], dtype=float)  # each checked
+        return self.state_updates(object_poses, phases, states, covs,
+                                  None if masks.all() else masks)
+
+    def state_updates(
+        self, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+        states: np.ndarray, covs: np.ndarray, masks: np.ndarray | None = None,
+    ) -> tuple[list[ViaPointUpdate], np.ndarray]:
+        """
+        Return :meth:`via_point_updates` of world states given as arrays, already checked.
+
+        Parameters
+        ----------
+        object_poses : dict of str to RigidTransform
+            The scene.
+        phases : array, shape (V,)
+            The states' phases, in [0, 1].
+        states : array, shape (V, D)
+            World states (positions, and unit quaternions for a 7-D model).
+        covs : array, shape (V, D, D)
+            Their covariances, independent between states.
+        masks : array of bool, shape (V, D), optional
+            The entries each state constrains; default all.
+
+        Returns
+        -------
+        list of ViaPointUpdate, array of shape (C,)
+            As :meth:`via_point_updates`: for many states (an observed motion, eq. O2) without
+            a :class:`.ViaPoint` and its checks each.
+
+        """
+        maps, offsets = self.state_maps(object_poses)
+        R, D, V = self.n_frames, self.dim, len(phases)
         # in every frame r: x_r = M_r^T (x - c_r) with covariance M_r^T Sigma M_r (eq. 2),
         # independent between frames
         values = ((states[:, None, None, :] - offsets[:, None, :]) @ maps).reshape(V, R * D)
         local_covs = np.zeros((V, R, D, R, D))
         for r, M in enumerate(maps):
             local_covs[:, r, :, r, :] = M.T @ covs @ M
-        observed = None if masks.all() else np.tile(masks, (1, R))
+        observed = None if masks is None else np.tile(masks, (1, R))
         updates, log_post = [], []
         for promp, weight in zip(self.components, self.mixture_weights):
             update = promp.via_point_update(
