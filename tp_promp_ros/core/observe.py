@@ -566,7 +566,7 @@ def conditioned_on(
                 model.duration, model.up, model.summary, model.frame_set,
             )
         updates, _ = model.state_updates(object_poses, phases, states, covs)
-        components = [c.updated(u) for c, u in zip(model.components, updates)]
+        components = tuple(c.updated(u) for c, u in zip(model.components, updates))
     return type(model)(
         components, weights, model.frames, model.object_names, model.dim, duration, model.up,
         {**model.summary, 'observed': len(phases)}, model.frame_set,
