@@ -68,9 +68,8 @@ from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import logsumexp
 
-from .demos import Demo, states_at, ViaPoint
+from .demos import Demo, states_at
 from .errors import TPProMPError
 from .frames import RigidTransform
 from .promp import ProMP, ViaPointUpdate
@@ -184,6 +183,30 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
         keep = np.round(np.linspace(0, len(t) - 1, MAX_OBSERVED)).astype(int)
         t, y = t[keep], y[keep]
     return t, y
+
+
+def logsumexp(a: np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """
+    Return the log of the sum of exp over ``axis`` (all: None), as scipy.special's.
+
+    For the finite log densities of eq. O1, shifted by their maximum: scipy's own takes
+    ~0.1 ms a call in its array-API layer, and an update makes four.
+
+    Parameters
+    ----------
+    a : array, shape (...)
+        Finite log values.
+    axis : int, optional
+        The axis summed over; default all.
+
+    Returns
+    -------
+    array or float
+        a's shape without ``axis`` (a float for None).
+
+    """
+    top = np.max(a, axis=axis, keepdims=True)
+    return np.squeeze(top, axis=axis) + np.log(np.sum(np.exp(a - top), axis=axis))
 
 
 def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray]:
@@ -333,13 +356,16 @@ def fused_log_likelihood(
     for promp in model.components:
         mean = np.einsum('rad,rdk->rak', maps, promp.mean.reshape(R, D, K)[:, :3])
         blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
-        blocks = np.einsum('rad,rdkel,rbe->rakbl', maps, blocks, maps, optimize=True)
+        # A_r on either side, one einsum each (a three-operand one spends longer choosing its
+        # order than computing)
+        blocks = np.einsum('rakel,rbe->rakbl', np.einsum('rad,rdkel->rakel', maps, blocks), maps)
         noise = np.einsum('rad,rd,rbd->rab', maps, promp.noise_var.reshape(R, D)[:, :3], maps)
         # psi_i^T B[r, a, b] psi_j, two batched products: (G, R, 3, n, 3 K), then (G, R, 3n, 3n)
         # laid out dimension-major (a, i), (b, j), as the positions y.T and the means
         rows = psi[:, None, None] @ blocks.reshape(R, 3, K, 3 * K)[None]
         covs = (rows.reshape(G, R, 3 * n * 3, K) @ np.swapaxes(psi, 1, 2)[:, None]).reshape(
-            G, R, 3 * n, 3 * n) + np.kron(noise, np.eye(n))[None]
+            G, R, 3 * n, 3 * n)
+        covs += np.kron(noise, np.eye(n))
         means = ((psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3)
                  + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, R, 3 * n)
         log_density = gaussian_log_density(y - means, covs).sum(axis=1)
@@ -529,12 +555,9 @@ def conditioned_on(
     components = model.components
     if trust is not None:
         std, q_std = observation_noise(model, trust.scale)
-        seven = states.shape[1] == 7
-        via_points = [
-            ViaPoint(float(z), s[:3], std=std, orientation=s[3:] if seven else None,
-                     orientation_std=q_std if seven else None)
-            for z, s in zip(phases, states)
-        ]
+        # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
+        variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
+        covs = np.broadcast_to(np.diag(variances), (len(phases), model.dim, model.dim))
         if trust.keep_end:
             model = type(model)(
                 [EndKeepingProMP(c.basis, c.mean, c.cov, c.noise_var, c.summary)
@@ -542,7 +565,8 @@ def conditioned_on(
                 model.mixture_weights, model.frames, model.object_names, model.dim,
                 model.duration, model.up, model.summary, model.frame_set,
             )
-        components = model.condition(object_poses, via_points).components
+        updates, _ = model.state_updates(object_poses, phases, states, covs)
+        components = tuple(c.updated(u) for c, u in zip(model.components, updates))
     return type(model)(
         components, weights, model.frames, model.object_names, model.dim, duration, model.up,
         {**model.summary, 'observed': len(phases)}, model.frame_set,
