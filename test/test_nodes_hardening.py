@@ -270,7 +270,8 @@ def test_a_burst_of_condition_calls_is_answered_in_full(rig, predictor, model):
         while not all(f.done() for f in futures):  # the same scene kept fresh meanwhile
             answered = sum(f.done() for f in futures)
             assert time.monotonic() < deadline, f'{answered} of 60 ~/condition calls answered'
-            stamps.add(rig.publish(s))
+            before = rig.stamp  # every pose's stamp: an answer between two carries the first's
+            stamps.update(range(before + 1_000_000, rig.publish(s) + 1, 1_000_000))
             spin_for(rig.node, 0.1)
         plans = [f.result().plan for f in futures]
     finally:
