@@ -33,8 +33,9 @@ this keeps cov well conditioned.  The mean is updated by exact maximisation
 given cov and noise (ECME, Liu & Rubin 1994) rather than EM's partial step,
 which creeps for hundreds of iterations on short demos.  No iteration can
 decrease the objective sum_n log p(y_n | theta) + log p(theta), which is
-recorded per iteration.  Each distinct posterior precision is factorised once
-(LAPACK potrf) and inverted from that factor (potri).
+recorded per iteration.  Each distinct posterior precision is inverted once: by
+one Cholesky factor (LAPACK potrf, then potri), or by halves on a few hundred
+weights (the 2 x 2 block inverse, mostly matrix products).
 
 Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 """
@@ -57,6 +58,10 @@ CHECK_PHASES = np.linspace(0.0, 1.0, 101)
 #: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase
 #: reaches.
 NULL_RTOL = 1e-10
+#: SPD matrices of 2 x this many rows or more are inverted by halves
+#: (:func:`_spd_inverse_by_halves`; 300 weights: halves of 150, then 75), smaller ones by potrf +
+#: potri.
+HALVES_MIN = 64
 #: With no spread in the demos the prior's variance floor is this fraction of the mean squared
 #: weight (times prior_jitter): a relative std of 1e-7, far below any demo's spread.
 FLAT_RTOL = 1e-10
@@ -164,6 +169,33 @@ def _spd_inverse(A: np.ndarray, what: str) -> tuple[np.ndarray, float]:
     return full, logdet
 
 
+def _spd_inverse_by_halves(A: np.ndarray, what: str) -> tuple[np.ndarray, float]:
+    """
+    :func:`_spd_inverse` by the 2 x 2 block inverse; the halves are inverted the same way.
+
+    A = [[A11, A12], [A12^T, A22]] with Schur complement Sc = A22 - A12^T W, W = A11^-1 A12
+    (SPD when A is): A^-1 = [[A11^-1 + X W^T, -X], [-X^T, Sc^-1]] with X = W Sc^-1, and
+    log det A = log det A11 + log det Sc.  A quarter more arithmetic than potrf + potri, most
+    of it in matrix products, which run at about three times the rate of potri's triangular
+    inverse on a few hundred weights: 0.8x the time at p = 300.  A is not overwritten.
+    """
+    n = len(A)
+    if n < 2 * HALVES_MIN:
+        return _spd_inverse(np.array(A), what)
+    h = n // 2
+    A11_inv, logdet_11 = _spd_inverse_by_halves(A[:h, :h], what)
+    W = A11_inv @ A[:h, h:]
+    Sc_inv, logdet_sc = _spd_inverse_by_halves(A[h:, h:] - A[h:, :h] @ W, what)
+    X = W @ Sc_inv
+    XW = X @ W.T  # W Sc^-1 W^T, symmetric up to rounding: made exactly so
+    inv = np.empty_like(A)
+    inv[:h, :h] = A11_inv + 0.5 * (XW + XW.T)
+    inv[:h, h:] = -X
+    inv[h:, :h] = -X.T
+    inv[h:, h:] = Sc_inv
+    return inv, logdet_11 + logdet_sc
+
+
 class _Posterior:
     """
     The E-step's result: q(w_n) = N(m[n], S[group[n]]) and log p(y_n | theta) per demo.
@@ -251,7 +283,7 @@ def posterior(
         m = mean + Se.reshape(N, p)  # m_n = S_n (Bn + cov^-1 mean)
         eSe = np.einsum('nmk,nmk->n', e, Se)
     else:
-        cov_inv, logdet_cov = _spd_inverse(np.array(cov), 'weight covariance')
+        cov_inv, logdet_cov = _spd_inverse_by_halves(cov, 'weight covariance')
         idx = np.arange(M)
         e = e.reshape(N, p)
         S = np.empty((len(stats.first), p, p))
@@ -259,7 +291,7 @@ def posterior(
         for g in range(len(S)):
             P = cov_inv.copy()
             P.reshape(M, K, M, K)[idx, :, idx, :] += GR[g]
-            S[g], logdet_P[g] = _spd_inverse(P, 'posterior weight precision')
+            S[g], logdet_P[g] = _spd_inverse_by_halves(P, 'posterior weight precision')
             Se[stats.group == g] = e[stats.group == g] @ S[g]
         m = mean + Se
         eSe = np.einsum('np,np->n', e, Se)
