@@ -253,7 +253,7 @@ def posterior(
 
     cov is the full (M K, M K) weight covariance, or its per-dimension blocks
     (M, K, K) when it is block diagonal (then every S_n is too).  Precision
-    P_n = cov^-1 + diag(1/noise_var) kron G_n, factorised once per distinct
+    P_n = cov^-1 + diag(1/noise_var) kron G_n, inverted once per distinct
     G_n; the marginal likelihood uses Woodbury and the determinant lemma in
     weight space, so no (T M) x (T M) matrix is ever formed.
     """
