@@ -489,21 +489,21 @@ def test_spd_inverse_by_halves_equals_potrf_potri(n):
     On sizes that split unevenly, twice, or not at all; not positive definite is refused the
     same way.
     """
-    from tp_promp_ros.core.promp import _spd_inverse, _spd_inverse_by_halves
+    from tp_promp_ros.core.spd import spd_inverse, spd_inverse_by_halves
     rng = np.random.default_rng(n)
     Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
     # condition number 1e6, as EM's weight covariances and posterior precisions (1e5 - 1e6)
     A = (Q * np.logspace(-1, 5, n)) @ Q.T
     A = 0.5 * (A + A.T)
-    want, want_logdet = _spd_inverse(A.copy(), 'A')
-    got, got_logdet = _spd_inverse_by_halves(A, 'A')
+    want, want_logdet = spd_inverse(A.copy(), 'A')
+    got, got_logdet = spd_inverse_by_halves(A, 'A')
     # both within rounding (condition number x eps = 2e-10 of the inverse's scale) of A^-1
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-8 * np.abs(want).max())
     assert np.array_equal(got, got.T)
     assert got_logdet == pytest.approx(want_logdet, rel=1e-12)
     A[-1, -1] = -1.0  # the last half's Schur complement is not positive definite
     with pytest.raises(CovarianceError, match='A: not positive definite'):
-        _spd_inverse_by_halves(A, 'A')
+        spd_inverse_by_halves(A, 'A')
 
 
 def test_em_with_the_block_inverse_equals_em_with_potri(monkeypatch):
@@ -520,8 +520,9 @@ def test_em_with_the_block_inverse_equals_em_with_potri(monkeypatch):
     zs = [np.linspace(0, 1, rng.integers(20, 31)) ** 1.1 for _ in range(6)]
     trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs]
     fast = ProMP.fit(trajs, basis, max_iter=10, tol=0.0)
-    monkeypatch.setattr(module, '_spd_inverse_by_halves',
-                        lambda A, what: module._spd_inverse(np.array(A), what))
+    from tp_promp_ros.core.spd import spd_inverse
+    monkeypatch.setattr(module, 'spd_inverse_by_halves',
+                        lambda A, what: spd_inverse(np.array(A), what))
     reference = ProMP.fit(trajs, basis, max_iter=10, tol=0.0)
     for got, want in zip(fast.marginal(CHECK_PHASES), reference.marginal(CHECK_PHASES)):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)

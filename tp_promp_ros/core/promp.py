@@ -47,11 +47,12 @@ from typing import Any, NamedTuple, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg.blas import dtrmm
-from scipy.linalg.lapack import dpotrf, dpotri, dtrtri
+from scipy.linalg.lapack import dpotrf, dtrtri
 
 from .basis import Basis
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
+from .spd import cholesky, spd_inverse_by_halves
 
 LOG_2PI = np.log(2.0 * np.pi)
 #: Phases at which EM compares successive predictions to decide convergence.
@@ -59,20 +60,9 @@ CHECK_PHASES = np.linspace(0.0, 1.0, 101)
 #: Eigenvalues of sum_n G_n below this fraction of the largest span weight directions no phase
 #: reaches.
 NULL_RTOL = 1e-10
-#: SPD matrices of 2 x this many rows or more are inverted by halves
-#: (:func:`_spd_inverse_by_halves`; 300 weights: halves of 150, then 75), smaller ones by potrf +
-#: potri.
-HALVES_MIN = 64
 #: With no spread in the demos the prior's variance floor is this fraction of the mean squared
 #: weight (times prior_jitter): a relative std of 1e-7, far below any demo's spread.
 FLAT_RTOL = 1e-10
-
-
-def _cholesky(S: np.ndarray, what: str) -> np.ndarray:
-    try:
-        return np.linalg.cholesky(S)
-    except np.linalg.LinAlgError:
-        raise CovarianceError(f'{what}: not positive definite') from None
 
 
 def as_trajectories(
@@ -151,52 +141,6 @@ class Statistics:
         return sse.sum(axis=0) / self.T.sum()
 
 
-def _spd_inverse(A: np.ndarray, what: str) -> tuple[np.ndarray, float]:
-    """
-    A^-1 and log det A of one SPD matrix from a single Cholesky factor (LAPACK potrf, then potri).
-
-    A is overwritten.  potri forms L^-T L^-1 from the factor, a third of the
-    work of a dense inverse and no second factorisation.
-    """
-    c, info = dpotrf(A.T, lower=1, clean=1, overwrite_a=1)  # A.T: Fortran order, in place
-    if info:
-        raise CovarianceError(f'{what}: not positive definite')
-    logdet = 2.0 * np.log(np.diagonal(c)).sum()
-    inv, info = dpotri(c, lower=1, overwrite_c=1)  # lower triangle, upper zero
-    if info:
-        raise CovarianceError(f'{what}: singular')
-    full = inv + inv.T
-    full[np.diag_indices(len(full))] *= 0.5
-    return full, logdet
-
-
-def _spd_inverse_by_halves(A: np.ndarray, what: str) -> tuple[np.ndarray, float]:
-    """
-    :func:`_spd_inverse` by the 2 x 2 block inverse; the halves are inverted the same way.
-
-    A = [[A11, A12], [A12^T, A22]] with Schur complement Sc = A22 - A12^T W, W = A11^-1 A12
-    (SPD when A is): A^-1 = [[A11^-1 + X W^T, -X], [-X^T, Sc^-1]] with X = W Sc^-1, and
-    log det A = log det A11 + log det Sc.  A quarter more arithmetic than potrf + potri, most
-    of it in matrix products, which run at about three times the rate of potri's triangular
-    inverse on a few hundred weights: 0.8x the time at p = 300.  A is not overwritten.
-    """
-    n = len(A)
-    if n < 2 * HALVES_MIN:
-        return _spd_inverse(np.array(A), what)
-    h = n // 2
-    A11_inv, logdet_11 = _spd_inverse_by_halves(A[:h, :h], what)
-    W = A11_inv @ A[:h, h:]
-    Sc_inv, logdet_sc = _spd_inverse_by_halves(A[h:, h:] - A[h:, :h] @ W, what)
-    X = W @ Sc_inv
-    XW = X @ W.T  # W Sc^-1 W^T, symmetric up to rounding: made exactly so
-    inv = np.empty_like(A)
-    inv[:h, :h] = A11_inv + 0.5 * (XW + XW.T)
-    inv[:h, h:] = -X
-    inv[h:, :h] = -X.T
-    inv[h:, h:] = Sc_inv
-    return inv, logdet_11 + logdet_sc
-
-
 class _Posterior:
     """
     The E-step's result: q(w_n) = N(m[n], S[group[n]]) and log p(y_n | theta) per demo.
@@ -271,7 +215,7 @@ def posterior(
     ]  # Phi^T R^-1 (y - Phi mean)
     logdet_P = np.empty(len(stats.first))
     if cov.ndim == 3:
-        L = _cholesky(cov, 'weight covariance')
+        L = cholesky(cov, 'weight covariance')
         logdet_cov = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum()
         cov_inv = np.linalg.solve(cov, np.broadcast_to(np.eye(K), cov.shape))
         P = cov_inv[None] + GR  # (G, M, K, K)
@@ -284,7 +228,7 @@ def posterior(
         m = mean + Se.reshape(N, p)  # m_n = S_n (Bn + cov^-1 mean)
         eSe = np.einsum('nmk,nmk->n', e, Se)
     else:
-        cov_inv, logdet_cov = _spd_inverse_by_halves(cov, 'weight covariance')
+        cov_inv, logdet_cov = spd_inverse_by_halves(cov, 'weight covariance')
         idx = np.arange(M)
         e = e.reshape(N, p)
         S = np.empty((len(stats.first), p, p))
@@ -292,7 +236,7 @@ def posterior(
         for g in range(len(S)):
             P = cov_inv.copy()
             P.reshape(M, K, M, K)[idx, :, idx, :] += GR[g]
-            S[g], logdet_P[g] = _spd_inverse_by_halves(P, 'posterior weight precision')
+            S[g], logdet_P[g] = spd_inverse_by_halves(P, 'posterior weight precision')
             Se[stats.group == g] = e[stats.group == g] @ S[g]
         m = mean + Se
         eSe = np.einsum('np,np->n', e, Se)
