@@ -23,8 +23,12 @@ $(STAMP): requirements.txt setup.py
 demo: $(STAMP)
 	$(PY) -m tp_promp_ros.examples.pipeline_demo --out out
 
+# Four workers on two cores: much of the suite waits on real time (node start-ups, DDS discovery,
+# replays at their recorded pace), which left the cores idle a quarter of a two-worker run
+# (fresh clone, quiet machine: 153 - 170 s with 2 workers, 122 - 137 s with 3, 100 - 121 s with 4).
+# Each worker has its own ROS domain (test/conftest.py); a test file stays on one worker.
 test: $(STAMP)
-	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider -n 2 --dist loadfile
+	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider -n 4 --dist loadfile
 
 bench: $(STAMP)  # the core speed and accuracy figures of the README table
 	$(PY) bench/bench_core.py
