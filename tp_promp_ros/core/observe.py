@@ -74,7 +74,7 @@ from .errors import TPProMPError
 from .frames import RigidTransform
 from .promp import ProMP, ViaPointUpdate
 
-if TYPE_CHECKING:  # tppromp imports this module lazily
+if TYPE_CHECKING:  # for the annotations only: tppromp imports this module (TPProMP.observe)
     from .tppromp import TPProMP
 
 #: Durations on the phase grid of eq. O1, evenly spaced in log duration over +/- GRID_SIGMAS
