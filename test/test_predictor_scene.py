@@ -93,6 +93,17 @@ def test_a_clock_jump_back_makes_the_held_poses_received_now():
     assert scene.tick(11 * S) == 0
 
 
+def test_poses_received_before_the_clock_started_count_as_received_when_it_does():
+    scene = Scene()
+    scene.poses['a'] = pose(0.1, received_s=0)  # use_sim_time, no /clock yet: ROS time 0
+    assert scene.tick(0) == 0 and scene.poses['a'].received_ns == 0
+    scene.poses['b'] = pose(0.2, received_s=1000)
+    assert scene.tick(1000 * S) == 0
+    assert scene.poses['a'].received_ns == 1000 * S and scene.poses['b'].received_ns == 1000 * S
+    assert scene.current(('a', 'b'), 1000 * S + S // 2, 1.0)[1] == 10 * S
+    assert scene.tick(1002 * S) == 0 and scene.poses['a'].received_ns == 1000 * S
+
+
 def test_a_prediction_is_due_when_an_object_moved_since_the_last_published():
     scene, settings = Scene(), Settings.of(DEFAULTS)
     scene.poses['a'] = pose(0.1)

@@ -252,11 +252,14 @@ class Scene:
         Take a node-clock reading; return how far (ns) the clock went back since the last (0: not).
 
         After a jump back the poses held count as received now: their age on
-        the old time line means nothing on the new one.
+        the old time line means nothing on the new one.  So do poses received at
+        time 0, before a ``use_sim_time`` node heard its first ``/clock``: the
+        replayer's first ticks can reach it after its first poses.
         """
         back = self.clock_watch.back(now_ns)
-        if back:
-            self.poses = {o: replace(p, received_ns=now_ns) for o, p in self.poses.items()}
+        if back or (now_ns and any(p.received_ns == 0 for p in self.poses.values())):
+            self.poses = {o: replace(p, received_ns=now_ns) if back or not p.received_ns else p
+                          for o, p in self.poses.items()}
         return back
 
     def keep(self, objects: Sequence[str]) -> None:
