@@ -257,8 +257,10 @@ class Scene:
         replayer's first ticks can reach it after its first poses.
         """
         back = self.clock_watch.back(now_ns)
-        if back or (now_ns and any(p.received_ns == 0 for p in self.poses.values())):
-            self.poses = {o: replace(p, received_ns=now_ns) if back or not p.received_ns else p
+        if back:
+            self.poses = {o: replace(p, received_ns=now_ns) for o, p in self.poses.items()}
+        elif now_ns and any(not p.received_ns for p in self.poses.values()):
+            self.poses = {o: p if p.received_ns else replace(p, received_ns=now_ns)
                           for o, p in self.poses.items()}
         return back
 
