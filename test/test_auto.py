@@ -26,7 +26,7 @@ from tp_promp_ros.core import Basis, Demo, TPProMP, TPProMPError
 from tp_promp_ros.core.auto import (
     Candidate, candidate_grid, demo_digest, describe, DROP_RATIO, DROP_SE, dropped, FIRST_ROUND,
     fit_auto, folds_of, format_table, held_out_error, MARGIN, preprocess, preprocessing_variants,
-    ProgressLines, ranked, rounds, Score, validate)
+    ProgressLines, ranked, rounds, Score, validate, VALIDATION_TOL)
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.preprocess import Pipeline, Segmentation
@@ -133,14 +133,16 @@ def test_folds_hold_every_demo_once_whatever_their_order():
 
 def test_k_fold_errors_are_each_folds_demos_against_a_fit_on_the_others():
     many = [short(sd.demo) for sd in shooting_with_truth(8, seed=5)]
-    model = fit_auto(TPProMP, many, frame_sets=('selected',), n_rbfs=(5,), max_folds=3)[0]
+    # a tolerance looser than VALIDATION_TOL reaches the fold fits as given
+    model = fit_auto(TPProMP, many, frame_sets=('selected',), n_rbfs=(5,), max_folds=3,
+                     tol=3 * VALIDATION_TOL)[0]
     folds = folds_of(many, 3)
     assert model.summary['auto']['folds'] == [[many[i].name for i in f] for f in folds]
     assert '3-fold cross-validation' in model.summary['auto']['metric']
     by_hand = []
     for fold in folds:
         fit = TPProMP.fit([d for i, d in enumerate(many) if i not in fold], basis=Basis(n_rbf=5),
-                          frames='selected')
+                          frames='selected', tol=3 * VALIDATION_TOL)
         by_hand.append(np.mean([held_out_error(fit, many[i], Z) for i in fold]))
     np.testing.assert_allclose(model.summary['auto']['candidates'][0]['fold_errors_m'], by_hand,
                                rtol=1e-12)
@@ -196,7 +198,8 @@ def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, a
     row = by_candidate(model)[Candidate('none', 'selected', 7)]
     by_hand = []
     for (k,) in folds_of(demos):  # one demo each, in the folds' order
-        fold = TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7), frames='selected')
+        fold = TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7), frames='selected',
+                           tol=VALIDATION_TOL)
         by_hand.append(np.linalg.norm(fold.predict(demos[k].frames, Z)[0]
                                       - states_at(demos[k], Z), axis=1).mean())
     np.testing.assert_allclose(row['fold_errors_m'], by_hand, rtol=1e-12)
@@ -226,7 +229,7 @@ def test_a_preprocessing_is_scored_against_the_recording_as_given(demos):
     cut_errors, cut_against_cut = [], []
     for (k,) in folds_of(demos):
         fold = TPProMP.fit(preprocess(cut, demos[:k] + demos[k + 1:])[0], basis=Basis(n_rbf=7),
-                           frames='selected')
+                           frames='selected', tol=VALIDATION_TOL)
         cut_errors.append(held_out_error(fold, demos[k], Z))
         cut_against_cut.append(held_out_error(fold, kept[k], Z))
     # far behind after the first round of folds, the cut is dropped there
@@ -249,7 +252,7 @@ def test_fold_options_reach_the_fold_fits_only(demos):
     assert (len(fulls) == 1 and fulls[0].summary['n_iter'] > 1
             and model.summary['n_iter'] == fulls[0].summary['n_iter'])
     by_hand = [held_out_error(TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=7),
-                                          max_iter=1), demos[k], Z)
+                                          max_iter=1, tol=VALIDATION_TOL), demos[k], Z)
                for (k,) in folds_of(demos)]
     np.testing.assert_allclose(model.summary['auto']['candidates'][0]['fold_errors_m'], by_hand,
                                rtol=1e-12)

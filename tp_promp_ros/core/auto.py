@@ -23,16 +23,16 @@ about equal size.  Which demo goes to which fold depends on the demos' content
 alone (a digest of their times, states and object poses), never on their
 order, and no demo is left out of the training sets or the folds.  For every
 candidate and fold, the candidate is fit on the other demos -- preprocessed by
-the candidate's pipeline from those recordings alone, in the order given --
-and predicts each held-out demo's scene from its object poses.  The held-out
-error is the mean position distance (m) between the predicted mean and the
-demo *as given* (the recording, minimally processed), both at the same
-:data:`PHASES` phases evenly spaced on [0, 1] of their own durations; a fold's
-error is the mean over its demos.  Every candidate is scored against the same
-recordings at the same phases, whatever it did to its training demos, so a
-preprocessing that distorts the motion (a crop cutting off real motion, a
-warp to the wrong timing) pays for it.  That is also the error of the path a
-predictor publishes against a new demonstration.
+the candidate's pipeline from those recordings alone, in the order given, EM
+stopped at :data:`VALIDATION_TOL` -- and predicts each held-out demo's scene
+from its object poses.  The held-out error is the mean position distance (m)
+between the predicted mean and the demo *as given* (the recording, minimally
+processed), both at the same :data:`PHASES` phases evenly spaced on [0, 1] of
+their own durations; a fold's error is the mean over its demos.  Every
+candidate is scored against the same recordings at the same phases, whatever
+it did to its training demos, so a preprocessing that distorts the motion (a
+crop cutting off real motion, a warp to the wrong timing) pays for it.  That is
+also the error of the path a predictor publishes against a new demonstration.
 
 The folds are validated in rounds (successive halving): first
 :data:`FIRST_ROUND` folds for every candidate, then twice as many for those
@@ -101,6 +101,14 @@ DROP_RATIO = 1.25
 #: chosen on realistic recordings (splits other than the benchmark's), see
 #: bench/bench_selection_rule.py.
 MARGIN = 0.75
+#: m: EM's stopping tolerance in the fold fits (:meth:`.ProMP.fit` ``tol``; a looser one given
+#: is kept).  A fold fit stops when its prediction is within about this of where EM converges,
+#: so its held-out error moves by at most this: 0.1 mm, a tenth of a motion tracker's noise and
+#: far inside the paired standard errors (mm) the choice is made within; the fit on all demos
+#: keeps the given tolerance (default 1e-5 m).  On 45-demo folds EM creeps (about 11
+#: iterations at 1e-5 m): 50 realistic demos validated in half the time, every choice the same
+#: (bench/bench_auto_speed.py).
+VALIDATION_TOL = 1e-4
 
 #: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
 FoldOptions = Mapping[str, Any] | Callable[[TPProMP], Mapping[str, Any]] | None
@@ -505,6 +513,7 @@ def validate(
     folds = _Folds(demos, pipelines, max_folds)
     # the fits share the demos' frame poses and frame-local trajectories
     fit_options = {**fit_options, 'frame_cache': FrameCache()}
+    fold_fit_options = {**fit_options, 'tol': max(fit_options.get('tol', 0.0), VALIDATION_TOL)}
     scores = {c: Score(c) for c in candidates}
     full: dict[Candidate, TPProMP] = {}
     extra: dict[Candidate, Mapping[str, Any]] = {}
@@ -541,7 +550,8 @@ def validate(
                          else _fit_frames(train, c.frames, fit_options))
                 same = (twin.preprocessing, specs, c.n_rbf, j)
                 if specs is None or same not in by_frames:
-                    model = fit_candidate(model_cls, twin, train, **{**fit_options, **extra[twin]})
+                    model = fit_candidate(model_cls, twin, train,
+                                          **{**fold_fit_options, **extra[twin]})
                     by_frames[same] = float(np.mean([held_out_error(model, d, z)
                                                      for d in folds.held_out(j)]))
                 errors[key] = (by_frames[same], '')
