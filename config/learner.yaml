@@ -67,6 +67,9 @@ learner_node:
     # Most demos to train on (read from the bags); more: ERROR, training refused, the model file
     # stays.  auto validates every candidate on all of them: about 40 s for 50 demos on 2 busy cores.
     max_demos: 60
+    # With auto and more than 10 demos: processes the validation's fits run in, at nice +10 so
+    # the predictor keeps its cores; 0: one per core the learner may use, 1: in the learner.
+    training_workers: 0
     # With preprocess: outlier removal runs only on at least this many demos (a 3-sigma test on a
     # handful of demos mostly removes genuine ones) ...
     outlier_min_set: 8

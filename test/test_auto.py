@@ -148,6 +148,22 @@ def test_k_fold_errors_are_each_folds_demos_against_a_fit_on_the_others():
                                rtol=1e-12)
 
 
+def test_fold_fits_in_worker_processes_give_the_validation_of_one_process():
+    """Bit for bit: every fold error, failure and round, and the choice (seconds aside)."""
+    many = [short(sd.demo) for sd in shooting_with_truth(8, seed=5)]
+    d = many[2]
+    many[2] = Demo(d.times, d.states, {**d.frames, 'puck': d.frames['net']}, 'on_net')
+    tables = []
+    for workers in (1, 2):
+        auto = fit_auto(TPProMP, many, n_rbfs=(5, 7), max_folds=3, workers=workers)[0].summary[
+            'auto']
+        rows = [{k: v for k, v in row.items() if k != 'seconds'} for row in auto['candidates']]
+        tables.append((rows, auto['chosen'], auto['lowest_mean']))
+    assert tables[0] == tables[1]
+    rows = {r['frames'] + str(r['n_rbf']): r for r in tables[0][0]}
+    assert "'on_net'" in rows['all5']['failure'] and len(rows['objects5']['fold_errors_m']) == 3
+
+
 def test_a_candidate_far_behind_after_a_round_is_dropped_and_never_chosen():
     near = [0.050, 0.060, 0.040]
     behind = [e + 0.020 + 0.001 * k for k, e in enumerate(near)]  # 20 - 22 mm worse on each fold

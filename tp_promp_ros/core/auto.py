@@ -64,10 +64,11 @@ model's summary under 'auto'.
 Units: metres, seconds; positions only in the error (quaternions are ignored).
 """
 
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 import hashlib
 import time
-from typing import Any, Callable, cast, Iterable, Mapping, Sequence
+from typing import Any, Callable, cast, Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -76,6 +77,7 @@ from .demos import Demo, states_at
 from .errors import TPProMPError
 from .frame_sets import frame_set, FRAME_SETS, FrameCache, FrameSpec, UP
 from .metrics import position_distance
+from .parallel_folds import FoldWorkers
 from .preprocess.pipeline import Pipeline, RawDemo, Report
 from .tppromp import TPProMP
 
@@ -463,6 +465,36 @@ def fit_candidate(
     )
 
 
+def fold_fit_error(
+    model_cls: type[TPProMP], candidate: Candidate, train: Sequence[Demo],
+    held_out: Sequence[Demo], phases: np.ndarray, options: Mapping[str, Any],
+) -> float:
+    """
+    Return the mean held-out error (m) of ``candidate`` fit on a fold's training set.
+
+    Parameters
+    ----------
+    model_cls : type
+        TPProMP or a subclass.
+    candidate : Candidate
+        Its frame set and basis size (``train`` is already preprocessed).
+    train, held_out : sequence of Demo
+        The fold's training set and its held-out demos (as recorded).
+    phases : array, shape (Z,)
+        Phases on [0, 1] the held-out errors are measured at.
+    options : dict
+        Keyword arguments of :func:`fit_candidate`.
+
+    Raises
+    ------
+    TPProMPError
+        When the fit fails.
+
+    """
+    model = fit_candidate(model_cls, candidate, list(train), **options)
+    return float(np.mean([held_out_error(model, d, phases) for d in held_out]))
+
+
 def dropped(scores: Sequence[Score], drop_se: float = DROP_SE) -> list[Score]:
     """
     Return the scores (on the same folds so far) too far behind the lowest mean to stay in.
@@ -491,6 +523,7 @@ def validate(
     phases: int = PHASES,
     max_folds: int = MAX_FOLDS,
     drop_se: float = DROP_SE,
+    workers: int = 1,
 ) -> tuple[list[Score], dict[Candidate, TPProMP]]:
     """
     Cross-validated :class:`Score` of every candidate, in order, and their fits on all demos.
@@ -505,8 +538,11 @@ def validate(
     from it (which leaks nothing of the left-out demos only if the fold's EM then converges);
     with a callable every candidate is first fit on all demos.  progress: optional callable
     (candidates done, total, :class:`Score`), called as each candidate is done (scored on every
-    fold, dropped or failed).  Returns (scores, full): full maps a candidate to its fit on all
-    demos, where made.
+    fold, dropped or failed).  workers: with 2 or more, and more demos than ``max_folds`` (below,
+    a validation takes about a second, less than starting the processes), each round's fold
+    fits are made in that many worker processes (:class:`.parallel_folds.FoldWorkers`; not
+    with a callable fold_options), the same numbers as in this one.  Returns (scores, full):
+    full maps a candidate to its fit on all demos, where made.
     """
     demos = list(demos)
     z = np.linspace(0.0, 1.0, phases)
@@ -550,10 +586,16 @@ def validate(
                          else _fit_frames(train, c.frames, fit_options))
                 same = (twin.preprocessing, specs, c.n_rbf, j)
                 if specs is None or same not in by_frames:
-                    model = fit_candidate(model_cls, twin, train,
-                                          **{**fold_fit_options, **extra[twin]})
-                    by_frames[same] = float(np.mean([held_out_error(model, d, z)
-                                                     for d in folds.held_out(j)]))
+                    job = key if specs is None else same
+                    if job in made:  # fit ahead by a worker
+                        by_frames[same], failure, seconds = made.pop(job)
+                        scores[c].seconds += seconds
+                        if failure:
+                            raise TPProMPError(failure)
+                    else:
+                        by_frames[same] = fold_fit_error(
+                            model_cls, twin, train, folds.held_out(j), z,
+                            {**fold_fit_options, **extra[twin]})
                 errors[key] = (by_frames[same], '')
             except TPProMPError as e:
                 errors[key] = (np.nan, ' '.join(str(e).split()))
@@ -563,26 +605,51 @@ def validate(
             raise TPProMPError(failure)
         return error
 
+    # job -> (error, failure, seconds) of the fits a round takes, made ahead by the workers
+    made: dict[Hashable, tuple[float, str, float]] = {}
+
+    def fit_ahead(pool: FoldWorkers, live: list[Candidate], start: int, end: int) -> None:
+        """Make the fold fits of folds start..end-1 that fold_error will ask for, in pool."""
+        jobs: dict[Hashable, tuple[Any, ...]] = {}
+        for c in live:
+            for j in range(start, end):
+                twin = replace(c, preprocessing=folds.twin(c.preprocessing, j))
+                key = (twin.preprocessing, c.frames, c.n_rbf, j)
+                train, failure = folds.training_set(twin.preprocessing, j)
+                if key in errors or failure:
+                    continue
+                specs = _fit_frames(cast(list[Demo], train), c.frames, fit_options)
+                job = key if specs is None else (twin.preprocessing, specs, c.n_rbf, j)
+                if job not in by_frames and job not in jobs:
+                    jobs[job] = (twin, (twin.preprocessing, j), train, folds.held_out(j))
+        results = pool.run(fold_fit_error, model_cls, list(jobs.values()), z,
+                           {**fold_fit_options, **cast(Mapping[str, Any], fold_options or {})})
+        made.update(zip(jobs, results))
+
     live, start, done = list(candidates), 0, 0
     ends = rounds(len(folds.folds))
-    for end in ends:
-        for c in live:
-            try:
-                scores[c].fold_errors += [fold_error(c, j) for j in range(start, end)]
-            except TPProMPError as e:
-                scores[c].failure = str(e)
-        out = [s.candidate for s in dropped([scores[c] for c in live], drop_se)]
-        for c in out if end < ends[-1] else ():
-            scores[c].dropped_after = end
-        for c in live:
-            if scores[c].failure or scores[c].dropped_after or end == ends[-1]:
-                same = twins[c] - {c.preprocessing}
-                scores[c].same_as = same.pop() if len(same) == 1 == len(twins[c]) else ''
-                done += 1
-                if progress is not None:
-                    progress(done, len(candidates), scores[c])
-        live = [c for c in live if not (scores[c].failure or scores[c].dropped_after)]
-        start = end
+    parallel = workers > 1 and not callable(fold_options) and len(demos) > max_folds
+    with FoldWorkers(workers) if parallel else nullcontext() as pool:
+        for end in ends:
+            if pool is not None:
+                fit_ahead(pool, live, start, end)
+            for c in live:
+                try:
+                    scores[c].fold_errors += [fold_error(c, j) for j in range(start, end)]
+                except TPProMPError as e:
+                    scores[c].failure = str(e)
+            out = [s.candidate for s in dropped([scores[c] for c in live], drop_se)]
+            for c in out if end < ends[-1] else ():
+                scores[c].dropped_after = end
+            for c in live:
+                if scores[c].failure or scores[c].dropped_after or end == ends[-1]:
+                    same = twins[c] - {c.preprocessing}
+                    scores[c].same_as = same.pop() if len(same) == 1 == len(twins[c]) else ''
+                    done += 1
+                    if progress is not None:
+                        progress(done, len(candidates), scores[c])
+            live = [c for c in live if not (scores[c].failure or scores[c].dropped_after)]
+            start = end
     return [scores[c] for c in candidates], full
 
 
@@ -649,6 +716,7 @@ def fit_auto(
     phases: int = PHASES,
     margin: float = MARGIN,
     max_folds: int = MAX_FOLDS,
+    workers: int = 1,
     **fit_options: Any,
 ) -> tuple[TPProMP, Report | None]:
     """
@@ -659,6 +727,7 @@ def fit_auto(
     (as given), default only the demos as given; see
     :func:`preprocessing_variants`.  margin: paired standard errors, see
     :func:`ranked` (0 takes the lowest mean).  max_folds: see :func:`folds_of`.
+    workers: processes of the validation's fold fits, see :func:`validate`.
     fit_options go to every :func:`fit_candidate` (poly_order, learner,
     n_components, up, EM options ...); fold_options and progress: see
     :func:`validate`.  The model's summary gets 'auto': the metric, the rule,
@@ -686,6 +755,7 @@ def fit_auto(
         phases,
         max_folds,
         max(DROP_SE, 4.0 * margin),
+        workers,
     )
     folds = folds_of(demos, max_folds)
     validation = (

@@ -272,6 +272,15 @@ LEARNER = {
         low=2,
         high=1000,
     ),
+    'training_workers': Spec(
+        None,
+        'processes',
+        'With auto, past 10 demos: processes the validation fits in, at a lower priority '
+        '(nice +10) so the predictor keeps its cores; 0: one per core the learner may use, '
+        '1: in the learner process.',
+        low=0,
+        high=256,
+    ),
     'outlier_min_set': Spec(
         None,
         'demos',

@@ -39,6 +39,7 @@ the model's training summary under 'auto'.
 """
 
 from dataclasses import dataclass, field
+import os
 from pathlib import Path
 from typing import List, Tuple
 
@@ -103,6 +104,7 @@ class TrainingConfig:
     speed_threshold: float = Segmentation.threshold
     min_demos: int = 4
     max_demos: int = 60
+    training_workers: int = 0
     outlier_min_set: int = 8
     outlier_max_fraction: float = 0.25
 
@@ -328,6 +330,7 @@ def _fit(config, demos, vary, progress, notes):
             poly_order=config.poly_order,
             progress=progress and auto_select.ProgressLines(progress),
             margin=config.auto_margin,
+            workers=config.training_workers or len(os.sched_getaffinity(0)),
             **fit_options,
         )
     if config.auto:

@@ -1,0 +1,126 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The fold fits of a validation (:func:`.auto.validate`) in worker processes.
+
+A fold fit is independent of every other: the candidate fit on a fold's training set and
+scored on its held-out demos (:func:`.auto.fold_fit_error`, which the serial validation calls
+itself).  :class:`FoldWorkers` runs a round's fits in ``workers`` processes, started with
+'spawn' (a fork of a process with DDS threads, as the learner node, is not safe) at a lower
+scheduling priority (:data:`NICENESS`), so the predictor and the learner's own executor on the
+same machine keep theirs.  A fit gives the same numbers in a worker as in the caller (the same
+code on the same arrays, one BLAS thread each): the fold errors are bit-identical to the serial
+validation's, and so is the choice.
+"""
+
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+import multiprocessing
+import os
+import time
+from typing import Any, Callable, Hashable, Mapping, Sequence
+
+import numpy as np
+
+from .demos import Demo
+from .errors import TPProMPError
+from .frame_sets import FrameCache
+
+#: fold_fit_error(model_cls, candidate, train, held_out, phases, options) -> error (m)
+FoldFit = Callable[[Any, Any, Sequence[Demo], Sequence[Demo], np.ndarray, Mapping[str, Any]],
+                   float]
+
+#: Niceness added to the workers: training yields the cores to whatever else the cell runs.
+NICENESS = 10
+
+#: A worker's own training sets (the first copy it received of each) and frame cache, so that
+#: its fits of one training set share the frames as the serial validation's do.
+_worker_sets: dict[Hashable, list[Demo]] = {}
+_worker_cache = FrameCache()
+
+
+def _lower_priority() -> None:
+    os.nice(NICENESS)
+
+
+def _worker_fit(
+    job: tuple[Any, ...],
+) -> tuple[float, str, float]:
+    """Return (error, failure, seconds) of one job, in a worker (:meth:`FoldWorkers.run`)."""
+    fit, model_cls, candidate, set_key, train, held_out, phases, options = job
+    t0 = time.perf_counter()
+    train = _worker_sets.setdefault(set_key, train)
+    try:
+        error = fit(model_cls, candidate, train, held_out, phases,
+                    {**options, 'frame_cache': _worker_cache})
+        return error, '', time.perf_counter() - t0
+    except TPProMPError as e:
+        return np.nan, str(e), time.perf_counter() - t0
+
+
+class FoldWorkers:
+    """
+    Worker processes for the fold fits of one validation; a context manager.
+
+    Parameters
+    ----------
+    workers : int
+        Processes, 2 or more.
+
+    """
+
+    def __init__(self, workers: int) -> None:
+        self._pool = ProcessPoolExecutor(
+            workers, mp_context=multiprocessing.get_context('spawn'), initializer=_lower_priority)
+
+    def __enter__(self) -> 'FoldWorkers':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def run(
+        self, fit: FoldFit, model_cls: type, jobs: Sequence[tuple[Any, ...]],
+        phases: np.ndarray, options: Mapping[str, Any],
+    ) -> list[tuple[float, str, float]]:
+        """
+        Return (error m or nan, failure, seconds) of each job, in order.
+
+        Parameters
+        ----------
+        fit : callable
+            :func:`.auto.fold_fit_error` (a module-level function: the workers import it); its
+            TPProMPError becomes the failure.
+        model_cls : type
+            TPProMP or a subclass.
+        jobs : sequence of (candidate, set key, train, held out)
+            The fits: the candidate, a key naming its training set (equal keys: equal sets),
+            the training set and the held-out demos.
+        phases : array, shape (Z,)
+            Phases of the held-out errors.
+        options : dict
+            Keyword arguments of the fits, but a frame cache (each worker has its own).
+
+        """
+        options = {k: v for k, v in options.items() if k != 'frame_cache'}
+        try:
+            return list(self._pool.map(
+                _worker_fit,
+                [(fit, model_cls, c, key, train, held, phases, options)
+                 for c, key, train, held in jobs]))
+        except BrokenProcessPool:
+            raise TPProMPError(
+                'auto: a validation worker process died (out of memory?); validate in one '
+                'process (workers 1), on fewer demos or with smaller n_rbf') from None
