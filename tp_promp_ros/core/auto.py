@@ -587,8 +587,8 @@ def validate(
                 same = (twin.preprocessing, specs, c.n_rbf, j)
                 if specs is None or same not in by_frames:
                     job = key if specs is None else same
-                    if job in made:  # fit ahead by a worker
-                        by_frames[same], failure, seconds = made.pop(job)
+                    if job in made:  # fit by a worker
+                        by_frames[same], failure, seconds = made.pop(job)()
                         scores[c].seconds += seconds
                         if failure:
                             raise TPProMPError(failure)
@@ -605,12 +605,12 @@ def validate(
             raise TPProMPError(failure)
         return error
 
-    # job -> (error, failure, seconds) of the fits a round takes, made ahead by the workers
-    made: dict[Hashable, tuple[float, str, float]] = {}
+    # job -> a call waiting for (error, failure, seconds) of a fit started in a worker
+    made: dict[Hashable, Callable[[], tuple[float, str, float]]] = {}
 
     def fit_ahead(pool: FoldWorkers, live: list[Candidate], start: int, end: int) -> None:
-        """Make the fold fits of folds start..end-1 that fold_error will ask for, in pool."""
-        jobs: dict[Hashable, tuple[Any, ...]] = {}
+        """Start in pool the fits of folds start..end-1 that fold_error will ask for."""
+        options = {**fold_fit_options, **cast(Mapping[str, Any], fold_options or {})}
         for c in live:
             for j in range(start, end):
                 twin = replace(c, preprocessing=folds.twin(c.preprocessing, j))
@@ -620,11 +620,10 @@ def validate(
                     continue
                 specs = _fit_frames(cast(list[Demo], train), c.frames, fit_options)
                 job = key if specs is None else (twin.preprocessing, specs, c.n_rbf, j)
-                if job not in by_frames and job not in jobs:
-                    jobs[job] = (twin, (twin.preprocessing, j), train, folds.held_out(j))
-        results = pool.run(fold_fit_error, model_cls, list(jobs.values()), z,
-                           {**fold_fit_options, **cast(Mapping[str, Any], fold_options or {})})
-        made.update(zip(jobs, results))
+                if job not in by_frames and job not in made:
+                    made[job] = pool.submit(fold_fit_error, model_cls, twin,
+                                            (twin.preprocessing, j), cast(list[Demo], train),
+                                            folds.held_out(j), z, options)
 
     live, start, done = list(candidates), 0, 0
     ends = rounds(len(folds.folds))

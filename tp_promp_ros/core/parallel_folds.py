@@ -17,7 +17,8 @@ The fold fits of a validation (:func:`.auto.validate`) in worker processes.
 
 A fold fit is independent of every other: the candidate fit on a fold's training set and
 scored on its held-out demos (:func:`.auto.fold_fit_error`, which the serial validation calls
-itself).  :class:`FoldWorkers` runs a round's fits in ``workers`` processes, started with
+itself).  :class:`FoldWorkers` runs a round's fits in ``workers`` processes as the validation
+finds them (its own work, preprocessing and frame selection, goes on meanwhile), started with
 'spawn' (a fork of a process with DDS threads, as the learner node, is not safe) at a lower
 scheduling priority (:data:`NICENESS`), so the predictor and the learner's own executor on the
 same machine keep theirs.  A fit gives the same numbers in a worker as in the caller (the same
@@ -58,7 +59,7 @@ def _lower_priority() -> None:
 def _worker_fit(
     job: tuple[Any, ...],
 ) -> tuple[float, str, float]:
-    """Return (error, failure, seconds) of one job, in a worker (:meth:`FoldWorkers.run`)."""
+    """Return (error, failure, seconds) of one job, in a worker (:meth:`FoldWorkers.submit`)."""
     fit, model_cls, candidate, set_key, train, held_out, phases, options = job
     t0 = time.perf_counter()
     train = _worker_sets.setdefault(set_key, train)
@@ -91,12 +92,13 @@ class FoldWorkers:
     def __exit__(self, *exc: object) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
-    def run(
-        self, fit: FoldFit, model_cls: type, jobs: Sequence[tuple[Any, ...]],
-        phases: np.ndarray, options: Mapping[str, Any],
-    ) -> list[tuple[float, str, float]]:
+    def submit(
+        self, fit: FoldFit, model_cls: type, candidate: Any, set_key: Hashable,
+        train: Sequence[Demo], held_out: Sequence[Demo], phases: np.ndarray,
+        options: Mapping[str, Any],
+    ) -> Callable[[], tuple[float, str, float]]:
         """
-        Return (error m or nan, failure, seconds) of each job, in order.
+        Start one fold fit; return a call that waits for its (error m or nan, failure, seconds).
 
         Parameters
         ----------
@@ -105,22 +107,28 @@ class FoldWorkers:
             TPProMPError becomes the failure.
         model_cls : type
             TPProMP or a subclass.
-        jobs : sequence of (candidate, set key, train, held out)
-            The fits: the candidate, a key naming its training set (equal keys: equal sets),
-            the training set and the held-out demos.
+        candidate : Candidate
+            The candidate fit.
+        set_key : hashable
+            Names the training set: equal keys, equal sets.
+        train, held_out : sequence of Demo
+            The fold's training set and held-out demos.
         phases : array, shape (Z,)
             Phases of the held-out errors.
         options : dict
-            Keyword arguments of the fits, but a frame cache (each worker has its own).
+            Keyword arguments of the fit, but a frame cache (each worker has its own).
 
         """
         options = {k: v for k, v in options.items() if k != 'frame_cache'}
-        try:
-            return list(self._pool.map(
-                _worker_fit,
-                [(fit, model_cls, c, key, train, held, phases, options)
-                 for c, key, train, held in jobs]))
-        except BrokenProcessPool:
-            raise TPProMPError(
-                'auto: a validation worker process died (out of memory?); validate in one '
-                'process (workers 1), on fewer demos or with smaller n_rbf') from None
+        future = self._pool.submit(
+            _worker_fit, (fit, model_cls, candidate, set_key, train, held_out, phases, options))
+
+        def result() -> tuple[float, str, float]:
+            try:
+                return future.result()
+            except BrokenProcessPool:
+                return (np.nan, 'auto: a validation worker process died (out of memory?); '
+                        'validate in one process (workers 1), on fewer demos or with smaller '
+                        'n_rbf', 0.0)
+
+        return result
