@@ -628,7 +628,7 @@ def validate(
     live, start, done = list(candidates), 0, 0
     ends = rounds(len(folds.folds))
     parallel = workers > 1 and not callable(fold_options) and len(demos) > max_folds
-    with FoldWorkers(workers) if parallel else nullcontext() as pool:
+    with FoldWorkers(workers, demos) if parallel else nullcontext() as pool:
         for end in ends:
             if pool is not None:
                 fit_ahead(pool, live, start, end)

@@ -46,14 +46,22 @@ FoldFit = Callable[[Any, Any, Sequence[Demo], Sequence[Demo], np.ndarray, Mappin
 #: Niceness added to the workers: training yields the cores to whatever else the cell runs.
 NICENESS = 10
 
-#: A worker's own training sets (the first copy it received of each) and frame cache, so that
-#: its fits of one training set share the frames as the serial validation's do.
+#: A worker's copy of the validation's demos (sent once, at its start), its training sets (the
+#: first copy it received of each) and frame cache: its fits share the demos' frames as the
+#: serial validation's do, across folds too where the training sets are the demos as given.
+_worker_demos: list[Demo] = []
 _worker_sets: dict[Hashable, list[Demo]] = {}
 _worker_cache = FrameCache()
 
 
-def _lower_priority() -> None:
+def _start_worker(demos: list[Demo]) -> None:
     os.nice(NICENESS)
+    _worker_demos[:] = demos
+
+
+def _resolved(demos: Sequence[Demo | int]) -> list[Demo]:
+    """Return demos sent as themselves or as indices into the worker's demos."""
+    return [_worker_demos[d] if isinstance(d, int) else d for d in demos]
 
 
 def _worker_fit(
@@ -62,9 +70,9 @@ def _worker_fit(
     """Return (error, failure, seconds) of one job, in a worker (:meth:`FoldWorkers.submit`)."""
     fit, model_cls, candidate, set_key, train, held_out, phases, options = job
     t0 = time.perf_counter()
-    train = _worker_sets.setdefault(set_key, train)
+    train = _worker_sets.setdefault(set_key, _resolved(train))
     try:
-        error = fit(model_cls, candidate, train, held_out, phases,
+        error = fit(model_cls, candidate, train, _resolved(held_out), phases,
                     {**options, 'frame_cache': _worker_cache})
         return error, '', time.perf_counter() - t0
     except TPProMPError as e:
@@ -79,12 +87,20 @@ class FoldWorkers:
     ----------
     workers : int
         Processes, 2 or more.
+    demos : sequence of Demo
+        The validation's demos, sent to each worker once: a job's demos among them travel as
+        their indices.
 
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, demos: Sequence[Demo]) -> None:
+        self._index = {id(d): i for i, d in enumerate(demos)}
         self._pool = ProcessPoolExecutor(
-            workers, mp_context=multiprocessing.get_context('spawn'), initializer=_lower_priority)
+            workers, mp_context=multiprocessing.get_context('spawn'), initializer=_start_worker,
+            initargs=(list(demos),))
+
+    def _refs(self, demos: Sequence[Demo]) -> list[Demo | int]:
+        return [self._index.get(id(d), d) for d in demos]
 
     def __enter__(self) -> 'FoldWorkers':
         return self
@@ -120,8 +136,9 @@ class FoldWorkers:
 
         """
         options = {k: v for k, v in options.items() if k != 'frame_cache'}
-        future = self._pool.submit(
-            _worker_fit, (fit, model_cls, candidate, set_key, train, held_out, phases, options))
+        future = self._pool.submit(_worker_fit, (
+            fit, model_cls, candidate, set_key, self._refs(train), self._refs(held_out), phases,
+            options))
 
         def result() -> tuple[float, str, float]:
             try:
