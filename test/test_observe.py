@@ -23,12 +23,15 @@ from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (
     calibrate_observation,
     conditioned_on,
+    duration_estimate,
     duration_grid,
+    DURATION_RATES,
     duration_terms,
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
     logsumexp,
+    median_duration,
     observation_noise,
     observed_part,
     Trust,
@@ -110,6 +113,21 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
         assert np.allclose(fast, reference, rtol=1e-9, atol=1e-9)
         terms = duration_terms(fitted, test.frames, times, states)
         assert np.array_equal(terms[0], grid) and np.allclose(terms[2], reference, rtol=1e-9)
+
+
+def test_the_duration_is_the_posterior_median_not_its_mode(model):
+    # masses 0.1, 0.3, 0.2, 0.4: the mode is 4 s, the median 3 s (cumulative 0.1, 0.4, 0.6)
+    grid, mass = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.1, 0.3, 0.2, 0.4])
+    assert median_duration(grid, np.log(mass)) == 3.0
+    assert median_duration(grid, np.log(mass) - 5e3) == 3.0  # far below exp's range
+    half = np.log([0.5, 0.5])[[0, 1, 1, 1]] + [0.0, -np.inf, -np.inf, 0.0]
+    assert median_duration(grid, half) == 1.0  # half the mass reached at 1 s: the first
+    # through duration_estimate (one component): the tempered posterior p(T) p(y | T)^rate
+    log_prior, loglik = np.log(np.full(4, 0.25)), np.log(mass)[None]
+    assert duration_estimate(model, grid, log_prior, loglik)[0] == 3.0  # uncalibrated: rate 1
+    assert duration_estimate(model, grid, log_prior, 40 * loglik, rate=1 / 40)[0] == 3.0
+    assert duration_estimate(model, grid, log_prior, loglik, rate=0.0)[0] == 2.0  # the prior
+    assert DURATION_RATES[0] == 0.0 and np.all(np.diff(DURATION_RATES) > 0)  # simplest first
 
 
 def turning(demo):

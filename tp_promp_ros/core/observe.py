@@ -24,12 +24,15 @@ the motion start):
    *joint* distribution of the observed positions in the world: each frame's joint marginal
    over the observed phases (weights integrated out, eq. 8) mapped to the world and the frames
    fused by one product of Gaussians (eq. 9), so the observation is scored once, not once per
-   frame.  The duration is the mode of the generalised posterior p(T) p(y | T)^eta, the
+   frame.  The duration is the median of the generalised posterior p(T) p(y | T)^eta, the
    learning rate eta in [0, 1] chosen by leave-one-demo-out phase error (step 3; SafeBayes,
    Grunwald 2012): a covariance learned from a few demos is overconfident about the shape of
-   the motion, and eta = 0 (the prior) is kept when the observation misleads the held-out
-   demos.  The mixture weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is
-   recognised).
+   the motion (its log-likelihood spans hundreds to thousands of nats over the durations, so
+   the rates reach down to 4^-7), and eta = 0 (the prior) is kept when the observation
+   misleads the held-out demos.  The median, not the mode: the loss is the absolute phase
+   error |t_n / T - z_n|, whose posterior expectation the median of the phase t_n / T
+   minimises, and that is t_n over the median of T (t_n / T is monotone in T).  The mixture
+   weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is recognised).
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
    via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
    a copy of the same observation, so each copy carries 1 / R of its information (R frames;
@@ -45,7 +48,10 @@ the motion start):
 3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, and whether
    the end is kept, are chosen by leave-one-demo-out on the training demos, the way
    ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
-   model fit on the others (duration unknown), and, per fraction, among no conditioning and
+   model fit on the others (duration unknown).  The learning rate of eq. O1 is the simplest
+   (eta = 0, then the smallest) within :data:`MARGIN` paired standard errors of the lowest
+   mean phase error over all these cases (:func:`simplest_within_margin`).  Then, per
+   fraction, among no conditioning and
    :data:`TRUST_SCALES` x (end kept, plain) whose mean end error plus :data:`MARGIN` paired
    standard errors is at most the static prediction's (:func:`keeps_end`), the simplest
    candidate (no conditioning, then less trust, the end kept before plain) within
@@ -90,8 +96,8 @@ MAX_OBSERVED = 16
 #: the model's own noise).
 TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
 #: Learning rates of the duration's generalised posterior p(T) p(y | T)^rate (eq. O1) the
-#: leave-one-demo-out rule chooses among; 0: the prior alone.
-DURATION_RATES = (1.0, 0.25, 0.0625, 0.015625, 0.0)
+#: leave-one-demo-out rule chooses among, simplest first: 0 (the prior alone), then 4^-7 .. 1.
+DURATION_RATES = (0.0, *(4.0**-k for k in range(7, -1, -1)))
 #: Paired standard errors within which the simplest trust is taken, as ``fit_auto``'s
 #: ``auto_margin`` (core/auto.py MARGIN) takes the simplest settings.
 MARGIN = 0.75
@@ -474,20 +480,42 @@ def duration_estimate(
     """
     Return the duration (s), the mode weights (C,) and log p(y) from :func:`duration_terms`.
 
-    The duration is the mode of p(T) p(y | T)^rate (eq. O1; rate 1: the posterior, 0: the
-    prior's mode; default the calibrated rate, 1 if never calibrated): a generalised posterior
-    whose learning rate is chosen on held-out demos (SafeBayes, Grunwald 2012), since a
-    covariance learned from a few demos is overconfident about the motion's shape.  The mode
-    weights are p(c | y) = sum_T p(c, T | y), the durations integrated out with their prior;
-    log p(y) integrates the durations and modes.
+    The duration is the median of p(T) p(y | T)^rate over the grid (eq. O1; rate 1: the
+    posterior, 0: the prior's median; default the calibrated rate, 1 if never calibrated): a
+    generalised posterior whose learning rate is chosen on held-out demos (SafeBayes, Grunwald
+    2012), since a covariance learned from a few demos is overconfident about the motion's
+    shape; the median, as it minimises the expected absolute phase error (module docstring).
+    The mode weights are p(c | y) = sum_T p(c, T | y), the durations integrated out with
+    their prior; log p(y) integrates the durations and modes.
     """
     if rate is None:
         rate = model.summary.get(TRUST_KEY, {}).get('duration_rate', 1.0)
     log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
     total = logsumexp(log_joint)  # log p(y)
     mixed = logsumexp(log_joint, axis=0) - log_prior  # log p(y | T), (G,)
-    g = int(np.argmax(log_prior + rate * mixed))
-    return float(grid[g]), np.exp(logsumexp(log_joint, axis=1) - total), float(total)
+    return (median_duration(grid, log_prior + rate * mixed),  # eq. O1
+            np.exp(logsumexp(log_joint, axis=1) - total), float(total))
+
+
+def median_duration(grid: np.ndarray, log_mass: np.ndarray) -> float:
+    """
+    Return the median of a posterior over candidate durations (eq. O1).
+
+    Parameters
+    ----------
+    grid : array, shape (G,)
+        The durations, s, non-decreasing (:func:`duration_grid`).
+    log_mass : array, shape (G,)
+        Their unnormalised log posterior mass.
+
+    Returns
+    -------
+    float
+        The first duration whose cumulative mass reaches half the total.
+
+    """
+    mass = np.cumsum(np.exp(log_mass - np.max(log_mass)))  # shifted: no overflow
+    return float(grid[int(np.searchsorted(mass, 0.5 * mass[-1]))])
 
 
 def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
@@ -622,9 +650,12 @@ def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float 
     Parameters
     ----------
     rest : array, shape (N, J)
-        Held-out rest-of-motion errors of J candidates, simplest first, on N demos.
+        Held-out errors of J candidates, simplest first, on N demos (or cases): the
+        rest-of-motion errors of the trusts (eq. O3), the phase errors of the duration's
+        learning rates (eq. O1).
     allowed : array of bool, shape (J,)
-        The candidates that keep the end (the best is taken among these).
+        The candidates that may be chosen, e.g. those that keep the end (the best is taken
+        among these).
     margin : float
         Paired standard errors.
 
@@ -657,11 +688,11 @@ def calibrate_observation(
     Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
     with this model's basis, frame set, components and up axis) observes the first
     ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
-    (eq. O1) of lowest mean phase error is kept; with it, the model is conditioned with
-    every :class:`Trust` of ``scales`` x (end kept, plain), and not at all, and the
-    rest-of-motion and end errors of each, and of the static prediction, are taken per demo and
-    fraction.  Kept per fraction: :func:`simplest_within_margin` among the candidates that keep
-    the end (:func:`keeps_end`).
+    (eq. O1) is chosen by the phase errors (:func:`simplest_within_margin`); with it, the
+    model is conditioned with every :class:`Trust` of ``scales`` x (end kept, plain), and not
+    at all, and the rest-of-motion and end errors of each, and of the static prediction, are
+    taken per demo and fraction.  Kept per fraction: :func:`simplest_within_margin` among the
+    candidates that keep the end (:func:`keeps_end`).
 
     Parameters
     ----------
@@ -676,8 +707,9 @@ def calibrate_observation(
     fractions : sequence of float
         Observed fractions of each held-out demo.
     rates : sequence of float
-        Candidate learning rates of the duration's posterior (eq. O1); the one of lowest mean
-        phase error of the held-out demos' last observed samples is kept (the first of equals).
+        Candidate learning rates of the duration's posterior (eq. O1), simplest first; kept:
+        :func:`simplest_within_margin` of the phase errors of the held-out demos' last
+        observed samples.
 
     Returns
     -------
@@ -711,11 +743,12 @@ def calibrate_observation(
             terms = duration_terms(fold, held_out.frames, t, y)
             estimates = [duration_estimate(fold, *terms, rate) for rate in rates]
             cases.append((fold, held_out, truth, static, t, y, estimates))
-    # the duration's learning rate: the lowest mean phase error of the held-out demos
+    # the duration's learning rate: the simplest within the margin of the lowest mean phase
+    # error of the held-out demos (rates simplest first)
     phase_errors = np.array([[abs(min(t[-1] / e[0], 1.0) - t[-1] / demo.duration)
                               for e in estimates]
                              for _, demo, _, _, t, _, estimates in cases])
-    v = int(np.argmin(phase_errors.mean(axis=0)))
+    v = simplest_within_margin(phase_errors, np.ones(len(rates), dtype=bool))
     # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
     errors = np.zeros((len(cases), len(candidates) + 1, 2))
     for i, (fold, held_out, truth, static, t, y, estimates) in enumerate(cases):
