@@ -30,6 +30,7 @@ from tp_promp_ros.core.observe import (
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
+    keeps_end,
     logsumexp,
     median_duration,
     observation_noise,
@@ -185,6 +186,19 @@ def test_calibrated_trust_keeps_the_end_on_a_held_out_demo(reaches, model, tmp_p
     loaded = load_model(save_model(calibrated, tmp_path / 'm.npz'), TPProMP)
     again = loaded.observe(test.frames, times, states)
     assert again.trust == seen.trust and again.duration == seen.duration
+
+
+def test_an_end_is_kept_only_if_it_is_at_every_fraction():
+    static = np.array([0.010, 0.020, 0.030, 0.040])  # end errors (m) of 4 held-out demos
+    better, worse = static - [0.002, 0.003, 0.002, 0.003], static + [0.004, 0.006, 0.004, 0.006]
+    # candidates: as static (an end-keeping update), better at 10 %, better then worse
+    end = np.array([np.column_stack([static, better, better, static]),
+                    np.column_stack([static, better, worse, static])])  # (F, N, J + 1)
+    assert keeps_end(end[:1]).tolist() == [True, True, True]  # one fraction: all kept
+    assert keeps_end(end).tolist() == [True, True, False]
+    # within the margin: mean 0.5 mm better, paired SE 0.87 mm; 0.75 SE is 0.65 mm
+    noisy = np.column_stack([static, static + [-0.002, 0.001, -0.002, 0.001], static])
+    assert keeps_end(noisy[None]).tolist() == [True, False]
 
 
 def test_a_mixture_recognises_the_mode_being_executed():

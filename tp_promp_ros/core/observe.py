@@ -51,17 +51,20 @@ the motion start):
    model fit on the others (duration unknown).  The learning rate of eq. O1 is the simplest
    (eta = 0, then the smallest) within :data:`MARGIN` paired standard errors of the lowest
    mean phase error over all these cases (:func:`simplest_within_margin`).  Then, per
-   fraction, among no conditioning and
-   :data:`TRUST_SCALES` x (end kept, plain) whose mean end error plus :data:`MARGIN` paired
-   standard errors is at most the static prediction's (:func:`keeps_end`), the simplest
-   candidate (no conditioning, then less trust, the end kept before plain) within
-   :data:`MARGIN` paired standard errors of the lowest mean rest-of-motion error is kept
-   (:func:`simplest_within_margin`); :func:`observe` uses the choice of the fraction
-   nearest its estimated phase.  Why: with 5 - 8 demos the learned start -> end correlations
-   are partly noise (the plain update drags the goal: issue 21), yet on some tasks they are
-   real and the plain update improves the end as well; which holds is a property of the
-   demos, which only held-out demos measure, and a margin keeps a choice the held-out demos
-   cannot tell from no conditioning from being taken.
+   fraction, among no conditioning and :data:`TRUST_SCALES` x (end kept, plain) whose mean
+   end error plus :data:`MARGIN` paired standard errors is at most the static prediction's
+   at every fraction (:func:`keeps_end`), the simplest candidate (no conditioning, then less
+   trust, the end kept before plain) within :data:`MARGIN` paired standard errors of the
+   lowest mean rest-of-motion error is kept (:func:`simplest_within_margin`);
+   :func:`observe` uses the choice of the fraction nearest its estimated phase.  Why: with
+   5 - 8 demos the learned start -> end correlations are partly noise (the plain update drags
+   the goal: issue 21), yet on some tasks they are real and the plain update improves the
+   end as well; which holds is a property of the demos, which only held-out demos measure,
+   and a margin keeps a choice the held-out demos cannot tell from no conditioning from being
+   taken.  Every fraction: the plain update at a trust moves the goal through the same
+   correlations whatever was observed, so held-out ends that a fraction leaves as good and
+   another makes worse say those correlations are chance, not that the first fraction is
+   safe.
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
@@ -621,26 +624,32 @@ def errors_after(
 
 def keeps_end(end: np.ndarray, margin: float = MARGIN) -> np.ndarray:
     """
-    Return which candidates keep the end: mean error + ``margin`` paired SE <= the static one.
+    Return which candidates keep the end at every fraction (eq. O3).
+
+    Kept at a fraction: mean error + ``margin`` paired SE <= the static one's.  At every
+    fraction: the plain update at a trust moves the goal through the same learned
+    correlations whatever was observed, so an end kept at one fraction and made worse at
+    another says those correlations are chance.
 
     Parameters
     ----------
-    end : array, shape (N, J + 1)
-        Held-out end errors of J candidates and, last, of the static prediction, on N demos.
+    end : array, shape (F, N, J + 1)
+        Held-out end errors of J candidates and, last, of the static prediction, on N demos,
+        per observed fraction.
     margin : float
         Paired standard errors.
 
     Returns
     -------
     array of bool, shape (J,)
-        mean(end_j) + margin se_j <= mean(end_static) (to :data:`END_TOLERANCE`), se_j =
-        sd(end_j - end_static) / sqrt(N): an end the held-out demos cannot tell from a worse
-        one is not kept.
+        At every fraction mean(end_j) + margin se_j <= mean(end_static) (to
+        :data:`END_TOLERANCE`), se_j = sd(end_j - end_static) / sqrt(N): an end the held-out
+        demos cannot tell from a worse one is not kept.
 
     """
-    diff = end[:, :-1] - end[:, -1:]
-    se = diff.std(axis=0, ddof=1) / math.sqrt(len(end))
-    return diff.mean(axis=0) + margin * se <= END_TOLERANCE
+    diff = end[..., :-1] - end[..., -1:]  # (F, N, J)
+    se = diff.std(axis=1, ddof=1) / math.sqrt(end.shape[1])
+    return np.all(diff.mean(axis=1) + margin * se <= END_TOLERANCE, axis=0)
 
 
 def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float = MARGIN) -> int:
@@ -692,7 +701,7 @@ def calibrate_observation(
     model is conditioned with every :class:`Trust` of ``scales`` x (end kept, plain), and not
     at all, and the rest-of-motion and end errors of each, and of the static prediction, are
     taken per demo and fraction.  Kept per fraction: :func:`simplest_within_margin` among the
-    candidates that keep the end (:func:`keeps_end`).
+    candidates that keep the end (:func:`keeps_end`) at every fraction.
 
     Parameters
     ----------
@@ -762,7 +771,8 @@ def calibrate_observation(
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
     rest, end = errors.reshape(len(demos), len(fractions), -1, 2).transpose(3, 1, 0, 2)
-    chosen = [candidates[simplest_within_margin(rest[f, :, :-1], keeps_end(end[f]))]
+    allowed = keeps_end(end)  # at every fraction (eq. O3)
+    chosen = [candidates[simplest_within_margin(rest[f, :, :-1], allowed)]
               for f in range(len(fractions))]
     table: dict[str, Any] = {
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
