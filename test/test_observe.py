@@ -23,12 +23,16 @@ from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (
     calibrate_observation,
     conditioned_on,
+    duration_estimate,
     duration_grid,
+    DURATION_RATES,
     duration_terms,
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
+    keeps_end,
     logsumexp,
+    median_duration,
     observation_noise,
     observed_part,
     Trust,
@@ -112,6 +116,21 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
         assert np.array_equal(terms[0], grid) and np.allclose(terms[2], reference, rtol=1e-9)
 
 
+def test_the_duration_is_the_posterior_median_not_its_mode(model):
+    # masses 0.1, 0.3, 0.2, 0.4: the mode is 4 s, the median 3 s (cumulative 0.1, 0.4, 0.6)
+    grid, mass = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.1, 0.3, 0.2, 0.4])
+    assert median_duration(grid, np.log(mass)) == 3.0
+    assert median_duration(grid, np.log(mass) - 5e3) == 3.0  # far below exp's range
+    half = np.log([0.5, 0.5])[[0, 1, 1, 1]] + [0.0, -np.inf, -np.inf, 0.0]
+    assert median_duration(grid, half) == 1.0  # half the mass reached at 1 s: the first
+    # through duration_estimate (one component): the tempered posterior p(T) p(y | T)^rate
+    log_prior, loglik = np.log(np.full(4, 0.25)), np.log(mass)[None]
+    assert duration_estimate(model, grid, log_prior, loglik)[0] == 3.0  # uncalibrated: rate 1
+    assert duration_estimate(model, grid, log_prior, 40 * loglik, rate=1 / 40)[0] == 3.0
+    assert duration_estimate(model, grid, log_prior, loglik, rate=0.0)[0] == 2.0  # the prior
+    assert DURATION_RATES[0] == 0.0 and np.all(np.diff(DURATION_RATES) > 0)  # simplest first
+
+
 def turning(demo):
     """Return the demo with a quaternion turning 0.6 rad about z along it (7-D)."""
     angle = 0.6 * demo.phase[:, None]
@@ -167,6 +186,19 @@ def test_calibrated_trust_keeps_the_end_on_a_held_out_demo(reaches, model, tmp_p
     loaded = load_model(save_model(calibrated, tmp_path / 'm.npz'), TPProMP)
     again = loaded.observe(test.frames, times, states)
     assert again.trust == seen.trust and again.duration == seen.duration
+
+
+def test_an_end_is_kept_only_if_it_is_at_every_fraction():
+    static = np.array([0.010, 0.020, 0.030, 0.040])  # end errors (m) of 4 held-out demos
+    better, worse = static - [0.002, 0.003, 0.002, 0.003], static + [0.004, 0.006, 0.004, 0.006]
+    # candidates: as static (an end-keeping update), better at 10 %, better then worse
+    end = np.array([np.column_stack([static, better, better, static]),
+                    np.column_stack([static, better, worse, static])])  # (F, N, J + 1)
+    assert keeps_end(end[:1]).tolist() == [True, True, True]  # one fraction: all kept
+    assert keeps_end(end).tolist() == [True, True, False]
+    # within the margin: mean 0.5 mm better, paired SE 0.87 mm; 0.75 SE is 0.65 mm
+    noisy = np.column_stack([static, static + [-0.002, 0.001, -0.002, 0.001], static])
+    assert keeps_end(noisy[None]).tolist() == [True, False]
 
 
 def test_a_mixture_recognises_the_mode_being_executed():
