@@ -65,7 +65,7 @@ learner_node:
     # Fewest demos to train on after reading and preprocessing; fewer: ERROR, the model file stays.
     min_demos: 4
     # Most demos to train on (read from the bags); more: ERROR, training refused, the model file
-    # stays.  auto validates every candidate on all of them: about 40 s for 50 demos on 2 busy cores.
+    # stays.  auto validates every candidate on all of them: about 7 - 11 s for 50 demos on 2 cores.
     max_demos: 60
     # With auto and more than 10 demos: processes the validation's fits run in, at nice +10 so
     # the predictor keeps its cores; 0: one per core the learner may use, 1: in the learner.

@@ -267,7 +267,7 @@ LEARNER = {
         None,
         'demos',
         'Most demos to train on, read from the bags (auto validates every candidate on them: '
-        'about 40 s for 50 demos on 2 busy cores); more: ERROR, training refused, model file '
+        'about 7 - 11 s for 50 demos on 2 cores); more: ERROR, training refused, model file '
         'kept.',
         low=2,
         high=1000,
