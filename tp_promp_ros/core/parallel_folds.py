@@ -55,7 +55,8 @@ _worker_cache = FrameCache()
 
 
 def _start_worker(demos: list[Demo]) -> None:
-    os.nice(NICENESS)
+    if hasattr(os, 'nice'):  # not on Windows
+        os.nice(NICENESS)
     _worker_demos[:] = demos
 
 

@@ -312,6 +312,13 @@ def _preprocessed(config, demos, skipped, untouched, reasons):
     return result.demos, result.report, len(result.report.rows) + len(skipped)
 
 
+def usable_cores():
+    """Return the number of cores this process may run on (all of the machine's off Linux)."""
+    if hasattr(os, 'sched_getaffinity'):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def _fit(config, demos, vary, progress, notes):
     """
     Fit: (model, the auto choice's preprocessing report or None).
@@ -330,7 +337,7 @@ def _fit(config, demos, vary, progress, notes):
             poly_order=config.poly_order,
             progress=progress and auto_select.ProgressLines(progress),
             margin=config.auto_margin,
-            workers=config.training_workers or len(os.sched_getaffinity(0)),
+            workers=config.training_workers or usable_cores(),
             **fit_options,
         )
     if config.auto:
