@@ -332,6 +332,7 @@ def test_training_errors_say_which_option_is_wrong(tmp_path):
         ({'min_demos': 1}, 'min_demos must be >= 2, got 1'),
         ({'max_demos': 1}, r'max_demos must lie in \[2, 1000\], got 1'),
         ({'min_demos': 8, 'max_demos': 6}, 'min_demos 8 exceeds max_demos 6: no number of demos'),
+        ({'training_workers': -1}, r'training_workers must lie in \[0, 256\], got -1'),
         ({'outlier_min_set': 2}, 'outlier_min_set must be >= 3 demos, got 2'),
         ({'outlier_max_fraction': 1.0}, r'outlier_max_fraction must lie in \[0, 1\), got 1.0'),
         (
