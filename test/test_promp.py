@@ -528,3 +528,36 @@ def test_em_with_the_block_inverse_equals_em_with_potri(monkeypatch):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
     np.testing.assert_allclose(fast.summary['objective'], reference.summary['objective'],
                                rtol=1e-12)
+
+
+def test_mean_step_equals_the_dense_normal_equations():
+    """
+    The ECME mean step equals (sum_n S_n H_n) delta = sum_n S_n e_n formed densely.
+
+    Full covariance, every demo at phases of its own, 300 weights: H_n = diag(1 / noise_var)
+    kron G_n as a dense matrix, e_n = Phi_n^T R^-1 (y_n - Phi_n mean) from the statistics; the
+    basis' two directions no phase reaches (the polynomial terms, nearly spanned by the RBFs)
+    get the scale of the rest and a zero step.
+    """
+    from tp_promp_ros.core.promp import _mean_step, NULL_RTOL
+    rng = np.random.default_rng(5)
+    basis = Basis()
+    true = random_promp(rng, M=12, basis=basis)
+    zs = [np.linspace(0, 1, rng.integers(20, 31)) ** 1.1 for _ in range(6)]
+    trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs]
+    fit = ProMP.fit(trajs, basis, max_iter=2, tol=0.0)
+    stats = Statistics(basis, trajs)
+    mean, noise = fit.mean + 0.01 * rng.standard_normal(fit.n_weights), fit.noise_var
+    post = posterior(stats, mean, fit.cov, noise)
+    weights = rng.uniform(0.5, 1.5, len(trajs))
+    H = [np.kron(np.diag(1 / noise), G) for G in stats.G]
+    e = [(B / noise).T.reshape(-1) - h @ mean for B, h in zip(stats.B, H)]
+    S = post.S[post.group]
+    SH = sum(w * s @ h for w, s, h in zip(weights, S, H))
+    lam, U = np.linalg.eigh(np.tensordot(weights, stats.G, 1))
+    null = U[:, lam <= NULL_RTOL * lam.max()]
+    assert null.shape[1] == 2
+    SH += weights.sum() * np.kron(np.eye(12), null @ null.T)
+    want = np.linalg.solve(SH, sum(w * s @ e_n for w, s, e_n in zip(weights, S, e)))
+    got = _mean_step(stats, post, mean, noise, weights)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())

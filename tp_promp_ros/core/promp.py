@@ -146,8 +146,7 @@ class _Posterior:
     The E-step's result: q(w_n) = N(m[n], S[group[n]]) and log p(y_n | theta) per demo.
 
     S holds one covariance per distinct G_n, full (G, p, p) or per-dimension
-    blocks (G, M, K, K); cov_inv and logdet_cov are those of the weight covariance; e[n] =
-    Phi_n^T R^-1 (y_n - Phi_n mean), (N, p).
+    blocks (G, M, K, K); cov_inv and logdet_cov are those of the weight covariance.
     """
 
     def __init__(
@@ -158,10 +157,9 @@ class _Posterior:
         loglik: np.ndarray,
         cov_inv: np.ndarray,
         logdet_cov: float,
-        e: np.ndarray,
     ) -> None:
         self.m, self.S, self.group, self.loglik = m, S, group, loglik
-        self.cov_inv, self.logdet_cov, self.e = cov_inv, logdet_cov, e
+        self.cov_inv, self.logdet_cov = cov_inv, logdet_cov
 
     def group_sum(self, x: np.ndarray) -> np.ndarray:
         """X (N, ...) summed over each group of demos sharing S, (G, ...)."""
@@ -248,7 +246,7 @@ def posterior(
     ) / noise_var
     logdet = stats.T * np.log(noise_var).sum() + logdet_cov + logdet_P[stats.group]
     loglik = -0.5 * (rr.sum(axis=1) - eSe + logdet + stats.T * M * LOG_2PI)
-    return _Posterior(m, S, stats.group, loglik, cov_inv, logdet_cov, e.reshape(N, p))
+    return _Posterior(m, S, stats.group, loglik, cov_inv, logdet_cov)
 
 
 def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
@@ -366,7 +364,7 @@ def _mean_step(
         stats.G[stats.first][:, None] / noise_var[None, :, None, None]
     )  # (G, M, K, K) blocks of H_g
     gw = post.group_weights(weights)
-    we = post.group_sum(weights[:, None] * post.e)  # (G, p)
+    rhs = weights @ (post.m - mean)  # sum_n w_n S_n e_n, S_n e_n = m_n - mean: no pass over S_n
     lam, U = np.linalg.eigh(np.tensordot(gw, stats.G[stats.first], 1))
     null = U[:, lam <= NULL_RTOL * lam.max()]  # (K, n_null)
     # sum_n w_n S_n H_n is zero on the null directions; give them the scale of the rest, and a zero
@@ -375,8 +373,7 @@ def _mean_step(
     try:
         if post.S.ndim == 4:  # block-diagonal cov: one system per dim
             SH = np.tensordot(gw, post.S @ Hb, 1) + flat  # sum_g w_g S_g H_g, per dim
-            rhs = np.einsum('gmkl,gml->mk', post.S, we.reshape(-1, M, K))
-            return np.linalg.solve(SH, rhs[..., None])[..., 0].reshape(p)
+            return np.linalg.solve(SH, rhs.reshape(M, K, 1))[..., 0].reshape(p)
         SH = np.zeros((M, p, K))
         for g, S in enumerate(post.S):
             SH += gw[g] * (
@@ -385,7 +382,7 @@ def _mean_step(
         SH = SH.transpose(1, 0, 2).reshape(p, p)
         if null.size:
             SH += np.kron(np.eye(M), flat)
-        return np.linalg.solve(SH, np.einsum('gpq,gq->p', post.S, we))
+        return np.linalg.solve(SH, rhs)
     except np.linalg.LinAlgError:
         raise CovarianceError('EM mean step: the normal equations are singular') from None
 
@@ -454,9 +451,7 @@ def em(
     history, changes = [], []
     for _ in range(max_iter):
         post = posterior(stats, mean, cov, noise_var)
-        trace = np.sum(
-            post.cov_inv * (S0 if cov.ndim == 2 else S0_blocks)
-        )  # tr(cov^-1 S0), S0 symmetric
+        trace = np.vdot(post.cov_inv, S0 if cov.ndim == 2 else S0_blocks)  # tr(cov^-1 S0)
         history.append(
             float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace)
         )
