@@ -70,7 +70,11 @@ check compares each fit with 500 iterations.
 
 Timings are medians over repeats (min beside it); PASS/MISS against the
 issue's targets is judged on the median.  --threads N sets
-OPENBLAS_NUM_THREADS before numpy loads.
+OPENBLAS_NUM_THREADS before numpy loads.  The process keeps its freed memory
+as the nodes do (tp_promp_ros.freed_memory): otherwise a realistic fit's
+300 x 300 arrays come back from the kernel page by page, 1200 - 2500 page
+faults and 3 - 7 ms of system time per fit; --plain-malloc measures with
+glibc's default thresholds instead (the figures before 2026-12-24).
 """
 
 import argparse
@@ -111,6 +115,7 @@ from tp_promp_ros.datasets.realistic import REALISTIC, realistic_recordings  # n
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place  # noqa: E402
 from tp_promp_ros.datasets.synthetic import pick_and_place_scene  # noqa: E402
+from tp_promp_ros.freed_memory import keep_freed_memory  # noqa: E402
 
 N_DISTRACTORS, RATE_HZ, VIA_STD, D = 2, 30.0, 0.01, 3
 N_SCENES = 64
@@ -467,7 +472,10 @@ def main():
     ap.add_argument('--realistic', type=int, default=6,
                     help='demos of the realistic shape (default 6; 0 skips it)')
     ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--plain-malloc', action='store_true',
+                    help="glibc's default malloc thresholds (freed memory handed back)")
     args = ap.parse_args()
+    kept = not args.plain_malloc and keep_freed_memory()
     shapes = args.shape or [(6, 23), (10, 100)]
     stop_shapes = [parse_shape(s) for s in args.stop_shapes.split(',') if s.strip()]
 
@@ -480,7 +488,8 @@ def main():
           f'{getattr(movement_primitives, "__version__", "?")}, python {sys.version.split()[0]}')
     threads = os.environ.get('OPENBLAS_NUM_THREADS', 'unset (OpenBLAS default: all cores)')
     print(f'OPENBLAS_NUM_THREADS={threads}, cpu_count={os.cpu_count()}, '
-          f'loadavg at start={tuple(round(x, 2) for x in os.getloadavg())}')
+          f'loadavg at start={tuple(round(x, 2) for x in os.getloadavg())}; freed memory '
+          f'{"kept, as the nodes do" if kept else "handed back (glibc defaults)"}')
     peak_start = peak_flops()
     rows = []
     for shape in shapes:
