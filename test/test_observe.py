@@ -27,6 +27,7 @@ from tp_promp_ros.core.observe import (
     duration_grid,
     DURATION_RATES,
     duration_terms,
+    end_kept,
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
@@ -155,6 +156,27 @@ def test_conditioning_on_the_samples_is_conditioning_on_their_via_points(reaches
         for c, r in zip(fast.components, reference.components):
             assert np.allclose(c.mean, r.mean, rtol=1e-12, atol=1e-12)
             assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
+
+
+def test_the_end_kept_update_is_the_projected_one(reaches, model):
+    # eq. O2 with dense matrices: P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e,
+    # mu_w' = mu_w + P (mu_plain - mu_w), Sigma_w' = Sigma_w - P Y^T Y P^T
+    _, test = reaches
+    times, states = observed_part(test, 0.4)
+    phases = times / test.duration
+    covs = np.broadcast_to(np.eye(3) * 1e-4, (len(phases), 3, 3))
+    plains, _ = model.state_updates(test.frames, phases, states, covs)
+    for promp, plain in zip(model.components, plains):
+        kept = end_kept(promp, plain)
+        H_e = np.kron(np.eye(promp.n_dims), promp.basis(np.ones(1)))  # (M, p)
+        cov = promp.cov
+        P = np.eye(len(cov)) - cov @ H_e.T @ np.linalg.solve(H_e @ cov @ H_e.T, H_e)
+        assert np.allclose(kept.mean, promp.mean + P @ (plain.mean - promp.mean),
+                           rtol=1e-9, atol=1e-12)
+        reference = P @ plain.rows.T @ plain.rows @ P.T
+        assert np.allclose(kept.rows.T @ kept.rows, reference,
+                           rtol=1e-9, atol=1e-9 * np.abs(reference).max())
+        assert kept.log_evidence == plain.log_evidence
 
 
 def test_conditioning_improves_the_rest_and_keeping_the_end_keeps_it(reaches, model):

@@ -534,42 +534,45 @@ def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
     return None if nearest is None else Trust(nearest['scale'], nearest['keep_end'])
 
 
-class EndKeepingProMP(ProMP):
-    """A ProMP whose conditioning leaves the end state's distribution as it is (eq. O2)."""
+def end_kept(promp: ProMP, plain: ViaPointUpdate) -> ViaPointUpdate:
+    """
+    Return a :meth:`.ProMP.via_point_update` confined to the directions the end does not see.
 
-    def via_point_update(
-        self,
-        phases: ArrayLike,
-        values: ArrayLike,
-        covs: ArrayLike,
-        observed: ArrayLike | None = None,
-    ) -> ViaPointUpdate:
-        """
-        Return :meth:`.ProMP.via_point_update` confined to the directions the end does not see.
+    With the plain update's mean mu_w + Sigma_w H^T S^-1 r and rows Y = L^-1 H Sigma_w
+    (S = L L^T), the end-keeping one is mu_w + P (Sigma_w H^T S^-1 r) and Y P^T, with
+    P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (eq. O2); the evidence is the same.
 
-        With the plain update's mean mu_w + Sigma_w H^T S^-1 r and rows Y = L^-1 H Sigma_w
-        (S = L L^T), the end-keeping one is mu_w + P (Sigma_w H^T S^-1 r) and Y P^T, with
-        P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (eq. O2); the evidence is the same.
-        """
-        plain = super().via_point_update(phases, values, covs, observed)
-        M, K = self.n_dims, self.basis.n_features
-        psi = self.basis(np.ones(1))[0]  # (K,)
-        # H_e Sigma_w: row m is psi^T times the K rows of Sigma_w of dimension m
-        end_rows = np.einsum('k,mkp->mp', psi, self.cov.reshape(M, K, -1))
-        end_cov = np.einsum('mlk,k->ml', end_rows.reshape(M, M, K), psi)
-        end_cov += 1e-12 * np.trace(end_cov) / M * np.eye(M)
-        # P^T = I - H_e^T (H_e Sigma_w H_e^T)^-1 H_e Sigma_w; H_e^T x spreads x_m over psi
-        gain = np.linalg.solve(end_cov, end_rows)  # (M, p)
+    Parameters
+    ----------
+    promp : ProMP
+        The ProMP conditioned, p = M K weights.
+    plain : ViaPointUpdate
+        Its plain update: mean (p,), rows (n, p).
 
-        def keep_end(v: np.ndarray) -> np.ndarray:  # v P^T for rows v (..., p)
-            seen = np.einsum('...mk,k->...m', v.reshape(v.shape[:-1] + (M, K)), psi)
-            return v - seen @ gain
+    Returns
+    -------
+    ViaPointUpdate
+        The end-keeping update: mean (p,), rows (n, p), the plain evidence.
 
-        return ViaPointUpdate(
-            self.mean + keep_end((plain.mean - self.mean)[None])[0],
-            keep_end(plain.rows),
-            plain.log_evidence,
-        )
+    """
+    M, K = promp.n_dims, promp.basis.n_features
+    psi = promp.basis(np.ones(1))[0]  # (K,)
+    # H_e Sigma_w: row m is psi^T times the K rows of Sigma_w of dimension m (matrix-vector
+    # products, not einsums: this runs per mode on every observed update)
+    end_rows = psi @ promp.cov.reshape(M, K, -1)  # (M, p)
+    end_cov = end_rows.reshape(M, M, K) @ psi
+    end_cov += 1e-12 * np.trace(end_cov) / M * np.eye(M)
+    # P^T = I - H_e^T (H_e Sigma_w H_e^T)^-1 H_e Sigma_w; H_e^T x spreads x_m over psi
+    gain = np.linalg.solve(end_cov, end_rows)  # (M, p)
+
+    def keep_end(v: np.ndarray) -> np.ndarray:  # v P^T for rows v (n, p)
+        return v - (v.reshape(len(v), M, K) @ psi) @ gain
+
+    return ViaPointUpdate(
+        promp.mean + keep_end((plain.mean - promp.mean)[None])[0],
+        keep_end(plain.rows),
+        plain.log_evidence,
+    )
 
 
 def conditioned_on(
@@ -580,7 +583,7 @@ def conditioned_on(
     Return the model conditioned on the observed states at their phases (eq. O2).
 
     Covariance s R sigma^2 per frame (:func:`observation_noise`), plainly or keeping the end
-    (:class:`EndKeepingProMP`); trust None: not conditioned.  The result has the mixture
+    (:func:`end_kept`); trust None: not conditioned.  The result has the mixture
     weights ``weights`` and the duration ``duration``.
     """
     components = model.components
@@ -589,15 +592,10 @@ def conditioned_on(
         # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
         variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
         covs = np.broadcast_to(np.diag(variances), (len(phases), model.dim, model.dim))
-        if trust.keep_end:
-            model = type(model)(
-                [EndKeepingProMP(c.basis, c.mean, c.cov, c.noise_var, c.summary)
-                 for c in components],
-                model.mixture_weights, model.frames, model.object_names, model.dim,
-                model.duration, model.up, model.summary, model.frame_set,
-            )
         updates, _ = model.state_updates(object_poses, phases, states, covs)
-        components = tuple(c.updated(u) for c, u in zip(model.components, updates))
+        if trust.keep_end:
+            updates = [end_kept(c, u) for c, u in zip(components, updates)]
+        components = tuple(c.updated(u) for c, u in zip(components, updates))
     return type(model)(
         components, weights, model.frames, model.object_names, model.dim, duration, model.up,
         {**model.summary, 'observed': len(phases)}, model.frame_set,
