@@ -37,7 +37,9 @@ from tp_promp_ros.core import fuse_frames
 from tp_promp_ros.core import tppromp as tppromp_module
 from tp_promp_ros.core.demos import check_frame_poses
 from tp_promp_ros.core.errors import RangeError
-from tp_promp_ros.core.fusion import fuse_positions, inverse_spd, product_of_gaussians, to_world
+from tp_promp_ros.core.fusion import (
+    fuse_positions, gain_product, inverse_spd, product_of_gaussians, to_world,
+)
 from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.datasets.synthetic import extrapolation_split_with_truth, pick_and_place
 
@@ -372,6 +374,39 @@ def test_product_of_identical_gaussians_keeps_the_mean_and_halves_the_covariance
                                          np.stack([precision, precision], 1))
     np.testing.assert_allclose(f_mean, mean, atol=1e-12)
     np.testing.assert_allclose(f_cov, cov / 2, atol=1e-12)
+
+
+@pytest.mark.parametrize('R', [1, 2, 3])
+def test_the_gain_product_is_the_product_of_gaussians(R):
+    rng = np.random.default_rng(R)
+    A = rng.standard_normal((5, R, 7, 7))
+    covs = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(7)
+    means = rng.standard_normal((5, R, 7))
+    want_mean, want_cov = product_of_gaussians(means, np.linalg.inv(covs))
+    mean, cov = gain_product(means, covs)
+    np.testing.assert_allclose(mean, want_mean, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(cov, want_cov, rtol=1e-10, atol=1e-12)
+    assert np.array_equal(cov, np.swapaxes(cov, -1, -2))
+    with pytest.raises(CovarianceError, match='singular'):
+        gain_product(np.zeros((1, 2, 7)), np.zeros((1, 2, 7, 7)))
+
+
+def test_a_7d_plan_fuses_its_frames_as_the_precisions_do(demos, scene):
+    # PredictionPlan._fused for 7-D states (gain_product) against fuse_frames' information form
+    def turning(demo):  # a quaternion turning 0.6 rad about z along the demo
+        half = 0.3 * demo.phase[:, None]
+        q = np.hstack([np.zeros((len(half), 2)), np.sin(half), np.cos(half)])
+        return Demo(demo.times, np.hstack([demo.states, q]), demo.frames, demo.name)
+
+    model = TPProMP.fit([turning(d) for d in demos], n_components=2)
+    plan = model.at_phases(Z)
+    for c, mode in enumerate(model.predict_modes(scene, Z)):
+        want_mean, want_cov = fuse_frames(*plan.predict_frames(scene, int(c)), 7)
+        mean, cov = plan._fused(*model.state_maps(scene), c)
+        np.testing.assert_allclose(mean, want_mean, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(cov, want_cov, rtol=1e-9, atol=1e-15)
+        assert np.array_equal(cov, np.swapaxes(cov, -1, -2))
+    assert 'precisions' not in vars(plan)  # a 7-D plan never inverts its covariances
 
 
 # -- against the dense textbook formulas --------------------------------------------------

@@ -18,9 +18,9 @@ The frames' Gaussians in the world and their product (TP-ProMP eq. 8-9), per pha
 Each frame r predicts N(mu_r, Sigma_r) in its own coordinates; mapped to the world it is
 N(M_r mu_r + c_r, M_r Sigma_r M_r^T) (:func:`to_world`), and the frames are fused by the
 product of Gaussians, Sigma = (sum_r Sigma_r^-1)^-1, mu = Sigma sum_r Sigma_r^-1 mu_r
-(:func:`product_of_gaussians`; :func:`fuse_frames` with the quaternion hemispheres of 7-D
-states).  :func:`fuse_positions` is the same for 3-D positions from the frames' local
-information form, the fast path of a prediction plan.
+(:func:`product_of_gaussians`, or :func:`gain_product` from the covariances; :func:`fuse_frames`
+with the quaternion hemispheres of 7-D states).  :func:`fuse_positions` is the same for 3-D
+positions from the frames' local information form, the fast path of a prediction plan.
 """
 
 from __future__ import annotations
@@ -123,8 +123,45 @@ def product_of_gaussians(
     return (cov @ information)[..., 0], cov
 
 
+def gain_product(means: np.ndarray, covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return :func:`product_of_gaussians` of R Gaussians per point from their covariances.
+
+    The product in covariance form, the frames fused one by one: m, C of frames 1..r-1, then
+    m + C S^-1 (m_r - m) and C - C S^-1 C, S = C + C_r (the Kalman update; eq. 9 again).  R - 1
+    solves per point where the information form inverts R + 1 matrices (the R precisions,
+    then their sum): the fusion of a 7-D plan, which has no other use for the precisions.
+    Tested equal to :func:`product_of_gaussians` to rounding.
+
+    Parameters
+    ----------
+    means : array, shape (..., R, D)
+        The R Gaussians' means mu_r.
+    covs : array, shape (..., R, D, D)
+        Their covariances Sigma_r, symmetric positive definite.
+
+    Returns
+    -------
+    mean : array, shape (..., D)
+        The product's mean mu.
+    cov : array, shape (..., D, D)
+        The product's covariance Sigma, symmetric.
+
+    """
+    m, C = means[..., 0, :].copy(), covs[..., 0, :, :]  # a copy: the caller may write m
+    for r in range(1, means.shape[-2]):
+        try:  # C S^-1 = (S^-1 C)^T, C and S symmetric
+            gain = np.swapaxes(np.linalg.solve(C + covs[..., r, :, :], C), -1, -2)
+        except np.linalg.LinAlgError:
+            raise CovarianceError('product of Gaussians: a covariance is singular') from None
+        m = m + (gain @ (means[..., r, :] - m)[..., None])[..., 0]
+        C = C - gain @ C
+    return m, 0.5 * (C + np.swapaxes(C, -1, -2))
+
+
 def fuse_frames(
-    means: np.ndarray, covs: np.ndarray, dim: int, precisions: np.ndarray | None = None
+    means: np.ndarray, covs: np.ndarray, dim: int, precisions: np.ndarray | None = None,
+    by_gain: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """
     Fuse the frames' world Gaussians at each phase (:func:`product_of_gaussians`).
@@ -143,6 +180,9 @@ def fuse_frames(
         D, 3 (position, m) or 7 (position, quaternion x, y, z, w).
     precisions : array, shape (T, R, D, D), optional
         The covariances' inverses, if the caller has them.
+    by_gain : bool
+        Fuse in covariance form (:func:`gain_product`) rather than by the precisions
+        (:func:`product_of_gaussians`); ``precisions`` is then not used.
 
     Returns
     -------
@@ -152,15 +192,18 @@ def fuse_frames(
         The fused covariance.
 
     """
-    if precisions is None:
-        precisions = inverse_spd(covs, 'product of Gaussians')
     if dim == 7:
         q = means[..., 3:]
         tightest = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)
         q_ref = q[np.arange(len(q)), tightest]
         means = means.copy()
         means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
-    mean, cov = product_of_gaussians(means, precisions)
+    if by_gain:
+        mean, cov = gain_product(means, covs)
+    else:
+        if precisions is None:
+            precisions = inverse_spd(covs, 'product of Gaussians')
+        mean, cov = product_of_gaussians(means, precisions)
     if dim == 7:
         mean[:, 3:] = continuous_quaternions(
             mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)

@@ -44,6 +44,7 @@ object poses are given in), quaternions (x, y, z, w), phases in [0, 1].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 import math
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -88,7 +89,9 @@ class PredictionPlan:
     A model's prediction at fixed phases, for any scene (:meth:`TPProMP.at_phases`).
 
     What depends on the phases alone is computed once: each component's frame-local marginals
-    N(Phi mu_w, Phi Sigma_w Phi^T + Sigma_eps) and their information form.  A scene then costs
+    N(Phi mu_w, Phi Sigma_w Phi^T + Sigma_eps) and, for 3-D states, their information form (on
+    first use: a 7-D plan fuses its frames in covariance form, :func:`.fusion.gain_product`).
+    A scene then costs
     the map to the world and the product of Gaussians; via-points cost their conditioning, not
     the marginals again.  A node predicting at the same phases as the objects move keeps one
     plan per model.
@@ -108,9 +111,9 @@ class PredictionPlan:
     covs : array, shape (C, T, R, D, D)
         Their local covariances, observation noise included.
     precisions : array, shape (C, T, R, D, D)
-        The covariances' inverses.
+        The covariances' inverses, computed on first use.
     information : array, shape (C, T, R, D)
-        precisions @ means.
+        precisions @ means, computed on first use.
     conditioned : bool
         Whether it is the plan of the model conditioned on via-points (:meth:`condition`).
 
@@ -128,8 +131,17 @@ class PredictionPlan:
     ) -> None:
         self.model, self.phases, self.basis, self.weights = model, phases, basis, weights
         self.means, self.covs, self.conditioned = means, covs, conditioned
-        self.precisions = inverse_spd(covs, 'frame marginal')
-        self.information = np.einsum('...de,...e->...d', self.precisions, means)
+
+    # the information form is the 3-D fusion's (fuse_positions); a 7-D plan fuses by gains
+    @cached_property
+    def precisions(self) -> np.ndarray:
+        """Return the local covariances' inverses (C, T, R, D, D)."""
+        return inverse_spd(self.covs, 'frame marginal')
+
+    @cached_property
+    def information(self) -> np.ndarray:
+        """Return precisions @ means (C, T, R, D)."""
+        return np.einsum('...de,...e->...d', self.precisions, self.means)
 
     def condition(
         self, object_poses: Mapping[str, RigidTransform], via_points: Sequence[ViaPoint]
@@ -182,10 +194,9 @@ class PredictionPlan:
         """World mean (T, D) and cov (T, D, D) of component c, its frames fused."""
         if self.model.dim == 3:
             return fuse_positions(maps, offsets, self.information[c], self.precisions[c])
-        means, covs = self._world(maps, offsets, c)
-        # M_r is orthogonal, so the world precision is M_r Sigma_r^-1 M_r^T
-        precisions = maps @ self.precisions[c] @ np.swapaxes(maps, -1, -2)
-        return fuse_frames(means, covs, self.model.dim, precisions)
+        # the R - 1 solves of the covariance form, not R + 1 inverses: an observed motion
+        # builds a plan per update (eq. O2)
+        return fuse_frames(*self._world(maps, offsets, c), self.model.dim, by_gain=True)
 
     def predict_modes(self, object_poses: Mapping[str, RigidTransform]) -> list[Mode]:
         """Every mode in this scene, most probable first: see :meth:`TPProMP.predict_modes`."""
