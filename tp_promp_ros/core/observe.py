@@ -297,22 +297,21 @@ def joint_log_likelihood(
     return np.array(out)
 
 
-def gaussian_log_density(residuals: np.ndarray, covs: np.ndarray) -> np.ndarray:
+def gaussian_log_density(bordered: np.ndarray) -> np.ndarray:
     """
-    Return the Gaussian log densities log N(r; 0, S) of residuals under their covariances.
+    Return the Gaussian log densities log N(r; 0, S) from the bordered matrices of r and S.
 
     -0.5 (|L^-1 r|^2 + 2 sum log diag L + N log 2 pi), S = L L^T, from one batched Cholesky
     factor, of the bordered matrix [[S, r], [r^T, c]]: its first N rows are L and its last
     row is [(L^-1 r)^T, sqrt(c - |L^-1 r|^2)] (forward substitution), so any c above
     |L^-1 r|^2 gives L^-1 r; c = :data:`BORDER`, far above the squared residual of any
-    density that is not zero in floating point.
+    density that is not zero in floating point.  Only the lower triangle is read (as
+    np.linalg.cholesky reads it): the last row r^T, not the last column.
 
     Parameters
     ----------
-    residuals : array, shape (..., N)
-        r.
-    covs : array, shape (..., N, N)
-        S, symmetric positive definite.
+    bordered : array, shape (..., N + 1, N + 1)
+        [[S, .], [r^T, c]] in its lower triangle, S symmetric positive definite.
 
     Returns
     -------
@@ -320,15 +319,16 @@ def gaussian_log_density(residuals: np.ndarray, covs: np.ndarray) -> np.ndarray:
         log N(r; 0, S).
 
     """
-    N = residuals.shape[-1]
-    bordered = np.empty(covs.shape[:-2] + (N + 1, N + 1))
-    bordered[..., :N, :N] = covs
-    bordered[..., N, :N] = bordered[..., :N, N] = residuals
-    bordered[..., N, N] = BORDER
+    N = bordered.shape[-1] - 1
     L = np.linalg.cholesky(bordered)
     r = L[..., N, :N]
     logdet = 2 * np.log(np.diagonal(L[..., :N, :N], axis1=-2, axis2=-1)).sum(axis=-1)
     return -0.5 * ((r * r).sum(axis=-1) + logdet + N * math.log(2 * math.pi))
+
+
+def _mirrored(lower: np.ndarray) -> np.ndarray:
+    """Return the symmetric matrices (..., N, N) of these lower triangles."""
+    return np.tril(lower) + np.swapaxes(np.tril(lower, -1), -1, -2)
 
 
 def fused_log_likelihood(
@@ -351,14 +351,18 @@ def fused_log_likelihood(
       frames one by one (m, C of frames 1..r-1, then the Kalman form m + C S^-1 (m_r - m),
       C - C S^-1 C), log Z = sum_{r >= 2} log N(m_r - m; 0, S), S = C + C_r.
 
-    :func:`joint_log_likelihood` is the readable reference (tested equal to rounding); the
-    arguments are its own: the model, the scene, the phases (G, n) under each candidate
-    duration and the observed world positions (n, 3), m; the result is its (C, G).
+    The frames' covariances are formed in their lower block triangle only, dimensions
+    b <= a (6 of the 9 blocks of n x n), straight into the bordered matrices: the Cholesky
+    factor reads no more.  :func:`joint_log_likelihood` is the readable reference (tested
+    equal to rounding); the arguments are its own: the model, the scene, the phases (G, n)
+    under each candidate duration and the observed world positions (n, 3), m; the result is
+    its (C, G).
     """
     maps, offsets = model.state_maps(object_poses)
     maps, offsets = maps[:, :3, :3], offsets[:, :3]
     R, D, K = model.n_frames, model.dim, model.basis.n_features
     G, n = phases.shape
+    N, diagonal = 3 * n, np.arange(n)
     psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
     y = positions.T.reshape(-1)
     out = []
@@ -369,20 +373,31 @@ def fused_log_likelihood(
         # order than computing)
         blocks = np.einsum('rakel,rbe->rakbl', np.einsum('rad,rdkel->rakel', maps, blocks), maps)
         noise = np.einsum('rad,rd,rbd->rab', maps, promp.noise_var.reshape(R, D)[:, :3], maps)
-        # psi_i^T B[r, a, b] psi_j, two batched products: (G, R, 3, n, 3 K), then (G, R, 3n, 3n)
-        # laid out dimension-major (a, i), (b, j), as the positions y.T and the means
-        rows = psi[:, None, None] @ blocks.reshape(R, 3, K, 3 * K)[None]
-        covs = (rows.reshape(G, R, 3 * n * 3, K) @ np.swapaxes(psi, 1, 2)[:, None]).reshape(
-            G, R, 3 * n, 3 * n)
-        covs += np.kron(noise, np.eye(n))
         means = ((psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3)
-                 + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, R, 3 * n)
-        log_density = gaussian_log_density(y - means, covs).sum(axis=1)
-        m, C = means[:, 0], covs[:, 0]
+                 + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, R, N)
+        # per frame [[C_r, .], [(y - m_r)^T, BORDER]], C_r laid out dimension-major (a, i),
+        # (b, j), as the positions y.T and the means; zeros above the diagonal
+        bordered = np.zeros((G, R, N + 1, N + 1))
+        for a in range(3):
+            # psi_i^T B[r, a, b] psi_j for b <= a: two batched products, (G, R, n, (a + 1) K),
+            # then (G, R, n, (a + 1) n)
+            rows = psi[:, None] @ blocks[:, a, :, :a + 1].reshape(R, K, (a + 1) * K)[None]
+            bordered[:, :, a * n:(a + 1) * n, :(a + 1) * n] = (
+                rows.reshape(G, R, n * (a + 1), K) @ np.swapaxes(psi, 1, 2)[:, None]
+            ).reshape(G, R, n, (a + 1) * n)
+            for b in range(a + 1):  # + Sigma_eps in the world, independent between samples
+                bordered[:, :, a * n + diagonal, b * n + diagonal] += noise[None, :, a, b, None]
+        bordered[:, :, N, :N] = y - means
+        bordered[:, :, N, N] = BORDER
+        log_density = gaussian_log_density(bordered).sum(axis=1)
+        m, C = means[:, 0], bordered[:, 0, :N, :N]
         for r in range(1, R):
-            S = C + covs[:, r]
-            log_density -= gaussian_log_density(means[:, r] - m, S)
-            if r + 1 < R:
+            S = bordered[:, r].copy()  # [[C + C_r, .], [(m_r - m)^T, BORDER]]
+            S[:, :N, :N] += C
+            S[:, N, :N] = means[:, r] - m
+            log_density -= gaussian_log_density(S)
+            if r + 1 < R:  # the solve reads whole matrices
+                S, C = _mirrored(S[:, :N, :N]), _mirrored(C)
                 gain = np.swapaxes(np.linalg.solve(S, C), -1, -2)  # C S^-1
                 m = m + (gain @ (means[:, r] - m)[..., None])[..., 0]
                 C = C - gain @ C
