@@ -22,10 +22,12 @@ import pytest
 #: Page faults (minor: pages the kernel maps and zeroes) of 20 updates' worth of arrays like
 #: the likelihood's, eight of 1.6 MB each, after two to warm up.
 FAULTS = """
-import resource, sys
+import resource, subprocess, sys
 import numpy as np
 from tp_promp_ros.freed_memory import keep_freed_memory
 assert sys.argv[1] == 'plain' or keep_freed_memory()
+if sys.argv[1] == 'child':  # a process started by a keeping one, as a validation worker
+    sys.exit(subprocess.run([sys.executable, '-c', sys.argv[2], 'plain']).returncode)
 def update():
     arrays = [np.ones((41, 2, 49, 49)) for _ in range(8)]
     return sum(float(a[-1, -1, -1, -1]) for a in arrays)
@@ -38,14 +40,14 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 
 
 def faults(mode):
-    run = subprocess.run([sys.executable, '-c', FAULTS, mode], capture_output=True, text=True,
-                         timeout=60)
+    run = subprocess.run([sys.executable, '-c', FAULTS, mode, FAULTS], capture_output=True,
+                         text=True, timeout=60)
     assert run.returncode == 0, run.stderr
     return int(run.stdout)
 
 
 @pytest.mark.skipif(not sys.platform.startswith('linux'), reason='glibc malloc')
 def test_kept_memory_spares_the_page_faults_of_each_update():
-    plain, kept = faults('plain'), faults('kept')
+    plain, kept, child = faults('plain'), faults('kept'), faults('child')
     # 20 x 8 x 1.6 MB in 4 kB pages: ~63000 faults when every block goes back to the kernel
-    assert plain > 10_000 and kept < plain / 20, (plain, kept)
+    assert plain > 10_000 and kept < plain / 20 and child < plain / 20, (plain, kept, child)

@@ -24,11 +24,14 @@ factors (41 durations, 16 samples), so every update paid those page faults afres
 of the likelihood's time (7.1 - 7.3 -> 3.2 - 3.7 ms p50 per update on bench/bench_observed.py's
 pick-and-place recording).
 With the thresholds fixed, blocks up to :data:`MMAP_THRESHOLD` come from the heap and up to
-:data:`TRIM_THRESHOLD` of free memory stays there for the next update.  Elsewhere than glibc
-(musl, macOS) nothing is changed.
+:data:`TRIM_THRESHOLD` of free memory stays there for the next update.  The same values go to
+the environment (glibc's ``MALLOC_TRIM_THRESHOLD_``, ``MALLOC_MMAP_THRESHOLD_``, read when a
+process starts), so the processes this one starts, the learner's validation workers, keep
+theirs too.  Elsewhere than glibc (musl, macOS) nothing is changed.
 """
 
 import ctypes
+import os
 
 #: mallopt's parameter numbers (glibc malloc.h).
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
@@ -44,5 +47,7 @@ def keep_freed_memory() -> bool:
         mallopt = ctypes.CDLL(None).mallopt  # the process's C library
     except (OSError, AttributeError):  # no mallopt: not glibc
         return False
+    os.environ.setdefault('MALLOC_TRIM_THRESHOLD_', str(TRIM_THRESHOLD))
+    os.environ.setdefault('MALLOC_MMAP_THRESHOLD_', str(MMAP_THRESHOLD))
     return bool(mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD)
                 and mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD))
