@@ -555,19 +555,40 @@ def validate(
     extra: dict[Candidate, Mapping[str, Any]] = {}
     # (preprocessing, frames, n_rbf, fold) -> (error, failure), shared by twins
     errors: dict[tuple[str, str, int, int], tuple[float, str]] = {}
-    # (preprocessing, the frames fit, n_rbf, fold) -> error of the first frame set fit there:
+    # job (preprocessing, the frames fit, n_rbf, fold) -> error of the first frame set fit there:
     # 'selected' that picks every object's own frame fits what 'objects' fit, to the bit
-    by_frames: dict[tuple[str, tuple[FrameSpec, ...] | None, int, int], float] = {}
+    by_frames: dict[Hashable, float] = {}
     twins: dict[Candidate, set[str]] = {c: set() for c in candidates}
+
+    def twin_key(c: Candidate, j: int) -> tuple[Candidate, tuple[str, str, int, int]]:
+        """Return c with its preprocessing's fold-j twin, and the key of its fold-j error."""
+        twin = replace(c, preprocessing=folds.twin(c.preprocessing, j))
+        return twin, (twin.preprocessing, c.frames, c.n_rbf, j)
+
+    def fold_job(twin: Candidate, j: int) -> tuple[list[Demo] | None, str, Hashable]:
+        """
+        Return twin's fold-j training set, why it has none, and the job its fit is shared as.
+
+        The job: the frames the fit takes (:func:`_fit_frames`) where known, else the fold-j key
+        of the candidate itself; with per-candidate fold options (a warm start) fits of equal
+        frames differ.
+        """
+        train, failure = folds.training_set(twin.preprocessing, j)
+        specs = (None if failure or callable(fold_options)
+                 else _fit_frames(cast(list[Demo], train), twin.frames, fit_options))
+        frames: Hashable = twin.frames if specs is None else specs
+        return train, failure, (twin.preprocessing, frames, twin.n_rbf, j)
+
+    # job -> a call waiting for (error, failure, seconds) of a fit started in a worker
+    made: dict[Hashable, Callable[[], tuple[float, str, float]]] = {}
 
     def fold_error(c: Candidate, j: int) -> float:
         """Return c's error on fold j; raises TPProMPError where it cannot be had."""
-        twin = replace(c, preprocessing=folds.twin(c.preprocessing, j))
+        twin, key = twin_key(c, j)
         twins[c].add(twin.preprocessing)
-        key = (twin.preprocessing, c.frames, c.n_rbf, j)
         if key not in errors:
             t0 = time.perf_counter()
-            train, failure = folds.training_set(twin.preprocessing, j)
+            train, failure, job = fold_job(twin, j)
             try:
                 if failure:
                     raise TPProMPError(failure)
@@ -580,23 +601,16 @@ def validate(
                         extra[twin] = fold_options(full[twin])
                     else:
                         extra[twin] = fold_options or {}
-                train = cast(list[Demo], train)
-                # with per-candidate fold options (a warm start) fits of equal frames differ
-                specs = (None if callable(fold_options)
-                         else _fit_frames(train, c.frames, fit_options))
-                same = (twin.preprocessing, specs, c.n_rbf, j)
-                if specs is None or same not in by_frames:
-                    job = key if specs is None else same
-                    if job in made:  # fit by a worker
-                        by_frames[same], failure, seconds = made.pop(job)()
-                        scores[c].seconds += seconds
-                        if failure:
-                            raise TPProMPError(failure)
-                    else:
-                        by_frames[same] = fold_fit_error(
-                            model_cls, twin, train, folds.held_out(j), z,
-                            {**fold_fit_options, **extra[twin]})
-                errors[key] = (by_frames[same], '')
+                if job in made:  # fit by a worker
+                    by_frames[job], failure, seconds = made.pop(job)()
+                    scores[c].seconds += seconds
+                    if failure:
+                        raise TPProMPError(failure)
+                elif job not in by_frames:
+                    by_frames[job] = fold_fit_error(
+                        model_cls, twin, cast(list[Demo], train), folds.held_out(j), z,
+                        {**fold_fit_options, **extra[twin]})
+                errors[key] = (by_frames[job], '')
             except TPProMPError as e:
                 errors[key] = (np.nan, ' '.join(str(e).split()))
             scores[c].seconds += time.perf_counter() - t0
@@ -605,22 +619,16 @@ def validate(
             raise TPProMPError(failure)
         return error
 
-    # job -> a call waiting for (error, failure, seconds) of a fit started in a worker
-    made: dict[Hashable, Callable[[], tuple[float, str, float]]] = {}
-
     def fit_ahead(pool: FoldWorkers, live: list[Candidate], start: int, end: int) -> None:
         """Start in pool the fits of folds start..end-1 that fold_error will ask for."""
         options = {**fold_fit_options, **cast(Mapping[str, Any], fold_options or {})}
         for c in live:
             for j in range(start, end):
-                twin = replace(c, preprocessing=folds.twin(c.preprocessing, j))
-                key = (twin.preprocessing, c.frames, c.n_rbf, j)
-                train, failure = folds.training_set(twin.preprocessing, j)
-                if key in errors or failure:
+                twin, key = twin_key(c, j)
+                if key in errors:
                     continue
-                specs = _fit_frames(cast(list[Demo], train), c.frames, fit_options)
-                job = key if specs is None else (twin.preprocessing, specs, c.n_rbf, j)
-                if job not in by_frames and job not in made:
+                train, failure, job = fold_job(twin, j)
+                if not failure and job not in by_frames and job not in made:
                     made[job] = pool.submit(fold_fit_error, model_cls, twin,
                                             (twin.preprocessing, j), cast(list[Demo], train),
                                             folds.held_out(j), z, options)
