@@ -506,6 +506,15 @@ def test_spd_inverse_by_halves_equals_potrf_potri(n):
         spd_inverse_by_halves(A, 'A')
 
 
+def own_phases_demos(seed):
+    """Return (basis, 6 demos of 20 - 30 samples each at phases of its own, 12 dims, the rng)."""
+    rng = np.random.default_rng(seed)
+    basis = Basis()
+    true = random_promp(rng, M=12, basis=basis)
+    zs = [np.linspace(0, 1, rng.integers(20, 31)) ** 1.1 for _ in range(6)]
+    return basis, [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs], rng
+
+
 def test_em_with_the_block_inverse_equals_em_with_potri(monkeypatch):
     """
     EM through the block inverse gives the fit the reference inverse gives.
@@ -514,11 +523,7 @@ def test_em_with_the_block_inverse_equals_em_with_potri(monkeypatch):
     iterations.
     """
     from tp_promp_ros.core import promp as module
-    rng = np.random.default_rng(12)
-    basis = Basis()
-    true = random_promp(rng, M=12, basis=basis)
-    zs = [np.linspace(0, 1, rng.integers(20, 31)) ** 1.1 for _ in range(6)]
-    trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs]
+    basis, trajs, _ = own_phases_demos(12)
     fast = ProMP.fit(trajs, basis, max_iter=10, tol=0.0)
     from tp_promp_ros.core.spd import spd_inverse
     monkeypatch.setattr(module, 'spd_inverse_by_halves',
@@ -540,11 +545,7 @@ def test_mean_step_equals_the_dense_normal_equations():
     get the scale of the rest and a zero step.
     """
     from tp_promp_ros.core.promp import _mean_step, NULL_RTOL
-    rng = np.random.default_rng(5)
-    basis = Basis()
-    true = random_promp(rng, M=12, basis=basis)
-    zs = [np.linspace(0, 1, rng.integers(20, 31)) ** 1.1 for _ in range(6)]
-    trajs = [(z, 0.1 * draw(true, z, 1, rng)[0]) for z in zs]
+    basis, trajs, rng = own_phases_demos(5)
     fit = ProMP.fit(trajs, basis, max_iter=2, tol=0.0)
     stats = Statistics(basis, trajs)
     mean, noise = fit.mean + 0.01 * rng.standard_normal(fit.n_weights), fit.noise_var
