@@ -14,6 +14,7 @@
 
 """freed_memory: an update's arrays reuse the pages of the last one's (issue 21)."""
 
+import os
 import subprocess
 import sys
 
@@ -40,8 +41,11 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 
 
 def faults(mode):
+    # glibc's defaults to start from: this process may keep its freed memory (a test imported
+    # tp_promp_ros.nodes) and would pass that on
+    env = {k: v for k, v in os.environ.items() if not k.startswith('MALLOC_')}
     run = subprocess.run([sys.executable, '-c', FAULTS, mode, FAULTS], capture_output=True,
-                         text=True, timeout=60)
+                         text=True, timeout=60, env=env)
     assert run.returncode == 0, run.stderr
     return int(run.stdout)
 
