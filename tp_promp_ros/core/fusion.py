@@ -150,13 +150,24 @@ def gain_product(means: np.ndarray, covs: np.ndarray) -> tuple[np.ndarray, np.nd
     """
     m, C = means[..., 0, :].copy(), covs[..., 0, :, :]  # a copy: the caller may write m
     for r in range(1, means.shape[-2]):
-        try:  # C S^-1 = (S^-1 C)^T, C and S symmetric
-            gain = np.swapaxes(np.linalg.solve(C + covs[..., r, :, :], C), -1, -2)
+        try:
+            m, C = gain_step(m, C, means[..., r, :], C + covs[..., r, :, :])
         except np.linalg.LinAlgError:
             raise CovarianceError('product of Gaussians: a covariance is singular') from None
-        m = m + (gain @ (means[..., r, :] - m)[..., None])[..., 0]
-        C = C - gain @ C
     return m, 0.5 * (C + np.swapaxes(C, -1, -2))
+
+
+def gain_step(
+    m: np.ndarray, C: np.ndarray, m_r: np.ndarray, S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return N(m, C) times N(m_r, C_r) in covariance form: m + C S^-1 (m_r - m), C - C S^-1 C.
+
+    One step of :func:`gain_product` (eq. 9); m (..., D), C and S = C + C_r (..., D, D),
+    symmetric.
+    """
+    gain = np.swapaxes(np.linalg.solve(S, C), -1, -2)  # C S^-1 = (S^-1 C)^T
+    return m + (gain @ (m_r - m)[..., None])[..., 0], C - gain @ C
 
 
 def fuse_frames(

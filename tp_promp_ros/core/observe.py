@@ -81,6 +81,7 @@ from numpy.typing import ArrayLike
 from .demos import Demo, states_at
 from .errors import TPProMPError
 from .frames import RigidTransform
+from .fusion import gain_step
 from .promp import ProMP, ViaPointUpdate
 
 if TYPE_CHECKING:  # for the annotations only: tppromp imports this module (TPProMP.observe)
@@ -397,10 +398,7 @@ def fused_log_likelihood(
             S[:, N, :N] = means[:, r] - m
             log_density -= gaussian_log_density(S)
             if r + 1 < R:  # the solve reads whole matrices
-                S, C = _mirrored(S[:, :N, :N]), _mirrored(C)
-                gain = np.swapaxes(np.linalg.solve(S, C), -1, -2)  # C S^-1
-                m = m + (gain @ (means[:, r] - m)[..., None])[..., 0]
-                C = C - gain @ C
+                m, C = gain_step(m, _mirrored(C), means[:, r], _mirrored(S[:, :N, :N]))
         out.append(log_density)
     return np.array(out)
 
