@@ -171,8 +171,7 @@ def gain_step(
 
 
 def fuse_frames(
-    means: np.ndarray, covs: np.ndarray, dim: int, precisions: np.ndarray | None = None,
-    by_gain: bool = False,
+    means: np.ndarray, covs: np.ndarray, dim: int, by_gain: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """
     Fuse the frames' world Gaussians at each phase (:func:`product_of_gaussians`).
@@ -189,11 +188,9 @@ def fuse_frames(
         Each frame's covariance in the world.
     dim : int
         D, 3 (position, m) or 7 (position, quaternion x, y, z, w).
-    precisions : array, shape (T, R, D, D), optional
-        The covariances' inverses, if the caller has them.
     by_gain : bool
         Fuse in covariance form (:func:`gain_product`) rather than by the precisions
-        (:func:`product_of_gaussians`); ``precisions`` is then not used.
+        (:func:`product_of_gaussians`).
 
     Returns
     -------
@@ -212,9 +209,7 @@ def fuse_frames(
     if by_gain:
         mean, cov = gain_product(means, covs)
     else:
-        if precisions is None:
-            precisions = inverse_spd(covs, 'product of Gaussians')
-        mean, cov = product_of_gaussians(means, precisions)
+        mean, cov = product_of_gaussians(means, inverse_spd(covs, 'product of Gaussians'))
     if dim == 7:
         mean[:, 3:] = continuous_quaternions(
             mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)
