@@ -544,7 +544,7 @@ def test_mean_step_equals_the_dense_normal_equations():
     basis' two directions no phase reaches (the polynomial terms, nearly spanned by the RBFs)
     get the scale of the rest and a zero step.
     """
-    from tp_promp_ros.core.promp import _mean_step, NULL_RTOL
+    from tp_promp_ros.core.promp import _mean_step, _null_directions, NULL_RTOL
     basis, trajs, rng = own_phases_demos(5)
     fit = ProMP.fit(trajs, basis, max_iter=2, tol=0.0)
     stats = Statistics(basis, trajs)
@@ -558,7 +558,9 @@ def test_mean_step_equals_the_dense_normal_equations():
     lam, U = np.linalg.eigh(np.tensordot(weights, stats.G, 1))
     null = U[:, lam <= NULL_RTOL * lam.max()]
     assert null.shape[1] == 2
+    flat = _null_directions(stats, weights)
+    np.testing.assert_allclose(flat, weights.sum() * null @ null.T, rtol=0, atol=1e-12)
     SH += weights.sum() * np.kron(np.eye(12), null @ null.T)
     want = np.linalg.solve(SH, sum(w * s @ e_n for w, s, e_n in zip(weights, S, e)))
-    got = _mean_step(stats, post, mean, noise, weights)
+    got = _mean_step(stats, post, mean, noise, weights, flat)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())

@@ -37,7 +37,7 @@ from tp_promp_ros.core import (
     ViaPoint,
 )
 from tp_promp_ros.core.demos import states_at
-from tp_promp_ros.core.frame_sets import frame_trajectories, FrameCache
+from tp_promp_ros.core.frame_sets import frame_trajectories, FrameCache, select_frames
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
@@ -479,6 +479,26 @@ def test_fits_sharing_a_frame_cache_equal_fits_on_their_own():
     for _ in range(2):  # raised again from the cache, with its demo
         with pytest.raises(FrameError, match=r"demo 'd2': frame 'puck->net': the two objects"):
             TPProMP.fit(bad, basis=BASIS, frames='all', frame_cache=cache)
+
+
+def test_a_frame_cache_selects_a_training_sets_frames_once(monkeypatch):
+    """The fits of one training set (basis sizes) share its selection; each has its scores."""
+    rng = np.random.default_rng(5)
+    demos = [aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(6)]
+    calls = []
+    monkeypatch.setattr('tp_promp_ros.core.frame_sets.select_frames',
+                        lambda *args: calls.append(len(args[0])) or select_frames(*args))
+    cache = FrameCache()
+    fits = [TPProMP.fit(demos[1:], basis=Basis(n_rbf=n, poly_order=1), frames='selected',
+                        frame_cache=cache) for n in (5, 9)]
+    assert calls == [5]
+    frames, scores = select_frames(demos[1:], ('puck', 'net'), (0.0, 0.0, 1.0))
+    assert fits[0].frames == fits[1].frames == frames
+    fits[0].summary['frame_scores_m2'].clear()  # one fit's summary is not the other's
+    assert fits[1].summary['frame_scores_m2'] == scores and len(scores) == 4
+    TPProMP.fit(demos[:-1], basis=BASIS, frames='selected', frame_cache=cache)
+    assert calls == [5, 5]  # another training set: selected anew
+
 
 # -- model files ----------------------------------------------------------------------
 

@@ -64,25 +64,26 @@ class FrameSpec:
 
 class FrameCache:
     """
-    Frame poses and frame-local trajectories of demos, each computed once.
+    Frame poses, frame-local trajectories and frame selections of demos, each computed once.
 
     :meth:`.TPProMP.fit` makes a fresh one per fit; the fits of one validation
     (:func:`.auto.validate`: every fold x basis size of a frame set, on the same demo objects)
     share one, so a demo's paired frames and its trajectory in the frames are computed once,
-    not once per fit.  Keyed by the demo object (held, so that its id stays its own), the
-    frame(s) and the up axis; the values are those the uncached computation gives, bit for
-    bit (a FrameError is raised again each time it is asked for).
+    not once per fit, and a training set's selected frames once, not once per basis size.
+    Keyed by the demo object(s) (held, so that their ids stay their own), the frame(s) and the
+    up axis; the values are those the uncached computation gives, bit for bit (a FrameError is
+    raised again each time it is asked for).
     """
 
     def __init__(self) -> None:
         self._values: dict[tuple[Any, ...], Any] = {}
         self._demos: dict[int, Demo] = {}
 
-    def _value(self, key: tuple[Any, ...], demo: Demo, make: Callable[[], Any]) -> Any:
-        """Return make()'s value for (key, demo), made at the first call."""
-        k = (id(demo),) + key
+    def _value(self, key: tuple[Any, ...], demos: Sequence[Demo], make: Callable[[], Any]) -> Any:
+        """Return make()'s value for (key, demos), made at the first call."""
+        k = tuple(id(d) for d in demos) + key
         if k not in self._values:
-            self._demos[id(demo)] = demo
+            self._demos.update((id(d), d) for d in demos)
             try:
                 self._values[k] = make()
             except FrameError as e:
@@ -95,7 +96,7 @@ class FrameCache:
     def pose(self, demo: Demo, spec: FrameSpec, up: ArrayLike) -> RigidTransform:
         """Return the pose of frame ``spec`` in demo's scene, as :meth:`FrameSpec.pose` does."""
         up = tuple(float(u) for u in np.ravel(up))
-        return self._value(('pose', spec, up), demo, lambda: spec.pose(demo.frames, up))
+        return self._value(('pose', spec, up), (demo,), lambda: spec.pose(demo.frames, up))
 
     def selection_positions(self, demo: Demo, spec: FrameSpec, up: ArrayLike) -> np.ndarray:
         """
@@ -110,7 +111,7 @@ class FrameCache:
         up = tuple(float(u) for u in np.ravel(up))
         return self._value(
             ('selection', spec, up),
-            demo,
+            (demo,),
             lambda: interp_columns(
                 np.linspace(0.0, 1.0, SELECTION_PHASES),
                 demo.phase,
@@ -131,9 +132,21 @@ class FrameCache:
         up = tuple(float(u) for u in np.ravel(up))
         return self._value(
             ('stacked', tuple(specs), up),
-            demo,
+            (demo,),
             lambda: stack_local(demo.states, [self.pose(demo, f, up) for f in specs]),
         )
+
+    def selected(
+        self, demos: Sequence[Demo], objects: Sequence[str], up: ArrayLike
+    ) -> tuple[tuple[FrameSpec, ...], dict[str, float | str]]:
+        """Return :func:`select_frames` of these demos (the scores a copy of their own)."""
+        up = tuple(float(u) for u in np.ravel(up))
+        frames, scores = self._value(
+            ('selected', tuple(objects), up),
+            demos,
+            lambda: select_frames(demos, objects, up, self),
+        )
+        return frames, dict(scores)
 
 
 def select_frames(
@@ -199,7 +212,7 @@ def frame_set(
     """
     cache = FrameCache() if cache is None else cache
     if which == 'selected':
-        return select_frames(demos, objects, up, cache)
+        return cache.selected(demos, objects, up)
     if which == 'objects':
         return tuple(FrameSpec(o) for o in objects), None
     if which != 'all':

@@ -336,12 +336,27 @@ def _prediction(
     return np.concatenate([psi @ mean.reshape(M, K).T, np.sqrt(var)], axis=1)
 
 
+def _null_directions(stats: Statistics, weights: np.ndarray) -> np.ndarray:
+    """
+    Return sum_n w_n times the projector on the common null space of the G_n, (K, K).
+
+    The weight directions no demo's phases reach (eigenvalues of sum_n w_n G_n below
+    NULL_RTOL of the largest, e.g. K > T with shared phases); zero when there are none.
+    The same in every iteration of one EM (its demo weights are fixed): made once per EM.
+    """
+    gw = np.bincount(stats.group, weights, len(stats.first))  # summed per group, in order
+    lam, U = np.linalg.eigh(np.tensordot(gw, stats.G[stats.first], 1))
+    null = U[:, lam <= NULL_RTOL * lam.max()]  # (K, n_null)
+    return gw.sum() * null @ null.T
+
+
 def _mean_step(
     stats: Statistics,
     post: _Posterior,
     mean: np.ndarray,
     noise_var: np.ndarray,
     weights: np.ndarray,
+    flat: np.ndarray,
 ) -> np.ndarray:
     """
     Return the ECME change of the mean (Liu & Rubin 1994), (p,).
@@ -356,7 +371,9 @@ def _mean_step(
     update takes only the fraction of this step that the
     data explain, which on short demos leaves the mean creeping for hundreds of iterations.
     Weight directions that no demo's phases reach (the common null space of the G_n, e.g. K > T
-    with shared phases) leave the objective flat; there the mean keeps its value.
+    with shared phases) leave the objective flat; there the mean keeps its value: ``flat``
+    (:func:`_null_directions`), added to the normal equations, gives those directions, where
+    sum_n w_n S_n H_n is zero, the scale of the rest and a zero step.
     """
     N, K, M = stats.B.shape
     p = M * K
@@ -365,11 +382,6 @@ def _mean_step(
     )  # (G, M, K, K) blocks of H_g
     gw = post.group_weights(weights)
     rhs = weights @ (post.m - mean)  # sum_n w_n S_n e_n, S_n e_n = m_n - mean: no pass over S_n
-    lam, U = np.linalg.eigh(np.tensordot(gw, stats.G[stats.first], 1))
-    null = U[:, lam <= NULL_RTOL * lam.max()]  # (K, n_null)
-    # sum_n w_n S_n H_n is zero on the null directions; give them the scale of the rest, and a zero
-    # step.
-    flat = gw.sum() * null @ null.T
     try:
         if post.S.ndim == 4:  # block-diagonal cov: one system per dim
             SH = np.tensordot(gw, post.S @ Hb, 1) + flat  # sum_g w_g S_g H_g, per dim
@@ -380,7 +392,7 @@ def _mean_step(
                 S.reshape(p, M, K).transpose(1, 0, 2) @ Hb[g]
             )  # columns of S_g H_g, by dim
         SH = SH.transpose(1, 0, 2).reshape(p, p)
-        if null.size:
+        if flat.any():
             SH += np.kron(np.eye(M), flat)
         return np.linalg.solve(SH, rhs)
     except np.linalg.LinAlgError:
@@ -448,6 +460,7 @@ def em(
     psi = stats.basis(CHECK_PHASES)
     before = _prediction(psi, mean, cov, noise_var)
     S0_blocks = _dim_blocks(S0[None], M, K)[0]
+    flat = _null_directions(stats, weights)
     history, changes = [], []
     for _ in range(max_iter):
         post = posterior(stats, mean, cov, noise_var)
@@ -455,7 +468,7 @@ def em(
         history.append(
             float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace)
         )
-        delta = _mean_step(stats, post, mean, noise_var, weights)
+        delta = _mean_step(stats, post, mean, noise_var, weights, flat)
         mean = mean + delta
         post.shift_mean(delta)
         # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
