@@ -395,3 +395,22 @@ def test_a_frame_set_that_fits_the_frames_of_an_earlier_one_reuses_its_errors():
     assert [s.fold_errors for s in both[2:]] == [s.fold_errors for s in both[:2]]
     assert [s.fold_errors for s in both[2:]] == [s.fold_errors for s in alone]
     assert all(s.seconds < t.seconds for s, t in zip(both[2:], alone))
+
+
+def test_fold_fits_stopped_at_the_validation_tolerance_score_as_converged_ones(monkeypatch):
+    """
+    The fold errors of fits stopped at VALIDATION_TOL lie within 0.1 mm of converged EM's.
+
+    Realistic pouring recordings, each at phases of its own: the stopping estimate counts the
+    last change itself, so most fold fits stop after their second iteration, a fraction of
+    the tolerance from where EM converges.
+    """
+    demos = [Demo(r.times, r.states[:, :3], dict(r.frames), r.name)
+             for r in realistic_recordings('pouring', 6, seed=3)]
+    grid = candidate_grid(('objects', 'all'), (7,))
+    stopped = validate(TPProMP, demos, grid, {'none': None}, {}, drop_se=np.inf)[0]
+    monkeypatch.setattr('tp_promp_ros.core.auto.VALIDATION_TOL', 1e-8)
+    converged = validate(TPProMP, demos, grid, {'none': None}, {}, drop_se=np.inf)[0]
+    for s, c in zip(stopped, converged):
+        assert len(s.fold_errors) == 6 and s.fold_errors != c.fold_errors
+        np.testing.assert_allclose(s.fold_errors, c.fold_errors, rtol=0, atol=1e-4)

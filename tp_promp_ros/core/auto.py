@@ -110,7 +110,7 @@ MARGIN = 0.75
 #: keeps the given tolerance (default 1e-5 m).  On 45-demo folds EM creeps (about 11
 #: iterations at 1e-5 m): 50 realistic demos validated in half the time, every choice the same
 #: (bench/bench_auto_speed.py).
-VALIDATION_TOL = 1e-4
+VALIDATION_TOL = 1e-3
 
 #: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
 FoldOptions = Mapping[str, Any] | Callable[[TPProMP], Mapping[str, Any]] | None
