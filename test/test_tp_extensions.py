@@ -37,7 +37,8 @@ from tp_promp_ros.core import (
     ViaPoint,
 )
 from tp_promp_ros.core.demos import states_at
-from tp_promp_ros.core.frame_sets import frame_trajectories, FrameCache, select_frames
+from tp_promp_ros.core.frame_sets import (
+    frame_trajectories, FrameCache, FrameSpec, ScenePoses, select_frames)
 from tp_promp_ros.core.frames import paired_frame, quat_multiply
 from tp_promp_ros.core.metrics import position_distance, quaternion_distance, rotation_angle
 from tp_promp_ros.core.mixture import fit_mixture, point_estimate_gmm_labels
@@ -498,6 +499,27 @@ def test_a_frame_cache_selects_a_training_sets_frames_once(monkeypatch):
     assert fits[1].summary['frame_scores_m2'] == scores and len(scores) == 4
     TPProMP.fit(demos[:-1], basis=BASIS, frames='selected', frame_cache=cache)
     assert calls == [5, 5]  # another training set: selected anew
+
+
+def test_a_scene_keeps_its_paired_frames_as_a_dict_would_make_them():
+    """A ScenePoses makes each paired frame once, the plain dict's to the bit; errors again."""
+    rng = np.random.default_rng(5)
+    demo = aiming_demo(rng, aiming_scene(rng), 'd0')
+    scene = ScenePoses(demo.frames)
+    pair, up = FrameSpec('puck', 'net'), (0.0, 0.0, 1.0)
+    first = pair.pose(scene, up)
+    assert pair.pose(scene, np.array(up)) is first and len(scene.paired) == 1
+    plain = pair.pose(demo.frames, up)
+    np.testing.assert_array_equal(first.A, plain.A)
+    np.testing.assert_array_equal(first.b, plain.b)
+    assert FrameSpec('puck').pose(scene, up) is demo.frames['puck'] and len(scene.paired) == 1
+    model = TPProMP.fit([aiming_demo(rng, aiming_scene(rng), f'd{i}') for i in range(4)],
+                        basis=BASIS, frames='all')
+    np.testing.assert_array_equal(model.predict(scene, Z)[0], model.predict(demo.frames, Z)[0])
+    on_top = ScenePoses({**demo.frames, 'net': demo.frames['puck']})
+    for _ in range(2):
+        with pytest.raises(FrameError, match="frame 'puck->net': the two objects coincide"):
+            pair.pose(on_top, up)
 
 
 # -- model files ----------------------------------------------------------------------

@@ -75,7 +75,7 @@ import numpy as np
 from .basis import Basis
 from .demos import Demo, states_at
 from .errors import TPProMPError
-from .frame_sets import frame_set, FRAME_SETS, FrameCache, FrameSpec, UP
+from .frame_sets import frame_set, FRAME_SETS, FrameCache, FrameSpec, ScenePoses, UP
 from .metrics import position_distance
 from .parallel_folds import FoldWorkers
 from .preprocess.pipeline import Pipeline, RawDemo, Report
@@ -544,7 +544,8 @@ def validate(
     with a callable fold_options), the same numbers as in this one.  Returns (scores, full):
     full maps a candidate to its fit on all demos, where made.
     """
-    demos = list(demos)
+    # every candidate's fold fit predicts the held-out scenes: each paired frame made once
+    demos = [replace(d, frames=ScenePoses(d.frames)) for d in demos]
     z = np.linspace(0.0, 1.0, phases)
     folds = _Folds(demos, pipelines, max_folds)
     # the fits share the demos' frame poses and frame-local trajectories

@@ -54,12 +54,35 @@ class FrameSpec:
         return self.origin if self.target is None else f'{self.origin}->{self.target}'
 
     def pose(self, object_poses: Mapping[str, RigidTransform], up: ArrayLike) -> RigidTransform:
-        """Return this frame's RigidTransform, from a dict object name -> RigidTransform."""
+        """
+        Return this frame's RigidTransform, from a dict object name -> RigidTransform.
+
+        Of a :class:`ScenePoses`, a paired frame is made once and kept there.
+        """
         if self.target is None:
             return object_poses[self.origin]
-        return paired_frame(
-            object_poses[self.origin], object_poses[self.target], up, name=f'frame {self.name!r}'
-        )
+        if not isinstance(object_poses, ScenePoses):
+            return paired_frame(object_poses[self.origin], object_poses[self.target], up,
+                                name=f'frame {self.name!r}')
+        key = (self, tuple(float(u) for u in np.ravel(up)))
+        if key not in object_poses.paired:
+            object_poses.paired[key] = self.pose(dict(object_poses), up)
+        return object_poses.paired[key]
+
+
+class ScenePoses(dict):
+    """
+    One scene's object poses (a dict name -> RigidTransform) that keep their paired frames.
+
+    :meth:`FrameSpec.pose` makes each paired frame of it once (a FrameError is raised again
+    each time), bit for bit what it makes of a plain dict: a validation predicts each
+    held-out demo's scene with every candidate's fold fit (:func:`.auto.validate`).  Not to be
+    changed once a frame is made of it.
+    """
+
+    def __init__(self, poses: Mapping[str, RigidTransform]) -> None:
+        super().__init__(poses)
+        self.paired: dict[tuple[FrameSpec, tuple[float, ...]], RigidTransform] = {}
 
 
 class FrameCache:
