@@ -104,12 +104,15 @@ DROP_RATIO = 1.25
 #: bench/bench_selection_rule.py.
 MARGIN = 0.75
 #: m: EM's stopping tolerance in the fold fits (:meth:`.ProMP.fit` ``tol``; a looser one given
-#: is kept).  A fold fit stops when its prediction is within about this of where EM converges,
-#: so its held-out error moves by at most this: 0.1 mm, a tenth of a motion tracker's noise and
-#: far inside the paired standard errors (mm) the choice is made within; the fit on all demos
-#: keeps the given tolerance (default 1e-5 m).  On 45-demo folds EM creeps (about 11
-#: iterations at 1e-5 m): 50 realistic demos validated in half the time, every choice the same
-#: (bench/bench_auto_speed.py).
+#: is kept); the fit on all demos keeps the given tolerance (default 1e-5 m).  The stopping
+#: estimate (the last change over 1 - the ratio of the last two) counts the last change
+#: itself, so a fit stops a fraction of this from where EM converges: on 6 realistic demos
+#: nearly every fold fit stops at its second iteration, the fewest the rule allows, its fold
+#: errors within 1.0e-4 m of EM run to convergence (bench/bench_auto_speed.py's four 6-demo
+#: cases; 0.1 mm, the tolerance before, as far), far inside the paired standard errors (mm)
+#: the choice is made within.  Against 0.1 mm: the same choices and rounds on 200 realistic
+#: splits and bench_auto_speed's cases (fold errors within 1.3e-4 m), a fifth less time on
+#: pouring.  At 1e-5 m 45-demo folds creep for 11 iterations.
 VALIDATION_TOL = 1e-3
 
 #: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
