@@ -36,6 +36,8 @@ from tp_promp_ros.core.observe import (
     median_duration,
     observation_noise,
     observed_part,
+    plain_keeps_end,
+    SAMPLE_COUNTS,
     Trust,
     TRUST_KEY,
 )
@@ -158,6 +160,23 @@ def test_conditioning_on_the_samples_is_conditioning_on_their_via_points(reaches
             assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
 
 
+def test_the_last_sample_alone_is_its_one_via_point(reaches, model):
+    _, test = reaches
+    times, states = observed_part(test, 0.4)
+    phases = times / test.duration
+    std, _ = observation_noise(model, 16.0)
+    last = conditioned_on(model, test.frames, phases, states, Trust(16.0, False, 1),
+                          test.duration, model.mixture_weights)
+    reference = model.condition(test.frames, [ViaPoint(float(phases[-1]), states[-1], std=std)])
+    every = conditioned_on(model, test.frames, phases, states, Trust(16.0, False),
+                           test.duration, model.mixture_weights)
+    for c, r, e in zip(last.components, reference.components, every.components):
+        assert np.allclose(c.mean, r.mean, rtol=1e-12, atol=1e-12)
+        assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
+        assert not np.allclose(c.mean, e.mean, atol=1e-6)  # all samples: another update
+    assert Trust(16.0, False, 1).label() == 's=16, last 1' and SAMPLE_COUNTS[-1] is None
+
+
 def test_the_end_kept_update_is_the_projected_one(reaches, model):
     # eq. O2 with dense matrices: P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e,
     # mu_w' = mu_w + P (mu_plain - mu_w), Sigma_w' = Sigma_w - P Y^T Y P^T
@@ -198,6 +217,9 @@ def test_calibrated_trust_keeps_the_end_on_a_held_out_demo(reaches, model, tmp_p
     calibrated = calibrate_observation(model, train)
     table = calibrated.summary[TRUST_KEY]
     assert len(table['trust']) == len(table['fractions']) == 3
+    # one choice on the cases of every fraction; 1 + 2 x 8 x 2 candidates, the static last
+    assert table['trust'][0] == table['trust'][1] == table['trust'][2]
+    assert len(table['candidates']) == 1 + len(SAMPLE_COUNTS) * 16 + 1
     truth = states_at(test, Z)
     times, states = observed_part(test, 0.3)
     seen = calibrated.observe(test.frames, times, states)
@@ -221,6 +243,18 @@ def test_an_end_is_kept_only_if_it_is_at_every_fraction():
     # within the margin: mean 0.5 mm better, paired SE 0.87 mm; 0.75 SE is 0.65 mm
     noisy = np.column_stack([static, static + [-0.002, 0.001, -0.002, 0.001], static])
     assert keeps_end(noisy[None]).tolist() == [True, False]
+
+
+def test_a_plain_update_keeps_the_end_only_if_it_does_at_every_sample_count():
+    candidates = [None, Trust(16.0, True, 1), Trust(16.0, False, 1), Trust(4.0, False, 1),
+                  Trust(16.0, True), Trust(16.0, False), Trust(4.0, False)]
+    kept = np.array([True, True, True, True, True, False, True])
+    # s=16 plain moved the goal with all samples: with the last one alone it is chance too
+    assert plain_keeps_end(candidates, kept).tolist() == [True, True, False, True, True,
+                                                         False, True]
+    kept[3] = False  # s=4 plain, last sample: its all-samples twin goes as well
+    assert plain_keeps_end(candidates, kept).tolist() == [True, True, False, False, True,
+                                                         False, False]
 
 
 def test_a_mixture_recognises_the_mode_being_executed():

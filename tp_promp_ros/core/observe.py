@@ -33,11 +33,14 @@ the motion start):
    error |t_n / T - z_n|, whose posterior expectation the median of the phase t_n / T
    minimises, and that is t_n over the median of T (t_n / T is monotone in T).  The mixture
    weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is recognised).
-2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
-   via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
+2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the latest k samples
+   (the last one alone, or all of them) as via-points (eq. 10-11) with the observation
+   covariance s R sigma^2 I: every frame receives
    a copy of the same observation, so each copy carries 1 / R of its information (R frames;
    the product of the R conditioned frames then counts it once, a power likelihood), and s is
-   the trust in it.  Either plainly, or keeping the end: the update is confined to the weight
+   the trust in it.  The last sample alone says where the motion is now; the earlier ones
+   add what the weight covariance learned from a few demos couples to the start, which the
+   held-out demos often find misleading about the rest.  Either plainly, or keeping the end: the update is confined to the weight
    directions the end state (phase 1, in every frame) does not see.  With
    P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (H_e: the rows of Phi at phase 1),
    mu_w' = mu_w + P Sigma_w H^T S^-1 (y - H mu_w) and
@@ -45,26 +48,29 @@ the motion start):
    with Sigma_w H^T replaced by the weight covariance given the end, P Sigma_w.  Then
    H_e mu_w' = H_e mu_w and H_e Sigma_w' H_e^T = H_e Sigma_w H_e^T (H_e P = 0): the goal the
    object frames know stays as learned, while the rest of the motion follows the observation.
-3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, and whether
-   the end is kept, are chosen by leave-one-demo-out on the training demos, the way
+3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, k and
+   whether the end is kept are chosen by leave-one-demo-out on the training demos, the way
    ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
    model fit on the others (duration unknown).  The learning rate of eq. O1 is the simplest
    (eta = 0, then the smallest) within :data:`MARGIN` paired standard errors of the lowest
-   mean phase error over all these cases (:func:`simplest_within_margin`).  Then, per
-   fraction, among no conditioning and :data:`TRUST_SCALES` x (end kept, plain) whose mean
-   end error plus :data:`MARGIN` paired standard errors is at most the static prediction's
-   at every fraction (:func:`keeps_end`), the simplest candidate (no conditioning, then less
-   trust, the end kept before plain) within :data:`MARGIN` paired standard errors of the
-   lowest mean rest-of-motion error is kept (:func:`simplest_within_margin`);
-   :func:`observe` uses the choice of the fraction nearest its estimated phase.  Why: with
+   mean phase error over all these cases (:func:`simplest_within_margin`).  Then, among no
+   conditioning and :data:`SAMPLE_COUNTS` x :data:`TRUST_SCALES` x (end kept, plain) whose
+   mean end error plus :data:`MARGIN` paired standard errors is at most the static
+   prediction's at every fraction (:func:`keeps_end`), a plain one only if every plain one of
+   its s is (:func:`plain_keeps_end`), the simplest candidate (no conditioning, then fewer
+   samples, less trust, the end kept before plain) within :data:`MARGIN` paired standard
+   errors of the lowest mean rest-of-motion error over all the cases, every fraction's, is
+   kept (:func:`simplest_within_margin`).  Why: with
    5 - 8 demos the learned start -> end correlations are partly noise (the plain update drags
    the goal: issue 21), yet on some tasks they are real and the plain update improves the
    end as well; which holds is a property of the demos, which only held-out demos measure,
    and a margin keeps a choice the held-out demos cannot tell from no conditioning from being
-   taken.  Every fraction: the plain update at a trust moves the goal through the same
-   correlations whatever was observed, so held-out ends that a fraction leaves as good and
-   another makes worse say those correlations are chance, not that the first fraction is
-   safe.
+   taken.  Every fraction and sample count: the plain update at a trust moves the goal
+   through the same correlations whatever was observed, so held-out ends that a fraction
+   (or the last sample) leaves as good and another (or all samples) makes worse say those
+   correlations are chance, not that the first is safe.  One choice for every fraction:
+   the cases of all three fractions make it (6 held-out demos give 18, not 6), where a
+   choice per fraction from 6 cases each did not carry over to new motions (issue 21).
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
@@ -99,6 +105,9 @@ MAX_OBSERVED = 16
 #: Trust scales s of eq. O2 the leave-one-demo-out rule chooses among (variance factors on
 #: the model's own noise).
 TRUST_SCALES = (1.0, 4.0, 16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0)
+#: Numbers k of the latest observed samples eq. O2 conditions on that the leave-one-demo-out
+#: rule chooses among, simplest first: the last one alone, or all of them (None).
+SAMPLE_COUNTS = (1, None)
 #: Learning rates of the duration's generalised posterior p(T) p(y | T)^rate (eq. O1) the
 #: leave-one-demo-out rule chooses among, simplest first: 0 (the prior alone), then 4^-7 .. 1.
 DURATION_RATES = (0.0, *(4.0**-k for k in range(7, -1, -1)))
@@ -120,14 +129,21 @@ BORDER = 1e300
 
 @dataclass(frozen=True)
 class Trust:
-    """How far an observation is trusted (eq. O2): variance scale s, whether the end is kept."""
+    """
+    How far an observation is trusted (eq. O2).
+
+    The variance scale s, whether the end is kept and the number k of the latest samples
+    conditioned on (None: all).
+    """
 
     scale: float
     keep_end: bool
+    samples: int | None = None
 
     def label(self) -> str:
-        """Return e.g. 's=16, end kept'."""
-        return f"s={self.scale:g}{', end kept' if self.keep_end else ''}"
+        """Return e.g. 's=16, end kept, last 1'."""
+        last = '' if self.samples is None else f', last {self.samples}'
+        return f"s={self.scale:g}{', end kept' if self.keep_end else ''}{last}"
 
 
 #: The trust of a model never calibrated: the observation counted once, the end kept.
@@ -538,13 +554,15 @@ def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
     """
     Return the trust :func:`calibrate_observation` chose at the fraction nearest ``phase``.
 
-    :data:`DEFAULT_TRUST` for a model never calibrated.
+    :data:`DEFAULT_TRUST` for a model never calibrated; all the samples for one calibrated
+    before the sample count was chosen (no ``samples`` stored).
     """
     stored = model.summary.get(TRUST_KEY)
     if stored is None:
         return DEFAULT_TRUST
     nearest = stored['trust'][int(np.argmin(np.abs(np.array(stored['fractions']) - phase)))]
-    return None if nearest is None else Trust(nearest['scale'], nearest['keep_end'])
+    return None if nearest is None else Trust(nearest['scale'], nearest['keep_end'],
+                                              nearest.get('samples'))
 
 
 def end_kept(promp: ProMP, plain: ViaPointUpdate) -> ViaPointUpdate:
@@ -595,17 +613,19 @@ def conditioned_on(
     """
     Return the model conditioned on the observed states at their phases (eq. O2).
 
-    Covariance s R sigma^2 per frame (:func:`observation_noise`), plainly or keeping the end
-    (:func:`end_kept`); trust None: not conditioned.  The result has the mixture
-    weights ``weights`` and the duration ``duration``.
+    On the latest ``trust.samples`` of them (None: all), covariance s R sigma^2 per frame
+    (:func:`observation_noise`), plainly or keeping the end (:func:`end_kept`); trust None:
+    not conditioned.  The result has the mixture weights ``weights`` and the duration
+    ``duration``.
     """
     components = model.components
     if trust is not None:
         std, q_std = observation_noise(model, trust.scale)
         # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
         variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
-        covs = np.broadcast_to(np.diag(variances), (len(phases), model.dim, model.dim))
-        updates, _ = model.state_updates(object_poses, phases, states, covs)
+        latest = slice(None if trust.samples is None else -trust.samples, None)
+        covs = np.broadcast_to(np.diag(variances), (len(phases[latest]), model.dim, model.dim))
+        updates, _ = model.state_updates(object_poses, phases[latest], states[latest], covs)
         if trust.keep_end:
             updates = [end_kept(c, u) for c, u in zip(components, updates)]
         components = tuple(c.updated(u) for c, u in zip(components, updates))
@@ -663,6 +683,31 @@ def keeps_end(end: np.ndarray, margin: float = MARGIN) -> np.ndarray:
     return np.all(diff.mean(axis=1) + margin * se <= END_TOLERANCE, axis=0)
 
 
+def plain_keeps_end(candidates: Sequence[Trust | None], kept: np.ndarray) -> np.ndarray:
+    """
+    Return ``kept`` with a plain update kept only if every plain one of its scale is (eq. O3).
+
+    The plain update at a trust s moves the goal through the same learned start -> end
+    correlations whichever samples it conditions on: an end the last sample keeps and all
+    the samples make worse says those correlations are chance.
+
+    Parameters
+    ----------
+    candidates : sequence of Trust or None
+        The J candidates (None: no conditioning).
+    kept : array of bool, shape (J,)
+        Which keep the end (:func:`keeps_end`).
+
+    Returns
+    -------
+    array of bool, shape (J,)
+
+    """
+    plain = np.array([c is not None and not c.keep_end for c in candidates])
+    scales = np.array([np.nan if c is None else c.scale for c in candidates])
+    return kept & ~(plain & np.isin(scales, scales[plain & ~kept]))
+
+
 def simplest_within_margin(rest: np.ndarray, allowed: np.ndarray, margin: float = MARGIN) -> int:
     """
     Return the simplest candidate within ``margin`` paired standard errors of the best (eq. O3).
@@ -701,6 +746,7 @@ def calibrate_observation(
     scales: Sequence[float] = TRUST_SCALES,
     fractions: Sequence[float] = CALIBRATION_FRACTIONS,
     rates: Sequence[float] = DURATION_RATES,
+    sample_counts: Sequence[int] = SAMPLE_COUNTS,
 ) -> TPProMP:
     """
     Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
@@ -709,10 +755,12 @@ def calibrate_observation(
     with this model's basis, frame set, components and up axis) observes the first
     ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
     (eq. O1) is chosen by the phase errors (:func:`simplest_within_margin`); with it, the
-    model is conditioned with every :class:`Trust` of ``scales`` x (end kept, plain), and not
-    at all, and the rest-of-motion and end errors of each, and of the static prediction, are
-    taken per demo and fraction.  Kept per fraction: :func:`simplest_within_margin` among the
-    candidates that keep the end (:func:`keeps_end`) at every fraction.
+    model is conditioned with every :class:`Trust` of ``sample_counts`` x ``scales`` x (end
+    kept, plain), and not at all, and the rest-of-motion and end errors of each, and of the
+    static prediction, are taken per demo and fraction.  Kept, for every fraction:
+    :func:`simplest_within_margin` of the rest errors of all the cases, among the candidates
+    that keep the end (:func:`keeps_end`) at every fraction, plain ones only if every plain
+    one of their scale does (:func:`plain_keeps_end`).
 
     Parameters
     ----------
@@ -730,13 +778,16 @@ def calibrate_observation(
         Candidate learning rates of the duration's posterior (eq. O1), simplest first; kept:
         :func:`simplest_within_margin` of the phase errors of the held-out demos' last
         observed samples.
+    sample_counts : sequence of int or None
+        Candidate numbers of the latest samples conditioned on (None: all), simplest first.
 
     Returns
     -------
     TPProMP
-        A copy of the model whose ``summary['observation_trust']`` holds the choice
-        (``scale``, None: no conditioning, and ``keep_end``) and the table: the candidates'
-        labels and their mean rest and end errors (m), per fraction, the static last.
+        A copy of the model whose ``summary['observation_trust']`` holds the choice per
+        fraction, the same for all (``scale``, None: no conditioning, ``keep_end`` and
+        ``samples``), and the table: the candidates' labels and their mean rest and end
+        errors (m), per fraction, the static last.
 
     """
     demos = list(demos)
@@ -746,9 +797,10 @@ def calibrate_observation(
         def fit(train: list[Demo]) -> TPProMP:
             return type(model).fit(train, model.basis, n_components=model.n_components,
                                    frames=model.frame_set, up=model.up)
-    # simplest first: no conditioning, then less trust before more, the end kept before not
-    candidates = [None, *(Trust(float(s), keep) for s in sorted(scales, reverse=True)
-                          for keep in (True, False))]
+    # simplest first: no conditioning, then fewer samples, less trust before more, the end
+    # kept before not
+    candidates = [None, *(Trust(float(s), keep, k) for k in sample_counts
+                          for s in sorted(scales, reverse=True) for keep in (True, False))]
     cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
     for k, held_out in enumerate(demos):
         try:
@@ -782,12 +834,13 @@ def calibrate_observation(
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
     rest, end = errors.reshape(len(demos), len(fractions), -1, 2).transpose(3, 1, 0, 2)
-    allowed = keeps_end(end)  # at every fraction (eq. O3)
-    chosen = [candidates[simplest_within_margin(rest[f, :, :-1], allowed)]
-              for f in range(len(fractions))]
+    allowed = plain_keeps_end(candidates, keeps_end(end))  # at every fraction (eq. O3)
+    # one choice on the cases of every fraction, (demo, fraction) pairs: 3x the evidence
+    chosen = candidates[simplest_within_margin(errors[:, :-1, 0], allowed)]
     table: dict[str, Any] = {
-        'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
-                  for c in chosen],
+        'trust': [None if chosen is None else
+                  {'scale': chosen.scale, 'keep_end': chosen.keep_end, 'samples': chosen.samples}
+                  ] * len(fractions),
         'duration_rate': float(rates[v]),
         'fractions': list(fractions),
         'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
