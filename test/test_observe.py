@@ -250,11 +250,11 @@ def test_a_plain_update_keeps_the_end_only_if_it_does_at_every_sample_count():
                   Trust(16.0, True), Trust(16.0, False), Trust(4.0, False)]
     kept = np.array([True, True, True, True, True, False, True])
     # s=16 plain moved the goal with all samples: with the last one alone it is chance too
-    assert plain_keeps_end(candidates, kept).tolist() == [True, True, False, True, True,
-                                                         False, True]
+    assert plain_keeps_end(candidates, kept).tolist() == [
+        True, True, False, True, True, False, True]
     kept[3] = False  # s=4 plain, last sample: its all-samples twin goes as well
-    assert plain_keeps_end(candidates, kept).tolist() == [True, True, False, False, True,
-                                                         False, False]
+    assert plain_keeps_end(candidates, kept).tolist() == [
+        True, True, False, False, True, False, False]
 
 
 def test_a_mixture_recognises_the_mode_being_executed():

@@ -35,12 +35,12 @@ the motion start):
    weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is recognised).
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the latest k samples
    (the last one alone, or all of them) as via-points (eq. 10-11) with the observation
-   covariance s R sigma^2 I: every frame receives
-   a copy of the same observation, so each copy carries 1 / R of its information (R frames;
-   the product of the R conditioned frames then counts it once, a power likelihood), and s is
-   the trust in it.  The last sample alone says where the motion is now; the earlier ones
-   add what the weight covariance learned from a few demos couples to the start, which the
-   held-out demos often find misleading about the rest.  Either plainly, or keeping the end: the update is confined to the weight
+   covariance s R sigma^2 I: every frame receives a copy of the same observation, so each
+   copy carries 1 / R of its information (R frames; the product of the R conditioned frames
+   then counts it once, a power likelihood), and s is the trust in it.  The last sample
+   alone says where the motion is now; the earlier ones add what the weight covariance
+   learned from a few demos couples to the start, which held-out demos often find misleading
+   about the rest.  Either plainly, or keeping the end: the update is confined to the weight
    directions the end state (phase 1, in every frame) does not see.  With
    P = I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e (H_e: the rows of Phi at phase 1),
    mu_w' = mu_w + P Sigma_w H^T S^-1 (y - H mu_w) and
@@ -746,7 +746,7 @@ def calibrate_observation(
     scales: Sequence[float] = TRUST_SCALES,
     fractions: Sequence[float] = CALIBRATION_FRACTIONS,
     rates: Sequence[float] = DURATION_RATES,
-    sample_counts: Sequence[int] = SAMPLE_COUNTS,
+    sample_counts: Sequence[int | None] = SAMPLE_COUNTS,
 ) -> TPProMP:
     """
     Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
@@ -833,7 +833,7 @@ def calibrate_observation(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
-    rest, end = errors.reshape(len(demos), len(fractions), -1, 2).transpose(3, 1, 0, 2)
+    end = errors.reshape(len(demos), len(fractions), -1, 2)[..., 1].transpose(1, 0, 2)
     allowed = plain_keeps_end(candidates, keeps_end(end))  # at every fraction (eq. O3)
     # one choice on the cases of every fraction, (demo, fraction) pairs: 3x the evidence
     chosen = candidates[simplest_within_margin(errors[:, :-1, 0], allowed)]
