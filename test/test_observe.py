@@ -32,8 +32,10 @@ from tp_promp_ros.core.observe import (
     fused_log_likelihood,
     joint_log_likelihood,
     keeps_end,
+    latest_mode_log_weights,
     logsumexp,
     median_duration,
+    MODE_EVIDENCE,
     observation_noise,
     observed_part,
     Trust,
@@ -198,6 +200,7 @@ def test_calibrated_trust_keeps_the_end_on_a_held_out_demo(reaches, model, tmp_p
     calibrated = calibrate_observation(model, train)
     table = calibrated.summary[TRUST_KEY]
     assert len(table['trust']) == len(table['fractions']) == 3
+    assert table['mode_evidence'] == 'all'  # one mode: nothing to recognise
     truth = states_at(test, Z)
     times, states = observed_part(test, 0.3)
     seen = calibrated.observe(test.frames, times, states)
@@ -235,6 +238,39 @@ def test_a_mixture_recognises_the_mode_being_executed():
         seen = mixture.observe(test.frames, *observed_part(test, 0.3))
         assert seen.mode_weights[labels[0, k]] > 0.95
         assert np.allclose(seen.model.mixture_weights, seen.mode_weights)
+
+
+def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):
+    rng = np.random.default_rng(7)
+    train = [reach(rng, 2.0 + 0.3 * i, side=side, name=f'demo_{i}_{side}')
+             for i in range(3) for side in (-0.15, 0.15)]
+    mixture = TPProMP.fit(train, n_components=2)
+    left, right = (int(mixture.train_labels[k]) for k in (0, 1))
+    # a motion that starts as the left arc and is on the right one at its latest sample
+    a, b = reach(rng, 2.3, side=-0.15), reach(rng, 2.3, side=0.15)
+    times, states = observed_part(a, 0.5)
+    states = np.vstack([states[:-1], b.states[len(times) - 1]])
+    everything = mixture.observe(a.frames, times, states)
+    assert everything.mode_weights[left] > 0.99
+    # eq. O4: the mode weights of the latest sample, as if it were the whole observation
+    grid, log_prior, _ = duration_terms(mixture, a.frames, times, states)
+    latest = np.exp(latest_mode_log_weights(mixture, a.frames, times, states, grid, log_prior))
+    assert latest[right] > 0.99
+    assert np.allclose(latest, mixture.observe(a.frames, times[-1:], states[-1:]).mode_weights,
+                       rtol=0, atol=1e-12)
+    # both recognise the modes of these demos: the simplest evidence (all samples) is kept
+    calibrated = calibrate_observation(mixture, train)
+    table = calibrated.summary[TRUST_KEY]
+    assert table['mode_evidence'] == MODE_EVIDENCE[0] and max(table['mode_log_loss']) < 0.1
+    # a model calibrated to the latest sample weighs the modes by it, also from its file
+    summary = {**calibrated.summary, TRUST_KEY: {**table, 'mode_evidence': 'latest'}}
+    as_latest = type(mixture)(mixture.components, mixture.mixture_weights, mixture.frames,
+                              mixture.object_names, mixture.dim, mixture.duration, mixture.up,
+                              summary, mixture.frame_set)
+    loaded = load_model(save_model(as_latest, tmp_path / 'm.npz'), TPProMP)
+    seen = loaded.observe(a.frames, times, states)
+    assert np.allclose(seen.mode_weights, latest, rtol=0, atol=1e-12)
+    assert np.allclose(seen.model.mixture_weights, latest)
 
 
 def test_bad_observations_are_refused(model, reaches):

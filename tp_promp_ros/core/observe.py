@@ -32,7 +32,8 @@ the motion start):
    misleads the held-out demos.  The median, not the mode: the loss is the absolute phase
    error |t_n / T - z_n|, whose posterior expectation the median of the phase t_n / T
    minimises, and that is t_n over the median of T (t_n / T is monotone in T).  The mixture
-   weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is recognised).
+   weights are p(c | y) = sum_T p(c, T | y) (the mode being executed is recognised), or those
+   of the latest sample alone (eq. O4).
 2. **Conditioning** (eq. O2).  The stacked weights are conditioned on the samples as
    via-points (eq. 10-11) with the observation covariance s R sigma^2 I: every frame receives
    a copy of the same observation, so each copy carries 1 / R of its information (R frames;
@@ -65,6 +66,19 @@ the motion start):
    correlations whatever was observed, so held-out ends that a fraction leaves as good and
    another makes worse say those correlations are chance, not that the first fraction is
    safe.
+4. **Mode evidence** (eq. O4, chosen in :func:`calibrate_observation`).  Either all the
+   observed samples (eq. O1) or the latest one:
+   p(c | y_n) = sum_T p(c) p(T) N(y_n; mu_c(t_n / T), Sigma_c(t_n / T)) / p(y_n).  With a
+   few demos per mode the joint density of eq. O1 is confidently wrong: each mode's
+   covariance, learned from 2 - 4 demos, predicts every sample from the earlier ones far
+   more tightly than a new motion follows (on the pouring recordings its sequential terms
+   log p(y_i | y_<i, c) cost hundreds of nats on samples whose marginals lie within 2 sd),
+   and how the motion went before says little about the mode it is heading for; where it is
+   now does.  Kept: the simplest (all samples, then the latest) within :data:`MARGIN` paired
+   standard errors of the lowest mean held-out mode log loss, -log p(c* | y), c* the
+   held-out demo's nearest mode (:func:`nearest_mode`), over the same held-out demos and
+   fractions as step 3; a proper scoring rule, so a mode weight of 1 on the wrong mode
+   costs what it should.
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
@@ -105,6 +119,9 @@ DURATION_RATES = (0.0, *(4.0**-k for k in range(7, -1, -1)))
 #: Paired standard errors within which the simplest trust is taken, as ``fit_auto``'s
 #: ``auto_margin`` (core/auto.py MARGIN) takes the simplest settings.
 MARGIN = 0.75
+#: Mode evidence of eq. O4 the leave-one-demo-out rule chooses among, simplest first: all the
+#: observed samples (eq. O1), the latest one.
+MODE_EVIDENCE = ('all', 'latest')
 #: Observed fractions of each held-out demo in :func:`calibrate_observation`.
 CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
 #: Phases the calibration measures errors at (the rest: those after the observed fraction).
@@ -152,7 +169,8 @@ class Observation:
         log p(y) of the observation under the model, the durations (if estimated) and
         modes integrated out (eq. O1).
     mode_weights : array, shape (C,)
-        p(c | y), the mixture weights after the observation.
+        p(c | y), the mixture weights after the observation: of all the samples (eq. O1) or,
+        as calibrated, of the latest one (eq. O4).
     phases : array, shape (n,)
         The phases of the samples used (at most :data:`MAX_OBSERVED`).
     trust : Trust or None
@@ -425,7 +443,7 @@ def observe(
     trust: Trust | None | str = 'calibrated',
 ) -> Observation:
     """
-    Estimate phase, speed and mode from an observed motion start and condition on it (eq. O1-O3).
+    Estimate phase, speed and mode from an observed motion start and condition on it (eq. O1-O4).
 
     Parameters
     ----------
@@ -454,8 +472,10 @@ def observe(
 
     """
     t, y = _checked(model, times, states)
-    T, weights, total = duration_estimate(
-        model, *duration_terms(model, object_poses, t, y, duration))
+    terms = duration_terms(model, object_poses, t, y, duration)
+    T, weights, total = duration_estimate(model, *terms)
+    if model.summary.get(TRUST_KEY, {}).get('mode_evidence', MODE_EVIDENCE[0]) == 'latest':
+        weights = np.exp(latest_mode_log_weights(model, object_poses, t, y, *terms[:2]))
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
@@ -506,11 +526,52 @@ def duration_estimate(
     """
     if rate is None:
         rate = model.summary.get(TRUST_KEY, {}).get('duration_rate', 1.0)
-    log_joint = np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
+    log_joint = joint_log_mass(model, log_prior, loglik)
     total = logsumexp(log_joint)  # log p(y)
     mixed = logsumexp(log_joint, axis=0) - log_prior  # log p(y | T), (G,)
     return (median_duration(grid, log_prior + rate * mixed),  # eq. O1
-            np.exp(logsumexp(log_joint, axis=1) - total), float(total))
+            np.exp(mode_log_weights(log_joint)), float(total))
+
+
+def joint_log_mass(model: TPProMP, log_prior: np.ndarray, loglik: np.ndarray) -> np.ndarray:
+    """Return log p(c) p(T) p(y | c, T) (C, G) from log p(T) (G,) and log p(y | c, T) (C, G)."""
+    return np.log(np.maximum(model.mixture_weights, 1e-300))[:, None] + log_prior + loglik
+
+
+def mode_log_weights(log_joint: np.ndarray) -> np.ndarray:
+    """Return log p(c | y) (C,) from log p(c, T, y) (C, G), the durations summed out (eq. O4)."""
+    return np.asarray(logsumexp(log_joint, axis=1)) - logsumexp(log_joint)
+
+
+def latest_mode_log_weights(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
+    states: np.ndarray, grid: np.ndarray, log_prior: np.ndarray,
+) -> np.ndarray:
+    """
+    Return log p(c | y_n) (C,), the mode weights of the latest sample alone (eq. O4).
+
+    Arguments as :func:`duration_terms`' (times (n,) s, states (n, D), checked) and its
+    durations (G,) and their log prior (G,); each duration's density once, as there.
+    """
+    distinct, index = np.unique(grid, return_inverse=True)
+    loglik = fused_log_likelihood(model, object_poses, times[None, -1:] / distinct[:, None],
+                                  states[-1:, :3])[:, index]
+    return mode_log_weights(joint_log_mass(model, log_prior, loglik))  # eq. O4
+
+
+def nearest_mode(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    truth: np.ndarray,
+) -> int:
+    """
+    Return the index of the component whose static prediction is closest to the truth.
+
+    Closest: the lowest mean position error over ``phases`` (T,); truth (T, D) at them.
+    """
+    modes = model.predict_modes(object_poses, phases)
+    order = np.argsort(-model.mixture_weights, kind='stable')  # predict_modes' order
+    errors = [np.linalg.norm(m.mean[:, :3] - truth[:, :3], axis=1).mean() for m in modes]
+    return int(order[int(np.argmin(errors))])
 
 
 def median_duration(grid: np.ndarray, log_mass: np.ndarray) -> float:
@@ -708,7 +769,8 @@ def calibrate_observation(
     Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
     with this model's basis, frame set, components and up axis) observes the first
     ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
-    (eq. O1) is chosen by the phase errors (:func:`simplest_within_margin`); with it, the
+    (eq. O1) is chosen by the phase errors (:func:`simplest_within_margin`), and for a mixture
+    the mode evidence (eq. O4) by the mode log loss; with them, the
     model is conditioned with every :class:`Trust` of ``scales`` x (end kept, plain), and not
     at all, and the rest-of-motion and end errors of each, and of the static prediction, are
     taken per demo and fraction.  Kept per fraction: :func:`simplest_within_margin` among the
@@ -735,8 +797,10 @@ def calibrate_observation(
     -------
     TPProMP
         A copy of the model whose ``summary['observation_trust']`` holds the choice
-        (``scale``, None: no conditioning, and ``keep_end``) and the table: the candidates'
-        labels and their mean rest and end errors (m), per fraction, the static last.
+        (``scale``, None: no conditioning, and ``keep_end``; ``duration_rate``;
+        ``mode_evidence``, one of :data:`MODE_EVIDENCE`) and the table: the candidates'
+        labels and their mean rest and end errors (m), per fraction, the static last, and
+        the mean mode log loss of each mode evidence (nats).
 
     """
     demos = list(demos)
@@ -749,7 +813,9 @@ def calibrate_observation(
     # simplest first: no conditioning, then less trust before more, the end kept before not
     candidates = [None, *(Trust(float(s), keep) for s in sorted(scales, reverse=True)
                           for keep in (True, False))]
-    cases = []  # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates)
+    # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates, the log
+    # mode weights of each MODE_EVIDENCE (E, C), the demo's nearest mode)
+    cases = []
     for k, held_out in enumerate(demos):
         try:
             fold = fit(demos[:k] + demos[k + 1:])
@@ -758,22 +824,30 @@ def calibrate_observation(
                                f'({held_out.name!r}) failed: {e}') from None
         truth = states_at(held_out, ERROR_PHASES)
         static = fold.predict(held_out.frames, ERROR_PHASES)[0]
+        nearest = nearest_mode(fold, held_out.frames, ERROR_PHASES, truth)
         for fraction in fractions:
             t, y = _checked(fold, *observed_part(held_out, fraction))
             terms = duration_terms(fold, held_out.frames, t, y)
             estimates = [duration_estimate(fold, *terms, rate) for rate in rates]
-            cases.append((fold, held_out, truth, static, t, y, estimates))
+            modes = np.array([mode_log_weights(joint_log_mass(fold, *terms[1:])),
+                              latest_mode_log_weights(fold, held_out.frames, t, y, *terms[:2])])
+            cases.append((fold, held_out, truth, static, t, y, estimates, modes, nearest))
     # the duration's learning rate: the simplest within the margin of the lowest mean phase
     # error of the held-out demos (rates simplest first)
     phase_errors = np.array([[abs(min(t[-1] / e[0], 1.0) - t[-1] / demo.duration)
                               for e in estimates]
-                             for _, demo, _, _, t, _, estimates in cases])
+                             for _, demo, _, _, t, _, estimates, _, _ in cases])
     v = simplest_within_margin(phase_errors, np.ones(len(rates), dtype=bool))
+    # the mode evidence (eq. O4): the simplest within the margin of the lowest mean held-out
+    # mode log loss, -log p(nearest mode | y); one mode: nothing to recognise
+    mode_loss = np.array([-modes[:, nearest] for *_, modes, nearest in cases])
+    evidence = (simplest_within_margin(mode_loss, np.ones(len(MODE_EVIDENCE), dtype=bool))
+                if model.n_components > 1 else 0)
     # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
     errors = np.zeros((len(cases), len(candidates) + 1, 2))
-    for i, (fold, held_out, truth, static, t, y, estimates) in enumerate(cases):
+    for i, (fold, held_out, truth, static, t, y, estimates, modes, _) in enumerate(cases):
         fraction = fractions[i % len(fractions)]
-        T, weights, _ = estimates[v]
+        T, weights = estimates[v][0], np.exp(modes[evidence])  # as observe weighs the modes
         for j, trust in enumerate(candidates):
             seen = conditioned_on(fold, held_out.frames, np.minimum(t / T, 1.0), y, trust, T,
                                   weights)
@@ -789,6 +863,8 @@ def calibrate_observation(
         'trust': [None if c is None else {'scale': c.scale, 'keep_end': c.keep_end}
                   for c in chosen],
         'duration_rate': float(rates[v]),
+        'mode_evidence': MODE_EVIDENCE[evidence],
+        'mode_log_loss': mode_loss.mean(axis=0).tolist(),
         'fractions': list(fractions),
         'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
         'rest_m': mean[..., 0].tolist(),

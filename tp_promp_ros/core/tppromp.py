@@ -510,7 +510,7 @@ class TPProMP:
         )
 
     #: Follow a motion from its observed start: phase, speed, mode and the conditioned model
-    #: (:func:`.observe.observe`, eq. O1-O3, with this model as ``model``).
+    #: (:func:`.observe.observe`, eq. O1-O4, with this model as ``model``).
     observe = observe_motion
 
     def via_point_updates(

@@ -37,6 +37,7 @@ import numpy as np
 from tp_promp_ros.core.demos import states_at
 from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.observe import errors_after
+from tp_promp_ros.core.observe import nearest_mode
 from tp_promp_ros.core.observe import observed_part
 
 from .protocol import check_n_phases
@@ -71,14 +72,6 @@ class OnlineRow:
         return rest[1] / rest[0], end[1] / end[0]
 
 
-def closest_component(model, frame_poses, phases, truth):
-    """Return the index of the model's component whose prediction is closest to the truth."""
-    modes = model.predict_modes(frame_poses, phases)
-    order = np.argsort(-model.mixture_weights, kind='stable')  # predict_modes' order
-    errors = [np.linalg.norm(m.mean[:, :3] - truth[:, :3], axis=1).mean() for m in modes]
-    return int(order[int(np.argmin(errors))])
-
-
 def observe_split(model, split, fractions, phases):
     """
     Return per fraction (rest (2,), end (2,), phase error, right mode or None, trust label).
@@ -88,7 +81,7 @@ def observe_split(model, split, fractions, phases):
     test = split.test
     truth = states_at(split.truth, phases)
     static = model.predict(test.frames, phases)[0]
-    closest = (closest_component(model, test.frames, phases, truth)
+    closest = (nearest_mode(model, test.frames, phases, truth)
                if model.n_components > 1 else None)
     out = []
     for fraction in fractions:
