@@ -71,14 +71,14 @@ the motion start):
    p(c | y_n) = sum_T p(c) p(T) N(y_n; mu_c(t_n / T), Sigma_c(t_n / T)) / p(y_n).  With a
    few demos per mode the joint density of eq. O1 is confidently wrong: each mode's
    covariance, learned from 2 - 4 demos, predicts every sample from the earlier ones far
-   more tightly than a new motion follows (on the pouring recordings its sequential terms
-   log p(y_i | y_<i, c) cost hundreds of nats on samples whose marginals lie within 2 sd),
-   and how the motion went before says little about the mode it is heading for; where it is
-   now does.  Kept: the simplest (all samples, then the latest) within :data:`MARGIN` paired
-   standard errors of the lowest mean held-out mode log loss, -log p(c* | y), c* the
-   held-out demo's nearest mode (:func:`nearest_mode`), over the same held-out demos and
-   fractions as step 3; a proper scoring rule, so a mode weight of 1 on the wrong mode
-   costs what it should.
+   more tightly than a new motion follows (on a pouring split the right mode's sequential
+   terms log p(y_i | y_<i, c) cost 3900 nats over six samples of the carry whose own
+   marginal densities cost 115), and how the motion went before says little about the mode
+   it is heading for; where it is now does.  Kept: the simplest (all samples, then the
+   latest) within :data:`MARGIN` paired standard errors of the lowest mean held-out mode
+   log loss, -log p(c* | y), c* the held-out demo's nearest mode (:func:`nearest_mode`),
+   over the same held-out demos and fractions as step 3; a proper scoring rule, so a mode
+   weight of 1 on the wrong mode costs what it should.
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
