@@ -535,6 +535,66 @@ def test_em_with_the_block_inverse_equals_em_with_potri(monkeypatch):
                                rtol=1e-12)
 
 
+def test_low_rank_posteriors_equal_the_dense_inverses():
+    """
+    Woodbury on blocks + rank r equals inverting the (p, p) covariance and each precision.
+
+    300 weights (12 dims x 25), rank 5, 3 precisions, one of them from fewer samples than basis
+    functions (singular data blocks); a covariance that is not positive definite is refused.
+    """
+    from tp_promp_ros.core.spd import low_rank_posteriors, spd_inverse
+    rng = np.random.default_rng(3)
+    M, K, r = 12, 25, 5
+    p, idx = M * K, np.arange(M)
+    X = rng.standard_normal((M, K, 2 * K))
+    blocks = 1e-4 * (X @ np.swapaxes(X, 1, 2) / K + 1e-2 * np.eye(K))  # prior-like blocks
+    D = 0.1 * rng.standard_normal((p, r))  # the demos' spread, far above the blocks
+    Y = rng.standard_normal((3, K, 30))
+    Y[2, :, 20:] = 0.0  # 20 samples for 25 basis functions
+    H = 1e4 * (Y @ np.swapaxes(Y, 1, 2))[:, None] / rng.uniform(1, 2, (1, M, 1, 1))
+    C = D @ D.T
+    C.reshape(M, K, M, K)[idx, :, idx, :] += blocks
+    C_inv, logdet_C, S, logdet_P = low_rank_posteriors(blocks, D, H)
+    want, want_logdet = spd_inverse(C.copy(), 'C')
+    np.testing.assert_allclose(C_inv, want, rtol=0, atol=1e-11 * np.abs(want).max())
+    assert logdet_C == pytest.approx(want_logdet, rel=1e-13)
+    for g in range(3):
+        P = want.copy()
+        P.reshape(M, K, M, K)[idx, :, idx, :] += H[g]
+        S_want, logdet_want = spd_inverse(P, 'P')
+        np.testing.assert_allclose(S[g], S_want, rtol=0, atol=1e-11 * np.abs(S_want).max())
+        assert np.array_equal(S[g], S[g].T)
+        assert logdet_P[g] == pytest.approx(logdet_want, rel=1e-13)
+    blocks[3, 0, 0] = -1.0
+    with pytest.raises(CovarianceError, match='weight covariance: not positive definite'):
+        low_rank_posteriors(blocks, D, H)
+
+
+@pytest.mark.parametrize('shared', [False, True])
+def test_em_by_woodbury_equals_em_by_inverses(monkeypatch, shared):
+    """
+    EM whose second E-step goes by Woodbury gives the fit of EM inverting every precision.
+
+    300 weights, 6 demos (rank 6 after the first, block-diagonal iteration), each at phases
+    of its own or all at the same phases (20 for 25 basis functions: directions no phase
+    reaches, where the objective's log determinants are ill-conditioned: there the reference's
+    own two inverses, by halves and potri, differ by 5e-9 of it); 10 iterations.
+    """
+    from tp_promp_ros.core import promp as module
+    basis, trajs, _ = own_phases_demos(12)
+    if shared:
+        z = min((z for z, _ in trajs), key=len)
+        trajs = [(z, y[:len(z)]) for _, y in trajs]
+    assert module.low_rank_pays(300, 6)
+    fast = ProMP.fit(trajs, basis, max_iter=10, tol=0.0)
+    monkeypatch.setattr(module, 'low_rank_pays', lambda p, r: False)
+    reference = ProMP.fit(trajs, basis, max_iter=10, tol=0.0)
+    for got, want in zip(fast.marginal(CHECK_PHASES), reference.marginal(CHECK_PHASES)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.summary['objective'], reference.summary['objective'],
+                               rtol=1e-8 if shared else 1e-12)
+
+
 def test_mean_step_equals_the_dense_normal_equations():
     """
     The ECME mean step equals (sum_n S_n H_n) delta = sum_n S_n e_n formed densely.

@@ -33,9 +33,10 @@ this keeps cov well conditioned.  The mean is updated by exact maximisation
 given cov and noise (ECME, Liu & Rubin 1994) rather than EM's partial step,
 which creeps for hundreds of iterations on short demos.  No iteration can
 decrease the objective sum_n log p(y_n | theta) + log p(theta), which is
-recorded per iteration.  Each distinct posterior precision is inverted once: by
-one Cholesky factor (LAPACK potrf, then potri), or by halves on a few hundred
-weights (the 2 x 2 block inverse, mostly matrix products).
+recorded per iteration.  Each distinct posterior precision is inverted once: by one Cholesky
+factor (LAPACK potrf, then potri), or by halves on a few hundred weights (the 2 x 2 block inverse,
+mostly matrix products); after block-diagonal posteriors (S0 is block diagonal) the covariance is
+blocks plus rank N: the next E-step goes by Woodbury (:func:`.spd.low_rank_posteriors`).
 
 Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 """
@@ -52,7 +53,7 @@ from scipy.linalg.lapack import dpotrf, dtrtri
 from .basis import Basis
 from .demos import check_phases
 from .errors import CovarianceError, TPProMPError
-from .spd import cholesky, spd_inverse_by_halves
+from .spd import cholesky, low_rank_pays, low_rank_posteriors, spd_inverse_by_halves
 
 LOG_2PI = np.log(2.0 * np.pi)
 #: Phases at which EM compares successive predictions to decide convergence.
@@ -187,7 +188,8 @@ class _Posterior:
 
 
 def posterior(
-    stats: Statistics, mean: np.ndarray, cov: np.ndarray, noise_var: np.ndarray
+    stats: Statistics, mean: np.ndarray, cov: np.ndarray, noise_var: np.ndarray,
+    low_rank: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> _Posterior:
     """
     E-step: posterior N(m_n, S_n) of each demo's weights and log p(y_n | theta).
@@ -198,19 +200,15 @@ def posterior(
     (M, K, K) when it is block diagonal (then every S_n is too).  Precision
     P_n = cov^-1 + diag(1/noise_var) kron G_n, inverted once per distinct
     G_n; the marginal likelihood uses Woodbury and the determinant lemma in
-    weight space, so no (T M) x (T M) matrix is ever formed.
+    weight space, so no (T M) x (T M) matrix is ever formed.  low_rank: (blocks (M, K, K),
+    D (M K, r)) with full cov = blockdiag(blocks) + D D^T, for :func:`.spd.low_rank_posteriors`.
     """
     N, K, M = stats.B.shape
     p = M * K
     mu = mean.reshape(M, K)
-    GR = (
-        stats.G[stats.first][:, None] / noise_var[None, :, None, None]
-    )  # (G, M, K, K) blocks of Phi^T R^-1 Phi
-    e = (stats.B / noise_var).transpose(0, 2, 1) - np.einsum(
-        'nkl,ml->nmk', stats.G, mu
-    ) / noise_var[
-        :, None
-    ]  # Phi^T R^-1 (y - Phi mean)
+    GR = stats.G[stats.first][:, None] / noise_var[None, :, None, None]  # Phi^T R^-1 Phi blocks
+    e = ((stats.B / noise_var).transpose(0, 2, 1)
+         - np.einsum('nkl,ml->nmk', stats.G, mu) / noise_var[:, None])  # Phi^T R^-1 (y - Phi mean)
     logdet_P = np.empty(len(stats.first))
     if cov.ndim == 3:
         L = cholesky(cov, 'weight covariance')
@@ -226,15 +224,18 @@ def posterior(
         m = mean + Se.reshape(N, p)  # m_n = S_n (Bn + cov^-1 mean)
         eSe = np.einsum('nmk,nmk->n', e, Se)
     else:
-        cov_inv, logdet_cov = spd_inverse_by_halves(cov, 'weight covariance')
-        idx = np.arange(M)
         e = e.reshape(N, p)
-        S = np.empty((len(stats.first), p, p))
+        if low_rank is None:
+            cov_inv, logdet_cov = spd_inverse_by_halves(cov, 'weight covariance')
+            S = np.empty((len(stats.first), p, p))
+            for g in range(len(S)):
+                P = cov_inv.copy()
+                P.reshape(M, K, M, K)[np.arange(M), :, np.arange(M), :] += GR[g]
+                S[g], logdet_P[g] = spd_inverse_by_halves(P, 'posterior weight precision')
+        else:  # block (K x K) factors and rank-r products only: p^2 r, not p^3 per precision
+            cov_inv, logdet_cov, S, logdet_P = low_rank_posteriors(*low_rank, GR)
         Se = np.empty((N, p))
         for g in range(len(S)):
-            P = cov_inv.copy()
-            P.reshape(M, K, M, K)[idx, :, idx, :] += GR[g]
-            S[g], logdet_P[g] = spd_inverse_by_halves(P, 'posterior weight precision')
             Se[stats.group == g] = e[stats.group == g] @ S[g]
         m = mean + Se
         eSe = np.einsum('np,np->n', e, Se)
@@ -461,9 +462,9 @@ def em(
     before = _prediction(psi, mean, cov, noise_var)
     S0_blocks = _dim_blocks(S0[None], M, K)[0]
     flat = _null_directions(stats, weights)
-    history, changes = [], []
+    history, changes, low_rank = [], [], None
     for _ in range(max_iter):
-        post = posterior(stats, mean, cov, noise_var)
+        post = posterior(stats, mean, cov, noise_var, low_rank)
         trace = np.vdot(post.cov_inv, S0 if cov.ndim == 2 else S0_blocks)  # tr(cov^-1 S0)
         history.append(
             float(weights @ post.loglik - 0.5 * (v0 + p + 1) * post.logdet_cov - 0.5 * trace)
@@ -473,16 +474,15 @@ def em(
         post.shift_mean(delta)
         # M-step for cov and noise given q(w_n) = N(m_n, S_n) and the new mean.
         dev = post.m - mean
-        S_sum = post.cov_sum(weights)
-        cov = (
-            S0
-            + (dev * weights[:, None]).T @ dev
-            + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))
-        ) / (v0 + p + 1 + n_eff)
+        S_sum, c = post.cov_sum(weights), v0 + p + 1 + n_eff
+        cov = (S0 + (dev * weights[:, None]).T @ dev
+               + (S_sum if S_sum.ndim == 2 else _block_diagonal(S_sum))) / c
         cov = 0.5 * (cov + cov.T)
-        noise_var = np.maximum(
-            weights @ expected_sse(stats, post) / (weights @ stats.T), min_noise_var
-        )
+        # after block-diagonal posteriors cov is blocks + rank N, for the next E-step's Woodbury
+        low_rank = (None if S_sum.ndim == 2 or not low_rank_pays(p, len(dev))
+                    else ((S0_blocks + S_sum) / c, dev.T * np.sqrt(weights / c)))
+        noise_var = np.maximum(weights @ expected_sse(stats, post) / (weights @ stats.T),
+                               min_noise_var)
         after = _prediction(psi, mean, cov, noise_var)
         changes.append(float(np.abs(after - before).max()))
         before = after
