@@ -878,12 +878,13 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
     """
     Training runs off the executor thread.
 
-    While the start-up training (auto on 12 realistic recordings: seconds) runs, a parameter get
-    is answered within 0.5 s and ~/train answers at once that it is busy; READY and the model
-    file come when the training ends.
+    While the start-up training (auto on 20 realistic recordings: about 2 s; 12 took 1.3 s, too
+    close to the calls' own time under load) runs, a parameter get is answered within 0.5 s and
+    ~/train answers at once that it is busy; READY and the model file come when the training
+    ends.
     """
     bags = tmp_path / 'bags'
-    write_recording_bags(realistic_recordings('pick_place', 12, seed=3), bags)
+    write_recording_bags(realistic_recordings('pick_place', 20, seed=3), bags)
     model_file = tmp_path / 'model.npz'
     args = ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
             '-p', f'model_path:={model_file}', '-p', 'objects:=[object_a, object_b]']
@@ -900,5 +901,5 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
         # both answered while the start-up training ran: it had not ended, nothing written
         assert not proc.lines_matching('^READY') and not model_file.exists()
         ready = proc.wait_for('^READY', timeout=600.0)
-        assert 'trained on 12 of 12 demos given' in ready and model_file.exists()
+        assert 'trained on 20 of 20 demos given' in ready and model_file.exists()
         assert len(proc.lines_matching('training started on ')) == 1  # the busy call queued none
