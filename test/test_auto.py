@@ -330,8 +330,10 @@ def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos
     # own frames dropped after the first round: done first, and never the best so far
     fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,),
              progress=ProgressLines(dropping.append, every_s=0.0))
-    assert dropping[0].endswith('best so far none scored yet')
+    assert dropping[0].endswith(
+        's, 1 dropped after their first folds; best so far none scored on every fold yet')
     assert dropping[1].endswith(every[1].split('; ')[-1])
+    assert 'dropped' not in ' '.join(every)
 
 
 def test_a_choice_other_than_the_lowest_mean_is_explained(demos):

@@ -286,16 +286,19 @@ class ProgressLines:
     """
     A :func:`validate` progress callback that says.
 
-    At most every ``every_s`` seconds and at the end, how many candidates are done and the best so
-    far, to ``say`` (a callable taking a line of text).
+    At most every ``every_s`` seconds and at the end, how many candidates are done (how many of
+    them dropped after their first folds) and the best of those scored on every fold so far, to
+    ``say`` (a callable taking a line of text).
     """
 
     def __init__(self, say: Callable[[str], Any], every_s: float = 1.0) -> None:
         self.say, self.every_s = say, every_s
         self.start = self.last = time.perf_counter()
         self.best: Score | None = None
+        self.dropped = 0
 
     def __call__(self, done: int, total: int, score: Score) -> None:
+        self.dropped += bool(score.dropped_after)
         if not score.dropped_after and (self.best is None or score.error < self.best.error):
             self.best = score
         now = time.perf_counter()
@@ -304,11 +307,12 @@ class ProgressLines:
             best = (
                 f'{self.best.candidate.label}: {1e3 * self.best.error:.2f} mm'
                 if self.best is not None and np.isfinite(self.best.error)
-                else 'none scored yet'
+                else 'none scored on every fold yet'
             )
+            dropped = f', {self.dropped} dropped after their first folds' if self.dropped else ''
             self.say(
-                f'auto: {done}/{total} candidates validated in {now - self.start:.1f} s; best so'
-                f' far {best}'
+                f'auto: {done}/{total} candidates validated in {now - self.start:.1f} s{dropped};'
+                f' best so far {best}'
             )
 
 
