@@ -119,6 +119,9 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
         assert np.allclose(fast, reference, rtol=1e-9, atol=1e-9)
         terms = duration_terms(fitted, test.frames, times, states)
         assert np.array_equal(terms[0], grid) and np.allclose(terms[2], reference, rtol=1e-9)
+        # the latest sample's, from the same bordered matrices (eq. O4)
+        latest = joint_log_likelihood(fitted, test.frames, phases[:, -1:], states[-1:])
+        assert np.allclose(terms[3], latest, rtol=1e-9, atol=1e-9)
 
 
 def test_the_duration_is_the_posterior_median_not_its_mode(model):
@@ -287,8 +290,8 @@ def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):
     everything = mixture.observe(a.frames, times, states)
     assert everything.mode_weights[left] > 0.99
     # eq. O4: the mode weights of the latest sample, as if it were the whole observation
-    grid, log_prior, _ = duration_terms(mixture, a.frames, times, states)
-    latest = np.exp(latest_mode_log_weights(mixture, a.frames, times, states, grid, log_prior))
+    _, log_prior, _, latest_loglik = duration_terms(mixture, a.frames, times, states)
+    latest = np.exp(latest_mode_log_weights(mixture, log_prior, latest_loglik))
     assert latest[right] > 0.99
     assert np.allclose(latest, mixture.observe(a.frames, times[-1:], states[-1:]).mode_weights,
                        rtol=0, atol=1e-12)

@@ -368,8 +368,8 @@ def _mirrored(lower: np.ndarray) -> np.ndarray:
 
 def fused_log_likelihood(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
-    positions: np.ndarray,
-) -> np.ndarray:
+    positions: np.ndarray, latest: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """
     Return :func:`joint_log_likelihood` (C, G), computed without inverting a covariance.
 
@@ -391,7 +391,9 @@ def fused_log_likelihood(
     factor reads no more.  :func:`joint_log_likelihood` is the readable reference (tested
     equal to rounding); the arguments are its own: the model, the scene, the phases (G, n)
     under each candidate duration and the observed world positions (n, 3), m; the result is
-    its (C, G).
+    its (C, G).  ``latest``: also that of the latest sample alone (C, G) (eq. O4), from the
+    rows and columns of its 3 dimensions in the same bordered matrices (a marginal of a
+    Gaussian is its sub-block), not from a second pass over the basis and the frames.
     """
     maps, offsets = model.state_maps(object_poses)
     maps, offsets = maps[:, :3, :3], offsets[:, :3]
@@ -400,7 +402,8 @@ def fused_log_likelihood(
     N, diagonal = 3 * n, np.arange(n)
     psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
     y = positions.T.reshape(-1)
-    out = []
+    last = np.append(np.arange(n - 1, N, n), N)  # the latest sample's rows a n + n - 1, the border
+    out, out_latest = [], []
     for promp in model.components:
         mean = np.einsum('rad,rdk->rak', maps, promp.mean.reshape(R, D, K)[:, :3])
         blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
@@ -424,17 +427,31 @@ def fused_log_likelihood(
                 bordered[:, :, a * n + diagonal, b * n + diagonal] += noise[None, :, a, b, None]
         bordered[:, :, N, :N] = y - means
         bordered[:, :, N, N] = BORDER
-        log_density = gaussian_log_density(bordered).sum(axis=1)
-        m, C = means[:, 0], bordered[:, 0, :N, :N]
-        for r in range(1, R):
-            S = bordered[:, r].copy()  # [[C + C_r, .], [(m_r - m)^T, BORDER]]
-            S[:, :N, :N] += C
-            S[:, N, :N] = means[:, r] - m
-            log_density -= gaussian_log_density(S)
-            if r + 1 < R:  # the solve reads whole matrices
-                m, C = gain_step(m, _mirrored(C), means[:, r], _mirrored(S[:, :N, :N]))
-        out.append(log_density)
-    return np.array(out)
+        out.append(_fused_log_density(bordered, means))
+        if latest:
+            out_latest.append(_fused_log_density(bordered[:, :, last[:, None], last],
+                                                 means[..., last[:-1]]))
+    return (np.array(out), np.array(out_latest)) if latest else np.array(out)
+
+
+def _fused_log_density(bordered: np.ndarray, means: np.ndarray) -> np.ndarray:
+    """
+    Return log N(y; m, C) (G,) of the frames' product (eq. 9) from their bordered matrices.
+
+    bordered (G, R, N + 1, N + 1): [[C_r, .], [(y - m_r)^T, BORDER]] in the lower triangle;
+    means (G, R, N): m_r.  sum_r log N(y; m_r, C_r) - log Z (:func:`fused_log_likelihood`).
+    """
+    R, N = means.shape[1:]
+    log_density = gaussian_log_density(bordered).sum(axis=1)
+    m, C = means[:, 0], bordered[:, 0, :N, :N]
+    for r in range(1, R):
+        S = bordered[:, r].copy()  # [[C + C_r, .], [(m_r - m)^T, BORDER]]
+        S[:, :N, :N] += C
+        S[:, N, :N] = means[:, r] - m
+        log_density -= gaussian_log_density(S)
+        if r + 1 < R:  # the solve reads whole matrices
+            m, C = gain_step(m, _mirrored(C), means[:, r], _mirrored(S[:, :N, :N]))
+    return log_density
 
 
 def observation_noise(model: TPProMP, scale: float) -> tuple[float, float]:
@@ -489,9 +506,9 @@ def observe(
     """
     t, y = _checked(model, times, states)
     terms = duration_terms(model, object_poses, t, y, duration)
-    T, weights, total = duration_estimate(model, *terms)
+    T, weights, total = duration_estimate(model, *terms[:3])
     if model.summary.get(TRUST_KEY, {}).get('mode_evidence', MODE_EVIDENCE[0]) == 'latest':
-        weights = np.exp(latest_mode_log_weights(model, object_poses, t, y, *terms[:2]))
+        weights = np.exp(latest_mode_log_weights(model, *terms[1::2]))
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
@@ -502,10 +519,11 @@ def observe(
 def duration_terms(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
     states: np.ndarray, duration: float | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
-    Return the candidate durations (G,), their log prior (G,) and log-likelihoods (C, G) (eq. O1).
+    Return the durations (G,), their log prior (G,) and log-likelihoods (C, G) (eq. O1, O4).
 
+    The log-likelihoods of all the samples (eq. O1), then of the latest one alone (eq. O4).
     Arguments as :func:`observe`, checked; a given duration is the only candidate.  The
     likelihood is computed once per distinct duration: those the grid raised to the last time
     (:func:`duration_grid`) share one.
@@ -520,9 +538,9 @@ def duration_terms(
             )
         grid, log_prior = np.array([float(duration)]), np.zeros(1)
     distinct, index = np.unique(grid, return_inverse=True)
-    loglik = fused_log_likelihood(model, object_poses, times[None, :] / distinct[:, None],
-                                  states[:, :3])
-    return grid, log_prior, loglik[:, index]
+    loglik, latest = fused_log_likelihood(model, object_poses, times[None, :] / distinct[:, None],
+                                          states[:, :3], latest=True)
+    return grid, log_prior, loglik[:, index], latest[:, index]
 
 
 def duration_estimate(
@@ -560,19 +578,14 @@ def mode_log_weights(log_joint: np.ndarray) -> np.ndarray:
 
 
 def latest_mode_log_weights(
-    model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
-    states: np.ndarray, grid: np.ndarray, log_prior: np.ndarray,
+    model: TPProMP, log_prior: np.ndarray, latest: np.ndarray
 ) -> np.ndarray:
     """
     Return log p(c | y_n) (C,), the mode weights of the latest sample alone (eq. O4).
 
-    Arguments as :func:`duration_terms`' (times (n,) s, states (n, D), checked) and its
-    durations (G,) and their log prior (G,); each duration's density once, as there.
+    From :func:`duration_terms`' log prior (G,) and latest sample's log-likelihoods (C, G).
     """
-    distinct, index = np.unique(grid, return_inverse=True)
-    loglik = fused_log_likelihood(model, object_poses, times[None, -1:] / distinct[:, None],
-                                  states[-1:, :3])[:, index]
-    return mode_log_weights(joint_log_mass(model, log_prior, loglik))  # eq. O4
+    return mode_log_weights(joint_log_mass(model, log_prior, latest))  # eq. O4
 
 
 def nearest_mode(
@@ -879,9 +892,9 @@ def calibrate_observation(
         for fraction in fractions:
             t, y = _checked(fold, *observed_part(held_out, fraction))
             terms = duration_terms(fold, held_out.frames, t, y)
-            estimates = [duration_estimate(fold, *terms, rate) for rate in rates]
-            modes = np.array([mode_log_weights(joint_log_mass(fold, *terms[1:])),
-                              latest_mode_log_weights(fold, held_out.frames, t, y, *terms[:2])])
+            estimates = [duration_estimate(fold, *terms[:3], rate) for rate in rates]
+            modes = np.array([mode_log_weights(joint_log_mass(fold, *terms[1:3])),
+                              latest_mode_log_weights(fold, *terms[1::2])])
             cases.append((fold, held_out, truth, static, t, y, estimates, modes, nearest))
     # the duration's learning rate: the simplest within the margin of the lowest mean phase
     # error of the held-out demos (rates simplest first)
