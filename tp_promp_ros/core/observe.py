@@ -401,6 +401,7 @@ def fused_log_likelihood(
     G, n = phases.shape
     N, diagonal = 3 * n, np.arange(n)
     psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
+    psi_t = np.ascontiguousarray(np.swapaxes(psi, 1, 2))  # (G, K, n)
     y = positions.T.reshape(-1)
     last = np.append(np.arange(n - 1, N, n), N)  # the latest sample's rows a n + n - 1, the border
     out, out_latest = [], []
@@ -417,12 +418,13 @@ def fused_log_likelihood(
         # (b, j), as the positions y.T and the means; zeros above the diagonal
         bordered = np.zeros((G, R, N + 1, N + 1))
         for a in range(3):
-            # psi_i^T B[r, a, b] psi_j for b <= a: two batched products, (G, R, n, (a + 1) K),
-            # then (G, R, n, (a + 1) n)
-            rows = psi[:, None] @ blocks[:, a, :, :a + 1].reshape(R, K, (a + 1) * K)[None]
-            bordered[:, :, a * n:(a + 1) * n, :(a + 1) * n] = (
-                rows.reshape(G, R, n * (a + 1), K) @ np.swapaxes(psi, 1, 2)[:, None]
-            ).reshape(G, R, n, (a + 1) * n)
+            # psi_i^T B[r, a, b] psi_j for b <= a: one product over every duration's samples
+            # and the frames, (G n, R (a + 1) K), then one per duration, (G, n R (a + 1), n)
+            rows = psi.reshape(G * n, K) @ blocks[:, a, :, :a + 1].transpose(1, 0, 2, 3).reshape(
+                K, R * (a + 1) * K)
+            bordered[:, :, a * n:(a + 1) * n, :(a + 1) * n].reshape(G, R, n, a + 1, n)[...] = (
+                rows.reshape(G, n * R * (a + 1), K) @ psi_t
+            ).reshape(G, n, R, a + 1, n).transpose(0, 2, 1, 3, 4)
             for b in range(a + 1):  # + Sigma_eps in the world, independent between samples
                 bordered[:, :, a * n + diagonal, b * n + diagonal] += noise[None, :, a, b, None]
         bordered[:, :, N, :N] = y - means
