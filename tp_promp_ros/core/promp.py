@@ -684,13 +684,13 @@ class ProMP:
         mean = psi @ self.mean.reshape(M, K).T
         # Sigma_w's diagonal (b K, b K) blocks, one per group of b dims: S[r, d, k, e, l]
         S = np.einsum('rirj->rij', self.cov.reshape(n, b * K, n, b * K)).reshape(n, b, K, b, K)
-        # (Phi_t Sigma_w Phi_t^T)_(r, d, e) = psi_t^T S[r, d, :, e, :] psi_t
-        # = (psi_t kron psi_t) . vec(S[r, d, :, e, :]): one product for all phases and blocks
+        # (Phi_t Sigma_w Phi_t^T)_(r, d, e) = (psi_t kron psi_t) . vec(S[r, d, :, e, :]): one
+        # product for all phases and the blocks d <= e, mirrored (exactly symmetric; 28 of 49)
         outer = (psi[:, :, None] * psi[:, None, :]).reshape(len(psi), K * K)
-        cov = (outer @ S.transpose(2, 4, 0, 1, 3).reshape(K * K, -1)).reshape(-1, n, b, b)
-        cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))  # exactly symmetric
-        d = np.arange(b)
-        cov[:, :, d, d] += self.noise_var.reshape(n, b)  # + Sigma_eps
+        (d, e), cov = np.triu_indices(b), np.empty((len(psi), n, b, b))
+        cov[..., d, e] = cov[..., e, d] = (outer @ S.transpose(2, 4, 0, 1, 3)[..., d, e].reshape(
+            K * K, -1)).reshape(-1, n, len(d))
+        cov.reshape(len(psi), n, -1)[..., ::b + 1] += self.noise_var.reshape(n, b)  # + Sigma_eps
         return mean, (cov[:, 0] if block is None else cov)
 
     # -- conditioning ---------------------------------------------------------------
