@@ -734,8 +734,8 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     ) as proc:
         ready = proc.lines_matching('^READY')[0]
         assert 'chosen by leave-one-demo-out: preprocessing ' in ready, proc.output
-        assert proc.lines_matching(r'auto: 60/60 candidates validated in [\d.]+ s, \d+ dropped after'
-                                   r' their first folds; best so far ')
+        assert proc.lines_matching(r'auto: 60/60 candidates validated in [\d.]+ s, \d+ dropped'
+                                   r' after their first folds; best so far ')
         assert proc.lines_matching(
             r'\]: auto: mean position distance \(m\) of the predicted mean to the left-out demo'
         )
