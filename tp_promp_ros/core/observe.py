@@ -507,10 +507,10 @@ def observe(
 
     """
     t, y = _checked(model, times, states)
-    terms = duration_terms(model, object_poses, t, y, duration)
-    T, weights, total = duration_estimate(model, *terms[:3])
+    grid, log_prior, loglik, latest = duration_terms(model, object_poses, t, y, duration)
+    T, weights, total = duration_estimate(model, grid, log_prior, loglik)
     if model.summary.get(TRUST_KEY, {}).get('mode_evidence', MODE_EVIDENCE[0]) == 'latest':
-        weights = np.exp(latest_mode_log_weights(model, *terms[1::2]))
+        weights = np.exp(latest_mode_log_weights(model, log_prior, latest))
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
@@ -893,10 +893,10 @@ def calibrate_observation(
         nearest = nearest_mode(fold, held_out.frames, ERROR_PHASES, truth)
         for fraction in fractions:
             t, y = _checked(fold, *observed_part(held_out, fraction))
-            terms = duration_terms(fold, held_out.frames, t, y)
-            estimates = [duration_estimate(fold, *terms[:3], rate) for rate in rates]
-            modes = np.array([mode_log_weights(joint_log_mass(fold, *terms[1:3])),
-                              latest_mode_log_weights(fold, *terms[1::2])])
+            grid, log_prior, loglik, latest = duration_terms(fold, held_out.frames, t, y)
+            estimates = [duration_estimate(fold, grid, log_prior, loglik, rate) for rate in rates]
+            modes = np.array([mode_log_weights(joint_log_mass(fold, log_prior, loglik)),
+                              latest_mode_log_weights(fold, log_prior, latest)])
             cases.append((fold, held_out, truth, static, t, y, estimates, modes, nearest))
     # the duration's learning rate: the simplest within the margin of the lowest mean phase
     # error of the held-out demos (rates simplest first)
