@@ -91,9 +91,9 @@ from msg_adapters.logtext import printable
 import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import NameValidationException
-from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
 from rclpy.type_support import check_is_valid_msg_type
 from rclpy.utilities import remove_ros_args
 from rclpy.validate_topic_name import validate_topic_name
@@ -527,9 +527,11 @@ def play(node, args, reader, replayed):
 def main(argv=None):
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
-    # rclpy's own SIGTERM handler only shuts the context down, which a replay asleep until its
-    # next message never notices (it ran on): end it as SIGINT does
+    # SIGINT and SIGTERM end the replay as a KeyboardInterrupt in this thread alone. rclpy's
+    # handlers would shut the context down from their own thread: SIGTERM then went unnoticed
+    # by a replay asleep until its next message, and a publish caught in between raised
+    # "context is invalid" with the interrupt still pending (exit -2 under load)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     node, reader = rclpy.create_node('bag_replay'), None
     try:
@@ -540,7 +542,7 @@ def main(argv=None):
     except _Refused as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
         return exc.status
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
         return 0
     finally:
         if reader is not None:
