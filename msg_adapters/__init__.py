@@ -13,3 +13,12 @@
 # limitations under the License.
 
 """ROS message <-> numpy conversions: the only package that knows both worlds."""
+
+
+def default_pose_topic(frame: str) -> str:
+    """
+    Return the pose topic of a task frame unless configured otherwise: ``/<frame>/pose``.
+
+    Here, not in :mod:`msg_adapters.bags`, so that the predictor does not load rosbags for it.
+    """
+    return f'/{frame}/pose'

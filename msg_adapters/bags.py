@@ -57,6 +57,7 @@ from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
 
+from . import default_pose_topic
 from .arrays import ns_to_stamp
 from .arrays import pose_to_arrays
 from .arrays import stamp_to_ns
@@ -81,11 +82,6 @@ class BagError(TPProMPError):
     def __init__(self, bag, problem):
         self.bag = bag
         super().__init__(f'bag {bag!r}: {problem}')
-
-
-def default_pose_topic(frame: str) -> str:
-    """Return the pose topic of a task frame unless configured otherwise: ``/<frame>/pose``."""
-    return f'/{frame}/pose'
 
 
 def find_bags(path: Union[str, Path]) -> List[Path]:

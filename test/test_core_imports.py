@@ -82,3 +82,12 @@ def test_the_direction_check_sees_relative_and_lazy_imports(tmp_path):
                      '    from ..datasets.synthetic import pick_and_place\n')
     names = _imported_modules(probe, tmp_path / 'tp_promp_ros')
     assert 'tp_promp_ros.datasets.synthetic' in names and 'numpy' in names
+
+
+def test_the_predictor_starts_without_loading_rosbags():
+    # it reads no bags: rosbags cost every predictor start about 0.25 s of CPU
+    code = ('import sys\nimport tp_promp_ros.nodes.predictor_node\n'
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] == 'rosbags')\n"
+            'print(bad); sys.exit(1 if bad else 0)\n')
+    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr

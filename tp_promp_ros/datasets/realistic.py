@@ -48,7 +48,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
-from msg_adapters.bags import default_pose_topic
+from msg_adapters import default_pose_topic
 from msg_adapters.bags import demo_bag_messages
 from msg_adapters.bags import POSE_STAMPED
 from msg_adapters.bags import write_bag

@@ -51,7 +51,7 @@ import sys
 import threading
 import time
 
-from msg_adapters.bags import default_pose_topic
+from msg_adapters import default_pose_topic
 from msg_adapters.logtext import printable
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node

@@ -25,7 +25,7 @@ import sys
 from typing import Sequence, Tuple
 
 from geometry_msgs.msg import PoseArray, PoseStamped, TransformStamped
-from msg_adapters.bags import default_pose_topic
+from msg_adapters import default_pose_topic
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
