@@ -43,7 +43,8 @@ from test_nodes_predictor import (
 )
 from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.nodes.common import LATCHED
-from tp_promp_ros.testing.client import Collector, spin_for, spin_until, wait_matched
+from tp_promp_ros.testing.client import (Collector, latched_reader, spin_for, spin_until,
+                                         wait_matched)
 from visualization_msgs.msg import Marker, MarkerArray
 
 NAME = 'fuzz_predictor'
@@ -217,10 +218,11 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         via = node.create_publisher(Path, f'/{NAME}/via_points', 10)
         obstacle = node.create_publisher(MarkerArray, f'/{NAME}/obstacles', 10)
         announce = node.create_publisher(String, MODEL_TOPIC, LATCHED)
-        paths = Collector(node, Path, f'/{NAME}/path')
-        arrays = Collector(node, PoseArray, f'/{NAME}/poses')
-        markers = Collector(node, MarkerArray, f'/{NAME}/uncertainty')
-        clearances = Collector(node, MarkerArray, f'/{NAME}/obstacle_markers')
+        paths = Collector(node, Path, f'/{NAME}/path', latched_reader())
+        arrays = Collector(node, PoseArray, f'/{NAME}/poses', latched_reader())
+        markers = Collector(node, MarkerArray, f'/{NAME}/uncertainty', latched_reader())
+        clearances = Collector(node, MarkerArray, f'/{NAME}/obstacle_markers',
+                               latched_reader())
         client = node.create_client(
             GetPlan, f'/{NAME}/condition', qos_profile=QoSProfile(depth=100)
         )

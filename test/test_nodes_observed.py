@@ -37,7 +37,8 @@ from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
-from tp_promp_ros.testing.client import Collector, spin_for, spin_until, wait_matched
+from tp_promp_ros.testing.client import (Collector, latched_reader, spin_for, spin_until,
+                                         wait_matched)
 
 #: The split replayed: shooting (3-D, objects puck and net), 6 training recordings; its test
 #: recording has 27 samples over 2.07 s at 12.6 Hz.
@@ -93,8 +94,9 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
         (node.get_clock().now().nanoseconds, stamp_to_ns(m.header.stamp))), 100)
     with launch(predictor_command(model, '/observed_test/model', '-p', 'pose_qos_depth:=200',
                                   '-p', 'observed_topic:=/gripper/pose', *STEADY)) as predictor:
-        paths = Collector(node, Path, '/predictor_node/path', qos=100)
-        progress = Collector(node, Float64MultiArray, '/predictor_node/progress', qos=100)
+        paths = Collector(node, Path, '/predictor_node/path', latched_reader(100))
+        progress = Collector(node, Float64MultiArray, '/predictor_node/progress',
+                             latched_reader(100))
         paths.wait_publisher()
         begun = node.get_clock().now().nanoseconds
         replay_until_done(node, [str(bag), '--wait-for', '/gripper/pose:2,/puck/pose,/net/pose',
@@ -162,7 +164,7 @@ def test_bad_gripper_poses_are_refused_with_the_reason_and_the_node_serves_on(
     pub = node.create_publisher(PoseStamped, '/bad_gripper/pose', 10)
     with launch(predictor_command(model, '/observed_bad/model', '-p',
                                   'observed_topic:=/bad_gripper/pose', *STEADY)) as predictor:
-        paths = Collector(node, Path, '/predictor_node/path', qos=100)
+        paths = Collector(node, Path, '/predictor_node/path', latched_reader(100))
         paths.wait_publisher()
         wait_matched(node, pub)
         now = publish_scene(node, test)
@@ -186,7 +188,8 @@ def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
     pub = node.create_publisher(TransformStamped, '/tf_gripper', 10)
     with launch(predictor_command(model, '/observed_tf/model', '-p', 'observed_topic:=/tf_gripper',
                                   '-p', 'observed_type:=TransformStamped', *STEADY)) as predictor:
-        progress = Collector(node, Float64MultiArray, '/predictor_node/progress', qos=100)
+        progress = Collector(node, Float64MultiArray, '/predictor_node/progress',
+                             latched_reader(100))
         progress.wait_publisher()
         wait_matched(node, pub)
         now = publish_scene(node, test)

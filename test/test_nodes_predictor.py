@@ -40,7 +40,7 @@ from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth
 from tp_promp_ros.nodes.common import LATCHED, Throttle
-from tp_promp_ros.testing.client import (call, Collector, LATCHED_READER, spin_for, spin_until,
+from tp_promp_ros.testing.client import (call, Collector, latched_reader, spin_for, spin_until,
                                          wait_matched)
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -95,9 +95,9 @@ class Rig:
         self.node, self.name = node, name
         self.pubs = {f: node.create_publisher(PoseStamped, t, 10) for f, t in topics.items()}
         self.via = node.create_publisher(Path, f'/{name}/via_points', 10)
-        self.paths = Collector(node, Path, f'/{name}/path', LATCHED_READER)
-        self.arrays = Collector(node, PoseArray, f'/{name}/poses', LATCHED_READER)
-        self.markers = Collector(node, MarkerArray, f'/{name}/uncertainty', LATCHED_READER)
+        self.paths = Collector(node, Path, f'/{name}/path', latched_reader())
+        self.arrays = Collector(node, PoseArray, f'/{name}/poses', latched_reader())
+        self.markers = Collector(node, MarkerArray, f'/{name}/uncertainty', latched_reader())
         wait_matched(node, self.via)
         for c in (self.paths, self.arrays, self.markers):
             c.wait_publisher()

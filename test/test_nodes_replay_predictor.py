@@ -28,7 +28,7 @@ import pytest
 from test_nodes_replay import bag_messages, predictor_command, replay_until_done
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.training import train, TrainingConfig
-from tp_promp_ros.testing.client import Collector, spin_for
+from tp_promp_ros.testing.client import Collector, latched_reader, spin_for
 
 #: Made by bench/make_sample_bags.py beside the sample bags.
 REPLAY_GOLDEN = pathlib.Path(__file__).resolve().parent / 'data' / 'replay_golden.json'
@@ -68,7 +68,7 @@ def test_replayed_object_poses_give_the_golden_paths(golden, golden_model, launc
         predictor_command(report.model_path, '/replay_test/model', *settings,
                           '-p', 'pose_qos_depth:=200', '-p', 'max_rate:=1000.0')
     ) as predictor:
-        paths = Collector(node, Path, '/predictor_node/path')
+        paths = Collector(node, Path, '/predictor_node/path', latched_reader())
         paths.wait_publisher()
         replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '4'])
         assert replay.lines_matching(r'^DONE 100 messages')
@@ -101,7 +101,7 @@ def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
     with launch([*base, '-r', '__node:=sim_predictor', '-p', 'use_sim_time:=true']) as sim, launch(
         [*base, '-r', '__node:=wall_predictor']
     ) as wall:
-        paths = Collector(node, Path, '/sim_predictor/path')
+        paths = Collector(node, Path, '/sim_predictor/path', latched_reader())
         paths.wait_publisher()
         awaited = ','.join(f'{t}:2' for t in OBJECT_TOPICS.values())
         replay = replay_until_done(

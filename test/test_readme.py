@@ -208,7 +208,7 @@ def replay_command():
 
 def test_the_condition_client_works_after_the_readme_replay_played_once(launch, node, tmp_path):
     from test_nodes_predictor import fit
-    from tp_promp_ros.testing.client import Collector, spin_for
+    from tp_promp_ros.testing.client import Collector, latched_reader, spin_for
     from nav_msgs.msg import Path as PathMsg
 
     save_model(fit(31), tmp_path / 'model.npz')  # objects object_a and object_b, as the bags
@@ -217,7 +217,7 @@ def test_the_condition_client_works_after_the_readme_replay_played_once(launch, 
     # as the README starts it: on the wall clock, where poses age after the replay ends
     env = {'PATH': f'{VENV_BIN}{os.pathsep}{os.environ["PATH"]}'}
     with launch(args) as predictor:
-        paths = Collector(node, PathMsg, '/predictor_node/path')
+        paths = Collector(node, PathMsg, '/predictor_node/path', latched_reader())
         replay = NodeProcess(['-c', f'exec {replay_command()}'], executable='bash', env=env,
                              cwd=REPO)
         try:

@@ -33,21 +33,24 @@ CLIENT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-
-#: QoS of a collector on a latched (transient-local) output. A volatile reader gets only what
-#: the writer sends after the *writer* has discovered it; this end may see the writer first, and
-#: a prediction published in between was lost to it (a CI timeout). Transient local hands the
-#: writer's last message over at that match; the depth keeps a burst between two spins.
-LATCHED_READER = QoSProfile(
-    depth=10,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 #: A call unanswered this long (s) is sent again, if resending is safe.  wait_for_service sees the
 #: server before the server has matched the client's reply reader; DDS drops a reply to a reader
 #: not matched yet (73-88 of 100 calls made right after wait_for_service were answered).
 RESEND_S = 0.5
+
+
+def latched_reader(depth=10):
+    """
+    Return the QoS of a collector on a latched (transient-local) output.
+
+    A volatile reader gets only what the writer sends after the *writer* has discovered it;
+    this end may see the writer first, and a message published in between was lost to it (a
+    CI timeout). Transient local hands the writer's last message over at that match;
+    ``depth`` keeps a burst between two spins.
+    """
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def spin_until(node, predicate, timeout, what='condition'):
