@@ -126,5 +126,6 @@ def test_a_relative_model_path_is_joined_to_its_directory_once(launch, node, tmp
         command = predictor_args('trusted/model.npz', '/relative_predictor/model', *args, *extra)
         with launch(command, cwd=cwd) as proc:
             assert f'model={loaded} ' in proc.lines_matching('^READY')[0], proc.output
-            reply = call(node, Trigger, '/relative_predictor/reload', Trigger.Request())
+            reply = call(node, Trigger, '/relative_predictor/reload', Trigger.Request(),
+                         idempotent=True)
             assert reply.success, reply.message

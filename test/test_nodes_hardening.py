@@ -325,7 +325,7 @@ def test_set_parameters_cannot_redirect_the_model_files(rig, predictor, model, t
     assert not set_parameter(rig.node, NAME, 'model_dir', str(tmp_path)).successful
     assert set_parameter(rig.node, NAME, 'model_path', str(tmp_path / 'other.npz')).successful
     mark = predictor.mark()
-    reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request())
+    reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request(), idempotent=True)
     assert not reply.success and 'outside the model directory' in reply.message
     predictor.wait_for(
         r'\[ERROR\].*~/reload: model load failed, keeping the current model', since=mark
@@ -406,7 +406,7 @@ def test_a_model_over_the_work_budget_is_refused_at_load_and_reload(
     announce_fails(rig, predictor, trusted / 'big.npz', reason)
     assert set_parameter(rig.node, NAME, 'model_path', str(trusted / 'big.npz')).successful
     try:
-        reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request())
+        reply = call(rig.node, Trigger, f'/{NAME}/reload', Trigger.Request(), idempotent=True)
         assert not reply.success and 'over the 50 ms budget' in reply.message
     finally:
         assert set_parameter(rig.node, NAME, 'model_path', str(trusted / 'model.npz')).successful

@@ -481,7 +481,7 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(
 
         first = fit(41)
         save_model(first, model_file)
-        reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())
+        reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request(), idempotent=True)
         assert reply.success and 'loaded model' in reply.message
         stamp = r.match_poses().publish(s)
         assert_path_is_prediction(
@@ -491,7 +491,7 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(
         model_file.write_bytes(
             model_file.read_bytes()[:300]
         )  # truncated: reload fails, old model stays
-        reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request())
+        reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request(), idempotent=True)
         assert not reply.success and 'keeping the current model' in reply.message
         moved = shifted(s, 'object_a', [0.02, 0, 0])
         stamp = r.publish(moved, only={'object_a'})
@@ -520,9 +520,8 @@ def test_reload_keeps_the_old_model_on_failure_and_follows_the_learner_topic(
             r'.*missing.npz: no such model file',
             since=mark,
         )
-        reply = call(
-            node, Trigger, '/reload_predictor/reload', Trigger.Request()
-        )  # model_path followed the topic
+        reply = call(node, Trigger, '/reload_predictor/reload', Trigger.Request(),
+                     idempotent=True)  # model_path followed the topic
         assert reply.success and 'second.npz' in reply.message
         assert_no_crash(proc)
 

@@ -113,9 +113,11 @@ def call(node, srv_type, name, request, timeout=10.0, idempotent=False):
     Call a service and return the response.
 
     TimeoutError if it is not there or does not answer in time.  An
-    ``idempotent`` call (one that may safely run twice: a query, a plan) is
-    sent again every RESEND_S seconds until answered, which also covers a
-    reply lost right after wait_for_service.
+    ``idempotent`` call (one that may safely run twice: a query, a plan, a
+    predictor's ~/reload of the same file) is sent again every RESEND_S
+    seconds until answered, which also covers a reply lost right after
+    wait_for_service (the server drops it when it has not matched this
+    client's reply reader within Fast DDS's 100 ms: seen under load).
     """
     client = node.create_client(srv_type, name, qos_profile=CLIENT_QOS)
     try:
