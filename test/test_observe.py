@@ -35,11 +35,13 @@ from tp_promp_ros.core.observe import (
     latest_mode_log_weights,
     logsumexp,
     median_duration,
+    MODE_ENDS,
     MODE_EVIDENCE,
     observation_noise,
     observed_part,
     plain_keeps_end,
     SAMPLE_COUNTS,
+    static_end,
     Trust,
     TRUST_KEY,
 )
@@ -275,6 +277,46 @@ def test_a_mixture_recognises_the_mode_being_executed():
         seen = mixture.observe(test.frames, *observed_part(test, 0.3))
         assert seen.mode_weights[labels[0, k]] > 0.95
         assert np.allclose(seen.model.mixture_weights, seen.mode_weights)
+
+
+def test_the_static_end_moves_every_modes_end_and_not_its_path():
+    rng = np.random.default_rng(7)
+    train = [reach(rng, 2.0 + 0.3 * i, side=side, name=f'demo_{i}_{side}')
+             for i in range(3) for side in (-0.15, 0.15)]
+    mixture = TPProMP.fit(train, n_components=2)
+    test = reach(rng, 2.3, side=0.15, name='test')
+    # the modes' ends differ by a mm in this scene (1.4), the paths by 0.3 m sideways
+    ends = [m.mean[-1, :3] for m in mixture.predict_modes(test.frames, Z)]
+    assert 1e-3 < np.linalg.norm(ends[0] - ends[1]) < 2e-3
+    moved = static_end(mixture, test.frames)
+    static = mixture.predict(test.frames, Z)[0]
+    for before, after in zip(mixture.predict_modes(test.frames, Z),
+                             moved.predict_modes(test.frames, Z)):
+        # eq. O4: the fused end is the static one, to rounding; the path moves only within
+        # the last basis widths (0.05), the covariances not at all
+        assert np.allclose(after.mean[-1], static[-1], rtol=0, atol=1e-12)
+        assert np.abs(after.mean[Z <= 0.6] - before.mean[Z <= 0.6]).max() < 1e-9
+        assert np.allclose(after.cov, before.cov, rtol=0, atol=1e-15)
+    # the most probable mode is the static prediction: unchanged
+    assert np.array_equal(moved.components[mixture.best_component].mean,
+                          mixture.components[mixture.best_component].mean)
+    # observed with the static end, the other mode recognised: the static end, its own path
+    other = 1 - mixture.best_component
+    seen = mixture.observe(test.frames, *observed_part(test, 0.3), trust=None)
+    assert np.argmax(seen.mode_weights) == other
+    stored = {'fractions': [0.3], 'trust': [None], 'mode_end': 'static'}
+    summary = {**mixture.summary, TRUST_KEY: stored}
+    as_static = type(mixture)(mixture.components, mixture.mixture_weights, mixture.frames,
+                              mixture.object_names, mixture.dim, mixture.duration, mixture.up,
+                              summary, mixture.frame_set)
+    kept = as_static.observe(test.frames, *observed_part(test, 0.3))
+    own, end = (s.model.predict(test.frames, Z)[0] for s in (seen, kept))
+    assert np.allclose(end[-1], static[-1], rtol=0, atol=1e-12)
+    assert np.linalg.norm(own[-1] - static[-1]) > 1e-3
+    assert np.abs(end[Z <= 0.6] - own[Z <= 0.6]).max() < 1e-9
+    # calibrated: one of MODE_ENDS for a mixture, a mode's own for one component
+    assert calibrate_observation(mixture, train).summary[TRUST_KEY]['mode_end'] in MODE_ENDS
+    assert calibrate_observation(TPProMP.fit(train), train).summary[TRUST_KEY]['mode_end'] == 'own'
 
 
 def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):

@@ -84,7 +84,14 @@ the motion start):
    latest) within :data:`MARGIN` paired standard errors of the lowest mean held-out mode
    log loss, -log p(c* | y), c* the held-out demo's nearest mode (:func:`nearest_mode`),
    over the same held-out demos and fractions as step 3; a proper scoring rule, so a mode
-   weight of 1 on the wrong mode costs what it should.
+   weight of 1 on the wrong mode costs what it should.  The re-weighted modes end either
+   where each mode's demos did or, all of them, at the static prediction's end position
+   (:func:`static_end`: every frame's end shifted by the same world displacement, through
+   the RBF weights alone, so the path moves only within the last basis widths): a mode
+   learns its end from 2 - 4 demos, partly by chance, where all the modes of a task end at
+   the goal the object frames give.  Kept: the simplest (the static end, the least change to
+   the static prediction) within :data:`MARGIN` paired standard errors of the lowest mean
+   held-out end error of the re-weighted, unconditioned modes (:data:`MODE_ENDS`).
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
@@ -131,6 +138,10 @@ MARGIN = 0.75
 #: Mode evidence of eq. O4 the leave-one-demo-out rule chooses among, simplest first: all the
 #: observed samples (eq. O1), the latest one.
 MODE_EVIDENCE = ('all', 'latest')
+#: Ends of a mixture's modes after the observation re-weighs them (eq. O4) the
+#: leave-one-demo-out rule chooses among, simplest first: the static prediction's end position
+#: (every mode moved to it, :func:`static_end`), each mode's own.
+MODE_ENDS = ('static', 'own')
 #: Observed fractions of each held-out demo in :func:`calibrate_observation`.
 CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
 #: Phases the calibration measures errors at (the rest: those after the observed fraction).
@@ -509,12 +520,14 @@ def observe(
     t, y = _checked(model, times, states)
     grid, log_prior, loglik, latest = duration_terms(model, object_poses, t, y, duration)
     T, weights, total = duration_estimate(model, grid, log_prior, loglik)
-    if model.summary.get(TRUST_KEY, {}).get('mode_evidence', MODE_EVIDENCE[0]) == 'latest':
+    stored = model.summary.get(TRUST_KEY, {})
+    if stored.get('mode_evidence', MODE_EVIDENCE[0]) == 'latest':
         weights = np.exp(latest_mode_log_weights(model, log_prior, latest))
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
-    conditioned = conditioned_on(model, object_poses, phases, y, trust, T, weights)
+    conditioned = conditioned_on(model, object_poses, phases, y, trust, T, weights,
+                                 stored.get('mode_end', MODE_ENDS[1]))
     return Observation(conditioned, float(phases[-1]), T, total, weights, phases, trust)
 
 
@@ -682,9 +695,45 @@ def end_kept(promp: ProMP, plain: ViaPointUpdate) -> ViaPointUpdate:
     )
 
 
+def static_end(model: TPProMP, object_poses: Mapping[str, RigidTransform]) -> TPProMP:
+    """
+    Return the model with every mode's end position moved to the static prediction's (eq. O4).
+
+    The mode the observation recognises keeps its path and takes the goal the scene predicts
+    statically (the most probable mode's, e*): a mode's end is learned from its 2 - 4 demos
+    alone, partly by chance, while both pours end at the goal the object frames give.  Mode c's
+    fused world end e_c (eq. 9) is shifted in every frame r by the same world displacement,
+    d_r = A_r^T (e* - e_c) in its local positions, with the smallest change of the RBF
+    weights: mu_w,r += d_r kron v / (psi(1)^T v), v = psi(1) with its polynomial entries
+    zeroed (those would move the whole path), so the path moves only within the last basis
+    widths.  The frames' gains at the end sum to I (eq. 9) and the covariances stay, so the
+    fused end moves by e* - e_c exactly; the quaternions stay each mode's own (the pours'
+    ends differ in orientation).  The static prediction itself is unchanged.
+    """
+    order = np.argsort(-model.mixture_weights, kind='stable')  # predict_modes' order
+    modes = model.predict_modes(object_poses, np.ones(1))
+    ends = {int(c): mode.mean[0, :3] for c, mode in zip(order, modes)}  # e_c
+    maps = model.state_maps(object_poses)[0][:, :3, :3]
+    basis, R, D = model.basis, model.n_frames, model.dim
+    psi = basis(np.ones(1))[0]
+    v = np.where(np.arange(len(psi)) < basis.n_rbf, psi, 0.0) if basis.n_rbf else psi
+    components = list(model.components)
+    for c, promp in enumerate(components):
+        if c != model.best_component:  # the static prediction's own end: no shift
+            shift = np.zeros((R, D))
+            shift[:, :3] = (ends[model.best_component] - ends[c]) @ maps  # A_r^T (e* - e_c), O4
+            mean = promp.mean + np.outer(shift.reshape(-1), v / (psi @ v)).reshape(-1)
+            components[c] = ProMP(promp.basis, mean, promp.cov, promp.noise_var, promp.summary)
+    return type(model)(
+        components, model.mixture_weights, model.frames, model.object_names, model.dim,
+        model.duration, model.up, model.summary, model.frame_set,
+    )
+
+
 def conditioned_on(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
     states: np.ndarray, trust: Trust | None, duration: float, weights: np.ndarray,
+    mode_end: str = MODE_ENDS[1],
 ) -> TPProMP:
     """
     Return the model conditioned on the observed states at their phases (eq. O2).
@@ -692,8 +741,11 @@ def conditioned_on(
     On the latest ``trust.samples`` of them (None: all), covariance s R sigma^2 per frame
     (:func:`observation_noise`), plainly or keeping the end (:func:`end_kept`); trust None:
     not conditioned.  The result has the mixture weights ``weights`` and the duration
-    ``duration``.
+    ``duration``; a mixture's modes first take the static end (:func:`static_end`) if
+    ``mode_end`` is 'static' (one of :data:`MODE_ENDS`).
     """
+    if mode_end == 'static' and model.n_components > 1:
+        model = static_end(model, object_poses)
     components = model.components
     if trust is not None:
         std, q_std = observation_noise(model, trust.scale)
@@ -831,7 +883,8 @@ def calibrate_observation(
     with this model's basis, frame set, components and up axis) observes the first
     ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
     (eq. O1) is chosen by the phase errors (:func:`simplest_within_margin`), and for a mixture
-    the mode evidence (eq. O4) by the mode log loss; with them, the model is conditioned with
+    the mode evidence (eq. O4) by the mode log loss and the modes' end (:data:`MODE_ENDS`) by
+    the end errors of the re-weighted modes; with them, the model is conditioned with
     every :class:`Trust` of ``sample_counts`` x ``scales`` x (end kept, plain), and not at
     all, and the rest-of-motion and end errors of each, and of the static prediction, are
     taken per demo and fraction.  Kept, for every fraction: :func:`simplest_within_margin` of
@@ -863,7 +916,8 @@ def calibrate_observation(
     TPProMP
         A copy of the model whose ``summary['observation_trust']`` holds the choice per
         fraction, the same for all (``scale``, None: no conditioning, ``keep_end`` and
-        ``samples``; ``duration_rate``; ``mode_evidence``, one of :data:`MODE_EVIDENCE`) and
+        ``samples``; ``duration_rate``; ``mode_evidence``, one of :data:`MODE_EVIDENCE`;
+        ``mode_end``, one of :data:`MODE_ENDS`, 'own' for one component) and
         the table: the candidates' labels and their mean rest and end errors (m), per
         fraction, the static last, and the mean mode log loss of each mode evidence (nats).
 
@@ -909,14 +963,25 @@ def calibrate_observation(
     mode_loss = np.array([-modes[:, nearest] for *_, modes, nearest in cases])
     evidence = (simplest_within_margin(mode_loss, np.ones(len(MODE_EVIDENCE), dtype=bool))
                 if model.n_components > 1 else 0)
+    # per case the duration and the mode weights, as observe has them
+    seen_as = [(np.minimum(t / estimates[v][0], 1.0), estimates[v][0], np.exp(modes[evidence]))
+               for *_, t, _, estimates, modes, _ in cases]
+    # the modes' end (eq. O4): the simplest (the static end) within the margin of the lowest
+    # mean held-out end error of the re-weighted modes, not conditioned; one mode: its own
+    mode_end = MODE_ENDS[1]
+    if model.n_components > 1:
+        end_errors = np.array([[errors_after(conditioned_on(
+            fold, held_out.frames, phases, y, None, T, weights, end).predict(
+                held_out.frames, ERROR_PHASES)[0], truth, 0.0)[1] for end in MODE_ENDS]
+            for (fold, held_out, truth, _, _, y, *_), (phases, T, weights) in zip(cases, seen_as)])
+        mode_end = MODE_ENDS[simplest_within_margin(end_errors, np.ones(len(MODE_ENDS), bool))]
     # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
     errors = np.zeros((len(cases), len(candidates) + 1, 2))
-    for i, (fold, held_out, truth, static, t, y, estimates, modes, _) in enumerate(cases):
+    for i, ((fold, held_out, truth, static, _, y, *_), (phases, T, weights)) in enumerate(
+            zip(cases, seen_as)):
         fraction = fractions[i % len(fractions)]
-        T, weights = estimates[v][0], np.exp(modes[evidence])  # as observe weighs the modes
         for j, trust in enumerate(candidates):
-            seen = conditioned_on(fold, held_out.frames, np.minimum(t / T, 1.0), y, trust, T,
-                                  weights)
+            seen = conditioned_on(fold, held_out.frames, phases, y, trust, T, weights, mode_end)
             errors[i, j] = errors_after(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
@@ -931,6 +996,7 @@ def calibrate_observation(
                   ] * len(fractions),
         'duration_rate': float(rates[v]),
         'mode_evidence': MODE_EVIDENCE[evidence],
+        'mode_end': mode_end,
         'mode_log_loss': mode_loss.mean(axis=0).tolist(),
         'fractions': list(fractions),
         'candidates': ['none', *(c.label() for c in candidates[1:] if c), 'static'],
