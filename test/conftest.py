@@ -35,7 +35,11 @@ import tempfile
 import uuid
 
 import pytest
-from tp_promp_ros.testing.launch import start_node
+# one BLAS thread, as `make test` sets it, for a bare `pytest` too; before numpy loads. Without
+# it four workers of two OpenBLAS threads each on two cores took 4 min 12 s (2 min 25 s), and
+# fold fits in worker processes (one thread) differed from this process's in the last bits
+from tp_promp_ros import single_blas_thread  # noqa: F401,I100
+from tp_promp_ros.testing.launch import start_node  # noqa: I100
 
 REPO = Path(__file__).resolve().parents[1]
 #: Domain ids per session (xdist workers gw0..gw7); blocks start at 1, 9, ..., 89 (ids up to 101
