@@ -526,8 +526,8 @@ def observe(
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
-    conditioned = conditioned_on(model, object_poses, phases, y, trust, T, weights,
-                                 stored.get('mode_end', MODE_ENDS[1]))
+    ended = static_end(model, object_poses) if stored.get('mode_end') == 'static' else model
+    conditioned = conditioned_on(ended, object_poses, phases, y, trust, T, weights)
     return Observation(conditioned, float(phases[-1]), T, total, weights, phases, trust)
 
 
@@ -708,8 +708,11 @@ def static_end(model: TPProMP, object_poses: Mapping[str, RigidTransform]) -> TP
     zeroed (those would move the whole path), so the path moves only within the last basis
     widths.  The frames' gains at the end sum to I (eq. 9) and the covariances stay, so the
     fused end moves by e* - e_c exactly; the quaternions stay each mode's own (the pours'
-    ends differ in orientation).  The static prediction itself is unchanged.
+    ends differ in orientation).  The static prediction itself is unchanged; one mode is
+    returned as it is.
     """
+    if model.n_components == 1:
+        return model
     order = np.argsort(-model.mixture_weights, kind='stable')  # predict_modes' order
     modes = model.predict_modes(object_poses, np.ones(1))
     ends = {int(c): mode.mean[0, :3] for c, mode in zip(order, modes)}  # e_c
@@ -733,7 +736,6 @@ def static_end(model: TPProMP, object_poses: Mapping[str, RigidTransform]) -> TP
 def conditioned_on(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
     states: np.ndarray, trust: Trust | None, duration: float, weights: np.ndarray,
-    mode_end: str = MODE_ENDS[1],
 ) -> TPProMP:
     """
     Return the model conditioned on the observed states at their phases (eq. O2).
@@ -741,11 +743,8 @@ def conditioned_on(
     On the latest ``trust.samples`` of them (None: all), covariance s R sigma^2 per frame
     (:func:`observation_noise`), plainly or keeping the end (:func:`end_kept`); trust None:
     not conditioned.  The result has the mixture weights ``weights`` and the duration
-    ``duration``; a mixture's modes first take the static end (:func:`static_end`) if
-    ``mode_end`` is 'static' (one of :data:`MODE_ENDS`).
+    ``duration``.
     """
-    if mode_end == 'static' and model.n_components > 1:
-        model = static_end(model, object_poses)
     components = model.components
     if trust is not None:
         std, q_std = observation_noise(model, trust.scale)
@@ -967,21 +966,25 @@ def calibrate_observation(
     seen_as = [(np.minimum(t / estimates[v][0], 1.0), estimates[v][0], np.exp(modes[evidence]))
                for *_, t, _, estimates, modes, _ in cases]
     # the modes' end (eq. O4): the simplest (the static end) within the margin of the lowest
-    # mean held-out end error of the re-weighted modes, not conditioned; one mode: its own
+    # mean held-out end error of the re-weighted modes, not conditioned; one mode: its own.
+    # Each case's fold with either end, made once for the end errors and every candidate
+    ended = [{'static': static_end(fold, held_out.frames), 'own': fold}
+             for fold, held_out, *_ in cases]
     mode_end = MODE_ENDS[1]
     if model.n_components > 1:
         end_errors = np.array([[errors_after(conditioned_on(
-            fold, held_out.frames, phases, y, None, T, weights, end).predict(
+            folds[end], held_out.frames, phases, y, None, T, weights).predict(
                 held_out.frames, ERROR_PHASES)[0], truth, 0.0)[1] for end in MODE_ENDS]
-            for (fold, held_out, truth, _, _, y, *_), (phases, T, weights) in zip(cases, seen_as)])
+            for (_, held_out, truth, _, _, y, *_), (phases, T, weights), folds
+            in zip(cases, seen_as, ended)])
         mode_end = MODE_ENDS[simplest_within_margin(end_errors, np.ones(len(MODE_ENDS), bool))]
     # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
     errors = np.zeros((len(cases), len(candidates) + 1, 2))
-    for i, ((fold, held_out, truth, static, _, y, *_), (phases, T, weights)) in enumerate(
-            zip(cases, seen_as)):
+    for i, ((_, held_out, truth, static, _, y, *_), (phases, T, weights), folds) in enumerate(
+            zip(cases, seen_as, ended)):
         fraction = fractions[i % len(fractions)]
         for j, trust in enumerate(candidates):
-            seen = conditioned_on(fold, held_out.frames, phases, y, trust, T, weights, mode_end)
+            seen = conditioned_on(folds[mode_end], held_out.frames, phases, y, trust, T, weights)
             errors[i, j] = errors_after(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
