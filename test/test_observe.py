@@ -34,6 +34,7 @@ from tp_promp_ros.core.observe import (
     keeps_end,
     latest_mode_log_weights,
     logsumexp,
+    MAX_OBSERVED,
     median_duration,
     MODE_ENDS,
     MODE_EVIDENCE,
@@ -70,6 +71,13 @@ def reach(rng, duration, side=0.0, name='demo', rate=20.0):
     return Demo(t, states, frames, name)
 
 
+def with_summary(model, **changes):
+    """Return a copy of ``model`` with these summary entries (None: removed)."""
+    summary = {k: v for k, v in {**model.summary, **changes}.items() if v is not None}
+    return type(model)(model.components, model.mixture_weights, model.frames, model.object_names,
+                       model.dim, model.duration, model.up, summary, model.frame_set)
+
+
 @pytest.fixture(scope='module')
 def reaches():
     rng = np.random.default_rng(4)
@@ -95,6 +103,23 @@ def test_observe_recovers_the_phase_and_duration_and_leaves_the_model(reaches, m
     assert model.duration == before[1] and TRUST_KEY not in model.summary
     # a given duration is used as is
     assert model.observe(test.frames, times, states, duration=3.0).duration == 3.0
+
+
+def test_an_observed_stream_is_kept_no_denser_than_the_training_demos(reaches, model):
+    _, test = reaches
+    assert model.summary['sample_period_s'] == pytest.approx(0.05)  # the demos at 20 Hz
+    # the motion's first 0.6 s at 60 Hz: every third sample, as the demos have it
+    times = np.arange(37) / 60.0
+    states = states_at(test, times / test.duration)
+    seen = model.observe(test.frames, times, states)
+    as_demos = model.observe(test.frames, times[::3], states[::3])
+    # (at the demos' own rate nothing is dropped: 13 of 13)
+    assert len(seen.phases) == 13 and np.array_equal(seen.phases, as_demos.phases)
+    assert seen.duration == as_demos.duration
+    assert np.array_equal(seen.model.components[0].mean, as_demos.model.components[0].mean)
+    # a model file from before the period was stored: MAX_OBSERVED evenly spaced samples
+    assert len(with_summary(model, sample_period_s=None).observe(
+        test.frames, times, states).phases) == MAX_OBSERVED == 16
 
 
 def test_logsumexp_is_scipys():
@@ -305,10 +330,7 @@ def test_the_static_end_moves_every_modes_end_and_not_its_path():
     seen = mixture.observe(test.frames, *observed_part(test, 0.3), trust=None)
     assert np.argmax(seen.mode_weights) == other
     stored = {'fractions': [0.3], 'trust': [None], 'mode_end': 'static'}
-    summary = {**mixture.summary, TRUST_KEY: stored}
-    as_static = type(mixture)(mixture.components, mixture.mixture_weights, mixture.frames,
-                              mixture.object_names, mixture.dim, mixture.duration, mixture.up,
-                              summary, mixture.frame_set)
+    as_static = with_summary(mixture, **{TRUST_KEY: stored})
     kept = as_static.observe(test.frames, *observed_part(test, 0.3))
     own, end = (s.model.predict(test.frames, Z)[0] for s in (seen, kept))
     assert np.allclose(end[-1], static[-1], rtol=0, atol=1e-12)
@@ -342,10 +364,7 @@ def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):
     table = calibrated.summary[TRUST_KEY]
     assert table['mode_evidence'] == MODE_EVIDENCE[0] and max(table['mode_log_loss']) < 0.1
     # a model calibrated to the latest sample weighs the modes by it, also from its file
-    summary = {**calibrated.summary, TRUST_KEY: {**table, 'mode_evidence': 'latest'}}
-    as_latest = type(mixture)(mixture.components, mixture.mixture_weights, mixture.frames,
-                              mixture.object_names, mixture.dim, mixture.duration, mixture.up,
-                              summary, mixture.frame_set)
+    as_latest = with_summary(calibrated, **{TRUST_KEY: {**table, 'mode_evidence': 'latest'}})
     loaded = load_model(save_model(as_latest, tmp_path / 'm.npz'), TPProMP)
     seen = loaded.observe(a.frames, times, states)
     assert np.allclose(seen.mode_weights, latest, rtol=0, atol=1e-12)

@@ -120,8 +120,11 @@ N_DURATIONS, GRID_SIGMAS = 41, 3.0
 #: Smallest standard deviation of the log duration (5 %): demos of equal durations still
 #: leave the speed of a new motion open.
 MIN_LOG_SPREAD = 0.05
-#: Most samples the observation keeps (evenly spaced, the last one always): samples closer in
-#: phase than the basis functions carry no more about the weights than their noise.
+#: Most samples the observation keeps (evenly spaced, the first and the last always): samples
+#: closer in phase than the basis functions carry no more about the weights than their noise.
+#: Nor more densely than the training demos were sampled (``summary['sample_period_s']``): the
+#: trust and the duration's learning rate are calibrated on observations at that density
+#: (eq. O3), where a faster stream would count the same motion more times.
 MAX_OBSERVED = 16
 #: Trust scales s of eq. O2 the leave-one-demo-out rule chooses among (variance factors on
 #: the model's own noise).
@@ -215,7 +218,7 @@ class Observation:
 
 
 def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.ndarray, ...]:
-    """Return times (n,) and states (n, 3 or 7), checked, thinned to MAX_OBSERVED samples."""
+    """Return times (n,) and states (n, 3 or 7), checked and thinned (:data:`MAX_OBSERVED`)."""
     t = np.asarray(times, dtype=float).reshape(-1)
     y = np.asarray(states, dtype=float)
     if y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7) or not len(t):
@@ -234,8 +237,10 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
     if y.shape[1] == 7:
         y = y.copy()
         y[:, 3:] /= np.linalg.norm(y[:, 3:], axis=1, keepdims=True)
-    if len(t) > MAX_OBSERVED:
-        keep = np.round(np.linspace(0, len(t) - 1, MAX_OBSERVED)).astype(int)
+    period = model.summary.get('sample_period_s')
+    kept = MAX_OBSERVED if not period else min(MAX_OBSERVED, max(2, round(t[-1] / period) + 1))
+    if len(t) > kept:
+        keep = np.round(np.linspace(0, len(t) - 1, kept)).astype(int)
         t, y = t[keep], y[keep]
     return t, y
 

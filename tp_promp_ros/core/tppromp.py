@@ -372,6 +372,8 @@ class TPProMP:
         summary = {
             'demos': [d.name for d in demos],
             'durations_s': [d.duration for d in demos],
+            # the demos' sampling: observe keeps an observed stream no denser
+            'sample_period_s': float(np.median(np.concatenate([np.diff(d.times) for d in demos]))),
             'frame_set': which,
         }
         if scores is not None:

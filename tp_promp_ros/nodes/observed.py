@@ -53,7 +53,7 @@ MAX_DUTY = 0.5
 #: Most samples a motion keeps: beyond, every other one is dropped (the first and the newest
 #: kept) and later ones are kept at that spacing, so a motion that never rests holds bounded
 #: memory, its samples still even in time; ``observe`` uses at most 16 (``MAX_OBSERVED``),
-#: evenly spaced, anyway.
+#: evenly spaced and no denser than the training demos, anyway.
 MAX_SAMPLES = 1000
 
 
