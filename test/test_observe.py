@@ -122,6 +122,41 @@ def test_an_observed_stream_is_kept_no_denser_than_the_training_demos(reaches, m
         test.frames, times, states).phases) == MAX_OBSERVED == 16
 
 
+def test_the_joint_density_is_computed_only_where_it_is_read(reaches, model, monkeypatch):
+    import tp_promp_ros.core.observe as module
+    train, test = reaches
+    times, states = observed_part(test, 0.25)  # 14 samples: none dropped
+    shapes = []  # the phases (G, n) of every likelihood computed
+
+    def counted(fitted, frames, phases, *args, **kwargs):
+        shapes.append(phases.shape)
+        return fused_log_likelihood(fitted, frames, phases, *args, **kwargs)
+
+    monkeypatch.setattr(module, 'fused_log_likelihood', counted)
+    # the prior's duration (rate 0) with one mode, or with two weighed by the latest sample
+    for fitted, evidence in ((model, 'all'), (TPProMP.fit(train, n_components=2), 'latest')):
+        stored = {'fractions': [0.25], 'trust': [None], 'duration_rate': 0.0,
+                  'mode_evidence': evidence}
+        lazy = with_summary(fitted, **{TRUST_KEY: stored})
+        shapes.clear()
+        seen = lazy.observe(test.frames, times, states)
+        assert shapes == [(41, 1)]  # the latest sample's densities alone
+        grid, log_prior, loglik, latest = duration_terms(lazy, test.frames, times, states)
+        T, weights, total = duration_estimate(lazy, grid, log_prior, loglik)
+        assert seen.duration == T  # the prior's median
+        assert np.allclose(seen.mode_weights, np.exp(latest_mode_log_weights(
+            lazy, log_prior, latest)), rtol=0, atol=1e-12)
+        if evidence == 'all':  # one mode: as the joint has it, 1
+            assert np.allclose(seen.mode_weights, weights, rtol=0, atol=1e-12)
+        shapes.clear()
+        assert seen.log_likelihood == total and shapes == [(41, 14)]  # when read, once
+        assert seen.log_likelihood == total and shapes == [(41, 14)]
+    # a duration estimated from the samples reads it at once
+    shapes.clear()
+    model.observe(test.frames, times, states)
+    assert shapes == [(41, 14)]
+
+
 def test_logsumexp_is_scipys():
     from scipy.special import logsumexp as reference
     a = np.random.default_rng(0).normal(0.0, 300.0, (3, 41))  # spans far beyond exp's range

@@ -98,7 +98,8 @@ Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property, partial
 import math
 from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
 
@@ -197,7 +198,9 @@ class Observation:
         Estimated (or given) duration of the whole motion, s.
     log_likelihood : float
         log p(y) of the observation under the model, the durations (if estimated) and
-        modes integrated out (eq. O1).
+        modes integrated out (eq. O1); computed when first read if nothing else read the
+        joint density of all the samples (a duration of the prior alone, eq. O1 at rate 0,
+        and the modes weighed by the latest sample, eq. O4): it is most of an update's cost.
     mode_weights : array, shape (C,)
         p(c | y), the mixture weights after the observation: of all the samples (eq. O1) or,
         as calibrated, of the latest one (eq. O4).
@@ -211,10 +214,14 @@ class Observation:
     model: TPProMP
     phase: float
     duration: float
-    log_likelihood: float
     mode_weights: np.ndarray
     phases: np.ndarray
     trust: Trust | None
+    log_likelihood_of: Callable[[], float] = field(repr=False, compare=False)
+
+    @cached_property
+    def log_likelihood(self) -> float:  # noqa: D102 (the class's Attributes)
+        return self.log_likelihood_of()
 
 
 def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.ndarray, ...]:
@@ -523,17 +530,52 @@ def observe(
 
     """
     t, y = _checked(model, times, states)
-    grid, log_prior, loglik, latest = duration_terms(model, object_poses, t, y, duration)
-    T, weights, total = duration_estimate(model, grid, log_prior, loglik)
     stored = model.summary.get(TRUST_KEY, {})
-    if stored.get('mode_evidence', MODE_EVIDENCE[0]) == 'latest':
+    by_latest = stored.get('mode_evidence', MODE_EVIDENCE[0]) == 'latest'
+    rate = stored.get('duration_rate', 1.0) if duration is None else 0.0  # a given one: rate moot
+    if rate > 0 or not (by_latest or model.n_components == 1):
+        grid, log_prior, loglik, latest = duration_terms(model, object_poses, t, y, duration)
+        T, weights, total = duration_estimate(model, grid, log_prior, loglik)
+        log_likelihood = partial(float, total)
+    else:
+        # the prior's median duration (or the given one) and one mode or the latest sample's
+        # weights: only log p(y) reads the joint density of all the samples, computed if read
+        grid, log_prior = candidate_durations(model, t[-1], duration)
+        latest = fused_log_likelihood(model, object_poses, t[-1:] / grid[:, None], y[-1:, :3])
+        T, by_latest = median_duration(grid, log_prior), True
+        log_likelihood = partial(observed_log_likelihood, model, object_poses, t, y, duration)
+    if by_latest:
         weights = np.exp(latest_mode_log_weights(model, log_prior, latest))
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
     ended = static_end(model, object_poses) if stored.get('mode_end') == 'static' else model
     conditioned = conditioned_on(ended, object_poses, phases, y, trust, T, weights)
-    return Observation(conditioned, float(phases[-1]), T, total, weights, phases, trust)
+    return Observation(conditioned, float(phases[-1]), T, weights, phases, trust,
+                       log_likelihood)
+
+
+def observed_log_likelihood(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], times: np.ndarray,
+    states: np.ndarray, duration: float | None = None,
+) -> float:
+    """Return log p(y) (eq. O1), durations and modes integrated out; arguments as observe's."""
+    terms = duration_terms(model, object_poses, times, states, duration)
+    return duration_estimate(model, *terms[:3])[2]
+
+
+def candidate_durations(
+    model: TPProMP, t_last: float, duration: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return :func:`duration_grid`, or a given duration (checked) as the only candidate."""
+    if duration is None:
+        return duration_grid(model, t_last)
+    if not (math.isfinite(duration) and duration >= t_last and duration > 0):
+        raise TPProMPError(
+            f'observe: duration must be finite and at least the last time {t_last:.6g} s, '
+            f'got {duration}'
+        )
+    return np.array([float(duration)]), np.zeros(1)
 
 
 def duration_terms(
@@ -548,15 +590,7 @@ def duration_terms(
     likelihood is computed once per distinct duration: those the grid raised to the last time
     (:func:`duration_grid`) share one.
     """
-    if duration is None:
-        grid, log_prior = duration_grid(model, times[-1])
-    else:
-        if not (math.isfinite(duration) and duration >= times[-1] and duration > 0):
-            raise TPProMPError(
-                f'observe: duration must be finite and at least the last time {times[-1]:.6g} '
-                f's, got {duration}'
-            )
-        grid, log_prior = np.array([float(duration)]), np.zeros(1)
+    grid, log_prior = candidate_durations(model, times[-1], duration)
     distinct, index = np.unique(grid, return_inverse=True)
     loglik, latest = fused_log_likelihood(model, object_poses, times[None, :] / distinct[:, None],
                                           states[:, :3], latest=True)
