@@ -101,7 +101,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property, partial
 import math
-from typing import Any, Callable, Mapping, Sequence, TYPE_CHECKING
+from typing import Any, Callable, cast, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -541,7 +541,8 @@ def observe(
         # the prior's median duration (or the given one) and one mode or the latest sample's
         # weights: only log p(y) reads the joint density of all the samples, computed if read
         grid, log_prior = candidate_durations(model, t[-1], duration)
-        latest = fused_log_likelihood(model, object_poses, t[-1:] / grid[:, None], y[-1:, :3])
+        latest = cast(np.ndarray, fused_log_likelihood(  # latest=False: the array alone
+            model, object_poses, t[-1:] / grid[:, None], y[-1:, :3]))
         T, by_latest = median_duration(grid, log_prior), True
         log_likelihood = partial(observed_log_likelihood, model, object_poses, t, y, duration)
     if by_latest:
