@@ -157,6 +157,24 @@ def test_the_joint_density_is_computed_only_where_it_is_read(reaches, model, mon
     assert shapes == [(41, 14)]
 
 
+def test_of_many_demos_at_most_max_held_out_are_held_out_evenly_spread(reaches, model):
+    train, _ = reaches
+    fits = []
+
+    def fit(demos):
+        fits.append([d.name for d in demos])
+        return TPProMP.fit(demos)
+
+    calibrated = calibrate_observation(model, train, fit, max_held_out=3)
+    names = [d.name for d in train]
+    # demos 0, 2 and 4 of 5, each by a fit on all the others
+    assert fits == [[n for n in names if n != names[k]] for k in (0, 2, 4)]
+    assert TRUST_KEY in calibrated.summary
+    fits.clear()
+    calibrate_observation(model, train, fit)  # MAX_HELD_OUT = 10: every one of 5
+    assert len(fits) == 5
+
+
 def test_logsumexp_is_scipys():
     from scipy.special import logsumexp as reference
     a = np.random.default_rng(0).normal(0.0, 300.0, (3, 41))  # spans far beyond exp's range

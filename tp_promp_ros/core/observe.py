@@ -148,6 +148,9 @@ MODE_EVIDENCE = ('all', 'latest')
 MODE_ENDS = ('static', 'own')
 #: Observed fractions of each held-out demo in :func:`calibrate_observation`.
 CALIBRATION_FRACTIONS = (0.1, 0.3, 0.5)
+#: Most demos :func:`calibrate_observation` holds out, as ``fit_auto`` makes at most 10 folds
+#: (core/auto.py MAX_FOLDS): holding out each of 50 demos took 13.9 s.
+MAX_HELD_OUT = 10
 #: Phases the calibration measures errors at (the rest: those after the observed fraction).
 ERROR_PHASES = np.linspace(0.0, 1.0, 51)
 TRUST_KEY = 'observation_trust'
@@ -914,13 +917,15 @@ def calibrate_observation(
     fractions: Sequence[float] = CALIBRATION_FRACTIONS,
     rates: Sequence[float] = DURATION_RATES,
     sample_counts: Sequence[int | None] = SAMPLE_COUNTS,
+    max_held_out: int = MAX_HELD_OUT,
 ) -> TPProMP:
     """
     Return the model with the trust of eq. O2 chosen on its training demos (eq. O3).
 
     Leave-one-demo-out: a model fit on all demos but one (``fit``, default :meth:`TPProMP.fit`
     with this model's basis, frame set, components and up axis) observes the first
-    ``fractions`` of the held-out demo, duration unknown.  First the duration's learning rate
+    ``fractions`` of the held-out demo, duration unknown; of more than ``max_held_out`` demos,
+    that many evenly spread are held out.  First the duration's learning rate
     (eq. O1) is chosen by the phase errors (:func:`simplest_within_margin`), and for a mixture
     the mode evidence (eq. O4) by the mode log loss and the modes' end (:data:`MODE_ENDS`) by
     the end errors of the re-weighted modes; with them, the model is conditioned with
@@ -949,6 +954,8 @@ def calibrate_observation(
         observed samples.
     sample_counts : sequence of int or None
         Candidate numbers of the latest samples conditioned on (None: all), simplest first.
+    max_held_out : int
+        Most demos held out (:data:`MAX_HELD_OUT`), each by a fit on all the others.
 
     Returns
     -------
@@ -975,7 +982,10 @@ def calibrate_observation(
     # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates, the log
     # mode weights of each MODE_EVIDENCE (E, C), the demo's nearest mode)
     cases = []
-    for k, held_out in enumerate(demos):
+    # at most max_held_out of them held out, evenly spread: its fits and cases bound the cost
+    held = np.round(np.linspace(0, len(demos) - 1, min(len(demos), max_held_out))).astype(int)
+    for k in held:
+        held_out = demos[k]
         try:
             fold = fit(demos[:k] + demos[k + 1:])
         except TPProMPError as e:
@@ -1028,8 +1038,8 @@ def calibrate_observation(
             errors[i, j] = errors_after(
                 seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
-    mean = errors.reshape(len(demos), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
-    end = errors.reshape(len(demos), len(fractions), -1, 2)[..., 1].transpose(1, 0, 2)
+    mean = errors.reshape(len(held), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
+    end = errors.reshape(len(held), len(fractions), -1, 2)[..., 1].transpose(1, 0, 2)
     allowed = plain_keeps_end(candidates, keeps_end(end))  # at every fraction (eq. O3)
     # one choice on the cases of every fraction, (demo, fraction) pairs: 3x the evidence
     chosen = candidates[simplest_within_margin(errors[:, :-1, 0], allowed)]
