@@ -27,21 +27,32 @@ export``: at its export stamps instead, the training demos' time base).  With 10
 50 % of it observed, duration unknown, the observed model is scored against the static
 prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, writes it
 (``online.md``) and, with matplotlib, ``online.png`` (error ratio vs observed fraction).
+
+``--learner``: the models ``learner_node`` trains (its ``train()``, no rclpy) from bags of the
+training demos with its default parameters (auto, preprocessing, positions only, one
+component), as it writes them (its default ``calibrate_observation``: the trust calibrated on
+the demos it fit) and with that trust removed (what an uncalibrated model does), one training
+per split for both rows.
 """
 
 import argparse
 from pathlib import Path
 import sys
+import tempfile
 import time
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100
+from msg_adapters import default_pose_topic  # noqa: E402,I100
+from tp_promp_ros.core.auto import demo_digest  # noqa: E402
 from tp_promp_ros.core.demos import Demo  # noqa: E402
+from tp_promp_ros.core.observe import TRUST_KEY  # noqa: E402
 from tp_promp_ros.core.tppromp import TPProMP  # noqa: E402
 from tp_promp_ros.datasets.realistic import realistic_split  # noqa: E402
 from tp_promp_ros.datasets.realistic import REALISTIC_TASKS  # noqa: E402
+from tp_promp_ros.datasets.realistic import write_recording_bags  # noqa: E402
 from tp_promp_ros.evaluation.online import evaluate_online  # noqa: E402
 from tp_promp_ros.evaluation.online import format_online_markdown  # noqa: E402
 from tp_promp_ros.evaluation.online import OBSERVED_FRACTIONS  # noqa: E402
@@ -80,6 +91,34 @@ def splits(task, n, seed, stamps='live'):
     return out
 
 
+#: learner_node's model per training set (the demos' digests), for both of its rows.
+TRAINED = {}
+
+
+def learner_method(task, calibrated):
+    """Return the Method of the model learner_node trains with its defaults (see --learner)."""
+    from tp_promp_ros.nodes.training import train, TrainingConfig
+
+    def fit(demos, validation):
+        key = tuple(demo_digest(d) for d in demos)
+        if key not in TRAINED:
+            with tempfile.TemporaryDirectory() as tmp:
+                bags = Path(tmp) / 'bags'
+                write_recording_bags(demos, bags)
+                topics = {f: default_pose_topic(f) for f in demos[0].frames}
+                TRAINED[key] = train(TrainingConfig(str(bags), str(Path(tmp) / 'model.npz'),
+                                                    object_topics=topics)).model
+        model = TRAINED[key]
+        if calibrated:
+            return model
+        summary = {k: v for k, v in model.summary.items() if k != TRUST_KEY}
+        return TPProMP(model.components, model.mixture_weights, model.frames, model.object_names,
+                       model.dim, model.duration, model.up, summary, model.frame_set)
+
+    label = f'{task} (learner{"" if calibrated else ", not calibrated"})'
+    return Method(label, label, fit)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--splits', type=int, default=30)
@@ -89,14 +128,19 @@ def main():
     ap.add_argument('--stamps', choices=('live', 'export'), default='live',
                     help="the test recording's time base: true times (live, default) or the "
                     "training demos' export stamps (a check of what the time base costs)")
+    ap.add_argument('--learner', action='store_true',
+                    help="learner_node's models, calibrated as it writes them and not (above)")
     args = ap.parse_args()
     rows_by_task, lines = {}, []
     for task in args.tasks:
         t0 = time.perf_counter()
         n = COMPONENTS.get(task, 1)
-        method = Method(task, task, lambda train, val, n=n: TPProMP.fit(train, n_components=n))
+        methods = ([learner_method(task, True), learner_method(task, False)] if args.learner
+                   else [Method(task, task, lambda train, val, n=n: TPProMP.fit(
+                       train, n_components=n))])
         rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps),
-                                             [method], OBSERVED_FRACTIONS)
+                                             methods, OBSERVED_FRACTIONS,
+                                             calibrate=not args.learner)
         print(f'{task}: {time.perf_counter() - t0:.0f} s', file=sys.stderr, flush=True)
     for task, rows in rows_by_task.items():
         table = format_online_markdown(rows)

@@ -43,6 +43,10 @@ learner_node:
     # held-out error is within this many paired standard errors of the lowest is taken; 0 takes
     # the lowest mean.
     auto_margin: 0.75
+    # true: choose how far the predictor trusts an observed motion (its observed_topic) by
+    # leave-one-demo-out on the demos the model is fit on (3 or more; at most 10 held out),
+    # stored in the model file; false: the uncalibrated trust (README: Following an observed motion).
+    calibrate_observation: true
     # true: preprocess the recordings (TP-ProMP paper sec. II-B/C): crop each to the motion (gripper
     # speed with hysteresis), resample, remove outliers, align; the report table is logged and saved
     # in the model's training summary.  false: one demo per bag as recorded.

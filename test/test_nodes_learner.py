@@ -45,6 +45,7 @@ from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.limits import MAX_WEIGHTS
 from tp_promp_ros.core.model_file import load_model
+from tp_promp_ros.core.observe import calibrate_observation, TRUST_KEY
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
@@ -769,9 +770,46 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     train_set = preprocess(pipeline, demos)[0]
     assert model.summary['demos'] == [d.name for d in train_set]
     assert ('preprocessing' in model.summary) == (pipeline is not None)
-    assert_same_predictions(
-        model, TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
+    core = TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
+    assert_same_predictions(model, core)
+    # the trust in an observed motion, chosen on the same demos as the core chooses it
+    assert 'observation trust by leave-one-demo-out (' in ready
+    reference = calibrate_observation(core, train_set).summary[TRUST_KEY]
+    stored = model.summary[TRUST_KEY]
+    for key in ('trust', 'duration_rate', 'mode_evidence', 'mode_end', 'candidates'):
+        assert stored[key] == reference[key], key
+    assert np.allclose(stored['rest_m'], reference['rest_m'], rtol=1e-9, atol=0)
+
+
+def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_path):
+    write_recording_bags(realistic_recordings('sweeping', 4, seed=48), tmp_path / 'bags')
+    config = TrainingConfig(
+        str(tmp_path / 'bags'),
+        str(tmp_path / 'model.npz'),
+        n_rbf=N_RBF,
+        auto=False,  # the subject is the calibration: one fit
+        object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'},
+        min_demos=2,
     )
+    report = train(config)
+    table = report.model.summary[TRUST_KEY]
+    assert len(table['trust']) == 3 and table['seconds'] > 0
+    assert 'observation trust by leave-one-demo-out (' in report.describe()
+    assert load_model(config.model_path, TPProMP).summary[TRUST_KEY] == table
+    assert not [w for w in report.warnings() if 'observation trust' in w]
+    # told not to: none, and no warning
+    plain = train(replace(config, calibrate_observation=False))
+    assert TRUST_KEY not in plain.model.summary
+    assert 'observation trust' not in plain.describe() + ''.join(plain.warnings())
+    # two demos cannot be held out: trained, uncalibrated, and a warning says why
+    for bag in sorted((tmp_path / 'bags').iterdir())[2:]:
+        for f in bag.iterdir():
+            f.unlink()
+        bag.rmdir()
+    two = train(config)
+    assert len(two.demos) == 2 and TRUST_KEY not in two.model.summary
+    assert [w for w in two.warnings() if w.startswith(
+        'observation trust not calibrated (calibrate_observation: needs 3 or more demos, got 2)')]
 
 
 def set_learner_parameters(node, **values):

@@ -101,6 +101,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property, partial
 import math
+import time
 from typing import Any, Callable, cast, Mapping, Sequence, TYPE_CHECKING
 
 import numpy as np
@@ -963,11 +964,13 @@ def calibrate_observation(
         A copy of the model whose ``summary['observation_trust']`` holds the choice per
         fraction, the same for all (``scale``, None: no conditioning, ``keep_end`` and
         ``samples``; ``duration_rate``; ``mode_evidence``, one of :data:`MODE_EVIDENCE`;
-        ``mode_end``, one of :data:`MODE_ENDS`, 'own' for one component) and
-        the table: the candidates' labels and their mean rest and end errors (m), per
-        fraction, the static last, and the mean mode log loss of each mode evidence (nats).
+        ``mode_end``, one of :data:`MODE_ENDS`, 'own' for one component), the table: the
+        candidates' labels and their mean rest and end errors (m), per fraction, the static
+        last, and the mean mode log loss of each mode evidence (nats), and the ``seconds``
+        the calibration took.
 
     """
+    began = time.perf_counter()
     demos = list(demos)
     if len(demos) < 3:
         raise TPProMPError(f'calibrate_observation: needs 3 or more demos, got {len(demos)}')
@@ -982,7 +985,7 @@ def calibrate_observation(
     # per held-out demo and fraction: (fold, demo, truth, static, t, y, estimates, the log
     # mode weights of each MODE_EVIDENCE (E, C), the demo's nearest mode)
     cases = []
-    # at most max_held_out of them held out, evenly spread: its fits and cases bound the cost
+    # at most max_held_out demos held out, evenly spread: their fits and cases bound the cost
     held = np.round(np.linspace(0, len(demos) - 1, min(len(demos), max_held_out))).astype(int)
     for k in held:
         held_out = demos[k]
@@ -1056,6 +1059,7 @@ def calibrate_observation(
         'rest_m': mean[..., 0].tolist(),
         'end_m': mean[..., 1].tolist(),
         'phase_error': phase_errors.mean(axis=0).tolist(),
+        'seconds': time.perf_counter() - began,
     }
     return type(model)(
         model.components, model.mixture_weights, model.frames, model.object_names, model.dim,

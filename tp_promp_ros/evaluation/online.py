@@ -99,12 +99,13 @@ def observe_split(model, split, fractions, phases):
 
 
 def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PHASES,
-                    progress=None):
+                    progress=None, calibrate=True):
     """
     Return the :class:`OnlineRow` s of every method (``Method``) and fraction, in that order.
 
     Each method's model is fit on the split's training (and validation) demos, then
-    calibrated on the training demos; progress(done, total) after each split.
+    calibrated on the training demos (``calibrate`` false: used as the fit gives it);
+    progress(done, total) after each split.
     """
     splits, methods = list(splits), list(methods)
     fractions = [float(f) for f in fractions]
@@ -116,8 +117,9 @@ def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PH
     results = {m.label: [] for m in methods}
     for n, split in enumerate(splits):
         for m in methods:
-            model = calibrate_observation(m.fit(list(split.train), split.validation),
-                                          list(split.train))
+            model = m.fit(list(split.train), split.validation)
+            if calibrate:
+                model = calibrate_observation(model, list(split.train))
             results[m.label].append(observe_split(model, split, fractions, phases))
         if progress is not None:
             progress(n + 1, len(splits))

@@ -209,6 +209,13 @@ LEARNER = {
         'many paired standard errors of the lowest (0: the lowest mean).',
         low=0.0,
     ),
+    'calibrate_observation': Spec(
+        None,
+        '-',
+        'Choose how far the predictor trusts an observed motion (observed_topic) by '
+        'leave-one-demo-out on the demos (3 or more), stored in the model file; false: the '
+        'uncalibrated trust.',
+    ),
     'preprocess': Spec(
         None,
         '-',

@@ -36,6 +36,11 @@ With ``auto`` (the default) the frame set, the basis size and -- with
 or off are chosen by leave-one-demo-out error on the bags' own demos
 (:mod:`tp_promp_ros.core.auto`); the candidate table goes to the log and to
 the model's training summary under 'auto'.
+
+With ``calibrate_observation`` (the default) the trust the predictor gives an observed motion
+(``observed_topic``, eq. O3 of :mod:`tp_promp_ros.core.observe`) is chosen by
+leave-one-demo-out: each recording as read (as a live stream shows a motion) observed by a model
+made from the others as this one was, preprocessing included.
 """
 
 from dataclasses import dataclass, field
@@ -51,6 +56,7 @@ from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.limits import weight_dimension_problem
 from tp_promp_ros.core.model_file import save_model
+from tp_promp_ros.core.observe import calibrate_observation, calibrated_trust, TRUST_KEY
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
@@ -96,6 +102,7 @@ class TrainingConfig:
     frames: str = 'objects'
     auto: bool = True
     auto_margin: float = auto_select.MARGIN
+    calibrate_observation: bool = True
     preprocess: bool = True
     split_recordings: bool = False
     resample_dt: float = PAPER_DT
@@ -245,6 +252,11 @@ class TrainingReport:
                 f'; chosen by leave-one-demo-out: preprocessing {chosen["preprocessing"]}, frames '
                 f'{chosen["frames"]}, n_rbf {chosen["n_rbf"]} ({1e3 * chosen["error_m"]:.1f} mm)'
             )
+        if TRUST_KEY in m.summary:
+            trust, table = calibrated_trust(m, 0.0), m.summary[TRUST_KEY]
+            text += (f'; observation trust by leave-one-demo-out ({table["seconds"]:.1f} s): '
+                     f'{"not conditioned" if trust is None else trust.label()}, duration rate '
+                     f'{table["duration_rate"]:g}')
         if self.skipped:
             text += f'; skipped {len(self.skipped)}: ' + '; '.join(
                 reason for _, reason in self.skipped
@@ -321,7 +333,7 @@ def usable_cores():
 
 def _fit(config, demos, vary, progress, notes):
     """
-    Fit: (model, the auto choice's preprocessing report or None).
+    Fit: (model, the auto choice's preprocessing report or None, the demos it was fit on).
 
     By leave-one-demo-out with auto (3 or more demos), else as set.
     """
@@ -330,7 +342,7 @@ def _fit(config, demos, vary, progress, notes):
         pipelines = auto_select.preprocessing_variants(config.pipeline()) if vary else None
         if vary:
             demos = [Demo(d.times, d.states, d.objects, d.name) for d in demos]
-        return auto_select.fit_auto(
+        model, report = auto_select.fit_auto(
             TPProMP,
             demos,
             pipelines=pipelines,
@@ -340,12 +352,42 @@ def _fit(config, demos, vary, progress, notes):
             workers=config.training_workers or usable_cores(),
             **fit_options,
         )
+        if vary:  # the chosen preprocessing's demos, as fit_auto made them
+            label = model.summary['auto']['chosen']['preprocessing']
+            demos = auto_select.preprocess(pipelines[label], demos)[0]
+        return model, report, demos
     if config.auto:
         notes.append(
             f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
             f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}'
         )
-    return TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options), None
+    model = TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options)
+    return model, None, demos
+
+
+def _calibrated(config, model, demos, notes):
+    """
+    Return ``model`` with the trust in an observed motion chosen on its demos (eq. O3).
+
+    Each of ``demos`` (those the model was fit on) is held out and observed by a model fit on
+    the others with ``model``'s basis, frame set, components and learner.  Without
+    calibrate_observation: ``model``; when it cannot be calibrated (fewer than 3 demos, a fit
+    fails): ``model`` and a note saying why.
+    """
+    if not config.calibrate_observation:
+        return model
+
+    def fit(train):
+        return TPProMP.fit(train, basis=model.basis, frames=model.frame_set,
+                           n_components=model.n_components, learner=config.learner, up=model.up)
+
+    try:
+        return calibrate_observation(model, demos, fit)
+    except TPProMPError as exc:
+        notes.append(f'observation trust not calibrated ({exc}): the predictor trusts an '
+                     'observed motion as an uncalibrated model (README: Following an observed '
+                     'motion)')
+        return model
 
 
 def _summarize(model, report, given, merged):
@@ -428,12 +470,13 @@ def _train(config, progress):
             f'(min_demos); {untouched}{reasons}'
         )
     try:
-        model, chosen = _fit(config, demos, vary, progress, notes)
+        model, chosen, fitted = _fit(config, demos, vary, progress, notes)
     except TPProMPError as exc:
         raise TrainingError(
             f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}'
         ) from None
     report = chosen if vary else report
+    model = _calibrated(config, model, fitted, notes)
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
