@@ -313,9 +313,15 @@ def test_via_points_condition_every_streamed_prediction(rig, model, predictor):
     )
     assert rig.silent()
 
+    mark = predictor.mark()
     rig.via.publish(Path())  # an empty Path clears them
+    predictor.wait_for(r'~/via_points: 0 via-point\(s\)', since=mark)
+    # the next scene's prediction is its own (a new scene: the poses of the last one can have
+    # gone stale, pose_timeout 0.6 s, while the rejections were waited for)
+    again = shifted(moved, 'object_b', [0.03, 0, 0])
+    stamp = rig.publish(again)
     assert_path_is_prediction(
-        rig.paths.wait(1), model.predict(moved, PHASES)[0], stamp, model.duration
+        rig.path_stamped(stamp), model.predict(again, PHASES)[0], stamp, model.duration
     )
 
 
