@@ -678,6 +678,7 @@ def test_a_slow_demo_is_kept_when_the_speed_threshold_is_lowered(tmp_path):
         str(tmp_path / 'model.npz'),
         n_rbf=N_RBF,
         auto=False,  # the subject is segmentation: one fit, not the validation grid
+        calibrate_observation=False,
         object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'},
     )
     report = train(config)
@@ -702,6 +703,7 @@ def test_auto_margin_reaches_the_choice(tmp_path):
     config = TrainingConfig(
         str(tmp_path / 'bags'),
         str(tmp_path / 'model.npz'),
+        calibrate_observation=False,  # the subject is the margin
         object_topics={'item': '/item/pose', 'dustpan': '/dustpan/pose'},
     )
     keys = ('preprocessing', 'frames', 'n_rbf')

@@ -48,6 +48,7 @@ def golden_model(golden, tmp_path_factory):
             str(tmp_path_factory.mktemp('golden') / 'model.npz'),
             GRIPPER_TOPIC,
             OBJECT_TOPICS,
+            calibrate_observation=False,  # the golden paths are the scenes' alone
             **golden['training'],
         )
     )
