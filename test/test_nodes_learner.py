@@ -783,7 +783,7 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     assert np.allclose(stored['rest_m'], reference['rest_m'], rtol=1e-9, atol=0)
 
 
-def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_path):
+def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_path, monkeypatch):
     write_recording_bags(realistic_recordings('sweeping', 4, seed=48), tmp_path / 'bags')
     config = TrainingConfig(
         str(tmp_path / 'bags'),
@@ -812,6 +812,17 @@ def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_pat
     assert len(two.demos) == 2 and TRUST_KEY not in two.model.summary
     assert [w for w in two.warnings() if w.startswith(
         'observation trust not calibrated (calibrate_observation: needs 3 or more demos, got 2)')]
+    # a calibration that fails in numpy: the model is written all the same, uncalibrated
+    import tp_promp_ros.nodes.training as training
+
+    def failing(*args, **kwargs):
+        raise np.linalg.LinAlgError('Matrix is not positive definite')
+
+    monkeypatch.setattr(training, 'calibrate_observation', failing)
+    failed = train(config)
+    assert TRUST_KEY not in load_model(config.model_path, TPProMP).summary
+    assert [w for w in failed.warnings() if w.startswith(
+        'observation trust not calibrated (Matrix is not positive definite)')]
 
 
 def set_learner_parameters(node, **values):

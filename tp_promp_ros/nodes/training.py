@@ -39,8 +39,8 @@ the model's training summary under 'auto'.
 
 With ``calibrate_observation`` (the default) the trust the predictor gives an observed motion
 (``observed_topic``, eq. O3 of :mod:`tp_promp_ros.core.observe`) is chosen by
-leave-one-demo-out: each recording as read (as a live stream shows a motion) observed by a model
-made from the others as this one was, preprocessing included.
+leave-one-demo-out: each demo the model was fit on observed by a model fit on the others with
+the same settings.  A calibration that fails leaves the model uncalibrated, never unwritten.
 """
 
 from dataclasses import dataclass, field
@@ -372,7 +372,7 @@ def _calibrated(config, model, demos, notes):
     Each of ``demos`` (those the model was fit on) is held out and observed by a model fit on
     the others with ``model``'s basis, frame set, components and learner.  Without
     calibrate_observation: ``model``; when it cannot be calibrated (fewer than 3 demos, a fit
-    fails): ``model`` and a note saying why.
+    or a factorisation fails): ``model`` and a note saying why, the training a success.
     """
     if not config.calibrate_observation:
         return model
@@ -383,7 +383,7 @@ def _calibrated(config, model, demos, notes):
 
     try:
         return calibrate_observation(model, demos, fit)
-    except TPProMPError as exc:
+    except (TPProMPError, ValueError, ArithmeticError) as exc:  # LinAlgError is a ValueError
         notes.append(f'observation trust not calibrated ({exc}): the predictor trusts an '
                      'observed motion as an uncalibrated model (README: Following an observed '
                      'motion)')
