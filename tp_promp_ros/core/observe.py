@@ -52,7 +52,8 @@ the motion start):
 3. **Trust from the training demos** (eq. O3, :func:`calibrate_observation`).  s, k and
    whether the end is kept are chosen by leave-one-demo-out on the training demos, the way
    ``fit_auto`` chooses its settings: each demo's first 10, 30 and 50 % are observed by a
-   model fit on the others (duration unknown).  The learning rate of eq. O1 is the simplest
+   model fit on the others (duration unknown; at most :data:`MAX_HELD_OUT` demos held out).
+   The learning rate of eq. O1 is the simplest
    (eta = 0, then the smallest) within :data:`MARGIN` paired standard errors of the lowest
    mean phase error over all these cases (:func:`simplest_within_margin`).  Then, among no
    conditioning and :data:`SAMPLE_COUNTS` x :data:`TRUST_SCALES` x (end kept, plain) whose
