@@ -40,8 +40,8 @@ from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import pouring_scene, pouring_with_truth
 from tp_promp_ros.nodes.common import LATCHED, Throttle
-from tp_promp_ros.testing.client import (call, Collector, latched_reader, spin_for, spin_until,
-                                         wait_matched)
+from tp_promp_ros.testing.client import (call, Collector, latched_reader, ServiceCaller,
+                                         spin_for, spin_until, wait_matched)
 from visualization_msgs.msg import Marker, MarkerArray
 
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
@@ -338,18 +338,21 @@ def _goal_request(start=None, goal=None, tolerance=0.0):
 
 
 def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
+    # the client discovered first: the poses must not go stale (pose_timeout 0.6 s) meanwhile
+    condition = ServiceCaller(rig.node, GetPlan, '/predictor_node/condition')
     s = scene(5)
     stamp = rig.publish(s)
     rig.path_stamped(stamp)
     plain = model.predict(s, PHASES)[0]
     p_start, p_goal = plain[0] + [0.02, 0, 0], plain[-1] + [0, -0.03, 0.02]
-    plan = call(
-        rig.node,
-        GetPlan,
-        '/predictor_node/condition',
-        _goal_request(('world', 0, p_start), ('world', 0, p_goal), tolerance=0.002),
-        idempotent=True,
-    ).plan
+    with condition:
+        plan = condition(
+            _goal_request(('world', 0, p_start), ('world', 0, p_goal), tolerance=0.002),
+            idempotent=True,
+        ).plan
+        # only the start, 1 s into the motion, with the default std; the unset goal is ignored
+        p_mid = plain[10] + [0, 0, 0.03]
+        mid = condition(_goal_request(('world', 1_000_000_000, p_mid)), idempotent=True).plan
     expected = model.condition(
         s, [ViaPoint(0.0, p_start, std=0.002), ViaPoint(1.0, p_goal, std=0.002)]
     )
@@ -361,17 +364,8 @@ def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
     assert np.linalg.norm(positions[0] - p_start) < 0.3 * np.linalg.norm(p_start - plain[0])
     assert np.linalg.norm(positions[-1] - p_goal) < 0.3 * np.linalg.norm(p_goal - plain[-1])
 
-    # Only the start, 1 s into the motion, with the default std; the unset goal is ignored.
-    p_mid = plain[10] + [0, 0, 0.03]
-    plan = call(
-        rig.node,
-        GetPlan,
-        '/predictor_node/condition',
-        _goal_request(('world', 1_000_000_000, p_mid)),
-        idempotent=True,
-    ).plan
     expected = model.condition(s, [ViaPoint(1.0 / model.duration, p_mid, std=VIA_STD)])
-    assert_path_is_prediction(plan, expected.predict(s, PHASES)[0], stamp, model.duration)
+    assert_path_is_prediction(mid, expected.predict(s, PHASES)[0], stamp, model.duration)
 
 
 @pytest.mark.parametrize(
@@ -398,9 +392,10 @@ def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
 def test_condition_failures_give_an_empty_plan_and_say_why(
     rig, predictor, seed, request_spec, reason
 ):
-    rig.path_stamped(rig.publish(scene(seed)))
-    mark = predictor.mark()
-    plan = call(rig.node, GetPlan, '/predictor_node/condition', _goal_request(**request_spec)).plan
+    with ServiceCaller(rig.node, GetPlan, '/predictor_node/condition') as condition:
+        rig.path_stamped(rig.publish(scene(seed)))  # fresh poses: the failure is the request's
+        mark = predictor.mark()
+        plan = condition(_goal_request(**request_spec)).plan
     assert plan.poses == [] and plan.header.frame_id == 'world'
     predictor.wait_for(r'~/condition failed, returning an empty plan: ' + reason, since=mark)
     assert predictor.alive()

@@ -108,34 +108,56 @@ class Collector:
         self.arrivals.clear()
 
 
-def call(node, srv_type, name, request, timeout=10.0, idempotent=False):
+class ServiceCaller:
     """
-    Call a service and return the response.
+    A service client, there once made: calls that must follow an event closely.
 
-    TimeoutError if it is not there or does not answer in time.  An
-    ``idempotent`` call (one that may safely run twice: a query, a plan, a
-    predictor's ~/reload of the same file) is sent again every RESEND_S
-    seconds until answered, which also covers a reply lost right after
-    wait_for_service (the server drops it when it has not matched this
-    client's reply reader within Fast DDS's 100 ms: seen under load).
+    Its discovery (``wait_for_service``, and the server's match of its reply reader, which
+    takes longer under load) happens before the event, not between the event and the call:
+    a predictor's poses can go stale meanwhile.  TimeoutError if the service is not there
+    within ``timeout`` s.  A context manager; the client is destroyed on exit.
     """
-    client = node.create_client(srv_type, name, qos_profile=CLIENT_QOS)
-    try:
-        if not client.wait_for_service(timeout_sec=timeout):
+
+    def __init__(self, node, srv_type, name, timeout=10.0):
+        self.node, self.name = node, name
+        self.client = node.create_client(srv_type, name, qos_profile=CLIENT_QOS)
+        if not self.client.wait_for_service(timeout_sec=timeout):
+            node.destroy_client(self.client)
             raise TimeoutError(f'service {name} not available within {timeout} s')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.node.destroy_client(self.client)
+
+    def __call__(self, request, timeout=10.0, idempotent=False):
+        """
+        Return the response; TimeoutError if none comes within ``timeout`` s.
+
+        An ``idempotent`` call (one that may safely run twice: a query, a plan, a
+        predictor's ~/reload of the same file) is sent again every RESEND_S
+        seconds until answered, which also covers a reply lost right after
+        wait_for_service (the server drops it when it has not matched this
+        client's reply reader within Fast DDS's 100 ms: seen under load).
+        """
         deadline = time.monotonic() + timeout
-        futures, sent = [client.call_async(request)], time.monotonic()
+        futures, sent = [self.client.call_async(request)], time.monotonic()
         while not any(f.done() for f in futures):
             now = time.monotonic()
             if now >= deadline:
-                raise TimeoutError(f'service {name} did not answer within {timeout} s')
+                raise TimeoutError(f'service {self.name} did not answer within {timeout} s')
             if idempotent and now >= sent + RESEND_S:
-                futures.append(client.call_async(request))
+                futures.append(self.client.call_async(request))
                 sent = now
-            rclpy.spin_once(node, timeout_sec=min(deadline - now, 0.05))
+            rclpy.spin_once(self.node, timeout_sec=min(deadline - now, 0.05))
         return next(f for f in futures if f.done()).result()
-    finally:
-        node.destroy_client(client)
+
+
+def call(node, srv_type, name, request, timeout=10.0, idempotent=False):
+    """Call a service once with a client of its own and return the response (ServiceCaller)."""
+    with ServiceCaller(node, srv_type, name, timeout) as caller:
+        return caller(request, timeout, idempotent)
 
 
 def set_parameters(node, node_name, **values):
