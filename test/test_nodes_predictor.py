@@ -339,13 +339,12 @@ def _goal_request(start=None, goal=None, tolerance=0.0):
 
 def test_condition_service_plans_through_start_and_goal(rig, model, predictor):
     # the client discovered first: the poses must not go stale (pose_timeout 0.6 s) meanwhile
-    condition = ServiceCaller(rig.node, GetPlan, '/predictor_node/condition')
-    s = scene(5)
-    stamp = rig.publish(s)
-    rig.path_stamped(stamp)
-    plain = model.predict(s, PHASES)[0]
-    p_start, p_goal = plain[0] + [0.02, 0, 0], plain[-1] + [0, -0.03, 0.02]
-    with condition:
+    with ServiceCaller(rig.node, GetPlan, '/predictor_node/condition') as condition:
+        s = scene(5)
+        stamp = rig.publish(s)
+        rig.path_stamped(stamp)
+        plain = model.predict(s, PHASES)[0]
+        p_start, p_goal = plain[0] + [0.02, 0, 0], plain[-1] + [0, -0.03, 0.02]
         plan = condition(
             _goal_request(('world', 0, p_start), ('world', 0, p_goal), tolerance=0.002),
             idempotent=True,
