@@ -112,8 +112,7 @@ def learner_method(task, calibrated):
         if calibrated:
             return model
         summary = {k: v for k, v in model.summary.items() if k != TRUST_KEY}
-        return TPProMP(model.components, model.mixture_weights, model.frames, model.object_names,
-                       model.dim, model.duration, model.up, summary, model.frame_set)
+        return model.replaced(summary=summary)
 
     label = f'{task} (learner{"" if calibrated else ", not calibrated"})'
     return Method(label, label, fit)

@@ -74,8 +74,7 @@ def reach(rng, duration, side=0.0, name='demo', rate=20.0):
 def with_summary(model, **changes):
     """Return a copy of ``model`` with these summary entries (None: removed)."""
     summary = {k: v for k, v in {**model.summary, **changes}.items() if v is not None}
-    return type(model)(model.components, model.mixture_weights, model.frames, model.object_names,
-                       model.dim, model.duration, model.up, summary, model.frame_set)
+    return model.replaced(summary=summary)
 
 
 @pytest.fixture(scope='module')

@@ -772,10 +772,7 @@ def static_end(model: TPProMP, object_poses: Mapping[str, RigidTransform]) -> TP
             shift[:, :3] = (ends[model.best_component] - ends[c]) @ maps  # A_r^T (e* - e_c), O4
             mean = promp.mean + np.outer(shift.reshape(-1), v / (psi @ v)).reshape(-1)
             components[c] = ProMP(promp.basis, mean, promp.cov, promp.noise_var, promp.summary)
-    return type(model)(
-        components, model.mixture_weights, model.frames, model.object_names, model.dim,
-        model.duration, model.up, model.summary, model.frame_set,
-    )
+    return model.replaced(components)
 
 
 def conditioned_on(
@@ -801,10 +798,8 @@ def conditioned_on(
         if trust.keep_end:
             updates = [end_kept(c, u) for c, u in zip(components, updates)]
         components = tuple(c.updated(u) for c, u in zip(components, updates))
-    return type(model)(
-        components, weights, model.frames, model.object_names, model.dim, duration, model.up,
-        {**model.summary, 'observed': len(phases)}, model.frame_set,
-    )
+    return model.replaced(components, weights, duration,
+                          {**model.summary, 'observed': len(phases)})
 
 
 def observed_part(demo: Demo, fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1062,7 +1057,4 @@ def calibrate_observation(
         'phase_error': phase_errors.mean(axis=0).tolist(),
         'seconds': time.perf_counter() - began,
     }
-    return type(model)(
-        model.components, model.mixture_weights, model.frames, model.object_names, model.dim,
-        model.duration, model.up, {**model.summary, TRUST_KEY: table}, model.frame_set,
-    )
+    return model.replaced(summary={**model.summary, TRUST_KEY: table})

@@ -375,16 +375,7 @@ def single_mode(model: TPProMP, component: int) -> TPProMP:
 
     Frames, objects and duration are the model's.
     """
-    return TPProMP(
-        [model.components[component]],
-        [1.0],
-        model.frames,
-        model.object_names,
-        model.dim,
-        model.duration,
-        model.up,
-        model.summary,
-    )
+    return model.replaced([model.components[component]], [1.0])
 
 
 def _weight_sigma(before: ProMP, after: ProMP, L: np.ndarray) -> float:
@@ -539,16 +530,8 @@ def _feasible_model(
         return model  # no mode had to move: exactly the original model
     scores = np.array([m.score for m in order])
     weights = np.exp(scores - scores.max())
-    return TPProMP(
-        [m.model.components[0] for m in order],
-        weights / weights.sum(),
-        model.frames,
-        model.object_names,
-        model.dim,
-        model.duration,
-        model.up,
-        {**model.summary, 'obstacles': n_obstacles},
-    )
+    return model.replaced([m.model.components[0] for m in order], weights / weights.sum(),
+                          summary={**model.summary, 'obstacles': n_obstacles})
 
 
 def avoid_obstacles(

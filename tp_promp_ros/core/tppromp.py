@@ -499,17 +499,18 @@ class TPProMP:
             **self.summary,
             'conditioned_on': len(via_points) + self.summary.get('conditioned_on', 0),
         }
-        return TPProMP(
-            components,
-            weights,
-            self.frames,
-            self.object_names,
-            self.dim,
-            self.duration,
-            self.up,
-            summary,
-            self.frame_set,
-        )
+        return self.replaced(components, weights, summary=summary)
+
+    def replaced(
+        self, components: Iterable[ProMP] | None = None, weights: ArrayLike | None = None,
+        duration: float | None = None, summary: Mapping[str, Any] | None = None,
+    ) -> TPProMP:
+        """Return a copy with these components, weights, duration or summary (None: its own)."""
+        return type(self)(
+            self.components if components is None else components,
+            self.mixture_weights if weights is None else weights, self.frames, self.object_names,
+            self.dim, self.duration if duration is None else duration, self.up,
+            self.summary if summary is None else summary, self.frame_set)
 
     #: Follow a motion from its observed start: phase, speed, mode and the conditioned model
     #: (:func:`.observe.observe`, eq. O1-O4, with this model as ``model``).
