@@ -114,9 +114,50 @@ def test_jumps_and_stamps_out_of_order_are_refused_and_change_nothing():
     # a slower move after a gap is no jump
     assert f.add(pose(1.0, 1.05), SETTINGS) is None and len(f.samples) == 3
     # a stamp 0.3 s or more back (a replay restarting) starts over
-    assert f.add(pose(0.5, 0.0), SETTINGS) == 'restarted'
+    assert f.add(pose(0.5, 0.0), SETTINGS) == 'restarted (a stamp 0.50 s back)'
     assert not f.moving and [s.stamp_ns for s in f.samples] == [] and f.scene is None
     assert f.add(pose(0.6, 0.0), SETTINGS) is None and len(f.samples) == 1
+
+
+def refused(follower, samples):
+    """Feed (t, x) samples; return the indices of those refused as jumps."""
+    out = []
+    for i, (t, x) in enumerate(samples):
+        try:
+            follower.add(pose(t, x), SETTINGS)
+        except BadPose as exc:
+            assert exc.kind == 'jump'
+            out.append(i)
+    return out
+
+
+def test_a_short_glitch_is_refused_and_the_motion_goes_on():
+    f = Follower()
+    feed(f, [(0.1 * i, 0.05 * i) for i in range(4)])  # moving at 0.5 m/s
+    # two poses 2 m off, agreeing with each other, then the motion where it was heading
+    assert refused(f, [(0.4, 2.2), (0.5, 2.25), (0.6, 0.3)]) == [0, 1]
+    assert f.moving and f.jumped is None
+    assert np.allclose(f.times_states()[1][:, 0], [0.0, 0.05, 0.1, 0.15, 0.3])
+
+
+def test_jumps_that_agree_for_rest_time_start_over_where_they_lead():
+    f = Follower()
+    f.add(pose(0.0, 100.0), SETTINGS)  # a first pose 100 m off: every later one jumps from it
+    track = [(0.1 * i, 0.001 * i) for i in range(1, 10)]
+    # refused for observed_rest_time 0.3 s of stamps (0.1 .. 0.4 s), then the follower starts
+    # over at rest at the newest of them
+    assert refused(f, track[:3]) == [0, 1, 2]
+    assert f.add(pose(*track[3]), SETTINGS) == (
+        'restarted where the poses refused as jumps agreed for observed_rest_time 0.3 s')
+    assert not f.moving and [s.stamp_ns for s in f.samples] == [round(0.4 * S)]
+    assert f.scene is None and f.jumped is None
+    # and follows from there: a motion starts 10 mm from that rest
+    assert feed(f, [(0.5, 0.005), (0.6, 0.016)]) == [(1, 'started')]
+    # jumps that do not agree with each other never start over
+    f = Follower()
+    f.add(pose(0.0, 0.0), SETTINGS)
+    assert refused(f, [(0.1 * i, 10.0 * (-1) ** i) for i in range(1, 16)]) == list(range(15))
+    assert [s.stamp_ns for s in f.samples] == [0]
 
 
 def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(monkeypatch):

@@ -26,7 +26,10 @@ the motion was observed in changed) or when no gripper pose came for ``pose_time
 (:meth:`Follower.left`).  A pose faster than
 ``observed_max_speed`` from the previous one is a jump and refused, a stamp not after the
 previous one too; a stamp more than ``observed_rest_time`` back starts over (a replay
-restarting).
+restarting), and so do jumps that agree with each other (none faster than
+``observed_max_speed`` from the one before) for ``observed_rest_time`` s of stamps: the pose
+they jumped from was the outlier (a first pose far off, a marker swapped), or the tracker
+found the gripper elsewhere, and refusing them all would stop the following for good.
 
 Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion)
 is rate limited: at most ``observed_rate`` per second of the node clock and, as its cost grows
@@ -37,7 +40,7 @@ Units: m, s (node clock and stamps in integer ns), quaternions (x, y, z, w).
 
 import math
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 from tp_promp_ros.core.frames import RigidTransform
@@ -82,6 +85,8 @@ class Follower:
         self.cost_s = self.begun = 0.0  # s; perf_counter at the last observe
         self.spacing_ns = 0  # kept samples' spacing while moving (MAX_SAMPLES)
         self.rate = RateLimit()
+        # refused jumps that agree with each other: (the first one's stamp ns, the newest)
+        self.jumped: Optional[Tuple[int, ObjectPose]] = None
 
     def stop(self) -> None:
         """End the motion (if any): the newest sample is the new rest position."""
@@ -89,25 +94,32 @@ class Follower:
 
     def add(self, pose: ObjectPose, settings: Settings) -> Optional[str]:
         """
-        Take the next observed gripper pose; return what happened ('started', 'rested') or None.
+        Take the next observed gripper pose; return what happened or None.
 
-        Raises BadPose (kind 'jump' or 'stamp') for a pose that is refused; the state is
-        then as before.
+        'started', 'rested', or 'restarted ...' (a stamp far back, or jumps that agreed for
+        ``observed_rest_time``: the follower then starts over at rest there).  Raises BadPose
+        (kind 'jump' or 'stamp') for a pose that is refused; the state is then as before,
+        but for the record of agreeing jumps.
         """
         if self.samples:
             last = self.samples[-1]
             dt = (pose.stamp_ns - last.stamp_ns) / 1e9
             if dt < -settings.observed_rest_time:
-                self.samples, self.moving, self.scene = [], False, None
-                return 'restarted'
+                self.samples, self.moving, self.scene, self.jumped = [], False, None, None
+                return f'restarted (a stamp {-dt:.2f} s back)'
             if dt <= 0:
                 raise BadPose('stamp', f'gripper: stamp {dt:.3f} s from the previous one, not '
                                        'after it; ignored')
             speed = math.dist(pose.position, last.position) / dt
             if speed > settings.observed_max_speed:
+                if self._jumps_agree(pose, settings):
+                    self.samples, self.moving, self.scene, self.jumped = [pose], False, None, None
+                    return (f'restarted where the poses refused as jumps agreed for '
+                            f'observed_rest_time {settings.observed_rest_time} s')
                 raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the previous '
                                       f'pose, over observed_max_speed '
                                       f'{settings.observed_max_speed} m/s; ignored')
+        self.jumped = None
         if self.moving and len(self.samples) > 1 and (
                 self.samples[-1].stamp_ns - self.samples[-2].stamp_ns < self.spacing_ns):
             self.samples.pop()  # the newest so far, closer to the one before than the spacing
@@ -137,6 +149,18 @@ class Follower:
             return None
         self.stop()
         return 'rested'
+
+    def _jumps_agree(self, pose: ObjectPose, settings: Settings) -> bool:
+        """Record a jump; tell whether the jumps since the last kept pose agreed long enough."""
+        if self.jumped is not None:
+            since_ns, newest = self.jumped
+            dt = (pose.stamp_ns - newest.stamp_ns) / 1e9
+            if dt > 0 and math.dist(pose.position, newest.position) <= (
+                    settings.observed_max_speed * dt):
+                self.jumped = since_ns, pose
+                return pose.stamp_ns - since_ns >= settings.observed_rest_time * 1e9
+        self.jumped = pose.stamp_ns, pose
+        return False
 
     def times_states(self) -> tuple:
         """Return the motion's sample times (n,) s from its start and states (n, 7)."""

@@ -613,7 +613,7 @@ PREDICTOR = {
         5.0,
         'm/s',
         'An observed gripper pose reached from the previous one faster than this is a jump, '
-        'refused.',
+        'refused; jumps that agree with each other for observed_rest_time start over there.',
         low=0.0,
         above=True,
     ),

@@ -92,7 +92,8 @@ class Settings:
     observed_rate : float
         Most re-estimations from the observed gripper per second of the node clock.
     observed_max_speed : float
-        Speed (m/s) between two observed poses above which the newer is a jump, refused.
+        Speed (m/s) between two observed poses above which the newer is a jump, refused (jumps
+        agreeing with each other for observed_rest_time start over, :class:`.observed.Follower`).
     avoidance : AvoidanceConfig
         obstacle_margin, collision_level and max_sigma.
 
