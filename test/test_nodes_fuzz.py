@@ -16,7 +16,8 @@
 Fuzz predictor_node with FUZZ_INPUTS random inputs.
 
 Random finite and non-finite PoseStamped, via-point Paths, obstacle MarkerArrays, model files and
-~/condition requests; every output must stay finite.
+~/condition requests, and an observed gripper on a slow sweep among fuzzed poses; every output
+must stay finite.
 
 The generator is seeded and the inputs counted, so a failure reproduces.  Afterwards the node must
 be alive, must never have hit its catch-all guard, and must serve a clean
@@ -31,13 +32,14 @@ from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
 from rclpy.qos import QoSProfile
-from std_msgs.msg import Header, String
+from std_msgs.msg import Float64MultiArray, Header, String
 from test_model_file import write
 from test_nodes_predictor import (
     assert_no_crash,
     assert_path_is_prediction,
     fit,
     PHASES,
+    POSE_TIMEOUT,
     predictor_args,
     scene,
 )
@@ -51,6 +53,7 @@ NAME = 'fuzz_predictor'
 OBJECTS = ('object_a', 'object_b')
 TOPICS = {o: f'/fuzz/{o}/pose' for o in OBJECTS}
 MODEL_TOPIC = '/fuzz/model'
+GRIPPER_TOPIC = '/fuzz/gripper'
 #: Random inputs sent, ~0.01 s apart (a count, not a duration: the same inputs on any machine).
 FUZZ_INPUTS = 400
 #: Values a fuzzed number is drawn from besides ordinary ones: non-finite, beyond the accepted
@@ -102,6 +105,14 @@ def pose(rng, stamp_ns):
         msg.pose.orientation.w,
     ) = map(float, q)
     return msg
+
+
+def gripper(rng, stamp_ns, k):
+    """Return the k-th gripper pose: on a sweep at up to 0.4 m/s, now and then a fuzzed one."""
+    if rng.random() < 0.3:
+        return pose(rng, stamp_ns)
+    x = 0.3 + 0.2 * (1.0 - np.cos(2.0 * np.pi * k / 60.0))  # back and forth, slow at the turns
+    return pose_stamped_msg([x, 0.1, 0.2], [0.0, 0.0, 0.0, 1.0], 'world', stamp_ns)
 
 
 def via_path(rng, duration):
@@ -212,9 +223,11 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         '-r',
         f'__node:={NAME}',
         *(a for o, t in TOPICS.items() for a in ('-p', f'pose_topics.{o}:={t}')),
+        '-p', f'observed_topic:={GRIPPER_TOPIC}',
     ]
     with launch(predictor_args(trusted / 'a.npz', MODEL_TOPIC, *remaps)) as proc:
         pubs = {o: node.create_publisher(PoseStamped, t, 10) for o, t in TOPICS.items()}
+        hand = node.create_publisher(PoseStamped, GRIPPER_TOPIC, 10)
         via = node.create_publisher(Path, f'/{NAME}/via_points', 10)
         obstacle = node.create_publisher(MarkerArray, f'/{NAME}/obstacles', 10)
         announce = node.create_publisher(String, MODEL_TOPIC, LATCHED)
@@ -223,10 +236,11 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         markers = Collector(node, MarkerArray, f'/{NAME}/uncertainty', latched_reader())
         clearances = Collector(node, MarkerArray, f'/{NAME}/obstacle_markers',
                                latched_reader())
+        progress = Collector(node, Float64MultiArray, f'/{NAME}/progress', latched_reader())
         client = node.create_client(
             GetPlan, f'/{NAME}/condition', qos_profile=QoSProfile(depth=100)
         )
-        for pub in (*pubs.values(), via, obstacle, announce):
+        for pub in (*pubs.values(), hand, via, obstacle, announce):
             wait_matched(node, pub)
         assert client.wait_for_service(timeout_sec=10.0)
 
@@ -234,10 +248,13 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         stamp, futures, counts = 1_700_000_000 * 10**9, [], {}
         for k in range(1, FUZZ_INPUTS + 1):
             stamp += 5_000_000
-            action = str(rng.choice(['pose'] * 12 + ['via', 'obstacles', 'model', 'condition']))
+            action = str(rng.choice(['pose'] * 12 + ['gripper'] * 4
+                                    + ['via', 'obstacles', 'model', 'condition']))
             counts[action] = counts.get(action, 0) + 1
             if action == 'pose':
                 pubs[str(rng.choice(OBJECTS))].publish(pose(rng, stamp))
+            elif action == 'gripper':
+                hand.publish(gripper(rng, stamp, counts[action]))
             elif action == 'via':
                 via.publish(via_path(rng, 3.0))
             elif action == 'obstacles':
@@ -260,6 +277,9 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         finite_outputs(
             paths.messages, arrays.messages, markers.messages + clearances.messages, plans
         )
+        # the sweep was followed now and then (objects moving end it) and its progress is finite
+        followed = [m.data for m in progress.messages if len(m.data)]
+        assert len(followed) >= 3 and np.all(np.isfinite(np.concatenate(followed)))
 
         # Still serving: the valid model, no via-points, no obstacles, a clean scene.
         mark = proc.mark()
@@ -272,6 +292,7 @@ def test_random_input_never_yields_a_non_finite_output_and_never_kills_the_node(
         obstacle.publish(MarkerArray())
         proc.wait_for(r'~/via_points: 0 via-point', since=mark)
         proc.wait_for(r'~/obstacles: 0 obstacle', since=mark)
+        spin_for(node, POSE_TIMEOUT + 0.2)  # the gripper silent: no motion followed any more
         s = scene(3)
         stamp += 10**9
         for o in OBJECTS:
