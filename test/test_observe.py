@@ -50,12 +50,12 @@ from tp_promp_ros.core.observe import (
 Z = np.linspace(0.0, 1.0, 51)
 
 
-def reach(rng, duration, side=0.0, name='demo', rate=20.0):
+def reach(rng, duration, side=0.0, name='demo', rate=20.0, end=0.0):
     """
     Return a demo from object a to object b at ``duration`` s: a minimum-jerk arc.
 
-    The arc bulges sideways by ``side`` m (the mode) and 0.1 m up; the objects are placed
-    at random around fixed spots; 1 mm noise.
+    The arc bulges sideways by ``side`` m (the mode) and 0.1 m up, and ends ``end`` m beside
+    object b (along x); the objects are placed at random around fixed spots; 1 mm noise.
     """
     a = np.array([0.4, -0.2, 0.0]) + rng.normal(0.0, 0.03, 3) * [1, 1, 0]
     b = np.array([0.5, 0.2, 0.0]) + rng.normal(0.0, 0.03, 3) * [1, 1, 0]
@@ -63,7 +63,7 @@ def reach(rng, duration, side=0.0, name='demo', rate=20.0):
     u = t / t[-1]
     s = 10 * u**3 - 15 * u**4 + 6 * u**5
     bump = np.sin(np.pi * s)[:, None]
-    path = a + s[:, None] * (b - a) + bump * [side, 0.0, 0.1]
+    path = a + s[:, None] * (b + [end, 0.0, 0.0] - a) + bump * [side, 0.0, 0.1]
     states = path + rng.normal(0.0, 0.001, path.shape)
     yaw = rng.uniform(-0.2, 0.2, 2) / 2
     frames = {o: RigidTransform.from_pose(p, [0.0, 0.0, np.sin(h), np.cos(h)])
@@ -391,6 +391,27 @@ def test_the_static_end_moves_every_modes_end_and_not_its_path():
     # calibrated: one of MODE_ENDS for a mixture, a mode's own for one component
     assert calibrate_observation(mixture, train).summary[TRUST_KEY]['mode_end'] in MODE_ENDS
     assert calibrate_observation(TPProMP.fit(train), train).summary[TRUST_KEY]['mode_end'] == 'own'
+
+
+def test_the_modes_keep_their_own_ends_only_where_the_demos_show_them_clearly_apart(
+        monkeypatch):
+    import tp_promp_ros.core.observe as module
+
+    def calibrated_end(seed, end):
+        rng = np.random.default_rng(seed)
+        train = [reach(rng, 2.0 + 0.3 * i, side=side, name=f'demo_{i}_{side}', end=end * side)
+                 for i in range(3) for side in (-0.15, 0.15)]
+        mixture = TPProMP.fit(train, n_components=2)
+        return calibrate_observation(mixture, train).summary[TRUST_KEY]['mode_end']
+
+    # both modes end at object b (their ends 1 - 2 mm apart by chance): the static end, where
+    # MARGIN's 0.75 paired standard errors would take each mode's own on these demos
+    assert calibrated_end(2, 0.0) == 'static'
+    monkeypatch.setattr(module, 'MODE_END_MARGIN', module.MARGIN)
+    assert calibrated_end(2, 0.0) == 'own'
+    monkeypatch.undo()
+    # the modes end 0.3 m apart: each its own (eq. O4)
+    assert calibrated_end(2, 1.0) == 'own'
 
 
 def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):

@@ -90,9 +90,14 @@ the motion start):
    (:func:`static_end`: every frame's end shifted by the same world displacement, through
    the RBF weights alone, so the path moves only within the last basis widths): a mode
    learns its end from 2 - 4 demos, partly by chance, where all the modes of a task end at
-   the goal the object frames give.  Kept: the simplest (the static end, the least change to
-   the static prediction) within :data:`MARGIN` paired standard errors of the lowest mean
-   held-out end error of the re-weighted, unconditioned modes (:data:`MODE_ENDS`).
+   the goal the object frames give.  Kept: the static end unless each mode's own has the
+   lower mean held-out end error of the re-weighted, unconditioned modes by more than
+   :data:`MODE_END_MARGIN` = 2 paired standard errors (:data:`MODE_ENDS`,
+   :func:`simplest_within_margin`), not :data:`MARGIN`'s 0.75: a choice of two, where the
+   static end is what the task asks not to make worse, and 0.75 standard errors are beaten
+   by chance alone in one case of four (P(z > 0.75) = 0.23; 6 of 30 pouring splits took the
+   modes' own ends, the end then 1.01x the static one's), 2 in one of 44; modes that end at
+   different goals beat it by far (a test: 0.3 m apart).
 
 Units: seconds, metres, quaternions (x, y, z, w); phases in [0, 1].
 """
@@ -141,6 +146,10 @@ DURATION_RATES = (0.0, *(4.0**-k for k in range(7, -1, -1)))
 #: Paired standard errors within which the simplest trust is taken, as ``fit_auto``'s
 #: ``auto_margin`` (core/auto.py MARGIN) takes the simplest settings.
 MARGIN = 0.75
+#: Paired standard errors by which each mode's own end must beat the static end on the
+#: held-out demos to be kept (eq. O4): a departure from the end the task asks to keep, which
+#: :data:`MARGIN` would take by chance in one case of four (module docstring, step 4).
+MODE_END_MARGIN = 2.0
 #: Mode evidence of eq. O4 the leave-one-demo-out rule chooses among, simplest first: all the
 #: observed samples (eq. O1), the latest one.
 MODE_EVIDENCE = ('all', 'latest')
@@ -1014,8 +1023,8 @@ def calibrate_observation(
     # per case the duration and the mode weights, as observe has them
     seen_as = [(np.minimum(t / estimates[v][0], 1.0), estimates[v][0], np.exp(modes[evidence]))
                for *_, t, _, estimates, modes, _ in cases]
-    # the modes' end (eq. O4): the simplest (the static end) within the margin of the lowest
-    # mean held-out end error of the re-weighted modes, not conditioned; one mode: its own.
+    # the modes' end (eq. O4): the static end unless each mode's own beats it on the held-out
+    # demos by MODE_END_MARGIN, the re-weighted modes not conditioned; one mode: its own.
     # Each case's fold with either end, made once for the end errors and every candidate
     ended = [{'static': static_end(fold, held_out.frames), 'own': fold}
              for fold, held_out, *_ in cases]
@@ -1026,7 +1035,8 @@ def calibrate_observation(
                 held_out.frames, ERROR_PHASES)[0], truth, 0.0)[1] for end in MODE_ENDS]
             for (_, held_out, truth, _, _, y, *_), (phases, T, weights), folds
             in zip(cases, seen_as, ended)])
-        mode_end = MODE_ENDS[simplest_within_margin(end_errors, np.ones(len(MODE_ENDS), bool))]
+        mode_end = MODE_ENDS[simplest_within_margin(end_errors, np.ones(len(MODE_ENDS), bool),
+                                                    MODE_END_MARGIN)]
     # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
     errors = np.zeros((len(cases), len(candidates) + 1, 2))
     for i, ((_, held_out, truth, static, _, y, *_), (phases, T, weights), folds) in enumerate(
