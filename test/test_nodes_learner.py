@@ -769,26 +769,15 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     # the chosen settings fit on every demo the bags give, as the core does it
     demos = [read_demo_bag(b, GRIPPER, TOPICS) for b in find_bags(tmp_path / 'bags')]
     pipeline = preprocessing_variants(Pipeline())[chosen['preprocessing']]
-    train_set, prepared = preprocess(pipeline, demos)
+    train_set = preprocess(pipeline, demos)[0]
     assert model.summary['demos'] == [d.name for d in train_set]
     assert ('preprocessing' in model.summary) == (pipeline is not None)
     core = TPProMP.fit(train_set, basis=Basis(n_rbf=chosen['n_rbf']), frames=chosen['frames'])
     assert_same_predictions(model, core)
-    # the trust in an observed motion, chosen on the same demos as the core chooses it, each
-    # model (and fold) with the durations as recorded
+    # the trust in an observed motion, chosen on the same demos as the core chooses it
     assert 'observation trust by leave-one-demo-out (' in ready
-    recorded = ({r.name: r.motion_duration for r in prepared.rows} if prepared
-                else {d.name: d.duration for d in train_set})
-
-    def as_recorded(fitted, train):
-        return fitted.replaced(summary={**fitted.summary,
-                                        'durations_s': [recorded[d.name] for d in train]})
-
-    assert model.summary['durations_s'] == as_recorded(core, train_set).summary['durations_s']
-    reference = calibrate_observation(
-        as_recorded(core, train_set), train_set,
-        lambda train: as_recorded(TPProMP.fit(train, basis=core.basis, frames=core.frame_set),
-                                  train)).summary[TRUST_KEY]
+    assert model.summary['durations_s'] == core.summary['durations_s']
+    reference = calibrate_observation(core, train_set).summary[TRUST_KEY]
     stored = model.summary[TRUST_KEY]
     for key in ('trust', 'duration_rate', 'mode_evidence', 'mode_end', 'candidates'):
         assert stored[key] == reference[key], key
@@ -810,6 +799,7 @@ def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_pat
     assert len(table['trust']) == 3 and table['seconds'] > 0
     # the demos fit on are aligned in time (DTW): all last the reference's duration; the
     # duration prior of an observed motion is theirs as recorded, cropped to the motion
+    # (Demo.recorded_duration)
     kept = [r for r in report.preprocessing.rows if r.kept]
     fitted, recorded = ([r.final_duration for r in kept], [r.motion_duration for r in kept])
     assert np.ptp(fitted) < 1e-9 and np.ptp(recorded) > 0.2

@@ -30,6 +30,7 @@ from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import (align, dtw, gripper_speed, median_reference, resample,
                                           time_normalization)
 from tp_promp_ros.core.preprocess.dtw import MOVES, warp_cost
+from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.recordings import warped_family
 
 
@@ -165,6 +166,25 @@ def test_align_puts_every_demo_on_the_reference_timing():
                                          - family[4].progress).mean()
                                   for f, w in zip(family, result.warps)])
     assert errors['dtw'] < 0.5 * errors['normalize']
+
+
+def test_aligned_demos_keep_their_recorded_durations_for_the_duration_prior():
+    family = warped_family(5, [40, 45, 35, 50, 42], seed=6, warp=0.3)
+    demos = [w.demo for w in family]
+    recorded = [d.duration for d in demos]  # 3.12 .. 3.92 s
+    for method in ('dtw', 'normalize'):
+        aligned = align(demos, method).demos
+        # on the reference's timing every demo lasts its 3.28 s, and remembers its own
+        assert [d.duration for d in aligned] == [aligned[0].duration] * 5
+        assert [d.recorded_duration for d in aligned] == recorded
+        # aligned again (onto another reference): still the duration as recorded
+        again = align(aligned[:3] + [demos[3], demos[4]], method, reference=3).demos
+        assert [d.as_recorded_duration for d in again] == recorded
+        # the prior of an observed motion's duration (eq. O1): the recorded ones
+        assert TPProMP.fit(aligned).summary['durations_s'] == recorded
+    assert demos[0].recorded_duration is None and demos[0].as_recorded_duration == recorded[0]
+    with pytest.raises(DemoError, match=r"demo 'x', field 'recorded_duration': not finite: nan"):
+        Demo(demos[0].times, demos[0].states, name='x', recorded_duration=float('nan'))
 
 
 def test_align_keeps_quaternions_unit_and_rejects_what_it_cannot_align():

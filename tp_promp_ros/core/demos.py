@@ -150,6 +150,11 @@ class Demo:
     name:   used in every error message about this demo.
     merged: samples merged away for repeated stamps: those merged here plus the
             number given (so ``dataclasses.replace`` keeps a demo's count).
+    recorded_duration: s the motion lasted as recorded, for a demo put on another's timing
+            (:func:`~.preprocess.dtw.align`: every aligned demo lasts the reference's
+            duration); None: its own.  The prior of an observed motion's duration reads it
+            (``TPProMP.fit``'s ``summary['durations_s']``, eq. O1 of core/observe.py): a live
+            motion lasts what the recordings lasted, not the reference.
     """
 
     times: np.ndarray
@@ -157,6 +162,7 @@ class Demo:
     frames: dict = field(default_factory=dict)
     name: str = 'demo'
     merged: int = 0
+    recorded_duration: float | None = None
 
     def __post_init__(self) -> None:
         times = np.asarray(self.times, dtype=float)
@@ -186,6 +192,12 @@ class Demo:
         self._in_range(
             check_range, times[-1] - times[0], MIN_DURATION_S, MAX_DURATION_S, 'duration', 's'
         )
+        if self.recorded_duration is not None:
+            if not np.isfinite(self.recorded_duration):
+                raise DemoError(self.name, 'recorded_duration',
+                                f'not finite: {self.recorded_duration}')
+            self._in_range(check_range, self.recorded_duration, MIN_DURATION_S, MAX_DURATION_S,
+                           'recorded_duration', 's')
         if states.shape[1] == 7:
             norms = np.linalg.norm(states[:, 3:], axis=1)
             worst = int(np.argmax(np.abs(norms - 1.0)))
@@ -240,6 +252,11 @@ class Demo:
     @property
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
+
+    @property
+    def as_recorded_duration(self) -> float:
+        """Return ``recorded_duration``, or for a demo on its own timing its duration (s)."""
+        return self.duration if self.recorded_duration is None else float(self.recorded_duration)
 
     @property
     def dim(self) -> int:

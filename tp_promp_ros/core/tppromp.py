@@ -371,7 +371,7 @@ class TPProMP:
         trajectories = frame_trajectories(demos, specs, up, frame_cache)
         summary = {
             'demos': [d.name for d in demos],
-            'durations_s': [d.duration for d in demos],
+            'durations_s': [d.as_recorded_duration for d in demos],  # not aligned ones
             # the demos' sampling: observe keeps an observed stream no denser
             'sample_period_s': float(np.median(np.concatenate([np.diff(d.times) for d in demos]))),
             'frame_set': which,

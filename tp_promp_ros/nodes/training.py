@@ -41,9 +41,6 @@ With ``calibrate_observation`` (the default) the trust the predictor gives an ob
 (``observed_topic``, eq. O3 of :mod:`tp_promp_ros.core.observe`) is chosen by
 leave-one-demo-out: each demo the model was fit on observed by a model fit on the others with
 the same settings.  A calibration that fails leaves the model uncalibrated, never unwritten.
-The duration prior of an observed motion (``summary['durations_s']``) is the motions'
-durations as recorded, from the preprocessing report: the alignment gives every demo the
-reference's duration.
 """
 
 from dataclasses import dataclass, field
@@ -368,32 +365,12 @@ def _fit(config, demos, vary, progress, notes):
     return model, None, demos
 
 
-def _recorded_durations(model, demos, report):
-    """
-    Return ``model`` whose duration prior is its ``demos``' durations as recorded.
-
-    ``summary['durations_s']`` is the prior of an observed motion's duration (eq. O1 of
-    core/observe.py).  The preprocessing aligns the demos in time (DTW, or crop's
-    normalisation): each then lasts the reference's duration, and the prior would say every
-    motion takes that long, +/- 5 %, where the recorded motions differ up to 2x and a live
-    stream shows them as recorded.  So the durations are those of the ``report``'s rows: each
-    motion cropped, before resampling and alignment.  Without preprocessing (``report``
-    None) the demos are as recorded already.
-    """
-    if report is None:
-        return model
-    recorded = {r.name: r.motion_duration for r in report.rows if r.kept}
-    durations = [recorded.get(d.name) or d.duration for d in demos]
-    return model.replaced(summary={**model.summary, 'durations_s': durations})
-
-
-def _calibrated(config, model, demos, report, notes):
+def _calibrated(config, model, demos, notes):
     """
     Return ``model`` with the trust in an observed motion chosen on its demos (eq. O3).
 
     Each of ``demos`` (those the model was fit on) is held out and observed by a model fit on
-    the others with ``model``'s basis, frame set, components and learner, and their durations
-    as recorded (``report``, :func:`_recorded_durations`), as ``model`` has.  Without
+    the others with ``model``'s basis, frame set, components and learner.  Without
     calibrate_observation: ``model``; when it cannot be calibrated (fewer than 3 demos, a fit
     or a factorisation fails): ``model`` and a note saying why, the training a success.
     """
@@ -401,9 +378,8 @@ def _calibrated(config, model, demos, report, notes):
         return model
 
     def fit(train):
-        return _recorded_durations(TPProMP.fit(
-            train, basis=model.basis, frames=model.frame_set, n_components=model.n_components,
-            learner=config.learner, up=model.up), train, report)
+        return TPProMP.fit(train, basis=model.basis, frames=model.frame_set,
+                           n_components=model.n_components, learner=config.learner, up=model.up)
 
     try:
         return calibrate_observation(model, demos, fit)
@@ -500,7 +476,7 @@ def _train(config, progress):
             f'fit failed on {len(demos)} demos: {exc}; {untouched}{reasons}'
         ) from None
     report = chosen if vary else report
-    model = _calibrated(config, _recorded_durations(model, fitted, report), fitted, report, notes)
+    model = _calibrated(config, model, fitted, notes)
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)

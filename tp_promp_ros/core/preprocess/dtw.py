@@ -297,6 +297,7 @@ def align(
                 interpolate_states(d.times, d.states, query_times, interpolation),
                 d.frames,
                 d.name,
+                recorded_duration=d.as_recorded_duration,
             )
         )
         warps.append(warp)
