@@ -108,8 +108,8 @@ def test_jumps_and_stamps_out_of_order_are_refused_and_change_nothing():
                                       r'over observed_max_speed 5.0 m/s; ignored') as jump:
         f.add(pose(0.2, 1.05), SETTINGS)
     assert jump.value.kind == 'jump'
-    with pytest.raises(BadPose, match=r'stamp 0.000 s from the previous one, not after it'):
-        f.add(pose(0.1, 0.05), SETTINGS)
+    with pytest.raises(BadPose, match=r'stamp -0.050 s from the previous one, before it'):
+        f.add(pose(0.05, 0.05), SETTINGS)
     assert f.samples == before and f.moving
     # a slower move after a gap is no jump
     assert f.add(pose(1.0, 1.05), SETTINGS) is None and len(f.samples) == 3
@@ -117,6 +117,26 @@ def test_jumps_and_stamps_out_of_order_are_refused_and_change_nothing():
     assert f.add(pose(0.5, 0.0), SETTINGS) == 'restarted (a stamp 0.50 s back)'
     assert not f.moving and [s.stamp_ns for s in f.samples] == [] and f.scene is None
     assert f.add(pose(0.6, 0.0), SETTINGS) is None and len(f.samples) == 1
+
+
+def test_poses_stamped_alike_are_one_sample_their_mean_as_the_bag_reader_merges_them():
+    f = Follower()
+    feed(f, [(0.0, 0.0), (0.1, 0.05)])
+    # the same stamp, and one 0.5 ms before it (STAMP_TOLERANCE 1 ms): one sample, the mean
+    assert f.add(pose(0.1, 0.07), SETTINGS) is None
+    assert f.add(pose(0.0995, 0.09, 0.03), SETTINGS) is None
+    assert [s.stamp_ns for s in f.samples] == [0, round(0.1 * S)]
+    assert np.allclose(f.samples[-1].position, [0.07, 0.01, 0.0])
+    assert np.allclose(f.samples[-1].quaternion, Q)
+    # a jump from the sample before is refused, the mean kept
+    with pytest.raises(BadPose, match=r'moved at 50.00 m/s since the pose before the one it '
+                                      r'shares a stamp with'):
+        f.add(pose(0.1, 5.0), SETTINGS)
+    assert np.allclose(f.samples[-1].position, [0.07, 0.01, 0.0])
+    # the next stamp is a sample of its own, and its repeat merges into it alone
+    feed(f, [(0.2, 0.1), (0.2, 0.12)])
+    assert len(f.samples) == 3 and np.allclose(f.samples[-1].position, [0.11, 0.0, 0.0])
+    assert np.allclose(f.samples[-2].position, [0.07, 0.01, 0.0])
 
 
 def refused(follower, samples):

@@ -23,8 +23,10 @@ position (the last one still at rest), and every sample from there on is observe
 the stamp difference (s).  The motion ends when the gripper has stayed within the threshold of
 its newest position for ``observed_rest_time`` s of stamps, when an object moves (the scene
 the motion was observed in changed) or when no gripper pose came for ``pose_timeout`` s
-(:meth:`Follower.left`).  A pose faster than
-``observed_max_speed`` from the previous one is a jump and refused, a stamp not after the
+(:meth:`Follower.left`).  A pose stamped as the previous one (to ``STAMP_TOLERANCE``) is
+merged with it into their mean, as the bag reader merges repeated stamps
+(:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`).  A pose faster than
+``observed_max_speed`` from the previous one is a jump and refused, a stamp before the
 previous one too; a stamp more than ``observed_rest_time`` back starts over (a replay
 restarting), and so do jumps that agree with each other (none faster than
 ``observed_max_speed`` from the one before) for ``observed_rest_time`` s of stamps: the pose
@@ -43,6 +45,7 @@ import time
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
+from tp_promp_ros.core.demos import merge_repeated_stamps, STAMP_TOLERANCE
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.observe import Observation
 
@@ -87,6 +90,7 @@ class Follower:
         self.rate = RateLimit()
         # refused jumps that agree with each other: (the first one's stamp ns, the newest)
         self.jumped: Optional[Tuple[int, ObjectPose]] = None
+        self.run: List[ObjectPose] = []  # the poses stamped as the newest sample, merged in it
 
     def stop(self) -> None:
         """End the motion (if any): the newest sample is the new rest position."""
@@ -107,19 +111,22 @@ class Follower:
             if dt < -settings.observed_rest_time:
                 self.samples, self.moving, self.scene, self.jumped = [], False, None, None
                 return f'restarted (a stamp {-dt:.2f} s back)'
+            if dt < -STAMP_TOLERANCE:
+                raise BadPose('stamp', f'gripper: stamp {dt:.3f} s from the previous one, '
+                                       'before it; ignored')
             if dt <= 0:
-                raise BadPose('stamp', f'gripper: stamp {dt:.3f} s from the previous one, not '
-                                       'after it; ignored')
+                return self._merged(pose, settings)
             speed = math.dist(pose.position, last.position) / dt
             if speed > settings.observed_max_speed:
                 if self._jumps_agree(pose, settings):
                     self.samples, self.moving, self.scene, self.jumped = [pose], False, None, None
+                    self.run = [pose]
                     return (f'restarted where the poses refused as jumps agreed for '
                             f'observed_rest_time {settings.observed_rest_time} s')
                 raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the previous '
                                       f'pose, over observed_max_speed '
                                       f'{settings.observed_max_speed} m/s; ignored')
-        self.jumped = None
+        self.jumped, self.run = None, [pose]
         if self.moving and len(self.samples) > 1 and (
                 self.samples[-1].stamp_ns - self.samples[-2].stamp_ns < self.spacing_ns):
             self.samples.pop()  # the newest so far, closer to the one before than the spacing
@@ -149,6 +156,24 @@ class Follower:
             return None
         self.stop()
         return 'rested'
+
+    def _merged(self, pose: ObjectPose, settings: Settings) -> None:
+        """Merge a pose stamped as the newest sample into it (the run's mean); BadPose: a jump."""
+        last = self.samples[-1]
+        if len(self.samples) > 1:  # a jump from the sample before, as the run's first was not
+            before = self.samples[-2]
+            speed = math.dist(pose.position, before.position) / (
+                (last.stamp_ns - before.stamp_ns) / 1e9)
+            if speed > settings.observed_max_speed:
+                raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the pose before '
+                                      'the one it shares a stamp with, over observed_max_speed '
+                                      f'{settings.observed_max_speed} m/s; ignored')
+        run = (self.run or [last]) + [pose]
+        state = merge_repeated_stamps(np.zeros(len(run)),
+                                      [p.position + p.quaternion for p in run])[1][0]
+        self.samples[-1] = ObjectPose.of(RigidTransform.from_pose(state[:3], state[3:]),
+                                         state[3:], last.stamp_ns, pose.received_ns)
+        self.run = run
 
     def _jumps_agree(self, pose: ObjectPose, settings: Settings) -> bool:
         """Record a jump; tell whether the jumps since the last kept pose agreed long enough."""
