@@ -109,7 +109,7 @@ class Follower:
             last = self.samples[-1]
             dt = (pose.stamp_ns - last.stamp_ns) / 1e9
             if dt < -settings.observed_rest_time:
-                self.samples, self.moving, self.scene, self.jumped = [], False, None, None
+                self._start_over([])
                 return f'restarted (a stamp {-dt:.2f} s back)'
             if dt < -STAMP_TOLERANCE:
                 raise BadPose('stamp', f'gripper: stamp {dt:.3f} s from the previous one, '
@@ -119,8 +119,7 @@ class Follower:
             speed = math.dist(pose.position, last.position) / dt
             if speed > settings.observed_max_speed:
                 if self._jumps_agree(pose, settings):
-                    self.samples, self.moving, self.scene, self.jumped = [pose], False, None, None
-                    self.run = [pose]
+                    self._start_over([pose])
                     return (f'restarted where the poses refused as jumps agreed for '
                             f'observed_rest_time {settings.observed_rest_time} s')
                 raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the previous '
@@ -156,6 +155,11 @@ class Follower:
             return None
         self.stop()
         return 'rested'
+
+    def _start_over(self, samples: List[ObjectPose]) -> None:
+        """Rest from ``samples`` on (none: from the next pose), no jump nor repeat pending."""
+        self.samples, self.moving, self.scene = samples, False, None
+        self.jumped, self.run = None, samples[-1:]
 
     def _merged(self, pose: ObjectPose, settings: Settings) -> None:
         """Merge a pose stamped as the newest sample into it (the run's mean); BadPose: a jump."""
