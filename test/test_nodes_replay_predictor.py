@@ -23,12 +23,13 @@ import pathlib
 
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
 from nav_msgs.msg import Path
+from rcl_interfaces.srv import GetParameters
 import numpy as np
 import pytest
 from test_nodes_replay import bag_messages, predictor_command, replay_until_done
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.training import train, TrainingConfig
-from tp_promp_ros.testing.client import Collector, latched_reader, spin_for
+from tp_promp_ros.testing.client import call, Collector, latched_reader, spin_for
 
 #: Made by bench/make_sample_bags.py beside the sample bags.
 REPLAY_GOLDEN = pathlib.Path(__file__).resolve().parent / 'data' / 'replay_golden.json'
@@ -62,27 +63,33 @@ def test_replayed_object_poses_give_the_golden_paths(golden, golden_model, launc
     )
     settings = [a for k, v in golden['predictor'].items() for a in ('-p', f'{k}:={v}')]
     with launch(
-        # 100 messages at --rate 4 arrive at ~80 msg/s: a history of 10 per pose topic can lose the
-        # first scene's poses to the next ones while a loaded predictor is still starting its spin;
-        # and when it then takes them in a burst, max_rate's 20 ms would hold a scene's change back
-        # until a later pose came (a path stamped 1.1 s for the scene of 1.0 s: seen under load)
+        # 100 messages at --rate 4 arrive at ~80 msg/s: a history of 10 per pose topic could lose
+        # the first scene's poses to the next ones while a loaded predictor is still starting;
+        # max_rate's 20 ms would let a held-back change wait for a later tick's pose
         predictor_command(report.model_path, '/replay_test/model', *settings,
                           '-p', 'pose_qos_depth:=200', '-p', 'max_rate:=1000.0')
     ) as predictor:
         paths = Collector(node, Path, '/predictor_node/path', latched_reader())
         paths.wait_publisher()
+        # an answered service call: the predictor spins, so the replay meets no startup backlog
+        call(node, GetParameters, '/predictor_node/get_parameters',
+             GetParameters.Request(names=['n_points']))
         replay = replay_until_done(node, [str(OBJECT_BAG), '--rate', '4'])
         assert replay.lines_matching(r'^DONE 100 messages')
         assert predictor.alive() and not predictor.lines_matching('Traceback|WARN')
     expected = golden['paths']
-    assert [stamp_to_ns(p.header.stamp) for p in paths.messages] == [
-        g['start_ns'] for g in expected
-    ]
-    for path, gold in zip(paths.messages, expected):
+    assert len(paths.messages) == len(expected), [p.header.stamp for p in paths.messages]
+    starts = [g['start_ns'] for g in expected]
+    for path, gold, end in zip(paths.messages, expected, [*starts[1:], starts[-1] + 10**9]):
         stamps, positions, _ = path_to_arrays(path)
-        assert stamps.tolist() == gold['stamps_ns']
+        # A path starts at its newest pose's stamp: the scene's first tick, or a tick later
+        # when the executor took one object's next pose first (rclpy does not order topics)
+        start = stamp_to_ns(path.header.stamp)
+        assert gold['start_ns'] <= start < end, gold['scene']
+        assert (np.array(stamps.tolist()) - start).tolist() == [
+            t - gold['start_ns'] for t in gold['stamps_ns']
+        ]
         assert np.abs(positions - np.array(gold['positions'])).max() < 1e-6, gold['scene']
-
 
 def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
     golden_model, launch, node
@@ -95,7 +102,6 @@ def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
     plans; the wall-clock one calls them stale.
     """
     from nav_msgs.srv import GetPlan
-    from tp_promp_ros.testing.client import call
 
     base = predictor_command(golden_model.model_path, '/sim_time_test/model',
                              '-p', 'pose_timeout:=1.0')
