@@ -23,9 +23,9 @@ import pathlib
 
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
 from nav_msgs.msg import Path
-from rcl_interfaces.srv import GetParameters
 import numpy as np
 import pytest
+from rcl_interfaces.srv import GetParameters
 from test_nodes_replay import bag_messages, predictor_command, replay_until_done
 from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_BAG, OBJECT_TOPICS
 from tp_promp_ros.nodes.training import train, TrainingConfig
@@ -86,10 +86,11 @@ def test_replayed_object_poses_give_the_golden_paths(golden, golden_model, launc
         # when the executor took one object's next pose first (rclpy does not order topics)
         start = stamp_to_ns(path.header.stamp)
         assert gold['start_ns'] <= start < end, gold['scene']
-        assert (np.array(stamps.tolist()) - start).tolist() == [
+        assert [t - start for t in stamps.tolist()] == [
             t - gold['start_ns'] for t in gold['stamps_ns']
         ]
         assert np.abs(positions - np.array(gold['positions'])).max() < 1e-6, gold['scene']
+
 
 def test_with_use_sim_time_the_predictor_judges_staleness_by_the_replayed_clock(
     golden_model, launch, node
