@@ -63,6 +63,16 @@ MAX_DUTY = 0.5
 MAX_SAMPLES = 1000
 
 
+def _jump(pose: ObjectPose, stamp_ns: int, before: ObjectPose, settings: Settings,
+          what: str) -> Optional[BadPose]:
+    """Return the BadPose of ``pose``, taken as stamped ``stamp_ns``, if a jump from ``before``."""
+    speed = math.dist(pose.position, before.position) / ((stamp_ns - before.stamp_ns) / 1e9)
+    if speed <= settings.observed_max_speed:
+        return None
+    return BadPose('jump', f'gripper: moved at {speed:.2f} m/s since {what}, over '
+                           f'observed_max_speed {settings.observed_max_speed} m/s; ignored')
+
+
 class Follower:
     """
     The observed gripper motion, if one is under way.
@@ -116,15 +126,13 @@ class Follower:
                                        'before it; ignored')
             if dt <= 0:
                 return self._merged(pose, settings)
-            speed = math.dist(pose.position, last.position) / dt
-            if speed > settings.observed_max_speed:
+            jump = _jump(pose, pose.stamp_ns, last, settings, 'the previous pose')
+            if jump:
                 if self._jumps_agree(pose, settings):
                     self._start_over([pose])
                     return (f'restarted where the poses refused as jumps agreed for '
                             f'observed_rest_time {settings.observed_rest_time} s')
-                raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the previous '
-                                      f'pose, over observed_max_speed '
-                                      f'{settings.observed_max_speed} m/s; ignored')
+                raise jump
         self.jumped, self.run = None, [pose]
         if self.moving and len(self.samples) > 1 and (
                 self.samples[-1].stamp_ns - self.samples[-2].stamp_ns < self.spacing_ns):
@@ -164,14 +172,11 @@ class Follower:
     def _merged(self, pose: ObjectPose, settings: Settings) -> None:
         """Merge a pose stamped as the newest sample into it (the run's mean); BadPose: a jump."""
         last = self.samples[-1]
-        if len(self.samples) > 1:  # a jump from the sample before, as the run's first was not
-            before = self.samples[-2]
-            speed = math.dist(pose.position, before.position) / (
-                (last.stamp_ns - before.stamp_ns) / 1e9)
-            if speed > settings.observed_max_speed:
-                raise BadPose('jump', f'gripper: moved at {speed:.2f} m/s since the pose before '
-                                      'the one it shares a stamp with, over observed_max_speed '
-                                      f'{settings.observed_max_speed} m/s; ignored')
+        # a jump from the sample before, as the run's first was not
+        jump = len(self.samples) > 1 and _jump(pose, last.stamp_ns, self.samples[-2], settings,
+                                               'the pose before the one it shares a stamp with')
+        if jump:
+            raise jump
         run = (self.run or [last]) + [pose]
         state = merge_repeated_stamps(np.zeros(len(run)),
                                       [p.position + p.quaternion for p in run])[1][0]
