@@ -23,7 +23,9 @@ in speed up to 2x, plus their own time warps), TP-ProMP is fit on the training r
 exported (repeated stamps merged), one component (pouring: two, the left and the right pour),
 and its observation trust calibrated on them.  The test recording is observed as a live stream
 gives it: its true sample times from its start, its noisy tracked states (``--stamps
-export``: at its export stamps instead, the training demos' time base).  With 10, 30 and
+export``: at its export stamps instead, the training demos' time base; ``--export aligned``:
+recordings stamped by a real DTW export onto one reference recording, ``RealisticConfig.export``,
+instead of a random warp each).  With 10, 30 and
 50 % of it observed, duration unknown, the observed model is scored against the static
 prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, writes it
 (``online.md``) and, with matplotlib, ``online.png`` (error ratio vs observed fraction).
@@ -36,6 +38,7 @@ per split for both rows.
 """
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 import sys
 import tempfile
@@ -50,6 +53,8 @@ from tp_promp_ros.core.auto import demo_digest  # noqa: E402
 from tp_promp_ros.core.demos import Demo  # noqa: E402
 from tp_promp_ros.core.observe import TRUST_KEY  # noqa: E402
 from tp_promp_ros.core.tppromp import TPProMP  # noqa: E402
+from tp_promp_ros.datasets.realistic import EXPORTS  # noqa: E402
+from tp_promp_ros.datasets.realistic import REALISTIC  # noqa: E402
 from tp_promp_ros.datasets.realistic import realistic_split  # noqa: E402
 from tp_promp_ros.datasets.realistic import REALISTIC_TASKS  # noqa: E402
 from tp_promp_ros.datasets.realistic import write_recording_bags  # noqa: E402
@@ -74,16 +79,18 @@ def exported(recording, name):
     return recording.demo(), merged
 
 
-def splits(task, n, seed, stamps='live'):
+def splits(task, n, seed, stamps='live', export='warp'):
     """
     Return ``n`` :class:`Split` s of realistic recordings of ``task``.
 
     stamps 'live': the test recording at its true times (a live stream); 'export': at its export
-    stamps, the time base of the training demos (the truth too).
+    stamps, the time base of the training demos (the truth too).  export: the recordings'
+    ``RealisticConfig.export``.
     """
+    config = replace(REALISTIC, export=export)
     out = []
     for i in range(n):
-        s = realistic_split(task, seed=seed + i, n_test=2)
+        s = realistic_split(task, seed=seed + i, n_test=2, config=config)
         test, truth = ((live(s.test[0], 'test'), s.test[0].truth) if stamps == 'live'
                        else exported(s.test[0], 'truth'))
         out.append(Split(i, tuple(r.demo() for r in s.train), live(s.test[1], 'validation'),
@@ -127,6 +134,9 @@ def main():
     ap.add_argument('--stamps', choices=('live', 'export'), default='live',
                     help="the test recording's time base: true times (live, default) or the "
                     "training demos' export stamps (a check of what the time base costs)")
+    ap.add_argument('--export', choices=EXPORTS, default='warp',
+                    help='how the export stamped the recordings: a random warp each (default) '
+                    "or a DTW alignment onto the training set's reference recording")
     ap.add_argument('--learner', action='store_true',
                     help="learner_node's models, calibrated as it writes them and not (above)")
     args = ap.parse_args()
@@ -137,7 +147,8 @@ def main():
         methods = ([learner_method(task, True), learner_method(task, False)] if args.learner
                    else [Method(task, task, lambda train, val, n=n: TPProMP.fit(
                        train, n_components=n))])
-        rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps),
+        rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps,
+                                                    args.export),
                                              methods, OBSERVED_FRACTIONS,
                                              calibrate=not args.learner)
         print(f'{task}: {time.perf_counter() - t0:.0f} s', file=sys.stderr, flush=True)

@@ -131,3 +131,39 @@ def test_bags_hold_every_sample_with_its_stamp(tmp_path):
         got = sorted((round(t, 6), m.pose.position.x) for t, m in zip(rec.times, msgs))
         assert np.allclose([x for _, x in got],
                            [x for _, x in sorted(zip(np.round(rec.times, 6), rec.states[:, 0]))])
+
+
+def _halfway(times, states):
+    """Return the time the gripper has covered half its path length, linearly interpolated."""
+    steps = np.linalg.norm(np.diff(states[:, :3], axis=0), axis=1)
+    covered = np.concatenate([[0.0], np.cumsum(steps)])
+    return float(np.interp(0.5 * covered[-1], covered, times))
+
+
+def test_an_aligned_export_stamps_every_recording_onto_one_reference():
+    config = RealisticConfig(export='aligned')
+    warped, aligned = (realistic_split('pick_place', seed=6, n_train=6, n_test=2, config=c)
+                       for c in (REALISTIC, config))
+    recordings = aligned.train + aligned.test
+    for w, a in zip(warped.train + warped.test, recordings):  # the same recordings, restamped
+        assert np.array_equal(w.states, a.states) and w.frames == a.frames
+        assert np.array_equal(w.truth.times, a.truth.times)
+    reference = [r for r in aligned.train if np.allclose(r.times, r.truth.times)]
+    assert len(reference) >= 1
+    n_ref, span = len(reference[0].times), reference[0].times[-1]
+    for r in recordings:  # held-out ones too: onto the training set's reference
+        assert r.times[0] == 0.0 and r.times[-1] == pytest.approx(span, abs=1e-12)
+        assert np.all(np.diff(r.times) >= 0)
+        assert np.allclose(r.times * aligned.rate_hz, np.round(r.times * aligned.rate_hz))
+        # at most n_ref distinct instants: a longer recording repeats stamps, a shorter skips
+        assert r.repeated >= len(r.times) - n_ref
+        if len(r.times) < n_ref:
+            assert np.diff(r.times).max() * aligned.rate_hz > 1.5
+    assert max(len(r.times) for r in recordings) > n_ref > min(len(r.times) for r in recordings)
+    # the export undoes each recording's own timing: halfway along its path at about the same
+    # stamp in all of them, where their true times spread with their durations
+    at_stamps = [_halfway(r.times, r.truth.states) for r in recordings]
+    at_true = [_halfway(r.truth.times, r.truth.states) for r in recordings]
+    assert np.std(at_stamps) < 0.5 * np.std(at_true)
+    with pytest.raises(ValueError, match='export must be one of'):
+        RealisticConfig(export='dtw')

@@ -29,7 +29,12 @@ user, as opposed to the clean 30 Hz demos of :mod:`.synthetic` and
   a DTW alignment matched each sample to.  Where the demo was slower than the
   reference, several consecutive samples match one reference instant and share
   its stamp (runs of 2 - 3 equal stamps at the default ``stamp_warp``); where it
-  was faster, reference instants are skipped;
+  was faster, reference instants are skipped.  By default (``export='warp'``) the match is a
+  random monotone warp drawn for each recording, independent of its motion, that keeps its
+  first and last stamp; ``export='aligned'`` is the match a real DTW export makes, each
+  recording's gripper speed aligned onto one reference recording's (the training set's
+  median-duration one, :func:`aligned_stamps`), so the stamps undo each recording's own
+  timing and all of them span the reference's duration;
 - tracker noise on the gripper (position, and orientation for 7-D tasks) and
   on each object's pose (one error per object and demo, :attr:`RealisticRecording.frames`;
   the bags add message jitter on top, see :func:`write_recording_bags`).
@@ -56,6 +61,8 @@ import numpy as np
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.frames import quat_multiply
 from tp_promp_ros.core.frames import RigidTransform
+from tp_promp_ros.core.preprocess.dtw import align
+from tp_promp_ros.core.preprocess.dtw import median_reference
 
 from .synthetic import add_sensor_noise
 from .synthetic import DEFAULT_CONFIG
@@ -72,6 +79,10 @@ PICK_PLACE = 'pick_place'
 REALISTIC_TASKS = (PICK_PLACE, 'shooting', 'sweeping', 'pouring')
 
 
+#: How the export stamps the recordings: a random warp each, or a DTW alignment onto one.
+EXPORTS = ('warp', 'aligned')
+
+
 @dataclass(frozen=True)
 class RealisticConfig:
     """
@@ -86,6 +97,9 @@ class RealisticConfig:
     locally at
                            about 1 - a to 1 + a times the demo's own (0
                            <= a < 1; 0 = one stamp per sample).
+    export:                'warp' (a random warp per recording, strength ``stamp_warp``) or
+                           'aligned' (a DTW alignment onto the reference recording,
+                           :func:`aligned_stamps`).
     position_noise:        m, std per axis of the gripper tracker noise.
     orientation_noise_deg: deg, std per axis of the gripper's small random rotation (7-D tasks).
     frame_noise:           (m, deg): std of each object pose's tracking error, one draw per
@@ -96,6 +110,7 @@ class RealisticConfig:
     rate_hz: tuple = (10.0, 15.0)
     max_rest: float = 0.1
     stamp_warp: float = 0.6
+    export: str = 'warp'
     position_noise: float = 0.002
     orientation_noise_deg: float = 1.0
     frame_noise: tuple = (0.002, 1.0)
@@ -105,6 +120,8 @@ class RealisticConfig:
             raise ValueError(
                 f'stamp_warp must lie in [0, 1) to keep the stamps monotone, got {self.stamp_warp}'
             )
+        if self.export not in EXPORTS:
+            raise ValueError(f'export must be one of {EXPORTS}, got {self.export!r}')
         if not 2 <= self.samples[0] <= self.samples[1]:
             raise ValueError(
                 f'samples must be a range (lo, hi) with 2 <= lo <= hi, got {self.samples}')
@@ -182,6 +199,27 @@ def export_stamps(n, rate_hz, c1, c2):
     return np.floor((n - 1) * time_warp(u, c1, c2) + 1e-9) / rate_hz
 
 
+def aligned_stamps(recordings, reference, rate_hz):
+    """
+    Return the recordings with the stamps a DTW export onto ``reference`` gives them.
+
+    Each recording's gripper speed at its true times is aligned onto the reference
+    recording's (:func:`~tp_promp_ros.core.preprocess.dtw.align`, the learner's own DTW);
+    sample i gets the reference instant it is matched to, floor(r_i) / ``rate_hz``, r_i the
+    reference sample the warp maps it to: runs of equal stamps where the recording was slower
+    than the reference, skipped instants where it was faster, 0 first and the reference's
+    duration last.  ``reference``: a :class:`RealisticRecording`, aligned onto itself (its
+    stamps are its true times).
+    """
+    demos = [Demo(r.truth.times, r.states, dict(r.frames), r.name)
+             for r in (reference, *recordings)]
+    n_ref = len(reference.truth.times)
+    warps = align(demos, 'dtw', reference=0).warps[1:]
+    return [replace(r, times=np.floor(np.interp(np.arange(len(r.truth.times)), w.index,
+                                                np.arange(n_ref)) + 1e-9) / rate_hz)
+            for r, w in zip(recordings, warps)]
+
+
 def _tracked(rng, pose, position_std, angle_std_deg):
     """
     ``pose`` with a tracking error.
@@ -207,12 +245,14 @@ def _base_config(task):
 
 
 def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, prefix='demo',
-                         config=REALISTIC):
+                         config=REALISTIC, reference=None):
     """
     Return ``n_demos`` :class:`RealisticRecording` s of ``task``.
 
     ``task`` is one of :data:`REALISTIC_TASKS`; the recordings are named '<prefix>_<i>', each in a
-    fresh scene of ``region``; the rate is drawn unless ``rate_hz`` is given.
+    fresh scene of ``region``; the rate is drawn unless ``rate_hz`` is given.  With
+    ``config.export`` 'aligned' the recordings are stamped by :func:`aligned_stamps` onto
+    ``reference`` (default: the median-duration one of them).
 
     The motion is the task generator's (keyframes, jitter, time warp, modes),
     sampled at the recorder's rate over (samples - 1) / rate seconds; then the
@@ -243,7 +283,9 @@ def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, pref
         out.append(
             RealisticRecording(export_stamps(n, rate, c1, c2), add_sensor_noise(rng, clean, noise),
                                frames, name, truth, sd.mode))
-    return out
+    if config.export == 'aligned' and reference is None:
+        reference = out[median_reference([r.truth for r in out])]
+    return aligned_stamps(out, reference, rate) if config.export == 'aligned' else out
 
 
 def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_region='any',
@@ -257,7 +299,10 @@ def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_
     rng = make_rng(seed)
     rate = float(rng.uniform(*config.rate_hz))
     train = realistic_recordings(task, n_train, rng, train_region, rate, 'demo', config)
-    test = realistic_recordings(task, n_test, rng, test_region, rate, 'test', config)
+    # an aligning export stamps the held-out recordings onto the training set's reference too
+    reference = (train[median_reference([r.truth for r in train])]
+                 if config.export == 'aligned' else None)
+    test = realistic_recordings(task, n_test, rng, test_region, rate, 'test', config, reference)
     return RealisticSplit(train, test, rate)
 
 
