@@ -48,7 +48,8 @@ from tp_promp_ros.core.model_file import load_model
 from tp_promp_ros.core.observe import calibrate_observation, TRUST_KEY
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline
 from tp_promp_ros.core.tppromp import TPProMP
-from tp_promp_ros.datasets.realistic import realistic_recordings, write_recording_bags
+from tp_promp_ros.datasets.realistic import EXPORTS, realistic_recordings, RealisticConfig
+from tp_promp_ros.datasets.realistic import write_recording_bags
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick_and_place_scene
 from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
@@ -782,6 +783,35 @@ def test_by_default_the_learner_chooses_its_settings_by_leave_one_demo_out(tmp_p
     for key in ('trust', 'duration_rate', 'mode_evidence', 'mode_end', 'candidates'):
         assert stored[key] == reference[key], key
     assert np.allclose(stored['rest_m'], reference['rest_m'], rtol=1e-9, atol=0)
+
+
+def test_demos_that_all_last_the_same_are_said_to_tell_no_speed(tmp_path):
+    """
+    Recordings a time-aligning export wrote all last its reference's duration: a warning.
+
+    It names the duration and the merged stamps; recordings at their own durations get none.
+    """
+    for export in EXPORTS:
+        recordings = realistic_recordings('pick_place', 4, seed=49,
+                                          config=RealisticConfig(export=export))
+        write_recording_bags(recordings, tmp_path / export)
+        report = train(TrainingConfig(str(tmp_path / export), str(tmp_path / f'{export}.npz'),
+                                      auto=False, n_rbf=N_RBF,
+                                      calibrate_observation=False, min_demos=3))
+        durations = report.model.summary['durations_s']
+        said = [w for w in report.warnings() if 'say nothing of how fast' in w]
+        if export == 'warp':
+            assert np.ptp(durations) > 0.1 and said == []
+        else:
+            merged = sum(report.merged.values())
+            assert np.ptp(durations) < 1e-9 and merged > 0
+            assert said == [
+                f'all 4 demos last {durations[0]:.3f} s ({merged} repeated stamps merged: as a '
+                "time-aligning export writes recordings, all on its reference's duration): "
+                'their durations say nothing of how fast a motion goes, so an observed motion '
+                f'(observed_topic) is placed in phase by {durations[0]:.3f} s +- 5 % alone, '
+                'and a faster or slower one at the wrong phase; train on recordings at their '
+                'true times to follow motions of other speeds']
 
 
 def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_path, monkeypatch):

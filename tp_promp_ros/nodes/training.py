@@ -27,7 +27,8 @@ training summary.  Without it each bag is one demo as recorded.
 
 Whatever happens to a demo is said: repeated stamps merged (counted per
 demo), bags skipped, demos dropped, repaired (glitch samples) or cropped in
-preprocessing (one warning each, :meth:`TrainingReport.warnings`); the summary
+preprocessing (one warning each, :meth:`TrainingReport.warnings`), and demos that all
+last the same, whose durations cannot tell an observed motion's speed; the summary
 says 'trained on N of M
 demos given'.  With fewer than ``min_demos`` left no model is written.
 
@@ -52,11 +53,12 @@ from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
 from msg_adapters.logtext import printable
 from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
-from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.demos import Demo, STAMP_TOLERANCE
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.limits import weight_dimension_problem
 from tp_promp_ros.core.model_file import save_model
-from tp_promp_ros.core.observe import calibrate_observation, calibrated_trust, TRUST_KEY
+from tp_promp_ros.core.observe import (calibrate_observation, calibrated_trust, MIN_LOG_SPREAD,
+                                       TRUST_KEY)
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
 from tp_promp_ros.core.tppromp import TPProMP
 
@@ -390,6 +392,27 @@ def _calibrated(config, model, demos, notes):
         return model
 
 
+def _equal_durations(model, merged):
+    """
+    Return a note when every demo lasts the same (to 1 ms), else none.
+
+    Their durations then say nothing of how fast a motion goes, and the duration prior of an
+    observed motion (eq. O1) is the one duration with its floor spread alone.  Recordings a
+    time-aligning export wrote all last the reference's duration (their repeated stamps say
+    so); recordings cut to one length too.
+    """
+    durations = model.summary.get('durations_s') or []
+    if len(durations) < auto_select.MIN_DEMOS or max(durations) - min(durations) > STAMP_TOLERANCE:
+        return []
+    cause = (f' ({sum(merged.values())} repeated stamps merged: as a time-aligning export '
+             "writes recordings, all on its reference's duration)" if merged else '')
+    return [f'all {len(durations)} demos last {durations[0]:.3f} s{cause}: their durations say '
+            'nothing of how fast a motion goes, so an observed motion (observed_topic) is '
+            f'placed in phase by {durations[0]:.3f} s +- {100 * MIN_LOG_SPREAD:.0f} % alone, and '
+            'a faster or slower one at the wrong phase; train on recordings at their true '
+            'times to follow motions of other speeds']
+
+
 def _summarize(model, report, given, merged):
     """Write the preprocessing report, demo counts and merged samples into the model summary."""
     if report is not None:
@@ -477,6 +500,7 @@ def _train(config, progress):
         ) from None
     report = chosen if vary else report
     model = _calibrated(config, model, fitted, notes)
+    notes += _equal_durations(model, merged)
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
