@@ -18,6 +18,10 @@ learner_node:
     # pose is the robust average (median) of its messages before that.  (With preprocess the
     # demo itself is cropped by the pipeline's gripper-speed segmentation.)
     motion_threshold: 0.01
+    # Hz: the rate the gripper tracker sampled at, for recordings whose stamps are not their
+    # sample times (an export that re-stamped them, a clock coarser than the tracker): message
+    # i of each bag is put at i / sample_rate s.  0.0 = the header stamps, repeated ones merged.
+    sample_rate: 0.0
     # Basis: Gaussian RBFs (width in phase units, 0.0 = centre spacing) plus polynomial terms;
     # n_rbf 1..800, poly_order -1..3, and dims x frames x (n_rbf + poly_order + 1) at most 2400.
     n_rbf: 21

@@ -50,6 +50,7 @@ from rosbags.rosbag2 import Writer
 from rosbags.typesys import get_typestore
 from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
+from tp_promp_ros.core.demos import merge_repeated_stamps
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import continuous_quaternions
@@ -301,7 +302,8 @@ def _object_pose(name, frame, topic, rows, start, at, world):
 
 
 def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],
-                 motion_threshold: float = 0.01, orientation: bool = False) -> RawDemo:
+                 motion_threshold: float = 0.01, orientation: bool = False,
+                 sample_rate: float = 0.0) -> RawDemo:
     """
     Return the whole recording of one bag as a :class:`RawDemo` named after the bag directory.
 
@@ -312,12 +314,17 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
                       each object's pose is the robust average of its messages before it.
     orientation:      states (T, 7) position + quaternion (x, y, z, w), made
                       sign-continuous; else (T, 3) positions.
+    sample_rate:      Hz; 0: the gripper's times are its header stamps; > 0: the rate the
+                      gripper's tracker sampled at, message i of the bag at i / sample_rate s,
+                      its stamp read for the order and the motion start only.
 
     Times (s) from the first gripper stamp; nothing is cropped; repeated
     stamps are merged into one sample each (the core's one rule,
     :func:`~tp_promp_ros.core.demos.merge_repeated_stamps`), the count in
-    ``merged``.  Raises :class:`BagError` (unreadable bag, missing topic, wrong
-    type, NaN, mixed frame ids, no object pose before the motion) or
+    ``merged``; with ``sample_rate`` every message is a sample at its own instant, for
+    recordings whose stamps are not their sample times (an export that re-stamped a fixed-rate
+    tracker's samples, a clock coarser than its rate).  Raises :class:`BagError` (unreadable
+    bag, missing topic, wrong type, NaN, mixed frame ids, no object pose before the motion) or
     :class:`~tp_promp_ros.core.errors.DemoError` (too short, decreasing
     stamps), both naming the bag.
     """
@@ -326,10 +333,13 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
     stamps, positions, quats = _gripper_arrays(name, gripper, gripper_topic)
     if orientation:
         quats = continuous_quaternions(quats)
+    states = np.hstack([positions, quats]) if orientation else positions
     # the demo's name is logged, reported and saved: escaped once here (see printable)
-    trajectory = Demo((stamps - stamps[0]) / 1e9,
-                      np.hstack([positions, quats]) if orientation else positions, {},
-                      printable(name))
+    times = (stamps - stamps[0]) / 1e9
+    if sample_rate > 0:
+        merge_repeated_stamps(times, states, printable(name))  # the order: decreasing refused
+        times = np.arange(len(times)) / sample_rate
+    trajectory = Demo(times, states, {}, printable(name))
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
         raise BagError(
@@ -344,13 +354,15 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
 
 
 def read_demo_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict[str, str],
-                  motion_threshold: float = 0.01, orientation: bool = False) -> Demo:
+                  motion_threshold: float = 0.01, orientation: bool = False,
+                  sample_rate: float = 0.0) -> Demo:
     """
     One demo from one bag.
 
     :func:`read_raw_bag`'s whole recording with its object poses as the frames.
     """
-    raw = read_raw_bag(path, gripper_topic, object_topics, motion_threshold, orientation)
+    raw = read_raw_bag(path, gripper_topic, object_topics, motion_threshold, orientation,
+                       sample_rate)
     return replace(raw.trajectory, frames=raw.objects)
 
 

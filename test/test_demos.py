@@ -20,7 +20,9 @@ Checked in Demo, RawDemo, the bag reader and the pipeline.
 
 from dataclasses import replace
 
-from msg_adapters.bags import demo_bag_messages, read_demo_bag, read_raw_bag, write_bag
+from msg_adapters.arrays import stamp_to_ns
+from msg_adapters.bags import demo_bag_messages, pose_stamped, read_demo_bag, read_raw_bag
+from msg_adapters.bags import write_bag
 import numpy as np
 import pytest
 from tp_promp_ros.core.demos import Demo, merge_repeated_stamps, STAMP_TOLERANCE
@@ -134,3 +136,34 @@ def test_bag_reader_merges_repeated_stamps(tmp_path):
     np.testing.assert_allclose(raw.times, core.times, atol=1e-9)
     np.testing.assert_allclose(raw.states, core.states, atol=1e-9)
     assert read_demo_bag(tmp_path / 'bag', '/gripper/pose', TOPICS).merged == rec.repeated
+
+
+def test_with_the_tracker_rate_the_bag_reader_puts_each_sample_at_its_own_instant(tmp_path):
+    """
+    sample_rate: message i at i / rate s, nothing merged, the states as recorded.
+
+    For the export's re-stamped recordings these are the true sample times; the stamps still
+    set the motion start (the object poses) and the order.
+    """
+    rate = 12.0
+    rec = realistic_recordings('pick_place', 1, seed=5, rate_hz=rate)[0]
+    write_bag(tmp_path / 'bag', demo_bag_messages(rec, object_topics=TOPICS))
+    stamped = read_raw_bag(tmp_path / 'bag', '/gripper/pose', TOPICS)
+    timed = read_raw_bag(tmp_path / 'bag', '/gripper/pose', TOPICS, sample_rate=rate)
+    assert rec.repeated > 0 and timed.merged == 0
+    np.testing.assert_allclose(timed.times, rec.truth.times, atol=1e-12)
+    np.testing.assert_allclose(timed.states, rec.states, atol=1e-9)
+    for frame in TOPICS:
+        assert np.allclose(timed.objects[frame].matrix(), stamped.objects[frame].matrix())
+    demo = read_demo_bag(tmp_path / 'bag', '/gripper/pose', TOPICS, sample_rate=rate)
+    assert len(demo.times) == len(rec.times) and demo.frames.keys() == TOPICS.keys()
+    # a stamp truly back in time is still refused: the order of the samples is unknown
+    messages = demo_bag_messages(rec, object_topics=TOPICS)
+    gripper = [i for i, m in enumerate(messages) if m[0] == '/gripper/pose']
+    topic, msgtype, t_ns, msg = messages[gripper[10]]  # logged in place, stamped 0.5 s back
+    back_ns = stamp_to_ns(messages[gripper[9]][3].header.stamp) - 500_000_000
+    messages[gripper[10]] = (topic, msgtype, t_ns, pose_stamped(
+        back_ns, msg.header.frame_id, rec.states[10, :3], (0.0, 0.0, 0.0, 1.0)))
+    write_bag(tmp_path / 'back', messages)
+    with pytest.raises(DemoError, match='decreasing at index 10'):
+        read_raw_bag(tmp_path / 'back', '/gripper/pose', TOPICS, sample_rate=rate)

@@ -789,10 +789,12 @@ def test_demos_that_all_last_the_same_are_said_to_tell_no_speed(tmp_path):
     """
     Recordings a time-aligning export wrote all last its reference's duration: a warning.
 
-    It names the duration and the merged stamps; recordings at their own durations get none.
+    It names the duration and the merged stamps; recordings at their own durations get none,
+    nor do the aligned ones read with sample_rate, at their samples' own instants.
     """
+    rate_hz = 12.5
     for export in EXPORTS:
-        recordings = realistic_recordings('pick_place', 4, seed=49,
+        recordings = realistic_recordings('pick_place', 4, seed=49, rate_hz=rate_hz,
                                           config=RealisticConfig(export=export))
         write_recording_bags(recordings, tmp_path / export)
         report = train(TrainingConfig(str(tmp_path / export), str(tmp_path / f'{export}.npz'),
@@ -810,8 +812,15 @@ def test_demos_that_all_last_the_same_are_said_to_tell_no_speed(tmp_path):
                 "time-aligning export writes recordings, all on its reference's duration): "
                 'their durations say nothing of how fast a motion goes, so an observed motion '
                 f'(observed_topic) is placed in phase by {durations[0]:.3f} s +- 5 % alone, '
-                'and a faster or slower one at the wrong phase; train on recordings at their '
-                'true times to follow motions of other speeds']
+                'and a faster or slower one at the wrong phase; if the tracker sampled at a '
+                'fixed rate, sample_rate set to it puts each sample at its own instant']
+            # so set: each sample at its own instant, the durations the recordings' own
+            timed = train(TrainingConfig(str(tmp_path / export), str(tmp_path / 'timed.npz'),
+                                         auto=False, n_rbf=N_RBF, calibrate_observation=False,
+                                         min_demos=3, sample_rate=rate_hz))
+            assert timed.merged == {} and not [w for w in timed.warnings() if 'how fast' in w]
+            truth = [r.truth.times[-1] for r in recordings]
+            assert np.ptp(timed.model.summary['durations_s']) > 0.5 * np.ptp(truth)
 
 
 def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_path, monkeypatch):

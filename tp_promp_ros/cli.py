@@ -233,8 +233,22 @@ def _object_topic(text):
     return frame, topic
 
 
+def _sample_rate(text):
+    """Parse --sample-rate: 0 or a rate in Hz (learner_node's sample_rate range)."""
+    from .nodes.parameters import LEARNER
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number of Hz, got {text!r}') from None
+    reason = LEARNER['sample_rate'].reason('--sample-rate', value)
+    if reason:
+        raise argparse.ArgumentTypeError(reason)
+    return value
+
+
 def load_bag_demos(bag_dir, gripper_topic, object_topics, motion_threshold=0.01,
-                   orientation=False):
+                   orientation=False, sample_rate=0.0):
     """
     One demo per bag under ``bag_dir`` (msg_adapters.bags).
 
@@ -243,7 +257,8 @@ def load_bag_demos(bag_dir, gripper_topic, object_topics, motion_threshold=0.01,
     from msg_adapters.bags import find_bags
     from msg_adapters.bags import read_demo_bag
 
-    return [read_demo_bag(bag, gripper_topic, object_topics, motion_threshold, orientation)
+    return [read_demo_bag(bag, gripper_topic, object_topics, motion_threshold, orientation,
+                          sample_rate)
             for bag in find_bags(bag_dir)]
 
 
@@ -275,7 +290,7 @@ def cmd_evaluate(args):
     if args.bags is not None:
         topics = dict(args.object_topic or DEFAULT_OBJECT_TOPICS)
         demos = load_bag_demos(args.bags, args.gripper_topic, topics, args.motion_threshold,
-                               args.orientation)
+                               args.orientation, args.sample_rate)
         n_train = N_TRAIN if args.n_train is None else args.n_train
         splits = pool_splits(demos, n_train, args.repeats, args.seed)
         source = f'{len(demos)} demos from {args.bags}'
@@ -469,6 +484,10 @@ def build_parser():
                       help='metres the gripper moves before the motion starts (default 0.01)')
     bags.add_argument('--orientation', action='store_true',
                       help='7-D position + quaternion states')
+    bags.add_argument('--sample-rate', type=_sample_rate, default=0.0, metavar='HZ',
+                      help="the gripper tracker's rate, for recordings whose stamps are not "
+                           'their sample times: message i at i / HZ s (default 0: the header '
+                           'stamps, repeated ones merged; learner_node sample_rate)')
     ev.set_defaults(func=cmd_evaluate)
     return ap
 

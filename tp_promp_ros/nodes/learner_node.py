@@ -40,7 +40,7 @@ start-up training ends.  The model file is only ever replaced by a training
 that finished and whose file loads.
 
 Parameters (see config/learner.yaml and the README's table): bag_path, model_path, gripper_topic,
-objects, object_topics.<object>, motion_threshold, n_rbf, rbf_width,
+objects, object_topics.<object>, motion_threshold, sample_rate, n_rbf, rbf_width,
 poly_order, learner, orientation, n_components, paired_frames, frames, auto,
 auto_margin, calibrate_observation, preprocess, split_recordings, resample_dt, alignment,
 outlier_sigma, speed_threshold, min_demos, max_demos, training_workers, outlier_min_set,

@@ -151,6 +151,17 @@ LEARNER = {
         above=True,
         rule='must be a positive distance in metres',
     ),
+    'sample_rate': Spec(
+        None,
+        'Hz',
+        'The rate the gripper tracker sampled at, for recordings whose stamps are not their '
+        'sample times (an export that re-stamped them, a clock coarser than the tracker): '
+        'message i of each bag at i / sample_rate s. 0: the header stamps, repeated ones '
+        'merged.',
+        low=0.0,
+        high=1e6,
+        rule='must be 0 (the header stamps) or the tracker rate in Hz, at most 1e6',
+    ),
     'n_rbf': Spec(
         None,
         '-',

@@ -94,6 +94,7 @@ class TrainingConfig:
         default_factory=lambda: {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
     )
     motion_threshold: float = 0.01
+    sample_rate: float = 0.0
     n_rbf: int = 21
     rbf_width: float = 0.0
     poly_order: int = 3
@@ -293,6 +294,7 @@ def load_demos(config: TrainingConfig) -> Tuple[list, list]:
                     config.object_topics,
                     config.motion_threshold,
                     config.orientation,
+                    config.sample_rate,
                 )
             )
         except TPProMPError as exc:
@@ -409,8 +411,8 @@ def _equal_durations(model, merged):
     return [f'all {len(durations)} demos last {durations[0]:.3f} s{cause}: their durations say '
             'nothing of how fast a motion goes, so an observed motion (observed_topic) is '
             f'placed in phase by {durations[0]:.3f} s +- {100 * MIN_LOG_SPREAD:.0f} % alone, and '
-            'a faster or slower one at the wrong phase; train on recordings at their true '
-            'times to follow motions of other speeds']
+            'a faster or slower one at the wrong phase; if the tracker sampled at a fixed '
+            'rate, sample_rate set to it puts each sample at its own instant']
 
 
 def _summarize(model, report, given, merged):
