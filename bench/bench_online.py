@@ -31,7 +31,8 @@ prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, 
 (``online.md``) and, with matplotlib, ``online.png`` (error ratio vs observed fraction).
 
 ``--learner``: the models ``learner_node`` trains (its ``train()``, no rclpy) from bags of the
-training demos with its default parameters (auto, preprocessing, positions only, one
+training recordings as exported with its default parameters (``--sample-rate``: and its
+``sample_rate`` set to the recorder's rate) (auto, preprocessing, positions only, one
 component), as it writes them (its default ``calibrate_observation``: the trust calibrated on
 the demos it fit) and with that trust removed (what an uncalibrated model does), one training
 per split for both rows.
@@ -91,6 +92,7 @@ def splits(task, n, seed, stamps='live', export='warp'):
     out = []
     for i in range(n):
         s = realistic_split(task, seed=seed + i, n_test=2, config=config)
+        RECORDINGS.update({demo_digest(r.demo()): (r, s.rate_hz) for r in s.train})
         test, truth = ((live(s.test[0], 'test'), s.test[0].truth) if stamps == 'live'
                        else exported(s.test[0], 'truth'))
         out.append(Split(i, tuple(r.demo() for r in s.train), live(s.test[1], 'validation'),
@@ -100,28 +102,38 @@ def splits(task, n, seed, stamps='live', export='warp'):
 
 #: learner_node's model per training set (the demos' digests), for both of its rows.
 TRAINED = {}
+#: The recording (and its split's rate) of each training demo, by its digest: the learner
+#: reads the recordings' bags as exported, repeated stamps included.
+RECORDINGS = {}
 
 
-def learner_method(task, calibrated):
-    """Return the Method of the model learner_node trains with its defaults (see --learner)."""
+def learner_method(task, calibrated, sample_rate=False):
+    """
+    Return the Method of the model learner_node trains with its defaults (see --learner).
+
+    ``sample_rate``: with its sample_rate set to the recorder's rate.
+    """
     from tp_promp_ros.nodes.training import train, TrainingConfig
 
     def fit(demos, validation):
         key = tuple(demo_digest(d) for d in demos)
         if key not in TRAINED:
+            recordings, rates = zip(*(RECORDINGS[k] for k in key))
             with tempfile.TemporaryDirectory() as tmp:
                 bags = Path(tmp) / 'bags'
-                write_recording_bags(demos, bags)
+                write_recording_bags(recordings, bags)
                 topics = {f: default_pose_topic(f) for f in demos[0].frames}
-                TRAINED[key] = train(TrainingConfig(str(bags), str(Path(tmp) / 'model.npz'),
-                                                    object_topics=topics)).model
+                TRAINED[key] = train(TrainingConfig(
+                    str(bags), str(Path(tmp) / 'model.npz'), object_topics=topics,
+                    sample_rate=rates[0] if sample_rate else 0.0)).model
         model = TRAINED[key]
         if calibrated:
             return model
         summary = {k: v for k, v in model.summary.items() if k != TRUST_KEY}
         return model.replaced(summary=summary)
 
-    label = f'{task} (learner{"" if calibrated else ", not calibrated"})'
+    label = (f'{task} (learner{", sample_rate" if sample_rate else ""}'
+             f'{"" if calibrated else ", not calibrated"})')
     return Method(label, label, fit)
 
 
@@ -139,12 +151,15 @@ def main():
                     "or a DTW alignment onto the training set's reference recording")
     ap.add_argument('--learner', action='store_true',
                     help="learner_node's models, calibrated as it writes them and not (above)")
+    ap.add_argument('--sample-rate', action='store_true',
+                    help="with --learner: learner_node's sample_rate set to the recorder's rate")
     args = ap.parse_args()
     rows_by_task, lines = {}, []
     for task in args.tasks:
         t0 = time.perf_counter()
         n = COMPONENTS.get(task, 1)
-        methods = ([learner_method(task, True), learner_method(task, False)] if args.learner
+        methods = ([learner_method(task, True, args.sample_rate),
+                    learner_method(task, False, args.sample_rate)] if args.learner
                    else [Method(task, task, lambda train, val, n=n: TPProMP.fit(
                        train, n_components=n))])
         rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps,
