@@ -572,8 +572,13 @@ def test_clock_publishes_the_bag_time_on_a_grid_and_at_every_message(tmp_path, r
             np.subtract(arrivals, arrivals[0]), np.subtract(got, got[0]) / 1e9, 1
         )[0]
         assert abs(slope - 2.0) < 0.4, slope
-        # the use_sim_time node's clock follows: at each pose it reads that pose's bag time
-        assert seen == [(t, t) for t in stamps]
+        # the use_sim_time node's clock follows: at each pose it reads that pose's bag time, or
+        # the /clock tick before it when its executor took the pose first (rclpy does not order
+        # two topics' messages that arrive together; seen once under load: 0.8 s at the 0.9 s
+        # pose)
+        assert [t for t, _ in seen] == stamps
+        for t, now in seen:
+            assert now in (t, max(c for c in got if c < t) if t > got[0] else t), (t, now)
         assert sim.get_clock().now().nanoseconds == stamps[-1]
     finally:
         sim.destroy_node()
