@@ -197,6 +197,10 @@ def test_without_the_extras_what_needs_neither_still_runs(tmp_path):
       ], r'argument --phases: expected an integer in \[2, 100000\]'),
     (['evaluate', '--task', 'pick_place', '--n-rbf', '5000'
       ], r'argument --n-rbf: expected an integer in \[0, 200\]'),
+    (['evaluate', '--bags', '.', '--sample-rate', '-12'
+      ], r'argument --sample-rate: --sample-rate must be 0 \(the header stamps\) or the '),
+    (['evaluate', '--bags', '.', '--sample-rate', 'fast'
+      ], r"argument --sample-rate: expected a number of Hz, got 'fast'"),
 ])
 def test_out_of_range_arguments_end_in_one_line_errors_not_tracebacks(
         tmp_path, capsys, args, message):
@@ -218,3 +222,18 @@ def test_out_of_range_arguments_end_in_one_line_errors_not_tracebacks(
 def main_code(args):
     from tp_promp_ros.cli import main
     return main(args)
+
+
+def test_evaluate_reads_bags_at_the_tracker_rate_with_sample_rate(tmp_path):
+    """--sample-rate reaches the bag reader: sample i at i / rate s, as learner_node's."""
+    from msg_adapters.bags import demo_bag_messages, write_bag
+    from tp_promp_ros.cli import load_bag_demos
+    from tp_promp_ros.datasets.realistic import realistic_recordings
+
+    rec = realistic_recordings('pick_place', 1, seed=5, rate_hz=12.0)[0]
+    topics = {f: f'/{f}/pose' for f in rec.frames}
+    write_bag(tmp_path / 'bag', demo_bag_messages(rec, object_topics=topics))
+    stamped, = load_bag_demos(tmp_path, '/gripper/pose', topics)
+    timed, = load_bag_demos(tmp_path, '/gripper/pose', topics, sample_rate=12.0)
+    assert rec.repeated > 0 and len(stamped.times) == len(rec.times) - rec.repeated
+    np.testing.assert_allclose(timed.times, rec.truth.times, atol=1e-12)
