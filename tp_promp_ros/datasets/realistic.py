@@ -245,22 +245,38 @@ def _base_config(task):
 
 
 def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, prefix='demo',
-                         config=REALISTIC, reference=None):
+                         config=REALISTIC):
     """
     Return ``n_demos`` :class:`RealisticRecording` s of ``task``.
 
     ``task`` is one of :data:`REALISTIC_TASKS`; the recordings are named '<prefix>_<i>', each in a
     fresh scene of ``region``; the rate is drawn unless ``rate_hz`` is given.  With
-    ``config.export`` 'aligned' the recordings are stamped by :func:`aligned_stamps` onto
-    ``reference`` (default: the median-duration one of them).
+    ``config.export`` 'aligned' they are stamped by :func:`aligned_stamps` onto the
+    median-duration one of them.
+    """
+    rng = make_rng(seed)
+    rate = float(rng.uniform(*config.rate_hz)) if rate_hz is None else float(rate_hz)
+    out = _recordings(task, n_demos, rng, region, rate, prefix, config)
+    return aligned_stamps(out, _reference(out), rate) if config.export == 'aligned' else out
+
+
+def _reference(recordings):
+    """Return the recording an aligning export stamps the others onto: of median duration."""
+    return recordings[median_reference([r.truth for r in recordings])]
+
+
+def _recordings(task, n_demos, rng, region, rate, prefix, config):
+    """
+    Return the recordings of :func:`realistic_recordings`, with the random warp's stamps.
+
+    Drawn from ``rng`` at ``rate`` Hz; an 'aligned' export restamps them afterwards (the draws
+    are the same either way).
 
     The motion is the task generator's (keyframes, jitter, time warp, modes),
     sampled at the recorder's rate over (samples - 1) / rate seconds; then the
     rests, the tracker noise and the export's stamps are added.
     """
-    rng = make_rng(seed)
     base = _base_config(task)
-    rate = float(rng.uniform(*config.rate_hz)) if rate_hz is None else float(rate_hz)
     lo, hi = config.samples
     # durations uniform over (lo - 1) / rate .. (hi - 1) / rate: lo .. hi samples
     task_cfg = replace(base, rate_hz=rate, duration=((lo - 1) / rate, (hi - 1) / rate))
@@ -283,9 +299,7 @@ def realistic_recordings(task, n_demos, seed=0, region='any', rate_hz=None, pref
         out.append(
             RealisticRecording(export_stamps(n, rate, c1, c2), add_sensor_noise(rng, clean, noise),
                                frames, name, truth, sd.mode))
-    if config.export == 'aligned' and reference is None:
-        reference = out[median_reference([r.truth for r in out])]
-    return aligned_stamps(out, reference, rate) if config.export == 'aligned' else out
+    return out
 
 
 def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_region='any',
@@ -298,11 +312,11 @@ def realistic_split(task, seed=0, n_train=6, n_test=1, train_region='any', test_
     """
     rng = make_rng(seed)
     rate = float(rng.uniform(*config.rate_hz))
-    train = realistic_recordings(task, n_train, rng, train_region, rate, 'demo', config)
-    # an aligning export stamps the held-out recordings onto the training set's reference too
-    reference = (train[median_reference([r.truth for r in train])]
-                 if config.export == 'aligned' else None)
-    test = realistic_recordings(task, n_test, rng, test_region, rate, 'test', config, reference)
+    train = _recordings(task, n_train, rng, train_region, rate, 'demo', config)
+    test = _recordings(task, n_test, rng, test_region, rate, 'test', config)
+    if config.export == 'aligned':  # the held-out recordings onto the training set's reference
+        reference = _reference(train)
+        train, test = (aligned_stamps(r, reference, rate) for r in (train, test))
     return RealisticSplit(train, test, rate)
 
 
