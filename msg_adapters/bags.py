@@ -50,7 +50,7 @@ from rosbags.rosbag2 import Writer
 from rosbags.typesys import get_typestore
 from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
-from tp_promp_ros.core.demos import merge_repeated_stamps
+from tp_promp_ros.core.demos import run_stamps
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import continuous_quaternions
@@ -337,7 +337,7 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
     # the demo's name is logged, reported and saved: escaped once here (see printable)
     times = (stamps - stamps[0]) / 1e9
     if sample_rate > 0:
-        merge_repeated_stamps(times, states, printable(name))  # the order: decreasing refused
+        run_stamps(times, printable(name))  # the order: a stamp truly back in time refused
         times = np.arange(len(times)) / sample_rate
     trajectory = Demo(times, states, {}, printable(name))
     start = motion_start_ns(stamps, positions, motion_threshold)

@@ -43,6 +43,28 @@ def _num(x: float) -> str:
     return f'{float(x):.9g}'
 
 
+def run_stamps(times: np.ndarray, name: str = 'demo',
+               tolerance: float = STAMP_TOLERANCE) -> np.ndarray:
+    """
+    Return the stamp each sample's run started with (n,): times (n,) s, non-empty, checked.
+
+    A stamp more than ``tolerance`` s before the latest one so far is a :class:`DemoError`
+    (truly decreasing times), as :func:`merge_repeated_stamps` has it.
+    """
+    run_stamp = np.maximum.accumulate(times)
+    back = run_stamp - times
+    if np.any(back > tolerance):
+        i = int(np.argmax(back > tolerance))
+        raise DemoError(
+            name,
+            'times',
+            f'decreasing at index {i} ({_num(run_stamp[i])} -> {_num(times[i])} s, '
+            f'{_num(back[i])} s back; up to {_num(tolerance)} s back counts as a '
+            'repeated stamp)',
+        )
+    return run_stamp
+
+
 def merge_repeated_stamps(
     times: ArrayLike, states: ArrayLike, name: str = 'demo', tolerance: float = STAMP_TOLERANCE
 ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -75,17 +97,7 @@ def merge_repeated_stamps(
     states = np.asarray(states, dtype=float)
     if len(times) == 0:
         return times, states, 0
-    run_stamp = np.maximum.accumulate(times)
-    back = run_stamp - times
-    if np.any(back > tolerance):
-        i = int(np.argmax(back > tolerance))
-        raise DemoError(
-            name,
-            'times',
-            f'decreasing at index {i} ({_num(run_stamp[i])} -> {_num(times[i])} s, '
-            f'{_num(back[i])} s back; up to {_num(tolerance)} s back counts as a '
-            'repeated stamp)',
-        )
+    run_stamp = run_stamps(times, name, tolerance)
     starts = np.flatnonzero(np.concatenate([[True], times[1:] > run_stamp[:-1]]))
     if len(starts) == len(times):
         return times, states, 0
