@@ -92,10 +92,11 @@ def splits(task, n, seed, stamps='live', export='warp'):
     out = []
     for i in range(n):
         s = realistic_split(task, seed=seed + i, n_test=2, config=config)
-        RECORDINGS.update({demo_digest(r.demo()): (r, s.rate_hz) for r in s.train})
+        train = tuple(r.demo() for r in s.train)
+        RECORDINGS.update({demo_digest(d): (r, s.rate_hz) for d, r in zip(train, s.train)})
         test, truth = ((live(s.test[0], 'test'), s.test[0].truth) if stamps == 'live'
                        else exported(s.test[0], 'truth'))
-        out.append(Split(i, tuple(r.demo() for r in s.train), live(s.test[1], 'validation'),
+        out.append(Split(i, train, live(s.test[1], 'validation'),
                          test, truth))
     return out
 
