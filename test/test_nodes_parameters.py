@@ -18,7 +18,9 @@ from msg_adapters.arrays import path_to_arrays, stamp_to_ns
 from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
-from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersAtomically
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import (DescribeParameters, GetParameters, SetParameters,
+                                SetParametersAtomically)
 from rclpy.parameter import Parameter
 from test_nodes_predictor import (
     _goal_request,
@@ -40,6 +42,7 @@ from tp_promp_ros.testing import client
 from tp_promp_ros.testing.client import call
 
 NAME = 'param_predictor'
+INTEGER_RATE = 7  # -p observed_rate:=7, an integer for a double parameter
 TOPICS = {f: f'/param/{f}/pose' for f in ('object_a', 'object_b')}
 
 
@@ -55,7 +58,7 @@ def model(tmp_path_factory):
 def predictor(launch, model):
     remaps = ['-r', f'__node:={NAME}'] + [
         a for f, t in TOPICS.items() for a in ('-p', f'pose_topics.{f}:={t}')
-    ]
+    ] + ['-p', f'observed_rate:={INTEGER_RATE}', '-p', 'default_orientation:=[0, 0, 0, 1]']
     with launch(predictor_args(model[1], '/param/model', *remaps)) as proc:
         yield proc
         assert_no_crash(proc)
@@ -104,6 +107,29 @@ def test_descriptors_carry_the_range_type_and_unit_of_the_table(rig):
     assert got['model_dir'].read_only and got['obstacles_type'].read_only
     assert not got['max_rate'].read_only
     assert "one of ['markers', 'poses']" in got['obstacles_type'].description
+
+
+def parameters(node, *names):
+    """Return each parameter's ParameterValue message, by name."""
+    request = GetParameters.Request(names=list(names))
+    values = call(node, GetParameters, f'/{NAME}/get_parameters', request).values
+    return dict(zip(names, values))
+
+
+def test_an_integer_for_a_double_parameter_is_that_double_at_start_up_and_live(rig):
+    got = parameters(rig.node, 'observed_rate', 'default_orientation')
+    assert got['observed_rate'].type == ParameterType.PARAMETER_DOUBLE
+    assert got['observed_rate'].double_value == float(INTEGER_RATE)
+    assert got['default_orientation'].type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert list(got['default_orientation'].double_array_value) == [0.0, 0.0, 0.0, 1.0]
+    # as `ros2 param set` sends 12: an integer, taken as 12.0; still judged by its range
+    assert set_parameters(rig.node, observed_rate=12)[0].successful
+    assert parameters(rig.node, 'observed_rate')['observed_rate'].double_value == 12.0
+    refused = set_parameters(rig.node, observed_rate=-3)[0]
+    assert not refused.successful and 'observed_rate' in refused.reason
+    assert not set_parameters(rig.node, observed_rate='fast')[0].successful  # a string is not
+    assert parameters(rig.node, 'observed_rate')['observed_rate'].double_value == 12.0
+    assert set_parameters(rig.node, observed_rate=float(INTEGER_RATE))[0].successful
 
 
 def test_a_live_parameter_change_takes_effect_and_a_bad_one_is_refused_with_the_reason(
@@ -277,15 +303,21 @@ def test_the_learner_refuses_a_bad_value_and_its_next_train_reads_the_new_one(
     from tp_promp_ros.datasets.synthetic import pick_and_place
     write_demos(tmp_path / 'bags', pick_and_place(6, seed=21))
     model_file = tmp_path / 'model.npz'
-    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED)):
+    # -p sample_rate:=0, an integer for the double: taken as 0.0 (the default)
+    with launch(learner_args(tmp_path / 'bags', model_file, *AS_RECORDED,
+                             '-p', 'sample_rate:=0')):
         assert load_model(model_file, TPProMP).basis.n_rbf == N_RBF
         request = SetParameters.Request(parameters=[
             Parameter('n_rbf', value=0).to_parameter_msg(),
             Parameter('learner', value='gmm').to_parameter_msg(),
             Parameter('model_path', value=str(tmp_path / 'elsewhere.npz')).to_parameter_msg(),
-            Parameter('n_rbf', value=5).to_parameter_msg()])
+            Parameter('n_rbf', value=5).to_parameter_msg(),
+            Parameter('sample_rate', value=0).to_parameter_msg()])
         results = call(node, SetParameters, '/learner_node/set_parameters', request).results
-        assert [r.successful for r in results] == [False, False, False, True]
+        assert [r.successful for r in results] == [False, False, False, True, True]
+        value = call(node, GetParameters, '/learner_node/get_parameters',
+                     GetParameters.Request(names=['sample_rate'])).values[0]
+        assert (value.type, value.double_value) == (ParameterType.PARAMETER_DOUBLE, 0.0)
         # the descriptor's range, enforced by rclpy itself
         assert 'Parameter n_rbf out of range. Min: 1' in results[0].reason
         assert "learner must be one of ['em', 'ridge'], got 'gmm'" in results[1].reason

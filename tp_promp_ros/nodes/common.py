@@ -23,8 +23,8 @@ from msg_adapters.logtext import printable
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
-from rclpy.exceptions import (InvalidParameterValueException, NameValidationException,
-                              ParameterException)
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              NameValidationException, ParameterException)
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.node import Node
@@ -104,12 +104,19 @@ def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
 
     The value comes from -p, a params file or the default; ``default``
     replaces ``spec.default`` (the learner's defaults are TrainingConfig's).
-    A start-up value outside the range ends the node with the reason
-    (ConfigError).
+    An integer given for a double is that double (:func:`widened`).  A start-up
+    value outside the range ends the node with the reason (ConfigError).
     """
     default = spec.default if default is None else default
+    described = descriptor(name, spec, default)
     try:
-        node.declare_parameter(name, default, descriptor(name, spec, default))
+        try:
+            node.declare_parameter(name, default, described)
+        except InvalidParameterTypeException:
+            given = widened(overridden(node, name, default), described.type)
+            if given is None:
+                raise
+            node.declare_parameter(name, given.value, described, ignore_override=True)
     except InvalidParameterValueException as exc:
         raise ConfigError(f'parameter {exc}') from None
     value = node.get_parameter(name).value
@@ -117,6 +124,43 @@ def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
     if reason:
         raise ConfigError(f'parameter {reason}')
     return value
+
+
+def overridden(node: Node, name: str, default: Any) -> Parameter:
+    """
+    Return the value -p or a params file gives parameter ``name``, whatever its type.
+
+    Declared with dynamic typing to read it, then undeclared: rclpy offers the overrides
+    no other way.
+    """
+    node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
+    given = node.get_parameter(name)
+    node.undeclare_parameter(name)
+    return given
+
+
+def widened(parameter: Parameter, kind: int) -> Optional[Parameter]:
+    """
+    Return an integer (array) given for a double (array) parameter as its double(s); else None.
+
+    ``-p rate:=30``, ``rate: 30`` in a params file and ``ros2 param set node rate 30`` give
+    an integer, which rclpy refuses for a double parameter by its type alone.
+    """
+    if kind == ParameterType.PARAMETER_DOUBLE and parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if (kind == ParameterType.PARAMETER_DOUBLE_ARRAY
+            and parameter.type_ == Parameter.Type.INTEGER_ARRAY):
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in parameter.value])
+    return None
+
+
+def accept_integers(node: Node) -> None:
+    """Let a runtime change give a double (array) parameter an integer (array): :func:`widened`."""
+    def widen(parameters: List[Parameter]) -> List[Parameter]:
+        return [(node.has_parameter(p.name)
+                 and widened(p, node.describe_parameter(p.name).type)) or p for p in parameters]
+    node.add_pre_set_parameters_callback(widen)
 
 
 def checked_changes(

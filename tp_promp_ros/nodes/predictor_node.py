@@ -38,8 +38,8 @@ from tp_promp_ros.core.demos import MAX_DURATION_S
 from tp_promp_ros.core.errors import TPProMPError
 from visualization_msgs.msg import MarkerArray
 
-from .common import (ConfigError, declare, LATCHED, PrintableLogger, report, run, service_qos,
-                     stream_qos, Throttle)
+from .common import (accept_integers, ConfigError, declare, LATCHED, PrintableLogger, report, run,
+                     service_qos, stream_qos, Throttle)
 from .model_source import ModelSource, OverBudget, trust_root
 from .observed import Follower
 from .parameters import component_weights, over_budget, PREDICTOR, Spec
@@ -66,6 +66,7 @@ class PredictorNode(Node):
             self.settings = Settings.of(values)
         except TPProMPError as exc:
             raise ConfigError(f'parameter {exc}') from None
+        accept_integers(self)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.pose_qos = stream_qos(values['pose_qos_depth'], values['pose_qos_reliability'])
