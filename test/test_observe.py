@@ -38,6 +38,7 @@ from tp_promp_ros.core.observe import (
     median_duration,
     MODE_ENDS,
     MODE_EVIDENCE,
+    N_DURATIONS,
     observation_noise,
     observed_part,
     plain_keeps_end,
@@ -139,7 +140,7 @@ def test_the_joint_density_is_computed_only_where_it_is_read(reaches, model, mon
         lazy = with_summary(fitted, **{TRUST_KEY: stored})
         shapes.clear()
         seen = lazy.observe(test.frames, times, states)
-        assert shapes == [(41, 1)]  # the latest sample's densities alone
+        assert shapes == [(N_DURATIONS, 1)]  # the latest sample's densities alone
         grid, log_prior, loglik, latest = duration_terms(lazy, test.frames, times, states)
         T, weights, total = duration_estimate(lazy, grid, log_prior, loglik)
         assert seen.duration == T  # the prior's median
@@ -148,12 +149,12 @@ def test_the_joint_density_is_computed_only_where_it_is_read(reaches, model, mon
         if evidence == 'all':  # one mode: as the joint has it, 1
             assert np.allclose(seen.mode_weights, weights, rtol=0, atol=1e-12)
         shapes.clear()
-        assert seen.log_likelihood == total and shapes == [(41, 14)]  # when read, once
-        assert seen.log_likelihood == total and shapes == [(41, 14)]
+        assert seen.log_likelihood == total and shapes == [(N_DURATIONS, 14)]  # when read, once
+        assert seen.log_likelihood == total and shapes == [(N_DURATIONS, 14)]
     # a duration estimated from the samples reads it at once
     shapes.clear()
     model.observe(test.frames, times, states)
-    assert shapes == [(41, 14)]
+    assert shapes == [(N_DURATIONS, 14)]
 
 
 def test_of_many_demos_at_most_max_held_out_are_held_out_evenly_spread(reaches, model):
@@ -204,17 +205,26 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
 
 
 def test_the_duration_is_the_posterior_median_not_its_mode(model):
-    # masses 0.1, 0.3, 0.2, 0.4: the mode is 4 s, the median 3 s (cumulative 0.1, 0.4, 0.6)
+    # masses 0.1, 0.3, 0.2, 0.4: the mode is 4 s, the median 3 s (halfway through each one's
+    # own mass 0.05, 0.25, 0.5, 0.8)
     grid, mass = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.1, 0.3, 0.2, 0.4])
-    assert median_duration(grid, np.log(mass)) == 3.0
-    assert median_duration(grid, np.log(mass) - 5e3) == 3.0  # far below exp's range
-    half = np.log([0.5, 0.5])[[0, 1, 1, 1]] + [0.0, -np.inf, -np.inf, 0.0]
-    assert median_duration(grid, half) == 1.0  # half the mass reached at 1 s: the first
+
+    def median_is(log_mass, expected, durations=grid):
+        return np.isclose(median_duration(durations, log_mass), expected, rtol=1e-9, atol=0)
+    assert median_is(np.log(mass), 3.0)
+    assert median_is(np.log(mass) - 5e3, 3.0)  # far below exp's range
+    # between the grid's durations: masses 0.5, 0.3, 0.2 at 1, 2, 4 s, halfway through each
+    # one's own 0.25, 0.65, 0.9: half the mass 5 / 8 of the way from 1 to 2 s in log T
+    assert median_is(np.log([0.5, 0.3, 0.2]), 2**0.625, np.array([1.0, 2.0, 4.0]))
     # through duration_estimate (one component): the tempered posterior p(T) p(y | T)^rate
     log_prior, loglik = np.log(np.full(4, 0.25)), np.log(mass)[None]
-    assert duration_estimate(model, grid, log_prior, loglik)[0] == 3.0  # uncalibrated: rate 1
-    assert duration_estimate(model, grid, log_prior, 40 * loglik, rate=1 / 40)[0] == 3.0
-    assert duration_estimate(model, grid, log_prior, loglik, rate=0.0)[0] == 2.0  # the prior
+
+    def estimate_is(log_likelihood, expected, **rate):
+        T = duration_estimate(model, grid, log_prior, log_likelihood, **rate)[0]
+        return np.isclose(T, expected, rtol=1e-9, atol=0)
+    assert estimate_is(loglik, 3.0)  # uncalibrated: rate 1
+    assert estimate_is(40 * loglik, 3.0, rate=1 / 40)
+    assert estimate_is(loglik, 6**0.5, rate=0.0)  # the prior's: halfway from 2 to 3 s in log T
     assert DURATION_RATES[0] == 0.0 and np.all(np.diff(DURATION_RATES) > 0)  # simplest first
 
 

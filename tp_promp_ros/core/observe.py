@@ -123,8 +123,10 @@ if TYPE_CHECKING:  # for the annotations only: tppromp imports this module (TPPr
     from .tppromp import TPProMP
 
 #: Durations on the phase grid of eq. O1, evenly spaced in log duration over +/- GRID_SIGMAS
-#: standard deviations of the training durations' log-normal prior.
-N_DURATIONS, GRID_SIGMAS = 41, 3.0
+#: standard deviations of the training durations' log-normal prior, 0.3 of them apart: the
+#: median is read between them (:func:`median_duration`), so a finer grid changed no phase
+#: error by more than 0.001 (41 on bench/bench_online.py, README) at twice the likelihood's cost.
+N_DURATIONS, GRID_SIGMAS = 21, 3.0
 #: Smallest standard deviation of the log duration (5 %): demos of equal durations still
 #: leave the speed of a new motion open.
 MIN_LOG_SPREAD = 0.05
@@ -674,7 +676,12 @@ def nearest_mode(
 
 def median_duration(grid: np.ndarray, log_mass: np.ndarray) -> float:
     """
-    Return the median of a posterior over candidate durations (eq. O1).
+    Return the median of a posterior over candidate durations (eq. O1), between them.
+
+    Each duration stands for the cell of log T around it (the grid is even in log T): the
+    cumulative mass is taken halfway through each one's own (the midpoint rule) and linear in
+    log T between them, so the median is not rounded to a grid duration, whose steps would
+    round the phase t_n / T with them.
 
     Parameters
     ----------
@@ -686,11 +693,17 @@ def median_duration(grid: np.ndarray, log_mass: np.ndarray) -> float:
     Returns
     -------
     float
-        The first duration whose cumulative mass reaches half the total.
+        The duration (s) at which the cumulative mass reaches half the total, within the
+        grid's span.
 
     """
-    mass = np.cumsum(np.exp(log_mass - np.max(log_mass)))  # shifted: no overflow
-    return float(grid[int(np.searchsorted(mass, 0.5 * mass[-1]))])
+    mass = np.exp(log_mass - np.max(log_mass))  # shifted: no overflow
+    midpoints = (np.cumsum(mass) - 0.5 * mass) / mass.sum()
+    j = int(np.searchsorted(midpoints, 0.5))  # the first at or past half: one exists
+    if j == 0:
+        return float(grid[0])
+    f = (0.5 - midpoints[j - 1]) / (midpoints[j] - midpoints[j - 1])
+    return float(grid[j] * (grid[j - 1] / grid[j]) ** (1.0 - f))  # f = 1: grid[j] exactly
 
 
 def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
