@@ -20,7 +20,7 @@ or the heap's top trimmed), raising that threshold only as far as the largest bl
 and every later block the kernel maps again comes back with its pages faulted in and zeroed
 one by one.  An observed update (``TPProMP.observe``) allocates some 10 MB of short-lived
 arrays per mode, the likelihood's (G, R, 3n + 1, 3n + 1) covariances and their Cholesky
-factors (41 durations, 16 samples), so every update paid those page faults afresh: about half
+factors (then 41 durations, 16 samples), so every update paid those page faults afresh: about half
 of the likelihood's time (7.1 - 7.3 -> 3.2 - 3.7 ms p50 per update on bench/bench_observed.py's
 pick-and-place recording).
 With the thresholds fixed, blocks up to :data:`MMAP_THRESHOLD` come from the heap and up to
