@@ -300,7 +300,18 @@ def test_a_candidate_that_cannot_be_scored_says_why_and_is_not_chosen(demos):
 def test_the_table_survives_the_model_file(tmp_path, auto):
     model, _ = auto
     loaded = load_model(save_model(model, tmp_path / 'auto.npz'), TPProMP)
-    assert loaded.summary['auto'] == model.summary['auto']
+    table = model.summary['auto']  # all but the timings (model_file.TIMING_KEYS)
+    assert loaded.summary['auto'] == {
+        **{k: v for k, v in table.items() if k != 'seconds'},
+        'candidates': [{k: v for k, v in row.items() if k != 'seconds'}
+                       for row in table['candidates']]}
+    # its text says '-' where it printed the times
+    lines, read = describe(table), describe(loaded.summary['auto'])
+    assert len(read) == len(lines) and read[-1] == lines[-1][:lines[-1].rindex(' in ')]
+    for row, printed, reread in zip(table['candidates'], lines[2:], read[2:]):
+        changed = [(a, b) for a, b in zip(printed.split(), reread.split()) if a != b]
+        assert changed == [(f'{row["seconds"]:.2f}', '-')], (printed, reread)
+    assert all(np.isnan(Score.from_dict(r).seconds) for r in loaded.summary['auto']['candidates'])
 
 
 def test_bad_requests_say_what_is_wrong(demos):

@@ -87,6 +87,24 @@ def test_a_valid_file_round_trips(tmp_path, model, parts):
     np.testing.assert_array_equal(loaded.predict(scene, z)[0], model.predict(scene, z)[0])
 
 
+def test_the_same_model_is_the_same_bytes_whenever_and_however_long_it_took(tmp_path, model):
+    """The summary's timings are not written, and every member has the one date."""
+    timed = [model.replaced(summary={**model.summary, 'seconds': s, 'auto': {
+        'seconds': s, 'candidates': [{'n_rbf': 5, 'seconds': s}]}}) for s in (1.5, 20.25)]
+    first = save_model(timed[0], tmp_path / 'first.npz')
+    time.sleep(2.1)  # past a zip date's 2 s resolution
+    second = save_model(timed[1], tmp_path / 'second.npz')
+    assert open(first, 'rb').read() == open(second, 'rb').read()
+    with zipfile.ZipFile(first) as zf:
+        assert {i.date_time for i in zf.infolist()} == {model_file.MEMBER_DATE}
+        assert sorted(zf.namelist()) == sorted(
+            f'{m}.npy' for m in ('meta', *model_file.MEMBERS[model_file.MODEL_VERSION]))
+    loaded = load_model(first, TPProMP)
+    assert loaded.summary == {**model.summary, 'auto': {'candidates': [{'n_rbf': 5}]}}
+    with np.load(first) as z:  # numpy reads it as its own
+        np.testing.assert_array_equal(z['cov_w'][0], model.components[0].cov)
+
+
 def test_non_finite_or_non_positive_noise_is_rejected(tmp_path, parts):
     for value, pattern in ((np.inf, r'noise_var: not finite at index \(0, 2\)'),
                            (np.nan, r'noise_var: not finite'),

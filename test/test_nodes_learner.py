@@ -844,7 +844,11 @@ def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_pat
     assert np.ptp(fitted) < 1e-9 and np.ptp(recorded) > 0.2
     assert report.model.summary['durations_s'] == recorded
     assert 'observation trust by leave-one-demo-out (' in report.describe()
-    assert load_model(config.model_path, TPProMP).summary[TRUST_KEY] == table
+    stored = load_model(config.model_path, TPProMP).summary[TRUST_KEY]
+    assert stored == {k: v for k, v in table.items() if k != 'seconds'}  # timings not written
+    # trained again on the same bags: the same file, byte for byte
+    train(replace(config, model_path=str(tmp_path / 'again.npz')))
+    assert (tmp_path / 'again.npz').read_bytes() == (tmp_path / 'model.npz').read_bytes()
     assert not [w for w in report.warnings() if 'observation trust' in w]
     # told not to: none, and no warning
     plain = train(replace(config, calibrate_observation=False))

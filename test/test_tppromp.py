@@ -34,7 +34,7 @@ from tp_promp_ros.core import (
     ViaPoint,
 )
 from tp_promp_ros.core import fuse_frames
-from tp_promp_ros.core import tppromp as tppromp_module
+from tp_promp_ros.core import model_file
 from tp_promp_ros.core.demos import check_frame_poses
 from tp_promp_ros.core.errors import RangeError
 from tp_promp_ros.core.fusion import (
@@ -263,11 +263,11 @@ def test_failed_save_keeps_the_previous_file(tmp_path, model, demos, monkeypatch
     save_model(model, path)
     before = path.read_bytes()
 
-    def broken_savez(f, **arrays):
+    def broken_write(f, arrays):
         f.write(b'partial')
         raise OSError('disk full')
 
-    monkeypatch.setattr(tppromp_module.np, 'savez', broken_savez)
+    monkeypatch.setattr(model_file, '_write_npz', broken_write)
     with pytest.raises(OSError, match='disk full'):
         save_model(TPProMP.fit(demos[:3]), path)
     assert path.read_bytes() == before

@@ -67,6 +67,7 @@ Units: metres, seconds; positions only in the error (quaternions are ignored).
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 import hashlib
+import math
 import time
 from typing import Any, Callable, cast, Hashable, Iterable, Mapping, Sequence
 
@@ -189,7 +190,7 @@ class Score:
         return cls(
             Candidate(row['preprocessing'], row['frames'], row['n_rbf']),
             list(row['fold_errors_m']),
-            row['seconds'],
+            row.get('seconds', math.nan),  # model files hold no timings (model_file.TIMING_KEYS)
             row['failure'],
             row.get('same_as', ''),  # model files before twins were reused have none
             row.get('dropped_after', 0),  # nor before candidates were dropped
@@ -260,9 +261,11 @@ def format_table(
             mark += f'  (the same training demos as {r["same_as"]})'
         if r.get('dropped_after'):  # nor before candidates were dropped
             mark += f'  (dropped after {r["dropped_after"]} folds: behind the lowest mean)'
+        seconds = r.get('seconds', math.nan)  # a model file's table has none
         lines.append(
             f'{r["preprocessing"]:13s} {r["frames"]:9s} {r["n_rbf"]:5d} {errors}'
-            f' {r["seconds"]:8.2f}' + (f'  {r["failure"]}' if r['failure'] else mark)
+            + (f' {seconds:8.2f}' if math.isfinite(seconds) else f' {"-":>8s}')
+            + (f'  {r["failure"]}' if r['failure'] else mark)
         )
     return lines
 
@@ -278,7 +281,7 @@ def describe(auto: Mapping[str, Any]) -> list[str]:
     return lines + [
         f'auto: chose preprocessing {c["preprocessing"]}, frames {c["frames"]}, n_rbf'
         f' {c["n_rbf"]}: {1e3 * c["error_m"]:.2f} mm held-out error; {len(auto["candidates"])}'
-        f' candidates in {auto["seconds"]:.1f} s'
+        f' candidates' + (f' in {auto["seconds"]:.1f} s' if 'seconds' in auto else '')
     ]
 
 

@@ -78,6 +78,11 @@ MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
 #: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
 SYMMETRY_RTOL = 1e-8
 TEMP_SUFFIX = '.tmp'
+#: Keys of the training summary that time the training, not the model: not written, so the
+#: same demos and settings give the same file, byte for byte (the learner's log says the times).
+TIMING_KEYS = frozenset({'seconds'})
+#: The date of every archive member, zip's earliest: np.savez dates them when written.
+MEMBER_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 # -- writing
@@ -91,6 +96,8 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     An existing ``path`` that is not a regular file (a directory, FIFO,
     device) is never replaced, nor is any file by one that :func:`load_model`
     refuses (the temp file is loaded before the rename): :class:`ModelFileError`.
+    The same model gives the same bytes: the summary's timings (:data:`TIMING_KEYS`) are
+    left out and every member is dated :data:`MEMBER_DATE`.
     """
     meta = {
         'format': MODEL_FORMAT,
@@ -104,7 +111,7 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
         'duration_s': model.duration,
         'basis': model.basis.to_dict(),
         'units': {'position': 'm', 'time': 's', 'quaternion': 'x y z w'},
-        'training_summary': model.summary,
+        'training_summary': _untimed(model.summary),
     }
     arrays: dict[str, Any] = {
         'meta': np.array(json.dumps(meta)),
@@ -130,7 +137,7 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     try:
         # Held until the rename is done: a later writer removes only temp files nobody holds.
         fcntl.flock(fd, fcntl.LOCK_EX)
-        np.savez(f, **arrays)
+        _write_npz(f, arrays)
         f.flush()
         os.fsync(fd)
         os.fchmod(fd, mode)
@@ -149,6 +156,24 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     finally:
         f.close()
     return path
+
+
+def _untimed(value: Any) -> Any:
+    """Return a summary (dicts and lists, any depth) without its :data:`TIMING_KEYS`."""
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k not in TIMING_KEYS}
+    if isinstance(value, (list, tuple)):
+        return [_untimed(v) for v in value]
+    return value
+
+
+def _write_npz(f: IO[bytes], arrays: dict[str, Any]) -> None:
+    """Write ``arrays`` as np.savez lays them out, one stored .npy member each, dated alike."""
+    with zipfile.ZipFile(f, 'w', zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f'{name}.npy', MEMBER_DATE)
+            with zf.open(info, 'w', force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 def _temp_prefix(path: str) -> str:

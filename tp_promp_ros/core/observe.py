@@ -985,7 +985,7 @@ def calibrate_observation(
         ``mode_end``, one of :data:`MODE_ENDS`, 'own' for one component), the table: the
         candidates' labels and their mean rest and end errors (m), per fraction, the static
         last, and the mean mode log loss of each mode evidence (nats), and the ``seconds``
-        the calibration took.
+        the calibration took (not written to a model file: ``model_file.TIMING_KEYS``).
 
     """
     began = time.perf_counter()
