@@ -16,6 +16,7 @@
 Online prediction benchmark on the realistic recordings (issue 21).
 
     .venv/bin/python bench/bench_online.py [--splits 30] [--seed 0] [--out out/bench_online]
+        [--workers N]
 
 Per task of ``realistic.REALISTIC_TASKS`` and split i (``realistic_split(task, seed + i)``:
 6 training recordings at one drawn rate, durations 19 - 39 samples at it, so the demos differ
@@ -62,6 +63,7 @@ from tp_promp_ros.datasets.realistic import write_recording_bags  # noqa: E402
 from tp_promp_ros.evaluation.online import evaluate_online  # noqa: E402
 from tp_promp_ros.evaluation.online import format_online_markdown  # noqa: E402
 from tp_promp_ros.evaluation.online import OBSERVED_FRACTIONS  # noqa: E402
+from tp_promp_ros.evaluation.online import usable_cpus  # noqa: E402
 from tp_promp_ros.evaluation.protocol import Method  # noqa: E402
 from tp_promp_ros.evaluation.protocol import Split  # noqa: E402
 
@@ -154,6 +156,9 @@ def main():
                     help="learner_node's models, calibrated as it writes them and not (above)")
     ap.add_argument('--sample-rate', action='store_true',
                     help="with --learner: learner_node's sample_rate set to the recorder's rate")
+    ap.add_argument('--workers', type=int, default=usable_cpus(),
+                    help='processes for the splits (default: the CPUs this one may use); the '
+                    'table is the same as in one')
     args = ap.parse_args()
     rows_by_task, lines = {}, []
     for task in args.tasks:
@@ -166,7 +171,7 @@ def main():
         rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps,
                                                     args.export),
                                              methods, OBSERVED_FRACTIONS,
-                                             calibrate=not args.learner)
+                                             calibrate=not args.learner, workers=args.workers)
         print(f'{task}: {time.perf_counter() - t0:.0f} s', file=sys.stderr, flush=True)
     for task, rows in rows_by_task.items():
         table = format_online_markdown(rows)

@@ -16,6 +16,7 @@
 
 import re
 
+import numpy as np
 import pytest
 
 from tp_promp_ros.cli import main
@@ -45,3 +46,41 @@ def test_bad_fractions_are_one_line_argument_errors(tmp_path, capsys, value):
         main(['evaluate', '--task', 'shooting', '--observe', value, '--out', str(tmp_path)])
     err = capsys.readouterr().err
     assert exc.value.code == 2 and 'Traceback' not in err and '--observe' in err
+
+
+def test_splits_in_worker_processes_give_the_rows_of_one_process(tmp_path):
+    from dataclasses import replace
+    import os
+    from tp_promp_ros.evaluation.online import evaluate_online
+    from tp_promp_ros.evaluation.protocol import standard_methods, task_splits
+    splits = task_splits('shooting', 3, 3, seed=4)
+    method = standard_methods()['tp-promp']
+
+    def fit(train, validation):  # says which process fit it
+        (tmp_path / f'{os.getpid()}.{len(list(tmp_path.iterdir()))}').touch()
+        return method.fit(train, validation)
+    seen, pids = [], []
+    rows = []
+    for workers in (1, 2):
+        rows.append(evaluate_online(splits, [replace(method, fit=fit)], (0.2, 0.4),
+                                    workers=workers,
+                                    progress=lambda done, total: seen.append((done, total))))
+        pids.append({int(f.name.split('.')[0]) for f in tmp_path.iterdir()})
+        for f in tmp_path.iterdir():
+            f.unlink()
+    assert seen == [(1, 3), (2, 3), (3, 3)] * 2
+    assert pids[0] == {os.getpid()} and os.getpid() not in pids[1]  # in workers, there
+    for one, two in zip(*rows):
+        assert (one.label, one.fraction, one.trust) == (two.label, two.fraction, two.trust)
+        for a, b in ((one.rest, two.rest), (one.end, two.end), (one.phase_error, two.phase_error)):
+            assert a.shape == (3, 2) or a.shape == (3,)
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize('value', ['0', '-2', 'two'])
+def test_bad_workers_are_one_line_argument_errors(tmp_path, capsys, value):
+    with pytest.raises(SystemExit) as exc:
+        main(['evaluate', '--task', 'shooting', '--observe', '0.3', '--workers', value,
+              '--out', str(tmp_path)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and 'Traceback' not in err and '--workers' in err

@@ -348,12 +348,14 @@ def evaluate_observed(args, splits, methods, source, n_train):
     from .evaluation.online import by_label
     from .evaluation.online import evaluate_online
     from .evaluation.online import format_online_markdown
+    from .evaluation.online import usable_cpus
 
     chosen = [methods[k] for k in dict.fromkeys(args.methods) if k.startswith('tp-promp')]
     if not chosen:
         raise TPProMPError('--observe evaluates the TP-ProMP methods: give one of them in '
                            '--methods (tp-promp, tp-promp-auto, tp-promp-gmm)')
-    rows = evaluate_online(splits, chosen, args.observe, args.phases, _progress)
+    rows = evaluate_online(splits, chosen, args.observe, args.phases, _progress,
+                           workers=args.workers or usable_cpus())
     observed = ', '.join(f'{100 * f:.0f}' for f in args.observe)
     print(f'{PROG} evaluate --observe: {source}; {args.repeats} random splits (seed {args.seed}) '
           f'of {n_train} training demos and 1 test demo, its first {observed} % observed, '
@@ -372,6 +374,17 @@ def evaluate_observed(args, splits, methods, source, n_train):
     print()
     print('written: ' + ', '.join(str(p) for p in written))
     return 0
+
+
+def _workers(text):
+    """Parse --workers: a whole number of processes, 1 or more."""
+    try:
+        workers = int(text)
+    except ValueError:
+        workers = 0
+    if workers < 1:
+        raise argparse.ArgumentTypeError(f'--workers must be a whole number >= 1, got {text!r}')
+    return workers
 
 
 def _fractions(text):
@@ -474,6 +487,11 @@ def build_parser():
         help='online prediction instead of the comparison: observe the first F1, F2, ... of each '
         'test motion (duration unknown) and compare the rest-of-motion, end and phase errors '
         'with the static prediction, for the TP-ProMP methods of --methods (e.g. 0.1,0.3,0.5)')
+    ev.add_argument(
+        '--workers', type=_workers, default=None, metavar='N',
+        help='processes for the splits of --observe, each independent, so the table is the '
+        "same (default: the CPUs this process may use); the comparison's fit and predict "
+        'times are measured in one')
     bags = ev.add_argument_group('bags (with --bags)')
     bags.add_argument('--gripper-topic', default='/gripper/pose',
                       help='gripper PoseStamped or TransformStamped topic')

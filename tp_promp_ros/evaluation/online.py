@@ -32,6 +32,8 @@ Ratios are of the means over the splits.  Units: metres in the arrays, mm in the
 """
 
 from dataclasses import dataclass
+import multiprocessing
+import os
 
 import numpy as np
 from tp_promp_ros.core.demos import states_at
@@ -46,6 +48,16 @@ from .protocol import N_PHASES
 
 #: Observed fractions of ``tp-promp evaluate --observe`` by default.
 OBSERVED_FRACTIONS = (0.1, 0.3, 0.5)
+#: The work of :func:`evaluate_online` for its forked workers: (splits, methods, fractions,
+#: phases, calibrate), set before they fork (the methods' fits are closures, not picklable).
+_work: tuple | None = None
+
+
+def usable_cpus() -> int:
+    """Return the CPUs this process may run on."""
+    if hasattr(os, 'sched_getaffinity'):  # Linux: the CPUs it may use, not the machine's
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 @dataclass
@@ -98,14 +110,28 @@ def observe_split(model, split, fractions, phases):
     return out
 
 
+def split_results(n):
+    """Return :func:`observe_split` of every method of split ``n`` of :data:`_work`."""
+    splits, methods, fractions, phases, calibrate = _work
+    split, out = splits[n], []
+    for m in methods:
+        model = m.fit(list(split.train), split.validation)
+        if calibrate:
+            model = calibrate_observation(model, list(split.train))
+        out.append(observe_split(model, split, fractions, phases))
+    return out
+
+
 def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PHASES,
-                    progress=None, calibrate=True):
+                    progress=None, calibrate=True, workers=1):
     """
     Return the :class:`OnlineRow` s of every method (``Method``) and fraction, in that order.
 
     Each method's model is fit on the split's training (and validation) demos, then
     calibrated on the training demos (``calibrate`` false: used as the fit gives it);
-    progress(done, total) after each split.
+    progress(done, total) after each split.  ``workers`` > 1: the splits in that many forked
+    processes (where the platform forks; one BLAS thread each, as the caller should have);
+    every split is independent, so the rows are the same as in one process.
     """
     splits, methods = list(splits), list(methods)
     fractions = [float(f) for f in fractions]
@@ -113,16 +139,23 @@ def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PH
         raise EvaluationError('the online evaluation needs splits, methods and fractions')
     if not all(0.0 < f < 1.0 for f in fractions):
         raise EvaluationError(f'observed fractions must lie in (0, 1), got {fractions}')
-    phases = np.linspace(0.0, 1.0, check_n_phases(n_phases))
-    results = {m.label: [] for m in methods}
-    for n, split in enumerate(splits):
-        for m in methods:
-            model = m.fit(list(split.train), split.validation)
-            if calibrate:
-                model = calibrate_observation(model, list(split.train))
-            results[m.label].append(observe_split(model, split, fractions, phases))
-        if progress is not None:
-            progress(n + 1, len(splits))
+    global _work
+    _work = (splits, methods, fractions, np.linspace(0.0, 1.0, check_n_phases(n_phases)),
+             calibrate)
+    workers = min(int(workers), len(splits))
+    forks = workers > 1 and 'fork' in multiprocessing.get_all_start_methods()
+    pool = multiprocessing.get_context('fork').Pool(workers) if forks else None
+    done = []
+    try:
+        for out in (pool.imap if pool else map)(split_results, range(len(splits))):
+            done.append(out)
+            if progress is not None:
+                progress(len(done), len(splits))
+    finally:
+        _work = None
+        if pool is not None:
+            pool.terminate()
+    results = {m.label: [out[i] for out in done] for i, m in enumerate(methods)}
     rows = []
     for m in methods:
         for f, fraction in enumerate(fractions):
