@@ -14,9 +14,12 @@
 
 """`tp-promp evaluate --observe`: the online table against the static prediction (issue 21)."""
 
+import json
+import os
 import re
+import subprocess
+import sys
 
-import numpy as np
 import pytest
 
 from tp_promp_ros.cli import main
@@ -48,33 +51,41 @@ def test_bad_fractions_are_one_line_argument_errors(tmp_path, capsys, value):
     assert exc.value.code == 2 and 'Traceback' not in err and '--observe' in err
 
 
-def test_splits_in_worker_processes_give_the_rows_of_one_process(tmp_path):
-    from dataclasses import replace
-    import os
-    from tp_promp_ros.evaluation.online import evaluate_online
-    from tp_promp_ros.evaluation.protocol import standard_methods, task_splits
-    splits = task_splits('shooting', 3, 3, seed=4)
-    method = standard_methods()['tp-promp']
+#: Run in a fresh interpreter, as the CLI runs (one thread: evaluate_online forks only there;
+#: the test process's worker threads would keep it in one): each fit says its process.
+IN_WORKERS = """
+import json, os, sys
+from dataclasses import replace
+from tp_promp_ros import single_blas_thread
+from tp_promp_ros.evaluation.online import evaluate_online
+from tp_promp_ros.evaluation.protocol import standard_methods, task_splits
+method, pids, seen = standard_methods()['tp-promp'], [], []
 
-    def fit(train, validation):  # says which process fit it
-        (tmp_path / f'{os.getpid()}.{len(list(tmp_path.iterdir()))}').touch()
-        return method.fit(train, validation)
-    seen, pids = [], []
-    rows = []
-    for workers in (1, 2):
-        rows.append(evaluate_online(splits, [replace(method, fit=fit)], (0.2, 0.4),
-                                    workers=workers,
-                                    progress=lambda done, total: seen.append((done, total))))
-        pids.append({int(f.name.split('.')[0]) for f in tmp_path.iterdir()})
-        for f in tmp_path.iterdir():
-            f.unlink()
-    assert seen == [(1, 3), (2, 3), (3, 3)] * 2
-    assert pids[0] == {os.getpid()} and os.getpid() not in pids[1]  # in workers, there
-    for one, two in zip(*rows):
-        assert (one.label, one.fraction, one.trust) == (two.label, two.fraction, two.trust)
-        for a, b in ((one.rest, two.rest), (one.end, two.end), (one.phase_error, two.phase_error)):
-            assert a.shape == (3, 2) or a.shape == (3,)
-            np.testing.assert_array_equal(a, b)
+def fit(train, validation):
+    open(os.path.join(sys.argv[1], str(os.getpid())), 'a').close()
+    return method.fit(train, validation)
+out = []
+for workers in (1, 2):
+    rows = evaluate_online(task_splits('shooting', 3, 3, seed=4), [replace(method, fit=fit)],
+                           (0.2, 0.4), workers=workers, progress=lambda *p: seen.append(p))
+    out.append([[r.fraction, r.rest.tolist(), r.end.tolist(), r.phase_error.tolist(), r.trust]
+                for r in rows])
+    pids.append(sorted(int(f) for f in os.listdir(sys.argv[1])))
+    for f in os.listdir(sys.argv[1]):
+        os.unlink(os.path.join(sys.argv[1], f))
+print(json.dumps({'rows': out, 'pids': pids, 'seen': seen, 'me': os.getpid()}))
+"""
+
+
+def test_splits_in_worker_processes_give_the_rows_of_one_process(tmp_path):
+    done = subprocess.run([sys.executable, '-c', IN_WORKERS, str(tmp_path)], capture_output=True,
+                          text=True, timeout=120, env={**os.environ, 'PYTHONHASHSEED': '0'})
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout)
+    assert got['rows'][0] == got['rows'][1]  # to the bit
+    assert len(got['rows'][0]) == 2 and len(got['rows'][0][0][1]) == 3
+    assert got['pids'][0] == [got['me']] and got['me'] not in got['pids'][1]  # in workers
+    assert got['seen'] == [[1, 3], [2, 3], [3, 3]] * 2
 
 
 @pytest.mark.parametrize('value', ['0', '-2', 'two'])

@@ -31,9 +31,11 @@ against the test demo's truth at ``n_phases`` phases:
 Ratios are of the means over the splits.  Units: metres in the arrays, mm in the tables.
 """
 
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 import multiprocessing
 import os
+import threading
 
 import numpy as np
 from tp_promp_ros.core.demos import states_at
@@ -130,8 +132,10 @@ def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PH
     Each method's model is fit on the split's training (and validation) demos, then
     calibrated on the training demos (``calibrate`` false: used as the fit gives it);
     progress(done, total) after each split.  ``workers`` > 1: the splits in that many forked
-    processes (where the platform forks; one BLAS thread each, as the caller should have);
-    every split is independent, so the rows are the same as in one process.
+    processes (one BLAS thread each, as the caller should have), where the platform forks
+    and this process runs no other thread (a fork copies only the calling thread, and a lock
+    another one holds would stay held in the child); else in this one.  Every split is
+    independent, so the rows are the same either way.
     """
     splits, methods = list(splits), list(methods)
     fractions = [float(f) for f in fractions]
@@ -143,18 +147,21 @@ def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PH
     _work = (splits, methods, fractions, np.linspace(0.0, 1.0, check_n_phases(n_phases)),
              calibrate)
     workers = min(int(workers), len(splits))
-    forks = workers > 1 and 'fork' in multiprocessing.get_all_start_methods()
-    pool = multiprocessing.get_context('fork').Pool(workers) if forks else None
+    forks = (workers > 1 and 'fork' in multiprocessing.get_all_start_methods()
+             and threading.active_count() == 1)
+    # a worker that dies fails the call (BrokenProcessPool) instead of leaving it waiting
+    pool = (ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork'))
+            if forks else None)
     done = []
     try:
-        for out in (pool.imap if pool else map)(split_results, range(len(splits))):
+        for out in (pool.map if pool else map)(split_results, range(len(splits))):
             done.append(out)
             if progress is not None:
                 progress(len(done), len(splits))
     finally:
         _work = None
         if pool is not None:
-            pool.terminate()
+            pool.shutdown(cancel_futures=True)
     results = {m.label: [out[i] for out in done] for i, m in enumerate(methods)}
     rows = []
     for m in methods:
