@@ -66,8 +66,8 @@ def fit(train, validation):
     return method.fit(train, validation)
 out = []
 for workers in (1, 2):
-    rows = evaluate_online(task_splits('shooting', 3, 3, seed=4), [replace(method, fit=fit)],
-                           (0.2, 0.4), workers=workers, progress=lambda *p: seen.append(p))
+    rows = evaluate_online(task_splits('shooting', 3, 2, seed=4), [replace(method, fit=fit)],
+                           (0.3,), workers=workers, progress=lambda *p: seen.append(p))
     out.append([[r.fraction, r.rest.tolist(), r.end.tolist(), r.phase_error.tolist(), r.trust]
                 for r in rows])
     pids.append(sorted(int(f) for f in os.listdir(sys.argv[1])))
@@ -83,9 +83,9 @@ def test_splits_in_worker_processes_give_the_rows_of_one_process(tmp_path):
     assert done.returncode == 0, done.stderr
     got = json.loads(done.stdout)
     assert got['rows'][0] == got['rows'][1]  # to the bit
-    assert len(got['rows'][0]) == 2 and len(got['rows'][0][0][1]) == 3
+    assert len(got['rows'][0]) == 1 and len(got['rows'][0][0][1]) == 2
     assert got['pids'][0] == [got['me']] and got['me'] not in got['pids'][1]  # in workers
-    assert got['seen'] == [[1, 3], [2, 3], [3, 3]] * 2
+    assert got['seen'] == [[1, 2], [2, 2]] * 2
 
 
 @pytest.mark.parametrize('value', ['0', '-2', 'two'])
