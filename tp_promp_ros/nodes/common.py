@@ -155,12 +155,17 @@ def widened(parameter: Parameter, kind: int) -> Optional[Parameter]:
     return None
 
 
-def accept_integers(node: Node) -> None:
-    """Let a runtime change give a double (array) parameter an integer (array): :func:`widened`."""
+def judge_changes(node: Node, judge: Callable[[List[Parameter]], SetParametersResult]) -> None:
+    """
+    Have ``judge`` (an on-set callback) take or refuse runtime changes to ``node``'s parameters.
+
+    An integer (array) given for a double (array) parameter is widened first (:func:`widened`).
+    """
     def widen(parameters: List[Parameter]) -> List[Parameter]:
         return [(node.has_parameter(p.name)
                  and widened(p, node.describe_parameter(p.name).type)) or p for p in parameters]
     node.add_pre_set_parameters_callback(widen)
+    node.add_on_set_parameters_callback(judge)
 
 
 def checked_changes(

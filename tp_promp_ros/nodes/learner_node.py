@@ -60,7 +60,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tp_promp_ros.core.errors import TPProMPError
 
-from .common import accept_integers, checked_changes, declare, LATCHED, run, Throttle
+from .common import checked_changes, declare, judge_changes, LATCHED, run, Throttle
 from .parameters import LEARNER, Spec
 from .training import train, TrainingConfig
 
@@ -92,8 +92,7 @@ class LearnerNode(Node):
         # must not choose which file ~/train overwrites).
         for name in TUNABLE:
             declare(self, name, LEARNER[name], getattr(DEFAULTS, name))
-        accept_integers(self)
-        self.add_on_set_parameters_callback(partial(checked_changes, LEARNER))
+        judge_changes(self, partial(checked_changes, LEARNER))
         self.model_pub = self.create_publisher(String, '~/model', LATCHED)
         self.create_service(Trigger, '~/train', Throttle(self.get_logger()).guard(self._on_train),
                             callback_group=ReentrantCallbackGroup())

@@ -38,7 +38,7 @@ from tp_promp_ros.core.demos import MAX_DURATION_S
 from tp_promp_ros.core.errors import TPProMPError
 from visualization_msgs.msg import MarkerArray
 
-from .common import (accept_integers, ConfigError, declare, LATCHED, PrintableLogger, report, run,
+from .common import (ConfigError, declare, judge_changes, LATCHED, PrintableLogger, report, run,
                      service_qos, stream_qos, Throttle)
 from .model_source import ModelSource, OverBudget, trust_root
 from .observed import Follower
@@ -66,8 +66,7 @@ class PredictorNode(Node):
             self.settings = Settings.of(values)
         except TPProMPError as exc:
             raise ConfigError(f'parameter {exc}') from None
-        accept_integers(self)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        judge_changes(self, self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.pose_qos = stream_qos(values['pose_qos_depth'], values['pose_qos_reliability'])
         root, path = trust_root(values['model_dir'], self.model_path)
