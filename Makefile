@@ -27,8 +27,13 @@ demo: $(STAMP)
 # replays at their recorded pace), which left the cores idle a quarter of a two-worker run
 # (fresh clone, quiet machine: 153 - 170 s with 2 workers, 122 - 137 s with 3, 100 - 121 s with 4).
 # Each worker has its own ROS domain (test/conftest.py); a test file stays on one worker.
+# Bytecode is written even where PYTHONDONTWRITEBYTECODE is set (as on the CI machines): every
+# node process the suite starts compiled the package again, and every worker rewrote every test
+# module's asserts (from a tree without bytecode, load 1 - 3: 142 s and 244 s of CPU; with it
+# 113 - 124 s and 198 - 205 s, the first run as fast as the next).
 test: $(STAMP)
-	timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider -n 4 --dist loadfile
+	PYTHONDONTWRITEBYTECODE= timeout -k 10 2400 $(PY) -m pytest -q -p no:cacheprovider -n 4 \
+		--dist loadfile
 
 bench: $(STAMP)  # the core speed and accuracy figures of the README table
 	$(PY) bench/bench_core.py
