@@ -43,6 +43,7 @@ from test_nodes_predictor import (
     assert_path_is_prediction,
     fit,
     PHASES,
+    POSE_TIMEOUT,
     predictor_args,
     Rig,
     scene,
@@ -428,6 +429,9 @@ def test_every_condition_call_is_answered_with_the_documented_client(rig, predic
     stamp = rig.publish(s)
     rig.path_stamped(stamp)
     goal = model.predict(s, PHASES)[0][-1]
+    # the subject is the answers, not staleness: at load 3+ the burst outlasted pose_timeout
+    # (0.6 s) between two pose callbacks once, and the calls after it got empty plans
+    assert set_parameters(rig.node, f'/{NAME}', pose_timeout=30.0)[0].successful
     # 100 calls in flight, the server's default queue depth (rclpy's client QoS: 64 answered)
     client = rig.node.create_client(GetPlan, f'/{NAME}/condition', qos_profile=CLIENT_QOS)
     try:
@@ -443,6 +447,7 @@ def test_every_condition_call_is_answered_with_the_documented_client(rig, predic
         assert sum(f.done() for f in futures) == 100
     finally:
         rig.node.destroy_client(client)
+        assert set_parameters(rig.node, f'/{NAME}', pose_timeout=POSE_TIMEOUT)[0].successful
     assert all(len(f.result().plan.poses) == len(PHASES) for f in futures)
     # a new client calling right after wait_for_service (once: 73-88 of 100 answered);
     # tolerance 1e-9 m arrives as float32 9.99999972e-10: still the core's smallest std
