@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.nodes.inputs import as_via_points, timed_points
-from tp_promp_ros.nodes.scene import moved, ObjectPose
+from tp_promp_ros.nodes.scene import change, moved, ObjectPose
 
 MIN_MOTION, MIN_ROTATION = 0.001, 0.01
 
@@ -45,6 +45,16 @@ def test_motion_and_rotation_beyond_their_thresholds_republish_and_below_do_not(
     assert changed(a=pose([0.1, 0.2, 0.3 + 1.1 * MIN_MOTION]))
     assert not changed(b=pose([0.5, 0.0, 0.0], 0.3 + 0.9 * MIN_ROTATION))
     assert changed(b=pose([0.5, 0.0, 0.0], 0.3 - 1.1 * MIN_ROTATION))
+
+
+def test_a_change_says_which_object_moved_or_turned_and_how_much():
+    base = {'a': pose([0.1, 0.2, 0.3]), 'b': pose([0.5, 0.0, 0.0], 0.3)}
+    assert change(base, base, MIN_MOTION, MIN_ROTATION) is None
+    turned = {**base, 'b': pose([0.5, 0.0, 0.003], 0.32)}
+    said = 'b moved 0.0030 m and turned 0.0200 rad'
+    assert change(turned, base, MIN_MOTION, MIN_ROTATION) == said
+    assert change(turned, base, 0.01, MIN_ROTATION) == said
+    assert change(turned, base, 0.01, 0.05) is None
 
 
 def test_a_flipped_quaternion_is_the_same_orientation():

@@ -210,7 +210,9 @@ def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion()
     now = round(0.2 * S)
     assert f.left({'a': pose(0.1, 0.5009)}, now, SETTINGS) is None  # 0.9 mm < min_motion
     assert f.moving
-    assert f.left({'a': pose(0.2, 0.502)}, now, SETTINGS) == 'an object moved'
+    assert f.left({'a': pose(0.2, 0.502)}, now, SETTINGS) == (
+        'a moved 0.0020 m and turned 0.0000 rad since the motion began (min_motion 0.001 m, '
+        'min_rotation 0.01 rad)')
     assert not f.moving and f.scene is None and len(f.samples) == 1
     assert f.left({'a': pose(0.2, 0.6)}, now, SETTINGS) is None  # not following: nothing to end
     feed(f, [(0.3, 0.1)])

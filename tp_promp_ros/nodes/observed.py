@@ -51,7 +51,7 @@ from tp_promp_ros.core.observe import Observation
 
 from .pacing import RateLimit
 from .parameters import PREDICTION_BUDGET_S
-from .scene import BadPose, moved, ObjectPose, Settings
+from .scene import BadPose, change, ObjectPose, Settings
 
 #: Most of the node's time the re-estimations may take: the next one waits at least the last
 #: one's cost divided by this.
@@ -206,19 +206,22 @@ class Follower:
         """
         Stop following if the scene changed or the gripper went silent; say which (None: not).
 
-        Changed: an object moved or turned (min_motion, min_rotation) since the motion's scene;
-        silent: no gripper pose for pose_timeout s of the node clock (``now_ns``).
+        Changed: an object moved or turned (min_motion, min_rotation) since the motion's scene,
+        said with how much (:func:`.scene.change`); silent: no gripper pose for pose_timeout s
+        of the node clock (``now_ns``).
         """
         if not self.moving:
             return None
         silent = (now_ns - self.samples[-1].received_ns) / 1e9
         if silent > settings.pose_timeout:
             reason = f'no gripper pose for {silent:.2f} s (pose_timeout {settings.pose_timeout} s)'
-        elif self.scene is not None and moved(poses, self.scene, settings.min_motion,
-                                              settings.min_rotation):
-            reason = 'an object moved'
-        else:
+        elif self.scene is None or not (how := change(poses, self.scene, settings.min_motion,
+                                                      settings.min_rotation)):
             return None
+        else:
+            # the amounts and thresholds: a tracker noisier than them ends every motion here
+            reason = (f'{how} since the motion began (min_motion {settings.min_motion} m, '
+                      f'min_rotation {settings.min_rotation} rad)')
         self.stop()
         return reason
 

@@ -204,23 +204,31 @@ def moved(
     min_motion: float,
     min_rotation: float,
 ) -> bool:
+    """Tell whether any object moved or turned since ``published`` (:func:`change`)."""
+    return published is None or change(poses, published, min_motion, min_rotation) is not None
+
+
+def change(
+    poses: Dict[str, ObjectPose],
+    published: Dict[str, ObjectPose],
+    min_motion: float,
+    min_rotation: float,
+) -> Optional[str]:
     """
-    Tell whether any object moved or turned since ``published``.
+    Say how the first object that moved or turned since ``published`` did; None: none did.
 
     Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad
     (the angle of the rotation between the two orientations).  Plain float
     arithmetic: this runs on every pose message.
     """
-    if published is None:
-        return True
     for f, pose in poses.items():
         before = published[f]
-        if math.dist(pose.position, before.position) > min_motion:
-            return True
+        distance = math.dist(pose.position, before.position)
         dot = abs(sum(a * b for a, b in zip(pose.quaternion, before.quaternion)))
-        if 2.0 * math.acos(min(dot, 1.0)) > min_rotation:
-            return True
-    return False
+        angle = 2.0 * math.acos(min(dot, 1.0))
+        if distance > min_motion or angle > min_rotation:
+            return f'{f} moved {distance:.4f} m and turned {angle:.4f} rad'
+    return None
 
 
 class Scene:
