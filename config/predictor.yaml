@@ -56,7 +56,8 @@ predictor_node:
     # (m) from its rest and ends when it stays within it for observed_rest_time (s); while it moves,
     # ~/path is the rest of the motion, re-estimated at most observed_rate times a second (and at
     # most half the node's time); a pose faster than observed_max_speed (m/s) is a jump, refused
-    # (jumps that agree with each other for observed_rest_time start over where they lead).
+    # (jumps that agree with each other for observed_rest_time start over where they lead).  An
+    # object ends it beyond min_motion / min_rotation and 4x its jitter (measured on its stream).
     observed_topic: ''
     observed_type: PoseStamped          # or TransformStamped
     observed_motion_threshold: 0.01

@@ -43,9 +43,6 @@ from tp_promp_ros.testing.client import (Collector, latched_reader, spin_for, sp
 #: The split replayed: shooting (3-D, objects puck and net), 6 training recordings; its test
 #: recording has 27 samples over 2.07 s at 12.6 Hz.
 TASK, SEED = 'shooting', 1
-#: Object-pose jitter of the bag (1 mm, 0.5 deg per message): min_motion and min_rotation must
-#: lie above it, or every object message would be a scene change ending the followed motion.
-STEADY = ['-p', 'min_motion:=0.01', '-p', 'min_rotation:=0.05']
 #: Samples the gripper is held still after the recording: 1.27 s, over observed_rest_time (1 s).
 REST_SAMPLES = 16
 
@@ -92,8 +89,10 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
     received = []  # (node clock ns, gripper stamp ns) of each gripper pose here
     node.create_subscription(PoseStamped, '/gripper/pose', lambda m: received.append(
         (node.get_clock().now().nanoseconds, stamp_to_ns(m.header.stamp))), 100)
+    # the default min_motion and min_rotation under the bag's object jitter (1 mm, 0.5 deg per
+    # message): 4x each object's own jitter keeps the motion followed
     with launch(predictor_command(model, '/observed_test/model', '-p', 'pose_qos_depth:=200',
-                                  '-p', 'observed_topic:=/gripper/pose', *STEADY)) as predictor:
+                                  '-p', 'observed_topic:=/gripper/pose')) as predictor:
         paths = Collector(node, Path, '/predictor_node/path', latched_reader(100))
         progress = Collector(node, Float64MultiArray, '/predictor_node/progress',
                              latched_reader(100))
@@ -104,6 +103,8 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
         spin_for(node, 1.0)
         predictor.wait_for(r'/gripper/pose: gripper motion started')
         predictor.wait_for(r'/gripper/pose: gripper motion rested')
+        assert len(predictor.lines_matching('gripper motion started')) == 1, predictor.output
+        assert not predictor.lines_matching('followed no more'), predictor.output
         # a WARN line only for a re-estimation over the budget (under load: it is then spaced)
         assert predictor.alive() and not predictor.lines_matching(
             r'Traceback|^(?!.*ms budget: the next waits).*WARN'), predictor.output
@@ -166,7 +167,7 @@ def test_bad_gripper_poses_are_refused_with_the_reason_and_the_node_serves_on(
     model, test, _ = recorded
     pub = node.create_publisher(PoseStamped, '/bad_gripper/pose', 10)
     with launch(predictor_command(model, '/observed_bad/model', '-p',
-                                  'observed_topic:=/bad_gripper/pose', *STEADY)) as predictor:
+                                  'observed_topic:=/bad_gripper/pose')) as predictor:
         paths = Collector(node, Path, '/predictor_node/path', latched_reader(100))
         paths.wait_publisher()
         wait_matched(node, pub)
@@ -190,7 +191,7 @@ def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
     model, test, _ = recorded
     pub = node.create_publisher(TransformStamped, '/tf_gripper', 10)
     with launch(predictor_command(model, '/observed_tf/model', '-p', 'observed_topic:=/tf_gripper',
-                                  '-p', 'observed_type:=TransformStamped', *STEADY)) as predictor:
+                                  '-p', 'observed_type:=TransformStamped')) as predictor:
         progress = Collector(node, Float64MultiArray, '/predictor_node/progress',
                              latched_reader(100))
         progress.wait_publisher()

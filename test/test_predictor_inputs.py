@@ -47,14 +47,19 @@ def test_motion_and_rotation_beyond_their_thresholds_republish_and_below_do_not(
     assert changed(b=pose([0.5, 0.0, 0.0], 0.3 - 1.1 * MIN_ROTATION))
 
 
-def test_a_change_says_which_object_moved_or_turned_and_how_much():
+def test_a_change_says_which_object_moved_or_turned_how_much_and_over_what():
     base = {'a': pose([0.1, 0.2, 0.3]), 'b': pose([0.5, 0.0, 0.0], 0.3)}
     assert change(base, base, MIN_MOTION, MIN_ROTATION) is None
     turned = {**base, 'b': pose([0.5, 0.0, 0.003], 0.32)}
-    said = 'b moved 0.0030 m and turned 0.0200 rad'
-    assert change(turned, base, MIN_MOTION, MIN_ROTATION) == said
-    assert change(turned, base, 0.01, MIN_ROTATION) == said
+    assert change(turned, base, MIN_MOTION, MIN_ROTATION) == (
+        'b moved 0.0030 m and turned 0.0200 rad, over 0.0010 m or 0.0100 rad')
+    assert change(turned, base, 0.01, MIN_ROTATION) == (
+        'b moved 0.0030 m and turned 0.0200 rad, over 0.0100 m or 0.0100 rad')
     assert change(turned, base, 0.01, 0.05) is None
+    # an object's jitter raises its thresholds to 4 times it where that is larger
+    assert change(turned, base, MIN_MOTION, MIN_ROTATION, {'b': (0.0005, 0.004)}) == (
+        'b moved 0.0030 m and turned 0.0200 rad, over 0.0020 m or 0.0160 rad')
+    assert change(turned, base, MIN_MOTION, MIN_ROTATION, {'b': (0.001, 0.006)}) is None
 
 
 def test_a_flipped_quaternion_is_the_same_orientation():

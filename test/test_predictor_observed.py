@@ -31,7 +31,7 @@ from tp_promp_ros.nodes.inputs import TimedPoint
 from tp_promp_ros.nodes.observed import Follower, MAX_DUTY, MAX_SAMPLES
 from tp_promp_ros.nodes.parameters import PREDICTION_BUDGET_S, PREDICTOR
 from tp_promp_ros.nodes.prediction import observed_step
-from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Settings
+from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Scene, Settings
 
 S = 1_000_000_000  # ns
 #: observed_rest_time 0.3 s (default 1 s): the rests below are shorter
@@ -43,6 +43,14 @@ Q = np.array([0.0, 0.0, 0.0, 1.0])
 def pose(t, x, y=0.0):
     """Return the gripper at (x, y, 0) m, stamped and received at t s."""
     return ObjectPose.of(RigidTransform.from_pose([x, y, 0.0], Q), Q, round(t * S), round(t * S))
+
+
+def scene_of(*poses):
+    """Return a Scene that took these poses of object 'a', in order."""
+    scene = Scene()
+    for p in poses:
+        scene.take('a', p)
+    return scene
 
 
 def feed(follower, samples):
@@ -208,19 +216,40 @@ def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion()
     feed(f, [(0.0, 0.0), (0.1, 0.05)])
     f.scene = {'a': pose(0.0, 0.5)}
     now = round(0.2 * S)
-    assert f.left({'a': pose(0.1, 0.5009)}, now, SETTINGS) is None  # 0.9 mm < min_motion
+    assert f.left(scene_of(pose(0.1, 0.5009)), now, SETTINGS) is None  # 0.9 mm < min_motion
     assert f.moving
-    assert f.left({'a': pose(0.2, 0.502)}, now, SETTINGS) == (
-        'a moved 0.0020 m and turned 0.0000 rad since the motion began (min_motion 0.001 m, '
-        'min_rotation 0.01 rad)')
+    assert f.left(scene_of(pose(0.2, 0.502)), now, SETTINGS) == (
+        'a moved 0.0020 m and turned 0.0000 rad, over 0.0010 m or 0.0100 rad (min_motion, '
+        'min_rotation or 4x its jitter) since the motion began')
     assert not f.moving and f.scene is None and len(f.samples) == 1
-    assert f.left({'a': pose(0.2, 0.6)}, now, SETTINGS) is None  # not following: nothing to end
+    assert f.left(scene_of(pose(0.2, 0.6)), now, SETTINGS) is None  # not following: nothing to end
     feed(f, [(0.3, 0.1)])
     assert f.moving  # the last pose received at 0.3 s; pose_timeout 1 s
-    assert f.left({'a': pose(0.2, 0.502)}, round(1.3 * S), SETTINGS) is None
-    assert f.left({'a': pose(0.2, 0.502)}, round(1.31 * S), SETTINGS) == (
+    assert f.left(scene_of(pose(0.2, 0.502)), round(1.3 * S), SETTINGS) is None
+    assert f.left(scene_of(pose(0.2, 0.502)), round(1.31 * S), SETTINGS) == (
         'no gripper pose for 1.01 s (pose_timeout 1.0 s)')
     assert not f.moving
+
+
+def test_an_object_ends_the_followed_motion_only_beyond_four_times_its_jitter():
+    f = Follower()
+    feed(f, [(0.0, 0.0), (0.1, 0.05)])
+    f.scene = {'a': pose(0.0, 0.5)}
+    now = round(0.2 * S)
+    # steps of 2 mm back and forth: jitter 2 mm, the threshold 8 mm (over min_motion's 1)
+    jittery = [pose(0.01 * k, 0.5 + 0.002 * (k % 2)) for k in range(21)]
+    assert scene_of(*jittery).jitter() == {'a': (pytest.approx(0.002), 0.0)}
+    assert f.left(scene_of(*jittery, pose(0.3, 0.5079)), now, SETTINGS) is None
+    assert f.moving
+    # one step of 1 cm is one of 20: the jitter stays 2 mm, and the object moved
+    assert f.left(scene_of(*jittery, pose(0.3, 0.51)), now, SETTINGS) == (
+        'a moved 0.0100 m and turned 0.0000 rad, over 0.0080 m or 0.0100 rad (min_motion, '
+        'min_rotation or 4x its jitter) since the motion began')
+    # poses republished unchanged add no step: no jitter (min_motion alone), nor a median of
+    # zero where most are repeats
+    assert scene_of(*[pose(0.01 * k, 0.5) for k in range(5)]).jitter() == {}
+    repeated = [p for p in jittery for _ in range(3)]
+    assert scene_of(*repeated).jitter() == {'a': (pytest.approx(0.002), 0.0)}
 
 
 @pytest.fixture(scope='module')

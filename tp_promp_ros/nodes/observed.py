@@ -22,7 +22,8 @@ motion then started at the newest earlier sample within half that distance of th
 position (the last one still at rest), and every sample from there on is observed, its time
 the stamp difference (s).  The motion ends when the gripper has stayed within the threshold of
 its newest position for ``observed_rest_time`` s of stamps, when an object moves (the scene
-the motion was observed in changed) or when no gripper pose came for ``pose_timeout`` s
+the motion was observed in changed: beyond ``min_motion`` / ``min_rotation`` and 4 times the
+object's jitter, measured on its stream) or when no gripper pose came for ``pose_timeout`` s
 (:meth:`Follower.left`).  A pose stamped as the previous one (to ``STAMP_TOLERANCE``) is
 merged with it into their mean, as the bag reader merges repeated stamps
 (:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`).  A pose faster than
@@ -51,7 +52,7 @@ from tp_promp_ros.core.observe import Observation
 
 from .pacing import RateLimit
 from .parameters import PREDICTION_BUDGET_S
-from .scene import BadPose, change, ObjectPose, Settings
+from .scene import BadPose, change, JITTER_MULTIPLE, ObjectPose, Scene, Settings
 
 #: Most of the node's time the re-estimations may take: the next one waits at least the last
 #: one's cost divided by this.
@@ -202,26 +203,28 @@ class Follower:
         times = np.array([(s.stamp_ns - start) / 1e9 for s in self.samples])
         return times, np.array([s.position + s.quaternion for s in self.samples])
 
-    def left(self, poses: Dict[str, ObjectPose], now_ns: int, settings: Settings) -> Optional[str]:
+    def left(self, scene: Scene, now_ns: int, settings: Settings) -> Optional[str]:
         """
         Stop following if the scene changed or the gripper went silent; say which (None: not).
 
-        Changed: an object moved or turned (min_motion, min_rotation) since the motion's scene,
-        said with how much (:func:`.scene.change`); silent: no gripper pose for pose_timeout s
-        of the node clock (``now_ns``).
+        Changed: an object of ``scene`` moved or turned since the motion's scene by more than
+        min_motion / min_rotation and :data:`.scene.JITTER_MULTIPLE` times its jitter
+        (:meth:`.scene.Scene.jitter`), said with how much (:func:`.scene.change`): a tracker's
+        jitter must not end every motion; silent: no gripper pose for pose_timeout s of the
+        node clock (``now_ns``).
         """
         if not self.moving:
             return None
         silent = (now_ns - self.samples[-1].received_ns) / 1e9
         if silent > settings.pose_timeout:
             reason = f'no gripper pose for {silent:.2f} s (pose_timeout {settings.pose_timeout} s)'
-        elif self.scene is None or not (how := change(poses, self.scene, settings.min_motion,
-                                                      settings.min_rotation)):
+        elif self.scene is None or not (how := change(
+                scene.poses, self.scene, settings.min_motion, settings.min_rotation,
+                scene.jitter())):
             return None
         else:
-            # the amounts and thresholds: a tracker noisier than them ends every motion here
-            reason = (f'{how} since the motion began (min_motion {settings.min_motion} m, '
-                      f'min_rotation {settings.min_rotation} rad)')
+            reason = (f'{how} (min_motion, min_rotation or {JITTER_MULTIPLE:g}x its jitter) since '
+                      'the motion began')
         self.stop()
         return reason
 

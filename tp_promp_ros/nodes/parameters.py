@@ -487,12 +487,14 @@ PREDICTOR = {
         above=True,
     ),
     'min_motion': Spec(
-        0.001, 'm', 'Distance an object must move to trigger a new prediction.', low=0.0
+        0.001, 'm', 'Distance an object must move to trigger a new prediction, and to end an '
+        'observed motion with 4x its jitter too.', low=0.0
     ),
     'min_rotation': Spec(
         0.01,
         'rad',
-        'Angle an object must turn to trigger a new prediction.',
+        'Angle an object must turn to trigger a new prediction, and to end an observed motion '
+        'with 4x its jitter too.',
         low=0.0,
         high=math.pi,
     ),

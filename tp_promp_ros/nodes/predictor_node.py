@@ -194,7 +194,7 @@ class PredictorNode(Node):
                              self.now_ns())
         except BadPose as exc:
             return self.throttle.warn((exc.kind, obj), str(exc))
-        self.scene.poses[obj] = pose
+        self.scene.take(obj, pose)
         self.update()
 
     def _on_observed(self, raw):
@@ -253,7 +253,7 @@ class PredictorNode(Node):
             return self.throttle.warn(type(exc).__name__, f'not predicting: {exc}',
                                       'info' if isinstance(exc, Waiting) else 'warning')
         started, objects = self.now_ns(), list(poses)
-        if left := self.follower.left(self.scene.poses, started, self.settings):
+        if left := self.follower.left(self.scene, started, self.settings):
             return self._changed(f'{left}: the observed motion is followed no more')
         moving = self.follower.moving
         if not (self.follower.due(started, self.settings) if moving else

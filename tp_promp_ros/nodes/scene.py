@@ -23,9 +23,11 @@ against :data:`tp_promp_ros.nodes.parameters.PREDICTOR`.  :func:`read_pose`
 checks a serialized object pose.
 """
 
+from collections import deque
 from dataclasses import dataclass, replace
 import math
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+import statistics
+from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from msg_adapters.arrays import check_stamps, checked_transform, MessageError
 from msg_adapters.cdr import pose_stamped_from_cdr, unit_quaternion
@@ -43,6 +45,13 @@ TUNABLE = ('pose_timeout', 'min_motion', 'min_rotation', 'max_rate', 'n_points',
            'observed_rest_time', 'observed_rate', 'observed_max_speed')
 #: Parameter -> field of :class:`AvoidanceConfig`.
 AVOIDANCE = {'obstacle_margin': 'margin', 'collision_level': 'level', 'max_sigma': 'max_sigma'}
+#: An object's jitter (:meth:`Scene.jitter`): the median of its last JITTER_STEPS steps between
+#: poses (m, rad).  An object ends a followed motion only beyond JITTER_MULTIPLE of it (or
+#: min_motion / min_rotation, the larger): with Gaussian jitter the offset from the motion's
+#: first scene is distributed as one step, and 4 median steps are passed by chance with
+#: P = 3e-8 per pose (chi with 3 dof), once in about 2000 motions of 30 poses (a median of 20
+#: steps, simulated); 3 would be once in 75.
+JITTER_STEPS, JITTER_MULTIPLE = 20, 4.0
 
 
 class NotReady(TPProMPError):
@@ -208,26 +217,39 @@ def moved(
     return published is None or change(poses, published, min_motion, min_rotation) is not None
 
 
+def offset(pose: ObjectPose, before: ObjectPose) -> Tuple[float, float]:
+    """
+    Return how far (m) and by what angle (rad) ``pose`` is from ``before``.
+
+    The angle of the rotation between the two orientations.  Plain float
+    arithmetic: this runs on every pose message.
+    """
+    dot = abs(sum(a * b for a, b in zip(pose.quaternion, before.quaternion)))
+    return math.dist(pose.position, before.position), 2.0 * math.acos(min(dot, 1.0))
+
+
 def change(
     poses: Dict[str, ObjectPose],
     published: Dict[str, ObjectPose],
     min_motion: float,
     min_rotation: float,
+    jitter: Optional[Dict[str, Tuple[float, float]]] = None,
 ) -> Optional[str]:
     """
     Say how the first object that moved or turned since ``published`` did; None: none did.
 
-    Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad
-    (the angle of the rotation between the two orientations).  Plain float
-    arithmetic: this runs on every pose message.
+    Moved: more than ``min_motion`` m; turned: more than ``min_rotation`` rad; with an
+    object's ``jitter`` (:meth:`Scene.jitter`), more than :data:`JITTER_MULTIPLE` times it
+    where that is larger.  Said with the thresholds.
     """
     for f, pose in poses.items():
-        before = published[f]
-        distance = math.dist(pose.position, before.position)
-        dot = abs(sum(a * b for a, b in zip(pose.quaternion, before.quaternion)))
-        angle = 2.0 * math.acos(min(dot, 1.0))
-        if distance > min_motion or angle > min_rotation:
-            return f'{f} moved {distance:.4f} m and turned {angle:.4f} rad'
+        distance, angle = offset(pose, published[f])
+        step, turn = (jitter or {}).get(f, (0.0, 0.0))
+        most = max(min_motion, JITTER_MULTIPLE * step)
+        most_angle = max(min_rotation, JITTER_MULTIPLE * turn)
+        if distance > most or angle > most_angle:
+            return (f'{f} moved {distance:.4f} m and turned {angle:.4f} rad, over {most:.4f} m '
+                    f'or {most_angle:.4f} rad')
     return None
 
 
@@ -245,11 +267,14 @@ class Scene:
         The obstacles of the last valid ~/obstacles message.
     published : dict of str to ObjectPose or None
         The poses of the last published prediction (None: publish the next one).
+    steps : dict of str to deque of (float, float)
+        Each object's last :data:`JITTER_STEPS` steps between its poses (m, rad).
 
     """
 
     def __init__(self) -> None:
         self.poses: Dict[str, ObjectPose] = {}
+        self.steps: Dict[str, Deque[Tuple[float, float]]] = {}
         self.via_times: List[Any] = []
         self.obstacles: List[Obstacle] = []
         self.published: Optional[Dict[str, ObjectPose]] = None
@@ -276,6 +301,29 @@ class Scene:
     def keep(self, objects: Sequence[str]) -> None:
         """Forget the poses of objects not in ``objects`` (those of a new model)."""
         self.poses = {o: p for o, p in self.poses.items() if o in objects}
+        self.steps = {o: s for o, s in self.steps.items() if o in objects}
+
+    def take(self, obj: str, pose: ObjectPose) -> None:
+        """
+        Hold ``pose`` as the last valid pose of ``obj``, its step from the one before kept.
+
+        Not a step of zero: a pose republished unchanged (a bridge re-sending the latest at a
+        higher rate) says nothing of the jitter, and would make its median zero.
+        """
+        if obj in self.poses and (step := offset(pose, self.poses[obj])) != (0.0, 0.0):
+            self.steps.setdefault(obj, deque(maxlen=JITTER_STEPS)).append(step)
+        self.poses[obj] = pose
+
+    def jitter(self) -> Dict[str, Tuple[float, float]]:
+        """
+        Return each object's jitter: the median of its last steps between poses (m, rad).
+
+        Measured on the tracker's own stream: a single move is one step among
+        :data:`JITTER_STEPS`, and an object republished unchanged has none (no jitter: the
+        thresholds alone).
+        """
+        return {o: (statistics.median(d for d, _ in steps), statistics.median(a for _, a in steps))
+                for o, steps in self.steps.items()}
 
     def of(self, objects: Sequence[str]) -> Tuple[Optional[Dict[str, RigidTransform]],
                                                   Optional[int]]:
