@@ -37,6 +37,7 @@ from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
+from tp_promp_ros.evaluation.following import scored_updates
 from tp_promp_ros.testing.client import (Collector, latched_reader, spin_for, spin_until,
                                          wait_matched)
 
@@ -45,24 +46,6 @@ from tp_promp_ros.testing.client import (Collector, latched_reader, spin_for, sp
 TASK, SEED = 'shooting', 1
 #: Samples the gripper is held still after the recording: 1.27 s, over observed_rest_time (1 s).
 REST_SAMPLES = 16
-
-
-def at_phases(phases, path_phases, positions):
-    """Return the path's positions (P, 3) interpolated at ``phases`` (clamped at its ends)."""
-    return np.column_stack([np.interp(phases, path_phases, positions[:, k]) for k in range(3)])
-
-
-def rest_errors(phases, positions, truth, true_phase):
-    """
-    Return the mean and end distance (m) of a path from the truth's rest of the motion.
-
-    The path's poses are at ``phases`` (P,); the truth (T, 3) is the rest of the recorded motion
-    from phase ``true_phase`` on, evenly in time; compared at 50 phases from it to 1.
-    """
-    z = np.linspace(true_phase, 1.0, 50)
-    rest = at_phases(np.linspace(0, 1, 50), np.linspace(0, 1, len(truth)), truth)
-    gaps = np.linalg.norm(at_phases(z, phases, positions) - rest, axis=1)
-    return float(gaps.mean()), float(gaps[-1])
 
 
 @pytest.fixture(scope='module')
@@ -117,25 +100,16 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
     assert [len(m.data) for m in progress.messages][-1] == 0  # at rest: the scene alone again
     assert scene_only[-1] == len(paths.messages) - 1 and scene_only[0] == 0
     _, static, _ = path_to_arrays(paths.messages[scene_only[0]])
-    static_phases = np.linspace(0, 1, len(static))
-    first = received[0][1]
-    rows = []  # (true phase, rest ratio, end observed, end static, phase error)
     for path, (phase, duration, *weights) in zip(followed, seen):
         assert weights == [1.0]
-        stamp = stamp_to_ns(path.header.stamp)
-        stamps, positions, _ = path_to_arrays(path)
-        assert stamps[0] == stamp and len(stamps) == 100
-        # the newest gripper pose received by then is the last one observed
-        i = max(k for k, (at, _) in enumerate(received) if at <= stamp)
-        if i >= len(truth.times) - 1:
-            continue  # held still after the motion
-        true_phase = (received[i][1] - first) / 1e9 / truth.times[-1]
-        phases = phase + (stamps - stamp) / 1e9 / duration
-        assert phases[-1] == pytest.approx(1.0, abs=1e-6)
-        rest, end = rest_errors(phases, positions, truth.states[i:, :3], true_phase)
-        rest_static, end_static = rest_errors(static_phases, static, truth.states[i:, :3],
-                                              true_phase)
-        rows.append((true_phase, rest / rest_static, end, end_static, abs(phase - true_phase)))
+        stamps, _, _ = path_to_arrays(path)
+        assert stamps[0] == stamp_to_ns(path.header.stamp) and len(stamps) == 100
+        assert phase + (stamps[-1] - stamps[0]) / 1e9 / duration == pytest.approx(1.0, abs=1e-6)
+    updates = scored_updates(received, [path_to_arrays(p)[:2] for p in followed],
+                             [m[:2] for m in seen], truth.states[:, :3], static)
+    # (true phase, rest ratio, end observed, end static, phase error)
+    rows = [(u.true_phase, u.rest / u.rest_static, u.end, u.end_static, u.phase_error)
+            for u in updates]
     rows = np.array(rows)
     text = '\n'.join(' '.join(f'{v:.3f}' for v in r) for r in rows)
     late = rows[:, 0] >= 0.3

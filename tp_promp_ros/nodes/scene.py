@@ -320,7 +320,8 @@ class Scene:
 
         Measured on the tracker's own stream: a single move is one step among
         :data:`JITTER_STEPS`, and an object republished unchanged has none (no jitter: the
-        thresholds alone).
+        thresholds alone).  A stream exact between its moves (a simulator's) has only the
+        moves as steps, and their size as its jitter: a real tracker's is never exact.
         """
         return {o: (statistics.median(d for d, _ in steps), statistics.median(a for _, a in steps))
                 for o, steps in self.steps.items()}

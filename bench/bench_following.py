@@ -1,0 +1,186 @@
+# Copyright 2026 tp_promp_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Following an observed motion through the ROS nodes with their defaults, against the core.
+
+    .venv/bin/python bench/bench_following.py [--bags DIR] [--out DIR] [--fractions 0.3 0.5]
+
+Each bag of ``--bags`` (default: the embedded sample demos) is held out in turn.  The learner's
+training (``train()``, its defaults) fits the others; ``predictor_node`` is started on that
+model with its defaults and ``observed_topic:=/gripper/pose``; the held-out bag is replayed
+into it in real time (``bag_replay``).  Counted: the motions the predictor started and why it
+stopped following.  Each remaining path it published is scored against the recording
+(:func:`tp_promp_ros.evaluation.following.scored_updates`), and the one nearest each observed
+fraction is kept.  The core on the same model and demo: ``model.observe`` on the demo's
+samples up to that fraction, scored as ``tp-promp evaluate --observe`` scores it
+(:func:`tp_promp_ros.core.observe.errors_after`).  Prints per bag and fraction, then the ratios
+of the means over the bags (observed / scene alone) for both.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import sys
+import tempfile
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tp_promp_ros import single_blas_thread  # noqa: E402,F401,I100
+import numpy as np  # noqa: E402,I100
+
+FRACTIONS = (0.3, 0.5)
+
+
+def follow(node, model, bag):
+    """
+    Replay ``bag`` into a following predictor on ``model``; its log and what it published.
+
+    (log, received (arrival, stamp) ns and positions (n, 3) of the gripper poses, the followed
+    paths (stamps, positions), the last scene-only path's positions, each followed path's
+    (phase, duration)).
+    """
+    from geometry_msgs.msg import PoseStamped
+    from msg_adapters.arrays import path_to_arrays, stamp_to_ns
+    from nav_msgs.msg import Path as PathMsg
+    from std_msgs.msg import Float64MultiArray
+    from tp_promp_ros.testing.client import Collector, latched_reader, spin_for, spin_until
+    from tp_promp_ros.testing.launch import NodeProcess, start_node
+
+    received, positions = [], []  # per gripper pose: (node clock ns, stamp ns), (x, y, z) m
+
+    def on_gripper(msg):
+        received.append((node.get_clock().now().nanoseconds, stamp_to_ns(msg.header.stamp)))
+        positions.append((msg.pose.position.x, msg.pose.position.y, msg.pose.position.z))
+
+    sub = node.create_subscription(PoseStamped, '/gripper/pose', on_gripper, 1000)
+    predictor, _ = start_node(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p',
+                               f'model_path:={model}', '-p', 'observed_topic:=/gripper/pose'])
+    try:
+        paths = Collector(node, PathMsg, '/predictor_node/path', latched_reader(1000))
+        progress = Collector(node, Float64MultiArray, '/predictor_node/progress',
+                             latched_reader(1000))
+        paths.wait_publisher()
+        begun = node.get_clock().now().nanoseconds
+        replay = NodeProcess(['-m', 'tp_promp_ros.nodes.bag_replay', str(bag), '--wait-for',
+                              '/gripper/pose:2', '--wait-subscribers', '20'])
+        try:
+            spin_until(node, lambda: not replay.alive(), 60.0, 'the replay')
+        finally:
+            replay.stop()
+        spin_for(node, 1.0)
+    finally:
+        log = predictor.output
+        predictor.stop()
+        node.destroy_subscription(sub)
+        for c in (paths, progress):
+            node.destroy_subscription(c.sub)
+    followed = [path_to_arrays(p)[:2] for p in paths.messages
+                if stamp_to_ns(p.header.stamp) >= begun]
+    before = [path_to_arrays(p)[1] for p in paths.messages if stamp_to_ns(p.header.stamp) < begun]
+    seen = [tuple(m.data[:2]) for m in progress.messages if len(m.data)]
+    return log, received, np.array(positions), followed, before[-1], seen
+
+
+def core_rows(model, demo, fractions):
+    """Return (rest, rest static, end, end static, phase error) per fraction: the core's."""
+    from tp_promp_ros.core.demos import states_at
+    from tp_promp_ros.core.observe import ERROR_PHASES, errors_after, observed_part
+
+    truth = states_at(demo, ERROR_PHASES)
+    static = model.predict(demo.frames, ERROR_PHASES)[0]
+    rows = []
+    for f in fractions:
+        t, y = observed_part(demo, f)
+        seen = model.observe(demo.frames, t, y)
+        (rest, end), (rest_static, end_static) = (
+            errors_after(seen.model.predict(demo.frames, ERROR_PHASES)[0], truth, f),
+            errors_after(static, truth, f))
+        rows.append((rest, rest_static, end, end_static, abs(seen.phase - t[-1] / demo.duration)))
+    return rows
+
+
+def main():
+    from msg_adapters.bags import find_bags, read_demo_bag
+    import rclpy
+    from tp_promp_ros.core.model_file import load_model
+    from tp_promp_ros.core.tppromp import TPProMP
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_TOPICS
+    from tp_promp_ros.evaluation.following import scored_updates
+    from tp_promp_ros.nodes.training import TrainingConfig, train
+
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--bags', type=Path, default=DEMO_BAGS)
+    ap.add_argument('--out', type=Path, default=None, help='models (default: a temporary dir)')
+    ap.add_argument('--fractions', type=float, nargs='+', default=FRACTIONS)
+    args = ap.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    out = args.out or Path(tempfile.mkdtemp(prefix='bench_following_'))
+    bags = find_bags(args.bags)
+    rclpy.init()
+    node = rclpy.create_node('bench_following')
+    node_rows, core = [], []
+    try:
+        for held in bags:
+            train_dir = out / held.name / 'bags'
+            train_dir.mkdir(parents=True, exist_ok=True)
+            for b in bags:
+                if b != held and not (train_dir / b.name).exists():
+                    (train_dir / b.name).symlink_to(b.resolve())
+            model_path = out / held.name / 'model.npz'
+            train(TrainingConfig(bag_path=str(train_dir), model_path=str(model_path)))
+            model = load_model(model_path, TPProMP)
+            log, received, truth, followed, static, seen = follow(node, model_path, held)
+            demo = read_demo_bag(held, GRIPPER_TOPIC, OBJECT_TOPICS,
+                                 TrainingConfig('', '').motion_threshold)
+            lines = log.splitlines()
+            started = sum('gripper motion started' in line for line in lines)
+            ended = [line.split(']: ', 1)[-1] for line in lines if 'followed no more' in line]
+            updates = scored_updates(received, followed, seen, truth, static)
+            print(f'{held.name}: {len(received)} gripper poses replayed, {started} motion(s) '
+                  f'started, {len(ended)} ended by a change, {len(updates)} remaining paths '
+                  'scored', flush=True)
+            for line in ended[:3]:
+                print(f'    {line}')
+            for f, c in zip(args.fractions, core_rows(model, demo, args.fractions)):
+                near = min(updates, key=lambda u: abs(u.true_phase - f), default=None)
+                if near is None or abs(near.true_phase - f) > 0.1:
+                    print(f'  {100 * f:.0f} %: no remaining path within 0.1 of it')
+                    continue
+                node_rows.append((f, near.rest, near.rest_static, near.end, near.end_static,
+                                  near.phase_error))
+                core.append((f, *c))
+                print(f'  {100 * f:.0f} %: node (at {near.true_phase:.2f}) rest '
+                      f'{1e3 * near.rest:.1f} / {1e3 * near.rest_static:.1f} mm, end '
+                      f'{1e3 * near.end:.1f} / {1e3 * near.end_static:.1f} mm, phase error '
+                      f'{near.phase_error:.3f}; core rest {1e3 * c[0]:.1f} / {1e3 * c[1]:.1f} mm, '
+                      f'end {1e3 * c[2]:.1f} / {1e3 * c[3]:.1f} mm, phase error {c[4]:.3f}')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print('\n| path | observed | bags | rest ratio | end ratio | phase error |')
+    print('|---|---:|---:|---:|---:|---:|')
+    for name, rows in (('node', np.array(node_rows)), ('core', np.array(core))):
+        for f in args.fractions:
+            r = rows[rows[:, 0] == f] if len(rows) else rows
+            if not len(r):
+                continue
+            rest, end = r[:, 1].mean() / r[:, 2].mean(), r[:, 3].mean() / r[:, 4].mean()
+            print(f'| {name} | {100 * f:.0f} % | {len(r)} | {rest:.2f}x | {end:.2f}x '
+                  f'| {r[:, 5].mean():.3f} |')
+
+
+if __name__ == '__main__':
+    main()
