@@ -200,11 +200,11 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
             return times, states
 
     assert f.due(0, SETTINGS)
-    f.observe(Model(), {}, {}, 0)
+    f.observe(Model(), {}, 0)
     assert f.spent() is None and f.cost_s == pytest.approx(0.002)
     # 10 Hz: 0.1 s of the node clock
     assert not f.due(S // 10 - 1, SETTINGS) and f.due(S // 10, SETTINGS)
-    f.observe(Model(), {}, {}, S)
+    f.observe(Model(), {}, S)
     assert f.spent() == ('an observed update took 200 ms, over the 50 ms budget: the next waits '
                          '400 ms at least')
     assert MAX_DUTY == 0.5 and 0.2 > PREDICTION_BUDGET_S
@@ -270,7 +270,16 @@ def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(
               SETTINGS)
     assert f.moving and f.samples[0].stamp_ns == round(truth.times[1] * S)
     now = 5 * S
-    seen = f.observe(model, {}, test.frames, now)
+    scene = {o: ObjectPose.of(p, p.quaternion, 0, 0) for o, p in test.frames.items()}
+    seen = f.observe(model, scene, now)
+    assert f.transforms() == test.frames  # the motion's scene, for every later update too
+    jittered = {o: ObjectPose.of(RigidTransform.from_pose(p.b + 0.002, p.quaternion),
+                                 p.quaternion, 0, 0) for o, p in test.frames.items()}
+    again, mean = f.observe(model, jittered, now), seen.model.components[0].mean
+    assert f.transforms() == test.frames and np.array_equal(again.model.components[0].mean, mean)
+    elsewhere = model.observe({o: p.transform for o, p in jittered.items()}, *f.times_states())
+    assert seen.trust is not None
+    assert np.abs(elsewhere.model.components[0].mean - mean).max() > 1e-4
     out, avoided, infeasible = observed_step(seen, test.frames, now, [], [], SETTINGS, 'world')
     assert avoided is None and infeasible is None
     stamps, positions, _ = path_to_arrays(deserialize_message(out.path, Path))

@@ -34,10 +34,11 @@ restarting), and so do jumps that agree with each other (none faster than
 they jumped from was the outlier (a first pose far off, a marker swapped), or the tracker
 found the gripper elsewhere, and refusing them all would stop the following for good.
 
-Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion)
-is rate limited: at most ``observed_rate`` per second of the node clock and, as its cost grows
-with the samples, at most :data:`MAX_DUTY` of the node's time (the interval is at least the
-last re-estimation's cost / MAX_DUTY), so the node keeps serving its other callbacks.
+Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion, in
+the object poses of its first re-estimation) is rate limited: at most ``observed_rate`` per
+second of the node clock and, as its cost grows with the samples, at most :data:`MAX_DUTY` of
+the node's time (the interval is at least the last re-estimation's cost / MAX_DUTY), so the
+node keeps serving its other callbacks.
 Units: m, s (node clock and stamps in integer ns), quaternions (x, y, z, w).
 """
 
@@ -249,17 +250,22 @@ class Follower:
                 f'{1e3 * PREDICTION_BUDGET_S:.0f} ms budget: the next waits '
                 f'{1e3 * cost_s / MAX_DUTY:.0f} ms at least')
 
-    def observe(self, model, poses: Dict[str, ObjectPose], transforms: Dict[str, RigidTransform],
-                now_ns: int) -> Observation:
+    def observe(self, model, poses: Dict[str, ObjectPose], now_ns: int) -> Observation:
         """
-        Re-estimate: ``model.observe`` on the motion's samples in the scene ``transforms``.
+        Re-estimate: ``model.observe`` on the motion's samples in the motion's scene.
 
-        ``poses`` are the object poses they come from (the scene of :meth:`left`),
-        ``now_ns`` the node clock; the caller's update ends with :meth:`spent`.
-        Raises TPProMPError if the observation fails.
+        ``poses``: the model's object poses now; the first re-estimation of a motion takes them
+        as its scene (:meth:`transforms`, the scene of :meth:`left`), which every later one
+        keeps: the objects' jitter then does not move the goal from update to update, and a
+        move beyond it ends the motion.  ``now_ns``: the node clock; the caller's update ends
+        with :meth:`spent`.  Raises TPProMPError if the observation fails.
         """
         self.rate.mark(now_ns)
         self.begun = time.perf_counter()
         if self.scene is None:
             self.scene = dict(poses)
-        return model.observe(transforms, *self.times_states())
+        return model.observe(self.transforms(), *self.times_states())
+
+    def transforms(self) -> Dict[str, RigidTransform]:
+        """Return the scene the motion is observed in, object -> pose (set by :meth:`observe`)."""
+        return {o: p.transform for o, p in (self.scene or {}).items()}

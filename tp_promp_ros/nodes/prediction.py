@@ -160,14 +160,15 @@ def streamed_step(plan: PredictionPlan, scene: Scene, follower: Follower,
     Return a streamed prediction: (prediction step, its Path's start ns, Observation or None).
 
     While ``follower`` follows a motion, the re-estimation from it and the rest of the motion
-    from now (:func:`observed_step`, stamped from ``now_ns``); else the scene-only
+    from now (:func:`observed_step`, stamped from ``now_ns``), both in the object poses the
+    motion's first re-estimation took (:meth:`.observed.Follower.observe`); else the scene-only
     :func:`prediction_step` of ``plan``, stamped from ``start_ns``.  The persistent via-points
     and obstacles of ``scene`` apply to both.  Raises TPProMPError when the prediction fails.
     """
     if follower.moving:
-        seen = follower.observe(plan.model, scene.poses, poses, now_ns)
-        return (observed_step(seen, poses, now_ns, scene.via_times, scene.obstacles, settings,
-                              frame), now_ns, seen)
+        seen = follower.observe(plan.model, {o: scene.poses[o] for o in poses}, now_ns)
+        return (observed_step(seen, follower.transforms(), now_ns, scene.via_times,
+                              scene.obstacles, settings, frame), now_ns, seen)
     vias = as_via_points(scene.via_times, plan.model.duration, settings.via_point_std)
     return (prediction_step(plan, poses, start_ns, vias, scene.obstacles, settings, frame),
             start_ns, None)
