@@ -38,6 +38,7 @@ from tp_promp_ros.core.observe import (
     median_duration,
     MODE_ENDS,
     MODE_EVIDENCE,
+    modes_ended,
     N_DURATIONS,
     observation_noise,
     observed_part,
@@ -398,6 +399,13 @@ def test_the_static_end_moves_every_modes_end_and_not_its_path():
     assert np.allclose(end[-1], static[-1], rtol=0, atol=1e-12)
     assert np.linalg.norm(own[-1] - static[-1]) > 1e-3
     assert np.abs(end[Z <= 0.6] - own[Z <= 0.6]).max() < 1e-9
+    # the ended model made once for the scene (as the node does per motion): the same result
+    ended = modes_ended(as_static, test.frames)
+    assert modes_ended(mixture, test.frames) is mixture  # 'own' (not calibrated): no change
+    again = as_static.observe(test.frames, *observed_part(test, 0.3), ended=ended)
+    assert np.array_equal(again.model.predict(test.frames, Z)[0], end)
+    given = as_static.observe(test.frames, *observed_part(test, 0.3), ended=mixture)
+    assert np.array_equal(given.model.predict(test.frames, Z)[0], own)  # used as given
     # calibrated: one of MODE_ENDS for a mixture, a mode's own for one component
     assert calibrate_observation(mixture, train).summary[TRUST_KEY]['mode_end'] in MODE_ENDS
     assert calibrate_observation(TPProMP.fit(train), train).summary[TRUST_KEY]['mode_end'] == 'own'

@@ -196,7 +196,9 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
     monkeypatch.setattr('tp_promp_ros.nodes.observed.time.perf_counter', lambda: next(clock))
 
     class Model:
-        def observe(self, transforms, times, states):
+        summary: dict = {}
+
+        def observe(self, transforms, times, states, ended):
             return times, states
 
     assert f.due(0, SETTINGS)
@@ -209,6 +211,27 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
                          '400 ms at least')
     assert MAX_DUTY == 0.5 and 0.2 > PREDICTION_BUDGET_S
     assert not f.due(S + round(0.4 * S) - 1, SETTINGS) and f.due(S + round(0.4 * S), SETTINGS)
+
+
+def test_the_modes_ends_are_made_once_per_motion_and_model(monkeypatch):
+    import tp_promp_ros.nodes.observed as observed
+    made = []
+    monkeypatch.setattr(observed, 'modes_ended', lambda model, scene: made.append(scene) or model)
+
+    class Model:
+        def observe(self, scene, times, states, ended):
+            return ended
+
+    f, model, other = Follower(), Model(), Model()
+    feed(f, [(0.0, 0.0), (0.1, 0.05)])
+    scene = {'a': pose(0.0, 0.5)}
+    assert f.observe(model, scene, 0) is model and f.observe(model, scene, 0) is model
+    assert len(made) == 1 and made[0] == {'a': scene['a'].transform}
+    assert f.observe(other, scene, 0) is other and len(made) == 2  # a new model
+    f.stop()
+    feed(f, [(0.2, 0.05), (0.3, 0.1)])
+    f.observe(other, scene, 0)
+    assert len(made) == 3  # a new motion
 
 
 def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion():

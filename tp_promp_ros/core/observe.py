@@ -515,6 +515,7 @@ def observe(
     states: ArrayLike,
     duration: float | None = None,
     trust: Trust | None | str = 'calibrated',
+    ended: TPProMP | None = None,
 ) -> Observation:
     """
     Estimate phase, speed and mode from an observed motion start and condition on it (eq. O1-O4).
@@ -537,6 +538,10 @@ def observe(
         :func:`calibrate_observation` stored in the model (``summary['observation_trust']``),
         or :data:`DEFAULT_TRUST` if it was never calibrated; None: no conditioning (phase and
         modes only).
+    ended : TPProMP, optional
+        :func:`modes_ended` of the model in this scene, if already made: it depends on the
+        scene alone, so a caller observing one motion in one scene makes it once (the node,
+        per followed motion), not per update.
 
     Returns
     -------
@@ -566,10 +571,18 @@ def observe(
     phases = np.minimum(t / T, 1.0)
     if isinstance(trust, str):
         trust = calibrated_trust(model, phases[-1])
-    ended = static_end(model, object_poses) if stored.get('mode_end') == 'static' else model
+    if ended is None:
+        ended = modes_ended(model, object_poses)
     conditioned = conditioned_on(ended, object_poses, phases, y, trust, T, weights)
     return Observation(conditioned, float(phases[-1]), T, weights, phases, trust,
                        log_likelihood)
+
+
+def modes_ended(model: TPProMP, object_poses: Mapping[str, RigidTransform]) -> TPProMP:
+    """Return the model with its modes' ends as calibrated (eq. O4): :func:`static_end` or own."""
+    if model.summary.get(TRUST_KEY, {}).get('mode_end') == 'static':
+        return static_end(model, object_poses)
+    return model
 
 
 def observed_log_likelihood(

@@ -49,7 +49,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 from tp_promp_ros.core.demos import merge_repeated_stamps, STAMP_TOLERANCE
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.core.observe import Observation
+from tp_promp_ros.core.observe import modes_ended, Observation
 
 from .pacing import RateLimit
 from .parameters import PREDICTION_BUDGET_S
@@ -97,6 +97,7 @@ class Follower:
         self.samples: List[ObjectPose] = []
         self.moving = False
         self.scene: Optional[Dict[str, ObjectPose]] = None
+        self.ended: Optional[tuple] = None  # (model, its modes_ended in the motion's scene)
         self.cost_s = self.begun = 0.0  # s; perf_counter at the last observe
         self.spacing_ns = 0  # kept samples' spacing while moving (MAX_SAMPLES)
         self.rate = RateLimit()
@@ -263,8 +264,11 @@ class Follower:
         self.rate.mark(now_ns)
         self.begun = time.perf_counter()
         if self.scene is None:
-            self.scene = dict(poses)
-        return model.observe(self.transforms(), *self.times_states())
+            self.scene, self.ended = dict(poses), None
+        scene = self.transforms()
+        if self.ended is None or self.ended[0] is not model:  # once per motion and model
+            self.ended = model, modes_ended(model, scene)
+        return model.observe(scene, *self.times_states(), ended=self.ended[1])
 
     def transforms(self) -> Dict[str, RigidTransform]:
         """Return the scene the motion is observed in, object -> pose (set by :meth:`observe`)."""
