@@ -17,16 +17,21 @@ The ROS pipeline end to end on the embedded sample bags; writes OUT/ros_pipeline
 
     python -m tp_promp_ros.examples.pipeline_demo [--out DIR] [--rate R] [--n-rbf K]
 
-1. learner_node (config/learner.yaml) trains on data/sample_bags/demos and
-   writes OUT/model.npz;
-2. predictor_node (config/predictor.yaml) loads it;
+1. learner_node (config/learner.yaml) trains on data/sample_bags/demos but
+   HELD_OUT and writes OUT/model.npz;
+2. predictor_node (config/predictor.yaml) loads it, following the gripper on
+   /gripper/pose (observed_topic);
 3. bag_replay plays the recorded object poses (data/sample_bags/object_poses,
    one object moving at a time) into the predictor, which answers each
    scene change with a Path;
 4. a ~/condition call (nav_msgs/GetPlan) asks for the last scene's plan to
    end GOAL_SHIFT away from the predicted end;
-5. the figure shows the demos, every streamed Path, the conditioned plan and
-   its goal; the summary printed at the end gives the numbers.
+5. bag_replay plays the held-out demo: the predictor follows its motion and
+   publishes the rest of it as it goes, each path scored against the recording
+   (tp_promp_ros.evaluation.following);
+6. the figure shows the demos, every streamed Path, the conditioned plan and
+   its goal, and the followed demo; the summary printed at the end gives the
+   numbers.
 
 Every node is a separate process, as with ``ros2 run``; every wait is bounded.
 DDS traffic stays on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.
@@ -47,6 +52,10 @@ GOAL_STD = 0.003
 #: Seconds the last replayed object poses stay current in the predictor (the bag ends before the
 #: service call).
 POSE_TIMEOUT = 60.0
+#: The demo bag left out of the training, replayed for the predictor to follow (step 5).
+HELD_OUT = 'demo_7'
+#: Observed fractions of the held-out motion the summary reports the remaining path at.
+FOLLOW_AT = (0.3, 0.6)
 
 
 def parse_args(argv):
@@ -61,13 +70,25 @@ def parse_args(argv):
     return ap.parse_args(argv)
 
 
+def training_bags(out):
+    """Return OUT/training_bags: links to every sample demo bag but HELD_OUT."""
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
+
+    folder = out / 'training_bags'
+    folder.mkdir(parents=True, exist_ok=True)
+    for bag in sorted(DEMO_BAGS.iterdir()):
+        link = folder / bag.name
+        if bag.name != HELD_OUT and not link.is_symlink():
+            link.symlink_to(bag)
+    return folder.resolve()
+
+
 def run_pipeline(args, node):
-    """Step 1-4 with ``node`` (an rclpy node) as the client; a dict of what came out."""
+    """Step 1-5 with ``node`` (an rclpy node) as the client; a dict of what came out."""
     from msg_adapters.arrays import path_to_arrays
     from msg_adapters.ros import pose_stamped_msg
     from nav_msgs.msg import Path as PathMsg
     from nav_msgs.srv import GetPlan
-    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
     from tp_promp_ros.datasets.sample_bags import OBJECT_BAG
     from tp_promp_ros.share import config_file
     from tp_promp_ros.testing.client import call
@@ -79,7 +100,7 @@ def run_pipeline(args, node):
     model = (args.out / 'model.npz').resolve()
     learner_args = [
         '-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '--params-file',
-        str(config_file('learner.yaml')), '-p', f'bag_path:={DEMO_BAGS}', '-p',
+        str(config_file('learner.yaml')), '-p', f'bag_path:={training_bags(args.out)}', '-p',
         f'model_path:={model}'
     ]
     if args.n_rbf is not None:
@@ -97,7 +118,7 @@ def run_pipeline(args, node):
         predictor, _ = start_node([
             '-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '--params-file',
             str(config_file('predictor.yaml')), '-p', f'model_path:={model}', '-p',
-            f'pose_timeout:={POSE_TIMEOUT}'
+            f'pose_timeout:={POSE_TIMEOUT}', '-p', 'observed_topic:=/gripper/pose'
         ])
         procs.append(predictor)
         paths = Collector(node, PathMsg, '/predictor_node/path')
@@ -125,6 +146,7 @@ def run_pipeline(args, node):
             'streamed': streamed,
             'plan': plan,
             'goal': goal,
+            'followed': follow(args, node, paths, procs),
             'learner_log': learner.output
         }
     finally:
@@ -132,9 +154,67 @@ def run_pipeline(args, node):
             proc.stop()
 
 
-def plot(path, demos, scenes, streamed, plan, goal):
+def follow(args, node, paths, procs):
     """
-    Plot the top view and the height over the path.
+    Step 5: replay HELD_OUT into the following predictor; its recording and scored paths.
+
+    A dict: the recorded gripper positions, the scene-only path of its scene, the remaining
+    paths (positions) and their :class:`~tp_promp_ros.evaluation.following.Update`.
+    """
+    from geometry_msgs.msg import PoseStamped
+    from msg_adapters.arrays import path_to_arrays
+    from msg_adapters.arrays import stamp_to_ns
+    from std_msgs.msg import Float64MultiArray
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
+    from tp_promp_ros.evaluation.following import scored_updates
+    from tp_promp_ros.testing.client import Collector
+    from tp_promp_ros.testing.client import latched_reader
+    from tp_promp_ros.testing.client import spin_for
+    from tp_promp_ros.testing.client import spin_until
+    from tp_promp_ros.testing.launch import NodeProcess
+
+    received, positions = [], []  # per gripper pose: (node clock, stamp) ns, position m
+
+    def on_gripper(msg):
+        received.append((node.get_clock().now().nanoseconds, stamp_to_ns(msg.header.stamp)))
+        positions.append((msg.pose.position.x, msg.pose.position.y, msg.pose.position.z))
+
+    node.create_subscription(PoseStamped, '/gripper/pose', on_gripper, 1000)
+    progress = Collector(node, Float64MultiArray, '/predictor_node/progress', latched_reader(1000))
+    spin_until(node, lambda: node.count_publishers('/predictor_node/progress') > 0, 10.0,
+               'the ~/progress publisher')
+    begun, before = node.get_clock().now().nanoseconds, len(paths.messages)
+    # the gripper waits for both subscriptions: the predictor's and this node's
+    replay = NodeProcess(['-m', 'tp_promp_ros.nodes.bag_replay', str(DEMO_BAGS / HELD_OUT),
+                          '--rate', str(args.rate), '--wait-for', '/gripper/pose:2',
+                          '--wait-subscribers', '20'])
+    procs.append(replay)
+    spin_until(node, lambda: replay.lines_matching('^DONE') or not replay.alive(), 60.0,
+               f'the replay of {HELD_OUT}')
+    spin_for(node, 0.5)
+    # the followed paths are stamped with the node clock, the scene-only ones with object stamps
+    new = [path_to_arrays(p)[:2] for p in paths.messages[before:]]
+    is_followed = [stamps[0] >= begun for stamps, _ in new]
+    seen = [tuple(m.data[:2]) for m in progress.messages if len(m.data)]
+    first = is_followed.index(True) if True in is_followed else 0  # 0: no scene-only before
+    if not first or len(seen) != sum(is_followed):
+        raise RuntimeError(f'the predictor did not follow {HELD_OUT}: {sum(is_followed)} paths, '
+                           f'{len(seen)} progress messages')
+    static = new[first - 1][1]
+    followed = [path for path, f in zip(new, is_followed) if f]
+    truth = np.array(positions)
+    return {'truth': truth, 'static': static, 'paths': [p for _, p in followed],
+            'updates': scored_updates(received, followed, seen, truth, static)}
+
+
+def nearest_updates(updates):
+    """Return the index of the update nearest each of FOLLOW_AT (by its true phase)."""
+    return [int(np.argmin([abs(u.true_phase - f) for u in updates])) for f in FOLLOW_AT]
+
+
+def plot(path, demos, scenes, streamed, plan, goal, followed):
+    """
+    Plot the top view and the height over the path, and the top view of the followed demo.
 
     Top view: x up, y left, as seen from above with the robot at the bottom.
     """
@@ -142,8 +222,21 @@ def plot(path, demos, scenes, streamed, plan, goal):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    fig, (top, side) = plt.subplots(1, 2, figsize=(10.5, 4.4),
-                                    gridspec_kw={'width_ratios': [1.0, 1.25]})
+    fig, (top, side, follows) = plt.subplots(1, 3, figsize=(15.0, 4.4),
+                                             gridspec_kw={'width_ratios': [1.0, 1.25, 1.0]})
+    truth = followed['truth']
+    follows.plot(truth[:, 1], truth[:, 0], color='k', lw=1.6, label=f'{HELD_OUT} (held out)')
+    follows.plot(followed['static'][:, 1], followed['static'][:, 0], color='0.5', lw=1.4,
+                 ls='--', label='~/path, the scene alone')
+    for k, colour in zip(nearest_updates(followed['updates']), ('tab:orange', 'tab:blue')):
+        xyz, at = followed['paths'][k], followed['updates'][k].true_phase
+        follows.plot(xyz[:, 1], xyz[:, 0], color=colour, lw=1.8,
+                     label=f'~/path followed, at {100 * at:.0f} %')
+        follows.plot(xyz[0, 1], xyz[0, 0], 'o', color=colour, ms=5, mec='k', mew=0.5)
+    follows.set(xlabel='y [m] (left)', ylabel='x [m] (forward)', title='following a motion')
+    follows.invert_xaxis()
+    follows.set_aspect('equal', adjustable='datalim')
+    follows.legend(fontsize=7, loc='upper right')
     for i, d in enumerate(demos):
         label = 'demonstrations (bags)' if i == 0 else None
         top.plot(d.states[:, 1], d.states[:, 0], color='0.6', lw=0.8, alpha=0.6, label=label)
@@ -203,9 +296,11 @@ def main(argv=None):
     ]
     scenes = _replayed_scenes(OBJECT_BAG)
     figure = args.out / FIGURE
-    plot(figure, demos, scenes, result['streamed'], result['plan'], result['goal'])
-    plan, goal = result['plan'], result['goal']
-    print(f'learner: {len(demos)} demo bags -> {result["model"]} in {result["train_s"]:.1f} s')
+    plot(figure, demos, scenes, result['streamed'], result['plan'], result['goal'],
+         result['followed'])
+    plan, goal, updates = result['plan'], result['goal'], result['followed']['updates']
+    print(f'learner: {len(demos) - 1} demo bags -> {result["model"]} in '
+          f'{result["train_s"]:.1f} s ({HELD_OUT} held out)')
     print(f'predictor: {len(result["streamed"])} paths for {len(scenes)} replayed scenes')
     print(
         f'condition: goal {GOAL_SHIFT * 1000} mm off the predicted end; plan ends '
@@ -213,6 +308,10 @@ def main(argv=None):
         f'{np.linalg.norm(plan[0] - result["streamed"][-1][0]) * 1000:.1f} mm from the streamed '
         "path's start"
     )
+    at = '; '.join(f'at {100 * u.true_phase:.0f} % the rest {1e3 * u.rest:.1f} mm off (the scene '
+                   f'alone {1e3 * u.rest_static:.1f} mm), the phase {u.phase_error:.3f} off'
+                   for u in (updates[k] for k in nearest_updates(updates)))
+    print(f'follow: {HELD_OUT} replayed, {len(updates)} remaining paths while it moved; {at}')
     print(f'figure: {figure}')
     return 0
 
