@@ -46,52 +46,25 @@ FRACTIONS = (0.3, 0.5)
 
 def follow(node, model, bag):
     """
-    Replay ``bag`` into a following predictor on ``model``; its log and what it published.
+    Replay ``bag`` into a new following predictor on ``model``: its log and what it published.
 
-    (log, received (arrival, stamp) ns and positions (n, 3) of the gripper poses, the followed
-    paths (stamps, positions), the last scene-only path's positions, each followed path's
-    (phase, duration)).
+    (log, :func:`~tp_promp_ros.testing.following.replay_followed`'s dict).
     """
-    from geometry_msgs.msg import PoseStamped
-    from msg_adapters.arrays import path_to_arrays, stamp_to_ns
     from nav_msgs.msg import Path as PathMsg
-    from std_msgs.msg import Float64MultiArray
-    from tp_promp_ros.testing.client import Collector, latched_reader, spin_for, spin_until
-    from tp_promp_ros.testing.launch import NodeProcess, start_node
+    from tp_promp_ros.testing.client import Collector, latched_reader
+    from tp_promp_ros.testing.following import replay_followed
+    from tp_promp_ros.testing.launch import start_node
 
-    received, positions = [], []  # per gripper pose: (node clock ns, stamp ns), (x, y, z) m
-
-    def on_gripper(msg):
-        received.append((node.get_clock().now().nanoseconds, stamp_to_ns(msg.header.stamp)))
-        positions.append((msg.pose.position.x, msg.pose.position.y, msg.pose.position.z))
-
-    sub = node.create_subscription(PoseStamped, '/gripper/pose', on_gripper, 1000)
     predictor, _ = start_node(['-m', 'tp_promp_ros.nodes.predictor_node', '--ros-args', '-p',
                                f'model_path:={model}', '-p', 'observed_topic:=/gripper/pose'])
+    paths = Collector(node, PathMsg, '/predictor_node/path', latched_reader(1000))
     try:
-        paths = Collector(node, PathMsg, '/predictor_node/path', latched_reader(1000))
-        progress = Collector(node, Float64MultiArray, '/predictor_node/progress',
-                             latched_reader(1000))
         paths.wait_publisher()
-        begun = node.get_clock().now().nanoseconds
-        replay = NodeProcess(['-m', 'tp_promp_ros.nodes.bag_replay', str(bag), '--wait-for',
-                              '/gripper/pose:2', '--wait-subscribers', '20'])
-        try:
-            spin_until(node, lambda: not replay.alive(), 60.0, 'the replay')
-        finally:
-            replay.stop()
-        spin_for(node, 1.0)
+        followed = replay_followed(node, bag, paths)
     finally:
-        log = predictor.output
+        node.destroy_subscription(paths.sub)
         predictor.stop()
-        node.destroy_subscription(sub)
-        for c in (paths, progress):
-            node.destroy_subscription(c.sub)
-    followed = [path_to_arrays(p)[:2] for p in paths.messages
-                if stamp_to_ns(p.header.stamp) >= begun]
-    before = [path_to_arrays(p)[1] for p in paths.messages if stamp_to_ns(p.header.stamp) < begun]
-    seen = [tuple(m.data[:2]) for m in progress.messages if len(m.data)]
-    return log, received, np.array(positions), followed, before[-1], seen
+    return predictor.output, followed
 
 
 def core_rows(model, demo, fractions):
@@ -118,7 +91,6 @@ def main():
     from tp_promp_ros.core.model_file import load_model
     from tp_promp_ros.core.tppromp import TPProMP
     from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_TOPICS
-    from tp_promp_ros.evaluation.following import scored_updates
     from tp_promp_ros.nodes.training import TrainingConfig, train
 
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -142,16 +114,16 @@ def main():
             model_path = out / held.name / 'model.npz'
             train(TrainingConfig(bag_path=str(train_dir), model_path=str(model_path)))
             model = load_model(model_path, TPProMP)
-            log, received, truth, followed, static, seen = follow(node, model_path, held)
+            log, followed = follow(node, model_path, held)
             demo = read_demo_bag(held, GRIPPER_TOPIC, OBJECT_TOPICS,
                                  TrainingConfig('', '').motion_threshold)
             lines = log.splitlines()
             started = sum('gripper motion started' in line for line in lines)
             ended = [line.split(']: ', 1)[-1] for line in lines if 'followed no more' in line]
-            updates = scored_updates(received, followed, seen, truth, static)
-            print(f'{held.name}: {len(received)} gripper poses replayed, {started} motion(s) '
-                  f'started, {len(ended)} ended by a change, {len(updates)} remaining paths '
-                  'scored', flush=True)
+            updates = followed['updates']
+            print(f'{held.name}: {len(followed["truth"])} gripper poses replayed, {started} '
+                  f'motion(s) started, {len(ended)} ended by a change, {len(updates)} remaining '
+                  'paths scored', flush=True)
             for line in ended[:3]:
                 print(f'    {line}')
             for f, c in zip(args.fractions, core_rows(model, demo, args.fractions)):

@@ -89,11 +89,13 @@ def run_pipeline(args, node):
     from msg_adapters.ros import pose_stamped_msg
     from nav_msgs.msg import Path as PathMsg
     from nav_msgs.srv import GetPlan
+    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
     from tp_promp_ros.datasets.sample_bags import OBJECT_BAG
     from tp_promp_ros.share import config_file
     from tp_promp_ros.testing.client import call
     from tp_promp_ros.testing.client import Collector
     from tp_promp_ros.testing.client import spin_until
+    from tp_promp_ros.testing.following import replay_followed
     from tp_promp_ros.testing.launch import NodeProcess
     from tp_promp_ros.testing.launch import start_node
 
@@ -146,65 +148,12 @@ def run_pipeline(args, node):
             'streamed': streamed,
             'plan': plan,
             'goal': goal,
-            'followed': follow(args, node, paths, procs),
+            'followed': replay_followed(node, DEMO_BAGS / HELD_OUT, paths, args.rate),
             'learner_log': learner.output
         }
     finally:
         for proc in reversed(procs):
             proc.stop()
-
-
-def follow(args, node, paths, procs):
-    """
-    Step 5: replay HELD_OUT into the following predictor; its recording and scored paths.
-
-    A dict: the recorded gripper positions, the scene-only path of its scene, the remaining
-    paths (positions) and their :class:`~tp_promp_ros.evaluation.following.Update`.
-    """
-    from geometry_msgs.msg import PoseStamped
-    from msg_adapters.arrays import path_to_arrays
-    from msg_adapters.arrays import stamp_to_ns
-    from std_msgs.msg import Float64MultiArray
-    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
-    from tp_promp_ros.evaluation.following import scored_updates
-    from tp_promp_ros.testing.client import Collector
-    from tp_promp_ros.testing.client import latched_reader
-    from tp_promp_ros.testing.client import spin_for
-    from tp_promp_ros.testing.client import spin_until
-    from tp_promp_ros.testing.launch import NodeProcess
-
-    received, positions = [], []  # per gripper pose: (node clock, stamp) ns, position m
-
-    def on_gripper(msg):
-        received.append((node.get_clock().now().nanoseconds, stamp_to_ns(msg.header.stamp)))
-        positions.append((msg.pose.position.x, msg.pose.position.y, msg.pose.position.z))
-
-    node.create_subscription(PoseStamped, '/gripper/pose', on_gripper, 1000)
-    progress = Collector(node, Float64MultiArray, '/predictor_node/progress', latched_reader(1000))
-    spin_until(node, lambda: node.count_publishers('/predictor_node/progress') > 0, 10.0,
-               'the ~/progress publisher')
-    begun, before = node.get_clock().now().nanoseconds, len(paths.messages)
-    # the gripper waits for both subscriptions: the predictor's and this node's
-    replay = NodeProcess(['-m', 'tp_promp_ros.nodes.bag_replay', str(DEMO_BAGS / HELD_OUT),
-                          '--rate', str(args.rate), '--wait-for', '/gripper/pose:2',
-                          '--wait-subscribers', '20'])
-    procs.append(replay)
-    spin_until(node, lambda: replay.lines_matching('^DONE') or not replay.alive(), 60.0,
-               f'the replay of {HELD_OUT}')
-    spin_for(node, 0.5)
-    # the followed paths are stamped with the node clock, the scene-only ones with object stamps
-    new = [path_to_arrays(p)[:2] for p in paths.messages[before:]]
-    is_followed = [stamps[0] >= begun for stamps, _ in new]
-    seen = [tuple(m.data[:2]) for m in progress.messages if len(m.data)]
-    first = is_followed.index(True) if True in is_followed else 0  # 0: no scene-only before
-    if not first or len(seen) != sum(is_followed):
-        raise RuntimeError(f'the predictor did not follow {HELD_OUT}: {sum(is_followed)} paths, '
-                           f'{len(seen)} progress messages')
-    static = new[first - 1][1]
-    followed = [path for path, f in zip(new, is_followed) if f]
-    truth = np.array(positions)
-    return {'truth': truth, 'static': static, 'paths': [p for _, p in followed],
-            'updates': scored_updates(received, followed, seen, truth, static)}
 
 
 def nearest_updates(updates):
