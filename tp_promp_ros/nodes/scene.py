@@ -49,8 +49,8 @@ AVOIDANCE = {'obstacle_margin': 'margin', 'collision_level': 'level', 'max_sigma
 #: poses (m, rad).  An object ends a followed motion only beyond JITTER_MULTIPLE of it (or
 #: min_motion / min_rotation, the larger): with Gaussian jitter the offset from the motion's
 #: first scene is distributed as one step, and 4 median steps are passed by chance with
-#: P = 3e-8 per pose (chi with 3 dof), once in about 2000 motions of 30 poses (a median of 20
-#: steps, simulated); 3 would be once in 75.
+#: P = 3e-8 per pose (chi with 3 dof), per object once in about 2000 motions of 30 poses (a
+#: median of 20 steps, simulated); 3 would be once in 75.
 JITTER_STEPS, JITTER_MULTIPLE = 20, 4.0
 
 
