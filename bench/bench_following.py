@@ -25,8 +25,8 @@ stopped following.  Each remaining path it published is scored against the recor
 (:func:`tp_promp_ros.evaluation.following.scored_updates`), and the one nearest each observed
 fraction is kept.  The core on the same model and demo: ``model.observe`` on the demo's
 samples up to that fraction, scored as ``tp-promp evaluate --observe`` scores it
-(:func:`tp_promp_ros.core.observe.errors_after`).  Prints per bag and fraction, then the ratios
-of the means over the bags (observed / scene alone) for both.
+(:func:`tp_promp_ros.evaluation.online.observe_split`).  Prints per bag and fraction, then
+the ratios of the means over the bags (observed / scene alone) for both.
 """
 
 import argparse
@@ -68,21 +68,20 @@ def follow(node, model, bag):
 
 
 def core_rows(model, demo, fractions):
-    """Return (rest, rest static, end, end static, phase error) per fraction: the core's."""
-    from tp_promp_ros.core.demos import states_at
-    from tp_promp_ros.core.observe import ERROR_PHASES, errors_after, observed_part
+    """
+    Return (rest, rest static, end, end static, phase error) per fraction: the core's.
 
-    truth = states_at(demo, ERROR_PHASES)
-    static = model.predict(demo.frames, ERROR_PHASES)[0]
-    rows = []
-    for f in fractions:
-        t, y = observed_part(demo, f)
-        seen = model.observe(demo.frames, t, y)
-        (rest, end), (rest_static, end_static) = (
-            errors_after(seen.model.predict(demo.frames, ERROR_PHASES)[0], truth, f),
-            errors_after(static, truth, f))
-        rows.append((rest, rest_static, end, end_static, abs(seen.phase - t[-1] / demo.duration)))
-    return rows
+    :func:`~tp_promp_ros.evaluation.online.observe_split`, the scoring of ``tp-promp evaluate
+    --observe``, with ``demo`` as the test and its truth.
+    """
+    from tp_promp_ros.core.observe import ERROR_PHASES
+    from tp_promp_ros.evaluation.online import observe_split
+    from tp_promp_ros.evaluation.protocol import Split
+
+    split = Split(0, (), demo, demo, demo)
+    return [(rest_o, rest_s, end_o, end_s, phase_error)
+            for (rest_s, rest_o), (end_s, end_o), phase_error, *_ in
+            observe_split(model, split, fractions, ERROR_PHASES)]
 
 
 def main():
