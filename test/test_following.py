@@ -22,10 +22,10 @@ S = 10**9
 
 
 def recording(n=21, duration=2.0):
-    """Return received (arrival ns, stamp ns) and positions of a straight 1 m motion along x."""
+    """Return sent (publish ns, stamp ns) and positions of a straight 1 m motion along x."""
     t = np.linspace(0.0, duration, n)
-    received = [(round((10 + s) * S), round((100 + s) * S)) for s in t]
-    return received, np.column_stack([t / duration, np.zeros(n), np.zeros(n)])
+    sent = [(round((10 + s) * S), round((100 + s) * S)) for s in t]
+    return sent, np.column_stack([t / duration, np.zeros(n), np.zeros(n)])
 
 
 def path_from(phase, duration, start_ns, offset=0.0, n=30):
@@ -35,14 +35,14 @@ def path_from(phase, duration, start_ns, offset=0.0, n=30):
     return stamps, np.column_stack([z + offset, np.zeros(n), np.zeros(n)])
 
 
-def test_each_path_is_scored_from_the_newest_sample_received_at_its_true_phase():
-    received, truth = recording()
+def test_each_path_is_scored_from_the_newest_sample_sent_at_its_true_phase():
+    sent, truth = recording()
     static = np.column_stack([np.linspace(0, 1, 40) + 0.01, np.zeros(40), np.zeros(40)])
     # at 0.5 s (sample 5, phase 0.25): the exact rest; at 1.05 s (sample 10, phase 0.5): 2 cm
     # off and its phase estimated 0.1 late; at 2.5 s: after the motion, left out
     paths = [path_from(0.25, 2.0, round(10.5 * S)), path_from(0.6, 2.0, round(11.05 * S), 0.02),
              path_from(1.0, 2.0, round(12.5 * S))]
-    updates = scored_updates(received, paths, [(0.25, 2.0), (0.6, 2.0), (1.0, 2.0)], truth,
+    updates = scored_updates(sent, paths, [(0.25, 2.0), (0.6, 2.0), (1.0, 2.0)], truth,
                              static)
     assert [u.true_phase for u in updates] == [0.25, 0.5]
     first, second = updates
@@ -54,3 +54,10 @@ def test_each_path_is_scored_from_the_newest_sample_received_at_its_true_phase()
     z = np.linspace(0.5, 1.0, 50)
     expected = np.abs(np.maximum(z, 0.6) + 0.02 - z).mean()
     assert second.rest == pytest.approx(expected) and second.end == pytest.approx(0.02)
+
+
+def test_a_path_from_before_the_first_sample_names_the_clocks():
+    sent, truth = recording()
+    static = truth[::2]
+    with pytest.raises(ValueError, match='before the first gripper pose was sent.*not one clock'):
+        scored_updates(sent, [path_from(0.1, 2.0, round(9.9 * S))], [(0.1, 2.0)], truth, static)

@@ -69,9 +69,9 @@ def recorded(tmp_path_factory):
 def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launch, node):
     model, test, bag = recorded
     truth = test.truth
-    received = []  # (node clock ns, gripper stamp ns) of each gripper pose here
-    node.create_subscription(PoseStamped, '/gripper/pose', lambda m: received.append(
-        (node.get_clock().now().nanoseconds, stamp_to_ns(m.header.stamp))), 100)
+    sent = []  # (when it was published, its stamp) ns of each gripper pose
+    node.create_subscription(PoseStamped, '/gripper/pose', lambda m, info: sent.append(
+        (info['source_timestamp'], stamp_to_ns(m.header.stamp))), 100)
     # the default min_motion and min_rotation under the bag's object jitter (1 mm, 0.5 deg per
     # message): 4x each object's own jitter keeps the motion followed
     with launch(predictor_command(model, '/observed_test/model', '-p', 'pose_qos_depth:=200',
@@ -96,7 +96,7 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
     followed = [p for p in paths.messages if stamp_to_ns(p.header.stamp) >= begun]
     scene_only = [i for i, p in enumerate(paths.messages) if stamp_to_ns(p.header.stamp) < begun]
     seen = [m.data for m in progress.messages if len(m.data)]
-    assert len(received) == len(truth.times) + REST_SAMPLES and len(followed) == len(seen) >= 8
+    assert len(sent) == len(truth.times) + REST_SAMPLES and len(followed) == len(seen) >= 8
     assert [len(m.data) for m in progress.messages][-1] == 0  # at rest: the scene alone again
     assert scene_only[-1] == len(paths.messages) - 1 and scene_only[0] == 0
     _, static, _ = path_to_arrays(paths.messages[scene_only[0]])
@@ -105,7 +105,7 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
         stamps, _, _ = path_to_arrays(path)
         assert stamps[0] == stamp_to_ns(path.header.stamp) and len(stamps) == 100
         assert phase + (stamps[-1] - stamps[0]) / 1e9 / duration == pytest.approx(1.0, abs=1e-6)
-    updates = scored_updates(received, [path_to_arrays(p)[:2] for p in followed],
+    updates = scored_updates(sent, [path_to_arrays(p)[:2] for p in followed],
                              [m[:2] for m in seen], truth.states[:, :3], static)
     # (true phase, rest ratio, end observed, end static, phase error)
     rows = [(u.true_phase, u.rest / u.rest_static, u.end, u.end_static, u.phase_error)

@@ -17,7 +17,7 @@ The remaining paths a following predictor published, scored against the recorded
 
 A recording's gripper is replayed into ``predictor_node`` (``observed_topic``) in real time;
 each remaining path it publishes is scored at the moment it was published: the rest of the
-motion is the recording from its newest gripper sample received by then, at its true phase
+motion is the recording from its newest gripper sample sent by then, at its true phase
 (the sample's stamp from the first one over the recording's duration), and the path is read
 at the phases it stands for, phase + (stamp - path start) / the estimated duration; both at
 the same phases of the rest (:func:`rest_errors`), as the core's evaluation scores them.  The
@@ -67,20 +67,23 @@ class Update:
     phase_error: float
 
 
-def scored_updates(received, paths, progress, truth, static):
+def scored_updates(sent, paths, progress, truth, static):
     """
     Return an :class:`Update` per remaining path published during the recorded motion.
 
     Parameters
     ----------
-    received : list of (int, int)
-        Per gripper pose of the replay, in order: (node clock when it arrived, its stamp), ns.
+    sent : list of (int, int)
+        Per gripper pose of the replay, in order: (when it was published, its stamp), ns; the
+        first in the clock the paths are stamped in.  The publisher's time, not the time a
+        scorer's callback ran: that lags by its executor's delays, under load by more than the
+        time from the first pose to the first followed path.
     paths : list of (array (P,) int, array (P, 3))
         The remaining paths: their pose stamps (ns, node clock) and positions (m).
     progress : list of (float, float)
         Each path's ~/progress: (estimated phase, estimated duration s).
     truth : array, shape (T, 3)
-        The recorded motion: the positions of the first T received poses, its phases their
+        The recorded motion: the positions of the first T sent poses, its phases their
         stamps from the first over the last one's (m).
     static : array, shape (S, 3)
         The scene-only path's positions, at phases 0..1.
@@ -92,13 +95,17 @@ def scored_updates(received, paths, progress, truth, static):
         (the gripper then holds still, or the replay went on).
 
     """
-    stamps_of = np.array([stamp for _, stamp in received[:len(truth)]], dtype=np.int64)
+    stamps_of = np.array([stamp for _, stamp in sent[:len(truth)]], dtype=np.int64)
+    sent_at = np.array([at for at, _ in sent], dtype=np.int64)
     truth_phases = (stamps_of - stamps_of[0]) / (stamps_of[-1] - stamps_of[0])
     static_phases = np.linspace(0, 1, len(static))
     out = []
     for (stamps, positions), (phase, estimated) in zip(paths, progress):
-        # the newest gripper pose received by then is the last one observed
-        i = max(k for k, (at, _) in enumerate(received) if at <= stamps[0])
+        # the newest gripper pose sent by then: the predictor cannot have seen a later one
+        i = int(np.searchsorted(sent_at, stamps[0], side='right')) - 1
+        if i < 0:
+            raise ValueError(f'a path starts at {stamps[0]} ns, before the first gripper pose '
+                             f'was sent ({sent_at[0]} ns): not one clock')
         if i >= len(truth) - 1:
             continue
         true_phase = float(truth_phases[i])

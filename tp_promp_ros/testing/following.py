@@ -41,10 +41,10 @@ def replay_followed(node, bag, paths, rate=1.0, gripper_topic='/gripper/pose',
     :class:`~tp_promp_ros.evaluation.following.Update` (the paths published while the recording
     moved).  RuntimeError if the predictor followed nothing.
     """
-    received, positions = [], []  # per gripper pose: (node clock, stamp) ns, position m
+    sent, positions = [], []  # per gripper pose: (when it was published, stamp) ns, position m
 
-    def on_gripper(msg):
-        received.append((node.get_clock().now().nanoseconds, stamp_to_ns(msg.header.stamp)))
+    def on_gripper(msg, info):
+        sent.append((info['source_timestamp'], stamp_to_ns(msg.header.stamp)))
         positions.append((msg.pose.position.x, msg.pose.position.y, msg.pose.position.z))
 
     sub = node.create_subscription(PoseStamped, gripper_topic, on_gripper, 1000)
@@ -78,4 +78,4 @@ def replay_followed(node, bag, paths, rate=1.0, gripper_topic='/gripper/pose',
     followed = [path for path, f in zip(new, is_followed) if f]
     truth = np.array(positions)
     return {'truth': truth, 'static': static, 'paths': [p for _, p in followed],
-            'updates': scored_updates(received, followed, seen, truth, static)}
+            'updates': scored_updates(sent, followed, seen, truth, static)}
