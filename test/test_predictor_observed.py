@@ -28,7 +28,7 @@ from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split
 from tp_promp_ros.nodes.inputs import TimedPoint
-from tp_promp_ros.nodes.observed import Follower, MAX_DUTY, MAX_SAMPLES
+from tp_promp_ros.nodes.observed import Follower, MAX_DUTY, MAX_SAMPLES, onset
 from tp_promp_ros.nodes.parameters import PREDICTION_BUDGET_S, PREDICTOR
 from tp_promp_ros.nodes.prediction import observed_step
 from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Scene, Settings
@@ -194,6 +194,7 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
     feed(f, [(0.0, 0.0), (0.1, 0.05)])
     clock = iter([10.0, 10.002, 20.0, 20.2])
     monkeypatch.setattr('tp_promp_ros.nodes.observed.time.perf_counter', lambda: next(clock))
+    monkeypatch.setattr('tp_promp_ros.nodes.observed.onset', lambda model, scene, d: 0.0)
 
     class Model:
         summary: dict = {}
@@ -213,10 +214,11 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
     assert not f.due(S + round(0.4 * S) - 1, SETTINGS) and f.due(S + round(0.4 * S), SETTINGS)
 
 
-def test_the_modes_ends_are_made_once_per_motion_and_model(monkeypatch):
+def test_the_modes_ends_and_onset_are_made_once_per_motion_and_model(monkeypatch):
     import tp_promp_ros.nodes.observed as observed
-    made = []
+    made, onsets = [], []
     monkeypatch.setattr(observed, 'modes_ended', lambda model, scene: made.append(scene) or model)
+    monkeypatch.setattr(observed, 'onset', lambda model, scene, d: onsets.append(d) or 0.0)
 
     class Model:
         def observe(self, scene, times, states, ended):
@@ -232,6 +234,8 @@ def test_the_modes_ends_are_made_once_per_motion_and_model(monkeypatch):
     feed(f, [(0.2, 0.05), (0.3, 0.1)])
     f.observe(other, scene, 0)
     assert len(made) == 3  # a new motion
+    # from the last sample within half observed_motion_threshold of the rest
+    assert onsets == [SETTINGS.observed_motion_threshold / 2] * 3
 
 
 def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion():
@@ -309,9 +313,13 @@ def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(
     # pose k at now + (phase_k - phase) x duration: from now to the estimated end
     assert stamps[0] == now and len(stamps) == SETTINGS.n_points
     assert stamps[-1] - now == pytest.approx((1 - seen.phase) * seen.duration * S, abs=2)
-    # the core's observation of the same samples (times from the motion start), unchanged
+    # the core's observation of the same samples, unchanged, timed from where the model's mean
+    # path is as far from its start as the first sample is from the rest (at most half
+    # observed_motion_threshold): the model's time base
     start = truth.times[1]
-    core = model.observe(test.frames, truth.times[1:n] - start, test.states[1:n])
+    since = onset(model, test.frames, SETTINGS.observed_motion_threshold / 2)
+    assert 0.02 < since < 0.2, since
+    core = model.observe(test.frames, since + truth.times[1:n] - start, test.states[1:n])
     # (stamps rounded to ns)
     assert (core.phase, core.duration) == pytest.approx((seen.phase, seen.duration), abs=1e-8)
     expected = core.model.predict(test.frames, np.linspace(core.phase, 1, 100))[0][:, :3]
@@ -327,3 +335,16 @@ def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(
     pulled = path_to_arrays(deserialize_message(observed_step(
         seen, test.frames, now, via, [], SETTINGS, 'world')[0].path, Path))[1]
     assert np.linalg.norm(pulled[k] - goal) < 0.025 < 0.049 < np.linalg.norm(positions[k] - goal)
+
+
+def test_the_onset_is_where_the_models_mean_path_leaves_its_start(recorded):
+    model, test = recorded
+    for distance in (0.005, 0.02):
+        since = onset(model, test.frames, distance)
+        z = np.linspace(0.0, since / model.duration + 0.02, 50)
+        gone = np.linalg.norm(model.predict(test.frames, z)[0][:, :3] - model.predict(
+            test.frames, [0.0])[0][0, :3], axis=1)
+        # first that far at the onset's phase, to the grid's resolution (101 phases)
+        assert np.interp(since / model.duration, z, gone) == pytest.approx(distance, rel=0.05)
+        assert gone[z < since / model.duration].max() <= distance * 1.05
+    assert onset(model, test.frames, 10.0) == 0.0  # never that far

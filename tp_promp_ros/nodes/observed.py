@@ -18,21 +18,22 @@ The predictor's observed gripper: motion start and rest, the samples, re-estimat
 :class:`Follower` takes the gripper poses of ``observed_topic`` (each already read and checked
 by :func:`.scene.read_pose`: fixed frame, finite, unit quaternion) in stamp order.  At rest it
 waits until the gripper is more than ``observed_motion_threshold`` m from where it rested; the
-motion then started at the newest earlier sample within half that distance of the rest
-position (the last one still at rest), and every sample from there on is observed, its time
-the stamp difference (s).  The motion ends when the gripper has stayed within the threshold of
-its newest position for ``observed_rest_time`` s of stamps, when an object moves (the scene
-the motion was observed in changed: beyond ``min_motion`` / ``min_rotation`` and 4 times the
+motion then started at the newest earlier sample within half that distance of the rest position
+(the last one still at rest), and every sample from there on is observed, its time the stamp
+difference (s) plus the model's :func:`onset` (where its mean path is as far from its start:
+the model's time base).  The motion ends when the gripper has stayed within the threshold of
+its newest position for ``observed_rest_time`` s of stamps, when an object moves (the scene the
+motion was observed in changed: beyond ``min_motion`` / ``min_rotation`` and 4 times the
 object's jitter, measured on its stream) or when no gripper pose came for ``pose_timeout`` s
-(:meth:`Follower.left`).  A pose stamped as the previous one (to ``STAMP_TOLERANCE``) is
-merged with it into their mean, as the bag reader merges repeated stamps
+(:meth:`Follower.left`).  A pose stamped as the previous one (to ``STAMP_TOLERANCE``) is merged
+with it into their mean, as the bag reader merges repeated stamps
 (:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`).  A pose faster than
-``observed_max_speed`` from the previous one is a jump and refused, a stamp before the
-previous one too; a stamp more than ``observed_rest_time`` back starts over (a replay
-restarting), and so do jumps that agree with each other (none faster than
-``observed_max_speed`` from the one before) for ``observed_rest_time`` s of stamps: the pose
-they jumped from was the outlier (a first pose far off, a marker swapped), or the tracker
-found the gripper elsewhere, and refusing them all would stop the following for good.
+``observed_max_speed`` from the previous one is a jump and refused, a stamp before the previous
+one too; a stamp more than ``observed_rest_time`` back starts over (a replay restarting), and
+so do jumps that agree with each other (none faster than ``observed_max_speed`` from the one
+before) for ``observed_rest_time`` s of stamps: the pose they jumped from was the outlier (a
+first pose far off, a marker swapped), or the tracker found the gripper elsewhere, and refusing
+them all would stop the following for good.
 
 Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion, in
 the object poses of its first re-estimation) is rate limited: at most ``observed_rate`` per
@@ -63,6 +64,8 @@ MAX_DUTY = 0.5
 #: memory, its samples still even in time; ``observe`` uses at most 16 (``MAX_OBSERVED``),
 #: evenly spaced and no denser than the training demos, anyway.
 MAX_SAMPLES = 1000
+#: Phases the model's mean path is read at to find its onset (:func:`onset`).
+ONSET_PHASES = 101
 
 
 def _jump(pose: ObjectPose, stamp_ns: int, before: ObjectPose, settings: Settings,
@@ -73,6 +76,27 @@ def _jump(pose: ObjectPose, stamp_ns: int, before: ObjectPose, settings: Setting
         return None
     return BadPose('jump', f'gripper: moved at {speed:.2f} m/s since {what}, over '
                            f'observed_max_speed {settings.observed_max_speed} m/s; ignored')
+
+
+def onset(model, scene: Dict[str, RigidTransform], distance: float) -> float:
+    """
+    Return when the model's mean path in ``scene`` is ``distance`` m from its start (s).
+
+    The time from the model's phase 0 at its duration, read linearly between
+    :data:`ONSET_PHASES` phases; 0 if the path never goes that far.  Why: a followed motion
+    starts at its last sample within ``distance`` of the rest (half
+    ``observed_motion_threshold``), while the model's phase 0 is its demos' first samples,
+    which may lie before the gripper left (a recording's short leading rest, which the learner
+    keeps); timed from here, the motion's samples are on the model's time base.
+    """
+    phases = np.linspace(0.0, 1.0, ONSET_PHASES)
+    mean, _ = model.predict(scene, phases)
+    gone = np.linalg.norm(mean[:, :3] - mean[0, :3], axis=1)
+    beyond = np.flatnonzero(gone > distance)
+    if not len(beyond):
+        return 0.0
+    k = beyond[0]  # >= 1: the path's start is 0 m from itself
+    return float(np.interp(distance, gone[k - 1:k + 1], phases[k - 1:k + 1]) * model.duration)
 
 
 class Follower:
@@ -97,7 +121,9 @@ class Follower:
         self.samples: List[ObjectPose] = []
         self.moving = False
         self.scene: Optional[Dict[str, ObjectPose]] = None
-        self.ended: Optional[tuple] = None  # (model, its modes_ended in the motion's scene)
+        # (model, its modes_ended and onset in the motion's scene)
+        self.of_model: Optional[tuple] = None
+        self.left_within = 0.0  # m: the motion started at its last sample this near the rest
         self.cost_s = self.begun = 0.0  # s; perf_counter at the last observe
         self.spacing_ns = 0  # kept samples' spacing while moving (MAX_SAMPLES)
         self.rate = RateLimit()
@@ -153,7 +179,7 @@ class Follower:
             still = [i for i, s in enumerate(self.samples[:-1])
                      if math.dist(s.position, rest.position) <= threshold / 2]
             self.samples, self.moving = self.samples[still[-1] if still else 0:], True
-            self.spacing_ns = 0
+            self.spacing_ns, self.left_within = 0, threshold / 2
             return 'started'
         if len(self.samples) > MAX_SAMPLES:
             self.samples = self.samples[:-1:2] + self.samples[-1:]
@@ -200,7 +226,7 @@ class Follower:
         return False
 
     def times_states(self) -> tuple:
-        """Return the motion's sample times (n,) s from its start and states (n, 7)."""
+        """Return the motion's sample times (n,) s from its first and states (n, 7)."""
         start = self.samples[0].stamp_ns
         times = np.array([(s.stamp_ns - start) / 1e9 for s in self.samples])
         return times, np.array([s.position + s.quaternion for s in self.samples])
@@ -255,6 +281,9 @@ class Follower:
         """
         Re-estimate: ``model.observe`` on the motion's samples in the motion's scene.
 
+        The samples timed from the model's :func:`onset`, made with the static end (O4) once
+        per motion and model.
+
         ``poses``: the model's object poses now; the first re-estimation of a motion takes them
         as its scene (:meth:`transforms`, the scene of :meth:`left`), which every later one
         keeps: the objects' jitter then does not move the goal from update to update, and a
@@ -264,11 +293,14 @@ class Follower:
         self.rate.mark(now_ns)
         self.begun = time.perf_counter()
         if self.scene is None:
-            self.scene, self.ended = dict(poses), None
+            self.scene, self.of_model = dict(poses), None
         scene = self.transforms()
-        if self.ended is None or self.ended[0] is not model:  # once per motion and model
-            self.ended = model, modes_ended(model, scene)
-        return model.observe(scene, *self.times_states(), ended=self.ended[1])
+        if self.of_model is None or self.of_model[0] is not model:  # once per motion and model
+            self.of_model = model, modes_ended(model, scene), onset(model, scene,
+                                                                    self.left_within)
+        _, ended, since = self.of_model
+        times, states = self.times_states()
+        return model.observe(scene, since + times, states, ended=ended)
 
     def transforms(self) -> Dict[str, RigidTransform]:
         """Return the scene the motion is observed in, object -> pose (set by :meth:`observe`)."""
