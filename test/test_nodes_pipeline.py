@@ -48,15 +48,17 @@ def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
     assert out.returncode == 0, out.stdout + out.stderr
     assert 'learner: 7 demo bags' in out.stdout and '(demo_7 held out)' in out.stdout
     assert 'predictor: 5 paths for 5 replayed scenes' in out.stdout
-    # the held-out demo followed, its phase within 0.1: near 30 % nearer its recorded rest than
-    # the scene alone (at rate 4, n_rbf 8: 44.7 against 55.9 mm, 3 runs), near 60 % about as
-    # near (15.2 - 15.7 against 16.4 - 17.1 mm, the update then depending on the timing)
+    # the held-out demo followed: near 30 % nearer its recorded rest than the scene alone (at
+    # rate 4, n_rbf 8: 44.7 - 44.9 against 55.9 - 56.1 mm, 3 runs), near 60 % about as near
+    # (15.2 - 15.7 against 15.9 - 17.1 mm, the update then depending on the timing); the phase
+    # within 0.04 (0.016 - 0.024 at every update; timed from the follower's start instead of
+    # the model's onset, 0.042 - 0.065 before 60 %)
     follow = re.findall(r'at (\d+) % the rest ([\d.]+) mm off \(the scene alone ([\d.]+) mm\), '
                         r'the phase ([\d.]+) off', out.stdout)
     assert len(follow) == 2, out.stdout
     for (at, rest, alone, phase), want, most in zip(follow, (30, 60), (0.9, 1.1)):
         assert abs(int(at) - want) <= 10 and float(rest) < most * float(alone), out.stdout
-        assert float(phase) < 0.1, out.stdout
+        assert float(phase) < 0.04, out.stdout
     end_mm = float(re.search(r'plan ends ([\d.]+) mm from it', out.stdout).group(1))
     # the plan goes most of the way to the goal (std 3 mm, a compromise with the model's own spread
     # there)
