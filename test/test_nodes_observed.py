@@ -114,16 +114,17 @@ def test_replayed_motion_is_followed_closer_than_the_scene_alone(recorded, launc
     text = '\n'.join(' '.join(f'{v:.3f}' for v in r) for r in rows)
     late = rows[:, 0] >= 0.3
     assert late.sum() >= 5, text
-    # measured: the rest 0.60 - 0.64x the scene-only path's error in the first 12 % of the
-    # motion; past 30 %, over 10 runs of this tree and the one before, median 0.21 - 0.24x and
-    # at most 0.31 - 0.61x: the most from one sample near 65 % that an update reaches in some
-    # runs only (when, the replay's timing decides, under load too); the end 28 - 84 mm off
-    # against the scene-only 157 mm; the phase 0.006 - 0.075 off (the duration from the
-    # training durations: 2.24 s, truly 2.07 s)
+    # measured: the rest 0.57 - 0.71x the scene-only path's error in the first 12 % of the
+    # motion; past 30 %, over 10 runs of earlier trees and 2 of this one, median 0.21 - 0.24x
+    # and at most 0.31 - 0.61x: the most from one sample near 65 - 77 % that an update reaches
+    # in some runs only (when, the replay's timing decides, under load too); the end 5 - 84 mm
+    # off against the scene-only 157 mm; the phase past 30 % 0.002 - 0.027 off, median 0.011
+    # (timed from the follower's start instead of the model's onset 0.011 - 0.043, median
+    # 0.028)
     assert np.median(rows[late, 1]) < 0.45 and rows[late, 1].max() < 0.75, text
     assert np.median(rows[late, 1]) < rows[0, 1] < 1.0, text  # closer as the motion unfolds
     assert np.all(rows[:, 2] <= rows[:, 3] + 0.005), text
-    assert np.median(rows[late, 4]) < 0.1, text
+    assert np.median(rows[late, 4]) < 0.05, text
 
 
 def publish_scene(node, test):
