@@ -604,8 +604,9 @@ PREDICTOR = {
     'observed_motion_threshold': Spec(
         0.01,
         'm',
-        'The observed gripper moves once this far from where it rested, and rests again once '
-        'within it of one position for observed_rest_time.',
+        'The observed gripper moves once this far from where it rested (the motion timed from '
+        "its last pose within half of it, at the model's onset), and rests again once within it "
+        'of one position for observed_rest_time.',
         low=0.0,
         above=True,
         high=MAX_COORDINATE_M,
