@@ -314,8 +314,8 @@ def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(
     assert stamps[0] == now and len(stamps) == SETTINGS.n_points
     assert stamps[-1] - now == pytest.approx((1 - seen.phase) * seen.duration * S, abs=2)
     # the core's observation of the same samples, unchanged, timed from where the model's mean
-    # path is as far from its start as the first sample is from the rest (at most half
-    # observed_motion_threshold): the model's time base
+    # path is half observed_motion_threshold from its start (the follower's first sample is
+    # the last one within that of the rest): the model's time base
     start = truth.times[1]
     since = onset(model, test.frames, SETTINGS.observed_motion_threshold / 2)
     assert 0.02 < since < 0.2, since
