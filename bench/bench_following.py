@@ -91,6 +91,7 @@ def main():
     from tp_promp_ros.core.tppromp import TPProMP
     from tp_promp_ros.datasets.sample_bags import DEMO_BAGS, GRIPPER_TOPIC, OBJECT_TOPICS
     from tp_promp_ros.nodes.training import TrainingConfig, train
+    from tp_promp_ros.testing.following import bags_but
 
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--bags', type=Path, default=DEMO_BAGS)
@@ -105,11 +106,7 @@ def main():
     node_rows, core = [], []
     try:
         for held in bags:
-            train_dir = out / held.name / 'bags'
-            train_dir.mkdir(parents=True, exist_ok=True)
-            for b in bags:
-                if b != held and not (train_dir / b.name).exists():
-                    (train_dir / b.name).symlink_to(b.resolve())
+            train_dir = bags_but(bags, held, out / held.name / 'bags')
             model_path = out / held.name / 'model.npz'
             train(TrainingConfig(bag_path=str(train_dir), model_path=str(model_path)))
             model = load_model(model_path, TPProMP)

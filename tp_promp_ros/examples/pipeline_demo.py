@@ -70,22 +70,10 @@ def parse_args(argv):
     return ap.parse_args(argv)
 
 
-def training_bags(out):
-    """Return OUT/training_bags: links to every sample demo bag but HELD_OUT."""
-    from tp_promp_ros.datasets.sample_bags import DEMO_BAGS
-
-    folder = out / 'training_bags'
-    folder.mkdir(parents=True, exist_ok=True)
-    for bag in sorted(DEMO_BAGS.iterdir()):
-        link = folder / bag.name
-        if bag.name != HELD_OUT and not link.is_symlink():
-            link.symlink_to(bag)
-    return folder.resolve()
-
-
 def run_pipeline(args, node):
     """Step 1-5 with ``node`` (an rclpy node) as the client; a dict of what came out."""
     from msg_adapters.arrays import path_to_arrays
+    from msg_adapters.bags import find_bags
     from msg_adapters.ros import pose_stamped_msg
     from nav_msgs.msg import Path as PathMsg
     from nav_msgs.srv import GetPlan
@@ -95,14 +83,16 @@ def run_pipeline(args, node):
     from tp_promp_ros.testing.client import call
     from tp_promp_ros.testing.client import Collector
     from tp_promp_ros.testing.client import spin_until
+    from tp_promp_ros.testing.following import bags_but
     from tp_promp_ros.testing.following import replay_followed
     from tp_promp_ros.testing.launch import NodeProcess
     from tp_promp_ros.testing.launch import start_node
 
     model = (args.out / 'model.npz').resolve()
+    training = bags_but(find_bags(DEMO_BAGS), DEMO_BAGS / HELD_OUT, args.out / 'training_bags')
     learner_args = [
         '-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '--params-file',
-        str(config_file('learner.yaml')), '-p', f'bag_path:={training_bags(args.out)}', '-p',
+        str(config_file('learner.yaml')), '-p', f'bag_path:={training}', '-p',
         f'model_path:={model}'
     ]
     if args.n_rbf is not None:

@@ -15,8 +15,8 @@
 """
 A recorded demo replayed into a following predictor, and what it published meanwhile.
 
-Used by the pipeline demo and ``bench/bench_following.py``; the scoring is
-:mod:`tp_promp_ros.evaluation.following`'s.
+Used by the pipeline demo and ``bench/bench_following.py`` (which also train on the other demo
+bags, :func:`bags_but`); the scoring is :mod:`tp_promp_ros.evaluation.following`'s.
 """
 
 from geometry_msgs.msg import PoseStamped
@@ -27,6 +27,16 @@ from tp_promp_ros.evaluation.following import scored_updates
 
 from .client import Collector, latched_reader, spin_for, spin_until
 from .launch import NodeProcess
+
+
+def bags_but(bags, held_out, folder):
+    """Return ``folder`` (resolved), made, with a link to each of ``bags`` but ``held_out``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for bag in bags:
+        link = folder / bag.name
+        if bag.name != held_out.name and not link.is_symlink():
+            link.symlink_to(bag.resolve())
+    return folder.resolve()
 
 
 def replay_followed(node, bag, paths, rate=1.0, gripper_topic='/gripper/pose',
