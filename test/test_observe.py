@@ -140,7 +140,12 @@ def test_the_joint_density_is_computed_only_where_it_is_read(reaches, model, mon
                   'mode_evidence': evidence}
         lazy = with_summary(fitted, **{TRUST_KEY: stored})
         shapes.clear()
-        seen = lazy.observe(test.frames, times, states)
+        # the caller's own arrays and scene, changed after the call, are not what is read
+        t, y, scene = times.copy(), states.copy(), dict(test.frames)
+        seen = lazy.observe(scene, t, y)
+        t *= 2.0
+        y += 0.5
+        scene['a'] = scene['b']
         assert shapes == [(N_DURATIONS, 1)]  # the latest sample's densities alone
         grid, log_prior, loglik, latest = duration_terms(lazy, test.frames, times, states)
         T, weights, total = duration_estimate(lazy, grid, log_prior, loglik)
@@ -174,6 +179,25 @@ def test_of_many_demos_at_most_max_held_out_are_held_out_evenly_spread(reaches, 
     fits.clear()
     calibrate_observation(model, train, fit)  # MAX_HELD_OUT = 10: every one of 5
     assert len(fits) == 5
+
+
+def test_the_calibrations_candidates_are_checked_before_any_fit(reaches, model):
+    train, _ = reaches
+
+    def fit(demos):
+        raise AssertionError('fit before the arguments were checked')
+
+    for argument, message in [
+            ({'max_held_out': 1}, r'max_held_out must be an int >= 2 \(the paired standard '
+                                  r'errors need two demos\), got 1'),
+            ({'fractions': ()}, r'fractions must be a non-empty sequence of numbers in \(0, 1\), '
+                                r'got \[\]'),
+            ({'fractions': (0.3, 1.0)}, r'fractions must be .* got \[0.3, 1.0\]'),
+            ({'rates': ()}, r'rates must be a non-empty sequence of numbers in \[0, 1\]'),
+            ({'scales': (4.0, 0.0)}, 'scales must be a non-empty sequence of finite numbers > 0'),
+            ({'sample_counts': (None, 0)}, r'sample_counts must be .* of None \(all\) or ints')]:
+        with pytest.raises(TPProMPError, match=f'calibrate_observation: {message}'):
+            calibrate_observation(model, train, fit, **argument)
 
 
 def test_logsumexp_is_scipys():
@@ -253,6 +277,19 @@ def test_conditioning_on_the_samples_is_conditioning_on_their_via_points(reaches
         for c, r in zip(fast.components, reference.components):
             assert np.allclose(c.mean, r.mean, rtol=1e-12, atol=1e-12)
             assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
+        if seven:  # a 7-D model given positions alone: their via-points alone
+            fast = conditioned_on(model, seen.frames, phases, states[:, :3], Trust(4.0, False),
+                                  seen.duration, model.mixture_weights)
+            reference = model.condition(seen.frames, [ViaPoint(v.phase, v.position, std=std)
+                                                      for v in vias])
+            for c, r in zip(fast.components, reference.components):
+                assert np.allclose(c.mean, r.mean, rtol=1e-12, atol=1e-12)
+                assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
+            with_q, without = (model.observe(seen.frames, times, y)
+                               for y in (states, states[:, :3]))
+            assert (with_q.phase, with_q.duration) == (without.phase, without.duration)
+            assert not np.allclose(with_q.model.components[0].mean,
+                                   without.model.components[0].mean, atol=1e-6)
 
 
 def test_the_last_sample_alone_is_its_one_via_point(reaches, model):
@@ -464,13 +501,37 @@ def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):
 
 def test_bad_observations_are_refused(model, reaches):
     frames = reaches[1].frames
-    good = np.zeros((3, 3))
-    for times, states in [([0.0, 0.1], good), ([0.0, np.nan, 0.2], good),
-                          ([0.2, 0.1, 0.3], good), ([0.0, 0.1, 0.2], np.zeros((3, 4)))]:
-        with pytest.raises(TPProMPError):
-            model.observe(frames, times, states)
-    with pytest.raises(TPProMPError):
-        model.observe(frames, [0.0, 0.5, 1.0], good, duration=0.5)
+    good, t = np.zeros((3, 3)), [0.0, 0.1, 0.2]
+    unit = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
+    seven = TPProMP.fit([turning(d) for d in reaches[0]])
+    for fitted, times, states, message in [
+            (model, [0.0, 0.1], good, r'expected times \(n,\) and states \(n, 3\) or \(n, 7\)'),
+            (model, t, np.zeros((3, 4)), r'got \(3,\) and \(3, 4\)'),
+            (model, [0.0, np.nan, 0.2], good, 'times not finite at sample 1'),
+            (model, t, [[0, 0, 0], [0, 0, 0], [0, np.inf, 0]], 'states not finite at sample 2'),
+            (model, [0.2, 0.1, 0.3], good, r'non-decreasing and >= 0; got 0.1 s at sample 1 '
+                                           r'after 0.2 s'),
+            (model, [-0.1, 0.1, 0.3], good, 'got -0.1 s at sample 0'),
+            (model, t, good + [0.0, 2e6, 0.0], r'states: 2e\+06 m lies outside the accepted'),
+            (seven, t, np.hstack([good, unit * [[1], [0], [1]]]),
+             r'quaternion at sample 1 has norm 0, expected 1 \(x, y, z, w\)'),
+            (seven, t, np.hstack([good, unit * 1e200]), 'quaternion at sample 0 has norm inf')]:
+        with pytest.raises(TPProMPError, match=f'observe: .*{message}'):
+            fitted.observe(frames, times, states)
+    for duration in (0.5, 0.0, np.nan, '2'):
+        with pytest.raises(TPProMPError, match=r'duration must be a finite number of seconds > 0 '
+                                               r'and at least the last time 1 s, got'):
+            model.observe(frames, [0.0, 0.5, 1.0], good, duration=duration)
+    for trust, message in [('none', "trust must be 'calibrated', None"),
+                           (1.0, "trust must be 'calibrated'")]:
+        with pytest.raises(TPProMPError, match=message):
+            model.observe(frames, t, good, trust=trust)
+    for scale, samples, message in [(-1.0, None, 'scale must be a finite number > 0'),
+                                    (np.nan, None, 'scale must be'),
+                                    (16.0, 0, 'samples must be None'),
+                                    (16.0, -3, 'samples must be None')]:
+        with pytest.raises(TPProMPError, match=f'Trust: {message}'):
+            Trust(scale, True, samples)
     # the motion's first sample alone: phase 0, the prior's duration
     start = model.observe(frames, [0.0], reaches[1].states[:1])
     assert start.phase == 0.0 and 1.6 < start.duration < 3.2

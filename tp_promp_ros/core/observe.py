@@ -113,7 +113,7 @@ from typing import Any, Callable, cast, Mapping, Sequence, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .demos import Demo, states_at
+from .demos import check_position, Demo, states_at
 from .errors import TPProMPError
 from .frames import RigidTransform
 from .fusion import gain_step
@@ -188,14 +188,44 @@ class Trust:
     keep_end: bool
     samples: int | None = None
 
+    def __post_init__(self) -> None:
+        """Refuse a scale that is not a positive number or a sample count below 1."""
+        scale, samples = _real(self.scale), self.samples
+        if scale is None or not (math.isfinite(scale) and scale > 0):
+            raise TPProMPError(f'Trust: scale must be a finite number > 0, got {self.scale!r}')
+        if samples is not None and not (_integer(samples) and samples >= 1):
+            raise TPProMPError(f'Trust: samples must be None (all) or an int >= 1, got '
+                               f'{samples!r}')
+
     def label(self) -> str:
         """Return e.g. 's=16, end kept, last 1'."""
         last = '' if self.samples is None else f', last {self.samples}'
         return f"s={self.scale:g}{', end kept' if self.keep_end else ''}{last}"
 
 
+def _real(value: object) -> float | None:
+    """Return ``value`` as a float if it is a real number (not a bool), else None."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        return float(value)
+    return None
+
+
+def _integer(value: object) -> bool:
+    """Tell whether ``value`` is an integer (not a bool)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
 #: The trust of a model never calibrated: the observation counted once, the end kept.
 DEFAULT_TRUST = Trust(1.0, True)
+
+
+def checked_trust(trust: Trust | None | str) -> Trust | None | str:
+    """Return :func:`observe`'s ``trust``, or raise TPProMPError saying what it may be."""
+    if trust is None or isinstance(trust, Trust) or (isinstance(trust, str)
+                                                     and trust == 'calibrated'):
+        return trust
+    raise TPProMPError(f"observe: trust must be 'calibrated', None (no conditioning) or a "
+                       f'Trust, got {trust!r}')
 
 
 @dataclass(frozen=True)
@@ -241,25 +271,40 @@ class Observation:
 
 
 def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.ndarray, ...]:
-    """Return times (n,) and states (n, 3 or 7), checked and thinned (:data:`MAX_OBSERVED`)."""
-    t = np.asarray(times, dtype=float).reshape(-1)
-    y = np.asarray(states, dtype=float)
+    """
+    Return times (n,) and states (n, 3 or 7), checked, copied and thinned (:data:`MAX_OBSERVED`).
+
+    Copies: an Observation reads them again when its log-likelihood is first read.  States
+    (n, 3) of a 7-D model are positions alone (conditioned on as such); quaternions must be
+    unit, as a demo's (to 1e-2), and are normalised.
+    """
+    t = np.array(times, dtype=float).reshape(-1)
+    y = np.array(states, dtype=float)
     if y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7) or not len(t):
         raise TPProMPError(
             f'observe: expected times (n,) and states (n, 3) or (n, 7) with n >= 1, got '
             f'{t.shape} and {y.shape}'
         )
-    if not (np.isfinite(t).all() and np.isfinite(y).all()):
-        raise TPProMPError('observe: times and states must be finite')
-    if t[0] < 0 or np.any(np.diff(t) < 0):
-        raise TPProMPError(
-            'observe: times must be seconds from the motion start, non-decreasing and >= 0; '
-            f'got {t[0]:.6g} .. {t[-1]:.6g}'
-        )
+    for what, values in (('times', t), ('states', y)):
+        bad = ~np.isfinite(values.reshape(len(t), -1)).all(axis=1)
+        if bad.any():
+            raise TPProMPError(f'observe: {what} not finite at sample {int(np.argmax(bad))}')
+    back = np.flatnonzero(np.diff(t) < 0)
+    if t[0] < 0 or len(back):
+        where = (f'{t[0]:.9g} s at sample 0' if t[0] < 0 else
+                 f'{t[back[0] + 1]:.9g} s at sample {back[0] + 1} after {t[back[0]]:.9g} s')
+        raise TPProMPError('observe: times must be seconds from the motion start, '
+                           f'non-decreasing and >= 0; got {where}')
+    check_position(y[:, :3], 'observe: states')
     y = y[:, :model.dim]  # a position-only model uses the positions
     if y.shape[1] == 7:
-        y = y.copy()
-        y[:, 3:] /= np.linalg.norm(y[:, 3:], axis=1, keepdims=True)
+        with np.errstate(over='ignore'):  # an overflowing norm is refused below
+            norms = np.linalg.norm(y[:, 3:], axis=1)
+        worst = int(np.argmax(np.abs(norms - 1.0)))
+        if not abs(norms[worst] - 1.0) <= 1e-2:
+            raise TPProMPError(f'observe: states: quaternion at sample {worst} has norm '
+                               f'{norms[worst]:.4g}, expected 1 (x, y, z, w)')
+        y[:, 3:] /= norms[:, None]
     period = model.summary.get('sample_period_s')
     kept = MAX_OBSERVED if not period else min(MAX_OBSERVED, max(2, round(t[-1] / period) + 1))
     if len(t) > kept:
@@ -529,8 +574,9 @@ def observe(
     times : array_like, shape (n,)
         Seconds from the motion start of the observed samples, non-decreasing.
     states : array_like, shape (n, 3) or (n, 7)
-        The observed gripper positions (m), optionally with quaternions (x, y, z, w) for a 7-D
-        model (a 3-D model uses the positions only).
+        The observed gripper positions (m), optionally with unit quaternions (x, y, z, w) for
+        a 7-D model (a 3-D model uses the positions only; a 7-D one given positions alone is
+        conditioned on them alone).
     duration : float, optional
         The motion's duration (s), used as given; default: estimated (eq. O1).
     trust : Trust, None or 'calibrated'
@@ -551,6 +597,8 @@ def observe(
 
     """
     t, y = _checked(model, times, states)
+    trust = checked_trust(trust)
+    object_poses = dict(object_poses)  # the log-likelihood, if read later, reads this scene
     stored = model.summary.get(TRUST_KEY, {})
     by_latest = stored.get('mode_evidence', MODE_EVIDENCE[0]) == 'latest'
     rate = stored.get('duration_rate', 1.0) if duration is None else 0.0  # a given one: rate moot
@@ -600,12 +648,13 @@ def candidate_durations(
     """Return :func:`duration_grid`, or a given duration (checked) as the only candidate."""
     if duration is None:
         return duration_grid(model, t_last)
-    if not (math.isfinite(duration) and duration >= t_last and duration > 0):
+    given = _real(duration)
+    if given is None or not (math.isfinite(given) and given > 0 and given >= t_last):
         raise TPProMPError(
-            f'observe: duration must be finite and at least the last time {t_last:.6g} s, '
-            f'got {duration}'
+            f'observe: duration must be a finite number of seconds > 0 and at least the last '
+            f'time {t_last:.6g} s, got {duration!r}'
         )
-    return np.array([float(duration)]), np.zeros(1)
+    return np.array([given]), np.zeros(1)
 
 
 def duration_terms(
@@ -829,7 +878,11 @@ def conditioned_on(
         variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
         latest = slice(None if trust.samples is None else -trust.samples, None)
         covs = np.broadcast_to(np.diag(variances), (len(phases[latest]), model.dim, model.dim))
-        updates, _ = model.state_updates(object_poses, phases[latest], states[latest], covs)
+        states, masks = states[latest], None
+        if states.shape[1] < model.dim:  # positions alone of a 7-D model: those conditioned on
+            states = np.hstack([states, np.tile([0.0, 0.0, 0.0, 1.0], (len(states), 1))])
+            masks = np.broadcast_to(np.arange(model.dim) < 3, states.shape)
+        updates, _ = model.state_updates(object_poses, phases[latest], states, covs, masks)
         if trust.keep_end:
             updates = [end_kept(c, u) for c, u in zip(components, updates)]
         components = tuple(c.updated(u) for c, u in zip(components, updates))
@@ -1005,6 +1058,21 @@ def calibrate_observation(
     demos = list(demos)
     if len(demos) < 3:
         raise TPProMPError(f'calibrate_observation: needs 3 or more demos, got {len(demos)}')
+    for what, values, rule, valid in (
+            ('scales', scales, 'finite numbers > 0',
+             lambda s: (v := _real(s)) is not None and 0 < v < math.inf),
+            ('fractions', fractions, 'numbers in (0, 1)',
+             lambda f: (v := _real(f)) is not None and 0 < v < 1),
+            ('rates', rates, 'numbers in [0, 1]',
+             lambda r: (v := _real(r)) is not None and 0 <= v <= 1),
+            ('sample_counts', sample_counts, 'None (all) or ints >= 1',
+             lambda k: k is None or (_integer(k) and k >= 1))):
+        if not len(values) or not all(valid(v) for v in values):
+            raise TPProMPError(f'calibrate_observation: {what} must be a non-empty sequence '
+                               f'of {rule}, got {list(values)!r}')
+    if not (_integer(max_held_out) and max_held_out >= 2):
+        raise TPProMPError('calibrate_observation: max_held_out must be an int >= 2 (the '
+                           f'paired standard errors need two demos), got {max_held_out!r}')
     if fit is None:
         def fit(train: list[Demo]) -> TPProMP:
             return type(model).fit(train, model.basis, n_components=model.n_components,
