@@ -65,23 +65,35 @@ def test_motion_starts_beyond_the_threshold_from_the_last_sample_still_at_rest()
     rest = [(0.1 * i, 0.003 * (-1) ** i) for i in range(10)]
     motion = [(1.0 + 0.1 * i, 0.01 * i) for i in range(1, 3)]
     events = feed(f, rest + motion)
-    # from the rest's first sample (x 0.003) 0.007 m at t = 1.1 s is not beyond; 0.017 m is
+    # the rest position: the oldest pose of the last observed_rest_time 0.3 s; at t = 1.1 s
+    # that of t = 0.8 s (x 0.003), 0.007 m off, not beyond; at t = 1.2 s that of t = 0.9 s
+    # (x -0.003), 0.023 m off
     assert events == [(11, 'started')] and f.moving
-    # the start: the newest earlier sample within 5 mm of the rest position, t = 0.8 s (x 0.003;
-    # t = 0.9 s, x -0.003, is 6 mm off)
+    # the start: the newest earlier sample within 5 mm of the rest position, t = 0.9 s itself
+    # (t = 1.1 s, x 0.01, is 13 mm off)
     times, states = f.times_states()
-    assert f.samples[0].stamp_ns == round(0.8 * S)
-    assert np.allclose(times, [0.0, 0.1, 0.3, 0.4]) and states.shape == (4, 7)
-    assert np.allclose(states[:, 0], [0.003, -0.003, 0.01, 0.02]) and np.allclose(states[:, 3:], Q)
+    assert f.samples[0].stamp_ns == round(0.9 * S)
+    assert np.allclose(times, [0.0, 0.2, 0.3]) and states.shape == (3, 7)
+    assert np.allclose(states[:, 0], [-0.003, 0.01, 0.02]) and np.allclose(states[:, 3:], Q)
     feed(f, [(1.6, 0.06)])
-    assert len(f.samples) == 5 and f.times_states()[0][-1] == pytest.approx(0.8)
+    assert len(f.samples) == 4 and f.times_states()[0][-1] == pytest.approx(0.7)
 
 
-def test_at_rest_only_the_rest_start_and_the_last_rest_time_are_kept():
+def test_a_rest_that_crept_starts_its_motion_from_where_it_crept_to():
+    f = Follower()
+    # at rest at 0 for 2 s, nudged 7 mm (within the 10 mm threshold), held 1 s, then away
+    rest = [(0.01 * i, 0.0 if i < 200 else 0.007) for i in range(300)]
+    events = feed(f, rest + [(3.0 + 0.01 * i, 0.007 + 0.006 * i) for i in range(1, 4)])
+    assert events == [(301, 'started')]  # 12 mm from the crept rest (6 mm: not yet)
+    # from the last pose at the crept rest, not from the rest's first (3 s before)
+    assert f.samples[0].stamp_ns == round(2.99 * S) and f.samples[0].position[0] == 0.007
+
+
+def test_at_rest_only_the_last_rest_time_is_kept():
     f = Follower()
     assert feed(f, [(0.01 * i, 0.0) for i in range(200)]) == []
     kept = [s.stamp_ns / S for s in f.samples]
-    assert kept[0] == 0.0 and kept[1] == pytest.approx(1.99 - 0.3) and len(kept) == 32
+    assert kept[0] == pytest.approx(1.99 - 0.3) and kept[-1] == 1.99 and len(kept) == 31
 
 
 def test_the_motion_rests_again_after_rest_time_within_the_threshold():
@@ -119,8 +131,8 @@ def test_jumps_and_stamps_out_of_order_are_refused_and_change_nothing():
     with pytest.raises(BadPose, match=r'stamp -0.050 s from the previous one, before it'):
         f.add(pose(0.05, 0.05), SETTINGS)
     assert f.samples == before and f.moving
-    # a slower move after a gap is no jump
-    assert f.add(pose(1.0, 1.05), SETTINGS) is None and len(f.samples) == 3
+    # a slower move after a gap is no jump (slower from the last kept pose than from the jump)
+    assert f.add(pose(1.0, -1.0), SETTINGS) is None and len(f.samples) == 3
     # a stamp 0.3 s or more back (a replay restarting) starts over
     assert f.add(pose(0.5, 0.0), SETTINGS) == 'restarted (a stamp 0.50 s back)'
     assert not f.moving and [s.stamp_ns for s in f.samples] == [] and f.scene is None
@@ -166,6 +178,47 @@ def test_a_short_glitch_is_refused_and_the_motion_goes_on():
     assert refused(f, [(0.4, 2.2), (0.5, 2.25), (0.6, 0.3)]) == [0, 1]
     assert f.moving and f.jumped is None
     assert np.allclose(f.times_states()[1][:, 0], [0.0, 0.05, 0.1, 0.15, 0.3])
+
+
+def test_a_glitch_stays_refused_as_the_time_since_the_last_kept_pose_grows():
+    f = Follower()
+    feed(f, [(0.02 * i, 0.01 * i) for i in range(6)])  # moving at 0.5 m/s, the last at 0.1 s
+    # 0.2 m off for 0.1 s: from the last kept pose 10.5, 5.5, then 3.8, 3.0, 2.5 m/s as the
+    # gap grows (no jump from it), but 0.5 m/s from the newest refused one
+    messages = []
+    for t, x in [(0.1 + 0.02 * i, 0.25 + 0.01 * i) for i in range(1, 6)]:
+        with pytest.raises(BadPose) as refusal:
+            f.add(pose(t, x), SETTINGS)
+        messages.append(str(refusal.value))
+    assert all(m.startswith('gripper: moved at') for m in messages[:2])
+    assert messages[2:] == [
+        f'gripper: continues the poses refused as jumps (0.50 m/s from the newest, {kept} m/s '
+        'from the previous kept pose); ignored' for kept in ('3.83', '3.00', '2.50')]
+    # then back on the motion: 9.5 m/s from the refused poses, 0.5 from the kept one
+    assert feed(f, [(0.22, 0.11), (0.24, 0.12)]) == [] and f.moving and f.jumped is None
+    assert np.allclose(f.times_states()[1][-3:, 0], [0.05, 0.11, 0.12])
+
+
+def test_a_stamp_observed_rest_time_back_starts_over_and_a_frozen_one_is_refused():
+    f = Follower()
+    feed(f, [(1.0 + 0.1 * i, 0.0) for i in range(3)])
+    assert f.add(pose(0.9, 0.0), SETTINGS) == 'restarted (a stamp 0.30 s back)'  # 0.3 s: or more
+    # stamped alike over more than observed_rest_time of the node clock: not a repeat, refused
+    # (a publisher that leaves header.stamp 0), the samples no longer growing
+    f = Follower()
+    for k in range(20):
+        received = round(0.05 * k * S)
+        try:
+            f.add(ObjectPose.of(RigidTransform.from_pose([0.001 * k, 0.0, 0.0], Q), Q, 0,
+                                received), SETTINGS)
+        except BadPose as exc:
+            assert k == 7 and exc.kind == 'stamp' and str(exc) == (
+                'gripper: 8 poses over 0.35 s of the node clock share one stamp (is header.stamp '
+                'set?); ignored')
+            break
+    else:
+        pytest.fail('a frozen stamp was never refused')
+    assert len(f.samples) == 1 and len(f.run) == 7
 
 
 def test_jumps_that_agree_for_rest_time_start_over_where_they_lead():
@@ -250,10 +303,13 @@ def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion()
         'min_rotation or 4x its jitter) since the motion began')
     assert not f.moving and f.scene is None and len(f.samples) == 1
     assert f.left(scene_of(pose(0.2, 0.6)), now, SETTINGS) is None  # not following: nothing to end
-    feed(f, [(0.3, 0.1)])
-    assert f.moving  # the last pose received at 0.3 s; pose_timeout 1 s
-    assert f.left(scene_of(pose(0.2, 0.502)), round(1.3 * S), SETTINGS) is None
-    assert f.left(scene_of(pose(0.2, 0.502)), round(1.31 * S), SETTINGS) == (
+    # the gripper, still in the motion it left, starts none until it has rested for
+    # observed_rest_time 0.3 s (from 0.35 s on), not at its next pose from phase 0
+    assert feed(f, [(0.3, 0.1), (0.35, 0.15), (0.5, 0.151), (0.6, 0.152)]) == [] and not f.moving
+    assert feed(f, [(0.65, 0.153), (0.7, 0.17)]) == [(1, 'started')]
+    # the last pose received at 0.7 s; pose_timeout 1 s
+    assert f.left(scene_of(pose(0.2, 0.502)), round(1.7 * S), SETTINGS) is None
+    assert f.left(scene_of(pose(0.2, 0.502)), round(1.71 * S), SETTINGS) == (
         'no gripper pose for 1.01 s (pose_timeout 1.0 s)')
     assert not f.moving
 

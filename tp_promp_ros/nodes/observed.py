@@ -17,23 +17,28 @@ The predictor's observed gripper: motion start and rest, the samples, re-estimat
 
 :class:`Follower` takes the gripper poses of ``observed_topic`` (each already read and checked
 by :func:`.scene.read_pose`: fixed frame, finite, unit quaternion) in stamp order.  At rest it
-waits until the gripper is more than ``observed_motion_threshold`` m from where it rested; the
-motion then started at the newest earlier sample within half that distance of the rest position
-(the last one still at rest), and every sample from there on is observed, its time the stamp
-difference (s) plus the model's :func:`onset` (where its mean path is as far from its start:
-the model's time base).  The motion ends when the gripper has stayed within the threshold of
-its newest position for ``observed_rest_time`` s of stamps, when an object moves (the scene the
-motion was observed in changed: beyond ``min_motion`` / ``min_rotation`` and 4 times the
-object's jitter, measured on its stream) or when no gripper pose came for ``pose_timeout`` s
-(:meth:`Follower.left`).  A pose stamped as the previous one (to ``STAMP_TOLERANCE``) is merged
-with it into their mean, as the bag reader merges repeated stamps
-(:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`).  A pose faster than
-``observed_max_speed`` from the previous one is a jump and refused, a stamp before the previous
-one too; a stamp more than ``observed_rest_time`` back starts over (a replay restarting), and
-so do jumps that agree with each other (none faster than ``observed_max_speed`` from the one
-before) for ``observed_rest_time`` s of stamps: the pose they jumped from was the outlier (a
-first pose far off, a marker swapped), or the tracker found the gripper elsewhere, and refusing
-them all would stop the following for good.
+waits until the gripper is more than ``observed_motion_threshold`` m from where it rests (its
+oldest sample of the last ``observed_rest_time`` s: a rest that crept a few mm is where it crept
+to); the motion then started at the newest earlier sample within half that distance of the rest
+position (the last one still at rest), and every sample from there on is observed, its time
+the stamp difference (s) plus the model's :func:`onset` (where its mean path is as far from its
+start: the model's time base).  The motion ends when the gripper has stayed within the
+threshold of its newest position for ``observed_rest_time`` s of stamps, when an object moves
+(the scene the motion was observed in changed: beyond ``min_motion`` / ``min_rotation`` and 4
+times the object's jitter, measured on its stream) or when no gripper pose came for
+``pose_timeout`` s (:meth:`Follower.left`); a motion left while under way is not followed
+again from phase 0 at the next pose: a new one starts once the gripper has rested.  A pose
+stamped as the previous one (to ``STAMP_TOLERANCE``) is merged with it into their mean, as the
+bag reader merges repeated stamps (:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`), for
+at most ``observed_rest_time`` s of the node clock (beyond, the stamp is frozen, e.g. never
+set, and the pose refused).  A pose faster than ``observed_max_speed`` from the previous one
+is a jump and refused, a stamp before the previous one too, and so is a pose that continues
+the refused jumps (slower from their newest than from the last kept sample, whose distance the
+time since it would otherwise excuse); a stamp ``observed_rest_time`` or more back starts over
+(a replay restarting), and so do jumps that agree with each other (none faster than
+``observed_max_speed`` from the one before) for ``observed_rest_time`` s of stamps: the pose
+they jumped from was the outlier (a first pose far off, a marker swapped), or the tracker found
+the gripper elsewhere, and refusing them all would stop the following for good.
 
 Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion, in
 the object poses of its first re-estimation) is rate limited: at most ``observed_rate`` per
@@ -106,14 +111,18 @@ class Follower:
     Attributes
     ----------
     samples : list of ObjectPose
-        At rest: the samples since the rest began (at most ``observed_rest_time`` s of
-        them); moving: every sample from the motion start on.
+        At rest: the samples of the last ``observed_rest_time`` s (at least the newest);
+        moving: every sample from the motion start on.
     moving : bool
         Whether a motion is under way.
     scene : dict of str to ObjectPose or None
         The object poses the motion is observed in (set by :meth:`observe`).
     cost_s : float
         Cost (s) of the last re-estimation.
+    settling_ns : int or None
+        After a motion left while under way (:meth:`stop`): the stamp (ns) from which the
+        gripper has been within the threshold of one rest; a motion starts again once it has
+        for ``observed_rest_time``.  None: no such wait.
 
     """
 
@@ -130,9 +139,18 @@ class Follower:
         # refused jumps that agree with each other: (the first one's stamp ns, the newest)
         self.jumped: Optional[Tuple[int, ObjectPose]] = None
         self.run: List[ObjectPose] = []  # the poses stamped as the newest sample, merged in it
+        self.settling_ns: Optional[int] = None  # stamp from which a left motion's gripper rests
 
-    def stop(self) -> None:
-        """End the motion (if any): the newest sample is the new rest position."""
+    def stop(self, rested: bool = False) -> None:
+        """
+        End the motion (if any): the newest sample is the new rest position.
+
+        A motion left while under way (an object moved, silence, a new model; not ``rested``):
+        the gripper is still in it, so the next motion starts only once it has rested for
+        ``observed_rest_time`` (:attr:`settling_ns`), not at its next pose, from phase 0.
+        """
+        if self.moving:
+            self.settling_ns = None if rested else self.samples[-1].stamp_ns
         self.samples, self.moving, self.scene = self.samples[-1:], False, None
 
     def add(self, pose: ObjectPose, settings: Settings) -> Optional[str]:
@@ -147,7 +165,7 @@ class Follower:
         if self.samples:
             last = self.samples[-1]
             dt = (pose.stamp_ns - last.stamp_ns) / 1e9
-            if dt < -settings.observed_rest_time:
+            if dt <= -settings.observed_rest_time:
                 self._start_over([])
                 return f'restarted (a stamp {-dt:.2f} s back)'
             if dt < -STAMP_TOLERANCE:
@@ -155,7 +173,8 @@ class Follower:
                                        'before it; ignored')
             if dt <= 0:
                 return self._merged(pose, settings)
-            jump = _jump(pose, pose.stamp_ns, last, settings, 'the previous pose')
+            jump = (_jump(pose, pose.stamp_ns, last, settings, 'the previous pose')
+                    or self._continues_jumps(pose, last, settings))
             if jump:
                 if self._jumps_agree(pose, settings):
                     self._start_over([pose])
@@ -170,15 +189,23 @@ class Follower:
         threshold, window_ns = settings.observed_motion_threshold, settings.observed_rest_time
         window_ns = int(window_ns * 1e9)
         if not self.moving:
-            rest = self.samples[0]
+            # where it rests: its oldest pose of the last observed_rest_time s (else the one
+            # before this), so a rest that crept by a few mm starts its motion from where it was
+            recent = [s for s in self.samples if pose.stamp_ns - s.stamp_ns <= window_ns]
+            rest = (recent if len(recent) > 1 else self.samples[-2:])[0]
             if math.dist(pose.position, rest.position) <= threshold:
-                # keep the rest's first sample and the newest observed_rest_time s
-                self.samples = [rest] + [s for s in self.samples[1:]
-                                         if pose.stamp_ns - s.stamp_ns <= window_ns]
+                self.samples = recent
+                if self.settling_ns is not None and (
+                        pose.stamp_ns - self.settling_ns >= window_ns):
+                    self.settling_ns = None  # rested: the next move is a motion again
+                return None
+            if self.settling_ns is not None:  # left while moving: a motion starts from a rest
+                self.samples, self.settling_ns = [pose], pose.stamp_ns
                 return None
             still = [i for i, s in enumerate(self.samples[:-1])
-                     if math.dist(s.position, rest.position) <= threshold / 2]
-            self.samples, self.moving = self.samples[still[-1] if still else 0:], True
+                     if math.dist(s.position, rest.position) <= threshold / 2
+                     and s.stamp_ns >= rest.stamp_ns]
+            self.samples, self.moving = self.samples[still[-1]:], True
             self.spacing_ns, self.left_within = 0, threshold / 2
             return 'started'
         if len(self.samples) > MAX_SAMPLES:
@@ -190,13 +217,13 @@ class Follower:
             still -= 1
         if pose.stamp_ns - self.samples[still].stamp_ns < window_ns:
             return None
-        self.stop()
+        self.stop(rested=True)
         return 'rested'
 
     def _start_over(self, samples: List[ObjectPose]) -> None:
         """Rest from ``samples`` on (none: from the next pose), no jump nor repeat pending."""
         self.samples, self.moving, self.scene = samples, False, None
-        self.jumped, self.run = None, samples[-1:]
+        self.jumped, self.run, self.settling_ns = None, samples[-1:], None
 
     def _merged(self, pose: ObjectPose, settings: Settings) -> None:
         """Merge a pose stamped as the newest sample into it (the run's mean); BadPose: a jump."""
@@ -207,11 +234,38 @@ class Follower:
         if jump:
             raise jump
         run = (self.run or [last]) + [pose]
+        frozen = (pose.received_ns - run[0].received_ns) / 1e9
+        if frozen > settings.observed_rest_time:  # not a repeat: a stamp that never advances
+            raise BadPose('stamp', f'gripper: {len(run)} poses over {frozen:.2f} s of the '
+                                   f'node clock share one stamp (is header.stamp set?); ignored')
         state = merge_repeated_stamps(np.zeros(len(run)),
                                       [p.position + p.quaternion for p in run])[1][0]
         self.samples[-1] = ObjectPose.of(RigidTransform.from_pose(state[:3], state[3:]),
                                          state[3:], last.stamp_ns, pose.received_ns)
         self.run = run
+
+    def _continues_jumps(self, pose: ObjectPose, last: ObjectPose,
+                         settings: Settings) -> Optional[BadPose]:
+        """
+        Return the BadPose of ``pose`` if it continues the refused jumps rather than ``last``.
+
+        Continues: within ``observed_max_speed`` of their newest, and slower from it than from
+        the newest kept sample, whose distance a longer refusal would otherwise excuse (the
+        speed from it falls as the time since it grows).
+        """
+        if self.jumped is None:
+            return None
+        newest = self.jumped[1]
+        dt = (pose.stamp_ns - newest.stamp_ns) / 1e9
+        if dt <= 0:
+            return None
+        speed = math.dist(pose.position, newest.position) / dt
+        kept = math.dist(pose.position, last.position) / ((pose.stamp_ns - last.stamp_ns) / 1e9)
+        if not speed <= min(settings.observed_max_speed, kept):
+            return None
+        return BadPose('jump', f'gripper: continues the poses refused as jumps ({speed:.2f} m/s '
+                               f'from the newest, {kept:.2f} m/s from the previous kept pose); '
+                               'ignored')
 
     def _jumps_agree(self, pose: ObjectPose, settings: Settings) -> bool:
         """Record a jump; tell whether the jumps since the last kept pose agreed long enough."""

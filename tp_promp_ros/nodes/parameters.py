@@ -604,16 +604,18 @@ PREDICTOR = {
     'observed_motion_threshold': Spec(
         0.01,
         'm',
-        'The observed gripper moves once this far from where it rested (the motion timed from '
-        "its last pose within half of it, at the model's onset), and rests again once within it "
-        'of one position for observed_rest_time.',
+        'The observed gripper moves once this far from where it rests (its oldest pose of the '
+        'last observed_rest_time; the motion timed from its last pose within half of it, at the '
+        "model's onset), and rests again once within it of one position for "
+        'observed_rest_time.',
         low=0.0,
         above=True,
         high=MAX_COORDINATE_M,
     ),
     'observed_rest_time': Spec(
-        1.0, 's', 'Time (of stamps) the observed gripper stays put to be at rest again; longer '
-        'than the pauses within a motion (up to 0.64 s in the realistic recordings).',
+        1.0, 's', 'Time (of stamps) the observed gripper stays put to be at rest again (and '
+        'before a motion left under way is followed anew); longer than the pauses within a '
+        'motion (up to 0.64 s in the realistic recordings).',
         low=0.0, above=True, high=3600.0,
     ),
     'observed_rate': Spec(
