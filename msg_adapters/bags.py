@@ -51,6 +51,7 @@ from rosbags.typesys import get_typestore
 from rosbags.typesys import Stores
 from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.demos import run_stamps
+from tp_promp_ros.core.errors import DemoError
 from tp_promp_ros.core.errors import FrameError
 from tp_promp_ros.core.errors import TPProMPError
 from tp_promp_ros.core.frames import continuous_quaternions
@@ -338,8 +339,15 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
     times = (stamps - stamps[0]) / 1e9
     if sample_rate > 0:
         run_stamps(times, printable(name))  # the order: a stamp truly back in time refused
-        times = np.arange(len(times)) / sample_rate
-    trajectory = Demo(times, states, {}, printable(name))
+        with np.errstate(over='ignore'):  # a rate so small the times overflow: refused below
+            times = np.arange(len(times)) / sample_rate
+    try:
+        trajectory = Demo(times, states, {}, printable(name))
+    except DemoError as exc:
+        if sample_rate > 0:  # its times are the rate's, not the recording's
+            raise DemoError(exc.demo, exc.field, f'{exc.problem} (the times from sample_rate '
+                            f'{sample_rate:g} Hz: message i at i / {sample_rate:g} s)') from None
+        raise
     start = motion_start_ns(stamps, positions, motion_threshold)
     if start is None:
         raise BagError(

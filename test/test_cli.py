@@ -26,6 +26,7 @@ import sys
 
 import numpy as np
 import pytest
+from tp_promp_ros.core.errors import DemoError
 
 ROOT = Path(__file__).resolve().parent.parent
 ROW = re.compile(r'^(TP-ProMP|TP-ProMP \+ via-point|global ProMP \+ start/end)'
@@ -125,8 +126,29 @@ def test_bad_input_gives_one_line_error_and_nonzero_exit(tmp_path, capsys):
     blocker = tmp_path / 'not_a_dir'
     blocker.write_text('x')
     assert main(['demo', '--out', str(blocker)]) == 1
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and err.startswith('tp-promp: error: ')
+    captured = capsys.readouterr()
+    # before the work: nothing printed of it
+    assert captured.err == f'tp-promp: error: --out {blocker}: exists and is not a directory\n'
+    assert captured.out == ''
+    (tmp_path / 'out' / 'evaluation_online.png').mkdir(parents=True)
+    assert main(['evaluate', '--task', 'shooting', '--observe', '0.3', '--out',
+                 str(tmp_path / 'out')]) == 1
+    captured = capsys.readouterr()
+    assert captured.err == (f'tp-promp: error: --out {tmp_path / "out"}: evaluation_online.png '
+                            'exists and cannot be replaced (a directory, or not writable)\n')
+    assert 'splits' not in captured.err
+    assert not (tmp_path / 'out' / 'evaluation_online.md').exists()
+
+
+def test_an_interrupted_command_says_so_in_one_line(monkeypatch, capsys):
+    import tp_promp_ros.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, 'cmd_demo', interrupted)
+    assert cli.main(['demo', '--no-plot']) == 130
+    assert capsys.readouterr().err == 'tp-promp: interrupted\n'
 
 
 def test_main_requires_a_command():
@@ -201,6 +223,17 @@ def test_without_the_extras_what_needs_neither_still_runs(tmp_path):
       ], r'argument --sample-rate: --sample-rate must be 0 \(the header stamps\) or the '),
     (['evaluate', '--bags', '.', '--sample-rate', 'fast'
       ], r"argument --sample-rate: expected a number of Hz, got 'fast'"),
+    # refused before the work, not ignored nor failing after it
+    (['evaluate', '--task', 'pick_place', '--observe', '0.3', '--sample-rate', '30',
+      '--orientation'], r'--orientation, --sample-rate: options of --bags, not of --task'),
+    (['evaluate', '--task', 'pick_place', '--observe', '0.3', '--format', 'csv'
+      ], r"--format csv is the comparison's; --observe writes markdown"),
+    (['evaluate', '--task', 'pick_place', '--phases', '4'
+      ], r'--phases must be odd, so phase 0.5 is one, got 4'),
+    (['evaluate', '--task', 'pick_place', '--n-modes', '0'
+      ], r'argument --n-modes: expected an integer in \[1, 50\]'),
+    (['evaluate', '--bags', '.', '--object-topic', 'a=/a/pose', '--object-topic', 'a=/b/pose'
+      ], r'--object-topic: frame\(s\) a given more than once'),
 ])
 def test_out_of_range_arguments_end_in_one_line_errors_not_tracebacks(
         tmp_path, capsys, args, message):
@@ -237,3 +270,8 @@ def test_evaluate_reads_bags_at_the_tracker_rate_with_sample_rate(tmp_path):
     timed, = load_bag_demos(tmp_path, '/gripper/pose', topics, sample_rate=12.0)
     assert rec.repeated > 0 and len(stamped.times) == len(rec.times) - rec.repeated
     np.testing.assert_allclose(timed.times, rec.truth.times, atol=1e-12)
+    # a rate that makes the recording too short says it came from the rate
+    with pytest.raises(DemoError, match=r"field 'duration': .* s lies outside .* \(the "
+                                        r'times from sample_rate 1e\+06 Hz: message i at i / '
+                                        r'1e\+06 s\)'):
+        load_bag_demos(tmp_path, '/gripper/pose', topics, sample_rate=1e6)

@@ -93,6 +93,10 @@ def test_pool_splits_need_enough_demos():
     demos = pick_and_place(7, seed=1)
     with pytest.raises(EvaluationError, match='7 demos cannot give 6 training.*at most 5'):
         pool_splits(demos, n_train=6)
+    # too few for any n_train (2 at least): no n_train to lower to
+    with pytest.raises(EvaluationError, match=r'3 demos cannot give 6 training \+ 1 validation '
+                                              r'\+ 1 test demo; record more demos: 4 at least'):
+        pool_splits(demos[:3], n_train=6)
     with pytest.raises(EvaluationError, match='repeats must be at least 1'):
         pool_splits(demos, n_train=4, repeats=0)
 

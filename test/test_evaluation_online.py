@@ -29,7 +29,8 @@ ROW = re.compile(r'^\| TP-ProMP \| (\d+) % \| ([\d.]+) \| ([\d.]+) \| ([\d.]+)x 
 
 
 def test_observe_prints_one_row_per_fraction_and_writes_the_table(tmp_path, capsys):
-    code = main(['evaluate', '--task', 'shooting', '--observe', '0.1,0.3', '--repeats', '1',
+    # in order and once each, however given
+    code = main(['evaluate', '--task', 'shooting', '--observe', '0.3,0.1,0.3', '--repeats', '1',
                  '--n-train', '3', '--methods', 'tp-promp', 'promp', '--no-plot', '--out',
                  str(tmp_path)])
     out = capsys.readouterr().out
@@ -86,6 +87,34 @@ def test_splits_in_worker_processes_give_the_rows_of_one_process(tmp_path):
     assert len(got['rows'][0]) == 1 and len(got['rows'][0][0][1]) == 2
     assert got['pids'][0] == [got['me']] and got['me'] not in got['pids'][1]  # in workers
     assert got['seen'] == [[1, 2], [2, 2]] * 2
+
+
+#: A worker that dies (killed, out of memory) while the splits run in worker processes.
+DYING_WORKER = """
+import os
+from dataclasses import replace
+from tp_promp_ros import single_blas_thread
+from tp_promp_ros.evaluation.online import evaluate_online
+from tp_promp_ros.evaluation.protocol import EvaluationError, standard_methods, task_splits
+me = os.getpid()
+
+def fit(train, validation):
+    if os.getpid() != me:
+        os._exit(9)
+try:
+    evaluate_online(task_splits('shooting', 3, 2, seed=4),
+                    [replace(standard_methods()['tp-promp'], fit=fit)], (0.3,), workers=2)
+except EvaluationError as exc:
+    print(exc)
+"""
+
+
+def test_a_worker_that_dies_is_an_evaluation_error_saying_so(tmp_path):
+    done = subprocess.run([sys.executable, '-c', DYING_WORKER], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == ('a worker process died (killed, out of memory?) after 0 of 2 splits; '
+                           'fewer workers need less memory\n')
 
 
 @pytest.mark.parametrize('value', ['0', '-2', 'two'])

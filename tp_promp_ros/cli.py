@@ -44,6 +44,7 @@ from . import single_blas_thread  # noqa: F401
 import argparse  # noqa: I100
 from dataclasses import dataclass
 import importlib.util
+import os
 from pathlib import Path
 import sys
 
@@ -58,6 +59,9 @@ EVAL_MARKDOWN, EVAL_CSV = 'evaluation.md', 'evaluation.csv'
 EVAL_PREDICTIONS, EVAL_ERRORS = 'evaluation_predictions.png', 'evaluation_errors.png'
 EVAL_ONLINE, EVAL_ONLINE_PLOT = 'evaluation_online.md', 'evaluation_online.png'
 DEFAULT_OBJECT_TOPICS = (('object_a', '/object_a/pose'), ('object_b', '/object_b/pose'))
+#: The bag options of `evaluate` and their defaults (None: DEFAULT_OBJECT_TOPICS).
+BAG_DEFAULTS = {'gripper_topic': '/gripper/pose', 'object_topic': None, 'motion_threshold': 0.01,
+                'orientation': False, 'sample_rate': 0.0}
 #: Row labels of the error table, in print order.
 ROW_TP, ROW_COND, ROW_GLOBAL = 'TP-ProMP', 'TP-ProMP + via-point', 'global ProMP + start/end'
 #: Modules the package does not install by default:
@@ -169,6 +173,7 @@ def cmd_demo(args):
     """`tp-promp demo`: train, predict, condition, print the error table and write the figure."""
     if not args.no_plot:
         require('matplotlib')
+        writable_out(args.out, [FIGURE])
     res = run_demo(args.learner, args.phases, args.via_phase, args.via_shift, args.via_std,
                    args.n_rbf)
     test, model = res['test'], res['model']
@@ -189,7 +194,6 @@ def cmd_demo(args):
         print(line)
     if not args.no_plot:
         from .evaluation.plot import plot_demo
-        args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / FIGURE
         preds = [(ROW_GLOBAL, *res['glob'], 'tab:red'), (ROW_TP, *res['tp'], 'tab:blue'),
                  (ROW_COND, *res['cond'], 'tab:orange')]
@@ -221,6 +225,8 @@ def _int_in(low, high):
 #: Upper bounds of the size arguments: beyond them the matrices no longer fit in memory
 #: (the weight covariance grows with the square of the basis functions).
 MAX_RBF, MAX_PHASES = 200, 100_000
+#: Most mixture components of --n-modes: each needs 2 training demos at least.
+MAX_MODES = 50
 SEED = _int_in(0, 2 ** 63 - 1)
 
 
@@ -267,6 +273,50 @@ def _progress(done, total):
         print(f'{PROG} evaluate: {done}/{total} splits', file=sys.stderr, flush=True)
 
 
+def writable_out(out, names):
+    """
+    Make the --out directory; TPProMPError unless it and the files ``names`` in it can be written.
+
+    Checked before the work, not after it: a run of minutes is not lost to a folder that
+    cannot hold its results.
+    """
+    if out.exists() and not out.is_dir():
+        raise TPProMPError(f'--out {out}: exists and is not a directory')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TPProMPError(f'--out {out}: cannot make the directory ({exc.strerror})') from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise TPProMPError(f'--out {out}: the directory is not writable')
+    for name in names:
+        target = out / name
+        if target.is_dir() or (target.exists() and not os.access(target, os.W_OK)):
+            raise TPProMPError(f'--out {out}: {name} exists and cannot be replaced (a '
+                               'directory, or not writable)')
+
+
+def checked_arguments(args):
+    """Refuse `evaluate` arguments that would be ignored or fail only after the work."""
+    from .evaluation.protocol import check_n_phases
+
+    try:
+        check_n_phases(args.phases)
+    except TPProMPError:
+        raise TPProMPError(f'--phases must be odd, so phase 0.5 is one, got {args.phases}'
+                           ) from None
+    if args.observe is not None and args.format != 'markdown':
+        raise TPProMPError("--format csv is the comparison's; --observe writes markdown")
+    if args.task is not None:
+        given = [f'--{name.replace("_", "-")}' for name, default in BAG_DEFAULTS.items()
+                 if getattr(args, name) != default]
+        if given:
+            raise TPProMPError(f'{", ".join(given)}: options of --bags, not of --task')
+    frames = [frame for frame, _ in args.object_topic or []]
+    twice = sorted({f for f in frames if frames.count(f) > 1})
+    if twice:
+        raise TPProMPError(f'--object-topic: frame(s) {", ".join(twice)} given more than once')
+
+
 def cmd_evaluate(args):
     """
     `tp-promp evaluate`.
@@ -287,6 +337,12 @@ def cmd_evaluate(args):
         require('sklearn')
     if not args.no_plot:
         require('matplotlib')
+    checked_arguments(args)
+    if args.observe is not None:
+        writable_out(args.out, [EVAL_ONLINE] + ([] if args.no_plot else [EVAL_ONLINE_PLOT]))
+    else:
+        writable_out(args.out, [EVAL_MARKDOWN, EVAL_CSV] + (
+            [] if args.no_plot else [EVAL_PREDICTIONS, EVAL_ERRORS]))
     if args.bags is not None:
         topics = dict(args.object_topic or DEFAULT_OBJECT_TOPICS)
         demos = load_bag_demos(args.bags, args.gripper_topic, topics, args.motion_threshold,
@@ -318,7 +374,6 @@ def cmd_evaluate(args):
     print()
     markdown, table_csv = format_markdown(evaluation), format_csv(evaluation)
     print('\n'.join(markdown) if args.format == 'markdown' else table_csv.rstrip('\n'))
-    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / EVAL_MARKDOWN).write_text('\n'.join(markdown) + '\n')
     (args.out / EVAL_CSV).write_text(table_csv)
     written = [args.out / EVAL_MARKDOWN, args.out / EVAL_CSV]
@@ -348,6 +403,7 @@ def evaluate_observed(args, splits, methods, source, n_train):
     from .evaluation.online import by_label
     from .evaluation.online import evaluate_online
     from .evaluation.online import format_online_markdown
+    from .evaluation.online import percent
     from .evaluation.online import usable_cpus
 
     chosen = [methods[k] for k in dict.fromkeys(args.methods) if k.startswith('tp-promp')]
@@ -356,15 +412,14 @@ def evaluate_observed(args, splits, methods, source, n_train):
                            '--methods (tp-promp, tp-promp-auto, tp-promp-gmm)')
     rows = evaluate_online(splits, chosen, args.observe, args.phases, _progress,
                            workers=args.workers or usable_cpus())
-    observed = ', '.join(f'{100 * f:.0f}' for f in args.observe)
+    observed = ', '.join(percent(f) for f in args.observe)
     print(f'{PROG} evaluate --observe: {source}; {args.repeats} random splits (seed {args.seed}) '
-          f'of {n_train} training demos and 1 test demo, its first {observed} % observed, '
+          f'of {n_train} training demos and 1 test demo, its first {observed} observed, '
           f'duration unknown; errors of the predicted mean at {args.phases} phases, means over '
           'the splits')
     print()
     markdown = format_online_markdown(rows)
     print('\n'.join(markdown))
-    args.out.mkdir(parents=True, exist_ok=True)
     written = [args.out / EVAL_ONLINE]
     written[0].write_text('\n'.join(markdown) + '\n')
     if not args.no_plot:
@@ -388,14 +443,14 @@ def _workers(text):
 
 
 def _fractions(text):
-    """Parse --observe: comma-separated fractions in (0, 1)."""
+    """Parse --observe: comma-separated fractions in (0, 1), returned sorted and distinct."""
     try:
         fractions = [float(f) for f in text.split(',')]
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected fractions such as 0.1,0.3,0.5, got {text!r}')
     if not fractions or not all(0.0 < f < 1.0 for f in fractions):
         raise argparse.ArgumentTypeError(f'observed fractions must lie in (0, 1), got {text!r}')
-    return fractions
+    return sorted(set(fractions))  # the table's rows and the plot's points in order, once each
 
 
 def build_parser():
@@ -466,7 +521,7 @@ def build_parser():
         help="TP-ProMP's frame set: each object's own frame (objects, the default), per object "
         'its own or a pair frame such as puck -> net (selected), or both kinds (all)')
     ev.add_argument('--paired-frames', action='store_true', help='the same as --frames selected')
-    ev.add_argument('--n-modes', type=int, default=2,
+    ev.add_argument('--n-modes', type=_int_in(1, MAX_MODES), default=2,
                     help='mixture components of tp-promp-gmm (default 2)')
     ev.add_argument('--start-frame',
                     help='object the frame-less baselines start from (default: the first frame)')
@@ -493,16 +548,17 @@ def build_parser():
         "same (default: the CPUs this process may use); the comparison's fit and predict "
         'times are measured in one')
     bags = ev.add_argument_group('bags (with --bags)')
-    bags.add_argument('--gripper-topic', default='/gripper/pose',
+    bags.add_argument('--gripper-topic', default=BAG_DEFAULTS['gripper_topic'],
                       help='gripper PoseStamped or TransformStamped topic')
     bags.add_argument('--object-topic', type=_object_topic, action='append', metavar='FRAME=TOPIC',
                       help='task frame and its PoseStamped topic, repeatable, in frame order '
                            '(default object_a=/object_a/pose object_b=/object_b/pose)')
-    bags.add_argument('--motion-threshold', type=float, default=0.01,
+    bags.add_argument('--motion-threshold', type=float, default=BAG_DEFAULTS['motion_threshold'],
                       help='metres the gripper moves before the motion starts (default 0.01)')
     bags.add_argument('--orientation', action='store_true',
                       help='7-D position + quaternion states')
-    bags.add_argument('--sample-rate', type=_sample_rate, default=0.0, metavar='HZ',
+    bags.add_argument('--sample-rate', type=_sample_rate, default=BAG_DEFAULTS['sample_rate'],
+                      metavar='HZ',
                       help="the gripper tracker's rate, for recordings whose stamps are not "
                            'their sample times: message i at i / HZ s (default 0: the header '
                            'stamps, repeated ones merged; learner_node sample_rate)')
@@ -514,7 +570,8 @@ def main(argv=None):
     """
     Entry point of ``tp-promp``.
 
-    The exit code (0 ok, 1 on a TP-ProMP or file error or a missing optional dependency).
+    The exit code (0 ok, 1 on a TP-ProMP or file error or a missing optional dependency, 130
+    when interrupted).
     """
     args = build_parser().parse_args(argv)
     try:
@@ -523,6 +580,9 @@ def main(argv=None):
         msg = ' '.join(str(e).split())
         print(f'{PROG}: error: {msg}', file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: no traceback; nothing written is half done
+        print(f'{PROG}: interrupted', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':

@@ -31,6 +31,7 @@ class DemoError(TPProMPError):
     def __init__(self, demo: str, field: str, problem: str) -> None:
         self.demo = demo
         self.field = field
+        self.problem = problem
         super().__init__(f'demo {demo!r}, field {field!r}: {problem}')
 
 

@@ -32,6 +32,7 @@ Ratios are of the means over the splits.  Units: metres in the arrays, mm in the
 """
 
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 import multiprocessing
 import os
@@ -158,6 +159,9 @@ def evaluate_online(splits, methods, fractions=OBSERVED_FRACTIONS, n_phases=N_PH
             done.append(out)
             if progress is not None:
                 progress(len(done), len(splits))
+    except BrokenProcessPool:
+        raise EvaluationError(f'a worker process died (killed, out of memory?) after {len(done)} '
+                              f'of {len(splits)} splits; fewer workers need less memory') from None
     finally:
         _work = None
         if pool is not None:
@@ -182,6 +186,11 @@ def by_label(rows):
     return out
 
 
+def percent(fraction):
+    """Return an observed fraction as a percentage, to the digits that tell it (0.101: 10.1 %)."""
+    return f'{np.format_float_positional(round(100 * fraction, 9), trim="-")} %'
+
+
 def format_online_markdown(rows):
     """Return the table as markdown lines: means over the splits, mm; ratios observed / static."""
     head = ['method', 'observed', 'rest static [mm]', 'rest observed [mm]', 'rest ratio',
@@ -194,7 +203,7 @@ def format_online_markdown(rows):
         mode = ('-' if r.right_mode is None else
                 ' -> '.join(f'{100 * m:.0f} %' for m in r.right_mode.mean(axis=0)))
         lines.append(
-            f'| {r.label} | {100 * r.fraction:.0f} % | {rest[0]:.1f} | {rest[1]:.1f} | '
+            f'| {r.label} | {percent(r.fraction)} | {rest[0]:.1f} | {rest[1]:.1f} | '
             f'{rest_ratio:.2f}x | {end[0]:.1f} | {end[1]:.1f} | {end_ratio:.2f}x | '
             f'{r.phase_error.mean():.3f} / {r.phase_error.max():.3f} | {mode} | {len(r.rest)} |')
     return lines

@@ -113,9 +113,12 @@ def pool_splits(demos, n_train=N_TRAIN, repeats=N_REPEATS, seed=0, truths=None):
     if n_train < 2:
         raise EvaluationError(f'n_train must be at least 2, got {n_train}')
     if len(demos) < n_train + 2:
+        fewer = (f'lower n_train to at most {len(demos) - 2} or record more demos'
+                 if len(demos) >= 4 else
+                 'record more demos: 4 at least (2 training + 1 validation + 1 test)')
         raise EvaluationError(
             f'{len(demos)} demos cannot give {n_train} training + 1 validation + 1 test demo; '
-            f'lower n_train to at most {len(demos) - 2} or record more demos')
+            f'{fewer}')
     _check_repeats(repeats)
     rng = np.random.default_rng(seed)
     splits = []
