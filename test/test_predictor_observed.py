@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from tp_promp_ros.core.frames import RigidTransform
-from tp_promp_ros.core.observe import calibrate_observation
+from tp_promp_ros.core.observe import calibrate_observation, Observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split
 from tp_promp_ros.nodes.inputs import TimedPoint
@@ -51,6 +51,12 @@ def scene_of(*poses):
     for p in poses:
         scene.take('a', p)
     return scene
+
+
+def observation(model, phase=0.5, duration=2.0):
+    """Return an Observation of ``model`` at ``phase`` (what a stand-in model's observe gives)."""
+    return Observation(model, phase, duration, np.ones(1), np.array([phase]), None,
+                       lambda: 0.0)
 
 
 def feed(follower, samples):
@@ -253,7 +259,7 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
         summary: dict = {}
 
         def observe(self, transforms, times, states, ended):
-            return times, states
+            return observation(self)
 
     assert f.due(0, SETTINGS)
     f.observe(Model(), {}, 0)
@@ -275,16 +281,17 @@ def test_the_modes_ends_and_onset_are_made_once_per_motion_and_model(monkeypatch
 
     class Model:
         def observe(self, scene, times, states, ended):
-            return ended
+            return observation(ended)
 
     f, model, other = Follower(), Model(), Model()
     feed(f, [(0.0, 0.0), (0.1, 0.05)])
     scene = {'a': pose(0.0, 0.5)}
-    assert f.observe(model, scene, 0) is model and f.observe(model, scene, 0) is model
+    assert f.observe(model, scene, 0).model is model and f.observe(model, scene, 0).model is model
     assert len(made) == 1 and made[0] == {'a': scene['a'].transform}
-    assert f.observe(other, scene, 0) is other and len(made) == 2  # a new model
+    assert f.observe(other, scene, 0).model is other and len(made) == 2  # a new model
     f.stop()
-    feed(f, [(0.2, 0.05), (0.3, 0.1)])
+    # a new motion, once the gripper has rested for observed_rest_time 0.3 s
+    assert feed(f, [(0.2, 0.05), (0.45, 0.05), (0.5, 0.1)]) == [(2, 'started')]
     f.observe(other, scene, 0)
     assert len(made) == 3  # a new motion
     # from the last sample within half observed_motion_threshold of the rest
@@ -348,11 +355,11 @@ def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(
     truth = test.truth
     f = Follower()
     n = int(0.4 * len(truth.times))  # 40 % observed
-    for t, state in zip(truth.times[:n], test.states[:n]):
-        f.add(ObjectPose.of(RigidTransform.from_pose(state[:3], Q), Q, round(t * S), 0),
-              SETTINGS)
+    for t, state in zip(truth.times[:n], test.states[:n]):  # received as stamped
+        f.add(ObjectPose.of(RigidTransform.from_pose(state[:3], Q), Q, round(t * S),
+                            round(t * S)), SETTINGS)
     assert f.moving and f.samples[0].stamp_ns == round(truth.times[1] * S)
-    now = 5 * S
+    now = round(truth.times[n - 1] * S)  # an update as the last sample comes
     scene = {o: ObjectPose.of(p, p.quaternion, 0, 0) for o, p in test.frames.items()}
     seen = f.observe(model, scene, now)
     assert f.transforms() == test.frames  # the motion's scene, for every later update too
@@ -382,6 +389,11 @@ def test_the_remaining_path_is_the_cores_observation_from_now_via_points_on_top(
     assert np.abs(positions - expected).max() < 1e-6
     true_phase = (truth.times[n - 1] - start) / (truth.times[-1] - start)
     assert abs(seen.phase - true_phase) < 0.1, (seen.phase, true_phase)
+    # an update 40 ms after the last sample came (an object pose set it off): the phase then,
+    # at the estimated duration, where the Path stamped from then starts
+    later = f.observe(model, scene, now + S // 25)
+    assert later.phase == pytest.approx(seen.phase + 0.04 / seen.duration, abs=1e-12)
+    assert np.array_equal(later.model.components[0].mean, mean)
     # a via-point 0.3 s from now, 5 cm off the path, pulls it to 2.1 cm (std 1 cm, against the
     # tight observed model)
     z = seen.phase + 0.3 / seen.duration

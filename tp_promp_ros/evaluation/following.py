@@ -16,9 +16,10 @@
 The remaining paths a following predictor published, scored against the recorded motion.
 
 A recording's gripper is replayed into ``predictor_node`` (``observed_topic``) in real time;
-each remaining path it publishes is scored at the moment it was published: the rest of the
-motion is the recording from its newest gripper sample sent by then, at its true phase
-(the sample's stamp from the first one over the recording's duration), and the path is read
+each remaining path it publishes is scored at the moment it starts (its first pose's stamp, the
+node's now): the rest of the motion is the recording from its true phase then (the newest
+gripper sample sent by then, its stamp from the first one over the recording's duration, plus
+the time since it was sent: the replay is in real time), and the path is read
 at the phases it stands for, phase + (stamp - path start) / the estimated duration; both at
 the same phases of the rest (:func:`rest_errors`), as the core's evaluation scores them.  The
 scene-only path (published before the motion) is scored the same way, at its own phases 0..1.
@@ -56,7 +57,7 @@ class Update:
     """
     One remaining path scored: its true phase, its errors and the scene-only path's (m).
 
-    ``phase_error``: |estimated - true phase| of the newest sample.
+    ``phase_error``: |estimated - true phase| at the path's start.
     """
 
     true_phase: float
@@ -108,7 +109,10 @@ def scored_updates(sent, paths, progress, truth, static):
                              f'was sent ({sent_at[0]} ns): not one clock')
         if i >= len(truth) - 1:
             continue
-        true_phase = float(truth_phases[i])
+        # where the recording was when the path starts: the newest sample, and the time since
+        # it was sent (the predictor's phase is that of now, not of its newest sample)
+        elapsed = stamps_of[i] - stamps_of[0] + (stamps[0] - sent_at[i])
+        true_phase = min(1.0, float(elapsed / (stamps_of[-1] - stamps_of[0])))
         rest, end = rest_errors(phase + (stamps - stamps[0]) / 1e9 / estimated, positions,
                                 truth_phases, truth, true_phase)
         rest_static, end_static = rest_errors(static_phases, static, truth_phases, truth,

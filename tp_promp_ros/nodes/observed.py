@@ -48,6 +48,7 @@ node keeps serving its other callbacks.
 Units: m, s (node clock and stamps in integer ns), quaternions (x, y, z, w).
 """
 
+from dataclasses import replace
 import math
 import time
 from typing import Dict, List, Optional, Tuple
@@ -336,7 +337,10 @@ class Follower:
         Re-estimate: ``model.observe`` on the motion's samples in the motion's scene.
 
         The samples timed from the model's :func:`onset`, made with the static end (O4) once
-        per motion and model.
+        per motion and model.  The Observation's phase is that of ``now_ns``: the last
+        sample's, advanced at the estimated duration by the node time since it came (an update
+        an object pose set off comes up to a gripper period later), so that the Path stamped
+        from now starts where the gripper is now.
 
         ``poses``: the model's object poses now; the first re-estimation of a motion takes them
         as its scene (:meth:`transforms`, the scene of :meth:`left`), which every later one
@@ -354,7 +358,9 @@ class Follower:
                                                                     self.left_within)
         _, ended, since = self.of_model
         times, states = self.times_states()
-        return model.observe(scene, since + times, states, ended=ended)
+        seen = model.observe(scene, since + times, states, ended=ended)
+        waited = max(0.0, (now_ns - self.samples[-1].received_ns) / 1e9)
+        return replace(seen, phase=min(1.0, seen.phase + waited / seen.duration))
 
     def transforms(self) -> Dict[str, RigidTransform]:
         """Return the scene the motion is observed in, object -> pose (set by :meth:`observe`)."""
