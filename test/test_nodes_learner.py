@@ -218,6 +218,65 @@ def test_more_demos_than_max_demos_are_refused_and_the_model_file_stays(tmp_path
     assert train(replace(config, max_demos=5)).model.summary['n_demos'] == 5
 
 
+def test_a_training_that_lost_demos_does_not_replace_a_better_fed_model(tmp_path, demos):
+    bags, model_file = tmp_path / 'bags', tmp_path / 'model.npz'
+    write_demos(bags, demos)
+    config = TrainingConfig(str(bags), str(model_file), min_demos=2, auto=False, preprocess=False,
+                            calibrate_observation=False, n_rbf=N_RBF)
+    assert train(config).model.summary['n_demos'] == 6
+    good = model_file.read_bytes()
+    for k in (1, 4):  # two bags of the six damaged: the others still train
+        for f in (bags / f'bag_{k}').iterdir():
+            if f.suffix in ('.mcap', '.db3'):
+                f.write_bytes(b'damaged')
+    with pytest.raises(TrainingError, match=(
+            rf'not replacing the model in {model_file}, trained on 6 demos, with one trained '
+            r'on 4 of the 6 demos given \(2 skipped or dropped: fix or remove those bags, or '
+            rf'remove the model file to replace it\); model file {model_file} left untouched\n'
+            r"  bag 'bag_1': unreadable bag .*\n  bag 'bag_4': unreadable bag")):
+        train(config)
+    assert model_file.read_bytes() == good
+    # four bags given, none lost: the user's choice, the model replaced
+    fewer = tmp_path / 'fewer'
+    write_demos(fewer, demos[:4])
+    assert train(replace(config, bag_path=str(fewer))).model.summary['n_demos'] == 4
+    assert load_model(model_file, TPProMP).summary['n_demos'] == 4
+
+
+def test_a_mixture_too_small_to_validate_trains_as_set_and_merged_stamps_are_counted(tmp_path):
+    # 4 pours, 2 of each: a 2-component mixture has 2 demos a component, 1 short in every fold
+    recordings = realistic_recordings('pouring', 4, seed=3)
+    write_recording_bags(recordings, tmp_path / 'bags')
+    topics = {'pitcher': '/pitcher/pose', 'cup': '/cup/pose'}
+    report = train(TrainingConfig(str(tmp_path / 'bags'), str(tmp_path / 'model.npz'),
+                                  object_topics=topics, n_components=2,
+                                  calibrate_observation=False))
+    assert report.model.n_components == 2 and len(report.demos) == 4
+    assert report.notes[0].startswith(
+        'auto: leave-one-demo-out of a 2-component mixture (2 per component in every fold) '
+        'needs at least 5 demos, got 4; trained with frames')
+    # the preprocessing table counts each demo's merged stamps, as the summary does, with the
+    # preprocessing fixed or chosen by auto (4 pick-and-place demos: validated)
+    for report in (report, train(TrainingConfig(
+            str(write_recording_bags(realistic_recordings('pick_place', 4, seed=11),
+                                     tmp_path / 'picks')[0].parent),
+            str(tmp_path / 'picks.npz'), calibrate_observation=False))):
+        rows = report.model.summary['preprocessing']['demos']
+        assert {r['name']: r['merged'] for r in rows if r['merged']} == report.merged != {}
+    assert 'auto' in report.model.summary
+
+
+def test_a_model_path_that_cannot_be_written_is_refused_before_training(tmp_path, demos):
+    bags, blocker = tmp_path / 'bags', tmp_path / 'a_file'
+    write_demos(bags, demos[:2])
+    blocker.write_text('x')
+    config = TrainingConfig(str(bags), str(blocker / 'model.npz'), min_demos=2, auto=False,
+                            preprocess=False)
+    with pytest.raises(TrainingError, match=rf'model_path {blocker}/model.npz: cannot make its '
+                                            r'folder \(File exists\); nothing trained'):
+        train(config)
+
+
 def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demos, launch, node):
     bags = tmp_path / 'bags'
     write_demos(bags, demos[:1])

@@ -75,6 +75,8 @@ def test_report_says_what_happened_to_each_recording(scenario):
     )
     assert 'sigma from the mean' in reasons['far']
     assert 'cannot be aligned onto the reference' in reasons['slow']
+    # and onto which the others went: chosen again without it, the one the table names
+    assert reasons['slow'].endswith(f'; the others were aligned onto {report.reference!r}')
     assert report.kept == [f'rec_{k}' for k in range(10)] and len(result.demos) == 10
     assert report.templates == {'object_a': 'rec_0', 'object_b': 'rec_0'}
 

@@ -231,7 +231,8 @@ def preprocess(
     """
     if pipeline is None:
         return list(demos), None
-    result = pipeline.run([RawDemo(d.times, d.states, d.frames, d.name) for d in demos])
+    result = pipeline.run([RawDemo(d.times, d.states, d.frames, d.name, d.merged)
+                           for d in demos])
     return result.demos, result.report
 
 

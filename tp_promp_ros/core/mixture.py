@@ -47,6 +47,8 @@ from .promp import as_trajectories, em, expected_sse, niw_prior, posterior, ProM
 
 #: Responsibility below which a demo is left out of a component's step-2 EM.
 MIN_RESPONSIBILITY = 1e-8
+#: Fewest demos a mixture component is fit from.
+DEMOS_PER_COMPONENT = 2
 
 
 @dataclass
@@ -220,19 +222,20 @@ def _heldout_loglik(
 def _component_counts(
     n_components: int | None, component_range: Sequence[int], N: int
 ) -> list[int]:
-    """Return the component counts to try for N demos (2 demos per component at least)."""
+    """Return the component counts to try for N demos (:data:`DEMOS_PER_COMPONENT` at least)."""
+    k = DEMOS_PER_COMPONENT
     if n_components is not None:
         candidates = [int(n_components)]
-        if candidates[0] < 1 or (candidates[0] > 1 and 2 * candidates[0] > N):
+        if candidates[0] < 1 or (candidates[0] > 1 and k * candidates[0] > N):
             raise TPProMPError(
-                f'mixture: {candidates[0]} components need at least {2 * candidates[0]} demos '
-                f'(2 per component), got {N}'
+                f'mixture: {candidates[0]} components need at least {k * candidates[0]} demos '
+                f'({k} per component), got {N}'
             )
         return candidates
     candidates = [
         C
         for C in range(int(component_range[0]), int(component_range[1]) + 1)
-        if C >= 1 and (C == 1 or 2 * C <= N)
+        if C >= 1 and (C == 1 or k * C <= N)
     ]
     if not candidates:
         raise TPProMPError(

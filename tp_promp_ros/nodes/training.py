@@ -30,7 +30,10 @@ demo), bags skipped, demos dropped, repaired (glitch samples) or cropped in
 preprocessing (one warning each, :meth:`TrainingReport.warnings`), and demos that all
 last the same, whose durations cannot tell an observed motion's speed; the summary
 says 'trained on N of M
-demos given'.  With fewer than ``min_demos`` left no model is written.
+demos given'.  With fewer than ``min_demos`` left no model is written, nor when some of the
+demos given were lost (skipped, dropped) and the model file holds a model trained on more
+(:func:`_worse_fed`); a model file whose folder cannot be written is refused before any bag
+is read.
 
 With ``auto`` (the default) the frame set, the basis size and -- with
 ``preprocess``, unless recordings are split -- cropping and DTW alignment on
@@ -56,7 +59,8 @@ from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo, STAMP_TOLERANCE
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.limits import weight_dimension_problem
-from tp_promp_ros.core.model_file import save_model
+from tp_promp_ros.core.mixture import DEMOS_PER_COMPONENT
+from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (calibrate_observation, calibrated_trust, MIN_LOG_SPREAD,
                                        TRUST_KEY)
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, Report, Segmentation
@@ -335,6 +339,11 @@ def usable_cores():
     return os.cpu_count() or 1
 
 
+def _auto_needs(config):
+    """Return the fewest demos auto validates on (a fold leaves one out; C modes need 2 C)."""
+    return max(auto_select.MIN_DEMOS, DEMOS_PER_COMPONENT * config.n_components + 1)
+
+
 def _fit(config, demos, vary, progress, notes):
     """
     Fit: (model, the auto choice's preprocessing report or None, the demos it was fit on).
@@ -342,10 +351,11 @@ def _fit(config, demos, vary, progress, notes):
     By leave-one-demo-out with auto (3 or more demos), else as set.
     """
     fit_options = {'learner': config.learner, 'n_components': config.n_components or None}
-    if config.auto and len(demos) >= auto_select.MIN_DEMOS:
+    need = _auto_needs(config)
+    if config.auto and len(demos) >= need:
         pipelines = auto_select.preprocessing_variants(config.pipeline()) if vary else None
         if vary:
-            demos = [Demo(d.times, d.states, d.objects, d.name) for d in demos]
+            demos = [Demo(d.times, d.states, d.objects, d.name, d.merged) for d in demos]
         model, report = auto_select.fit_auto(
             TPProMP,
             demos,
@@ -361,8 +371,10 @@ def _fit(config, demos, vary, progress, notes):
             demos = auto_select.preprocess(pipelines[label], demos)[0]
         return model, report, demos
     if config.auto:
+        modes = (f' of a {config.n_components}-component mixture ({DEMOS_PER_COMPONENT} per '
+                 'component in every fold)' if need > auto_select.MIN_DEMOS else '')
         notes.append(
-            f'auto: leave-one-demo-out needs at least {auto_select.MIN_DEMOS} demos, got '
+            f'auto: leave-one-demo-out{modes} needs at least {need} demos, got '
             f'{len(demos)}; trained with frames {config.frame_set()!r}, n_rbf {config.n_rbf}'
         )
     model = TPProMP.fit(demos, basis=config.basis(), frames=config.frame_set(), **fit_options)
@@ -456,8 +468,45 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
         ) from None
 
 
+def _writable_folder(model_path):
+    """Make the model file's folder; TrainingError unless a file can be written in it."""
+    folder = Path(model_path).resolve().parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TrainingError(f'model_path {printable(model_path)}: cannot make its folder '
+                            f'({exc.strerror}); nothing trained') from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise TrainingError(f'model_path {printable(model_path)}: its folder is not writable; '
+                            'nothing trained')
+
+
+def _worse_fed(path, model, given):
+    """
+    Return why the model at ``path`` must not be replaced by ``model``, or None.
+
+    It must not when ``model`` left out some of the ``given`` demos (bags skipped, demos
+    dropped: said above) and the model there was trained on more demos than ``model``: a
+    training that lost demos does not replace a better-fed model.  A file that is no model
+    may be replaced.
+    """
+    trained = len(model.summary['demos'])
+    if trained >= given or not os.path.isfile(path):
+        return None
+    try:
+        had = len(load_model(path, TPProMP).summary.get('demos') or ())
+    except (ModelFileError, OSError):
+        return None
+    if had <= trained:
+        return None
+    return (f'not replacing the model in {printable(path)}, trained on {had} demos, with one '
+            f'trained on {trained} of the {given} demos given ({given - trained} skipped or '
+            'dropped: fix or remove those bags, or remove the model file to replace it)')
+
+
 def _train(config, progress):
     """Return the :func:`train` report of a checked config."""
+    _writable_folder(config.model_path)
     demos, skipped = load_demos(config)
     if not config.preprocess or (config.auto and not config.split_recordings):
         skipped += [(d.name, _too_long(d)) for d in demos if len(d.times) > MAX_RECORDED_SAMPLES]
@@ -485,7 +534,7 @@ def _train(config, progress):
         config.auto
         and config.preprocess
         and not config.split_recordings
-        and len(demos) >= auto_select.MIN_DEMOS
+        and len(demos) >= _auto_needs(config)
     )
     if config.preprocess and not vary:
         demos, report, given = _preprocessed(config, demos, skipped, untouched, reasons)
@@ -505,11 +554,16 @@ def _train(config, progress):
     notes += _equal_durations(model, merged)
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    worse = _worse_fed(path, model, given)
+    if worse:
+        raise TrainingError(f'{worse}; {untouched}{reasons}')
     try:
         save_model(model, path)
     except ModelFileError as exc:
         raise TrainingError(f'{exc}; {untouched}') from None
+    except OSError as exc:
+        raise TrainingError(f'cannot write the model file {printable(path)}: {exc.strerror}; '
+                            f'{untouched}') from None
     return TrainingReport(
         model,
         path,

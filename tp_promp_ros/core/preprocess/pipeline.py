@@ -512,9 +512,10 @@ class Pipeline:
         """
         Return the aligned demos.
 
-        A demo the alignment cannot take is removed and the rest aligned again.
+        A demo the alignment cannot take is removed and the rest aligned again (onto their
+        own reference, which a removed demo's reason then names too).
         """
-        pieces = list(pieces)
+        pieces, removed = list(pieces), []
         while pieces:
             try:
                 result = align(
@@ -522,7 +523,8 @@ class Pipeline:
                 )
             except DemoError as exc:
                 k = next(k for k, (row, _) in enumerate(pieces) if row.name == exc.demo)
-                pieces.pop(k)[0].remove('alignment', str(exc))
+                removed.append(pieces.pop(k)[0])
+                removed[-1].remove('alignment', str(exc))
                 continue
             for k, ((row, _), demo, warp) in enumerate(zip(pieces, result.demos, result.warps)):
                 row.final_duration, row.alignment_cost, row.reference = (
@@ -531,6 +533,8 @@ class Pipeline:
                     k == result.reference,
                 )
             report.reference = pieces[result.reference][0].name
+            for row in removed:
+                row.reason += f'; the others were aligned onto {report.reference!r}'
             return result.demos
         return []
 
