@@ -21,9 +21,10 @@ itself).  :class:`FoldWorkers` runs a round's fits in ``workers`` processes as t
 finds them (its own work, preprocessing and frame selection, goes on meanwhile), started with
 'spawn' (a fork of a process with DDS threads, as the learner node, is not safe) at a lower
 scheduling priority (:data:`NICENESS`), so the predictor and the learner's own executor on the
-same machine keep theirs.  A fit gives the same numbers in a worker as in the caller (the same
-code on the same arrays, one BLAS thread each): the fold errors are bit-identical to the serial
-validation's, and so is the choice.
+same machine keep theirs (a script that validates so must keep its own work under
+``if __name__ == '__main__':``, as every 'spawn' worker imports it).  A fit gives the same
+numbers in a worker as in the caller (the same code on the same arrays, one BLAS thread each):
+the fold errors are bit-identical to the serial validation's, and so is the choice.
 """
 
 from concurrent.futures import ProcessPoolExecutor
@@ -145,8 +146,9 @@ class FoldWorkers:
             try:
                 return future.result()
             except BrokenProcessPool:
-                return (np.nan, 'auto: a validation worker process died (out of memory?); '
-                        'validate in one process (workers 1), on fewer demos or with smaller '
-                        'n_rbf', 0.0)
+                return (np.nan, 'auto: a validation worker process died (out of memory? or a '
+                        "script's own code outside if __name__ == '__main__':, which every "
+                        "'spawn' worker runs again); validate in one process (workers 1), on "
+                        'fewer demos or with smaller n_rbf', 0.0)
 
         return result
