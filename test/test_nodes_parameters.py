@@ -14,6 +14,8 @@
 
 """predictor_node's parameters changed live and its via-points in ROS time, as a real process."""
 
+import math
+
 from msg_adapters.arrays import path_to_arrays, stamp_to_ns
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -180,6 +182,9 @@ def test_every_predictor_parameter_spec_states_a_unit_and_its_default_passes_its
         assert spec.unit and spec.meaning, name
         assert spec.reason(name, spec.default) is None, name
     assert PREDICTOR['max_rate'].reason('max_rate', 0.0) == 'max_rate must be >= 0.001, got 0.0'
+    # a value the bound admits but that is not a number to work with says why
+    assert PREDICTOR['observed_rate'].reason('observed_rate', math.inf) == (
+        'observed_rate must be >= 0.001, got inf (not finite)')
     assert (
         PREDICTOR['collision_level'].reason('collision_level', 0.5)
         == 'collision_level must lie in (0, 0.5), got 0.5'

@@ -261,16 +261,17 @@ def test_re_estimation_is_rate_limited_and_waits_twice_a_cost_over_the_budget(mo
         def observe(self, transforms, times, states, ended):
             return observation(self)
 
-    assert f.due(0, SETTINGS)
-    f.observe(Model(), {}, 0)
+    assert f.due(S, SETTINGS)  # node time 1 s
+    f.observe(Model(), {}, S)
     assert f.spent() is None and f.cost_s == pytest.approx(0.002)
     # 10 Hz: 0.1 s of the node clock
-    assert not f.due(S // 10 - 1, SETTINGS) and f.due(S // 10, SETTINGS)
-    f.observe(Model(), {}, S)
+    assert not f.due(S + S // 10 - 1, SETTINGS) and f.due(S + S // 10, SETTINGS)
+    f.observe(Model(), {}, 2 * S)
     assert f.spent() == ('an observed update took 200 ms, over the 50 ms budget: the next waits '
                          '400 ms at least')
     assert MAX_DUTY == 0.5 and 0.2 > PREDICTION_BUDGET_S
-    assert not f.due(S + round(0.4 * S) - 1, SETTINGS) and f.due(S + round(0.4 * S), SETTINGS)
+    wait = 2 * S + round(0.4 * S)
+    assert not f.due(wait - 1, SETTINGS) and f.due(wait, SETTINGS)
 
 
 def test_the_modes_ends_and_onset_are_made_once_per_motion_and_model(monkeypatch):
@@ -296,6 +297,22 @@ def test_the_modes_ends_and_onset_are_made_once_per_motion_and_model(monkeypatch
     assert len(made) == 3  # a new motion
     # from the last sample within half observed_motion_threshold of the rest
     assert onsets == [SETTINGS.observed_motion_threshold / 2] * 3
+
+
+def test_before_a_sim_clock_nothing_is_re_estimated_and_its_samples_count_from_the_clock():
+    f = Follower()
+    # a use_sim_time node before its first /clock: every pose received at node time 0
+    for t, x in [(1000.0, 0.0), (1000.1, 0.05), (1000.2, 0.1)]:
+        f.add(ObjectPose.of(RigidTransform.from_pose([x, 0.0, 0.0], Q), Q, round(t * S), 0),
+              SETTINGS)
+    assert f.moving and not f.due(0, SETTINGS)  # no time to stamp the rest of it from
+    clock = round(1000.25 * S)  # the first /clock
+    f.tick(clock)
+    assert [s.received_ns for s in f.samples] == [clock] * len(f.samples)
+    assert f.due(clock, SETTINGS)
+    assert f.left(scene_of(pose(0.2, 0.5)), clock + S // 2, SETTINGS) is None  # not silent
+    f.tick(clock + S)  # samples received on the clock keep their time
+    assert [s.received_ns for s in f.samples] == [clock] * len(f.samples)
 
 
 def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion():

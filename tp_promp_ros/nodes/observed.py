@@ -312,11 +312,28 @@ class Follower:
         return reason
 
     def due(self, now_ns: int, settings: Settings) -> bool:
-        """Tell whether a re-estimation may run now (the rate limit, :data:`MAX_DUTY`)."""
+        """
+        Tell whether a re-estimation may run now (the rate limit, :data:`MAX_DUTY`).
+
+        Never at node time 0: a ``use_sim_time`` node before its first ``/clock`` has no time
+        to stamp the rest of the motion from.
+        """
         rate = settings.observed_rate
         if self.cost_s > 0:
             rate = min(rate, MAX_DUTY / self.cost_s)
-        return self.moving and self.rate.wait(now_ns, rate) == 0
+        return self.moving and now_ns > 0 and self.rate.wait(now_ns, rate) == 0
+
+    def tick(self, now_ns: int) -> None:
+        """
+        Count the samples received at node time 0 as received at ``now_ns``, once it is not 0.
+
+        Received before a ``use_sim_time`` node heard its first ``/clock``, as the scene's poses
+        (:meth:`.scene.Scene.tick`): their age, and the silence and the phase read from it,
+        start with the clock.
+        """
+        if now_ns and self.samples and not self.samples[-1].received_ns:
+            self.samples = [s if s.received_ns else replace(s, received_ns=now_ns)
+                            for s in self.samples]
 
     def spent(self) -> Optional[str]:
         """

@@ -69,7 +69,8 @@ class Spec:
             return f'{name} must be one of {list(self.choices)}, got {value!r}'
         if self.low is None and self.high is None or self.in_range(value):
             return None
-        return f'{name} {self.rule or self.range_text()}, got {value}'
+        infinite = isinstance(value, float) and not math.isfinite(value)
+        return f'{name} {self.rule or self.range_text()}, got {value}{" (not finite)" * infinite}'
 
     def in_range(self, value: Any) -> bool:
         """Whether ``value`` is a finite number within the bounds."""

@@ -181,8 +181,8 @@ class PredictorNode(Node):
     def now_ns(self) -> int:
         """Return the node clock in ns (ROS time: /clock with use_sim_time); log a jump back."""
         now = self.get_clock().now().nanoseconds
-        back = self.scene.tick(now)
-        if back:
+        self.follower.tick(now)
+        if back := self.scene.tick(now):
             self.log.info(f'node clock went back {back / 1e9:.3f} s (a replay restarting, --loop, '
                           'a simulator reset): pose ages and the rate limit restart from now')
         return now
