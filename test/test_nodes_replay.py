@@ -431,13 +431,18 @@ def test_topics_that_cannot_be_published_are_skipped_with_a_warning(tmp_path):
                      listed + '$', out.stderr, re.MULTILINE), out.stderr
 
 
-def test_sigterm_ends_a_replay_waiting_for_its_next_message_with_status_0(tmp_path):
+@pytest.mark.parametrize('signals', [(signal.SIGTERM,), (signal.SIGINT, signal.SIGINT),
+                                     (signal.SIGTERM, signal.SIGTERM)])
+def test_sigterm_ends_a_replay_waiting_for_its_next_message_with_status_0(tmp_path, signals):
+    """One signal or two 1 ms apart (timeout(1) forwarding one): status 0, no traceback."""
     pose_bag(tmp_path / 'bag', [0.0, 60.0], ['/a/pose'])
     proc = NodeProcess([*REPLAY, str(tmp_path / 'bag'), '--wait-subscribers', '0'])
     try:
         proc.wait_for('^READY', 15.0)
         time.sleep(0.3)   # into the 60 s wait for the second message
-        os.killpg(proc.proc.pid, signal.SIGTERM)
+        for sig in signals:  # the second in the first one's cleanup
+            os.killpg(proc.proc.pid, sig)
+            time.sleep(0.001)
         assert proc.proc.wait(timeout=5) == 0, proc.output   # ran on to the end before
         assert not proc.lines_matching('Traceback|^DONE'), proc.output
     finally:

@@ -533,8 +533,9 @@ def main(argv=None):
     # "context is invalid" with the interrupt still pending (exit -2 under load)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
-    node, reader = rclpy.create_node('bag_replay'), None
+    node = reader = None
     try:
+        node = rclpy.create_node('bag_replay')
         reader, replayed = open_bag(node, args)
         total, lost, damaged = play(node, args, reader, replayed)
         print(f'DONE {total} messages' + (f', {lost} unreadable' if damaged else ''), flush=True)
@@ -545,9 +546,14 @@ def main(argv=None):
     except KeyboardInterrupt:
         return 0
     finally:
+        # a second signal (timeout(1) forwarding one, a user pressing Ctrl-C again) must not
+        # break off the cleanup with a traceback
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
         if reader is not None:
             reader.close()
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
 
 
