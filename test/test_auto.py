@@ -207,6 +207,12 @@ def test_a_bad_margin_is_refused(demos):
     for margin in (-0.5, float('nan')):
         with pytest.raises(TPProMPError, match='margin must be a finite number >= 0'):
             fit_auto(TPProMP, demos, n_rbfs=(5,), margin=margin)[0]
+    # and so are fold and phase counts no validation can run with, before it runs
+    for option, value, least in (('max_folds', 1, 2), ('max_folds', 0, 2), ('phases', 0, 1),
+                                 ('phases', 2.5, 1)):
+        with pytest.raises(TPProMPError, match=f'auto: {option} must be an int >= {least}, got '
+                                               f'{value}'):
+            fit_auto(TPProMP, demos, n_rbfs=(5,), **{option: value})
 
 
 def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, auto):

@@ -87,6 +87,20 @@ def test_a_valid_file_round_trips(tmp_path, model, parts):
     np.testing.assert_array_equal(loaded.predict(scene, z)[0], model.predict(scene, z)[0])
 
 
+def test_a_path_with_no_folder_or_name_and_a_model_class_that_cannot_take_it_are_errors(
+        tmp_path, model):
+    with pytest.raises(ModelFileError, match=f'its folder {tmp_path}/missing does not exist; '
+                                             'nothing written'):
+        save_model(model, tmp_path / 'missing' / 'm.npz')
+    with pytest.raises(ModelFileError, match="'': not a file name; nothing written"):
+        save_model(model, '')
+    assert list(tmp_path.iterdir()) == []
+    path = save_model(model, tmp_path / 'm.npz')
+    with pytest.raises(ModelFileError, match='model_cls dict does not take the arguments of '
+                                             'TPProMP'):
+        load_model(path, dict)
+
+
 def test_the_same_model_is_the_same_bytes_whenever_and_however_long_it_took(tmp_path, model):
     """The summary's timings are not written, and every member has the one date."""
     timed = [model.replaced(summary={**model.summary, 'seconds': s, 'auto': {

@@ -301,6 +301,9 @@ def make_demo(name='d', T=20, frames=None, **override):
         ),
         (dict(times=np.full(20, np.inf)), 'times', 'not finite'),
         (dict(times=np.arange(3.0), states=np.zeros((3, 3))), 'times', 'at least 5'),
+        (dict(times=np.zeros(0), states=np.zeros((0, 3))), 'times', '0 samples, need at least 5'),
+        # stamps reversed: said so, not as a negative duration
+        (dict(times=np.linspace(2, 0, 20)), 'times', r'decreasing at index 1'),
         (
             dict(states=np.c_[np.zeros((20, 3)), np.tile([0, 0, 0, 2.0], (20, 1))]),
             'states',
@@ -330,6 +333,16 @@ def test_bad_training_sets_raise_specific_errors():
 def test_bad_prediction_and_conditioning_input(model, scene):
     with pytest.raises(FrameError, match=r"missing frame\(s\) \['object_b'\]"):
         model.predict({'object_a': scene['object_a']}, Z)
+    with pytest.raises(PhaseError, match='phases: none given; a prediction needs one phase'):
+        model.predict(scene, [])
+    for component in (1, -1, 0.5):
+        with pytest.raises(TPProMPError, match=r'component must be an index 0 \.\. 0 of the '
+                                               rf'mixture, got {component}'):
+            model.predict_frames(scene, Z, component)
+    for count in (0, -1, 2.5, True):
+        with pytest.raises(TPProMPError, match=rf'n_components must be an int >= 1 \(or None: '
+                                               rf'chosen\), got {count}'):
+            TPProMP.fit([make_demo('d1'), make_demo('d2')], n_components=count)
     with pytest.raises(PhaseError, match=r'\[0, 1\]'):
         model.predict(scene, [0.5, 1.5])
     with pytest.raises(FrameError, match='not orthonormal'):

@@ -761,6 +761,10 @@ def fit_auto(
         )
     if not np.isfinite(margin) or margin < 0:
         raise TPProMPError(f'auto: margin must be a finite number >= 0, got {margin!r}')
+    for name, value, least in (('max_folds', max_folds, 2), ('phases', phases, 1)):
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                and value >= least):
+            raise TPProMPError(f'auto: {name} must be an int >= {least}, got {value!r}')
     pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
     t0 = time.perf_counter()
     scores, full = validate(

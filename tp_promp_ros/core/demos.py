@@ -199,11 +199,10 @@ class Demo:
         bad = ~np.all(np.isfinite(states), axis=1)
         if bad.any():
             raise DemoError(self.name, 'states', f'NaN or inf at sample {int(np.argmax(bad))}')
+        if not len(times):
+            raise DemoError(self.name, 'times', f'0 samples, need at least {MIN_SAMPLES}')
         self._in_range(check_range, times, -MAX_TIME_S, MAX_TIME_S, 'times', 's')
         self._in_range(check_position, states[:, :3], 'states')
-        self._in_range(
-            check_range, times[-1] - times[0], MIN_DURATION_S, MAX_DURATION_S, 'duration', 's'
-        )
         if self.recorded_duration is not None:
             if not np.isfinite(self.recorded_duration):
                 raise DemoError(self.name, 'recorded_duration',
@@ -222,7 +221,11 @@ class Demo:
                 )
             states = states.copy()
             states[:, 3:] /= norms[:, None]
+        # merging first: stamps that go back are named as such, not as a negative duration
         times, states, merged = merge_repeated_stamps(times, states, self.name)
+        self._in_range(
+            check_range, times[-1] - times[0], MIN_DURATION_S, MAX_DURATION_S, 'duration', 's'
+        )
         if times.shape[0] < MIN_SAMPLES:
             after = f' after merging {merged} repeated stamp(s)' if merged else ''
             raise DemoError(

@@ -122,6 +122,10 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     }
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
+    if not path or path.endswith(os.sep):
+        raise ModelFileError(f'{path!r}: not a file name; nothing written')
+    if not os.path.isdir(folder):
+        raise ModelFileError(f'{path}: its folder {folder} does not exist; nothing written')
     mode = 0o644
     if os.path.lexists(path):
         st = os.stat(path)
@@ -387,6 +391,9 @@ def _read(zf: zipfile.ZipFile, model_cls: type[TPProMP]) -> TPProMP:
         )
     except TPProMPError as e:
         raise _Invalid(f'inconsistent model contents ({e})') from None
+    except TypeError as e:  # a model_cls whose constructor is not TPProMP's
+        name = getattr(model_cls, '__name__', repr(model_cls))
+        raise _Invalid(f'model_cls {name} does not take the arguments of TPProMP ({e})') from None
 
 
 def _member(zf: zipfile.ZipFile, name: str) -> tuple[IO[bytes], Any, bool, np.dtype[Any]]:

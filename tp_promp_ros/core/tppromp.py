@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike
 
 from .basis import Basis
 from .demos import check_demos, check_frame_poses, check_phases, Demo, via_point_state, ViaPoint
-from .errors import FrameError, TPProMPError
+from .errors import FrameError, PhaseError, TPProMPError
 from .frame_sets import (
     all_frames,
     frame_set,
@@ -177,6 +177,9 @@ class PredictionPlan:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Each frame's marginal in the world: see :meth:`TPProMP.predict_frames`."""
         c = int(np.argmax(self.weights)) if component is None else component
+        if not (isinstance(c, (int, np.integer)) and 0 <= c < len(self.weights)):
+            raise TPProMPError(f'component must be an index 0 .. {len(self.weights) - 1} of the '
+                               f'mixture, got {component!r}')
         return self._world(*self.model.state_maps(object_poses), c)
 
     def _world(
@@ -353,6 +356,11 @@ class TPProMP:
         """
         demos, objects = check_demos(demos)
         basis = basis or Basis()
+        if n_components is not None and not (
+                isinstance(n_components, (int, np.integer)) and not isinstance(n_components, bool)
+                and n_components >= 1):
+            raise TPProMPError(f'n_components must be an int >= 1 (or None: chosen), got '
+                               f'{n_components!r}')
         if frames is None:
             frames = 'selected' if paired_frames else 'objects'
         elif paired_frames and frames != 'selected':
@@ -426,8 +434,10 @@ class TPProMP:
         return np.array([M for M, _ in maps]), np.array([c for _, c in maps])
 
     def at_phases(self, phases: ArrayLike) -> PredictionPlan:
-        """Return the :class:`PredictionPlan` of this model at these phases (T,)."""
+        """Return the :class:`PredictionPlan` of this model at these phases (T,), T >= 1."""
         z = check_phases(phases)
+        if not len(z):
+            raise PhaseError('phases: none given; a prediction needs one phase at least')
         psi = self.basis(z)
         T, R, D = len(z), self.n_frames, self.dim
         marginals = [c.marginal_at(psi, block=D) for c in self.components]
