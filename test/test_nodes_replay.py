@@ -449,6 +449,20 @@ def test_sigterm_ends_a_replay_waiting_for_its_next_message_with_status_0(tmp_pa
         proc.kill()
 
 
+def test_a_reader_gone_from_stdout_stops_no_replay(tmp_path):
+    """A stdout whose pipe is closed (bag_replay ... | head -1): the replay runs on, status 0."""
+    pose_bag(tmp_path / 'bag', [0.0, 0.1], ['/a/pose'])
+    proc = subprocess.Popen([sys.executable, *REPLAY, str(tmp_path / 'bag'), '--wait-subscribers',
+                             '0'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=child_env())
+    proc.stdout.close()  # READY and DONE meet a broken pipe
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and 'Traceback' not in err and 'Exception' not in err, err
+
+
 # rclpy's own incompatible-QoS handler (for be_reliable below) logs through a deprecated call
 @pytest.mark.filterwarnings('ignore:Deprecated in favor of:DeprecationWarning')
 def test_recorded_qos_is_offered_and_without_one_reliable_volatile(tmp_path, node):

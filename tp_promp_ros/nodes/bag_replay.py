@@ -81,6 +81,7 @@ messages, 3 the ``--wait-for`` subscribers never came.
 
 import argparse
 import importlib
+import os
 import re
 import signal
 import sys
@@ -505,8 +506,8 @@ def play(node, args, reader, replayed):
     except KeyError as exc:
         raise _Refused(exc.args[0]) from None
     gate_start(node, args, awaited)
-    print(f'READY bag_replay {printable(args.bag)} topics={sorted(c.topic for c in connections)} '
-          f'rate={args.rate} clock={args.clock or "off"}', flush=True)
+    say(f'READY bag_replay {printable(args.bag)} topics={sorted(c.topic for c in connections)} '
+        f'rate={args.rate} clock={args.clock or "off"}')
     listed = sum(c.msgcount for c in connections)   # the bag's own count of one pass
     total, lead = 0, CLOCK_LEAD
     while True:
@@ -524,6 +525,18 @@ def play(node, args, reader, replayed):
     return total, lost, bool(lost or problem)
 
 
+def say(line: str) -> None:
+    """
+    Print a status line on stdout; a reader gone (a closed pipe, a full disk) stops no replay.
+
+    Its lines then go nowhere, the interpreter's flush at exit included.
+    """
+    try:
+        print(line, flush=True)
+    except OSError:  # BrokenPipeError, ENOSPC
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def main(argv=None):
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
@@ -538,7 +551,7 @@ def main(argv=None):
         node = rclpy.create_node('bag_replay')
         reader, replayed = open_bag(node, args)
         total, lost, damaged = play(node, args, reader, replayed)
-        print(f'DONE {total} messages' + (f', {lost} unreadable' if damaged else ''), flush=True)
+        say(f'DONE {total} messages' + (f', {lost} unreadable' if damaged else ''))
         return EXIT_DAMAGED if damaged else 0
     except _Refused as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
