@@ -335,6 +335,16 @@ def test_bad_prediction_and_conditioning_input(model, scene):
         model.predict({'object_a': scene['object_a']}, Z)
     with pytest.raises(PhaseError, match='phases: none given; a prediction needs one phase'):
         model.predict(scene, [])
+    at = [0.5, 0, 0.2]
+    for vias, message in [
+            (ViaPoint(0.5, at, std=0.01), 'via_points must be a sequence of ViaPoint, got one'),
+            ([(0.5, at)], 'via-point 0 is a tuple, expected a ViaPoint'),
+            ([ViaPoint(0.5, 'abc', std=0.01)],
+             "via-point 0 position: expected 3 finite numbers, got 'abc'"),
+            ([ViaPoint(0.5, at, std=[0.01, 0.02, 0.03])],
+             r'via-point 0 position: std must be one number \(m\), got \[0.01, 0.02, 0.03\]')]:
+        with pytest.raises(TPProMPError, match=message):
+            model.condition(scene, vias)
     for component in (1, -1, 0.5):
         with pytest.raises(TPProMPError, match=r'component must be an index 0 \.\. 0 of the '
                                                rf'mixture, got {component}'):

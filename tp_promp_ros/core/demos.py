@@ -458,12 +458,13 @@ def via_point_state(
 
 
 def _finite_vector(v: ArrayLike, n: int, what: str) -> np.ndarray:
-    v = np.asarray(v, dtype=float).reshape(-1)
-    if v.shape != (n,) or not np.isfinite(v).all():
-        raise TPProMPError(
-            f'{what}: expected {n} finite numbers, got {np.asarray(v).tolist()}'
-        )
-    return v
+    try:
+        out = np.asarray(v, dtype=float).reshape(-1)
+    except (TypeError, ValueError):  # text, None, mixed sequences
+        raise TPProMPError(f'{what}: expected {n} finite numbers, got {v!r}') from None
+    if out.shape != (n,) or not np.isfinite(out).all():
+        raise TPProMPError(f'{what}: expected {n} finite numbers, got {out.tolist()}')
+    return out
 
 
 def _via_covariance(
@@ -472,6 +473,9 @@ def _via_covariance(
     if (cov is None) == (std is None):
         raise CovarianceError(f'{what}: give exactly one of a covariance or a scalar std')
     if std is not None:
+        if not isinstance(std, (int, float, np.integer, np.floating)) or isinstance(std, bool):
+            raise CovarianceError(f'{what}: std must be one number (m), got {std!r}; give a '
+                                  'covariance for one per axis')
         std = float(std)
         if not (math.isfinite(std) and std > 0):
             raise CovarianceError(f'{what}: std must be a positive number, got {std}')

@@ -84,6 +84,21 @@ class Mode:
     cov: np.ndarray
 
 
+def via_point_list(via_points: Sequence[ViaPoint]) -> list[ViaPoint]:
+    """Return the via-points as a list, or raise TPProMPError unless they are ViaPoint s."""
+    if isinstance(via_points, ViaPoint):
+        raise TPProMPError('condition: via_points must be a sequence of ViaPoint, got one '
+                           'ViaPoint; give [via_point]')
+    out = list(via_points)
+    if not out:
+        raise TPProMPError('condition: no via-points given')
+    for i, vp in enumerate(out):
+        if not isinstance(vp, ViaPoint):
+            raise TPProMPError(f'condition: via-point {i} is a {type(vp).__name__}, expected a '
+                               'ViaPoint')
+    return out
+
+
 class PredictionPlan:
     """
     A model's prediction at fixed phases, for any scene (:meth:`TPProMP.at_phases`).
@@ -502,7 +517,7 @@ class TPProMP:
             The conditioned model; this one is unchanged.
 
         """
-        via_points = list(via_points)
+        via_points = via_point_list(via_points)
         updates, weights = self.via_point_updates(object_poses, via_points)
         components = [c.updated(u) for c, u in zip(self.components, updates)]
         summary = {
@@ -534,9 +549,7 @@ class TPProMP:
 
         Arguments as :meth:`condition`.
         """
-        via_points = list(via_points)
-        if not via_points:
-            raise TPProMPError('condition: no via-points given')
+        via_points = via_point_list(via_points)
         states, covs, masks = (
             np.array(a)
             for a in zip(
