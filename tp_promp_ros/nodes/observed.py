@@ -41,10 +41,11 @@ they jumped from was the outlier (a first pose far off, a marker swapped), or th
 the gripper elsewhere, and refusing them all would stop the following for good.
 
 Re-estimation (:meth:`Follower.observe`: ``TPProMP.observe`` on every sample of the motion, in
-the object poses of its first re-estimation) is rate limited: at most ``observed_rate`` per
-second of the node clock and, as its cost grows with the samples, at most :data:`MAX_DUTY` of
-the node's time (the interval is at least the last re-estimation's cost / MAX_DUTY), so the
-node keeps serving its other callbacks.
+the object poses of its first re-estimation, its phase advanced to the node time now) is rate
+limited: at most ``observed_rate`` per second of the node clock and, as its cost grows with the
+samples, at most :data:`MAX_DUTY` of the node's time (the interval is at least the last
+re-estimation's cost / MAX_DUTY), so the node keeps serving its other callbacks; none runs at
+node time 0 (a ``use_sim_time`` node before its first ``/clock``).
 Units: m, s (node clock and stamps in integer ns), quaternions (x, y, z, w).
 """
 
