@@ -195,6 +195,8 @@ def test_conditioned_model_then_obstacles(pick):
         {'centre': [0, 0], 'radius': 0.1},
         {'centre': [0, 0, 0], 'radius': 0.0},
         {'centre': [0, 0, 0], 'radius': 0.1, 'velocity': [np.inf, 0, 0]},
+        {'centre': [0, 0, 0], 'radius': 'a'},
+        {'centre': 'abc', 'radius': 0.1},
     ],
 )
 def test_bad_obstacles_raise(kwargs):
@@ -205,3 +207,7 @@ def test_bad_obstacles_raise(kwargs):
 def test_bad_settings_raise():
     with pytest.raises(ObstacleError, match='level'):
         AvoidanceConfig(level=0.7)
+    for count in ({'n_phases': 2.5}, {'max_iter': True}):
+        with pytest.raises(ObstacleError, match=rf'{next(iter(count))}={count[next(iter(count))]}'
+                                                r' \(.*an int'):
+            AvoidanceConfig(**count)

@@ -349,6 +349,9 @@ def test_bad_prediction_and_conditioning_input(model, scene):
         with pytest.raises(TPProMPError, match=r'component must be an index 0 \.\. 0 of the '
                                                rf'mixture, got {component}'):
             model.predict_frames(scene, Z, component)
+    with pytest.raises(TPProMPError, match=r'basis must be a Basis \(e.g. Basis\(n_rbf=10\)\), '
+                                           'got 10'):
+        TPProMP.fit([make_demo('d1'), make_demo('d2')], basis=10)
     for count in (0, -1, 2.5, True):
         with pytest.raises(TPProMPError, match=rf'n_components must be an int >= 1 \(or None: '
                                                rf'chosen\), got {count}'):

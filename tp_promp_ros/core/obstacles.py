@@ -133,19 +133,24 @@ class Obstacle:
     name: str = 'obstacle'
 
     def __post_init__(self) -> None:
-        centre = np.asarray(self.centre, dtype=float).reshape(-1)
-        velocity = (
-            np.zeros(3)
-            if self.velocity is None
-            else np.asarray(self.velocity, dtype=float).reshape(-1)
-        )
         what = f'obstacle {self.name!r}'
+        try:
+            centre = np.asarray(self.centre, dtype=float).reshape(-1)
+            velocity = (
+                np.zeros(3)
+                if self.velocity is None
+                else np.asarray(self.velocity, dtype=float).reshape(-1)
+            )
+            radius = float(self.radius)
+        except (TypeError, ValueError):  # text, None, nested sequences
+            raise ObstacleError(f'{what}: centre and velocity must be 3 numbers (m, m/s) and the '
+                                f'radius one (m), got {self.centre!r}, {self.velocity!r}, '
+                                f'{self.radius!r}') from None
         for field_name, v in (('centre', centre), ('velocity', velocity)):
             if v.shape != (3,) or not np.all(np.isfinite(v)):
                 raise ObstacleError(
                     f'{what}: {field_name} must be 3 finite numbers, got {v.tolist()}'
                 )
-        radius = float(self.radius)
         if not (np.isfinite(radius) and radius > 0):
             raise ObstacleError(f'{what}: radius must be > 0 m, got {self.radius}')
         try:
@@ -195,12 +200,14 @@ class AvoidanceConfig:
     obs_std_fraction: float = 0.2
 
     def __post_init__(self) -> None:
+        counts = [isinstance(getattr(self, k), (int, np.integer))
+                  and not isinstance(getattr(self, k), bool) for k in ('n_phases', 'max_iter')]
         checks = {
             'margin': self.margin >= 0,
             'level': 0 < self.level < 0.5,
             'max_sigma': self.max_sigma > 0,
-            'n_phases': self.n_phases >= 2,
-            'max_iter': self.max_iter >= 1,
+            'n_phases': counts[0] and self.n_phases >= 2,
+            'max_iter': counts[1] and self.max_iter >= 1,
             'obs_std_fraction': self.obs_std_fraction > 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
@@ -208,7 +215,8 @@ class AvoidanceConfig:
             raise ObstacleError(
                 'avoidance settings out of range:'
                 f' {", ".join(f"{k}={getattr(self, k)}" for k in bad)} (margin >= 0 m, 0 < level <'
-                ' 0.5, max_sigma > 0, n_phases >= 2, max_iter >= 1, obs_std_fraction > 0)'
+                ' 0.5, max_sigma > 0, n_phases an int >= 2, max_iter an int >= 1,'
+                ' obs_std_fraction > 0)'
             )
 
     @property

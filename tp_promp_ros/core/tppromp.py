@@ -371,6 +371,8 @@ class TPProMP:
         """
         demos, objects = check_demos(demos)
         basis = basis or Basis()
+        if not isinstance(basis, Basis):
+            raise TPProMPError(f'basis must be a Basis (e.g. Basis(n_rbf=10)), got {basis!r}')
         if n_components is not None and not (
                 isinstance(n_components, (int, np.integer)) and not isinstance(n_components, bool)
                 and n_components >= 1):
