@@ -19,8 +19,11 @@ Bags (mcap and sqlite3) -> model file, ~/model, ~/train, bad bags, preprocessing
 """
 
 from dataclasses import replace
+import os
 import re
+import signal
 import struct
+import time
 
 from msg_adapters.bags import (
     demo_bag_messages,
@@ -55,7 +58,7 @@ from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG, pick_and_place, pick
 from tp_promp_ros.datasets.synthetic_tasks import shooting_with_truth
 from tp_promp_ros.nodes.common import LATCHED
 from tp_promp_ros.nodes.training import train, TrainingConfig, TrainingError
-from tp_promp_ros.testing.client import call, Collector
+from tp_promp_ros.testing.client import call, Collector, spin_until
 
 GRIPPER = '/gripper/pose'
 TOPICS = {'object_a': '/object_a/pose', 'object_b': '/object_b/pose'}
@@ -1065,3 +1068,16 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
         ready = proc.wait_for('^READY', timeout=600.0)
         assert 'trained on 20 of 20 demos given' in ready and model_file.exists()
         assert len(proc.lines_matching('training started on ')) == 1  # the busy call queued none
+        # SIGINT while a ~/train training runs: the node ends now, not when the training has
+        trainer = node.create_client(Trigger, '/learner_node/train')
+        trainer.call_async(Trigger.Request())
+        since = len(proc.lines)
+        spin_until(node, lambda: proc.lines_matching('training started on ', since), 10.0,
+                   'the second training to start')
+        os.killpg(proc.proc.pid, signal.SIGINT)
+        began = time.monotonic()
+        assert proc.proc.wait(timeout=10) == 0
+        quit_s = time.monotonic() - began
+        assert quit_s < 1.0, quit_s  # the training takes about 2 s
+        assert not proc.lines_matching('training failed|Traceback|never retrieved', since)
+        load_model(model_file, TPProMP)  # the one before, or the new one whole

@@ -319,11 +319,12 @@ def run(
     (the learner after its start-up training), the executor spinning meanwhile.
     ``threads`` > 1 spins a MultiThreadedExecutor of that many threads (callbacks
     in a reentrant group then run while another waits).  SIGINT or SIGTERM end
-    the node with status 0; a bad parameter ends it with status 2 and a one-line
-    reason.
+    the node with status 0 (first calling the node's ``stopping()``, if it has one, and
+    letting the executor's callbacks end); a bad parameter ends it with status 2 and a
+    one-line reason.
     """
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     status = 0
     try:
         node = node_factory()
@@ -347,6 +348,11 @@ def run(
         status = 2
     finally:
         if node is not None:
+            # a callback waiting in the executor's threads (the learner's ~/train) ends first,
+            # so that its answer goes out before the node it answers from is destroyed
+            getattr(node, 'stopping', lambda: None)()
+            if executor is not None:
+                executor.shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
     return status

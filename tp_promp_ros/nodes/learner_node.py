@@ -69,6 +69,8 @@ DEFAULTS = TrainingConfig(bag_path='', model_path='tp_promp_model.npz')  # as co
 TUNABLE = tuple(name for name in LEARNER if name != 'objects')
 #: Executor threads: ~/train waits in one while the others answer everything else.
 THREADS = 3
+#: s between a waiting ~/train's looks at whether the node is shutting down.
+SHUTDOWN_POLL_S = 0.1
 
 
 class LearnerNode(Node):
@@ -98,6 +100,7 @@ class LearnerNode(Node):
                             callback_group=ReentrantCallbackGroup())
         self._lock = threading.Lock()
         self._training: threading.Thread | None = None
+        self._stopping = threading.Event()  # set by stopping(): the node is going away
         self._started = 0.0
         self._announce = None  # READY's printer, from run()
         self._started_up = False  # the start-up training has ended
@@ -120,9 +123,10 @@ class LearnerNode(Node):
                 try:
                     result = self.train(config)
                 except Exception as exc:  # noqa: BLE001 - a failed training must not stay busy
-                    self.get_logger().error(
-                        f'training failed: {type(exc).__name__}: {printable(exc)}')
                     result = (False, f'{type(exc).__name__}: {exc}')
+                    if not self._stopping.is_set():  # else the node went away under it
+                        self.get_logger().error(
+                            f'training failed: {type(exc).__name__}: {printable(exc)}')
                 with self._lock:
                     self.last_result, self._training = result, None
                 done(*result)
@@ -189,8 +193,18 @@ class LearnerNode(Node):
         if busy:
             response.success, response.message = False, busy
             return response
-        ended.wait()
+        # a shutdown (SIGINT, SIGTERM) does not wait for the training: this executor thread
+        # would hold the process until it ended (the training thread dies with the process,
+        # the model file as it was or replaced whole)
+        while not ended.wait(SHUTDOWN_POLL_S):
+            if self._stopping.is_set():
+                response.success, response.message = False, 'the node is shutting down'
+                break
         return response
+
+    def stopping(self):
+        """Answer a waiting ~/train now: the node is about to be destroyed (common.run)."""
+        self._stopping.set()
 
 
 def main(args=None):
