@@ -449,6 +449,19 @@ def test_sigterm_ends_a_replay_waiting_for_its_next_message_with_status_0(tmp_pa
         proc.kill()
 
 
+def test_a_fifo_or_device_is_refused_not_waited_on(tmp_path):
+    """Opening a FIFO blocks until a writer comes: refused (status 2) as no regular file."""
+    os.mkfifo(tmp_path / 'demo.mcap')
+    folder = tmp_path / 'bag'
+    pose_bag(folder, [0.0, 0.1], ['/a/pose'])
+    os.mkfifo(folder / 'extra.db3')  # a FIFO among a folder bag's files
+    for path in (tmp_path / 'demo.mcap', folder, '/dev/null'):
+        out = run_replay([str(path)], timeout=30)
+        assert out.returncode == 2 and 'Traceback' not in out.stderr, out.stderr
+        assert re.search(r'^error: cannot open bag \S+: \S+ is not a regular file$', out.stderr,
+                         re.MULTILINE), out.stderr
+
+
 def test_a_reader_gone_from_stdout_stops_no_replay(tmp_path):
     """A stdout whose pipe is closed (bag_replay ... | head -1): the replay runs on, status 0."""
     pose_bag(tmp_path / 'bag', [0.0, 0.1], ['/a/pose'])

@@ -84,6 +84,7 @@ import importlib
 import os
 import re
 import signal
+import stat
 import sys
 import time
 
@@ -428,6 +429,9 @@ def open_bag(node, args):
     open, topics it does not have, or nothing left to replay.
     """
     bag = printable(args.bag)
+    special = [f for f in _files(args.bag) if not stat.S_ISREG(os.stat(f).st_mode)]
+    if special:  # a FIFO would block the open for ever, a device read without end
+        raise _Refused(f'cannot open bag {bag}: {printable(special[0])} is not a regular file')
     try:   # whatever a damaged bag makes rosbags raise (UnicodeDecodeError, MemoryError, ...)
         reader = Reader(args.bag)
         reader.open()
@@ -438,6 +442,14 @@ def open_bag(node, args):
     except BaseException:
         reader.close()
         raise
+
+
+def _files(path):
+    """Return the bag's files: ``path`` itself, or what its folder holds (folders left out)."""
+    if not os.path.isdir(path):
+        return [path] if os.path.exists(path) else []
+    inside = (os.path.join(path, name) for name in sorted(os.listdir(path)))
+    return [f for f in inside if not os.path.isdir(f)]
 
 
 def publishable_class(conn):
