@@ -449,7 +449,7 @@ def _files(path):
     if not os.path.isdir(path):
         return [path] if os.path.exists(path) else []
     inside = (os.path.join(path, name) for name in sorted(os.listdir(path)))
-    return [f for f in inside if not os.path.isdir(f)]
+    return [f for f in inside if os.path.exists(f) and not os.path.isdir(f)]  # links that lead
 
 
 def publishable_class(conn):
