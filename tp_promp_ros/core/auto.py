@@ -74,7 +74,7 @@ from typing import Any, Callable, cast, Hashable, Iterable, Mapping, Sequence
 import numpy as np
 
 from .basis import Basis
-from .demos import Demo, states_at
+from .demos import Demo, is_integer, states_at
 from .errors import TPProMPError
 from .frame_sets import frame_set, FRAME_SETS, FrameCache, FrameSpec, ScenePoses, UP
 from .metrics import position_distance
@@ -762,8 +762,7 @@ def fit_auto(
     if not np.isfinite(margin) or margin < 0:
         raise TPProMPError(f'auto: margin must be a finite number >= 0, got {margin!r}')
     for name, value, least in (('max_folds', max_folds, 2), ('phases', phases, 1)):
-        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-                and value >= least):
+        if not (is_integer(value) and value >= least):
             raise TPProMPError(f'auto: {name} must be an int >= {least}, got {value!r}')
     pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
     t0 = time.perf_counter()

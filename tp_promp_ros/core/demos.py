@@ -145,6 +145,33 @@ def check_range(values: ArrayLike, low: float, high: float, what: str, unit: str
         )
 
 
+def real_number(value: object) -> float | None:
+    """Return ``value`` as a float if it is a real number (not a bool), else None."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        return float(value)
+    return None
+
+
+def is_integer(value: object) -> bool:
+    """Tell whether ``value`` is an integer (not a bool)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def unit_quaternions(quaternions: np.ndarray) -> tuple[np.ndarray, str | None]:
+    """
+    Return quaternion rows (n, 4) normalised, and what is wrong if one is not unit (to 1e-2).
+
+    The problem names the sample and its norm; None: every one is unit.
+    """
+    with np.errstate(over='ignore'):  # an overflowing norm is a problem like any other
+        norms = np.linalg.norm(quaternions, axis=1)
+    worst = int(np.argmax(np.abs(norms - 1.0)))
+    if not abs(norms[worst] - 1.0) <= 1e-2:
+        return quaternions, (f'quaternion at sample {worst} has norm {norms[worst]:.4g}, '
+                             'expected 1 (x, y, z, w)')
+    return quaternions / norms[:, None], None
+
+
 def check_position(position: ArrayLike, what: str) -> None:
     """Raise RangeError unless every coordinate (m) of ``position`` is within MAX_COORDINATE_M."""
     check_range(position, -MAX_COORDINATE_M, MAX_COORDINATE_M, what, 'm')
@@ -210,17 +237,10 @@ class Demo:
             self._in_range(check_range, self.recorded_duration, MIN_DURATION_S, MAX_DURATION_S,
                            'recorded_duration', 's')
         if states.shape[1] == 7:
-            norms = np.linalg.norm(states[:, 3:], axis=1)
-            worst = int(np.argmax(np.abs(norms - 1.0)))
-            if abs(norms[worst] - 1.0) > 1e-2:
-                raise DemoError(
-                    self.name,
-                    'states',
-                    f'quaternion at sample {worst} has norm {norms[worst]:.4g}, expected 1 (x, y,'
-                    ' z, w)',
-                )
-            states = states.copy()
-            states[:, 3:] /= norms[:, None]
+            quaternions, problem = unit_quaternions(states[:, 3:])
+            if problem:
+                raise DemoError(self.name, 'states', problem)
+            states = np.hstack([states[:, :3], quaternions])
         # merging first: stamps that go back are named as such, not as a negative duration
         times, states, merged = merge_repeated_stamps(times, states, self.name)
         self._in_range(
@@ -473,7 +493,7 @@ def _via_covariance(
     if (cov is None) == (std is None):
         raise CovarianceError(f'{what}: give exactly one of a covariance or a scalar std')
     if std is not None:
-        if not isinstance(std, (int, float, np.integer, np.floating)) or isinstance(std, bool):
+        if real_number(std) is None:
             raise CovarianceError(f'{what}: std must be one number (m), got {std!r}; give a '
                                   'covariance for one per axis')
         std = float(std)

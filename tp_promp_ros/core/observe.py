@@ -113,7 +113,7 @@ from typing import Any, Callable, cast, Mapping, Sequence, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .demos import check_position, Demo, states_at
+from .demos import check_position, Demo, is_integer, real_number, states_at, unit_quaternions
 from .errors import TPProMPError
 from .frames import RigidTransform
 from .fusion import gain_step
@@ -190,10 +190,10 @@ class Trust:
 
     def __post_init__(self) -> None:
         """Refuse a scale that is not a positive number or a sample count below 1."""
-        scale, samples = _real(self.scale), self.samples
+        scale, samples = real_number(self.scale), self.samples
         if scale is None or not (math.isfinite(scale) and scale > 0):
             raise TPProMPError(f'Trust: scale must be a finite number > 0, got {self.scale!r}')
-        if samples is not None and not (_integer(samples) and samples >= 1):
+        if samples is not None and not (is_integer(samples) and samples >= 1):
             raise TPProMPError(f'Trust: samples must be None (all) or an int >= 1, got '
                                f'{samples!r}')
 
@@ -201,18 +201,6 @@ class Trust:
         """Return e.g. 's=16, end kept, last 1'."""
         last = '' if self.samples is None else f', last {self.samples}'
         return f"s={self.scale:g}{', end kept' if self.keep_end else ''}{last}"
-
-
-def _real(value: object) -> float | None:
-    """Return ``value`` as a float if it is a real number (not a bool), else None."""
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
-        return float(value)
-    return None
-
-
-def _integer(value: object) -> bool:
-    """Tell whether ``value`` is an integer (not a bool)."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 #: The trust of a model never calibrated: the observation counted once, the end kept.
@@ -298,13 +286,9 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
     check_position(y[:, :3], 'observe: states')
     y = y[:, :model.dim]  # a position-only model uses the positions
     if y.shape[1] == 7:
-        with np.errstate(over='ignore'):  # an overflowing norm is refused below
-            norms = np.linalg.norm(y[:, 3:], axis=1)
-        worst = int(np.argmax(np.abs(norms - 1.0)))
-        if not abs(norms[worst] - 1.0) <= 1e-2:
-            raise TPProMPError(f'observe: states: quaternion at sample {worst} has norm '
-                               f'{norms[worst]:.4g}, expected 1 (x, y, z, w)')
-        y[:, 3:] /= norms[:, None]
+        y[:, 3:], problem = unit_quaternions(y[:, 3:])
+        if problem:
+            raise TPProMPError(f'observe: states: {problem}')
     period = model.summary.get('sample_period_s')
     kept = MAX_OBSERVED if not period else min(MAX_OBSERVED, max(2, round(t[-1] / period) + 1))
     if len(t) > kept:
@@ -648,7 +632,7 @@ def candidate_durations(
     """Return :func:`duration_grid`, or a given duration (checked) as the only candidate."""
     if duration is None:
         return duration_grid(model, t_last)
-    given = _real(duration)
+    given = real_number(duration)
     if given is None or not (math.isfinite(given) and given > 0 and given >= t_last):
         raise TPProMPError(
             f'observe: duration must be a finite number of seconds > 0 and at least the last '
@@ -1060,17 +1044,17 @@ def calibrate_observation(
         raise TPProMPError(f'calibrate_observation: needs 3 or more demos, got {len(demos)}')
     for what, values, rule, valid in (
             ('scales', scales, 'finite numbers > 0',
-             lambda s: (v := _real(s)) is not None and 0 < v < math.inf),
+             lambda s: (v := real_number(s)) is not None and 0 < v < math.inf),
             ('fractions', fractions, 'numbers in (0, 1)',
-             lambda f: (v := _real(f)) is not None and 0 < v < 1),
+             lambda f: (v := real_number(f)) is not None and 0 < v < 1),
             ('rates', rates, 'numbers in [0, 1]',
-             lambda r: (v := _real(r)) is not None and 0 <= v <= 1),
+             lambda r: (v := real_number(r)) is not None and 0 <= v <= 1),
             ('sample_counts', sample_counts, 'None (all) or ints >= 1',
-             lambda k: k is None or (_integer(k) and k >= 1))):
+             lambda k: k is None or (is_integer(k) and k >= 1))):
         if not len(values) or not all(valid(v) for v in values):
             raise TPProMPError(f'calibrate_observation: {what} must be a non-empty sequence '
                                f'of {rule}, got {list(values)!r}')
-    if not (_integer(max_held_out) and max_held_out >= 2):
+    if not (is_integer(max_held_out) and max_held_out >= 2):
         raise TPProMPError('calibrate_observation: max_held_out must be an int >= 2 (the '
                            f'paired standard errors need two demos), got {max_held_out!r}')
     if fit is None:

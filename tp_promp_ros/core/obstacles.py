@@ -88,7 +88,8 @@ from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dtrtrs
 from scipy.special import ndtr, ndtri
 
-from .demos import check_position, check_range, MAX_COORDINATE_M, MIN_STD_M, ViaPoint
+from .demos import (check_position, check_range, is_integer, MAX_COORDINATE_M, MIN_STD_M,
+                    ViaPoint)
 from .errors import RangeError, TPProMPError
 from .frames import RigidTransform
 from .promp import ProMP
@@ -200,14 +201,12 @@ class AvoidanceConfig:
     obs_std_fraction: float = 0.2
 
     def __post_init__(self) -> None:
-        counts = [isinstance(getattr(self, k), (int, np.integer))
-                  and not isinstance(getattr(self, k), bool) for k in ('n_phases', 'max_iter')]
         checks = {
             'margin': self.margin >= 0,
             'level': 0 < self.level < 0.5,
             'max_sigma': self.max_sigma > 0,
-            'n_phases': counts[0] and self.n_phases >= 2,
-            'max_iter': counts[1] and self.max_iter >= 1,
+            'n_phases': is_integer(self.n_phases) and self.n_phases >= 2,
+            'max_iter': is_integer(self.max_iter) and self.max_iter >= 1,
             'obs_std_fraction': self.obs_std_fraction > 0,
         }
         bad = [k for k, ok in checks.items() if not ok]

@@ -52,7 +52,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .basis import Basis
-from .demos import check_demos, check_frame_poses, check_phases, Demo, via_point_state, ViaPoint
+from .demos import (check_demos, check_frame_poses, check_phases, Demo, is_integer,
+                    via_point_state, ViaPoint)
 from .errors import FrameError, PhaseError, TPProMPError
 from .frame_sets import (
     all_frames,
@@ -373,9 +374,7 @@ class TPProMP:
         basis = basis or Basis()
         if not isinstance(basis, Basis):
             raise TPProMPError(f'basis must be a Basis (e.g. Basis(n_rbf=10)), got {basis!r}')
-        if n_components is not None and not (
-                isinstance(n_components, (int, np.integer)) and not isinstance(n_components, bool)
-                and n_components >= 1):
+        if n_components is not None and not (is_integer(n_components) and n_components >= 1):
             raise TPProMPError(f'n_components must be an int >= 1 (or None: chosen), got '
                                f'{n_components!r}')
         if frames is None:
