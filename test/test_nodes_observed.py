@@ -189,4 +189,11 @@ def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
         spin_until(node, lambda: len(progress.messages) >= 2, 5.0, predictor.output)
         last = progress.messages[-1]
         assert 0.0 < last.data[0] < 1.0 and list(last.data[2:]) == [1.0], predictor.output
-        assert not predictor.lines_matching('Traceback|WARN'), predictor.output
+        # every stream silent now, the scene's poses too: the node's own timer ends the motion
+        # pose_timeout (1 s) after the last gripper pose, and ~/progress says so
+        predictor.wait_for(r'no gripper pose for 1\.\d\d s \(pose_timeout 1\.0 s\): the observed '
+                           r'motion is followed no more', 5.0)
+        spin_until(node, lambda: len(progress.messages[-1].data) == 0, 2.0, predictor.output)
+        # the one WARN: no scene-only prediction either, its poses being as old
+        assert not predictor.lines_matching(r'Traceback|WARN(?!.*not predicting: stale pose)'), (
+            predictor.output)

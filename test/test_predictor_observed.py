@@ -333,6 +333,8 @@ def test_an_object_moving_or_the_gripper_going_silent_ends_the_followed_motion()
     assert feed(f, [(0.65, 0.153), (0.7, 0.17)]) == [(1, 'started')]
     # the last pose received at 0.7 s; pose_timeout 1 s
     assert f.left(scene_of(pose(0.2, 0.502)), round(1.7 * S), SETTINGS) is None
+    assert f.silent(round(1.7 * S), SETTINGS) is None and f.moving
+    assert f.silent(round(1.71 * S), SETTINGS) == 'no gripper pose for 1.01 s (pose_timeout 1.0 s)'
     assert f.left(scene_of(pose(0.2, 0.502)), round(1.71 * S), SETTINGS) == (
         'no gripper pose for 1.01 s (pose_timeout 1.0 s)')
     assert not f.moving

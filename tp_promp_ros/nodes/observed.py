@@ -26,8 +26,9 @@ start: the model's time base).  The motion ends when the gripper has stayed with
 threshold of its newest position for ``observed_rest_time`` s of stamps, when an object moves
 (the scene the motion was observed in changed: beyond ``min_motion`` / ``min_rotation`` and 4
 times the object's jitter, measured on its stream) or when no gripper pose came for
-``pose_timeout`` s (:meth:`Follower.left`); a motion left while under way is not followed
-again from phase 0 at the next pose: a new one starts once the gripper has rested.  A pose
+``pose_timeout`` s (:meth:`Follower.left`; the predictor also checks it on a timer, for when
+nothing else arrives); a motion left while under way is not followed again from phase 0 at
+the next pose: a new one starts once the gripper has rested.  A pose
 stamped as the previous one (to ``STAMP_TOLERANCE``) is merged with it into their mean, as the
 bag reader merges repeated stamps (:func:`~tp_promp_ros.core.demos.merge_repeated_stamps`), for
 at most ``observed_rest_time`` s of the node clock (beyond, the stamp is frozen, e.g. never
@@ -71,6 +72,9 @@ MAX_DUTY = 0.5
 #: memory, its samples still even in time; ``observe`` uses at most 16 (``MAX_OBSERVED``),
 #: evenly spaced and no denser than the training demos, anyway.
 MAX_SAMPLES = 1000
+#: Node-clock period (s) of the predictor's check for a followed gripper gone silent
+#: (:meth:`Follower.silent`): with every input silent, nothing else would end the motion.
+SILENCE_CHECK_S = 0.1
 #: Phases the model's mean path is read at to find its onset (:func:`onset`).
 ONSET_PHASES = 101
 
@@ -299,9 +303,8 @@ class Follower:
         """
         if not self.moving:
             return None
-        silent = (now_ns - self.samples[-1].received_ns) / 1e9
-        if silent > settings.pose_timeout:
-            reason = f'no gripper pose for {silent:.2f} s (pose_timeout {settings.pose_timeout} s)'
+        if silent := self.silent(now_ns, settings):
+            reason = silent
         elif self.scene is None or not (how := change(
                 scene.poses, self.scene, settings.min_motion, settings.min_rotation,
                 scene.jitter())):
@@ -311,6 +314,12 @@ class Follower:
                       'the motion began')
         self.stop()
         return reason
+
+    def silent(self, now_ns: int, settings: Settings) -> Optional[str]:
+        """Say for how long the followed gripper sent nothing, past pose_timeout (None: not)."""
+        silent = (now_ns - self.samples[-1].received_ns) / 1e9 if self.moving else 0.0
+        return (f'no gripper pose for {silent:.2f} s (pose_timeout {settings.pose_timeout} s)'
+                if silent > settings.pose_timeout else None)
 
     def due(self, now_ns: int, settings: Settings) -> bool:
         """

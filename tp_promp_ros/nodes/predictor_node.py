@@ -41,7 +41,7 @@ from visualization_msgs.msg import MarkerArray
 from .common import (ConfigError, declare, judge_changes, LATCHED, PrintableLogger, report, run,
                      service_qos, stream_qos, Throttle)
 from .model_source import ModelSource, OverBudget, trust_root
-from .observed import Follower
+from .observed import Follower, SILENCE_CHECK_S
 from .parameters import component_weights, over_budget, PREDICTOR, Spec
 from .prediction import condition_plan, obstacle_set_tried, streamed_step, tried, via_point_set
 from .publishers import Publishers
@@ -91,6 +91,8 @@ class PredictorNode(Node):
             self.create_subscription(TransformStamped if self.observed_transform else PoseStamped,
                                      self.observed_topic, guard(self._on_observed, 'gripper pose'),
                                      self.pose_qos, raw=True)
+            # silence ends a followed motion also when no other input comes to notice it
+            self.create_timer(SILENCE_CHECK_S, guard(self._on_silence_check))
         obstacle_msg = MarkerArray if self.obstacles_type == 'markers' else PoseArray
         self.create_subscription(obstacle_msg, '~/obstacles', guard(self._on_obstacles), 10)
         self.create_subscription(Path, '~/via_points', guard(self._on_via_points), 10)
@@ -207,6 +209,12 @@ class PredictorNode(Node):
             return self.throttle.warn((exc.kind, 'gripper'), str(exc))
         return self._changed(f'{self.observed_topic}: gripper motion {event}') if event else (
             self.update())
+
+    def _on_silence_check(self):
+        if silent := self.follower.silent(self.now_ns(), self.settings):
+            self.follower.stop()
+            self.outputs.progress()  # also when the scene, stale too, gives no prediction
+            self._changed(f'{silent}: the observed motion is followed no more')
 
     def _on_via_points(self, msg):
         try:
