@@ -470,9 +470,11 @@ def test_the_modes_keep_their_own_ends_only_where_the_demos_show_them_clearly_ap
 
 
 def test_the_latest_sample_weighs_the_modes_when_calibrated_so(tmp_path):
-    rng = np.random.default_rng(7)
+    # 4 demos a side: of 3, a mode fit from 2 (one held out) ranks the first 10 % of a held-out
+    # motion by all its samples confidently wrong in most draws, and the latest sample is kept
+    rng = np.random.default_rng(6)
     train = [reach(rng, 2.0 + 0.3 * i, side=side, name=f'demo_{i}_{side}')
-             for i in range(3) for side in (-0.15, 0.15)]
+             for i in range(4) for side in (-0.15, 0.15)]
     mixture = TPProMP.fit(train, n_components=2)
     left, right = (int(mixture.train_labels[k]) for k in (0, 1))
     # a motion that starts as the left arc and is on the right one at its latest sample

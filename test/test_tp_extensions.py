@@ -285,6 +285,26 @@ def test_automatic_component_count_keeps_unimodal_demos_in_one_component():
     assert max(one.heldout_loglik, key=one.heldout_loglik.get) == 1
 
 
+def test_no_mode_is_fit_from_one_demo_where_the_demos_allow_two_each():
+    # the realistic pours, 3 of each: the most likely labeling of all gave 5 + 1 in 23 of 60
+    # splits (these among them), a mode of one demo with no spread of its own
+    from tp_promp_ros.datasets.realistic import realistic_split
+
+    for seed, by_the_pours in ((1, False), (3, True), (4, True), (12, True)):
+        train = realistic_split('pouring', seed=seed, n_test=1).train
+        model = TPProMP.fit([r.demo() for r in train], n_components=2)
+        assert min(c.summary['n_demos'] for c in model.components) >= 2
+        labels, modes = model.summary['train_labels'], [r.mode for r in train]
+        assert (len(set(zip(labels, modes))) == 2) == by_the_pours
+    # one demo far from the others: no split of 2 or more each, the groups as the features give
+    rng = np.random.default_rng(2)
+    trajs = bump_trajectories(rng, 5, [1])
+    z, y = trajs[0]
+    trajs[0] = (z, y + [0.0, 1.0])
+    alone = fit_mixture(trajs, BASIS, 2)
+    assert sorted(np.bincount(alone.labels, minlength=2)) == [1, 4]
+
+
 def test_given_component_count_separates_bump_modes():
     rng = np.random.default_rng(1)
     two = fit_mixture(bump_trajectories(rng, 12, [-1, 1]), BASIS, 2)

@@ -84,10 +84,12 @@ def _initial_labeling(
     X: np.ndarray, C: int, rng: np.random.Generator, n_init: int
 ) -> np.ndarray:
     """
-    Return the initial labeling of the demos' features X (N, F, in metres) into C non-empty groups.
+    Return the initial labeling of the demos' features X (N, F, in metres) into C groups.
 
     n_init k-means++ labelings, each refined by a diagonal GMM on the
-    features; the most likely one is returned.  Choosing here rather than by
+    features; the most likely one whose groups have :data:`DEMOS_PER_COMPONENT` demos or more
+    is returned (of 6 pouring demos, 3 of each pour, the most likely of all made a group of one
+    in 23 of 60 splits: only 27 split by the pours, 43 so).  Choosing here rather than by
     the weight-space likelihood after step 1 is deliberate: on the pouring task
     that likelihood preferred splits by small timing differences (early versus
     late pours) over the true modes (93 % against 100 % over 40 splits), and
@@ -101,8 +103,16 @@ def _initial_labeling(
     # the order the demos came in
     order = np.lexsort(X.T[::-1])
     Xs = X[order]
-    fits = [_diagonal_gmm(Xs, kmeans2(Xs, C, minit='++', seed=rng)[1]) for _ in range(n_init)]
-    fits = [f for f in fits if len(np.unique(f[0])) == C]
+    starts = [kmeans2(Xs, C, minit='++', seed=rng)[1] for _ in range(n_init)]
+    refined = [_diagonal_gmm(Xs, start) for start in starts]
+    # groups of DEMOS_PER_COMPONENT or more where a labeling has them: a group of one has no
+    # spread, and the floor its variance falls to makes its likelihood, and so its labeling's,
+    # the largest; where every refinement makes one, the k-means labelings that have none,
+    # scored the same way; where none has, one demo stands apart: non-empty groups
+    fits = ([f for f in refined if _big_enough(f[0], C, DEMOS_PER_COMPONENT)]
+            or [(start, _diagonal_gmm(Xs, start, max_iter=1)[1]) for start in starts
+                if _big_enough(start, C, DEMOS_PER_COMPONENT)]
+            or [f for f in refined if _big_enough(f[0], C, 1)])
     if not fits:
         raise TPProMPError(
             f'mixture: could not split {len(X)} demos into {C} non-empty components'
@@ -110,6 +120,11 @@ def _initial_labeling(
     labels = np.empty(len(X), int)
     labels[order] = max(fits, key=lambda f: f[1])[0]
     return labels
+
+
+def _big_enough(labels: np.ndarray, C: int, least: int) -> bool:
+    """Tell whether each of the C groups of ``labels`` (N,) has ``least`` demos or more."""
+    return bool(np.bincount(labels, minlength=C).min() >= least)
 
 
 def _cluster(
