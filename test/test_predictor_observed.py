@@ -435,3 +435,21 @@ def test_the_onset_is_where_the_models_mean_path_leaves_its_start(recorded):
         assert np.interp(since / model.duration, z, gone) == pytest.approx(distance, rel=0.05)
         assert gone[z < since / model.duration].max() <= distance * 1.05
     assert onset(model, test.frames, 10.0) == 0.0  # never that far
+
+
+def test_a_noisy_tracker_at_rest_starts_no_motion_and_a_real_one_starts_at_once():
+    f = Follower()
+    rng = np.random.default_rng(0)
+    # 60 s at 30 Hz of a rest tracked with 2 mm of noise per axis (threshold 10 mm): told from
+    # the oldest pose of the window alone, 3 false starts
+    noise = rng.normal(0.0, 0.002, (1800, 3))
+    rest = [(k / 30, *(np.array([0.5, 0.2, 0.1]) + e)) for k, e in enumerate(noise)]
+    # then away along x at 0.15 m/s
+    away = [(60 + k / 30, 0.5 + 0.005 * k, 0.2, 0.1) for k in range(1, 6)]
+    events = [(i, e) for i, (t, *p) in enumerate(rest + away)
+              if (e := f.add(ObjectPose.of(RigidTransform.from_pose(p, Q), Q, round(t * S),
+                                           round(t * S)), SETTINGS)) is not None]
+    assert events == [(1802, 'started')], events  # 15 mm off; the one before 10 mm
+    # timed from the last pose within 5 mm of the rest (its oldest pose, noisy): the last one at
+    # rest or the first away (5 mm out)
+    assert round((60 - 1 / 30) * S) <= f.samples[0].stamp_ns <= round((60 + 1 / 30) * S)

@@ -605,10 +605,10 @@ PREDICTOR = {
     'observed_motion_threshold': Spec(
         0.01,
         'm',
-        'The observed gripper moves once this far from where it rests (its oldest pose of the '
-        'last observed_rest_time; the motion timed from its last pose within half of it, at the '
-        "model's onset), and rests again once within it of one position for "
-        'observed_rest_time.',
+        'The observed gripper moves once this far from where it rests (the median of its poses '
+        'of the last observed_rest_time; the motion timed from its last pose within half of it '
+        "of the oldest of them, at the model's onset), and rests again once within it of one "
+        'position for observed_rest_time.',
         low=0.0,
         above=True,
         high=MAX_COORDINATE_M,
