@@ -164,6 +164,27 @@ def test_fold_fits_in_worker_processes_give_the_validation_of_one_process():
     assert "'on_net'" in rows['all5']['failure'] and len(rows['objects5']['fold_errors_m']) == 3
 
 
+def test_a_fold_fit_failing_in_a_worker_fails_every_candidate_sharing_it_as_in_one_process():
+    """
+    Seven pick-and-place demos in 2 folds, 2 mixture modes: the fold of 4 leaves 3 to train on.
+
+    'selected' takes the frames 'objects' fits, so it reads that failed fit in a worker too.
+    """
+    demos = [r.demo() for r in realistic_recordings('pick_place', 7, seed=11)]
+    grid = candidate_grid(('objects', 'selected'), (5,))
+    failure = 'mixture: 2 components need at least 4 demos (2 per component), got 3'
+    for workers in (1, 2):
+        scores = validate(TPProMP, demos, grid, {'none': None}, {'n_components': 2}, max_folds=2,
+                          workers=workers, drop_se=np.inf)[0]
+        assert [(s.fold_errors, s.failure) for s in scores] == [([], failure)] * 2
+        with pytest.raises(TPProMPError) as raised:
+            fit_auto(TPProMP, demos, frame_sets=('objects', 'selected'), n_rbfs=(5,), max_folds=2,
+                     workers=workers, n_components=2)
+        assert str(raised.value) == (
+            f'auto: no candidate could be validated and fit; none / objects / n_rbf 5: {failure};'
+            f' none / selected / n_rbf 5: {failure}')
+
+
 def test_a_candidate_far_behind_after_a_round_is_dropped_and_never_chosen():
     near = [0.050, 0.060, 0.040]
     behind = [e + 0.020 + 0.001 * k for k, e in enumerate(near)]  # 20 - 22 mm worse on each fold
@@ -201,6 +222,12 @@ def test_the_simplest_candidate_within_the_margin_is_chosen_over_a_lucky_lowest_
     # an exact tie goes to the simpler candidate, with any margin
     assert ranked(scores(simple, simple), margin=0.0)[0].candidate.n_rbf == 1
     assert ranked(scores(simple, failed=(0,))) == []
+
+
+def test_a_candidate_whose_error_is_not_a_number_is_out_as_a_failed_one():
+    near, behind = [0.050, 0.060, 0.040], [0.075, 0.081, 0.062]
+    assert [s.candidate.n_rbf for s in dropped(scores([np.nan] * 3, near, behind))] == [3]
+    assert [s.candidate.n_rbf for s in ranked(scores([np.nan] * 3, near, behind))] == [2, 3]
 
 
 def test_a_bad_margin_is_refused(demos):

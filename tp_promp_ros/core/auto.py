@@ -512,9 +512,9 @@ def dropped(scores: Sequence[Score], drop_se: float = DROP_SE) -> list[Score]:
 
     Those whose mean exceeds the lowest by more than ``drop_se`` :func:`paired_standard_error` s
     and by more than DROP_RATIO times it (a standard error from 3 folds can be small by
-    chance); failed ones are out anyway and not among them.
+    chance); failed ones (or of no finite mean) are out anyway and not among them.
     """
-    scored = [s for s in scores if not s.failure]
+    scored = [s for s in scores if np.isfinite(s.error)]
     if not scored:
         return []
     best = min(scored, key=lambda s: s.error)
@@ -567,9 +567,9 @@ def validate(
     extra: dict[Candidate, Mapping[str, Any]] = {}
     # (preprocessing, frames, n_rbf, fold) -> (error, failure), shared by twins
     errors: dict[tuple[str, str, int, int], tuple[float, str]] = {}
-    # job (preprocessing, the frames fit, n_rbf, fold) -> error of the first frame set fit there:
-    # 'selected' that picks every object's own frame fits what 'objects' fit, to the bit
-    by_frames: dict[Hashable, float] = {}
+    # job (preprocessing, the frames fit, n_rbf, fold) -> (error, failure) of the first frame set
+    # fit there: 'selected' that picks every object's own frame fits what 'objects' fit, to the bit
+    by_frames: dict[Hashable, tuple[float, str]] = {}
     twins: dict[Candidate, set[str]] = {c: set() for c in candidates}
 
     def twin_key(c: Candidate, j: int) -> tuple[Candidate, tuple[str, str, int, int]]:
@@ -594,6 +594,22 @@ def validate(
     # job -> a call waiting for (error, failure, seconds) of a fit started in a worker
     made: dict[Hashable, Callable[[], tuple[float, str, float]]] = {}
 
+    def job_result(c: Candidate, twin: Candidate, train: list[Demo], j: int,
+                   job: Hashable) -> tuple[float, str]:
+        """Return (error, failure) of job: twin fit on fold j, by a worker, earlier or now."""
+        if job in made:  # fit by a worker
+            error, failure, seconds = made.pop(job)()
+            scores[c].seconds += seconds
+            by_frames[job] = (error, failure)
+        elif job not in by_frames:
+            try:
+                by_frames[job] = (fold_fit_error(model_cls, twin, train, folds.held_out(j), z,
+                                                 {**fold_fit_options, **extra[twin]}), '')
+            except TPProMPError as e:
+                by_frames[job] = (np.nan, str(e))
+        # a failure too: every frame set that fits the same frames fails alike, as in one process
+        return by_frames[job]
+
     def fold_error(c: Candidate, j: int) -> float:
         """Return c's error on fold j; raises TPProMPError where it cannot be had."""
         twin, key = twin_key(c, j)
@@ -613,16 +629,10 @@ def validate(
                         extra[twin] = fold_options(full[twin])
                     else:
                         extra[twin] = fold_options or {}
-                if job in made:  # fit by a worker
-                    by_frames[job], failure, seconds = made.pop(job)()
-                    scores[c].seconds += seconds
-                    if failure:
-                        raise TPProMPError(failure)
-                elif job not in by_frames:
-                    by_frames[job] = fold_fit_error(
-                        model_cls, twin, cast(list[Demo], train), folds.held_out(j), z,
-                        {**fold_fit_options, **extra[twin]})
-                errors[key] = (by_frames[job], '')
+                error, failure = job_result(c, twin, cast(list[Demo], train), j, job)
+                if failure:
+                    raise TPProMPError(failure)
+                errors[key] = (error, '')
             except TPProMPError as e:
                 errors[key] = (np.nan, ' '.join(str(e).split()))
             scores[c].seconds += time.perf_counter() - t0
@@ -712,9 +722,10 @@ def ranked(scores: Sequence[Score], margin: float = MARGIN) -> list[Score]:
     First the choice: the first of ``scores`` (in grid order, simplest first)
     whose mean error exceeds the lowest mean by at most ``margin``
     :func:`paired_standard_error` s; then the others by mean error, the
-    fallbacks should the choice fail to fit on all demos.
+    fallbacks should the choice fail to fit on all demos.  Failed ones (or of no finite mean)
+    and dropped ones are not among them.
     """
-    scored = [s for s in scores if not (s.failure or s.dropped_after)]
+    scored = [s for s in scores if np.isfinite(s.error) and not s.dropped_after]
     if not scored:
         return []
     best = min(scored, key=lambda s: s.error)
