@@ -19,6 +19,9 @@ It chooses frame set x basis size (x preprocessing).
 """
 
 from dataclasses import replace
+import multiprocessing
+import os
+import time
 
 import numpy as np
 import pytest
@@ -183,6 +186,34 @@ def test_a_fold_fit_failing_in_a_worker_fails_every_candidate_sharing_it_as_in_o
         assert str(raised.value) == (
             f'auto: no candidate could be validated and fit; none / objects / n_rbf 5: {failure};'
             f' none / selected / n_rbf 5: {failure}')
+
+
+class DiesInAWorker(TPProMP):
+    """A TPProMP whose fits with every frame ('all') kill the worker process they run in."""
+
+    @classmethod
+    def fit(cls, demos, **options):
+        if options['frames'] == 'all' and multiprocessing.parent_process() is not None:
+            time.sleep(2.0)  # after the round's other fits: they score
+            os._exit(9)
+        return super().fit(demos, **options)
+
+
+def test_a_worker_dead_in_a_round_fails_the_later_rounds_fits_with_why():
+    """
+    8 demos in 4 folds, 'all' kills its worker in the first round: the pool is broken.
+
+    'selected', scored on the first round's 3 folds, fails on the fourth, as 'all' did.
+    """
+    many = [short(sd.demo) for sd in shooting_with_truth(8, seed=5)]
+    with pytest.raises(TPProMPError) as raised:
+        fit_auto(DiesInAWorker, many, frame_sets=('selected', 'all'), n_rbfs=(5,), max_folds=4,
+                 workers=2)
+    died = ("auto: a validation worker process died (out of memory? or a script's own code "
+            "outside if __name__ == '__main__':, which every 'spawn' worker runs again); "
+            'validate in one process (workers 1), on fewer demos or with smaller n_rbf')
+    assert str(raised.value) == ('auto: no candidate could be validated and fit; none / selected'
+                                 f' / n_rbf 5: {died}; none / all / n_rbf 5: {died}')
 
 
 def test_a_candidate_far_behind_after_a_round_is_dropped_and_never_chosen():

@@ -81,6 +81,13 @@ def _worker_fit(
         return np.nan, str(e), time.perf_counter() - t0
 
 
+def _died() -> tuple[float, str, float]:
+    """Return the (error, failure, seconds) of a fit whose pool lost a worker, then or before."""
+    return (np.nan, "auto: a validation worker process died (out of memory? or a script's own "
+            "code outside if __name__ == '__main__':, which every 'spawn' worker runs again); "
+            'validate in one process (workers 1), on fewer demos or with smaller n_rbf', 0.0)
+
+
 class FoldWorkers:
     """
     Worker processes for the fold fits of one validation; a context manager.
@@ -122,7 +129,8 @@ class FoldWorkers:
         ----------
         fit : callable
             :func:`.auto.fold_fit_error` (a module-level function: the workers import it); its
-            TPProMPError becomes the failure.
+            TPProMPError becomes the failure, and so does a worker's death (in this fit or an
+            earlier one: the pool takes no more).
         model_cls : type
             TPProMP or a subclass.
         candidate : Candidate
@@ -138,17 +146,17 @@ class FoldWorkers:
 
         """
         options = {k: v for k, v in options.items() if k != 'frame_cache'}
-        future = self._pool.submit(_worker_fit, (
-            fit, model_cls, candidate, set_key, self._refs(train), self._refs(held_out), phases,
-            options))
+        try:
+            future = self._pool.submit(_worker_fit, (
+                fit, model_cls, candidate, set_key, self._refs(train), self._refs(held_out),
+                phases, options))
+        except BrokenProcessPool:  # a worker died in an earlier round
+            return _died
 
         def result() -> tuple[float, str, float]:
             try:
                 return future.result()
             except BrokenProcessPool:
-                return (np.nan, 'auto: a validation worker process died (out of memory? or a '
-                        "script's own code outside if __name__ == '__main__':, which every "
-                        "'spawn' worker runs again); validate in one process (workers 1), on "
-                        'fewer demos or with smaller n_rbf', 0.0)
+                return _died()
 
         return result
