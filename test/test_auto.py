@@ -151,6 +151,11 @@ def test_k_fold_errors_are_each_folds_demos_against_a_fit_on_the_others():
                                rtol=1e-12)
 
 
+def largest_fold(demos, max_folds):
+    """Return the demos of the largest of the folds, named as a fold's failure names them."""
+    return ', '.join(repr(demos[i].name) for i in max(folds_of(demos, max_folds), key=len))
+
+
 def test_fold_fits_in_worker_processes_give_the_validation_of_one_process():
     """Bit for bit: every fold error, failure and round, and the choice (seconds aside)."""
     many = [short(sd.demo) for sd in shooting_with_truth(8, seed=5)]
@@ -175,7 +180,8 @@ def test_a_fold_fit_failing_in_a_worker_fails_every_candidate_sharing_it_as_in_o
     """
     demos = [r.demo() for r in realistic_recordings('pick_place', 7, seed=11)]
     grid = candidate_grid(('objects', 'selected'), (5,))
-    failure = 'mixture: 2 components need at least 4 demos (2 per component), got 3'
+    failure = (f'fold {largest_fold(demos, 2)} left out: mixture: 2 components need at least 4 '
+               'demos (2 per component), got 3')
     for workers in (1, 2):
         scores = validate(TPProMP, demos, grid, {'none': None}, {'n_components': 2}, max_folds=2,
                           workers=workers, drop_se=np.inf)[0]
@@ -386,6 +392,28 @@ def test_bad_requests_say_what_is_wrong(demos):
         fit_auto(TPProMP, demos, frame_sets=('pairs',))[0]
     with pytest.raises(TPProMPError, match='n_rbf candidates must be positive integers, got 0'):
         fit_auto(TPProMP, demos, n_rbfs=(0, 5))[0]
+
+
+def test_folds_that_leave_a_fold_too_few_demos_to_train_on_are_refused_before_validating(demos):
+    """
+    3 demos in 2 folds: the fold of 2 trains on 1.
+
+    fit_auto refuses them up front; a validation of them says which fold failed.
+    """
+    with pytest.raises(TPProMPError) as raised:
+        fit_auto(TPProMP, demos[:3], n_rbfs=(5,), max_folds=2)
+    assert str(raised.value) == (
+        'auto: with max_folds 2, 3 demos make folds of up to 2, which leave 1 to train on, and a '
+        'fold trains on 2 or more: give max_folds 3 (leave-one-demo-out) or 4 demos or more')
+    # either is enough: folds of 2 of 4 demos, leave-one-demo-out of 3
+    for some, max_folds in ((demos[:4], 2), (demos[:3], 3)):
+        model = fit_auto(TPProMP, some, frame_sets=('objects',), n_rbfs=(5,),
+                         max_folds=max_folds)[0]
+        assert [len(f) for f in model.summary['auto']['folds']] == [len(some) - 2] * max_folds
+    score = validate(TPProMP, demos[:3], candidate_grid(('objects',), (5,)), {'none': None}, {},
+                     max_folds=2)[0][0]
+    assert score.failure == (f'fold {largest_fold(demos[:3], 2)} left out: need at least 2 '
+                             'demonstrations, got 1')
 
 
 def test_progress_lines_say_how_far_the_validation_got_and_the_best_so_far(demos):

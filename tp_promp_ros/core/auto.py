@@ -67,6 +67,7 @@ Units: metres, seconds; positions only in the error (quaternions are ignored).
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 import hashlib
+import itertools
 import math
 import time
 from typing import Any, Callable, cast, Hashable, Iterable, Mapping, Sequence
@@ -351,6 +352,17 @@ def folds_of(demos: Sequence[Demo], max_folds: int = MAX_FOLDS) -> list[list[int
     return [sorted(order[j::k]) for j in range(k)]
 
 
+def _fewest_trained(n_demos: int, max_folds: int) -> int:
+    """Return how many demos the smallest training set of :func:`folds_of` holds."""
+    return n_demos - math.ceil(n_demos / min(n_demos, max_folds))
+
+
+def _fold_failure(held_out: Sequence[Demo], error: TPProMPError) -> str:
+    """Return why a fold failed: the demos it left out, then ``error`` on one line."""
+    names = ', '.join(repr(d.name) for d in held_out)
+    return f'fold {names} left out: {" ".join(str(error).split())}'
+
+
 def rounds(n_folds: int) -> list[int]:
     """
     Return the folds validated by the end of each round: FIRST_ROUND, doubling, n_folds last.
@@ -400,8 +412,7 @@ class _Folds:
                 )
                 self._sets[label, j] = (train, '')
             except TPProMPError as e:
-                names = ', '.join(repr(d.name) for d in self.held_out(j))
-                self._sets[label, j] = (None, f'fold {names} left out: {" ".join(str(e).split())}')
+                self._sets[label, j] = (None, _fold_failure(self.held_out(j), e))
         return self._sets[label, j]
 
     def twin(self, label: str, j: int) -> str:
@@ -499,11 +510,14 @@ def fold_fit_error(
     Raises
     ------
     TPProMPError
-        When the fit fails.
+        When the fit or a prediction fails; it names the held-out demos (:func:`_fold_failure`).
 
     """
-    model = fit_candidate(model_cls, candidate, list(train), **options)
-    return float(np.mean([held_out_error(model, d, phases) for d in held_out]))
+    try:
+        model = fit_candidate(model_cls, candidate, list(train), **options)
+        return float(np.mean([held_out_error(model, d, phases) for d in held_out]))
+    except TPProMPError as e:
+        raise TPProMPError(_fold_failure(held_out, e)) from e
 
 
 def dropped(scores: Sequence[Score], drop_se: float = DROP_SE) -> list[Score]:
@@ -735,6 +749,19 @@ def ranked(scores: Sequence[Score], margin: float = MARGIN) -> list[Score]:
     return [pick] + sorted((s for s in scored if s is not pick), key=lambda s: s.error)
 
 
+def _check_folds(n_demos: int, max_folds: int) -> None:
+    """Raise TPProMPError where a fold of n_demos in max_folds would train on too few."""
+    need = MIN_DEMOS - 1  # what leave-one-demo-out of MIN_DEMOS trains on
+    fewest = _fewest_trained(n_demos, max_folds)
+    if fewest < need:
+        enough = next(n for n in itertools.count(n_demos + 1)
+                      if _fewest_trained(n, max_folds) >= need)
+        raise TPProMPError(
+            f'auto: with max_folds {max_folds}, {n_demos} demos make folds of up to '
+            f'{n_demos - fewest}, which leave {fewest} to train on, and a fold trains on {need} '
+            f'or more: give max_folds {n_demos} (leave-one-demo-out) or {enough} demos or more')
+
+
 def fit_auto(
     model_cls: type[TPProMP],
     demos: Iterable[Demo],
@@ -756,7 +783,9 @@ def fit_auto(
     more); they are the held-out truth.  pipelines: label -> Pipeline or None
     (as given), default only the demos as given; see
     :func:`preprocessing_variants`.  margin: paired standard errors, see
-    :func:`ranked` (0 takes the lowest mean).  max_folds: see :func:`folds_of`.
+    :func:`ranked` (0 takes the lowest mean).  max_folds: see :func:`folds_of`;
+    refused before validating where a fold would train on fewer than 2 demos
+    (3 demos in 2 folds).
     workers: processes of the validation's fold fits, see :func:`validate`.
     fit_options go to every :func:`fit_candidate` (poly_order, learner,
     n_components, up, EM options ...); fold_options and progress: see
@@ -775,6 +804,7 @@ def fit_auto(
     for name, value, least in (('max_folds', max_folds, 2), ('phases', phases, 1)):
         if not (is_integer(value) and value >= least):
             raise TPProMPError(f'auto: {name} must be an int >= {least}, got {value!r}')
+    _check_folds(len(demos), max_folds)
     pipelines = {AS_GIVEN: None} if pipelines is None else dict(pipelines)
     t0 = time.perf_counter()
     scores, full = validate(
