@@ -144,6 +144,35 @@ def test_reference_ties_go_to_the_demo_the_others_warp_onto_best_whatever_the_or
             assert order[median_reference(order, method)].name == 'middle', method
 
 
+def test_reference_ties_dtw_cannot_join_everything_to_go_by_content_whatever_the_order():
+    # 10, 19, 20 and 43 samples: 'n19' and 'n20' tie for the median; DTW joins 'short' to
+    # 'n19' (9 steps onto 18) but not to 'n20' (onto 19), and 'long' (42 steps) to neither:
+    # 'n19' leaves out one demo, 'n20' two
+    demos = [_demo('short', 10), _demo('n19', 19), _demo('n20', 20), _demo('long', 43)]
+    for order in itertools.permutations(demos):
+        assert order[median_reference(order)].name == 'n19'
+    # 5, 19, 20 and 80 samples: both leave out 'tiny' and 'huge'; the cost of the one they join
+    # settles it, in every order
+    demos = [_demo('tiny', 5), _demo('n19', 19), _demo('n20', 20), _demo('huge', 80)]
+    cost = {
+        name: dtw(*[gripper_speed(d.times, d.states[:, :3]) for d in pair]).cost
+        for name, pair in (('n19', demos[1:3]), ('n20', demos[2:0:-1]))
+    }
+    best = min(cost, key=cost.get)
+    assert cost['n19'] != cost['n20']
+    for order in itertools.permutations(demos):
+        assert order[median_reference(order)].name == best
+
+
+def test_of_demos_dtw_cannot_join_the_one_needing_the_steepest_slope_is_named():
+    # onto 'ref' (20 samples, 19 steps): 'short' needs a slope of 19 / 9, 'long' 42 / 19
+    demos = [_demo('short', 10), _demo('ref', 20), _demo('long', 43)]
+    for order in itertools.permutations(demos):
+        ref = [d.name for d in order].index('ref')
+        with pytest.raises(DemoError, match=r"^demo 'long', field 'times': 43 samples"):
+            align(order, reference=ref)
+
+
 def test_align_puts_every_demo_on_the_reference_timing():
     family = warped_family(5, [40, 45, 35, 50, 42], seed=6, warp=0.3)
     demos = [w.demo for w in family]

@@ -15,6 +15,7 @@
 """The preprocessing pipeline: raw recordings -> training demos + report."""
 
 from dataclasses import replace
+import itertools
 import json
 
 import numpy as np
@@ -22,6 +23,7 @@ import pytest
 
 from tp_promp_ros.core import TPProMP
 from tp_promp_ros.core.errors import DemoError, TPProMPError
+from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import PAPER_DT, Pipeline, PreprocessError, RawDemo
 from tp_promp_ros.datasets.recordings import raw_pick_and_place
 from tp_promp_ros.datasets.synthetic import DEFAULT_CONFIG
@@ -257,6 +259,39 @@ def test_too_few_demos_left_and_inconsistent_inputs():
         Pipeline(alignment='warp')
     with pytest.raises(TPProMPError, match='interpolation must be one of'):
         Pipeline(interpolation='nearest')
+
+
+def minimum_jerk(name, duration, rate=12.5):
+    """Build a recording of a 0.4 m minimum-jerk move lasting ``duration`` s, moving throughout."""
+    t = np.arange(int(round(duration * rate)) + 1) / rate
+    s = t / t[-1]
+    x = np.c_[0.4 * (10 * s**3 - 15 * s**4 + 6 * s**5), 0.1 * np.sin(np.pi * s), 0.2 + 0.05 * s]
+    return RawDemo(t, x, {'cup': RigidTransform(None, [0.4, 0.0, 0.2])}, name)
+
+
+def demos_of(result):
+    return {d.name: d for d in result.demos}
+
+
+def test_which_demos_dtw_keeps_does_not_depend_on_their_order():
+    # 10, 19, 20, 21 and 43 samples at 0.08 s: onto the median 'b' DTW joins neither 'S' nor
+    # 'L'; 'L' needs the steeper slope (42 / 19 steps against 19 / 9) and goes, then 'a' and
+    # 'b' tie for the median of the rest and 'a' joins all of them, 'S' included
+    demos = [minimum_jerk(name, duration) for name, duration in
+             (('S', 0.72), ('a', 1.44), ('b', 1.52), ('c', 1.6), ('L', 3.36))]
+    aligned = demos_of(Pipeline(crop=False).run(demos))
+    for order in itertools.permutations(demos):
+        result = Pipeline(crop=False).run(order)
+        assert sorted(result.report.kept) == ['S', 'a', 'b', 'c']
+        assert result.report.reference == 'a'
+        assert [(r.name, r.stage, r.reason) for r in result.report.rows if not r.kept] == [(
+            'L', 'alignment',
+            "demo 'L', field 'times': 43 samples (3.36 s) cannot be aligned onto the reference "
+            "'b' (20 samples, 1.52 s): DTW slopes are limited to 0.5..2; the others were "
+            "aligned onto 'a'",
+        )]
+        for name, demo in demos_of(result).items():
+            np.testing.assert_array_equal(demo.states, aligned[name].states)
 
 
 def test_without_cropping_each_recording_is_kept_whole():

@@ -117,7 +117,7 @@ def dtw(reference: ArrayLike, speed: ArrayLike) -> Warp:
     """
     ref, v = _speed(reference, 'reference'), _speed(speed, 'speed')
     n, m = len(ref), len(v)
-    if not (n - 1 <= SLOPE_MAX * (m - 1) and m - 1 <= SLOPE_MAX * (n - 1)):
+    if not joinable(n, m):
         raise TPProMPError(
             f'dtw: cannot align {m} samples onto {n}: slopes between {SLOPE_MIN:g} and '
             f'{SLOPE_MAX:g} join only lengths within a factor 2'
@@ -157,6 +157,16 @@ def dtw(reference: ArrayLike, speed: ArrayLike) -> Warp:
     return Warp(index, path, float(acc[n * width - 1] / (n - 1)))
 
 
+def joinable(n: int, m: int, method: str = 'dtw') -> bool:
+    """
+    Whether ``method`` aligns a demo of ``m`` samples onto a reference of ``n`` samples.
+
+    'normalize' always does; 'dtw' when (n-1)/2 <= m-1 <= 2 (n-1): the slopes of :data:`MOVES`
+    join only lengths within a factor :data:`SLOPE_MAX`.
+    """
+    return method != 'dtw' or (n - 1 <= SLOPE_MAX * (m - 1) and m - 1 <= SLOPE_MAX * (n - 1))
+
+
 def time_normalization(reference: ArrayLike, speed: ArrayLike) -> Warp:
     """
     Return the linear warp (no warping).
@@ -174,9 +184,10 @@ def median_reference(demos: Sequence[Demo], method: str = 'dtw') -> int:
 
     Candidates are the demos whose duration is closest to the median (within ``STEP_TOL`` s):
     with an even number of demos the two middle ones always are, and exported recordings often
-    share one duration.  Of these, the one with the least summed warp cost of every other demo's
-    gripper speed onto it under ``method`` (m/s; a demo DTW cannot join makes it inf) is taken:
-    the medoid under the alignment's own cost.  The choice depends on the demos' content, not
+    share one duration.  Of these, the one ``method`` joins the most other demos to (DTW only
+    lengths within a factor 2, see :func:`joinable`) is taken, then the one with the least
+    summed warp cost of those demos' gripper speed onto it (m/s): the medoid under the
+    alignment's own cost; then the first name.  The choice depends on the demos' content, not
     their order: the learner reading bags sorted by name and the core given the same demos in
     another order align them onto the same reference.
     """
@@ -188,13 +199,14 @@ def median_reference(demos: Sequence[Demo], method: str = 'dtw') -> int:
     warp = dtw if method == 'dtw' else time_normalization
     speeds = [gripper_speed(d.times, d.states[:, :3]) for d in demos]
 
-    def summed_cost(i: int) -> float:
-        try:
-            return sum(warp(speeds[i], v).cost for j, v in enumerate(speeds) if j != i)
-        except TPProMPError:  # some demo's length is beyond DTW's slopes from this one's
-            return math.inf
+    def rank(i: int) -> tuple[int, float, str]:
+        others = [v for j, v in enumerate(speeds) if j != i]
+        joined = [v for v in others if joinable(len(speeds[i]), len(v), method)]
+        # fsum: the same total in any order of the demos
+        cost = math.fsum(warp(speeds[i], v).cost for v in joined)
+        return len(others) - len(joined), cost, demos[i].name
 
-    return int(candidates[int(np.argmin([summed_cost(int(i)) for i in candidates]))])
+    return min((int(i) for i in candidates), key=rank)
 
 
 @dataclass(frozen=True)
@@ -226,6 +238,48 @@ def _uniform_step(demo: Demo) -> float:
     return float(steps.mean())
 
 
+def _steepest(n: int, m: int) -> float:
+    """Return the steepest slope (>= 1, either way) a warp of ``m`` samples onto ``n`` needs."""
+    return max(n - 1, m - 1) / min(n - 1, m - 1)
+
+
+def _check_dtw(demos: Sequence[Demo], ref: Demo) -> None:
+    """
+    Raise DemoError unless DTW can align every demo onto ``ref``.
+
+    One common time step, each span rounded to whole steps (``step_range``); lengths within the
+    slopes' factor 2 of the reference's (:func:`joinable`).  Of several demos too short or too
+    long, the one needing the steepest slope is named (then the first name), not the first in
+    input order: the pipeline removes the demo named and aligns the rest again, and which
+    demos it keeps must not depend on their order.
+    """
+    step = _uniform_step(ref)
+    lo, hi = step_range(step, len(ref.times) - 1)
+    for d in demos:
+        other = _uniform_step(d)
+        other_lo, other_hi = step_range(other, len(d.times) - 1)
+        if other_lo > hi + STEP_TOL or lo > other_hi + STEP_TOL:
+            raise DemoError(
+                d.name,
+                'times',
+                f"time step {other:.6g} s is not the reference {ref.name!r}'s "
+                f'{step:.6g} s, even with each span rounded to whole steps of a '
+                'common one: resample first',
+            )
+    n = len(ref.times)
+    apart = [d for d in demos if not joinable(n, len(d.times))]
+    if apart:
+        d = min(apart, key=lambda d: (-_steepest(n, len(d.times)), d.name))
+        raise DemoError(
+            d.name,
+            'times',
+            f'{len(d.times)} samples ({d.duration:.3g} s) cannot be aligned '
+            f'onto the reference {ref.name!r} ({n} samples, '
+            f'{ref.duration:.3g} s): DTW slopes are limited to '
+            f'{SLOPE_MIN:g}..{SLOPE_MAX:g}',
+        )
+
+
 def align(
     demos: Iterable[Demo],
     method: str = 'dtw',
@@ -242,7 +296,8 @@ def align(
     reference: index of the reference demo; default the median-duration one.
     Each aligned demo has the reference's times (shifted to start at 0 s) and
     keeps its own frames and name.  A demo DTW cannot align (steps of the
-    slope constraint cannot bridge its length) raises DemoError naming it.
+    slope constraint cannot bridge its length) raises DemoError naming it; of
+    several, the one needing the steepest slope, then the first name.
     """
     demos = list(demos)
     if method not in METHODS:
@@ -257,19 +312,7 @@ def align(
     ref = demos[ref_index]
     speeds = [gripper_speed(d.times, d.states[:, :3]) for d in demos]
     if method == 'dtw':
-        step = _uniform_step(ref)
-        lo, hi = step_range(step, len(ref.times) - 1)
-        for d in demos:
-            other = _uniform_step(d)
-            other_lo, other_hi = step_range(other, len(d.times) - 1)
-            if other_lo > hi + STEP_TOL or lo > other_hi + STEP_TOL:
-                raise DemoError(
-                    d.name,
-                    'times',
-                    f"time step {other:.6g} s is not the reference {ref.name!r}'s "
-                    f'{step:.6g} s, even with each span rounded to whole steps of a '
-                    'common one: resample first',
-                )
+        _check_dtw(demos, ref)
     times = ref.times - ref.times[0]
     aligned: list[Demo] = []
     warps: list[Warp] = []
@@ -277,17 +320,7 @@ def align(
         if k == ref_index:
             warp = time_normalization(v, v)
         elif method == 'dtw':
-            try:
-                warp = dtw(speeds[ref_index], v)
-            except TPProMPError:
-                raise DemoError(
-                    d.name,
-                    'times',
-                    f'{len(d.times)} samples ({d.duration:.3g} s) cannot be aligned '
-                    f'onto the reference {ref.name!r} ({len(times)} samples, '
-                    f'{ref.duration:.3g} s): DTW slopes are limited to '
-                    f'{SLOPE_MIN:g}..{SLOPE_MAX:g}',
-                ) from None
+            warp = dtw(speeds[ref_index], v)
         else:
             warp = time_normalization(speeds[ref_index], v)
         query_times = np.interp(warp.index, np.arange(len(d.times)), d.times)

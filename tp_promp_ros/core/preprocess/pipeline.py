@@ -513,7 +513,9 @@ class Pipeline:
         Return the aligned demos.
 
         A demo the alignment cannot take is removed and the rest aligned again (onto their
-        own reference, which a removed demo's reason then names too).
+        own reference, which a removed demo's reason then names too).  Of several, :func:`align`
+        names the one needing the steepest DTW slope, and a tied reference is the one joining
+        the most demos: which demos are kept depends on their content, not their order.
         """
         pieces, removed = list(pieces), []
         while pieces:
