@@ -294,6 +294,46 @@ def test_which_demos_dtw_keeps_does_not_depend_on_their_order():
             np.testing.assert_array_equal(demo.states, aligned[name].states)
 
 
+def quick_lift_after_a_pick(name, seed, n_quick):
+    """
+    Build a 10 Hz recording: a 2 s pick, a 1 s rest, then an 8 cm lift of ``n_quick`` samples.
+
+    1 mm noise; the lift moves further than min_travel, so it is a motion however short.
+    """
+    def move(n, d):                       # n samples of a minimum-jerk move by d (m)
+        s = np.linspace(0, 1, n + 1)[1:]
+        return (10 * s**3 - 15 * s**4 + 6 * s**5)[:, None] * np.asarray(d)
+
+    p0 = np.array([0.0, 0.0, 0.2])
+    pick = p0 + move(20, [0.3, 0.1, 0.0])
+    lift = pick[-1] + move(n_quick, [0.0, 0.0, 0.08])
+    x = np.vstack([np.tile(p0, (8, 1)), pick, np.tile(pick[-1], (10, 1)), lift,
+                   np.tile(lift[-1], (8, 1))])
+    x = x + np.random.default_rng(seed).normal(0, 0.001, x.shape)
+    return RawDemo(np.arange(len(x)) / 10.0, x, {'cup': RigidTransform(None, [0.3, 0.1, 0.2])},
+                   name)
+
+
+def test_a_split_piece_too_short_for_a_demo_goes_alone():
+    # bag_2's lift of 3 samples makes a piece of 4 (0.3 s): too few for a demo, while its 2 s
+    # pick is a good one
+    recs = [quick_lift_after_a_pick('bag_0', 0, 20), quick_lift_after_a_pick('bag_1', 1, 20),
+            quick_lift_after_a_pick('bag_2', 2, 3)]
+    report = Pipeline(split=True).run(recs).report
+    assert [r.name for r in report.rows] == [
+        'bag_0/0', 'bag_0/1', 'bag_1/0', 'bag_1/1', 'bag_2/0', 'bag_2/1'
+    ]
+    assert report.kept == ['bag_0/0', 'bag_0/1', 'bag_1/0', 'bag_1/1', 'bag_2/0']
+    short = report.rows[-1]
+    assert (short.source, short.stage, short.reason) == (
+        'bag_2', 'segmentation', "demo 'bag_2/1', field 'times': 4 samples, need at least 5"
+    )
+    assert short.motion_duration == pytest.approx(0.3) and short.final_duration is None
+    line = report.format().splitlines()[6]
+    assert line.split()[:4] == ['bag_2/1', 'no', '4.80', '0.30']
+    assert line.endswith("segmentation: demo 'bag_2/1', field 'times': 4 samples, need at least 5")
+
+
 def test_without_cropping_each_recording_is_kept_whole():
     recs = raw_pick_and_place(4, seed=3)
     raws = [r.raw for r in recs]

@@ -38,7 +38,7 @@ from .object_pose import choose_template, MIN_SPREAD, ObjectTemplate
 from .outliers import remove_outliers
 from .resample import METHODS as INTERPOLATIONS
 from .resample import PAPER_DT, resample
-from .segmentation import Segmentation
+from .segmentation import Segment, Segmentation
 from ..demos import Demo
 from ..errors import DemoError, TPProMPError
 from ..frames import RigidTransform
@@ -386,29 +386,40 @@ class Pipeline:
                 row.repairs = tuple(
                     Repair(int(i), float(rec.times[i]), float(m)) for i, m in zip(glitches, moved)
                 )
-                motions = (
-                    self.segmentation.split(demo)
-                    if self.split
-                    else [self.segmentation.crop(demo)] if self.crop else [demo]
-                )
+                spans = self._spans(demo)
             except DemoError as exc:
                 row.remove('segmentation', str(exc))
                 report.rows.append(row)
                 continue
-            for motion in motions:
+            for name, span in spans:
+                start, end = demo.times[span.start], demo.times[span.stop - 1]
                 piece = DemoReport(
-                    motion.name,
+                    name,
                     rec.name,
                     rec.duration,
-                    motion.duration,
+                    float(end - start),
                     repairs=row.repairs,
                     merged=rec.merged,
-                    cut_start=float(motion.times[0] - rec.times[0]),
-                    cut_end=float(rec.times[-1] - motion.times[-1]),
+                    cut_start=float(start - rec.times[0]),
+                    cut_end=float(rec.times[-1] - end),
                 )
                 report.rows.append(piece)
+                try:
+                    # uncropped, the repaired recording as it is: a Demo built again from it
+                    # would re-normalise its quaternions, moving them by an ulp
+                    motion = span.cut(demo, name) if self.split or self.crop else demo
+                except DemoError as exc:  # this piece goes, not its whole recording
+                    piece.remove('segmentation', str(exc))
+                    continue
                 pieces.append((piece, motion))
         return pieces
+
+    def _spans(self, demo: Demo) -> list[tuple[str, Segment]]:
+        """(name, samples) of each demo a repaired recording makes: its motions, or one."""
+        if self.split:
+            return self.segmentation.pieces(demo)
+        whole = Segment(0, len(demo.times))
+        return [(demo.name, self.segmentation.motion(demo) if self.crop else whole)]
 
     def _templates(
         self, recordings: Sequence[RawDemo], frames: Iterable[str]

@@ -242,6 +242,12 @@ class Segment(NamedTuple):
     start: int
     stop: int
 
+    def cut(self, demo: Demo, name: str) -> Demo:
+        """Return samples [start, stop) of ``demo`` as a demo named ``name`` (times kept)."""
+        return Demo(
+            demo.times[self.start:self.stop], demo.states[self.start:self.stop], demo.frames, name
+        )
+
 
 @dataclass(frozen=True)
 class Segmentation:
@@ -353,14 +359,27 @@ class Segmentation:
             out.append(Segment(int(start), int(stop)))
         return out
 
+    def motion(self, demo: Demo) -> Segment:
+        """Return the samples from the first motion's start to the last motion's end."""
+        segments = self.segments(demo)
+        return Segment(segments[0].start, segments[-1].stop)
+
     def crop(self, demo: Demo) -> Demo:
         """Return the demo from its first motion's start to its last motion's end (times kept)."""
-        segments = self.segments(demo)
-        return _cut(demo, Segment(segments[0].start, segments[-1].stop), demo.name)
+        return self.motion(demo).cut(demo, demo.name)
+
+    def pieces(self, demo: Demo) -> list[tuple[str, Segment]]:
+        """Return (name, Segment) per motion, named '<name>/0', '<name>/1', ..."""
+        return [(f'{demo.name}/{k}', s) for k, s in enumerate(self.segments(demo))]
 
     def split(self, demo: Demo) -> list[Demo]:
-        """One demo per motion, named '<name>/0', '<name>/1', ... (times kept)."""
-        return [_cut(demo, s, f'{demo.name}/{k}') for k, s in enumerate(self.segments(demo))]
+        """
+        One demo per motion, named as :meth:`pieces` (times kept).
+
+        DemoError naming a piece too short to be a demo; :class:`~.pipeline.Pipeline` cuts
+        the pieces one by one and keeps the others.
+        """
+        return [s.cut(demo, name) for name, s in self.pieces(demo)]
 
 
 def _departure(
@@ -396,12 +415,3 @@ def _departure(
     sqx = q @ (xw - xw.mean(axis=0))  # (candidates, 3)
     explained = (sqx**2).sum(axis=1) / np.where(sqq > 0, sqq, np.inf)
     return lo + int(np.argmax(explained))
-
-
-def _cut(demo: Demo, segment: Segment, name: str) -> Demo:
-    return Demo(
-        demo.times[segment.start:segment.stop],
-        demo.states[segment.start:segment.stop],
-        demo.frames,
-        name,
-    )
