@@ -261,6 +261,12 @@ def test_too_few_demos_left_and_inconsistent_inputs():
         Pipeline(interpolation='nearest')
 
 
+def test_no_recordings_is_a_named_error():
+    with pytest.raises(PreprocessError, match='given no recordings, need at least 2') as caught:
+        Pipeline().run([])
+    assert caught.value.report.rows == []
+
+
 def minimum_jerk(name, duration, rate=12.5):
     """Build a recording of a 0.4 m minimum-jerk move lasting ``duration`` s, moving throughout."""
     t = np.arange(int(round(duration * rate)) + 1) / rate

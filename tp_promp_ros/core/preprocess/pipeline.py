@@ -356,6 +356,10 @@ class Pipeline:
         if duplicates:
             raise TPProMPError(f'pipeline: recording names must be unique, repeated: {duplicates}')
         report = Report([], self.alignment, self.dt)
+        if not recordings:
+            raise PreprocessError(
+                f'preprocessing was given no recordings, need at least {self.min_demos}', report
+            )
         pieces = self._segment(recordings, report)
         pieces = self._poses(pieces, recordings, report)
         pieces = _each(
