@@ -248,8 +248,9 @@ def test_too_few_demos_left_and_inconsistent_inputs():
     )
     result = Pipeline().run([r.raw for r in recs] + [lacking])
     row = next(r for r in result.report.rows if r.name == 'lacking')
-    assert (
-        row.stage == 'object pose' and "observes ['object_a'], the other recordings" in row.reason
+    assert row.stage == 'object pose' and row.reason == (
+        "demo 'lacking', field 'objects': observes ['object_a'], where 3 of the 4 recordings "
+        "observe ['object_a', 'object_b']"
     )
     with pytest.raises(DemoError, match=r"demo 'bad', field \"objects\['object_a'\]\""):
         RawDemo(recs[0].raw.times, recs[0].raw.states, {'object_a': np.zeros(3)}, 'bad')
@@ -265,6 +266,22 @@ def test_no_recordings_is_a_named_error():
     with pytest.raises(PreprocessError, match='given no recordings, need at least 2') as caught:
         Pipeline().run([])
     assert caught.value.report.rows == []
+
+
+def test_a_tie_between_object_sets_is_a_named_error_in_any_order():
+    # 3 recordings see both objects, 3 only 'object_a': no order of them picks a half to drop
+    raws = [r.raw for r in raw_pick_and_place(6, seed=13)]
+    raws[3:] = [with_changes(r, r.name, objects={'object_a': r.objects['object_a']})
+                for r in raws[3:]]
+    for order in (raws, raws[::-1]):
+        with pytest.raises(TPProMPError) as caught:
+            Pipeline().run(order)
+        assert str(caught.value) == (
+            'pipeline: as many recordings (3) observe each of these sets of objects, so none is '
+            "the one to keep: ['object_a'] in ['rec_3', 'rec_4', 'rec_5']; "
+            "['object_a', 'object_b'] in ['rec_0', 'rec_1', 'rec_2']; give every recording "
+            'the same objects, or leave out the odd ones'
+        )
 
 
 def minimum_jerk(name, duration, rate=12.5):

@@ -27,7 +27,6 @@ Units: times in seconds, positions in metres, speeds in m/s, quaternions (x, y, 
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, NamedTuple, Sequence
 
@@ -455,10 +454,10 @@ class Pipeline:
         """
         Each demo with its frames: given poses, or poses fitted to the tracked parts (eq. 1).
 
-        The frames are the set most recordings observe (the first such recording's order); a
-        recording with another set is removed.
+        The frames are the set most recordings observe (the first such recording's order, see
+        :func:`_frame_set`); a recording with another set is removed.
         """
-        common = Counter(frozenset(r.objects) for r in recordings).most_common(1)[0][0]
+        common, observers = _frame_set(recordings)
         frames = list(next(r.objects for r in recordings if set(r.objects) == common))
         templates = self._templates(recordings, frames)
         report.templates = {f: t.source for f, t in templates.items()}
@@ -470,7 +469,8 @@ class Pipeline:
                 raise DemoError(
                     demo.name,
                     'objects',
-                    f'observes {sorted(seen)}, the other recordings {sorted(common)}',
+                    f'observes {sorted(seen)}, where {observers} of the {len(recordings)} '
+                    f'recordings observe {sorted(common)}',
                 )
             poses: dict[str, RigidTransform] = {}
             for f in frames:
@@ -554,6 +554,30 @@ class Pipeline:
                 row.reason += f'; the others were aligned onto {report.reference!r}'
             return result.demos
         return []
+
+
+def _frame_set(recordings: Sequence[RawDemo]) -> tuple[frozenset[str], int]:
+    """
+    Return the set of frame names most recordings observe, and how many do.
+
+    TPProMPError, naming the recordings of each set, when two or more sets tie for the most.
+    """
+    groups: dict[frozenset[str], list[str]] = {}
+    for r in recordings:
+        groups.setdefault(frozenset(r.objects), []).append(r.name)
+    most = max(len(names) for names in groups.values())
+    top = sorted((sorted(s), sorted(names)) for s, names in groups.items() if len(names) == most)
+    if len(top) > 1:
+        # nothing in the data says which set is the task's (an object missing from some
+        # recordings may be a tracking loss or a stray one tracked now and then), and input
+        # order must not decide which half of the demos is dropped: the user does
+        raise TPProMPError(
+            f'pipeline: as many recordings ({most}) observe each of these sets of objects, so '
+            'none is the one to keep: '
+            + '; '.join(f'{frames} in {names}' for frames, names in top)
+            + '; give every recording the same objects, or leave out the odd ones'
+        )
+    return frozenset(top[0][0]), most
 
 
 def _each(
