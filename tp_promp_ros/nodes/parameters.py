@@ -239,7 +239,8 @@ LEARNER = {
         None,
         '-',
         "With preprocess: split each bag at the gripper's rests "
-        "into demos '<bag>/0', '<bag>/1', ...",
+        "into demos '<bag>/0', '<bag>/1', ...; a piece under 5 samples is dropped alone, with "
+        'the reason.',
     ),
     'resample_dt': Spec(
         None,
