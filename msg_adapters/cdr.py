@@ -106,7 +106,8 @@ def _pose_stamped_records(stamps_ns, poses, frame_id, start):
     parts = []
     for template, sl in zip(_pose_stamped_templates(frame_id, start, len(poses)),
                             (slice(0, 1), slice(1, None))):
-        rec = template.copy()
+        # from the template's bytes: copy() leaves the padding between fields uninitialised
+        rec = np.frombuffer(bytearray(template.tobytes()), dtype=template.dtype)
         rec['sec'], rec['nanosec'], rec['pose'] = sec[sl], nanosec[sl], poses[sl]
         parts.append(rec.tobytes())
     return b''.join(parts)

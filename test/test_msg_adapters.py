@@ -299,6 +299,27 @@ def test_serialized_path_and_pose_array_decode_exactly(frame_id, n):
                         for p in arr.poses], (-1, 4)), quats)
 
 
+@pytest.mark.parametrize('frame_id', ['', 'w', 'abc', 'world', 'camera1', 'odom_fix', 'r\u00fcck'])
+def test_serialized_path_is_the_canonical_bytes_on_every_call(frame_id):
+    """
+    Check the padding between fields is zero, not what freed memory held.
+
+    The reference is rosbags' serialization: zero padding (rclpy's leaves it unwritten).
+    """
+    rng = np.random.default_rng(len(frame_id))
+    mean, phases = rng.normal(size=(4, 7)), np.linspace(0.0, 1.0, 4)
+    sent = set()
+    for _ in range(5):
+        # numpy hands out again the last 7 blocks freed of each size below 1 KiB: all 0xff here
+        freed = [np.full(size, 0xff, np.uint8) for size in range(4, 1024, 4) for _ in range(7)]
+        del freed
+        sent.add(prediction_cdr(mean, phases, 2.0, START_NS, frame_id))
+    assert len(sent) == 1
+    for raw, msgtype in zip(sent.pop(), ('nav_msgs/msg/Path', 'geometry_msgs/msg/PoseArray')):
+        canonical = TYPESTORE.serialize_cdr(TYPESTORE.deserialize_cdr(raw, msgtype), msgtype)
+        assert raw == bytes(canonical)
+
+
 def test_fixed_orientation_must_be_a_unit_quaternion():
     with pytest.raises(MessageError, match=r'fixed orientation: expected a unit quaternion'):
         path_msg(np.zeros((2, 3)), [0, 1], 1.0, 0, 'w', fixed_orientation=(0, 0, 0, 0.5))
