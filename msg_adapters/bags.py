@@ -60,9 +60,8 @@ from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.preprocess import RawDemo
 
 from . import default_pose_topic
+from .arrays import MessageError
 from .arrays import ns_to_stamp
-from .arrays import pose_to_arrays
-from .arrays import stamp_to_ns
 from .cdr import pose_stamped_from_cdr
 from .logtext import printable
 
@@ -138,12 +137,17 @@ class _Poses:
         return self.stamps[:n], self.poses[:n], self.frame[:n], list(self.frame_ids)
 
 
-def _decode(raw, msgtype):
-    """Return (stamp ns, frame_id, position (3,), quaternion (4,)) of one serialized message."""
-    if msgtype == POSE_STAMPED:  # the raw CDR reader: 4.5 us a message, rosbags' objects 9.8 us
-        return pose_stamped_from_cdr(raw)
-    msg = TYPESTORE.deserialize_cdr(raw, msgtype)
-    return (stamp_to_ns(msg.header.stamp), msg.header.frame_id, *pose_to_arrays(msg))
+def _decode(name, raw, msgtype, what):
+    """
+    Return (stamp ns, frame_id, position (3,), quaternion (4,)) of one serialized message.
+
+    ``what``, its topic and index, names it in the BagError of one that cannot be read.  Either
+    type by the raw CDR reader (the predictor's too): 4.5 us a message, rosbags' objects 9.8 us.
+    """
+    try:
+        return pose_stamped_from_cdr(raw, what, transform=msgtype == TRANSFORM_STAMPED)
+    except MessageError as exc:
+        raise BagError(name, str(exc)) from None
 
 
 def _read_poses(path, gripper_topic, object_topics):
@@ -177,7 +181,9 @@ def _read_poses(path, gripper_topic, object_topics):
             read += 1
             if read > MAX_MESSAGES:  # the metadata understated the count
                 raise BagError(name, _too_many(f'more than {read - 1}', ''))
-            rows[conn.topic].add(*_decode(raw, conn.msgtype))
+            topic_rows = rows[conn.topic]
+            topic_rows.add(*_decode(name, raw, conn.msgtype,
+                                    f'{conn.topic!r} message {topic_rows.n}'))
     return rows[gripper_topic], {f: rows[t] for f, t in object_topics.items()}
 
 
@@ -418,7 +424,8 @@ def write_bag(path: Union[str, Path], messages: Iterable[Tuple[str, str, int, An
     """
     Write (topic, msgtype, t_ns, rosbags message) tuples to a new bag directory, in time order.
 
-    The bag receive time of each message is ``t_ns``.  ``qos``: topic -> the
+    The bag receive time of each message is ``t_ns``; a message given as bytes is written as
+    they are (a damaged one, for tests).  ``qos``: topic -> the
     offered QoS profiles (rosbags ``Qos``) recorded with it; none by default.
     rosbags refuses to overwrite an existing directory.
     """
@@ -433,7 +440,8 @@ def write_bag(path: Union[str, Path], messages: Iterable[Tuple[str, str, int, An
                     topic, msgtype, typestore=TYPESTORE,
                     offered_qos_profiles=(qos or {}).get(topic, ()))
         for topic, msgtype, t_ns, msg in messages:
-            writer.write(conns[topic], int(t_ns), bytes(TYPESTORE.serialize_cdr(msg, msgtype)))
+            raw = msg if isinstance(msg, bytes) else bytes(TYPESTORE.serialize_cdr(msg, msgtype))
+            writer.write(conns[topic], int(t_ns), raw)
 
 
 def _ns(t_s):

@@ -635,6 +635,30 @@ def test_damaged_bags_are_reported_as_unreadable(tmp_path, demos, storage):
         read_demo_bag(tmp_path / 'empty_dir', GRIPPER, TOPICS)
 
 
+def test_unreadable_messages_are_named_by_topic_and_index(tmp_path, demos):
+    """The gripper's TransformStamped too: the raw CDR reader reads either type."""
+    good = demo_bag_messages(demos[0], GRIPPER, TOPICS, gripper_msgtype=TRANSFORM_STAMPED)
+    cases = [
+        ('/object_a/pose', 3, lambda raw: raw[:-10],
+         'serialized PoseStamped truncated (74 bytes, frame_id length 6)'),
+        (GRIPPER, 40, lambda raw: raw[:30],
+         'serialized TransformStamped truncated (30 bytes, frame_id length 6)'),
+        (GRIPPER, 5, lambda raw: raw[:16] + b'\xff' + raw[17:],   # the first byte of 'world'
+         "frame_id is not UTF-8 ('utf-8' codec can't decode byte 0xff in position 0: "
+         'invalid start byte)'),
+        ('/object_b/pose', 2, lambda raw: b'\x00\x07\x00\x00' + raw[4:],   # XCDR2
+         'not a plain CDR PoseStamped (encapsulation 00070000, expected 00010000 or 00000000)'),
+    ]
+    for n, (topic, k, damage, problem) in enumerate(cases):
+        messages = list(good)
+        i = [j for j, m in enumerate(good) if m[0] == topic][k]
+        _, msgtype, t_ns, msg = good[i]
+        messages[i] = (topic, msgtype, t_ns, damage(bytes(TYPESTORE.serialize_cdr(msg, msgtype))))
+        with pytest.raises(BagError) as err:
+            read_demo_bag(_write(tmp_path, f'bag_{n}', messages), GRIPPER, TOPICS)
+        assert str(err.value) == f"bag 'bag_{n}': {topic!r} message {k}: {problem}"
+
+
 def test_find_bags_takes_one_bag_or_every_subdirectory(tmp_path, demos):
     for d in demos:
         _write(tmp_path / 'set', d.name, demo_bag_messages(d, GRIPPER, TOPICS))
