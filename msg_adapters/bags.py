@@ -276,16 +276,29 @@ def _decoded_poses(path, name, gripper_topic, object_topics):
             name, f'unreadable bag ({type(exc).__name__}: {printable(exc)})') from None
 
 
+def _sample_at(stamps, i):
+    """Return 'sample i (t = ... s)': sample ``i``, its time from the first of stamps (T,) ns."""
+    return f'sample {i} (t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)'
+
+
 def _gripper_arrays(name, gripper, gripper_topic):
-    """Return stamps (T,) ns, positions (T, 3) m, quaternions (T, 4) of the finite gripper rows."""
-    stamps, poses, _, _ = gripper.trimmed()
+    """
+    Return the gripper's stamps (T,) ns, positions (T, 3) m and quaternions (T, 4).
+
+    BagError unless there is one, every one is finite and all share the first one's frame_id.
+    """
+    stamps, poses, frame, frame_ids = gripper.trimmed()
     if not len(stamps):
         raise BagError(name, f'no messages on gripper topic {gripper_topic!r}')
     bad = ~np.all(np.isfinite(poses), axis=1)
     if bad.any():
-        i = int(np.argmax(bad))
-        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at sample {i} '
-                             f'(t = {(stamps[i] - stamps[0]) / 1e9:.3f} s)')
+        raise BagError(name, f'gripper pose on {gripper_topic!r} is not finite at '
+                             f'{_sample_at(stamps, int(np.argmax(bad)))}')
+    if len(frame_ids) > 1:  # frame_ids in the order seen: the first sample's is 0
+        i = int(np.argmax(frame != 0))
+        raise BagError(name, f'gripper pose on {gripper_topic!r} is in frame '
+                             f'{frame_ids[frame[i]]!r} at {_sample_at(stamps, i)}, the samples '
+                             f'before it in {frame_ids[0]!r}')
     return stamps, poses[:, :3], poses[:, 3:]
 
 
@@ -302,6 +315,10 @@ def _object_pose(name, frame, topic, rows, start, at, world):
     p, q = poses[before, :3], poses[before, 3:]
     if not np.all(np.isfinite(poses[before])):
         raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
+    zero = before & ~np.any(poses[:, 3:], axis=1)  # a tracker's "lost it": no rotation, like NaN
+    if zero.any():
+        raise BagError(name, f'{frame} pose, {topic!r} message {int(np.argmax(zero))}: quaternion '
+                             'has norm 0, expected a unit quaternion (x, y, z, w)')
     try:
         return RigidTransform.from_pose(*robust_pose(p, q), name=f'{printable(name)} {frame}')
     except FrameError as exc:
@@ -331,7 +348,8 @@ def read_raw_bag(path: Union[str, Path], gripper_topic: str, object_topics: Dict
     ``merged``; with ``sample_rate`` every message is a sample at its own instant, for
     recordings whose stamps are not their sample times (an export that re-stamped a fixed-rate
     tracker's samples, a clock coarser than its rate).  Raises :class:`BagError` (unreadable
-    bag, missing topic, wrong type, NaN, mixed frame ids, no object pose before the motion) or
+    bag or message, missing topic, wrong type, NaN, an object quaternion 0, mixed frame ids, no
+    object pose before the motion) or
     :class:`~tp_promp_ros.core.errors.DemoError` (too short, decreasing
     stamps), both naming the bag.
     """

@@ -578,6 +578,11 @@ def _write(tmp_path, name, messages, storage='mcap'):
 def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
     demo = demos[2]
     good = demo_bag_messages(demo, GRIPPER, TOPICS)
+
+    def lost(bag, frame, i):   # the whole error of a zero quaternion
+        return re.escape(f"bag '{bag}': {frame} pose, '/{frame}/pose' message {i}: quaternion has "
+                         'norm 0, expected a unit quaternion (x, y, z, w)') + '$'
+
     cases = {
         'no_object_b': ([m for m in good if m[0] != '/object_b/pose'], BagError,
                         r"bag 'no_object_b': missing topic\(s\) \['/object_b/pose'\]"),
@@ -616,6 +621,21 @@ def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
             [('/object_a/pose', 'std_msgs/msg/String', START_NS,
               TYPESTORE.types['std_msgs/msg/String'](data='x'))], BagError,
             r"bag 'wrong_type': object_a topic '/object_a/pose' has type std_msgs/msg/String"),
+        'gripper_reframed': (
+            [m if m[0] != GRIPPER or m[2] < START_NS + 1_000_000_000 else
+             (m[0], m[1], m[2], pose_stamped(m[2], 'camera', [0, 0, 0], [0, 0, 0, 1]))
+             for m in good], BagError,
+            r"^bag 'gripper_reframed': gripper pose on '/gripper/pose' is in frame 'camera' at "
+            r"sample 30 \(t = 1\.000 s\), the samples before it in 'world'$"),
+        # what trackers send while the object is occluded: refused like NaN, one is enough
+        'lost_object': (
+            [m if m[0] != '/object_b/pose' else
+             (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 0]))
+             for m in good], BagError, lost('lost_object', 'object_b', 0)),
+        'once_lost_object': (
+            [m if m[:3] != ('/object_a/pose', POSE_STAMPED, START_NS - 300_000_000) else
+             (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 0]))
+             for m in good], BagError, lost('once_lost_object', 'object_a', 2)),
     }
     for name, (messages, error, pattern) in cases.items():
         with pytest.raises(error, match=pattern):
