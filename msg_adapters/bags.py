@@ -75,6 +75,8 @@ START_NS = 1_700_000_000 * 1_000_000_000
 #: Most messages read from one bag on the gripper and object topics, checked on the metadata's
 #: counts before reading: kept as arrays (68 bytes each), 5e6 take 340 MB.
 MAX_MESSAGES = 5_000_000
+#: The data files of a recording (mcap, sqlite3), which a bag directory lists in its metadata.yaml.
+RECORDING_FILES = ('*.mcap', '*.db3')
 
 
 class BagError(TPProMPError):
@@ -89,7 +91,9 @@ def find_bags(path: Union[str, Path]) -> List[Path]:
     """
     Return the bags under ``path``.
 
-    ``[path]`` if it is a bag, else its non-hidden subdirectories, sorted.
+    ``[path]`` if it is a bag (holds a metadata.yaml), else its non-hidden
+    subdirectories, sorted, after ``path`` itself if it holds recording files
+    without a metadata.yaml (what a killed ``ros2 bag record`` leaves).
 
     A subdirectory that is not a valid bag is still returned, so reading it
     reports the problem under its name instead of silently ignoring it.
@@ -100,7 +104,13 @@ def find_bags(path: Union[str, Path]) -> List[Path]:
                        'bag path is not a directory (expected a bag or a directory of bags)')
     if (path / 'metadata.yaml').is_file():
         return [path]
-    return sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.'))
+    subdirs = sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.'))
+    return ([path] if _recording_files(path) else []) + subdirs
+
+
+def _recording_files(path):
+    """Return the names of the recording files (:data:`RECORDING_FILES`) in ``path``, sorted."""
+    return sorted(p.name for pattern in RECORDING_FILES for p in path.glob(pattern))
 
 
 # -- reading -------------------------------------------------------------------------------------
@@ -157,6 +167,9 @@ def _read_poses(path, gripper_topic, object_topics):
     (gripper, {frame: object}) as :class:`_Poses` arrays; at most MAX_MESSAGES in all.
     """
     name = Path(path).name
+    if not (path / 'metadata.yaml').is_file() and (files := _recording_files(path)):
+        raise BagError(name, f'holds a recording ({printable(", ".join(files))}) but no '
+                             'metadata.yaml (run `ros2 bag reindex` on it)')
     with Reader(path) as reader:
         conns = {c.topic: c for c in reader.connections}
         wanted = [gripper_topic, *object_topics.values()]

@@ -690,6 +690,24 @@ def test_find_bags_takes_one_bag_or_every_subdirectory(tmp_path, demos):
         find_bags(tmp_path / 'missing')
 
 
+def test_a_recording_without_metadata_is_a_bag_that_says_to_reindex_it(tmp_path, demos):
+    """What a killed ``ros2 bag record`` leaves: its data file, no metadata.yaml."""
+    bags_dir = tmp_path / 'set'
+    for demo, storage in zip(demos, ('mcap', 'sqlite3')):
+        bag = _write(bags_dir, demo.name, demo_bag_messages(demo, GRIPPER, TOPICS), storage)
+        (bag / 'metadata.yaml').unlink()
+    killed = bags_dir / 'demo_0'
+    assert find_bags(killed) == [killed]
+    for bag, data in ((killed, 'demo_0.mcap'), (bags_dir / 'demo_1', 'demo_1.db3')):
+        with pytest.raises(BagError) as err:
+            read_demo_bag(bag, GRIPPER, TOPICS)
+        assert str(err.value) == (f"bag '{bag.name}': holds a recording ({data}) but no "
+                                  'metadata.yaml (run `ros2 bag reindex` on it)')
+    # a recording beside the bags: that folder is listed too, as a bag to report
+    (bags_dir / 'loose.mcap').write_bytes((killed / 'demo_0.mcap').read_bytes())
+    assert find_bags(bags_dir) == [bags_dir, killed, bags_dir / 'demo_1']
+
+
 def test_scene_stream_publishes_every_frame_each_tick_in_topic_order():
     a, b = RigidTransform(b=[1, 0, 0]), RigidTransform(b=[0, 1, 0])
     msgs = scene_stream_messages([{
