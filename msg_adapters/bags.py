@@ -325,13 +325,14 @@ def _object_pose(name, frame, topic, rows, start, at, world):
     if other:
         raise BagError(
             name, f'{frame} poses on {topic!r} are in frame(s) {other}, the gripper in {world!r}')
-    p, q = poses[before, :3], poses[before, 3:]
     if not np.all(np.isfinite(poses[before])):
         raise BagError(name, f'{frame} pose on {topic!r} is not finite before the motion starts')
-    zero = before & ~np.any(poses[:, 3:], axis=1)  # a tracker's "lost it": no rotation, like NaN
-    if zero.any():
-        raise BagError(name, f'{frame} pose, {topic!r} message {int(np.argmax(zero))}: quaternion '
-                             'has norm 0, expected a unit quaternion (x, y, z, w)')
+    # a quaternion of norm 0 is a tracker's "lost it": that message has no pose to average
+    seen = before & np.any(poses[:, 3:], axis=1)
+    if not seen.any():
+        raise BagError(name, f'{frame} pose on {topic!r}: every quaternion before the motion '
+                             f'starts {at} has norm 0, expected a unit quaternion (x, y, z, w)')
+    p, q = poses[seen, :3], poses[seen, 3:]
     try:
         return RigidTransform.from_pose(*robust_pose(p, q), name=f'{printable(name)} {frame}')
     except FrameError as exc:

@@ -579,10 +579,6 @@ def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
     demo = demos[2]
     good = demo_bag_messages(demo, GRIPPER, TOPICS)
 
-    def lost(bag, frame, i):   # the whole error of a zero quaternion
-        return re.escape(f"bag '{bag}': {frame} pose, '/{frame}/pose' message {i}: quaternion has "
-                         'norm 0, expected a unit quaternion (x, y, z, w)') + '$'
-
     cases = {
         'no_object_b': ([m for m in good if m[0] != '/object_b/pose'], BagError,
                         r"bag 'no_object_b': missing topic\(s\) \['/object_b/pose'\]"),
@@ -627,19 +623,27 @@ def test_bag_problems_name_the_bag_and_the_reason(tmp_path, demos):
              for m in good], BagError,
             r"^bag 'gripper_reframed': gripper pose on '/gripper/pose' is in frame 'camera' at "
             r"sample 30 \(t = 1\.000 s\), the samples before it in 'world'$"),
-        # what trackers send while the object is occluded: refused like NaN, one is enough
+        # what trackers send while the object is occluded, in every message before the motion
         'lost_object': (
             [m if m[0] != '/object_b/pose' else
              (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 0]))
-             for m in good], BagError, lost('lost_object', 'object_b', 0)),
-        'once_lost_object': (
-            [m if m[:3] != ('/object_a/pose', POSE_STAMPED, START_NS - 300_000_000) else
-             (m[0], m[1], m[2], pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 0]))
-             for m in good], BagError, lost('once_lost_object', 'object_a', 2)),
+             for m in good], BagError,
+            r"^bag 'lost_object': object_b pose on '/object_b/pose': every quaternion before the "
+            r'motion starts \(t = \d\.\d{3} s\) has norm 0, expected a unit quaternion '
+            r'\(x, y, z, w\)$'),
     }
     for name, (messages, error, pattern) in cases.items():
         with pytest.raises(error, match=pattern):
             read_demo_bag(_write(tmp_path, name, messages), GRIPPER, TOPICS)
+    # occluded in one message: that message is left out of the pose, as if never sent
+    lost = ('/object_a/pose', POSE_STAMPED, START_NS - 300_000_000)
+    once = read_demo_bag(_write(tmp_path, 'once_lost_object', [
+        m if m[:3] != lost else (*lost, pose_stamped(m[2], 'world', [0, 0, 0], [0, 0, 0, 0]))
+        for m in good]), GRIPPER, TOPICS)
+    never = read_demo_bag(_write(tmp_path, 'never_sent', [m for m in good if m[:3] != lost]),
+                          GRIPPER, TOPICS)
+    assert np.array_equal(once.frames['object_a'].b, never.frames['object_a'].b)
+    assert np.array_equal(once.frames['object_a'].A, never.frames['object_a'].A)
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
