@@ -18,8 +18,9 @@ What a model's weight dimension costs to load and to predict with (issue 19: the
     .venv/bin/python bench/bench_model_bounds.py [--dims 600 1200 2400 4800]
 
 Per weight dimension P (3-D, 2 object frames, n_rbf = P / 6 - 4): a valid
-model (diagonal weight covariance) is saved with zip deflate, as a crafted
-file can be, then loaded and used for one prediction at 101 phases in a fresh
+model (diagonal weight covariance) is saved with its members stored, as
+save_model writes them (the loader refuses compressed members, so a file is as
+large as its arrays), then loaded and used for one prediction at 101 phases in a fresh
 process; the file size, load time, prediction time and the process' peak RSS
 are printed.  The measuring process raises ``limits.MAX_WEIGHTS`` to P,
 so sizes the loader refuses are measured too.
@@ -56,7 +57,7 @@ print(load, predict, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 
 
 def write_model(path, P):
-    """Write a valid deflated model file with weight dimension P (3-D, frames a and b)."""
+    """Write a valid model file with weight dimension P (3-D, frames a and b)."""
     n_rbf = P // 6 - 4
     meta = {'format': 'tp_promp_ros.model', 'version': 3, 'objects': ['a', 'b'],
             'frames': [{'name': 'a', 'origin': 'a', 'target': None},
@@ -69,7 +70,7 @@ def write_model(path, P):
     arrays = {'meta': np.array(json.dumps(meta)), 'mixture_weights': np.ones(1),
               'mean_w': np.zeros((1, P)), 'cov_w': 1e-4 * np.eye(P)[None],
               'noise_var': np.full((1, 6), 1e-6)}
-    with zipfile.ZipFile(path, 'w', zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(path, 'w', zipfile.ZIP_STORED) as zf:
         for name, value in arrays.items():
             with zf.open(name + '.npy', 'w', force_zip64=True) as f:
                 np.lib.format.write_array(f, value)

@@ -21,6 +21,7 @@ files opened, interrupted writes cleaned up.
 
 import json
 import os
+import re
 import resource
 import signal
 import struct
@@ -292,6 +293,46 @@ def test_a_mangled_npy_header_is_a_model_file_error(tmp_path, parts):
         with zf.open('noise_var.npy', 'w') as w:
             w.write(b'\x93NUMPY\x01\x00' + struct.pack('<H', len(header)) + header)
     load_fails(tmp_path / 'mangled.npz', 'not a readable tp_promp_ros model file')
+
+
+def _repacked(source, path, compression, damaged=False, encrypted=False):
+    """
+    Write the members of ``source`` to ``path`` with ``compression``.
+
+    damaged: 40 bytes of the first member's (meta's) data inverted; encrypted: every member
+    flagged encrypted in the central directory.
+    """
+    with zipfile.ZipFile(source) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    with zipfile.ZipFile(path, 'w', compression) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    raw = bytearray(path.read_bytes())
+    if damaged:
+        start = 30 + sum(struct.unpack_from('<HH', raw, 26))  # after its local header
+        raw[start + 10:start + 50] = bytes(b ^ 0xFF for b in raw[start + 10:start + 50])
+    at = raw.find(b'PK\x01\x02')
+    while encrypted and at >= 0:
+        raw[at + 8] |= model_file.ENCRYPTED_FLAG
+        at = raw.find(b'PK\x01\x02', at + 4)
+    path.write_bytes(bytes(raw))
+    return path
+
+
+@pytest.mark.parametrize('compression, damaged, encrypted, how', [
+    (zipfile.ZIP_DEFLATED, False, False, 'compressed (zip method 8)'),  # valid, yet refused
+    (zipfile.ZIP_DEFLATED, True, False, 'compressed (zip method 8)'),  # was zlib.error
+    (zipfile.ZIP_LZMA, False, False, 'compressed (zip method 14)'),
+    (zipfile.ZIP_LZMA, True, False, 'compressed (zip method 14)'),  # was _lzma.LZMAError
+    (zipfile.ZIP_STORED, False, True, 'encrypted'),  # was RuntimeError: password required
+])
+def test_a_compressed_or_encrypted_member_is_refused_before_it_is_read(
+        tmp_path, parts, compression, damaged, encrypted, how):
+    """Only members stored as save_model writes them are read: no decompressor's own errors."""
+    path = _repacked(write(tmp_path / 'good.npz', parts), tmp_path / 'repacked.npz', compression,
+                     damaged, encrypted)
+    load_fails(path, re.escape(f"{path}: meta: {how}; a model file's members are stored "
+                               'uncompressed and unencrypted, as save_model writes them'))
 
 
 @pytest.fixture(scope='module')

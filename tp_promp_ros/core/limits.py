@@ -28,9 +28,9 @@ MAX_MEMBER_BYTES = 256 * 2**20
 #: Largest weight dimension P = state dimension x frames x basis functions a model may have,
 #: checked on the metadata before any array is read and by the fit before fitting.  At P = 2400
 #: (e.g. 7-D over 6 frames with 57 basis functions) a load takes 0.85-1.9 s and 330 MB and a
-#: first prediction 0.2 s; at 5424 (3-D, 2 frames, n_rbf 900) 6.3-8.4 s, 1.4 GB and 1.3-1.8 s,
-#: from a 0.3 MB deflated file (bench/bench_model_bounds.py, 2 shared cores).  P^2 scales the
-#: memory, P^3 the time.
+#: first prediction 0.2 s; at 5424 (3-D, 2 frames, n_rbf 900) 6.3-8.4 s, 1.4 GB and 1.3-1.8 s
+#: (bench/bench_model_bounds.py, 2 shared cores; measured on a 0.3 MB deflated file, which the
+#: loader now refuses: members are read stored only).  P^2 scales the memory, P^3 the time.
 MAX_WEIGHTS = 2400
 
 

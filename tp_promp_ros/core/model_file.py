@@ -31,11 +31,12 @@ Writes are atomic (temp file in the same folder + rename; temp files that an
 interrupted writer left behind are removed by the next write).  Reads trust
 nothing in the file: only regular files are opened (a FIFO or a device is
 refused before anything blocks), no pickles, no member the format does not
-define, every member's size is checked against the shape the metadata implies
-before its data is read, and every value is checked (finite, covariances
-symmetric and positive definite, noise variances positive, duration in
-range).  Anything else raises :class:`ModelFileError` naming the file and the
-field, and nothing is half-loaded.
+define, no member compressed or encrypted (save_model stores them uncompressed),
+every member's size is checked against the shape the metadata implies before
+its data is read, and every value is checked (finite, covariances symmetric
+and positive definite, noise variances positive, duration in range).  Anything
+else raises :class:`ModelFileError` naming the file and the field, and nothing
+is half-loaded.
 """
 
 from __future__ import annotations
@@ -83,6 +84,8 @@ TEMP_SUFFIX = '.tmp'
 TIMING_KEYS = frozenset({'seconds'})
 #: The date of every archive member, zip's earliest: np.savez dates them when written.
 MEMBER_DATE = (1980, 1, 1, 0, 0, 0)
+#: Bit 0 of a zip member's general purpose flags: the member is encrypted.
+ENCRYPTED_FLAG = 0x1
 
 
 # -- writing
@@ -400,9 +403,17 @@ def _member(zf: zipfile.ZipFile, name: str) -> tuple[IO[bytes], Any, bool, np.dt
     """
     Open member ``name``.npy.
 
-    (file, shape, fortran order, dtype) from its header, data not read yet.
+    (file, shape, fortran order, dtype) from its header, data not read yet.  Only a member
+    stored as :func:`save_model` stores it, uncompressed and unencrypted, is opened: a
+    decompressor or a password check would fail on a mangled one with errors of its own.
     """
-    f = zf.open(name + '.npy')
+    info = zf.getinfo(name + '.npy')
+    encrypted = info.flag_bits & ENCRYPTED_FLAG
+    if encrypted or info.compress_type != zipfile.ZIP_STORED:
+        how = 'encrypted' if encrypted else f'compressed (zip method {info.compress_type})'
+        raise _Invalid(f"{name}: {how}; a model file's members are stored uncompressed and "
+                       'unencrypted, as save_model writes them')
+    f = zf.open(info)
     version = np.lib.format.read_magic(f)
     if version == (1, 0):
         shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
