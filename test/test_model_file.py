@@ -176,6 +176,10 @@ def test_a_duration_out_of_range_is_rejected(tmp_path, parts, duration):
     ('dim', 4, r'meta.dim: expected state dimension 3 or 7'),
     ('dim', [3], r'meta.dim: expected state dimension 3 or 7'),
     ('up', [0, 0, float('nan')], r'meta.up: expected 3 finite numbers'),
+    # a norm that underflows to 0 or overflows: a paired frame's FrameError at every prediction
+    ('up', [0, 0, 1e-320], r'meta.up: expected 3 finite numbers of a norm > 0 and finite, got '
+                           r'\[0, 0, 1e-320\]'),
+    ('up', [1e308, 1e308, 0], r'meta.up: expected 3 finite numbers of a norm > 0 and finite'),
     ('objects', ['object_a', 'object_a'], r'meta.objects: expected 1 to 64 distinct names'),
     ('frames', [{'origin': 'nowhere', 'target': None}],
      r'meta.frames: expected a list of frames'),

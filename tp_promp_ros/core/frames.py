@@ -311,6 +311,23 @@ class RigidTransform:
         )
 
 
+def unit_up(up: ArrayLike, name: str = 'paired frame') -> np.ndarray:
+    """
+    Return the up axis ``up`` as a unit 3-vector.
+
+    Raises :class:`FrameError` unless it is 3 finite numbers whose norm is > 0 and finite: a
+    tiny axis (1e-320) has a norm that underflows to 0, a huge one (1e308) one that overflows,
+    and neither normalises.
+    """
+    up = np.asarray(up, dtype=float)
+    with np.errstate(over='ignore'):  # an overflowing norm is refused like a zero one
+        norm = np.linalg.norm(up) if up.shape == (3,) and np.all(np.isfinite(up)) else 0.0
+    if not 0 < norm < math.inf:
+        raise FrameError(f'{name}: up axis must be a non-zero 3-vector of finite norm, got '
+                         f'{up.tolist()}')
+    return up / norm
+
+
 def paired_frame(
     origin: RigidTransform,
     target: RigidTransform,
@@ -322,11 +339,9 @@ def paired_frame(
 
     Origin at `origin`'s centre, x towards `target`'s centre, y the unit vector orthogonal
     to x closest to `up`, z = x cross y.  Raises :class:`FrameError` when the objects coincide or x
-    is parallel to up.
+    is parallel to up, or up is no axis (:func:`unit_up`).
     """
-    up = np.asarray(up, dtype=float)
-    if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) == 0:
-        raise FrameError(f'{name}: up axis must be a non-zero 3-vector, got {up.tolist()}')
+    u = unit_up(up, name)
     x = np.asarray(target.b - origin.b)
     dist = np.linalg.norm(x)
     if dist < 1e-6:
@@ -334,7 +349,6 @@ def paired_frame(
             f'{name}: the two objects coincide (distance {dist:.3g} m); the pair has no direction'
         )
     x = x / dist
-    u = up / np.linalg.norm(up)
     y = u - (u @ x) * x
     if np.linalg.norm(y) < 1e-6:
         raise FrameError(

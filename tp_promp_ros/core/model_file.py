@@ -55,7 +55,8 @@ import numpy as np
 
 from .basis import Basis
 from .demos import MAX_DURATION_S, MIN_DURATION_S
-from .errors import ModelFileError, TPProMPError
+from .errors import FrameError, ModelFileError, TPProMPError
+from .frames import unit_up
 from .limits import MAX_MEMBER_BYTES, weight_dimension_problem
 from .promp import ProMP
 
@@ -513,6 +514,15 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def _is_axis(v: Any) -> bool:
+    """Tell whether ``v`` is an up axis a paired frame normalises (:func:`.frames.unit_up`)."""
+    try:
+        unit_up(v)
+    except FrameError:
+        return False
+    return True
+
+
 def _is_names(v: Any) -> bool:
     return (
         isinstance(v, list)
@@ -543,8 +553,10 @@ def _check_meta(
         f'a duration in [{MIN_DURATION_S}, {MAX_DURATION_S}] s',
     )
     up = meta.get('up', [0.0, 0.0, 1.0])
-    if not (isinstance(up, list) and len(up) == 3 and all(map(_is_number, up)) and any(up)):
-        raise _Invalid(f'meta.up: expected 3 finite numbers, not all 0, got {up!r:.200}')
+    if not (isinstance(up, list) and len(up) == 3 and all(map(_is_number, up)) and _is_axis(up)):
+        raise _Invalid(
+            f'meta.up: expected 3 finite numbers of a norm > 0 and finite, got {up!r:.200}'
+        )
     summary = meta.get('training_summary')
     if summary is not None and not isinstance(summary, dict):
         raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
