@@ -166,7 +166,8 @@ def test_non_finite_means_and_bad_mixture_weights_are_rejected(tmp_path, parts):
                r'mixture_weights: must be >= 0 and sum to 1, got \[1.5, -0.5\]')
 
 
-@pytest.mark.parametrize('duration', [float('nan'), 0.0, -2.0, 1e12, float('inf'), '3 s', None])
+@pytest.mark.parametrize('duration', [float('nan'), 0.0, -2.0, 1e12, float('inf'), '3 s', None,
+                                      pytest.param(10 ** 400, id='int beyond floats')])
 def test_a_duration_out_of_range_is_rejected(tmp_path, parts, duration):
     load_fails(write(tmp_path / 'duration.npz', parts, meta_duration_s=duration),
                r'meta.duration_s: expected a duration in \[0.001, 86400.0\] s')
@@ -180,6 +181,7 @@ def test_a_duration_out_of_range_is_rejected(tmp_path, parts, duration):
     ('up', [0, 0, 1e-320], r'meta.up: expected 3 finite numbers of a norm > 0 and finite, got '
                            r'\[0, 0, 1e-320\]'),
     ('up', [1e308, 1e308, 0], r'meta.up: expected 3 finite numbers of a norm > 0 and finite'),
+    ('up', [0, 0, 10 ** 400], r'meta.up: expected 3 finite numbers'),  # was OverflowError
     ('objects', ['object_a', 'object_a'], r'meta.objects: expected 1 to 64 distinct names'),
     ('frames', [{'origin': 'nowhere', 'target': None}],
      r'meta.frames: expected a list of frames'),
@@ -187,6 +189,8 @@ def test_a_duration_out_of_range_is_rejected(tmp_path, parts, duration):
      r'meta.basis: expected a basis'),
     ('basis', {'type': 'rbf+poly', 'n_rbf': 5, 'width': -1.0, 'poly_order': 1},
      r'meta.basis: .*width'),
+    ('basis', {'type': 'rbf+poly', 'n_rbf': 5, 'width': 10 ** 400, 'poly_order': 1},
+     r'meta.basis: OverflowError: int too large to convert to float'),
     ('version', [2], r'model format version \[2\] is not supported'),
     ('training_summary', [1, 2], r'meta.training_summary: expected an object'),
 ])

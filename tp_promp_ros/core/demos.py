@@ -146,9 +146,16 @@ def check_range(values: ArrayLike, low: float, high: float, what: str, unit: str
 
 
 def real_number(value: object) -> float | None:
-    """Return ``value`` as a float if it is a real number (not a bool), else None."""
+    """
+    Return ``value`` as a float if it is a real number (not a bool), else None.
+
+    An int beyond the floats' range (JSON holds any) is +-inf, which a finiteness check refuses.
+    """
     if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            return math.inf if value > 0 else -math.inf
     return None
 
 

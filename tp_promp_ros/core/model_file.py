@@ -54,7 +54,7 @@ import zipfile
 import numpy as np
 
 from .basis import Basis
-from .demos import MAX_DURATION_S, MIN_DURATION_S
+from .demos import MAX_DURATION_S, MIN_DURATION_S, real_number
 from .errors import FrameError, ModelFileError, TPProMPError
 from .frames import unit_up
 from .limits import MAX_MEMBER_BYTES, weight_dimension_problem
@@ -511,7 +511,7 @@ def _field(
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return (x := real_number(v)) is not None and math.isfinite(x)
 
 
 def _is_axis(v: Any) -> bool:
@@ -578,7 +578,8 @@ def _check_basis(meta: dict[str, Any]) -> Basis:
     )
     try:
         basis = Basis.from_dict(spec)
-    except (TPProMPError, KeyError, TypeError, ValueError) as e:
+    except (TPProMPError, KeyError, TypeError, ValueError, OverflowError) as e:
+        # OverflowError: an int width beyond the floats' range
         raise _Invalid(f'meta.basis: {type(e).__name__}: {e}') from None
     return basis
 
