@@ -37,6 +37,7 @@ from tp_promp_ros.core import limits, model_file
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import ModelFileError, TPProMPError
 from tp_promp_ros.core.model_file import load_model, save_model
+from tp_promp_ros.core.observe import Trust, TRUST_KEY
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.synthetic import pick_and_place
 
@@ -196,6 +197,56 @@ def test_a_duration_out_of_range_is_rejected(tmp_path, parts, duration):
 ])
 def test_bad_metadata_fields_are_named(tmp_path, parts, key, value, pattern):
     load_fails(write(tmp_path / 'meta.npz', parts, **{f'meta_{key}': value}), pattern)
+
+
+#: An observation trust as calibrate_observation stores it (its tables left out: never read).
+TRUST = {'fractions': [0.1, 0.3, 0.5], 'trust': [{'scale': 16.0, 'keep_end': True, 'samples': 1},
+                                                 None, {'scale': 4.0, 'keep_end': False}],
+         'duration_rate': 0.25, 'mode_evidence': 'all', 'mode_end': 'own'}
+
+
+@pytest.mark.parametrize('changes, problem', [
+    ('x', 'observation_trust: expected an object, got str'),  # was AttributeError in observe
+    (None, 'observation_trust: expected an object, got NoneType'),
+    ({'duration_rate': float('nan')}, 'observation_trust.duration_rate: expected a number in '
+                                      '[0, 1], got nan'),
+    ({'duration_rate': -1e300}, 'observation_trust.duration_rate: expected a number in [0, 1], '
+                                'got -1e+300'),
+    ({'fractions': []}, 'observation_trust.fractions: expected a non-empty list of numbers in '
+                        '(0, 1), got []'),
+    ({'trust': [None]}, 'observation_trust.trust: expected a list of 3 entries, one per '
+                        'fraction, got [None]'),
+    ({'trust': [None, {'keep_end': True}, None]},
+     'observation_trust.trust[1]: expected null or an object of scale, keep_end and samples '
+     "(KeyError: 'scale')"),
+    ({'trust': [None, None, {'scale': 0, 'keep_end': True}]},
+     'observation_trust.trust[2]: expected null or an object of scale, keep_end and samples '
+     '(TPProMPError: Trust: scale must be a finite number > 0, got 0)'),
+    ({'trust': ['s=16', None, None]},
+     'observation_trust.trust[0]: expected null or an object of scale, keep_end and samples, '
+     "got 's=16'"),
+    ({'trust': [{'scale': 1.0, 'keep_end': 'no'}, None, None]},
+     'observation_trust.trust[0]: expected null or an object of scale, keep_end and samples '
+     "(TPProMPError: Trust: keep_end must be a bool, got 'no')"),
+    ({'mode_evidence': 'some'}, 'observation_trust.mode_evidence: expected one of '
+                                "['all', 'latest'], got 'some'"),
+    ({'mode_end': 1}, "observation_trust.mode_end: expected one of ['static', 'own'], got 1"),
+])
+def test_an_observation_trust_observe_cannot_read_is_refused(tmp_path, parts, changes, problem):
+    """
+    TRUST loads and observe reads it; with ``changes`` it is refused.
+
+    Each loaded before; then every observe raised (an AttributeError, a KeyError, ...).
+    """
+    summary = json.loads(str(parts['meta']))['training_summary']
+    loaded = load_model(write(tmp_path / 'trust.npz', parts,
+                              meta_training_summary={**summary, TRUST_KEY: TRUST}), TPProMP)
+    demo = pick_and_place(1, seed=9)[0]
+    seen = loaded.observe(demo.frames, demo.times[:10] - demo.times[0], demo.states[:10])
+    assert 0.05 < seen.phase < 0.2 and seen.trust == Trust(16.0, True, 1)  # fraction 0.1's
+    table = {**TRUST, **changes} if isinstance(changes, dict) else changes
+    path = write(tmp_path / 'bad.npz', parts, meta_training_summary={**summary, TRUST_KEY: table})
+    load_fails(path, re.escape(f'{path}: meta.training_summary.{problem}'))
 
 
 def test_metadata_that_disagrees_with_the_arrays_is_rejected_before_their_data_is_read(

@@ -34,7 +34,8 @@ refused before anything blocks), no pickles, no member the format does not
 define, no member compressed or encrypted (save_model stores them uncompressed),
 every member's size is checked against the shape the metadata implies before
 its data is read, and every value is checked (finite, covariances symmetric
-and positive definite, noise variances positive, duration in range).  Anything
+and positive definite, noise variances positive, duration in range, an up axis
+that normalises, an observation trust :func:`.observe.observe` can read).  Anything
 else raises :class:`ModelFileError` naming the file and the field, and nothing
 is half-loaded.
 """
@@ -58,6 +59,7 @@ from .demos import MAX_DURATION_S, MIN_DURATION_S, real_number
 from .errors import FrameError, ModelFileError, TPProMPError
 from .frames import unit_up
 from .limits import MAX_MEMBER_BYTES, weight_dimension_problem
+from .observe import stored_trust_problem, TRUST_KEY
 from .promp import ProMP
 
 if TYPE_CHECKING:  # tppromp imports this module
@@ -557,12 +559,20 @@ def _check_meta(
         raise _Invalid(
             f'meta.up: expected 3 finite numbers of a norm > 0 and finite, got {up!r:.200}'
         )
-    summary = meta.get('training_summary')
-    if summary is not None and not isinstance(summary, dict):
-        raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
+    _check_summary(meta)
     basis = _check_basis(meta)
     objects, frames = _check_frames(meta)
     return basis, dim, objects, frames, up, duration
+
+
+def _check_summary(meta: dict[str, Any]) -> None:
+    """Check meta.training_summary is an object and what observe reads of it is readable."""
+    summary = meta.get('training_summary')
+    if summary is not None and not isinstance(summary, dict):
+        raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
+    problem = summary and TRUST_KEY in summary and stored_trust_problem(summary[TRUST_KEY])
+    if problem:
+        raise _Invalid(f'meta.training_summary.{problem}')
 
 
 def _check_basis(meta: dict[str, Any]) -> Basis:

@@ -189,10 +189,12 @@ class Trust:
     samples: int | None = None
 
     def __post_init__(self) -> None:
-        """Refuse a scale that is not a positive number or a sample count below 1."""
+        """Refuse a scale that is not a positive number, a keep_end not a bool, a count < 1."""
         scale, samples = real_number(self.scale), self.samples
         if scale is None or not (math.isfinite(scale) and scale > 0):
             raise TPProMPError(f'Trust: scale must be a finite number > 0, got {self.scale!r}')
+        if not isinstance(self.keep_end, (bool, np.bool_)):
+            raise TPProMPError(f'Trust: keep_end must be a bool, got {self.keep_end!r}')
         if samples is not None and not (is_integer(samples) and samples >= 1):
             raise TPProMPError(f'Trust: samples must be None (all) or an int >= 1, got '
                                f'{samples!r}')
@@ -205,6 +207,16 @@ class Trust:
 
 #: The trust of a model never calibrated: the observation counted once, the end kept.
 DEFAULT_TRUST = Trust(1.0, True)
+
+
+def is_fraction(value: Any) -> bool:
+    """Tell whether ``value`` is an observed fraction of a motion: a number in (0, 1)."""
+    return (v := real_number(value)) is not None and 0 < v < 1
+
+
+def is_rate(value: Any) -> bool:
+    """Tell whether ``value`` is a learning rate of the duration posterior: a number in [0, 1]."""
+    return (v := real_number(value)) is not None and 0 <= v <= 1
 
 
 def checked_trust(trust: Trust | None | str) -> Trust | None | str:
@@ -762,9 +774,55 @@ def calibrated_trust(model: TPProMP, phase: float) -> Trust | None:
     stored = model.summary.get(TRUST_KEY)
     if stored is None:
         return DEFAULT_TRUST
-    nearest = stored['trust'][int(np.argmin(np.abs(np.array(stored['fractions']) - phase)))]
-    return None if nearest is None else Trust(nearest['scale'], nearest['keep_end'],
-                                              nearest.get('samples'))
+    return stored_trust(
+        stored['trust'][int(np.argmin(np.abs(np.array(stored['fractions']) - phase)))])
+
+
+def stored_trust(entry: Mapping[str, Any] | None) -> Trust | None:
+    """Return the Trust of one entry of a stored ``trust`` list (None: no conditioning)."""
+    return None if entry is None else Trust(entry['scale'], entry['keep_end'],
+                                            entry.get('samples'))
+
+
+def stored_trust_problem(stored: Any) -> str | None:
+    """
+    Return what keeps ``stored`` from being a model's ``summary[TRUST_KEY]``, or None.
+
+    What :func:`observe` reads of :func:`calibrate_observation`'s table: an object whose
+    ``fractions`` (each :func:`is_fraction`) and ``trust`` (each None or an object
+    :func:`stored_trust` makes a Trust of) are lists of one length >= 1, and, if there (a model
+    calibrated before they were chosen has them not), ``duration_rate`` (:func:`is_rate`),
+    ``mode_evidence`` (one of :data:`MODE_EVIDENCE`) and ``mode_end`` (:data:`MODE_ENDS`).
+    The text starts with the field, e.g. 'observation_trust.fractions: expected ...'.
+    """
+    if not isinstance(stored, dict):
+        return f'{TRUST_KEY}: expected an object, got {type(stored).__name__}'
+    problem = _trust_table_problem(stored)
+    return problem and f'{TRUST_KEY}.{problem}'
+
+
+def _trust_table_problem(stored: dict[str, Any]) -> str | None:
+    """Return :func:`stored_trust_problem` of an object, the field named from within it."""
+    fractions, trust = stored.get('fractions'), stored.get('trust')
+    if not (isinstance(fractions, list) and fractions and all(map(is_fraction, fractions))):
+        return f'fractions: expected a non-empty list of numbers in (0, 1), got {fractions!r:.200}'
+    if not (isinstance(trust, list) and len(trust) == len(fractions)):
+        return (f'trust: expected a list of {len(fractions)} entries, one per fraction, got '
+                f'{trust!r:.200}')
+    for i, entry in enumerate(trust):
+        expected = f'trust[{i}]: expected null or an object of scale, keep_end and samples'
+        if not (entry is None or isinstance(entry, dict)):
+            return f'{expected}, got {entry!r:.200}'
+        try:
+            stored_trust(entry)
+        except (TPProMPError, KeyError) as e:  # KeyError: a field missing
+            return f'{expected} ({type(e).__name__}: {e})'
+    if not is_rate(stored.get('duration_rate', 0.0)):
+        return f"duration_rate: expected a number in [0, 1], got {stored['duration_rate']!r:.200}"
+    for key, allowed in (('mode_evidence', MODE_EVIDENCE), ('mode_end', MODE_ENDS)):
+        if stored.get(key, allowed[0]) not in allowed:
+            return f'{key}: expected one of {list(allowed)}, got {stored[key]!r:.200}'
+    return None
 
 
 def end_kept(promp: ProMP, plain: ViaPointUpdate) -> ViaPointUpdate:
@@ -1045,10 +1103,8 @@ def calibrate_observation(
     for what, values, rule, valid in (
             ('scales', scales, 'finite numbers > 0',
              lambda s: (v := real_number(s)) is not None and 0 < v < math.inf),
-            ('fractions', fractions, 'numbers in (0, 1)',
-             lambda f: (v := real_number(f)) is not None and 0 < v < 1),
-            ('rates', rates, 'numbers in [0, 1]',
-             lambda r: (v := real_number(r)) is not None and 0 <= v <= 1),
+            ('fractions', fractions, 'numbers in (0, 1)', is_fraction),
+            ('rates', rates, 'numbers in [0, 1]', is_rate),
             ('sample_counts', sample_counts, 'None (all) or ints >= 1',
              lambda k: k is None or (is_integer(k) and k >= 1))):
         if not len(values) or not all(valid(v) for v in values):
