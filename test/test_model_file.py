@@ -249,6 +249,24 @@ def test_an_observation_trust_observe_cannot_read_is_refused(tmp_path, parts, ch
     load_fails(path, re.escape(f'{path}: meta.training_summary.{problem}'))
 
 
+@pytest.mark.parametrize('key, value, problem', [
+    ('durations_s', 'x', 'durations_s: expected a list of durations in [0.001, 86400.0] s, got '
+                         "'x'"),  # was ValueError in observe
+    ('durations_s', [2.0, -1.0], 'durations_s: expected a list of durations in [0.001, 86400.0] '
+                                 's, got [2.0, -1.0]'),  # was PhaseError: phases not finite
+    ('sample_period_s', 'x',
+     "sample_period_s: expected a finite number > 0 (s), got 'x'"),  # was TypeError
+    ('sample_period_s', float('nan'), 'sample_period_s: expected a finite number > 0 (s), got '
+                                      'nan'),  # was ValueError: cannot convert NaN to integer
+])
+def test_training_durations_or_a_period_observe_cannot_read_are_refused(
+        tmp_path, parts, key, value, problem):
+    summary = json.loads(str(parts['meta']))['training_summary']
+    assert summary['durations_s'] and summary['sample_period_s'] > 0  # as the fit stores them
+    path = write(tmp_path / 'summary.npz', parts, meta_training_summary={**summary, key: value})
+    load_fails(path, re.escape(f'{path}: meta.training_summary.{problem}'))
+
+
 def test_metadata_that_disagrees_with_the_arrays_is_rejected_before_their_data_is_read(
         tmp_path, parts):
     load_fails(write(tmp_path / 'rbf.npz', parts,

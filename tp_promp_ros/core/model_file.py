@@ -35,7 +35,7 @@ define, no member compressed or encrypted (save_model stores them uncompressed),
 every member's size is checked against the shape the metadata implies before
 its data is read, and every value is checked (finite, covariances symmetric
 and positive definite, noise variances positive, duration in range, an up axis
-that normalises, an observation trust :func:`.observe.observe` can read).  Anything
+that normalises, a training summary :func:`.observe.observe` can read).  Anything
 else raises :class:`ModelFileError` naming the file and the field, and nothing
 is half-loaded.
 """
@@ -59,7 +59,7 @@ from .demos import MAX_DURATION_S, MIN_DURATION_S, real_number
 from .errors import FrameError, ModelFileError, TPProMPError
 from .frames import unit_up
 from .limits import MAX_MEMBER_BYTES, weight_dimension_problem
-from .observe import stored_trust_problem, TRUST_KEY
+from .observe import summary_problem
 from .promp import ProMP
 
 if TYPE_CHECKING:  # tppromp imports this module
@@ -570,7 +570,7 @@ def _check_summary(meta: dict[str, Any]) -> None:
     summary = meta.get('training_summary')
     if summary is not None and not isinstance(summary, dict):
         raise _Invalid(f'meta.training_summary: expected an object, got {type(summary).__name__}')
-    problem = summary and TRUST_KEY in summary and stored_trust_problem(summary[TRUST_KEY])
+    problem = summary and summary_problem(summary)
     if problem:
         raise _Invalid(f'meta.training_summary.{problem}')
 

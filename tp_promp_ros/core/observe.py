@@ -113,7 +113,8 @@ from typing import Any, Callable, cast, Mapping, Sequence, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .demos import check_position, Demo, is_integer, real_number, states_at, unit_quaternions
+from .demos import (check_position, Demo, is_integer, MAX_DURATION_S, MIN_DURATION_S,
+                    real_number, states_at, unit_quaternions)
 from .errors import TPProMPError
 from .frames import RigidTransform
 from .fusion import gain_step
@@ -782,6 +783,27 @@ def stored_trust(entry: Mapping[str, Any] | None) -> Trust | None:
     """Return the Trust of one entry of a stored ``trust`` list (None: no conditioning)."""
     return None if entry is None else Trust(entry['scale'], entry['keep_end'],
                                             entry.get('samples'))
+
+
+def summary_problem(summary: Mapping[str, Any]) -> str | None:
+    """
+    Return what keeps :func:`observe` from reading a model's ``summary``, or None.
+
+    What it reads, each optional (falsy: none, as observe takes it): ``durations_s``, the
+    training durations of eq. O1's prior (a list of durations in [MIN_DURATION_S,
+    MAX_DURATION_S] s), ``sample_period_s`` (a finite number > 0) and the observation trust
+    (:func:`stored_trust_problem`).  The text starts with the field.
+    """
+    durations = summary.get('durations_s')
+    if durations and not (isinstance(durations, list) and all(
+            (v := real_number(d)) is not None and MIN_DURATION_S <= v <= MAX_DURATION_S
+            for d in durations)):
+        return (f'durations_s: expected a list of durations in [{MIN_DURATION_S}, '
+                f'{MAX_DURATION_S}] s, got {durations!r:.200}')
+    period = summary.get('sample_period_s')
+    if period and not ((v := real_number(period)) is not None and 0 < v < math.inf):
+        return f'sample_period_s: expected a finite number > 0 (s), got {period!r:.200}'
+    return stored_trust_problem(summary[TRUST_KEY]) if TRUST_KEY in summary else None
 
 
 def stored_trust_problem(stored: Any) -> str | None:
