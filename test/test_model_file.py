@@ -483,6 +483,26 @@ def test_save_never_replaces_something_that_is_not_a_regular_file(tmp_path, mode
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
 
+def test_save_never_replaces_a_symlink_nor_follows_it(tmp_path, model):
+    """
+    A symlink is refused as it is.
+
+    Before, a link to a file became a regular file (its target left as it was), a dangling
+    one raised FileNotFoundError, a loop OSError (ELOOP).
+    """
+    target = tmp_path / 'target.npz'
+    target.write_bytes(b'the target')
+    links = {'link.npz': 'target.npz', 'dangling.npz': 'nowhere.npz', 'loop.npz': 'loop.npz'}
+    for name, to in links.items():
+        os.symlink(to, tmp_path / name)
+        with pytest.raises(ModelFileError, match=re.escape(
+                f'{tmp_path / name}: exists and is not a regular file (a symlink); not replaced')):
+            save_model(model, tmp_path / name)
+        assert os.readlink(tmp_path / name) == to
+    assert target.read_bytes() == b'the target'
+    assert sorted(os.listdir(tmp_path)) == sorted(['target.npz', *links])
+
+
 WRITER = """
 import os, sys, time
 from tp_promp_ros.core.basis import Basis

@@ -100,8 +100,10 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
     Returns the path.
 
     An existing ``path`` that is not a regular file (a directory, FIFO,
-    device) is never replaced, nor is any file by one that :func:`load_model`
-    refuses (the temp file is loaded before the rename): :class:`ModelFileError`.
+    device, symlink: the rename would replace the link, not the file it names)
+    is never replaced, nor is any file by one that :func:`load_model` refuses
+    (the temp file is loaded before the rename): :class:`ModelFileError`.  A
+    caller that means a symlink's target saves to the resolved path.
     The same model gives the same bytes: the summary's timings (:data:`TIMING_KEYS`) are
     left out and every member is dated :data:`MEMBER_DATE`.
     """
@@ -134,7 +136,7 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
         raise ModelFileError(f'{path}: its folder {folder} does not exist; nothing written')
     mode = 0o644
     if os.path.lexists(path):
-        st = os.stat(path)
+        st = os.lstat(path)  # the name itself: os.stat would look through a symlink
         if not stat.S_ISREG(st.st_mode):
             raise ModelFileError(
                 f'{path}: exists and is not a regular file ({_kind(st.st_mode)}); not replaced'
