@@ -483,6 +483,17 @@ def test_save_never_replaces_something_that_is_not_a_regular_file(tmp_path, mode
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
 
+def test_a_write_removes_only_its_own_stale_temp_files(tmp_path, model):
+    """Before, every unlocked '.m.npz.*.tmp' went: a user's file, the temp files of m.npz.x."""
+    stale = '.m.npz.tp_promp_ros-save.k3x_9q2a.tmp'  # a killed writer's: no lock on it
+    others = ['.m.npz.backup.tmp', '.m.npz.x.tp_promp_ros-save.k3x_9q2a.tmp',
+              '.m.npz.tp_promp_ros-save.notes.old.tmp', 'm.npz.tmp']
+    for name in (stale, *others):
+        (tmp_path / name).write_text('keep')
+    save_model(model, tmp_path / 'm.npz')
+    assert sorted(os.listdir(tmp_path)) == sorted(['m.npz', *others])
+
+
 def test_save_never_replaces_a_symlink_nor_follows_it(tmp_path, model):
     """
     A symlink is refused as it is.
@@ -528,9 +539,10 @@ def test_a_write_killed_midway_leaves_the_old_model_and_the_next_write_removes_i
     try:
         assert writer.stdout.readline().strip() == 'WRITING'
         temps = [n for n in os.listdir(tmp_path) if n.endswith('.tmp')]
-        assert len(temps) == 1
+        assert len(temps) == 1 and re.fullmatch(r'\.model\.npz\.tp_promp_ros-save\.\w+\.tmp',
+                                                temps[0])
         # A live writer's temp file is left alone by another writer's clean-up ...
-        assert model_file.remove_stale_temps(str(tmp_path), '.model.npz.') == []
+        assert model_file.remove_stale_temps(str(path)) == []
         writer.send_signal(signal.SIGKILL)
         writer.wait(10)
     finally:

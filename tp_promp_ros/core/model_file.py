@@ -46,6 +46,7 @@ import fcntl
 import json
 import math
 import os
+import re
 import stat
 import tempfile
 import tokenize
@@ -81,7 +82,9 @@ MAX_FILE_BYTES = 2**30
 MAX_OBJECTS, MAX_COMPONENTS, MAX_RBF = 64, 64, 1000
 #: A covariance is symmetric when max |C - C^T| <= SYMMETRY_RTOL * max |C|.
 SYMMETRY_RTOL = 1e-8
-TEMP_SUFFIX = '.tmp'
+#: A write to ``folder/name`` goes to the temp file ``folder/.name`` + TEMP_MARKER + mkstemp's
+#: random letters, digits and '_' + TEMP_SUFFIX; a clean-up removes names of that shape only.
+TEMP_MARKER, TEMP_SUFFIX = '.tp_promp_ros-save.', '.tmp'
 #: Keys of the training summary that time the training, not the model: not written, so the
 #: same demos and settings give the same file, byte for byte (the learner's log says the times).
 TIMING_KEYS = frozenset({'seconds'})
@@ -142,9 +145,8 @@ def save_model(model: TPProMP, path: str | os.PathLike[str]) -> str:
                 f'{path}: exists and is not a regular file ({_kind(st.st_mode)}); not replaced'
             )
         mode = st.st_mode & 0o777
-    prefix = _temp_prefix(path)
-    remove_stale_temps(folder, prefix)
-    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=TEMP_SUFFIX, dir=folder)
+    remove_stale_temps(path)
+    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=TEMP_SUFFIX, dir=folder)
     f = os.fdopen(fd, 'wb')
     try:
         # Held until the rename is done: a later writer removes only temp files nobody holds.
@@ -189,25 +191,29 @@ def _write_npz(f: IO[bytes], arrays: dict[str, Any]) -> None:
 
 
 def _temp_prefix(path: str) -> str:
-    return '.' + os.path.basename(path) + '.'
+    return '.' + os.path.basename(path) + TEMP_MARKER
 
 
-def remove_stale_temps(folder: str, prefix: str) -> list[str]:
+def remove_stale_temps(path: str) -> list[str]:
     """
-    Delete the temp files ``prefix*.tmp`` in ``folder`` that no live writer holds (flock).
+    Delete the temp files of writes to ``path`` that no live writer holds (flock).
 
     Their names.
 
     A writer killed mid-write (SIGKILL, power loss) leaves its temp file; its
-    lock died with it.  A temp file a running writer holds is left alone.
+    lock died with it.  A temp file a running writer holds is left alone, and
+    so is any name not of the temp files' shape (:data:`TEMP_MARKER`): a
+    user's ``.model.npz.backup.tmp``, the temp files of ``model.npz.old``.
     """
+    folder = os.path.dirname(os.path.abspath(path))
+    shape = re.compile(re.escape(_temp_prefix(path)) + '[a-z0-9_]+' + re.escape(TEMP_SUFFIX))
     removed = []
     for name in os.listdir(folder):
-        if not (name.startswith(prefix) and name.endswith(TEMP_SUFFIX)):
+        if not shape.fullmatch(name):
             continue
-        path = os.path.join(folder, name)
+        temp_path = os.path.join(folder, name)
         try:
-            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+            fd = os.open(temp_path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
         except OSError:
             continue
         try:
@@ -216,9 +222,9 @@ def remove_stale_temps(folder: str, prefix: str) -> list[str]:
             # Still the same file under that name (not renamed into place meanwhile): remove it.
             if (
                 stat.S_ISREG(st.st_mode)
-                and os.stat(path, follow_symlinks=False).st_ino == st.st_ino
+                and os.stat(temp_path, follow_symlinks=False).st_ino == st.st_ino
             ):
-                os.unlink(path)
+                os.unlink(temp_path)
                 removed.append(name)
         except OSError:
             pass
