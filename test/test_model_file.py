@@ -449,6 +449,13 @@ def test_missing_members_and_non_float_arrays_are_rejected(tmp_path, parts):
     load_fails(tmp_path / 'pickle.npz', r'mean_w: dtype object, expected float64')
 
 
+def test_a_path_with_a_null_byte_is_a_model_file_error(tmp_path):
+    """Before: ValueError (embedded null byte) from os.path.realpath."""
+    with pytest.raises(ModelFileError, match=re.escape(
+            "'a\\x00b.npz': not a file name (embedded null byte); not loaded")):
+        model_file.trusted_path('a\x00b.npz', str(tmp_path))
+
+
 def test_a_fifo_is_refused_at_once_instead_of_blocking(tmp_path):
     fifo = tmp_path / 'model.npz'
     os.mkfifo(fifo)

@@ -20,10 +20,12 @@ import numpy as np
 import pytest
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
+from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.tppromp import TPProMP
+from tp_promp_ros.datasets.synthetic import pick_and_place
 from tp_promp_ros.datasets.synthetic_tasks import pouring_with_truth
 from tp_promp_ros.nodes.inputs import float32_std
-from tp_promp_ros.nodes.model_source import trust_root, TrustError
+from tp_promp_ros.nodes.model_source import ModelSource, trust_root, TrustError
 from tp_promp_ros.nodes.pacing import ClockWatch, RateLimit
 from tp_promp_ros.nodes.parameters import (component_weights, MAX_POINTS, MAX_VIA_POINTS,
                                            MIN_WEIGHTS, over_budget, PLAN_BUDGET_S,
@@ -150,6 +152,26 @@ def test_the_trust_root_is_never_a_directory_every_user_may_write_to(tmp_path):
     # an explicit model_dir is the operator's choice
     assert trust_root(str(tmp_path), 'shared/model.npz') == (str(tmp_path), 'shared/model.npz')
     assert trust_root('', '') == ('', '')
+
+
+def test_a_relative_path_is_the_current_model_as_it_resolves_in_the_trust_root(cwd):
+    """
+    Before, it was looked up in the working directory: never current, so re-announcing it reloaded.
+
+    Reloading it stopped a followed motion.
+    """
+    root = cwd / 'models'
+    root.mkdir()
+    model = TPProMP.fit(pick_and_place(4, seed=5), basis=Basis(n_rbf=4), learner='ridge')
+    save_model(model, root / 'm.npz')
+    source = ModelSource(str(root))
+    assert not source.is_current('m.npz')  # no model loaded yet
+    source.load('m.npz', np.linspace(0, 1, 10), 20, lambda plan: None)
+    assert source.is_current('m.npz') and source.is_current(str(root / 'm.npz'))
+    assert source.is_current('../models/m.npz')  # the same file, as a load finds it
+    assert not source.is_current('a\x00b.npz')  # no load would take it (was ValueError)
+    save_model(model.replaced(duration=model.duration + 1.0), root / 'm.npz')
+    assert not source.is_current('m.npz')  # rewritten
 
 
 def test_a_relative_model_path_is_joined_once(cwd):

@@ -291,7 +291,10 @@ def trusted_path(path: str | os.PathLike[str], directory: str | None) -> str:
             f'{path}: no model directory is configured, so no model file is trusted'
         )
     root = os.path.realpath(directory)
-    real = os.path.realpath(os.path.join(root, os.fspath(path)))
+    try:
+        real = os.path.realpath(os.path.join(root, os.fspath(path)))
+    except ValueError as e:  # a null byte: no file has such a name
+        raise ModelFileError(f'{path!r}: not a file name ({e}); not loaded') from None
     if os.path.commonpath([root, real]) != root or real == root:
         raise ModelFileError(
             f'{path}: resolves to {real}, outside the model directory {root}; not loaded'

@@ -140,8 +140,19 @@ class ModelSource:
         self.signature: Optional[Signature] = None
 
     def is_current(self, path: str) -> bool:
-        """Tell whether ``path`` is the file of the current model, unchanged."""
-        return self.model is not None and file_signature(path) == self.signature
+        """
+        Tell whether ``path`` is the file of the current model, unchanged.
+
+        ``path`` is resolved as :meth:`load` resolves it (in the trust root); one that is not
+        trusted is not current (its load says why).
+        """
+        if self.model is None:
+            return False
+        try:
+            real = trusted_path(path, self.root)
+        except ModelFileError:
+            return False
+        return file_signature(real) == self.signature
 
     def load(self, path: str, phases: np.ndarray, max_via_points: int,
              check: Callable[[PredictionPlan], None]) -> TPProMP:
