@@ -14,12 +14,16 @@
 
 """Object poses from tracked parts (TP-ProMP eq. 1) by Arun, Huang & Blostein's SVD fit."""
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from tp_promp_ros.core.errors import DemoError, FrameError, TPProMPError
-from tp_promp_ros.core.preprocess import arun_fit, choose_template, ObjectTemplate, spread_off_line
+from tp_promp_ros.core.preprocess import (
+    arun_fit, choose_template, layout_distance, ObjectTemplate, spread_off_line
+)
 
 
 def planted(seed, n_parts=6):
@@ -129,16 +133,62 @@ def test_too_few_or_collinear_parts_are_named_errors():
         arun_fit(parts[:2], parts[:2])
 
 
-def test_template_is_the_first_observation_with_every_part_visible():
+def layouts_around(parts, seed, sigma=0.002, n=5):
+    """``n`` noisy views of the same parts (N, 3), each moved rigidly: (name, parts) pairs."""
+    rng = np.random.default_rng(seed)
+    views = []
+    for k in range(n):
+        R = Rotation.random(random_state=seed + k).as_matrix()
+        seen = parts @ R.T + rng.uniform(-0.3, 0.3, 3) + rng.normal(0.0, sigma, parts.shape)
+        views.append((f'rec_{k}', seen))
+    return views
+
+
+def test_template_is_the_medoid_of_the_full_views_in_any_order():
     parts, _, _ = planted(6)
+    views = layouts_around(parts, 6)
+    swapped = views[0][1][[1, 0, 2, 3, 4, 5]]  # parts 0 and 1 mislabelled in one recording
     occluded = parts.copy()
     occluded[2] = np.nan
-    template = choose_template(
-        [('rec_0', occluded), ('rec_1', parts + 0.1), ('rec_2', parts)], 'object_a'
-    )
-    assert template.source == 'rec_1'
-    np.testing.assert_allclose(template.parts, parts + 0.1)
+    views = [('bad', swapped), ('hidden', occluded)] + views
+    chosen = {choose_template(order, 'object_a').source
+              for order in (views, views[::-1], [views[k] for k in (3, 6, 0, 5, 1, 4, 2)])}
+    assert len(chosen) == 1                                     # the same in every order
+    (source,) = chosen
+    full = dict(views[:1] + views[2:])
+    # least summed distance to the other full views after rigid alignment, never the swap
+    costs = {
+        name: sum(layout_distance(layout, other) for other in full.values()) for name, layout
+        in full.items()
+    }
+    assert source == min(costs, key=costs.get) and source != 'bad'
+    np.testing.assert_array_equal(choose_template(views, 'object_a').parts, full[source])
+
+
+def test_template_ties_go_to_the_first_name_and_none_seen_whole_is_an_error():
+    parts, R, t = planted(6)
+    occluded = parts.copy()
+    occluded[2] = np.nan
+    # the same layout, moved: distances 0 up to rounding, so 'rec_1' goes first by name
+    views = [('rec_2', parts), ('rec_0', occluded), ('rec_1', parts @ R.T + t)]
+    for order in itertools.permutations(views):
+        assert choose_template(order, 'object_a').source == 'rec_1'
+    # a view with another part count than most full views is never the template
+    fewer = [('rec_0', parts[:5]), ('rec_1', parts + 0.1), ('rec_2', parts)]
+    assert choose_template(fewer, 'object_a').source == 'rec_1'
     with pytest.raises(
         FrameError, match="object 'object_a': no demo sees all of its tracked parts"
     ):
         choose_template([('rec_0', occluded)], 'object_a')
+
+
+def test_layout_distance_is_the_rms_residual_after_rigid_alignment():
+    parts, R, t = planted(7)
+    assert layout_distance(parts, parts @ R.T + t) < 1e-12
+    bumped = parts.copy()
+    bumped[0] += [0.0, 0.0, 0.01]
+    d = layout_distance(parts, bumped)
+    assert 0.0 < d < 0.01 / np.sqrt(len(parts))                 # alignment absorbs part of it
+    assert d == pytest.approx(layout_distance(bumped, parts), abs=1e-15)
+    line = np.outer(np.linspace(0.0, 0.1, 4), [1.0, 0.0, 0.0])  # collinear: still defined
+    assert layout_distance(line, line + 1.0) < 1e-12

@@ -431,3 +431,24 @@ def test_the_order_of_the_demos_does_not_change_the_model():
         means.append(TPProMP.fit(prepared).predict(split.test[0].frames, z)[0])
     np.testing.assert_allclose(means[1], means[0], atol=1e-9)
     np.testing.assert_allclose(means[2], means[0], atol=1e-9)
+
+
+def test_the_order_of_the_recordings_does_not_change_the_object_templates():
+    # 6 recordings seeing 4 noisy tracked parts per object (2 mm), one with a part occluded:
+    # the template, which fixes every fitted object frame, is chosen by content in any order
+    raws = [r.raw for r in raw_pick_and_place(6, seed=17, n_parts=4, part_noise=0.002)]
+    hidden = raws[2].objects['object_b'].copy()
+    hidden[1] = np.nan
+    raws[2] = with_changes(raws[2], raws[2].name, objects={**raws[2].objects, 'object_b': hidden})
+    results = [Pipeline().run(order) for order in
+               (raws, raws[::-1], [raws[k] for k in (3, 0, 5, 2, 4, 1)])]
+    first = demos_of(results[0])
+    assert sorted(first) == [r.name for r in raws]
+    for result in results:
+        assert result.report.templates == results[0].report.templates
+        for name, demo in demos_of(result).items():
+            np.testing.assert_array_equal(demo.times, first[name].times)
+            np.testing.assert_array_equal(demo.states, first[name].states)
+            for frame, pose in demo.frames.items():
+                np.testing.assert_array_equal(pose.A, first[name].frames[frame].A)
+                np.testing.assert_array_equal(pose.b, first[name].frames[frame].b)

@@ -29,7 +29,13 @@ Units: seconds, metres, m/s, quaternions (x, y, z, w).
 """
 
 from .dtw import align, Alignment, dtw, median_reference, time_normalization, Warp
-from .object_pose import arun_fit, choose_template, ObjectTemplate, spread_off_line
+from .object_pose import (
+    arun_fit,
+    choose_template,
+    layout_distance,
+    ObjectTemplate,
+    spread_off_line,
+)
 from .outliers import Outlier, OutlierResult, remove_outliers
 from .pipeline import (
     DemoReport,
@@ -66,6 +72,7 @@ __all__ = [
     'find_glitches',
     'gripper_speed',
     'interpolate_states',
+    'layout_distance',
     'median_reference',
     'remove_outliers',
     'repair_glitches',

@@ -18,7 +18,8 @@ Object poses from tracked parts (TP-ProMP eq. 1).
 By the SVD method of Arun, Huang & Blostein (1987).
 
 An object is seen as N tracked parts (markers, keypoints).  The template is
-an observation where all N parts are visible; its frame has the parts'
+an observation where all N parts are visible (by default the medoid of those,
+see :func:`choose_template`); its frame has the parts'
 centre as origin and the world's axes (A1 = I, b1 = centre).  In each demo
 the rigid transform (A2, b2) that maps the template parts, in the template
 frame, onto the N' <= N visible parts is fitted by least squares, and the
@@ -44,6 +45,9 @@ from ..frames import RigidTransform
 MIN_PARTS = 3
 #: Default least RMS distance (m) of the visible parts from their best-fit line.
 MIN_SPREAD = 1e-3
+#: Part layouts whose summed distances to the others differ by at most this (m) per other
+#: layout tie: far below any tracker's noise, so rounding never decides between equal layouts.
+TIE = 1e-9
 
 
 def spread_off_line(points: np.ndarray) -> float:
@@ -91,11 +95,29 @@ def arun_fit(source: ArrayLike, target: ArrayLike, min_spread: float = 0.0) -> R
     problem = _geometry_problem(source, min_spread)
     if problem:
         raise TPProMPError(f'arun_fit: {problem}')
+    return _svd_fit(source, target)
+
+
+def _svd_fit(source: np.ndarray, target: np.ndarray) -> RigidTransform:
+    """:func:`arun_fit` on (N, 3) finite points, unchecked: one optimum even if collinear."""
     p_mean, q_mean = source.mean(axis=0), target.mean(axis=0)
     U, _, Vt = np.linalg.svd((source - p_mean).T @ (target - q_mean))
     d = np.sign(np.linalg.det(Vt.T @ U.T))
     A = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
     return RigidTransform(A, q_mean - A @ p_mean)
+
+
+def layout_distance(a: ArrayLike, b: ArrayLike) -> float:
+    """
+    RMS distance (m) between two layouts of the same parts after the best rigid alignment.
+
+    a, b: (N, 3) finite part positions (m), in the same part order.  Moving the object gives 0;
+    a mislabelled or displaced part gives about its error over sqrt(N).  Defined for collinear
+    parts too (the residual does not depend on the undetermined rotation about the line).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    residual = b - _svd_fit(a, b).to_world(a)
+    return float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
 
 
 @dataclass(frozen=True)
@@ -169,19 +191,55 @@ class ObjectTemplate:
         )  # (A1 A2, A1 b2 + b1)
 
 
+def _medoid(layouts: list[np.ndarray]) -> int:
+    """
+    Index of the medoid of part layouts (N, 3) given in name order; ties go to the first.
+
+    Of the layouts with the part count most of them share (one with another count could not serve
+    most recordings), the one with the least summed :func:`layout_distance` to those others.
+    """
+    n = len(layouts)
+    mismatched, cost = np.zeros(n, dtype=int), np.zeros(n)
+    for i in range(n):
+        for j in range(i + 1, n):  # each pair once, in name order: equal sums in any input order
+            if layouts[i].shape != layouts[j].shape:
+                mismatched[[i, j]] += 1
+                continue
+            d = layout_distance(layouts[i], layouts[j])
+            cost[i] += d
+            cost[j] += d
+    fewest = mismatched == mismatched.min()
+    tied = fewest & (cost <= cost[fewest].min() + TIE * n)
+    return int(np.argmax(tied))
+
+
 def choose_template(
     observations: Iterable[tuple[str, ArrayLike]], frame: str = 'object'
 ) -> ObjectTemplate:
     """
-    Return the :class:`ObjectTemplate` from the first observation with every part visible.
+    Return the :class:`ObjectTemplate` of the medoid observation with every part visible.
 
-    observations: list of (demo name, parts (N, 3)) in demo order, occluded parts as NaN rows.
+    observations: (demo name, parts (N, 3) m) pairs in any order, occluded parts as NaN rows.
+    Of the observations that see every part, the template is the one whose layout lies closest
+    to the others': the least summed :func:`layout_distance` (RMS after rigid alignment) to them;
+    sums within ``TIE`` m per observation tie, and the first name goes.  The template fixes
+    every fitted object frame, hence the model, so it depends on the observations' content, not
+    their order (bag names).  A real observation rather than a mean of the aligned layouts: its
+    frame stays one the object was seen in (pose (I, centre) there) and the report can name it,
+    and unlike the first one seen, the medoid is not a view with swapped or misplaced parts
+    while most views are good.  FrameError when no observation sees every part.
     """
-    for name, parts in observations:
-        parts = np.asarray(parts, dtype=float)
-        if parts.ndim == 2 and np.all(np.isfinite(parts)):
-            return ObjectTemplate(parts, name)
-    raise FrameError(
-        f'object {frame!r}: no demo sees all of its tracked parts at once; '
-        'give a template (all parts visible)'
+    full = sorted(
+        (
+            ObjectTemplate(parts, name)
+            for name, parts in ((n, np.asarray(p, dtype=float)) for n, p in observations)
+            if parts.ndim == 2 and np.all(np.isfinite(parts))
+        ),
+        key=lambda template: template.source,  # name order: the input order cannot matter
     )
+    if not full:
+        raise FrameError(
+            f'object {frame!r}: no demo sees all of its tracked parts at once; '
+            'give a template (all parts visible)'
+        )
+    return full[_medoid([template.parts for template in full])]

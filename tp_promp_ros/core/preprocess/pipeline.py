@@ -288,8 +288,9 @@ class Pipeline:
     outlier_frame: frame for the outlier test; None = the tightest one (see
     :func:`remove_outliers`).
     alignment:     'dtw' or 'normalize'.
-    templates:     frame name -> (N, 3) parts (m) with all visible; default: the first recording
-                   (in input order) that sees them all.
+    templates:     frame name -> (N, 3) parts (m) with all visible; default: of the recordings
+                   that see them all, the medoid layout (:func:`~.object_pose.choose_template`),
+                   whatever their order.
     position_only: frame names whose poses keep only the position (A = I), as the paper does where
                    the orientation does not matter (given or fitted to the parts).
     min_spread:    m; least spread of the visible parts off their best-fit line.
