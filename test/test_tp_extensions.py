@@ -138,6 +138,32 @@ def test_seven_d_prediction_has_unit_quaternions_and_tracks_the_truth(oriented_d
     )  # sign-continuous in phase
 
 
+def test_seven_d_prediction_is_continuous_as_an_objects_quaternion_changes_sign(oriented_demos):
+    # a yaw of 180 deg: RigidTransform's quaternion (w >= 0) changes sign across it, so the
+    # frames' world quaternions do; fused with the quaternion's sign alone flipped, not its
+    # position - quaternion covariance, the mean jumped (on pouring 7 mm)
+    from tp_promp_ros.core.fusion import fuse_frames
+
+    model = TPProMP.fit(oriented_demos, basis=BASIS, frames='all')
+    frames = scene(np.random.default_rng(3))
+    b = frames['b']
+    sides = [model.predict({**frames, 'b': yaw_transform(*b.b[:2], np.radians(yaw), b.b[2])}, Z)
+             for yaw in (179.999, 180.001)]
+    (m0, c0), (m1, c1) = sides
+    assert np.abs(m0[:, :3] - m1[:, :3]).max() < 1e-4 and np.abs(c0 - c1)[:, :3, :3].max() < 1e-6
+    # fuse_frames: a frame written as (p, -q) with its covariance alike is the same Gaussian
+    means, covs = model.predict_frames(frames, Z)
+    sign = np.r_[np.ones(3), -np.ones(4)]
+    flipped_means, flipped_covs = means.copy(), covs.copy()
+    flipped_means[:, 1] *= sign
+    flipped_covs[:, 1] *= np.outer(sign, sign)
+    for by_gain in (False, True):
+        mean, cov = fuse_frames(means, covs, 7, by_gain)
+        again, cov_again = fuse_frames(flipped_means, flipped_covs, 7, by_gain)
+        np.testing.assert_allclose(again, mean, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(cov_again, cov, rtol=0, atol=1e-12)
+
+
 def test_orientation_via_point_is_reached_and_position_only_leaves_orientation_free(
     oriented_demos,
 ):

@@ -204,17 +204,33 @@ def fuse_frames(
         q = means[..., 3:]
         tightest = np.argmin(np.trace(covs[..., 3:, 3:], axis1=-2, axis2=-1), axis=1)
         q_ref = q[np.arange(len(q)), tightest]
-        means = means.copy()
-        means[..., 3:] *= np.where(np.einsum('trd,td->tr', q, q_ref) < 0, -1.0, 1.0)[..., None]
+        means, covs = _signed(means, covs, np.einsum('trd,td->tr', q, q_ref) < 0)
     if by_gain:
         mean, cov = gain_product(means, covs)
     else:
         mean, cov = product_of_gaussians(means, inverse_spd(covs, 'product of Gaussians'))
     if dim == 7:
-        mean[:, 3:] = continuous_quaternions(
-            mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)
-        )
+        q = mean[:, 3:] / np.linalg.norm(mean[:, 3:], axis=1, keepdims=True)
+        mean[:, 3:] = q
+        mean, cov = _signed(mean, cov, np.einsum('td,td->t', continuous_quaternions(q), q) < 0)
     return mean, cov
+
+
+def _signed(
+    means: np.ndarray, covs: np.ndarray, flip: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return 7-D Gaussians with the quaternion negated where ``flip``: the same distributions.
+
+    means (..., 7), covs (..., 7, 7), flip (...,) bool.  q and -q are one rotation, but the
+    Gaussian of (p, -q) is N(S m, S C S), S = diag(1, 1, 1, -1, -1, -1, -1): the position -
+    quaternion covariance changes sign with the mean (negated in the mean alone, a frame fused
+    with the others pulled the position by its correlations the wrong way: 7 mm on pouring as an
+    object's yaw passed 180 deg, where its quaternion, kept at w >= 0, changes sign).
+    """
+    sign = np.ones(means.shape)
+    sign[..., 3:] = np.where(flip, -1.0, 1.0)[..., None]
+    return means * sign, covs * sign[..., :, None] * sign[..., None, :]
 
 
 def fuse_positions(
