@@ -358,6 +358,13 @@ def test_bad_prediction_and_conditioning_input(model, scene):
             TPProMP.fit([make_demo('d1'), make_demo('d2')], n_components=count)
     with pytest.raises(PhaseError, match=r'\[0, 1\]'):
         model.predict(scene, [0.5, 1.5])
+    # not numbers (were numpy's ValueError / TypeError), and True is no phase 1
+    for phases in ('abc', [0.1, 'x'], [1j], {'a': 1}, [[0.1], [0.2, 0.3]], [True, False]):
+        with pytest.raises(PhaseError, match=r'^phases: expected real numbers in \[0, 1\], got '):
+            model.predict(scene, phases)
+    for phase in ('abc', True):
+        with pytest.raises(PhaseError, match=r'^via-point 0 phase: expected real numbers'):
+            model.condition(scene, [ViaPoint(phase, [0.5, 0, 0.2], std=0.01)])
     with pytest.raises(FrameError, match='not orthonormal'):
         model.predict({**scene, 'object_b': RigidTransform(np.diag([1, 1, 1.5]), [0, 0, 0])}, Z)
     with pytest.raises(CovarianceError, match='singular or not positive definite'):

@@ -353,7 +353,13 @@ def states_at(demo: Demo, phases: ArrayLike) -> np.ndarray:
 
 def check_phases(phases: ArrayLike, what: str = 'phases') -> np.ndarray:
     """Phases as a 1-D float array, each finite and in [0, 1]."""
-    z = np.atleast_1d(np.asarray(phases, dtype=float))
+    try:
+        z = np.atleast_1d(np.asarray(phases))
+        if z.dtype.kind in 'bc':  # True is no phase 1, and a complex one would lose its part
+            raise TypeError
+        z = z.astype(float)  # numbers written as text too
+    except (TypeError, ValueError):  # other text, ragged lists, objects
+        raise PhaseError(f'{what}: expected real numbers in [0, 1], got {phases!r:.100}') from None
     if z.ndim != 1:
         raise PhaseError(f'{what}: expected a 1-D array of phases, got shape {z.shape}')
     if z.size and not (0.0 <= z.min() and z.max() <= 1.0):  # NaN fails both comparisons
@@ -462,7 +468,7 @@ def via_point_state(
 
     D: the model's state dimension, 3 or 7; what: the via-point's name in errors.
     """
-    if not (isinstance(vp.phase, (int, float)) and 0.0 <= vp.phase <= 1.0):
+    if not ((phase := real_number(vp.phase)) is not None and 0.0 <= phase <= 1.0):
         check_phases([vp.phase], f'{what} phase')  # anything but a plain number in [0, 1]
     position = _finite_vector(vp.position, 3, f'{what} position')
     position_cov = _via_covariance(vp.cov, vp.std, 3, f'{what} position')
