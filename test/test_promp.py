@@ -378,6 +378,21 @@ def test_fit_rejects_bad_input():
         ProMP.fit([(z, np.zeros((10, 2))), (z, np.zeros((10, 3)))], basis)
     with pytest.raises(TPProMPError, match="'em' or 'ridge'"):
         ProMP.fit([(z, np.zeros((10, 2)))] * 2, basis, learner='gmm')
+    # the regularisers, by ProMP and by the mixture (were a raw LinAlgError, a CovarianceError
+    # naming the weight covariance, or accepted: a negative ridge)
+    from tp_promp_ros.core.mixture import fit_mixture
+
+    demos = [(z, np.c_[z, z ** 2] + 0.01 * k) for k in range(4)]
+    for options, message in (({'prior_jitter': 0.0}, 'prior_jitter must be a finite number > 0, '
+                                                     'got 0.0'),
+                             ({'prior_jitter': -1e-4}, r'prior_jitter .* got -0.0001'),
+                             ({'prior_jitter': 'x'}, "prior_jitter .* got 'x'"),
+                             ({'ridge': -1.0}, 'ridge must be a finite number >= 0, got -1.0'),
+                             ({'ridge': np.nan}, r'ridge .* got nan')):
+        for fit in (lambda: ProMP.fit(demos, basis, **options),
+                    lambda: fit_mixture(demos, basis, 2, **options)):
+            with pytest.raises(TPProMPError, match=message):
+                fit()
 
 
 def dense_update(pm, z, values, covs, observed):

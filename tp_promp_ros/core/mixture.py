@@ -43,7 +43,8 @@ from scipy.special import logsumexp
 
 from .basis import Basis
 from .errors import TPProMPError
-from .promp import as_trajectories, em, expected_sse, niw_prior, posterior, ProMP, Statistics
+from .promp import (as_trajectories, check_regularisers, em, expected_sse, niw_prior, posterior,
+                    ProMP, Statistics)
 
 #: Responsibility below which a demo is left out of a component's step-2 EM.
 MIN_RESPONSIBILITY = 1e-8
@@ -290,6 +291,7 @@ def fit_mixture(
     The initial labeling comes from the demos' least-squares fits at common
     phases (see :func:`_initial_labeling`).
     """
+    check_regularisers(ridge, prior_jitter)
     trajectories = as_trajectories(trajectories)
     N = len(trajectories)
     candidates = _component_counts(n_components, component_range, N)

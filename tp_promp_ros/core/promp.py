@@ -43,6 +43,7 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
@@ -51,7 +52,7 @@ from scipy.linalg.blas import dtrmm
 from scipy.linalg.lapack import dpotrf, dtrtri
 
 from .basis import Basis
-from .demos import check_phases
+from .demos import check_phases, real_number
 from .errors import CovarianceError, TPProMPError
 from .spd import cholesky, low_rank_pays, low_rank_posteriors, spd_inverse_by_halves
 
@@ -215,9 +216,8 @@ def posterior(
         logdet_cov = 2.0 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum()
         cov_inv = np.linalg.solve(cov, np.broadcast_to(np.eye(K), cov.shape))
         P = cov_inv[None] + GR  # (G, M, K, K)
-        logdet_P = 2.0 * np.log(np.diagonal(np.linalg.cholesky(P), axis1=-2, axis2=-1)).sum(
-            axis=(1, 2)
-        )
+        logdet_P = 2.0 * np.log(np.diagonal(cholesky(P, 'posterior weight precision'),
+                                            axis1=-2, axis2=-1)).sum(axis=(1, 2))
         S = np.linalg.inv(P)
         S = 0.5 * (S + np.swapaxes(S, -1, -2))
         Se = (S[stats.group] @ e[..., None])[..., 0]
@@ -283,6 +283,14 @@ def expected_sse(stats: Statistics, post: _Posterior) -> np.ndarray:
         + np.einsum('nmk,nkl,nml->nm', W, stats.G, W)
         + trace[post.group]
     )
+
+
+def check_regularisers(ridge: object, prior_jitter: object) -> None:
+    """Raise TPProMPError unless ridge is a finite number >= 0 and prior_jitter one > 0."""
+    for name, value, rule, valid in (('ridge', ridge, '>= 0', lambda v: v >= 0),
+                                     ('prior_jitter', prior_jitter, '> 0', lambda v: v > 0)):
+        if (v := real_number(value)) is None or not (math.isfinite(v) and valid(v)):
+            raise TPProMPError(f'{name} must be a finite number {rule}, got {value!r}')
 
 
 def niw_prior(
@@ -595,6 +603,7 @@ class ProMP:
         and covariance of the weights (plus prior_jitter * mean variance * I).
         """
         basis = basis or Basis()
+        check_regularisers(ridge, prior_jitter)
         trajectories = as_trajectories(trajectories)
         if len(trajectories) < 2:
             raise TPProMPError(
