@@ -25,6 +25,7 @@ import signal
 import struct
 import time
 
+from msg_adapters import default_pose_topic
 from msg_adapters.bags import (
     demo_bag_messages,
     find_bags,
@@ -883,6 +884,24 @@ def test_demos_that_all_last_the_same_are_said_to_tell_no_speed(tmp_path):
             assert timed.merged == {} and not [w for w in timed.warnings() if 'how fast' in w]
             truth = [r.truth.times[-1] for r in recordings]
             assert np.ptp(timed.model.summary['durations_s']) > 0.5 * np.ptp(truth)
+
+
+def test_an_em_fit_that_does_not_settle_is_warned_of(tmp_path):
+    # every 4th sample of 5 recordings: 6 - 10 samples a demo, under the basis's functions;
+    # EM stops at its 100 iterations, the fit far off, and nothing else would say so
+    objects = {f: default_pose_topic(f) for f in ('puck', 'net')}
+    for step, warned in ((4, True), (1, False)):
+        recordings = [replace(r, times=r.times[::step], states=r.states[::step])
+                      for r in realistic_recordings('shooting', 5, seed=3)]
+        write_recording_bags(recordings, tmp_path / f'every_{step}')
+        report = train(TrainingConfig(str(tmp_path / f'every_{step}'),
+                                      str(tmp_path / f'every_{step}.npz'),
+                                      object_topics=objects, auto=False, preprocess=False,
+                                      calibrate_observation=False))
+        said = [w for w in report.warnings() if 'EM fit' in w]
+        assert said == (['the EM fit stopped after 100 iterations, not settled: the model may be '
+                         'unreliable; fewer RBFs (n_rbf) or more or longer demos help']
+                        if warned else []), said
 
 
 def test_the_learner_calibrates_the_observation_trust_unless_told_not_to(tmp_path, monkeypatch):

@@ -427,6 +427,20 @@ def _equal_durations(model, merged):
             'rate, sample_rate set to it puts each sample at its own instant']
 
 
+def _unsettled(model):
+    """
+    Return a note per component whose EM stopped at its iteration limit, not settled.
+
+    Such a fit may be far off (demos shorter than the basis has functions: the ridge fit starts
+    it with no noise, and the weights wander); nothing else would say so.
+    """
+    return [f'the EM fit{f" of component {c}" if model.n_components > 1 else ""} stopped after '
+            f'{s["n_iter"]} iterations, not settled: the model may be unreliable; fewer RBFs '
+            '(n_rbf) or more or longer demos help'
+            for c, s in enumerate(p.summary for p in model.components)
+            if s.get('converged') is False]
+
+
 def _summarize(model, report, given, merged):
     """Write the preprocessing report, demo counts and merged samples into the model summary."""
     if report is not None:
@@ -551,7 +565,7 @@ def _train(config, progress):
         ) from None
     report = chosen if vary else report
     model = _calibrated(config, model, fitted, notes)
-    notes += _equal_durations(model, merged)
+    notes += _equal_durations(model, merged) + _unsettled(model)
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     worse = _worse_fed(path, model, given)
