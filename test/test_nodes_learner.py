@@ -279,6 +279,12 @@ def test_a_model_path_that_cannot_be_written_is_refused_before_training(tmp_path
     with pytest.raises(TrainingError, match=rf'model_path {blocker}/model.npz: cannot make its '
                                             r'folder \(File exists\); nothing trained'):
         train(config)
+    # a symlink loop (was Python's RuntimeError from Path.resolve)
+    loop = tmp_path / 'loop.npz'
+    loop.symlink_to(loop)
+    with pytest.raises(TrainingError, match=rf'^model_path {loop}: cannot resolve it \(.*'
+                                            r'[Ss]ymlink loop.*\); nothing trained$'):
+        train(replace(config, model_path=str(loop)))
 
 
 def test_too_few_demos_keep_the_previous_model_and_train_retrains(tmp_path, demos, launch, node):

@@ -484,7 +484,11 @@ def train(config: TrainingConfig, progress=None) -> 'TrainingReport':
 
 def _writable_folder(model_path):
     """Make the model file's folder; TrainingError unless a file can be written in it."""
-    folder = Path(model_path).resolve().parent
+    try:
+        folder = Path(model_path).resolve().parent
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop
+        raise TrainingError(f'model_path {printable(model_path)}: cannot resolve it '
+                            f'({printable(exc)}); nothing trained') from None
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
