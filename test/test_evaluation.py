@@ -195,6 +195,23 @@ def test_multimodal_rules_closest_mode_and_top_weight_mode():
     assert list(ev.example_predictions) == [r.label for r in ev.rows]
 
 
+def test_the_closest_mode_of_seven_d_states_is_the_closest_in_position():
+    # mode 0 is 1 cm off the truth with its quaternion turned away, mode 1 0.5 m off with the
+    # truth's quaternion: closest is mode 0 (was mode 1, by the last column, the quaternion's)
+    from tp_promp_ros.evaluation.protocol import _scored
+
+    truth = np.c_[np.linspace(0.0, 0.5, 11)[:, None] * [1.0, 0.0, 0.0],
+                  np.tile([0.0, 0.0, 0.0, 1.0], (11, 1))]
+    near = truth + np.r_[0.01, 0, 0, 0, 0, 0, 0]
+    near[:, 3:] = [0.0, 0.0, np.sin(0.5), np.cos(0.5)]
+    far = truth + np.r_[0.5, 0, 0, 0, 0, 0, 0]
+    method = Method('two', 'two', None, multimodal=True)
+    scored = _scored(method, [_Mode(0.4, near), _Mode(0.6, far)], truth, None)
+    (closest, closest_mean), (top, top_mean) = scored.values()
+    assert closest_mean is near and top_mean is far
+    assert closest[3] == pytest.approx(0.01) and top[3] == pytest.approx(0.5)
+
+
 def test_the_same_seed_gives_the_same_table_and_another_seed_another():
     methods = _fast_methods('tp-promp', 'promp', 'tp-gmm', 'dmp')
     a = evaluate(task_splits('pick_place', repeats=2, seed=11), methods)

@@ -369,7 +369,8 @@ def _scored(method, prediction, truth, split):
     if not modes:
         raise EvaluationError(f'{method.label} predicted no modes on split {split.index}')
     per_mode = [trajectory_errors(mode.mean, truth) for mode in modes]
-    closest = int(np.argmin([e[-1] for e in per_mode]))
+    # by the average position error (for 7-D states the quaternion columns follow it)
+    closest = int(np.argmin([e[POINTS.index('average')] for e in per_mode]))
     top = int(np.argmax([mode.weight for mode in modes]))
     label_closest, label_top = _labels(method)
     return {label_closest: (per_mode[closest], modes[closest].mean),
