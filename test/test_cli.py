@@ -223,6 +223,9 @@ def test_without_the_extras_what_needs_neither_still_runs(tmp_path):
       ], r'argument --sample-rate: --sample-rate must be 0 \(the header stamps\) or the '),
     (['evaluate', '--bags', '.', '--sample-rate', 'fast'
       ], r"argument --sample-rate: expected a number of Hz, got 'fast'"),
+    (['evaluate', '--bags', '.', '--motion-threshold', '-1'  # was taken: the motion at sample 0
+      ], r'argument --motion-threshold: --motion-threshold must be a positive distance in '
+         r'metres, got -1.0'),
     # refused before the work, not ignored nor failing after it
     (['evaluate', '--task', 'pick_place', '--observe', '0.3', '--sample-rate', '30',
       '--orientation'], r'--orientation, --sample-rate: options of --bags, not of --task'),

@@ -239,18 +239,21 @@ def _object_topic(text):
     return frame, topic
 
 
-def _sample_rate(text):
-    """Parse --sample-rate: 0 or a rate in Hz (learner_node's sample_rate range)."""
-    from .nodes.parameters import LEARNER
+def _learner_number(name, unit):
+    """Return the parser of an option checked as learner_node's parameter ``name`` is."""
+    def parse(text):
+        from .nodes.parameters import LEARNER
 
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number of Hz, got {text!r}') from None
-    reason = LEARNER['sample_rate'].reason('--sample-rate', value)
-    if reason:
-        raise argparse.ArgumentTypeError(reason)
-    return value
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f'expected a number of {unit}, got {text!r}') from None
+        reason = LEARNER[name].reason('--' + name.replace('_', '-'), value)
+        if reason:
+            raise argparse.ArgumentTypeError(reason)
+        return value
+    return parse
 
 
 def load_bag_demos(bag_dir, gripper_topic, object_topics, motion_threshold=0.01,
@@ -553,11 +556,13 @@ def build_parser():
     bags.add_argument('--object-topic', type=_object_topic, action='append', metavar='FRAME=TOPIC',
                       help='task frame and its PoseStamped topic, repeatable, in frame order '
                            '(default object_a=/object_a/pose object_b=/object_b/pose)')
-    bags.add_argument('--motion-threshold', type=float, default=BAG_DEFAULTS['motion_threshold'],
+    bags.add_argument('--motion-threshold', type=_learner_number('motion_threshold', 'metres'),
+                      default=BAG_DEFAULTS['motion_threshold'],
                       help='metres the gripper moves before the motion starts (default 0.01)')
     bags.add_argument('--orientation', action='store_true',
                       help='7-D position + quaternion states')
-    bags.add_argument('--sample-rate', type=_sample_rate, default=BAG_DEFAULTS['sample_rate'],
+    bags.add_argument('--sample-rate', type=_learner_number('sample_rate', 'Hz'),
+                      default=BAG_DEFAULTS['sample_rate'],
                       metavar='HZ',
                       help="the gripper tracker's rate, for recordings whose stamps are not "
                            'their sample times: message i at i / HZ s (default 0: the header '
