@@ -115,6 +115,20 @@ def test_settings_and_a_model_over_the_work_budget_are_refused_at_start(tmp_path
     )
 
 
+def test_ros_arguments_rcl_cannot_parse_are_refused_at_start_in_one_line(tmp_path):
+    # were a traceback from rclpy.init and status 1
+    _, args = remapped('args_predictor')
+    missing = tmp_path / 'predictor.yaml'
+    assert refusal_at_start(predictor_args(tmp_path / 'model.npz', '/args_predictor/model',
+                                           *args, '--params-file', str(missing))) == (
+        "error: bad ROS arguments: failed to initialize rcl: Couldn't parse params file: "
+        f"'--params-file {missing}'. Error: Error opening YAML file")
+    assert refusal_at_start(predictor_args(tmp_path / 'model.npz', '/args_predictor/model',
+                                           *args, '-p', 'fixed_frame:=')) == (
+        "error: bad ROS arguments: failed to initialize rcl: Couldn't parse parameter override "
+        "rule: '-p fixed_frame:='")
+
+
 def test_a_relative_model_path_is_joined_to_its_directory_once(launch, node, tmp_path):
     (tmp_path / 'trusted').mkdir()
     save_model(fit(31), tmp_path / 'trusted' / 'model.npz')

@@ -197,6 +197,11 @@ def run_replay(args, timeout=30):
             r"--wait-for topic\(s\) \['/clock'\] not replayed; "
             r"replayed: \['/object_a/pose', '/object_b/pose'\]",
         ),
+        (  # was a traceback and status 1
+            [str(OBJECT_BAG), '--ros-args', '--params-file', '/no/such/params.yaml'],
+            r"error: bad ROS arguments: Failed to parse ROS arguments: Couldn't parse params "
+            r"file: '--params-file /no/such/params.yaml'. Error: Error opening YAML file\n",
+        ),
     ],
 )
 def test_replay_refuses_bad_arguments_with_a_reason(args, message):

@@ -102,6 +102,7 @@ from rclpy.validate_topic_name import validate_topic_name
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
+from .ros_arguments import refused, RosArgumentsError
 
 #: Seconds to wait at the end for subscribers to acknowledge the last messages.
 ACK_TIMEOUT = 2.0
@@ -551,12 +552,15 @@ def say(line: str) -> None:
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    args = parse_args(remove_ros_args(argv)[1:])
-    # SIGINT and SIGTERM end the replay as a KeyboardInterrupt in this thread alone. rclpy's
-    # handlers would shut the context down from their own thread: SIGTERM then went unnoticed
-    # by a replay asleep until its next message, and a publish caught in between raised
-    # "context is invalid" with the interrupt still pending (exit -2 under load)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        args = parse_args(remove_ros_args(argv)[1:])
+        # SIGINT and SIGTERM end the replay as a KeyboardInterrupt in this thread alone.
+        # rclpy's handlers would shut the context down from their own thread: SIGTERM then went
+        # unnoticed by a replay asleep until its next message, and a publish caught in between
+        # raised "context is invalid" with the interrupt still pending (exit -2 under load)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RosArgumentsError as exc:
+        return refused(exc)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     node = reader = None
     try:

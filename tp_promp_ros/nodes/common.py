@@ -33,6 +33,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tp_promp_ros.core.errors import TPProMPError
 
 from .parameters import first_reason, Spec
+from .ros_arguments import refused, RosArgumentsError
 
 #: Latched: a late subscriber still gets the last message (the model path, the last prediction).
 LATCHED = QoSProfile(
@@ -321,9 +322,12 @@ def run(
     in a reentrant group then run while another waits).  SIGINT or SIGTERM end
     the node with status 0 (first calling the node's ``stopping()``, if it has one, and
     letting the executor's callbacks end); a bad parameter ends it with status 2 and a
-    one-line reason.
+    one-line reason, and so do ROS arguments rcl cannot parse.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RosArgumentsError as exc:
+        return refused(exc)
     node = executor = None
     status = 0
     try:
