@@ -8,7 +8,9 @@ predictor_node:
     # Model loaded at start and on ~/reload; a path on model_topic replaces it.  Models are loaded
     # only from model_dir (read-only; '' = the directory of model_path, refused at start if every
     # user may write there, like /tmp): whoever can write there chooses the model, anything
-    # outside it (or a FIFO, device, symlink out) is refused.
+    # outside it (or a FIFO, device, symlink out) is refused.  Not the node's default ('': wait
+    # for a model on model_topic or ~/reload): the learner's default file, so that the two
+    # shipped files work together.
     model_path: tp_promp_model.npz
     model_dir: ''
     model_topic: /learner_node/model
