@@ -19,8 +19,9 @@ Start the TP-ProMP learner and predictor with the package's parameter files.
     ros2 launch tp_promp_ros tp_promp.launch.py model_path:=$HOME/tpp/model.npz use_sim_time:=true
 
 The learner trains on ``bag_path`` at start-up and again on each call of its
-``~/train`` service, and writes ``model_path``; the predictor loads the same ``model_path`` at start and
-whenever the learner announces a new model on ``/learner_node/model``.  The
+``~/train`` service, and writes ``model_path``; the predictor loads the same
+``model_path`` at start and whenever the learner announces a new model on
+``/learner_node/model``.  The
 parameter files default to the installed ``config/learner.yaml`` and
 ``config/predictor.yaml``; the arguments below override their entries.
 """

@@ -129,6 +129,20 @@ def test_ros_arguments_rcl_cannot_parse_are_refused_at_start_in_one_line(tmp_pat
         "rule: '-p fixed_frame:='")
 
 
+def test_a_topic_parameter_that_is_no_topic_name_is_refused_at_start_naming_it(tmp_path):
+    # was rclpy's three-line InvalidTopicNameException, naming no parameter
+    save_model(fit(31), tmp_path / 'model.npz')
+    _, args = remapped('topic_predictor')
+    for parameter, value, reason in (
+            ('pose_topics.object_a', 'bad//topic', "topic name must not contain repeated '/'"),
+            ('observed_topic', '1abc', 'topic name token must not start with a number'),
+            ('model_topic', '~/x{', 'topic name must not have unmatched (unbalanced) curly '
+                                    "braces '{}'")):
+        assert refusal_at_start(predictor_args(tmp_path / 'model.npz', '/topic_predictor/model',
+                                               *args, '-p', f'{parameter}:={value}')) == (
+            f"error: ConfigError: parameter {parameter}: '{value}' is not a topic name: {reason}")
+
+
 def test_a_relative_model_path_is_joined_to_its_directory_once(launch, node, tmp_path):
     (tmp_path / 'trusted').mkdir()
     save_model(fit(31), tmp_path / 'trusted' / 'model.npz')

@@ -24,12 +24,15 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              NameValidationException, ParameterException)
+                              InvalidTopicNameException, NameValidationException,
+                              ParameterException)
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
+from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.validate_full_topic_name import validate_full_topic_name
 from tp_promp_ros.core.errors import TPProMPError
 
 from .parameters import first_reason, Spec
@@ -124,7 +127,21 @@ def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
     reason = spec.reason(name, value)
     if reason:
         raise ConfigError(f'parameter {reason}')
+    if spec.topic and value and (problem := topic_name_problem(node, value)):
+        raise ConfigError(f'parameter {name}: {printable(repr(value))} is not a topic name: '
+                          f'{problem}')
     return value
+
+
+def topic_name_problem(node: Node, topic: str) -> Optional[str]:
+    """Return why ``topic`` is no topic name for ``node`` (rcl's reason on one line), or None."""
+    try:
+        validate_full_topic_name(expand_topic_name(topic, node.get_name(), node.get_namespace()))
+    except InvalidTopicNameException as exc:  # "Invalid topic name: <reason>:", then the name
+        return str(exc).splitlines()[0].removeprefix('Invalid topic name: ').rstrip(':')
+    except ValueError as exc:  # "topic name '<name>' is invalid: <reason>, at <source>"
+        return str(exc).split(' is invalid: ', 1)[-1].split(', at /')[0]
+    return None
 
 
 def overridden(node: Node, name: str, default: Any) -> Parameter:

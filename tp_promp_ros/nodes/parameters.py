@@ -49,7 +49,8 @@ class Spec:
     ``above`` makes the lower bound exclusive (``value > low``), ``below``
     the upper one.  ``choices`` lists the allowed strings.  ``rule`` is the
     wording of the range in error messages, ``read_only`` whether the value is
-    fixed at start-up.
+    fixed at start-up, ``topic`` whether it names a topic the node subscribes to (checked as
+    one when declared, empty allowed).
     """
 
     default: Any
@@ -62,6 +63,7 @@ class Spec:
     choices: Sequence[str] = ()
     rule: str = ''
     read_only: bool = False
+    topic: bool = False
 
     def reason(self, name: str, value: Any) -> Optional[str]:
         """Why ``value`` is not allowed for parameter ``name``, or None if it is."""
@@ -463,6 +465,7 @@ PREDICTOR = {
         '-',
         'std_msgs/String topic (latched) announcing ' 'a new model file to load.',
         read_only=True,
+        topic=True,
     ),
     'fixed_frame': Spec(
         'world',
@@ -594,6 +597,7 @@ PREDICTOR = {
         'moves, ~/path is the rest of the motion conditioned on what was seen and ~/progress '
         'its phase, duration and mode weights; empty: off (the scene alone).',
         read_only=True,
+        topic=True,
     ),
     'observed_type': Spec(
         'PoseStamped',

@@ -160,7 +160,8 @@ class PredictorNode(Node):
             name = f'pose_topics.{obj}'
             topic = self.get_parameter(name).value if self.has_parameter(name) else declare(
                 self, name, Spec(default_pose_topic(obj), '-',
-                                 f'PoseStamped topic of object {obj}.', read_only=True))
+                                 f'PoseStamped topic of object {obj}.', read_only=True,
+                                 topic=True))
             callback = self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose')  # raw: cdr
             self.pose_subs[obj] = self.create_subscription(PoseStamped, topic, callback,
                                                            self.pose_qos, raw=True)
