@@ -143,6 +143,18 @@ def test_a_topic_parameter_that_is_no_topic_name_is_refused_at_start_naming_it(t
             f"error: ConfigError: parameter {parameter}: '{value}' is not a topic name: {reason}")
 
 
+def test_the_learners_objects_empty_or_twice_are_refused_at_start_naming_them(tmp_path):
+    # were ParameterUninitializedException ('not initialized') and
+    # ParameterAlreadyDeclaredException about object_topics.a
+    for given, line in (
+            ('[]', 'error: ConfigError: parameter objects: given as an empty list, which has no '
+                   "type in ROS 2; expected a value like its default ['object_a', 'object_b']"),
+            ('[a, b, a]', "error: ConfigError: parameter objects: ['a'] given twice; each object "
+                          'once, in model order')):
+        assert refusal_at_start(['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p',
+                                 f'bag_path:={tmp_path}', '-p', f'objects:={given}']) == line
+
+
 def test_a_relative_model_path_is_joined_to_its_directory_once(launch, node, tmp_path):
     (tmp_path / 'trusted').mkdir()
     save_model(fit(31), tmp_path / 'trusted' / 'model.npz')

@@ -25,7 +25,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               InvalidTopicNameException, NameValidationException,
-                              ParameterException)
+                              ParameterException, ParameterUninitializedException)
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.expand_topic_name import expand_topic_name
@@ -123,7 +123,11 @@ def declare(node: Node, name: str, spec: Spec, default: Any = None) -> Any:
             node.declare_parameter(name, given.value, described, ignore_override=True)
     except InvalidParameterValueException as exc:
         raise ConfigError(f'parameter {exc}') from None
-    value = node.get_parameter(name).value
+    try:
+        value = node.get_parameter(name).value
+    except ParameterUninitializedException:  # '[]' given: ROS 2 cannot tell an empty list's type
+        raise ConfigError(f'parameter {name}: given as an empty list, which has no type in ROS '
+                          f'2; expected a value like its default {default!r}') from None
     reason = spec.reason(name, value)
     if reason:
         raise ConfigError(f'parameter {reason}')

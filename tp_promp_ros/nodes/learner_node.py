@@ -60,7 +60,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tp_promp_ros.core.errors import TPProMPError
 
-from .common import checked_changes, declare, judge_changes, LATCHED, run, Throttle
+from .common import checked_changes, ConfigError, declare, judge_changes, LATCHED, run, Throttle
 from .parameters import LEARNER, Spec
 from .training import train, TrainingConfig
 
@@ -78,6 +78,9 @@ class LearnerNode(Node):
     def __init__(self):
         super().__init__('learner_node')
         self.objects = declare(self, 'objects', LEARNER['objects'], list(DEFAULTS.object_topics))
+        if twice := sorted({o for o in self.objects if self.objects.count(o) > 1}):
+            raise ConfigError(f'parameter objects: {twice} given twice; each object once, in '
+                              'model order')
         for name in self.objects:
             declare(
                 self,
