@@ -235,6 +235,9 @@ def test_without_the_extras_what_needs_neither_still_runs(tmp_path):
       ], r'--phases must be odd, so phase 0.5 is one, got 4'),
     (['evaluate', '--task', 'pick_place', '--n-modes', '0'
       ], r'argument --n-modes: expected an integer in \[1, 50\]'),
+    # was the promp method's failure on split 0, after the others' fits, listing no frame
+    (['evaluate', '--task', 'pick_place', '--end-frame', 'nope'
+      ], r"--end-frame 'nope' is not a frame of the demos; they have \['object_a', 'object_b'\]"),
     (['evaluate', '--bags', '.', '--object-topic', 'a=/a/pose', '--object-topic', 'a=/b/pose'
       ], r'--object-topic: frame\(s\) a given more than once'),
 ])

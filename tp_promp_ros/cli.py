@@ -359,6 +359,11 @@ def cmd_evaluate(args):
         n_train = len(splits[0].train)
         source = f'synthetic task {args.task}'
         truth = "the test demo's noise-free truth"
+    frames = list(splits[0].train[0].frames)
+    for option, frame in (('--start-frame', args.start_frame), ('--end-frame', args.end_frame)):
+        if frame is not None and frame not in frames:
+            raise TPProMPError(f'{option} {frame!r} is not a frame of the demos; they have '
+                               f'{frames}')
     endpoints = Endpoints(args.start_frame, args.end_frame, args.start_offset, args.end_offset)
     methods = standard_methods(Basis(n_rbf=args.n_rbf), args.learner, endpoints, args.via_std,
                                paired_frames=args.paired_frames, n_modes=args.n_modes,
