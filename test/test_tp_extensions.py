@@ -26,6 +26,7 @@ import pytest
 
 from tp_promp_ros.core import (
     Basis,
+    CovarianceError,
     Demo,
     DemoError,
     FrameError,
@@ -329,6 +330,20 @@ def test_no_mode_is_fit_from_one_demo_where_the_demos_allow_two_each():
     trajs[0] = (z, y + [0.0, 1.0])
     alone = fit_mixture(trajs, BASIS, 2)
     assert sorted(np.bincount(alone.labels, minlength=2)) == [1, 4]
+
+
+def test_a_fit_failing_on_demos_shorter_than_the_basis_says_so():
+    # every 3rd sample of realistic pours: 7 - 11 samples against 25 basis functions; the
+    # error said only 'weight covariance: not positive definite'
+    from tp_promp_ros.datasets.realistic import realistic_split
+
+    short = [Demo(d.times[::3], d.states[::3], d.frames, d.name)
+             for d in (r.demo() for r in realistic_split('pouring', seed=0, n_test=1).train)]
+    with pytest.raises(CovarianceError, match=r'^weight covariance: not positive definite: the '
+                                              r'shortest demo has 7 samples, fewer than the '
+                                              r'basis has functions \(25\); fit with fewer '
+                                              r'RBFs \(n_rbf\) or longer demos$'):
+        TPProMP.fit(short)
 
 
 def test_given_component_count_separates_bump_modes():

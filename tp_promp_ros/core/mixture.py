@@ -43,8 +43,8 @@ from scipy.special import logsumexp
 
 from .basis import Basis
 from .errors import TPProMPError
-from .promp import (as_trajectories, check_regularisers, em, expected_sse, niw_prior, posterior,
-                    ProMP, Statistics)
+from .promp import (as_trajectories, check_regularisers, demos_too_short_said, em, expected_sse,
+                    niw_prior, posterior, ProMP, Statistics)
 
 #: Responsibility below which a demo is left out of a component's step-2 EM.
 MIN_RESPONSIBILITY = 1e-8
@@ -321,18 +321,19 @@ def fit_mixture(
         keep = np.flatnonzero(r > MIN_RESPONSIBILITY)
         sub = stats.subset(keep)
         S0, v0, _ = niw_prior(W[keep], r[keep], M, K, prior_jitter, None, jitter_floor)
-        mean, cov, noise, history, _, converged = em(
-            sub,
-            step1['mu'][c],
-            step1['cov'][c],
-            step1['noise_var'],
-            S0,
-            v0,
-            r[keep],
-            max_iter,
-            tol,
-            min_noise_var,
-        )
+        with demos_too_short_said(sub):
+            mean, cov, noise, history, _, converged = em(
+                sub,
+                step1['mu'][c],
+                step1['cov'][c],
+                step1['noise_var'],
+                S0,
+                v0,
+                r[keep],
+                max_iter,
+                tol,
+                min_noise_var,
+            )
         components.append(
             ProMP(
                 basis,

@@ -43,8 +43,9 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 import math
-from typing import Any, NamedTuple, Sequence
+from typing import Any, Iterator, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -421,6 +422,25 @@ def _converged(changes: Sequence[float], tol: float) -> bool:
     return last <= tol * (1.0 - last / prev) if prev > 0 else last == 0
 
 
+@contextmanager
+def demos_too_short_said(stats: Statistics) -> Iterator[None]:
+    """
+    Add to a CovarianceError of the fit within that demos shorter than the basis were its cause.
+
+    The ridge fit interpolates a demo of fewer samples than basis functions, so EM starts at
+    no noise and its weights wander until a covariance fails (pouring demos of 5 - 11 samples).
+    """
+    try:
+        yield
+    except CovarianceError as e:
+        K = stats.B.shape[1]
+        if stats.T.min() >= K:
+            raise
+        raise CovarianceError(
+            f'{e}: the shortest demo has {stats.T.min():.0f} samples, fewer than the basis has '
+            f'functions ({K}); fit with fewer RBFs (n_rbf) or longer demos') from None
+
+
 def em(
     stats: Statistics,
     mean: np.ndarray,
@@ -640,9 +660,10 @@ class ProMP:
                     )
                 )
             mean, cov, noise_var = init.mean, init.cov, init.noise_var
-        mean, cov, noise_var, history, changes, converged = em(
-            stats, mean, cov, noise_var, S0, v0, np.ones(N), max_iter, tol, min_noise_var
-        )
+        with demos_too_short_said(stats):
+            mean, cov, noise_var, history, changes, converged = em(
+                stats, mean, cov, noise_var, S0, v0, np.ones(N), max_iter, tol, min_noise_var
+            )
         summary = {
             'learner': 'em',
             'n_demos': N,
