@@ -25,14 +25,20 @@ same machine keep theirs (a script that validates so must keep its own work unde
 ``if __name__ == '__main__':``, as every 'spawn' worker imports it).  A fit gives the same
 numbers in a worker as in the caller (the same code on the same arrays, one BLAS thread each):
 the fold errors are bit-identical to the serial validation's, and so is the choice.
+
+A process going away (the learner node on SIGINT, its training abandoned) calls
+:func:`stop_all` first: the workers of every validation are killed and their pools take no
+more fits.
 """
 
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import CancelledError, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 import os
+import threading
 import time
 from typing import Any, Callable, Hashable, Mapping, Sequence
+import weakref
 
 import numpy as np
 
@@ -53,6 +59,36 @@ NICENESS = 10
 _worker_demos: list[Demo] = []
 _worker_sets: dict[Hashable, list[Demo]] = {}
 _worker_cache = FrameCache()
+
+
+#: Held while a pool takes a fit (its first starts the workers) and while :func:`stop_all` runs.
+_taking = threading.Lock()
+#: Every pool open now, for :func:`stop_all`.
+_open: 'weakref.WeakSet[FoldWorkers]' = weakref.WeakSet()
+#: Set by :func:`stop_all`: a pool opened after it is stopped from the start.
+_all_stopped = threading.Event()
+
+
+def stop_all() -> None:
+    """
+    Stop every pool, open or opened later: workers killed, no more fits (their calls say why).
+
+    For a process about to exit with a validation running in another thread, which it
+    abandons: its exit then waits for no fit, and no worker is left to start (one whose start
+    was cut off by the exit printed a traceback: its queue's semaphore was gone).
+    """
+    with _taking:
+        _all_stopped.set()
+        for workers in list(_open):
+            workers.stopped = True
+            for process in list(workers._pool._processes.values()):  # the executor's own record
+                process.kill()
+            workers._pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _stopped() -> tuple[float, str, float]:
+    """Return the (error, failure, seconds) of a fit :func:`stop_all` cancelled or refused."""
+    return np.nan, 'auto: stopped: the process is going away', 0.0
 
 
 def _start_worker(demos: list[Demo]) -> None:
@@ -104,6 +140,8 @@ class FoldWorkers:
 
     def __init__(self, workers: int, demos: Sequence[Demo]) -> None:
         self._index = {id(d): i for i, d in enumerate(demos)}
+        self.stopped = _all_stopped.is_set()  # by stop_all
+        _open.add(self)
         self._pool = ProcessPoolExecutor(
             workers, mp_context=multiprocessing.get_context('spawn'), initializer=_start_worker,
             initargs=(list(demos),))
@@ -115,6 +153,7 @@ class FoldWorkers:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        _open.discard(self)
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def submit(
@@ -146,17 +185,20 @@ class FoldWorkers:
 
         """
         options = {k: v for k, v in options.items() if k != 'frame_cache'}
-        try:
-            future = self._pool.submit(_worker_fit, (
-                fit, model_cls, candidate, set_key, self._refs(train), self._refs(held_out),
-                phases, options))
-        except BrokenProcessPool:  # a worker died in an earlier round
-            return _died
+        with _taking:
+            if self.stopped:
+                return _stopped
+            try:
+                future = self._pool.submit(_worker_fit, (
+                    fit, model_cls, candidate, set_key, self._refs(train), self._refs(held_out),
+                    phases, options))
+            except BrokenProcessPool:  # a worker died in an earlier round
+                return _died
 
         def result() -> tuple[float, str, float]:
             try:
                 return future.result()
-            except BrokenProcessPool:
-                return _died()
+            except (BrokenProcessPool, CancelledError):
+                return _stopped() if self.stopped else _died()
 
         return result

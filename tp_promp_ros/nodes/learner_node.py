@@ -48,6 +48,7 @@ outlier_max_fraction.
 """
 
 from functools import partial
+import signal
 import sys
 import threading
 import time
@@ -59,6 +60,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tp_promp_ros.core.errors import TPProMPError
+from tp_promp_ros.core.parallel_folds import stop_all
 
 from .common import checked_changes, ConfigError, declare, judge_changes, LATCHED, run, Throttle
 from .parameters import LEARNER, Spec
@@ -123,6 +125,10 @@ class LearnerNode(Node):
             config = self.config()
 
             def work():
+                # SIGINT and SIGTERM are the main thread's: blocked here, and so in the
+                # validation workers this thread starts (the mask is inherited), which the node
+                # stops itself; a signal to the process group would cut them off mid-start too
+                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
                 try:
                     result = self.train(config)
                 except Exception as exc:  # noqa: BLE001 - a failed training must not stay busy
@@ -206,8 +212,14 @@ class LearnerNode(Node):
         return response
 
     def stopping(self):
-        """Answer a waiting ~/train now: the node is about to be destroyed (common.run)."""
+        """
+        Answer a waiting ~/train now: the node is about to be destroyed (common.run).
+
+        A training still running is abandoned: its validation's worker pools stop first
+        (:func:`.parallel_folds.stop_all`), so the exit waits for no queued fit.
+        """
         self._stopping.set()
+        stop_all()
 
 
 def main(args=None):
