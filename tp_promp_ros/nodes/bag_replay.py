@@ -576,9 +576,14 @@ def main(argv=None):
         return 0
     finally:
         # a second signal (timeout(1) forwarding one, a user pressing Ctrl-C again) must not
-        # break off the cleanup with a traceback
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
+        # break off the cleanup with a traceback, nor one while they are being ignored
+        while True:
+            try:
+                for sig in (signal.SIGINT, signal.SIGTERM):
+                    signal.signal(sig, signal.SIG_IGN)
+                break
+            except KeyboardInterrupt:
+                continue
         if reader is not None:
             reader.close()
         if node is not None:
