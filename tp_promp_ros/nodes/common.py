@@ -148,6 +148,26 @@ def topic_name_problem(node: Node, topic: str) -> Optional[str]:
     return None
 
 
+class OneShot:
+    """
+    A timer that calls ``callback`` once, ``wait`` s of ``clock`` after :meth:`arm`.
+
+    Armed while it waits: unchanged (the first wait stands).
+    """
+
+    def __init__(self, node: Node, clock: Any, callback: Callable[[], Any]) -> None:
+        self.node, self.clock, self.callback, self.timer = node, clock, callback, None
+
+    def arm(self, wait: float) -> None:
+        if self.timer is None:
+            self.timer = self.node.create_timer(wait, self._fire, clock=self.clock)
+
+    def _fire(self) -> None:
+        self.node.destroy_timer(self.timer)
+        self.timer = None
+        self.callback()
+
+
 def overridden(node: Node, name: str, default: Any) -> Parameter:
     """
     Return the value -p or a params file gives parameter ``name``, whatever its type.

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping, Optional, Sequence, Tuple
 
+from msg_adapters import default_pose_topic
 from tp_promp_ros.core.basis import MAX_POLY_ORDER
 from tp_promp_ros.core.demos import MAX_COORDINATE_M, MIN_STD_M
 from tp_promp_ros.core.frame_sets import FRAME_SETS
@@ -648,3 +649,9 @@ PREDICTOR = {
         read_only=True,
     ),
 }
+
+
+def pose_topic(obj: str) -> Spec:
+    """Return the Spec of the predictor's pose_topics.<obj> (declared for a model's objects)."""
+    return Spec(default_pose_topic(obj), '-', f'PoseStamped topic of object {obj}.',
+                read_only=True, topic=True)

@@ -25,7 +25,6 @@ import sys
 from typing import Sequence, Tuple
 
 from geometry_msgs.msg import PoseArray, PoseStamped, TransformStamped
-from msg_adapters import default_pose_topic
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
@@ -38,11 +37,11 @@ from tp_promp_ros.core.demos import MAX_DURATION_S
 from tp_promp_ros.core.errors import TPProMPError
 from visualization_msgs.msg import MarkerArray
 
-from .common import (ConfigError, declare, judge_changes, LATCHED, PrintableLogger, report, run,
-                     service_qos, stream_qos, Throttle)
+from .common import (ConfigError, declare, judge_changes, LATCHED, OneShot, PrintableLogger,
+                     report, run, service_qos, stream_qos, Throttle)
 from .model_source import ModelSource, OverBudget, trust_root
 from .observed import Follower, SILENCE_CHECK_S
-from .parameters import component_weights, over_budget, PREDICTOR, Spec
+from .parameters import component_weights, over_budget, pose_topic, PREDICTOR
 from .prediction import condition_plan, obstacle_set_tried, streamed_step, tried, via_point_set
 from .publishers import Publishers
 from .scene import AVOIDANCE, BadPose, NotReady, read_pose, Scene, Settings, TUNABLE, Waiting
@@ -74,9 +73,7 @@ class PredictorNode(Node):
         if path != self.model_path:  # made absolute: ~/reload must not join it to model_dir again
             self.model_path = path
             self.set_parameters([Parameter('model_path', Parameter.Type.STRING, path)])
-        self.throttle, self.held_back = Throttle(self.log), None  # held_back: held_back_by_rate
-        # The held-back timer runs on the steady clock: a node clock set back cannot strand it.
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.throttle = Throttle(self.log)
         self._create_interfaces(service_qos(values['condition_queue_depth']))
         if self.model_path:
             report(self.log, *self.load(self.model_path, at_start=True))
@@ -86,6 +83,8 @@ class PredictorNode(Node):
 
     def _create_interfaces(self, condition_qos):
         guard = self.throttle.guard
+        # on the steady clock: a node clock set back cannot strand a prediction held back
+        self.held_back = OneShot(self, Clock(clock_type=ClockType.STEADY_TIME), guard(self.update))
         self.outputs = Publishers(self, self.fixed_frame, self.observed_topic)
         if self.observed_topic:
             self.create_subscription(TransformStamped if self.observed_transform else PoseStamped,
@@ -158,10 +157,8 @@ class PredictorNode(Node):
         self.scene.keep(model.object_names)
         for obj in (o for o in model.object_names if o not in self.pose_subs):
             name = f'pose_topics.{obj}'
-            topic = self.get_parameter(name).value if self.has_parameter(name) else declare(
-                self, name, Spec(default_pose_topic(obj), '-',
-                                 f'PoseStamped topic of object {obj}.', read_only=True,
-                                 topic=True))
+            topic = (self.get_parameter(name).value if self.has_parameter(name) else
+                     declare(self, name, pose_topic(obj)))
             callback = self.throttle.guard(partial(self._on_pose, obj), f'{obj} pose')  # raw: cdr
             self.pose_subs[obj] = self.create_subscription(PoseStamped, topic, callback,
                                                            self.pose_qos, raw=True)
@@ -249,9 +246,8 @@ class PredictorNode(Node):
     def held_back_by_rate(self, now_ns: int) -> bool:
         """Tell whether the rate limit holds this prediction back (a timer publishes it later)."""
         wait = self.scene.rate.wait(now_ns, self.settings.max_rate)
-        if wait > 0 and self.held_back is None:
-            self.held_back = self.create_timer(wait, self.throttle.guard(self._on_held_back),
-                                               clock=self.steady)
+        if wait > 0:
+            self.held_back.arm(wait)
         return wait > 0
 
     def update(self):
@@ -279,11 +275,6 @@ class PredictorNode(Node):
             self.scene.published_at(objects, started)
         elif over := self.follower.spent():
             self.throttle.warn('observe budget', over)
-
-    def _on_held_back(self):
-        self.destroy_timer(self.held_back)
-        self.held_back = None
-        self.update()
 
     def _on_condition(self, request, response):
         """GetPlan: :func:`.prediction.condition_plan`; on any failure an empty plan, and why."""
