@@ -515,7 +515,8 @@ def test_spd_inverse_by_halves_equals_potrf_potri(n):
     # both within rounding (condition number x eps = 2e-10 of the inverse's scale) of A^-1
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-8 * np.abs(want).max())
     assert np.array_equal(got, got.T)
-    assert got_logdet == pytest.approx(want_logdet, rel=1e-12)
+    # n log pivots, each within rounding: 1.7e-9 apart on an AVX-512 OpenBLAS, 1e-12 elsewhere
+    assert got_logdet == pytest.approx(want_logdet, rel=0, abs=n * 1e6 * np.finfo(float).eps)
     A[-1, -1] = -1.0  # the last half's Schur complement is not positive definite
     with pytest.raises(CovarianceError, match='A: not positive definite'):
         spd_inverse_by_halves(A, 'A')
@@ -638,4 +639,6 @@ def test_mean_step_equals_the_dense_normal_equations():
     SH += weights.sum() * np.kron(np.eye(12), null @ null.T)
     want = np.linalg.solve(SH, sum(w * s @ e_n for w, s, e_n in zip(weights, S, e)))
     got = _mean_step(stats, post, mean, noise, weights, flat)
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+    # a solve of condition 1e5 - 1e6 either way: within 1.4e-10 of its scale on an AVX-512
+    # OpenBLAS (its kernels round differently), 1e-10 elsewhere
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-8 * np.abs(want).max())
