@@ -14,10 +14,12 @@
 
 """Online prediction (core/observe.py): phase and speed, conditioning, trust, modes (issue 21)."""
 
+from types import MappingProxyType
+
 import numpy as np
 import pytest
 
-from tp_promp_ros.core import Demo, RigidTransform, TPProMP, TPProMPError
+from tp_promp_ros.core import Demo, FrameError, RigidTransform, TPProMP, TPProMPError
 from tp_promp_ros.core.demos import states_at, ViaPoint
 from tp_promp_ros.core.model_file import load_model, save_model
 from tp_promp_ros.core.observe import (
@@ -537,3 +539,16 @@ def test_bad_observations_are_refused(model, reaches):
     # the motion's first sample alone: phase 0, the prior's duration
     start = model.observe(frames, [0.0], reaches[1].states[:1])
     assert start.phase == 0.0 and 1.6 < start.duration < 3.2
+
+
+def test_object_poses_that_are_no_mapping_are_refused_naming_them(model, reaches):
+    _, test = reaches
+    times, states = observed_part(test, 0.3)
+    for poses in (None, [('a', 1), ('b', 2)], 'ab', 1.0):
+        with pytest.raises(FrameError, match=r'^observe: object poses: expected a dict object '
+                                             r'name -> RigidTransform, got '):
+            model.observe(poses, times, states)
+    # any mapping is read (as a dict, which the log-likelihood reads later)
+    seen = model.observe(MappingProxyType(dict(test.frames)), times, states)
+    assert seen.duration == model.observe(test.frames, times, states).duration
+    assert np.isfinite(seen.log_likelihood)

@@ -115,7 +115,7 @@ from numpy.typing import ArrayLike
 
 from .demos import (check_position, Demo, is_integer, MAX_DURATION_S, MIN_DURATION_S,
                     real_number, states_at, unit_quaternions)
-from .errors import TPProMPError
+from .errors import FrameError, TPProMPError
 from .frames import RigidTransform
 from .fusion import gain_step
 from .promp import ProMP, ViaPointUpdate
@@ -595,6 +595,9 @@ def observe(
     """
     t, y = _checked(model, times, states)
     trust = checked_trust(trust)
+    if not isinstance(object_poses, Mapping):
+        raise FrameError('observe: object poses: expected a dict object name -> RigidTransform, '
+                         f'got {type(object_poses).__name__}')
     object_poses = dict(object_poses)  # the log-likelihood, if read later, reads this scene
     stored = model.summary.get(TRUST_KEY, {})
     by_latest = stored.get('mode_evidence', MODE_EVIDENCE[0]) == 'latest'
