@@ -552,3 +552,22 @@ def test_object_poses_that_are_no_mapping_are_refused_naming_them(model, reaches
     seen = model.observe(MappingProxyType(dict(test.frames)), times, states)
     assert seen.duration == model.observe(test.frames, times, states).duration
     assert np.isfinite(seen.log_likelihood)
+
+
+def test_times_and_states_that_are_no_real_numbers_are_refused_naming_them(model, reaches):
+    _, test = reaches
+    times, states = observed_part(test, 0.3)
+    n = len(times)
+    for what, bad_times, bad_states in [
+            ('times', ['a'] * n, states),  # was a builtins ValueError
+            ('times', times + 1j, states),  # was cast to real, the imaginary part dropped
+            ('times', times > 0, states),  # True is no second
+            ('times', (1e9 * times).astype('timedelta64[ns]'), states),  # would be 1e9 s
+            ('states', times, [[0.0, 0.0, 0.0]] * (n - 1) + [[0.0, 0.0]]),  # ragged
+            ('states', times, states + 1j),
+            ('states', times, states > 0)]:
+        with pytest.raises(TPProMPError, match=f'^observe: {what}: expected real numbers, got '):
+            model.observe(test.frames, bad_times, bad_states)
+    # numbers written as text are numbers, as phases are (demos.check_phases)
+    assert model.observe(test.frames, [str(v) for v in times], states).duration == (
+        model.observe(test.frames, times, states).duration)

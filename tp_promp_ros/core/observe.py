@@ -279,8 +279,17 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
     (n, 3) of a 7-D model are positions alone (conditioned on as such); quaternions must be
     unit, as a demo's (to 1e-2), and are normalised.
     """
-    t = np.array(times, dtype=float).reshape(-1)
-    y = np.array(states, dtype=float)
+    arrays = []
+    for what, values in (('times', times), ('states', states)):
+        try:
+            a = np.array(values)
+            if a.dtype.kind in 'bcmM':  # True is no second, a complex part would be dropped
+                raise TypeError
+            arrays.append(a.astype(float))  # numbers written as text too
+        except (TypeError, ValueError):  # other text, ragged lists, objects
+            raise TPProMPError(f'observe: {what}: expected real numbers, got '
+                               f'{values!r:.100}') from None
+    t, y = arrays[0].reshape(-1), arrays[1]
     if y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7) or not len(t):
         raise TPProMPError(
             f'observe: expected times (n,) and states (n, 3) or (n, 7) with n >= 1, got '
