@@ -14,6 +14,7 @@
 
 """Online prediction (core/observe.py): phase and speed, conditioning, trust, modes (issue 21)."""
 
+import re
 from types import MappingProxyType
 
 import numpy as np
@@ -571,3 +572,17 @@ def test_times_and_states_that_are_no_real_numbers_are_refused_naming_them(model
     # numbers written as text are numbers, as phases are (demos.check_phases)
     assert model.observe(test.frames, [str(v) for v in times], states).duration == (
         model.observe(test.frames, times, states).duration)
+
+
+def test_times_of_more_than_one_dimension_are_refused(model, reaches):
+    _, test = reaches
+    times, states = observed_part(test, 0.3)
+    times, states = times[:6], states[:6]
+    # (3, 2) times were flattened and paired with 6 states, (6, 1) ones taken as (6,)
+    for bad in (times.reshape(3, 2), times[:, None]):
+        with pytest.raises(TPProMPError, match=r'expected times \(n,\) and states \(n, 3\) or '
+                                               r'\(n, 7\) with n >= 1, got '
+                                               + re.escape(str(bad.shape))):
+            model.observe(test.frames, bad, states)
+    # one sample's time may be a number
+    assert model.observe(test.frames, 0.0, states[:1]).phase == 0.0

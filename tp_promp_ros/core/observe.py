@@ -289,8 +289,9 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
         except (TypeError, ValueError):  # other text, ragged lists, objects
             raise TPProMPError(f'observe: {what}: expected real numbers, got '
                                f'{values!r:.100}') from None
-    t, y = arrays[0].reshape(-1), arrays[1]
-    if y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7) or not len(t):
+    t, y = np.atleast_1d(arrays[0]), arrays[1]  # one sample's time may be a number
+    if (t.ndim != 1 or y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7)
+            or not len(t)):
         raise TPProMPError(
             f'observe: expected times (n,) and states (n, 3) or (n, 7) with n >= 1, got '
             f'{t.shape} and {y.shape}'
