@@ -586,3 +586,16 @@ def test_times_of_more_than_one_dimension_are_refused(model, reaches):
             model.observe(test.frames, bad, states)
     # one sample's time may be a number
     assert model.observe(test.frames, 0.0, states[:1]).phase == 0.0
+
+
+def test_a_stream_timed_from_before_its_first_sample_is_kept_no_denser_than_the_demos(
+        reaches, model):
+    _, test = reaches
+    # 0.3 s at 60 Hz from 1 s on (as the node times its samples from the model's onset):
+    # at the demos' 20 Hz that span holds 7 samples, every third one
+    times = 1.0 + np.arange(19) / 60.0
+    states = states_at(test, times / test.duration)
+    seen = model.observe(test.frames, times, states, trust=None)
+    assert np.array_equal(seen.phases, model.observe(
+        test.frames, times[::3], states[::3], trust=None).phases)
+    assert len(seen.phases) == 7  # was 16: round(1.3 s / 0.05 s) + 1 capped, 53 Hz
