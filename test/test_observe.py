@@ -599,3 +599,12 @@ def test_a_stream_timed_from_before_its_first_sample_is_kept_no_denser_than_the_
     assert np.array_equal(seen.phases, model.observe(
         test.frames, times[::3], states[::3], trust=None).phases)
     assert len(seen.phases) == 7  # was 16: round(1.3 s / 0.05 s) + 1 capped, 53 Hz
+
+
+def test_a_span_too_long_to_divide_by_the_period_is_kept_at_most_observed(reaches, model):
+    _, test = reaches
+    states = test.states[:3]
+    # 1e308 s / 0.05 s overflowed to inf, and round(inf) raised a builtins OverflowError
+    seen = model.observe(test.frames, [0.0, 1.0, 1e308], states)
+    assert seen.duration == 1e308 and seen.phase == 1.0 and len(seen.phases) == 3
+    assert np.isfinite(seen.model.predict(test.frames, Z)[0]).all()

@@ -314,9 +314,11 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
             raise TPProMPError(f'observe: states: {problem}')
     period = model.summary.get('sample_period_s')
     # over the span observed: a stream timed from before its first sample (the node's, from
-    # the model's onset) is no more samples at the demos' density than its span holds
+    # the model's onset) is no more samples at the demos' density than its span holds; a
+    # span of MAX_OBSERVED periods or more is compared, not divided (1e308 s would overflow)
     span = t[-1] - t[0]
-    kept = MAX_OBSERVED if not period else min(MAX_OBSERVED, max(2, round(span / period) + 1))
+    kept = (MAX_OBSERVED if not period or span >= MAX_OBSERVED * period
+            else min(MAX_OBSERVED, max(2, round(span / period) + 1)))
     if len(t) > kept:
         keep = np.round(np.linspace(0, len(t) - 1, kept)).astype(int)
         t, y = t[keep], y[keep]
