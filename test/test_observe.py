@@ -608,3 +608,21 @@ def test_a_span_too_long_to_divide_by_the_period_is_kept_at_most_observed(reache
     seen = model.observe(test.frames, [0.0, 1.0, 1e308], states)
     assert seen.duration == 1e308 and seen.phase == 1.0 and len(seen.phases) == 3
     assert np.isfinite(seen.model.predict(test.frames, Z)[0]).all()
+
+
+def test_an_ended_model_not_of_the_model_is_refused(reaches, model):
+    train, test = reaches
+    times, states = observed_part(test, 0.3)
+    seven = TPProMP.fit([turning(d) for d in train])
+    two = TPProMP.fit(train, n_components=2)
+    # 'x' raised a builtins AttributeError, the mixture an error about mixture weights; the
+    # 7-D model and the one of other frames were conditioned and returned as the observation's
+    for ended in ('x', seven, two, TPProMP.fit(train, frames='all')):
+        with pytest.raises(TPProMPError, match=r'^observe: ended must be modes_ended\(model, '
+                                               r'object_poses\): a model of its frames, state '
+                                               r'dimension, basis and components, got '):
+            model.observe(test.frames, times, states, ended=ended)
+    # its own, made once for the scene, is used as it is
+    seen = two.observe(test.frames, times, states, ended=modes_ended(two, test.frames))
+    assert np.array_equal(seen.model.components[0].mean,
+                          two.observe(test.frames, times, states).model.components[0].mean)

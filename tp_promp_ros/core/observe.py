@@ -614,6 +614,13 @@ def observe(
         raise FrameError('observe: object poses: expected a dict object name -> RigidTransform, '
                          f'got {type(object_poses).__name__}')
     object_poses = dict(object_poses)  # the log-likelihood, if read later, reads this scene
+    if ended is not None and not (
+            isinstance(ended, type(model)) and ended.frames == model.frames
+            and ended.dim == model.dim and ended.basis == model.basis
+            and ended.n_components == model.n_components):
+        raise TPProMPError('observe: ended must be modes_ended(model, object_poses): a model of '
+                           'its frames, state dimension, basis and components, got '
+                           f'{ended!r:.100}')
     stored = model.summary.get(TRUST_KEY, {})
     by_latest = stored.get('mode_evidence', MODE_EVIDENCE[0]) == 'latest'
     rate = stored.get('duration_rate', 1.0) if duration is None else 0.0  # a given one: rate moot
