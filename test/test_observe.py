@@ -517,15 +517,18 @@ def test_bad_observations_are_refused(model, reaches):
             (model, [0.2, 0.1, 0.3], good, r'non-decreasing and >= 0; got 0.1 s at sample 1 '
                                            r'after 0.2 s'),
             (model, [-0.1, 0.1, 0.3], good, 'got -0.1 s at sample 0'),
+            (model, [0.0, 1.0, 86400.5], good, r'times must be within 86400 s of the motion '
+                                               r'start \(the longest demo duration\); got '
+                                               r'86400.5 s'),
             (model, t, good + [0.0, 2e6, 0.0], r'states: 2e\+06 m lies outside the accepted'),
             (seven, t, np.hstack([good, unit * [[1], [0], [1]]]),
              r'quaternion at sample 1 has norm 0, expected 1 \(x, y, z, w\)'),
             (seven, t, np.hstack([good, unit * 1e200]), 'quaternion at sample 0 has norm inf')]:
         with pytest.raises(TPProMPError, match=f'observe: .*{message}'):
             fitted.observe(frames, times, states)
-    for duration in (0.5, 0.0, np.nan, '2'):
-        with pytest.raises(TPProMPError, match=r'duration must be a finite number of seconds > 0 '
-                                               r'and at least the last time 1 s, got'):
+    for duration in (0.5, 0.0, np.nan, '2', np.inf, 86401.0):
+        with pytest.raises(TPProMPError, match=r'duration must be a number of seconds in '
+                                               r'\(0, 86400\] and at least the last time 1 s, got'):
             model.observe(frames, [0.0, 0.5, 1.0], good, duration=duration)
     for trust, message in [('none', "trust must be 'calibrated', None"),
                            (1.0, "trust must be 'calibrated'")]:
@@ -601,12 +604,14 @@ def test_a_stream_timed_from_before_its_first_sample_is_kept_no_denser_than_the_
     assert len(seen.phases) == 7  # was 16: round(1.3 s / 0.05 s) + 1 capped, 53 Hz
 
 
-def test_a_span_too_long_to_divide_by_the_period_is_kept_at_most_observed(reaches, model):
+def test_a_period_too_short_to_divide_by_keeps_at_most_observed(reaches, model):
     _, test = reaches
-    states = test.states[:3]
-    # 1e308 s / 0.05 s overflowed to inf, and round(inf) raised a builtins OverflowError
-    seen = model.observe(test.frames, [0.0, 1.0, 1e308], states)
-    assert seen.duration == 1e308 and seen.phase == 1.0 and len(seen.phases) == 3
+    times, states = observed_part(test, 0.5)
+    # a span over a period of 1e-320 s overflowed to inf, and round(inf) raised a builtins
+    # OverflowError
+    tiny = model.replaced(model.components, summary={**model.summary, 'sample_period_s': 1e-320})
+    seen = tiny.observe(test.frames, times, states)
+    assert len(seen.phases) == min(len(times), MAX_OBSERVED)
     assert np.isfinite(seen.model.predict(test.frames, Z)[0]).all()
 
 

@@ -306,6 +306,9 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
                  f'{t[back[0] + 1]:.9g} s at sample {back[0] + 1} after {t[back[0]]:.9g} s')
         raise TPProMPError('observe: times must be seconds from the motion start, '
                            f'non-decreasing and >= 0; got {where}')
+    if t[-1] > MAX_DURATION_S:  # a motion lasts no longer than a demo may
+        raise TPProMPError(f'observe: times must be within {MAX_DURATION_S:g} s of the motion '
+                           f'start (the longest demo duration); got {t[-1]:.9g} s')
     check_position(y[:, :3], 'observe: states')
     y = y[:, :model.dim]  # a position-only model uses the positions
     if y.shape[1] == 7:
@@ -315,7 +318,8 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
     period = model.summary.get('sample_period_s')
     # over the span observed: a stream timed from before its first sample (the node's, from
     # the model's onset) is no more samples at the demos' density than its span holds; a
-    # span of MAX_OBSERVED periods or more is compared, not divided (1e308 s would overflow)
+    # span of MAX_OBSERVED periods or more is compared, not divided (a period stored as 1e-320
+    # s would overflow)
     span = t[-1] - t[0]
     kept = (MAX_OBSERVED if not period or span >= MAX_OBSERVED * period
             else min(MAX_OBSERVED, max(2, round(span / period) + 1)))
@@ -671,10 +675,10 @@ def candidate_durations(
     if duration is None:
         return duration_grid(model, t_last)
     given = real_number(duration)
-    if given is None or not (math.isfinite(given) and given > 0 and given >= t_last):
+    if given is None or not (0 < given <= MAX_DURATION_S and given >= t_last):
         raise TPProMPError(
-            f'observe: duration must be a finite number of seconds > 0 and at least the last '
-            f'time {t_last:.6g} s, got {duration!r}'
+            f'observe: duration must be a number of seconds in (0, {MAX_DURATION_S:g}] and at '
+            f'least the last time {t_last:.6g} s, got {duration!r}'
         )
     return np.array([given]), np.zeros(1)
 
