@@ -528,7 +528,8 @@ def test_bad_observations_are_refused(model, reaches):
             fitted.observe(frames, times, states)
     for duration in (0.5, 0.0, np.nan, '2', np.inf, 86401.0):
         with pytest.raises(TPProMPError, match=r'duration must be a number of seconds in '
-                                               r'\(0, 86400\] and at least the last time 1 s, got'):
+                                               r'\(0, 86400\] and at least the last time 1 s, '
+                                               r'got'):
             model.observe(frames, [0.0, 0.5, 1.0], good, duration=duration)
     for trust, message in [('none', "trust must be 'calibrated', None"),
                            (1.0, "trust must be 'calibrated'")]:
