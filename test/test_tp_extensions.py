@@ -313,16 +313,17 @@ def test_automatic_component_count_keeps_unimodal_demos_in_one_component():
 
 
 def test_no_mode_is_fit_from_one_demo_where_the_demos_allow_two_each():
-    # the realistic pours, 3 of each: the most likely labeling of all gave 5 + 1 in 23 of 60
-    # splits (these among them), a mode of one demo with no spread of its own
+    # the realistic pours, 3 of each: the most likely labeling of a diagonal GMM gave 5 + 1 in
+    # 23 of 60 splits (these among them), a mode of one demo with no spread of its own; of
+    # those with groups of 2 or more it split seed 1 across the pours, k-means splits by them
     from tp_promp_ros.datasets.realistic import realistic_split
 
-    for seed, by_the_pours in ((1, False), (3, True), (4, True), (12, True)):
+    for seed in (1, 3, 4, 12):
         train = realistic_split('pouring', seed=seed, n_test=1).train
         model = TPProMP.fit([r.demo() for r in train], n_components=2)
         assert min(c.summary['n_demos'] for c in model.components) >= 2
         labels, modes = model.summary['train_labels'], [r.mode for r in train]
-        assert (len(set(zip(labels, modes))) == 2) == by_the_pours
+        assert len(set(zip(labels, modes))) == 2, (seed, labels, modes)
     # one demo far from the others: no split of 2 or more each, the groups as the features give
     rng = np.random.default_rng(2)
     trajs = bump_trajectories(rng, 5, [1])

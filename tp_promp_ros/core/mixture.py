@@ -87,15 +87,17 @@ def _initial_labeling(
     """
     Return the initial labeling of the demos' features X (N, F, in metres) into C groups.
 
-    n_init k-means++ labelings, each refined by a diagonal GMM on the
-    features; the most likely one whose groups have :data:`DEMOS_PER_COMPONENT` demos or more
-    is returned (of 6 pouring demos, 3 of each pour, the most likely of all made a group of one
-    in 23 of 60 splits: only 27 split by the pours, 43 so).  Choosing here rather than by
-    the weight-space likelihood after step 1 is deliberate: on the pouring task
-    that likelihood preferred splits by small timing differences (early versus
-    late pours) over the true modes (93 % against 100 % over 40 splits), and
-    so did adding z-scored or single-feature candidates, which let a feature
-    that a timing shift makes bimodal decide.
+    The lowest within-group sum of squares (the k-means objective) of n_init k-means++
+    labelings whose groups have :data:`DEMOS_PER_COMPONENT` demos or more (where none has,
+    one demo stands apart: non-empty groups).  Why k-means and not a GMM on the features: with
+    5 - 8 demos a group's variance per feature comes from 2 - 4 of them, so a GMM with a
+    variance per group and feature (F of them, 700 on pouring) finds the labeling whose
+    groups happen to be tightest in a few features, where k-means shares one variance among
+    all: of 60 realistic pouring splits (6 demos, 3 of each pour) a diagonal GMM refining
+    these labelings split 43 by the pours, k-means 58.  Choosing here rather than by the
+    weight-space likelihood after step 1 is deliberate: on the pouring task that likelihood
+    preferred splits by small timing differences (early versus late pours) over the true
+    modes (93 % against 100 % over 40 splits).
     """
     if C == 1:
         return np.zeros(len(X), int)
@@ -105,22 +107,21 @@ def _initial_labeling(
     order = np.lexsort(X.T[::-1])
     Xs = X[order]
     starts = [kmeans2(Xs, C, minit='++', seed=rng)[1] for _ in range(n_init)]
-    refined = [_diagonal_gmm(Xs, start) for start in starts]
-    # groups of DEMOS_PER_COMPONENT or more where a labeling has them: a group of one has no
-    # spread, and the floor its variance falls to makes its likelihood, and so its labeling's,
-    # the largest; where every refinement makes one, the k-means labelings that have none,
-    # scored the same way; where none has, one demo stands apart: non-empty groups
-    fits = ([f for f in refined if _big_enough(f[0], C, DEMOS_PER_COMPONENT)]
-            or [(start, _diagonal_gmm(Xs, start, max_iter=1)[1]) for start in starts
-                if _big_enough(start, C, DEMOS_PER_COMPONENT)]
-            or [f for f in refined if _big_enough(f[0], C, 1)])
+    fits = ([s for s in starts if _big_enough(s, C, DEMOS_PER_COMPONENT)]
+            or [s for s in starts if _big_enough(s, C, 1)])
     if not fits:
         raise TPProMPError(
             f'mixture: could not split {len(X)} demos into {C} non-empty components'
         )
     labels = np.empty(len(X), int)
-    labels[order] = max(fits, key=lambda f: f[1])[0]
+    labels[order] = min(fits, key=lambda f: _within_sum_of_squares(Xs, f, C))
     return labels
+
+
+def _within_sum_of_squares(X: np.ndarray, labels: np.ndarray, C: int) -> float:
+    """Return the k-means objective: sum_c sum_{n in c} |x_n - mean_c|^2 of X (N, F)."""
+    return float(sum(((X[labels == c] - X[labels == c].mean(axis=0)) ** 2).sum()
+                     for c in range(C)))
 
 
 def _big_enough(labels: np.ndarray, C: int, least: int) -> bool:
