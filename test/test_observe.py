@@ -232,6 +232,37 @@ def test_the_fast_likelihood_is_the_reference_one(reaches, frames, n_components)
         assert np.allclose(terms[3], latest, rtol=1e-9, atol=1e-9)
 
 
+def test_the_duration_prior_is_given_that_the_motion_has_lasted_so_far(model):
+    # the prior alone (rate 0): log-normal, its median the grid's middle, 0.3 sd a step
+    prior, log_prior = duration_grid(model, 1e-3)
+    median, sd = prior[N_DURATIONS // 2], np.log(prior[1] / prior[0]) / 0.3
+    assert median_duration(prior, log_prior) == pytest.approx(median, rel=1e-9)
+    # lasted as long as the median: given T >= it, the median is the prior's 75th percentile
+    # (u = 0.674), to the grid's resolution (steps of 0.15 sd, the first one's cell half below
+    # it: 0.05 sd short); the shorter durations raised to it gave the motion phase 1 while it
+    # went on
+    grid, log_mass = duration_grid(model, median)
+    assert grid[0] == pytest.approx(median, rel=1e-12) and np.all(np.diff(grid) > 0)
+    assert np.exp(log_mass).sum() == pytest.approx(1.0, rel=1e-12)
+    assert median_duration(grid, log_mass) == pytest.approx(median * np.exp(0.674 * sd),
+                                                            rel=0.1 * sd)
+    # far past the prior (+5 sd): just above what it has lasted, over one sd of the grid
+    lasted = median * np.exp(5 * sd)
+    grid, log_mass = duration_grid(model, lasted)
+    assert grid[0] == pytest.approx(lasted, rel=1e-12)
+    assert grid[-1] == pytest.approx(lasted * np.exp(sd), rel=1e-9)
+    # the truncated normal past u = 5: its median ln 2 / 5.1 sd further, as an exponential's
+    assert median_duration(grid, log_mass) == pytest.approx(lasted * np.exp(0.136 * sd),
+                                                            rel=0.1 * sd)
+    # observed: the phase nears 1 as the motion outlasts the prior, never reaches it before
+    stalled = np.tile(model.predict({f: RigidTransform() for f in model.object_names},
+                                    np.ones(1))[0], (2, 1))
+    for t_last in (median, lasted):
+        seen = model.observe({f: RigidTransform() for f in model.object_names},
+                             [0.0, t_last], stalled, trust=None)
+        assert 0.8 < seen.phase < 1.0
+
+
 def test_the_duration_is_the_posterior_median_not_its_mode(model):
     # masses 0.1, 0.3, 0.2, 0.4: the mode is 4 s, the median 3 s (halfway through each one's
     # own mass 0.05, 0.25, 0.5, 0.8)

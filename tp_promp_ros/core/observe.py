@@ -19,7 +19,8 @@ Four steps, for a scene (object poses) and the gripper states y_i seen at times 
 the motion start):
 
 1. **Phase and speed** (eq. O1).  The phase is z = t / T for the motion's unknown duration T.
-   Over a grid of durations, with the training durations as a log-normal prior p(T), each
+   Over a grid of durations, with the training durations as a log-normal prior p(T) given
+   T >= t_n (the motion has lasted t_n and is still being followed), each
    candidate T and mode c is scored by N(y; mu_c(t / T), Sigma_c(t / T)), component c's
    *joint* distribution of the observed positions in the world: each frame's joint marginal
    over the observed phases (weights integrated out, eq. 8) mapped to the world and the frames
@@ -124,7 +125,8 @@ if TYPE_CHECKING:  # for the annotations only: tppromp imports this module (TPPr
     from .tppromp import TPProMP
 
 #: Durations on the phase grid of eq. O1, evenly spaced in log duration over +/- GRID_SIGMAS
-#: standard deviations of the training durations' log-normal prior, 0.3 of them apart: the
+#: standard deviations of the training durations' log-normal prior (from the last observed
+#: time up, once that is past the grid's shortest), 0.3 of them apart or closer: the
 #: median is read between them (:func:`median_duration`), so a finer grid changed no phase
 #: error by more than 0.001 (41 on bench/bench_online.py, README) at twice the likelihood's cost.
 N_DURATIONS, GRID_SIGMAS = 21, 3.0
@@ -359,16 +361,28 @@ def duration_grid(model: TPProMP, t_last: float) -> tuple[np.ndarray, np.ndarray
 
     The prior is log-normal with the mean and the predictive spread, sd sqrt(1 + 1 / N) (at
     least :data:`MIN_LOG_SPREAD`), of the N training durations' logs (``summary['durations_s']``;
-    a model without them has the spread's floor around its duration).  Durations shorter than
-    the observation are raised to it: the motion has lasted t_last already.
+    a model without them has the spread's floor around its duration), given T >= t_last: the
+    motion has lasted t_last and is still followed.  So the grid starts at t_last once that is
+    past its shortest duration, and spans at least one standard deviation above it (past the
+    prior's +3, the truncated density one deviation further is under e^-3.5 of its value at
+    t_last).  Why truncate rather than raise the shorter durations to t_last: raised, their
+    mass placed the motion at phase 1 while it went on (with the prior alone, as soon as t_last
+    passed its median); conditioned, the phase nears 1 as the motion outlasts the prior.  On
+    ``bench_online.py``'s recordings at 70 and 90 % observed (30 splits of four tasks, seeds 0 -
+    29 and 30 - 59) the phase error fell in all 16 cells (at 90 %, 0.114 -> 0.090 on
+    pick_place, seeds 0 - 29); at 50 % and less the phase errors moved by 0.003 at most and
+    the rest ratios by 0.016 (pouring at 50 %, seeds 30 - 59, 0.741 -> 0.725).
     """
     durations = np.asarray(model.summary.get('durations_s') or [model.duration], dtype=float)
     logs = np.log(durations)
     spread = logs.std(ddof=1) * math.sqrt(1 + 1 / len(logs)) if len(logs) > 1 else 0.0
-    u = np.linspace(-GRID_SIGMAS, GRID_SIGMAS, N_DURATIONS)
-    grid = np.exp(logs.mean() + max(spread, MIN_LOG_SPREAD) * u)
-    # even steps in log T: the prior mass of a cell is proportional to the density in log T
-    return np.maximum(grid, t_last), -0.5 * u**2 - logsumexp(-0.5 * u**2)
+    sd = max(spread, MIN_LOG_SPREAD)
+    shortest = max(-GRID_SIGMAS, (math.log(t_last) - logs.mean()) / sd if t_last > 0 else -np.inf)
+    u = np.linspace(shortest, max(GRID_SIGMAS, shortest + 1.0), N_DURATIONS)
+    # even steps in log T: the prior mass of a cell is proportional to the density in log T,
+    # normalised over the grid (given T >= t_last); t_last's own rounded up to it
+    return (np.maximum(np.exp(logs.mean() + sd * u), t_last),
+            -0.5 * u**2 - logsumexp(-0.5 * u**2))
 
 
 def joint_log_likelihood(
@@ -692,8 +706,7 @@ def duration_terms(
 
     The log-likelihoods of all the samples (eq. O1), then of the latest one alone (eq. O4).
     Arguments as :func:`observe`, checked; a given duration is the only candidate.  The
-    likelihood is computed once per distinct duration: those the grid raised to the last time
-    (:func:`duration_grid`) share one.
+    likelihood is computed once per distinct duration.
     """
     grid, log_prior = candidate_durations(model, times[-1], duration)
     distinct, index = np.unique(grid, return_inverse=True)
