@@ -572,6 +572,14 @@ def test_bad_observations_are_refused(model, reaches):
                                     (16.0, -3, 'samples must be None')]:
         with pytest.raises(TPProMPError, match=f'Trust: {message}'):
             Trust(scale, True, samples)
+    # finite, but s R sigma^2 overflows: the update went silently NaN (3-D) or failed vaguely
+    for scale in (1e308, 9e307):
+        with pytest.raises(TPProMPError, match=r'^observe: trust scale [19]e\+30[78] makes the '
+                                               r'observation noise \(s R sigma\^2\) overflow; '
+                                               r'the calibration tries 1 to 16384$'):
+            model.observe(frames, t, good, trust=Trust(scale, True, None))
+    weak = model.observe(frames, t, good, trust=Trust(1e307, True, None))
+    assert np.isfinite(weak.model.predict(frames, Z)[0]).all()  # one that does not overflow
     # the motion's first sample alone: phase 0, the prior's duration
     start = model.observe(frames, [0.0], reaches[1].states[:1])
     assert start.phase == 0.0 and 1.6 < start.duration < 3.2

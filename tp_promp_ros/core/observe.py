@@ -578,9 +578,13 @@ def observation_noise(model: TPProMP, scale: float) -> tuple[float, float]:
     over its frames and components.
     """
     noise = np.array([c.noise_var.reshape(model.n_frames, model.dim) for c in model.components])
-    scale = scale * model.n_frames
-    position = math.sqrt(scale * noise[..., :3].mean())
-    return position, (math.sqrt(scale * noise[..., 3:].mean()) if model.dim == 7 else position)
+    scaled = scale * model.n_frames
+    if not math.isfinite(scaled * noise.max()):  # a finite s, but s R sigma^2 is not
+        raise TPProMPError(f'observe: trust scale {scale:.6g} makes the observation noise '
+                           f'(s R sigma^2) overflow; the calibration tries '
+                           f'{min(TRUST_SCALES):g} to {max(TRUST_SCALES):g}')
+    position = math.sqrt(scaled * noise[..., :3].mean())
+    return position, (math.sqrt(scaled * noise[..., 3:].mean()) if model.dim == 7 else position)
 
 
 def observe(
