@@ -85,7 +85,7 @@ def _initial_labeling(
     X: np.ndarray, C: int, rng: np.random.Generator, n_init: int
 ) -> np.ndarray:
     """
-    Return the initial labeling of the demos' features X (N, F, in metres) into C groups.
+    Return the initial labeling of the demos' features X (N, F; metres, quaternion entries) in C.
 
     The lowest within-group sum of squares (the k-means objective) of n_init k-means++
     labelings whose groups have :data:`DEMOS_PER_COMPONENT` demos or more (where none has,
