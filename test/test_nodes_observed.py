@@ -32,14 +32,15 @@ from nav_msgs.msg import Path
 import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from test_nodes_replay import predictor_command, replay_until_done
 from tp_promp_ros.core.model_file import save_model
 from tp_promp_ros.core.observe import calibrate_observation
 from tp_promp_ros.core.tppromp import TPProMP
 from tp_promp_ros.datasets.realistic import realistic_split, write_recording_bags
 from tp_promp_ros.evaluation.following import scored_updates
-from tp_promp_ros.testing.client import (Collector, latched_reader, spin_for, spin_until,
-                                         wait_matched)
+from tp_promp_ros.testing.client import (call, Collector, latched_reader, set_parameters,
+                                         spin_for, spin_until, wait_matched)
 
 #: The split replayed: shooting (3-D, objects puck and net), 6 training recordings; its test
 #: recording has 27 samples over 2.07 s at 12.6 Hz.
@@ -197,3 +198,71 @@ def test_a_transform_stamped_gripper_is_followed_too(recorded, launch, node):
         # the one WARN: no scene-only prediction either, its poses being as old
         assert not predictor.lines_matching(r'Traceback|WARN(?!.*not predicting: stale pose)'), (
             predictor.output)
+
+
+def test_models_loaded_while_a_mixture_is_followed_leave_no_stale_mode_weights(
+        tmp_path, launch, node):
+    # pouring (7-D, pour from the left or the right): a 2-mode and a 1-mode model of its demos
+    split = realistic_split('pouring', seed=1, n_test=1)
+    demos, test = [r.demo() for r in split.train], split.test[0]
+    save_model(TPProMP.fit(demos, n_components=2), tmp_path / 'two.npz')
+    save_model(TPProMP.fit(demos), tmp_path / 'one.npz')
+    topics = {f: f'/mix_test/{f}/pose' for f in test.frames}
+    scene_pubs = {f: node.create_publisher(PoseStamped, t, 10) for f, t in topics.items()}
+    gripper = node.create_publisher(PoseStamped, '/mix_test/gripper', 10)
+    stamp = [node.get_clock().now().nanoseconds]
+
+    def stream(states, scene=True, until=None):
+        """Send gripper states 0.1 s apart (stamps and wall time), the scene with each."""
+        for state in states:
+            now = node.get_clock().now().nanoseconds
+            for f, pose in (test.frames if scene else {}).items():
+                scene_pubs[f].publish(pose_stamped_msg(pose.b, pose.quaternion, 'world', now))
+            stamp[0] += 100_000_000
+            gripper.publish(pose_stamped_msg(state[:3], state[3:], 'world', stamp[0]))
+            spin_for(node, 0.1)
+            if until and until():
+                return
+
+    def weights():
+        """Return the number of mode weights ~/progress gives now (-1: empty, no motion)."""
+        data = progress.messages[-1].data if progress.messages else None
+        return None if data is None else len(data) - 2 if len(data) else -1
+
+    def reload(path):
+        assert set_parameters(node, '/mix_predictor', model_path=str(path))[0].successful
+        assert call(node, Trigger, '/mix_predictor/reload', Trigger.Request()).success
+
+    extra = ['-r', '__node:=mix_predictor', '-p', 'observed_topic:=/mix_test/gripper', '-p',
+             'pose_timeout:=0.5', *(a for f, t in topics.items() for a in
+                                    ('-p', f'pose_topics.{f}:={t}'))]
+    rest = int(1.3 / 0.1)  # samples over observed_rest_time (1 s)
+    with launch(predictor_command(tmp_path / 'two.npz', '/mix_test/model', *extra)) as predictor:
+        progress = Collector(node, Float64MultiArray, '/mix_predictor/progress',
+                             latched_reader(100))
+        progress.wait_publisher()
+        for pub in [*scene_pubs.values(), gripper]:
+            wait_matched(node, pub)
+        # followed by the 2-mode model, then the scene goes stale (pose_timeout 0.5 s) while
+        # the gripper moves on: no prediction, the motion still followed
+        stream(test.states, until=lambda: weights() == 2)
+        assert weights() == 2, predictor.output
+        mark = predictor.mark()
+        stream(test.states[-10:], scene=False,
+               until=lambda: predictor.lines_matching('not predicting: stale pose', mark))
+        assert weights() == 2, predictor.output
+        # a 1-mode model loaded meanwhile: the followed motion ends and ~/progress says so at
+        # once, though no prediction can be published (the 2 weights of the old model before)
+        reload(tmp_path / 'one.npz')
+        spin_until(node, lambda: weights() == -1, 2.0, predictor.output)
+        # the scene back, a rest, a motion: followed with one mode; the 2-mode model back while
+        # it is: ~/progress empty, then the next motion with two weights
+        stream(np.repeat(test.states[:1], rest, 0))
+        stream(test.states, until=lambda: weights() == 1)
+        assert progress.messages[-1].data[2:].tolist() == [1.0], predictor.output
+        reload(tmp_path / 'two.npz')
+        spin_until(node, lambda: weights() == -1, 2.0, predictor.output)
+        stream(np.repeat(test.states[-1:], rest, 0))
+        stream(test.states[::-1], until=lambda: weights() == 2)
+        assert weights() == 2 and sum(progress.messages[-1].data[2:]) == pytest.approx(1.0)
+        assert predictor.alive() and not predictor.lines_matching('Traceback'), predictor.output

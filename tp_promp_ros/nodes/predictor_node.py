@@ -190,8 +190,7 @@ class PredictorNode(Node):
     def _on_pose(self, obj, raw):
         """Take a serialized PoseStamped of ``obj``: checked, stored, and predicted from."""
         try:
-            pose = read_pose(raw, obj, self.fixed_frame, self.source.model.duration,
-                             self.now_ns())
+            pose = read_pose(raw, obj, self.fixed_frame, self.source.model.duration, self.now_ns())
         except BadPose as exc:
             return self.throttle.warn((exc.kind, obj), str(exc))
         self.scene.take(obj, pose)
@@ -210,8 +209,7 @@ class PredictorNode(Node):
 
     def _on_silence_check(self):
         if silent := self.follower.silent(self.now_ns(), self.settings):
-            self.follower.stop()
-            self.outputs.progress()  # also when the scene, stale too, gives no prediction
+            self.follower.stop()  # ~/progress empty, with or without a prediction: update
             self._changed(f'{silent}: the observed motion is followed no more')
 
     def _on_via_points(self, msg):
@@ -252,6 +250,8 @@ class PredictorNode(Node):
 
     def update(self):
         """Publish a new prediction if the scene changed and the rate limit allows."""
+        if not self.follower.moving:  # none followed (a new model, a rest): ~/progress empty
+            self.outputs.progress()  # now, whether or not a prediction follows
         try:
             poses, start_ns = self.current_poses()
         except NotReady as exc:
