@@ -28,7 +28,8 @@ training summary.  Without it each bag is one demo as recorded.
 Whatever happens to a demo is said: repeated stamps merged (counted per
 demo), bags skipped, demos dropped, repaired (glitch samples) or cropped in
 preprocessing (one warning each, :meth:`TrainingReport.warnings`), and demos that all
-last the same, whose durations cannot tell an observed motion's speed; the summary
+last the same, whose durations cannot tell an observed motion's speed, and mixture components
+of fewer than 2 demos, which learn their spread from the prior; the summary
 says 'trained on N of M
 demos given'.  With fewer than ``min_demos`` left no model is written, nor when some of the
 demos given were lost (skipped, dropped) and the model file holds a model trained on more
@@ -54,6 +55,7 @@ from typing import List, Tuple
 
 from msg_adapters.bags import find_bags, read_demo_bag, read_raw_bag
 from msg_adapters.logtext import printable
+import numpy as np
 from tp_promp_ros.core import auto as auto_select
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.demos import Demo, STAMP_TOLERANCE
@@ -441,6 +443,23 @@ def _unsettled(model):
             if s.get('converged') is False]
 
 
+def _thin_components(model):
+    """
+    Return a note per mixture component that holds fewer than DEMOS_PER_COMPONENT demos.
+
+    A component's demos are those it is the most probable for (``train_labels``).  The
+    clustering keeps 2 a group where the demos allow it, else a component learns its spread
+    from one demo and the prior; nothing else would say so (the model has its components).
+    """
+    if model.n_components == 1:
+        return []
+    counts = np.bincount(model.train_labels, minlength=model.n_components)
+    return [f'mixture component {c} holds {n} of the {counts.sum()} demos (weight '
+            f'{model.mixture_weights[c]:.2f}), fewer than the {DEMOS_PER_COMPONENT} a component '
+            'learns its spread from: fewer components (n_components) or more demos of each mode '
+            'help' for c, n in enumerate(counts.tolist()) if n < DEMOS_PER_COMPONENT]
+
+
 def _summarize(model, report, given, merged):
     """Write the preprocessing report, demo counts and merged samples into the model summary."""
     if report is not None:
@@ -569,7 +588,7 @@ def _train(config, progress):
         ) from None
     report = chosen if vary else report
     model = _calibrated(config, model, fitted, notes)
-    notes += _equal_durations(model, merged) + _unsettled(model)
+    notes += _equal_durations(model, merged) + _unsettled(model) + _thin_components(model)
     _summarize(model, report, given, merged)
     path = str(Path(config.model_path).resolve())
     worse = _worse_fed(path, model, given)
