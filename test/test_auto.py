@@ -292,6 +292,28 @@ def test_the_held_out_error_is_the_left_out_demo_against_its_prediction(demos, a
     assert row['error_m'] == pytest.approx(np.mean(by_hand), rel=1e-12)
 
 
+def test_the_reported_folds_are_the_validated_ones_for_seven_d_demos_too():
+    # made again for the validation, a 7-D demo's quaternions are normalised again and a last
+    # bit may change, and with it the digest order of the folds: the summary named the folds
+    # of the demos as given, its errors were those of the others, permuted (N <= max_folds)
+    # or of other demos altogether (N > max_folds)
+    from tp_promp_ros.datasets.realistic import realistic_split
+    train = realistic_split('pouring', seed=0, n_train=8, n_test=1).train
+    demos = [r.demo() for r in train]
+    for max_folds in (8, 4):
+        model, _ = fit_auto(TPProMP, demos, frame_sets=('objects',), n_rbfs=(7,),
+                            max_folds=max_folds)
+        auto = model.summary['auto']
+        folds = folds_of(demos, max_folds)
+        assert auto['folds'] == [[demos[i].name for i in fold] for fold in folds]
+        by_hand = []
+        for fold in folds:
+            rest = [d for i, d in enumerate(demos) if i not in fold]
+            fit = TPProMP.fit(rest, basis=Basis(n_rbf=7), tol=VALIDATION_TOL)
+            by_hand.append(np.mean([held_out_error(fit, demos[i], Z) for i in fold]))
+        np.testing.assert_allclose(auto['candidates'][0]['fold_errors_m'], by_hand, rtol=1e-9)
+
+
 def test_a_preprocessing_is_scored_against_the_recording_as_given(demos):
     """
     Score a preprocessing against the recordings as given.

@@ -388,10 +388,10 @@ class _Folds:
     """
 
     def __init__(
-        self, demos: list[Demo], pipelines: Mapping[str, Pipeline | None], max_folds: int
+        self, demos: list[Demo], pipelines: Mapping[str, Pipeline | None], folds: list[list[int]]
     ) -> None:
         self.demos = demos
-        self.folds = folds_of(demos, max_folds)
+        self.folds = folds
         self._sets: dict[tuple[str, int], tuple[list[Demo] | None, str]] = {}
         self.pipelines = {
             label: p if p is None else replace(p, min_demos=max(2, p.min_demos - 1))
@@ -570,9 +570,12 @@ def validate(
     full maps a candidate to its fit on all demos, where made.
     """
     # every candidate's fold fit predicts the held-out scenes: each paired frame made once
-    demos = [replace(d, frames=ScenePoses(d.frames)) for d in demos]
+    given = list(demos)
+    demos = [replace(d, frames=ScenePoses(d.frames)) for d in given]
     z = np.linspace(0.0, 1.0, phases)
-    folds = _Folds(demos, pipelines, max_folds)
+    # the folds of the demos as given, as fit_auto reports them: made again, a demo's unit
+    # quaternions are normalised again, a last bit may change and with it the digest's order
+    folds = _Folds(demos, pipelines, folds_of(given, max_folds))
     # the fits share the demos' frame poses and frame-local trajectories
     fit_options = {**fit_options, 'frame_cache': FrameCache()}
     fold_fit_options = {**fit_options, 'tol': max(fit_options.get('tol', 0.0), VALIDATION_TOL)}
