@@ -314,6 +314,31 @@ def test_the_reported_folds_are_the_validated_ones_for_seven_d_demos_too():
         np.testing.assert_allclose(auto['candidates'][0]['fold_errors_m'], by_hand, rtol=1e-9)
 
 
+def test_a_mixture_of_a_given_count_is_scored_by_the_mode_nearest_each_held_out_demo():
+    from tp_promp_ros.datasets.realistic import realistic_split
+    # the realistic pours, 3 of each: scored by the most probable mode (a coin toss between
+    # the two) the chosen fit blended the pours on 13 of 20 seeds, seed 0 among them
+    for seed in (0, 1):
+        train = realistic_split('pouring', seed=seed, n_test=1).train
+        demos = [r.demo() for r in train]
+        model, _ = fit_auto(TPProMP, demos, n_components=2)
+        labels, pours = model.train_labels, [r.mode for r in train]
+        assert len(set(zip(labels, pours))) == 2, (seed, labels, pours)
+        auto = model.summary['auto']
+        assert '(of the mode nearest it: a mixture of the given count)' in auto['metric']
+        # the first fold's error by hand: the held-out demo against each mode of the others'
+        chosen = Candidate(*(auto['chosen'][k] for k in ('preprocessing', 'frames', 'n_rbf')))
+        (k,) = folds_of(demos)[0]
+        fold = TPProMP.fit(demos[:k] + demos[k + 1:], basis=Basis(n_rbf=chosen.n_rbf),
+                           frames=chosen.frames, n_components=2, tol=VALIDATION_TOL)
+        truth = states_at(demos[k], Z)[:, :3]
+        errors = [np.linalg.norm(m.mean[:, :3] - truth, axis=1).mean()
+                  for m in fold.predict_modes(demos[k].frames, Z)]
+        assert by_candidate(model)[chosen]['fold_errors_m'][0] == pytest.approx(min(errors),
+                                                                                rel=1e-9)
+        assert held_out_error(fold, demos[k], Z) == pytest.approx(errors[0], rel=1e-12)
+
+
 def test_a_preprocessing_is_scored_against_the_recording_as_given(demos):
     """
     Score a preprocessing against the recordings as given.

@@ -271,11 +271,11 @@ def test_a_mixture_too_small_to_validate_trains_as_set_and_merged_stamps_are_cou
 
 
 def test_a_mixture_component_of_one_demo_is_warned_of(tmp_path):
-    # 5 pick-and-place demos (one mode) in 2 components: k-means finds no 2 + 3 split of them
-    # (seed 5), one component holds a single demo
+    # 5 pick-and-place demos (one mode) in 2 components at the default settings: k-means finds
+    # no 2 + 3 split of them (seed 5), one component holds a single demo
     write_recording_bags(realistic_recordings('pick_place', 5, seed=5), tmp_path / 'bags')
     config = TrainingConfig(str(tmp_path / 'bags'), str(tmp_path / 'model.npz'), n_components=2,
-                            calibrate_observation=False)
+                            calibrate_observation=False, auto=False)
     report = train(config)
     assert np.bincount(report.model.train_labels).tolist() == [1, 4]
     assert report.warnings() == [
@@ -285,7 +285,7 @@ def test_a_mixture_component_of_one_demo_is_warned_of(tmp_path):
     # 6 pours, 3 of each: no warning
     write_recording_bags(realistic_recordings('pouring', 6, seed=3), tmp_path / 'pours')
     report = train(replace(config, bag_path=str(tmp_path / 'pours'), object_topics={
-        'pitcher': '/pitcher/pose', 'cup': '/cup/pose'}, auto=False))
+        'pitcher': '/pitcher/pose', 'cup': '/cup/pose'}))
     assert np.bincount(report.model.train_labels).min() >= 2 and report.warnings() == []
 
 

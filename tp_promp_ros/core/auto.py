@@ -209,17 +209,35 @@ class Score:
         }
 
 
-def held_out_error(model: TPProMP, demo: Demo, phases: np.ndarray) -> float:
+#: What the metric adds for a mixture whose count was given (:func:`held_out_error`).
+NEAREST_MODE_METRIC = ' (of the mode nearest it: a mixture of the given count)'
+
+
+def scores_nearest_mode(fit_options: Mapping[str, Any]) -> bool:
+    """Tell whether the held-out error takes the nearest mode: a mixture's count given (>= 2)."""
+    return fit_options.get('n_components') not in (None, 1)
+
+
+def held_out_error(
+    model: TPProMP, demo: Demo, phases: np.ndarray, nearest_mode: bool = False
+) -> float:
     """
     Return the mean position distance (m) at ``phases`` of the prediction to ``demo``.
 
-    The model predicts the mean for demo's scene (its object poses).
+    The model predicts the mean for demo's scene (its object poses): its most probable mode,
+    or with ``nearest_mode`` the mode nearest the demo.  Why the nearest for a mixture whose
+    count was given: its modes are there to be told apart downstream (a via-point, an
+    observed motion), and between equally probable modes the most probable is a coin toss, so
+    scored by it the validation prefers settings whose fit blends the modes into one.  On 20
+    realistic pouring splits (6 demos, 3 of each pour, 2 components; seeds 0 - 19) the chosen
+    candidate's fit split the demos by the pours in 7 scored by the most probable mode, in 18
+    by the nearest.  A count chosen by the fit (None) is scored by the most probable mode: the
+    nearest of more modes would favour more.
     """
-    return float(
-        position_distance(
-            model.predict(demo.frames, phases)[0][:, :3], states_at(demo, phases)[:, :3]
-        ).mean()
-    )
+    truth = states_at(demo, phases)[:, :3]
+    means = ([m.mean for m in model.predict_modes(demo.frames, phases)] if nearest_mode
+             else [model.predict(demo.frames, phases)[0]])
+    return float(min(position_distance(mean[:, :3], truth).mean() for mean in means))
 
 
 def preprocess(
@@ -515,7 +533,8 @@ def fold_fit_error(
     """
     try:
         model = fit_candidate(model_cls, candidate, list(train), **options)
-        return float(np.mean([held_out_error(model, d, phases) for d in held_out]))
+        nearest = scores_nearest_mode(options)
+        return float(np.mean([held_out_error(model, d, phases, nearest) for d in held_out]))
     except TPProMPError as e:
         raise TPProMPError(_fold_failure(held_out, e)) from e
 
@@ -841,7 +860,8 @@ def fit_auto(
         lowest = min(order, key=lambda s: s.error)
         model.summary['auto'] = {
             'metric': (
-                'mean position distance (m) of the predicted mean to the left-out demo as given,'
+                'mean position distance (m) of the predicted mean to the left-out demo as given'
+                f'{NEAREST_MODE_METRIC if scores_nearest_mode(fit_options) else ""},'
                 f' at {phases} phases, {validation} over {len(demos)} demos; after each round of'
                 f' folds ({", ".join(map(str, rounds(len(folds))))}) the candidates more than'
                 f' {max(DROP_SE, 4.0 * margin):g} paired standard errors and {DROP_RATIO:g} times'
