@@ -74,3 +74,15 @@ def test_the_check_finds_a_missing_name():
     assert defines(tppromp, 'TPProMP.predict')
     assert not defines(tppromp, 'TPProMP._stack_local')
     assert not defines(tppromp, 'no_such_function')
+
+
+def test_the_error_types_the_readme_names_are_the_cores():
+    import tp_promp_ros.core as core
+    readme = (REPO / 'README.md').read_text()
+    sentence = readme[readme.index('Every error on bad input subclasses'):]
+    sentence = sentence[:sentence.index('.\n')]
+    names = re.findall(r'`(\w+Error)`', sentence[sentence.index('was wrong:'):])
+    assert len(names) >= 6, names
+    for name in names:
+        error = getattr(core, name)  # importable as `from tp_promp_ros.core import ...`
+        assert issubclass(error, core.TPProMPError) and name in core.__all__

@@ -26,6 +26,7 @@ from .errors import (
     FrameError,
     ModelFileError,
     PhaseError,
+    RangeError,
     TPProMPError,
 )
 from .frames import RigidTransform
@@ -42,6 +43,7 @@ __all__ = [
     'ModelFileError',
     'PhaseError',
     'ProMP',
+    'RangeError',
     'RigidTransform',
     'TPProMP',
     'TPProMPError',
