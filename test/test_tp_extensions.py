@@ -312,6 +312,20 @@ def test_automatic_component_count_keeps_unimodal_demos_in_one_component():
     assert max(one.heldout_loglik, key=one.heldout_loglik.get) == 1
 
 
+def test_a_mixture_of_demos_that_follow_one_trajectory_says_so_without_warnings():
+    import warnings
+    trajs = bump_trajectories(np.random.default_rng(3), 1, [1]) * 6
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        with pytest.raises(TPProMPError, match=r'^mixture: the 6 demos follow the same '
+                                               r'trajectory: nothing to split into 2 components; '
+                                               r'give n_components=1$'):
+            fit_mixture(trajs, BASIS, 2)
+    # were: 'could not split 6 demos into 2 non-empty components' after 110 warnings of
+    # k-means (0 / 0, empty clusters)
+    assert [str(w.message) for w in caught] == []
+
+
 def test_no_mode_is_fit_from_one_demo_where_the_demos_allow_two_each():
     # the realistic pours, 3 of each: the most likely labeling of a diagonal GMM gave 5 + 1 in
     # 23 of 60 splits (these among them), a mode of one demo with no spread of its own; of

@@ -35,6 +35,7 @@ least-squares weights, then a plain diagonal GMM on them.
 
 from dataclasses import dataclass
 from typing import Any, Sequence
+import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -106,7 +107,12 @@ def _initial_labeling(
     # the order the demos came in
     order = np.lexsort(X.T[::-1])
     Xs = X[order]
-    starts = [kmeans2(Xs, C, minit='++', seed=rng)[1] for _ in range(n_init)]
+    if np.ptp(Xs, axis=0).max() == 0.0:  # k-means++ would divide 0 by 0, every cluster empty
+        raise TPProMPError(f'mixture: the {len(X)} demos follow the same trajectory: nothing '
+                           f'to split into {C} components; give n_components=1')
+    with warnings.catch_warnings():  # a start that leaves a group empty is skipped below
+        warnings.filterwarnings('ignore', 'One of the clusters is empty', UserWarning)
+        starts = [kmeans2(Xs, C, minit='++', seed=rng)[1] for _ in range(n_init)]
     fits = ([s for s in starts if _big_enough(s, C, DEMOS_PER_COMPONENT)]
             or [s for s in starts if _big_enough(s, C, 1)])
     if not fits:
