@@ -34,7 +34,7 @@ prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, 
 ``--learner``: the models ``learner_node`` trains (its ``train()``, no rclpy) from bags of the
 training recordings as exported with its default parameters (``--sample-rate``: and its
 ``sample_rate`` set to the recorder's rate) (auto, preprocessing, positions only, one
-component), as it writes them (its default ``calibrate_observation``: the trust calibrated on
+component; ``--modes``: the core rows' components, pouring 2), as it writes them (its default ``calibrate_observation``: the trust calibrated on
 the demos it fit) and with that trust removed (what an uncalibrated model does), one training
 per split for both rows.
 """
@@ -110,25 +110,27 @@ TRAINED = {}
 RECORDINGS = {}
 
 
-def learner_method(task, calibrated, sample_rate=False):
+def learner_method(task, calibrated, sample_rate=False, n_components=1):
     """
     Return the Method of the model learner_node trains with its defaults (see --learner).
 
-    ``sample_rate``: with its sample_rate set to the recorder's rate.
+    ``sample_rate``: with its sample_rate set to the recorder's rate; ``n_components``: its
+    n_components (``--modes``).
     """
     from tp_promp_ros.nodes.training import train, TrainingConfig
 
     def fit(demos, validation):
-        key = tuple(demo_digest(d) for d in demos)
+        key = (n_components, *(demo_digest(d) for d in demos))
         if key not in TRAINED:
-            recordings, rates = zip(*(RECORDINGS[k] for k in key))
+            recordings, rates = zip(*(RECORDINGS[k] for k in key[1:]))
             with tempfile.TemporaryDirectory() as tmp:
                 bags = Path(tmp) / 'bags'
                 write_recording_bags(recordings, bags)
                 topics = {f: default_pose_topic(f) for f in demos[0].frames}
                 TRAINED[key] = train(TrainingConfig(
                     str(bags), str(Path(tmp) / 'model.npz'), object_topics=topics,
-                    sample_rate=rates[0] if sample_rate else 0.0)).model
+                    sample_rate=rates[0] if sample_rate else 0.0,
+                    n_components=n_components)).model
         model = TRAINED[key]
         if calibrated:
             return model
@@ -136,6 +138,7 @@ def learner_method(task, calibrated, sample_rate=False):
         return model.replaced(summary=summary)
 
     label = (f'{task} (learner{", sample_rate" if sample_rate else ""}'
+             f'{f", {n_components} modes" if n_components > 1 else ""}'
              f'{"" if calibrated else ", not calibrated"})')
     return Method(label, label, fit)
 
@@ -154,6 +157,9 @@ def main():
                     "or a DTW alignment onto the training set's reference recording")
     ap.add_argument('--learner', action='store_true',
                     help="learner_node's models, calibrated as it writes them and not (above)")
+    ap.add_argument('--modes', action='store_true',
+                    help="with --learner: learner_node's n_components as the core rows' (pouring "
+                    '2), not its default 1')
     ap.add_argument('--sample-rate', action='store_true',
                     help="with --learner: learner_node's sample_rate set to the recorder's rate")
     ap.add_argument('--workers', type=int, default=usable_cpus(),
@@ -164,8 +170,9 @@ def main():
     for task in args.tasks:
         t0 = time.perf_counter()
         n = COMPONENTS.get(task, 1)
-        methods = ([learner_method(task, True, args.sample_rate),
-                    learner_method(task, False, args.sample_rate)] if args.learner
+        modes = n if args.modes else 1
+        methods = ([learner_method(task, True, args.sample_rate, modes),
+                    learner_method(task, False, args.sample_rate, modes)] if args.learner
                    else [Method(task, task, lambda train, val, n=n: TPProMP.fit(
                        train, n_components=n))])
         rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps,
