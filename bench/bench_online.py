@@ -34,9 +34,9 @@ prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, 
 ``--learner``: the models ``learner_node`` trains (its ``train()``, no rclpy) from bags of the
 training recordings as exported with its default parameters (``--sample-rate``: and its
 ``sample_rate`` set to the recorder's rate) (auto, preprocessing, positions only, one
-component; ``--modes``: the core rows' components, pouring 2), as it writes them (its default ``calibrate_observation``: the trust calibrated on
-the demos it fit) and with that trust removed (what an uncalibrated model does), one training
-per split for both rows.
+component; ``--modes``: the core rows' components, pouring 2), as it writes them (its default
+``calibrate_observation``: the trust calibrated on the demos it fit) and with that trust
+removed (what an uncalibrated model does), one training per split for both rows.
 """
 
 import argparse
