@@ -159,6 +159,21 @@ def real_number(value: object) -> float | None:
     return None
 
 
+def real_array(values: ArrayLike, refused: str = 'bcmM') -> np.ndarray | None:
+    """
+    Return ``values`` as a new float array, or None where they are no real numbers.
+
+    Numbers written as text read as numbers; other text, ragged lists and objects are None, and
+    so are arrays of the dtype kinds ``refused`` (default bool, complex, timedelta, datetime:
+    True is no second, and a complex part would be dropped).
+    """
+    try:
+        a = np.asarray(values)
+        return None if a.dtype.kind in refused else a.astype(float)
+    except (TypeError, ValueError):
+        return None
+
+
 def is_integer(value: object) -> bool:
     """Tell whether ``value`` is an integer (not a bool)."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
@@ -353,13 +368,10 @@ def states_at(demo: Demo, phases: ArrayLike) -> np.ndarray:
 
 def check_phases(phases: ArrayLike, what: str = 'phases') -> np.ndarray:
     """Phases as a 1-D float array, each finite and in [0, 1]."""
-    try:
-        z = np.atleast_1d(np.asarray(phases))
-        if z.dtype.kind in 'bc':  # True is no phase 1, and a complex one would lose its part
-            raise TypeError
-        z = z.astype(float)  # numbers written as text too
-    except (TypeError, ValueError):  # other text, ragged lists, objects
-        raise PhaseError(f'{what}: expected real numbers in [0, 1], got {phases!r:.100}') from None
+    z = real_array(phases, 'bc')  # True is no phase 1, and a complex one would lose its part
+    if z is None:
+        raise PhaseError(f'{what}: expected real numbers in [0, 1], got {phases!r:.100}')
+    z = np.atleast_1d(z)
     if z.ndim != 1:
         raise PhaseError(f'{what}: expected a 1-D array of phases, got shape {z.shape}')
     if z.size and not (0.0 <= z.min() and z.max() <= 1.0):  # NaN fails both comparisons

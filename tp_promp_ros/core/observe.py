@@ -115,7 +115,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .demos import (check_position, Demo, is_integer, MAX_DURATION_S, MIN_DURATION_S,
-                    real_number, states_at, unit_quaternions)
+                    real_array, real_number, states_at, unit_quaternions)
 from .errors import FrameError, TPProMPError
 from .frames import RigidTransform
 from .fusion import gain_step
@@ -281,17 +281,12 @@ def _checked(model: TPProMP, times: ArrayLike, states: ArrayLike) -> tuple[np.nd
     (n, 3) of a 7-D model are positions alone (conditioned on as such); quaternions must be
     unit, as a demo's (to 1e-2), and are normalised.
     """
-    arrays = []
-    for what, values in (('times', times), ('states', states)):
-        try:
-            a = np.array(values)
-            if a.dtype.kind in 'bcmM':  # True is no second, a complex part would be dropped
-                raise TypeError
-            arrays.append(a.astype(float))  # numbers written as text too
-        except (TypeError, ValueError):  # other text, ragged lists, objects
-            raise TPProMPError(f'observe: {what}: expected real numbers, got '
-                               f'{values!r:.100}') from None
-    t, y = np.atleast_1d(arrays[0]), arrays[1]  # one sample's time may be a number
+    def reals(what: str, values: ArrayLike) -> np.ndarray:
+        a = real_array(values)  # a copy
+        if a is None:
+            raise TPProMPError(f'observe: {what}: expected real numbers, got {values!r:.100}')
+        return a
+    t, y = np.atleast_1d(reals('times', times)), reals('states', states)  # one time: a number
     if (t.ndim != 1 or y.ndim != 2 or y.shape[0] != t.shape[0] or y.shape[1] not in (3, 7)
             or not len(t)):
         raise TPProMPError(
