@@ -393,7 +393,7 @@ def test_fusing_a_singular_covariance_raises():
     covs[0, 1, 2, 2] = 0.0
     with pytest.raises(CovarianceError, match='singular'):
         fuse_frames(np.zeros((2, 2, 3)), covs, 3)
-    with pytest.raises(CovarianceError, match='singular'):
+    with pytest.raises(CovarianceError, match='product of Gaussians: not positive definite'):
         fuse_frames(np.zeros((2, 2, 7)), np.zeros((2, 2, 7, 7)), 7)
 
 
@@ -652,6 +652,15 @@ def test_closed_form_inverse_of_symmetric_3x3_matrices_equals_the_lapack_inverse
     S[3, 2] = [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # rank 2
     with pytest.raises(CovarianceError, match='test: .*singular'):
         inverse_spd(S, 'test')
+    # two negative eigenvalues: a positive determinant, yet no covariance
+    for indefinite in (np.diag([-1.0, -2.0, 3.0]), np.diag([1.0, -2.0, -3.0])):
+        S[3, 2] = indefinite
+        assert np.linalg.det(indefinite) > 0
+        with pytest.raises(CovarianceError, match='test: .*not positive definite'):
+            inverse_spd(S, 'test')
+    S7[1] = np.diag([1.0, 1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
+    with pytest.raises(CovarianceError, match='test: not positive definite'):
+        inverse_spd(S7, 'test')
 
 
 def test_fast_position_fusion_equals_the_product_of_the_world_gaussians(model, scene):

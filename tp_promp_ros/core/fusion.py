@@ -29,6 +29,7 @@ import numpy as np
 
 from .errors import CovarianceError
 from .frames import continuous_quaternions
+from .spd import block_inverse
 
 
 def to_world(
@@ -79,18 +80,18 @@ def inverse_spd(S: np.ndarray, what: str) -> np.ndarray:
 
     3x3 ones (positions) by their adjugate over their determinant: np.linalg.inv loops over
     the matrices at about 0.5 us each, and a prediction inverts one per phase and frame.
+    Others from their Cholesky factors.  Either way a matrix that is not positive definite
+    is refused (CovarianceError naming ``what``), not inverted into a meaningless precision.
     """
     if S.shape[-1] != 3:
-        try:
-            inverse = np.linalg.inv(S)
-        except np.linalg.LinAlgError:
-            raise CovarianceError(f'{what}: a covariance is singular') from None
-        return 0.5 * (inverse + np.swapaxes(inverse, -1, -2))
+        return block_inverse(S, what)[0]
     flat = S.reshape(-1, 9)
     factors = flat[:, _ADJUGATE]  # (N, 4, 9)
     adjugate = factors[:, 0] * factors[:, 1] - factors[:, 2] * factors[:, 3]
     determinant = (flat[:, :3] * adjugate[:, :3]).sum(axis=1)
-    if not determinant.min() > 0:  # also catches NaN
+    # Sylvester's criterion: all three leading minors positive (adj_22 = S00 S11 - S01^2); the
+    # determinant alone passes a matrix with two negative eigenvalues.  min() > 0: NaN fails
+    if not (flat[:, 0].min() > 0 and adjugate[:, 8].min() > 0 and determinant.min() > 0):
         raise CovarianceError(f'{what}: a covariance is singular or not positive definite')
     return (adjugate / determinant[:, None]).reshape(S.shape)
 
