@@ -1090,30 +1090,35 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
     While the start-up training (auto on 20 realistic recordings: about 2 s; 12 took 1.3 s, too
     close to the calls' own time under load) runs, a parameter get is answered within 0.5 s and
     ~/train answers at once that it is busy; READY and the model file come when the training
-    ends.
+    ends.  Both clients exist before the node starts and both calls go out together, so that
+    no discovery of a new client falls into the training's 2 s (under ``-n 2`` beside heavy
+    tests it once let the training end before the busy call).
     """
     bags = tmp_path / 'bags'
     write_recording_bags(realistic_recordings('pick_place', 20, seed=3), bags)
     model_file = tmp_path / 'model.npz'
     args = ['-m', 'tp_promp_ros.nodes.learner_node', '--ros-args', '-p', f'bag_path:={bags}',
             '-p', f'model_path:={model_file}', '-p', 'objects:=[object_a, object_b]']
+    getter = node.create_client(GetParameters, '/learner_node/get_parameters')
+    trainer = node.create_client(Trigger, '/learner_node/train')
     with launch(args, ready='training started on ') as proc:
-        client = node.create_client(GetParameters, '/learner_node/get_parameters')
-        assert client.wait_for_service(timeout_sec=10.0)
-        future = client.call_async(GetParameters.Request(names=['n_rbf', 'auto']))
-        rclpy.spin_until_future_complete(node, future, timeout_sec=0.5)
-        assert future.done(), 'no answer within 0.5 s'
-        assert [v.integer_value for v in future.result().values[:1]] == [21]
-        assert future.result().values[1].bool_value
-        busy = call(node, Trigger, '/learner_node/train', Trigger.Request())
-        assert not busy.success and busy.message.startswith('busy: a training is running')
+        assert getter.wait_for_service(timeout_sec=10.0) and trainer.wait_for_service(10.0)
+        got = getter.call_async(GetParameters.Request(names=['n_rbf', 'auto']))
+        busy = trainer.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, got, timeout_sec=0.5)
+        assert got.done(), 'no answer within 0.5 s'
+        assert [v.integer_value for v in got.result().values[:1]] == [21]
+        assert got.result().values[1].bool_value
+        rclpy.spin_until_future_complete(node, busy, timeout_sec=0.5)
+        assert busy.done(), 'no answer within 0.5 s'
+        assert not busy.result().success
+        assert busy.result().message.startswith('busy: a training is running')
         # both answered while the start-up training ran: it had not ended, nothing written
         assert not proc.lines_matching('^READY') and not model_file.exists()
         ready = proc.wait_for('^READY', timeout=600.0)
         assert 'trained on 20 of 20 demos given' in ready and model_file.exists()
         assert len(proc.lines_matching('training started on ')) == 1  # the busy call queued none
         # SIGINT while a ~/train training runs: the node ends now, not when the training has
-        trainer = node.create_client(Trigger, '/learner_node/train')
         trainer.call_async(Trigger.Request())
         since = len(proc.lines)
         spin_until(node, lambda: proc.lines_matching('training started on ', since), 10.0,
