@@ -341,6 +341,11 @@ def test_the_last_sample_alone_is_its_one_via_point(reaches, model):
         assert np.allclose(c.cov, r.cov, rtol=1e-12, atol=1e-15)
         assert not np.allclose(c.mean, e.mean, atol=1e-6)  # all samples: another update
     assert Trust(16.0, False, 1).label() == 's=16, last 1' and SAMPLE_COUNTS[-1] is None
+    # the summary counts the samples conditioned on, not those read
+    none = conditioned_on(model, test.frames, phases, states, None, test.duration,
+                          model.mixture_weights)
+    assert len(states) > 2
+    assert [m.summary['observed'] for m in (last, every, none)] == [1, len(states), 0]
 
 
 def test_the_end_kept_update_is_the_projected_one(reaches, model):

@@ -973,10 +973,10 @@ def conditioned_on(
 
     On the latest ``trust.samples`` of them (None: all), covariance s R sigma^2 per frame
     (:func:`observation_noise`), plainly or keeping the end (:func:`end_kept`); trust None:
-    not conditioned.  The result has the mixture weights ``weights`` and the duration
-    ``duration``.
+    not conditioned.  The result has the mixture weights ``weights``, the duration
+    ``duration`` and in ``summary['observed']`` the number of samples conditioned on.
     """
-    components = model.components
+    components, conditioned = model.components, 0
     if trust is not None:
         std, q_std = observation_noise(model, trust.scale)
         # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
@@ -984,6 +984,7 @@ def conditioned_on(
         latest = slice(None if trust.samples is None else -trust.samples, None)
         covs = np.broadcast_to(np.diag(variances), (len(phases[latest]), model.dim, model.dim))
         states, masks = states[latest], None
+        conditioned = len(states)
         if states.shape[1] < model.dim:  # positions alone of a 7-D model: those conditioned on
             states = np.hstack([states, np.tile([0.0, 0.0, 0.0, 1.0], (len(states), 1))])
             masks = np.broadcast_to(np.arange(model.dim) < 3, states.shape)
@@ -992,7 +993,7 @@ def conditioned_on(
             updates = [end_kept(c, u) for c, u in zip(components, updates)]
         components = tuple(c.updated(u) for c, u in zip(components, updates))
     return model.replaced(components, weights, duration,
-                          {**model.summary, 'observed': len(phases)})
+                          {**model.summary, 'observed': conditioned})
 
 
 def observed_part(demo: Demo, fraction: float) -> tuple[np.ndarray, np.ndarray]:
