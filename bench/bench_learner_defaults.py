@@ -103,31 +103,46 @@ def as_read(recording):
     return Demo(recording.times, recording.states[:, :3], dict(recording.frames), recording.name)
 
 
+def fit_new_defaults(demos, **fit_options):
+    """
+    Fit the learner's new defaults (auto) on demos: (model, seconds, what auto chose).
+
+    TPProMP.fit_auto over the learner's pipeline, its poly_order and auto_margin;
+    fit_options (n_components ...) go to every fit.
+    """
+    from tp_promp_ros.core.auto import fit_auto
+    from tp_promp_ros.core.tppromp import TPProMP
+    from tp_promp_ros.evaluation.learner_defaults import configurations
+
+    new = learner_config()
+    t0 = time.perf_counter()
+    model, _ = fit_auto(TPProMP, demos, pipelines=configurations(new.pipeline())[0],
+                        poly_order=new.poly_order, margin=new.auto_margin, **fit_options)
+    seconds = time.perf_counter() - t0
+    c = model.summary['auto']['chosen']
+    return model, seconds, f'{c["preprocessing"]} / {c["frames"]} / {c["n_rbf"]}'
+
+
 def core_split(task, split):
     """
     Old defaults, new defaults and every fixed configuration on one split.
 
     Returns errors (m) and fit times (s).
     """
-    from tp_promp_ros.core.auto import fit_auto, preprocess
+    from tp_promp_ros.core.auto import preprocess
     from tp_promp_ros.core.tppromp import TPProMP
-    from tp_promp_ros.evaluation.learner_defaults import (
-        configurations, fixed_errors, recording_errors)
+    from tp_promp_ros.evaluation.learner_defaults import fixed_errors, recording_errors
 
     demos = [as_read(r) for r in split.train]
     old, new = learner_config(auto=False), learner_config()
     t0 = time.perf_counter()
     old_model = TPProMP.fit(preprocess(old.pipeline(), demos)[0], basis=old.basis(),
                             frames=old.frame_set())
-    t1 = time.perf_counter()
-    new_model, _ = fit_auto(TPProMP, demos, pipelines=configurations(new.pipeline())[0],
-                            poly_order=new.poly_order, margin=new.auto_margin)
-    t2 = time.perf_counter()
-    c = new_model.summary['auto']['chosen']
+    old_s = time.perf_counter() - t0
+    new_model, new_s, chosen = fit_new_defaults(demos)
     return {'old': recording_errors(old_model, split.test),
             'new': recording_errors(new_model, split.test),
-            'old_s': t1 - t0, 'new_s': t2 - t1,
-            'chosen': f'{c["preprocessing"]} / {c["frames"]} / {c["n_rbf"]}',
+            'old_s': old_s, 'new_s': new_s, 'chosen': chosen,
             'fixed': fixed_errors(demos, split.test, new.pipeline())}
 
 
