@@ -43,6 +43,7 @@ from tp_promp_ros.core.observe import (
     MODE_EVIDENCE,
     modes_ended,
     N_DURATIONS,
+    nearest_mode,
     observation_noise,
     observed_part,
     plain_keeps_end,
@@ -441,6 +442,30 @@ def test_a_mixture_recognises_the_mode_being_executed():
         seen = mixture.observe(test.frames, *observed_part(test, 0.3))
         assert seen.mode_weights[labels[0, k]] > 0.95
         assert np.allclose(seen.model.mixture_weights, seen.mode_weights)
+
+
+def test_a_7d_motions_nearest_mode_is_the_one_it_turns_like():
+    """Two modes 2 cm apart that turn the gripper opposite ways: by state, not by position."""
+    rng = np.random.default_rng(3)
+
+    def turning(demo, sign):  # the gripper turns by sign * 0.6 rad about z over the motion
+        half = 0.3 * sign * demo.phase
+        q = np.column_stack([np.zeros((len(half), 2)), np.sin(half), np.cos(half)])
+        return Demo(demo.times, np.hstack([demo.states, q]), dict(demo.frames), demo.name)
+
+    train = [turning(reach(rng, 2.0 + 0.2 * i, side=0.01 * sign, name=f'demo_{i}_{sign}'), sign)
+             for i in range(4) for sign in (-1, 1)]
+    mixture = TPProMP.fit(train, n_components=2)
+    labels = mixture.train_labels.reshape(4, 2)  # demo i, turn
+    assert (labels == labels[0]).all() and labels[0, 0] != labels[0, 1]  # one mode per turn
+    test = turning(reach(rng, 2.3, side=-0.015, name='test'), 1)  # placed like -1, turns like +1
+    truth = states_at(test, Z)
+    assert nearest_mode(mixture, test.frames, Z, truth) == labels[0, 1]
+    # its positions alone are nearer the other mode
+    assert nearest_mode(mixture, test.frames, Z, truth[:, :3]) == labels[0, 0]
+    flipped = truth.copy()
+    flipped[:, 3:] *= -1  # q and -q: one orientation
+    assert nearest_mode(mixture, test.frames, Z, flipped) == labels[0, 1]
 
 
 def test_the_static_end_moves_every_modes_end_and_not_its_path():
