@@ -19,6 +19,7 @@ from types import MappingProxyType
 
 import numpy as np
 import pytest
+from scipy.stats import multivariate_normal
 
 from tp_promp_ros.core import Demo, FrameError, RigidTransform, TPProMP, TPProMPError
 from tp_promp_ros.core.demos import states_at, ViaPoint
@@ -36,6 +37,7 @@ from tp_promp_ros.core.observe import (
     joint_log_likelihood,
     keeps_end,
     latest_mode_log_weights,
+    latest_state_log_likelihood,
     logsumexp,
     MAX_OBSERVED,
     median_duration,
@@ -288,9 +290,9 @@ def test_the_duration_is_the_posterior_median_not_its_mode(model):
     assert DURATION_RATES[0] == 0.0 and np.all(np.diff(DURATION_RATES) > 0)  # simplest first
 
 
-def turning(demo):
-    """Return the demo with a quaternion turning 0.6 rad about z along it (7-D)."""
-    angle = 0.6 * demo.phase[:, None]
+def turning(demo, sign=1):
+    """Return the demo with a quaternion turning sign * 0.6 rad about z along it (7-D)."""
+    angle = 0.6 * sign * demo.phase[:, None]
     q = np.hstack([np.zeros((len(angle), 2)), np.sin(angle / 2), np.cos(angle / 2)])
     return Demo(demo.times, np.hstack([demo.states, q]), demo.frames, demo.name)
 
@@ -444,21 +446,25 @@ def test_a_mixture_recognises_the_mode_being_executed():
         assert np.allclose(seen.model.mixture_weights, seen.mode_weights)
 
 
-def test_a_7d_motions_nearest_mode_is_the_one_it_turns_like():
-    """Two modes 2 cm apart that turn the gripper opposite ways: by state, not by position."""
+@pytest.fixture(scope='module')
+def turns():
+    """
+    Two modes 2 cm apart that turn the gripper opposite ways, and a test placed like one.
+
+    (mixture, labels (demo i, turn -1 / +1), test): the test turns like +1, sits like -1.
+    """
     rng = np.random.default_rng(3)
-
-    def turning(demo, sign):  # the gripper turns by sign * 0.6 rad about z over the motion
-        half = 0.3 * sign * demo.phase
-        q = np.column_stack([np.zeros((len(half), 2)), np.sin(half), np.cos(half)])
-        return Demo(demo.times, np.hstack([demo.states, q]), dict(demo.frames), demo.name)
-
     train = [turning(reach(rng, 2.0 + 0.2 * i, side=0.01 * sign, name=f'demo_{i}_{sign}'), sign)
              for i in range(4) for sign in (-1, 1)]
     mixture = TPProMP.fit(train, n_components=2)
-    labels = mixture.train_labels.reshape(4, 2)  # demo i, turn
+    labels = mixture.train_labels.reshape(4, 2)
     assert (labels == labels[0]).all() and labels[0, 0] != labels[0, 1]  # one mode per turn
-    test = turning(reach(rng, 2.3, side=-0.015, name='test'), 1)  # placed like -1, turns like +1
+    return mixture, labels, turning(reach(rng, 2.3, side=-0.015, name='test'), 1)
+
+
+def test_a_7d_motions_nearest_mode_is_the_one_it_turns_like(turns):
+    """By state, not by position."""
+    mixture, labels, test = turns
     truth = states_at(test, Z)
     assert nearest_mode(mixture, test.frames, Z, truth) == labels[0, 1]
     # its positions alone are nearer the other mode
@@ -466,6 +472,30 @@ def test_a_7d_motions_nearest_mode_is_the_one_it_turns_like():
     flipped = truth.copy()
     flipped[:, 3:] *= -1  # q and -q: one orientation
     assert nearest_mode(mixture, test.frames, Z, flipped) == labels[0, 1]
+
+
+def test_a_7d_mixtures_latest_sample_weighs_its_modes_by_its_whole_state(turns):
+    """Eq. O4: N(y_n; the mode's predicted state and covariance), position and orientation."""
+    mixture, labels, test = turns
+    times, states = observed_part(test, 0.5)
+    grid, log_prior, _, latest = duration_terms(mixture, test.frames, times, states)
+    z = np.minimum(times[-1] / grid, 1.0)
+    order = np.argsort(-mixture.mixture_weights, kind='stable')
+    for c, mode in zip(order, mixture.predict_modes(test.frames, z)):
+        for g in range(len(grid)):
+            y = states[-1].copy()
+            if y[3:] @ mode.mean[g, 3:] < 0:
+                y[3:] *= -1
+            expected = multivariate_normal(mode.mean[g], mode.cov[g]).logpdf(y)
+            assert latest[c, g] == pytest.approx(expected, rel=1e-9, abs=1e-9)
+            y[3:] *= -1  # the other sign: the same orientation, the same density
+            assert latest_state_log_likelihood(
+                mixture, test.frames, z[g:g + 1], y)[c, 0] == pytest.approx(expected, rel=1e-9)
+    # the position alone sides with the mode the test is placed like; its turn, with its own
+    positions_only = duration_terms(mixture, test.frames, times, states[:, :3])[3]
+    assert np.argmax(latest_mode_log_weights(mixture, log_prior, positions_only)) == labels[0, 0]
+    weights = np.exp(latest_mode_log_weights(mixture, log_prior, latest))
+    assert weights[labels[0, 1]] > 0.99
 
 
 def test_the_static_end_moves_every_modes_end_and_not_its_path():

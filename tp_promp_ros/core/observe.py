@@ -76,7 +76,9 @@ the motion start):
    choice per fraction from 6 cases each did not carry over to new motions (issue 21).
 4. **Mode evidence** (eq. O4, chosen in :func:`calibrate_observation`).  Either all the
    observed samples (eq. O1) or the latest one:
-   p(c | y_n) = sum_T p(c) p(T) N(y_n; mu_c(t_n / T), Sigma_c(t_n / T)) / p(y_n).  With a
+   p(c | y_n) = sum_T p(c) p(T) N(y_n; mu_c(t_n / T), Sigma_c(t_n / T)) / p(y_n), y_n its
+   position, or for a 7-D model observed with orientation its whole state (modes can differ
+   in how the gripper turns: :func:`latest_state_log_likelihood`).  With a
    few demos per mode the joint density of eq. O1 is confidently wrong: each mode's
    covariance, learned from 2 - 4 demos, predicts every sample from the earlier ones far
    more tightly than a new motion follows (on a pouring split the right mode's sequential
@@ -565,6 +567,57 @@ def _fused_log_density(bordered: np.ndarray, means: np.ndarray) -> np.ndarray:
     return log_density
 
 
+def latest_state_log_likelihood(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    state: np.ndarray,
+) -> np.ndarray:
+    """
+    Return log N(y_n; mu_c(z), Sigma_c(z)) (C, G) of the latest sample's whole 7-D state (eq. O4).
+
+    Position and orientation, under each mode's prediction at the candidate phases z (G,)
+    (eq. 8 - 9, :meth:`TPProMP.predict_modes`: its quaternion mean normalised), the observed
+    quaternion in the hemisphere of the mean (q and -q are one orientation); state (7,):
+    position (m) and unit quaternion (x, y, z, w).  Why not the position alone
+    (:func:`fused_log_likelihood`'s ``latest``): modes can differ in how the gripper turns
+    more than in where it is.  At 30 % of the realistic pouring recordings
+    (``bench_online.py``, 30 splits, seeds 0 - 29), p(c | y_n) put the mode nearest the truth
+    first in 29 splits, by the position in 27.  One sample, so no noise model across samples
+    is needed (:func:`joint_log_likelihood`'s reason to read positions only).
+    """
+    order = np.argsort(-model.mixture_weights, kind='stable')  # predict_modes' order
+    out = np.empty((model.n_components, len(phases)))
+    for c, mode in zip(order, model.predict_modes(object_poses, phases)):
+        sign = np.where(mode.mean[:, 3:] @ state[3:] < 0, -1.0, 1.0)[:, None]
+        bordered = np.zeros((len(phases), 8, 8))  # [[Sigma, .], [r^T, BORDER]]
+        bordered[:, :7, :7] = mode.cov
+        bordered[:, 7, :3] = state[:3] - mode.mean[:, :3]
+        bordered[:, 7, 3:7] = sign * state[3:] - mode.mean[:, 3:]
+        bordered[:, 7, 7] = BORDER
+        out[c] = gaussian_log_density(bordered)
+    return out
+
+
+def latest_log_likelihood(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    states: np.ndarray, positions_latest: np.ndarray | None = None,
+) -> np.ndarray:
+    """
+    Return the latest sample's log-likelihoods (C, G) at its candidate phases (G,) (eq. O4).
+
+    Of its whole state for a 7-D mixture observed with orientation
+    (:func:`latest_state_log_likelihood`), else of its position: ``positions_latest`` if
+    given (:func:`fused_log_likelihood`'s ``latest``, already made), or computed.  They
+    weigh the modes alone, so one mode takes the position's, made with the joint density at
+    no cost.
+    """
+    if model.dim == 7 and states.shape[1] == 7 and model.n_components > 1:
+        return latest_state_log_likelihood(model, object_poses, phases, states[-1])
+    if positions_latest is not None:
+        return positions_latest
+    return cast(np.ndarray, fused_log_likelihood(  # latest=False: the array alone
+        model, object_poses, phases[:, None], states[-1:, :3]))
+
+
 def observation_noise(model: TPProMP, scale: float) -> tuple[float, float]:
     """
     Return the via-point std (m) and quaternion std of eq. O2: sqrt(s R sigma^2).
@@ -649,8 +702,7 @@ def observe(
         # the prior's median duration (or the given one) and one mode or the latest sample's
         # weights: only log p(y) reads the joint density of all the samples, computed if read
         grid, log_prior = candidate_durations(model, t[-1], duration)
-        latest = cast(np.ndarray, fused_log_likelihood(  # latest=False: the array alone
-            model, object_poses, t[-1:] / grid[:, None], y[-1:, :3]))
+        latest = latest_log_likelihood(model, object_poses, t[-1] / grid, y)
         T, by_latest = median_duration(grid, log_prior), True
         log_likelihood = partial(observed_log_likelihood, model, object_poses, t, y, duration)
     if by_latest:
@@ -711,6 +763,7 @@ def duration_terms(
     distinct, index = np.unique(grid, return_inverse=True)
     loglik, latest = fused_log_likelihood(model, object_poses, times[None, :] / distinct[:, None],
                                           states[:, :3], latest=True)
+    latest = latest_log_likelihood(model, object_poses, times[-1] / distinct, states, latest)
     return grid, log_prior, loglik[:, index], latest[:, index]
 
 
