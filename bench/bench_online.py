@@ -34,7 +34,8 @@ prediction (:mod:`tp_promp_ros.evaluation.online`).  Prints the markdown table, 
 ``--learner``: the models ``learner_node`` trains (its ``train()``, no rclpy) from bags of the
 training recordings as exported with its default parameters (``--sample-rate``: and its
 ``sample_rate`` set to the recorder's rate) (auto, preprocessing, positions only, one
-component; ``--modes``: the core rows' components, pouring 2), as it writes them (its default
+component; ``--modes``: the core rows' components, pouring 2; ``--orientation``: with its
+``orientation`` true, 7-D), as it writes them (its default
 ``calibrate_observation``: the trust calibrated on the demos it fit) and with that trust
 removed (what an uncalibrated model does), one training per split for both rows.
 """
@@ -110,19 +111,19 @@ TRAINED = {}
 RECORDINGS = {}
 
 
-def learner_method(task, calibrated, sample_rate=False, n_components=1):
+def learner_method(task, calibrated, sample_rate=False, n_components=1, orientation=False):
     """
     Return the Method of the model learner_node trains with its defaults (see --learner).
 
     ``sample_rate``: with its sample_rate set to the recorder's rate; ``n_components``: its
-    n_components (``--modes``).
+    n_components (``--modes``); ``orientation``: its orientation (``--orientation``).
     """
     from tp_promp_ros.nodes.training import train, TrainingConfig
 
     def fit(demos, validation):
-        key = (n_components, *(demo_digest(d) for d in demos))
+        key = (n_components, orientation, *(demo_digest(d) for d in demos))
         if key not in TRAINED:
-            recordings, rates = zip(*(RECORDINGS[k] for k in key[1:]))
+            recordings, rates = zip(*(RECORDINGS[k] for k in key[2:]))
             with tempfile.TemporaryDirectory() as tmp:
                 bags = Path(tmp) / 'bags'
                 write_recording_bags(recordings, bags)
@@ -130,7 +131,7 @@ def learner_method(task, calibrated, sample_rate=False, n_components=1):
                 TRAINED[key] = train(TrainingConfig(
                     str(bags), str(Path(tmp) / 'model.npz'), object_topics=topics,
                     sample_rate=rates[0] if sample_rate else 0.0,
-                    n_components=n_components)).model
+                    n_components=n_components, orientation=orientation)).model
         model = TRAINED[key]
         if calibrated:
             return model
@@ -139,6 +140,7 @@ def learner_method(task, calibrated, sample_rate=False, n_components=1):
 
     label = (f'{task} (learner{", sample_rate" if sample_rate else ""}'
              f'{f", {n_components} modes" if n_components > 1 else ""}'
+             f'{", orientation" if orientation else ""}'
              f'{"" if calibrated else ", not calibrated"})')
     return Method(label, label, fit)
 
@@ -160,6 +162,8 @@ def main():
     ap.add_argument('--modes', action='store_true',
                     help="with --learner: learner_node's n_components as the core rows' (pouring "
                     '2), not its default 1')
+    ap.add_argument('--orientation', action='store_true',
+                    help="with --learner: learner_node's orientation true (7-D models)")
     ap.add_argument('--sample-rate', action='store_true',
                     help="with --learner: learner_node's sample_rate set to the recorder's rate")
     ap.add_argument('--workers', type=int, default=usable_cpus(),
@@ -171,8 +175,8 @@ def main():
         t0 = time.perf_counter()
         n = COMPONENTS.get(task, 1)
         modes = n if args.modes else 1
-        methods = ([learner_method(task, True, args.sample_rate, modes),
-                    learner_method(task, False, args.sample_rate, modes)] if args.learner
+        methods = ([learner_method(task, calibrated, args.sample_rate, modes, args.orientation)
+                    for calibrated in (True, False)] if args.learner
                    else [Method(task, task, lambda train, val, n=n: TPProMP.fit(
                        train, n_components=n))])
         rows_by_task[task] = evaluate_online(splits(task, args.splits, args.seed, args.stamps,
