@@ -121,6 +121,7 @@ from .demos import (check_position, Demo, is_integer, MAX_DURATION_S, MIN_DURATI
 from .errors import FrameError, TPProMPError
 from .frames import RigidTransform
 from .fusion import gain_step
+from .metrics import position_distance, quaternion_distance
 from .promp import ProMP, ViaPointUpdate
 
 if TYPE_CHECKING:  # for the annotations only: tppromp imports this module (TPProMP.observe)
@@ -832,12 +833,10 @@ def nearest_mode(
     full = model.dim == 7 and truth.shape[1] == 7
     errors = []
     for m in modes:
-        residual = m.mean[:, :3] - truth[:, :3]
-        if full:  # q and -q are one orientation: the truth's sign nearest the mode's
-            q = truth[:, 3:] * np.where(np.sum(m.mean[:, 3:] * truth[:, 3:], axis=1) < 0,
-                                        -1.0, 1.0)[:, None]
-            residual = np.hstack([residual, m.mean[:, 3:] - q])
-        errors.append(np.linalg.norm(residual, axis=1).mean())
+        distance = position_distance(m.mean[:, :3], truth[:, :3])
+        if full:  # q and -q are one orientation: quaternion_distance takes the nearer sign
+            distance = np.hypot(distance, quaternion_distance(m.mean[:, 3:], truth[:, 3:]))
+        errors.append(distance.mean())
     return int(order[int(np.argmin(errors))])
 
 
