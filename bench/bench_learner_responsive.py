@@ -48,13 +48,13 @@ from tp_promp_ros.testing.launch import NodeProcess  # noqa: E402
 ANSWER_TIMEOUT_S, READY_TIMEOUT_S = 5.0, 300.0
 
 
-def answer_times(node, client, count, period, until=None):
+def answer_times(node, client, period, count=None, until=None):
     """Send a get every ``period`` s, ``count`` times or until ``until()``; answer times (s)."""
     import rclpy
     from rcl_interfaces.srv import GetParameters
 
     out = []
-    while len(out) < count and not (until and until()):
+    while (count is None or len(out) < count) and not (until and until()):
         began = time.monotonic()
         future = client.call_async(GetParameters.Request(names=['n_rbf']))
         rclpy.spin_until_future_complete(node, future, timeout_sec=ANSWER_TIMEOUT_S)
@@ -82,11 +82,12 @@ def one_run(bags, objects, period):
         try:
             if not client.wait_for_service(timeout_sec=30.0):
                 raise SystemExit(f'no learner_node service within 30 s:\n{proc.output}')
-            training = answer_times(node, client, 10**6, period,
-                                    until=lambda: proc.lines_matching('^READY'))
+            training = answer_times(node, client, period,
+                                    until=lambda: proc.lines_matching('^READY')
+                                    or not proc.alive())  # wait_for below says why
             proc.wait_for('^READY', timeout=READY_TIMEOUT_S)
             ready_s, load = time.monotonic() - began, os.getloadavg()[0]
-            idle = answer_times(node, client, len(training), period)
+            idle = answer_times(node, client, period, len(training))
         finally:
             proc.stop()
             node.destroy_node()
