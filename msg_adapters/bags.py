@@ -40,6 +40,7 @@ object-pose stream, and :func:`write_bag` stores messages in either storage.
 
 from dataclasses import replace
 from pathlib import Path
+import re
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -92,8 +93,9 @@ def find_bags(path: Union[str, Path]) -> List[Path]:
     Return the bags under ``path``.
 
     ``[path]`` if it is a bag (holds a metadata.yaml), else its non-hidden
-    subdirectories, sorted, after ``path`` itself if it holds recording files
-    without a metadata.yaml (what a killed ``ros2 bag record`` leaves).
+    subdirectories in natural order (:func:`natural_key`: demo_2 before demo_10), after
+    ``path`` itself if it holds recording files without a metadata.yaml (what a killed
+    ``ros2 bag record`` leaves).
 
     A subdirectory that is not a valid bag is still returned, so reading it
     reports the problem under its name instead of silently ignoring it.
@@ -104,8 +106,20 @@ def find_bags(path: Union[str, Path]) -> List[Path]:
                        'bag path is not a directory (expected a bag or a directory of bags)')
     if (path / 'metadata.yaml').is_file():
         return [path]
-    subdirs = sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.'))
+    subdirs = sorted((p for p in path.iterdir() if p.is_dir() and not p.name.startswith('.')),
+                     key=natural_key)
     return ([path] if _recording_files(path) else []) + subdirs
+
+
+def natural_key(path: Path) -> Tuple[List[Union[str, int]], str]:
+    """
+    Return the sort key of a bag's name with its digit runs as numbers: demo_2 before demo_10.
+
+    The order a person numbers recordings in, which the demos keep (fit, logs, reports); the
+    name itself breaks ties (demo_01, demo_1).  Text and numbers alternate from a text part,
+    so two keys compare part by part without mixing types.
+    """
+    return [int(p) if k % 2 else p for k, p in enumerate(re.split(r'(\d+)', path.name))], path.name
 
 
 def _recording_files(path):

@@ -690,6 +690,11 @@ def test_find_bags_takes_one_bag_or_every_subdirectory(tmp_path, demos):
     (tmp_path / 'set' / 'notes.txt').write_text('x')
     assert [p.name for p in find_bags(tmp_path / 'set')] == ['demo_0', 'demo_1', 'demo_2']
     assert find_bags(tmp_path / 'set' / 'demo_1') == [tmp_path / 'set' / 'demo_1']
+    # as a person numbers them (what `ros2 bag record -o demo_N` leaves): 2 before 10
+    for name in ('demo_10', 'demo_01', 'demo_2b', 'Demo_3', 'demo'):
+        (tmp_path / 'set' / name).mkdir()
+    assert [p.name for p in find_bags(tmp_path / 'set')] == [
+        'Demo_3', 'demo', 'demo_0', 'demo_01', 'demo_1', 'demo_2', 'demo_2b', 'demo_10']
     with pytest.raises(BagError, match='not a directory'):
         find_bags(tmp_path / 'missing')
 
