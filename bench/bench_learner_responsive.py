@@ -23,7 +23,8 @@ Realistic recordings of the task (``datasets/realistic.py``) are written as bags
 script when installed, else ``python -m``): it trains at start-up.  This process sends a
 ``get_parameters`` call every ``--period`` s until READY, then as many after it (the node idle),
 and prints the time from start to READY, the load, and per phase the median and largest answer
-time (ms) and their ratios to idle, and how many gets went unanswered (counted as infinite).
+time (ms) and their ratios to idle, and how many gets went unanswered (counted as infinite) and
+which (the phase and the get's number in it: #0 is the first call after ``wait_for_service``).
 """
 
 import argparse
@@ -111,12 +112,13 @@ def main():
             ready_s, load, training, idle = one_run(bags, list(recordings[0].frames), args.period)
             (tm, tx), (im, ix) = ((1e3 * statistics.median(g), 1e3 * max(g))
                                   for g in (training, idle))
-            lost = sum(math.isinf(g) for g in training + idle)
+            lost = [f'{phase} #{k}' for phase, gets in (('training', training), ('idle', idle))
+                    for k, g in enumerate(gets) if math.isinf(g)]
             print(f'run {run}: {args.demos} {args.task} bags, READY after {ready_s:.1f} s '
                   f'(load {load:.1f}); {len(training)} gets while training: median {tm:.1f} ms, '
                   f'max {tx:.1f} ms; idle: median {im:.1f} ms, max {ix:.1f} ms; ratios '
                   f'{tm / im:.2f}x / {tx / ix:.2f}x; unanswered within {ANSWER_TIMEOUT_S:g} s: '
-                  f'{lost}', flush=True)
+                  f'{len(lost)}{" (" + ", ".join(lost) + ")" if lost else ""}', flush=True)
 
 
 if __name__ == '__main__':
