@@ -17,20 +17,24 @@ fit_auto's time and choices with the learner's defaults on realistic recordings 
 
     .venv/bin/python bench/bench_auto_speed.py [--cases pick_place:1:6 shooting:2:50 ...]
                                                [--workers 1 2] [--train]
+                                               [--modes 2] [--orientation]
                                                [--save table.json] [--compare table.json]
 
 A case task:seed:n is n realistic recordings of the task (datasets/realistic.py, seed),
 as the learner reads them (positions only), through fit_auto with the learner's
 pipelines (none, crop, dtw, crop+dtw), margin and poly order; one BLAS thread, the
 validation in one process or, with --workers N, in N worker processes (fit_auto's workers:
-past 10 demos; several values alternate per case, in this process).  Printed per case and
+where they repay starting them, ``validate``; several values alternate per case, in this
+process).  Printed per case and
 workers: the wall time, the CPU seconds of this process and of the workers, and the chosen
 candidate.  --train: the learner's whole training instead (``nodes.training.train``, its
 default parameters, ``training_workers`` as --workers) on the case's recordings written as
 bags: reading, preprocessing, fit_auto and the model file.  --save writes the choices and
 the fold errors (of each case's last --workers); --compare reads such a file (from another
 version of the code, run in the same window) and prints the largest fold-error difference (m)
-and whether every choice is the same.
+and whether every choice is the same.  --modes N and --orientation: the learner's
+``n_components`` and ``orientation`` (7-D models of the recordings' quaternions too), as for
+two pours.
 """
 
 import argparse
@@ -59,11 +63,12 @@ def cpu_seconds():
     return own.ru_utime + own.ru_stime, children.ru_utime + children.ru_stime
 
 
-def run_case(case, workers=1, bags=None):
+def run_case(case, workers=1, bags=None, n_components=1, orientation=False):
     """
     Return (seconds, the model's summary['auto']) of fit_auto on one case task:seed:n.
 
     With ``bags`` (a folder): of the learner's train() on the case written there as bags.
+    ``n_components``, ``orientation``: the learner's parameters of those names.
     """
     from tp_promp_ros.core.auto import fit_auto, preprocessing_variants
     from tp_promp_ros.core.demos import Demo
@@ -79,12 +84,14 @@ def run_case(case, workers=1, bags=None):
             write_recording_bags(recordings, folder)
         config = TrainingConfig(str(folder), str(Path(bags) / 'model.npz'),
                                 object_topics={o: f'/{o}/pose' for o in recordings[0].frames},
-                                training_workers=workers)
+                                training_workers=workers, n_components=n_components,
+                                orientation=orientation)
         t0 = time.perf_counter()
         model = train(config).model
         return time.perf_counter() - t0, model.summary['auto']
-    demos = [Demo(r.times, r.states[:, :3], dict(r.frames), r.name) for r in recordings]
-    config = TrainingConfig('', '')
+    demos = [Demo(r.times, r.states if orientation else r.states[:, :3], dict(r.frames), r.name)
+             for r in recordings]
+    config = TrainingConfig('', '', n_components=n_components)
     t0 = time.perf_counter()
     model, _ = fit_auto(TPProMP, demos, pipelines=preprocessing_variants(config.pipeline()),
                         poly_order=config.poly_order, margin=config.auto_margin,
@@ -100,6 +107,8 @@ def main(argv=None):
     ap.add_argument('--compare', type=Path)
     ap.add_argument('--workers', type=int, nargs='+', default=[1])
     ap.add_argument('--train', action='store_true')
+    ap.add_argument('--modes', type=int, default=1)
+    ap.add_argument('--orientation', action='store_true')
     args = ap.parse_args(argv)
     table = {}
     with tempfile.TemporaryDirectory(prefix='bench_auto_speed_') as folder:
@@ -107,7 +116,7 @@ def main(argv=None):
         for case in args.cases:
             for workers in args.workers:
                 own, children = cpu_seconds()
-                seconds, auto = run_case(case, workers, bags)
+                seconds, auto = run_case(case, workers, bags, args.modes, args.orientation)
                 own_end, children_end = cpu_seconds()
                 c = auto['chosen']
                 table[case] = {'seconds': seconds, 'chosen': c, 'candidates': [

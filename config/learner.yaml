@@ -75,8 +75,9 @@ learner_node:
     # Most demos to train on (read from the bags); more: ERROR, training refused, the model file
     # stays.  auto validates every candidate on all of them: about 7 - 11 s for 50 demos on 2 cores.
     max_demos: 60
-    # With auto and more than 10 demos: processes the validation's fits run in, at nice +10 so
-    # the predictor keeps its cores; 0: one per core the learner may use, 1: in the learner.
+    # With auto, where they repay starting them (more than 10 demos, or a first round of fits
+    # over 2 s, as a 7-D mixture's): processes the validation's fits run in, at nice +10 so the
+    # predictor keeps its cores; 0: one per core the learner may use, 1: in the learner.
     training_workers: 0
     # With preprocess: outlier removal runs only on at least this many demos (a 3-sigma test on a
     # handful of demos mostly removes genuine ones) ...

@@ -172,6 +172,30 @@ def test_fold_fits_in_worker_processes_give_the_validation_of_one_process():
     assert "'on_net'" in rows['all5']['failure'] and len(rows['objects5']['fold_errors_m']) == 3
 
 
+def test_up_to_max_folds_demos_the_first_fit_decides_whether_workers_fit_the_folds(monkeypatch):
+    """6 demos, 6 folds: workers where the first fit says the round outlasts PARALLEL_MIN_S."""
+    import tp_promp_ros.core.auto as auto
+    demos = [short(sd.demo) for sd in shooting_with_truth(6, seed=5)]
+    pools = []
+
+    class Counted(auto.FoldWorkers):
+        def __init__(self, *args):
+            pools.append(args[0])
+            super().__init__(*args)
+
+    monkeypatch.setattr(auto, 'FoldWorkers', Counted)
+    tables = []
+    for workers, least_s in ((1, 0.0), (2, np.inf), (2, 0.0)):
+        monkeypatch.setattr(auto, 'PARALLEL_MIN_S', least_s)
+        scores = validate(TPProMP, demos, candidate_grid(('objects', 'all'), (5, 7)),
+                          {'none': None}, {}, workers=workers)[0]
+        tables.append([(s.fold_errors, s.failure, s.dropped_after) for s in scores])
+        assert len(pools) == (workers == 2 and least_s == 0.0)  # one process, then two
+    # both rounds, and the candidates dropped after the first, alike
+    assert tables[0] == tables[1] == tables[2]
+    assert sorted(len(errors) for errors, *_ in tables[0]) == [3, 3, 6, 6]
+
+
 def test_a_fold_fit_failing_in_a_worker_fails_every_candidate_sharing_it_as_in_one_process():
     """
     Seven pick-and-place demos in 2 folds, 2 mixture modes: the fold of 4 leaves 3 to train on.

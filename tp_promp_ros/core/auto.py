@@ -117,6 +117,12 @@ MARGIN = 0.75
 #: pouring.  At 1e-5 m 45-demo folds creep for 11 iterations.
 VALIDATION_TOL = 1e-3
 
+#: s: the serial fold fits of a validation's first round, estimated from its first fit, above
+#: which its fits go to worker processes (``workers`` 2 or more) with max_folds demos or fewer
+#: too: starting two 'spawn' workers took about 0.4 s of a validation's time here (3-D, 6
+#: demos: 0.8 s in one process, 1.2 s in two), which two cores repay from about 1 s of fits.
+PARALLEL_MIN_S = 2.0
+
 #: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
 FoldOptions = Mapping[str, Any] | Callable[[TPProMP], Mapping[str, Any]] | None
 #: Progress callback: (candidates done, total, the latest Score).
@@ -582,11 +588,13 @@ def validate(
     from it (which leaks nothing of the left-out demos only if the fold's EM then converges);
     with a callable every candidate is first fit on all demos.  progress: optional callable
     (candidates done, total, :class:`Score`), called as each candidate is done (scored on every
-    fold, dropped or failed).  workers: with 2 or more, and more demos than ``max_folds`` (below,
-    a validation takes about a second, less than starting the processes), each round's fold
-    fits are made in that many worker processes (:class:`.parallel_folds.FoldWorkers`; not
-    with a callable fold_options), the same numbers as in this one.  Returns (scores, full):
-    full maps a candidate to its fit on all demos, where made.
+    fold, dropped or failed).  workers: with 2 or more, each round's fold fits are made in that
+    many worker processes (:class:`.parallel_folds.FoldWorkers`; not with a callable
+    fold_options), the same numbers as in this one, where they repay starting the processes:
+    with more demos than ``max_folds``, or when the first fold fit, made here, times the first
+    round's fits is over :data:`PARALLEL_MIN_S` (a 3-D model of 6 demos validates in about a
+    second; a 7-D mixture of two modes takes ten).  Returns (scores, full): full maps a
+    candidate to its fit on all demos, where made.
     """
     # every candidate's fold fit predicts the held-out scenes: each paired frame made once
     given = list(demos)
@@ -693,7 +701,15 @@ def validate(
 
     live, start, done = list(candidates), 0, 0
     ends = rounds(len(folds.folds))
-    parallel = workers > 1 and not callable(fold_options) and len(demos) > max_folds
+    parallel = workers > 1 and not callable(fold_options)
+    if parallel and len(demos) <= max_folds:
+        # the first fit, which the first round reads back, tells whether the workers pay
+        began = time.perf_counter()
+        try:
+            fold_error(live[0], 0)
+        except TPProMPError:
+            pass  # kept with its error: the round records it
+        parallel = (time.perf_counter() - began) * len(live) * ends[0] > PARALLEL_MIN_S
     with FoldWorkers(workers, demos) if parallel else nullcontext() as pool:
         for end in ends:
             if pool is not None:
