@@ -498,6 +498,24 @@ def test_a_7d_mixtures_latest_sample_weighs_its_modes_by_its_whole_state(turns):
     assert weights[labels[0, 1]] > 0.99
 
 
+def test_a_7d_mixtures_duration_terms_make_no_latest_position_density(turns, monkeypatch):
+    """The position's latest density is made only where it weighs the modes (eq. O4)."""
+    import tp_promp_ros.core.observe as module
+    mixture, _, test = turns
+    times, states = observed_part(test, 0.5)
+    asked = []
+
+    def counted(*args, latest=False):
+        asked.append(latest)
+        return fused_log_likelihood(*args, latest=latest)
+
+    monkeypatch.setattr(module, 'fused_log_likelihood', counted)
+    for observed, expected in ((states, [False]), (states[:, :3], [True])):
+        asked.clear()
+        duration_terms(mixture, test.frames, times, observed)
+        assert asked == expected
+
+
 def test_the_static_end_moves_every_modes_end_and_not_its_path():
     rng = np.random.default_rng(7)
     train = [reach(rng, 2.0 + 0.3 * i, side=side, name=f'demo_{i}_{side}')

@@ -598,23 +598,29 @@ def latest_state_log_likelihood(
     return out
 
 
+def latest_by_state(model: TPProMP, states: np.ndarray) -> bool:
+    """
+    Tell whether the latest sample's whole state weighs the modes (eq. O4), not its position.
+
+    For a 7-D mixture observed with orientation, states (n, 3) or (n, 7): its modes can differ
+    in how the gripper turns (:func:`latest_state_log_likelihood`).  One mode: there are no
+    modes to weigh, and the position's comes with the joint density at no cost.
+    """
+    return model.dim == 7 and states.shape[1] == 7 and model.n_components > 1
+
+
 def latest_log_likelihood(
     model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
-    states: np.ndarray, positions_latest: np.ndarray | None = None,
+    states: np.ndarray,
 ) -> np.ndarray:
     """
     Return the latest sample's log-likelihoods (C, G) at its candidate phases (G,) (eq. O4).
 
-    Of its whole state for a 7-D mixture observed with orientation
-    (:func:`latest_state_log_likelihood`), else of its position: ``positions_latest`` if
-    given (:func:`fused_log_likelihood`'s ``latest``, already made), or computed.  They
-    weigh the modes alone, so one mode takes the position's, made with the joint density at
-    no cost.
+    Of its whole state (:func:`latest_state_log_likelihood`) if :func:`latest_by_state`, else
+    of its position (:func:`fused_log_likelihood` of the latest sample alone).
     """
-    if model.dim == 7 and states.shape[1] == 7 and model.n_components > 1:
+    if latest_by_state(model, states):
         return latest_state_log_likelihood(model, object_poses, phases, states[-1])
-    if positions_latest is not None:
-        return positions_latest
     return cast(np.ndarray, fused_log_likelihood(  # latest=False: the array alone
         model, object_poses, phases[:, None], states[-1:, :3]))
 
@@ -762,9 +768,14 @@ def duration_terms(
     """
     grid, log_prior = candidate_durations(model, times[-1], duration)
     distinct, index = np.unique(grid, return_inverse=True)
-    loglik, latest = fused_log_likelihood(model, object_poses, times[None, :] / distinct[:, None],
-                                          states[:, :3], latest=True)
-    latest = latest_log_likelihood(model, object_poses, times[-1] / distinct, states, latest)
+    phases = times[None, :] / distinct[:, None]
+    if latest_by_state(model, states):  # not the position's latest density: it is not read
+        loglik = cast(np.ndarray, fused_log_likelihood(  # latest=False: the array alone
+            model, object_poses, phases, states[:, :3]))
+        latest = latest_state_log_likelihood(model, object_poses, phases[:, -1], states[-1])
+    else:  # the latest sample's from the same bordered matrices
+        loglik, latest = fused_log_likelihood(model, object_poses, phases, states[:, :3],
+                                              latest=True)
     return grid, log_prior, loglik[:, index], latest[:, index]
 
 
