@@ -508,63 +508,67 @@ def fused_log_likelihood(
     Gaussian is its sub-block), not from a second pass over the basis and the frames.
     """
     maps, offsets = model.state_maps(object_poses)
-    maps, offsets = maps[:, :3, :3], offsets[:, :3]
-    R, D, K = model.n_frames, model.dim, model.basis.n_features
+    R, D, K, C = model.n_frames, model.dim, model.basis.n_features, model.n_components
+    # every component's frames as one axis of F = C R, c R + r, each with the map of its frame:
+    # one pass over the basis and the frames for all the modes, not one per mode
+    F = C * R
+    maps, offsets = np.tile(maps[:, :3, :3], (C, 1, 1)), np.tile(offsets[:, :3], (C, 1))
     G, n = phases.shape
     N, diagonal = 3 * n, np.arange(n)
     psi = model.basis(phases.reshape(-1)).reshape(G, n, K)
     psi_t = np.ascontiguousarray(np.swapaxes(psi, 1, 2))  # (G, K, n)
     y = positions.T.reshape(-1)
     last = np.append(np.arange(n - 1, N, n), N)  # the latest sample's rows a n + n - 1, the border
-    out, out_latest = [], []
-    for promp in model.components:
-        mean = np.einsum('rad,rdk->rak', maps, promp.mean.reshape(R, D, K)[:, :3])
-        blocks = np.einsum('rdkref->rdkef', promp.cov.reshape(R, D, K, R, D, K))[:, :3, :, :3]
-        # A_r on either side, one einsum each (a three-operand one spends longer choosing its
-        # order than computing)
-        blocks = np.einsum('rakel,rbe->rakbl', np.einsum('rad,rdkel->rakel', maps, blocks), maps)
-        noise = np.einsum('rad,rd,rbd->rab', maps, promp.noise_var.reshape(R, D)[:, :3], maps)
-        means = ((psi @ mean.reshape(R * 3, K).T).reshape(G, n, R, 3)
-                 + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, R, N)
-        # per frame [[C_r, .], [(y - m_r)^T, BORDER]], C_r laid out dimension-major (a, i),
-        # (b, j), as the positions y.T and the means; zeros above the diagonal
-        bordered = np.zeros((G, R, N + 1, N + 1))
-        for a in range(3):
-            # psi_i^T B[r, a, b] psi_j for b <= a: one product over every duration's samples
-            # and the frames, (G n, R (a + 1) K), then one per duration, (G, n R (a + 1), n)
-            rows = psi.reshape(G * n, K) @ blocks[:, a, :, :a + 1].transpose(1, 0, 2, 3).reshape(
-                K, R * (a + 1) * K)
-            bordered[:, :, a * n:(a + 1) * n, :(a + 1) * n].reshape(G, R, n, a + 1, n)[...] = (
-                rows.reshape(G, n * R * (a + 1), K) @ psi_t
-            ).reshape(G, n, R, a + 1, n).transpose(0, 2, 1, 3, 4)
-            for b in range(a + 1):  # + Sigma_eps in the world, independent between samples
-                bordered[:, :, a * n + diagonal, b * n + diagonal] += noise[None, :, a, b, None]
-        bordered[:, :, N, :N] = y - means
-        bordered[:, :, N, N] = BORDER
-        out.append(_fused_log_density(bordered, means))
-        if latest:
-            out_latest.append(_fused_log_density(bordered[:, :, last[:, None], last],
-                                                 means[..., last[:-1]]))
-    return (np.array(out), np.array(out_latest)) if latest else np.array(out)
+    mean = np.einsum('rad,rdk->rak', maps, np.concatenate(
+        [c.mean.reshape(R, D, K)[:, :3] for c in model.components]))
+    blocks = np.concatenate([np.einsum('rdkref->rdkef', c.cov.reshape(R, D, K, R, D, K))[
+        :, :3, :, :3] for c in model.components])
+    # A_r on either side, one einsum each (a three-operand one spends longer choosing its
+    # order than computing)
+    blocks = np.einsum('rakel,rbe->rakbl', np.einsum('rad,rdkel->rakel', maps, blocks), maps)
+    noise = np.einsum('rad,rd,rbd->rab', maps, np.concatenate(
+        [c.noise_var.reshape(R, D)[:, :3] for c in model.components]), maps)
+    means = ((psi @ mean.reshape(F * 3, K).T).reshape(G, n, F, 3)
+             + offsets[None, None]).transpose(0, 2, 3, 1).reshape(G, F, N)
+    # per frame [[C_r, .], [(y - m_r)^T, BORDER]], C_r laid out dimension-major (a, i),
+    # (b, j), as the positions y.T and the means; zeros above the diagonal
+    bordered = np.zeros((G, F, N + 1, N + 1))
+    for a in range(3):
+        # psi_i^T B[r, a, b] psi_j for b <= a: one product over every duration's samples
+        # and the frames, (G n, F (a + 1) K), then one per duration, (G, n F (a + 1), n)
+        rows = psi.reshape(G * n, K) @ blocks[:, a, :, :a + 1].transpose(1, 0, 2, 3).reshape(
+            K, F * (a + 1) * K)
+        bordered[:, :, a * n:(a + 1) * n, :(a + 1) * n].reshape(G, F, n, a + 1, n)[...] = (
+            rows.reshape(G, n * F * (a + 1), K) @ psi_t
+        ).reshape(G, n, F, a + 1, n).transpose(0, 2, 1, 3, 4)
+        for b in range(a + 1):  # + Sigma_eps in the world, independent between samples
+            bordered[:, :, a * n + diagonal, b * n + diagonal] += noise[None, :, a, b, None]
+    bordered[:, :, N, :N] = y - means
+    bordered[:, :, N, N] = BORDER
+    bordered, means = bordered.reshape(G, C, R, N + 1, N + 1), means.reshape(G, C, R, N)
+    out = _fused_log_density(bordered, means).T
+    if not latest:
+        return out
+    return out, _fused_log_density(bordered[..., last[:, None], last], means[..., last[:-1]]).T
 
 
 def _fused_log_density(bordered: np.ndarray, means: np.ndarray) -> np.ndarray:
     """
-    Return log N(y; m, C) (G,) of the frames' product (eq. 9) from their bordered matrices.
+    Return log N(y; m, C) (...,) of the frames' product (eq. 9) from their bordered matrices.
 
-    bordered (G, R, N + 1, N + 1): [[C_r, .], [(y - m_r)^T, BORDER]] in the lower triangle;
-    means (G, R, N): m_r.  sum_r log N(y; m_r, C_r) - log Z (:func:`fused_log_likelihood`).
+    bordered (..., R, N + 1, N + 1): [[C_r, .], [(y - m_r)^T, BORDER]] in the lower triangle;
+    means (..., R, N): m_r.  sum_r log N(y; m_r, C_r) - log Z (:func:`fused_log_likelihood`).
     """
-    R, N = means.shape[1:]
-    log_density = gaussian_log_density(bordered).sum(axis=1)
-    m, C = means[:, 0], bordered[:, 0, :N, :N]
+    R, N = means.shape[-2:]
+    log_density = gaussian_log_density(bordered).sum(axis=-1)
+    m, C = means[..., 0, :], bordered[..., 0, :N, :N]
     for r in range(1, R):
-        S = bordered[:, r].copy()  # [[C + C_r, .], [(m_r - m)^T, BORDER]]
-        S[:, :N, :N] += C
-        S[:, N, :N] = means[:, r] - m
+        S = bordered[..., r, :, :].copy()  # [[C + C_r, .], [(m_r - m)^T, BORDER]]
+        S[..., :N, :N] += C
+        S[..., N, :N] = means[..., r, :] - m
         log_density -= gaussian_log_density(S)
         if r + 1 < R:  # the solve reads whole matrices
-            m, C = gain_step(m, _mirrored(C), means[:, r], _mirrored(S[:, :N, :N]))
+            m, C = gain_step(m, _mirrored(C), means[..., r, :], _mirrored(S[..., :N, :N]))
     return log_density
 
 
