@@ -20,7 +20,7 @@ from scipy.stats import multivariate_normal
 
 from tp_promp_ros.core.basis import Basis
 from tp_promp_ros.core.errors import CovarianceError, PhaseError, TPProMPError
-from tp_promp_ros.core.promp import CHECK_PHASES, posterior, ProMP, Statistics
+from tp_promp_ros.core.promp import CHECK_PHASES, marginals_at, posterior, ProMP, Statistics
 
 
 def random_promp(rng, M=2, basis=None):
@@ -86,6 +86,27 @@ def test_marginal_matches_dense_formula_and_blocks_are_its_diagonal():
     _, blocks = pm.marginal(z, block=2)
     assert blocks.shape == (4, 2, 2, 2)
     np.testing.assert_allclose(blocks[:, 1], cov[:, 2:, 2:], atol=1e-14)
+
+
+def test_stacked_marginals_are_each_promps_dense_formula():
+    """marginals_at: the K (K + 1) / 2 feature pairs of several ProMPs in one product."""
+    rng = np.random.default_rng(3)
+    basis = Basis(n_rbf=9, poly_order=2)
+    promps = [random_promp(rng, M=6, basis=basis) for _ in range(3)]
+    z = np.linspace(0.0, 1.0, 23)
+    for block in (None, 3):
+        means, covs = marginals_at(promps, basis(z), block)
+        for pm, mean, cov in zip(promps, means, covs):
+            for t, zt in enumerate(z):
+                phi = dense_phi(basis, [zt], 6)
+                dense = phi @ pm.cov @ phi.T + np.diag(pm.noise_var)
+                np.testing.assert_allclose(mean[t], phi @ pm.mean, rtol=1e-10, atol=1e-12)
+                want = dense if block is None else np.array([dense[:3, :3], dense[3:, 3:]])
+                np.testing.assert_allclose(cov[t], want, rtol=1e-10, atol=1e-12)
+            np.testing.assert_array_equal(cov, np.swapaxes(cov, -1, -2))  # mirrored
+            one = pm.marginal(z, block)
+            np.testing.assert_allclose(mean, one[0], rtol=1e-12)
+            np.testing.assert_allclose(cov, one[1], rtol=1e-12, atol=1e-14)
 
 
 def test_log_likelihood_matches_dense_gaussian():

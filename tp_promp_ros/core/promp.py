@@ -44,6 +44,7 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 from __future__ import annotations
 
 from contextlib import contextmanager
+from functools import lru_cache
 import math
 from typing import Any, Iterator, NamedTuple, Sequence
 
@@ -535,6 +536,74 @@ def _frozen(a: ArrayLike) -> np.ndarray:
     return a
 
 
+@lru_cache(maxsize=8)
+def _folded_entries(M: int, b: int, K: int) -> tuple[np.ndarray, ...]:
+    """
+    Return what :func:`marginals_at` reads of a (M K, M K) weight covariance, and how.
+
+    The feature pairs k <= l (``ku``, ``lu``) and their weights (``half``: 1, and 1/2 where
+    k = l); the dimension pairs d <= e of each diagonal b x b block (``d``, ``e``); and the
+    flat indices of Sigma_w[r, d, k, e, l] and Sigma_w[r, d, l, e, k] (``first``, ``mirror``,
+    (K (K + 1) / 2, M / b x b (b + 1) / 2)), dimension-major weights: row (r b + d) K + k.
+    """
+    ku, lu = np.triu_indices(K)
+    d, e = np.triu_indices(b)
+    rows = (np.arange(M // b)[:, None] * b + d) * K  # (M / b, P): the rows' dimensions
+    cols = (np.arange(M // b)[:, None] * b + e) * K
+    first = (rows + ku[:, None, None]) * (M * K) + cols + lu[:, None, None]
+    mirror = (rows + lu[:, None, None]) * (M * K) + cols + ku[:, None, None]
+    return (ku, lu, np.where(ku == lu, 0.5, 1.0), d, e, first.reshape(len(ku), -1),
+            mirror.reshape(len(ku), -1))
+
+
+def marginals_at(
+    promps: Sequence[ProMP], psi: np.ndarray, block: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return :meth:`ProMP.marginal_at` of ProMPs on one basis and of one dimension, stacked.
+
+    E.g. a mixture's components at a plan's phases (their frames' marginals, TP-ProMP eq. 8):
+    (Phi_t Sigma_w Phi_t^T)_(r, d, e) = sum_kl psi_k psi_l Sigma_w[r, d, k, e, l] =
+    sum_{k <= l} psi_k psi_l (Sigma_w[r, d, k, e, l] + Sigma_w[r, d, l, e, k]) / (1 + [k = l]),
+    so one matrix product of the K (K + 1) / 2 products psi_k psi_l at every phase with those
+    sums, of every ProMP and the dimension pairs d <= e, mirrored (exactly symmetric; 28 of
+    49 for 7-D blocks), gives them all: half the multiplications of the K^2 pairs.
+
+    Parameters
+    ----------
+    promps : sequence of ProMP
+        C ProMPs of M dimensions on one basis.
+    psi : array, shape (T, K)
+        The basis values at the phases.
+    block : int, optional
+        As :meth:`ProMP.marginal`.
+
+    Returns
+    -------
+    mean : array, shape (C, T, M)
+        Phi_t mu_w of each.
+    cov : array, shape (C, T, M, M), or (C, T, M // block, block, block) with ``block``
+        Phi_t Sigma_w Phi_t^T + Sigma_eps of each, observation noise included.
+
+    """
+    M, K = promps[0].n_dims, psi.shape[1]
+    b = M if block is None else block
+    if M % b:
+        raise TPProMPError(f'block size {b} does not divide {M} dims')
+    C, T, n = len(promps), len(psi), M // b
+    ku, lu, half, d, e, first, mirror = _folded_entries(M, b, K)
+    # Phi_t = I_M kron psi_t^T on dimension-major weights: (Phi_t mu_w)_m = psi_t . mu_w[m]
+    mean = np.stack([psi @ p.mean.reshape(M, K).T for p in promps])
+    pairs = np.concatenate([np.take(p.cov, first) + np.take(p.cov, mirror) for p in promps],
+                           axis=1)  # (K (K + 1) / 2, C n P)
+    cov = np.empty((C, T, n, b, b))
+    cov[..., d, e] = cov[..., e, d] = ((psi[:, ku] * psi[:, lu] * half) @ pairs).reshape(
+        T, C, n, len(d)).transpose(1, 0, 2, 3)
+    noise = np.stack([p.noise_var.reshape(n, b) for p in promps])
+    cov.reshape(C, T, n, -1)[..., ::b + 1] += noise[:, None]  # + Sigma_eps
+    return mean, (cov[:, :, 0] if block is None else cov)
+
+
 class ViaPointUpdate(NamedTuple):
     """
     A ProMP conditioned on via-points (:meth:`ProMP.via_point_update`).
@@ -705,23 +774,8 @@ class ProMP:
         self, psi: np.ndarray, block: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return :meth:`marginal` from the basis values psi (T, K) at the phases."""
-        M, K = self.n_dims, self.basis.n_features
-        b = M if block is None else block
-        if M % b:
-            raise TPProMPError(f'block size {b} does not divide {M} dims')
-        n = M // b
-        # Phi_t = I_M kron psi_t^T on dimension-major weights: (Phi_t mu_w)_m = psi_t . mu_w[m]
-        mean = psi @ self.mean.reshape(M, K).T
-        # Sigma_w's diagonal (b K, b K) blocks, one per group of b dims: S[r, d, k, e, l]
-        S = np.einsum('rirj->rij', self.cov.reshape(n, b * K, n, b * K)).reshape(n, b, K, b, K)
-        # (Phi_t Sigma_w Phi_t^T)_(r, d, e) = (psi_t kron psi_t) . vec(S[r, d, :, e, :]): one
-        # product for all phases and the blocks d <= e, mirrored (exactly symmetric; 28 of 49)
-        outer = (psi[:, :, None] * psi[:, None, :]).reshape(len(psi), K * K)
-        (d, e), cov = np.triu_indices(b), np.empty((len(psi), n, b, b))
-        cov[..., d, e] = cov[..., e, d] = (outer @ S.transpose(2, 4, 0, 1, 3)[..., d, e].reshape(
-            K * K, -1)).reshape(-1, n, len(d))
-        cov.reshape(len(psi), n, -1)[..., ::b + 1] += self.noise_var.reshape(n, b)  # + Sigma_eps
-        return mean, (cov[:, 0] if block is None else cov)
+        mean, cov = marginals_at([self], psi, block)
+        return mean[0], cov[0]
 
     # -- conditioning ---------------------------------------------------------------
     def condition(

@@ -69,7 +69,7 @@ from .fusion import fuse_frames, fuse_positions, inverse_spd, to_world
 from .limits import weight_dimension_problem
 from .mixture import fit_mixture
 from .observe import observe as observe_motion
-from .promp import ProMP, ViaPointUpdate
+from .promp import marginals_at, ProMP, ViaPointUpdate
 
 
 @dataclass(frozen=True)
@@ -456,10 +456,9 @@ class TPProMP:
             raise PhaseError('phases: none given; a prediction needs one phase at least')
         psi = self.basis(z)
         T, R, D = len(z), self.n_frames, self.dim
-        marginals = [c.marginal_at(psi, block=D) for c in self.components]
-        means = np.array([mean.reshape(T, R, D) for mean, _ in marginals])
-        covs = np.array([cov for _, cov in marginals])
-        return PredictionPlan(self, z, psi, self.mixture_weights, means, covs)
+        means, covs = marginals_at(self.components, psi, block=D)
+        return PredictionPlan(self, z, psi, self.mixture_weights,
+                              means.reshape(-1, T, R, D), covs)
 
     def predict_frames(
         self,
