@@ -158,11 +158,14 @@ def test_seven_d_prediction_is_continuous_as_an_objects_quaternion_changes_sign(
     flipped_means, flipped_covs = means.copy(), covs.copy()
     flipped_means[:, 1] *= sign
     flipped_covs[:, 1] *= np.outer(sign, sign)
+    given = means.copy(), covs.copy()
     for by_gain in (False, True):
-        mean, cov = fuse_frames(means, covs, 7, by_gain)
+        mean, cov = fuse_frames(means, covs, 7, by_gain)  # nothing flipped: no sign products
         again, cov_again = fuse_frames(flipped_means, flipped_covs, 7, by_gain)
         np.testing.assert_allclose(again, mean, rtol=0, atol=1e-12)
         np.testing.assert_allclose(cov_again, cov, rtol=0, atol=1e-12)
+        # the frames' own arrays, unflipped, are read, never written
+        assert np.array_equal(means, given[0]) and np.array_equal(covs, given[1])
 
 
 def test_orientation_via_point_is_reached_and_position_only_leaves_orientation_free(

@@ -228,7 +228,10 @@ def _signed(
     quaternion covariance changes sign with the mean (negated in the mean alone, a frame fused
     with the others pulled the position by its correlations the wrong way: 7 mm on pouring as an
     object's yaw passed 180 deg, where its quaternion, kept at w >= 0, changes sign).
+    Nothing flipped (the frames and phases of most predictions): the arrays themselves.
     """
+    if not flip.any():  # not the products of every mean and covariance with signs of ones
+        return means, covs
     sign = np.ones(means.shape)
     sign[..., 3:] = np.where(flip, -1.0, 1.0)[..., None]
     return means * sign, covs * sign[..., :, None] * sign[..., None, :]
