@@ -370,6 +370,9 @@ def test_the_end_kept_update_is_the_projected_one(reaches, model):
         assert np.allclose(kept.rows.T @ kept.rows, reference,
                            rtol=1e-9, atol=1e-9 * np.abs(reference).max())
         assert kept.log_evidence == plain.log_evidence
+        # its gain made once per mode (ProMP.end_gain), read again at every update
+        assert promp.end_gain is promp.end_gain
+        assert np.array_equal(end_kept(promp, plain).rows, kept.rows)
 
 
 def test_conditioning_improves_the_rest_and_keeping_the_end_keeps_it(reaches, model):

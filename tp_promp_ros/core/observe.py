@@ -991,14 +991,8 @@ def end_kept(promp: ProMP, plain: ViaPointUpdate) -> ViaPointUpdate:
 
     """
     M, K = promp.n_dims, promp.basis.n_features
-    psi = promp.basis(np.ones(1))[0]  # (K,)
-    # H_e Sigma_w: row m is psi^T times the K rows of Sigma_w of dimension m (matrix-vector
-    # products, not einsums: this runs per mode on every observed update)
-    end_rows = psi @ promp.cov.reshape(M, K, -1)  # (M, p)
-    end_cov = end_rows.reshape(M, M, K) @ psi
-    end_cov += 1e-12 * np.trace(end_cov) / M * np.eye(M)
     # P^T = I - H_e^T (H_e Sigma_w H_e^T)^-1 H_e Sigma_w; H_e^T x spreads x_m over psi
-    gain = np.linalg.solve(end_cov, end_rows)  # (M, p)
+    psi, gain = promp.end_gain  # (K,), (M, p): once per mode, not per observed update
 
     def keep_end(v: np.ndarray) -> np.ndarray:  # v P^T for rows v (n, p)
         return v - (v.reshape(len(v), M, K) @ psi) @ gain

@@ -44,7 +44,7 @@ Weights are laid out dimension-major: w[m * K + k] is weight k of dimension m.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from functools import lru_cache
+from functools import cached_property, lru_cache
 import math
 from typing import Any, Iterator, NamedTuple, Sequence
 
@@ -821,6 +821,25 @@ class ProMP:
             self.noise_var,
             self.summary,
         )
+
+    @cached_property
+    def end_gain(self) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return psi(1) (K,) and (H_e Sigma_w H_e^T)^-1 H_e Sigma_w (M, p), H_e: Phi at phase 1.
+
+        The gain of the end state: the weight covariance given it is
+        (I - Sigma_w H_e^T (H_e Sigma_w H_e^T)^-1 H_e) Sigma_w (:func:`.observe.end_kept`,
+        eq. O2).  Made once per ProMP (a ProMP is immutable): a followed motion keeps the
+        same modes' ends at every update.
+        """
+        M, K = self.n_dims, self.basis.n_features
+        psi = self.basis(np.ones(1))[0]  # (K,)
+        # H_e Sigma_w: row m is psi^T times the K rows of Sigma_w of dimension m (matrix-vector
+        # products, not einsums)
+        end_rows = psi @ self.cov.reshape(M, K, -1)  # (M, p)
+        end_cov = end_rows.reshape(M, M, K) @ psi
+        end_cov += 1e-12 * np.trace(end_cov) / M * np.eye(M)
+        return psi, np.linalg.solve(end_cov, end_rows)
 
     def via_point_update(
         self,
