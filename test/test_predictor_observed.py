@@ -19,10 +19,12 @@ Also the re-estimation and the remaining Path it gives (nodes/observed.py, predi
 """
 
 from msg_adapters.arrays import path_to_arrays
+from msg_adapters.ros import ellipsoid_phases
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
+from tp_promp_ros.core.demos import Demo
 from tp_promp_ros.core.frames import RigidTransform
 from tp_promp_ros.core.observe import calibrate_observation, Observation
 from tp_promp_ros.core.tppromp import TPProMP
@@ -30,7 +32,7 @@ from tp_promp_ros.datasets.realistic import realistic_split
 from tp_promp_ros.nodes.inputs import TimedPoint
 from tp_promp_ros.nodes.observed import Follower, MAX_DUTY, MAX_SAMPLES, onset
 from tp_promp_ros.nodes.parameters import PREDICTION_BUDGET_S, PREDICTOR
-from tp_promp_ros.nodes.prediction import observed_step
+from tp_promp_ros.nodes.prediction import observed_step, outputs, predicted_modes
 from tp_promp_ros.nodes.scene import BadPose, ObjectPose, Scene, Settings
 
 S = 1_000_000_000  # ns
@@ -453,3 +455,27 @@ def test_a_noisy_tracker_at_rest_starts_no_motion_and_a_real_one_starts_at_once(
     # timed from the last pose within 5 mm of the rest (its oldest pose, noisy): the last one at
     # rest or the first away (5 mm out)
     assert round((60 - 1 / 30) * S) <= f.samples[0].stamp_ns <= round((60 + 1 / 30) * S)
+
+
+@pytest.mark.parametrize('dim', [3, 7])
+def test_the_other_modes_are_fused_at_their_ellipsoid_phases_alone(dim):
+    """What a prediction publishes of the modes after the first: their ellipsoids, the same."""
+    split = realistic_split('pouring', seed=0, n_test=1)
+    demos = [Demo(d.times, d.states[:, :dim], d.frames, d.name)
+             for d in (r.demo() for r in split.train)]
+    plan = TPProMP.fit(demos, n_components=2).at_phases(SETTINGS.phases)
+    poses = split.test[0].frames
+    full, picked = plan.predict_modes(poses), predicted_modes(plan, poses, SETTINGS)
+    picks = ellipsoid_phases(len(plan.phases), SETTINGS.n_ellipsoids)
+    assert np.array_equal(picked[0].mean, full[0].mean)
+    assert np.array_equal(picked[0].cov, full[0].cov)
+    for mode, at_picks in zip(full[1:], picked[1:]):  # positions: a quaternion's sign may differ
+        assert len(at_picks.mean) == len(picks) < len(mode.mean)
+        np.testing.assert_allclose(at_picks.mean[:, :3], mode.mean[picks, :3], rtol=1e-12)
+        np.testing.assert_allclose(at_picks.cov[:, :3, :3], mode.cov[picks, :3, :3], rtol=1e-10,
+                                   atol=1e-14)
+    published = [outputs(modes, plan, 0, [], SETTINGS, 'world') for modes in (full, picked)]
+    assert published[0].path == published[1].path and published[0].poses == published[1].poses
+    for mode, at_picks in zip(*(p.ellipsoids for p in published)):
+        for a, b in zip(mode, at_picks):  # centres, diameters, axes
+            np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-12)

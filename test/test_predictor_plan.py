@@ -30,7 +30,7 @@ def test_one_plan_per_model_and_n_points_serves_every_prediction(ros, tmp_path, 
     monkeypatch.setattr(TPProMP, 'at_phases',
                         lambda self, phases: built.append(at_phases(self, phases)) or built[-1])
     monkeypatch.setattr(PredictionPlan, 'predict_modes',
-                        lambda self, poses: used.append(self) or predict_modes(self, poses))
+                        lambda self, *args: used.append(self) or predict_modes(self, *args))
     save_model(fit(31), tmp_path / 'model.npz')
     node = PredictorNode()  # no model_path: loaded below, from tmp_path
     try:

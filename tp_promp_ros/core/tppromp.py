@@ -199,31 +199,38 @@ class PredictionPlan:
         return self._world(*self.model.state_maps(object_poses), c)
 
     def _world(
-        self, maps: np.ndarray, offsets: np.ndarray, c: int
+        self, maps: np.ndarray, offsets: np.ndarray, c: int, at: slice | np.ndarray = slice(None)
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Component c's frame marginals in the world, (T, R, D) and (T, R, D, D)."""
-        means, covs = to_world(maps, offsets, self.means[c], self.covs[c])
+        """Component c's frame marginals in the world at phases ``at``, (T, R, D), (T, R, D, D)."""
+        means, covs = to_world(maps, offsets, self.means[c, at], self.covs[c, at])
         if self.model.dim == 7:
             means[..., 3:] /= np.linalg.norm(means[..., 3:], axis=-1, keepdims=True)
         return means, covs
 
     def _fused(
-        self, maps: np.ndarray, offsets: np.ndarray, c: int
+        self, maps: np.ndarray, offsets: np.ndarray, c: int, at: slice | np.ndarray = slice(None)
     ) -> tuple[np.ndarray, np.ndarray]:
-        """World mean (T, D) and cov (T, D, D) of component c, its frames fused."""
+        """World mean (T, D) and cov (T, D, D) of component c at phases ``at``, frames fused."""
         if self.model.dim == 3:
-            return fuse_positions(maps, offsets, self.information[c], self.precisions[c])
+            return fuse_positions(maps, offsets, self.information[c, at], self.precisions[c, at])
         # the R - 1 solves of the covariance form, not R + 1 inverses: an observed motion
         # builds a plan per update (eq. O2)
-        return fuse_frames(*self._world(maps, offsets, c), self.model.dim, by_gain=True)
+        return fuse_frames(*self._world(maps, offsets, c, at), self.model.dim, by_gain=True)
 
-    def predict_modes(self, object_poses: Mapping[str, RigidTransform]) -> list[Mode]:
-        """Every mode in this scene, most probable first: see :meth:`TPProMP.predict_modes`."""
+    def predict_modes(
+        self, object_poses: Mapping[str, RigidTransform], others: np.ndarray | None = None
+    ) -> list[Mode]:
+        """
+        Every mode in this scene, most probable first: see :meth:`TPProMP.predict_modes`.
+
+        ``others``: the indices of the phases at which the modes after the first are predicted
+        (default all), for a caller that reads no more of them: the rest is not fused.
+        """
         maps, offsets = self.model.state_maps(object_poses)
-        return [
-            Mode(float(self.weights[c]), *self._fused(maps, offsets, int(c)))
-            for c in np.argsort(-self.weights, kind='stable')
-        ]
+        order = np.argsort(-self.weights, kind='stable')
+        at = [slice(None)] + [slice(None) if others is None else others] * (len(order) - 1)
+        return [Mode(float(self.weights[c]), *self._fused(maps, offsets, int(c), phases))
+                for c, phases in zip(order, at)]
 
     def predict(
         self, object_poses: Mapping[str, RigidTransform]

@@ -17,7 +17,8 @@ The predictor's prediction on its plan, and every output built and checked befor
 
 The node holds one :class:`~tp_promp_ros.core.tppromp.PredictionPlan` per
 model and ``n_points`` (``model.at_phases(settings.phases)``).  A plain
-prediction is ``plan.predict_modes``, one with via-points
+prediction is ``plan.predict_modes`` (the modes after the first at their
+ellipsoids' phases alone: :func:`predicted_modes`), one with via-points
 ``plan.condition(...).predict_modes``; obstacles steer the model itself
 (:func:`~tp_promp_ros.core.obstacles.avoid_obstacles`), whose plan is built
 only when a mode had to move.  A new via-point or obstacle set is tried on
@@ -31,8 +32,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import PoseArray
 from msg_adapters.cdr import prediction_cdr
-from msg_adapters.ros import (mode_ellipsoids, obstacle_markers_cdr, path_msg, time_msg,
-                              uncertainty_markers_cdr)
+from msg_adapters.ros import (ellipsoid_phases, mode_ellipsoids, obstacle_markers_cdr, path_msg,
+                              time_msg, uncertainty_markers_cdr)
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
 from std_msgs.msg import Header
@@ -69,25 +70,37 @@ class Outputs:
     clearances: np.ndarray
 
 
+def predicted_modes(plan: PredictionPlan, poses: Dict[str, RigidTransform],
+                    settings: Settings) -> List[Mode]:
+    """
+    Return ``plan.predict_modes``, the modes after the first at the ellipsoid phases alone.
+
+    All that :func:`outputs` reads of them (their ellipsoids, at all of their phases: the
+    ``n_ellipsoids`` phases of a mode of that many): the rest of them is not fused.
+    """
+    return plan.predict_modes(poses, ellipsoid_phases(len(plan.phases), settings.n_ellipsoids))
+
+
 def predict(plan: PredictionPlan, poses: Dict[str, RigidTransform],
             via_points: Sequence[ViaPoint], obstacles: Sequence[Obstacle],
             settings: Settings) -> Tuple[List[Mode], Optional[ObstacleResult]]:
     """
-    Predict every mode, most probable first, at the plan's phases; the ObstacleResult or None.
+    Predict every mode, most probable first; the ObstacleResult or None.
 
     The modes are in the world frame, conditioned on the via-points if any
     and steered clear of the obstacles if any (InfeasibleObstacleError when
-    no mode can be).
+    no mode can be); the first at the plan's phases, the others at the ellipsoid
+    phases (:func:`predicted_modes`).
     """
     if not obstacles:
         if via_points:
             plan = plan.condition(poses, via_points)
-        return plan.predict_modes(poses), None
+        return predicted_modes(plan, poses, settings), None
     model = plan.model.condition(poses, via_points) if via_points else plan.model
     result = avoid_obstacles(model, poses, obstacles, settings.avoidance)
     if result.model is not plan.model:
         plan = result.model.at_phases(plan.phases)
-    return plan.predict_modes(poses), result
+    return predicted_modes(plan, poses, settings), result
 
 
 def outputs(modes: Sequence[Mode], plan: PredictionPlan, start_ns: int,
@@ -130,7 +143,7 @@ def prediction_step(plan: PredictionPlan, poses: Dict[str, RigidTransform], star
         modes, avoided = predict(plan, poses, via_points, obstacles, settings)
         infeasible = None
     except InfeasibleObstacleError as exc:
-        modes, avoided, infeasible = plan.predict_modes(poses), None, exc
+        modes, avoided, infeasible = predicted_modes(plan, poses, settings), None, exc
     return (outputs(modes, plan, start_ns, obstacles, settings, frame, from_phase), avoided,
             infeasible)
 
