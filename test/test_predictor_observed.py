@@ -479,3 +479,9 @@ def test_the_other_modes_are_fused_at_their_ellipsoid_phases_alone(dim):
     for mode, at_picks in zip(*(p.ellipsoids for p in published)):
         for a, b in zip(mode, at_picks):  # centres, diameters, axes
             np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-12)
+    # no ellipsoids (the other modes at no phases), and more than the phases: as in full
+    for n in (0, 1, 1000):
+        settings = SETTINGS.changed({'n_ellipsoids': n})
+        out = outputs(predicted_modes(plan, poses, settings), plan, 0, [], settings, 'world')
+        assert [len(centres) for centres, *_ in out.ellipsoids] == [min(n, 100)] * 2
+        assert out.path == published[0].path

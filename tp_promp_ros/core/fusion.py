@@ -90,8 +90,9 @@ def inverse_spd(S: np.ndarray, what: str) -> np.ndarray:
     adjugate = factors[:, 0] * factors[:, 1] - factors[:, 2] * factors[:, 3]
     determinant = (flat[:, :3] * adjugate[:, :3]).sum(axis=1)
     # Sylvester's criterion: all three leading minors positive (adj_22 = S00 S11 - S01^2); the
-    # determinant alone passes a matrix with two negative eigenvalues.  min() > 0: NaN fails
-    if not (flat[:, 0].min() > 0 and adjugate[:, 8].min() > 0 and determinant.min() > 0):
+    # determinant alone passes a matrix with two negative eigenvalues.  NaN fails; no
+    # matrices (a prediction at no phases) pass
+    if not ((flat[:, 0] > 0).all() and (adjugate[:, 8] > 0).all() and (determinant > 0).all()):
         raise CovarianceError(f'{what}: a covariance is singular or not positive definite')
     return (adjugate / determinant[:, None]).reshape(S.shape)
 
