@@ -76,7 +76,7 @@ learner_node:
     # stays.  auto validates every candidate on all of them: about 7 - 11 s for 50 demos on 2 cores.
     max_demos: 60
     # With auto, where they repay starting them (more than 10 demos, or a first round of fits
-    # over 2 s, as a 7-D mixture's): processes the validation's fits run in, at nice +10 so the
+    # over 1 s, as a 7-D mixture's): processes the validation's fits run in, at nice +10 so the
     # predictor keeps its cores; 0: one per core the learner may use, 1: in the learner.
     training_workers: 0
     # With preprocess: outlier removal runs only on at least this many demos (a 3-sigma test on a

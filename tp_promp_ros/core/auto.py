@@ -121,7 +121,11 @@ VALIDATION_TOL = 1e-3
 #: which its fits go to worker processes (``workers`` 2 or more) with max_folds demos or fewer
 #: too: starting two 'spawn' workers took about 0.4 s of a validation's time here (3-D, 6
 #: demos: 0.8 s in one process, 1.2 s in two), which two cores repay from about 1 s of fits.
-PARALLEL_MIN_S = 2.0
+#: The first fit is the cheapest candidate's (fewest RBFs, least preprocessing), so the round
+#: takes longer than the estimate: 3-D, one mode, 6 - 10 realistic demos, 0.3 - 0.6 s
+#: estimated; 7-D, two modes, 6 - 8 demos, 1.9 - 3.4 s (bench/bench_auto_speed.py --train
+#: --modes 2 --orientation: 7.7 - 12.7 s to train in one process, 4.7 - 9.4 s in two).
+PARALLEL_MIN_S = 1.0
 
 #: Extra options of the fold fits: a dict, or (the candidate's fit on all demos) -> dict.
 FoldOptions = Mapping[str, Any] | Callable[[TPProMP], Mapping[str, Any]] | None
@@ -593,7 +597,7 @@ def validate(
     fold_options), the same numbers as in this one, where they repay starting the processes:
     with more demos than ``max_folds``, or when the first fold fit, made here, times the first
     round's fits is over :data:`PARALLEL_MIN_S` (a 3-D model of 6 demos validates in about a
-    second; a 7-D mixture of two modes takes ten).  Returns (scores, full): full maps a
+    second, a 7-D mixture of two modes in about ten).  Returns (scores, full): full maps a
     candidate to its fit on all demos, where made.
     """
     # every candidate's fold fit predicts the held-out scenes: each paired frame made once

@@ -299,7 +299,7 @@ LEARNER = {
         None,
         'processes',
         'With auto: processes the validation fits in where they repay starting them (past 10 '
-        'demos, or when the first fit says the first round takes over 2 s), at a lower '
+        'demos, or when the first fit says the first round takes over 1 s), at a lower '
         'priority (nice +10) so the predictor keeps its cores; 0: one per core the learner '
         'may use, 1: in the learner process.',
         low=0,
