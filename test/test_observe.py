@@ -32,6 +32,7 @@ from tp_promp_ros.core.observe import (
     DURATION_RATES,
     duration_terms,
     end_kept,
+    ERROR_PHASES,
     errors_after,
     fused_log_likelihood,
     joint_log_likelihood,
@@ -47,6 +48,7 @@ from tp_promp_ros.core.observe import (
     N_DURATIONS,
     nearest_mode,
     observation_noise,
+    observation_updates,
     observed_part,
     plain_keeps_end,
     SAMPLE_COUNTS,
@@ -463,6 +465,31 @@ def turns():
     labels = mixture.train_labels.reshape(4, 2)
     assert (labels == labels[0]).all() and labels[0, 0] != labels[0, 1]  # one mode per turn
     return mixture, labels, turning(reach(rng, 2.3, side=-0.015, name='test'), 1)
+
+
+@pytest.mark.parametrize('which', ['reaches', 'turns'])
+def test_the_calibrations_plan_predicts_what_the_conditioned_model_does(which, request):
+    """PredictionPlan.updated of observation_updates: conditioned_on(...).predict to rounding."""
+    if which == 'reaches':  # 3-D, one mode
+        model, test = request.getfixturevalue('model'), request.getfixturevalue('reaches')[1]
+    else:  # 7-D, two modes
+        model, _, test = request.getfixturevalue('turns')
+    times, states = observed_part(test, 0.4)
+    phases, weights = times / test.duration, np.array([0.3, 0.7])[:model.n_components]
+    weights = weights / weights.sum()
+    plan = model.at_phases(ERROR_PHASES)
+    for trust in (None, Trust(16.0, True, 1), Trust(1.0, False, None), Trust(256.0, True, None)):
+        expected = conditioned_on(model, test.frames, phases, states, trust, 3.0, weights)
+        got = plan.updated(observation_updates(model, test.frames, phases, states, trust),
+                           weights)
+        assert np.array_equal(got.weights, expected.mixture_weights)
+        for (mean, cov), (want_mean, want_cov) in zip(
+                ((m.mean, m.cov) for m in got.predict_modes(test.frames)),
+                ((m.mean, m.cov) for m in expected.predict_modes(test.frames, ERROR_PHASES))):
+            np.testing.assert_allclose(mean, want_mean, rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(cov, want_cov, rtol=1e-8, atol=1e-12)
+        assert (got.conditioned, expected.summary['observed']) == (
+            trust is not None, 0 if trust is None else min(trust.samples or 99, len(states)))
 
 
 def test_a_7d_motions_nearest_mode_is_the_one_it_turns_like(turns):

@@ -1051,24 +1051,39 @@ def conditioned_on(
     not conditioned.  The result has the mixture weights ``weights``, the duration
     ``duration`` and in ``summary['observed']`` the number of samples conditioned on.
     """
-    components, conditioned = model.components, 0
-    if trust is not None:
-        std, q_std = observation_noise(model, trust.scale)
-        # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
-        variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
-        latest = slice(None if trust.samples is None else -trust.samples, None)
-        covs = np.broadcast_to(np.diag(variances), (len(phases[latest]), model.dim, model.dim))
-        states, masks = states[latest], None
-        conditioned = len(states)
-        if states.shape[1] < model.dim:  # positions alone of a 7-D model: those conditioned on
-            states = np.hstack([states, np.tile([0.0, 0.0, 0.0, 1.0], (len(states), 1))])
-            masks = np.broadcast_to(np.arange(model.dim) < 3, states.shape)
-        updates, _ = model.state_updates(object_poses, phases[latest], states, covs, masks)
-        if trust.keep_end:
-            updates = [end_kept(c, u) for c, u in zip(components, updates)]
-        components = tuple(c.updated(u) for c, u in zip(components, updates))
+    updates = observation_updates(model, object_poses, phases, states, trust)
+    components = (model.components if updates is None
+                  else tuple(c.updated(u) for c, u in zip(model.components, updates)))
+    conditioned = 0 if trust is None else min(trust.samples or len(states), len(states))
     return model.replaced(components, weights, duration,
                           {**model.summary, 'observed': conditioned})
+
+
+def observation_updates(
+    model: TPProMP, object_poses: Mapping[str, RigidTransform], phases: np.ndarray,
+    states: np.ndarray, trust: Trust | None,
+) -> list[ViaPointUpdate] | None:
+    """
+    Return each component's update of :func:`conditioned_on` (eq. O2), None if not conditioned.
+
+    What a prediction at fixed phases needs of it (:meth:`.PredictionPlan.updated`, the
+    calibration's: no (p, p) covariance is formed); arguments as :func:`conditioned_on`'s.
+    """
+    if trust is None:
+        return None
+    std, q_std = observation_noise(model, trust.scale)
+    # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
+    variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
+    latest = slice(None if trust.samples is None else -trust.samples, None)
+    covs = np.broadcast_to(np.diag(variances), (len(phases[latest]), model.dim, model.dim))
+    states, masks = states[latest], None
+    if states.shape[1] < model.dim:  # positions alone of a 7-D model: those conditioned on
+        states = np.hstack([states, np.tile([0.0, 0.0, 0.0, 1.0], (len(states), 1))])
+        masks = np.broadcast_to(np.arange(model.dim) < 3, states.shape)
+    updates, _ = model.state_updates(object_poses, phases[latest], states, covs, masks)
+    if trust.keep_end:
+        updates = [end_kept(c, u) for c, u in zip(model.components, updates)]
+    return updates
 
 
 def observed_part(demo: Demo, fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1293,32 +1308,33 @@ def calibrate_observation(
     mode_loss = np.array([-modes[:, nearest] for *_, modes, nearest in cases])
     evidence = (simplest_within_margin(mode_loss, np.ones(len(MODE_EVIDENCE), dtype=bool))
                 if model.n_components > 1 else 0)
-    # per case the duration and the mode weights, as observe has them
-    seen_as = [(np.minimum(t / estimates[v][0], 1.0), estimates[v][0], np.exp(modes[evidence]))
+    # per case the phases and the mode weights, as observe has them
+    seen_as = [(np.minimum(t / estimates[v][0], 1.0), np.exp(modes[evidence]))
                for *_, t, _, estimates, modes, _ in cases]
-    # the modes' end (eq. O4): the static end unless each mode's own beats it on the held-out
-    # demos by MODE_END_MARGIN, the re-weighted modes not conditioned; one mode: its own.
-    # Each case's fold with either end, made once for the end errors and every candidate
-    ended = [{'static': static_end(fold, held_out.frames), 'own': fold}
-             for fold, held_out, *_ in cases]
+    # each fold's plan at the error phases with either end of its modes (eq. O4; one mode:
+    # its own), made once for the end errors and every candidate of its held-out demo's cases:
+    # what conditioned_on(...).predict(...) gives, without the (p, p) covariances
+    ends = MODE_ENDS if model.n_components > 1 else MODE_ENDS[1:]
+    plans = [{end: (static_end(fold, held_out.frames) if end == 'static' else fold).at_phases(
+        ERROR_PHASES) for end in ends} for fold, held_out, *_ in cases[::len(fractions)]]
+    # the modes' end: the static end unless each mode's own beats it on the held-out demos by
+    # MODE_END_MARGIN, the re-weighted modes not conditioned
     mode_end = MODE_ENDS[1]
     if model.n_components > 1:
-        end_errors = np.array([[errors_after(conditioned_on(
-            folds[end], held_out.frames, phases, y, None, T, weights).predict(
-                held_out.frames, ERROR_PHASES)[0], truth, 0.0)[1] for end in MODE_ENDS]
-            for (_, held_out, truth, _, _, y, *_), (phases, T, weights), folds
-            in zip(cases, seen_as, ended)])
+        end_errors = np.array([[errors_after(plans[i // len(fractions)][end].updated(
+            None, weights).predict(held_out.frames)[0], truth, 0.0)[1] for end in MODE_ENDS]
+            for i, ((_, held_out, truth, *_), (_, weights)) in enumerate(zip(cases, seen_as))])
         mode_end = MODE_ENDS[simplest_within_margin(end_errors, np.ones(len(MODE_ENDS), bool),
                                                     MODE_END_MARGIN)]
     # errors[k * F + f, j, 0 / 1]: rest / end error of candidate j (the last: static)
     errors = np.zeros((len(cases), len(candidates) + 1, 2))
-    for i, ((_, held_out, truth, static, _, y, *_), (phases, T, weights), folds) in enumerate(
-            zip(cases, seen_as, ended)):
-        fraction = fractions[i % len(fractions)]
+    for i, ((_, held_out, truth, static, _, y, *_), (phases, weights)) in enumerate(
+            zip(cases, seen_as)):
+        fraction, plan = fractions[i % len(fractions)], plans[i // len(fractions)][mode_end]
         for j, trust in enumerate(candidates):
-            seen = conditioned_on(folds[mode_end], held_out.frames, phases, y, trust, T, weights)
-            errors[i, j] = errors_after(
-                seen.predict(held_out.frames, ERROR_PHASES)[0], truth, fraction)
+            updates = observation_updates(plan.model, held_out.frames, phases, y, trust)
+            errors[i, j] = errors_after(plan.updated(updates, weights).predict(
+                held_out.frames)[0], truth, fraction)
         errors[i, -1] = errors_after(static, truth, fraction)
     mean = errors.reshape(len(held), len(fractions), -1, 2).mean(axis=0)  # (F, J + 1, 2)
     end = errors.reshape(len(held), len(fractions), -1, 2)[..., 1].transpose(1, 0, 2)

@@ -176,7 +176,21 @@ class PredictionPlan:
         if self.conditioned:
             raise TPProMPError('plan.condition: this plan is conditioned already; give all '
                                'via-points to one condition')
-        updates, weights = self.model.via_point_updates(object_poses, via_points)
+        return self.updated(*self.model.via_point_updates(object_poses, via_points))
+
+    def updated(
+        self, updates: Sequence[ViaPointUpdate] | None, weights: np.ndarray
+    ) -> PredictionPlan:
+        """
+        Return the plan at these phases of the model with these updates and mixture weights.
+
+        As ``model.replaced([c.updated(u) for ...], weights).at_phases(phases)``: each
+        component's :class:`.ViaPointUpdate` (None: the weights alone), its local marginals
+        Phi Sigma_w Phi^T - (Y Phi^T)^T (Y Phi^T) (:meth:`condition`).
+        """
+        if updates is None:
+            return PredictionPlan(self.model, self.phases, self.basis, weights, self.means,
+                                  self.covs, self.conditioned)
         T, R, D = self.means.shape[1:]
         M, K = R * D, self.basis.shape[1]
         means, covs = [], []
