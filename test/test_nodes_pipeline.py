@@ -38,7 +38,7 @@ def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
             '--n-rbf',
             '8',
             '--rate',
-            '4',
+            '2',
         ],
         capture_output=True,
         text=True,
@@ -49,10 +49,13 @@ def test_pipeline_demo_trains_serves_replays_conditions_and_plots(tmp_path):
     assert 'learner: 7 demo bags' in out.stdout and '(demo_7 held out)' in out.stdout
     assert 'predictor: 5 paths for 5 replayed scenes' in out.stdout
     # the held-out demo followed: near 30 % nearer its recorded rest than the scene alone (at
-    # rate 4, n_rbf 8: 44.7 - 44.9 against 55.9 - 56.1 mm, 3 runs), near 60 % about as near
-    # (15.2 - 15.7 against 15.9 - 17.1 mm, the update then depending on the timing); the phase
-    # within 0.04 (0.016 - 0.024 at every update; timed from the follower's start instead of
-    # the model's onset, 0.042 - 0.065 before 60 %)
+    # rate 2, n_rbf 8: 44.0 - 44.5 against 53.3 - 54.7 mm, 6 runs, 3 of them beside three busy
+    # processes), near 60 % about as near (16.4 - 17.9 against 18.0 - 20.3 mm, the update then
+    # depending on the timing); the phase within 0.04 (0.022 - 0.024 and 0.000 - 0.003; timed
+    # from the follower's start instead of the model's onset, 0.042 - 0.065 before 60 %).
+    # Rate 2, not 4: at 4 (the motion in about half a second) a loaded CI host starved the
+    # predictor through the replayed scene's first poses: it followed with no scene-only path of
+    # that scene before (one CI run), or scored against a path of half the old scene (231 mm)
     follow = re.findall(r'at (\d+) % the rest ([\d.]+) mm off \(the scene alone ([\d.]+) mm\), '
                         r'the phase ([\d.]+) off', out.stdout)
     assert len(follow) == 2, out.stdout
