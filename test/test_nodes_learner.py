@@ -1088,9 +1088,11 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
     Training runs off the executor thread.
 
     While the start-up training (auto on 20 realistic recordings: about 2 s; 12 took 1.3 s, too
-    close to the calls' own time under load) runs, a parameter get is answered within 0.5 s and
+    close to the calls' own time under load) runs, a parameter get is answered within 1 s and
     ~/train answers at once that it is busy; READY and the model file come when the training
-    ends.  Both clients exist before the node starts and both calls go out together, so that
+    ends (not before both answers: they came while it ran).  1 s, not 0.5: a fresh-clone CI
+    run on a host running 2x slower than usual once missed 0.5 s (20 demos start two
+    validation workers as the calls go out).  Both clients exist before the node starts and both calls go out together, so that
     no discovery of a new client falls into the training's 2 s (under ``-n 2`` beside heavy
     tests it once let the training end before the busy call).
     """
@@ -1105,12 +1107,12 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
         assert getter.wait_for_service(timeout_sec=10.0) and trainer.wait_for_service(10.0)
         got = getter.call_async(GetParameters.Request(names=['n_rbf', 'auto']))
         busy = trainer.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, got, timeout_sec=0.5)
-        assert got.done(), 'no answer within 0.5 s'
+        rclpy.spin_until_future_complete(node, got, timeout_sec=1.0)
+        assert got.done(), 'no answer within 1 s'
         assert [v.integer_value for v in got.result().values[:1]] == [21]
         assert got.result().values[1].bool_value
-        rclpy.spin_until_future_complete(node, busy, timeout_sec=0.5)
-        assert busy.done(), 'no answer within 0.5 s'
+        rclpy.spin_until_future_complete(node, busy, timeout_sec=1.0)
+        assert busy.done(), 'no answer within 1 s'
         assert not busy.result().success
         assert busy.result().message.startswith('busy: a training is running')
         # both answered while the start-up training ran: it had not ended, nothing written
