@@ -1092,9 +1092,9 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
     ~/train answers at once that it is busy; READY and the model file come when the training
     ends (not before both answers: they came while it ran).  1 s, not 0.5: a fresh-clone CI
     run on a host running 2x slower than usual once missed 0.5 s (20 demos start two
-    validation workers as the calls go out).  Both clients exist before the node starts and both calls go out together, so that
-    no discovery of a new client falls into the training's 2 s (under ``-n 2`` beside heavy
-    tests it once let the training end before the busy call).
+    validation workers as the calls go out).  Both clients exist before the node starts and
+    both calls go out together, so that no discovery of a new client falls into the training's
+    2 s (under ``-n 2`` beside heavy tests it once let the training end before the busy call).
     """
     bags = tmp_path / 'bags'
     write_recording_bags(realistic_recordings('pick_place', 20, seed=3), bags)
