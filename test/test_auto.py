@@ -173,24 +173,38 @@ def test_fold_fits_in_worker_processes_give_the_validation_of_one_process():
 
 
 def test_up_to_max_folds_demos_the_first_fit_decides_whether_workers_fit_the_folds(monkeypatch):
-    """6 demos, 6 folds: workers where the first fit says the round outlasts PARALLEL_MIN_S."""
+    """
+    6 demos, 6 folds: a pool where the first fit says the round outlasts PARALLEL_MIN_S.
+
+    The pool here fits in this process (that workers give the same numbers is the test above's):
+    the rounds, the candidates dropped and the errors are those of one process either way.
+    """
     import tp_promp_ros.core.auto as auto
     demos = [short(sd.demo) for sd in shooting_with_truth(6, seed=5)]
     pools = []
 
-    class Counted(auto.FoldWorkers):
-        def __init__(self, *args):
-            pools.append(args[0])
-            super().__init__(*args)
+    class InProcess:
+        def __init__(self, workers, demos):
+            pools.append(workers)
 
-    monkeypatch.setattr(auto, 'FoldWorkers', Counted)
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            pass
+
+        def submit(self, fit, model_cls, candidate, set_key, train, held_out, phases, options):
+            error = fit(model_cls, candidate, train, held_out, phases, options)
+            return lambda: (error, '', 0.0)
+
+    monkeypatch.setattr(auto, 'FoldWorkers', InProcess)
     tables = []
     for workers, least_s in ((1, 0.0), (2, np.inf), (2, 0.0)):
         monkeypatch.setattr(auto, 'PARALLEL_MIN_S', least_s)
         scores = validate(TPProMP, demos, candidate_grid(('objects', 'all'), (5, 7)),
                           {'none': None}, {}, workers=workers)[0]
         tables.append([(s.fold_errors, s.failure, s.dropped_after) for s in scores])
-        assert len(pools) == (workers == 2 and least_s == 0.0)  # one process, then two
+        assert pools == ([2] if (workers, least_s) == (2, 0.0) else [])  # one process, then two
     # both rounds, and the candidates dropped after the first, alike
     assert tables[0] == tables[1] == tables[2]
     assert sorted(len(errors) for errors, *_ in tables[0]) == [3, 3, 6, 6]
