@@ -1127,7 +1127,8 @@ def test_the_learner_answers_while_it_trains_and_a_second_train_is_busy(tmp_path
                    'the second training to start')
         os.killpg(proc.proc.pid, signal.SIGINT)
         began = time.monotonic()
-        assert proc.proc.wait(timeout=10) == 0
+        # its output if not: one fresh-clone CI run saw -6 (SIGABRT), not reproduced in 27 tries
+        assert proc.proc.wait(timeout=10) == 0, '\n'.join(proc.lines[-40:])
         quit_s = time.monotonic() - began
         assert quit_s < 1.0, quit_s  # the training takes about 2 s
         assert not proc.lines_matching('training failed|Traceback|never retrieved', since)
