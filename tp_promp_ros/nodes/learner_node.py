@@ -106,6 +106,7 @@ class LearnerNode(Node):
         self._lock = threading.Lock()
         self._training: threading.Thread | None = None
         self._stopping = threading.Event()  # set by stopping(): the node is going away
+        self._log_lock = threading.Lock()  # a training's log line, or stopping(), at a time
         self._started = 0.0
         self._announce = None  # READY's printer, from run()
         self._started_up = False  # the start-up training has ended
@@ -133,9 +134,7 @@ class LearnerNode(Node):
                     result = self.train(config)
                 except Exception as exc:  # noqa: BLE001 - a failed training must not stay busy
                     result = (False, f'{type(exc).__name__}: {exc}')
-                    if not self._stopping.is_set():  # else the node went away under it
-                        self.get_logger().error(
-                            f'training failed: {type(exc).__name__}: {printable(exc)}')
+                    self._log('error', f'training failed: {type(exc).__name__}: {printable(exc)}')
                 with self._lock:
                     self.last_result, self._training = result, None
                 done(*result)
@@ -162,29 +161,44 @@ class LearnerNode(Node):
         topics = {o: self.get_parameter(f'object_topics.{o}').value for o in self.objects}
         return TrainingConfig(object_topics=topics, **p)
 
+    def _log(self, level, message):
+        """
+        Log a training's line at ``level`` ('info', 'warning', 'error') unless the node is going.
+
+        A training the shutdown abandoned (:meth:`stopping`) logs nothing more: its lines would
+        reach a logger rclpy is shutting down.
+        """
+        with self._log_lock:
+            if self._stopping.is_set():
+                return
+            # a call site per severity: rclpy ties a call site to one
+            if level == 'error':
+                self.get_logger().error(message)
+            elif level == 'warning':
+                self.get_logger().warning(message)
+            else:
+                self.get_logger().info(message)
+
     def train(self, config):
         """Train once; (success, message).  On success the model path is published on ~/model."""
-        log = self.get_logger()
-        log.info(f'training started on {printable(config.bag_path)}')
+        self._log('info', f'training started on {printable(config.bag_path)}')
         try:
-            report = train(config, progress=log.info)
+            report = train(config, progress=partial(self._log, 'info'))
         except TPProMPError as exc:
-            log.error(f'training failed: {exc}')
+            self._log('error', f'training failed: {exc}')
             return False, str(exc)
         for _, reason in report.skipped:
-            log.warning(f'skipped {reason}')
+            self._log('warning', f'skipped {reason}')
         if report.merged:
-            log.info(
-                'repeated stamps merged (samples per demo): '
-                + ', '.join(f'{name} {n}' for name, n in report.merged.items())
-            )
+            self._log('info', 'repeated stamps merged (samples per demo): '
+                      + ', '.join(f'{name} {n}' for name, n in report.merged.items()))
         for line in report.warnings():
-            log.warning(line)
+            self._log('warning', line)
         if report.preprocessing is not None:
-            log.info(f'preprocessing:\n{report.preprocessing.format()}')
+            self._log('info', f'preprocessing:\n{report.preprocessing.format()}')
         if report.validation():
-            log.info('\n'.join(report.validation()))
-        log.info(report.describe())
+            self._log('info', '\n'.join(report.validation()))
+        self._log('info', report.describe())
         self.model_pub.publish(String(data=report.model_path))
         return True, report.describe()
 
@@ -218,7 +232,8 @@ class LearnerNode(Node):
         A training still running is abandoned: its validation's worker pools stop first
         (:func:`.parallel_folds.stop_all`), so the exit waits for no queued fit.
         """
-        self._stopping.set()
+        with self._log_lock:  # no training's log line after this
+            self._stopping.set()
         stop_all()
 
 
