@@ -205,6 +205,11 @@ class Trust:
             raise TPProMPError(f'Trust: samples must be None (all) or an int >= 1, got '
                                f'{samples!r}')
 
+    @property
+    def latest(self) -> slice:
+        """Return the slice of the observed samples conditioned on: the latest k (None: all)."""
+        return slice(None if self.samples is None else -self.samples, None)
+
     def label(self) -> str:
         """Return e.g. 's=16, end kept, last 1'."""
         last = '' if self.samples is None else f', last {self.samples}'
@@ -1054,7 +1059,7 @@ def conditioned_on(
     updates = observation_updates(model, object_poses, phases, states, trust)
     components = (model.components if updates is None
                   else tuple(c.updated(u) for c, u in zip(model.components, updates)))
-    conditioned = 0 if trust is None else min(trust.samples or len(states), len(states))
+    conditioned = 0 if trust is None else len(states[trust.latest])
     return model.replaced(components, weights, duration,
                           {**model.summary, 'observed': conditioned})
 
@@ -1074,13 +1079,12 @@ def observation_updates(
     std, q_std = observation_noise(model, trust.scale)
     # every sample a via-point of that std, as arrays: no ViaPoint object and checks each
     variances = [std**2] * 3 + [q_std**2] * (model.dim - 3)
-    latest = slice(None if trust.samples is None else -trust.samples, None)
-    covs = np.broadcast_to(np.diag(variances), (len(phases[latest]), model.dim, model.dim))
-    states, masks = states[latest], None
+    covs = np.broadcast_to(np.diag(variances), (len(phases[trust.latest]), model.dim, model.dim))
+    states, masks = states[trust.latest], None
     if states.shape[1] < model.dim:  # positions alone of a 7-D model: those conditioned on
         states = np.hstack([states, np.tile([0.0, 0.0, 0.0, 1.0], (len(states), 1))])
         masks = np.broadcast_to(np.arange(model.dim) < 3, states.shape)
-    updates, _ = model.state_updates(object_poses, phases[latest], states, covs, masks)
+    updates, _ = model.state_updates(object_poses, phases[trust.latest], states, covs, masks)
     if trust.keep_end:
         updates = [end_kept(c, u) for c, u in zip(model.components, updates)]
     return updates
