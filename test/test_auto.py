@@ -570,21 +570,29 @@ def test_a_preprocessing_with_the_same_training_sets_reuses_its_twins_errors():
     assert rested['crop+dtw'].fold_errors != rested['dtw'].fold_errors
 
 
-def test_a_frame_set_that_fits_the_frames_of_an_earlier_one_reuses_its_errors():
+def test_a_frame_set_that_fits_the_frames_of_an_earlier_one_reuses_its_errors(monkeypatch):
     """
     On pick-and-place 'selected' picks each object's own frame: 'objects' fits, to the bit.
 
-    Its fold errors are those 'objects' scored, and the same as validated on its own.
+    Its fold errors are those 'objects' scored, and the same as validated on its own; it
+    makes no fit of its own (counted, not timed: a loaded CI host once made a reused
+    error's seconds exceed a fit's).
     """
+    import tp_promp_ros.core.auto as auto
+    fits = []
+    fit = auto.fold_fit_error
+    monkeypatch.setattr(auto, 'fold_fit_error', lambda *a: fits.append(a[1]) or fit(*a))
     demos = [r.demo() for r in realistic_recordings('pick_place', 6, seed=11)]
     model = TPProMP.fit(demos, basis=Basis(5), frames='selected')
     assert model.frame_names == ('object_a', 'object_b')
     grid = candidate_grid(('objects', 'selected'), (5, 7))
     both = validate(TPProMP, demos, grid, {'none': None}, {}, drop_se=np.inf)[0]
+    in_both, fits[:] = list(fits), []
     alone = validate(TPProMP, demos, grid[2:], {'none': None}, {}, drop_se=np.inf)[0]
     assert [s.fold_errors for s in both[2:]] == [s.fold_errors for s in both[:2]]
     assert [s.fold_errors for s in both[2:]] == [s.fold_errors for s in alone]
-    assert all(s.seconds < t.seconds for s, t in zip(both[2:], alone))
+    # every fit of both is an 'objects' one, 6 folds x 2 sizes; alone 'selected' fits as many
+    assert [c.frames for c in in_both] == ['objects'] * 12 and len(fits) == 12
 
 
 def test_fold_fits_stopped_at_the_validation_tolerance_score_as_converged_ones(monkeypatch):
